@@ -1,0 +1,1 @@
+"""Rosbag tools: the only code that imports rosbags."""

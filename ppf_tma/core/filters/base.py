@@ -1,0 +1,299 @@
+"""Machinery shared by the particle filters: validation, prior, prediction, likelihood.
+
+Vectorised over Monte Carlo runs (leading axis ``R``) and particles (``N``).  The cloud is
+stored component-major, ``(R, 4, N)``, so that every arithmetic pass runs over contiguous
+memory; :attr:`ParticleFilterBase.particles` exposes it as an ``(R, N, 4)`` view of the
+relative state ``[x, vx, y, vy]``.  Log-weights are ``(R, N)``.  Each run has its own
+:class:`numpy.random.Generator`, so a run's numbers do not depend on its batch.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.filters.config import FilterConfig, PriorConfig
+from ppf_tma.core.models import (
+    STATE_DIM,
+    bearing_residual,
+    check_interval,
+    process_noise_factor,
+    transition_matrix,
+)
+from ppf_tma.core.resampling import IntArray
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A filter's output after one bearing, for every run.
+
+    :param state: relative state estimates ``(R, 4)``.
+    :param time_s: time of the bearing.
+    :param scans: bearings used so far.
+    :param covariance: ``(R, 4, 4)`` covariance of the particle cloud, when requested.
+    """
+
+    state: FloatArray
+    time_s: float
+    scans: int
+    covariance: FloatArray | None = None
+
+
+def prior_moments(
+    bearing_rad: FloatArray, ownship_velocity: FloatArray, prior: PriorConfig
+) -> tuple[FloatArray, FloatArray]:
+    """Mean and covariance of the initial possibility from the first bearing (Section 5).
+
+    Mean ``[R̄ sin z1, -vx_o, R̄ cos z1, -vy_o]``; the covariance is ``P_1`` of eq. (13)
+    propagated from range and bearing to ``x = R sin z``, ``y = R cos z``:
+    ``sigma_x^2 = sigma_R^2 sin^2 z + R̄^2 sigma^2 cos^2 z``,
+    ``sigma_y^2 = sigma_R^2 cos^2 z + R̄^2 sigma^2 sin^2 z``,
+    ``sigma_xy = (sigma_R^2 - R̄^2 sigma^2) sin z cos z``.  The paper prints ``sin`` and
+    ``cos`` the other way round in the two variances, which with its own ``sigma_xy`` and
+    ``h = atan2(x, y)`` would lay the range uncertainty across the line of sight.
+
+    :param bearing_rad: first bearings ``(R,)``.
+    :param ownship_velocity: ownship velocities ``(R, 2)`` as ``[vx, vy]``.
+    :param prior: prior configuration.
+    :returns: mean ``(R, 4)`` and covariance ``(R, 4, 4)``.
+    """
+    s, c = np.sin(bearing_rad), np.cos(bearing_rad)
+    r_bar, s_r, s_b = prior.range_m, prior.range_sigma_m, prior.bearing_sigma_rad
+    mean = np.stack(
+        [r_bar * s, -ownship_velocity[:, 0], r_bar * c, -ownship_velocity[:, 1]], axis=-1
+    )
+    cross = (r_bar * s_b) ** 2
+    cov = np.zeros((bearing_rad.shape[0], STATE_DIM, STATE_DIM))
+    cov[:, 0, 0] = s_r**2 * s**2 + cross * c**2
+    cov[:, 2, 2] = s_r**2 * c**2 + cross * s**2
+    cov[:, 0, 2] = cov[:, 2, 0] = (s_r**2 - cross) * s * c
+    cov[:, 1, 1] = cov[:, 3, 3] = prior.velocity_sigma_mps**2
+    return mean, cov
+
+
+def weighted_moments(
+    probabilities: FloatArray, cloud: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Mean and covariance of a weighted component-major cloud.
+
+    :param probabilities: ``(R, N)`` summing to 1 per run.
+    :param cloud: ``(R, 4, N)``.
+    :returns: mean ``(R, 4)`` and covariance ``(R, 4, 4)``.
+    """
+    mean = np.einsum("rn,rin->ri", probabilities, cloud)
+    dev = cloud - mean[:, :, None]
+    cov = np.einsum("rn,rin,rjn->rij", probabilities, dev, dev)
+    return mean, cov
+
+
+def gather_cloud(cloud: FloatArray, ancestors: IntArray) -> FloatArray:
+    """Select ``cloud[r, :, ancestors[r]]`` for every run with one flat ``take``.
+
+    :param cloud: ``(R, 4, N)``.
+    :param ancestors: ``(R, N)`` indices into each run.
+    :returns: the resampled ``(R, 4, N)`` cloud.
+    """
+    runs, dim, n = cloud.shape
+    rows = (np.arange(runs * dim) * n).reshape(runs, dim, 1)
+    return np.take(cloud.reshape(-1), ancestors[:, None, :] + rows)
+
+
+class ParticleFilterBase:
+    """Steppable particle filter over ``R`` runs; subclasses define weighting and resampling.
+
+    Call :meth:`initialise` with the first bearing, then :meth:`step` with each later one.
+
+    :param config: filter configuration.
+    :param rng: one generator (``R = 1``) or one per run.
+    """
+
+    name = "base"
+
+    def __init__(
+        self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
+    ) -> None:
+        if not isinstance(config, FilterConfig):
+            raise ValueError(f"config must be a FilterConfig, got {type(config).__name__}")
+        self.config = config
+        self.rngs: list[np.random.Generator] = (
+            [rng] if isinstance(rng, np.random.Generator) else list(rng)
+        )
+        if not self.rngs or not all(isinstance(g, np.random.Generator) for g in self.rngs):
+            raise ValueError("rng must be a numpy Generator or a non-empty sequence of them")
+        self.runs = len(self.rngs)
+        self.n = config.particles
+        self.cloud: FloatArray = np.zeros((self.runs, STATE_DIM, self.n))
+        self.log_w: FloatArray = np.zeros((self.runs, self.n))
+        self._noise: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
+        self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
+        self.ownship: FloatArray = np.zeros((self.runs, STATE_DIM))
+        self.time_s = math.nan
+        self.scans = 0
+
+    @property
+    def particles(self) -> FloatArray:
+        """The particles ``(R, N, 4)`` (a view of the component-major cloud)."""
+        return np.swapaxes(self.cloud, 1, 2)
+
+    @property
+    def initialised(self) -> bool:
+        """Whether :meth:`initialise` has been called."""
+        return self.scans > 0
+
+    # -- validation -------------------------------------------------------------------------
+
+    def _bearings(self, bearing_rad: npt.ArrayLike) -> FloatArray:
+        z = np.asarray(bearing_rad, dtype=np.float64)
+        if z.shape not in ((), (self.runs,)):
+            raise ValueError(
+                f"bearing_rad must be a scalar or have shape ({self.runs},), got {z.shape}"
+            )
+        if not np.isfinite(z).all():
+            raise ValueError(f"bearing_rad must be finite, got {z!r}")
+        return np.array(np.broadcast_to(z, (self.runs,)))
+
+    def _ownship(self, ownship: npt.ArrayLike) -> FloatArray:
+        o = np.asarray(ownship, dtype=np.float64)
+        if o.shape not in ((STATE_DIM,), (self.runs, STATE_DIM)):
+            raise ValueError(
+                f"ownship must have shape (4,) or ({self.runs}, 4) as [x, vx, y, vy], "
+                f"got {o.shape}"
+            )
+        if not np.isfinite(o).all():
+            raise ValueError(f"ownship state must be finite, got {o!r}")
+        return np.array(np.broadcast_to(o, (self.runs, STATE_DIM)))
+
+    def _sigma(self, sigma_rad: float | None) -> float:
+        if sigma_rad is None:
+            return self.config.bearing_sigma_rad
+        if not math.isfinite(sigma_rad) or sigma_rad <= 0.0:
+            raise ValueError(f"sigma_rad must be finite and > 0, got {sigma_rad!r}")
+        return float(sigma_rad)
+
+    # -- public steps -----------------------------------------------------------------------
+
+    def initialise(
+        self,
+        bearing_rad: npt.ArrayLike,
+        ownship: npt.ArrayLike,
+        time_s: float = 0.0,
+        with_covariance: bool = False,
+    ) -> Estimate:
+        """Initialise from the first bearing (Alg. 1 lines 1-2).
+
+        :param bearing_rad: first bearing, scalar or ``(R,)``, radians from north.
+        :param ownship: ownship state ``[x, vx, y, vy]`` at the bearing's time, ``(4,)`` or
+            ``(R, 4)``.
+        :param time_s: time of the bearing.
+        :param with_covariance: also return the cloud's covariance.
+        :returns: the estimate after the first bearing.
+        """
+        z = self._bearings(bearing_rad)
+        own = self._ownship(ownship)
+        if not math.isfinite(time_s):
+            raise ValueError(f"time_s must be finite, got {time_s!r}")
+        mean, cov = prior_moments(z, own[:, [1, 3]], self.config.prior)
+        chol = np.linalg.cholesky(cov)
+        white = self._draw_prior(cov)
+        self.cloud = mean[:, :, None] + np.einsum("rij,rjn->rin", chol, white)
+        self._init_weights(np.einsum("rin,rin->rn", white, white))
+        self.ownship, self.time_s, self.scans = own, float(time_s), 1
+        return self._finish(with_covariance)
+
+    def step(
+        self,
+        bearing_rad: npt.ArrayLike,
+        ownship: npt.ArrayLike,
+        time_s: float,
+        sigma_rad: float | None = None,
+        with_covariance: bool = False,
+    ) -> Estimate:
+        """Process one bearing: predict, update, estimate, resample (Alg. 1 lines 4-18).
+
+        :param bearing_rad: bearing, scalar or ``(R,)``, radians clockwise from north.
+        :param ownship: ownship state ``[x, vx, y, vy]`` at ``time_s``, ``(4,)`` or ``(R, 4)``.
+        :param time_s: time of the bearing, after the previous one.
+        :param sigma_rad: bearing standard deviation for this bearing (default: the config's).
+        :param with_covariance: also return the cloud's covariance.
+        :returns: the estimate after this bearing.
+        """
+        if not self.initialised:
+            raise RuntimeError("call initialise() with the first bearing before step()")
+        z = self._bearings(bearing_rad)
+        own = self._ownship(ownship)
+        sigma = self._sigma(sigma_rad)
+        if not math.isfinite(time_s):
+            raise ValueError(f"time_s must be finite, got {time_s!r}")
+        dt = check_interval(float(time_s) - self.time_s)
+        self._predict(dt, own - self.ownship @ transition_matrix(dt).T)
+        residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None])
+        residual *= 1.0 / sigma
+        residual *= residual
+        residual *= -0.5
+        self._update(residual)
+        self.ownship, self.time_s = own, float(time_s)
+        self.scans += 1
+        estimate = self._finish(with_covariance)
+        self._resample()
+        return estimate
+
+    # -- shared pieces ----------------------------------------------------------------------
+
+    def _draw_standard_normal(self) -> FloatArray:
+        for r, rng in enumerate(self.rngs):
+            rng.standard_normal(out=self._noise[r])
+        return self._noise
+
+    def _draw_prior(self, cov: FloatArray) -> FloatArray:
+        return self._draw_standard_normal()
+
+    def _draw_process_noise(self, dt: float) -> FloatArray:
+        return self._draw_standard_normal()
+
+    def _predict(self, dt: float, ownship_term: FloatArray) -> FloatArray:
+        """``x_k = F x_{k-1} - U + v`` in place (eq. 2); returns the whitened noise."""
+        x = self.cloud
+        x[:, 0] += dt * x[:, 1]
+        x[:, 2] += dt * x[:, 3]
+        x -= ownship_term[:, :, None]
+        white = self._draw_process_noise(dt)
+        a, b, c = process_noise_factor(dt, self.config.process_noise)
+        for pos, vel in ((0, 1), (2, 3)):
+            x[:, pos] += a * white[:, pos]
+            x[:, vel] += b * white[:, pos]
+            x[:, vel] += c * white[:, vel]
+        return white
+
+    def _uniforms(self) -> FloatArray:
+        return np.array([rng.random() for rng in self.rngs])
+
+    def _finish(self, with_covariance: bool) -> Estimate:
+        """Estimate from the current cloud; keeps its probabilities for the resampling."""
+        self._probabilities = self.probabilities()
+        state = self._point_estimate(self._probabilities)
+        cov = weighted_moments(self._probabilities, self.cloud)[1] if with_covariance else None
+        return Estimate(state=state, time_s=self.time_s, scans=self.scans, covariance=cov)
+
+    # -- to be defined by the filters -------------------------------------------------------
+
+    def probabilities(self) -> FloatArray:
+        """Probabilities ``(R, N)`` of the current particles (sum to 1 per run)."""
+        raise NotImplementedError
+
+    def _init_weights(self, prior_sq_dist: FloatArray) -> None:
+        raise NotImplementedError
+
+    def _update(self, log_likelihood: FloatArray) -> None:
+        raise NotImplementedError
+
+    def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
+        raise NotImplementedError
+
+    def _resample(self) -> None:
+        raise NotImplementedError

@@ -1,0 +1,45 @@
+"""The standard bootstrap particle filter the paper compares against."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ppf_tma.core.filters.base import FloatArray, ParticleFilterBase, gather_cloud
+from ppf_tma.core.resampling import systematic
+
+
+class ParticleFilter(ParticleFilterBase):
+    """Bootstrap PF: Gaussian prior, transition-prior proposal, Gaussian likelihood,
+    systematic resampling every scan, weighted-mean estimate.
+
+    Weights are probabilities, kept in log space and normalised by their sum.
+
+    :param config: filter configuration (``config.ppf`` is ignored).
+    :param rng: one generator or one per run.
+    """
+
+    name = "pf"
+
+    def _init_weights(self, prior_sq_dist: FloatArray) -> None:
+        """Samples from the prior carry equal weights."""
+        self.log_w = np.full((self.runs, self.n), -np.log(self.n))
+
+    def _update(self, log_likelihood: FloatArray) -> None:
+        """``w ∝ w g(x, z)``, normalised by the sum (log-sum-exp)."""
+        self.log_w += log_likelihood
+        top = self.log_w.max(axis=1, keepdims=True)
+        self.log_w -= top + np.log(np.exp(self.log_w - top).sum(axis=1, keepdims=True))
+
+    def probabilities(self) -> FloatArray:
+        """Normalised weights ``exp(log_w)``."""
+        return np.exp(self.log_w)
+
+    def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
+        """Weighted mean of the particles."""
+        return np.einsum("rn,rin->ri", probabilities, self.cloud)
+
+    def _resample(self) -> None:
+        """Systematic resampling; the weights become uniform."""
+        ancestors = systematic(self._probabilities, self._uniforms())
+        self.cloud = gather_cloud(self.cloud, ancestors)
+        self.log_w = np.full((self.runs, self.n), -np.log(self.n))

@@ -1,0 +1,76 @@
+"""The possibility particle filter, Algorithm 1 of Ristic, Houssineau and Arulampalam."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ppf_tma.core.filters.base import FloatArray, ParticleFilterBase, gather_cloud
+from ppf_tma.core.models import process_noise_cov
+from ppf_tma.core.possibility import MaxEntropyGaussian, water_pour
+from ppf_tma.core.resampling import systematic
+
+
+class PossibilityParticleFilter(ParticleFilterBase):
+    """Possibility particle filter (PPF), vectorised over runs and particles.
+
+    Weights are possibilities, kept in log space and normalised by their maximum.  Resampling
+    draws ancestors from the water-poured probabilities ``P*({w})`` and *keeps* the ancestors'
+    weights (Alg. 1 lines 12-18), so the weights carry the supremum-based posterior.
+
+    :param config: filter configuration; ``config.ppf`` selects the variant.
+    :param rng: one generator or one per run.
+    """
+
+    name = "ppf"
+
+    def _draw_prior(self, cov: FloatArray) -> FloatArray:
+        """Alg. 1 line 1: ``x_1 ~ P*(pi_1)`` (``max_entropy``) or the Gaussian ``N(mu, P_1)``."""
+        if self.config.ppf.init_sampling == "gaussian":
+            return self._draw_standard_normal()
+        for r, rng in enumerate(self.rngs):
+            self._noise[r] = MaxEntropyGaussian.from_cov(cov[r]).sample_standard(rng, (self.n,)).T
+        return self._noise
+
+    def _draw_process_noise(self, dt: float) -> FloatArray:
+        """Alg. 1 line 5: ``x_k- ~ P*(phi(. | x_{k-1}))`` or Gaussian process noise."""
+        if self.config.ppf.prediction_sampling == "gaussian":
+            return self._draw_standard_normal()
+        sampler = MaxEntropyGaussian.from_cov(process_noise_cov(dt, self.config.process_noise))
+        for r, rng in enumerate(self.rngs):
+            self._noise[r] = sampler.sample_standard(rng, (self.n,)).T
+        return self._noise
+
+    def _init_weights(self, prior_sq_dist: FloatArray) -> None:
+        """Alg. 1 lines 1-2: ``w = pi_1(x) / max``, in log space."""
+        self.log_w = -0.5 * prior_sq_dist
+        self.log_w -= self.log_w.max(axis=1, keepdims=True)
+
+    def _predict(self, dt: float, ownship_term: FloatArray) -> FloatArray:
+        white = super()._predict(dt, ownship_term)
+        if self.config.ppf.transition_weighting:
+            # Alg. 1 line 6: w_k- = phi(x_k- | x_{k-1}) w_{k-1}, phi = exp(-|white|^2 / 2).
+            self.log_w -= 0.5 * np.einsum("rin,rin->rn", white, white)
+        return white
+
+    def _update(self, log_likelihood: FloatArray) -> None:
+        """Alg. 1 lines 7 and 11: ``w~ = w g(x, z)``, normalised by the maximum."""
+        self.log_w += log_likelihood
+        self.log_w -= self.log_w.max(axis=1, keepdims=True)
+
+    def probabilities(self) -> FloatArray:
+        """Water-poured probabilities ``P*({w})`` of the weights (Alg. 1 line 13)."""
+        return water_pour(self.log_w)
+
+    def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
+        """MAP particle (Alg. 1 lines 9-10) or the mean under ``P*({w})``."""
+        if self.config.ppf.estimate == "map":
+            best = np.argmax(self.log_w, axis=1)
+            return self.cloud[np.arange(self.runs), :, best]
+        return np.einsum("rn,rin->ri", probabilities, self.cloud)
+
+    def _resample(self) -> None:
+        """Alg. 1 lines 12-18: ``a_j ~ P*({w})``, keep the ancestors' weights, renormalise."""
+        ancestors = systematic(self._probabilities, self._uniforms())
+        self.cloud = gather_cloud(self.cloud, ancestors)
+        self.log_w = np.take_along_axis(self.log_w, ancestors, axis=1)
+        self.log_w -= self.log_w.max(axis=1, keepdims=True)

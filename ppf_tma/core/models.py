@@ -1,0 +1,201 @@
+"""Motion and measurement models of bearings-only TMA (paper Section 2).
+
+The state is the *relative* state ``x = target - ownship = [x, vx, y, vy]`` in metres and m/s,
+``x`` east and ``y`` north.  Bearings are nautical: clockwise from true north,
+``h(x) = atan2(x, y)`` (eq. 4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+
+KNOT_MPS = 1852.0 / 3600.0
+"""One knot in metres per second."""
+
+STATE_DIM = 4
+"""Dimension of the state ``[x, vx, y, vy]``."""
+
+
+def wrap_angle(angle_rad: npt.ArrayLike) -> FloatArray:
+    """Wrap angles to ``[-pi, pi)``.
+
+    :param angle_rad: angles in radians, any shape.
+    :returns: the wrapped angles, same shape, float64.
+    """
+    a = np.asarray(angle_rad, dtype=np.float64)
+    return np.asarray(np.mod(a + np.pi, 2.0 * np.pi) - np.pi, dtype=np.float64)
+
+
+def bearing_of(state: npt.ArrayLike) -> FloatArray:
+    """Nautical bearing of a relative state, eq. (4): ``h(x) = atan2(x, y)``.
+
+    :param state: relative states ``(..., 4)``.
+    :returns: bearings ``(...)`` in radians, clockwise from north, in ``(-pi, pi]``.
+    """
+    s = np.asarray(state, dtype=np.float64)
+    return np.arctan2(s[..., 0], s[..., 2])
+
+
+def bearing_residual(
+    east_m: npt.ArrayLike, north_m: npt.ArrayLike, bearing_rad: npt.ArrayLike
+) -> FloatArray:
+    """Wrapped residual ``wrap(z - h(x))`` in ``(-pi, pi]`` with a single ``arctan2``.
+
+    Rotating ``(x, y)`` by the measured bearing ``z`` gives ``r sin(h - z)`` and
+    ``r cos(h - z)``, so ``atan2`` of the pair is ``h - z`` already wrapped.
+
+    :param east_m: relative east positions ``x``.
+    :param north_m: relative north positions ``y`` (same shape).
+    :param bearing_rad: measured bearings, broadcastable to the positions.
+    :returns: residuals ``z - h(x)`` in radians.
+    """
+    x = np.asarray(east_m, dtype=np.float64)
+    y = np.asarray(north_m, dtype=np.float64)
+    z = np.asarray(bearing_rad, dtype=np.float64)
+    sin_z, cos_z = np.sin(z), np.cos(z)
+    return np.arctan2(y * sin_z - x * cos_z, x * sin_z + y * cos_z)
+
+
+def check_interval(dt_s: float) -> float:
+    """Validate a sampling interval.
+
+    :param dt_s: interval ``T = t_k - t_{k-1}`` in seconds.
+    :returns: ``dt_s`` as a float.
+    :raises ValueError: when the interval is not finite and positive.
+    """
+    dt = float(dt_s)
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ValueError(f"sampling interval dt_s must be finite and > 0, got {dt_s!r}")
+    return dt
+
+
+def transition_matrix(dt_s: float) -> FloatArray:
+    """Nearly-constant-velocity transition ``F(T) = I_2 (x) [[1, T], [0, 1]]`` (eq. 3).
+
+    :param dt_s: sampling interval ``T`` in seconds.
+    :returns: the 4x4 matrix ``F``.
+    """
+    dt = check_interval(dt_s)
+    block = np.array([[1.0, dt], [0.0, 1.0]])
+    return np.kron(np.eye(2), block)
+
+
+def process_noise_cov(dt_s: float, q: float) -> FloatArray:
+    """Process noise covariance ``Q = I_2 (x) q [[T^3/3, T^2/2], [T^2/2, T]]`` (Section 3).
+
+    :param dt_s: sampling interval ``T`` in seconds.
+    :param q: process noise intensity in m^2/s^3 (>= 0).
+    :returns: the 4x4 matrix ``Q``.
+    """
+    dt = check_interval(dt_s)
+    if not math.isfinite(q) or q < 0.0:
+        raise ValueError(f"process noise q must be finite and >= 0, got {q!r}")
+    block = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
+    return np.kron(np.eye(2), block)
+
+
+def process_noise_factor(dt_s: float, q: float) -> tuple[float, float, float]:
+    """Cholesky factor of one axis of ``Q``: ``[[a, 0], [b, c]]`` with ``L L^T = Q_axis``.
+
+    The per-axis structure lets the filters draw ``v = L n`` with three multiplications
+    instead of a 4x4 product.
+
+    :param dt_s: sampling interval ``T`` in seconds.
+    :param q: process noise intensity in m^2/s^3 (> 0).
+    :returns: ``(a, b, c)``.
+    """
+    dt = check_interval(dt_s)
+    if not math.isfinite(q) or q <= 0.0:
+        raise ValueError(f"process noise q must be finite and > 0, got {q!r}")
+    a = math.sqrt(q * dt**3 / 3.0)
+    b = (q * dt**2 / 2.0) / a
+    c = math.sqrt(q * dt - b * b)
+    return a, b, c
+
+
+def ownship_term(
+    ownship_prev: npt.ArrayLike, ownship_now: npt.ArrayLike, dt_s: float
+) -> FloatArray:
+    """Ownship term ``U_{k,k-1} = x^o_k - F x^o_{k-1}`` of eq. (2)-(3).
+
+    :param ownship_prev: ownship states ``(..., 4)`` at ``t_{k-1}``.
+    :param ownship_now: ownship states ``(..., 4)`` at ``t_k``.
+    :param dt_s: ``t_k - t_{k-1}`` in seconds.
+    :returns: ``U`` with the broadcast shape ``(..., 4)``.
+    """
+    prev = np.asarray(ownship_prev, dtype=np.float64)
+    now = np.asarray(ownship_now, dtype=np.float64)
+    return now - prev @ transition_matrix(dt_s).T
+
+
+def propagate_cv(state: npt.ArrayLike, dt_s: float) -> FloatArray:
+    """Noise-free constant-velocity propagation ``F(T) x``.
+
+    :param state: states ``(..., 4)``.
+    :param dt_s: interval in seconds.
+    :returns: ``F x`` with the same shape.
+    """
+    return np.asarray(state, dtype=np.float64) @ transition_matrix(dt_s).T
+
+
+@dataclass(frozen=True)
+class BearingNoise:
+    """Measurement noise of the bearings: Gaussian or Student-t.
+
+    :param sigma_rad: standard deviation (Gaussian) or scale (Student-t), radians, > 0.
+    :param nu: Student-t degrees of freedom, > 0; ``math.inf`` means Gaussian.
+    """
+
+    sigma_rad: float
+    nu: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.sigma_rad) or self.sigma_rad <= 0.0:
+            raise ValueError(f"noise sigma_rad must be finite and > 0, got {self.sigma_rad!r}")
+        if math.isnan(self.nu) or self.nu <= 0.0:
+            raise ValueError(f"noise nu must be > 0 (inf for Gaussian), got {self.nu!r}")
+
+    @property
+    def gaussian(self) -> bool:
+        """Whether the noise is Gaussian (``nu`` infinite)."""
+        return math.isinf(self.nu)
+
+    def sample(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> FloatArray:
+        """Draw noise samples ``w`` (radians).
+
+        :param rng: the generator to draw from.
+        :param size: output shape.
+        :returns: samples of ``sigma * N(0, 1)`` or ``sigma * t_nu``.
+        """
+        if self.gaussian:
+            return self.sigma_rad * rng.standard_normal(size)
+        return self.sigma_rad * rng.standard_t(self.nu, size)
+
+    def fisher_information(self) -> float:
+        """Fisher information of one bearing about its mean, rad^-2.
+
+        Gaussian: ``1 / sigma^2``; Student-t: ``(nu + 1) / ((nu + 3) sigma^2)``.
+        """
+        if self.gaussian:
+            return 1.0 / self.sigma_rad**2
+        return (self.nu + 1.0) / ((self.nu + 3.0) * self.sigma_rad**2)
+
+
+def measure_bearings(
+    relative_state: npt.ArrayLike, noise: BearingNoise, rng: np.random.Generator
+) -> FloatArray:
+    """Noisy bearings ``z = wrap(h(x) + w)`` of eq. (4)-(5).
+
+    :param relative_state: true relative states ``(..., 4)``.
+    :param noise: the noise model.
+    :param rng: generator for the noise.
+    :returns: bearings ``(...)`` in radians.
+    """
+    true_bearing = bearing_of(relative_state)
+    return wrap_angle(true_bearing + noise.sample(rng, true_bearing.shape))

@@ -1,0 +1,308 @@
+"""Start and stop ROS 2 node processes cleanly (tests, demos, integration runs).
+
+Nothing here imports rclpy: the parent only builds environments and manages processes.
+
+Two things make child processes of this venv special (see ``tools/ROS_NOTES.md``):
+
+* The ROS 2 PyPI wheels install ``ros_wheels_bootstrapper.pth``.  At interpreter start it
+  computes an ``LD_LIBRARY_PATH`` holding ``sys.prefix/lib`` and every
+  ``site-packages/ros_*.libs`` dir, sets ``_ROS_WHEELS_BOOTSTRAP_COMPLETE=1`` and re-execs
+  the interpreter once (``os.execve``, same PID).  A child inherits both variables.  That is
+  harmless for a child of the same venv, but a child of *another* interpreter or venv then
+  skips its own bootstrap and loads the wrong (or no) ROS libraries.  :func:`ros_env` drops
+  the guard and the bootstrapper-added ``LD_LIBRARY_PATH`` entries, so every child
+  bootstraps itself from its own ``sys.prefix``.
+* Fast DDS can hang in shutdown.  :meth:`NodeProcess.stop` waits, then sends SIGINT, then
+  SIGKILL, always to the child's own process group.
+
+Every environment built here has ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (DDS traffic
+stays on loopback; Kilted ignores ``ROS_LOCALHOST_ONLY``) and an explicit domain id.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from types import TracebackType
+
+BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
+DEFAULT_RMW = "rmw_fastrtps_cpp"
+#: Variables that must not leak from the parent's shell into an isolated ROS child.
+_DROPPED = (
+    BOOTSTRAP_GUARD,
+    "ROS_LOCALHOST_ONLY",  # ignored by Kilted (only warns); DISCOVERY_RANGE is the knob
+    "ROS_STATIC_PEERS",  # would add non-loopback peers
+    "FASTRTPS_DEFAULT_PROFILES_FILE",
+    "FASTDDS_DEFAULT_PROFILES_FILE",
+    "ROS_DISCOVERY_SERVER",
+    "ROS_SECURITY_ENABLE",
+    "ROS_SECURITY_KEYSTORE",
+)
+_ROS_LIBS_RE = re.compile(r"^(?P<prefix>.+)/lib/python3\.\d+t?/site-packages/ros_[^/]+\.libs/?$")
+
+
+def strip_bootstrap_ld_path(ld_path: str) -> str:
+    """Remove the entries that a ros_wheels_bootstrapper added to *ld_path*.
+
+    Those are ``<prefix>/lib/python3.X/site-packages/ros_*.libs`` and, for each such
+    prefix, ``<prefix>/lib``.  Other entries keep their order.
+    """
+    parts = [p for p in ld_path.split(os.pathsep) if p]
+    prefixes = set()
+    for part in parts:
+        m = _ROS_LIBS_RE.match(part)
+        if m:
+            prefixes.add(m.group("prefix").rstrip("/"))
+    prefix_libs = {f"{p}/lib" for p in prefixes}
+    kept = [p for p in parts if not _ROS_LIBS_RE.match(p) and p.rstrip("/") not in prefix_libs]
+    return os.pathsep.join(kept)
+
+
+def pick_domain_id(avoid: Iterable[int] = ()) -> int:
+    """Return a ROS domain id for an isolated test run.
+
+    ``PPF_TMA_TEST_DOMAIN_ID`` wins when set.  Otherwise the id is derived from the PID
+    (1..100, so parallel runs rarely collide) and skips the ids in *avoid* and the shell's
+    ``ROS_DOMAIN_ID`` (e.g. a demo running next to the tests).
+    """
+    forced = os.environ.get("PPF_TMA_TEST_DOMAIN_ID", "").strip()
+    if forced:
+        return int(forced)
+    taken = set(avoid)
+    shell = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if shell.isdigit():
+        taken.add(int(shell))
+    start = os.getpid() % 100
+    for k in range(100):
+        candidate = 1 + (start + k) % 100
+        if candidate not in taken:
+            return candidate
+    raise RuntimeError("no free ROS domain id in 1..100")
+
+
+def ros_env(
+    domain_id: int,
+    *,
+    base: Mapping[str, str] | None = None,
+    prefix: str | os.PathLike[str] | None = None,
+    log_dir: str | os.PathLike[str] | None = None,
+    rmw: str = DEFAULT_RMW,
+    extra: Mapping[str, str] | None = None,
+) -> dict[str, str]:
+    """Build the environment of a ROS child process on loopback-only DDS.
+
+    *base* defaults to ``os.environ``; *prefix* (the venv whose ``ament_index`` the child
+    should see first) defaults to ``sys.prefix``.  *log_dir* sets ``ROS_LOG_DIR`` (rcl
+    needs ``HOME`` or ``ROS_LOG_DIR`` to start).  *extra* is applied last, but cannot
+    widen the discovery range.
+    """
+    env = dict(os.environ if base is None else base)
+    for name in _DROPPED:
+        env.pop(name, None)
+    ld = strip_bootstrap_ld_path(env.get("LD_LIBRARY_PATH", ""))
+    if ld:
+        env["LD_LIBRARY_PATH"] = ld
+    else:
+        env.pop("LD_LIBRARY_PATH", None)
+    pfx = str(Path(prefix if prefix is not None else sys.prefix))
+    ament = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p and p != pfx]
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join([pfx, *ament])
+    env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["RMW_IMPLEMENTATION"] = rmw
+    env["PYTHONUNBUFFERED"] = "1"
+    if log_dir is not None:
+        Path(log_dir).mkdir(parents=True, exist_ok=True)
+        env["ROS_LOG_DIR"] = str(log_dir)
+    if extra:
+        env.update(extra)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop(BOOTSTRAP_GUARD, None)
+    return env
+
+
+def python_cmd(*args: str, python: str | None = None) -> list[str]:
+    """Command line running this venv's interpreter (or *python*) with *args*."""
+    return [python or sys.executable, *args]
+
+
+def venv_exe(name: str, prefix: str | os.PathLike[str] | None = None) -> str:
+    """Path of a console script: ``<prefix>/lib/ppf_tma/<name>`` if present, else bin/."""
+    pfx = Path(prefix if prefix is not None else sys.prefix)
+    ros_run = pfx / "lib" / "ppf_tma" / name
+    return str(ros_run if ros_run.exists() else pfx / "bin" / name)
+
+
+class NodeProcess:
+    """A child process whose combined stdout/stderr is collected line by line.
+
+    Use as a context manager, or call :meth:`stop` yourself.  Output is read by a
+    daemon thread, so a chatty child never blocks on a full pipe.
+    """
+
+    def __init__(
+        self,
+        cmd: Sequence[str],
+        env: Mapping[str, str],
+        *,
+        name: str | None = None,
+        cwd: str | os.PathLike[str] | None = None,
+        echo: bool = False,
+    ) -> None:
+        self.cmd = list(cmd)
+        self.name = name or Path(self.cmd[0]).name
+        self._echo = echo
+        self._lines: list[str] = []
+        self._cond = threading.Condition()
+        self.proc = subprocess.Popen(
+            self.cmd,
+            env=dict(env),
+            cwd=cwd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,  # own process group: signals reach only this node
+        )
+        self._reader = threading.Thread(target=self._read, name=f"{self.name}-out", daemon=True)
+        self._reader.start()
+
+    @property
+    def pid(self) -> int:
+        """PID of the child (the bootstrapper's re-exec keeps it)."""
+        return self.proc.pid
+
+    @property
+    def returncode(self) -> int | None:
+        """Exit status, or None while running (negative: killed by that signal)."""
+        return self.proc.poll()
+
+    def _read(self) -> None:
+        stream = self.proc.stdout
+        if stream is None:
+            return
+        for line in stream:
+            line = line.rstrip("\n")
+            if self._echo:
+                print(f"[{self.name}] {line}", file=sys.stderr)
+            with self._cond:
+                self._lines.append(line)
+                self._cond.notify_all()
+        with self._cond:
+            self._cond.notify_all()
+
+    def lines(self) -> list[str]:
+        """A copy of every output line so far."""
+        with self._cond:
+            return list(self._lines)
+
+    def output(self) -> str:
+        """All output so far, as one string."""
+        return "\n".join(self.lines())
+
+    def wait_for(self, match: str | Callable[[str], bool], timeout: float) -> str | None:
+        """Wait until an output line matches (regex search or predicate); return it.
+
+        Returns None on timeout or when the child exits without printing a match.
+        """
+        pred: Callable[[str], bool]
+        if isinstance(match, str):
+            rx = re.compile(match)
+
+            def pred(line: str) -> bool:
+                return rx.search(line) is not None
+
+        else:
+            pred = match
+        deadline = time.monotonic() + timeout
+        seen = 0
+        with self._cond:
+            while True:
+                for line in self._lines[seen:]:
+                    if pred(line):
+                        return line
+                seen = len(self._lines)
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                if self.proc.poll() is not None and not self._reader.is_alive():
+                    return None
+                self._cond.wait(min(left, 0.2))
+
+    def wait(self, timeout: float) -> int | None:
+        """Wait up to *timeout* s for the child to exit; its status, or None."""
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def _signal(self, sig: signal.Signals) -> None:
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            self.proc.send_signal(sig)
+
+    def stop(
+        self, wait: float = 0.0, sigint_timeout: float = 5.0, kill_timeout: float = 5.0
+    ) -> int:
+        """Stop the child: wait *wait* s, then SIGINT, then SIGKILL; return its status.
+
+        Signals go to the child's process group.  Never raises on an already dead child.
+        """
+        rc = self.wait(wait) if wait > 0 else self.proc.poll()
+        if rc is None:
+            self._signal(signal.SIGINT)
+            rc = self.wait(sigint_timeout)
+        if rc is None:
+            self._signal(signal.SIGKILL)
+            rc = self.wait(kill_timeout)
+        if rc is None:  # pragma: no cover - a process that survives SIGKILL (D state)
+            raise RuntimeError(f"{self.name} (pid {self.pid}) survived SIGKILL")
+        self._reader.join(timeout=2.0)
+        return rc
+
+    def __enter__(self) -> NodeProcess:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()
+
+
+def start_node(
+    cmd: Sequence[str],
+    env: Mapping[str, str],
+    *,
+    name: str | None = None,
+    cwd: str | os.PathLike[str] | None = None,
+    echo: bool = False,
+) -> NodeProcess:
+    """Start *cmd* (e.g. ``python_cmd("-m", "ppf_tma.ros.sim_node")``) with *env*."""
+    return NodeProcess(cmd, env, name=name, cwd=cwd, echo=echo)
+
+
+def stop_all(nodes: Iterable[NodeProcess], wait: float = 0.0) -> dict[str, int]:
+    """Stop several nodes (SIGINT to all first, then SIGKILL stragglers); name -> status."""
+    nodes = list(nodes)
+    if wait > 0:
+        deadline = time.monotonic() + wait
+        for n in nodes:
+            n.wait(max(0.0, deadline - time.monotonic()))
+    for n in nodes:
+        if n.returncode is None:
+            n._signal(signal.SIGINT)
+    return {n.name: n.stop(sigint_timeout=5.0) for n in nodes}

@@ -1,0 +1,37 @@
+"""ament_python package ppf_tma: a normal setuptools package that also installs ament-style.
+
+``setup.cfg`` puts the node executables in ``lib/ppf_tma`` (where ``ros2 run`` looks); the
+``resource/ppf_tma`` marker and ``package.xml`` go into the ament index and ``share/ppf_tma``.
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "ppf_tma"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
+    package_data={f"{PACKAGE}.core": ["presets.toml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/msg_defs/msg", glob("msg_defs/msg/*.msg")),
+    ],
+    install_requires=["setuptools", "numpy", "scipy", "matplotlib"],
+    zip_safe=True,
+    maintainer="ppf_tma developers",
+    maintainer_email="dev@ppf-tma.invalid",
+    description="Robust bearings-only TMA with the possibility particle filter",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "ppf-tma = ppf_tma.cli:main",
+            "tracker = ppf_tma.ros.tracker_node:main",
+            "sim = ppf_tma.ros.sim_node:main",
+        ],
+    },
+)
