@@ -83,7 +83,7 @@ def transition_matrix(dt_s: float) -> FloatArray:
     """
     dt = check_interval(dt_s)
     block = np.array([[1.0, dt], [0.0, 1.0]])
-    return np.kron(np.eye(2), block)
+    return np.asarray(np.kron(np.eye(2), block), dtype=np.float64)
 
 
 def process_noise_cov(dt_s: float, q: float) -> FloatArray:
@@ -97,7 +97,7 @@ def process_noise_cov(dt_s: float, q: float) -> FloatArray:
     if not math.isfinite(q) or q < 0.0:
         raise ValueError(f"process noise q must be finite and >= 0, got {q!r}")
     block = q * np.array([[dt**3 / 3.0, dt**2 / 2.0], [dt**2 / 2.0, dt]])
-    return np.kron(np.eye(2), block)
+    return np.asarray(np.kron(np.eye(2), block), dtype=np.float64)
 
 
 def process_noise_factor(dt_s: float, q: float) -> tuple[float, float, float]:
@@ -119,6 +119,23 @@ def process_noise_factor(dt_s: float, q: float) -> tuple[float, float, float]:
     return a, b, c
 
 
+def propagate_cv(state: npt.ArrayLike, dt_s: float) -> FloatArray:
+    """Noise-free constant-velocity propagation ``F(T) x``, element by element.
+
+    Written out instead of a matrix product so that each row's result is bit-identical
+    whatever the number of rows (BLAS kernels change their summation with the shape).
+
+    :param state: states ``(..., 4)``.
+    :param dt_s: interval in seconds.
+    :returns: ``F x`` with the same shape.
+    """
+    dt = check_interval(dt_s)
+    out = np.array(state, dtype=np.float64)
+    out[..., 0] += dt * out[..., 1]
+    out[..., 2] += dt * out[..., 3]
+    return out
+
+
 def ownship_term(
     ownship_prev: npt.ArrayLike, ownship_now: npt.ArrayLike, dt_s: float
 ) -> FloatArray:
@@ -129,19 +146,7 @@ def ownship_term(
     :param dt_s: ``t_k - t_{k-1}`` in seconds.
     :returns: ``U`` with the broadcast shape ``(..., 4)``.
     """
-    prev = np.asarray(ownship_prev, dtype=np.float64)
-    now = np.asarray(ownship_now, dtype=np.float64)
-    return now - prev @ transition_matrix(dt_s).T
-
-
-def propagate_cv(state: npt.ArrayLike, dt_s: float) -> FloatArray:
-    """Noise-free constant-velocity propagation ``F(T) x``.
-
-    :param state: states ``(..., 4)``.
-    :param dt_s: interval in seconds.
-    :returns: ``F x`` with the same shape.
-    """
-    return np.asarray(state, dtype=np.float64) @ transition_matrix(dt_s).T
+    return np.asarray(ownship_now, dtype=np.float64) - propagate_cv(ownship_prev, dt_s)
 
 
 @dataclass(frozen=True)

@@ -127,10 +127,13 @@ def log_possibility_integral(cov: npt.ArrayLike) -> float:
     :returns: the log integral.
     """
     p = np.asarray(cov, dtype=np.float64)
-    sign, logdet = np.linalg.slogdet(p)
-    if sign <= 0:
-        raise ValueError("covariance must be positive definite")
-    return 0.5 * p.shape[0] * math.log(2.0 * math.pi) + 0.5 * float(logdet)
+    if p.ndim != 2 or p.shape[0] != p.shape[1]:
+        raise ValueError(f"covariance must be a square matrix, got shape {p.shape}")
+    try:
+        chol = np.linalg.cholesky(p)
+    except np.linalg.LinAlgError:
+        raise ValueError("covariance must be positive definite") from None
+    return 0.5 * p.shape[0] * math.log(2.0 * math.pi) + float(np.sum(np.log(np.diag(chol))))
 
 
 @dataclass(frozen=True)

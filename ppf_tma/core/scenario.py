@@ -180,7 +180,7 @@ class Scenario:
     @property
     def scan_times(self) -> FloatArray:
         """Bearing times ``(K,)``: ``0, T, 2T, ...``."""
-        return np.arange(self.scans) * self.scan_interval_s
+        return np.arange(self.scans, dtype=np.float64) * self.scan_interval_s
 
     @property
     def bearing_sigma_rad(self) -> float:

@@ -21,8 +21,8 @@ from ppf_tma.core.models import (
     STATE_DIM,
     bearing_residual,
     check_interval,
+    ownship_term,
     process_noise_factor,
-    transition_matrix,
 )
 from ppf_tma.core.resampling import IntArray
 
@@ -37,12 +37,15 @@ class Estimate:
     :param time_s: time of the bearing.
     :param scans: bearings used so far.
     :param covariance: ``(R, 4, 4)`` covariance of the particle cloud, when requested.
+    :param map_state: ``(R, 4)`` the particle of largest weight (the MAP estimate of Alg. 1
+        line 10), whatever ``state`` holds.
     """
 
     state: FloatArray
     time_s: float
     scans: int
     covariance: FloatArray | None = None
+    map_state: FloatArray | None = None
 
 
 def prior_moments(
@@ -77,6 +80,18 @@ def prior_moments(
     return mean, cov
 
 
+def weighted_mean(probabilities: FloatArray, cloud: FloatArray) -> FloatArray:
+    """Mean of a weighted component-major cloud, ``(R, 4)``.
+
+    A plain product and a sum along the particle axis: each run's result is bit-identical
+    whatever the batch it is computed in (``einsum`` may reorder sums with the batch size).
+
+    :param probabilities: ``(R, N)`` summing to 1 per run.
+    :param cloud: ``(R, 4, N)``.
+    """
+    return np.asarray((probabilities[:, None, :] * cloud).sum(axis=-1))
+
+
 def weighted_moments(
     probabilities: FloatArray, cloud: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -86,9 +101,10 @@ def weighted_moments(
     :param cloud: ``(R, 4, N)``.
     :returns: mean ``(R, 4)`` and covariance ``(R, 4, 4)``.
     """
-    mean = np.einsum("rn,rin->ri", probabilities, cloud)
+    mean = weighted_mean(probabilities, cloud)
     dev = cloud - mean[:, :, None]
-    cov = np.einsum("rn,rin,rjn->rij", probabilities, dev, dev)
+    weighted = probabilities[:, None, :] * dev
+    cov = np.stack([(weighted * dev[:, j : j + 1]).sum(axis=-1) for j in range(STATE_DIM)], 2)
     return mean, cov
 
 
@@ -201,8 +217,8 @@ class ParticleFilterBase:
         mean, cov = prior_moments(z, own[:, [1, 3]], self.config.prior)
         chol = np.linalg.cholesky(cov)
         white = self._draw_prior(cov)
-        self.cloud = mean[:, :, None] + np.einsum("rij,rjn->rin", chol, white)
-        self._init_weights(np.einsum("rin,rin->rn", white, white))
+        self.cloud = mean[:, :, None] + np.matmul(chol, white)
+        self._init_weights((white * white).sum(axis=1))
         self.ownship, self.time_s, self.scans = own, float(time_s), 1
         return self._finish(with_covariance)
 
@@ -231,7 +247,7 @@ class ParticleFilterBase:
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s!r}")
         dt = check_interval(float(time_s) - self.time_s)
-        self._predict(dt, own - self.ownship @ transition_matrix(dt).T)
+        self._predict(dt, ownship_term(self.ownship, own, dt))
         residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None])
         residual *= 1.0 / sigma
         residual *= residual
@@ -278,7 +294,18 @@ class ParticleFilterBase:
         self._probabilities = self.probabilities()
         state = self._point_estimate(self._probabilities)
         cov = weighted_moments(self._probabilities, self.cloud)[1] if with_covariance else None
-        return Estimate(state=state, time_s=self.time_s, scans=self.scans, covariance=cov)
+        return Estimate(
+            state=state,
+            time_s=self.time_s,
+            scans=self.scans,
+            covariance=cov,
+            map_state=self.map_particle(),
+        )
+
+    def map_particle(self) -> FloatArray:
+        """The particle of largest weight in each run, ``(R, 4)``."""
+        best = np.argmax(self.log_w, axis=1)
+        return np.array(self.cloud[np.arange(self.runs), :, best])
 
     # -- to be defined by the filters -------------------------------------------------------
 

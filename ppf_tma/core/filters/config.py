@@ -76,6 +76,8 @@ class PPFOptions:
 PPF_VARIANTS: dict[str, PPFOptions] = {
     "default": PPFOptions(),
     "map": PPFOptions(estimate="map"),
+    "transition": PPFOptions(transition_weighting=True),
+    "max_entropy_init": PPFOptions(init_sampling="max_entropy"),
     "alg1": PPFOptions(
         transition_weighting=True,
         init_sampling="max_entropy",
@@ -83,7 +85,8 @@ PPF_VARIANTS: dict[str, PPFOptions] = {
         estimate="map",
     ),
 }
-"""Named PPF variants: ``alg1`` is the literal Algorithm 1."""
+"""Named PPF variants: ``default`` is the measured choice, ``alg1`` the literal Algorithm 1,
+the others change one option of ``default``."""
 
 
 def ppf_variant(name: str) -> PPFOptions:

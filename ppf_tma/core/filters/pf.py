@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.base import FloatArray, ParticleFilterBase, gather_cloud
+from ppf_tma.core.filters.base import (
+    FloatArray,
+    ParticleFilterBase,
+    gather_cloud,
+    weighted_mean,
+)
 from ppf_tma.core.resampling import systematic
 
 
@@ -36,7 +41,7 @@ class ParticleFilter(ParticleFilterBase):
 
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
         """Weighted mean of the particles."""
-        return np.einsum("rn,rin->ri", probabilities, self.cloud)
+        return weighted_mean(probabilities, self.cloud)
 
     def _resample(self) -> None:
         """Systematic resampling; the weights become uniform."""

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.base import FloatArray, ParticleFilterBase, gather_cloud
+from ppf_tma.core.filters.base import (
+    FloatArray,
+    ParticleFilterBase,
+    gather_cloud,
+    weighted_mean,
+)
 from ppf_tma.core.models import process_noise_cov
 from ppf_tma.core.possibility import MaxEntropyGaussian, water_pour
 from ppf_tma.core.resampling import systematic
@@ -49,7 +54,7 @@ class PossibilityParticleFilter(ParticleFilterBase):
         white = super()._predict(dt, ownship_term)
         if self.config.ppf.transition_weighting:
             # Alg. 1 line 6: w_k- = phi(x_k- | x_{k-1}) w_{k-1}, phi = exp(-|white|^2 / 2).
-            self.log_w -= 0.5 * np.einsum("rin,rin->rn", white, white)
+            self.log_w -= 0.5 * (white * white).sum(axis=1)
         return white
 
     def _update(self, log_likelihood: FloatArray) -> None:
@@ -64,9 +69,8 @@ class PossibilityParticleFilter(ParticleFilterBase):
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
         """MAP particle (Alg. 1 lines 9-10) or the mean under ``P*({w})``."""
         if self.config.ppf.estimate == "map":
-            best = np.argmax(self.log_w, axis=1)
-            return self.cloud[np.arange(self.runs), :, best]
-        return np.einsum("rn,rin->ri", probabilities, self.cloud)
+            return self.map_particle()
+        return weighted_mean(probabilities, self.cloud)
 
     def _resample(self) -> None:
         """Alg. 1 lines 12-18: ``a_j ~ P*({w})``, keep the ancestors' weights, renormalise."""

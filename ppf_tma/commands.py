@@ -1,0 +1,314 @@
+"""Core subcommands of ``ppf-tma``: scenario, run, montecarlo, paper, bench (no ROS needed)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _float_or_inf(text: str) -> float:
+    value = text.strip().lower()
+    if value in ("inf", "infinity", "∞"):
+        return math.inf
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if math.isnan(number) or number <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 or 'inf', got {text!r}")
+    return number
+
+
+def _positive_int(text: str) -> int:
+    try:
+        number = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if number < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return number
+
+
+def _list_of(kind: Any) -> Any:
+    def parse(text: str) -> list[Any]:
+        items = [item for item in text.split(",") if item.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError("empty list")
+        return [kind(item.strip()) for item in items]
+
+    return parse
+
+
+def _filter_name(text: str) -> str:
+    if text not in ("ppf", "pf"):
+        raise argparse.ArgumentTypeError(f"filter must be 'ppf' or 'pf', got {text!r}")
+    return text
+
+
+def _add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
+    parser.add_argument(
+        "--presets-file",
+        type=Path,
+        default=None,
+        help="TOML file of presets (default: the package's)",
+    )
+
+
+def _add_study_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seed", type=int, default=1, help="study seed (default: 1)")
+    parser.add_argument(
+        "--workers", type=_positive_int, default=None, help="worker processes (default: all cores)"
+    )
+    parser.add_argument(
+        "--chunk-runs",
+        type=_positive_int,
+        default=None,
+        help="runs batched per chunk (default: by a 256 MB budget)",
+    )
+    parser.add_argument(
+        "--ppf-variant",
+        default="default",
+        help="PPF variant: default, map, transition, max_entropy_init, alg1 "
+        "(alg1 = literal Algorithm 1)",
+    )
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the core subcommands.
+
+    :param sub: the ``ppf-tma`` subparsers.
+    """
+    p = sub.add_parser("scenario", help="print a scenario preset; plot its top-down view")
+    _add_scenario_options(p)
+    p.add_argument("--plot", type=Path, help="write the top-down view (paper Fig. 2a) as PNG")
+    p.set_defaults(handler=cmd_scenario)
+
+    p = sub.add_parser("run", help="run a filter on simulated bearings")
+    _add_scenario_options(p)
+    _add_study_options(p)
+    p.add_argument("--filter", type=_filter_name, default="ppf")
+    p.add_argument("--particles", type=_positive_int, default=5000)
+    p.add_argument("--noise", choices=("gaussian", "student-t"), default="gaussian")
+    p.add_argument(
+        "--nu",
+        type=_float_or_inf,
+        default=3.0,
+        help="Student-t degrees of freedom (with --noise student-t)",
+    )
+    p.add_argument("--runs", type=_positive_int, default=1)
+    p.add_argument("--json", type=Path, help="write the per-scan results as JSON")
+    p.set_defaults(handler=cmd_run)
+
+    p = sub.add_parser("montecarlo", help="divergence and RMS study over filters, N and nu")
+    _add_scenario_options(p)
+    _add_study_options(p)
+    p.add_argument("--filters", type=_list_of(_filter_name), default=["ppf", "pf"])
+    p.add_argument("--particles", type=_list_of(_positive_int), default=[2000, 5000])
+    p.add_argument("--nu", type=_list_of(_float_or_inf), default=[3.0, 5.0, 8.0, math.inf])
+    p.add_argument("--runs", type=_positive_int, default=500)
+    p.add_argument("--json", type=Path, help="write the results as JSON")
+    p.add_argument("--plot", type=Path, help="plot the RMS error of every cell (PNG)")
+    p.set_defaults(handler=cmd_montecarlo)
+
+    p = sub.add_parser("paper", help="reproduce the paper's Table 1 and Fig. 2 with a report")
+    _add_scenario_options(p)
+    p.add_argument("--runs", type=_positive_int, default=500)
+    p.add_argument("--out", type=Path, default=Path("out/paper"))
+    p.add_argument("--seed", type=int, default=2019)
+    p.add_argument("--workers", type=_positive_int, default=None)
+    p.add_argument(
+        "--no-ablation",
+        action="store_true",
+        help="skip the study of the literal Algorithm 1 options",
+    )
+    p.set_defaults(handler=cmd_paper)
+
+    p = sub.add_parser("bench", help="ms per filter step against a plain-numpy bootstrap PF")
+    p.add_argument("--particles", type=_list_of(_positive_int), default=[2000, 5000, 20000])
+    p.add_argument("--repeats", type=_positive_int, default=5)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", type=Path)
+    p.set_defaults(handler=cmd_bench)
+
+
+def _load(args: argparse.Namespace) -> Any:
+    from ppf_tma.core.scenario import load_scenario
+
+    return load_scenario(args.preset, args.presets_file)
+
+
+def _write_json(path: Path, data: Any) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1) + "\n")
+    print(f"wrote {path}")
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    """``ppf-tma scenario``."""
+    from ppf_tma.core.crlb import scenario_bound
+
+    scenario = _load(args)
+    print(describe_scenario(scenario))
+    bound = scenario_bound(scenario)
+    print(
+        f"CRLB (RMS position, Gaussian sigma): first {bound[0]:.0f} m, "
+        f"max {bound.max():.0f} m, final {bound[-1]:.0f} m"
+    )
+    if args.plot:
+        from ppf_tma.plots import plot_scenario
+
+        print(f"wrote {plot_scenario(scenario, args.plot)}")
+    return 0
+
+
+def describe_scenario(scenario: Any) -> str:
+    """A human-readable description of a scenario."""
+    from ppf_tma.core.models import bearing_of
+
+    times = scenario.scan_times
+    own = scenario.ownship.state(times)
+    tgt = scenario.target.state(times)
+    rel = tgt - own
+    rng = np.hypot(rel[:, 0], rel[:, 2])
+    bearing = np.degrees(bearing_of(rel)) % 360
+    o = scenario.ownship
+    lines = [
+        f"scenario {scenario.name}: {scenario.description}",
+        f"  scans: {scenario.scans} every {scenario.scan_interval_s:g} s "
+        f"(t = 0 .. {times[-1]:g} s)",
+        f"  bearing noise sigma: {scenario.bearing_sigma_deg:g} deg; divergence: final error > "
+        f"{scenario.divergence_threshold_m:g} m; truth q: {scenario.truth_process_noise:g}",
+        f"  ownship: start ({o.east_m:g}, {o.north_m:g}) m, {o.speed_kn:g} kn, "
+        f"course {o.course_deg:g} deg; turns: "
+        + (
+            ", ".join(
+                f"{t.rate_deg_s:+g} deg/s from {t.start_s:g} to {t.end_s:g} s" for t in o.turns
+            )
+            or "none"
+        ),
+        f"  target: start ({scenario.target.east_m:g}, {scenario.target.north_m:g}) m, "
+        f"{scenario.target.speed_kn:g} kn, course {scenario.target.course_deg:g} deg",
+        f"  filters: q = {scenario.process_noise:g} m^2/s^3, prior range "
+        f"{scenario.prior.range_m:g} m (sigma {scenario.prior.range_sigma_m:g} m), velocity "
+        f"sigma {scenario.prior.velocity_sigma_mps:g} m/s",
+        f"  range: {rng[0]:.0f} m at start, {rng.min():.0f} m min, {rng[-1]:.0f} m at end; "
+        f"bearing {bearing[0]:.1f} deg -> {bearing[-1]:.1f} deg",
+    ]
+    return "\n".join(lines)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``ppf-tma run``: one run in detail, or a batch of runs summarised."""
+    from ppf_tma.core.crlb import scenario_bound
+    from ppf_tma.core.montecarlo import CellSpec, run_study
+
+    scenario = _load(args)
+    nu = args.nu if args.noise == "student-t" else math.inf
+    spec = CellSpec(args.filter, args.particles, nu, args.ppf_variant)
+    start = time.perf_counter()
+    (result,) = run_study(scenario, [spec], args.runs, args.seed, args.workers, args.chunk_runs)
+    elapsed = time.perf_counter() - start
+    bound = scenario_bound(scenario)
+    rms = result.rms_m
+    noise = "gaussian" if math.isinf(nu) else f"student-t nu={nu:g}"
+    print(f"{spec.label} N={spec.particles} noise={noise} runs={args.runs} seed={args.seed}")
+    print(f"{'t (s)':>7} {'RMS err (m)':>12} {'CRLB (m)':>9}")
+    for k in range(0, scenario.scans, 4 if scenario.scans > 20 else 1):
+        print(f"{scenario.scan_times[k]:7.0f} {rms[k]:12.1f} {bound[k]:9.1f}")
+    if (scenario.scans - 1) % 4:
+        print(f"{scenario.scan_times[-1]:7.0f} {rms[-1]:12.1f} {bound[-1]:9.1f}")
+    summary = result.summary()
+    print(
+        f"final RMS error {summary['final_rms_m']:.1f} m (CRLB {bound[-1]:.1f} m), "
+        f"MAP particle {summary['map_final_rms_m']:.1f} m; diverged "
+        f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
+        f"{elapsed:.1f} s"
+    )
+    if args.json:
+        _write_json(
+            args.json,
+            {
+                "cells": [summary],
+                "crlb_m": bound.tolist(),
+                "scenario": scenario.summary(),
+                "seed": args.seed,
+            },
+        )
+    return 0
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    """``ppf-tma montecarlo``."""
+    from ppf_tma.core.crlb import scenario_bound
+    from ppf_tma.core.montecarlo import CellSpec, Progress, run_study
+    from ppf_tma.report import divergence_table
+
+    scenario = _load(args)
+    specs = [
+        CellSpec(f, n, nu, args.ppf_variant)
+        for f in args.filters
+        for n in args.particles
+        for nu in args.nu
+    ]
+    progress = Progress(len(specs) * args.runs)
+    start = time.perf_counter()
+    results = run_study(
+        scenario, specs, args.runs, args.seed, args.workers, args.chunk_runs, progress.advance
+    )
+    elapsed = time.perf_counter() - start
+    print(divergence_table(results))
+    print(f"\n{len(specs)} cells x {args.runs} runs in {elapsed:.1f} s")
+    bound = scenario_bound(scenario)
+    if args.json:
+        _write_json(
+            args.json,
+            {
+                "cells": [r.summary() for r in results],
+                "crlb_m": bound.tolist(),
+                "scenario": scenario.summary(),
+                "seed": args.seed,
+                "seconds": elapsed,
+            },
+        )
+    if args.plot:
+        from ppf_tma.plots import plot_rms
+
+        curves = {
+            f"{r.spec.label} N={r.spec.particles} nu={r.spec.nu:g}": r.rms_m.tolist()
+            for r in results
+        }
+        print(f"wrote {plot_rms(scenario.scan_times, curves, bound.tolist(), args.plot)}")
+    return 0
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    """``ppf-tma paper``."""
+    from ppf_tma.report import reproduce_paper
+
+    scenario = _load(args)
+    report = reproduce_paper(
+        scenario, args.runs, args.seed, args.out, args.workers, ablation=not args.no_ablation
+    )
+    print(f"wrote {report}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``ppf-tma bench``."""
+    from ppf_tma.bench import bench_table, run_bench
+
+    rows = run_bench(args.particles, args.repeats, args.seed)
+    print(bench_table(rows))
+    if args.json:
+        _write_json(
+            args.json, {"rows": rows, "python": sys.version.split()[0], "numpy": np.__version__}
+        )
+    return 0
