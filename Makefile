@@ -42,7 +42,7 @@ $(STAMP): $(SETUP_INPUTS)
 msgs:
 	VIRTUAL_ENV=$(abspath $(VENV)) tools/build_msgs.sh
 
-test: setup
+test: lint
 	$(PY) -m pytest -q test
 
 lint: setup

@@ -230,7 +230,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"final RMS error {summary['final_rms_m']:.1f} m (CRLB {bound[-1]:.1f} m), "
         f"MAP particle {summary['map_final_rms_m']:.1f} m; diverged "
         f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
-        f"{elapsed:.1f} s"
+        f"{elapsed:.2f} s"
     )
     if args.json:
         _write_json(
