@@ -1,0 +1,234 @@
+"""The load generator of ``ppf-tma ros-bench``: feeds a tracker over DDS, times its answers.
+
+``python -m ppf_tma.ros.bench_probe latency --count 300 --rate 10`` publishes, per bearing,
+the ownship odometry at the bearing's stamp and then the bearing, and measures the wall time
+from publishing the bearing to receiving its ``track/estimate`` (same process, monotonic
+clock).  ``capacity --contacts C --duration D`` publishes one bearing per contact per wall
+second (evenly spread, odometry at 10 Hz) and reports how many estimates came back and how
+late.  Both print one ``RESULT {json}`` line.  Geometry: the paper preset, contact ``i``'s
+target rotated by ``i * 360 / C`` degrees (as :mod:`ppf_tma.core.simulation` does).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ppf_tma.core.models import bearing_of, wrap_angle
+from ppf_tma.core.simulation import BearingEvent, OdometryEvent, SimConfig, Simulation
+
+STAMP0 = 1.0e9
+
+
+class _Feeder:
+    """Publishes odometry and bearings for *contacts* and times the estimates."""
+
+    def __init__(self, contacts: int) -> None:
+        import rclpy
+        from nav_msgs.msg import Odometry
+        from ppf_tma_msgs.msg import Bearing, TrackEstimate
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        self.rclpy = rclpy
+        self.Odometry, self.Bearing = Odometry, Bearing
+        rclpy.init()
+        self.node = rclpy.create_node("ppf_tma_bench_probe")
+        qos = QoSProfile(depth=10_000, reliability=ReliabilityPolicy.RELIABLE)
+        self.odom_pub = self.node.create_publisher(Odometry, "ownship/odom", qos)
+        self.bearing_pub = self.node.create_publisher(Bearing, "bearing", qos)
+        self.node.create_subscription(TrackEstimate, "track/estimate", self._on_estimate, qos)
+        ids = tuple(f"c{i}" for i in range(contacts))
+        self.sim = Simulation(SimConfig(contacts=ids, contact_spread_deg=360.0 / contacts))
+        self.ids = ids
+        self.sent: dict[tuple[str, int], float] = {}
+        self.latencies: list[float] = []
+        self.received = 0
+
+    def _on_estimate(self, msg: Any) -> None:
+        now = time.monotonic()
+        key = (
+            str(msg.contact_id),
+            int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec),
+        )
+        sent = self.sent.pop(key, None)
+        if sent is not None:
+            self.latencies.append(now - sent)
+            self.received += 1
+
+    def wait_matched(self, timeout: float = 30.0) -> bool:
+        """Spin until the tracker's subscriptions and estimate publisher are matched."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if (
+                self.bearing_pub.get_subscription_count() > 0
+                and self.odom_pub.get_subscription_count() > 0
+                and self.node.count_publishers("track/estimate") > 0
+            ):
+                self.spin_for(0.5)
+                return True
+            self.spin_for(0.05)
+        return False
+
+    def spin_for(self, seconds: float) -> None:
+        """Serve callbacks for *seconds*."""
+        end = time.monotonic() + seconds
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            self.rclpy.spin_once(self.node, timeout_sec=min(left, 0.01))
+
+    def publish_odometry(self, scenario_t: float) -> float:
+        """Publish the ownship at scenario time *scenario_t*; return the stamp."""
+        from ppf_tma.ros import conversions as conv
+        from ppf_tma.ros.msgfill import build
+
+        own = self.sim.scenario.ownship.state(scenario_t)
+        stamp = STAMP0 + scenario_t
+        heading = float(wrap_angle(math.atan2(own[1], own[3])))
+        event = OdometryEvent(stamp, (own[0], own[1], own[2], own[3]), heading)
+        self.odom_pub.publish(build(self.Odometry, conv.sim_odometry_fields(event, "map", "b")))
+        return stamp
+
+    def publish_bearing(self, index: int, scenario_t: float) -> None:
+        """Publish contact *index*'s noise-free bearing at scenario time *scenario_t*."""
+        from ppf_tma.ros import conversions as conv
+        from ppf_tma.ros.msgfill import build
+
+        cid = self.ids[index]
+        rel = self.sim.targets[cid].state(scenario_t) - self.sim.scenario.ownship.state(scenario_t)
+        stamp = STAMP0 + scenario_t
+        event = BearingEvent(stamp, cid, float(bearing_of(rel)), 0.0, 0)
+        msg = build(self.Bearing, conv.bearing_fields(event, "b"))
+        ns = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        self.sent[(cid, ns)] = time.monotonic()
+        self.bearing_pub.publish(msg)
+
+    def close(self) -> None:
+        """Destroy the node and shut rclpy down."""
+        from ppf_tma.ros.shutdown import ignore_further_sigint
+
+        ignore_further_sigint()
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def _stats(latencies: Sequence[float]) -> dict[str, float | None]:
+    if not latencies:
+        return {"median_ms": None, "p99_ms": None, "max_ms": None}
+    arr = 1e3 * np.asarray(latencies)
+    return {
+        "median_ms": float(np.median(arr)),
+        "p99_ms": float(np.percentile(arr, 99)),
+        "max_ms": float(arr.max()),
+    }
+
+
+def latency(count: int, rate_hz: float, warmup: int) -> dict[str, Any]:
+    """Bearing-in to estimate-out latency of one contact at *rate_hz* bearings per second.
+
+    :param count: bearings timed (after *warmup* untimed ones).
+    :param rate_hz: bearings per wall second.
+    :param warmup: first bearings not timed (the filter's creation).
+    """
+    feeder = _Feeder(1)
+    try:
+        if not feeder.wait_matched():
+            return {"error": "tracker not discovered"}
+        for k in range(warmup + count):
+            t = 1.0 * k
+            feeder.publish_odometry(t)
+            feeder.publish_bearing(0, t)
+            if k == warmup - 1:
+                feeder.spin_for(1.0 / rate_hz)
+                feeder.latencies.clear()
+                feeder.received = 0
+                continue
+            feeder.spin_for(1.0 / rate_hz)
+        feeder.spin_for(2.0)
+        return {"sent": count, "received": feeder.received, **_stats(feeder.latencies)}
+    finally:
+        feeder.close()
+
+
+def capacity(contacts: int, duration_s: float, odom_hz: float = 10.0) -> dict[str, Any]:
+    """Feed *contacts* contacts at one bearing per contact per second for *duration_s*.
+
+    :param contacts: number of contacts.
+    :param duration_s: wall seconds of load (after a one-second warm-up round).
+    :param odom_hz: odometry rate.
+    """
+    feeder = _Feeder(contacts)
+    try:
+        if not feeder.wait_matched():
+            return {"error": "tracker not discovered"}
+        per_tick = contacts / odom_hz
+        t0 = time.monotonic()
+        sent = 0
+        next_contact = 0
+        tick = 0
+        warm_ticks = int(odom_hz)  # the first second creates the filters; not timed
+        total_ticks = warm_ticks + int(duration_s * odom_hz)
+        carry = 0.0
+        while tick < total_ticks:
+            due = t0 + tick / odom_hz
+            feeder.spin_for(max(0.0, due - time.monotonic()))
+            scenario_t = tick / odom_hz
+            feeder.publish_odometry(scenario_t)
+            carry += per_tick
+            n_now = int(carry)
+            carry -= n_now
+            for _ in range(n_now):
+                feeder.publish_bearing(next_contact, scenario_t)
+                next_contact = (next_contact + 1) % contacts
+                sent += tick >= warm_ticks
+            tick += 1
+            if tick == warm_ticks:
+                feeder.spin_for(1.0)
+                feeder.latencies.clear()
+                feeder.received = 0
+                t0 += 1.0
+        feeder.spin_for(5.0)
+        return {
+            "contacts": contacts,
+            "duration_s": duration_s,
+            "sent": sent,
+            "received": feeder.received,
+            **_stats(feeder.latencies),
+        }
+    finally:
+        feeder.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point (see the module doc).
+
+    :param argv: arguments (default ``sys.argv[1:]``).
+    """
+    parser = argparse.ArgumentParser(prog="ppf_tma.ros.bench_probe", description=__doc__)
+    sub = parser.add_subparsers(dest="mode", required=True)
+    lat = sub.add_parser("latency")
+    lat.add_argument("--count", type=int, default=300)
+    lat.add_argument("--rate", type=float, default=10.0)
+    lat.add_argument("--warmup", type=int, default=10)
+    cap = sub.add_parser("capacity")
+    cap.add_argument("--contacts", type=int, required=True)
+    cap.add_argument("--duration", type=float, default=10.0)
+    args = parser.parse_args(argv)
+    if args.mode == "latency":
+        result = latency(args.count, args.rate, args.warmup)
+    else:
+        result = capacity(args.contacts, args.duration)
+    print("RESULT " + json.dumps(result), flush=True)
+    return 0 if "error" not in result else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,212 @@
+"""Our stand-in for a launch file: start ``sim``, ``tracker``(s) and a probe, collect output.
+
+Each node is a separate process started the way a launch file would
+(``<exe> --ros-args --params-file FILE -p name:=value``) with a loopback-only DDS
+environment from :func:`ppf_tma.ros.procs.ros_env`; every process is stopped with the
+timeout -> SIGINT -> SIGKILL escalation of :meth:`NodeProcess.stop`.  No rclpy here.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ppf_tma.ros.probe import parse_line
+from ppf_tma.ros.procs import NodeProcess, python_cmd, start_node, stop_all, venv_exe
+
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]
+
+
+class LaunchError(RuntimeError):
+    """A node did not start, or the run did not finish in time."""
+
+
+def config_file(name: str) -> Path:
+    """A shipped params file: ``<prefix>/share/ppf_tma/config/NAME``, else the source tree's.
+
+    :param name: e.g. ``tracker.yaml``.
+    :raises FileNotFoundError: when neither exists.
+    """
+    for candidate in (
+        Path(sys.prefix) / "share" / "ppf_tma" / "config" / name,
+        PACKAGE_ROOT / "config" / name,
+    ):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"params file {name} not found in share/ppf_tma/config or config/")
+
+
+def param_arg(name: str, value: Any) -> str:
+    """``name:=value`` in the YAML syntax of ``--ros-args -p``.
+
+    :param name: parameter name.
+    :param value: bool, int, float, str or a list of str.
+    """
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif isinstance(value, float):
+        text = repr(value)
+    elif isinstance(value, list | tuple):
+        text = "[" + ",".join(str(v) for v in value) + "]"
+    else:
+        text = str(value)
+    return f"{name}:={text}"
+
+
+def node_command(
+    exe: str,
+    params_file: Path | None = None,
+    params: Mapping[str, Any] | None = None,
+    node_name: str | None = None,
+) -> list[str]:
+    """Command line of a node executable with its ROS arguments.
+
+    :param exe: ``tracker`` or ``sim`` (found by :func:`venv_exe`).
+    :param params_file: a ROS 2 params file.
+    :param params: ``-p`` overrides.
+    :param node_name: rename the node (``-r __node:=NAME``).
+    """
+    cmd = [venv_exe(exe), "--ros-args"]
+    if node_name:
+        cmd += ["-r", f"__node:={node_name}"]
+    if params_file is not None:
+        cmd += ["--params-file", str(params_file)]
+    for name, value in (params or {}).items():
+        cmd += ["-p", param_arg(name, value)]
+    return cmd
+
+
+@dataclass
+class RunRecords:
+    """What the probe heard, and how the nodes ended.
+
+    :param estimates: ``EST`` records.
+    :param truths: ``TRUTH`` records.
+    :param bearings: ``BRG`` records.
+    :param clock: the ``CLOCK`` summary (when counted).
+    :param outputs: each node's output, by name.
+    :param codes: each node's exit status, by name.
+    """
+
+    estimates: list[dict[str, Any]] = field(default_factory=list)
+    truths: list[dict[str, Any]] = field(default_factory=list)
+    bearings: list[dict[str, Any]] = field(default_factory=list)
+    clock: dict[str, Any] | None = None
+    outputs: dict[str, str] = field(default_factory=dict)
+    codes: dict[str, int] = field(default_factory=dict)
+
+    def add(self, kind: str, record: dict[str, Any]) -> None:
+        """File one probe record."""
+        if kind == "EST":
+            self.estimates.append(record)
+        elif kind == "TRUTH":
+            self.truths.append(record)
+        elif kind == "BRG":
+            self.bearings.append(record)
+        elif kind == "CLOCK":
+            self.clock = record
+
+
+def _wait_line(node: NodeProcess, pattern: str, timeout: float) -> None:
+    if node.wait_for(pattern, timeout) is None:
+        raise LaunchError(
+            f"{node.name} did not print /{pattern}/ within {timeout:g} s "
+            f"(status {node.returncode}):\n{node.output()[-3000:]}"
+        )
+
+
+def run_scenario(
+    env: Mapping[str, str],
+    sim_params: Mapping[str, Any],
+    trackers: Mapping[str, Mapping[str, Any]],
+    *,
+    clock: bool = False,
+    timeout_s: float = 120.0,
+    settle_s: float = 1.5,
+    on_record: Callable[[str, dict[str, Any]], None] | None = None,
+    echo: bool = False,
+    sim_params_file: Path | None = None,
+    tracker_params_file: Path | None = None,
+) -> RunRecords:
+    """Run trackers, a probe and the sim to the end of the scenario; return what was heard.
+
+    :param env: environment from ``ros_env`` (loopback DDS, a domain id).
+    :param sim_params: ``-p`` overrides of the sim.
+    :param trackers: node name -> ``-p`` overrides, one tracker process each.
+    :param clock: let the probe count ``/clock``.
+    :param timeout_s: longest wall time for the sim to finish.
+    :param settle_s: wall time to keep listening after the sim ends.
+    :param on_record: called with every probe record as it arrives.
+    :param echo: echo the nodes' output on stderr.
+    :param sim_params_file: params file of the sim (default: the shipped ``sim.yaml``).
+    :param tracker_params_file: params file of the trackers (default: ``tracker.yaml``).
+    :raises LaunchError: when a node fails to start or the sim does not finish in time.
+    """
+    records = RunRecords()
+    nodes: list[NodeProcess] = []
+    probe: NodeProcess | None = None
+    seen = 0
+    tracker_file = tracker_params_file or config_file("tracker.yaml")
+    sim_file = sim_params_file or config_file("sim.yaml")
+
+    def drain(probe: NodeProcess) -> None:
+        nonlocal seen
+        lines = probe.lines()
+        for line in lines[seen:]:
+            parsed = parse_line(line)
+            if parsed is not None:
+                records.add(*parsed)
+                if on_record is not None:
+                    on_record(*parsed)
+        seen = len(lines)
+
+    try:
+        for name, params in trackers.items():
+            cmd = node_command("tracker", tracker_file, params, node_name=name)
+            nodes.append(start_node(cmd, env, name=name, echo=echo))
+        probe_cmd = python_cmd("-m", "ppf_tma.ros.probe", *(["--clock"] if clock else []))
+        probe = start_node(probe_cmd, env, name="probe", echo=echo)
+        nodes.append(probe)
+        for node in nodes[:-1]:
+            _wait_line(node, r"tracking with", 30.0)
+        _wait_line(probe, r"^READY$", 30.0)
+        sim_all = {"wait_for_subscribers": len(trackers) + 1, **sim_params}
+        sim = start_node(node_command("sim", sim_file, sim_all), env, name="sim", echo=echo)
+        nodes.append(sim)
+        deadline = time.monotonic() + timeout_s
+        while sim.wait(0.2) is None:
+            drain(probe)
+            if time.monotonic() > deadline:
+                raise LaunchError(f"sim did not finish in {timeout_s:g} s:\n{sim.output()}")
+        end = time.monotonic() + settle_s
+        while time.monotonic() < end:
+            drain(probe)
+            time.sleep(0.1)
+    finally:
+        records.codes = stop_all(nodes)
+        records.outputs = {n.name: n.output() for n in nodes}
+        if probe is not None:
+            drain(probe)
+    return records
+
+
+def latest_by_contact(
+    estimates: Sequence[dict[str, Any]], filter_name: str | None = None
+) -> dict[str, dict[str, Any]]:
+    """The estimate with the latest stamp of each contact (optionally of one filter).
+
+    :param estimates: ``EST`` records.
+    :param filter_name: keep only this filter's.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for est in estimates:
+        if filter_name is not None and est["filter"] != filter_name:
+            continue
+        cid = est["contact_id"]
+        if cid not in out or est["time_s"] > out[cid]["time_s"]:
+            out[cid] = est
+    return out

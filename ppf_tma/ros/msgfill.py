@@ -1,0 +1,62 @@
+"""Fill an rclpy message from the nested dict of field values that the conversions build.
+
+``fill(Odometry(), odometry_fields(...))`` sets each field: a dict goes into the nested
+message, a list of dicts becomes a sequence of messages of the field's element type (looked
+up in the message's ``get_fields_and_field_types()``), anything else is assigned as is
+(rclpy checks types and ranges).  No message module is imported here at import time.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import re
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+M = TypeVar("M")
+
+_SEQUENCE_RE = re.compile(r"^sequence<(?P<pkg>[\w]+)/(?P<name>[\w]+)(?:, \d+)?>$")
+_ARRAY_RE = re.compile(r"^(?P<pkg>[\w]+)/(?P<name>[\w]+)\[\d+\]$")
+
+
+@functools.cache
+def _element_class(msg_type: type, field: str) -> type:
+    """The message class of the elements of a sequence (or array) field."""
+    kind = msg_type.get_fields_and_field_types()[field]  # type: ignore[attr-defined]
+    match = _SEQUENCE_RE.match(kind) or _ARRAY_RE.match(kind)
+    if match is None:
+        raise ValueError(f"{msg_type.__name__}.{field} ({kind}) is not a sequence of messages")
+    module = importlib.import_module(f"{match['pkg']}.msg")
+    cls: type = getattr(module, match["name"])
+    return cls
+
+
+def fill(msg: M, fields: Mapping[str, Any]) -> M:
+    """Set the fields of *msg* from *fields* (nested dicts and lists of dicts); return it.
+
+    :param msg: an rclpy message instance.
+    :param fields: field values, e.g. from :mod:`ppf_tma.ros.conversions`.
+    :raises AttributeError: for a field the message does not have.
+    """
+    for name, value in fields.items():
+        if not hasattr(msg, name):
+            raise AttributeError(f"{type(msg).__name__} has no field {name!r}")
+        if isinstance(value, Mapping):
+            fill(getattr(msg, name), value)
+        elif isinstance(value, list) and value and isinstance(value[0], Mapping):
+            msg_type: type = type(msg)
+            cls = _element_class(msg_type, name)
+            setattr(msg, name, [fill(cls(), item) for item in value])
+        else:
+            setattr(msg, name, value)
+    return msg
+
+
+def build(cls: type[M], fields: Mapping[str, Any]) -> M:
+    """A new message of class *cls* filled from *fields*.
+
+    :param cls: the rclpy message class.
+    :param fields: field values.
+    """
+    return fill(cls(), fields)

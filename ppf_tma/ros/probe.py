@@ -1,0 +1,138 @@
+"""A listening node for the demo and the tests: prints what it hears as JSON lines.
+
+``python -m ppf_tma.ros.probe [--clock]`` subscribes (reliable) ``track/estimate``,
+``target/truth``, ``bearing`` and, with ``--clock``, ``/clock``; it prints ``READY`` once
+subscribed, then one line per message::
+
+    EST {"time_s": ..., "contact_id": ..., "state": [...], ..., "recv_wall": ...}
+    TRUTH {"time_s": ..., "contact_id": ..., "state": [x, vx, y, vy]}
+    BRG {"time_s": ..., "contact_id": ..., "bearing": ..., "reference": ...}
+
+and, on SIGINT, ``CLOCK {"count": n, "first": t0, "last": t1, "monotonic": bool}`` and
+``DONE``.  The parent (demo, tests) reads the lines with :class:`ppf_tma.ros.procs.NodeProcess`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+PREFIXES = ("EST", "TRUTH", "BRG", "CLOCK")
+
+
+def parse_line(line: str) -> tuple[str, dict[str, Any]] | None:
+    """Split a probe output line into ``(kind, record)``; None for other lines.
+
+    :param line: one line of the probe's output.
+    """
+    kind, _, rest = line.partition(" ")
+    if kind not in PREFIXES or not rest.startswith("{"):
+        return None
+    try:
+        return kind, json.loads(rest)
+    except json.JSONDecodeError:
+        return None
+
+
+def _emit(kind: str, record: dict[str, Any]) -> None:
+    print(f"{kind} {json.dumps(record)}", flush=True)
+
+
+def run(with_clock: bool) -> int:
+    """Listen until SIGINT.
+
+    :param with_clock: also count ``/clock`` messages.
+    :returns: the exit status.
+    """
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from ppf_tma_msgs.msg import Bearing, TrackEstimate
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from ppf_tma.ros import conversions as conv
+    from ppf_tma.ros.shutdown import ignore_further_sigint
+
+    rclpy.init()
+    node = rclpy.create_node("ppf_tma_probe")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    clocks: list[float] = []
+    monotonic = True
+
+    def on_estimate(msg: Any) -> None:
+        record = conv.track_estimate_values(msg)
+        record["recv_wall"] = time.time()
+        _emit("EST", record)
+
+    def on_truth(msg: Any) -> None:
+        sample = conv.odometry_sample(msg)
+        _emit(
+            "TRUTH",
+            {"time_s": sample.time_s, "contact_id": msg.child_frame_id, "state": sample.ownship},
+        )
+
+    def on_bearing(msg: Any) -> None:
+        b = conv.bearing_input(msg)
+        _emit(
+            "BRG",
+            {
+                "time_s": b.time_s,
+                "contact_id": b.contact_id,
+                "bearing": b.bearing_rad,
+                "reference": b.reference,
+            },
+        )
+
+    def on_clock(msg: Any) -> None:
+        nonlocal monotonic
+        t = conv.stamp_to_seconds(msg.clock)
+        if clocks and t < clocks[-1]:
+            monotonic = False
+        clocks.append(t)
+
+    node.create_subscription(TrackEstimate, "track/estimate", on_estimate, qos)
+    node.create_subscription(Odometry, "target/truth", on_truth, qos)
+    node.create_subscription(Bearing, "bearing", on_bearing, qos)
+    if with_clock:
+        node.create_subscription(Clock, "/clock", on_clock, qos)
+    print("READY", flush=True)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        ignore_further_sigint()
+        if with_clock:
+            _emit(
+                "CLOCK",
+                {
+                    "count": len(clocks),
+                    "first": clocks[0] if clocks else None,
+                    "last": clocks[-1] if clocks else None,
+                    "monotonic": monotonic,
+                },
+            )
+        print("DONE", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: ``python -m ppf_tma.ros.probe [--clock]``.
+
+    :param argv: arguments (default ``sys.argv[1:]``).
+    """
+    parser = argparse.ArgumentParser(prog="ppf_tma.ros.probe", description=__doc__)
+    parser.add_argument("--clock", action="store_true", help="count /clock messages")
+    args, _ros = parser.parse_known_args(argv)
+    return run(args.clock)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

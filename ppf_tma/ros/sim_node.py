@@ -1,0 +1,172 @@
+"""The ``sim`` node: replays a scenario preset as ROS messages.
+
+Publishes (reliable) ``ownship/odom`` (``nav_msgs/Odometry``), ``bearing``
+(``ppf_tma_msgs/Bearing``), ``target/truth`` (``nav_msgs/Odometry``, child frame = contact
+id) and ``/clock`` when ``publish_clock``, from :func:`ppf_tma.core.simulation.sim_events`
+(the same stream ``record-sim`` writes to a bag).  ``time_scale`` scenario seconds pass per
+wall second.  At the end it exits 0, or loops (``loop``) with the stamps shifted by one
+period and fresh noise.
+
+Run: ``sim --ros-args --params-file config/sim.yaml -p time_scale:=100``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from nav_msgs.msg import Odometry
+from ppf_tma_msgs.msg import Bearing
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from ppf_tma.core.simulation import (
+    BearingEvent,
+    OdometryEvent,
+    SimConfig,
+    SimEvent,
+    Simulation,
+    TruthEvent,
+)
+from ppf_tma.ros import conversions as conv
+from ppf_tma.ros.msgfill import build
+from ppf_tma.ros.params import SIM_PARAMS, ConfigError, declare, reject_invalid_changes, sim_config
+from ppf_tma.ros.shutdown import ignore_further_sigint
+
+NODE_NAME = "sim"
+
+
+class SimNode(Node):
+    """The simulator node (see the module doc).
+
+    :raises ConfigError: when a parameter is invalid at start-up.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        values = declare(self, SIM_PARAMS)
+        self.config: SimConfig = sim_config(values)
+        try:
+            self.simulation = Simulation(self.config)
+        except ValueError as exc:
+            raise ConfigError(f"invalid sim parameter: {exc}") from None
+        self.start_delay_s = float(values["start_delay_s"])
+        self.wait_for_subscribers = int(values["wait_for_subscribers"])
+        self.wait_timeout_s = float(values["wait_timeout_s"])
+        self.linger_s = float(values["linger_s"])
+        reject_invalid_changes(self, SIM_PARAMS, sim_config, self._reconfigure)
+        qos = QoSProfile(depth=int(values["queue_depth"]), reliability=ReliabilityPolicy.RELIABLE)
+        self.odom_pub = self.create_publisher(Odometry, "ownship/odom", qos)
+        self.bearing_pub = self.create_publisher(Bearing, "bearing", qos)
+        self.truth_pub = self.create_publisher(Odometry, "target/truth", qos)
+        self.clock_pub = (
+            self.create_publisher(Clock, "/clock", qos) if self.config.publish_clock else None
+        )
+        cfg = self.config
+        self.get_logger().info(
+            f"preset {cfg.preset!r}, contacts {list(cfg.contact_ids)}, noise {cfg.noise}"
+            f"{f' (nu = {cfg.nu:g})' if cfg.noise == 'student-t' else ''}, "
+            f"sigma {self.simulation.noise.sigma_rad:.6f} rad, seed {cfg.seed}, "
+            f"time_scale {cfg.time_scale:g}, start stamp {cfg.start_time_s:.0f} s"
+        )
+
+    def _reconfigure(self, config: SimConfig) -> None:
+        self.config = config  # only time_scale can change (the others are read-only)
+        self.get_logger().info(f"time_scale is now {config.time_scale:g}")
+
+    def _sleep_until(self, wall_s: float) -> None:
+        """Serve callbacks (parameter services) until the wall time *wall_s*."""
+        while True:
+            left = wall_s - time.monotonic()
+            if left <= 0.0:
+                return
+            rclpy.spin_once(self, timeout_sec=min(left, 0.05))
+
+    def _wait_for_subscribers(self) -> None:
+        if self.wait_for_subscribers <= 0:
+            return
+        deadline = time.monotonic() + self.wait_timeout_s
+        while self.bearing_pub.get_subscription_count() < self.wait_for_subscribers:
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f"only {self.bearing_pub.get_subscription_count()} bearing subscriber(s) "
+                    f"after {self.wait_timeout_s:g} s; starting anyway"
+                )
+                return
+            rclpy.spin_once(self, timeout_sec=0.05)
+
+    def publish(self, event: SimEvent) -> None:
+        """Publish one event."""
+        cfg = self.config
+        if isinstance(event, OdometryEvent):
+            fields = conv.sim_odometry_fields(event, cfg.world_frame, cfg.ownship_frame)
+            self.odom_pub.publish(build(Odometry, fields))
+            if self.clock_pub is not None:
+                self.clock_pub.publish(build(Clock, conv.clock_fields(event.time_s)))
+        elif isinstance(event, TruthEvent):
+            self.truth_pub.publish(build(Odometry, conv.truth_fields(event, cfg.world_frame)))
+        elif isinstance(event, BearingEvent):
+            fields = conv.bearing_fields(event, cfg.ownship_frame)
+            self.bearing_pub.publish(build(Bearing, fields))
+
+    def run(self) -> None:
+        """Replay the scenario (once, or forever when ``loop``)."""
+        self._wait_for_subscribers()
+        self._sleep_until(time.monotonic() + self.start_delay_s)
+        cycle = 0
+        while True:
+            self._run_cycle(cycle)
+            if not self.config.loop:
+                break
+            cycle += 1
+            gap = self.config.loop_gap_s / self.config.time_scale
+            self.get_logger().info(f"cycle {cycle - 1} done; next in {gap:.2f} s")
+            self._sleep_until(time.monotonic() + gap)
+        self.get_logger().info("scenario finished")
+        self._sleep_until(time.monotonic() + self.linger_s)
+
+    def _run_cycle(self, cycle: int) -> None:
+        wall0 = time.monotonic()
+        stamp0: float | None = None
+        scale = self.config.time_scale
+        bearings = 0
+        for event in self.simulation.events(cycle):
+            if stamp0 is None:
+                stamp0 = event.time_s
+            if self.config.time_scale != scale:  # re-anchor after a run-time change
+                wall0, stamp0, scale = time.monotonic(), event.time_s, self.config.time_scale
+            self._sleep_until(wall0 + (event.time_s - stamp0) / scale)
+            self.publish(event)
+            bearings += isinstance(event, BearingEvent)
+        self.get_logger().info(f"cycle {cycle}: published {bearings} bearings")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the simulator node to the end of the scenario (or until SIGINT).
+
+    :param argv: command line (default ``sys.argv``), with ``--ros-args``.
+    :returns: 0, or 2 for invalid parameters.
+    """
+    rclpy.init(args=sys.argv if argv is None else argv)
+    node: SimNode | None = None
+    try:
+        node = SimNode()
+        node.run()
+    except ConfigError as exc:
+        print(f"sim: invalid parameters: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        ignore_further_sigint()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""The ``tracker`` node: one possibility (or standard) particle filter per contact.
+
+Subscribes ``ownship/odom`` (``nav_msgs/Odometry``) and ``bearing``
+(``ppf_tma_msgs/Bearing``) with the sensor-data QoS; publishes ``track/estimate``
+(``ppf_tma_msgs/TrackEstimate``), ``track/odom`` (``nav_msgs/Odometry``) and
+``track/particles`` (``geometry_msgs/PoseArray``), reliable; serves ``~/reset``
+(``std_srvs/Trigger``).  Each callback converts the message, calls
+:class:`ppf_tma.core.tracking.Tracker` and publishes what it returns.
+
+Run: ``tracker --ros-args --params-file config/tracker.yaml -p particles:=20000``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import rclpy
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import Odometry
+from ppf_tma_msgs.msg import Bearing, TrackEstimate
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from std_srvs.srv import Trigger
+
+from ppf_tma.core.tracking import Rejection, Tracker, TrackerConfig, TrackOutput, TrackResult
+from ppf_tma.ros import conversions as conv
+from ppf_tma.ros.msgfill import build
+from ppf_tma.ros.params import (
+    TRACKER_PARAMS,
+    ConfigError,
+    declare,
+    reject_invalid_changes,
+    tracker_config,
+)
+from ppf_tma.ros.shutdown import ignore_further_sigint
+from ppf_tma.ros.throttle import KindThrottle, throttle_key
+
+NODE_NAME = "tracker"
+
+
+def sensor_qos(depth: int) -> QoSProfile:
+    """The sensor-data profile (best effort, volatile) with queue *depth*."""
+    qos = QoSProfile(depth=depth)
+    qos.reliability = qos_profile_sensor_data.reliability
+    qos.durability = qos_profile_sensor_data.durability
+    qos.history = qos_profile_sensor_data.history
+    return qos
+
+
+def reliable_qos(depth: int) -> QoSProfile:
+    """A reliable, volatile profile with queue *depth*."""
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class TrackerNode(Node):
+    """The tracker node (see the module doc).
+
+    :raises ConfigError: when a parameter is invalid at start-up.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        self.config: TrackerConfig = tracker_config(declare(self, TRACKER_PARAMS))
+        self.tracker = Tracker(self.config)
+        self._throttle = KindThrottle(2.0)
+        reject_invalid_changes(self, TRACKER_PARAMS, tracker_config, self._reconfigure)
+        cfg = self.config
+        pub_qos = reliable_qos(cfg.publish_queue_depth)
+        self.estimate_pub = self.create_publisher(TrackEstimate, "track/estimate", pub_qos)
+        self.odom_pub = self.create_publisher(Odometry, "track/odom", pub_qos)
+        self.particles_pub = self.create_publisher(PoseArray, "track/particles", pub_qos)
+        self.create_subscription(
+            Odometry, "ownship/odom", self.on_odometry, sensor_qos(cfg.odom_queue_depth)
+        )
+        self.create_subscription(
+            Bearing, "bearing", self.on_bearing, sensor_qos(cfg.bearing_queue_depth)
+        )
+        self.create_service(Trigger, "~/reset", self.on_reset)
+        self.create_timer(0.05, self.on_flush_timer)
+        self.get_logger().info(
+            f"tracking with {cfg.filter} (N = {cfg.particles}, sigma = "
+            f"{cfg.bearing_sigma_deg:g} deg, q = {cfg.process_noise:g}) in frame "
+            f"{cfg.world_frame!r}"
+        )
+
+    def _reconfigure(self, config: TrackerConfig) -> None:
+        self.config = config
+        self.tracker.reconfigure(config)
+        self.get_logger().info("parameters changed (filter settings apply to new contacts)")
+
+    def _warn(self, kind: str, message: str) -> None:
+        text = self._throttle(kind, message)
+        if text is not None:
+            self.get_logger().warning(text)
+
+    def on_odometry(self, msg: Odometry) -> None:
+        """Buffer the ownship state (and run the bearings that waited for it)."""
+        try:
+            sample = conv.odometry_sample(msg)
+        except ValueError as exc:
+            self._warn("odometry", f"odometry dropped: {exc}")
+            return
+        self._handle(self.tracker.add_odometry(sample))
+        for cid in self.tracker.expire(sample.time_s):
+            self.get_logger().info(f"contact {cid!r} dropped after contact_timeout")
+
+    def on_bearing(self, msg: Bearing) -> None:
+        """Run the bearing through its contact's filter and publish the estimate."""
+        try:
+            results = self.tracker.process_bearing(conv.bearing_input(msg), time.monotonic())
+        except Exception as exc:  # a bug must not stop the other contacts' tracking
+            self._warn("error", f"bearing dropped after an error: {exc!r}")
+            return
+        self._handle(results)
+
+    def on_flush_timer(self) -> None:
+        """Process the bearings that waited ``odom_wait_s`` for their odometry."""
+        if self.tracker.held:
+            self._handle(self.tracker.flush_held(time.monotonic()))
+
+    def _handle(self, results: list[TrackResult]) -> None:
+        for result in results:
+            if isinstance(result, Rejection):
+                what = "odometry" if result.kind == "odometry" else "bearing"
+                self._warn(
+                    throttle_key(result.kind, result.reason), f"{what} dropped: {result.reason}"
+                )
+            else:
+                self._publish(result)
+
+    def _publish(self, output: TrackOutput) -> None:
+        frame = self.config.world_frame
+        self.estimate_pub.publish(build(TrackEstimate, conv.track_estimate_fields(output, frame)))
+        self.odom_pub.publish(build(Odometry, conv.track_odometry_fields(output, frame)))
+        if self.config.max_published_particles > 0:
+            self.particles_pub.publish(build(PoseArray, conv.particles_fields(output, frame)))
+
+    def on_reset(self, request: Any, response: Any) -> Any:
+        """Forget every contact and the odometry buffer."""
+        count = self.tracker.reset()
+        response.success = True
+        response.message = f"reset: dropped {count} contact(s) and the odometry buffer"
+        self.get_logger().info(response.message)
+        return response
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the tracker node until SIGINT.
+
+    :param argv: command line (default ``sys.argv``), with ``--ros-args``.
+    :returns: 0, or 2 for invalid parameters.
+    """
+    rclpy.init(args=sys.argv if argv is None else argv)
+    node: TrackerNode | None = None
+    try:
+        node = TrackerNode()
+        rclpy.spin(node)
+    except ConfigError as exc:
+        print(f"tracker: invalid parameters: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        ignore_further_sigint()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

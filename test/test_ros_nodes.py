@@ -1,0 +1,294 @@
+"""The sim and tracker nodes as real processes on real (loopback-only) DDS.
+
+Each module fixture runs on its own ROS domain.  Needs the venv of ``make setup``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ppf_tma.core.simulation import BearingEvent, OdometryEvent, SimConfig, sim_events
+from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
+from ppf_tma.ros import conversions as conv
+from ppf_tma.ros.launch import RunRecords, latest_by_contact, node_command, run_scenario
+from ppf_tma.ros.procs import pick_domain_id, python_cmd, ros_env, start_node, stop_all
+
+HERE = Path(__file__).parent
+pytestmark = [
+    pytest.mark.ros,
+    pytest.mark.skipif(
+        importlib.util.find_spec("ppf_tma_msgs") is None
+        or importlib.util.find_spec("rclpy") is None,
+        reason="ROS 2 wheels / ppf_tma_msgs not installed (run `make setup`)",
+    ),
+]
+
+START_S = 1_700_000_000.0
+SIM = {
+    "time_scale": 200.0,
+    "contacts": ["target", "b", "c"],
+    "seed": 1,
+    "publish_clock": True,
+    "start_time_s": START_S,
+}
+SIM_CONFIG = SimConfig(contacts=("target", "b", "c"), seed=1, start_time_s=START_S)
+TRACKERS = {"tracker": {"filter": "ppf"}, "tracker_pf": {"filter": "pf"}}
+
+
+def _ns(fields: Any) -> Any:
+    """A message-like namespace from conversions' field dicts (duck-typed readers)."""
+    if isinstance(fields, dict):
+        return SimpleNamespace(**{k: _ns(v) for k, v in fields.items()})
+    return fields
+
+
+def offline_track(filter_name: str, contacts: tuple[str, ...]) -> dict[str, list[TrackOutput]]:
+    """The same sim events through the same conversions into the core Tracker, per contact.
+
+    Each contact gets a tracker of its own, so equality with the live (shared) tracker also
+    shows that contacts are tracked independently.
+    """
+    out: dict[str, list[TrackOutput]] = {}
+    for cid in contacts:
+        tracker = Tracker(TrackerConfig(filter=filter_name))
+        outputs: list[TrackOutput] = []
+        for ev in sim_events(SIM_CONFIG):
+            if isinstance(ev, OdometryEvent):
+                fields = conv.sim_odometry_fields(ev, "map", "base_link")
+                tracker.add_odometry(conv.odometry_sample(_ns(fields)))
+            elif isinstance(ev, BearingEvent) and ev.contact_id == cid:
+                msg = _ns(conv.bearing_fields(ev, "base_link"))
+                for r in tracker.process_bearing(conv.bearing_input(msg)):
+                    assert isinstance(r, TrackOutput), r
+                    outputs.append(r)
+        out[cid] = outputs
+    return out
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> RunRecords:
+    tmp = tmp_path_factory.mktemp("ros_run")
+    env = ros_env(pick_domain_id(), log_dir=tmp / "ros_log")
+    return run_scenario(env, SIM, TRACKERS, clock=True, timeout_s=90.0)
+
+
+def _truth(records: RunRecords) -> dict[tuple[str, int], list[float]]:
+    return {(t["contact_id"], round(t["time_s"] * 1e3)): t["state"] for t in records.truths}
+
+
+def _final_error(records: RunRecords, filter_name: str, contact: str) -> float:
+    est = latest_by_contact(records.estimates, filter_name)[contact]
+    truth = _truth(records)[(contact, round(est["time_s"] * 1e3))]
+    return math.hypot(est["state"][0] - truth[0], est["state"][2] - truth[2])
+
+
+@pytest.mark.timeout(150)
+def test_nodes_exit_cleanly(run: RunRecords) -> None:
+    assert run.codes == {"tracker": 0, "tracker_pf": 0, "probe": 0, "sim": 0}, run.outputs
+    assert "scenario finished" in run.outputs["sim"]
+    assert "Traceback" not in "\n".join(run.outputs.values())
+
+
+def test_estimate_for_nearly_every_bearing(run: RunRecords) -> None:
+    bearings = [b for b in run.bearings]
+    assert len(bearings) == 3 * 49, len(bearings)
+    for filter_name in ("ppf", "pf"):
+        for contact in SIM_CONFIG.contact_ids:
+            scans = [
+                e["scans"]
+                for e in run.estimates
+                if e["filter"] == filter_name and e["contact_id"] == contact
+            ]
+            assert len(scans) >= 47, (filter_name, contact, len(scans))
+            assert scans == sorted(scans) and len(set(scans)) == len(scans)
+            assert scans[-1] == 49
+
+
+@pytest.mark.parametrize("filter_name", ["ppf", "pf"])
+def test_paper_contact_final_error_below_1km(run: RunRecords, filter_name: str) -> None:
+    error = _final_error(run, filter_name, "target")
+    assert error < 1000.0, f"{filter_name}: final error {error:.0f} m"
+
+
+def test_three_contacts_tracked_independently(run: RunRecords) -> None:
+    offline = offline_track("ppf", SIM_CONFIG.contact_ids)
+    for contact in SIM_CONFIG.contact_ids:
+        live = sorted(
+            (e for e in run.estimates if e["filter"] == "ppf" and e["contact_id"] == contact),
+            key=lambda e: e["time_s"],
+        )
+        assert {e["frame_id"] for e in live} == {"map"}
+        want = {round(o.time_s * 1e3): o for o in offline[contact]}
+        for est in live:
+            ref = want[round(est["time_s"] * 1e3)]
+            assert est["scans"] == ref.scans
+            np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
+        error = _final_error(run, "ppf", contact)
+        assert error < 1500.0, f"contact {contact}: final error {error:.0f} m"
+
+
+def test_clock_published(run: RunRecords) -> None:
+    assert run.clock is not None
+    assert run.clock["monotonic"] is True
+    assert run.clock["count"] >= 1900  # 1921 odometry instants at 1 Hz
+    assert run.clock["first"] == pytest.approx(START_S)
+
+
+# -- bad inputs, run-time parameters, missing odometry ----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    import json
+
+    tmp = tmp_path_factory.mktemp("ros_inputs")
+    env = ros_env(pick_domain_id(), log_dir=tmp / "ros_log")
+    cmd = node_command("tracker", None, {"particles": 2000, "max_contacts": 20})
+    tracker = start_node(cmd, env, name="tracker")
+    probe = None
+    try:
+        assert tracker.wait_for("tracking with", 30.0), tracker.output()
+        probe = start_node(python_cmd(str(HERE / "ros_input_probe.py")), env, name="probe")
+        done = probe.wait_for("^DONE$", 150.0)
+        alive = tracker.returncode is None
+    finally:
+        codes = stop_all([n for n in (probe, tracker) if n is not None])
+    results = {}
+    for line in probe.lines():
+        if line.startswith("RESULT "):
+            item = json.loads(line[len("RESULT ") :])
+            results[item["phase"]] = item["data"]
+    return {
+        "done": done,
+        "alive": alive,
+        "codes": codes,
+        "results": results,
+        "tracker_output": tracker.output(),
+        "probe_output": probe.output(),
+    }
+
+
+def _offline_good(ks: list[int]) -> list[TrackOutput]:
+    sys.path.insert(0, str(HERE))
+    from ros_input_probe import good_input
+
+    tracker = Tracker(TrackerConfig(particles=2000, max_contacts=20))
+    outputs = []
+    for k in ks:
+        odom, bearing = good_input(k)
+        tracker.add_odometry(conv.odometry_sample(_ns(conv.sim_odometry_fields(odom, "map", "b"))))
+        [out] = tracker.process_bearing(conv.bearing_input(_ns(conv.bearing_fields(bearing, "b"))))
+        assert isinstance(out, TrackOutput)
+        outputs.append(out)
+    return outputs
+
+
+@pytest.mark.timeout(200)
+def test_input_probe_completed(inputs: dict[str, Any]) -> None:
+    assert inputs["done"], inputs["probe_output"] + "\n--- tracker\n" + inputs["tracker_output"]
+    assert inputs["alive"], inputs["tracker_output"]
+    assert inputs["codes"]["tracker"] == 0, inputs["tracker_output"]
+
+
+def test_missing_odometry_gives_no_estimate_and_a_warning(inputs: dict[str, Any]) -> None:
+    assert inputs["results"]["no_odometry"] == {"estimates": 0}
+    out = inputs["tracker_output"]
+    assert "[WARN]" in out and "no odometry received yet" in out, out
+
+
+def test_bad_inputs_leave_the_node_correct(inputs: dict[str, Any]) -> None:
+    good = inputs["results"]["good"]
+    bad = inputs["results"]["bad"]
+    names = [b["name"] for b in bad]
+    assert names == [
+        "nan_bearing",
+        "inf_bearing",
+        "out_of_range_bearing",
+        "negative_sigma",
+        "nan_sigma",
+        "unknown_reference",
+        "zero_stamp",
+        "empty_contact_id",
+        "stale_duplicate",
+        "storm",
+    ]
+    live = [g["estimate"] for g in good] + [b["next"] for b in bad]
+    assert all(e is not None for e in live), live
+    ks = [g["k"] for g in good] + [b["k"] for b in bad]
+    offline = _offline_good(ks)
+    for est, ref in zip(live, offline, strict=True):
+        assert est["scans"] == ref.scans
+        np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
+    assert [b["leaked"] for b in bad] == [0] * len(bad)
+    out = inputs["tracker_output"]
+    for reason in (
+        "bearing must be finite",
+        "bearing must be in [-2 pi, 2 pi]",
+        "sigma must be >= 0",
+        "unknown 7",
+        "zero stamp",
+        "contact_id must be a non-empty string",
+        "out of order or duplicate",
+    ):
+        assert reason in out, (reason, out)
+    assert "similar suppressed" in out  # the storm's warnings are throttled
+
+
+def test_run_time_parameter_changes(inputs: dict[str, Any]) -> None:
+    res = {(r["name"], str(r["value"])): r for r in inputs["results"]["params"]}
+    for key in [
+        ("particles", "0"),
+        ("particles", "many"),
+        ("filter", "kalman"),
+        ("bearing_sigma_deg", "-1.0"),
+        ("estimate", "median"),
+        ("odom_queue_depth", "5"),
+    ]:
+        assert res[key]["successful"] is False, res[key]
+        assert res[key]["reason"], res[key]
+    assert "filter must be one of" in res[("filter", "kalman")]["reason"]
+    assert "estimate must be one of" in res[("estimate", "median")]["reason"]
+    assert res[("max_published_particles", "100")]["successful"] is True
+    assert inputs["results"]["after_params"]["estimate"] is not None
+
+
+def test_reset_service(inputs: dict[str, Any]) -> None:
+    reset = inputs["results"]["reset"]
+    assert reset["answer"]["success"] is True
+    assert "dropped" in reset["answer"]["message"]
+    assert reset["next"]["scans"] == 1  # the contact restarted from its first bearing
+
+
+# -- start-up rejection -----------------------------------------------------------------------
+
+
+@pytest.mark.timeout(90)
+def test_invalid_parameters_rejected_at_start_up(tmp_path: Path) -> None:
+    env = ros_env(pick_domain_id(), log_dir=tmp_path / "ros_log")
+    cases = {
+        "particles0": ("tracker", {"particles": 0}, "particles"),
+        "kalman": ("tracker", {"filter": "kalman"}, "filter must be one of"),
+        "type": ("tracker", {"particles": "many"}, "wrong type"),
+        "cauchy": ("sim", {"noise": "cauchy"}, "noise must be one of"),
+        "preset": ("sim", {"preset": "nowhere"}, "unknown 'nowhere'"),
+    }
+    nodes = {
+        name: start_node(node_command(exe, None, params), env, name=name)
+        for name, (exe, params, _) in cases.items()
+    }
+    try:
+        codes = {name: node.wait(30.0) for name, node in nodes.items()}
+    finally:
+        stop_all(nodes.values())
+    for name, (_, _, reason) in cases.items():
+        out = nodes[name].output()
+        assert codes[name] == 2, (name, codes[name], out)
+        assert "invalid parameters" in out and reason in out, (name, out)
