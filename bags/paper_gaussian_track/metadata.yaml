@@ -1,0 +1,79 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    ppf_tma.generator: ppf-tma bag track
+    ppf_tma.source: bags/paper_gaussian
+    ppf_tma.tracker_config: TrackerConfig(filter='ppf', particles=5000, 
+      bearing_sigma_deg=1.0, process_noise=5e-05, prior_range_m=10000.0, 
+      prior_range_sigma_m=3500.0, prior_velocity_sigma=2.0, 
+      transition_weighting=False, init_sampling='gaussian', 
+      prediction_sampling='gaussian', estimate='mean', world_frame='map', 
+      max_odom_age=2.0, odom_wait_s=0.5, max_held_bearings=1000, 
+      odom_buffer_s=120.0, contact_timeout=300.0, max_contacts=64, 
+      max_published_particles=500, seed=0, odom_queue_depth=50, 
+      bearing_queue_depth=100, publish_queue_depth=50)
+  duration:
+    nanoseconds: 1920000000000
+  files:
+  - duration:
+      nanoseconds: 1920000000000
+    message_count: 98
+    path: paper_gaussian_track.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1000000000000000000
+  message_count: 98
+  relative_file_paths:
+  - paper_gaussian_track.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1000000000000000000
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 49
+    topic_metadata:
+      name: /track/estimate
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 50
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: ppf_tma_msgs/msg/TrackEstimate
+      type_description_hash: 
+        RIHS01_54706822ed57ea8ab4c20cdc8ff061d6c4874dc45348f8aba55fcc55e9650a34
+  - message_count: 49
+    topic_metadata:
+      name: /track/odom
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 50
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: nav_msgs/msg/Odometry
+      type_description_hash: 
+        RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
+  version: 9

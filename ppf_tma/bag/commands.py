@@ -1,0 +1,230 @@
+"""``ppf-tma bag …``: record-sim, play, record, track, info.
+
+Importing this module is cheap: rosbags and rclpy are imported by the handlers only.  Every
+handler returns an exit status; a problem with a bag or an option is one line on stderr
+(``ppf-tma bag <command>: error: …``) and status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+Handler = Callable[[argparse.Namespace], int]
+STORAGE_CHOICES = "mcap | sqlite3"
+
+
+def warn(text: str) -> None:
+    """Print a warning or progress line on stderr."""
+    print(text, file=sys.stderr, flush=True)
+
+
+def _guarded(name: str, func: Handler) -> Handler:
+    """Run *func*; turn the expected errors into one stderr line and status 2."""
+
+    @functools.wraps(func)
+    def run(args: argparse.Namespace) -> int:
+        from ppf_tma.bag.errors import BagError, one_line
+        from ppf_tma.ros.bag_io import RosIoError
+
+        try:
+            return func(args)
+        except (BagError, RosIoError, ValueError, OSError) as exc:
+            print(f"ppf-tma bag {name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
+            return 2
+        except KeyboardInterrupt:
+            print(f"ppf-tma bag {name}: interrupted", file=sys.stderr, flush=True)
+            return 130
+
+    return run
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return value
+
+
+def _add(sub: Any, name: str, help_text: str, func: Handler) -> argparse.ArgumentParser:
+    parser: argparse.ArgumentParser = sub.add_parser(name, help=help_text, description=help_text)
+    parser.set_defaults(handler=_guarded(name, func))
+    return parser
+
+
+def register(subparsers: Any) -> None:
+    """Add ``bag`` and its subcommands.
+
+    :param subparsers: the ``ppf-tma`` subparsers.
+    """
+    bag = subparsers.add_parser("bag", help="ROS 2 bags: record-sim, play, record, track, info")
+    sub = bag.add_subparsers(dest="bag_command", required=True, metavar="BAG_COMMAND")
+    _register_record_sim(sub)
+    _register_play(sub)
+    _register_record(sub)
+    _register_track(sub)
+    _register_info(sub)
+
+
+def _register_record_sim(sub: Any) -> None:
+    p = _add(sub, "record-sim", "write what the sim node publishes into a bag, without ROS",
+             cmd_record_sim)
+    p.add_argument("--out", type=Path, required=True, help="bag directory to create")
+    p.add_argument("--preset", default=None, help="scenario preset (default: paper)")
+    p.add_argument("--noise", default=None, help="gaussian | student-t (default: gaussian)")
+    p.add_argument("--nu", type=_positive_float, default=None,
+                   help="Student-t degrees of freedom (default: 3)")
+    p.add_argument("--sigma-deg", type=_positive_float, default=None,
+                   help="bearing sigma/scale, degrees (default: the preset's)")
+    p.add_argument("--seed", type=int, default=None, help="seed (default: 0)")
+    p.add_argument("--contacts", nargs="+", default=None, metavar="ID[:PRESET]",
+                   help="contacts (default: target)")
+    p.add_argument("--odom-rate-hz", type=_positive_float, default=None,
+                   help="ownship odometry rate, Hz (default: 1)")
+    p.add_argument("--bearing-reference", default=None,
+                   help="true_north | relative (default: true_north)")
+    p.add_argument("--start-time-s", type=_positive_float, default=None,
+                   help="stamp of scenario time 0, s (default: 1e9)")
+    p.add_argument("--no-clock", action="store_true", help="do not write /clock")
+    p.add_argument("--params", type=Path, default=None,
+                   help="sim node params file (ROS 2 YAML); options given here override it")
+    p.add_argument("--storage", default="mcap", help=f"{STORAGE_CHOICES} (default: mcap)")
+
+
+def _register_play(sub: Any) -> None:
+    p = _add(sub, "play", "publish a bag's messages at their recorded pace (like ros2 bag play)",
+             cmd_play)
+    p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
+    p.add_argument("--rate", type=_positive_float, default=1.0, help="speed factor (default: 1)")
+    p.add_argument("--loop", action="store_true", help="play again at the end, until Ctrl-C")
+    p.add_argument("--clock", type=_positive_float, nargs="?", const=40.0, default=None,
+                   metavar="HZ", help="publish /clock with the bag time (default rate 40 Hz)")
+    p.add_argument("--topics", nargs="+", default=None, help="only these topics")
+    p.add_argument("--start-offset", type=_nonnegative_float, default=0.0, metavar="S",
+                   help="skip the first S seconds of the bag")
+    p.add_argument("--wait-for-subscribers", type=_nonnegative_float, default=0.0, metavar="S",
+                   help="wait up to S s for subscribers (until every topic that has "
+                   "subscribers is matched)")
+    p.add_argument("--delay", type=_nonnegative_float, default=0.0, metavar="S",
+                   help="sleep S s before playing (discovery)")
+
+
+def _register_record(sub: Any) -> None:
+    p = _add(sub, "record", "record live topics into a bag until Ctrl-C or --duration",
+             cmd_record)
+    p.add_argument("--out", type=Path, required=True, help="bag directory to create")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--topics", nargs="+", help="topics to record")
+    which.add_argument("--all", action="store_true", help="record every topic")
+    p.add_argument("--storage", default="mcap", help=f"{STORAGE_CHOICES} (default: mcap)")
+    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
+                   help="stop after S seconds")
+    p.add_argument("--use-sim-time", action="store_true",
+                   help="stamp messages with the /clock time")
+
+
+def _register_track(sub: Any) -> None:
+    p = _add(sub, "track", "run the tracker offline over a bag's odometry and bearings",
+             cmd_track)
+    p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
+    p.add_argument("--filter", default=None, help="ppf | pf (default: params file, else ppf)")
+    p.add_argument("--particles", type=int, default=None,
+                   help="particles per contact (default: params file, else 5000)")
+    p.add_argument("--seed", type=int, default=None, help="tracker seed (default: params, 0)")
+    p.add_argument("--params", type=Path, default=None,
+                   help="tracker params file (ROS 2 YAML, e.g. config/tracker.yaml)")
+    p.add_argument("--out", type=Path, default=None, help="output bag with track/estimate")
+    p.add_argument("--storage", default=None,
+                   help=f"output storage, {STORAGE_CHOICES} (default: the input's)")
+    p.add_argument("--csv", type=Path, default=None, help="write the estimates as CSV")
+    p.add_argument("--json", type=Path, default=None, help="write the estimates as JSON")
+    p.add_argument("--plot", type=Path, default=None, help="plot truth vs estimate (PNG)")
+    p.add_argument("--odom-topic", default="/ownship/odom")
+    p.add_argument("--bearing-topic", default="/bearing")
+    p.add_argument("--truth-topic", default="/target/truth")
+    p.add_argument("--quiet", action="store_true", help="no line per scan")
+
+
+def _register_info(sub: Any) -> None:
+    p = _add(sub, "info", "topics, types, counts and duration of a bag (like ros2 bag info)",
+             cmd_info)
+    p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
+
+
+# -- handlers --------------------------------------------------------------------------------
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """``bag info``."""
+    from ppf_tma.bag.info import bag_info
+
+    print(bag_info(args.bag))
+    return 0
+
+
+def cmd_record_sim(args: argparse.Namespace) -> int:
+    """``bag record-sim``."""
+    from ppf_tma.bag.simbag import record_sim, sim_config_from_args
+
+    config = sim_config_from_args(args)
+    summary = record_sim(config, args.out, args.storage, clock=not args.no_clock)
+    print(summary)
+    return 0
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    """``bag play``."""
+    from ppf_tma.bag.playback import play_bag
+    from ppf_tma.ros.bag_io import PlayOptions, require_loopback
+
+    require_loopback()
+    options = PlayOptions(
+        rate=args.rate,
+        loop=args.loop,
+        clock_hz=args.clock,
+        wait_subscribers_s=args.wait_for_subscribers,
+        delay_s=args.delay,
+    )
+    stats = play_bag(args.bag, options, args.topics, args.start_offset, warn)
+    counts = ", ".join(f"{t} {n}" for t, n in stats.counts.items())
+    print(f"played {stats.total} messages ({counts})")
+    return 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    """``bag record``."""
+    from ppf_tma.bag.recording import record_bag
+    from ppf_tma.bag.writer import check_storage
+    from ppf_tma.ros.bag_io import require_loopback
+
+    require_loopback()
+    check_storage(args.storage)
+    topics = None if args.all else list(args.topics)
+    stats = record_bag(args.out, topics, args.storage, args.duration, args.use_sim_time, warn)
+    counts = ", ".join(f"{t} {n}" for t, n in stats.counts.items()) or "nothing"
+    print(f"recorded {stats.total} messages into {args.out} ({counts})")
+    return 0
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    """``bag track``."""
+    from ppf_tma.bag.offline import run_track_command
+
+    return run_track_command(args, warn)

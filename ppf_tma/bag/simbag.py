@@ -1,0 +1,132 @@
+"""``bag record-sim``: what the ``sim`` node publishes, written into a bag without ROS.
+
+It iterates the same event stream as the node (:func:`ppf_tma.core.simulation.sim_events`)
+and converts every event with the same functions (:mod:`ppf_tma.ros.conversions`), so for one
+configuration the bag holds the messages the live node would publish, each stamped (in the
+bag) with its header stamp, i.e. scenario time plus ``start_time_s``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from ppf_tma.bag.build import build_message
+from ppf_tma.bag.writer import BagWriter, check_storage, qos_profile
+from ppf_tma.core.simulation import (
+    BearingEvent,
+    OdometryEvent,
+    SimConfig,
+    Simulation,
+    TruthEvent,
+    sim_events,
+)
+from ppf_tma.ros import conversions as conv
+from ppf_tma.ros.params import SIM_PARAMS, defaults, load_params_file, sim_config
+
+ODOM_TOPIC = "/ownship/odom"
+BEARING_TOPIC = "/bearing"
+TRUTH_TOPIC = "/target/truth"
+CLOCK_TOPIC = "/clock"
+ODOMETRY = "nav_msgs/msg/Odometry"
+BEARING = "ppf_tma_msgs/msg/Bearing"
+CLOCK = "rosgraph_msgs/msg/Clock"
+SIM_TOPICS = {ODOM_TOPIC: ODOMETRY, BEARING_TOPIC: BEARING, TRUTH_TOPIC: ODOMETRY}
+#: ``start_time_s`` of a bag when the params say 0 (the live node's "now"): a fixed epoch, so
+#: the bag does not depend on when it was made.
+DEFAULT_START_S = 1.0e9
+#: The sim node's publishers: reliable, volatile, ``queue_depth`` deep.
+SIM_QUEUE_DEPTH = int(defaults(SIM_PARAMS)["queue_depth"])  # type: ignore[arg-type]
+
+Message = tuple[str, str, float, dict[str, Any]]
+
+
+def sim_messages(config: SimConfig, clock: bool) -> Iterator[Message]:
+    """The sim node's publications: ``(topic, type, stamp_s, fields)`` in publishing order.
+
+    Mirrors ``SimNode.publish``: odometry (then ``/clock`` at the same time), truth, bearing.
+
+    :param config: the simulation.
+    :param clock: include ``/clock`` (the node's ``publish_clock``).
+    """
+    for event in sim_events(config):
+        if isinstance(event, OdometryEvent):
+            fields = conv.sim_odometry_fields(event, config.world_frame, config.ownship_frame)
+            yield ODOM_TOPIC, ODOMETRY, event.time_s, fields
+            if clock:
+                yield CLOCK_TOPIC, CLOCK, event.time_s, conv.clock_fields(event.time_s)
+        elif isinstance(event, TruthEvent):
+            yield TRUTH_TOPIC, ODOMETRY, event.time_s, conv.truth_fields(event, config.world_frame)
+        elif isinstance(event, BearingEvent):
+            fields = conv.bearing_fields(event, config.ownship_frame)
+            yield BEARING_TOPIC, BEARING, event.time_s, fields
+
+
+def stamp_ns(fields: dict[str, Any]) -> int:
+    """The bag timestamp of a message: its header stamp (``/clock``: its clock), ns."""
+    stamp = fields["header"]["stamp"] if "header" in fields else fields["clock"]
+    return int(stamp["sec"]) * 1_000_000_000 + int(stamp["nanosec"])
+
+
+def record_sim(
+    config: SimConfig, out: str | Path, storage: str = "mcap", clock: bool = True
+) -> str:
+    """Write the simulation into a new bag.
+
+    :param config: the simulation (``start_time_s`` gives the stamps).
+    :param out: bag directory to create.
+    :param storage: ``mcap`` or ``sqlite3``.
+    :param clock: also write ``/clock``.
+    :returns: a one-line summary.
+    """
+    check_storage(storage)
+    Simulation(config)  # validates the presets before the bag is created
+    custom = {
+        "ppf_tma.sim_config": repr(config),
+        "ppf_tma.generator": "ppf-tma bag record-sim",
+    }
+    topics = dict(SIM_TOPICS)
+    if clock:
+        topics[CLOCK_TOPIC] = CLOCK
+    counts = dict.fromkeys(topics, 0)
+    with BagWriter(out, storage, custom, discard_on_error=True) as writer:
+        for topic, msgtype in topics.items():
+            writer.add_topic(topic, msgtype, [qos_profile(depth=SIM_QUEUE_DEPTH)])
+        for topic, msgtype, _, fields in sim_messages(config, clock):
+            writer.write_message(topic, stamp_ns(fields), build_message(msgtype, fields))
+            counts[topic] += 1
+    parts = ", ".join(f"{t} {n}" for t, n in counts.items())
+    return f"wrote {sum(counts.values())} messages to {out} ({storage}: {parts})"
+
+
+_ARG_PARAMS = {
+    "preset": "preset",
+    "noise": "noise",
+    "nu": "nu",
+    "sigma_deg": "sigma_deg",
+    "seed": "seed",
+    "contacts": "contacts",
+    "odom_rate_hz": "odom_rate_hz",
+    "bearing_reference": "bearing_reference",
+    "start_time_s": "start_time_s",
+}
+
+
+def sim_config_from_args(args: argparse.Namespace) -> SimConfig:
+    """The simulation of ``record-sim``: the params file (if any), then the options given.
+
+    :param args: the parsed ``record-sim`` options (None = not given).
+    :raises ValueError: for an invalid value, naming it.
+    """
+    values: dict[str, Any] = {}
+    if args.params is not None:
+        values.update(load_params_file(args.params, "sim"))
+    for arg, param in _ARG_PARAMS.items():
+        value = getattr(args, arg, None)
+        if value is not None:
+            values[param] = list(value) if isinstance(value, list) else value
+    config = sim_config(values, now_s=DEFAULT_START_S)
+    return replace(config, publish_clock=not args.no_clock)
