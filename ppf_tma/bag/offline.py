@@ -31,9 +31,9 @@ from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.reader import BagReader, TopicInfo
 from ppf_tma.bag.simbag import BEARING, ODOMETRY
 from ppf_tma.bag.writer import BagWriter, check_storage, qos_profile
-from ppf_tma.core.tracking import Rejection, Tracker, TrackerConfig, TrackOutput
-from ppf_tma.core.tracking import TrackResult as CoreResult
+from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.ros import conversions as conv
+from ppf_tma.ros.feed import TrackerFeed
 from ppf_tma.ros.params import load_params_file, tracker_config
 
 Log = Callable[[str], None]
@@ -41,8 +41,14 @@ ESTIMATE_TOPIC = "/track/estimate"
 TRACK_ODOM_TOPIC = "/track/odom"
 TRACK_ESTIMATE = "ppf_tma_msgs/msg/TrackEstimate"
 #: Topics ``track`` knows and does not need (no warning when it skips them).
-KNOWN_UNUSED = ("/clock", "/rosout", "/parameter_events", ESTIMATE_TOPIC, TRACK_ODOM_TOPIC,
-                "/track/particles")
+KNOWN_UNUSED = (
+    "/clock",
+    "/rosout",
+    "/parameter_events",
+    ESTIMATE_TOPIC,
+    TRACK_ODOM_TOPIC,
+    "/track/particles",
+)
 WARNINGS_PER_KIND = 3
 
 
@@ -164,15 +170,15 @@ def _check_type(bag: BagReader, info: TopicInfo, msgtype: str) -> None:
 
 
 class _Feeder:
-    """Feeds decoded messages to a :class:`Tracker` exactly as the node's callbacks do."""
+    """Feeds decoded messages to a :class:`Tracker` through the node's :class:`TrackerFeed`."""
 
     def __init__(self, config: TrackerConfig, log: Log) -> None:
-        self.tracker = Tracker(config)
         self.result = OfflineRun([], config)
         self.outputs: list[TrackOutput] = []
         self.log = log
+        self.feed = TrackerFeed(Tracker(config), self.outputs.append, self._drop)
 
-    def _drop(self, kind: str, text: str) -> None:
+    def _drop(self, kind: str, key: str, text: str) -> None:
         self.result.rejections[kind] += 1
         if self.result.rejections[kind] <= WARNINGS_PER_KIND:
             self.log(f"warning: {text}")
@@ -180,34 +186,18 @@ class _Feeder:
     def odometry(self, msg: Any, now_s: float) -> None:
         """``TrackerNode.on_odometry``."""
         self.result.odometry += 1
-        try:
-            sample = conv.odometry_sample(msg)
-        except ValueError as exc:
-            self._drop("odometry", f"odometry dropped: {exc}")
-            return
-        results = self.tracker.add_odometry(sample)
-        if not any(isinstance(r, Rejection) and r.kind == "odometry" for r in results):
+        sample = self.feed.odometry(msg)
+        if sample is not None:
             self.result.ownship.append((sample.time_s, sample.ownship[0], sample.ownship[2]))
-        self._handle(results)
-        self.tracker.expire(sample.time_s)
 
     def bearing(self, msg: Any, now_s: float) -> None:
         """``TrackerNode.on_bearing``; the hold's clock *now_s* is the bag time."""
         self.result.bearings += 1
-        self._handle(self.tracker.process_bearing(conv.bearing_input(msg), now_s))
+        self.feed.bearing(msg, now_s)
 
     def flush(self, now_s: float | None) -> None:
         """``TrackerNode.on_flush_timer`` at bag time *now_s* (None: the end of the bag)."""
-        if self.tracker.held:
-            self._handle(self.tracker.flush_held(now_s))
-
-    def _handle(self, results: list[CoreResult]) -> None:
-        for result in results:
-            if isinstance(result, Rejection):
-                what = "odometry" if result.kind == "odometry" else "bearing"
-                self._drop(result.kind, f"{what} dropped: {result.reason}")
-            else:
-                self.outputs.append(result)
+        self.feed.flush(now_s)
 
     def truth(self, msg: Any, now_s: float) -> None:
         """Keep a contact's true state (child frame = contact id)."""
@@ -278,8 +268,11 @@ def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -
     :param source: the input bag (named in ``custom_data``).
     """
     cfg = result.config
-    custom = {"ppf_tma.generator": "ppf-tma bag track", "ppf_tma.source": str(source),
-              "ppf_tma.tracker_config": repr(cfg)}
+    custom = {
+        "ppf_tma.generator": "ppf-tma bag track",
+        "ppf_tma.source": str(source),
+        "ppf_tma.tracker_config": repr(cfg),
+    }
     qos = [qos_profile(depth=cfg.publish_queue_depth)]
     with BagWriter(out, storage, custom, discard_on_error=True) as writer:
         writer.add_topic(ESTIMATE_TOPIC, TRACK_ESTIMATE, qos)

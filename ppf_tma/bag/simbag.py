@@ -16,25 +16,18 @@ from typing import Any
 
 from ppf_tma.bag.build import build_message
 from ppf_tma.bag.writer import BagWriter, check_storage, qos_profile
-from ppf_tma.core.simulation import (
-    BearingEvent,
-    OdometryEvent,
-    SimConfig,
-    Simulation,
-    TruthEvent,
-    sim_events,
-)
+from ppf_tma.core.simulation import SimConfig, Simulation, sim_events
 from ppf_tma.ros import conversions as conv
 from ppf_tma.ros.params import SIM_PARAMS, defaults, load_params_file, sim_config
 
-ODOM_TOPIC = "/ownship/odom"
-BEARING_TOPIC = "/bearing"
-TRUTH_TOPIC = "/target/truth"
-CLOCK_TOPIC = "/clock"
-ODOMETRY = "nav_msgs/msg/Odometry"
-BEARING = "ppf_tma_msgs/msg/Bearing"
-CLOCK = "rosgraph_msgs/msg/Clock"
-SIM_TOPICS = {ODOM_TOPIC: ODOMETRY, BEARING_TOPIC: BEARING, TRUTH_TOPIC: ODOMETRY}
+ODOM_TOPIC = "/" + conv.SIM_ODOM_TOPIC
+BEARING_TOPIC = "/" + conv.SIM_BEARING_TOPIC
+TRUTH_TOPIC = "/" + conv.SIM_TRUTH_TOPIC
+CLOCK_TOPIC = conv.CLOCK_TOPIC
+ODOMETRY = conv.ODOMETRY_TYPE
+BEARING = conv.BEARING_TYPE
+CLOCK = conv.CLOCK_TYPE
+SIM_TOPICS = {"/" + topic: msgtype for topic, msgtype in conv.SIM_TOPIC_TYPES.items()}
 #: ``start_time_s`` of a bag when the params say 0 (the live node's "now"): a fixed epoch, so
 #: the bag does not depend on when it was made.
 DEFAULT_START_S = 1.0e9
@@ -47,22 +40,17 @@ Message = tuple[str, str, float, dict[str, Any]]
 def sim_messages(config: SimConfig, clock: bool) -> Iterator[Message]:
     """The sim node's publications: ``(topic, type, stamp_s, fields)`` in publishing order.
 
-    Mirrors ``SimNode.publish``: odometry (then ``/clock`` at the same time), truth, bearing.
+    The node in the root namespace: its relative topics become absolute.
 
     :param config: the simulation.
     :param clock: include ``/clock`` (the node's ``publish_clock``).
     """
     for event in sim_events(config):
-        if isinstance(event, OdometryEvent):
-            fields = conv.sim_odometry_fields(event, config.world_frame, config.ownship_frame)
-            yield ODOM_TOPIC, ODOMETRY, event.time_s, fields
-            if clock:
-                yield CLOCK_TOPIC, CLOCK, event.time_s, conv.clock_fields(event.time_s)
-        elif isinstance(event, TruthEvent):
-            yield TRUTH_TOPIC, ODOMETRY, event.time_s, conv.truth_fields(event, config.world_frame)
-        elif isinstance(event, BearingEvent):
-            fields = conv.bearing_fields(event, config.ownship_frame)
-            yield BEARING_TOPIC, BEARING, event.time_s, fields
+        for topic, msgtype, fields in conv.sim_publications(
+            event, config.world_frame, config.ownship_frame, clock
+        ):
+            absolute = topic if topic.startswith("/") else "/" + topic
+            yield absolute, msgtype, event.time_s, fields
 
 
 def stamp_ns(fields: dict[str, Any]) -> int:

@@ -299,6 +299,49 @@ def bearing_fields(event: BearingEvent, frame_id: str) -> Fields:
     }
 
 
+ODOMETRY_TYPE = "nav_msgs/msg/Odometry"
+BEARING_TYPE = "ppf_tma_msgs/msg/Bearing"
+CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+SIM_ODOM_TOPIC = "ownship/odom"
+SIM_BEARING_TOPIC = "bearing"
+SIM_TRUTH_TOPIC = "target/truth"
+CLOCK_TOPIC = "/clock"
+SIM_TOPIC_TYPES = {
+    SIM_ODOM_TOPIC: ODOMETRY_TYPE,
+    SIM_BEARING_TOPIC: BEARING_TYPE,
+    SIM_TRUTH_TOPIC: ODOMETRY_TYPE,
+}
+"""The ``sim`` node's topics (relative names) and their types, ``/clock`` aside."""
+
+
+def sim_publications(
+    event: OdometryEvent | BearingEvent | TruthEvent,
+    world_frame: str,
+    ownship_frame: str,
+    clock: bool,
+) -> list[tuple[str, str, Fields]]:
+    """What the ``sim`` node publishes for one event: ``(topic, type, fields)`` in order.
+
+    Odometry (then ``/clock`` at the same time when *clock*), truth, or a bearing.  The node
+    and ``bag record-sim`` both publish exactly this.
+
+    :param event: an event of :func:`ppf_tma.core.simulation.sim_events`.
+    :param world_frame: world frame.
+    :param ownship_frame: the ownship's frame (odometry child frame, bearing frame).
+    :param clock: include ``/clock`` with each odometry sample.
+    """
+    if isinstance(event, OdometryEvent):
+        out = [
+            (SIM_ODOM_TOPIC, ODOMETRY_TYPE, sim_odometry_fields(event, world_frame, ownship_frame))
+        ]
+        if clock:
+            out.append((CLOCK_TOPIC, CLOCK_TYPE, clock_fields(event.time_s)))
+        return out
+    if isinstance(event, TruthEvent):
+        return [(SIM_TRUTH_TOPIC, ODOMETRY_TYPE, truth_fields(event, world_frame))]
+    return [(SIM_BEARING_TOPIC, BEARING_TYPE, bearing_fields(event, ownship_frame))]
+
+
 def _flat(matrix: FloatArray) -> list[float]:
     return [float(v) for v in np.asarray(matrix, dtype=np.float64).reshape(-1)]
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Any
 
 import rclpy
 from nav_msgs.msg import Odometry
@@ -23,20 +24,18 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ppf_tma.core.simulation import (
-    BearingEvent,
-    OdometryEvent,
-    SimConfig,
-    SimEvent,
-    Simulation,
-    TruthEvent,
-)
+from ppf_tma.core.simulation import BearingEvent, SimConfig, SimEvent, Simulation
 from ppf_tma.ros import conversions as conv
 from ppf_tma.ros.msgfill import build
 from ppf_tma.ros.params import SIM_PARAMS, ConfigError, declare, reject_invalid_changes, sim_config
 from ppf_tma.ros.shutdown import ignore_further_sigint
 
 NODE_NAME = "sim"
+MESSAGE_CLASSES: dict[str, Any] = {
+    conv.ODOMETRY_TYPE: Odometry,
+    conv.BEARING_TYPE: Bearing,
+    conv.CLOCK_TYPE: Clock,
+}
 
 
 class SimNode(Node):
@@ -59,12 +58,18 @@ class SimNode(Node):
         self.linger_s = float(values["linger_s"])
         reject_invalid_changes(self, SIM_PARAMS, sim_config, self._reconfigure)
         qos = QoSProfile(depth=int(values["queue_depth"]), reliability=ReliabilityPolicy.RELIABLE)
-        self.odom_pub = self.create_publisher(Odometry, "ownship/odom", qos)
-        self.bearing_pub = self.create_publisher(Bearing, "bearing", qos)
-        self.truth_pub = self.create_publisher(Odometry, "target/truth", qos)
+        self.publishers_by_topic = {
+            topic: self.create_publisher(MESSAGE_CLASSES[type_name], topic, qos)
+            for topic, type_name in conv.SIM_TOPIC_TYPES.items()
+        }
+        self.bearing_pub = self.publishers_by_topic[conv.SIM_BEARING_TOPIC]
         self.clock_pub = (
-            self.create_publisher(Clock, "/clock", qos) if self.config.publish_clock else None
+            self.create_publisher(Clock, conv.CLOCK_TOPIC, qos)
+            if self.config.publish_clock
+            else None
         )
+        if self.clock_pub is not None:
+            self.publishers_by_topic[conv.CLOCK_TOPIC] = self.clock_pub
         cfg = self.config
         self.get_logger().info(
             f"preset {cfg.preset!r}, contacts {list(cfg.contact_ids)}, noise {cfg.noise}"
@@ -101,16 +106,11 @@ class SimNode(Node):
     def publish(self, event: SimEvent) -> None:
         """Publish one event."""
         cfg = self.config
-        if isinstance(event, OdometryEvent):
-            fields = conv.sim_odometry_fields(event, cfg.world_frame, cfg.ownship_frame)
-            self.odom_pub.publish(build(Odometry, fields))
-            if self.clock_pub is not None:
-                self.clock_pub.publish(build(Clock, conv.clock_fields(event.time_s)))
-        elif isinstance(event, TruthEvent):
-            self.truth_pub.publish(build(Odometry, conv.truth_fields(event, cfg.world_frame)))
-        elif isinstance(event, BearingEvent):
-            fields = conv.bearing_fields(event, cfg.ownship_frame)
-            self.bearing_pub.publish(build(Bearing, fields))
+        clock = self.clock_pub is not None
+        for topic, type_name, fields in conv.sim_publications(
+            event, cfg.world_frame, cfg.ownship_frame, clock
+        ):
+            self.publishers_by_topic[topic].publish(build(MESSAGE_CLASSES[type_name], fields))
 
     def run(self) -> None:
         """Replay the scenario (once, or forever when ``loop``)."""

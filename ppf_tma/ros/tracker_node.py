@@ -25,8 +25,9 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_srvs.srv import Trigger
 
-from ppf_tma.core.tracking import Rejection, Tracker, TrackerConfig, TrackOutput, TrackResult
+from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.ros import conversions as conv
+from ppf_tma.ros.feed import TrackerFeed
 from ppf_tma.ros.msgfill import build
 from ppf_tma.ros.params import (
     TRACKER_PARAMS,
@@ -36,7 +37,7 @@ from ppf_tma.ros.params import (
     tracker_config,
 )
 from ppf_tma.ros.shutdown import ignore_further_sigint
-from ppf_tma.ros.throttle import KindThrottle, throttle_key
+from ppf_tma.ros.throttle import KindThrottle
 
 NODE_NAME = "tracker"
 
@@ -65,6 +66,7 @@ class TrackerNode(Node):
         super().__init__(NODE_NAME)
         self.config: TrackerConfig = tracker_config(declare(self, TRACKER_PARAMS))
         self.tracker = Tracker(self.config)
+        self.feed = TrackerFeed(self.tracker, self._publish, self._drop, self._expired)
         self._throttle = KindThrottle(2.0)
         reject_invalid_changes(self, TRACKER_PARAMS, tracker_config, self._reconfigure)
         cfg = self.config
@@ -98,38 +100,21 @@ class TrackerNode(Node):
 
     def on_odometry(self, msg: Odometry) -> None:
         """Buffer the ownship state (and run the bearings that waited for it)."""
-        try:
-            sample = conv.odometry_sample(msg)
-        except ValueError as exc:
-            self._warn("odometry", f"odometry dropped: {exc}")
-            return
-        self._handle(self.tracker.add_odometry(sample))
-        for cid in self.tracker.expire(sample.time_s):
-            self.get_logger().info(f"contact {cid!r} dropped after contact_timeout")
+        self.feed.odometry(msg)
 
     def on_bearing(self, msg: Bearing) -> None:
         """Run the bearing through its contact's filter and publish the estimate."""
-        try:
-            results = self.tracker.process_bearing(conv.bearing_input(msg), time.monotonic())
-        except Exception as exc:  # a bug must not stop the other contacts' tracking
-            self._warn("error", f"bearing dropped after an error: {exc!r}")
-            return
-        self._handle(results)
+        self.feed.bearing(msg, time.monotonic())
 
     def on_flush_timer(self) -> None:
         """Process the bearings that waited ``odom_wait_s`` for their odometry."""
-        if self.tracker.held:
-            self._handle(self.tracker.flush_held(time.monotonic()))
+        self.feed.flush(time.monotonic())
 
-    def _handle(self, results: list[TrackResult]) -> None:
-        for result in results:
-            if isinstance(result, Rejection):
-                what = "odometry" if result.kind == "odometry" else "bearing"
-                self._warn(
-                    throttle_key(result.kind, result.reason), f"{what} dropped: {result.reason}"
-                )
-            else:
-                self._publish(result)
+    def _drop(self, kind: str, key: str, text: str) -> None:
+        self._warn(key, text)
+
+    def _expired(self, contact_id: str) -> None:
+        self.get_logger().info(f"contact {contact_id!r} dropped after contact_timeout")
 
     def _publish(self, output: TrackOutput) -> None:
         frame = self.config.world_frame
