@@ -52,6 +52,8 @@ MAX_BEARING_ABS_RAD = 2.0 * math.pi
 MAX_SIGMA_RAD = math.pi
 """Largest accepted per-message sigma, radians."""
 TWO_PI = 2.0 * math.pi
+MAX_SEED = 2**31 - 1
+"""Largest tracker seed (the ``seed`` parameter's range)."""
 
 
 def _check_number(name: str, value: object, low: float, high: float) -> None:
@@ -152,7 +154,7 @@ class TrackerConfig:
         _check_number("contact_timeout", self.contact_timeout, 1e-3, 1e7)
         _check_int("max_contacts", self.max_contacts, 1, 100_000)
         _check_int("max_published_particles", self.max_published_particles, 0, 1_000_000)
-        _check_int("seed", self.seed, 0, 2**63 - 1)
+        _check_int("seed", self.seed, 0, MAX_SEED)
         for name in ("odom_queue_depth", "bearing_queue_depth", "publish_queue_depth"):
             _check_int(name, getattr(self, name), 1, 100_000)
 

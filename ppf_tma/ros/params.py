@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ppf_tma.core.simulation import NOISES, REFERENCES, SimConfig
-from ppf_tma.core.tracking import FILTER_NAMES, TrackerConfig
+from ppf_tma.core.tracking import FILTER_NAMES, MAX_SEED, TrackerConfig
 
 ParamValue = bool | int | float | str | list[str]
 
@@ -124,7 +124,7 @@ TRACKER_PARAMS: tuple[ParamSpec, ...] = (
         0,
         "Tracker seed; a contact's seed derives from it and the contact id.",
         0,
-        2**31 - 1,
+        MAX_SEED,
     ),
     ParamSpec("odom_queue_depth", 50, "Queue depth of ownship/odom.", 1, 100_000, read_only=True),
     ParamSpec("bearing_queue_depth", 100, "Queue depth of bearing.", 1, 100_000, read_only=True),
