@@ -12,38 +12,7 @@ from typing import Any
 
 import numpy as np
 
-
-def _float_or_inf(text: str) -> float:
-    value = text.strip().lower()
-    if value in ("inf", "infinity", "∞"):
-        return math.inf
-    try:
-        number = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if math.isnan(number) or number <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 or 'inf', got {text!r}")
-    return number
-
-
-def _positive_int(text: str) -> int:
-    try:
-        number = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if number < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
-    return number
-
-
-def _list_of(kind: Any) -> Any:
-    def parse(text: str) -> list[Any]:
-        items = [item for item in text.split(",") if item.strip()]
-        if not items:
-            raise argparse.ArgumentTypeError("empty list")
-        return [kind(item.strip()) for item in items]
-
-    return parse
+from ppf_tma.argtypes import float_or_inf, list_of, positive_int
 
 
 def _filter_name(text: str) -> str:
@@ -65,11 +34,11 @@ def _add_scenario_options(parser: argparse.ArgumentParser) -> None:
 def _add_study_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, help="study seed (default: 1)")
     parser.add_argument(
-        "--workers", type=_positive_int, default=None, help="worker processes (default: all cores)"
+        "--workers", type=positive_int, default=None, help="worker processes (default: all cores)"
     )
     parser.add_argument(
         "--chunk-runs",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         help="runs batched per chunk (default: by a 256 MB budget)",
     )
@@ -95,35 +64,35 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _add_scenario_options(p)
     _add_study_options(p)
     p.add_argument("--filter", type=_filter_name, default="ppf")
-    p.add_argument("--particles", type=_positive_int, default=5000)
+    p.add_argument("--particles", type=positive_int, default=5000)
     p.add_argument("--noise", choices=("gaussian", "student-t"), default="gaussian")
     p.add_argument(
         "--nu",
-        type=_float_or_inf,
+        type=float_or_inf,
         default=3.0,
         help="Student-t degrees of freedom (with --noise student-t)",
     )
-    p.add_argument("--runs", type=_positive_int, default=1)
+    p.add_argument("--runs", type=positive_int, default=1)
     p.add_argument("--json", type=Path, help="write the per-scan results as JSON")
     p.set_defaults(handler=cmd_run)
 
     p = sub.add_parser("montecarlo", help="divergence and RMS study over filters, N and nu")
     _add_scenario_options(p)
     _add_study_options(p)
-    p.add_argument("--filters", type=_list_of(_filter_name), default=["ppf", "pf"])
-    p.add_argument("--particles", type=_list_of(_positive_int), default=[2000, 5000])
-    p.add_argument("--nu", type=_list_of(_float_or_inf), default=[3.0, 5.0, 8.0, math.inf])
-    p.add_argument("--runs", type=_positive_int, default=500)
+    p.add_argument("--filters", type=list_of(_filter_name), default=["ppf", "pf"])
+    p.add_argument("--particles", type=list_of(positive_int), default=[2000, 5000])
+    p.add_argument("--nu", type=list_of(float_or_inf), default=[3.0, 5.0, 8.0, math.inf])
+    p.add_argument("--runs", type=positive_int, default=500)
     p.add_argument("--json", type=Path, help="write the results as JSON")
     p.add_argument("--plot", type=Path, help="plot the RMS error of every cell (PNG)")
     p.set_defaults(handler=cmd_montecarlo)
 
     p = sub.add_parser("paper", help="reproduce the paper's Table 1 and Fig. 2 with a report")
     _add_scenario_options(p)
-    p.add_argument("--runs", type=_positive_int, default=500)
+    p.add_argument("--runs", type=positive_int, default=500)
     p.add_argument("--out", type=Path, default=Path("out/paper"))
     p.add_argument("--seed", type=int, default=2019)
-    p.add_argument("--workers", type=_positive_int, default=None)
+    p.add_argument("--workers", type=positive_int, default=None)
     p.add_argument(
         "--no-ablation",
         action="store_true",
@@ -132,8 +101,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(handler=cmd_paper)
 
     p = sub.add_parser("bench", help="ms per filter step against a plain-numpy bootstrap PF")
-    p.add_argument("--particles", type=_list_of(_positive_int), default=[2000, 5000, 20000])
-    p.add_argument("--repeats", type=_positive_int, default=5)
+    p.add_argument("--particles", type=list_of(positive_int), default=[2000, 5000, 20000])
+    p.add_argument("--repeats", type=positive_int, default=5)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path)
     p.set_defaults(handler=cmd_bench)

@@ -14,6 +14,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ppf_tma.argtypes import nonnegative_float, positive_float
+
 Handler = Callable[[argparse.Namespace], int]
 STORAGE_CHOICES = "mcap | sqlite3"
 
@@ -43,26 +45,6 @@ def _guarded(name: str, func: Handler) -> Handler:
     return run
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def _nonnegative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return value
-
-
 def _add(sub: Any, name: str, help_text: str, func: Handler) -> argparse.ArgumentParser:
     parser: argparse.ArgumentParser = sub.add_parser(name, help=help_text, description=help_text)
     parser.set_defaults(handler=_guarded(name, func))
@@ -84,75 +66,136 @@ def register(subparsers: Any) -> None:
 
 
 def _register_record_sim(sub: Any) -> None:
-    p = _add(sub, "record-sim", "write what the sim node publishes into a bag, without ROS",
-             cmd_record_sim)
+    p = _add(
+        sub,
+        "record-sim",
+        "write what the sim node publishes into a bag, without ROS",
+        cmd_record_sim,
+    )
     p.add_argument("--out", type=Path, required=True, help="bag directory to create")
     p.add_argument("--preset", default=None, help="scenario preset (default: paper)")
     p.add_argument("--noise", default=None, help="gaussian | student-t (default: gaussian)")
-    p.add_argument("--nu", type=_positive_float, default=None,
-                   help="Student-t degrees of freedom (default: 3)")
-    p.add_argument("--sigma-deg", type=_positive_float, default=None,
-                   help="bearing sigma/scale, degrees (default: the preset's)")
+    p.add_argument(
+        "--nu", type=positive_float, default=None, help="Student-t degrees of freedom (default: 3)"
+    )
+    p.add_argument(
+        "--sigma-deg",
+        type=positive_float,
+        default=None,
+        help="bearing sigma/scale, degrees (default: the preset's)",
+    )
     p.add_argument("--seed", type=int, default=None, help="seed (default: 0)")
-    p.add_argument("--contacts", nargs="+", default=None, metavar="ID[:PRESET]",
-                   help="contacts (default: target)")
-    p.add_argument("--odom-rate-hz", type=_positive_float, default=None,
-                   help="ownship odometry rate, Hz (default: 1)")
-    p.add_argument("--bearing-reference", default=None,
-                   help="true_north | relative (default: true_north)")
-    p.add_argument("--start-time-s", type=_positive_float, default=None,
-                   help="stamp of scenario time 0, s (default: 1e9)")
+    p.add_argument(
+        "--contacts",
+        nargs="+",
+        default=None,
+        metavar="ID[:PRESET]",
+        help="contacts (default: target)",
+    )
+    p.add_argument(
+        "--odom-rate-hz",
+        type=positive_float,
+        default=None,
+        help="ownship odometry rate, Hz (default: 1)",
+    )
+    p.add_argument(
+        "--bearing-reference", default=None, help="true_north | relative (default: true_north)"
+    )
+    p.add_argument(
+        "--start-time-s",
+        type=positive_float,
+        default=None,
+        help="stamp of scenario time 0, s (default: 1e9)",
+    )
     p.add_argument("--no-clock", action="store_true", help="do not write /clock")
-    p.add_argument("--params", type=Path, default=None,
-                   help="sim node params file (ROS 2 YAML); options given here override it")
+    p.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        help="sim node params file (ROS 2 YAML); options given here override it",
+    )
     p.add_argument("--storage", default="mcap", help=f"{STORAGE_CHOICES} (default: mcap)")
 
 
 def _register_play(sub: Any) -> None:
-    p = _add(sub, "play", "publish a bag's messages at their recorded pace (like ros2 bag play)",
-             cmd_play)
+    p = _add(
+        sub,
+        "play",
+        "publish a bag's messages at their recorded pace (like ros2 bag play)",
+        cmd_play,
+    )
     p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
-    p.add_argument("--rate", type=_positive_float, default=1.0, help="speed factor (default: 1)")
+    p.add_argument("--rate", type=positive_float, default=1.0, help="speed factor (default: 1)")
     p.add_argument("--loop", action="store_true", help="play again at the end, until Ctrl-C")
-    p.add_argument("--clock", type=_positive_float, nargs="?", const=40.0, default=None,
-                   metavar="HZ", help="publish /clock with the bag time (default rate 40 Hz)")
+    p.add_argument(
+        "--clock",
+        type=positive_float,
+        nargs="?",
+        const=40.0,
+        default=None,
+        metavar="HZ",
+        help="publish /clock with the bag time (default rate 40 Hz)",
+    )
     p.add_argument("--topics", nargs="+", default=None, help="only these topics")
-    p.add_argument("--start-offset", type=_nonnegative_float, default=0.0, metavar="S",
-                   help="skip the first S seconds of the bag")
-    p.add_argument("--wait-for-subscribers", type=_nonnegative_float, default=0.0, metavar="S",
-                   help="wait up to S s for subscribers (until every topic that has "
-                   "subscribers is matched)")
-    p.add_argument("--delay", type=_nonnegative_float, default=0.0, metavar="S",
-                   help="sleep S s before playing (discovery)")
+    p.add_argument(
+        "--start-offset",
+        type=nonnegative_float,
+        default=0.0,
+        metavar="S",
+        help="skip the first S seconds of the bag",
+    )
+    p.add_argument(
+        "--wait-for-subscribers",
+        type=nonnegative_float,
+        default=0.0,
+        metavar="S",
+        help="wait up to S s for subscribers (until every topic that has subscribers is matched)",
+    )
+    p.add_argument(
+        "--delay",
+        type=nonnegative_float,
+        default=0.0,
+        metavar="S",
+        help="sleep S s before playing (discovery)",
+    )
 
 
 def _register_record(sub: Any) -> None:
-    p = _add(sub, "record", "record live topics into a bag until Ctrl-C or --duration",
-             cmd_record)
+    p = _add(sub, "record", "record live topics into a bag until Ctrl-C or --duration", cmd_record)
     p.add_argument("--out", type=Path, required=True, help="bag directory to create")
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--topics", nargs="+", help="topics to record")
     which.add_argument("--all", action="store_true", help="record every topic")
     p.add_argument("--storage", default="mcap", help=f"{STORAGE_CHOICES} (default: mcap)")
-    p.add_argument("--duration", type=_positive_float, default=None, metavar="S",
-                   help="stop after S seconds")
-    p.add_argument("--use-sim-time", action="store_true",
-                   help="stamp messages with the /clock time")
+    p.add_argument(
+        "--duration", type=positive_float, default=None, metavar="S", help="stop after S seconds"
+    )
+    p.add_argument(
+        "--use-sim-time", action="store_true", help="stamp messages with the /clock time"
+    )
 
 
 def _register_track(sub: Any) -> None:
-    p = _add(sub, "track", "run the tracker offline over a bag's odometry and bearings",
-             cmd_track)
+    p = _add(sub, "track", "run the tracker offline over a bag's odometry and bearings", cmd_track)
     p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
     p.add_argument("--filter", default=None, help="ppf | pf (default: params file, else ppf)")
-    p.add_argument("--particles", type=int, default=None,
-                   help="particles per contact (default: params file, else 5000)")
+    p.add_argument(
+        "--particles",
+        type=int,
+        default=None,
+        help="particles per contact (default: params file, else 5000)",
+    )
     p.add_argument("--seed", type=int, default=None, help="tracker seed (default: params, 0)")
-    p.add_argument("--params", type=Path, default=None,
-                   help="tracker params file (ROS 2 YAML, e.g. config/tracker.yaml)")
+    p.add_argument(
+        "--params",
+        type=Path,
+        default=None,
+        help="tracker params file (ROS 2 YAML, e.g. config/tracker.yaml)",
+    )
     p.add_argument("--out", type=Path, default=None, help="output bag with track/estimate")
-    p.add_argument("--storage", default=None,
-                   help=f"output storage, {STORAGE_CHOICES} (default: the input's)")
+    p.add_argument(
+        "--storage", default=None, help=f"output storage, {STORAGE_CHOICES} (default: the input's)"
+    )
     p.add_argument("--csv", type=Path, default=None, help="write the estimates as CSV")
     p.add_argument("--json", type=Path, default=None, help="write the estimates as JSON")
     p.add_argument("--plot", type=Path, default=None, help="plot truth vs estimate (PNG)")
@@ -163,8 +206,9 @@ def _register_track(sub: Any) -> None:
 
 
 def _register_info(sub: Any) -> None:
-    p = _add(sub, "info", "topics, types, counts and duration of a bag (like ros2 bag info)",
-             cmd_info)
+    p = _add(
+        sub, "info", "topics, types, counts and duration of a bag (like ros2 bag info)", cmd_info
+    )
     p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
 
 

@@ -18,17 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from ppf_tma.argtypes import positive_float
 from ppf_tma.core.models import KNOT_MPS
 from ppf_tma.core.scenario import load_scenario
 from ppf_tma.ros.launch import RunRecords, config_file, node_command, run_scenario
 from ppf_tma.ros.procs import pick_domain_id, python_cmd, ros_env, start_node, stop_all
-
-
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
 
 
 def _int_list(text: str) -> list[int]:
@@ -55,8 +49,8 @@ def register(subparsers: Any) -> None:
     )
     demo.add_argument("--filter", choices=["ppf", "pf"], default="ppf")
     demo.add_argument("--noise", choices=["gaussian", "student-t"], default="gaussian")
-    demo.add_argument("--nu", type=_positive_float, default=3.0, help="Student-t dof")
-    demo.add_argument("--time-scale", type=_positive_float, default=100.0)
+    demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")
+    demo.add_argument("--time-scale", type=positive_float, default=100.0)
     demo.add_argument("--particles", type=int, default=5000)
     demo.add_argument("--seed", type=int, default=1, help="sim seed (the tracker's is 0)")
     demo.add_argument(
@@ -74,7 +68,7 @@ def register(subparsers: Any) -> None:
     )
     bench.add_argument("--particles", type=_int_list, default=[5000, 20000])
     bench.add_argument("--samples", type=int, default=300, help="timed bearings per N")
-    bench.add_argument("--rate", type=_positive_float, default=10.0, help="bearings/s")
+    bench.add_argument("--rate", type=positive_float, default=10.0, help="bearings/s")
     bench.add_argument("--capacity-particles", type=int, default=2000)
     bench.add_argument(
         "--contacts",
@@ -82,7 +76,7 @@ def register(subparsers: Any) -> None:
         default=[25, 50, 100, 200, 400, 800],
         help="contact counts tried, in order, until one is not sustained",
     )
-    bench.add_argument("--duration", type=_positive_float, default=10.0, help="s per count")
+    bench.add_argument("--duration", type=positive_float, default=10.0, help="s per count")
     bench.add_argument(
         "--set",
         action="append",

@@ -1,0 +1,70 @@
+"""Argument types shared by the ``ppf-tma`` subcommands (argparse ``type=`` callables).
+
+Each raises :class:`argparse.ArgumentTypeError` with the value it refused, so argparse
+prints one line and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from typing import TypeVar
+
+T = TypeVar("T")
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    value = _number(text)
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return value
+
+
+def nonnegative_float(text: str) -> float:
+    """A finite number >= 0."""
+    value = _number(text)
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return value
+
+
+def float_or_inf(text: str) -> float:
+    """A number > 0, or ``inf`` (also ``infinity``, ``∞``): degrees of freedom."""
+    if text.strip().lower() in ("inf", "infinity", "∞"):
+        return math.inf
+    value = _number(text)
+    if math.isnan(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 or 'inf', got {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return value
+
+
+def list_of(kind: Callable[[str], T]) -> Callable[[str], list[T]]:
+    """A comma-separated list of values of *kind*."""
+
+    def parse(text: str) -> list[T]:
+        items = [item.strip() for item in text.split(",") if item.strip()]
+        if not items:
+            raise argparse.ArgumentTypeError("empty list")
+        return [kind(item) for item in items]
+
+    return parse
