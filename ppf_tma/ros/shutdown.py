@@ -10,8 +10,50 @@ a clean-up that hangs is still ended by the launcher's SIGKILL.
 from __future__ import annotations
 
 import signal
+import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+NodeT = TypeVar("NodeT", bound=Any)
 
 
 def ignore_further_sigint() -> None:
     """Ignore SIGINT from now on (the process is already shutting down)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_node(
+    name: str,
+    argv: list[str] | None,
+    make: Callable[[], NodeT],
+    serve: Callable[[NodeT], None],
+) -> int:
+    """The life of a node process: init, build, serve until done or SIGINT, clean up.
+
+    :param name: executable name for messages.
+    :param argv: command line (default ``sys.argv``), with ``--ros-args``.
+    :param make: builds the node (raises :class:`ConfigError` for invalid parameters).
+    :param serve: runs it (``rclpy.spin`` or the node's own loop).
+    :returns: 0, or 2 for invalid parameters.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from ppf_tma.ros.params import ConfigError
+
+    rclpy.init(args=sys.argv if argv is None else argv)
+    node: NodeT | None = None
+    try:
+        node = make()
+        serve(node)
+    except ConfigError as exc:
+        print(f"{name}: invalid parameters: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        ignore_further_sigint()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -19,7 +19,6 @@ from typing import Any
 import rclpy
 from nav_msgs.msg import Odometry
 from ppf_tma_msgs.msg import Bearing
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -28,7 +27,7 @@ from ppf_tma.core.simulation import BearingEvent, SimConfig, SimEvent, Simulatio
 from ppf_tma.ros import conversions as conv
 from ppf_tma.ros.msgfill import build
 from ppf_tma.ros.params import SIM_PARAMS, ConfigError, declare, reject_invalid_changes, sim_config
-from ppf_tma.ros.shutdown import ignore_further_sigint
+from ppf_tma.ros.shutdown import run_node
 
 NODE_NAME = "sim"
 MESSAGE_CLASSES: dict[str, Any] = {
@@ -150,22 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     :param argv: command line (default ``sys.argv``), with ``--ros-args``.
     :returns: 0, or 2 for invalid parameters.
     """
-    rclpy.init(args=sys.argv if argv is None else argv)
-    node: SimNode | None = None
-    try:
-        node = SimNode()
-        node.run()
-    except ConfigError as exc:
-        print(f"sim: invalid parameters: {exc}", file=sys.stderr, flush=True)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        ignore_further_sigint()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("sim", argv, SimNode, SimNode.run)
 
 
 if __name__ == "__main__":

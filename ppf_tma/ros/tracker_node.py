@@ -20,7 +20,6 @@ import rclpy
 from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
 from ppf_tma_msgs.msg import Bearing, TrackEstimate
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from std_srvs.srv import Trigger
@@ -31,12 +30,11 @@ from ppf_tma.ros.feed import TrackerFeed
 from ppf_tma.ros.msgfill import build
 from ppf_tma.ros.params import (
     TRACKER_PARAMS,
-    ConfigError,
     declare,
     reject_invalid_changes,
     tracker_config,
 )
-from ppf_tma.ros.shutdown import ignore_further_sigint
+from ppf_tma.ros.shutdown import run_node
 from ppf_tma.ros.throttle import KindThrottle
 
 NODE_NAME = "tracker"
@@ -138,22 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     :param argv: command line (default ``sys.argv``), with ``--ros-args``.
     :returns: 0, or 2 for invalid parameters.
     """
-    rclpy.init(args=sys.argv if argv is None else argv)
-    node: TrackerNode | None = None
-    try:
-        node = TrackerNode()
-        rclpy.spin(node)
-    except ConfigError as exc:
-        print(f"tracker: invalid parameters: {exc}", file=sys.stderr, flush=True)
-        return 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        ignore_further_sigint()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("tracker", argv, TrackerNode, rclpy.spin)
 
 
 if __name__ == "__main__":
