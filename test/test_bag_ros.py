@@ -12,7 +12,6 @@ for this module) and is stopped with timeout -> SIGINT -> SIGKILL.
 
 from __future__ import annotations
 
-import importlib.util
 import sqlite3
 import time
 from collections.abc import Iterator, Mapping
@@ -28,14 +27,7 @@ from ppf_tma.bag.reader import BagReader, read_raw
 from ppf_tma.cli import main
 from ppf_tma.ros.procs import NodeProcess, pick_domain_id, python_cmd, ros_env, start_node
 
-pytestmark = [
-    pytest.mark.ros,
-    pytest.mark.skipif(
-        importlib.util.find_spec("ppf_tma_msgs") is None
-        or importlib.util.find_spec("rclpy") is None,
-        reason="ROS 2 wheels / ppf_tma_msgs not installed (run `make setup`)",
-    ),
-]
+pytestmark = pytest.mark.ros
 
 START_S = 1.0e9
 PARTICLES = 300

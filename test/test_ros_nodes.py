@@ -5,7 +5,6 @@ Each module fixture runs on its own ROS domain.  Needs the venv of ``make setup`
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import sys
 from pathlib import Path
@@ -22,14 +21,7 @@ from ppf_tma.ros.launch import RunRecords, latest_by_contact, node_command, run_
 from ppf_tma.ros.procs import pick_domain_id, python_cmd, ros_env, start_node, stop_all
 
 HERE = Path(__file__).parent
-pytestmark = [
-    pytest.mark.ros,
-    pytest.mark.skipif(
-        importlib.util.find_spec("ppf_tma_msgs") is None
-        or importlib.util.find_spec("rclpy") is None,
-        reason="ROS 2 wheels / ppf_tma_msgs not installed (run `make setup`)",
-    ),
-]
+pytestmark = pytest.mark.ros
 
 START_S = 1_700_000_000.0
 SIM = {

@@ -5,7 +5,6 @@ Needs the venv built by ``make setup`` (ROS 2 wheels + ppf_tma_msgs); skipped ot
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -15,14 +14,7 @@ from ppf_tma.ros.procs import pick_domain_id, python_cmd, ros_env, start_node, s
 
 NODES = Path(__file__).with_name("ros_smoke_nodes.py")
 
-pytestmark = [
-    pytest.mark.ros,
-    pytest.mark.skipif(
-        importlib.util.find_spec("ppf_tma_msgs") is None
-        or importlib.util.find_spec("rclpy") is None,
-        reason="ROS 2 wheels / ppf_tma_msgs not installed (run `make setup`)",
-    ),
-]
+pytestmark = pytest.mark.ros
 
 
 @pytest.mark.timeout(90)
