@@ -289,7 +289,8 @@ def report_markdown(
         "y = R cos z (σ_x² = σ_R² sin²z + R̄²σ² cos²z, σ_y² = σ_R² cos²z + R̄²σ² sin²z).  The "
         "paper prints sin and cos the other way round in σ_x² and σ_y², which with its σ_xy "
         "and h = atan2(x, y) lays the range uncertainty across the line of sight; with that "
-        "literal prior our PF diverged in 15 % of Gaussian runs at N = 5000 (paper: 1 %).",
+        "literal prior 3 of our first 20 Gaussian runs of the PF at N = 5000 diverged "
+        "(paper: 1 %).",
         "",
         "![scenario](fig2a_scenario.png)",
         "",
