@@ -10,6 +10,7 @@ relative state ``[x, vx, y, vy]``.  Log-weights are ``(R, N)``.  Each run has it
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -120,7 +121,7 @@ def gather_cloud(cloud: FloatArray, ancestors: IntArray) -> FloatArray:
     return np.take(cloud.reshape(-1), ancestors[:, None, :] + rows)
 
 
-class ParticleFilterBase:
+class ParticleFilterBase(ABC):
     """Steppable particle filter over ``R`` runs; subclasses define weighting and resampling.
 
     Call :meth:`initialise` with the first bearing, then :meth:`step` with each later one.
@@ -309,18 +310,22 @@ class ParticleFilterBase:
 
     # -- to be defined by the filters -------------------------------------------------------
 
+    @abstractmethod
     def probabilities(self) -> FloatArray:
         """Probabilities ``(R, N)`` of the current particles (sum to 1 per run)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def _init_weights(self, prior_sq_dist: FloatArray) -> None:
-        raise NotImplementedError
+        """Weights of the initial particles from their squared whitened prior distance."""
 
+    @abstractmethod
     def _update(self, log_likelihood: FloatArray) -> None:
-        raise NotImplementedError
+        """Fold one bearing's log-likelihood ``(R, N)`` into the weights."""
 
+    @abstractmethod
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
-        raise NotImplementedError
+        """The filter's state estimate ``(R, 4)``."""
 
+    @abstractmethod
     def _resample(self) -> None:
-        raise NotImplementedError
+        """Resample the cloud (after the estimate)."""
