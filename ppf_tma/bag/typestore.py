@@ -145,16 +145,7 @@ def is_complete(store: Typestore, typename: str) -> bool:
     :param typename: a message type name.
     :returns: True when it can be (de)serialised and its definition generated.
     """
-    todo, seen = [typename], set()
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        seen.add(name)
-        if name not in store.fielddefs:
-            return False
-        todo += nested_type_names(store, name)
-    return True
+    return not _missing(store, typename)
 
 
 def _share_msg_file(typename: str, prefixes: Sequence[Path]) -> Path | None:
