@@ -73,7 +73,7 @@ def register(subparsers: Any) -> None:
     bench.add_argument(
         "--contacts",
         type=_int_list,
-        default=[25, 50, 100, 200, 400, 800],
+        default=[25, 50, 100, 150, 200, 300, 400, 800],
         help="contact counts tried, in order, until one is not sustained",
     )
     bench.add_argument("--duration", type=positive_float, default=10.0, help="s per count")
