@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -284,3 +285,49 @@ def test_invalid_parameters_rejected_at_start_up(tmp_path: Path) -> None:
         out = nodes[name].output()
         assert codes[name] == 2, (name, codes[name], out)
         assert "invalid parameters" in out and reason in out, (name, out)
+
+
+@pytest.mark.timeout(120)
+def test_sim_loops_with_shifted_stamps_and_fresh_noise(tmp_path: Path) -> None:
+    """``loop``: the scenario repeats, stamps shifted by one period, with new noise."""
+    from ppf_tma.core.simulation import Simulation
+    from ppf_tma.ros.launch import config_file
+    from ppf_tma.ros.probe import parse_line
+
+    config = SimConfig(loop=True, loop_gap_s=200.0, seed=5, start_time_s=START_S)
+    period = Simulation(config).period_s
+    env = ros_env(pick_domain_id(), log_dir=tmp_path / "ros_log")
+    probe = start_node(python_cmd("-m", "ppf_tma.ros.probe"), env, name="probe")
+    nodes = [probe]
+    try:
+        assert probe.wait_for(r"^READY$", 30.0) is not None, probe.output()
+        params = {
+            "loop": True,
+            "loop_gap_s": 200.0,
+            "seed": 5,
+            "start_time_s": START_S,
+            "time_scale": 2000.0,
+            "wait_for_subscribers": 1,
+        }
+        sim = start_node(node_command("sim", config_file("sim.yaml"), params), env, name="sim")
+        nodes.append(sim)
+
+        def bearings() -> list[dict[str, Any]]:
+            records = (parse_line(line) for line in probe.lines())
+            return [r[1] for r in records if r is not None and r[0] == "BRG"]
+
+        deadline = time.monotonic() + 60.0
+        while len(bearings()) < 2 * 49 + 1 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert sim.returncode is None, "a looping sim keeps running:\n" + sim.output()
+        heard = bearings()
+    finally:
+        codes = stop_all(nodes)
+    assert codes == {"probe": 0, "sim": 0}
+    assert len(heard) > 2 * 49, len(heard)
+    first, second = heard[:49], heard[49:98]
+    for a, b in zip(first, second, strict=True):
+        assert b["time_s"] - a["time_s"] == pytest.approx(period, abs=1e-6)
+    assert [a["bearing"] for a in first] != [b["bearing"] for b in second]
+    expected = [ev for ev in sim_events(config) if isinstance(ev, BearingEvent)]
+    assert [a["bearing"] for a in first] == pytest.approx([ev.bearing_rad for ev in expected])
