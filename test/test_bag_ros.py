@@ -52,8 +52,9 @@ def bag_cmd(*argv: str) -> list[str]:
     return python_cmd("-m", "ppf_tma.cli", "bag", *argv)
 
 
-def start(procs: list[NodeProcess], cmd: list[str], env: Mapping[str, str],
-          name: str) -> NodeProcess:
+def start(
+    procs: list[NodeProcess], cmd: list[str], env: Mapping[str, str], name: str
+) -> NodeProcess:
     node = start_node(cmd, env, name=name)
     procs.append(node)
     return node
@@ -67,8 +68,13 @@ def ros_params(values: Mapping[str, Any]) -> list[str]:
     return args
 
 
-def start_recorder(procs: list[NodeProcess], env: Mapping[str, str], out: Path,
-                   *options: str, ready: tuple[str, ...] = ()) -> NodeProcess:
+def start_recorder(
+    procs: list[NodeProcess],
+    env: Mapping[str, str],
+    out: Path,
+    *options: str,
+    ready: tuple[str, ...] = (),
+) -> NodeProcess:
     rec = start(procs, bag_cmd("record", "--out", str(out), *options), env, "record")
     for topic in ready:
         assert rec.wait_for(f"^recording {topic} ", 30), rec.output()
@@ -87,29 +93,74 @@ def estimates(bag: Path) -> list[dict[str, Any]]:
 
 
 def _numbers(est: dict[str, Any]) -> np.ndarray:
-    return np.array([*est["state"], *est["covariance"], est["range"], est["bearing"],
-                     est["course"], est["speed"]])
+    return np.array(
+        [
+            *est["state"],
+            *est["covariance"],
+            est["range"],
+            est["bearing"],
+            est["course"],
+            est["speed"],
+        ]
+    )
 
 
 @pytest.mark.timeout(120)
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
-def test_offline_track_equals_live_tracker(tmp_path: Path, env: dict[str, str],
-                                           procs: list[NodeProcess], storage: str,
-                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_offline_track_equals_live_tracker(
+    tmp_path: Path,
+    env: dict[str, str],
+    procs: list[NodeProcess],
+    storage: str,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     sim, offline, live = tmp_path / "sim", tmp_path / "offline", tmp_path / "live"
-    assert main(["bag", "record-sim", "--out", str(sim), "--storage", storage,
-                 "--seed", "3"]) == 0
-    assert main(["bag", "track", str(sim), "--particles", str(PARTICLES), "--seed", str(SEED),
-                 "--out", str(offline), "--quiet"]) == 0
+    assert main(["bag", "record-sim", "--out", str(sim), "--storage", storage, "--seed", "3"]) == 0
+    assert (
+        main(
+            [
+                "bag",
+                "track",
+                str(sim),
+                "--particles",
+                str(PARTICLES),
+                "--seed",
+                str(SEED),
+                "--out",
+                str(offline),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
 
-    tracker = start(procs, python_cmd("-m", "ppf_tma.ros.tracker_node", *ros_params(
-        {"particles": PARTICLES, "seed": SEED})), env, "tracker")
+    tracker = start(
+        procs,
+        python_cmd(
+            "-m", "ppf_tma.ros.tracker_node", *ros_params({"particles": PARTICLES, "seed": SEED})
+        ),
+        env,
+        "tracker",
+    )
     assert tracker.wait_for("tracking with ppf", 30), tracker.output()
-    rec = start_recorder(procs, env, live, "--storage", storage, "--topics", "/track/estimate",
-                         "/track/odom", ready=("/track/estimate", "/track/odom"))
-    player = start(procs, bag_cmd("play", str(sim), "--rate", "400", "--wait-for-subscribers",
-                                  "20"), env, "play")
+    rec = start_recorder(
+        procs,
+        env,
+        live,
+        "--storage",
+        storage,
+        "--topics",
+        "/track/estimate",
+        "/track/odom",
+        ready=("/track/estimate", "/track/odom"),
+    )
+    player = start(
+        procs,
+        bag_cmd("play", str(sim), "--rate", "400", "--wait-for-subscribers", "20"),
+        env,
+        "play",
+    )
     assert player.wait(60) == 0, player.output() + "\n--- tracker ---\n" + tracker.output()
     assert "played 3940 messages" in player.output()
     time.sleep(1.0)  # the last bearing's estimate is on its way to the recorder
@@ -117,13 +168,18 @@ def test_offline_track_equals_live_tracker(tmp_path: Path, env: dict[str, str],
     stop_ok(tracker)
 
     got, want = estimates(live), estimates(offline)
-    assert len(got) == len(want) == 49, rec.output() + tracker.output()
-    worst = max(float(np.max(np.abs(_numbers(g) - _numbers(w)))) for g, w in zip(got, want,
-                                                                                 strict=True))
+    assert len(got) == len(want) == 49, (
+        sorted({w["scans"] for w in want} - {g["scans"] for g in got}),
+        rec.output() + tracker.output(),
+    )
+    worst = max(
+        float(np.max(np.abs(_numbers(g) - _numbers(w)))) for g, w in zip(got, want, strict=True)
+    )
     assert worst <= 1e-6
     for g, w in zip(got, want, strict=True):
         assert {k: v for k, v in g.items() if k not in ("state", "covariance")} == {
-            k: v for k, v in w.items() if k not in ("state", "covariance")}
+            k: v for k, v in w.items() if k not in ("state", "covariance")
+        }
     # the same code on the same bytes: not just within 1e-6 m but the same CDR, bit for bit
     live_raw, off_raw = read_raw(live), read_raw(offline)
     for topic in ("/track/estimate", "/track/odom"):
@@ -133,20 +189,59 @@ def test_offline_track_equals_live_tracker(tmp_path: Path, env: dict[str, str],
 
 
 @pytest.mark.timeout(90)
-def test_record_sim_equals_the_live_sim(tmp_path: Path, env: dict[str, str],
-                                        procs: list[NodeProcess],
-                                        capsys: pytest.CaptureFixture[str]) -> None:
+def test_record_sim_equals_the_live_sim(
+    tmp_path: Path,
+    env: dict[str, str],
+    procs: list[NodeProcess],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     offline, live = tmp_path / "offline", tmp_path / "live"
-    assert main(["bag", "record-sim", "--out", str(offline), "--seed", "4", "--noise",
-                 "student-t", "--nu", "3", "--contacts", "a", "b"]) == 0
+    assert (
+        main(
+            [
+                "bag",
+                "record-sim",
+                "--out",
+                str(offline),
+                "--seed",
+                "4",
+                "--noise",
+                "student-t",
+                "--nu",
+                "3",
+                "--contacts",
+                "a",
+                "b",
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     topics = ("/ownship/odom", "/bearing", "/target/truth", "/clock")
     rec = start_recorder(procs, env, live, "--topics", *topics)
-    sim = start(procs, python_cmd("-m", "ppf_tma.ros.sim_node", *ros_params({
-        "seed": 4, "noise": "student-t", "nu": 3.0, "contacts": ["a", "b"],
-        "publish_clock": True, "start_time_s": START_S, "time_scale": 400.0,
-        "wait_for_subscribers": 1, "start_delay_s": 1.0, "linger_s": 0.5,
-    })), env, "sim")
+    sim = start(
+        procs,
+        python_cmd(
+            "-m",
+            "ppf_tma.ros.sim_node",
+            *ros_params(
+                {
+                    "seed": 4,
+                    "noise": "student-t",
+                    "nu": 3.0,
+                    "contacts": ["a", "b"],
+                    "publish_clock": True,
+                    "start_time_s": START_S,
+                    "time_scale": 400.0,
+                    "wait_for_subscribers": 1,
+                    "start_delay_s": 1.0,
+                    "linger_s": 0.5,
+                }
+            ),
+        ),
+        env,
+        "sim",
+    )
     for topic in topics:
         assert rec.wait_for(f"^recording {topic} ", 30), rec.output() + sim.output()
     assert sim.wait(60) == 0, sim.output()
@@ -154,7 +249,11 @@ def test_record_sim_equals_the_live_sim(tmp_path: Path, env: dict[str, str],
     stop_ok(rec)
     got, want = read_raw(live), read_raw(offline)
     assert {t: len(m) for t, m in got.items()} == {
-        "/ownship/odom": 1921, "/bearing": 98, "/target/truth": 98, "/clock": 1921}
+        "/ownship/odom": 1921,
+        "/bearing": 98,
+        "/target/truth": 98,
+        "/clock": 1921,
+    }
     for topic in topics:  # the very bytes the node published, in its order
         assert [d for _, d in got[topic]] == [d for _, d in want[topic]], topic
     assert [s for s, _ in want["/bearing"]][:2] == [10**18, 10**18]  # stamped in scenario time
@@ -164,33 +263,63 @@ def _add_unknown_topic(bag: Path) -> None:
     """Add a topic of a type that is not installed (no definition) to a sqlite3 bag."""
     db = sqlite3.connect(next(bag.glob("*.db3")))
     with db:
-        db.execute("INSERT INTO topics VALUES (99, '/sonar/raw', 'acme_msgs/msg/Ping', 'cdr', "
-                   "'', '')")
-        db.execute("INSERT INTO messages (topic_id, timestamp, data) VALUES "
-                   "(99, ?, ?)", (10**18 + 1900 * 10**9, b"\x00\x01\x00\x00\x07\x00\x00\x00"))
+        db.execute(
+            "INSERT INTO topics VALUES (99, '/sonar/raw', 'acme_msgs/msg/Ping', 'cdr', '', '')"
+        )
+        db.execute(
+            "INSERT INTO messages (topic_id, timestamp, data) VALUES (99, ?, ?)",
+            (10**18 + 1900 * 10**9, b"\x00\x01\x00\x00\x07\x00\x00\x00"),
+        )
     db.close()
     meta_path = bag / "metadata.yaml"
     meta = yaml.safe_load(meta_path.read_text())
     info = meta["rosbag2_bagfile_information"]
-    info["topics_with_message_count"].append({"message_count": 1, "topic_metadata": {
-        "name": "/sonar/raw", "type": "acme_msgs/msg/Ping", "serialization_format": "cdr",
-        "offered_qos_profiles": [], "type_description_hash": ""}})
+    info["topics_with_message_count"].append(
+        {
+            "message_count": 1,
+            "topic_metadata": {
+                "name": "/sonar/raw",
+                "type": "acme_msgs/msg/Ping",
+                "serialization_format": "cdr",
+                "offered_qos_profiles": [],
+                "type_description_hash": "",
+            },
+        }
+    )
     info["message_count"] += 1
     info["files"][0]["message_count"] += 1
     meta_path.write_text(yaml.safe_dump(meta))
 
 
 @pytest.mark.timeout(90)
-def test_play_clock_offset_and_unknown_types(tmp_path: Path, env: dict[str, str],
-                                             procs: list[NodeProcess],
-                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_play_clock_offset_and_unknown_types(
+    tmp_path: Path,
+    env: dict[str, str],
+    procs: list[NodeProcess],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     sim, live = tmp_path / "sim", tmp_path / "live"
     assert main(["bag", "record-sim", "--out", str(sim), "--storage", "sqlite3"]) == 0
     capsys.readouterr()
     _add_unknown_topic(sim)
     rec = start_recorder(procs, env, live, "--all", "--use-sim-time")
-    player = start(procs, bag_cmd("play", str(sim), "--clock", "100", "--start-offset", "1800",
-                                  "--rate", "100", "--delay", "1.5"), env, "play")
+    player = start(
+        procs,
+        bag_cmd(
+            "play",
+            str(sim),
+            "--clock",
+            "100",
+            "--start-offset",
+            "1800",
+            "--rate",
+            "100",
+            "--delay",
+            "1.5",
+        ),
+        env,
+        "play",
+    )
     assert player.wait(60) == 0, player.output()
     out = player.output()
     assert "warning: skipping topic /sonar/raw: message type acme_msgs/msg/Ping" in out
@@ -200,8 +329,10 @@ def test_play_clock_offset_and_unknown_types(tmp_path: Path, env: dict[str, str]
     got = read_raw(live)
     start_ns = int((START_S + 1800) * 1e9)
     with BagReader(sim) as b:
-        want = {t: [(s, d) for tt, _, s, d in b.raw_messages([t], start_ns)] for t in
-                ("/bearing", "/ownship/odom", "/target/truth")}
+        want = {
+            t: [(s, d) for tt, _, s, d in b.raw_messages([t], start_ns)]
+            for t in ("/bearing", "/ownship/odom", "/target/truth")
+        }
     for topic, messages in want.items():
         assert [d for _, d in got[topic]] == [d for _, d in messages], topic
     assert len(want["/bearing"]) == 4 and len(want["/ownship/odom"]) == 121
@@ -221,15 +352,34 @@ def _decoded(bag: Path, topic: str) -> list[Any]:
 
 
 @pytest.mark.timeout(90)
-def test_play_loop_and_topics(tmp_path: Path, env: dict[str, str], procs: list[NodeProcess],
-                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_play_loop_and_topics(
+    tmp_path: Path,
+    env: dict[str, str],
+    procs: list[NodeProcess],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     sim, live = tmp_path / "sim", tmp_path / "live"
     assert main(["bag", "record-sim", "--out", str(sim)]) == 0
     capsys.readouterr()
     rec = start_recorder(procs, env, live, "--topics", "/bearing", "/ownship/odom")
-    player = start(procs, bag_cmd("play", str(sim), "--topics", "bearing", "--loop",
-                                  "--start-offset", "1880", "--rate", "200", "--delay", "1.5"),
-                   env, "play")
+    player = start(
+        procs,
+        bag_cmd(
+            "play",
+            str(sim),
+            "--topics",
+            "bearing",
+            "--loop",
+            "--start-offset",
+            "1880",
+            "--rate",
+            "200",
+            "--delay",
+            "1.5",
+        ),
+        env,
+        "play",
+    )
     assert rec.wait_for("^recording /bearing ", 30), rec.output()
     time.sleep(3.0)
     assert player.stop() == 130, player.output()  # Ctrl-C ends a loop: "interrupted"
@@ -244,12 +394,26 @@ def test_play_loop_and_topics(tmp_path: Path, env: dict[str, str], procs: list[N
 
 
 @pytest.mark.timeout(60)
-def test_record_duration_leaves_a_bag_even_without_messages(tmp_path: Path,
-                                                            env: dict[str, str],
-                                                            procs: list[NodeProcess]) -> None:
+def test_record_duration_leaves_a_bag_even_without_messages(
+    tmp_path: Path, env: dict[str, str], procs: list[NodeProcess]
+) -> None:
     out = tmp_path / "empty"
-    rec = start(procs, bag_cmd("record", "--out", str(out), "--topics", "/nothing",
-                               "--duration", "1.0", "--storage", "sqlite3"), env, "record")
+    rec = start(
+        procs,
+        bag_cmd(
+            "record",
+            "--out",
+            str(out),
+            "--topics",
+            "/nothing",
+            "--duration",
+            "1.0",
+            "--storage",
+            "sqlite3",
+        ),
+        env,
+        "record",
+    )
     assert rec.wait(30) == 0, rec.output()
     assert "warning: nothing recorded on /nothing" in rec.output()
     with BagReader(out) as b:

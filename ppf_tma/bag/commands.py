@@ -158,6 +158,14 @@ def _register_play(sub: Any) -> None:
         metavar="S",
         help="sleep S s before playing (discovery)",
     )
+    p.add_argument(
+        "--linger",
+        type=nonnegative_float,
+        default=0.5,
+        metavar="S",
+        help="stay up S s after the last message so best-effort subscribers get it "
+        "(default: 0.5)",
+    )
 
 
 def _register_record(sub: Any) -> None:
@@ -245,6 +253,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         clock_hz=args.clock,
         wait_subscribers_s=args.wait_for_subscribers,
         delay_s=args.delay,
+        linger_s=args.linger,
     )
     stats = play_bag(args.bag, options, args.topics, args.start_offset, warn)
     counts = ", ".join(f"{t} {n}" for t, n in stats.counts.items())

@@ -64,6 +64,9 @@ class PlayOptions:
     :param delay_s: sleep this long after creating the publishers (discovery).
     :param ack_timeout_s: at the end, wait up to this long for reliable subscribers to
         acknowledge everything.
+    :param linger_s: then keep the node up this long: best-effort subscribers (the tracker's
+        sensor-data QoS) send no acknowledgement, and a writer destroyed right after its last
+        ``publish`` can lose the last samples still queued for sending.
     :param node_name: name of the player node.
     """
 
@@ -73,6 +76,7 @@ class PlayOptions:
     wait_subscribers_s: float = 0.0
     delay_s: float = 0.0
     ack_timeout_s: float = 5.0
+    linger_s: float = 0.5
     node_name: str = "ppf_tma_bag_player"
 
 
@@ -311,6 +315,7 @@ def play(
                 break
         for pub in pubs.values():
             pub.wait_for_all_acked(_duration(options.ack_timeout_s))
+        time.sleep(options.linger_s)
     return stats
 
 
