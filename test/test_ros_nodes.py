@@ -331,3 +331,77 @@ def test_sim_loops_with_shifted_stamps_and_fresh_noise(tmp_path: Path) -> None:
     assert [a["bearing"] for a in first] != [b["bearing"] for b in second]
     expected = [ev for ev in sim_events(config) if isinstance(ev, BearingEvent)]
     assert [a["bearing"] for a in first] == pytest.approx([ev.bearing_rad for ev in expected])
+
+
+SET_TIME_SCALE = """
+import sys
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+
+rclpy.init()
+node = rclpy.create_node("time_scale_setter")
+client = node.create_client(SetParameters, "/sim/set_parameters")
+if not client.wait_for_service(timeout_sec=20.0):
+    sys.exit("no /sim/set_parameters service")
+for text in sys.argv[1:]:
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(text))
+    request = SetParameters.Request(parameters=[Parameter(name="time_scale", value=value)])
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=20.0)
+    result = future.result().results[0]
+    print(f"SET {text} {result.successful} {result.reason}", flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+"""
+
+
+@pytest.mark.timeout(120)
+def test_sim_time_scale_changes_at_run_time(tmp_path: Path) -> None:
+    """A run-time ``time_scale`` speeds the replay up; an invalid one is refused."""
+    from ppf_tma.ros.launch import config_file
+    from ppf_tma.ros.probe import parse_line
+
+    env = ros_env(pick_domain_id(), log_dir=tmp_path / "ros_log")
+    probe = start_node(python_cmd("-m", "ppf_tma.ros.probe"), env, name="probe")
+    nodes = [probe]
+
+    def bearings() -> list[dict[str, Any]]:
+        records = (parse_line(line) for line in probe.lines())
+        return [r[1] for r in records if r is not None and r[0] == "BRG"]
+
+    try:
+        assert probe.wait_for(r"^READY$", 30.0) is not None, probe.output()
+        params = {
+            "seed": 2,
+            "start_time_s": START_S,
+            "time_scale": 40.0,
+            "wait_for_subscribers": 1,
+        }
+        sim = start_node(node_command("sim", config_file("sim.yaml"), params), env, name="sim")
+        nodes.append(sim)
+        deadline = time.monotonic() + 30.0
+        while len(bearings()) < 3 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(bearings()) >= 3, sim.output()
+        setter = start_node(python_cmd("-c", SET_TIME_SCALE, "-1", "4000"), env, name="setter")
+        nodes.append(setter)
+        assert setter.wait(30.0) == 0, setter.output()
+        changed = time.monotonic()
+        assert sim.wait(15.0) == 0, sim.output()  # 40x would need another ~40 s
+        finished_after = time.monotonic() - changed
+        time.sleep(0.5)
+        heard = bearings()
+    finally:
+        stop_all(nodes)
+    out = setter.output()
+    assert "SET -1 False" in out and "time_scale" in out, out
+    assert "SET 4000 True" in out, out
+    assert "time_scale is now 4000" in sim.output()
+    assert finished_after < 15.0
+    expected = [
+        ev.time_s
+        for ev in sim_events(SimConfig(seed=2, start_time_s=START_S))
+        if isinstance(ev, BearingEvent)
+    ]
+    assert [b["time_s"] for b in heard] == pytest.approx(expected)
