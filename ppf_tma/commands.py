@@ -196,8 +196,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(handler=cmd_paper)
 
     p = sub.add_parser("bench", help="ms per filter step against a plain-numpy bootstrap PF")
-    p.add_argument("--particles", type=list_of(positive_int), default=[2000, 5000, 20000])
-    p.add_argument("--repeats", type=positive_int, default=5)
+    p.add_argument(
+        "--particles", type=list_of(positive_int), default=[2000, 5000, 10000, 20000]
+    )
+    p.add_argument("--repeats", type=positive_int, default=9)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path)
     p.set_defaults(handler=cmd_bench)
