@@ -66,6 +66,7 @@ def _run_both(
     bearing = z[:, 0] if runs > 1 else float(z[0, 0])
     est = new.initialise(bearing, own[0], float(times[0]), with_covariance=with_covariance)
     ref = old.initialise(z[:, 0], own[0], float(times[0]))
+    kept = []
     for k in range(SCANS):
         if k > 0:
             mask = None if detections is None else detections[:, k]
@@ -87,6 +88,12 @@ def _run_both(
         else:
             assert est.covariance is None
         _assert_same_state(new, old)
+        kept.append((est, ref))
+    for est, ref in kept:  # no output shares memory with what the later steps overwrite
+        np.testing.assert_array_equal(est.state, ref["state"], strict=True)
+        np.testing.assert_array_equal(est.map_state, ref["map_state"], strict=True)
+        if with_covariance:
+            np.testing.assert_array_equal(est.covariance, ref["covariance"], strict=True)
 
 
 @pytest.mark.parametrize("runs", [1, 3])
