@@ -33,26 +33,48 @@ def water_pour(log_w: npt.ArrayLike) -> FloatArray:
     :raises ValueError: on an empty last axis or NaN / ``+inf`` values.
     """
     w = possibility_weights(log_w)
-    return np.minimum(w, water_level(w))
+    return np.minimum(w, water_level(w), out=w)
 
 
 def possibility_weights(log_w: npt.ArrayLike) -> FloatArray:
     """Possibility weights ``w = exp(log_w - max log_w)`` (max-normalised, Alg. 1 lines 2, 11).
 
+    One reduction checks the input and normalises it: the maximum of a row is NaN when the
+    row holds a NaN and ``+inf`` when it holds ``+inf``.  Log-weights already normalised by
+    their maximum (every row's maximum 0, as the PPF keeps them) are exponentiated as they
+    are: subtracting 0 changes no value.
+
     :param log_w: log weights ``(..., N)``.
-    :returns: weights in ``[0, 1]`` with maximum 1 along the last axis.
+    :returns: a new array of weights in ``[0, 1]`` with maximum 1 along the last axis.
+    :raises ValueError: on an empty last axis or NaN / ``+inf`` values.
     """
     lw = np.asarray(log_w, dtype=np.float64)
     if lw.ndim == 0 or lw.shape[-1] < 1:
         raise ValueError(f"log_w must have a non-empty last axis, got shape {lw.shape}")
-    if np.isnan(lw).any() or np.isposinf(lw).any():
+    top = np.maximum.reduce(lw, axis=-1, keepdims=True)
+    highest, lowest = _extremes(top)
+    if not highest < math.inf:  # NaN fails the comparison, and so does +inf
         raise ValueError("log_w must not contain NaN or +inf")
-    top = lw.max(axis=-1, keepdims=True)
-    empty = np.isneginf(top)
-    if empty.any():
+    if lowest == -math.inf:  # a row of -inf only: ignorance, every weight 1
+        empty = top == -np.inf
         lw = np.where(empty, 0.0, lw)
         top = np.where(empty, 0.0, top)
+    elif highest == 0.0 and lowest == 0.0 and lw.flags.c_contiguous:
+        return np.exp(lw)
     return np.exp(lw - top)
+
+
+def _extremes(values: FloatArray) -> tuple[float, float]:
+    """The largest and the smallest of ``values`` (NaN first if there is one).
+
+    :param values: a non-empty array (the rows' maxima).
+    """
+    if values.size <= 64:  # a Python pass is cheaper than two reductions of a few values
+        listed = values.ravel().tolist()
+        if any(math.isnan(v) for v in listed):
+            return math.nan, math.nan
+        return max(listed), min(listed)
+    return float(np.maximum.reduce(values, axis=None)), float(np.minimum.reduce(values, axis=None))
 
 
 def water_level(w: npt.NDArray[np.float64]) -> FloatArray:
@@ -62,24 +84,56 @@ def water_level(w: npt.NDArray[np.float64]) -> FloatArray:
     started below the root (``c = 1/N``, where ``f <= 1``) climbs monotonically and lands on the
     root exactly once it reaches the root's linear piece: ``c <- c + (1 - f(c)) / k(c)`` with
     the slope ``k = #{w > c}``.  It stops when ``k`` no longer changes, which
-    takes a handful of O(N) passes instead of an O(N log N) sort.  Rows that have not settled
-    after a fixed number of passes fall back to the sort-based solution.
+    takes a handful of O(N) passes instead of an O(N log N) sort (``f`` is not computed at the
+    level that stops it).  Rows that have not settled after a fixed number of passes fall back
+    to the sort-based solution.
 
     :param w: weights ``(..., N)`` in ``[0, 1]`` with maximum 1 along the last axis.
     :returns: the levels ``(..., 1)``.
     """
     n = w.shape[-1]
+    if w.size == n:
+        return np.full((*w.shape[:-1], 1), _row_water_level(w.reshape(n)))
+    return _rows_water_level(w)
+
+
+def _row_water_level(w: FloatArray) -> float:
+    """:func:`water_level` of one row ``(N,)``, with scalar levels (the same numbers).
+
+    :param w: weights ``(N,)``.
+    """
+    n = w.shape[0]
+    above = np.empty(n, dtype=bool)
+    low = np.empty(n)
+    c, k_prev = 1.0 / n, -1
+    for _ in range(_MAX_NEWTON_ITERATIONS):
+        k = int(np.count_nonzero(np.greater(w, c, out=above)))
+        if k in (k_prev, 0):
+            return c
+        # On the piece with k weights above c, f is linear with slope k: step to f = 1.
+        c += (1.0 - float(np.add.reduce(np.minimum(w, c, out=low)))) / k
+        k_prev = k
+    return float(water_level_sorted(w[None])[0, 0])  # pragma: no cover - pathological only
+
+
+def _rows_water_level(w: FloatArray) -> FloatArray:
+    """:func:`water_level` of several rows ``(..., N)`` at once; a row stops moving when it
+    settles.
+
+    :param w: weights ``(..., N)``.
+    """
+    n = w.shape[-1]
     c = np.full((*w.shape[:-1], 1), 1.0 / n)
     k_prev = np.full(c.shape, -1, dtype=np.int64)
     active = np.ones(c.shape, dtype=bool)
+    above = np.empty(w.shape, dtype=bool)
+    low = np.empty(w.shape)
     for _ in range(_MAX_NEWTON_ITERATIONS):
-        f = np.minimum(w, c).sum(axis=-1, keepdims=True)
-        k = np.count_nonzero(w > c, axis=-1, keepdims=True)
-        settled = (k == k_prev) | (k == 0)
-        active &= ~settled
+        k = np.count_nonzero(np.greater(w, c, out=above), axis=-1, keepdims=True)
+        active &= (k != k_prev) & (k != 0)
         if not active.any():
             return c
-        # On the piece with k weights above c, f is linear with slope k: step to f = 1.
+        f = np.add.reduce(np.minimum(w, c, out=low), axis=-1, keepdims=True)
         c = np.where(active, c + (1.0 - f) / np.maximum(k, 1), c)
         k_prev = k
     if active.any():  # pragma: no cover - pathological weight sets only
