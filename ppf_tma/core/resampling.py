@@ -1,4 +1,5 @@
-"""Resampling schemes with a fixed contract: probabilities in, ancestor indices out."""
+"""Resampling schemes with a fixed contract: probabilities in, ancestor indices (or copy
+counts) out."""
 
 from __future__ import annotations
 
@@ -10,31 +11,63 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def systematic(probabilities: npt.ArrayLike, uniforms: npt.ArrayLike) -> IntArray:
-    """Systematic resampling, vectorised over runs, in O(N).
+    """Systematic resampling, vectorised over runs, in O(N): the ancestor indices.
 
     Output ``m`` of a row takes the ancestor ``j`` whose cumulative interval
-    ``[C_{j-1}, C_j)`` holds ``(u + m) / N``.  Particle ``j`` therefore owns the outputs from
-    ``ceil(N C_{j-1} - u)`` on, and the ancestor of ``m`` is the number of particles whose
-    first output is ``<= m``, minus one: a bincount and a cumulative sum, no binary search.
-    A particle of probability 0 is never chosen; ancestors come out sorted.
+    ``[C_{j-1}, C_j)`` holds ``(u + m) / N`` (see :func:`systematic_counts`).  A particle of
+    probability 0 is never chosen; ancestors come out sorted.
 
     :param probabilities: ``(R, N)`` non-negative, each row summing to (about) 1.
     :param uniforms: ``(R,)`` draws from ``U[0, 1)``, one per row.
     :returns: ancestor indices ``(R, N)`` into each row.
     """
+    counts = systematic_counts(probabilities, uniforms)
+    runs, n = counts.shape
+    return np.repeat(np.tile(np.arange(n), runs), counts.ravel()).reshape(runs, n)
+
+
+def systematic_counts(probabilities: npt.ArrayLike, uniforms: npt.ArrayLike) -> IntArray:
+    """Systematic resampling as copy counts: how many outputs each particle gets.
+
+    Particle ``j`` owns the outputs ``m`` with ``(u + m) / N`` in its cumulative interval
+    ``[C_{j-1}, C_j)``, that is from ``ceil(N C_{j-1} - u)`` (clipped to ``[0, N]``; 0 for the
+    first particle) up to the next particle's first output: it is copied the difference of
+    the two times.  Repeating each particle by its count in order gives the sorted ancestors
+    of :func:`systematic`, with no index arrays and no binary search.
+
+    :param probabilities: ``(R, N)`` non-negative, each row summing to (about) 1.
+    :param uniforms: ``(R,)`` draws from ``U[0, 1)``, one per row.
+    :returns: counts ``(R, N)``, each row summing to ``N``.
+    :raises ValueError: for another shape, or uniforms outside ``[0, 1)``.
+    """
     p = np.asarray(probabilities, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] < 1:
         raise ValueError(f"probabilities must have shape (R, N) with N >= 1, got {p.shape}")
-    runs, n = p.shape
-    u = np.asarray(uniforms, dtype=np.float64).reshape(runs, 1)
+    u = np.asarray(uniforms, dtype=np.float64).reshape(p.shape[0], 1)
     if not ((u >= 0.0) & (u < 1.0)).all():
         raise ValueError("uniforms must lie in [0, 1)")
-    cdf = np.cumsum(p, axis=1)
+    return counts_from_cdf(np.cumsum(p, axis=1), u)
+
+
+def counts_from_cdf(cdf: FloatArray, uniforms: FloatArray) -> IntArray:
+    """The counts of :func:`systematic_counts` from the running sums of the probabilities.
+
+    :param cdf: ``np.cumsum(p, axis=1)``, ``(R, N)``; overwritten.
+    :param uniforms: ``(R, 1)`` in ``[0, 1)``.
+    :returns: counts ``(R, N)``.
+    """
+    runs, n = cdf.shape
     cdf *= n / cdf[:, -1:]
-    first = np.empty((runs, n), dtype=np.int64)
-    first[:, 0] = 0
-    first[:, 1:] = np.ceil(cdf[:, :-1] - u)
-    np.clip(first, 0, n, out=first)
-    first += np.arange(runs)[:, None] * n
-    owners = np.cumsum(np.bincount(first.ravel(), minlength=runs * n + 1)[: runs * n]) - 1
-    return owners.reshape(runs, n) - np.arange(runs)[:, None] * n
+    # edges[:, j] is particle j's first output, edges[:, N] = N: counts are the differences.
+    # A first output is ceil(C - u) with C >= 0 and u < 1, so it is never below 0 (-0.0 at
+    # the lowest); only the top needs clipping.
+    edges = np.empty((runs, n + 1))
+    edges[:, 0] = 0.0
+    edges[:, n] = n
+    first = edges[:, 1:n]
+    np.subtract(cdf[:, :-1], uniforms, out=first)
+    np.ceil(first, out=first)
+    np.minimum(first, n, out=first)
+    counts = np.empty((runs, n), dtype=np.int64)
+    np.subtract(edges[:, 1:], edges[:, :-1], out=counts, casting="unsafe")
+    return counts
