@@ -141,8 +141,7 @@ def propagate_cv(state: npt.ArrayLike, dt_s: float) -> FloatArray:
     """
     dt = check_interval(dt_s)
     out = np.array(state, dtype=np.float64)
-    out[..., 0] += dt * out[..., 1]
-    out[..., 2] += dt * out[..., 3]
+    out[..., 0::2] += dt * out[..., 1::2]  # x += dt vx and y += dt vy
     return out
 
 
