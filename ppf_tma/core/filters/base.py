@@ -25,12 +25,11 @@ import numpy.typing as npt
 from ppf_tma.core.filters.config import FilterConfig, PriorConfig
 from ppf_tma.core.models import (
     STATE_DIM,
-    bearing_residual,
     check_interval,
     ownship_term,
     process_noise_factor,
 )
-from ppf_tma.core.resampling import IntArray, systematic
+from ppf_tma.core.resampling import IntArray, counts_from_cdf
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -90,7 +89,9 @@ def prior_moments(
     return mean, cov
 
 
-def weighted_mean(probabilities: FloatArray, cloud: FloatArray) -> FloatArray:
+def weighted_mean(
+    probabilities: FloatArray, cloud: FloatArray, work: FloatArray | None = None
+) -> FloatArray:
     """Mean of a weighted component-major cloud, ``(R, 4)``.
 
     A plain product and a sum along the particle axis: each run's result is bit-identical
@@ -98,36 +99,82 @@ def weighted_mean(probabilities: FloatArray, cloud: FloatArray) -> FloatArray:
 
     :param probabilities: ``(R, N)`` summing to 1 per run.
     :param cloud: ``(R, 4, N)``.
+    :param work: an ``(R, 4, N)`` array for the products (overwritten), or None.
     """
-    return np.asarray((probabilities[:, None, :] * cloud).sum(axis=-1))
+    products = np.multiply(probabilities[:, None, :], cloud, out=work)
+    return np.asarray(np.add.reduce(products, axis=-1))
 
 
 def weighted_moments(
-    probabilities: FloatArray, cloud: FloatArray
+    probabilities: FloatArray,
+    cloud: FloatArray,
+    mean: FloatArray | None = None,
+    work: Sequence[FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Mean and covariance of a weighted component-major cloud.
 
+    ``cov[r, i, j] = sum_n (p_n d_i,n) d_j,n`` with ``d = x - mean``: every entry is its own
+    product and pairwise sum, so the matrix is symmetric up to rounding only (the two
+    triangles round ``(p d_i) d_j`` and ``(p d_j) d_i``), and each run's numbers are
+    independent of its batch.
+
     :param probabilities: ``(R, N)`` summing to 1 per run.
     :param cloud: ``(R, 4, N)``.
+    :param mean: the run's weighted mean ``(R, 4)`` when it is already known (it must be
+        :func:`weighted_mean` of the same arrays), or None to compute it.
+    :param work: three ``(R, 4, N)`` arrays to compute in (overwritten), or None.
     :returns: mean ``(R, 4)`` and covariance ``(R, 4, 4)``.
     """
-    mean = weighted_mean(probabilities, cloud)
-    dev = cloud - mean[:, :, None]
-    weighted = probabilities[:, None, :] * dev
-    cov = np.stack([(weighted * dev[:, j : j + 1]).sum(axis=-1) for j in range(STATE_DIM)], 2)
+    if work is None:
+        work = (np.empty(cloud.shape), np.empty(cloud.shape), np.empty(cloud.shape))
+    if mean is None:
+        mean = weighted_mean(probabilities, cloud, work[0])
+    dev = np.subtract(cloud, mean[:, :, None], out=work[0])
+    weighted = np.multiply(probabilities[:, None, :], dev, out=work[1])
+    products = work[2]
+    cov = np.empty((cloud.shape[0], STATE_DIM, STATE_DIM))
+    for i in range(STATE_DIM):
+        np.multiply(weighted[:, i : i + 1], dev, out=products)
+        cov[:, i] = np.add.reduce(products, axis=-1)
     return mean, cov
 
 
-def gather_cloud(cloud: FloatArray, ancestors: IntArray) -> FloatArray:
-    """Select ``cloud[r, :, ancestors[r]]`` for every run with one flat ``take``.
+def resample_rows(
+    sources: Sequence[tuple[FloatArray, FloatArray]],
+    counts: IntArray,
+    detected: BoolArray | None = None,
+) -> None:
+    """Write ``source[r, ..., ancestors[r]]`` into ``target[r]`` for every run and every
+    ``(source, target)`` pair, where the sorted ancestors of run ``r`` repeat its particle
+    ``j`` ``counts[r, j]`` times; a run that missed the scan is copied as it is.
 
-    :param cloud: ``(R, 4, N)``.
-    :param ancestors: ``(R, N)`` indices into each run.
-    :returns: the resampled ``(R, 4, N)`` cloud.
+    :param sources: pairs ``(source, target)`` of arrays ``(R, ..., N)`` (the cloud
+        ``(R, 4, N)``, log-weights ``(R, N)``), each target of its source's shape and
+        overlapping no source.
+    :param counts: ``(R, N)`` copies of each particle, each row summing to ``N``.
+    :param detected: the step's detection mask (None: every run).
     """
-    runs, dim, n = cloud.shape
-    rows = (np.arange(runs * dim) * n).reshape(runs, dim, 1)
-    return np.take(cloud.reshape(-1), ancestors[:, None, :] + rows)
+    runs, n = counts.shape
+    index = np.arange(n)
+    for r in range(runs):
+        if detected is not None and not detected[r]:
+            for source, target in sources:
+                target[r] = source[r]
+            continue
+        ancestors = np.repeat(index, counts[r])
+        for source, target in sources:
+            np.take(source[r], ancestors, axis=-1, out=target[r], mode="clip")
+
+
+def _all_finite(values: FloatArray) -> bool:
+    """Whether every value is finite (a Python pass over a few values is cheaper than
+    ``np.isfinite(...).all()``).
+
+    :param values: a float array.
+    """
+    if values.size <= 64:
+        return all(map(math.isfinite, values.ravel().tolist()))
+    return bool(np.isfinite(values).all())
 
 
 def check_detections(detections: npt.ArrayLike | None, runs: int, scans: int) -> BoolArray | None:
@@ -221,9 +268,10 @@ class BearingFilter(ABC):
             raise ValueError(
                 f"bearing_rad must be a scalar or have shape ({self.runs},), got {z.shape}"
             )
-        bearings = np.array(np.broadcast_to(z, (self.runs,)))
+        bearings = np.empty(self.runs)
+        bearings[...] = z  # a copy, broadcast (cheaper than np.broadcast_to)
         if detected is None:
-            if not np.isfinite(z).all():
+            if not _all_finite(z):
                 raise ValueError(f"bearing_rad must be finite, got {z!r}")
             return bearings
         if not np.isfinite(bearings[detected]).all():
@@ -257,9 +305,11 @@ class BearingFilter(ABC):
                 f"ownship must have shape (4,) or ({self.runs}, 4) as [x, vx, y, vy], "
                 f"got {o.shape}"
             )
-        if not np.isfinite(o).all():
+        if not _all_finite(o):
             raise ValueError(f"ownship state must be finite, got {o!r}")
-        return np.array(np.broadcast_to(o, (self.runs, STATE_DIM)))
+        own = np.empty((self.runs, STATE_DIM))
+        own[...] = o
+        return own
 
     def _check_time(self, time_s: float) -> float:
         if not math.isfinite(time_s):
@@ -322,6 +372,10 @@ class ParticleFilterBase(BearingFilter):
     """Steppable particle filter over ``R`` runs; subclasses define weighting and resampling.
 
     Call :meth:`initialise` with the first bearing, then :meth:`step` with each later one.
+    A step works in arrays allocated once: the noise, a spare cloud, which holds the
+    products of the estimate and then receives the resampled cloud (the two clouds swap),
+    and three ``(R, N)`` rows for the likelihood (two of them are the prediction's scratch
+    pair first).
 
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
@@ -337,6 +391,10 @@ class ParticleFilterBase(BearingFilter):
         self.cloud: FloatArray = np.zeros((self.runs, STATE_DIM, self.n))
         self.log_w: FloatArray = np.zeros((self.runs, self.n))
         self._noise: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
+        self._spare: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
+        self._rows_block: FloatArray = np.empty((3, self.runs, self.n))
+        self._rows = (self._rows_block[0], self._rows_block[1], self._rows_block[2])
+        self._moments_work: FloatArray | None = None
         self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
 
     @property
@@ -412,8 +470,7 @@ class ParticleFilterBase(BearingFilter):
             raise ValueError(f"time_s must be finite, got {time_s!r}")
         dt = check_interval(float(time_s) - self.time_s)
         self._predict(dt, ownship_term(self.ownship, own, dt))
-        residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None])
-        log_likelihood = self._log_likelihood(residual, sigma)
+        log_likelihood = self._log_likelihood(self._residual(z), sigma)
         if mask is not None:
             log_likelihood[~mask] = 0.0  # no bearing: g = 1
         self._update(log_likelihood, mask)
@@ -460,39 +517,84 @@ class ParticleFilterBase(BearingFilter):
         return self._draw_standard_normal()
 
     def _predict(self, dt: float, ownship_term: FloatArray) -> FloatArray:
-        """``x_k = F x_{k-1} - U + v`` in place (eq. 2); returns the whitened noise."""
+        """``x_k = F x_{k-1} - U + v`` in place (eq. 2); returns the whitened noise ``n``.
+
+        ``F`` moves both positions at once (``x[:, 0::2] += dt x[:, 1::2]``); ``v = L n``
+        with the per-axis factor ``L = [[a, 0], [b, c]]`` of ``Q`` adds ``b n_pos`` to both
+        velocities, then ``[a, c, a, c] n`` to the whole cloud.  Each component takes the same
+        operations in the same order as written out one axis at a time: a position
+        ``((x + dt v) - U) + a n``, a velocity ``((v - U) + b n_pos) + c n_vel``.
+        """
         x = self.cloud
-        x[:, 0] += dt * x[:, 1]
-        x[:, 2] += dt * x[:, 3]
+        positions, velocities = x[:, 0::2], x[:, 1::2]
+        pair = self._rows_block[:2].transpose(1, 0, 2)  # (R, 2, N) scratch
+        positions += np.multiply(velocities, dt, out=pair)
         x -= ownship_term[:, :, None]
         white = self._draw_process_noise(dt)
         a, b, c = process_noise_factor(dt, self.config.process_noise)
-        for pos, vel in ((0, 1), (2, 3)):
-            x[:, pos] += a * white[:, pos]
-            x[:, vel] += b * white[:, pos]
-            x[:, vel] += c * white[:, vel]
+        velocities += np.multiply(white[:, 0::2], b, out=pair)
+        x += np.multiply(white, np.array([[a], [c], [a], [c]]), out=self._spare)
         return white
+
+    def _residual(self, z: FloatArray) -> FloatArray:
+        """Bearing residuals ``(R, N)`` of the cloud (as
+        :func:`~ppf_tma.core.models.bearing_residual`, the same numbers), in the first row.
+
+        Both positions are rotated by the bearing at once: ``[x, y] sin z`` and
+        ``[x, y] cos z`` are two products over the ``(R, 2, N)`` positions, into the spare
+        cloud.
+
+        :param z: bearings ``(R,)``.
+        """
+        sin_z, cos_z = np.sin(z[:, None]), np.cos(z[:, None])
+        positions = self.cloud[:, 0::2]  # x, y
+        by_sin = np.multiply(positions, sin_z[:, :, None], out=self._spare[:, :2])
+        by_cos = np.multiply(positions, cos_z[:, :, None], out=self._spare[:, 2:])
+        num, den, _ = self._rows
+        np.subtract(by_sin[:, 1], by_cos[:, 0], out=num)  # y sin z - x cos z
+        np.add(by_sin[:, 0], by_cos[:, 1], out=den)  # x sin z + y cos z
+        return np.arctan2(num, den, out=num)
 
     def _uniforms(self) -> FloatArray:
         return np.array([rng.random() for rng in self.rngs])
 
-    def _ancestors(self, detected: BoolArray | None) -> IntArray:
-        """Systematic-resampling ancestors ``(R, N)`` from the kept probabilities; a run
-        that missed the scan keeps its cloud (identity ancestors), though its uniform is
-        drawn all the same.
+    def _resample_counts(self) -> IntArray:
+        """Systematic-resampling copy counts ``(R, N)`` from the kept probabilities (Alg. 1
+        line 16, :func:`~ppf_tma.core.resampling.systematic_counts`), one uniform per run;
+        a run that missed the scan draws its uniform all the same (and
+        :func:`resample_rows` copies it as it is)."""
+        cdf = np.cumsum(self._probabilities, axis=1)
+        return counts_from_cdf(cdf, self._uniforms()[:, None])
+
+    def _resample_cloud(
+        self, detected: BoolArray | None, log_w: tuple[FloatArray, FloatArray] | None = None
+    ) -> None:
+        """Systematic resampling of the cloud into the spare cloud, which becomes the cloud
+        (and of ``log_w``'s first array into its second, when given).
 
         :param detected: the step's detection mask (None: every run).
+        :param log_w: ``(source, target)`` log-weights to resample along, or None.
         """
-        ancestors = systematic(self._probabilities, self._uniforms())
-        if detected is not None:
-            ancestors[~detected] = np.arange(self.n)
-        return ancestors
+        pairs = [(self.cloud, self._spare)]
+        if log_w is not None:
+            pairs.append(log_w)
+        resample_rows(pairs, self._resample_counts(), detected)
+        self.cloud, self._spare = self._spare, self.cloud
 
     def _finish(self, with_covariance: bool) -> Estimate:
-        """Estimate from the current cloud; keeps its probabilities for the resampling."""
-        self._probabilities = self.probabilities()
+        """Estimate from the current cloud; keeps its probabilities for the resampling.
+
+        The covariance reuses the estimate when the estimate is the weighted mean.
+        """
+        self._probabilities = self._step_probabilities()
         state = self._point_estimate(self._probabilities)
-        cov = weighted_moments(self._probabilities, self.cloud)[1] if with_covariance else None
+        cov = None
+        if with_covariance:
+            mean = state if self._estimate_is_mean() else None
+            if self._moments_work is None:
+                self._moments_work = np.empty((2, *self.cloud.shape))
+            work = (self._spare, self._moments_work[0], self._moments_work[1])
+            cov = weighted_moments(self._probabilities, self.cloud, mean, work)[1]
         return Estimate(
             state=state,
             time_s=self.time_s,
@@ -501,9 +603,16 @@ class ParticleFilterBase(BearingFilter):
             map_state=self.map_particle(),
         )
 
+    def _step_probabilities(self) -> FloatArray:
+        """The probabilities of the step's estimate and resampling (by default a fresh
+        :meth:`probabilities`; a filter may compute them into a buffer of its own)."""
+        return self.probabilities()
+
     def map_particle(self) -> FloatArray:
         """The particle of largest weight in each run, ``(R, 4)``."""
-        best = np.argmax(self.log_w, axis=1)
+        best = self.log_w.argmax(axis=1)
+        if self.runs == 1:
+            return self.cloud[:, :, best[0]].copy()
         return np.array(self.cloud[np.arange(self.runs), :, best])
 
     # -- to be defined by the filters -------------------------------------------------------
@@ -527,6 +636,10 @@ class ParticleFilterBase(BearingFilter):
     @abstractmethod
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
         """The filter's state estimate ``(R, 4)``."""
+
+    @abstractmethod
+    def _estimate_is_mean(self) -> bool:
+        """Whether :meth:`_point_estimate` is :func:`weighted_mean` of the probabilities."""
 
     @abstractmethod
     def _resample(self, detected: BoolArray | None) -> None:

@@ -8,7 +8,6 @@ from ppf_tma.core.filters.base import (
     BoolArray,
     FloatArray,
     ParticleFilterBase,
-    gather_cloud,
     weighted_mean,
 )
 
@@ -32,22 +31,32 @@ class ParticleFilter(ParticleFilterBase):
 
     def _update(self, log_likelihood: FloatArray, detected: BoolArray | None) -> None:
         """``w ∝ w g(x, z)``, normalised by the sum (log-sum-exp); the runs without a bearing
-        keep their weights as they are."""
-        log_w = self.log_w + log_likelihood
+        keep their weights as they are.  Computed in the likelihood's rows."""
+        log_w = np.add(self.log_w, log_likelihood, out=log_likelihood)
         top = log_w.max(axis=1, keepdims=True)
-        log_w -= top + np.log(np.exp(log_w - top).sum(axis=1, keepdims=True))
-        self.log_w = log_w if detected is None else np.where(detected[:, None], log_w, self.log_w)
+        shifted = np.subtract(log_w, top, out=self._rows[1])
+        total = np.add.reduce(np.exp(shifted, out=shifted), axis=1, keepdims=True)
+        log_w -= top + np.log(total)
+        np.copyto(self.log_w, log_w, where=True if detected is None else detected[:, None])
 
     def probabilities(self) -> FloatArray:
         """Normalised weights ``exp(log_w)``."""
         return np.exp(self.log_w)
 
+    def _step_probabilities(self) -> FloatArray:
+        """:meth:`probabilities` into the buffer the resampling reads."""
+        return np.exp(self.log_w, out=self._probabilities)
+
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
         """Weighted mean of the particles."""
-        return weighted_mean(probabilities, self.cloud)
+        return weighted_mean(probabilities, self.cloud, self._spare)
+
+    def _estimate_is_mean(self) -> bool:
+        """The estimate is the weighted mean."""
+        return True
 
     def _resample(self, detected: BoolArray | None) -> None:
         """Systematic resampling; the weights become uniform.  A run without a bearing keeps
         its cloud, and its weights are uniform already (every step ends uniform)."""
-        self.cloud = gather_cloud(self.cloud, self._ancestors(detected))
-        self.log_w = np.full((self.runs, self.n), -np.log(self.n))
+        self._resample_cloud(detected)
+        self.log_w.fill(-np.log(self.n))

@@ -8,7 +8,6 @@ from ppf_tma.core.filters.base import (
     BoolArray,
     FloatArray,
     ParticleFilterBase,
-    gather_cloud,
     weighted_mean,
 )
 from ppf_tma.core.models import process_noise_cov
@@ -75,14 +74,18 @@ class PossibilityParticleFilter(ParticleFilterBase):
         """MAP particle (Alg. 1 lines 9-10) or the mean under ``P*({w})``."""
         if self.config.ppf.estimate == "map":
             return self.map_particle()
-        return weighted_mean(probabilities, self.cloud)
+        return weighted_mean(probabilities, self.cloud, self._spare)
+
+    def _estimate_is_mean(self) -> bool:
+        """The estimate is the mean unless ``config.ppf.estimate`` is ``map``."""
+        return self.config.ppf.estimate == "mean"
 
     def _resample(self, detected: BoolArray | None) -> None:
         """Alg. 1 lines 12-18: ``a_j ~ P*({w})``, keep the ancestors' weights, renormalise.
 
         A run without a bearing keeps its cloud and its weights (identity ancestors).
         """
-        ancestors = self._ancestors(detected)
-        self.cloud = gather_cloud(self.cloud, ancestors)
-        self.log_w = np.take_along_axis(self.log_w, ancestors, axis=1)
+        log_w = np.empty_like(self.log_w)
+        self._resample_cloud(detected, (self.log_w, log_w))
+        self.log_w = log_w
         self.log_w -= self.log_w.max(axis=1, keepdims=True)
