@@ -53,7 +53,10 @@ def bearing_of(state: npt.ArrayLike) -> FloatArray:
 
 
 def bearing_residual(
-    east_m: npt.ArrayLike, north_m: npt.ArrayLike, bearing_rad: npt.ArrayLike
+    east_m: npt.ArrayLike,
+    north_m: npt.ArrayLike,
+    bearing_rad: npt.ArrayLike,
+    work: tuple[FloatArray, FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """Wrapped residual ``wrap(z - h(x))`` in ``(-pi, pi]`` with a single ``arctan2``.
 
@@ -63,13 +66,22 @@ def bearing_residual(
     :param east_m: relative east positions ``x``.
     :param north_m: relative north positions ``y`` (same shape).
     :param bearing_rad: measured bearings, broadcastable to the positions.
+    :param work: three contiguous arrays of the positions' shape to compute in, the result
+        in the first (the same numbers as without them, and no temporaries).
     :returns: residuals ``z - h(x)`` in radians.
     """
     x = np.asarray(east_m, dtype=np.float64)
     y = np.asarray(north_m, dtype=np.float64)
     z = np.asarray(bearing_rad, dtype=np.float64)
     sin_z, cos_z = np.sin(z), np.cos(z)
-    return np.arctan2(y * sin_z - x * cos_z, x * sin_z + y * cos_z)
+    if work is None:
+        return np.arctan2(y * sin_z - x * cos_z, x * sin_z + y * cos_z)
+    num, den, tmp = work
+    np.multiply(y, sin_z, out=num)
+    num -= np.multiply(x, cos_z, out=tmp)
+    np.multiply(x, sin_z, out=den)
+    den += np.multiply(y, cos_z, out=tmp)
+    return np.arctan2(num, den, out=num)
 
 
 def check_interval(dt_s: float) -> float:

@@ -32,8 +32,19 @@ def water_pour(log_w: npt.ArrayLike) -> FloatArray:
     :returns: probabilities ``(..., N)`` summing to 1 along the last axis.
     :raises ValueError: on an empty last axis or NaN / ``+inf`` values.
     """
-    w = possibility_weights(log_w)
-    return np.minimum(w, water_level(w), out=w)
+    return pour_weights(possibility_weights(log_w))
+
+
+def pour_weights(w: FloatArray) -> FloatArray:
+    """``min(w, c)`` in place, with the water level ``c`` of :func:`water_level`.
+
+    :param w: weights ``(..., N)`` in ``[0, 1]`` with maximum 1 along the last axis
+        (overwritten).
+    :returns: ``w``, now the probabilities.
+    """
+    n = w.shape[-1]
+    level = _row_water_level(w.reshape(n)) if w.size == n else _rows_water_level(w)
+    return np.minimum(w, level, out=w)
 
 
 def possibility_weights(log_w: npt.ArrayLike) -> FloatArray:

@@ -60,14 +60,16 @@ def counts_from_cdf(cdf: FloatArray, uniforms: FloatArray) -> IntArray:
     cdf *= n / cdf[:, -1:]
     # edges[:, j] is particle j's first output, edges[:, N] = N: counts are the differences.
     # A first output is ceil(C - u) with C >= 0 and u < 1, so it is never below 0 (-0.0 at
-    # the lowest); only the top needs clipping.
+    # the lowest); the outputs do not decrease, so only the last can tell whether the top
+    # needs clipping.
     edges = np.empty((runs, n + 1))
     edges[:, 0] = 0.0
     edges[:, n] = n
     first = edges[:, 1:n]
     np.subtract(cdf[:, :-1], uniforms, out=first)
     np.ceil(first, out=first)
-    np.minimum(first, n, out=first)
+    if n > 1 and edges[:, n - 1].max() > n:
+        np.minimum(first, n, out=first)
     counts = np.empty((runs, n), dtype=np.int64)
     np.subtract(edges[:, 1:], edges[:, :-1], out=counts, casting="unsafe")
     return counts

@@ -14,6 +14,7 @@ prediction).
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
@@ -25,6 +26,7 @@ import numpy.typing as npt
 from ppf_tma.core.filters.config import FilterConfig, PriorConfig
 from ppf_tma.core.models import (
     STATE_DIM,
+    bearing_residual,
     check_interval,
     ownship_term,
     process_noise_factor,
@@ -155,7 +157,7 @@ def resample_rows(
     :param detected: the step's detection mask (None: every run).
     """
     runs, n = counts.shape
-    index = np.arange(n)
+    index = _particle_index(n)
     for r in range(runs):
         if detected is not None and not detected[r]:
             for source, target in sources:
@@ -166,7 +168,34 @@ def resample_rows(
             np.take(source[r], ancestors, axis=-1, out=target[r], mode="clip")
 
 
-def _all_finite(values: FloatArray) -> bool:
+@functools.cache
+def _particle_index(n: int) -> IntArray:
+    """``arange(n)``, read-only, made once per particle count.
+
+    :param n: particles.
+    """
+    index = np.arange(n)
+    index.flags.writeable = False
+    return index
+
+
+def _ownship_term(previous: FloatArray, now: FloatArray, dt: float) -> FloatArray:
+    """:func:`~ppf_tma.core.models.ownship_term` ``U = x^o_k - F x^o_{k-1}``, ``(R, 4)``;
+    for one run in Python floats (the same IEEE operations, without a dozen tiny numpy
+    calls).
+
+    :param previous: ownship states ``(R, 4)`` at the previous scan.
+    :param now: ownship states ``(R, 4)`` at this scan.
+    :param dt: the interval.
+    """
+    if previous.shape[0] != 1:
+        return ownship_term(previous, now, dt)
+    x, vx, y, vy = previous[0].tolist()
+    nx, nvx, ny, nvy = now[0].tolist()
+    return np.array([[nx - (x + dt * vx), nvx - vx, ny - (y + dt * vy), nvy - vy]])
+
+
+def all_finite(values: FloatArray) -> bool:
     """Whether every value is finite (a Python pass over a few values is cheaper than
     ``np.isfinite(...).all()``).
 
@@ -271,7 +300,7 @@ class BearingFilter(ABC):
         bearings = np.empty(self.runs)
         bearings[...] = z  # a copy, broadcast (cheaper than np.broadcast_to)
         if detected is None:
-            if not _all_finite(z):
+            if not all_finite(z):
                 raise ValueError(f"bearing_rad must be finite, got {z!r}")
             return bearings
         if not np.isfinite(bearings[detected]).all():
@@ -305,7 +334,7 @@ class BearingFilter(ABC):
                 f"ownship must have shape (4,) or ({self.runs}, 4) as [x, vx, y, vy], "
                 f"got {o.shape}"
             )
-        if not _all_finite(o):
+        if not all_finite(o):
             raise ValueError(f"ownship state must be finite, got {o!r}")
         own = np.empty((self.runs, STATE_DIM))
         own[...] = o
@@ -374,8 +403,7 @@ class ParticleFilterBase(BearingFilter):
     Call :meth:`initialise` with the first bearing, then :meth:`step` with each later one.
     A step works in arrays allocated once: the noise, a spare cloud, which holds the
     products of the estimate and then receives the resampled cloud (the two clouds swap),
-    and three ``(R, N)`` rows for the likelihood (two of them are the prediction's scratch
-    pair first).
+    and three ``(R, N)`` rows for the prediction's products and the likelihood.
 
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
@@ -392,9 +420,10 @@ class ParticleFilterBase(BearingFilter):
         self.log_w: FloatArray = np.zeros((self.runs, self.n))
         self._noise: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
         self._spare: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
-        self._rows_block: FloatArray = np.empty((3, self.runs, self.n))
-        self._rows = (self._rows_block[0], self._rows_block[1], self._rows_block[2])
+        rows = np.empty((3, self.runs, self.n))
+        self._rows: tuple[FloatArray, FloatArray, FloatArray] = (rows[0], rows[1], rows[2])
         self._moments_work: FloatArray | None = None
+        self._map_index: IntArray = np.zeros(self.runs, dtype=np.int64)
         self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
 
     @property
@@ -469,8 +498,9 @@ class ParticleFilterBase(BearingFilter):
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s!r}")
         dt = check_interval(float(time_s) - self.time_s)
-        self._predict(dt, ownship_term(self.ownship, own, dt))
-        log_likelihood = self._log_likelihood(self._residual(z), sigma)
+        self._predict(dt, _ownship_term(self.ownship, own, dt))
+        residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None], self._rows)
+        log_likelihood = self._log_likelihood(residual, sigma)
         if mask is not None:
             log_likelihood[~mask] = 0.0  # no bearing: g = 1
         self._update(log_likelihood, mask)
@@ -519,41 +549,27 @@ class ParticleFilterBase(BearingFilter):
     def _predict(self, dt: float, ownship_term: FloatArray) -> FloatArray:
         """``x_k = F x_{k-1} - U + v`` in place (eq. 2); returns the whitened noise ``n``.
 
-        ``F`` moves both positions at once (``x[:, 0::2] += dt x[:, 1::2]``); ``v = L n``
-        with the per-axis factor ``L = [[a, 0], [b, c]]`` of ``Q`` adds ``b n_pos`` to both
-        velocities, then ``[a, c, a, c] n`` to the whole cloud.  Each component takes the same
-        operations in the same order as written out one axis at a time: a position
-        ``((x + dt v) - U) + a n``, a velocity ``((v - U) + b n_pos) + c n_vel``.
+        Written out one component at a time (``v = L n`` with the per-axis factor
+        ``L = [[a, 0], [b, c]]`` of ``Q``), each product into one scratch row: contiguous
+        rows are what numpy runs fastest (strided pairs of components and ``(4, 1)``
+        broadcasts take its slow, buffered paths).
         """
         x = self.cloud
-        positions, velocities = x[:, 0::2], x[:, 1::2]
-        pair = self._rows_block[:2].transpose(1, 0, 2)  # (R, 2, N) scratch
-        positions += np.multiply(velocities, dt, out=pair)
-        x -= ownship_term[:, :, None]
+        scratch = self._rows[2]
+        x[:, 0] += np.multiply(x[:, 1], dt, out=scratch)
+        x[:, 2] += np.multiply(x[:, 3], dt, out=scratch)
+        if self.runs == 1:
+            for i, u in enumerate(ownship_term[0].tolist()):
+                x[0, i] -= u
+        else:
+            x -= ownship_term[:, :, None]
         white = self._draw_process_noise(dt)
         a, b, c = process_noise_factor(dt, self.config.process_noise)
-        velocities += np.multiply(white[:, 0::2], b, out=pair)
-        x += np.multiply(white, np.array([[a], [c], [a], [c]]), out=self._spare)
+        for pos, vel in ((0, 1), (2, 3)):
+            x[:, pos] += np.multiply(white[:, pos], a, out=scratch)
+            x[:, vel] += np.multiply(white[:, pos], b, out=scratch)
+            x[:, vel] += np.multiply(white[:, vel], c, out=scratch)
         return white
-
-    def _residual(self, z: FloatArray) -> FloatArray:
-        """Bearing residuals ``(R, N)`` of the cloud (as
-        :func:`~ppf_tma.core.models.bearing_residual`, the same numbers), in the first row.
-
-        Both positions are rotated by the bearing at once: ``[x, y] sin z`` and
-        ``[x, y] cos z`` are two products over the ``(R, 2, N)`` positions, into the spare
-        cloud.
-
-        :param z: bearings ``(R,)``.
-        """
-        sin_z, cos_z = np.sin(z[:, None]), np.cos(z[:, None])
-        positions = self.cloud[:, 0::2]  # x, y
-        by_sin = np.multiply(positions, sin_z[:, :, None], out=self._spare[:, :2])
-        by_cos = np.multiply(positions, cos_z[:, :, None], out=self._spare[:, 2:])
-        num, den, _ = self._rows
-        np.subtract(by_sin[:, 1], by_cos[:, 0], out=num)  # y sin z - x cos z
-        np.add(by_sin[:, 0], by_cos[:, 1], out=den)  # x sin z + y cos z
-        return np.arctan2(num, den, out=num)
 
     def _uniforms(self) -> FloatArray:
         return np.array([rng.random() for rng in self.rngs])
@@ -563,23 +579,26 @@ class ParticleFilterBase(BearingFilter):
         line 16, :func:`~ppf_tma.core.resampling.systematic_counts`), one uniform per run;
         a run that missed the scan draws its uniform all the same (and
         :func:`resample_rows` copies it as it is)."""
-        cdf = np.cumsum(self._probabilities, axis=1)
+        cdf = np.add.accumulate(self._probabilities, axis=1)  # np.cumsum
         return counts_from_cdf(cdf, self._uniforms()[:, None])
 
     def _resample_cloud(
         self, detected: BoolArray | None, log_w: tuple[FloatArray, FloatArray] | None = None
-    ) -> None:
+    ) -> IntArray:
         """Systematic resampling of the cloud into the spare cloud, which becomes the cloud
         (and of ``log_w``'s first array into its second, when given).
 
         :param detected: the step's detection mask (None: every run).
         :param log_w: ``(source, target)`` log-weights to resample along, or None.
+        :returns: the copy counts ``(R, N)`` (a missed run's are not used).
         """
         pairs = [(self.cloud, self._spare)]
         if log_w is not None:
             pairs.append(log_w)
-        resample_rows(pairs, self._resample_counts(), detected)
+        counts = self._resample_counts()
+        resample_rows(pairs, counts, detected)
         self.cloud, self._spare = self._spare, self.cloud
+        return counts
 
     def _finish(self, with_covariance: bool) -> Estimate:
         """Estimate from the current cloud; keeps its probabilities for the resampling.
@@ -595,12 +614,13 @@ class ParticleFilterBase(BearingFilter):
                 self._moments_work = np.empty((2, *self.cloud.shape))
             work = (self._spare, self._moments_work[0], self._moments_work[1])
             cov = weighted_moments(self._probabilities, self.cloud, mean, work)[1]
+        self._map_index = self.log_w.argmax(axis=1)
         return Estimate(
             state=state,
             time_s=self.time_s,
             scans=self.scans,
             covariance=cov,
-            map_state=self.map_particle(),
+            map_state=self._particle_at(self._map_index),
         )
 
     def _step_probabilities(self) -> FloatArray:
@@ -610,10 +630,16 @@ class ParticleFilterBase(BearingFilter):
 
     def map_particle(self) -> FloatArray:
         """The particle of largest weight in each run, ``(R, 4)``."""
-        best = self.log_w.argmax(axis=1)
+        return self._particle_at(self.log_w.argmax(axis=1))
+
+    def _particle_at(self, index: IntArray) -> FloatArray:
+        """A copy of particle ``index[r]`` of each run ``r``, ``(R, 4)``.
+
+        :param index: ``(R,)`` particle indices.
+        """
         if self.runs == 1:
-            return self.cloud[:, :, best[0]].copy()
-        return np.array(self.cloud[np.arange(self.runs), :, best])
+            return self.cloud[:, :, index[0]].copy()
+        return np.array(self.cloud[np.arange(self.runs), :, index])
 
     # -- to be defined by the filters -------------------------------------------------------
 

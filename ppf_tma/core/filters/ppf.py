@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ppf_tma.core.filters.base import (
     BoolArray,
     FloatArray,
     ParticleFilterBase,
+    all_finite,
     weighted_mean,
 )
+from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.models import process_noise_cov
-from ppf_tma.core.possibility import MaxEntropyGaussian, water_pour
+from ppf_tma.core.possibility import MaxEntropyGaussian, pour_weights, water_pour
+from ppf_tma.core.resampling import IntArray
 
 
 class PossibilityParticleFilter(ParticleFilterBase):
@@ -26,6 +31,14 @@ class PossibilityParticleFilter(ParticleFilterBase):
     """
 
     name = "ppf"
+
+    def __init__(
+        self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
+    ) -> None:
+        super().__init__(config, rng)
+        # The resampled log-weights are written here; the two arrays swap.
+        self._spare_log_w: FloatArray = np.empty((self.runs, self.n))
+        self._normalised = False
 
     def _draw_prior(self, cov: FloatArray) -> FloatArray:
         """Alg. 1 line 1: ``x_1 ~ P*(pi_1)`` (``max_entropy``) or the Gaussian ``N(mu, P_1)``."""
@@ -47,7 +60,7 @@ class PossibilityParticleFilter(ParticleFilterBase):
     def _init_weights(self, prior_sq_dist: FloatArray) -> None:
         """Alg. 1 lines 1-2: ``w = pi_1(x) / max``, in log space."""
         self.log_w = -0.5 * prior_sq_dist
-        self.log_w -= self.log_w.max(axis=1, keepdims=True)
+        self._normalise()
 
     def _predict(self, dt: float, ownship_term: FloatArray) -> FloatArray:
         white = super()._predict(dt, ownship_term)
@@ -64,11 +77,30 @@ class PossibilityParticleFilter(ParticleFilterBase):
         (Alg. 1 line 6) scaled them in the prediction.
         """
         self.log_w += log_likelihood
-        self.log_w -= self.log_w.max(axis=1, keepdims=True)
+        self._normalise()
+
+    def _normalise(self) -> None:
+        """``log_w -= max log_w`` per run (Alg. 1 lines 11, 18); records whether every
+        maximum was finite (then every row's maximum is now exactly 0)."""
+        top = np.maximum.reduce(self.log_w, axis=1, keepdims=True)
+        self.log_w -= top
+        self._normalised = all_finite(top)
 
     def probabilities(self) -> FloatArray:
         """Water-poured probabilities ``P*({w})`` of the weights (Alg. 1 line 13)."""
         return water_pour(self.log_w)
+
+    def _step_probabilities(self) -> FloatArray:
+        """:meth:`probabilities` into the buffer the resampling reads.
+
+        When every row's maximum was finite at the update, the log-weights are normalised
+        to a maximum of exactly 0 and hold no NaN or ``+inf``, so ``exp(log_w)`` are the
+        weights :func:`~ppf_tma.core.possibility.water_pour` would compute (its checks and
+        its maximum are skipped); otherwise :func:`water_pour` decides (and raises).
+        """
+        if not self._normalised:
+            return water_pour(self.log_w)
+        return pour_weights(np.exp(self.log_w, out=self._probabilities))
 
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
         """MAP particle (Alg. 1 lines 9-10) or the mean under ``P*({w})``."""
@@ -83,9 +115,27 @@ class PossibilityParticleFilter(ParticleFilterBase):
     def _resample(self, detected: BoolArray | None) -> None:
         """Alg. 1 lines 12-18: ``a_j ~ P*({w})``, keep the ancestors' weights, renormalise.
 
-        A run without a bearing keeps its cloud and its weights (identity ancestors).
+        A run without a bearing keeps its cloud and its weights (identity ancestors).  The
+        renormalisation changes no number when every run kept its particle of weight 1 (log
+        weight exactly 0, the MAP particle, always drawn unless rounding starves it), and is
+        then skipped.
         """
-        log_w = np.empty_like(self.log_w)
-        self._resample_cloud(detected, (self.log_w, log_w))
-        self.log_w = log_w
-        self.log_w -= self.log_w.max(axis=1, keepdims=True)
+        log_w = self._spare_log_w
+        counts = self._resample_cloud(detected, (self.log_w, log_w))
+        self.log_w, self._spare_log_w = log_w, self.log_w
+        if not (self._normalised and self._kept_map_particle(counts, detected)):
+            self._normalise()
+
+    def _kept_map_particle(self, counts: IntArray, detected: BoolArray | None) -> bool:
+        """Whether every run's resampled cloud holds its MAP particle.
+
+        :param counts: the resampling's copy counts ``(R, N)``.
+        :param detected: the step's detection mask (a missed run keeps every particle).
+        """
+        if self.runs == 1:
+            missed = detected is not None and not detected[0]
+            return missed or bool(counts[0, self._map_index[0]] > 0)
+        kept = counts[np.arange(self.runs), self._map_index] > 0
+        if detected is not None:
+            kept |= ~detected
+        return bool(kept.all())
