@@ -59,17 +59,48 @@ def counts_from_cdf(cdf: FloatArray, uniforms: FloatArray) -> IntArray:
     runs, n = cdf.shape
     cdf *= n / cdf[:, -1:]
     # edges[:, j] is particle j's first output, edges[:, N] = N: counts are the differences.
-    # A first output is ceil(C - u) with C >= 0 and u < 1, so it is never below 0 (-0.0 at
-    # the lowest); the outputs do not decrease, so only the last can tell whether the top
-    # needs clipping.
     edges = np.empty((runs, n + 1))
     edges[:, 0] = 0.0
     edges[:, n] = n
     first = edges[:, 1:n]
     np.subtract(cdf[:, :-1], uniforms, out=first)
+    return _counts_from_first(edges, first)
+
+
+def row_counts(probabilities: FloatArray, uniform: float) -> IntArray:
+    """:func:`systematic_counts` of one row ``(N,)`` (the same numbers), in contiguous 1-D
+    arrays: the running sums are accumulated straight into the first outputs' array.
+
+    :param probabilities: ``(N,)``.
+    :param uniform: in ``[0, 1)``.
+    :returns: counts ``(N,)``.
+    """
+    n = probabilities.shape[0]
+    edges = np.empty(n + 1)
+    cdf = np.add.accumulate(probabilities, out=edges[1:])  # np.cumsum
+    cdf *= n / float(cdf[-1])
+    first = edges[1:n]
+    first -= uniform
+    edges[0] = 0.0
+    edges[n] = n
+    return _counts_from_first(edges, first)
+
+
+def _counts_from_first(edges: FloatArray, first: FloatArray) -> IntArray:
+    """Copy counts from the first outputs ``C - u`` (a view of ``edges``' inner columns).
+
+    A first output is ``ceil(C - u)`` with ``C >= 0`` and ``u < 1``, so it is never below 0
+    (-0.0 at the lowest); the outputs do not decrease, so the last tells whether the top
+    needs clipping to ``N``.
+
+    :param edges: ``(..., N + 1)``: 0, the first outputs, ``N``; completed in place.
+    :param first: ``edges[..., 1:N]``, still ``C - u``.
+    :returns: counts ``(..., N)``, the differences of the edges.
+    """
+    n = edges.shape[-1] - 1
     np.ceil(first, out=first)
-    if n > 1 and edges[:, n - 1].max() > n:
+    if n > 1 and np.maximum.reduce(edges[..., n - 1], axis=None) > n:
         np.minimum(first, n, out=first)
-    counts = np.empty((runs, n), dtype=np.int64)
-    np.subtract(edges[:, 1:], edges[:, :-1], out=counts, casting="unsafe")
+    counts = np.empty((*edges.shape[:-1], n), dtype=np.int64)
+    np.subtract(edges[..., 1:], edges[..., :-1], out=counts, casting="unsafe")
     return counts

@@ -31,7 +31,7 @@ from ppf_tma.core.models import (
     ownship_term,
     process_noise_factor,
 )
-from ppf_tma.core.resampling import IntArray, counts_from_cdf
+from ppf_tma.core.resampling import IntArray, counts_from_cdf, row_counts
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -107,6 +107,12 @@ def weighted_mean(
     return np.asarray(np.add.reduce(products, axis=-1))
 
 
+ONE_PASS_PRODUCTS = 4096
+"""Up to this many particles in a batch (runs times particles), :func:`weighted_moments`
+forms the 16 products of the covariance in one ``(R, 4, 4, N)`` array (fewer numpy calls);
+above it, four ``(R, 4, N)`` passes that stay in cache."""
+
+
 def weighted_moments(
     probabilities: FloatArray,
     cloud: FloatArray,
@@ -118,24 +124,34 @@ def weighted_moments(
     ``cov[r, i, j] = sum_n (p_n d_i,n) d_j,n`` with ``d = x - mean``: every entry is its own
     product and pairwise sum, so the matrix is symmetric up to rounding only (the two
     triangles round ``(p d_i) d_j`` and ``(p d_j) d_i``), and each run's numbers are
-    independent of its batch.
+    independent of its batch.  However the products are laid out, each entry is the same
+    pairwise sum of the same products.
 
     :param probabilities: ``(R, N)`` summing to 1 per run.
     :param cloud: ``(R, 4, N)``.
     :param mean: the run's weighted mean ``(R, 4)`` when it is already known (it must be
         :func:`weighted_mean` of the same arrays), or None to compute it.
-    :param work: three ``(R, 4, N)`` arrays to compute in (overwritten), or None.
+    :param work: two ``(R, 4, N)`` arrays and one of ``R * 4 * 4 * N`` elements (or only
+        ``R * 4 * N`` above :data:`ONE_PASS_PRODUCTS` particles) to compute in
+        (overwritten), or None.
     :returns: mean ``(R, 4)`` and covariance ``(R, 4, 4)``.
     """
+    runs, dim, n = cloud.shape
+    one_pass = runs * n <= ONE_PASS_PRODUCTS
     if work is None:
-        work = (np.empty(cloud.shape), np.empty(cloud.shape), np.empty(cloud.shape))
+        flat = np.empty(cloud.size * (4 if one_pass else 1))
+        work = (np.empty(cloud.shape), np.empty(cloud.shape), flat)
     if mean is None:
         mean = weighted_mean(probabilities, cloud, work[0])
     dev = np.subtract(cloud, mean[:, :, None], out=work[0])
     weighted = np.multiply(probabilities[:, None, :], dev, out=work[1])
-    products = work[2]
-    cov = np.empty((cloud.shape[0], STATE_DIM, STATE_DIM))
-    for i in range(STATE_DIM):
+    if one_pass:
+        outer = work[2][: runs * dim * dim * n].reshape(runs, dim, dim, n)
+        np.multiply(weighted[:, :, None, :], dev[:, None, :, :], out=outer)
+        return mean, np.asarray(np.add.reduce(outer, axis=-1))
+    products = work[2][: runs * dim * n].reshape(runs, dim, n)
+    cov = np.empty((runs, dim, dim))
+    for i in range(dim):
         np.multiply(weighted[:, i : i + 1], dev, out=products)
         cov[:, i] = np.add.reduce(products, axis=-1)
     return mean, cov
@@ -579,6 +595,8 @@ class ParticleFilterBase(BearingFilter):
         line 16, :func:`~ppf_tma.core.resampling.systematic_counts`), one uniform per run;
         a run that missed the scan draws its uniform all the same (and
         :func:`resample_rows` copies it as it is)."""
+        if self.runs == 1:
+            return row_counts(self._probabilities[0], self.rngs[0].random())[None]
         cdf = np.add.accumulate(self._probabilities, axis=1)  # np.cumsum
         return counts_from_cdf(cdf, self._uniforms()[:, None])
 
@@ -611,8 +629,13 @@ class ParticleFilterBase(BearingFilter):
         if with_covariance:
             mean = state if self._estimate_is_mean() else None
             if self._moments_work is None:
-                self._moments_work = np.empty((2, *self.cloud.shape))
-            work = (self._spare, self._moments_work[0], self._moments_work[1])
+                size = self.cloud.size * (4 if self.runs * self.n <= ONE_PASS_PRODUCTS else 1)
+                self._moments_work = np.empty(self.cloud.size + size)
+            work = (
+                self._spare,
+                self._moments_work[: self.cloud.size].reshape(self.cloud.shape),
+                self._moments_work[self.cloud.size :],
+            )
             cov = weighted_moments(self._probabilities, self.cloud, mean, work)[1]
         self._map_index = self.log_w.argmax(axis=1)
         return Estimate(
