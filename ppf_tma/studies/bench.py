@@ -2,8 +2,9 @@
 
 Our filters run on one run (``R = 1``), as in a tracker node: :meth:`initialise` once, then
 :meth:`step` on each of the paper scenario's 48 scans.  The runners are interleaved repeat
-by repeat (the order rotates, so none always runs first), and each figure is the median over
-the repeats of the mean step time over the 48 steps.  The PPF and the PF are timed without
+by repeat (the order rotates, so none always runs first); each time is the median over the
+repeats of the mean step time over the 48 steps, and each ratio the median over the repeats
+of that repeat's ratio (robust to a shared machine's drift).  The PPF and the PF are timed without
 and with the covariance output (``with_covariance=True``, what the tracker node asks for).
 
 The yardstick, :class:`CarefulBootstrapPF`, is a bootstrap PF written in plain numpy as a
@@ -255,20 +256,22 @@ def _peak_bytes(run: Callable[..., object], *args: Any) -> int:
         tracemalloc.stop()
 
 
-def _interleaved_ms(
+def _interleaved_seconds(
     runners: dict[str, Runner],
     repeats: int,
     bearings: FloatArray,
     ownship: FloatArray,
     times: FloatArray,
-) -> dict[str, float]:
-    """Median ms per step of each runner, the runners interleaved repeat by repeat.
+) -> dict[str, FloatArray]:
+    """Seconds per step of each runner in each repeat, the runners interleaved repeat by
+    repeat (the order rotating).
 
     :param runners: the runners by name.
     :param repeats: timed passes per runner (after one warm-up pass each).
     :param bearings: the scenario's bearings.
     :param ownship: its ownship states.
     :param times: its scan times.
+    :returns: ``(repeats,)`` per runner.
     """
     names = list(runners)
     samples: dict[str, list[float]] = {name: [] for name in names}
@@ -278,23 +281,38 @@ def _interleaved_ms(
         order = names[rep % len(names) :] + names[: rep % len(names)]
         for name in order:
             samples[name].append(_time_pass(runners[name], bearings, ownship, times))
-    return {name: 1e3 * float(np.median(v)) for name, v in samples.items()}
+    return {name: np.array(v) for name, v in samples.items()}
 
 
-def _bench_row(ms: dict[str, float], peak: dict[str, int], particles: int) -> dict[str, Any]:
-    """One row of :func:`run_bench` from the medians and the peak allocations."""
-    ref = ms["reference"]
+def _bench_row(
+    seconds: dict[str, FloatArray], peak: dict[str, int], particles: int
+) -> dict[str, Any]:
+    """One row of :func:`run_bench`: median ms per step, and each ratio as the median over
+    the repeats of that repeat's ratio (the runners of a repeat ran back to back, so a
+    ratio cancels most of a shared machine's drift).
+
+    :param seconds: per runner, seconds per step in each repeat.
+    :param peak: peak traced bytes per runner.
+    :param particles: the particle count.
+    """
+
+    def ms(name: str) -> float:
+        return 1e3 * float(np.median(seconds[name]))
+
+    def ratio(name: str, to: str = "reference") -> float:
+        return float(np.median(seconds[name] / seconds[to]))
+
     row: dict[str, Any] = {"particles": particles}
     for name in ("ppf", "pf"):
-        row[f"{name}_ms"] = ms[name]
-        row[f"{name}_ratio"] = ms[name] / ref
-        row[f"{name}_cov_ms"] = ms[f"{name}+cov"]
-        row[f"{name}_cov_ratio"] = ms[f"{name}+cov"] / ref
+        row[f"{name}_ms"] = ms(name)
+        row[f"{name}_ratio"] = ratio(name)
+        row[f"{name}_cov_ms"] = ms(f"{name}+cov")
+        row[f"{name}_cov_ratio"] = ratio(f"{name}+cov")
         # What the covariance output adds, as a share of the step without it.
-        row[f"{name}_cov_share"] = (ms[f"{name}+cov"] - ms[name]) / ms[name]
-    row["reference_ms"] = ref
-    row["naive_ms"] = ms["naive"]
-    row["naive_ratio"] = ms["naive"] / ref
+        row[f"{name}_cov_share"] = ratio(f"{name}+cov", name) - 1.0
+    row["reference_ms"] = ms("reference")
+    row["naive_ms"] = ms("naive")
+    row["naive_ratio"] = ratio("naive")
     for name in ("ppf", "pf", "reference", "naive"):
         row[f"{name}_peak_mib"] = peak[name] / 2**20
     return row
@@ -317,14 +335,14 @@ def run_bench(particles: Sequence[int], repeats: int, seed: int) -> list[dict[st
     rows = []
     for n in particles:
         runners = {name: _runner(name, n, scenario, seed) for name in RUNNERS}
-        ms = _interleaved_ms(runners, repeats, bearings, ownship, times)
+        seconds = _interleaved_seconds(runners, repeats, bearings, ownship, times)
         peak = {
             name: _peak_bytes(
                 _time_pass, _runner(name, n, scenario, seed), bearings, ownship, times
             )
             for name in ("ppf", "pf", "reference", "naive")
         }
-        rows.append(_bench_row(ms, peak, n))
+        rows.append(_bench_row(seconds, peak, n))
     return rows
 
 
