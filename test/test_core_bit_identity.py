@@ -36,13 +36,15 @@ def _inputs(runs: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _pair(
-    name: str, config: FilterConfig, runs: int, seed: int
+    name: str, config: FilterConfig, runs: int, seed: int, group_particles: int | None = None
 ) -> tuple[ParticleFilterBase, frozen.FrozenParticleFilterBase]:
     def rngs() -> list[np.random.Generator]:
         return [np.random.default_rng([seed, r]) for r in range(runs)]
 
     new = make_filter(name, config, rngs() if runs > 1 else rngs()[0])
     assert isinstance(new, ParticleFilterBase)
+    if group_particles is not None:
+        new.group_particles = group_particles
     return new, frozen.FROZEN[name](config, rngs())
 
 
@@ -60,8 +62,9 @@ def _run_both(
     detections: np.ndarray | None = None,
     sigmas: list[float | None] | None = None,
     with_covariance: bool = True,
+    group_particles: int | None = None,
 ) -> None:
-    new, old = _pair(name, config, runs, seed)
+    new, old = _pair(name, config, runs, seed, group_particles)
     times, own, z = _inputs(runs, seed)
     bearing = z[:, 0] if runs > 1 else float(z[0, 0])
     est = new.initialise(bearing, own[0], float(times[0]), with_covariance=with_covariance)
@@ -126,6 +129,18 @@ def test_missed_scans_and_sigmas_equal_the_frozen_implementation(name: str, vari
     config = SCENARIO.filter_config(400, ppf=PPF_VARIANTS[variant])
     _run_both(name, config, 3, seed=9, detections=detections, sigmas=sigmas)
     _run_both(name, config, 1, seed=10, detections=detections[2:], with_covariance=False)
+
+
+@pytest.mark.parametrize(
+    ("name", "variant"), [("pf", "default")] + [("ppf", v) for v in sorted(PPF_VARIANTS)]
+)
+def test_runs_stepped_in_groups_equal_the_frozen_implementation(name: str, variant: str) -> None:
+    """Groups of 2, 2 and 1 runs (``group_particles``), with missed scans and covariances."""
+    detections = np.random.default_rng(12).random((5, SCANS)) < 0.7
+    detections[:, 0] = True
+    config = SCENARIO.filter_config(300, ppf=PPF_VARIANTS[variant])
+    _run_both(name, config, 5, seed=13, detections=detections, group_particles=600)
+    _run_both(name, config, 5, seed=14, with_covariance=False, group_particles=300)
 
 
 @pytest.mark.parametrize("name", ["pf", "ppf"])

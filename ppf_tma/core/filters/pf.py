@@ -59,4 +59,5 @@ class ParticleFilter(ParticleFilterBase):
         """Systematic resampling; the weights become uniform.  A run without a bearing keeps
         its cloud, and its weights are uniform already (every step ends uniform)."""
         self._resample_cloud(detected)
+        self._swap_buffers()
         self.log_w.fill(-np.log(self.n))

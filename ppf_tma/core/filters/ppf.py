@@ -120,11 +120,22 @@ class PossibilityParticleFilter(ParticleFilterBase):
         weight exactly 0, the MAP particle, always drawn unless rounding starves it), and is
         then skipped.
         """
-        log_w = self._spare_log_w
-        counts = self._resample_cloud(detected, (self.log_w, log_w))
-        self.log_w, self._spare_log_w = log_w, self.log_w
+        counts = self._resample_cloud(detected, (self.log_w, self._spare_log_w))
+        self._swap_buffers()
         if not (self._normalised and self._kept_map_particle(counts, detected)):
             self._normalise()
+
+    def _swap_buffers(self) -> None:
+        """Swap the clouds and the log-weights with their spares."""
+        super()._swap_buffers()
+        self.log_w, self._spare_log_w = self._spare_log_w, self.log_w
+
+    def _group(self, lo: int, hi: int) -> ParticleFilterBase:
+        """:meth:`ParticleFilterBase._group`, with the spare log-weights sliced too."""
+        part = super()._group(lo, hi)
+        assert isinstance(part, PossibilityParticleFilter)
+        part._spare_log_w = self._spare_log_w[lo:hi]
+        return part
 
     def _kept_map_particle(self, counts: IntArray, detected: BoolArray | None) -> bool:
         """Whether every run's resampled cloud holds its MAP particle.
