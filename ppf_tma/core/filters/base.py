@@ -14,6 +14,8 @@ prediction).
 
 from __future__ import annotations
 
+import copy
+import functools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
@@ -30,7 +32,7 @@ from ppf_tma.core.models import (
     ownship_term,
     process_noise_factor,
 )
-from ppf_tma.core.resampling import IntArray, systematic
+from ppf_tma.core.resampling import IntArray, counts_from_cdf, row_counts
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
@@ -90,7 +92,9 @@ def prior_moments(
     return mean, cov
 
 
-def weighted_mean(probabilities: FloatArray, cloud: FloatArray) -> FloatArray:
+def weighted_mean(
+    probabilities: FloatArray, cloud: FloatArray, work: FloatArray | None = None
+) -> FloatArray:
     """Mean of a weighted component-major cloud, ``(R, 4)``.
 
     A plain product and a sum along the particle axis: each run's result is bit-identical
@@ -98,36 +102,133 @@ def weighted_mean(probabilities: FloatArray, cloud: FloatArray) -> FloatArray:
 
     :param probabilities: ``(R, N)`` summing to 1 per run.
     :param cloud: ``(R, 4, N)``.
+    :param work: an ``(R, 4, N)`` array for the products (overwritten), or None.
     """
-    return np.asarray((probabilities[:, None, :] * cloud).sum(axis=-1))
+    products = np.multiply(probabilities[:, None, :], cloud, out=work)
+    return np.asarray(np.add.reduce(products, axis=-1))
+
+
+GROUP_PARTICLES = 40_000
+"""A batch is stepped in groups of runs of about this many particles in all (runs times
+``N``), each group from its prediction to its resampling before the next: a group's arrays
+stay in cache, where one pass over a whole chunk of 50 runs of 5000 particles (8 MB a cloud)
+streams through memory.  Runs never mix, so each run's numbers are the same whatever the
+grouping.  Measured on the paper's chunks: about 25 % faster at ``N = 5000`` (groups of 8
+runs), 10 % at 2000 (20 runs) and 30 % at 20000 (2 runs) than one pass over 50 runs."""
+
+ONE_PASS_PRODUCTS = 4096
+"""Up to this many particles in a batch (runs times particles), :func:`weighted_moments`
+forms the 16 products of the covariance in one ``(R, 4, 4, N)`` array (fewer numpy calls);
+above it, four ``(R, 4, N)`` passes that stay in cache."""
 
 
 def weighted_moments(
-    probabilities: FloatArray, cloud: FloatArray
+    probabilities: FloatArray,
+    cloud: FloatArray,
+    mean: FloatArray | None = None,
+    work: Sequence[FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Mean and covariance of a weighted component-major cloud.
 
+    ``cov[r, i, j] = sum_n (p_n d_i,n) d_j,n`` with ``d = x - mean``: every entry is its own
+    product and pairwise sum, so the matrix is symmetric up to rounding only (the two
+    triangles round ``(p d_i) d_j`` and ``(p d_j) d_i``), and each run's numbers are
+    independent of its batch.  However the products are laid out, each entry is the same
+    pairwise sum of the same products.
+
     :param probabilities: ``(R, N)`` summing to 1 per run.
     :param cloud: ``(R, 4, N)``.
+    :param mean: the run's weighted mean ``(R, 4)`` when it is already known (it must be
+        :func:`weighted_mean` of the same arrays), or None to compute it.
+    :param work: two ``(R, 4, N)`` arrays and one of ``R * 4 * 4 * N`` elements (or only
+        ``R * 4 * N`` above :data:`ONE_PASS_PRODUCTS` particles) to compute in
+        (overwritten), or None.
     :returns: mean ``(R, 4)`` and covariance ``(R, 4, 4)``.
     """
-    mean = weighted_mean(probabilities, cloud)
-    dev = cloud - mean[:, :, None]
-    weighted = probabilities[:, None, :] * dev
-    cov = np.stack([(weighted * dev[:, j : j + 1]).sum(axis=-1) for j in range(STATE_DIM)], 2)
+    runs, dim, n = cloud.shape
+    one_pass = runs * n <= ONE_PASS_PRODUCTS
+    if work is None:
+        flat = np.empty(cloud.size * (4 if one_pass else 1))
+        work = (np.empty(cloud.shape), np.empty(cloud.shape), flat)
+    if mean is None:
+        mean = weighted_mean(probabilities, cloud, work[0])
+    dev = np.subtract(cloud, mean[:, :, None], out=work[0])
+    weighted = np.multiply(probabilities[:, None, :], dev, out=work[1])
+    if one_pass:
+        outer = work[2][: runs * dim * dim * n].reshape(runs, dim, dim, n)
+        np.multiply(weighted[:, :, None, :], dev[:, None, :, :], out=outer)
+        return mean, np.asarray(np.add.reduce(outer, axis=-1))
+    products = work[2][: runs * dim * n].reshape(runs, dim, n)
+    cov = np.empty((runs, dim, dim))
+    for i in range(dim):
+        np.multiply(weighted[:, i : i + 1], dev, out=products)
+        cov[:, i] = np.add.reduce(products, axis=-1)
     return mean, cov
 
 
-def gather_cloud(cloud: FloatArray, ancestors: IntArray) -> FloatArray:
-    """Select ``cloud[r, :, ancestors[r]]`` for every run with one flat ``take``.
+def resample_rows(
+    sources: Sequence[tuple[FloatArray, FloatArray]],
+    counts: IntArray,
+    detected: BoolArray | None = None,
+) -> None:
+    """Write ``source[r, ..., ancestors[r]]`` into ``target[r]`` for every run and every
+    ``(source, target)`` pair, where the sorted ancestors of run ``r`` repeat its particle
+    ``j`` ``counts[r, j]`` times; a run that missed the scan is copied as it is.
 
-    :param cloud: ``(R, 4, N)``.
-    :param ancestors: ``(R, N)`` indices into each run.
-    :returns: the resampled ``(R, 4, N)`` cloud.
+    :param sources: pairs ``(source, target)`` of arrays ``(R, ..., N)`` (the cloud
+        ``(R, 4, N)``, log-weights ``(R, N)``), each target of its source's shape and
+        overlapping no source.
+    :param counts: ``(R, N)`` copies of each particle, each row summing to ``N``.
+    :param detected: the step's detection mask (None: every run).
     """
-    runs, dim, n = cloud.shape
-    rows = (np.arange(runs * dim) * n).reshape(runs, dim, 1)
-    return np.take(cloud.reshape(-1), ancestors[:, None, :] + rows)
+    runs, n = counts.shape
+    index = _particle_index(n)
+    for r in range(runs):
+        if detected is not None and not detected[r]:
+            for source, target in sources:
+                target[r] = source[r]
+            continue
+        ancestors = np.repeat(index, counts[r])
+        for source, target in sources:
+            np.take(source[r], ancestors, axis=-1, out=target[r], mode="clip")
+
+
+@functools.cache
+def _particle_index(n: int) -> IntArray:
+    """``arange(n)``, read-only, made once per particle count.
+
+    :param n: particles.
+    """
+    index = np.arange(n)
+    index.flags.writeable = False
+    return index
+
+
+def _ownship_term(previous: FloatArray, now: FloatArray, dt: float) -> FloatArray:
+    """:func:`~ppf_tma.core.models.ownship_term` ``U = x^o_k - F x^o_{k-1}``, ``(R, 4)``;
+    for one run in Python floats (the same IEEE operations, without a dozen tiny numpy
+    calls).
+
+    :param previous: ownship states ``(R, 4)`` at the previous scan.
+    :param now: ownship states ``(R, 4)`` at this scan.
+    :param dt: the interval.
+    """
+    if previous.shape[0] != 1:
+        return ownship_term(previous, now, dt)
+    x, vx, y, vy = previous[0].tolist()
+    nx, nvx, ny, nvy = now[0].tolist()
+    return np.array([[nx - (x + dt * vx), nvx - vx, ny - (y + dt * vy), nvy - vy]])
+
+
+def all_finite(values: FloatArray) -> bool:
+    """Whether every value is finite (a Python pass over a few values is cheaper than
+    ``np.isfinite(...).all()``).
+
+    :param values: a float array.
+    """
+    if values.size <= 64:
+        return all(map(math.isfinite, values.ravel().tolist()))
+    return bool(np.isfinite(values).all())
 
 
 def check_detections(detections: npt.ArrayLike | None, runs: int, scans: int) -> BoolArray | None:
@@ -231,9 +332,10 @@ class BearingFilter(ABC):
             raise ValueError(
                 f"bearing_rad must be a scalar or have shape ({self.runs},), got {z.shape}"
             )
-        bearings = np.array(np.broadcast_to(z, (self.runs,)))
+        bearings = np.empty(self.runs)
+        bearings[...] = z  # a copy, broadcast (cheaper than np.broadcast_to)
         if detected is None:
-            if not np.isfinite(z).all():
+            if not all_finite(z):
                 raise ValueError(f"bearing_rad must be finite, got {z!r}")
             return bearings
         if not np.isfinite(bearings[detected]).all():
@@ -267,9 +369,11 @@ class BearingFilter(ABC):
                 f"ownship must have shape (4,) or ({self.runs}, 4) as [x, vx, y, vy], "
                 f"got {o.shape}"
             )
-        if not np.isfinite(o).all():
+        if not all_finite(o):
             raise ValueError(f"ownship state must be finite, got {o!r}")
-        return np.array(np.broadcast_to(o, (self.runs, STATE_DIM)))
+        own = np.empty((self.runs, STATE_DIM))
+        own[...] = o
+        return own
 
     def _check_time(self, time_s: float) -> float:
         if not math.isfinite(time_s):
@@ -332,6 +436,11 @@ class ParticleFilterBase(BearingFilter):
     """Steppable particle filter over ``R`` runs; subclasses define weighting and resampling.
 
     Call :meth:`initialise` with the first bearing, then :meth:`step` with each later one.
+    A step works in arrays allocated once: the noise, a spare cloud, which holds the
+    products of the estimate and then receives the resampled cloud (the two clouds swap),
+    and three ``(R, N)`` rows for the prediction's products and the likelihood.  A large
+    batch is stepped in groups of runs (:data:`GROUP_PARTICLES`): each group is a shallow
+    copy of the filter whose arrays are slices of the batch's (:meth:`_group`).
 
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
@@ -347,7 +456,16 @@ class ParticleFilterBase(BearingFilter):
         self.cloud: FloatArray = np.zeros((self.runs, STATE_DIM, self.n))
         self.log_w: FloatArray = np.zeros((self.runs, self.n))
         self._noise: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
+        self._spare: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
+        rows = np.empty((3, self.runs, self.n))
+        self._rows: tuple[FloatArray, FloatArray, FloatArray] = (rows[0], rows[1], rows[2])
+        self._moments_work: FloatArray | None = None
+        self._map_index: IntArray = np.zeros(self.runs, dtype=np.int64)
         self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
+        self._groups: list[tuple[int, int, ParticleFilterBase]] = []
+
+    group_particles = GROUP_PARTICLES
+    """Particles per group of runs stepped together (:data:`GROUP_PARTICLES`)."""
 
     @property
     def particles(self) -> FloatArray:
@@ -389,7 +507,8 @@ class ParticleFilterBase(BearingFilter):
         self.cloud = mean[:, :, None] + np.matmul(chol, white)
         self._init_weights((white * white).sum(axis=1))
         self.ownship, self.time_s, self.scans = own, float(time_s), 1
-        return self._finish(with_covariance)
+        self._groups = self._make_groups()
+        return self._output(*self._estimate(with_covariance))
 
     def step(
         self,
@@ -428,17 +547,114 @@ class ParticleFilterBase(BearingFilter):
         if not math.isfinite(time_s):
             raise ValueError(f"time_s must be finite, got {time_s!r}")
         dt = check_interval(float(time_s) - self.time_s)
-        self._predict(dt, ownship_term(self.ownship, own, dt))
-        residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None])
+        u = _ownship_term(self.ownship, own, dt)
+        advance = self._advance_groups if self._groups else self._advance
+        state, cov, map_state = advance(z, u, dt, sigma, with_covariance, mask)
+        self.ownship, self.time_s = own, float(time_s)
+        self.scans += 1
+        return self._output(state, cov, map_state)
+
+    def _advance(
+        self,
+        z: FloatArray,
+        u: FloatArray,
+        dt: float,
+        sigma: float,
+        with_covariance: bool,
+        mask: BoolArray | None,
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray]:
+        """Predict, update, estimate and resample every run of this (group of) runs.
+
+        :param z: bearings ``(R,)``.
+        :param u: ownship terms ``(R, 4)``.
+        :param dt: the interval.
+        :param sigma: the bearing's sigma.
+        :param with_covariance: also compute the covariance.
+        :param mask: the detection mask (None: every run).
+        :returns: state, covariance (or None) and MAP particle.
+        """
+        self._predict(dt, u)
+        residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None], self._rows)
         log_likelihood = self._log_likelihood(residual, sigma)
         if mask is not None:
             log_likelihood[~mask] = 0.0  # no bearing: g = 1
         self._update(log_likelihood, mask)
-        self.ownship, self.time_s = own, float(time_s)
-        self.scans += 1
-        estimate = self._finish(with_covariance)
+        estimate = self._estimate(with_covariance)
         self._resample(mask)
         return estimate
+
+    def _advance_groups(
+        self,
+        z: FloatArray,
+        u: FloatArray,
+        dt: float,
+        sigma: float,
+        with_covariance: bool,
+        mask: BoolArray | None,
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray]:
+        """:meth:`_advance` group after group (:meth:`_make_groups`); the arguments are the
+        whole batch's.  Every group swapped its slices of the buffers, so the batch swaps
+        its arrays too."""
+        states, covs, maps = [], [], []
+        for lo, hi, part in self._groups:
+            part_mask = None if mask is None else mask[lo:hi]
+            state, cov, map_state = part._advance(
+                z[lo:hi], u[lo:hi], dt, sigma, with_covariance, part_mask
+            )
+            states.append(state)
+            maps.append(map_state)
+            if cov is not None:
+                covs.append(cov)
+        self._swap_buffers()
+        cov_all = np.concatenate(covs) if with_covariance else None
+        return np.concatenate(states), cov_all, np.concatenate(maps)
+
+    def _output(
+        self, state: FloatArray, cov: FloatArray | None, map_state: FloatArray
+    ) -> Estimate:
+        """The :class:`Estimate` of the current scan."""
+        return Estimate(
+            state=state, time_s=self.time_s, scans=self.scans, covariance=cov, map_state=map_state
+        )
+
+    # -- groups of runs ---------------------------------------------------------------------
+
+    def _make_groups(self) -> list[tuple[int, int, ParticleFilterBase]]:
+        """The groups ``(lo, hi, part)`` of runs stepped together (none for one group)."""
+        size = max(1, self.group_particles // self.n)
+        if size >= self.runs:
+            return []
+        return [
+            (lo, min(lo + size, self.runs), self._group(lo, min(lo + size, self.runs)))
+            for lo in range(0, self.runs, size)
+        ]
+
+    def _group(self, lo: int, hi: int) -> ParticleFilterBase:
+        """A shallow copy of the filter that owns runs ``lo:hi``: its arrays are slices of
+        this filter's (contiguous blocks of the leading axis), so what it writes is the
+        batch's.
+
+        :param lo: first run.
+        :param hi: past the last run.
+        """
+        part = copy.copy(self)
+        part._groups = []
+        part.rngs = self.rngs[lo:hi]
+        part.runs = hi - lo
+        part.cloud = self.cloud[lo:hi]
+        part.log_w = self.log_w[lo:hi]
+        part._noise = self._noise[lo:hi]
+        part._spare = self._spare[lo:hi]
+        part._rows = (self._rows[0][lo:hi], self._rows[1][lo:hi], self._rows[2][lo:hi])
+        part._probabilities = self._probabilities[lo:hi]
+        part._moments_work = None
+        part._map_index = self._map_index[lo:hi]
+        part.ownship = self.ownship[lo:hi]
+        return part
+
+    def _swap_buffers(self) -> None:
+        """Swap the cloud and the spare cloud (after the resampling wrote into the spare)."""
+        self.cloud, self._spare = self._spare, self.cloud
 
     # -- shared pieces ----------------------------------------------------------------------
 
@@ -477,51 +693,100 @@ class ParticleFilterBase(BearingFilter):
         return self._draw_standard_normal()
 
     def _predict(self, dt: float, ownship_term: FloatArray) -> FloatArray:
-        """``x_k = F x_{k-1} - U + v`` in place (eq. 2); returns the whitened noise."""
+        """``x_k = F x_{k-1} - U + v`` in place (eq. 2); returns the whitened noise ``n``.
+
+        Written out one component at a time (``v = L n`` with the per-axis factor
+        ``L = [[a, 0], [b, c]]`` of ``Q``), each product into one scratch row: contiguous
+        rows are what numpy runs fastest (strided pairs of components and ``(4, 1)``
+        broadcasts take its slow, buffered paths).
+        """
         x = self.cloud
-        x[:, 0] += dt * x[:, 1]
-        x[:, 2] += dt * x[:, 3]
-        x -= ownship_term[:, :, None]
+        scratch = self._rows[2]
+        x[:, 0] += np.multiply(x[:, 1], dt, out=scratch)
+        x[:, 2] += np.multiply(x[:, 3], dt, out=scratch)
+        if self.runs == 1:
+            for i, u in enumerate(ownship_term[0].tolist()):
+                x[0, i] -= u
+        else:
+            x -= ownship_term[:, :, None]
         white = self._draw_process_noise(dt)
         a, b, c = process_noise_factor(dt, self.config.process_noise)
         for pos, vel in ((0, 1), (2, 3)):
-            x[:, pos] += a * white[:, pos]
-            x[:, vel] += b * white[:, pos]
-            x[:, vel] += c * white[:, vel]
+            x[:, pos] += np.multiply(white[:, pos], a, out=scratch)
+            x[:, vel] += np.multiply(white[:, pos], b, out=scratch)
+            x[:, vel] += np.multiply(white[:, vel], c, out=scratch)
         return white
 
     def _uniforms(self) -> FloatArray:
         return np.array([rng.random() for rng in self.rngs])
 
-    def _ancestors(self, detected: BoolArray | None) -> IntArray:
-        """Systematic-resampling ancestors ``(R, N)`` from the kept probabilities; a run
-        that missed the scan keeps its cloud (identity ancestors), though its uniform is
-        drawn all the same.
+    def _resample_counts(self) -> IntArray:
+        """Systematic-resampling copy counts ``(R, N)`` from the kept probabilities (Alg. 1
+        line 16, :func:`~ppf_tma.core.resampling.systematic_counts`), one uniform per run;
+        a run that missed the scan draws its uniform all the same (and
+        :func:`resample_rows` copies it as it is)."""
+        if self.runs == 1:
+            return row_counts(self._probabilities[0], self.rngs[0].random())[None]
+        cdf = np.add.accumulate(self._probabilities, axis=1)  # np.cumsum
+        return counts_from_cdf(cdf, self._uniforms()[:, None])
+
+    def _resample_cloud(
+        self, detected: BoolArray | None, log_w: tuple[FloatArray, FloatArray] | None = None
+    ) -> IntArray:
+        """Systematic resampling of the cloud into the spare cloud (and of ``log_w``'s first
+        array into its second, when given); :meth:`_swap_buffers` then makes them current.
 
         :param detected: the step's detection mask (None: every run).
+        :param log_w: ``(source, target)`` log-weights to resample along, or None.
+        :returns: the copy counts ``(R, N)`` (a missed run's are not used).
         """
-        ancestors = systematic(self._probabilities, self._uniforms())
-        if detected is not None:
-            ancestors[~detected] = np.arange(self.n)
-        return ancestors
+        pairs = [(self.cloud, self._spare)]
+        if log_w is not None:
+            pairs.append(log_w)
+        counts = self._resample_counts()
+        resample_rows(pairs, counts, detected)
+        return counts
 
-    def _finish(self, with_covariance: bool) -> Estimate:
-        """Estimate from the current cloud; keeps its probabilities for the resampling."""
-        self._probabilities = self.probabilities()
+    def _estimate(
+        self, with_covariance: bool
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray]:
+        """State, covariance (when asked for) and MAP particle of the current cloud; keeps
+        the probabilities for the resampling.  The covariance reuses the estimate when the
+        estimate is the weighted mean."""
+        self._probabilities = self._step_probabilities()
         state = self._point_estimate(self._probabilities)
-        cov = weighted_moments(self._probabilities, self.cloud)[1] if with_covariance else None
-        return Estimate(
-            state=state,
-            time_s=self.time_s,
-            scans=self.scans,
-            covariance=cov,
-            map_state=self.map_particle(),
-        )
+        cov = None
+        if with_covariance:
+            mean = state if self._estimate_is_mean() else None
+            if self._moments_work is None:
+                size = self.cloud.size * (4 if self.runs * self.n <= ONE_PASS_PRODUCTS else 1)
+                self._moments_work = np.empty(self.cloud.size + size)
+            work = (
+                self._spare,
+                self._moments_work[: self.cloud.size].reshape(self.cloud.shape),
+                self._moments_work[self.cloud.size :],
+            )
+            cov = weighted_moments(self._probabilities, self.cloud, mean, work)[1]
+        self._map_index = self.log_w.argmax(axis=1)
+        return state, cov, self._particle_at(self._map_index)
+
+    def _step_probabilities(self) -> FloatArray:
+        """The probabilities of the step's estimate and resampling (by default a fresh
+        :meth:`probabilities`; a filter may compute them into a buffer of its own)."""
+        return self.probabilities()
 
     def map_particle(self) -> FloatArray:
         """The particle of largest weight in each run, ``(R, 4)``."""
-        best = np.argmax(self.log_w, axis=1)
-        return np.array(self.cloud[np.arange(self.runs), :, best])
+        return self._particle_at(self.log_w.argmax(axis=1))
+
+    def _particle_at(self, index: IntArray) -> FloatArray:
+        """A copy of particle ``index[r]`` of each run ``r``, ``(R, 4)``.
+
+        :param index: ``(R,)`` particle indices.
+        """
+        if self.runs == 1:
+            return self.cloud[:, :, index[0]].copy()
+        return np.array(self.cloud[np.arange(self.runs), :, index])
 
     # -- to be defined by the filters -------------------------------------------------------
 
@@ -544,6 +809,10 @@ class ParticleFilterBase(BearingFilter):
     @abstractmethod
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
         """The filter's state estimate ``(R, 4)``."""
+
+    @abstractmethod
+    def _estimate_is_mean(self) -> bool:
+        """Whether :meth:`_point_estimate` is :func:`weighted_mean` of the probabilities."""
 
     @abstractmethod
     def _resample(self, detected: BoolArray | None) -> None:
