@@ -239,9 +239,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(handler=cmd_paper)
 
     p = sub.add_parser("bench", help="ms per filter step against a plain-numpy bootstrap PF")
-    p.add_argument(
-        "--particles", type=list_of(positive_int), default=[2000, 5000, 10000, 20000]
-    )
+    p.add_argument("--particles", type=list_of(positive_int), default=[2000, 5000, 10000, 20000])
     p.add_argument("--repeats", type=positive_int, default=9)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path)
@@ -311,8 +309,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with _backend(args) as (executor, cache):
         (result,) = run_study(
-            scenario, [spec], args.runs, args.seed, chunk_runs=args.chunk_runs,
-            executor=executor, cache=cache,
+            scenario,
+            [spec],
+            args.runs,
+            args.seed,
+            chunk_runs=args.chunk_runs,
+            executor=executor,
+            cache=cache,
         )
     elapsed = time.perf_counter() - start
     bound = scenario_bound(scenario)
@@ -360,8 +363,14 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with _backend(args) as (executor, cache):
         results = run_study(
-            scenario, specs, args.runs, args.seed, chunk_runs=args.chunk_runs,
-            progress=progress.advance, executor=executor, cache=cache,
+            scenario,
+            specs,
+            args.runs,
+            args.seed,
+            chunk_runs=args.chunk_runs,
+            progress=progress.advance,
+            executor=executor,
+            cache=cache,
         )
     elapsed = time.perf_counter() - start
     print(divergence_table([r.summary() for r in results]))

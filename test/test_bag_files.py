@@ -42,8 +42,10 @@ def sim_bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     bags = {}
     for storage in ("mcap", "sqlite3"):
         bags[storage] = root / storage
-        assert run("record-sim", "--out", str(bags[storage]), "--seed", "5",
-                   "--storage", storage) == 0
+        assert (
+            run("record-sim", "--out", str(bags[storage]), "--seed", "5", "--storage", storage)
+            == 0
+        )
     return bags
 
 
@@ -61,8 +63,12 @@ def test_record_sim_writes_rosbag2_metadata(sim_bags: dict[str, Path]) -> None:
         topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
         assert {n: t["topic_metadata"]["type"] for n, t in topics.items()} == SIM_TOPICS
         counts = {n: t["message_count"] for n, t in topics.items()}
-        assert counts == {"/ownship/odom": 1921, "/bearing": 49, "/target/truth": 49,
-                          "/clock": 1921}
+        assert counts == {
+            "/ownship/odom": 1921,
+            "/bearing": 49,
+            "/target/truth": 49,
+            "/clock": 1921,
+        }
         assert meta["message_count"] == sum(counts.values())
         assert meta["starting_time"]["nanoseconds_since_epoch"] == 10**18  # stamp 1e9 s
         assert meta["duration"]["nanoseconds"] == 1920 * 10**9
@@ -88,12 +94,25 @@ def test_record_sim_is_the_sim_stream_stamped_in_scenario_time(sim_bags: dict[st
         assert message_to_dict(msg) == fields
 
 
-def test_same_seed_same_bag_other_seed_other_bearings(tmp_path: Path,
-                                                     sim_bags: dict[str, Path]) -> None:
+def test_same_seed_same_bag_other_seed_other_bearings(
+    tmp_path: Path, sim_bags: dict[str, Path]
+) -> None:
     assert run("record-sim", "--out", str(tmp_path / "again"), "--seed", "5") == 0
     assert read_raw(tmp_path / "again") == read_raw(sim_bags["mcap"])
-    assert run("record-sim", "--out", str(tmp_path / "t3"), "--seed", "5",
-               "--noise", "student-t", "--nu", "3") == 0
+    assert (
+        run(
+            "record-sim",
+            "--out",
+            str(tmp_path / "t3"),
+            "--seed",
+            "5",
+            "--noise",
+            "student-t",
+            "--nu",
+            "3",
+        )
+        == 0
+    )
     a, b = read_raw(tmp_path / "t3"), read_raw(sim_bags["mcap"])
     assert a["/ownship/odom"] == b["/ownship/odom"] and a["/target/truth"] == b["/target/truth"]
     assert all(x != y for x, y in zip(a["/bearing"], b["/bearing"], strict=True))
@@ -135,18 +154,27 @@ def test_sqlite3_bag_reads_with_the_sqlite3_module(sim_bags: dict[str, Path]) ->
     bag = sim_bags["sqlite3"]
     db = sqlite3.connect(bag / "sqlite3.db3")
     try:
-        topics = {row[1]: row for row in db.execute(
-            "SELECT id, name, type, serialization_format, type_description_hash FROM topics")}
+        topics = {
+            row[1]: row
+            for row in db.execute(
+                "SELECT id, name, type, serialization_format, type_description_hash FROM topics"
+            )
+        }
         assert {n: r[2] for n, r in topics.items()} == SIM_TOPICS
         assert all(r[3] == "cdr" and r[4].startswith("RIHS01_") for r in topics.values())
-        defs = {row[0]: row for row in db.execute(
-            "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions")}
+        defs = {
+            row[0]: row
+            for row in db.execute(
+                "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"
+            )
+        }
         assert set(defs) == set(SIM_TOPICS.values())
         assert all(r[1] == "ros2msg" for r in defs.values())
         by_topic: dict[str, list[tuple[int, bytes]]] = {n: [] for n in topics}
         names = {r[0]: n for n, r in topics.items()}
         for topic_id, stamp, data in db.execute(
-                "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"):
+            "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"
+        ):
             by_topic[names[topic_id]].append((stamp, bytes(data)))
     finally:
         db.close()
@@ -161,8 +189,9 @@ def test_sqlite3_bag_reads_with_the_sqlite3_module(sim_bags: dict[str, Path]) ->
     assert {t: r[2] for t, r in defs.items()} == schemas
 
 
-def test_info_reports_topics_counts_duration(sim_bags: dict[str, Path],
-                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_info_reports_topics_counts_duration(
+    sim_bags: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
     for storage, bag in sim_bags.items():
         assert run("info", str(bag)) == 0
         out = capsys.readouterr().out
@@ -181,12 +210,29 @@ def _estimates(bag: Path) -> list[dict[str, Any]]:
         return [message_to_dict(m) for _, _, m in b.messages(["/track/estimate"])]
 
 
-def test_track_offline_outputs(sim_bags: dict[str, Path], tmp_path: Path,
-                               capsys: pytest.CaptureFixture[str]) -> None:
+def test_track_offline_outputs(
+    sim_bags: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out, csv_path, json_path, png = (tmp_path / n for n in ("out", "t.csv", "t.json", "t.png"))
-    assert run("track", str(sim_bags["sqlite3"]), "--particles", "500", "--seed", "3",
-               "--out", str(out), "--csv", str(csv_path), "--json", str(json_path),
-               "--plot", str(png)) == 0
+    assert (
+        run(
+            "track",
+            str(sim_bags["sqlite3"]),
+            "--particles",
+            "500",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--csv",
+            str(csv_path),
+            "--json",
+            str(json_path),
+            "--plot",
+            str(png),
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "49 estimates from 49 bearings and 1921 odometry messages" in text
     assert "contact target: final position error" in text
@@ -199,7 +245,8 @@ def test_track_offline_outputs(sim_bags: dict[str, Path], tmp_path: Path,
     for est, row, entry in zip(estimates, rows, data["estimates"], strict=True):
         assert est["state"][0] == float(row["x_m"]) == entry["x_m"]
         assert est["header"]["stamp"]["sec"] + est["header"]["stamp"]["nanosec"] * 1e-9 == (
-            pytest.approx(entry["time_s"], abs=1e-9))
+            pytest.approx(entry["time_s"], abs=1e-9)
+        )
         assert entry["error_m"] is not None and float(row["error_m"]) == entry["error_m"]
         assert est["particles"] == 500 and est["filter"] == "ppf" and est["valid"]
     assert [e["scans"] for e in estimates] == list(range(1, 50))
@@ -212,18 +259,47 @@ def test_track_offline_outputs(sim_bags: dict[str, Path], tmp_path: Path,
     assert {o["child_frame_id"] for o in odom} == {"target"}
 
 
-def test_track_is_deterministic_and_reads_params(sim_bags: dict[str, Path], tmp_path: Path,
-                                                 capsys: pytest.CaptureFixture[str]) -> None:
+def test_track_is_deterministic_and_reads_params(
+    sim_bags: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     params = tmp_path / "tracker.yaml"
-    params.write_text("tracker:\n  ros__parameters:\n    filter: pf\n    particles: 300\n"
-                      "    seed: 11\n    process_noise: 5.0e-5\n")
+    params.write_text(
+        "tracker:\n  ros__parameters:\n    filter: pf\n    particles: 300\n"
+        "    seed: 11\n    process_noise: 5.0e-5\n"
+    )
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
-    assert run("track", str(sim_bags["mcap"]), "--params", str(params), "--out", str(a),
-               "--quiet") == 0
-    assert run("track", str(sim_bags["sqlite3"]), "--params", str(params), "--out", str(b),
-               "--storage", "mcap", "--quiet") == 0
-    assert run("track", str(sim_bags["mcap"]), "--params", str(params), "--particles", "301",
-               "--out", str(c), "--quiet") == 0
+    assert (
+        run("track", str(sim_bags["mcap"]), "--params", str(params), "--out", str(a), "--quiet")
+        == 0
+    )
+    assert (
+        run(
+            "track",
+            str(sim_bags["sqlite3"]),
+            "--params",
+            str(params),
+            "--out",
+            str(b),
+            "--storage",
+            "mcap",
+            "--quiet",
+        )
+        == 0
+    )
+    assert (
+        run(
+            "track",
+            str(sim_bags["mcap"]),
+            "--params",
+            str(params),
+            "--particles",
+            "301",
+            "--out",
+            str(c),
+            "--quiet",
+        )
+        == 0
+    )
     capsys.readouterr()
     ea, eb, ec = _estimates(a), _estimates(b), _estimates(c)
     assert ea == eb  # same input, same seed: the same numbers, whatever the storage
@@ -234,19 +310,38 @@ def test_track_is_deterministic_and_reads_params(sim_bags: dict[str, Path], tmp_
 
 def test_track_several_contacts(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     bag = tmp_path / "three"
-    assert run("record-sim", "--out", str(bag), "--contacts", "a", "b", "c", "--seed", "2",
-               "--no-clock") == 0
+    assert (
+        run(
+            "record-sim",
+            "--out",
+            str(bag),
+            "--contacts",
+            "a",
+            "b",
+            "c",
+            "--seed",
+            "2",
+            "--no-clock",
+        )
+        == 0
+    )
     assert "/clock" not in read_raw(bag)
-    assert run("track", str(bag), "--particles", "300", "--json", str(tmp_path / "t.json"),
-               "--quiet") == 0
+    assert (
+        run("track", str(bag), "--particles", "300", "--json", str(tmp_path / "t.json"), "--quiet")
+        == 0
+    )
     capsys.readouterr()
     data = json.loads((tmp_path / "t.json").read_text())
     assert data["summary"]["contacts"] == ["a", "b", "c"]
     assert set(data["summary"]["final_error_m"]) == {"a", "b", "c"}
     per_contact = [sum(e["contact_id"] == c for e in data["estimates"]) for c in "abc"]
     assert per_contact == [49, 49, 49]
-    truths = {c: np.array([[e["true_x_m"], e["true_y_m"]] for e in data["estimates"]
-                           if e["contact_id"] == c]) for c in "abc"}
+    truths = {
+        c: np.array(
+            [[e["true_x_m"], e["true_y_m"]] for e in data["estimates"] if e["contact_id"] == c]
+        )
+        for c in "abc"
+    }
     assert not np.allclose(truths["a"], truths["b"])  # distinct targets, matched by child frame
 
 
@@ -254,10 +349,13 @@ def test_the_commands_import_neither_rosbags_nor_rclpy() -> None:
     import subprocess
     import sys
 
-    code = ("import sys; from ppf_tma.cli import build_parser; build_parser(); "
-            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rosbags', 'rclpy')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60, check=True).stdout
+    code = (
+        "import sys; from ppf_tma.cli import build_parser; build_parser(); "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rosbags', 'rclpy')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    ).stdout
     assert out.strip() == "[]"
 
 
@@ -267,8 +365,15 @@ def _rewrite(src: Path, dst: Path, shift: Any) -> None:
     from ppf_tma.bag.writer import BagWriter
 
     raw = read_raw(src)
-    items = sorted(((s2, t, d) for t, msgs in raw.items() for s, d in msgs
-                    if (s2 := shift(t, s)) is not None), key=lambda x: x[0])
+    items = sorted(
+        (
+            (s2, t, d)
+            for t, msgs in raw.items()
+            for s, d in msgs
+            if (s2 := shift(t, s)) is not None
+        ),
+        key=lambda x: x[0],
+    )
     with BagWriter(dst, "mcap") as writer:
         for topic, msgtype in SIM_TOPICS.items():
             writer.add_topic(topic, msgtype)
@@ -276,25 +381,37 @@ def _rewrite(src: Path, dst: Path, shift: Any) -> None:
             writer.write(topic, stamp, data)
 
 
-def test_track_holds_a_bearing_until_its_odometry(sim_bags: dict[str, Path], tmp_path: Path,
-                                                  capsys: pytest.CaptureFixture[str]) -> None:
+def test_track_holds_a_bearing_until_its_odometry(
+    sim_bags: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """In a live recording a bearing may come before the odometry of its stamp (another
     topic); track holds it, like the node, until that odometry or odom_wait_s of bag time."""
     early = tmp_path / "early"
-    _rewrite(sim_bags["mcap"], early,
-             lambda t, s: s - 1_000_000 if t == "/bearing" else s)  # 1 ms before its odometry
+    _rewrite(
+        sim_bags["mcap"], early, lambda t, s: s - 1_000_000 if t == "/bearing" else s
+    )  # 1 ms before its odometry
     args = ["--particles", "200", "--quiet"]
     assert run("track", str(sim_bags["mcap"]), *args, "--out", str(tmp_path / "a")) == 0
     assert run("track", str(early), *args, "--out", str(tmp_path / "b")) == 0
     assert "dropped: none" in capsys.readouterr().out
-    assert read_raw(tmp_path / "a")["/track/estimate"] == read_raw(tmp_path / "b")[
-        "/track/estimate"]
+    assert (
+        read_raw(tmp_path / "a")["/track/estimate"] == read_raw(tmp_path / "b")["/track/estimate"]
+    )
     # no odometry from 996 s to 1004 s: the bearing at 1000 s waits (odom_wait_s of bag
     # time) and is then dropped: the newest odometry then is 5 s (> max_odom_age) old
     gap = tmp_path / "gap"
     lo, hi = 10**18 + 995 * 10**9, 10**18 + 1005 * 10**9
-    _rewrite(sim_bags["mcap"], gap, lambda t, s: None if t == "/ownship/odom" and lo < s < hi
-             else s - 1_000_000 if t == "/bearing" else s)
+    _rewrite(
+        sim_bags["mcap"],
+        gap,
+        lambda t, s: (
+            None
+            if t == "/ownship/odom" and lo < s < hi
+            else s - 1_000_000
+            if t == "/bearing"
+            else s
+        ),
+    )
     assert run("track", str(gap), *args) == 0
     cap = capsys.readouterr()
     assert "48 estimates from 49 bearings" in cap.out and "no_odometry 1" in cap.out

@@ -98,8 +98,9 @@ def test_every_written_bag_is_sealed(tmp_path: Path) -> None:
     assert mcap_crc.verify(_mcap(tmp_path / "empty")).complete
 
 
-def test_unsealed_bag_verifies_with_a_note(tmp_path: Path,
-                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_unsealed_bag_verifies_with_a_note(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bag = tmp_path / "old"
     shutil.copytree(SAMPLE, bag)
     data = bytearray(_mcap(bag).read_bytes())
@@ -108,27 +109,33 @@ def test_unsealed_bag_verifies_with_a_note(tmp_path: Path,
     _mcap(bag).write_bytes(bytes(data))
     assert main(["bag", "info", "--verify", str(bag)]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
-    assert line == ("Integrity:         paper_gaussian.mcap: ok, partly unverifiable (written "
-                    "without CRCs): 0 of 2 chunk CRCs, no data section CRC, no summary CRC")
+    assert line == (
+        "Integrity:         paper_gaussian.mcap: ok, partly unverifiable (written "
+        "without CRCs): 0 of 2 chunk CRCs, no data section CRC, no summary CRC"
+    )
 
 
 def test_info_verify_on_a_good_bag(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bag", "info", "--verify", str(SAMPLE)]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == (
         "Integrity:         paper_gaussian.mcap: ok: 2 of 2 chunk CRCs, data section CRC, "
-        "summary CRC")
+        "summary CRC"
+    )
 
 
-def test_sqlite3_verify_runs_the_integrity_check(tmp_path: Path,
-                                                 capsys: pytest.CaptureFixture[str]) -> None:
+def test_sqlite3_verify_runs_the_integrity_check(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bag = tmp_path / "db"
-    assert main(["bag", "record-sim", "--out", str(bag), "--storage", "sqlite3",
-                 "--no-clock"]) == 0
+    assert (
+        main(["bag", "record-sim", "--out", str(bag), "--storage", "sqlite3", "--no-clock"]) == 0
+    )
     capsys.readouterr()
     assert main(["bag", "info", "--verify", str(bag)]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == (
         "Integrity:         db.db3: ok: PRAGMA integrity_check (B-tree structure only: message "
-        "bytes carry no checksum in sqlite3)")
+        "bytes carry no checksum in sqlite3)"
+    )
     db = bag / "db.db3"
     data = bytearray(db.read_bytes())
     page = struct.unpack_from(">H", data, 16)[0]
@@ -147,7 +154,10 @@ def test_track_names_the_chunk_in_one_line_without_traceback(tmp_path: Path) -> 
     _mcap(bag).write_bytes(bytes(data))
     proc = subprocess.run(
         [sys.executable, "-m", "ppf_tma.cli", "bag", "track", str(bag), "--particles", "50"],
-        capture_output=True, text=True, timeout=120, check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
@@ -155,7 +165,8 @@ def test_track_names_the_chunk_in_one_line_without_traceback(tmp_path: Path) -> 
     assert lines[0].startswith(
         f"ppf-tma bag track: error: {_mcap(bag)}: corrupt bag: chunk 2 of 2 (offset 86987, "
         "/bearing, /clock, /ownship/odom, /target/truth; bag time "
-        "1000001287.000000000-1000001920.000000000) is damaged: "), lines[0]
+        "1000001287.000000000-1000001920.000000000) is damaged: "
+    ), lines[0]
     assert proc.stdout == ""  # nothing was tracked
 
 
@@ -184,11 +195,24 @@ def _bag_with_bad_truth(tmp_path: Path) -> Path:
 
 
 def test_bad_truth_messages_are_skipped_with_a_warning(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bag = _bag_with_bad_truth(tmp_path)
     out_json = tmp_path / "t.json"
-    code = main(["bag", "track", str(bag), "--particles", "300", "--quiet",
-                 "--json", str(out_json), "--csv", str(tmp_path / "t.csv")])
+    code = main(
+        [
+            "bag",
+            "track",
+            str(bag),
+            "--particles",
+            "300",
+            "--quiet",
+            "--json",
+            str(out_json),
+            "--csv",
+            str(tmp_path / "t.csv"),
+        ]
+    )
     cap = capsys.readouterr()
     assert code == 0, cap.err
     assert cap.err.strip().splitlines() == [

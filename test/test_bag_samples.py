@@ -56,8 +56,9 @@ def test_info_on_sample_bags(bag: Path, capsys: pytest.CaptureFixture[str]) -> N
         assert f"| Count: {len(messages)} |" in line
 
 
-def test_readme_commands_reproduce_the_sample_bags(tmp_path: Path,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_readme_commands_reproduce_the_sample_bags(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     made: dict[str, Path] = {}
     for argv in readme_commands():
         argv = list(argv)

@@ -21,8 +21,25 @@ def test_scenario_prints_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture
 
 def test_run_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "run.json"
-    args = ["run", "--filter", "pf", "--particles", "400", "--noise", "student-t", "--nu", "5",
-            "--runs", "3", "--seed", "4", "--workers", "1", "--json", str(path)]
+    args = [
+        "run",
+        "--filter",
+        "pf",
+        "--particles",
+        "400",
+        "--noise",
+        "student-t",
+        "--nu",
+        "5",
+        "--runs",
+        "3",
+        "--seed",
+        "4",
+        "--workers",
+        "1",
+        "--json",
+        str(path),
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "pf N=400 noise=student-t nu=5 runs=3 seed=4" in out
@@ -32,13 +49,30 @@ def test_run_writes_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert len(cell["rms_m"]) == len(data["crlb_m"]) == 49
 
 
-def test_montecarlo_json_schema_and_table(tmp_path: Path,
-                                          capsys: pytest.CaptureFixture[str]) -> None:
+def test_montecarlo_json_schema_and_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "mc.json"
     plot = tmp_path / "mc.png"
-    args = ["montecarlo", "--filters", "ppf,pf", "--particles", "300", "--nu", "3,inf",
-            "--runs", "4", "--seed", "2", "--workers", "2", "--json", str(path),
-            "--plot", str(plot)]
+    args = [
+        "montecarlo",
+        "--filters",
+        "ppf,pf",
+        "--particles",
+        "300",
+        "--nu",
+        "3,inf",
+        "--runs",
+        "4",
+        "--seed",
+        "2",
+        "--workers",
+        "2",
+        "--json",
+        str(path),
+        "--plot",
+        str(plot),
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "| possibility PF |" in out and "| standard PF |" in out and "ν=∞" in out
@@ -47,15 +81,24 @@ def test_montecarlo_json_schema_and_table(tmp_path: Path,
     assert data["seed"] == 2 and data["scenario"]["name"] == "paper"
     assert {c["nu"] for c in data["cells"]} == {3.0, "inf"}
     for cell in data["cells"]:
-        assert set(cell) >= {"filter", "particles", "nu", "runs", "divergence_pct",
-                             "final_rms_m", "rms_m"}
+        assert set(cell) >= {
+            "filter",
+            "particles",
+            "nu",
+            "runs",
+            "divergence_pct",
+            "final_rms_m",
+            "rms_m",
+        }
         assert cell["runs"] == 4 and len(cell["rms_m"]) == 49
     assert plot.exists()
 
 
 def test_paper_writes_report_figures_and_json(tmp_path: Path) -> None:
-    assert main(["paper", "--runs", "2", "--no-ablation", "--out", str(tmp_path),
-                 "--workers", "2"]) == 0
+    assert (
+        main(["paper", "--runs", "2", "--no-ablation", "--out", str(tmp_path), "--workers", "2"])
+        == 0
+    )
     for name in ("report.md", "results.json", "fig2a_scenario.png", "fig2b_rms.png"):
         assert (tmp_path / name).exists(), name
     report = (tmp_path / "report.md").read_text()
@@ -87,8 +130,9 @@ def test_bench_prints_ratios(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     ],
 )
 def test_bad_arguments_give_one_line_and_exit_2(args: list[str], message: str) -> None:
-    proc = subprocess.run([sys.executable, "-m", "ppf_tma.cli", *args], capture_output=True,
-                          text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ppf_tma.cli", *args], capture_output=True, text=True, timeout=120
+    )
     assert proc.returncode == 2
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr

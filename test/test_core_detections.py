@@ -23,8 +23,8 @@ from ppf_tma.core.filters import (
     make_filter,
     ppf_variant,
 )
-from ppf_tma.core.filters.base import weighted_mean
 from ppf_tma.core.filters.kalman_common import cv_predict
+from ppf_tma.core.filters.moments import weighted_mean
 from ppf_tma.core.models import ownship_term, process_noise_cov, propagate_cv, transition_matrix
 from ppf_tma.core.montecarlo import CellSpec, run_chunk, simulate_runs
 from ppf_tma.core.presets import load_scenario
@@ -329,6 +329,7 @@ def test_the_filters_converge_after_a_gap_of_missed_scans(name: str) -> None:
 def test_run_chunk_with_detections_is_batch_independent_and_all_true_is_none() -> None:
     spec = CellSpec("ppf", 200, 5.0)
     mask = _random_mask(4, SCENARIO.scans, seed=2)
+
     def errors(out: ChunkOutput) -> tuple[np.ndarray, np.ndarray]:
         return out.errors_m, out.map_errors_m
 

@@ -25,13 +25,33 @@ pytestmark = pytest.mark.cluster
 
 PPF_TMA = str(Path(sys.executable).with_name("ppf-tma"))
 STUDY = [
-    "study", "--runs", "6", "--geometries", "1", "--filters", "ekf,ppf", "--particles", "200",
-    "--noise", "gaussian,t3", "--chunk-runs", "1",
+    "study",
+    "--runs",
+    "6",
+    "--geometries",
+    "1",
+    "--filters",
+    "ekf,ppf",
+    "--particles",
+    "200",
+    "--noise",
+    "gaussian,t3",
+    "--chunk-runs",
+    "1",
 ]
 TOTAL_RUNS = 2 * 2 * 2 * 6  # geometries x noises x filters x runs
 MONTECARLO = [
-    "montecarlo", "--filters", "ekf,ppf", "--particles", "100", "--nu", "3,inf", "--runs", "4",
-    "--chunk-runs", "1",
+    "montecarlo",
+    "--filters",
+    "ekf,ppf",
+    "--particles",
+    "100",
+    "--nu",
+    "3,inf",
+    "--runs",
+    "4",
+    "--chunk-runs",
+    "1",
 ]
 
 

@@ -18,8 +18,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_ros_env_sets_the_loopback_profile_and_drops_the_shells(tmp_path: Path) -> None:
-    shell = {"PATH": "/usr/bin", PROFILE_VARIABLE: "/somewhere/open_to_the_lan.xml",
-             "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    shell = {
+        "PATH": "/usr/bin",
+        PROFILE_VARIABLE: "/somewhere/open_to_the_lan.xml",
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+    }
     env = ros_env(7, base=shell)
     assert env[PROFILE_VARIABLE] == str(LOOPBACK_PROFILE.resolve())
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"] == "7"
@@ -33,8 +36,10 @@ def test_the_profile_is_shipped_and_installed() -> None:
     text = LOOPBACK_PROFILE.read_text()
     assert "<useBuiltinTransports>false</useBuiltinTransports>" in text
     assert '<interface name="127.0.0.1"/>' in text
-    assert f"FASTDDS_DEFAULT_PROFILES_FILE := $(abspath {LOOPBACK_PROFILE.relative_to(REPO)})" \
+    assert (
+        f"FASTDDS_DEFAULT_PROFILES_FILE := $(abspath {LOOPBACK_PROFILE.relative_to(REPO)})"
         in (REPO / "Makefile").read_text()
+    )
 
 
 def test_in_process_rclpy_gets_the_profile_unless_one_is_chosen(tmp_path: Path) -> None:
@@ -63,12 +68,24 @@ def test_sros2_is_not_available_with_the_fastdds_wheel(tmp_path: Path, ros_domai
 
     enclave = tmp_path / "keystore" / "enclaves" / "ppf_tma" / "sim"
     enclave.mkdir(parents=True)
-    for name in ("identity_ca.cert.pem", "cert.pem", "key.pem", "permissions_ca.cert.pem",
-                 "governance.p7s", "permissions.p7s"):
+    for name in (
+        "identity_ca.cert.pem",
+        "cert.pem",
+        "key.pem",
+        "permissions_ca.cert.pem",
+        "governance.p7s",
+        "permissions.p7s",
+    ):
         (enclave / name).write_text("not a real certificate\n")
-    env = ros_env(ros_domain, log_dir=tmp_path / "ros_log", extra={
-        "ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
-        "ROS_SECURITY_KEYSTORE": str(tmp_path / "keystore")})
+    env = ros_env(
+        ros_domain,
+        log_dir=tmp_path / "ros_log",
+        extra={
+            "ROS_SECURITY_ENABLE": "true",
+            "ROS_SECURITY_STRATEGY": "Enforce",
+            "ROS_SECURITY_KEYSTORE": str(tmp_path / "keystore"),
+        },
+    )
     cmd = [*node_command("sim"), "--enclave", "/ppf_tma/sim"]
     with start_node(cmd, env, name="sim") as sim:
         assert sim.wait(timeout=60) == 1, sim.output()

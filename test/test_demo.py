@@ -21,8 +21,21 @@ Demo = tuple[subprocess.CompletedProcess[str], dict[str, Any]]
 def _demo(tmp_path: Path, domain: int, *args: str) -> Demo:
     out = tmp_path / "demo"
     env = ros_env(domain, log_dir=tmp_path / "ros_log")
-    cmd = [sys.executable, "-m", "ppf_tma.cli", "demo", "--time-scale", "400", "--particles",
-           "2000", "--out", str(out), "--domain-id", str(domain), *args]
+    cmd = [
+        sys.executable,
+        "-m",
+        "ppf_tma.cli",
+        "demo",
+        "--time-scale",
+        "400",
+        "--particles",
+        "2000",
+        "--out",
+        str(out),
+        "--domain-id",
+        str(domain),
+        *args,
+    ]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=150)
     data = json.loads((out / "demo.json").read_text()) if (out / "demo.json").exists() else {}
     assert (out / "tracks.png").stat().st_size > 10_000, proc.stdout + proc.stderr

@@ -200,10 +200,21 @@ def test_report_counts_drops_of_the_last_period_only() -> None:
 
 def test_pointcloud_is_the_structured_array_bytes() -> None:
     out = TrackOutput(
-        time_s=5.0, contact_id="c", filter="ppf", state=np.zeros(4), covariance=np.eye(4),
-        range_m=1.0, bearing_rad=0.0, course_rad=0.0, speed_mps=0.0,
-        particles=np.array([[1.0, 0.0, 2.0, 0.0], [3.0, 0.0, 4.0, 0.0]]), particle_count=2,
-        scans=1, valid=True, status="tracking", particle_weights=np.array([0.25, 1.0]),
+        time_s=5.0,
+        contact_id="c",
+        filter="ppf",
+        state=np.zeros(4),
+        covariance=np.eye(4),
+        range_m=1.0,
+        bearing_rad=0.0,
+        course_rad=0.0,
+        speed_mps=0.0,
+        particles=np.array([[1.0, 0.0, 2.0, 0.0], [3.0, 0.0, 4.0, 0.0]]),
+        particle_count=2,
+        scans=1,
+        valid=True,
+        status="tracking",
+        particle_weights=np.array([0.25, 1.0]),
     )
     fields = messages.pointcloud_fields(out, "map")
     assert (fields["width"], fields["point_step"], fields["row_step"]) == (2, 16, 32)

@@ -39,9 +39,9 @@ def test_sim_specs_match_the_config() -> None:
     assert {s.name for s in SIM_SCHEMA.specs if s.node_only} == node
     cfg, _ = params.sim_settings({}, now_s=1234.7)
     assert cfg.start_time_s == 1234.0 and cfg.sigma_deg == 0.0 and cfg.presets_file == ""
-    assert params.sim_settings(
-        {"contacts": ["a", "b:paper"], "sigma_deg": 2.0}, now_s=1.0
-    )[0].contacts == ("a", "b:paper")
+    assert params.sim_settings({"contacts": ["a", "b:paper"], "sigma_deg": 2.0}, now_s=1.0)[
+        0
+    ].contacts == ("a", "b:paper")
 
 
 def test_shipped_params_files_hold_every_parameter() -> None:

@@ -175,8 +175,19 @@ def test_a_looping_replay_gives_every_pass_its_estimates(
     try:
         assert probe.wait_for("^READY$", 30.0), probe.output()
         play = python_cmd(
-            "-m", "ppf_tma.cli", "bag", "play", str(bag), "--loop", "--clock", "--rate", "200",
-            "--wait-for-subscribers", "20", "--delay", "2",
+            "-m",
+            "ppf_tma.cli",
+            "bag",
+            "play",
+            str(bag),
+            "--loop",
+            "--clock",
+            "--rate",
+            "200",
+            "--wait-for-subscribers",
+            "20",
+            "--delay",
+            "2",
         )
         player = start_node(play, env, name="play")
         nodes.append(player)

@@ -45,14 +45,17 @@ class Socket:
     @property
     def loopback(self) -> bool:
         """Bound to 127.0.0.0/8 or ::1."""
-        return self.address not in ("*", "0.0.0.0", "::") and ipaddress.ip_address(
-            self.address).is_loopback
+        return (
+            self.address not in ("*", "0.0.0.0", "::")
+            and ipaddress.ip_address(self.address).is_loopback
+        )
 
 
 def sockets(pids: set[int]) -> list[Socket]:
     """Every UDP and TCP socket (any state) owned by one of *pids*, from ``ss -Huatnp``."""
-    out = subprocess.run(["ss", "-Huatnp"], capture_output=True, text=True, check=True,
-                         timeout=30).stdout
+    out = subprocess.run(
+        ["ss", "-Huatnp"], capture_output=True, text=True, check=True, timeout=30
+    ).stdout
     found = []
     for line in out.splitlines():
         fields = line.split()
@@ -60,8 +63,15 @@ def sockets(pids: set[int]) -> list[Socket]:
         if len(fields) < 5 or not owners & pids:
             continue
         address, _, port = fields[4].rpartition(":")
-        found.append(Socket(fields[0], address.strip("[]").split("%")[0], int(port), owners,
-                            " ".join(fields[:6])))
+        found.append(
+            Socket(
+                fields[0],
+                address.strip("[]").split("%")[0],
+                int(port),
+                owners,
+                " ".join(fields[:6]),
+            )
+        )
     return found
 
 
@@ -80,8 +90,9 @@ def ephemeral_ports() -> range:
 
 def external_ipv4() -> set[str]:
     """This machine's IPv4 addresses other than loopback (``ip -4 -o addr``)."""
-    out = subprocess.run(["ip", "-4", "-o", "addr"], capture_output=True, text=True,
-                         check=False, timeout=30).stdout
+    out = subprocess.run(
+        ["ip", "-4", "-o", "addr"], capture_output=True, text=True, check=False, timeout=30
+    ).stdout
     return {a for a in re.findall(r"inet (\S+)/", out) if not a.startswith("127.")}
 
 
@@ -104,8 +115,9 @@ def wait_for_estimates(probe: NodeProcess, timeout: float) -> tuple[bool, bool]:
 
 
 @pytest.fixture(scope="module")
-def profile_run(tmp_path_factory: pytest.TempPathFactory,
-                ros_domain: int) -> tuple[list[Socket], tuple[bool, bool]]:
+def profile_run(
+    tmp_path_factory: pytest.TempPathFactory, ros_domain: int
+) -> tuple[list[Socket], tuple[bool, bool]]:
     """tracker, sim, probe and ``bag play`` on the loopback profile: their sockets while the
     probe hears both the tracker and the player."""
     tmp = tmp_path_factory.mktemp("loopback")
@@ -113,10 +125,16 @@ def profile_run(tmp_path_factory: pytest.TempPathFactory,
     nodes = [
         start_node(python_cmd("-m", "ppf_tma.ros.probe"), env, name="probe"),
         start_node(node_command("tracker", params={"particles": 500}), env, name="tracker"),
-        start_node(node_command("sim", params={"time_scale": 50.0, "loop": True}), env,
-                   name="sim"),
-        start_node(python_cmd("-m", "ppf_tma.cli", "bag", "play", str(TRACK_BAG), "--loop",
-                              "--rate", "200"), env, name="player"),
+        start_node(
+            node_command("sim", params={"time_scale": 50.0, "loop": True}), env, name="sim"
+        ),
+        start_node(
+            python_cmd(
+                "-m", "ppf_tma.cli", "bag", "play", str(TRACK_BAG), "--loop", "--rate", "200"
+            ),
+            env,
+            name="player",
+        ),
     ]
     try:
         assert nodes[0].wait_for("^READY$", timeout=60), nodes[0].output()
@@ -127,14 +145,16 @@ def profile_run(tmp_path_factory: pytest.TempPathFactory,
         stop_all(nodes)
     for n in nodes:  # a profile Fast DDS cannot parse is ignored, with this on the output
         assert "XMLPARSER" not in n.output(), n.output()
-    print(f"\nsockets of tracker, sim, probe and bag play (domain {ros_domain}):\n"
-          + listing(found))
+    print(
+        f"\nsockets of tracker, sim, probe and bag play (domain {ros_domain}):\n" + listing(found)
+    )
     return found, heard
 
 
 @pytest.mark.timeout(240)
 def test_discovery_works_on_the_loopback_profile(
-        profile_run: tuple[list[Socket], tuple[bool, bool]]) -> None:
+    profile_run: tuple[list[Socket], tuple[bool, bool]],
+) -> None:
     _, (live, played) = profile_run
     assert live, "the probe heard no estimate of the live tracker"
     assert played, "the probe heard no estimate played from the bag"
@@ -142,7 +162,8 @@ def test_discovery_works_on_the_loopback_profile(
 
 @pytest.mark.timeout(240)
 def test_every_receiving_socket_is_on_loopback(
-        profile_run: tuple[list[Socket], tuple[bool, bool]], ros_domain: int) -> None:
+    profile_run: tuple[list[Socket], tuple[bool, bool]], ros_domain: int
+) -> None:
     found, _ = profile_run
     assert found, "ss listed no socket of the nodes"
     assert not [s for s in found if s.proto == "tcp"], listing(found)
@@ -153,7 +174,8 @@ def test_every_receiving_socket_is_on_loopback(
     ephemeral, rtps = ephemeral_ports(), rtps_ports(ros_domain)
     for s in outside:
         assert s.address in allowed and s.port in ephemeral and s.port not in rtps, (
-            f"socket off loopback: {s.line}\n{listing(found)}")
+            f"socket off loopback: {s.line}\n{listing(found)}"
+        )
     per_process: dict[tuple[frozenset[int], str], int] = {}
     for s in outside:
         per_process[(s.pids, s.address)] = per_process.get((s.pids, s.address), 0) + 1
@@ -164,7 +186,8 @@ def test_every_receiving_socket_is_on_loopback(
 
 @pytest.mark.timeout(120)
 def test_without_the_profile_rtps_ports_listen_on_every_interface(
-        tmp_path: Path, ros_domain: int) -> None:
+    tmp_path: Path, ros_domain: int
+) -> None:
     env = ros_env(ros_domain, log_dir=tmp_path / "ros_log", dds_profile=None)
     assert "FASTDDS_DEFAULT_PROFILES_FILE" not in env
     sim = start_node(node_command("sim", params={"time_scale": 50.0}), env, name="sim")

@@ -300,9 +300,7 @@ def test_invalid_parameters_rejected_at_start_up(tmp_path: Path, ros_domain: int
 
 
 @pytest.mark.timeout(120)
-def test_sim_loops_with_shifted_stamps_and_fresh_noise(
-    tmp_path: Path, ros_domain: int
-) -> None:
+def test_sim_loops_with_shifted_stamps_and_fresh_noise(tmp_path: Path, ros_domain: int) -> None:
     """``loop``: the scenario repeats, stamps shifted by one period, with new noise."""
     from ppf_tma.core.simulation import Simulation
     from ppf_tma.interface.probe_lines import parse_line

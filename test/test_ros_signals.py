@@ -69,9 +69,7 @@ def _slot(
 
 
 @pytest.mark.timeout(400)
-def test_every_signal_to_a_busy_node_exits_0_within_5_s(
-    tmp_path: Path, ros_domain: int
-) -> None:
+def test_every_signal_to_a_busy_node_exits_0_within_5_s(tmp_path: Path, ros_domain: int) -> None:
     env = ros_env(ros_domain, log_dir=tmp_path / "ros_log")
     load = start_node(
         python_cmd(str(HELPERS / "ros_flood.py"), "load", "--contacts", "20", "--rate", "5"),
@@ -96,9 +94,7 @@ def test_every_signal_to_a_busy_node_exits_0_within_5_s(
         stop_all([load])
     assert len(results) == SIGNALS
     bad = [r for r in results if r["rc"] != 0 or not r["started"]]
-    summary = {
-        sig: sum(1 for r in results if r["signal"] == sig) for sig in ("SIGINT", "SIGTERM")
-    }
+    summary = {sig: sum(1 for r in results if r["signal"] == sig) for sig in ("SIGINT", "SIGTERM")}
     slowest = max(float(r["seconds"]) for r in results)  # type: ignore[arg-type]
     print(f"signals {summary}; slowest exit {slowest:.2f} s; failures {len(bad)}")
     assert not bad, "\n\n".join(

@@ -67,7 +67,9 @@ def test_filter_labels_and_parsing() -> None:
         parse_filter("pf+cauchy")
     specs = specs_for(["ekf", "ppf+student-t"], [100, 200], NOISES["t3"], 7)
     assert [(s.label, s.particles, s.nu, s.run_offset) for s in specs] == [
-        ("ekf", 0, 3.0, 7), ("ppf+student-t", 100, 3.0, 7), ("ppf+student-t", 200, 3.0, 7)
+        ("ekf", 0, 3.0, 7),
+        ("ppf+student-t", 100, 3.0, 7),
+        ("ppf+student-t", 200, 3.0, 7),
     ]
 
 
@@ -195,10 +197,22 @@ def test_paired_comparison_counts_the_discordant_runs() -> None:
     results = {
         "geometries": [{"name": "g"}],
         "cells": [
-            {"geometry": "g", "noise_condition": "n", "filter": "a", "particles": 0,
-             "runs": 20, "diverged_runs": [1, 2]},
-            {"geometry": "g", "noise_condition": "n", "filter": "b", "particles": 0,
-             "runs": 20, "diverged_runs": [2, 3, 4, 5, 6, 7, 8, 9, 10, 11]},
+            {
+                "geometry": "g",
+                "noise_condition": "n",
+                "filter": "a",
+                "particles": 0,
+                "runs": 20,
+                "diverged_runs": [1, 2],
+            },
+            {
+                "geometry": "g",
+                "noise_condition": "n",
+                "filter": "b",
+                "particles": 0,
+                "runs": 20,
+                "diverged_runs": [2, 3, 4, 5, 6, 7, 8, 9, 10, 11],
+            },
         ],
     }
     test = agg.paired(results, "n", ("a", 0), ("b", 0), ["g"])

@@ -19,8 +19,21 @@ from ppf_tma.studies.compare import compare_outputs
 
 PPF_TMA = str(Path(sys.executable).with_name("ppf-tma"))
 STUDY = [
-    "study", "--runs", "6", "--geometries", "1", "--filters", "ekf,ppf", "--particles", "200",
-    "--noise", "gaussian,t3", "--chunk-runs", "1", "--workers", "1",
+    "study",
+    "--runs",
+    "6",
+    "--geometries",
+    "1",
+    "--filters",
+    "ekf,ppf",
+    "--particles",
+    "200",
+    "--noise",
+    "gaussian,t3",
+    "--chunk-runs",
+    "1",
+    "--workers",
+    "1",
 ]
 CHUNKS = 2 * 2 * 2 * 6  # geometries x noises x filters x runs, one run per chunk
 STATS = re.compile(

@@ -400,8 +400,13 @@ def test_kalman_filters_track_through_the_tracker(name: str) -> None:
 
 def test_student_t_likelihood_and_bank_options_reach_the_filter() -> None:
     config = TrackerConfig(
-        filter="rpekf", likelihood="student-t", likelihood_nu=4.0, rpekf_components=7,
-        rpekf_range_min_m=2000.0, rpekf_range_max_m=30000.0, ukf_kappa=1.0,
+        filter="rpekf",
+        likelihood="student-t",
+        likelihood_nu=4.0,
+        rpekf_components=7,
+        rpekf_range_min_m=2000.0,
+        rpekf_range_max_m=30000.0,
+        ukf_kappa=1.0,
     )
     fc = config.filter_config()
     assert (fc.likelihood, fc.likelihood_nu, fc.ukf.kappa) == ("student-t", 4.0, 1.0)

@@ -132,8 +132,6 @@ def _field_names(message: object) -> list[str] | None:
         return list(getter())
     if hasattr(message, "__msgtype__") and hasattr(message, "__dataclass_fields__"):
         return [
-            n
-            for n in message.__dataclass_fields__
-            if not n.startswith("__") and not n.isupper()
+            n for n in message.__dataclass_fields__ if not n.startswith("__") and not n.isupper()
         ]
     return None

@@ -172,8 +172,7 @@ def _register_play(sub: Any) -> None:
         type=nonnegative_float,
         default=0.5,
         metavar="S",
-        help="stay up S s after the last message so best-effort subscribers get it "
-        "(default: 0.5)",
+        help="stay up S s after the last message so best-effort subscribers get it (default: 0.5)",
     )
 
 
@@ -266,8 +265,10 @@ def check_dds() -> None:
     require_loopback()
     profile = use_loopback_profile()
     if profile.resolve() != LOOPBACK_PROFILE.resolve():
-        warn(f"note: Fast DDS profile {profile} (FASTDDS_DEFAULT_PROFILES_FILE), not the "
-             "loopback profile")
+        warn(
+            f"note: Fast DDS profile {profile} (FASTDDS_DEFAULT_PROFILES_FILE), not the "
+            "loopback profile"
+        )
 
 
 def cmd_play(args: argparse.Namespace) -> int:

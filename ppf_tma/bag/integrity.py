@@ -39,8 +39,9 @@ def check_sqlite(path: Path) -> str:
         raise damaged(path, f"sqlite3 integrity check failed ({one_line(exc)})") from None
     if rows != ["ok"]:
         first = one_line(rows[0]) if rows else "no answer"
-        raise damaged(path, f"sqlite3 integrity check failed ({len(rows)} problems; first: "
-                      f"{first})")
+        raise damaged(
+            path, f"sqlite3 integrity check failed ({len(rows)} problems; first: {first})"
+        )
     return f"ok: PRAGMA integrity_check ({SQLITE_SCOPE})"
 
 

@@ -45,9 +45,7 @@ FOOTER_SIZE = PREFIX + 20
 _CHUNK_HEAD = struct.Struct("<QQQI")  # message start/end time, uncompressed size, CRC
 _DECOMPRESS: dict[str, Callable[[bytes, int], bytes]] = {
     "": lambda data, _: bytes(data),
-    "zstd": lambda data, size: zstandard.ZstdDecompressor().decompress(
-        data, max_output_size=size
-    ),
+    "zstd": lambda data, size: zstandard.ZstdDecompressor().decompress(data, max_output_size=size),
     "lz4": lambda data, _: bytes(lz4.frame.decompress(data)),
 }
 
@@ -176,8 +174,10 @@ def _records(data: Buffer, start: int, end: int, stop_at_data_end: bool) -> list
             raise ValueError(f"record at offset {pos} is cut off")
         (length,) = struct.unpack_from("<Q", data, pos + 1)
         if length > end - pos - PREFIX:
-            raise ValueError(f"record at offset {pos} (opcode {data[pos]:#04x}) overruns "
-                             f"its section ({length} bytes)")
+            raise ValueError(
+                f"record at offset {pos} (opcode {data[pos]:#04x}) overruns "
+                f"its section ({length} bytes)"
+            )
         out.append(Record(pos, data[pos], pos + PREFIX + length))
         pos += PREFIX + length
         if stop_at_data_end and out[-1].opcode == OP_DATA_END:
@@ -332,8 +332,9 @@ def decompress(chunk: Chunk) -> bytes:
     except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError, MemoryError, …
         raise ValueError(f"{chunk.compression} data does not decompress ({exc})") from None
     if len(raw) != chunk.uncompressed_size:
-        raise ValueError(f"{len(raw)} bytes after decompression, header says "
-                         f"{chunk.uncompressed_size}")
+        raise ValueError(
+            f"{len(raw)} bytes after decompression, header says {chunk.uncompressed_size}"
+        )
     return raw
 
 
@@ -475,22 +476,22 @@ def _check_chunk(layout: Layout, rec: Record) -> tuple[bool, dict[int, list[tupl
     if chunk.crc:
         computed = zlib.crc32(raw)
         if computed != chunk.crc:
-            raise ValueError(
-                f"CRC mismatch (stored {chunk.crc:#010x}, computed {computed:#010x})"
-            )
+            raise ValueError(f"CRC mismatch (stored {chunk.crc:#010x}, computed {computed:#010x})")
     return bool(chunk.crc), _messages(raw)
 
 
-def _check_message_index(layout: Layout, rec: Record,
-                         messages: dict[int, list[tuple[int, int]]]) -> None:
+def _check_message_index(
+    layout: Layout, rec: Record, messages: dict[int, list[tuple[int, int]]]
+) -> None:
     """Compare a message index record with the messages of the chunk before it."""
     cur = _Cursor(layout.data, rec.body, rec.end)
     channel = cur.u16()
     entries = sorted(struct.unpack("<QQ", e) for e in _split(cur.take(cur.u32()), 16))
     if entries != messages.get(channel, []):
         topic = layout.topics.get(channel, f"channel {channel}")
-        raise ValueError(f"its message index for {topic} (offset {rec.offset}) does not "
-                         "match its messages")
+        raise ValueError(
+            f"its message index for {topic} (offset {rec.offset}) does not match its messages"
+        )
 
 
 def _check_data_crc(layout: Layout) -> bool:
@@ -500,8 +501,11 @@ def _check_data_crc(layout: Layout) -> bool:
         return False
     computed = crc32(layout.data, 0, end.offset)
     if computed != stored:
-        others = [f"{r.opcode:#04x} at {r.offset}" for r in layout.records
-                  if r.opcode not in (OP_CHUNK, OP_MESSAGE_INDEX, OP_DATA_END)]
+        others = [
+            f"{r.opcode:#04x} at {r.offset}"
+            for r in layout.records
+            if r.opcode not in (OP_CHUNK, OP_MESSAGE_INDEX, OP_DATA_END)
+        ]
         raise layout.error(
             "data section is damaged outside the chunks and their message indexes, in one of "
             f"the records {', '.join(others) or '(none)'} (CRC mismatch, stored "

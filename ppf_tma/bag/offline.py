@@ -223,8 +223,10 @@ class _Feeder:
             stamp = msg.header.stamp
             self.result.rejections["bad truth"] += 1
             if self.result.rejections["bad truth"] <= WARNINGS_PER_KIND:
-                self.log(f"warning: skipping the {self.truth_topic} message stamped "
-                         f"{int(stamp.sec)}.{int(stamp.nanosec):09d}: {exc}")
+                self.log(
+                    f"warning: skipping the {self.truth_topic} message stamped "
+                    f"{int(stamp.sec)}.{int(stamp.nanosec):09d}: {exc}"
+                )
             return
         self.result.truth.setdefault(cid, []).append((time_s, state))
 

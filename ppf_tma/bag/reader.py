@@ -25,6 +25,8 @@ from ppf_tma.bag.typestore import add_types_from_definition, typestore
 
 STORAGES = ("mcap", "sqlite3")
 _SUFFIX_STORAGE = {".mcap": "mcap", ".db3": "sqlite3"}
+
+
 @dataclass(frozen=True)
 class TopicInfo:
     """One topic of a bag.
@@ -215,9 +217,7 @@ class BagReader:
         """Whether the typestore knows *topic*'s type (after adding its embedded definition)."""
         return add_types_from_definition(topic.msgtype, topic.definition, typestore())
 
-    def messages(
-        self, topics: Collection[str] | None = None
-    ) -> Iterator[tuple[str, int, object]]:
+    def messages(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, int, object]]:
         """Decoded messages ``(topic, timestamp_ns, message)`` in timestamp order.
 
         :param topics: only these topics (default: all); their types must be decodable.

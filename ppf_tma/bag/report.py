@@ -21,9 +21,26 @@ DIVERGENCE_M = 1000.0
 """The verdict's threshold: the paper's divergence (final position error > 1 km)."""
 
 CSV_COLUMNS = (
-    "time_s", "contact_id", "filter", "scans", "valid", "status",
-    "x_m", "vx_mps", "y_m", "vy_mps", "range_m", "bearing_deg", "course_deg", "speed_mps",
-    "true_x_m", "true_vx_mps", "true_y_m", "true_vy_mps", "true_range_m", "error_m",
+    "time_s",
+    "contact_id",
+    "filter",
+    "scans",
+    "valid",
+    "status",
+    "x_m",
+    "vx_mps",
+    "y_m",
+    "vy_mps",
+    "range_m",
+    "bearing_deg",
+    "course_deg",
+    "speed_mps",
+    "true_x_m",
+    "true_vx_mps",
+    "true_y_m",
+    "true_vy_mps",
+    "true_range_m",
+    "error_m",
 )
 
 

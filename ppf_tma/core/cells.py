@@ -327,9 +327,7 @@ class CellResult:
         }
 
 
-def _ratio_ci(
-    errors_m: FloatArray, crlb_m: float, rng: np.random.Generator
-) -> list[float] | None:
+def _ratio_ci(errors_m: FloatArray, crlb_m: float, rng: np.random.Generator) -> list[float] | None:
     """Bootstrap interval of ``rms(errors) / crlb``."""
     if errors_m.size == 0 or not math.isfinite(crlb_m):
         return None

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.filters.base import prior_moments
 from ppf_tma.core.filters.config import PriorConfig
+from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import BearingNoise, bearing_of, process_noise_cov, transition_matrix
 from ppf_tma.core.scenario import Scenario
 

@@ -141,8 +141,7 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
         return LocalExecutor(worker_count(workers))
     if workers is not None:
         raise ValueError(
-            "--workers sizes the local pool; with --scheduler the cluster's workers run the "
-            "chunks"
+            "--workers sizes the local pool; with --scheduler the cluster's workers run the chunks"
         )
     # distributed takes about a second to import: only a study run on a cluster pays for it
     # (not `ppf-tma --help`, nor a local study).

@@ -123,8 +123,9 @@ def _uniform(rng: np.random.Generator, interval: Interval) -> float:
     return float(rng.uniform(interval[0], interval[1]))
 
 
-def _draw_one(base: Scenario, dist: GeometryDistribution, rng: np.random.Generator, name: str
-              ) -> Scenario:
+def _draw_one(
+    base: Scenario, dist: GeometryDistribution, rng: np.random.Generator, name: str
+) -> Scenario:
     rng_km, brg = _uniform(rng, dist.range_km), math.radians(_uniform(rng, dist.bearing_deg))
     target = Target(
         east_m=1000.0 * rng_km * math.sin(brg),

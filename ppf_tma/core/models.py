@@ -216,9 +216,7 @@ class BearingNoise:
             return "contaminated"
         return "gaussian" if self.gaussian else "student-t"
 
-    def outliers(
-        self, rng: np.random.Generator, bearing_rad: npt.ArrayLike
-    ) -> FloatArray:
+    def outliers(self, rng: np.random.Generator, bearing_rad: npt.ArrayLike) -> FloatArray:
         """Replace each bearing by a uniform one on ``[-pi, pi)`` with probability
         ``outlier_fraction`` (two uniforms per bearing from *rng*, always drawn).
 

@@ -126,9 +126,7 @@ def run_chunk(
     if detections is not None:
         mask = check_detections(detections, len(run_indices), scenario.scans)
         batch = RunBatch(batch.relative, batch.bearings, np.array(mask, dtype=bool))
-    rngs = [
-        np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in run_indices
-    ]
+    rngs = [np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in run_indices]
     flt = make_filter(spec.filter, spec.filter_config(scenario), rngs)
     times = scenario.scan_times
     ownship = scenario.ownship.state(times)
@@ -346,6 +344,4 @@ def run_study(
     :returns: one result per cell, in the order of ``specs``.
     """
     cells = [StudyCell(scenario, spec) for spec in specs]
-    return run_cells(
-        cells, runs, seed, workers, chunk_runs, progress, with_nees, executor, cache
-    )
+    return run_cells(cells, runs, seed, workers, chunk_runs, progress, with_nees, executor, cache)

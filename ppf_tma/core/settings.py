@@ -64,9 +64,7 @@ def setting(
     :param read_only: fixed at start-up.
     :param non_empty: the string or list must not be empty.
     """
-    meta = {
-        SETTING_KEY: Setting(description, low, high, tuple(choices), read_only, non_empty)
-    }
+    meta = {SETTING_KEY: Setting(description, low, high, tuple(choices), read_only, non_empty)}
     value = tuple(default) if isinstance(default, list | tuple) else default
     return dataclasses.field(default=value, metadata=meta)
 

@@ -179,9 +179,7 @@ class Simulation:
         truth, bearings, _ = self.contact_scans(index, cycle)
         return truth, bearings
 
-    def contact_scans(
-        self, index: int, cycle: int
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def contact_scans(self, index: int, cycle: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """True states ``(K, 4)``, bearings ``(K,)`` and detections ``(K,)`` of a contact.
 
         The contact is Monte Carlo run ``cycle * len(contacts) + index`` of the seed (see the

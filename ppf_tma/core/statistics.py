@@ -71,9 +71,7 @@ def bootstrap_interval(
     return float(low), float(high)
 
 
-def nees(
-    estimate: npt.ArrayLike, covariance: npt.ArrayLike, truth: npt.ArrayLike
-) -> FloatArray:
+def nees(estimate: npt.ArrayLike, covariance: npt.ArrayLike, truth: npt.ArrayLike) -> FloatArray:
     """Normalised estimation error squared ``e^T P^-1 e`` of 4-d states.
 
     A consistent filter's NEES is chi-square with 4 degrees of freedom (mean 4).  Computed per

@@ -88,7 +88,12 @@ class DiagnosticsReport:
         self._last_contact_drops: dict[str, Counter[str]] = {}
 
     def __call__(
-        self, stats: FeedStats, scans: dict[str, int], backlog: int, now_s: float, stamp_s: float,
+        self,
+        stats: FeedStats,
+        scans: dict[str, int],
+        backlog: int,
+        now_s: float,
+        stamp_s: float,
         frame_id: str = "",
     ) -> Fields:
         """The ``DiagnosticArray`` fields now.

@@ -249,8 +249,10 @@ class TrackerFeed:
     def _reject(self, rejection: Rejection) -> None:
         self.stats.drop(rejection.kind, rejection.contact_id)
         what = "odometry" if rejection.kind == "odometry" else "bearing"
-        text = rejection.reason if rejection.kind in _SELF_DESCRIBED else (
-            f"{what} dropped: {rejection.reason}"
+        text = (
+            rejection.reason
+            if rejection.kind in _SELF_DESCRIBED
+            else (f"{what} dropped: {rejection.reason}")
         )
         self.drop(rejection.kind, rejection.throttle_key, text)
 

@@ -97,7 +97,11 @@ class FeedStats:
             stats.received += 1
 
     def processed(
-        self, contact_id: str, seconds: float, now_s: float, covariance: np.ndarray | None,
+        self,
+        contact_id: str,
+        seconds: float,
+        now_s: float,
+        covariance: np.ndarray | None,
         valid: bool = True,
     ) -> None:
         """Record a processed bearing (and its estimate, when *covariance* is given).

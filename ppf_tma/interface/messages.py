@@ -222,9 +222,7 @@ def track_odometry_fields(output: TrackOutput, world_frame: str) -> Fields:
     )
 
 
-POINT_DTYPE = np.dtype(
-    [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("weight", "<f4")]
-)
+POINT_DTYPE = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("weight", "<f4")])
 """One point of ``track/particles``: little-endian float32 x, y, z (= 0) and weight."""
 _FLOAT32 = 7  # sensor_msgs/PointField.FLOAT32
 POINT_FIELDS = [

@@ -50,9 +50,7 @@ class Shard:
             raise ValueError(f"shard must be 'i/n' (e.g. '0/2'), got {text!r}")
         index, count = int(match[1]), int(match[2])
         if not 1 <= count <= MAX_SHARDS or not 0 <= index < count:
-            raise ValueError(
-                f"shard must be 'i/n' with 0 <= i < n <= {MAX_SHARDS}, got {text!r}"
-            )
+            raise ValueError(f"shard must be 'i/n' with 0 <= i < n <= {MAX_SHARDS}, got {text!r}")
         return cls(index, count)
 
     def owns(self, contact_id: str) -> bool:

@@ -112,5 +112,3 @@ def register(subparsers: Any) -> None:
     bench.add_argument("--json", type=Path, default=None, help="write the results here")
     bench.add_argument("--domain-id", type=int, default=None)
     bench.set_defaults(handler=run_ros_bench)
-
-

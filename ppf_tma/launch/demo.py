@@ -60,7 +60,10 @@ class ScanPrinter:
         if kind == "TRUTH":
             s = record["state"]
             self.truth[self._key(record["contact_id"], record["time_s"])] = (
-                float(s[0]), float(s[1]), float(s[2]), float(s[3])
+                float(s[0]),
+                float(s[1]),
+                float(s[2]),
+                float(s[3]),
             )
         elif kind == "EST":
             self.pending.append(record)

@@ -188,8 +188,9 @@ def run_scenario(
         estimate_topics: list[str] = []
         for name, params in trackers.items():
             namespace = name if namespaced else (namespaces or {}).get(name)
-            cmd = node_command("tracker", tracker_file, params, node_name=name,
-                               namespace=namespace)
+            cmd = node_command(
+                "tracker", tracker_file, params, node_name=name, namespace=namespace
+            )
             nodes.append(start_node(cmd, env, name=name, echo=echo))
             topic = f"/{namespace}/{topics.ESTIMATE_TOPIC}" if namespace else topics.ESTIMATE_TOPIC
             if topic not in estimate_topics:

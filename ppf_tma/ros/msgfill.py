@@ -38,9 +38,7 @@ def _element_class(msg_type: type, field: str) -> type:
     return cls
 
 
-def fill(
-    msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | None = None
-) -> M:
+def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | None = None) -> M:
     """Set the fields of *msg* from *fields* (nested dicts and lists of dicts); return it.
 
     :param msg: an rclpy message instance.

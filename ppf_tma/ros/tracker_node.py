@@ -102,12 +102,17 @@ class TrackerNode(Node):
         watch(self, TRACKER_SCHEMA, tracker_settings, self._reconfigure)
         self._make_publishers(opts.publish_queue_depth)
         self.odom_sub = self.create_subscription(
-            Odometry, topics.OWNSHIP_ODOM_TOPIC, self.on_odometry,
+            Odometry,
+            topics.OWNSHIP_ODOM_TOPIC,
+            self.on_odometry,
             sensor_qos(opts.odom_queue_depth),
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("odometry")),
         )
         self.bearing_sub = self.create_subscription(
-            Bearing, topics.BEARING_TOPIC, self.on_bearing, sensor_qos(opts.bearing_queue_depth),
+            Bearing,
+            topics.BEARING_TOPIC,
+            self.on_bearing,
+            sensor_qos(opts.bearing_queue_depth),
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("bearing")),
         )
         self.create_service(Trigger, topics.RESET_SERVICE, self.on_reset)
@@ -144,7 +149,8 @@ class TrackerNode(Node):
         threshold_ns = max(1, int(self.config.time_jump_threshold_s * 1e9))
         self._jump_handle = self.get_clock().create_jump_callback(
             JumpThreshold(
-                min_forward=None, min_backward=Duration(nanoseconds=-threshold_ns),
+                min_forward=None,
+                min_backward=Duration(nanoseconds=-threshold_ns),
                 on_clock_change=True,
             ),
             post_callback=self._on_clock_jump,
@@ -242,9 +248,7 @@ class TrackerNode(Node):
         if output.particles.shape[0] == 0:
             return
         if self.particles_pub.get_subscription_count():
-            self.particles_pub.publish(
-                self._cloud_msg(messages.pointcloud_fields(output, frame))
-            )
+            self.particles_pub.publish(self._cloud_msg(messages.pointcloud_fields(output, frame)))
         if self.options.publish_particle_poses and self.poses_pub.get_subscription_count():
             self.poses_pub.publish(build(PoseArray, messages.particles_fields(output, frame)))
 

@@ -134,9 +134,7 @@ def results_path(path: Path) -> Path:
     return path / "results.json" if path.is_dir() else path
 
 
-def compare_outputs(
-    first: Path, second: Path, scenario: Scenario | None = None
-) -> list[str]:
+def compare_outputs(first: Path, second: Path, scenario: Scenario | None = None) -> list[str]:
     """Compare two outputs (results files or output directories); the differences found.
 
     :param first: one output.

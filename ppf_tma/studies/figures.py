@@ -175,8 +175,9 @@ def _ellipse(ax: plt.Axes, row: TrackRow, color: str, sigmas: float = 2.0) -> No
     angles = np.linspace(0.0, 2.0 * np.pi, 100)
     circle = np.stack([np.cos(angles), np.sin(angles)])
     points = vectors @ (sigmas * np.sqrt(np.maximum(values, 0.0))[:, None] * circle)
-    ax.plot((row.state[0] + points[0]) / 1e3, (row.state[2] + points[1]) / 1e3, "-",
-            color=color, lw=1)
+    ax.plot(
+        (row.state[0] + points[0]) / 1e3, (row.state[2] + points[1]) / 1e3, "-", color=color, lw=1
+    )
 
 
 def plot_divergence_by_noise(
@@ -203,8 +204,9 @@ def plot_divergence_by_noise(
             )
             offset = (k - (len(filters) - 1) / 2) * width
             style = "-" if name.startswith("ppf") else "--"
-            ax.errorbar(x + offset, pct, yerr=err, fmt="o" + style, ms=3, lw=1, capsize=2,
-                        label=name)
+            ax.errorbar(
+                x + offset, pct, yerr=err, fmt="o" + style, ms=3, lw=1, capsize=2, label=name
+            )
         ax.set_xticks(x, noises, rotation=30, ha="right")
         ax.set_title(title)
         ax.grid(True, alpha=0.3)

@@ -50,7 +50,13 @@ def run_paper_study(
     progress = Progress(len(cells) * runs, label="paper")
     start = time.perf_counter()
     results = run_study(
-        scenario, cells, runs, seed, workers, progress=progress.advance, executor=executor,
+        scenario,
+        cells,
+        runs,
+        seed,
+        workers,
+        progress=progress.advance,
+        executor=executor,
         cache=cache,
     )
     elapsed = time.perf_counter() - start
@@ -102,8 +108,7 @@ def write_paper_outputs(
         results["crlb_m"],
         out_dir / "fig2b_rms.png",
         title=(
-            f"RMS position error, N = {FIG2B_PARTICLES}, Gaussian noise, "
-            f"{results['runs']} runs"
+            f"RMS position error, N = {FIG2B_PARTICLES}, Gaussian noise, {results['runs']} runs"
         ),
     )
     report = out_dir / "report.md"

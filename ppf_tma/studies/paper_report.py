@@ -230,7 +230,8 @@ def _baseline_lines(results: Results, cells: Mapping[CellKey, Cell]) -> list[str
         "modified-polar EKF, range-parameterised EKF bank, UKF), every one from the paper's "
         "prior.",
         "",
-        "| filter | N | " + " | ".join(f"ν={nu_text(nu)}" for nu in PAPER_NUS)
+        "| filter | N | "
+        + " | ".join(f"ν={nu_text(nu)}" for nu in PAPER_NUS)
         + " | final RMS ν=∞ (m) |",
         "|---|---|" + "---|" * (len(PAPER_NUS) + 1),
     ]

@@ -142,8 +142,9 @@ def run_robust_study(
     }
 
 
-def write_study_outputs(results: dict[str, Any], out_dir: Path, write_results: bool = True
-                        ) -> Path:
+def write_study_outputs(
+    results: dict[str, Any], out_dir: Path, write_results: bool = True
+) -> Path:
     """Write ``results.json``, the figures and ``report.md``; return the report's path.
 
     :param results: :func:`run_robust_study`'s results.

@@ -98,8 +98,9 @@ def divergence(results: Results, noise: str, key: FilterKey, geometries: Iterabl
     return Rate(diverged, runs)
 
 
-def mean_of(results: Results, noise: str, key: FilterKey, field: str,
-            geometries: Iterable[str]) -> float | None:
+def mean_of(
+    results: Results, noise: str, key: FilterKey, field: str, geometries: Iterable[str]
+) -> float | None:
     """The mean over *geometries* of a cell field (None where a cell has none).
 
     :param results: the study's results.
@@ -135,8 +136,9 @@ class Paired:
         return "fewer" if self.only_a < self.only_b else "more"
 
 
-def paired(results: Results, noise: str, a: FilterKey, b: FilterKey,
-           geometries: Iterable[str]) -> Paired:
+def paired(
+    results: Results, noise: str, a: FilterKey, b: FilterKey, geometries: Iterable[str]
+) -> Paired:
     """Compare the divergences of *a* and *b* run by run, pooled over *geometries*.
 
     :param results: the study's results.

@@ -11,7 +11,14 @@ from ppf_tma.core.cells import CellSpec
 RUNS_PER_GEOMETRY = 1_000_000
 """Run offset between geometries (a study has fewer runs per cell than this)."""
 FILTER_NAMES: tuple[str, ...] = (
-    "ekf", "mpekf", "rpekf", "ukf", "pf", "pf+student-t", "ppf", "ppf+student-t",
+    "ekf",
+    "mpekf",
+    "rpekf",
+    "ukf",
+    "pf",
+    "pf+student-t",
+    "ppf",
+    "ppf+student-t",
 )
 """The study's filters: ``name`` or ``name+student-t`` (the particle filters' Student-t
 likelihood, nu = 3)."""

@@ -67,9 +67,9 @@ def _setup(results: Results) -> list[str]:
         "`+student-t` is the particle filter told the noise is Student-t (ν = 3); the RP-EKF "
         "bank spans the range interval the prior allows, [max(R̄ − 3σ_R, 1 km), R̄ + 3σ_R].",
         "",
-        "Noise conditions (σ = 1°): " + ", ".join(
-            f"`{name}` ({_noise_text(n)})" for name, n in results["noises"].items()
-        ) + ".",
+        "Noise conditions (σ = 1°): "
+        + ", ".join(f"`{name}` ({_noise_text(n)})" for name, n in results["noises"].items())
+        + ".",
         "",
         "| geometry | range start / min / end (km) | final CRLB (m) | divergence threshold (m) |",
         "|---|---|---|---|",
@@ -92,8 +92,11 @@ def _setup(results: Results) -> list[str]:
 def _noise_text(noise: dict[str, Any]) -> str:
     parts = []
     nu = noise["nu"]
-    parts.append("Gaussian" if nu is None or (isinstance(nu, float) and math.isinf(nu))
-                 else f"Student-t ν = {nu:g}")
+    parts.append(
+        "Gaussian"
+        if nu is None or (isinstance(nu, float) and math.isinf(nu))
+        else f"Student-t ν = {nu:g}"
+    )
     if noise["outlier_fraction"] > 0:
         parts.append(f"{100 * noise['outlier_fraction']:g} % of bearings uniform on the circle")
     if noise["detection_probability"] < 1:
@@ -111,8 +114,9 @@ def _ranking_table(results: Results, noise: str, geos: Sequence[str]) -> list[st
     cells = cells_by_key(results)
     for rank, key in enumerate(ranking(results, noise, geos), start=1):
         cell = cells[(paper[0], noise, *key)]
-        ratio, ci = cell.get("converged_final_rms_over_crlb"), cell.get(
-            "converged_final_rms_over_crlb_ci"
+        ratio, ci = (
+            cell.get("converged_final_rms_over_crlb"),
+            cell.get("converged_final_rms_over_crlb_ci"),
         )
         nees, nees_ci = cell.get("nees_converged_mean"), cell.get("nees_converged_ci")
         lines.append(
@@ -169,8 +173,10 @@ def _verdicts(results: Results) -> list[str]:
             text = f"{filter_name(other)} ({test.only_a} vs {test.only_b}, p = {test.p_value:.2g})"
             {"fewer": wins, "more": losses, "same": ties}[test.verdict].append(text)
         lines.append(
-            f"- **{noise}**: fewer divergences than " + ("; ".join(wins) or "none")
-            + "; more than " + ("; ".join(losses) or "none")
+            f"- **{noise}**: fewer divergences than "
+            + ("; ".join(wins) or "none")
+            + "; more than "
+            + ("; ".join(losses) or "none")
             + f"; no significant difference with {len(ties)} filter(s)."
         )
     return [*lines, ""]

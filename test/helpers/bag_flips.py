@@ -167,8 +167,9 @@ def run_study(bag: Path, flips: int = 20, seed: int = 0, region: str = "chunks")
                     code, err, csv = track_csv(copy, work)
                     outcomes[name] = classify(code, err, csv == baseline)
                 else:
-                    code, _, err = run_cli(["bag", *name.split()[:1], str(copy),
-                                            *name.split()[1:]])
+                    code, _, err = run_cli(
+                        ["bag", *name.split()[:1], str(copy), *name.split()[1:]]
+                    )
                     outcomes[name] = classify(code, err, True)
                 study.counts[name][outcomes[name].kind] += 1
             study.cases.append((offset, xor, outcomes))

@@ -81,7 +81,8 @@ class Flood:
         self.diagnostics = [
             {
                 "name": s.name,
-                "level": int.from_bytes(s.level, "little") if isinstance(s.level, bytes)
+                "level": int.from_bytes(s.level, "little")
+                if isinstance(s.level, bytes)
                 else int(s.level),
                 "message": s.message,
                 "values": {kv.key: kv.value for kv in s.values},

@@ -9,13 +9,7 @@ from typing import Literal, overload
 
 import numpy as np
 
-from ppf_tma.core.filters.base import (
-    BearingFilter,
-    Estimate,
-    ParticleFilterBase,
-    check_detections,
-    prior_moments,
-)
+from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.config import (
     PPF_VARIANTS,
     FilterConfig,
@@ -27,7 +21,9 @@ from ppf_tma.core.filters.config import (
 )
 from ppf_tma.core.filters.ekf import ExtendedKalmanFilter
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase
+from ppf_tma.core.filters.moments import Estimate, check_detections, prior_moments
 from ppf_tma.core.filters.mpekf import ModifiedPolarEKF
+from ppf_tma.core.filters.particle_base import ParticleFilterBase
 from ppf_tma.core.filters.pf import ParticleFilter
 from ppf_tma.core.filters.ppf import PossibilityParticleFilter
 from ppf_tma.core.filters.rpekf import RangeParameterisedEKF

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.base import prior_moments
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
 from ppf_tma.core.filters.kalman_common import (
     FloatArray,
@@ -22,6 +21,7 @@ from ppf_tma.core.filters.kalman_common import (
     linearised_update,
     require,
 )
+from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import bearing_residual
 
 MIN_RANGE_M = 1.0
@@ -95,7 +95,7 @@ class ExtendedKalmanFilter(KalmanFilterBase):
     """Cartesian EKF on the relative state, vectorised over runs.
 
     Initialised from exactly the particle filters' prior: the mean and covariance of
-    :func:`~ppf_tma.core.filters.base.prior_moments` (paper Section 5, eq. 13), no sampling.
+    :func:`~ppf_tma.core.filters.moments.prior_moments` (paper Section 5, eq. 13), no sampling.
     ``map_state`` equals ``state`` (a Gaussian's mode is its mean).
 
     :param config: filter configuration (``particles``, ``ppf`` and ``likelihood`` ignored).

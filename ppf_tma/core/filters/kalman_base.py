@@ -9,7 +9,7 @@ from abc import abstractmethod
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.filters.base import BearingFilter, Estimate
+from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
@@ -17,6 +17,7 @@ from ppf_tma.core.filters.kalman_common import (
     bad_runs,
     require,
 )
+from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import STATE_DIM, check_interval, ownship_term
 
 KalmanState = tuple[FloatArray, ...]

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.base import prior_moments
 from ppf_tma.core.filters.ekf import MIN_RANGE_M
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
 from ppf_tma.core.filters.kalman_common import (
@@ -34,6 +33,7 @@ from ppf_tma.core.filters.kalman_common import (
     require,
     sandwich,
 )
+from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import (
     STATE_DIM,
     bearing_residual,
@@ -184,7 +184,7 @@ def mp_predict(y: FloatArray, dt_s: float, ownship_u: FloatArray) -> tuple[Float
 class ModifiedPolarEKF(KalmanFilterBase):
     """EKF in modified polar coordinates, vectorised over runs (module docstring).
 
-    Initialisation: the prior of :func:`~ppf_tma.core.filters.base.prior_moments` (paper
+    Initialisation: the prior of :func:`~ppf_tma.core.filters.moments.prior_moments` (paper
     eq. 13) mapped to MP, the mean by :func:`cartesian_to_mp` (so ``b = z_1``,
     ``s = 1/R̄``) and the covariance to first order, ``G P_1 G^T`` with ``G`` the Jacobian
     of Cartesian to MP at the prior mean.  Prediction: the exact transition

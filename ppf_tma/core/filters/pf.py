@@ -4,12 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.base import (
-    BoolArray,
-    FloatArray,
-    ParticleFilterBase,
-    weighted_mean,
-)
+from ppf_tma.core.filters.moments import BoolArray, FloatArray, weighted_mean
+from ppf_tma.core.filters.particle_base import ParticleFilterBase
 
 
 class ParticleFilter(ParticleFilterBase):

@@ -20,7 +20,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from ppf_tma.core.filters.base import prior_moments
 from ppf_tma.core.filters.config import PriorConfig, RangeBankOptions
 from ppf_tma.core.filters.ekf import MIN_RANGE_M, ekf_update
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
@@ -33,6 +32,7 @@ from ppf_tma.core.filters.kalman_common import (
     require,
     symmetrise,
 )
+from ppf_tma.core.filters.moments import prior_moments
 
 MIN_DERIVED_RANGE_M = 1000.0
 """Floor of the derived ``r_min``: a bank reaching down to the ownship would spend its

@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from ppf_tma.core.filters.base import prior_moments
 from ppf_tma.core.filters.config import UKFOptions
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
 from ppf_tma.core.filters.kalman_common import (
@@ -32,6 +31,7 @@ from ppf_tma.core.filters.kalman_common import (
     symmetrise,
     wrap_innovation,
 )
+from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import STATE_DIM
 
 
@@ -111,7 +111,7 @@ class UnscentedKalmanFilter(KalmanFilterBase):
     """Cartesian UKF on the relative state, vectorised over runs (module docstring).
 
     Initialised from the particle filters' prior (mean and covariance of
-    :func:`~ppf_tma.core.filters.base.prior_moments`, eq. 13).  ``map_state`` equals
+    :func:`~ppf_tma.core.filters.moments.prior_moments`, eq. 13).  ``map_state`` equals
     ``state``.  A predicted covariance without a Cholesky factor, or a non-finite /
     non-positive-definite posterior, raises ``ValueError`` (filter unchanged).
 

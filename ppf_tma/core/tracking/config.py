@@ -37,9 +37,7 @@ class TrackerConfig:
         low=1e-6,
         high=90.0,
     )
-    process_noise: float = setting(
-        5e-5, "Filter process noise q, m^2/s^3.", low=1e-12, high=1e6
-    )
+    process_noise: float = setting(5e-5, "Filter process noise q, m^2/s^3.", low=1e-12, high=1e6)
     prior_range_m: float = setting(
         10_000.0, "Prior range from the first bearing, m.", low=1.0, high=1e8
     )
@@ -70,9 +68,7 @@ class TrackerConfig:
     likelihood_nu: float = setting(
         3.0, "Degrees of freedom of the student-t likelihood.", low=1e-3, high=1e6
     )
-    ukf_alpha: float = setting(
-        1.0, "UKF sigma-point spread alpha.", low=1e-6, high=10.0
-    )
+    ukf_alpha: float = setting(1.0, "UKF sigma-point spread alpha.", low=1e-6, high=10.0)
     ukf_beta: float = setting(
         2.0, "UKF prior-knowledge weight beta (2: Gaussian).", low=0.0, high=100.0
     )
@@ -110,9 +106,7 @@ class TrackerConfig:
     max_held_bearings: int = setting(
         1000, "Most bearings waiting for odometry at once.", low=1, high=1_000_000
     )
-    odom_buffer_s: float = setting(
-        120.0, "Odometry history kept, s.", low=1e-3, high=86_400.0
-    )
+    odom_buffer_s: float = setting(120.0, "Odometry history kept, s.", low=1e-3, high=86_400.0)
     contact_timeout: float = setting(
         300.0,
         "A contact without a bearing for this long (stamp time, s) is dropped.",

@@ -216,8 +216,7 @@ def odometry_problem(
     speed = math.hypot(vx, vy)
     if speed > max_speed_mps:
         return "speed", (
-            f"odometry speed must be <= max_odom_speed_mps = {max_speed_mps:g} m/s, "
-            f"got {speed!r}"
+            f"odometry speed must be <= max_odom_speed_mps = {max_speed_mps:g} m/s, got {speed!r}"
         )
     return None
 

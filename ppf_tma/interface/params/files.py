@@ -115,8 +115,9 @@ def params_markdown(schema: NodeSchema) -> str:
             allowed = f"[{_bound(spec.low)}, {_bound(spec.high)}]"
         else:
             allowed = ""
-        flags = [f for f, on in (("read-only", spec.read_only), ("node only", spec.node_only))
-                 if on]
+        flags = [
+            f for f, on in (("read-only", spec.read_only), ("node only", spec.node_only)) if on
+        ]
         note = f" ({', '.join(flags)})" if flags else ""
         default = f"`{yaml_scalar(spec.default)}`"
         lines.append(

@@ -153,8 +153,10 @@ class NodeSchema:
 
     def defaults(self) -> dict[str, ParamValue]:
         """Default values by name (fresh lists)."""
-        return {s.name: list(s.default) if isinstance(s.default, list) else s.default
-                for s in self.specs}
+        return {
+            s.name: list(s.default) if isinstance(s.default, list) else s.default
+            for s in self.specs
+        }
 
     def complete(self, values: Mapping[str, Any]) -> dict[str, Any]:
         """*values* checked against the specs and completed with the defaults.

@@ -21,7 +21,10 @@ class SimNodeOptions:
         100, "Queue depth of the publications.", low=1, high=100_000, read_only=True
     )
     start_delay_s: float = setting(
-        0.5, "Wall seconds to wait before the first message.", low=0.0, high=3600.0,
+        0.5,
+        "Wall seconds to wait before the first message.",
+        low=0.0,
+        high=3600.0,
         read_only=True,
     )
     wait_for_subscribers: int = setting(
@@ -35,7 +38,10 @@ class SimNodeOptions:
         30.0, "Longest wait for subscribers, wall s.", low=0.0, high=3600.0, read_only=True
     )
     linger_s: float = setting(
-        1.0, "Wall seconds to keep running after the last message.", low=0.0, high=3600.0,
+        1.0,
+        "Wall seconds to keep running after the last message.",
+        low=0.0,
+        high=3600.0,
         read_only=True,
     )
 

@@ -56,7 +56,10 @@ class TrackerNodeOptions:
         high=10.0,
     )
     diagnostics_period_s: float = setting(
-        1.0, "Period of /diagnostics, wall s (0: not published).", low=0.0, high=3600.0,
+        1.0,
+        "Period of /diagnostics, wall s (0: not published).",
+        low=0.0,
+        high=3600.0,
         read_only=True,
     )
     diagnostics_max_contacts: int = setting(
@@ -72,24 +75,34 @@ class TrackerNodeOptions:
         10.0, "Diagnostics ERROR: last odometry older than this, wall s.", low=0.0, high=1e6
     )
     diag_estimate_age_warn_s: float = setting(
-        120.0, "Diagnostics WARN: a contact's last estimate older than this, wall s.",
-        low=0.0, high=1e7,
+        120.0,
+        "Diagnostics WARN: a contact's last estimate older than this, wall s.",
+        low=0.0,
+        high=1e7,
     )
     diag_estimate_age_error_s: float = setting(
-        600.0, "Diagnostics ERROR: a contact's last estimate older than this, wall s.",
-        low=0.0, high=1e7,
+        600.0,
+        "Diagnostics ERROR: a contact's last estimate older than this, wall s.",
+        low=0.0,
+        high=1e7,
     )
     diag_position_sigma_warn_m: float = setting(
-        5000.0, "Diagnostics WARN: a contact's position sigma (sqrt of the trace) above this, m.",
-        low=0.0, high=1e9,
+        5000.0,
+        "Diagnostics WARN: a contact's position sigma (sqrt of the trace) above this, m.",
+        low=0.0,
+        high=1e9,
     )
     diag_processing_warn_ms: float = setting(
-        100.0, "Diagnostics WARN: p99 processing time per bearing above this, ms.",
-        low=0.0, high=1e6,
+        100.0,
+        "Diagnostics WARN: p99 processing time per bearing above this, ms.",
+        low=0.0,
+        high=1e6,
     )
     diag_processing_error_ms: float = setting(
-        1000.0, "Diagnostics ERROR: p99 processing time per bearing above this, ms.",
-        low=0.0, high=1e6,
+        1000.0,
+        "Diagnostics ERROR: p99 processing time per bearing above this, ms.",
+        low=0.0,
+        high=1e6,
     )
     diag_backlog_warn: int = setting(
         100, "Diagnostics WARN: this many bearings queued or more.", low=1, high=10_000_000

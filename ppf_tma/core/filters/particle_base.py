@@ -1,0 +1,449 @@
+"""The machinery shared by the particle filters (:class:`ParticleFilterBase`): prior,
+prediction, likelihood, resampling and the estimate, in arrays allocated once.
+
+The cloud is stored component-major, ``(R, 4, N)``, so that every arithmetic pass runs over
+contiguous memory; :attr:`ParticleFilterBase.particles` exposes it as an ``(R, N, 4)`` view
+of the relative state ``[x, vx, y, vy]``.  Log-weights are ``(R, N)``.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from abc import abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.config import FilterConfig
+from ppf_tma.core.filters.moments import (
+    ONE_PASS_PRODUCTS,
+    BoolArray,
+    Estimate,
+    FloatArray,
+    prior_moments,
+    resample_rows,
+    weighted_moments,
+)
+from ppf_tma.core.models import (
+    STATE_DIM,
+    bearing_residual,
+    check_interval,
+    ownship_term,
+    process_noise_factor,
+)
+from ppf_tma.core.resampling import IntArray, counts_from_cdf, row_counts
+
+GROUP_PARTICLES = 40_000
+"""A batch is stepped in groups of runs of about this many particles in all (runs times
+``N``), each group from its prediction to its resampling before the next: a group's arrays
+stay in cache, where one pass over a whole chunk of 50 runs of 5000 particles (8 MB a cloud)
+streams through memory.  Runs never mix, so each run's numbers are the same whatever the
+grouping.  Measured on the paper's chunks: about 25 % faster at ``N = 5000`` (groups of 8
+runs), 10 % at 2000 (20 runs) and 30 % at 20000 (2 runs) than one pass over 50 runs."""
+
+
+def _ownship_term(previous: FloatArray, now: FloatArray, dt: float) -> FloatArray:
+    """:func:`~ppf_tma.core.models.ownship_term` ``U = x^o_k - F x^o_{k-1}``, ``(R, 4)``;
+    for one run in Python floats (the same IEEE operations, without a dozen tiny numpy
+    calls).
+
+    :param previous: ownship states ``(R, 4)`` at the previous scan.
+    :param now: ownship states ``(R, 4)`` at this scan.
+    :param dt: the interval.
+    """
+    if previous.shape[0] != 1:
+        return ownship_term(previous, now, dt)
+    x, vx, y, vy = previous[0].tolist()
+    nx, nvx, ny, nvy = now[0].tolist()
+    return np.array([[nx - (x + dt * vx), nvx - vx, ny - (y + dt * vy), nvy - vy]])
+
+
+class ParticleFilterBase(BearingFilter):
+    """Steppable particle filter over ``R`` runs; subclasses define weighting and resampling.
+
+    Call :meth:`initialise` with the first bearing, then :meth:`step` with each later one.
+    A step works in arrays allocated once: the noise, a spare cloud, which holds the
+    products of the estimate and then receives the resampled cloud (the two clouds swap),
+    and three ``(R, N)`` rows for the prediction's products and the likelihood.  A large
+    batch is stepped in groups of runs (:data:`GROUP_PARTICLES`): each group is a shallow
+    copy of the filter whose arrays are slices of the batch's (:meth:`_group`).
+
+    :param config: filter configuration.
+    :param rng: one generator (``R = 1``) or one per run.
+    """
+
+    name = "base"
+
+    def __init__(
+        self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
+    ) -> None:
+        super().__init__(config, rng)
+        self.n = config.particles
+        self.cloud: FloatArray = np.zeros((self.runs, STATE_DIM, self.n))
+        self.log_w: FloatArray = np.zeros((self.runs, self.n))
+        self._noise: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
+        self._spare: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
+        rows = np.empty((3, self.runs, self.n))
+        self._rows: tuple[FloatArray, FloatArray, FloatArray] = (rows[0], rows[1], rows[2])
+        self._moments_work: FloatArray | None = None
+        self._map_index: IntArray = np.zeros(self.runs, dtype=np.int64)
+        self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
+        self._groups: list[tuple[int, int, ParticleFilterBase]] = []
+
+    group_particles = GROUP_PARTICLES
+    """Particles per group of runs stepped together (:data:`GROUP_PARTICLES`)."""
+
+    @property
+    def particles(self) -> FloatArray:
+        """The particles ``(R, N, 4)`` (a view of the component-major cloud)."""
+        return np.swapaxes(self.cloud, 1, 2)
+
+    def cloud_and_log_weights(self, run: int = 0) -> tuple[FloatArray, FloatArray]:
+        """Run *run*'s cloud ``(4, N)`` and log-weights ``(N,)`` (views, see the base class).
+
+        :param run: the run.
+        """
+        return self.cloud[run], self.log_w[run]
+
+    # -- public steps -----------------------------------------------------------------------
+
+    def initialise(
+        self,
+        bearing_rad: npt.ArrayLike,
+        ownship: npt.ArrayLike,
+        time_s: float = 0.0,
+        with_covariance: bool = False,
+    ) -> Estimate:
+        """Initialise from the first bearing (Alg. 1 lines 1-2).
+
+        :param bearing_rad: first bearing, scalar or ``(R,)``, radians from north.
+        :param ownship: ownship state ``[x, vx, y, vy]`` at the bearing's time, ``(4,)`` or
+            ``(R, 4)``.
+        :param time_s: time of the bearing.
+        :param with_covariance: also return the cloud's covariance.
+        :returns: the estimate after the first bearing.
+        """
+        z = self._bearings(bearing_rad)
+        own = self._ownship(ownship)
+        if not math.isfinite(time_s):
+            raise ValueError(f"time_s must be finite, got {time_s!r}")
+        mean, cov = prior_moments(z, own[:, [1, 3]], self.config.prior)
+        chol = np.linalg.cholesky(cov)
+        white = self._draw_prior(cov)
+        self.cloud = mean[:, :, None] + np.matmul(chol, white)
+        self._init_weights((white * white).sum(axis=1))
+        self.ownship, self.time_s, self.scans = own, float(time_s), 1
+        self._groups = self._make_groups()
+        return self._output(*self._estimate(with_covariance))
+
+    def step(
+        self,
+        bearing_rad: npt.ArrayLike,
+        ownship: npt.ArrayLike,
+        time_s: float,
+        sigma_rad: float | None = None,
+        with_covariance: bool = False,
+        detected: npt.ArrayLike | None = None,
+    ) -> Estimate:
+        """Process one scan: predict, update, estimate, resample (Alg. 1 lines 4-18).
+
+        A run that missed the target (``detected[r]`` False) is predicted (its cloud moves
+        and, for the PPF with ``transition_weighting``, its weights take the transition
+        term) but neither updated nor resampled: its estimate is the prediction.  It draws
+        the same random numbers as on a detected scan (the process noise and the one uniform
+        of the resampling, then unused), so a run's numbers depend neither on the other runs
+        of the batch nor on which of its own scans were missed.
+
+        :param bearing_rad: bearing, scalar or ``(R,)``, radians clockwise from north; only
+            the detected runs' bearings are used (and must be finite), the others may be NaN.
+        :param ownship: ownship state ``[x, vx, y, vy]`` at ``time_s``, ``(4,)`` or ``(R, 4)``.
+        :param time_s: time of the scan, after the previous one.
+        :param sigma_rad: bearing standard deviation for this bearing (default: the config's).
+        :param with_covariance: also return the cloud's covariance.
+        :param detected: None (every run has a bearing) or a bool array ``(R,)``, False for
+            the runs without a bearing on this scan.
+        :returns: the estimate after this scan.
+        """
+        if not self.initialised:
+            raise RuntimeError("call initialise() with the first bearing before step()")
+        mask = self._detections(detected)
+        z = self._bearings(bearing_rad, mask)
+        own = self._ownship(ownship)
+        sigma = self._sigma(sigma_rad)
+        if not math.isfinite(time_s):
+            raise ValueError(f"time_s must be finite, got {time_s!r}")
+        dt = check_interval(float(time_s) - self.time_s)
+        u = _ownship_term(self.ownship, own, dt)
+        advance = self._advance_groups if self._groups else self._advance
+        state, cov, map_state = advance(z, u, dt, sigma, with_covariance, mask)
+        self.ownship, self.time_s = own, float(time_s)
+        self.scans += 1
+        return self._output(state, cov, map_state)
+
+    def _advance(
+        self,
+        z: FloatArray,
+        u: FloatArray,
+        dt: float,
+        sigma: float,
+        with_covariance: bool,
+        mask: BoolArray | None,
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray]:
+        """Predict, update, estimate and resample every run of this (group of) runs.
+
+        :param z: bearings ``(R,)``.
+        :param u: ownship terms ``(R, 4)``.
+        :param dt: the interval.
+        :param sigma: the bearing's sigma.
+        :param with_covariance: also compute the covariance.
+        :param mask: the detection mask (None: every run).
+        :returns: state, covariance (or None) and MAP particle.
+        """
+        self._predict(dt, u)
+        residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None], self._rows)
+        log_likelihood = self._log_likelihood(residual, sigma)
+        if mask is not None:
+            log_likelihood[~mask] = 0.0  # no bearing: g = 1
+        self._update(log_likelihood, mask)
+        estimate = self._estimate(with_covariance)
+        self._resample(mask)
+        return estimate
+
+    def _advance_groups(
+        self,
+        z: FloatArray,
+        u: FloatArray,
+        dt: float,
+        sigma: float,
+        with_covariance: bool,
+        mask: BoolArray | None,
+    ) -> tuple[FloatArray, FloatArray | None, FloatArray]:
+        """:meth:`_advance` group after group (:meth:`_make_groups`); the arguments are the
+        whole batch's.  Every group swapped its slices of the buffers, so the batch swaps
+        its arrays too."""
+        states, covs, maps = [], [], []
+        for lo, hi, part in self._groups:
+            part_mask = None if mask is None else mask[lo:hi]
+            state, cov, map_state = part._advance(
+                z[lo:hi], u[lo:hi], dt, sigma, with_covariance, part_mask
+            )
+            states.append(state)
+            maps.append(map_state)
+            if cov is not None:
+                covs.append(cov)
+        self._swap_buffers()
+        cov_all = np.concatenate(covs) if with_covariance else None
+        return np.concatenate(states), cov_all, np.concatenate(maps)
+
+    def _output(
+        self, state: FloatArray, cov: FloatArray | None, map_state: FloatArray
+    ) -> Estimate:
+        """The :class:`Estimate` of the current scan."""
+        return Estimate(
+            state=state, time_s=self.time_s, scans=self.scans, covariance=cov, map_state=map_state
+        )
+
+    # -- groups of runs ---------------------------------------------------------------------
+
+    def _make_groups(self) -> list[tuple[int, int, ParticleFilterBase]]:
+        """The groups ``(lo, hi, part)`` of runs stepped together (none for one group)."""
+        size = max(1, self.group_particles // self.n)
+        if size >= self.runs:
+            return []
+        return [
+            (lo, min(lo + size, self.runs), self._group(lo, min(lo + size, self.runs)))
+            for lo in range(0, self.runs, size)
+        ]
+
+    def _group(self, lo: int, hi: int) -> ParticleFilterBase:
+        """A shallow copy of the filter that owns runs ``lo:hi``: its arrays are slices of
+        this filter's (contiguous blocks of the leading axis), so what it writes is the
+        batch's.
+
+        :param lo: first run.
+        :param hi: past the last run.
+        """
+        part = copy.copy(self)
+        part._groups = []
+        part.rngs = self.rngs[lo:hi]
+        part.runs = hi - lo
+        part.cloud = self.cloud[lo:hi]
+        part.log_w = self.log_w[lo:hi]
+        part._noise = self._noise[lo:hi]
+        part._spare = self._spare[lo:hi]
+        part._rows = (self._rows[0][lo:hi], self._rows[1][lo:hi], self._rows[2][lo:hi])
+        part._probabilities = self._probabilities[lo:hi]
+        part._moments_work = None
+        part._map_index = self._map_index[lo:hi]
+        part.ownship = self.ownship[lo:hi]
+        return part
+
+    def _swap_buffers(self) -> None:
+        """Swap the cloud and the spare cloud (after the resampling wrote into the spare)."""
+        self.cloud, self._spare = self._spare, self.cloud
+
+    # -- shared pieces ----------------------------------------------------------------------
+
+    def _log_likelihood(self, residual: FloatArray, sigma: float) -> FloatArray:
+        """Log-likelihood of the bearing residuals ``r`` (in place, up to a constant).
+
+        ``gaussian``: ``-r^2 / (2 sigma^2)`` (eq. 6 with the Gaussian of Section 3).
+        ``student-t``: ``-(nu + 1)/2 log1p(r^2 / (nu sigma^2))``, the log of the Student-t
+        density with scale ``sigma`` divided by its maximum, so it is the PPF's
+        max-normalised likelihood; for the PF the dropped constant cancels in the weights.
+
+        :param residual: wrapped residuals ``(R, N)``, overwritten.
+        :param sigma: the bearing's standard deviation (Gaussian) or scale (Student-t).
+        :returns: ``residual``, now holding the log-likelihood.
+        """
+        residual *= 1.0 / sigma
+        residual *= residual
+        if self.config.likelihood == "gaussian":
+            residual *= -0.5
+            return residual
+        nu = self.config.likelihood_nu
+        residual *= 1.0 / nu
+        np.log1p(residual, out=residual)
+        residual *= -0.5 * (nu + 1.0)
+        return residual
+
+    def _draw_standard_normal(self) -> FloatArray:
+        for r, rng in enumerate(self.rngs):
+            rng.standard_normal(out=self._noise[r])
+        return self._noise
+
+    def _draw_prior(self, cov: FloatArray) -> FloatArray:
+        return self._draw_standard_normal()
+
+    def _draw_process_noise(self, dt: float) -> FloatArray:
+        return self._draw_standard_normal()
+
+    def _predict(self, dt: float, ownship_term: FloatArray) -> FloatArray:
+        """``x_k = F x_{k-1} - U + v`` in place (eq. 2); returns the whitened noise ``n``.
+
+        Written out one component at a time (``v = L n`` with the per-axis factor
+        ``L = [[a, 0], [b, c]]`` of ``Q``), each product into one scratch row: contiguous
+        rows are what numpy runs fastest (strided pairs of components and ``(4, 1)``
+        broadcasts take its slow, buffered paths).
+        """
+        x = self.cloud
+        scratch = self._rows[2]
+        x[:, 0] += np.multiply(x[:, 1], dt, out=scratch)
+        x[:, 2] += np.multiply(x[:, 3], dt, out=scratch)
+        if self.runs == 1:
+            for i, u in enumerate(ownship_term[0].tolist()):
+                x[0, i] -= u
+        else:
+            x -= ownship_term[:, :, None]
+        white = self._draw_process_noise(dt)
+        a, b, c = process_noise_factor(dt, self.config.process_noise)
+        for pos, vel in ((0, 1), (2, 3)):
+            x[:, pos] += np.multiply(white[:, pos], a, out=scratch)
+            x[:, vel] += np.multiply(white[:, pos], b, out=scratch)
+            x[:, vel] += np.multiply(white[:, vel], c, out=scratch)
+        return white
+
+    def _uniforms(self) -> FloatArray:
+        return np.array([rng.random() for rng in self.rngs])
+
+    def _resample_counts(self) -> IntArray:
+        """Systematic-resampling copy counts ``(R, N)`` from the kept probabilities (Alg. 1
+        line 16, :func:`~ppf_tma.core.resampling.systematic_counts`), one uniform per run;
+        a run that missed the scan draws its uniform all the same (and
+        :func:`resample_rows` copies it as it is)."""
+        if self.runs == 1:
+            return row_counts(self._probabilities[0], self.rngs[0].random())[None]
+        cdf = np.add.accumulate(self._probabilities, axis=1)  # np.cumsum
+        return counts_from_cdf(cdf, self._uniforms()[:, None])
+
+    def _resample_cloud(
+        self, detected: BoolArray | None, log_w: tuple[FloatArray, FloatArray] | None = None
+    ) -> IntArray:
+        """Systematic resampling of the cloud into the spare cloud (and of ``log_w``'s first
+        array into its second, when given); :meth:`_swap_buffers` then makes them current.
+
+        :param detected: the step's detection mask (None: every run).
+        :param log_w: ``(source, target)`` log-weights to resample along, or None.
+        :returns: the copy counts ``(R, N)`` (a missed run's are not used).
+        """
+        pairs = [(self.cloud, self._spare)]
+        if log_w is not None:
+            pairs.append(log_w)
+        counts = self._resample_counts()
+        resample_rows(pairs, counts, detected)
+        return counts
+
+    def _estimate(self, with_covariance: bool) -> tuple[FloatArray, FloatArray | None, FloatArray]:
+        """State, covariance (when asked for) and MAP particle of the current cloud; keeps
+        the probabilities for the resampling.  The covariance reuses the estimate when the
+        estimate is the weighted mean."""
+        self._probabilities = self._step_probabilities()
+        state = self._point_estimate(self._probabilities)
+        cov = None
+        if with_covariance:
+            mean = state if self._estimate_is_mean() else None
+            if self._moments_work is None:
+                size = self.cloud.size * (4 if self.runs * self.n <= ONE_PASS_PRODUCTS else 1)
+                self._moments_work = np.empty(self.cloud.size + size)
+            work = (
+                self._spare,
+                self._moments_work[: self.cloud.size].reshape(self.cloud.shape),
+                self._moments_work[self.cloud.size :],
+            )
+            cov = weighted_moments(self._probabilities, self.cloud, mean, work)[1]
+        self._map_index = self.log_w.argmax(axis=1)
+        return state, cov, self._particle_at(self._map_index)
+
+    def _step_probabilities(self) -> FloatArray:
+        """The probabilities of the step's estimate and resampling (by default a fresh
+        :meth:`probabilities`; a filter may compute them into a buffer of its own)."""
+        return self.probabilities()
+
+    def map_particle(self) -> FloatArray:
+        """The particle of largest weight in each run, ``(R, 4)``."""
+        return self._particle_at(self.log_w.argmax(axis=1))
+
+    def _particle_at(self, index: IntArray) -> FloatArray:
+        """A copy of particle ``index[r]`` of each run ``r``, ``(R, 4)``.
+
+        :param index: ``(R,)`` particle indices.
+        """
+        if self.runs == 1:
+            return self.cloud[:, :, index[0]].copy()
+        return np.array(self.cloud[np.arange(self.runs), :, index])
+
+    # -- to be defined by the filters -------------------------------------------------------
+
+    @abstractmethod
+    def probabilities(self) -> FloatArray:
+        """Probabilities ``(R, N)`` of the current particles (sum to 1 per run)."""
+
+    @abstractmethod
+    def _init_weights(self, prior_sq_dist: FloatArray) -> None:
+        """Weights of the initial particles from their squared whitened prior distance."""
+
+    @abstractmethod
+    def _update(self, log_likelihood: FloatArray, detected: BoolArray | None) -> None:
+        """Fold one bearing's log-likelihood ``(R, N)`` into the weights.
+
+        :param log_likelihood: ``(R, N)``; 0 in the rows of the runs without a bearing.
+        :param detected: the step's detection mask (None: every run).
+        """
+
+    @abstractmethod
+    def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
+        """The filter's state estimate ``(R, 4)``."""
+
+    @abstractmethod
+    def _estimate_is_mean(self) -> bool:
+        """Whether :meth:`_point_estimate` is :func:`weighted_mean` of the probabilities."""
+
+    @abstractmethod
+    def _resample(self, detected: BoolArray | None) -> None:
+        """Resample the cloud (after the estimate), except the runs without a bearing.
+
+        :param detected: the step's detection mask (None: every run).
+        """
