@@ -13,7 +13,12 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMAND_MODULES = ("ppf_tma.commands", "ppf_tma.launch.commands", "ppf_tma.bag.commands")
+COMMAND_MODULES = (
+    "ppf_tma.commands",
+    "ppf_tma.study_commands",
+    "ppf_tma.launch.commands",
+    "ppf_tma.bag.commands",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

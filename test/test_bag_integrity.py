@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from helpers.bag_flips import run_study
 
-from ppf_tma.bag import mcap_crc
+from ppf_tma.bag import mcap_crc, mcap_layout
 from ppf_tma.bag.reader import BagReader, read_raw
 from ppf_tma.bag.writer import BagWriter
 from ppf_tma.cli import main
@@ -68,11 +68,11 @@ def test_sample_bags_carry_every_crc_and_the_mcap_library_accepts_them() -> None
 
 def _crc_fields(data: bytes) -> list[int]:
     """Offsets of every CRC field of an mcap file (chunks, DataEnd, footer)."""
-    layout = mcap_crc.parse(Path("x.mcap"), data)
-    mcap_crc.walk_data(layout)
-    fields = [mcap_crc.read_chunk(layout, r).crc_offset for r in layout.chunks]
+    layout = mcap_layout.parse(Path("x.mcap"), data)
+    mcap_layout.walk_data(layout)
+    fields = [mcap_layout.read_chunk(layout, r).crc_offset for r in layout.chunks]
     assert layout.data_end is not None
-    return [*fields, layout.data_end.body, layout.footer + mcap_crc.PREFIX + 16]
+    return [*fields, layout.data_end.body, layout.footer + mcap_layout.PREFIX + 16]
 
 
 def test_seal_writes_only_the_crc_fields(tmp_path: Path) -> None:

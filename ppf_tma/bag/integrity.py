@@ -17,7 +17,7 @@ from pathlib import Path
 
 from ppf_tma.bag import mcap_crc
 from ppf_tma.bag.errors import BagError, one_line
-from ppf_tma.bag.mcap_crc import damaged
+from ppf_tma.bag.mcap_layout import damaged
 
 SQLITE_SCOPE = "B-tree structure only: message bytes carry no checksum in sqlite3"
 

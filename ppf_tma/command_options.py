@@ -1,0 +1,146 @@
+"""Options and helpers the ``ppf-tma`` subcommands share: filter names, fractions, the
+scenario, the executor and chunk cache of a study, JSON output."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from ppf_tma.argtypes import float_or_inf, positive_int
+from ppf_tma.core.chunk_cache import ChunkCache
+from ppf_tma.core.executors import Executor, make_executor
+from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.montecarlo import CellSpec
+from ppf_tma.core.presets import load_scenario
+from ppf_tma.core.scenario import Scenario
+from ppf_tma.studies.robust_grid import parse_filter
+
+
+def filter_name(text: str) -> str:
+    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``."""
+    name = text.partition("+")[0]
+    if name not in FILTERS:
+        raise argparse.ArgumentTypeError(
+            f"filter must be one of {', '.join(FILTERS)} (pf and ppf may add +student-t), "
+            f"got {text!r}"
+        )
+    try:
+        parse_filter(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def fraction(text: str) -> float:
+    """A fraction in [0, 1] (``--outlier-fraction``, ``--detection-probability``)."""
+    value = float_or_inf(text) if text.strip() not in ("0", "0.0") else 0.0
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text!r}")
+    return value
+
+
+def cell_spec(
+    filter_text: str,
+    particles: int,
+    nu: float,
+    variant: str,
+    outlier_fraction: float = 0.0,
+    detection_probability: float = 1.0,
+) -> CellSpec:
+    """The Monte Carlo cell of one filter (particles only for the particle filters)."""
+    name, likelihood = parse_filter(filter_text)
+    return CellSpec(
+        name,
+        particles if name in ("pf", "ppf") else 0,
+        nu,
+        variant,
+        likelihood=likelihood,
+        outlier_fraction=outlier_fraction,
+        detection_probability=detection_probability,
+    )
+
+
+def add_scenario_options(parser: argparse.ArgumentParser) -> None:
+    """``--preset`` and ``--presets-file``."""
+    parser.add_argument("--preset", default="paper", help="scenario preset (default: paper)")
+    parser.add_argument(
+        "--presets-file",
+        type=Path,
+        default=None,
+        help="TOML file of presets (default: the package's)",
+    )
+
+
+def add_cluster_options(parser: argparse.ArgumentParser) -> None:
+    """``--scheduler`` and ``--cache``."""
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="run the chunks on this dask.distributed scheduler, e.g. "
+        "tcp://scheduler.example.org:8786 (default: a local process pool)",
+    )
+    parser.add_argument(
+        "--cache",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="keep every finished chunk in DIR and reuse the ones there: a killed study "
+        "rerun with the same options computes only what is missing",
+    )
+
+
+@contextmanager
+def backend(args: argparse.Namespace) -> Iterator[tuple[Executor, ChunkCache | None]]:
+    """The executor (local pool or Dask) and the chunk cache the options ask for; logs the
+    cluster on entry and what the cache did on exit."""
+    with make_executor(args.workers, args.scheduler) as executor:
+        if args.scheduler is not None:
+            print(f"ppf-tma {args.command}: {executor.describe()}", file=sys.stderr)
+        cache = ChunkCache(args.cache) if args.cache is not None else None
+        try:
+            yield executor, cache
+        finally:
+            if cache is not None:
+                print(
+                    f"ppf-tma {args.command}: cache {args.cache}: {cache.stats.text()}",
+                    file=sys.stderr,
+                )
+
+
+def add_study_options(parser: argparse.ArgumentParser) -> None:
+    """Seed, workers, cluster, chunking and PPF variant of ``run`` and ``montecarlo``."""
+    parser.add_argument("--seed", type=int, default=1, help="study seed (default: 1)")
+    parser.add_argument(
+        "--workers", type=positive_int, default=None, help="worker processes (default: all cores)"
+    )
+    add_cluster_options(parser)
+    parser.add_argument(
+        "--chunk-runs",
+        type=positive_int,
+        default=None,
+        help="runs batched per chunk (default: by a 256 MB budget)",
+    )
+    parser.add_argument(
+        "--ppf-variant",
+        default="default",
+        help="PPF variant: default, map, transition, max_entropy_init, alg1 "
+        "(alg1 = literal Algorithm 1)",
+    )
+
+
+def load_scenario_of(args: argparse.Namespace) -> Scenario:
+    """The scenario of ``--preset`` and ``--presets-file``."""
+    return load_scenario(args.preset, args.presets_file)
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write ``data`` as indented JSON and say so."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1) + "\n")
+    print(f"wrote {path}")
