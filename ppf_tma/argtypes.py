@@ -37,6 +37,14 @@ def nonnegative_float(text: str) -> float:
     return value
 
 
+def unit_fraction(text: str) -> float:
+    """A number in [0, 1] (``--outlier-fraction``, ``--detection-probability``)."""
+    value = _number(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text!r}")
+    return value
+
+
 def float_or_inf(text: str) -> float:
     """A number > 0, or ``inf`` (also ``infinity``, ``∞``): degrees of freedom."""
     if text.strip().lower() in ("inf", "infinity", "∞"):

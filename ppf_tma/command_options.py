@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import float_or_inf, positive_int
+from ppf_tma.argtypes import positive_int
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.executors import Executor, make_executor
 from ppf_tma.core.filters import FILTERS
@@ -34,14 +34,6 @@ def filter_name(text: str) -> str:
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
     return text
-
-
-def fraction(text: str) -> float:
-    """A fraction in [0, 1] (``--outlier-fraction``, ``--detection-probability``)."""
-    value = float_or_inf(text) if text.strip() not in ("0", "0.0") else 0.0
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {text!r}")
-    return value
 
 
 def cell_spec(

@@ -10,14 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ppf_tma.argtypes import float_or_inf, list_of, positive_int
+from ppf_tma.argtypes import float_or_inf, list_of, positive_int, unit_fraction
 from ppf_tma.command_options import (
     add_scenario_options,
     add_study_options,
     backend,
     cell_spec,
     filter_name,
-    fraction,
     load_scenario_of,
     write_json,
 )
@@ -58,13 +57,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument(
         "--outlier-fraction",
-        type=fraction,
+        type=unit_fraction,
         default=0.05,
         help="spurious bearings, uniform on the circle (with --noise contaminated)",
     )
     p.add_argument(
         "--detection-probability",
-        type=fraction,
+        type=unit_fraction,
         default=1.0,
         help="probability that a scan has a bearing (default 1)",
     )
@@ -80,13 +79,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--nu", type=list_of(float_or_inf), default=[3.0, 5.0, 8.0, math.inf])
     p.add_argument(
         "--outlier-fraction",
-        type=list_of(fraction),
+        type=list_of(unit_fraction),
         default=[0.0],
         help="fractions of spurious bearings (Gaussian core), e.g. 0,0.05,0.1",
     )
     p.add_argument(
         "--detection-probability",
-        type=list_of(fraction),
+        type=list_of(unit_fraction),
         default=[1.0],
         help="detection probabilities, e.g. 1,0.8",
     )

@@ -64,3 +64,30 @@ def test_demo_runs_one_namespaced_tracker_per_filter(tmp_path: Path, ros_domain:
     assert data["codes"] == {"ppf": 0, "ekf": 0, "probe": 0, "sim": 0}
     rows = {(r["filter"], r["time_s"]) for r in data["rows"]}
     assert len(rows) == 2 * 49
+
+
+@pytest.mark.timeout(200)
+def test_demo_passes_contaminated_noise_and_missed_scans_to_the_sim(
+    tmp_path: Path, ros_domain: int
+) -> None:
+    proc, data = _demo(
+        tmp_path,
+        ros_domain,
+        "--filters",
+        "ppf,ekf",
+        "--noise",
+        "contaminated",
+        "--outlier-fraction",
+        "0.2",
+        "--detection-probability",
+        "0.7",
+    )
+    # A contact that ends beyond the divergence threshold makes the demo exit 1; the nodes
+    # themselves must all exit 0.
+    assert proc.returncode in (0, 1), proc.stdout + proc.stderr
+    assert data["codes"] == {"ppf": 0, "ekf": 0, "probe": 0, "sim": 0}
+    assert "'noise': 'contaminated'" in proc.stdout
+    assert "'detection_probability': 0.7" in proc.stdout
+    counts = {flt: data["summary"][flt]["target"]["estimates"] for flt in ("ppf", "ekf")}
+    # Missed scans publish no bearing: both trackers see the same, fewer than 49.
+    assert counts["ppf"] == counts["ekf"] and 20 < counts["ppf"] < 49, counts

@@ -12,8 +12,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import list_of, positive_float
+from ppf_tma.argtypes import list_of, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.sim_config import NOISES
 from ppf_tma.launch.demo import run_demo
 from ppf_tma.launch.rosbench import run_ros_bench
 
@@ -58,8 +59,20 @@ def register(subparsers: Any) -> None:
         help="several filters, e.g. ppf,rpekf: one tracker each (namespaced /NAME), printed "
         "side by side",
     )
-    demo.add_argument("--noise", choices=["gaussian", "student-t"], default="gaussian")
+    demo.add_argument("--noise", choices=NOISES, default="gaussian")
     demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")
+    demo.add_argument(
+        "--outlier-fraction",
+        type=unit_fraction,
+        default=0.05,
+        help="spurious bearings, uniform on the circle (with --noise contaminated)",
+    )
+    demo.add_argument(
+        "--detection-probability",
+        type=unit_fraction,
+        default=1.0,
+        help="probability that a scan has a bearing (default 1)",
+    )
     demo.add_argument("--time-scale", type=positive_float, default=100.0)
     demo.add_argument("--particles", type=int, default=5000)
     demo.add_argument("--seed", type=int, default=1, help="sim seed (the tracker's is 0)")

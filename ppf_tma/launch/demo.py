@@ -139,6 +139,8 @@ def run_demo(args: argparse.Namespace) -> int:
         "time_scale": float(args.time_scale),
         "noise": args.noise,
         "nu": float(args.nu),
+        "outlier_fraction": float(args.outlier_fraction),
+        "detection_probability": float(args.detection_probability),
         "seed": int(args.seed),
         "contacts": contacts,
     }
