@@ -262,6 +262,7 @@ def test_run_time_parameter_changes(inputs: dict[str, Any]) -> None:
     assert "filter must be one of" in res[("filter", "kalman")]["reason"]
     assert "estimate must be one of" in res[("estimate", "median")]["reason"]
     assert res[("max_published_particles", "100")]["successful"] is True
+    assert res[("use_sim_time", "False")]["successful"] is True, res[("use_sim_time", "False")]
     assert inputs["results"]["after_params"]["estimate"] is not None
 
 

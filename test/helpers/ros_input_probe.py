@@ -246,6 +246,8 @@ def main() -> int:
             ("estimate", "median"),
             ("odom_queue_depth", 5),
             ("max_published_particles", 100),
+            # A `ros2 param load` of a dump sets use_sim_time to its current value.
+            ("use_sim_time", False),
         ]
         emit("params", [probe.set_param(n, v) for n, v in changes])
         after = probe.send_good(k)
