@@ -55,9 +55,12 @@ NOISES: dict[str, Noise] = {
 }
 """The study's noise conditions (all with the scenario's sigma = 1 degree)."""
 
-DEFAULT_RUNS = 200
+DEFAULT_RUNS = 100
 DEFAULT_GEOMETRIES = 5
 DEFAULT_SEED = 2026
+"""The default study: 6 geometries x 7 noise conditions x 12 filter cells = 504 cells of 100
+runs, sized to run in under 15 minutes on a 2-core machine (measured: 504 cells x 20 runs in
+124 s, two workers; a run of every cell costs about 6 s of wall time)."""
 
 
 def parse_filter(text: str) -> tuple[str, str]:
