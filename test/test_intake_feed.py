@@ -13,6 +13,7 @@ from ppf_tma.interface import messages
 from ppf_tma.interface.diagnostics import ERROR, OK, WARN, DiagnosticLimits, DiagnosticsReport
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake, RateLimiter
+from ppf_tma.interface.shards import Shard
 
 T0 = 1_000.0
 
@@ -267,3 +268,25 @@ def test_a_clock_jump_resets_at_the_first_input_of_the_new_timeline() -> None:
     assert feed.stats.time_jumps == 1 and "jumped back by 110.000 s" in notices[0][1]
     feed.odometry(_odom_msg(0.0))  # releases the held bearing
     assert [(o.time_s - T0, o.scans) for o in outputs] == [(110.5, 1), (0.0, 1)]
+
+
+def test_bearings_of_other_shards_are_ignored_and_reported() -> None:
+    tracker = Tracker(TrackerConfig(particles=50))
+    outputs: list[TrackOutput] = []
+    shard = Shard(0, 2)
+    intake = BearingIntake(10, 100, 0.0, lambda cid: tracker.scans_of(cid) > 0)
+    feed = TrackerFeed(
+        tracker, outputs.append, lambda kind, key, text: None, intake=intake, shard=shard
+    )
+    for k in range(3):
+        feed.odometry(_odom_msg(float(k)))
+    ids = [f"c{i}" for i in range(20)]
+    for cid in ids:
+        feed.enqueue(_bearing_msg(cid, 1.0), 0.0)
+    feed.work(math.inf)
+    mine = sorted(cid for cid in ids if shard.owns(cid))
+    assert 0 < len(mine) < len(ids)
+    assert sorted(tracker.contacts) == mine and len(outputs) == len(mine)
+    (node,) = [s for s in _report(feed, 1.0) if s["name"] == "tracker: node"]
+    values = {v["key"]: v["value"] for v in node["values"]}
+    assert values["bearings of other shards"] == str(len(ids) - len(mine))

@@ -157,6 +157,7 @@ class DiagnosticsReport:
             "contacts not listed": omitted,
             "bearings received": stats.received["bearing"],
             "odometry received": stats.received["odometry"],
+            "bearings of other shards": stats.received["other_shard"],
             "odometry age s": odom_age,
             "backlog": backlog,
             "processing p50 ms": p50,
