@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 import time
 import urllib.request
 from collections.abc import Iterator
@@ -15,6 +14,7 @@ from typing import Any
 import dask.config
 import pytest
 from helpers.dask_cluster import LocalCluster, child_env, kill_now, stop_process
+from helpers.small_study import PPF_TMA, SMALL_STUDY, SMALL_STUDY_RUNS
 
 from ppf_tma.cli import main
 from ppf_tma.core.presets import load_scenario
@@ -23,23 +23,8 @@ from ppf_tma.studies.compare import compare_outputs, numbers_json
 
 pytestmark = pytest.mark.cluster
 
-PPF_TMA = str(Path(sys.executable).with_name("ppf-tma"))
-STUDY = [
-    "study",
-    "--runs",
-    "6",
-    "--geometries",
-    "1",
-    "--filters",
-    "ekf,ppf",
-    "--particles",
-    "200",
-    "--noise",
-    "gaussian,t3",
-    "--chunk-runs",
-    "1",
-]
-TOTAL_RUNS = 2 * 2 * 2 * 6  # geometries x noises x filters x runs
+STUDY = SMALL_STUDY
+TOTAL_RUNS = SMALL_STUDY_RUNS
 MONTECARLO = [
     "montecarlo",
     "--filters",

@@ -7,35 +7,18 @@ from __future__ import annotations
 import os
 import re
 import signal
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from helpers.small_study import PPF_TMA, SMALL_STUDY, SMALL_STUDY_RUNS
 
 from ppf_tma.cli import main
 from ppf_tma.launch.procs import start_node
 from ppf_tma.studies.compare import compare_outputs
 
-PPF_TMA = str(Path(sys.executable).with_name("ppf-tma"))
-STUDY = [
-    "study",
-    "--runs",
-    "6",
-    "--geometries",
-    "1",
-    "--filters",
-    "ekf,ppf",
-    "--particles",
-    "200",
-    "--noise",
-    "gaussian,t3",
-    "--chunk-runs",
-    "1",
-    "--workers",
-    "1",
-]
-CHUNKS = 2 * 2 * 2 * 6  # geometries x noises x filters x runs, one run per chunk
+STUDY = [*SMALL_STUDY, "--workers", "1"]
+CHUNKS = SMALL_STUDY_RUNS  # one run per chunk
 STATS = re.compile(
     r"cache \S+: (\d+) chunks reused, (\d+) computed, (\d+) corrupt files recomputed"
 )
