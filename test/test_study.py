@@ -170,6 +170,9 @@ def test_study_cells_carry_their_figures(small_study: dict[str, Any]) -> None:
         assert lo <= cell["divergence_pct"] <= hi
         assert len(cell["diverged_runs"]) == round(cell["divergence_pct"] * cell["runs"] / 100)
         assert cell["nees_mean"] is not None and cell["ms_per_step"] > 0
+        third, third_ci = cell["last_third_rms_m"], cell["last_third_rms_ci_m"]
+        if third is not None:
+            assert third_ci[0] <= third <= third_ci[1], cell
         if cell["filter"] == "ekf" and cell["noise_condition"] == "gaussian":
             assert 0.5 < cell["converged_final_rms_over_crlb"] < 3.0
 

@@ -308,6 +308,12 @@ class CellResult:
             "seconds_per_500_runs": self.seconds * 500.0 / self.runs,
         }
         out.update(self._nees_details(rng))
+        # Drawn after the other intervals, so that adding it changed none of them.
+        out["last_third_rms_ci_m"] = (
+            list(bootstrap_interval(last_third[converged], _pooled_rms, rng))
+            if converged.any()
+            else None
+        )
         return out
 
     def _nees_details(self, rng: np.random.Generator) -> dict[str, Any]:
@@ -325,6 +331,11 @@ class CellResult:
             else None,
             "nees_scans": third,
         }
+
+
+def _pooled_rms(errors_m: FloatArray) -> float:
+    """RMS of every error of a ``(runs, scans)`` block (``last_third_rms_m``'s statistic)."""
+    return math.sqrt(float(np.mean(errors_m**2)))
 
 
 def _ratio_ci(errors_m: FloatArray, crlb_m: float, rng: np.random.Generator) -> list[float] | None:

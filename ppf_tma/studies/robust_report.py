@@ -108,8 +108,9 @@ def _ranking_table(results: Results, noise: str, geos: Sequence[str]) -> list[st
     paper = geos[:1]
     lines = [
         "| rank | filter | divergence %, all geometries | paper scenario % | converged final "
-        "RMS / CRLB (paper) | converged NEES (paper) | ms per run-step |",
-        "|---|---|---|---|---|---|---|",
+        "RMS / CRLB (paper) | converged RMS, last third of the scans (paper, m) | converged "
+        "NEES (paper) | ms per run-step |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     cells = cells_by_key(results)
     for rank, key in enumerate(ranking(results, noise, geos), start=1):
@@ -119,10 +120,12 @@ def _ranking_table(results: Results, noise: str, geos: Sequence[str]) -> list[st
             cell.get("converged_final_rms_over_crlb_ci"),
         )
         nees, nees_ci = cell.get("nees_converged_mean"), cell.get("nees_converged_ci")
+        third, third_ci = cell.get("last_third_rms_m"), cell.get("last_third_rms_ci_m")
         lines.append(
             f"| {rank} | {filter_name(key)} | {divergence(results, noise, key, geos).text()} | "
             f"{divergence(results, noise, key, paper).text()} | {_fmt(ratio)}"
-            f"{_ci(ci, '.2f')} | {_fmt(nees, '.3g')}{_ci(nees_ci, '.3g')} | "
+            f"{_ci(ci, '.2f')} | {_fmt(third, '.0f')}{_ci(third_ci, '.0f')} | "
+            f"{_fmt(nees, '.3g')}{_ci(nees_ci, '.3g')} | "
             f"{_fmt(mean_of(results, noise, key, 'ms_per_step', geos), '.3f')} |"
         )
     return lines
