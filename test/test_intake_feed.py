@@ -270,6 +270,24 @@ def test_a_clock_jump_resets_at_the_first_input_of_the_new_timeline() -> None:
     assert [(o.time_s - T0, o.scans) for o in outputs] == [(110.5, 1), (0.0, 1)]
 
 
+def test_a_clock_jump_heard_after_the_odometry_jumped_resets_once() -> None:
+    """DDS may deliver the new timeline's odometry before its /clock: the odometry's stamps
+    reset the tracker, and the clock's jump that follows is the same jump (a second reset
+    dropped the new pass's contact after one estimate in a looping replay)."""
+    feed, outputs, notices = _feed()
+    for k in range(100, 111):
+        feed.odometry(_odom_msg(float(k)))
+    feed.odometry(_odom_msg(0.0))  # the new timeline's odometry first: reset
+    assert feed.stats.time_jumps == 1
+    feed.clock_jumped(T0 + 0.5, "the ROS clock jumped back by 110.000 s")
+    for k in range(1, 4):
+        feed.odometry(_odom_msg(float(k)))
+        feed.enqueue(_bearing_msg("a", float(k) - 0.5), 0.0)
+        feed.work(math.inf)
+    assert feed.stats.time_jumps == 1, notices
+    assert [o.scans for o in outputs] == [1, 2, 3]
+
+
 def test_bearings_of_other_shards_are_ignored_and_reported() -> None:
     tracker = Tracker(TrackerConfig(particles=50))
     outputs: list[TrackOutput] = []

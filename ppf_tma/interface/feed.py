@@ -211,9 +211,15 @@ class TrackerFeed:
         Messages of the old timeline may still be in flight when the clock's jump is heard
         (DDS does not order messages across topics); they are processed as usual until then.
 
+        When the odometry is already on the new timeline (its stamps jumped first and reset
+        the tracker), the clock's jump is the same jump: it is not applied a second time.
+
         :param new_time_s: the clock after the jump (stamp time), s.
         :param reason: what jumped, for the log.
         """
+        newest = self.tracker.odometry.newest_time
+        if newest is not None and newest <= new_time_s + self.tracker.config.time_jump_threshold_s:
+            return
         self._pending_jump = (new_time_s, reason)
 
     def _reached_pending_jump(self, stamp_s: float) -> None:
