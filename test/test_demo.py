@@ -57,13 +57,18 @@ def test_demo_runs_one_namespaced_tracker_per_filter(tmp_path: Path, ros_domain:
     proc, data = _demo(tmp_path, ros_domain, "--filters", "ppf,ekf")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     lines = [ln for ln in proc.stdout.splitlines() if "true range" in ln]
-    assert len(lines) == 49 and all("ppf" in ln and "ekf" in ln for ln in lines), lines[:3]
+    # Bearings travel best effort (sensor-data QoS, as a sonar driver's would): on a loaded
+    # machine one of three subscribers can miss one (seen once in six CI-like runs).  A scan
+    # one tracker did not answer is printed at the end, marked incomplete.
+    complete = [ln for ln in lines if "ppf" in ln and "ekf" in ln]
+    assert len(lines) == 49 and len(complete) >= 48, proc.stdout
+    assert all(ln.endswith("(incomplete)") for ln in lines if ln not in complete), proc.stdout
     for flt in ("ppf", "ekf"):
-        assert data["summary"][flt]["target"]["estimates"] == 49, flt
+        assert data["summary"][flt]["target"]["estimates"] >= 48, (flt, proc.stdout)
         assert data["summary"][flt]["target"]["diverged"] is False, flt
     assert data["codes"] == {"ppf": 0, "ekf": 0, "probe": 0, "sim": 0}
     rows = {(r["filter"], r["time_s"]) for r in data["rows"]}
-    assert len(rows) == 2 * 49
+    assert len(rows) >= 2 * 49 - 1
 
 
 @pytest.mark.timeout(200)
@@ -89,5 +94,7 @@ def test_demo_passes_contaminated_noise_and_missed_scans_to_the_sim(
     assert "'noise': 'contaminated'" in proc.stdout
     assert "'detection_probability': 0.7" in proc.stdout
     counts = {flt: data["summary"][flt]["target"]["estimates"] for flt in ("ppf", "ekf")}
-    # Missed scans publish no bearing: both trackers see the same, fewer than 49.
-    assert counts["ppf"] == counts["ekf"] and 20 < counts["ppf"] < 49, counts
+    # Missed scans publish no bearing: both trackers see the same, fewer than 49 (but for a
+    # best-effort bearing a loaded machine may lose, as above).
+    assert abs(counts["ppf"] - counts["ekf"]) <= 1 and 20 < min(counts.values()), counts
+    assert max(counts.values()) < 49, counts
