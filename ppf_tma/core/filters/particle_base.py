@@ -9,7 +9,6 @@ of the relative state ``[x, vx, y, vy]``.  Log-weights are ``(R, N)``.
 from __future__ import annotations
 
 import copy
-import math
 from abc import abstractmethod
 from collections.abc import Sequence
 
@@ -128,14 +127,13 @@ class ParticleFilterBase(BearingFilter):
         """
         z = self._bearings(bearing_rad)
         own = self._ownship(ownship)
-        if not math.isfinite(time_s):
-            raise ValueError(f"time_s must be finite, got {time_s!r}")
+        t = self._check_time(time_s)
         mean, cov = prior_moments(z, own[:, [1, 3]], self.config.prior)
         chol = np.linalg.cholesky(cov)
         white = self._draw_prior(cov)
         self.cloud = mean[:, :, None] + np.matmul(chol, white)
         self._init_weights((white * white).sum(axis=1))
-        self.ownship, self.time_s, self.scans = own, float(time_s), 1
+        self.ownship, self.time_s, self.scans = own, t, 1
         self._groups = self._make_groups()
         return self._output(*self._estimate(with_covariance))
 
@@ -173,13 +171,12 @@ class ParticleFilterBase(BearingFilter):
         z = self._bearings(bearing_rad, mask)
         own = self._ownship(ownship)
         sigma = self._sigma(sigma_rad)
-        if not math.isfinite(time_s):
-            raise ValueError(f"time_s must be finite, got {time_s!r}")
-        dt = check_interval(float(time_s) - self.time_s)
+        t = self._check_time(time_s)
+        dt = check_interval(t - self.time_s)
         u = _ownship_term(self.ownship, own, dt)
         advance = self._advance_groups if self._groups else self._advance
         state, cov, map_state = advance(z, u, dt, sigma, with_covariance, mask)
-        self.ownship, self.time_s = own, float(time_s)
+        self.ownship, self.time_s = own, t
         self.scans += 1
         return self._output(state, cov, map_state)
 
