@@ -300,9 +300,7 @@ class CellResult:
                 float(rms(good_final)) / final_crlb if good_final.size else None
             ),
             "converged_final_rms_over_crlb_ci": _ratio_ci(good_final, final_crlb, rng),
-            "last_third_rms_m": float(np.sqrt(np.mean(last_third[converged] ** 2)))
-            if converged.any()
-            else None,
+            "last_third_rms_m": _pooled_rms(last_third[converged]) if converged.any() else None,
             "filter_seconds": self.filter_seconds,
             "ms_per_step": 1e3 * self.filter_seconds / (self.runs * self.errors_m.shape[1]),
             "seconds_per_500_runs": self.seconds * 500.0 / self.runs,
