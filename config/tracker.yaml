@@ -32,7 +32,7 @@ tracker:
     # PPF point estimate. One of: map | mean.
     estimate: mean
     # Bearing likelihood of the particle filters (pf, ppf); the Kalman filters are Gaussian by
-    # construction. One of: gaussian | student-t.
+    # construction. One of: gaussian | student-t | huber.
     likelihood: gaussian
     # Degrees of freedom of the student-t likelihood.
     # Range [0.001, 1e+06].

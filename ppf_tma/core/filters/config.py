@@ -8,10 +8,12 @@ from typing import Literal
 
 Sampling = Literal["gaussian", "max_entropy"]
 EstimateKind = Literal["map", "mean"]
-Likelihood = Literal["gaussian", "student-t"]
+Likelihood = Literal["gaussian", "student-t", "huber"]
 SAMPLINGS: tuple[str, ...] = ("gaussian", "max_entropy")
 ESTIMATES: tuple[str, ...] = ("map", "mean")
-LIKELIHOODS: tuple[str, ...] = ("gaussian", "student-t")
+LIKELIHOODS: tuple[str, ...] = ("gaussian", "student-t", "huber")
+HUBER_C = 1.345
+"""Huber's threshold in standard deviations: 95 % efficiency at the Gaussian (Huber 1981)."""
 
 
 def _positive(name: str, value: float) -> None:
@@ -190,11 +192,13 @@ class FilterConfig:
     :param process_noise: ``q`` of the filter's ``Q`` in m^2/s^3 (a tuning value).
     :param prior: initialisation from the first bearing.
     :param ppf: options of the PPF (ignored by the other filters).
-    :param likelihood: bearing likelihood of the particle filters: ``gaussian``
-        (``-r^2 / (2 sigma^2)``) or ``student-t`` with ``likelihood_nu`` degrees of freedom
-        and scale ``sigma`` (``-(nu + 1)/2 log(1 + r^2 / (nu sigma^2))``).  The Kalman filters
-        are Gaussian by construction and ignore it.
+    :param likelihood: bearing likelihood: ``gaussian`` (``-r^2 / (2 sigma^2)``),
+        ``student-t`` with ``likelihood_nu`` degrees of freedom and scale ``sigma``
+        (``-(nu + 1)/2 log(1 + r^2 / (nu sigma^2))``) or ``huber`` (Huber's loss of
+        ``u = r / sigma``: ``-u^2 / 2`` for ``|u| <= c``, ``-c |u| + c^2 / 2`` beyond).
     :param likelihood_nu: degrees of freedom of the ``student-t`` likelihood, finite > 0 (3).
+    :param huber_c: threshold ``c`` of the ``huber`` likelihood in standard deviations
+        (:data:`HUBER_C`).
     :param ukf: sigma-point parameters of the ``ukf``.
     :param range_bank: the bank of the ``rpekf``.
     """
@@ -206,6 +210,7 @@ class FilterConfig:
     ppf: PPFOptions = field(default_factory=PPFOptions)
     likelihood: Likelihood = "gaussian"
     likelihood_nu: float = 3.0
+    huber_c: float = HUBER_C
     ukf: UKFOptions = field(default_factory=UKFOptions)
     range_bank: RangeBankOptions = field(default_factory=RangeBankOptions)
 
@@ -219,6 +224,7 @@ class FilterConfig:
         if self.likelihood not in LIKELIHOODS:
             raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
         _positive("likelihood_nu", self.likelihood_nu)
+        _positive("huber_c", self.huber_c)
         if not isinstance(self.ukf, UKFOptions):
             raise ValueError(f"ukf must be a UKFOptions, got {self.ukf!r}")
         if not isinstance(self.range_bank, RangeBankOptions):

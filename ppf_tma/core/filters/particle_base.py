@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.config import FilterConfig
+from ppf_tma.core.filters.likelihoods import huber_log_likelihood
 from ppf_tma.core.filters.moments import (
     ONE_PASS_PRODUCTS,
     BoolArray,
@@ -291,12 +292,17 @@ class ParticleFilterBase(BearingFilter):
         ``student-t``: ``-(nu + 1)/2 log1p(r^2 / (nu sigma^2))``, the log of the Student-t
         density with scale ``sigma`` divided by its maximum, so it is the PPF's
         max-normalised likelihood; for the PF the dropped constant cancels in the weights.
+        ``huber``: ``-rho(r / sigma)`` with Huber's ``rho(u) = u^2 / 2`` for ``|u| <= c``
+        and ``c |u| - c^2 / 2`` beyond (the least-favourable density of Huber 1964, also
+        0 at ``r = 0``).
 
         :param residual: wrapped residuals ``(R, N)``, overwritten.
         :param sigma: the bearing's standard deviation (Gaussian) or scale (Student-t).
         :returns: ``residual``, now holding the log-likelihood.
         """
         residual *= 1.0 / sigma
+        if self.config.likelihood == "huber":
+            return huber_log_likelihood(residual, self.config.huber_c)
         residual *= residual
         if self.config.likelihood == "gaussian":
             residual *= -0.5
