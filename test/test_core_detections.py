@@ -296,13 +296,22 @@ def test_ppf_transition_weighting_still_applies_to_a_missed_scan() -> None:
 
 GAP = slice(25, 33)
 """Scans 25-32 (t = 1000-1280 s, just after the ownship's turn) are missed in every run."""
-ALLOWED_DIVERGENCES = {"ppf": 3, "pf": 3, "ekf": 20, "mpekf": 5, "rpekf": 5, "ukf": 5}
+ALLOWED_DIVERGENCES = {
+    "ppf": 3,
+    "pf": 3,
+    "ekf": 20,
+    "mpekf": 5,
+    "rpekf": 5,
+    "ukf": 5,
+    "mle": 5,
+}
 """Runs of ``RUNS_OF`` allowed to end more than 1 km off.  Measured (seed 1): 0 of 30 for
 the PPF, 1 of 30 for the PF (N = 3000), 0 of 100 for the MP-EKF, RP-EKF and UKF; the Cartesian
 EKF 11 of 100 (7 with seed 2, 0 without the gap): its prediction stays consistent through the
 gap (NEES about 2.4 at its end), but its first update about a mean km off the truth, with a
-range uncertainty of km, linearises badly and turns it optimistic."""
-RUNS_OF = {"ppf": 30, "pf": 30, "ekf": 100, "mpekf": 100, "rpekf": 100, "ukf": 100}
+range uncertainty of km, linearises badly and turns it optimistic.  The batch ``mle``: 0 of
+100 (RMS 199 m)."""
+RUNS_OF = {"ppf": 30, "pf": 30, "ekf": 100, "mpekf": 100, "rpekf": 100, "ukf": 100, "mle": 100}
 
 
 @pytest.mark.parametrize("name", list(FILTERS))

@@ -1,6 +1,6 @@
 """Filters for TMA: the possibility particle filter, the standard PF and the Kalman-family
-baselines (Cartesian EKF, modified-polar EKF, range-parameterised EKF bank, UKF), all with
-the :class:`BearingFilter` contract."""
+baselines (Cartesian EKF, modified-polar EKF, range-parameterised EKF bank, UKF) and the batch
+maximum-likelihood estimator, all with the :class:`BearingFilter` contract."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.config import (
     PPF_VARIANTS,
     FilterConfig,
+    MLEOptions,
     PPFOptions,
     PriorConfig,
     RangeBankOptions,
@@ -21,6 +22,7 @@ from ppf_tma.core.filters.config import (
 )
 from ppf_tma.core.filters.ekf import ExtendedKalmanFilter
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase
+from ppf_tma.core.filters.mle import MaximumLikelihoodFilter
 from ppf_tma.core.filters.moments import Estimate, check_detections, prior_moments
 from ppf_tma.core.filters.mpekf import ModifiedPolarEKF
 from ppf_tma.core.filters.particle_base import ParticleFilterBase
@@ -36,6 +38,7 @@ FILTERS: dict[str, type[BearingFilter]] = {
     "mpekf": ModifiedPolarEKF,
     "rpekf": RangeParameterisedEKF,
     "ukf": UnscentedKalmanFilter,
+    "mle": MaximumLikelihoodFilter,
 }
 """Every filter by name."""
 
@@ -55,6 +58,12 @@ def make_filter(
 
 
 @overload
+def make_filter(
+    name: Literal["mle"], config: FilterConfig, rng: Generators
+) -> MaximumLikelihoodFilter: ...
+
+
+@overload
 def make_filter(name: str, config: FilterConfig, rng: Generators) -> BearingFilter: ...
 
 
@@ -62,7 +71,7 @@ def make_filter(name: str, config: FilterConfig, rng: Generators) -> BearingFilt
     """Create a filter by name (a literal name gives the precise type).
 
     :param name: one of :data:`FILTERS`: ``ppf``, ``pf``, ``ekf``, ``mpekf``, ``rpekf``,
-        ``ukf``.
+        ``ukf``, ``mle``.
     :param config: its configuration.
     :param rng: one generator or one per run (their number fixes the runs ``R``).
     :raises ValueError: for an unknown name.
@@ -82,6 +91,8 @@ __all__ = [
     "ExtendedKalmanFilter",
     "FilterConfig",
     "KalmanFilterBase",
+    "MLEOptions",
+    "MaximumLikelihoodFilter",
     "ModifiedPolarEKF",
     "PPFOptions",
     "ParticleFilter",

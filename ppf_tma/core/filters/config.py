@@ -183,6 +183,36 @@ class RangeBankOptions:
             )
 
 
+def _integer(name: str, value: int, low: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class MLEOptions:
+    """The batch maximum-likelihood estimator ``mle`` (Levenberg-Marquardt over the bearing
+    history; :mod:`ppf_tma.core.filters.mle`).
+
+    :param window_scans: scans in the least-squares problem, 2 to 100 000 (300); older scans
+        are folded into a Gaussian prior at the window's start (marginalised, linearised at
+        the current estimate), so the cost of a step stays bounded on a long track.
+    :param restarts: fresh starting points per scan besides the previous solution, 0 to 100
+        (4): along the new bearing at the ranges of the prior's interval (the RP-EKF bank's
+        :func:`~ppf_tma.core.filters.rpekf.range_interval`), the lowest cost wins.
+    :param iterations: most Levenberg-Marquardt iterations per starting point and scan,
+        1 to 10 000 (30).
+    """
+
+    window_scans: int = 300
+    restarts: int = 4
+    iterations: int = 30
+
+    def __post_init__(self) -> None:
+        _integer("mle window_scans", self.window_scans, 2, 100_000)
+        _integer("mle restarts", self.restarts, 0, 100)
+        _integer("mle iterations", self.iterations, 1, 10_000)
+
+
 @dataclass(frozen=True)
 class FilterConfig:
     """Configuration shared by every filter (particle and Kalman).
@@ -201,6 +231,7 @@ class FilterConfig:
         (:data:`HUBER_C`).
     :param ukf: sigma-point parameters of the ``ukf``.
     :param range_bank: the bank of the ``rpekf``.
+    :param mle: options of the batch estimator ``mle``.
     """
 
     particles: int = 5000
@@ -213,6 +244,7 @@ class FilterConfig:
     huber_c: float = HUBER_C
     ukf: UKFOptions = field(default_factory=UKFOptions)
     range_bank: RangeBankOptions = field(default_factory=RangeBankOptions)
+    mle: MLEOptions = field(default_factory=MLEOptions)
 
     def __post_init__(self) -> None:
         if isinstance(self.particles, bool) or not isinstance(self.particles, int):
@@ -229,3 +261,5 @@ class FilterConfig:
             raise ValueError(f"ukf must be a UKFOptions, got {self.ukf!r}")
         if not isinstance(self.range_bank, RangeBankOptions):
             raise ValueError(f"range_bank must be a RangeBankOptions, got {self.range_bank!r}")
+        if not isinstance(self.mle, MLEOptions):
+            raise ValueError(f"mle must be an MLEOptions, got {self.mle!r}")

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from ppf_tma.core.filters import (
     FILTERS,
     FilterConfig,
+    MLEOptions,
     PPFOptions,
     PriorConfig,
     RangeBankOptions,
@@ -61,8 +62,8 @@ class TrackerConfig:
     estimate: str = setting("mean", "PPF point estimate.", choices=ESTIMATES)
     likelihood: str = setting(
         "gaussian",
-        "Bearing likelihood of the particle filters (pf, ppf); the Kalman filters are "
-        "Gaussian by construction.",
+        "Bearing likelihood of the particle filters (pf, ppf) and the batch estimator (mle); "
+        "the Kalman filters are Gaussian by construction.",
         choices=LIKELIHOODS,
     )
     likelihood_nu: float = setting(
@@ -90,6 +91,26 @@ class TrackerConfig:
         "Range-parameterised EKF: largest range of the bank, m; 0: prior range + 3 sigma.",
         low=0.0,
         high=1e8,
+    )
+    mle_window_scans: int = setting(
+        300,
+        "Batch estimator (mle): scans in its least-squares problem; older ones are folded "
+        "into a Gaussian prior, which bounds the cost of a bearing on a long track.",
+        low=2,
+        high=100_000,
+    )
+    mle_restarts: int = setting(
+        4,
+        "Batch estimator (mle): fresh starts per bearing along it, across the prior's range "
+        "interval, besides the previous solution.",
+        low=0,
+        high=100,
+    )
+    mle_iterations: int = setting(
+        30,
+        "Batch estimator (mle): most Levenberg-Marquardt iterations per start and bearing.",
+        low=1,
+        high=10_000,
     )
     max_odom_age: float = setting(
         2.0,
@@ -177,4 +198,5 @@ class TrackerConfig:
             range_bank=RangeBankOptions(
                 self.rpekf_components, self.rpekf_range_min_m, self.rpekf_range_max_m
             ),
+            mle=MLEOptions(self.mle_window_scans, self.mle_restarts, self.mle_iterations),
         )

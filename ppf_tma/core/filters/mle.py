@@ -1,0 +1,479 @@
+"""The batch maximum-likelihood TMA estimator ``mle`` (Nardone, Lindgren and Gong, IEEE Trans.
+AC 29(9), 1984), made steppable: after every scan, Levenberg-Marquardt over the bearing
+history (:mod:`~ppf_tma.core.filters.mle_solver`) gives the state of a constant-velocity
+target that best explains every bearing so far.
+
+* **Unknown.**  The absolute target state ``[X, VX, Y, VY]`` at the latest scan (the filter
+  receives the absolute ownship state at every scan; it reports the relative state
+  ``target - ownship`` like every other filter).
+* **Cost.**  The robust loss of every bearing in the window (``config.likelihood``:
+  ``gaussian``, ``student-t`` with ``likelihood_nu``, ``huber`` with ``huber_c``) plus the
+  prior of eq. (13) split into a range prior at the first scan, a velocity prior and the
+  first bearing as an ordinary bearing: a MAP estimate, the one the CRLB recursion (which
+  starts from ``P_1``) bounds.
+* **Starts.**  The previous solution moved to the new scan (a warm start) and
+  ``mle.restarts`` fresh starts along the new bearing across the prior's range interval
+  (:func:`~ppf_tma.core.filters.rpekf.range_interval`), target at rest; the lowest cost wins.
+* **Window.**  At most ``mle.window_scans`` scans stay in the problem.  An older scan is
+  folded into a Gaussian prior on the state (marginalisation, linearised at the current
+  estimate, its IRLS weight at that estimate): the prior's information is the dropped
+  terms' Gauss-Newton Hessian, its mean the current estimate minus that Hessian's inverse
+  times their gradient.  Inside the window the target moves at exactly constant velocity;
+  ``process_noise`` ``q`` only ages what was folded: when the window's start moves by
+  ``T``, the folded Gaussian at the start is predicted with ``Q(T)`` as a Kalman prediction
+  would (a target that does not keep its course for hours is forgotten at the rate the
+  other filters forget it).  With fewer scans than the window (the paper's 49), ``q`` plays
+  no role.
+* **Covariance.**  The inverse Fisher information at the solution: each present bearing
+  ``I H H^T`` with ``I = 1 / sigma^2`` (Gaussian), ``(nu + 1) / ((nu + 3) sigma^2)``
+  (Student-t) or ``P(|u| <= c) / sigma^2`` under Huber's density, plus the prior's and the
+  folded scans' (the latter with the same ``I``).
+* **Missed scans** add no term; a run without a bearing keeps its solution, moved to the
+  scan (the constant-velocity prediction).  A step that fails (no start with a finite cost, a
+  non-finite estimate, a covariance that is not positive definite) raises ``ValueError``
+  naming the runs and leaves the filter unchanged.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.config import FilterConfig
+from ppf_tma.core.filters.kalman_common import (
+    BoolArray,
+    FloatArray,
+    bad_runs,
+    require,
+    transpose,
+)
+from ppf_tma.core.filters.mle_solver import (
+    GaussianPrior,
+    Loss,
+    Origin,
+    Window,
+    evaluate,
+    fisher_information,
+    levenberg_marquardt,
+    spd_inverse,
+    spd_solve,
+)
+from ppf_tma.core.filters.moments import Estimate
+from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
+from ppf_tma.core.models import STATE_DIM, check_interval, process_noise_cov, propagate_cv
+
+
+@dataclass(frozen=True)
+class History:
+    """The scans in the window, every run's (immutable: a step builds a new one).
+
+    :param times_s: scan times ``(K,)``.
+    :param inv_sigma: ``1 / sigma`` per scan ``(K,)``.
+    :param sin_z: ``sin`` of the bearings ``(R, K)`` (0 where missed).
+    :param cos_z: ``cos`` of the bearings ``(R, K)`` (1 where missed).
+    :param own_x: ownship east ``(R, K)``.
+    :param own_y: ownship north ``(R, K)``.
+    :param present: 1.0 where the scan has a bearing, 0.0 where it was missed ``(R, K)``.
+    :param origin_time_s: time of the first scan while it is in the window (None after).
+    :param start_time_s: time up to which the folded prior has been aged (the first scan's
+        time, then the window's start).
+    """
+
+    times_s: FloatArray
+    inv_sigma: FloatArray
+    sin_z: FloatArray
+    cos_z: FloatArray
+    own_x: FloatArray
+    own_y: FloatArray
+    present: FloatArray
+    origin_time_s: float | None
+    start_time_s: float
+
+    def append(
+        self,
+        time_s: float,
+        sigma_rad: float,
+        bearing_rad: FloatArray,
+        own: FloatArray,
+        detected: BoolArray,
+    ) -> History:
+        """The history with one more scan.
+
+        :param time_s: its time.
+        :param sigma_rad: its bearing sigma.
+        :param bearing_rad: bearings ``(R,)``.
+        :param own: ownship states ``(R, 4)``.
+        :param detected: ``(R,)``.
+        """
+
+        def add(old: FloatArray, new: FloatArray) -> FloatArray:
+            return np.concatenate([old, new[:, None]], axis=1)
+
+        return replace(
+            self,
+            times_s=np.append(self.times_s, time_s),
+            inv_sigma=np.append(self.inv_sigma, 1.0 / sigma_rad),
+            sin_z=add(self.sin_z, np.where(detected, np.sin(bearing_rad), 0.0)),
+            cos_z=add(self.cos_z, np.where(detected, np.cos(bearing_rad), 1.0)),
+            own_x=add(self.own_x, own[:, 0]),
+            own_y=add(self.own_y, own[:, 2]),
+            present=add(self.present, detected.astype(np.float64)),
+        )
+
+    def drop(self, count: int) -> History:
+        """The history without its ``count`` oldest scans (and the origin with them)."""
+        return replace(
+            self,
+            times_s=self.times_s[count:],
+            inv_sigma=self.inv_sigma[count:],
+            sin_z=self.sin_z[:, count:],
+            cos_z=self.cos_z[:, count:],
+            own_x=self.own_x[:, count:],
+            own_y=self.own_y[:, count:],
+            present=self.present[:, count:],
+            origin_time_s=None,
+            start_time_s=float(self.times_s[count]),
+        )
+
+    @property
+    def scans(self) -> int:
+        """``K``."""
+        return int(self.times_s.shape[0])
+
+
+def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
+    """A Gaussian on the state at ``t`` as one on the state at ``t + dt`` (no process noise):
+    ``m' = F m``, ``L' = F^-T L F^-1``.
+
+    :param prior: the Gaussian.
+    :param dt_s: the interval.
+    """
+    info = np.array(prior.information)
+    info[..., :, 1] -= dt_s * info[..., :, 0]  # L F^-1, F^-1 = I - dt (E_01 + E_23)
+    info[..., :, 3] -= dt_s * info[..., :, 2]
+    info[..., 1, :] -= dt_s * info[..., 0, :]  # F^-T (L F^-1)
+    info[..., 3, :] -= dt_s * info[..., 2, :]
+    return GaussianPrior(propagate_cv(prior.mean, dt_s), 0.5 * (info + transpose(info)))
+
+
+def transition(dt_s: float) -> FloatArray:
+    """``F(dt)`` of eq. (3) for any ``dt`` (also negative).
+
+    :param dt_s: the interval.
+    """
+    f = np.eye(STATE_DIM)
+    f[0, 1] = f[2, 3] = dt_s
+    return f
+
+
+class MaximumLikelihoodFilter(BearingFilter):
+    """Batch ML (MAP) estimator over the bearing history, vectorised over runs (module
+    docstring).
+
+    :param config: filter configuration (``mle``, ``likelihood``, ``likelihood_nu``,
+        ``huber_c``, ``prior``, ``range_bank``'s interval, ``process_noise``; ``particles``
+        and ``ppf`` ignored).
+    :param rng: one generator or one per run (never drawn from).
+    :ivar last_iterations: Levenberg-Marquardt iterations of the last step's longest solve.
+    :ivar last_residuals: bearing residuals the last step evaluated (its work).
+    """
+
+    name = "mle"
+    n = 0
+
+    def __init__(
+        self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
+    ) -> None:
+        super().__init__(config, rng)
+        cfg = self.config
+        self.loss = Loss(cfg.likelihood, cfg.likelihood_nu, cfg.huber_c)
+        r_min, r_max = range_interval(cfg.prior, cfg.range_bank)
+        self.restart_ranges = (
+            bank_ranges(r_min, r_max, cfg.mle.restarts)[0] if cfg.mle.restarts else np.zeros(0)
+        )
+        self.last_iterations = 0
+        self.last_residuals = 0
+        self._history: History | None = None
+        self._state: FloatArray = np.zeros((self.runs, STATE_DIM))
+        self._cov: FloatArray = np.zeros((self.runs, STATE_DIM, STATE_DIM))
+        self._prior: GaussianPrior | None = None
+        self._fisher_prior: GaussianPrior | None = None
+
+    @property
+    def particles(self) -> FloatArray:
+        """No particles: ``(R, 0, 4)``."""
+        return np.zeros((self.runs, 0, STATE_DIM))
+
+    @property
+    def window_scans(self) -> int:
+        """Scans in the window now."""
+        return 0 if self._history is None else self._history.scans
+
+    @property
+    def target_state(self) -> FloatArray:
+        """The absolute target state ``[X, VX, Y, VY]`` at the last scan ``(R, 4)`` (a copy)."""
+        return self._state.copy()
+
+    # -- public steps -----------------------------------------------------------------------
+
+    def initialise(
+        self,
+        bearing_rad: npt.ArrayLike,
+        ownship: npt.ArrayLike,
+        time_s: float = 0.0,
+        with_covariance: bool = False,
+    ) -> Estimate:
+        """Start from the first bearing: the MAP is the prior's mean (range ``R̄`` along the
+        bearing, target at rest), its covariance ``P_1`` of eq. (13) (with the likelihood's
+        bearing information).
+
+        :param bearing_rad: first bearing, scalar or ``(R,)``, radians from north.
+        :param ownship: ownship state ``[x, vx, y, vy]``, ``(4,)`` or ``(R, 4)``.
+        :param time_s: time of the bearing.
+        :param with_covariance: accepted for the contract; the covariance is always given.
+        """
+        z = self._bearings(bearing_rad)
+        own = self._ownship(ownship)
+        t = self._check_time(time_s)
+        prior = self.config.prior
+        empty = np.zeros((self.runs, 0))
+        history = History(
+            np.zeros(0), np.zeros(0), empty, empty, empty, empty, empty, t, t
+        ).append(t, prior.bearing_sigma_rad, z, own, np.ones(self.runs, dtype=bool))
+        start = np.zeros((self.runs, STATE_DIM))
+        start[:, 0] = own[:, 0] + prior.range_m * np.sin(z)
+        start[:, 2] = own[:, 2] + prior.range_m * np.cos(z)
+        window = self._window(history, t, None, None)
+        solution = levenberg_marquardt(window, self.loss, start, self.config.mle.iterations)
+        cov = self._covariance(window, solution.states, None, np.arange(self.runs))
+        self._commit(history, solution.states, cov, None, None, own, t)
+        self.scans = 1
+        self.last_iterations, self.last_residuals = solution.iterations, solution.residuals
+        return self._estimate()
+
+    def step(
+        self,
+        bearing_rad: npt.ArrayLike,
+        ownship: npt.ArrayLike,
+        time_s: float,
+        sigma_rad: float | None = None,
+        with_covariance: bool = False,
+        detected: npt.ArrayLike | None = None,
+    ) -> Estimate:
+        """Add the scan to the history, fold what leaves the window, solve again.
+
+        :param bearing_rad: bearing, scalar or ``(R,)``, radians clockwise from north; only
+            the detected runs' bearings are used (and must be finite), the others may be NaN.
+        :param ownship: ownship state ``[x, vx, y, vy]`` at ``time_s``, ``(4,)`` or ``(R, 4)``.
+        :param time_s: time of the scan, after the previous one.
+        :param sigma_rad: bearing standard deviation for this bearing (default: the config's).
+        :param with_covariance: accepted for the contract; the covariance is always given.
+        :param detected: None (every run has a bearing) or a bool array ``(R,)``, False for
+            the runs without a bearing: they keep their solution, moved to ``time_s``.
+        :returns: the estimate after this scan.
+        :raises ValueError: for bad input, or when a run has no start of finite cost, a
+            non-finite solution or a covariance that is not positive definite (the filter is
+            then unchanged).
+        """
+        if self._history is None:
+            raise RuntimeError("call initialise() with the first bearing before step()")
+        mask = self._detections(detected)
+        z = self._bearings(bearing_rad, mask)
+        own = self._ownship(ownship)
+        sigma = self._sigma(sigma_rad)
+        t = self._check_time(time_s)
+        dt = check_interval(t - self.time_s)
+        seen = np.ones(self.runs, dtype=bool) if mask is None else mask
+        history = self._history.append(t, sigma, z, own, seen)
+        warm = propagate_cv(self._state, dt)
+        prior = None if self._prior is None else move_prior(self._prior, dt)
+        fisher = None if self._fisher_prior is None else move_prior(self._fisher_prior, dt)
+        excess = history.scans - self.config.mle.window_scans
+        if excess > 0:
+            history, prior, fisher = self._fold(history, excess, warm, prior, fisher, t)
+        states, cost_ok, iterations, residuals = self._solve(history, warm, prior, t, seen, own)
+        require(cost_ok, self.name, "no start with a finite cost")
+        rows = np.arange(self.runs)
+        cov = self._covariance(self._window(history, t, prior, None), states, fisher, rows)
+        self._commit(history, states, cov, prior, fisher, own, t)
+        self.scans += 1
+        self.last_iterations, self.last_residuals = iterations, residuals
+        return self._estimate()
+
+    # -- the parts of a step ----------------------------------------------------------------
+
+    def _window(
+        self,
+        history: History,
+        t_ref: float,
+        prior: GaussianPrior | None,
+        rows: npt.NDArray[np.intp] | None,
+    ) -> Window:
+        """The solver's view of the history at reference time ``t_ref`` (some runs' rows,
+        repeated as given, or every run)."""
+
+        def pick(a: FloatArray) -> FloatArray:
+            return a if rows is None else a[rows]
+
+        origin = None
+        if history.origin_time_s is not None:
+            p = self.config.prior
+            origin = Origin(
+                history.origin_time_s - t_ref,
+                pick(history.own_x[:, 0]),
+                pick(history.own_y[:, 0]),
+                p.range_m,
+                p.range_sigma_m,
+                p.velocity_sigma_mps,
+            )
+        return Window(
+            history.times_s - t_ref,
+            history.inv_sigma,
+            pick(history.sin_z),
+            pick(history.cos_z),
+            pick(history.own_x),
+            pick(history.own_y),
+            pick(history.present),
+            origin,
+            None if prior is None else (prior if rows is None else prior.take(rows)),
+        )
+
+    def _solve(
+        self,
+        history: History,
+        warm: FloatArray,
+        prior: GaussianPrior | None,
+        t_ref: float,
+        detected: BoolArray,
+        own: FloatArray,
+    ) -> tuple[FloatArray, BoolArray, int, int]:
+        """Levenberg-Marquardt from the warm start and the restarts of the detected runs;
+        the others keep the warm start.  Returns the states, whether each run found a
+        solution of finite cost, the iterations and the residuals evaluated."""
+        states = warm.copy()
+        runs = np.flatnonzero(detected)
+        if runs.size == 0:
+            return states, np.ones(self.runs, dtype=bool), 0, 0
+        count = 1 + self.restart_ranges.shape[0]
+        rows = np.repeat(runs, count)
+        starts = np.zeros((runs.size, count, STATE_DIM))
+        starts[:, 0] = warm[runs]
+        z_sin, z_cos = history.sin_z[runs, -1], history.cos_z[runs, -1]
+        ranges = self.restart_ranges[None, :]
+        starts[:, 1:, 0] = own[runs, 0, None] + ranges * z_sin[:, None]
+        starts[:, 1:, 2] = own[runs, 2, None] + ranges * z_cos[:, None]
+        window = self._window(history, t_ref, prior, rows)
+        solution = levenberg_marquardt(
+            window, self.loss, starts.reshape(-1, STATE_DIM), self.config.mle.iterations
+        )
+        cost = solution.cost.reshape(runs.size, count)
+        best = np.argmin(cost, axis=1)  # the first of equal costs: the warm start
+        states[runs] = solution.states.reshape(runs.size, count, STATE_DIM)[
+            np.arange(runs.size), best
+        ]
+        feasible = np.ones(self.runs, dtype=bool)
+        feasible[runs] = np.isfinite(cost[np.arange(runs.size), best])
+        return states, feasible, solution.iterations, solution.residuals
+
+    def _fold(
+        self,
+        history: History,
+        count: int,
+        at: FloatArray,
+        prior: GaussianPrior | None,
+        fisher: GaussianPrior | None,
+        t_ref: float,
+    ) -> tuple[History, GaussianPrior, GaussianPrior]:
+        """Fold the ``count`` oldest scans (and the origin's prior with the first scan) into
+        the Gaussian priors, linearised at ``at``, then age them with ``Q`` to the new
+        window start.
+
+        :returns: the shorter history, the cost-side prior and the Fisher-side prior.
+        """
+        old = replace(
+            history,
+            times_s=history.times_s[:count],
+            inv_sigma=history.inv_sigma[:count],
+            sin_z=history.sin_z[:, :count],
+            cos_z=history.cos_z[:, :count],
+            own_x=history.own_x[:, :count],
+            own_y=history.own_y[:, :count],
+            present=history.present[:, :count],
+        )
+        window = self._window(old, t_ref, prior, None)
+        terms = evaluate(window, self.loss, at)
+        step, ok = spd_solve(terms.normal, terms.gradient)
+        require(
+            ok & np.isfinite(terms.cost) & np.isfinite(step).all(axis=1),
+            self.name,
+            "folding the oldest scans gave a singular or non-finite prior",
+        )
+        info = fisher_information(window, self.loss.information(), at, fisher)
+        kept = history.drop(count)
+        aged = self._age(
+            GaussianPrior(at - step, terms.normal),
+            kept.start_time_s - history.start_time_s,
+            kept.start_time_s - t_ref,
+        )
+        aged_fisher = self._age(
+            GaussianPrior(at, info),
+            kept.start_time_s - history.start_time_s,
+            kept.start_time_s - t_ref,
+        )
+        return kept, aged, aged_fisher
+
+    def _age(self, prior: GaussianPrior, aged_s: float, start_tau_s: float) -> GaussianPrior:
+        """``prior`` (on the state at ``t_ref``) with the process noise ``Q(aged_s)`` added
+        at the window's start (``start_tau_s = t_start - t_ref``): its covariance becomes
+        ``P + F(-start_tau) Q F(-start_tau)^T``."""
+        cov, ok = spd_inverse(prior.information)
+        require(ok, self.name, "the folded prior is not positive definite")
+        back = transition(-start_tau_s)
+        noise = back @ process_noise_cov(aged_s, self.config.process_noise) @ back.T
+        info, ok = spd_inverse(cov + noise)
+        require(ok, self.name, "the aged prior is not positive definite")
+        return GaussianPrior(prior.mean, info)
+
+    def _covariance(
+        self,
+        window: Window,
+        states: FloatArray,
+        fisher: GaussianPrior | None,
+        rows: npt.NDArray[np.intp],
+    ) -> FloatArray:
+        """Inverse Fisher information at ``states`` (checked)."""
+        info = fisher_information(window, self.loss.information(), states, fisher)
+        cov, ok = spd_inverse(info)
+        require(ok & ~bad_runs(states, cov), self.name, "non-finite or non-PD covariance", rows)
+        return cov
+
+    def _commit(
+        self,
+        history: History,
+        states: FloatArray,
+        cov: FloatArray,
+        prior: GaussianPrior | None,
+        fisher: GaussianPrior | None,
+        own: FloatArray,
+        t: float,
+    ) -> None:
+        self._history, self._state, self._cov = history, states, cov
+        self._prior, self._fisher_prior = prior, fisher
+        self.ownship, self.time_s = own, t
+
+    def _estimate(self) -> Estimate:
+        relative = self._state - self.ownship
+        return Estimate(
+            state=relative,
+            time_s=self.time_s,
+            scans=self.scans,
+            covariance=self._cov.copy(),
+            map_state=relative.copy(),
+        )
+
+
+__all__ = ["History", "MaximumLikelihoodFilter", "move_prior"]

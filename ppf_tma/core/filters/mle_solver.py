@@ -1,0 +1,500 @@
+"""The Levenberg-Marquardt solver of the batch maximum-likelihood TMA estimator
+(:mod:`~ppf_tma.core.filters.mle`), vectorised over rows (runs times starting points).
+
+The unknown of a row is the *absolute* target state ``s = [X, VX, Y, VY]`` at a reference
+time ``t_ref``; the target moves at constant velocity (Nardone, Lindgren and Gong, IEEE Trans.
+AC 29(9), 1984).  Bearing ``k`` of the window sees the relative position
+``p_k = [X + VX tau_k - ox_k, Y + VY tau_k - oy_k]`` with ``tau_k = t_k - t_ref``, and its
+wrapped residual is ``r_k = wrap(z_k - atan2(p_x, p_y))`` (the single ``arctan2`` of
+:func:`~ppf_tma.core.models.bearing_residual`).  The cost is
+
+``C(s) = sum_k rho(r_k / sigma_k) + prior terms``
+
+with ``rho = -log g`` of the likelihood (:mod:`~ppf_tma.core.filters.likelihoods`):
+``u^2 / 2`` (Gaussian), ``(nu + 1)/2 log(1 + u^2 / nu)`` (Student-t) or Huber's loss.  Its
+gradient is ``-sum_k w_k r_k / sigma_k^2 H_k`` and its Gauss-Newton (IRLS) Hessian
+``N = sum_k w_k H_k H_k^T / sigma_k^2`` with the IRLS weight ``w = rho'(u) / u`` and
+``H_k = [hx, hx tau_k, hy, hy tau_k]``, ``hx = p_y / |p|^2``, ``hy = -p_x / |p|^2``.  A step
+solves ``(N + lambda diag N) delta = -grad`` (Marquardt 1963) and is kept only if it lowers
+the cost; ``lambda`` follows Nielsen's rule (Madsen, Nielsen and Tingleff, *Methods for
+non-linear least squares problems*, 2004, eq. 2.21).  For a robust loss this is IRLS with a
+line search by damping: the cost that decides is the robust one, not its quadratic model.
+
+The prior terms are the initial possibility of eq. (13) split into what it says: the range at
+the first scan is about ``R̄ ± sigma_R`` (log-normal: :func:`origin_terms`), each velocity
+component of the target is ``N(0, sigma_v^2)`` (the relative velocity's mean ``-v_o`` is an
+absolute velocity 0), and the first bearing is an ordinary bearing of the window (with the
+prior's ``sigma`` and the robust loss).  Linearised at the prior's mean this is exactly ``P_1``
+of eq. (13), which the CRLB recursion starts from (:mod:`~ppf_tma.core.crlb`); but a spurious
+first bearing is then down-weighted like any other bearing instead of fixing the prior's line
+of sight.  Scans folded out of the window leave a Gaussian prior on ``s``
+(:class:`GaussianPrior`).
+
+Every sum over the window runs along the last (contiguous) axis and every 4x4 system is its
+own LAPACK call, so a row's numbers do not depend on its batch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.filters.kalman_common import FloatArray, cholesky, dot, matvec
+from ppf_tma.core.filters.likelihoods import huber_weight, student_t_weight
+
+IntArray = npt.NDArray[np.intp]
+BoolArray = npt.NDArray[np.bool_]
+
+MIN_RANGE_M = 1.0
+"""Ranges below this count as this in the gradient ``H ~ 1 / r`` and in the log-range prior
+(the cost stays finite everywhere: a state on the ownship is merely a bad state)."""
+CONVERGED_DECREASE = 1e-10
+"""A row has converged when the Gauss-Newton model promises less than this decrease of the
+cost (``grad^T N^-1 grad / 2``, in units of log-likelihood): the state is then within about
+``1e-5`` standard deviations of the minimum."""
+INITIAL_DAMPING = 1e-3
+"""Marquardt's ``lambda`` at the start of every solve (relative to ``diag N``)."""
+MAX_DAMPING = 1e12
+"""A row whose damping exceeds this cannot lower its cost any more: it stops."""
+
+
+@dataclass(frozen=True)
+class Loss:
+    """The bearing likelihood as a loss ``rho(u)`` of the normalised residual ``u = r / sigma``.
+
+    :param kind: ``gaussian``, ``student-t`` or ``huber``.
+    :param nu: Student-t degrees of freedom.
+    :param huber_c: Huber's threshold in standard deviations.
+    """
+
+    kind: str
+    nu: float = 3.0
+    huber_c: float = 1.345
+
+    def rho_and_weight(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``rho(u)`` and the IRLS weight ``w(u) = rho'(u) / u``.
+
+        :param u: normalised residuals, any shape.
+        """
+        if self.kind == "gaussian":
+            return 0.5 * u * u, np.ones_like(u)
+        if self.kind == "student-t":
+            nu = self.nu
+            return 0.5 * (nu + 1.0) * np.log1p(u * u / nu), student_t_weight(u, nu)
+        c = self.huber_c
+        a = np.abs(u)
+        return np.where(a <= c, 0.5 * u * u, c * a - 0.5 * c * c), huber_weight(u, c)
+
+    def information(self) -> float:
+        """Fisher information of one bearing about its mean, in units of ``1 / sigma^2``.
+
+        Gaussian 1; Student-t ``(nu + 1) / (nu + 3)``; Huber's density ``exp(-rho(u))``
+        (Gaussian centre, Laplace tails) ``E[rho''] = P(|u| <= c)`` under that density:
+        ``sqrt(2 pi) (2 Phi(c) - 1) / (sqrt(2 pi) (2 Phi(c) - 1) + 2 exp(-c^2 / 2) / c)``
+        (0.774 at ``c = 1.345``).
+        """
+        if self.kind == "gaussian":
+            return 1.0
+        if self.kind == "student-t":
+            return (self.nu + 1.0) / (self.nu + 3.0)
+        c = self.huber_c
+        inside = math.sqrt(2.0 * math.pi) * math.erf(c / math.sqrt(2.0))
+        outside = 2.0 * math.exp(-0.5 * c * c) / c
+        return inside / (inside + outside)
+
+
+@dataclass(frozen=True)
+class GaussianPrior:
+    """A Gaussian on ``s`` at the reference time: cost ``(s - m)^T L (s - m) / 2``.
+
+    :param mean: ``m`` ``(B, 4)``.
+    :param information: ``L`` ``(B, 4, 4)``, symmetric positive definite.
+    """
+
+    mean: FloatArray
+    information: FloatArray
+
+    def take(self, rows: IntArray) -> GaussianPrior:
+        """The given rows."""
+        return GaussianPrior(self.mean[rows], self.information[rows])
+
+
+@dataclass(frozen=True)
+class Origin:
+    """The prior of eq. (13) without its bearing: the range at the first scan and the
+    target's velocity.
+
+    :param tau_s: time of the first scan minus ``t_ref``.
+    :param own_x: ownship east at the first scan ``(B,)``.
+    :param own_y: ownship north at the first scan ``(B,)``.
+    :param range_m: prior range ``R̄``.
+    :param range_sigma_m: its standard deviation ``sigma_R``.
+    :param velocity_sigma_mps: standard deviation of each target velocity component.
+    """
+
+    tau_s: float
+    own_x: FloatArray
+    own_y: FloatArray
+    range_m: float
+    range_sigma_m: float
+    velocity_sigma_mps: float
+
+    def take(self, rows: IntArray) -> Origin:
+        """The given rows."""
+        return replace(self, own_x=self.own_x[rows], own_y=self.own_y[rows])
+
+
+@dataclass(frozen=True)
+class Window:
+    """The bearings a solve sees, for ``B`` rows over ``K`` scans.
+
+    :param tau_s: scan times minus ``t_ref`` ``(K,)``.
+    :param inv_sigma: ``1 / sigma_k`` ``(K,)``.
+    :param sin_z: ``sin`` of the bearings ``(B, K)``.
+    :param cos_z: ``cos`` of the bearings ``(B, K)``.
+    :param own_x: ownship east ``(B, K)``.
+    :param own_y: ownship north ``(B, K)``.
+    :param present: 1 where the scan has a bearing, 0 where it was missed ``(B, K)``.
+    :param origin: the range and velocity prior while the first scan is in the window.
+    :param prior: the Gaussian left by the scans folded out of the window (cost side).
+    """
+
+    tau_s: FloatArray
+    inv_sigma: FloatArray
+    sin_z: FloatArray
+    cos_z: FloatArray
+    own_x: FloatArray
+    own_y: FloatArray
+    present: FloatArray
+    origin: Origin | None
+    prior: GaussianPrior | None
+
+    @property
+    def rows(self) -> int:
+        """``B``."""
+        return int(self.present.shape[0])
+
+    @property
+    def scans(self) -> int:
+        """``K``."""
+        return int(self.tau_s.shape[0])
+
+    def take(self, rows: IntArray) -> Window:
+        """The given rows (copies)."""
+        return Window(
+            self.tau_s,
+            self.inv_sigma,
+            self.sin_z[rows],
+            self.cos_z[rows],
+            self.own_x[rows],
+            self.own_y[rows],
+            self.present[rows],
+            None if self.origin is None else self.origin.take(rows),
+            None if self.prior is None else self.prior.take(rows),
+        )
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The cost of states and its derivatives.
+
+    :param cost: ``C(s)`` ``(B,)`` (``inf`` where not finite).
+    :param gradient: ``(B, 4)``.
+    :param normal: Gauss-Newton Hessian ``N`` ``(B, 4, 4)``.
+    """
+
+    cost: FloatArray
+    gradient: FloatArray
+    normal: FloatArray
+
+
+def relative_positions(window: Window, states: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Relative east and north ``(B, K)`` of the target at every scan of the window.
+
+    :param window: the window.
+    :param states: absolute target states at ``t_ref`` ``(B, 4)``.
+    """
+    tau = window.tau_s
+    x = states[:, 0:1] + states[:, 1:2] * tau - window.own_x
+    y = states[:, 2:3] + states[:, 3:4] * tau - window.own_y
+    return x, y
+
+
+def bearing_sums(
+    window: Window, weights: FloatArray, x: FloatArray, y: FloatArray, r: FloatArray | None
+) -> tuple[FloatArray, FloatArray]:
+    """``N = sum_k weights_k H_k H_k^T`` and ``sum_k weights_k r_k H_k`` (zeros without ``r``).
+
+    :param window: the window (its ``tau``).
+    :param weights: per-bearing weights ``(B, K)`` (0 for a missed scan).
+    :param x: relative east ``(B, K)``.
+    :param y: relative north ``(B, K)``.
+    :param r: residuals ``(B, K)`` or None.
+    """
+    r2 = np.maximum(x * x + y * y, MIN_RANGE_M**2)
+    hx, hy = y / r2, -x / r2
+    rows, scans = x.shape
+    base = np.empty((rows, 5 if r is not None else 3, 1, scans))
+    wx, wy = weights * hx, weights * hy
+    np.multiply(wx, hx, out=base[:, 0, 0])
+    np.multiply(wx, hy, out=base[:, 1, 0])
+    np.multiply(wy, hy, out=base[:, 2, 0])
+    if r is not None:
+        np.multiply(wx, r, out=base[:, 3, 0])
+        np.multiply(wy, r, out=base[:, 4, 0])
+    tau = window.tau_s
+    powers = np.stack([np.ones_like(tau), tau, tau * tau])
+    sums = np.add.reduce(base * powers, axis=-1)  # (B, 3 or 5, 3), summed over the scans
+    a, b, c = sums[:, 0], sums[:, 1], sums[:, 2]
+    normal = np.empty((rows, 4, 4))
+    normal[:, 0, 0], normal[:, 0, 1], normal[:, 1, 1] = a[:, 0], a[:, 1], a[:, 2]
+    normal[:, 0, 2], normal[:, 0, 3], normal[:, 1, 3] = b[:, 0], b[:, 1], b[:, 2]
+    normal[:, 1, 2] = b[:, 1]
+    normal[:, 2, 2], normal[:, 2, 3], normal[:, 3, 3] = c[:, 0], c[:, 1], c[:, 2]
+    for i, j in ((1, 0), (2, 0), (3, 0), (2, 1), (3, 1), (3, 2)):
+        normal[:, i, j] = normal[:, j, i]
+    weighted = np.zeros((rows, 4))
+    if r is not None:
+        ga, gb = sums[:, 3], sums[:, 4]
+        weighted[:, 0], weighted[:, 1] = ga[:, 0], ga[:, 1]
+        weighted[:, 2], weighted[:, 3] = gb[:, 0], gb[:, 1]
+    return normal, weighted
+
+
+def origin_terms(
+    origin: Origin, states: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Cost, gradient and Gauss-Newton Hessian of the range and velocity prior.
+
+    The range prior is log-normal, ``log(r / R̄) ~ N(0, (sigma_R / R̄)^2)``: linearised at
+    ``r = R̄`` its information is ``1 / sigma_R^2`` along the line of sight, eq. (13)'s; unlike
+    a Gaussian in ``r`` it does not reach range 0, where a target that starts at the ownship
+    explains every bearing taken before the first ownship manoeuvre (the degenerate solution
+    of bearings-only ML, measured: without it a Student-t run whose first bearing is
+    spurious converged onto the ownship).
+
+    :param origin: the prior.
+    :param states: ``(B, 4)``.
+    :returns: cost ``(B,)``, gradient ``(B, 4)`` and Hessian ``(B, 4, 4)``.
+    """
+    tau = origin.tau_s
+    px = states[:, 0] + states[:, 1] * tau - origin.own_x
+    py = states[:, 2] + states[:, 3] * tau - origin.own_y
+    rng = np.hypot(px, py)
+    safe = np.maximum(rng, MIN_RANGE_M)
+    log_sigma = origin.range_sigma_m / origin.range_m
+    error = np.log(safe / origin.range_m) / log_sigma
+    scale = 1.0 / (log_sigma * safe * safe)  # d error / d p = p / (log_sigma r^2)
+    ux, uy = px * scale, py * scale
+    jac = np.stack([ux, ux * tau, uy, uy * tau], axis=-1)
+    var_v = origin.velocity_sigma_mps**2
+    cost = 0.5 * error * error + 0.5 * (states[:, 1] ** 2 + states[:, 3] ** 2) / var_v
+    gradient = error[:, None] * jac
+    gradient[:, 1] += states[:, 1] / var_v
+    gradient[:, 3] += states[:, 3] / var_v
+    hessian = jac[:, :, None] * jac[:, None, :]
+    hessian[:, 1, 1] += 1.0 / var_v
+    hessian[:, 3, 3] += 1.0 / var_v
+    return cost, gradient, hessian
+
+
+def origin_information(origin: Origin, states: FloatArray) -> FloatArray:
+    """Fisher information ``(B, 4, 4)`` of the range and velocity prior at ``states``."""
+    return origin_terms(origin, states)[2]
+
+
+def evaluate(window: Window, loss: Loss, states: FloatArray) -> Evaluation:
+    """The cost, gradient and Gauss-Newton Hessian of every row.
+
+    :param window: the window (``B`` rows).
+    :param loss: the bearing likelihood.
+    :param states: ``(B, 4)``.
+    """
+    x, y = relative_positions(window, states)
+    r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
+    u = r * window.inv_sigma
+    rho, w = loss.rho_and_weight(u)
+    cost = np.add.reduce(rho * window.present, axis=-1)
+    normal, weighted = bearing_sums(window, w * window.present * window.inv_sigma**2, x, y, r)
+    gradient = -weighted
+    if window.origin is not None:
+        c0, g0, h0 = origin_terms(window.origin, states)
+        cost, gradient, normal = cost + c0, gradient + g0, normal + h0
+    if window.prior is not None:
+        dev = states - window.prior.mean
+        info_dev = matvec(window.prior.information, dev)
+        cost = cost + 0.5 * dot(dev, info_dev)
+        gradient = gradient + info_dev
+        normal = normal + window.prior.information
+    cost = np.where(np.isfinite(cost), cost, np.inf)
+    return Evaluation(cost, gradient, normal)
+
+
+def fisher_information(
+    window: Window, information: float, states: FloatArray, prior: GaussianPrior | None
+) -> FloatArray:
+    """Fisher information ``(B, 4, 4)`` of the window's bearings at ``states``: each present
+    bearing ``information / sigma_k^2 H_k H_k^T``, plus the origin's prior and ``prior``.
+
+    :param window: the window.
+    :param information: the likelihood's information in units of ``1 / sigma^2``.
+    :param states: ``(B, 4)``.
+    :param prior: the Fisher side of the folded prior (or None).
+    """
+    x, y = relative_positions(window, states)
+    weights = information * window.present * window.inv_sigma**2
+    total, _ = bearing_sums(window, weights, x, y, None)
+    if window.origin is not None:
+        total = total + origin_information(window.origin, states)
+    if prior is not None:
+        total = total + prior.information
+    return total
+
+
+# -- 4x4 algebra ----------------------------------------------------------------------------
+
+
+def spd_solve(matrix: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """Solve ``matrix x = rhs`` for stacked symmetric positive definite matrices.
+
+    One LAPACK call per matrix (``numpy.linalg.solve`` loops over the stack, so a row's
+    numbers do not depend on the others); if any matrix of the stack is singular, each is
+    solved by the explicit Cholesky formulas instead, and the rows that are not positive
+    definite are flagged.
+
+    :param matrix: ``(B, n, n)``.
+    :param rhs: ``(B, n)``.
+    :returns: ``x`` ``(B, n)`` and the mask of the rows solved (``x`` is meaningless
+        elsewhere).
+    """
+    try:
+        with np.errstate(invalid="ignore", over="ignore"):
+            out = np.linalg.solve(matrix, rhs[..., None])[..., 0]
+        return out, np.isfinite(out).all(axis=-1)
+    except np.linalg.LinAlgError:
+        return cholesky_solve(matrix, rhs)
+
+
+def cholesky_solve(matrix: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """:func:`spd_solve` by the explicit Cholesky formulas of
+    :func:`~ppf_tma.core.filters.kalman_common.cholesky` (row by row safe).
+
+    :param matrix: ``(B, n, n)``.
+    :param rhs: ``(B, n)``.
+    """
+    chol, ok = cholesky(matrix)
+    n = matrix.shape[-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fwd = np.empty(rhs.shape)
+        for i in range(n):
+            acc = rhs[:, i].copy()
+            for k in range(i):
+                acc -= chol[:, i, k] * fwd[:, k]
+            fwd[:, i] = acc / chol[:, i, i]
+        out = np.empty(rhs.shape)
+        for i in reversed(range(n)):
+            acc = fwd[:, i].copy()
+            for k in range(i + 1, n):
+                acc -= chol[:, k, i] * out[:, k]
+            out[:, i] = acc / chol[:, i, i]
+    return out, ok & np.isfinite(out).all(axis=-1)
+
+
+def spd_inverse(matrix: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """Inverse of stacked symmetric positive definite matrices, symmetrised, and the mask of
+    the rows that are positive definite (explicit Cholesky pivots) with a finite inverse.
+
+    :param matrix: ``(B, n, n)``.
+    """
+    _, positive = cholesky(matrix)
+    safe = np.where(positive[:, None, None], matrix, np.eye(matrix.shape[-1]))
+    inv = np.linalg.inv(safe)
+    inv = 0.5 * (inv + np.swapaxes(inv, -1, -2))
+    return inv, positive & np.isfinite(inv).all(axis=(-2, -1))
+
+
+def newton_decrement(normal: FloatArray, gradient: FloatArray) -> FloatArray:
+    """``grad^T N^-1 grad / 2``: the decrease the Gauss-Newton model promises (``inf``
+    where ``N`` is not positive definite).
+
+    :param normal: ``(B, 4, 4)``.
+    :param gradient: ``(B, 4)``.
+    """
+    step, ok = spd_solve(normal, gradient)
+    decrement = 0.5 * dot(gradient, step)
+    return np.where(ok & (decrement >= 0.0), decrement, np.inf)
+
+
+# -- the solver -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Solution:
+    """What :func:`levenberg_marquardt` found.
+
+    :param states: ``(B, 4)``.
+    :param cost: ``(B,)`` (``inf`` for a start whose cost was not finite).
+    :param iterations: iterations of the longest row.
+    :param residuals: bearing residuals evaluated (rows times scans, summed over the
+        evaluations): the solve's work.
+    """
+
+    states: FloatArray
+    cost: FloatArray
+    iterations: int
+    residuals: int
+
+
+def levenberg_marquardt(
+    window: Window, loss: Loss, starts: FloatArray, iterations: int
+) -> Solution:
+    """Minimise the cost of every row from its start; each row has its own damping and stops
+    on its own (converged, stalled or out of iterations), so its numbers do not depend on the
+    other rows.
+
+    :param window: the window (``B`` rows).
+    :param loss: the bearing likelihood.
+    :param starts: starting states ``(B, 4)``.
+    :param iterations: most cost evaluations after the first, per row.
+    """
+    states = np.array(starts, dtype=np.float64)
+    ev = evaluate(window, loss, states)
+    cost, gradient, normal = ev.cost, ev.gradient, ev.normal
+    residuals = window.rows * window.scans
+    damping = np.full(window.rows, INITIAL_DAMPING)
+    growth = np.full(window.rows, 2.0)
+    active = np.isfinite(cost) & (newton_decrement(normal, gradient) > CONVERGED_DECREASE)
+    done = 0
+    while done < iterations and active.any():
+        rows = np.flatnonzero(active)
+        sub = window if rows.size == window.rows else window.take(rows)
+        n_r, g_r = normal[rows], gradient[rows]
+        damped = n_r.copy()
+        diag = np.arange(4)
+        damped[:, diag, diag] *= 1.0 + damping[rows, None]
+        step, solvable = spd_solve(damped, -g_r)
+        step = np.where(solvable[:, None], step, 0.0)
+        promised = -dot(g_r, step) - 0.5 * dot(step, matvec(n_r, step))
+        trial = states[rows] + step
+        ev = evaluate(sub, loss, trial)
+        residuals += rows.size * window.scans
+        with np.errstate(invalid="ignore"):
+            decrease = cost[rows] - ev.cost
+            better = solvable & np.isfinite(ev.cost) & (decrease > 0.0)
+            ratio = np.where(better, decrease / np.where(promised > 0.0, promised, 1.0), 0.0)
+        kept, lost = rows[better], rows[~better]
+        states[kept], cost[kept] = trial[better], ev.cost[better]
+        gradient[kept], normal[kept] = ev.gradient[better], ev.normal[better]
+        # Nielsen's rule: shrink lambda by up to 3 after a good step, double its growth
+        # after each bad one.
+        damping[kept] *= np.maximum(1.0 / 3.0, 1.0 - (2.0 * ratio[better] - 1.0) ** 3)
+        growth[kept] = 2.0
+        damping[lost] *= growth[lost]
+        growth[lost] *= 2.0
+        active[kept] = newton_decrement(normal[kept], gradient[kept]) > CONVERGED_DECREASE
+        active[lost] = damping[lost] <= MAX_DAMPING
+        done += 1
+    return Solution(states, cost, done, residuals)
