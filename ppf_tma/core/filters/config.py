@@ -200,12 +200,12 @@ class MLEOptions:
         (4): along the new bearing at the ranges of the prior's interval (the RP-EKF bank's
         :func:`~ppf_tma.core.filters.rpekf.range_interval`), the lowest cost wins.
     :param iterations: most Levenberg-Marquardt iterations per starting point and scan,
-        1 to 10 000 (30).
+        1 to 10 000 (10).
     """
 
     window_scans: int = 300
     restarts: int = 4
-    iterations: int = 30
+    iterations: int = 10
 
     def __post_init__(self) -> None:
         _integer("mle window_scans", self.window_scans, 2, 100_000)

@@ -36,6 +36,7 @@ own LAPACK call, so a row's numbers do not depend on its batch.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -51,7 +52,7 @@ BoolArray = npt.NDArray[np.bool_]
 MIN_RANGE_M = 1.0
 """Ranges below this count as this in the gradient ``H ~ 1 / r`` and in the log-range prior
 (the cost stays finite everywhere: a state on the ownship is merely a bad state)."""
-CONVERGED_DECREASE = 1e-10
+CONVERGED_DECREASE = 1e-6
 """A row has converged when the Gauss-Newton model promises less than this decrease of the
 cost (``grad^T N^-1 grad / 2``, in units of log-likelihood): the state is then within about
 ``1e-5`` standard deviations of the minimum."""
@@ -172,6 +173,11 @@ class Window:
     origin: Origin | None
     prior: GaussianPrior | None
 
+    @functools.cached_property
+    def present_information(self) -> FloatArray:
+        """``present / sigma^2`` ``(B, K)``."""
+        return np.asarray(self.present * self.inv_sigma**2)
+
     @property
     def rows(self) -> int:
         """``B``."""
@@ -224,49 +230,62 @@ def relative_positions(window: Window, states: FloatArray) -> tuple[FloatArray, 
 
 
 def bearing_sums(
-    window: Window, weights: FloatArray, x: FloatArray, y: FloatArray, r: FloatArray | None
-) -> tuple[FloatArray, FloatArray]:
-    """``N = sum_k weights_k H_k H_k^T`` and ``sum_k weights_k r_k H_k`` (zeros without ``r``).
+    window: Window,
+    weights: FloatArray,
+    x: FloatArray,
+    y: FloatArray,
+    r: FloatArray | None = None,
+    rho: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``N = sum_k weights_k H_k H_k^T``, ``sum_k weights_k r_k H_k`` and ``sum_k rho_k``
+    (zeros without ``r`` and ``rho``), in one reduction over the scans.
 
     :param window: the window (its ``tau``).
     :param weights: per-bearing weights ``(B, K)`` (0 for a missed scan).
     :param x: relative east ``(B, K)``.
     :param y: relative north ``(B, K)``.
     :param r: residuals ``(B, K)`` or None.
+    :param rho: per-bearing costs ``(B, K)`` (0 for a missed scan) or None.
     """
     r2 = np.maximum(x * x + y * y, MIN_RANGE_M**2)
-    hx, hy = y / r2, -x / r2
     rows, scans = x.shape
-    base = np.empty((rows, 5 if r is not None else 3, 1, scans))
+    count = 3 if r is None or rho is None else 6
+    # terms[:, :count] = the per-bearing products, then times tau, then the first three
+    # times tau^2: one reduction over the scans gives every sum
+    terms = np.empty((rows, 2 * count + 3, scans))
+    hx = np.divide(y, r2)
+    hy = np.divide(x, r2)
+    np.negative(hy, out=hy)
     wx, wy = weights * hx, weights * hy
-    np.multiply(wx, hx, out=base[:, 0, 0])
-    np.multiply(wx, hy, out=base[:, 1, 0])
-    np.multiply(wy, hy, out=base[:, 2, 0])
-    if r is not None:
-        np.multiply(wx, r, out=base[:, 3, 0])
-        np.multiply(wy, r, out=base[:, 4, 0])
+    np.multiply(wx, hx, out=terms[:, 0])
+    np.multiply(wx, hy, out=terms[:, 1])
+    np.multiply(wy, hy, out=terms[:, 2])
+    if r is not None and rho is not None:
+        np.multiply(wx, r, out=terms[:, 3])
+        np.multiply(wy, r, out=terms[:, 4])
+        terms[:, 5] = rho
     tau = window.tau_s
-    powers = np.stack([np.ones_like(tau), tau, tau * tau])
-    sums = np.add.reduce(base * powers, axis=-1)  # (B, 3 or 5, 3), summed over the scans
-    a, b, c = sums[:, 0], sums[:, 1], sums[:, 2]
+    np.multiply(terms[:, :count], tau, out=terms[:, count : 2 * count])
+    np.multiply(terms[:, count : count + 3], tau, out=terms[:, 2 * count :])
+    sums = np.add.reduce(terms, axis=-1)  # (B, 2 count + 3)
+    s0, s1, s2 = sums[:, :count], sums[:, count : 2 * count], sums[:, 2 * count :]
     normal = np.empty((rows, 4, 4))
-    normal[:, 0, 0], normal[:, 0, 1], normal[:, 1, 1] = a[:, 0], a[:, 1], a[:, 2]
-    normal[:, 0, 2], normal[:, 0, 3], normal[:, 1, 3] = b[:, 0], b[:, 1], b[:, 2]
-    normal[:, 1, 2] = b[:, 1]
-    normal[:, 2, 2], normal[:, 2, 3], normal[:, 3, 3] = c[:, 0], c[:, 1], c[:, 2]
+    normal[:, 0, 0], normal[:, 0, 1], normal[:, 1, 1] = s0[:, 0], s1[:, 0], s2[:, 0]
+    normal[:, 0, 2], normal[:, 0, 3], normal[:, 1, 3] = s0[:, 1], s1[:, 1], s2[:, 1]
+    normal[:, 1, 2] = s1[:, 1]
+    normal[:, 2, 2], normal[:, 2, 3], normal[:, 3, 3] = s0[:, 2], s1[:, 2], s2[:, 2]
     for i, j in ((1, 0), (2, 0), (3, 0), (2, 1), (3, 1), (3, 2)):
         normal[:, i, j] = normal[:, j, i]
     weighted = np.zeros((rows, 4))
-    if r is not None:
-        ga, gb = sums[:, 3], sums[:, 4]
-        weighted[:, 0], weighted[:, 1] = ga[:, 0], ga[:, 1]
-        weighted[:, 2], weighted[:, 3] = gb[:, 0], gb[:, 1]
-    return normal, weighted
+    cost = np.zeros(rows)
+    if count == 6:
+        weighted[:, 0], weighted[:, 1] = s0[:, 3], s1[:, 3]
+        weighted[:, 2], weighted[:, 3] = s0[:, 4], s1[:, 4]
+        cost = s0[:, 5]
+    return normal, weighted, cost
 
 
-def origin_terms(
-    origin: Origin, states: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+def origin_terms(origin: Origin, states: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Cost, gradient and Gauss-Newton Hessian of the range and velocity prior.
 
     The range prior is log-normal, ``log(r / R̄) ~ N(0, (sigma_R / R̄)^2)``: linearised at
@@ -317,8 +336,9 @@ def evaluate(window: Window, loss: Loss, states: FloatArray) -> Evaluation:
     r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
     u = r * window.inv_sigma
     rho, w = loss.rho_and_weight(u)
-    cost = np.add.reduce(rho * window.present, axis=-1)
-    normal, weighted = bearing_sums(window, w * window.present * window.inv_sigma**2, x, y, r)
+    normal, weighted, cost = bearing_sums(
+        window, w * window.present_information, x, y, r, rho * window.present
+    )
     gradient = -weighted
     if window.origin is not None:
         c0, g0, h0 = origin_terms(window.origin, states)
@@ -345,8 +365,7 @@ def fisher_information(
     :param prior: the Fisher side of the folded prior (or None).
     """
     x, y = relative_positions(window, states)
-    weights = information * window.present * window.inv_sigma**2
-    total, _ = bearing_sums(window, weights, x, y, None)
+    total, _, _ = bearing_sums(window, information * window.present_information, x, y)
     if window.origin is not None:
         total = total + origin_information(window.origin, states)
     if prior is not None:
@@ -372,8 +391,8 @@ def spd_solve(matrix: FloatArray, rhs: FloatArray) -> tuple[FloatArray, BoolArra
     """
     try:
         with np.errstate(invalid="ignore", over="ignore"):
-            out = np.linalg.solve(matrix, rhs[..., None])[..., 0]
-        return out, np.isfinite(out).all(axis=-1)
+            out = np.asarray(np.linalg.solve(matrix, rhs[..., None])[..., 0], dtype=np.float64)
+        return out, np.asarray(np.isfinite(out).all(axis=-1))
     except np.linalg.LinAlgError:
         return cholesky_solve(matrix, rhs)
 
@@ -438,6 +457,7 @@ class Solution:
     :param states: ``(B, 4)``.
     :param cost: ``(B,)`` (``inf`` for a start whose cost was not finite).
     :param iterations: iterations of the longest row.
+    :param row_iterations: iterations of each row ``(B,)``.
     :param residuals: bearing residuals evaluated (rows times scans, summed over the
         evaluations): the solve's work.
     """
@@ -445,6 +465,7 @@ class Solution:
     states: FloatArray
     cost: FloatArray
     iterations: int
+    row_iterations: npt.NDArray[np.int64]
     residuals: int
 
 
@@ -468,8 +489,10 @@ def levenberg_marquardt(
     growth = np.full(window.rows, 2.0)
     active = np.isfinite(cost) & (newton_decrement(normal, gradient) > CONVERGED_DECREASE)
     done = 0
+    row_iterations = np.zeros(window.rows, dtype=np.int64)
     while done < iterations and active.any():
         rows = np.flatnonzero(active)
+        row_iterations[rows] += 1
         sub = window if rows.size == window.rows else window.take(rows)
         n_r, g_r = normal[rows], gradient[rows]
         damped = n_r.copy()
@@ -497,4 +520,4 @@ def levenberg_marquardt(
         active[kept] = newton_decrement(normal[kept], gradient[kept]) > CONVERGED_DECREASE
         active[lost] = damping[lost] <= MAX_DAMPING
         done += 1
-    return Solution(states, cost, done, residuals)
+    return Solution(states, cost, done, row_iterations, residuals)

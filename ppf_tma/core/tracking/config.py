@@ -107,7 +107,7 @@ class TrackerConfig:
         high=100,
     )
     mle_iterations: int = setting(
-        30,
+        10,
         "Batch estimator (mle): most Levenberg-Marquardt iterations per start and bearing.",
         low=1,
         high=10_000,
