@@ -3,7 +3,7 @@
 # schema (ppf_tma/core, ppf_tma/interface/params), not this file.
 tracker:
   ros__parameters:
-    # Filter of every contact. One of: ppf | pf | ekf | mpekf | rpekf | ukf.
+    # Filter of every contact. One of: ppf | pf | ekf | mpekf | rpekf | ukf | mle.
     filter: ppf
     # Particles per contact.
     # Range [1, 10000000].
@@ -31,8 +31,8 @@ tracker:
     prediction_sampling: gaussian
     # PPF point estimate. One of: map | mean.
     estimate: mean
-    # Bearing likelihood of the particle filters (pf, ppf); the Kalman filters are Gaussian by
-    # construction. One of: gaussian | student-t | huber.
+    # Bearing likelihood of the particle filters (pf, ppf) and the batch estimator (mle); the
+    # Kalman filters are Gaussian by construction. One of: gaussian | student-t | huber.
     likelihood: gaussian
     # Degrees of freedom of the student-t likelihood.
     # Range [0.001, 1e+06].
@@ -55,6 +55,17 @@ tracker:
     # Range-parameterised EKF: largest range of the bank, m; 0: prior range + 3 sigma.
     # Range [0, 1e+08].
     rpekf_range_max_m: 0.0
+    # Batch estimator (mle): scans in its least-squares problem; older ones are folded into a
+    # Gaussian prior, which bounds the cost of a bearing on a long track.
+    # Range [2, 100000].
+    mle_window_scans: 300
+    # Batch estimator (mle): fresh starts per bearing along it, across the prior's range interval,
+    # besides the previous solution.
+    # Range [0, 100].
+    mle_restarts: 4
+    # Batch estimator (mle): most Levenberg-Marquardt iterations per start and bearing.
+    # Range [1, 10000].
+    mle_iterations: 10
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.
     # Range [0, 3600].
     max_odom_age: 2.0

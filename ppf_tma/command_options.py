@@ -26,7 +26,8 @@ def filter_name(text: str) -> str:
     name = text.partition("+")[0]
     if name not in FILTERS:
         raise argparse.ArgumentTypeError(
-            f"filter must be one of {', '.join(FILTERS)} (pf and ppf may add +student-t), "
+            f"filter must be one of {', '.join(FILTERS)} (pf, ppf and mle may add "
+            "+student-t or +huber), "
             f"got {text!r}"
         )
     try:

@@ -61,7 +61,10 @@ def test_noise_validation_names_the_field() -> None:
 def test_filter_labels_and_parsing() -> None:
     assert parse_filter("pf+student-t") == ("pf", "student-t")
     assert CellSpec("ppf", 5, likelihood="student-t").label == "ppf+student-t"
-    with pytest.raises(ValueError, match="only pf and ppf take a"):
+    assert parse_filter("mle+student-t") == ("mle", "student-t")
+    assert parse_filter("mle+huber") == ("mle", "huber")
+    assert CellSpec("mle", 0, likelihood="huber").label == "mle+huber"
+    with pytest.raises(ValueError, match="only pf, ppf, mle take a"):
         parse_filter("ekf+student-t")
     with pytest.raises(ValueError, match="likelihood must be one of"):
         parse_filter("pf+cauchy")

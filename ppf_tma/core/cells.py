@@ -28,8 +28,13 @@ FloatArray = npt.NDArray[np.float64]
 
 PARTICLE_FILTERS = ("pf", "ppf")
 """The filters whose cost grows with the particle count."""
+LIKELIHOOD_FILTERS = (*PARTICLE_FILTERS, "mle")
+"""The filters that take a ``likelihood`` (spelled ``name+likelihood``)."""
 KALMAN_WORK = 200
 """Relative cost of one run of a Kalman filter, in particles (for scheduling only)."""
+MLE_WORK = 2000
+"""Relative cost of one run of the batch estimator ``mle``, in particles (measured on the
+paper scenario: about 0.3-0.8 ms per run-step, as a PF of 2000-5000 particles costs)."""
 BOOTSTRAP_SEED = 20_191_213
 """Root seed of the bootstrap intervals (each cell's generator is keyed by the cell)."""
 
@@ -91,7 +96,7 @@ class CellSpec:
         label = self.filter
         if self.filter == "ppf" and self.ppf_variant != "default":
             label = f"ppf[{self.ppf_variant}]"
-        if self.is_particle_filter and self.likelihood != "gaussian":
+        if self.filter in LIKELIHOOD_FILTERS and self.likelihood != "gaussian":
             label += f"+{self.likelihood}"
         return label
 
@@ -115,6 +120,8 @@ class CellSpec:
     @property
     def work_per_run(self) -> int:
         """Relative cost of one run, for scheduling."""
+        if self.filter == "mle":
+            return MLE_WORK
         return self.particles if self.is_particle_filter else KALMAN_WORK
 
     def noise(self, scenario: Scenario) -> BearingNoise:

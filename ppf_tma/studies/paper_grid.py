@@ -19,17 +19,23 @@ KALMAN_BASELINES = ("ekf", "mpekf", "rpekf", "ukf")
 """The Kalman-family filters added to Table 1's grid."""
 ROBUST_LIKELIHOOD = "student-t"
 """The particle filters told the noise is heavy-tailed (nu = 3) on Table 1's grid."""
+BATCH_LIKELIHOODS = ("gaussian", ROBUST_LIKELIHOOD)
+"""The batch maximum-likelihood estimator ``mle`` on Table 1's grid: Gaussian and Student-t
+(nu = 3)."""
 
 
 def baseline_cells() -> list[CellSpec]:
-    """Table 1's grid for the baselines: the Kalman filters and the Student-t particle
-    filters."""
+    """Table 1's grid for the baselines: the Kalman filters, the Student-t particle filters
+    and the batch estimator (Gaussian and Student-t)."""
     cells = [CellSpec(f, 0, nu) for f in KALMAN_BASELINES for nu in PAPER_NUS]
     cells += [
         CellSpec(f, n, nu, likelihood=ROBUST_LIKELIHOOD)
         for f in ("pf", "ppf")
         for n in PAPER_PARTICLES
         for nu in PAPER_NUS
+    ]
+    cells += [
+        CellSpec("mle", 0, nu, likelihood=lik) for lik in BATCH_LIKELIHOODS for nu in PAPER_NUS
     ]
     return cells
 

@@ -11,11 +11,13 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import prior_moments
 from ppf_tma.core.models import bearing_of
 from ppf_tma.core.possibility import MaxEntropyGaussian
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.studies.paper_grid import (
+    BATCH_LIKELIHOODS,
     FIG2B_PARTICLES,
     KALMAN_BASELINES,
     PAPER_NUS,
@@ -213,7 +215,8 @@ def _method_lines(scenario: Scenario) -> list[str]:
 def _baseline_rows() -> list[tuple[str, int]]:
     rows = [(f, n) for f in ("pf", "ppf") for n in PAPER_PARTICLES]
     rows += [(f"{f}+{ROBUST_LIKELIHOOD}", n) for f in ("pf", "ppf") for n in PAPER_PARTICLES]
-    return rows + [(f, 0) for f in KALMAN_BASELINES]
+    rows += [(f, 0) for f in KALMAN_BASELINES]
+    return rows + [(CellSpec("mle", 0, likelihood=lik).label, 0) for lik in BATCH_LIKELIHOODS]
 
 
 def _baseline_lines(results: Results, cells: Mapping[CellKey, Cell]) -> list[str]:
@@ -227,8 +230,9 @@ def _baseline_lines(results: Results, cells: Mapping[CellKey, Cell]) -> list[str
         "Divergence (%) ± one binomial standard error on the same runs and bearings: the "
         "paper's two filters, the same particle filters told the noise is Student-t "
         f"(`+{ROBUST_LIKELIHOOD}`, ν = 3), and the Kalman-family filters (Cartesian EKF, "
-        "modified-polar EKF, range-parameterised EKF bank, UKF), every one from the paper's "
-        "prior.",
+        "modified-polar EKF, range-parameterised EKF bank, UKF) and the batch "
+        "maximum-likelihood estimator (`mle`, Gaussian and `+student-t`), every one from the "
+        "paper's prior.",
         "",
         "| filter | N | "
         + " | ".join(f"ν={nu_text(nu)}" for nu in PAPER_NUS)

@@ -6,7 +6,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.cells import LIKELIHOOD_FILTERS, CellSpec
 
 RUNS_PER_GEOMETRY = 1_000_000
 """Run offset between geometries (a study has fewer runs per cell than this)."""
@@ -19,9 +19,11 @@ FILTER_NAMES: tuple[str, ...] = (
     "pf+student-t",
     "ppf",
     "ppf+student-t",
+    "mle",
+    "mle+student-t",
 )
-"""The study's filters: ``name`` or ``name+student-t`` (the particle filters' Student-t
-likelihood, nu = 3)."""
+"""The study's filters: ``name`` or ``name+student-t`` (the Student-t likelihood, nu = 3, of the
+particle filters and the batch estimator ``mle``)."""
 PARTICLES: tuple[int, ...] = (2000, 5000)
 
 
@@ -60,7 +62,8 @@ DEFAULT_GEOMETRIES = 5
 DEFAULT_SEED = 2026
 """The default study: 6 geometries x 7 noise conditions x 12 filter cells = 504 cells of 100
 runs, sized to run in under 15 minutes on a 2-core machine (measured: 504 cells x 20 runs in
-124 s, two workers; a run of every cell costs about 6 s of wall time)."""
+124 s, two workers; a run of every cell costs about 6 s of wall time).  The two ``mle`` cells
+per condition add 84 cells of about 0.5 ms per run-step (about 100 s on two workers)."""
 
 
 def parse_filter(text: str) -> tuple[str, str]:
@@ -71,8 +74,10 @@ def parse_filter(text: str) -> tuple[str, str]:
     """
     name, _, likelihood = text.partition("+")
     spec = CellSpec(name, 1 if name in ("pf", "ppf") else 0, likelihood=likelihood or "gaussian")
-    if likelihood and not spec.is_particle_filter:
-        raise ValueError(f"filter {text!r}: only pf and ppf take a +likelihood")
+    if likelihood and spec.filter not in LIKELIHOOD_FILTERS:
+        raise ValueError(
+            f"filter {text!r}: only {', '.join(LIKELIHOOD_FILTERS)} take a +likelihood"
+        )
     return name, spec.likelihood
 
 

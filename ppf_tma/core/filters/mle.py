@@ -288,17 +288,20 @@ class MaximumLikelihoodFilter(BearingFilter):
         t = self._check_time(time_s)
         dt = check_interval(t - self.time_s)
         seen = np.ones(self.runs, dtype=bool) if mask is None else mask
-        history = self._history.append(t, sigma, z, own, seen)
-        warm = propagate_cv(self._state, dt)
-        prior = None if self._prior is None else move_prior(self._prior, dt)
-        fisher = None if self._fisher_prior is None else move_prior(self._fisher_prior, dt)
-        excess = history.scans - self.config.mle.window_scans
-        if excess > 0:
-            history, prior, fisher = self._fold(history, excess, warm, prior, fisher, t)
-        states, cost_ok, iterations, residuals = self._solve(history, warm, prior, t, seen, own)
-        require(cost_ok, self.name, "no start with a finite cost")
-        rows = np.arange(self.runs)
-        cov = self._covariance(self._window(history, t, prior, None), states, fisher, rows)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            # absurd input (an ownship 1e200 m away) overflows: the checks below raise
+            history = self._history.append(t, sigma, z, own, seen)
+            warm = propagate_cv(self._state, dt)
+            prior = None if self._prior is None else move_prior(self._prior, dt)
+            fisher = None if self._fisher_prior is None else move_prior(self._fisher_prior, dt)
+            excess = history.scans - self.config.mle.window_scans
+            if excess > 0:
+                history, prior, fisher = self._fold(history, excess, warm, prior, fisher, t)
+            solved = self._solve(history, warm, prior, t, seen, own)
+            states, cost_ok, iterations, residuals = solved
+            require(cost_ok, self.name, "no start with a finite cost")
+            window = self._window(history, t, prior, None)
+            cov = self._covariance(window, states, fisher, np.arange(self.runs))
         self._commit(history, states, cov, prior, fisher, own, t)
         self.scans += 1
         self.last_iterations, self.last_residuals = iterations, residuals
