@@ -37,7 +37,11 @@ SIM = {
     "start_time_s": START_S,
 }
 SIM_CONFIG = SimConfig(contacts=("target", "b", "c"), seed=1, start_time_s=START_S)
-TRACKERS = {"tracker": {"filter": "ppf"}, "tracker_pf": {"filter": "pf"}}
+TRACKERS = {
+    "tracker": {"filter": "ppf"},
+    "tracker_pf": {"filter": "pf"},
+    "tracker_mle": {"filter": "mle", "likelihood": "student-t"},
+}
 
 
 def _ns(fields: Any) -> Any:
@@ -47,7 +51,9 @@ def _ns(fields: Any) -> Any:
     return fields
 
 
-def offline_track(filter_name: str, contacts: tuple[str, ...]) -> dict[str, list[TrackOutput]]:
+def offline_track(
+    filter_name: str, contacts: tuple[str, ...], **options: Any
+) -> dict[str, list[TrackOutput]]:
     """The same sim events through the same conversions into the core Tracker, per contact.
 
     Each contact gets a tracker of its own, so equality with the live (shared) tracker also
@@ -55,7 +61,7 @@ def offline_track(filter_name: str, contacts: tuple[str, ...]) -> dict[str, list
     """
     out: dict[str, list[TrackOutput]] = {}
     for cid in contacts:
-        tracker = Tracker(TrackerConfig(filter=filter_name))
+        tracker = Tracker(TrackerConfig(filter=filter_name, **options))
         outputs: list[TrackOutput] = []
         for ev in sim_events(SIM_CONFIG):
             if isinstance(ev, OdometryEvent):
@@ -89,7 +95,13 @@ def _final_error(records: RunRecords, filter_name: str, contact: str) -> float:
 
 @pytest.mark.timeout(150)
 def test_nodes_exit_cleanly(run: RunRecords) -> None:
-    assert run.codes == {"tracker": 0, "tracker_pf": 0, "probe": 0, "sim": 0}, run.outputs
+    assert run.codes == {
+        "tracker": 0,
+        "tracker_pf": 0,
+        "tracker_mle": 0,
+        "probe": 0,
+        "sim": 0,
+    }, run.outputs
     assert "scenario finished" in run.outputs["sim"]
     assert "Traceback" not in "\n".join(run.outputs.values())
 
@@ -97,7 +109,7 @@ def test_nodes_exit_cleanly(run: RunRecords) -> None:
 def test_estimate_for_nearly_every_bearing(run: RunRecords) -> None:
     bearings = [b for b in run.bearings]
     assert len(bearings) == 3 * 49, len(bearings)
-    for filter_name in ("ppf", "pf"):
+    for filter_name in ("ppf", "pf", "mle"):
         for contact in SIM_CONFIG.contact_ids:
             scans = [
                 e["scans"]
@@ -109,7 +121,7 @@ def test_estimate_for_nearly_every_bearing(run: RunRecords) -> None:
             assert scans[-1] == 49
 
 
-@pytest.mark.parametrize("filter_name", ["ppf", "pf"])
+@pytest.mark.parametrize("filter_name", ["ppf", "pf", "mle"])
 def test_paper_contact_final_error_below_1km(run: RunRecords, filter_name: str) -> None:
     error = _final_error(run, filter_name, "target")
     assert error < 1000.0, f"{filter_name}: final error {error:.0f} m"
@@ -130,6 +142,18 @@ def test_three_contacts_tracked_independently(run: RunRecords) -> None:
             np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
         error = _final_error(run, "ppf", contact)
         assert error < 1500.0, f"contact {contact}: final error {error:.0f} m"
+
+
+def test_mle_node_gives_the_core_trackers_numbers(run: RunRecords) -> None:
+    """The batch estimator over DDS is the core Tracker on the same messages (to 1e-6 m)."""
+    offline = offline_track("mle", ("target",), likelihood="student-t")["target"]
+    want = {round(o.time_s * 1e3): o for o in offline}
+    live = [e for e in run.estimates if e["filter"] == "mle" and e["contact_id"] == "target"]
+    assert len(live) >= 47
+    for est in live:
+        ref = want[round(est["time_s"] * 1e3)]
+        assert est["scans"] == ref.scans
+        np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
 
 
 def test_sim_node_bearings_are_the_monte_carlo_runs(run: RunRecords) -> None:
