@@ -62,8 +62,8 @@ tracker:
     # Batch estimator (mle): fresh starts per bearing along it, across the prior's range interval,
     # besides the previous solution.
     # Range [0, 100].
-    mle_restarts: 4
-    # Batch estimator (mle): most Levenberg-Marquardt iterations per start and bearing.
+    mle_restarts: 2
+    # Batch estimator (mle): most Levenberg-Marquardt iterations per bearing (a restart gets half).
     # Range [1, 10000].
     mle_iterations: 10
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.

@@ -197,14 +197,14 @@ class MLEOptions:
         are folded into a Gaussian prior at the window's start (marginalised, linearised at
         the current estimate), so the cost of a step stays bounded on a long track.
     :param restarts: fresh starting points per scan besides the previous solution, 0 to 100
-        (4): along the new bearing at the ranges of the prior's interval (the RP-EKF bank's
+        (2): along the new bearing at the ranges of the prior's interval (the RP-EKF bank's
         :func:`~ppf_tma.core.filters.rpekf.range_interval`), the lowest cost wins.
-    :param iterations: most Levenberg-Marquardt iterations per starting point and scan,
-        1 to 10 000 (10).
+    :param iterations: most Levenberg-Marquardt iterations of the previous solution per scan
+        (a restart gets half), 1 to 10 000 (10).
     """
 
     window_scans: int = 300
-    restarts: int = 4
+    restarts: int = 2
     iterations: int = 10
 
     def __post_init__(self) -> None:

@@ -11,9 +11,12 @@ target that best explains every bearing so far.
   prior of eq. (13) split into a range prior at the first scan, a velocity prior and the
   first bearing as an ordinary bearing: a MAP estimate, the one the CRLB recursion (which
   starts from ``P_1``) bounds.
-* **Starts.**  The previous solution moved to the new scan (a warm start) and
-  ``mle.restarts`` fresh starts along the new bearing across the prior's range interval
-  (:func:`~ppf_tma.core.filters.rpekf.range_interval`), target at rest; the lowest cost wins.
+* **Starts.**  The previous solution moved to the new scan (a warm start, up to
+  ``mle.iterations`` Levenberg-Marquardt iterations) and ``mle.restarts`` fresh starts along
+  the new bearing across the prior's range interval
+  (:func:`~ppf_tma.core.filters.rpekf.range_interval`), target at rest, with half the
+  iterations (they only have to show that their basin is lower: a winner that has not
+  converged is polished at the next scan as the warm start); the lowest cost wins.
 * **Window.**  At most ``mle.window_scans`` scans stay in the problem.  An older scan is
   folded into a Gaussian prior on the state (marginalisation, linearised at the current
   estimate, its IRLS weight at that estimate): the prior's information is the dropped
@@ -370,8 +373,10 @@ class MaximumLikelihoodFilter(BearingFilter):
         starts[:, 1:, 0] = own[runs, 0, None] + ranges * z_sin[:, None]
         starts[:, 1:, 2] = own[runs, 2, None] + ranges * z_cos[:, None]
         window = self._window(history, t_ref, prior, rows)
+        limits = np.full((runs.size, count), max(1, self.config.mle.iterations // 2))
+        limits[:, 0] = self.config.mle.iterations
         solution = levenberg_marquardt(
-            window, self.loss, starts.reshape(-1, STATE_DIM), self.config.mle.iterations
+            window, self.loss, starts.reshape(-1, STATE_DIM), limits.reshape(-1)
         )
         cost = solution.cost.reshape(runs.size, count)
         best = np.argmin(cost, axis=1)  # the first of equal costs: the warm start

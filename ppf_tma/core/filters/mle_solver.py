@@ -470,7 +470,7 @@ class Solution:
 
 
 def levenberg_marquardt(
-    window: Window, loss: Loss, starts: FloatArray, iterations: int
+    window: Window, loss: Loss, starts: FloatArray, iterations: int | npt.NDArray[np.int64]
 ) -> Solution:
     """Minimise the cost of every row from its start; each row has its own damping and stops
     on its own (converged, stalled or out of iterations), so its numbers do not depend on the
@@ -479,7 +479,8 @@ def levenberg_marquardt(
     :param window: the window (``B`` rows).
     :param loss: the bearing likelihood.
     :param starts: starting states ``(B, 4)``.
-    :param iterations: most cost evaluations after the first, per row.
+    :param iterations: most cost evaluations after the first: one for every row, or per row
+        ``(B,)``.
     """
     states = np.array(starts, dtype=np.float64)
     ev = evaluate(window, loss, states)
@@ -490,7 +491,9 @@ def levenberg_marquardt(
     active = np.isfinite(cost) & (newton_decrement(normal, gradient) > CONVERGED_DECREASE)
     done = 0
     row_iterations = np.zeros(window.rows, dtype=np.int64)
-    while done < iterations and active.any():
+    limits = np.broadcast_to(np.asarray(iterations, dtype=np.int64), (window.rows,))
+    active &= limits > 0
+    while active.any():
         rows = np.flatnonzero(active)
         row_iterations[rows] += 1
         sub = window if rows.size == window.rows else window.take(rows)
@@ -519,5 +522,6 @@ def levenberg_marquardt(
         growth[lost] *= 2.0
         active[kept] = newton_decrement(normal[kept], gradient[kept]) > CONVERGED_DECREASE
         active[lost] = damping[lost] <= MAX_DAMPING
+        active &= row_iterations < limits
         done += 1
     return Solution(states, cost, done, row_iterations, residuals)

@@ -100,7 +100,7 @@ class TrackerConfig:
         high=100_000,
     )
     mle_restarts: int = setting(
-        4,
+        2,
         "Batch estimator (mle): fresh starts per bearing along it, across the prior's range "
         "interval, besides the previous solution.",
         low=0,
@@ -108,7 +108,8 @@ class TrackerConfig:
     )
     mle_iterations: int = setting(
         10,
-        "Batch estimator (mle): most Levenberg-Marquardt iterations per start and bearing.",
+        "Batch estimator (mle): most Levenberg-Marquardt iterations per bearing (a restart "
+        "gets half).",
         low=1,
         high=10_000,
     )
