@@ -35,6 +35,9 @@ KALMAN_WORK = 200
 MLE_WORK = 2000
 """Relative cost of one run of the batch estimator ``mle``, in particles (measured on the
 paper scenario: about 0.3-0.8 ms per run-step, as a PF of 2000-5000 particles costs)."""
+MLE_MEMORY = 250
+"""Working memory of one run of ``mle`` in particles (``BYTES_PER_PARTICLE_RUN`` each): its
+history and the temporaries of three starts over 49 scans, about 40 kB."""
 BOOTSTRAP_SEED = 20_191_213
 """Root seed of the bootstrap intervals (each cell's generator is keyed by the cell)."""
 
@@ -115,6 +118,8 @@ class CellSpec:
     @property
     def memory_particles(self) -> int:
         """Particles that size a chunk's memory (a Kalman bank counts as one)."""
+        if self.filter == "mle":
+            return MLE_MEMORY
         return self.particles if self.is_particle_filter else 1
 
     @property
