@@ -297,9 +297,9 @@ def _run_estimates(flt: MaximumLikelihoodFilter, z: np.ndarray) -> list:  # type
 
 
 def test_the_window_bounds_the_residuals_of_a_step() -> None:
-    """1 Hz scans for 600 s with a window of 40: the window never grows beyond 40 and a step
-    evaluates at most (1 + restarts) starts x (iterations + 1) x 40 residuals, at scan 100 as
-    at scan 600."""
+    """1 Hz scans for 600 s with a window of 40: the window stays within 39-40 scans and a step
+    evaluates at most (1 + restarts) starts x (iterations + 1) x 40 residuals, after scan 300 as
+    before."""
     times = np.arange(600.0)
     own = SCENARIO.ownship.state(times)
     rel = SCENARIO.target.state(times) - own
@@ -308,10 +308,10 @@ def test_the_window_bounds_the_residuals_of_a_step() -> None:
     counts = []
     for k, t in enumerate(times):
         flt.initialise(z[0], own[0], t) if k == 0 else flt.step(z[k], own[k], t)
-        assert flt.window_scans == min(k + 1, 40)
+        assert min(k + 1, 39) <= flt.window_scans <= 40  # folded in blocks of 40 // 16
         counts.append(flt.last_residuals)
     assert max(counts) <= 3 * 7 * 40
-    assert max(counts[500:]) <= max(counts[60:160])
+    assert max(counts[300:]) <= max(counts[40:300])
 
 
 def test_folding_the_window_keeps_the_estimate() -> None:

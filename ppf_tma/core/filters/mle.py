@@ -17,7 +17,8 @@ target that best explains every bearing so far.
   (:func:`~ppf_tma.core.filters.rpekf.range_interval`), target at rest, with half the
   iterations (they only have to show that their basin is lower: a winner that has not
   converged is polished at the next scan as the warm start); the lowest cost wins.
-* **Window.**  At most ``mle.window_scans`` scans stay in the problem.  An older scan is
+* **Window.**  At most ``mle.window_scans`` scans ``W`` stay in the problem; when it
+  overflows, the oldest ``W // 16`` (:func:`fold_block`) are folded at once.  A scan is
   folded into a Gaussian prior on the state (marginalisation, linearised at the current
   estimate, its IRLS weight at that estimate): the prior's information is the dropped
   terms' Gauss-Newton Hessian, its mean the current estimate minus that Hessian's inverse
@@ -50,7 +51,6 @@ from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
-    bad_runs,
     require,
     transpose,
 )
@@ -161,6 +161,21 @@ def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
     info[..., 1, :] -= dt_s * info[..., 0, :]  # F^-T (L F^-1)
     info[..., 3, :] -= dt_s * info[..., 2, :]
     return GaussianPrior(propagate_cv(prior.mean, dt_s), 0.5 * (info + transpose(info)))
+
+
+FOLD_BLOCKS = 16
+"""The window is folded in blocks of ``window_scans // FOLD_BLOCKS`` scans (at least one):
+a fold costs about one solve whatever its size, so folding every scan would double the mean
+cost of a step on a long track."""
+
+
+def fold_block(window_scans: int) -> int:
+    """Scans folded at once when the window overflows (``window_scans`` between ``W + 1 -
+    block`` and ``W``).
+
+    :param window_scans: ``W``.
+    """
+    return max(1, window_scans // FOLD_BLOCKS)
 
 
 def transition(dt_s: float) -> FloatArray:
@@ -297,9 +312,10 @@ class MaximumLikelihoodFilter(BearingFilter):
             warm = propagate_cv(self._state, dt)
             prior = None if self._prior is None else move_prior(self._prior, dt)
             fisher = None if self._fisher_prior is None else move_prior(self._fisher_prior, dt)
-            excess = history.scans - self.config.mle.window_scans
-            if excess > 0:
-                history, prior, fisher = self._fold(history, excess, warm, prior, fisher, t)
+            window_scans = self.config.mle.window_scans
+            if history.scans > window_scans:  # fold a block: the window keeps W + 1 - block
+                count = history.scans - window_scans - 1 + fold_block(window_scans)
+                history, prior, fisher = self._fold(history, count, warm, prior, fisher, t)
             solved = self._solve(history, warm, prior, t, seen, own)
             states, cost_ok, iterations, residuals = solved
             require(cost_ok, self.name, "no start with a finite cost")
@@ -423,28 +439,24 @@ class MaximumLikelihoodFilter(BearingFilter):
         info = fisher_information(window, self.loss.information(), at, fisher)
         kept = history.drop(count)
         aged = self._age(
-            GaussianPrior(at - step, terms.normal),
+            np.concatenate([terms.normal, info]),
             kept.start_time_s - history.start_time_s,
             kept.start_time_s - t_ref,
         )
-        aged_fisher = self._age(
-            GaussianPrior(at, info),
-            kept.start_time_s - history.start_time_s,
-            kept.start_time_s - t_ref,
-        )
-        return kept, aged, aged_fisher
+        runs = self.runs
+        return kept, GaussianPrior(at - step, aged[:runs]), GaussianPrior(at, aged[runs:])
 
-    def _age(self, prior: GaussianPrior, aged_s: float, start_tau_s: float) -> GaussianPrior:
-        """``prior`` (on the state at ``t_ref``) with the process noise ``Q(aged_s)`` added
-        at the window's start (``start_tau_s = t_start - t_ref``): its covariance becomes
-        ``P + F(-start_tau) Q F(-start_tau)^T``."""
-        cov, ok = spd_inverse(prior.information)
-        require(ok, self.name, "the folded prior is not positive definite")
+    def _age(self, information: FloatArray, aged_s: float, start_tau_s: float) -> FloatArray:
+        """Informations ``(B, 4, 4)`` on the state at ``t_ref`` with the process noise
+        ``Q(aged_s)`` added at the window's start (``start_tau_s = t_start - t_ref``): each
+        covariance becomes ``P + F(-start_tau) Q F(-start_tau)^T``."""
+        cov, ok = spd_inverse(information)
+        require(ok.reshape(2, -1).T, self.name, "the folded prior is not positive definite")
         back = transition(-start_tau_s)
         noise = back @ process_noise_cov(aged_s, self.config.process_noise) @ back.T
-        info, ok = spd_inverse(cov + noise)
-        require(ok, self.name, "the aged prior is not positive definite")
-        return GaussianPrior(prior.mean, info)
+        aged, ok = spd_inverse(cov + noise)
+        require(ok.reshape(2, -1).T, self.name, "the aged prior is not positive definite")
+        return aged
 
     def _covariance(
         self,
@@ -456,7 +468,8 @@ class MaximumLikelihoodFilter(BearingFilter):
         """Inverse Fisher information at ``states`` (checked)."""
         info = fisher_information(window, self.loss.information(), states, fisher)
         cov, ok = spd_inverse(info)
-        require(ok & ~bad_runs(states, cov), self.name, "non-finite or non-PD covariance", rows)
+        good = ok & np.isfinite(states).all(axis=1)  # info PD: its inverse is PD
+        require(good, self.name, "non-finite or non-PD covariance", rows)
         return cov
 
     def _commit(

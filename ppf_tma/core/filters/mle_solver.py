@@ -424,27 +424,23 @@ def cholesky_solve(matrix: FloatArray, rhs: FloatArray) -> tuple[FloatArray, Boo
 
 def spd_inverse(matrix: FloatArray) -> tuple[FloatArray, BoolArray]:
     """Inverse of stacked symmetric positive definite matrices, symmetrised, and the mask of
-    the rows that are positive definite (explicit Cholesky pivots) with a finite inverse.
+    the rows that are positive definite with a finite inverse.
+
+    LAPACK's Cholesky of the whole stack checks positive definiteness at once; only when a
+    matrix fails are the rows checked one by one (the explicit formulas of
+    :func:`~ppf_tma.core.filters.kalman_common.cholesky`).
 
     :param matrix: ``(B, n, n)``.
     """
-    _, positive = cholesky(matrix)
+    try:
+        np.linalg.cholesky(matrix)
+        positive = np.asarray(np.isfinite(matrix).all(axis=(-2, -1)))
+    except np.linalg.LinAlgError:
+        positive = cholesky(matrix)[1]
     safe = np.where(positive[:, None, None], matrix, np.eye(matrix.shape[-1]))
     inv = np.linalg.inv(safe)
     inv = 0.5 * (inv + np.swapaxes(inv, -1, -2))
     return inv, positive & np.isfinite(inv).all(axis=(-2, -1))
-
-
-def newton_decrement(normal: FloatArray, gradient: FloatArray) -> FloatArray:
-    """``grad^T N^-1 grad / 2``: the decrease the Gauss-Newton model promises (``inf``
-    where ``N`` is not positive definite).
-
-    :param normal: ``(B, 4, 4)``.
-    :param gradient: ``(B, 4)``.
-    """
-    step, ok = spd_solve(normal, gradient)
-    decrement = 0.5 * dot(gradient, step)
-    return np.where(ok & (decrement >= 0.0), decrement, np.inf)
 
 
 # -- the solver -----------------------------------------------------------------------------
@@ -488,28 +484,36 @@ def levenberg_marquardt(
     residuals = window.rows * window.scans
     damping = np.full(window.rows, INITIAL_DAMPING)
     growth = np.full(window.rows, 2.0)
-    active = np.isfinite(cost) & (newton_decrement(normal, gradient) > CONVERGED_DECREASE)
-    done = 0
-    row_iterations = np.zeros(window.rows, dtype=np.int64)
     limits = np.broadcast_to(np.asarray(iterations, dtype=np.int64), (window.rows,))
-    active &= limits > 0
+    active = np.isfinite(cost) & (limits > 0)
+    row_iterations = np.zeros(window.rows, dtype=np.int64)
+    diag = np.arange(4)
+    done = 0
     while active.any():
         rows = np.flatnonzero(active)
-        row_iterations[rows] += 1
-        sub = window if rows.size == window.rows else window.take(rows)
         n_r, g_r = normal[rows], gradient[rows]
+        # one LAPACK call: the undamped system (the Newton decrement: has the row converged?)
+        # and the damped one (the step)
         damped = n_r.copy()
-        diag = np.arange(4)
         damped[:, diag, diag] *= 1.0 + damping[rows, None]
-        step, solvable = spd_solve(damped, -g_r)
-        step = np.where(solvable[:, None], step, 0.0)
+        both, solved = spd_solve(np.concatenate([n_r, damped]), np.concatenate([g_r, -g_r]))
+        newton, step = both[: rows.size], both[rows.size :]
+        decrement = 0.5 * dot(g_r, newton)
+        moving = solved[rows.size :] & ~(
+            solved[: rows.size] & (decrement >= 0.0) & (decrement <= CONVERGED_DECREASE)
+        )
+        active[rows[~moving]] = False
+        rows, n_r, g_r, step = rows[moving], n_r[moving], g_r[moving], step[moving]
+        if rows.size == 0:
+            break
+        row_iterations[rows] += 1
         promised = -dot(g_r, step) - 0.5 * dot(step, matvec(n_r, step))
         trial = states[rows] + step
-        ev = evaluate(sub, loss, trial)
+        ev = evaluate(window if rows.size == window.rows else window.take(rows), loss, trial)
         residuals += rows.size * window.scans
         with np.errstate(invalid="ignore"):
             decrease = cost[rows] - ev.cost
-            better = solvable & np.isfinite(ev.cost) & (decrease > 0.0)
+            better = np.isfinite(ev.cost) & (decrease > 0.0)
             ratio = np.where(better, decrease / np.where(promised > 0.0, promised, 1.0), 0.0)
         kept, lost = rows[better], rows[~better]
         states[kept], cost[kept] = trial[better], ev.cost[better]
@@ -520,7 +524,6 @@ def levenberg_marquardt(
         growth[kept] = 2.0
         damping[lost] *= growth[lost]
         growth[lost] *= 2.0
-        active[kept] = newton_decrement(normal[kept], gradient[kept]) > CONVERGED_DECREASE
         active[lost] = damping[lost] <= MAX_DAMPING
         active &= row_iterations < limits
         done += 1
