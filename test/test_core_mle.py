@@ -297,21 +297,24 @@ def _run_estimates(flt: MaximumLikelihoodFilter, z: np.ndarray) -> list:  # type
 
 
 def test_the_window_bounds_the_residuals_of_a_step() -> None:
-    """1 Hz scans for 600 s with a window of 40: the window stays within 39-40 scans and a step
-    evaluates at most (1 + restarts) starts x (iterations + 1) x 40 residuals, after scan 300 as
-    before."""
+    """1 Hz scans for 600 s with a window of 40: the window stays within 39-40 scans and no
+    step evaluates more than (1 + restarts) starts x (iterations + 1) x 40 residuals; without
+    the window the last steps exceed that bound."""
     times = np.arange(600.0)
     own = SCENARIO.ownship.state(times)
     rel = SCENARIO.target.state(times) - own
     z = measure_bearings(rel, SCENARIO.noise(), np.random.default_rng(10))
-    flt = _mle(window_scans=40, restarts=2, iterations=6)
+    bound = 3 * 7 * 40
+    windowed = _mle(window_scans=40, restarts=2, iterations=6)
+    unbounded = _mle(window_scans=100_000, restarts=2, iterations=6)
     counts = []
     for k, t in enumerate(times):
-        flt.initialise(z[0], own[0], t) if k == 0 else flt.step(z[k], own[k], t)
-        assert min(k + 1, 39) <= flt.window_scans <= 40  # folded in blocks of 40 // 16
-        counts.append(flt.last_residuals)
-    assert max(counts) <= 3 * 7 * 40
-    assert max(counts[300:]) <= max(counts[40:300])
+        for flt in (windowed, unbounded):
+            flt.initialise(z[0], own[0], t) if k == 0 else flt.step(z[k], own[k], t)
+        assert min(k + 1, 39) <= windowed.window_scans <= 40  # folded in blocks of 40 // 16
+        assert windowed.last_residuals <= bound
+        counts.append(unbounded.last_residuals)
+    assert unbounded.window_scans == 600 and max(counts[-50:]) > bound
 
 
 def test_folding_the_window_keeps_the_estimate() -> None:

@@ -5,7 +5,8 @@
 node and ``bag track`` call) with one contact: a target at constant velocity 10 km away, an
 ownship zig-zagging (a 60-degree turn every 20 minutes), 1-degree Gaussian bearings at
 ``--rate`` Hz and odometry with every bearing.  It times every ``process_bearing`` call and
-prints p50, p99 and the maximum in ms, the window's length and the final position error.  A
+prints p50, p90, p99 and the maximum in ms, the window's length and the final position error.  Run it beside ``--filter ekf`` (a step of a few
+microseconds) to see what the machine's load alone adds to the percentiles.  A
 measurement, not a test: the numbers depend on the machine and its load.
 """
 
@@ -76,9 +77,10 @@ def main() -> None:
     ms = 1e3 * elapsed
     print(
         f"{args.filter} ({args.likelihood}), {times.size} bearings over {args.hours:g} h at "
-        f"{args.rate:g} Hz, speed {5.0 * KNOT_MPS:.2f} m/s: per bearing p50 "
-        f"{np.percentile(ms, 50):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms, max "
-        f"{ms.max():.2f} ms; window {window} scans; final position error {error:.0f} m"
+        f"{args.rate:g} Hz, ownship {5.0 * KNOT_MPS:.2f} m/s: per bearing p50 "
+        f"{np.percentile(ms, 50):.2f} ms, p90 {np.percentile(ms, 90):.2f} ms, p99 "
+        f"{np.percentile(ms, 99):.2f} ms, max {ms.max():.2f} ms; window {window} scans; "
+        f"final position error {error:.0f} m"
     )
 
 

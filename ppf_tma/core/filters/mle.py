@@ -16,7 +16,9 @@ target that best explains every bearing so far.
   the new bearing across the prior's range interval
   (:func:`~ppf_tma.core.filters.rpekf.range_interval`), target at rest, with half the
   iterations (they only have to show that their basin is lower: a winner that has not
-  converged is polished at the next scan as the warm start); the lowest cost wins.
+  converged is polished at the next scan as the warm start); a restart that comes within 3
+  standard deviations of the warm start (:data:`~ppf_tma.core.filters.mle_solver.MERGE_DISTANCE`)
+  is in its basin and stops.  The lowest cost wins.
 * **Window.**  At most ``mle.window_scans`` scans ``W`` stay in the problem; when it
   overflows, the oldest ``W // 16`` (:func:`fold_block`) are folded at once.  A scan is
   folded into a Gaussian prior on the state (marginalisation, linearised at the current
@@ -391,8 +393,9 @@ class MaximumLikelihoodFilter(BearingFilter):
         window = self._window(history, t_ref, prior, rows)
         limits = np.full((runs.size, count), max(1, self.config.mle.iterations // 2))
         limits[:, 0] = self.config.mle.iterations
+        leaders = np.repeat(np.arange(runs.size) * count, count)  # every run's warm start
         solution = levenberg_marquardt(
-            window, self.loss, starts.reshape(-1, STATE_DIM), limits.reshape(-1)
+            window, self.loss, starts.reshape(-1, STATE_DIM), limits.reshape(-1), leaders
         )
         cost = solution.cost.reshape(runs.size, count)
         best = np.argmin(cost, axis=1)  # the first of equal costs: the warm start

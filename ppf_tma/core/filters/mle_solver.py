@@ -43,7 +43,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.filters.kalman_common import FloatArray, cholesky, dot, matvec
+from ppf_tma.core.filters.kalman_common import FloatArray, cholesky
 from ppf_tma.core.filters.likelihoods import huber_weight, student_t_weight
 
 IntArray = npt.NDArray[np.intp]
@@ -60,6 +60,29 @@ INITIAL_DAMPING = 1e-3
 """Marquardt's ``lambda`` at the start of every solve (relative to ``diag N``)."""
 MAX_DAMPING = 1e12
 """A row whose damping exceeds this cannot lower its cost any more: it stops."""
+MERGE_DISTANCE = 3.0
+"""A row that comes within this many standard deviations of its leader (Mahalanobis, with
+the leader's Gauss-Newton information) is in the leader's basin: it stops (a restart that
+would only find the warm start's minimum again)."""
+
+
+def dot(u: FloatArray, v: FloatArray) -> FloatArray:
+    """``u . v`` over the last axis (a reduction along a contiguous last axis: each row's sum
+    is its own, whatever the batch).
+
+    :param u: ``(..., n)``.
+    :param v: ``(..., n)``.
+    """
+    return np.asarray(np.add.reduce(u * v, axis=-1))
+
+
+def matvec(a: FloatArray, v: FloatArray) -> FloatArray:
+    """``a @ v`` for stacked matrices, as :func:`dot` of each row.
+
+    :param a: ``(..., n, n)``.
+    :param v: ``(..., n)``.
+    """
+    return np.asarray(np.add.reduce(a * v[..., None, :], axis=-1))
 
 
 @dataclass(frozen=True)
@@ -466,17 +489,23 @@ class Solution:
 
 
 def levenberg_marquardt(
-    window: Window, loss: Loss, starts: FloatArray, iterations: int | npt.NDArray[np.int64]
+    window: Window,
+    loss: Loss,
+    starts: FloatArray,
+    iterations: int | npt.NDArray[np.int64],
+    leaders: IntArray | None = None,
 ) -> Solution:
     """Minimise the cost of every row from its start; each row has its own damping and stops
-    on its own (converged, stalled or out of iterations), so its numbers do not depend on the
-    other rows.
+    on its own (converged, stalled, out of iterations, or merged into its leader), so its
+    numbers depend only on its own rows'.
 
     :param window: the window (``B`` rows).
     :param loss: the bearing likelihood.
     :param starts: starting states ``(B, 4)``.
     :param iterations: most cost evaluations after the first: one for every row, or per row
         ``(B,)``.
+    :param leaders: for each row, the row it is compared with (itself for a leader): a row
+        within :data:`MERGE_DISTANCE` of its leader stops (None: no merging).
     """
     states = np.array(starts, dtype=np.float64)
     ev = evaluate(window, loss, states)
@@ -526,5 +555,11 @@ def levenberg_marquardt(
         growth[lost] *= 2.0
         active[lost] = damping[lost] <= MAX_DAMPING
         active &= row_iterations < limits
+        if leaders is not None:
+            followers = kept[leaders[kept] != kept]
+            lead = leaders[followers]
+            gap = states[followers] - states[lead]
+            merged = dot(gap, matvec(normal[lead], gap)) < MERGE_DISTANCE**2
+            active[followers[merged]] = False
         done += 1
     return Solution(states, cost, done, row_iterations, residuals)
