@@ -5,9 +5,10 @@
 node and ``bag track`` call) with one contact: a target at constant velocity 10 km away, an
 ownship zig-zagging (a 60-degree turn every 20 minutes), 1-degree Gaussian bearings at
 ``--rate`` Hz and odometry with every bearing.  It times every ``process_bearing`` call and
-prints p50, p90, p99 and the maximum in ms, the window's length and the final position error.  Run it beside ``--filter ekf`` (a step of a few
-microseconds) to see what the machine's load alone adds to the percentiles.  A
-measurement, not a test: the numbers depend on the machine and its load.
+prints p50, p90, p99 and the maximum in ms, the window's length and the final position
+error.  Run it beside ``--filter ekf`` (a step of a few microseconds) to see what the
+machine's load alone adds to the percentiles.  A measurement, not a test: the numbers depend
+on the machine and its load.
 """
 
 from __future__ import annotations
