@@ -1,49 +1,50 @@
 """The batch maximum-likelihood TMA estimator ``mle`` (Nardone, Lindgren and Gong, IEEE Trans.
 AC 29(9), 1984), made steppable: after every scan, Levenberg-Marquardt over the bearing
-history (:mod:`~ppf_tma.core.filters.mle_solver`) gives the state of a constant-velocity
-target that best explains every bearing so far.
+history (:mod:`~ppf_tma.core.filters.mle_solver` over the cost of
+:mod:`~ppf_tma.core.filters.mle_cost`) gives the state of a constant-velocity target that
+best explains every bearing so far.
 
-* **Unknown.**  The absolute target state ``[X, VX, Y, VY]`` at the latest scan (the filter
+* **Unknown.** The absolute target state ``[X, VX, Y, VY]`` at the latest scan (the filter
   receives the absolute ownship state at every scan; it reports the relative state
   ``target - ownship`` like every other filter).
-* **Cost.**  The robust loss of every bearing in the window (``config.likelihood``:
+* **Cost.** The robust loss of every bearing in the window (``config.likelihood``:
   ``gaussian``, ``student-t`` with ``likelihood_nu``, ``huber`` with ``huber_c``) plus the
-  prior of eq. (13) split into a range prior at the first scan, a velocity prior and the
-  first bearing as an ordinary bearing: a MAP estimate, the one the CRLB recursion (which
-  starts from ``P_1``) bounds.
-* **Starts.**  The previous solution moved to the new scan (a warm start, up to
+  prior of eq. (13) split into a range prior at the first scan, a velocity prior and the first
+  bearing as an ordinary bearing: a MAP estimate, the one the CRLB recursion (which starts from
+  ``P_1``) bounds.
+* **Starts.** The previous solution moved to the new scan (a warm start, up to
   ``mle.iterations`` Levenberg-Marquardt iterations) and ``mle.restarts`` fresh starts along
   the new bearing across the prior's range interval
   (:func:`~ppf_tma.core.filters.rpekf.range_interval`), target at rest, with half the
-  iterations (they only have to show that their basin is lower: a winner that has not
-  converged is polished at the next scan as the warm start); a restart that comes within 3
-  standard deviations of the warm start (:data:`~ppf_tma.core.filters.mle_solver.MERGE_DISTANCE`)
-  is in its basin and stops.  The lowest cost wins.
-* **Window.**  At most ``mle.window_scans`` scans ``W`` stay in the problem; when it
-  overflows, the oldest ``W // 16`` (:func:`fold_block`) are folded at once.  A scan is
-  folded into a Gaussian prior on the state (marginalisation, linearised at the current
-  estimate, its IRLS weight at that estimate): the prior's information is the dropped
-  terms' Gauss-Newton Hessian, its mean the current estimate minus that Hessian's inverse
-  times their gradient.  Inside the window the target moves at exactly constant velocity;
-  ``process_noise`` ``q`` only ages what was folded: when the window's start moves by
-  ``T``, the folded Gaussian at the start is predicted with ``Q(T)`` as a Kalman prediction
-  would (a target that does not keep its course for hours is forgotten at the rate the
-  other filters forget it).  With fewer scans than the window (the paper's 49), ``q`` plays
-  no role.
-* **Covariance.**  The inverse Fisher information at the solution: each present bearing
-  ``I H H^T`` with ``I = 1 / sigma^2`` (Gaussian), ``(nu + 1) / ((nu + 3) sigma^2)``
-  (Student-t) or ``P(|u| <= c) / sigma^2`` under Huber's density, plus the prior's and the
-  folded scans' (the latter with the same ``I``).
-* **Missed scans** add no term; a run without a bearing keeps its solution, moved to the
-  scan (the constant-velocity prediction).  A step that fails (no start with a finite cost, a
-  non-finite estimate, a covariance that is not positive definite) raises ``ValueError``
-  naming the runs and leaves the filter unchanged.
+  iterations (they only have to show that their basin is lower: a winner that has not converged
+  is polished at the next scan as the warm start); a restart that comes within 3 standard
+  deviations of the warm start (:data:`~ppf_tma.core.filters.mle_solver.MERGE_DISTANCE`) is in
+  its basin and stops.  The lowest cost wins.
+* **Window.** At most ``mle.window_scans`` scans ``W`` stay in the problem; when it overflows,
+  the oldest ``W // 16`` are folded at once
+  (:func:`~ppf_tma.core.filters.mle_history.fold_block`).  A scan is folded into a Gaussian
+  prior on the state (marginalisation, linearised at the current estimate, its IRLS weight at
+  that estimate): the prior's information is the dropped terms' Gauss-Newton Hessian, its mean
+  the current estimate minus that Hessian's inverse times their gradient.  Inside the window
+  the target moves at exactly constant velocity; ``process_noise`` ``q`` only ages what was
+  folded: when the window's start moves by ``T``, the folded Gaussian at the start is predicted
+  with ``Q(T)`` as a Kalman prediction would (a target that does not keep its course for hours
+  is forgotten at the rate the other filters forget it).  With fewer scans than the window (the
+  paper's 49), ``q`` plays no role.
+* **Covariance.** The inverse Fisher information at the solution: each present bearing
+  ``I H H^T`` with ``I = 1 / sigma^2`` (Gaussian), ``(nu + 1) / ((nu + 3) sigma^2)`` (Student-t) or
+  ``P(|u| <= c) / sigma^2`` under Huber's density, plus the prior's and the folded scans' (the
+  latter with the same ``I``).
+* **Missed scans** add no term; a run without a bearing keeps its solution, moved to the scan
+  (the constant-velocity prediction).  A step that fails (no start with a finite cost, a
+  non-finite estimate, a covariance that is not positive definite) raises ``ValueError`` naming
+  the runs and leaves the filter unchanged.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
@@ -54,140 +55,20 @@ from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
     require,
-    transpose,
 )
-from ppf_tma.core.filters.mle_solver import (
+from ppf_tma.core.filters.mle_cost import (
     GaussianPrior,
     Loss,
     Origin,
     Window,
     evaluate,
     fisher_information,
-    levenberg_marquardt,
-    spd_inverse,
-    spd_solve,
 )
+from ppf_tma.core.filters.mle_history import History, fold_block, move_prior, transition
+from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
 from ppf_tma.core.models import STATE_DIM, check_interval, process_noise_cov, propagate_cv
-
-
-@dataclass(frozen=True)
-class History:
-    """The scans in the window, every run's (immutable: a step builds a new one).
-
-    :param times_s: scan times ``(K,)``.
-    :param inv_sigma: ``1 / sigma`` per scan ``(K,)``.
-    :param sin_z: ``sin`` of the bearings ``(R, K)`` (0 where missed).
-    :param cos_z: ``cos`` of the bearings ``(R, K)`` (1 where missed).
-    :param own_x: ownship east ``(R, K)``.
-    :param own_y: ownship north ``(R, K)``.
-    :param present: 1.0 where the scan has a bearing, 0.0 where it was missed ``(R, K)``.
-    :param origin_time_s: time of the first scan while it is in the window (None after).
-    :param start_time_s: time up to which the folded prior has been aged (the first scan's
-        time, then the window's start).
-    """
-
-    times_s: FloatArray
-    inv_sigma: FloatArray
-    sin_z: FloatArray
-    cos_z: FloatArray
-    own_x: FloatArray
-    own_y: FloatArray
-    present: FloatArray
-    origin_time_s: float | None
-    start_time_s: float
-
-    def append(
-        self,
-        time_s: float,
-        sigma_rad: float,
-        bearing_rad: FloatArray,
-        own: FloatArray,
-        detected: BoolArray,
-    ) -> History:
-        """The history with one more scan.
-
-        :param time_s: its time.
-        :param sigma_rad: its bearing sigma.
-        :param bearing_rad: bearings ``(R,)``.
-        :param own: ownship states ``(R, 4)``.
-        :param detected: ``(R,)``.
-        """
-
-        def add(old: FloatArray, new: FloatArray) -> FloatArray:
-            return np.concatenate([old, new[:, None]], axis=1)
-
-        return replace(
-            self,
-            times_s=np.append(self.times_s, time_s),
-            inv_sigma=np.append(self.inv_sigma, 1.0 / sigma_rad),
-            sin_z=add(self.sin_z, np.where(detected, np.sin(bearing_rad), 0.0)),
-            cos_z=add(self.cos_z, np.where(detected, np.cos(bearing_rad), 1.0)),
-            own_x=add(self.own_x, own[:, 0]),
-            own_y=add(self.own_y, own[:, 2]),
-            present=add(self.present, detected.astype(np.float64)),
-        )
-
-    def drop(self, count: int) -> History:
-        """The history without its ``count`` oldest scans (and the origin with them)."""
-        return replace(
-            self,
-            times_s=self.times_s[count:],
-            inv_sigma=self.inv_sigma[count:],
-            sin_z=self.sin_z[:, count:],
-            cos_z=self.cos_z[:, count:],
-            own_x=self.own_x[:, count:],
-            own_y=self.own_y[:, count:],
-            present=self.present[:, count:],
-            origin_time_s=None,
-            start_time_s=float(self.times_s[count]),
-        )
-
-    @property
-    def scans(self) -> int:
-        """``K``."""
-        return int(self.times_s.shape[0])
-
-
-def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
-    """A Gaussian on the state at ``t`` as one on the state at ``t + dt`` (no process noise):
-    ``m' = F m``, ``L' = F^-T L F^-1``.
-
-    :param prior: the Gaussian.
-    :param dt_s: the interval.
-    """
-    info = np.array(prior.information)
-    info[..., :, 1] -= dt_s * info[..., :, 0]  # L F^-1, F^-1 = I - dt (E_01 + E_23)
-    info[..., :, 3] -= dt_s * info[..., :, 2]
-    info[..., 1, :] -= dt_s * info[..., 0, :]  # F^-T (L F^-1)
-    info[..., 3, :] -= dt_s * info[..., 2, :]
-    return GaussianPrior(propagate_cv(prior.mean, dt_s), 0.5 * (info + transpose(info)))
-
-
-FOLD_BLOCKS = 16
-"""The window is folded in blocks of ``window_scans // FOLD_BLOCKS`` scans (at least one):
-a fold costs about one solve whatever its size, so folding every scan would double the mean
-cost of a step on a long track."""
-
-
-def fold_block(window_scans: int) -> int:
-    """Scans folded at once when the window overflows (``window_scans`` between ``W + 1 -
-    block`` and ``W``).
-
-    :param window_scans: ``W``.
-    """
-    return max(1, window_scans // FOLD_BLOCKS)
-
-
-def transition(dt_s: float) -> FloatArray:
-    """``F(dt)`` of eq. (3) for any ``dt`` (also negative).
-
-    :param dt_s: the interval.
-    """
-    f = np.eye(STATE_DIM)
-    f[0, 1] = f[2, 3] = dt_s
-    return f
 
 
 class MaximumLikelihoodFilter(BearingFilter):
