@@ -32,9 +32,10 @@ LIKELIHOOD_FILTERS = (*PARTICLE_FILTERS, "mle")
 """The filters that take a ``likelihood`` (spelled ``name+likelihood``)."""
 KALMAN_WORK = 200
 """Relative cost of one run of a Kalman filter, in particles (for scheduling only)."""
-MLE_WORK = 2000
+MLE_WORK = 400
 """Relative cost of one run of the batch estimator ``mle``, in particles (measured on the
-paper scenario: about 0.3-0.8 ms per run-step, as a PF of 2000-5000 particles costs)."""
+paper scenario: 0.08-0.12 ms of CPU per run-step in a chunk of 50 runs, what a PF of about
+400 particles costs)."""
 MLE_MEMORY = 250
 """Working memory of one run of ``mle`` in particles (``BYTES_PER_PARTICLE_RUN`` each): its
 history and the temporaries of three starts over 49 scans, about 40 kB."""
