@@ -50,7 +50,7 @@ def _noisy_bearings(runs: int, seed: int = 0) -> np.ndarray:
 
 
 def test_every_filter_is_registered_and_follows_the_contract() -> None:
-    assert set(FILTERS) == {"ppf", "pf", *KALMAN}
+    assert set(FILTERS) == {"ppf", "pf", *KALMAN, "mle"}  # mle: test_core_mle
     for name, cls in FILTERS.items():
         assert issubclass(cls, BearingFilter), name
         assert cls.name == name
