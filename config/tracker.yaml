@@ -97,6 +97,23 @@ tracker:
     seed: 0
     # Frame of the published estimates (ENU, REP 103).
     world_frame: map
+    # Use odometry whatever its header.frame_id; by default odometry not in world_frame is dropped
+    # (frame_mismatch) with a throttled warning.
+    accept_any_odom_frame: false
+    # Velocity arrow on track/markers: the motion over this many seconds (0: no arrow).
+    # Range [0, 1e+06].
+    marker_velocity_horizon_s: 600.0
+    # Length of the last bearing's line from the ownship on track/markers, m (0: to the estimate's
+    # range).
+    # Range [0, 1e+08].
+    marker_bearing_length_m: 0.0
+    # Recent estimates in each contact's trail on track/markers (0: no trail).
+    # Range [0, 10000].
+    marker_trail_length: 100
+    # Size of the position sphere on track/markers, m; lines are a fifth of it wide, labels 1.5
+    # times it high.
+    # Range [0.001, 1e+06].
+    marker_scale_m: 200.0
     # Most particles on track/particles (0: do not publish particles).
     # Range [0, 1000000].
     max_published_particles: 500

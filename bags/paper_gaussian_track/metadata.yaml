@@ -12,17 +12,20 @@ rosbag2_bagfile_information:
       likelihood_nu=3.0, ukf_alpha=1.0, ukf_beta=2.0, ukf_kappa=0.0, 
       rpekf_components=10, rpekf_range_min_m=0.0, rpekf_range_max_m=0.0, 
       max_odom_age=2.0, odom_wait_s=0.5, max_held_bearings=1000, 
-      odom_buffer_s=120.0, contact_timeout=300.0, max_contacts=64, seed=0)
+      odom_buffer_s=120.0, contact_timeout=300.0, max_contacts=64, 
+      confirm_scans=3, max_contact_id_bytes=256, 
+      max_odom_position_m=100000000.0, max_odom_speed_mps=100.0, 
+      reset_on_time_jump=True, time_jump_threshold_s=1.0, seed=0)
   duration:
     nanoseconds: 1920000000000
   files:
   - duration:
       nanoseconds: 1920000000000
-    message_count: 98
+    message_count: 147
     path: paper_gaussian_track.mcap
     starting_time:
       nanoseconds_since_epoch: 1000000000000000000
-  message_count: 98
+  message_count: 147
   relative_file_paths:
   - paper_gaussian_track.mcap
   ros_distro: rosbags
@@ -76,4 +79,27 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
+  - message_count: 49
+    topic_metadata:
+      name: /track/markers
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 50
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: visualization_msgs/msg/MarkerArray
+      type_description_hash: 
+        RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
   version: 9

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import array
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -50,22 +51,58 @@ def build_message(
     :raises ValueError: for an unknown field or an array of the wrong length.
     """
     store = store or typestore()
-    fields = dict(fields or {})
-    cls = store.types[typename]
-    kwargs: dict[str, Any] = {}
-    known = set()
-    for name, desc in store.fielddefs[typename][1]:
-        known.add(name)
-        kwargs[normalize_fieldname(name)] = _value(
-            f"{typename}.{name}", desc, fields.get(name), store
-        )
-    unknown = sorted(set(fields) - known)
+    fields = fields or {}
+    layout = _layout(typename, store)
+    unknown = fields.keys() - layout.names
     if unknown:
-        raise ValueError(f"{typename} has no field(s) {', '.join(unknown)}")
-    return cls(**kwargs)
+        raise ValueError(f"{typename} has no field(s) {', '.join(sorted(unknown))}")
+    if layout.floats:
+        return layout.cls(
+            **{attr: float(fields.get(name, 0.0)) for name, attr, _ in layout.fields}
+        )
+    kwargs = {
+        attr: _value(typename, name, desc, fields.get(name), store)
+        for name, attr, desc in layout.fields
+    }
+    return layout.cls(**kwargs)
 
 
-def _value(where: str, desc: FieldDesc, value: Any, store: Typestore) -> Any:
+@dataclass(frozen=True)
+class _Layout:
+    """A message type's fields as :func:`build_message` walks them.
+
+    :param cls: the typestore's class.
+    :param fields: ``(field, attribute, description)`` in order.
+    :param names: the field names.
+    :param floats: whether every field is a float (``Point``, ``Vector3``, ``ColorRGBA`` ...:
+        built without the generic walk; a ``MarkerArray`` holds hundreds of points).
+    """
+
+    cls: type
+    fields: tuple[tuple[str, str, FieldDesc], ...]
+    names: frozenset[str]
+    floats: bool
+
+
+_LAYOUTS: dict[tuple[int, str], _Layout] = {}
+"""Per (store, type name); a registered type's fields never change."""
+
+
+def _layout(typename: str, store: Typestore) -> _Layout:
+    key = (id(store), typename)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        defs = store.fielddefs[typename][1]
+        fields = tuple((name, normalize_fieldname(name), desc) for name, desc in defs)
+        floats = bool(fields) and all(
+            d[0] == Nodetype.BASE and d[1][0] in ("float32", "float64") for _, _, d in fields
+        )
+        layout = _Layout(store.types[typename], fields, frozenset(n for n, _ in defs), floats)
+        _LAYOUTS[key] = layout
+    return layout
+
+
+def _value(typename: str, name: str, desc: FieldDesc, value: Any, store: Typestore) -> Any:
     if desc[0] == Nodetype.BASE:
         return _base(desc[1][0], value)
     if desc[0] == Nodetype.NAME:
@@ -80,12 +117,12 @@ def _value(where: str, desc: FieldDesc, value: Any, store: Typestore) -> Any:
             np.zeros(length, dtype) if items is None else np.asarray(items, dtype=dtype)
         )
         if arr.ndim != 1 or (desc[0] == Nodetype.ARRAY and arr.shape[0] != length):
-            raise ValueError(f"{where}: expected {length} values, got shape {arr.shape}")
+            raise ValueError(f"{typename}.{name}: expected {length} values, got shape {arr.shape}")
         return arr.copy()
     count = length if items is None else len(items)
     seq: Sequence[Any] = [None] * count if items is None else items
     if desc[0] == Nodetype.ARRAY and count != length:
-        raise ValueError(f"{where}: expected {length} values, got {count}")
+        raise ValueError(f"{typename}.{name}: expected {length} values, got {count}")
     if sub[0] == Nodetype.BASE:
         return [_base(sub[1][0], v) for v in seq]
     return [_nested(sub[1], v, store) for v in seq]

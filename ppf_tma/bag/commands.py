@@ -212,7 +212,12 @@ def _register_track(sub: Any) -> None:
         default=None,
         help="tracker params file (ROS 2 YAML, e.g. config/tracker.yaml)",
     )
-    p.add_argument("--out", type=Path, default=None, help="output bag with track/estimate")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output bag with track/estimate, track/odom and track/markers",
+    )
     p.add_argument(
         "--storage", default=None, help=f"output storage, {STORAGE_CHOICES} (default: the input's)"
     )

@@ -7,8 +7,9 @@ play the node's wall clock: a bearing that comes before the odometry of its stam
 until that odometry, or until ``odom_wait_s`` of bag time have passed (the node's flush timer;
 the two differ only when odometry is late by between ``odom_wait_s / rate`` and
 ``odom_wait_s`` while the bag is played at ``rate``).  The estimates are
-written as ``/track/estimate`` and ``/track/odom`` (the node's topics and conversions) into an
-output bag and/or CSV and JSON; with ``/target/truth`` in the bag, each estimate gets its
+written as ``/track/estimate``, ``/track/odom`` and ``/track/markers`` (the node's topics and
+conversions; the markers' ``DELETE`` when a contact goes away, at the bag time it went) into
+an output bag and/or CSV and JSON; with ``/target/truth`` in the bag, each estimate gets its
 position error and ``--plot`` draws truth vs estimate.
 """
 
@@ -30,18 +31,21 @@ from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.feed import TrackerFeed
+from ppf_tma.interface.markers import TacticalPicture, output_ellipses
 from ppf_tma.interface.params import TrackerNodeOptions, load_params_file, tracker_settings
 from ppf_tma.interface.track_summary import State, TrackRow, row_from_output, truth_at
 
 Log = Callable[[str], None]
 ESTIMATE_TOPIC = topics.absolute(topics.ESTIMATE_TOPIC)
 TRACK_ODOM_TOPIC = topics.absolute(topics.TRACK_ODOM_TOPIC)
+MARKERS_TOPIC = topics.absolute(topics.MARKERS_TOPIC)
 #: Topics ``track`` knows and does not need (no warning when it skips them).
 KNOWN_UNUSED = (
     topics.CLOCK_TOPIC,
     *topics.ROS_INFRASTRUCTURE_TOPICS,
     ESTIMATE_TOPIC,
     TRACK_ODOM_TOPIC,
+    MARKERS_TOPIC,
     topics.absolute(topics.PARTICLES_TOPIC),
     topics.absolute(topics.PARTICLE_POSES_TOPIC),
     topics.DIAGNOSTICS_TOPIC,
@@ -85,6 +89,21 @@ class Scan:
         return self.row.error_m
 
 
+@dataclass(frozen=True)
+class Gone:
+    """Contacts the tracker dropped (timeout, eviction, reset) during a run.
+
+    :param index: how many estimates came before (the event sits between scans ``index - 1``
+        and ``index``).
+    :param time_s: the bag time of the message that dropped them, s.
+    :param contact_ids: the contacts.
+    """
+
+    index: int
+    time_s: float
+    contact_ids: tuple[str, ...]
+
+
 @dataclass
 class OfflineRun:
     """Everything ``track`` computed.
@@ -98,6 +117,7 @@ class OfflineRun:
     :param elapsed_s: wall time of the run (reading, converting, filtering).
     :param ownship: ``(time_s, x, y)`` of every odometry sample (for the plot).
     :param truth: contact -> ``(time_s, state)`` samples.
+    :param gone: the contacts dropped, in order.
     """
 
     scans: list[Scan]
@@ -109,6 +129,7 @@ class OfflineRun:
     elapsed_s: float = 0.0
     ownship: list[tuple[float, float, float]] = field(default_factory=list)
     truth: dict[str, list[tuple[float, State]]] = field(default_factory=dict)
+    gone: list[Gone] = field(default_factory=list)
 
     @property
     def scans_per_s(self) -> float:
@@ -191,7 +212,18 @@ class _Feeder:
         self.outputs: list[TrackOutput] = []
         self.log = log
         self.truth_topic = truth_topic
-        self.feed = TrackerFeed(Tracker(config), self.outputs.append, self._drop)
+        self.now_s = 0.0
+        self.feed = TrackerFeed(
+            Tracker(config),
+            self.outputs.append,
+            self._drop,
+            gone=self._gone,
+            odom_frame=options.odom_frame,
+        )
+
+    def _gone(self, dropped: list[tuple[str, str]]) -> None:
+        ids = tuple(cid for cid, _ in dropped)
+        self.result.gone.append(Gone(len(self.outputs), self.now_s, ids))
 
     def _drop(self, kind: str, key: str, text: str) -> None:
         self.result.rejections[kind] += 1
@@ -258,6 +290,7 @@ def run_tracker(
         start = time.perf_counter()
         for topic, stamp, msg in bag.messages(used):
             now_s = stamp * 1e-9  # the bag time plays the node's wall clock
+            feeder.now_s = now_s
             feeder.flush(now_s)
             handlers[topic](msg, now_s)
         feeder.flush(None)
@@ -269,13 +302,15 @@ def run_tracker(
     return result
 
 
-def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -> None:
-    """Write the estimates as ``/track/estimate`` and ``/track/odom`` (the node's messages).
+def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -> int:
+    """Write the estimates as ``/track/estimate``, ``/track/odom`` and ``/track/markers`` (the
+    node's messages; the markers' ``DELETE`` of the contacts that went away).
 
     :param result: the run.
     :param out: bag directory to create.
     :param storage: ``mcap`` or ``sqlite3``.
     :param source: the input bag (named in ``custom_data``).
+    :returns: the messages written.
     """
     frame = result.options.world_frame
     custom = {
@@ -285,14 +320,40 @@ def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -
     }
     qos = [qos_profile(depth=result.options.publish_queue_depth)]
     estimate_type, odometry_type = topics.TRACK_ESTIMATE_TYPE, topics.ODOMETRY_TYPE
+    picture = TacticalPicture(frame, result.options.marker_style())
+    ellipses = output_ellipses([scan.output for scan in result.scans])
+    gone = list(reversed(result.gone))
+    written = 0
     with BagWriter(out, storage, custom, discard_on_error=True) as writer:
         writer.add_topic(ESTIMATE_TOPIC, estimate_type, qos)
         writer.add_topic(TRACK_ODOM_TOPIC, odometry_type, qos)
-        for scan in result.scans:
+        writer.add_topic(MARKERS_TOPIC, topics.MARKER_ARRAY_TYPE, qos)
+
+        def markers(time_s: float, fields: dict[str, Any]) -> int:
+            if not fields["markers"]:
+                return 0
+            message = build_message(topics.MARKER_ARRAY_TYPE, fields)
+            writer.write_message(MARKERS_TOPIC, _ns(time_s), message)
+            return 1
+
+        for k, scan in enumerate(result.scans):
+            while gone and gone[-1].index <= k:
+                event = gone.pop()
+                written += markers(event.time_s, picture.deleted(event.contact_ids, event.time_s))
             o = scan.output
-            stamp = conv.stamp_fields(o.time_s)
-            ns = stamp["sec"] * 1_000_000_000 + stamp["nanosec"]
+            ns = _ns(o.time_s)
             fields = messages.track_estimate_fields(o, frame)
             writer.write_message(ESTIMATE_TOPIC, ns, build_message(estimate_type, fields))
             fields = messages.track_odometry_fields(o, frame)
             writer.write_message(TRACK_ODOM_TOPIC, ns, build_message(odometry_type, fields))
+            picture.record(o)
+            written += 2 + markers(o.time_s, picture.markers(o, ellipses[k]))
+        for event in reversed(gone):
+            written += markers(event.time_s, picture.deleted(event.contact_ids, event.time_s))
+    return written
+
+
+def _ns(time_s: float) -> int:
+    """Nanoseconds of a stamp (as its header has it)."""
+    stamp = conv.stamp_fields(time_s)
+    return int(stamp["sec"]) * 1_000_000_000 + int(stamp["nanosec"])

@@ -35,8 +35,8 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
         print(report.table(result))
     print(report.summary(result))
     if args.out is not None:
-        write_track_bag(result, args.out, out_storage, args.bag)
-        print(f"wrote {2 * len(result.scans)} messages to {args.out} ({out_storage})")
+        written = write_track_bag(result, args.out, out_storage, args.bag)
+        print(f"wrote {written} messages to {args.out} ({out_storage})")
     if args.csv is not None:
         report.write_csv(result, args.csv)
     if args.json is not None:

@@ -27,6 +27,8 @@ Fields = dict[str, Any]
 Vector = Sequence[float] | FloatArray
 
 NS_PER_S = 1_000_000_000
+FRAME_PREVIEW_CHARS = 64
+"""Characters of a wrong frame id quoted in a warning (never a whole hostile string)."""
 
 
 # -- angles and quaternions ------------------------------------------------------------------
@@ -94,6 +96,16 @@ def rotate_by_quaternion(q: Any, vector: Vector) -> FloatArray:
         ]
     )
     return np.asarray(rot @ np.asarray(vector, dtype=np.float64), dtype=np.float64)
+
+
+def enu_directions_from_bearings(bearing_rad: npt.ArrayLike) -> FloatArray:
+    """ENU unit vectors ``(..., 2)`` (east, north) of nautical bearings (clockwise from north):
+    ``(sin b, cos b)``.
+
+    :param bearing_rad: bearings, radians.
+    """
+    b = np.asarray(bearing_rad, dtype=np.float64)
+    return np.stack((np.sin(b), np.cos(b)), axis=-1)
 
 
 def yaws_from_velocities(vx: npt.ArrayLike, vy: npt.ArrayLike) -> FloatArray:
@@ -170,6 +182,27 @@ def odometry_sample(msg: Any) -> OdometrySample:
             float(world_velocity[1]),
         ),
         heading_rad=heading_from_yaw(yaw_from_quaternion(pose.orientation)),
+    )
+
+
+def odometry_frame_problem(msg: Any, world_frame: str | None) -> str | None:
+    """Why an odometry message is not in the tracker's world frame, or None.
+
+    The tracker has no tf2: the odometry's pose must already be in ``world_frame`` (REP 105:
+    ``header.frame_id`` is the frame of the pose, e.g. ``map`` or ``odom``).
+
+    :param msg: a ``nav_msgs/Odometry``.
+    :param world_frame: the frame it must have (None: any frame is accepted).
+    """
+    if world_frame is None:
+        return None
+    frame = str(msg.header.frame_id)
+    if frame == world_frame:
+        return None
+    shown = repr(frame[:FRAME_PREVIEW_CHARS]) + ("..." if len(frame) > FRAME_PREVIEW_CHARS else "")
+    return (
+        f"odometry header.frame_id is {shown}, not the tracker's world_frame "
+        f"{world_frame!r} (set world_frame to it, or accept_any_odom_frame to use it as is)"
     )
 
 

@@ -10,6 +10,11 @@ Two ways in: :meth:`TrackerFeed.bearing` processes a bearing at once (``bag trac
 :class:`~ppf_tma.interface.intake.BearingIntake`, and :meth:`TrackerFeed.work` processes the
 queues fairly (the node: a storm on one contact must not starve the others).
 
+Frames: with :attr:`TrackerFeed.odom_frame` set (the node's and ``bag track``'s
+``world_frame``, unless ``accept_any_odom_frame``), odometry in another ``header.frame_id`` is
+dropped and counted as ``frame_mismatch`` (:func:`~ppf_tma.interface.conversions.
+odometry_frame_problem`).
+
 Time jumps: an odometry stamp that goes back by more than ``time_jump_threshold_s`` resets
 the tracker, and so does the first input stamped at or before the time a jump of the
 caller's clock went back to (:meth:`TrackerFeed.clock_jumped`, from the node's ROS-clock jump
@@ -39,12 +44,17 @@ from ppf_tma.interface.shards import EVERY_CONTACT, Shard
 
 _SELF_DESCRIBED = ("rate_limited", "queue_full", "new_contact_queue_full")
 """Intake drops whose reason already says what was dropped."""
+_ODOMETRY_KINDS = ("odometry", "frame_mismatch")
+"""Rejection kinds of odometry messages (the others are bearings')."""
 
 Publish = Callable[[TrackOutput], None]
 Drop = Callable[[str, str, str], None]
 """``drop(kind, throttle_key, text)`` for a dropped message."""
 Notice = Callable[[str, str], None]
 """``notice(kind, text)`` for an event the operator should see (a time jump, an eviction)."""
+Gone = Callable[[list[tuple[str, str]]], None]
+"""``gone([(contact_id, why), ...])`` for the contacts the tracker dropped (``expired``,
+``evicted``, ``reset``)."""
 
 
 def _ignore(kind: str, text: str) -> None:
@@ -63,6 +73,8 @@ class TrackerFeed:
     :param clock: monotonic clock of the statistics, s.
     :param shard: the contacts this feed tracks (:mod:`ppf_tma.interface.shards`); the
         others' bearings are counted as ``other_shard`` and ignored.
+    :param gone: called with the contacts dropped (timeout, eviction, reset), once per batch.
+    :param odom_frame: the ``header.frame_id`` odometry must have (None: any).
     """
 
     def __init__(
@@ -76,6 +88,8 @@ class TrackerFeed:
         intake: BearingIntake | None = None,
         clock: Callable[[], float] = time.monotonic,
         shard: Shard = EVERY_CONTACT,
+        gone: Gone | None = None,
+        odom_frame: str | None = None,
     ) -> None:
         self.tracker = tracker
         self.publish = publish
@@ -86,6 +100,8 @@ class TrackerFeed:
         self.clock = clock
         self.stats = FeedStats()
         self.shard = shard
+        self.gone = gone
+        self.odom_frame = odom_frame
         self._pending_jump: tuple[float, str] | None = None
 
     # -- odometry -------------------------------------------------------------------------
@@ -97,6 +113,8 @@ class TrackerFeed:
         :returns: the sample when it was accepted, else None.
         """
         self.stats.received["odometry"] += 1
+        if self._wrong_frame(msg):
+            return None
         try:
             sample = conv.odometry_sample(msg)
         except ValueError as exc:
@@ -114,6 +132,14 @@ class TrackerFeed:
         self.tracker.expire(sample.time_s)
         self._forget_dropped()
         return sample if accepted else None
+
+    def _wrong_frame(self, msg: Any) -> bool:
+        """Whether odometry is dropped for its frame (counted as ``frame_mismatch``)."""
+        problem = conv.odometry_frame_problem(msg, self.odom_frame)
+        if problem is None:
+            return False
+        self._reject(Rejection("frame_mismatch", problem, code="frame"))
+        return True
 
     # -- bearings -------------------------------------------------------------------------
 
@@ -248,13 +274,15 @@ class TrackerFeed:
         """Forget every contact, held bearing and the odometry; return the contacts dropped."""
         self.stats.contacts.clear()
         self._pending_jump = None
-        return self.tracker.reset()
+        count = self.tracker.reset()
+        self._forget_dropped()
+        return count
 
     # -- results --------------------------------------------------------------------------
 
     def _reject(self, rejection: Rejection) -> None:
         self.stats.drop(rejection.kind, rejection.contact_id)
-        what = "odometry" if rejection.kind == "odometry" else "bearing"
+        what = "odometry" if rejection.kind in _ODOMETRY_KINDS else "bearing"
         text = (
             rejection.reason
             if rejection.kind in _SELF_DESCRIBED
@@ -280,14 +308,19 @@ class TrackerFeed:
 
     def _forget_dropped(self) -> None:
         """Forget the statistics of the contacts the tracker dropped, and report them."""
-        for contact_id, why in self.tracker.dropped:
+        dropped = self.tracker.dropped
+        if not dropped:
+            return
+        for contact_id, why in dropped:
             self.stats.forget(contact_id)
             if why == "expired":
                 if self.expired is not None:
                     self.expired(contact_id)
-            else:
+            elif why == "evicted":
                 self.notice(
                     "evicted",
                     f"contact {contact_id!r} evicted: unconfirmed, and a new contact needed room",
                 )
-        self.tracker.dropped.clear()
+        if self.gone is not None:
+            self.gone(list(dropped))
+        dropped.clear()

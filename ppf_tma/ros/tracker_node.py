@@ -4,7 +4,8 @@ Subscribes ``ownship/odom`` (``nav_msgs/Odometry``) and ``bearing``
 (``ppf_tma_msgs/Bearing``) with the sensor-data QoS; publishes ``track/estimate``
 (``ppf_tma_msgs/TrackEstimate``), ``track/odom`` (``nav_msgs/Odometry``), ``track/particles``
 (``sensor_msgs/PointCloud2``: x, y, z = 0, weight), ``track/particle_poses``
-(``geometry_msgs/PoseArray``, only with ``publish_particle_poses``), reliable, and
+(``geometry_msgs/PoseArray``, only with ``publish_particle_poses``), ``track/markers``
+(``visualization_msgs/MarkerArray``: :mod:`ppf_tma.interface.markers`), reliable, and
 ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every ``diagnostics_period_s``; serves
 ``~/reset`` (``std_srvs/Trigger``).
 
@@ -12,8 +13,10 @@ Callbacks stay cheap and the work is fair (:mod:`ppf_tma.interface.feed`,
 :mod:`ppf_tma.interface.intake`): a bearing is queued per contact and the queues are served
 round-robin for at most ``work_slice_s``; before each bearing the node takes every message
 waiting in DDS into its own bounded queues, so under overload the drops happen there, counted
-by reason, not silently in the DDS queue.  Odometry is buffered at once.  The timers (the
-odometry hold, the work, the diagnostics) run on the steady clock, so they keep running with
+by reason, not silently in the DDS queue.  Odometry is buffered at once (when in
+``world_frame``, or with ``accept_any_odom_frame``; else dropped as ``frame_mismatch``).  The
+timers (the odometry hold, the work, the diagnostics) run on the steady clock, so they keep
+running with
 ``use_sim_time`` and a paused or absent ``/clock``; a jump back of the node's clock (a looping
 replay with ``--clock``) resets the tracker (``reset_on_time_jump``).
 
@@ -38,12 +41,14 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.diagnostics import DiagnosticsReport
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake
+from ppf_tma.interface.markers import TacticalPicture
 from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions, tracker_settings
 from ppf_tma.interface.throttle import KindThrottle
 from ppf_tma.ros.msgfill import Refill, build
@@ -96,7 +101,10 @@ class TrackerNode(Node):
             notice=self._notice,
             intake=self.intake,
             shard=self.options.contact_shard,
+            gone=self._gone,
+            odom_frame=opts.odom_frame,
         )
+        self.picture = TacticalPicture(opts.world_frame, opts.marker_style())
         self._throttle = KindThrottle(2.0)
         self.diagnostics = DiagnosticsReport(self.get_name(), opts.diagnostic_limits())
         watch(self, TRACKER_SCHEMA, tracker_settings, self._reconfigure)
@@ -135,6 +143,7 @@ class TrackerNode(Node):
         self.odom_pub = self.create_publisher(Odometry, topics.TRACK_ODOM_TOPIC, qos)
         self.particles_pub = self.create_publisher(PointCloud2, topics.PARTICLES_TOPIC, qos)
         self.poses_pub = self.create_publisher(PoseArray, topics.PARTICLE_POSES_TOPIC, qos)
+        self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC, qos)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS_TOPIC, QoSProfile(depth=10)
         )
@@ -166,6 +175,8 @@ class TrackerNode(Node):
             opts.contact_queue_depth, opts.new_contact_queue_depth, opts.max_bearing_rate_hz
         )
         self.diagnostics.limits = opts.diagnostic_limits()
+        self.feed.odom_frame = opts.odom_frame
+        self.picture.restyle(opts.world_frame, opts.marker_style())
         if self.config.time_jump_threshold_s != old.time_jump_threshold_s:
             self._watch_clock_jumps()
         self.get_logger().info("parameters changed (filter settings apply to new contacts)")
@@ -237,12 +248,15 @@ class TrackerNode(Node):
         self._notice("expired", f"contact {contact_id!r} dropped after contact_timeout")
 
     def _publish(self, output: TrackOutput) -> None:
-        """Publish the estimate, and its odometry and particles to whoever subscribes (they
-        cost more to build than the filter step: nobody listening, nothing built)."""
+        """Publish the estimate, and its odometry, markers and particles to whoever subscribes
+        (they cost more to build than the filter step: nobody listening, nothing built)."""
         frame = self.options.world_frame
         self.estimate_pub.publish(
             self._estimate_msg(messages.track_estimate_fields(output, frame))
         )
+        self.picture.record(output)
+        if self.markers_pub.get_subscription_count():
+            self.markers_pub.publish(build(MarkerArray, self.picture.markers(output)))
         if self.odom_pub.get_subscription_count():
             self.odom_pub.publish(self._odom_msg(messages.track_odometry_fields(output, frame)))
         if output.particles.shape[0] == 0:
@@ -251,6 +265,14 @@ class TrackerNode(Node):
             self.particles_pub.publish(self._cloud_msg(messages.pointcloud_fields(output, frame)))
         if self.options.publish_particle_poses and self.poses_pub.get_subscription_count():
             self.poses_pub.publish(build(PoseArray, messages.particles_fields(output, frame)))
+
+    def _gone(self, dropped: list[tuple[str, str]]) -> None:
+        """Delete the markers of the contacts the tracker dropped (timeout, eviction, reset)."""
+        fields = self.picture.deleted(
+            [cid for cid, _ in dropped], self.get_clock().now().nanoseconds * 1e-9
+        )
+        if self.markers_pub.get_subscription_count():
+            self.markers_pub.publish(build(MarkerArray, fields))
 
     def on_diagnostics_timer(self) -> None:
         """Publish ``/diagnostics``: the node's and each contact's status."""

@@ -102,6 +102,8 @@ class TrackOutput:
     :param valid: whether the estimate is finite.
     :param status: ``initialised`` (first bearing: the prior), ``tracking`` or the problem.
     :param ownship: the ownship state used, ``(4,)``.
+    :param measured_bearing_rad: the bearing this estimate used, true (a ``RELATIVE`` one
+        turned by the ownship heading), nautical, in ``[0, 2 pi)`` (NaN when unknown).
     """
 
     time_s: float
@@ -120,6 +122,7 @@ class TrackOutput:
     status: str
     ownship: FloatArray = field(default_factory=lambda: np.zeros(4))
     particle_weights: FloatArray = field(default_factory=lambda: np.zeros(0))
+    measured_bearing_rad: float = math.nan
 
 
 TrackResult = TrackOutput | Rejection

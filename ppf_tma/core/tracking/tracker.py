@@ -95,7 +95,8 @@ class Tracker:
         self._oldest_s = math.inf  # a lower bound of the contacts' last bearing times
         self.dropped: list[tuple[str, str]] = []
         """``(contact_id, why)`` of every contact dropped since the caller last drained it:
-        ``expired`` (``contact_timeout``) or ``evicted`` (an unconfirmed contact replaced)."""
+        ``expired`` (``contact_timeout``), ``evicted`` (an unconfirmed contact replaced) or
+        ``reset`` (:meth:`reset`)."""
 
     @property
     def contacts(self) -> tuple[str, ...]:
@@ -149,11 +150,12 @@ class Tracker:
         self.odometry.keep_s = config.odom_buffer_s
 
     def reset(self) -> int:
-        """Forget every contact, held bearing and the odometry; return the contacts dropped."""
+        """Forget every contact, held bearing and the odometry; return the contacts dropped
+        (each is added to :attr:`dropped` as ``reset``)."""
         count = len(self._contacts)
+        self.dropped.extend((cid, "reset") for cid in self._contacts)
         self._contacts.clear()
         self._held.clear()
-        self.dropped.clear()
         self.odometry.clear()
         self._newest_s = -math.inf
         self._oldest_s = math.inf
@@ -288,7 +290,7 @@ class Tracker:
         self._contacts[cid] = contact
         self.expire(t)
         assert est.covariance is not None
-        return self._output(cid, contact, est.state[0], est.covariance[0], ownship, t)
+        return self._output(cid, contact, est.state[0], est.covariance[0], ownship, t, z)
 
     def _make_room(self, time_s: float) -> bool:
         """Whether a new contact fits: expire, then evict the stalest unconfirmed contact."""
@@ -325,6 +327,7 @@ class Tracker:
         covariance: FloatArray,
         ownship: FloatArray,
         time_s: float,
+        measured_rad: float,
     ) -> TrackOutput:
         flt = contact.flt
         state = relative + ownship
@@ -351,6 +354,7 @@ class Tracker:
             valid=valid,
             status=status,
             ownship=ownship,
+            measured_bearing_rad=_nautical(measured_rad),
         )
 
     def _published_particles(

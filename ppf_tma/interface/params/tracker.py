@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from ppf_tma.core.settings import check_settings, setting
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.interface.diagnostics import DiagnosticLimits
+from ppf_tma.interface.markers import MarkerStyle
 from ppf_tma.interface.params.schema import NodeSchema
 from ppf_tma.interface.shards import Shard
 
@@ -17,6 +18,37 @@ class TrackerNodeOptions:
 
     world_frame: str = setting(
         "map", "Frame of the published estimates (ENU, REP 103).", non_empty=True
+    )
+    accept_any_odom_frame: bool = setting(
+        False,
+        "Use odometry whatever its header.frame_id; by default odometry not in world_frame is "
+        "dropped (frame_mismatch) with a throttled warning.",
+    )
+    marker_velocity_horizon_s: float = setting(
+        600.0,
+        "Velocity arrow on track/markers: the motion over this many seconds (0: no arrow).",
+        low=0.0,
+        high=1e6,
+    )
+    marker_bearing_length_m: float = setting(
+        0.0,
+        "Length of the last bearing's line from the ownship on track/markers, m (0: to the "
+        "estimate's range).",
+        low=0.0,
+        high=1e8,
+    )
+    marker_trail_length: int = setting(
+        100,
+        "Recent estimates in each contact's trail on track/markers (0: no trail).",
+        low=0,
+        high=10_000,
+    )
+    marker_scale_m: float = setting(
+        200.0,
+        "Size of the position sphere on track/markers, m; lines are a fifth of it wide, "
+        "labels 1.5 times it high.",
+        low=1e-3,
+        high=1e6,
     )
     max_published_particles: int = setting(
         500,
@@ -133,6 +165,21 @@ class TrackerNodeOptions:
     def contact_shard(self) -> Shard:
         """The parsed :attr:`shard`."""
         return Shard.parse(self.shard)
+
+    @property
+    def odom_frame(self) -> str | None:
+        """The ``header.frame_id`` odometry must have: :attr:`world_frame`, or None (any)
+        with :attr:`accept_any_odom_frame`."""
+        return None if self.accept_any_odom_frame else self.world_frame
+
+    def marker_style(self) -> MarkerStyle:
+        """What ``track/markers`` shows."""
+        return MarkerStyle(
+            velocity_horizon_s=self.marker_velocity_horizon_s,
+            bearing_length_m=self.marker_bearing_length_m,
+            trail_length=self.marker_trail_length,
+            scale_m=self.marker_scale_m,
+        )
 
     def diagnostic_limits(self) -> DiagnosticLimits:
         """The thresholds of ``/diagnostics``."""
