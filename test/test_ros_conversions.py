@@ -167,6 +167,38 @@ def test_fill_rclpy_messages() -> None:
         build(Odometry, {"nope": 1})
 
 
+@pytest.mark.skipif(importlib.util.find_spec("visualization_msgs") is None, reason="no ROS")
+def test_fill_rclpy_marker_array_equals_the_rosbags_one() -> None:
+    """The node's MarkerArray (rclpy, msgfill's fast path for flat elements) and bag track's
+    (rosbags) hold the same values."""
+    from visualization_msgs.msg import MarkerArray
+
+    from ppf_tma.bag.build import build_message, message_to_dict
+    from ppf_tma.interface import topics
+    from ppf_tma.interface.markers import TacticalPicture
+    from ppf_tma.ros.msgfill import build
+
+    out = _output()
+    picture = TacticalPicture("map")
+    for _ in range(3):
+        picture.record(out)
+    fields = picture.markers(out)
+    live = message_to_dict(build(MarkerArray, fields))
+    offline = message_to_dict(build_message(topics.MARKER_ARRAY_TYPE, fields))
+    assert live == offline
+    assert [m["ns"] for m in live["markers"]] == [
+        "position",
+        "ellipse",
+        "velocity",
+        "bearing",
+        "trail",
+        "label",
+    ]
+    assert len(live["markers"][1]["points"]) == 49
+    with pytest.raises(AttributeError, match="no field 'w'"):
+        build(MarkerArray, {"markers": [{"points": [{"x": 1.0, "w": 2.0}]}]})
+
+
 def test_throttle_counts_suppressed_messages() -> None:
     now = [0.0]
     throttle = KindThrottle(2.0, clock=lambda: now[0])

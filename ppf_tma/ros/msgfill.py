@@ -38,6 +38,23 @@ def _element_class(msg_type: type, field: str) -> type:
     return cls
 
 
+_SCALARS = (float, int, bool, str)
+"""Field values assigned as they are (checked first: most values are scalars)."""
+
+
+@functools.cache
+def _field_names(msg_type: type) -> frozenset[str]:
+    return frozenset(msg_type.get_fields_and_field_types())  # type: ignore[attr-defined]
+
+
+def _element(cls: type, item: Mapping[str, Any]) -> Any:
+    """One element of a sequence field: a flat dict of known scalar fields (a ``Point``, a
+    ``ColorRGBA``) goes to the constructor at once, anything else through :func:`fill`."""
+    if item.keys() <= _field_names(cls) and all(type(v) in _SCALARS for v in item.values()):
+        return cls(**item)
+    return fill(cls(), item)
+
+
 def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | None = None) -> M:
     """Set the fields of *msg* from *fields* (nested dicts and lists of dicts); return it.
 
@@ -50,7 +67,9 @@ def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | 
     for name, value in fields.items():
         if not hasattr(msg, name):
             raise AttributeError(f"{type(msg).__name__} has no field {name!r}")
-        if isinstance(value, Mapping):
+        if type(value) in _SCALARS:
+            setattr(msg, name, value)
+        elif isinstance(value, Mapping):
             fill(getattr(msg, name), value, _same)
         elif isinstance(value, list) and value and isinstance(value[0], Mapping):
             key = (id(msg), name)
@@ -58,7 +77,7 @@ def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | 
                 continue
             msg_type: type = type(msg)
             cls = _element_class(msg_type, name)
-            setattr(msg, name, [fill(cls(), item) for item in value])
+            setattr(msg, name, [_element(cls, item) for item in value])
             if _same is not None:
                 _same[key] = value
         else:
