@@ -374,3 +374,18 @@ def test_the_feed_reports_contacts_that_expire_are_evicted_or_reset() -> None:
     assert feed.reset() == 1
     assert rec.gone[2:] == [[("c", "reset")]]
     assert feed.tracker.dropped == []
+
+
+def test_a_time_jump_reports_its_contacts_as_reset() -> None:
+    rec = _Recorder()
+    feed = rec.feed(TrackerConfig(filter="ekf"), "map")
+    for t in range(3):
+        feed.odometry(_odom(t))
+    feed.bearing(_bearing("a", 1.5), 0.0)
+    feed.bearing(_bearing("b", 1.6), 0.0)
+    feed.odometry(_odom(-100.0))  # the stamps jump back: reset
+    assert feed.stats.time_jumps == 1
+    assert rec.gone == [[("a", "reset"), ("b", "reset")]]
+    picture = TacticalPicture("map")
+    fields = picture.deleted([cid for cid, _ in rec.gone[0]], 900.0)
+    assert len(fields["markers"]) == 2 * len(NAMESPACES)

@@ -179,7 +179,8 @@ def label_text(output: TrackOutput) -> str:
     course_deg = math.degrees(output.course_rad) % 360.0
     speed = output.speed_mps
     return (
-        f"{output.contact_id} ({output.filter}, {output.scans} scans)\n"
+        f"{output.contact_id} ({output.filter}, {output.scans} "
+        f"scan{'' if output.scans == 1 else 's'})\n"
         f"R {output.range_m / 1000.0:.2f} km  C {course_deg:03.0f}\u00b0  "
         f"S {speed:.1f} m/s ({speed / MPS_PER_KNOT:.1f} kn)"
     )

@@ -134,7 +134,9 @@ class TrackerNode(Node):
         self.get_logger().info(
             f"tracking with {cfg.filter} (N = {cfg.particles}, sigma = "
             f"{cfg.bearing_sigma_deg:g} deg, q = {cfg.process_noise:g}) in frame "
-            f"{opts.world_frame!r}" + (f", shard {opts.shard}" if opts.shard != "0/1" else "")
+            f"{opts.world_frame!r}"
+            + (" (odometry in any frame)" if opts.accept_any_odom_frame else "")
+            + (f", shard {opts.shard}" if opts.shard != "0/1" else "")
         )
 
     def _make_publishers(self, depth: int) -> None:
