@@ -4,11 +4,16 @@
 ``resource/ppf_tma`` marker and ``package.xml`` go into the ament index and ``share/ppf_tma``.
 """
 
+import runpy
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "ppf_tma"
+# The dependencies' one home (also package.xml's keys); run on its own, before any install.
+# ROS packages are not PyPI requirements: see that module's docstring.
+DEPENDENCIES = runpy.run_path(str(Path(__file__).parent / PACKAGE / "dependencies.py"))
 
 setup(
     name=PACKAGE,
@@ -22,7 +27,8 @@ setup(
         (f"share/{PACKAGE}/dds", glob(f"{PACKAGE}/interface/*.xml")),
         (f"share/{PACKAGE}/msg_defs/msg", glob("msg_defs/msg/*.msg")),
     ],
-    install_requires=["setuptools", "numpy", "scipy", "matplotlib"],
+    install_requires=DEPENDENCIES["runtime_requirements"](),
+    extras_require={"test": DEPENDENCIES["test_requirements"]()},
     zip_safe=True,
     maintainer="ppf_tma developers",
     maintainer_email="dev@ppf-tma.invalid",

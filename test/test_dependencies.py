@@ -1,0 +1,206 @@
+"""Every third-party import of ppf_tma has its rosdep key in package.xml and its PyPI name in
+setup.py, through the one mapping in ``ppf_tma/dependencies.py``.
+
+The imports are read from the source (the AST of every module: top-level, function-local and
+``TYPE_CHECKING`` imports alike), plus the ``pkg/msg/Name`` type names the code imports by
+name at run time (``ros/dds.py``, ``ros/msgfill.py``).  ``setup.py``'s metadata is what
+setuptools' ``egg_info`` writes from it here, not what the venv was installed with.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.metadata
+import importlib.util
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ppf_tma import dependencies
+from ppf_tma.dependencies import BY_MODULE, RUNTIME, TEST, Dependency
+
+ROOT = Path(__file__).resolve().parents[1]
+TYPE_NAME = re.compile(r"^(?P<pkg>[a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z]\w*$")
+OURS = {"ppf_tma", "helpers"}  # the package and the tests' own helpers (test/helpers/)
+
+
+def third_party_imports(
+    files: Iterable[Path], root: Path = ROOT, type_names: bool = True
+) -> dict[str, set[str]]:
+    """Top-level module -> the files that import it (or name one of its message types).
+
+    :param files: Python sources.
+    :param root: the files are named relative to it.
+    :param type_names: count the packages of ``pkg/msg/Name`` string constants too.
+    """
+    found: dict[str, set[str]] = {}
+    for path in files:
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for node in ast.walk(tree):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            elif type_names and isinstance(node, ast.Constant) and isinstance(node.value, str):
+                match = TYPE_NAME.match(node.value)
+                names = [match["pkg"]] if match else []
+            for name in names:
+                top = name.split(".")[0]
+                if top not in sys.stdlib_module_names and top not in OURS:
+                    found.setdefault(top, set()).add(str(path.relative_to(root)))
+    return found
+
+
+def _package_xml() -> dict[str, set[str]]:
+    root = ET.parse(ROOT / "package.xml").getroot()
+    tags = ("depend", "exec_depend", "test_depend", "build_depend", "buildtool_depend")
+    return {tag: {e.text.strip() for e in root.iter(tag) if e.text} for tag in tags}
+
+
+def _normalise(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def _requirement_name(line: str) -> str:
+    return _normalise(re.split(r"[ ;<>=!~\[]", line.strip(), maxsplit=1)[0])
+
+
+@pytest.fixture(scope="module")
+def setup_metadata(tmp_path_factory: pytest.TempPathFactory) -> dict[str, set[str]]:
+    """``install_requires`` and the extras as setuptools reads them from setup.py now."""
+    out = tmp_path_factory.mktemp("egg")
+    subprocess.run(
+        [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(out)],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+    requires = next(out.glob("*.egg-info")) / "requires.txt"
+    sections: dict[str, set[str]] = {"": set()}
+    current = ""
+    for line in requires.read_text().splitlines():
+        if line.startswith("["):
+            current = line.strip("[]")
+            sections[current] = set()
+        elif line.strip():
+            sections[current].add(_requirement_name(line))
+    return sections
+
+
+def _missing(found: dict[str, set[str]], allowed: Iterable[Dependency]) -> list[str]:
+    known = {d.module for d in allowed}
+    return [f"{m} (in {', '.join(sorted(found[m]))})" for m in sorted(found) if m not in known]
+
+
+def test_every_import_of_the_package_has_a_runtime_entry() -> None:
+    found = third_party_imports(sorted((ROOT / "ppf_tma").rglob("*.py")))
+    missing = _missing(found, RUNTIME)
+    assert not missing, (
+        "third-party modules without an entry in ppf_tma/dependencies.py RUNTIME "
+        f"(add its rosdep key to package.xml too): {missing}"
+    )
+    # the walk sees what it must: function-local imports and by-name message types
+    assert "distributed" in found and "ppf_tma/core/dask_executor.py" in found["distributed"]
+    assert "ppf_tma/interface/topics.py" in found["rosgraph_msgs"]
+
+
+def test_every_import_of_the_tests_has_an_entry() -> None:
+    # imports only: the tests name made-up message types (acme_msgs/msg/...) on purpose
+    found = third_party_imports(sorted((ROOT / "test").rglob("*.py")), type_names=False)
+    missing = _missing(found, RUNTIME + TEST)
+    assert not missing, f"test imports without an entry in ppf_tma/dependencies.py: {missing}"
+
+
+def test_the_walk_catches_a_function_local_import(tmp_path: Path) -> None:
+    source = tmp_path / "m.py"
+    source.write_text(
+        "import os\nfrom . import x\n\ndef f():\n    import requests.adapters\n"
+        "    return 'foo_msgs/msg/Bar', 'not/a/type'\n"
+    )
+    found = third_party_imports([source], root=tmp_path)
+    assert found == {"requests": {"m.py"}, "foo_msgs": {"m.py"}}
+    assert _missing(found, RUNTIME) == ["foo_msgs (in m.py)", "requests (in m.py)"]
+
+
+def test_package_xml_has_exactly_the_mapped_keys() -> None:
+    xml = _package_xml()
+    exec_keys = xml["exec_depend"] | xml["depend"]
+    test_keys = xml["test_depend"] | xml["depend"]
+    assert {d.rosdep for d in RUNTIME} - exec_keys == set(), "exec_depend missing in package.xml"
+    assert {d.rosdep for d in TEST} - test_keys == set(), "test_depend missing in package.xml"
+    mapped = {d.rosdep for d in RUNTIME + TEST}
+    assert exec_keys | test_keys <= mapped, (
+        f"package.xml keys without an entry in ppf_tma/dependencies.py: "
+        f"{sorted((exec_keys | test_keys) - mapped)}"
+    )
+
+
+def test_setup_py_requires_every_pypi_name(setup_metadata: dict[str, set[str]]) -> None:
+    runtime = {_normalise(d.pypi) for d in RUNTIME if d.pypi}
+    assert runtime <= setup_metadata[""], sorted(runtime - setup_metadata[""])
+    tests = {_normalise(d.pypi) for d in TEST if d.pypi}
+    assert tests <= setup_metadata["test"], sorted(tests - setup_metadata["test"])
+    ros = {d.module for d in RUNTIME if d.is_ros}
+    assert not ros & setup_metadata[""], "ROS packages are not PyPI requirements"
+
+
+def test_each_entry_names_the_distribution_that_provides_its_module() -> None:
+    provided = importlib.metadata.packages_distributions()
+    for dep in RUNTIME + TEST:
+        assert importlib.util.find_spec(dep.module) is not None, f"{dep.module} not installed"
+        if dep.pypi is not None:
+            dists = {_normalise(d) for d in provided.get(dep.module, [])}
+            # a meta-package (colcon-common-extensions) requires the one that has the module
+            wanted = {_normalise(dep.pypi)} | {
+                _requirement_name(r) for r in importlib.metadata.requires(dep.pypi) or []
+            }
+            assert wanted & dists, (dep, sorted(dists))
+
+
+def test_ros_wheels_are_pinned_for_a_venv_without_ros() -> None:
+    pinned = {
+        _requirement_name(line)
+        for line in (ROOT / "requirements.txt").read_text().splitlines()
+        if line.strip() and not line.startswith("#")
+    }
+    wheels = [d.ros_wheel for d in RUNTIME if d.ros_wheel is not None]
+    assert len(wheels) == len([d for d in RUNTIME if d.is_ros]) - 1  # all but ppf_tma_msgs
+    assert {_normalise(w) for w in wheels} <= pinned, sorted(set(wheels) - pinned)
+    python = {_normalise(d.pypi) for d in RUNTIME + TEST if d.pypi}
+    assert python <= pinned | {"stonesoup"}, sorted(python - pinned)  # stonesoup: test pins
+
+
+def test_keys_rosdistro_lacks_are_defined_in_our_rosdep_file() -> None:
+    ours = yaml.safe_load((ROOT / "rosdep" / "ppf_tma.yaml").read_text())
+    local = {d.rosdep for d in RUNTIME + TEST if not d.upstream}
+    assert set(ours) == local  # and no upstream key is shadowed
+    for key in local:
+        assert {"debian", "ubuntu"} <= set(ours[key]), key
+        (dep,) = [d for d in BY_MODULE.values() if d.rosdep == key]
+        if key.endswith("-pip"):
+            assert ours[key]["ubuntu"]["pip"]["packages"] == [dep.pypi], key
+
+
+def test_dependencies_module_runs_on_its_own() -> None:
+    """setup.py runs the module with runpy before anything is installed."""
+    code = (
+        "import runpy, sys; d = runpy.run_path(sys.argv[1]); "
+        "assert not [m for m in sys.modules if m.startswith('ppf_tma')]; "
+        "print(len(d['runtime_requirements']()))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, dependencies.__file__],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
+    assert int(proc.stdout) == len(dependencies.runtime_requirements())
