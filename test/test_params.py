@@ -59,8 +59,11 @@ def test_shipped_files_are_what_the_schema_generates(schema: params.NodeSchema) 
     assert shipped == params.params_yaml(schema), "run `ppf-tma params --write`"
     readme = (ROOT / "README.md").read_text()
     assert params.replace_table(readme, schema) == readme, "run `ppf-tma params --write`"
-    values = yaml.safe_load(shipped)[schema.node]["ros__parameters"]
+    assert list(yaml.safe_load(shipped)) == ["/**"]  # any node that loads the file
+    values = yaml.safe_load(shipped)["/**"]["ros__parameters"]
     assert values == schema.defaults()  # every value reads back with its type
+    for name in (schema.node, "/a/other", "/a/b/" + schema.node):  # renamed, namespaced
+        assert params.load_params_file(ROOT / "config" / f"{schema.node}.yaml", name) == values
 
 
 def test_generated_yaml_keeps_types() -> None:
@@ -99,8 +102,42 @@ def test_invalid_sim_values_and_missing_section(tmp_path: Path) -> None:
         params.sim_settings({"noise": "cauchy"})
     path = tmp_path / "p.yaml"
     path.write_text("other:\n  ros__parameters: {a: 1}\n")
-    with pytest.raises(params.ConfigError, match="no 'tracker: ros__parameters:' section"):
+    with pytest.raises(params.ConfigError, match="no section for node /tracker"):
         params.load_params_file(path, "tracker")
+
+
+@pytest.mark.parametrize(
+    ("key", "fqn", "matches"),
+    [
+        ("/**", "/tracker", True),
+        ("/**", "/a/b/other", True),
+        ("tracker", "/tracker", True),
+        ("tracker", "/a/tracker", False),  # a plain name is the root namespace's node only
+        ("/a/tracker", "/a/tracker", True),
+        ("/*/tracker", "/a/tracker", True),
+        ("/*/tracker", "/a/b/tracker", False),
+        ("/**/tracker", "/a/b/tracker", True),
+        ("/**/tracker", "/tracker", True),
+        ("/**/tracker", "/a/other", False),
+        ("/a/*", "/a/other", True),
+        ("/a/*", "/b/other", False),
+        ("track", "/tracker", False),  # no partial matches
+    ],
+)
+def test_section_keys_match_nodes_as_rclpy_does(key: str, fqn: str, matches: bool) -> None:
+    assert params.files.section_matches(key, fqn) is matches
+
+
+def test_later_matching_sections_override_earlier_ones(tmp_path: Path) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text(
+        "/**:\n  ros__parameters: {particles: 10, filter: pf}\n"
+        "/a/other:\n  ros__parameters: {particles: 20}\n"
+        "tracker:\n  ros__parameters: {particles: 30}\n"
+    )
+    assert params.load_params_file(path, "/a/other") == {"particles": 20, "filter": "pf"}
+    assert params.load_params_file(path, "tracker") == {"particles": 30, "filter": "pf"}
+    assert params.load_params_file(path, "/b/tracker") == {"particles": 10, "filter": "pf"}
 
 
 def test_changes_outside_the_schema_are_left_to_rclpy() -> None:

@@ -4,6 +4,11 @@
 README's parameter tables are :func:`params_markdown`, between the marker comments
 ``<!-- params:NODE -->`` and ``<!-- /params:NODE -->``.  ``ppf-tma params --write`` rewrites
 them; a test fails when a shipped file differs from what the schema generates.
+
+The shipped files are keyed ``/**:`` (any node that loads the file, whatever its name and
+namespace), as ROS 2 parameter files meant for one kind of node are: a tracker started as
+``/a/other`` gets the file's values.  :func:`load_params_file` picks a node's sections the way
+rclpy does (:func:`section_matches`).
 """
 
 from __future__ import annotations
@@ -18,6 +23,8 @@ import yaml  # type: ignore[import-untyped]
 from ppf_tma.interface.params.schema import ConfigError, NodeSchema, ParamSpec, ParamValue
 
 LINE = 99
+ANY_NODE = "/**"
+"""The key of a params file's section for every node that loads the file."""
 
 
 def yaml_scalar(value: ParamValue) -> str:
@@ -86,7 +93,9 @@ def params_yaml(schema: NodeSchema) -> str:
         f"# Parameters of the {schema.title}.",
         "# Generated from the node's parameter schema by `ppf-tma params --write`: edit the",
         "# schema (ppf_tma/core, ppf_tma/interface/params), not this file.",
-        f"{schema.node}:",
+        f"# Keyed {ANY_NODE}: every node that loads this file gets these values, whatever its name",
+        f"# and namespace (load it into {schema.node} nodes only).",
+        f"{ANY_NODE}:",
         "  ros__parameters:",
     ]
     for spec in schema.specs:
@@ -146,24 +155,50 @@ def replace_table(text: str, schema: NodeSchema) -> str:
     return pattern.sub(lambda _: f"{begin}\n{params_markdown(schema)}\n{end}", text)
 
 
+def section_matches(key: str, node_fqn: str) -> bool:
+    """Whether a params file's section *key* applies to the node *node_fqn*.
+
+    rclpy's rule (``_populate_node_parameters_from_rcl_params`` in ``rclpy/src/rclpy/node.cpp``):
+    the key gets a leading ``/``, each ``/*`` becomes the regular expression ``(/\\w+)`` (so
+    ``/**`` is ``(/\\w+)*``: any namespace), and it must match the whole fully qualified name.
+
+    :param key: e.g. ``/**``, ``tracker``, ``/a/tracker``, ``/**/tracker``.
+    :param node_fqn: e.g. ``/a/other``.
+    """
+    name = key if key.startswith("/") else "/" + key
+    try:
+        return re.fullmatch(name.replace("/*", r"(/\w+)"), node_fqn, re.ASCII) is not None
+    except re.error:
+        return False
+
+
 def load_params_file(path: str | Path, node_name: str) -> dict[str, Any]:
-    """The ``ros__parameters`` of *node_name* (or ``/**``) in a ROS 2 YAML params file.
+    """The ``ros__parameters`` a node gets from a ROS 2 YAML params file.
+
+    Every section whose key matches the node (:func:`section_matches`: ``/**``, the node's
+    name, ``/**/name``, its fully qualified name, ...) contributes, later sections overriding
+    earlier ones, as in rclpy.
 
     :param path: the YAML file.
-    :param node_name: the node's name (with or without a leading ``/``).
-    :raises ConfigError: for an unreadable file or a missing section.
+    :param node_name: the node's name or fully qualified name (``tracker``, ``/a/other``).
+    :raises ConfigError: for an unreadable file or no section for the node.
     """
     try:
         data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ConfigError(f"cannot read params file {path}: {exc}") from None
+    fqn = node_name if node_name.startswith("/") else "/" + node_name
     values: dict[str, Any] = {}
     found = False
-    for key in ("/**", node_name.lstrip("/"), "/" + node_name.lstrip("/")):
-        section = data.get(key) if isinstance(data, dict) else None
+    for key, section in data.items() if isinstance(data, dict) else ():
+        if not (isinstance(key, str) and section_matches(key, fqn)):
+            continue
         if isinstance(section, dict) and isinstance(section.get("ros__parameters"), dict):
             values.update(section["ros__parameters"])
             found = True
     if not found:
-        raise ConfigError(f"params file {path}: no '{node_name}: ros__parameters:' section")
+        raise ConfigError(
+            f"params file {path}: no section for node {fqn} (a '{ANY_NODE}:' or "
+            f"'{fqn.rsplit('/', 1)[-1]}:' key with ros__parameters:)"
+        )
     return values
