@@ -1,8 +1,8 @@
 # Parameters of the ppf_tma sim node (ros2 run ppf_tma sim --ros-args --params-file ...).
 # Generated from the node's parameter schema by `ppf-tma params --write`: edit the
 # schema (ppf_tma/core, ppf_tma/interface/params), not this file.
-# Keyed /**: every node that loads this file gets these values, whatever its name
-# and namespace (load it into sim nodes only).
+# Keyed /**: every node that loads this file gets these values, whatever its
+# name and namespace (load it into sim nodes only).
 /**:
   ros__parameters:
     # Scenario preset (ownship, scan times, target).

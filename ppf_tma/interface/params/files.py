@@ -93,8 +93,8 @@ def params_yaml(schema: NodeSchema) -> str:
         f"# Parameters of the {schema.title}.",
         "# Generated from the node's parameter schema by `ppf-tma params --write`: edit the",
         "# schema (ppf_tma/core, ppf_tma/interface/params), not this file.",
-        f"# Keyed {ANY_NODE}: every node that loads this file gets these values, whatever its name",
-        f"# and namespace (load it into {schema.node} nodes only).",
+        f"# Keyed {ANY_NODE}: every node that loads this file gets these values, whatever its",
+        f"# name and namespace (load it into {schema.node} nodes only).",
         f"{ANY_NODE}:",
         "  ros__parameters:",
     ]
