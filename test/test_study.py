@@ -90,6 +90,37 @@ def test_wilson_interval_and_bootstrap() -> None:
     assert band[0] < 4.0 < band[1] and band[1] - band[0] < 1.2
 
 
+def _wilson_closed_form(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The interval as core/statistics.py computed it before scipy did (Wilson 1927)."""
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    low = 0.0 if k == 0 else max(0.0, centre - half)
+    high = 1.0 if k == n else min(1.0, centre + half)
+    return low, high
+
+
+def test_wilson_interval_from_scipy_equals_the_closed_form() -> None:
+    worst = 0.0
+    for n in [*range(1, 61), 100, 199, 200, 500, 1000, 5000]:
+        for k in range(n + 1):
+            got = np.array(wilson_interval(k, n))
+            want = np.array(_wilson_closed_form(k, n))
+            worst = max(worst, float(np.abs(got - want).max()))
+            assert 0.0 <= got[0] <= k / n <= got[1] <= 1.0, (k, n, got)
+    # both subtract nearly equal numbers near 0 and 1: they agree to one machine epsilon
+    assert worst <= np.finfo(np.float64).eps, worst
+    assert wilson_interval(0, 10)[0] == 0.0
+    assert wilson_interval(10, 10)[1] == 1.0
+    lo90, hi90 = wilson_interval(30, 100, level=0.90)
+    lo95, hi95 = wilson_interval(30, 100)
+    assert lo95 < lo90 < 0.3 < hi90 < hi95
+    for bad in ((-1, 10), (11, 10), (0, 0)):
+        with pytest.raises(ValueError, match="need 0 <= successes <= trials"):
+            wilson_interval(*bad)
+
+
 def test_nees_of_a_consistent_gaussian_is_chi2_4() -> None:
     rng = np.random.default_rng(3)
     cov = np.array([[4.0, 1.0, 0.0, 0.0], [1.0, 2.0, 0.0, 0.0], [0, 0, 9.0, 0], [0, 0, 0, 1.0]])

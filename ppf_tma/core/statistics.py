@@ -16,33 +16,31 @@ from ppf_tma.core.models import STATE_DIM
 
 FloatArray = npt.NDArray[np.float64]
 
-Z_95 = 1.959963984540054
-"""The standard normal quantile of a two-sided 95 % interval."""
 BOOTSTRAP_RESAMPLES = 1000
 """Resamples of a bootstrap interval."""
 
 
-def wilson_interval(successes: int, trials: int, z: float = Z_95) -> tuple[float, float]:
+def wilson_interval(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
     """Wilson score interval of a binomial proportion, as fractions in ``[0, 1]``.
 
     Unlike the normal approximation it stays inside ``[0, 1]`` and is informative at 0 and
-    ``trials`` successes (e.g. 0 of 200 gives ``[0, 0.019]``).
+    ``trials`` successes (e.g. 0 of 200 gives ``[0, 0.019]``).  Computed by scipy
+    (``binomtest(k, n).proportion_ci(method="wilson")``, Newcombe 1998 eq. 3), clipped to
+    ``[0, 1]``.
 
     :param successes: number of successes ``k``.
     :param trials: number of trials ``n`` (>= 1).
-    :param z: the normal quantile (1.96 for 95 %).
+    :param level: coverage of the two-sided interval.
+    :raises ValueError: for counts outside ``0 <= k <= n, n >= 1``.
     """
+    from scipy.stats import binomtest  # scipy.stats is slow to import; only reports need it
+
     if trials < 1 or not 0 <= successes <= trials:
         raise ValueError(
             f"need 0 <= successes <= trials and trials >= 1, got {successes}/{trials}"
         )
-    p = successes / trials
-    denom = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    low = 0.0 if successes == 0 else max(0.0, centre - half)
-    high = 1.0 if successes == trials else min(1.0, centre + half)
-    return low, high
+    ci = binomtest(successes, trials).proportion_ci(confidence_level=level, method="wilson")
+    return max(0.0, float(ci.low)), min(1.0, float(ci.high))
 
 
 def bootstrap_interval(
