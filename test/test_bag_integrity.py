@@ -21,6 +21,7 @@ import pytest
 from helpers.bag_flips import run_study
 
 from ppf_tma.bag import mcap_crc, mcap_layout
+from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.reader import BagReader, read_raw
 from ppf_tma.bag.writer import BagWriter
 from ppf_tma.cli import main
@@ -87,6 +88,31 @@ def test_seal_writes_only_the_crc_fields(tmp_path: Path) -> None:
     assert "partly unverifiable" in before.describe()
     assert mcap_crc.seal(path) == 2
     assert path.read_bytes() == sealed
+
+
+def test_a_wrong_stored_chunk_crc_is_found_by_the_mcap_library(tmp_path: Path) -> None:
+    """Data intact, CRC field changed: only a CRC check can tell (the library's, per chunk)."""
+    from mcap.stream_reader import CRCValidationError, get_chunk_data_stream
+
+    data = bytearray(_mcap(SAMPLE).read_bytes())
+    offset = _crc_fields(bytes(data))[1]  # chunk 2's uncompressed_crc
+    (sealed,) = struct.unpack_from("<I", data, offset)
+    struct.pack_into("<I", data, offset, sealed ^ 0x5A5A5A5A)
+    path = tmp_path / "x.mcap"
+    path.write_bytes(bytes(data))
+    with pytest.raises(BagError) as err:
+        mcap_crc.verify(path)
+    assert re.search(
+        r"chunk 2 of 2 \(offset \d+, .*\) is damaged: CRC mismatch \(stored "
+        f"{sealed ^ 0x5A5A5A5A:#010x}, computed {sealed:#010x}\\)$",
+        str(err.value),
+    ), str(err.value)
+    layout = mcap_layout.parse(path, bytes(data))
+    mcap_layout.walk_data(layout)
+    chunk = mcap_crc._library_chunk(layout, layout.chunks[1])
+    with pytest.raises(CRCValidationError):  # what verify() turned into that line
+        get_chunk_data_stream(chunk, validate_crc=True)
+    assert mcap_crc.verify(path, full=False).summary_crc  # the summary does not cover chunks
 
 
 def test_every_written_bag_is_sealed(tmp_path: Path) -> None:

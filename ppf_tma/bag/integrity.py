@@ -1,8 +1,9 @@
 """Integrity checks of a bag's storage files: the mcap CRCs, sqlite3's own integrity check.
 
 * **mcap**: :func:`ppf_tma.bag.mcap_crc.verify`: the summary CRC always (cheap: the summary
-  only), and with ``full`` every chunk (header against the chunk index, decompression, size,
-  CRC, its message index records) and the data section CRC.  A file written without CRCs
+  only), and with ``full`` every chunk (header against the chunk index; decompression and
+  CRC by the ``mcap`` library's validating reader; size; its message index records) and the
+  data section CRC.  A file written without CRCs
   (rosbags before this project sealed its files, some other writers) is still checked for
   framing and decompression, and the result says which CRCs were missing.
 * **sqlite3**: ``PRAGMA integrity_check`` (with ``full`` only): it finds damaged pages, B-trees

@@ -13,20 +13,32 @@ unnoticed unless zstd or the CDR decoder happens to trip over it.  The format ha
 All three fields have a fixed width, so :func:`seal` patches them in place: the layout and
 every message stay byte for byte what rosbags wrote.  :func:`verify` checks the file the way
 it is read: the summary first (whose chunk index is then trusted), then each chunk (its header
-against the chunk index, decompression, size, CRC, the message index records after it against
-the chunk's messages), then the data section CRC, which covers the remaining records.  Any
-damage is one :class:`~ppf_tma.bag.errors.BagError` line that names the file and the chunk.
+against the chunk index; decompression and CRC by the ``mcap`` library's validating reader;
+size; the message index records after it against the chunk's messages), then the data section
+CRC, which covers the remaining records.  Any damage is one
+:class:`~ppf_tma.bag.errors.BagError` line that names the file and the chunk.
+
+What the ``mcap`` library (1.6.0) does and does not do: its readers validate a chunk's CRC
+(``validate_crcs=True``, :func:`mcap.stream_reader.get_chunk_data_stream`, which
+:func:`_library_chunk` calls once per chunk) and, when streaming a whole file, the data
+section CRC; no reader checks the footer's summary CRC, and nothing writes CRCs into a file
+that another writer left without them, so :func:`check_summary` and :func:`seal` are ours.
 """
 
 from __future__ import annotations
 
+import io
 import os
 import struct
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from mcap.records import Chunk as LibraryChunk
+from mcap.stream_reader import CRCValidationError, StreamReader, get_chunk_data_stream
+
 from ppf_tma.bag.mcap_layout import (
+    COMPRESSIONS,
     OP_CHUNK,
     OP_DATA_END,
     OP_MESSAGE,
@@ -177,18 +189,45 @@ def _messages(raw: bytes) -> dict[int, list[tuple[int, int]]]:
     return {c: sorted(v) for c, v in out.items()}
 
 
+def _library_chunk(layout: Layout, rec: Record) -> LibraryChunk:
+    """The chunk record as the ``mcap`` library reads it (from this record's bytes only; the
+    library's reader reads on to a footer, so only its first record is taken)."""
+    data = io.BytesIO(bytes(layout.data[rec.offset : rec.end]))
+    record = next(iter(StreamReader(data, skip_magic=True, emit_chunks=True).records))
+    if not isinstance(record, LibraryChunk):
+        raise ValueError(f"not a chunk record ({type(record).__name__})")
+    return record
+
+
 def _check_chunk(layout: Layout, rec: Record) -> tuple[bool, dict[int, list[tuple[int, int]]]]:
     """Check one chunk; whether it had a CRC, and its messages by channel.
+
+    The header is compared with the chunk index first (by our parser); the library then
+    decompresses the chunk and validates its CRC, and the size is checked.
 
     :raises ValueError: naming what is wrong with it.
     """
     chunk = read_chunk(layout, rec)
     _check_header(chunk, rec, layout.chunk_index.get(rec.offset))
-    raw = decompress(chunk)
-    if chunk.crc:
-        computed = zlib.crc32(raw)
-        if computed != chunk.crc:
-            raise ValueError(f"CRC mismatch (stored {chunk.crc:#010x}, computed {computed:#010x})")
+    if chunk.compression not in COMPRESSIONS:  # the library would take it as uncompressed
+        raise ValueError(f"unknown compression {chunk.compression!r}")
+    try:
+        library_chunk = _library_chunk(layout, rec)
+    except Exception as exc:  # whatever the library raises on a record it cannot parse
+        raise ValueError(f"the mcap library cannot read it ({exc})") from None
+    try:
+        stream, size = get_chunk_data_stream(library_chunk, validate_crc=True)
+        raw = stream.read(size)
+    except CRCValidationError as exc:
+        raise ValueError(
+            f"CRC mismatch (stored {exc.expected:#010x}, computed {exc.actual:#010x})"
+        ) from None
+    except Exception as exc:  # zstandard.ZstdError, lz4's RuntimeError, mcap's EndOfFile, …
+        raise ValueError(f"{chunk.compression} data does not decompress ({exc})") from None
+    if len(raw) != chunk.uncompressed_size:
+        raise ValueError(
+            f"{len(raw)} bytes after decompression, header says {chunk.uncompressed_size}"
+        )
     return bool(chunk.crc), _messages(raw)
 
 

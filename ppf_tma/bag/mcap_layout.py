@@ -33,6 +33,8 @@ _DECOMPRESS: dict[str, Callable[[bytes, int], bytes]] = {
     "zstd": lambda data, size: zstandard.ZstdDecompressor().decompress(data, max_output_size=size),
     "lz4": lambda data, _: bytes(lz4.frame.decompress(data)),
 }
+COMPRESSIONS = frozenset(_DECOMPRESS)
+"""The chunk compressions of the mcap format (``""`` is none)."""
 
 
 def damaged(path: Path, text: str) -> BagError:
