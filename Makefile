@@ -16,7 +16,8 @@ AMENT_PREFIX_PATH := $(abspath $(VENV))
 FASTDDS_DEFAULT_PROFILES_FILE := $(abspath ppf_tma/interface/fastdds_loopback.xml)
 export ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE RMW_IMPLEMENTATION AMENT_PREFIX_PATH \
 	FASTDDS_DEFAULT_PROFILES_FILE
-# A guard inherited from some other venv's python would stop ours from bootstrapping.
+# A guard inherited from some other venv's python would stop ours from bootstrapping
+# (ros_wheels_bootstrapper.pth of the ROS wheels; no public tracker found: tools/ROS_NOTES.md).
 unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE ROS_LOCALHOST_ONLY ROS_STATIC_PEERS
 
 SETUP_INPUTS := requirements.txt $(wildcard requirements-*.txt) \

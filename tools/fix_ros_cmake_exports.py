@@ -10,6 +10,9 @@ The ``ros-*`` wheels are built in a manylinux container whose interpreter lives 
   our own interfaces against ``std_msgs`` fails without this fix.
 * ``share/ament_index/resource_index/parent_prefix_path/*`` name the builder's prefix.
 
+No public tracker of the ``ros-*`` wheels was found to report it to (their metadata names no
+project URL); rosdep-installed ROS (/opt/ros) does not have the defect.
+
 This script replaces those paths with this interpreter's include dir
 (``sysconfig.get_paths()['include']``), ``numpy.get_include()`` and ``sys.prefix``.
 It is idempotent: once rewritten, nothing matches any more.

@@ -12,8 +12,14 @@ Two things make child processes of this venv special (see ``tools/ROS_NOTES.md``
   skips its own bootstrap and loads the wrong (or no) ROS libraries.  :func:`ros_env` drops
   the guard and the bootstrapper-added ``LD_LIBRARY_PATH`` entries, so every child
   bootstraps itself from its own ``sys.prefix``.
-* Fast DDS can hang in shutdown.  :meth:`NodeProcess.stop` waits, then sends SIGINT, then
-  SIGKILL, always to the child's own process group.
+  No public tracker of these wheels was found (their metadata names no project URL); the
+  bootstrapper also rebuilds ``LD_LIBRARY_PATH`` from a ``set``, in a random order, so a
+  sourced colcon overlay's libraries may lose to the venv's (``test/test_colcon_layout.py``).
+* Fast DDS can hang in shutdown (which hang this project met was not traced; known ones:
+  https://github.com/eProsima/Fast-DDS/issues/6193, a deadlock destroying readers and writers
+  that only SIGKILL ends; a node that does not stop on SIGINT under ``ros2 launch``:
+  https://github.com/ros2/launch_ros/issues/199).  :meth:`NodeProcess.stop` waits, then sends
+  SIGINT, then SIGKILL, always to the child's own process group.
 
 Every environment built here has ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (discovery
 stays on this machine; Kilted ignores ``ROS_LOCALHOST_ONLY``), an explicit domain id and, by
@@ -44,7 +50,9 @@ DEFAULT_RMW = "rmw_fastrtps_cpp"
 #: Variables that must not leak from the parent's shell into an isolated ROS child.
 _DROPPED = (
     BOOTSTRAP_GUARD,
-    "ROS_LOCALHOST_ONLY",  # ignored by Kilted (only warns); DISCOVERY_RANGE is the knob
+    # deprecated since Iron for ROS_AUTOMATIC_DISCOVERY_RANGE (only warns in Kilted):
+    # https://github.com/ros2/ros2_documentation/pull/3519, https://github.com/ros2/rcl/pull/1069
+    "ROS_LOCALHOST_ONLY",
     "ROS_STATIC_PEERS",  # would add non-loopback peers
     "FASTRTPS_DEFAULT_PROFILES_FILE",
     "FASTDDS_DEFAULT_PROFILES_FILE",
@@ -141,7 +149,9 @@ def ros_env(
 
     *base* defaults to ``os.environ``; *prefix* (the venv whose ``ament_index`` the child
     should see first) defaults to ``sys.prefix``.  *log_dir* sets ``ROS_LOG_DIR`` (rcl
-    needs ``HOME`` or ``ROS_LOG_DIR`` to start).  *dds_profile* becomes
+    needs ``HOME`` or ``ROS_LOG_DIR`` to start: ``rcutils_expand_user failed``,
+    https://github.com/ros2/rcl_logging/issues/72, https://github.com/ros2/rcutils/issues/358).
+    *dds_profile* becomes
     ``FASTDDS_DEFAULT_PROFILES_FILE`` (None: no profile, Fast DDS's defaults); a profile in
     *base* is not inherited, so a shell's profile never reaches a test's nodes.  *extra* is
     applied last, but cannot widen the discovery range.

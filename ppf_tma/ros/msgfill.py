@@ -7,7 +7,8 @@ up in the message's ``get_fields_and_field_types()``), anything else is assigned
 is imported here at import time.
 
 rclpy constructs every default sub-message in a message's ``__init__`` (an ``Odometry`` is a
-dozen objects), so a node publishing often refills one instance per topic instead
+dozen objects; rclpy's nested messages are slow, https://github.com/ros2/rclpy/issues/836), so
+a node publishing often refills one instance per topic instead
 (:class:`Refill`): publishing serialises the message at once, so the instance is free again
 when ``publish`` returns.
 """

@@ -9,6 +9,11 @@ context is invalid`` (exit 1).  Here rclpy installs no handler
 and only then is the node destroyed and the context shut down.  Further signals are ignored
 from then on (a launcher may signal twice); a clean-up that hangs is still ended by the
 launcher's SIGKILL.
+
+Upstream: rclpy's deferred signal handler shuts the context down on another thread, which
+races with the executor (https://github.com/ros2/rclpy/issues/1166, the wait-set race discussed
+in https://github.com/ros2/ros2cli/pull/854; the same race in rclcpp gives "publisher's context
+is invalid": https://github.com/ros2/rclcpp/issues/812).
 """
 
 from __future__ import annotations
