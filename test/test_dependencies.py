@@ -204,3 +204,21 @@ def test_dependencies_module_runs_on_its_own() -> None:
         check=True,
     )
     assert int(proc.stdout) == len(dependencies.runtime_requirements())
+
+
+def test_message_package_depends_on_every_package_its_messages_use() -> None:
+    """``msg_defs/``: each ``pkg/Type`` field's package is a ``<depend>`` and a rosidl
+    ``DEPENDENCIES`` entry (``ppf_tma_msgs`` itself aside)."""
+    used = set()
+    for msg in (ROOT / "msg_defs" / "msg").glob("*.msg"):
+        for line in msg.read_text().splitlines():
+            field = line.split("#", 1)[0].split()
+            if field and "/" in field[0]:
+                used.add(field[0].split("/")[0])
+    assert used, "no nested message types found"
+    root = ET.parse(ROOT / "msg_defs" / "package.xml").getroot()
+    depends = {e.text.strip() for e in root.iter("depend") if e.text}
+    cmake = (ROOT / "msg_defs" / "CMakeLists.txt").read_text()
+    (listed,) = re.findall(r"DEPENDENCIES ([\w ]+)", cmake)
+    assert used - {dependencies.MSGS_PACKAGE} <= depends, sorted(used - depends)
+    assert used - {dependencies.MSGS_PACKAGE} <= set(listed.split()), listed
