@@ -154,7 +154,10 @@ def test_setup_py_requires_every_pypi_name(setup_metadata: dict[str, set[str]]) 
 
 def test_each_entry_names_the_distribution_that_provides_its_module() -> None:
     provided = importlib.metadata.packages_distributions()
+    ros_installed = importlib.util.find_spec("rclpy") is not None  # else: a checkout w/o ROS
     for dep in RUNTIME + TEST:
+        if dep.is_ros and not ros_installed:
+            continue
         assert importlib.util.find_spec(dep.module) is not None, f"{dep.module} not installed"
         if dep.pypi is not None:
             dists = {_normalise(d) for d in provided.get(dep.module, [])}
