@@ -1,9 +1,11 @@
-"""``ppf-tma demo`` and ``ppf-tma ros-bench``: the ROS 2 nodes in action (no rclpy here).
+"""``ppf-tma demo``, ``ppf-tma ros-bench``, ``ppf-tma launch``: the ROS 2 nodes in action (no
+rclpy here).
 
 ``demo`` (:mod:`ppf_tma.launch.demo`) starts ``sim`` and ``tracker`` as separate processes,
 prints a line per scan and a summary, and plots the tracks; ``ros-bench``
 (:mod:`ppf_tma.launch.rosbench`) measures bearing-in -> estimate-out latency over DDS and how
 many contacts one tracker sustains.  Both run on loopback-only DDS with their own domain id.
+``launch`` (:mod:`ppf_tma.launch.launch_cli`) runs a ROS 2 launch XML file without ros2 launch.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from typing import Any
 from ppf_tma.argtypes import list_of, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.sim_config import NOISES
+from ppf_tma.launch import launch_cli
 from ppf_tma.launch.demo import run_demo
 from ppf_tma.launch.rosbench import run_ros_bench
 
@@ -42,7 +45,7 @@ def _filter_list(text: str) -> list[str]:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``demo`` and ``ros-bench`` to the ``ppf-tma`` parser.
+    """Add ``demo``, ``ros-bench`` and ``launch`` to the ``ppf-tma`` parser.
 
     :param subparsers: the ``add_subparsers()`` object of ``ppf-tma``.
     """
@@ -125,3 +128,5 @@ def register(subparsers: Any) -> None:
     bench.add_argument("--json", type=Path, default=None, help="write the results here")
     bench.add_argument("--domain-id", type=int, default=None)
     bench.set_defaults(handler=run_ros_bench)
+
+    launch_cli.register(subparsers)

@@ -189,7 +189,9 @@ class NodeProcess:
     """A child process whose combined stdout/stderr is collected line by line.
 
     Use as a context manager, or call :meth:`stop` yourself.  Output is read by a
-    daemon thread, so a chatty child never blocks on a full pipe.
+    daemon thread, so a chatty child never blocks on a full pipe.  *on_line* is called with
+    every line (from that thread); ``keep_lines=False`` keeps none in memory (a long run),
+    so that :meth:`lines` and :meth:`wait_for` see nothing.
     """
 
     def __init__(
@@ -200,10 +202,14 @@ class NodeProcess:
         name: str | None = None,
         cwd: str | os.PathLike[str] | None = None,
         echo: bool = False,
+        on_line: Callable[[str], None] | None = None,
+        keep_lines: bool = True,
     ) -> None:
         self.cmd = list(cmd)
         self.name = name or Path(self.cmd[0]).name
         self._echo = echo
+        self._on_line = on_line
+        self._keep = keep_lines
         self._lines: list[str] = []
         self._cond = threading.Condition()
         self.proc = subprocess.Popen(
@@ -238,8 +244,11 @@ class NodeProcess:
             line = line.rstrip("\n")
             if self._echo:
                 print(f"[{self.name}] {line}", file=sys.stderr)
+            if self._on_line is not None:
+                self._on_line(line)
             with self._cond:
-                self._lines.append(line)
+                if self._keep:
+                    self._lines.append(line)
                 self._cond.notify_all()
         with self._cond:
             self._cond.notify_all()
@@ -335,9 +344,16 @@ def start_node(
     name: str | None = None,
     cwd: str | os.PathLike[str] | None = None,
     echo: bool = False,
+    on_line: Callable[[str], None] | None = None,
+    keep_lines: bool = True,
 ) -> NodeProcess:
-    """Start *cmd* (e.g. ``python_cmd("-m", "ppf_tma.ros.sim_node")``) with *env*."""
-    return NodeProcess(cmd, env, name=name, cwd=cwd, echo=echo)
+    """Start *cmd* (e.g. ``python_cmd("-m", "ppf_tma.ros.sim_node")``) with *env*.
+
+    See :class:`NodeProcess` for *on_line* and *keep_lines*.
+    """
+    return NodeProcess(
+        cmd, env, name=name, cwd=cwd, echo=echo, on_line=on_line, keep_lines=keep_lines
+    )
 
 
 def stop_all(nodes: Iterable[NodeProcess], wait: float = 0.0) -> dict[str, int]:
