@@ -22,7 +22,7 @@ unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE ROS_LOCALHOST_ONLY ROS_STATIC_PEERS
 SETUP_INPUTS := requirements.txt $(wildcard requirements-*.txt) \
 	$(wildcard msg_defs/package.xml msg_defs/CMakeLists.txt msg_defs/msg/*.msg) \
 	tools/fix_ros_cmake_exports.py tools/build_msgs.sh tools/install_ament_layout.py \
-	setup.py $(wildcard setup.cfg) package.xml
+	setup.py $(wildcard setup.cfg) package.xml $(wildcard launch/*.launch.xml)
 
 .PHONY: setup msgs test lint demo clean distclean
 

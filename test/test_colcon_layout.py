@@ -22,6 +22,7 @@ PACKAGE_FILES = (
     "resource",
     "ppf_tma",
     "config",
+    "launch",
     "msg_defs",
 )
 
@@ -72,5 +73,7 @@ def test_colcon_build_installs_ament_layout(tmp_path: Path, ros_domain: int) -> 
     assert (install / "share/ppf_tma/config/tracker.yaml").is_file()
     assert (install / "share/ppf_tma/config/sim.yaml").is_file()
     assert (install / "share/ppf_tma/dds/fastdds_loopback.xml").is_file()
+    for launch_file in ("tracking.launch.xml", "tracker.launch.xml", "sim.launch.xml"):
+        assert (install / "share/ppf_tma/launch" / launch_file).is_file(), launch_file
     shebang = (install / "lib/ppf_tma/tracker").read_text().splitlines()[0]
     assert shebang.startswith("#!") and "python" in shebang

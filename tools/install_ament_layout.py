@@ -9,7 +9,10 @@ This script adds, under the venv prefix, symlinks:
 * ``share/ament_index/resource_index/packages/ppf_tma`` -> ``resource/ppf_tma``;
 * ``share/ppf_tma/package.xml``, ``share/ppf_tma/config``, ``share/ppf_tma/msg_defs/msg``
   and ``share/ppf_tma/dds/fastdds_loopback.xml`` -> the work tree (so edits are live, like
-  the code).
+  the code);
+* ``share/ppf_tma/launch/<file>.launch.xml`` -> ``launch/<file>.launch.xml``, one link per
+  file: ``ros2 launch ppf_tma FILE`` walks the share directory without following directory
+  symlinks.
 
 Idempotent; run with the venv's python after ``pip install -e .``.
 """
@@ -59,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     link(share / PACKAGE / "package.xml", ROOT / "package.xml")
     link(share / PACKAGE / "config", ROOT / "config")
     link(share / PACKAGE / "msg_defs" / "msg", ROOT / "msg_defs" / "msg")
+    for launch_file in sorted((ROOT / "launch").glob("*.launch.xml")):
+        link(share / PACKAGE / "launch" / launch_file.name, launch_file)
     profile = "fastdds_loopback.xml"
     link(share / PACKAGE / "dds" / profile, ROOT / PACKAGE / "interface" / profile)
     print(f"install_ament_layout: lib/{PACKAGE}/{{{','.join(scripts)}}} and share/{PACKAGE}")

@@ -1,0 +1,41 @@
+<?xml version="1.0"?>
+<!--
+  ppf_tma's tracker alone, for a real sonar: ownship odometry (nav_msgs/Odometry) and
+  bearings (ppf_tma_msgs/Bearing) in; track/estimate, track/odom, track/particles and
+  /diagnostics out.
+
+    ros2 launch ppf_tma tracker.launch.xml bearing_topic:=/sonar/bearing odom_topic:=/odom
+    ppf-tma launch ppf_tma tracker.launch.xml bearing_topic:=/sonar/bearing odom_topic:=/odom
+
+  The node reads tracker_params_file first; filter, particles and use_sim_time then set their
+  parameters, so those arguments win over the file (defaults equal the shipped file's). Every
+  other parameter comes from the file: copy config/tracker.yaml and pass
+  tracker_params_file:=/path/to/copy.yaml.
+-->
+<launch>
+  <arg name="namespace" default=""
+       description="Namespace of the tracker (e.g. /a: /a/track/estimate; its inputs follow)"/>
+  <arg name="tracker_name" default="tracker" description="Node name of the tracker"/>
+  <arg name="tracker_params_file" default="$(find-pkg-share ppf_tma)/config/tracker.yaml"
+       description="ROS 2 params file of the tracker node"/>
+  <arg name="filter" default="ppf"
+       description="Filter of every contact: ppf | pf | ekf | mpekf | rpekf | ukf"/>
+  <arg name="particles" default="5000" description="Particles per contact (pf, ppf)"/>
+  <arg name="use_sim_time" default="false" description="Run the tracker on /clock"/>
+  <arg name="bearing_topic" default="bearing"
+       description="Bearings to track (relative names are in the tracker's namespace)"/>
+  <arg name="odom_topic" default="ownship/odom"
+       description="Ownship odometry (relative names are in the tracker's namespace)"/>
+
+  <group>
+    <push-ros-namespace namespace="$(var namespace)"/>
+    <node pkg="ppf_tma" exec="tracker" name="$(var tracker_name)" output="screen">
+      <param from="$(var tracker_params_file)"/>
+      <param name="filter" value="$(var filter)"/>
+      <param name="particles" value="$(var particles)"/>
+      <param name="use_sim_time" value="$(var use_sim_time)"/>
+      <remap from="bearing" to="$(var bearing_topic)"/>
+      <remap from="ownship/odom" to="$(var odom_topic)"/>
+    </node>
+  </group>
+</launch>
