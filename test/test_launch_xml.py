@@ -252,6 +252,7 @@ def test_node_command_line_is_what_launch_ros_builds(
               <param name="flag" value="true"/>
               <param name="ids" value="[a, b]"/>
               <param name="empty" value=""/>
+              <param name="text" value="a: b: c"/>
               <param from="{tmp_path}/extra.yaml"/>
               <remap from="bearing" to="/sonar/bearing"/>
               <remap from="odom" to="$(var filter)/odom"/>
@@ -268,11 +269,11 @@ def test_node_command_line_is_what_launch_ros_builds(
     assert talker == [
         exe, "--ros-args", "-r", "__node:=tk", "-r", "__ns:=/ns",
         "--params-file", str(prefix / "share" / PKG / "config/talker.yaml"),
-        *[item for f in files[1:7] for item in ("--params-file", f)],
+        *[item for f in files[1:8] for item in ("--params-file", f)],
         "--params-file", str(tmp_path / "extra.yaml"),
         "-r", "bearing:=/sonar/bearing", "-r", "odom:=ekf/odom",
     ]  # fmt: skip
-    documents = params_files(talker)[1:7]
+    documents = params_files(talker)[1:8]
     assert documents == [
         {"/ns/tk": {"ros__parameters": {"filter": "ekf"}}},
         {"/ns/tk": {"ros__parameters": {"count": 5000}}},
@@ -280,6 +281,7 @@ def test_node_command_line_is_what_launch_ros_builds(
         {"/ns/tk": {"ros__parameters": {"flag": True}}},
         {"/ns/tk": {"ros__parameters": {"ids": ["a", "b"]}}},
         {"/ns/tk": {"ros__parameters": {"empty": ""}}},
+        {"/ns/tk": {"ros__parameters": {"text": "a: b: c"}}},  # not YAML: a string
     ]
     # No name, no namespace: no __node / __ns, and the parameters' key is the wildcard.
     assert listener[:2] == [str(prefix / "lib" / PKG / "listener"), "--ros-args"]
@@ -310,6 +312,10 @@ def test_node_command_line_is_what_launch_ros_builds(
         (f'<node pkg="{PKG}" exec="talker"><param from="/no/such.yaml"/></node>', "params file"),
         (f'<node pkg="{PKG}" exec="talker"><param name="a" value="{{x: 1}}"/></node>', "a dict"),
         (f'<node pkg="{PKG}" exec="talker"><param name="a" value="[1, x]"/></node>', "one type"),
+        (
+            '<node pkg="demo_pkg" exec="talker"><param name="a" value="$(var x): :"/></node>',
+            "YAML",
+        ),
         (f'<node pkg="{PKG}" exec="talker"><remap from="a"/></node>', "missing attribute 'to'"),
     ],
 )

@@ -340,8 +340,9 @@ def _param(el: Element, ctx: _Context) -> Path | tuple[str, ParamValue]:
     if "value" not in el.attrs:
         raise el.error("a <param name=...> needs a 'value' (nested <param>s are not supported)")
     name = ctx.sub(el, "name")
+    literal = "$(" not in el.attrs["value"]
     try:
-        return name, typed_value(ctx.sub(el, "value"), name)
+        return name, typed_value(ctx.sub(el, "value"), name, literal)
     except ValueError as exc:
         raise el.error(str(exc)) from None
 

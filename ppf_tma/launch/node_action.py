@@ -93,16 +93,23 @@ def check_node_name(name: str) -> str | None:
     return None
 
 
-def typed_value(text: str, param: str) -> ParamValue:
+def typed_value(text: str, param: str, literal: bool = False) -> ParamValue:
     """A ``<param value=...>`` as ros2 launch types it: YAML rules, scalars and uniform lists.
+
+    ``launch.utilities.type_utils.coerce_to_type``: a value without substitutions that YAML
+    cannot read stays a string (``can_be_str``); one with substitutions is an error.
 
     :param text: the value after substitution.
     :param param: the parameter's name (for the message).
-    :raises ValueError: for text YAML cannot read or a value of another type.
+    :param literal: the value as written has no substitution.
+    :raises ValueError: for text YAML cannot read (unless *literal*) or a value of another
+        type.
     """
     try:
         value = yaml.safe_load(text if text else "''")
     except yaml.YAMLError as exc:
+        if literal:
+            return text
         raise ValueError(f"parameter {param}: value {text!r} is not valid YAML ({exc})") from None
     if isinstance(value, bool | int | float | str):
         return value
