@@ -42,6 +42,11 @@ def _demo(tmp_path: Path, domain: int, *args: str) -> Demo:
     return proc, data
 
 
+def _launched(tmp_path: Path) -> list[str]:
+    """The processes the demo's launch session started (their log files)."""
+    return sorted(p.stem for p in (tmp_path / "demo" / "launch").glob("*.log"))
+
+
 @pytest.mark.timeout(200)
 def test_demo_tracks_the_paper_contact(tmp_path: Path, ros_domain: int) -> None:
     proc, data = _demo(tmp_path, ros_domain)
@@ -50,6 +55,8 @@ def test_demo_tracks_the_paper_contact(tmp_path: Path, ros_domain: int) -> None:
     assert "[ppf] contact target: final position error" in proc.stdout
     assert data["summary"]["ppf"]["target"]["estimates"] == 49
     assert set(data["codes"].values()) == {0}
+    # Started through tracking.launch.xml (the sim, then the tracker), as ros2 launch would.
+    assert _launched(tmp_path) == ["sim-1", "tracker-2"]
 
 
 @pytest.mark.timeout(200)
@@ -67,6 +74,8 @@ def test_demo_runs_one_namespaced_tracker_per_filter(tmp_path: Path, ros_domain:
         assert data["summary"][flt]["target"]["estimates"] >= 48, (flt, proc.stdout)
         assert data["summary"][flt]["target"]["diverged"] is False, flt
     assert data["codes"] == {"ppf": 0, "ekf": 0, "probe": 0, "sim": 0}
+    # One tracker.launch.xml per filter, then sim.launch.xml.
+    assert _launched(tmp_path) == ["sim-3", "tracker-1", "tracker-2"]
     rows = {(r["filter"], r["time_s"]) for r in data["rows"]}
     assert len(rows) >= 2 * 49 - 1
 

@@ -1,8 +1,12 @@
 """``ppf-tma demo``: the live ROS 2 demo (sim and tracker processes over loopback DDS).
 
-It starts ``sim`` and ``tracker`` as separate processes with their params files (as a launch
-file would), listens with the probe, prints a line per scan and a summary
-(:mod:`ppf_tma.interface.track_summary`), and plots the tracks.
+It starts ``sim`` and ``tracker`` through ``tracking.launch.xml`` (with ``--filters a,b``:
+``sim.launch.xml`` and one ``tracker.launch.xml`` per filter, each tracker in the namespace
+``/<filter>`` on the same bearings), listens with the probe, prints a line per scan and a
+summary (:mod:`ppf_tma.interface.track_summary`), and plots the tracks.  Each option is one
+entry of the sim's or the trackers' parameter dict; :mod:`ppf_tma.launch.launch_files` passes
+it as a launch argument or in a copy of the params file.  The nodes' logs and params files are
+in ``<out>/launch``.
 """
 
 from __future__ import annotations
@@ -162,6 +166,7 @@ def run_demo(args: argparse.Namespace) -> int:
         on_record=printer,
         echo=args.echo,
         namespaced=len(filters) > 1,
+        log_dir=args.out / "launch",
     )
     printer.flush()
     wall = time.monotonic() - started

@@ -1,14 +1,17 @@
-"""Our stand-in for a launch file: start ``sim``, ``tracker``(s) and a probe, collect output.
+"""Scenario runs over DDS: the sim and tracker(s) from the launch files, a probe that listens.
 
-Each node is a separate process started the way a launch file would
-(``<exe> --ros-args --params-file FILE -p name:=value``) with a loopback-only DDS
-environment from :func:`ppf_tma.launch.procs.ros_env`; every process is stopped with the
-timeout -> SIGINT -> SIGKILL escalation of :meth:`NodeProcess.stop`.  No rclpy here.
+:func:`run_scenario` starts the nodes through ``launch/*.launch.xml``
+(:mod:`ppf_tma.launch.launch_files`, run by :class:`~ppf_tma.launch.session.LaunchSession`)
+with a loopback-only DDS environment from :func:`ppf_tma.launch.procs.ros_env`; every process
+is stopped with the timeout -> SIGINT -> SIGKILL escalation of :meth:`NodeProcess.stop`.
+:func:`node_command` builds a single node's command line by hand, for the tests and benchmarks
+that start one node with unusual arguments.  No rclpy here.
 """
 
 from __future__ import annotations
 
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -17,7 +20,10 @@ from typing import Any
 
 from ppf_tma.interface import topics
 from ppf_tma.interface.probe_lines import parse_line
+from ppf_tma.launch.interpreter import LaunchPlan
+from ppf_tma.launch.launch_files import sim_plan, tracker_plan, tracking_plan
 from ppf_tma.launch.procs import NodeProcess, python_cmd, start_node, stop_all, venv_exe
+from ppf_tma.launch.session import LaunchSession
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 
@@ -147,12 +153,19 @@ def run_scenario(
     tracker_params_file: Path | None = None,
     namespaced: bool = False,
     namespaces: Mapping[str, str] | None = None,
+    log_dir: Path | None = None,
 ) -> RunRecords:
     """Run trackers, a probe and the sim to the end of the scenario; return what was heard.
 
+    The nodes start through the launch files (:mod:`ppf_tma.launch.launch_files`): one tracker
+    named ``tracker`` in the root namespace runs with the sim from ``tracking.launch.xml``,
+    anything else from ``sim.launch.xml`` and one ``tracker.launch.xml`` per tracker.  The
+    probe (a helper, not a node of the package) starts first; the sim waits until every
+    tracker and the probe subscribe to its bearings.
+
     :param env: environment from ``ros_env`` (loopback DDS, a domain id).
-    :param sim_params: ``-p`` overrides of the sim.
-    :param trackers: node name -> ``-p`` overrides, one tracker process each.
+    :param sim_params: parameters of the sim.
+    :param trackers: node name -> parameters, one tracker process each.
     :param clock: let the probe count ``/clock``.
     :param timeout_s: longest wall time for the sim to finish.
     :param settle_s: wall time to keep listening after the sim ends.
@@ -164,16 +177,68 @@ def run_scenario(
         the probe listens to every one); otherwise they all publish on ``track/estimate``.
     :param namespaces: tracker name -> namespace, for some trackers only (the others stay in
         the root namespace).
+    :param log_dir: where the nodes' logs and params files go (default: a temporary
+        directory, removed at the end).
     :raises LaunchError: when a node fails to start or the sim does not finish in time.
     """
-    records = RunRecords()
-    nodes: list[NodeProcess] = []
-    probe: NodeProcess | None = None
-    seen = 0
-    tracker_file = tracker_params_file or config_file("tracker.yaml")
-    sim_file = sim_params_file or config_file("sim.yaml")
+    with tempfile.TemporaryDirectory(prefix="ppf_tma_run_") as tmp:
+        work = Path(log_dir) if log_dir is not None else Path(tmp)
+        spaces = {n: n if namespaced else (namespaces or {}).get(n) for n in trackers}
+        sim_all = {"wait_for_subscribers": len(trackers) + 1, **sim_params}
+        if list(spaces.items()) == [("tracker", None)] and "publish_clock" not in sim_all:
+            plans = [
+                tracking_plan(
+                    env,
+                    sim_all,
+                    trackers["tracker"],
+                    work / "params",
+                    sim_params_file=sim_params_file,
+                    tracker_params_file=tracker_params_file,
+                )
+            ]
+        else:
+            plans = [
+                tracker_plan(
+                    env,
+                    name,
+                    params,
+                    work / "params",
+                    namespace=spaces[name],
+                    params_file=tracker_params_file,
+                )
+                for name, params in trackers.items()
+            ]
+            plans.append(sim_plan(env, sim_all, work / "params", sim_params_file))
+        estimate_topics = list(
+            dict.fromkeys(
+                f"/{ns}/{topics.ESTIMATE_TOPIC}" if ns else topics.ESTIMATE_TOPIC
+                for ns in spaces.values()
+            )
+        )
+        session = LaunchSession(env, log_dir=work, screen=sys.stderr if echo else None)
+        return _run(session, plans, estimate_topics, clock, timeout_s, settle_s, on_record, echo)
 
-    def drain(probe: NodeProcess) -> None:
+
+def _run(
+    session: LaunchSession,
+    plans: Sequence[LaunchPlan],
+    estimate_topics: Sequence[str],
+    clock: bool,
+    timeout_s: float,
+    settle_s: float,
+    on_record: Callable[[str, dict[str, Any]], None] | None,
+    echo: bool,
+) -> RunRecords:
+    records = RunRecords()
+    seen = 0
+    probe_args = ["--clock"] if clock else []
+    for topic in estimate_topics:
+        probe_args += ["--estimates", topic]
+    probe = start_node(
+        python_cmd("-m", "ppf_tma.ros.probe", *probe_args), session.env, name="probe", echo=echo
+    )
+
+    def drain() -> None:
         nonlocal seen
         lines = probe.lines()
         for line in lines[seen:]:
@@ -185,42 +250,32 @@ def run_scenario(
         seen = len(lines)
 
     try:
-        estimate_topics: list[str] = []
-        for name, params in trackers.items():
-            namespace = name if namespaced else (namespaces or {}).get(name)
-            cmd = node_command(
-                "tracker", tracker_file, params, node_name=name, namespace=namespace
-            )
-            nodes.append(start_node(cmd, env, name=name, echo=echo))
-            topic = f"/{namespace}/{topics.ESTIMATE_TOPIC}" if namespace else topics.ESTIMATE_TOPIC
-            if topic not in estimate_topics:
-                estimate_topics.append(topic)
-        probe_args = ["--clock"] if clock else []
-        for topic in estimate_topics:
-            probe_args += ["--estimates", topic]
-        probe_cmd = python_cmd("-m", "ppf_tma.ros.probe", *probe_args)
-        probe = start_node(probe_cmd, env, name="probe", echo=echo)
-        nodes.append(probe)
-        for node in nodes[:-1]:
-            _wait_line(node, r"tracking with", 30.0)
+        for plan in plans:
+            session.start(plan)
+        for item in session.launched:
+            if item.node.exec_name == "tracker":
+                _wait_line(item.process, r"tracking with", 30.0)
         _wait_line(probe, r"^READY$", 30.0)
-        sim_all = {"wait_for_subscribers": len(trackers) + 1, **sim_params}
-        sim = start_node(node_command("sim", sim_file, sim_all), env, name="sim", echo=echo)
-        nodes.append(sim)
+        (sim,) = [i.process for i in session.launched if i.node.exec_name == "sim"]
         deadline = time.monotonic() + timeout_s
         while sim.wait(0.2) is None:
-            drain(probe)
+            drain()
             if time.monotonic() > deadline:
                 raise LaunchError(f"sim did not finish in {timeout_s:g} s:\n{sim.output()}")
         end = time.monotonic() + settle_s
         while time.monotonic() < end:
-            drain(probe)
+            drain()
             time.sleep(0.1)
     finally:
-        records.codes = stop_all(nodes)
-        records.outputs = {n.name: n.output() for n in nodes}
-        if probe is not None:
-            drain(probe)
+        stop_all([probe, *(i.process for i in session.launched)])
+        session.stop()
+        drain()
+        for item in session.launched:
+            key = item.node.name or item.label
+            records.codes[key] = item.process.stop()
+            records.outputs[key] = item.process.output()
+        records.codes["probe"] = probe.stop()
+        records.outputs["probe"] = probe.output()
     return records
 
 

@@ -1,0 +1,115 @@
+"""``ppf-tma launch`` as a process: it starts a file's nodes, reports their exits, and stops
+them on Ctrl-C or SIGTERM (SIGINT first, SIGKILL for a node that ignores it).
+
+No ROS: the nodes are small scripts of a package in a temporary ament prefix.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from ppf_tma.launch.procs import NodeProcess, python_cmd, start_node
+
+SCRIPTS = {
+    # prints its command line (to stdout) and a line to stderr, then exits 0
+    "talker": """
+        import sys, time
+        print("argv", sys.argv[1:], flush=True)
+        print("to stderr", file=sys.stderr, flush=True)
+        """,
+    "failing": "import sys\nprint('failing now', flush=True)\nsys.exit(3)\n",
+    # runs until SIGINT, then exits 0 (a well-behaved node)
+    "spinner": """
+        import signal, sys, time
+        signal.signal(signal.SIGINT, lambda *a: sys.exit(0))
+        print("spinning", flush=True)
+        while True:
+            time.sleep(0.05)
+        """,
+    # ignores SIGINT (a node hung in DDS shutdown): only SIGKILL ends it
+    "stubborn": """
+        import signal, time
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        print("ignoring SIGINT", flush=True)
+        while True:
+            time.sleep(0.05)
+        """,
+}
+
+
+@pytest.fixture
+def prefix(tmp_path: Path) -> Path:
+    root = tmp_path / "install"
+    (root / "share/ament_index/resource_index/packages").mkdir(parents=True)
+    (root / "share/ament_index/resource_index/packages/fake_pkg").write_text("")
+    lib = root / "lib/fake_pkg"
+    lib.mkdir(parents=True)
+    for name, body in SCRIPTS.items():
+        (lib / name).write_text(f"#!{sys.executable}\n" + textwrap.dedent(body))
+        (lib / name).chmod(0o755)
+    return root
+
+
+def launch(tmp_path: Path, prefix: Path, body: str) -> NodeProcess:
+    path = tmp_path / "test.launch.xml"
+    path.write_text(textwrap.dedent(body))
+    cmd = python_cmd(
+        "-m", "ppf_tma.cli", "launch", str(path), "--domain-id", "0",
+        "--log-dir", str(tmp_path / "log"),
+    )  # fmt: skip
+    return start_node(cmd, {"AMENT_PREFIX_PATH": str(prefix), "PATH": "/usr/bin:/bin"})
+
+
+@pytest.mark.timeout(60)
+def test_nodes_run_to_their_end_and_each_exit_is_reported(tmp_path: Path, prefix: Path) -> None:
+    body = """
+        <launch>
+          <node pkg="fake_pkg" exec="talker" name="tk" namespace="ns" output="screen">
+            <remap from="a" to="b"/>
+          </node>
+          <node pkg="fake_pkg" exec="failing" output="log"/>
+        </launch>
+    """
+    launcher = launch(tmp_path, prefix, body)
+    assert launcher.wait(40.0) == 1, launcher.output()
+    out = launcher.output()
+    exe = prefix / "lib/fake_pkg"
+    assert "[INFO] [talker-1]: process started with pid [" in out
+    argv = "['--ros-args', '-r', '__node:=tk', '-r', '__ns:=/ns', '-r', 'a:=b']"
+    assert f"[talker-1] argv {argv}" in out and "[talker-1] to stderr" in out
+    assert "[INFO] [talker-1]: process has finished cleanly [pid " in out
+    assert "failing now" not in out  # output="log": in its log file only
+    assert "failing now" in (tmp_path / "log/failing-2.log").read_text()
+    assert "[ERROR] [failing-2]: process has died [pid " in out
+    assert f"exit code 3, cmd '{exe / 'failing'} --ros-args']" in out
+    assert "nodes that did not exit cleanly: {'failing-2': 3}" in out
+    assert "ROS domain 0, DDS on loopback only (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in out
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_stop_signal_stops_every_node_and_kills_one_that_ignores_sigint(
+    tmp_path: Path, prefix: Path, sig: signal.Signals
+) -> None:
+    body = """
+        <launch>
+          <node pkg="fake_pkg" exec="spinner" output="screen"/>
+          <node pkg="fake_pkg" exec="stubborn" output="screen"/>
+        </launch>
+    """
+    launcher = launch(tmp_path, prefix, body)
+    assert launcher.wait_for(r"\[stubborn-2\] ignoring SIGINT", 30.0), launcher.output()
+    assert launcher.wait_for(r"\[spinner-1\] spinning", 10.0), launcher.output()
+    launcher.proc.send_signal(sig)
+    assert launcher.wait(30.0) == 1, launcher.output()
+    out = launcher.output()
+    stopping = "user interrupted with ctrl-c" if sig == signal.SIGINT else "SIGTERM received"
+    assert stopping in out
+    assert "[INFO] [spinner-1]: process has finished cleanly" in out
+    assert "[ERROR] [stubborn-2]: process has died [pid " in out and "exit code -9" in out
+    assert "nodes that did not exit cleanly: {'stubborn-2': -9}" in out
