@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 
 from ppf_tma.interface.probe_lines import parse_line
-from ppf_tma.launch.nodes import config_file, node_command
+from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, stop_all
 
 HELPERS = Path(__file__).parent / "helpers"
@@ -38,7 +38,8 @@ def _rss_mb(pid: int) -> float:
 
 
 def _tracker(env: dict[str, str], params: dict[str, Any]) -> NodeProcess:
-    cmd = node_command("tracker", config_file("tracker.yaml"), params)
+    work_dir = Path(env["ROS_LOG_DIR"]).parent / "launch"
+    cmd = node_launch_command(env, "tracker", params, work_dir)  # as tracker.launch.xml does
     node = start_node(cmd, env, name="tracker")
     assert node.wait_for("tracking with", 60.0), node.output()
     return node

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from ppf_tma.launch.nodes import node_command
+from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, stop_all
 
 REPO = Path(__file__).resolve().parents[1]
@@ -124,9 +124,13 @@ def profile_run(
     env = ros_env(ros_domain, log_dir=tmp / "ros_log")
     nodes = [
         start_node(python_cmd("-m", "ppf_tma.ros.probe"), env, name="probe"),
-        start_node(node_command("tracker", params={"particles": 500}), env, name="tracker"),
         start_node(
-            node_command("sim", params={"time_scale": 50.0, "loop": True}), env, name="sim"
+            node_launch_command(env, "tracker", {"particles": 500}, tmp), env, name="tracker"
+        ),
+        start_node(
+            node_launch_command(env, "sim", {"time_scale": 50.0, "loop": True}, tmp),
+            env,
+            name="sim",
         ),
         start_node(
             python_cmd(
@@ -190,7 +194,8 @@ def test_without_the_profile_rtps_ports_listen_on_every_interface(
 ) -> None:
     env = ros_env(ros_domain, log_dir=tmp_path / "ros_log", dds_profile=None)
     assert "FASTDDS_DEFAULT_PROFILES_FILE" not in env
-    sim = start_node(node_command("sim", params={"time_scale": 50.0}), env, name="sim")
+    cmd = node_launch_command(env, "sim", {"time_scale": 50.0}, tmp_path)
+    sim = start_node(cmd, env, name="sim")
     try:
         assert sim.wait_for(r"\[sim\]: preset", timeout=60), sim.output()
         time.sleep(2.0)

@@ -22,7 +22,8 @@ from ppf_tma.core.simulation import BearingEvent, OdometryEvent, sim_events
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages
-from ppf_tma.launch.nodes import RunRecords, latest_by_contact, node_command, run_scenario
+from ppf_tma.launch.launch_files import node_launch_command
+from ppf_tma.launch.nodes import RunRecords, latest_by_contact, run_scenario
 from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
 
 HELPERS = Path(__file__).parent / "helpers"
@@ -157,7 +158,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[st
 
     tmp = tmp_path_factory.mktemp("ros_inputs")
     env = ros_env(ros_domain, log_dir=tmp / "ros_log")
-    cmd = node_command("tracker", None, {"particles": 2000, "max_contacts": 20})
+    cmd = node_launch_command(env, "tracker", {"particles": 2000, "max_contacts": 20}, tmp)
     tracker = start_node(cmd, env, name="tracker")
     probe = None
     try:
@@ -287,7 +288,7 @@ def test_invalid_parameters_rejected_at_start_up(tmp_path: Path, ros_domain: int
         "preset": ("sim", {"preset": "nowhere"}, "unknown 'nowhere'"),
     }
     nodes = {
-        name: start_node(node_command(exe, None, params), env, name=name)
+        name: start_node(node_launch_command(env, exe, params, tmp_path / name), env, name=name)
         for name, (exe, params, _) in cases.items()
     }
     try:
@@ -305,7 +306,6 @@ def test_sim_loops_with_shifted_stamps_and_fresh_noise(tmp_path: Path, ros_domai
     """``loop``: the scenario repeats, stamps shifted by one period, with new noise."""
     from ppf_tma.core.simulation import Simulation
     from ppf_tma.interface.probe_lines import parse_line
-    from ppf_tma.launch.nodes import config_file
 
     config = SimConfig(loop=True, loop_gap_s=200.0, seed=5, start_time_s=START_S)
     period = Simulation(config).period_s
@@ -322,7 +322,7 @@ def test_sim_loops_with_shifted_stamps_and_fresh_noise(tmp_path: Path, ros_domai
             "time_scale": 2000.0,
             "wait_for_subscribers": 1,
         }
-        sim = start_node(node_command("sim", config_file("sim.yaml"), params), env, name="sim")
+        sim = start_node(node_launch_command(env, "sim", params, tmp_path), env, name="sim")
         nodes.append(sim)
 
         def bearings() -> list[dict[str, Any]]:
@@ -373,7 +373,6 @@ rclpy.try_shutdown()
 def test_sim_time_scale_changes_at_run_time(tmp_path: Path, ros_domain: int) -> None:
     """A run-time ``time_scale`` speeds the replay up; an invalid one is refused."""
     from ppf_tma.interface.probe_lines import parse_line
-    from ppf_tma.launch.nodes import config_file
 
     env = ros_env(ros_domain, log_dir=tmp_path / "ros_log")
     probe = start_node(python_cmd("-m", "ppf_tma.ros.probe"), env, name="probe")
@@ -391,7 +390,7 @@ def test_sim_time_scale_changes_at_run_time(tmp_path: Path, ros_domain: int) -> 
             "time_scale": 40.0,
             "wait_for_subscribers": 1,
         }
-        sim = start_node(node_command("sim", config_file("sim.yaml"), params), env, name="sim")
+        sim = start_node(node_launch_command(env, "sim", params, tmp_path), env, name="sim")
         nodes.append(sim)
         deadline = time.monotonic() + 30.0
         while len(bearings()) < 3 and time.monotonic() < deadline:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from ppf_tma.launch.nodes import config_file, node_command
+from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, stop_all
 
 HELPERS = Path(__file__).parent / "helpers"
@@ -28,14 +28,14 @@ EXIT_WITHIN_S = 5.0
 
 
 def _node(kind: str, name: str, env: dict[str, str]) -> tuple[NodeProcess, str]:
+    work_dir = Path(env["ROS_LOG_DIR"]).parent / "launch"  # command lines of the launch files
     if kind == "tracker":
-        cmd = node_command(
-            "tracker", config_file("tracker.yaml"), {"particles": 2000}, node_name=name
-        )
+        cmd = node_launch_command(env, "tracker", {"particles": 2000}, work_dir, node_name=name)
         return start_node(cmd, env, name=name), "tracking with"
     params = {"time_scale": 500.0, "loop": True, "loop_gap_s": 10.0, "start_delay_s": 0.0}
-    cmd = node_command("sim", config_file("sim.yaml"), params, node_name=name)
-    cmd += ["-r", "__ns:=/signal_sims"]
+    cmd = node_launch_command(
+        env, "sim", params, work_dir, node_name=name, namespace="/signal_sims"
+    )
     return start_node(cmd, env, name=name), "cycle 0: published|preset"
 
 
