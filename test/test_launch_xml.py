@@ -322,8 +322,9 @@ def test_node_command_line_is_what_launch_ros_builds(
 def test_node_errors_name_the_element_and_the_line(
     tmp_path: Path, env: dict[str, str], node: str, message: str
 ) -> None:
-    with pytest.raises(LaunchFileError, match=r"test.launch.xml:3: <\w+>: .*" + message):
+    with pytest.raises(LaunchFileError, match=r"test.launch.xml:3: <\w+>: .*" + message) as caught:
         run(tmp_path, f"<launch>\n<arg name='x' default='1'/>\n{node}\n</launch>", env)
+    assert str(caught.value).count("test.launch.xml") == 1, caught.value
 
 
 # -- include ---------------------------------------------------------------------------------
@@ -392,10 +393,16 @@ def test_include_errors(tmp_path: Path, env: dict[str, str]) -> None:
         ("<robot/>", r":1: <robot>: the root element of a launch file must be <launch>"),
         ("<launch>\n<arg name='a'>\n</launch>", r":3: malformed XML: mismatched tag"),
         ("<launch><let name='a' value='$(eval 1)'/></launch>", r"<let>: value: substitution"),
+        (
+            f"<launch><node pkg='{PKG}' exec='talker'><param name='a' value='$(eval 1)'/></node>"
+            "</launch>",
+            r":1: <param>: value: substitution \$\(eval\) is not supported",
+        ),
     ],
 )
 def test_anything_outside_the_subset_is_a_clear_error(
     tmp_path: Path, env: dict[str, str], body: str, message: str
 ) -> None:
-    with pytest.raises(LaunchFileError, match=message):
+    with pytest.raises(LaunchFileError, match=message) as caught:
         run(tmp_path, body, env)
+    assert str(caught.value).count("test.launch.xml") == 1, caught.value  # said once

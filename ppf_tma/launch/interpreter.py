@@ -340,9 +340,9 @@ def _param(el: Element, ctx: _Context) -> Path | tuple[str, ParamValue]:
     if "value" not in el.attrs:
         raise el.error("a <param name=...> needs a 'value' (nested <param>s are not supported)")
     name = ctx.sub(el, "name")
-    literal = "$(" not in el.attrs["value"]
+    text = ctx.sub(el, "value")
     try:
-        return name, typed_value(ctx.sub(el, "value"), name, literal)
+        return name, typed_value(text, name, literal="$(" not in el.attrs["value"])
     except ValueError as exc:
         raise el.error(str(exc)) from None
 

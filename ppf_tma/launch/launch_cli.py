@@ -229,7 +229,9 @@ def run_plan(plan: LaunchPlan, env: Mapping[str, str], log_dir: Path, all_output
         f"ROS domain {env['ROS_DOMAIN_ID']}, DDS on loopback only "
         f"(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, {env.get('FASTDDS_DEFAULT_PROFILES_FILE')})",
     )
-    previous = {s: signal.signal(s, _terminate) for s in (signal.SIGTERM, signal.SIGHUP)}
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _terminate)
     try:
         session.start(plan)
         session.wait()
@@ -240,7 +242,6 @@ def run_plan(plan: LaunchPlan, env: Mapping[str, str], log_dir: Path, all_output
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not orphan nodes
         codes = session.stop()
-        signal.signal(signal.SIGINT, signal.default_int_handler)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     failed = {name: rc for name, rc in codes.items() if rc != 0}

@@ -267,15 +267,13 @@ def _run(
             drain()
             time.sleep(0.1)
     finally:
-        stop_all([probe, *(i.process for i in session.launched)])
-        session.stop()
+        codes = stop_all([probe, *(i.process for i in session.launched)])
+        session.stop()  # reports the exits, closes the logs
         drain()
-        for item in session.launched:
-            key = item.node.name or item.label
-            records.codes[key] = item.process.stop()
-            records.outputs[key] = item.process.output()
-        records.codes["probe"] = probe.stop()
-        records.outputs["probe"] = probe.output()
+        named = [(i.node.name or i.label, i.process) for i in session.launched]
+        for key, process in [*named, ("probe", probe)]:
+            records.codes[key] = codes[process.name]
+            records.outputs[key] = process.output()
     return records
 
 
