@@ -6,6 +6,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip
 STAMP  := $(VENV)/.setup-stamp
+LAYOUT_STAMP := $(VENV)/.layout-stamp
 
 # DDS environment of every recipe: discovery on this machine only (Kilted ignores
 # ROS_LOCALHOST_ONLY) and the Fast DDS profile that binds the transports to 127.0.0.1.
@@ -22,11 +23,11 @@ unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE ROS_LOCALHOST_ONLY ROS_STATIC_PEERS
 SETUP_INPUTS := requirements.txt $(wildcard requirements-*.txt) \
 	$(wildcard msg_defs/package.xml msg_defs/CMakeLists.txt msg_defs/msg/*.msg) \
 	tools/fix_ros_cmake_exports.py tools/build_msgs.sh tools/install_ament_layout.py \
-	setup.py $(wildcard setup.cfg) package.xml $(wildcard launch/*.launch.xml)
+	setup.py $(wildcard setup.cfg) package.xml
 
 .PHONY: setup msgs test lint demo clean distclean
 
-setup: $(STAMP)
+setup: $(STAMP) $(LAYOUT_STAMP)
 
 $(VENV): $(STAMP)
 
@@ -39,6 +40,11 @@ $(STAMP): $(SETUP_INPUTS)
 	VIRTUAL_ENV=$(abspath $(VENV)) tools/build_msgs.sh
 	$(PY) -c "from ppf_tma_msgs.msg import Bearing, TrackEstimate"
 	$(PIP) install -q --no-deps --no-build-isolation -e .
+	$(PY) tools/install_ament_layout.py
+	touch $@
+
+# A launch file added (or renamed) gets its link in share/ppf_tma/launch (edits are live).
+$(LAYOUT_STAMP): $(STAMP) $(wildcard launch/*.launch.xml)
 	$(PY) tools/install_ament_layout.py
 	touch $@
 
