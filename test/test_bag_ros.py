@@ -25,6 +25,7 @@ import yaml
 from ppf_tma.bag.build import message_to_dict
 from ppf_tma.bag.reader import BagReader, read_raw
 from ppf_tma.cli import main
+from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node
 
 pytestmark = pytest.mark.ros
@@ -58,14 +59,6 @@ def start(
     node = start_node(cmd, env, name=name)
     procs.append(node)
     return node
-
-
-def ros_params(values: Mapping[str, Any]) -> list[str]:
-    args = ["--ros-args"]
-    for key, value in values.items():
-        text = yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...")
-        args += ["-p", f"{key}:={text.strip()}"]
-    return args
 
 
 def start_recorder(
@@ -137,9 +130,7 @@ def test_offline_track_equals_live_tracker(
 
     tracker = start(
         procs,
-        python_cmd(
-            "-m", "ppf_tma.ros.tracker_node", *ros_params({"particles": PARTICLES, "seed": SEED})
-        ),
+        node_launch_command(env, "tracker", {"particles": PARTICLES, "seed": SEED}, tmp_path),
         env,
         "tracker",
     )
@@ -221,23 +212,22 @@ def test_record_sim_equals_the_live_sim(
     rec = start_recorder(procs, env, live, "--topics", *topics)
     sim = start(
         procs,
-        python_cmd(
-            "-m",
-            "ppf_tma.ros.sim_node",
-            *ros_params(
-                {
-                    "seed": 4,
-                    "noise": "student-t",
-                    "nu": 3.0,
-                    "contacts": ["a", "b"],
-                    "publish_clock": True,
-                    "start_time_s": START_S,
-                    "time_scale": 400.0,
-                    "wait_for_subscribers": 1,
-                    "start_delay_s": 1.0,
-                    "linger_s": 0.5,
-                }
-            ),
+        node_launch_command(
+            env,
+            "sim",
+            {
+                "seed": 4,
+                "noise": "student-t",
+                "nu": 3.0,
+                "contacts": ["a", "b"],
+                "publish_clock": True,
+                "start_time_s": START_S,
+                "time_scale": 400.0,
+                "wait_for_subscribers": 1,
+                "start_delay_s": 1.0,
+                "linger_s": 0.5,
+            },
+            tmp_path,
         ),
         env,
         "sim",

@@ -21,7 +21,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.launch.nodes import config_file, node_command
+import yaml  # type: ignore[import-untyped]
+
+from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import pick_domain_id, python_cmd, ros_env, start_node, stop_all
 
 SUSTAINED_SHARE = 0.99
@@ -36,12 +38,14 @@ def _bench_run(
     shards: int = 1,
 ) -> dict[str, Any]:
     """Start *shards* trackers (shards ``i/shards``) and the bench probe; return its RESULT."""
+    work_dir = Path(env["ROS_LOG_DIR"]).parent / "launch"
     trackers = [
         start_node(
-            node_command(
+            node_launch_command(  # the command line tracker.launch.xml gives it
+                env,
                 "tracker",
-                config_file("tracker.yaml"),
                 {**tracker_params, "shard": f"{i}/{shards}"},
+                work_dir,
                 node_name=f"tracker_{i}" if shards > 1 else None,
             ),
             env,
@@ -66,14 +70,17 @@ def _bench_run(
         stop_all([n for n in (probe, *trackers) if n is not None])
 
 
-def _extra_params(items: list[str]) -> dict[str, str]:
-    """``NAME=VALUE`` strings -> ``-p`` overrides (values passed through as text)."""
+def _extra_params(items: list[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` strings -> parameters, the values typed by YAML as ``-p`` types them."""
     extra = {}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name:
             raise ValueError(f"--set expects NAME=VALUE, got {item!r}")
-        extra[name.strip()] = value.strip()
+        try:
+            extra[name.strip()] = yaml.safe_load(value.strip())
+        except yaml.YAMLError:
+            extra[name.strip()] = value.strip()
     return extra
 
 
@@ -82,7 +89,7 @@ def _is_particle_filter(name: str) -> bool:
 
 
 def _latency(
-    env: dict[str, str], args: argparse.Namespace, name: str, extra: dict[str, str]
+    env: dict[str, str], args: argparse.Namespace, name: str, extra: dict[str, Any]
 ) -> list[dict[str, Any]]:
     results = []
     for n in args.particles if _is_particle_filter(name) else args.particles[:1]:
@@ -109,7 +116,7 @@ def _capacity(
     env: dict[str, str],
     args: argparse.Namespace,
     name: str,
-    extra: dict[str, str],
+    extra: dict[str, Any],
     shards: int = 1,
 ) -> tuple[list[dict[str, Any]], int]:
     results = []
