@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from ppf_tma.launch.ament import find_share_file
+from ppf_tma.launch.interpreter import describe
 from ppf_tma.launch.procs import ros_env
 
 ROOT = Path(__file__).parents[1]
@@ -75,5 +77,18 @@ def test_colcon_build_installs_ament_layout(tmp_path: Path, ros_domain: int) -> 
     assert (install / "share/ppf_tma/dds/fastdds_loopback.xml").is_file()
     for launch_file in ("tracking.launch.xml", "tracker.launch.xml", "sim.launch.xml"):
         assert (install / "share/ppf_tma/launch" / launch_file).is_file(), launch_file
+    # ros2 launch ppf_tma tracking.launch.xml finds the install's own files and executables.
+    ament = {"AMENT_PREFIX_PATH": f"{install}{os.pathsep}{sys.prefix}"}
+    plan = describe(
+        find_share_file("ppf_tma", "tracking.launch.xml", ament["AMENT_PREFIX_PATH"]), {}, ament
+    )
+    assert [n.executable for n in plan.nodes] == [
+        install / "lib/ppf_tma/sim",
+        install / "lib/ppf_tma/tracker",
+    ]
+    assert {p for n in plan.nodes for p in n.params if isinstance(p, Path)} == {
+        install / "share/ppf_tma/config/sim.yaml",
+        install / "share/ppf_tma/config/tracker.yaml",
+    }
     shebang = (install / "lib/ppf_tma/tracker").read_text().splitlines()[0]
     assert shebang.startswith("#!") and "python" in shebang
