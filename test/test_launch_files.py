@@ -21,6 +21,7 @@ from ppf_tma.launch.interpreter import LaunchPlan, describe
 from ppf_tma.launch.launch_files import TRACKER, TRACKING, launch_file, tracker_plan
 from ppf_tma.launch.node_action import NodeLaunch
 from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
+from ppf_tma.launch.xml_tree import load_xml
 
 ENV = ros_env(0)
 SHARE = Path(sys.prefix) / "share" / "ppf_tma"
@@ -61,6 +62,25 @@ def test_the_files_are_installed_and_their_defaults_are_the_nodes(name: str) -> 
             if name != TRACKING:
                 expected = defaults[param]
             assert value == expected and type(value) is type(expected), (name, param, value)
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_argument_descriptions_list_the_parameters_choices(name: str) -> None:
+    """An argument that sets a parameter with choices lists them as the schema has them."""
+    root = load_xml(SHARE / "launch" / name)
+    elements = [root, *(c for e in root.children for c in [e, *e.children])]
+    nodes = [e for e in elements if e.tag == "node"]
+    args = [e for e in root.children if e.tag == "arg"]
+    descriptions = {e.attrs["name"]: e.attrs.get("description", "") for e in args}
+    for node in nodes:
+        schema = SCHEMAS[node.attrs["exec"]]
+        for param in (p for p in node.children if p.tag == "param" and "name" in p.attrs):
+            arg = param.attrs["value"].removeprefix("$(var ").removesuffix(")")
+            spec = (
+                schema.spec(param.attrs["name"]) if param.attrs["name"] in schema.names else None
+            )
+            if spec is not None and spec.choices:
+                assert " | ".join(spec.choices) in descriptions[arg], (name, arg, spec.choices)
 
 
 def test_tracking_takes_every_argument_of_its_two_files() -> None:
