@@ -21,14 +21,10 @@ from __future__ import annotations
 
 import re
 import tempfile
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import yaml  # type: ignore[import-untyped]
-
-from ppf_tma.launch.xml_tree import LaunchFileError
 
 ParamValue = bool | int | float | str | list[bool] | list[int] | list[float] | list[str]
 """A typed parameter value of a launch file."""
@@ -205,16 +201,3 @@ class NodeLaunch:
                 lines.append(f"  param {param[0]} = {param[1]!r}  ({self.params_key()})")
         lines += [f"  remap {src} -> {dst}" for src, dst in self.remaps]
         return lines
-
-
-def parameter_values(nodes: Sequence[NodeLaunch], node_name: str) -> dict[str, Any]:
-    """The ``name``/``value`` parameters of the nodes named *node_name* (for tests, tools).
-
-    :param nodes: evaluated nodes.
-    :param node_name: a node name.
-    :raises LaunchFileError: when no node has that name.
-    """
-    found = [n for n in nodes if n.name == node_name]
-    if not found:
-        raise LaunchFileError(f"no node named {node_name!r}")
-    return {p[0]: p[1] for n in found for p in n.params if not isinstance(p, Path)}
