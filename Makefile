@@ -6,6 +6,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip
 STAMP  := $(VENV)/.setup-stamp
+LAYOUT_STAMP := $(VENV)/.layout-stamp
 
 # DDS environment of every recipe: discovery on this machine only (Kilted ignores
 # ROS_LOCALHOST_ONLY) and the Fast DDS profile that binds the transports to 127.0.0.1.
@@ -28,7 +29,7 @@ SETUP_INPUTS := requirements.txt $(wildcard requirements-*.txt) \
 
 .PHONY: setup msgs test lint demo clean distclean
 
-setup: $(STAMP)
+setup: $(STAMP) $(LAYOUT_STAMP)
 
 $(VENV): $(STAMP)
 
@@ -41,6 +42,11 @@ $(STAMP): $(SETUP_INPUTS)
 	VIRTUAL_ENV=$(abspath $(VENV)) tools/build_msgs.sh
 	$(PY) -c "from ppf_tma_msgs.msg import Bearing, TrackEstimate"
 	$(PIP) install -q --no-deps --no-build-isolation -e .
+	$(PY) tools/install_ament_layout.py
+	touch $@
+
+# A launch file added (or renamed) gets its link in share/ppf_tma/launch (edits are live).
+$(LAYOUT_STAMP): $(STAMP) $(wildcard launch/*.launch.xml)
 	$(PY) tools/install_ament_layout.py
 	touch $@
 

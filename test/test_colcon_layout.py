@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 
+from ppf_tma.launch.ament import find_share_file
+from ppf_tma.launch.interpreter import describe
 from ppf_tma.launch.procs import (
     BOOTSTRAP_GUARD,
     NodeProcess,
@@ -39,6 +41,7 @@ PACKAGE_FILES = (
     "resource",
     "ppf_tma",
     "config",
+    "launch",
     "msg_defs",
 )
 MSGS_LIBS = "libppf_tma_msgs__"
@@ -157,6 +160,21 @@ def test_colcon_builds_both_packages_and_nodes_use_the_built_messages(
     for name in ("package.xml", "config/tracker.yaml", "config/sim.yaml"):
         assert (pkg / "share/ppf_tma" / name).is_file(), name
     assert (pkg / "share/ppf_tma/dds/fastdds_loopback.xml").is_file()
+    for launch_file in ("tracking.launch.xml", "tracker.launch.xml", "sim.launch.xml"):
+        assert (pkg / "share/ppf_tma/launch" / launch_file).is_file(), launch_file
+    # ros2 launch ppf_tma tracking.launch.xml finds the install's own files and executables.
+    ament = {"AMENT_PREFIX_PATH": f"{pkg}{os.pathsep}{sys.prefix}"}
+    plan = describe(
+        find_share_file("ppf_tma", "tracking.launch.xml", ament["AMENT_PREFIX_PATH"]), {}, ament
+    )
+    assert [n.executable for n in plan.nodes] == [
+        pkg / "lib/ppf_tma/sim",
+        pkg / "lib/ppf_tma/tracker",
+    ]
+    assert {p for n in plan.nodes for p in n.params if isinstance(p, Path)} == {
+        pkg / "share/ppf_tma/config/sim.yaml",
+        pkg / "share/ppf_tma/config/tracker.yaml",
+    }
     shebang = (pkg / "lib/ppf_tma/tracker").read_text().splitlines()[0]
     assert shebang.startswith("#!") and "python" in shebang
     msgs = install / "ppf_tma_msgs"
