@@ -15,19 +15,31 @@ from ppf_tma.argtypes import positive_int
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.executors import Executor, make_executor
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.montecarlo import CellSpec
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.studies.robust_grid import parse_filter
 
 
+def filter_choices() -> str:
+    """The ``--filter``/``--filters`` help: every filter of :data:`FILTERS` and the
+    ``+likelihood`` spelling with every likelihood of :data:`LIKELIHOODS`."""
+    return (
+        f"{', '.join(FILTERS)}; add +LIKELIHOOD ({', '.join(LIKELIHOODS)}) for the "
+        "particle filters' likelihood or the Kalman filters' robust update, e.g. "
+        "ppf+student-t, ekf+huber"
+    )
+
+
 def filter_name(text: str) -> str:
-    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``."""
+    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``,
+    ``rpekf+huber``."""
     name = text.partition("+")[0]
     if name not in FILTERS:
         raise argparse.ArgumentTypeError(
-            f"filter must be one of {', '.join(FILTERS)} (pf and ppf may add +student-t), "
-            f"got {text!r}"
+            f"filter must be one of {', '.join(FILTERS)} (each may add +LIKELIHOOD, one of "
+            f"{', '.join(LIKELIHOODS)}), got {text!r}"
         )
     try:
         parse_filter(text)

@@ -18,6 +18,7 @@ from ppf_tma.core.filters import (
     PriorConfig,
     RangeParameterisedEKF,
     make_filter,
+    ppf_variant,
     prior_moments,
 )
 from ppf_tma.core.filters.mpekf import MAX_RANGE_M, S
@@ -271,11 +272,12 @@ def test_rpekf_prunes_a_failed_component_and_keeps_the_others() -> None:
 
 
 def test_kalman_filters_ignore_the_particle_settings() -> None:
-    """``particles``, ``ppf`` and ``likelihood`` do not change a Kalman filter's numbers."""
+    """``particles`` and ``ppf`` do not change a Kalman filter's numbers (the likelihood
+    does: test_core_kalman_robust)."""
     z = _noisy_bearings(2)
     for name in KALMAN:
         a = _track(_kalman(name, 2), z, np.broadcast_to(OWNSHIP, (2, 49, 4)), 10)
-        config = SCENARIO.filter_config(77, likelihood="student-t", likelihood_nu=2.0)
+        config = SCENARIO.filter_config(77, ppf=ppf_variant("alg1"))
         b = _track(
             make_filter(name, config, _rngs(2)), z, np.broadcast_to(OWNSHIP, (2, 49, 4)), 10
         )

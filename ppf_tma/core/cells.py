@@ -1,9 +1,9 @@
 """A Monte Carlo cell: what is run (:class:`CellSpec`) and what came out (:class:`CellResult`).
 
-A cell is one filter (with its likelihood, particle count and PPF variant) under one bearing
-noise (Gaussian, Student-t, contaminated, with or without missed scans) on one scenario.  Its
-result keeps every run's errors, so every figure of a report (divergence, RMS against the
-CRLB, NEES) is computed from the same arrays, each with its interval.
+A cell is one filter (with its likelihood, innovation gate, particle count and PPF variant)
+under one bearing noise (Gaussian, Student-t, contaminated, with or without missed scans) on
+one scenario.  Its result keeps every run's errors, so every figure of a report (divergence,
+RMS against the CRLB, NEES) is computed from the same arrays, each with its interval.
 """
 
 from __future__ import annotations
@@ -18,13 +18,19 @@ import numpy.typing as npt
 
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.filters import FILTERS, FilterConfig, ppf_variant
-from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.core.filters.config import (
+    GATE_GUARD,
+    GATE_MAX_CONSECUTIVE,
+    LIKELIHOODS,
+    VB_ITERATIONS,
+)
 from ppf_tma.core.metrics import diverged, rms
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.statistics import bootstrap_interval, wilson_interval
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 PARTICLE_FILTERS = ("pf", "ppf")
 """The filters whose cost grows with the particle count."""
@@ -46,11 +52,17 @@ class CellSpec:
     :param particles: number of particles (>= 1 for ``pf``/``ppf``; 0 for a Kalman filter).
     :param nu: Student-t degrees of freedom of the bearing noise (``inf``: Gaussian).
     :param ppf_variant: named PPF variant (ignored by the other filters).
-    :param likelihood: ``gaussian`` or ``student-t`` likelihood of the particle filters.
+    :param likelihood: bearing likelihood of the filter (``gaussian``, ``student-t``,
+        ``huber``; the Kalman filters' robust updates).
     :param likelihood_nu: degrees of freedom of the ``student-t`` likelihood.
     :param outlier_fraction: probability of a spurious bearing, uniform on the circle.
     :param detection_probability: probability that a scan has a bearing.
     :param run_offset: the cell's run ``r`` is run ``run_offset + r`` of the study's seed.
+    :param gate_sigma: the Kalman filters' innovation gate in standard deviations (0: off).
+    :param gate_max_consecutive: gated scans in a row before the gate's guard takes the next
+        bearing (0: a hard gate).
+    :param gate_guard: how the guard takes that bearing, ``inflate`` or ``restart``.
+    :param vb_iterations: variational-Bayes iterations of the Kalman ``student-t`` update.
     """
 
     filter: str
@@ -62,6 +74,10 @@ class CellSpec:
     outlier_fraction: float = 0.0
     detection_probability: float = 1.0
     run_offset: int = 0
+    gate_sigma: float = 0.0
+    gate_max_consecutive: int = GATE_MAX_CONSECUTIVE
+    gate_guard: str = GATE_GUARD
+    vb_iterations: int = VB_ITERATIONS
 
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
@@ -78,6 +94,7 @@ class CellSpec:
         if self.run_offset < 0:
             raise ValueError(f"run_offset must be >= 0, got {self.run_offset!r}")
         ppf_variant(self.ppf_variant)
+        self.filter_config(None)  # the gate's and the robust update's settings
         BearingNoise(1.0, self.nu, self.outlier_fraction, self.detection_probability)
 
     @property
@@ -87,13 +104,30 @@ class CellSpec:
 
     @property
     def label(self) -> str:
-        """The filter's label: ``ekf``, ``pf``, ``pf+student-t``, ``ppf[alg1]``, ..."""
+        """The filter's label ``{filter}[variant]+{likelihood}``, then `` gate={G}`` when
+        the gate is on, and `` guard={how}:{K}`` when its guard is not the default one
+        (`` guard=off`` for a hard gate): ``ekf``, ``pf+student-t``, ``ppf[alg1]``,
+        ``ekf+huber gate=4``, ``ukf gate=3 guard=inflate:5``, ..."""
         label = self.filter
         if self.filter == "ppf" and self.ppf_variant != "default":
             label = f"ppf[{self.ppf_variant}]"
-        if self.is_particle_filter and self.likelihood != "gaussian":
+        if self.likelihood != "gaussian":
             label += f"+{self.likelihood}"
+        if self.gates:
+            label += f" gate={self.gate_sigma:g}"
+            if self.gate_max_consecutive == 0:
+                label += " guard=off"
+            elif (self.gate_guard, self.gate_max_consecutive) != (
+                GATE_GUARD,
+                GATE_MAX_CONSECUTIVE,
+            ):
+                label += f" guard={self.gate_guard}:{self.gate_max_consecutive}"
         return label
+
+    @property
+    def gates(self) -> bool:
+        """Whether the filter gates its innovations (a Kalman filter with a gate)."""
+        return self.gate_sigma > 0.0 and not self.is_particle_filter
 
     @property
     def noise_label(self) -> str:
@@ -126,17 +160,24 @@ class CellSpec:
             scenario.bearing_sigma_rad, self.nu, self.outlier_fraction, self.detection_probability
         )
 
-    def filter_config(self, scenario: Scenario) -> FilterConfig:
+    def filter_config(self, scenario: Scenario | None) -> FilterConfig:
         """The filter's configuration on *scenario*.
 
-        :param scenario: the scenario (sigma, q, prior).
+        :param scenario: the scenario (sigma, q, prior); None: the defaults (to check the
+            cell's own settings).
         """
-        return scenario.filter_config(
-            max(self.particles, 1),
-            ppf=ppf_variant(self.ppf_variant),
-            likelihood=self.likelihood,
-            likelihood_nu=self.likelihood_nu,
-        )
+        settings: dict[str, Any] = {
+            "ppf": ppf_variant(self.ppf_variant),
+            "likelihood": self.likelihood,
+            "likelihood_nu": self.likelihood_nu,
+            "gate_sigma": self.gate_sigma,
+            "gate_max_consecutive": self.gate_max_consecutive,
+            "gate_guard": self.gate_guard,
+            "vb_iterations": self.vb_iterations,
+        }
+        if scenario is None:
+            return FilterConfig(particles=max(self.particles, 1), **settings)
+        return scenario.filter_config(max(self.particles, 1), **settings)
 
     def key(self) -> tuple[int, ...]:
         """A stable key of the cell (for its bootstrap generator)."""
@@ -154,6 +195,8 @@ class ChunkOutput:
     :param nees: NEES of the estimate ``(R, K)`` (NaN when not computed).
     :param filter_seconds: wall time inside the filter's steps.
     :param seconds: wall time of the chunk (simulation, filter, metrics).
+    :param gated_scans: scans whose bearing the innovation gate refused, per run ``(R,)``
+        (None: zeros).
     """
 
     errors_m: FloatArray
@@ -161,6 +204,7 @@ class ChunkOutput:
     nees: FloatArray
     filter_seconds: float
     seconds: float
+    gated_scans: IntArray | None = None
 
 
 @dataclass
@@ -175,6 +219,7 @@ class CellResult:
     :param crlb_m: the scenario's RMS position CRLB per scan ``(K,)``, or None.
     :param seconds: wall time spent on this cell's chunks (summed over workers).
     :param filter_seconds: of which inside the filter's steps.
+    :param gated_scans: scans whose bearing the innovation gate refused, per run ``(R,)``.
     """
 
     spec: CellSpec
@@ -185,6 +230,7 @@ class CellResult:
     crlb_m: FloatArray | None = None
     seconds: float = 0.0
     filter_seconds: float = 0.0
+    gated_scans: IntArray | None = None
 
     @classmethod
     def empty(
@@ -205,6 +251,7 @@ class CellResult:
             scenario.divergence_threshold_m if threshold_m is None else threshold_m,
             np.full(shape, math.nan),
             scenario_bound(scenario),
+            gated_scans=np.zeros(runs, dtype=np.int64),
         )
 
     def store(self, rows: tuple[int, ...], output: ChunkOutput) -> None:
@@ -217,6 +264,8 @@ class CellResult:
         self.errors_m[index], self.map_errors_m[index] = output.errors_m, output.map_errors_m
         if self.nees is not None:
             self.nees[index] = output.nees
+        if self.gated_scans is not None and output.gated_scans is not None:
+            self.gated_scans[index] = output.gated_scans
         self.seconds += output.seconds
         self.filter_seconds += output.filter_seconds
 
@@ -244,6 +293,11 @@ class CellResult:
     def rms_m(self) -> FloatArray:
         """RMS position error per scan over all runs ``(K,)``."""
         return rms(self.errors_m)
+
+    @property
+    def gated_total(self) -> int:
+        """Scans of all runs whose bearing the gate refused."""
+        return 0 if self.gated_scans is None else int(self.gated_scans.sum())
 
     @property
     def map_divergence_pct(self) -> float:
@@ -276,6 +330,13 @@ class CellResult:
             "map_final_rms_m": float(rms(self.map_errors_m[:, -1])),
             "map_rms_m": rms(self.map_errors_m).tolist(),
             "seconds": self.seconds,
+            "gate_sigma": self.spec.gate_sigma if self.spec.gates else None,
+            "gate_max_consecutive": self.spec.gate_max_consecutive if self.spec.gates else None,
+            "gate_guard": self.spec.gate_guard if self.spec.gates else None,
+            "gated_scans": self.gated_total,
+            "gated_pct": 100.0
+            * self.gated_total
+            / (self.runs * max(self.errors_m.shape[1] - 1, 1)),
         }
         if detail:
             out.update(self.details())

@@ -31,9 +31,10 @@ from ppf_tma.core.cells import CellSpec, ChunkOutput
 from ppf_tma.core.code_version import code_version
 from ppf_tma.core.scenario import Scenario
 
-CACHE_FORMAT = 1
-"""Version of the file layout (part of every key)."""
+CACHE_FORMAT = 2
+"""Version of the file layout (part of every key; 2: the gated scans per run)."""
 ARRAYS = ("errors_m", "map_errors_m", "nees")
+COUNTS = ("gated_scans",)
 SCALARS = ("filter_seconds", "seconds")
 
 log = logging.getLogger(__name__)
@@ -178,6 +179,11 @@ def chunk_bytes(key: str, output: ChunkOutput) -> bytes:
         errors_m=output.errors_m,
         map_errors_m=output.map_errors_m,
         nees=output.nees,
+        gated_scans=(
+            np.zeros(output.errors_m.shape[0], dtype=np.int64)
+            if output.gated_scans is None
+            else np.asarray(output.gated_scans, dtype=np.int64)
+        ),
         filter_seconds=np.float64(output.filter_seconds),
         seconds=np.float64(output.seconds),
     )
@@ -198,7 +204,7 @@ def read_chunk(path: Path, key: str, shape: tuple[int, int]) -> ChunkOutput:
         raise CorruptChunk(f"the sha256 of its {len(data)} bytes is not the one in its name")
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as npz:
-            arrays = {name: npz[name] for name in ("key", *ARRAYS, *SCALARS)}
+            arrays = {name: npz[name] for name in ("key", *ARRAYS, *COUNTS, *SCALARS)}
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise CorruptChunk(f"not a chunk archive: {exc}") from None
     if str(arrays["key"]) != key:
@@ -207,10 +213,15 @@ def read_chunk(path: Path, key: str, shape: tuple[int, int]) -> ChunkOutput:
         value = arrays[name]
         if value.dtype != np.float64 or value.shape != shape:
             raise CorruptChunk(f"{name} is {value.dtype} {value.shape}, not float64 {shape}")
+    for name in COUNTS:
+        value = arrays[name]
+        if value.dtype != np.int64 or value.shape != shape[:1]:
+            raise CorruptChunk(f"{name} is {value.dtype} {value.shape}, not int64 {shape[:1]}")
     return ChunkOutput(
         arrays["errors_m"],
         arrays["map_errors_m"],
         arrays["nees"],
         float(arrays["filter_seconds"]),
         float(arrays["seconds"]),
+        arrays["gated_scans"],
     )

@@ -40,6 +40,11 @@ BoolArray = npt.NDArray[np.bool_]
 
 BYTES_PER_PARTICLE_RUN = 160
 """Approximate working memory of one particle of one run (cloud, noise, temporaries)."""
+MAX_CHUNK_RUNS = 50
+"""Most runs in a chunk of a particle filter (progress and balance over the workers)."""
+MAX_KALMAN_CHUNK_RUNS = 500
+"""Most runs in a chunk of a Kalman filter: its step costs little more for 500 runs than for
+50 (numpy's per-call overhead dominates), so its runs are batched wide."""
 
 __all__ = ["CellResult", "CellSpec", "StudyCell", "run_chunk", "run_study", "simulate_runs"]
 
@@ -146,7 +151,14 @@ def run_chunk(
         map_errors[:, k] = position_error(est.map_state, batch.relative[:, k])
         if with_nees and est.covariance is not None:
             nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
-    return ChunkOutput(errors, map_errors, nees_values, filter_s, time.perf_counter() - start)
+    return ChunkOutput(
+        errors,
+        map_errors,
+        nees_values,
+        filter_s,
+        time.perf_counter() - start,
+        np.array(flt.gated_scans, dtype=np.int64),
+    )
 
 
 def _step(
@@ -165,17 +177,25 @@ def _step(
     )
 
 
-def default_chunk_runs(particles: int, runs: int, workers: int, memory_mb: float = 256.0) -> int:
+def default_chunk_runs(
+    particles: int,
+    runs: int,
+    workers: int,
+    memory_mb: float = 256.0,
+    max_runs: int = MAX_CHUNK_RUNS,
+) -> int:
     """Runs per chunk: bounded by a memory budget, small enough to balance the workers.
 
     :param particles: particles per run (1 for a Kalman filter).
     :param runs: runs of the cell.
     :param workers: worker processes.
     :param memory_mb: working-memory budget of one chunk.
+    :param max_runs: the most runs of a chunk (:data:`MAX_KALMAN_CHUNK_RUNS` for a Kalman
+        filter).
     """
     by_memory = int(memory_mb * 2**20 // (BYTES_PER_PARTICLE_RUN * particles))
     balanced = math.ceil(runs / (2 * max(workers, 1)))
-    return max(1, min(by_memory, balanced, 50))
+    return max(1, min(by_memory, balanced, max_runs))
 
 
 @dataclass(frozen=True)
@@ -254,7 +274,10 @@ def chunk_tasks(
         raise ValueError(f"chunk_runs must be >= 1, got {chunk_runs}")
     tasks = []
     for index, cell in enumerate(cells):
-        size = chunk_runs or default_chunk_runs(cell.spec.memory_particles, runs, workers)
+        widest = MAX_CHUNK_RUNS if cell.spec.is_particle_filter else MAX_KALMAN_CHUNK_RUNS
+        size = chunk_runs or default_chunk_runs(
+            cell.spec.memory_particles, runs, workers, max_runs=widest
+        )
         for lo in range(0, runs, size):
             rows = tuple(range(lo, min(lo + size, runs)))
             tasks.append(ChunkTask(index, cell.scenario, cell.spec, seed, rows, with_nees))

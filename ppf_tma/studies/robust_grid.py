@@ -6,7 +6,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.cells import PARTICLE_FILTERS, CellSpec
+from ppf_tma.core.filters.config import LIKELIHOODS
 
 RUNS_PER_GEOMETRY = 1_000_000
 """Run offset between geometries (a study has fewer runs per cell than this)."""
@@ -66,13 +67,20 @@ runs, sized to run in under 15 minutes on a 2-core machine (measured: 504 cells 
 def parse_filter(text: str) -> tuple[str, str]:
     """``"pf+student-t"`` -> ``("pf", "student-t")``; ``"ekf"`` -> ``("ekf", "gaussian")``.
 
+    Every filter takes a ``+likelihood`` (:data:`~ppf_tma.core.filters.config.LIKELIHOODS`):
+    the particle filters' likelihood, the Kalman filters' robust update.
+
     :param text: a study filter name.
     :raises ValueError: for an unknown filter or likelihood.
     """
-    name, _, likelihood = text.partition("+")
-    spec = CellSpec(name, 1 if name in ("pf", "ppf") else 0, likelihood=likelihood or "gaussian")
-    if likelihood and not spec.is_particle_filter:
-        raise ValueError(f"filter {text!r}: only pf and ppf take a +likelihood")
+    name, plus, likelihood = text.partition("+")
+    if plus and not likelihood:
+        raise ValueError(
+            f"filter {text!r}: name a likelihood after '+' ({', '.join(LIKELIHOODS)})"
+        )
+    spec = CellSpec(
+        name, 1 if name in PARTICLE_FILTERS else 0, likelihood=likelihood or "gaussian"
+    )
     return name, spec.likelihood
 
 

@@ -39,6 +39,9 @@ class BearingFilter(ABC):
     :ivar scans: scans processed so far: :meth:`initialise` and every :meth:`step`, whether
         or not it had a detection (a missed scan counts: it moved the filter in time).
     :ivar time_s: time of the last scan (NaN before :meth:`initialise`).
+    :ivar gated_scans: ``(R,)`` scans of each run whose bearing the innovation gate refused
+        (``config.gate_sigma``; they were predicted across like missed detections).  Only
+        the Kalman filters gate: always zeros for the particle filters.
     """
 
     name = "base"
@@ -59,6 +62,7 @@ class BearingFilter(ABC):
         self.ownship: FloatArray = np.zeros((self.runs, STATE_DIM))
         self.time_s = math.nan
         self.scans = 0
+        self.gated_scans: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
 
     @property
     @abstractmethod

@@ -14,6 +14,13 @@ ESTIMATES: tuple[str, ...] = ("map", "mean")
 LIKELIHOODS: tuple[str, ...] = ("gaussian", "student-t", "huber")
 HUBER_C = 1.345
 """Huber's threshold in standard deviations: 95 % efficiency at the Gaussian (Huber 1981)."""
+GATE_GUARDS: tuple[str, ...] = ("inflate", "restart")
+GATE_GUARD = "restart"
+"""The Kalman filters' lock-out guard (one of :data:`GATE_GUARDS`)."""
+GATE_MAX_CONSECUTIVE = 3
+"""Gated scans in a row after which the Kalman filters take the next bearing (the guard)."""
+VB_ITERATIONS = 10
+"""Variational-Bayes iterations of the Kalman filters' Student-t update."""
 
 
 def _positive(name: str, value: float) -> None:
@@ -112,6 +119,11 @@ def _finite(name: str, value: float) -> None:
         raise ValueError(f"{name} must be a finite number, got {value!r}")
 
 
+def _integer(name: str, value: int, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
 def _non_negative(name: str, value: float) -> None:
     _finite(name, value)
     if value < 0.0:
@@ -192,13 +204,27 @@ class FilterConfig:
     :param process_noise: ``q`` of the filter's ``Q`` in m^2/s^3 (a tuning value).
     :param prior: initialisation from the first bearing.
     :param ppf: options of the PPF (ignored by the other filters).
-    :param likelihood: bearing likelihood: ``gaussian`` (``-r^2 / (2 sigma^2)``),
-        ``student-t`` with ``likelihood_nu`` degrees of freedom and scale ``sigma``
-        (``-(nu + 1)/2 log(1 + r^2 / (nu sigma^2))``) or ``huber`` (Huber's loss of
-        ``u = r / sigma``: ``-u^2 / 2`` for ``|u| <= c``, ``-c |u| + c^2 / 2`` beyond).
+    :param likelihood: bearing likelihood of every filter: ``gaussian``
+        (``-r^2 / (2 sigma^2)``), ``student-t`` with ``likelihood_nu`` degrees of freedom and
+        scale ``sigma`` (``-(nu + 1)/2 log(1 + r^2 / (nu sigma^2))``) or ``huber`` (Huber's
+        loss of ``u = r / sigma``: ``-u^2 / 2`` for ``|u| <= c``, ``-c |u| + c^2 / 2``
+        beyond).  The particle filters weight with it; the Kalman filters take the matching
+        robust update (:mod:`~ppf_tma.core.filters.kalman_robust`).
     :param likelihood_nu: degrees of freedom of the ``student-t`` likelihood, finite > 0 (3).
     :param huber_c: threshold ``c`` of the ``huber`` likelihood in standard deviations
         (:data:`HUBER_C`).
+    :param gate_sigma: innovation gate of the Kalman filters: a bearing whose normalised
+        innovation ``|nu| / sqrt(S)`` exceeds it is predicted across like a missed detection
+        (0: no gate; the particle filters ignore it).  See
+        :mod:`~ppf_tma.core.filters.kalman_robust`.
+    :param gate_max_consecutive: after this many gated scans in a row the next bearing
+        beyond the gate is taken by the lock-out guard (0: never, a hard gate)
+        (:data:`GATE_MAX_CONSECUTIVE`).
+    :param gate_guard: how the guard takes that bearing: ``restart`` (the run starts again
+        from it, with the prior of a first bearing; :data:`GATE_GUARD`) or ``inflate`` (the
+        predicted covariance scaled to put it on the gate's edge, then the update).
+    :param vb_iterations: variational-Bayes iterations of the Kalman filters' ``student-t``
+        update, >= 1 (:data:`VB_ITERATIONS`).
     :param ukf: sigma-point parameters of the ``ukf``.
     :param range_bank: the bank of the ``rpekf``.
     """
@@ -211,6 +237,10 @@ class FilterConfig:
     likelihood: Likelihood = "gaussian"
     likelihood_nu: float = 3.0
     huber_c: float = HUBER_C
+    gate_sigma: float = 0.0
+    gate_max_consecutive: int = GATE_MAX_CONSECUTIVE
+    gate_guard: str = GATE_GUARD
+    vb_iterations: int = VB_ITERATIONS
     ukf: UKFOptions = field(default_factory=UKFOptions)
     range_bank: RangeBankOptions = field(default_factory=RangeBankOptions)
 
@@ -225,6 +255,11 @@ class FilterConfig:
             raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
         _positive("likelihood_nu", self.likelihood_nu)
         _positive("huber_c", self.huber_c)
+        _non_negative("gate_sigma", self.gate_sigma)
+        _integer("gate_max_consecutive", self.gate_max_consecutive, 0)
+        _integer("vb_iterations", self.vb_iterations, 1)
+        if self.gate_guard not in GATE_GUARDS:
+            raise ValueError(f"gate_guard must be one of {GATE_GUARDS}, got {self.gate_guard!r}")
         if not isinstance(self.ukf, UKFOptions):
             raise ValueError(f"ukf must be a UKFOptions, got {self.ukf!r}")
         if not isinstance(self.range_bank, RangeBankOptions):

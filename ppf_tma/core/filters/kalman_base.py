@@ -1,15 +1,19 @@
 """The skeleton of the Kalman-family filters: the :class:`BearingFilter` contract of the
-particle filters with transactional steps (a step that fails leaves the filter as it was)
-and missed detections (a run without a bearing keeps its prediction)."""
+particle filters with transactional steps (a step that fails leaves the filter as it was),
+missed detections (a run without a bearing keeps its prediction) and the innovation gate's
+bookkeeping (a gated scan is a missed detection, counted; see
+:mod:`~ppf_tma.core.filters.kalman_robust`)."""
 
 from __future__ import annotations
 
 from abc import abstractmethod
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
@@ -17,6 +21,7 @@ from ppf_tma.core.filters.kalman_common import (
     bad_runs,
     require,
 )
+from ppf_tma.core.filters.kalman_robust import UpdateRule
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import STATE_DIM, check_interval, ownship_term
 
@@ -37,20 +42,38 @@ def take_runs(state: KalmanState, rows: IntArray) -> KalmanState:
 class KalmanFilterBase(BearingFilter):
     """A Gaussian filter over ``R`` runs with the particle filters' public contract.
 
-    Subclasses implement :meth:`_start`, :meth:`_state`, :meth:`_set_state`,
+    Subclasses implement :meth:`_initial_state`, :meth:`_state`, :meth:`_set_state`,
     :meth:`_predict`, :meth:`_update` and :meth:`_moments`.  A step predicts every run and
     updates the detected ones only (:meth:`_update` sees just their rows), so a run without a
     bearing keeps its prediction.  A step that would leave a run with a non-finite or
     non-positive-definite state raises a ``ValueError`` naming the runs and leaves the
     filter as it was (time, ownship, state).
     The generators are accepted for the contract (they fix ``R``) and never drawn from.
-    The bearing noise is Gaussian with ``sigma`` (``config.likelihood`` is ignored).
+    The update follows ``config.likelihood`` (Gaussian, or the robust Student-t and Huber
+    updates) and ``config.gate_sigma`` (:class:`~ppf_tma.core.filters.kalman_robust.UpdateRule`):
+    a run whose bearing the gate refuses keeps its prediction, exactly as a missed detection,
+    and is counted in :attr:`gated_scans`; :attr:`gated_in_a_row` feeds the lock-out guard,
+    which takes the bearing after ``gate_max_consecutive`` gated ones: with an inflated
+    covariance (``gate_guard = inflate``, done by the subclass's update) or by starting the
+    run again from it (``restart``: the prior of the first bearing, done here).
 
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
+    :ivar rule: the update rule of ``config``.
+    :ivar gated_in_a_row: ``(R,)`` gated scans since the last bearing taken (missed scans do
+        not count and do not reset it).
+    :ivar guarded_scans: ``(R,)`` bearings beyond the gate taken by the guard.
     """
 
     n = 0
+
+    def __init__(
+        self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
+    ) -> None:
+        super().__init__(config, rng)
+        self.rule = UpdateRule.of(config)
+        self.gated_in_a_row: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
+        self.guarded_scans: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
 
     @property
     def particles(self) -> FloatArray:
@@ -75,8 +98,11 @@ class KalmanFilterBase(BearingFilter):
         z = self._bearings(bearing_rad)
         own = self._ownship(ownship)
         t = self._check_time(time_s)
-        self._start(z, own)
+        self._set_state(self._initial_state(z, own))
         self.ownship, self.time_s, self.scans = own, t, 1
+        self.gated_scans = np.zeros(self.runs, dtype=np.int64)
+        self.gated_in_a_row = np.zeros(self.runs, dtype=np.int64)
+        self.guarded_scans = np.zeros(self.runs, dtype=np.int64)
         return self._estimate()
 
     def step(
@@ -98,7 +124,8 @@ class KalmanFilterBase(BearingFilter):
         :param with_covariance: accepted for the contract; the covariance is always given.
         :param detected: None (every run has a bearing) or a bool array ``(R,)``, False for
             the runs without a bearing: their state becomes the prediction (for the RP-EKF,
-            the components' predictions with the weights unchanged).
+            the components' predictions with the weights unchanged).  A detected run whose
+            bearing the gate refuses is treated the same way (and counted).
         :returns: the estimate after this scan.
         :raises ValueError: for bad input, or when a run's state would become non-finite or
             lose positive definiteness (the filter is then unchanged).
@@ -112,7 +139,18 @@ class KalmanFilterBase(BearingFilter):
         t = self._check_time(time_s)
         dt = check_interval(t - self.time_s)
         predicted = self._predict(dt, ownship_term(self.ownship, own, dt))
-        self._set_state(self._update_detected(predicted, z, sigma, mask))
+        forced = self.rule.forced(self.gated_in_a_row)
+        state, outside = self._update_detected(predicted, z, sigma, mask, forced)
+        gated, guarded = outside & ~forced, outside & forced
+        if self.rule.guard == "restart" and guarded.any():
+            rows = np.flatnonzero(guarded)
+            for full, fresh in zip(state, self._initial_state(z[rows], own[rows]), strict=True):
+                full[rows] = fresh
+        self._set_state(state)
+        taken = ~gated if mask is None else mask & ~gated
+        self.gated_scans = self.gated_scans + gated
+        self.guarded_scans = self.guarded_scans + guarded
+        self.gated_in_a_row = np.where(taken, 0, self.gated_in_a_row + gated)
         self.ownship, self.time_s = own, t
         self.scans += 1
         return self._estimate()
@@ -123,34 +161,39 @@ class KalmanFilterBase(BearingFilter):
         bearing_rad: FloatArray,
         sigma_rad: float,
         detected: BoolArray | None,
-    ) -> KalmanState:
+        forced: BoolArray,
+    ) -> tuple[KalmanState, BoolArray]:
         """The new state: the update of the detected runs, the prediction of the others
-        (checked: finite and positive definite).
+        (checked: finite and positive definite), and the runs whose bearing is beyond the
+        gate (:meth:`_update`).
 
         :param predicted: the predicted state of every run.
         :param bearing_rad: bearings ``(R,)``.
         :param sigma_rad: bearing standard deviation.
         :param detected: the detection mask (None: every run).
+        :param forced: ``(R,)`` runs the lock-out guard makes take their bearing.
         """
         if detected is None:
-            return self._update(predicted, self._state(), bearing_rad, sigma_rad, None)
+            return self._update(predicted, self._state(), bearing_rad, sigma_rad, None, forced)
         state = tuple(np.array(part) for part in predicted)
+        outside = np.zeros(self.runs, dtype=bool)
         missed = np.flatnonzero(~detected)
         if missed.size:
             mean, cov = state[0][missed], state[1][missed]
             require(~bad_runs(mean, cov), self.name, "non-finite or non-PD prediction", missed)
         rows = np.flatnonzero(detected)
         if rows.size:
-            updated = self._update(
+            updated, outside[rows] = self._update(
                 take_runs(predicted, rows),
                 take_runs(self._state(), rows),
                 bearing_rad[rows],
                 sigma_rad,
                 rows,
+                forced[rows],
             )
             for full, part in zip(state, updated, strict=True):
                 full[rows] = part
-        return state
+        return state, outside
 
     def _estimate(self) -> Estimate:
         state, cov, map_state = self._moments()
@@ -163,8 +206,12 @@ class KalmanFilterBase(BearingFilter):
         )
 
     @abstractmethod
-    def _start(self, bearing_rad: FloatArray, ownship: FloatArray) -> None:
-        """Set the state from the first bearings ``(R,)`` and ownship states ``(R, 4)``."""
+    def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
+        """The state of runs after their first bearing.
+
+        :param bearing_rad: their first bearings ``(len,)``.
+        :param ownship: their ownship states ``(len, 4)``.
+        """
 
     @abstractmethod
     def _state(self) -> KalmanState:
@@ -190,9 +237,10 @@ class KalmanFilterBase(BearingFilter):
         bearing_rad: FloatArray,
         sigma_rad: float,
         runs: IntArray | None,
-    ) -> KalmanState:
-        """The predicted state of some runs updated with their bearings; raise (naming
-        ``runs``) before changing anything.
+        forced: BoolArray,
+    ) -> tuple[KalmanState, BoolArray]:
+        """The predicted state of some runs updated with their bearings under :attr:`rule`;
+        raise (naming ``runs``) before changing anything.
 
         :param predicted: their predicted state.
         :param previous: their state before the step (where the RP-EKF freezes the
@@ -200,6 +248,11 @@ class KalmanFilterBase(BearingFilter):
         :param bearing_rad: their bearings ``(len,)``.
         :param sigma_rad: bearing standard deviation.
         :param runs: their indices in the batch, for the error messages (None: all runs).
+        :param forced: ``(len,)`` runs the lock-out guard makes take their bearing.
+        :returns: the new state, and the runs whose bearing is beyond the gate ``(len,)``
+            (for a bank: beyond every live component's gate).  A run beyond the gate keeps
+            its prediction (:meth:`UpdateRule.held`), unless it is forced and the guard
+            inflates (then it is updated with the inflated covariance).
         """
 
     @abstractmethod

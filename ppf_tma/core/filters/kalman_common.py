@@ -241,7 +241,7 @@ def linearised_update(
 
 
 def joseph(
-    cov: FloatArray, gain: FloatArray, h_row: FloatArray, p_h: FloatArray, var: float
+    cov: FloatArray, gain: FloatArray, h_row: FloatArray, p_h: FloatArray, var: float | FloatArray
 ) -> FloatArray:
     """``A P A^T + var K K^T`` with ``A = I - K h``, by rank-one updates: ``P`` symmetric
     gives ``A P = P - K (P h)^T`` and ``(A P) A^T = A P - (A P h) K^T``.
@@ -250,7 +250,7 @@ def joseph(
     :param gain: ``K`` ``(..., 4)``.
     :param h_row: ``h`` ``(..., 4)``.
     :param p_h: ``P h^T`` ``(..., 4)``.
-    :param var: measurement variance.
+    :param var: measurement variance (a number, or ``(..., 1, 1)`` per matrix).
     """
     a_p = cov - outer(gain, p_h)
     a_p_a = a_p - outer(matvec(a_p, h_row), gain)

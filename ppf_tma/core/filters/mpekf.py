@@ -25,6 +25,7 @@ import numpy as np
 from ppf_tma.core.filters.ekf import MIN_RANGE_M
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
 from ppf_tma.core.filters.kalman_common import (
+    BoolArray,
     FloatArray,
     IntArray,
     bad_runs,
@@ -33,6 +34,7 @@ from ppf_tma.core.filters.kalman_common import (
     require,
     sandwich,
 )
+from ppf_tma.core.filters.kalman_robust import robust_linearised_update
 from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import (
     STATE_DIM,
@@ -202,10 +204,9 @@ class ModifiedPolarEKF(KalmanFilterBase):
 
     name = "mpekf"
 
-    def _start(self, bearing_rad: FloatArray, ownship: FloatArray) -> None:
+    def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
         mean, cov = prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
-        self.mp_mean = cartesian_to_mp(mean)
-        self.mp_cov = sandwich(cartesian_to_mp_jacobian(mean), cov)
+        return cartesian_to_mp(mean), sandwich(cartesian_to_mp_jacobian(mean), cov)
 
     def _state(self) -> KalmanState:
         return self.mp_mean, self.mp_cov
@@ -233,16 +234,27 @@ class ModifiedPolarEKF(KalmanFilterBase):
         bearing_rad: FloatArray,
         sigma_rad: float,
         runs: IntArray | None,
-    ) -> KalmanState:
+        forced: BoolArray,
+    ) -> tuple[KalmanState, BoolArray]:
         pred, pred_cov = predicted
         innovation = bearing_residual(np.sin(pred[:, B]), np.cos(pred[:, B]), bearing_rad)
         h_row = np.zeros(pred.shape)
         h_row[:, B] = 1.0
-        mean, cov, _ = linearised_update(pred, pred_cov, h_row, innovation, sigma_rad**2)
+        outside = held = np.zeros(pred.shape[0], dtype=bool)
+        if self.rule.plain:
+            mean, cov, _ = linearised_update(pred, pred_cov, h_row, innovation, sigma_rad**2)
+        else:
+            update = robust_linearised_update(
+                self.rule, pred, pred_cov, h_row, innovation, sigma_rad**2, forced
+            )
+            mean, cov, outside = update.mean, update.cov, update.outside
+            held = self.rule.held(outside, forced)
         mean[:, B] = wrap_angle(mean[:, B])
         mean[:, S] = np.maximum(mean[:, S], 1.0 / MAX_RANGE_M)
+        mean = np.where(held[:, None], pred, mean)
+        cov = np.where(held[:, None, None], pred_cov, cov)
         require(~bad_runs(mean, cov), self.name, "non-finite or non-PD posterior", runs)
-        return mean, cov
+        return (mean, cov), outside
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         state = mp_to_cartesian(self.mp_mean)

@@ -11,6 +11,15 @@ with the bearing and velocity parts of the particle filters' prior.  Each compon
 :mod:`~ppf_tma.core.filters.ekf`; the weights start equal and are multiplied by the
 innovation likelihood ``N(nu_i; 0, S_i)`` of every bearing (log space, normalised by their
 sum).  The estimate is the mixture's mean and covariance.
+
+Robust updates and the gate (:mod:`~ppf_tma.core.filters.kalman_robust`): each component
+takes the robust update of its own innovation, and the weights are multiplied by the robust
+predictive likelihood (Student-t or Huber) instead of the Gaussian one.  The gate is the
+bank's validation region, the union of the components' gates: a scan is gated (predicted
+across, every weight unchanged, like a missed detection) when every live component's
+normalised innovation exceeds ``gate_sigma``; otherwise every component is updated and the
+weights tell the components apart.  The lock-out guard inflates each component's
+covariance by its own fading factor.
 """
 
 from __future__ import annotations
@@ -21,17 +30,20 @@ from dataclasses import replace
 import numpy as np
 
 from ppf_tma.core.filters.config import PriorConfig, RangeBankOptions
-from ppf_tma.core.filters.ekf import MIN_RANGE_M, ekf_update
+from ppf_tma.core.filters.ekf import MIN_RANGE_M, ekf_update, robust_ekf_update
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
 from ppf_tma.core.filters.kalman_common import (
+    BoolArray,
     FloatArray,
     IntArray,
     bad_entries,
+    bad_runs,
     cv_predict,
     outer,
     require,
     symmetrise,
 )
+from ppf_tma.core.filters.kalman_robust import predictive_log_likelihood
 from ppf_tma.core.filters.moments import prior_moments
 
 MIN_DERIVED_RANGE_M = 1000.0
@@ -137,23 +149,25 @@ class RangeParameterisedEKF(KalmanFilterBase):
     a bearing predicts the live components and leaves every weight as it was.
 
     :param config: filter configuration (``config.range_bank``: ``M``, ``r_min``, ``r_max``;
-        ``particles``, ``ppf`` and ``likelihood`` ignored).
+        ``particles`` and ``ppf`` ignored).
     :param rng: one generator or one per run (never drawn from).
     """
 
     name = "rpekf"
 
-    def _start(self, bearing_rad: FloatArray, ownship: FloatArray) -> None:
+    def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
         r_min, r_max = range_interval(self.config.prior, self.config.range_bank)
         self.ranges, self.sigmas = bank_ranges(r_min, r_max, self.config.range_bank.components)
         parts = [
             prior_moments(bearing_rad, ownship[:, [1, 3]], prior)
             for prior in component_priors(self.config.prior, self.ranges, self.sigmas)
         ]
-        self.means = np.stack([mean for mean, _ in parts], axis=1)
-        self.covs = np.stack([cov for _, cov in parts], axis=1)
         count = self.ranges.shape[0]
-        self.log_weights = np.full((self.runs, count), -math.log(count))
+        return (
+            np.stack([mean for mean, _ in parts], axis=1),
+            np.stack([cov for _, cov in parts], axis=1),
+            np.full((bearing_rad.shape[0], count), -math.log(count)),
+        )
 
     def _state(self) -> KalmanState:
         return self.means, self.covs, self.log_weights
@@ -181,13 +195,29 @@ class RangeParameterisedEKF(KalmanFilterBase):
         bearing_rad: FloatArray,
         sigma_rad: float,
         runs: IntArray | None,
-    ) -> KalmanState:
+        forced: BoolArray,
+    ) -> tuple[KalmanState, BoolArray]:
         pred_mean, pred_cov, log_weights = predicted
         old_means, old_covs, _ = previous
         range2 = pred_mean[..., 0] ** 2 + pred_mean[..., 2] ** 2
+        outside = held = np.zeros(pred_mean.shape[0], dtype=bool)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            means, covs, innovation, s = ekf_update(pred_mean, pred_cov, bearing_rad, sigma_rad)
-            log_lik = -0.5 * (innovation * innovation / s + np.log(2.0 * math.pi * s))
+            if self.rule.plain:
+                means, covs, innovation, s = ekf_update(
+                    pred_mean, pred_cov, bearing_rad, sigma_rad
+                )
+                log_lik = -0.5 * (innovation * innovation / s + np.log(2.0 * math.pi * s))
+            else:
+                update = robust_ekf_update(
+                    self.rule, pred_mean, pred_cov, bearing_rad, sigma_rad, forced
+                )
+                means, covs = update.mean, update.cov
+                log_lik = predictive_log_likelihood(
+                    self.rule, update.innovation, update.innovation_var
+                )
+                live = np.isfinite(log_weights)
+                outside = np.asarray((update.outside | ~live).all(axis=1))
+                held = self.rule.held(outside, forced)
         alive = (
             np.isfinite(log_weights)
             & (range2 >= MIN_RANGE_M**2)
@@ -195,15 +225,28 @@ class RangeParameterisedEKF(KalmanFilterBase):
             & ~bad_entries(means, covs)
         )
         require(
-            np.asarray(alive.any(axis=1)), self.name, "every component of the bank failed", runs
+            np.asarray(alive.any(axis=1) | held),
+            self.name,
+            "every component of the bank failed",
+            runs,
         )
-        return (
-            np.where(alive[..., None], means, old_means),
-            np.where(alive[..., None, None], covs, old_covs),
-            normalise_log_weights(
-                np.where(alive, log_weights + np.where(alive, log_lik, 0.0), -np.inf)
-            ),
-        )
+        with np.errstate(invalid="ignore"):  # a gated run may have no component left
+            state = (
+                np.where(alive[..., None], means, old_means),
+                np.where(alive[..., None, None], covs, old_covs),
+                normalise_log_weights(
+                    np.where(alive, log_weights + np.where(alive, log_lik, 0.0), -np.inf)
+                ),
+            )
+        if not held.any():
+            return state, outside
+        rows = np.flatnonzero(held)
+        bad = bad_runs(pred_mean[rows], pred_cov[rows])
+        require(~bad, self.name, "non-finite prediction", rows if runs is None else runs[rows])
+        return tuple(  # a held run keeps its prediction, weights included
+            np.where(held.reshape((-1,) + (1,) * (new.ndim - 1)), old, new)
+            for new, old in zip(state, predicted, strict=True)
+        ), outside
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         mean, cov = mixture_moments(self.log_weights, self.means, self.covs)

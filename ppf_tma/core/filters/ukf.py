@@ -31,6 +31,7 @@ from ppf_tma.core.filters.kalman_common import (
     symmetrise,
     wrap_innovation,
 )
+from ppf_tma.core.filters.kalman_robust import UpdateRule, inflated, robust_variance
 from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import STATE_DIM
 
@@ -68,22 +69,18 @@ def sigma_points(mean: FloatArray, chol: FloatArray, scale: float) -> FloatArray
     )
 
 
-def ukf_update(
-    mean: FloatArray,
-    cov: FloatArray,
-    bearing_rad: FloatArray,
-    sigma_rad: float,
-    options: UKFOptions,
+def unscented_bearing(
+    mean: FloatArray, cov: FloatArray, sigma_rad: float, options: UKFOptions
 ) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
-    """Unscented bearing update (module docstring), ``P = P - K S K^T``.
+    """The unscented moments of the bearing (module docstring).
 
     :param mean: predicted relative states ``(R, 4)``.
     :param cov: predicted covariances ``(R, 4, 4)``.
-    :param bearing_rad: bearings ``(R,)``.
     :param sigma_rad: bearing standard deviation.
     :param options: sigma-point parameters.
-    :returns: updated mean and covariance, the innovation ``(R,)`` and a mask ``(R,)`` of the
-        runs whose predicted covariance had a Cholesky factor.
+    :returns: the predicted bearing (circular mean) ``(R,)``, its variance with the noise
+        ``S`` ``(R,)``, the state-bearing cross-covariance ``(R, 4)`` and a mask ``(R,)`` of
+        the runs whose predicted covariance had a Cholesky factor.
     """
     scale, mean_w, cov_w = sigma_weights(options)
     chol, factored = cholesky(cov)
@@ -101,10 +98,70 @@ def ukf_update(
     for i in range(bearings.shape[1]):
         s = s + cov_w[i] * deviation[:, i] * deviation[:, i]
         cross = cross + (cov_w[i] * deviation[:, i])[:, None] * state_dev[:, i]
+    return predicted, s, cross, factored
+
+
+def ukf_update(
+    mean: FloatArray,
+    cov: FloatArray,
+    bearing_rad: FloatArray,
+    sigma_rad: float,
+    options: UKFOptions,
+) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+    """Unscented bearing update (module docstring), ``P = P - K S K^T``.
+
+    :param mean: predicted relative states ``(R, 4)``.
+    :param cov: predicted covariances ``(R, 4, 4)``.
+    :param bearing_rad: bearings ``(R,)``.
+    :param sigma_rad: bearing standard deviation.
+    :param options: sigma-point parameters.
+    :returns: updated mean and covariance, the innovation ``(R,)`` and a mask ``(R,)`` of the
+        runs whose predicted covariance had a Cholesky factor.
+    """
+    predicted, s, cross, factored = unscented_bearing(mean, cov, sigma_rad, options)
     gain = cross / s[:, None]
     innovation = wrap_innovation(bearing_rad - predicted)
     new_cov = symmetrise(cov - s[:, None, None] * outer(gain, gain))
     return mean + gain * innovation[:, None], new_cov, innovation, factored
+
+
+def robust_ukf_update(
+    rule: UpdateRule,
+    mean: FloatArray,
+    cov: FloatArray,
+    bearing_rad: FloatArray,
+    sigma_rad: float,
+    options: UKFOptions,
+    forced: BoolArray,
+) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray]:
+    """The unscented update under a gate and a robust likelihood: the gate and the robust
+    variance act on the sigma points' bearing variance ``a = S - sigma^2``; the guard's
+    inflation ``P -> lambda P`` scales ``a`` and the cross-covariance by ``lambda`` (exact
+    for the spread of the points, to first order for the bearing's nonlinearity).
+
+    :param rule: the update rule.
+    :param mean: predicted relative states ``(R, 4)``.
+    :param cov: predicted covariances ``(R, 4, 4)``.
+    :param bearing_rad: bearings ``(R,)``.
+    :param sigma_rad: bearing standard deviation.
+    :param options: sigma-point parameters.
+    :param forced: ``(R,)`` runs the lock-out guard makes take their bearing.
+    :returns: updated mean and covariance, the runs whose bearing is beyond the gate and
+        the factored mask.
+    """
+    var = sigma_rad * sigma_rad
+    predicted, s, cross, factored = unscented_bearing(mean, cov, sigma_rad, options)
+    innovation = wrap_innovation(bearing_rad - predicted)
+    prior_var = s - var
+    factor, outside = inflated(rule, innovation, prior_var, var, forced)
+    if factor is not None:
+        cov = cov * factor[:, None, None]
+        cross = cross * factor[:, None]
+        prior_var = prior_var * factor
+    s = prior_var + robust_variance(rule, innovation, prior_var, var)
+    gain = cross / s[:, None]
+    new_cov = symmetrise(cov - s[:, None, None] * outer(gain, gain))
+    return mean + gain * innovation[:, None], new_cov, outside, factored
 
 
 class UnscentedKalmanFilter(KalmanFilterBase):
@@ -116,14 +173,15 @@ class UnscentedKalmanFilter(KalmanFilterBase):
     non-positive-definite posterior, raises ``ValueError`` (filter unchanged).
 
     :param config: filter configuration (``config.ukf`` holds ``alpha``, ``beta``, ``kappa``;
-        ``particles``, ``ppf`` and ``likelihood`` are ignored).
+        ``particles`` and ``ppf`` are ignored; the gate and the robust updates:
+        :func:`robust_ukf_update`).
     :param rng: one generator or one per run (never drawn from).
     """
 
     name = "ukf"
 
-    def _start(self, bearing_rad: FloatArray, ownship: FloatArray) -> None:
-        self.mean, self.cov = prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
+    def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
+        return prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
 
     def _state(self) -> KalmanState:
         return self.mean, self.cov
@@ -141,14 +199,24 @@ class UnscentedKalmanFilter(KalmanFilterBase):
         bearing_rad: FloatArray,
         sigma_rad: float,
         runs: IntArray | None,
-    ) -> KalmanState:
+        forced: BoolArray,
+    ) -> tuple[KalmanState, BoolArray]:
         pred_mean, pred_cov = predicted
-        mean, cov, _, factored = ukf_update(
-            pred_mean, pred_cov, bearing_rad, sigma_rad, self.config.ukf
-        )
+        if self.rule.plain:
+            mean, cov, _, factored = ukf_update(
+                pred_mean, pred_cov, bearing_rad, sigma_rad, self.config.ukf
+            )
+            outside = np.zeros(pred_mean.shape[0], dtype=bool)
+        else:
+            mean, cov, outside, factored = robust_ukf_update(
+                self.rule, pred_mean, pred_cov, bearing_rad, sigma_rad, self.config.ukf, forced
+            )
+            held = self.rule.held(outside, forced)
+            mean = np.where(held[:, None], pred_mean, mean)
+            cov = np.where(held[:, None, None], pred_cov, cov)
         require(factored, self.name, "predicted covariance is not positive definite", runs)
         require(~bad_runs(mean, cov), self.name, "non-finite or non-PD posterior", runs)
-        return mean, cov
+        return (mean, cov), outside
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         return self.mean.copy(), self.cov.copy(), self.mean.copy()

@@ -1,0 +1,302 @@
+"""Innovation gating and robust measurement updates of the Kalman-family filters.
+
+Every Kalman filter's bearing update reduces to scalars per run (or per bank component):
+the wrapped innovation ``nu``, the predicted bearing variance without the noise ``a``
+(``h P h^T`` of an EKF, ``P_bb`` of the MP-EKF, the sigma points' bearing variance of the UKF)
+and the bearing noise variance ``sigma^2``.  This module decides, from those scalars alone,
+
+* the **gate** (:func:`gate_scan`): a scan whose normalised innovation
+  ``|nu| / sqrt(a + sigma^2)`` exceeds ``gate_sigma`` is predicted across like a missed
+  detection (Bar-Shalom, Li and Kirubarajan 2001, sec. 5.4: the validation region).  A hard
+  gate locks a track out once its prediction is wrong (a spurious first bearing, a drift
+  under heavy tails): every later bearing falls outside it.  So after
+  ``gate_max_consecutive`` gated scans in a row the next bearing beyond the gate is taken by
+  the **guard**, in one of two ways:
+
+  - ``restart`` (the default): the run starts again from that bearing, with the prior of a
+    first bearing (the track is declared lost and re-initiated, as a tracker's track
+    management does);
+  - ``inflate``: the predicted covariance is scaled by the fading factor
+    ``lambda = (nu^2 / g^2 - sigma^2) / a`` that puts the bearing on the gate's edge (the
+    innovation-matched fading factor of Xia, Rao, Ying and Shen 1994, "Adaptive fading
+    Kalman filter with an application", Automatica 30(8)), and the update is taken.  It
+    suits a track that drifted a few degrees; across tens of degrees the Cartesian
+    filters' linearisation fails (measured in docs/notes/kalman.md);
+* the **effective noise variance** ``sigma^2 / lambda`` of a robust update
+  (:func:`robust_variance`), after which the ordinary Kalman update is applied:
+
+  - ``student-t``: the variational-Bayes update of Agamennoni, Nieto and Nebot (2012),
+    "Approximate inference in state-space models with heavy-tailed noise", IEEE TSP 60(10),
+    for a Student-t noise ``N(0, sigma^2 / lambda)``, ``lambda ~ Gamma(nu/2, nu/2)``:
+    alternate the Gaussian update with ``sigma^2 / E[lambda]`` and
+    ``E[lambda] = (nu + 1) / (nu + E[(z - h x)^2] / sigma^2)``, the expectation over the
+    updated Gaussian (``r^2 + h P^+ h^T`` of the linearised model), ``vb_iterations`` times
+    from ``E[lambda] = 1``.  In normalised units ``u = nu / sigma``, ``k = a / sigma^2`` it is
+    the scalar recursion ``E = u^2 / (1 + k l)^2 + k / (1 + k l)``, ``l = (nu + 1) / (nu + E)``;
+  - ``huber``: the Huber M-estimate of the linearised measurement with the Gaussian prior
+    (the regression form of Karlgaard and Schaub 2007, "Huber-based divided difference
+    filtering", JGCD 30(3), with the prior's residuals left quadratic), i.e. IRLS run to its
+    fixed point, which for one scalar bearing is closed: the weight is 1 when
+    ``|u| <= c (1 + k)`` and ``c / (|u| - c k)`` beyond, so the state moves by
+    ``c P h^T / sigma`` at most (Huber's bounded influence);
+  - ``gaussian``: ``lambda = 1``;
+* the bank's **predictive log-likelihood** of a component's innovation
+  (:func:`predictive_log_likelihood`): Gaussian ``N(nu; 0, S)``, Student-t
+  ``t_nu(nu; 0, S)`` with the scale ``S = a + sigma^2`` (the predictive of Roth, Özkan and
+  Gustafsson 2013, "A Student's t filter for heavy tailed process and measurement noise",
+  ICASSP) or Huber's ``-rho(nu / sqrt(S)) - log(S) / 2``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ppf_tma.core.filters.config import FilterConfig
+from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray, dot, joseph, matvec
+from ppf_tma.core.filters.likelihoods import huber_log_likelihood
+
+
+@dataclass(frozen=True)
+class UpdateRule:
+    """What a Kalman filter's bearing update does beyond the Gaussian one (from a
+    :class:`FilterConfig`).
+
+    :param likelihood: ``gaussian``, ``student-t`` or ``huber``.
+    :param nu: degrees of freedom of ``student-t``.
+    :param huber_c: Huber's threshold ``c``.
+    :param vb_iterations: variational-Bayes iterations of ``student-t``.
+    :param gate_sigma: the gate on the normalised innovation (0: off).
+    :param gate_max_consecutive: gated scans in a row after which the next is taken (0: never,
+        a hard gate).
+    :param guard: how the guard takes it: ``inflate`` (the fading factor) or ``restart``
+        (the run starts again from it, with the prior of a first bearing).
+    """
+
+    likelihood: str = "gaussian"
+    nu: float = 3.0
+    huber_c: float = 1.345
+    vb_iterations: int = 10
+    gate_sigma: float = 0.0
+    gate_max_consecutive: int = 0
+    guard: str = "restart"
+
+    @classmethod
+    def of(cls, config: FilterConfig) -> UpdateRule:
+        """The rule of a filter configuration.
+
+        :param config: the configuration.
+        """
+        return cls(
+            config.likelihood,
+            config.likelihood_nu,
+            config.huber_c,
+            config.vb_iterations,
+            config.gate_sigma,
+            config.gate_max_consecutive,
+            config.gate_guard,
+        )
+
+    @property
+    def plain(self) -> bool:
+        """Whether the update is the Gaussian one without a gate (the original code path)."""
+        return self.likelihood == "gaussian" and self.gate_sigma <= 0.0
+
+    def held(self, outside: BoolArray, forced: BoolArray) -> BoolArray:
+        """Runs that keep their prediction: beyond the gate, unless the guard forces them and
+        inflates (a restarted run is replaced by the caller).
+
+        :param outside: ``(R,)`` bearings beyond the gate.
+        :param forced: ``(R,)`` runs the guard makes take their bearing.
+        """
+        return outside if self.guard == "restart" else np.asarray(outside & ~forced)
+
+    def forced(self, consecutive: FloatArray | np.ndarray) -> BoolArray:
+        """Runs whose next bearing is taken whatever its innovation (the lock-out guard).
+
+        :param consecutive: gated scans in a row per run.
+        """
+        k = self.gate_max_consecutive
+        return np.asarray(consecutive >= k) if k > 0 else np.zeros(np.shape(consecutive), bool)
+
+
+@dataclass(frozen=True)
+class GateDecision:
+    """The gate's verdict on each innovation.
+
+    :param outside: the innovation is beyond the gate.
+    :param inflation: the covariance factor ``lambda >= 1`` of a forced update (1 elsewhere).
+    """
+
+    outside: BoolArray
+    inflation: FloatArray
+
+
+def gate_scan(
+    innovation: FloatArray,
+    prior_var: FloatArray,
+    var: float,
+    gate_sigma: float,
+    forced: BoolArray,
+) -> GateDecision:
+    """Which innovations are beyond the gate, and the fading factor of the forced ones.
+
+    :param innovation: wrapped innovations ``nu`` ``(R, ...)``.
+    :param prior_var: predicted bearing variances without the noise ``a`` ``(R, ...)``.
+    :param var: the bearing noise variance ``sigma^2``.
+    :param gate_sigma: the gate ``g`` (> 0).
+    :param forced: ``(R,)`` runs whose bearing is taken whatever its innovation.
+    :returns: the decision; ``inflation = max(1, (nu^2 / g^2 - sigma^2) / a)`` where
+        ``forced`` and the innovation is outside, 1 elsewhere.
+    """
+    nu2 = innovation * innovation
+    gate2 = gate_sigma * gate_sigma
+    outside = nu2 > gate2 * (prior_var + var)
+    force = forced.reshape(forced.shape + (1,) * (innovation.ndim - 1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fading = (nu2 / gate2 - var) / prior_var
+    inflation = np.where(force & outside & np.isfinite(fading), np.maximum(fading, 1.0), 1.0)
+    return GateDecision(outside, inflation)
+
+
+def robust_variance(
+    rule: UpdateRule, innovation: FloatArray, prior_var: FloatArray, var: float
+) -> FloatArray:
+    """The effective noise variance ``sigma^2 / lambda`` of the robust update (module doc).
+
+    :param rule: the likelihood and its parameters.
+    :param innovation: wrapped innovations ``(R, ...)``.
+    :param prior_var: predicted bearing variances without the noise ``a`` ``(R, ...)``.
+    :param var: the bearing noise variance ``sigma^2``.
+    :returns: ``(R, ...)``; ``sigma^2`` everywhere for the Gaussian likelihood.
+    """
+    if rule.likelihood == "gaussian":
+        return np.full(innovation.shape, var)
+    u2 = innovation * innovation / var
+    k = prior_var / var
+    if rule.likelihood == "huber":
+        c = rule.huber_c
+        u = np.sqrt(u2)
+        with np.errstate(divide="ignore"):
+            weight = np.where(u > c * (1.0 + k), c / (u - c * k), 1.0)
+        return np.asarray(var / weight)
+    nu = rule.nu
+    scale = np.ones(innovation.shape)  # E[lambda]
+    shrink = np.empty(innovation.shape)  # (sigma^2 / lambda) / S
+    for _ in range(rule.vb_iterations):
+        np.multiply(k, scale, out=shrink)
+        shrink += 1.0
+        np.reciprocal(shrink, out=shrink)
+        np.multiply(u2, shrink, out=scale)
+        scale += k
+        scale *= shrink  # E[(z - h x)^2] / sigma^2 = shrink (u^2 shrink + k)
+        scale += nu
+        np.divide(nu + 1.0, scale, out=scale)
+    return np.asarray(var / scale)
+
+
+def predictive_log_likelihood(
+    rule: UpdateRule, innovation: FloatArray, innovation_var: FloatArray
+) -> FloatArray:
+    """Log predictive density of the innovations (module doc), up to a constant shared by
+    every component of a bank.
+
+    :param rule: the likelihood.
+    :param innovation: innovations ``(R, M)``.
+    :param innovation_var: their variances ``S = a + sigma^2`` ``(R, M)``.
+    """
+    if rule.likelihood == "gaussian":
+        return np.asarray(
+            -0.5
+            * (innovation * innovation / innovation_var + np.log(2.0 * math.pi * innovation_var))
+        )
+    log_scale = 0.5 * np.log(innovation_var)
+    if rule.likelihood == "huber":
+        u = innovation / np.sqrt(innovation_var)
+        return np.asarray(huber_log_likelihood(u, rule.huber_c) - log_scale)
+    nu = rule.nu
+    return np.asarray(
+        -0.5 * (nu + 1.0) * np.log1p(innovation * innovation / (nu * innovation_var)) - log_scale
+    )
+
+
+@dataclass(frozen=True)
+class RobustUpdate:
+    """A linearised bearing update under an :class:`UpdateRule`.
+
+    :param mean: updated means ``(R, ..., 4)`` (garbage where ``gated``: keep the prediction).
+    :param cov: updated covariances ``(R, ..., 4, 4)``.
+    :param innovation: the innovations ``(R, ...)``.
+    :param innovation_var: ``S = lambda a + sigma^2`` with the nominal noise, the variance of
+        the predictive likelihood ``(R, ...)``.
+    :param outside: innovations beyond the gate ``(R, ...)`` (all False without a gate).
+    """
+
+    mean: FloatArray
+    cov: FloatArray
+    innovation: FloatArray
+    innovation_var: FloatArray
+    outside: BoolArray
+
+
+def inflated(
+    rule: UpdateRule,
+    innovation: FloatArray,
+    prior_var: FloatArray,
+    var: float,
+    forced: BoolArray,
+) -> tuple[FloatArray | None, BoolArray]:
+    """The covariance factor of each innovation (the guard's fading factor where forced and
+    the guard inflates, else 1; None when it is 1 everywhere) and the innovations beyond the
+    gate.
+
+    :param rule: the gate.
+    :param innovation: ``(R, ...)``.
+    :param prior_var: ``a`` ``(R, ...)``.
+    :param var: ``sigma^2``.
+    :param forced: ``(R,)``.
+    """
+    if rule.gate_sigma <= 0.0:
+        return None, np.zeros(innovation.shape, dtype=bool)
+    decision = gate_scan(innovation, prior_var, var, rule.gate_sigma, forced)
+    if rule.guard != "inflate" or not forced.any():
+        return None, decision.outside
+    return decision.inflation, decision.outside
+
+
+def robust_linearised_update(
+    rule: UpdateRule,
+    mean: FloatArray,
+    cov: FloatArray,
+    h_row: FloatArray,
+    innovation: FloatArray,
+    var: float,
+    forced: BoolArray,
+) -> RobustUpdate:
+    """The Kalman update of one scalar bearing with gradient ``h`` (Joseph form) under the
+    rule: the gate's verdict, the guard's inflation ``P -> lambda P`` of forced runs, then the
+    update with the robust variance (:func:`robust_variance`).
+
+    :param rule: the rule.
+    :param mean: predicted means ``(R, ..., 4)``.
+    :param cov: predicted covariances ``(R, ..., 4, 4)``.
+    :param h_row: gradients ``(R, ..., 4)``.
+    :param innovation: wrapped innovations ``(R, ...)``.
+    :param var: the bearing noise variance ``sigma^2``.
+    :param forced: ``(R,)`` runs whose bearing is taken whatever its innovation.
+    """
+    p_h = matvec(cov, h_row)
+    prior_var = dot(h_row, p_h)
+    factor, outside = inflated(rule, innovation, prior_var, var, forced)
+    if factor is not None:
+        cov = cov * factor[..., None, None]
+        p_h = p_h * factor[..., None]
+        prior_var = prior_var * factor
+    noise_var = robust_variance(rule, innovation, prior_var, var)
+    gain = p_h / (prior_var + noise_var)[..., None]
+    new_cov = joseph(cov, gain, h_row, p_h, noise_var[..., None, None])
+    return RobustUpdate(
+        mean + gain * innovation[..., None], new_cov, innovation, prior_var + var, outside
+    )
