@@ -31,12 +31,30 @@ tracker:
     prediction_sampling: gaussian
     # PPF point estimate. One of: map | mean.
     estimate: mean
-    # Bearing likelihood of the particle filters (pf, ppf); the Kalman filters are Gaussian by
-    # construction. One of: gaussian | student-t | huber.
+    # Bearing likelihood of every filter: the particle filters' weights, the Kalman filters' robust
+    # update (student-t: variational Bayes; huber: Huber's M-estimate). One of: gaussian |
+    # student-t | huber.
     likelihood: gaussian
     # Degrees of freedom of the student-t likelihood.
     # Range [0.001, 1e+06].
     likelihood_nu: 3.0
+    # Threshold of the huber likelihood, in bearing sigmas.
+    # Range [0.001, 1000].
+    huber_c: 1.345
+    # Kalman filters: variational-Bayes iterations of the student-t update.
+    # Range [1, 1000].
+    vb_iterations: 10
+    # Kalman filters: innovation gate in sigmas of the predicted bearing; a bearing beyond it is
+    # predicted across like a missed detection and counted (0: no gate).
+    # Range [0, 1e+06].
+    gate_sigma: 0.0
+    # Kalman filters: gated bearings in a row after which the next one beyond the gate is taken by
+    # the lock-out guard (0: never, a hard gate).
+    # Range [0, 1000000].
+    gate_max_consecutive: 3
+    # Kalman filters: how the lock-out guard takes that bearing: restart the contact's filter from
+    # it, or inflate the covariance onto the gate. One of: inflate | restart.
+    gate_guard: restart
     # UKF sigma-point spread alpha.
     # Range [1e-06, 10].
     ukf_alpha: 1.0

@@ -13,6 +13,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+import ppf_tma
+
 COMMAND_MODULES = (
     "ppf_tma.commands",
     "ppf_tma.study_commands",
@@ -28,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Robust bearings-only target motion analysis with the possibility "
         "particle filter.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {ppf_tma.__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:

@@ -11,11 +11,17 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import positive_int
+from ppf_tma.argtypes import (
+    list_of,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.executors import Executor, make_executor
 from ppf_tma.core.filters import FILTERS
-from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.core.filters.config import GATE_GUARD, GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKELIHOODS
 from ppf_tma.core.montecarlo import CellSpec
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
@@ -55,8 +61,13 @@ def cell_spec(
     variant: str,
     outlier_fraction: float = 0.0,
     detection_probability: float = 1.0,
+    **filter_settings: Any,
 ) -> CellSpec:
-    """The Monte Carlo cell of one filter (particles only for the particle filters)."""
+    """The Monte Carlo cell of one filter (particles only for the particle filters).
+
+    :param filter_settings: other :class:`CellSpec` fields (``likelihood_nu``,
+        ``gate_sigma``, ``gate_max_consecutive``, ``gate_guard``).
+    """
     name, likelihood = parse_filter(filter_text)
     return CellSpec(
         name,
@@ -66,7 +77,61 @@ def cell_spec(
         likelihood=likelihood,
         outlier_fraction=outlier_fraction,
         detection_probability=detection_probability,
+        **filter_settings,
     )
+
+
+def add_filter_settings_options(parser: argparse.ArgumentParser, gate_list: bool = False) -> None:
+    """``--likelihood-nu``, ``--gate-sigma`` (a list with *gate_list*: one cell per value),
+    ``--gate-max-consecutive`` and ``--gate-guard``.
+
+    :param parser: the subcommand's parser.
+    :param gate_list: ``--gate-sigma`` takes comma-separated values.
+    """
+    parser.add_argument(
+        "--likelihood-nu",
+        type=positive_float,
+        default=3.0,
+        help="degrees of freedom of the student-t likelihood (default 3)",
+    )
+    parser.add_argument(
+        "--gate-sigma",
+        type=list_of(nonnegative_float) if gate_list else nonnegative_float,
+        default=[0.0] if gate_list else 0.0,
+        metavar="G" + (",..." if gate_list else ""),
+        help="Kalman filters' innovation gate in sigmas: a bearing beyond it is predicted "
+        "across like a missed detection (0: off, the default)"
+        + ("; several values give one Kalman cell each, e.g. 0,4" if gate_list else ""),
+    )
+    parser.add_argument(
+        "--gate-max-consecutive",
+        type=nonnegative_int,
+        default=GATE_MAX_CONSECUTIVE,
+        metavar="K",
+        help="gated bearings in a row after which the lock-out guard takes the next one "
+        f"(0: a hard gate; default {GATE_MAX_CONSECUTIVE})",
+    )
+    parser.add_argument(
+        "--gate-guard",
+        choices=GATE_GUARDS,
+        default=GATE_GUARD,
+        help=f"how the guard takes it: restart the track from it or inflate the covariance "
+        f"onto the gate (default {GATE_GUARD})",
+    )
+
+
+def filter_settings(args: argparse.Namespace, gate_sigma: float | None = None) -> dict[str, Any]:
+    """The :class:`CellSpec` fields of :func:`add_filter_settings_options`.
+
+    :param args: the parsed options.
+    :param gate_sigma: the gate (default: ``args.gate_sigma``, a number).
+    """
+    return {
+        "likelihood_nu": args.likelihood_nu,
+        "gate_sigma": args.gate_sigma if gate_sigma is None else gate_sigma,
+        "gate_max_consecutive": args.gate_max_consecutive,
+        "gate_guard": args.gate_guard,
+    }
 
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:

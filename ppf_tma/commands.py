@@ -12,14 +12,18 @@ import numpy as np
 
 from ppf_tma.argtypes import float_or_inf, list_of, positive_int, unit_fraction
 from ppf_tma.command_options import (
+    add_filter_settings_options,
     add_scenario_options,
     add_study_options,
     backend,
     cell_spec,
+    filter_choices,
     filter_name,
+    filter_settings,
     load_scenario_of,
     write_json,
 )
+from ppf_tma.core.cells import PARTICLE_FILTERS
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
@@ -27,8 +31,9 @@ from ppf_tma.core.sim_config import NOISES as NOISE_MODELS
 from ppf_tma.interface.params import SCHEMAS, params_markdown, params_yaml, replace_table
 from ppf_tma.studies.bench import bench_table, run_bench
 from ppf_tma.studies.figures import plot_rms, plot_scenario
+from ppf_tma.studies.robust_grid import parse_filter
 from ppf_tma.studies.scenario_text import describe_scenario
-from ppf_tma.studies.tables import divergence_table
+from ppf_tma.studies.tables import divergence_table, gated_table
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -46,8 +51,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("run", help="run a filter on simulated bearings")
     add_scenario_options(p)
     add_study_options(p)
-    p.add_argument("--filter", type=filter_name, default="ppf")
+    p.add_argument(
+        "--filter", type=filter_name, default="ppf", help=f"{filter_choices()} (default: ppf)"
+    )
     p.add_argument("--particles", type=positive_int, default=5000)
+    add_filter_settings_options(p)
     p.add_argument("--noise", choices=NOISE_MODELS, default="gaussian")
     p.add_argument(
         "--nu",
@@ -74,8 +82,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser("montecarlo", help="divergence and RMS study over filters, N and nu")
     add_scenario_options(p)
     add_study_options(p)
-    p.add_argument("--filters", type=list_of(filter_name), default=["ppf", "pf"])
-    p.add_argument("--particles", type=list_of(positive_int), default=[2000, 5000])
+    p.add_argument(
+        "--filters",
+        type=list_of(filter_name),
+        default=["ppf", "pf"],
+        help=f"comma-separated: {filter_choices()} (default: ppf,pf)",
+    )
+    p.add_argument(
+        "--particles",
+        type=list_of(positive_int),
+        default=[2000, 5000],
+        help="particle counts of the particle filters (the Kalman filters run once per noise)",
+    )
+    add_filter_settings_options(p, gate_list=True)
     p.add_argument("--nu", type=list_of(float_or_inf), default=[3.0, 5.0, 8.0, math.inf])
     p.add_argument(
         "--outlier-fraction",
@@ -134,7 +153,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     nu = args.nu if args.noise == "student-t" else math.inf
     outliers = args.outlier_fraction if args.noise == "contaminated" else 0.0
     spec = cell_spec(
-        args.filter, args.particles, nu, args.ppf_variant, outliers, args.detection_probability
+        args.filter,
+        args.particles,
+        nu,
+        args.ppf_variant,
+        outliers,
+        args.detection_probability,
+        **filter_settings(args),
     )
     start = time.perf_counter()
     with backend(args) as (executor, cache):
@@ -162,7 +187,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"final RMS error {summary['final_rms_m']:.1f} m (CRLB {bound[-1]:.1f} m), "
         f"MAP particle {summary['map_final_rms_m']:.1f} m; diverged "
         f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
-        f"{elapsed:.2f} s"
+        + (f"gated {result.gated_total} bearings; " if spec.gates else "")
+        + f"{elapsed:.2f} s"
     )
     if args.json:
         write_json(
@@ -180,15 +206,18 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """``ppf-tma montecarlo``."""
     scenario = load_scenario_of(args)
-    specs = [
-        cell_spec(f, n, nu, args.ppf_variant, eps, pd)
-        for f in args.filters
-        for n in args.particles
-        for nu in args.nu
-        for eps in args.outlier_fraction
-        for pd in args.detection_probability
-        if eps == 0.0 or math.isinf(nu)
-    ]
+    specs = list(
+        dict.fromkeys(  # one Kalman cell per condition, whatever the particle counts
+            cell_spec(f, n, nu, args.ppf_variant, eps, pd, **filter_settings(args, gate))
+            for f in args.filters
+            for gate in (args.gate_sigma if parse_filter(f)[0] not in PARTICLE_FILTERS else [0.0])
+            for n in (args.particles if parse_filter(f)[0] in PARTICLE_FILTERS else [0])
+            for nu in args.nu
+            for eps in args.outlier_fraction
+            for pd in args.detection_probability
+            if eps == 0.0 or math.isinf(nu)
+        )
+    )
     progress = Progress(len(specs) * args.runs)
     start = time.perf_counter()
     with backend(args) as (executor, cache):
@@ -204,6 +233,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         )
     elapsed = time.perf_counter() - start
     print(divergence_table([r.summary() for r in results]))
+    gated = gated_table([r.summary() for r in results])
+    if gated:
+        print("\n" + gated)
     print(f"\n{len(specs)} cells x {args.runs} runs in {elapsed:.1f} s")
     bound = scenario_bound(scenario)
     if args.json:

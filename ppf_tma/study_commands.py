@@ -5,14 +5,19 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
 from ppf_tma.argtypes import list_of, positive_int
 from ppf_tma.command_options import (
     add_cluster_options,
+    add_filter_settings_options,
     add_scenario_options,
     backend,
+    filter_choices,
+    filter_name,
     load_scenario_of,
 )
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.studies.compare import TIMING_KEYS, compare_outputs
 from ppf_tma.studies.paper import run_paper_study, write_paper_outputs
 from ppf_tma.studies.robust import run_robust_study, write_study_outputs
@@ -109,8 +114,12 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--geometry-seed", type=int, default=None, help="seed of the geometries")
     p.add_argument(
-        "--filters", type=list_of(str), default=list(FILTER_NAMES), help="e.g. ppf,pf+student-t"
+        "--filters",
+        type=list_of(filter_name),
+        default=list(FILTER_NAMES),
+        help=f"comma-separated: {filter_choices()} (default: {','.join(FILTER_NAMES)})",
     )
+    add_filter_settings_options(p, gate_list=True)
     p.add_argument("--noise", type=list_of(str), default=list(NOISES), help=", ".join(NOISES))
     p.add_argument("--particles", type=list_of(positive_int), default=list(PARTICLES))
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="study seed")
@@ -145,11 +154,25 @@ def cmd_study(args: argparse.Namespace) -> int:
                 geometry_seed=args.geometry_seed,
                 executor=executor,
                 cache=cache,
+                gate_sigmas=args.gate_sigma,
+                filter_settings=_changed_settings(args),
             )
     report = write_study_outputs(results, args.out, write_results=not args.report_only)
     print(f"{len(results['cells'])} cells x {results['runs']} runs in {results['seconds']:.0f} s")
     print(f"wrote {report}")
     return 0
+
+
+def _changed_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The filter settings of the study's options that differ from the cells' defaults (so a
+    default study's results stay as they were)."""
+    defaults = CellSpec("ekf", 0)
+    given = {
+        "likelihood_nu": args.likelihood_nu,
+        "gate_max_consecutive": args.gate_max_consecutive,
+        "gate_guard": args.gate_guard,
+    }
+    return {k: v for k, v in given.items() if getattr(defaults, k) != v}
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

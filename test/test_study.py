@@ -61,8 +61,8 @@ def test_noise_validation_names_the_field() -> None:
 def test_filter_labels_and_parsing() -> None:
     assert parse_filter("pf+student-t") == ("pf", "student-t")
     assert CellSpec("ppf", 5, likelihood="student-t").label == "ppf+student-t"
-    with pytest.raises(ValueError, match="only pf and ppf take a"):
-        parse_filter("ekf+student-t")
+    assert parse_filter("ekf+student-t") == ("ekf", "student-t")  # the robust update
+    assert CellSpec("rpekf", 0, likelihood="huber", gate_sigma=4.0).label == "rpekf+huber gate=4"
     with pytest.raises(ValueError, match="likelihood must be one of"):
         parse_filter("pf+cauchy")
     specs = specs_for(["ekf", "ppf+student-t"], [100, 200], NOISES["t3"], 7)
@@ -71,6 +71,8 @@ def test_filter_labels_and_parsing() -> None:
         ("ppf+student-t", 100, 3.0, 7),
         ("ppf+student-t", 200, 3.0, 7),
     ]
+    gated = specs_for(["ukf+student-t", "pf"], [100], NOISES["t3"], 0, (0.0, 4.0))
+    assert [s.label for s in gated] == ["ukf+student-t", "ukf+student-t gate=4", "pf"]
 
 
 # -- statistics -------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ from typing import Any
 
 from ppf_tma.argtypes import nonnegative_float, positive_float
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import (
     LOOPBACK_PROFILE,
@@ -197,7 +198,21 @@ def _register_track(sub: Any) -> None:
     p.add_argument(
         "--filter",
         default=None,
-        help=f"{' | '.join(FILTERS)} (default: params file, else ppf)",
+        help=f"{' | '.join(FILTERS)}, optionally +LIKELIHOOD ({' | '.join(LIKELIHOODS)}), "
+        "e.g. ekf+student-t (default: params file, else ppf)",
+    )
+    p.add_argument(
+        "--gate-sigma",
+        type=nonnegative_float,
+        default=None,
+        metavar="G",
+        help="Kalman filters' innovation gate in sigmas, 0: off (default: params file, else 0)",
+    )
+    p.add_argument(
+        "--likelihood-nu",
+        type=positive_float,
+        default=None,
+        help="degrees of freedom of the student-t likelihood (default: params file, else 3)",
     )
     p.add_argument(
         "--particles",

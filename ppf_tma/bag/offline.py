@@ -121,17 +121,24 @@ def tracker_settings_from(
     filter_name: str | None = None,
     particles: int | None = None,
     seed: int | None = None,
+    **overrides: Any,
 ) -> tuple[TrackerConfig, TrackerNodeOptions]:
     """The tracker's settings: the params file's ``tracker`` section, then the options.
 
     :param params: a ROS 2 params file (e.g. ``config/tracker.yaml``), or None.
-    :param filter_name: ``--filter``.
+    :param filter_name: ``--filter``: a filter, optionally ``+likelihood`` (``ekf+huber``).
     :param particles: ``--particles``.
     :param seed: ``--seed``.
+    :param overrides: other tracker parameters given as options (None: not given), e.g.
+        ``gate_sigma``, ``likelihood_nu``.
     :raises ValueError: for an invalid value, naming the parameter.
     """
     values: dict[str, Any] = load_params_file(params, "tracker") if params is not None else {}
-    for name, value in (("filter", filter_name), ("particles", particles), ("seed", seed)):
+    likelihood = None
+    if filter_name is not None and "+" in filter_name:
+        filter_name, _, likelihood = filter_name.partition("+")
+    given = {"filter": filter_name, "likelihood": likelihood, "particles": particles}
+    for name, value in {**given, "seed": seed, **overrides}.items():
         if value is not None:
             values[name] = value
     return tracker_settings(values)

@@ -100,6 +100,8 @@ def summary_dict(result: OfflineRun) -> dict[str, Any]:
     cfg = result.config
     return {
         "filter": cfg.filter,
+        "likelihood": cfg.likelihood,
+        "gate_sigma": cfg.gate_sigma,
         "particles": cfg.particles,
         "seed": cfg.seed,
         "odometry_messages": result.odometry,
@@ -118,8 +120,11 @@ def summary(result: OfflineRun) -> str:
     """The summary as text lines."""
     d = summary_dict(result)
     dropped = ", ".join(f"{k} {n}" for k, n in d["dropped"].items()) or "none"
+    name = d["filter"] + ("" if d["likelihood"] == "gaussian" else f"+{d['likelihood']}")
+    if d["gate_sigma"] > 0.0 and d["filter"] not in ("pf", "ppf"):
+        name += f" gate={d['gate_sigma']:g}"
     head = (
-        f"{d['filter']} N={d['particles']} seed={d['seed']}: {d['estimates']} estimates from "
+        f"{name} N={d['particles']} seed={d['seed']}: {d['estimates']} estimates from "
         f"{d['bearing_messages']} bearings and {d['odometry_messages']} odometry messages "
         f"(dropped: {dropped}) in {d['elapsed_s']:.2f} s ({d['scans_per_s']:.1f} scans/s)"
     )

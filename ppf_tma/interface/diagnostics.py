@@ -10,7 +10,9 @@ One status for the node and one per tracked contact, each with a level:
 * contact: ERROR when its last estimate is not finite or older than
   ``diag_estimate_age_error_s``; WARN when it is older than ``diag_estimate_age_warn_s``, its
   position sigma (square root of the position covariance's trace) exceeds
-  ``diag_position_sigma_warn_m``, or its bearings were dropped during the last period.
+  ``diag_position_sigma_warn_m``, or its bearings were dropped during the last period.  A
+  contact also reports the bearings its Kalman filter's innovation gate refused
+  (``gated scans``, and ``gated in a row`` now; 0 without a gate).
 
 Values are strings (``KeyValue``): counts, rates per second over the last period, ages in
 wall seconds, percentiles in milliseconds, drops by reason since start.  At most
@@ -95,6 +97,7 @@ class DiagnosticsReport:
         now_s: float,
         stamp_s: float,
         frame_id: str = "",
+        gated: dict[str, tuple[int, int]] | None = None,
     ) -> Fields:
         """The ``DiagnosticArray`` fields now.
 
@@ -104,6 +107,8 @@ class DiagnosticsReport:
         :param now_s: monotonic time, s.
         :param stamp_s: the header stamp (the node's clock), s.
         :param frame_id: the header frame.
+        :param gated: per tracked contact, the bearings the gate refused, in all and in a
+            row (:meth:`~ppf_tma.core.tracking.Tracker.gated_scans_of`; None: not reported).
         """
         period = None if self._last_s is None else max(now_s - self._last_s, 1e-9)
         received: dict[str, int] = {}
@@ -111,7 +116,11 @@ class DiagnosticsReport:
         contacts = []
         for cid in sorted(scans):
             contact = stats.contacts.get(cid, ContactStats())
-            contacts.append(self._contact(cid, contact, scans[cid], now_s, period))
+            status = self._contact(cid, contact, scans[cid], now_s, period)
+            if gated is not None:
+                total, in_a_row = gated.get(cid, (0, 0))
+                status["values"] += _values({"gated scans": total, "gated in a row": in_a_row})
+            contacts.append(status)
             received[cid] = contact.received
             contact_drops[cid] = Counter(contact.drops)
         contacts.sort(key=lambda status: -status["level"][0])  # stable: by id within a level

@@ -12,8 +12,9 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import list_of, positive_float, unit_fraction
+from ppf_tma.argtypes import list_of, nonnegative_float, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.sim_config import NOISES
 from ppf_tma.launch.demo import run_demo
 from ppf_tma.launch.rosbench import run_ros_bench
@@ -58,6 +59,26 @@ def register(subparsers: Any) -> None:
         default=None,
         help="several filters, e.g. ppf,rpekf: one tracker each (namespaced /NAME), printed "
         "side by side",
+    )
+    demo.add_argument(
+        "--likelihood",
+        choices=LIKELIHOODS,
+        default=None,
+        help="every tracker's likelihood (Kalman filters: the robust update; default: the "
+        "params file's)",
+    )
+    demo.add_argument(
+        "--likelihood-nu",
+        type=positive_float,
+        default=None,
+        help="degrees of freedom of the student-t likelihood (default: the params file's)",
+    )
+    demo.add_argument(
+        "--gate-sigma",
+        type=nonnegative_float,
+        default=None,
+        metavar="G",
+        help="Kalman filters' innovation gate in sigmas, 0: off (default: the params file's)",
     )
     demo.add_argument("--noise", choices=NOISES, default="gaussian")
     demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")

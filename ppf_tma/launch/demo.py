@@ -145,7 +145,13 @@ def run_demo(args: argparse.Namespace) -> int:
         "contacts": contacts,
     }
     filters = _filters(args)
-    trackers = {f: {"filter": f, "particles": int(args.particles)} for f in filters}
+    given = {
+        "likelihood": getattr(args, "likelihood", None),
+        "likelihood_nu": getattr(args, "likelihood_nu", None),
+        "gate_sigma": getattr(args, "gate_sigma", None),
+    }
+    settings = {k: v for k, v in given.items() if v is not None}
+    trackers = {f: {"filter": f, "particles": int(args.particles), **settings} for f in filters}
     duration = float(scenario.scan_times[-1]) / args.time_scale
     print(
         f"demo: ROS domain {domain} (loopback only); sim {sim_params}, trackers "

@@ -255,12 +255,14 @@ class TrackerNode(Node):
     def on_diagnostics_timer(self) -> None:
         """Publish ``/diagnostics``: the node's and each contact's status."""
         scans = {cid: self.tracker.scans_of(cid) for cid in self.tracker.contacts}
+        gated = {cid: self.tracker.gated_scans_of(cid) for cid in self.tracker.contacts}
         fields = self.diagnostics(
             self.feed.stats,
             scans,
             len(self.intake),
             time.monotonic(),
             self.get_clock().now().nanoseconds * 1e-9,
+            gated=gated,
         )
         self.diagnostics_pub.publish(build(DiagnosticArray, fields))
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -90,6 +90,8 @@ def run_robust_study(
     geometry_seed: int | None = None,
     executor: Executor | None = None,
     cache: ChunkCache | None = None,
+    gate_sigmas: Sequence[float] = (0.0,),
+    filter_settings: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run the study; return its results (``results.json``'s content).
 
@@ -104,7 +106,11 @@ def run_robust_study(
     :param geometry_seed: seed of the random geometries (default: the preset file's).
     :param executor: where the chunks run (default: a local pool of *workers*).
     :param cache: finished chunks to reuse, and where to store the others.
+    :param gate_sigmas: innovation gates of the Kalman filters, one cell each (0: none).
+    :param filter_settings: other cell fields of every cell (``likelihood_nu``,
+        ``gate_max_consecutive``, ``gate_guard``; recorded in the results when given).
     """
+    settings = dict(filter_settings or {})
     unknown = [n for n in noises if n not in NOISES]
     if unknown:
         raise ValueError(f"unknown noise {unknown}; choose from {', '.join(NOISES)}")
@@ -115,7 +121,10 @@ def run_robust_study(
     labels: list[tuple[str, str]] = []
     for g, scenario in enumerate(scenarios):
         for noise in noises:
-            for spec in specs_for(filters, particles, NOISES[noise], g * RUNS_PER_GEOMETRY):
+            offset = g * RUNS_PER_GEOMETRY
+            for spec in specs_for(
+                filters, particles, NOISES[noise], offset, gate_sigmas, **settings
+            ):
                 cells.append(StudyCell(scenario, spec))
                 labels.append((scenario.name, noise))
     executor = executor or LocalExecutor(worker_count(workers))
@@ -126,7 +135,11 @@ def run_robust_study(
         cells, runs, seed, None, chunk_runs, progress.advance, True, executor, cache
     )
     elapsed = time.perf_counter() - start
+    options: dict[str, Any] = {}
+    if tuple(gate_sigmas) != (0.0,) or settings:
+        options = {"gate_sigmas": list(gate_sigmas), "filter_settings": settings}
     return {
+        **options,
         "seed": seed,
         "runs": runs,
         "workers": n_workers,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from ppf_tma.core.cells import PARTICLE_FILTERS, CellSpec
 from ppf_tma.core.filters.config import LIKELIHOODS
@@ -78,6 +79,11 @@ def parse_filter(text: str) -> tuple[str, str]:
         raise ValueError(
             f"filter {text!r}: name a likelihood after '+' ({', '.join(LIKELIHOODS)})"
         )
+    if likelihood and likelihood not in LIKELIHOODS:
+        raise ValueError(
+            f"filter {text!r}: likelihood must be one of {', '.join(LIKELIHOODS)}, "
+            f"got {likelihood!r}"
+        )
     spec = CellSpec(
         name, 1 if name in PARTICLE_FILTERS else 0, likelihood=likelihood or "gaussian"
     )
@@ -85,7 +91,12 @@ def parse_filter(text: str) -> tuple[str, str]:
 
 
 def specs_for(
-    filters: Sequence[str], particles: Sequence[int], noise: Noise, run_offset: int
+    filters: Sequence[str],
+    particles: Sequence[int],
+    noise: Noise,
+    run_offset: int,
+    gate_sigmas: Sequence[float] = (0.0,),
+    **filter_settings: Any,
 ) -> list[CellSpec]:
     """The cells of one noise condition on one geometry.
 
@@ -93,21 +104,27 @@ def specs_for(
     :param particles: particle counts of the particle filters.
     :param noise: the noise condition.
     :param run_offset: the geometry's run offset.
+    :param gate_sigmas: innovation gates of the Kalman filters, one cell each (0: no gate).
+    :param filter_settings: other :class:`CellSpec` fields of every cell (``likelihood_nu``,
+        ``gate_max_consecutive``, ``gate_guard``).
     """
     out = []
     for text in filters:
         name, likelihood = parse_filter(text)
-        counts = particles if name in ("pf", "ppf") else (0,)
-        for n in counts:
-            out.append(
-                CellSpec(
-                    name,
-                    n,
-                    noise.nu,
-                    likelihood=likelihood,
-                    outlier_fraction=noise.outlier_fraction,
-                    detection_probability=noise.detection_probability,
-                    run_offset=run_offset,
+        kalman = name not in PARTICLE_FILTERS
+        for gate in gate_sigmas if kalman else (0.0,):
+            for n in (0,) if kalman else particles:
+                out.append(
+                    CellSpec(
+                        name,
+                        n,
+                        noise.nu,
+                        likelihood=likelihood,
+                        outlier_fraction=noise.outlier_fraction,
+                        detection_probability=noise.detection_probability,
+                        run_offset=run_offset,
+                        gate_sigma=gate,
+                        **filter_settings,
+                    )
                 )
-            )
-    return out
+    return list(dict.fromkeys(out))

@@ -94,3 +94,29 @@ def divergence_table(cells: Sequence[Cell], use_map: bool = False) -> str:
         name = row_name(label) + (" (MAP)" if use_map else "")
         lines.append(f"| {name} | {n or '–'} | " + " | ".join(texts) + " |")
     return "\n".join(lines)
+
+
+def gated_table(cells: Sequence[Cell]) -> str:
+    """Markdown table of the bearings the Kalman filters' innovation gate refused (percent of
+    the scans after the first), a row per gated filter, a column per noise; empty when no
+    cell gates.
+
+    :param cells: cell summaries.
+    """
+    gated = [c for c in cells if c.get("gate_sigma")]
+    if not gated:
+        return ""
+    columns = list(dict.fromkeys(noise_column(c) for c in sorted(gated, key=_noise_order)))
+    rows = list(dict.fromkeys(str(c["filter"]) for c in gated))
+    value = {(str(c["filter"]), noise_column(c)): c["gated_pct"] for c in gated}
+    lines = [
+        "| gated bearings (%) | " + " | ".join(columns) + " |",
+        "|---|" + "---|" * len(columns),
+    ]
+    for label in rows:
+        texts = [
+            "–" if value.get((label, col)) is None else f"{value[(label, col)]:.1f}"
+            for col in columns
+        ]
+        lines.append(f"| {label} | " + " | ".join(texts) + " |")
+    return "\n".join(lines)

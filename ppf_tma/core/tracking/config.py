@@ -19,7 +19,16 @@ from ppf_tma.core.filters import (
     RangeBankOptions,
     UKFOptions,
 )
-from ppf_tma.core.filters.config import ESTIMATES, LIKELIHOODS, SAMPLINGS
+from ppf_tma.core.filters.config import (
+    ESTIMATES,
+    GATE_GUARD,
+    GATE_GUARDS,
+    GATE_MAX_CONSECUTIVE,
+    HUBER_C,
+    LIKELIHOODS,
+    SAMPLINGS,
+    VB_ITERATIONS,
+)
 from ppf_tma.core.models import MAX_SEED
 from ppf_tma.core.settings import check_settings, setting
 
@@ -61,12 +70,41 @@ class TrackerConfig:
     estimate: str = setting("mean", "PPF point estimate.", choices=ESTIMATES)
     likelihood: str = setting(
         "gaussian",
-        "Bearing likelihood of the particle filters (pf, ppf); the Kalman filters are "
-        "Gaussian by construction.",
+        "Bearing likelihood of every filter: the particle filters' weights, the Kalman "
+        "filters' robust update (student-t: variational Bayes; huber: Huber's M-estimate).",
         choices=LIKELIHOODS,
     )
     likelihood_nu: float = setting(
         3.0, "Degrees of freedom of the student-t likelihood.", low=1e-3, high=1e6
+    )
+    huber_c: float = setting(
+        HUBER_C, "Threshold of the huber likelihood, in bearing sigmas.", low=1e-3, high=1e3
+    )
+    vb_iterations: int = setting(
+        VB_ITERATIONS,
+        "Kalman filters: variational-Bayes iterations of the student-t update.",
+        low=1,
+        high=1000,
+    )
+    gate_sigma: float = setting(
+        0.0,
+        "Kalman filters: innovation gate in sigmas of the predicted bearing; a bearing "
+        "beyond it is predicted across like a missed detection and counted (0: no gate).",
+        low=0.0,
+        high=1e6,
+    )
+    gate_max_consecutive: int = setting(
+        GATE_MAX_CONSECUTIVE,
+        "Kalman filters: gated bearings in a row after which the next one beyond the gate is "
+        "taken by the lock-out guard (0: never, a hard gate).",
+        low=0,
+        high=1_000_000,
+    )
+    gate_guard: str = setting(
+        GATE_GUARD,
+        "Kalman filters: how the lock-out guard takes that bearing: restart the contact's "
+        "filter from it, or inflate the covariance onto the gate.",
+        choices=GATE_GUARDS,
     )
     ukf_alpha: float = setting(1.0, "UKF sigma-point spread alpha.", low=1e-6, high=10.0)
     ukf_beta: float = setting(
@@ -173,6 +211,11 @@ class TrackerConfig:
             ),
             likelihood=self.likelihood,  # type: ignore[arg-type]
             likelihood_nu=self.likelihood_nu,
+            huber_c=self.huber_c,
+            gate_sigma=self.gate_sigma,
+            gate_max_consecutive=self.gate_max_consecutive,
+            gate_guard=self.gate_guard,
+            vb_iterations=self.vb_iterations,
             ukf=UKFOptions(self.ukf_alpha, self.ukf_beta, self.ukf_kappa),
             range_bank=RangeBankOptions(
                 self.rpekf_components, self.rpekf_range_min_m, self.rpekf_range_max_m

@@ -118,6 +118,18 @@ class Tracker:
         contact = self._contacts.get(contact_id)
         return contact.flt.scans if contact else 0
 
+    def gated_scans_of(self, contact_id: str) -> tuple[int, int]:
+        """Bearings of a contact the innovation gate refused: in all, and in a row now
+        (``(0, 0)`` for an unknown contact or a filter that does not gate).
+
+        :param contact_id: the contact id.
+        """
+        contact = self._contacts.get(contact_id)
+        if contact is None:
+            return 0, 0
+        in_a_row = getattr(contact.flt, "gated_in_a_row", None)
+        return int(contact.flt.gated_scans[0]), 0 if in_a_row is None else int(in_a_row[0])
+
     def stamp_jump(self, sample: OdometrySample) -> float | None:
         """How far a (valid) odometry sample is behind the newest odometry, s, when that is a
         time jump.

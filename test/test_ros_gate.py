@@ -1,0 +1,54 @@
+"""A real tracker process with an innovation gate: the bearings it refuses are counted per
+contact on ``/diagnostics`` (loopback DDS, its own domain)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from ppf_tma.launch.nodes import config_file, node_command
+from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
+
+HELPERS = Path(__file__).parent / "helpers"
+pytestmark = pytest.mark.ros
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("filter_name", ["ekf", "rpekf"])
+def test_gated_bearings_are_counted_on_diagnostics(
+    tmp_path: Path, ros_domain: int, filter_name: str
+) -> None:
+    env = ros_env(ros_domain, log_dir=tmp_path / "ros_log")
+    params = {
+        "filter": filter_name,
+        "likelihood": "student-t",
+        "gate_sigma": 4.0,
+        "diagnostics_period_s": 0.5,
+    }
+    tracker = start_node(node_command("tracker", config_file("tracker.yaml"), params), env)
+    probe = None
+    try:
+        assert tracker.wait_for("tracking with", 60.0), tracker.output()
+        cmd = python_cmd(str(HELPERS / "ros_gate_probe.py"), "--spurious", "10,20,30")
+        probe = start_node(cmd, env, name="gate_probe")
+        probe.wait(90.0)
+    finally:
+        codes = stop_all([n for n in (tracker, probe) if n is not None])
+    assert codes["tracker"] == 0, tracker.output()[-3000:]
+    result = _result(probe.lines() if probe else [])
+    print(result)
+    assert result["estimates"] == 49, result
+    status = result["contact"]
+    assert status["scans"] == "49" and status["gated scans"] == "3", status
+    assert status["gated in a row"] == "0"
+
+
+def _result(lines: list[str]) -> dict[str, Any]:
+    for line in reversed(lines):
+        if line.startswith("RESULT "):
+            data: dict[str, Any] = json.loads(line[len("RESULT ") :])
+            return data
+    raise AssertionError("the probe gave no RESULT:\n" + "\n".join(lines[-30:]))
