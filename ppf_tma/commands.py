@@ -242,7 +242,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         write_json(
             args.json,
             {
-                "cells": [r.summary() for r in results],
+                "cells": [r.summary(detail=True) for r in results],
                 "crlb_m": bound.tolist(),
                 "scenario": scenario.summary(),
                 "seed": args.seed,

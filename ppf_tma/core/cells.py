@@ -365,6 +365,7 @@ class CellResult:
             "filter_seconds": self.filter_seconds,
             "ms_per_step": 1e3 * self.filter_seconds / (self.runs * self.errors_m.shape[1]),
             "seconds_per_500_runs": self.seconds * 500.0 / self.runs,
+            "diverged_runs": np.flatnonzero(self.diverged).tolist(),
         }
         out.update(self._nees_details(rng))
         # Drawn after the other intervals, so that adding it changed none of them.
