@@ -47,6 +47,7 @@ def census(name: str, runs: int) -> None:
             flt = make_filter(
                 name, spec.filter_config(scenario), [np.random.default_rng(0)] * runs
             )
+            assert isinstance(flt, KalmanFilterBase), name
             est = flt.initialise(batch.bearings[:, 0], own[0], 0.0)
             for scan in range(1, scenario.scans):
                 est = flt.step(
