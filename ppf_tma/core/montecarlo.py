@@ -42,9 +42,12 @@ BYTES_PER_PARTICLE_RUN = 160
 """Approximate working memory of one particle of one run (cloud, noise, temporaries)."""
 MAX_CHUNK_RUNS = 50
 """Most runs in a chunk of a particle filter (progress and balance over the workers)."""
-MAX_KALMAN_CHUNK_RUNS = 500
-"""Most runs in a chunk of a Kalman filter: its step costs little more for 500 runs than for
-50 (numpy's per-call overhead dominates), so its runs are batched wide."""
+MAX_KALMAN_CHUNK_RUNS = 250
+"""Most runs in a chunk of a Kalman filter: its step costs little more for 250 runs than for
+50 (numpy's per-call overhead dominates), so its runs are batched wide (measured, 500 runs
+of the paper scenario, CPU s per cell in chunks of 125 / 250 / 500 runs: ekf 0.12 / 0.10 /
+0.09, ukf 0.24 / 0.13 / 0.11, rpekf 0.39 / 0.34 / 0.42: its bank's arrays outgrow the
+cache)."""
 
 __all__ = ["CellResult", "CellSpec", "StudyCell", "run_chunk", "run_study", "simulate_runs"]
 
@@ -183,6 +186,7 @@ def default_chunk_runs(
     workers: int,
     memory_mb: float = 256.0,
     max_runs: int = MAX_CHUNK_RUNS,
+    chunks_per_worker: int = 2,
 ) -> int:
     """Runs per chunk: bounded by a memory budget, small enough to balance the workers.
 
@@ -192,9 +196,11 @@ def default_chunk_runs(
     :param memory_mb: working-memory budget of one chunk.
     :param max_runs: the most runs of a chunk (:data:`MAX_KALMAN_CHUNK_RUNS` for a Kalman
         filter).
+    :param chunks_per_worker: chunks of the cell per worker at least (1 for a Kalman
+        filter, whose chunks are short anyway).
     """
     by_memory = int(memory_mb * 2**20 // (BYTES_PER_PARTICLE_RUN * particles))
-    balanced = math.ceil(runs / (2 * max(workers, 1)))
+    balanced = math.ceil(runs / (chunks_per_worker * max(workers, 1)))
     return max(1, min(by_memory, balanced, max_runs))
 
 
@@ -274,9 +280,13 @@ def chunk_tasks(
         raise ValueError(f"chunk_runs must be >= 1, got {chunk_runs}")
     tasks = []
     for index, cell in enumerate(cells):
-        widest = MAX_CHUNK_RUNS if cell.spec.is_particle_filter else MAX_KALMAN_CHUNK_RUNS
+        particle = cell.spec.is_particle_filter
         size = chunk_runs or default_chunk_runs(
-            cell.spec.memory_particles, runs, workers, max_runs=widest
+            cell.spec.memory_particles,
+            runs,
+            workers,
+            max_runs=MAX_CHUNK_RUNS if particle else MAX_KALMAN_CHUNK_RUNS,
+            chunks_per_worker=2 if particle else 1,
         )
         for lo in range(0, runs, size):
             rows = tuple(range(lo, min(lo + size, runs)))
