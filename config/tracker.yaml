@@ -48,8 +48,8 @@ tracker:
     # predicted across like a missed detection and counted (0: no gate).
     # Range [0, 1e+06].
     gate_sigma: 0.0
-    # Kalman filters: gated bearings in a row after which the next one beyond the gate is taken by
-    # the lock-out guard (0: never, a hard gate).
+    # Kalman filters: gated bearings in a row after which one beyond the gate that agrees with the
+    # last gated one is taken by the lock-out guard (0: never, a hard gate).
     # Range [0, 1000000].
     gate_max_consecutive: 3
     # Kalman filters: how the lock-out guard takes that bearing: restart the contact's filter from

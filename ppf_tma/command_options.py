@@ -108,8 +108,8 @@ def add_filter_settings_options(parser: argparse.ArgumentParser, gate_list: bool
         type=nonnegative_int,
         default=GATE_MAX_CONSECUTIVE,
         metavar="K",
-        help="gated bearings in a row after which the lock-out guard takes the next one "
-        f"(0: a hard gate; default {GATE_MAX_CONSECUTIVE})",
+        help="gated bearings in a row after which the lock-out guard takes one that agrees "
+        f"with the last gated one (0: a hard gate; default {GATE_MAX_CONSECUTIVE})",
     )
     parser.add_argument(
         "--gate-guard",

@@ -149,6 +149,24 @@ def test_a_hard_gate_locks_out_and_the_restart_guard_recovers(
     assert guarded.guarded_scans.tolist() == [1]
 
 
+@pytest.mark.parametrize("name", KALMAN)
+def test_the_guard_waits_for_two_bearings_that_agree(name: str) -> None:
+    """Five spurious bearings in a row, each far from the others: every one is gated (none
+    agrees with the last gated one), the track is kept and the next clean bearing is taken
+    as usual.  Two that agree after ``gate_max_consecutive`` gated ones restart the run."""
+    noisy = _noisy(1, 13)
+    spurious = noisy.copy()
+    spurious[0, 20:25] += np.radians([100.0, -60.0, 150.0, -90.0, 60.0])
+    kept = _filter(name, 1, gate_sigma=4.0)
+    assert _final_error(kept, 0.0, spurious) < 500.0
+    assert kept.gated_scans.tolist() == [5] and kept.guarded_scans.tolist() == [0]
+    agreeing = noisy.copy()
+    agreeing[0, 20:25] += np.radians([100.0, -60.0, 150.0, -90.0, -89.5])
+    restarted = _filter(name, 1, gate_sigma=4.0)
+    _final_error(restarted, 0.0, agreeing)
+    assert restarted.gated_scans[0] >= 4 and restarted.guarded_scans[0] >= 1
+
+
 @pytest.mark.parametrize(
     ("name", "offset_deg"), [("ekf", 15.0)] + [("mpekf", d) for d in (15.0, 30.0, 90.0, 150.0)]
 )

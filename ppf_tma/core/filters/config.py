@@ -217,9 +217,9 @@ class FilterConfig:
         innovation ``|nu| / sqrt(S)`` exceeds it is predicted across like a missed detection
         (0: no gate; the particle filters ignore it).  See
         :mod:`~ppf_tma.core.filters.kalman_robust`.
-    :param gate_max_consecutive: after this many gated scans in a row the next bearing
-        beyond the gate is taken by the lock-out guard (0: never, a hard gate)
-        (:data:`GATE_MAX_CONSECUTIVE`).
+    :param gate_max_consecutive: after this many gated scans in a row, a bearing beyond the
+        gate that agrees with the last gated one is taken by the lock-out guard (0: never, a
+        hard gate) (:data:`GATE_MAX_CONSECUTIVE`).
     :param gate_guard: how the guard takes that bearing: ``restart`` (the run starts again
         from it, with the prior of a first bearing; :data:`GATE_GUARD`) or ``inflate`` (the
         predicted covariance scaled to put it on the gate's edge, then the update).

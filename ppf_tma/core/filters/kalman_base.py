@@ -6,6 +6,7 @@ bookkeeping (a gated scan is a missed detection, counted; see
 
 from __future__ import annotations
 
+import math
 from abc import abstractmethod
 from collections.abc import Sequence
 
@@ -23,7 +24,7 @@ from ppf_tma.core.filters.kalman_common import (
 )
 from ppf_tma.core.filters.kalman_robust import UpdateRule
 from ppf_tma.core.filters.moments import Estimate
-from ppf_tma.core.models import STATE_DIM, check_interval, ownship_term
+from ppf_tma.core.models import STATE_DIM, check_interval, ownship_term, wrap_angle
 
 KalmanState = tuple[FloatArray, ...]
 """A filter's state as arrays with the runs on the leading axis, means first and covariances
@@ -52,10 +53,11 @@ class KalmanFilterBase(BearingFilter):
     The update follows ``config.likelihood`` (Gaussian, or the robust Student-t and Huber
     updates) and ``config.gate_sigma`` (:class:`~ppf_tma.core.filters.kalman_robust.UpdateRule`):
     a run whose bearing the gate refuses keeps its prediction, exactly as a missed detection,
-    and is counted in :attr:`gated_scans`; :attr:`gated_in_a_row` feeds the lock-out guard,
-    which takes the bearing after ``gate_max_consecutive`` gated ones: with an inflated
-    covariance (``gate_guard = inflate``, done by the subclass's update) or by starting the
-    run again from it (``restart``: the prior of the first bearing, done here).
+    and is counted in :attr:`gated_scans`; :attr:`gated_in_a_row` and
+    :attr:`last_gated_bearing` feed the lock-out guard, which takes a bearing after
+    ``gate_max_consecutive`` gated ones when it agrees with the last gated one: with an
+    inflated covariance (``gate_guard = inflate``, done by the subclass's update) or by
+    starting the run again from it (``restart``: the prior of the first bearing, done here).
 
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
@@ -63,6 +65,7 @@ class KalmanFilterBase(BearingFilter):
     :ivar gated_in_a_row: ``(R,)`` gated scans since the last bearing taken (missed scans do
         not count and do not reset it).
     :ivar guarded_scans: ``(R,)`` bearings beyond the gate taken by the guard.
+    :ivar last_gated_bearing: ``(R,)`` the last bearing the gate refused (NaN: none yet).
     """
 
     n = 0
@@ -74,6 +77,7 @@ class KalmanFilterBase(BearingFilter):
         self.rule = UpdateRule.of(config)
         self.gated_in_a_row: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
         self.guarded_scans: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
+        self.last_gated_bearing: FloatArray = np.full(self.runs, np.nan)
 
     @property
     def particles(self) -> FloatArray:
@@ -103,6 +107,7 @@ class KalmanFilterBase(BearingFilter):
         self.gated_scans = np.zeros(self.runs, dtype=np.int64)
         self.gated_in_a_row = np.zeros(self.runs, dtype=np.int64)
         self.guarded_scans = np.zeros(self.runs, dtype=np.int64)
+        self.last_gated_bearing = np.full(self.runs, np.nan)
         return self._estimate()
 
     def step(
@@ -139,7 +144,7 @@ class KalmanFilterBase(BearingFilter):
         t = self._check_time(time_s)
         dt = check_interval(t - self.time_s)
         predicted = self._predict(dt, ownship_term(self.ownship, own, dt))
-        forced = self.rule.forced(self.gated_in_a_row)
+        forced = self.rule.forced(self.gated_in_a_row) & self._agrees_with_last_gated(z, sigma)
         state, outside = self._update_detected(predicted, z, sigma, mask, forced)
         gated, guarded = outside & ~forced, outside & forced
         if self.rule.guard == "restart" and guarded.any():
@@ -151,9 +156,23 @@ class KalmanFilterBase(BearingFilter):
         self.gated_scans = self.gated_scans + gated
         self.guarded_scans = self.guarded_scans + guarded
         self.gated_in_a_row = np.where(taken, 0, self.gated_in_a_row + gated)
+        self.last_gated_bearing = np.where(gated, z, self.last_gated_bearing)
         self.ownship, self.time_s = own, t
         self.scans += 1
         return self._estimate()
+
+    def _agrees_with_last_gated(self, bearing_rad: FloatArray, sigma_rad: float) -> BoolArray:
+        """Runs whose bearing is within ``gate_sigma sqrt(2) sigma`` of their last gated one
+        (two bearings that agree with each other and not with the track: the track is lost,
+        not hit by a spurious bearing; two spurious bearings agree with probability
+        ``2 sqrt(2) g sigma / 2 pi``, 3 % at 4 sigma of 1 degree)."""
+        if not np.isfinite(self.last_gated_bearing).any():
+            return np.zeros(self.runs, dtype=bool)
+        tolerance = self.rule.gate_sigma * math.sqrt(2.0) * sigma_rad
+        with np.errstate(invalid="ignore"):
+            return np.asarray(
+                np.abs(wrap_angle(bearing_rad - self.last_gated_bearing)) <= tolerance
+            )
 
     def _update_detected(
         self,

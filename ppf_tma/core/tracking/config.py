@@ -95,8 +95,8 @@ class TrackerConfig:
     )
     gate_max_consecutive: int = setting(
         GATE_MAX_CONSECUTIVE,
-        "Kalman filters: gated bearings in a row after which the next one beyond the gate is "
-        "taken by the lock-out guard (0: never, a hard gate).",
+        "Kalman filters: gated bearings in a row after which one beyond the gate that agrees "
+        "with the last gated one is taken by the lock-out guard (0: never, a hard gate).",
         low=0,
         high=1_000_000,
     )
