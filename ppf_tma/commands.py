@@ -23,7 +23,7 @@ from ppf_tma.command_options import (
     load_scenario_of,
     write_json,
 )
-from ppf_tma.core.cells import PARTICLE_FILTERS
+from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
@@ -210,7 +210,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         dict.fromkeys(  # one Kalman cell per condition, whatever the particle counts
             cell_spec(f, n, nu, args.ppf_variant, eps, pd, **filter_settings(args, gate))
             for f in args.filters
-            for gate in (args.gate_sigma if parse_filter(f)[0] not in PARTICLE_FILTERS else [0.0])
+            for gate in (args.gate_sigma if parse_filter(f)[0] in GATED_FILTERS else [0.0])
             for n in (args.particles if parse_filter(f)[0] in PARTICLE_FILTERS else [0])
             for nu in args.nu
             for eps in args.outlier_fraction

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ppf_tma.bag.offline import OfflineRun, Scan
+from ppf_tma.core.cells import GATED_FILTERS
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
 from ppf_tma.studies.figures import plot_tracks
 
@@ -121,7 +122,7 @@ def summary(result: OfflineRun) -> str:
     d = summary_dict(result)
     dropped = ", ".join(f"{k} {n}" for k, n in d["dropped"].items()) or "none"
     name = d["filter"] + ("" if d["likelihood"] == "gaussian" else f"+{d['likelihood']}")
-    if d["gate_sigma"] > 0.0 and d["filter"] not in ("pf", "ppf"):
+    if d["gate_sigma"] > 0.0 and d["filter"] in GATED_FILTERS:
         name += f" gate={d['gate_sigma']:g}"
     head = (
         f"{name} N={d['particles']} seed={d['seed']}: {d['estimates']} estimates from "

@@ -34,6 +34,8 @@ IntArray = npt.NDArray[np.int64]
 
 PARTICLE_FILTERS = ("pf", "ppf")
 """The filters whose cost grows with the particle count."""
+GATED_FILTERS = ("ekf", "mpekf", "rpekf", "ukf")
+"""The filters with an innovation gate (the Kalman filters)."""
 KALMAN_WORK = 200
 """Relative cost of one run of a Kalman filter, in particles (for scheduling only)."""
 BOOTSTRAP_SEED = 20_191_213
@@ -127,7 +129,7 @@ class CellSpec:
     @property
     def gates(self) -> bool:
         """Whether the filter gates its innovations (a Kalman filter with a gate)."""
-        return self.gate_sigma > 0.0 and not self.is_particle_filter
+        return self.gate_sigma > 0.0 and self.filter in GATED_FILTERS
 
     @property
     def noise_label(self) -> str:

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ppf_tma.core.cells import PARTICLE_FILTERS, CellSpec
+from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
 from ppf_tma.core.filters.config import LIKELIHOODS
 
 RUNS_PER_GEOMETRY = 1_000_000
@@ -111,9 +111,8 @@ def specs_for(
     out = []
     for text in filters:
         name, likelihood = parse_filter(text)
-        kalman = name not in PARTICLE_FILTERS
-        for gate in gate_sigmas if kalman else (0.0,):
-            for n in (0,) if kalman else particles:
+        for gate in gate_sigmas if name in GATED_FILTERS else (0.0,):
+            for n in particles if name in PARTICLE_FILTERS else (0,):
                 out.append(
                     CellSpec(
                         name,
