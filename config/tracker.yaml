@@ -1,7 +1,9 @@
 # Parameters of the ppf_tma tracker node (ros2 run ppf_tma tracker --ros-args --params-file ...).
 # Generated from the node's parameter schema by `ppf-tma params --write`: edit the
 # schema (ppf_tma/core, ppf_tma/interface/params), not this file.
-tracker:
+# Keyed /**: every node that loads this file gets these values, whatever its
+# name and namespace (load it into tracker nodes only).
+/**:
   ros__parameters:
     # Filter of every contact. One of: ppf | pf | ekf | mpekf | rpekf | ukf | mle.
     filter: ppf
@@ -31,12 +33,30 @@ tracker:
     prediction_sampling: gaussian
     # PPF point estimate. One of: map | mean.
     estimate: mean
-    # Bearing likelihood of the particle filters (pf, ppf) and the batch estimator (mle); the
-    # Kalman filters are Gaussian by construction. One of: gaussian | student-t | huber.
+    # Bearing likelihood of every filter: the particle filters' weights, the Kalman filters' robust
+    # update (student-t: variational Bayes; huber: Huber's M-estimate). One of: gaussian |
+    # student-t | huber.
     likelihood: gaussian
     # Degrees of freedom of the student-t likelihood.
     # Range [0.001, 1e+06].
     likelihood_nu: 3.0
+    # Threshold of the huber likelihood, in bearing sigmas.
+    # Range [0.001, 1000].
+    huber_c: 1.345
+    # Kalman filters: variational-Bayes iterations of the student-t update.
+    # Range [1, 1000].
+    vb_iterations: 10
+    # Kalman filters: innovation gate in sigmas of the predicted bearing; a bearing beyond it is
+    # predicted across like a missed detection and counted (0: no gate).
+    # Range [0, 1e+06].
+    gate_sigma: 0.0
+    # Kalman filters: gated bearings in a row after which one beyond the gate that agrees with the
+    # last gated one is taken by the lock-out guard (0: never, a hard gate).
+    # Range [0, 1000000].
+    gate_max_consecutive: 3
+    # Kalman filters: how the lock-out guard takes that bearing: restart the contact's filter from
+    # it, or inflate the covariance onto the gate. One of: inflate | restart.
+    gate_guard: restart
     # UKF sigma-point spread alpha.
     # Range [1e-06, 10].
     ukf_alpha: 1.0
@@ -108,6 +128,23 @@ tracker:
     seed: 0
     # Frame of the published estimates (ENU, REP 103).
     world_frame: map
+    # Use odometry whatever its header.frame_id; by default odometry not in world_frame is dropped
+    # (frame_mismatch) with a throttled warning.
+    accept_any_odom_frame: false
+    # Velocity arrow on track/markers: the motion over this many seconds (0: no arrow).
+    # Range [0, 1e+06].
+    marker_velocity_horizon_s: 600.0
+    # Length of the last bearing's line from the ownship on track/markers, m (0: to the estimate's
+    # range).
+    # Range [0, 1e+08].
+    marker_bearing_length_m: 0.0
+    # Recent estimates in each contact's trail on track/markers (0: no trail).
+    # Range [0, 10000].
+    marker_trail_length: 100
+    # Size of the position sphere on track/markers, m; lines are a fifth of it wide, labels 1.5
+    # times it high.
+    # Range [0.001, 1e+06].
+    marker_scale_m: 200.0
     # Most particles on track/particles (0: do not publish particles).
     # Range [0, 1000000].
     max_published_particles: 500

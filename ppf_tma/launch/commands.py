@@ -1,9 +1,11 @@
-"""``ppf-tma demo`` and ``ppf-tma ros-bench``: the ROS 2 nodes in action (no rclpy here).
+"""``ppf-tma demo``, ``ppf-tma ros-bench``, ``ppf-tma launch``: the ROS 2 nodes in action (no
+rclpy here).
 
 ``demo`` (:mod:`ppf_tma.launch.demo`) starts ``sim`` and ``tracker`` as separate processes,
 prints a line per scan and a summary, and plots the tracks; ``ros-bench``
 (:mod:`ppf_tma.launch.rosbench`) measures bearing-in -> estimate-out latency over DDS and how
 many contacts one tracker sustains.  Both run on loopback-only DDS with their own domain id.
+``launch`` (:mod:`ppf_tma.launch.launch_cli`) runs a ROS 2 launch XML file without ros2 launch.
 """
 
 from __future__ import annotations
@@ -12,9 +14,11 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import list_of, positive_float, unit_fraction
+from ppf_tma.argtypes import list_of, nonnegative_float, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.sim_config import NOISES
+from ppf_tma.launch import launch_cli
 from ppf_tma.launch.demo import run_demo
 from ppf_tma.launch.rosbench import run_ros_bench
 
@@ -42,7 +46,7 @@ def _filter_list(text: str) -> list[str]:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``demo`` and ``ros-bench`` to the ``ppf-tma`` parser.
+    """Add ``demo``, ``ros-bench`` and ``launch`` to the ``ppf-tma`` parser.
 
     :param subparsers: the ``add_subparsers()`` object of ``ppf-tma``.
     """
@@ -58,6 +62,26 @@ def register(subparsers: Any) -> None:
         default=None,
         help="several filters, e.g. ppf,rpekf: one tracker each (namespaced /NAME), printed "
         "side by side",
+    )
+    demo.add_argument(
+        "--likelihood",
+        choices=LIKELIHOODS,
+        default=None,
+        help="every tracker's likelihood (Kalman filters: the robust update; default: the "
+        "params file's)",
+    )
+    demo.add_argument(
+        "--likelihood-nu",
+        type=positive_float,
+        default=None,
+        help="degrees of freedom of the student-t likelihood (default: the params file's)",
+    )
+    demo.add_argument(
+        "--gate-sigma",
+        type=nonnegative_float,
+        default=None,
+        metavar="G",
+        help="Kalman filters' innovation gate in sigmas, 0: off (default: the params file's)",
     )
     demo.add_argument("--noise", choices=NOISES, default="gaussian")
     demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")
@@ -125,3 +149,5 @@ def register(subparsers: Any) -> None:
     bench.add_argument("--json", type=Path, default=None, help="write the results here")
     bench.add_argument("--domain-id", type=int, default=None)
     bench.set_defaults(handler=run_ros_bench)
+
+    launch_cli.register(subparsers)

@@ -12,8 +12,14 @@ Two things make child processes of this venv special (see ``tools/ROS_NOTES.md``
   skips its own bootstrap and loads the wrong (or no) ROS libraries.  :func:`ros_env` drops
   the guard and the bootstrapper-added ``LD_LIBRARY_PATH`` entries, so every child
   bootstraps itself from its own ``sys.prefix``.
-* Fast DDS can hang in shutdown.  :meth:`NodeProcess.stop` waits, then sends SIGINT, then
-  SIGKILL, always to the child's own process group.
+  No public tracker of these wheels was found (their metadata names no project URL); the
+  bootstrapper also rebuilds ``LD_LIBRARY_PATH`` from a ``set``, in a random order, so a
+  sourced colcon overlay's libraries may lose to the venv's (``test/test_colcon_layout.py``).
+* Fast DDS can hang in shutdown (which hang this project met was not traced; known ones:
+  https://github.com/eProsima/Fast-DDS/issues/6193, a deadlock destroying readers and writers
+  that only SIGKILL ends; a node that does not stop on SIGINT under ``ros2 launch``:
+  https://github.com/ros2/launch_ros/issues/199).  :meth:`NodeProcess.stop` waits, then sends
+  SIGINT, then SIGKILL, always to the child's own process group.
 
 Every environment built here has ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (discovery
 stays on this machine; Kilted ignores ``ROS_LOCALHOST_ONLY``), an explicit domain id and, by
@@ -44,7 +50,9 @@ DEFAULT_RMW = "rmw_fastrtps_cpp"
 #: Variables that must not leak from the parent's shell into an isolated ROS child.
 _DROPPED = (
     BOOTSTRAP_GUARD,
-    "ROS_LOCALHOST_ONLY",  # ignored by Kilted (only warns); DISCOVERY_RANGE is the knob
+    # deprecated since Iron for ROS_AUTOMATIC_DISCOVERY_RANGE (only warns in Kilted):
+    # https://github.com/ros2/ros2_documentation/pull/3519, https://github.com/ros2/rcl/pull/1069
+    "ROS_LOCALHOST_ONLY",
     "ROS_STATIC_PEERS",  # would add non-loopback peers
     "FASTRTPS_DEFAULT_PROFILES_FILE",
     "FASTDDS_DEFAULT_PROFILES_FILE",
@@ -141,7 +149,9 @@ def ros_env(
 
     *base* defaults to ``os.environ``; *prefix* (the venv whose ``ament_index`` the child
     should see first) defaults to ``sys.prefix``.  *log_dir* sets ``ROS_LOG_DIR`` (rcl
-    needs ``HOME`` or ``ROS_LOG_DIR`` to start).  *dds_profile* becomes
+    needs ``HOME`` or ``ROS_LOG_DIR`` to start: ``rcutils_expand_user failed``,
+    https://github.com/ros2/rcl_logging/issues/72, https://github.com/ros2/rcutils/issues/358).
+    *dds_profile* becomes
     ``FASTDDS_DEFAULT_PROFILES_FILE`` (None: no profile, Fast DDS's defaults); a profile in
     *base* is not inherited, so a shell's profile never reaches a test's nodes.  *extra* is
     applied last, but cannot widen the discovery range.
@@ -189,7 +199,9 @@ class NodeProcess:
     """A child process whose combined stdout/stderr is collected line by line.
 
     Use as a context manager, or call :meth:`stop` yourself.  Output is read by a
-    daemon thread, so a chatty child never blocks on a full pipe.
+    daemon thread, so a chatty child never blocks on a full pipe.  *on_line* is called with
+    every line (from that thread); ``keep_lines=False`` keeps none in memory (a long run),
+    so that :meth:`lines` and :meth:`wait_for` see nothing.
     """
 
     def __init__(
@@ -200,10 +212,14 @@ class NodeProcess:
         name: str | None = None,
         cwd: str | os.PathLike[str] | None = None,
         echo: bool = False,
+        on_line: Callable[[str], None] | None = None,
+        keep_lines: bool = True,
     ) -> None:
         self.cmd = list(cmd)
         self.name = name or Path(self.cmd[0]).name
         self._echo = echo
+        self._on_line = on_line
+        self._keep = keep_lines
         self._lines: list[str] = []
         self._cond = threading.Condition()
         self.proc = subprocess.Popen(
@@ -238,8 +254,11 @@ class NodeProcess:
             line = line.rstrip("\n")
             if self._echo:
                 print(f"[{self.name}] {line}", file=sys.stderr)
+            if self._on_line is not None:
+                self._on_line(line)
             with self._cond:
-                self._lines.append(line)
+                if self._keep:
+                    self._lines.append(line)
                 self._cond.notify_all()
         with self._cond:
             self._cond.notify_all()
@@ -335,9 +354,16 @@ def start_node(
     name: str | None = None,
     cwd: str | os.PathLike[str] | None = None,
     echo: bool = False,
+    on_line: Callable[[str], None] | None = None,
+    keep_lines: bool = True,
 ) -> NodeProcess:
-    """Start *cmd* (e.g. ``python_cmd("-m", "ppf_tma.ros.sim_node")``) with *env*."""
-    return NodeProcess(cmd, env, name=name, cwd=cwd, echo=echo)
+    """Start *cmd* (e.g. ``python_cmd("-m", "ppf_tma.ros.sim_node")``) with *env*.
+
+    See :class:`NodeProcess` for *on_line* and *keep_lines*.
+    """
+    return NodeProcess(
+        cmd, env, name=name, cwd=cwd, echo=echo, on_line=on_line, keep_lines=keep_lines
+    )
 
 
 def stop_all(nodes: Iterable[NodeProcess], wait: float = 0.0) -> dict[str, int]:

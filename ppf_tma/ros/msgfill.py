@@ -7,7 +7,8 @@ up in the message's ``get_fields_and_field_types()``), anything else is assigned
 is imported here at import time.
 
 rclpy constructs every default sub-message in a message's ``__init__`` (an ``Odometry`` is a
-dozen objects), so a node publishing often refills one instance per topic instead
+dozen objects; rclpy's nested messages are slow, https://github.com/ros2/rclpy/issues/836), so
+a node publishing often refills one instance per topic instead
 (:class:`Refill`): publishing serialises the message at once, so the instance is free again
 when ``publish`` returns.
 """
@@ -38,6 +39,23 @@ def _element_class(msg_type: type, field: str) -> type:
     return cls
 
 
+_SCALARS = (float, int, bool, str)
+"""Field values assigned as they are (checked first: most values are scalars)."""
+
+
+@functools.cache
+def _field_names(msg_type: type) -> frozenset[str]:
+    return frozenset(msg_type.get_fields_and_field_types())  # type: ignore[attr-defined]
+
+
+def _element(cls: type, item: Mapping[str, Any]) -> Any:
+    """One element of a sequence field: a flat dict of known scalar fields (a ``Point``, a
+    ``ColorRGBA``) goes to the constructor at once, anything else through :func:`fill`."""
+    if item.keys() <= _field_names(cls) and all(type(v) in _SCALARS for v in item.values()):
+        return cls(**item)
+    return fill(cls(), item)
+
+
 def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | None = None) -> M:
     """Set the fields of *msg* from *fields* (nested dicts and lists of dicts); return it.
 
@@ -50,7 +68,9 @@ def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | 
     for name, value in fields.items():
         if not hasattr(msg, name):
             raise AttributeError(f"{type(msg).__name__} has no field {name!r}")
-        if isinstance(value, Mapping):
+        if type(value) in _SCALARS:
+            setattr(msg, name, value)
+        elif isinstance(value, Mapping):
             fill(getattr(msg, name), value, _same)
         elif isinstance(value, list) and value and isinstance(value[0], Mapping):
             key = (id(msg), name)
@@ -58,7 +78,7 @@ def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | 
                 continue
             msg_type: type = type(msg)
             cls = _element_class(msg_type, name)
-            setattr(msg, name, [fill(cls(), item) for item in value])
+            setattr(msg, name, [_element(cls, item) for item in value])
             if _same is not None:
                 _same[key] = value
         else:

@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
-from ppf_tma.core.cells import LIKELIHOOD_FILTERS, CellSpec
+from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
+from ppf_tma.core.filters.config import LIKELIHOODS
 
 RUNS_PER_GEOMETRY = 1_000_000
 """Run offset between geometries (a study has fewer runs per cell than this)."""
@@ -69,20 +71,35 @@ per condition add 84 cells of about 0.5 ms per run-step (about 100 s on two work
 def parse_filter(text: str) -> tuple[str, str]:
     """``"pf+student-t"`` -> ``("pf", "student-t")``; ``"ekf"`` -> ``("ekf", "gaussian")``.
 
+    Every filter takes a ``+likelihood`` (:data:`~ppf_tma.core.filters.config.LIKELIHOODS`):
+    the particle filters' likelihood, the Kalman filters' robust update.
+
     :param text: a study filter name.
     :raises ValueError: for an unknown filter or likelihood.
     """
-    name, _, likelihood = text.partition("+")
-    spec = CellSpec(name, 1 if name in ("pf", "ppf") else 0, likelihood=likelihood or "gaussian")
-    if likelihood and spec.filter not in LIKELIHOOD_FILTERS:
+    name, plus, likelihood = text.partition("+")
+    if plus and not likelihood:
         raise ValueError(
-            f"filter {text!r}: only {', '.join(LIKELIHOOD_FILTERS)} take a +likelihood"
+            f"filter {text!r}: name a likelihood after '+' ({', '.join(LIKELIHOODS)})"
         )
+    if likelihood and likelihood not in LIKELIHOODS:
+        raise ValueError(
+            f"filter {text!r}: likelihood must be one of {', '.join(LIKELIHOODS)}, "
+            f"got {likelihood!r}"
+        )
+    spec = CellSpec(
+        name, 1 if name in PARTICLE_FILTERS else 0, likelihood=likelihood or "gaussian"
+    )
     return name, spec.likelihood
 
 
 def specs_for(
-    filters: Sequence[str], particles: Sequence[int], noise: Noise, run_offset: int
+    filters: Sequence[str],
+    particles: Sequence[int],
+    noise: Noise,
+    run_offset: int,
+    gate_sigmas: Sequence[float] = (0.0,),
+    **filter_settings: Any,
 ) -> list[CellSpec]:
     """The cells of one noise condition on one geometry.
 
@@ -90,21 +107,26 @@ def specs_for(
     :param particles: particle counts of the particle filters.
     :param noise: the noise condition.
     :param run_offset: the geometry's run offset.
+    :param gate_sigmas: innovation gates of the Kalman filters, one cell each (0: no gate).
+    :param filter_settings: other :class:`CellSpec` fields of every cell (``likelihood_nu``,
+        ``gate_max_consecutive``, ``gate_guard``).
     """
     out = []
     for text in filters:
         name, likelihood = parse_filter(text)
-        counts = particles if name in ("pf", "ppf") else (0,)
-        for n in counts:
-            out.append(
-                CellSpec(
-                    name,
-                    n,
-                    noise.nu,
-                    likelihood=likelihood,
-                    outlier_fraction=noise.outlier_fraction,
-                    detection_probability=noise.detection_probability,
-                    run_offset=run_offset,
+        for gate in gate_sigmas if name in GATED_FILTERS else (0.0,):
+            for n in particles if name in PARTICLE_FILTERS else (0,):
+                out.append(
+                    CellSpec(
+                        name,
+                        n,
+                        noise.nu,
+                        likelihood=likelihood,
+                        outlier_fraction=noise.outlier_fraction,
+                        detection_probability=noise.detection_probability,
+                        run_offset=run_offset,
+                        gate_sigma=gate,
+                        **filter_settings,
+                    )
                 )
-            )
-    return out
+    return list(dict.fromkeys(out))

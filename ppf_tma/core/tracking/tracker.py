@@ -95,7 +95,8 @@ class Tracker:
         self._oldest_s = math.inf  # a lower bound of the contacts' last bearing times
         self.dropped: list[tuple[str, str]] = []
         """``(contact_id, why)`` of every contact dropped since the caller last drained it:
-        ``expired`` (``contact_timeout``) or ``evicted`` (an unconfirmed contact replaced)."""
+        ``expired`` (``contact_timeout``), ``evicted`` (an unconfirmed contact replaced) or
+        ``reset`` (:meth:`reset`)."""
 
     @property
     def contacts(self) -> tuple[str, ...]:
@@ -117,6 +118,18 @@ class Tracker:
         """
         contact = self._contacts.get(contact_id)
         return contact.flt.scans if contact else 0
+
+    def gated_scans_of(self, contact_id: str) -> tuple[int, int]:
+        """Bearings of a contact the innovation gate refused: in all, and in a row now
+        (``(0, 0)`` for an unknown contact or a filter that does not gate).
+
+        :param contact_id: the contact id.
+        """
+        contact = self._contacts.get(contact_id)
+        if contact is None:
+            return 0, 0
+        in_a_row = getattr(contact.flt, "gated_in_a_row", None)
+        return int(contact.flt.gated_scans[0]), 0 if in_a_row is None else int(in_a_row[0])
 
     def stamp_jump(self, sample: OdometrySample) -> float | None:
         """How far a (valid) odometry sample is behind the newest odometry, s, when that is a
@@ -149,11 +162,12 @@ class Tracker:
         self.odometry.keep_s = config.odom_buffer_s
 
     def reset(self) -> int:
-        """Forget every contact, held bearing and the odometry; return the contacts dropped."""
+        """Forget every contact, held bearing and the odometry; return the contacts dropped
+        (each is added to :attr:`dropped` as ``reset``)."""
         count = len(self._contacts)
+        self.dropped.extend((cid, "reset") for cid in self._contacts)
         self._contacts.clear()
         self._held.clear()
-        self.dropped.clear()
         self.odometry.clear()
         self._newest_s = -math.inf
         self._oldest_s = math.inf
@@ -288,7 +302,7 @@ class Tracker:
         self._contacts[cid] = contact
         self.expire(t)
         assert est.covariance is not None
-        return self._output(cid, contact, est.state[0], est.covariance[0], ownship, t)
+        return self._output(cid, contact, est.state[0], est.covariance[0], ownship, t, z)
 
     def _make_room(self, time_s: float) -> bool:
         """Whether a new contact fits: expire, then evict the stalest unconfirmed contact."""
@@ -325,6 +339,7 @@ class Tracker:
         covariance: FloatArray,
         ownship: FloatArray,
         time_s: float,
+        measured_rad: float,
     ) -> TrackOutput:
         flt = contact.flt
         state = relative + ownship
@@ -351,6 +366,7 @@ class Tracker:
             valid=valid,
             status=status,
             ownship=ownship,
+            measured_bearing_rad=_nautical(measured_rad),
         )
 
     def _published_particles(
