@@ -65,7 +65,8 @@ DEFAULT_SEED = 2026
 """The default study: 6 geometries x 7 noise conditions x 12 filter cells = 504 cells of 100
 runs, sized to run in under 15 minutes on a 2-core machine (measured: 504 cells x 20 runs in
 124 s, two workers; a run of every cell costs about 6 s of wall time).  The two ``mle`` cells
-per condition add 84 cells of about 0.5 ms per run-step (about 100 s on two workers)."""
+per condition add 84 cells (measured: ``--filters mle,mle+student-t --runs 50`` in 134 s, two
+workers on a machine loaded 4x; about 0.1 ms of CPU per run-step)."""
 
 
 def parse_filter(text: str) -> tuple[str, str]:
