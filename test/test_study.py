@@ -63,6 +63,9 @@ def test_filter_labels_and_parsing() -> None:
     assert CellSpec("ppf", 5, likelihood="student-t").label == "ppf+student-t"
     assert parse_filter("ekf+student-t") == ("ekf", "student-t")  # the robust update
     assert CellSpec("rpekf", 0, likelihood="huber", gate_sigma=4.0).label == "rpekf+huber gate=4"
+    assert parse_filter("mle+student-t") == ("mle", "student-t")
+    assert CellSpec("mle", 0, likelihood="huber").label == "mle+huber"
+    assert CellSpec("mle", 0, likelihood="huber", gate_sigma=4.0).label == "mle+huber"
     with pytest.raises(ValueError, match="likelihood must be one of"):
         parse_filter("pf+cauchy")
     specs = specs_for(["ekf", "ppf+student-t"], [100, 200], NOISES["t3"], 7)

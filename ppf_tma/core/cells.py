@@ -38,6 +38,13 @@ GATED_FILTERS = ("ekf", "mpekf", "rpekf", "ukf")
 """The filters with an innovation gate (the Kalman filters)."""
 KALMAN_WORK = 200
 """Relative cost of one run of a Kalman filter, in particles (for scheduling only)."""
+MLE_WORK = 400
+"""Relative cost of one run of the batch estimator ``mle``, in particles (measured on the
+paper scenario: 0.08-0.12 ms of CPU per run-step in a chunk of 50 runs, what a PF of about
+400 particles costs)."""
+MLE_MEMORY = 250
+"""Working memory of one run of ``mle`` in particles (``BYTES_PER_PARTICLE_RUN`` each): its
+history and the temporaries of three starts over 49 scans, about 40 kB."""
 BOOTSTRAP_SEED = 20_191_213
 """Root seed of the bootstrap intervals (each cell's generator is keyed by the cell)."""
 
@@ -146,11 +153,15 @@ class CellSpec:
     @property
     def memory_particles(self) -> int:
         """Particles that size a chunk's memory (a Kalman bank counts as one)."""
+        if self.filter == "mle":
+            return MLE_MEMORY
         return self.particles if self.is_particle_filter else 1
 
     @property
     def work_per_run(self) -> int:
         """Relative cost of one run, for scheduling."""
+        if self.filter == "mle":
+            return MLE_WORK
         return self.particles if self.is_particle_filter else KALMAN_WORK
 
     def noise(self, scenario: Scenario) -> BearingNoise:

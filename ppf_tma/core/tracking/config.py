@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from ppf_tma.core.filters import (
     FILTERS,
     FilterConfig,
+    MLEOptions,
     PPFOptions,
     PriorConfig,
     RangeBankOptions,
@@ -129,6 +130,27 @@ class TrackerConfig:
         low=0.0,
         high=1e8,
     )
+    mle_window_scans: int = setting(
+        300,
+        "Batch estimator (mle): scans in its least-squares problem; older ones are folded "
+        "into a Gaussian prior, which bounds the cost of a bearing on a long track.",
+        low=2,
+        high=100_000,
+    )
+    mle_restarts: int = setting(
+        2,
+        "Batch estimator (mle): fresh starts per bearing along it, across the prior's range "
+        "interval, besides the previous solution.",
+        low=0,
+        high=100,
+    )
+    mle_iterations: int = setting(
+        10,
+        "Batch estimator (mle): most Levenberg-Marquardt iterations per bearing (a restart "
+        "gets half).",
+        low=1,
+        high=10_000,
+    )
     max_odom_age: float = setting(
         2.0,
         "Largest distance, s, between a bearing's stamp and the nearest ownship odometry.",
@@ -220,4 +242,5 @@ class TrackerConfig:
             range_bank=RangeBankOptions(
                 self.rpekf_components, self.rpekf_range_min_m, self.rpekf_range_max_m
             ),
+            mle=MLEOptions(self.mle_window_scans, self.mle_restarts, self.mle_iterations),
         )
