@@ -6,14 +6,15 @@ import argparse
 import json
 from pathlib import Path
 
-from ppf_tma.argtypes import list_of, positive_int
+from ppf_tma.argtypes import list_of, nonnegative_float, positive_int
 from ppf_tma.command_options import (
     add_cluster_options,
     add_scenario_options,
     backend,
     load_scenario_of,
 )
-from ppf_tma.studies.compare import TIMING_KEYS, compare_outputs
+from ppf_tma.core.tolerance import STUDY_RTOL
+from ppf_tma.studies.compare import NEES_LIMIT, TIMING_KEYS, compare
 from ppf_tma.studies.paper import run_paper_study, write_paper_outputs
 from ppf_tma.studies.robust import run_robust_study, write_study_outputs
 from ppf_tma.studies.robust_grid import (
@@ -63,12 +64,24 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "reports (wall times aside)",
         description="Compare two outputs byte for byte without their wall-time fields ("
         + ", ".join(sorted(TIMING_KEYS))
-        + "); reports are compared regenerated with every timing set to 0.  Exit 0 when "
-        "identical, 1 when not.",
+        + "); reports are compared regenerated with every timing set to 0.  Byte identity "
+        "holds on one CPU kind with one numpy/OpenBLAS build; between CPUs (AVX2, AVX-512) "
+        "use --rtol.  Exit 0 when they agree, 1 when not.",
     )
     add_scenario_options(p)
     p.add_argument("first", type=Path, help="a results JSON file or an output directory")
     p.add_argument("second", type=Path, help="the other one")
+    p.add_argument(
+        "--rtol",
+        type=nonnegative_float,
+        nargs="?",
+        const=STUDY_RTOL,
+        default=0.0,
+        metavar="R",
+        help="compare the numbers, not the bytes: integers, strings and nulls equal, floats "
+        f"within R relative (default R: {STUDY_RTOL:g}), a NEES beyond {NEES_LIMIT:g} only as "
+        "beyond it; reports that differ are then noted, not failed (default: byte for byte)",
+    )
     p.set_defaults(handler=cmd_compare)
 
 
@@ -154,9 +167,16 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``ppf-tma compare``: 0 when two outputs hold the same numbers and reports."""
-    problems = compare_outputs(args.first, args.second, load_scenario_of(args))
-    for line in problems:
+    found = compare(args.first, args.second, load_scenario_of(args), args.rtol)
+    for line in found.problems:
         print(f"ppf-tma compare: {line}")
-    if not problems:
-        print(f"{args.first} and {args.second}: identical numbers and reports (wall times aside)")
-    return 1 if problems else 0
+    for line in found.notes:
+        print(f"ppf-tma compare: note: {line}")
+    if not found.problems:
+        agree = (
+            "identical numbers and reports"
+            if args.rtol == 0
+            else f"the same numbers within --rtol {args.rtol:g}"
+        )
+        print(f"{args.first} and {args.second}: {agree} (wall times aside)")
+    return 1 if found.problems else 0

@@ -1,4 +1,4 @@
-"""``ppf-tma bag …``: record-sim, play, record, track, info.
+"""``ppf-tma bag …``: record-sim, play, record, track, info, compare.
 
 Importing this module is cheap: the handlers import the modules that need rosbags or rclpy
 (the ``bag`` and ``ros`` packages) when they run, so that ``ppf-tma --help`` starts fast and
@@ -17,6 +17,7 @@ from typing import Any
 
 from ppf_tma.argtypes import nonnegative_float, positive_float
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.tolerance import BAG_RTOL
 from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import (
     LOOPBACK_PROFILE,
@@ -65,13 +66,16 @@ def register(subparsers: Any) -> None:
 
     :param subparsers: the ``ppf-tma`` subparsers.
     """
-    bag = subparsers.add_parser("bag", help="ROS 2 bags: record-sim, play, record, track, info")
+    bag = subparsers.add_parser(
+        "bag", help="ROS 2 bags: record-sim, play, record, track, info, compare"
+    )
     sub = bag.add_subparsers(dest="bag_command", required=True, metavar="BAG_COMMAND")
     _register_record_sim(sub)
     _register_play(sub)
     _register_record(sub)
     _register_track(sub)
     _register_info(sub)
+    _register_compare(sub)
 
 
 def _register_record_sim(sub: Any) -> None:
@@ -238,6 +242,27 @@ def _register_info(sub: Any) -> None:
     )
 
 
+def _register_compare(sub: Any) -> None:
+    p = _add(
+        sub,
+        "compare",
+        "check that two bags hold the same messages: byte for byte, or with --rtol the same "
+        "fields with floats within a relative tolerance (between CPUs: AVX2, AVX-512)",
+        cmd_compare,
+    )
+    p.add_argument("first", type=Path, help="a bag directory or .mcap/.db3 file")
+    p.add_argument("second", type=Path, help="the other one")
+    p.add_argument(
+        "--rtol",
+        type=nonnegative_float,
+        nargs="?",
+        const=BAG_RTOL,
+        default=0.0,
+        metavar="R",
+        help=f"floats within R relative (default R: {BAG_RTOL:g}) instead of equal bytes",
+    )
+
+
 # -- handlers --------------------------------------------------------------------------------
 
 
@@ -247,6 +272,25 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     print(bag_info(args.bag, verify=args.verify))
     return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """``bag compare``: 0 when the bags agree, 1 when not."""
+    from ppf_tma.bag.compare import compare_bags  # lazy: start-up time (rosbags)
+
+    found = compare_bags(args.first, args.second, args.rtol)
+    for entry in found.fields.values():
+        if entry.differing:
+            print(entry.line())
+    for line in found.problems:
+        print(f"ppf-tma bag compare: {line}")
+    if found.agree:
+        how = "byte for byte" if args.rtol == 0 else f"within --rtol {args.rtol:g}"
+        print(
+            f"{args.first} and {args.second}: the same {found.messages} messages {how} "
+            f"({found.differing_messages} with other bytes)"
+        )
+    return 0 if found.agree else 1
 
 
 def cmd_record_sim(args: argparse.Namespace) -> int:

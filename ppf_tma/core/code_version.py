@@ -30,11 +30,14 @@ RESULT_FREE = frozenset(
         "executors.py",
         "progress.py",
         "simulation.py",
+        "cpu_dispatch.py",
+        "tolerance.py",
         "tracking",
     }
 )
 """Modules (and packages) of ``ppf_tma/core`` that compute no Monte Carlo number: the
-executors, the cache, the progress bar, the sim node's event stream and the tracker's logic
+executors, the cache, the progress bar, the comparison of results and the CPU's kernels
+(``tolerance``, ``cpu_dispatch``), the sim node's event stream and the tracker's logic
 (``test_chunk_cache`` checks that the Monte Carlo runner imports none of the last two)."""
 
 
