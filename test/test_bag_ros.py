@@ -21,9 +21,11 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from helpers.best_effort import enough
 
 from ppf_tma.bag.build import message_to_dict
 from ppf_tma.bag.reader import BagReader, read_raw
+from ppf_tma.bag.writer import BagWriter
 from ppf_tma.cli import main
 from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node
 
@@ -105,7 +107,32 @@ def _numbers(est: dict[str, Any]) -> np.ndarray:
     )
 
 
-@pytest.mark.timeout(120)
+def _track(sim: Path, out: Path) -> None:
+    args = ["--particles", str(PARTICLES), "--seed", str(SEED), "--out", str(out), "--quiet"]
+    assert main(["bag", "track", str(sim), *args]) == 0
+
+
+def _stamp_ns(est: dict[str, Any]) -> int:
+    stamp = est["header"]["stamp"]
+    return int(stamp["sec"]) * 10**9 + int(stamp["nanosec"])
+
+
+def _without_bearings(src: Path, dst: Path, stamps_ns: set[int]) -> Path:
+    """A copy of the bag *src* without the bearings stamped *stamps_ns* (same storage)."""
+    with BagReader(src) as bag:
+        types = {name: info.msgtype for name, info in bag.topics().items()}
+        storage = bag.storage
+        messages = list(bag.raw_messages())
+    with BagWriter(dst, storage) as writer:
+        for topic, msgtype in types.items():
+            writer.add_topic(topic, msgtype)
+        for topic, _, stamp, data in messages:
+            if not (topic == "/bearing" and stamp in stamps_ns):
+                writer.write(topic, stamp, data)
+    return dst
+
+
+@pytest.mark.timeout(150)
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_offline_track_equals_live_tracker(
     tmp_path: Path,
@@ -116,23 +143,7 @@ def test_offline_track_equals_live_tracker(
 ) -> None:
     sim, offline, live = tmp_path / "sim", tmp_path / "offline", tmp_path / "live"
     assert main(["bag", "record-sim", "--out", str(sim), "--storage", storage, "--seed", "3"]) == 0
-    assert (
-        main(
-            [
-                "bag",
-                "track",
-                str(sim),
-                "--particles",
-                str(PARTICLES),
-                "--seed",
-                str(SEED),
-                "--out",
-                str(offline),
-                "--quiet",
-            ]
-        )
-        == 0
-    )
+    _track(sim, offline)
     capsys.readouterr()
 
     tracker = start(
@@ -168,10 +179,15 @@ def test_offline_track_equals_live_tracker(
     stop_ok(tracker)
 
     got, want = estimates(live), estimates(offline)
-    assert len(got) == len(want) == 49, (
-        sorted({w["scans"] for w in want} - {g["scans"] for g in got}),
-        rec.output() + tracker.output(),
-    )
+    assert len(want) == 49 and enough(len(got), 49), (len(got), rec.output() + tracker.output())
+    if len(got) < 49:  # DDS dropped a best-effort bearing: track what the live tracker got
+        answered = {_stamp_ns(g) for g in got}
+        missed = {_stamp_ns(w) for w in want} - answered
+        print(f"the live tracker missed {len(missed)} bearing(s): {sorted(missed)}")
+        offline = tmp_path / "offline_received"
+        _track(_without_bearings(sim, tmp_path / "sim_received", missed), offline)
+        want = estimates(offline)
+    assert len(got) == len(want)
     worst = max(
         float(np.max(np.abs(_numbers(g) - _numbers(w)))) for g, w in zip(got, want, strict=True)
     )
@@ -236,6 +252,9 @@ def test_record_sim_equals_the_live_sim(
                     "wait_for_subscribers": 1,
                     "start_delay_s": 1.0,
                     "linger_s": 0.5,
+                    # reliable to the recorder even when it is starved for a while: the
+                    # writers' history holds the whole run (1921 odometry and clock messages)
+                    "queue_depth": 4000,
                 }
             ),
         ),

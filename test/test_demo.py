@@ -1,4 +1,8 @@
-"""``ppf-tma demo``, the main job, end to end: real sim and tracker processes over DDS."""
+"""``ppf-tma demo``, the main job, end to end: real sim and tracker processes over DDS.
+
+The trackers take their bearings best effort (:mod:`helpers.best_effort`): each test asserts
+the fraction of the bearings answered and how the track ends, not one named scan.
+"""
 
 from __future__ import annotations
 
@@ -9,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers.best_effort import enough, least
 
 from ppf_tma.launch.procs import ros_env
 
@@ -45,11 +50,15 @@ def _demo(tmp_path: Path, domain: int, *args: str) -> Demo:
 @pytest.mark.timeout(200)
 def test_demo_tracks_the_paper_contact(tmp_path: Path, ros_domain: int) -> None:
     proc, data = _demo(tmp_path, ros_domain)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "[ppf]   target scan  49" in proc.stdout
-    assert "[ppf] contact target: final position error" in proc.stdout
-    assert data["summary"]["ppf"]["target"]["estimates"] == 49
+    assert proc.returncode == 0, proc.stdout + proc.stderr  # 1: the contact diverged
     assert set(data["codes"].values()) == {0}
+    assert data["bearings"] == {"target": 49}  # the probe's subscription is reliable
+    target = data["summary"]["ppf"]["target"]
+    assert enough(target["estimates"], 49), proc.stdout
+    assert target["diverged"] is False and target["final_error_m"] < 1000.0, target
+    scans = [ln for ln in proc.stdout.splitlines() if ln.startswith("[ppf]   target scan")]
+    assert len(scans) == target["estimates"], proc.stdout  # one line per estimate
+    assert "[ppf] contact target: final position error" in proc.stdout
 
 
 @pytest.mark.timeout(200)
@@ -57,18 +66,17 @@ def test_demo_runs_one_namespaced_tracker_per_filter(tmp_path: Path, ros_domain:
     proc, data = _demo(tmp_path, ros_domain, "--filters", "ppf,ekf")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     lines = [ln for ln in proc.stdout.splitlines() if "true range" in ln]
-    # Bearings travel best effort (sensor-data QoS, as a sonar driver's would): on a loaded
-    # machine one of three subscribers can miss one (seen once in six CI-like runs).  A scan
-    # one tracker did not answer is printed at the end, marked incomplete.
+    # A scan one tracker did not answer (a best-effort bearing lost) is printed at the end,
+    # marked incomplete.
     complete = [ln for ln in lines if "ppf" in ln and "ekf" in ln]
-    assert len(lines) == 49 and len(complete) >= 48, proc.stdout
+    assert enough(len(lines), 49) and enough(len(complete), 49), proc.stdout
     assert all(ln.endswith("(incomplete)") for ln in lines if ln not in complete), proc.stdout
     for flt in ("ppf", "ekf"):
-        assert data["summary"][flt]["target"]["estimates"] >= 48, (flt, proc.stdout)
+        assert enough(data["summary"][flt]["target"]["estimates"], 49), (flt, proc.stdout)
         assert data["summary"][flt]["target"]["diverged"] is False, flt
     assert data["codes"] == {"ppf": 0, "ekf": 0, "probe": 0, "sim": 0}
-    rows = {(r["filter"], r["time_s"]) for r in data["rows"]}
-    assert len(rows) >= 2 * 49 - 1
+    rows = [(r["filter"], r["time_s"]) for r in data["rows"]]
+    assert len(set(rows)) == len(rows) >= 2 * least(49)  # each scan once per filter
 
 
 @pytest.mark.timeout(200)
@@ -94,7 +102,8 @@ def test_demo_passes_contaminated_noise_and_missed_scans_to_the_sim(
     assert "'noise': 'contaminated'" in proc.stdout
     assert "'detection_probability': 0.7" in proc.stdout
     counts = {flt: data["summary"][flt]["target"]["estimates"] for flt in ("ppf", "ekf")}
-    # Missed scans publish no bearing: both trackers see the same, fewer than 49 (but for a
-    # best-effort bearing a loaded machine may lose, as above).
-    assert abs(counts["ppf"] - counts["ekf"]) <= 1 and 20 < min(counts.values()), counts
-    assert max(counts.values()) < 49, counts
+    # Missed scans publish no bearing: the sim published fewer than 49 (the probe hears them
+    # all), and each tracker answered nearly all of those.
+    published = data["bearings"]["target"]
+    assert 20 < published < 49, published
+    assert all(enough(n, published) and n <= published for n in counts.values()), counts

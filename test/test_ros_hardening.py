@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers.best_effort import enough
 
 from ppf_tma.interface.probe_lines import parse_line
 from ppf_tma.launch.nodes import config_file, node_command
@@ -149,7 +150,8 @@ def test_a_contact_keeps_and_names_its_filter_and_absurd_odometry_is_logged(
 def test_a_looping_replay_gives_every_pass_its_estimates(
     tmp_path: Path, env: dict[str, str]
 ) -> None:
-    """``bag play --loop --clock`` to a tracker on ``use_sim_time``: 4 passes x 49."""
+    """``bag play --loop --clock`` to a tracker on ``use_sim_time``: 4 passes of the 49
+    bearings, each from scan 1."""
     bag = tmp_path / "sim"
     record = start_node(
         python_cmd("-m", "ppf_tma.cli", "bag", "record-sim", "--out", str(bag), "--no-clock"),
@@ -202,6 +204,9 @@ def test_a_looping_replay_gives_every_pass_its_estimates(
         print(tracker.output())
     assert codes["tracker"] == 0, tracker.output()[-3000:]
     assert len(got) >= 4, (got, tracker.output()[-3000:])
+    # every pass restarts the contact and answers its bearings in order; the bearings travel
+    # best effort, so a pass may miss one (helpers.best_effort)
     for k, scans in enumerate(got[:4]):
-        assert scans == list(range(1, 50)), (k, scans, tracker.output()[-3000:])
+        assert scans == list(range(1, len(scans) + 1)), (k, scans, tracker.output()[-3000:])
+        assert enough(len(scans), 49), (k, scans, tracker.output()[-3000:])
     assert tracker.output().count("tracker reset") >= 3, tracker.output()[-3000:]

@@ -1,6 +1,9 @@
 """The sim and tracker nodes as real processes on real (loopback-only) DDS.
 
-Each module fixture runs on its own ROS domain.  Needs the venv of ``make setup``.
+Each module fixture runs on its own ROS domain.  Needs the venv of ``make setup``.  The probe
+hears the sim reliably (its history holds the whole run: ``queue_depth``), the trackers take
+their bearings best effort: what a tracker answered is counted as a fraction, and compared
+with the offline tracker fed the same bearings (:mod:`helpers.best_effort`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers.best_effort import answered, consecutive_scans, enough, stamp_key
 from helpers.ros_input_probe import good_input
 
 from ppf_tma.core.montecarlo import simulate_runs
@@ -35,9 +39,14 @@ SIM = {
     "seed": 1,
     "publish_clock": True,
     "start_time_s": START_S,
+    "queue_depth": 4000,  # more than the run's 1921 odometry and clock messages
 }
 SIM_CONFIG = SimConfig(contacts=("target", "b", "c"), seed=1, start_time_s=START_S)
-TRACKERS = {"tracker": {"filter": "ppf"}, "tracker_pf": {"filter": "pf"}}
+# publish_queue_depth: the writers' history holds every estimate, so the probe hears them all
+TRACKERS = {
+    "tracker": {"filter": "ppf", "publish_queue_depth": 1000},
+    "tracker_pf": {"filter": "pf", "publish_queue_depth": 1000},
+}
 
 
 def _ns(fields: Any) -> Any:
@@ -47,11 +56,16 @@ def _ns(fields: Any) -> Any:
     return fields
 
 
-def offline_track(filter_name: str, contacts: tuple[str, ...]) -> dict[str, list[TrackOutput]]:
+def offline_track(
+    filter_name: str, contacts: tuple[str, ...], received: dict[str, set[int]] | None = None
+) -> dict[str, list[TrackOutput]]:
     """The same sim events through the same conversions into the core Tracker, per contact.
 
     Each contact gets a tracker of its own, so equality with the live (shared) tracker also
     shows that contacts are tracked independently.
+
+    :param received: per contact, the stamps (ms) of the bearings to feed (default: all): the
+        ones the live tracker answered.
     """
     out: dict[str, list[TrackOutput]] = {}
     for cid in contacts:
@@ -61,7 +75,11 @@ def offline_track(filter_name: str, contacts: tuple[str, ...]) -> dict[str, list
             if isinstance(ev, OdometryEvent):
                 fields = messages.sim_odometry_fields(ev, "map", "base_link")
                 tracker.add_odometry(conv.odometry_sample(_ns(fields)))
-            elif isinstance(ev, BearingEvent) and ev.contact_id == cid:
+            elif (
+                isinstance(ev, BearingEvent)
+                and ev.contact_id == cid
+                and (received is None or stamp_key(ev.time_s) in received[cid])
+            ):
                 msg = _ns(messages.bearing_fields(ev, "base_link"))
                 for r in tracker.process_bearing(conv.bearing_input(msg)):
                     assert isinstance(r, TrackOutput), r
@@ -95,18 +113,17 @@ def test_nodes_exit_cleanly(run: RunRecords) -> None:
 
 
 def test_estimate_for_nearly_every_bearing(run: RunRecords) -> None:
-    bearings = [b for b in run.bearings]
-    assert len(bearings) == 3 * 49, len(bearings)
+    assert len(run.bearings) == 3 * 49, len(run.bearings)  # reliable to the probe
     for filter_name in ("ppf", "pf"):
         for contact in SIM_CONFIG.contact_ids:
-            scans = [
-                e["scans"]
+            mine = [
+                e
                 for e in run.estimates
                 if e["filter"] == filter_name and e["contact_id"] == contact
             ]
-            assert len(scans) >= 47, (filter_name, contact, len(scans))
-            assert scans == sorted(scans) and len(set(scans)) == len(scans)
-            assert scans[-1] == 49
+            assert enough(len(mine), 49), (filter_name, contact, len(mine))
+            assert consecutive_scans(mine), (filter_name, contact, [e["scans"] for e in mine])
+            assert max(e["time_s"] for e in mine) >= START_S + 1840.0  # one of the last scans
 
 
 @pytest.mark.parametrize("filter_name", ["ppf", "pf"])
@@ -116,16 +133,18 @@ def test_paper_contact_final_error_below_1km(run: RunRecords, filter_name: str) 
 
 
 def test_three_contacts_tracked_independently(run: RunRecords) -> None:
-    offline = offline_track("ppf", SIM_CONFIG.contact_ids)
+    ppf = [e for e in run.estimates if e["filter"] == "ppf"]
+    offline = offline_track("ppf", SIM_CONFIG.contact_ids, answered(ppf))
     for contact in SIM_CONFIG.contact_ids:
         live = sorted(
-            (e for e in run.estimates if e["filter"] == "ppf" and e["contact_id"] == contact),
+            (e for e in ppf if e["contact_id"] == contact),
             key=lambda e: e["time_s"],
         )
         assert {e["frame_id"] for e in live} == {"map"}
-        want = {round(o.time_s * 1e3): o for o in offline[contact]}
+        want = {stamp_key(o.time_s): o for o in offline[contact]}
+        assert len(want) == len(live)
         for est in live:
-            ref = want[round(est["time_s"] * 1e3)]
+            ref = want[stamp_key(est["time_s"])]
             assert est["scans"] == ref.scans
             np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
         error = _final_error(run, "ppf", contact)

@@ -4,6 +4,10 @@ For a possibility function ``pi`` (values in ``[0, 1]``, maximum 1), ``P*(pi)`` 
 maximum-entropy probability ``p`` subject to ``p <= pi`` and ``sum p = 1`` (or ``int p = 1``).
 For a discrete set this is ``p = min(w, c)`` with the *water level* ``c`` chosen so that the
 probabilities sum to one ("water pouring", paper Fig. 1).
+
+scipy is imported where :class:`MaxEntropyGaussian` uses it, not here: ``scipy.special`` and
+``scipy.optimize`` take about a second of CPU to import, on every start of a node or a command
+that never needs them (only the max-entropy ``P*``, a non-default PPF option, does).
 """
 
 from __future__ import annotations
@@ -13,7 +17,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy import optimize, special
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -236,7 +239,9 @@ class MaxEntropyGaussian:
         hi = 1.0
         while gap(hi) > 0.0:
             hi *= 2.0
-        r_c = float(optimize.brentq(gap, 0.0, hi, xtol=1e-13, rtol=1e-13))
+        from scipy.optimize import brentq  # not at the top: see the module doc
+
+        r_c = float(brentq(gap, 0.0, hi, xtol=1e-13, rtol=1e-13))
         object.__setattr__(self, "radius", r_c)
         object.__setattr__(
             self, "inside_mass", math.exp(self.log_integral) * self._inside_term(r_c)
@@ -271,7 +276,9 @@ class MaxEntropyGaussian:
 
     def _tail_term(self, r: float) -> float:
         """``P(chi^2_d > r^2)``: the Gaussian tail's mass divided by ``I``."""
-        return float(special.gammaincc(0.5 * self.dim, 0.5 * r * r))
+        from scipy.special import gammaincc  # not at the top: see the module doc
+
+        return float(gammaincc(0.5 * self.dim, 0.5 * r * r))
 
     def sample_standard(self, rng: np.random.Generator, shape: tuple[int, ...]) -> FloatArray:
         """Draw whitened samples ``z`` whose image ``mu + L z`` follows ``P*``.
@@ -297,11 +304,13 @@ class MaxEntropyGaussian:
         :param rng: generator.
         :param shape: output shape.
         """
+        from scipy.special import gammaincc, gammainccinv  # not at the top: see the module doc
+
         d = self.dim
         choose = rng.random(shape)
         u = rng.random(shape)
         inside = self.radius * u ** (1.0 / d)
-        tail_mass = special.gammaincc(0.5 * d, 0.5 * self.radius**2)
+        tail_mass = gammaincc(0.5 * d, 0.5 * self.radius**2)
         # 1 - u lies in (0, 1], so the inverse stays finite.
-        tail = np.sqrt(2.0 * special.gammainccinv(0.5 * d, (1.0 - u) * tail_mass))
+        tail = np.sqrt(2.0 * gammainccinv(0.5 * d, (1.0 - u) * tail_mass))
         return np.where(choose < self.inside_mass, inside, tail)
