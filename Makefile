@@ -46,8 +46,14 @@ $(STAMP): $(SETUP_INPUTS)
 msgs:
 	VIRTUAL_ENV=$(abspath $(VENV)) tools/build_msgs.sh
 
+# The test modules run on TEST_WORKERS processes (pytest-xdist), a module per process at a
+# time (each ROS module has its own domain id; test/conftest.py puts the longest first).  Most
+# of a ROS test's time is spent waiting for nodes, so three processes on two cores take half
+# the wall time of one (docs/benchmarks.md); `make test TEST_WORKERS=0` runs them in this one.
+TEST_WORKERS ?= 3
+
 test: lint
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile test
 
 lint: setup
 	$(VENV)/bin/ruff check .
