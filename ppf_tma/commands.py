@@ -24,7 +24,13 @@ from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.sim_config import NOISES as NOISE_MODELS
-from ppf_tma.interface.params import SCHEMAS, params_markdown, params_yaml, replace_table
+from ppf_tma.interface.params import (
+    PARAMS_DOC,
+    SCHEMAS,
+    params_markdown,
+    params_yaml,
+    replace_table,
+)
 from ppf_tma.studies.bench import bench_table, run_bench
 from ppf_tma.studies.figures import plot_rms, plot_scenario
 from ppf_tma.studies.scenario_text import describe_scenario
@@ -109,7 +115,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--write",
         action="store_true",
-        help="rewrite config/*.yaml and the README's parameter tables from the schemas",
+        help="rewrite config/*.yaml and the parameter tables of docs/ros.md from the schemas",
     )
     p.set_defaults(handler=cmd_params)
 
@@ -240,15 +246,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
 def cmd_params(args: argparse.Namespace) -> int:
     """``ppf-tma params``: the generated parameter file or table of a node, or ``--write``."""
     if args.write:
-        readme = REPO_ROOT / "README.md"
-        text = readme.read_text()
+        doc = REPO_ROOT / PARAMS_DOC
+        text = doc.read_text()
         for name, schema in SCHEMAS.items():
             path = REPO_ROOT / "config" / f"{name}.yaml"
             path.write_text(params_yaml(schema))
             print(f"wrote {path}")
             text = replace_table(text, schema)
-        readme.write_text(text)
-        print(f"wrote {readme}")
+        doc.write_text(text)
+        print(f"wrote {doc}")
         return 0
     if args.node is None:
         raise ValueError("name a node (tracker or sim), or give --write")

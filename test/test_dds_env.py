@@ -57,11 +57,11 @@ def test_in_process_rclpy_gets_the_profile_unless_one_is_chosen(tmp_path: Path) 
 @pytest.mark.ros
 @pytest.mark.timeout(90)
 def test_sros2_is_not_available_with_the_fastdds_wheel(tmp_path: Path, ros_domain: int) -> None:
-    """The README says SROS2 cannot be used with these wheels; this keeps it honest.
+    """docs/dds.md says SROS2 cannot be used with these wheels; this keeps it honest.
 
     A keystore with (dummy) files for the enclave gets past rcl's checks; participant creation
     then fails because the ``ros-fastdds`` wheel is built without ``-DSECURITY=ON``.  When a
-    wheel with security arrives, this fails: update the README's SROS2 section.
+    wheel with security arrives, this fails: update the SROS2 section of docs/dds.md.
     """
     from ppf_tma.launch.nodes import node_command
     from ppf_tma.launch.procs import start_node

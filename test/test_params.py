@@ -57,8 +57,8 @@ def test_shipped_params_files_hold_every_parameter() -> None:
 def test_shipped_files_are_what_the_schema_generates(schema: params.NodeSchema) -> None:
     shipped = (ROOT / "config" / f"{schema.node}.yaml").read_text()
     assert shipped == params.params_yaml(schema), "run `ppf-tma params --write`"
-    readme = (ROOT / "README.md").read_text()
-    assert params.replace_table(readme, schema) == readme, "run `ppf-tma params --write`"
+    doc = (ROOT / params.PARAMS_DOC).read_text()
+    assert params.replace_table(doc, schema) == doc, "run `ppf-tma params --write`"
     values = yaml.safe_load(shipped)[schema.node]["ros__parameters"]
     assert values == schema.defaults()  # every value reads back with its type
 

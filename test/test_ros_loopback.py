@@ -5,8 +5,8 @@ receives discovery and data on every interface (``0.0.0.0``).  With the loopback
 (``ppf_tma/interface/fastdds_loopback.xml``, which ``ros_env`` sets by default) every socket
 that receives is bound to 127.0.0.1.  What is left outside loopback is rmw_fastrtps's own doing:
 for ``LOCALHOST`` it appends an unrestricted UDPv4 transport to the profile's, whose send-only
-sockets sit on ``0.0.0.0`` and on each external address, on ephemeral ports (README, "DDS on
-loopback"); the test pins exactly that, so any other socket off loopback fails it.
+sockets sit on ``0.0.0.0`` and on each external address, on ephemeral ports (docs/dds.md, "What is
+left off loopback"); the test pins exactly that, so any other socket off loopback fails it.
 """
 
 from __future__ import annotations

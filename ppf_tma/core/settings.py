@@ -4,7 +4,7 @@ A configuration dataclass declares each field with :func:`setting`: its default,
 description (with units), an inclusive range for numbers, the choices of a string, and
 whether it may change at run time.  That metadata is the one home of those facts:
 :func:`check_settings` validates an instance from it, and the interface layer generates the
-ROS parameter descriptors, the shipped parameter files and the README tables from it.
+ROS parameter descriptors, the shipped parameter files and the tables of docs/ros.md from it.
 
 Value types follow the default's type: ``bool``, ``int``, ``float`` (an ``int`` is accepted and
 stored as ``float``), ``str`` and ``tuple[str, ...]``.

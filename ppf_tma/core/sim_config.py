@@ -1,7 +1,7 @@
 """The simulator's configuration: which contacts, which noise, which seed, which frames.
 
 Each field is declared once (:mod:`ppf_tma.core.settings`); the ``sim`` node's parameters,
-``config/sim.yaml`` and the README table are generated from these declarations together with
+``config/sim.yaml`` and the docs/ros.md table are generated from these declarations together with
 the node-only settings of :mod:`ppf_tma.interface.params.sim`.
 """
 

@@ -18,9 +18,9 @@
     memory as with Fast DDS's defaults.
 
   With ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (which this project also sets), rmw_fastrtps
-  9.3 adds its own SHM and unrestricted UDPv4 transports after these: see the README, section
-  "DDS on loopback", for what that leaves bound outside loopback.  To open DDS to a network,
-  use another profile (README).
+  9.3 adds its own SHM and unrestricted UDPv4 transports after these: see docs/dds.md,
+  "What is left off loopback", for what that leaves bound outside loopback.  To open DDS to a
+  network, use another profile (docs/dds.md, "Opening it to a network").
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>

@@ -1,7 +1,7 @@
 """The tracker's configuration: the filter every contact runs and the time-alignment rules.
 
 Each field is declared once with its default, range and description (:mod:`ppf_tma.core.settings`);
-the ``tracker`` node's parameters, ``config/tracker.yaml`` and the README table are generated
+the ``tracker`` node's parameters, ``config/tracker.yaml`` and the docs/ros.md table are generated
 from these declarations together with the node-only settings of
 :mod:`ppf_tma.interface.params.tracker`.
 """

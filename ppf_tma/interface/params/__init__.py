@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ppf_tma.interface.params.files import (
+    PARAMS_DOC,
     load_params_file,
     params_markdown,
     params_yaml,
@@ -16,6 +17,7 @@ SCHEMAS: dict[str, NodeSchema] = {"tracker": TRACKER_SCHEMA, "sim": SIM_SCHEMA}
 """Every node's schema, by node name."""
 
 __all__ = [
+    "PARAMS_DOC",
     "SCHEMAS",
     "SIM_SCHEMA",
     "TRACKER_SCHEMA",

@@ -1,9 +1,10 @@
 """Parameter files and tables generated from a :class:`NodeSchema`, and params-file reading.
 
 ``config/tracker.yaml`` and ``config/sim.yaml`` are :func:`params_yaml` of the schemas and the
-README's parameter tables are :func:`params_markdown`, between the marker comments
-``<!-- params:NODE -->`` and ``<!-- /params:NODE -->``.  ``ppf-tma params --write`` rewrites
-them; a test fails when a shipped file differs from what the schema generates.
+parameter tables of :data:`PARAMS_DOC` (``docs/ros.md``) are :func:`params_markdown`, between
+the marker comments ``<!-- params:NODE -->`` and ``<!-- /params:NODE -->``.  ``ppf-tma params
+--write`` rewrites them; a test fails when a shipped file differs from what the schema
+generates.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ import yaml  # type: ignore[import-untyped]
 from ppf_tma.interface.params.schema import ConfigError, NodeSchema, ParamSpec, ParamValue
 
 LINE = 99
+PARAMS_DOC = "docs/ros.md"
+"""The document (relative to the repository root) that holds the generated parameter tables."""
 
 
 def yaml_scalar(value: ParamValue) -> str:
@@ -100,7 +103,7 @@ def _cell(text: str) -> str:
 
 
 def params_markdown(schema: NodeSchema) -> str:
-    """The parameter table of a node for the README.
+    """The parameter table of a node for :data:`PARAMS_DOC`.
 
     :param schema: the node's schema.
     """
@@ -128,12 +131,12 @@ def params_markdown(schema: NodeSchema) -> str:
 
 
 def markers(schema: NodeSchema) -> tuple[str, str]:
-    """The README comments around a node's generated table."""
+    """The marker comments around a node's generated table."""
     return f"<!-- params:{schema.node} -->", f"<!-- /params:{schema.node} -->"
 
 
 def replace_table(text: str, schema: NodeSchema) -> str:
-    """*text* (the README) with the node's table between its markers regenerated.
+    """*text* (:data:`PARAMS_DOC`) with the node's table between its markers regenerated.
 
     :param text: the document.
     :param schema: the node's schema.

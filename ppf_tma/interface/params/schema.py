@@ -4,7 +4,7 @@ A :class:`NodeSchema` lists the dataclasses a node's parameters fill (the core's
 configuration, then the node-only options); each field declared with
 :func:`ppf_tma.core.settings.setting` becomes one :class:`ParamSpec`.  The schema turns
 parameter values (from a params file, ``--ros-args`` or a run-time set) into those dataclasses,
-and the ROS glue, the shipped YAML files and the README tables are generated from its specs:
+and the ROS glue, the shipped YAML files and docs/ros.md's tables are generated from its specs:
 each parameter's default, range, choices and description have this one source.
 """
 
