@@ -1,5 +1,6 @@
 """Studies on a real Dask cluster (a scheduler and two workers on 127.0.0.1) against the
-local pool, byte for byte (:mod:`ppf_tma.studies.compare`), and with a worker killed."""
+local pool, byte for byte (:mod:`ppf_tma.studies.compare`; one machine, so one CPU kind), and
+with a worker killed."""
 
 from __future__ import annotations
 
