@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import shlex
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -178,9 +179,15 @@ def test_launch_tracking_in_a_namespace_over_dds(tmp_path: Path, ros_domain: int
         finished = launcher.wait_for(r"\[sim-1\]: process has finished cleanly", 90.0)
         assert finished, launcher.output()
         assert launcher.wait_for(r"\[tracker-2\] .*\[a\.tracker\]: tracking with ekf", 1.0)
-        records = [parse_line(line) for line in probe.lines()]
-        estimates = [r for kind, r in filter(None, records) if kind == "EST"]
-        bearings = [r for kind, r in filter(None, records) if kind == "BRG"]
+        # The sim is done; the tracker may still be answering its last bearings.
+        deadline = time.monotonic() + 15.0
+        while True:
+            records = [parse_line(line) for line in probe.lines()]
+            estimates = [r for kind, r in filter(None, records) if kind == "EST"]
+            bearings = [r for kind, r in filter(None, records) if kind == "BRG"]
+            if len(estimates) >= 49 or time.monotonic() > deadline:
+                break
+            time.sleep(0.2)
         assert len(bearings) == 49, probe.output()[-2000:]
         assert len(estimates) >= 47 and {e["filter"] for e in estimates} == {"ekf"}
         assert {e["topic"] for e in estimates} == {"/a/track/estimate"}
