@@ -23,6 +23,11 @@ tracker:
     # Prior velocity standard deviation per axis, m/s (mean = -ownship velocity).
     # Range [1e-06, 10000].
     prior_velocity_sigma: 2.0
+    # Bearings a new contact's track is initiated from: the prior is centred on a bearing they
+    # agree on and one they reject is predicted across; nothing is published for the contact until
+    # the last of them arrives, then one estimate per bearing (1: the first bearing alone).
+    # Range [1, 10].
+    init_scans: 1
     # PPF: weight particles by the transition possibility (Algorithm 1 line 6 literally).
     transition_weighting: false
     # PPF prior sampling. One of: gaussian | max_entropy.

@@ -15,18 +15,24 @@ from ppf_tma.argtypes import positive_int
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.executors import Executor, make_executor
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.montecarlo import CellSpec
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
 from ppf_tma.studies.robust_grid import parse_filter
 
 
 def filter_name(text: str) -> str:
-    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``."""
+    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``; or
+    ``default``, the tracker node's default configuration."""
+    if text == DEFAULT_FILTER:
+        return text
     name = text.partition("+")[0]
     if name not in FILTERS:
         raise argparse.ArgumentTypeError(
-            f"filter must be one of {', '.join(FILTERS)} (pf and ppf may add +student-t), "
+            f"filter must be one of {', '.join(FILTERS)} (pf and ppf may add +student-t) or "
+            f"{DEFAULT_FILTER}, "
             f"got {text!r}"
         )
     try:
@@ -43,8 +49,17 @@ def cell_spec(
     variant: str,
     outlier_fraction: float = 0.0,
     detection_probability: float = 1.0,
+    init_scans: int = 1,
 ) -> CellSpec:
-    """The Monte Carlo cell of one filter (particles only for the particle filters)."""
+    """The Monte Carlo cell of one filter (particles only for the particle filters); the
+    ``default`` filter is the tracker's shipped configuration, whatever *particles*,
+    *variant* and *init_scans* say."""
+    if filter_text == DEFAULT_FILTER:
+        return default_cell(
+            nu=nu,
+            outlier_fraction=outlier_fraction,
+            detection_probability=detection_probability,
+        )
     name, likelihood = parse_filter(filter_text)
     return CellSpec(
         name,
@@ -54,7 +69,22 @@ def cell_spec(
         likelihood=likelihood,
         outlier_fraction=outlier_fraction,
         detection_probability=detection_probability,
+        init_scans=init_scans,
     )
+
+
+def init_scans_type(text: str) -> int:
+    """``--init-scans``: an integer in ``[1, MAX_INIT_SCANS]``."""
+    value = positive_int(text)
+    if value > MAX_INIT_SCANS:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_INIT_SCANS}, got {text!r}")
+    return value
+
+
+INIT_SCANS_HELP = (
+    "initiate each track from its first M bearings: the prior is centred on a bearing they "
+    "agree on and a bearing they reject is predicted across (1: the first bearing alone)"
+)
 
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:

@@ -12,11 +12,13 @@ import numpy as np
 
 from ppf_tma.argtypes import float_or_inf, list_of, positive_int, unit_fraction
 from ppf_tma.command_options import (
+    INIT_SCANS_HELP,
     add_scenario_options,
     add_study_options,
     backend,
     cell_spec,
     filter_name,
+    init_scans_type,
     load_scenario_of,
     write_json,
 )
@@ -67,6 +69,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=1.0,
         help="probability that a scan has a bearing (default 1)",
     )
+    p.add_argument("--init-scans", type=init_scans_type, default=1, help=INIT_SCANS_HELP)
     p.add_argument("--runs", type=positive_int, default=1)
     p.add_argument("--json", type=Path, help="write the per-scan results as JSON")
     p.set_defaults(handler=cmd_run)
@@ -88,6 +91,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         type=list_of(unit_fraction),
         default=[1.0],
         help="detection probabilities, e.g. 1,0.8",
+    )
+    p.add_argument(
+        "--init-scans",
+        type=list_of(init_scans_type),
+        default=[1],
+        help="initiation windows, e.g. 1,3 (see run --init-scans)",
     )
     p.add_argument("--runs", type=positive_int, default=500)
     p.add_argument("--json", type=Path, help="write the results as JSON")
@@ -134,7 +143,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     nu = args.nu if args.noise == "student-t" else math.inf
     outliers = args.outlier_fraction if args.noise == "contaminated" else 0.0
     spec = cell_spec(
-        args.filter, args.particles, nu, args.ppf_variant, outliers, args.detection_probability
+        args.filter,
+        args.particles,
+        nu,
+        args.ppf_variant,
+        outliers,
+        args.detection_probability,
+        args.init_scans,
     )
     start = time.perf_counter()
     with backend(args) as (executor, cache):
@@ -148,18 +163,23 @@ def cmd_run(args: argparse.Namespace) -> int:
             cache=cache,
         )
     elapsed = time.perf_counter() - start
-    bound = scenario_bound(scenario)
+    bound = scenario_bound(scenario)  # Gaussian sigma (the results' top-level crlb_m)
+    noise_crlb = result.crlb_m if result.crlb_m is not None else bound
     rms = result.rms_m
     noise = spec.noise_label.replace("ν", "nu").replace(" ", "_").replace("_nu", " nu")
     print(f"{spec.label} N={spec.particles} noise={noise} runs={args.runs} seed={args.seed}")
-    print(f"{'t (s)':>7} {'RMS err (m)':>12} {'CRLB (m)':>9}")
-    for k in range(0, scenario.scans, 4 if scenario.scans > 20 else 1):
-        print(f"{scenario.scan_times[k]:7.0f} {rms[k]:12.1f} {bound[k]:9.1f}")
-    if (scenario.scans - 1) % 4:
-        print(f"{scenario.scan_times[-1]:7.0f} {rms[-1]:12.1f} {bound[-1]:9.1f}")
+    print(f"{'t (s)':>7} {'RMS err (m)':>12} {'CRLB (m)':>9} {'Gaussian CRLB (m)':>18}")
+    rows = list(range(0, scenario.scans, 4 if scenario.scans > 20 else 1))
+    if rows[-1] != scenario.scans - 1:
+        rows.append(scenario.scans - 1)
+    for k in rows:
+        print(
+            f"{scenario.scan_times[k]:7.0f} {rms[k]:12.1f} {noise_crlb[k]:9.1f} {bound[k]:18.1f}"
+        )
     summary = result.summary()
     print(
-        f"final RMS error {summary['final_rms_m']:.1f} m (CRLB {bound[-1]:.1f} m), "
+        f"final RMS error {summary['final_rms_m']:.1f} m (CRLB of the noise "
+        f"{noise_crlb[-1]:.1f} m, Gaussian {bound[-1]:.1f} m), "
         f"MAP particle {summary['map_final_rms_m']:.1f} m; diverged "
         f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
         f"{elapsed:.2f} s"
@@ -181,14 +201,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     """``ppf-tma montecarlo``."""
     scenario = load_scenario_of(args)
     specs = [
-        cell_spec(f, n, nu, args.ppf_variant, eps, pd)
+        cell_spec(f, n, nu, args.ppf_variant, eps, pd, m)
         for f in args.filters
         for n in args.particles
+        for m in args.init_scans
         for nu in args.nu
         for eps in args.outlier_fraction
         for pd in args.detection_probability
         if eps == 0.0 or math.isinf(nu)
     ]
+    specs = list(dict.fromkeys(specs))  # a default cell ignores the particles and windows
     progress = Progress(len(specs) * args.runs)
     start = time.perf_counter()
     with backend(args) as (executor, cache):

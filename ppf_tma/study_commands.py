@@ -11,6 +11,7 @@ from ppf_tma.command_options import (
     add_cluster_options,
     add_scenario_options,
     backend,
+    init_scans_type,
     load_scenario_of,
 )
 from ppf_tma.studies.compare import TIMING_KEYS, compare_outputs
@@ -113,6 +114,12 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--noise", type=list_of(str), default=list(NOISES), help=", ".join(NOISES))
     p.add_argument("--particles", type=list_of(positive_int), default=list(PARTICLES))
+    p.add_argument(
+        "--init-scans",
+        type=list_of(init_scans_type),
+        default=[1],
+        help="initiation windows of every filter, e.g. 1,3 (one cell each; see run --init-scans)",
+    )
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="study seed")
     p.add_argument("--workers", type=positive_int, default=None)
     add_cluster_options(p)
@@ -145,6 +152,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 geometry_seed=args.geometry_seed,
                 executor=executor,
                 cache=cache,
+                init_scans=args.init_scans,
             )
     report = write_study_outputs(results, args.out, write_results=not args.report_only)
     print(f"{len(results['cells'])} cells x {results['runs']} runs in {results['seconds']:.0f} s")

@@ -351,7 +351,6 @@ def test_run_chunk_with_detections_is_batch_independent_and_all_true_is_none() -
         (np.ones((3, 49), bool), r"shape \(2, 49\), got dtype bool and shape \(3, 49\)"),
         (np.ones((2, 49), int), r"got dtype int64 and shape \(2, 49\)"),
         ([[True] * 49] * 2, r"got dtype bool and shape \(2, 49\)"),  # not an array
-        (np.eye(2, 49, dtype=bool), r"detections\[:, 0\] must be all True.*rows \[1\]"),
     ],
 )
 def test_run_chunk_validates_its_detections(detections: object, message: str) -> None:

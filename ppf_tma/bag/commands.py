@@ -207,6 +207,12 @@ def _register_track(sub: Any) -> None:
     )
     p.add_argument("--seed", type=int, default=None, help="tracker seed (default: params, 0)")
     p.add_argument(
+        "--init-scans",
+        type=int,
+        default=None,
+        help="bearings each track is initiated from (default: params file, else 1)",
+    )
+    p.add_argument(
         "--params",
         type=Path,
         default=None,

@@ -98,6 +98,8 @@ class OfflineRun:
     :param elapsed_s: wall time of the run (reading, converting, filtering).
     :param ownship: ``(time_s, x, y)`` of every odometry sample (for the plot).
     :param truth: contact -> ``(time_s, state)`` samples.
+    :param tentative_bearings: bearings still held at the end by tentative contacts (fewer
+        than ``init_scans`` bearings): never published.
     """
 
     scans: list[Scan]
@@ -109,6 +111,7 @@ class OfflineRun:
     elapsed_s: float = 0.0
     ownship: list[tuple[float, float, float]] = field(default_factory=list)
     truth: dict[str, list[tuple[float, State]]] = field(default_factory=dict)
+    tentative_bearings: int = 0
 
     @property
     def scans_per_s(self) -> float:
@@ -121,6 +124,7 @@ def tracker_settings_from(
     filter_name: str | None = None,
     particles: int | None = None,
     seed: int | None = None,
+    init_scans: int | None = None,
 ) -> tuple[TrackerConfig, TrackerNodeOptions]:
     """The tracker's settings: the params file's ``tracker`` section, then the options.
 
@@ -128,10 +132,17 @@ def tracker_settings_from(
     :param filter_name: ``--filter``.
     :param particles: ``--particles``.
     :param seed: ``--seed``.
+    :param init_scans: ``--init-scans``.
     :raises ValueError: for an invalid value, naming the parameter.
     """
     values: dict[str, Any] = load_params_file(params, "tracker") if params is not None else {}
-    for name, value in (("filter", filter_name), ("particles", particles), ("seed", seed)):
+    options = (
+        ("filter", filter_name),
+        ("particles", particles),
+        ("seed", seed),
+        ("init_scans", init_scans),
+    )
+    for name, value in options:
         if value is not None:
             values[name] = value
     return tracker_settings(values)
@@ -262,6 +273,7 @@ def run_tracker(
             handlers[topic](msg, now_s)
         feeder.flush(None)
         feeder.result.elapsed_s = time.perf_counter() - start
+        feeder.result.tentative_bearings = feeder.feed.tracker.tentative_bearings
     result = feeder.result
     for out in feeder.outputs:
         samples = result.truth.get(out.contact_id, [])

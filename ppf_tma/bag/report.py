@@ -105,6 +105,8 @@ def summary_dict(result: OfflineRun) -> dict[str, Any]:
         "odometry_messages": result.odometry,
         "bearing_messages": result.bearings,
         "estimates": len(result.scans),
+        "init_scans": cfg.init_scans,
+        "tentative_bearings": result.tentative_bearings,
         "dropped": dict(result.rejections),
         "contacts": sorted({s.output.contact_id for s in result.scans}),
         "final_error_m": final_errors(result),
@@ -123,6 +125,11 @@ def summary(result: OfflineRun) -> str:
         f"{d['bearing_messages']} bearings and {d['odometry_messages']} odometry messages "
         f"(dropped: {dropped}) in {d['elapsed_s']:.2f} s ({d['scans_per_s']:.1f} scans/s)"
     )
+    if d["init_scans"] > 1:
+        head += (
+            f"; tracks initiated from {d['init_scans']} bearings, "
+            f"{d['tentative_bearings']} bearing(s) of tentative contacts not published"
+        )
     return "\n".join([head, *summary_lines([s.row for s in result.scans], DIVERGENCE_M)])
 
 

@@ -24,7 +24,9 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
     :param log: where warnings go.
     :returns: 0.
     """
-    config, options = tracker_settings_from(args.params, args.filter, args.particles, args.seed)
+    config, options = tracker_settings_from(
+        args.params, args.filter, args.particles, args.seed, args.init_scans
+    )
     in_storage = storage_of(args.bag)
     out_storage = check_storage(args.storage or in_storage)
     if args.out is not None and args.out.exists():

@@ -8,6 +8,7 @@ CRLB, NEES) is computed from the same arrays, each with its interval.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 from dataclasses import dataclass
@@ -16,9 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.crlb import scenario_bound
+from ppf_tma.core.crlb import noise_bound, scenario_bound
 from ppf_tma.core.filters import FILTERS, FilterConfig, ppf_variant
 from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.core.initiation import check_init_scans
 from ppf_tma.core.metrics import diverged, rms
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.scenario import Scenario
@@ -30,6 +32,10 @@ PARTICLE_FILTERS = ("pf", "ppf")
 """The filters whose cost grows with the particle count."""
 KALMAN_WORK = 200
 """Relative cost of one run of a Kalman filter, in particles (for scheduling only)."""
+NOT_FILTER_FIELDS = frozenset(
+    {"nu", "outlier_fraction", "detection_probability", "run_offset", "alias"}
+)
+"""The :class:`CellSpec` fields of the noise and the runs, not of the filter."""
 BOOTSTRAP_SEED = 20_191_213
 """Root seed of the bootstrap intervals (each cell's generator is keyed by the cell)."""
 
@@ -51,6 +57,10 @@ class CellSpec:
     :param outlier_fraction: probability of a spurious bearing, uniform on the circle.
     :param detection_probability: probability that a scan has a bearing.
     :param run_offset: the cell's run ``r`` is run ``run_offset + r`` of the study's seed.
+    :param init_scans: bearings the track is initiated from (:mod:`ppf_tma.core.initiation`;
+        1: the filter's own initialisation on the first bearing).
+    :param alias: the cell's label instead of the one its options make (``default``: the
+        tracker's default configuration resolved into this cell); empty: none.
     """
 
     filter: str
@@ -62,6 +72,8 @@ class CellSpec:
     outlier_fraction: float = 0.0
     detection_probability: float = 1.0
     run_offset: int = 0
+    init_scans: int = 1
+    alias: str = ""
 
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
@@ -78,6 +90,7 @@ class CellSpec:
         if self.run_offset < 0:
             raise ValueError(f"run_offset must be >= 0, got {self.run_offset!r}")
         ppf_variant(self.ppf_variant)
+        check_init_scans(self.init_scans)
         BearingNoise(1.0, self.nu, self.outlier_fraction, self.detection_probability)
 
     @property
@@ -87,13 +100,30 @@ class CellSpec:
 
     @property
     def label(self) -> str:
-        """The filter's label: ``ekf``, ``pf``, ``pf+student-t``, ``ppf[alg1]``, ..."""
+        """The filter's label: ``ekf``, ``pf``, ``pf+student-t``, ``ppf[alg1]``, ...; then one
+        suffix per option away from its default, each `` name=value`` (`` init=3``); or the
+        cell's :attr:`alias`."""
+        if self.alias:
+            return self.alias
         label = self.filter
         if self.filter == "ppf" and self.ppf_variant != "default":
             label = f"ppf[{self.ppf_variant}]"
         if self.is_particle_filter and self.likelihood != "gaussian":
             label += f"+{self.likelihood}"
-        return label
+        return label + "".join(f" {name}={value}" for name, value in self.label_options())
+
+    def filter_options(self) -> dict[str, Any]:
+        """What the cell runs, noise and runs aside: ``filter``, ``particles``, ``likelihood``,
+        ``init_scans``, ... (every field of the filter's side, a new one included)."""
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return {k: v for k, v in values.items() if k not in NOT_FILTER_FIELDS}
+
+    def label_options(self) -> list[tuple[str, object]]:
+        """The `` name=value`` suffixes of :attr:`label`, in order (add an option here)."""
+        options: list[tuple[str, object]] = []
+        if self.init_scans > 1:
+            options.append(("init", self.init_scans))
+        return options
 
     @property
     def noise_label(self) -> str:
@@ -172,9 +202,12 @@ class CellResult:
     :param map_errors_m: the same for the MAP estimate ``(R, K)``.
     :param threshold_m: divergence threshold (final error above it: diverged).
     :param nees: NEES per run and scan ``(R, K)`` (NaN when not computed).
-    :param crlb_m: the scenario's RMS position CRLB per scan ``(K,)``, or None.
+    :param crlb_m: the RMS position CRLB per scan ``(K,)`` of the noise that made the
+        cell's bearings (:func:`~ppf_tma.core.crlb.noise_bound`), or None.
     :param seconds: wall time spent on this cell's chunks (summed over workers).
     :param filter_seconds: of which inside the filter's steps.
+    :param gaussian_crlb_m: the Gaussian-sigma bound per scan ``(K,)``
+        (:func:`~ppf_tma.core.crlb.scenario_bound`), or None.
     """
 
     spec: CellSpec
@@ -185,6 +218,7 @@ class CellResult:
     crlb_m: FloatArray | None = None
     seconds: float = 0.0
     filter_seconds: float = 0.0
+    gaussian_crlb_m: FloatArray | None = None
 
     @classmethod
     def empty(
@@ -194,7 +228,8 @@ class CellResult:
 
         :param spec: the cell.
         :param runs: runs of the cell.
-        :param scenario: its scenario (scans, divergence threshold, CRLB).
+        :param scenario: its scenario (scans, divergence threshold, the CRLB of the cell's
+            noise and the Gaussian one).
         :param threshold_m: divergence threshold (default: the scenario's).
         """
         shape = (runs, scenario.scans)
@@ -204,7 +239,8 @@ class CellResult:
             np.full(shape, math.nan),
             scenario.divergence_threshold_m if threshold_m is None else threshold_m,
             np.full(shape, math.nan),
-            scenario_bound(scenario),
+            noise_bound(scenario, spec.noise(scenario)),
+            gaussian_crlb_m=scenario_bound(scenario),
         )
 
     def store(self, rows: tuple[int, ...], output: ChunkOutput) -> None:
@@ -264,6 +300,7 @@ class CellResult:
             "nu": _nu_value(self.spec.nu),
             "ppf_variant": self.spec.ppf_variant if self.spec.filter == "ppf" else None,
             "likelihood": self.spec.likelihood,
+            "init_scans": self.spec.init_scans,
             "outlier_fraction": self.spec.outlier_fraction,
             "detection_probability": self.spec.detection_probability,
             "noise": self.spec.noise_label,
@@ -276,6 +313,10 @@ class CellResult:
             "map_final_rms_m": float(rms(self.map_errors_m[:, -1])),
             "map_rms_m": rms(self.map_errors_m).tolist(),
             "seconds": self.seconds,
+            **({"resolved": self.spec.filter_options()} if self.spec.alias else {}),
+            "crlb_m": None if self.crlb_m is None else self.crlb_m.tolist(),
+            "final_crlb_m": _final(self.crlb_m),
+            "final_gaussian_crlb_m": _final(self.gaussian_crlb_m),
         }
         if detail:
             out.update(self.details())
@@ -287,19 +328,31 @@ class CellResult:
         rng = np.random.default_rng(seq)
         converged = ~self.diverged
         lo, hi = wilson_interval(int(self.diverged.sum()), self.runs)
-        final_crlb = float(self.crlb_m[-1]) if self.crlb_m is not None else math.nan
+        final_crlb = _final(self.crlb_m)
+        gaussian = _final(self.gaussian_crlb_m)
         last_third = self.errors_m[:, -max(1, self.errors_m.shape[1] // 3) :]
         good_final = self.final_error_m[converged]
+        final_rms = float(rms(self.final_error_m))
+        good_rms = float(rms(good_final)) if good_final.size else None
+        final_ci = _rms_ci(self.final_error_m, final_crlb, rng)
+        good_ci = _rms_ci(good_final, final_crlb, rng)
         out: dict[str, Any] = {
             "threshold_m": self.threshold_m,
             "divergence_ci_pct": [100.0 * lo, 100.0 * hi],
             "final_crlb_m": final_crlb,
-            "final_rms_over_crlb": float(rms(self.final_error_m)) / final_crlb,
-            "final_rms_over_crlb_ci": _ratio_ci(self.final_error_m, final_crlb, rng),
+            "final_rms_over_crlb": final_rms / final_crlb,
+            "final_rms_over_crlb_ci": _over(final_ci, final_crlb),
             "converged_final_rms_over_crlb": (
-                float(rms(good_final)) / final_crlb if good_final.size else None
+                good_rms / final_crlb if good_rms is not None else None
             ),
-            "converged_final_rms_over_crlb_ci": _ratio_ci(good_final, final_crlb, rng),
+            "converged_final_rms_over_crlb_ci": _over(good_ci, final_crlb),
+            "final_gaussian_crlb_m": gaussian,
+            "final_rms_over_gaussian_crlb": final_rms / gaussian,
+            "final_rms_over_gaussian_crlb_ci": _over(final_ci, gaussian),
+            "converged_final_rms_over_gaussian_crlb": (
+                good_rms / gaussian if good_rms is not None else None
+            ),
+            "converged_final_rms_over_gaussian_crlb_ci": _over(good_ci, gaussian),
             "last_third_rms_m": _pooled_rms(last_third[converged]) if converged.any() else None,
             "filter_seconds": self.filter_seconds,
             "ms_per_step": 1e3 * self.filter_seconds / (self.runs * self.errors_m.shape[1]),
@@ -336,9 +389,24 @@ def _pooled_rms(errors_m: FloatArray) -> float:
     return math.sqrt(float(np.mean(errors_m**2)))
 
 
-def _ratio_ci(errors_m: FloatArray, crlb_m: float, rng: np.random.Generator) -> list[float] | None:
-    """Bootstrap interval of ``rms(errors) / crlb``."""
+def _final(bound_m: FloatArray | None) -> float:
+    """The last scan's bound (NaN without one)."""
+    return float(bound_m[-1]) if bound_m is not None else math.nan
+
+
+def _rms_ci(
+    errors_m: FloatArray, crlb_m: float, rng: np.random.Generator
+) -> tuple[float, float] | None:
+    """Bootstrap interval of ``rms(errors)`` (None, drawing nothing, without errors or a
+    finite bound to divide it by)."""
     if errors_m.size == 0 or not math.isfinite(crlb_m):
         return None
-    lo, hi = bootstrap_interval(errors_m, lambda e: float(rms(e)), rng)
+    return bootstrap_interval(errors_m, lambda e: float(rms(e)), rng)
+
+
+def _over(interval: tuple[float, float] | None, crlb_m: float) -> list[float] | None:
+    """An RMS interval over a bound (None without either)."""
+    if interval is None or not math.isfinite(crlb_m):
+        return None
+    lo, hi = interval
     return [lo / crlb_m, hi / crlb_m]

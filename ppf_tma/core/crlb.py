@@ -12,6 +12,7 @@ import numpy.typing as npt
 
 from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.filters.moments import prior_moments
+from ppf_tma.core.fisher import scan_information
 from ppf_tma.core.models import BearingNoise, bearing_of, process_noise_cov, transition_matrix
 from ppf_tma.core.scenario import Scenario
 
@@ -38,6 +39,7 @@ def information_matrices(
     prior: PriorConfig,
     truth_process_noise: float = 0.0,
     student_t_information: bool = False,
+    scan_information: float | None = None,
 ) -> FloatArray:
     """Fisher information matrices ``J_k`` along the truth.
 
@@ -49,12 +51,17 @@ def information_matrices(
     :param truth_process_noise: ``q`` of the truth (0: deterministic truth, ``Q = 0``).
     :param student_t_information: use the Student-t Fisher information
         ``(nu + 1) / ((nu + 3) sigma^2)`` instead of ``1 / sigma^2``.
+    :param scan_information: the information of one scan about its bearing, rad^-2, instead
+        of either (:func:`ppf_tma.core.fisher.scan_information`: the noise's own, missed
+        scans included).
     :returns: ``(K, 4, 4)``.
     """
     t = np.asarray(times_s, dtype=np.float64)
     x = np.asarray(relative_states, dtype=np.float64)
     vel = np.asarray(ownship_velocity0, dtype=np.float64).reshape(1, 2)
     info = noise.fisher_information() if student_t_information else 1.0 / noise.sigma_rad**2
+    if scan_information is not None:
+        info = scan_information
     _, p1 = prior_moments(bearing_of(x[:1]), vel, prior)
     jac = bearing_jacobian(x)
     out = np.empty((t.shape[0], 4, 4))
@@ -110,5 +117,34 @@ def scenario_bound(
         scenario.prior,
         scenario.truth_process_noise,
         student_t_information,
+    )
+    return position_bound(info)
+
+
+def noise_bound(scenario: Scenario, noise: BearingNoise) -> FloatArray:
+    """RMS position CRLB per scan of the noise that made the bearings (the right bound).
+
+    Each scan after the first adds ``P_D J H^T H`` with ``J`` the information of one bearing
+    under *noise* (Gaussian, Student-t or contaminated: :mod:`ppf_tma.core.fisher`) and
+    ``P_D`` its detection probability; the first scan is the prior ``P_1`` (it always has a
+    bearing).  A Gaussian noise without missed scans gives :func:`scenario_bound` number for
+    number.
+
+    :param scenario: the scenario (trajectories, prior, ``Q`` of the truth).
+    :param noise: the bearing noise of the data.
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError("scenario must be a Scenario")
+    times = scenario.scan_times
+    rel = scenario.target.state(times) - scenario.ownship.state(times)
+    own0 = scenario.ownship.state(times[:1])[0]
+    info = information_matrices(
+        times,
+        rel,
+        own0[[1, 3]],
+        noise,
+        scenario.prior,
+        scenario.truth_process_noise,
+        scan_information=scan_information(noise),
     )
     return position_bound(info)

@@ -29,7 +29,8 @@ import numpy.typing as npt
 from ppf_tma.core.cells import CellResult, CellSpec, ChunkOutput
 from ppf_tma.core.chunk_cache import ChunkCache, chunk_key
 from ppf_tma.core.executors import Executor, LocalExecutor, worker_count
-from ppf_tma.core.filters import BearingFilter, Estimate, check_detections, make_filter
+from ppf_tma.core.filters import BearingFilter, Estimate, make_filter
+from ppf_tma.core.initiation import initiate, window_scans
 from ppf_tma.core.metrics import position_error
 from ppf_tma.core.runs import run_seed, simulate_contacts
 from ppf_tma.core.scenario import Scenario
@@ -109,14 +110,17 @@ def run_chunk(
     """Run one cell's filter on a batch of runs, all runs in one array.
 
     Runs that miss a scan (the cell's detection probability, or *detections*) only predict
-    across it: the estimate of a missed scan is the prediction.
+    across it: the estimate of a missed scan is the prediction.  The track is initiated from
+    each run's first ``spec.init_scans`` bearings (:func:`ppf_tma.core.initiation.initiate`,
+    which with one bearing is the filter's own initialisation).
 
     :param scenario: the scenario.
     :param spec: the cell.
     :param seed: the study's seed.
     :param run_indices: which runs.
     :param detections: ``(len, K)`` detections to use instead of the simulated ones (True
-        where a run has a bearing; the first scan must be one).
+        where a run has a bearing; a run whose first scan has none is initiated from its
+        later bearings, at the first scan's time).
     :param with_nees: also compute each estimate's covariance and its NEES.
     :returns: the position errors of the estimate and of the MAP estimate, the NEES (NaN
         when not asked for) and the time spent in the filter.
@@ -124,8 +128,8 @@ def run_chunk(
     start = time.perf_counter()
     batch = simulate_batch(scenario, spec, seed, run_indices)
     if detections is not None:
-        mask = check_detections(detections, len(run_indices), scenario.scans)
-        batch = RunBatch(batch.relative, batch.bearings, np.array(mask, dtype=bool))
+        mask = check_detection_mask(detections, len(run_indices), scenario.scans)
+        batch = RunBatch(batch.relative, batch.bearings, mask)
     rngs = [np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in run_indices]
     flt = make_filter(spec.filter, spec.filter_config(scenario), rngs)
     times = scenario.scan_times
@@ -134,18 +138,35 @@ def run_chunk(
     errors, map_errors = np.empty(shape), np.empty(shape)
     nees_values = np.full(shape, math.nan)
     filter_s = 0.0
-    for k, t in enumerate(times):
-        tick = time.perf_counter()
-        if k == 0:
-            est = flt.initialise(batch.bearings[:, 0], ownship[0], float(t), with_nees)
-        else:
-            est = _step(flt, batch, k, ownship[k], float(t), with_nees)
-        filter_s += time.perf_counter() - tick
+
+    def record(k: int, est: Estimate) -> None:
         errors[:, k] = position_error(est.state, batch.relative[:, k])
         assert est.map_state is not None
         map_errors[:, k] = position_error(est.map_state, batch.relative[:, k])
         if with_nees and est.covariance is not None:
             nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
+
+    detected = None if batch.detected.all() else batch.detected
+    width = window_scans(detected, scenario.scans, spec.init_scans)
+    window = initiate(
+        flt,
+        batch.bearings[:, :width],
+        times[:width],
+        ownship,
+        spec.init_scans,
+        None if detected is None else detected[:, :width],
+        with_covariance=with_nees,
+    )
+    tick = time.perf_counter()
+    for k, est, _ in window:
+        filter_s += time.perf_counter() - tick
+        record(k, est)
+        tick = time.perf_counter()
+    for k in range(width, scenario.scans):
+        tick = time.perf_counter()
+        est = _step(flt, batch, k, ownship[k], float(times[k]), with_nees)
+        filter_s += time.perf_counter() - tick
+        record(k, est)
     return ChunkOutput(errors, map_errors, nees_values, filter_s, time.perf_counter() - start)
 
 
@@ -163,6 +184,21 @@ def _step(
     return flt.step(
         batch.bearings[:, k], ownship, time_s, with_covariance=with_covariance, detected=mask
     )
+
+
+def check_detection_mask(detections: npt.ArrayLike, runs: int, scans: int) -> BoolArray:
+    """Validate a detection history given to :func:`run_chunk`: a bool array
+    ``(runs, scans)``, True where the run has a bearing (a first scan may be missed).
+
+    :raises ValueError: for another dtype or shape.
+    """
+    mask = np.asarray(detections)
+    if mask.dtype != np.bool_ or mask.shape != (runs, scans):
+        raise ValueError(
+            f"detections must be a bool array of shape ({runs}, {scans}), "
+            f"got dtype {mask.dtype} and shape {mask.shape}"
+        )
+    return np.array(mask, dtype=bool)
 
 
 def default_chunk_runs(particles: int, runs: int, workers: int, memory_mb: float = 256.0) -> int:

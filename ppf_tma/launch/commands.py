@@ -15,6 +15,7 @@ from typing import Any
 from ppf_tma.argtypes import list_of, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.sim_config import NOISES
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.launch.demo import run_demo
 from ppf_tma.launch.rosbench import run_ros_bench
 
@@ -51,13 +52,18 @@ def register(subparsers: Any) -> None:
         help="live ROS 2 demo: sim + tracker nodes, a line per scan, a plot",
         description=__doc__,
     )
-    demo.add_argument("--filter", choices=list(FILTERS), default="ppf")
+    demo.add_argument(
+        "--filter",
+        choices=[*FILTERS, DEFAULT_FILTER],
+        default="ppf",
+        help="the tracker's filter; default: the tracker with no parameter overridden",
+    )
     demo.add_argument(
         "--filters",
         type=list_of(str),
         default=None,
         help="several filters, e.g. ppf,rpekf: one tracker each (namespaced /NAME), printed "
-        "side by side",
+        "side by side; default is the tracker with no parameter overridden",
     )
     demo.add_argument("--noise", choices=NOISES, default="gaussian")
     demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")
@@ -74,7 +80,19 @@ def register(subparsers: Any) -> None:
         help="probability that a scan has a bearing (default 1)",
     )
     demo.add_argument("--time-scale", type=positive_float, default=100.0)
-    demo.add_argument("--particles", type=int, default=5000)
+    demo.add_argument(
+        "--particles",
+        type=int,
+        default=None,
+        help="particles of each named filter's tracker (default 5000; the default tracker "
+        "keeps its own unless given)",
+    )
+    demo.add_argument(
+        "--init-scans",
+        type=int,
+        default=None,
+        help="bearings every tracker initiates a track from (default: the tracker's own)",
+    )
     demo.add_argument("--seed", type=int, default=1, help="sim seed (the tracker's is 0)")
     demo.add_argument(
         "--contacts", default="target", help="comma-separated contacts ('id' or 'id:preset')"

@@ -19,6 +19,7 @@ import numpy as np
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.presets import load_scenario
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
 from ppf_tma.interface.track_summary import (
     State,
     TrackRow,
@@ -32,6 +33,8 @@ from ppf_tma.launch.procs import pick_domain_id, ros_env
 from ppf_tma.studies.figures import plot_tracks
 
 PRESET = "paper"
+DEMO_PARTICLES = 5000
+"""Particles of a named filter's tracker without ``--particles``."""
 
 
 class ScanPrinter:
@@ -145,14 +148,15 @@ def run_demo(args: argparse.Namespace) -> int:
         "contacts": contacts,
     }
     filters = _filters(args)
-    trackers = {f: {"filter": f, "particles": int(args.particles)} for f in filters}
+    trackers = {f: _tracker_overrides(f, args) for f in filters}
+    names = _printed_names(filters)
     duration = float(scenario.scan_times[-1]) / args.time_scale
     print(
         f"demo: ROS domain {domain} (loopback only); sim {sim_params}, trackers "
         f"{list(trackers.values())}; about {duration:.0f} s",
         flush=True,
     )
-    printer = ScanPrinter(filters)
+    printer = ScanPrinter(names)
     started = time.monotonic()
     records = run_scenario(
         env,
@@ -169,7 +173,7 @@ def run_demo(args: argparse.Namespace) -> int:
     bearings = _bearing_counts(records)
     print(f"\nsummary ({wall:.1f} s wall, node exit codes {records.codes}):")
     verdicts: dict[str, dict[str, Any]] = {}
-    for flt in filters:
+    for flt in names:
         rows = [r for r in printer.rows if r.filter == flt]
         summary = summarize(rows, threshold)
         verdicts[flt] = {cid: asdict(s) for cid, s in summary.items()}
@@ -208,7 +212,35 @@ def run_demo(args: argparse.Namespace) -> int:
 def _filters(args: argparse.Namespace) -> list[str]:
     """``--filters a,b`` (one tracker each, namespaced), else ``--filter``."""
     filters = list(dict.fromkeys(args.filters or [args.filter]))
-    unknown = [f for f in filters if f not in FILTERS]
+    unknown = [f for f in filters if f not in FILTERS and f != DEFAULT_FILTER]
     if unknown:
-        raise ValueError(f"--filters: unknown {unknown}; choose from {', '.join(FILTERS)}")
+        raise ValueError(
+            f"--filters: unknown {unknown}; choose from {', '.join(FILTERS)}, {DEFAULT_FILTER}"
+        )
     return filters
+
+
+def _tracker_overrides(name: str, args: argparse.Namespace) -> dict[str, Any]:
+    """The ``-p`` overrides of one tracker: none for ``default`` (but the options given)."""
+    overrides: dict[str, Any] = {}
+    if name != DEFAULT_FILTER:
+        overrides = {"filter": name, "particles": int(args.particles or DEMO_PARTICLES)}
+    elif args.particles is not None:
+        overrides["particles"] = int(args.particles)
+    if args.init_scans is not None:
+        overrides["init_scans"] = int(args.init_scans)
+    return overrides
+
+
+def _printed_names(filters: Sequence[str]) -> list[str]:
+    """The filter each tracker names in its estimates (``default``: the shipped one's).
+
+    :raises ValueError: when two trackers would run the same filter.
+    """
+    names = [default_tracker_config().filter if f == DEFAULT_FILTER else f for f in filters]
+    if len(set(names)) < len(names):
+        raise ValueError(
+            f"--filters {','.join(filters)}: {DEFAULT_FILTER} runs "
+            f"{default_tracker_config().filter}, listed as well; drop one"
+        )
+    return names

@@ -98,7 +98,7 @@ def _claims(cells: Mapping[CellKey, Cell], bound: list[float]) -> list[str]:
     else:
         lines.append("- The PPF diverges less than the PF in every cell with ν ≤ 8 (both N).")
     pf, ppf = (cells[(f, FIG2B_PARTICLES, math.inf)] for f in ("pf", "ppf"))
-    final_bound = float(bound[-1])
+    final_bound = float(ppf.get("final_crlb_m") or bound[-1])  # Gaussian noise: the same
     ratios = {
         "pf": float(pf["rms_m"][-1]) / final_bound,
         "ppf": float(ppf["rms_m"][-1]) / final_bound,
@@ -273,6 +273,43 @@ def _baseline_claims(cells: Mapping[CellKey, Cell], runs: int) -> list[str]:
     return out
 
 
+def _noise_bound_lines(cells: Mapping[CellKey, Cell]) -> list[str]:
+    """Converged final RMS over the CRLB of each ν's noise (and over the Gaussian one)."""
+    rows = [(f, n) for f in ("pf", "ppf") for n in PAPER_PARTICLES]
+    rows += [(f"{f}+{ROBUST_LIKELIHOOD}", max(PAPER_PARTICLES)) for f in ("pf", "ppf")]
+    rows = [r for r in rows if all((*r, nu) in cells for nu in PAPER_NUS)]
+    if not rows or "final_gaussian_crlb_m" not in cells[(*rows[0], PAPER_NUS[0])]:
+        return []  # results written before the cells carried their own bound
+    first = [cells[(*rows[0], nu)] for nu in PAPER_NUS]
+    lines = [
+        "## RMS against the bound of the noise that made the bearings",
+        "",
+        "The CRLB of Student-t bearings (information (ν+1)/((ν+3)σ²) per bearing instead of "
+        "1/σ²) lies above the Gaussian bound; each ratio is the converged runs' final RMS "
+        "over the bound of the cell's own noise, then (in parentheses) over the Gaussian "
+        "bound.",
+        "",
+        "| filter | N | " + " | ".join(f"ν={nu_text(nu)}" for nu in PAPER_NUS) + " |",
+        "|---|---|" + "---|" * len(PAPER_NUS),
+        "| final CRLB of the noise (m) | – | "
+        + " | ".join(f"{float(c['final_crlb_m']):.1f}" for c in first)
+        + " |",
+    ]
+    for label, n in rows:
+        texts = []
+        for nu in PAPER_NUS:
+            c = cells[(label, n, nu)]
+            rms = c.get("final_rms_converged_m")
+            if rms is None:
+                texts.append("–")
+                continue
+            right = float(rms) / float(c["final_crlb_m"])
+            gaussian = float(rms) / float(c["final_gaussian_crlb_m"])
+            texts.append(f"{right:.2f} ({gaussian:.2f})")
+        lines.append(f"| {row_name(label)} | {n} | " + " | ".join(texts) + " |")
+    return [*lines, ""]
+
+
 def report_markdown(scenario: Scenario, results: Results) -> str:
     """The text of ``report.md``.
 
@@ -311,6 +348,7 @@ def report_markdown(scenario: Scenario, results: Results) -> str:
         "",
     ]
     lines += _baseline_lines(results, cells)
+    lines += _noise_bound_lines(cells)
     ablation = _ablation_lines(cells)
     if ablation:
         lines += [

@@ -90,6 +90,7 @@ def run_robust_study(
     geometry_seed: int | None = None,
     executor: Executor | None = None,
     cache: ChunkCache | None = None,
+    init_scans: Sequence[int] = (1,),
 ) -> dict[str, Any]:
     """Run the study; return its results (``results.json``'s content).
 
@@ -104,6 +105,7 @@ def run_robust_study(
     :param geometry_seed: seed of the random geometries (default: the preset file's).
     :param executor: where the chunks run (default: a local pool of *workers*).
     :param cache: finished chunks to reuse, and where to store the others.
+    :param init_scans: the initiation windows of every filter (one cell each).
     """
     unknown = [n for n in noises if n not in NOISES]
     if unknown:
@@ -115,7 +117,8 @@ def run_robust_study(
     labels: list[tuple[str, str]] = []
     for g, scenario in enumerate(scenarios):
         for noise in noises:
-            for spec in specs_for(filters, particles, NOISES[noise], g * RUNS_PER_GEOMETRY):
+            offset = g * RUNS_PER_GEOMETRY
+            for spec in specs_for(filters, particles, NOISES[noise], offset, init_scans):
                 cells.append(StudyCell(scenario, spec))
                 labels.append((scenario.name, noise))
     executor = executor or LocalExecutor(worker_count(workers))
@@ -133,6 +136,7 @@ def run_robust_study(
         "seconds": elapsed,
         "filters": list(filters),
         "particles": list(particles),
+        "init_scans": list(init_scans),
         "noises": {n: vars(NOISES[n]) for n in noises},
         "geometries": [_geometry_summary(s, g) for g, s in enumerate(scenarios)],
         "cells": [

@@ -161,8 +161,48 @@ def paired(
     return Paired(only_a, only_b, p)
 
 
+def has_noise_bound(cell: Cell) -> bool:
+    """Whether a cell carries the CRLB of its own noise (results since the right bound; in
+    older ones every ratio is held against the Gaussian bound)."""
+    return "final_gaussian_crlb_m" in cell
+
+
+def gaussian_noise(cell: Cell) -> bool:
+    """Whether a cell's bearings are Gaussian without outliers or missed scans (its bound is
+    the Gaussian one)."""
+    nu = cell.get("nu", "inf")
+    return (
+        (nu == "inf" or nu is None or (isinstance(nu, float) and math.isinf(nu)))
+        and not float(cell.get("outlier_fraction", 0.0))
+        and float(cell.get("detection_probability", 1.0)) >= 1.0
+    )
+
+
+def bound_ratio(
+    cell: Cell, gaussian: bool = False, converged: bool = True
+) -> tuple[float | None, list[float] | None]:
+    """A cell's final RMS over the CRLB of its noise (or the Gaussian one), with the interval.
+
+    Results written before the cells carried their own bound held every ratio against the
+    Gaussian bound: there, the ratio over the noise's bound is known for Gaussian cells only.
+
+    :param cell: the cell.
+    :param gaussian: over the Gaussian bound instead.
+    :param converged: of the converged runs (else of every run).
+    :returns: the ratio and its interval (None where unknown).
+    """
+    base = "converged_final_rms_over" if converged else "final_rms_over"
+    if has_noise_bound(cell):
+        name = f"{base}_gaussian_crlb" if gaussian else f"{base}_crlb"
+    elif gaussian or gaussian_noise(cell):
+        name = f"{base}_crlb"
+    else:
+        return None, None
+    return cell.get(name), cell.get(f"{name}_ci")
+
+
 def ranking(results: Results, noise: str, geometries: Sequence[str]) -> list[FilterKey]:
-    """The filters by pooled divergence, then by converged final RMS / CRLB.
+    """The filters by pooled divergence, then by converged final RMS / CRLB of the noise.
 
     :param results: the study's results.
     :param noise: the noise condition.

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ppf_tma.core.cells import CellSpec
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
 
 RUNS_PER_GEOMETRY = 1_000_000
 """Run offset between geometries (a study has fewer runs per cell than this)."""
@@ -69,6 +70,8 @@ def parse_filter(text: str) -> tuple[str, str]:
     :param text: a study filter name.
     :raises ValueError: for an unknown filter or likelihood.
     """
+    if text == DEFAULT_FILTER:
+        return default_cell().filter, default_cell().likelihood
     name, _, likelihood = text.partition("+")
     spec = CellSpec(name, 1 if name in ("pf", "ppf") else 0, likelihood=likelihood or "gaussian")
     if likelihood and not spec.is_particle_filter:
@@ -77,7 +80,11 @@ def parse_filter(text: str) -> tuple[str, str]:
 
 
 def specs_for(
-    filters: Sequence[str], particles: Sequence[int], noise: Noise, run_offset: int
+    filters: Sequence[str],
+    particles: Sequence[int],
+    noise: Noise,
+    run_offset: int,
+    init_scans: Sequence[int] = (1,),
 ) -> list[CellSpec]:
     """The cells of one noise condition on one geometry.
 
@@ -85,21 +92,34 @@ def specs_for(
     :param particles: particle counts of the particle filters.
     :param noise: the noise condition.
     :param run_offset: the geometry's run offset.
+    :param init_scans: the initiation windows (one cell per filter and window).
     """
     out = []
     for text in filters:
-        name, likelihood = parse_filter(text)
-        counts = particles if name in ("pf", "ppf") else (0,)
-        for n in counts:
+        if text == DEFAULT_FILTER:
             out.append(
-                CellSpec(
-                    name,
-                    n,
-                    noise.nu,
-                    likelihood=likelihood,
+                default_cell(
+                    nu=noise.nu,
                     outlier_fraction=noise.outlier_fraction,
                     detection_probability=noise.detection_probability,
                     run_offset=run_offset,
                 )
             )
+            continue
+        name, likelihood = parse_filter(text)
+        counts = particles if name in ("pf", "ppf") else (0,)
+        for n in counts:
+            for m in init_scans:
+                out.append(
+                    CellSpec(
+                        name,
+                        n,
+                        noise.nu,
+                        likelihood=likelihood,
+                        outlier_fraction=noise.outlier_fraction,
+                        detection_probability=noise.detection_probability,
+                        run_offset=run_offset,
+                        init_scans=m,
+                    )
+                )
     return out

@@ -18,6 +18,7 @@ from ppf_tma.studies.robust_aggregate import (
     ALPHA,
     FilterKey,
     Results,
+    bound_ratio,
     cells_by_key,
     divergence,
     filter_keys,
@@ -85,8 +86,23 @@ def _setup(results: Results) -> list[str]:
         "max(1 km, 5 × its final CRLB).  The geometries are drawn from the distribution "
         "documented in `ppf_tma/core/presets.toml` (`[geometries]`).",
         "",
+        *_resolved_lines(results),
+        *_bound_table(results),
     ]
     return lines
+
+
+def _resolved_lines(results: Results) -> list[str]:
+    """What ``default`` (the tracker's shipped configuration) ran, from its cells."""
+    resolved = next((c["resolved"] for c in results["cells"] if c.get("resolved")), None)
+    if resolved is None:
+        return []
+    text = ", ".join(f"{k} = {v}" for k, v in resolved.items())
+    return [
+        f"`default` is the tracker node's default configuration (`config/tracker.yaml` as "
+        f"shipped): {text}.",
+        "",
+    ]
 
 
 def _noise_text(noise: dict[str, Any]) -> str:
@@ -108,27 +124,51 @@ def _ranking_table(results: Results, noise: str, geos: Sequence[str]) -> list[st
     paper = geos[:1]
     lines = [
         "| rank | filter | divergence %, all geometries | paper scenario % | converged final "
-        "RMS / CRLB (paper) | converged RMS, last third of the scans (paper, m) | converged "
-        "NEES (paper) | ms per run-step |",
-        "|---|---|---|---|---|---|---|---|",
+        "RMS / CRLB of the noise (paper) | … / Gaussian CRLB (paper) | converged RMS, last "
+        "third of the scans (paper, m) | converged NEES (paper) | ms per run-step |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     cells = cells_by_key(results)
     for rank, key in enumerate(ranking(results, noise, geos), start=1):
         cell = cells[(paper[0], noise, *key)]
-        ratio, ci = (
-            cell.get("converged_final_rms_over_crlb"),
-            cell.get("converged_final_rms_over_crlb_ci"),
-        )
+        ratio, ci = bound_ratio(cell)
+        gaussian, gaussian_ci = bound_ratio(cell, gaussian=True)
         nees, nees_ci = cell.get("nees_converged_mean"), cell.get("nees_converged_ci")
         third, third_ci = cell.get("last_third_rms_m"), cell.get("last_third_rms_ci_m")
         lines.append(
             f"| {rank} | {filter_name(key)} | {divergence(results, noise, key, geos).text()} | "
             f"{divergence(results, noise, key, paper).text()} | {_fmt(ratio)}"
-            f"{_ci(ci, '.2f')} | {_fmt(third, '.0f')}{_ci(third_ci, '.0f')} | "
+            f"{_ci(ci, '.2f')} | {_fmt(gaussian)}{_ci(gaussian_ci, '.2f')} | "
+            f"{_fmt(third, '.0f')}{_ci(third_ci, '.0f')} | "
             f"{_fmt(nees, '.3g')}{_ci(nees_ci, '.3g')} | "
             f"{_fmt(mean_of(results, noise, key, 'ms_per_step', geos), '.3f')} |"
         )
     return lines
+
+
+def _bound_table(results: Results) -> list[str]:
+    """Final CRLB of every noise condition on every geometry, read from the cells."""
+    cells = results["cells"]
+    if not cells or "final_gaussian_crlb_m" not in cells[0]:
+        return []  # results written before the cells carried their bound
+    noises = list(results["noises"])
+    bound: dict[tuple[str, str], float] = {}
+    for c in cells:
+        bound.setdefault((c["geometry"], c["noise_condition"]), c["final_crlb_m"])
+    lines = [
+        "Final RMS position CRLB (m) of the noise that made the bearings (Gaussian σ: "
+        "1/σ²; Student-t: (ν+1)/((ν+3)σ²); contaminated: the Fisher information of the "
+        "mixture with the uniform, by quadrature; missed scans: P_D times that per scan).  "
+        "Every RMS / CRLB ratio below is held against it; the Gaussian bound has its own "
+        "column.",
+        "",
+        "| geometry | " + " | ".join(noises) + " |",
+        "|---|" + "---|" * len(noises),
+    ]
+    for g in geometry_names(results):
+        values = [bound.get((g, n)) for n in noises]
+        lines.append(f"| {g} | " + " | ".join(_fmt(v, ".0f") for v in values) + " |")
+    return [*lines, ""]
 
 
 def _ci(ci: Sequence[float] | None, spec: str) -> str:
@@ -143,8 +183,9 @@ def _rankings(results: Results) -> list[str]:
         "## Ranking per noise condition",
         "",
         "Filters ordered by divergence pooled over every geometry (ties: converged final "
-        "RMS / CRLB).  NEES is the mean over the last third of the scans of the converged "
-        "runs (4 for a consistent filter; the particle filters' covariance is the cloud's).",
+        "RMS / CRLB of the noise).  NEES is the mean over the last third of the scans of the "
+        "converged runs (4 for a consistent filter; the particle filters' covariance is the "
+        "cloud's).",
         "",
     ]
     for noise in results["noises"]:

@@ -20,6 +20,7 @@ from ppf_tma.core.filters import (
     UKFOptions,
 )
 from ppf_tma.core.filters.config import ESTIMATES, LIKELIHOODS, SAMPLINGS
+from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.models import MAX_SEED
 from ppf_tma.core.settings import check_settings, setting
 
@@ -49,6 +50,15 @@ class TrackerConfig:
         "Prior velocity standard deviation per axis, m/s (mean = -ownship velocity).",
         low=1e-6,
         high=1e4,
+    )
+    init_scans: int = setting(
+        1,
+        "Bearings a new contact's track is initiated from: the prior is centred on a bearing "
+        "they agree on and one they reject is predicted across; nothing is published for the "
+        "contact until the last of them arrives, then one estimate per bearing (1: the first "
+        "bearing alone).",
+        low=1,
+        high=MAX_INIT_SCANS,
     )
     transition_weighting: bool = setting(
         False,

@@ -11,6 +11,16 @@
 * one filter per ``contact_id``, created on its first bearing.  Its generator is seeded with
   ``SeedSequence(seed, spawn_key=contact_key(contact_id))``, so a contact's numbers depend
   only on the tracker seed and its id (not on the other contacts, nor on arrival order);
+* track initiation over ``init_scans`` bearings (:mod:`ppf_tma.core.initiation`): a new
+  contact is *tentative* and holds its first ``init_scans`` bearings with their ownship
+  states; nothing is published for it until the last of them arrives.  Then its filter is
+  initiated from all of them at once (the prior centred on a bearing they agree on, a bearing
+  they reject predicted across) and the tracker answers that bearing with one estimate per
+  held bearing, in stamp order, each with its own stamp and ``scans`` (a rejected one has the
+  status ``rejected at initiation``), so every bearing still gets one estimate.  A tentative
+  contact whose bearings stop is dropped at ``contact_timeout`` like any contact, its
+  bearings never published (:attr:`Tracker.tentative_bearings` counts those held);
+  ``init_scans = 1`` is the filter's own initialisation on the first bearing;
 * contact expiry: a contact whose last bearing is more than ``contact_timeout`` s older than
   the newest stamp seen (odometry or bearing) is dropped.  Time is the stamps' time, so the
   same input gives the same output live and offline;
@@ -33,11 +43,12 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ppf_tma.core.filters import BearingFilter, FilterConfig, make_filter
+from ppf_tma.core.initiation import initiate
 from ppf_tma.core.models import RELATIVE, bearing_of, wrap_angle
 from ppf_tma.core.tracking.config import TrackerConfig
 from ppf_tma.core.tracking.contacts import contact_rng
@@ -62,11 +73,29 @@ class _Held:
     since: float
 
 
+@dataclass(frozen=True)
+class _Scan:
+    """A bearing of a tentative contact, aligned with the odometry (true, wrapped)."""
+
+    bearing_rad: float
+    ownship: FloatArray
+    time_s: float
+    sigma_rad: float | None
+
+
 @dataclass
 class _Contact:
-    flt: BearingFilter
+    flt: BearingFilter | None
+    """None while the contact is tentative (fewer than ``init_scans`` bearings)."""
     filter_name: str
     last_time_s: float
+    init_scans: int = 1
+    pending: list[_Scan] = field(default_factory=list)
+
+    @property
+    def scans(self) -> int:
+        """Bearings used by the filter, or held while tentative."""
+        return self.flt.scans if self.flt is not None else len(self.pending)
 
 
 def _nautical(angle_rad: float) -> float:
@@ -103,7 +132,7 @@ class Tracker:
         return tuple(self._contacts)
 
     def filter_of(self, contact_id: str) -> BearingFilter | None:
-        """The filter of a contact, or None.
+        """The filter of a contact, or None (also while the contact is tentative).
 
         :param contact_id: the contact id.
         """
@@ -111,12 +140,19 @@ class Tracker:
         return contact.flt if contact else None
 
     def scans_of(self, contact_id: str) -> int:
-        """Bearings used by a contact's filter (0 for an unknown contact).
+        """Bearings used by a contact's filter, or held by a tentative contact (0 for an
+        unknown contact).
 
         :param contact_id: the contact id.
         """
         contact = self._contacts.get(contact_id)
-        return contact.flt.scans if contact else 0
+        return contact.scans if contact else 0
+
+    @property
+    def tentative_bearings(self) -> int:
+        """Bearings held by tentative contacts (not published yet: fewer than their
+        ``init_scans``)."""
+        return sum(len(c.pending) for c in self._contacts.values())
 
     def stamp_jump(self, sample: OdometrySample) -> float | None:
         """How far a (valid) odometry sample is behind the newest odometry, s, when that is a
@@ -138,8 +174,9 @@ class Tracker:
     def reconfigure(self, config: TrackerConfig) -> None:
         """Use a new configuration.
 
-        Time alignment, expiry and output settings apply at once; the filter settings apply
-        to contacts created afterwards (reset to restart every contact with them).
+        Time alignment, expiry and output settings apply at once; the filter settings and
+        ``init_scans`` apply to contacts created afterwards (reset to restart every contact
+        with them).
 
         :param config: the new configuration.
         """
@@ -202,7 +239,7 @@ class Tracker:
         if not ready:
             return []
         self._held = [h for h in self._held if h.bearing.time_s > sample.time_s]
-        return [self._process(h.bearing) for h in ready]
+        return [r for h in ready for r in self._process(h.bearing)]
 
     def process_bearing(
         self, bearing: BearingInput, now: float | None = None
@@ -211,8 +248,9 @@ class Tracker:
 
         :param bearing: the received bearing.
         :param now: the caller's clock for the hold (default: the bearing's stamp).
-        :returns: the results produced now (empty when the bearing is held): estimates, or
-            why a bearing was dropped.
+        :returns: the results produced now (empty when the bearing is held, for odometry or
+            by a tentative contact; several when it completes a contact's initiation):
+            estimates, or why a bearing was dropped.
         """
         problem = bearing_problem(bearing, self.config.max_contact_id_bytes)
         if problem is not None:
@@ -220,10 +258,10 @@ class Tracker:
             return [Rejection("invalid", problem[1], cid, problem[0])]
         newest = self.odometry.newest_time
         if self.config.odom_wait_s <= 0.0 or (newest is not None and bearing.time_s <= newest):
-            return [self._process(bearing)]
+            return self._process(bearing)
         results: list[TrackResult] = []
         if len(self._held) >= self.config.max_held_bearings:
-            results.append(self._process(self._held.pop(0).bearing))
+            results += self._process(self._held.pop(0).bearing)
         since = float(bearing.time_s) if now is None else now
         bisect.insort(self._held, _Held(bearing, since), key=lambda h: h.bearing.time_s)
         return results
@@ -240,55 +278,115 @@ class Tracker:
             limit = now - self.config.odom_wait_s
             due = [h for h in self._held if h.since <= limit]
             self._held = [h for h in self._held if h.since > limit]
-        return [self._process(h.bearing) for h in due]
+        return [r for h in due for r in self._process(h.bearing)]
 
-    def _process(self, bearing: BearingInput) -> TrackResult:
-        """Align a validated bearing with the odometry and run its contact's filter."""
+    def _process(self, bearing: BearingInput) -> list[TrackResult]:
+        """Align a validated bearing with the odometry and run its contact's filter (or hold
+        it while the contact is tentative)."""
         cid = bearing.contact_id
         t = float(bearing.time_s)
         contact = self._contacts.get(cid)
         if contact is not None and t <= contact.last_time_s:
-            return Rejection(
-                "stale",
-                f"bearing of {cid!r} at {t:.9f} s is not after its last one at "
-                f"{contact.last_time_s:.9f} s (out of order or duplicate)",
-                cid,
-            )
+            return [
+                Rejection(
+                    "stale",
+                    f"bearing of {cid!r} at {t:.9f} s is not after its last one at "
+                    f"{contact.last_time_s:.9f} s (out of order or duplicate)",
+                    cid,
+                )
+            ]
         if contact is None and not self._make_room(t):
-            return Rejection(
-                "capacity",
-                f"new contact {cid!r} ignored: already tracking max_contacts = "
-                f"{self.config.max_contacts} confirmed contacts",
-                cid,
-            )
+            return [
+                Rejection(
+                    "capacity",
+                    f"new contact {cid!r} ignored: already tracking max_contacts = "
+                    f"{self.config.max_contacts} confirmed contacts",
+                    cid,
+                )
+            ]
         aligned = self.odometry.at(t)
         if isinstance(aligned, str):
-            return Rejection("no_odometry", f"bearing of {cid!r} dropped: {aligned}", cid)
+            return [Rejection("no_odometry", f"bearing of {cid!r} dropped: {aligned}", cid)]
         ownship, heading = aligned
         z = float(bearing.bearing_rad)
         if bearing.reference == RELATIVE:
             z += heading
         z = float(wrap_angle(z))
         sigma = float(bearing.sigma_rad) if bearing.sigma_rad > 0.0 else None
+        if contact is None or contact.flt is None:
+            return self._hold(cid, contact, _Scan(z, ownship, t, sigma))
         try:
-            if contact is None:
-                flt = make_filter(
-                    self.config.filter,
-                    self._contact_filter_config(sigma),
-                    contact_rng(self.config.seed, cid),
-                )
-                est = flt.initialise(z, ownship, t, with_covariance=True)
-                contact = _Contact(flt, self.config.filter, t)
-                self._oldest_s = min(self._oldest_s, t)
-            else:
-                est = contact.flt.step(z, ownship, t, sigma_rad=sigma, with_covariance=True)
+            est = contact.flt.step(z, ownship, t, sigma_rad=sigma, with_covariance=True)
         except ValueError as exc:
-            return Rejection("filter", f"bearing of {cid!r} rejected by the filter: {exc}", cid)
+            return [self._filter_rejection(cid, exc)]
         contact.last_time_s = t
-        self._contacts[cid] = contact
         self.expire(t)
         assert est.covariance is not None
-        return self._output(cid, contact, est.state[0], est.covariance[0], ownship, t)
+        return [self._output(cid, contact, est.state[0], est.covariance[0], ownship, t)]
+
+    def _filter_rejection(self, cid: str, exc: ValueError) -> Rejection:
+        return Rejection("filter", f"bearing of {cid!r} rejected by the filter: {exc}", cid)
+
+    def _hold(self, cid: str, contact: _Contact | None, scan: _Scan) -> list[TrackResult]:
+        """Hold a tentative contact's bearing; initiate its track at the last one."""
+        if contact is None:
+            contact = _Contact(None, self.config.filter, scan.time_s, self.config.init_scans)
+            self._contacts[cid] = contact
+            self._oldest_s = min(self._oldest_s, scan.time_s)
+        contact.pending.append(scan)
+        contact.last_time_s = scan.time_s
+        results = (
+            self._initiate(cid, contact) if len(contact.pending) >= contact.init_scans else []
+        )
+        self.expire(scan.time_s)
+        return results
+
+    def _initiate(self, cid: str, contact: _Contact) -> list[TrackResult]:
+        """Initiate a tentative contact's filter from its held bearings
+        (:func:`ppf_tma.core.initiation.initiate`): one output per bearing.
+
+        A filter that refuses its first bearing leaves the contact unknown (as without
+        initiation: the next bearing starts it again); one that refuses a later bearing keeps
+        the estimates before it, and the window's remaining bearings are dropped with it.
+        """
+        scans, contact.pending = contact.pending, []
+        flt = make_filter(
+            contact.filter_name,
+            self._contact_filter_config(scans[0].sigma_rad),
+            contact_rng(self.config.seed, cid),
+        )
+        window = initiate(
+            flt,
+            [s.bearing_rad for s in scans],
+            [s.time_s for s in scans],
+            [s.ownship for s in scans],
+            contact.init_scans,
+            sigmas_rad=[s.sigma_rad for s in scans],
+            with_covariance=True,
+        )
+        results: list[TrackResult] = []
+        try:
+            for w, est, decision in window:
+                contact.flt = flt
+                assert est.covariance is not None
+                status = "rejected at initiation" if decision.rejected[0, w] else None
+                scan = scans[w]
+                results.append(
+                    self._output(
+                        cid,
+                        contact,
+                        est.state[0],
+                        est.covariance[0],
+                        scan.ownship,
+                        scan.time_s,
+                        status,
+                    )
+                )
+        except ValueError as exc:
+            if contact.flt is None:
+                del self._contacts[cid]
+            results += [self._filter_rejection(cid, exc)] * (len(scans) - len(results))
+        return results
 
     def _make_room(self, time_s: float) -> bool:
         """Whether a new contact fits: expire, then evict the stalest unconfirmed contact."""
@@ -300,7 +398,7 @@ class Tracker:
         unconfirmed = [
             (c.last_time_s, cid)
             for cid, c in self._contacts.items()
-            if c.flt.scans < self.config.confirm_scans
+            if c.scans < self.config.confirm_scans
         ]
         if not unconfirmed:
             return False
@@ -325,13 +423,15 @@ class Tracker:
         covariance: FloatArray,
         ownship: FloatArray,
         time_s: float,
+        status: str | None = None,
     ) -> TrackOutput:
         flt = contact.flt
+        assert flt is not None
         state = relative + ownship
         valid = bool(np.isfinite(state).all() and np.isfinite(covariance).all())
         if not valid:
             status = "non-finite estimate"
-        else:
+        elif status is None:
             status = "initialised" if flt.scans == 1 else "tracking"
         particles, weights = self._published_particles(flt, ownship)
         return TrackOutput(

@@ -1,0 +1,241 @@
+"""Robust track initiation (ppf_tma.core.initiation): the consensus, the driver shared by the
+Monte Carlo runner and the tracker, and what it changes in a run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.filters import FILTERS, make_filter
+from ppf_tma.core.initiation import (
+    INIT_TOLERANCE_SIGMA,
+    MAX_INIT_SCANS,
+    check_init_scans,
+    initiate,
+    initiation_consensus,
+    window_scans,
+)
+from ppf_tma.core.models import wrap_angle
+from ppf_tma.core.montecarlo import run_chunk, run_study, simulate_batch
+from ppf_tma.core.presets import load_scenario
+
+SCENARIO = load_scenario("paper")
+SIGMA = SCENARIO.bearing_sigma_rad
+TIMES = SCENARIO.scan_times
+OWNSHIP = SCENARIO.ownship.state(TIMES)
+
+
+def _particles(name: str) -> int:
+    return 400 if name in ("pf", "ppf") else 1
+
+
+def _config(name: str, particles: int | None = None):  # type: ignore[no-untyped-def]
+    return SCENARIO.filter_config(particles or _particles(name))
+
+
+def _rngs(runs: int, seed: int = 5) -> list[np.random.Generator]:
+    return [np.random.default_rng([seed, r]) for r in range(runs)]
+
+
+# -- M = 1 is the filters' own initialisation ------------------------------------------------
+
+
+@pytest.mark.parametrize("name", list(FILTERS))
+def test_one_bearing_is_the_filters_own_initialisation_bit_for_bit(name: str) -> None:
+    batch = simulate_batch(
+        SCENARIO, CellSpec("ekf", 0, 3.0, detection_probability=0.8), 2, [0, 1, 2]
+    )
+    plain = make_filter(name, _config(name), _rngs(3))
+    want = [plain.initialise(batch.bearings[:, 0], OWNSHIP[0], float(TIMES[0]), True)]
+    for k in range(1, 8):
+        detected = batch.detected[:, k]
+        want.append(
+            plain.step(
+                batch.bearings[:, k],
+                OWNSHIP[k],
+                float(TIMES[k]),
+                with_covariance=True,
+                detected=None if detected.all() else detected,
+            )
+        )
+    flt = make_filter(name, _config(name), _rngs(3))
+    got = [
+        est
+        for _, est, _ in initiate(
+            flt, batch.bearings[:, :8], TIMES[:8], OWNSHIP, 1, batch.detected[:, :8], None, True
+        )
+    ]
+    for a, b in zip(got, want, strict=True):
+        assert np.array_equal(a.state, b.state) and np.array_equal(a.covariance, b.covariance)
+        assert a.scans == b.scans and a.time_s == b.time_s
+
+
+# -- the consensus -----------------------------------------------------------------------------
+
+
+def _line(count: int, rate: float = math.radians(0.02), z0: float = 1.4) -> np.ndarray:
+    return np.asarray(wrap_angle(z0 + rate * TIMES[:count]))
+
+
+def test_a_spurious_first_bearing_is_rejected_and_the_prior_centred_on_the_others() -> None:
+    rng = np.random.default_rng(3)
+    z = _line(5) + SIGMA * rng.standard_normal(5)
+    z[0] = wrap_angle(z[0] + math.radians(70.0))
+    decision = initiation_consensus(z[None], TIMES[:5], SIGMA, 5)
+    assert decision.rejected[0].tolist() == [True, False, False, False, False]
+    assert decision.inliers.tolist() == [4]
+    assert abs(float(wrap_angle(decision.centre_rad[0] - _line(1)[0]))) < 3 * SIGMA
+
+
+def test_a_kept_first_bearing_is_the_centre_exactly_and_a_later_outlier_is_rejected() -> None:
+    z = _line(4)
+    z[2] += math.radians(30.0)
+    decision = initiation_consensus(z[None], TIMES[:4], SIGMA, 4)
+    assert decision.centre_rad[0] == z[0]  # the number itself: M = 1's prior
+    assert decision.rejected[0].tolist() == [False, False, True, False]
+
+
+def test_two_bearings_cannot_outvote_each_other() -> None:
+    z = _line(2)
+    z[0] += math.radians(90.0)
+    decision = initiation_consensus(z[None], TIMES[:2], SIGMA, 2)
+    assert not decision.rejected.any() and decision.centre_rad[0] == z[0]
+
+
+def test_missed_scans_in_the_window_and_a_missing_first_scan() -> None:
+    z = np.tile(_line(7), (3, 1))
+    z[:, 1] = wrap_angle(z[:, 1] + math.radians(100.0))  # spurious where detected
+    detected = np.ones((3, 7), dtype=bool)
+    detected[1, 2] = False  # a miss inside the window: its first 3 bearings are 0, 1, 3
+    detected[2, 0] = False  # no first bearing: the window is 1, 2, 3
+    z[detected == 0] = np.nan  # a missed scan's value is never read
+    decision = initiation_consensus(z, TIMES[:7], SIGMA, 3, detected)
+    assert np.flatnonzero(decision.rejected[0]).tolist() == [1]
+    assert np.flatnonzero(decision.rejected[1]).tolist() == [1]
+    assert np.flatnonzero(decision.rejected[2]).tolist() == [1]
+    # Run 2 starts without a bearing: its centre is the inliers' line at the first scan.
+    assert abs(float(wrap_angle(decision.centre_rad[2] - _line(1)[0]))) < 1e-9
+    assert np.isfinite(decision.centre_rad).all()
+
+
+def test_a_run_with_fewer_bearings_than_the_window_keeps_them() -> None:
+    z = _line(3)[None]
+    detected = np.array([[True, False, False]])
+    decision = initiation_consensus(z, TIMES[:3], SIGMA, 3, detected)
+    assert decision.centre_rad[0] == z[0, 0] and not decision.rejected.any()
+
+
+def test_window_scans_and_init_scans_validation() -> None:
+    assert window_scans(None, 49, 3) == 3
+    detected = np.ones((2, 10), dtype=bool)
+    detected[1, [1, 2]] = False
+    assert window_scans(detected, 10, 3) == 5
+    detected[1] = False
+    detected[1, 0] = True
+    assert window_scans(detected, 10, 3) == 10
+    for bad in (0, MAX_INIT_SCANS + 1, 2.0, True):
+        with pytest.raises(ValueError, match="init_scans must be an integer"):
+            check_init_scans(bad)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="init_scans"):
+        CellSpec("ekf", 0, init_scans=0)
+
+
+@st.composite
+def _windows(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
+    """Bearings of a window of M >= 3 scans on a line (noise within half a sigma), one of them
+    moved beyond the tolerance plus twice the line's drift over the window."""
+    m = draw(st.integers(3, 7))
+    gaps = np.array(draw(st.lists(st.floats(20.0, 40.0), min_size=m - 1, max_size=m - 1)))
+    times = 1.0e9 + np.concatenate([[0.0], np.cumsum(gaps)])  # ROS stamps: large numbers
+    sigma = math.radians(draw(st.floats(0.2, 2.0)))
+    rate = math.radians(draw(st.floats(-0.05, 0.05)))
+    z0 = draw(st.floats(-math.pi, math.pi))
+    noise = np.array(draw(st.lists(st.floats(-0.5, 0.5), min_size=m, max_size=m))) * sigma
+    z = z0 + rate * (times - times[0]) + noise
+    outlier = draw(st.integers(0, m - 1))
+    span, gap = times[-1] - times[0], float(gaps.min())
+    # The line through two consistent bearings predicts another within k sd of this factor.
+    factor = math.sqrt(1.0 + 2.0 * (span / gap) ** 2)
+    reach = (
+        INIT_TOLERANCE_SIGMA * sigma * factor + 2.0 * abs(rate) * span + 2.0 * sigma * span / gap
+    )
+    offset = draw(st.floats(1.05, 20.0)) * reach
+    if offset >= math.pi:
+        offset = math.pi * 0.999
+        if offset < reach * 1.05:
+            offset = reach * 1.05
+    sign = draw(st.sampled_from([-1.0, 1.0]))
+    z[outlier] += sign * offset
+    return np.asarray(wrap_angle(z))[None], times, np.full(m, sigma), outlier, reach
+
+
+@settings(max_examples=300, deadline=None)
+@given(_windows())
+def test_any_single_outlier_among_consistent_bearings_is_rejected(
+    window: tuple[np.ndarray, np.ndarray, np.ndarray, int, float],
+) -> None:
+    z, times, sigma, outlier, reach = window
+    if reach * 1.05 >= math.pi:  # no room on the circle for an outlier that far
+        return
+    decision = initiation_consensus(z, times, sigma, z.shape[1])
+    assert np.flatnonzero(decision.rejected[0]).tolist() == [outlier]
+    assert decision.inliers[0] == z.shape[1] - 1
+
+
+# -- the Monte Carlo runner and what it changes ---------------------------------------------
+
+
+def _spurious_first(name: str, runs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gaussian runs whose first bearing is replaced by one 90 degrees off."""
+    batch = simulate_batch(SCENARIO, CellSpec("ekf", 0), 11, list(range(runs)))
+    bearings = batch.bearings.copy()
+    bearings[:, 0] = wrap_angle(bearings[:, 0] + math.radians(90.0))
+    return bearings, batch.relative
+
+
+@pytest.mark.parametrize("name", list(FILTERS))
+def test_a_spurious_first_bearing_diverges_with_one_bearing_and_holds_with_three(
+    name: str,
+) -> None:
+    runs = 6 if name in ("pf", "ppf") else 20
+    particles = 2000 if name in ("pf", "ppf") else 1
+    bearings, relative = _spurious_first(name, runs)
+    final = {}
+    for m in (1, 3):
+        flt = make_filter(name, _config(name, particles), _rngs(runs))
+        *_, (_, est, decision) = initiate(flt, bearings, TIMES, OWNSHIP, m)
+        final[m] = np.hypot(*(est.state - relative[:, -1])[:, [0, 2]].T)
+        if m == 3:
+            assert decision.rejected[:, 0].all() and not decision.rejected[:, 1:].any()
+    threshold = SCENARIO.divergence_threshold_m
+    print(name, np.round(final[1]), np.round(final[3]))
+    assert np.mean(final[1] > threshold) >= 0.5
+    assert np.all(final[3] < threshold)
+
+
+def test_run_chunk_with_a_window_is_batch_independent_and_takes_a_late_first_bearing() -> None:
+    spec = CellSpec("ekf", 0, outlier_fraction=0.1, detection_probability=0.7, init_scans=3)
+    batched = run_chunk(SCENARIO, spec, 4, [0, 1, 2, 3]).errors_m
+    for r in range(4):
+        assert np.array_equal(run_chunk(SCENARIO, spec, 4, [r]).errors_m[0], batched[r])
+    mask = simulate_batch(SCENARIO, spec, 4, [0, 1]).detected.copy()
+    mask[:, :2] = False  # the first bearing comes at the third scan
+    for m in (1, 3):
+        late = run_chunk(SCENARIO, CellSpec("ukf", 0, init_scans=m), 4, [0, 1], mask)
+        assert np.isfinite(late.errors_m).all()
+        assert np.all(late.errors_m[:, -1] < SCENARIO.divergence_threshold_m)
+
+
+def test_cell_label_and_summary_carry_the_window() -> None:
+    spec = CellSpec("pf", 10, likelihood="student-t", init_scans=3)
+    assert spec.label == "pf+student-t init=3"
+    assert CellSpec("ekf", 0).label == "ekf"
+    (result,) = run_study(SCENARIO, [CellSpec("ekf", 0, init_scans=3)], 2, 1, workers=1)
+    summary = result.summary()
+    assert summary["filter"] == "ekf init=3" and summary["init_scans"] == 3
+    assert "resolved" not in summary
