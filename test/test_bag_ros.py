@@ -106,12 +106,13 @@ def _numbers(est: dict[str, Any]) -> np.ndarray:
 
 
 @pytest.mark.timeout(120)
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+@pytest.mark.parametrize(("storage", "init_scans"), [("mcap", 1), ("sqlite3", 1), ("mcap", 3)])
 def test_offline_track_equals_live_tracker(
     tmp_path: Path,
     env: dict[str, str],
     procs: list[NodeProcess],
     storage: str,
+    init_scans: int,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     sim, offline, live = tmp_path / "sim", tmp_path / "offline", tmp_path / "live"
@@ -126,6 +127,8 @@ def test_offline_track_equals_live_tracker(
                 str(PARTICLES),
                 "--seed",
                 str(SEED),
+                "--init-scans",
+                str(init_scans),
                 "--out",
                 str(offline),
                 "--quiet",
@@ -138,7 +141,9 @@ def test_offline_track_equals_live_tracker(
     tracker = start(
         procs,
         python_cmd(
-            "-m", "ppf_tma.ros.tracker_node", *ros_params({"particles": PARTICLES, "seed": SEED})
+            "-m",
+            "ppf_tma.ros.tracker_node",
+            *ros_params({"particles": PARTICLES, "seed": SEED, "init_scans": init_scans}),
         ),
         env,
         "tracker",

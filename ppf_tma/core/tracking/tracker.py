@@ -45,11 +45,9 @@ import bisect
 import math
 from dataclasses import dataclass, field, replace
 
-import numpy as np
-
 from ppf_tma.core.filters import BearingFilter, FilterConfig, make_filter
 from ppf_tma.core.initiation import initiate
-from ppf_tma.core.models import RELATIVE, bearing_of, wrap_angle
+from ppf_tma.core.models import RELATIVE, wrap_angle
 from ppf_tma.core.tracking.config import TrackerConfig
 from ppf_tma.core.tracking.contacts import contact_rng
 from ppf_tma.core.tracking.inputs import (
@@ -63,8 +61,7 @@ from ppf_tma.core.tracking.inputs import (
     odometry_problem,
 )
 from ppf_tma.core.tracking.odometry import OdometryBuffer
-
-TWO_PI = 2.0 * math.pi
+from ppf_tma.core.tracking.outputs import TrackedEstimate, track_output
 
 
 @dataclass(frozen=True)
@@ -96,11 +93,6 @@ class _Contact:
     def scans(self) -> int:
         """Bearings used by the filter, or held while tentative."""
         return self.flt.scans if self.flt is not None else len(self.pending)
-
-
-def _nautical(angle_rad: float) -> float:
-    """An angle in ``[0, 2 pi)``."""
-    return float(np.mod(angle_rad, TWO_PI))
 
 
 class Tracker:
@@ -425,44 +417,11 @@ class Tracker:
         time_s: float,
         status: str | None = None,
     ) -> TrackOutput:
-        flt = contact.flt
-        assert flt is not None
-        state = relative + ownship
-        valid = bool(np.isfinite(state).all() and np.isfinite(covariance).all())
-        if not valid:
-            status = "non-finite estimate"
-        elif status is None:
-            status = "initialised" if flt.scans == 1 else "tracking"
-        particles, weights = self._published_particles(flt, ownship)
-        return TrackOutput(
-            time_s=time_s,
-            contact_id=cid,
-            filter=contact.filter_name,
-            state=state,
-            covariance=covariance,
-            range_m=float(math.hypot(relative[0], relative[2])),
-            bearing_rad=_nautical(float(bearing_of(relative))),
-            course_rad=_nautical(math.atan2(state[1], state[3])),
-            speed_mps=float(math.hypot(state[1], state[3])),
-            particles=particles,
-            particle_weights=weights,
-            particle_count=flt.n,
-            scans=flt.scans,
-            valid=valid,
-            status=status,
-            ownship=ownship,
+        assert contact.flt is not None
+        return track_output(
+            TrackedEstimate(cid, contact.filter_name, contact.flt, relative, covariance),
+            ownship,
+            time_s,
+            self.output_particles,
+            status,
         )
-
-    def _published_particles(
-        self, flt: BearingFilter, ownship: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """At most :attr:`output_particles` absolute particles ``(M, 4)``, evenly strided, read
-        from the component-major cloud, and their weights ``(M,)``."""
-        limit = self.output_particles
-        if limit <= 0 or flt.n == 0:  # none asked for, or a Kalman filter
-            return np.zeros((0, 4)), np.zeros(0)
-        cloud, log_w = flt.cloud_and_log_weights()
-        if flt.n > limit:
-            index = np.linspace(0, flt.n - 1, limit).astype(np.intp)
-            cloud, log_w = cloud[:, index], log_w[index]
-        return cloud.T + ownship, np.exp(log_w)
