@@ -14,9 +14,12 @@ a few scans a bearing track is a straight line in time, ``z(t) = z_i + s (t - t_
 line through two bearings predicts the others.  A bearing is an inlier of the line when its
 wrapped residual is within ``k`` standard deviations of the residual of a consistent bearing,
 ``k sqrt(sigma_m^2 + (sigma_i^2 (t_m - t_j)^2 + sigma_j^2 (t_m - t_i)^2) / (t_j - t_i)^2)``
-(the line's own error from two noisy bearings included).  The line with the most inliers
-wins; among equals, the slowest (smallest ``|s|``: a line through a spurious bearing has to
-turn fast to reach it).  Its outliers are rejected.  So with ``M >= 3`` a single bearing
+(the line's own error from two noisy bearings included).  Each pair's set of inliers is then
+refined twice against the weighted least-squares line of the set, each member left out of
+the line it is tested against (so a near miss that a close pair's wide extrapolation let in
+drops out).  The set with the most inliers wins; among equals, the one that fits best (the
+smallest sum of squared normalised residuals), then the slowest line (smallest ``|s|``: a
+line through a spurious bearing has to turn fast to reach it).  Its outliers are rejected.  So with ``M >= 3`` a single bearing
 farther from the others' line than the tolerance plus twice their drift over the window is
 always rejected; two bearings cannot outvote each other (``M = 2`` rejects nothing, and only
 helps when the first scan has no bearing).

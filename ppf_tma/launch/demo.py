@@ -153,7 +153,7 @@ def run_demo(args: argparse.Namespace) -> int:
     duration = float(scenario.scan_times[-1]) / args.time_scale
     print(
         f"demo: ROS domain {domain} (loopback only); sim {sim_params}, trackers "
-        f"{list(trackers.values())}; about {duration:.0f} s",
+        f"{trackers} (parameter overrides of the shipped tracker.yaml); about {duration:.0f} s",
         flush=True,
     )
     printer = ScanPrinter(names)
