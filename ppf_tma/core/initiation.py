@@ -19,20 +19,24 @@ refined twice against the weighted least-squares line of the set, each member le
 the line it is tested against (so a near miss that a close pair's wide extrapolation let in
 drops out).  The set with the most inliers wins; among equals, the one that fits best (the
 smallest sum of squared normalised residuals), then the slowest line (smallest ``|s|``: a
-line through a spurious bearing has to turn fast to reach it).  Its outliers are rejected.  So with ``M >= 3`` a single bearing
-farther from the others' line than the tolerance plus twice their drift over the window is
-always rejected; two bearings cannot outvote each other (``M = 2`` rejects nothing, and only
-helps when the first scan has no bearing).
+line through a spurious bearing has to turn fast to reach it).  Its outliers are rejected.
+So with ``M >= 3`` a single bearing farther from the others' line than the tolerance plus
+twice their drift over the window is always rejected; two bearings cannot outvote each other
+(``M = 2`` rejects nothing).
 
 The prior is centred, at the window's first time, on the first bearing when it is an inlier
 (so a run whose first bearing is kept starts exactly as with ``M = 1``), else on the inliers'
-weighted least-squares line extrapolated to that time.  The window's other bearings are then
-applied as updates, the rejected ones as missed detections.  ``M = 1`` is the filters' own
-initialisation, number for number.
+weighted least-squares line extrapolated to that time, its slope regularised by the bearing
+rate the filter's own prior expects (:class:`RatePrior`: a line through two or three noisy
+bearings extrapolates their noise two- to threefold; measured on the paper's and 40 random
+geometries, the regularised centre is the closest to the truth, see ``docs/notes/init.md``).
+The window's other bearings are then applied as updates, the rejected ones as missed
+detections.  ``M = 1`` is the filters' own initialisation, number for number.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -40,6 +44,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import wrap_angle
 
@@ -70,6 +75,31 @@ class InitiationDecision:
     centre_rad: FloatArray
     rejected: BoolArray
     inliers: IntArray
+
+
+@dataclass(frozen=True)
+class RatePrior:
+    """The bearing rate a filter's prior (eq. 13) expects: the target at the prior range
+    ``R̄`` with the relative velocity ``-v_o`` (the ownship's, reversed) and ``sigma_v`` per
+    axis, so ``dz/dt = (-v_x cos z + v_y sin z) / R̄`` with variance
+    ``(sigma_v / R̄)^2 + (dz/dt sigma_R / R̄)^2`` (the velocity's and the range's spread).
+
+    :param ownship_velocity: ``(R, 2)`` the ownship's ``[vx, vy]`` at the window's start.
+    :param prior: the filter's prior.
+    """
+
+    ownship_velocity: FloatArray
+    prior: PriorConfig
+
+    def at(self, bearing_rad: float, run: int) -> tuple[float, float]:
+        """Mean and variance of the rate, rad/s, at a bearing, for one run."""
+        vx, vy = self.ownship_velocity[run]
+        p = self.prior
+        mean = (-vx * math.cos(bearing_rad) + vy * math.sin(bearing_rad)) / p.range_m
+        variance = (p.velocity_sigma_mps / p.range_m) ** 2 + (
+            mean * p.range_sigma_m / p.range_m
+        ) ** 2
+        return float(mean), float(variance)
 
 
 def check_init_scans(init_scans: int) -> int:
@@ -113,6 +143,7 @@ def initiation_consensus(
     init_scans: int,
     detected: npt.ArrayLike | None = None,
     tolerance_sigma: float = INIT_TOLERANCE_SIGMA,
+    rate_prior: RatePrior | None = None,
 ) -> InitiationDecision:
     """The consensus of each run's first ``M`` bearings (see the module doc).
 
@@ -123,6 +154,8 @@ def initiation_consensus(
     :param init_scans: ``M``, the bearings compared (the first ``M`` detected of each run).
     :param detected: ``(R, W)`` whether each scan has a bearing (None: all).
     :param tolerance_sigma: ``k`` of the inlier test.
+    :param rate_prior: the bearing rate the filter's prior expects, to regularise the slope of
+        an extrapolated centre (None: the inliers' least-squares slope alone).
     :returns: the decision; a run's prior centre is its first bearing whenever that is kept.
     """
     m_scans = check_init_scans(init_scans)
@@ -136,7 +169,7 @@ def initiation_consensus(
     z = np.where(valid, np.take_along_axis(z_all, columns, axis=1), 0.0)
     t, s = times[columns] - times[0], sigma[columns]  # relative: stamps may be 1e9 s
     inlier = _best_line_inliers(z, t, s, valid, tolerance_sigma)
-    centre = _centre(z, t, s, inlier, columns, 0.0)
+    centre = _centre(z, t, s, inlier, columns, 0.0, rate_prior)
     rejected = np.zeros((runs, width), dtype=bool)
     np.put_along_axis(rejected, columns, valid & ~inlier, axis=1)
     return InitiationDecision(centre, rejected, inlier.sum(axis=1))
@@ -243,9 +276,13 @@ def _centre(
     inlier: BoolArray,
     columns: IntArray,
     start_s: float,
+    rate_prior: RatePrior | None = None,
 ) -> FloatArray:
     """The prior's bearing at *start_s*: the first bearing when it is kept, else the
-    inliers' weighted least-squares line at *start_s* (their bearing with one inlier)."""
+    inliers' weighted least-squares line at *start_s*, its slope regularised by the rate
+    the filter's prior expects when *rate_prior* is given (a Gaussian prior on the slope:
+    ``(S_tu + m / tau^2) / (S_tt + 1 / tau^2)``; with one inlier, the slope is ``m``).  Only
+    the few runs whose first bearing is not kept are fitted, one by one."""
     runs = z.shape[0]
     first_kept = inlier[:, 0] & (columns[:, 0] == 0)
     centre = z[:, 0].copy()
@@ -255,14 +292,20 @@ def _centre(
             continue  # no bearing in the window: the centre is never used
         ref = z[r, kept[0]]
         u = wrap_angle(z[r, kept] - ref)
-        if kept.size == 1:
+        if kept.size == 1 and rate_prior is None:
             centre[r] = ref
             continue
         w = 1.0 / s[r, kept] ** 2
         tk = t[r, kept]
         t_bar = float(np.sum(w * tk) / np.sum(w))
         u_bar = float(np.sum(w * u) / np.sum(w))
-        slope = float(np.sum(w * (tk - t_bar) * (u - u_bar)) / np.sum(w * (tk - t_bar) ** 2))
+        s_tu = float(np.sum(w * (tk - t_bar) * (u - u_bar)))
+        s_tt = float(np.sum(w * (tk - t_bar) ** 2))
+        if rate_prior is None:
+            slope = s_tu / s_tt
+        else:
+            mean, variance = rate_prior.at(float(ref), int(r))
+            slope = (s_tu + mean / variance) / (s_tt + 1.0 / variance)
         centre[r] = float(wrap_angle(ref + u_bar + slope * (start_s - t_bar)))
     assert centre.shape == (runs,)
     return centre
@@ -306,7 +349,9 @@ def initiate(
     sigmas = list(sigmas_rad) if sigmas_rad is not None else [None] * width
     default = flt.config.bearing_sigma_rad
     sigma = np.array([default if v is None else v for v in sigmas], dtype=np.float64)
-    decision = initiation_consensus(z, times, sigma, init_scans, mask)
+    own0 = np.broadcast_to(np.asarray(ownship[0], dtype=np.float64), (runs, 4))
+    rate = RatePrior(own0[:, [1, 3]], flt.config.prior)
+    decision = initiation_consensus(z, times, sigma, init_scans, mask, rate_prior=rate)
     use = ~decision.rejected if mask is None else mask & ~decision.rejected
     est = flt.initialise(decision.centre_rad, ownship[0], float(times[0]), with_covariance)
     yield 0, est, decision
