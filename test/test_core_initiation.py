@@ -11,10 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ppf_tma.core.cells import CellSpec
-from ppf_tma.core.filters import FILTERS, make_filter
+from ppf_tma.core.filters import FILTERS, PriorConfig, make_filter
 from ppf_tma.core.initiation import (
     INIT_TOLERANCE_SIGMA,
     MAX_INIT_SCANS,
+    RatePrior,
     check_init_scans,
     initiate,
     initiation_consensus,
@@ -121,6 +122,28 @@ def test_missed_scans_in_the_window_and_a_missing_first_scan() -> None:
     # Run 2 starts without a bearing: its centre is the inliers' line at the first scan.
     assert abs(float(wrap_angle(decision.centre_rad[2] - _line(1)[0]))) < 1e-9
     assert np.isfinite(decision.centre_rad).all()
+
+
+def test_an_extrapolated_centre_leans_on_the_rate_the_prior_expects() -> None:
+    prior = PriorConfig(range_m=10_000.0, range_sigma_m=3_500.0, velocity_sigma_mps=2.0)
+    rate = RatePrior(np.array([[3.0, 0.0]]), prior)  # ownship east at 3 m/s
+    mean, variance = rate.at(0.0, 0)  # a target due north drifts west: the bearing falls
+    assert mean == pytest.approx(-3.0 / 10_000.0)
+    assert variance == pytest.approx((2.0 / 1e4) ** 2 + (3e-4 * 0.35) ** 2)
+    z = np.array([[0.0, 0.0]])
+    detected = np.array([[False, True]])  # one bearing, at the second scan
+    plain = initiation_consensus(z, TIMES[:2], SIGMA, 2, detected)
+    leaning = initiation_consensus(z, TIMES[:2], SIGMA, 2, detected, rate_prior=rate)
+    assert plain.centre_rad[0] == 0.0
+    assert leaning.centre_rad[0] == pytest.approx(-mean * TIMES[1])  # moved back by the rate
+    # Two inliers: the slope lies between theirs and the prior's.
+    z2 = np.array([[0.0, 0.0, math.radians(2.0)]])
+    detected2 = np.array([[False, True, True]])
+    ls = initiation_consensus(z2, TIMES[:3], SIGMA, 3, detected2).centre_rad[0]
+    ridge = initiation_consensus(z2, TIMES[:3], SIGMA, 3, detected2, rate_prior=rate)
+    assert ls == pytest.approx(-math.radians(2.0))
+    prior_only = math.radians(1.0) - mean * (TIMES[1] + TIMES[2]) / 2  # their mean, moved back
+    assert ls < ridge.centre_rad[0] < prior_only
 
 
 def test_a_run_with_fewer_bearings_than_the_window_keeps_them() -> None:
