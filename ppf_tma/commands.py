@@ -22,7 +22,8 @@ from ppf_tma.command_options import (
     load_scenario_of,
     write_json,
 )
-from ppf_tma.core.crlb import scenario_bound
+from ppf_tma.core.crlb import noise_bound, scenario_bound
+from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.sim_config import NOISES as NOISE_MODELS
@@ -132,6 +133,14 @@ def cmd_scenario(args: argparse.Namespace) -> int:
         f"CRLB (RMS position, Gaussian sigma): first {bound[0]:.0f} m, "
         f"max {bound.max():.0f} m, final {bound[-1]:.0f} m"
     )
+    others = {
+        "student-t ν=3": BearingNoise(scenario.bearing_sigma_rad, 3.0),
+        "5 % spurious": BearingNoise(scenario.bearing_sigma_rad, math.inf, 0.05),
+        "10 % spurious": BearingNoise(scenario.bearing_sigma_rad, math.inf, 0.10),
+        "pd 0.8": BearingNoise(scenario.bearing_sigma_rad, math.inf, 0.0, 0.8),
+    }
+    finals = ", ".join(f"{k} {noise_bound(scenario, n)[-1]:.0f} m" for k, n in others.items())
+    print(f"final CRLB of other noises: {finals}")
     if args.plot:
         print(f"wrote {plot_scenario(scenario, args.plot)}")
     return 0
