@@ -136,14 +136,18 @@ def test_an_extrapolated_centre_leans_on_the_rate_the_prior_expects() -> None:
     leaning = initiation_consensus(z, TIMES[:2], SIGMA, 2, detected, rate_prior=rate)
     assert plain.centre_rad[0] == 0.0
     assert leaning.centre_rad[0] == pytest.approx(-mean * TIMES[1])  # moved back by the rate
-    # Two inliers: the slope lies between theirs and the prior's.
-    z2 = np.array([[0.0, 0.0, math.radians(2.0)]])
-    detected2 = np.array([[False, True, True]])
-    ls = initiation_consensus(z2, TIMES[:3], SIGMA, 3, detected2).centre_rad[0]
-    ridge = initiation_consensus(z2, TIMES[:3], SIGMA, 3, detected2, rate_prior=rate)
-    assert ls == pytest.approx(-math.radians(2.0))
-    prior_only = math.radians(1.0) - mean * (TIMES[1] + TIMES[2]) / 2  # their mean, moved back
+    # Three inliers: the slope lies between theirs and the prior's.
+    z3 = np.array([[0.0, 0.0, 0.0, math.radians(2.0)]])
+    detected3 = np.array([[False, True, True, True]])
+    ls = initiation_consensus(z3, TIMES[:4], SIGMA, 4, detected3).centre_rad[0]
+    ridge = initiation_consensus(z3, TIMES[:4], SIGMA, 4, detected3, rate_prior=rate)
+    assert ls == pytest.approx(-math.radians(4.0 / 3.0))
+    prior_only = math.radians(2.0 / 3.0) - mean * TIMES[2]  # their mean, moved back
     assert ls < ridge.centre_rad[0] < prior_only
+    # Two bearings are no consensus: a window of two centres as one bearing does.
+    two = initiation_consensus(z3[:, :3], TIMES[:3], SIGMA, 2, detected3[:, :3], rate_prior=rate)
+    one = initiation_consensus(z3[:, :3], TIMES[:3], SIGMA, 1, detected3[:, :3], rate_prior=rate)
+    assert two.centre_rad[0] == one.centre_rad[0] and not two.rejected.any()
 
 
 def test_a_run_with_fewer_bearings_than_the_window_keeps_them() -> None:

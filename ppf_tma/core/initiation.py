@@ -21,12 +21,14 @@ drops out).  The set with the most inliers wins; among equals, the one that fits
 smallest sum of squared normalised residuals), then the slowest line (smallest ``|s|``: a
 line through a spurious bearing has to turn fast to reach it).  Its outliers are rejected.
 So with ``M >= 3`` a single bearing farther from the others' line than the tolerance plus
-twice their drift over the window is always rejected; two bearings cannot outvote each other
-(``M = 2`` rejects nothing).
+twice their drift over the window is always rejected; two bearings cannot outvote each other,
+so a window of two rejects nothing and centres the prior as one bearing does: ``M = 2`` is
+``M = 1``.
 
 The prior is centred, at the window's first time, on the first bearing when it is an inlier
 (so a run whose first bearing is kept starts exactly as with ``M = 1``), else on the inliers'
-weighted least-squares line extrapolated to that time, its slope regularised by the bearing
+weighted least-squares line extrapolated to that time (with fewer than three bearings in the
+window, the first alone), its slope regularised by the bearing
 rate the filter's own prior expects (:class:`RatePrior`: a line through two or three noisy
 bearings extrapolates their noise two- to threefold; measured on the paper's and 40 random
 geometries, the regularised centre is the closest to the truth, see ``docs/notes/init.md``).
@@ -169,7 +171,9 @@ def initiation_consensus(
     z = np.where(valid, np.take_along_axis(z_all, columns, axis=1), 0.0)
     t, s = times[columns] - times[0], sigma[columns]  # relative: stamps may be 1e9 s
     inlier = _best_line_inliers(z, t, s, valid, tolerance_sigma)
-    centre = _centre(z, t, s, inlier, columns, 0.0, rate_prior)
+    # Fewer than three bearings are no consensus: the centre comes from the first alone.
+    fitted = np.where((valid.sum(axis=1) < 3)[:, None], valid & (np.cumsum(valid, 1) == 1), inlier)
+    centre = _centre(z, t, s, fitted, columns, 0.0, rate_prior)
     rejected = np.zeros((runs, width), dtype=bool)
     np.put_along_axis(rejected, columns, valid & ~inlier, axis=1)
     return InitiationDecision(centre, rejected, inlier.sum(axis=1))
