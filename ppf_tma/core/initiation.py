@@ -14,7 +14,8 @@ a few scans a bearing track is a straight line in time, ``z(t) = z_i + s (t - t_
 line through two bearings predicts the others.  A bearing is an inlier of the line when its
 wrapped residual is within ``k`` standard deviations of the residual of a consistent bearing,
 ``k sqrt(sigma_m^2 + (sigma_i^2 (t_m - t_j)^2 + sigma_j^2 (t_m - t_i)^2) / (t_j - t_i)^2)``
-(the line's own error from two noisy bearings included).  Each pair's set of inliers is then
+(the line's own error from two noisy bearings included); a line that turns more than half a
+circle over the window is no bearing track and is not tried.  Each pair's set of inliers is then
 refined twice against the weighted least-squares line of the set, each member left out of
 the line it is tested against (so a near miss that a close pair's wide extrapolation let in
 drops out).  The set with the most inliers wins; among equals, the one that fits best (the
@@ -209,7 +210,11 @@ def _best_line_inliers(
     variance = s[:, None, :] ** 2 + (
         (s[:, first, None] * dt_j) ** 2 + (s[:, second, None] * dt_i) ** 2
     ) / (gap[:, :, None] ** 2)
-    pair_valid = valid[:, first] & valid[:, second]
+    # A line that turns more than half a circle over the window is no bearing track (and its
+    # wrapped residuals could meet a bearing a whole turn later).
+    span = np.where(valid, t, -np.inf).max(axis=1) - np.where(valid, t, np.inf).min(axis=1)
+    plausible = np.abs(slope) * np.maximum(span, 0.0)[:, None] <= np.pi
+    pair_valid = valid[:, first] & valid[:, second] & plausible
     point_valid = valid[:, None, :] & pair_valid[:, :, None]
     inliers = (residual**2 <= k**2 * variance) & point_valid
     chi2 = np.zeros(slope.shape)
