@@ -101,6 +101,15 @@ def test_a_kept_first_bearing_is_the_centre_exactly_and_a_later_outlier_is_rejec
     assert decision.rejected[0].tolist() == [False, False, True, False]
 
 
+def test_a_line_turning_a_whole_circle_does_not_make_a_consensus() -> None:
+    """Found by the property test: the line through the first bearing and a near-antipodal
+    outlier turns by 357 degrees over the window and, wrapped, meets the third bearing."""
+    z = np.array([[0.0, -3.1220886, 0.03272492]])
+    times = np.array([1.0e9, 1.0e9 + 20.0, 1.0e9 + 40.0])
+    decision = initiation_consensus(z, times, np.full(3, SIGMA), 3)
+    assert decision.rejected[0].tolist() == [False, True, False]
+
+
 def test_two_bearings_cannot_outvote_each_other() -> None:
     z = _line(2)
     z[0] += math.radians(90.0)
