@@ -22,9 +22,11 @@ from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.executors import Executor, make_executor
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import GATE_GUARD, GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKELIHOODS
+from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.montecarlo import CellSpec
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
 from ppf_tma.studies.robust_grid import parse_filter
 
 
@@ -40,12 +42,14 @@ def filter_choices() -> str:
 
 def filter_name(text: str) -> str:
     """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``,
-    ``rpekf+huber``."""
+    ``rpekf+huber``; or ``default``, the tracker node's default configuration."""
+    if text == DEFAULT_FILTER:
+        return text
     name = text.partition("+")[0]
     if name not in FILTERS:
         raise argparse.ArgumentTypeError(
             f"filter must be one of {', '.join(FILTERS)} (each may add +LIKELIHOOD, one of "
-            f"{', '.join(LIKELIHOODS)}), got {text!r}"
+            f"{', '.join(LIKELIHOODS)}) or {DEFAULT_FILTER}, got {text!r}"
         )
     try:
         parse_filter(text)
@@ -61,13 +65,22 @@ def cell_spec(
     variant: str,
     outlier_fraction: float = 0.0,
     detection_probability: float = 1.0,
+    init_scans: int = 1,
     **filter_settings: Any,
 ) -> CellSpec:
-    """The Monte Carlo cell of one filter (particles only for the particle filters).
+    """The Monte Carlo cell of one filter (particles only for the particle filters); the
+    ``default`` filter is the tracker's shipped configuration, whatever *particles*,
+    *variant*, *init_scans* and *filter_settings* say.
 
     :param filter_settings: other :class:`CellSpec` fields (``likelihood_nu``,
         ``gate_sigma``, ``gate_max_consecutive``, ``gate_guard``).
     """
+    if filter_text == DEFAULT_FILTER:
+        return default_cell(
+            nu=nu,
+            outlier_fraction=outlier_fraction,
+            detection_probability=detection_probability,
+        )
     name, likelihood = parse_filter(filter_text)
     return CellSpec(
         name,
@@ -77,6 +90,7 @@ def cell_spec(
         likelihood=likelihood,
         outlier_fraction=outlier_fraction,
         detection_probability=detection_probability,
+        init_scans=init_scans,
         **filter_settings,
     )
 
@@ -132,6 +146,20 @@ def filter_settings(args: argparse.Namespace, gate_sigma: float | None = None) -
         "gate_max_consecutive": args.gate_max_consecutive,
         "gate_guard": args.gate_guard,
     }
+
+
+def init_scans_type(text: str) -> int:
+    """``--init-scans``: an integer in ``[1, MAX_INIT_SCANS]``."""
+    value = positive_int(text)
+    if value > MAX_INIT_SCANS:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_INIT_SCANS}, got {text!r}")
+    return value
+
+
+INIT_SCANS_HELP = (
+    "initiate each track from its first M bearings: the prior is centred on a bearing they "
+    "agree on and a bearing they reject is predicted across (1: the first bearing alone)"
+)
 
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ppf_tma.argtypes import float_or_inf, list_of, positive_int, unit_fraction
 from ppf_tma.command_options import (
+    INIT_SCANS_HELP,
     add_filter_settings_options,
     add_scenario_options,
     add_study_options,
@@ -20,14 +21,17 @@ from ppf_tma.command_options import (
     filter_choices,
     filter_name,
     filter_settings,
+    init_scans_type,
     load_scenario_of,
     write_json,
 )
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
-from ppf_tma.core.crlb import scenario_bound
+from ppf_tma.core.crlb import noise_bound, scenario_bound
+from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.sim_config import NOISES as NOISE_MODELS
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.interface.params import (
     PARAMS_DOC,
     SCHEMAS,
@@ -81,6 +85,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=1.0,
         help="probability that a scan has a bearing (default 1)",
     )
+    p.add_argument("--init-scans", type=init_scans_type, default=1, help=INIT_SCANS_HELP)
     p.add_argument("--runs", type=positive_int, default=1)
     p.add_argument("--json", type=Path, help="write the per-scan results as JSON")
     p.set_defaults(handler=cmd_run)
@@ -113,6 +118,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         type=list_of(unit_fraction),
         default=[1.0],
         help="detection probabilities, e.g. 1,0.8",
+    )
+    p.add_argument(
+        "--init-scans",
+        type=list_of(init_scans_type),
+        default=[1],
+        help="initiation windows, e.g. 1,3 (see run --init-scans)",
     )
     p.add_argument("--runs", type=positive_int, default=500)
     p.add_argument("--json", type=Path, help="write the results as JSON")
@@ -148,6 +159,14 @@ def cmd_scenario(args: argparse.Namespace) -> int:
         f"CRLB (RMS position, Gaussian sigma): first {bound[0]:.0f} m, "
         f"max {bound.max():.0f} m, final {bound[-1]:.0f} m"
     )
+    others = {
+        "student-t ν=3": BearingNoise(scenario.bearing_sigma_rad, 3.0),
+        "5 % spurious": BearingNoise(scenario.bearing_sigma_rad, math.inf, 0.05),
+        "10 % spurious": BearingNoise(scenario.bearing_sigma_rad, math.inf, 0.10),
+        "pd 0.8": BearingNoise(scenario.bearing_sigma_rad, math.inf, 0.0, 0.8),
+    }
+    finals = ", ".join(f"{k} {noise_bound(scenario, n)[-1]:.0f} m" for k, n in others.items())
+    print(f"final CRLB of other noises: {finals}")
     if args.plot:
         print(f"wrote {plot_scenario(scenario, args.plot)}")
     return 0
@@ -165,6 +184,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         args.ppf_variant,
         outliers,
         args.detection_probability,
+        args.init_scans,
         **filter_settings(args),
     )
     start = time.perf_counter()
@@ -179,18 +199,23 @@ def cmd_run(args: argparse.Namespace) -> int:
             cache=cache,
         )
     elapsed = time.perf_counter() - start
-    bound = scenario_bound(scenario)
+    bound = scenario_bound(scenario)  # Gaussian sigma (the results' top-level crlb_m)
+    noise_crlb = result.crlb_m if result.crlb_m is not None else bound
     rms = result.rms_m
     noise = spec.noise_label.replace("ν", "nu").replace(" ", "_").replace("_nu", " nu")
     print(f"{spec.label} N={spec.particles} noise={noise} runs={args.runs} seed={args.seed}")
-    print(f"{'t (s)':>7} {'RMS err (m)':>12} {'CRLB (m)':>9}")
-    for k in range(0, scenario.scans, 4 if scenario.scans > 20 else 1):
-        print(f"{scenario.scan_times[k]:7.0f} {rms[k]:12.1f} {bound[k]:9.1f}")
-    if (scenario.scans - 1) % 4:
-        print(f"{scenario.scan_times[-1]:7.0f} {rms[-1]:12.1f} {bound[-1]:9.1f}")
+    print(f"{'t (s)':>7} {'RMS err (m)':>12} {'CRLB (m)':>9} {'Gaussian CRLB (m)':>18}")
+    rows = list(range(0, scenario.scans, 4 if scenario.scans > 20 else 1))
+    if rows[-1] != scenario.scans - 1:
+        rows.append(scenario.scans - 1)
+    for k in rows:
+        print(
+            f"{scenario.scan_times[k]:7.0f} {rms[k]:12.1f} {noise_crlb[k]:9.1f} {bound[k]:18.1f}"
+        )
     summary = result.summary()
     print(
-        f"final RMS error {summary['final_rms_m']:.1f} m (CRLB {bound[-1]:.1f} m), "
+        f"final RMS error {summary['final_rms_m']:.1f} m (CRLB of the noise "
+        f"{noise_crlb[-1]:.1f} m, Gaussian {bound[-1]:.1f} m), "
         f"MAP particle {summary['map_final_rms_m']:.1f} m; diverged "
         f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
         + (f"gated {result.gated_total} bearings; " if spec.gates else "")
@@ -209,21 +234,27 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _base_filter(text: str) -> str:
+    """The filter of a ``--filters`` entry without its likelihood (``default`` as is)."""
+    return text if text == DEFAULT_FILTER else parse_filter(text)[0]
+
+
 def cmd_montecarlo(args: argparse.Namespace) -> int:
     """``ppf-tma montecarlo``."""
     scenario = load_scenario_of(args)
     specs = list(
         dict.fromkeys(  # one Kalman cell per condition, whatever the particle counts
-            cell_spec(f, n, nu, args.ppf_variant, eps, pd, **filter_settings(args, gate))
+            cell_spec(f, n, nu, args.ppf_variant, eps, pd, m, **filter_settings(args, gate))
             for f in args.filters
-            for gate in (args.gate_sigma if parse_filter(f)[0] in GATED_FILTERS else [0.0])
-            for n in (args.particles if parse_filter(f)[0] in PARTICLE_FILTERS else [0])
+            for gate in (args.gate_sigma if _base_filter(f) in GATED_FILTERS else [0.0])
+            for n in (args.particles if _base_filter(f) in PARTICLE_FILTERS else [0])
+            for m in args.init_scans
             for nu in args.nu
             for eps in args.outlier_fraction
             for pd in args.detection_probability
             if eps == 0.0 or math.isinf(nu)
         )
-    )
+    )  # a default cell ignores the particles, gates and windows: dict.fromkeys keeps one
     progress = Progress(len(specs) * args.runs)
     start = time.perf_counter()
     with backend(args) as (executor, cache):

@@ -15,6 +15,7 @@ from ppf_tma.command_options import (
     backend,
     filter_choices,
     filter_name,
+    init_scans_type,
     load_scenario_of,
 )
 from ppf_tma.core.cells import CellSpec
@@ -135,6 +136,12 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     add_filter_settings_options(p, gate_list=True)
     p.add_argument("--noise", type=list_of(str), default=list(NOISES), help=", ".join(NOISES))
     p.add_argument("--particles", type=list_of(positive_int), default=list(PARTICLES))
+    p.add_argument(
+        "--init-scans",
+        type=list_of(init_scans_type),
+        default=[1],
+        help="initiation windows of every filter, e.g. 1,3 (one cell each; see run --init-scans)",
+    )
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="study seed")
     p.add_argument("--workers", type=positive_int, default=None)
     add_cluster_options(p)
@@ -169,6 +176,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 cache=cache,
                 gate_sigmas=args.gate_sigma,
                 filter_settings=_changed_settings(args),
+                init_scans=args.init_scans,
             )
     report = write_study_outputs(results, args.out, write_results=not args.report_only)
     print(f"{len(results['cells'])} cells x {results['runs']} runs in {results['seconds']:.0f} s")

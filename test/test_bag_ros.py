@@ -100,8 +100,9 @@ def _numbers(est: dict[str, Any]) -> np.ndarray:
     )
 
 
-def _track(sim: Path, out: Path) -> None:
+def _track(sim: Path, out: Path, init_scans: int = 1) -> None:
     args = ["--particles", str(PARTICLES), "--seed", str(SEED), "--out", str(out), "--quiet"]
+    args += ["--init-scans", str(init_scans)]
     assert main(["bag", "track", str(sim), *args]) == 0
 
 
@@ -126,22 +127,28 @@ def _without_bearings(src: Path, dst: Path, stamps_ns: set[int]) -> Path:
 
 
 @pytest.mark.timeout(150)
-@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+@pytest.mark.parametrize(("storage", "init_scans"), [("mcap", 1), ("sqlite3", 1), ("mcap", 3)])
 def test_offline_track_equals_live_tracker(
     tmp_path: Path,
     env: dict[str, str],
     procs: list[NodeProcess],
     storage: str,
+    init_scans: int,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     sim, offline, live = tmp_path / "sim", tmp_path / "offline", tmp_path / "live"
     assert main(["bag", "record-sim", "--out", str(sim), "--storage", storage, "--seed", "3"]) == 0
-    _track(sim, offline)
+    _track(sim, offline, init_scans)
     capsys.readouterr()
 
     tracker = start(
         procs,
-        node_launch_command(env, "tracker", {"particles": PARTICLES, "seed": SEED}, tmp_path),
+        node_launch_command(
+            env,
+            "tracker",
+            {"particles": PARTICLES, "seed": SEED, "init_scans": init_scans},
+            tmp_path,
+        ),
         env,
         "tracker",
     )
@@ -176,7 +183,7 @@ def test_offline_track_equals_live_tracker(
         missed = {_stamp_ns(w) for w in want} - answered
         print(f"the live tracker missed {len(missed)} bearing(s): {sorted(missed)}")
         offline = tmp_path / "offline_received"
-        _track(_without_bearings(sim, tmp_path / "sim_received", missed), offline)
+        _track(_without_bearings(sim, tmp_path / "sim_received", missed), offline, init_scans)
         want = estimates(offline)
     assert len(got) == len(want)
     worst = max(

@@ -118,6 +118,8 @@ class OfflineRun:
     :param ownship: ``(time_s, x, y)`` of every odometry sample (for the plot).
     :param truth: contact -> ``(time_s, state)`` samples.
     :param gone: the contacts dropped, in order.
+    :param tentative_bearings: bearings still held at the end by tentative contacts (fewer
+        than ``init_scans`` bearings): never published.
     """
 
     scans: list[Scan]
@@ -130,6 +132,7 @@ class OfflineRun:
     ownship: list[tuple[float, float, float]] = field(default_factory=list)
     truth: dict[str, list[tuple[float, State]]] = field(default_factory=dict)
     gone: list[Gone] = field(default_factory=list)
+    tentative_bearings: int = 0
 
     @property
     def scans_per_s(self) -> float:
@@ -142,6 +145,7 @@ def tracker_settings_from(
     filter_name: str | None = None,
     particles: int | None = None,
     seed: int | None = None,
+    init_scans: int | None = None,
     **overrides: Any,
 ) -> tuple[TrackerConfig, TrackerNodeOptions]:
     """The tracker's settings: the params file's ``tracker`` section, then the options.
@@ -150,6 +154,7 @@ def tracker_settings_from(
     :param filter_name: ``--filter``: a filter, optionally ``+likelihood`` (``ekf+huber``).
     :param particles: ``--particles``.
     :param seed: ``--seed``.
+    :param init_scans: ``--init-scans``.
     :param overrides: other tracker parameters given as options (None: not given), e.g.
         ``gate_sigma``, ``likelihood_nu``.
     :raises ValueError: for an invalid value, naming the parameter.
@@ -158,7 +163,12 @@ def tracker_settings_from(
     likelihood = None
     if filter_name is not None and "+" in filter_name:
         filter_name, _, likelihood = filter_name.partition("+")
-    given = {"filter": filter_name, "likelihood": likelihood, "particles": particles}
+    given = {
+        "filter": filter_name,
+        "likelihood": likelihood,
+        "particles": particles,
+        "init_scans": init_scans,
+    }
     for name, value in {**given, "seed": seed, **overrides}.items():
         if value is not None:
             values[name] = value
@@ -302,6 +312,7 @@ def run_tracker(
             handlers[topic](msg, now_s)
         feeder.flush(None)
         feeder.result.elapsed_s = time.perf_counter() - start
+        feeder.result.tentative_bearings = feeder.feed.tracker.tentative_bearings
     result = feeder.result
     for out in feeder.outputs:
         samples = result.truth.get(out.contact_id, [])

@@ -29,6 +29,7 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
         args.filter,
         args.particles,
         args.seed,
+        args.init_scans,
         gate_sigma=args.gate_sigma,
         likelihood_nu=args.likelihood_nu,
     )

@@ -92,6 +92,7 @@ def run_robust_study(
     cache: ChunkCache | None = None,
     gate_sigmas: Sequence[float] = (0.0,),
     filter_settings: Mapping[str, Any] | None = None,
+    init_scans: Sequence[int] = (1,),
 ) -> dict[str, Any]:
     """Run the study; return its results (``results.json``'s content).
 
@@ -109,6 +110,7 @@ def run_robust_study(
     :param gate_sigmas: innovation gates of the Kalman filters, one cell each (0: none).
     :param filter_settings: other cell fields of every cell (``likelihood_nu``,
         ``gate_max_consecutive``, ``gate_guard``; recorded in the results when given).
+    :param init_scans: the initiation windows of every filter (one cell each).
     """
     settings = dict(filter_settings or {})
     unknown = [n for n in noises if n not in NOISES]
@@ -123,7 +125,7 @@ def run_robust_study(
         for noise in noises:
             offset = g * RUNS_PER_GEOMETRY
             for spec in specs_for(
-                filters, particles, NOISES[noise], offset, gate_sigmas, **settings
+                filters, particles, NOISES[noise], offset, gate_sigmas, init_scans, **settings
             ):
                 cells.append(StudyCell(scenario, spec))
                 labels.append((scenario.name, noise))
@@ -146,6 +148,7 @@ def run_robust_study(
         "seconds": elapsed,
         "filters": list(filters),
         "particles": list(particles),
+        "init_scans": list(init_scans),
         "noises": {n: vars(NOISES[n]) for n in noises},
         "geometries": [_geometry_summary(s, g) for g, s in enumerate(scenarios)],
         "cells": [

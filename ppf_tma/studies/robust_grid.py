@@ -9,6 +9,7 @@ from typing import Any
 
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
 from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
 
 RUNS_PER_GEOMETRY = 1_000_000
 """Run offset between geometries (a study has fewer runs per cell than this)."""
@@ -78,6 +79,8 @@ def parse_filter(text: str) -> tuple[str, str]:
     :param text: a study filter name.
     :raises ValueError: for an unknown filter or likelihood.
     """
+    if text == DEFAULT_FILTER:
+        return default_cell().filter, default_cell().likelihood
     name, plus, likelihood = text.partition("+")
     if plus and not likelihood:
         raise ValueError(
@@ -100,6 +103,7 @@ def specs_for(
     noise: Noise,
     run_offset: int,
     gate_sigmas: Sequence[float] = (0.0,),
+    init_scans: Sequence[int] = (1,),
     **filter_settings: Any,
 ) -> list[CellSpec]:
     """The cells of one noise condition on one geometry.
@@ -109,25 +113,38 @@ def specs_for(
     :param noise: the noise condition.
     :param run_offset: the geometry's run offset.
     :param gate_sigmas: innovation gates of the Kalman filters, one cell each (0: no gate).
+    :param init_scans: the initiation windows (one cell per filter and window).
     :param filter_settings: other :class:`CellSpec` fields of every cell (``likelihood_nu``,
         ``gate_max_consecutive``, ``gate_guard``).
     """
     out = []
     for text in filters:
+        if text == DEFAULT_FILTER:
+            out.append(
+                default_cell(
+                    nu=noise.nu,
+                    outlier_fraction=noise.outlier_fraction,
+                    detection_probability=noise.detection_probability,
+                    run_offset=run_offset,
+                )
+            )
+            continue
         name, likelihood = parse_filter(text)
         for gate in gate_sigmas if name in GATED_FILTERS else (0.0,):
             for n in particles if name in PARTICLE_FILTERS else (0,):
-                out.append(
-                    CellSpec(
-                        name,
-                        n,
-                        noise.nu,
-                        likelihood=likelihood,
-                        outlier_fraction=noise.outlier_fraction,
-                        detection_probability=noise.detection_probability,
-                        run_offset=run_offset,
-                        gate_sigma=gate,
-                        **filter_settings,
+                for m in init_scans:
+                    out.append(
+                        CellSpec(
+                            name,
+                            n,
+                            noise.nu,
+                            likelihood=likelihood,
+                            outlier_fraction=noise.outlier_fraction,
+                            detection_probability=noise.detection_probability,
+                            run_offset=run_offset,
+                            gate_sigma=gate,
+                            init_scans=m,
+                            **filter_settings,
+                        )
                     )
-                )
     return list(dict.fromkeys(out))
