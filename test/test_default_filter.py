@@ -52,6 +52,10 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "likelihood": "gaussian",
         "likelihood_nu": 3.0,
         "init_scans": 4,
+        "gate_sigma": 0.0,
+        "gate_max_consecutive": 3,
+        "gate_guard": "restart",
+        "vb_iterations": 10,
     }
     path.write_text("tracker:\n  ros__parameters:\n    init_scans: 0\n")
     with pytest.raises(ConfigError, match="init_scans"):
