@@ -12,7 +12,7 @@
 
   <!-- Keys: ppf_tma/dependencies.py (the one home; test/test_dependencies.py checks this
        list against the code's imports). Keys not in rosdistro yet are defined in
-       rosdep/ppf_tma.yaml: add it to rosdep's sources (docs/notes/pkg.md). -->
+       rosdep/ppf_tma.yaml: add it to rosdep's sources (docs/ros.md, Packaging). -->
 
   <!-- ROS packages -->
   <exec_depend>rclpy</exec_depend>

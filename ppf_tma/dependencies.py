@@ -11,7 +11,7 @@ from ``setup.py``'s metadata.
 Keys follow rosdistro's conventions (``rosdep/python.yaml``): a ROS package by its name, a
 Python package that Debian and Ubuntu ship by its Debian name (``python3-yaml``), a pip-only
 one by ``python3-<name>-pip``.  Keys that rosdistro does not define yet (:attr:`Dependency.
-upstream` False) are defined in ``rosdep/ppf_tma.yaml`` (see ``docs/notes/pkg.md`` for
+upstream` False) are defined in ``rosdep/ppf_tma.yaml`` (see ``docs/ros.md``, "Packaging", for
 adding it to rosdep's sources).
 
 ROS packages have no PyPI name here (``pypi`` None): on a ROS install they come from the

@@ -3,7 +3,7 @@ a fresh workspace gives the layout ``ros2 run`` needs, and nodes started from th
 the ``ppf_tma_msgs`` it built, over real DDS.
 
 colcon does not look for packages inside a package's directory, so ``msg_defs/`` (inside the
-``ppf_tma`` package) is named with ``--base-paths`` (docs/notes/pkg.md).  The environment is
+``ppf_tma`` package) is named with ``--base-paths`` (docs/ros.md, "Packaging").  The environment is
 what ``source install/setup.bash`` gives on top of the venv; see :func:`_overlay_env` for the
 one thing the ROS wheels' bootstrapper gets wrong about it.
 """

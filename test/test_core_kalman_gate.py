@@ -173,7 +173,7 @@ def test_the_guard_waits_for_two_bearings_that_agree(name: str) -> None:
 def test_the_inflation_guard_recovers_a_lock_out(name: str, offset_deg: float) -> None:
     """The inflated update pulls a locked-out track onto the bearings (the MP-EKF, whose
     update is linear in the bearing, from any offset; the Cartesian EKF from small ones:
-    its linearisation breaks down across tens of degrees, see docs/notes/kalman.md)."""
+    its linearisation breaks down across tens of degrees: the census of docs/filters.md)."""
     noisy = _noisy(1, 11)
     offset = math.radians(offset_deg)
     hard = _filter(name, 1, gate_sigma=3.0, gate_max_consecutive=0)

@@ -1,4 +1,4 @@
-"""Lock-out census of the Kalman filters' innovation gate (docs/notes/kalman.md).
+"""Lock-out census of the Kalman filters' innovation gate (docs/filters.md).
 
     python tools/kalman_lockout.py [FILTER] [RUNS]
 

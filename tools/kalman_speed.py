@@ -1,4 +1,4 @@
-"""Cost of a Kalman Monte Carlo cell (docs/notes/kalman.md), measured in this process.
+"""Cost of a Kalman Monte Carlo cell (docs/benchmarks.md), measured in this process.
 
     python tools/kalman_speed.py [RUNS] [REPEATS]
 

@@ -1,4 +1,4 @@
-"""The Kalman table of docs/notes/kalman.md from a ``ppf-tma montecarlo --json`` file.
+"""The Kalman tables of docs/filters.md from a ``ppf-tma montecarlo --json`` file.
 
     python tools/kalman_table.py out/kalman.json
 

@@ -32,7 +32,7 @@ weighted least-squares line extrapolated to that time (with fewer than three bea
 window, the first alone), its slope regularised by the bearing
 rate the filter's own prior expects (:class:`RatePrior`: a line through two or three noisy
 bearings extrapolates their noise two- to threefold; measured on the paper's and 40 random
-geometries, the regularised centre is the closest to the truth, see ``docs/notes/init.md``).
+geometries, the regularised centre is the closest to the truth, see ``docs/filters.md``).
 The window's other bearings are then applied as updates, the rejected ones as missed
 detections.  ``M = 1`` is the filters' own initialisation, number for number.
 """

@@ -24,7 +24,7 @@ and the bearing noise variance ``sigma^2``.  This module decides, from those sca
     innovation-matched fading factor of Xia, Rao, Ying and Shen 1994, "Adaptive fading
     Kalman filter with an application", Automatica 30(8)), and the update is taken.  It
     suits a track that drifted a few degrees; across tens of degrees the Cartesian
-    filters' linearisation fails (measured in docs/notes/kalman.md);
+    filters' linearisation fails (measured in docs/filters.md);
 * the **effective noise variance** ``sigma^2 / lambda`` of a robust update
   (:func:`robust_variance`), after which the ordinary Kalman update is applied:
 
