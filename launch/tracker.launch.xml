@@ -1,8 +1,8 @@
 <?xml version="1.0"?>
 <!--
   ppf_tma's tracker alone, for a real sonar: ownship odometry (nav_msgs/Odometry) and
-  bearings (ppf_tma_msgs/Bearing) in; track/estimate, track/odom, track/particles and
-  /diagnostics out.
+  bearings (ppf_tma_msgs/Bearing) in; track/estimate, track/odom, track/particles,
+  track/markers and /diagnostics out.
 
     ros2 launch ppf_tma tracker.launch.xml bearing_topic:=/sonar/bearing odom_topic:=/odom
     ppf-tma launch ppf_tma tracker.launch.xml bearing_topic:=/sonar/bearing odom_topic:=/odom

@@ -203,7 +203,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     noise_crlb = result.crlb_m if result.crlb_m is not None else bound
     rms = result.rms_m
     noise = spec.noise_label.replace("ν", "nu").replace(" ", "_").replace("_nu", " nu")
-    print(f"{spec.label} N={spec.particles} noise={noise} runs={args.runs} seed={args.seed}")
+    count = f" N={spec.particles}" if spec.is_particle_filter else ""
+    print(f"{spec.label}{count} noise={noise} runs={args.runs} seed={args.seed}")
     print(f"{'t (s)':>7} {'RMS err (m)':>12} {'CRLB (m)':>9} {'Gaussian CRLB (m)':>18}")
     rows = list(range(0, scenario.scans, 4 if scenario.scans > 20 else 1))
     if rows[-1] != scenario.scans - 1:
@@ -216,7 +217,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(
         f"final RMS error {summary['final_rms_m']:.1f} m (CRLB of the noise "
         f"{noise_crlb[-1]:.1f} m, Gaussian {bound[-1]:.1f} m), "
-        f"MAP particle {summary['map_final_rms_m']:.1f} m; diverged "
+        + (
+            f"MAP particle {summary['map_final_rms_m']:.1f} m; "
+            if spec.is_particle_filter
+            else ""
+        )
+        + "diverged "
         f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
         + (f"gated {result.gated_total} bearings; " if spec.gates else "")
         + f"{elapsed:.2f} s"

@@ -147,6 +147,6 @@ def test_run_takes_the_likelihood_through_its_filter(
     args = ["run", "--filter", "ukf+student-t", "--likelihood-nu", "4", "--gate-sigma", "5"]
     args += ["--noise", "contaminated", "--runs", "4", "--workers", "1", "--json", str(path)]
     assert main(args) == 0
-    assert "ukf+student-t gate=5 N=0 noise=contaminated_5%" in capsys.readouterr().out
+    assert "ukf+student-t gate=5 noise=contaminated_5%" in capsys.readouterr().out
     (cell,) = json.loads(path.read_text())["cells"]
     assert cell["likelihood"] == "student-t" and cell["gate_sigma"] == 5.0

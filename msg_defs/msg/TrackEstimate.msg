@@ -4,7 +4,7 @@
 std_msgs/Header header
 string contact_id
 # filter that produced the estimate: the tracker's `filter` parameter, one of
-# ppf | pf | ekf | mpekf | rpekf | ukf
+# ppf | pf | ekf | mpekf | rpekf | ukf | mle
 string filter
 # absolute target state [x, vx, y, vy]: ENU metres (x east, y north) and m/s
 float64[4] state
@@ -13,7 +13,9 @@ float64[4] state
 # the water-poured probabilities of the possibility weights; with the ppf's MAP estimate the
 # state is a particle, not that mean); ekf, ukf: the filter's covariance; mpekf: mapped from
 # modified polar coordinates (first order); rpekf: the Gaussian mixture's covariance (the
-# spread of its range bank included). The ownship is taken as exact, so it is also the
+# spread of its range bank included); mle: the inverse Fisher information at the solution
+# (the prior's and the window's folded information included). The ownship is taken as exact,
+# so it is also the
 # covariance of the state relative to the ownship.
 float64[16] covariance
 # range from the ownship to the estimated target, metres
@@ -24,12 +26,14 @@ float64 bearing
 float64 course
 # target speed over ground, m/s
 float64 speed
-# particles in the contact's filter (ppf, pf); 0 for the Kalman filters
+# particles in the contact's filter (ppf, pf); 0 for the Kalman filters and mle
 uint32 particles
 # number of bearings the filter has used for this contact
 uint32 scans
 # false when state or covariance is not finite: do not use the estimate (status says why)
 bool valid
 # "initialised" (first bearing: the prior from that bearing, range prior_range_m),
-# "tracking" (later bearings), or the problem when valid is false ("non-finite estimate")
+# "tracking" (later bearings), "rejected at initiation" (one of the first init_scans bearings
+# that the others outvoted: predicted across, not used), or the problem when valid is false
+# ("non-finite estimate")
 string status

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ppf_tma.bag.offline import OfflineRun, Scan
-from ppf_tma.core.cells import GATED_FILTERS
+from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
 from ppf_tma.studies.figures import plot_tracks
 
@@ -126,8 +126,10 @@ def summary(result: OfflineRun) -> str:
     name = d["filter"] + ("" if d["likelihood"] == "gaussian" else f"+{d['likelihood']}")
     if d["gate_sigma"] > 0.0 and d["filter"] in GATED_FILTERS:
         name += f" gate={d['gate_sigma']:g}"
+    if d["filter"] in PARTICLE_FILTERS:
+        name += f" N={d['particles']}"
     head = (
-        f"{name} N={d['particles']} seed={d['seed']}: {d['estimates']} estimates from "
+        f"{name} seed={d['seed']}: {d['estimates']} estimates from "
         f"{d['bearing_messages']} bearings and {d['odometry_messages']} odometry messages "
         f"(dropped: {dropped}) in {d['elapsed_s']:.2f} s ({d['scans_per_s']:.1f} scans/s)"
     )
