@@ -26,36 +26,32 @@ from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.montecarlo import CellSpec
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
+from ppf_tma.core.spelling import SPELLING_HELP
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
-from ppf_tma.studies.robust_grid import parse_filter
+from ppf_tma.studies.robust_grid import filter_spelling
 
 
 def filter_choices() -> str:
-    """The ``--filter``/``--filters`` help: every filter of :data:`FILTERS` and the
-    ``+likelihood`` spelling with every likelihood of :data:`LIKELIHOODS`."""
+    """The ``--filter``/``--filters`` help: every filter of :data:`FILTERS`, the
+    ``+likelihood`` spelling with every likelihood of :data:`LIKELIHOODS`, the per-filter
+    options (:data:`~ppf_tma.core.spelling.SPELLING_HELP`) and ``default``."""
     return (
         f"{', '.join(FILTERS)}; add +LIKELIHOOD ({', '.join(LIKELIHOODS)}) for the "
         "particle filters' likelihood or the Kalman filters' robust update, e.g. "
-        "ppf+student-t, ekf+huber"
+        f"ppf+student-t, ekf+huber; {SPELLING_HELP}; or {DEFAULT_FILTER}, the tracker's "
+        "shipped configuration"
     )
 
 
 def filter_name(text: str) -> str:
-    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``,
-    ``rpekf+huber``; or ``default``, the tracker node's default configuration."""
-    if text == DEFAULT_FILTER:
-        return text
-    name = text.partition("+")[0]
-    if name not in FILTERS:
-        raise argparse.ArgumentTypeError(
-            f"filter must be one of {', '.join(FILTERS)} (each may add +LIKELIHOOD, one of "
-            f"{', '.join(LIKELIHOODS)}) or {DEFAULT_FILTER}, got {text!r}"
-        )
+    """A filter spelling (:mod:`ppf_tma.core.spelling`): ``ekf``, ``ppf``, ``pf+student-t``,
+    ``rpekf+huber``, ``ukf+student-t:gate=4:init=5``; or ``default``, the tracker node's
+    default configuration."""
     try:
-        parse_filter(text)
+        filter_spelling(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
+    return text.strip()
 
 
 def cell_spec(
@@ -68,26 +64,25 @@ def cell_spec(
     init_scans: int = 1,
     **filter_settings: Any,
 ) -> CellSpec:
-    """The Monte Carlo cell of one filter (particles only for the particle filters); the
-    ``default`` filter is the tracker's shipped configuration, whatever *particles*,
+    """The Monte Carlo cell of one filter spelling (particles only for the particle
+    filters; the spelling's options win over *variant*, *init_scans* and *filter_settings*);
+    the ``default`` filter is the tracker's shipped configuration, whatever *particles*,
     *variant*, *init_scans* and *filter_settings* say.
 
     :param filter_settings: other :class:`CellSpec` fields (``likelihood_nu``,
         ``gate_sigma``, ``gate_max_consecutive``, ``gate_guard``).
     """
-    if filter_text == DEFAULT_FILTER:
+    spelling = filter_spelling(filter_text)
+    if spelling is None:
         return default_cell(
             nu=nu,
             outlier_fraction=outlier_fraction,
             detection_probability=detection_probability,
         )
-    name, likelihood = parse_filter(filter_text)
-    return CellSpec(
-        name,
-        particles if name in ("pf", "ppf") else 0,
-        nu,
-        variant,
-        likelihood=likelihood,
+    return spelling.cell(
+        particles,
+        nu=nu,
+        ppf_variant=variant,
         outlier_fraction=outlier_fraction,
         detection_probability=detection_probability,
         init_scans=init_scans,

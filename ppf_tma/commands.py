@@ -31,7 +31,6 @@ from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.sim_config import NOISES as NOISE_MODELS
-from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.interface.params import (
     PARAMS_DOC,
     SCHEMAS,
@@ -41,7 +40,7 @@ from ppf_tma.interface.params import (
 )
 from ppf_tma.studies.bench import bench_table, run_bench
 from ppf_tma.studies.figures import plot_rms, plot_scenario
-from ppf_tma.studies.robust_grid import parse_filter
+from ppf_tma.studies.robust_grid import filter_spelling
 from ppf_tma.studies.scenario_text import describe_scenario
 from ppf_tma.studies.tables import divergence_table, gated_table
 
@@ -234,9 +233,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _base_filter(text: str) -> str:
-    """The filter of a ``--filters`` entry without its likelihood (``default`` as is)."""
-    return text if text == DEFAULT_FILTER else parse_filter(text)[0]
+def _cell_options(text: str, args: argparse.Namespace) -> list[tuple[float, int, int]]:
+    """The (gate, particles, init_scans) of a ``--filters`` entry's cells: the command's
+    lists, or the entry's own value where its spelling gives one (``default``: one cell)."""
+    spelling = filter_spelling(text)
+    if spelling is None:
+        return [(0.0, 0, 1)]
+    name = spelling.filter
+    gates = spelling.values("gate_sigma", args.gate_sigma if name in GATED_FILTERS else [0.0])
+    counts = args.particles if name in PARTICLE_FILTERS else [0]
+    windows = spelling.values("init_scans", args.init_scans)
+    return [(float(g), n, m) for g in gates for n in counts for m in windows]
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
@@ -246,15 +253,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         dict.fromkeys(  # one Kalman cell per condition, whatever the particle counts
             cell_spec(f, n, nu, args.ppf_variant, eps, pd, m, **filter_settings(args, gate))
             for f in args.filters
-            for gate in (args.gate_sigma if _base_filter(f) in GATED_FILTERS else [0.0])
-            for n in (args.particles if _base_filter(f) in PARTICLE_FILTERS else [0])
-            for m in args.init_scans
+            for gate, n, m in _cell_options(f, args)
             for nu in args.nu
             for eps in args.outlier_fraction
             for pd in args.detection_probability
             if eps == 0.0 or math.isinf(nu)
         )
-    )  # a default cell ignores the particles, gates and windows: dict.fromkeys keeps one
+    )  # a default cell ignores the particles, gates and windows
     progress = Progress(len(specs) * args.runs)
     start = time.perf_counter()
     with backend(args) as (executor, cache):

@@ -18,6 +18,7 @@ from typing import Any
 from ppf_tma.argtypes import nonnegative_float, positive_float
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.core.spelling import SPELLING_HELP
 from ppf_tma.core.tolerance import BAG_RTOL
 from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import (
@@ -203,7 +204,7 @@ def _register_track(sub: Any) -> None:
         "--filter",
         default=None,
         help=f"{' | '.join(FILTERS)}, optionally +LIKELIHOOD ({' | '.join(LIKELIHOODS)}), "
-        "e.g. ekf+student-t (default: params file, else ppf)",
+        f"e.g. ekf+student-t; {SPELLING_HELP} (default: params file, else ppf)",
     )
     p.add_argument(
         "--gate-sigma",

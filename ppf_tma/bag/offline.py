@@ -27,6 +27,7 @@ from ppf_tma.bag.build import build_message
 from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.reader import BagReader, TopicInfo
 from ppf_tma.bag.writer import BagWriter, qos_profile
+from ppf_tma.core.spelling import parse_spelling
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages, topics
@@ -151,7 +152,8 @@ def tracker_settings_from(
     """The tracker's settings: the params file's ``tracker`` section, then the options.
 
     :param params: a ROS 2 params file (e.g. ``config/tracker.yaml``), or None.
-    :param filter_name: ``--filter``: a filter, optionally ``+likelihood`` (``ekf+huber``).
+    :param filter_name: ``--filter``: a filter spelling (:mod:`ppf_tma.core.spelling`),
+        ``ekf+huber``, ``ukf+student-t:gate=4:init=5``; its options win over the others.
     :param particles: ``--particles``.
     :param seed: ``--seed``.
     :param init_scans: ``--init-scans``.
@@ -160,16 +162,19 @@ def tracker_settings_from(
     :raises ValueError: for an invalid value, naming the parameter.
     """
     values: dict[str, Any] = load_params_file(params, "tracker") if params is not None else {}
-    likelihood = None
-    if filter_name is not None and "+" in filter_name:
-        filter_name, _, likelihood = filter_name.partition("+")
-    given = {
-        "filter": filter_name,
-        "likelihood": likelihood,
-        "particles": particles,
-        "init_scans": init_scans,
-    }
-    for name, value in {**given, "seed": seed, **overrides}.items():
+    given: dict[str, Any] = {"particles": particles, "init_scans": init_scans}
+    spelled: dict[str, Any] = {}
+    if filter_name is not None:
+        spelling = parse_spelling(filter_name)
+        spelled = {"filter": spelling.filter, **spelling.fields}
+        if "+" in filter_name.partition(":")[0]:
+            spelled["likelihood"] = spelling.likelihood
+        if "ppf_variant" in spelled:
+            raise ValueError(
+                f"--filter {filter_name!r}: a PPF variant is set by the tracker's PPF "
+                "parameters (transition_weighting, init_sampling, ...) in --params"
+            )
+    for name, value in {**given, "seed": seed, **overrides, **spelled}.items():
         if value is not None:
             values[name] = value
     return tracker_settings(values)

@@ -18,10 +18,12 @@ chunk computed as soon as it is finished, so a study killed halfway resumes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -293,8 +295,27 @@ def execute_task(task: ChunkTask) -> ChunkOutput:
     )
 
 
+def twin_cells(cells: Sequence[StudyCell | None]) -> list[int]:
+    """For every cell, the first cell that computes the same numbers (itself if none): the
+    same scenario, threshold and spec but for its :attr:`~CellSpec.alias` (a run's numbers
+    depend on the seed, the run and what is run, never on the label), e.g. ``default`` and
+    the configuration the tracker ships.
+
+    :param cells: the cells.
+    """
+    first: dict[Any, int] = {}
+    out = []
+    for index, cell in enumerate(cells):
+        if cell is None:
+            out.append(index)
+            continue
+        key = (cell.scenario, dataclasses.replace(cell.spec, alias=""), cell.threshold_m)
+        out.append(first.setdefault(key, index))
+    return out
+
+
 def chunk_tasks(
-    cells: Sequence[StudyCell],
+    cells: Sequence[StudyCell | None],
     runs: int,
     seed: int,
     workers: int,
@@ -303,7 +324,7 @@ def chunk_tasks(
 ) -> list[ChunkTask]:
     """Split every cell's runs into chunks, largest first.
 
-    :param cells: the cells.
+    :param cells: the cells (None: a cell not to run, e.g. a twin of another).
     :param runs: runs per cell.
     :param seed: the study's seed.
     :param workers: workers the chunks are balanced for.
@@ -316,6 +337,8 @@ def chunk_tasks(
         raise ValueError(f"chunk_runs must be >= 1, got {chunk_runs}")
     tasks = []
     for index, cell in enumerate(cells):
+        if cell is None:  # a twin of an earlier cell (:func:`twin_cells`)
+            continue
         particle = cell.spec.is_particle_filter
         size = chunk_runs or default_chunk_runs(
             cell.spec.memory_particles,
@@ -358,13 +381,17 @@ def run_cells(
     :returns: one result per cell, in order.
     """
     executor = executor or LocalExecutor(worker_count(workers))
-    tasks = chunk_tasks(cells, runs, seed, executor.workers, chunk_runs, with_nees)
+    twins = twin_cells(cells)
+    unique = [cells[i] if twins[i] == i else None for i in range(len(cells))]
+    tasks = chunk_tasks(unique, runs, seed, executor.workers, chunk_runs, with_nees)
     results = [CellResult.empty(c.spec, runs, c.scenario, c.threshold_m) for c in cells]
+    copies = [[j for j, t in enumerate(twins) if t == i] for i in range(len(cells))]
 
     def finish(task: ChunkTask, output: ChunkOutput) -> None:
-        results[task.cell].store(task.run_indices, output)
-        if progress is not None:
-            progress(len(task.run_indices))
+        for j in copies[task.cell]:  # the cell and its twins
+            results[j].store(task.run_indices, output)
+            if progress is not None:
+                progress(len(task.run_indices))
 
     todo = []
     for task in tasks:

@@ -8,26 +8,44 @@ from dataclasses import dataclass
 from typing import Any
 
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
-from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.core.spelling import Spelling, parse_spelling
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
 
 RUNS_PER_GEOMETRY = 1_000_000
 """Run offset between geometries (a study has fewer runs per cell than this)."""
-FILTER_NAMES: tuple[str, ...] = (
-    "ekf",
-    "mpekf",
-    "rpekf",
-    "ukf",
-    "pf",
-    "pf+student-t",
-    "ppf",
-    "ppf+student-t",
-    "mle",
-    "mle+student-t",
+UNTUNED_FILTERS: tuple[str, ...] = ("ekf", "mpekf", "rpekf", "ukf", "ppf", "ppf+student-t")
+"""The references: each Kalman filter as the textbook gives it (Gaussian update, no gate, the
+prior on the first bearing), the paper's PPF, and the PPF told the noise is Student-t."""
+TUNED_KALMAN_FILTERS: tuple[str, ...] = (
+    "ekf+huber:gate=4:init=5",
+    "ekf+student-t:gate=4:init=5",
+    "mpekf:gate=4:init=5",
+    "mpekf+student-t:gate=4:init=5",
+    "rpekf+student-t:gate=4:init=5",
+    "ukf+huber:gate=4:init=5",
+    "ukf+student-t:gate=4:init=5",
 )
-"""The study's filters: ``name`` or ``name+student-t`` (the Student-t likelihood, nu = 3, of the
-particle filters and the batch estimator ``mle``)."""
-PARTICLES: tuple[int, ...] = (2000, 5000)
+"""The Kalman filters as a TMA engineer fields them (docs/notes/study.md has the
+measurements): a robust update (Huber or variational-Bayes Student-t, nu = 3; the MP-EKF also
+with its Gaussian update), a 4-sigma innovation gate with the restart guard, and the track
+initiated from its first 5 bearings."""
+BATCH_FILTERS: tuple[str, ...] = ("mle", "mle+student-t", "mle+huber")
+"""The batch maximum-likelihood estimator, Gaussian and robust."""
+TUNED_PARTICLE_FILTERS: tuple[str, ...] = ("pf+student-t:init=5", "ppf+student-t:init=5")
+"""The particle filters told the noise is Student-t (nu = 3), initiated from 5 bearings."""
+FILTER_NAMES: tuple[str, ...] = (
+    *UNTUNED_FILTERS,
+    *TUNED_KALMAN_FILTERS,
+    *BATCH_FILTERS,
+    *TUNED_PARTICLE_FILTERS,
+    DEFAULT_FILTER,
+)
+"""The study's filters (spellings of :mod:`ppf_tma.core.spelling`), ``default`` last: the
+tracker's shipped configuration, which costs nothing when it is one of the others (its cells
+are their twins, :func:`ppf_tma.core.montecarlo.twin_cells`)."""
+PARTICLES: tuple[int, ...] = (5000,)
+"""The particle filters at N = 5000 only (the N = 2000 cells of earlier studies are dropped:
+they added a worse copy of each particle filter and a third of the study's time)."""
 
 
 @dataclass(frozen=True)
@@ -70,31 +88,38 @@ per condition add 84 cells (measured: ``--filters mle,mle+student-t --runs 50`` 
 workers on a machine loaded 4x; about 0.1 ms of CPU per run-step)."""
 
 
+def filter_spelling(text: str) -> Spelling | None:
+    """The spelling of a study filter (:func:`~ppf_tma.core.spelling.parse_spelling`), or
+    None for ``default``, the tracker's shipped configuration (which takes no options).
+
+    :param text: a study filter: ``ekf``, ``ukf+student-t:gate=4:init=5``, ``default``, ...
+    :raises ValueError: for an unknown filter, likelihood, option or value, naming it.
+    """
+    if text.strip() == DEFAULT_FILTER:
+        return None
+    if text.strip().startswith((f"{DEFAULT_FILTER}:", f"{DEFAULT_FILTER}+")):
+        raise ValueError(
+            f"filter {text!r}: {DEFAULT_FILTER} is the tracker's shipped configuration "
+            "(config/tracker.yaml) and takes no likelihood or options"
+        )
+    return parse_spelling(text, others=(DEFAULT_FILTER,))
+
+
 def parse_filter(text: str) -> tuple[str, str]:
-    """``"pf+student-t"`` -> ``("pf", "student-t")``; ``"ekf"`` -> ``("ekf", "gaussian")``.
+    """``"pf+student-t"`` -> ``("pf", "student-t")``; ``"ekf:gate=4"`` -> ``("ekf",
+    "gaussian")``; ``default`` -> the tracker's filter and likelihood.
 
     Every filter takes a ``+likelihood`` (:data:`~ppf_tma.core.filters.config.LIKELIHOODS`):
-    the particle filters' likelihood, the Kalman filters' robust update.
+    the particle filters' likelihood, the Kalman filters' robust update; and the options of
+    :mod:`ppf_tma.core.spelling`.
 
     :param text: a study filter name.
-    :raises ValueError: for an unknown filter or likelihood.
+    :raises ValueError: for an unknown filter, likelihood or option.
     """
-    if text == DEFAULT_FILTER:
+    spelling = filter_spelling(text)
+    if spelling is None:
         return default_cell().filter, default_cell().likelihood
-    name, plus, likelihood = text.partition("+")
-    if plus and not likelihood:
-        raise ValueError(
-            f"filter {text!r}: name a likelihood after '+' ({', '.join(LIKELIHOODS)})"
-        )
-    if likelihood and likelihood not in LIKELIHOODS:
-        raise ValueError(
-            f"filter {text!r}: likelihood must be one of {', '.join(LIKELIHOODS)}, "
-            f"got {likelihood!r}"
-        )
-    spec = CellSpec(
-        name, 1 if name in PARTICLE_FILTERS else 0, likelihood=likelihood or "gaussian"
-    )
-    return name, spec.likelihood
+    return spelling.filter, spelling.likelihood
 
 
 def specs_for(
@@ -108,7 +133,8 @@ def specs_for(
 ) -> list[CellSpec]:
     """The cells of one noise condition on one geometry.
 
-    :param filters: study filter names.
+    :param filters: study filter spellings (an option in a spelling wins over the lists
+        below: ``ukf:gate=4`` makes one gate's cells whatever *gate_sigmas*).
     :param particles: particle counts of the particle filters.
     :param noise: the noise condition.
     :param run_offset: the geometry's run offset.
@@ -129,20 +155,20 @@ def specs_for(
                 )
             )
             continue
-        name, likelihood = parse_filter(text)
-        for gate in gate_sigmas if name in GATED_FILTERS else (0.0,):
+        spelling = filter_spelling(text)
+        assert spelling is not None
+        name = spelling.filter
+        for gate in spelling.values("gate_sigma", gate_sigmas if name in GATED_FILTERS else [0]):
             for n in particles if name in PARTICLE_FILTERS else (0,):
-                for m in init_scans:
+                for m in spelling.values("init_scans", init_scans):
                     out.append(
-                        CellSpec(
-                            name,
+                        spelling.cell(
                             n,
-                            noise.nu,
-                            likelihood=likelihood,
+                            nu=noise.nu,
                             outlier_fraction=noise.outlier_fraction,
                             detection_probability=noise.detection_probability,
                             run_offset=run_offset,
-                            gate_sigma=gate,
+                            gate_sigma=float(gate),
                             init_scans=m,
                             **filter_settings,
                         )
