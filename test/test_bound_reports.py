@@ -16,6 +16,7 @@ from ppf_tma.studies.compare import compare_outputs
 from ppf_tma.studies.paper_report import report_markdown
 from ppf_tma.studies.robust import run_robust_study, write_study_outputs
 from ppf_tma.studies.robust_report import study_markdown
+from ppf_tma.studies.robust_select import best_all_rounder
 
 REPO = Path(__file__).resolve().parents[1]
 NEW_FIELDS = (
@@ -89,10 +90,21 @@ def test_old_results_still_make_reports_and_compare(study: dict[str, Any], tmp_p
 
 
 def test_the_committed_paper_and_study_results_still_make_their_reports() -> None:
+    """The committed paper report is its results' report, byte for byte (results written
+    before the tuned baselines and the robust-default section make the report they made
+    then).  The committed study report is its results' report once the study was rerun with
+    this code (its cells then carry their spelling); a study written before still makes a
+    report with every section, the choice computed from it."""
     paper = json.loads((REPO / "docs" / "paper" / "results.json").read_text())
     assert (
         report_markdown(load_scenario("paper"), paper)
         == (REPO / "docs" / "paper" / "report.md").read_text()
-    )  # Gaussian cells: the same ratios
+    )
     committed = json.loads((REPO / "docs" / "study" / "results.json").read_text())
-    assert "## Ranking per noise condition" in study_markdown(committed)
+    report = study_markdown(committed)
+    if all("spelling" in c for c in committed["cells"]):
+        assert report == (REPO / "docs" / "study" / "report.md").read_text()
+    for section in ("## Which filter", "## The selection rule", "## Ranking per noise"):
+        assert section in report, section
+    winner = best_all_rounder(committed)
+    assert f"**The study's best all-rounder is `{agg.filter_name(winner.key)}`**" in report

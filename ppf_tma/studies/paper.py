@@ -13,14 +13,23 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ppf_tma.core.cells import CellResult
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.executors import Executor
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.scenario import Scenario
+from ppf_tma.core.spelling import spelling_of
 from ppf_tma.studies.figures import plot_rms, plot_scenario
-from ppf_tma.studies.paper_grid import FIG2B_PARTICLES, PAPER_TABLE1, paper_cells
+from ppf_tma.studies.paper_grid import (
+    FIG2B_PARTICLES,
+    PAPER_TABLE1,
+    ROBUST_DEFAULT_FILTERS,
+    ROBUST_DEFAULT_NOISES,
+    paper_cells,
+    robust_default_cells,
+)
 from ppf_tma.studies.paper_report import report_markdown
 from ppf_tma.studies.tables import index
 
@@ -42,16 +51,20 @@ def run_paper_study(
     :param seed: study seed.
     :param workers: local worker processes (default: all cores); ignored with *executor*.
     :param ablation: also run the Alg. 1 variants.
-    :param baselines: also run the baselines (Kalman filters, Student-t particle filters).
+    :param baselines: also run the baselines (Kalman filters, Student-t particle filters,
+        the batch estimator, the tuned baselines, ``default``) and "the robust default on
+        the paper scenario" (:func:`~ppf_tma.studies.paper_grid.robust_default_cells`).
     :param executor: where the chunks run (default: a local pool of *workers*).
     :param cache: finished chunks to reuse, and where to store the others.
     """
     cells = paper_cells(ablation, baselines)
-    progress = Progress(len(cells) * runs, label="paper")
+    robust = robust_default_cells() if baselines else []
+    specs = [*cells, *(spec for _, spec in robust)]
+    progress = Progress(len(specs) * runs, label="paper")
     start = time.perf_counter()
-    results = run_study(
+    results = run_study(  # one run: a cell that repeats another (default) is computed once
         scenario,
-        cells,
+        specs,
         runs,
         seed,
         workers,
@@ -60,8 +73,19 @@ def run_paper_study(
         cache=cache,
     )
     elapsed = time.perf_counter() - start
+    extra: dict[str, Any] = {}
+    if robust:
+        extra["robust_default"] = {
+            "filters": list(ROBUST_DEFAULT_FILTERS),
+            "noises": list(ROBUST_DEFAULT_NOISES),
+            "cells": [
+                _robust_record(result, noise)
+                for result, (noise, _) in zip(results[len(cells) :], robust, strict=True)
+            ],
+        }
     return {
-        "cells": [r.summary() for r in results],
+        **extra,
+        "cells": [r.summary() for r in results[: len(cells)]],
         "crlb_m": scenario_bound(scenario).tolist(),
         "scenario": scenario.summary(),
         "seed": seed,
@@ -71,6 +95,15 @@ def run_paper_study(
             f: {str(n): list(v) for n, v in rows.items()} for f, rows in PAPER_TABLE1.items()
         },
     }
+
+
+def _robust_record(result: CellResult, noise: str) -> dict[str, Any]:
+    """A cell of "the robust default" with its intervals, diverged runs and options."""
+    record = result.summary(detail=True)
+    record["noise_condition"] = noise
+    record["spelling"] = spelling_of(result.spec)
+    record["filter_options"] = result.spec.filter_options()
+    return record
 
 
 def fig2b_curves(results: dict[str, Any]) -> dict[str, list[float]]:

@@ -11,19 +11,18 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import prior_moments
 from ppf_tma.core.models import bearing_of
 from ppf_tma.core.possibility import MaxEntropyGaussian
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.studies.paper_grid import (
-    BATCH_LIKELIHOODS,
     FIG2B_PARTICLES,
-    KALMAN_BASELINES,
     PAPER_NUS,
     PAPER_PARTICLES,
     ROBUST_LIKELIHOOD,
+    baseline_labels,
 )
+from ppf_tma.studies.paper_robust import robust_default_lines
 from ppf_tma.studies.scenario_text import describe_scenario
 from ppf_tma.studies.tables import (
     Cell,
@@ -212,27 +211,56 @@ def _method_lines(scenario: Scenario) -> list[str]:
     ]
 
 
-def _baseline_rows() -> list[tuple[str, int]]:
-    rows = [(f, n) for f in ("pf", "ppf") for n in PAPER_PARTICLES]
-    rows += [(f"{f}+{ROBUST_LIKELIHOOD}", n) for f in ("pf", "ppf") for n in PAPER_PARTICLES]
-    rows += [(f, 0) for f in KALMAN_BASELINES]
-    return rows + [(CellSpec("mle", 0, likelihood=lik).label, 0) for lik in BATCH_LIKELIHOODS]
+def _baseline_rows(cells: Mapping[CellKey, Cell]) -> list[tuple[str, int]]:
+    """The baselines' rows the results have on all of Table 1's ν, in the report's order
+    (:func:`~ppf_tma.studies.paper_grid.baseline_labels`; old results have fewer)."""
+    rows = []
+    for label in baseline_labels():
+        counts = sorted({n for (lab, n, _) in cells if lab == label})
+        rows += [(label, n) for n in counts if all((label, n, nu) in cells for nu in PAPER_NUS)]
+    return rows
+
+
+BASELINE_GROUPS: tuple[tuple[str, str], ...] = (
+    ("pf", "the paper's two filters"),
+    (
+        f"pf+{ROBUST_LIKELIHOOD}",
+        f"the same particle filters told the noise is Student-t (`+{ROBUST_LIKELIHOOD}`, ν = 3)",
+    ),
+    (
+        "ekf",
+        "the Kalman-family filters (Cartesian EKF, modified-polar EKF, "
+        "range-parameterised EKF bank, UKF)",
+    ),
+    ("mle", "the batch maximum-likelihood estimator (`mle`, Gaussian and `+student-t`)"),
+    (
+        "ekf+huber gate=4 init=5",
+        "the same filters tuned as a TMA engineer fields them (a robust update, Huber or "
+        "variational-Bayes Student-t, a 4σ innovation gate with its lock-out guard, the "
+        "track initiated from its first 5 bearings: `gate=4 init=5`; `mle+huber`; the "
+        "Student-t particle filters initiated from 5 bearings at N = 5000)",
+    ),
+    (
+        "default",
+        "`default`, the tracker node as `config/tracker.yaml` ships it",
+    ),
+)
+"""The baselines' groups named in the section's text, each by a label of its first row."""
 
 
 def _baseline_lines(results: Results, cells: Mapping[CellKey, Cell]) -> list[str]:
-    rows = _baseline_rows()
-    if not all((label, n, nu) in cells for label, n in rows for nu in PAPER_NUS):
+    rows = _baseline_rows(cells)
+    if (f"pf+{ROBUST_LIKELIHOOD}", max(PAPER_PARTICLES)) not in rows:
         return []
+    labels = {label for label, _ in rows}
+    groups = [text for label, text in BASELINE_GROUPS if label in labels]
     runs = int(results["runs"])
     lines = [
         "## Table 1 with the baselines TMA practice is built on",
         "",
-        "Divergence (%) ± one binomial standard error on the same runs and bearings: the "
-        "paper's two filters, the same particle filters told the noise is Student-t "
-        f"(`+{ROBUST_LIKELIHOOD}`, ν = 3), and the Kalman-family filters (Cartesian EKF, "
-        "modified-polar EKF, range-parameterised EKF bank, UKF) and the batch "
-        "maximum-likelihood estimator (`mle`, Gaussian and `+student-t`), every one from the "
-        "paper's prior.",
+        "Divergence (%) ± one binomial standard error on the same runs and bearings: "
+        + ", ".join(groups[:-1])
+        + f", and {groups[-1]}, every one from the paper's prior.",
         "",
         "| filter | N | "
         + " | ".join(f"ν={nu_text(nu)}" for nu in PAPER_NUS)
@@ -246,11 +274,13 @@ def _baseline_lines(results: Results, cells: Mapping[CellKey, Cell]) -> list[str
         lines.append(
             f"| {row_name(label)} | {n or '–'} | " + " | ".join(values) + f" | {final:.0f} |"
         )
-    lines += ["", *_baseline_claims(cells, runs), ""]
+    lines += ["", *_baseline_claims(cells, runs, rows), ""]
     return lines
 
 
-def _baseline_claims(cells: Mapping[CellKey, Cell], runs: int) -> list[str]:
+def _baseline_claims(
+    cells: Mapping[CellKey, Cell], runs: int, rows: list[tuple[str, int]]
+) -> list[str]:
     n = max(PAPER_PARTICLES)
     out = [
         f"Against the PPF at N = {n}, filters whose divergence differs by more than two "
@@ -260,7 +290,7 @@ def _baseline_claims(cells: Mapping[CellKey, Cell], runs: int) -> list[str]:
     for nu in PAPER_NUS:
         ppf = float(cells[("ppf", n, nu)]["divergence_pct"])
         fewer, more = [], []
-        for label, m in _baseline_rows():
+        for label, m in rows:
             if (label, m) == ("ppf", n):
                 continue
             other = float(cells[(label, m, nu)]["divergence_pct"])
@@ -352,6 +382,7 @@ def report_markdown(scenario: Scenario, results: Results) -> str:
         "",
     ]
     lines += _baseline_lines(results, cells)
+    lines += robust_default_lines(results)
     lines += _noise_bound_lines(cells)
     ablation = _ablation_lines(cells)
     if ablation:

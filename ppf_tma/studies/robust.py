@@ -27,6 +27,7 @@ from ppf_tma.core.montecarlo import StudyCell, run_cells
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.scenario import Scenario
+from ppf_tma.core.spelling import spelling_of
 from ppf_tma.studies.robust_grid import (
     DEFAULT_GEOMETRIES,
     DEFAULT_RUNS,
@@ -74,6 +75,8 @@ def _cell_record(result: CellResult, geometry: str, noise: str) -> dict[str, Any
     record = result.summary(detail=True)
     record["geometry"] = geometry
     record["noise_condition"] = noise
+    record["spelling"] = spelling_of(result.spec)  # what it ran (default: what it resolved to)
+    record["filter_options"] = result.spec.filter_options()
     record["diverged_runs"] = np.flatnonzero(result.diverged).tolist()
     return record
 

@@ -147,8 +147,6 @@ def paired(
     :param b: the second filter.
     :param geometries: the geometries pooled.
     """
-    from scipy.stats import binomtest  # scipy.stats is slow to import; only reports use it
-
     cells = cells_by_key(results)
     only_a = only_b = 0
     for g in geometries:
@@ -156,6 +154,17 @@ def paired(
         div_b = set(cells[(g, noise, *b)]["diverged_runs"])
         only_a += len(div_a - div_b)
         only_b += len(div_b - div_a)
+    return mcnemar(only_a, only_b)
+
+
+def mcnemar(only_a: int, only_b: int) -> Paired:
+    """McNemar's exact two-sided test from the discordant runs.
+
+    :param only_a: runs where only A diverged.
+    :param only_b: runs where only B diverged.
+    """
+    from scipy.stats import binomtest  # scipy.stats is slow to import; only reports use it
+
     total = only_a + only_b
     p = 1.0 if total == 0 else float(binomtest(only_a, total, 0.5).pvalue)
     return Paired(only_a, only_b, p)

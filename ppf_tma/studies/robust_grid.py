@@ -81,11 +81,21 @@ NOISES: dict[str, Noise] = {
 DEFAULT_RUNS = 100
 DEFAULT_GEOMETRIES = 5
 DEFAULT_SEED = 2026
-"""The default study: 6 geometries x 7 noise conditions x 12 filter cells = 504 cells of 100
-runs, sized to run in under 15 minutes on a 2-core machine (measured: 504 cells x 20 runs in
-124 s, two workers; a run of every cell costs about 6 s of wall time).  The two ``mle`` cells
-per condition add 84 cells (measured: ``--filters mle,mle+student-t --runs 50`` in 134 s, two
-workers on a machine loaded 4x; about 0.1 ms of CPU per run-step)."""
+"""The default study: 6 geometries x 7 noise conditions x 19 configurations = 798 cells of 100
+runs (600 pooled runs per configuration and condition), sized to run in under 15 minutes with
+two workers on a 2-core machine.
+
+Measured (branch ``study``, ``ppf-tma study --workers 2``, the 2-core Xeon shared with one or
+two other helpers, load 1.7-3.2 with our two workers in it): 20 runs 119 s, 50 runs 215 s,
+100 runs 358 s of Monte Carlo and 6 min 21 s with the report and figures.  The wall time is
+about 55 s + 3.1 s per run; of the 709 s of chunk time at 100 runs, the four particle-filter
+configurations at N = 5000 take 625 s (3.7 s per 100-run cell), the three ``mle`` 52 s, the
+13 Kalman configurations 32 s.  ``default`` costs nothing while it equals a configuration of
+the grid (today ``ppf``; after the default is set, the winner): its cells are computed once
+(:func:`~ppf_tma.core.montecarlo.twin_cells`), which saves 42 cells (79 s).  Dropped against
+the study before (504 cells, 670 s): the N = 2000 particle cells (a worse copy of each
+particle filter, a third of that study's time) and the Gaussian ``pf`` (the paper's
+comparison, which ``ppf-tma paper`` keeps)."""
 
 
 def filter_spelling(text: str) -> Spelling | None:

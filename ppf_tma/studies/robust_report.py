@@ -28,9 +28,12 @@ from ppf_tma.studies.robust_aggregate import (
     paired,
     ranking,
 )
-
-PPF_LABEL = "ppf"
-"""The paper's filter (Gaussian possibility likelihood)."""
+from ppf_tma.studies.robust_choice import (
+    PPF_LABEL,
+    default_tests,
+    selection_table,
+    which_filter,
+)
 
 
 def _fmt(value: float | None, spec: str = ".2f") -> str:
@@ -65,8 +68,12 @@ def _setup(results: Results) -> list[str]:
         "bearing, whatever the true range): "
         + ", ".join(f"`{f}`" for f in results["filters"])
         + f"; particle filters at N = {', '.join(str(n) for n in results['particles'])}; "
-        "`+student-t` is the particle filter told the noise is Student-t (ν = 3); the RP-EKF "
-        "bank spans the range interval the prior allows, [max(R̄ − 3σ_R, 1 km), R̄ + 3σ_R].",
+        "`+student-t` is the filter told the noise is Student-t (ν = 3: the particle "
+        "filters' likelihood, the Kalman filters' variational-Bayes update, the batch "
+        "estimator's loss), `+huber` Huber's; `gate=G` the Kalman filters' innovation gate "
+        "of G σ with its lock-out guard, `init=M` the track initiated from its first M "
+        "bearings; the RP-EKF bank spans the range interval the prior allows, "
+        "[max(R̄ − 3σ_R, 1 km), R̄ + 3σ_R].",
         "",
         "Noise conditions (σ = 1°): "
         + ", ".join(f"`{name}` ({_noise_text(n)})" for name, n in results["noises"].items())
@@ -251,11 +258,14 @@ def study_markdown(results: Results) -> str:
     """
     lines = [
         *_header(results),
+        *which_filter(results),
         *_setup(results),
         "![divergence against noise](fig_divergence.png)",
         "",
         "![RMS on the paper scenario](fig_rms_paper.png)",
         "",
+        *selection_table(results),
+        *default_tests(results),
         *_verdicts(results),
         *_rankings(results),
         *_timing(results),
