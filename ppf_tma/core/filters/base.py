@@ -60,6 +60,20 @@ class BearingFilter(ABC):
         self.time_s = math.nan
         self.scans = 0
 
+    @classmethod
+    def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
+        """Bytes a filter of this class holds at its peak (its arrays and the largest
+        temporaries of a step), for *runs* runs: what a memory budget counts per contact.
+
+        Each filter class states its own (a new filter adds its arithmetic here, in one
+        place); ``test_core_filters`` checks every estimate against ``tracemalloc``.
+
+        :param config: the filter's configuration.
+        :param runs: runs ``R`` stepped at once.
+        :raises NotImplementedError: for a filter that does not state it.
+        """
+        raise NotImplementedError(f"filter {cls.name!r} does not state its memory_bytes")
+
     @property
     @abstractmethod
     def particles(self) -> FloatArray:

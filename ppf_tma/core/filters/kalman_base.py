@@ -10,6 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
@@ -51,6 +52,26 @@ class KalmanFilterBase(BearingFilter):
     """
 
     n = 0
+
+    @classmethod
+    def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
+        """Peak bytes (see :meth:`BearingFilter.memory_bytes`): a few kB per run and per
+        Gaussian component (measured with ``tracemalloc``: about 8 kB for one component,
+        1.2 kB per component of the RP-EKF's bank), rounded up to 16 kB plus 2 kB per
+        component.
+
+        :param config: the filter's configuration.
+        :param runs: runs ``R``.
+        """
+        return runs * (16 * 1024 + 2048 * cls.components(config))
+
+    @classmethod
+    def components(cls, config: FilterConfig) -> int:
+        """Gaussian components per run (1; the RP-EKF's bank has more).
+
+        :param config: the filter's configuration.
+        """
+        return 1
 
     @property
     def particles(self) -> FloatArray:

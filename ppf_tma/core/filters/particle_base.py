@@ -36,6 +36,16 @@ from ppf_tma.core.models import (
 )
 from ppf_tma.core.resampling import IntArray, counts_from_cdf, row_counts
 
+PARTICLE_ARRAYS = 17
+"""Float rows of ``N`` a particle filter holds per run: the cloud, the noise and the spare
+cloud (4 each), three scratch rows, the log-weights and the probabilities."""
+STEP_TEMPORARIES = 6
+"""Float rows of ``N`` of a step's largest temporaries (measured with ``tracemalloc``: 3 for
+the resampling and the weights, 2 more with ``transition_weighting``, 1 with ``max_entropy``
+sampling), rounded up."""
+FIXED_TEMPORARIES = 256 * 1024
+"""Bytes of temporaries that do not grow with ``N`` (measured: about 130 kB), rounded up."""
+
 GROUP_PARTICLES = 40_000
 """A batch is stepped in groups of runs of about this many particles in all (runs times
 ``N``), each group from its prediction to its resampling before the next: a group's arrays
@@ -92,6 +102,30 @@ class ParticleFilterBase(BearingFilter):
         self._map_index: IntArray = np.zeros(self.runs, dtype=np.int64)
         self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
         self._groups: list[tuple[int, int, ParticleFilterBase]] = []
+
+    extra_rows = 0
+    """Float rows of ``N`` per run a subclass holds beyond :data:`PARTICLE_ARRAYS`."""
+
+    @classmethod
+    def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
+        """Peak bytes (see :meth:`BearingFilter.memory_bytes`): ``8 R N`` times the float
+        rows (:data:`PARTICLE_ARRAYS`, :attr:`extra_rows`, the covariance's workspace of
+        :func:`weighted_moments`, the batch's and, when it is stepped in groups
+        (:data:`GROUP_PARTICLES`), each group's, :data:`STEP_TEMPORARIES`) plus
+        :data:`FIXED_TEMPORARIES`.
+
+        :param config: the filter's configuration.
+        :param runs: runs ``R``.
+        """
+        n = config.particles
+
+        def moments(batch: int) -> int:
+            return 4 + (16 if batch <= ONE_PASS_PRODUCTS else 4)
+
+        group = max(1, cls.group_particles // n)
+        workspace = moments(runs * n) + (moments(group * n) if runs > group else 0)
+        rows = PARTICLE_ARRAYS + cls.extra_rows + workspace + STEP_TEMPORARIES
+        return 8 * runs * n * rows + FIXED_TEMPORARIES + 4096 * runs
 
     group_particles = GROUP_PARTICLES
     """Particles per group of runs stepped together (:data:`GROUP_PARTICLES`)."""

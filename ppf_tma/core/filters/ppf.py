@@ -26,6 +26,7 @@ class PossibilityParticleFilter(ParticleFilterBase):
     """
 
     name = "ppf"
+    extra_rows = 1  # the spare log-weights
 
     def __init__(
         self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]

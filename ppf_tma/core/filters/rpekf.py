@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ppf_tma.core.filters.config import PriorConfig, RangeBankOptions
+from ppf_tma.core.filters.config import FilterConfig, PriorConfig, RangeBankOptions
 from ppf_tma.core.filters.ekf import MIN_RANGE_M, ekf_update
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
 from ppf_tma.core.filters.kalman_common import (
@@ -142,6 +142,14 @@ class RangeParameterisedEKF(KalmanFilterBase):
     """
 
     name = "rpekf"
+
+    @classmethod
+    def components(cls, config: FilterConfig) -> int:
+        """The bank's ``M`` EKFs (``config.range_bank.components``).
+
+        :param config: the filter's configuration.
+        """
+        return config.range_bank.components
 
     def _start(self, bearing_rad: FloatArray, ownship: FloatArray) -> None:
         r_min, r_max = range_interval(self.config.prior, self.config.range_bank)
