@@ -77,7 +77,7 @@ tracker:
     # replaces the stalest unconfirmed one (confirmed ones are never evicted).
     # Range [1, 1000000].
     confirm_scans: 3
-    # Longest contact_id accepted, UTF-8 bytes.
+    # Longest contact_id (and bearing header.frame_id) accepted, UTF-8 bytes.
     # Range [1, 65536].
     max_contact_id_bytes: 256
     # Odometry with |position.x| or |position.y| above this, m, is absurd and dropped.
@@ -92,6 +92,16 @@ tracker:
     # Smallest backward jump, s, that counts as a time jump.
     # Range [0, 1e+07].
     time_jump_threshold_s: 1.0
+    # Consecutive odometry samples that must agree on a new timeline (back by more than
+    # time_jump_threshold_s, or ahead by more than max(time_jump_threshold_s, max_odom_age)) before
+    # it is used; a sample they do not confirm is dropped (stray_stamp). A ROS clock jump needs no
+    # agreement. 1: the first sample decides.
+    # Range [1, 1000].
+    time_jump_confirm: 3
+    # Memory, MB, for every contact's filter and the buffers the parameters size; a parameter set
+    # that cannot fit is refused, and so is a new contact past it (memory_budget).
+    # Range [16, 1000000000].
+    memory_budget_mb: 2048
     # Tracker seed; a contact's seed derives from it and the contact id.
     # Range [0, 2147483647].
     seed: 0
@@ -114,6 +124,11 @@ tracker:
     # (rate_limited); 0: no limit.
     # Range [0, 1e+06].
     max_bearing_rate_hz: 20.0
+    # Seconds (wall; bag time offline) each bearing is held so that a contact's bearings from
+    # several sensors are applied in stamp order; one arriving later than that after a bearing
+    # stamped after it is dropped (stale). 0: none.
+    # Range [0, 60].
+    reorder_window_s: 0.5
     # Longest wall time the filters run before the node serves its other callbacks, s.
     # Range [0.001, 10].
     work_slice_s: 0.05

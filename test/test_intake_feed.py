@@ -130,7 +130,9 @@ def test_odometry_jumping_back_resets_after_the_old_timeline_bearings() -> None:
     feed.odometry(_odom_msg(0.0))  # the replay starts again
     feed.enqueue(_bearing_msg("a", 0.0), 0.0)
     feed.odometry(_odom_msg(1.0))
-    assert feed.work(math.inf) is False
+    assert feed.work(math.inf) is False  # the bearing waits for the jump's agreement
+    assert [o.time_s - T0 for o in outputs] == [109.0] and feed.stats.time_jumps == 0
+    feed.odometry(_odom_msg(2.0))  # time_jump_confirm = 3 samples agree: reset
     assert [(o.time_s - T0, o.scans) for o in outputs] == [(109.0, 1), (0.0, 1)]
     assert feed.stats.time_jumps == 1 and notices[0][0] == "time_jump"
     assert "jumped back by 110.000 s" in notices[0][1]
@@ -277,7 +279,8 @@ def test_a_clock_jump_heard_after_the_odometry_jumped_resets_once() -> None:
     feed, outputs, notices = _feed()
     for k in range(100, 111):
         feed.odometry(_odom_msg(float(k)))
-    feed.odometry(_odom_msg(0.0))  # the new timeline's odometry first: reset
+    for t in (0.0, 0.2, 0.4):  # the new timeline's odometry first: reset (3 samples agree)
+        feed.odometry(_odom_msg(t))
     assert feed.stats.time_jumps == 1
     feed.clock_jumped(T0 + 0.5, "the ROS clock jumped back by 110.000 s")
     for k in range(1, 4):

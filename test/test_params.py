@@ -27,9 +27,13 @@ def test_tracker_specs_match_the_config() -> None:
         assert spec.default == {**core, **node}[spec.name], spec.name
         assert spec.description and spec.node_only == (spec.name in node)
         if spec.low is not None and spec.high is not None:
+            # The config accepts the range; the memory budget may refuse the combination.
+            room: dict[str, Any] = {"memory_budget_mb": 1_000_000_000}
+            if spec.name == "memory_budget_mb":
+                room = {"particles": 100, "odom_buffer_s": 10.0, "max_contacts": 4}
             for bound in (spec.low, spec.high):
                 value = type(spec.default)(bound)
-                params.tracker_settings({spec.name: value})  # the config accepts the range
+                params.tracker_settings({**room, spec.name: value})
 
 
 def test_sim_specs_match_the_config() -> None:

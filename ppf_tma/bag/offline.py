@@ -30,6 +30,7 @@ from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.feed import TrackerFeed
+from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.params import TrackerNodeOptions, load_params_file, tracker_settings
 from ppf_tma.interface.track_summary import State, TrackRow, row_from_output, truth_at
 
@@ -191,7 +192,13 @@ class _Feeder:
         self.outputs: list[TrackOutput] = []
         self.log = log
         self.truth_topic = truth_topic
-        self.feed = TrackerFeed(Tracker(config), self.outputs.append, self._drop)
+        tracker = Tracker(config, reserved_bytes=reserved_bytes(config, options))
+        self.feed = TrackerFeed(
+            tracker,
+            self.outputs.append,
+            self._drop,
+            reorder_window_s=options.reorder_window_s,
+        )
 
     def _drop(self, kind: str, key: str, text: str) -> None:
         self.result.rejections[kind] += 1

@@ -184,6 +184,7 @@ def bearing_input(msg: Any) -> BearingInput:
         bearing_rad=float(msg.bearing),
         sigma_rad=float(msg.sigma),
         reference=int(msg.reference),
+        sensor=str(msg.header.frame_id),
     )
 
 

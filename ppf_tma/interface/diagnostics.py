@@ -95,6 +95,8 @@ class DiagnosticsReport:
         now_s: float,
         stamp_s: float,
         frame_id: str = "",
+        held: int = 0,
+        memory_bytes: int = 0,
     ) -> Fields:
         """The ``DiagnosticArray`` fields now.
 
@@ -104,6 +106,8 @@ class DiagnosticsReport:
         :param now_s: monotonic time, s.
         :param stamp_s: the header stamp (the node's clock), s.
         :param frame_id: the header frame.
+        :param held: bearings waiting (reorder window, odometry hold, time-jump agreement).
+        :param memory_bytes: bytes of the contacts' filters (counted in memory_budget_mb).
         """
         period = None if self._last_s is None else max(now_s - self._last_s, 1e-9)
         received: dict[str, int] = {}
@@ -117,6 +121,7 @@ class DiagnosticsReport:
         contacts.sort(key=lambda status: -status["level"][0])  # stable: by id within a level
         shown = contacts[: self.limits.max_contacts]
         node = self._node(stats, len(scans), backlog, now_s, period, len(contacts) - len(shown))
+        node["values"] += _values({"held": held, "filters memory mb": memory_bytes / 2**20})
         self._last_s, self._last_drops = now_s, Counter(stats.drops)
         self._last_received, self._last_contact_drops = received, contact_drops
         return {"header": header_fields(stamp_s, frame_id), "status": [node, *shown]}

@@ -10,17 +10,27 @@ Two ways in: :meth:`TrackerFeed.bearing` processes a bearing at once (``bag trac
 :class:`~ppf_tma.interface.intake.BearingIntake`, and :meth:`TrackerFeed.work` processes the
 queues fairly (the node: a storm on one contact must not starve the others).
 
-Time jumps: an odometry stamp that goes back by more than ``time_jump_threshold_s`` resets
-the tracker, and so does the first input stamped at or before the time a jump of the
-caller's clock went back to (:meth:`TrackerFeed.clock_jumped`, from the node's ROS-clock jump
-callback).  Queued bearings of the old timeline (stamped after the new time plus the
-threshold) are processed first; the others stay queued for the new timeline.
+Several sensors on one contact: with ``reorder_window_s`` every bearing waits in a
+:class:`~ppf_tma.interface.reorder.ReorderBuffer` and its contact's bearings are applied in
+stamp order, so a second array's bearings late by less than the window are used.
+
+Time jumps: odometry stamps that go back by more than ``time_jump_threshold_s`` reset the
+tracker once ``time_jump_confirm`` consecutive samples agree on the new timeline
+(:mod:`ppf_tma.core.tracking.timeline`; a stray sample is dropped and counted as
+``stray_stamp``, and the bearings of the candidate timeline wait, parked, until it is
+confirmed or refuted), and so does the first input stamped at or before the time a jump of
+the caller's clock went back to (:meth:`TrackerFeed.clock_jumped`, from the node's ROS-clock
+jump callback).  Bearings of the old timeline (stamped after the new time plus the
+threshold: queued, in the window or held for odometry) are processed first; the others are
+kept for the new timeline, after its odometry.
 """
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from ppf_tma.core.tracking import (
@@ -31,13 +41,15 @@ from ppf_tma.core.tracking import (
     TrackOutput,
     TrackResult,
 )
-from ppf_tma.core.tracking.inputs import contact_id_problem
+from ppf_tma.core.tracking.inputs import contact_id_problem, sensor_problem
+from ppf_tma.core.tracking.timeline import BACK, HELD
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface.feed_stats import FeedStats
 from ppf_tma.interface.intake import BearingIntake
+from ppf_tma.interface.reorder import ReorderBuffer
 from ppf_tma.interface.shards import EVERY_CONTACT, Shard
 
-_SELF_DESCRIBED = ("rate_limited", "queue_full", "new_contact_queue_full")
+_SELF_DESCRIBED = ("rate_limited", "queue_full", "new_contact_queue_full", "stray_stamp")
 """Intake drops whose reason already says what was dropped."""
 
 Publish = Callable[[TrackOutput], None]
@@ -63,6 +75,8 @@ class TrackerFeed:
     :param clock: monotonic clock of the statistics, s.
     :param shard: the contacts this feed tracks (:mod:`ppf_tma.interface.shards`); the
         others' bearings are counted as ``other_shard`` and ignored.
+    :param reorder_window_s: the reorder window (``reorder_window_s``; 0: none, every
+        bearing goes to the tracker as it comes); it holds at most ``max_held_bearings``.
     """
 
     def __init__(
@@ -76,6 +90,7 @@ class TrackerFeed:
         intake: BearingIntake | None = None,
         clock: Callable[[], float] = time.monotonic,
         shard: Shard = EVERY_CONTACT,
+        reorder_window_s: float = 0.0,
     ) -> None:
         self.tracker = tracker
         self.publish = publish
@@ -86,6 +101,8 @@ class TrackerFeed:
         self.clock = clock
         self.stats = FeedStats()
         self.shard = shard
+        self.reorder = ReorderBuffer(reorder_window_s, tracker.config.max_held_bearings)
+        self._parked: deque[tuple[BearingInput, float]] = deque()
         self._pending_jump: tuple[float, str] | None = None
 
     # -- odometry -------------------------------------------------------------------------
@@ -103,9 +120,28 @@ class TrackerFeed:
             self._reject(Rejection("odometry", str(exc), code="orientation"))
             return None
         self._reached_pending_jump(sample.time_s)
-        jump = self.tracker.stamp_jump(sample)
-        if jump is not None:
-            self.time_jump(sample.time_s, f"odometry stamps jumped back by {jump:.3f} s")
+        verdict = self.tracker.place_odometry(sample)
+        for stray in verdict.strays:
+            self._stray(stray)
+        if verdict.strays and self.tracker.timeline.pending_back() is None:
+            self._unpark()
+        if verdict.action == HELD:
+            return None
+        if verdict.action == BACK:
+            confirm = len(verdict.samples)
+            self.time_jump(
+                verdict.samples[0].time_s,
+                f"odometry stamps jumped back by {verdict.back_s:.3f} s"
+                + (f" ({confirm} samples agree)" if confirm > 1 else ""),
+                verdict.samples,
+            )
+            return sample
+        accepted = False
+        for one in verdict.samples or (sample,):
+            accepted = self._add_odometry(one)
+        return sample if accepted else None
+
+    def _add_odometry(self, sample: OdometrySample) -> bool:
         results = self.tracker.add_odometry(sample)
         accepted = not any(isinstance(r, Rejection) and r.kind == "odometry" for r in results)
         if accepted:
@@ -113,7 +149,20 @@ class TrackerFeed:
         self._handle(results)
         self.tracker.expire(sample.time_s)
         self._forget_dropped()
-        return sample if accepted else None
+        return accepted
+
+    def _stray(self, sample: OdometrySample) -> None:
+        newest = self.tracker.odometry.newest_time
+        off = "" if newest is None else f" ({sample.time_s - newest:+.3f} s from the newest)"
+        confirm = self.tracker.config.time_jump_confirm
+        self._reject(
+            Rejection(
+                "stray_stamp",
+                f"odometry stamped {sample.time_s:.3f} s dropped{off}: off the odometry's "
+                f"timeline and not confirmed by time_jump_confirm = {confirm} samples",
+                code="odometry",
+            )
+        )
 
     # -- bearings -------------------------------------------------------------------------
 
@@ -154,9 +203,14 @@ class TrackerFeed:
         bearing = self._convert(msg)
         if bearing is None:
             return
-        reason = contact_id_problem(bearing.contact_id, self.tracker.config.max_contact_id_bytes)
+        max_bytes = self.tracker.config.max_contact_id_bytes
+        reason = contact_id_problem(bearing.contact_id, max_bytes)
         if reason is not None:
             self._reject(Rejection("invalid", reason, code="contact_id"))
+            return
+        reason = sensor_problem(bearing.sensor, max_bytes)
+        if reason is not None:
+            self._reject(Rejection("invalid", reason, code="frame_id"))
             return
         self.stats.bearing_received(bearing.contact_id)
         for why, old in self.intake.push(bearing, now_s):
@@ -185,20 +239,65 @@ class TrackerFeed:
                 return len(self.intake) > 0
 
     def _process(self, bearing: BearingInput, now_s: float) -> None:
+        """A bearing in: parked while its timeline waits for agreement, else through the
+        reorder window to the tracker."""
         self._reached_pending_jump(bearing.time_s)
-        start = self.clock()
-        try:
-            results = self.tracker.process_bearing(bearing, now_s)
-        except Exception as exc:  # a bug must not stop the other contacts' tracking
-            self._reject(Rejection("error", f"bearing dropped after an error: {exc!r}"))
+        pending = self.tracker.timeline.pending_back()
+        if (
+            pending is not None
+            and bearing.time_s <= pending + self.tracker.config.time_jump_threshold_s
+        ):
+            self._parked.append((bearing, now_s))
+            if len(self._parked) > self.tracker.config.max_held_bearings:
+                old, _ = self._parked.popleft()
+                self._reject(
+                    Rejection(
+                        "parked_full",
+                        f"bearing of {old.contact_id!r} at {old.time_s:.3f} s dropped: "
+                        "max_held_bearings bearings already wait for a time jump's agreement",
+                        old.contact_id,
+                    )
+                )
             return
-        self._handle(results, start)
+        self._run(self.reorder.push(bearing, now_s))
+
+    def _run(self, bearings: Iterable[tuple[BearingInput, float]], now: bool = False) -> None:
+        """Hand bearings to the tracker (with their arrival times, for the odometry hold), or
+        process them at once (*now*: no hold)."""
+        for bearing, since in bearings:
+            start = self.clock()
+            try:
+                if now:
+                    results = [self.tracker.process_now(bearing)]
+                else:
+                    results = self.tracker.process_bearing(bearing, since)
+            except Exception as exc:  # a bug must not stop the other contacts' tracking
+                self._reject(Rejection("error", f"bearing dropped after an error: {exc!r}"))
+                continue
+            self._handle(results, start)
+
+    def _unpark(self) -> None:
+        parked, self._parked = list(self._parked), deque()
+        for bearing, since in parked:
+            self._process(bearing, since)
+
+    @property
+    def held(self) -> int:
+        """Bearings waiting: in the reorder window, for odometry, or for a time jump's
+        agreement."""
+        return len(self.reorder) + self.tracker.held + len(self._parked)
 
     def flush(self, now_s: float | None) -> None:
-        """Process the bearings that waited ``odom_wait_s`` for their odometry.
+        """Apply the bearings whose reorder window passed, and process those that waited
+        ``odom_wait_s`` for their odometry.
 
         :param now_s: the caller's clock (None: flush everything, e.g. at the end of a bag).
         """
+        if now_s is None and self._parked:
+            self.tracker.timeline.clear()
+            self._unpark()
+        if len(self.reorder):
+            self._run(self.reorder.due(now_s))
         if self.tracker.held:
             self._handle(self.tracker.flush_held(now_s), self.clock())
 
@@ -230,24 +329,47 @@ class TrackerFeed:
             self._pending_jump = None
             self.time_jump(*pending)
 
-    def time_jump(self, new_time_s: float, reason: str) -> None:
-        """Reset after a jump back in time to *new_time_s* (old-timeline bearings first).
+    def time_jump(
+        self, new_time_s: float, reason: str, samples: Iterable[OdometrySample] = ()
+    ) -> None:
+        """Reset after a jump back in time to *new_time_s*: the old timeline's bearings are
+        processed first; then the new timeline's odometry (*samples*, or the candidates that
+        wait for agreement) is buffered and its bearings go on.
 
         :param new_time_s: the time after the jump (stamp time), s.
         :param reason: what jumped, for the log.
+        :param samples: the new timeline's first odometry samples.
         """
-        if self.intake is not None:
-            limit = new_time_s + self.tracker.config.time_jump_threshold_s
-            for bearing in self.intake.take_newer_than(limit):
-                self._process(bearing, self.clock())
+        limit = new_time_s + self.tracker.config.time_jump_threshold_s
+        now = self.clock()
+        old = [(b, now) for b in self.intake.take_newer_than(limit)] if self.intake else []
+        old += self.reorder.take_newer_than(limit) + self.tracker.take_held(limit)
+        self._run(sorted(old, key=lambda item: item[0].time_s), now=True)
+        kept = self.reorder.take_newer_than(-math.inf) + self.tracker.take_held()
+        kept += list(self._parked)
+        first = list(samples)
+        if not first and self.tracker.timeline.pending_back() is not None:
+            first = list(self.tracker.timeline.candidates)
         count = self.reset()
         self.stats.time_jumps += 1
         self.notice("time_jump", f"{reason}: tracker reset ({count} contact(s) dropped)")
+        for sample in first:
+            self._add_odometry(sample)
+        for bearing, since in sorted(kept, key=lambda item: item[0].time_s):
+            self._process(bearing, since)
 
-    def reset(self) -> int:
-        """Forget every contact, held bearing and the odometry; return the contacts dropped."""
+    def reset(self, queues: bool = False) -> int:
+        """Forget every contact, held bearing and the odometry; return the contacts dropped.
+
+        :param queues: also drop the bearings queued in the intake and its rate-limit state
+            (``~/reset``; a time jump keeps the queued bearings of the new timeline).
+        """
         self.stats.contacts.clear()
         self._pending_jump = None
+        self.reorder.clear()
+        self._parked.clear()
+        if queues and self.intake is not None:
+            self.intake.clear()
         return self.tracker.reset()
 
     # -- results --------------------------------------------------------------------------

@@ -10,8 +10,9 @@ and not silently in the DDS queue.  The policy:
   dropped: ``new_contact_queue_full``), so a flood of new ids cannot crowd out the contacts
   being tracked; once a contact is tracked its next bearing moves its older ones, in order,
   to its own queue;
-* a contact sending more than ``max_bearing_rate_hz`` (a token bucket holding one second's
-  worth) has the excess dropped on arrival (``rate_limited``);
+* a sensor (``header.frame_id``) sending more than ``max_bearing_rate_hz`` bearings of one
+  contact (a token bucket per contact and sensor holding one second's worth) has the excess
+  dropped on arrival (``rate_limited``): two arrays on one contact each get the rate;
 * :meth:`BearingIntake.pop` serves the queues round-robin: one bearing per contact (and one of
   the new-contact queue) per round, whatever the rates.
 
@@ -21,13 +22,14 @@ Nothing here is ROS or thread-safe: the node calls it from its one executor thre
 from __future__ import annotations
 
 from collections import OrderedDict, deque
-from collections.abc import Callable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 
 from ppf_tma.core.tracking import BearingInput
 
 RATE_LIMITER_IDS = 4096
-"""Most contact ids whose token buckets are remembered (least recently seen forgotten)."""
+"""Most (contact id, sensor) pairs whose token buckets are remembered (least recently seen
+forgotten)."""
 _NEW = "\x00new"  # the key of the new-contact queue in the round-robin order
 
 
@@ -47,15 +49,15 @@ class RateLimiter:
     def __init__(self, rate_hz: float, max_keys: int = RATE_LIMITER_IDS) -> None:
         self.rate_hz = float(rate_hz)
         self.max_keys = max_keys
-        self._buckets: OrderedDict[str, _Bucket] = OrderedDict()
+        self._buckets: OrderedDict[Hashable, _Bucket] = OrderedDict()
 
     def __len__(self) -> int:
         return len(self._buckets)
 
-    def allow(self, key: str, now_s: float) -> bool:
+    def allow(self, key: Hashable, now_s: float) -> bool:
         """Whether one more event of *key* at *now_s* is within its rate (takes a token).
 
-        :param key: e.g. the contact id.
+        :param key: e.g. the contact id and the sensor.
         :param now_s: a monotonic clock, s.
         """
         if self.rate_hz <= 0.0:
@@ -90,7 +92,7 @@ class BearingIntake:
 
     :param contact_depth: bearings queued per tracked contact.
     :param new_depth: bearings queued for contacts not tracked yet (shared).
-    :param rate_hz: most bearings per second accepted per contact (0: no limit).
+    :param rate_hz: most bearings per second accepted per contact and sensor (0: no limit).
     :param is_tracked: whether a contact id has a filter already.
     """
 
@@ -120,7 +122,7 @@ class BearingIntake:
 
         :param contact_depth: bearings queued per tracked contact.
         :param new_depth: bearings queued for new contacts.
-        :param rate_hz: rate limit per contact (0: none).
+        :param rate_hz: rate limit per contact and sensor (0: none).
         """
         self.contact_depth, self.new_depth = contact_depth, new_depth
         self.limiter.rate_hz = float(rate_hz)
@@ -131,7 +133,7 @@ class BearingIntake:
         :param bearing: the bearing.
         :param now_s: the arrival time on a monotonic clock, s (for the rate limit).
         """
-        if not self.limiter.allow(bearing.contact_id, now_s):
+        if not self.limiter.allow((bearing.contact_id, bearing.sensor), now_s):
             return [("rate_limited", bearing)]
         return self._enqueue(bearing)
 

@@ -89,6 +89,7 @@ def watch(
     schema: NodeSchema,
     build: Callable[[dict[str, Any]], Any],
     apply: Callable[[Any], None],
+    on_refused: Callable[[str], None] | None = None,
 ) -> None:
     """Validate run-time changes in the on-set callback, apply them in the post-set callback.
 
@@ -97,6 +98,7 @@ def watch(
     :param build: values -> configuration (raises ``ValueError`` with the reason).
     :param apply: called with the new configuration after an accepted change of the schema's
         parameters.
+    :param on_refused: called with the reason of a refused change (e.g. to log it).
     """
 
     def on_set(params: list[Parameter]) -> SetParametersResult:
@@ -106,6 +108,8 @@ def watch(
         try:
             build(values)
         except ValueError as exc:
+            if on_refused is not None:
+                on_refused(str(exc))
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True, reason="")
 

@@ -44,6 +44,7 @@ from ppf_tma.interface import messages, topics
 from ppf_tma.interface.diagnostics import DiagnosticsReport
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake
+from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions, tracker_settings
 from ppf_tma.interface.throttle import KindThrottle
 from ppf_tma.ros.msgfill import Refill, build
@@ -81,7 +82,7 @@ class TrackerNode(Node):
         self.options: TrackerNodeOptions
         self.config, self.options = tracker_settings(declare(self, TRACKER_SCHEMA))
         cfg, opts = self.config, self.options
-        self.tracker = Tracker(cfg, opts.max_published_particles)
+        self.tracker = Tracker(cfg, opts.max_published_particles, reserved_bytes(cfg, opts))
         self.intake = BearingIntake(
             opts.contact_queue_depth,
             opts.new_contact_queue_depth,
@@ -96,10 +97,19 @@ class TrackerNode(Node):
             notice=self._notice,
             intake=self.intake,
             shard=self.options.contact_shard,
+            reorder_window_s=opts.reorder_window_s,
         )
         self._throttle = KindThrottle(2.0)
         self.diagnostics = DiagnosticsReport(self.get_name(), opts.diagnostic_limits())
-        watch(self, TRACKER_SCHEMA, tracker_settings, self._reconfigure)
+        watch(
+            self,
+            TRACKER_SCHEMA,
+            tracker_settings,
+            self._reconfigure,
+            on_refused=lambda reason: self._warn(
+                "parameters:refused", f"parameters refused: {reason}"
+            ),
+        )
         self._make_publishers(opts.publish_queue_depth)
         self.odom_sub = self.create_subscription(
             Odometry,
@@ -157,18 +167,26 @@ class TrackerNode(Node):
         )
 
     def _reconfigure(self, settings: tuple[TrackerConfig, TrackerNodeOptions]) -> None:
-        old = self.config
+        old = TRACKER_SCHEMA.values_of(self.config, self.options)
         self.config, self.options = settings
-        opts = self.options
-        self.tracker.reconfigure(self.config)
+        cfg, opts = self.config, self.options
+        self.tracker.reconfigure(cfg)
         self.tracker.output_particles = opts.max_published_particles
+        self.tracker.reserved_bytes = reserved_bytes(cfg, opts)
+        self.feed.reorder.window_s = opts.reorder_window_s
+        self.feed.reorder.max_bearings = cfg.max_held_bearings
         self.intake.configure(
             opts.contact_queue_depth, opts.new_contact_queue_depth, opts.max_bearing_rate_hz
         )
         self.diagnostics.limits = opts.diagnostic_limits()
-        if self.config.time_jump_threshold_s != old.time_jump_threshold_s:
+        new = TRACKER_SCHEMA.values_of(cfg, opts)
+        if new["time_jump_threshold_s"] != old["time_jump_threshold_s"]:
             self._watch_clock_jumps()
-        self.get_logger().info("parameters changed (filter settings apply to new contacts)")
+        changed = ", ".join(f"{k} = {v!r}" for k, v in new.items() if old.get(k) != v)
+        self._notice(
+            "parameters",
+            f"parameters changed: {changed or 'none'} (filter settings apply to new contacts)",
+        )
 
     # -- inputs ---------------------------------------------------------------------------
 
@@ -194,10 +212,10 @@ class TrackerNode(Node):
             self._more_work.trigger()
 
     def on_flush_timer(self) -> None:
-        """Process the bearings that waited ``odom_wait_s`` (wall time) for their odometry."""
+        """Take what waits in DDS and queued, then apply the bearings whose reorder window
+        (``reorder_window_s``) or odometry hold (``odom_wait_s``, wall time) passed."""
+        self._work()
         self.feed.flush(time.monotonic())
-        if len(self.intake):
-            self._work()
 
     def _on_clock_jump(self, jump: TimeJump) -> None:
         if not self.config.reset_on_time_jump:
@@ -261,12 +279,14 @@ class TrackerNode(Node):
             len(self.intake),
             time.monotonic(),
             self.get_clock().now().nanoseconds * 1e-9,
+            held=self.feed.held,
+            memory_bytes=self.tracker.memory_used,
         )
         self.diagnostics_pub.publish(build(DiagnosticArray, fields))
 
     def on_reset(self, request: Any, response: Any) -> Any:
-        """Forget every contact and the odometry buffer."""
-        count = self.feed.reset()
+        """Forget every contact, the queued and held bearings and the odometry buffer."""
+        count = self.feed.reset(queues=True)
         response.success = True
         response.message = f"reset: dropped {count} contact(s) and the odometry buffer"
         self.get_logger().info(response.message)

@@ -122,7 +122,10 @@ class TrackerConfig:
         high=1_000_000,
     )
     max_contact_id_bytes: int = setting(
-        256, "Longest contact_id accepted, UTF-8 bytes.", low=1, high=65_536
+        256,
+        "Longest contact_id (and bearing header.frame_id) accepted, UTF-8 bytes.",
+        low=1,
+        high=65_536,
     )
     max_odom_position_m: float = setting(
         1e8,
@@ -140,6 +143,23 @@ class TrackerConfig:
     )
     time_jump_threshold_s: float = setting(
         1.0, "Smallest backward jump, s, that counts as a time jump.", low=0.0, high=1e7
+    )
+    time_jump_confirm: int = setting(
+        3,
+        "Consecutive odometry samples that must agree on a new timeline (back by more than "
+        "time_jump_threshold_s, or ahead by more than max(time_jump_threshold_s, "
+        "max_odom_age)) before it is used; a sample they do not confirm is dropped "
+        "(stray_stamp). A ROS clock jump needs no agreement. 1: the first sample decides.",
+        low=1,
+        high=1000,
+    )
+    memory_budget_mb: int = setting(
+        2048,
+        "Memory, MB, for every contact's filter and the buffers the parameters size; a "
+        "parameter set that cannot fit is refused, and so is a new contact past it "
+        "(memory_budget).",
+        low=16,
+        high=1_000_000_000,
     )
     seed: int = setting(
         0,

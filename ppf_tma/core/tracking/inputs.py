@@ -48,6 +48,8 @@ class BearingInput:
     :param bearing_rad: bearing, radians clockwise from north (or from the bow if RELATIVE).
     :param sigma_rad: 1-sigma, radians; 0 means the tracker's ``bearing_sigma_deg``.
     :param reference: :data:`TRUE_NORTH` or :data:`RELATIVE`.
+    :param sensor: the sensor that measured it (``header.frame_id``): rate limits count per
+        contact and sensor.
     """
 
     time_s: float
@@ -55,6 +57,7 @@ class BearingInput:
     bearing_rad: float
     sigma_rad: float = 0.0
     reference: int = TRUE_NORTH
+    sensor: str = ""
 
 
 @dataclass(frozen=True)
@@ -135,14 +138,30 @@ def contact_id_problem(contact_id: object, max_bytes: int) -> str | None:
     """
     if not isinstance(contact_id, str) or not contact_id.strip():
         return f"contact_id must be a non-empty string, got {contact_id!r}"
-    size = len(contact_id) if len(contact_id) > max_bytes else len(contact_id.encode())
+    return _length_problem("contact_id", contact_id, max_bytes)
+
+
+def _length_problem(field_name: str, text: str, max_bytes: int) -> str | None:
+    size = len(text) if len(text) > max_bytes else len(text.encode())
     if size > max_bytes:
-        preview = contact_id[:ID_PREVIEW_CHARS]
+        preview = text[:ID_PREVIEW_CHARS]
         return (
-            f"contact_id must be at most max_contact_id_bytes = {max_bytes} bytes, got "
+            f"{field_name} must be at most max_contact_id_bytes = {max_bytes} bytes, got "
             f"{size} or more bytes starting {preview!r}"
         )
     return None
+
+
+def sensor_problem(sensor: object, max_bytes: int) -> str | None:
+    """Why a bearing's sensor frame (``header.frame_id``) is unusable (not a string, or
+    longer than *max_bytes* in UTF-8), or None.
+
+    :param sensor: the received frame id.
+    :param max_bytes: the longest accepted, bytes (``max_contact_id_bytes``).
+    """
+    if not isinstance(sensor, str):
+        return f"header.frame_id must be a string, got {sensor!r}"
+    return _length_problem("header.frame_id", sensor, max_bytes)
 
 
 def bearing_problem(bearing: BearingInput, max_id_bytes: int = 256) -> tuple[str, str] | None:
@@ -157,6 +176,9 @@ def bearing_problem(bearing: BearingInput, max_id_bytes: int = 256) -> tuple[str
     id_reason = contact_id_problem(bearing.contact_id, max_id_bytes)
     if id_reason is not None:
         return "contact_id", id_reason
+    sensor_reason = sensor_problem(bearing.sensor, max_id_bytes)
+    if sensor_reason is not None:
+        return "frame_id", sensor_reason
     z = bearing.bearing_rad
     if not isinstance(z, int | float) or not math.isfinite(z):
         return "bearing_finite", f"bearing must be finite, got {z!r}"

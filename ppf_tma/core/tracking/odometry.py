@@ -23,11 +23,14 @@ class OdometryBuffer:
     :param max_age_s: largest distance from a query to the nearest sample, s.
     :param keep_s: samples older than the newest minus this are forgotten (the two newest
         are always kept).
+    :param max_samples: most samples kept (the oldest forgotten beyond it), which bounds the
+        memory whatever the odometry's rate; at least 2.
     """
 
-    def __init__(self, max_age_s: float, keep_s: float) -> None:
+    def __init__(self, max_age_s: float, keep_s: float, max_samples: int = 1 << 62) -> None:
         self.max_age_s = max_age_s
         self.keep_s = keep_s
+        self.max_samples = max(2, int(max_samples))
         self._times: FloatArray = np.empty(_INITIAL_CAPACITY)
         self._states: FloatArray = np.empty((_INITIAL_CAPACITY, 4))
         self._headings: FloatArray = np.empty(_INITIAL_CAPACITY)
@@ -84,7 +87,7 @@ class OdometryBuffer:
         cut = self._head + int(
             np.searchsorted(self._times[self._head : self._tail], t - self.keep_s)
         )
-        self._head = max(self._head, min(cut, self._tail - 2))
+        self._head = max(self._head, min(cut, self._tail - 2), self._tail - self.max_samples)
         return None
 
     def at(self, time_s: float) -> tuple[FloatArray, float] | str:

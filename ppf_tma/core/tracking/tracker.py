@@ -18,9 +18,12 @@
   stalest *unconfirmed* contact (fewer than ``confirm_scans`` bearings), so a flood of junk
   ids cannot lock a real contact out; confirmed contacts are never evicted, and when all are
   confirmed the new contact is refused (``capacity``);
-* time jumps: :meth:`Tracker.stamp_jump` tells whether an odometry stamp went back by more
-  than ``time_jump_threshold_s`` (the caller then resets, see
-  :meth:`ppf_tma.interface.feed.TrackerFeed.time_jump`).
+* memory: a new contact whose filter would take the contacts past what ``memory_budget_mb``
+  leaves for them (:mod:`ppf_tma.core.tracking.memory`) first evicts the stalest unconfirmed
+  contacts, and is refused (``memory_budget``) when that is not enough;
+* time jumps: :meth:`Tracker.place_odometry` tells whether an odometry stamp continues the
+  timeline, waits for agreement, or confirms a jump (:mod:`ppf_tma.core.tracking.timeline`;
+  the caller then resets, see :meth:`ppf_tma.interface.feed.TrackerFeed.time_jump`).
 
 Each contact keeps the filter it was created with: a run-time change of ``filter`` applies to
 new contacts, and every estimate names the filter that made it.
@@ -51,7 +54,14 @@ from ppf_tma.core.tracking.inputs import (
     bearing_problem,
     odometry_problem,
 )
+from ppf_tma.core.tracking.memory import (
+    contact_bytes,
+    filters_room_bytes,
+    megabytes,
+    odometry_samples,
+)
 from ppf_tma.core.tracking.odometry import OdometryBuffer
+from ppf_tma.core.tracking.timeline import CONTINUE, TimelineGuard, TimelineVerdict
 
 TWO_PI = 2.0 * math.pi
 
@@ -67,6 +77,7 @@ class _Contact:
     flt: BearingFilter
     filter_name: str
     last_time_s: float
+    memory_bytes: int = 0
 
 
 def _nautical(angle_rad: float) -> float:
@@ -80,15 +91,29 @@ class Tracker:
     :param config: the tracker's configuration.
     :param output_particles: most particles attached to each output for display (0: none);
         a node sets it from its publishing limit.
+    :param reserved_bytes: bytes of ``memory_budget_mb`` the caller holds beside the core
+        (the node's queues and messages), not available to the filters.
     """
 
-    def __init__(self, config: TrackerConfig, output_particles: int = 0) -> None:
+    def __init__(
+        self, config: TrackerConfig, output_particles: int = 0, reserved_bytes: int = 0
+    ) -> None:
         if isinstance(output_particles, bool) or output_particles < 0:
             raise ValueError(f"output_particles must be >= 0, got {output_particles!r}")
         self.config = config
         self.output_particles = int(output_particles)
+        self.reserved_bytes = int(reserved_bytes)
         self._filter_config = config.filter_config()
-        self.odometry = OdometryBuffer(config.max_odom_age, config.odom_buffer_s)
+        self.odometry = OdometryBuffer(
+            config.max_odom_age, config.odom_buffer_s, odometry_samples(config.odom_buffer_s)
+        )
+        self.timeline = TimelineGuard(
+            config.time_jump_confirm,
+            config.time_jump_threshold_s,
+            max(config.time_jump_threshold_s, config.max_odom_age),
+        )
+        self.memory_used = 0
+        """Bytes of the contacts' filters (what :mod:`~ppf_tma.core.tracking.memory` counts)."""
         self._contacts: dict[str, _Contact] = {}
         self._held: list[_Held] = []
         self._newest_s = -math.inf
@@ -135,6 +160,27 @@ class Tracker:
         back = newest - float(sample.time_s)
         return back if back > cfg.time_jump_threshold_s else None
 
+    def place_odometry(self, sample: OdometrySample) -> TimelineVerdict:
+        """Which timeline a sample is on (:class:`~ppf_tma.core.tracking.timeline.TimelineGuard`):
+        continue, wait for agreement, or a confirmed jump back or ahead.  An invalid sample
+        continues (:meth:`add_odometry` drops it); without ``reset_on_time_jump`` a step back
+        continues too (and is dropped as out of order).
+
+        :param sample: an odometry sample.
+        """
+        cfg = self.config
+        newest = self.odometry.newest_time
+        if odometry_problem(sample, cfg.max_odom_position_m, cfg.max_odom_speed_mps):
+            return TimelineVerdict(CONTINUE)
+        if not cfg.reset_on_time_jump and newest is not None and sample.time_s < newest:
+            return TimelineVerdict(CONTINUE, strays=tuple(self._drop_candidates()))
+        return self.timeline.observe(sample, newest)
+
+    def _drop_candidates(self) -> list[OdometrySample]:
+        strays = list(self.timeline.candidates)
+        self.timeline.clear()
+        return strays
+
     def reconfigure(self, config: TrackerConfig) -> None:
         """Use a new configuration.
 
@@ -147,14 +193,20 @@ class Tracker:
         self._filter_config = config.filter_config()
         self.odometry.max_age_s = config.max_odom_age
         self.odometry.keep_s = config.odom_buffer_s
+        self.odometry.max_samples = odometry_samples(config.odom_buffer_s)
+        self.timeline.confirm = config.time_jump_confirm
+        self.timeline.back_s = config.time_jump_threshold_s
+        self.timeline.gap_s = max(config.time_jump_threshold_s, config.max_odom_age)
 
     def reset(self) -> int:
         """Forget every contact, held bearing and the odometry; return the contacts dropped."""
         count = len(self._contacts)
         self._contacts.clear()
+        self.memory_used = 0
         self._held.clear()
         self.dropped.clear()
         self.odometry.clear()
+        self.timeline.clear()
         self._newest_s = -math.inf
         self._oldest_s = math.inf
         return count
@@ -174,15 +226,40 @@ class Tracker:
             return []
         gone = [cid for cid, c in self._contacts.items() if c.last_time_s < limit]
         for cid in gone:
-            del self._contacts[cid]
+            self._remove(cid)
             self.dropped.append((cid, "expired"))
         self._oldest_s = min((c.last_time_s for c in self._contacts.values()), default=math.inf)
         return gone
+
+    def _remove(self, contact_id: str) -> None:
+        self.memory_used -= self._contacts.pop(contact_id).memory_bytes
 
     @property
     def held(self) -> int:
         """Bearings waiting for odometry."""
         return len(self._held)
+
+    def take_held(self, newer_than: float = -math.inf) -> list[tuple[BearingInput, float]]:
+        """Remove the held bearings stamped after *newer_than*; return them with the time
+        they were held at (in stamp order), unprocessed.
+
+        :param newer_than: a stamp, s (default: every held bearing).
+        """
+        taken = [(h.bearing, h.since) for h in self._held if h.bearing.time_s > newer_than]
+        self._held = [h for h in self._held if h.bearing.time_s <= newer_than]
+        return taken
+
+    def process_now(self, bearing: BearingInput) -> TrackResult:
+        """Run a bearing through its contact's filter at once (no hold: the odometry is
+        extrapolated within ``max_odom_age`` when it is late).
+
+        :param bearing: the received bearing.
+        """
+        problem = bearing_problem(bearing, self.config.max_contact_id_bytes)
+        if problem is not None:
+            cid = bearing.contact_id if problem[0] != "contact_id" else ""
+            return Rejection("invalid", problem[1], cid, problem[0])
+        return self._process(bearing)
 
     def add_odometry(self, sample: OdometrySample) -> list[TrackResult]:
         """Buffer an ownship sample and process the held bearings it makes usable.
@@ -254,13 +331,10 @@ class Tracker:
                 f"{contact.last_time_s:.9f} s (out of order or duplicate)",
                 cid,
             )
-        if contact is None and not self._make_room(t):
-            return Rejection(
-                "capacity",
-                f"new contact {cid!r} ignored: already tracking max_contacts = "
-                f"{self.config.max_contacts} confirmed contacts",
-                cid,
-            )
+        if contact is None:
+            refused = self._admit(cid, t)
+            if refused is not None:
+                return refused
         aligned = self.odometry.at(t)
         if isinstance(aligned, str):
             return Rejection("no_odometry", f"bearing of {cid!r} dropped: {aligned}", cid)
@@ -278,7 +352,9 @@ class Tracker:
                     contact_rng(self.config.seed, cid),
                 )
                 est = flt.initialise(z, ownship, t, with_covariance=True)
-                contact = _Contact(flt, self.config.filter, t)
+                size = contact_bytes(self.config.filter, self._filter_config)
+                contact = _Contact(flt, self.config.filter, t, size)
+                self.memory_used += size
                 self._oldest_s = min(self._oldest_s, t)
             else:
                 est = contact.flt.step(z, ownship, t, sigma_rad=sigma, with_covariance=True)
@@ -290,6 +366,32 @@ class Tracker:
         assert est.covariance is not None
         return self._output(cid, contact, est.state[0], est.covariance[0], ownship, t)
 
+    def _admit(self, cid: str, time_s: float) -> Rejection | None:
+        """Make room for a new contact (``max_contacts`` and ``memory_budget_mb``), or say
+        why it is refused."""
+        if not self._make_room(time_s):
+            return Rejection(
+                "capacity",
+                f"new contact {cid!r} ignored: already tracking max_contacts = "
+                f"{self.config.max_contacts} confirmed contacts",
+                cid,
+            )
+        need = contact_bytes(self.config.filter, self._filter_config)
+        room = filters_room_bytes(self.config, self.reserved_bytes)
+        while self.memory_used + need > room and self._evict_unconfirmed():
+            pass
+        if self.memory_used + need <= room:
+            return None
+        return Rejection(
+            "memory_budget",
+            f"new contact {cid!r} ignored: its {self.config.filter} filter (particles = "
+            f"{self.config.particles}) needs {megabytes(need)} and the {len(self._contacts)} "
+            f"contacts hold {megabytes(self.memory_used)} of the {megabytes(max(room, 0))} "
+            f"that memory_budget_mb = {self.config.memory_budget_mb:g} MB leaves for filters",
+            cid,
+            "filters",
+        )
+
     def _make_room(self, time_s: float) -> bool:
         """Whether a new contact fits: expire, then evict the stalest unconfirmed contact."""
         if len(self._contacts) < self.config.max_contacts:
@@ -297,6 +399,10 @@ class Tracker:
         self.expire(time_s)
         if len(self._contacts) < self.config.max_contacts:
             return True
+        return self._evict_unconfirmed()
+
+    def _evict_unconfirmed(self) -> bool:
+        """Evict the stalest unconfirmed contact; False when every contact is confirmed."""
         unconfirmed = [
             (c.last_time_s, cid)
             for cid, c in self._contacts.items()
@@ -305,7 +411,7 @@ class Tracker:
         if not unconfirmed:
             return False
         _, stalest = min(unconfirmed)
-        del self._contacts[stalest]
+        self._remove(stalest)
         self.dropped.append((stalest, "evicted"))
         return True
 

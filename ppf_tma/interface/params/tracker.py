@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from ppf_tma.core.settings import check_settings, setting
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.interface.diagnostics import DiagnosticLimits
-from ppf_tma.interface.params.schema import NodeSchema
+from ppf_tma.interface.memory_plan import memory_problem
+from ppf_tma.interface.params.schema import ConfigError, NodeSchema
 from ppf_tma.interface.shards import Shard
 
 
@@ -48,6 +49,14 @@ class TrackerNodeOptions:
         "(rate_limited); 0: no limit.",
         low=0.0,
         high=1e6,
+    )
+    reorder_window_s: float = setting(
+        0.5,
+        "Seconds (wall; bag time offline) each bearing is held so that a contact's bearings "
+        "from several sensors are applied in stamp order; one arriving later than that after "
+        "a bearing stamped after it is dropped (stale). 0: none.",
+        low=0.0,
+        high=60.0,
     )
     work_slice_s: float = setting(
         0.05,
@@ -162,7 +171,11 @@ def tracker_settings(values: dict[str, object]) -> tuple[TrackerConfig, TrackerN
     """The tracker's configuration and node options from parameter values.
 
     :param values: parameter name -> value (missing ones: defaults).
-    :raises ConfigError: naming the parameter, its value and the reason.
+    :raises ConfigError: naming the parameter, its value and the reason, or the memory
+        budget's arithmetic (:mod:`ppf_tma.interface.memory_plan`).
     """
     core, node = TRACKER_SCHEMA.build(values)
+    problem = memory_problem(core, node)
+    if problem is not None:
+        raise ConfigError(problem)
     return core, node

@@ -1,0 +1,369 @@
+"""Reliability, ROS-free: the memory budget and each filter's memory estimate, the reorder
+window of several sensors, the rate limit per sensor, odometry timelines that need
+agreement, the bounded odometry buffer."""
+
+from __future__ import annotations
+
+import math
+import tracemalloc
+from dataclasses import replace
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ppf_tma.core.filters import FILTERS, BearingFilter, make_filter
+from ppf_tma.core.tracking import (
+    BearingInput,
+    OdometryBuffer,
+    OdometrySample,
+    Rejection,
+    Tracker,
+    TrackerConfig,
+    TrackOutput,
+)
+from ppf_tma.core.tracking.memory import MB, contact_bytes, filters_room_bytes, megabytes
+from ppf_tma.core.tracking.timeline import BACK, CONTINUE, FORWARD, HELD, TimelineGuard
+from ppf_tma.interface import messages
+from ppf_tma.interface.feed import TrackerFeed
+from ppf_tma.interface.intake import BearingIntake
+from ppf_tma.interface.params import ConfigError, tracker_settings
+from ppf_tma.interface.reorder import ReorderBuffer
+
+T0 = 1_000.0
+
+
+def _odom(t: float, x: float = 0.0) -> OdometrySample:
+    return OdometrySample(T0 + t, (x, 1.0, 0.0, 0.0), 0.0)
+
+
+def _b(cid: str, t: float, sensor: str = "bow", z: float = 1.0) -> BearingInput:
+    return BearingInput(T0 + t, cid, z, 0.0, 0, sensor)
+
+
+# -- memory ------------------------------------------------------------------------------------
+
+
+def _peak_bytes(name: str, particles: int, runs: int, **options: Any) -> tuple[int, int]:
+    config = TrackerConfig(filter=name, particles=particles, **options).filter_config()
+    rngs = [np.random.default_rng(i) for i in range(runs)]
+    own = np.array([0.0, 2.0, 0.0, 0.0])
+    warm = make_filter(name, config, rngs)  # first calls allocate numpy's own caches
+    warm.initialise(0.5, own, 0.0, with_covariance=True)
+    warm.step(0.5, own, 1.0, with_covariance=True)
+    del warm
+    tracemalloc.start()
+    try:
+        flt = make_filter(name, config, rngs)
+        flt.initialise(0.5, own, 0.0, with_covariance=True)
+        for k in range(1, 4):
+            flt.step(0.5 + 1e-3 * k, own + [2.0 * k, 0, 0, 0], float(k), with_covariance=True)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    return peak, FILTERS[name].memory_bytes(config, runs)
+
+
+@pytest.mark.parametrize("name", sorted(FILTERS))
+@pytest.mark.parametrize(("particles", "runs"), [(1000, 1), (4096, 3), (30_000, 1), (30_000, 3)])
+def test_every_filter_states_an_upper_bound_of_its_memory(
+    name: str, particles: int, runs: int
+) -> None:
+    """``memory_bytes`` bounds the peak that tracemalloc sees over an initialisation and
+    three steps (every option that allocates more: transition weighting, max-entropy
+    sampling), and is not wildly above it for the particle filters."""
+    options = (
+        {"transition_weighting": True, "init_sampling": "max_entropy"} if name == "ppf" else {}
+    )
+    peak, estimate = _peak_bytes(name, particles, runs, **options)
+    assert peak <= estimate, (peak, estimate)
+    if FILTERS[name].memory_bytes(replace(TrackerConfig().filter_config(), particles=2)) > (
+        FILTERS[name].memory_bytes(replace(TrackerConfig().filter_config(), particles=1))
+    ) and particles * runs >= 30_000:
+        assert estimate <= 1.5 * peak, (peak, estimate)
+
+
+def test_every_filter_class_states_its_memory() -> None:
+    for cls in FILTERS.values():
+        assert cls.memory_bytes is not BearingFilter.memory_bytes
+        assert cls.memory_bytes(TrackerConfig().filter_config()) > 0
+    with pytest.raises(NotImplementedError, match="memory_bytes"):
+        BearingFilter.memory_bytes(TrackerConfig().filter_config())
+
+
+def test_a_configuration_past_the_budget_is_refused_with_the_arithmetic() -> None:
+    with pytest.raises(ConfigError) as err:
+        tracker_settings({"particles": 10_000_000})
+    text = str(err.value)
+    assert "memory_budget_mb = 2048 MB is too small" in text
+    assert "max_contacts = 64 contacts (ppf, particles = 10000000): 64 x 2441.7 MB" in text
+    hint = int(text.split("particles <= ")[1].split()[0])
+    tracker_settings({"particles": hint})  # the hint fits ...
+    with pytest.raises(ConfigError):
+        tracker_settings({"particles": hint + 1})  # ... and is the largest that does
+    contacts = tracker_settings({"particles": 1_000_000, "max_contacts": 4})[0]
+    assert contacts.max_contacts == 4
+    with pytest.raises(ConfigError, match="max_contacts <= 1 fits"):
+        tracker_settings({"particles": 1_000_000, "max_contacts": 4, "memory_budget_mb": 400})
+    with pytest.raises(ConfigError, match="odometry"):
+        tracker_settings({"odom_buffer_s": 86_400.0})  # 1 kHz for a day: 24 GB
+    assert tracker_settings({"odom_buffer_s": 86_400.0, "memory_budget_mb": 30_000})
+
+
+def test_a_new_contact_past_the_budget_evicts_unconfirmed_ones_then_is_refused() -> None:
+    config = TrackerConfig(particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
+    tracker = Tracker(config)
+    room = filters_room_bytes(config, 0)
+    each = contact_bytes("ppf", config.filter_config())
+    fits = room // each
+    assert 2 <= fits < 8, fits
+    for k in range(5):
+        tracker.add_odometry(_odom(float(k)))
+    for i in range(fits):  # confirmed contacts (3 bearings each)
+        for k in range(3):
+            assert isinstance(tracker.process_bearing(_b(f"c{i}", k + 0.5))[0], TrackOutput)
+    assert tracker.memory_used == fits * each
+    refused = tracker.process_bearing(_b("late", 3.5))[0]
+    assert isinstance(refused, Rejection) and refused.kind == "memory_budget", refused
+    assert f"needs {megabytes(each)}" in refused.reason
+    assert "memory_budget_mb = 30 MB" in refused.reason
+    tracker.reconfigure(replace(config, particles=5_000))  # smaller filters fit again
+    assert isinstance(tracker.process_bearing(_b("small", 3.5))[0], TrackOutput)
+    tracker.reconfigure(config)
+    tracker.expire(T0 + 1e6)  # every contact expires: its memory is given back
+    assert tracker.contacts == () and tracker.memory_used == 0
+    one = Tracker(replace(config, memory_budget_mb=16, particles=60_000))
+    one.add_odometry(_odom(0.0))
+    assert isinstance(one.process_bearing(_b("a", 0.0))[0], Rejection)
+
+
+def test_an_unconfirmed_contact_gives_its_memory_to_a_new_one() -> None:
+    config = TrackerConfig(particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
+    tracker = Tracker(config)
+    fits = filters_room_bytes(config, 0) // contact_bytes("ppf", config.filter_config())
+    for k in range(3):
+        tracker.add_odometry(_odom(float(k)))
+    for i in range(fits):
+        tracker.process_bearing(_b(f"junk{i}", 0.0))
+    out = tracker.process_bearing(_b("real", 0.5))[0]
+    assert isinstance(out, TrackOutput)
+    assert tracker.dropped == [("junk0", "evicted")] and len(tracker.contacts) == fits
+
+
+def test_the_odometry_buffer_keeps_at_most_max_samples() -> None:
+    buf = OdometryBuffer(2.0, 1e6, max_samples=100)
+    for k in range(10_000):
+        assert buf.add(_odom(k * 1e-3)) is None
+    assert len(buf) == 100 and buf._times.shape[0] <= 4 * 100
+    assert buf.at(T0 + 9.9995) is not None
+
+
+# -- the reorder window ------------------------------------------------------------------------
+
+
+def test_the_window_releases_in_stamp_order_on_the_clock_and_on_the_stamps() -> None:
+    window = ReorderBuffer(0.5, 100)
+    assert window.push(_b("a", 10.0), 0.0) == []
+    assert window.push(_b("a", 9.8, "flank"), 0.2) == []  # late, within the window
+    late = window.push(_b("a", 9.0, "flank"), 0.3)  # a window of stamps before 10.0: now
+    assert [(b.time_s - T0, since) for b, since in late] == [(9.0, 0.3)]
+    assert window.push(_b("b", 10.2), 0.35) == []
+    assert window.due(0.49) == []
+    released = window.due(0.5)  # a's 10.0 waited the window: with the older 9.8
+    assert [(b.contact_id, b.time_s, since) for b, since in released] == [
+        ("a", T0 + 9.8, 0.2),
+        ("a", T0 + 10.0, 0.0),
+    ]
+    stamps = window.push(_b("b", 10.8), 0.4)  # 0.6 s of stamps later: 10.2 goes at once
+    assert [b.time_s for b, _ in stamps] == [T0 + 10.2] and len(window) == 1
+    assert [b.time_s for b, _ in window.due(None)] == [T0 + 10.8] and len(window) == 0
+
+
+def test_the_window_is_bounded_and_zero_is_no_window() -> None:
+    assert ReorderBuffer(0.0, 10).push(_b("a", 1.0), 5.0) == [(_b("a", 1.0), 5.0)]
+    window = ReorderBuffer(10.0, 3)
+    for k in range(3):
+        assert window.push(_b(f"c{k}", float(k)), float(k)) == []
+    out = window.push(_b("c9", 9.0), 9.0)  # the one held longest goes early
+    assert [b.contact_id for b, _ in out] == ["c0"] and len(window) == 3
+    assert [b.contact_id for b, _ in window.take_newer_than(T0 + 1.5)] == ["c2", "c9"]
+
+
+def _msg(b: BearingInput) -> Any:
+    fields = {
+        "header": {
+            "stamp": {"sec": int(b.time_s), "nanosec": round(b.time_s % 1 * 1e9)},
+            "frame_id": b.sensor,
+        },
+        "contact_id": b.contact_id,
+        "bearing": b.bearing_rad,
+        "sigma": 0.0,
+        "reference": 0,
+    }
+    return _ns(fields)
+
+
+def _ns(fields: Any) -> Any:
+    if isinstance(fields, dict):
+        return SimpleNamespace(**{k: _ns(v) for k, v in fields.items()})
+    return fields
+
+
+def _odom_msg(t: float, x: float = 0.0) -> Any:
+    from ppf_tma.core.simulation import OdometryEvent
+
+    event = OdometryEvent(T0 + t, (x, 1.0, 0.0, 0.0), 0.0)
+    return _ns(messages.sim_odometry_fields(event, "m", "b"))
+
+
+def _feed(
+    window: float = 0.0, rate_hz: float = 0.0, **config: Any
+) -> tuple[TrackerFeed, list[TrackOutput]]:
+    tracker = Tracker(TrackerConfig(particles=200, **config))
+    outputs: list[TrackOutput] = []
+    intake = BearingIntake(10, 100, rate_hz, lambda cid: tracker.scans_of(cid) > 0)
+    feed = TrackerFeed(
+        tracker, outputs.append, lambda k, key, text: None, intake=intake, reorder_window_s=window
+    )
+    return feed, outputs
+
+
+def test_two_sensors_late_by_less_than_the_window_give_the_in_order_estimates() -> None:
+    """Sensor flank's bearings arrive 0.3 s after bow's next one (stamped later): with a
+    0.5 s window every bearing is used and the estimates are those of the sorted stream;
+    with none, every flank bearing is stale."""
+    bow = [_b("t", 10.0 * k, "bow", 1.0 + 1e-3 * k) for k in range(8)]
+    flank = [_b("t", 10.0 * k + 5.0, "flank", 1.0 + 1e-3 * k + 5e-4) for k in range(7)]
+    arrivals = [(b, 1.0 * k) for k, b in enumerate(bow)]
+    arrivals += [(b, 1.0 * (k + 1) + 0.3) for k, b in enumerate(flank)]
+    arrivals.sort(key=lambda item: item[1])
+
+    def run(window: float) -> tuple[TrackerFeed, list[TrackOutput]]:
+        feed, outputs = _feed(window)
+        for k in range(80):
+            feed.odometry(_odom_msg(float(k), float(k)))
+        for b, at in arrivals:
+            feed.flush(at)
+            feed.bearing(_msg(b), at)
+        feed.flush(None)
+        return feed, outputs
+
+    feed, outputs = run(0.5)
+    reference, expected = _feed(0.0)
+    for k in range(80):
+        reference.odometry(_odom_msg(float(k), float(k)))
+    for b in sorted(bow + flank, key=lambda b: b.time_s):
+        reference.bearing(_msg(b), 0.0)
+    assert [o.time_s for o in outputs] == [o.time_s for o in expected] and len(outputs) == 15
+    np.testing.assert_array_equal([o.state for o in outputs], [o.state for o in expected])
+    none, few = run(0.0)
+    assert len(few) == 8 and none.stats.drops["stale"] == 7
+
+
+def test_the_rate_limit_counts_per_sensor() -> None:
+    intake = BearingIntake(100, 100, 2.0, lambda cid: True)
+    drops = []
+    for k in range(4):  # two sensors at 2 Hz each: 4 per second on one contact
+        drops += intake.push(_b("t", 0.5 * k, "bow"), 0.5 * k)
+        drops += intake.push(_b("t", 0.5 * k + 0.1, "flank"), 0.5 * k + 0.1)
+    assert drops == [] and len(intake) == 8
+    more = [intake.push(_b("t", 1.0 + 0.05 * k, "bow"), 1.0 + 0.05 * k) for k in range(4)]
+    assert sum(len(d) for d in more) >= 2  # one sensor past the rate is limited
+
+
+def test_an_over_long_sensor_frame_is_refused_before_it_is_stored() -> None:
+    feed, _ = _feed(max_contact_id_bytes=8)
+    feed.enqueue(_msg(_b("t", 1.0, "x" * 9)), 0.0)
+    assert feed.stats.drops["invalid"] == 1 and feed.intake is not None
+    assert len(feed.intake) == 0
+
+
+# -- odometry timelines ------------------------------------------------------------------------
+
+
+def test_the_guard_needs_agreement_back_and_ahead() -> None:
+    guard = TimelineGuard(3, 1.0, 2.0)
+    assert guard.observe(_odom(0.0), None).action == CONTINUE
+    assert guard.observe(_odom(-100.0), T0).action == HELD  # one stray, back
+    verdict = guard.observe(_odom(0.1), T0)  # the old timeline goes on
+    assert verdict.action == CONTINUE and [s.time_s for s in verdict.strays] == [T0 - 100.0]
+    assert guard.observe(_odom(500.0), T0 + 0.1).action == HELD  # one stray, ahead
+    assert guard.observe(_odom(0.2), T0 + 0.1).strays[0].time_s == T0 + 500.0
+    assert guard.observe(_odom(-50.0), T0 + 0.2).action == HELD
+    assert guard.pending_back() == T0 - 50.0
+    assert guard.observe(_odom(-49.9), T0 + 0.2).action == HELD
+    restart = guard.observe(_odom(-49.8), T0 + 0.2)  # three agree: a jump back
+    assert restart.action == BACK and len(restart.samples) == 3
+    assert restart.back_s == pytest.approx(50.2) and guard.pending_back() is None
+    guard.observe(_odom(10.0), T0)
+    guard.observe(_odom(10.5), T0)
+    gap = guard.observe(_odom(11.0), T0)  # an outage of 10 s: confirmed ahead
+    assert gap.action == FORWARD and gap.samples[0].time_s == T0 + 10.0
+    guard.observe(_odom(-100.0), T0)
+    other = guard.observe(_odom(-300.0), T0)  # a candidate of another timeline
+    assert other.action == HELD and other.strays[0].time_s == T0 - 100.0
+    assert TimelineGuard(1, 1.0, 2.0).observe(_odom(-5.0), T0).action == BACK
+
+
+def test_one_stray_stamp_is_dropped_and_a_restart_resets_once() -> None:
+    feed, outputs = _feed()
+    for k in range(10):
+        feed.odometry(_odom_msg(float(k), float(k)))
+    feed.bearing(_msg(_b("a", 8.5)), 0.0)
+    feed.odometry(_odom_msg(-91.0))  # a single sample 100 s in the past
+    feed.bearing(_msg(_b("a", 9.5)), 0.0)
+    for k in range(10, 13):
+        feed.odometry(_odom_msg(float(k), float(k)))
+    assert [o.scans for o in outputs] == [1, 2] and feed.stats.time_jumps == 0
+    assert feed.stats.drops["stray_stamp"] == 1
+    for k in range(3):  # the replay starts again: three samples agree
+        if k == 1:
+            feed.bearing(_msg(_b("a", 0.5)), 0.0)  # parked until the jump is confirmed
+            assert [o.scans for o in outputs] == [1, 2]
+        feed.odometry(_odom_msg(float(k), float(k)))
+    assert feed.stats.time_jumps == 1 and feed.stats.drops["stray_stamp"] == 1
+    assert [(o.time_s - T0, o.scans) for o in outputs][-1] == (0.5, 1)
+    assert len(feed.tracker.odometry) == 3  # the candidates are the new timeline's odometry
+
+
+def test_a_refuted_timeline_releases_its_parked_bearings() -> None:
+    feed, outputs = _feed()
+    for k in range(10):
+        feed.odometry(_odom_msg(float(k), float(k)))
+    feed.bearing(_msg(_b("a", 8.5)), 0.0)
+    feed.odometry(_odom_msg(-91.0))
+    feed.bearing(_msg(_b("a", -91.0)), 0.0)  # a bearing on the stray's timeline: parked
+    assert feed.held == 1
+    feed.odometry(_odom_msg(10.0))  # refuted: the parked bearing is stale now
+    assert feed.held == 0 and feed.stats.drops["stale"] == 1
+    assert [o.scans for o in outputs] == [1]
+
+
+def test_without_reset_on_time_jump_a_step_back_is_only_out_of_order() -> None:
+    feed, _ = _feed(reset_on_time_jump=False)
+    for k in range(5):
+        feed.odometry(_odom_msg(float(k)))
+    for k in range(3):
+        feed.odometry(_odom_msg(-100.0 + k))
+    assert feed.stats.time_jumps == 0 and feed.stats.drops["odometry"] == 3
+    assert feed.stats.drops["stray_stamp"] == 0
+
+
+def test_reset_with_queues_frees_the_intake_and_the_windows() -> None:
+    feed, _ = _feed(0.5, rate_hz=20.0)
+    assert feed.intake is not None
+    for k in range(50):
+        feed.enqueue(_msg(_b(f"id{k}", 1.0)), 0.0)
+    feed.odometry(_odom_msg(0.0))
+    feed.work(math.inf)
+    assert feed.held > 0 and len(feed.intake.limiter) == 50
+    feed.reset(queues=True)
+    assert feed.held == 0 and len(feed.intake) == 0 and len(feed.intake.limiter) == 0
+
+
+def test_the_feed_holds_what_the_budget_counts() -> None:
+    config, options = tracker_settings({})
+    assert options.reorder_window_s == 0.5 and config.time_jump_confirm == 3
+    assert config.memory_budget_mb == 2048
+    assert filters_room_bytes(config, 0) > 1900 * MB
