@@ -24,7 +24,7 @@ from ppf_tma.core.tracking import (
     TrackOutput,
 )
 from ppf_tma.core.tracking.memory import MB, contact_bytes, filters_room_bytes, megabytes
-from ppf_tma.core.tracking.timeline import BACK, CONTINUE, FORWARD, HELD, TimelineGuard
+from ppf_tma.core.tracking.timeline import BACK, CONTINUE, HELD, TimelineGuard
 from ppf_tma.interface import messages
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake
@@ -58,7 +58,9 @@ def _peak_bytes(name: str, particles: int, runs: int, **options: Any) -> tuple[i
         flt = make_filter(name, config, rngs)
         flt.initialise(0.5, own, 0.0, with_covariance=True)
         for k in range(1, 4):
-            flt.step(0.5 + 1e-3 * k, own + [2.0 * k, 0, 0, 0], float(k), with_covariance=True)
+            flt.step(
+                0.5 + 1e-3 * k, own + np.array([2.0 * k, 0, 0, 0]), float(k), with_covariance=True
+            )
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -78,9 +80,11 @@ def test_every_filter_states_an_upper_bound_of_its_memory(
     )
     peak, estimate = _peak_bytes(name, particles, runs, **options)
     assert peak <= estimate, (peak, estimate)
-    if FILTERS[name].memory_bytes(replace(TrackerConfig().filter_config(), particles=2)) > (
-        FILTERS[name].memory_bytes(replace(TrackerConfig().filter_config(), particles=1))
-    ) and particles * runs >= 30_000:
+    if (
+        FILTERS[name].memory_bytes(replace(TrackerConfig().filter_config(), particles=2))
+        > (FILTERS[name].memory_bytes(replace(TrackerConfig().filter_config(), particles=1)))
+        and particles * runs >= 30_000
+    ):
         assert estimate <= 1.5 * peak, (peak, estimate)
 
 
@@ -249,7 +253,7 @@ def test_two_sensors_late_by_less_than_the_window_give_the_in_order_estimates() 
         feed.flush(None)
         return feed, outputs
 
-    feed, outputs = run(0.5)
+    _, outputs = run(0.5)
     reference, expected = _feed(0.0)
     for k in range(80):
         reference.odometry(_odom_msg(float(k), float(k)))
@@ -282,28 +286,56 @@ def test_an_over_long_sensor_frame_is_refused_before_it_is_stored() -> None:
 # -- odometry timelines ------------------------------------------------------------------------
 
 
-def test_the_guard_needs_agreement_back_and_ahead() -> None:
+def test_the_guard_needs_agreement_on_a_jump_back() -> None:
     guard = TimelineGuard(3, 1.0, 2.0)
     assert guard.observe(_odom(0.0), None).action == CONTINUE
     assert guard.observe(_odom(-100.0), T0).action == HELD  # one stray, back
     verdict = guard.observe(_odom(0.1), T0)  # the old timeline goes on
     assert verdict.action == CONTINUE and [s.time_s for s in verdict.strays] == [T0 - 100.0]
-    assert guard.observe(_odom(500.0), T0 + 0.1).action == HELD  # one stray, ahead
-    assert guard.observe(_odom(0.2), T0 + 0.1).strays[0].time_s == T0 + 500.0
+    assert guard.observe(_odom(500.0), T0 + 0.1).action == CONTINUE  # ahead: taken as it comes
     assert guard.observe(_odom(-50.0), T0 + 0.2).action == HELD
-    assert guard.pending_back() == T0 - 50.0
+    assert guard.pending() == T0 - 50.0
     assert guard.observe(_odom(-49.9), T0 + 0.2).action == HELD
     restart = guard.observe(_odom(-49.8), T0 + 0.2)  # three agree: a jump back
     assert restart.action == BACK and len(restart.samples) == 3
-    assert restart.back_s == pytest.approx(50.2) and guard.pending_back() is None
-    guard.observe(_odom(10.0), T0)
-    guard.observe(_odom(10.5), T0)
-    gap = guard.observe(_odom(11.0), T0)  # an outage of 10 s: confirmed ahead
-    assert gap.action == FORWARD and gap.samples[0].time_s == T0 + 10.0
+    assert restart.back_s == pytest.approx(50.2) and guard.pending() is None
     guard.observe(_odom(-100.0), T0)
     other = guard.observe(_odom(-300.0), T0)  # a candidate of another timeline
     assert other.action == HELD and other.strays[0].time_s == T0 - 100.0
+    assert guard.observe(_odom(-290.0), T0).strays[0].time_s == T0 - 300.0  # 10 s: too far
     assert TimelineGuard(1, 1.0, 2.0).observe(_odom(-5.0), T0).action == BACK
+
+
+def test_one_stray_stamp_in_the_future_is_outvoted() -> None:
+    """A sample stamped 100 s ahead makes every later one look like a jump back: once they
+    agree, the single newest sample loses (it is dropped), and nothing is reset."""
+    feed, outputs = _feed()
+    for k in range(10):
+        feed.odometry(_odom_msg(float(k), float(k)))
+    feed.bearing(_msg(_b("a", 8.5)), 0.0)
+    feed.odometry(_odom_msg(109.0))  # a single sample 100 s ahead
+    for k in range(10, 13):
+        feed.odometry(_odom_msg(float(k), float(k)))
+        feed.bearing(_msg(_b("a", k - 0.5)), 0.0)
+    assert feed.stats.time_jumps == 0 and feed.stats.drops["stray_stamp"] == 1
+    assert [o.scans for o in outputs] == [1, 2, 3, 4]
+    assert feed.tracker.odometry.newest_time == T0 + 12.0
+    restarted, _ = _feed()  # a real restart (more than 3 samples behind it) still resets
+    for k in range(10):
+        restarted.odometry(_odom_msg(float(k), float(k)))
+    for k in range(3):
+        restarted.odometry(_odom_msg(-100.0 + k))
+    assert restarted.stats.time_jumps == 1 and restarted.stats.drops["stray_stamp"] == 0
+
+
+def test_the_odometry_buffer_drops_its_newest_samples() -> None:
+    buf = OdometryBuffer(2.0, 100.0)
+    for k in range(5):
+        buf.add(_odom(float(k), float(k)))
+    assert buf.count_after(T0 + 2.5) == 2 and buf.count_after(T0 + 4.0) == 0
+    dropped = buf.drop_after(T0 + 2.5)
+    assert [s.time_s for s in dropped] == [T0 + 3.0, T0 + 4.0] and dropped[0].ownship[0] == 3.0
+    assert buf.newest_time == T0 + 2.0 and buf.add(_odom(2.5)) is None
 
 
 def test_one_stray_stamp_is_dropped_and_a_restart_resets_once() -> None:

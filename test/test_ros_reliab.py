@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -235,3 +236,37 @@ def test_parameter_sets_are_logged_once_per_interval(env: dict[str, str]) -> Non
     assert codes["tracker"] == 0 and res["successful"] == 500, res
     assert len(lines) <= 8, lines
     assert any("suppressed" in line for line in lines), lines
+
+
+def _flood(env: dict[str, str], *args: str) -> None:
+    script = str(Path(__file__).parent / "helpers" / "ros_flood.py")
+    flood = start_node(python_cmd(script, *args), env, name="flood")
+    code = flood.wait(240.0)
+    if code is None:
+        stop_all([flood])
+    assert code == 0, flood.output()[-3000:]
+
+
+@pytest.mark.timeout(420)
+def test_a_reset_gives_back_what_a_flood_of_ids_took(env: dict[str, str]) -> None:
+    """5000 new ids (64 contacts at a time, each evicting the stalest unconfirmed one), then
+    ``~/reset``: the resident size comes back to within 10 MB of the idle node's (it stayed
+    31 MB above: freed heap pages between live ones were never returned)."""
+    tracker = _tracker(env, {})
+    try:
+        _flood(env, "ids", "--count", "50", "--size", "20")  # warm every code path once
+        _helper(env, "reset", timeout=60.0)
+        time.sleep(2.0)
+        idle_mb = _status_kb(tracker.pid, "VmRSS") / 1024.0
+        _flood(env, "ids", "--count", "5000", "--size", "20")
+        time.sleep(2.0)
+        flood_mb = _status_kb(tracker.pid, "VmRSS") / 1024.0
+        reset = _helper(env, "reset", timeout=60.0)
+        time.sleep(2.0)
+        after_mb = _status_kb(tracker.pid, "VmRSS") / 1024.0
+    finally:
+        codes = stop_all([tracker])
+    print(f"RSS idle {idle_mb:.1f} MB, after 5000 ids {flood_mb:.1f} MB, reset {after_mb:.1f} MB")
+    assert codes["tracker"] == 0 and "dropped 64 contact(s)" in reset["message"], reset
+    assert flood_mb - idle_mb > 30.0  # the flood did take memory
+    assert after_mb - idle_mb < 10.0

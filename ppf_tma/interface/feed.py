@@ -44,6 +44,7 @@ from ppf_tma.core.tracking import (
 from ppf_tma.core.tracking.inputs import contact_id_problem, sensor_problem
 from ppf_tma.core.tracking.timeline import BACK, HELD
 from ppf_tma.interface import conversions as conv
+from ppf_tma.interface.allocator import release_free_memory
 from ppf_tma.interface.feed_stats import FeedStats
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.reorder import ReorderBuffer
@@ -104,6 +105,7 @@ class TrackerFeed:
         self.reorder = ReorderBuffer(reorder_window_s, tracker.config.max_held_bearings)
         self._parked: deque[tuple[BearingInput, float]] = deque()
         self._pending_jump: tuple[float, str] | None = None
+        self._dropped_since_release = False
 
     # -- odometry -------------------------------------------------------------------------
 
@@ -123,9 +125,9 @@ class TrackerFeed:
         verdict = self.tracker.place_odometry(sample)
         for stray in verdict.strays:
             self._stray(stray)
-        if verdict.strays and self.tracker.timeline.pending_back() is None:
-            self._unpark()
         if verdict.action == HELD:
+            if verdict.strays:  # another candidate timeline: its bearings wait on
+                self._unpark()
             return None
         if verdict.action == BACK:
             confirm = len(verdict.samples)
@@ -138,11 +140,21 @@ class TrackerFeed:
             return sample
         accepted = False
         for one in verdict.samples or (sample,):
-            accepted = self._add_odometry(one)
+            accepted = self._add_odometry(one, verdict.checked)
+        if self._parked:  # refuted (or outvoted the newest samples): as usual now
+            self._unpark()
         return sample if accepted else None
 
-    def _add_odometry(self, sample: OdometrySample) -> bool:
-        results = self.tracker.add_odometry(sample)
+    def unreadable_odometry(self, reason: str) -> None:
+        """Count and report an odometry message that could not be read.
+
+        :param reason: why.
+        """
+        self.stats.received["odometry"] += 1
+        self._reject(Rejection("odometry", f"unreadable odometry message: {reason}", code="read"))
+
+    def _add_odometry(self, sample: OdometrySample, checked: bool = False) -> bool:
+        results = self.tracker.add_odometry(sample, checked)
         accepted = not any(isinstance(r, Rejection) and r.kind == "odometry" for r in results)
         if accepted:
             self.stats.last_odometry_s = self.clock()
@@ -159,7 +171,7 @@ class TrackerFeed:
             Rejection(
                 "stray_stamp",
                 f"odometry stamped {sample.time_s:.3f} s dropped{off}: off the odometry's "
-                f"timeline and not confirmed by time_jump_confirm = {confirm} samples",
+                f"timeline, and time_jump_confirm = {confirm} samples did not agree with it",
                 code="odometry",
             )
         )
@@ -242,7 +254,7 @@ class TrackerFeed:
         """A bearing in: parked while its timeline waits for agreement, else through the
         reorder window to the tracker."""
         self._reached_pending_jump(bearing.time_s)
-        pending = self.tracker.timeline.pending_back()
+        pending = self.tracker.timeline.pending()
         if (
             pending is not None
             and bearing.time_s <= pending + self.tracker.config.time_jump_threshold_s
@@ -348,13 +360,13 @@ class TrackerFeed:
         kept = self.reorder.take_newer_than(-math.inf) + self.tracker.take_held()
         kept += list(self._parked)
         first = list(samples)
-        if not first and self.tracker.timeline.pending_back() is not None:
+        if not first and self.tracker.timeline.pending() is not None:
             first = list(self.tracker.timeline.candidates)
         count = self.reset()
         self.stats.time_jumps += 1
         self.notice("time_jump", f"{reason}: tracker reset ({count} contact(s) dropped)")
         for sample in first:
-            self._add_odometry(sample)
+            self._add_odometry(sample, checked=True)
         for bearing, since in sorted(kept, key=lambda item: item[0].time_s):
             self._process(bearing, since)
 
@@ -370,7 +382,22 @@ class TrackerFeed:
         self._parked.clear()
         if queues and self.intake is not None:
             self.intake.clear()
-        return self.tracker.reset()
+        count = self.tracker.reset()
+        self.release_memory(force=True)
+        return count
+
+    def release_memory(self, force: bool = False) -> bool:
+        """Give the memory of dropped contacts back to the system
+        (:func:`~ppf_tma.interface.allocator.release_free_memory`) when contacts were dropped
+        since the last call (or *force*); the node calls it once per diagnostics period.
+
+        :param force: release even when no contact was dropped.
+        :returns: whether it released.
+        """
+        if not (force or self._dropped_since_release):
+            return False
+        self._dropped_since_release = False
+        return release_free_memory()
 
     # -- results --------------------------------------------------------------------------
 
@@ -403,6 +430,7 @@ class TrackerFeed:
     def _forget_dropped(self) -> None:
         """Forget the statistics of the contacts the tracker dropped, and report them."""
         for contact_id, why in self.tracker.dropped:
+            self._dropped_since_release = True
             self.stats.forget(contact_id)
             if why == "expired":
                 if self.expired is not None:

@@ -12,10 +12,12 @@ Callbacks stay cheap and the work is fair (:mod:`ppf_tma.interface.feed`,
 :mod:`ppf_tma.interface.intake`): a bearing is queued per contact and the queues are served
 round-robin for at most ``work_slice_s``; before each bearing the node takes every message
 waiting in DDS into its own bounded queues, so under overload the drops happen there, counted
-by reason, not silently in the DDS queue.  Odometry is buffered at once.  The timers (the
-odometry hold, the work, the diagnostics) run on the steady clock, so they keep running with
-``use_sim_time`` and a paused or absent ``/clock``; a jump back of the node's clock (a looping
-replay with ``--clock``) resets the tracker (``reset_on_time_jump``).
+by reason, not silently in the DDS queue.  Odometry is read raw
+(:mod:`ppf_tma.interface.odometry_cdr`) and buffered at once; above 200 Hz it is polled
+every 10 ms instead of waking the executor for each message (:mod:`ppf_tma.ros.polled`).
+The timers (the odometry hold, the work, the diagnostics) run on the steady clock, so they
+keep running with ``use_sim_time`` and a paused or absent ``/clock``; a jump back of the
+node's clock (a looping replay with ``--clock``) resets the tracker (``reset_on_time_jump``).
 
 Run: ``tracker --ros-args --params-file config/tracker.yaml -p particles:=20000``.
 """
@@ -36,6 +38,7 @@ from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 
@@ -45,15 +48,20 @@ from ppf_tma.interface.diagnostics import DiagnosticsReport
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.memory_plan import reserved_bytes
+from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
 from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions, tracker_settings
 from ppf_tma.interface.throttle import KindThrottle
 from ppf_tma.ros.msgfill import Refill, build
 from ppf_tma.ros.params import declare, watch
+from ppf_tma.ros.polled import PolledGroup, RateSwitch
 from ppf_tma.ros.shutdown import run_node, spin_until_stopped
 from ppf_tma.ros.take import take_pending
 
 NODE_NAME = "tracker"
 FLUSH_PERIOD_S = 0.05
+ODOM_POLL_PERIOD_S = 0.01
+"""Period of the odometry poll above 200 Hz, wall s: with ``odom_queue_depth`` 50, up to
+5 kHz."""
 
 
 def sensor_qos(depth: int) -> QoSProfile:
@@ -111,12 +119,15 @@ class TrackerNode(Node):
             ),
         )
         self._make_publishers(opts.publish_queue_depth)
+        self._odom_group = PolledGroup()
         self.odom_sub = self.create_subscription(
             Odometry,
             topics.OWNSHIP_ODOM_TOPIC,
             self.on_odometry,
             sensor_qos(opts.odom_queue_depth),
+            callback_group=self._odom_group,  # polled when fast (ros/polled.py)
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("odometry")),
+            raw=True,  # read with odometry_cdr: no message objects built
         )
         self.bearing_sub = self.create_subscription(
             Bearing,
@@ -128,6 +139,8 @@ class TrackerNode(Node):
         self.create_service(Trigger, topics.RESET_SERVICE, self.on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(FLUSH_PERIOD_S, self.on_flush_timer, clock=steady)
+        poll = self.create_timer(ODOM_POLL_PERIOD_S, self.on_odometry_timer, clock=steady)
+        self._odom_rate = RateSwitch(self._odom_group, poll)
         if opts.diagnostics_period_s > 0:
             self.create_timer(opts.diagnostics_period_s, self.on_diagnostics_timer, clock=steady)
         self._more_work = self.create_guard_condition(self._work)
@@ -190,9 +203,27 @@ class TrackerNode(Node):
 
     # -- inputs ---------------------------------------------------------------------------
 
-    def on_odometry(self, msg: Odometry) -> None:
-        """Buffer the ownship state (and run the bearings that waited for it)."""
-        self.feed.odometry(msg)
+    def on_odometry_timer(self) -> None:
+        """Take the odometry waiting in DDS while it is polled (fast odometry, see
+        :mod:`ppf_tma.ros.polled`)."""
+        self._odom_rate.polled(take_pending(self.odom_sub, self._odometry), time.monotonic())
+
+    def on_odometry(self, data: bytes) -> None:
+        """One odometry message from the executor (slow odometry, see
+        :mod:`ppf_tma.ros.polled`)."""
+        self._odometry(data)
+        self._odom_rate.count(1, time.monotonic())
+
+    def _odometry(self, data: bytes) -> None:
+        """Buffer the ownship state of one serialized ``nav_msgs/Odometry`` (read by
+        :func:`~ppf_tma.interface.odometry_cdr.odometry_view`, else deserialized) and run
+        the bearings that waited for it."""
+        try:
+            msg = odometry_view(data)
+        except CdrError as exc:
+            self.feed.unreadable_odometry(str(exc))
+            return
+        self.feed.odometry(msg if msg is not None else deserialize_message(data, Odometry))
 
     def on_bearing(self, msg: Bearing) -> None:
         """Queue the bearing on its contact, then work the queues."""
@@ -201,7 +232,7 @@ class TrackerNode(Node):
 
     def _take_pending(self) -> None:
         """Move every message waiting in DDS into the tracker's own buffers and queues."""
-        take_pending(self.odom_sub, self.feed.odometry)
+        self._odom_rate.count(take_pending(self.odom_sub, self._odometry), time.monotonic())
         take_pending(self.bearing_sub, lambda m: self.feed.enqueue(m, time.monotonic()))
 
     def _work(self) -> None:
@@ -271,7 +302,9 @@ class TrackerNode(Node):
             self.poses_pub.publish(build(PoseArray, messages.particles_fields(output, frame)))
 
     def on_diagnostics_timer(self) -> None:
-        """Publish ``/diagnostics``: the node's and each contact's status."""
+        """Publish ``/diagnostics``: the node's and each contact's status (and give the
+        memory of the contacts dropped since the last period back to the system)."""
+        self.feed.release_memory()
         scans = {cid: self.tracker.scans_of(cid) for cid in self.tracker.contacts}
         fields = self.diagnostics(
             self.feed.stats,

@@ -90,6 +90,31 @@ class OdometryBuffer:
         self._head = max(self._head, min(cut, self._tail - 2), self._tail - self.max_samples)
         return None
 
+    def count_after(self, time_s: float) -> int:
+        """Samples stamped after *time_s*.
+
+        :param time_s: a stamp, s.
+        """
+        times = self._times[self._head : self._tail]
+        return int(times.shape[0] - np.searchsorted(times, time_s, side="right"))
+
+    def drop_after(self, time_s: float) -> list[OdometrySample]:
+        """Remove the samples stamped after *time_s*; return them, oldest first.
+
+        :param time_s: a stamp, s.
+        """
+        cut = self._tail - self.count_after(time_s)
+        dropped = [
+            OdometrySample(
+                float(self._times[i]),
+                tuple(float(v) for v in self._states[i]),  # type: ignore[arg-type]
+                float(self._headings[i]),
+            )
+            for i in range(cut, self._tail)
+        ]
+        self._tail = cut
+        return dropped
+
     def at(self, time_s: float) -> tuple[FloatArray, float] | str:
         """Ownship state ``[x, vx, y, vy]`` and heading at *time_s*, or why not.
 

@@ -1,16 +1,21 @@
 """Which timeline the odometry stamps are on: one stray stamp is not a restart.
 
-A sample stamped more than ``time_jump_threshold_s`` before the newest odometry, or more
-than ``max(time_jump_threshold_s, max_odom_age)`` after it, leaves the current timeline.  It
-is a *candidate*: held, not buffered, until ``time_jump_confirm`` consecutive candidates
-agree on the new timeline (each after the previous by at most that same gap).  Then the
-jump is confirmed: back (a looping replay, a restarted simulation: the caller resets) or
-forward (an outage: the samples are buffered).  A sample on the current timeline before
-that refutes the candidates, which are dropped as strays: a single odometry sample stamped
-100 s in the past, or in the future, is dropped and counted, and the track goes on.
+A sample stamped more than ``time_jump_threshold_s`` before the newest buffered odometry
+leaves the current timeline.  It is a *candidate*: held, not buffered, until
+``time_jump_confirm`` consecutive candidates agree on the new timeline (each after the
+previous by at most ``max(time_jump_threshold_s, max_odom_age)``).  A sample on the current
+timeline before that refutes the candidates, which are dropped as strays: a single odometry
+sample stamped 100 s in the past is dropped and counted, and the track goes on.
+
+When the candidates agree, the timeline with fewer samples loses: if fewer than
+``time_jump_confirm`` buffered samples are newer than the candidates, those were the strays
+(one sample stamped in the future: every later sample looked like a jump back) and are
+dropped, and the candidates continue the older samples (:data:`RESUMED`); otherwise the jump
+back is real (a looping replay, a restarted simulation: :data:`BACK`, the caller resets).
 
 A jump of the caller's ROS clock needs no agreement (the clock is the agreement, see
-:meth:`ppf_tma.interface.feed.TrackerFeed.clock_jumped`).
+:meth:`ppf_tma.interface.feed.TrackerFeed.clock_jumped`).  Forward steps are taken as they
+come (an odometry outage, or odometry only at the bearings' stamps, is not a jump).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from dataclasses import dataclass
 
 from ppf_tma.core.tracking.inputs import OdometrySample
 
-CONTINUE, HELD, BACK, FORWARD = "continue", "held", "back", "forward"
+CONTINUE, HELD, BACK, RESUMED = "continue", "held", "back", "resumed"
 
 
 @dataclass(frozen=True)
@@ -28,16 +33,20 @@ class TimelineVerdict:
 
     :param action: :data:`CONTINUE` (buffer it as usual), :data:`HELD` (a candidate,
         waiting for agreement), :data:`BACK` (a confirmed jump back: reset, then buffer
-        ``samples``) or :data:`FORWARD` (a confirmed jump ahead: buffer ``samples``).
+        ``samples``) or :data:`RESUMED` (the newest buffered samples were strays and are
+        dropped: buffer ``samples``).
     :param samples: the confirmed candidates, this one last (empty unless confirmed).
-    :param strays: earlier candidates this sample refuted (to drop and count).
+    :param strays: samples dropped as strays: earlier candidates this sample refuted, or the
+        buffered samples a :data:`RESUMED` timeline outvoted.
     :param back_s: how far the confirmed timeline is behind the newest odometry, s.
+    :param checked: whether the samples passed the odometry checks already.
     """
 
     action: str
     samples: tuple[OdometrySample, ...] = ()
     strays: tuple[OdometrySample, ...] = ()
     back_s: float = 0.0
+    checked: bool = False
 
 
 class TimelineGuard:
@@ -45,7 +54,7 @@ class TimelineGuard:
 
     :param confirm: ``time_jump_confirm``.
     :param back_s: ``time_jump_threshold_s``: a larger step back leaves the timeline.
-    :param gap_s: a larger step ahead leaves it, and candidates agree within it.
+    :param gap_s: consecutive candidates agree when each is at most this after the previous.
     """
 
     def __init__(self, confirm: int, back_s: float, gap_s: float) -> None:
@@ -53,38 +62,35 @@ class TimelineGuard:
         self.back_s = back_s
         self.gap_s = gap_s
         self.candidates: list[OdometrySample] = []
-        self._back = False  # the candidates are behind the buffered odometry
 
     def clear(self) -> None:
         """Forget the candidates."""
         self.candidates.clear()
-        self._back = False
 
-    def pending_back(self) -> float | None:
-        """The newest candidate's stamp while candidates of a jump back wait, else None."""
-        return self.candidates[-1].time_s if self.candidates and self._back else None
+    def pending(self) -> float | None:
+        """The newest candidate's stamp while candidates wait for agreement, else None."""
+        return self.candidates[-1].time_s if self.candidates else None
 
     def observe(self, sample: OdometrySample, newest: float | None) -> TimelineVerdict:
-        """Place a (valid) sample relative to the newest buffered odometry.
+        """Place a valid sample (one that passed the odometry checks) relative to the newest
+        buffered odometry.  A confirmed jump is :data:`BACK`; the caller decides whether the
+        buffered samples outvote it (:data:`RESUMED`).
 
         :param sample: the odometry sample.
         :param newest: the newest buffered stamp (None: nothing buffered, any stamp goes).
         """
         t = float(sample.time_s)
-        if newest is None or -self.back_s <= t - newest <= self.gap_s:
+        if newest is None or t - newest >= -self.back_s:
             strays = tuple(self.candidates)
             self.clear()
-            return TimelineVerdict(CONTINUE, strays=strays)
-        strays = ()
+            return TimelineVerdict(CONTINUE, strays=strays, checked=True)
+        strays: tuple[OdometrySample, ...] = ()
         if self.candidates and not 0.0 < t - self.candidates[-1].time_s <= self.gap_s:
             strays = tuple(self.candidates)  # a candidate of yet another timeline
             self.clear()
         self.candidates.append(sample)
-        self._back = self.candidates[0].time_s < newest
         if len(self.candidates) < self.confirm:
-            return TimelineVerdict(HELD, strays=strays)
-        samples, back = tuple(self.candidates), self._back
+            return TimelineVerdict(HELD, strays=strays, checked=True)
+        samples = tuple(self.candidates)
         self.clear()
-        return TimelineVerdict(
-            BACK if back else FORWARD, samples, strays, newest - samples[0].time_s
-        )
+        return TimelineVerdict(BACK, samples, strays, newest - samples[0].time_s, True)

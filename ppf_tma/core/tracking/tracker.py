@@ -61,7 +61,13 @@ from ppf_tma.core.tracking.memory import (
     odometry_samples,
 )
 from ppf_tma.core.tracking.odometry import OdometryBuffer
-from ppf_tma.core.tracking.timeline import CONTINUE, TimelineGuard, TimelineVerdict
+from ppf_tma.core.tracking.timeline import (
+    BACK,
+    CONTINUE,
+    RESUMED,
+    TimelineGuard,
+    TimelineVerdict,
+)
 
 TWO_PI = 2.0 * math.pi
 
@@ -162,9 +168,10 @@ class Tracker:
 
     def place_odometry(self, sample: OdometrySample) -> TimelineVerdict:
         """Which timeline a sample is on (:class:`~ppf_tma.core.tracking.timeline.TimelineGuard`):
-        continue, wait for agreement, or a confirmed jump back or ahead.  An invalid sample
-        continues (:meth:`add_odometry` drops it); without ``reset_on_time_jump`` a step back
-        continues too (and is dropped as out of order).
+        continue, wait for agreement, a confirmed jump back, or a timeline that outvotes the
+        newest buffered samples (fewer than ``time_jump_confirm`` of them, dropped as strays).
+        An invalid sample continues (:meth:`add_odometry` drops it); without
+        ``reset_on_time_jump`` a step back continues too (and is dropped as out of order).
 
         :param sample: an odometry sample.
         """
@@ -173,8 +180,16 @@ class Tracker:
         if odometry_problem(sample, cfg.max_odom_position_m, cfg.max_odom_speed_mps):
             return TimelineVerdict(CONTINUE)
         if not cfg.reset_on_time_jump and newest is not None and sample.time_s < newest:
-            return TimelineVerdict(CONTINUE, strays=tuple(self._drop_candidates()))
-        return self.timeline.observe(sample, newest)
+            return TimelineVerdict(CONTINUE, strays=tuple(self._drop_candidates()), checked=True)
+        verdict = self.timeline.observe(sample, newest)
+        if verdict.action != BACK:
+            return verdict
+        first = verdict.samples[0].time_s
+        ahead = self.odometry.count_after(first)
+        if ahead >= cfg.time_jump_confirm or ahead == len(self.odometry):
+            return verdict  # a real jump back: the caller resets
+        strays = verdict.strays + tuple(self.odometry.drop_after(first))
+        return replace(verdict, action=RESUMED, strays=strays)
 
     def _drop_candidates(self) -> list[OdometrySample]:
         strays = list(self.timeline.candidates)
@@ -261,15 +276,21 @@ class Tracker:
             return Rejection("invalid", problem[1], cid, problem[0])
         return self._process(bearing)
 
-    def add_odometry(self, sample: OdometrySample) -> list[TrackResult]:
+    def add_odometry(self, sample: OdometrySample, checked: bool = False) -> list[TrackResult]:
         """Buffer an ownship sample and process the held bearings it makes usable.
 
         :param sample: the ownship odometry.
+        :param checked: the sample passed the odometry checks already
+            (:meth:`place_odometry`).
         :returns: a :class:`Rejection` if the sample was dropped, else the results of the
             released bearings (in stamp order).
         """
         cfg = self.config
-        problem = odometry_problem(sample, cfg.max_odom_position_m, cfg.max_odom_speed_mps)
+        problem = (
+            None
+            if checked
+            else odometry_problem(sample, cfg.max_odom_position_m, cfg.max_odom_speed_mps)
+        )
         if problem is None:
             order = self.odometry.add(sample)
             problem = None if order is None else ("order", order)
