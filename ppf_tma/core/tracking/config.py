@@ -146,10 +146,10 @@ class TrackerConfig:
     )
     time_jump_confirm: int = setting(
         3,
-        "Consecutive odometry samples that must agree on a new timeline (back by more than "
-        "time_jump_threshold_s, or ahead by more than max(time_jump_threshold_s, "
-        "max_odom_age)) before it is used; a sample they do not confirm is dropped "
-        "(stray_stamp). A ROS clock jump needs no agreement. 1: the first sample decides.",
+        "Consecutive odometry samples that must agree on a timeline back by more than "
+        "time_jump_threshold_s before the tracker resets; one they do not confirm is dropped "
+        "(stray_stamp), and fewer newer samples than this lose to them (a stray stamp in the "
+        "future). A ROS clock jump needs no agreement. 1: the first sample decides.",
         low=1,
         high=1000,
     )
