@@ -399,3 +399,14 @@ def test_the_feed_holds_what_the_budget_counts() -> None:
     assert options.reorder_window_s == 0.5 and config.time_jump_confirm == 3
     assert config.memory_budget_mb == 2048
     assert filters_room_bytes(config, 0) > 1900 * MB
+
+
+def test_a_bad_bearing_is_refused_at_once_not_after_the_window() -> None:
+    feed, outputs = _feed(0.5)
+    feed.odometry(_odom_msg(0.0))
+    feed.bearing(_msg(_b("a", 0.0, z=float("nan"))), 0.0)
+    assert feed.stats.drops["invalid"] == 1 and feed.held == 0
+    feed.bearing(_msg(_b("a", 0.0)), 0.0)
+    assert feed.held == 1 and outputs == []
+    feed.flush(0.5)
+    assert [o.scans for o in outputs] == [1] and feed.held == 0

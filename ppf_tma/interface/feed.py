@@ -41,7 +41,7 @@ from ppf_tma.core.tracking import (
     TrackOutput,
     TrackResult,
 )
-from ppf_tma.core.tracking.inputs import contact_id_problem, sensor_problem
+from ppf_tma.core.tracking.inputs import bearing_problem, contact_id_problem, sensor_problem
 from ppf_tma.core.tracking.timeline import BACK, HELD
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface.allocator import release_free_memory
@@ -270,6 +270,11 @@ class TrackerFeed:
                         old.contact_id,
                     )
                 )
+            return
+        if self.reorder.window_s > 0.0 and bearing_problem(
+            bearing, self.tracker.config.max_contact_id_bytes
+        ):
+            self._run([(bearing, now_s)], now=True)  # a bad bearing is refused at once
             return
         self._run(self.reorder.push(bearing, now_s))
 

@@ -80,13 +80,13 @@ class TimelineGuard:
         :param newest: the newest buffered stamp (None: nothing buffered, any stamp goes).
         """
         t = float(sample.time_s)
+        refuted = tuple(self.candidates)
         if newest is None or t - newest >= -self.back_s:
-            strays = tuple(self.candidates)
             self.clear()
-            return TimelineVerdict(CONTINUE, strays=strays, checked=True)
+            return TimelineVerdict(CONTINUE, strays=refuted, checked=True)
         strays: tuple[OdometrySample, ...] = ()
         if self.candidates and not 0.0 < t - self.candidates[-1].time_s <= self.gap_s:
-            strays = tuple(self.candidates)  # a candidate of yet another timeline
+            strays = refuted  # candidates of yet another timeline
             self.clear()
         self.candidates.append(sample)
         if len(self.candidates) < self.confirm:
