@@ -45,8 +45,8 @@ class TrackerNodeOptions:
     )
     max_bearing_rate_hz: float = setting(
         20.0,
-        "Most bearings per wall second accepted per contact, the excess dropped on arrival "
-        "(rate_limited); 0: no limit.",
+        "Most bearings per wall second accepted per contact and sensor (header.frame_id), "
+        "the excess dropped on arrival (rate_limited); 0: no limit.",
         low=0.0,
         high=1e6,
     )
