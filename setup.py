@@ -4,11 +4,16 @@
 ``resource/ppf_tma`` marker and ``package.xml`` go into the ament index and ``share/ppf_tma``.
 """
 
+import runpy
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "ppf_tma"
+# The dependencies' one home (also package.xml's keys); run on its own, before any install.
+# ROS packages are not PyPI requirements: see that module's docstring.
+DEPENDENCIES = runpy.run_path(str(Path(__file__).parent / PACKAGE / "dependencies.py"))
 
 setup(
     name=PACKAGE,
@@ -19,10 +24,12 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.xml")),
         (f"share/{PACKAGE}/dds", glob(f"{PACKAGE}/interface/*.xml")),
         (f"share/{PACKAGE}/msg_defs/msg", glob("msg_defs/msg/*.msg")),
     ],
-    install_requires=["setuptools", "numpy", "scipy", "matplotlib"],
+    install_requires=DEPENDENCIES["runtime_requirements"](),
+    extras_require={"test": DEPENDENCIES["test_requirements"]()},
     zip_safe=True,
     maintainer="ppf_tma developers",
     maintainer_email="dev@ppf-tma.invalid",

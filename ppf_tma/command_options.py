@@ -11,23 +11,45 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import positive_int
+from ppf_tma.argtypes import (
+    list_of,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.executors import Executor, make_executor
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.filters.config import GATE_GUARD, GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKELIHOODS
+from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.montecarlo import CellSpec
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
 from ppf_tma.studies.robust_grid import parse_filter
 
 
+def filter_choices() -> str:
+    """The ``--filter``/``--filters`` help: every filter of :data:`FILTERS` and the
+    ``+likelihood`` spelling with every likelihood of :data:`LIKELIHOODS`."""
+    return (
+        f"{', '.join(FILTERS)}; add +LIKELIHOOD ({', '.join(LIKELIHOODS)}) for the "
+        "particle filters' likelihood or the Kalman filters' robust update, e.g. "
+        "ppf+student-t, ekf+huber"
+    )
+
+
 def filter_name(text: str) -> str:
-    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``."""
+    """A filter, optionally with a likelihood: ``ekf``, ``ppf``, ``pf+student-t``,
+    ``rpekf+huber``; or ``default``, the tracker node's default configuration."""
+    if text == DEFAULT_FILTER:
+        return text
     name = text.partition("+")[0]
     if name not in FILTERS:
         raise argparse.ArgumentTypeError(
-            f"filter must be one of {', '.join(FILTERS)} (pf and ppf may add +student-t), "
-            f"got {text!r}"
+            f"filter must be one of {', '.join(FILTERS)} (each may add +LIKELIHOOD, one of "
+            f"{', '.join(LIKELIHOODS)}) or {DEFAULT_FILTER}, got {text!r}"
         )
     try:
         parse_filter(text)
@@ -43,8 +65,22 @@ def cell_spec(
     variant: str,
     outlier_fraction: float = 0.0,
     detection_probability: float = 1.0,
+    init_scans: int = 1,
+    **filter_settings: Any,
 ) -> CellSpec:
-    """The Monte Carlo cell of one filter (particles only for the particle filters)."""
+    """The Monte Carlo cell of one filter (particles only for the particle filters); the
+    ``default`` filter is the tracker's shipped configuration, whatever *particles*,
+    *variant*, *init_scans* and *filter_settings* say.
+
+    :param filter_settings: other :class:`CellSpec` fields (``likelihood_nu``,
+        ``gate_sigma``, ``gate_max_consecutive``, ``gate_guard``).
+    """
+    if filter_text == DEFAULT_FILTER:
+        return default_cell(
+            nu=nu,
+            outlier_fraction=outlier_fraction,
+            detection_probability=detection_probability,
+        )
     name, likelihood = parse_filter(filter_text)
     return CellSpec(
         name,
@@ -54,7 +90,76 @@ def cell_spec(
         likelihood=likelihood,
         outlier_fraction=outlier_fraction,
         detection_probability=detection_probability,
+        init_scans=init_scans,
+        **filter_settings,
     )
+
+
+def add_filter_settings_options(parser: argparse.ArgumentParser, gate_list: bool = False) -> None:
+    """``--likelihood-nu``, ``--gate-sigma`` (a list with *gate_list*: one cell per value),
+    ``--gate-max-consecutive`` and ``--gate-guard``.
+
+    :param parser: the subcommand's parser.
+    :param gate_list: ``--gate-sigma`` takes comma-separated values.
+    """
+    parser.add_argument(
+        "--likelihood-nu",
+        type=positive_float,
+        default=3.0,
+        help="degrees of freedom of the student-t likelihood (default 3)",
+    )
+    parser.add_argument(
+        "--gate-sigma",
+        type=list_of(nonnegative_float) if gate_list else nonnegative_float,
+        default=[0.0] if gate_list else 0.0,
+        metavar="G" + (",..." if gate_list else ""),
+        help="Kalman filters' innovation gate in sigmas: a bearing beyond it is predicted "
+        "across like a missed detection (0: off, the default)"
+        + ("; several values give one Kalman cell each, e.g. 0,4" if gate_list else ""),
+    )
+    parser.add_argument(
+        "--gate-max-consecutive",
+        type=nonnegative_int,
+        default=GATE_MAX_CONSECUTIVE,
+        metavar="K",
+        help="gated bearings in a row after which the lock-out guard takes one that agrees "
+        f"with the last gated one (0: a hard gate; default {GATE_MAX_CONSECUTIVE})",
+    )
+    parser.add_argument(
+        "--gate-guard",
+        choices=GATE_GUARDS,
+        default=GATE_GUARD,
+        help=f"how the guard takes it: restart the track from it or inflate the covariance "
+        f"onto the gate (default {GATE_GUARD})",
+    )
+
+
+def filter_settings(args: argparse.Namespace, gate_sigma: float | None = None) -> dict[str, Any]:
+    """The :class:`CellSpec` fields of :func:`add_filter_settings_options`.
+
+    :param args: the parsed options.
+    :param gate_sigma: the gate (default: ``args.gate_sigma``, a number).
+    """
+    return {
+        "likelihood_nu": args.likelihood_nu,
+        "gate_sigma": args.gate_sigma if gate_sigma is None else gate_sigma,
+        "gate_max_consecutive": args.gate_max_consecutive,
+        "gate_guard": args.gate_guard,
+    }
+
+
+def init_scans_type(text: str) -> int:
+    """``--init-scans``: an integer in ``[1, MAX_INIT_SCANS]``."""
+    value = positive_int(text)
+    if value > MAX_INIT_SCANS:
+        raise argparse.ArgumentTypeError(f"must be <= {MAX_INIT_SCANS}, got {text!r}")
+    return value
+
+
+INIT_SCANS_HELP = (
+    "initiate each track from its first M bearings: the prior is centred on a bearing they "
+    "agree on and a bearing they reject is predicted across (1: the first bearing alone)"
+)
 
 
 def add_scenario_options(parser: argparse.ArgumentParser) -> None:

@@ -5,15 +5,22 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
-from ppf_tma.argtypes import list_of, positive_int
+from ppf_tma.argtypes import list_of, nonnegative_float, positive_int
 from ppf_tma.command_options import (
     add_cluster_options,
+    add_filter_settings_options,
     add_scenario_options,
     backend,
+    filter_choices,
+    filter_name,
+    init_scans_type,
     load_scenario_of,
 )
-from ppf_tma.studies.compare import TIMING_KEYS, compare_outputs
+from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.tolerance import STUDY_RTOL
+from ppf_tma.studies.compare import NEES_LIMIT, TIMING_KEYS, compare
 from ppf_tma.studies.paper import run_paper_study, write_paper_outputs
 from ppf_tma.studies.robust import run_robust_study, write_study_outputs
 from ppf_tma.studies.robust_grid import (
@@ -63,12 +70,24 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "reports (wall times aside)",
         description="Compare two outputs byte for byte without their wall-time fields ("
         + ", ".join(sorted(TIMING_KEYS))
-        + "); reports are compared regenerated with every timing set to 0.  Exit 0 when "
-        "identical, 1 when not.",
+        + "); reports are compared regenerated with every timing set to 0.  Byte identity "
+        "holds on one CPU kind with one numpy/OpenBLAS build; between CPUs (AVX2, AVX-512) "
+        "use --rtol.  Exit 0 when they agree, 1 when not.",
     )
     add_scenario_options(p)
     p.add_argument("first", type=Path, help="a results JSON file or an output directory")
     p.add_argument("second", type=Path, help="the other one")
+    p.add_argument(
+        "--rtol",
+        type=nonnegative_float,
+        nargs="?",
+        const=STUDY_RTOL,
+        default=0.0,
+        metavar="R",
+        help="compare the numbers, not the bytes: integers, strings and nulls equal, floats "
+        f"within R relative (default R: {STUDY_RTOL:g}), a NEES beyond {NEES_LIMIT:g} only as "
+        "beyond it; reports that differ are then noted, not failed (default: byte for byte)",
+    )
     p.set_defaults(handler=cmd_compare)
 
 
@@ -109,10 +128,20 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--geometry-seed", type=int, default=None, help="seed of the geometries")
     p.add_argument(
-        "--filters", type=list_of(str), default=list(FILTER_NAMES), help="e.g. ppf,pf+student-t"
+        "--filters",
+        type=list_of(filter_name),
+        default=list(FILTER_NAMES),
+        help=f"comma-separated: {filter_choices()} (default: {','.join(FILTER_NAMES)})",
     )
+    add_filter_settings_options(p, gate_list=True)
     p.add_argument("--noise", type=list_of(str), default=list(NOISES), help=", ".join(NOISES))
     p.add_argument("--particles", type=list_of(positive_int), default=list(PARTICLES))
+    p.add_argument(
+        "--init-scans",
+        type=list_of(init_scans_type),
+        default=[1],
+        help="initiation windows of every filter, e.g. 1,3 (one cell each; see run --init-scans)",
+    )
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="study seed")
     p.add_argument("--workers", type=positive_int, default=None)
     add_cluster_options(p)
@@ -145,6 +174,9 @@ def cmd_study(args: argparse.Namespace) -> int:
                 geometry_seed=args.geometry_seed,
                 executor=executor,
                 cache=cache,
+                gate_sigmas=args.gate_sigma,
+                filter_settings=_changed_settings(args),
+                init_scans=args.init_scans,
             )
     report = write_study_outputs(results, args.out, write_results=not args.report_only)
     print(f"{len(results['cells'])} cells x {results['runs']} runs in {results['seconds']:.0f} s")
@@ -152,11 +184,30 @@ def cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _changed_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The filter settings of the study's options that differ from the cells' defaults (so a
+    default study's results stay as they were)."""
+    defaults = CellSpec("ekf", 0)
+    given = {
+        "likelihood_nu": args.likelihood_nu,
+        "gate_max_consecutive": args.gate_max_consecutive,
+        "gate_guard": args.gate_guard,
+    }
+    return {k: v for k, v in given.items() if getattr(defaults, k) != v}
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     """``ppf-tma compare``: 0 when two outputs hold the same numbers and reports."""
-    problems = compare_outputs(args.first, args.second, load_scenario_of(args))
-    for line in problems:
+    found = compare(args.first, args.second, load_scenario_of(args), args.rtol)
+    for line in found.problems:
         print(f"ppf-tma compare: {line}")
-    if not problems:
-        print(f"{args.first} and {args.second}: identical numbers and reports (wall times aside)")
-    return 1 if problems else 0
+    for line in found.notes:
+        print(f"ppf-tma compare: note: {line}")
+    if not found.problems:
+        agree = (
+            "identical numbers and reports"
+            if args.rtol == 0
+            else f"the same numbers within --rtol {args.rtol:g}"
+        )
+        print(f"{args.first} and {args.second}: {agree} (wall times aside)")
+    return 1 if found.problems else 0

@@ -8,7 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from ppf_tma.core.tracking import Tracker, TrackerConfig
 from ppf_tma.interface import conversions as conv
+from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
 
 pytestmark = pytest.mark.ros
@@ -87,6 +89,30 @@ def test_the_reader_reads_what_rclpy_serialized() -> None:
             for order, align in (("<", 8), (">", 8), ("<", 4), (">", 4)):
                 other = odometry_view(_encode(msg, order, align))
                 assert other is not None and _fields(other) == _fields(msg), (order, align)
+
+
+def test_the_frame_rule_reads_the_raw_view_as_the_message() -> None:
+    """The node's odometry is the raw view: ``odometry_frame_problem`` and the feed's
+    ``frame_mismatch`` see its ``header.frame_id`` as they see the message's."""
+    from rclpy.serialization import serialize_message
+
+    rng = np.random.default_rng(3)
+    for frame in FRAMES:
+        msg = _message(rng, frame, "base_link")
+        view = odometry_view(serialize_message(msg))
+        for world in ("map", "odom", frame, None):
+            assert conv.odometry_frame_problem(view, world) == conv.odometry_frame_problem(
+                msg, world
+            )
+    drops: list[str] = []
+    feed = TrackerFeed(Tracker(TrackerConfig()), print, lambda k, key, t: drops.append(k))
+    feed.odom_frame = "map"
+    for frame in ("odom", "map"):
+        msg = _message(rng, frame, "base_link")
+        msg.pose.pose.orientation.w = 1.0
+        feed.odometry(odometry_view(serialize_message(msg)))
+    assert drops == ["frame_mismatch"] and feed.stats.drops["frame_mismatch"] == 1
+    assert len(feed.tracker.odometry) == 1
 
 
 def test_unknown_or_broken_messages() -> None:

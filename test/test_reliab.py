@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from ppf_tma.core.filters import FILTERS, BearingFilter, make_filter
+from ppf_tma.core.filters.config import MLEOptions
 from ppf_tma.core.tracking import (
     BearingInput,
     OdometryBuffer,
@@ -88,6 +89,38 @@ def test_every_filter_states_an_upper_bound_of_its_memory(
         assert estimate <= 1.5 * peak, (peak, estimate)
 
 
+@pytest.mark.parametrize(("window", "restarts", "runs"), [(120, 2, 1), (120, 0, 3), (300, 6, 1)])
+def test_the_batch_estimators_memory_bounds_its_peak_over_a_full_window(
+    window: int, restarts: int, runs: int
+) -> None:
+    """``mle`` grows with its window: the estimate bounds the peak over a window filled and
+    folded (``window + window // 8`` scans), and is within twice it."""
+    config = replace(
+        TrackerConfig(filter="mle").filter_config(),
+        mle=MLEOptions(window_scans=window, restarts=restarts),
+    )
+    rngs = [np.random.default_rng(i) for i in range(runs)]
+
+    def track(scans: int) -> None:
+        flt = make_filter("mle", config, rngs)
+        own = np.array([0.0, 2.0, 0.0, 0.0])
+        flt.initialise(0.5, own, 0.0, with_covariance=True)
+        for k in range(1, scans):
+            own = np.array([2.0 * k, 2.0, 100.0 * math.sin(k / 50.0), 0.0])
+            z = math.atan2(5000.0 - own[0], 8000.0 - own[2]) + 0.01 * math.sin(k)
+            flt.step(z, own, float(k), with_covariance=True)
+
+    track(5)  # numpy's caches
+    tracemalloc.start()
+    try:
+        track(window + window // 8 + 5)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    estimate = FILTERS["mle"].memory_bytes(config, runs)
+    assert peak <= estimate <= 2 * peak, (peak, estimate)
+
+
 def test_every_filter_class_states_its_memory() -> None:
     for cls in FILTERS.values():
         assert cls.memory_bytes is not BearingFilter.memory_bytes
@@ -153,6 +186,53 @@ def test_an_unconfirmed_contact_gives_its_memory_to_a_new_one() -> None:
     out = tracker.process_bearing(_b("real", 0.5))[0]
     assert isinstance(out, TrackOutput)
     assert tracker.dropped == [("junk0", "evicted")] and len(tracker.contacts) == fits
+
+
+def test_a_tentative_contact_counts_its_filter_when_initiation_makes_it() -> None:
+    """``init_scans = 3``: a tentative contact holds bearings, not a filter; its filter is
+    counted at initiation; a contact that could not fit even after evictions is refused at its
+    first bearing; one admitted while there was room, whose initiation finds the budget full
+    of confirmed contacts, is dropped with its held bearings (each ``memory_budget``), and at
+    initiation an unconfirmed contact holding a filter is evicted for it (a tentative one
+    holds no filter and is kept)."""
+    config = TrackerConfig(particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
+    config = replace(config, init_scans=3, confirm_scans=4)
+    tracker = Tracker(config)
+    each = contact_bytes("ppf", config.filter_config())
+    fits = filters_room_bytes(config, 0) // each
+    assert 2 <= fits < 8, fits
+    for k in range(8):
+        tracker.add_odometry(_odom(float(k)))
+
+    def feed(cid: str, times: list[float]) -> list[Any]:
+        return [r for t in times for r in tracker.process_bearing(_b(cid, t))]
+
+    assert feed("c0", [0.1, 0.2]) == [] and tracker.memory_used == 0  # tentative
+    assert [type(r) for r in feed("c0", [0.3])] == [TrackOutput] * 3
+    assert tracker.memory_used == each
+    for i in range(1, fits - 1):  # confirmed (4 bearings)
+        assert len(feed(f"c{i}", [0.1, 0.2, 0.3, 0.4])) == 3 + 1
+    assert [type(r) for r in feed("c0", [0.4])] == [TrackOutput]  # c0 confirmed too
+    assert feed("x", [1.0]) == [] and feed("y", [1.0]) == []  # one filter fits: both admitted
+    assert len(feed("x", [1.1, 1.2, 1.3])) == 3 + 1  # x initiated (and confirmed): full now
+    assert tracker.memory_used == fits * each
+    refused = feed("y", [1.1, 1.2])
+    assert [r.kind for r in refused] == ["memory_budget"] * 3, refused
+    assert "y" not in tracker.contacts and tracker.memory_used == fits * each
+    first = feed("z", [1.5])  # no room even after evictions: refused at its first bearing
+    assert [r.kind for r in first] == ["memory_budget"] and "z" not in tracker.contacts
+    # an unconfirmed contact with a filter (3 bearings of 4) gives way at an initiation
+    tracker.expire(T0 + 1e6)
+    assert tracker.memory_used == 0
+    for k in range(8):
+        tracker.add_odometry(_odom(1e6 + k))
+    for i in range(fits):
+        assert len(feed(f"u{i}", [1e6 + 0.1 * (i + 1), 1e6 + 1.0, 1e6 + 2.0])) == 3
+    tracker.dropped.clear()
+    assert feed("t", [1e6 + 3.0]) == [] and feed("new", [1e6 + 3.0, 1e6 + 3.1]) == []
+    assert [type(r) for r in feed("new", [1e6 + 3.2])] == [TrackOutput] * 3
+    assert tracker.dropped == [("u0", "evicted")], tracker.dropped  # "t" holds no filter
+    assert "t" in tracker.contacts and tracker.memory_used == fits * each
 
 
 def test_the_odometry_buffer_keeps_at_most_max_samples() -> None:

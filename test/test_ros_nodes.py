@@ -1,6 +1,9 @@
 """The sim and tracker nodes as real processes on real (loopback-only) DDS.
 
-Each module fixture runs on its own ROS domain.  Needs the venv of ``make setup``.
+Each module fixture runs on its own ROS domain.  Needs the venv of ``make setup``.  The probe
+hears the sim reliably (its history holds the whole run: ``queue_depth``), the trackers take
+their bearings best effort: what a tracker answered is counted as a fraction, and compared
+with the offline tracker fed the same bearings (:mod:`helpers.best_effort`).
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers.best_effort import answered, consecutive_scans, enough, stamp_key
 from helpers.ros_input_probe import good_input
 
 from ppf_tma.core.montecarlo import simulate_runs
@@ -22,7 +26,8 @@ from ppf_tma.core.simulation import BearingEvent, OdometryEvent, sim_events
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages
-from ppf_tma.launch.nodes import RunRecords, latest_by_contact, node_command, run_scenario
+from ppf_tma.launch.launch_files import node_launch_command
+from ppf_tma.launch.nodes import RunRecords, latest_by_contact, run_scenario
 from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
 
 HELPERS = Path(__file__).parent / "helpers"
@@ -35,9 +40,15 @@ SIM = {
     "seed": 1,
     "publish_clock": True,
     "start_time_s": START_S,
+    "queue_depth": 4000,  # more than the run's 1921 odometry and clock messages
 }
 SIM_CONFIG = SimConfig(contacts=("target", "b", "c"), seed=1, start_time_s=START_S)
-TRACKERS = {"tracker": {"filter": "ppf"}, "tracker_pf": {"filter": "pf"}}
+# publish_queue_depth: the writers' history holds every estimate, so the probe hears them all
+TRACKERS = {
+    "tracker": {"filter": "ppf", "publish_queue_depth": 1000},
+    "tracker_pf": {"filter": "pf", "publish_queue_depth": 1000},
+    "tracker_mle": {"filter": "mle", "likelihood": "student-t", "publish_queue_depth": 1000},
+}
 
 
 def _ns(fields: Any) -> Any:
@@ -47,21 +58,33 @@ def _ns(fields: Any) -> Any:
     return fields
 
 
-def offline_track(filter_name: str, contacts: tuple[str, ...]) -> dict[str, list[TrackOutput]]:
+def offline_track(
+    filter_name: str,
+    contacts: tuple[str, ...],
+    received: dict[str, set[int]] | None = None,
+    **options: Any,
+) -> dict[str, list[TrackOutput]]:
     """The same sim events through the same conversions into the core Tracker, per contact.
 
     Each contact gets a tracker of its own, so equality with the live (shared) tracker also
     shows that contacts are tracked independently.
+
+    :param received: per contact, the stamps (ms) of the bearings to feed (default: all): the
+        ones the live tracker answered.
     """
     out: dict[str, list[TrackOutput]] = {}
     for cid in contacts:
-        tracker = Tracker(TrackerConfig(filter=filter_name))
+        tracker = Tracker(TrackerConfig(filter=filter_name, **options))
         outputs: list[TrackOutput] = []
         for ev in sim_events(SIM_CONFIG):
             if isinstance(ev, OdometryEvent):
                 fields = messages.sim_odometry_fields(ev, "map", "base_link")
                 tracker.add_odometry(conv.odometry_sample(_ns(fields)))
-            elif isinstance(ev, BearingEvent) and ev.contact_id == cid:
+            elif (
+                isinstance(ev, BearingEvent)
+                and ev.contact_id == cid
+                and (received is None or stamp_key(ev.time_s) in received[cid])
+            ):
                 msg = _ns(messages.bearing_fields(ev, "base_link"))
                 for r in tracker.process_bearing(conv.bearing_input(msg)):
                     assert isinstance(r, TrackOutput), r
@@ -89,47 +112,67 @@ def _final_error(records: RunRecords, filter_name: str, contact: str) -> float:
 
 @pytest.mark.timeout(150)
 def test_nodes_exit_cleanly(run: RunRecords) -> None:
-    assert run.codes == {"tracker": 0, "tracker_pf": 0, "probe": 0, "sim": 0}, run.outputs
+    assert run.codes == {
+        "tracker": 0,
+        "tracker_pf": 0,
+        "tracker_mle": 0,
+        "probe": 0,
+        "sim": 0,
+    }, run.outputs
     assert "scenario finished" in run.outputs["sim"]
     assert "Traceback" not in "\n".join(run.outputs.values())
 
 
 def test_estimate_for_nearly_every_bearing(run: RunRecords) -> None:
-    bearings = [b for b in run.bearings]
-    assert len(bearings) == 3 * 49, len(bearings)
-    for filter_name in ("ppf", "pf"):
+    assert len(run.bearings) == 3 * 49, len(run.bearings)  # reliable to the probe
+    for filter_name in ("ppf", "pf", "mle"):
         for contact in SIM_CONFIG.contact_ids:
-            scans = [
-                e["scans"]
+            mine = [
+                e
                 for e in run.estimates
                 if e["filter"] == filter_name and e["contact_id"] == contact
             ]
-            assert len(scans) >= 47, (filter_name, contact, len(scans))
-            assert scans == sorted(scans) and len(set(scans)) == len(scans)
-            assert scans[-1] == 49
+            assert enough(len(mine), 49), (filter_name, contact, len(mine))
+            assert consecutive_scans(mine), (filter_name, contact, [e["scans"] for e in mine])
+            assert max(e["time_s"] for e in mine) >= START_S + 1840.0  # one of the last scans
 
 
-@pytest.mark.parametrize("filter_name", ["ppf", "pf"])
+@pytest.mark.parametrize("filter_name", ["ppf", "pf", "mle"])
 def test_paper_contact_final_error_below_1km(run: RunRecords, filter_name: str) -> None:
     error = _final_error(run, filter_name, "target")
     assert error < 1000.0, f"{filter_name}: final error {error:.0f} m"
 
 
 def test_three_contacts_tracked_independently(run: RunRecords) -> None:
-    offline = offline_track("ppf", SIM_CONFIG.contact_ids)
+    ppf = [e for e in run.estimates if e["filter"] == "ppf"]
+    offline = offline_track("ppf", SIM_CONFIG.contact_ids, answered(ppf))
     for contact in SIM_CONFIG.contact_ids:
         live = sorted(
-            (e for e in run.estimates if e["filter"] == "ppf" and e["contact_id"] == contact),
+            (e for e in ppf if e["contact_id"] == contact),
             key=lambda e: e["time_s"],
         )
         assert {e["frame_id"] for e in live} == {"map"}
-        want = {round(o.time_s * 1e3): o for o in offline[contact]}
+        want = {stamp_key(o.time_s): o for o in offline[contact]}
+        assert len(want) == len(live)
         for est in live:
-            ref = want[round(est["time_s"] * 1e3)]
+            ref = want[stamp_key(est["time_s"])]
             assert est["scans"] == ref.scans
             np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
         error = _final_error(run, "ppf", contact)
         assert error < 1500.0, f"contact {contact}: final error {error:.0f} m"
+
+
+def test_mle_node_gives_the_core_trackers_numbers(run: RunRecords) -> None:
+    """The batch estimator over DDS is the core Tracker on the same messages (to 1e-6 m)."""
+    live = [e for e in run.estimates if e["filter"] == "mle" and e["contact_id"] == "target"]
+    assert enough(len(live), 49), len(live)
+    offline = offline_track("mle", ("target",), answered(live), likelihood="student-t")["target"]
+    want = {stamp_key(o.time_s): o for o in offline}
+    assert len(want) == len(live)
+    for est in live:
+        ref = want[stamp_key(est["time_s"])]
+        assert est["scans"] == ref.scans
+        np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
 
 
 def test_sim_node_bearings_are_the_monte_carlo_runs(run: RunRecords) -> None:
@@ -157,7 +200,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[st
 
     tmp = tmp_path_factory.mktemp("ros_inputs")
     env = ros_env(ros_domain, log_dir=tmp / "ros_log")
-    cmd = node_command("tracker", None, {"particles": 2000, "max_contacts": 20})
+    cmd = node_launch_command(env, "tracker", {"particles": 2000, "max_contacts": 20}, tmp)
     tracker = start_node(cmd, env, name="tracker")
     probe = None
     try:
@@ -287,7 +330,7 @@ def test_invalid_parameters_rejected_at_start_up(tmp_path: Path, ros_domain: int
         "preset": ("sim", {"preset": "nowhere"}, "unknown 'nowhere'"),
     }
     nodes = {
-        name: start_node(node_command(exe, None, params), env, name=name)
+        name: start_node(node_launch_command(env, exe, params, tmp_path / name), env, name=name)
         for name, (exe, params, _) in cases.items()
     }
     try:
@@ -305,7 +348,6 @@ def test_sim_loops_with_shifted_stamps_and_fresh_noise(tmp_path: Path, ros_domai
     """``loop``: the scenario repeats, stamps shifted by one period, with new noise."""
     from ppf_tma.core.simulation import Simulation
     from ppf_tma.interface.probe_lines import parse_line
-    from ppf_tma.launch.nodes import config_file
 
     config = SimConfig(loop=True, loop_gap_s=200.0, seed=5, start_time_s=START_S)
     period = Simulation(config).period_s
@@ -322,7 +364,7 @@ def test_sim_loops_with_shifted_stamps_and_fresh_noise(tmp_path: Path, ros_domai
             "time_scale": 2000.0,
             "wait_for_subscribers": 1,
         }
-        sim = start_node(node_command("sim", config_file("sim.yaml"), params), env, name="sim")
+        sim = start_node(node_launch_command(env, "sim", params, tmp_path), env, name="sim")
         nodes.append(sim)
 
         def bearings() -> list[dict[str, Any]]:
@@ -373,7 +415,6 @@ rclpy.try_shutdown()
 def test_sim_time_scale_changes_at_run_time(tmp_path: Path, ros_domain: int) -> None:
     """A run-time ``time_scale`` speeds the replay up; an invalid one is refused."""
     from ppf_tma.interface.probe_lines import parse_line
-    from ppf_tma.launch.nodes import config_file
 
     env = ros_env(ros_domain, log_dir=tmp_path / "ros_log")
     probe = start_node(python_cmd("-m", "ppf_tma.ros.probe"), env, name="probe")
@@ -391,7 +432,7 @@ def test_sim_time_scale_changes_at_run_time(tmp_path: Path, ros_domain: int) -> 
             "time_scale": 40.0,
             "wait_for_subscribers": 1,
         }
-        sim = start_node(node_command("sim", config_file("sim.yaml"), params), env, name="sim")
+        sim = start_node(node_launch_command(env, "sim", params, tmp_path), env, name="sim")
         nodes.append(sim)
         deadline = time.monotonic() + 30.0
         while len(bearings()) < 3 and time.monotonic() < deadline:

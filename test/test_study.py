@@ -61,8 +61,11 @@ def test_noise_validation_names_the_field() -> None:
 def test_filter_labels_and_parsing() -> None:
     assert parse_filter("pf+student-t") == ("pf", "student-t")
     assert CellSpec("ppf", 5, likelihood="student-t").label == "ppf+student-t"
-    with pytest.raises(ValueError, match="only pf and ppf take a"):
-        parse_filter("ekf+student-t")
+    assert parse_filter("ekf+student-t") == ("ekf", "student-t")  # the robust update
+    assert CellSpec("rpekf", 0, likelihood="huber", gate_sigma=4.0).label == "rpekf+huber gate=4"
+    assert parse_filter("mle+student-t") == ("mle", "student-t")
+    assert CellSpec("mle", 0, likelihood="huber").label == "mle+huber"
+    assert CellSpec("mle", 0, likelihood="huber", gate_sigma=4.0).label == "mle+huber"
     with pytest.raises(ValueError, match="likelihood must be one of"):
         parse_filter("pf+cauchy")
     specs = specs_for(["ekf", "ppf+student-t"], [100, 200], NOISES["t3"], 7)
@@ -71,6 +74,8 @@ def test_filter_labels_and_parsing() -> None:
         ("ppf+student-t", 100, 3.0, 7),
         ("ppf+student-t", 200, 3.0, 7),
     ]
+    gated = specs_for(["ukf+student-t", "pf"], [100], NOISES["t3"], 0, (0.0, 4.0))
+    assert [s.label for s in gated] == ["ukf+student-t", "ukf+student-t gate=4", "pf"]
 
 
 # -- statistics -------------------------------------------------------------------------------
@@ -88,6 +93,37 @@ def test_wilson_interval_and_bootstrap() -> None:
     assert bootstrap_interval(values, np.mean, np.random.default_rng(2)) == (lo, hi)
     band = chi2_band(100)
     assert band[0] < 4.0 < band[1] and band[1] - band[0] < 1.2
+
+
+def _wilson_closed_form(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The interval as core/statistics.py computed it before scipy did (Wilson 1927)."""
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    low = 0.0 if k == 0 else max(0.0, centre - half)
+    high = 1.0 if k == n else min(1.0, centre + half)
+    return low, high
+
+
+def test_wilson_interval_from_scipy_equals_the_closed_form() -> None:
+    worst = 0.0
+    for n in [*range(1, 61), 100, 199, 200, 500, 1000, 5000]:
+        for k in range(n + 1):
+            got = np.array(wilson_interval(k, n))
+            want = np.array(_wilson_closed_form(k, n))
+            worst = max(worst, float(np.abs(got - want).max()))
+            assert 0.0 <= got[0] <= k / n <= got[1] <= 1.0, (k, n, got)
+    # both subtract nearly equal numbers near 0 and 1: they agree to one machine epsilon
+    assert worst <= np.finfo(np.float64).eps, worst
+    assert wilson_interval(0, 10)[0] == 0.0
+    assert wilson_interval(10, 10)[1] == 1.0
+    lo90, hi90 = wilson_interval(30, 100, level=0.90)
+    lo95, hi95 = wilson_interval(30, 100)
+    assert lo95 < lo90 < 0.3 < hi90 < hi95
+    for bad in ((-1, 10), (11, 10), (0, 0)):
+        with pytest.raises(ValueError, match="need 0 <= successes <= trials"):
+            wilson_interval(*bad)
 
 
 def test_nees_of_a_consistent_gaussian_is_chi2_4() -> None:

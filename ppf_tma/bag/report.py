@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ppf_tma.bag.offline import OfflineRun, Scan
+from ppf_tma.core.cells import GATED_FILTERS
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
 from ppf_tma.studies.figures import plot_tracks
 
@@ -100,11 +101,15 @@ def summary_dict(result: OfflineRun) -> dict[str, Any]:
     cfg = result.config
     return {
         "filter": cfg.filter,
+        "likelihood": cfg.likelihood,
+        "gate_sigma": cfg.gate_sigma,
         "particles": cfg.particles,
         "seed": cfg.seed,
         "odometry_messages": result.odometry,
         "bearing_messages": result.bearings,
         "estimates": len(result.scans),
+        "init_scans": cfg.init_scans,
+        "tentative_bearings": result.tentative_bearings,
         "dropped": dict(result.rejections),
         "contacts": sorted({s.output.contact_id for s in result.scans}),
         "final_error_m": final_errors(result),
@@ -118,11 +123,19 @@ def summary(result: OfflineRun) -> str:
     """The summary as text lines."""
     d = summary_dict(result)
     dropped = ", ".join(f"{k} {n}" for k, n in d["dropped"].items()) or "none"
+    name = d["filter"] + ("" if d["likelihood"] == "gaussian" else f"+{d['likelihood']}")
+    if d["gate_sigma"] > 0.0 and d["filter"] in GATED_FILTERS:
+        name += f" gate={d['gate_sigma']:g}"
     head = (
-        f"{d['filter']} N={d['particles']} seed={d['seed']}: {d['estimates']} estimates from "
+        f"{name} N={d['particles']} seed={d['seed']}: {d['estimates']} estimates from "
         f"{d['bearing_messages']} bearings and {d['odometry_messages']} odometry messages "
         f"(dropped: {dropped}) in {d['elapsed_s']:.2f} s ({d['scans_per_s']:.1f} scans/s)"
     )
+    if d["init_scans"] > 1:
+        head += (
+            f"; tracks initiated from {d['init_scans']} bearings, "
+            f"{d['tentative_bearings']} bearing(s) of tentative contacts not published"
+        )
     return "\n".join([head, *summary_lines([s.row for s in result.scans], DIVERGENCE_M)])
 
 

@@ -24,7 +24,15 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
     :param log: where warnings go.
     :returns: 0.
     """
-    config, options = tracker_settings_from(args.params, args.filter, args.particles, args.seed)
+    config, options = tracker_settings_from(
+        args.params,
+        args.filter,
+        args.particles,
+        args.seed,
+        args.init_scans,
+        gate_sigma=args.gate_sigma,
+        likelihood_nu=args.likelihood_nu,
+    )
     in_storage = storage_of(args.bag)
     out_storage = check_storage(args.storage or in_storage)
     if args.out is not None and args.out.exists():
@@ -35,8 +43,8 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
         print(report.table(result))
     print(report.summary(result))
     if args.out is not None:
-        write_track_bag(result, args.out, out_storage, args.bag)
-        print(f"wrote {2 * len(result.scans)} messages to {args.out} ({out_storage})")
+        written = write_track_bag(result, args.out, out_storage, args.bag)
+        print(f"wrote {written} messages to {args.out} ({out_storage})")
     if args.csv is not None:
         report.write_csv(result, args.csv)
     if args.json is not None:

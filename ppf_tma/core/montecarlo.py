@@ -29,7 +29,8 @@ import numpy.typing as npt
 from ppf_tma.core.cells import CellResult, CellSpec, ChunkOutput
 from ppf_tma.core.chunk_cache import ChunkCache, chunk_key
 from ppf_tma.core.executors import Executor, LocalExecutor, worker_count
-from ppf_tma.core.filters import BearingFilter, Estimate, check_detections, make_filter
+from ppf_tma.core.filters import BearingFilter, Estimate, make_filter
+from ppf_tma.core.initiation import initiate, window_scans
 from ppf_tma.core.metrics import position_error
 from ppf_tma.core.runs import run_seed, simulate_contacts
 from ppf_tma.core.scenario import Scenario
@@ -40,6 +41,14 @@ BoolArray = npt.NDArray[np.bool_]
 
 BYTES_PER_PARTICLE_RUN = 160
 """Approximate working memory of one particle of one run (cloud, noise, temporaries)."""
+MAX_CHUNK_RUNS = 50
+"""Most runs in a chunk of a particle filter (progress and balance over the workers)."""
+MAX_KALMAN_CHUNK_RUNS = 250
+"""Most runs in a chunk of a Kalman filter: its step costs little more for 250 runs than for
+50 (numpy's per-call overhead dominates), so its runs are batched wide (measured, 500 runs
+of the paper scenario, CPU s per cell in chunks of 125 / 250 / 500 runs: ekf 0.12 / 0.10 /
+0.09, ukf 0.24 / 0.13 / 0.11, rpekf 0.39 / 0.34 / 0.42: its bank's arrays outgrow the
+cache)."""
 
 __all__ = ["CellResult", "CellSpec", "StudyCell", "run_chunk", "run_study", "simulate_runs"]
 
@@ -109,14 +118,17 @@ def run_chunk(
     """Run one cell's filter on a batch of runs, all runs in one array.
 
     Runs that miss a scan (the cell's detection probability, or *detections*) only predict
-    across it: the estimate of a missed scan is the prediction.
+    across it: the estimate of a missed scan is the prediction.  The track is initiated from
+    each run's first ``spec.init_scans`` bearings (:func:`ppf_tma.core.initiation.initiate`,
+    which with one bearing is the filter's own initialisation).
 
     :param scenario: the scenario.
     :param spec: the cell.
     :param seed: the study's seed.
     :param run_indices: which runs.
     :param detections: ``(len, K)`` detections to use instead of the simulated ones (True
-        where a run has a bearing; the first scan must be one).
+        where a run has a bearing; a run whose first scan has none is initiated from its
+        later bearings, at the first scan's time).
     :param with_nees: also compute each estimate's covariance and its NEES.
     :returns: the position errors of the estimate and of the MAP estimate, the NEES (NaN
         when not asked for) and the time spent in the filter.
@@ -124,8 +136,8 @@ def run_chunk(
     start = time.perf_counter()
     batch = simulate_batch(scenario, spec, seed, run_indices)
     if detections is not None:
-        mask = check_detections(detections, len(run_indices), scenario.scans)
-        batch = RunBatch(batch.relative, batch.bearings, np.array(mask, dtype=bool))
+        mask = check_detection_mask(detections, len(run_indices), scenario.scans)
+        batch = RunBatch(batch.relative, batch.bearings, mask)
     rngs = [np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in run_indices]
     flt = make_filter(spec.filter, spec.filter_config(scenario), rngs)
     times = scenario.scan_times
@@ -134,19 +146,43 @@ def run_chunk(
     errors, map_errors = np.empty(shape), np.empty(shape)
     nees_values = np.full(shape, math.nan)
     filter_s = 0.0
-    for k, t in enumerate(times):
-        tick = time.perf_counter()
-        if k == 0:
-            est = flt.initialise(batch.bearings[:, 0], ownship[0], float(t), with_nees)
-        else:
-            est = _step(flt, batch, k, ownship[k], float(t), with_nees)
-        filter_s += time.perf_counter() - tick
+
+    def record(k: int, est: Estimate) -> None:
         errors[:, k] = position_error(est.state, batch.relative[:, k])
         assert est.map_state is not None
         map_errors[:, k] = position_error(est.map_state, batch.relative[:, k])
         if with_nees and est.covariance is not None:
             nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
-    return ChunkOutput(errors, map_errors, nees_values, filter_s, time.perf_counter() - start)
+
+    detected = None if batch.detected.all() else batch.detected
+    width = window_scans(detected, scenario.scans, spec.init_scans)
+    window = initiate(
+        flt,
+        batch.bearings[:, :width],
+        times[:width],
+        ownship,
+        spec.init_scans,
+        None if detected is None else detected[:, :width],
+        with_covariance=with_nees,
+    )
+    tick = time.perf_counter()
+    for k, est, _ in window:
+        filter_s += time.perf_counter() - tick
+        record(k, est)
+        tick = time.perf_counter()
+    for k in range(width, scenario.scans):
+        tick = time.perf_counter()
+        est = _step(flt, batch, k, ownship[k], float(times[k]), with_nees)
+        filter_s += time.perf_counter() - tick
+        record(k, est)
+    return ChunkOutput(
+        errors,
+        map_errors,
+        nees_values,
+        filter_s,
+        time.perf_counter() - start,
+        np.array(flt.gated_scans, dtype=np.int64),
+    )
 
 
 def _step(
@@ -165,17 +201,43 @@ def _step(
     )
 
 
-def default_chunk_runs(particles: int, runs: int, workers: int, memory_mb: float = 256.0) -> int:
+def check_detection_mask(detections: npt.ArrayLike, runs: int, scans: int) -> BoolArray:
+    """Validate a detection history given to :func:`run_chunk`: a bool array
+    ``(runs, scans)``, True where the run has a bearing (a first scan may be missed).
+
+    :raises ValueError: for another dtype or shape.
+    """
+    mask = np.asarray(detections)
+    if mask.dtype != np.bool_ or mask.shape != (runs, scans):
+        raise ValueError(
+            f"detections must be a bool array of shape ({runs}, {scans}), "
+            f"got dtype {mask.dtype} and shape {mask.shape}"
+        )
+    return np.array(mask, dtype=bool)
+
+
+def default_chunk_runs(
+    particles: int,
+    runs: int,
+    workers: int,
+    memory_mb: float = 256.0,
+    max_runs: int = MAX_CHUNK_RUNS,
+    chunks_per_worker: int = 2,
+) -> int:
     """Runs per chunk: bounded by a memory budget, small enough to balance the workers.
 
     :param particles: particles per run (1 for a Kalman filter).
     :param runs: runs of the cell.
     :param workers: worker processes.
     :param memory_mb: working-memory budget of one chunk.
+    :param max_runs: the most runs of a chunk (:data:`MAX_KALMAN_CHUNK_RUNS` for a Kalman
+        filter).
+    :param chunks_per_worker: chunks of the cell per worker at least (1 for a Kalman
+        filter, whose chunks are short anyway).
     """
     by_memory = int(memory_mb * 2**20 // (BYTES_PER_PARTICLE_RUN * particles))
-    balanced = math.ceil(runs / (2 * max(workers, 1)))
-    return max(1, min(by_memory, balanced, 50))
+    balanced = math.ceil(runs / (chunks_per_worker * max(workers, 1)))
+    return max(1, min(by_memory, balanced, max_runs))
 
 
 @dataclass(frozen=True)
@@ -254,7 +316,14 @@ def chunk_tasks(
         raise ValueError(f"chunk_runs must be >= 1, got {chunk_runs}")
     tasks = []
     for index, cell in enumerate(cells):
-        size = chunk_runs or default_chunk_runs(cell.spec.memory_particles, runs, workers)
+        particle = cell.spec.is_particle_filter
+        size = chunk_runs or default_chunk_runs(
+            cell.spec.memory_particles,
+            runs,
+            workers,
+            max_runs=MAX_CHUNK_RUNS if particle else MAX_KALMAN_CHUNK_RUNS,
+            chunks_per_worker=2 if particle else 1,
+        )
         for lo in range(0, runs, size):
             rows = tuple(range(lo, min(lo + size, runs)))
             tasks.append(ChunkTask(index, cell.scenario, cell.spec, seed, rows, with_nees))

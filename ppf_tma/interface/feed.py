@@ -14,6 +14,11 @@ Several sensors on one contact: with ``reorder_window_s`` every bearing waits in
 :class:`~ppf_tma.interface.reorder.ReorderBuffer` and its contact's bearings are applied in
 stamp order, so a second array's bearings late by less than the window are used.
 
+Frames: with :attr:`TrackerFeed.odom_frame` set (the node's and ``bag track``'s
+``world_frame``, unless ``accept_any_odom_frame``), odometry in another ``header.frame_id`` is
+dropped and counted as ``frame_mismatch`` (:func:`~ppf_tma.interface.conversions.
+odometry_frame_problem`).
+
 Time jumps: odometry stamps that go back by more than ``time_jump_threshold_s`` reset the
 tracker once ``time_jump_confirm`` consecutive samples agree on the new timeline
 (:mod:`ppf_tma.core.tracking.timeline`; a stray sample is dropped and counted as
@@ -52,12 +57,17 @@ from ppf_tma.interface.shards import EVERY_CONTACT, Shard
 
 _SELF_DESCRIBED = ("rate_limited", "queue_full", "new_contact_queue_full", "stray_stamp")
 """Intake drops whose reason already says what was dropped."""
+_ODOMETRY_KINDS = ("odometry", "frame_mismatch")
+"""Rejection kinds of odometry messages (the others are bearings')."""
 
 Publish = Callable[[TrackOutput], None]
 Drop = Callable[[str, str, str], None]
 """``drop(kind, throttle_key, text)`` for a dropped message."""
 Notice = Callable[[str, str], None]
 """``notice(kind, text)`` for an event the operator should see (a time jump, an eviction)."""
+Gone = Callable[[list[tuple[str, str]]], None]
+"""``gone([(contact_id, why), ...])`` for the contacts the tracker dropped (``expired``,
+``evicted``, ``reset``)."""
 
 
 def _ignore(kind: str, text: str) -> None:
@@ -76,6 +86,8 @@ class TrackerFeed:
     :param clock: monotonic clock of the statistics, s.
     :param shard: the contacts this feed tracks (:mod:`ppf_tma.interface.shards`); the
         others' bearings are counted as ``other_shard`` and ignored.
+    :param gone: called with the contacts dropped (timeout, eviction, reset), once per batch.
+    :param odom_frame: the ``header.frame_id`` odometry must have (None: any).
     :param reorder_window_s: the reorder window (``reorder_window_s``; 0: none, every
         bearing goes to the tracker as it comes); it holds at most ``max_held_bearings``.
     """
@@ -91,6 +103,8 @@ class TrackerFeed:
         intake: BearingIntake | None = None,
         clock: Callable[[], float] = time.monotonic,
         shard: Shard = EVERY_CONTACT,
+        gone: Gone | None = None,
+        odom_frame: str | None = None,
         reorder_window_s: float = 0.0,
     ) -> None:
         self.tracker = tracker
@@ -102,6 +116,8 @@ class TrackerFeed:
         self.clock = clock
         self.stats = FeedStats()
         self.shard = shard
+        self.gone = gone
+        self.odom_frame = odom_frame
         self.reorder = ReorderBuffer(reorder_window_s, tracker.config.max_held_bearings)
         self._parked: deque[tuple[BearingInput, float]] = deque()
         self._pending_jump: tuple[float, str] | None = None
@@ -116,6 +132,8 @@ class TrackerFeed:
         :returns: the sample when it was accepted, else None.
         """
         self.stats.received["odometry"] += 1
+        if self._wrong_frame(msg):
+            return None
         try:
             sample = conv.odometry_sample(msg)
         except ValueError as exc:
@@ -175,6 +193,14 @@ class TrackerFeed:
                 code="odometry",
             )
         )
+
+    def _wrong_frame(self, msg: Any) -> bool:
+        """Whether odometry is dropped for its frame (counted as ``frame_mismatch``)."""
+        problem = conv.odometry_frame_problem(msg, self.odom_frame)
+        if problem is None:
+            return False
+        self._reject(Rejection("frame_mismatch", problem, code="frame"))
+        return True
 
     # -- bearings -------------------------------------------------------------------------
 
@@ -285,7 +311,7 @@ class TrackerFeed:
             start = self.clock()
             try:
                 if now:
-                    results = [self.tracker.process_now(bearing)]
+                    results = self.tracker.process_now(bearing)
                 else:
                     results = self.tracker.process_bearing(bearing, since)
             except Exception as exc:  # a bug must not stop the other contacts' tracking
@@ -388,6 +414,7 @@ class TrackerFeed:
         if queues and self.intake is not None:
             self.intake.clear()
         count = self.tracker.reset()
+        self._forget_dropped()
         self.release_memory(force=True)
         return count
 
@@ -408,7 +435,7 @@ class TrackerFeed:
 
     def _reject(self, rejection: Rejection) -> None:
         self.stats.drop(rejection.kind, rejection.contact_id)
-        what = "odometry" if rejection.kind == "odometry" else "bearing"
+        what = "odometry" if rejection.kind in _ODOMETRY_KINDS else "bearing"
         text = (
             rejection.reason
             if rejection.kind in _SELF_DESCRIBED
@@ -434,15 +461,20 @@ class TrackerFeed:
 
     def _forget_dropped(self) -> None:
         """Forget the statistics of the contacts the tracker dropped, and report them."""
-        for contact_id, why in self.tracker.dropped:
-            self._dropped_since_release = True
+        dropped = self.tracker.dropped
+        if not dropped:
+            return
+        self._dropped_since_release = True
+        for contact_id, why in dropped:
             self.stats.forget(contact_id)
             if why == "expired":
                 if self.expired is not None:
                     self.expired(contact_id)
-            else:
+            elif why == "evicted":
                 self.notice(
                     "evicted",
                     f"contact {contact_id!r} evicted: unconfirmed, and a new contact needed room",
                 )
-        self.tracker.dropped.clear()
+        if self.gone is not None:
+            self.gone(list(dropped))
+        dropped.clear()

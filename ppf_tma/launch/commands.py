@@ -1,9 +1,11 @@
-"""``ppf-tma demo`` and ``ppf-tma ros-bench``: the ROS 2 nodes in action (no rclpy here).
+"""``ppf-tma demo``, ``ppf-tma ros-bench``, ``ppf-tma launch``: the ROS 2 nodes in action (no
+rclpy here).
 
 ``demo`` (:mod:`ppf_tma.launch.demo`) starts ``sim`` and ``tracker`` as separate processes,
 prints a line per scan and a summary, and plots the tracks; ``ros-bench``
 (:mod:`ppf_tma.launch.rosbench`) measures bearing-in -> estimate-out latency over DDS and how
 many contacts one tracker sustains.  Both run on loopback-only DDS with their own domain id.
+``launch`` (:mod:`ppf_tma.launch.launch_cli`) runs a ROS 2 launch XML file without ros2 launch.
 """
 
 from __future__ import annotations
@@ -12,9 +14,12 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import list_of, positive_float, unit_fraction
+from ppf_tma.argtypes import list_of, nonnegative_float, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
+from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.sim_config import NOISES
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER
+from ppf_tma.launch import launch_cli
 from ppf_tma.launch.demo import run_demo
 from ppf_tma.launch.rosbench import run_ros_bench
 
@@ -42,7 +47,7 @@ def _filter_list(text: str) -> list[str]:
 
 
 def register(subparsers: Any) -> None:
-    """Add ``demo`` and ``ros-bench`` to the ``ppf-tma`` parser.
+    """Add ``demo``, ``ros-bench`` and ``launch`` to the ``ppf-tma`` parser.
 
     :param subparsers: the ``add_subparsers()`` object of ``ppf-tma``.
     """
@@ -51,13 +56,38 @@ def register(subparsers: Any) -> None:
         help="live ROS 2 demo: sim + tracker nodes, a line per scan, a plot",
         description=__doc__,
     )
-    demo.add_argument("--filter", choices=list(FILTERS), default="ppf")
+    demo.add_argument(
+        "--filter",
+        choices=[*FILTERS, DEFAULT_FILTER],
+        default="ppf",
+        help="the tracker's filter; default: the tracker with no parameter overridden",
+    )
     demo.add_argument(
         "--filters",
         type=list_of(str),
         default=None,
         help="several filters, e.g. ppf,rpekf: one tracker each (namespaced /NAME), printed "
-        "side by side",
+        "side by side; default is the tracker with no parameter overridden",
+    )
+    demo.add_argument(
+        "--likelihood",
+        choices=LIKELIHOODS,
+        default=None,
+        help="every tracker's likelihood (Kalman filters: the robust update; default: the "
+        "params file's)",
+    )
+    demo.add_argument(
+        "--likelihood-nu",
+        type=positive_float,
+        default=None,
+        help="degrees of freedom of the student-t likelihood (default: the params file's)",
+    )
+    demo.add_argument(
+        "--gate-sigma",
+        type=nonnegative_float,
+        default=None,
+        metavar="G",
+        help="Kalman filters' innovation gate in sigmas, 0: off (default: the params file's)",
     )
     demo.add_argument("--noise", choices=NOISES, default="gaussian")
     demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")
@@ -74,7 +104,19 @@ def register(subparsers: Any) -> None:
         help="probability that a scan has a bearing (default 1)",
     )
     demo.add_argument("--time-scale", type=positive_float, default=100.0)
-    demo.add_argument("--particles", type=int, default=5000)
+    demo.add_argument(
+        "--particles",
+        type=int,
+        default=None,
+        help="particles of each named filter's tracker (default 5000; the default tracker "
+        "keeps its own unless given)",
+    )
+    demo.add_argument(
+        "--init-scans",
+        type=int,
+        default=None,
+        help="bearings every tracker initiates a track from (default: the tracker's own)",
+    )
     demo.add_argument("--seed", type=int, default=1, help="sim seed (the tracker's is 0)")
     demo.add_argument(
         "--contacts", default="target", help="comma-separated contacts ('id' or 'id:preset')"
@@ -125,3 +167,5 @@ def register(subparsers: Any) -> None:
     bench.add_argument("--json", type=Path, default=None, help="write the results here")
     bench.add_argument("--domain-id", type=int, default=None)
     bench.set_defaults(handler=run_ros_bench)
+
+    launch_cli.register(subparsers)

@@ -4,7 +4,8 @@ Subscribes ``ownship/odom`` (``nav_msgs/Odometry``) and ``bearing``
 (``ppf_tma_msgs/Bearing``) with the sensor-data QoS; publishes ``track/estimate``
 (``ppf_tma_msgs/TrackEstimate``), ``track/odom`` (``nav_msgs/Odometry``), ``track/particles``
 (``sensor_msgs/PointCloud2``: x, y, z = 0, weight), ``track/particle_poses``
-(``geometry_msgs/PoseArray``, only with ``publish_particle_poses``), reliable, and
+(``geometry_msgs/PoseArray``, only with ``publish_particle_poses``), ``track/markers``
+(``visualization_msgs/MarkerArray``: :mod:`ppf_tma.interface.markers`), reliable, and
 ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every ``diagnostics_period_s``; serves
 ``~/reset`` (``std_srvs/Trigger``).
 
@@ -13,11 +14,13 @@ Callbacks stay cheap and the work is fair (:mod:`ppf_tma.interface.feed`,
 round-robin for at most ``work_slice_s``; before each bearing the node takes every message
 waiting in DDS into its own bounded queues, so under overload the drops happen there, counted
 by reason, not silently in the DDS queue.  Odometry is read raw
-(:mod:`ppf_tma.interface.odometry_cdr`) and buffered at once; above 200 Hz it is polled
-every 10 ms instead of waking the executor for each message (:mod:`ppf_tma.ros.polled`).
-The timers (the odometry hold, the work, the diagnostics) run on the steady clock, so they
-keep running with ``use_sim_time`` and a paused or absent ``/clock``; a jump back of the
-node's clock (a looping replay with ``--clock``) resets the tracker (``reset_on_time_jump``).
+(:mod:`ppf_tma.interface.odometry_cdr`) and buffered at once (when in ``world_frame``, or
+with ``accept_any_odom_frame``; else dropped as ``frame_mismatch``); above 200 Hz it is
+polled every 10 ms instead of waking the executor for each message
+(:mod:`ppf_tma.ros.polled`).  The timers (the odometry hold, the work, the diagnostics) run
+on the steady clock, so they keep running with ``use_sim_time`` and a paused or absent
+``/clock``; a jump back of the node's clock (a looping replay with ``--clock``) resets the
+tracker (``reset_on_time_jump``).
 
 Run: ``tracker --ros-args --params-file config/tracker.yaml -p particles:=20000``.
 """
@@ -41,12 +44,14 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
 
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.diagnostics import DiagnosticsReport
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake
+from ppf_tma.interface.markers import TacticalPicture
 from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
 from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions, tracker_settings
@@ -105,8 +110,11 @@ class TrackerNode(Node):
             notice=self._notice,
             intake=self.intake,
             shard=self.options.contact_shard,
+            gone=self._gone,
+            odom_frame=opts.odom_frame,
             reorder_window_s=opts.reorder_window_s,
         )
+        self.picture = TacticalPicture(opts.world_frame, opts.marker_style())
         self._throttle = KindThrottle(2.0)
         self.diagnostics = DiagnosticsReport(self.get_name(), opts.diagnostic_limits())
         watch(
@@ -149,7 +157,9 @@ class TrackerNode(Node):
         self.get_logger().info(
             f"tracking with {cfg.filter} (N = {cfg.particles}, sigma = "
             f"{cfg.bearing_sigma_deg:g} deg, q = {cfg.process_noise:g}) in frame "
-            f"{opts.world_frame!r}" + (f", shard {opts.shard}" if opts.shard != "0/1" else "")
+            f"{opts.world_frame!r}"
+            + (" (odometry in any frame)" if opts.accept_any_odom_frame else "")
+            + (f", shard {opts.shard}" if opts.shard != "0/1" else "")
         )
 
     def _make_publishers(self, depth: int) -> None:
@@ -158,6 +168,7 @@ class TrackerNode(Node):
         self.odom_pub = self.create_publisher(Odometry, topics.TRACK_ODOM_TOPIC, qos)
         self.particles_pub = self.create_publisher(PointCloud2, topics.PARTICLES_TOPIC, qos)
         self.poses_pub = self.create_publisher(PoseArray, topics.PARTICLE_POSES_TOPIC, qos)
+        self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC, qos)
         self.diagnostics_pub = self.create_publisher(
             DiagnosticArray, topics.DIAGNOSTICS_TOPIC, QoSProfile(depth=10)
         )
@@ -192,6 +203,8 @@ class TrackerNode(Node):
             opts.contact_queue_depth, opts.new_contact_queue_depth, opts.max_bearing_rate_hz
         )
         self.diagnostics.limits = opts.diagnostic_limits()
+        self.feed.odom_frame = opts.odom_frame
+        self.picture.restyle(opts.world_frame, opts.marker_style())
         new = TRACKER_SCHEMA.values_of(cfg, opts)
         if new["time_jump_threshold_s"] != old["time_jump_threshold_s"]:
             self._watch_clock_jumps()
@@ -286,12 +299,15 @@ class TrackerNode(Node):
         self._notice("expired", f"contact {contact_id!r} dropped after contact_timeout")
 
     def _publish(self, output: TrackOutput) -> None:
-        """Publish the estimate, and its odometry and particles to whoever subscribes (they
-        cost more to build than the filter step: nobody listening, nothing built)."""
+        """Publish the estimate, and its odometry, markers and particles to whoever subscribes
+        (they cost more to build than the filter step: nobody listening, nothing built)."""
         frame = self.options.world_frame
         self.estimate_pub.publish(
             self._estimate_msg(messages.track_estimate_fields(output, frame))
         )
+        self.picture.record(output)
+        if self.markers_pub.get_subscription_count():
+            self.markers_pub.publish(build(MarkerArray, self.picture.markers(output)))
         if self.odom_pub.get_subscription_count():
             self.odom_pub.publish(self._odom_msg(messages.track_odometry_fields(output, frame)))
         if output.particles.shape[0] == 0:
@@ -301,11 +317,20 @@ class TrackerNode(Node):
         if self.options.publish_particle_poses and self.poses_pub.get_subscription_count():
             self.poses_pub.publish(build(PoseArray, messages.particles_fields(output, frame)))
 
+    def _gone(self, dropped: list[tuple[str, str]]) -> None:
+        """Delete the markers of the contacts the tracker dropped (timeout, eviction, reset)."""
+        fields = self.picture.deleted(
+            [cid for cid, _ in dropped], self.get_clock().now().nanoseconds * 1e-9
+        )
+        if self.markers_pub.get_subscription_count():
+            self.markers_pub.publish(build(MarkerArray, fields))
+
     def on_diagnostics_timer(self) -> None:
         """Publish ``/diagnostics``: the node's and each contact's status (and give the
         memory of the contacts dropped since the last period back to the system)."""
         self.feed.release_memory()
         scans = {cid: self.tracker.scans_of(cid) for cid in self.tracker.contacts}
+        gated = {cid: self.tracker.gated_scans_of(cid) for cid in self.tracker.contacts}
         fields = self.diagnostics(
             self.feed.stats,
             scans,
@@ -314,6 +339,7 @@ class TrackerNode(Node):
             self.get_clock().now().nanoseconds * 1e-9,
             held=self.feed.held,
             memory_bytes=self.tracker.memory_used,
+            gated=gated,
         )
         self.diagnostics_pub.publish(build(DiagnosticArray, fields))
 

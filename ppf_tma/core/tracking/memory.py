@@ -133,7 +133,8 @@ def budget_problem(
 
 def tracker_items(config: TrackerConfig) -> list[MemoryItem]:
     """The tracker core's items: the filters of ``max_contacts`` contacts, the odometry
-    buffer, the bearings held for odometry.
+    buffer, the bearings held for odometry and those tentative contacts hold
+    (``init_scans``).
 
     :param config: the tracker's configuration.
     """
@@ -154,6 +155,11 @@ def tracker_items(config: TrackerConfig) -> list[MemoryItem]:
             "bearings held for odometry (max_held_bearings)",
             config.max_held_bearings,
             bearing_bytes(config.max_contact_id_bytes),
+        ),
+        MemoryItem(
+            "bearings of tentative contacts (max_contacts x init_scans)",
+            config.max_contacts * config.init_scans,
+            BEARING_BYTES,
         ),
     ]
 

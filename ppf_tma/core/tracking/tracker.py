@@ -11,6 +11,16 @@
 * one filter per ``contact_id``, created on its first bearing.  Its generator is seeded with
   ``SeedSequence(seed, spawn_key=contact_key(contact_id))``, so a contact's numbers depend
   only on the tracker seed and its id (not on the other contacts, nor on arrival order);
+* track initiation over ``init_scans`` bearings (:mod:`ppf_tma.core.initiation`): a new
+  contact is *tentative* and holds its first ``init_scans`` bearings with their ownship
+  states; nothing is published for it until the last of them arrives.  Then its filter is
+  initiated from all of them at once (the prior centred on a bearing they agree on, a bearing
+  they reject predicted across) and the tracker answers that bearing with one estimate per
+  held bearing, in stamp order, each with its own stamp and ``scans`` (a rejected one has the
+  status ``rejected at initiation``), so every bearing still gets one estimate.  A tentative
+  contact whose bearings stop is dropped at ``contact_timeout`` like any contact, its
+  bearings never published (:attr:`Tracker.tentative_bearings` counts those held);
+  ``init_scans = 1`` is the filter's own initialisation on the first bearing;
 * contact expiry: a contact whose last bearing is more than ``contact_timeout`` s older than
   the newest stamp seen (odometry or bearing) is dropped.  Time is the stamps' time, so the
   same input gives the same output live and offline;
@@ -18,9 +28,14 @@
   stalest *unconfirmed* contact (fewer than ``confirm_scans`` bearings), so a flood of junk
   ids cannot lock a real contact out; confirmed contacts are never evicted, and when all are
   confirmed the new contact is refused (``capacity``);
-* memory: a new contact whose filter would take the contacts past what ``memory_budget_mb``
-  leaves for them (:mod:`ppf_tma.core.tracking.memory`) first evicts the stalest unconfirmed
-  contacts, and is refused (``memory_budget``) when that is not enough;
+* memory: a contact's filter is counted against what ``memory_budget_mb`` leaves for the
+  filters (:mod:`ppf_tma.core.tracking.memory`) when it is made, at initiation (a tentative
+  contact holds only its bearings, which the budget counts as a buffer of ``max_contacts``
+  times ``init_scans``).  A new contact whose filter would not fit even after evicting every
+  unconfirmed contact that holds one is refused at its first bearing (``memory_budget``); at
+  initiation the stalest unconfirmed contacts holding a filter are evicted until it fits, and
+  when that is not enough (the budget filled while it was tentative) the contact is dropped
+  with its held bearings, each counted as ``memory_budget``;
 * time jumps: :meth:`Tracker.place_odometry` tells whether an odometry stamp continues the
   timeline, waits for agreement, or confirms a jump (:mod:`ppf_tma.core.tracking.timeline`;
   the caller then resets, see :meth:`ppf_tma.interface.feed.TrackerFeed.time_jump`).
@@ -36,12 +51,11 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, replace
-
-import numpy as np
+from dataclasses import dataclass, field, replace
 
 from ppf_tma.core.filters import BearingFilter, FilterConfig, make_filter
-from ppf_tma.core.models import RELATIVE, bearing_of, wrap_angle
+from ppf_tma.core.initiation import initiate
+from ppf_tma.core.models import RELATIVE, wrap_angle
 from ppf_tma.core.tracking.config import TrackerConfig
 from ppf_tma.core.tracking.contacts import contact_rng
 from ppf_tma.core.tracking.inputs import (
@@ -61,6 +75,7 @@ from ppf_tma.core.tracking.memory import (
     odometry_samples,
 )
 from ppf_tma.core.tracking.odometry import OdometryBuffer
+from ppf_tma.core.tracking.outputs import TrackedEstimate, track_output
 from ppf_tma.core.tracking.timeline import (
     BACK,
     CONTINUE,
@@ -69,8 +84,6 @@ from ppf_tma.core.tracking.timeline import (
     TimelineVerdict,
 )
 
-TWO_PI = 2.0 * math.pi
-
 
 @dataclass(frozen=True)
 class _Held:
@@ -78,17 +91,31 @@ class _Held:
     since: float
 
 
+@dataclass(frozen=True)
+class _Scan:
+    """A bearing of a tentative contact, aligned with the odometry (true, wrapped)."""
+
+    bearing_rad: float
+    ownship: FloatArray
+    time_s: float
+    sigma_rad: float | None
+
+
 @dataclass
 class _Contact:
-    flt: BearingFilter
+    flt: BearingFilter | None
+    """None while the contact is tentative (fewer than ``init_scans`` bearings)."""
     filter_name: str
     last_time_s: float
+    init_scans: int = 1
+    pending: list[_Scan] = field(default_factory=list)
     memory_bytes: int = 0
+    """Bytes of its filter counted in :attr:`Tracker.memory_used` (0 while tentative)."""
 
-
-def _nautical(angle_rad: float) -> float:
-    """An angle in ``[0, 2 pi)``."""
-    return float(np.mod(angle_rad, TWO_PI))
+    @property
+    def scans(self) -> int:
+        """Bearings used by the filter, or held while tentative."""
+        return self.flt.scans if self.flt is not None else len(self.pending)
 
 
 class Tracker:
@@ -126,7 +153,8 @@ class Tracker:
         self._oldest_s = math.inf  # a lower bound of the contacts' last bearing times
         self.dropped: list[tuple[str, str]] = []
         """``(contact_id, why)`` of every contact dropped since the caller last drained it:
-        ``expired`` (``contact_timeout``) or ``evicted`` (an unconfirmed contact replaced)."""
+        ``expired`` (``contact_timeout``), ``evicted`` (an unconfirmed contact replaced) or
+        ``reset`` (:meth:`reset`)."""
 
     @property
     def contacts(self) -> tuple[str, ...]:
@@ -134,7 +162,7 @@ class Tracker:
         return tuple(self._contacts)
 
     def filter_of(self, contact_id: str) -> BearingFilter | None:
-        """The filter of a contact, or None.
+        """The filter of a contact, or None (also while the contact is tentative).
 
         :param contact_id: the contact id.
         """
@@ -142,12 +170,31 @@ class Tracker:
         return contact.flt if contact else None
 
     def scans_of(self, contact_id: str) -> int:
-        """Bearings used by a contact's filter (0 for an unknown contact).
+        """Bearings used by a contact's filter, or held by a tentative contact (0 for an
+        unknown contact).
 
         :param contact_id: the contact id.
         """
         contact = self._contacts.get(contact_id)
-        return contact.flt.scans if contact else 0
+        return contact.scans if contact else 0
+
+    @property
+    def tentative_bearings(self) -> int:
+        """Bearings held by tentative contacts (not published yet: fewer than their
+        ``init_scans``)."""
+        return sum(len(c.pending) for c in self._contacts.values())
+
+    def gated_scans_of(self, contact_id: str) -> tuple[int, int]:
+        """Bearings of a contact the innovation gate refused: in all, and in a row now
+        (``(0, 0)`` for an unknown contact or a filter that does not gate).
+
+        :param contact_id: the contact id.
+        """
+        contact = self._contacts.get(contact_id)
+        if contact is None or contact.flt is None:  # unknown, or tentative (not initiated)
+            return 0, 0
+        in_a_row = getattr(contact.flt, "gated_in_a_row", None)
+        return int(contact.flt.gated_scans[0]), 0 if in_a_row is None else int(in_a_row[0])
 
     def stamp_jump(self, sample: OdometrySample) -> float | None:
         """How far a (valid) odometry sample is behind the newest odometry, s, when that is a
@@ -199,8 +246,9 @@ class Tracker:
     def reconfigure(self, config: TrackerConfig) -> None:
         """Use a new configuration.
 
-        Time alignment, expiry and output settings apply at once; the filter settings apply
-        to contacts created afterwards (reset to restart every contact with them).
+        Time alignment, expiry and output settings apply at once; the filter settings and
+        ``init_scans`` apply to contacts created afterwards (reset to restart every contact
+        with them).
 
         :param config: the new configuration.
         """
@@ -214,12 +262,13 @@ class Tracker:
         self.timeline.gap_s = max(config.time_jump_threshold_s, config.max_odom_age)
 
     def reset(self) -> int:
-        """Forget every contact, held bearing and the odometry; return the contacts dropped."""
+        """Forget every contact, held bearing and the odometry; return the contacts dropped
+        (each is added to :attr:`dropped` as ``reset``)."""
         count = len(self._contacts)
+        self.dropped.extend((cid, "reset") for cid in self._contacts)
         self._contacts.clear()
         self.memory_used = 0
         self._held.clear()
-        self.dropped.clear()
         self.odometry.clear()
         self.timeline.clear()
         self._newest_s = -math.inf
@@ -264,16 +313,17 @@ class Tracker:
         self._held = [h for h in self._held if h.bearing.time_s <= newer_than]
         return taken
 
-    def process_now(self, bearing: BearingInput) -> TrackResult:
+    def process_now(self, bearing: BearingInput) -> list[TrackResult]:
         """Run a bearing through its contact's filter at once (no hold: the odometry is
         extrapolated within ``max_odom_age`` when it is late).
 
         :param bearing: the received bearing.
+        :returns: as :meth:`process_bearing` (empty while a tentative contact holds it).
         """
         problem = bearing_problem(bearing, self.config.max_contact_id_bytes)
         if problem is not None:
             cid = bearing.contact_id if problem[0] != "contact_id" else ""
-            return Rejection("invalid", problem[1], cid, problem[0])
+            return [Rejection("invalid", problem[1], cid, problem[0])]
         return self._process(bearing)
 
     def add_odometry(self, sample: OdometrySample, checked: bool = False) -> list[TrackResult]:
@@ -300,7 +350,7 @@ class Tracker:
         if not ready:
             return []
         self._held = [h for h in self._held if h.bearing.time_s > sample.time_s]
-        return [self._process(h.bearing) for h in ready]
+        return [r for h in ready for r in self._process(h.bearing)]
 
     def process_bearing(
         self, bearing: BearingInput, now: float | None = None
@@ -309,8 +359,9 @@ class Tracker:
 
         :param bearing: the received bearing.
         :param now: the caller's clock for the hold (default: the bearing's stamp).
-        :returns: the results produced now (empty when the bearing is held): estimates, or
-            why a bearing was dropped.
+        :returns: the results produced now (empty when the bearing is held, for odometry or
+            by a tentative contact; several when it completes a contact's initiation):
+            estimates, or why a bearing was dropped.
         """
         problem = bearing_problem(bearing, self.config.max_contact_id_bytes)
         if problem is not None:
@@ -318,10 +369,10 @@ class Tracker:
             return [Rejection("invalid", problem[1], cid, problem[0])]
         newest = self.odometry.newest_time
         if self.config.odom_wait_s <= 0.0 or (newest is not None and bearing.time_s <= newest):
-            return [self._process(bearing)]
+            return self._process(bearing)
         results: list[TrackResult] = []
         if len(self._held) >= self.config.max_held_bearings:
-            results.append(self._process(self._held.pop(0).bearing))
+            results += self._process(self._held.pop(0).bearing)
         since = float(bearing.time_s) if now is None else now
         bisect.insort(self._held, _Held(bearing, since), key=lambda h: h.bearing.time_s)
         return results
@@ -338,58 +389,124 @@ class Tracker:
             limit = now - self.config.odom_wait_s
             due = [h for h in self._held if h.since <= limit]
             self._held = [h for h in self._held if h.since > limit]
-        return [self._process(h.bearing) for h in due]
+        return [r for h in due for r in self._process(h.bearing)]
 
-    def _process(self, bearing: BearingInput) -> TrackResult:
-        """Align a validated bearing with the odometry and run its contact's filter."""
+    def _process(self, bearing: BearingInput) -> list[TrackResult]:
+        """Align a validated bearing with the odometry and run its contact's filter (or hold
+        it while the contact is tentative)."""
         cid = bearing.contact_id
         t = float(bearing.time_s)
         contact = self._contacts.get(cid)
         if contact is not None and t <= contact.last_time_s:
-            return Rejection(
-                "stale",
-                f"bearing of {cid!r} at {t:.9f} s is not after its last one at "
-                f"{contact.last_time_s:.9f} s (out of order or duplicate)",
-                cid,
-            )
+            return [
+                Rejection(
+                    "stale",
+                    f"bearing of {cid!r} at {t:.9f} s is not after its last one at "
+                    f"{contact.last_time_s:.9f} s (out of order or duplicate)",
+                    cid,
+                )
+            ]
         if contact is None:
             refused = self._admit(cid, t)
             if refused is not None:
-                return refused
+                return [refused]
         aligned = self.odometry.at(t)
         if isinstance(aligned, str):
-            return Rejection("no_odometry", f"bearing of {cid!r} dropped: {aligned}", cid)
+            return [Rejection("no_odometry", f"bearing of {cid!r} dropped: {aligned}", cid)]
         ownship, heading = aligned
         z = float(bearing.bearing_rad)
         if bearing.reference == RELATIVE:
             z += heading
         z = float(wrap_angle(z))
         sigma = float(bearing.sigma_rad) if bearing.sigma_rad > 0.0 else None
+        if contact is None or contact.flt is None:
+            return self._hold(cid, contact, _Scan(z, ownship, t, sigma))
         try:
-            if contact is None:
-                flt = make_filter(
-                    self.config.filter,
-                    self._contact_filter_config(sigma),
-                    contact_rng(self.config.seed, cid),
-                )
-                est = flt.initialise(z, ownship, t, with_covariance=True)
-                size = contact_bytes(self.config.filter, self._filter_config)
-                contact = _Contact(flt, self.config.filter, t, size)
-                self.memory_used += size
-                self._oldest_s = min(self._oldest_s, t)
-            else:
-                est = contact.flt.step(z, ownship, t, sigma_rad=sigma, with_covariance=True)
+            est = contact.flt.step(z, ownship, t, sigma_rad=sigma, with_covariance=True)
         except ValueError as exc:
-            return Rejection("filter", f"bearing of {cid!r} rejected by the filter: {exc}", cid)
+            return [self._filter_rejection(cid, exc)]
         contact.last_time_s = t
-        self._contacts[cid] = contact
         self.expire(t)
         assert est.covariance is not None
-        return self._output(cid, contact, est.state[0], est.covariance[0], ownship, t)
+        return [self._output(cid, contact, est.state[0], est.covariance[0], ownship, t, z)]
+
+    def _filter_rejection(self, cid: str, exc: ValueError) -> Rejection:
+        return Rejection("filter", f"bearing of {cid!r} rejected by the filter: {exc}", cid)
+
+    def _hold(self, cid: str, contact: _Contact | None, scan: _Scan) -> list[TrackResult]:
+        """Hold a tentative contact's bearing; initiate its track at the last one."""
+        if contact is None:
+            contact = _Contact(None, self.config.filter, scan.time_s, self.config.init_scans)
+            self._contacts[cid] = contact
+            self._oldest_s = min(self._oldest_s, scan.time_s)
+        contact.pending.append(scan)
+        contact.last_time_s = scan.time_s
+        results = (
+            self._initiate(cid, contact) if len(contact.pending) >= contact.init_scans else []
+        )
+        self.expire(scan.time_s)
+        return results
+
+    def _initiate(self, cid: str, contact: _Contact) -> list[TrackResult]:
+        """Initiate a tentative contact's filter from its held bearings
+        (:func:`ppf_tma.core.initiation.initiate`): one output per bearing.
+
+        A filter that refuses its first bearing leaves the contact unknown (as without
+        initiation: the next bearing starts it again); one that refuses a later bearing keeps
+        the estimates before it, and the window's remaining bearings are dropped with it.
+        """
+        scans, contact.pending = contact.pending, []
+        refused = self._memory_refusal(cid, contact.filter_name, evict=True)
+        if refused is not None:  # the budget filled up while it was tentative
+            del self._contacts[cid]
+            return [refused] * len(scans)
+        size = contact_bytes(contact.filter_name, self._filter_config)
+        flt = make_filter(
+            contact.filter_name,
+            self._contact_filter_config(scans[0].sigma_rad),
+            contact_rng(self.config.seed, cid),
+        )
+        window = initiate(
+            flt,
+            [s.bearing_rad for s in scans],
+            [s.time_s for s in scans],
+            [s.ownship for s in scans],
+            contact.init_scans,
+            sigmas_rad=[s.sigma_rad for s in scans],
+            with_covariance=True,
+        )
+        results: list[TrackResult] = []
+        try:
+            for w, est, decision in window:
+                if contact.flt is None:
+                    contact.flt, contact.memory_bytes = flt, size
+                    self.memory_used += size
+                assert est.covariance is not None
+                status = "rejected at initiation" if decision.rejected[0, w] else None
+                scan = scans[w]
+                results.append(
+                    self._output(
+                        cid,
+                        contact,
+                        est.state[0],
+                        est.covariance[0],
+                        scan.ownship,
+                        scan.time_s,
+                        scan.bearing_rad,
+                        status,
+                    )
+                )
+        except ValueError as exc:
+            if contact.flt is None:
+                del self._contacts[cid]
+            results += [self._filter_rejection(cid, exc)] * (len(scans) - len(results))
+        return results
 
     def _admit(self, cid: str, time_s: float) -> Rejection | None:
-        """Make room for a new contact (``max_contacts`` and ``memory_budget_mb``), or say
-        why it is refused."""
+        """Make room for a new contact (``max_contacts``), or say why it is refused: no room,
+        or its filter could not fit in ``memory_budget_mb`` even after the evictions its
+        initiation may make (:meth:`_memory_refusal`; checked now so that a contact the
+        budget cannot hold is refused at its first bearing, not after ``init_scans``)."""
         if not self._make_room(time_s):
             return Rejection(
                 "capacity",
@@ -397,18 +514,37 @@ class Tracker:
                 f"{self.config.max_contacts} confirmed contacts",
                 cid,
             )
-        need = contact_bytes(self.config.filter, self._filter_config)
+        return self._memory_refusal(cid, self.config.filter, evict=False)
+
+    def _memory_refusal(self, cid: str, filter_name: str, evict: bool) -> Rejection | None:
+        """None when a new filter of *filter_name* fits in what ``memory_budget_mb`` leaves
+        for the contacts' filters, else the ``memory_budget`` rejection.
+
+        :param cid: the new contact.
+        :param filter_name: its filter.
+        :param evict: evict the stalest unconfirmed contacts holding a filter until it fits
+            (at initiation, when the filter is made); else only tell whether it would fit
+            after evicting all of them (at the contact's first bearing).
+        """
+        need = contact_bytes(filter_name, self._filter_config)
         room = filters_room_bytes(self.config, self.reserved_bytes)
-        while self.memory_used + need > room and self._evict_unconfirmed():
-            pass
-        if self.memory_used + need <= room:
+        if evict:
+            while self.memory_used + need > room and self._evict_unconfirmed(cid, memory=True):
+                pass
+            used = self.memory_used
+        else:
+            used = self.memory_used - sum(
+                c.memory_bytes for k, c in self._contacts.items() if self._evictable(k, c, cid)
+            )
+        if used + need <= room:
             return None
         return Rejection(
             "memory_budget",
-            f"new contact {cid!r} ignored: its {self.config.filter} filter (particles = "
-            f"{self.config.particles}) needs {megabytes(need)} and the {len(self._contacts)} "
-            f"contacts hold {megabytes(self.memory_used)} of the {megabytes(max(room, 0))} "
-            f"that memory_budget_mb = {self.config.memory_budget_mb:g} MB leaves for filters",
+            f"new contact {cid!r} ignored: its {filter_name} filter (particles = "
+            f"{self._filter_config.particles}) needs {megabytes(need)} and the "
+            f"{len(self._contacts)} contacts hold {megabytes(self.memory_used)} of the "
+            f"{megabytes(max(room, 0))} that memory_budget_mb = "
+            f"{self.config.memory_budget_mb:g} MB leaves for filters",
             cid,
             "filters",
         )
@@ -422,12 +558,22 @@ class Tracker:
             return True
         return self._evict_unconfirmed()
 
-    def _evict_unconfirmed(self) -> bool:
-        """Evict the stalest unconfirmed contact; False when every contact is confirmed."""
+    def _evictable(
+        self, contact_id: str, contact: _Contact, keep: str, memory: bool = True
+    ) -> bool:
+        return (
+            contact_id != keep
+            and contact.scans < self.config.confirm_scans
+            and (contact.memory_bytes > 0 or not memory)
+        )
+
+    def _evict_unconfirmed(self, keep: str = "", memory: bool = False) -> bool:
+        """Evict the stalest unconfirmed contact (but *keep*; with *memory*, one holding a
+        filter); False when there is none."""
         unconfirmed = [
             (c.last_time_s, cid)
             for cid, c in self._contacts.items()
-            if c.flt.scans < self.config.confirm_scans
+            if self._evictable(cid, c, keep, memory)
         ]
         if not unconfirmed:
             return False
@@ -452,44 +598,15 @@ class Tracker:
         covariance: FloatArray,
         ownship: FloatArray,
         time_s: float,
+        measured_rad: float,
+        status: str | None = None,
     ) -> TrackOutput:
-        flt = contact.flt
-        state = relative + ownship
-        valid = bool(np.isfinite(state).all() and np.isfinite(covariance).all())
-        if not valid:
-            status = "non-finite estimate"
-        else:
-            status = "initialised" if flt.scans == 1 else "tracking"
-        particles, weights = self._published_particles(flt, ownship)
-        return TrackOutput(
-            time_s=time_s,
-            contact_id=cid,
-            filter=contact.filter_name,
-            state=state,
-            covariance=covariance,
-            range_m=float(math.hypot(relative[0], relative[2])),
-            bearing_rad=_nautical(float(bearing_of(relative))),
-            course_rad=_nautical(math.atan2(state[1], state[3])),
-            speed_mps=float(math.hypot(state[1], state[3])),
-            particles=particles,
-            particle_weights=weights,
-            particle_count=flt.n,
-            scans=flt.scans,
-            valid=valid,
-            status=status,
-            ownship=ownship,
+        assert contact.flt is not None
+        return track_output(
+            TrackedEstimate(cid, contact.filter_name, contact.flt, relative, covariance),
+            ownship,
+            time_s,
+            self.output_particles,
+            status,
+            measured_rad,
         )
-
-    def _published_particles(
-        self, flt: BearingFilter, ownship: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """At most :attr:`output_particles` absolute particles ``(M, 4)``, evenly strided, read
-        from the component-major cloud, and their weights ``(M,)``."""
-        limit = self.output_particles
-        if limit <= 0 or flt.n == 0:  # none asked for, or a Kalman filter
-            return np.zeros((0, 4)), np.zeros(0)
-        cloud, log_w = flt.cloud_and_log_weights()
-        if flt.n > limit:
-            index = np.linspace(0, flt.n - 1, limit).astype(np.intp)
-            cloud, log_w = cloud[:, index], log_w[index]
-        return cloud.T + ownship, np.exp(log_w)
