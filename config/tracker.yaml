@@ -177,9 +177,10 @@
     # dropped on arrival (rate_limited); 0: no limit.
     # Range [0, 1e+06].
     max_bearing_rate_hz: 20.0
-    # Seconds (wall; bag time offline) each bearing is held so that a contact's bearings from
-    # several sensors are applied in stamp order; one arriving later than that after a bearing
-    # stamped after it is dropped (stale). 0: none.
+    # Seconds (wall; bag time offline) a contact's bearings are held, while more than one sensor
+    # (header.frame_id) reports it, so that they are applied in stamp order (a bearing goes as soon
+    # as every sensor has reported past it); one arriving later than that after a bearing stamped
+    # after it is dropped (stale). A contact one sensor reports is not held. 0: none.
     # Range [0, 60].
     reorder_window_s: 0.5
     # Longest wall time the filters run before the node serves its other callbacks, s.

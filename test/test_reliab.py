@@ -246,19 +246,38 @@ def test_the_odometry_buffer_keeps_at_most_max_samples() -> None:
 # -- the reorder window ------------------------------------------------------------------------
 
 
+def test_one_sensor_goes_through_and_a_second_one_starts_the_window() -> None:
+    window = ReorderBuffer(0.5, 100, sensor_memory_s=60.0)
+    assert window.push(_b("a", 1.0), 0.0) == [(_b("a", 1.0), 0.0)]  # one sensor: at once
+    assert window.push(_b("a", 2.0), 1.0) == [(_b("a", 2.0), 1.0)]
+    late = window.push(_b("a", 1.5, "flank"), 1.2)  # a second sensor, bow past it: at once
+    assert late == [(_b("a", 1.5, "flank"), 1.2)]  # (the tracker finds it stale)
+    assert window.push(_b("a", 3.0), 2.0) == []  # two sensors report a: held for flank
+    out = window.push(_b("a", 3.2, "flank"), 2.1)  # flank past 3.0: no need to wait more
+    assert [b.time_s for b, _ in out] == [T0 + 3.0] and len(window) == 1
+    assert [b.time_s for b, _ in window.due(2.6)] == [T0 + 3.2]
+    assert window.push(_b("b", 3.0), 2.7) == [(_b("b", 3.0), 2.7)]  # another contact: one
+    # flank silent for more than sensor_memory_s (stamp time): bow alone again, at once
+    assert window.push(_b("a", 62.0), 3.0) == []  # 3.2 is within 60 s of 62.0
+    assert [b.time_s for b, _ in window.due(3.5)] == [T0 + 62.0]
+    assert window.push(_b("a", 63.3), 4.0) == [(_b("a", 63.3), 4.0)]
+    window.sensors.forget("a")
+    assert len(window.sensors) == 1 and window.clear() == 0 and len(window.sensors) == 0
+
+
 def test_the_window_releases_in_stamp_order_on_the_clock_and_on_the_stamps() -> None:
     window = ReorderBuffer(0.5, 100)
+    for cid in ("a", "b"):  # two sensors report each contact
+        assert len(window.push(_b(cid, 0.0, "flank"), 0.0)) == 1
     assert window.push(_b("a", 10.0), 0.0) == []
-    assert window.push(_b("a", 9.8, "flank"), 0.2) == []  # late, within the window
-    late = window.push(_b("a", 9.0, "flank"), 0.3)  # a window of stamps before 10.0: now
-    assert [(b.time_s - T0, since) for b, since in late] == [(9.0, 0.3)]
+    assert window.push(_b("a", 10.3), 0.1) == []
+    late = window.push(_b("a", 9.8, "flank"), 0.2)  # late, within the window: before 10.0
+    assert [(b.time_s, since) for b, since in late] == [(T0 + 9.8, 0.2)]
     assert window.push(_b("b", 10.2), 0.35) == []
     assert window.due(0.49) == []
-    released = window.due(0.5)  # a's 10.0 waited the window: with the older 9.8
-    assert [(b.contact_id, b.time_s, since) for b, since in released] == [
-        ("a", T0 + 9.8, 0.2),
-        ("a", T0 + 10.0, 0.0),
-    ]
+    released = window.due(0.5)  # a's 10.0 waited the window (10.3 came at 0.1: not yet)
+    assert [(b.contact_id, b.time_s, since) for b, since in released] == [("a", T0 + 10.0, 0.0)]
+    assert [b.time_s for b, _ in window.due(0.61)] == [T0 + 10.3]
     stamps = window.push(_b("b", 10.8), 0.4)  # 0.6 s of stamps later: 10.2 goes at once
     assert [b.time_s for b, _ in stamps] == [T0 + 10.2] and len(window) == 1
     assert [b.time_s for b, _ in window.due(None)] == [T0 + 10.8] and len(window) == 0
@@ -268,10 +287,17 @@ def test_the_window_is_bounded_and_zero_is_no_window() -> None:
     assert ReorderBuffer(0.0, 10).push(_b("a", 1.0), 5.0) == [(_b("a", 1.0), 5.0)]
     window = ReorderBuffer(10.0, 3)
     for k in range(3):
+        assert len(window.push(_b(f"c{k}", -1.0, "flank"), -1.0)) == 1
         assert window.push(_b(f"c{k}", float(k)), float(k)) == []
+    window.push(_b("c9", -1.0, "flank"), 8.0)
     out = window.push(_b("c9", 9.0), 9.0)  # the one held longest goes early
     assert [b.contact_id for b, _ in out] == ["c0"] and len(window) == 3
     assert [b.contact_id for b, _ in window.take_newer_than(T0 + 1.5)] == ["c2", "c9"]
+    log = ReorderBuffer(1.0, 10, sensor_contacts=4).sensors
+    for k in range(10):  # the sensor log is bounded too (least recently seen forgotten)
+        for sensor in ("s1", "s2", "s3", "s4", "s5", "s6"):
+            log.seen(_b(f"c{k}", float(k), sensor))
+    assert len(log) == 4 and len(log.seen(_b("c9", 10.0, "s7"))) == 4
 
 
 def _msg(b: BearingInput) -> Any:
@@ -315,8 +341,9 @@ def _feed(
 
 def test_two_sensors_late_by_less_than_the_window_give_the_in_order_estimates() -> None:
     """Sensor flank's bearings arrive 0.3 s after bow's next one (stamped later): with a
-    0.5 s window every bearing is used and the estimates are those of the sorted stream;
-    with none, every flank bearing is stale."""
+    0.5 s window every bearing but flank's first is used (it arrives while bow alone reports
+    the contact, after bow's next one went through: stale) and the estimates are those of
+    the sorted stream of the others; with none, every flank bearing is stale."""
     bow = [_b("t", 10.0 * k, "bow", 1.0 + 1e-3 * k) for k in range(8)]
     flank = [_b("t", 10.0 * k + 5.0, "flank", 1.0 + 1e-3 * k + 5e-4) for k in range(7)]
     arrivals = [(b, 1.0 * k) for k, b in enumerate(bow)]
@@ -333,13 +360,14 @@ def test_two_sensors_late_by_less_than_the_window_give_the_in_order_estimates() 
         feed.flush(None)
         return feed, outputs
 
-    _, outputs = run(0.5)
+    windowed, outputs = run(0.5)
+    assert windowed.stats.drops == {"stale": 1}
     reference, expected = _feed(0.0)
     for k in range(80):
         reference.odometry(_odom_msg(float(k), float(k)))
-    for b in sorted(bow + flank, key=lambda b: b.time_s):
+    for b in sorted(bow + flank[1:], key=lambda b: b.time_s):
         reference.bearing(_msg(b), 0.0)
-    assert [o.time_s for o in outputs] == [o.time_s for o in expected] and len(outputs) == 15
+    assert [o.time_s for o in outputs] == [o.time_s for o in expected] and len(outputs) == 14
     np.testing.assert_array_equal([o.state for o in outputs], [o.state for o in expected])
     none, few = run(0.0)
     assert len(few) == 8 and none.stats.drops["stale"] == 7
@@ -484,9 +512,10 @@ def test_the_feed_holds_what_the_budget_counts() -> None:
 def test_a_bad_bearing_is_refused_at_once_not_after_the_window() -> None:
     feed, outputs = _feed(0.5)
     feed.odometry(_odom_msg(0.0))
+    feed.bearing(_msg(_b("a", -0.5, "flank")), 0.0)  # two sensors report a: a window
     feed.bearing(_msg(_b("a", 0.0, z=float("nan"))), 0.0)
     assert feed.stats.drops["invalid"] == 1 and feed.held == 0
     feed.bearing(_msg(_b("a", 0.0)), 0.0)
-    assert feed.held == 1 and outputs == []
+    assert feed.held == 1 and [o.scans for o in outputs] == [1]
     feed.flush(0.5)
-    assert [o.scans for o in outputs] == [1] and feed.held == 0
+    assert [o.scans for o in outputs] == [1, 2] and feed.held == 0

@@ -143,7 +143,9 @@ def _sensor_of(stamp: float) -> str:
 def test_two_sensors_on_one_contact_are_both_used_in_stamp_order(env: dict[str, str]) -> None:
     """A second array whose bearings arrive 0.3 s after a bearing of the first stamped later
     (and a per-contact rate the two together exceed): >= 95 % of each array's bearings are
-    used, and the estimates are those of the one in-order stream."""
+    used, and the estimates are those of the one in-order stream (of every bearing but the
+    second array's first: it comes while one sensor reports the contact, so it is not held,
+    after the first array's next bearing went through: stale)."""
     params = {"max_bearing_rate_hz": 3.0}
     tracker = _tracker(env, params)
     try:
@@ -162,7 +164,10 @@ def test_two_sensors_on_one_contact_are_both_used_in_stamp_order(env: dict[str, 
     assert codes["tracker"] == 0, tracker.output()[-3000:]
     for sensor in sent:
         assert used[sensor] >= 0.95 * sent[sensor], (used, sent, res["node"])
-    expected = inputs.reference(items, TrackerConfig())
+    first_flank = next(
+        k for k, item in enumerate(items) if item.kind == "bearing" and item.frame_id == "flank"
+    )
+    expected = inputs.reference(items[:first_flank] + items[first_flank + 1 :], TrackerConfig())
     got = np.array([row[2:] for row in res["estimates"]])
     stamps = [row[0] for row in res["estimates"]]
     want = np.array([out.state for out in expected])

@@ -10,9 +10,10 @@ Two ways in: :meth:`TrackerFeed.bearing` processes a bearing at once (``bag trac
 :class:`~ppf_tma.interface.intake.BearingIntake`, and :meth:`TrackerFeed.work` processes the
 queues fairly (the node: a storm on one contact must not starve the others).
 
-Several sensors on one contact: with ``reorder_window_s`` every bearing waits in a
-:class:`~ppf_tma.interface.reorder.ReorderBuffer` and its contact's bearings are applied in
-stamp order, so a second array's bearings late by less than the window are used.
+Several sensors on one contact: with ``reorder_window_s`` the bearings of a contact that
+more than one sensor reports wait in a :class:`~ppf_tma.interface.reorder.ReorderBuffer` and
+are applied in stamp order, so a second array's bearings late by less than the window are
+used (a contact one sensor reports goes through at once).
 
 Frames: with :attr:`TrackerFeed.odom_frame` set (the node's and ``bag track``'s
 ``world_frame``, unless ``accept_any_odom_frame``), odometry in another ``header.frame_id`` is
@@ -52,7 +53,7 @@ from ppf_tma.interface import conversions as conv
 from ppf_tma.interface.allocator import release_free_memory
 from ppf_tma.interface.feed_stats import FeedStats
 from ppf_tma.interface.intake import BearingIntake
-from ppf_tma.interface.reorder import ReorderBuffer
+from ppf_tma.interface.reorder import ReorderBuffer, sensor_log_contacts
 from ppf_tma.interface.shards import EVERY_CONTACT, Shard
 
 _SELF_DESCRIBED = ("rate_limited", "queue_full", "new_contact_queue_full", "stray_stamp")
@@ -118,7 +119,13 @@ class TrackerFeed:
         self.shard = shard
         self.gone = gone
         self.odom_frame = odom_frame
-        self.reorder = ReorderBuffer(reorder_window_s, tracker.config.max_held_bearings)
+        cfg = tracker.config
+        self.reorder = ReorderBuffer(
+            reorder_window_s,
+            cfg.max_held_bearings,
+            cfg.contact_timeout,
+            sensor_log_contacts(cfg.max_contacts),
+        )
         self._parked: deque[tuple[BearingInput, float]] = deque()
         self._pending_jump: tuple[float, str] | None = None
         self._dropped_since_release = False
@@ -467,6 +474,7 @@ class TrackerFeed:
         self._dropped_since_release = True
         for contact_id, why in dropped:
             self.stats.forget(contact_id)
+            self.reorder.sensors.forget(contact_id)
             if why == "expired":
                 if self.expired is not None:
                     self.expired(contact_id)

@@ -3,9 +3,10 @@ against ``memory_budget_mb`` whenever its parameters are built (start-up, a run-
 ``bag track``).
 
 The node adds to :func:`~ppf_tma.core.tracking.memory.tracker_items` its bounded queues, the
-reorder window and the bearings parked while a time jump waits for agreement, the rate
-limiter's buckets, the middleware's queues and the particles it publishes.  What the node's
-items take is *reserved*: the contacts' filters get the rest (:func:`reserved_bytes`).
+reorder window (its bearings and the sensors it has seen per contact) and the bearings parked
+while a time jump waits for agreement, the rate limiter's buckets, the middleware's queues
+and the particles it publishes.  What the node's items take is *reserved*: the contacts'
+filters get the rest (:func:`reserved_bytes`).
 """
 
 from __future__ import annotations
@@ -22,11 +23,15 @@ from ppf_tma.core.tracking.memory import (
     tracker_items,
 )
 from ppf_tma.interface.intake import RATE_LIMITER_IDS
+from ppf_tma.interface.reorder import SENSORS_PER_CONTACT, sensor_log_contacts
 
 DDS_ODOMETRY_BYTES = 1024
 """One ``nav_msgs/Odometry`` waiting in the subscription's queue (about 720 bytes of CDR)."""
 DDS_BEARING_BYTES = 512
 """One ``ppf_tma_msgs/Bearing`` waiting in the subscription's queue, without its strings."""
+SENSOR_LOG_BYTES = 1024
+"""One contact's entry of the reorder window's sensor log without its strings (its dict and
+up to :data:`~ppf_tma.interface.reorder.SENSORS_PER_CONTACT` stamps)."""
 RATE_BUCKET_BYTES = 256
 """One token bucket of the rate limiter, without its key's strings."""
 PUBLISHED_PARTICLE_BYTES = 256
@@ -75,6 +80,11 @@ def node_items(config: TrackerConfig, opts: NodeSizes) -> list[MemoryItem]:
             "reorder window and time-jump parking (max_held_bearings)",
             2 * config.max_held_bearings,
             bearing,
+        ),
+        MemoryItem(
+            "sensors of each contact (reorder window)",
+            sensor_log_contacts(config.max_contacts),
+            SENSOR_LOG_BYTES + (1 + SENSORS_PER_CONTACT) * name,
         ),
         MemoryItem(
             "rate limits",

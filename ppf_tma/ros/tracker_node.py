@@ -55,6 +55,7 @@ from ppf_tma.interface.markers import TacticalPicture
 from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
 from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions, tracker_settings
+from ppf_tma.interface.reorder import sensor_log_contacts
 from ppf_tma.interface.throttle import KindThrottle
 from ppf_tma.ros.msgfill import Refill, build
 from ppf_tma.ros.params import declare, watch
@@ -199,6 +200,8 @@ class TrackerNode(Node):
         self.tracker.reserved_bytes = reserved_bytes(cfg, opts)
         self.feed.reorder.window_s = opts.reorder_window_s
         self.feed.reorder.max_bearings = cfg.max_held_bearings
+        self.feed.reorder.sensors.memory_s = cfg.contact_timeout
+        self.feed.reorder.sensors.max_contacts = sensor_log_contacts(cfg.max_contacts)
         self.intake.configure(
             opts.contact_queue_depth, opts.new_contact_queue_depth, opts.max_bearing_rate_hz
         )

@@ -84,9 +84,11 @@ class TrackerNodeOptions:
     )
     reorder_window_s: float = setting(
         0.5,
-        "Seconds (wall; bag time offline) each bearing is held so that a contact's bearings "
-        "from several sensors are applied in stamp order; one arriving later than that after "
-        "a bearing stamped after it is dropped (stale). 0: none.",
+        "Seconds (wall; bag time offline) a contact's bearings are held, while more than one "
+        "sensor (header.frame_id) reports it, so that they are applied in stamp order (a "
+        "bearing goes as soon as every sensor has reported past it); one arriving later than "
+        "that after a bearing stamped after it is dropped (stale). A contact one sensor "
+        "reports is not held. 0: none.",
         low=0.0,
         high=60.0,
     )
