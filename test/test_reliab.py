@@ -391,6 +391,57 @@ def test_an_over_long_sensor_frame_is_refused_before_it_is_stored() -> None:
     assert len(feed.intake) == 0
 
 
+# -- odometry that queued bearings need --------------------------------------------------------
+
+
+def _lagging_feed(
+    odom_buffer_s: float, **config: Any
+) -> tuple[TrackerFeed, list[TrackOutput], list[float]]:
+    """Bearings queued (a tracker that lags), then 55 s of odometry before ``work()``."""
+    feed, outputs = _feed(filter="ekf", odom_buffer_s=odom_buffer_s, **config)
+    for k in range(5):
+        feed.odometry(_odom_msg(float(k), float(k)))
+    stamps = [1.0 + 0.5 * k for k in range(6)]
+    for t in stamps:
+        feed.enqueue(_msg(_b("t", t, z=1.0 + 0.01 * t)), 0.0)
+    for k in range(5, 60):
+        feed.odometry(_odom_msg(float(k), float(k)))
+    feed.work(math.inf)
+    return feed, outputs, stamps
+
+
+def test_queued_bearings_keep_the_odometry_they_need() -> None:
+    """The odometry buffer is trimmed to odom_buffer_s of the newest odometry, but not past
+    what queued bearings need: those that waited while 55 s of odometry came (odom_buffer_s
+    10 s) are aligned as if processed on arrival (before: all 6 dropped, 'older than the
+    oldest odometry'), and their contact is not expired by that odometry (contact_timeout
+    20 s; before: expired after each bearing, so every estimate had 1 scan); once they are
+    processed the buffer is trimmed again."""
+    feed, outputs, stamps = _lagging_feed(10.0, contact_timeout=20.0)
+    assert feed.stats.drops == {} and [o.time_s for o in outputs] == [T0 + t for t in stamps]
+    assert [o.scans for o in outputs] == [1, 2, 3, 4, 5, 6]
+    reference, expected = _feed(filter="ekf", odom_buffer_s=10.0, contact_timeout=20.0)
+    for k in range(5):
+        reference.odometry(_odom_msg(float(k), float(k)))
+    for t in stamps:
+        reference.enqueue(_msg(_b("t", t, z=1.0 + 0.01 * t)), 0.0)
+        reference.work(math.inf)
+    np.testing.assert_array_equal([o.state for o in outputs], [o.state for o in expected])
+    np.testing.assert_array_equal([o.ownship for o in outputs], [o.ownship for o in expected])
+    assert feed.tracker.odometry.keep_from_s == math.inf
+    feed.odometry(_odom_msg(60.0, 60.0))
+    assert len(feed.tracker.odometry) == 11  # 50 .. 60: odom_buffer_s again
+    assert feed.tracker.contacts == ()  # and the odometry expires the contact again
+
+
+def test_what_queued_bearings_keep_is_bounded_by_the_sample_cap() -> None:
+    """odom_buffer_s 0.01 s keeps at most 0.01 x 1000 + 2 = 12 samples, however old the
+    queued bearings: those older are dropped and counted (no_odometry), memory bounded."""
+    feed, outputs, _ = _lagging_feed(0.01)
+    assert len(feed.tracker.odometry) <= 12 and feed.tracker.odometry.max_samples == 12
+    assert outputs == [] and feed.stats.drops == {"no_odometry": 6}
+
+
 # -- odometry timelines ------------------------------------------------------------------------
 
 

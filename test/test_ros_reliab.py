@@ -182,6 +182,36 @@ def test_two_sensors_on_one_contact_are_both_used_in_stamp_order(env: dict[str, 
     np.testing.assert_allclose(got[:common], want[:common], rtol=1e-12, atol=1e-9)
 
 
+@pytest.mark.timeout(240)
+def test_a_tracker_that_lags_keeps_the_odometry_its_queued_bearings_need(
+    env: dict[str, str],
+) -> None:
+    """A tracker slower than its input: the paper contact at 400 x real time (a bearing
+    every 0.1 s wall, odometry at 400 Hz, so odom_buffer_s = 120 s of odometry is 0.3 s of
+    wall time) and a PPF of 1 000 000 particles (about 0.25 s a bearing): the bearings wait
+    in the intake while the odometry goes on.  Every one is tracked, scans 1 to 49 (before:
+    30 of 49, 19 dropped as 'bearing stamp ... older than the oldest odometry', and the
+    contact expired by the odometry that came while its bearings waited)."""
+    params = {
+        "particles": 1_000_000,
+        "max_contacts": 1,
+        "contact_queue_depth": 100,
+        "odom_queue_depth": 5000,
+        "max_published_particles": 0,
+    }
+    tracker = _tracker(env, params)
+    try:
+        res = _helper(env, "stream", "--scale", "400", "--quiet-s", "5", timeout=180.0)
+    finally:
+        codes = stop_all([tracker])
+    node = res["node"]
+    scans = [row[1] for row in res["estimates"]]
+    print(f"estimates {len(scans)} of {res['sent']}; node drops: {node.get('drops')}")
+    assert codes["tracker"] == 0, tracker.output()[-3000:]
+    assert int(node.get("dropped no_odometry", 0)) == 0, node
+    assert scans == list(range(1, res["sent"] + 1)), (scans, node)
+
+
 def _final_error(rows: list[list[float]]) -> float:
     truth = inputs.truth_of()
     stamp = rows[-1][0]

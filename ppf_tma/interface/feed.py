@@ -184,7 +184,9 @@ class TrackerFeed:
         if accepted:
             self.stats.last_odometry_s = self.clock()
         self._handle(results)
-        self.tracker.expire(sample.time_s)
+        # a contact whose bearings wait (a tracker that lags) is not expired by the odometry
+        # that came meanwhile: its bearings did come
+        self.tracker.expire(min(sample.time_s, self.tracker.odometry.keep_from_s))
         self._forget_dropped()
         return accepted
 
@@ -258,6 +260,7 @@ class TrackerFeed:
             self._reject(Rejection("invalid", reason, code="frame_id"))
             return
         self.stats.bearing_received(bearing.contact_id)
+        self._waits(bearing.time_s)
         for why, old in self.intake.push(bearing, now_s):
             cid = old.contact_id
             self._reject(
@@ -273,15 +276,42 @@ class TrackerFeed:
         """
         if self.intake is None:
             return False
-        while True:
-            if between is not None:
-                between()
-            bearing = self.intake.pop()
-            if bearing is None:
-                return False
-            self._process(bearing, self.clock())
-            if self.clock() >= deadline_s:
-                return len(self.intake) > 0
+        try:
+            while True:
+                if between is not None:
+                    between()
+                bearing = self.intake.pop()
+                if bearing is None:
+                    return False
+                self._process(bearing, self.clock())
+                if self.clock() >= deadline_s:
+                    return len(self.intake) > 0
+        finally:
+            self._refresh_waits()
+
+    def _waits(self, stamp_s: float) -> None:
+        """A bearing stamped *stamp_s* may wait (queued, in the reorder window): the odometry
+        buffer keeps what it needs (:attr:`~ppf_tma.core.tracking.OdometryBuffer.keep_from_s`;
+        a lower bound, made exact by :meth:`_refresh_waits`)."""
+        odometry = self.tracker.odometry
+        odometry.keep_from_s = min(odometry.keep_from_s, float(stamp_s))
+
+    def _refresh_waits(self) -> None:
+        """The odometry keeps what the waiting bearings need: the oldest stamp of those queued
+        and in the reorder window (O(1) when none waits, or when the bound keeps no more than
+        ``odom_buffer_s`` anyway; else O(waiting)).  Bearings parked for a time jump are on
+        another timeline, and those held for odometry newer than the newest: neither needs
+        older odometry."""
+        odometry = self.tracker.odometry
+        queued = len(self.intake) if self.intake is not None else 0
+        if not queued and not len(self.reorder):
+            odometry.keep_from_s = math.inf
+            return
+        newest = odometry.newest_time
+        if newest is None or odometry.keep_from_s >= newest - odometry.keep_s:
+            return  # the bound holds nothing back yet
+        oldest = self.intake.oldest_stamp() if self.intake is not None else math.inf
+        odometry.keep_from_s = min(oldest, self.reorder.oldest_stamp())
 
     def _process(self, bearing: BearingInput, now_s: float) -> None:
         """A bearing in: parked while its timeline waits for agreement, else through the
@@ -309,6 +339,7 @@ class TrackerFeed:
         ):
             self._run([(bearing, now_s)], now=True)  # a bad bearing is refused at once
             return
+        self._waits(bearing.time_s)
         self._run(self.reorder.push(bearing, now_s))
 
     def _run(self, bearings: Iterable[tuple[BearingInput, float]], now: bool = False) -> None:
@@ -350,6 +381,7 @@ class TrackerFeed:
             self._run(self.reorder.due(now_s))
         if self.tracker.held:
             self._handle(self.tracker.flush_held(now_s), self.clock())
+        self._refresh_waits()
 
     # -- resets ---------------------------------------------------------------------------
 
@@ -421,6 +453,9 @@ class TrackerFeed:
         if queues and self.intake is not None:
             self.intake.clear()
         count = self.tracker.reset()
+        self.tracker.odometry.keep_from_s = (
+            self.intake.oldest_stamp() if self.intake is not None else math.inf
+        )
         self._forget_dropped()
         self.release_memory(force=True)
         return count

@@ -21,6 +21,7 @@ Nothing here is ROS or thread-safe: the node calls it from its one executor thre
 
 from __future__ import annotations
 
+import math
 from collections import OrderedDict, deque
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
@@ -206,6 +207,13 @@ class BearingIntake:
                 del self._queues[key]
             return bearing
         return None
+
+    def oldest_stamp(self) -> float:
+        """The oldest stamp of the queued bearings (``inf``: none queued); O(queued)."""
+        if not self._size:
+            return math.inf
+        queues = [*self._queues.values(), self._new]
+        return min((float(b.time_s) for queue in queues for b in queue), default=math.inf)
 
     def take_newer_than(self, time_s: float) -> list[BearingInput]:
         """Remove and return the queued bearings stamped after *time_s*, in stamp order.

@@ -186,6 +186,10 @@ class ReorderBuffer:
                 released += self._release(cid, max(ripe))
         return _in_stamp_order(released)
 
+    def oldest_stamp(self) -> float:
+        """The oldest stamp of the held bearings (``inf``: none held)."""
+        return min((entries[0].stamp for entries in self._held.values()), default=math.inf)
+
     def take_newer_than(self, time_s: float) -> list[Released]:
         """Remove and return the held bearings stamped after *time_s*, in stamp order.
 

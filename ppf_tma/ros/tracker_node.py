@@ -221,7 +221,9 @@ class TrackerNode(Node):
 
     def on_odometry_timer(self) -> None:
         """Take the odometry waiting in DDS while it is polled (fast odometry, see
-        :mod:`ppf_tma.ros.polled`)."""
+        :mod:`ppf_tma.ros.polled`); the bearings waiting there first, so the odometry buffer
+        keeps what they need."""
+        take_pending(self.bearing_sub, lambda m: self.feed.enqueue(m, time.monotonic()))
         self._odom_rate.polled(take_pending(self.odom_sub, self._odometry), time.monotonic())
 
     def on_odometry(self, data: bytes) -> None:
@@ -247,9 +249,10 @@ class TrackerNode(Node):
         self._work()
 
     def _take_pending(self) -> None:
-        """Move every message waiting in DDS into the tracker's own buffers and queues."""
-        self._odom_rate.count(take_pending(self.odom_sub, self._odometry), time.monotonic())
+        """Move every message waiting in DDS into the tracker's own buffers and queues (the
+        bearings first: queued, they keep the odometry they need in the buffer)."""
         take_pending(self.bearing_sub, lambda m: self.feed.enqueue(m, time.monotonic()))
+        self._odom_rate.count(take_pending(self.odom_sub, self._odometry), time.monotonic())
 
     def _work(self) -> None:
         """Run queued bearings for up to ``work_slice_s``; ask for another turn if some are

@@ -7,7 +7,9 @@
   (:mod:`reliab_inputs`) published at S times real time; ``--second-sensor`` adds a second
   array's bearings 0.3 wall seconds behind the first's; ``--stray-after K`` publishes one
   odometry sample stamped 100 s in the past right after the K-th bearing; ``--passes 2``
-  publishes the scenario again from its first stamp (a restarted simulation).
+  publishes the scenario again from its first stamp (a restarted simulation); ``--quiet-s
+  Q`` listens after the stream until no estimate came for Q s (a tracker that lags; at most
+  120 s) instead of 2 s.
   ``{"estimates": [[stamp, scans, x, vx, y, vy], ...], "sent": n, "diagnostics": {...}}``.
 * ``set NAME=VALUE ...``: one ``SetParameters`` request per argument (a ``;`` in an argument
   sets several parameters in one request); ``{"results": [[successful, reason], ...]}``.
@@ -128,7 +130,19 @@ def _estimate_rows(estimates: list[Any]) -> list[list[float]]:
     return rows
 
 
-def run_stream(drv: Driver, scale: float, second: bool, stray_after: int, passes: int) -> None:
+def _until_quiet(drv: Driver, quiet_s: float) -> None:
+    """Spin until no estimate came for *quiet_s* (at most 120 s)."""
+    end = time.monotonic() + 120.0
+    seen, quiet_until = len(drv.estimates), time.monotonic() + quiet_s
+    while time.monotonic() < min(end, quiet_until):
+        rclpy.spin_once(drv.node, timeout_sec=0.01)
+        if len(drv.estimates) != seen:
+            seen, quiet_until = len(drv.estimates), time.monotonic() + quiet_s
+
+
+def run_stream(
+    drv: Driver, scale: float, second: bool, stray_after: int, passes: int, quiet_s: float = 0.0
+) -> None:
     items = inputs.schedule(second_sensor=second)
     sent = 0
     for _ in range(passes):
@@ -153,7 +167,10 @@ def run_stream(drv: Driver, scale: float, second: bool, stray_after: int, passes
                     last_odom.time_s - STRAY_BACK_S, last_odom.ownship, last_odom.heading_rad
                 )
                 drv.odometry(stray)
-        drv.spin_for(2.0)
+        if quiet_s > 0.0:
+            _until_quiet(drv, quiet_s)
+        else:
+            drv.spin_for(2.0)
     drv.wait_for_diagnostics()
     node = drv.diagnostics.get("tracker: node", {})
     print(
@@ -234,6 +251,7 @@ def main() -> int:
     stream.add_argument("--second-sensor", action="store_true")
     stream.add_argument("--stray-after", type=int, default=0)
     stream.add_argument("--passes", type=int, default=1)
+    stream.add_argument("--quiet-s", type=float, default=0.0)
     setp = sub.add_parser("set")
     setp.add_argument("assignments", nargs="+")
     contacts = sub.add_parser("contacts")
@@ -253,7 +271,9 @@ def main() -> int:
             return 1
         print("READY", flush=True)
         if args.mode == "stream":
-            run_stream(drv, args.scale, args.second_sensor, args.stray_after, args.passes)
+            run_stream(
+                drv, args.scale, args.second_sensor, args.stray_after, args.passes, args.quiet_s
+            )
         elif args.mode == "set":
             run_set(drv, args.assignments)
         elif args.mode == "contacts":

@@ -9,6 +9,8 @@ fills more than half of them), which happens at most once per ``capacity / 2`` a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ppf_tma.core.models import wrap_angle
@@ -22,15 +24,20 @@ class OdometryBuffer:
 
     :param max_age_s: largest distance from a query to the nearest sample, s.
     :param keep_s: samples older than the newest minus this are forgotten (the two newest
-        are always kept).
+        are always kept), except those bearings still waiting need (:attr:`keep_from_s`).
     :param max_samples: most samples kept (the oldest forgotten beyond it), which bounds the
-        memory whatever the odometry's rate; at least 2.
+        memory whatever the odometry's rate and however long bearings wait; at least 2.
+    :ivar keep_from_s: the oldest stamp of the bearings that wait to be processed (queued
+        behind a slow filter, in a reorder window; ``inf``: none): the samples a query at or
+        after it uses are kept however old (within ``max_samples``), so a bearing that waited
+        while newer odometry came is aligned as if it had been processed on arrival.
     """
 
     def __init__(self, max_age_s: float, keep_s: float, max_samples: int = 1 << 62) -> None:
         self.max_age_s = max_age_s
         self.keep_s = keep_s
         self.max_samples = max(2, int(max_samples))
+        self.keep_from_s = math.inf
         self._times: FloatArray = np.empty(_INITIAL_CAPACITY)
         self._states: FloatArray = np.empty((_INITIAL_CAPACITY, 4))
         self._headings: FloatArray = np.empty(_INITIAL_CAPACITY)
@@ -84,9 +91,11 @@ class OdometryBuffer:
         self._states[i] = sample.ownship
         self._headings[i] = sample.heading_rad
         self._tail = i + 1
-        cut = self._head + int(
-            np.searchsorted(self._times[self._head : self._tail], t - self.keep_s)
-        )
+        live = self._times[self._head : self._tail]
+        cut = int(np.searchsorted(live, t - self.keep_s))
+        if self.keep_from_s < t - self.keep_s:  # keep the last sample at or before it
+            cut = min(cut, max(0, int(np.searchsorted(live, self.keep_from_s, "right")) - 1))
+        cut += self._head
         self._head = max(self._head, min(cut, self._tail - 2), self._tail - self.max_samples)
         return None
 
