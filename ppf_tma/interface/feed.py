@@ -339,8 +339,9 @@ class TrackerFeed:
         ):
             self._run([(bearing, now_s)], now=True)  # a bad bearing is refused at once
             return
-        self._waits(bearing.time_s)
         self._run(self.reorder.push(bearing, now_s))
+        if len(self.reorder):  # held there while odometry may come
+            self._waits(self.reorder.oldest_stamp())
 
     def _run(self, bearings: Iterable[tuple[BearingInput, float]], now: bool = False) -> None:
         """Hand bearings to the tracker (with their arrival times, for the odometry hold), or
