@@ -12,30 +12,25 @@ queues fairly (the node: a storm on one contact must not starve the others).
 
 Several sensors on one contact: with ``reorder_window_s`` the bearings of a contact that
 more than one sensor reports wait in a :class:`~ppf_tma.interface.reorder.ReorderBuffer` and
-are applied in stamp order, so a second array's bearings late by less than the window are
-used (a contact one sensor reports goes through at once).
+are applied in stamp order (a contact one sensor reports goes through at once).  Waiting
+bearings keep the odometry they need (:mod:`ppf_tma.interface.feed_waiting`).
 
-Frames: with :attr:`TrackerFeed.odom_frame` set (the node's and ``bag track``'s
-``world_frame``, unless ``accept_any_odom_frame``), odometry in another ``header.frame_id`` is
-dropped and counted as ``frame_mismatch`` (:func:`~ppf_tma.interface.conversions.
-odometry_frame_problem`).
+Frames: with :attr:`TrackerFeed.odom_frame` set (``world_frame``, unless
+``accept_any_odom_frame``), odometry in another frame is dropped as ``frame_mismatch``
+(:func:`~ppf_tma.interface.feed_inputs.read_odometry`).
 
 Time jumps: odometry stamps that go back by more than ``time_jump_threshold_s`` reset the
-tracker once ``time_jump_confirm`` consecutive samples agree on the new timeline
-(:mod:`ppf_tma.core.tracking.timeline`; a stray sample is dropped and counted as
-``stray_stamp``, and the bearings of the candidate timeline wait, parked, until it is
-confirmed or refuted), and so does the first input stamped at or before the time a jump of
-the caller's clock went back to (:meth:`TrackerFeed.clock_jumped`, from the node's ROS-clock
-jump callback).  Bearings of the old timeline (stamped after the new time plus the
-threshold: queued, in the window or held for odometry) are processed first; the others are
-kept for the new timeline, after its odometry.
+tracker once ``time_jump_confirm`` consecutive samples agree (:mod:`ppf_tma.core.tracking.
+timeline`; a stray is dropped as ``stray_stamp``, the candidate timeline's bearings wait,
+parked), and so does the first input stamped at or before the time a jump of the caller's
+clock went back to (:meth:`TrackerFeed.clock_jumped`).  Bearings of the old timeline are
+processed first, the others kept for the new one (:meth:`TrackerFeed.time_jump`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -44,35 +39,22 @@ from ppf_tma.core.tracking import (
     OdometrySample,
     Rejection,
     Tracker,
-    TrackOutput,
     TrackResult,
 )
-from ppf_tma.core.tracking.inputs import bearing_problem, contact_id_problem, sensor_problem
+from ppf_tma.core.tracking.inputs import bearing_problem
 from ppf_tma.core.tracking.timeline import BACK, HELD
-from ppf_tma.interface import conversions as conv
-from ppf_tma.interface.allocator import release_free_memory
+from ppf_tma.interface.feed_inputs import (
+    queue_problem,
+    read_bearing,
+    read_odometry,
+    stray_rejection,
+)
+from ppf_tma.interface.feed_report import Drop, FeedReport, Gone, Notice, Publish, ignore
 from ppf_tma.interface.feed_stats import FeedStats
+from ppf_tma.interface.feed_waiting import Parking, keep_odometry_from, refresh_odometry_bound
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.reorder import ReorderBuffer, sensor_log_contacts
 from ppf_tma.interface.shards import EVERY_CONTACT, Shard
-
-_SELF_DESCRIBED = ("rate_limited", "queue_full", "new_contact_queue_full", "stray_stamp")
-"""Intake drops whose reason already says what was dropped."""
-_ODOMETRY_KINDS = ("odometry", "frame_mismatch")
-"""Rejection kinds of odometry messages (the others are bearings')."""
-
-Publish = Callable[[TrackOutput], None]
-Drop = Callable[[str, str, str], None]
-"""``drop(kind, throttle_key, text)`` for a dropped message."""
-Notice = Callable[[str, str], None]
-"""``notice(kind, text)`` for an event the operator should see (a time jump, an eviction)."""
-Gone = Callable[[list[tuple[str, str]]], None]
-"""``gone([(contact_id, why), ...])`` for the contacts the tracker dropped (``expired``,
-``evicted``, ``reset``)."""
-
-
-def _ignore(kind: str, text: str) -> None:
-    """A :data:`Notice` that discards."""
 
 
 class TrackerFeed:
@@ -100,7 +82,7 @@ class TrackerFeed:
         drop: Drop,
         expired: Callable[[str], None] | None = None,
         *,
-        notice: Notice = _ignore,
+        notice: Notice = ignore,
         intake: BearingIntake | None = None,
         clock: Callable[[], float] = time.monotonic,
         shard: Shard = EVERY_CONTACT,
@@ -109,15 +91,12 @@ class TrackerFeed:
         reorder_window_s: float = 0.0,
     ) -> None:
         self.tracker = tracker
-        self.publish = publish
-        self.drop = drop
-        self.expired = expired
-        self.notice = notice
         self.intake = intake
         self.clock = clock
         self.stats = FeedStats()
+        now = lambda: self.clock()  # noqa: E731 (the feed's clock, also when replaced)
+        self.report = FeedReport(self.stats, publish, drop, now, expired, notice, gone)
         self.shard = shard
-        self.gone = gone
         self.odom_frame = odom_frame
         cfg = tracker.config
         self.reorder = ReorderBuffer(
@@ -126,9 +105,8 @@ class TrackerFeed:
             cfg.contact_timeout,
             sensor_log_contacts(cfg.max_contacts),
         )
-        self._parked: deque[tuple[BearingInput, float]] = deque()
+        self._parked = Parking()
         self._pending_jump: tuple[float, str] | None = None
-        self._dropped_since_release = False
 
     # -- odometry -------------------------------------------------------------------------
 
@@ -139,12 +117,9 @@ class TrackerFeed:
         :returns: the sample when it was accepted, else None.
         """
         self.stats.received["odometry"] += 1
-        if self._wrong_frame(msg):
-            return None
-        try:
-            sample = conv.odometry_sample(msg)
-        except ValueError as exc:
-            self._reject(Rejection("odometry", str(exc), code="orientation"))
+        sample = read_odometry(msg, self.odom_frame)
+        if isinstance(sample, Rejection):
+            self.report.reject(sample)
             return None
         self._reached_pending_jump(sample.time_s)
         verdict = self.tracker.place_odometry(sample)
@@ -176,7 +151,9 @@ class TrackerFeed:
         :param reason: why.
         """
         self.stats.received["odometry"] += 1
-        self._reject(Rejection("odometry", f"unreadable odometry message: {reason}", code="read"))
+        self.report.reject(
+            Rejection("odometry", f"unreadable odometry message: {reason}", code="read")
+        )
 
     def _add_odometry(self, sample: OdometrySample, checked: bool = False) -> bool:
         results = self.tracker.add_odometry(sample, checked)
@@ -192,33 +169,15 @@ class TrackerFeed:
 
     def _stray(self, sample: OdometrySample) -> None:
         newest = self.tracker.odometry.newest_time
-        off = "" if newest is None else f" ({sample.time_s - newest:+.3f} s from the newest)"
-        confirm = self.tracker.config.time_jump_confirm
-        self._reject(
-            Rejection(
-                "stray_stamp",
-                f"odometry stamped {sample.time_s:.3f} s dropped{off}: off the odometry's "
-                f"timeline, and time_jump_confirm = {confirm} samples did not agree with it",
-                code="odometry",
-            )
-        )
-
-    def _wrong_frame(self, msg: Any) -> bool:
-        """Whether odometry is dropped for its frame (counted as ``frame_mismatch``)."""
-        problem = conv.odometry_frame_problem(msg, self.odom_frame)
-        if problem is None:
-            return False
-        self._reject(Rejection("frame_mismatch", problem, code="frame"))
-        return True
+        self.report.reject(stray_rejection(sample, newest, self.tracker.config.time_jump_confirm))
 
     # -- bearings -------------------------------------------------------------------------
 
     def _convert(self, msg: Any) -> BearingInput | None:
         """The bearing of a message; None for an unreadable one or another shard's contact."""
-        try:
-            bearing = conv.bearing_input(msg)
-        except Exception as exc:  # a malformed message must not stop the node
-            self._reject(Rejection("invalid", f"unreadable bearing message: {exc!r}", code="read"))
+        bearing = read_bearing(msg)
+        if isinstance(bearing, Rejection):
+            self.report.reject(bearing)
             return None
         if self.shard.count > 1 and not self.shard.owns(bearing.contact_id):
             self.stats.received["other_shard"] += 1
@@ -250,20 +209,15 @@ class TrackerFeed:
         bearing = self._convert(msg)
         if bearing is None:
             return
-        max_bytes = self.tracker.config.max_contact_id_bytes
-        reason = contact_id_problem(bearing.contact_id, max_bytes)
-        if reason is not None:
-            self._reject(Rejection("invalid", reason, code="contact_id"))
-            return
-        reason = sensor_problem(bearing.sensor, max_bytes)
-        if reason is not None:
-            self._reject(Rejection("invalid", reason, code="frame_id"))
+        refused = queue_problem(bearing, self.tracker.config.max_contact_id_bytes)
+        if refused is not None:
+            self.report.reject(refused)
             return
         self.stats.bearing_received(bearing.contact_id)
-        self._waits(bearing.time_s)
+        keep_odometry_from(self.tracker.odometry, bearing.time_s)
         for why, old in self.intake.push(bearing, now_s):
             cid = old.contact_id
-            self._reject(
+            self.report.reject(
                 Rejection(why, f"bearing of {cid!r} at {old.time_s:.3f} s dropped: {why}", cid)
             )
 
@@ -287,31 +241,7 @@ class TrackerFeed:
                 if self.clock() >= deadline_s:
                     return len(self.intake) > 0
         finally:
-            self._refresh_waits()
-
-    def _waits(self, stamp_s: float) -> None:
-        """A bearing stamped *stamp_s* may wait (queued, in the reorder window): the odometry
-        buffer keeps what it needs (:attr:`~ppf_tma.core.tracking.OdometryBuffer.keep_from_s`;
-        a lower bound, made exact by :meth:`_refresh_waits`)."""
-        odometry = self.tracker.odometry
-        odometry.keep_from_s = min(odometry.keep_from_s, float(stamp_s))
-
-    def _refresh_waits(self) -> None:
-        """The odometry keeps what the waiting bearings need: the oldest stamp of those queued
-        and in the reorder window (O(1) when none waits, or when the bound keeps no more than
-        ``odom_buffer_s`` anyway; else O(waiting)).  Bearings parked for a time jump are on
-        another timeline, and those held for odometry newer than the newest: neither needs
-        older odometry."""
-        odometry = self.tracker.odometry
-        queued = len(self.intake) if self.intake is not None else 0
-        if not queued and not len(self.reorder):
-            odometry.keep_from_s = math.inf
-            return
-        newest = odometry.newest_time
-        if newest is None or odometry.keep_from_s >= newest - odometry.keep_s:
-            return  # the bound holds nothing back yet
-        oldest = self.intake.oldest_stamp() if self.intake is not None else math.inf
-        odometry.keep_from_s = min(oldest, self.reorder.oldest_stamp())
+            refresh_odometry_bound(self.tracker.odometry, self.intake, self.reorder)
 
     def _process(self, bearing: BearingInput, now_s: float) -> None:
         """A bearing in: parked while its timeline waits for agreement, else through the
@@ -322,17 +252,9 @@ class TrackerFeed:
             pending is not None
             and bearing.time_s <= pending + self.tracker.config.time_jump_threshold_s
         ):
-            self._parked.append((bearing, now_s))
-            if len(self._parked) > self.tracker.config.max_held_bearings:
-                old, _ = self._parked.popleft()
-                self._reject(
-                    Rejection(
-                        "parked_full",
-                        f"bearing of {old.contact_id!r} at {old.time_s:.3f} s dropped: "
-                        "max_held_bearings bearings already wait for a time jump's agreement",
-                        old.contact_id,
-                    )
-                )
+            full = self._parked.park(bearing, now_s, self.tracker.config.max_held_bearings)
+            if full is not None:
+                self.report.reject(full)
             return
         if self.reorder.window_s > 0.0 and bearing_problem(
             bearing, self.tracker.config.max_contact_id_bytes
@@ -341,7 +263,7 @@ class TrackerFeed:
             return
         self._run(self.reorder.push(bearing, now_s))
         if len(self.reorder):  # held there while odometry may come
-            self._waits(self.reorder.oldest_stamp())
+            keep_odometry_from(self.tracker.odometry, self.reorder.oldest_stamp())
 
     def _run(self, bearings: Iterable[tuple[BearingInput, float]], now: bool = False) -> None:
         """Hand bearings to the tracker (with their arrival times, for the odometry hold), or
@@ -354,13 +276,12 @@ class TrackerFeed:
                 else:
                     results = self.tracker.process_bearing(bearing, since)
             except Exception as exc:  # a bug must not stop the other contacts' tracking
-                self._reject(Rejection("error", f"bearing dropped after an error: {exc!r}"))
+                self.report.reject(Rejection("error", f"bearing dropped after an error: {exc!r}"))
                 continue
             self._handle(results, start)
 
     def _unpark(self) -> None:
-        parked, self._parked = list(self._parked), deque()
-        for bearing, since in parked:
+        for bearing, since in self._parked.take():
             self._process(bearing, since)
 
     @property
@@ -382,7 +303,7 @@ class TrackerFeed:
             self._run(self.reorder.due(now_s))
         if self.tracker.held:
             self._handle(self.tracker.flush_held(now_s), self.clock())
-        self._refresh_waits()
+        refresh_odometry_bound(self.tracker.odometry, self.intake, self.reorder)
 
     # -- resets ---------------------------------------------------------------------------
 
@@ -435,7 +356,7 @@ class TrackerFeed:
             first = list(self.tracker.timeline.candidates)
         count = self.reset()
         self.stats.time_jumps += 1
-        self.notice("time_jump", f"{reason}: tracker reset ({count} contact(s) dropped)")
+        self.report.notice("time_jump", f"{reason}: tracker reset ({count} contact(s) dropped)")
         for sample in first:
             self._add_odometry(sample, checked=True)
         for bearing, since in sorted(kept, key=lambda item: item[0].time_s):
@@ -462,63 +383,18 @@ class TrackerFeed:
         return count
 
     def release_memory(self, force: bool = False) -> bool:
-        """Give the memory of dropped contacts back to the system
-        (:func:`~ppf_tma.interface.allocator.release_free_memory`) when contacts were dropped
-        since the last call (or *force*); the node calls it once per diagnostics period.
-
-        :param force: release even when no contact was dropped.
-        :returns: whether it released.
-        """
-        if not (force or self._dropped_since_release):
-            return False
-        self._dropped_since_release = False
-        return release_free_memory()
+        """Give the memory of dropped contacts back to the system when contacts were dropped
+        since the last call, or *force* (:meth:`FeedReport.release_memory`); the node calls it
+        once per diagnostics period."""
+        return self.report.release_memory(force)
 
     # -- results --------------------------------------------------------------------------
 
-    def _reject(self, rejection: Rejection) -> None:
-        self.stats.drop(rejection.kind, rejection.contact_id)
-        what = "odometry" if rejection.kind in _ODOMETRY_KINDS else "bearing"
-        text = (
-            rejection.reason
-            if rejection.kind in _SELF_DESCRIBED
-            else (f"{what} dropped: {rejection.reason}")
-        )
-        self.drop(rejection.kind, rejection.throttle_key, text)
-
     def _handle(self, results: list[TrackResult], start: float | None = None) -> None:
-        """Publish estimates, report rejections; time each (from *start*, publishing
-        included) when *start* is given."""
-        for result in results:
-            if isinstance(result, Rejection):
-                self._reject(result)
-                covariance, valid = None, False
-            else:
-                self.publish(result)
-                covariance, valid = result.covariance, result.valid
-            if start is not None:
-                now = self.clock()
-                self.stats.processed(result.contact_id, now - start, now, covariance, valid)
-                start = now
+        """Publish estimates, report rejections, time each (:class:`FeedReport`), then forget
+        the contacts the tracker dropped."""
+        self.report.handle(results, start)
         self._forget_dropped()
 
     def _forget_dropped(self) -> None:
-        """Forget the statistics of the contacts the tracker dropped, and report them."""
-        dropped = self.tracker.dropped
-        if not dropped:
-            return
-        self._dropped_since_release = True
-        for contact_id, why in dropped:
-            self.stats.forget(contact_id)
-            self.reorder.sensors.forget(contact_id)
-            if why == "expired":
-                if self.expired is not None:
-                    self.expired(contact_id)
-            elif why == "evicted":
-                self.notice(
-                    "evicted",
-                    f"contact {contact_id!r} evicted: unconfirmed, and a new contact needed room",
-                )
-        if self.gone is not None:
-            self.gone(list(dropped))
-        dropped.clear()
+        self.report.forget(self.tracker.dropped, self.reorder.sensors.forget)

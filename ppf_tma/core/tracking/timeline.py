@@ -20,9 +20,11 @@ come (an odometry outage, or odometry only at the bearings' stamps, is not a jum
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-from ppf_tma.core.tracking.inputs import OdometrySample
+from ppf_tma.core.tracking.config import TrackerConfig
+from ppf_tma.core.tracking.inputs import OdometrySample, odometry_problem
+from ppf_tma.core.tracking.odometry import OdometryBuffer
 
 CONTINUE, HELD, BACK, RESUMED = "continue", "held", "back", "resumed"
 
@@ -94,3 +96,59 @@ class TimelineGuard:
         samples = tuple(self.candidates)
         self.clear()
         return TimelineVerdict(BACK, samples, strays, newest - samples[0].time_s, True)
+
+
+def jump_back_s(
+    sample: OdometrySample, odometry: OdometryBuffer, config: TrackerConfig
+) -> float | None:
+    """How far a (valid) odometry sample is behind the newest odometry, s, when that is a
+    time jump.
+
+    :param sample: an odometry sample (an invalid one is never a jump).
+    :param odometry: the buffered odometry.
+    :param config: the tracker's configuration.
+    :returns: the backward jump when ``reset_on_time_jump`` is on and it exceeds
+        ``time_jump_threshold_s``, else None.
+    """
+    newest = odometry.newest_time
+    if not config.reset_on_time_jump or newest is None:
+        return None
+    if odometry_problem(sample, config.max_odom_position_m, config.max_odom_speed_mps):
+        return None
+    back = newest - float(sample.time_s)
+    return back if back > config.time_jump_threshold_s else None
+
+
+def place(
+    sample: OdometrySample,
+    guard: TimelineGuard,
+    odometry: OdometryBuffer,
+    config: TrackerConfig,
+) -> TimelineVerdict:
+    """Which timeline a sample is on: continue, wait for agreement, a confirmed jump back, or
+    a timeline that outvotes the newest buffered samples (fewer than ``time_jump_confirm`` of
+    them, dropped from *odometry* as strays).  An invalid sample continues (the tracker drops
+    it); without ``reset_on_time_jump`` a step back continues too (and is dropped as out of
+    order).
+
+    :param sample: an odometry sample.
+    :param guard: the tracker's candidates.
+    :param odometry: the buffered odometry.
+    :param config: the tracker's configuration.
+    """
+    newest = odometry.newest_time
+    if odometry_problem(sample, config.max_odom_position_m, config.max_odom_speed_mps):
+        return TimelineVerdict(CONTINUE)
+    if not config.reset_on_time_jump and newest is not None and sample.time_s < newest:
+        strays = tuple(guard.candidates)
+        guard.clear()
+        return TimelineVerdict(CONTINUE, strays=strays, checked=True)
+    verdict = guard.observe(sample, newest)
+    if verdict.action != BACK:
+        return verdict
+    first = verdict.samples[0].time_s
+    ahead = odometry.count_after(first)
+    if ahead >= config.time_jump_confirm or ahead == len(odometry):
+        return verdict  # a real jump back: the caller resets
+    strays = verdict.strays + tuple(odometry.drop_after(first))
+    return replace(verdict, action=RESUMED, strays=strays)

@@ -5,37 +5,25 @@
 * an odometry buffer: the ownship state at a bearing's stamp is interpolated linearly
   between the two samples around it, or extrapolated at constant velocity from the nearest
   end; in both cases the nearest sample must be at most ``max_odom_age`` s away;
-* a hold for bearings that arrive before the odometry of their stamp (another topic, another
-  queue): such a bearing waits up to ``odom_wait_s`` (of the caller's clock ``now``) and is
-  processed as soon as odometry at or after its stamp arrives, in stamp order;
+* a hold for bearings that arrive before the odometry of their stamp
+  (:mod:`ppf_tma.core.tracking.hold`): such a bearing waits up to ``odom_wait_s`` (of the
+  caller's clock ``now``) and is processed as soon as odometry at or after its stamp
+  arrives, in stamp order;
 * one filter per ``contact_id``, created on its first bearing.  Its generator is seeded with
   ``SeedSequence(seed, spawn_key=contact_key(contact_id))``, so a contact's numbers depend
   only on the tracker seed and its id (not on the other contacts, nor on arrival order);
-* track initiation over ``init_scans`` bearings (:mod:`ppf_tma.core.initiation`): a new
-  contact is *tentative* and holds its first ``init_scans`` bearings with their ownship
-  states; nothing is published for it until the last of them arrives.  Then its filter is
-  initiated from all of them at once (the prior centred on a bearing they agree on, a bearing
-  they reject predicted across) and the tracker answers that bearing with one estimate per
-  held bearing, in stamp order, each with its own stamp and ``scans`` (a rejected one has the
-  status ``rejected at initiation``), so every bearing still gets one estimate.  A tentative
-  contact whose bearings stop is dropped at ``contact_timeout`` like any contact, its
-  bearings never published (:attr:`Tracker.tentative_bearings` counts those held);
-  ``init_scans = 1`` is the filter's own initialisation on the first bearing;
-* contact expiry: a contact whose last bearing is more than ``contact_timeout`` s older than
-  the newest stamp seen (odometry or bearing) is dropped.  Time is the stamps' time, so the
-  same input gives the same output live and offline;
-* capacity: at most ``max_contacts`` contacts.  A new contact beyond that replaces the
-  stalest *unconfirmed* contact (fewer than ``confirm_scans`` bearings), so a flood of junk
-  ids cannot lock a real contact out; confirmed contacts are never evicted, and when all are
-  confirmed the new contact is refused (``capacity``);
-* memory: a contact's filter is counted against what ``memory_budget_mb`` leaves for the
-  filters (:mod:`ppf_tma.core.tracking.memory`) when it is made, at initiation (a tentative
-  contact holds only its bearings, which the budget counts as a buffer of ``max_contacts``
-  times ``init_scans``).  A new contact whose filter would not fit even after evicting every
-  unconfirmed contact that holds one is refused at its first bearing (``memory_budget``); at
-  initiation the stalest unconfirmed contacts holding a filter are evicted until it fits, and
-  when that is not enough (the budget filled while it was tentative) the contact is dropped
-  with its held bearings, each counted as ``memory_budget``;
+* track initiation over ``init_scans`` bearings (:mod:`ppf_tma.core.tracking.scans`): a new
+  contact is *tentative* and holds its first ``init_scans`` bearings; nothing is published
+  for it until the last arrives, then one estimate per held bearing, in stamp order.  A
+  tentative contact whose bearings stop is dropped at ``contact_timeout``, its bearings
+  never published (:attr:`Tracker.tentative_bearings`); ``init_scans = 1`` is the filter's
+  own initialisation on the first bearing;
+* the contacts (:mod:`ppf_tma.core.tracking.roster`): expiry after ``contact_timeout`` of
+  stamp time (the newest stamp seen, odometry or bearing, so the same input gives the same
+  output live and offline), at most ``max_contacts`` (a new contact replaces the stalest
+  unconfirmed one, or is refused: ``capacity``) and their filters within what
+  ``memory_budget_mb`` leaves for them (counted when initiation makes a filter; refused:
+  ``memory_budget``);
 * time jumps: :meth:`Tracker.place_odometry` tells whether an odometry stamp continues the
   timeline, waits for agreement, or confirms a jump (:mod:`ppf_tma.core.tracking.timeline`;
   the caller then resets, see :meth:`ppf_tma.interface.feed.TrackerFeed.time_jump`).
@@ -49,18 +37,15 @@ bow) is turned into a true one by adding the ownship heading at its stamp.
 
 from __future__ import annotations
 
-import bisect
 import math
-from dataclasses import dataclass, field, replace
 
-from ppf_tma.core.filters import BearingFilter, FilterConfig, make_filter
-from ppf_tma.core.initiation import initiate
-from ppf_tma.core.models import RELATIVE, wrap_angle
+from ppf_tma.core.filters import BearingFilter, make_filter
+from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.tracking.config import TrackerConfig
 from ppf_tma.core.tracking.contacts import contact_rng
+from ppf_tma.core.tracking.hold import OdometryHold
 from ppf_tma.core.tracking.inputs import (
     BearingInput,
-    FloatArray,
     OdometrySample,
     Rejection,
     TrackOutput,
@@ -68,54 +53,12 @@ from ppf_tma.core.tracking.inputs import (
     bearing_problem,
     odometry_problem,
 )
-from ppf_tma.core.tracking.memory import (
-    contact_bytes,
-    filters_room_bytes,
-    megabytes,
-    odometry_samples,
-)
+from ppf_tma.core.tracking.memory import contact_bytes, filters_room_bytes, odometry_samples
 from ppf_tma.core.tracking.odometry import OdometryBuffer
 from ppf_tma.core.tracking.outputs import TrackedEstimate, track_output
-from ppf_tma.core.tracking.timeline import (
-    BACK,
-    CONTINUE,
-    RESUMED,
-    TimelineGuard,
-    TimelineVerdict,
-)
-
-
-@dataclass(frozen=True)
-class _Held:
-    bearing: BearingInput
-    since: float
-
-
-@dataclass(frozen=True)
-class _Scan:
-    """A bearing of a tentative contact, aligned with the odometry (true, wrapped)."""
-
-    bearing_rad: float
-    ownship: FloatArray
-    time_s: float
-    sigma_rad: float | None
-
-
-@dataclass
-class _Contact:
-    flt: BearingFilter | None
-    """None while the contact is tentative (fewer than ``init_scans`` bearings)."""
-    filter_name: str
-    last_time_s: float
-    init_scans: int = 1
-    pending: list[_Scan] = field(default_factory=list)
-    memory_bytes: int = 0
-    """Bytes of its filter counted in :attr:`Tracker.memory_used` (0 while tentative)."""
-
-    @property
-    def scans(self) -> int:
-        """Bearings used by the filter, or held while tentative."""
-        return self.flt.scans if self.flt is not None else len(self.pending)
+from ppf_tma.core.tracking.roster import Contact, ContactRoster
+from ppf_tma.core.tracking.scans import Scan, aligned, contact_filter_config, initiated
+from ppf_tma.core.tracking.timeline import TimelineGuard, TimelineVerdict, jump_back_s, place
 
 
 class Tracker:
@@ -145,16 +88,20 @@ class Tracker:
             config.time_jump_threshold_s,
             max(config.time_jump_threshold_s, config.max_odom_age),
         )
-        self.memory_used = 0
+        self.roster = ContactRoster()
+        self._contacts = self.roster.contacts
+        self._held = OdometryHold()
+
+    @property
+    def memory_used(self) -> int:
         """Bytes of the contacts' filters (what :mod:`~ppf_tma.core.tracking.memory` counts)."""
-        self._contacts: dict[str, _Contact] = {}
-        self._held: list[_Held] = []
-        self._newest_s = -math.inf
-        self._oldest_s = math.inf  # a lower bound of the contacts' last bearing times
-        self.dropped: list[tuple[str, str]] = []
-        """``(contact_id, why)`` of every contact dropped since the caller last drained it:
-        ``expired`` (``contact_timeout``), ``evicted`` (an unconfirmed contact replaced) or
-        ``reset`` (:meth:`reset`)."""
+        return self.roster.memory_used
+
+    @property
+    def dropped(self) -> list[tuple[str, str]]:
+        """``(contact_id, why)`` of every contact dropped since the caller last drained it
+        (:attr:`~ppf_tma.core.tracking.roster.ContactRoster.dropped`; the caller clears it)."""
+        return self.roster.dropped
 
     @property
     def contacts(self) -> tuple[str, ...]:
@@ -198,50 +145,20 @@ class Tracker:
 
     def stamp_jump(self, sample: OdometrySample) -> float | None:
         """How far a (valid) odometry sample is behind the newest odometry, s, when that is a
-        time jump.
+        time jump (:func:`~ppf_tma.core.tracking.timeline.jump_back_s`).
 
         :param sample: an odometry sample (an invalid one is never a jump).
-        :returns: the backward jump when ``reset_on_time_jump`` is on and it exceeds
-            ``time_jump_threshold_s``, else None.
         """
-        cfg = self.config
-        newest = self.odometry.newest_time
-        if not cfg.reset_on_time_jump or newest is None:
-            return None
-        if odometry_problem(sample, cfg.max_odom_position_m, cfg.max_odom_speed_mps):
-            return None
-        back = newest - float(sample.time_s)
-        return back if back > cfg.time_jump_threshold_s else None
+        return jump_back_s(sample, self.odometry, self.config)
 
     def place_odometry(self, sample: OdometrySample) -> TimelineVerdict:
-        """Which timeline a sample is on (:class:`~ppf_tma.core.tracking.timeline.TimelineGuard`):
+        """Which timeline a sample is on (:func:`~ppf_tma.core.tracking.timeline.place`):
         continue, wait for agreement, a confirmed jump back, or a timeline that outvotes the
-        newest buffered samples (fewer than ``time_jump_confirm`` of them, dropped as strays).
-        An invalid sample continues (:meth:`add_odometry` drops it); without
-        ``reset_on_time_jump`` a step back continues too (and is dropped as out of order).
+        newest buffered samples.
 
         :param sample: an odometry sample.
         """
-        cfg = self.config
-        newest = self.odometry.newest_time
-        if odometry_problem(sample, cfg.max_odom_position_m, cfg.max_odom_speed_mps):
-            return TimelineVerdict(CONTINUE)
-        if not cfg.reset_on_time_jump and newest is not None and sample.time_s < newest:
-            return TimelineVerdict(CONTINUE, strays=tuple(self._drop_candidates()), checked=True)
-        verdict = self.timeline.observe(sample, newest)
-        if verdict.action != BACK:
-            return verdict
-        first = verdict.samples[0].time_s
-        ahead = self.odometry.count_after(first)
-        if ahead >= cfg.time_jump_confirm or ahead == len(self.odometry):
-            return verdict  # a real jump back: the caller resets
-        strays = verdict.strays + tuple(self.odometry.drop_after(first))
-        return replace(verdict, action=RESUMED, strays=strays)
-
-    def _drop_candidates(self) -> list[OdometrySample]:
-        strays = list(self.timeline.candidates)
-        self.timeline.clear()
-        return strays
+        return place(sample, self.timeline, self.odometry, self.config)
 
     def reconfigure(self, config: TrackerConfig) -> None:
         """Use a new configuration.
@@ -264,39 +181,19 @@ class Tracker:
     def reset(self) -> int:
         """Forget every contact, held bearing and the odometry; return the contacts dropped
         (each is added to :attr:`dropped` as ``reset``)."""
-        count = len(self._contacts)
-        self.dropped.extend((cid, "reset") for cid in self._contacts)
-        self._contacts.clear()
-        self.memory_used = 0
         self._held.clear()
         self.odometry.clear()
         self.timeline.clear()
-        self._newest_s = -math.inf
-        self._oldest_s = math.inf
-        return count
+        return self.roster.clear()
 
     def expire(self, now_s: float) -> list[str]:
-        """Drop contacts whose last bearing is older than ``now_s - contact_timeout``.
-
-        O(1) unless a contact is due: the contacts are only swept when the limit passes a lower
-        bound of their last bearing times (which only grow), and the sweep makes it exact.
+        """Drop contacts whose last bearing is older than ``now_s - contact_timeout``
+        (:meth:`~ppf_tma.core.tracking.roster.ContactRoster.expire`).
 
         :param now_s: the current stamp time.
         :returns: the ids dropped.
         """
-        self._newest_s = max(self._newest_s, now_s)
-        limit = self._newest_s - self.config.contact_timeout
-        if limit <= self._oldest_s:
-            return []
-        gone = [cid for cid, c in self._contacts.items() if c.last_time_s < limit]
-        for cid in gone:
-            self._remove(cid)
-            self.dropped.append((cid, "expired"))
-        self._oldest_s = min((c.last_time_s for c in self._contacts.values()), default=math.inf)
-        return gone
-
-    def _remove(self, contact_id: str) -> None:
-        self.memory_used -= self._contacts.pop(contact_id).memory_bytes
+        return self.roster.expire(now_s, self.config.contact_timeout)
 
     @property
     def held(self) -> int:
@@ -309,9 +206,7 @@ class Tracker:
 
         :param newer_than: a stamp, s (default: every held bearing).
         """
-        taken = [(h.bearing, h.since) for h in self._held if h.bearing.time_s > newer_than]
-        self._held = [h for h in self._held if h.bearing.time_s <= newer_than]
-        return taken
+        return self._held.take(newer_than)
 
     def process_now(self, bearing: BearingInput) -> list[TrackResult]:
         """Run a bearing through its contact's filter at once (no hold: the odometry is
@@ -346,11 +241,7 @@ class Tracker:
             problem = None if order is None else ("order", order)
         if problem is not None:
             return [Rejection("odometry", problem[1], code=problem[0])]
-        ready = [h for h in self._held if h.bearing.time_s <= sample.time_s]
-        if not ready:
-            return []
-        self._held = [h for h in self._held if h.bearing.time_s > sample.time_s]
-        return [r for h in ready for r in self._process(h.bearing)]
+        return [r for b in self._held.ready(sample.time_s) for r in self._process(b)]
 
     def process_bearing(
         self, bearing: BearingInput, now: float | None = None
@@ -370,12 +261,9 @@ class Tracker:
         newest = self.odometry.newest_time
         if self.config.odom_wait_s <= 0.0 or (newest is not None and bearing.time_s <= newest):
             return self._process(bearing)
-        results: list[TrackResult] = []
-        if len(self._held) >= self.config.max_held_bearings:
-            results += self._process(self._held.pop(0).bearing)
         since = float(bearing.time_s) if now is None else now
-        bisect.insort(self._held, _Held(bearing, since), key=lambda h: h.bearing.time_s)
-        return results
+        oldest = self._held.hold(bearing, since, self.config.max_held_bearings)
+        return [] if oldest is None else self._process(oldest)
 
     def flush_held(self, now: float | None = None) -> list[TrackResult]:
         """Process the bearings held for ``odom_wait_s`` or more (all when *now* is None).
@@ -383,13 +271,8 @@ class Tracker:
         :param now: the caller's clock (as given to :meth:`process_bearing`).
         :returns: their results, in stamp order.
         """
-        if now is None:
-            due, self._held = self._held, []
-        else:
-            limit = now - self.config.odom_wait_s
-            due = [h for h in self._held if h.since <= limit]
-            self._held = [h for h in self._held if h.since > limit]
-        return [r for h in due for r in self._process(h.bearing)]
+        due = self._held.due(now, self.config.odom_wait_s)
+        return [r for b in due for r in self._process(b)]
 
     def _process(self, bearing: BearingInput) -> list[TrackResult]:
         """Align a validated bearing with the odometry and run its contact's filter (or hold
@@ -410,35 +293,29 @@ class Tracker:
             refused = self._admit(cid, t)
             if refused is not None:
                 return [refused]
-        aligned = self.odometry.at(t)
-        if isinstance(aligned, str):
-            return [Rejection("no_odometry", f"bearing of {cid!r} dropped: {aligned}", cid)]
-        ownship, heading = aligned
-        z = float(bearing.bearing_rad)
-        if bearing.reference == RELATIVE:
-            z += heading
-        z = float(wrap_angle(z))
-        sigma = float(bearing.sigma_rad) if bearing.sigma_rad > 0.0 else None
+        scan = aligned(bearing, self.odometry)
+        if isinstance(scan, str):
+            return [Rejection("no_odometry", f"bearing of {cid!r} dropped: {scan}", cid)]
         if contact is None or contact.flt is None:
-            return self._hold(cid, contact, _Scan(z, ownship, t, sigma))
+            return self._hold(cid, contact, scan)
         try:
-            est = contact.flt.step(z, ownship, t, sigma_rad=sigma, with_covariance=True)
+            est = contact.flt.step(
+                scan.bearing_rad, scan.ownship, t, sigma_rad=scan.sigma_rad, with_covariance=True
+            )
         except ValueError as exc:
             return [self._filter_rejection(cid, exc)]
         contact.last_time_s = t
         self.expire(t)
-        assert est.covariance is not None
-        return [self._output(cid, contact, est.state[0], est.covariance[0], ownship, t, z)]
+        return [self._output(cid, contact, est, scan)]
 
     def _filter_rejection(self, cid: str, exc: ValueError) -> Rejection:
         return Rejection("filter", f"bearing of {cid!r} rejected by the filter: {exc}", cid)
 
-    def _hold(self, cid: str, contact: _Contact | None, scan: _Scan) -> list[TrackResult]:
+    def _hold(self, cid: str, contact: Contact | None, scan: Scan) -> list[TrackResult]:
         """Hold a tentative contact's bearing; initiate its track at the last one."""
         if contact is None:
-            contact = _Contact(None, self.config.filter, scan.time_s, self.config.init_scans)
-            self._contacts[cid] = contact
-            self._oldest_s = min(self._oldest_s, scan.time_s)
+            contact = Contact(None, self.config.filter, scan.time_s, self.config.init_scans)
+            self.roster.add(cid, contact)
         contact.pending.append(scan)
         contact.last_time_s = scan.time_s
         results = (
@@ -447,7 +324,7 @@ class Tracker:
         self.expire(scan.time_s)
         return results
 
-    def _initiate(self, cid: str, contact: _Contact) -> list[TrackResult]:
+    def _initiate(self, cid: str, contact: Contact) -> list[TrackResult]:
         """Initiate a tentative contact's filter from its held bearings
         (:func:`ppf_tma.core.initiation.initiate`): one output per bearing.
 
@@ -458,56 +335,32 @@ class Tracker:
         scans, contact.pending = contact.pending, []
         refused = self._memory_refusal(cid, contact.filter_name, evict=True)
         if refused is not None:  # the budget filled up while it was tentative
-            del self._contacts[cid]
+            self.roster.remove(cid)
             return [refused] * len(scans)
         size = contact_bytes(contact.filter_name, self._filter_config)
         flt = make_filter(
             contact.filter_name,
-            self._contact_filter_config(scans[0].sigma_rad),
+            contact_filter_config(self._filter_config, scans[0].sigma_rad),
             contact_rng(self.config.seed, cid),
-        )
-        window = initiate(
-            flt,
-            [s.bearing_rad for s in scans],
-            [s.time_s for s in scans],
-            [s.ownship for s in scans],
-            contact.init_scans,
-            sigmas_rad=[s.sigma_rad for s in scans],
-            with_covariance=True,
         )
         results: list[TrackResult] = []
         try:
-            for w, est, decision in window:
+            for scan, est, status in initiated(flt, scans, contact.init_scans):
                 if contact.flt is None:
-                    contact.flt, contact.memory_bytes = flt, size
-                    self.memory_used += size
-                assert est.covariance is not None
-                status = "rejected at initiation" if decision.rejected[0, w] else None
-                scan = scans[w]
-                results.append(
-                    self._output(
-                        cid,
-                        contact,
-                        est.state[0],
-                        est.covariance[0],
-                        scan.ownship,
-                        scan.time_s,
-                        scan.bearing_rad,
-                        status,
-                    )
-                )
+                    self.roster.count_filter(contact, flt, size)
+                results.append(self._output(cid, contact, est, scan, status))
         except ValueError as exc:
             if contact.flt is None:
-                del self._contacts[cid]
+                self.roster.remove(cid)
             results += [self._filter_rejection(cid, exc)] * (len(scans) - len(results))
         return results
 
     def _admit(self, cid: str, time_s: float) -> Rejection | None:
         """Make room for a new contact (``max_contacts``), or say why it is refused: no room,
         or its filter could not fit in ``memory_budget_mb`` even after the evictions its
-        initiation may make (:meth:`_memory_refusal`; checked now so that a contact the
-        budget cannot hold is refused at its first bearing, not after ``init_scans``)."""
-        if not self._make_room(time_s):
+        initiation may make (checked now so that a contact the budget cannot hold is refused
+        at its first bearing, not after ``init_scans``)."""
+        if not self.roster.make_room(time_s, self.config):
             return Rejection(
                 "capacity",
                 f"new contact {cid!r} ignored: already tracking max_contacts = "
@@ -518,95 +371,28 @@ class Tracker:
 
     def _memory_refusal(self, cid: str, filter_name: str, evict: bool) -> Rejection | None:
         """None when a new filter of *filter_name* fits in what ``memory_budget_mb`` leaves
-        for the contacts' filters, else the ``memory_budget`` rejection.
-
-        :param cid: the new contact.
-        :param filter_name: its filter.
-        :param evict: evict the stalest unconfirmed contacts holding a filter until it fits
-            (at initiation, when the filter is made); else only tell whether it would fit
-            after evicting all of them (at the contact's first bearing).
-        """
-        need = contact_bytes(filter_name, self._filter_config)
-        room = filters_room_bytes(self.config, self.reserved_bytes)
-        if evict:
-            while self.memory_used + need > room and self._evict_unconfirmed(cid, memory=True):
-                pass
-            used = self.memory_used
-        else:
-            used = self.memory_used - sum(
-                c.memory_bytes for k, c in self._contacts.items() if self._evictable(k, c, cid)
-            )
-        if used + need <= room:
-            return None
-        return Rejection(
-            "memory_budget",
-            f"new contact {cid!r} ignored: its {filter_name} filter (particles = "
-            f"{self._filter_config.particles}) needs {megabytes(need)} and the "
-            f"{len(self._contacts)} contacts hold {megabytes(self.memory_used)} of the "
-            f"{megabytes(max(room, 0))} that memory_budget_mb = "
-            f"{self.config.memory_budget_mb:g} MB leaves for filters",
+        for the contacts' filters (evicting at initiation, *evict*), else the rejection
+        (:meth:`~ppf_tma.core.tracking.roster.ContactRoster.memory_refusal`)."""
+        return self.roster.memory_refusal(
             cid,
-            "filters",
+            contact_bytes(filter_name, self._filter_config),
+            filters_room_bytes(self.config, self.reserved_bytes),
+            self.config,
+            evict,
+            f"{filter_name} filter (particles = {self._filter_config.particles})",
         )
-
-    def _make_room(self, time_s: float) -> bool:
-        """Whether a new contact fits: expire, then evict the stalest unconfirmed contact."""
-        if len(self._contacts) < self.config.max_contacts:
-            return True
-        self.expire(time_s)
-        if len(self._contacts) < self.config.max_contacts:
-            return True
-        return self._evict_unconfirmed()
-
-    def _evictable(
-        self, contact_id: str, contact: _Contact, keep: str, memory: bool = True
-    ) -> bool:
-        return (
-            contact_id != keep
-            and contact.scans < self.config.confirm_scans
-            and (contact.memory_bytes > 0 or not memory)
-        )
-
-    def _evict_unconfirmed(self, keep: str = "", memory: bool = False) -> bool:
-        """Evict the stalest unconfirmed contact (but *keep*; with *memory*, one holding a
-        filter); False when there is none."""
-        unconfirmed = [
-            (c.last_time_s, cid)
-            for cid, c in self._contacts.items()
-            if self._evictable(cid, c, keep, memory)
-        ]
-        if not unconfirmed:
-            return False
-        _, stalest = min(unconfirmed)
-        self._remove(stalest)
-        self.dropped.append((stalest, "evicted"))
-        return True
-
-    def _contact_filter_config(self, first_sigma_rad: float | None) -> FilterConfig:
-        """A new contact's filter configuration: the prior's bearing spread is the first
-        message's sigma when it has one, else ``bearing_sigma_deg``."""
-        if first_sigma_rad is None:
-            return self._filter_config
-        prior = replace(self._filter_config.prior, bearing_sigma_rad=first_sigma_rad)
-        return replace(self._filter_config, prior=prior)
 
     def _output(
-        self,
-        cid: str,
-        contact: _Contact,
-        relative: FloatArray,
-        covariance: FloatArray,
-        ownship: FloatArray,
-        time_s: float,
-        measured_rad: float,
-        status: str | None = None,
+        self, cid: str, contact: Contact, est: Estimate, scan: Scan, status: str | None = None
     ) -> TrackOutput:
-        assert contact.flt is not None
+        assert contact.flt is not None and est.covariance is not None
         return track_output(
-            TrackedEstimate(cid, contact.filter_name, contact.flt, relative, covariance),
-            ownship,
-            time_s,
+            TrackedEstimate(
+                cid, contact.filter_name, contact.flt, est.state[0], est.covariance[0]
+            ),
+            scan.ownship,
+            scan.time_s,
             self.output_particles,
             status,
-            measured_rad,
+            scan.bearing_rad,
         )
