@@ -113,7 +113,7 @@
     # replaces the stalest unconfirmed one (confirmed ones are never evicted).
     # Range [1, 1000000].
     confirm_scans: 3
-    # Longest contact_id accepted, UTF-8 bytes.
+    # Longest contact_id (and bearing header.frame_id) accepted, UTF-8 bytes.
     # Range [1, 65536].
     max_contact_id_bytes: 256
     # Odometry with |position.x| or |position.y| above this, m, is absurd and dropped.
@@ -128,6 +128,16 @@
     # Smallest backward jump, s, that counts as a time jump.
     # Range [0, 1e+07].
     time_jump_threshold_s: 1.0
+    # Consecutive odometry samples that must agree on a timeline back by more than
+    # time_jump_threshold_s before the tracker resets; one they do not confirm is dropped
+    # (stray_stamp), and fewer newer samples than this lose to them (a stray stamp in the future).
+    # A ROS clock jump needs no agreement. 1: the first sample decides.
+    # Range [1, 1000].
+    time_jump_confirm: 3
+    # Memory, MB, for every contact's filter and the buffers the parameters size; a parameter set
+    # that cannot fit is refused, and so is a new contact past it (memory_budget).
+    # Range [16, 1000000000].
+    memory_budget_mb: 2048
     # Tracker seed; a contact's seed derives from it and the contact id.
     # Range [0, 2147483647].
     seed: 0
@@ -163,10 +173,16 @@
     # (new_contact_queue_full).
     # Range [1, 1000000].
     new_contact_queue_depth: 100
-    # Most bearings per wall second accepted per contact, the excess dropped on arrival
-    # (rate_limited); 0: no limit.
+    # Most bearings per wall second accepted per contact and sensor (header.frame_id), the excess
+    # dropped on arrival (rate_limited); 0: no limit.
     # Range [0, 1e+06].
     max_bearing_rate_hz: 20.0
+    # Seconds (wall; bag time offline) a contact's bearings are held, while more than one sensor
+    # (header.frame_id) reports it, so that they are applied in stamp order (a bearing goes as soon
+    # as every sensor has reported past it); one arriving later than that after a bearing stamped
+    # after it is dropped (stale). A contact one sensor reports is not held. 0: none.
+    # Range [0, 60].
+    reorder_window_s: 0.5
     # Longest wall time the filters run before the node serves its other callbacks, s.
     # Range [0.001, 10].
     work_slice_s: 0.05

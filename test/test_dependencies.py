@@ -27,7 +27,9 @@ from ppf_tma.dependencies import BY_MODULE, RUNTIME, TEST, Dependency
 
 ROOT = Path(__file__).resolve().parents[1]
 TYPE_NAME = re.compile(r"^(?P<pkg>[a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z]\w*$")
-OURS = {"ppf_tma", "helpers"}  # the package and the tests' own helpers (test/helpers/)
+OURS = {"ppf_tma", "helpers"} | {p.stem for p in (ROOT / "test" / "helpers").glob("*.py")}
+"""The package and the tests' own helpers (test/helpers/; a helper run as a script imports its
+siblings by their own names)."""
 
 
 def third_party_imports(

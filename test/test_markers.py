@@ -383,7 +383,8 @@ def test_a_time_jump_reports_its_contacts_as_reset() -> None:
         feed.odometry(_odom(t))
     feed.bearing(_bearing("a", 1.5), 0.0)
     feed.bearing(_bearing("b", 1.6), 0.0)
-    feed.odometry(_odom(-100.0))  # the stamps jump back: reset
+    for t in range(TrackerConfig().time_jump_confirm):  # the stamps jump back: reset
+        feed.odometry(_odom(t - 100.0))
     assert feed.stats.time_jumps == 1
     assert rec.gone == [[("a", "reset"), ("b", "reset")]]
     picture = TacticalPicture("map")

@@ -33,6 +33,7 @@ from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.markers import TacticalPicture, output_ellipses
+from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.params import TrackerNodeOptions, load_params_file, tracker_settings
 from ppf_tma.interface.track_summary import State, TrackRow, row_from_output, truth_at
 
@@ -235,12 +236,14 @@ class _Feeder:
         self.log = log
         self.truth_topic = truth_topic
         self.now_s = 0.0
+        tracker = Tracker(config, reserved_bytes=reserved_bytes(config, options))
         self.feed = TrackerFeed(
-            Tracker(config),
+            tracker,
             self.outputs.append,
             self._drop,
             gone=self._gone,
             odom_frame=options.odom_frame,
+            reorder_window_s=options.reorder_window_s,
         )
 
     def _gone(self, dropped: list[tuple[str, str]]) -> None:

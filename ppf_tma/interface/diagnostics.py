@@ -97,6 +97,8 @@ class DiagnosticsReport:
         now_s: float,
         stamp_s: float,
         frame_id: str = "",
+        held: int = 0,
+        memory_bytes: int = 0,
         gated: dict[str, tuple[int, int]] | None = None,
     ) -> Fields:
         """The ``DiagnosticArray`` fields now.
@@ -107,6 +109,8 @@ class DiagnosticsReport:
         :param now_s: monotonic time, s.
         :param stamp_s: the header stamp (the node's clock), s.
         :param frame_id: the header frame.
+        :param held: bearings waiting (reorder window, odometry hold, time-jump agreement).
+        :param memory_bytes: bytes of the contacts' filters (counted in memory_budget_mb).
         :param gated: per tracked contact, the bearings the gate refused, in all and in a
             row (:meth:`~ppf_tma.core.tracking.Tracker.gated_scans_of`; None: not reported).
         """
@@ -126,6 +130,7 @@ class DiagnosticsReport:
         contacts.sort(key=lambda status: -status["level"][0])  # stable: by id within a level
         shown = contacts[: self.limits.max_contacts]
         node = self._node(stats, len(scans), backlog, now_s, period, len(contacts) - len(shown))
+        node["values"] += _values({"held": held, "filters memory mb": memory_bytes / 2**20})
         self._last_s, self._last_drops = now_s, Counter(stats.drops)
         self._last_received, self._last_contact_drops = received, contact_drops
         return {"header": header_fields(stamp_s, frame_id), "status": [node, *shown]}

@@ -10,22 +10,28 @@ Two ways in: :meth:`TrackerFeed.bearing` processes a bearing at once (``bag trac
 :class:`~ppf_tma.interface.intake.BearingIntake`, and :meth:`TrackerFeed.work` processes the
 queues fairly (the node: a storm on one contact must not starve the others).
 
-Frames: with :attr:`TrackerFeed.odom_frame` set (the node's and ``bag track``'s
-``world_frame``, unless ``accept_any_odom_frame``), odometry in another ``header.frame_id`` is
-dropped and counted as ``frame_mismatch`` (:func:`~ppf_tma.interface.conversions.
-odometry_frame_problem`).
+Several sensors on one contact: with ``reorder_window_s`` the bearings of a contact that
+more than one sensor reports wait in a :class:`~ppf_tma.interface.reorder.ReorderBuffer` and
+are applied in stamp order (a contact one sensor reports goes through at once).  Waiting
+bearings keep the odometry they need (:mod:`ppf_tma.interface.feed_waiting`).
 
-Time jumps: an odometry stamp that goes back by more than ``time_jump_threshold_s`` resets
-the tracker, and so does the first input stamped at or before the time a jump of the
-caller's clock went back to (:meth:`TrackerFeed.clock_jumped`, from the node's ROS-clock jump
-callback).  Queued bearings of the old timeline (stamped after the new time plus the
-threshold) are processed first; the others stay queued for the new timeline.
+Frames: with :attr:`TrackerFeed.odom_frame` set (``world_frame``, unless
+``accept_any_odom_frame``), odometry in another frame is dropped as ``frame_mismatch``
+(:func:`~ppf_tma.interface.feed_inputs.read_odometry`).
+
+Time jumps: odometry stamps that go back by more than ``time_jump_threshold_s`` reset the
+tracker once ``time_jump_confirm`` consecutive samples agree (:mod:`ppf_tma.core.tracking.
+timeline`; a stray is dropped as ``stray_stamp``, the candidate timeline's bearings wait,
+parked), and so does the first input stamped at or before the time a jump of the caller's
+clock went back to (:meth:`TrackerFeed.clock_jumped`).  Bearings of the old timeline are
+processed first, the others kept for the new one (:meth:`TrackerFeed.time_jump`).
 """
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from ppf_tma.core.tracking import (
@@ -33,32 +39,22 @@ from ppf_tma.core.tracking import (
     OdometrySample,
     Rejection,
     Tracker,
-    TrackOutput,
     TrackResult,
 )
-from ppf_tma.core.tracking.inputs import contact_id_problem
-from ppf_tma.interface import conversions as conv
+from ppf_tma.core.tracking.inputs import bearing_problem
+from ppf_tma.core.tracking.timeline import BACK, HELD
+from ppf_tma.interface.feed_inputs import (
+    queue_problem,
+    read_bearing,
+    read_odometry,
+    stray_rejection,
+)
+from ppf_tma.interface.feed_report import Drop, FeedReport, Gone, Notice, Publish, ignore
 from ppf_tma.interface.feed_stats import FeedStats
+from ppf_tma.interface.feed_waiting import Parking, keep_odometry_from, refresh_odometry_bound
 from ppf_tma.interface.intake import BearingIntake
+from ppf_tma.interface.reorder import ReorderBuffer, sensor_log_contacts
 from ppf_tma.interface.shards import EVERY_CONTACT, Shard
-
-_SELF_DESCRIBED = ("rate_limited", "queue_full", "new_contact_queue_full")
-"""Intake drops whose reason already says what was dropped."""
-_ODOMETRY_KINDS = ("odometry", "frame_mismatch")
-"""Rejection kinds of odometry messages (the others are bearings')."""
-
-Publish = Callable[[TrackOutput], None]
-Drop = Callable[[str, str, str], None]
-"""``drop(kind, throttle_key, text)`` for a dropped message."""
-Notice = Callable[[str, str], None]
-"""``notice(kind, text)`` for an event the operator should see (a time jump, an eviction)."""
-Gone = Callable[[list[tuple[str, str]]], None]
-"""``gone([(contact_id, why), ...])`` for the contacts the tracker dropped (``expired``,
-``evicted``, ``reset``)."""
-
-
-def _ignore(kind: str, text: str) -> None:
-    """A :data:`Notice` that discards."""
 
 
 class TrackerFeed:
@@ -75,6 +71,8 @@ class TrackerFeed:
         others' bearings are counted as ``other_shard`` and ignored.
     :param gone: called with the contacts dropped (timeout, eviction, reset), once per batch.
     :param odom_frame: the ``header.frame_id`` odometry must have (None: any).
+    :param reorder_window_s: the reorder window (``reorder_window_s``; 0: none, every
+        bearing goes to the tracker as it comes); it holds at most ``max_held_bearings``.
     """
 
     def __init__(
@@ -84,24 +82,30 @@ class TrackerFeed:
         drop: Drop,
         expired: Callable[[str], None] | None = None,
         *,
-        notice: Notice = _ignore,
+        notice: Notice = ignore,
         intake: BearingIntake | None = None,
         clock: Callable[[], float] = time.monotonic,
         shard: Shard = EVERY_CONTACT,
         gone: Gone | None = None,
         odom_frame: str | None = None,
+        reorder_window_s: float = 0.0,
     ) -> None:
         self.tracker = tracker
-        self.publish = publish
-        self.drop = drop
-        self.expired = expired
-        self.notice = notice
         self.intake = intake
         self.clock = clock
         self.stats = FeedStats()
+        now = lambda: self.clock()  # noqa: E731 (the feed's clock, also when replaced)
+        self.report = FeedReport(self.stats, publish, drop, now, expired, notice, gone)
         self.shard = shard
-        self.gone = gone
         self.odom_frame = odom_frame
+        cfg = tracker.config
+        self.reorder = ReorderBuffer(
+            reorder_window_s,
+            cfg.max_held_bearings,
+            cfg.contact_timeout,
+            sensor_log_contacts(cfg.max_contacts),
+        )
+        self._parked = Parking()
         self._pending_jump: tuple[float, str] | None = None
 
     # -- odometry -------------------------------------------------------------------------
@@ -113,42 +117,67 @@ class TrackerFeed:
         :returns: the sample when it was accepted, else None.
         """
         self.stats.received["odometry"] += 1
-        if self._wrong_frame(msg):
-            return None
-        try:
-            sample = conv.odometry_sample(msg)
-        except ValueError as exc:
-            self._reject(Rejection("odometry", str(exc), code="orientation"))
+        sample = read_odometry(msg, self.odom_frame)
+        if isinstance(sample, Rejection):
+            self.report.reject(sample)
             return None
         self._reached_pending_jump(sample.time_s)
-        jump = self.tracker.stamp_jump(sample)
-        if jump is not None:
-            self.time_jump(sample.time_s, f"odometry stamps jumped back by {jump:.3f} s")
-        results = self.tracker.add_odometry(sample)
+        verdict = self.tracker.place_odometry(sample)
+        for stray in verdict.strays:
+            self._stray(stray)
+        if verdict.action == HELD:
+            if verdict.strays:  # another candidate timeline: its bearings wait on
+                self._unpark()
+            return None
+        if verdict.action == BACK:
+            confirm = len(verdict.samples)
+            self.time_jump(
+                verdict.samples[0].time_s,
+                f"odometry stamps jumped back by {verdict.back_s:.3f} s"
+                + (f" ({confirm} samples agree)" if confirm > 1 else ""),
+                verdict.samples,
+            )
+            return sample
+        accepted = False
+        for one in verdict.samples or (sample,):
+            accepted = self._add_odometry(one, verdict.checked)
+        if self._parked:  # refuted (or outvoted the newest samples): as usual now
+            self._unpark()
+        return sample if accepted else None
+
+    def unreadable_odometry(self, reason: str) -> None:
+        """Count and report an odometry message that could not be read.
+
+        :param reason: why.
+        """
+        self.stats.received["odometry"] += 1
+        self.report.reject(
+            Rejection("odometry", f"unreadable odometry message: {reason}", code="read")
+        )
+
+    def _add_odometry(self, sample: OdometrySample, checked: bool = False) -> bool:
+        results = self.tracker.add_odometry(sample, checked)
         accepted = not any(isinstance(r, Rejection) and r.kind == "odometry" for r in results)
         if accepted:
             self.stats.last_odometry_s = self.clock()
         self._handle(results)
-        self.tracker.expire(sample.time_s)
+        # a contact whose bearings wait (a tracker that lags) is not expired by the odometry
+        # that came meanwhile: its bearings did come
+        self.tracker.expire(min(sample.time_s, self.tracker.odometry.keep_from_s))
         self._forget_dropped()
-        return sample if accepted else None
+        return accepted
 
-    def _wrong_frame(self, msg: Any) -> bool:
-        """Whether odometry is dropped for its frame (counted as ``frame_mismatch``)."""
-        problem = conv.odometry_frame_problem(msg, self.odom_frame)
-        if problem is None:
-            return False
-        self._reject(Rejection("frame_mismatch", problem, code="frame"))
-        return True
+    def _stray(self, sample: OdometrySample) -> None:
+        newest = self.tracker.odometry.newest_time
+        self.report.reject(stray_rejection(sample, newest, self.tracker.config.time_jump_confirm))
 
     # -- bearings -------------------------------------------------------------------------
 
     def _convert(self, msg: Any) -> BearingInput | None:
         """The bearing of a message; None for an unreadable one or another shard's contact."""
-        try:
-            bearing = conv.bearing_input(msg)
-        except Exception as exc:  # a malformed message must not stop the node
-            self._reject(Rejection("invalid", f"unreadable bearing message: {exc!r}", code="read"))
+        bearing = read_bearing(msg)
+        if isinstance(bearing, Rejection):
+            self.report.reject(bearing)
             return None
         if self.shard.count > 1 and not self.shard.owns(bearing.contact_id):
             self.stats.received["other_shard"] += 1
@@ -180,14 +209,15 @@ class TrackerFeed:
         bearing = self._convert(msg)
         if bearing is None:
             return
-        reason = contact_id_problem(bearing.contact_id, self.tracker.config.max_contact_id_bytes)
-        if reason is not None:
-            self._reject(Rejection("invalid", reason, code="contact_id"))
+        refused = queue_problem(bearing, self.tracker.config.max_contact_id_bytes)
+        if refused is not None:
+            self.report.reject(refused)
             return
         self.stats.bearing_received(bearing.contact_id)
+        keep_odometry_from(self.tracker.odometry, bearing.time_s)
         for why, old in self.intake.push(bearing, now_s):
             cid = old.contact_id
-            self._reject(
+            self.report.reject(
                 Rejection(why, f"bearing of {cid!r} at {old.time_s:.3f} s dropped: {why}", cid)
             )
 
@@ -200,33 +230,80 @@ class TrackerFeed:
         """
         if self.intake is None:
             return False
-        while True:
-            if between is not None:
-                between()
-            bearing = self.intake.pop()
-            if bearing is None:
-                return False
-            self._process(bearing, self.clock())
-            if self.clock() >= deadline_s:
-                return len(self.intake) > 0
+        try:
+            while True:
+                if between is not None:
+                    between()
+                bearing = self.intake.pop()
+                if bearing is None:
+                    return False
+                self._process(bearing, self.clock())
+                if self.clock() >= deadline_s:
+                    return len(self.intake) > 0
+        finally:
+            refresh_odometry_bound(self.tracker.odometry, self.intake, self.reorder)
 
     def _process(self, bearing: BearingInput, now_s: float) -> None:
+        """A bearing in: parked while its timeline waits for agreement, else through the
+        reorder window to the tracker."""
         self._reached_pending_jump(bearing.time_s)
-        start = self.clock()
-        try:
-            results = self.tracker.process_bearing(bearing, now_s)
-        except Exception as exc:  # a bug must not stop the other contacts' tracking
-            self._reject(Rejection("error", f"bearing dropped after an error: {exc!r}"))
+        pending = self.tracker.timeline.pending()
+        if (
+            pending is not None
+            and bearing.time_s <= pending + self.tracker.config.time_jump_threshold_s
+        ):
+            full = self._parked.park(bearing, now_s, self.tracker.config.max_held_bearings)
+            if full is not None:
+                self.report.reject(full)
             return
-        self._handle(results, start)
+        if self.reorder.window_s > 0.0 and bearing_problem(
+            bearing, self.tracker.config.max_contact_id_bytes
+        ):
+            self._run([(bearing, now_s)], now=True)  # a bad bearing is refused at once
+            return
+        self._run(self.reorder.push(bearing, now_s))
+        if len(self.reorder):  # held there while odometry may come
+            keep_odometry_from(self.tracker.odometry, self.reorder.oldest_stamp())
+
+    def _run(self, bearings: Iterable[tuple[BearingInput, float]], now: bool = False) -> None:
+        """Hand bearings to the tracker (with their arrival times, for the odometry hold), or
+        process them at once (*now*: no hold)."""
+        for bearing, since in bearings:
+            start = self.clock()
+            try:
+                if now:
+                    results = self.tracker.process_now(bearing)
+                else:
+                    results = self.tracker.process_bearing(bearing, since)
+            except Exception as exc:  # a bug must not stop the other contacts' tracking
+                self.report.reject(Rejection("error", f"bearing dropped after an error: {exc!r}"))
+                continue
+            self._handle(results, start)
+
+    def _unpark(self) -> None:
+        for bearing, since in self._parked.take():
+            self._process(bearing, since)
+
+    @property
+    def held(self) -> int:
+        """Bearings waiting: in the reorder window, for odometry, or for a time jump's
+        agreement."""
+        return len(self.reorder) + self.tracker.held + len(self._parked)
 
     def flush(self, now_s: float | None) -> None:
-        """Process the bearings that waited ``odom_wait_s`` for their odometry.
+        """Apply the bearings whose reorder window passed, and process those that waited
+        ``odom_wait_s`` for their odometry.
 
         :param now_s: the caller's clock (None: flush everything, e.g. at the end of a bag).
         """
+        if now_s is None and self._parked:
+            self.tracker.timeline.clear()
+            self._unpark()
+        if len(self.reorder):
+            self._run(self.reorder.due(now_s))
         if self.tracker.held:
             self._handle(self.tracker.flush_held(now_s), self.clock())
+        refresh_odometry_bound(self.tracker.odometry, self.intake, self.reorder)
 
     # -- resets ---------------------------------------------------------------------------
 
@@ -256,71 +333,68 @@ class TrackerFeed:
             self._pending_jump = None
             self.time_jump(*pending)
 
-    def time_jump(self, new_time_s: float, reason: str) -> None:
-        """Reset after a jump back in time to *new_time_s* (old-timeline bearings first).
+    def time_jump(
+        self, new_time_s: float, reason: str, samples: Iterable[OdometrySample] = ()
+    ) -> None:
+        """Reset after a jump back in time to *new_time_s*: the old timeline's bearings are
+        processed first; then the new timeline's odometry (*samples*, or the candidates that
+        wait for agreement) is buffered and its bearings go on.
 
         :param new_time_s: the time after the jump (stamp time), s.
         :param reason: what jumped, for the log.
+        :param samples: the new timeline's first odometry samples.
         """
-        if self.intake is not None:
-            limit = new_time_s + self.tracker.config.time_jump_threshold_s
-            for bearing in self.intake.take_newer_than(limit):
-                self._process(bearing, self.clock())
+        limit = new_time_s + self.tracker.config.time_jump_threshold_s
+        now = self.clock()
+        old = [(b, now) for b in self.intake.take_newer_than(limit)] if self.intake else []
+        old += self.reorder.take_newer_than(limit) + self.tracker.take_held(limit)
+        self._run(sorted(old, key=lambda item: item[0].time_s), now=True)
+        kept = self.reorder.take_newer_than(-math.inf) + self.tracker.take_held()
+        kept += list(self._parked)
+        first = list(samples)
+        if not first and self.tracker.timeline.pending() is not None:
+            first = list(self.tracker.timeline.candidates)
         count = self.reset()
         self.stats.time_jumps += 1
-        self.notice("time_jump", f"{reason}: tracker reset ({count} contact(s) dropped)")
+        self.report.notice("time_jump", f"{reason}: tracker reset ({count} contact(s) dropped)")
+        for sample in first:
+            self._add_odometry(sample, checked=True)
+        for bearing, since in sorted(kept, key=lambda item: item[0].time_s):
+            self._process(bearing, since)
 
-    def reset(self) -> int:
-        """Forget every contact, held bearing and the odometry; return the contacts dropped."""
+    def reset(self, queues: bool = False) -> int:
+        """Forget every contact, held bearing and the odometry; return the contacts dropped.
+
+        :param queues: also drop the bearings queued in the intake and its rate-limit state
+            (``~/reset``; a time jump keeps the queued bearings of the new timeline).
+        """
         self.stats.contacts.clear()
         self._pending_jump = None
+        self.reorder.clear()
+        self._parked.clear()
+        if queues and self.intake is not None:
+            self.intake.clear()
         count = self.tracker.reset()
+        self.tracker.odometry.keep_from_s = (
+            self.intake.oldest_stamp() if self.intake is not None else math.inf
+        )
         self._forget_dropped()
+        self.release_memory(force=True)
         return count
+
+    def release_memory(self, force: bool = False) -> bool:
+        """Give the memory of dropped contacts back to the system when contacts were dropped
+        since the last call, or *force* (:meth:`FeedReport.release_memory`); the node calls it
+        once per diagnostics period."""
+        return self.report.release_memory(force)
 
     # -- results --------------------------------------------------------------------------
 
-    def _reject(self, rejection: Rejection) -> None:
-        self.stats.drop(rejection.kind, rejection.contact_id)
-        what = "odometry" if rejection.kind in _ODOMETRY_KINDS else "bearing"
-        text = (
-            rejection.reason
-            if rejection.kind in _SELF_DESCRIBED
-            else (f"{what} dropped: {rejection.reason}")
-        )
-        self.drop(rejection.kind, rejection.throttle_key, text)
-
     def _handle(self, results: list[TrackResult], start: float | None = None) -> None:
-        """Publish estimates, report rejections; time each (from *start*, publishing
-        included) when *start* is given."""
-        for result in results:
-            if isinstance(result, Rejection):
-                self._reject(result)
-                covariance, valid = None, False
-            else:
-                self.publish(result)
-                covariance, valid = result.covariance, result.valid
-            if start is not None:
-                now = self.clock()
-                self.stats.processed(result.contact_id, now - start, now, covariance, valid)
-                start = now
+        """Publish estimates, report rejections, time each (:class:`FeedReport`), then forget
+        the contacts the tracker dropped."""
+        self.report.handle(results, start)
         self._forget_dropped()
 
     def _forget_dropped(self) -> None:
-        """Forget the statistics of the contacts the tracker dropped, and report them."""
-        dropped = self.tracker.dropped
-        if not dropped:
-            return
-        for contact_id, why in dropped:
-            self.stats.forget(contact_id)
-            if why == "expired":
-                if self.expired is not None:
-                    self.expired(contact_id)
-            elif why == "evicted":
-                self.notice(
-                    "evicted",
-                    f"contact {contact_id!r} evicted: unconfirmed, and a new contact needed room",
-                )
-        if self.gone is not None:
-            self.gone(list(dropped))
-        dropped.clear()
+        self.report.forget(self.tracker.dropped, self.reorder.sensors.forget)

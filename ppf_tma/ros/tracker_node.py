@@ -13,12 +13,14 @@ Callbacks stay cheap and the work is fair (:mod:`ppf_tma.interface.feed`,
 :mod:`ppf_tma.interface.intake`): a bearing is queued per contact and the queues are served
 round-robin for at most ``work_slice_s``; before each bearing the node takes every message
 waiting in DDS into its own bounded queues, so under overload the drops happen there, counted
-by reason, not silently in the DDS queue.  Odometry is buffered at once (when in
-``world_frame``, or with ``accept_any_odom_frame``; else dropped as ``frame_mismatch``).  The
-timers (the odometry hold, the work, the diagnostics) run on the steady clock, so they keep
-running with
-``use_sim_time`` and a paused or absent ``/clock``; a jump back of the node's clock (a looping
-replay with ``--clock``) resets the tracker (``reset_on_time_jump``).
+by reason, not silently in the DDS queue.  Odometry is read raw
+(:mod:`ppf_tma.interface.odometry_cdr`) and buffered at once (when in ``world_frame``, or
+with ``accept_any_odom_frame``; else dropped as ``frame_mismatch``); above 200 Hz it is
+polled every 10 ms instead of waking the executor for each message
+(:mod:`ppf_tma.ros.polled`).  The timers (the odometry hold, the work, the diagnostics) run
+on the steady clock, so they keep running with ``use_sim_time`` and a paused or absent
+``/clock``; a jump back of the node's clock (a looping replay with ``--clock``) resets the
+tracker (``reset_on_time_jump``).
 
 Run: ``tracker --ros-args --params-file config/tracker.yaml -p particles:=20000``.
 """
@@ -39,6 +41,7 @@ from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -49,15 +52,22 @@ from ppf_tma.interface.diagnostics import DiagnosticsReport
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.markers import TacticalPicture
+from ppf_tma.interface.memory_plan import reserved_bytes
+from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
 from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions, tracker_settings
+from ppf_tma.interface.reorder import sensor_log_contacts
 from ppf_tma.interface.throttle import KindThrottle
 from ppf_tma.ros.msgfill import Refill, build
 from ppf_tma.ros.params import declare, watch
+from ppf_tma.ros.polled import PolledGroup, RateSwitch
 from ppf_tma.ros.shutdown import run_node, spin_until_stopped
 from ppf_tma.ros.take import take_pending
 
 NODE_NAME = "tracker"
 FLUSH_PERIOD_S = 0.05
+ODOM_POLL_PERIOD_S = 0.01
+"""Period of the odometry poll above 200 Hz, wall s: with ``odom_queue_depth`` 50, up to
+5 kHz."""
 
 
 def sensor_qos(depth: int) -> QoSProfile:
@@ -86,7 +96,7 @@ class TrackerNode(Node):
         self.options: TrackerNodeOptions
         self.config, self.options = tracker_settings(declare(self, TRACKER_SCHEMA))
         cfg, opts = self.config, self.options
-        self.tracker = Tracker(cfg, opts.max_published_particles)
+        self.tracker = Tracker(cfg, opts.max_published_particles, reserved_bytes(cfg, opts))
         self.intake = BearingIntake(
             opts.contact_queue_depth,
             opts.new_contact_queue_depth,
@@ -103,18 +113,30 @@ class TrackerNode(Node):
             shard=self.options.contact_shard,
             gone=self._gone,
             odom_frame=opts.odom_frame,
+            reorder_window_s=opts.reorder_window_s,
         )
         self.picture = TacticalPicture(opts.world_frame, opts.marker_style())
         self._throttle = KindThrottle(2.0)
         self.diagnostics = DiagnosticsReport(self.get_name(), opts.diagnostic_limits())
-        watch(self, TRACKER_SCHEMA, tracker_settings, self._reconfigure)
+        watch(
+            self,
+            TRACKER_SCHEMA,
+            tracker_settings,
+            self._reconfigure,
+            on_refused=lambda reason: self._warn(
+                "parameters:refused", f"parameters refused: {reason}"
+            ),
+        )
         self._make_publishers(opts.publish_queue_depth)
+        self._odom_group = PolledGroup()
         self.odom_sub = self.create_subscription(
             Odometry,
             topics.OWNSHIP_ODOM_TOPIC,
             self.on_odometry,
             sensor_qos(opts.odom_queue_depth),
+            callback_group=self._odom_group,  # polled when fast (ros/polled.py)
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("odometry")),
+            raw=True,  # read with odometry_cdr: no message objects built
         )
         self.bearing_sub = self.create_subscription(
             Bearing,
@@ -126,6 +148,8 @@ class TrackerNode(Node):
         self.create_service(Trigger, topics.RESET_SERVICE, self.on_reset)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(FLUSH_PERIOD_S, self.on_flush_timer, clock=steady)
+        poll = self.create_timer(ODOM_POLL_PERIOD_S, self.on_odometry_timer, clock=steady)
+        self._odom_rate = RateSwitch(self._odom_group, poll)
         if opts.diagnostics_period_s > 0:
             self.create_timer(opts.diagnostics_period_s, self.on_diagnostics_timer, clock=steady)
         self._more_work = self.create_guard_condition(self._work)
@@ -168,26 +192,56 @@ class TrackerNode(Node):
         )
 
     def _reconfigure(self, settings: tuple[TrackerConfig, TrackerNodeOptions]) -> None:
-        old = self.config
+        old = TRACKER_SCHEMA.values_of(self.config, self.options)
         self.config, self.options = settings
-        opts = self.options
-        self.tracker.reconfigure(self.config)
+        cfg, opts = self.config, self.options
+        self.tracker.reconfigure(cfg)
         self.tracker.output_particles = opts.max_published_particles
+        self.tracker.reserved_bytes = reserved_bytes(cfg, opts)
+        self.feed.reorder.window_s = opts.reorder_window_s
+        self.feed.reorder.max_bearings = cfg.max_held_bearings
+        self.feed.reorder.sensors.memory_s = cfg.contact_timeout
+        self.feed.reorder.sensors.max_contacts = sensor_log_contacts(cfg.max_contacts)
         self.intake.configure(
             opts.contact_queue_depth, opts.new_contact_queue_depth, opts.max_bearing_rate_hz
         )
         self.diagnostics.limits = opts.diagnostic_limits()
         self.feed.odom_frame = opts.odom_frame
         self.picture.restyle(opts.world_frame, opts.marker_style())
-        if self.config.time_jump_threshold_s != old.time_jump_threshold_s:
+        new = TRACKER_SCHEMA.values_of(cfg, opts)
+        if new["time_jump_threshold_s"] != old["time_jump_threshold_s"]:
             self._watch_clock_jumps()
-        self.get_logger().info("parameters changed (filter settings apply to new contacts)")
+        changed = ", ".join(f"{k} = {v!r}" for k, v in new.items() if old.get(k) != v)
+        self._notice(
+            "parameters",
+            f"parameters changed: {changed or 'none'} (filter settings apply to new contacts)",
+        )
 
     # -- inputs ---------------------------------------------------------------------------
 
-    def on_odometry(self, msg: Odometry) -> None:
-        """Buffer the ownship state (and run the bearings that waited for it)."""
-        self.feed.odometry(msg)
+    def on_odometry_timer(self) -> None:
+        """Take the odometry waiting in DDS while it is polled (fast odometry, see
+        :mod:`ppf_tma.ros.polled`); the bearings waiting there first, so the odometry buffer
+        keeps what they need."""
+        take_pending(self.bearing_sub, lambda m: self.feed.enqueue(m, time.monotonic()))
+        self._odom_rate.polled(take_pending(self.odom_sub, self._odometry), time.monotonic())
+
+    def on_odometry(self, data: bytes) -> None:
+        """One odometry message from the executor (slow odometry, see
+        :mod:`ppf_tma.ros.polled`)."""
+        self._odometry(data)
+        self._odom_rate.count(1, time.monotonic())
+
+    def _odometry(self, data: bytes) -> None:
+        """Buffer the ownship state of one serialized ``nav_msgs/Odometry`` (read by
+        :func:`~ppf_tma.interface.odometry_cdr.odometry_view`, else deserialized) and run
+        the bearings that waited for it."""
+        try:
+            msg = odometry_view(data)
+        except CdrError as exc:
+            self.feed.unreadable_odometry(str(exc))
+            return
+        self.feed.odometry(msg if msg is not None else deserialize_message(data, Odometry))
 
     def on_bearing(self, msg: Bearing) -> None:
         """Queue the bearing on its contact, then work the queues."""
@@ -195,9 +249,10 @@ class TrackerNode(Node):
         self._work()
 
     def _take_pending(self) -> None:
-        """Move every message waiting in DDS into the tracker's own buffers and queues."""
-        take_pending(self.odom_sub, self.feed.odometry)
+        """Move every message waiting in DDS into the tracker's own buffers and queues (the
+        bearings first: queued, they keep the odometry they need in the buffer)."""
         take_pending(self.bearing_sub, lambda m: self.feed.enqueue(m, time.monotonic()))
+        self._odom_rate.count(take_pending(self.odom_sub, self._odometry), time.monotonic())
 
     def _work(self) -> None:
         """Run queued bearings for up to ``work_slice_s``; ask for another turn if some are
@@ -207,10 +262,10 @@ class TrackerNode(Node):
             self._more_work.trigger()
 
     def on_flush_timer(self) -> None:
-        """Process the bearings that waited ``odom_wait_s`` (wall time) for their odometry."""
+        """Take what waits in DDS and queued, then apply the bearings whose reorder window
+        (``reorder_window_s``) or odometry hold (``odom_wait_s``, wall time) passed."""
+        self._work()
         self.feed.flush(time.monotonic())
-        if len(self.intake):
-            self._work()
 
     def _on_clock_jump(self, jump: TimeJump) -> None:
         if not self.config.reset_on_time_jump:
@@ -277,7 +332,9 @@ class TrackerNode(Node):
             self.markers_pub.publish(build(MarkerArray, fields))
 
     def on_diagnostics_timer(self) -> None:
-        """Publish ``/diagnostics``: the node's and each contact's status."""
+        """Publish ``/diagnostics``: the node's and each contact's status (and give the
+        memory of the contacts dropped since the last period back to the system)."""
+        self.feed.release_memory()
         scans = {cid: self.tracker.scans_of(cid) for cid in self.tracker.contacts}
         gated = {cid: self.tracker.gated_scans_of(cid) for cid in self.tracker.contacts}
         fields = self.diagnostics(
@@ -286,13 +343,15 @@ class TrackerNode(Node):
             len(self.intake),
             time.monotonic(),
             self.get_clock().now().nanoseconds * 1e-9,
+            held=self.feed.held,
+            memory_bytes=self.tracker.memory_used,
             gated=gated,
         )
         self.diagnostics_pub.publish(build(DiagnosticArray, fields))
 
     def on_reset(self, request: Any, response: Any) -> Any:
-        """Forget every contact and the odometry buffer."""
-        count = self.feed.reset()
+        """Forget every contact, the queued and held bearings and the odometry buffer."""
+        count = self.feed.reset(queues=True)
         response.success = True
         response.message = f"reset: dropped {count} contact(s) and the odometry buffer"
         self.get_logger().info(response.message)

@@ -64,7 +64,13 @@ from ppf_tma.core.filters.mle_cost import (
     evaluate,
     fisher_information,
 )
-from ppf_tma.core.filters.mle_history import History, fold_block, move_prior, transition
+from ppf_tma.core.filters.mle_history import (
+    History,
+    fold_block,
+    move_prior,
+    transition,
+    window_bytes,
+)
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
@@ -103,6 +109,16 @@ class MaximumLikelihoodFilter(BearingFilter):
         self._cov: FloatArray = np.zeros((self.runs, STATE_DIM, STATE_DIM))
         self._prior: GaussianPrior | None = None
         self._fisher_prior: GaussianPrior | None = None
+
+    @classmethod
+    def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
+        """Peak bytes (see :meth:`BearingFilter.memory_bytes`) once the window is full
+        (:func:`~ppf_tma.core.filters.mle_history.window_bytes`).
+
+        :param config: the filter's configuration (``mle.window_scans``, ``mle.restarts``).
+        :param runs: runs ``R``.
+        """
+        return window_bytes(config.mle.window_scans, config.mle.restarts, runs)
 
     @property
     def particles(self) -> FloatArray:

@@ -105,6 +105,28 @@ def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
     return GaussianPrior(propagate_cv(prior.mean, dt_s), 0.5 * (info + transpose(info)))
 
 
+WINDOW_BYTES_PER_ROW_SCAN = 400
+"""Peak bytes per start row and window scan of a step: the window's copies per start, the
+residuals, weights and the 15 products of :func:`~ppf_tma.core.filters.mle_cost.bearing_sums`
+per scan (measured with ``tracemalloc`` over a full window and its folds: 297 to 584 bytes,
+less as the window grows, above its fixed part)."""
+WINDOW_FIXED_BYTES = 128 * 1024
+"""Peak bytes of a step beside the window's (its 4 x 4 matrices, the solver's bookkeeping)."""
+
+
+def window_bytes(window_scans: int, restarts: int, runs: int) -> int:
+    """Peak bytes of the batch estimator with a full window: ``R (1 + restarts)`` start rows
+    over ``window_scans`` scans at :data:`WINDOW_BYTES_PER_ROW_SCAN`, plus
+    :data:`WINDOW_FIXED_BYTES` and 8 kB per run.
+
+    :param window_scans: ``W``.
+    :param restarts: fresh starts per scan.
+    :param runs: ``R``.
+    """
+    rows = runs * (1 + restarts)
+    return WINDOW_BYTES_PER_ROW_SCAN * rows * window_scans + WINDOW_FIXED_BYTES + 8192 * runs
+
+
 FOLD_BLOCKS = 16
 """The window is folded in blocks of ``window_scans // FOLD_BLOCKS`` scans (at least one):
 a fold costs about one solve whatever its size, so folding every scan would double the mean
