@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from ppf_tma.launch.procs import NodeProcess, python_cmd, start_node
+from ppf_tma.launch.procs import NodeProcess, python_cmd, start_node, stop_all
 
 SCRIPTS = {
     # prints its command line (to stdout) and a line to stderr, then exits 0
@@ -113,3 +113,31 @@ def test_a_stop_signal_stops_every_node_and_kills_one_that_ignores_sigint(
     assert "[INFO] [spinner-1]: process has finished cleanly" in out
     assert "[ERROR] [stubborn-2]: process has died [pid " in out and "exit code -9" in out
     assert "nodes that did not exit cleanly: {'stubborn-2': -9}" in out
+
+
+SLOW_STOPPER = """
+import os, signal, sys, time
+calls = []
+def on_sigint(*_):
+    calls.append(1)
+    if len(calls) > 1:
+        os._exit(7)  # a second SIGINT: what Python's finalisation does to a node (dies by it)
+signal.signal(signal.SIGINT, on_sigint)
+print("spinning", flush=True)
+while not calls:
+    time.sleep(0.02)
+time.sleep(float(sys.argv[1]))  # a node slow to shut down (a loaded machine, DDS teardown)
+sys.exit(0)
+"""
+
+
+@pytest.mark.timeout(60)
+def test_stop_all_sends_one_sigint_and_waits_for_a_slow_node(tmp_path: Path) -> None:
+    script = tmp_path / "slow.py"
+    script.write_text(SLOW_STOPPER)
+    # the second is still shutting down when the first has exited
+    nodes = [start_node([sys.executable, str(script), f"{0.5 + i}"], {"PATH": "/usr/bin:/bin"},
+                        name=f"s{i}") for i in range(2)]  # fmt: skip
+    for node in nodes:
+        assert node.wait_for("spinning", 20.0), node.output()
+    assert stop_all(nodes) == {"s0": 0, "s1": 0}

@@ -317,15 +317,25 @@ class NodeProcess:
             self.proc.send_signal(sig)
 
     def stop(
-        self, wait: float = 0.0, sigint_timeout: float = 5.0, kill_timeout: float = 5.0
+        self,
+        wait: float = 0.0,
+        sigint_timeout: float = 5.0,
+        kill_timeout: float = 5.0,
+        *,
+        sigint_sent: bool = False,
     ) -> int:
         """Stop the child: wait *wait* s, then SIGINT, then SIGKILL; return its status.
 
         Signals go to the child's process group.  Never raises on an already dead child.
+
+        :param sigint_sent: the caller has sent SIGINT already: only wait for it.  A second
+            SIGINT would reach a Python node in its finalisation, where the default handler
+            is back, and kill it (status -2) instead of letting it exit cleanly.
         """
         rc = self.wait(wait) if wait > 0 else self.proc.poll()
         if rc is None:
-            self._signal(signal.SIGINT)
+            if not sigint_sent:
+                self._signal(signal.SIGINT)
             rc = self.wait(sigint_timeout)
         if rc is None:
             self._signal(signal.SIGKILL)
@@ -373,7 +383,9 @@ def stop_all(nodes: Iterable[NodeProcess], wait: float = 0.0) -> dict[str, int]:
         deadline = time.monotonic() + wait
         for n in nodes:
             n.wait(max(0.0, deadline - time.monotonic()))
+    signalled = set()
     for n in nodes:
         if n.returncode is None:
             n._signal(signal.SIGINT)
-    return {n.name: n.stop(sigint_timeout=5.0) for n in nodes}
+            signalled.add(id(n))
+    return {n.name: n.stop(sigint_timeout=5.0, sigint_sent=id(n) in signalled) for n in nodes}
