@@ -5,8 +5,9 @@
 # name and namespace (load it into tracker nodes only).
 /**:
   ros__parameters:
-    # Filter of every contact. One of: ppf | pf | ekf | mpekf | rpekf | ukf | mle.
-    filter: ppf
+    # Filter of every contact (default: the study's best all-rounder, with likelihood student-t;
+    # docs/study/report.md). One of: ppf | pf | ekf | mpekf | rpekf | ukf | mle.
+    filter: mle
     # Particles per contact.
     # Range [1, 10000000].
     particles: 5000
@@ -41,7 +42,7 @@
     # Bearing likelihood of every filter: the particle filters' weights, the Kalman filters' robust
     # update (student-t: variational Bayes; huber: Huber's M-estimate). One of: gaussian |
     # student-t | huber.
-    likelihood: gaussian
+    likelihood: student-t
     # Degrees of freedom of the student-t likelihood.
     # Range [0.001, 1e+06].
     likelihood_nu: 3.0
@@ -54,7 +55,7 @@
     # Kalman filters: innovation gate in sigmas of the predicted bearing; a bearing beyond it is
     # predicted across like a missed detection and counted (0: no gate).
     # Range [0, 1e+06].
-    gate_sigma: 0.0
+    gate_sigma: 4.0
     # Kalman filters: gated bearings in a row after which one beyond the gate that agrees with the
     # last gated one is taken by the lock-out guard (0: never, a hard gate).
     # Range [0, 1000000].

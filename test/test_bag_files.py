@@ -218,6 +218,8 @@ def test_track_offline_outputs(
         run(
             "track",
             str(sim_bags["sqlite3"]),
+            "--filter",
+            "ppf+gaussian",
             "--particles",
             "500",
             "--seed",

@@ -152,7 +152,7 @@ def test_offline_track_equals_live_tracker(
         env,
         "tracker",
     )
-    assert tracker.wait_for("tracking with ppf", 30), tracker.output()
+    assert tracker.wait_for("tracking with mle", 30), tracker.output()  # the default
     rec = start_recorder(
         procs,
         env,

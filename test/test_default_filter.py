@@ -49,10 +49,10 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "filter": "ekf",
         "particles": 0,
         "ppf_variant": "default",
-        "likelihood": "gaussian",
+        "likelihood": "student-t",
         "likelihood_nu": 3.0,
         "init_scans": 4,
-        "gate_sigma": 0.0,
+        "gate_sigma": 4.0,
         "gate_max_consecutive": 3,
         "gate_guard": "restart",
         "vb_iterations": 10,
@@ -78,7 +78,9 @@ def test_montecarlo_runs_default_beside_a_filter_and_records_what_it_ran(
     assert set(labels) == {"default", "ekf", "ekf init=3"}
     default = next(c for c in cells if c["filter"] == "default")
     assert default["resolved"]["filter"] == TrackerConfig().filter
-    assert default["resolved"]["particles"] == TrackerConfig().particles == default["particles"]
+    shipped = TrackerConfig()
+    particles = shipped.particles if shipped.filter in ("pf", "ppf") else 0
+    assert default["resolved"]["particles"] == particles == default["particles"]
     assert all("resolved" not in c for c in cells if c["filter"] != "default")
     assert "default" in capsys.readouterr().out
 

@@ -15,6 +15,7 @@ from typing import Any
 import pytest
 from helpers.best_effort import enough, least
 
+from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.launch.procs import ros_env
 
 pytestmark = pytest.mark.ros
@@ -60,12 +61,13 @@ def test_demo_tracks_the_paper_contact(tmp_path: Path, ros_domain: int) -> None:
     # Started through tracking.launch.xml (the sim, then the tracker), as ros2 launch would.
     assert _launched(tmp_path) == ["sim-1", "tracker-2"]
     assert data["bearings"] == {"target": 49}  # the probe's subscription is reliable
-    target = data["summary"]["ppf"]["target"]
+    shipped = TrackerConfig().filter  # the demo starts the tracker as shipped (mle)
+    target = data["summary"][shipped]["target"]
     assert enough(target["estimates"], 49), proc.stdout
     assert target["diverged"] is False and target["final_error_m"] < 1000.0, target
-    scans = [ln for ln in proc.stdout.splitlines() if ln.startswith("[ppf]   target scan")]
+    scans = [ln for ln in proc.stdout.splitlines() if ln.startswith(f"[{shipped}]   target scan")]
     assert len(scans) == target["estimates"], proc.stdout  # one line per estimate
-    assert "[ppf] contact target: final position error" in proc.stdout
+    assert f"[{shipped}] contact target: final position error" in proc.stdout
 
 
 @pytest.mark.timeout(200)

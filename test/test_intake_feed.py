@@ -7,6 +7,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+from helpers.configs import PPF
 
 from ppf_tma.core.tracking import BearingInput, Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages
@@ -108,7 +109,7 @@ def test_take_newer_than_splits_the_timelines() -> None:
 
 
 def _feed(**config: Any) -> tuple[TrackerFeed, list[TrackOutput], list[tuple[str, str]]]:
-    tracker = Tracker(TrackerConfig(particles=50, **config))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, **config))
     outputs: list[TrackOutput] = []
     notices: list[tuple[str, str]] = []
     intake = BearingIntake(10, 100, 0.0, lambda cid: tracker.scans_of(cid) > 0)
@@ -292,7 +293,7 @@ def test_a_clock_jump_heard_after_the_odometry_jumped_resets_once() -> None:
 
 
 def test_bearings_of_other_shards_are_ignored_and_reported() -> None:
-    tracker = Tracker(TrackerConfig(particles=50))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50))
     outputs: list[TrackOutput] = []
     shard = Shard(0, 2)
     intake = BearingIntake(10, 100, 0.0, lambda cid: tracker.scans_of(cid) > 0)

@@ -30,7 +30,8 @@ def test_tracker_specs_match_the_config() -> None:
             # The config accepts the range; the memory budget may refuse the combination.
             room: dict[str, Any] = {"memory_budget_mb": 1_000_000_000}
             if spec.name == "memory_budget_mb":
-                room = {"particles": 100, "odom_buffer_s": 10.0, "max_contacts": 4}
+                room = {"filter": "ppf", "particles": 100, "odom_buffer_s": 10.0}
+                room["max_contacts"] = 4
             for bound in (spec.low, spec.high):
                 value = type(spec.default)(bound)
                 params.tracker_settings({**room, spec.name: value})

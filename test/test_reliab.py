@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers.configs import PPF
 
 from ppf_tma.core.filters import FILTERS, BearingFilter, make_filter
 from ppf_tma.core.filters.config import MLEOptions
@@ -131,25 +132,29 @@ def test_every_filter_class_states_its_memory() -> None:
 
 def test_a_configuration_past_the_budget_is_refused_with_the_arithmetic() -> None:
     with pytest.raises(ConfigError) as err:
-        tracker_settings({"particles": 10_000_000})
+        tracker_settings({"filter": "ppf", "particles": 10_000_000})
     text = str(err.value)
     assert "memory_budget_mb = 2048 MB is too small" in text
     assert "max_contacts = 64 contacts (ppf, particles = 10000000): 64 x 2441.7 MB" in text
     hint = int(text.split("particles <= ")[1].split()[0])
-    tracker_settings({"particles": hint})  # the hint fits ...
+    tracker_settings({"filter": "ppf", "particles": hint})  # the hint fits ...
     with pytest.raises(ConfigError):
-        tracker_settings({"particles": hint + 1})  # ... and is the largest that does
-    contacts = tracker_settings({"particles": 1_000_000, "max_contacts": 4})[0]
+        tracker_settings(
+            {"filter": "ppf", "particles": hint + 1}
+        )  # ... and is the largest that does
+    contacts = tracker_settings({"filter": "ppf", "particles": 1_000_000, "max_contacts": 4})[0]
     assert contacts.max_contacts == 4
     with pytest.raises(ConfigError, match="max_contacts <= 1 fits"):
-        tracker_settings({"particles": 1_000_000, "max_contacts": 4, "memory_budget_mb": 400})
+        tracker_settings(
+            {"filter": "ppf", "particles": 1_000_000, "max_contacts": 4, "memory_budget_mb": 400}
+        )
     with pytest.raises(ConfigError, match="odometry"):
         tracker_settings({"odom_buffer_s": 86_400.0})  # 1 kHz for a day: 24 GB
     assert tracker_settings({"odom_buffer_s": 86_400.0, "memory_budget_mb": 30_000})
 
 
 def test_a_new_contact_past_the_budget_evicts_unconfirmed_ones_then_is_refused() -> None:
-    config = TrackerConfig(particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
+    config = TrackerConfig(**PPF, particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
     tracker = Tracker(config)
     room = filters_room_bytes(config, 0)
     each = contact_bytes("ppf", config.filter_config())
@@ -176,7 +181,7 @@ def test_a_new_contact_past_the_budget_evicts_unconfirmed_ones_then_is_refused()
 
 
 def test_an_unconfirmed_contact_gives_its_memory_to_a_new_one() -> None:
-    config = TrackerConfig(particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
+    config = TrackerConfig(**PPF, particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
     tracker = Tracker(config)
     fits = filters_room_bytes(config, 0) // contact_bytes("ppf", config.filter_config())
     for k in range(3):
@@ -195,7 +200,7 @@ def test_a_tentative_contact_counts_its_filter_when_initiation_makes_it() -> Non
     of confirmed contacts, is dropped with its held bearings (each ``memory_budget``), and at
     initiation an unconfirmed contact holding a filter is evicted for it (a tentative one
     holds no filter and is kept)."""
-    config = TrackerConfig(particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
+    config = TrackerConfig(**PPF, particles=20_000, memory_budget_mb=30, odom_buffer_s=10.0)
     config = replace(config, init_scans=3, confirm_scans=4)
     tracker = Tracker(config)
     each = contact_bytes("ppf", config.filter_config())
@@ -330,7 +335,7 @@ def _odom_msg(t: float, x: float = 0.0) -> Any:
 def _feed(
     window: float = 0.0, rate_hz: float = 0.0, **config: Any
 ) -> tuple[TrackerFeed, list[TrackOutput]]:
-    tracker = Tracker(TrackerConfig(particles=200, **config))
+    tracker = Tracker(TrackerConfig(**{**PPF, "particles": 200, **config}))
     outputs: list[TrackOutput] = []
     intake = BearingIntake(10, 100, rate_hz, lambda cid: tracker.scans_of(cid) > 0)
     feed = TrackerFeed(

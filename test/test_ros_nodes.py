@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 from helpers.best_effort import answered, consecutive_scans, enough, stamp_key
+from helpers.configs import PPF
 from helpers.ros_input_probe import good_input
 
 from ppf_tma.core.montecarlo import simulate_runs
@@ -200,7 +201,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[st
 
     tmp = tmp_path_factory.mktemp("ros_inputs")
     env = ros_env(ros_domain, log_dir=tmp / "ros_log")
-    cmd = node_launch_command(env, "tracker", {"particles": 2000, "max_contacts": 20}, tmp)
+    cmd = node_launch_command(env, "tracker", {**PPF, "particles": 2000, "max_contacts": 20}, tmp)
     tracker = start_node(cmd, env, name="tracker")
     probe = None
     try:
@@ -226,7 +227,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[st
 
 
 def _offline_good(ks: list[int]) -> list[TrackOutput]:
-    tracker = Tracker(TrackerConfig(particles=2000, max_contacts=20))
+    tracker = Tracker(TrackerConfig(**PPF, particles=2000, max_contacts=20))
     outputs = []
     for k in ks:
         odom, bearing = good_input(k)

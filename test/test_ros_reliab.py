@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 from helpers import reliab_inputs as inputs
+from helpers.configs import PPF
 
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.core.tracking.memory import contact_bytes, filters_room_bytes
@@ -45,7 +46,8 @@ def _status_kb(pid: int, key: str) -> int:
 
 
 def _tracker(env: dict[str, str], params: dict[str, Any]) -> NodeProcess:
-    cmd = node_command("tracker", config_file("tracker.yaml"), params)
+    """A tracker of particle filters (the memory these tests measure is the particles')."""
+    cmd = node_command("tracker", config_file("tracker.yaml"), {**PPF, **params})
     node = start_node(cmd, env, name="tracker")
     assert node.wait_for("tracking with", 60.0), node.output()
     return node
@@ -105,7 +107,7 @@ def test_a_particles_set_that_cannot_fit_is_refused_and_rss_stays_within_the_bud
     assert first["estimates"] == {f"c{i}": 4 for i in range(4)}, first
     # The four big contacts keep their filters: the new ones get what the budget leaves.
     config, options = tracker_settings(
-        {"memory_budget_mb": budget, "max_contacts": 8, "particles": 20_000}
+        {**PPF, "memory_budget_mb": budget, "max_contacts": 8, "particles": 20_000}
     )
     room = filters_room_bytes(config, reserved_bytes(config, options))
     big = 4 * contact_bytes("ppf", replace(config.filter_config(), particles=350_000))
@@ -120,7 +122,7 @@ def test_a_particles_set_that_cannot_fit_is_refused_and_rss_stays_within_the_bud
 @pytest.mark.timeout(120)
 def test_an_impossible_memory_combination_at_start_up_exits_2(env: dict[str, str]) -> None:
     node = start_node(
-        node_command("tracker", config_file("tracker.yaml"), {"particles": 10_000_000}),
+        node_command("tracker", config_file("tracker.yaml"), {**PPF, "particles": 10_000_000}),
         env,
         name="tracker",
     )
@@ -167,7 +169,9 @@ def test_two_sensors_on_one_contact_are_both_used_in_stamp_order(env: dict[str, 
     first_flank = next(
         k for k, item in enumerate(items) if item.kind == "bearing" and item.frame_id == "flank"
     )
-    expected = inputs.reference(items[:first_flank] + items[first_flank + 1 :], TrackerConfig())
+    expected = inputs.reference(
+        items[:first_flank] + items[first_flank + 1 :], TrackerConfig(**PPF)
+    )
     got = np.array([row[2:] for row in res["estimates"]])
     stamps = [row[0] for row in res["estimates"]]
     want = np.array([out.state for out in expected])
@@ -241,7 +245,7 @@ def test_one_stray_odometry_stamp_resets_nothing_but_a_restart_does(
         if row[1] == 1 or not passes:
             passes.append([])
         passes[-1].append(row)
-    expected = inputs.reference(inputs.schedule(), TrackerConfig())
+    expected = inputs.reference(inputs.schedule(), TrackerConfig(**PPF))
     print(
         f"passes: {[len(p) for p in passes]}; final error {_final_error(passes[0]):.0f} m "
         f"(in-order stream {_final_error([[o.time_s, o.scans, *o.state] for o in expected]):.0f}"

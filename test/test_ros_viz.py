@@ -30,7 +30,7 @@ STRICT_ODOMETRY = 15
 def viz(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[str, Any]:
     tmp = tmp_path_factory.mktemp("ros_viz")
     env = ros_env(ros_domain, log_dir=tmp / "ros_log")
-    params = {"particles": 500, "marker_trail_length": 5}
+    params = {"filter": "ppf", "particles": 500, "marker_trail_length": 5}
     cmd = node_command("tracker", config_file("tracker.yaml"), params)
     tracker = start_node(cmd, env, name="tracker")
     probe = None

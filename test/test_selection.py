@@ -262,7 +262,7 @@ def test_the_paper_grid_keeps_table_1_and_adds_the_tuned_baselines() -> None:
     labels = {(c.label, c.particles) for c in cells}
     for label in baseline_labels():
         assert any(lab == label for lab, _ in labels), label
-    assert ("ppf+student-t init=5", 5000) in labels and ("default", 5000) in labels
+    assert ("ppf+student-t init=5", 5000) in labels and "default" in {lab for lab, _ in labels}
     assert len(TUNED_BASELINES) + 10 == len(baseline_labels())
     robust = robust_default_cells()
     assert len(robust) == len(ROBUST_DEFAULT_FILTERS) * len(ROBUST_DEFAULT_NOISES)

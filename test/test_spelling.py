@@ -181,7 +181,8 @@ def test_bag_track_reads_a_spelling() -> None:
         5,
     )
     config, _ = tracker_settings_from(None, "ekf", gate_sigma=2.0, init_scans=3)
-    assert (config.likelihood, config.gate_sigma, config.init_scans) == ("gaussian", 2.0, 3)
+    # a filter without +LIKELIHOOD keeps the tracker's (default) likelihood
+    assert (config.likelihood, config.gate_sigma, config.init_scans) == ("student-t", 2.0, 3)
     with pytest.raises(ValueError, match="PPF variant is set by the tracker's PPF"):
         tracker_settings_from(None, "ppf[alg1]")
     with pytest.raises(ValueError, match="gate= applies to the gated Kalman"):

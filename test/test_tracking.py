@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers.configs import PPF
 
 from ppf_tma.core.models import RELATIVE, TRUE_NORTH
 from ppf_tma.core.sim_config import SimConfig
@@ -116,7 +117,7 @@ def test_each_bad_field_has_its_reason(bearing: BearingInput, message: str) -> N
     reason = validate_bearing(bearing)
     assert reason is not None
     pytest.importorskip("re").search(message, reason) or pytest.fail(reason)
-    tracker = Tracker(TrackerConfig(particles=50))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50))
     [rejection] = tracker.process_bearing(bearing)
     assert isinstance(rejection, Rejection) and rejection.kind == "invalid"
 
@@ -157,7 +158,7 @@ def test_invalid_tracker_node_options() -> None:
 
 def test_paper_scenario_offline_converges_and_outputs_are_consistent() -> None:
     config = SimConfig(contacts=("target",), seed=1)
-    tracker = Tracker(TrackerConfig(particles=5000), output_particles=100)
+    tracker = Tracker(TrackerConfig(**PPF, particles=5000), output_particles=100)
     outputs = _feed(tracker, config)["target"]
     assert [o.scans for o in outputs] == list(range(1, 50))
     assert outputs[0].status == "initialised" and outputs[-1].status == "tracking"
@@ -177,9 +178,10 @@ def test_paper_scenario_offline_converges_and_outputs_are_consistent() -> None:
 
 
 def test_relative_bearings_give_the_same_track() -> None:
-    true = _feed(Tracker(TrackerConfig(particles=500)), SimConfig(seed=2))
+    true = _feed(Tracker(TrackerConfig(**PPF, particles=500)), SimConfig(seed=2))
     rel = _feed(
-        Tracker(TrackerConfig(particles=500)), SimConfig(seed=2, bearing_reference="relative")
+        Tracker(TrackerConfig(**PPF, particles=500)),
+        SimConfig(seed=2, bearing_reference="relative"),
     )
     for a, b in zip(true["target"], rel["target"], strict=True):
         np.testing.assert_allclose(a.state, b.state, atol=1e-6)
@@ -187,8 +189,8 @@ def test_relative_bearings_give_the_same_track() -> None:
 
 def test_contacts_are_independent_and_seeded_by_id() -> None:
     config = SimConfig(contacts=("a", "b"), seed=3)
-    both = _feed(Tracker(TrackerConfig(particles=500)), config)
-    alone = _feed(Tracker(TrackerConfig(particles=500)), config, contacts={"b"})
+    both = _feed(Tracker(TrackerConfig(**PPF, particles=500)), config)
+    alone = _feed(Tracker(TrackerConfig(**PPF, particles=500)), config, contacts={"b"})
     for x, y in zip(both["b"], alone["b"], strict=True):
         np.testing.assert_array_equal(x.state, y.state)
     r1 = contact_rng(0, "a").random(3)
@@ -198,7 +200,7 @@ def test_contacts_are_independent_and_seeded_by_id() -> None:
 
 
 def test_stale_and_duplicate_bearings_are_dropped() -> None:
-    tracker = Tracker(TrackerConfig(particles=50))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50))
     for k in range(11):
         tracker.add_odometry(_odom(T0 + k))
     [first] = tracker.process_bearing(BearingInput(T0 + 5.0, "a", 1.0))
@@ -212,7 +214,7 @@ def test_stale_and_duplicate_bearings_are_dropped() -> None:
 
 
 def test_bearing_waits_for_its_odometry() -> None:
-    tracker = Tracker(TrackerConfig(particles=50, odom_wait_s=0.5))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.5))
     tracker.add_odometry(_odom(T0, x=0.0, vx=1.0))
     assert tracker.process_bearing(BearingInput(T0 + 4.0, "a", 1.0), now=0.0) == []
     assert tracker.held == 1
@@ -223,19 +225,19 @@ def test_bearing_waits_for_its_odometry() -> None:
 
 
 def test_held_bearing_without_odometry_is_dropped_after_the_wait() -> None:
-    tracker = Tracker(TrackerConfig(particles=50, odom_wait_s=0.5))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.5))
     assert tracker.process_bearing(BearingInput(T0, "a", 1.0), now=10.0) == []
     assert tracker.flush_held(10.2) == []
     [rej] = tracker.flush_held(10.6)
     assert isinstance(rej, Rejection) and rej.kind == "no_odometry"
     assert "no odometry received yet" in rej.reason
-    no_wait = Tracker(TrackerConfig(particles=50, odom_wait_s=0.0))
+    no_wait = Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.0))
     [rej2] = no_wait.process_bearing(BearingInput(T0, "a", 1.0))
     assert isinstance(rej2, Rejection) and rej2.kind == "no_odometry"
 
 
 def test_held_bearings_are_bounded() -> None:
-    tracker = Tracker(TrackerConfig(particles=50, max_held_bearings=3))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, max_held_bearings=3))
     results = []
     for k in range(5):
         results += tracker.process_bearing(BearingInput(T0 + k, f"c{k}", 1.0), now=0.0)
@@ -269,7 +271,7 @@ def test_contact_timeout_capacity_and_reset() -> None:
 
 def test_a_new_contact_replaces_the_stalest_unconfirmed_one() -> None:
     """A flood of junk ids fills max_contacts; a real new contact still gets tracked."""
-    tracker = Tracker(TrackerConfig(particles=50, max_contacts=3, confirm_scans=2))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, max_contacts=3, confirm_scans=2))
     for k in range(20):
         tracker.add_odometry(_odom(T0 + k))
     for k in range(2):  # "real" is confirmed after two bearings
@@ -282,7 +284,7 @@ def test_a_new_contact_replaces_the_stalest_unconfirmed_one() -> None:
     [new] = tracker.process_bearing(BearingInput(T0 + 6.0, "new", 1.0))
     assert isinstance(new, TrackOutput) and "j'2" not in tracker.contacts
     assert tracker.scans_of("real") == 2 and "real" in tracker.contacts  # never evicted
-    strict = Tracker(TrackerConfig(particles=50, max_contacts=1, confirm_scans=1))
+    strict = Tracker(TrackerConfig(**PPF, particles=50, max_contacts=1, confirm_scans=1))
     strict.add_odometry(_odom(T0))
     strict.add_odometry(_odom(T0 + 1.0))
     strict.process_bearing(BearingInput(T0, "a", 1.0))
@@ -291,7 +293,7 @@ def test_a_new_contact_replaces_the_stalest_unconfirmed_one() -> None:
 
 
 def test_long_contact_ids_are_rejected_without_quoting_them_whole() -> None:
-    tracker = Tracker(TrackerConfig(particles=50, max_contact_id_bytes=16))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, max_contact_id_bytes=16))
     tracker.add_odometry(_odom(T0))
     [rej] = tracker.process_bearing(BearingInput(T0, "'" * 100_000, 1.0))
     assert isinstance(rej, Rejection) and rej.kind == "invalid" and rej.code == "contact_id"
@@ -303,7 +305,7 @@ def test_long_contact_ids_are_rejected_without_quoting_them_whole() -> None:
 
 
 def test_rejections_share_a_throttle_key_per_kind_of_problem() -> None:
-    tracker = Tracker(TrackerConfig(particles=50))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50))
     keys = set()
     for i in range(50):
         [rej] = tracker.process_bearing(BearingInput(T0, f"id'{i}\"", math.nan))
@@ -326,7 +328,7 @@ def test_estimates_name_the_filter_of_their_contact() -> None:
 
 
 def test_absurd_odometry_is_rejected_with_the_bound() -> None:
-    tracker = Tracker(TrackerConfig(particles=50, max_odom_speed_mps=50.0))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, max_odom_speed_mps=50.0))
     [rej] = tracker.add_odometry(OdometrySample(T0, (1e300, 0.0, 0.0, 0.0), 0.0))
     assert isinstance(rej, Rejection) and rej.code == "position"
     assert "max_odom_position_m = 1e+08 m, got 1e+300" in rej.reason
@@ -336,13 +338,13 @@ def test_absurd_odometry_is_rejected_with_the_bound() -> None:
 
 
 def test_odometry_stamp_jump_is_reported_beyond_the_threshold() -> None:
-    tracker = Tracker(TrackerConfig(particles=50, time_jump_threshold_s=2.0))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50, time_jump_threshold_s=2.0))
     assert tracker.stamp_jump(_odom(T0)) is None  # nothing buffered yet
     tracker.add_odometry(_odom(T0 + 10.0))
     assert tracker.stamp_jump(_odom(T0 + 9.0)) is None  # out of order, not a jump
     assert tracker.stamp_jump(_odom(T0)) == pytest.approx(10.0)
     assert tracker.stamp_jump(_odom(T0, x=1e300)) is None  # an absurd sample resets nothing
-    off = Tracker(TrackerConfig(particles=50, reset_on_time_jump=False))
+    off = Tracker(TrackerConfig(**PPF, particles=50, reset_on_time_jump=False))
     off.add_odometry(_odom(T0 + 10.0))
     assert off.stamp_jump(_odom(T0)) is None
 
@@ -363,7 +365,7 @@ def test_published_particles_carry_their_weights() -> None:
 
 
 def test_message_sigma_is_used_and_reconfigure_applies_to_new_contacts() -> None:
-    tracker = Tracker(TrackerConfig(particles=50))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50))
     tracker.add_odometry(_odom(T0))
     tracker.add_odometry(_odom(T0 + 1.0))
     tracker.process_bearing(BearingInput(T0, "a", 1.0, sigma_rad=0.05))
@@ -376,7 +378,7 @@ def test_message_sigma_is_used_and_reconfigure_applies_to_new_contacts() -> None
 
 
 def test_odometry_validation() -> None:
-    tracker = Tracker(TrackerConfig(particles=50))
+    tracker = Tracker(TrackerConfig(**PPF, particles=50))
     [rej] = tracker.add_odometry(OdometrySample(T0, (math.nan, 0.0, 0.0, 0.0), 0.0))
     assert isinstance(rej, Rejection) and "position.x must be finite" in rej.reason
     [rej] = tracker.add_odometry(OdometrySample(0.0, (0.0, 0.0, 0.0, 0.0), 0.0))

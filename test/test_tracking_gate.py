@@ -61,8 +61,8 @@ def test_the_gate_settings_reach_the_filter_and_default_to_off() -> None:
     )
     assert (config.vb_iterations, config.huber_c, config.likelihood) == (4, 2.0, "huber")
     default = TrackerConfig()
-    assert default.gate_sigma == 0.0 and default.filter == "ppf"
-    tracker = Tracker(TrackerConfig(filter="ekf"))
+    assert default.gate_sigma == 4.0 and default.filter == "mle"  # the shipped tracker
+    tracker = Tracker(TrackerConfig(filter="ekf", gate_sigma=0.0))  # 0: no gate
     _track(tracker, {10})
     assert tracker.gated_scans_of("a") == (0, 0)
 

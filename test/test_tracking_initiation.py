@@ -86,7 +86,8 @@ def test_a_tentative_contact_answers_its_third_bearing_with_three_estimates() ->
 def test_initiation_holds_the_track_the_first_bearing_loses_and_equals_the_monte_carlo() -> None:
     errors = {}
     for m in (1, 3):
-        tracker = Tracker(TrackerConfig(filter="ekf", init_scans=m))
+        plain = {"likelihood": "gaussian", "gate_sigma": 0.0}  # the cell's textbook EKF
+        tracker = Tracker(TrackerConfig(filter="ekf", init_scans=m, **plain))
         answers, truth = _feed(tracker)
         errors[m] = _errors([o for a in answers for o in a], truth)
         spec = CellSpec("ekf", 0, outlier_fraction=OUTLIERS, init_scans=m)

@@ -204,7 +204,8 @@ def _register_track(sub: Any) -> None:
         "--filter",
         default=None,
         help=f"{' | '.join(FILTERS)}, optionally +LIKELIHOOD ({' | '.join(LIKELIHOODS)}), "
-        f"e.g. ekf+student-t; {SPELLING_HELP} (default: params file, else ppf)",
+        f"e.g. ekf+student-t; {SPELLING_HELP} (default: params file, else the tracker's "
+        "default; a filter without +LIKELIHOOD keeps the params file's likelihood)",
     )
     p.add_argument(
         "--gate-sigma",

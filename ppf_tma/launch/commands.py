@@ -59,7 +59,7 @@ def register(subparsers: Any) -> None:
     demo.add_argument(
         "--filter",
         choices=[*FILTERS, DEFAULT_FILTER],
-        default="ppf",
+        default=DEFAULT_FILTER,
         help="the tracker's filter; default: the tracker with no parameter overridden",
     )
     demo.add_argument(

@@ -46,6 +46,7 @@ from sensor_msgs.msg import PointCloud2
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.diagnostics import DiagnosticsReport
@@ -156,8 +157,7 @@ class TrackerNode(Node):
         self._jump_handle: JumpHandle | None = None
         self._watch_clock_jumps()
         self.get_logger().info(
-            f"tracking with {cfg.filter} (N = {cfg.particles}, sigma = "
-            f"{cfg.bearing_sigma_deg:g} deg, q = {cfg.process_noise:g}) in frame "
+            f"tracking with {_filter_summary(cfg)} in frame "
             f"{opts.world_frame!r}"
             + (" (odometry in any frame)" if opts.accept_any_odom_frame else "")
             + (f", shard {opts.shard}" if opts.shard != "0/1" else "")
@@ -369,3 +369,19 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _filter_summary(cfg: TrackerConfig) -> str:
+    """``mle+student-t (nu = 3, sigma = 1 deg, q = 5e-05)``: the filter, its likelihood and
+    what sizes or gates it, for the start-up line."""
+    parts = []
+    if cfg.filter in PARTICLE_FILTERS:
+        parts.append(f"N = {cfg.particles}")
+    if cfg.filter in GATED_FILTERS:
+        parts.append(f"gate {cfg.gate_sigma:g} sigma" if cfg.gate_sigma > 0 else "no gate")
+    if cfg.likelihood == "student-t":
+        parts.append(f"nu = {cfg.likelihood_nu:g}")
+    if cfg.init_scans > 1:
+        parts.append(f"init {cfg.init_scans} scans")
+    parts += [f"sigma = {cfg.bearing_sigma_deg:g} deg", f"q = {cfg.process_noise:g}"]
+    return f"{cfg.filter}+{cfg.likelihood} ({', '.join(parts)})"

@@ -39,7 +39,12 @@ from ppf_tma.core.settings import check_settings, setting
 class TrackerConfig:
     """Every setting of the tracker core (see each field's description)."""
 
-    filter: str = setting("ppf", "Filter of every contact.", choices=tuple(FILTERS))
+    filter: str = setting(
+        "mle",
+        "Filter of every contact (default: the study's best all-rounder, with likelihood "
+        "student-t; docs/study/report.md).",
+        choices=tuple(FILTERS),
+    )
     particles: int = setting(5000, "Particles per contact.", low=1, high=10_000_000)
     bearing_sigma_deg: float = setting(
         1.0,
@@ -80,7 +85,7 @@ class TrackerConfig:
     )
     estimate: str = setting("mean", "PPF point estimate.", choices=ESTIMATES)
     likelihood: str = setting(
-        "gaussian",
+        "student-t",
         "Bearing likelihood of every filter: the particle filters' weights, the Kalman "
         "filters' robust update (student-t: variational Bayes; huber: Huber's M-estimate).",
         choices=LIKELIHOODS,
@@ -98,7 +103,7 @@ class TrackerConfig:
         high=1000,
     )
     gate_sigma: float = setting(
-        0.0,
+        4.0,
         "Kalman filters: innovation gate in sigmas of the predicted bearing; a bearing "
         "beyond it is predicted across like a missed detection and counted (0: no gate).",
         low=0.0,
