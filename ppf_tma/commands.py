@@ -61,7 +61,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     add_scenario_options(p)
     add_study_options(p)
     p.add_argument(
-        "--filter", type=filter_name, default="ppf", help=f"{filter_choices()} (default: ppf)"
+        "--filter",
+        type=filter_name,
+        default="default",
+        help=f"{filter_choices()} (default: default, the tracker as shipped)",
     )
     p.add_argument("--particles", type=positive_int, default=5000)
     add_filter_settings_options(p)
@@ -216,11 +219,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(
         f"final RMS error {summary['final_rms_m']:.1f} m (CRLB of the noise "
         f"{noise_crlb[-1]:.1f} m, Gaussian {bound[-1]:.1f} m), "
-        + (
-            f"MAP particle {summary['map_final_rms_m']:.1f} m; "
-            if spec.is_particle_filter
-            else ""
-        )
+        + (f"MAP particle {summary['map_final_rms_m']:.1f} m; " if spec.is_particle_filter else "")
         + "diverged "
         f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
         + (f"gated {result.gated_total} bearings; " if spec.gates else "")
