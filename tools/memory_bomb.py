@@ -53,12 +53,19 @@ def main() -> int:
     parser.add_argument("--particles", type=int, default=10_000_000)
     parser.add_argument("--contacts", type=int, default=4)
     parser.add_argument("--seconds", type=float, default=27.0)
+    parser.add_argument(
+        "--filter",
+        default="ppf",
+        help="the tracker's filter (ppf: docs/benchmarks.md)",
+    )
     parser.add_argument("--pythonpath", help="run the tracker from this source tree")
     args = parser.parse_args()
     domain = pick_domain_id()
     env = ros_env(domain, log_dir=Path("/tmp") / f"memory_bomb_{os.getpid()}")
     tracker_env = {**env, "PYTHONPATH": args.pythonpath} if args.pythonpath else env
-    tracker = start_node(node_command("tracker", config_file("tracker.yaml"), {}), tracker_env)
+    tracker = start_node(
+        node_command("tracker", config_file("tracker.yaml"), {"filter": args.filter}), tracker_env
+    )
     nodes = [tracker]
     try:
         if tracker.wait_for("tracking with", 60.0) is None:

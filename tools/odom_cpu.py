@@ -49,7 +49,9 @@ def main() -> int:
     domain = pick_domain_id()
     env = ros_env(domain, log_dir=Path("/tmp") / f"odom_cpu_{os.getpid()}")
     tracker_env = {**env, "PYTHONPATH": args.pythonpath} if args.pythonpath else env
-    tracker = start_node(node_command("tracker", config_file("tracker.yaml"), {}), tracker_env)
+    tracker = start_node(
+        node_command("tracker", config_file("tracker.yaml"), {"filter": args.filter}), tracker_env
+    )
     nodes = [tracker]
     try:
         if tracker.wait_for("tracking with", 60.0) is None:

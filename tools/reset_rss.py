@@ -50,12 +50,19 @@ def run(env: dict[str, str], script: str, *args: str) -> NodeProcess:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--count", type=int, default=5000)
+    parser.add_argument(
+        "--filter",
+        default="ppf",
+        help="the tracker's filter (ppf: docs/benchmarks.md)",
+    )
     parser.add_argument("--pythonpath", help="run the tracker from this source tree")
     args = parser.parse_args()
     domain = pick_domain_id()
     env = ros_env(domain, log_dir=Path("/tmp") / f"reset_rss_{os.getpid()}")
     tracker_env = {**env, "PYTHONPATH": args.pythonpath} if args.pythonpath else env
-    tracker = start_node(node_command("tracker", config_file("tracker.yaml"), {}), tracker_env)
+    tracker = start_node(
+        node_command("tracker", config_file("tracker.yaml"), {"filter": args.filter}), tracker_env
+    )
     try:
         if tracker.wait_for("tracking with", 60.0) is None:
             raise SystemExit("tracker did not start:\n" + tracker.output())
