@@ -25,7 +25,7 @@ TUNED_KALMAN_FILTERS: tuple[str, ...] = (
     "ukf+huber:gate=4:init=5",
     "ukf+student-t:gate=4:init=5",
 )
-"""The Kalman filters as a TMA engineer fields them (docs/notes/study.md has the
+"""The Kalman filters as a TMA engineer fields them (docs/studies.md, "Why this grid", has the
 measurements): a robust update (Huber or variational-Bayes Student-t, nu = 3; the MP-EKF also
 with its Gaussian update), a 4-sigma innovation gate with the restart guard, and the track
 initiated from its first 5 bearings."""
