@@ -132,7 +132,10 @@ def test_bench_prints_ratios(tmp_path: Path, capsys: pytest.CaptureFixture[str])
         (["run", "--filter", "kalman"], "filter must be one of"),
         (["montecarlo", "--nu", "3,x"], "not a number"),
         (["run", "--preset", "nope"], "unknown scenario preset 'nope'"),
-        (["run", "--ppf-variant", "nope", "--particles", "10"], "unknown PPF variant 'nope'"),
+        (
+            ["run", "--filter", "ppf", "--ppf-variant", "nope", "--particles", "10"],
+            "unknown PPF variant 'nope'",
+        ),
     ],
 )
 def test_bad_arguments_give_one_line_and_exit_2(args: list[str], message: str) -> None:
