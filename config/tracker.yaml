@@ -222,9 +222,10 @@
     # every contact.
     # Read-only.
     shard: "0/1"
-    # Queue depth of ownship/odom.
+    # Queue depth of ownship/odom: the odometry DDS holds while the node is busy with a bearing (2
+    # s at 1 kHz); what overflows it leaves a gap bearings cannot be placed in.
     # Range [1, 100000]. Read-only.
-    odom_queue_depth: 50
+    odom_queue_depth: 2000
     # Queue depth of bearing.
     # Range [1, 100000]. Read-only.
     bearing_queue_depth: 100

@@ -31,7 +31,7 @@ def test_tracker_specs_match_the_config() -> None:
             room: dict[str, Any] = {"memory_budget_mb": 1_000_000_000}
             if spec.name == "memory_budget_mb":
                 room = {"filter": "ppf", "particles": 100, "odom_buffer_s": 10.0}
-                room["max_contacts"] = 4
+                room.update(max_contacts=4, odom_queue_depth=50)
             for bound in (spec.low, spec.high):
                 value = type(spec.default)(bound)
                 params.tracker_settings({**room, spec.name: value})

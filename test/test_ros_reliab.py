@@ -195,12 +195,13 @@ def test_a_tracker_that_lags_keeps_the_odometry_its_queued_bearings_need(
     wall time) and a PPF of 1 000 000 particles (about 0.25 s a bearing): the bearings wait
     in the intake while the odometry goes on.  Every one is tracked, scans 1 to 49 (before:
     30 of 49, 19 dropped as 'bearing stamp ... older than the oldest odometry', and the
-    contact expired by the odometry that came while its bearings waited)."""
+    contact expired by the odometry that came while its bearings waited).  The odometry's
+    DDS queue is the default one: at 50 (before) it held 0.125 s of this odometry, and each
+    0.25 s step lost the rest (gaps > max_odom_age: 'odometry around ... is 4.000 s away')."""
     params = {
         "particles": 1_000_000,
         "max_contacts": 1,
         "contact_queue_depth": 100,
-        "odom_queue_depth": 5000,
         "max_published_particles": 0,
     }
     tracker = _tracker(env, params)

@@ -159,7 +159,12 @@ class TrackerNodeOptions:
         non_empty=True,
     )
     odom_queue_depth: int = setting(
-        50, "Queue depth of ownship/odom.", low=1, high=100_000, read_only=True
+        2000,
+        "Queue depth of ownship/odom: the odometry DDS holds while the node is busy with a "
+        "bearing (2 s at 1 kHz); what overflows it leaves a gap bearings cannot be placed in.",
+        low=1,
+        high=100_000,
+        read_only=True,
     )
     bearing_queue_depth: int = setting(
         100, "Queue depth of bearing.", low=1, high=100_000, read_only=True
