@@ -177,12 +177,21 @@ def _flow(document: Any) -> str:
     return yaml.safe_dump(document, default_flow_style=True, width=1 << 16).strip()
 
 
-class _Terminated(Exception):
-    """SIGTERM or SIGHUP arrived."""
+class _StopSignal:
+    """The first stop signal (SIGINT, SIGTERM, SIGHUP) that arrived, recorded, not raised.
 
+    A handler that raises (KeyboardInterrupt, or an exception of ours) can fire between a
+    lock's acquire and its try/finally anywhere in the main thread (the output writers, the
+    ``logging`` module) and leave that lock held: the launcher then hung in its own clean-up
+    and left its nodes running (seen under load).  The supervision loop polls this instead.
+    """
 
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    raise _Terminated(signal.Signals(signum).name)
+    def __init__(self) -> None:
+        self.name: str | None = None
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        if self.name is None:
+            self.name = signal.Signals(signum).name
 
 
 def run_launch(args: argparse.Namespace) -> int:
@@ -229,18 +238,20 @@ def run_plan(plan: LaunchPlan, env: Mapping[str, str], log_dir: Path, all_output
         f"ROS domain {env['ROS_DOMAIN_ID']}, DDS on loopback only "
         f"(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, {env.get('FASTDDS_DEFAULT_PROFILES_FILE')})",
     )
-    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, _terminate)
+    stop_signals = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    previous = {s: signal.getsignal(s) for s in stop_signals}
+    received = _StopSignal()
+    for sig in stop_signals:  # a second Ctrl-C is recorded too: it must not orphan nodes
+        signal.signal(sig, received)
     try:
         session.start(plan)
-        session.wait()
-    except KeyboardInterrupt:
-        session.say("launch", "user interrupted with ctrl-c (SIGINT)", "WARNING")
-    except _Terminated as exc:
-        session.say("launch", f"{exc} received, stopping the nodes", "WARNING")
+        while received.name is None and not session.wait(timeout=0.1):
+            pass
+        if received.name == "SIGINT":
+            session.say("launch", "user interrupted with ctrl-c (SIGINT)", "WARNING")
+        elif received.name is not None:
+            session.say("launch", f"{received.name} received, stopping the nodes", "WARNING")
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not orphan nodes
         codes = session.stop()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
