@@ -12,7 +12,7 @@ from ppf_tma.interface.dds_io import (
     RosIoError,
     use_loopback_profile,
 )
-from ppf_tma.launch.procs import ros_env
+from ppf_tma.launch.procs import pick_domain_id, release_domain_id, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -90,3 +90,16 @@ def test_sros2_is_not_available_with_the_fastdds_wheel(tmp_path: Path, ros_domai
     with start_node(cmd, env, name="sim") as sim:
         assert sim.wait(timeout=60) == 1, sim.output()
     assert "This Fast DDS version doesn't have the security libraries" in sim.output()
+
+
+def test_a_domain_id_given_back_is_not_the_next_one_reserved() -> None:
+    """A module's nodes may still be shutting down when it gives its id back: the next module
+    of the same process gets another id (before, the same one: its probes heard the last
+    module's tracker's /diagnostics)."""
+    first = pick_domain_id()
+    release_domain_id(first)
+    second = pick_domain_id()
+    try:
+        assert second != first
+    finally:
+        release_domain_id(second)

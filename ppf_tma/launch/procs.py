@@ -84,6 +84,7 @@ MAX_DOMAIN_ID = 232
 """Largest ROS domain id Fast DDS can map to ports on Linux."""
 DOMAIN_LOCK_DIR = Path(tempfile.gettempdir()) / "ppf_tma_ros_domains"
 _reserved: dict[int, int] = {}  # domain id -> file descriptor holding its lock
+_released: set[int] = set()  # ids this process held and gave back
 
 
 def pick_domain_id(avoid: Iterable[int] = ()) -> int:
@@ -106,10 +107,14 @@ def pick_domain_id(avoid: Iterable[int] = ()) -> int:
     forced = os.environ.get("PPF_TMA_TEST_DOMAIN_ID", "").strip()
     start = int(forced) - 1 if forced else os.getpid() % 100
     DOMAIN_LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    for k in range(MAX_DOMAIN_ID):
-        candidate = 1 + (start + k) % MAX_DOMAIN_ID
-        if candidate not in taken and _try_lock(candidate):
-            return candidate
+    # An id this process gave back is taken again only when no fresh one is free: a node of
+    # the module that held it may still be shutting down (Fast DDS can take seconds), and
+    # its /diagnostics would reach the next module's probes.
+    for skip in (taken | _released, taken):
+        for k in range(MAX_DOMAIN_ID):
+            candidate = 1 + (start + k) % MAX_DOMAIN_ID
+            if candidate not in skip and _try_lock(candidate):
+                return candidate
     raise RuntimeError(f"no free ROS domain id in 1..{MAX_DOMAIN_ID}")
 
 
@@ -133,6 +138,7 @@ def release_domain_id(domain_id: int) -> None:
     if fd is not None:
         fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
+        _released.add(domain_id)
 
 
 def ros_env(
