@@ -68,9 +68,10 @@
     # Queue depth of the publications.
     # Range [1, 100000]. Read-only.
     queue_depth: 100
-    # Wall seconds to wait before the first message.
+    # Wall seconds to wait before the first message (after wait_for_subscribers: a best-effort
+    # subscriber drops what comes before it has matched the sim's writers).
     # Range [0, 3600]. Read-only.
-    start_delay_s: 0.5
+    start_delay_s: 2.0
     # Wait (up to wait_timeout_s) until the bearing topic has this many subscribers.
     # Range [0, 1000]. Read-only.
     wait_for_subscribers: 0

@@ -398,7 +398,8 @@ def test_play_loop_and_topics(
     )
     assert rec.wait_for("^recording /bearing ", 30), rec.output()
     time.sleep(3.0)
-    assert player.stop() == 130, player.output()  # Ctrl-C ends a loop: "interrupted"
+    # Ctrl-C ends a loop: "interrupted" (a loaded machine may take seconds to shut DDS down)
+    assert player.stop(sigint_timeout=20.0) == 130, player.output()
     assert "ppf-tma bag play: interrupted" in player.output()
     time.sleep(0.3)
     stop_ok(rec)

@@ -21,8 +21,9 @@ class SimNodeOptions:
         100, "Queue depth of the publications.", low=1, high=100_000, read_only=True
     )
     start_delay_s: float = setting(
-        0.5,
-        "Wall seconds to wait before the first message.",
+        2.0,
+        "Wall seconds to wait before the first message (after wait_for_subscribers: a "
+        "best-effort subscriber drops what comes before it has matched the sim's writers).",
         low=0.0,
         high=3600.0,
         read_only=True,
