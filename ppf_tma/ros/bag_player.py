@@ -7,8 +7,11 @@ This module knows nothing about bag files (``ppf_tma.bag`` reads them with rosba
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
+from types import FrameType, TracebackType
 from typing import Any
 
 from rclpy.duration import Duration
@@ -17,6 +20,52 @@ from rclpy.qos import QoSProfile
 from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import IoStats, Log, PlayOptions, RawMessage, RosIoError, TopicSpec
 from ppf_tma.ros.dds import message_class, qos_of, ros_node
+
+#: Longest sleep between two looks at a pending Ctrl-C, s.
+INTERRUPT_POLL_S = 0.05
+
+
+class _Interrupts:
+    """Ctrl-C recorded while playing and raised as ``KeyboardInterrupt`` at the loop's own
+    points (between messages, in its sleeps), never inside rclpy or a lock of the output path
+    (raised there, it left the player hung in its clean-up under load; the caller still sees
+    ``KeyboardInterrupt`` and closes as before)."""
+
+    def __init__(self) -> None:
+        self.pending = False
+        self._previous: Any = None
+
+    def __enter__(self) -> _Interrupts:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+    def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
+        self.pending = True
+
+    def check(self) -> None:
+        """Raise ``KeyboardInterrupt`` if Ctrl-C came."""
+        if self.pending:
+            raise KeyboardInterrupt
+
+    def sleep(self, seconds: float) -> None:
+        """Sleep *seconds*, looking for Ctrl-C every :data:`INTERRUPT_POLL_S`."""
+        end = time.monotonic() + seconds
+        while True:
+            self.check()
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            time.sleep(min(left, INTERRUPT_POLL_S))
 
 
 def _publishers(node: Any, topics: Sequence[TopicSpec], log: Log) -> dict[str, Any]:
@@ -35,7 +84,9 @@ def _publishers(node: Any, topics: Sequence[TopicSpec], log: Log) -> dict[str, A
 SETTLE_S = 0.3
 
 
-def _wait_for_subscribers(node: Any, pubs: dict[str, Any], timeout_s: float, log: Log) -> None:
+def _wait_for_subscribers(
+    node: Any, pubs: dict[str, Any], timeout_s: float, log: Log, interrupts: _Interrupts
+) -> None:
     """Wait until some topic has a matched subscriber and every topic that has subscribers in
     the graph is matched, for :data:`SETTLE_S` in a row (topics nobody subscribes to are not
     waited for)."""
@@ -51,7 +102,7 @@ def _wait_for_subscribers(node: Any, pubs: dict[str, Any], timeout_s: float, log
             ok_since = now
         elif now - ok_since >= SETTLE_S:
             return
-        time.sleep(0.02)
+        interrupts.sleep(0.02)
     if ok_since is None:
         log(f"warning: no subscriber after {timeout_s:g} s; playing anyway")
 
@@ -84,14 +135,18 @@ class _Clock:
 
 
 def _sleep_until(
-    wall: float, target_ns: int, bag_at: Callable[[float], int], clock: _Clock
+    wall: float,
+    target_ns: int,
+    bag_at: Callable[[float], int],
+    clock: _Clock,
+    interrupts: _Interrupts,
 ) -> None:
     """Sleep until wall time *wall*, ticking the clock (at most up to *target_ns*)."""
     while True:
         left = wall - time.monotonic()
         if left <= 0:
             return
-        time.sleep(min(left, clock.period) if clock.pub is not None else left)
+        interrupts.sleep(min(left, clock.period) if clock.pub is not None else left)
         clock.tick(min(bag_at(time.monotonic()), target_ns))
 
 
@@ -101,6 +156,7 @@ def _play_once(
     opts: PlayOptions,
     clock: _Clock,
     stats: IoStats,
+    interrupts: _Interrupts,
 ) -> None:
     t0_wall = 0.0
     t0_bag: int | None = None
@@ -114,7 +170,9 @@ def _play_once(
             continue
         if t0_bag is None:
             t0_wall, t0_bag = time.monotonic(), stamp
-        _sleep_until(t0_wall + (stamp - t0_bag) / (opts.rate * 1e9), stamp, bag_at, clock)
+        wall = t0_wall + (stamp - t0_bag) / (opts.rate * 1e9)
+        _sleep_until(wall, stamp, bag_at, clock, interrupts)
+        interrupts.check()
         clock.tick(stamp, force=True)
         pub.publish(data)
         stats.add(topic)
@@ -139,20 +197,20 @@ def play(
     if options.rate <= 0:
         raise RosIoError(f"--rate must be > 0, got {options.rate:g}")
     stats = IoStats()
-    with ros_node(options.node_name) as node:
+    with ros_node(options.node_name) as node, _Interrupts() as interrupts:
         pubs = _publishers(node, topics, log)
         stats.skipped = [t.name for t in topics if t.name not in pubs]
         if not pubs:
             raise RosIoError("no topic of the bag can be published")
         clock = _Clock(node, options.clock_hz)
         if options.wait_subscribers_s > 0:
-            _wait_for_subscribers(node, pubs, options.wait_subscribers_s, log)
+            _wait_for_subscribers(node, pubs, options.wait_subscribers_s, log, interrupts)
         if options.delay_s > 0:
-            time.sleep(options.delay_s)
+            interrupts.sleep(options.delay_s)
         while True:
             clock.last_ns = -1  # a new pass: bag time starts again
             before = stats.total
-            _play_once(messages(), pubs, options, clock, stats)
+            _play_once(messages(), pubs, options, clock, stats, interrupts)
             if not options.loop:
                 break
             if stats.total == before:
@@ -160,7 +218,7 @@ def play(
                 break
         for pub in pubs.values():
             pub.wait_for_all_acked(_duration(options.ack_timeout_s))
-        time.sleep(options.linger_s)
+        interrupts.sleep(options.linger_s)
     return stats
 
 
