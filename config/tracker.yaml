@@ -174,8 +174,9 @@
     # (new_contact_queue_full).
     # Range [1, 1000000].
     new_contact_queue_depth: 100
-    # Most bearings per wall second accepted per contact and sensor (header.frame_id), the excess
-    # dropped on arrival (rate_limited); 0: no limit.
+    # Most bearings per wall second accepted per contact and sensor (header.frame_id), sustained (a
+    # burst of up to 5 s of it is taken, e.g. a backlog after a busy spell), the excess dropped on
+    # arrival (rate_limited); 0: no limit.
     # Range [0, 1e+06].
     max_bearing_rate_hz: 20.0
     # Seconds (wall; bag time offline) a contact's bearings are held, while more than one sensor

@@ -13,7 +13,7 @@ from ppf_tma.core.tracking import BearingInput, Tracker, TrackerConfig, TrackOut
 from ppf_tma.interface import messages
 from ppf_tma.interface.diagnostics import ERROR, OK, WARN, DiagnosticLimits, DiagnosticsReport
 from ppf_tma.interface.feed import TrackerFeed
-from ppf_tma.interface.intake import BearingIntake, RateLimiter
+from ppf_tma.interface.intake import RATE_BURST_S, BearingIntake, RateLimiter
 from ppf_tma.interface.shards import Shard
 
 T0 = 1_000.0
@@ -76,8 +76,10 @@ def test_full_queues_keep_the_newest_and_say_what_they_dropped() -> None:
 def test_rate_limit_per_contact_with_bounded_state() -> None:
     limiter = RateLimiter(2.0, max_keys=10)
     allowed = [limiter.allow("storm", 0.001 * i) for i in range(100)]
-    assert sum(allowed) == 2  # a burst of one second's worth, then 2 per second
-    assert limiter.allow("storm", 1.0) is True
+    burst = int(2.0 * RATE_BURST_S)
+    assert sum(allowed) == burst  # a burst of RATE_BURST_S seconds' worth, then 2 per second
+    assert limiter.allow("storm", 0.6) is True  # a token back after 0.5 s
+    assert limiter.allow("storm", 0.6) is False
     assert all(limiter.allow(f"id{i}", 0.0) for i in range(1000))
     assert len(limiter) == 10
     assert all(RateLimiter(0.0).allow("x", 0.0) for _ in range(100))
@@ -312,3 +314,15 @@ def test_bearings_of_other_shards_are_ignored_and_reported() -> None:
     (node,) = [s for s in _report(feed, 1.0) if s["name"] == "tracker: node"]
     values = {v["key"]: v["value"] for v in node["values"]}
     assert values["bearings of other shards"] == str(len(ids) - len(mine))
+
+
+def test_a_backlog_taken_in_one_burst_is_not_rate_limited_but_a_flood_is() -> None:
+    """A sensor at 10 Hz whose bearings a busy node takes out of DDS in one burst after 2.5 s
+    (25 at once) is within its 20 Hz: none dropped (before: the bucket held one second's
+    rate, 20, and 5 were dropped as rate_limited); a sustained flood still gets 20 Hz."""
+    limiter = RateLimiter(20.0)
+    assert limiter.allow("a", 0.0)
+    assert all(limiter.allow("a", 2.5) for _ in range(25))
+    flood = RateLimiter(20.0)
+    allowed = sum(flood.allow("f", k / 2000.0) for k in range(20_000))  # 2 kHz for 10 s
+    assert 20 * 10 <= allowed <= 20 * 10 + 20 * RATE_BURST_S + 1

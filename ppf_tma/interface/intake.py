@@ -40,8 +40,15 @@ class _Bucket:
     last_s: float
 
 
+RATE_BURST_S = 5.0
+"""Seconds of a key's rate its bucket saves: a node that was busy (or starved of CPU) takes
+the bearings DDS kept for it in one burst, and a bucket of one second's rate dropped that
+backlog as ``rate_limited`` (a lagging tracker at 400 x real time lost a bearing so)."""
+
+
 class RateLimiter:
-    """Per-key token buckets: *rate_hz* tokens per second, at most ``max(1, rate_hz)`` saved.
+    """Per-key token buckets: *rate_hz* tokens per second, at most ``max(1, rate_hz *
+    RATE_BURST_S)`` saved.
 
     :param rate_hz: sustained rate allowed per key (0: no limit).
     :param max_keys: most keys remembered (least recently seen forgotten: bounded memory).
@@ -63,7 +70,7 @@ class RateLimiter:
         """
         if self.rate_hz <= 0.0:
             return True
-        burst = max(1.0, self.rate_hz)
+        burst = max(1.0, self.rate_hz * RATE_BURST_S)
         bucket = self._buckets.pop(key, None)
         if bucket is None:
             bucket = _Bucket(burst, now_s)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from ppf_tma.core.settings import check_settings, setting
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.interface.diagnostics import DiagnosticLimits
+from ppf_tma.interface.intake import RATE_BURST_S
 from ppf_tma.interface.markers import MarkerStyle
 from ppf_tma.interface.memory_plan import memory_problem
 from ppf_tma.interface.params.schema import ConfigError, NodeSchema
@@ -78,6 +79,8 @@ class TrackerNodeOptions:
     max_bearing_rate_hz: float = setting(
         20.0,
         "Most bearings per wall second accepted per contact and sensor (header.frame_id), "
+        f"sustained (a burst of up to {RATE_BURST_S:g} s of it is taken, e.g. a backlog after "
+        "a busy spell), "
         "the excess dropped on arrival (rate_limited); 0: no limit.",
         low=0.0,
         high=1e6,
