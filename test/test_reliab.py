@@ -385,8 +385,10 @@ def test_the_rate_limit_counts_per_sensor() -> None:
         drops += intake.push(_b("t", 0.5 * k, "bow"), 0.5 * k)
         drops += intake.push(_b("t", 0.5 * k + 0.1, "flank"), 0.5 * k + 0.1)
     assert drops == [] and len(intake) == 8
-    more = [intake.push(_b("t", 1.0 + 0.05 * k, "bow"), 1.0 + 0.05 * k) for k in range(4)]
-    assert sum(len(d) for d in more) >= 2  # one sensor past the rate is limited
+    # one sensor past its rate (and its bucket's RATE_BURST_S of saved rate) is limited ...
+    more = [intake.push(_b("t", 2.0 + 0.01 * k, "bow"), 2.0 + 0.01 * k) for k in range(20)]
+    assert sum(len(d) for d in more) >= 2
+    assert intake.push(_b("t", 2.3, "flank"), 2.3) == []  # ... the other sensor is not
 
 
 def test_an_over_long_sensor_frame_is_refused_before_it_is_stored() -> None:
