@@ -19,11 +19,11 @@ import tempfile
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import yaml  # type: ignore[import-untyped]
 
+from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.launch.ament import find_share_file
 from ppf_tma.launch.interpreter import ArgDecl, LaunchPlan, declared_args, describe
 from ppf_tma.launch.procs import ros_env
@@ -177,23 +177,6 @@ def _flow(document: Any) -> str:
     return yaml.safe_dump(document, default_flow_style=True, width=1 << 16).strip()
 
 
-class _StopSignal:
-    """The first stop signal (SIGINT, SIGTERM, SIGHUP) that arrived, recorded, not raised.
-
-    A handler that raises (KeyboardInterrupt, or an exception of ours) can fire between a
-    lock's acquire and its try/finally anywhere in the main thread (the output writers, the
-    ``logging`` module) and leave that lock held: the launcher then hung in its own clean-up
-    and left its nodes running (seen under load).  The supervision loop polls this instead.
-    """
-
-    def __init__(self) -> None:
-        self.name: str | None = None
-
-    def __call__(self, signum: int, frame: FrameType | None) -> None:
-        if self.name is None:
-            self.name = signal.Signals(signum).name
-
-
 def run_launch(args: argparse.Namespace) -> int:
     """``ppf-tma launch``: see the module doc.
 
@@ -238,14 +221,12 @@ def run_plan(plan: LaunchPlan, env: Mapping[str, str], log_dir: Path, all_output
         f"ROS domain {env['ROS_DOMAIN_ID']}, DDS on loopback only "
         f"(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, {env.get('FASTDDS_DEFAULT_PROFILES_FILE')})",
     )
-    stop_signals = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-    previous = {s: signal.getsignal(s) for s in stop_signals}
-    received = _StopSignal()
-    for sig in stop_signals:  # a second Ctrl-C is recorded too: it must not orphan nodes
-        signal.signal(sig, received)
+    # Recorded, not raised (a handler raising inside an output lock hung the launcher with its
+    # nodes running); a second Ctrl-C is recorded too: it must not orphan nodes.
+    received = StopSignal().install((signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
     try:
         session.start(plan)
-        while received.name is None and not session.wait(timeout=0.1):
+        while not received.requested and not session.wait(timeout=0.1):
             pass
         if received.name == "SIGINT":
             session.say("launch", "user interrupted with ctrl-c (SIGINT)", "WARNING")
@@ -253,8 +234,7 @@ def run_plan(plan: LaunchPlan, env: Mapping[str, str], log_dir: Path, all_output
             session.say("launch", f"{received.name} received, stopping the nodes", "WARNING")
     finally:
         codes = session.stop()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        received.restore()
     failed = {name: rc for name, rc in codes.items() if rc != 0}
     if failed:
         session.say("launch", f"nodes that did not exit cleanly: {failed}", "ERROR")

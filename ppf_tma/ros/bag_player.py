@@ -7,11 +7,11 @@ This module knows nothing about bag files (``ppf_tma.bag`` reads them with rosba
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
-from types import FrameType, TracebackType
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 from rclpy.duration import Duration
@@ -19,53 +19,23 @@ from rclpy.qos import QoSProfile
 
 from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import IoStats, Log, PlayOptions, RawMessage, RosIoError, TopicSpec
+from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.ros.dds import message_class, qos_of, ros_node
 
-#: Longest sleep between two looks at a pending Ctrl-C, s.
-INTERRUPT_POLL_S = 0.05
+
+def _interrupted(stop: StopSignal) -> None:
+    """Raise ``KeyboardInterrupt`` if Ctrl-C came: Ctrl-C is recorded while playing and
+    raised here, at the loop's own points (between messages, in its sleeps), never inside
+    rclpy or an output lock (raised there, it left the player hung in its clean-up under load);
+    the caller still sees ``KeyboardInterrupt`` and closes as before."""
+    if stop.requested:
+        raise KeyboardInterrupt
 
 
-class _Interrupts:
-    """Ctrl-C recorded while playing and raised as ``KeyboardInterrupt`` at the loop's own
-    points (between messages, in its sleeps), never inside rclpy or a lock of the output path
-    (raised there, it left the player hung in its clean-up under load; the caller still sees
-    ``KeyboardInterrupt`` and closes as before)."""
-
-    def __init__(self) -> None:
-        self.pending = False
-        self._previous: Any = None
-
-    def __enter__(self) -> _Interrupts:
-        if threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._on_sigint)
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-
-    def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
-        self.pending = True
-
-    def check(self) -> None:
-        """Raise ``KeyboardInterrupt`` if Ctrl-C came."""
-        if self.pending:
-            raise KeyboardInterrupt
-
-    def sleep(self, seconds: float) -> None:
-        """Sleep *seconds*, looking for Ctrl-C every :data:`INTERRUPT_POLL_S`."""
-        end = time.monotonic() + seconds
-        while True:
-            self.check()
-            left = end - time.monotonic()
-            if left <= 0:
-                return
-            time.sleep(min(left, INTERRUPT_POLL_S))
+def _sleep(stop: StopSignal, seconds: float) -> None:
+    """Sleep *seconds*; raise ``KeyboardInterrupt`` when Ctrl-C came meanwhile."""
+    stop.sleep(seconds)
+    _interrupted(stop)
 
 
 def _publishers(node: Any, topics: Sequence[TopicSpec], log: Log) -> dict[str, Any]:
@@ -85,7 +55,7 @@ SETTLE_S = 0.3
 
 
 def _wait_for_subscribers(
-    node: Any, pubs: dict[str, Any], timeout_s: float, log: Log, interrupts: _Interrupts
+    node: Any, pubs: dict[str, Any], timeout_s: float, log: Log, stop: StopSignal
 ) -> None:
     """Wait until some topic has a matched subscriber and every topic that has subscribers in
     the graph is matched, for :data:`SETTLE_S` in a row (topics nobody subscribes to are not
@@ -102,7 +72,7 @@ def _wait_for_subscribers(
             ok_since = now
         elif now - ok_since >= SETTLE_S:
             return
-        interrupts.sleep(0.02)
+        _sleep(stop, 0.02)
     if ok_since is None:
         log(f"warning: no subscriber after {timeout_s:g} s; playing anyway")
 
@@ -139,14 +109,14 @@ def _sleep_until(
     target_ns: int,
     bag_at: Callable[[float], int],
     clock: _Clock,
-    interrupts: _Interrupts,
+    stop: StopSignal,
 ) -> None:
     """Sleep until wall time *wall*, ticking the clock (at most up to *target_ns*)."""
     while True:
         left = wall - time.monotonic()
         if left <= 0:
             return
-        interrupts.sleep(min(left, clock.period) if clock.pub is not None else left)
+        _sleep(stop, min(left, clock.period) if clock.pub is not None else left)
         clock.tick(min(bag_at(time.monotonic()), target_ns))
 
 
@@ -156,7 +126,7 @@ def _play_once(
     opts: PlayOptions,
     clock: _Clock,
     stats: IoStats,
-    interrupts: _Interrupts,
+    stop: StopSignal,
 ) -> None:
     t0_wall = 0.0
     t0_bag: int | None = None
@@ -171,8 +141,8 @@ def _play_once(
         if t0_bag is None:
             t0_wall, t0_bag = time.monotonic(), stamp
         wall = t0_wall + (stamp - t0_bag) / (opts.rate * 1e9)
-        _sleep_until(wall, stamp, bag_at, clock, interrupts)
-        interrupts.check()
+        _sleep_until(wall, stamp, bag_at, clock, stop)
+        _interrupted(stop)
         clock.tick(stamp, force=True)
         pub.publish(data)
         stats.add(topic)
@@ -197,20 +167,21 @@ def play(
     if options.rate <= 0:
         raise RosIoError(f"--rate must be > 0, got {options.rate:g}")
     stats = IoStats()
-    with ros_node(options.node_name) as node, _Interrupts() as interrupts:
+    stop = StopSignal()
+    with ros_node(options.node_name) as node, _recording_sigint(stop):
         pubs = _publishers(node, topics, log)
         stats.skipped = [t.name for t in topics if t.name not in pubs]
         if not pubs:
             raise RosIoError("no topic of the bag can be published")
         clock = _Clock(node, options.clock_hz)
         if options.wait_subscribers_s > 0:
-            _wait_for_subscribers(node, pubs, options.wait_subscribers_s, log, interrupts)
+            _wait_for_subscribers(node, pubs, options.wait_subscribers_s, log, stop)
         if options.delay_s > 0:
-            interrupts.sleep(options.delay_s)
+            _sleep(stop, options.delay_s)
         while True:
             clock.last_ns = -1  # a new pass: bag time starts again
             before = stats.total
-            _play_once(messages(), pubs, options, clock, stats, interrupts)
+            _play_once(messages(), pubs, options, clock, stats, stop)
             if not options.loop:
                 break
             if stats.total == before:
@@ -218,8 +189,20 @@ def play(
                 break
         for pub in pubs.values():
             pub.wait_for_all_acked(_duration(options.ack_timeout_s))
-        interrupts.sleep(options.linger_s)
+        _sleep(stop, options.linger_s)
     return stats
+
+
+@contextlib.contextmanager
+def _recording_sigint(stop: StopSignal) -> Iterator[None]:
+    """SIGINT recorded by *stop* while playing (from the main thread), its previous handler
+    back on the way out, before the node is destroyed."""
+    if threading.current_thread() is threading.main_thread():
+        stop.install((signal.SIGINT,))
+    try:
+        yield
+    finally:
+        stop.restore()
 
 
 def _duration(seconds: float) -> Duration:

@@ -32,7 +32,8 @@ from rosgraph_msgs.msg import Clock
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import topics
 from ppf_tma.interface.probe_lines import format_line
-from ppf_tma.ros.shutdown import StopSignal, ignore_further_signals, spin_until_stopped
+from ppf_tma.interface.stop_signal import StopSignal
+from ppf_tma.ros.shutdown import ignore_further_signals, spin_until_stopped
 
 
 def _emit(kind: str, record: dict[str, Any]) -> None:

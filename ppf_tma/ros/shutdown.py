@@ -4,7 +4,8 @@ rclpy's own signal handlers shut the context down from inside the signal, while 
 may be building a wait set or a callback may be publishing: the process then dies with
 ``RCLError: failed to initialize wait set: the given context is not valid`` or ``publisher's
 context is invalid`` (exit 1).  Here rclpy installs no handler
-(``SignalHandlerOptions.NO``); :class:`StopSignal` only records the signal, the node's loop
+(``SignalHandlerOptions.NO``); :class:`~ppf_tma.interface.stop_signal.StopSignal` only
+records the signal, the node's loop
 (:func:`spin_until_stopped`, or the sim's own loop) checks it between callbacks and returns,
 and only then is the node destroyed and the context shut down.  Further signals are ignored
 from then on (a launcher may signal twice); a clean-up that hangs is still ended by the
@@ -21,7 +22,6 @@ from __future__ import annotations
 import signal
 import sys
 from collections.abc import Callable
-from types import FrameType
 from typing import Any, TypeVar
 
 import rclpy
@@ -29,45 +29,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ppf_tma.interface.params import ConfigError
+from ppf_tma.interface.stop_signal import STOP_SIGNALS, Stopped, StopSignal
 
 NodeT = TypeVar("NodeT", bound=Any)
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SPIN_PERIOD_S = 0.1
 """Longest wait of one executor turn: a signal is noticed within it (plus one callback)."""
-
-
-class Stopped(Exception):
-    """Raised by :meth:`StopSignal.check` once a stop signal arrived."""
-
-
-class StopSignal:
-    """Records the first SIGINT or SIGTERM; loops poll :attr:`requested` or :meth:`check`."""
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-
-    def install(self) -> StopSignal:
-        """Handle SIGINT and SIGTERM from now on (main thread only); return self."""
-        for sig in STOP_SIGNALS:
-            signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: FrameType | None) -> None:
-        if self.signum is None:
-            self.signum = signum
-
-    @property
-    def requested(self) -> bool:
-        """Whether a stop signal arrived."""
-        return self.signum is not None
-
-    def check(self) -> None:
-        """Raise :class:`Stopped` if a stop signal arrived.
-
-        :raises Stopped: then.
-        """
-        if self.signum is not None:
-            raise Stopped(signal.Signals(self.signum).name)
 
 
 def ignore_further_signals() -> None:

@@ -28,9 +28,10 @@ from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import BearingEvent, SimEvent, Simulation
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.params import SIM_SCHEMA, ConfigError, SimNodeOptions, sim_settings
+from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.ros.msgfill import build
 from ppf_tma.ros.params import declare, watch
-from ppf_tma.ros.shutdown import StopSignal, run_node
+from ppf_tma.ros.shutdown import run_node
 
 NODE_NAME = "sim"
 MESSAGE_CLASSES: dict[str, Any] = {
