@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from ppf_tma.core import code_version as cv
-from ppf_tma.core.cells import CellSpec, ChunkOutput
+from ppf_tma.core.cell_results import ChunkOutput
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.chunk_cache import ChunkCache, chunk_key
 from ppf_tma.core.executors import LocalExecutor, make_executor
 from ppf_tma.core.montecarlo import StudyCell, run_cells

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from ppf_tma.core.cells import ChunkOutput
+from ppf_tma.core.cell_results import ChunkOutput
 from ppf_tma.core.filters import (
     FILTERS,
     BearingFilter,

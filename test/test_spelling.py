@@ -16,7 +16,8 @@ import pytest
 from ppf_tma.bag.offline import tracker_settings_from
 from ppf_tma.cli import main
 from ppf_tma.command_options import cell_spec, filter_choices
-from ppf_tma.core.cells import CellResult, CellSpec
+from ppf_tma.core.cell_results import CellResult
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import GATE_GUARDS, LIKELIHOODS
 from ppf_tma.core.montecarlo import StudyCell, run_study, twin_cells

@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ppf_tma.core.cells import CellSpec, ChunkOutput
+from ppf_tma.core.cell_results import ChunkOutput
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.code_version import code_version
 from ppf_tma.core.scenario import Scenario
 

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.cells import CellResult, CellSpec, ChunkOutput
+from ppf_tma.core.cell_results import CellResult, ChunkOutput
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.chunk_cache import ChunkCache, chunk_key
 from ppf_tma.core.executors import Executor, LocalExecutor, worker_count
 from ppf_tma.core.filters import BearingFilter, Estimate, make_filter

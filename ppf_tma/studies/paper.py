@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.core.cells import CellResult
+from ppf_tma.core.cell_results import CellResult
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.executors import Executor

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ppf_tma.core.cells import CellResult
+from ppf_tma.core.cell_results import CellResult
 from ppf_tma.core.chunk_cache import ChunkCache
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.executors import Executor, LocalExecutor, worker_count
