@@ -30,6 +30,39 @@ def huber_log_likelihood(u: FloatArray, c: float) -> FloatArray:
     return u
 
 
+def residual_log_likelihood(
+    residual: FloatArray, sigma: float, likelihood: str, nu: float, huber_c: float
+) -> FloatArray:
+    """Log-likelihood of bearing residuals ``r`` in place, up to a constant (0 at ``r = 0``).
+
+    ``gaussian``: ``-r^2 / (2 sigma^2)`` (eq. 6 with the Gaussian of Section 3).
+    ``student-t``: ``-(nu + 1)/2 log1p(r^2 / (nu sigma^2))``, the log of the Student-t
+    density with scale ``sigma`` divided by its maximum, so it is the PPF's max-normalised
+    likelihood; for the PF the dropped constant cancels in the weights.
+    ``huber``: :func:`huber_log_likelihood` of ``r / sigma`` (the least-favourable density of
+    Huber 1964).
+
+    :param residual: wrapped residuals, any shape (the particle filters' ``(R, N)``);
+        overwritten.
+    :param sigma: the bearing's standard deviation (Gaussian) or scale (Student-t, Huber).
+    :param likelihood: ``gaussian``, ``student-t`` or ``huber``.
+    :param nu: the Student-t degrees of freedom.
+    :param huber_c: Huber's threshold in standard deviations.
+    :returns: ``residual``, now holding the log-likelihood.
+    """
+    residual *= 1.0 / sigma
+    if likelihood == "huber":
+        return huber_log_likelihood(residual, huber_c)
+    residual *= residual
+    if likelihood == "gaussian":
+        residual *= -0.5
+        return residual
+    residual *= 1.0 / nu
+    np.log1p(residual, out=residual)
+    residual *= -0.5 * (nu + 1.0)
+    return residual
+
+
 def huber_weight(u: FloatArray, c: float) -> FloatArray:
     """Huber's IRLS weight ``min(1, c / |u|)``.
 

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.config import FilterConfig
-from ppf_tma.core.filters.likelihoods import huber_log_likelihood
+from ppf_tma.core.filters.likelihoods import residual_log_likelihood
 from ppf_tma.core.filters.moments import (
     ONE_PASS_PRODUCTS,
     BoolArray,
@@ -27,6 +27,7 @@ from ppf_tma.core.filters.moments import (
     resample_rows,
     weighted_moments,
 )
+from ppf_tma.core.filters.particle_memory import particle_filter_bytes
 from ppf_tma.core.models import (
     STATE_DIM,
     bearing_residual,
@@ -35,16 +36,6 @@ from ppf_tma.core.models import (
     process_noise_factor,
 )
 from ppf_tma.core.resampling import IntArray, counts_from_cdf, row_counts
-
-PARTICLE_ARRAYS = 17
-"""Float rows of ``N`` a particle filter holds per run: the cloud, the noise and the spare
-cloud (4 each), three scratch rows, the log-weights and the probabilities."""
-STEP_TEMPORARIES = 6
-"""Float rows of ``N`` of a step's largest temporaries (measured with ``tracemalloc``: 3 for
-the resampling and the weights, 2 more with ``transition_weighting``, 1 with ``max_entropy``
-sampling), rounded up."""
-FIXED_TEMPORARIES = 256 * 1024
-"""Bytes of temporaries that do not grow with ``N`` (measured: about 130 kB), rounded up."""
 
 GROUP_PARTICLES = 40_000
 """A batch is stepped in groups of runs of about this many particles in all (runs times
@@ -104,28 +95,19 @@ class ParticleFilterBase(BearingFilter):
         self._groups: list[tuple[int, int, ParticleFilterBase]] = []
 
     extra_rows = 0
-    """Float rows of ``N`` per run a subclass holds beyond :data:`PARTICLE_ARRAYS`."""
+    """Float rows of ``N`` per run a subclass holds beyond
+    :data:`~ppf_tma.core.filters.particle_memory.PARTICLE_ARRAYS`."""
 
     @classmethod
     def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
         """Peak bytes (see :meth:`BearingFilter.memory_bytes`): ``8 R N`` times the float
-        rows (:data:`PARTICLE_ARRAYS`, :attr:`extra_rows`, the covariance's workspace of
-        :func:`weighted_moments`, the batch's and, when it is stepped in groups
-        (:data:`GROUP_PARTICLES`), each group's, :data:`STEP_TEMPORARIES`) plus
-        :data:`FIXED_TEMPORARIES`.
+        rows and the fixed temporaries of
+        :func:`~ppf_tma.core.filters.particle_memory.particle_filter_bytes`.
 
         :param config: the filter's configuration.
         :param runs: runs ``R``.
         """
-        n = config.particles
-
-        def moments(batch: int) -> int:
-            return 4 + (16 if batch <= ONE_PASS_PRODUCTS else 4)
-
-        group = max(1, cls.group_particles // n)
-        workspace = moments(runs * n) + (moments(group * n) if runs > group else 0)
-        rows = PARTICLE_ARRAYS + cls.extra_rows + workspace + STEP_TEMPORARIES
-        return 8 * runs * n * rows + FIXED_TEMPORARIES + 4096 * runs
+        return particle_filter_bytes(config.particles, runs, cls.extra_rows, cls.group_particles)
 
     group_particles = GROUP_PARTICLES
     """Particles per group of runs stepped together (:data:`GROUP_PARTICLES`)."""
@@ -320,32 +302,12 @@ class ParticleFilterBase(BearingFilter):
     # -- shared pieces ----------------------------------------------------------------------
 
     def _log_likelihood(self, residual: FloatArray, sigma: float) -> FloatArray:
-        """Log-likelihood of the bearing residuals ``r`` (in place, up to a constant).
-
-        ``gaussian``: ``-r^2 / (2 sigma^2)`` (eq. 6 with the Gaussian of Section 3).
-        ``student-t``: ``-(nu + 1)/2 log1p(r^2 / (nu sigma^2))``, the log of the Student-t
-        density with scale ``sigma`` divided by its maximum, so it is the PPF's
-        max-normalised likelihood; for the PF the dropped constant cancels in the weights.
-        ``huber``: ``-rho(r / sigma)`` with Huber's ``rho(u) = u^2 / 2`` for ``|u| <= c``
-        and ``c |u| - c^2 / 2`` beyond (the least-favourable density of Huber 1964, also
-        0 at ``r = 0``).
-
-        :param residual: wrapped residuals ``(R, N)``, overwritten.
-        :param sigma: the bearing's standard deviation (Gaussian) or scale (Student-t).
-        :returns: ``residual``, now holding the log-likelihood.
-        """
-        residual *= 1.0 / sigma
-        if self.config.likelihood == "huber":
-            return huber_log_likelihood(residual, self.config.huber_c)
-        residual *= residual
-        if self.config.likelihood == "gaussian":
-            residual *= -0.5
-            return residual
-        nu = self.config.likelihood_nu
-        residual *= 1.0 / nu
-        np.log1p(residual, out=residual)
-        residual *= -0.5 * (nu + 1.0)
-        return residual
+        """Log-likelihood of the residuals ``(R, N)`` in place, by the configured likelihood
+        (:func:`~ppf_tma.core.filters.likelihoods.residual_log_likelihood`)."""
+        cfg = self.config
+        return residual_log_likelihood(
+            residual, sigma, cfg.likelihood, cfg.likelihood_nu, cfg.huber_c
+        )
 
     def _draw_standard_normal(self) -> FloatArray:
         for r, rng in enumerate(self.rngs):
