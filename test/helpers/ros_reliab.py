@@ -33,11 +33,10 @@ import rclpy
 import reliab_inputs as inputs  # the script's directory is on sys.path
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from ppf_tma_msgs.msg import Bearing, TrackEstimate
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ppf_tma_msgs.msg import Bearing
+from rclpy.qos import QoSProfile
 from std_srvs.srv import Trigger
+from tracker_driver import TrackerDriver
 
 from ppf_tma.core.simulation import BearingEvent, OdometryEvent
 from ppf_tma.ros.msgfill import build
@@ -45,45 +44,19 @@ from ppf_tma.ros.msgfill import build
 STRAY_BACK_S = 100.0
 
 
-class Driver:
+class Driver(TrackerDriver):
     def __init__(self) -> None:
-        rclpy.init()
-        self.node = rclpy.create_node("ppf_tma_reliab")
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.odom_pub = self.node.create_publisher(Odometry, "ownship/odom", qos)
-        self.bearing_pub = self.node.create_publisher(Bearing, "bearing", qos)
-        self.estimates: list[Any] = []
-        self.node.create_subscription(TrackEstimate, "track/estimate", self.estimates.append, qos)
+        super().__init__("ppf_tma_reliab", depth=1000, spin_step_s=0.005)
         self.diagnostics: dict[str, Any] = {}
         self.node.create_subscription(
             DiagnosticArray, "/diagnostics", self._on_diagnostics, QoSProfile(depth=50)
         )
-        self.params = self.node.create_client(SetParameters, "/tracker/set_parameters")
         self.reset_client = self.node.create_client(Trigger, "/tracker/reset")
+        self.clients.append(self.reset_client)
 
     def _on_diagnostics(self, msg: Any) -> None:
         for status in msg.status:
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
-
-    def spin_for(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while (left := end - time.monotonic()) > 0:
-            rclpy.spin_once(self.node, timeout_sec=min(left, 0.005))
-
-    def wait_matched(self) -> bool:
-        deadline = time.monotonic() + 30.0
-        while time.monotonic() < deadline:
-            if (
-                self.bearing_pub.get_subscription_count() > 0
-                and self.odom_pub.get_subscription_count() > 0
-                and self.node.count_publishers("track/estimate") > 0
-                and self.params.service_is_ready()
-                and self.reset_client.service_is_ready()
-            ):
-                self.spin_for(0.5)
-                return True
-            self.spin_for(0.05)
-        return False
 
     def odometry(self, event: OdometryEvent) -> None:
         self.odom_pub.publish(build(Odometry, inputs.odometry_message_fields(event)))
@@ -91,35 +64,11 @@ class Driver:
     def bearing(self, event: BearingEvent, frame_id: str) -> None:
         self.bearing_pub.publish(build(Bearing, inputs.bearing_message_fields(event, frame_id)))
 
-    def set_parameters(self, assignments: list[tuple[str, Any]]) -> tuple[bool, str]:
-        request = SetParameters.Request(parameters=[_parameter(n, v) for n, v in assignments])
-        future = self.params.call_async(request)
-        rclpy.spin_until_future_complete(self.node, future, timeout_sec=20.0)
-        result = future.result()
-        if result is None:
-            return False, "no answer"
-        ok = all(r.successful for r in result.results)
-        return ok, "; ".join(r.reason for r in result.results if r.reason)
-
     def wait_for_diagnostics(self, seconds: float = 2.5) -> None:
         self.diagnostics.clear()
         end = time.monotonic() + seconds
         while time.monotonic() < end and "tracker: node" not in self.diagnostics:
             self.spin_for(0.05)
-
-
-def _parameter(name: str, text: Any) -> Parameter:
-    value = ParameterValue()
-    if isinstance(text, bool) or text in ("true", "false"):
-        value.type, value.bool_value = ParameterType.PARAMETER_BOOL, text in (True, "true")
-    elif isinstance(text, int) or (isinstance(text, str) and text.lstrip("-").isdigit()):
-        value.type, value.integer_value = ParameterType.PARAMETER_INTEGER, int(text)
-    else:
-        try:
-            value.type, value.double_value = ParameterType.PARAMETER_DOUBLE, float(text)
-        except ValueError:
-            value.type, value.string_value = ParameterType.PARAMETER_STRING, str(text)
-    return Parameter(name=name, value=value)
 
 
 def _estimate_rows(estimates: list[Any]) -> list[list[float]]:

@@ -20,10 +20,8 @@ from typing import Any
 
 import rclpy
 from nav_msgs.msg import Odometry
-from ppf_tma_msgs.msg import Bearing, TrackEstimate
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from ppf_tma_msgs.msg import Bearing
+from tracker_driver import TrackerDriver
 
 from ppf_tma.core.simulation import BearingEvent, OdometryEvent
 from ppf_tma.interface import messages
@@ -32,35 +30,9 @@ from ppf_tma.ros.msgfill import build
 T0 = 1.7e9
 
 
-class Sequences:
+class Sequences(TrackerDriver):
     def __init__(self) -> None:
-        rclpy.init()
-        self.node = rclpy.create_node("ppf_tma_sequences")
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.odom_pub = self.node.create_publisher(Odometry, "ownship/odom", qos)
-        self.bearing_pub = self.node.create_publisher(Bearing, "bearing", qos)
-        self.estimates: list[Any] = []
-        self.node.create_subscription(TrackEstimate, "track/estimate", self.estimates.append, qos)
-        self.params = self.node.create_client(SetParameters, "/tracker/set_parameters")
-
-    def spin_for(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while (left := end - time.monotonic()) > 0:
-            rclpy.spin_once(self.node, timeout_sec=min(left, 0.02))
-
-    def wait_matched(self) -> bool:
-        deadline = time.monotonic() + 30.0
-        while time.monotonic() < deadline:
-            if (
-                self.bearing_pub.get_subscription_count() > 0
-                and self.odom_pub.get_subscription_count() > 0
-                and self.node.count_publishers("track/estimate") > 0
-                and self.params.service_is_ready()
-            ):
-                self.spin_for(0.5)
-                return True
-            self.spin_for(0.05)
-        return False
+        super().__init__("ppf_tma_sequences", depth=100, spin_step_s=0.02)
 
     def odometry(self, t: float, x: float = 0.0) -> None:
         event = OdometryEvent(T0 + t, (x, 2.0, 0.0, 0.0), 1.5707963)
@@ -79,12 +51,7 @@ class Sequences:
         return None
 
     def set_filter(self, name: str) -> bool:
-        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=name)
-        request = SetParameters.Request(parameters=[Parameter(name="filter", value=value)])
-        future = self.params.call_async(request)
-        rclpy.spin_until_future_complete(self.node, future, timeout_sec=10.0)
-        result = future.result()
-        return bool(result is not None and result.results[0].successful)
+        return self.set_parameters([("filter", name)], timeout_s=10.0)[0]
 
 
 def hold(seq: Sequences) -> dict[str, Any]:
