@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
+from helpers.fields import nan_safe
 
 from ppf_tma.bag.build import message_to_dict
 from ppf_tma.bag.reader import BagReader, read_raw
@@ -207,7 +208,7 @@ def test_info_reports_topics_counts_duration(
 
 def _estimates(bag: Path) -> list[dict[str, Any]]:
     with BagReader(bag) as b:
-        return [message_to_dict(m) for _, _, m in b.messages(["/track/estimate"])]
+        return [nan_safe(message_to_dict(m)) for _, _, m in b.messages(["/track/estimate"])]
 
 
 def test_track_offline_outputs(

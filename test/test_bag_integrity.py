@@ -188,8 +188,11 @@ def test_track_names_the_chunk_in_one_line_without_traceback(tmp_path: Path) -> 
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
+    layout = mcap_layout.parse(Path("x.mcap"), _mcap(SAMPLE).read_bytes())
+    mcap_layout.walk_data(layout)
+    offset = layout.chunks[1].offset  # chunk 2 of the sample bag
     assert lines[0].startswith(
-        f"ppf-tma bag track: error: {_mcap(bag)}: corrupt bag: chunk 2 of 2 (offset 86987, "
+        f"ppf-tma bag track: error: {_mcap(bag)}: corrupt bag: chunk 2 of 2 (offset {offset}, "
         "/bearing, /clock, /ownship/odom, /target/truth; bag time "
         "1000001287.000000000-1000001920.000000000) is damaged: "
     ), lines[0]

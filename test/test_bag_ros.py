@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 import yaml
 from helpers.best_effort import enough
+from helpers.fields import nan_safe
 
 from ppf_tma.bag.build import message_to_dict
 from ppf_tma.bag.reader import BagReader, read_raw
@@ -84,7 +85,7 @@ def stop_ok(node: NodeProcess, wait: float = 0.0) -> None:
 
 def estimates(bag: Path) -> list[dict[str, Any]]:
     with BagReader(bag) as b:
-        return [message_to_dict(m) for _, _, m in b.messages(["/track/estimate"])]
+        return [nan_safe(message_to_dict(m)) for _, _, m in b.messages(["/track/estimate"])]
 
 
 def _numbers(est: dict[str, Any]) -> np.ndarray:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers.fields import nan_safe
 
 from ppf_tma.bag.build import build_message, message_to_dict
 from ppf_tma.bag.typestore import (
@@ -62,7 +63,7 @@ def test_type_hash_matches_rosidl(msgtype: str) -> None:
 
 def test_definition_embeds_every_nested_type() -> None:
     text, _ = definition("ppf_tma_msgs/msg/TrackEstimate")
-    assert text.startswith("std_msgs/Header header\n")
+    assert "\nstd_msgs/Header header\n" in text.split("\n===")[0]
     assert "float64[16] covariance" in text
     assert "\nMSG: std_msgs/Header\n" in text and "\nMSG: builtin_interfaces/Time\n" in text
     text, _ = definition("ppf_tma_msgs/msg/Bearing")
@@ -119,7 +120,7 @@ def test_built_messages_round_trip_the_conversion_dicts() -> None:
     raw = serialize(msg, "ppf_tma_msgs/msg/TrackEstimate")
     assert len(raw) % 4 == 0
     back = message_to_dict(typestore().deserialize_cdr(raw, "ppf_tma_msgs/msg/TrackEstimate"))
-    assert back == fields  # every field, floats bit for bit
+    assert nan_safe(back) == nan_safe(fields)  # every field, floats bit for bit
     odom = messages.track_odometry_fields(_output(), "map")
     back = message_to_dict(
         typestore().deserialize_cdr(

@@ -4,7 +4,8 @@ rosbag2_bagfile_information:
   custom_data:
     ppf_tma.generator: ppf-tma bag record-sim
     ppf_tma.sim_config: SimConfig(preset='paper', contacts=('target',), 
-      noise='gaussian', nu=3.0, sigma_deg=0.0, seed=0, odom_rate_hz=1.0, 
+      noise='gaussian', nu=3.0, outlier_fraction=0.05, 
+      detection_probability=1.0, sigma_deg=0.0, seed=0, odom_rate_hz=1.0, 
       publish_clock=True, world_frame='map', ownship_frame='base_link', 
       bearing_reference='true_north', contact_spread_deg=40.0, 
       start_time_s=1000000000.0, loop_gap_s=600.0, time_scale=1.0, loop=False, 

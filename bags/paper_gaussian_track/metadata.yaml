@@ -6,16 +6,19 @@ rosbag2_bagfile_information:
     ppf_tma.source: bags/paper_gaussian
     ppf_tma.tracker_config: TrackerConfig(filter='ppf', particles=5000, 
       bearing_sigma_deg=1.0, process_noise=5e-05, prior_range_m=10000.0, 
-      prior_range_sigma_m=3500.0, prior_velocity_sigma=2.0, 
+      prior_range_sigma_m=3500.0, prior_velocity_sigma=2.0, init_scans=1, 
       transition_weighting=False, init_sampling='gaussian', 
       prediction_sampling='gaussian', estimate='mean', likelihood='gaussian', 
-      likelihood_nu=3.0, ukf_alpha=1.0, ukf_beta=2.0, ukf_kappa=0.0, 
-      rpekf_components=10, rpekf_range_min_m=0.0, rpekf_range_max_m=0.0, 
-      max_odom_age=2.0, odom_wait_s=0.5, max_held_bearings=1000, 
-      odom_buffer_s=120.0, contact_timeout=300.0, max_contacts=64, 
-      confirm_scans=3, max_contact_id_bytes=256, 
+      likelihood_nu=3.0, huber_c=1.345, vb_iterations=10, gate_sigma=4.0, 
+      gate_max_consecutive=3, gate_guard='restart', ukf_alpha=1.0, ukf_beta=2.0,
+      ukf_kappa=0.0, rpekf_components=10, rpekf_range_min_m=0.0, 
+      rpekf_range_max_m=0.0, mle_window_scans=300, mle_restarts=2, 
+      mle_iterations=10, max_odom_age=2.0, odom_wait_s=0.5, 
+      max_held_bearings=1000, odom_buffer_s=120.0, contact_timeout=300.0, 
+      max_contacts=64, confirm_scans=3, max_contact_id_bytes=256, 
       max_odom_position_m=100000000.0, max_odom_speed_mps=100.0, 
-      reset_on_time_jump=True, time_jump_threshold_s=1.0, seed=0)
+      reset_on_time_jump=True, time_jump_threshold_s=1.0, time_jump_confirm=3, 
+      memory_budget_mb=2048, seed=0)
   duration:
     nanoseconds: 1920000000000
   files:
@@ -55,7 +58,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       type: ppf_tma_msgs/msg/TrackEstimate
       type_description_hash: 
-        RIHS01_54706822ed57ea8ab4c20cdc8ff061d6c4874dc45348f8aba55fcc55e9650a34
+        RIHS01_832c2ea5143eb402fd894472e5544a23980e5f33b97cb00f271dbda38b40239d
   - message_count: 49
     topic_metadata:
       name: /track/odom

@@ -181,7 +181,23 @@ def track_estimate_fields(output: TrackOutput, world_frame: str) -> Fields:
         "scans": int(output.scans),
         "valid": bool(output.valid),
         "status": output.status,
+        "leg": int(output.leg),
+        "latitude": math.nan,
+        "longitude": math.nan,
+        "quality": 0,
+        "range_sigma": math.nan,
+        "course_sigma": math.nan,
+        "speed_sigma": math.nan,
+        "bearing_rate_residual": math.nan,
+        "ambiguity_resolved": bool(output.ambiguity_resolved),
+        "mirror_state": _flat_or_nan(output.mirror_state, 4),
+        "mirror_covariance": _flat_or_nan(output.mirror_covariance, 16),
     }
+
+
+def _flat_or_nan(values: FloatArray | None, size: int) -> list[float]:
+    """*values* flattened row-major, or *size* NaNs when None."""
+    return [math.nan] * size if values is None else _flat(values)
 
 
 def _odometry_covariances(output: TrackOutput, yaw: float) -> tuple[FloatArray, FloatArray]:

@@ -107,6 +107,12 @@ class TrackOutput:
     :param ownship: the ownship state used, ``(4,)``.
     :param measured_bearing_rad: the bearing this estimate used, true (a ``RELATIVE`` one
         turned by the ownship heading), nautical, in ``[0, 2 pi)`` (NaN when unknown).
+    :param leg: the contact's leg: 0 on its first, one more at each leg change its filter
+        accepted.
+    :param ambiguity_resolved: False while a towed array's left/right ambiguity is open (True
+        for unambiguous bearings).
+    :param mirror_state: the mirror side's absolute state ``(4,)`` (None: no mirror).
+    :param mirror_covariance: its covariance ``(4, 4)`` (None: no mirror).
     """
 
     time_s: float
@@ -126,6 +132,10 @@ class TrackOutput:
     ownship: FloatArray = field(default_factory=lambda: np.zeros(4))
     particle_weights: FloatArray = field(default_factory=lambda: np.zeros(0))
     measured_bearing_rad: float = math.nan
+    leg: int = 0
+    ambiguity_resolved: bool = True
+    mirror_state: FloatArray | None = None
+    mirror_covariance: FloatArray | None = None
 
 
 TrackResult = TrackOutput | Rejection
