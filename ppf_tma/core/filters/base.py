@@ -42,6 +42,11 @@ class BearingFilter(ABC):
     :ivar gated_scans: ``(R,)`` scans of each run whose bearing the innovation gate refused
         (``config.gate_sigma``; they were predicted across like missed detections).  Only
         the Kalman filters gate: always zeros for the particle filters.
+    :ivar legs: ``(R,)`` leg changes (manoeuvres of the contact: a change of course or speed)
+        each run's filter has accepted so far; the contact's current leg index.  A filter that
+        does not detect manoeuvres keeps zeros.
+    :ivar leg_start_s: ``(R,)`` the estimated time the current leg began (the first scan's
+        time on leg 0).
     """
 
     name = "base"
@@ -63,6 +68,8 @@ class BearingFilter(ABC):
         self.time_s = math.nan
         self.scans = 0
         self.gated_scans: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
+        self.legs: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
+        self.leg_start_s: FloatArray = np.full(self.runs, math.nan)
 
     @classmethod
     def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:

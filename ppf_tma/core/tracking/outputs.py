@@ -83,6 +83,7 @@ def track_output(
         status=status,
         ownship=ownship,
         measured_bearing_rad=_nautical(measured_rad),
+        leg=int(flt.legs[0]),
     )
 
 
