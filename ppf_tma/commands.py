@@ -42,7 +42,7 @@ from ppf_tma.studies.bench import bench_table, run_bench
 from ppf_tma.studies.figures import plot_rms, plot_scenario
 from ppf_tma.studies.robust_grid import filter_spelling
 from ppf_tma.studies.scenario_text import describe_scenario
-from ppf_tma.studies.tables import divergence_table, gated_table
+from ppf_tma.studies.tables import divergence_table, gated_table, nees_table
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -197,6 +197,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             args.runs,
             args.seed,
             chunk_runs=args.chunk_runs,
+            with_nees=True,
             executor=executor,
             cache=cache,
         )
@@ -215,7 +216,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(
             f"{scenario.scan_times[k]:7.0f} {rms[k]:12.1f} {noise_crlb[k]:9.1f} {bound[k]:18.1f}"
         )
-    summary = result.summary()
+    summary = {**result.summary(), **result.nees_summary()}
     print(
         f"final RMS error {summary['final_rms_m']:.1f} m (CRLB of the noise "
         f"{noise_crlb[-1]:.1f} m, Gaussian {bound[-1]:.1f} m), "
@@ -223,6 +224,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         + "diverged "
         f"{int(result.diverged.sum())}/{result.runs} ({result.divergence_pct:.1f} %); "
         + (f"gated {result.gated_total} bearings; " if spec.gates else "")
+        + (
+            f"NEES over the last third mean {summary['nees_mean']:.3g}, median "
+            f"{summary['nees_median']:.3g}; "
+            if summary["nees_mean"] is not None
+            else ""
+        )
         + f"{elapsed:.2f} s"
     )
     if args.json:
@@ -275,14 +282,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             args.seed,
             chunk_runs=args.chunk_runs,
             progress=progress.advance,
+            with_nees=True,
             executor=executor,
             cache=cache,
         )
     elapsed = time.perf_counter() - start
-    print(divergence_table([r.summary() for r in results]))
-    gated = gated_table([r.summary() for r in results])
-    if gated:
-        print("\n" + gated)
+    summaries = [{**r.summary(), **r.nees_summary()} for r in results]
+    print(divergence_table(summaries))
+    for table in (gated_table(summaries), nees_table(summaries)):
+        if table:
+            print("\n" + table)
     print(f"\n{len(specs)} cells x {args.runs} runs in {elapsed:.1f} s")
     bound = scenario_bound(scenario)
     if args.json:

@@ -57,7 +57,7 @@ def test_montecarlo_json_schema_and_table(
     args = [
         "montecarlo",
         "--filters",
-        "ppf,pf",
+        "ppf,pf,mle",
         "--particles",
         "300",
         "--nu",
@@ -76,6 +76,7 @@ def test_montecarlo_json_schema_and_table(
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "| possibility PF |" in out and "| standard PF |" in out and "ν=∞" in out
+    assert "| NEES mean / median | N | ν=3 | ν=∞ |" in out
     data = json.loads(path.read_text())
     assert set(data) >= {"cells", "crlb_m", "scenario", "seed"}
     assert data["seed"] == 2 and data["scenario"]["name"] == "paper"
@@ -91,6 +92,7 @@ def test_montecarlo_json_schema_and_table(
             "rms_m",
         }
         assert cell["runs"] == 4 and len(cell["rms_m"]) == 49
+        assert cell["nees_mean"] > 0 and cell["nees_median"] > 0  # every filter's NEES
     assert plot.exists()
 
 

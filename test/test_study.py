@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from ppf_tma.cli import main
+from ppf_tma.core.cell_results import CellResult
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.geometries import draw_geometries, load_distribution
@@ -136,6 +137,29 @@ def test_nees_of_a_consistent_gaussian_is_chi2_4() -> None:
     np.testing.assert_array_equal(one, values[:5])  # a row does not depend on the batch
 
 
+def test_a_cells_nees_mean_and_median_summarise_each_runs_last_third() -> None:
+    spec = CellSpec("ekf", 0)
+    result = CellResult.empty(spec, 5, PAPER)
+    result.errors_m[:] = 10.0
+    nees_values = np.full((5, PAPER.scans), 4.0)
+    third = PAPER.scans // 3
+    nees_values[:, : PAPER.scans - third] = 1e9  # before the last third: not counted
+    nees_values[0, -third:] = 1e12  # one run whose covariance collapsed
+    nees_values[1, -third:] = 2.0
+    nees_values[2, -1] = 4.0 + third  # its mean over the last third: 5
+    result.nees = nees_values
+    figures = result.summary(detail=True)
+    assert figures["nees_scans"] == third
+    assert figures["nees_mean"] == pytest.approx((1e12 + 2.0 + 5.0 + 4.0 + 4.0) / 5)
+    assert figures["nees_median"] == 4.0 == result.nees_summary()["nees_median"]
+    assert figures["nees_converged_median"] == 4.0
+    lo, hi = figures["nees_median_ci"]
+    assert 2.0 <= lo <= 4.0 <= hi <= 1e12
+    result.nees = np.full((5, PAPER.scans), np.nan)  # a cell run without the NEES
+    assert result.nees_summary() == {"nees_mean": None, "nees_median": None}
+    assert result.summary(detail=True)["nees_median_ci"] is None
+
+
 # -- geometries -------------------------------------------------------------------------------
 
 
@@ -206,6 +230,9 @@ def test_study_cells_carry_their_figures(small_study: dict[str, Any]) -> None:
         assert lo <= cell["divergence_pct"] <= hi
         assert len(cell["diverged_runs"]) == round(cell["divergence_pct"] * cell["runs"] / 100)
         assert cell["nees_mean"] is not None and cell["ms_per_step"] > 0
+        assert cell["nees_median"] is not None
+        lo, hi = cell["nees_median_ci"]
+        assert lo <= cell["nees_median"] <= hi
         third, third_ci = cell["last_third_rms_m"], cell["last_third_rms_ci_m"]
         if third is not None:
             assert third_ci[0] <= third <= third_ci[1], cell

@@ -237,23 +237,63 @@ class CellResult:
             if converged.any()
             else None
         )
+        out.update(self._nees_median_details(rng))  # drawn last, for the same reason
         return out
 
-    def _nees_details(self, rng: np.random.Generator) -> dict[str, Any]:
+    @property
+    def nees_per_run(self) -> FloatArray | None:
+        """Each run's NEES averaged over the last third of the scans ``(R,)`` (the statistic
+        every NEES figure of a cell summarises), or None without a NEES."""
         if self.nees is None or np.isnan(self.nees).all():
-            return {"nees_mean": None, "nees_ci": None, "nees_converged_mean": None}
+            return None
         third = max(1, self.nees.shape[1] // 3)
-        per_run = np.mean(self.nees[:, -third:], axis=1)
+        return np.asarray(np.mean(self.nees[:, -third:], axis=1))
+
+    def nees_summary(self) -> dict[str, float | None]:
+        """``nees_mean`` and ``nees_median``: the mean and the median over the runs of
+        :attr:`nees_per_run` (None without a NEES).  A consistent filter has both near the
+        state dimension 4 (the mean of each run's chi-square(4) values; their median is a
+        little below 4, more so the fewer scans the last third holds); the mean is what the
+        few runs whose covariance collapsed make it, the median what a typical run's
+        covariance says."""
+        per_run = self.nees_per_run
+        if per_run is None:
+            return {"nees_mean": None, "nees_median": None}
+        return {"nees_mean": float(np.mean(per_run)), "nees_median": float(np.median(per_run))}
+
+    def _nees_details(self, rng: np.random.Generator) -> dict[str, Any]:
+        per_run = self.nees_per_run
+        if per_run is None:
+            return {
+                **self.nees_summary(),
+                "nees_ci": None,
+                "nees_converged_mean": None,
+                "nees_converged_median": None,
+            }
         converged = per_run[~self.diverged]
         return {
-            "nees_mean": float(np.mean(per_run)),
+            **self.nees_summary(),
             "nees_ci": list(bootstrap_interval(per_run, np.mean, rng)),
             "nees_converged_mean": float(np.mean(converged)) if converged.size else None,
+            "nees_converged_median": float(np.median(converged)) if converged.size else None,
             "nees_converged_ci": list(bootstrap_interval(converged, np.mean, rng))
             if converged.size
             else None,
-            "nees_scans": third,
+            "nees_scans": max(1, self.errors_m.shape[1] // 3),
         }
+
+    def _nees_median_details(self, rng: np.random.Generator) -> dict[str, Any]:
+        """The bootstrap interval of the median NEES (a typical run's consistency: the mean
+        is dominated by the few runs whose covariance collapsed)."""
+        per_run = self.nees_per_run
+        if per_run is None:
+            return {"nees_median_ci": None}
+        return {"nees_median_ci": list(bootstrap_interval(per_run, _median, rng))}
+
+
+def _median(values: FloatArray) -> float:
+    """The median of a sample (the bootstrap's statistic of :attr:`CellResult.nees_median`)."""
+    return float(np.median(values))
 
 
 def _pooled_rms(errors_m: FloatArray) -> float:

@@ -44,7 +44,15 @@ TIMING_KEYS = frozenset(
 )
 """The fields of the results that are wall times (or the workers that made them)."""
 ILL_CONDITIONED_KEYS = frozenset(
-    {"nees_mean", "nees_ci", "nees_converged_mean", "nees_converged_ci"}
+    {
+        "nees_mean",
+        "nees_median",
+        "nees_ci",
+        "nees_median_ci",
+        "nees_converged_mean",
+        "nees_converged_median",
+        "nees_converged_ci",
+    }
 )
 """Fields whose value is not a well-conditioned function of the data (see the module doc)."""
 NEES_LIMIT = 1e6

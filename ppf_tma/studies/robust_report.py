@@ -129,11 +129,15 @@ def _noise_text(noise: dict[str, Any]) -> str:
 
 def _ranking_table(results: Results, noise: str, geos: Sequence[str]) -> list[str]:
     paper = geos[:1]
+    # Results written before the cells carried their median NEES make the table they made.
+    medians = all("nees_median" in c for c in results["cells"])
     lines = [
         "| rank | filter | divergence %, all geometries | paper scenario % | converged final "
         "RMS / CRLB of the noise (paper) | … / Gaussian CRLB (paper) | converged RMS, last "
-        "third of the scans (paper, m) | converged NEES (paper) | ms per run-step |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "third of the scans (paper, m) | converged NEES (paper) | "
+        + ("median NEES, all runs (paper) | " if medians else "")
+        + "ms per run-step |",
+        "|---|---|---|---|---|---|---|---|---|" + ("---|" if medians else ""),
     ]
     cells = cells_by_key(results)
     for rank, key in enumerate(ranking(results, noise, geos), start=1):
@@ -148,7 +152,13 @@ def _ranking_table(results: Results, noise: str, geos: Sequence[str]) -> list[st
             f"{_ci(ci, '.2f')} | {_fmt(gaussian)}{_ci(gaussian_ci, '.2f')} | "
             f"{_fmt(third, '.0f')}{_ci(third_ci, '.0f')} | "
             f"{_fmt(nees, '.3g')}{_ci(nees_ci, '.3g')} | "
-            f"{_fmt(mean_of(results, noise, key, 'ms_per_step', geos), '.3f')} |"
+            + (
+                f"{_fmt(cell.get('nees_median'), '.3g')}"
+                f"{_ci(cell.get('nees_median_ci'), '.3g')} | "
+                if medians
+                else ""
+            )
+            + f"{_fmt(mean_of(results, noise, key, 'ms_per_step', geos), '.3f')} |"
         )
     return lines
 
@@ -192,7 +202,14 @@ def _rankings(results: Results) -> list[str]:
         "Filters ordered by divergence pooled over every geometry (ties: converged final "
         "RMS / CRLB of the noise).  NEES is the mean over the last third of the scans of the "
         "converged runs (4 for a consistent filter; the particle filters' covariance is the "
-        "cloud's).",
+        "cloud's)"
+        + (
+            "; the median NEES is the median over all runs of each run's mean over the last "
+            "third (a typical run's: near 4 for a consistent filter, and not moved by the few "
+            "runs whose covariance collapsed)."
+            if all("nees_median" in c for c in results["cells"])
+            else "."
+        ),
         "",
     ]
     for noise in results["noises"]:

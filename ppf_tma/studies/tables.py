@@ -120,3 +120,32 @@ def gated_table(cells: Sequence[Cell]) -> str:
         ]
         lines.append(f"| {label} | " + " | ".join(texts) + " |")
     return "\n".join(lines)
+
+
+def nees_table(cells: Sequence[Cell]) -> str:
+    """Markdown table of the NEES (``nees_mean`` / ``nees_median`` of each cell: each run's
+    NEES averaged over the last third of the scans, then the mean and the median over the
+    runs; 4 for a consistent filter), a row per filter and particle count, a column per
+    noise; empty when no cell has a NEES.
+
+    :param cells: cell summaries with their NEES.
+    """
+    with_nees = [c for c in cells if c.get("nees_mean") is not None]
+    if not with_nees:
+        return ""
+    columns = list(dict.fromkeys(noise_column(c) for c in sorted(with_nees, key=_noise_order)))
+    rows = list(dict.fromkeys((str(c["filter"]), int(c["particles"])) for c in with_nees))
+    value = {(str(c["filter"]), int(c["particles"]), noise_column(c)): c for c in with_nees}
+    lines = [
+        "| NEES mean / median | N | " + " | ".join(columns) + " |",
+        "|---|---|" + "---|" * len(columns),
+    ]
+    for label, n in rows:
+        texts = []
+        for col in columns:
+            cell = value.get((label, n, col))
+            texts.append(
+                "–" if cell is None else f"{cell['nees_mean']:.3g} / {cell['nees_median']:.3g}"
+            )
+        lines.append(f"| {row_name(label)} | {n or '–'} | " + " | ".join(texts) + " |")
+    return "\n".join(lines)
