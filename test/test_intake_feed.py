@@ -11,7 +11,14 @@ from helpers.configs import PPF
 
 from ppf_tma.core.tracking import BearingInput, Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages
-from ppf_tma.interface.diagnostics import ERROR, OK, WARN, DiagnosticLimits, DiagnosticsReport
+from ppf_tma.interface.diagnostics import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticLimits,
+    DiagnosticsReport,
+    status_prefix,
+)
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import RATE_BURST_S, BearingIntake, RateLimiter
 from ppf_tma.interface.shards import Shard
@@ -165,6 +172,27 @@ def _report(stats_feed: TrackerFeed, now: float, backlog: int = 0) -> list[dict[
     scans = {c: stats_feed.tracker.scans_of(c) for c in stats_feed.tracker.contacts}
     statuses: list[dict[str, Any]] = report(stats_feed.stats, scans, backlog, now, 1.0)["status"]
     return statuses
+
+
+def test_status_names_carry_the_namespace() -> None:
+    """Two trackers in two namespaces publish distinct status names on /diagnostics."""
+    assert status_prefix("/tracker") == "tracker"  # the root namespace: as before
+    assert status_prefix("/a/tracker") == "a/tracker"
+    feed, _, _ = _feed()
+    feed.enqueue(_bearing_msg("c", 0.5), 0.0)
+    scans = {"c": 1}
+    names = []
+    for fqn in ("/a/tracker", "/b/tracker"):
+        report = DiagnosticsReport(status_prefix(fqn), DiagnosticLimits())
+        statuses = report(feed.stats, scans, 0, 1.0, 1.0)["status"]
+        names += [s["name"] for s in statuses]
+        assert {s["hardware_id"] for s in statuses} == {fqn[1:]}
+    assert names == [
+        "a/tracker: node",
+        "a/tracker: contact c",
+        "b/tracker: node",
+        "b/tracker: contact c",
+    ]
 
 
 def test_diagnostics_levels_follow_the_thresholds() -> None:

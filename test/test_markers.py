@@ -25,6 +25,7 @@ from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.markers import (
     ARROW,
     DELETE,
+    DELETEALL,
     ELLIPSE_SEGMENTS,
     LINE_STRIP,
     NAMESPACES,
@@ -279,6 +280,19 @@ def test_deleted_removes_every_namespace_and_forgets_the_trail() -> None:
         m["header"]["stamp"] == {"sec": 12, "nanosec": 500_000_000} for m in fields["markers"]
     )
     assert picture.contacts == ()
+
+
+def test_cleared_is_one_deleteall_and_keeps_the_trails() -> None:
+    picture = TacticalPicture("odom")
+    for k in range(3):
+        picture.record(_output(_cov4(np.eye(2)), contact_id="a", time_s=10.0 + k))
+    (marker,) = picture.cleared(12.5)["markers"]
+    assert (marker["action"], marker["ns"], marker["header"]["frame_id"]) == (
+        DELETEALL,
+        "",
+        "odom",
+    )
+    assert len(picture.trail("a")) == 3  # the next estimate draws the whole trail again
 
 
 def test_options_give_the_style_and_the_odometry_frame() -> None:

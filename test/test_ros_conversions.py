@@ -139,6 +139,14 @@ def test_track_writers() -> None:
     twist_cov = np.array(odom["twist"]["covariance"])
     # course north: body x = north, so the along-track variance is vy's (0.04)
     assert twist_cov.reshape(6, 6)[0, 0] == pytest.approx(0.04)
+    assert twist_cov.reshape(6, 6)[1, 1] == pytest.approx(0.01)
+    # what the estimate does not have is "unknown" (large), never a certain zero
+    for cov in (pose_cov, twist_cov.reshape(6, 6)):
+        assert (np.diag(cov)[2:5] == messages.UNKNOWN_VARIANCE).all()
+        assert (np.diag(cov) > 0).all()
+    assert twist_cov.reshape(6, 6)[5, 5] == messages.UNKNOWN_VARIANCE  # the turn rate
+    # the course (ENU yaw atan2(vy, vx)) at speed 1 m/s north: var = var(vx) / 1 = 0.01
+    assert pose_cov[5, 5] == pytest.approx(0.01)
     assert odom["twist"]["twist"]["linear"]["x"] == pytest.approx(1.0)
     poses = messages.particles_fields(out, "map")["poses"]
     assert len(poses) == 2 and poses[1]["position"] == {"x": 3.0, "y": 4.0, "z": 0.0}

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ppf_tma.interface.markers import DELETE, NAMESPACES, marker_id
+from ppf_tma.interface.markers import DELETE, DELETEALL, NAMESPACES, marker_id
 from ppf_tma.launch.nodes import config_file, node_command
 from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
 
@@ -57,7 +57,10 @@ def test_processes_exit_cleanly(viz: dict[str, Any]) -> None:
 
 def test_markers_of_a_contact(viz: dict[str, Any]) -> None:
     estimates = viz["markers"]["estimates"]
-    arrays = viz["markers"]["arrays"]
+    cleared, *arrays = viz["markers"]["arrays"]
+    # the first array the tracker sends (once a subscriber matched): a DELETEALL, which wipes
+    # what an earlier run left on the display
+    assert [(m["action"], m["frame_id"]) for m in cleared] == [(DELETEALL, "map")], cleared
     assert [e["scans"] for e in estimates] == list(range(1, len(BEARINGS) + 1)), estimates
     assert len(arrays) == len(estimates)  # one array per estimate, in order
     mid = marker_id("viz")
@@ -92,10 +95,11 @@ def test_reset_deletes_the_markers(viz: dict[str, Any]) -> None:
     assert viz["markers"]["reset"]["success"] is True
     after = viz["markers"]["after_reset"]
     print("after ~/reset:", after)
-    assert len(after) == 1, after
+    assert len(after) == 2, after
     assert [(m["ns"], m["id"], m["action"]) for m in after[0]] == [
         (ns, marker_id("viz"), DELETE) for ns in NAMESPACES
     ]
+    assert [m["action"] for m in after[1]] == [DELETEALL]  # and whatever else was drawn
 
 
 def test_odometry_in_another_frame_is_dropped_and_counted(viz: dict[str, Any]) -> None:

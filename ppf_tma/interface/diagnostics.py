@@ -14,6 +14,11 @@ One status for the node and one per tracked contact, each with a level:
   contact also reports the bearings its Kalman filter's innovation gate refused
   (``gated scans``, and ``gated in a row`` now; 0 without a gate).
 
+Status names start with the node's fully qualified name without its leading slash
+(:func:`status_prefix`): ``tracker: node`` in the root namespace, ``a/tracker: node`` for
+``/a/tracker``, so two trackers in two namespaces are told apart (rqt's Runtime Monitor and a
+diagnostic aggregator key statuses by name).
+
 Values are strings (``KeyValue``): counts, rates per second over the last period, ages in
 wall seconds, percentiles in milliseconds, drops by reason since start.  At most
 ``diagnostics_max_contacts`` contact statuses are published, the worst levels first (the
@@ -74,10 +79,21 @@ def _status(
     }
 
 
+def status_prefix(fully_qualified_name: str) -> str:
+    """The prefix of a node's status names: its fully qualified name without the leading
+    slash (``/a/tracker`` -> ``a/tracker``; ``/tracker`` -> ``tracker``).
+
+    :param fully_qualified_name: the node's namespace and name (rclpy's
+        ``get_fully_qualified_name()``).
+    """
+    return fully_qualified_name.lstrip("/") or fully_qualified_name
+
+
 class DiagnosticsReport:
     """Builds one ``DiagnosticArray`` per call from the feed's statistics.
 
-    :param node_name: the node's name (status names ``<node>: node``, ``<node>: contact <id>``).
+    :param node_name: the prefix of the status names (:func:`status_prefix`): ``<node>: node``,
+        ``<node>: contact <id>``; also their ``hardware_id``.
     :param limits: the thresholds.
     """
 

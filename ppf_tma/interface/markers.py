@@ -46,7 +46,7 @@ from ppf_tma.interface.shards import contact_hash
 
 ARROW, SPHERE, LINE_STRIP, TEXT_VIEW_FACING = 0, 2, 4, 9
 """``visualization_msgs/Marker`` types used here."""
-ADD, DELETE = 0, 2
+ADD, DELETE, DELETEALL = 0, 2, 3
 """``visualization_msgs/Marker`` actions."""
 NAMESPACES = ("position", "ellipse", "velocity", "bearing", "trail", "label")
 """Marker namespaces, one marker per contact in each."""
@@ -310,6 +310,16 @@ class TacticalPicture:
         line["points"] = [_point(ox, oy), _point(ox + length * east, oy + length * north)]
         line["color"] = _color(_mix(contact_color(output.contact_id), _WHITE, 0.5), 0.7)
         return line
+
+    def cleared(self, time_s: float) -> Fields:
+        """``MarkerArray`` fields of one ``DELETEALL`` marker (every marker on the topic goes,
+        also those an earlier run left; the trails are kept: the next estimate of a contact
+        draws its markers again).
+
+        :param time_s: the stamp, s (>= 0).
+        """
+        header = header_fields(max(time_s, 0.0), self.world_frame)
+        return {"markers": [{**_deleted(header, "", 0), "action": DELETEALL}]}
 
     def deleted(self, contact_ids: Iterable[str], time_s: float) -> Fields:
         """``MarkerArray`` fields deleting every marker of contacts that went away; their

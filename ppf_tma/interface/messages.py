@@ -200,21 +200,37 @@ def _flat_or_nan(values: FloatArray | None, size: int) -> list[float]:
     return [math.nan] * size if values is None else _flat(values)
 
 
+UNKNOWN_VARIANCE = 1.0e6
+"""Variance of a ``track/odom`` component the estimate says nothing about (z, roll, pitch, the
+vertical and angular velocities), m² or rad²: large, as ROS drivers mark what they do not
+measure (a zero variance would claim certainty; robot_localization and RViz read 1e6 as
+"unknown")."""
+
+
 def _odometry_covariances(output: TrackOutput, yaw: float) -> tuple[FloatArray, FloatArray]:
     """6x6 pose and twist covariances (row-major) of a 4x4 ``[x, vx, y, vy]`` covariance.
 
-    Pose: x, y from the position block.  Twist: the velocity block rotated into the
-    target's frame (x along its course).  Unknown components get zero.
+    Pose: x, y from the position block; yaw (the course) to first order from the velocity
+    block, ``J Σv Jᵀ`` with ``J = (-vy, vx) / speed²`` (at most :data:`UNKNOWN_VARIANCE`).
+    Twist: the velocity block rotated into the target's frame (x along its course).  The
+    components the estimate does not have get :data:`UNKNOWN_VARIANCE`.
     """
     cov = np.asarray(output.covariance, dtype=np.float64)
-    pose = np.zeros(36)
-    pose[[0, 1, 6, 7]] = cov[0, 0], cov[0, 2], cov[2, 0], cov[2, 2]
+    velocity = np.array([[cov[1, 1], cov[1, 3]], [cov[3, 1], cov[3, 3]]])
+    pose = np.diag(np.full(6, UNKNOWN_VARIANCE))
+    pose[np.ix_([0, 1], [0, 1])] = [[cov[0, 0], cov[0, 2]], [cov[2, 0], cov[2, 2]]]
+    vx, vy = float(output.state[1]), float(output.state[3])
+    speed2 = vx * vx + vy * vy
+    if speed2 > 0.0:
+        jacobian = np.array([-vy, vx]) / speed2
+        yaw_variance = float(jacobian @ velocity @ jacobian)
+        if math.isfinite(yaw_variance):
+            pose[5, 5] = min(yaw_variance, UNKNOWN_VARIANCE)
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, s], [-s, c]])
-    velocity = np.array([[cov[1, 1], cov[1, 3]], [cov[3, 1], cov[3, 3]]])
-    twist = np.zeros(36)
-    twist[[0, 1, 6, 7]] = (rot @ velocity @ rot.T).reshape(4)
-    return pose, twist
+    twist = np.diag(np.full(6, UNKNOWN_VARIANCE))
+    twist[np.ix_([0, 1], [0, 1])] = rot @ velocity @ rot.T
+    return pose.reshape(36), twist.reshape(36)
 
 
 def track_odometry_fields(output: TrackOutput, world_frame: str) -> Fields:

@@ -49,7 +49,7 @@ from visualization_msgs.msg import MarkerArray
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages, topics
-from ppf_tma.interface.diagnostics import DiagnosticsReport
+from ppf_tma.interface.diagnostics import DiagnosticsReport, status_prefix
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.markers import TacticalPicture
@@ -117,8 +117,11 @@ class TrackerNode(Node):
             reorder_window_s=opts.reorder_window_s,
         )
         self.picture = TacticalPicture(opts.world_frame, opts.marker_style())
+        self._markers_cleared = False  # the start's DELETEALL went to the first subscriber
         self._throttle = KindThrottle(2.0)
-        self.diagnostics = DiagnosticsReport(self.get_name(), opts.diagnostic_limits())
+        self.diagnostics = DiagnosticsReport(
+            status_prefix(self.get_fully_qualified_name()), opts.diagnostic_limits()
+        )
         watch(
             self,
             TRACKER_SCHEMA,
@@ -266,6 +269,7 @@ class TrackerNode(Node):
         (``reorder_window_s``) or odometry hold (``odom_wait_s``, wall time) passed."""
         self._work()
         self.feed.flush(time.monotonic())
+        self._clear_markers_at_start()
 
     def _on_clock_jump(self, jump: TimeJump) -> None:
         if not self.config.reset_on_time_jump:
@@ -313,6 +317,7 @@ class TrackerNode(Node):
         )
         self.picture.record(output)
         if self.markers_pub.get_subscription_count():
+            self._clear_markers_at_start()
             self.markers_pub.publish(build(MarkerArray, self.picture.markers(output)))
         if self.odom_pub.get_subscription_count():
             self.odom_pub.publish(self._odom_msg(messages.track_odometry_fields(output, frame)))
@@ -330,6 +335,18 @@ class TrackerNode(Node):
         )
         if self.markers_pub.get_subscription_count():
             self.markers_pub.publish(build(MarkerArray, fields))
+
+    def _clear_markers_at_start(self) -> None:
+        """Send one ``DELETEALL`` on ``track/markers`` once its first subscriber matched, before
+        any other marker: a display keeps what an earlier run of the tracker drew."""
+        if self._markers_cleared or not self.markers_pub.get_subscription_count():
+            return
+        self._markers_cleared = True
+        self._publish_cleared()
+
+    def _publish_cleared(self) -> None:
+        stamp_s = self.get_clock().now().nanoseconds * 1e-9
+        self.markers_pub.publish(build(MarkerArray, self.picture.cleared(stamp_s)))
 
     def on_diagnostics_timer(self) -> None:
         """Publish ``/diagnostics``: the node's and each contact's status (and give the
@@ -352,6 +369,7 @@ class TrackerNode(Node):
     def on_reset(self, request: Any, response: Any) -> Any:
         """Forget every contact, the queued and held bearings and the odometry buffer."""
         count = self.feed.reset(queues=True)
+        self._publish_cleared()  # after the contacts' DELETEs: whatever else was drawn goes too
         response.success = True
         response.message = f"reset: dropped {count} contact(s) and the odometry buffer"
         self.get_logger().info(response.message)

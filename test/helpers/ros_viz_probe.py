@@ -154,10 +154,11 @@ def markers(probe: VizProbe) -> dict[str, Any]:
         probe.spin_for(0.1)
     probe.odometry(len(BEARINGS) + 1.0, "map")
     probe.spin_until(lambda: len(probe.estimates) >= len(BEARINGS), 15.0)
-    probe.spin_until(lambda: len(probe.arrays) >= len(probe.estimates), 5.0)
+    # the DELETEALL the tracker sends its first subscriber, then one array per estimate
+    probe.spin_until(lambda: len(probe.arrays) >= len(probe.estimates) + 1, 5.0)
     before = len(probe.arrays)
     answer = probe.call(probe.reset, Trigger.Request())
-    probe.spin_until(lambda: len(probe.arrays) > before, 5.0)
+    probe.spin_until(lambda: len(probe.arrays) > before + 1, 5.0)  # DELETEs, DELETEALL
     probe.spin_for(0.3)
     return {
         "estimates": list(probe.estimates),
