@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from ppf_tma.core.filters.config import PriorConfig
+from ppf_tma.core.paths import turn_problem
 from ppf_tma.core.scenario import Ownship, Scenario, Target, Turn
 
 
@@ -39,8 +40,16 @@ _OWNSHIP_FIELDS = {
     "course_deg": float,
     "turns": list,
 }
-_TARGET_FIELDS = {"east_m": float, "north_m": float, "speed_kn": float, "course_deg": float}
-_TURN_FIELDS = {"start_s": float, "end_s": float, "rate_deg_s": float}
+_TARGET_FIELDS = {
+    "east_m": float,
+    "north_m": float,
+    "speed_kn": float,
+    "course_deg": float,
+    "turns": list,
+}
+_TURN_FIELDS = {"start_s": float, "end_s": float, "rate_deg_s": float, "speed_kn": float}
+_OPTIONAL: dict[str, Any] = {"target.turns": [], "turns.speed_kn": None}
+"""Fields a table may leave out (``table.field`` -> the value it then has)."""
 _FILTER_FIELDS = {
     "prior_range_m": float,
     "prior_range_sigma_m": float,
@@ -49,8 +58,15 @@ _FILTER_FIELDS = {
 }
 
 
-def _fields(where: str, table: Any, spec: Mapping[str, type]) -> dict[str, Any]:
-    """Check that ``table`` has exactly the fields of ``spec`` with the right types."""
+def _fields(where: str, table: Any, spec: Mapping[str, type], kind_of: str = "") -> dict[str, Any]:
+    """Check that ``table`` has exactly the fields of ``spec`` with the right types.
+
+    :param where: the table's name in errors.
+    :param table: the table.
+    :param spec: field -> type.
+    :param kind_of: the table's kind in :data:`_OPTIONAL` (``target``, ``turns``): the fields
+        it may leave out.
+    """
     if not isinstance(table, dict):
         raise ScenarioError(f"{where}: expected a table, got {type(table).__name__}")
     unknown = sorted(set(table) - set(spec))
@@ -58,6 +74,9 @@ def _fields(where: str, table: Any, spec: Mapping[str, type]) -> dict[str, Any]:
         raise ScenarioError(f"{where}: unknown field(s) {', '.join(unknown)}")
     out: dict[str, Any] = {}
     for key, kind in spec.items():
+        if key not in table and f"{kind_of}.{key}" in _OPTIONAL:
+            out[key] = _OPTIONAL[f"{kind_of}.{key}"]
+            continue
         if key not in table:
             raise ScenarioError(f"{where}.{key}: missing")
         value = table[key]
@@ -110,22 +129,10 @@ def scenario_from_table(name: str, table: Any) -> Scenario:
     )
     own = _fields(f"{name}.ownship", f["ownship"], _OWNSHIP_FIELDS)
     _require(f"{name}.ownship.speed_kn", own["speed_kn"] >= 0, "must be >= 0", own["speed_kn"])
-    turns = []
-    last_end = 0.0
-    for i, raw in enumerate(own.pop("turns")):
-        where = f"{name}.ownship.turns[{i}]"
-        turn = Turn(**_fields(where, raw, _TURN_FIELDS))
-        _require(
-            f"{where}.start_s",
-            turn.start_s >= last_end,
-            "must be >= 0 and after the previous turn's end",
-            turn.start_s,
-        )
-        _require(f"{where}.end_s", turn.end_s > turn.start_s, "must be > start_s", turn.end_s)
-        turns.append(turn)
-        last_end = turn.end_s
-    tgt = _fields(f"{name}.target", f["target"], _TARGET_FIELDS)
+    own["turns"] = _turns(f"{name}.ownship", own["turns"])
+    tgt = _fields(f"{name}.target", f["target"], _TARGET_FIELDS, "target")
     _require(f"{name}.target.speed_kn", tgt["speed_kn"] >= 0, "must be >= 0", tgt["speed_kn"])
+    tgt["turns"] = _turns(f"{name}.target", tgt["turns"])
     flt = _fields(f"{name}.filter", f["filter"], _FILTER_FIELDS)
     for key in _FILTER_FIELDS:
         _require(f"{name}.filter.{key}", flt[key] > 0, "must be > 0", flt[key])
@@ -137,7 +144,7 @@ def scenario_from_table(name: str, table: Any) -> Scenario:
         bearing_sigma_deg=f["bearing_sigma_deg"],
         divergence_threshold_m=f["divergence_threshold_m"],
         truth_process_noise=f["truth_process_noise"],
-        ownship=Ownship(turns=tuple(turns), **own),
+        ownship=Ownship(**own),
         target=Target(**tgt),
         prior=PriorConfig(
             range_m=flt["prior_range_m"],
@@ -147,6 +154,19 @@ def scenario_from_table(name: str, table: Any) -> Scenario:
         ),
         process_noise=flt["process_noise"],
     )
+
+
+def _turns(where: str, raw: list[Any]) -> tuple[Turn, ...]:
+    """The ``turns`` list of an ownship or target table, validated
+    (:func:`~ppf_tma.core.paths.turn_problem`)."""
+    turns = tuple(
+        Turn(**_fields(f"{where}.turns[{i}]", item, _TURN_FIELDS, "turns"))
+        for i, item in enumerate(raw)
+    )
+    problem = turn_problem(turns)
+    if problem is not None:
+        raise ScenarioError(f"{where}.{problem}")
+    return turns
 
 
 GEOMETRIES_TABLE = "geometries"

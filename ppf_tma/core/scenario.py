@@ -1,10 +1,11 @@
 """Scenarios: ownship and target trajectories, scan times, noise and the filters' tuning.
 
-Trajectories are exact: the ownship moves at constant speed with constant-rate turns, so its
-state can be queried at any time (the simulator publishes odometry between scans).  The
-target moves at constant velocity, or follows the nearly-constant-velocity model when the
-scenario's truth has process noise (:func:`with_process_noise`, the one home of that
-physics).  Presets are read from TOML by :mod:`ppf_tma.core.presets`.
+Trajectories are exact: the ownship and the target are :class:`~ppf_tma.core.paths.Path` objects
+(constant course and speed between constant-rate turns, optional speed changes), so their
+states can be queried at any time (the simulator publishes odometry between scans).  When the
+scenario's truth has process noise, the target's truth is its path plus nearly-constant-
+velocity deviations (:func:`with_process_noise`, the one home of that physics).  Presets are
+read from TOML by :mod:`ppf_tma.core.presets`.
 """
 
 from __future__ import annotations
@@ -17,130 +18,26 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.filters.config import FilterConfig, PriorConfig
-from ppf_tma.core.models import KNOT_MPS, STATE_DIM, BearingNoise, process_noise_cov, propagate_cv
+from ppf_tma.core.models import STATE_DIM, BearingNoise, process_noise_cov, propagate_cv
+from ppf_tma.core.paths import Path, Turn
+
+__all__ = ["Ownship", "Scenario", "Target", "Turn", "ncv_deviations", "with_process_noise"]
 
 FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class Turn:
-    """A constant-rate turn.
-
-    :param start_s: start time, s.
-    :param end_s: end time, s (> start).
-    :param rate_deg_s: turn rate, degrees per second, positive clockwise (starboard).
-    """
-
-    start_s: float
-    end_s: float
-    rate_deg_s: float
+class Ownship(Path):
+    """The ownship: a :class:`~ppf_tma.core.paths.Path` (constant speed and course between
+    constant-rate turns, optional speed changes), exact at any time."""
 
 
 @dataclass(frozen=True)
-class Ownship:
-    """Ownship: constant speed, course changed by constant-rate turns.
-
-    :param east_m: east position at t = 0.
-    :param north_m: north position at t = 0.
-    :param speed_kn: speed in knots.
-    :param course_deg: course at t = 0, degrees clockwise from north.
-    :param turns: non-overlapping turns in time order.
-    """
-
-    east_m: float
-    north_m: float
-    speed_kn: float
-    course_deg: float
-    turns: tuple[Turn, ...] = ()
-
-    def _segments(self) -> list[tuple[float, float, float, float]]:
-        """``(t_start, t_end, course_at_start_rad, rate_rad_s)`` covering ``(-inf, inf)``."""
-        segments = []
-        t, course = -math.inf, math.radians(self.course_deg)
-        for turn in self.turns:
-            segments.append((t, turn.start_s, course, 0.0))
-            rate = math.radians(turn.rate_deg_s)
-            segments.append((turn.start_s, turn.end_s, course, rate))
-            course += rate * (turn.end_s - turn.start_s)
-            t = turn.end_s
-        segments.append((t, math.inf, course, 0.0))
-        return segments
-
-    def state(self, time_s: npt.ArrayLike) -> FloatArray:
-        """Ownship state ``[x, vx, y, vy]`` at the given times, by exact integration.
-
-        Before ``t = 0`` the initial course is extrapolated backwards.
-
-        :param time_s: times ``(...)`` in seconds.
-        :returns: states ``(..., 4)``.
-        """
-        t = np.asarray(time_s, dtype=np.float64)
-        speed = self.speed_kn * KNOT_MPS
-        east = np.full(t.shape, self.east_m)
-        north = np.full(t.shape, self.north_m)
-        course = np.full(t.shape, math.radians(self.course_deg))
-        for t0, t1, c0, rate in self._segments():
-            if math.isinf(t0):  # first leg: from t = 0, extended backwards in time
-                elapsed = np.minimum(t, t1)
-            else:
-                elapsed = np.clip(t, t0, t1) - t0
-                course = np.where(t >= t0, c0 + rate * elapsed, course)
-            de, dn = _arc(speed, c0, rate, elapsed)
-            east += de
-            north += dn
-        return np.stack([east, speed * np.sin(course), north, speed * np.cos(course)], axis=-1)
-
-
-def _straight(speed: float, course: float, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
-    return speed * math.sin(course) * dt, speed * math.cos(course) * dt
-
-
-def _arc(
-    speed: float, course: float, rate: float, dt: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Displacement after ``dt`` on a constant-rate turn starting on ``course``."""
-    if rate == 0.0:
-        return _straight(speed, course, dt)
-    end = course + rate * dt
-    return speed * (np.cos(course) - np.cos(end)) / rate, speed * (
-        np.sin(end) - np.sin(course)
-    ) / rate
-
-
-@dataclass(frozen=True)
-class Target:
-    """A constant-velocity target (the truth of the paper scenario).
-
-    :param east_m: east position at t = 0.
-    :param north_m: north position at t = 0.
-    :param speed_kn: speed in knots.
-    :param course_deg: course, degrees clockwise from north.
-    """
-
-    east_m: float
-    north_m: float
-    speed_kn: float
-    course_deg: float
-
-    def state(self, time_s: npt.ArrayLike) -> FloatArray:
-        """Target state ``[x, vx, y, vy]`` at the given times (no process noise).
-
-        :param time_s: times ``(...)``.
-        :returns: states ``(..., 4)``.
-        """
-        t = np.asarray(time_s, dtype=np.float64)
-        speed = self.speed_kn * KNOT_MPS
-        course = math.radians(self.course_deg)
-        vx, vy = speed * math.sin(course), speed * math.cos(course)
-        return np.stack(
-            [
-                self.east_m + vx * t,
-                np.full(t.shape, vx),
-                self.north_m + vy * t,
-                np.full(t.shape, vy),
-            ],
-            axis=-1,
-        )
+class Target(Path):
+    """A target: a :class:`~ppf_tma.core.paths.Path` like the ownship's (constant velocity
+    without turns, the truth of the paper scenario), exact at any time; the scenario's truth
+    adds nearly-constant-velocity deviations to it when it has process noise
+    (:func:`with_process_noise`)."""
 
 
 @dataclass(frozen=True)
@@ -208,8 +105,9 @@ class Scenario:
     ) -> FloatArray:
         """Absolute target states ``(K, 4)`` at the scan times (or ``times``).
 
-        With ``truth_process_noise > 0`` the truth follows the nearly-constant-velocity model
-        with that ``q``, drawn from ``rng`` (required then).
+        With ``truth_process_noise > 0`` the truth is the target's path plus deviations of the
+        nearly-constant-velocity model with that ``q`` (:func:`with_process_noise`), drawn
+        from ``rng`` (required then).
 
         :param rng: generator for the truth's process noise.
         :param times: times to use instead of the scan times (increasing).
@@ -240,14 +138,8 @@ class Scenario:
             "divergence_threshold_m": self.divergence_threshold_m,
             "truth_process_noise": self.truth_process_noise,
             "process_noise": self.process_noise,
-            "ownship": {
-                "east_m": self.ownship.east_m,
-                "north_m": self.ownship.north_m,
-                "speed_kn": self.ownship.speed_kn,
-                "course_deg": self.ownship.course_deg,
-                "turns": [vars(t) for t in self.ownship.turns],
-            },
-            "target": vars(self.target),
+            "ownship": self.ownship.summary(),
+            "target": self.target.summary(),
             "prior": vars(self.prior),
         }
 
@@ -255,21 +147,45 @@ class Scenario:
 def with_process_noise(
     states: npt.ArrayLike, times: npt.ArrayLike, q: float, rng: np.random.Generator
 ) -> FloatArray:
-    """A nearly-constant-velocity truth of intensity *q* started from ``states[0]``.
+    """A nearly-constant-velocity truth of intensity *q* about a deterministic path.
 
-    ``x_k = F(T_k) x_{k-1} + v_k`` with ``v_k ~ N(0, Q(T_k, q))`` (eq. 2 without the ownship
-    term), ``T_k = t_k - t_{k-1}``; four standard normals per step from *rng*.
+    The truth is ``x_k = s_k + d_k``: the path's states ``s_k`` (constant velocity, turns
+    and all) plus the deviations of :func:`ncv_deviations`.  On a constant-velocity path this
+    is ``x_k = F(T_k) x_{k-1} + v_k`` from ``x_0 = s_0`` (eq. 2 without the ownship term); on
+    a turning one the turn is the motion's known input.
 
-    :param states: ``(K, 4)`` states; only the first row is used.
+    :param states: ``(K, 4)`` states of the path at *times*.
     :param times: ``(K,)`` increasing times, s.
     :param q: process noise intensity, m^2/s^3.
     :param rng: the truth's generator.
     :returns: ``(K, 4)`` states.
     """
+    path = np.asarray(states, dtype=np.float64)
+    return path + ncv_deviations(times, q, rng, 1)[0]
+
+
+def ncv_deviations(
+    times: npt.ArrayLike, q: float, rng: np.random.Generator, samples: int
+) -> FloatArray:
+    """Deviations of a nearly-constant-velocity truth from its path, *samples* at once.
+
+    ``d_0 = 0``, ``d_k = F(T_k) d_{k-1} + v_k`` with ``v_k ~ N(0, Q(T_k, q))`` and
+    ``T_k = t_k - t_{k-1}``: ``(samples, 4)`` standard normals per step from *rng* (one
+    sample draws what :func:`with_process_noise` does).
+
+    :param times: ``(K,)`` increasing times, s.
+    :param q: process noise intensity, m^2/s^3.
+    :param rng: the generator.
+    :param samples: number of independent deviations.
+    :returns: ``(samples, K, 4)``.
+    """
     t = np.asarray(times, dtype=np.float64)
-    out = np.array(states, dtype=np.float64)
+    out = np.zeros((samples, t.shape[0], STATE_DIM))
     for k in range(1, t.shape[0]):
         dt = float(t[k] - t[k - 1])
         chol = np.linalg.cholesky(process_noise_cov(dt, q))
-        out[k] = propagate_cv(out[k - 1], dt) + chol @ rng.standard_normal(STATE_DIM)
+        normals = rng.standard_normal((samples, STATE_DIM))
+        # row by row (not a BLAS product), so a sample's numbers do not depend on the batch
+        noise = np.sum(normals[:, None, :] * chol[None, :, :], axis=-1)
+        out[:, k] = propagate_cv(out[:, k - 1], dt) + noise
     return out

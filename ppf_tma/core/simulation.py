@@ -12,7 +12,8 @@ seen from the ownship of ``SimConfig.preset``, at that preset's scan times.  Its
 the target of its own preset (``id:preset``) or of ``SimConfig.preset`` (plain ``id``),
 then *varied deterministically by its index* ``i`` in the list: the target's initial
 position is rotated about the ownship's initial position by ``i * contact_spread_deg``
-(clockwise, degrees) and its course is turned by the same angle.  Contact 0 is therefore
+(clockwise, degrees) and its course is turned by the same angle (its turns, if any, keep
+their times and rates, so the whole path is rotated).  Contact 0 is therefore
 exactly the preset's target; with the default spread of 40 degrees, three contacts on the
 ``paper`` preset start at bearings of about 80, 120 and 160 degrees, all near 10 km.
 
@@ -38,7 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -148,7 +149,7 @@ class Simulation:
         east = own.east_m + de * math.cos(a) + dn * math.sin(a)
         north = own.north_m - de * math.sin(a) + dn * math.cos(a)
         course = (target.course_deg + angle_deg) % 360.0
-        return Target(east_m=east, north_m=north, speed_kn=target.speed_kn, course_deg=course)
+        return replace(target, east_m=east, north_m=north, course_deg=course)
 
     @property
     def duration_s(self) -> float:
