@@ -5,6 +5,7 @@ process noise about a turning path."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from pathlib import Path as FilePath
@@ -96,8 +97,8 @@ def test_ownship_and_target_are_the_same_physics() -> None:
 def test_moments_match_quadrature(beta: float, tau: float) -> None:
     moments = exp_moments(beta, np.array([tau]), 3)
     for m, value in enumerate(moments):
-        re = integrate.quad(lambda s: s**m * math.cos(beta * s), 0.0, tau, limit=400)[0]
-        im = integrate.quad(lambda s: s**m * math.sin(beta * s), 0.0, tau, limit=400)[0]
+        re = integrate.quad(lambda s, m=m: s**m * math.cos(beta * s), 0.0, tau, limit=400)[0]
+        im = integrate.quad(lambda s, m=m: s**m * math.sin(beta * s), 0.0, tau, limit=400)[0]
         assert abs(value[0] - complex(re, im)) <= 1e-12 * max(1.0, abs(complex(re, im)))
 
 
@@ -130,7 +131,7 @@ def test_any_path_integrates_its_own_velocity(path: Path) -> None:
     edges = np.unique([0.0, *boundaries, (boundaries[-1] if boundaries else 0.0) + 300.0])
     nodes, weights = np.polynomial.legendre.leggauss(40)
     moved = np.zeros(2)
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+    for lo, hi in itertools.pairwise(edges):
         v = path.state(0.5 * (hi - lo) * nodes + 0.5 * (hi + lo))
         moved += 0.5 * (hi - lo) * (weights @ v[:, [1, 3]])
     states = path.state(edges[[0, -1]])
