@@ -1,22 +1,47 @@
-"""Cramér-Rao lower bound of bearings-only TMA (Tichavsky's recursion, ``pfbook``).
+"""Cramér-Rao lower bound of bearings-only TMA: the bound of the truth that made the bearings.
 
-``J_1 = P_1^-1`` and ``J_{k+1} = (Q + F J_k^-1 F^T)^-1 + H^T R^-1 H`` with the bearing
-Jacobian ``H = [y / r^2, 0, -x / r^2, 0]`` on the true relative state.  When the truth has no
-process noise, ``Q = 0`` and the recursion is ``J_{k+1} = F^-T J_k F^-1 + H^T R^-1 H``.
+Three truths, three bounds (:func:`truth_bound` chooses):
+
+* **Constant velocity** (no turns, no process noise): Tichavský's recursion (``pfbook``)
+  ``J_1 = P_1^-1``, ``J_{k+1} = F^-T J_k F^-1 + H^T R^-1 H`` with the bearing Jacobian
+  ``H = [y / r^2, 0, -x / r^2, 0]`` on the true relative state.
+* **A target that turns** (no process noise): the bound with every turn's start time and new
+  leg as unknown parameters (:mod:`ppf_tma.core.crlb_manoeuvre`), equal to the recursion's
+  within rounding when there is no turn.
+* **Process noise in the truth** (nearly constant velocity, ``q > 0``, about a path that may
+  turn): the posterior CRLB of Tichavský, Muravchik and Nehorai (1998, eq. 21-22 with
+  eq. 34-35 for a linear Gaussian motion), ``J_{k+1} = (Q + F J_k^-1 F^T)^-1 +
+  E[H^T R^-1 H]``, where the expectation is over the truth's trajectories: the mean of
+  ``H H^T`` over :data:`PCRLB_TRUTHS` trajectories drawn from the truth's own model with the
+  fixed seed :data:`PCRLB_SEED` (so a scenario's bound is one number), not ``H`` on the
+  noise-free path.  A turn is then the motion's known input (the posterior bound does not
+  take its time as unknown).
+
+``R^-1`` is the information of one scan about its bearing: ``1 / sigma^2`` (Gaussian), or that
+of the noise that made the data (:func:`noise_bound`, :mod:`ppf_tma.core.fisher`).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.crlb_manoeuvre import manoeuvre_bound
 from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.fisher import scan_information
 from ppf_tma.core.models import BearingNoise, bearing_of, process_noise_cov, transition_matrix
-from ppf_tma.core.scenario import Scenario
+from ppf_tma.core.scenario import Scenario, ncv_deviations
 
 FloatArray = npt.NDArray[np.float64]
+
+PCRLB_TRUTHS = 2000
+"""Truth trajectories the posterior bound's ``E[H^T H]`` is averaged over."""
+PCRLB_SEED = 19_980_501
+"""Seed of those trajectories (fixed: the bound of a scenario does not change from call to
+call)."""
 
 
 def bearing_jacobian(relative_state: npt.ArrayLike) -> FloatArray:
@@ -40,6 +65,7 @@ def information_matrices(
     truth_process_noise: float = 0.0,
     student_t_information: bool = False,
     scan_information: float | None = None,
+    expected_outer: npt.ArrayLike | None = None,
 ) -> FloatArray:
     """Fisher information matrices ``J_k`` along the truth.
 
@@ -54,6 +80,9 @@ def information_matrices(
     :param scan_information: the information of one scan about its bearing, rad^-2, instead
         of either (:func:`ppf_tma.core.fisher.scan_information`: the noise's own, missed
         scans included).
+    :param expected_outer: ``E[H_k H_k^T]`` ``(K, 4, 4)`` over the truth's trajectories
+        (the posterior bound's measurement term) instead of ``H_k H_k^T`` on
+        *relative_states*, which then give only the first bearing (for ``P_1``).
     :returns: ``(K, 4, 4)``.
     """
     t = np.asarray(times_s, dtype=np.float64)
@@ -64,6 +93,11 @@ def information_matrices(
         info = scan_information
     _, p1 = prior_moments(bearing_of(x[:1]), vel, prior)
     jac = bearing_jacobian(x)
+    outer = (
+        np.einsum("ki,kj->kij", jac, jac)
+        if expected_outer is None
+        else np.asarray(expected_outer, dtype=np.float64)
+    )
     out = np.empty((t.shape[0], 4, 4))
     out[0] = np.linalg.inv(p1[0])
     for k in range(1, t.shape[0]):
@@ -77,7 +111,7 @@ def information_matrices(
         else:
             f_inv = np.linalg.inv(f)
             out[k] = f_inv.T @ out[k - 1] @ f_inv
-        out[k] += info * np.outer(jac[k], jac[k])
+        out[k] += info * outer[k]
     return out
 
 
@@ -96,29 +130,19 @@ def scenario_bound(
 ) -> FloatArray:
     """RMS position CRLB per scan of a :class:`~ppf_tma.core.scenario.Scenario`.
 
-    The bound is that of the model that generated the data: Gaussian ``sigma`` (or the
-    Student-t information on request), ``Q`` of the truth.  With truth process noise, ``H`` is
-    evaluated on the noise-free trajectory.
+    The bound is that of the truth that generated the data (:func:`truth_bound`) under
+    Gaussian ``sigma`` (or the Student-t information on request).
 
     :param scenario: the scenario.
     :param nu: degrees of freedom of the data's noise (only with ``student_t_information``).
-    :param student_t_information: see :func:`information_matrices`.
+    :param student_t_information: use the Student-t Fisher information
+        ``(nu + 1) / ((nu + 3) sigma^2)`` instead of ``1 / sigma^2``.
     """
     if not isinstance(scenario, Scenario):
         raise TypeError("scenario must be a Scenario")
-    times = scenario.scan_times
-    rel = scenario.target.state(times) - scenario.ownship.state(times)
-    own0 = scenario.ownship.state(times[:1])[0]
-    info = information_matrices(
-        times,
-        rel,
-        own0[[1, 3]],
-        scenario.noise(nu),
-        scenario.prior,
-        scenario.truth_process_noise,
-        student_t_information,
-    )
-    return position_bound(info)
+    noise = scenario.noise(nu)
+    info = noise.fisher_information() if student_t_information else 1.0 / noise.sigma_rad**2
+    return truth_bound(scenario, info)
 
 
 def noise_bound(scenario: Scenario, noise: BearingNoise) -> FloatArray:
@@ -135,16 +159,58 @@ def noise_bound(scenario: Scenario, noise: BearingNoise) -> FloatArray:
     """
     if not isinstance(scenario, Scenario):
         raise TypeError("scenario must be a Scenario")
+    return truth_bound(scenario, scan_information(noise))
+
+
+def truth_bound(scenario: Scenario, info: float) -> FloatArray:
+    """RMS position bound per scan of the scenario's truth (the module doc's three cases).
+
+    :param scenario: the scenario.
+    :param info: the information of one scan about its bearing, rad^-2.
+    :returns: ``(K,)`` metres (a fresh array).
+    """
+    return _truth_bound(scenario, float(info)).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _truth_bound(scenario: Scenario, info: float) -> FloatArray:
     times = scenario.scan_times
-    rel = scenario.target.state(times) - scenario.ownship.state(times)
-    own0 = scenario.ownship.state(times[:1])[0]
-    info = information_matrices(
+    own = scenario.ownship.state(times)
+    path = scenario.target.state(times)
+    rel = path - own
+    if scenario.truth_process_noise <= 0.0 and scenario.target.turns:
+        _, p1 = prior_moments(bearing_of(rel[:1]), own[:1, [1, 3]], scenario.prior)
+        return manoeuvre_bound(scenario.target, times, own, np.linalg.inv(p1[0]), info)
+    outer = None
+    if scenario.truth_process_noise > 0.0:
+        outer = expected_jacobian_outer(scenario)
+    matrices = information_matrices(
         times,
         rel,
-        own0[[1, 3]],
-        noise,
+        own[0, [1, 3]],
+        scenario.noise(),
         scenario.prior,
         scenario.truth_process_noise,
-        scan_information=scan_information(noise),
+        scan_information=info,
+        expected_outer=outer,
     )
-    return position_bound(info)
+    return position_bound(matrices)
+
+
+def expected_jacobian_outer(scenario: Scenario, samples: int = PCRLB_TRUTHS) -> FloatArray:
+    """``E[H_k H_k^T]`` per scan over the truth's nearly-constant-velocity trajectories.
+
+    The mean over *samples* trajectories about the target's path
+    (:func:`~ppf_tma.core.scenario.ncv_deviations`, generator seeded with
+    :data:`PCRLB_SEED`), each from the path's state at the first scan.
+
+    :param scenario: the scenario (``truth_process_noise > 0``).
+    :param samples: trajectories.
+    :returns: ``(K, 4, 4)``.
+    """
+    times = scenario.scan_times
+    rng = np.random.default_rng(PCRLB_SEED)
+    deviations = ncv_deviations(times, scenario.truth_process_noise, rng, samples)
+    rel = scenario.target.state(times) - scenario.ownship.state(times) + deviations
+    jac = bearing_jacobian(rel)
+    return np.einsum("ski,skj->kij", jac, jac) / samples
