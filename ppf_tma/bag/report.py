@@ -15,6 +15,7 @@ from typing import Any
 
 from ppf_tma.bag.offline import OfflineRun, Scan
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
+from ppf_tma.core.noise import likelihood_suffix
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
 from ppf_tma.studies.figures import plot_tracks
 
@@ -123,7 +124,7 @@ def summary(result: OfflineRun) -> str:
     """The summary as text lines."""
     d = summary_dict(result)
     dropped = ", ".join(f"{k} {n}" for k, n in d["dropped"].items()) or "none"
-    name = d["filter"] + ("" if d["likelihood"] == "gaussian" else f"+{d['likelihood']}")
+    name = d["filter"] + likelihood_suffix(d["likelihood"])
     if d["gate_sigma"] > 0.0 and d["filter"] in GATED_FILTERS:
         name += f" gate={d['gate_sigma']:g}"
     if d["filter"] in PARTICLE_FILTERS:

@@ -20,13 +20,15 @@ import numpy.typing as npt
 
 from ppf_tma.core.filters import FILTERS, FilterConfig, ppf_variant
 from ppf_tma.core.filters.config import (
+    DEFAULT_LIKELIHOOD,
     GATE_GUARD,
     GATE_MAX_CONSECUTIVE,
-    LIKELIHOODS,
+    STUDENT_T_NU,
     VB_ITERATIONS,
 )
 from ppf_tma.core.initiation import check_init_scans
 from ppf_tma.core.models import BearingNoise
+from ppf_tma.core.noise import likelihood_suffix, likelihood_type
 from ppf_tma.core.scenario import Scenario
 
 FloatArray = npt.NDArray[np.float64]
@@ -82,8 +84,8 @@ class CellSpec:
     particles: int
     nu: float = math.inf
     ppf_variant: str = "default"
-    likelihood: str = "gaussian"
-    likelihood_nu: float = 3.0
+    likelihood: str = DEFAULT_LIKELIHOOD
+    likelihood_nu: float = STUDENT_T_NU
     outlier_fraction: float = 0.0
     detection_probability: float = 1.0
     run_offset: int = 0
@@ -102,10 +104,7 @@ class CellSpec:
             raise ValueError(f"particles must be >= {low}, got {self.particles!r}")
         if math.isnan(self.nu) or self.nu <= 0:
             raise ValueError(f"nu must be > 0 or inf, got {self.nu!r}")
-        if self.likelihood not in LIKELIHOODS:
-            raise ValueError(
-                f"likelihood must be one of {', '.join(LIKELIHOODS)}, got {self.likelihood!r}"
-            )
+        likelihood_type(self.likelihood)
         if self.run_offset < 0:
             raise ValueError(f"run_offset must be >= 0, got {self.run_offset!r}")
         ppf_variant(self.ppf_variant)
@@ -131,8 +130,7 @@ class CellSpec:
         label = self.filter
         if self.filter == "ppf" and self.ppf_variant != "default":
             label = f"ppf[{self.ppf_variant}]"
-        if self.likelihood != "gaussian":
-            label += f"+{self.likelihood}"
+        label += likelihood_suffix(self.likelihood)
         return label + "".join(f" {name}={value}" for name, value in self.label_options())
 
     def filter_options(self) -> dict[str, Any]:

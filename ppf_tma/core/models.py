@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.noise import Contaminated, Gaussian, NoiseModel, StudentT
+
 FloatArray = npt.NDArray[np.float64]
 
 KNOT_MPS = 1852.0 / 3600.0
@@ -259,14 +261,25 @@ class BearingNoise:
             return self.sigma_rad * rng.standard_normal(size)
         return self.sigma_rad * rng.standard_t(self.nu, size)
 
+    @property
+    def core(self) -> Gaussian | StudentT:
+        """The noise model of the continuous part (:mod:`ppf_tma.core.noise`)."""
+        return Gaussian() if self.gaussian else StudentT(self.nu)
+
+    @property
+    def model(self) -> NoiseModel:
+        """The noise model of a present bearing: :attr:`core`, :class:`Contaminated` when
+        bearings can be spurious."""
+        if self.outlier_fraction <= 0.0:
+            return self.core
+        return Contaminated(self.nu, self.outlier_fraction)
+
     def fisher_information(self) -> float:
-        """Fisher information of one bearing about its mean, rad^-2.
+        """Fisher information of the continuous part about the mean, rad^-2.
 
         Gaussian: ``1 / sigma^2``; Student-t: ``(nu + 1) / ((nu + 3) sigma^2)``.
         """
-        if self.gaussian:
-            return 1.0 / self.sigma_rad**2
-        return (self.nu + 1.0) / ((self.nu + 3.0) * self.sigma_rad**2)
+        return self.core.information(self.sigma_rad)
 
 
 def measure_bearings(

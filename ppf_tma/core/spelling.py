@@ -33,6 +33,7 @@ from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
 from ppf_tma.core.filters import FILTERS, PPF_VARIANTS
 from ppf_tma.core.filters.config import GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKELIHOODS
 from ppf_tma.core.initiation import MAX_INIT_SCANS
+from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, likelihood_type
 
 SPELLING_KEYS: tuple[str, ...] = ("gate", "guard", "init")
 """The option keys of a spelling, in the order of a label."""
@@ -65,7 +66,7 @@ class Spelling:
     """
 
     filter: str
-    likelihood: str = "gaussian"
+    likelihood: str = DEFAULT_LIKELIHOOD
     settings: tuple[tuple[str, Any], ...] = ()
 
     @property
@@ -112,11 +113,11 @@ def parse_spelling(text: str, others: Sequence[str] = ()) -> Spelling:
         raise ValueError(
             f"filter {text!r}: name a likelihood after '+' ({', '.join(LIKELIHOODS)})"
         )
-    if likelihood and likelihood not in LIKELIHOODS:
-        raise ValueError(
-            f"filter {text!r}: likelihood must be one of {', '.join(LIKELIHOODS)}, "
-            f"got {likelihood!r}"
-        )
+    if likelihood:
+        try:
+            likelihood_type(likelihood)
+        except ValueError as error:
+            raise ValueError(f"filter {text!r}: {error}") from None
     seen: set[str] = set()
     for key, value in _options(text, parts):
         if key not in SPELLING_KEYS:
@@ -133,7 +134,7 @@ def parse_spelling(text: str, others: Sequence[str] = ()) -> Spelling:
                 f"({', '.join(GATED_FILTERS)}), not {name}"
             )
         settings.update(_value(text, key, value))
-    spelling = Spelling(name, likelihood or "gaussian", tuple(settings.items()))
+    spelling = Spelling(name, likelihood or DEFAULT_LIKELIHOOD, tuple(settings.items()))
     spelling.cell(1)  # every other check of the cell's settings
     return spelling
 

@@ -397,8 +397,8 @@ def _filter_summary(cfg: TrackerConfig) -> str:
         parts.append(f"N = {cfg.particles}")
     if cfg.filter in GATED_FILTERS:
         parts.append(f"gate {cfg.gate_sigma:g} sigma" if cfg.gate_sigma > 0 else "no gate")
-    if cfg.likelihood == "student-t":
-        parts.append(f"nu = {cfg.likelihood_nu:g}")
+    if likelihood := cfg.filter_config().likelihood_model.summary():
+        parts.append(likelihood)
     if cfg.init_scans > 1:
         parts.append(f"init {cfg.init_scans} scans")
     parts += [f"sigma = {cfg.bearing_sigma_deg:g} deg", f"q = {cfg.process_noise:g}"]

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
+from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, LikelihoodSettings, likelihood_type
 from ppf_tma.core.spelling import parse_spelling
 from ppf_tma.studies.robust_aggregate import (
     FilterKey,
@@ -197,12 +198,14 @@ def effective(options: Mapping[str, Any]) -> dict[str, Any]:
     :param options: a cell's filter options.
     """
     name = str(options["filter"])
-    likelihood = str(options.get("likelihood", "gaussian"))
+    likelihood = str(options.get("likelihood", DEFAULT_LIKELIHOOD))
     out: dict[str, Any] = {"filter": name, "likelihood": likelihood}
-    if likelihood == "student-t":
-        out["likelihood_nu"] = float(options.get("likelihood_nu", 3.0))
-        if name in GATED_FILTERS:
-            out["vb_iterations"] = int(options.get("vb_iterations", 10))
+    model = likelihood_type(likelihood)
+    defaults = LikelihoodSettings()
+    for key in model.settings + (model.kalman_settings if name in GATED_FILTERS else ()):
+        if key in TRACKER_PARAMETERS:  # the others (huber_c) a configuration leaves alone
+            default = getattr(defaults, key)
+            out[key] = type(default)(options.get(key, default))
     gate = float(options.get("gate_sigma", 0.0))
     if name in GATED_FILTERS and gate > 0:
         out["gate_sigma"] = gate
@@ -273,7 +276,7 @@ def untuned(results: Results, key: FilterKey) -> bool:
     """
     options = configuration(results, key)
     return (
-        options["likelihood"] == "gaussian"
+        likelihood_type(options["likelihood"]).gaussian
         and "gate_sigma" not in options
         and options["init_scans"] == 1
     )

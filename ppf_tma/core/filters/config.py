@@ -6,21 +6,30 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from ppf_tma.core.noise import (
+    DEFAULT_LIKELIHOOD,
+    HUBER_C,
+    LIKELIHOOD_MODELS,
+    STUDENT_T_NU,
+    VB_ITERATIONS,
+    LikelihoodModel,
+    LikelihoodSettings,
+    likelihood_model,
+    likelihood_type,
+)
+
 Sampling = Literal["gaussian", "max_entropy"]
 EstimateKind = Literal["map", "mean"]
-Likelihood = Literal["gaussian", "student-t", "huber"]
 SAMPLINGS: tuple[str, ...] = ("gaussian", "max_entropy")
 ESTIMATES: tuple[str, ...] = ("map", "mean")
-LIKELIHOODS: tuple[str, ...] = ("gaussian", "student-t", "huber")
-HUBER_C = 1.345
-"""Huber's threshold in standard deviations: 95 % efficiency at the Gaussian (Huber 1981)."""
+LIKELIHOODS: tuple[str, ...] = tuple(LIKELIHOOD_MODELS)
+"""The likelihoods' names (:data:`~ppf_tma.core.noise.LIKELIHOOD_MODELS`): the choices of the
+``likelihood`` parameter and of a cell's ``+likelihood``."""
 GATE_GUARDS: tuple[str, ...] = ("inflate", "restart")
 GATE_GUARD = "restart"
 """The Kalman filters' lock-out guard (one of :data:`GATE_GUARDS`)."""
 GATE_MAX_CONSECUTIVE = 3
 """Gated scans in a row after which the Kalman filters take the next bearing (the guard)."""
-VB_ITERATIONS = 10
-"""Variational-Bayes iterations of the Kalman filters' Student-t update."""
 
 
 def _positive(name: str, value: float) -> None:
@@ -234,13 +243,14 @@ class FilterConfig:
     :param process_noise: ``q`` of the filter's ``Q`` in m^2/s^3 (a tuning value).
     :param prior: initialisation from the first bearing.
     :param ppf: options of the PPF (ignored by the other filters).
-    :param likelihood: bearing likelihood of every filter: ``gaussian``
-        (``-r^2 / (2 sigma^2)``), ``student-t`` with ``likelihood_nu`` degrees of freedom and
-        scale ``sigma`` (``-(nu + 1)/2 log(1 + r^2 / (nu sigma^2))``) or ``huber`` (Huber's
-        loss of ``u = r / sigma``: ``-u^2 / 2`` for ``|u| <= c``, ``-c |u| + c^2 / 2``
-        beyond).  The particle filters weight with it; the Kalman filters take the matching
-        robust update (:mod:`~ppf_tma.core.filters.kalman_robust`).
-    :param likelihood_nu: degrees of freedom of the ``student-t`` likelihood, finite > 0 (3).
+    :param likelihood: bearing likelihood of every filter, a name of
+        :data:`~ppf_tma.core.noise.LIKELIHOOD_MODELS`: ``gaussian``, ``student-t`` with
+        ``likelihood_nu`` degrees of freedom and scale ``sigma``, or ``huber`` (Huber's loss
+        of ``u = r / sigma``); :attr:`likelihood_model` is its object.  The particle filters
+        weight with it, the batch estimator minimises its loss and the Kalman filters take
+        its robust update (:mod:`~ppf_tma.core.filters.kalman_robust`).
+    :param likelihood_nu: degrees of freedom of the ``student-t`` likelihood, finite > 0
+        (:data:`~ppf_tma.core.noise.STUDENT_T_NU`).
     :param huber_c: threshold ``c`` of the ``huber`` likelihood in standard deviations
         (:data:`HUBER_C`).
     :param gate_sigma: innovation gate of the Kalman filters: a bearing whose normalised
@@ -265,8 +275,8 @@ class FilterConfig:
     process_noise: float = 5e-5
     prior: PriorConfig = field(default_factory=PriorConfig)
     ppf: PPFOptions = field(default_factory=PPFOptions)
-    likelihood: Likelihood = "gaussian"
-    likelihood_nu: float = 3.0
+    likelihood: str = DEFAULT_LIKELIHOOD
+    likelihood_nu: float = STUDENT_T_NU
     huber_c: float = HUBER_C
     gate_sigma: float = 0.0
     gate_max_consecutive: int = GATE_MAX_CONSECUTIVE
@@ -283,8 +293,7 @@ class FilterConfig:
             raise ValueError(f"particles must be an integer >= 1, got {self.particles!r}")
         _positive("bearing_sigma_rad", self.bearing_sigma_rad)
         _positive("process_noise", self.process_noise)
-        if self.likelihood not in LIKELIHOODS:
-            raise ValueError(f"likelihood must be one of {LIKELIHOODS}, got {self.likelihood!r}")
+        likelihood_type(self.likelihood)
         _positive("likelihood_nu", self.likelihood_nu)
         _positive("huber_c", self.huber_c)
         _non_negative("gate_sigma", self.gate_sigma)
@@ -298,3 +307,11 @@ class FilterConfig:
             raise ValueError(f"range_bank must be a RangeBankOptions, got {self.range_bank!r}")
         if not isinstance(self.mle, MLEOptions):
             raise ValueError(f"mle must be an MLEOptions, got {self.mle!r}")
+
+    @property
+    def likelihood_model(self) -> LikelihoodModel:
+        """The bearing likelihood :attr:`likelihood` names, with this configuration's numbers
+        (:func:`~ppf_tma.core.noise.likelihood_model`): what every filter weighs bearings
+        with."""
+        settings = LikelihoodSettings(self.likelihood_nu, self.huber_c, self.vb_iterations)
+        return likelihood_model(self.likelihood, settings)

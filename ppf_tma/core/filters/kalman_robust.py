@@ -26,40 +26,32 @@ and the bearing noise variance ``sigma^2``.  This module decides, from those sca
     suits a track that drifted a few degrees; across tens of degrees the Cartesian
     filters' linearisation fails (measured in docs/filters.md);
 * the **effective noise variance** ``sigma^2 / lambda`` of a robust update
-  (:func:`robust_variance`), after which the ordinary Kalman update is applied:
-
-  - ``student-t``: the variational-Bayes update of Agamennoni, Nieto and Nebot (2012),
-    "Approximate inference in state-space models with heavy-tailed noise", IEEE TSP 60(10),
-    for a Student-t noise ``N(0, sigma^2 / lambda)``, ``lambda ~ Gamma(nu/2, nu/2)``:
-    alternate the Gaussian update with ``sigma^2 / E[lambda]`` and
-    ``E[lambda] = (nu + 1) / (nu + E[(z - h x)^2] / sigma^2)``, the expectation over the
-    updated Gaussian (``r^2 + h P^+ h^T`` of the linearised model), ``vb_iterations`` times
-    from ``E[lambda] = 1``.  In normalised units ``u = nu / sigma``, ``k = a / sigma^2`` it is
-    the scalar recursion ``E = u^2 / (1 + k l)^2 + k / (1 + k l)``, ``l = (nu + 1) / (nu + E)``;
-  - ``huber``: the Huber M-estimate of the linearised measurement with the Gaussian prior
-    (the regression form of Karlgaard and Schaub 2007, "Huber-based divided difference
-    filtering", JGCD 30(3), with the prior's residuals left quadratic), i.e. IRLS run to its
-    fixed point, which for one scalar bearing is closed: the weight is 1 when
-    ``|u| <= c (1 + k)`` and ``c / (|u| - c k)`` beyond, so the state moves by
-    ``c P h^T / sigma`` at most (Huber's bounded influence);
-  - ``gaussian``: ``lambda = 1``;
-* the bank's **predictive log-likelihood** of a component's innovation
-  (:func:`predictive_log_likelihood`): Gaussian ``N(nu; 0, S)``, Student-t
-  ``t_nu(nu; 0, S)`` with the scale ``S = a + sigma^2`` (the predictive of Roth, Özkan and
-  Gustafsson 2013, "A Student's t filter for heavy tailed process and measurement noise",
-  ICASSP) or Huber's ``-rho(nu / sqrt(S)) - log(S) / 2``.
+  (:func:`robust_variance`), after which the ordinary Kalman update is applied, and the
+  bank's **predictive log-likelihood** of a component's innovation
+  (:func:`predictive_log_likelihood`): each is the likelihood model's
+  (:meth:`~ppf_tma.core.noise.LikelihoodModel.kalman_variance`,
+  :meth:`~ppf_tma.core.noise.LikelihoodModel.predictive_log_likelihood`): ``student-t``'s
+  variational-Bayes update (Agamennoni, Nieto and Nebot 2012), ``huber``'s M-estimate
+  (Karlgaard and Schaub 2007), ``gaussian``'s ``lambda = 1`` (:mod:`ppf_tma.core.noise`).
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray, dot, joseph, matvec
-from ppf_tma.core.filters.likelihoods import huber_log_likelihood
+from ppf_tma.core.noise import (
+    DEFAULT_LIKELIHOOD,
+    HUBER_C,
+    STUDENT_T_NU,
+    VB_ITERATIONS,
+    LikelihoodModel,
+    LikelihoodSettings,
+    likelihood_model,
+)
 
 
 @dataclass(frozen=True)
@@ -67,7 +59,8 @@ class UpdateRule:
     """What a Kalman filter's bearing update does beyond the Gaussian one (from a
     :class:`FilterConfig`).
 
-    :param likelihood: ``gaussian``, ``student-t`` or ``huber``.
+    :param likelihood: a name of :data:`~ppf_tma.core.noise.LIKELIHOOD_MODELS`, resolved into
+        :attr:`model` with the next three.
     :param nu: degrees of freedom of ``student-t``.
     :param huber_c: Huber's threshold ``c``.
     :param vb_iterations: variational-Bayes iterations of ``student-t``.
@@ -78,13 +71,19 @@ class UpdateRule:
         (the run starts again from it, with the prior of a first bearing).
     """
 
-    likelihood: str = "gaussian"
-    nu: float = 3.0
-    huber_c: float = 1.345
-    vb_iterations: int = 10
+    likelihood: str = DEFAULT_LIKELIHOOD
+    nu: float = STUDENT_T_NU
+    huber_c: float = HUBER_C
+    vb_iterations: int = VB_ITERATIONS
     gate_sigma: float = 0.0
     gate_max_consecutive: int = 0
     guard: str = "restart"
+    model: LikelihoodModel = field(init=False, repr=False, compare=False)
+    """The likelihood's object (:mod:`ppf_tma.core.noise`): what the update asks."""
+
+    def __post_init__(self) -> None:
+        settings = LikelihoodSettings(self.nu, self.huber_c, self.vb_iterations)
+        object.__setattr__(self, "model", likelihood_model(self.likelihood, settings))
 
     @classmethod
     def of(cls, config: FilterConfig) -> UpdateRule:
@@ -105,7 +104,7 @@ class UpdateRule:
     @property
     def plain(self) -> bool:
         """Whether the update is the Gaussian one without a gate (the original code path)."""
-        return self.likelihood == "gaussian" and self.gate_sigma <= 0.0
+        return self.model.gaussian and self.gate_sigma <= 0.0
 
     def held(self, outside: BoolArray, forced: BoolArray) -> BoolArray:
         """Runs that keep their prediction: beyond the gate, unless the guard forces them and
@@ -175,29 +174,7 @@ def robust_variance(
     :param var: the bearing noise variance ``sigma^2``.
     :returns: ``(R, ...)``; ``sigma^2`` everywhere for the Gaussian likelihood.
     """
-    if rule.likelihood == "gaussian":
-        return np.full(innovation.shape, var)
-    u2 = innovation * innovation / var
-    k = prior_var / var
-    if rule.likelihood == "huber":
-        c = rule.huber_c
-        u = np.sqrt(u2)
-        with np.errstate(divide="ignore"):
-            weight = np.where(u > c * (1.0 + k), c / (u - c * k), 1.0)
-        return np.asarray(var / weight)
-    nu = rule.nu
-    scale = np.ones(innovation.shape)  # E[lambda]
-    shrink = np.empty(innovation.shape)  # (sigma^2 / lambda) / S
-    for _ in range(rule.vb_iterations):
-        np.multiply(k, scale, out=shrink)
-        shrink += 1.0
-        np.reciprocal(shrink, out=shrink)
-        np.multiply(u2, shrink, out=scale)
-        scale += k
-        scale *= shrink  # E[(z - h x)^2] / sigma^2 = shrink (u^2 shrink + k)
-        scale += nu
-        np.divide(nu + 1.0, scale, out=scale)
-    return np.asarray(var / scale)
+    return rule.model.kalman_variance(innovation, prior_var, var)
 
 
 def predictive_log_likelihood(
@@ -210,19 +187,7 @@ def predictive_log_likelihood(
     :param innovation: innovations ``(R, M)``.
     :param innovation_var: their variances ``S = a + sigma^2`` ``(R, M)``.
     """
-    if rule.likelihood == "gaussian":
-        return np.asarray(
-            -0.5
-            * (innovation * innovation / innovation_var + np.log(2.0 * math.pi * innovation_var))
-        )
-    log_scale = 0.5 * np.log(innovation_var)
-    if rule.likelihood == "huber":
-        u = innovation / np.sqrt(innovation_var)
-        return np.asarray(huber_log_likelihood(u, rule.huber_c) - log_scale)
-    nu = rule.nu
-    return np.asarray(
-        -0.5 * (nu + 1.0) * np.log1p(innovation * innovation / (nu * innovation_var)) - log_scale
-    )
+    return rule.model.predictive_log_likelihood(innovation, innovation_var)
 
 
 @dataclass(frozen=True)

@@ -58,7 +58,6 @@ from ppf_tma.core.filters.kalman_common import (
 )
 from ppf_tma.core.filters.mle_cost import (
     GaussianPrior,
-    Loss,
     Origin,
     Window,
     evaluate,
@@ -97,7 +96,7 @@ class MaximumLikelihoodFilter(BearingFilter):
     ) -> None:
         super().__init__(config, rng)
         cfg = self.config
-        self.loss = Loss(cfg.likelihood, cfg.likelihood_nu, cfg.huber_c)
+        self.loss = cfg.likelihood_model
         r_min, r_max = range_interval(cfg.prior, cfg.range_bank)
         self.restart_ranges = (
             bank_ranges(r_min, r_max, cfg.mle.restarts)[0] if cfg.mle.restarts else np.zeros(0)

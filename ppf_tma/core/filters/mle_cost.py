@@ -10,7 +10,7 @@ wrapped residual is ``r_k = wrap(z_k - atan2(p_x, p_y))`` (the single ``arctan2`
 
 ``C(s) = sum_k rho(r_k / sigma_k) + prior terms``
 
-with ``rho = -log g`` of the likelihood (:mod:`~ppf_tma.core.filters.likelihoods`):
+with ``rho = -log g`` of the likelihood (:mod:`~ppf_tma.core.noise`):
 ``u^2 / 2`` (Gaussian), ``(nu + 1)/2 log(1 + u^2 / nu)`` (Student-t) or Huber's loss.  Its
 gradient is ``-sum_k w_k r_k / sigma_k^2 H_k`` and its Gauss-Newton (IRLS) Hessian
 ``N = sum_k w_k H_k H_k^T / sigma_k^2`` with the IRLS weight ``w = rho'(u) / u`` and
@@ -33,14 +33,13 @@ depend on its batch.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.filters.kalman_common import FloatArray
-from ppf_tma.core.filters.likelihoods import huber_weight, student_t_weight
+from ppf_tma.core.noise import LikelihoodModel
 
 IntArray = npt.NDArray[np.intp]
 BoolArray = npt.NDArray[np.bool_]
@@ -67,51 +66,6 @@ def matvec(a: FloatArray, v: FloatArray) -> FloatArray:
     :param v: ``(..., n)``.
     """
     return np.asarray(np.add.reduce(a * v[..., None, :], axis=-1))
-
-
-@dataclass(frozen=True)
-class Loss:
-    """The bearing likelihood as a loss ``rho(u)`` of the normalised residual ``u = r / sigma``.
-
-    :param kind: ``gaussian``, ``student-t`` or ``huber``.
-    :param nu: Student-t degrees of freedom.
-    :param huber_c: Huber's threshold in standard deviations.
-    """
-
-    kind: str
-    nu: float = 3.0
-    huber_c: float = 1.345
-
-    def rho_and_weight(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """``rho(u)`` and the IRLS weight ``w(u) = rho'(u) / u``.
-
-        :param u: normalised residuals, any shape.
-        """
-        if self.kind == "gaussian":
-            return 0.5 * u * u, np.ones_like(u)
-        if self.kind == "student-t":
-            nu = self.nu
-            return 0.5 * (nu + 1.0) * np.log1p(u * u / nu), student_t_weight(u, nu)
-        c = self.huber_c
-        a = np.abs(u)
-        return np.where(a <= c, 0.5 * u * u, c * a - 0.5 * c * c), huber_weight(u, c)
-
-    def information(self) -> float:
-        """Fisher information of one bearing about its mean, in units of ``1 / sigma^2``.
-
-        Gaussian 1; Student-t ``(nu + 1) / (nu + 3)``; Huber's density ``exp(-rho(u))``
-        (Gaussian centre, Laplace tails) ``E[rho''] = P(|u| <= c)`` under that density:
-        ``sqrt(2 pi) (2 Phi(c) - 1) / (sqrt(2 pi) (2 Phi(c) - 1) + 2 exp(-c^2 / 2) / c)``
-        (0.774 at ``c = 1.345``).
-        """
-        if self.kind == "gaussian":
-            return 1.0
-        if self.kind == "student-t":
-            return (self.nu + 1.0) / (self.nu + 3.0)
-        c = self.huber_c
-        inside = math.sqrt(2.0 * math.pi) * math.erf(c / math.sqrt(2.0))
-        outside = 2.0 * math.exp(-0.5 * c * c) / c
-        return inside / (inside + outside)
 
 
 @dataclass(frozen=True)
@@ -332,7 +286,7 @@ def origin_information(origin: Origin, states: FloatArray) -> FloatArray:
     return origin_terms(origin, states)[2]
 
 
-def evaluate(window: Window, loss: Loss, states: FloatArray) -> Evaluation:
+def evaluate(window: Window, loss: LikelihoodModel, states: FloatArray) -> Evaluation:
     """The cost, gradient and Gauss-Newton Hessian of every row.
 
     :param window: the window (``B`` rows).

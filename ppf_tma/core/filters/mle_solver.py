@@ -17,7 +17,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.filters.kalman_common import FloatArray, cholesky
-from ppf_tma.core.filters.mle_cost import BoolArray, IntArray, Loss, Window, dot, evaluate, matvec
+from ppf_tma.core.filters.mle_cost import BoolArray, IntArray, Window, dot, evaluate, matvec
+from ppf_tma.core.noise import LikelihoodModel
 
 CONVERGED_DECREASE = 1e-6
 """A row has converged when the Gauss-Newton model promises less than this decrease of the
@@ -124,7 +125,7 @@ class Solution:
 
 def levenberg_marquardt(
     window: Window,
-    loss: Loss,
+    loss: LikelihoodModel,
     starts: FloatArray,
     iterations: int | npt.NDArray[np.int64],
     leaders: IntArray | None = None,

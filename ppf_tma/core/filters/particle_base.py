@@ -93,6 +93,7 @@ class ParticleFilterBase(BearingFilter):
         self._map_index: IntArray = np.zeros(self.runs, dtype=np.int64)
         self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
         self._groups: list[tuple[int, int, ParticleFilterBase]] = []
+        self.likelihood_model = config.likelihood_model
 
     extra_rows = 0
     """Float rows of ``N`` per run a subclass holds beyond
@@ -304,10 +305,7 @@ class ParticleFilterBase(BearingFilter):
     def _log_likelihood(self, residual: FloatArray, sigma: float) -> FloatArray:
         """Log-likelihood of the residuals ``(R, N)`` in place, by the configured likelihood
         (:func:`~ppf_tma.core.filters.likelihoods.residual_log_likelihood`)."""
-        cfg = self.config
-        return residual_log_likelihood(
-            residual, sigma, cfg.likelihood, cfg.likelihood_nu, cfg.huber_c
-        )
+        return residual_log_likelihood(residual, sigma, self.likelihood_model)
 
     def _draw_standard_normal(self) -> FloatArray:
         for r, rng in enumerate(self.rngs):

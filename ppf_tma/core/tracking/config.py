@@ -28,6 +28,7 @@ from ppf_tma.core.filters.config import (
     HUBER_C,
     LIKELIHOODS,
     SAMPLINGS,
+    STUDENT_T_NU,
     VB_ITERATIONS,
 )
 from ppf_tma.core.initiation import MAX_INIT_SCANS
@@ -91,7 +92,7 @@ class TrackerConfig:
         choices=LIKELIHOODS,
     )
     likelihood_nu: float = setting(
-        3.0, "Degrees of freedom of the student-t likelihood.", low=1e-3, high=1e6
+        STUDENT_T_NU, "Degrees of freedom of the student-t likelihood.", low=1e-3, high=1e6
     )
     huber_c: float = setting(
         HUBER_C, "Threshold of the huber likelihood, in bearing sigmas.", low=1e-3, high=1e3
@@ -266,7 +267,7 @@ class TrackerConfig:
                 prediction_sampling=self.prediction_sampling,  # type: ignore[arg-type]
                 estimate=self.estimate,  # type: ignore[arg-type]
             ),
-            likelihood=self.likelihood,  # type: ignore[arg-type]
+            likelihood=self.likelihood,
             likelihood_nu=self.likelihood_nu,
             huber_c=self.huber_c,
             gate_sigma=self.gate_sigma,
