@@ -142,11 +142,19 @@
     # Tracker seed; a contact's seed derives from it and the contact id.
     # Range [0, 2147483647].
     seed: 0
-    # Frame of the published estimates (ENU, REP 103).
-    world_frame: map
-    # Use odometry whatever its header.frame_id; by default odometry not in world_frame is dropped
-    # (frame_mismatch) with a throttled warning.
+    # Frame of the odometry and of every output (ENU, REP 103); empty: the first odometry's
+    # header.frame_id (e.g. odom), after which odometry in another frame is dropped as if it had
+    # been set.
+    world_frame: ""
+    # Use odometry whatever its header.frame_id; by default odometry not in the world frame is
+    # dropped (frame_mismatch) with a throttled warning.
     accept_any_odom_frame: false
+    # Sensors mounted away from the ownship's reference point or turned: entries
+    # 'FRAME:X:Y:YAW_DEG', FRAME a bearing's header.frame_id, X forward and Y to port of the
+    # odometry's child frame (m), YAW_DEG counter-clockwise from the bow (REP 103, as a static tf
+    # gives it); its bearings are taken from the sensor's position, and RELATIVE ones from its
+    # axis. A frame not listed is at the reference point, looking ahead.
+    sensor_mounts: []
     # Velocity arrow on track/markers: the motion over this many seconds (0: no arrow).
     # Range [0, 1e+06].
     marker_velocity_horizon_s: 600.0

@@ -17,6 +17,7 @@ import pytest
 
 from ppf_tma.cli import main
 from ppf_tma.interface.markers import DELETE, NAMESPACES, marker_id
+from ppf_tma.launch.nodes import config_file
 
 REPO = Path(__file__).resolve().parents[1]
 SIM_BAG = REPO / "bags" / "paper_gaussian"
@@ -123,4 +124,38 @@ def test_odometry_in_another_frame_is_dropped_unless_accepted(
     assert "49 estimates from 49 bearings" in text, text
     topics = _decoded(out)
     assert {e.header.frame_id for _, e in topics["/track/estimate"]} == {"odom"}
+    assert {m.header.frame_id for _, a in topics["/track/markers"] for m in a.markers} == {"odom"}
+
+
+def test_a_robots_odom_frame_is_tracked_with_no_parameter_set(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Odometry in ``odom`` (a robot's, REP 105), the shipped tracker parameters: the world
+    frame is the first odometry's, and every estimate and marker is in it."""
+    sim_params = tmp_path / "sim.yaml"
+    sim_params.write_text("sim:\n  ros__parameters:\n    world_frame: odom\n")
+    bag = tmp_path / "robot"
+    argv = ["bag", "record-sim", "--out", str(bag), "--params", str(sim_params), "--no-clock"]
+    assert main(argv) == 0
+    out = tmp_path / "robot_track"
+    assert (
+        main(
+            [
+                "bag",
+                "track",
+                str(bag),
+                "--params",
+                str(config_file("tracker.yaml")),
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "49 estimates from 49 bearings" in text, text
+    topics = _decoded(out)
+    assert {e.header.frame_id for _, e in topics["/track/estimate"]} == {"odom"}
+    assert {o.header.frame_id for _, o in topics["/track/odom"]} == {"odom"}
     assert {m.header.frame_id for _, a in topics["/track/markers"] for m in a.markers} == {"odom"}

@@ -121,13 +121,14 @@ def _feed(**config: Any) -> tuple[TrackerFeed, list[TrackOutput], list[tuple[str
     tracker = Tracker(TrackerConfig(**PPF, particles=50, **config))
     outputs: list[TrackOutput] = []
     notices: list[tuple[str, str]] = []
+
+    def notice(kind: str, text: str) -> None:
+        if kind != "frame":  # the world frame adopted from the first odometry: not counted here
+            notices.append((kind, text))
+
     intake = BearingIntake(10, 100, 0.0, lambda cid: tracker.scans_of(cid) > 0)
     feed = TrackerFeed(
-        tracker,
-        outputs.append,
-        lambda kind, key, text: None,
-        notice=lambda kind, text: notices.append((kind, text)),
-        intake=intake,
+        tracker, outputs.append, lambda kind, key, text: None, notice=notice, intake=intake
     )
     return feed, outputs, notices
 

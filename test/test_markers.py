@@ -22,6 +22,7 @@ from ppf_tma.core.tracking import BearingInput, Tracker, TrackerConfig, TrackOut
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages
 from ppf_tma.interface.feed import TrackerFeed
+from ppf_tma.interface.feed_inputs import WorldFrame
 from ppf_tma.interface.markers import (
     ARROW,
     DELETE,
@@ -298,8 +299,10 @@ def test_cleared_is_one_deleteall_and_keeps_the_trails() -> None:
 def test_options_give_the_style_and_the_odometry_frame() -> None:
     opts = TrackerNodeOptions(world_frame="odom", marker_trail_length=7, marker_scale_m=50.0)
     assert opts.marker_style() == MarkerStyle(600.0, 0.0, 7, 50.0)
-    assert opts.odom_frame == "odom"
-    assert TrackerNodeOptions(accept_any_odom_frame=True).odom_frame is None
+    rule = opts.frame_rule()
+    assert (rule.name, rule.accept_any) == ("odom", False)
+    rule = TrackerNodeOptions(accept_any_odom_frame=True).frame_rule()
+    assert (rule.name, rule.accept_any) == ("", True)  # empty: the first odometry's
 
 
 # -- the feed: frames and contacts gone -----------------------------------------------------
@@ -329,13 +332,14 @@ class _Recorder:
         self.drops: list[tuple[str, str, str]] = []
         self.gone: list[list[tuple[str, str]]] = []
 
-    def feed(self, config: TrackerConfig, odom_frame: str | None) -> TrackerFeed:
+    def feed(self, config: TrackerConfig, world_frame: str | None) -> TrackerFeed:
+        """A feed whose world frame is *world_frame* ("": adopted; None: any frame)."""
         return TrackerFeed(
             Tracker(config),
             self.outputs.append,
             lambda *a: self.drops.append(a),
             gone=self.gone.append,
-            odom_frame=odom_frame,
+            frame=None if world_frame is None else WorldFrame(world_frame),
         )
 
 
@@ -364,6 +368,51 @@ def test_any_frame_is_accepted_without_a_frame_rule() -> None:
         assert feed.odometry(_odom(t, "odom")) is not None
     feed.bearing(_bearing("c", 1.5), 0.0)
     assert len(rec.outputs) == 1 and "frame_mismatch" not in feed.stats.drops
+
+
+def test_an_empty_world_frame_adopts_the_first_odometrys() -> None:
+    """A robot's odometry in ``odom``, no parameter set: tracked in ``odom``, and odometry in
+    another frame is dropped from then on, as if world_frame had been set."""
+    rec = _Recorder()
+    notices: list[tuple[str, str]] = []
+    feed = rec.feed(TrackerConfig(filter="ekf"), "")
+    feed.report.notice = lambda kind, text: notices.append((kind, text))
+    assert feed.world_frame == ""
+    assert feed.odometry(_odom(0, "")) is None  # nothing to adopt from an empty frame id
+    assert "odometry header.frame_id is empty" in rec.drops[-1][2]
+    for t in (1, 2, 3):
+        assert feed.odometry(_odom(t, "odom")) is not None
+    assert feed.world_frame == "odom"
+    assert [k for k, _ in notices] == ["frame"] and "'odom' adopted" in notices[0][1]
+    feed.bearing(_bearing("c", 2.5), 0.0)
+    assert len(rec.outputs) == 1
+    assert (
+        messages.track_estimate_fields(rec.outputs[0], feed.world_frame)["header"]["frame_id"]
+        == "odom"
+    )
+    assert feed.odometry(_odom(4, "map")) is None
+    kind, _, text = rec.drops[-1]
+    assert kind == "frame_mismatch"
+    assert "'map', not the tracker's frame (from the first odometry) 'odom'" in text
+    feed.reset(queues=True)  # the same robot: the frame stays
+    assert feed.world_frame == "odom" and feed.odometry(_odom(5, "map")) is None
+    feed.frame.configure("map", False)  # world_frame set at run time
+    assert feed.world_frame == "map" and feed.odometry(_odom(6, "map")) is not None
+    feed.frame.configure("", False)  # back to empty: adopt again
+    assert feed.odometry(_odom(7, "odom")) is not None and feed.world_frame == "odom"
+
+
+def test_accept_any_frame_still_names_the_outputs_by_the_first() -> None:
+    rec = _Recorder()
+    feed = TrackerFeed(
+        Tracker(TrackerConfig(filter="ekf")),
+        rec.outputs.append,
+        lambda *a: None,
+        frame=WorldFrame("", accept_any=True),
+    )
+    assert feed.odometry(_odom(0, "odom")) is not None
+    assert feed.odometry(_odom(1, "map")) is not None
+    assert feed.world_frame == "odom"
 
 
 def test_a_hostile_frame_id_is_quoted_short() -> None:

@@ -24,7 +24,8 @@ def test_tracker_specs_match_the_config() -> None:
     node = {f.name: f.default for f in dataclasses.fields(TrackerNodeOptions)}
     assert TRACKER_SCHEMA.names == (*core, *node)
     for spec in TRACKER_SCHEMA.specs:
-        assert spec.default == {**core, **node}[spec.name], spec.name
+        default = {**core, **node}[spec.name]
+        assert spec.default == (list(default) if isinstance(default, tuple) else default)
         assert spec.description and spec.node_only == (spec.name in node)
         if spec.low is not None and spec.high is not None:
             # The config accepts the range; the memory budget may refuse the combination.
@@ -94,7 +95,10 @@ def test_params_command_prints_the_tables(capsys: pytest.CaptureFixture[str]) ->
         ({"filter": "kalman"}, "filter must be one of"),
         ({"colour": "red"}, "unknown parameter"),
         ({"max_odom_age": math.nan}, "max_odom_age"),
-        ({"world_frame": ""}, "world_frame must be a non-empty string"),
+        ({"shard": ""}, "shard must be a non-empty string"),
+        ({"sensor_mounts": ["sonar:1:0"]}, "sensor_mounts entry 'sonar:1:0' is not FRAME:X"),
+        ({"sensor_mounts": ["sonar:1:0:nan"]}, "YAW_DEG must be a finite number"),
+        ({"sensor_mounts": ["a:1:0:0", "a:0:0:0"]}, "frame 'a' is given twice"),
     ],
 )
 def test_invalid_tracker_values(values: dict[str, Any], message: str) -> None:

@@ -58,8 +58,8 @@ def test_processes_exit_cleanly(viz: dict[str, Any]) -> None:
 def test_markers_of_a_contact(viz: dict[str, Any]) -> None:
     estimates = viz["markers"]["estimates"]
     cleared, *arrays = viz["markers"]["arrays"]
-    # the first array the tracker sends (once a subscriber matched): a DELETEALL, which wipes
-    # what an earlier run left on the display
+    # the first array the tracker sends (once a subscriber matched and the frame is known, from
+    # the first odometry): a DELETEALL, which wipes what an earlier run left on the display
     assert [(m["action"], m["frame_id"]) for m in cleared] == [(DELETEALL, "map")], cleared
     assert [e["scans"] for e in estimates] == list(range(1, len(BEARINGS) + 1)), estimates
     assert len(arrays) == len(estimates)  # one array per estimate, in order
@@ -111,7 +111,9 @@ def test_odometry_in_another_frame_is_dropped_and_counted(viz: dict[str, Any]) -
     assert int(node["values"]["dropped frame_mismatch"]) == STRICT_ODOMETRY, node
     assert "frame_mismatch" in node["values"]["drops"]
     out = viz["tracker_output"]
-    warning = "odometry header.frame_id is 'odom', not the tracker's world_frame 'map'"
+    # world_frame is empty (the default): the first odometry's frame, map, was adopted
+    warning = "odometry header.frame_id is 'odom', not the tracker's frame (from the first "
+    warning += "odometry) 'map'"
     assert warning in out
     assert out.count(warning) < STRICT_ODOMETRY  # throttled
 

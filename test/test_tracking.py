@@ -147,8 +147,10 @@ def test_invalid_tracker_config(kwargs: dict[str, object], message: str) -> None
 
 
 def test_invalid_tracker_node_options() -> None:
-    with pytest.raises(ValueError, match="world_frame must be a non-empty string"):
-        TrackerNodeOptions(world_frame="")
+    with pytest.raises(ValueError, match="shard must be a non-empty string"):
+        TrackerNodeOptions(shard="")
+    with pytest.raises(ValueError, match=r"lever arm .* is longer than"):
+        TrackerNodeOptions(sensor_mounts=("towed:-200000:0:0",))
     with pytest.raises(ValueError, match="output_particles must be >= 0"):
         Tracker(TrackerConfig(), output_particles=-1)
 

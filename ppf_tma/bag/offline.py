@@ -122,6 +122,8 @@ class OfflineRun:
     :param gone: the contacts dropped, in order.
     :param tentative_bearings: bearings still held at the end by tentative contacts (fewer
         than ``init_scans`` bearings): never published.
+    :param world_frame: the frame of the outputs: ``world_frame``, or the first odometry's
+        when that is empty (:class:`~ppf_tma.interface.feed_inputs.WorldFrame`).
     """
 
     scans: list[Scan]
@@ -135,6 +137,7 @@ class OfflineRun:
     truth: dict[str, list[tuple[float, State]]] = field(default_factory=dict)
     gone: list[Gone] = field(default_factory=list)
     tentative_bearings: int = 0
+    world_frame: str = ""
 
     @property
     def scans_per_s(self) -> float:
@@ -237,12 +240,13 @@ class _Feeder:
         self.truth_topic = truth_topic
         self.now_s = 0.0
         tracker = Tracker(config, reserved_bytes=reserved_bytes(config, options))
+        tracker.mounts = options.mounts()
         self.feed = TrackerFeed(
             tracker,
             self.outputs.append,
             self._drop,
             gone=self._gone,
-            odom_frame=options.odom_frame,
+            frame=options.frame_rule(),
             reorder_window_s=options.reorder_window_s,
         )
 
@@ -321,6 +325,7 @@ def run_tracker(
         feeder.flush(None)
         feeder.result.elapsed_s = time.perf_counter() - start
         feeder.result.tentative_bearings = feeder.feed.tracker.tentative_bearings
+        feeder.result.world_frame = feeder.feed.world_frame
     result = feeder.result
     for out in feeder.outputs:
         samples = result.truth.get(out.contact_id, [])
@@ -338,7 +343,7 @@ def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -
     :param source: the input bag (named in ``custom_data``).
     :returns: the messages written.
     """
-    frame = result.options.world_frame
+    frame = result.world_frame
     custom = {
         "ppf_tma.generator": "ppf-tma bag track",
         "ppf_tma.source": str(source),

@@ -21,6 +21,7 @@ import numpy.typing as npt
 
 from ppf_tma.core.models import wrap_angle
 from ppf_tma.core.tracking import BearingInput, OdometrySample
+from ppf_tma.core.tracking.mounts import SensorMount
 
 FloatArray = npt.NDArray[np.float64]
 Fields = dict[str, Any]
@@ -117,6 +118,69 @@ def yaws_from_velocities(vx: npt.ArrayLike, vy: npt.ArrayLike) -> FloatArray:
     return np.asarray(np.arctan2(vy, vx), dtype=np.float64)
 
 
+# -- sensor mounts (REP 103 body frame -> the core's nautical mount) -------------------------
+
+MOUNT_FORM = "FRAME:X:Y:YAW_DEG"
+"""The form of a ``sensor_mounts`` entry."""
+
+
+def sensor_mount(text: str) -> tuple[str, SensorMount]:
+    """The sensor frame and mount of a ``sensor_mounts`` entry ``FRAME:X:Y:YAW_DEG``.
+
+    X, Y and YAW_DEG are the sensor frame's pose in the ownship's body frame (odometry's
+    ``child_frame_id``) as REP 103 and a static tf give it: metres forward (x) and to port
+    (y), yaw degrees counter-clockwise from the bow; the core's mount is forward, starboard
+    (``-y``) and its axis clockwise (``-yaw``).  The frame is everything before the last three
+    colons.
+
+    :param text: the entry.
+    :raises ValueError: naming the entry, the field and the value.
+    """
+    parts = str(text).rsplit(":", 3)
+    if len(parts) != 4 or not parts[0].strip():
+        raise ValueError(
+            f"sensor_mounts entry {text!r} is not {MOUNT_FORM} (x forward and y to port of "
+            "the ownship's reference point, m; yaw counter-clockwise from the bow, degrees)"
+        )
+    frame = parts[0].strip()
+    values = []
+    for name, field in zip(("X", "Y", "YAW_DEG"), parts[1:], strict=True):
+        try:
+            value = float(field)
+        except ValueError:
+            value = math.nan
+        if not math.isfinite(value):
+            raise ValueError(
+                f"sensor_mounts entry {text!r}: {name} must be a finite number, got {field!r}"
+            )
+        values.append(value)
+    x, y, yaw_deg = values
+    if abs(yaw_deg) > 360.0:
+        raise ValueError(f"sensor_mounts entry {text!r}: YAW_DEG must be in [-360, 360]")
+    try:
+        mount = SensorMount(x, 0.0 - y, float(wrap_angle(-math.radians(yaw_deg))))
+    except ValueError as exc:
+        raise ValueError(f"sensor_mounts entry {text!r}: {exc}") from None
+    return frame, mount
+
+
+def sensor_mounts(entries: Sequence[str]) -> dict[str, SensorMount]:
+    """The mounts of ``sensor_mounts`` by sensor frame (blank entries are skipped).
+
+    :param entries: ``FRAME:X:Y:YAW_DEG`` strings.
+    :raises ValueError: for a malformed entry or a frame given twice.
+    """
+    mounts: dict[str, SensorMount] = {}
+    for entry in entries:
+        if not str(entry).strip():
+            continue
+        frame, mount = sensor_mount(entry)
+        if frame in mounts:
+            raise ValueError(f"sensor_mounts: frame {frame!r} is given twice")
+        mounts[frame] = mount
+    return mounts
+
+
 # -- time ------------------------------------------------------------------------------------
 
 
@@ -185,25 +249,39 @@ def odometry_sample(msg: Any) -> OdometrySample:
     )
 
 
-def odometry_frame_problem(msg: Any, world_frame: str | None) -> str | None:
-    """Why an odometry message is not in the tracker's world frame, or None.
+def frame_problem(frame_id: str, world_frame: str, adopted: bool = False) -> str | None:
+    """Why odometry in *frame_id* is not in the tracker's world frame, or None.
 
     The tracker has no tf2: the odometry's pose must already be in ``world_frame`` (REP 105:
-    ``header.frame_id`` is the frame of the pose, e.g. ``map`` or ``odom``).
+    ``header.frame_id`` is the frame of the pose, e.g. ``map`` or ``odom``).  The reason quotes
+    at most :data:`FRAME_PREVIEW_CHARS` characters of a wrong frame id.
+
+    :param frame_id: the odometry's ``header.frame_id``.
+    :param world_frame: the frame it must have.
+    :param adopted: *world_frame* was taken from the first odometry (``world_frame`` empty).
+    """
+    if frame_id == world_frame:
+        return None
+    shown = repr(frame_id[:FRAME_PREVIEW_CHARS]) + (
+        "..." if len(frame_id) > FRAME_PREVIEW_CHARS else ""
+    )
+    whose = "frame (from the first odometry)" if adopted else "world_frame"
+    return (
+        f"odometry header.frame_id is {shown}, not the tracker's {whose} "
+        f"{world_frame!r} (set world_frame to it, or accept_any_odom_frame to use it as is)"
+    )
+
+
+def odometry_frame_problem(msg: Any, world_frame: str | None) -> str | None:
+    """Why an odometry message is not in the tracker's world frame, or None
+    (:func:`frame_problem`).
 
     :param msg: a ``nav_msgs/Odometry``.
     :param world_frame: the frame it must have (None: any frame is accepted).
     """
     if world_frame is None:
         return None
-    frame = str(msg.header.frame_id)
-    if frame == world_frame:
-        return None
-    shown = repr(frame[:FRAME_PREVIEW_CHARS]) + ("..." if len(frame) > FRAME_PREVIEW_CHARS else "")
-    return (
-        f"odometry header.frame_id is {shown}, not the tracker's world_frame "
-        f"{world_frame!r} (set world_frame to it, or accept_any_odom_frame to use it as is)"
-    )
+    return frame_problem(str(msg.header.frame_id), world_frame)
 
 
 def bearing_input(msg: Any) -> BearingInput:

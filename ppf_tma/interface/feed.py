@@ -15,8 +15,9 @@ more than one sensor reports wait in a :class:`~ppf_tma.interface.reorder.Reorde
 are applied in stamp order (a contact one sensor reports goes through at once).  Waiting
 bearings keep the odometry they need (:mod:`ppf_tma.interface.feed_waiting`).
 
-Frames: with :attr:`TrackerFeed.odom_frame` set (``world_frame``, unless
-``accept_any_odom_frame``), odometry in another frame is dropped as ``frame_mismatch``
+Frames: :attr:`TrackerFeed.frame` (:class:`~ppf_tma.interface.feed_inputs.WorldFrame`) is
+``world_frame``, or the first odometry's frame when that is empty; odometry in another frame
+is dropped as ``frame_mismatch`` unless ``accept_any_odom_frame``
 (:func:`~ppf_tma.interface.feed_inputs.read_odometry`).
 
 Time jumps: odometry stamps that go back by more than ``time_jump_threshold_s`` reset the
@@ -44,6 +45,7 @@ from ppf_tma.core.tracking import (
 from ppf_tma.core.tracking.inputs import bearing_problem
 from ppf_tma.core.tracking.timeline import BACK, HELD
 from ppf_tma.interface.feed_inputs import (
+    WorldFrame,
     queue_problem,
     read_bearing,
     read_odometry,
@@ -70,7 +72,8 @@ class TrackerFeed:
     :param shard: the contacts this feed tracks (:mod:`ppf_tma.interface.shards`); the
         others' bearings are counted as ``other_shard`` and ignored.
     :param gone: called with the contacts dropped (timeout, eviction, reset), once per batch.
-    :param odom_frame: the ``header.frame_id`` odometry must have (None: any).
+    :param frame: the tracker's world frame and its rule for odometry (None: any frame, the
+        first odometry's for the outputs).
     :param reorder_window_s: the reorder window (``reorder_window_s``; 0: none, every
         bearing goes to the tracker as it comes); it holds at most ``max_held_bearings``.
     """
@@ -87,7 +90,7 @@ class TrackerFeed:
         clock: Callable[[], float] = time.monotonic,
         shard: Shard = EVERY_CONTACT,
         gone: Gone | None = None,
-        odom_frame: str | None = None,
+        frame: WorldFrame | None = None,
         reorder_window_s: float = 0.0,
     ) -> None:
         self.tracker = tracker
@@ -97,7 +100,7 @@ class TrackerFeed:
         now = lambda: self.clock()  # noqa: E731 (the feed's clock, also when replaced)
         self.report = FeedReport(self.stats, publish, drop, now, expired, notice, gone)
         self.shard = shard
-        self.odom_frame = odom_frame
+        self.frame = frame if frame is not None else WorldFrame(accept_any=True)
         cfg = tracker.config
         self.reorder = ReorderBuffer(
             reorder_window_s,
@@ -117,7 +120,16 @@ class TrackerFeed:
         :returns: the sample when it was accepted, else None.
         """
         self.stats.received["odometry"] += 1
-        sample = read_odometry(msg, self.odom_frame)
+        known = self.frame.name
+        sample = read_odometry(msg, self.frame)
+        if self.frame.name != known:
+            self.report.notice(
+                "frame",
+                f"world frame {self.frame.name!r} adopted from the first odometry's "
+                "header.frame_id (world_frame is empty): estimates, track/odom and markers are "
+                "in it"
+                + ("" if self.frame.accept_any else ", and odometry in another frame is dropped"),
+            )
         if isinstance(sample, Rejection):
             self.report.reject(sample)
             return None
@@ -283,6 +295,11 @@ class TrackerFeed:
     def _unpark(self) -> None:
         for bearing, since in self._parked.take():
             self._process(bearing, since)
+
+    @property
+    def world_frame(self) -> str:
+        """The frame of the outputs (:attr:`WorldFrame.name`)."""
+        return self.frame.name
 
     @property
     def held(self) -> int:

@@ -11,14 +11,68 @@ from ppf_tma.core.tracking.inputs import contact_id_problem, sensor_problem
 from ppf_tma.interface import conversions as conv
 
 
-def read_odometry(msg: Any, odom_frame: str | None) -> OdometrySample | Rejection:
+class WorldFrame:
+    """The frame the tracker holds its inputs to and publishes in (``world_frame``).
+
+    Set (``map``, ``odom``): odometry must be in it.  Empty (the default): the first odometry
+    message with a ``header.frame_id`` gives it (*adopted*), and odometry in any other frame is
+    dropped from then on, as if it had been set; a robot's ``odom`` works with no parameter
+    touched.  The adopted frame outlives ``~/reset`` and time jumps (the same robot); setting
+    ``world_frame`` at run time replaces it (back to empty: adopt again).  With
+    ``accept_any_odom_frame`` odometry in any frame is used as if in this one (the frame is
+    still adopted from the first, for the outputs).
+
+    :param configured: ``world_frame`` ("": adopt the first odometry's).
+    :param accept_any: ``accept_any_odom_frame``.
+    """
+
+    def __init__(self, configured: str = "", accept_any: bool = False) -> None:
+        self.configured = configured
+        self.accept_any = accept_any
+        self.adopted: str | None = None
+
+    def configure(self, configured: str, accept_any: bool) -> None:
+        """Use new parameters (a changed ``world_frame`` forgets the adopted frame).
+
+        :param configured: ``world_frame``.
+        :param accept_any: ``accept_any_odom_frame``.
+        """
+        if configured != self.configured:
+            self.adopted = None
+        self.configured, self.accept_any = configured, accept_any
+
+    @property
+    def name(self) -> str:
+        """The frame of the outputs: ``world_frame``, else the adopted one ("" before any)."""
+        return self.configured or self.adopted or ""
+
+    def check(self, frame_id: str) -> str | None:
+        """Why odometry in *frame_id* is not used (adopting it when no frame is known yet), or
+        None.
+
+        :param frame_id: the message's ``header.frame_id``.
+        """
+        if not self.name and frame_id:
+            self.adopted = frame_id
+        if self.accept_any:
+            return None
+        if not self.name:
+            return (
+                "odometry header.frame_id is empty: the tracker adopts the first odometry's "
+                "frame (world_frame is empty) and needs one (set world_frame, or "
+                "accept_any_odom_frame)"
+            )
+        return conv.frame_problem(frame_id, self.name, adopted=not self.configured)
+
+
+def read_odometry(msg: Any, frame: WorldFrame | None) -> OdometrySample | Rejection:
     """The ownship sample of a ``nav_msgs/Odometry``, or why it is dropped: another frame than
-    *odom_frame* (``frame_mismatch``) or an unusable orientation.
+    the tracker's (``frame_mismatch``) or an unusable orientation.
 
     :param msg: the message.
-    :param odom_frame: the ``header.frame_id`` it must have (None: any).
+    :param frame: the tracker's frame (None: any frame).
     """
-    problem = conv.odometry_frame_problem(msg, odom_frame)
+    problem = None if frame is None else frame.check(str(msg.header.frame_id))
     if problem is not None:
         return Rejection("frame_mismatch", problem, code="frame")
     try:

@@ -59,7 +59,9 @@ def declare(node: Node, schema: NodeSchema) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for spec in schema.specs:
         try:
-            param: Parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+            param: Parameter = node.declare_parameter(
+                spec.name, _declared(spec.default), descriptor(spec)
+            )
         except InvalidParameterValueException as exc:
             raise ConfigError(f"parameter {spec.name}: {exc}") from None
         except InvalidParameterTypeException as exc:
@@ -67,11 +69,22 @@ def declare(node: Node, schema: NodeSchema) -> dict[str, Any]:
                 f"parameter {spec.name}: wrong type ({exc}); expected "
                 f"{type(spec.default).__name__} like {spec.default!r}"
             ) from None
+        if param.value is None:  # an empty string list not given (see _declared): set it
+            node.set_parameters([Parameter(spec.name, Parameter.Type.STRING_ARRAY, [])])
         values[spec.name] = _plain(param.value)
     return values
 
 
+def _declared(default: Any) -> Any:
+    """What to declare a parameter with: its default, but an empty string list by its type
+    (rclpy would type an empty list as a byte array, refusing the string list a params file or
+    ``ros2 param set`` gives); :func:`declare` then sets it to the empty list."""
+    return Parameter.Type.STRING_ARRAY if default == [] else default
+
+
 def _plain(value: Any) -> Any:
+    if value is None:  # an empty string list in a params file (rcl leaves it unset)
+        return []
     return list(value) if isinstance(value, tuple | list) else value
 
 

@@ -14,8 +14,9 @@ Callbacks stay cheap and the work is fair (:mod:`ppf_tma.interface.feed`,
 round-robin for at most ``work_slice_s``; before each bearing the node takes every message
 waiting in DDS into its own bounded queues, so under overload the drops happen there, counted
 by reason, not silently in the DDS queue.  Odometry is read raw
-(:mod:`ppf_tma.interface.odometry_cdr`) and buffered at once (when in ``world_frame``, or
-with ``accept_any_odom_frame``; else dropped as ``frame_mismatch``); above 200 Hz it is
+(:mod:`ppf_tma.interface.odometry_cdr`) and buffered at once (when in ``world_frame``, or in
+the first odometry's frame when that is empty, or with ``accept_any_odom_frame``; else dropped
+as ``frame_mismatch``); above 200 Hz it is
 polled every 10 ms instead of waking the executor for each message
 (:mod:`ppf_tma.ros.polled`).  The timers (the odometry hold, the work, the diagnostics) run
 on the steady clock, so they keep running with ``use_sim_time`` and a paused or absent
@@ -98,6 +99,7 @@ class TrackerNode(Node):
         self.config, self.options = tracker_settings(declare(self, TRACKER_SCHEMA))
         cfg, opts = self.config, self.options
         self.tracker = Tracker(cfg, opts.max_published_particles, reserved_bytes(cfg, opts))
+        self.tracker.mounts = opts.mounts()
         self.intake = BearingIntake(
             opts.contact_queue_depth,
             opts.new_contact_queue_depth,
@@ -113,10 +115,10 @@ class TrackerNode(Node):
             intake=self.intake,
             shard=self.options.contact_shard,
             gone=self._gone,
-            odom_frame=opts.odom_frame,
+            frame=opts.frame_rule(),
             reorder_window_s=opts.reorder_window_s,
         )
-        self.picture = TacticalPicture(opts.world_frame, opts.marker_style())
+        self.picture = TacticalPicture(self.feed.world_frame, opts.marker_style())
         self._markers_cleared = False  # the start's DELETEALL went to the first subscriber
         self._throttle = KindThrottle(2.0)
         self.diagnostics = DiagnosticsReport(
@@ -160,8 +162,8 @@ class TrackerNode(Node):
         self._jump_handle: JumpHandle | None = None
         self._watch_clock_jumps()
         self.get_logger().info(
-            f"tracking with {_filter_summary(cfg)} in frame "
-            f"{opts.world_frame!r}"
+            f"tracking with {_filter_summary(cfg)} in "
+            + (f"frame {opts.world_frame!r}" if opts.world_frame else "the odometry's frame")
             + (" (odometry in any frame)" if opts.accept_any_odom_frame else "")
             + (f", shard {opts.shard}" if opts.shard != "0/1" else "")
         )
@@ -201,6 +203,7 @@ class TrackerNode(Node):
         self.tracker.reconfigure(cfg)
         self.tracker.output_particles = opts.max_published_particles
         self.tracker.reserved_bytes = reserved_bytes(cfg, opts)
+        self.tracker.mounts = opts.mounts()
         self.feed.reorder.window_s = opts.reorder_window_s
         self.feed.reorder.max_bearings = cfg.max_held_bearings
         self.feed.reorder.sensors.memory_s = cfg.contact_timeout
@@ -209,8 +212,8 @@ class TrackerNode(Node):
             opts.contact_queue_depth, opts.new_contact_queue_depth, opts.max_bearing_rate_hz
         )
         self.diagnostics.limits = opts.diagnostic_limits()
-        self.feed.odom_frame = opts.odom_frame
-        self.picture.restyle(opts.world_frame, opts.marker_style())
+        self.feed.frame.configure(opts.world_frame, opts.accept_any_odom_frame)
+        self.picture.restyle(self.feed.world_frame, opts.marker_style())
         new = TRACKER_SCHEMA.values_of(cfg, opts)
         if new["time_jump_threshold_s"] != old["time_jump_threshold_s"]:
             self._watch_clock_jumps()
@@ -311,7 +314,7 @@ class TrackerNode(Node):
     def _publish(self, output: TrackOutput) -> None:
         """Publish the estimate, and its odometry, markers and particles to whoever subscribes
         (they cost more to build than the filter step: nobody listening, nothing built)."""
-        frame = self.options.world_frame
+        frame = self.picture.world_frame = self.feed.world_frame
         self.estimate_pub.publish(
             self._estimate_msg(messages.track_estimate_fields(output, frame))
         )
@@ -337,14 +340,18 @@ class TrackerNode(Node):
             self.markers_pub.publish(build(MarkerArray, fields))
 
     def _clear_markers_at_start(self) -> None:
-        """Send one ``DELETEALL`` on ``track/markers`` once its first subscriber matched, before
-        any other marker: a display keeps what an earlier run of the tracker drew."""
-        if self._markers_cleared or not self.markers_pub.get_subscription_count():
+        """Send one ``DELETEALL`` on ``track/markers`` once its first subscriber matched and the
+        world frame is known (before any other marker): a display keeps what an earlier run of
+        the tracker drew."""
+        if self._markers_cleared or not self.feed.world_frame:
+            return
+        if not self.markers_pub.get_subscription_count():
             return
         self._markers_cleared = True
         self._publish_cleared()
 
     def _publish_cleared(self) -> None:
+        self.picture.world_frame = self.feed.world_frame
         stamp_s = self.get_clock().now().nanoseconds * 1e-9
         self.markers_pub.publish(build(MarkerArray, self.picture.cleared(stamp_s)))
 

@@ -124,6 +124,23 @@ class OdometryBuffer:
         self._tail = cut
         return dropped
 
+    def heading_rate(self, time_s: float) -> float:
+        """The rate of turn at *time_s* that :meth:`at`'s interpolation implies, rad/s
+        (clockwise positive): the heading change over the samples around it; 0 outside them
+        (:meth:`at` extrapolates the heading as constant) or with fewer than two samples.
+
+        :param time_s: the query stamp.
+        """
+        times = self._times[self._head : self._tail]
+        n = times.shape[0]
+        i = int(np.searchsorted(times, time_s, side="right"))
+        if n < 2 or i == 0 or (i == n and time_s > times[-1]):
+            return 0.0
+        i = min(i, n - 1)
+        k = self._head + i
+        dt = float(self._times[k] - self._times[k - 1])
+        return float(wrap_angle(self._headings[k] - self._headings[k - 1])) / dt
+
     def at(self, time_s: float) -> tuple[FloatArray, float] | str:
         """Ownship state ``[x, vx, y, vy]`` and heading at *time_s*, or why not.
 

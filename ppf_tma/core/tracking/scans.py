@@ -20,6 +20,7 @@ from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.initiation import initiate
 from ppf_tma.core.models import RELATIVE, wrap_angle
 from ppf_tma.core.tracking.inputs import BearingInput, FloatArray
+from ppf_tma.core.tracking.mounts import AT_REFERENCE, SensorMount
 from ppf_tma.core.tracking.odometry import OdometryBuffer
 
 REJECTED_AT_INITIATION = "rejected at initiation"
@@ -38,21 +39,30 @@ class Scan:
     """The message's sigma (None: the filter's)."""
 
 
-def aligned(bearing: BearingInput, odometry: OdometryBuffer) -> Scan | str:
+def aligned(
+    bearing: BearingInput, odometry: OdometryBuffer, mount: SensorMount = AT_REFERENCE
+) -> Scan | str:
     """A validated bearing aligned with the odometry (interpolated or extrapolated within
     ``max_odom_age``), or why not.
 
+    The observer is the sensor: the ownship state moved by the *mount*'s lever arm; a
+    ``RELATIVE`` bearing is turned by the heading and the mount's axis
+    (:mod:`ppf_tma.core.tracking.mounts`).
+
     :param bearing: the bearing.
     :param odometry: the buffered odometry.
+    :param mount: the mount of the bearing's sensor.
     """
     t = float(bearing.time_s)
     at = odometry.at(t)
     if isinstance(at, str):
         return at
     ownship, heading = at
+    if mount.has_lever_arm:
+        ownship = mount.observer(ownship, heading, odometry.heading_rate(t))
     z = float(bearing.bearing_rad)
     if bearing.reference == RELATIVE:
-        z += heading
+        z = mount.true_bearing(z, heading)
     sigma = float(bearing.sigma_rad) if bearing.sigma_rad > 0.0 else None
     return Scan(float(wrap_angle(z)), ownship, t, sigma)
 

@@ -32,7 +32,10 @@ Each contact keeps the filter it was created with: a run-time change of ``filter
 new contacts, and every estimate names the filter that made it.
 
 Bearings are nautical (clockwise from true north); a ``RELATIVE`` bearing (clockwise from the
-bow) is turned into a true one by adding the ownship heading at its stamp.
+bow) is turned into a true one by adding the ownship heading at its stamp.  A sensor with a
+mount (:attr:`Tracker.mounts`, by the bearing's frame id) is the observer of its bearings, at
+its lever arm from the ownship's reference point, and its ``RELATIVE`` bearings are from its
+axis (:mod:`ppf_tma.core.tracking.mounts`).
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ from ppf_tma.core.tracking.inputs import (
     odometry_problem,
 )
 from ppf_tma.core.tracking.memory import contact_bytes, filters_room_bytes, odometry_samples
+from ppf_tma.core.tracking.mounts import AT_REFERENCE, SensorMount
 from ppf_tma.core.tracking.odometry import OdometryBuffer
 from ppf_tma.core.tracking.outputs import TrackedEstimate, track_output
 from ppf_tma.core.tracking.roster import Contact, ContactRoster
@@ -91,6 +95,9 @@ class Tracker:
         self.roster = ContactRoster()
         self._contacts = self.roster.contacts
         self._held = OdometryHold()
+        self.mounts: dict[str, SensorMount] = {}
+        """The sensors' mounts by frame id (a bearing's ``header.frame_id``); a sensor without
+        one is at the ownship's reference point, looking ahead."""
 
     @property
     def memory_used(self) -> int:
@@ -293,7 +300,7 @@ class Tracker:
             refused = self._admit(cid, t)
             if refused is not None:
                 return [refused]
-        scan = aligned(bearing, self.odometry)
+        scan = aligned(bearing, self.odometry, self.mounts.get(bearing.sensor, AT_REFERENCE))
         if isinstance(scan, str):
             return [Rejection("no_odometry", f"bearing of {cid!r} dropped: {scan}", cid)]
         if contact is None or contact.flt is None:

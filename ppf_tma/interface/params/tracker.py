@@ -6,7 +6,10 @@ from dataclasses import dataclass
 
 from ppf_tma.core.settings import check_settings, setting
 from ppf_tma.core.tracking import TrackerConfig
+from ppf_tma.core.tracking.mounts import SensorMount
+from ppf_tma.interface.conversions import sensor_mounts
 from ppf_tma.interface.diagnostics import DiagnosticLimits
+from ppf_tma.interface.feed_inputs import WorldFrame
 from ppf_tma.interface.intake import RATE_BURST_S
 from ppf_tma.interface.markers import MarkerStyle
 from ppf_tma.interface.memory_plan import memory_problem
@@ -19,12 +22,24 @@ class TrackerNodeOptions:
     """Settings that shape the ``tracker`` node (and ``bag track``'s output), not the filters."""
 
     world_frame: str = setting(
-        "map", "Frame of the published estimates (ENU, REP 103).", non_empty=True
+        "",
+        "Frame of the odometry and of every output (ENU, REP 103); empty: the first odometry's "
+        "header.frame_id (e.g. odom), after which odometry in another frame is dropped as if "
+        "it had been set.",
     )
     accept_any_odom_frame: bool = setting(
         False,
-        "Use odometry whatever its header.frame_id; by default odometry not in world_frame is "
-        "dropped (frame_mismatch) with a throttled warning.",
+        "Use odometry whatever its header.frame_id; by default odometry not in the world frame "
+        "is dropped (frame_mismatch) with a throttled warning.",
+    )
+    sensor_mounts: tuple[str, ...] = setting(
+        (),
+        "Sensors mounted away from the ownship's reference point or turned: entries "
+        "'FRAME:X:Y:YAW_DEG', FRAME a bearing's header.frame_id, X forward and Y to port of "
+        "the odometry's child frame (m), YAW_DEG counter-clockwise from the bow (REP 103, as "
+        "a static tf gives it); its bearings are taken from the sensor's position, and "
+        "RELATIVE ones from its axis. A frame not listed is at the reference point, looking "
+        "ahead.",
     )
     marker_velocity_horizon_s: float = setting(
         600.0,
@@ -179,17 +194,21 @@ class TrackerNodeOptions:
     def __post_init__(self) -> None:
         check_settings(self)
         Shard.parse(self.shard)
+        sensor_mounts(self.sensor_mounts)
+
+    def mounts(self) -> dict[str, SensorMount]:
+        """The parsed :attr:`sensor_mounts`, by sensor frame."""
+        return sensor_mounts(self.sensor_mounts)
 
     @property
     def contact_shard(self) -> Shard:
         """The parsed :attr:`shard`."""
         return Shard.parse(self.shard)
 
-    @property
-    def odom_frame(self) -> str | None:
-        """The ``header.frame_id`` odometry must have: :attr:`world_frame`, or None (any)
-        with :attr:`accept_any_odom_frame`."""
-        return None if self.accept_any_odom_frame else self.world_frame
+    def frame_rule(self) -> WorldFrame:
+        """A fresh :class:`WorldFrame` of :attr:`world_frame` and
+        :attr:`accept_any_odom_frame` (nothing adopted yet)."""
+        return WorldFrame(self.world_frame, self.accept_any_odom_frame)
 
     def marker_style(self) -> MarkerStyle:
         """What ``track/markers`` shows."""
