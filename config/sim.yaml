@@ -65,6 +65,11 @@
     # Preset TOML file; empty: the package's.
     # Read-only.
     presets_file: ""
+    # Turns of every contact's target instead of its preset's: flat start_s, end_s, rate_deg_s
+    # triples in time order (s, s, deg/s; positive = starboard), e.g. [2400.0, 2520.0, 0.5]; empty:
+    # the presets' own turns.
+    # Range [-1e+07, 1e+07]. Read-only.
+    target_turns: []
     # Queue depth of the publications.
     # Range [1, 100000]. Read-only.
     queue_depth: 100

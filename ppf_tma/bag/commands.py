@@ -89,6 +89,18 @@ def _register_record_sim(sub: Any) -> None:
     )
     p.add_argument("--out", type=Path, required=True, help="bag directory to create")
     p.add_argument("--preset", default=None, help="scenario preset (default: paper)")
+    p.add_argument(
+        "--presets-file", default=None, help="TOML file of presets (default: the package's)"
+    )
+    p.add_argument(
+        "--target-turns",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="X",
+        help="every contact's target turns instead of its preset's: START_S END_S RATE_DEG_S "
+        "triples (the sim's target_turns)",
+    )
     p.add_argument("--noise", default=None, help="gaussian | student-t (default: gaussian)")
     p.add_argument(
         "--nu", type=positive_float, default=None, help="Student-t degrees of freedom (default: 3)"

@@ -92,6 +92,8 @@ _ARG_PARAMS = {
     "odom_rate_hz": "odom_rate_hz",
     "bearing_reference": "bearing_reference",
     "start_time_s": "start_time_s",
+    "presets_file": "presets_file",
+    "target_turns": "target_turns",
 }
 
 

@@ -7,7 +7,8 @@ whether it may change at run time.  That metadata is the one home of those facts
 ROS parameter descriptors, the shipped parameter files and the tables of docs/ros.md from it.
 
 Value types follow the default's type: ``bool``, ``int``, ``float`` (an ``int`` is accepted and
-stored as ``float``), ``str`` and ``tuple[str, ...]``.
+stored as ``float``), ``str`` and tuples: ``tuple[str, ...]``, or ``tuple[float, ...]`` when the
+setting says ``items=float`` (its ``low``/``high`` then bound every element).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from typing import Any
 SETTING_KEY = "ppf_tma.setting"
 """Key of the :class:`Setting` in a dataclass field's metadata."""
 
-SettingValue = bool | int | float | str | tuple[str, ...]
+SettingValue = bool | int | float | str | tuple[str, ...] | tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,7 @@ class Setting:
     :param choices: the allowed values of a string (empty: any string).
     :param read_only: fixed at start-up (a node refuses run-time changes).
     :param non_empty: a string (or list) that must not be empty.
+    :param items: the element type of a tuple setting, ``str`` or ``float``.
     """
 
     description: str
@@ -42,6 +44,7 @@ class Setting:
     choices: tuple[str, ...] = ()
     read_only: bool = False
     non_empty: bool = False
+    items: type = str
 
 
 def setting(
@@ -53,6 +56,7 @@ def setting(
     choices: Sequence[str] = (),
     read_only: bool = False,
     non_empty: bool = False,
+    items: type = str,
 ) -> Any:
     """A dataclass field with its :class:`Setting` (see the module doc).
 
@@ -63,8 +67,13 @@ def setting(
     :param choices: allowed values of a string.
     :param read_only: fixed at start-up.
     :param non_empty: the string or list must not be empty.
+    :param items: the element type of a tuple (list) setting: ``str`` or ``float``.
     """
-    meta = {SETTING_KEY: Setting(description, low, high, tuple(choices), read_only, non_empty)}
+    if items not in (str, float):
+        raise TypeError(f"items must be str or float, got {items!r}")
+    meta = {
+        SETTING_KEY: Setting(description, low, high, tuple(choices), read_only, non_empty, items)
+    }
     value = tuple(default) if isinstance(default, list | tuple) else default
     return dataclasses.field(default=value, metadata=meta)
 
@@ -101,6 +110,8 @@ def check_value(name: str, value: Any, default: SettingValue, spec: Setting) -> 
         return _check_float(name, value, spec)
     if isinstance(default, str):
         return _check_str(name, value, spec)
+    if spec.items is float:
+        return _check_floats(name, value, spec)
     return _check_strings(name, value, spec)
 
 
@@ -143,6 +154,19 @@ def _check_strings(name: str, value: Any, spec: Setting) -> tuple[str, ...]:
     if spec.non_empty and not value:
         raise ValueError(f"{name} must be a non-empty tuple (or list) of strings, got {value!r}")
     return tuple(value)
+
+
+def _check_floats(name: str, value: Any, spec: Setting) -> tuple[float, ...]:
+    numbers = isinstance(value, list | tuple) and all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in value
+    )
+    if not numbers:
+        raise ValueError(f"{name} must be a tuple (or list) of numbers, got {value!r}")
+    if spec.non_empty and not value:
+        raise ValueError(f"{name} must be a non-empty tuple (or list) of numbers, got {value!r}")
+    for i, v in enumerate(value):
+        _check_float(f"{name}[{i}]", v, spec)
+    return tuple(float(v) for v in value)
 
 
 def _bound(value: float | None) -> str:

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ppf_tma.core.models import MAX_SEED
+from ppf_tma.core.paths import Turn, turn_problem
 from ppf_tma.core.settings import check_settings, setting
 
 NOISES: tuple[str, ...] = ("gaussian", "student-t", "contaminated")
@@ -138,12 +139,45 @@ class SimConfig:
         False, "Restart the scenario at its end instead of exiting.", read_only=True
     )
     presets_file: str = setting("", "Preset TOML file; empty: the package's.", read_only=True)
+    target_turns: tuple[float, ...] = setting(
+        (),
+        "Turns of every contact's target instead of its preset's: flat start_s, end_s, "
+        "rate_deg_s triples in time order (s, s, deg/s; positive = starboard), e.g. "
+        "[2400.0, 2520.0, 0.5]; empty: the presets' own turns.",
+        low=-1e7,
+        high=1e7,
+        read_only=True,
+        items=float,
+    )
 
     def __post_init__(self) -> None:
         check_settings(self)
         ids = [ContactSpec.parse(c).contact_id for c in self.contacts]
         if len(set(ids)) != len(ids):
             raise ValueError(f"contacts: duplicate contact ids in {list(self.contacts)!r}")
+        self.turns()  # checks target_turns
+
+    def turns(self) -> tuple[Turn, ...] | None:
+        """The turns of ``target_turns`` (None when it is empty: the presets' turns).
+
+        :raises ValueError: for a length that is not a multiple of 3 or an invalid turn,
+            naming ``target_turns``, the triple and the value.
+        """
+        flat = self.target_turns
+        if not flat:
+            return None
+        if len(flat) % 3:
+            raise ValueError(
+                f"target_turns must hold start_s, end_s, rate_deg_s triples: {len(flat)} "
+                f"values is not a multiple of 3, got {list(flat)!r}"
+            )
+        turns = tuple(Turn(*flat[i : i + 3]) for i in range(0, len(flat), 3))
+        problem = turn_problem(turns)
+        if problem is not None:  # "turns[i].field: why" -> "target_turns triple i, field: why"
+            where, _, why = problem.partition(": ")
+            index, _, name = where.removeprefix("turns[").partition("].")
+            raise ValueError(f"target_turns triple {index}, {name}: {why}")
+        return turns
 
     @property
     def contact_specs(self) -> tuple[ContactSpec, ...]:

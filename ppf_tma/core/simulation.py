@@ -10,6 +10,7 @@ Contacts
 ``SimConfig.contacts`` lists the contacts as ``"id"`` or ``"id:preset"``.  Every contact is
 seen from the ownship of ``SimConfig.preset``, at that preset's scan times.  Its target is
 the target of its own preset (``id:preset``) or of ``SimConfig.preset`` (plain ``id``),
+with the turns of ``SimConfig.target_turns`` instead of the preset's when that is given,
 then *varied deterministically by its index* ``i`` in the list: the target's initial
 position is rotated about the ownship's initial position by ``i * contact_spread_deg``
 (clockwise, degrees) and its course is turned by the same angle (its turns, if any, keep
@@ -121,6 +122,7 @@ class Simulation:
         self.scenario: Scenario = presets[config.preset]
         self.targets: dict[str, Target] = {}
         self.scenarios: dict[str, Scenario] = {}
+        turns = config.turns()
         for index, spec in enumerate(config.contact_specs):
             name = spec.preset or config.preset
             if name not in presets:
@@ -129,8 +131,11 @@ class Simulation:
                     f"known: {', '.join(presets)}"
                 )
             self.scenarios[spec.contact_id] = presets[name]
+            target = presets[name].target
+            if turns is not None:
+                target = replace(target, turns=turns)
             self.targets[spec.contact_id] = self._varied_target(
-                presets[name].target, index * config.contact_spread_deg
+                target, index * config.contact_spread_deg
             )
         sigma_deg = config.sigma_deg or self.scenario.bearing_sigma_deg
         nu = config.nu if config.noise == "student-t" else math.inf

@@ -89,6 +89,14 @@ def register(subparsers: Any) -> None:
         metavar="G",
         help="Kalman filters' innovation gate in sigmas, 0: off (default: the params file's)",
     )
+    demo.add_argument(
+        "--preset",
+        default="paper",
+        help="scenario preset of the sim (default: paper; manoeuvre60: a contact that turns)",
+    )
+    demo.add_argument(
+        "--presets-file", default=None, help="TOML file of presets (default: the package's)"
+    )
     demo.add_argument("--noise", choices=NOISES, default="gaussian")
     demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")
     demo.add_argument(

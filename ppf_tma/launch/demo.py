@@ -3,7 +3,8 @@
 It starts ``sim`` and ``tracker`` through ``tracking.launch.xml`` (with ``--filters a,b``:
 ``sim.launch.xml`` and one ``tracker.launch.xml`` per filter, each tracker in the namespace
 ``/<filter>`` on the same bearings), listens with the probe, prints a line per scan and a
-summary (:mod:`ppf_tma.interface.track_summary`), and plots the tracks.  Each option is one
+summary (:mod:`ppf_tma.interface.track_summary`), and plots the tracks.  ``--preset`` picks
+the scenario (``manoeuvre60``: a contact that turns mid-track).  Each option is one
 entry of the sim's or the trackers' parameter dict; :mod:`ppf_tma.launch.launch_files` passes
 it as a launch argument or in a copy of the params file.  The nodes' logs and params files are
 in ``<out>/launch``.
@@ -16,6 +17,7 @@ import json
 import time
 from collections.abc import Sequence
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,7 +38,6 @@ from ppf_tma.launch.nodes import RunRecords, run_scenario
 from ppf_tma.launch.procs import pick_domain_id, ros_env
 from ppf_tma.studies.figures import plot_tracks
 
-PRESET = "paper"
 DEMO_PARTICLES = 5000
 """Particles of a named filter's tracker without ``--particles``."""
 
@@ -138,7 +139,7 @@ def run_demo(args: argparse.Namespace) -> int:
     :returns: 0 when every contact ends within the divergence threshold, else 1.
     """
     contacts = [c.strip() for c in args.contacts.split(",") if c.strip()]
-    scenario = load_scenario(PRESET)
+    scenario = load_scenario(args.preset, args.presets_file)
     domain = args.domain_id if args.domain_id is not None else pick_domain_id()
     args.out.mkdir(parents=True, exist_ok=True)
     env = ros_env(domain, log_dir=args.out / "ros_log")
@@ -150,6 +151,8 @@ def run_demo(args: argparse.Namespace) -> int:
         "detection_probability": float(args.detection_probability),
         "seed": int(args.seed),
         "contacts": contacts,
+        "preset": args.preset,
+        "presets_file": str(Path(args.presets_file).resolve()) if args.presets_file else "",
     }
     filters = _filters(args)
     trackers = {f: _tracker_overrides(f, args) for f in filters}

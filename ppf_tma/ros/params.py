@@ -10,6 +10,7 @@ every rclpy node has (``use_sim_time``, ...) are not part of a schema and are le
 
 from __future__ import annotations
 
+import array
 from collections.abc import Callable
 from typing import Any
 
@@ -19,7 +20,11 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterUninitializedException,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -60,32 +65,43 @@ def declare(node: Node, schema: NodeSchema) -> dict[str, Any]:
     for spec in schema.specs:
         try:
             param: Parameter = node.declare_parameter(
-                spec.name, _declared(spec.default), descriptor(spec)
+                spec.name, _declared_default(spec), descriptor(spec)
             )
         except InvalidParameterValueException as exc:
             raise ConfigError(f"parameter {spec.name}: {exc}") from None
         except InvalidParameterTypeException as exc:
             raise ConfigError(
-                f"parameter {spec.name}: wrong type ({exc}); expected "
-                f"{type(spec.default).__name__} like {spec.default!r}"
+                f"parameter {spec.name}: wrong type ({exc}); {_expected(spec)}"
             ) from None
-        if param.value is None:  # an empty string list not given (see _declared): set it
-            node.set_parameters([Parameter(spec.name, Parameter.Type.STRING_ARRAY, [])])
-        values[spec.name] = _plain(param.value)
+        if param.value is None and spec.default == []:  # declared by type, not given
+            # (a read-only one refuses the set and stays unset: _plain reads it as [])
+            node.set_parameters([Parameter(spec.name, _array_type(spec), [])])
+        values[spec.name] = _plain(param.value, spec)
     return values
 
 
-def _declared(default: Any) -> Any:
-    """What to declare a parameter with: its default, but an empty string list by its type
-    (rclpy would type an empty list as a byte array, refusing the string list a params file or
-    ``ros2 param set`` gives); :func:`declare` then sets it to the empty list."""
-    return Parameter.Type.STRING_ARRAY if default == [] else default
+def _array_type(spec: ParamSpec) -> Parameter.Type:
+    return Parameter.Type.DOUBLE_ARRAY if spec.is_double_array else Parameter.Type.STRING_ARRAY
 
 
-def _plain(value: Any) -> Any:
-    if value is None:  # an empty string list in a params file (rcl leaves it unset)
-        return []
-    return list(value) if isinstance(value, tuple | list) else value
+def _declared_default(spec: ParamSpec) -> Any:
+    """What a parameter is declared with: its default, but an empty list by its type, a
+    string or a double array (rclpy would type an empty list as a byte array, refusing the
+    list a params file or ``ros2 param set`` gives); :func:`declare` then sets it to the
+    empty list."""
+    return _array_type(spec) if spec.default == [] else spec.default
+
+
+def _expected(spec: ParamSpec) -> str:
+    if spec.is_double_array:
+        return "expected a list of doubles (write 600.0, not 600)"
+    return f"expected {type(spec.default).__name__} like {spec.default!r}"
+
+
+def _plain(value: Any, spec: ParamSpec) -> Any:
+    if value is None:  # declared by type and never given a value (rcl leaves [] unset)
+        return list(spec.default) if isinstance(spec.default, list) else spec.default
+    return list(value) if isinstance(value, tuple | list | array.array) else value
 
 
 def current_values(node: Node, schema: NodeSchema) -> dict[str, Any]:
@@ -94,7 +110,14 @@ def current_values(node: Node, schema: NodeSchema) -> dict[str, Any]:
     :param node: the node.
     :param schema: its parameters.
     """
-    return {name: _plain(node.get_parameter(name).value) for name in schema.names}
+    out: dict[str, Any] = {}
+    for spec in schema.specs:
+        try:
+            value = node.get_parameter(spec.name).value
+        except ParameterUninitializedException:
+            value = None
+        out[spec.name] = _plain(value, spec)
+    return out
 
 
 def watch(

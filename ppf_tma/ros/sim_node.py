@@ -77,6 +77,7 @@ class SimNode(Node):
             f"{f' (nu = {cfg.nu:g})' if cfg.noise == 'student-t' else ''}, "
             f"sigma {self.simulation.noise.sigma_rad:.6f} rad, seed {cfg.seed}, "
             f"time_scale {cfg.time_scale:g}, start stamp {cfg.start_time_s:.0f} s"
+            + (f", target turns {list(cfg.target_turns)}" if cfg.target_turns else "")
         )
 
     def _reconfigure(self, settings: tuple[SimConfig, SimNodeOptions]) -> None:

@@ -10,6 +10,7 @@ each parameter's default, range, choices and description have this one source.
 
 from __future__ import annotations
 
+import array
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -18,8 +19,8 @@ from typing import Any
 
 from ppf_tma.core.settings import SettingValue, settings_of
 
-ParamValue = bool | int | float | str | list[str]
-"""A ROS parameter value (a string array is a list)."""
+ParamValue = bool | int | float | str | list[str] | list[float]
+"""A ROS parameter value (a string or double array is a list)."""
 
 
 class ConfigError(ValueError):
@@ -38,6 +39,8 @@ class ParamSpec:
     :param choices: allowed values of a string parameter (empty: any).
     :param read_only: cannot change after start-up.
     :param node_only: shapes the node only (not part of the core's configuration).
+    :param items: the element type of an array parameter, ``str`` or ``float`` (the bounds
+        then hold for every element).
     """
 
     name: str
@@ -48,17 +51,26 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     read_only: bool = False
     node_only: bool = False
+    items: type = str
+
+    @property
+    def is_double_array(self) -> bool:
+        """Whether the parameter is a ``double[]`` (its default may be empty)."""
+        return isinstance(self.default, list) and self.items is float
 
     @property
     def type_name(self) -> str:
-        """The ROS parameter type: ``bool``, ``integer``, ``double``, ``string``, ``string[]``."""
+        """The ROS parameter type: ``bool``, ``integer``, ``double``, ``string``,
+        ``string[]``, ``double[]``."""
         if isinstance(self.default, bool):
             return "bool"
         if isinstance(self.default, int):
             return "integer"
         if isinstance(self.default, float):
             return "double"
-        return "string" if isinstance(self.default, str) else "string[]"
+        if isinstance(self.default, str):
+            return "string"
+        return "double[]" if self.is_double_array else "string[]"
 
     @property
     def full_description(self) -> str:
@@ -78,6 +90,8 @@ class ParamSpec:
             value = float(value)
         if kind is list and isinstance(value, tuple):
             value = list(value)
+        if self.is_double_array:
+            return self._check_doubles(value)
         if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
             raise ConfigError(
                 f"parameter {self.name}: expected {kind.__name__}, got "
@@ -92,9 +106,36 @@ class ParamSpec:
                 )
         return value
 
+    def _check_doubles(self, value: Any) -> list[float]:
+        numbers = isinstance(value, list) and all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value
+        )
+        if not numbers:
+            raise ConfigError(
+                f"parameter {self.name}: expected a list of doubles, got "
+                f"{type(value).__name__} {value!r}"
+            )
+        low = -math.inf if self.low is None else self.low
+        high = math.inf if self.high is None else self.high
+        for i, v in enumerate(value):
+            if not (math.isfinite(v) and low <= v <= high):
+                raise ConfigError(
+                    f"parameter {self.name}[{i}]: {v!r} is outside [{low:g}, {high:g}]"
+                )
+        return [float(v) for v in value]
+
 
 def _ros_value(value: SettingValue) -> ParamValue:
-    return list(value) if isinstance(value, tuple) else value
+    return _fresh(value) if isinstance(value, tuple) else value
+
+
+def _fresh(value: ParamValue | tuple[str, ...] | tuple[float, ...]) -> ParamValue:
+    """A fresh copy of an array value (a list of the same element type), else the value."""
+    if isinstance(value, list | tuple):
+        if all(isinstance(v, str) for v in value):
+            return [str(v) for v in value]
+        return [float(v) for v in value]
+    return value
 
 
 def specs_of(cls: type, node_only: bool) -> tuple[ParamSpec, ...]:
@@ -113,6 +154,7 @@ def specs_of(cls: type, node_only: bool) -> tuple[ParamSpec, ...]:
             spec.choices,
             spec.read_only,
             node_only,
+            spec.items,
         )
         for name, default, spec in settings_of(cls)
     )
@@ -153,10 +195,7 @@ class NodeSchema:
 
     def defaults(self) -> dict[str, ParamValue]:
         """Default values by name (fresh lists)."""
-        return {
-            s.name: list(s.default) if isinstance(s.default, list) else s.default
-            for s in self.specs
-        }
+        return {s.name: _fresh(s.default) for s in self.specs}
 
     def complete(self, values: Mapping[str, Any]) -> dict[str, Any]:
         """*values* checked against the specs and completed with the defaults.
@@ -216,5 +255,5 @@ def changed_values(
     values = dict(current)
     for name, value in changes:
         if name in schema.names:
-            values[name] = list(value) if isinstance(value, tuple | list) else value
+            values[name] = list(value) if isinstance(value, tuple | list | array.array) else value
     return values
