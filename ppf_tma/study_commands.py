@@ -22,6 +22,10 @@ from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.tolerance import STUDY_RTOL
 from ppf_tma.studies.compare import NEES_LIMIT, TIMING_KEYS, compare
 from ppf_tma.studies.paper import run_paper_study, write_paper_outputs
+from ppf_tma.studies.quality_study import DEFAULT_GEOMETRIES as QUALITY_GEOMETRIES
+from ppf_tma.studies.quality_study import DEFAULT_RUNS as QUALITY_RUNS
+from ppf_tma.studies.quality_study import DEFAULT_SEED as QUALITY_SEED
+from ppf_tma.studies.quality_study import run_quality_study, write_quality_outputs
 from ppf_tma.studies.robust import run_robust_study, write_study_outputs
 from ppf_tma.studies.robust_grid import (
     DEFAULT_GEOMETRIES,
@@ -63,6 +67,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(handler=cmd_paper)
 
     _register_study(sub)
+    _register_quality_study(sub)
 
     p = sub.add_parser(
         "compare",
@@ -194,6 +199,35 @@ def _changed_settings(args: argparse.Namespace) -> dict[str, Any]:
         "gate_guard": args.gate_guard,
     }
     return {k: v for k, v in given.items() if getattr(defaults, k) != v}
+
+
+def _register_quality_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "quality-study",
+        help="what the solution-quality states mean: each state's actual range errors against "
+        "its sigma, on the paper's and random geometries (docs/quality)",
+    )
+    p.add_argument("--runs", type=positive_int, default=QUALITY_RUNS, help="runs per geometry")
+    p.add_argument(
+        "--geometries",
+        type=int,
+        default=QUALITY_GEOMETRIES,
+        help="random geometries besides the paper's (presets.toml [geometries])",
+    )
+    p.add_argument("--seed", type=int, default=QUALITY_SEED, help="study seed")
+    p.add_argument("--out", type=Path, default=Path("out/quality"))
+    p.set_defaults(handler=cmd_quality_study)
+
+
+def cmd_quality_study(args: argparse.Namespace) -> int:
+    """``ppf-tma quality-study``."""
+    if args.geometries < 0:
+        raise ValueError(f"--geometries must be >= 0, got {args.geometries}")
+    results = run_quality_study(args.runs, args.geometries, args.seed)
+    report = write_quality_outputs(results, args.out)
+    print(f"{results['geometries']} geometries x {args.runs} runs in {results['seconds']:.0f} s")
+    print(f"wrote {report}")
+    return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:

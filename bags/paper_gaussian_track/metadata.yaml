@@ -3,7 +3,7 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data:
     ppf_tma.generator: ppf-tma bag track
-    ppf_tma.source: /tmp/vnode_bags/paper_gaussian
+    ppf_tma.source: bags/paper_gaussian
     ppf_tma.tracker_config: TrackerConfig(filter='ppf', particles=5000, 
       bearing_sigma_deg=1.0, process_noise=5e-05, prior_range_m=10000.0, 
       prior_range_sigma_m=3500.0, prior_velocity_sigma=2.0, init_scans=1, 

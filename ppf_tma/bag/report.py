@@ -16,6 +16,7 @@ from typing import Any
 from ppf_tma.bag.offline import OfflineRun, Scan
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.noise import likelihood_suffix
+from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
 from ppf_tma.studies.figures import plot_tracks
 
@@ -37,6 +38,11 @@ CSV_COLUMNS = (
     "bearing_deg",
     "course_deg",
     "speed_mps",
+    "quality",
+    "range_sigma_m",
+    "course_sigma_deg",
+    "speed_sigma_mps",
+    "bearing_rate_residual_rad_s",
     "true_x_m",
     "true_vx_mps",
     "true_y_m",
@@ -72,6 +78,11 @@ def row(scan: Scan) -> dict[str, Any]:
         "bearing_deg": _deg(o.bearing_rad),
         "course_deg": _deg(o.course_rad),
         "speed_mps": o.speed_mps,
+        "quality": QUALITY_NAMES[o.quality],
+        "range_sigma_m": o.range_sigma_m,
+        "course_sigma_deg": math.degrees(o.course_sigma_rad),
+        "speed_sigma_mps": o.speed_sigma_mps,
+        "bearing_rate_residual_rad_s": o.bearing_rate_residual_rad_s,
         "true_x_m": truth[0] if truth else None,
         "true_vx_mps": truth[1] if truth else None,
         "true_y_m": truth[2] if truth else None,

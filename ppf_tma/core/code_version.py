@@ -33,6 +33,7 @@ RESULT_FREE = frozenset(
         "cpu_dispatch.py",
         "tolerance.py",
         "tracking",
+        "quality.py",
     }
 )
 """Modules (and packages) of ``ppf_tma/core`` that compute no Monte Carlo number: the

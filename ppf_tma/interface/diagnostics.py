@@ -12,7 +12,10 @@ One status for the node and one per tracked contact, each with a level:
   position sigma (square root of the position covariance's trace) exceeds
   ``diag_position_sigma_warn_m``, or its bearings were dropped during the last period.  A
   contact also reports the bearings its Kalman filter's innovation gate refused
-  (``gated scans``, and ``gated in a row`` now; 0 without a gate).
+  (``gated scans``, and ``gated in a row`` now; 0 without a gate) and its solution's quality
+  (:mod:`ppf_tma.core.quality`: ``quality`` unobservable / converging / solid, the range,
+  course and speed sigmas and the bearing-rate residual); the status message names the
+  quality state (the quality is no fault: it sets no level).
 
 Status names start with the node's fully qualified name without its leading slash
 (:func:`status_prefix`): ``tracker: node`` in the root namespace, ``a/tracker: node`` for
@@ -32,6 +35,7 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
+from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.interface.conversions import header_fields
 from ppf_tma.interface.feed_stats import ContactStats, FeedStats, percentiles_ms
 
@@ -232,6 +236,25 @@ class DiagnosticsReport:
             "processing p50 ms": p50,
             "processing p99 ms": p99,
             "drops": _drops_text(contact.drops),
+            **quality_values(contact),
         }
         name = f"{self.node_name}: contact {cid}"
-        return _status(level, name, self.node_name, problems, values)
+        status = _status(level, name, self.node_name, problems, values)
+        if contact.estimates:
+            quality = f"solution {QUALITY_NAMES[contact.quality]}"
+            status["message"] = quality if not problems else f"{quality}; {status['message']}"
+        return status
+
+
+def quality_values(contact: ContactStats) -> Fields:
+    """A contact's solution-quality values (its last estimate's).
+
+    :param contact: the contact's statistics.
+    """
+    return {
+        "quality": QUALITY_NAMES[contact.quality],
+        "range sigma m": contact.range_sigma_m,
+        "course sigma deg": math.degrees(contact.course_sigma_rad),
+        "speed sigma mps": contact.speed_sigma_mps,
+        "bearing rate residual deg/min": math.degrees(contact.bearing_rate_residual_rad_s) * 60.0,
+    }

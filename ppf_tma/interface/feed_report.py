@@ -98,13 +98,15 @@ class FeedReport:
         for result in results:
             if isinstance(result, Rejection):
                 self.reject(result)
-                covariance, valid = None, False
+                covariance, valid, output = None, False, None
             else:
                 self.publish(result)
-                covariance, valid = result.covariance, result.valid
+                covariance, valid, output = result.covariance, result.valid, result
             if start is not None:
                 now = self.clock()
-                self.stats.processed(result.contact_id, now - start, now, covariance, valid)
+                self.stats.processed(
+                    result.contact_id, now - start, now, covariance, valid, output
+                )
                 start = now
 
     def forget(self, dropped: list[tuple[str, str]], also: Callable[[str], None]) -> None:

@@ -13,6 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ppf_tma.core.quality import QUALITY_UNOBSERVABLE
+from ppf_tma.core.tracking import TrackOutput
+
 NODE_TIMINGS = 2000
 """Processing times kept for the node's percentiles (the most recent)."""
 CONTACT_TIMINGS = 200
@@ -44,6 +47,11 @@ class ContactStats:
     :ivar valid: whether the last estimate was finite.
     :ivar drops: bearings of this contact dropped, by reason.
     :ivar timings: recent processing times per bearing, s.
+    :ivar quality: the last estimate's quality state (:mod:`ppf_tma.core.quality`).
+    :ivar range_sigma_m: its range sigma, m.
+    :ivar course_sigma_rad: its course sigma, rad.
+    :ivar speed_sigma_mps: its speed sigma, m/s.
+    :ivar bearing_rate_residual_rad_s: its bearing-rate residual, rad/s.
     """
 
     received: int = 0
@@ -53,6 +61,11 @@ class ContactStats:
     valid: bool = True
     drops: Counter[str] = field(default_factory=Counter)
     timings: deque[float] = field(default_factory=lambda: deque(maxlen=CONTACT_TIMINGS))
+    quality: int = QUALITY_UNOBSERVABLE
+    range_sigma_m: float = math.nan
+    course_sigma_rad: float = math.nan
+    speed_sigma_mps: float = math.nan
+    bearing_rate_residual_rad_s: float = math.nan
 
 
 @dataclass
@@ -103,6 +116,7 @@ class FeedStats:
         now_s: float,
         covariance: np.ndarray | None,
         valid: bool = True,
+        output: TrackOutput | None = None,
     ) -> None:
         """Record a processed bearing (and its estimate, when *covariance* is given).
 
@@ -111,6 +125,7 @@ class FeedStats:
         :param now_s: monotonic time, s.
         :param covariance: the estimate's ``(4, 4)`` covariance, or None when none was made.
         :param valid: whether the estimate is finite.
+        :param output: the estimate, for its quality (None: not recorded).
         """
         self.timings.append(seconds)
         if covariance is None:
@@ -124,6 +139,12 @@ class FeedStats:
         stats.valid = valid
         trace = float(covariance[0, 0] + covariance[2, 2])
         stats.position_sigma_m = math.sqrt(trace) if trace >= 0.0 else math.nan
+        if output is not None:
+            stats.quality = output.quality
+            stats.range_sigma_m = output.range_sigma_m
+            stats.course_sigma_rad = output.course_sigma_rad
+            stats.speed_sigma_mps = output.speed_sigma_mps
+            stats.bearing_rate_residual_rad_s = output.bearing_rate_residual_rad_s
 
     def forget(self, contact_id: str) -> None:
         """Drop a contact's statistics (the contact is gone).

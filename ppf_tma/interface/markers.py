@@ -9,13 +9,15 @@ contact's id :func:`marker_id` (stable: the same contact has the same ids in eve
 * ``ellipse``: the 2-sigma position ellipse, a closed line strip through
   ``mean + 2 V diag(sqrt(lambda)) (cos t, sin t)`` where ``V diag(lambda) V^T`` is the
   eigen-decomposition of the position covariance (semi-axes ``2 sqrt(lambda)``; a 2-D
-  Gaussian puts 86.5 % of its mass inside);
+  Gaussian puts 86.5 % of its mass inside), coloured by the solution's quality
+  (:data:`QUALITY_COLORS`: red unobservable, amber converging, green solid);
 * ``velocity``: an arrow from the position to where the estimated velocity takes the contact
   in ``marker_velocity_horizon_s`` (a TMA plot's speed leader);
 * ``bearing``: the last bearing's line from the ownship (the true bearing the filter used),
   ``marker_bearing_length_m`` long, or to the estimate's range when that is 0;
 * ``trail``: a line strip through the last ``marker_trail_length`` estimates;
-* ``label``: text above the position: id, filter, range, course, speed.
+* ``label``: text above the position: id, filter, range, course, speed, and the quality
+  with the range sigma.
 
 Everything is in the tracker's ``world_frame`` (ENU, REP 103), stamped with the estimate's
 stamp, ``z = 0``.  A contact that goes away (``contact_timeout``, eviction, ``~/reset``, a
@@ -35,6 +37,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ppf_tma.core.quality import (
+    QUALITY_CONVERGING,
+    QUALITY_NAMES,
+    QUALITY_SOLID,
+    QUALITY_UNOBSERVABLE,
+)
 from ppf_tma.core.tracking import TrackOutput
 from ppf_tma.interface.conversions import (
     Fields,
@@ -57,6 +65,12 @@ ELLIPSE_SEGMENTS = 48
 MPS_PER_KNOT = 1852.0 / 3600.0
 _IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
 _WHITE = (1.0, 1.0, 1.0)
+QUALITY_COLORS: dict[int, tuple[float, float, float]] = {
+    QUALITY_UNOBSERVABLE: (0.90, 0.15, 0.15),
+    QUALITY_CONVERGING: (1.00, 0.70, 0.00),
+    QUALITY_SOLID: (0.15, 0.80, 0.25),
+}
+"""The ellipse's colour per quality state (red, amber, green: the operator's traffic light)."""
 
 
 @dataclass(frozen=True)
@@ -182,7 +196,8 @@ def label_text(output: TrackOutput) -> str:
         f"{output.contact_id} ({output.filter}, {output.scans} "
         f"scan{'' if output.scans == 1 else 's'})\n"
         f"R {output.range_m / 1000.0:.2f} km  C {course_deg:03.0f}\u00b0  "
-        f"S {speed:.1f} m/s ({speed / MPS_PER_KNOT:.1f} kn)"
+        f"S {speed:.1f} m/s ({speed / MPS_PER_KNOT:.1f} kn)\n"
+        f"{QUALITY_NAMES[output.quality]}  \u03c3R {output.range_sigma_m / 1000.0:.2f} km"
     )
 
 
@@ -274,6 +289,7 @@ class TacticalPicture:
         position = marker("position", SPHERE, 1.0, (style.scale_m,) * 3)
         position["pose"] = {"position": _point(x, y), "orientation": _IDENTITY}
         outline = marker("ellipse", LINE_STRIP, 0.9, (width, 0.0, 0.0))
+        outline["color"] = _color(QUALITY_COLORS[output.quality], 0.9)
         outline["points"] = _points(ellipse)
         out = [position, outline]
         if style.velocity_horizon_s > 0.0:

@@ -113,6 +113,13 @@ class TrackOutput:
         for unambiguous bearings).
     :param mirror_state: the mirror side's absolute state ``(4,)`` (None: no mirror).
     :param mirror_covariance: its covariance ``(4, 4)`` (None: no mirror).
+    :param quality: the solution's quality state (:mod:`ppf_tma.core.quality`:
+        ``QUALITY_UNOBSERVABLE`` 0, ``QUALITY_CONVERGING`` 1, ``QUALITY_SOLID`` 2).
+    :param range_sigma_m: 1-sigma of the range, m (delta method from the covariance).
+    :param course_sigma_rad: 1-sigma of the course, rad (at most ``pi``).
+    :param speed_sigma_mps: 1-sigma of the speed, m/s.
+    :param bearing_rate_residual_rad_s: the recent bearings' rate minus the solution's,
+        rad/s (NaN with fewer than two bearings in the window).
     """
 
     time_s: float
@@ -136,6 +143,11 @@ class TrackOutput:
     ambiguity_resolved: bool = True
     mirror_state: FloatArray | None = None
     mirror_covariance: FloatArray | None = None
+    quality: int = 0
+    range_sigma_m: float = math.nan
+    course_sigma_rad: float = math.nan
+    speed_sigma_mps: float = math.nan
+    bearing_rate_residual_rad_s: float = math.nan
 
 
 TrackResult = TrackOutput | Rejection

@@ -1,17 +1,21 @@
 """The tracker's output for one bearing: a filter's estimate as an absolute
 :class:`~ppf_tma.core.tracking.inputs.TrackOutput` (range, bearing, course, speed, the
+solution's quality from the contact's recent scans (:mod:`ppf_tma.core.quality`), the
 particles for display)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ppf_tma.core.filters import BearingFilter
 from ppf_tma.core.models import bearing_of
+from ppf_tma.core.quality import DEFAULT_THRESHOLDS, SolutionQuality, solution_quality
 from ppf_tma.core.tracking.inputs import FloatArray, TrackOutput
+from ppf_tma.core.tracking.scans import Scan
 
 TWO_PI = 2.0 * math.pi
 
@@ -46,6 +50,7 @@ def track_output(
     output_particles: int,
     status: str | None = None,
     measured_rad: float = float("nan"),
+    history: Sequence[Scan] = (),
 ) -> TrackOutput:
     """The absolute output of an estimate.
 
@@ -56,6 +61,8 @@ def track_output(
     :param status: the status (default: ``initialised`` after the first scan, else
         ``tracking``); a non-finite estimate is always ``non-finite estimate``.
     :param measured_rad: the true bearing the estimate used, radians (NaN: none).
+    :param history: the contact's recent scans, oldest first, this estimate's last (for the
+        quality; empty: the quality of the estimate alone).
     """
     flt, relative, covariance = estimate.flt, estimate.relative, estimate.covariance
     state = relative + ownship
@@ -65,6 +72,9 @@ def track_output(
     elif status is None:
         status = "initialised" if flt.scans == 1 else "tracking"
     particles, weights = published_particles(flt, ownship, output_particles)
+    quality = scan_quality(
+        state, covariance, ownship, time_s, history, flt.config.bearing_sigma_rad
+    )
     return TrackOutput(
         time_s=time_s,
         contact_id=estimate.contact_id,
@@ -84,7 +94,43 @@ def track_output(
         ownship=ownship,
         measured_bearing_rad=_nautical(measured_rad),
         leg=int(flt.legs[0]),
+        quality=int(quality.quality),
+        range_sigma_m=float(quality.range_sigma_m),
+        course_sigma_rad=float(quality.course_sigma_rad),
+        speed_sigma_mps=float(quality.speed_sigma_mps),
+        bearing_rate_residual_rad_s=float(quality.bearing_rate_residual_rad_s),
     )
+
+
+def scan_quality(
+    state: FloatArray,
+    covariance: FloatArray,
+    ownship: FloatArray,
+    time_s: float,
+    history: Sequence[Scan],
+    sigma_rad: float,
+) -> SolutionQuality:
+    """The quality of one estimate from its contact's recent scans
+    (:func:`~ppf_tma.core.quality.solution_quality`, 0-d arrays).
+
+    :param state: absolute state ``(4,)``.
+    :param covariance: ``(4, 4)``.
+    :param ownship: the ownship state ``(4,)`` at *time_s*.
+    :param time_s: the estimate's time, s.
+    :param history: recent scans, oldest first (at most the thresholds' ``window_scans``
+        are used, the most recent).
+    :param sigma_rad: the bearing sigma of a scan without one of its own.
+    """
+    recent = list(history)[-DEFAULT_THRESHOLDS.window_scans :]
+    if recent:
+        times = np.array([s.time_s for s in recent])
+        bearings = np.array([s.bearing_rad for s in recent])
+        ownships = np.array([s.ownship for s in recent], dtype=np.float64)
+        sigmas = np.array([sigma_rad if s.sigma_rad is None else s.sigma_rad for s in recent])
+    else:
+        times, bearings, sigmas = np.zeros(0), np.zeros(0), np.zeros(0)
+        ownships = np.zeros((0, 4))
+    return solution_quality(state, covariance, ownship, time_s, times, bearings, ownships, sigmas)
 
 
 def published_particles(

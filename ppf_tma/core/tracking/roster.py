@@ -23,11 +23,13 @@ Every contact dropped is listed in :attr:`ContactRoster.dropped` with why (``exp
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from ppf_tma.core.filters import BearingFilter
+from ppf_tma.core.quality import DEFAULT_THRESHOLDS
 from ppf_tma.core.tracking.config import TrackerConfig
-from ppf_tma.core.tracking.inputs import Rejection
+from ppf_tma.core.tracking.inputs import Rejection, TrackOutput
 from ppf_tma.core.tracking.memory import megabytes
 from ppf_tma.core.tracking.scans import Scan
 
@@ -44,6 +46,12 @@ class Contact:
     pending: list[Scan] = field(default_factory=list)
     memory_bytes: int = 0
     """Bytes of its filter counted in :attr:`ContactRoster.memory_used` (0 while tentative)."""
+    recent: deque[Scan] = field(
+        default_factory=lambda: deque(maxlen=DEFAULT_THRESHOLDS.window_scans)
+    )
+    """Its latest scans that made an estimate, oldest first (the quality's window)."""
+    last_output: TrackOutput | None = None
+    """Its latest estimate (what leg advice starts from)."""
 
     @property
     def scans(self) -> int:

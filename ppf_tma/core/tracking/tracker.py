@@ -123,6 +123,21 @@ class Tracker:
         contact = self._contacts.get(contact_id)
         return contact.flt if contact else None
 
+    def latest_outputs(self) -> dict[str, TrackOutput]:
+        """Each tracked contact's latest estimate (contacts without one yet left out)."""
+        return {
+            cid: c.last_output for cid, c in self._contacts.items() if c.last_output is not None
+        }
+
+    def recent_scans(self, contact_id: str) -> list[Scan]:
+        """A contact's latest scans that made an estimate, oldest first (empty for an unknown
+        contact).
+
+        :param contact_id: the contact id.
+        """
+        contact = self._contacts.get(contact_id)
+        return list(contact.recent) if contact else []
+
     def scans_of(self, contact_id: str) -> int:
         """Bearings used by a contact's filter, or held by a tentative contact (0 for an
         unknown contact).
@@ -393,7 +408,8 @@ class Tracker:
         self, cid: str, contact: Contact, est: Estimate, scan: Scan, status: str | None = None
     ) -> TrackOutput:
         assert contact.flt is not None and est.covariance is not None
-        return track_output(
+        contact.recent.append(scan)
+        output = track_output(
             TrackedEstimate(
                 cid, contact.filter_name, contact.flt, est.state[0], est.covariance[0]
             ),
@@ -402,4 +418,7 @@ class Tracker:
             self.output_particles,
             status,
             scan.bearing_rad,
+            contact.recent,
         )
+        contact.last_output = output
+        return output

@@ -1,0 +1,280 @@
+"""How far a bearings-only solution can be trusted: its range, course and speed sigmas, the
+bearing-rate residual, and a quality state (``unobservable``, ``converging``, ``solid``).
+
+A pure function of the estimate, its covariance, the ownship and the contact's recent
+bearings (:func:`solution_quality`), batched over leading axes so that the tracker (one
+contact) and the Monte Carlo calibration of the thresholds (many runs) compute the same
+numbers.
+
+* **Sigmas** by the delta method from the ``[x, vx, y, vy]`` covariance ``P`` (the ownship is
+  exact, so ``P`` is also the relative state's): range ``r = |p|`` of the relative position
+  ``p``, gradient ``p / r``; course ``c = atan2(vx, vy)`` (nautical), gradient
+  ``(vy, -vx) / s^2``; speed ``s = |v|``, gradient ``v / s``.  A first-order sigma of the
+  course beyond ``pi`` means the course is unknown: it is reported as ``pi``.  At rest
+  (``s = 0``, e.g. the prior of a new track) the gradients do not exist: the course sigma is
+  ``pi`` and the speed sigma the RMS speed the covariance allows, ``sqrt(P_vx + P_vy)``.
+* **Bearing-rate residual**: the slope over time of the residuals ``z_i - h(x(t_i))`` of the
+  recent bearings against the solution moved back along its constant velocity, i.e. the
+  measured bearing rate minus the solution's, rad/s.  The slope is Theil and Sen's (the
+  median of the pairwise slopes), so that one spurious bearing in the window does not make
+  it; its 1-sigma is the least-squares slope's, ``sigma / sqrt(sum (t_i - mean t)^2)``.  A
+  solution that explains the recent bearings has a residual within a few of its sigmas; a
+  contact that manoeuvred after the solution's leg began does not (its bearing rate
+  changed).  Bearing-rate matching is the classical operator's check of a TMA solution
+  (the "dot stack"; Le Cadre & Laurent-Michel 1999 use the bearing rate's information).
+* **State** (:class:`QualityThresholds`): ``unobservable`` when the estimate is not valid or
+  its relative range sigma ``sigma_r / r`` is above :attr:`~QualityThresholds.unobservable`
+  (the geometry does not yet fix the range: before an ownship manoeuvre, the range is the
+  prior's); ``solid`` when it is at most :attr:`~QualityThresholds.solid`, the window holds
+  at least :attr:`~QualityThresholds.min_scans` bearings and the bearing-rate residual is
+  within :attr:`~QualityThresholds.residual_sigmas` of its sigma; else ``converging``.  The
+  thresholds were measured by ``ppf-tma quality-study`` (docs/quality/report.md): how often
+  a state's actual range error is inside its sigma.
+
+The sigmas are only as honest as the covariance: a filter whose covariance is too small
+makes every state too optimistic (issue "Contacts that manoeuvre" makes them honest).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.models import bearing_residual
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+QUALITY_UNOBSERVABLE = 0
+"""The geometry does not yet fix the range (``TrackEstimate.QUALITY_UNOBSERVABLE``)."""
+QUALITY_CONVERGING = 1
+"""The range is observable but not yet pinned down (``TrackEstimate.QUALITY_CONVERGING``)."""
+QUALITY_SOLID = 2
+"""The solution can be trusted to its sigmas (``TrackEstimate.QUALITY_SOLID``)."""
+QUALITY_NAMES = ("unobservable", "converging", "solid")
+"""The states' names, by code."""
+
+
+@dataclass(frozen=True)
+class QualityThresholds:
+    """The thresholds of the quality state (see the module doc; measured in
+    docs/quality/report.md).
+
+    :param unobservable: relative range sigma ``sigma_r / r`` above which the range is
+        unobservable.
+    :param solid: relative range sigma at or below which a solution may be solid.
+    :param residual_sigmas: largest bearing-rate residual of a solid solution, in its sigmas.
+    :param min_scans: fewest bearings in the window for a solid solution.
+    :param window_s: the bearing-rate residual's window: the bearings of the last this many
+        seconds, s.
+    :param window_scans: at most this many of them (the most recent).
+    """
+
+    unobservable: float = 0.3
+    solid: float = 0.1
+    residual_sigmas: float = 3.0
+    min_scans: int = 5
+    window_s: float = 600.0
+    window_scans: int = 16
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.solid <= self.unobservable:
+            raise ValueError(
+                f"QualityThresholds: need 0 < solid <= unobservable, got solid = {self.solid!r}, "
+                f"unobservable = {self.unobservable!r}"
+            )
+        if not self.residual_sigmas > 0.0:
+            raise ValueError(f"residual_sigmas must be > 0, got {self.residual_sigmas!r}")
+        if self.min_scans < 2 or self.window_scans < self.min_scans:
+            raise ValueError(
+                f"need 2 <= min_scans <= window_scans, got {self.min_scans!r}, "
+                f"{self.window_scans!r}"
+            )
+        if not self.window_s > 0.0:
+            raise ValueError(f"window_s must be > 0, got {self.window_s!r}")
+
+
+DEFAULT_THRESHOLDS = QualityThresholds()
+"""The thresholds the tracker uses."""
+
+
+@dataclass(frozen=True)
+class SolutionQuality:
+    """The quality of solutions, one per leading index (arrays of the batch's shape).
+
+    :param quality: :data:`QUALITY_UNOBSERVABLE`, :data:`QUALITY_CONVERGING` or
+        :data:`QUALITY_SOLID`.
+    :param range_sigma_m: 1-sigma of the range, m.
+    :param course_sigma_rad: 1-sigma of the course, rad (at most ``pi``).
+    :param speed_sigma_mps: 1-sigma of the speed, m/s.
+    :param bearing_rate_residual_rad_s: measured minus the solution's bearing rate, rad/s
+        (NaN with fewer than two bearings in the window).
+    :param residual_sigma_rad_s: its 1-sigma, rad/s (NaN likewise).
+    """
+
+    quality: npt.NDArray[np.int64]
+    range_sigma_m: FloatArray
+    course_sigma_rad: FloatArray
+    speed_sigma_mps: FloatArray
+    bearing_rate_residual_rad_s: FloatArray
+    residual_sigma_rad_s: FloatArray
+
+
+def kinematic_sigmas(
+    relative: npt.ArrayLike, covariance: npt.ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Range, course and speed 1-sigmas by the delta method (module doc).
+
+    The course and speed are over ground: they need the absolute velocity, which equals the
+    relative one plus the ownship's; the gradient is taken at the absolute velocity, so pass
+    ``relative`` with its velocity replaced by the target's (:func:`solution_quality` does).
+
+    :param relative: ``(..., 4)``: relative position ``[x, ., y, .]`` and the target's
+        absolute velocity ``[., vx, ., vy]``.
+    :param covariance: ``(..., 4, 4)``.
+    :returns: ``sigma_r`` (m), ``sigma_c`` (rad, at most ``pi``), ``sigma_s`` (m/s).
+    """
+    s = np.asarray(relative, dtype=np.float64)
+    cov = np.asarray(covariance, dtype=np.float64)
+    x, vx, y, vy = s[..., 0], s[..., 1], s[..., 2], s[..., 3]
+    zero = np.zeros_like(x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.hypot(x, y)
+        speed = np.hypot(vx, vy)
+        g_range = np.stack([x / r, zero, y / r, zero], axis=-1)
+        g_course = np.stack([zero, vy / speed**2, zero, -vx / speed**2], axis=-1)
+        g_speed = np.stack([zero, vx / speed, zero, vy / speed], axis=-1)
+    sigmas = []
+    for g in (g_range, g_course, g_speed):
+        variance = np.einsum("...i,...ij,...j->...", g, cov, g)
+        sigmas.append(np.sqrt(np.maximum(variance, 0.0)))
+    at_rest = speed == 0.0
+    course = np.where(at_rest, math.pi, sigmas[1])
+    speed_sigma = np.where(
+        at_rest, np.sqrt(np.maximum(cov[..., 1, 1] + cov[..., 3, 3], 0.0)), sigmas[2]
+    )
+    return sigmas[0], np.minimum(course, math.pi), speed_sigma
+
+
+def theil_sen_slope(
+    times_s: npt.ArrayLike, values: npt.ArrayLike, mask: npt.ArrayLike
+) -> FloatArray:
+    """Theil and Sen's slope (the median of the pairwise slopes) of ``values`` over
+    ``times_s`` where ``mask`` is True, along the last axis (NaN with fewer than two
+    distinct times).
+
+    :param times_s: ``(..., W)``.
+    :param values: ``(..., W)``.
+    :param mask: ``(..., W)`` bool.
+    """
+    t = np.asarray(times_s, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    dt = t[..., None, :] - t[..., :, None]
+    dv = v[..., None, :] - v[..., :, None]
+    upper = np.triu(np.ones((t.shape[-1],) * 2, dtype=bool), 1)
+    pair = upper & m[..., None, :] & m[..., :, None] & (dt > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slopes = np.where(pair, dv / np.where(pair, dt, 1.0), np.nan)
+    flat = slopes.reshape(*slopes.shape[:-2], -1)
+    out = np.full(flat.shape[:-1], np.nan)
+    some = pair.reshape(flat.shape).any(axis=-1)
+    if some.any():
+        out[some] = np.nanmedian(flat[some], axis=-1)
+    return out
+
+
+def bearing_rate_residual(
+    state: npt.ArrayLike,
+    time_s: npt.ArrayLike,
+    times_s: npt.ArrayLike,
+    bearings_rad: npt.ArrayLike,
+    ownships: npt.ArrayLike,
+    sigma_rad: npt.ArrayLike,
+    mask: npt.ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """The bearing-rate residual and its sigma (module doc).
+
+    :param state: absolute target state ``(..., 4)`` at *time_s*.
+    :param time_s: its time ``(...)``.
+    :param times_s: the window's bearing times ``(..., W)``.
+    :param bearings_rad: its true bearings ``(..., W)``, nautical.
+    :param ownships: the ownship states at those times ``(..., W, 4)``.
+    :param sigma_rad: the bearings' sigma, broadcastable to ``(..., W)``.
+    :param mask: ``(..., W)``: which entries of the window hold a bearing.
+    :returns: the residual and its sigma, rad/s, ``(...)`` each.
+    """
+    x = np.asarray(state, dtype=np.float64)
+    t = np.asarray(times_s, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    own = np.asarray(ownships, dtype=np.float64)
+    dt = t - np.asarray(time_s, dtype=np.float64)[..., None]
+    east = x[..., None, 0] + x[..., None, 1] * dt - own[..., 0]
+    north = x[..., None, 2] + x[..., None, 3] * dt - own[..., 2]
+    residuals = bearing_residual(east, north, bearings_rad)
+    slope = theil_sen_slope(t, residuals, m)
+    count = m.sum(axis=-1)
+    t_mean = np.where(m, t, 0.0).sum(axis=-1) / np.maximum(count, 1)
+    spread = np.where(m, (t - t_mean[..., None]) ** 2, 0.0).sum(axis=-1)
+    sigma = np.broadcast_to(np.asarray(sigma_rad, dtype=np.float64), t.shape)
+    sigma_mean = np.where(m, sigma, 0.0).sum(axis=-1) / np.maximum(count, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope_sigma = np.where(spread > 0.0, sigma_mean / np.sqrt(spread), np.nan)
+    return slope, slope_sigma
+
+
+def solution_quality(
+    state: npt.ArrayLike,
+    covariance: npt.ArrayLike,
+    ownship: npt.ArrayLike,
+    time_s: npt.ArrayLike,
+    times_s: npt.ArrayLike,
+    bearings_rad: npt.ArrayLike,
+    ownships: npt.ArrayLike,
+    sigma_rad: npt.ArrayLike,
+    mask: npt.ArrayLike | None = None,
+    thresholds: QualityThresholds = DEFAULT_THRESHOLDS,
+) -> SolutionQuality:
+    """The quality of solutions (module doc), batched over the leading axes ``(...)``.
+
+    The window is the bearings of *times_s* within :attr:`QualityThresholds.window_s` of
+    *time_s* (and *mask*); the caller keeps at most
+    :attr:`QualityThresholds.window_scans` of them.
+
+    :param state: absolute target states ``(..., 4)`` (ENU metres, m/s).
+    :param covariance: their covariances ``(..., 4, 4)``.
+    :param ownship: the ownship states ``(..., 4)`` at *time_s*.
+    :param time_s: the estimates' times ``(...)``, s.
+    :param times_s: the recent bearings' times ``(..., W)``, s (the estimate's own last).
+    :param bearings_rad: the recent true bearings ``(..., W)``, nautical.
+    :param ownships: the ownship states at those times ``(..., W, 4)``.
+    :param sigma_rad: the bearings' sigma, broadcastable to ``(..., W)``.
+    :param mask: ``(..., W)``: which window entries hold a bearing (None: all).
+    :param thresholds: the state's thresholds.
+    """
+    x = np.asarray(state, dtype=np.float64)
+    cov = np.asarray(covariance, dtype=np.float64)
+    own = np.asarray(ownship, dtype=np.float64)
+    t = np.asarray(times_s, dtype=np.float64)
+    now = np.asarray(time_s, dtype=np.float64)
+    m = np.ones(t.shape, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    m = m & (t >= now[..., None] - thresholds.window_s) & (t <= now[..., None])
+    relative = x - own
+    kinematic = np.stack([relative[..., 0], x[..., 1], relative[..., 2], x[..., 3]], axis=-1)
+    sigma_r, sigma_c, sigma_s = kinematic_sigmas(kinematic, cov)
+    residual, residual_sigma = bearing_rate_residual(
+        x, now, t, bearings_rad, ownships, sigma_rad, m
+    )
+    valid = np.isfinite(x).all(axis=-1) & np.isfinite(cov).all(axis=(-2, -1))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fraction = sigma_r / np.hypot(relative[..., 0], relative[..., 2])
+    consistent = np.abs(residual) <= thresholds.residual_sigmas * residual_sigma
+    solid = (fraction <= thresholds.solid) & consistent & (m.sum(axis=-1) >= thresholds.min_scans)
+    unobservable = ~valid | ~(fraction <= thresholds.unobservable)
+    quality = np.where(
+        unobservable, QUALITY_UNOBSERVABLE, np.where(solid, QUALITY_SOLID, QUALITY_CONVERGING)
+    ).astype(np.int64)
+    return SolutionQuality(quality, sigma_r, sigma_c, sigma_s, residual, residual_sigma)

@@ -1,0 +1,237 @@
+"""Solution quality (:mod:`ppf_tma.core.quality`): the delta-method sigmas against sampled
+Gaussians, the bearing-rate residual on bearings that do and do not fit the solution, the
+quality states at their thresholds, batching, and what the tracker, the messages, the
+markers, ``/diagnostics`` and ``bag track`` carry."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ppf_tma.core.models import bearing_of
+from ppf_tma.core.presets import load_scenario
+from ppf_tma.core.quality import (
+    QUALITY_CONVERGING,
+    QUALITY_SOLID,
+    QUALITY_UNOBSERVABLE,
+    QualityThresholds,
+    kinematic_sigmas,
+    solution_quality,
+    theil_sen_slope,
+)
+from ppf_tma.core.runs import run_seed, simulate_contact
+from ppf_tma.core.tracking import BearingInput, OdometrySample, Tracker, TrackerConfig
+from ppf_tma.interface import messages
+from ppf_tma.interface.diagnostics import DiagnosticLimits, DiagnosticsReport
+from ppf_tma.interface.feed_stats import FeedStats
+from ppf_tma.interface.markers import QUALITY_COLORS, TacticalPicture
+
+SIGMA = math.radians(1.0)
+
+
+def _window(
+    target: np.ndarray, ownship_vel: tuple[float, float], times: np.ndarray, noise: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bearings of a constant-velocity target (absolute state *target* at ``times[-1]``) from
+    an ownship on a straight line through the origin at ``times[-1]``."""
+    dt = times - times[-1]
+    own = np.zeros((times.size, 4))
+    own[:, 1], own[:, 3] = ownship_vel
+    own[:, 0], own[:, 2] = ownship_vel[0] * dt, ownship_vel[1] * dt
+    tgt = np.stack(
+        [
+            target[0] + target[1] * dt,
+            np.full(dt.shape, target[1]),
+            target[2] + target[3] * dt,
+            np.full(dt.shape, target[3]),
+        ],
+        axis=-1,
+    )
+    rng = np.random.default_rng(5)
+    z = bearing_of(tgt - own) + noise * rng.standard_normal(times.size)
+    return z, own, tgt
+
+
+def test_delta_method_sigmas_match_a_sampled_narrow_gaussian() -> None:
+    rng = np.random.default_rng(0)
+    rel = np.array([6000.0, 2.0, 4000.0, -1.5])
+    a = rng.standard_normal((4, 4))
+    cov = 1e-3 * (a @ a.T) * np.array([100.0**2, 0.05**2, 100.0**2, 0.05**2]) ** 0.5
+    cov = np.diag([80.0, 0.03, 60.0, 0.04]) ** 2 + 0.5 * cov @ cov.T
+    draws = rng.multivariate_normal(rel, cov, 200_000)
+    sr, sc, ss = kinematic_sigmas(rel, cov)
+    assert float(sr) == pytest.approx(np.std(np.hypot(draws[:, 0], draws[:, 2])), rel=0.02)
+    courses = np.arctan2(draws[:, 1], draws[:, 3])
+    assert float(sc) == pytest.approx(np.std(courses), rel=0.03)
+    assert float(ss) == pytest.approx(np.std(np.hypot(draws[:, 1], draws[:, 3])), rel=0.02)
+
+
+def test_course_sigma_is_capped_and_a_contact_at_rest_has_pi() -> None:
+    rel = np.array([5000.0, 0.1, 0.0, 0.0])
+    cov = np.diag([100.0, 4.0, 100.0, 4.0])
+    _, sc, _ = kinematic_sigmas(rel, cov)
+    assert float(sc) == math.pi
+    at_rest = np.array([5000.0, 0.0, 0.0, 0.0])
+    _, sc0, ss0 = kinematic_sigmas(at_rest, cov)
+    assert float(sc0) == math.pi and float(ss0) == pytest.approx(math.sqrt(8.0))
+
+
+def test_theil_sen_ignores_one_spurious_value_and_the_mask() -> None:
+    t = np.arange(10.0)
+    v = 0.5 * t
+    v[3] = 100.0
+    mask = np.ones(10, dtype=bool)
+    assert float(theil_sen_slope(t, v, mask)) == pytest.approx(0.5)
+    mask[7:] = False
+    subset = theil_sen_slope(t[:7], v[:7], np.ones(7, dtype=bool))
+    v[7:] = np.nan  # masked entries are never read
+    assert float(theil_sen_slope(t, v, mask)) == float(subset) == pytest.approx(0.5)
+    one = np.zeros(10, dtype=bool)
+    one[0] = True
+    assert math.isnan(float(theil_sen_slope(t, v, one)))
+
+
+def _quality(target, window_target, cov, noise=0.0):
+    times = np.arange(16) * 40.0
+    z, own, _ = _window(window_target, (2.0, -1.5), times, noise)
+    return solution_quality(target, cov, own[-1], times[-1], times, z, own, SIGMA)
+
+
+def test_states_follow_the_relative_range_sigma_and_the_residual() -> None:
+    target = np.array([7000.0, -1.0, 5000.0, -2.0])  # 8.6 km
+    small = np.diag([200.0, 0.05, 200.0, 0.05]) ** 2  # sigma_r / r ~ 2 %
+    mid = np.diag([1500.0, 0.5, 1500.0, 0.5]) ** 2  # ~ 17 %
+    big = np.diag([4000.0, 2.0, 4000.0, 2.0]) ** 2  # ~ 46 %
+    assert int(_quality(target, target, small).quality) == QUALITY_SOLID
+    assert int(_quality(target, target, mid).quality) == QUALITY_CONVERGING
+    assert int(_quality(target, target, big).quality) == QUALITY_UNOBSERVABLE
+    # the bearings came from a contact that moves otherwise: the solution is not solid
+    other = np.array([7000.0, 2.0, 5000.0, 1.0])
+    off = _quality(target, other, small)
+    assert int(off.quality) == QUALITY_CONVERGING
+    assert abs(float(off.bearing_rate_residual_rad_s)) > 3.0 * float(off.residual_sigma_rad_s)
+    fits = _quality(target, target, small, noise=SIGMA)
+    assert abs(float(fits.bearing_rate_residual_rad_s)) < 3.0 * float(fits.residual_sigma_rad_s)
+    nan_cov = small.copy()
+    nan_cov[0, 0] = math.nan
+    assert int(_quality(target, target, nan_cov).quality) == QUALITY_UNOBSERVABLE
+
+
+def test_the_residual_is_the_bearing_rate_difference() -> None:
+    target = np.array([7000.0, -1.0, 5000.0, -2.0])
+    times = np.arange(16) * 40.0
+    z, own, _ = _window(target, (2.0, -1.5), times)
+    slower = target.copy()
+    slower[[1, 3]] *= 0.5
+    q = solution_quality(slower, np.eye(4), own[-1], times[-1], times, z, own, SIGMA)
+
+    # measured bearing rate minus the solution's, both at the end of the window (the window's
+    # bearing rates are nearly constant over 10 minutes at 8 km)
+    def rate(x: np.ndarray) -> float:
+        r = x - own[-1]
+        return float((r[2] * r[1] - r[0] * r[3]) / (r[0] ** 2 + r[2] ** 2))
+
+    expected = rate(target) - rate(slower)
+    assert float(q.bearing_rate_residual_rad_s) == pytest.approx(expected, rel=0.1)
+
+
+def test_batched_equals_one_by_one_and_few_scans_are_not_solid() -> None:
+    rng = np.random.default_rng(3)
+    times = np.arange(16) * 40.0
+    states, covs, owns, zs, own_ws = [], [], [], [], []
+    for k in range(5):
+        tgt = np.array([6000.0 + 500 * k, -1.0, 4000.0, 1.0 - 0.3 * k])
+        z, own, _ = _window(tgt, (2.0, -1.5), times, SIGMA)
+        states.append(tgt + rng.normal(0, [100, 0.1, 100, 0.1]))
+        covs.append(np.diag([100.0 * (k + 1), 0.1, 300.0 * k + 50, 0.1]) ** 2)
+        owns.append(own[-1])
+        zs.append(z)
+        own_ws.append(own)
+    mask = np.ones((5, 16), dtype=bool)
+    mask[2, :12] = False  # 4 scans: below min_scans
+    batch = solution_quality(
+        np.array(states),
+        np.array(covs),
+        np.array(owns),
+        np.full(5, times[-1]),
+        np.tile(times, (5, 1)),
+        np.array(zs),
+        np.array(own_ws),
+        SIGMA,
+        mask,
+    )
+    for k in range(5):
+        one = solution_quality(
+            states[k],
+            covs[k],
+            owns[k],
+            times[-1],
+            times[mask[k]],
+            zs[k][mask[k]],
+            own_ws[k][mask[k]],
+            SIGMA,
+        )
+        for name in (
+            "quality",
+            "range_sigma_m",
+            "course_sigma_rad",
+            "bearing_rate_residual_rad_s",
+        ):
+            np.testing.assert_allclose(getattr(batch, name)[k], getattr(one, name), rtol=1e-12)
+    assert batch.quality[2] != QUALITY_SOLID
+
+
+def test_thresholds_are_checked() -> None:
+    with pytest.raises(ValueError, match="solid"):
+        QualityThresholds(unobservable=0.1, solid=0.2)
+    with pytest.raises(ValueError, match="min_scans"):
+        QualityThresholds(min_scans=1)
+
+
+def _paper_outputs(seed: int = 0):
+    sc = load_scenario("paper")
+    tracker = Tracker(TrackerConfig())
+    run = simulate_contact(sc.ownship, sc.target, sc.scan_times, sc.noise(), run_seed(seed, 0))
+    outputs = []
+    for k, t in enumerate(sc.scan_times):
+        o = run.ownship[k]
+        tracker.add_odometry(OdometrySample(1e9 + t, tuple(o), float(np.arctan2(o[1], o[3]))))
+        outputs += tracker.process_bearing(BearingInput(1e9 + t, "a", float(run.bearings[k])))
+    return tracker, outputs
+
+
+def test_the_tracker_reports_quality_from_unobservable_to_solid() -> None:
+    tracker, outputs = _paper_outputs()
+    assert len(outputs) == 49
+    assert outputs[0].quality == QUALITY_UNOBSERVABLE  # the prior: sigma_r / r = 35 %
+    assert outputs[-1].quality == QUALITY_SOLID
+    assert outputs[-1].range_sigma_m < outputs[0].range_sigma_m / 5.0
+    assert all(math.isfinite(o.bearing_rate_residual_rad_s) for o in outputs[1:])
+    assert tracker.latest_outputs()["a"] is outputs[-1]
+    fields = messages.track_estimate_fields(outputs[-1], "map")
+    assert fields["quality"] == QUALITY_SOLID
+    assert fields["range_sigma"] == outputs[-1].range_sigma_m
+    assert fields["bearing_rate_residual"] == outputs[-1].bearing_rate_residual_rad_s
+    picture = TacticalPicture("map")
+    for out in (outputs[0], outputs[-1]):
+        (ellipse,) = [m for m in picture.markers(out)["markers"] if m["ns"] == "ellipse"]
+        rgb = QUALITY_COLORS[out.quality]
+        assert (ellipse["color"]["r"], ellipse["color"]["g"], ellipse["color"]["b"]) == rgb
+    (label,) = [m for m in picture.markers(outputs[-1])["markers"] if m["ns"] == "label"]
+    assert "solid" in label["text"]
+
+
+def test_diagnostics_show_the_quality() -> None:
+    _, outputs = _paper_outputs()
+    stats = FeedStats()
+    for out in outputs:
+        stats.processed("a", 0.001, 10.0, out.covariance, out.valid, out)
+    stats.last_odometry_s = 10.0
+    report = DiagnosticsReport("tracker", DiagnosticLimits())
+    _, contact = report(stats, {"a": 49}, 0, 10.5, 1.0)["status"]
+    values = {kv["key"]: kv["value"] for kv in contact["values"]}
+    assert values["quality"] == "solid"
+    assert float(values["range sigma m"]) == pytest.approx(outputs[-1].range_sigma_m, rel=1e-5)
+    assert contact["message"] == "solution solid" and contact["level"] == bytes([0])
