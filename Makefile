@@ -27,7 +27,7 @@ SETUP_INPUTS := requirements.txt $(wildcard requirements-*.txt) \
 	ppf_tma/dependencies.py \
 	setup.py $(wildcard setup.cfg) package.xml
 
-.PHONY: setup msgs test lint demo clean distclean
+.PHONY: setup msgs test lint bench demo clean distclean
 
 setup: $(STAMP) $(LAYOUT_STAMP)
 
@@ -65,7 +65,15 @@ test: lint
 
 lint: setup
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/mypy ppf_tma
+	$(VENV)/bin/mypy ppf_tma benchmarks
+
+# The developer's benchmarks (benchmarks/: pytest-benchmark; numbers, not pass or fail; never
+# part of `make test`).  BENCH_ARGS selects and sizes them (benchmarks/conftest.py's options):
+# `make bench BENCH_ARGS='-m ros'` runs the measurements of a real tracker node instead.
+BENCH_ARGS ?= -m "not ros"
+
+bench: setup
+	$(PY) -m pytest benchmarks $(BENCH_ARGS)
 
 demo: setup
 	$(VENV)/bin/ppf-tma demo

@@ -1,5 +1,6 @@
-"""Child of ``tools/odom_cpu.py``: odometry at ``--rate`` Hz for ``--seconds`` and one bearing
-per contact per second; prints ``START`` when it begins and ``SENT n`` at the end."""
+"""Child of ``bench_tracker_process.py::bench_odometry_cpu``: odometry at ``--rate`` Hz for
+``--seconds`` and one bearing per contact per second; prints ``START`` when it begins and
+``SENT n`` at the end."""
 
 from __future__ import annotations
 
