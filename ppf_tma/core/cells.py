@@ -36,7 +36,7 @@ IntArray = npt.NDArray[np.int64]
 
 PARTICLE_FILTERS = ("pf", "ppf")
 """The filters whose cost grows with the particle count."""
-GATED_FILTERS = ("ekf", "mpekf", "rpekf", "ukf")
+GATED_FILTERS = ("ekf", "mpekf", "rpekf", "ukf", "imm")
 """The filters with an innovation gate (the Kalman filters)."""
 KALMAN_WORK = 200
 """Relative cost of one run of a Kalman filter, in particles (for scheduling only)."""

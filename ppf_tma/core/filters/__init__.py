@@ -1,5 +1,6 @@
 """Filters for TMA: the possibility particle filter, the standard PF and the Kalman-family
-baselines (Cartesian EKF, modified-polar EKF, range-parameterised EKF bank, UKF) and the batch
+baselines (Cartesian EKF, modified-polar EKF, range-parameterised EKF bank, UKF, the
+interacting-multiple-model filter of a quiet and a manoeuvre model) and the batch
 maximum-likelihood estimator, all with the :class:`BearingFilter` contract."""
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.config import (
     PPF_VARIANTS,
     FilterConfig,
+    IMMOptions,
     MLEOptions,
     PPFOptions,
     PriorConfig,
@@ -21,6 +23,7 @@ from ppf_tma.core.filters.config import (
     ppf_variant,
 )
 from ppf_tma.core.filters.ekf import ExtendedKalmanFilter
+from ppf_tma.core.filters.imm import InteractingMultipleModelFilter
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase
 from ppf_tma.core.filters.mle import MaximumLikelihoodFilter
 from ppf_tma.core.filters.moments import Estimate, check_detections, prior_moments
@@ -38,6 +41,7 @@ FILTERS: dict[str, type[BearingFilter]] = {
     "mpekf": ModifiedPolarEKF,
     "rpekf": RangeParameterisedEKF,
     "ukf": UnscentedKalmanFilter,
+    "imm": InteractingMultipleModelFilter,
     "mle": MaximumLikelihoodFilter,
 }
 """Every filter by name."""
@@ -53,7 +57,7 @@ def make_filter(
 
 @overload
 def make_filter(
-    name: Literal["ekf", "mpekf", "rpekf", "ukf"], config: FilterConfig, rng: Generators
+    name: Literal["ekf", "mpekf", "rpekf", "ukf", "imm"], config: FilterConfig, rng: Generators
 ) -> KalmanFilterBase: ...
 
 
@@ -71,7 +75,7 @@ def make_filter(name: str, config: FilterConfig, rng: Generators) -> BearingFilt
     """Create a filter by name (a literal name gives the precise type).
 
     :param name: one of :data:`FILTERS`: ``ppf``, ``pf``, ``ekf``, ``mpekf``, ``rpekf``,
-        ``ukf``, ``mle``.
+        ``ukf``, ``imm``, ``mle``.
     :param config: its configuration.
     :param rng: one generator or one per run (their number fixes the runs ``R``).
     :raises ValueError: for an unknown name.
@@ -90,6 +94,8 @@ __all__ = [
     "Estimate",
     "ExtendedKalmanFilter",
     "FilterConfig",
+    "IMMOptions",
+    "InteractingMultipleModelFilter",
     "KalmanFilterBase",
     "MLEOptions",
     "MaximumLikelihoodFilter",

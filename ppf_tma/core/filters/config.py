@@ -234,6 +234,57 @@ class MLEOptions:
         _integer_in("mle iterations", self.iterations, 1, 10_000)
 
 
+IMM_COORDINATES: tuple[str, ...] = ("mp", "cartesian")
+"""The state coordinates of the IMM's models: modified polar (the ``mpekf``'s) or Cartesian
+(the ``ekf``'s)."""
+
+
+@dataclass(frozen=True)
+class IMMOptions:
+    """The interacting-multiple-model filter ``imm`` (:mod:`ppf_tma.core.filters.imm`): a
+    quiet constant-velocity model and a manoeuvre model of high process noise, switching as a
+    two-state Markov chain in continuous time, and the leg-change detector on the manoeuvre
+    model's probability.
+
+    :param coordinates: the models' state coordinates, one of :data:`IMM_COORDINATES`.
+    :param quiet_noise: ``q`` of the quiet model, m^2/s^3 (0: the filter's
+        ``process_noise``).
+    :param manoeuvre_noise: ``q`` of the manoeuvre model, m^2/s^3, > 0.
+    :param quiet_sojourn_s: mean time the contact holds a leg (the quiet model), s, > 0.
+    :param manoeuvre_sojourn_s: mean time a manoeuvre lasts (the manoeuvre model), s, > 0.
+    :param leg_on: manoeuvre probability at or above which a leg change is declared, in
+        ``(0, 1)``.
+    :param leg_off: manoeuvre probability at or below which the detector re-arms (hysteresis),
+        in ``(0, leg_on)``.
+    """
+
+    coordinates: str = "mp"
+    quiet_noise: float = 0.0
+    manoeuvre_noise: float = 1e-2
+    quiet_sojourn_s: float = 3600.0
+    manoeuvre_sojourn_s: float = 300.0
+    leg_on: float = 0.8
+    leg_off: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.coordinates not in IMM_COORDINATES:
+            raise ValueError(
+                f"imm coordinates must be one of {IMM_COORDINATES}, got {self.coordinates!r}"
+            )
+        _non_negative("imm quiet_noise", self.quiet_noise)
+        _positive("imm manoeuvre_noise", self.manoeuvre_noise)
+        _positive("imm quiet_sojourn_s", self.quiet_sojourn_s)
+        _positive("imm manoeuvre_sojourn_s", self.manoeuvre_sojourn_s)
+        _finite("imm leg_on", self.leg_on)
+        _finite("imm leg_off", self.leg_off)
+        if not 0.0 < self.leg_on < 1.0:
+            raise ValueError(f"imm leg_on must be in (0, 1), got {self.leg_on!r}")
+        if not 0.0 < self.leg_off < self.leg_on:
+            raise ValueError(
+                f"imm leg_off must be in (0, leg_on = {self.leg_on!r}), got {self.leg_off!r}"
+            )
+
+
 @dataclass(frozen=True)
 class FilterConfig:
     """Configuration shared by every filter (particle and Kalman).
@@ -268,6 +319,7 @@ class FilterConfig:
     :param ukf: sigma-point parameters of the ``ukf``.
     :param range_bank: the bank of the ``rpekf``.
     :param mle: options of the batch estimator ``mle``.
+    :param imm: options of the interacting-multiple-model filter ``imm``.
     """
 
     particles: int = 5000
@@ -285,6 +337,7 @@ class FilterConfig:
     ukf: UKFOptions = field(default_factory=UKFOptions)
     range_bank: RangeBankOptions = field(default_factory=RangeBankOptions)
     mle: MLEOptions = field(default_factory=MLEOptions)
+    imm: IMMOptions = field(default_factory=IMMOptions)
 
     def __post_init__(self) -> None:
         if isinstance(self.particles, bool) or not isinstance(self.particles, int):
@@ -307,6 +360,8 @@ class FilterConfig:
             raise ValueError(f"range_bank must be a RangeBankOptions, got {self.range_bank!r}")
         if not isinstance(self.mle, MLEOptions):
             raise ValueError(f"mle must be an MLEOptions, got {self.mle!r}")
+        if not isinstance(self.imm, IMMOptions):
+            raise ValueError(f"imm must be an IMMOptions, got {self.imm!r}")
 
     @property
     def likelihood_model(self) -> LikelihoodModel:
