@@ -6,7 +6,7 @@
 /**:
   ros__parameters:
     # Filter of every contact (default: the study's best all-rounder, with likelihood student-t;
-    # docs/study/report.md). One of: ppf | pf | ekf | mpekf | rpekf | ukf | mle.
+    # docs/study/report.md). One of: ppf | pf | ekf | mpekf | rpekf | ukf | imm | mle.
     filter: mle
     # Particles per contact.
     # Range [1, 10000000].
@@ -92,6 +92,28 @@
     # Batch estimator (mle): most Levenberg-Marquardt iterations per bearing (a restart gets half).
     # Range [1, 10000].
     mle_iterations: 10
+    # IMM: the models' state coordinates, modified polar (mp) or Cartesian. One of: mp | cartesian.
+    imm_coordinates: mp
+    # IMM: process noise q of the quiet (constant-velocity) model, m^2/s^3; 0: process_noise.
+    # Range [0, 1e+06].
+    imm_quiet_noise: 0.0
+    # IMM: process noise q of the manoeuvre model, m^2/s^3.
+    # Range [1e-12, 1e+06].
+    imm_manoeuvre_noise: 0.01
+    # IMM: mean time a contact holds its leg (the quiet model), s.
+    # Range [0.001, 1e+09].
+    imm_quiet_sojourn_s: 3600.0
+    # IMM: mean time a manoeuvre lasts (the manoeuvre model), s.
+    # Range [0.001, 1e+09].
+    imm_manoeuvre_sojourn_s: 300.0
+    # IMM: manoeuvre-model probability at or above which a leg change is declared (the estimate's
+    # leg grows by 1); at least 0.25, above imm_leg_off.
+    # Range [0.25, 0.999].
+    imm_leg_on: 0.8
+    # IMM: manoeuvre-model probability at or below which the leg detector re-arms (hysteresis); at
+    # most 0.24, below imm_leg_on.
+    # Range [0.001, 0.24].
+    imm_leg_off: 0.2
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.
     # Range [0, 3600].
     max_odom_age: 2.0

@@ -32,7 +32,7 @@ from ppf_tma.core.presets import load_scenario
 SCENARIO = load_scenario("paper")
 TIMES = SCENARIO.scan_times
 OWNSHIP = SCENARIO.ownship.state(TIMES)
-KALMAN = ["ekf", "mpekf", "rpekf", "ukf"]
+KALMAN = ["ekf", "mpekf", "rpekf", "ukf", "imm"]
 CASES = [(name, "default") for name in FILTERS] + [("ppf", "transition"), ("ppf", "alg1")]
 """Every filter, and the PPF variants whose prediction changes the weights or the noise."""
 RUNS = 7
@@ -303,6 +303,7 @@ ALLOWED_DIVERGENCES = {
     "mpekf": 5,
     "rpekf": 5,
     "ukf": 5,
+    "imm": 5,
     "mle": 5,
 }
 """Runs of ``RUNS_OF`` allowed to end more than 1 km off.  Measured (seed 1): 0 of 30 for
@@ -311,7 +312,7 @@ EKF 11 of 100 (7 with seed 2, 0 without the gap): its prediction stays consisten
 gap (NEES about 2.4 at its end), but its first update about a mean km off the truth, with a
 range uncertainty of km, linearises badly and turns it optimistic.  The batch ``mle``: 0 of
 100 (RMS 199 m)."""
-RUNS_OF = {"ppf": 30, "pf": 30, "ekf": 100, "mpekf": 100, "rpekf": 100, "ukf": 100, "mle": 100}
+RUNS_OF = {"ppf": 30, "pf": 30, "ekf": 100, "mpekf": 100, "rpekf": 100, "ukf": 100, "imm": 100, "mle": 100}
 
 
 @pytest.mark.parametrize("name", list(FILTERS))

@@ -27,7 +27,7 @@ from ppf_tma.core.montecarlo import CellSpec, run_chunk
 from ppf_tma.core.presets import load_scenario
 
 SCENARIO = load_scenario("paper")
-KALMAN = ["ekf", "mpekf", "rpekf", "ukf"]
+KALMAN = ["ekf", "mpekf", "rpekf", "ukf", "imm"]
 TIMES = SCENARIO.scan_times
 OWNSHIP = SCENARIO.ownship.state(TIMES)
 TRUTH = SCENARIO.relative_states(SCENARIO.target_states())
@@ -155,7 +155,7 @@ def test_monte_carlo_drives_every_kalman_filter(name: str) -> None:
     assert np.isfinite(map_errors).all()
     single = run_chunk(SCENARIO, spec, 7, [1]).errors_m
     np.testing.assert_array_equal(single[0], errors[1])
-    if name != "rpekf":
+    if name not in ("rpekf", "imm"):  # the bank, the IMM: MAP = the most probable one
         np.testing.assert_array_equal(errors, map_errors)  # Gaussian: MAP = mean
 
 

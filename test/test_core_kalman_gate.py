@@ -17,7 +17,7 @@ from ppf_tma.core.models import bearing_of
 from ppf_tma.core.presets import load_scenario
 
 SCENARIO = load_scenario("paper")
-KALMAN = ["ekf", "mpekf", "rpekf", "ukf"]
+KALMAN = ["ekf", "mpekf", "rpekf", "ukf", "imm"]
 TIMES = SCENARIO.scan_times
 OWNSHIP = SCENARIO.ownship.state(TIMES)
 TRUTH = SCENARIO.relative_states(SCENARIO.target_states())

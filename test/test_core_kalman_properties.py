@@ -165,7 +165,7 @@ geometries = st.builds(
 )
 
 
-@pytest.mark.parametrize("name", ["ekf", "mpekf", "rpekf", "ukf"])
+@pytest.mark.parametrize("name", ["ekf", "mpekf", "rpekf", "ukf", "imm"])
 @settings(max_examples=40, deadline=None)
 @given(g=geometries)
 def test_covariance_stays_symmetric_positive_definite(name: str, g: Geometry) -> None:

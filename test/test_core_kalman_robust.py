@@ -21,7 +21,7 @@ from ppf_tma.core.models import bearing_of, measure_bearings, wrap_angle
 from ppf_tma.core.presets import load_scenario
 
 SCENARIO = load_scenario("paper")
-KALMAN = ["ekf", "mpekf", "rpekf", "ukf"]
+KALMAN = ["ekf", "mpekf", "rpekf", "ukf", "imm"]
 TIMES = SCENARIO.scan_times
 OWNSHIP = SCENARIO.ownship.state(TIMES)
 TRUTH = SCENARIO.relative_states(SCENARIO.target_states())
@@ -116,8 +116,10 @@ def _predicted_gain_vectors(flt: KalmanFilterBase, sigma: float) -> np.ndarray:
         return matvec(flt.cov, bearing_gradient(flt.mean))
     if flt.name == "mpekf":
         return np.asarray(flt.mp_cov[..., B])
-    if flt.name == "rpekf":
+    if flt.name == "rpekf" or (flt.name == "imm" and flt.coordinates.name == "cartesian"):
         return matvec(flt.covs, bearing_gradient(flt.means))
+    if flt.name == "imm":  # modified polar: h = b
+        return np.asarray(flt.covs[..., B])
     _, _, cross, _ = unscented_bearing(flt.mean, flt.cov, sigma, flt.config.ukf)
     return np.asarray(cross)
 
@@ -125,12 +127,12 @@ def _predicted_gain_vectors(flt: KalmanFilterBase, sigma: float) -> np.ndarray:
 def _state_of(flt: KalmanFilterBase) -> np.ndarray:
     if flt.name == "mpekf":
         return np.array(flt.mp_mean)
-    return np.array(flt.means if flt.name == "rpekf" else flt.mean)
+    return np.array(flt.means if flt.name in ("rpekf", "imm") else flt.mean)
 
 
 def _change(flt: KalmanFilterBase, before: np.ndarray) -> np.ndarray:
     delta = _state_of(flt) - before
-    if flt.name == "mpekf":
+    if flt.name == "mpekf" or (flt.name == "imm" and flt.coordinates.name == "mp"):
         delta[..., B] = wrap_angle(delta[..., B])
     return np.asarray(np.linalg.norm(delta, axis=-1))
 

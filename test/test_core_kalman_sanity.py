@@ -22,7 +22,7 @@ from ppf_tma.core.montecarlo import simulate_runs
 from ppf_tma.core.presets import load_scenario
 
 SCENARIO = load_scenario("paper")
-KALMAN = ["ekf", "mpekf", "rpekf", "ukf"]
+KALMAN = ["ekf", "mpekf", "rpekf", "ukf", "imm"]
 RUNS = 100
 
 

@@ -33,7 +33,7 @@ def _track(tracker: Tracker, spurious: set[int], contact: str = "a") -> list[Tra
     return outputs
 
 
-@pytest.mark.parametrize("filter_name", ["ekf", "mpekf", "rpekf", "ukf"])
+@pytest.mark.parametrize("filter_name", ["ekf", "mpekf", "rpekf", "ukf", "imm"])
 def test_gated_bearings_are_counted_per_contact(filter_name: str) -> None:
     tracker = Tracker(TrackerConfig(filter=filter_name, gate_sigma=4.0, likelihood="student-t"))
     outputs = _track(tracker, {10, 20, 21})

@@ -42,7 +42,7 @@ from ppf_tma.core.spelling import parse_spelling
 from ppf_tma.core.statistics import bootstrap_interval, nees, wilson_interval
 
 SCANS = 120
-TURN_START_S = 2300.0
+TURN_START_S = 2400.0
 TURN_RATE_DEG_S = 0.5
 NEES_SCANS = 30
 THRESHOLD_M = 1000.0
@@ -51,14 +51,17 @@ THRESHOLD_M = 1000.0
 def scenario(motion: str) -> Scenario:
     """The encounter with the target's motion ``cv`` or ``turnA`` (A degrees, signed)."""
     base = load_scenario("paper")
-    own = dataclasses.replace(
-        base.ownship, turns=(*base.ownship.turns, Turn(3200.0, 3440.0, 0.5))
+    own = Ownship(
+        0.0,
+        0.0,
+        5.0,
+        280.0,
+        (Turn(1000.0, 1180.0, -0.5), Turn(3300.0, 3540.0, 0.5)),
     )
     angle = 0.0 if motion == "cv" else float(motion.removeprefix("turn"))
     duration = abs(angle) / TURN_RATE_DEG_S
     turns = (Turn(TURN_START_S, TURN_START_S + duration, math.copysign(TURN_RATE_DEG_S, angle)),)
-    t = base.target
-    target = Ownship(t.east_m, t.north_m, t.speed_kn, t.course_deg, turns if angle else ())
+    target = Ownship(-9100.0, 4200.0, 6.5, 110.0, turns if angle else ())
     return dataclasses.replace(
         base, name=motion, scans=SCANS, ownship=own, target=target  # type: ignore[arg-type]
     )

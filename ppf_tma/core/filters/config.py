@@ -264,7 +264,7 @@ class IMMOptions:
     quiet_sojourn_s: float = 3600.0
     manoeuvre_sojourn_s: float = 300.0
     leg_on: float = 0.8
-    leg_off: float = 0.3
+    leg_off: float = 0.2
 
     def __post_init__(self) -> None:
         if self.coordinates not in IMM_COORDINATES:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from ppf_tma.core.filters import (
     FILTERS,
     FilterConfig,
+    IMMOptions,
     MLEOptions,
     PPFOptions,
     PriorConfig,
@@ -26,6 +27,7 @@ from ppf_tma.core.filters.config import (
     GATE_GUARDS,
     GATE_MAX_CONSECUTIVE,
     HUBER_C,
+    IMM_COORDINATES,
     LIKELIHOODS,
     SAMPLINGS,
     STUDENT_T_NU,
@@ -167,6 +169,50 @@ class TrackerConfig:
         low=1,
         high=10_000,
     )
+    imm_coordinates: str = setting(
+        IMMOptions.coordinates,
+        "IMM: the models' state coordinates, modified polar (mp) or Cartesian.",
+        choices=IMM_COORDINATES,
+    )
+    imm_quiet_noise: float = setting(
+        IMMOptions.quiet_noise,
+        "IMM: process noise q of the quiet (constant-velocity) model, m^2/s^3; 0: "
+        "process_noise.",
+        low=0.0,
+        high=1e6,
+    )
+    imm_manoeuvre_noise: float = setting(
+        IMMOptions.manoeuvre_noise,
+        "IMM: process noise q of the manoeuvre model, m^2/s^3.",
+        low=1e-12,
+        high=1e6,
+    )
+    imm_quiet_sojourn_s: float = setting(
+        IMMOptions.quiet_sojourn_s,
+        "IMM: mean time a contact holds its leg (the quiet model), s.",
+        low=1e-3,
+        high=1e9,
+    )
+    imm_manoeuvre_sojourn_s: float = setting(
+        IMMOptions.manoeuvre_sojourn_s,
+        "IMM: mean time a manoeuvre lasts (the manoeuvre model), s.",
+        low=1e-3,
+        high=1e9,
+    )
+    imm_leg_on: float = setting(
+        IMMOptions.leg_on,
+        "IMM: manoeuvre-model probability at or above which a leg change is declared "
+        "(the estimate's leg grows by 1); at least 0.25, above imm_leg_off.",
+        low=0.25,
+        high=0.999,
+    )
+    imm_leg_off: float = setting(
+        IMMOptions.leg_off,
+        "IMM: manoeuvre-model probability at or below which the leg detector re-arms "
+        "(hysteresis); at most 0.24, below imm_leg_on.",
+        low=0.001,
+        high=0.24,
+    )
     max_odom_age: float = setting(
         2.0,
         "Largest distance, s, between a bearing's stamp and the nearest ownship odometry.",
@@ -279,4 +325,13 @@ class TrackerConfig:
                 self.rpekf_components, self.rpekf_range_min_m, self.rpekf_range_max_m
             ),
             mle=MLEOptions(self.mle_window_scans, self.mle_restarts, self.mle_iterations),
+            imm=IMMOptions(
+                self.imm_coordinates,
+                self.imm_quiet_noise,
+                self.imm_manoeuvre_noise,
+                self.imm_quiet_sojourn_s,
+                self.imm_manoeuvre_sojourn_s,
+                self.imm_leg_on,
+                self.imm_leg_off,
+            ),
         )
