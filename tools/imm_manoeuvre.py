@@ -3,20 +3,19 @@
     python tools/imm_manoeuvre.py --runs 100 --filters imm+student-t:gate=4:init=5,\
 ekf+student-t:gate=4:init=5 --motions cv,turn60,turn30
 
-The encounter (issue 19's): 120 scans at 40 s of the paper preset's ownship (5 kn, course
-140 deg, a port turn to 20 deg at 720-960 s) with a second ownship leg after the target's
-turn (a starboard turn back to 140 deg at 3200-3440 s); the paper's target (4 kn, course 220
-deg) turns at 0.5 deg/s from 2300 s by the motion's angle (``turn60``: +60 deg to starboard,
-``turn30``, ``turn-60``, ...; ``cv``: no turn).  Per cell: lost % (final error > 1 km) with
-its Wilson interval, final RMS and median with bootstrap intervals, the bound (a finite-
-difference Fisher matrix of the two-leg constant-velocity trajectory with the change time
-unknown: 7 parameters, the change time fitted so that the final positions agree; 4
-parameters without a turn; plus the information of the filters' prior of eq.  13 on the
-first scan's state, as the project's bounds), NEES mean and median over the last 30 scans,
-and for a filter that detects legs: the runs that declared a leg change, the delay of the
-first one after the turn's start (scans, median and quartiles) and the false leg changes
-(declared before the turn, or at all on ``cv``) per 10 h of track.  ``--imm KEY=VALUE,...``
-overrides the IMM's options (``IMMOptions`` fields) for every IMM cell.
+The encounter is issue 19's (presets ``manoeuvre_cv``, ``manoeuvre60``, ``manoeuvre30``: 120
+scans at 40 s, ownship legs before and after the target's one turn at 2400 s; ``turnA``
+turns the same target by any signed angle A at 0.5 deg/s, e.g. ``turn-60`` to port).  Per
+cell: lost % (final error > 1 km) with its Wilson interval, final RMS and median with
+bootstrap intervals, the bound (a finite- difference Fisher matrix of the two-leg constant-
+velocity trajectory with the change time unknown: 7 parameters, the change time fitted so
+that the final positions agree; 4 parameters without a turn; plus the information of the
+filters' prior of eq. 13 on the first scan's state, as the project's bounds), NEES mean and
+median over the last 30 scans, and for a filter that detects legs: the runs that declared a
+leg change, the delay of the first one after the turn's start (scans, median and quartiles)
+and the false leg changes (declared before the turn, or at all on ``cv``) per 10 h of track.
+``--imm KEY=VALUE,...`` overrides the IMM's options (``IMMOptions`` fields) for every IMM
+cell.
 """
 
 from __future__ import annotations
@@ -37,7 +36,7 @@ from ppf_tma.core.metrics import position_error
 from ppf_tma.core.montecarlo import simulate_batch
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.runs import run_seed
-from ppf_tma.core.scenario import Ownship, Scenario, Turn
+from ppf_tma.core.scenario import Scenario, Turn
 from ppf_tma.core.spelling import parse_spelling
 from ppf_tma.core.statistics import bootstrap_interval, nees, wilson_interval
 
@@ -49,22 +48,21 @@ THRESHOLD_M = 1000.0
 
 
 def scenario(motion: str) -> Scenario:
-    """The encounter with the target's motion ``cv`` or ``turnA`` (A degrees, signed)."""
-    base = load_scenario("paper")
-    own = Ownship(
-        0.0,
-        0.0,
-        5.0,
-        280.0,
-        (Turn(1000.0, 1180.0, -0.5), Turn(3300.0, 3540.0, 0.5)),
+    """The encounter with the target's motion: ``cv`` (preset ``manoeuvre_cv``), ``turn60``
+    and ``turn30`` (presets ``manoeuvre60``, ``manoeuvre30``), or ``turnA`` for any signed
+    angle A (the presets' target turning A degrees at 0.5 deg/s from 2400 s)."""
+    presets = {"cv": "manoeuvre_cv", "turn60": "manoeuvre60", "turn30": "manoeuvre30"}
+    if motion in presets:
+        return dataclasses.replace(load_scenario(presets[motion]), name=motion)
+    base = load_scenario("manoeuvre_cv")
+    angle = float(motion.removeprefix("turn"))
+    turn = Turn(
+        TURN_START_S,
+        TURN_START_S + abs(angle) / TURN_RATE_DEG_S,
+        math.copysign(TURN_RATE_DEG_S, angle),
     )
-    angle = 0.0 if motion == "cv" else float(motion.removeprefix("turn"))
-    duration = abs(angle) / TURN_RATE_DEG_S
-    turns = (Turn(TURN_START_S, TURN_START_S + duration, math.copysign(TURN_RATE_DEG_S, angle)),)
-    target = Ownship(-9100.0, 4200.0, 6.5, 110.0, turns if angle else ())
-    return dataclasses.replace(
-        base, name=motion, scans=SCANS, ownship=own, target=target  # type: ignore[arg-type]
-    )
+    target = dataclasses.replace(base.target, turns=(turn,))
+    return dataclasses.replace(base, name=motion, target=target)
 
 
 def two_leg_bound(sc: Scenario, turned: bool) -> float:
@@ -252,8 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument(
         "--filters",
-        default="imm+student-t:gate=4:init=5,ekf+student-t:gate=4:init=5,"
-        "ukf+huber:gate=4:init=5",
+        default="imm+student-t:gate=4:init=5,ekf+student-t:gate=4:init=5,ukf+huber:gate=4:init=5",
     )
     parser.add_argument("--motions", default="cv,turn60,turn30")
     parser.add_argument("--imm", default="", help="IMMOptions overrides, KEY=VALUE,...")
