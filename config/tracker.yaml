@@ -93,13 +93,13 @@
     # Range [1, 10000].
     mle_iterations: 10
     # IMM: the models' state coordinates, modified polar (mp) or Cartesian. One of: mp | cartesian.
-    imm_coordinates: mp
+    imm_coordinates: cartesian
     # IMM: process noise q of the quiet (constant-velocity) model, m^2/s^3; 0: process_noise.
     # Range [0, 1e+06].
     imm_quiet_noise: 0.0
     # IMM: process noise q of the manoeuvre model, m^2/s^3.
     # Range [1e-12, 1e+06].
-    imm_manoeuvre_noise: 0.01
+    imm_manoeuvre_noise: 0.001
     # IMM: mean time a contact holds its leg (the quiet model), s.
     # Range [0.001, 1e+09].
     imm_quiet_sojourn_s: 3600.0
@@ -109,11 +109,11 @@
     # IMM: manoeuvre-model probability at or above which a leg change is declared (the estimate's
     # leg grows by 1); at least 0.25, above imm_leg_off.
     # Range [0.25, 0.999].
-    imm_leg_on: 0.8
+    imm_leg_on: 0.35
     # IMM: manoeuvre-model probability at or below which the leg detector re-arms (hysteresis); at
     # most 0.24, below imm_leg_on.
     # Range [0.001, 0.24].
-    imm_leg_off: 0.2
+    imm_leg_off: 0.15
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.
     # Range [0, 3600].
     max_odom_age: 2.0

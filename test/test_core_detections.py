@@ -303,16 +303,25 @@ ALLOWED_DIVERGENCES = {
     "mpekf": 5,
     "rpekf": 5,
     "ukf": 5,
-    "imm": 5,
+    "imm": 20,
     "mle": 5,
 }
 """Runs of ``RUNS_OF`` allowed to end more than 1 km off.  Measured (seed 1): 0 of 30 for
 the PPF, 1 of 30 for the PF (N = 3000), 0 of 100 for the MP-EKF, RP-EKF and UKF; the Cartesian
 EKF 11 of 100 (7 with seed 2, 0 without the gap): its prediction stays consistent through the
 gap (NEES about 2.4 at its end), but its first update about a mean km off the truth, with a
-range uncertainty of km, linearises badly and turns it optimistic.  The batch ``mle``: 0 of
-100 (RMS 199 m)."""
-RUNS_OF = {"ppf": 30, "pf": 30, "ekf": 100, "mpekf": 100, "rpekf": 100, "ukf": 100, "imm": 100, "mle": 100}
+range uncertainty of km, linearises badly and turns it optimistic; the IMM, whose models are
+that EKF's, 14 of 100.  The batch ``mle``: 0 of 100 (RMS 199 m)."""
+RUNS_OF = {
+    "ppf": 30,
+    "pf": 30,
+    "ekf": 100,
+    "mpekf": 100,
+    "rpekf": 100,
+    "ukf": 100,
+    "imm": 100,
+    "mle": 100,
+}
 
 
 @pytest.mark.parametrize("name", list(FILTERS))

@@ -93,7 +93,10 @@ def test_every_filter_likelihood_and_option_round_trips() -> None:
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("kalman", "filter must be one of ppf, pf, ekf, mpekf, rpekf, ukf, imm, mle, got 'kalman'"),
+        (
+            "kalman",
+            "filter must be one of ppf, pf, ekf, mpekf, rpekf, ukf, imm, mle, got 'kalman'",
+        ),
         ("ekf+cauchy", "likelihood must be one of gaussian, student-t, huber, got 'cauchy'"),
         ("ekf+", "name a likelihood after '+'"),
         ("ekf:gate", "option 'gate' has no value"),

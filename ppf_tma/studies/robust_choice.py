@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from ppf_tma.core.cells import GATED_FILTERS
 from ppf_tma.studies.robust_aggregate import (
     ALPHA,
     FilterKey,
@@ -261,7 +262,7 @@ def _per_filter_table(results: Results, entries: Sequence[Standing]) -> list[str
 def _statements(results: Results, entries: Sequence[Standing]) -> list[str]:
     """Computed sentences: tuned against untuned Kalman filters, the PPF against the winner."""
     lines: list[str] = []
-    kalman = {"ekf", "mpekf", "rpekf", "ukf"}
+    kalman = set(GATED_FILTERS)
     plain = [e for e in entries if _base(results, e) in kalman and untuned(results, e.key)]
     tuned = [e for e in entries if _base(results, e) in kalman and not untuned(results, e.key)]
     if plain and tuned:

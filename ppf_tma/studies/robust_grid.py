@@ -24,11 +24,14 @@ TUNED_KALMAN_FILTERS: tuple[str, ...] = (
     "rpekf+student-t:gate=4:init=5",
     "ukf+huber:gate=4:init=5",
     "ukf+student-t:gate=4:init=5",
+    "imm+huber:gate=4:init=5",
+    "imm+student-t:gate=4:init=5",
 )
 """The Kalman filters as a TMA engineer fields them (docs/studies.md, "Why this grid", has the
 measurements): a robust update (Huber or variational-Bayes Student-t, nu = 3; the MP-EKF also
 with its Gaussian update), a 4-sigma innovation gate with the restart guard, and the track
-initiated from its first 5 bearings."""
+initiated from its first 5 bearings; the IMM with its shipped models (docs/filters.md, "The
+interacting multiple model filter")."""
 BATCH_FILTERS: tuple[str, ...] = ("mle", "mle+student-t", "mle+huber")
 """The batch maximum-likelihood estimator, Gaussian and robust."""
 TUNED_PARTICLE_FILTERS: tuple[str, ...] = ("pf+student-t:init=5", "ppf+student-t:init=5")

@@ -258,13 +258,13 @@ class IMMOptions:
         in ``(0, leg_on)``.
     """
 
-    coordinates: str = "mp"
+    coordinates: str = "cartesian"
     quiet_noise: float = 0.0
-    manoeuvre_noise: float = 1e-2
+    manoeuvre_noise: float = 1e-3
     quiet_sojourn_s: float = 3600.0
     manoeuvre_sojourn_s: float = 300.0
-    leg_on: float = 0.8
-    leg_off: float = 0.2
+    leg_on: float = 0.35
+    leg_off: float = 0.15
 
     def __post_init__(self) -> None:
         if self.coordinates not in IMM_COORDINATES:
