@@ -109,11 +109,12 @@ def test_paper_writes_report_figures_and_json(tmp_path: Path) -> None:
     results = json.loads((tmp_path / "results.json").read_text())
     cells = results["cells"]
     # 16 of Table 1 + PF and PPF at N = 20000 + 40 baselines (4 Kalman x 4 nu, 2 Student-t
-    # particle filters x 2 N x 4 nu, mle and mle+student-t x 4 nu) + 11 tuned baselines and
-    # default x 4 nu
+    # particle filters x 2 N x 4 nu, mle and mle+student-t x 4 nu) + 13 tuned baselines (the
+    # two IMMs included) and default x 4 nu
     assert "| mle+student-t | – |" in report
     assert "| ukf+student-t gate=4 init=5 | – |" in report and "| default | " in report
-    assert len(cells) == 18 + 40 + 44
+    assert "| imm+huber gate=4 init=5 | – |" in report
+    assert len(cells) == 18 + 40 + 52
     assert "## The robust default on the paper scenario" in report
     assert len(results["robust_default"]["cells"]) == 7 * 4
 
