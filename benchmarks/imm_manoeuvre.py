@@ -1,6 +1,6 @@
 """The IMM and the gated Kalman baselines on a target that turns once mid-track.
 
-    python tools/imm_manoeuvre.py --runs 100 --filters imm+student-t:gate=4:init=5,\
+    .venv/bin/python benchmarks/imm_manoeuvre.py --runs 100 --filters imm+student-t:gate=4:init=5,\
 ekf+student-t:gate=4:init=5 --motions cv,turn60,turn30
 
 The encounter is issue 19's (presets ``manoeuvre_cv``, ``manoeuvre60``, ``manoeuvre30``: 120
@@ -139,6 +139,7 @@ def run_cell(
     ]
     for k, est in steps:
         errors[:, k] = position_error(est.state, batch.relative[:, k])
+        assert est.covariance is not None  # the Kalman filters always give it
         nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
     legs[:, :width] = flt.legs[:, None]
     for k in range(width, sc.scans):
