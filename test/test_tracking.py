@@ -417,3 +417,17 @@ def test_student_t_likelihood_and_bank_options_reach_the_filter() -> None:
     assert (fc.range_bank.components, fc.range_bank.range_max_m) == (7, 30000.0)
     with pytest.raises(ValueError, match="range_max_m must be > range_min_m"):
         TrackerConfig(rpekf_range_min_m=5000.0, rpekf_range_max_m=4000.0)
+
+
+def test_the_imms_leg_changes_reach_the_track_output() -> None:
+    """The tracker running ``imm`` on the ``manoeuvre60`` preset's turning contact (seed 2,
+    the shipped parameters: Student-t, gate 4): the published ``leg`` starts at 0, grows by 1
+    after the target's turn at 2400 s (at 2800 s here; the IMM declares 60-70 % of these
+    turns, docs/filters.md) and never before it."""
+    config = SimConfig(preset="manoeuvre60", contacts=("target",), seed=2)
+    outputs = _feed(Tracker(TrackerConfig(filter="imm")), config)["target"]
+    assert len(outputs) == 120 and outputs[0].leg == 0
+    t0 = outputs[0].time_s
+    before = [o.leg for o in outputs if o.time_s - t0 < 2400.0]
+    assert set(before) == {0}
+    assert outputs[-1].leg == 1
