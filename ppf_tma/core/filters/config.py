@@ -246,10 +246,12 @@ class IMMOptions:
     two-state Markov chain in continuous time, and the leg-change detector on the manoeuvre
     model's probability.
 
-    :param coordinates: the models' state coordinates, one of :data:`IMM_COORDINATES`.
+    :param coordinates: the models' state coordinates, one of :data:`IMM_COORDINATES`
+        (``cartesian``: measured on issue 19's turning targets, docs/filters.md).
     :param quiet_noise: ``q`` of the quiet model, m^2/s^3 (0: the filter's
         ``process_noise``).
-    :param manoeuvre_noise: ``q`` of the manoeuvre model, m^2/s^3, > 0.
+    :param manoeuvre_noise: ``q`` of the manoeuvre model, m^2/s^3, > 0 (1e-3, with the
+        sojourn times below: tuned on constant-velocity and turning targets together).
     :param quiet_sojourn_s: mean time the contact holds a leg (the quiet model), s, > 0.
     :param manoeuvre_sojourn_s: mean time a manoeuvre lasts (the manoeuvre model), s, > 0.
     :param leg_on: manoeuvre probability at or above which a leg change is declared, in

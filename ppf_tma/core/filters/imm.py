@@ -28,9 +28,10 @@ stationary distribution ``[tau_0, tau_1] / (tau_0 + tau_1)``.  One cycle (sec. 1
    ``P = sum_j mu_j (P_j + (x_j - x)(x_j - x)^T)`` -- the covariance the filter reports is
    the mixture's, spread between the models included.
 
-The models live in modified polar coordinates (the ``mpekf``'s: exact MP prediction, a
-linear bearing update, the range's information kept with the prior until the ownship
-manoeuvres) or Cartesian ones (the ``ekf``'s) (:data:`COORDINATES`); the output is
+The models live in Cartesian coordinates (the ``ekf``'s; the default) or modified polar ones
+(the ``mpekf``'s: exact MP prediction, a linear bearing update) (:data:`COORDINATES`;
+measured on turning targets in docs/filters.md: the MP models lost two thirds of a 60-degree
+starboard turn's runs, the Cartesian ones 1 %); the output is
 Cartesian, each model mapped to first order before the mixture's moments are taken.  In MP
 coordinates the bearing component is mixed through wrapped differences.
 
