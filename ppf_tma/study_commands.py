@@ -19,6 +19,7 @@ from ppf_tma.command_options import (
     load_scenario_of,
 )
 from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.scenario import TARGET_MOTIONS
 from ppf_tma.core.tolerance import STUDY_RTOL
 from ppf_tma.studies.compare import NEES_LIMIT, TIMING_KEYS, compare
 from ppf_tma.studies.paper import run_paper_study, write_paper_outputs
@@ -133,6 +134,14 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--geometry-seed", type=int, default=None, help="seed of the geometries")
     p.add_argument(
+        "--target-motions",
+        type=list_of(target_motion),
+        default=None,
+        help="run only the random geometries whose target moves so, comma-separated: "
+        f"{', '.join(TARGET_MOTIONS)} (default: every geometry; the paper's scenario always "
+        "runs; a geometry keeps its runs whatever the selection)",
+    )
+    p.add_argument(
         "--filters",
         type=list_of(filter_name),
         default=list(FILTER_NAMES),
@@ -182,11 +191,21 @@ def cmd_study(args: argparse.Namespace) -> int:
                 gate_sigmas=args.gate_sigma,
                 filter_settings=_changed_settings(args),
                 init_scans=args.init_scans,
+                target_motions=args.target_motions,
             )
     report = write_study_outputs(results, args.out, write_results=not args.report_only)
     print(f"{len(results['cells'])} cells x {results['runs']} runs in {results['seconds']:.0f} s")
     print(f"wrote {report}")
     return 0
+
+
+def target_motion(text: str) -> str:
+    """One of :data:`~ppf_tma.core.scenario.TARGET_MOTIONS` (``--target-motions``)."""
+    if text not in TARGET_MOTIONS:
+        raise argparse.ArgumentTypeError(
+            f"expected one of {', '.join(TARGET_MOTIONS)}, got {text!r}"
+        )
+    return text
 
 
 def _changed_settings(args: argparse.Namespace) -> dict[str, Any]:

@@ -174,7 +174,8 @@ def test_geometries_are_seeded_stable_and_have_their_thresholds() -> None:
         assert g.divergence_threshold_m == max(1000.0, 5.0 * final_crlb)
         rel = g.target.state(g.scan_times) - g.ownship.state(g.scan_times)
         assert np.hypot(rel[:, 0], rel[:, 2]).min() >= 1000.0 * dist.min_range_km
-        assert (g.prior, g.process_noise, g.scans) == (PAPER.prior, PAPER.process_noise, 49)
+        scans = dist.turn_scans if g.target_motion == "turn" else 49
+        assert (g.prior, g.process_noise, g.scans) == (PAPER.prior, PAPER.process_noise, scans)
 
 
 def test_geometry_table_errors(tmp_path: Path) -> None:

@@ -4,6 +4,15 @@ The distribution is the ``[geometries]`` table of the preset file (``presets.tom
 each interval).  :func:`draw_geometries` turns it into scenarios that keep the base preset's
 scan times, noise, prior and q, so every filter starts from the same (paper) prior whatever
 the true range.  The draws are seeded: the same seed gives the same geometries.
+
+Target motion (issue 19): geometry ``k`` moves as ``target_motions[(k - 1) % n]`` says.  A
+``cv`` geometry is the draw it always was (the same numbers); an ``ncv`` one is that draw
+with nearly-constant-velocity process noise ``ncv_process_noise`` in the truth; a ``turn``
+one draws, after the ``cv`` draw's numbers, one target turn and an ownship turn after it (so
+that the target's new leg is observable), over ``turn_scans`` scans, and is drawn again until
+its final manoeuvring bound (:func:`~ppf_tma.core.crlb.scenario_bound`: the turn's time and
+new leg unknown) is at most ``max_final_bound_m``, so that a 1 km divergence threshold stays
+fair.
 """
 
 from __future__ import annotations
@@ -18,7 +27,7 @@ import numpy as np
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.models import KNOT_MPS
 from ppf_tma.core.presets import GEOMETRIES_TABLE, ScenarioError, load_presets, read_preset_tables
-from ppf_tma.core.scenario import Ownship, Scenario, Target, Turn
+from ppf_tma.core.scenario import TARGET_MOTIONS, Ownship, Scenario, Target, Turn
 
 MAX_DRAWS_PER_GEOMETRY = 1000
 """Redraws allowed for one geometry before giving up (the minimum range is unreachable)."""
@@ -47,6 +56,17 @@ class GeometryDistribution:
     :param turn_size_deg: size of the turn, degrees (port or starboard, equally likely).
     :param turn_rate_deg_s: rate of the turn, degrees per second (> 0).
     :param min_range_km: smallest range allowed at any scan, km.
+    :param target_motions: the cycle of target motions over the geometries
+        (:data:`~ppf_tma.core.scenario.TARGET_MOTIONS`; optional in the table, default
+        ``["cv"]``).
+    :param turn_scans: scans of a ``turn`` geometry (the scan interval is the base's).
+    :param target_turn_start_s: start of the target's turn, s.
+    :param target_turn_size_deg: its size, degrees (port or starboard, equally likely).
+    :param target_turn_rate_deg_s: its rate, degrees per second (> 0).
+    :param second_turn_delay_s: the ownship's second turn starts this long after the end of
+        the target's, s; its size and rate are drawn as the first turn's.
+    :param max_final_bound_m: largest final manoeuvring bound of a ``turn`` geometry, m.
+    :param ncv_process_noise: ``q`` of an ``ncv`` geometry's truth, m^2/s^3 (> 0).
     """
 
     description: str
@@ -61,6 +81,14 @@ class GeometryDistribution:
     turn_size_deg: Interval
     turn_rate_deg_s: float
     min_range_km: float
+    target_motions: tuple[str, ...] = ("cv",)
+    turn_scans: int = 120
+    target_turn_start_s: Interval = (1400.0, 2400.0)
+    target_turn_size_deg: Interval = (30.0, 150.0)
+    target_turn_rate_deg_s: float = 0.5
+    second_turn_delay_s: Interval = (120.0, 480.0)
+    max_final_bound_m: float = 300.0
+    ncv_process_noise: float = 1e-5
 
     @classmethod
     def from_table(cls, table: Any) -> GeometryDistribution:
@@ -72,7 +100,7 @@ class GeometryDistribution:
         if not isinstance(table, dict):
             raise ScenarioError(f"{GEOMETRIES_TABLE}: expected a table")
         names = [f for f in cls.__dataclass_fields__]
-        missing = [n for n in names if n not in table]
+        missing = [n for n in names if n not in table and n not in OPTIONAL_FIELDS]
         unknown = sorted(set(table) - set(names))
         if missing or unknown:
             raise ScenarioError(
@@ -80,14 +108,48 @@ class GeometryDistribution:
             )
         values: dict[str, Any] = {}
         for name in names:
-            values[name] = _field(name, table[name])
-        if values["turn_rate_deg_s"] <= 0:
-            raise ScenarioError(f"{GEOMETRIES_TABLE}.turn_rate_deg_s: must be > 0")
+            if name in table:
+                values[name] = _field(name, table[name])
+        for name in ("turn_rate_deg_s", "target_turn_rate_deg_s", "max_final_bound_m"):
+            if values.get(name, 1.0) <= 0:
+                raise ScenarioError(f"{GEOMETRIES_TABLE}.{name}: must be > 0, got {values[name]}")
+        if values.get("ncv_process_noise", 1.0) <= 0:
+            raise ScenarioError(
+                f"{GEOMETRIES_TABLE}.ncv_process_noise: must be > 0, got "
+                f"{values['ncv_process_noise']}"
+            )
         return cls(**values)
+
+
+OPTIONAL_FIELDS = frozenset(
+    {
+        "target_motions",
+        "turn_scans",
+        "target_turn_start_s",
+        "target_turn_size_deg",
+        "target_turn_rate_deg_s",
+        "second_turn_delay_s",
+        "max_final_bound_m",
+        "ncv_process_noise",
+    }
+)
+"""The ``[geometries]`` fields a table may leave out (then: the dataclass's defaults, and
+every geometry ``cv`` as before issue 19)."""
 
 
 def _field(name: str, value: Any) -> Any:
     where = f"{GEOMETRIES_TABLE}.{name}"
+    if name == "target_motions":
+        ok = isinstance(value, list) and value and all(v in TARGET_MOTIONS for v in value)
+        if not ok:
+            raise ScenarioError(
+                f"{where}: expected a non-empty list of {', '.join(TARGET_MOTIONS)}, got {value!r}"
+            )
+        return tuple(value)
+    if name == "turn_scans":
+        if isinstance(value, bool) or not isinstance(value, int) or value < 2:
+            raise ScenarioError(f"{where}: expected an integer >= 2, got {value!r}")
+        return value
     if name in ("description", "base"):
         if not isinstance(value, str) or not value:
             raise ScenarioError(f"{where}: expected a non-empty string, got {value!r}")
@@ -96,7 +158,13 @@ def _field(name: str, value: Any) -> Any:
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise ScenarioError(f"{where}: expected an integer >= 0, got {value!r}")
         return value
-    if name in ("turn_rate_deg_s", "min_range_km"):
+    if name in (
+        "turn_rate_deg_s",
+        "min_range_km",
+        "target_turn_rate_deg_s",
+        "max_final_bound_m",
+        "ncv_process_noise",
+    ):
         if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
             raise ScenarioError(f"{where}: expected a number >= 0, got {value!r}")
         return float(value)
@@ -151,10 +219,73 @@ def _draw_one(
     return replace(base, name=name, description=description, ownship=ownship, target=target)
 
 
+def _with_target_turn(
+    geometry: Scenario, dist: GeometryDistribution, rng: np.random.Generator
+) -> Scenario:
+    """A ``cv`` draw given one target turn and an ownship turn after it (module doc)."""
+    start = _uniform(rng, dist.target_turn_start_s)
+    size = _uniform(rng, dist.target_turn_size_deg)
+    sign = 1.0 if rng.random() < 0.5 else -1.0
+    rate = dist.target_turn_rate_deg_s
+    target_turn = Turn(start, start + size / rate, sign * rate)
+    own_start = target_turn.end_s + _uniform(rng, dist.second_turn_delay_s)
+    own_size = _uniform(rng, dist.turn_size_deg)
+    own_sign = 1.0 if rng.random() < 0.5 else -1.0
+    own_rate = dist.turn_rate_deg_s
+    own_turn = Turn(own_start, own_start + own_size / own_rate, own_sign * own_rate)
+    description = (
+        f"{geometry.description}; target turn {sign * size:+.0f} deg from {start:.0f} s, "
+        f"ownship turn {own_sign * own_size:+.0f} deg from {own_start:.0f} s"
+    )
+    return replace(
+        geometry,
+        description=description,
+        scans=dist.turn_scans,
+        ownship=replace(geometry.ownship, turns=(*geometry.ownship.turns, own_turn)),
+        target=replace(geometry.target, turns=(target_turn,)),
+    )
+
+
 def _min_range_m(scenario: Scenario) -> float:
     times = scenario.scan_times
     rel = scenario.target.state(times) - scenario.ownship.state(times)
     return float(np.min(np.hypot(rel[:, 0], rel[:, 2])))
+
+
+def motion_of(dist: GeometryDistribution, k: int) -> str:
+    """The target motion of geometry *k* (1-based): the cycle of ``target_motions``.
+
+    :param dist: the distribution.
+    :param k: the geometry's index, >= 1.
+    """
+    return dist.target_motions[(k - 1) % len(dist.target_motions)]
+
+
+def _draw_geometry(
+    base: Scenario, dist: GeometryDistribution, rng: np.random.Generator, k: int
+) -> Scenario:
+    """Geometry *k*: redrawn until it keeps the minimum range (and, turning, the bound)."""
+    motion = motion_of(dist, k)
+    for _ in range(MAX_DRAWS_PER_GEOMETRY):
+        geometry = _draw_one(base, dist, rng, f"geometry-{k}")
+        if motion == "turn":
+            geometry = _with_target_turn(geometry, dist, rng)
+        if _min_range_m(geometry) < 1000.0 * dist.min_range_km:
+            continue
+        if motion == "ncv":
+            return replace(
+                geometry,
+                truth_process_noise=dist.ncv_process_noise,
+                description=f"{geometry.description}; truth q {dist.ncv_process_noise:g}",
+            )
+        if motion == "turn" and scenario_bound(geometry)[-1] > dist.max_final_bound_m:
+            continue
+        return geometry
+    raise ScenarioError(
+        f"{GEOMETRIES_TABLE}: no draw of geometry {k} ({motion}) keeps min_range_km"
+        + (" and max_final_bound_m" if motion == "turn" else "")
+        + f" in {MAX_DRAWS_PER_GEOMETRY} draws"
+    )
 
 
 def draw_geometries(
@@ -163,13 +294,15 @@ def draw_geometries(
     """Draw *count* geometries (``geometry-1`` ...), each with its divergence threshold.
 
     Geometry ``k`` is drawn by its own generator ``SeedSequence(seed, spawn_key=(k,))``, so
-    the first geometries do not change when more are drawn.  Its divergence threshold is
-    ``max(1 km, 5 x its final CRLB)``.
+    the first geometries do not change when more are drawn; its target motion is the
+    ``target_motions`` cycle's (module doc).  Its divergence threshold is
+    ``max(1 km, 5 x its final CRLB)`` (the bound of its own truth: turns, process noise).
 
     :param count: number of geometries (>= 0).
     :param seed: seed of the draws (default: the table's).
     :param path: preset file (default: the package's).
-    :raises ScenarioError: for an invalid table, or when no draw keeps the minimum range.
+    :raises ScenarioError: for an invalid table, or when no draw keeps the minimum range (or
+        a turning geometry's bound).
     """
     dist = load_distribution(path)
     base = load_presets(path)[dist.base] if dist.base else None
@@ -179,12 +312,7 @@ def draw_geometries(
     out = []
     for k in range(1, count + 1):
         rng = np.random.default_rng(np.random.SeedSequence(root, spawn_key=(k,)))
-        for _ in range(MAX_DRAWS_PER_GEOMETRY):
-            geometry = _draw_one(base, dist, rng, f"geometry-{k}")
-            if _min_range_m(geometry) >= 1000.0 * dist.min_range_km:
-                break
-        else:
-            raise ScenarioError(f"{GEOMETRIES_TABLE}: no draw keeps min_range_km")
+        geometry = _draw_geometry(base, dist, rng, k)
         final_crlb = float(scenario_bound(geometry)[-1])
         threshold = max(MIN_DIVERGENCE_M, DIVERGENCE_CRLB_FACTOR * final_crlb)
         out.append(replace(geometry, divergence_threshold_m=threshold))

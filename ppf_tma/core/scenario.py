@@ -21,7 +21,19 @@ from ppf_tma.core.filters.config import FilterConfig, PriorConfig
 from ppf_tma.core.models import STATE_DIM, BearingNoise, process_noise_cov, propagate_cv
 from ppf_tma.core.paths import Path, Turn
 
-__all__ = ["Ownship", "Scenario", "Target", "Turn", "ncv_deviations", "with_process_noise"]
+__all__ = [
+    "TARGET_MOTIONS",
+    "Ownship",
+    "Scenario",
+    "Target",
+    "Turn",
+    "ncv_deviations",
+    "with_process_noise",
+]
+
+TARGET_MOTIONS = ("cv", "turn", "ncv")
+"""How a scenario's target moves (:attr:`Scenario.target_motion`): constant velocity, a path
+with turns, nearly constant velocity (process noise in the truth)."""
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -68,6 +80,20 @@ class Scenario:
     target: Target
     prior: PriorConfig = field(default_factory=PriorConfig)
     process_noise: float = 5e-5
+
+    @property
+    def target_motion(self) -> str:
+        """``cv``, ``turn`` (the target's path turns), ``ncv`` (the truth has process noise)
+        or ``turn+ncv`` (both): :data:`TARGET_MOTIONS`."""
+        motions = [
+            name
+            for name, present in (
+                ("turn", bool(self.target.turns)),
+                ("ncv", self.truth_process_noise > 0.0),
+            )
+            if present
+        ]
+        return "+".join(motions) or "cv"
 
     @property
     def scan_times(self) -> FloatArray:
@@ -137,6 +163,7 @@ class Scenario:
             "bearing_sigma_deg": self.bearing_sigma_deg,
             "divergence_threshold_m": self.divergence_threshold_m,
             "truth_process_noise": self.truth_process_noise,
+            "target_motion": self.target_motion,
             "process_noise": self.process_noise,
             "ownship": self.ownship.summary(),
             "target": self.target.summary(),

@@ -26,7 +26,7 @@ from ppf_tma.core.geometries import draw_geometries
 from ppf_tma.core.montecarlo import StudyCell, run_cells
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.progress import Progress
-from ppf_tma.core.scenario import Scenario
+from ppf_tma.core.scenario import TARGET_MOTIONS, Scenario
 from ppf_tma.core.spelling import spelling_of
 from ppf_tma.studies.robust_grid import (
     DEFAULT_GEOMETRIES,
@@ -42,13 +42,41 @@ from ppf_tma.studies.robust_grid import (
 from ppf_tma.studies.robust_report import study_figures, study_markdown
 
 
-def study_geometries(count: int, seed: int | None) -> list[Scenario]:
-    """The paper's scenario, then *count* random geometries.
+def study_geometries(
+    count: int, seed: int | None, motions: Sequence[str] | None = None
+) -> list[Scenario]:
+    """The paper's scenario, then *count* random geometries (or those of them whose target
+    moves as *motions* say): :func:`indexed_geometries` without the indices.
 
-    :param count: random geometries.
+    :param count: random geometries drawn (``geometry-1`` .. ``geometry-count``).
     :param seed: their seed (default: the preset file's).
+    :param motions: target motions to keep (None: all).
     """
-    return [load_scenario("paper"), *draw_geometries(count, seed)]
+    return [scenario for _, scenario in indexed_geometries(count, seed, motions)]
+
+
+def indexed_geometries(
+    count: int, seed: int | None, motions: Sequence[str] | None = None
+) -> list[tuple[int, Scenario]]:
+    """``(g, scenario)``: the paper's scenario (``g = 0``), then geometry ``g`` of the
+    *count* drawn for ``g = 1 .. count`` whose target moves as *motions* say.  ``g`` fixes
+    the geometry's runs, so a study of some motions only has the same numbers as the full one.
+
+    :param count: random geometries drawn.
+    :param seed: their seed (default: the preset file's).
+    :param motions: target motions to keep (:data:`~ppf_tma.core.scenario.TARGET_MOTIONS`;
+        None: all); the paper's scenario always stays.
+    :raises ValueError: for an unknown motion.
+    """
+    if motions is not None:
+        unknown = [m for m in motions if m not in TARGET_MOTIONS]
+        if unknown:
+            raise ValueError(
+                f"unknown target motion {unknown}; choose from {', '.join(TARGET_MOTIONS)}"
+            )
+    drawn = enumerate(draw_geometries(count, seed), start=1)
+    kept = [(g, s) for g, s in drawn if motions is None or s.target_motion in motions]
+    return [(0, load_scenario("paper")), *kept]
 
 
 def _geometry_summary(scenario: Scenario, index: int) -> dict[str, Any]:
@@ -62,6 +90,8 @@ def _geometry_summary(scenario: Scenario, index: int) -> dict[str, Any]:
         "description": scenario.description,
         "run_offset": index * RUNS_PER_GEOMETRY,
         "threshold_m": scenario.divergence_threshold_m,
+        "target_motion": scenario.target_motion,
+        "scans": scenario.scans,
         "crlb_m": bound.tolist(),
         "final_crlb_m": float(bound[-1]),
         "range_start_m": float(ranges[0]),
@@ -71,9 +101,10 @@ def _geometry_summary(scenario: Scenario, index: int) -> dict[str, Any]:
     }
 
 
-def _cell_record(result: CellResult, geometry: str, noise: str) -> dict[str, Any]:
+def _cell_record(result: CellResult, geometry: Scenario, noise: str) -> dict[str, Any]:
     record = result.summary(detail=True)
-    record["geometry"] = geometry
+    record["geometry"] = geometry.name
+    record["target_motion"] = geometry.target_motion
     record["noise_condition"] = noise
     record["spelling"] = spelling_of(result.spec)  # what it ran (default: what it resolved to)
     record["filter_options"] = result.spec.filter_options()
@@ -96,6 +127,7 @@ def run_robust_study(
     gate_sigmas: Sequence[float] = (0.0,),
     filter_settings: Mapping[str, Any] | None = None,
     init_scans: Sequence[int] = (1,),
+    target_motions: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Run the study; return its results (``results.json``'s content).
 
@@ -114,6 +146,8 @@ def run_robust_study(
     :param filter_settings: other cell fields of every cell (``likelihood_nu``,
         ``gate_max_consecutive``, ``gate_guard``; recorded in the results when given).
     :param init_scans: the initiation windows of every filter (one cell each).
+    :param target_motions: run only the random geometries whose target moves so (``cv``,
+        ``turn``, ``ncv``; None: every one; the paper's scenario always runs).
     """
     settings = dict(filter_settings or {})
     unknown = [n for n in noises if n not in NOISES]
@@ -121,17 +155,17 @@ def run_robust_study(
         raise ValueError(f"unknown noise {unknown}; choose from {', '.join(NOISES)}")
     for text in filters:
         parse_filter(text)
-    scenarios = study_geometries(geometries, geometry_seed)
+    scenarios = indexed_geometries(geometries, geometry_seed, target_motions)
     cells: list[StudyCell] = []
-    labels: list[tuple[str, str]] = []
-    for g, scenario in enumerate(scenarios):
+    labels: list[tuple[Scenario, str]] = []
+    for g, scenario in scenarios:
         for noise in noises:
             offset = g * RUNS_PER_GEOMETRY
             for spec in specs_for(
                 filters, particles, NOISES[noise], offset, gate_sigmas, init_scans, **settings
             ):
                 cells.append(StudyCell(scenario, spec))
-                labels.append((scenario.name, noise))
+                labels.append((scenario, noise))
     executor = executor or LocalExecutor(worker_count(workers))
     n_workers = executor.workers  # before the run: a cluster may lose workers during it
     progress = Progress(len(cells) * runs, label="study")
@@ -143,6 +177,8 @@ def run_robust_study(
     options: dict[str, Any] = {}
     if tuple(gate_sigmas) != (0.0,) or settings:
         options = {"gate_sigmas": list(gate_sigmas), "filter_settings": settings}
+    if target_motions is not None:
+        options["target_motions"] = list(target_motions)
     return {
         **options,
         "seed": seed,
@@ -153,7 +189,7 @@ def run_robust_study(
         "particles": list(particles),
         "init_scans": list(init_scans),
         "noises": {n: vars(NOISES[n]) for n in noises},
-        "geometries": [_geometry_summary(s, g) for g, s in enumerate(scenarios)],
+        "geometries": [_geometry_summary(s, g) for g, s in scenarios],
         "cells": [
             _cell_record(r, geometry, noise)
             for r, (geometry, noise) in zip(results, labels, strict=True)

@@ -17,6 +17,7 @@ from ppf_tma.studies.figures import plot_divergence_by_noise, plot_rms
 from ppf_tma.studies.robust_aggregate import (
     ALPHA,
     FilterKey,
+    Rate,
     Results,
     bound_ratio,
     cells_by_key,
@@ -79,14 +80,8 @@ def _setup(results: Results) -> list[str]:
         + ", ".join(f"`{name}` ({_noise_text(n)})" for name, n in results["noises"].items())
         + ".",
         "",
-        "| geometry | range start / min / end (km) | final CRLB (m) | divergence threshold (m) |",
-        "|---|---|---|---|",
     ]
-    for g in results["geometries"]:
-        lines.append(
-            f"| {g['name']} | {g['range_start_m'] / 1e3:.1f} / {g['range_min_m'] / 1e3:.1f} / "
-            f"{g['range_end_m'] / 1e3:.1f} | {g['final_crlb_m']:.0f} | {g['threshold_m']:.0f} |"
-        )
+    lines += _geometry_table(results)
     lines += [
         "",
         "The paper's scenario diverges at 1 km (the paper's rule); a random geometry at "
@@ -97,6 +92,90 @@ def _setup(results: Results) -> list[str]:
         *_bound_table(results),
     ]
     return lines
+
+
+def _has_motion(results: Results) -> bool:
+    """Whether the results carry the target motion of each geometry (older ones do not)."""
+    return all("target_motion" in g for g in results["geometries"])
+
+
+def _geometry_table(results: Results) -> list[str]:
+    """One row per geometry (with its target motion and scans, for results that carry them)."""
+    motion = _has_motion(results)
+    lines = [
+        "| geometry | "
+        + ("target motion | scans | " if motion else "")
+        + "range start / min / end (km) | final CRLB (m) | divergence threshold (m) |",
+        "|---|---|---|---|" + ("---|---|" if motion else ""),
+    ]
+    for g in results["geometries"]:
+        lines.append(
+            f"| {g['name']} | "
+            + (f"{g['target_motion']} | {g['scans']} | " if motion else "")
+            + f"{g['range_start_m'] / 1e3:.1f} / {g['range_min_m'] / 1e3:.1f} / "
+            f"{g['range_end_m'] / 1e3:.1f} | {g['final_crlb_m']:.0f} | {g['threshold_m']:.0f} |"
+        )
+    return lines
+
+
+def motions_of(results: Results) -> dict[str, list[str]]:
+    """The geometries of each target motion, in the order met (empty for older results).
+
+    :param results: the study's results.
+    """
+    if not _has_motion(results):
+        return {}
+    out: dict[str, list[str]] = {}
+    for g in results["geometries"]:
+        out.setdefault(g["target_motion"], []).append(g["name"])
+    return out
+
+
+def _motion_table(results: Results) -> list[str]:
+    """Each filter on each target motion, pooled over its geometries and every noise
+    condition (for results that carry the motion and have more than constant velocity)."""
+    motions = motions_of(results)
+    if not motions or set(motions) == {"cv"}:
+        return []
+    noises = list(results["noises"])
+    medians = all("nees_median" in c for c in results["cells"])
+    lines = [
+        "## By target motion",
+        "",
+        "Each filter on the geometries of each target motion (`cv`: constant velocity, `turn`: "
+        "one target turn then an ownship leg, `ncv`: process noise in the truth), pooled over "
+        "every noise condition: divergence % with its interval; the converged final RMS over "
+        "the CRLB of the truth and the noise that made the bearings (for `turn` the bound with "
+        "the turn's time and new leg unknown, for `ncv` the posterior bound), the mean over "
+        "the cells"
+        + ("; the median NEES, the mean over the cells of each cell's median." if medians else ".")
+        + "  Geometries: "
+        + "; ".join(f"{m}: {len(names)}" for m, names in motions.items())
+        + ".",
+        "",
+        "| filter | " + " | ".join(motions) + " |",
+        "|---|" + "---|" * len(motions),
+    ]
+    for key in filter_keys(results):
+        parts = []
+        for geos in motions.values():
+            rates = [divergence(results, n, key, geos) for n in noises]
+            pooled = Rate(sum(r.diverged for r in rates), sum(r.runs for r in rates))
+            ratio = _mean(
+                [mean_of(results, n, key, "converged_final_rms_over_crlb", geos) for n in noises]
+            )
+            text = f"{pooled.text()}; {_fmt(ratio)}×"
+            if medians:
+                nees = _mean([mean_of(results, n, key, "nees_median", geos) for n in noises])
+                text += f"; NEES {_fmt(nees, '.3g')}"
+            parts.append(text)
+        lines.append(f"| {filter_name(key)} | " + " | ".join(parts) + " |")
+    return [*lines, ""]
+
+
+def _mean(values: Sequence[float | None]) -> float | None:
+    numbers = [v for v in values if v is not None]
+    return sum(numbers) / len(numbers) if numbers else None
 
 
 def _resolved_lines(results: Results) -> list[str]:
@@ -284,6 +363,7 @@ def study_markdown(results: Results) -> str:
         *selection_table(results),
         *default_tests(results),
         *_verdicts(results),
+        *_motion_table(results),
         *_rankings(results),
         *_timing(results),
     ]
