@@ -11,6 +11,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ppf_tma.core.crlb import (
     expected_jacobian_outer,
@@ -243,3 +245,34 @@ def test_a_turning_target_at_rest_has_no_course_to_estimate() -> None:
     resting = replace(TURN60.target, speed_kn=0.0)
     with pytest.raises(ValueError, match="speed > 0 on every leg"):
         position_jacobian(resting, TURN60.scan_times)
+
+
+@st.composite
+def turning_paths(draw: st.DrawFn) -> Path:
+    turns, t = [], 0.0
+    for _ in range(draw(st.integers(1, 3))):
+        start = t + draw(st.floats(20.0, 600.0))
+        duration = draw(st.floats(5.0, 300.0))
+        rate = draw(st.floats(-1.0, 1.0).filter(lambda r: abs(r) > 1e-3))
+        speed = draw(st.none() | st.floats(1.0, 15.0))
+        turns.append(Turn(start, start + duration, rate, speed))
+        t = start + duration
+    return Path(
+        draw(st.floats(-2e4, 2e4)),
+        draw(st.floats(-2e4, 2e4)),
+        draw(st.floats(1.0, 15.0)),
+        draw(st.floats(0.0, 360.0)),
+        tuple(turns),
+    )
+
+
+@settings(max_examples=40, deadline=None)
+@given(turning_paths(), st.floats(0.0, 1.0))
+def test_any_turning_paths_jacobian_matches_finite_differences(path: Path, u: float) -> None:
+    boundaries = np.array([b for turn in path.turns for b in (turn.start_s, turn.end_s)])
+    end = float(boundaries[-1]) + 500.0
+    times = np.linspace(0.0, end, 9) + u * end / 9.0
+    times = times[np.min(np.abs(times[:, None] - boundaries[None, :]), axis=1) > 1.0]
+    analytic = position_jacobian(path, times)
+    numeric = _fd_position_jacobian(path, times)
+    np.testing.assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-5)
