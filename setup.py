@@ -39,6 +39,7 @@ setup(
         "console_scripts": [
             "ppf-tma = ppf_tma.cli:main",
             "tracker = ppf_tma.ros.tracker_node:main",
+            "tracker_managed = ppf_tma.ros.tracker_managed:main",
             "sim = ppf_tma.ros.sim_node:main",
         ],
     },

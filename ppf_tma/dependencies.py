@@ -81,6 +81,7 @@ RUNTIME: tuple[Dependency, ...] = (
     _ros("diagnostic_msgs", "/diagnostics"),
     _ros("rosgraph_msgs", "/clock"),
     _ros("visualization_msgs", "track/markers (MarkerArray)"),
+    _ros("lifecycle_msgs", "tracker_managed's lifecycle services (rclpy.lifecycle)"),
     _ros(MSGS_PACKAGE, "Bearing and TrackEstimate (msg_defs/)"),
     Dependency("numpy", "python3-numpy", "numpy", why="every array"),
     Dependency("scipy", "python3-scipy", "scipy", why="statistics, CRLB, special functions"),

@@ -160,8 +160,15 @@ def test_colcon_builds_both_packages_and_nodes_use_the_built_messages(
     for name in ("package.xml", "config/tracker.yaml", "config/sim.yaml"):
         assert (pkg / "share/ppf_tma" / name).is_file(), name
     assert (pkg / "share/ppf_tma/dds/fastdds_loopback.xml").is_file()
-    for launch_file in ("tracking.launch.xml", "tracker.launch.xml", "sim.launch.xml"):
+    for launch_file in (
+        "tracking.launch.xml",
+        "tracker.launch.xml",
+        "tracker_managed.launch.xml",
+        "sim.launch.xml",
+    ):
         assert (pkg / "share/ppf_tma/launch" / launch_file).is_file(), launch_file
+    for exe in ("sim", "tracker", "tracker_managed"):  # what ros2 run ppf_tma EXE runs
+        assert (pkg / "lib/ppf_tma" / exe).is_file(), exe
     # ros2 launch ppf_tma tracking.launch.xml finds the install's own files and executables.
     ament = {"AMENT_PREFIX_PATH": f"{pkg}{os.pathsep}{sys.prefix}"}
     plan = describe(

@@ -84,6 +84,24 @@ def test_argument_descriptions_list_the_parameters_choices(name: str) -> None:
                 assert " | ".join(spec.choices) in descriptions[arg], (name, arg, spec.choices)
 
 
+def test_the_managed_tracker_file_is_the_tracker_file_with_autostart() -> None:
+    """tracker_managed.launch.xml declares every argument of tracker.launch.xml with its
+    default, and starts ``tracker_managed`` as tracker.launch.xml starts ``tracker`` (plus
+    ``autostart``, true unless told)."""
+    managed_path = launch_file("tracker_managed.launch.xml", ENV)
+    plain, managed = describe(launch_file(TRACKER, ENV), {}, ENV), describe(managed_path, {}, ENV)
+    plain_args = {a.name: a.default for a in plain.args}
+    managed_args = {a.name: a.default for a in managed.args}
+    assert managed_args == {**plain_args, "autostart": "true"}
+    (node,), (managed_node,) = plain.nodes, managed.nodes
+    assert managed_node.exec_name == "tracker_managed" and managed_node.name == node.name
+    assert managed_node.executable == Path(sys.prefix) / "lib" / "ppf_tma" / "tracker_managed"
+    assert values(managed_node) == {**values(node), "autostart": True}
+    assert managed_node.remaps == node.remaps and managed_node.params[0] == node.params[0]
+    off = describe(managed_path, {"autostart": "false"}, ENV).nodes[0]
+    assert values(off)["autostart"] is False
+
+
 def test_tracking_takes_every_argument_of_its_two_files() -> None:
     args = {
         "filter": "rpekf",

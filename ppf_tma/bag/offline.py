@@ -260,19 +260,19 @@ class _Feeder:
             self.log(f"warning: {text}")
 
     def odometry(self, msg: Any, now_s: float) -> None:
-        """``TrackerNode.on_odometry``."""
+        """``TrackerRuntime.on_odometry``."""
         self.result.odometry += 1
         sample = self.feed.odometry(msg)
         if sample is not None:
             self.result.ownship.append((sample.time_s, sample.ownship[0], sample.ownship[2]))
 
     def bearing(self, msg: Any, now_s: float) -> None:
-        """``TrackerNode.on_bearing``; the hold's clock *now_s* is the bag time."""
+        """``TrackerRuntime.on_bearing``; the hold's clock *now_s* is the bag time."""
         self.result.bearings += 1
         self.feed.bearing(msg, now_s)
 
     def flush(self, now_s: float | None) -> None:
-        """``TrackerNode.on_flush_timer`` at bag time *now_s* (None: the end of the bag)."""
+        """``TrackerRuntime.on_flush_timer`` at bag time *now_s* (None: the end of the bag)."""
         self.feed.flush(now_s)
 
     def truth(self, msg: Any, now_s: float) -> None:

@@ -42,16 +42,20 @@ def ignore_further_signals() -> None:
         signal.signal(sig, signal.SIG_IGN)
 
 
-def spin_until_stopped(node: Any, stop: StopSignal) -> None:
-    """Serve *node*'s callbacks on a single-threaded executor until a stop signal.
+def spin_until_stopped(
+    node: Any, stop: StopSignal, done: Callable[[], bool] | None = None
+) -> None:
+    """Serve *node*'s callbacks on a single-threaded executor until a stop signal (or until
+    *done* says the node is done, e.g. a managed node shut down).
 
     :param node: the node.
     :param stop: the process's stop signal.
+    :param done: checked after every executor turn (None: never done).
     """
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     try:
-        while not stop.requested:
+        while not stop.requested and not (done is not None and done()):
             executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     finally:
         executor.remove_node(node)

@@ -1,27 +1,8 @@
 """The ``tracker`` node: one filter per contact, fed fairly, watched through ``/diagnostics``.
 
-Subscribes ``ownship/odom`` (``nav_msgs/Odometry``) and ``bearing``
-(``ppf_tma_msgs/Bearing``) with the sensor-data QoS; publishes ``track/estimate``
-(``ppf_tma_msgs/TrackEstimate``), ``track/odom`` (``nav_msgs/Odometry``), ``track/particles``
-(``sensor_msgs/PointCloud2``: x, y, z = 0, weight), ``track/particle_poses``
-(``geometry_msgs/PoseArray``, only with ``publish_particle_poses``), ``track/markers``
-(``visualization_msgs/MarkerArray``: :mod:`ppf_tma.interface.markers`), reliable, and
-``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every ``diagnostics_period_s``; serves
-``~/reset`` (``std_srvs/Trigger``).
-
-Callbacks stay cheap and the work is fair (:mod:`ppf_tma.interface.feed`,
-:mod:`ppf_tma.interface.intake`): a bearing is queued per contact and the queues are served
-round-robin for at most ``work_slice_s``; before each bearing the node takes every message
-waiting in DDS into its own bounded queues, so under overload the drops happen there, counted
-by reason, not silently in the DDS queue.  Odometry is read raw
-(:mod:`ppf_tma.interface.odometry_cdr`) and buffered at once (when in ``world_frame``, or in
-the first odometry's frame when that is empty, or with ``accept_any_odom_frame``; else dropped
-as ``frame_mismatch``); above 200 Hz it is
-polled every 10 ms instead of waking the executor for each message
-(:mod:`ppf_tma.ros.polled`).  The timers (the odometry hold, the work, the diagnostics) run
-on the steady clock, so they keep running with ``use_sim_time`` and a paused or absent
-``/clock``; a jump back of the node's clock (a looping replay with ``--clock``) resets the
-tracker (``reset_on_time_jump``).
+A plain node: it reads its parameters, builds the tracker and tracks from the start (its
+topics, services and callbacks: :mod:`ppf_tma.ros.tracker_runtime`, which the managed
+``tracker_managed`` node, :mod:`ppf_tma.ros.tracker_managed`, shares).
 
 Run: ``tracker --ros-args --params-file config/tracker.yaml -p particles:=20000``.
 """
@@ -29,61 +10,15 @@ Run: ``tracker --ros-args --params-file config/tracker.yaml -p particles:=20000`
 from __future__ import annotations
 
 import sys
-import time
-from collections.abc import Callable
-from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray
-from nav_msgs.msg import Odometry
-from ppf_tma_msgs.msg import Bearing, TrackEstimate
-from rclpy.clock import Clock, ClockChange, ClockType, JumpHandle, JumpThreshold, TimeJump
-from rclpy.duration import Duration
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import PointCloud2
-from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
 
-from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
-from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
-from ppf_tma.interface import messages, topics
-from ppf_tma.interface.diagnostics import DiagnosticsReport, status_prefix
-from ppf_tma.interface.feed import TrackerFeed
-from ppf_tma.interface.intake import BearingIntake
-from ppf_tma.interface.markers import TacticalPicture
-from ppf_tma.interface.memory_plan import reserved_bytes
-from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
-from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions, tracker_settings
-from ppf_tma.interface.reorder import sensor_log_contacts
-from ppf_tma.interface.throttle import KindThrottle
-from ppf_tma.ros.msgfill import Refill, build
+from ppf_tma.interface.params import TRACKER_SCHEMA, tracker_settings
 from ppf_tma.ros.params import declare, watch
-from ppf_tma.ros.polled import PolledGroup, RateSwitch
 from ppf_tma.ros.shutdown import run_node, spin_until_stopped
-from ppf_tma.ros.take import take_pending
+from ppf_tma.ros.tracker_runtime import TrackerRuntime
 
 NODE_NAME = "tracker"
-FLUSH_PERIOD_S = 0.05
-ODOM_POLL_PERIOD_S = 0.01
-"""Period of the odometry poll above 200 Hz, wall s: with ``odom_queue_depth`` 50, up to
-5 kHz."""
-
-
-def sensor_qos(depth: int) -> QoSProfile:
-    """The sensor-data profile (best effort, volatile) with queue *depth*."""
-    qos = QoSProfile(depth=depth)
-    qos.reliability = qos_profile_sensor_data.reliability
-    qos.durability = qos_profile_sensor_data.durability
-    qos.history = qos_profile_sensor_data.history
-    return qos
-
-
-def reliable_qos(depth: int) -> QoSProfile:
-    """A reliable, volatile profile with queue *depth*."""
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class TrackerNode(Node):
@@ -94,293 +29,17 @@ class TrackerNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        self.config: TrackerConfig
-        self.options: TrackerNodeOptions
-        self.config, self.options = tracker_settings(declare(self, TRACKER_SCHEMA))
-        cfg, opts = self.config, self.options
-        self.tracker = Tracker(cfg, opts.max_published_particles, reserved_bytes(cfg, opts))
-        self.tracker.mounts = opts.mounts()
-        self.intake = BearingIntake(
-            opts.contact_queue_depth,
-            opts.new_contact_queue_depth,
-            opts.max_bearing_rate_hz,
-            lambda cid: self.tracker.scans_of(cid) > 0,
-        )
-        self.feed = TrackerFeed(
-            self.tracker,
-            self._publish,
-            self._drop,
-            self._expired,
-            notice=self._notice,
-            intake=self.intake,
-            shard=self.options.contact_shard,
-            gone=self._gone,
-            frame=opts.frame_rule(),
-            reorder_window_s=opts.reorder_window_s,
-        )
-        self.picture = TacticalPicture(self.feed.world_frame, opts.marker_style())
-        self._markers_cleared = False  # the start's DELETEALL went to the first subscriber
-        self._throttle = KindThrottle(2.0)
-        self.diagnostics = DiagnosticsReport(
-            status_prefix(self.get_fully_qualified_name()), opts.diagnostic_limits()
-        )
+        settings = tracker_settings(declare(self, TRACKER_SCHEMA))
+        self.runtime = TrackerRuntime(self, settings, self.create_publisher)
         watch(
             self,
             TRACKER_SCHEMA,
             tracker_settings,
-            self._reconfigure,
-            on_refused=lambda reason: self._warn(
-                "parameters:refused", f"parameters refused: {reason}"
-            ),
+            self.runtime.reconfigure,
+            on_refused=self.runtime.refused,
         )
-        self._make_publishers(opts.publish_queue_depth)
-        self._odom_group = PolledGroup()
-        self.odom_sub = self.create_subscription(
-            Odometry,
-            topics.OWNSHIP_ODOM_TOPIC,
-            self.on_odometry,
-            sensor_qos(opts.odom_queue_depth),
-            callback_group=self._odom_group,  # polled when fast (ros/polled.py)
-            event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("odometry")),
-            raw=True,  # read with odometry_cdr: no message objects built
-        )
-        self.bearing_sub = self.create_subscription(
-            Bearing,
-            topics.BEARING_TOPIC,
-            self.on_bearing,
-            sensor_qos(opts.bearing_queue_depth),
-            event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("bearing")),
-        )
-        self.create_service(Trigger, topics.RESET_SERVICE, self.on_reset)
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(FLUSH_PERIOD_S, self.on_flush_timer, clock=steady)
-        poll = self.create_timer(ODOM_POLL_PERIOD_S, self.on_odometry_timer, clock=steady)
-        self._odom_rate = RateSwitch(self._odom_group, poll)
-        if opts.diagnostics_period_s > 0:
-            self.create_timer(opts.diagnostics_period_s, self.on_diagnostics_timer, clock=steady)
-        self._more_work = self.create_guard_condition(self._work)
-        self._jump_handle: JumpHandle | None = None
-        self._watch_clock_jumps()
-        self.get_logger().info(
-            f"tracking with {_filter_summary(cfg)} in "
-            + (f"frame {opts.world_frame!r}" if opts.world_frame else "the odometry's frame")
-            + (" (odometry in any frame)" if opts.accept_any_odom_frame else "")
-            + (f", shard {opts.shard}" if opts.shard != "0/1" else "")
-        )
-
-    def _make_publishers(self, depth: int) -> None:
-        qos = reliable_qos(depth)
-        self.estimate_pub = self.create_publisher(TrackEstimate, topics.ESTIMATE_TOPIC, qos)
-        self.odom_pub = self.create_publisher(Odometry, topics.TRACK_ODOM_TOPIC, qos)
-        self.particles_pub = self.create_publisher(PointCloud2, topics.PARTICLES_TOPIC, qos)
-        self.poses_pub = self.create_publisher(PoseArray, topics.PARTICLE_POSES_TOPIC, qos)
-        self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS_TOPIC, qos)
-        self.diagnostics_pub = self.create_publisher(
-            DiagnosticArray, topics.DIAGNOSTICS_TOPIC, QoSProfile(depth=10)
-        )
-        self._estimate_msg = Refill(TrackEstimate)
-        self._odom_msg = Refill(Odometry)
-        self._cloud_msg = Refill(PointCloud2)
-
-    def _watch_clock_jumps(self) -> None:
-        """(Re)install the jump callback of the node's clock with the current threshold."""
-        if self._jump_handle is not None:
-            self._jump_handle.unregister()
-        threshold_ns = max(1, int(self.config.time_jump_threshold_s * 1e9))
-        self._jump_handle = self.get_clock().create_jump_callback(
-            JumpThreshold(
-                min_forward=None,
-                min_backward=Duration(nanoseconds=-threshold_ns),
-                on_clock_change=True,
-            ),
-            post_callback=self._on_clock_jump,
-        )
-
-    def _reconfigure(self, settings: tuple[TrackerConfig, TrackerNodeOptions]) -> None:
-        old = TRACKER_SCHEMA.values_of(self.config, self.options)
-        self.config, self.options = settings
-        cfg, opts = self.config, self.options
-        self.tracker.reconfigure(cfg)
-        self.tracker.output_particles = opts.max_published_particles
-        self.tracker.reserved_bytes = reserved_bytes(cfg, opts)
-        self.tracker.mounts = opts.mounts()
-        self.feed.reorder.window_s = opts.reorder_window_s
-        self.feed.reorder.max_bearings = cfg.max_held_bearings
-        self.feed.reorder.sensors.memory_s = cfg.contact_timeout
-        self.feed.reorder.sensors.max_contacts = sensor_log_contacts(cfg.max_contacts)
-        self.intake.configure(
-            opts.contact_queue_depth, opts.new_contact_queue_depth, opts.max_bearing_rate_hz
-        )
-        self.diagnostics.limits = opts.diagnostic_limits()
-        self.feed.frame.configure(opts.world_frame, opts.accept_any_odom_frame)
-        self.picture.restyle(self.feed.world_frame, opts.marker_style())
-        new = TRACKER_SCHEMA.values_of(cfg, opts)
-        if new["time_jump_threshold_s"] != old["time_jump_threshold_s"]:
-            self._watch_clock_jumps()
-        changed = ", ".join(f"{k} = {v!r}" for k, v in new.items() if old.get(k) != v)
-        self._notice(
-            "parameters",
-            f"parameters changed: {changed or 'none'} (filter settings apply to new contacts)",
-        )
-
-    # -- inputs ---------------------------------------------------------------------------
-
-    def on_odometry_timer(self) -> None:
-        """Take the odometry waiting in DDS while it is polled (fast odometry, see
-        :mod:`ppf_tma.ros.polled`); the bearings waiting there first, so the odometry buffer
-        keeps what they need."""
-        take_pending(self.bearing_sub, lambda m: self.feed.enqueue(m, time.monotonic()))
-        self._odom_rate.polled(take_pending(self.odom_sub, self._odometry), time.monotonic())
-
-    def on_odometry(self, data: bytes) -> None:
-        """One odometry message from the executor (slow odometry, see
-        :mod:`ppf_tma.ros.polled`)."""
-        self._odometry(data)
-        self._odom_rate.count(1, time.monotonic())
-
-    def _odometry(self, data: bytes) -> None:
-        """Buffer the ownship state of one serialized ``nav_msgs/Odometry`` (read by
-        :func:`~ppf_tma.interface.odometry_cdr.odometry_view`, else deserialized) and run
-        the bearings that waited for it."""
-        try:
-            msg = odometry_view(data)
-        except CdrError as exc:
-            self.feed.unreadable_odometry(str(exc))
-            return
-        self.feed.odometry(msg if msg is not None else deserialize_message(data, Odometry))
-
-    def on_bearing(self, msg: Bearing) -> None:
-        """Queue the bearing on its contact, then work the queues."""
-        self.feed.enqueue(msg, time.monotonic())
-        self._work()
-
-    def _take_pending(self) -> None:
-        """Move every message waiting in DDS into the tracker's own buffers and queues (the
-        bearings first: queued, they keep the odometry they need in the buffer)."""
-        take_pending(self.bearing_sub, lambda m: self.feed.enqueue(m, time.monotonic()))
-        self._odom_rate.count(take_pending(self.odom_sub, self._odometry), time.monotonic())
-
-    def _work(self) -> None:
-        """Run queued bearings for up to ``work_slice_s``; ask for another turn if some are
-        left (the executor serves services, parameters and the clock in between)."""
-        deadline = time.monotonic() + self.options.work_slice_s
-        if self.feed.work(deadline, between=self._take_pending):
-            self._more_work.trigger()
-
-    def on_flush_timer(self) -> None:
-        """Take what waits in DDS and queued, then apply the bearings whose reorder window
-        (``reorder_window_s``) or odometry hold (``odom_wait_s``, wall time) passed."""
-        self._work()
-        self.feed.flush(time.monotonic())
-        self._clear_markers_at_start()
-
-    def _on_clock_jump(self, jump: TimeJump) -> None:
-        if not self.config.reset_on_time_jump:
-            return
-        now_s = self.get_clock().now().nanoseconds * 1e-9
-        if jump.clock_change in (ClockChange.ROS_TIME_ACTIVATED, ClockChange.ROS_TIME_DEACTIVATED):
-            if self.tracker.contacts or len(self.tracker.odometry):
-                self.feed.clock_jumped(now_s, f"the clock changed ({jump.clock_change.name})")
-            return
-        back = -jump.delta.nanoseconds * 1e-9
-        self.feed.clock_jumped(now_s, f"the ROS clock jumped back by {back:.3f} s")
-
-    def _lost(self, what: str) -> Callable[[Any], None]:
-        def on_lost(info: Any) -> None:
-            count = int(getattr(info, "total_count_change", 1))
-            self.feed.stats.drop("dds_lost", count=count)
-            self._warn(f"dds_lost:{what}", f"DDS lost {count} {what} message(s)")
-
-        return on_lost
-
-    # -- outputs --------------------------------------------------------------------------
-
-    def _warn(self, key: str, message: str) -> None:
-        text = self._throttle(key, message)
-        if text is not None:
-            self.get_logger().warning(text)
-
-    def _drop(self, kind: str, key: str, text: str) -> None:
-        self._warn(key, text)
-
-    def _notice(self, kind: str, text: str) -> None:
-        text_now = self._throttle(f"notice:{kind}", text)
-        if text_now is not None:
-            self.get_logger().info(text_now)
-
-    def _expired(self, contact_id: str) -> None:
-        self._notice("expired", f"contact {contact_id!r} dropped after contact_timeout")
-
-    def _publish(self, output: TrackOutput) -> None:
-        """Publish the estimate, and its odometry, markers and particles to whoever subscribes
-        (they cost more to build than the filter step: nobody listening, nothing built)."""
-        frame = self.picture.world_frame = self.feed.world_frame
-        self.estimate_pub.publish(
-            self._estimate_msg(messages.track_estimate_fields(output, frame))
-        )
-        self.picture.record(output)
-        if self.markers_pub.get_subscription_count():
-            self._clear_markers_at_start()
-            self.markers_pub.publish(build(MarkerArray, self.picture.markers(output)))
-        if self.odom_pub.get_subscription_count():
-            self.odom_pub.publish(self._odom_msg(messages.track_odometry_fields(output, frame)))
-        if output.particles.shape[0] == 0:
-            return
-        if self.particles_pub.get_subscription_count():
-            self.particles_pub.publish(self._cloud_msg(messages.pointcloud_fields(output, frame)))
-        if self.options.publish_particle_poses and self.poses_pub.get_subscription_count():
-            self.poses_pub.publish(build(PoseArray, messages.particles_fields(output, frame)))
-
-    def _gone(self, dropped: list[tuple[str, str]]) -> None:
-        """Delete the markers of the contacts the tracker dropped (timeout, eviction, reset)."""
-        fields = self.picture.deleted(
-            [cid for cid, _ in dropped], self.get_clock().now().nanoseconds * 1e-9
-        )
-        if self.markers_pub.get_subscription_count():
-            self.markers_pub.publish(build(MarkerArray, fields))
-
-    def _clear_markers_at_start(self) -> None:
-        """Send one ``DELETEALL`` on ``track/markers`` once its first subscriber matched and the
-        world frame is known (before any other marker): a display keeps what an earlier run of
-        the tracker drew."""
-        if self._markers_cleared or not self.feed.world_frame:
-            return
-        if not self.markers_pub.get_subscription_count():
-            return
-        self._markers_cleared = True
-        self._publish_cleared()
-
-    def _publish_cleared(self) -> None:
-        self.picture.world_frame = self.feed.world_frame
-        stamp_s = self.get_clock().now().nanoseconds * 1e-9
-        self.markers_pub.publish(build(MarkerArray, self.picture.cleared(stamp_s)))
-
-    def on_diagnostics_timer(self) -> None:
-        """Publish ``/diagnostics``: the node's and each contact's status (and give the
-        memory of the contacts dropped since the last period back to the system)."""
-        self.feed.release_memory()
-        scans = {cid: self.tracker.scans_of(cid) for cid in self.tracker.contacts}
-        gated = {cid: self.tracker.gated_scans_of(cid) for cid in self.tracker.contacts}
-        fields = self.diagnostics(
-            self.feed.stats,
-            scans,
-            len(self.intake),
-            time.monotonic(),
-            self.get_clock().now().nanoseconds * 1e-9,
-            held=self.feed.held,
-            memory_bytes=self.tracker.memory_used,
-            gated=gated,
-        )
-        self.diagnostics_pub.publish(build(DiagnosticArray, fields))
-
-    def on_reset(self, request: Any, response: Any) -> Any:
-        """Forget every contact, the queued and held bearings and the odometry buffer."""
-        count = self.feed.reset(queues=True)
-        self._publish_cleared()  # after the contacts' DELETEs: whatever else was drawn goes too
-        response.success = True
-        response.message = f"reset: dropped {count} contact(s) and the odometry buffer"
-        self.get_logger().info(response.message)
-        return response
+        self.runtime.open_inputs()
+        self.get_logger().info(self.runtime.start_line())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -394,19 +53,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-
-
-def _filter_summary(cfg: TrackerConfig) -> str:
-    """``mle+student-t (nu = 3, sigma = 1 deg, q = 5e-05)``: the filter, its likelihood and
-    what sizes or gates it, for the start-up line."""
-    parts = []
-    if cfg.filter in PARTICLE_FILTERS:
-        parts.append(f"N = {cfg.particles}")
-    if cfg.filter in GATED_FILTERS:
-        parts.append(f"gate {cfg.gate_sigma:g} sigma" if cfg.gate_sigma > 0 else "no gate")
-    if likelihood := cfg.filter_config().likelihood_model.summary():
-        parts.append(likelihood)
-    if cfg.init_scans > 1:
-        parts.append(f"init {cfg.init_scans} scans")
-    parts += [f"sigma = {cfg.bearing_sigma_deg:g} deg", f"q = {cfg.process_noise:g}"]
-    return f"{cfg.filter}+{cfg.likelihood} ({', '.join(parts)})"
