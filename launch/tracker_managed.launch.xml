@@ -19,7 +19,7 @@
   <arg name="tracker_params_file" default="$(find-pkg-share ppf_tma)/config/tracker.yaml"
        description="ROS 2 params file of the tracker node"/>
   <arg name="filter" default="mle"
-       description="Filter of every contact: ppf | pf | ekf | mpekf | rpekf | ukf | mle"/>
+       description="Filter of every contact: ppf | pf | ekf | mpekf | rpekf | ukf | imm | mle"/>
   <arg name="particles" default="5000" description="Particles per contact (pf, ppf)"/>
   <arg name="use_sim_time" default="false" description="Run the tracker on /clock"/>
   <arg name="bearing_topic" default="bearing"

@@ -86,13 +86,14 @@ def test_argument_descriptions_list_the_parameters_choices(name: str) -> None:
 
 def test_the_managed_tracker_file_is_the_tracker_file_with_autostart() -> None:
     """tracker_managed.launch.xml declares every argument of tracker.launch.xml with its
-    default, and starts ``tracker_managed`` as tracker.launch.xml starts ``tracker`` (plus
+    default and description, and starts ``tracker_managed`` as tracker.launch.xml starts ``tracker`` (plus
     ``autostart``, true unless told)."""
     managed_path = launch_file("tracker_managed.launch.xml", ENV)
     plain, managed = describe(launch_file(TRACKER, ENV), {}, ENV), describe(managed_path, {}, ENV)
-    plain_args = {a.name: a.default for a in plain.args}
-    managed_args = {a.name: a.default for a in managed.args}
-    assert managed_args == {**plain_args, "autostart": "true"}
+    plain_args = {a.name: (a.default, a.description) for a in plain.args}
+    managed_args = {a.name: (a.default, a.description) for a in managed.args}
+    assert managed_args.pop("autostart")[0] == "true"
+    assert managed_args == plain_args  # every argument, its default and its description
     (node,), (managed_node,) = plain.nodes, managed.nodes
     assert managed_node.exec_name == "tracker_managed" and managed_node.name == node.name
     assert managed_node.executable == Path(sys.prefix) / "lib" / "ppf_tma" / "tracker_managed"
