@@ -86,8 +86,8 @@ def test_argument_descriptions_list_the_parameters_choices(name: str) -> None:
 
 def test_the_managed_tracker_file_is_the_tracker_file_with_autostart() -> None:
     """tracker_managed.launch.xml declares every argument of tracker.launch.xml with its
-    default and description, and starts ``tracker_managed`` as tracker.launch.xml starts ``tracker`` (plus
-    ``autostart``, true unless told)."""
+    default and description, and starts ``tracker_managed`` as tracker.launch.xml starts
+    ``tracker`` (plus ``autostart``, true unless told)."""
     managed_path = launch_file("tracker_managed.launch.xml", ENV)
     plain, managed = describe(launch_file(TRACKER, ENV), {}, ENV), describe(managed_path, {}, ENV)
     plain_args = {a.name: (a.default, a.description) for a in plain.args}
