@@ -11,6 +11,7 @@ import pytest
 from ppf_tma.core.tracking import Tracker, TrackerConfig
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface.feed import TrackerFeed
+from ppf_tma.interface.feed_inputs import WorldFrame
 from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
 
 pytestmark = pytest.mark.ros
@@ -106,7 +107,7 @@ def test_the_frame_rule_reads_the_raw_view_as_the_message() -> None:
             )
     drops: list[str] = []
     feed = TrackerFeed(Tracker(TrackerConfig()), print, lambda k, key, t: drops.append(k))
-    feed.odom_frame = "map"
+    feed.frame = WorldFrame("map")  # world_frame set: odometry in another frame drops
     for frame in ("odom", "map"):
         msg = _message(rng, frame, "base_link")
         msg.pose.pose.orientation.w = 1.0

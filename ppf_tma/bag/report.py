@@ -154,12 +154,14 @@ def summary(result: OfflineRun) -> str:
 
 
 def write_csv(result: OfflineRun, path: Path) -> None:
-    """One row per estimate, columns :data:`CSV_COLUMNS` (empty = no truth)."""
+    """One row per estimate, columns :data:`CSV_COLUMNS` (empty = no truth, or no number: a
+    sigma or residual not known yet is empty, as the JSON's null, never ``nan``)."""
     with path.open("w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
         writer.writeheader()
         for s in result.scans:
-            writer.writerow({k: ("" if v is None else v) for k, v in row(s).items()})
+            values = finite_or_null(row(s))
+            writer.writerow({k: ("" if v is None else v) for k, v in values.items()})
 
 
 def finite_or_null(value: Any) -> Any:
