@@ -22,7 +22,7 @@ export ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE RMW_IMPLEMENTATION AMENT_PREF
 unexport _ROS_WHEELS_BOOTSTRAP_COMPLETE ROS_LOCALHOST_ONLY ROS_STATIC_PEERS
 
 SETUP_INPUTS := requirements.txt $(wildcard requirements-*.txt) \
-	$(wildcard msg_defs/package.xml msg_defs/CMakeLists.txt msg_defs/msg/*.msg) \
+	$(wildcard msg_defs/package.xml msg_defs/CMakeLists.txt msg_defs/msg/*.msg msg_defs/srv/*.srv) \
 	tools/fix_ros_cmake_exports.py tools/build_msgs.sh tools/install_ament_layout.py \
 	ppf_tma/dependencies.py \
 	setup.py $(wildcard setup.cfg) package.xml

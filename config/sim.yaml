@@ -65,6 +65,24 @@
     # Preset TOML file; empty: the package's.
     # Read-only.
     presets_file: ""
+    # Ownship path: the preset's, or (advised) the preset's until advise_at_s, then the best leg of
+    # the leg advice (the tracker's ~/advise_leg, or the sim's own; docs/ros.md#leg-advice). One
+    # of: preset | advised.
+    # Read-only.
+    ownship_mode: preset
+    # Scenario time the advised ownship asks for its leg and starts it, s (ownship_mode advised;
+    # within the preset's scans).
+    # Range [0, 1e+07]. Read-only.
+    advise_at_s: 600.0
+    # Horizon of the advised legs, s; 0: to the preset's last scan.
+    # Range [0, 1e+07]. Read-only.
+    advise_horizon_s: 0.0
+    # Turn rate of the advised legs, deg/s.
+    # Range [0.001, 30]. Read-only.
+    advise_turn_rate_deg_s: 0.5
+    # Courses of the advised legs' grid (0, 360/n, ... degrees).
+    # Range [1, 360]. Read-only.
+    advise_courses: 12
     # Turns of every contact's target instead of its preset's: flat start_s, end_s, rate_deg_s
     # triples in time order (s, s, deg/s; positive = starboard), e.g. [2400.0, 2520.0, 0.5]; empty:
     # the presets' own turns.
@@ -86,3 +104,16 @@
     # Wall seconds to keep running after the last message.
     # Range [0, 3600]. Read-only.
     linger_s: 1.0
+    # ownship_mode advised: the tracker's leg-advice service to ask (ppf_tma_msgs/srv/AdviseLeg;
+    # relative names are in the sim's namespace); empty: the sim advises itself (the shipped
+    # tracker on its own bearings).
+    # Read-only.
+    advice_service: tracker/advise_leg
+    # ownship_mode advised: wall seconds between publishing advise_at_s's bearings and asking the
+    # service (the tracker takes them first).
+    # Range [0, 60]. Read-only.
+    advice_wait_s: 0.5
+    # ownship_mode advised: longest wait for the service's answer, wall s; without one the sim
+    # advises itself (with a warning).
+    # Range [0.1, 3600]. Read-only.
+    advice_timeout_s: 10.0

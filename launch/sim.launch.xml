@@ -31,6 +31,10 @@
        description="Wait until bearing has this many subscribers before the first message"/>
   <arg name="publish_clock" default="false"
        description="Publish /clock with the scenario's stamps (for use_sim_time nodes)"/>
+  <arg name="ownship_mode" default="preset"
+       description="Ownship path: preset | advised (from advise_at_s the leg the tracker's ~/advise_leg ranks best)"/>
+  <arg name="advise_at_s" default="600.0"
+       description="Scenario time of the leg advice, s (ownship_mode:=advised)"/>
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
@@ -45,6 +49,8 @@
       <param name="contacts" value="$(var contacts)"/>
       <param name="wait_for_subscribers" value="$(var wait_for_subscribers)"/>
       <param name="publish_clock" value="$(var publish_clock)"/>
+      <param name="ownship_mode" value="$(var ownship_mode)"/>
+      <param name="advise_at_s" value="$(var advise_at_s)"/>
     </node>
   </group>
 </launch>

@@ -4,11 +4,14 @@ project(ppf_tma_msgs)
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Bearing.msg"
+  "msg/LegCandidate.msg"
   "msg/TrackEstimate.msg"
-  DEPENDENCIES std_msgs
+  "srv/AdviseLeg.srv"
+  DEPENDENCIES std_msgs builtin_interfaces
 )
 
 ament_export_dependencies(rosidl_default_runtime)

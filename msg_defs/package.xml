@@ -3,7 +3,7 @@
 <package format="3">
   <name>ppf_tma_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of ppf_tma: bearings in, target track estimates out.</description>
+  <description>Messages of ppf_tma: bearings in, target track estimates out, leg advice.</description>
   <maintainer email="dev@ppf-tma.invalid">ppf_tma developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,6 +11,7 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>std_msgs</depend>
+  <depend>builtin_interfaces</depend>
 
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>

@@ -23,6 +23,9 @@ from ppf_tma.bag.reader import BagReader, read_raw
 from ppf_tma.bag.simbag import sim_messages, stamp_ns
 from ppf_tma.cli import main
 from ppf_tma.core.sim_config import SimConfig
+from ppf_tma.core.simulation import Simulation
+from ppf_tma.core.tracking.advice_inputs import advised_simulation
+from ppf_tma.interface.default_tracker import default_tracker_config
 
 SIM_TOPICS = {
     "/ownship/odom": "nav_msgs/msg/Odometry",
@@ -419,3 +422,27 @@ def test_track_holds_a_bearing_until_its_odometry(
     cap = capsys.readouterr()
     assert "48 estimates from 49 bearings" in cap.out and "no_odometry 1" in cap.out
     assert "is 5.000 s newer than the newest odometry (> max_odom_age 2 s)" in cap.err, cap.err
+
+
+def test_record_sim_advised_flies_the_leg_the_sim_advises(tmp_path: Path) -> None:
+    out = tmp_path / "advised"
+    args = ["record-sim", "--out", str(out), "--ownship-mode", "advised", "--advise-at-s", "600"]
+    assert run(*args) == 0
+    config = SimConfig(ownship_mode="advised", advise_at_s=600.0)
+    simulation, advice = advised_simulation(Simulation(config), default_tracker_config())
+    assert advice is not None
+    with BagReader(out) as bag:
+        odometry = [m for t, _, m in bag.messages(["/ownship/odom"])]
+    preset = Simulation(SimConfig())
+    times = np.array([0.0, 600.0, 1200.0, 1920.0])
+    for t in times:
+        msg = odometry[int(t)]  # 1 Hz from 0 s
+        want = simulation.ownship.state(np.array([t]))[0]
+        assert msg.pose.pose.position.x == pytest.approx(want[0], abs=1e-6)
+        assert msg.pose.pose.position.y == pytest.approx(want[2], abs=1e-6)
+    # the preset's ownship until 600 s, the advised leg's course at the end
+    before = preset.ownship.state(np.array([600.0]))[0]
+    assert odometry[600].pose.pose.position.x == pytest.approx(before[0], abs=1e-6)
+    end = simulation.ownship.state(np.array([1920.0]))[0]
+    course = np.degrees(np.arctan2(end[1], end[3])) % 360.0
+    assert course == pytest.approx(advice.best.leg.course_deg, abs=1e-6)

@@ -1,8 +1,10 @@
-"""The operator's subcommands of ``ppf-tma`` end to end (no ROS): ``quality-study``."""
+"""The operator's subcommands of ``ppf-tma`` end to end (no ROS): ``quality-study``,
+``advise``, ``bench --advice``."""
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -24,3 +26,57 @@ def test_quality_study_writes_results_and_report(
     assert results["thresholds"]["solid"] == 0.1
     report = (out / "report.md").read_text()
     assert "# Solution quality" in report and "| solid |" in report
+
+
+def test_advise_ranks_the_legs_and_writes_json(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "advice.json"
+    assert main(["advise", "--preset", "paper", "--at-s", "600", "--json", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "advice at 600 s on preset 'paper'" in out and "best: course" in out
+    data = json.loads(path.read_text())
+    assert len(data["candidates"]) == 12 and data["best"] == data["candidates"][0]
+    for c in data["candidates"]:
+        assert {"course_deg", "turn_rate_deg_s", "start_s", "predicted_range_sigma_m"} <= set(c)
+        assert c["start_s"] == 600.0
+    sigmas = [c["predicted_range_sigma_m"] for c in data["candidates"]]
+    assert sigmas == sorted(sigmas)
+    assert data["horizon_s"] == 1320.0 and data["contacts"] == ["target"]
+    # the Monte Carlo's best courses from 600 s on the paper's start are 0-60 deg
+    assert round(data["best"]["course_deg"]) in (0, 30, 60)
+
+
+def test_advise_several_contacts_and_the_other_criterion(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    args = ["advise", "--at-s", "400", "--horizon-s", "900", "--courses", "8"]
+    assert main([*args, "--contacts", "a,b,c", "--criterion", "det_fim"]) == 0
+    out = capsys.readouterr().out
+    assert "ranked by det_fim" in out and "a: range" in out and "c: range" in out
+    ranked = [line for line in out.splitlines() if re.match(r"^\s+\d+\s+\d+\u00b0", line)]
+    assert len(ranked) == 8
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["advise", "--at-s", "5000"], "--at-s must be in (0, 1920)"),
+        (["advise", "--at-s", "600", "--preset", "nowhere"], "unknown 'nowhere'"),
+        (["advise", "--at-s", "600", "--turn-rate", "45"], "turn_rate_deg_s must be in"),
+    ],
+)
+def test_advise_refuses_bad_arguments(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(args) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_bench_advice_prints_its_table(capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["bench", "--advice", "--contacts", "1,3", "--courses", "12", "--repeats", "5"]
+    assert main(args) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "advice ms p50" in out[0] and "yardstick ms" in out[0]
+    assert len(out) == 1 + 2 * 2  # two scan intervals x two contact counts
+    assert all(float(line.split()[-1]) < 1e-2 for line in out[1:])  # agrees with the yardstick

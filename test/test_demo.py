@@ -118,3 +118,14 @@ def test_demo_passes_contaminated_noise_and_missed_scans_to_the_sim(
     published = data["bearings"]["target"]
     assert 20 < published < 49, published
     assert all(enough(n, published) and n <= published for n in counts.values()), counts
+
+
+@pytest.mark.timeout(200)
+def test_demo_advised_flies_the_trackers_leg(tmp_path: Path, ros_domain: int) -> None:
+    proc, data = _demo(tmp_path, ros_domain, "--advised", "--advise-at-s", "600")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert set(data["codes"].values()) == {0}
+    line = [ln for ln in proc.stdout.splitlines() if "advised leg from 600 s" in ln]
+    assert line and "(tracker/advise_leg: predicted range sigma" in line[0], proc.stdout
+    sim_log = (tmp_path / "demo" / "launch" / "sim-1.log").read_text()
+    assert "advised leg at 600 s" in sim_log

@@ -106,6 +106,18 @@ def _register_record_sim(sub: Any) -> None:
         "--nu", type=positive_float, default=None, help="Student-t degrees of freedom (default: 3)"
     )
     p.add_argument(
+        "--ownship-mode",
+        default=None,
+        help="preset | advised: the ownship flies the best leg of the leg advice from "
+        "--advise-at-s (default: preset)",
+    )
+    p.add_argument(
+        "--advise-at-s",
+        type=positive_float,
+        default=None,
+        help="scenario time of the advice, s (with --ownship-mode advised; default: 600)",
+    )
+    p.add_argument(
         "--sigma-deg",
         type=positive_float,
         default=None,

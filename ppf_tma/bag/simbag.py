@@ -1,6 +1,6 @@
 """``bag record-sim``: what the ``sim`` node publishes, written into a bag without ROS.
 
-It iterates the same event stream as the node (:func:`ppf_tma.core.simulation.sim_events`)
+It iterates the same event stream as the node (:meth:`ppf_tma.core.simulation.Simulation.events`)
 and converts every event with the same functions (:mod:`ppf_tma.interface.messages`), so for
 one configuration the bag holds the messages the live node would publish, each stamped (in the
 bag) with its header stamp, i.e. scenario time plus ``start_time_s`` (0: the fixed epoch
@@ -19,8 +19,10 @@ from typing import Any
 from ppf_tma.bag.build import build_message
 from ppf_tma.bag.writer import BagWriter, check_storage, qos_profile
 from ppf_tma.core.sim_config import SimConfig
-from ppf_tma.core.simulation import Simulation, sim_events
+from ppf_tma.core.simulation import Simulation
+from ppf_tma.core.tracking.advice_inputs import advised_simulation
 from ppf_tma.interface import messages, topics
+from ppf_tma.interface.default_tracker import default_tracker_config
 from ppf_tma.interface.params import SIM_SCHEMA, SimNodeOptions, load_params_file
 
 SIM_TOPICS = {topics.absolute(topic): msgtype for topic, msgtype in topics.SIM_TOPIC_TYPES.items()}
@@ -33,12 +35,16 @@ Message = tuple[str, str, float, dict[str, Any]]
 def sim_messages(config: SimConfig, clock: bool) -> Iterator[Message]:
     """The sim node's publications: ``(topic, type, stamp_s, fields)`` in publishing order.
 
-    The node in the root namespace: its relative topics become absolute.
+    The node in the root namespace: its relative topics become absolute.  With
+    ``ownship_mode: advised`` the ownship flies the best leg of the sim's own advice (the
+    shipped tracker on its bearings up to ``advise_at_s``: what the node does without an
+    ``advice_service``).
 
     :param config: the simulation.
     :param clock: include ``/clock`` (the node's ``publish_clock``).
     """
-    for event in sim_events(config):
+    simulation, _ = advised_simulation(Simulation(config), default_tracker_config())
+    for event in simulation.events():
         for topic, msgtype, fields in messages.sim_publications(
             event, config.world_frame, config.ownship_frame, clock
         ):
@@ -94,6 +100,8 @@ _ARG_PARAMS = {
     "start_time_s": "start_time_s",
     "presets_file": "presets_file",
     "target_turns": "target_turns",
+    "ownship_mode": "ownship_mode",
+    "advise_at_s": "advise_at_s",
 }
 
 

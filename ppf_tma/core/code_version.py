@@ -34,6 +34,7 @@ RESULT_FREE = frozenset(
         "tolerance.py",
         "tracking",
         "quality.py",
+        "advice.py",
     }
 )
 """Modules (and packages) of ``ppf_tma/core`` that compute no Monte Carlo number: the

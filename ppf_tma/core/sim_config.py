@@ -19,6 +19,9 @@ spurious bearings uniform on the circle)."""
 REFERENCE_NAMES: tuple[str, ...] = ("true_north", "relative")
 """Names of the bearing references (codes :data:`ppf_tma.core.models.TRUE_NORTH` and
 :data:`~ppf_tma.core.models.RELATIVE`)."""
+OWNSHIP_MODES: tuple[str, ...] = ("preset", "advised")
+"""How the simulated ownship moves: the preset's path, or the preset's until ``advise_at_s``
+and then the leg the leg advice ranks best (:mod:`ppf_tma.core.advice`)."""
 DEFAULT_EPOCH_S = 1.0e9
 """Stamp of scenario time 0 when ``start_time_s`` is 0 offline (2001-09-09 01:46:40 UTC); the
 live node uses the wall clock instead."""
@@ -139,6 +142,39 @@ class SimConfig:
         False, "Restart the scenario at its end instead of exiting.", read_only=True
     )
     presets_file: str = setting("", "Preset TOML file; empty: the package's.", read_only=True)
+    ownship_mode: str = setting(
+        "preset",
+        "Ownship path: the preset's, or (advised) the preset's until advise_at_s, then the "
+        "best leg of the leg advice (the tracker's ~/advise_leg, or the sim's own; "
+        "docs/ros.md#leg-advice).",
+        choices=OWNSHIP_MODES,
+        read_only=True,
+    )
+    advise_at_s: float = setting(
+        600.0,
+        "Scenario time the advised ownship asks for its leg and starts it, s (ownship_mode "
+        "advised; within the preset's scans).",
+        low=0.0,
+        high=1e7,
+        read_only=True,
+    )
+    advise_horizon_s: float = setting(
+        0.0,
+        "Horizon of the advised legs, s; 0: to the preset's last scan.",
+        low=0.0,
+        high=1e7,
+        read_only=True,
+    )
+    advise_turn_rate_deg_s: float = setting(
+        0.5, "Turn rate of the advised legs, deg/s.", low=1e-3, high=30.0, read_only=True
+    )
+    advise_courses: int = setting(
+        12,
+        "Courses of the advised legs' grid (0, 360/n, ... degrees).",
+        low=1,
+        high=360,
+        read_only=True,
+    )
     target_turns: tuple[float, ...] = setting(
         (),
         "Turns of every contact's target instead of its preset's: flat start_s, end_s, "

@@ -38,6 +38,7 @@ ownship state when a bearing arrives.  Odometry comes every ``1 / odom_rate_hz``
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -48,7 +49,7 @@ import numpy as np
 from ppf_tma.core.models import RELATIVE, TRUE_NORTH, BearingNoise, wrap_angle
 from ppf_tma.core.presets import load_presets
 from ppf_tma.core.runs import run_seed, simulate_contact
-from ppf_tma.core.scenario import Scenario, Target
+from ppf_tma.core.scenario import Ownship, Scenario, Target
 from ppf_tma.core.sim_config import SimConfig
 
 State4 = tuple[float, float, float, float]
@@ -120,6 +121,14 @@ class Simulation:
         if config.preset not in presets:
             raise ValueError(f"preset: unknown {config.preset!r}; known: {', '.join(presets)}")
         self.scenario: Scenario = presets[config.preset]
+        self.ownship: Ownship = self.scenario.ownship
+        """The ownship the events follow: the preset's, or a leg flown from ``advise_at_s``
+        (:meth:`with_ownship`)."""
+        if config.ownship_mode == "advised" and not 0.0 < config.advise_at_s < self.duration_s:
+            raise ValueError(
+                f"advise_at_s must be in (0, {self.duration_s:g}) s, the scenario's scans, "
+                f"got {config.advise_at_s!r}"
+            )
         self.targets: dict[str, Target] = {}
         self.scenarios: dict[str, Scenario] = {}
         turns = config.turns()
@@ -148,13 +157,24 @@ class Simulation:
         """Rotate the target's start about the ownship's start, and its course, clockwise."""
         if angle_deg == 0.0:
             return target
-        own = self.scenario.ownship
+        own = self.scenario.ownship  # the preset's start (an advised ownship starts there)
         de, dn = target.east_m - own.east_m, target.north_m - own.north_m
         a = math.radians(angle_deg)
         east = own.east_m + de * math.cos(a) + dn * math.sin(a)
         north = own.north_m - de * math.sin(a) + dn * math.cos(a)
         course = (target.course_deg + angle_deg) % 360.0
         return replace(target, east_m=east, north_m=north, course_deg=course)
+
+    def with_ownship(self, ownship: Ownship) -> Simulation:
+        """The same simulation with another ownship (the contacts, their seeds and noise
+        unchanged: a run's noise draws do not depend on the geometry, so bearings before the
+        ownship's paths part are the same).
+
+        :param ownship: the ownship.
+        """
+        other = copy.copy(self)
+        other.ownship = ownship
+        return other
 
     @property
     def duration_s(self) -> float:
@@ -198,7 +218,7 @@ class Simulation:
         spec = self.config.contact_specs[index]
         run = cycle * len(self.config.contacts) + index
         contact = simulate_contact(
-            self.scenario.ownship,
+            self.ownship,
             self.targets[spec.contact_id],
             self.scenario.scan_times,
             self.noise,
@@ -211,17 +231,18 @@ class Simulation:
             noisy = wrap_angle(noisy - np.arctan2(own[:, 1], own[:, 3]))
         return contact.truth, noisy, contact.detected
 
-    def events(self, cycle: int = 0) -> Iterator[SimEvent]:
+    def events(self, cycle: int = 0, after_s: float = -math.inf) -> Iterator[SimEvent]:
         """The time-ordered events of one cycle (see the module doc for the order).
 
         :param cycle: loop cycle, >= 0.
+        :param after_s: only the events after this scenario time, s.
         """
         if cycle < 0:
             raise ValueError(f"cycle must be >= 0, got {cycle!r}")
         offset = self.config.stamp_origin_s + cycle * self.period_s
         keyed: list[tuple[float, int, int, SimEvent]] = []
         odom_t = self.odometry_times()
-        own = self.scenario.ownship.state(odom_t)
+        own = self.ownship.state(odom_t)
         for t, row in zip(odom_t, own, strict=True):
             heading = float(wrap_angle(math.atan2(row[1], row[3])))
             keyed.append(
@@ -246,7 +267,8 @@ class Simulation:
                 )
         keyed.sort(key=lambda item: item[:3])
         for item in keyed:
-            yield item[3]
+            if item[0] > after_s:
+                yield item[3]
 
 
 def sim_events(config: SimConfig, cycle: int = 0) -> Iterator[SimEvent]:

@@ -39,6 +39,11 @@ CLOCK_TOPIC = "/clock"
 """Simulated time (absolute: it is global)."""
 RESET_SERVICE = "~/reset"
 """The tracker's reset service (``std_srvs/Trigger``)."""
+ADVISE_LEG_SERVICE = "~/advise_leg"
+"""The tracker's leg advice (``ppf_tma_msgs/srv/AdviseLeg``)."""
+ADVISE_LEG_CLIENT = "tracker/advise_leg"
+"""Where the sim asks for its leg by default: the ``tracker`` node's ``~/advise_leg``
+(relative: in the sim's namespace)."""
 
 SIM_TOPIC_TYPES = {
     OWNSHIP_ODOM_TOPIC: ODOMETRY_TYPE,

@@ -129,6 +129,18 @@ def register(subparsers: Any) -> None:
     demo.add_argument(
         "--contacts", default="target", help="comma-separated contacts ('id' or 'id:preset')"
     )
+    demo.add_argument(
+        "--advised",
+        action="store_true",
+        help="the ownship follows the preset until --advise-at-s, then flies the leg the "
+        "tracker's ~/advise_leg ranks best (the sim's ownship_mode: advised)",
+    )
+    demo.add_argument(
+        "--advise-at-s",
+        type=positive_float,
+        default=600.0,
+        help="scenario time of the advice, s (default 600)",
+    )
     demo.add_argument("--out", type=Path, default=Path("out/demo"), help="output directory")
     demo.add_argument("--domain-id", type=int, default=None, help="ROS domain (default: free)")
     demo.add_argument("--echo", action="store_true", help="show the nodes' own output")

@@ -3,7 +3,9 @@
 It starts ``sim`` and ``tracker`` through ``tracking.launch.xml`` (with ``--filters a,b``:
 ``sim.launch.xml`` and one ``tracker.launch.xml`` per filter, each tracker in the namespace
 ``/<filter>`` on the same bearings), listens with the probe, prints a line per scan and a
-summary (:mod:`ppf_tma.interface.track_summary`), and plots the tracks.  ``--preset`` picks
+summary (:mod:`ppf_tma.interface.track_summary`), and plots the tracks.  With ``--advised``
+the sim flies the leg the tracker's ``~/advise_leg`` ranks best from ``--advise-at-s``
+(``ownship_mode: advised``), and the demo says which.  ``--preset`` picks
 the scenario (``manoeuvre60``: a contact that turns mid-track).  Each option is one
 entry of the sim's or the trackers' parameter dict; :mod:`ppf_tma.launch.launch_files` passes
 it as a launch argument or in a copy of the params file.  The nodes' logs and params files are
@@ -14,9 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import re
 import time
 from collections.abc import Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +29,9 @@ import numpy as np
 from ppf_tma.core.crlb import scenario_bound
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.presets import load_scenario
+from ppf_tma.core.sim_config import SimConfig
+from ppf_tma.core.simulation import Simulation
+from ppf_tma.core.tracking.advice_inputs import flown_ownship
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
 from ppf_tma.interface.track_summary import (
     State,
@@ -143,7 +150,7 @@ def run_demo(args: argparse.Namespace) -> int:
     domain = args.domain_id if args.domain_id is not None else pick_domain_id()
     args.out.mkdir(parents=True, exist_ok=True)
     env = ros_env(domain, log_dir=args.out / "ros_log")
-    sim_params = {
+    sim_params: dict[str, Any] = {
         "time_scale": float(args.time_scale),
         "noise": args.noise,
         "nu": float(args.nu),
@@ -155,6 +162,10 @@ def run_demo(args: argparse.Namespace) -> int:
         "presets_file": str(Path(args.presets_file).resolve()) if args.presets_file else "",
     }
     filters = _filters(args)
+    if args.advised:
+        sim_params.update(ownship_mode="advised", advise_at_s=float(args.advise_at_s))
+        if len(filters) > 1:  # each tracker in its namespace: the first one advises
+            sim_params["advice_service"] = f"/{filters[0]}/tracker/advise_leg"
     trackers = {f: _tracker_overrides(f, args) for f in filters}
     names = _printed_names(filters)
     duration = float(scenario.scan_times[-1]) / args.time_scale
@@ -189,14 +200,34 @@ def run_demo(args: argparse.Namespace) -> int:
             cid = line.split(":")[0].removeprefix("contact ")
             extra = f" for {bearings[cid]} bearings" if cid in bearings else ""
             print(f"  [{flt}] {line}{extra}")
+    ownship = scenario.ownship
+    if args.advised:
+        leg = advised_leg(records.outputs.get("sim", ""))
+        if leg is None:
+            print("  the sim flew no advised leg (its output has no 'advised leg' line)")
+        else:
+            course_deg, rate_deg_s, how = leg
+            print(
+                f"  advised leg from {args.advise_at_s:g} s: course {course_deg:.0f} deg, turn "
+                f"{rate_deg_s:+.2f} deg/s ({how})"
+            )
+            simulation = Simulation(
+                SimConfig(
+                    preset=sim_params["preset"],
+                    presets_file=sim_params["presets_file"],
+                    ownship_mode="advised",
+                    advise_at_s=float(args.advise_at_s),
+                )
+            )
+            ownship = flown_ownship(simulation, math.radians(course_deg), math.radians(rate_deg_s))
     if printer.rows:
-        own = scenario.ownship.state(np.linspace(0.0, float(scenario.scan_times[-1]), 400))
+        own = ownship.state(np.linspace(0.0, float(scenario.scan_times[-1]), 400))
         plot = plot_tracks(
             printer.rows,
             args.out / "tracks.png",
             f"ppf_tma live demo (ROS 2): {', '.join(filters)}",
             ownship_xy=own[:, [0, 2]],
-            crlb=(scenario.scan_times, scenario_bound(scenario)),
+            crlb=(scenario.scan_times, scenario_bound(replace(scenario, ownship=ownship))),
         )
         print(f"plot: {plot}")
     (args.out / "demo.json").write_text(
@@ -215,6 +246,25 @@ def run_demo(args: argparse.Namespace) -> int:
         return 1
     diverged = [v["diverged"] for per_filter in verdicts.values() for v in per_filter.values()]
     return 1 if any(diverged) else 0
+
+
+ADVISED_LEG = re.compile(
+    r"advised leg at [\d.]+ s: course (?P<course>[\d.]+) deg, turn (?P<rate>[-+][\d.]+) deg/s "
+    r"\((?P<how>[^)]*)\)"
+)
+"""The sim's log line of the leg it flies (``ppf_tma.ros.sim_node``)."""
+
+
+def advised_leg(sim_output: str) -> tuple[float, float, str] | None:
+    """``(course_deg, turn_rate_deg_s, whose advice)`` of the leg the sim's output says it
+    flew, or None.
+
+    :param sim_output: the sim node's output.
+    """
+    match = ADVISED_LEG.search(sim_output)
+    if match is None:
+        return None
+    return float(match["course"]), float(match["rate"]), match["how"]
 
 
 def _filters(args: argparse.Namespace) -> list[str]:

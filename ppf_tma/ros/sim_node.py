@@ -7,26 +7,45 @@ id) and ``/clock`` when ``publish_clock``, from :class:`ppf_tma.core.simulation.
 wall second.  At the end it exits 0, or loops (``loop``) with the stamps shifted by one
 period and fresh noise.
 
+With ``ownship_mode: advised`` the ownship follows the preset until ``advise_at_s``; then the
+sim asks the tracker's ``advice_service`` (``ppf_tma_msgs/srv/AdviseLeg``, every cycle) for
+the best leg and flies it: the turn the advice named, from ``advise_at_s``, then its course
+(:func:`~ppf_tma.core.tracking.advice_inputs.flown_ownship`).  With no service (empty) or no
+answer the sim advises itself on its own bearings with the shipped tracker
+(:func:`~ppf_tma.core.tracking.advice_inputs.advise_simulation`), what ``bag record-sim``
+does.
+
 Run: ``sim --ros-args --params-file config/sim.yaml -p time_scale:=100``.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
 
 import rclpy
 from nav_msgs.msg import Odometry
 from ppf_tma_msgs.msg import Bearing
+from ppf_tma_msgs.srv import AdviseLeg
+from rclpy.client import Client
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import BearingEvent, SimEvent, Simulation
+from ppf_tma.core.tracking.advice_inputs import (
+    advise_simulation,
+    flown_ownship,
+    simulation_request,
+)
 from ppf_tma.interface import messages, topics
+from ppf_tma.interface.conversions import stamp_to_seconds
+from ppf_tma.interface.default_tracker import default_tracker_config
 from ppf_tma.interface.params import SIM_SCHEMA, ConfigError, SimNodeOptions, sim_settings
 from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.ros.msgfill import build
@@ -71,6 +90,9 @@ class SimNode(Node):
         )
         if self.clock_pub is not None:
             self.publishers_by_topic[topics.CLOCK_TOPIC] = self.clock_pub
+        self.advice_client: Client | None = None
+        if self.config.ownship_mode == "advised" and self.options.advice_service:
+            self.advice_client = self.create_client(AdviseLeg, self.options.advice_service)
         cfg = self.config
         self.get_logger().info(
             f"preset {cfg.preset!r}, contacts {list(cfg.contact_ids)}, noise {cfg.noise}"
@@ -147,7 +169,7 @@ class SimNode(Node):
         stamp0: float | None = None
         scale = self.config.time_scale
         bearings = 0
-        for event in self.simulation.events(cycle):
+        for event in self._cycle_events(cycle):
             self._stop.check()
             if stamp0 is None:
                 stamp0 = event.time_s
@@ -157,6 +179,82 @@ class SimNode(Node):
             self.publish(event)
             bearings += isinstance(event, BearingEvent)
         self.get_logger().info(f"cycle {cycle}: published {bearings} bearings")
+
+    def _cycle_events(self, cycle: int) -> Iterator[SimEvent]:
+        """One cycle's events; with ``ownship_mode: advised``, after ``advise_at_s`` those of
+        the advised leg (asked for once the events up to then are published)."""
+        sim = self.simulation
+        if self.config.ownship_mode != "advised":
+            yield from sim.events(cycle)
+            return
+        at_s = self.config.advise_at_s
+        limit = self.config.stamp_origin_s + cycle * sim.period_s + at_s
+        for event in sim.events(cycle):
+            if event.time_s > limit + 1e-9:
+                break
+            yield event
+        course, rate, how = self._advised_leg(cycle, limit)
+        self.get_logger().info(
+            f"cycle {cycle}: advised leg at {at_s:g} s: course {math.degrees(course) % 360:.0f} "
+            f"deg, turn {math.degrees(rate):+.2f} deg/s ({how})"
+        )
+        yield from sim.with_ownship(flown_ownship(sim, course, rate)).events(cycle, at_s)
+
+    def _advised_leg(self, cycle: int, stamp_s: float) -> tuple[float, float, str]:
+        """``(course_rad, turn_rate_rad_s, whose advice)``: the service's best leg, else the
+        sim's own."""
+        if self.advice_client is not None:
+            answer = self._ask_service(stamp_s)
+            if isinstance(answer, str):
+                self.get_logger().warning(
+                    f"no leg advice from {self.options.advice_service}: {answer}; the sim "
+                    "advises itself"
+                )
+            else:
+                return answer
+        advice = advise_simulation(self.simulation, default_tracker_config(), cycle=cycle)
+        best = advice.best
+        return (
+            best.leg.course_rad,
+            best.leg.turn_rate_rad_s,
+            f"the sim's own advice: predicted range sigma {best.range_sigma_m:.0f} m",
+        )
+
+    def _ask_service(self, stamp_s: float) -> tuple[float, float, str] | str:
+        """The best leg of the service, once its advice starts at *stamp_s* (the tracker has
+        the odometry of then), or why not."""
+        assert self.advice_client is not None
+        self._sleep_until(time.monotonic() + self.options.advice_wait_s)
+        deadline = time.monotonic() + self.options.advice_timeout_s
+        request = simulation_request(self.simulation)
+        while time.monotonic() < deadline:
+            if not self.advice_client.service_is_ready():
+                self._sleep_until(time.monotonic() + 0.05)
+                continue
+            future = self.advice_client.call_async(
+                AdviseLeg.Request(
+                    horizon_s=request.horizon_s,
+                    turn_rate_deg_s=request.turn_rate_deg_s,
+                    courses=request.courses,
+                )
+            )
+            while not future.done() and time.monotonic() < deadline:
+                self._sleep_until(time.monotonic() + 0.01)
+            response = future.result() if future.done() else None
+            if response is None:
+                break
+            if not response.success:
+                return f"the tracker says: {response.message}"
+            if stamp_to_seconds(response.stamp) >= stamp_s - 1e-6:
+                best = response.best
+                return (
+                    math.radians(best.course_deg),
+                    math.radians(best.turn_rate_deg_s),
+                    f"{self.options.advice_service}: predicted range sigma "
+                    f"{best.predicted_range_sigma_m:.0f} m",
+                )
+            self._sleep_until(time.monotonic() + 0.1)  # its odometry is not there yet
+        return f"no answer within advice_timeout_s = {self.options.advice_timeout_s:g} s"
 
 
 def main(argv: list[str] | None = None) -> int:

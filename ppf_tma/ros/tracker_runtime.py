@@ -15,7 +15,8 @@ Subscribes ``ownship/odom`` (``nav_msgs/Odometry``) and ``bearing``
 (``geometry_msgs/PoseArray``, only with ``publish_particle_poses``), ``track/markers``
 (``visualization_msgs/MarkerArray``: :mod:`ppf_tma.interface.markers`), reliable, and
 ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every ``diagnostics_period_s``; serves
-``~/reset`` (``std_srvs/Trigger``).
+``~/reset`` (``std_srvs/Trigger``) and ``~/advise_leg`` (``ppf_tma_msgs/srv/AdviseLeg``: leg
+advice on the contacts' solutions, :mod:`ppf_tma.ros.advice_service`).
 
 Callbacks stay cheap and the work is fair (:mod:`ppf_tma.interface.feed`,
 :mod:`ppf_tma.interface.intake`): a bearing is queued per contact and the queues are served
@@ -67,6 +68,7 @@ from ppf_tma.interface.odometry_cdr import CdrError, odometry_view
 from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions
 from ppf_tma.interface.reorder import sensor_log_contacts
 from ppf_tma.interface.throttle import KindThrottle
+from ppf_tma.ros.advice_service import serve_advice
 from ppf_tma.ros.msgfill import Refill, build
 from ppf_tma.ros.polled import PolledGroup, RateSwitch
 from ppf_tma.ros.take import take_pending
@@ -139,6 +141,7 @@ class TrackerRuntime:
         self._publishers: list[Any] = []
         self._make_publishers(make_publisher, opts.publish_queue_depth)
         self._reset_service = node.create_service(Trigger, topics.RESET_SERVICE, self.on_reset)
+        self._advice_service = serve_advice(node, lambda: self.tracker)
         self._inputs: list[Any] = []
         self._jump_handle: JumpHandle | None = None
 
@@ -235,6 +238,7 @@ class TrackerRuntime:
             destroy(publisher)
         self._publishers = []
         self.node.destroy_service(self._reset_service)
+        self.node.destroy_service(self._advice_service)
         return count
 
     def start_line(self) -> str:

@@ -11,6 +11,7 @@ from typing import Any
 from ppf_tma.core.settings import check_settings, setting
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.interface.params.schema import NodeSchema
+from ppf_tma.interface.topics import ADVISE_LEG_CLIENT
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,29 @@ class SimNodeOptions:
         1.0,
         "Wall seconds to keep running after the last message.",
         low=0.0,
+        high=3600.0,
+        read_only=True,
+    )
+    advice_service: str = setting(
+        ADVISE_LEG_CLIENT,
+        "ownship_mode advised: the tracker's leg-advice service to ask "
+        "(ppf_tma_msgs/srv/AdviseLeg; relative names are in the sim's namespace); empty: the "
+        "sim advises itself (the shipped tracker on its own bearings).",
+        read_only=True,
+    )
+    advice_wait_s: float = setting(
+        0.5,
+        "ownship_mode advised: wall seconds between publishing advise_at_s's bearings and "
+        "asking the service (the tracker takes them first).",
+        low=0.0,
+        high=60.0,
+        read_only=True,
+    )
+    advice_timeout_s: float = setting(
+        10.0,
+        "ownship_mode advised: longest wait for the service's answer, wall s; without one the "
+        "sim advises itself (with a warning).",
+        low=0.1,
         high=3600.0,
         read_only=True,
     )
