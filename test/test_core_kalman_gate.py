@@ -67,6 +67,40 @@ def test_a_missed_scan_neither_counts_nor_resets_the_gated_run(name: str) -> Non
     assert flt.gated_scans.tolist() == [3] and flt.gated_in_a_row.tolist() == [3]
 
 
+@pytest.mark.parametrize("name", KALMAN)
+def test_the_guard_compares_bearings_over_the_time_between_them(name: str) -> None:
+    """A lost contact moving 8 degrees a scan, a scan missed inside the gated row: the row's
+    line is extrapolated over the time since its bearings, so the guard takes the bearing
+    after three gated ones (the old test compared it with the last gated bearing as if no
+    time had passed, and never agreed)."""
+    flt = _filter(name, 1, gate_sigma=4.0)
+    still = np.zeros(4)
+    flt.initialise(0.0, still, 0.0)
+    rate = math.radians(8.0)
+    for k in range(1, 6):
+        flt.step(math.radians(150.0) + rate * k, still, 40.0 * k, detected=np.array([k != 3]))
+    assert flt.gated_scans.tolist() == [3] and flt.guarded_scans.tolist() == [1]
+
+
+@pytest.mark.parametrize("name", KALMAN)
+@pytest.mark.parametrize("rate_deg", [-12.0, 8.0, 0.5])
+def test_the_guard_takes_a_lost_contact_whatever_its_bearing_rate(
+    name: str, rate_deg: float
+) -> None:
+    """A track lost on a contact whose bearing moves fast: its gated bearings are 8-12 degrees
+    a scan apart, beyond the old fixed tolerance g sqrt(2) sigma (5.7 degrees at 4 sigma of
+    1 degree), so the guard never took one and the track stayed gated forever.  The guard
+    compares a bearing with the line of the gated ones before it (their own bearing
+    change), so it restarts the run on the fourth."""
+    flt = _filter(name, 1, gate_sigma=4.0)
+    still = np.zeros(4)  # the ownship at rest at the origin
+    flt.initialise(0.0, still, 0.0)
+    rate = math.radians(rate_deg)
+    for k in range(1, 5):
+        flt.step(math.radians(150.0) + rate * k, still, 40.0 * k)
+    assert flt.gated_scans.tolist() == [3] and flt.guarded_scans.tolist() == [1]
+
+
 def test_the_bank_gates_only_when_every_live_component_does() -> None:
     """A bearing inside the gate of one component only is taken by the bank: the gate is the
     union of the components' validation regions."""
@@ -150,10 +184,33 @@ def test_a_hard_gate_locks_out_and_the_restart_guard_recovers(
 
 
 @pytest.mark.parametrize("name", KALMAN)
-def test_the_guard_waits_for_two_bearings_that_agree(name: str) -> None:
+def test_a_guard_after_one_gated_bearing_expects_the_filters_bearing_change(name: str) -> None:
+    """With ``gate_max_consecutive`` 1 the row has one bearing, so the change expected of
+    the next is the filter's own predicted bearing change (here 20 degrees a scan: the
+    ownship crosses the line of sight at 10 m/s, 400 s between scans)."""
+    moving = np.array([0.0, 10.0, 0.0, 0.0])
+    predictor = _filter(name, 1)
+    predictor.initialise(0.0, moving, 0.0)
+    ahead = [0.0]
+    for k in (1, 2):
+        own = moving + np.array([4000.0 * k, 0.0, 0.0, 0.0])
+        est = predictor.step(0.0, own, 400.0 * k, detected=np.array([False]))
+        ahead.append(float(bearing_of(est.state[0])))
+    assert abs(math.degrees(ahead[2] - ahead[1])) > 15.0
+    flt = _filter(name, 1, gate_sigma=4.0, gate_max_consecutive=1)
+    flt.initialise(0.0, moving, 0.0)
+    for k in (1, 2):  # 150 degrees off the track, moving as its prediction does
+        own = moving + np.array([4000.0 * k, 0.0, 0.0, 0.0])
+        flt.step(ahead[k] + math.radians(150.0), own, 400.0 * k)
+    assert flt.gated_scans.tolist() == [1] and flt.guarded_scans.tolist() == [1]
+
+
+@pytest.mark.parametrize("name", KALMAN)
+def test_the_guard_waits_for_bearings_that_agree(name: str) -> None:
     """Five spurious bearings in a row, each far from the others: every one is gated (none
-    agrees with the last gated one), the track is kept and the next clean bearing is taken
-    as usual.  Two that agree after ``gate_max_consecutive`` gated ones restart the run."""
+    lies on the line of the two gated before it), the track is kept and the next clean
+    bearing is taken as usual.  Three on a line after ``gate_max_consecutive`` gated ones
+    restart the run."""
     noisy = _noisy(1, 13)
     spurious = noisy.copy()
     spurious[0, 20:25] += np.radians([100.0, -60.0, 150.0, -90.0, 60.0])
@@ -161,10 +218,10 @@ def test_the_guard_waits_for_two_bearings_that_agree(name: str) -> None:
     assert _final_error(kept, 0.0, spurious) < 500.0
     assert kept.gated_scans.tolist() == [5] and kept.guarded_scans.tolist() == [0]
     agreeing = noisy.copy()
-    agreeing[0, 20:25] += np.radians([100.0, -60.0, 150.0, -90.0, -89.5])
+    agreeing[0, 20:26] += np.radians([100.0, -60.0, 150.0, -90.0, -89.5, -89.0])
     restarted = _filter(name, 1, gate_sigma=4.0)
     _final_error(restarted, 0.0, agreeing)
-    assert restarted.gated_scans[0] >= 4 and restarted.guarded_scans[0] >= 1
+    assert restarted.gated_scans[0] >= 5 and restarted.guarded_scans[0] >= 1
 
 
 @pytest.mark.parametrize(

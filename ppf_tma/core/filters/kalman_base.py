@@ -24,7 +24,14 @@ from ppf_tma.core.filters.kalman_common import (
 )
 from ppf_tma.core.filters.kalman_robust import UpdateRule
 from ppf_tma.core.filters.moments import Estimate
-from ppf_tma.core.models import STATE_DIM, check_interval, ownship_term, wrap_angle
+from ppf_tma.core.models import (
+    STATE_DIM,
+    bearing_of,
+    check_interval,
+    ownship_term,
+    propagate_cv,
+    wrap_angle,
+)
 
 KalmanState = tuple[FloatArray, ...]
 """A filter's state as arrays with the runs on the leading axis, means first and covariances
@@ -53,19 +60,22 @@ class KalmanFilterBase(BearingFilter):
     The update follows ``config.likelihood`` (Gaussian, or the robust Student-t and Huber
     updates) and ``config.gate_sigma`` (:class:`~ppf_tma.core.filters.kalman_robust.UpdateRule`):
     a run whose bearing the gate refuses keeps its prediction, exactly as a missed detection,
-    and is counted in :attr:`gated_scans`; :attr:`gated_in_a_row` and
-    :attr:`last_gated_bearing` feed the lock-out guard, which takes a bearing after
-    ``gate_max_consecutive`` gated ones when it agrees with the last gated one: with an
-    inflated covariance (``gate_guard = inflate``, done by the subclass's update) or by
-    starting the run again from it (``restart``: the prior of the first bearing, done here).
+    and is counted in :attr:`gated_scans`; :attr:`gated_in_a_row` and the last two gated
+    bearings (:attr:`gated_bearings`, :attr:`gated_times_s`) feed the lock-out guard, which
+    takes a bearing after ``gate_max_consecutive`` gated ones when it agrees with them
+    (:meth:`_agrees_with_gated`): with an inflated covariance (``gate_guard = inflate``,
+    done by the subclass's update) or by starting the run again from it (``restart``: the
+    prior of the first bearing, done here).
 
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
     :ivar rule: the update rule of ``config``.
-    :ivar gated_in_a_row: ``(R,)`` gated scans since the last bearing taken (missed scans do
-        not count and do not reset it).
+    :ivar gated_in_a_row: ``(R,)`` gated scans since the last bearing taken (missed scans
+        neither count nor end the row).
     :ivar guarded_scans: ``(R,)`` bearings beyond the gate taken by the guard.
-    :ivar last_gated_bearing: ``(R,)`` the last bearing the gate refused (NaN: none yet).
+    :ivar gated_bearings: ``(R, 2)`` the two last bearings of the current gated row, older
+        first (NaN where the row is shorter).
+    :ivar gated_times_s: ``(R, 2)`` their times.
     """
 
     n = 0
@@ -95,9 +105,20 @@ class KalmanFilterBase(BearingFilter):
     ) -> None:
         super().__init__(config, rng)
         self.rule = UpdateRule.of(config)
+        self._reset_gate_counts()
+
+    def _reset_gate_counts(self) -> None:
+        """No gated bearing yet."""
+        self.gated_scans = np.zeros(self.runs, dtype=np.int64)
         self.gated_in_a_row: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
         self.guarded_scans: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
-        self.last_gated_bearing: FloatArray = np.full(self.runs, np.nan)
+        self.gated_bearings: FloatArray = np.full((self.runs, 2), np.nan)
+        self.gated_times_s: FloatArray = np.full((self.runs, 2), np.nan)
+
+    @property
+    def last_gated_bearing(self) -> FloatArray:
+        """``(R,)`` the last bearing of the current gated row (NaN: none)."""
+        return np.asarray(self.gated_bearings[:, 1])
 
     @property
     def particles(self) -> FloatArray:
@@ -124,10 +145,7 @@ class KalmanFilterBase(BearingFilter):
         t = self._check_time(time_s)
         self._set_state(self._initial_state(z, own))
         self.ownship, self.time_s, self.scans = own, t, 1
-        self.gated_scans = np.zeros(self.runs, dtype=np.int64)
-        self.gated_in_a_row = np.zeros(self.runs, dtype=np.int64)
-        self.guarded_scans = np.zeros(self.runs, dtype=np.int64)
-        self.last_gated_bearing = np.full(self.runs, np.nan)
+        self._reset_gate_counts()
         return self._estimate()
 
     def step(
@@ -163,8 +181,12 @@ class KalmanFilterBase(BearingFilter):
         sigma = self._sigma(sigma_rad)
         t = self._check_time(time_s)
         dt = check_interval(t - self.time_s)
-        predicted = self._predict(dt, ownship_term(self.ownship, own, dt))
-        forced = self.rule.forced(self.gated_in_a_row) & self._agrees_with_last_gated(z, sigma)
+        u = ownship_term(self.ownship, own, dt)
+        candidates = self.rule.forced(self.gated_in_a_row)
+        if mask is not None:
+            candidates &= mask
+        forced = candidates & self._agrees_with_gated(z, sigma, t, dt, u, candidates)
+        predicted = self._predict(dt, u)
         state, outside = self._update_detected(predicted, z, sigma, mask, forced)
         gated, guarded = outside & ~forced, outside & forced
         if self.rule.guard == "restart" and guarded.any():
@@ -172,27 +194,90 @@ class KalmanFilterBase(BearingFilter):
             for full, fresh in zip(state, self._initial_state(z[rows], own[rows]), strict=True):
                 full[rows] = fresh
         self._set_state(state)
-        taken = ~gated if mask is None else mask & ~gated
         self.gated_scans = self.gated_scans + gated
         self.guarded_scans = self.guarded_scans + guarded
-        self.gated_in_a_row = np.where(taken, 0, self.gated_in_a_row + gated)
-        self.last_gated_bearing = np.where(gated, z, self.last_gated_bearing)
+        self._record_gated(gated, z, t, mask)
         self.ownship, self.time_s = own, t
         self.scans += 1
         return self._estimate()
 
-    def _agrees_with_last_gated(self, bearing_rad: FloatArray, sigma_rad: float) -> BoolArray:
-        """Runs whose bearing is within ``gate_sigma sqrt(2) sigma`` of their last gated one
-        (two bearings that agree with each other and not with the track: the track is lost,
-        not hit by a spurious bearing; two spurious bearings agree with probability
-        ``2 sqrt(2) g sigma / 2 pi``, 3 % at 4 sigma of 1 degree)."""
-        if not np.isfinite(self.last_gated_bearing).any():
-            return np.zeros(self.runs, dtype=bool)
-        tolerance = self.rule.gate_sigma * math.sqrt(2.0) * sigma_rad
+    def _record_gated(
+        self, gated: BoolArray, bearing_rad: FloatArray, time_s: float, detected: BoolArray | None
+    ) -> None:
+        """Extend each gated run's row by its bearing and end the row of every run that took
+        its bearing; a missed scan leaves the row as it is (the guard's comparison is made
+        over the time since the row's bearings, so a gap does not fool it; ending the row
+        at a gap was measured worse under missed scans: docs/filters.md).
+
+        :param gated: ``(R,)`` the runs whose bearing the gate refused.
+        :param bearing_rad: the scan's bearings ``(R,)``.
+        :param time_s: the scan's time.
+        :param detected: the scan's detection mask (None: every run).
+        """
+        keep = np.zeros(self.runs, dtype=bool) if detected is None else ~detected
+        ended = ~(gated | keep)
+        self.gated_in_a_row = np.where(gated, self.gated_in_a_row + 1, self.gated_in_a_row)
+        self.gated_in_a_row[ended] = 0
+        shifted = np.stack([self.gated_bearings[:, 1], bearing_rad], axis=1)
+        times = np.stack([self.gated_times_s[:, 1], np.full(self.runs, time_s)], axis=1)
+        self.gated_bearings = np.where(gated[:, None], shifted, self.gated_bearings)
+        self.gated_times_s = np.where(gated[:, None], times, self.gated_times_s)
+        self.gated_bearings[ended] = np.nan
+        self.gated_times_s[ended] = np.nan
+
+    def _agrees_with_gated(
+        self,
+        bearing_rad: FloatArray,
+        sigma_rad: float,
+        time_s: float,
+        dt_s: float,
+        ownship_u: FloatArray,
+        candidates: BoolArray,
+    ) -> BoolArray:
+        """Runs whose bearing agrees with the gated row before it: the bearings agree with
+        each other and not with the track, so the track is lost (not hit by spurious
+        bearings).  The bearing is compared with the change the row itself predicts: the
+        line through its last two bearings extrapolated to *time_s* (across missed scans
+        too), within ``g sigma sqrt(1 + (1 + rho)^2 + rho^2)`` (``rho``: the time since the
+        row's last bearing over the time between its two; the spread of a residual from a
+        line through two noisy bearings); a row of one bearing (``gate_max_consecutive``
+        1), with the change the filter predicts (its bearing rate over this interval, times
+        the time since that bearing), within ``g sqrt(2) sigma``.  Either way the tolerance
+        does not grow with the bearing rate, so a fast contact is taken as surely as a slow
+        one, and a spurious bearing, uniform on the circle, agrees with probability
+        ``tolerance / pi`` (5 % at 4 sigma of 1 degree).
+
+        :param bearing_rad: the scan's bearings ``(R,)``.
+        :param sigma_rad: their standard deviation.
+        :param time_s: the scan's time.
+        :param dt_s: the interval since the last scan (the row's last bearing, or a missed
+            scan after it, whose prediction the filter holds).
+        :param ownship_u: the ownship term of the interval ``(R, 4)``.
+        :param candidates: ``(R,)`` the runs the guard may take (others are not computed).
+        """
+        agree = np.zeros(self.runs, dtype=bool)
+        if not candidates.any():
+            return agree
+        g = self.rule.gate_sigma
+        older, newer = self.gated_bearings[:, 0], self.gated_bearings[:, 1]
+        t_old, t_new = self.gated_times_s[:, 0], self.gated_times_s[:, 1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = (time_s - t_new) / (t_new - t_old)
+            line = candidates & np.isfinite(older) & np.isfinite(rho)
+            expected = newer + wrap_angle(newer - older) * rho
+            tolerance = g * sigma_rad * np.sqrt(1.0 + (1.0 + rho) ** 2 + rho**2)
+        single = candidates & ~line & np.isfinite(newer)
+        if single.any():  # the filter's bearing rate over the interval, times the time
+            rows = np.flatnonzero(single)  # since the row's bearing
+            mean = self._moments()[0][rows]
+            moved = propagate_cv(mean, dt_s) - ownship_u[rows]
+            change = wrap_angle(bearing_of(moved) - bearing_of(mean))
+            expected[rows] = newer[rows] + change * (time_s - t_new[rows]) / dt_s
+            tolerance[rows] = g * math.sqrt(2.0) * sigma_rad
+        ok = line | single
         with np.errstate(invalid="ignore"):
-            return np.asarray(
-                np.abs(wrap_angle(bearing_rad - self.last_gated_bearing)) <= tolerance
-            )
+            agree[ok] = np.abs(wrap_angle(bearing_rad[ok] - expected[ok])) <= tolerance[ok]
+        return agree
 
     def _update_detected(
         self,

@@ -11,10 +11,10 @@ and the bearing noise variance ``sigma^2``.  This module decides, from those sca
   gate locks a track out once its prediction is wrong (a spurious first bearing, a drift
   under heavy tails): every later bearing falls outside it.  So after
   ``gate_max_consecutive`` gated scans in a row, a bearing beyond the gate that agrees with
-  the last gated one (within ``gate_sigma sqrt(2) sigma``: two bearings that agree with each
-  other and not with the track say the track is lost; two spurious ones, uniform on the
-  circle, agree with probability ``sqrt(2) g sigma / pi``, 3 % at 4 sigma of 1 degree) is
-  taken by the **guard**, in one of two ways:
+  the gated ones before it (bearings that agree with each other and not with the track say
+  the track is lost; the test, on the line of the last two gated bearings, is
+  :meth:`~ppf_tma.core.filters.kalman_base.KalmanFilterBase._agrees_with_gated`) is taken
+  by the **guard**, in one of two ways:
 
   - ``restart`` (the default): the run starts again from that bearing, with the prior of a
     first bearing (the track is declared lost and re-initiated, as a tracker's track
