@@ -128,35 +128,68 @@ def test_missed_scans_in_the_window_and_a_missing_first_scan() -> None:
     assert np.flatnonzero(decision.rejected[0]).tolist() == [1]
     assert np.flatnonzero(decision.rejected[1]).tolist() == [1]
     assert np.flatnonzero(decision.rejected[2]).tolist() == [1]
-    # Run 2 starts without a bearing: its centre is the inliers' line at the first scan.
-    assert abs(float(wrap_angle(decision.centre_rad[2] - _line(1)[0]))) < 1e-9
+    # Run 2 starts without a bearing: its prior is built on its first kept bearing, scan 2
+    # (without a rate prior it is not moved), which the window then predicts across.
+    assert decision.centre_rad[2] == z[2, 2] and decision.prior_scan.tolist() == [0, 0, 2]
+    assert np.flatnonzero(decision.predicted_across[2]).tolist() == [1, 2]
     assert np.isfinite(decision.centre_rad).all()
 
 
-def test_an_extrapolated_centre_leans_on_the_rate_the_prior_expects() -> None:
+def test_a_prior_built_on_a_later_bearing_is_carried_back_by_the_priors_rate() -> None:
     prior = PriorConfig(range_m=10_000.0, range_sigma_m=3_500.0, velocity_sigma_mps=2.0)
     rate = RatePrior(np.array([[3.0, 0.0]]), prior)  # ownship east at 3 m/s
-    mean, variance = rate.at(0.0, 0)  # a target due north drifts west: the bearing falls
+    mean = float(rate.rate(np.zeros(1))[0])  # a target due north drifts west: it falls
     assert mean == pytest.approx(-3.0 / 10_000.0)
-    assert variance == pytest.approx((2.0 / 1e4) ** 2 + (3e-4 * 0.35) ** 2)
     z = np.array([[0.0, 0.0]])
     detected = np.array([[False, True]])  # one bearing, at the second scan
     plain = initiation_consensus(z, TIMES[:2], SIGMA, 2, detected)
     leaning = initiation_consensus(z, TIMES[:2], SIGMA, 2, detected, rate_prior=rate)
     assert plain.centre_rad[0] == 0.0
     assert leaning.centre_rad[0] == pytest.approx(-mean * TIMES[1])  # moved back by the rate
-    # Three inliers: the slope lies between theirs and the prior's.
-    z3 = np.array([[0.0, 0.0, 0.0, math.radians(2.0)]])
+    # Three inliers: the prior is built on the first of them alone, moved back the same way.
+    z3 = np.array([[0.0, 0.0, math.radians(1.0), math.radians(2.0)]])
     detected3 = np.array([[False, True, True, True]])
-    ls = initiation_consensus(z3, TIMES[:4], SIGMA, 4, detected3).centre_rad[0]
-    ridge = initiation_consensus(z3, TIMES[:4], SIGMA, 4, detected3, rate_prior=rate)
-    assert ls == pytest.approx(-math.radians(4.0 / 3.0))
-    prior_only = math.radians(2.0 / 3.0) - mean * TIMES[2]  # their mean, moved back
-    assert ls < ridge.centre_rad[0] < prior_only
+    three = initiation_consensus(z3, TIMES[:4], SIGMA, 4, detected3, rate_prior=rate)
+    assert three.centre_rad[0] == leaning.centre_rad[0] and three.prior_scan.tolist() == [1]
     # Two bearings are no consensus: a window of two centres as one bearing does.
     two = initiation_consensus(z3[:, :3], TIMES[:3], SIGMA, 2, detected3[:, :3], rate_prior=rate)
     one = initiation_consensus(z3[:, :3], TIMES[:3], SIGMA, 1, detected3[:, :3], rate_prior=rate)
     assert two.centre_rad[0] == one.centre_rad[0] and not two.rejected.any()
+
+
+@pytest.mark.parametrize("name", ["ekf", "mpekf", "ukf", "pf"])
+def test_every_bearing_of_the_window_is_counted_once(name: str) -> None:
+    """Five noise-free bearings a second apart (the prediction adds next to nothing), the
+    first one spurious: the posterior holds the bearing information of the four kept ones,
+    sigma^2 / 4, as a filter started on the second bearing does.  A prior centred on the
+    kept bearings' line and then updated with them again held five bearings' worth
+    (sigma^2 / 5: 0.80 of it)."""
+    times = np.arange(5.0)
+    own0 = OWNSHIP[0]
+    ownship = own0 + times[:, None] * np.array([own0[1], 0.0, own0[3], 0.0])
+    truth0 = SCENARIO.relative_states(SCENARIO.target_states())[0]
+    truth = truth0 + times[:, None] * np.array([truth0[1], 0.0, truth0[3], 0.0])
+    z = np.arctan2(truth[:, 0], truth[:, 2])
+    z[0] += math.radians(90.0)
+    flt = make_filter(name, _config(name, 20_000), _rngs(1))
+    *_, (_, est, decision) = initiate(flt, z, times, ownship, 5, with_covariance=True)
+    assert decision.rejected[0].tolist() == [True, False, False, False, False]
+    reference = make_filter(name, _config(name, 20_000), _rngs(1))
+    reference.initialise(z[1], ownship[1], times[1])
+    for k in range(2, 5):
+        ref = reference.step(z[k], ownship[k], times[k], with_covariance=True)
+
+    def bearing_variance(state: np.ndarray, cov: np.ndarray) -> float:
+        x, y = state[0], state[2]
+        h = np.array([y, 0.0, -x, 0.0]) / (x * x + y * y)
+        return float(h @ cov @ h)
+
+    assert est.covariance is not None and ref.covariance is not None
+    got = bearing_variance(est.state[0], est.covariance[0])
+    want = bearing_variance(ref.state[0], ref.covariance[0])
+    tolerance = 0.06 if name == "pf" else 0.01  # the cloud's sampling error
+    assert got == pytest.approx(want, rel=tolerance)
+    assert got * 4.0 / SIGMA**2 == pytest.approx(1.0, rel=tolerance)
 
 
 def test_a_run_with_fewer_bearings_than_the_window_keeps_them() -> None:

@@ -26,20 +26,21 @@ twice their drift over the window is always rejected; two bearings cannot outvot
 so a window of two rejects nothing and centres the prior as one bearing does: ``M = 2`` is
 ``M = 1``.
 
-The prior is centred, at the window's first time, on the first bearing when it is an inlier
-(so a run whose first bearing is kept starts exactly as with ``M = 1``), else on the inliers'
-weighted least-squares line extrapolated to that time (with fewer than three bearings in the
-window, the first alone), its slope regularised by the bearing
-rate the filter's own prior expects (:class:`RatePrior`: a line through two or three noisy
-bearings extrapolates their noise two- to threefold; measured on the paper's and 40 random
-geometries, the regularised centre is the closest to the truth, see ``docs/filters.md``).
-The window's other bearings are then applied as updates, the rejected ones as missed
-detections.  ``M = 1`` is the filters' own initialisation, number for number.
+The prior is built on one bearing of the window, the first one the consensus kept, as a
+filter builds it on its first bearing: at the window's first time, centred on that bearing
+itself when it is the first scan's (so a run whose first bearing is kept starts exactly as
+with ``M = 1``), else on that bearing carried back to the first time by the bearing rate the
+filter's own prior expects (:class:`RatePrior`: information the prior holds already).  The
+window's other bearings are then applied as updates; the prior's own bearing and the
+rejected ones are predicted across like missed detections.  So every bearing is counted
+once: a centre fitted to the kept bearings (their least-squares line at the first time, as
+this module did before) put their information into the prior, and their updates counted it
+a second time (the posterior held five bearings' worth of bearing information from four,
+``test_core_initiation``).  ``M = 1`` is the filters' own initialisation, number for number.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -70,22 +71,33 @@ class InitiationDecision:
     """What the consensus decided for every run of a window of scans.
 
     :param centre_rad: ``(R,)`` the bearing at the window's first time to centre the prior on.
-    :param rejected: ``(R, W)`` the bearings of the window that are predicted across.
+    :param rejected: ``(R, W)`` the bearings of the window the consensus rejected.
     :param inliers: ``(R,)`` bearings of the window's first ``M`` the consensus kept (1 when
         there was nothing to compare, 0 for a run without a bearing in the window).
+    :param prior_scan: ``(R,)`` the window's scan whose bearing the prior is built on (the
+        first kept; -1 for a run without a bearing in the window).
     """
 
     centre_rad: FloatArray
     rejected: BoolArray
     inliers: IntArray
+    prior_scan: IntArray
+
+    @property
+    def predicted_across(self) -> BoolArray:
+        """``(R, W)`` the scans the window's steps predict across: the rejected bearings and
+        the one the prior is built on (it is counted once, in the prior)."""
+        across = self.rejected.copy()
+        rows = np.flatnonzero(self.prior_scan >= 0)
+        across[rows, self.prior_scan[rows]] = True
+        return across
 
 
 @dataclass(frozen=True)
 class RatePrior:
     """The bearing rate a filter's prior (eq. 13) expects: the target at the prior range
-    ``R̄`` with the relative velocity ``-v_o`` (the ownship's, reversed) and ``sigma_v`` per
-    axis, so ``dz/dt = (-v_x cos z + v_y sin z) / R̄`` with variance
-    ``(sigma_v / R̄)^2 + (dz/dt sigma_R / R̄)^2`` (the velocity's and the range's spread).
+    ``R̄`` with the relative velocity ``-v_o`` (the ownship's, reversed), so
+    ``dz/dt = (-v_x cos z + v_y sin z) / R̄``.
 
     :param ownship_velocity: ``(R, 2)`` the ownship's ``[vx, vy]`` at the window's start.
     :param prior: the filter's prior.
@@ -94,15 +106,12 @@ class RatePrior:
     ownship_velocity: FloatArray
     prior: PriorConfig
 
-    def at(self, bearing_rad: float, run: int) -> tuple[float, float]:
-        """Mean and variance of the rate, rad/s, at a bearing, for one run."""
-        vx, vy = self.ownship_velocity[run]
-        p = self.prior
-        mean = (-vx * math.cos(bearing_rad) + vy * math.sin(bearing_rad)) / p.range_m
-        variance = (p.velocity_sigma_mps / p.range_m) ** 2 + (
-            mean * p.range_sigma_m / p.range_m
-        ) ** 2
-        return float(mean), float(variance)
+    def rate(self, bearing_rad: FloatArray) -> FloatArray:
+        """The rate, rad/s, at each run's bearing ``(R,)``."""
+        vx, vy = self.ownship_velocity[:, 0], self.ownship_velocity[:, 1]
+        return np.asarray(
+            (-vx * np.cos(bearing_rad) + vy * np.sin(bearing_rad)) / self.prior.range_m
+        )
 
 
 def check_init_scans(init_scans: int) -> int:
@@ -157,8 +166,8 @@ def initiation_consensus(
     :param init_scans: ``M``, the bearings compared (the first ``M`` detected of each run).
     :param detected: ``(R, W)`` whether each scan has a bearing (None: all).
     :param tolerance_sigma: ``k`` of the inlier test.
-    :param rate_prior: the bearing rate the filter's prior expects, to regularise the slope of
-        an extrapolated centre (None: the inliers' least-squares slope alone).
+    :param rate_prior: the bearing rate the filter's prior expects, to carry the prior's
+        bearing back to the window's first time (None: not moved).
     :returns: the decision; a run's prior centre is its first bearing whenever that is kept.
     """
     m_scans = check_init_scans(init_scans)
@@ -172,12 +181,21 @@ def initiation_consensus(
     z = np.where(valid, np.take_along_axis(z_all, columns, axis=1), 0.0)
     t, s = times[columns] - times[0], sigma[columns]  # relative: stamps may be 1e9 s
     inlier = _best_line_inliers(z, t, s, valid, tolerance_sigma)
-    # Fewer than three bearings are no consensus: the centre comes from the first alone.
-    fitted = np.where((valid.sum(axis=1) < 3)[:, None], valid & (np.cumsum(valid, 1) == 1), inlier)
-    centre = _centre(z, t, s, fitted, columns, 0.0, rate_prior)
+    # The prior's bearing: the first kept (fewer than three bearings are no consensus and
+    # keep every one, so it is then the first).
+    first = np.argmax(inlier, axis=1)
+    has = inlier.any(axis=1)
+    pick = np.arange(runs)
+    z_first = z[pick, first]
+    centre = z_first.copy()
+    moved = has & (columns[pick, first] != 0)  # the first kept is not the first scan's
+    if rate_prior is not None and moved.any():
+        rate = rate_prior.rate(z_first)
+        centre[moved] = wrap_angle(z_first[moved] - rate[moved] * t[pick, first][moved])
     rejected = np.zeros((runs, width), dtype=bool)
     np.put_along_axis(rejected, columns, valid & ~inlier, axis=1)
-    return InitiationDecision(centre, rejected, inlier.sum(axis=1))
+    prior_scan = np.where(has, columns[pick, first], -1)
+    return InitiationDecision(centre, rejected, inlier.sum(axis=1), prior_scan)
 
 
 def _best_line_inliers(
@@ -278,48 +296,6 @@ def _refine(
     return new, chi2, line_slope
 
 
-def _centre(
-    z: FloatArray,
-    t: FloatArray,
-    s: FloatArray,
-    inlier: BoolArray,
-    columns: IntArray,
-    start_s: float,
-    rate_prior: RatePrior | None = None,
-) -> FloatArray:
-    """The prior's bearing at *start_s*: the first bearing when it is kept, else the
-    inliers' weighted least-squares line at *start_s*, its slope regularised by the rate
-    the filter's prior expects when *rate_prior* is given (a Gaussian prior on the slope:
-    ``(S_tu + m / tau^2) / (S_tt + 1 / tau^2)``; with one inlier, the slope is ``m``).  Only
-    the few runs whose first bearing is not kept are fitted, one by one."""
-    runs = z.shape[0]
-    first_kept = inlier[:, 0] & (columns[:, 0] == 0)
-    centre = z[:, 0].copy()
-    for r in np.flatnonzero(~first_kept):
-        kept = np.flatnonzero(inlier[r])
-        if kept.size == 0:
-            continue  # no bearing in the window: the centre is never used
-        ref = z[r, kept[0]]
-        u = wrap_angle(z[r, kept] - ref)
-        if kept.size == 1 and rate_prior is None:
-            centre[r] = ref
-            continue
-        w = 1.0 / s[r, kept] ** 2
-        tk = t[r, kept]
-        t_bar = float(np.sum(w * tk) / np.sum(w))
-        u_bar = float(np.sum(w * u) / np.sum(w))
-        s_tu = float(np.sum(w * (tk - t_bar) * (u - u_bar)))
-        s_tt = float(np.sum(w * (tk - t_bar) ** 2))
-        if rate_prior is None:
-            slope = s_tu / s_tt
-        else:
-            mean, variance = rate_prior.at(float(ref), int(r))
-            slope = (s_tu + mean / variance) / (s_tt + 1.0 / variance)
-        centre[r] = float(wrap_angle(ref + u_bar + slope * (start_s - t_bar)))
-    assert centre.shape == (runs,)
-    return centre
-
-
 def initiate(
     flt: BearingFilter,
     bearings_rad: npt.ArrayLike,
@@ -334,8 +310,8 @@ def initiate(
 
     The prior is centred on the consensus bearing (:func:`initiation_consensus`) at the
     window's first time, then every later scan of the window is a :meth:`BearingFilter.step`
-    whose rejected bearings count as missed detections.  The Monte Carlo runner and the
-    tracker both initialise through here.
+    whose rejected bearings, and the bearing the prior was built on, count as missed
+    detections.  The Monte Carlo runner and the tracker both initialise through here.
 
     :param flt: a new filter of ``R`` runs.
     :param bearings_rad: ``(R, W)`` (or ``(W,)`` for one run) the window's bearings.
@@ -361,7 +337,8 @@ def initiate(
     own0 = np.broadcast_to(np.asarray(ownship[0], dtype=np.float64), (runs, 4))
     rate = RatePrior(own0[:, [1, 3]], flt.config.prior)
     decision = initiation_consensus(z, times, sigma, init_scans, mask, rate_prior=rate)
-    use = ~decision.rejected if mask is None else mask & ~decision.rejected
+    across = decision.predicted_across
+    use = ~across if mask is None else mask & ~across
     est = flt.initialise(decision.centre_rad, ownship[0], float(times[0]), with_covariance)
     yield 0, est, decision
     for w in range(1, width):
