@@ -21,6 +21,10 @@ from ppf_tma.command_options import (
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.scenario import TARGET_MOTIONS
 from ppf_tma.core.tolerance import STUDY_RTOL
+from ppf_tma.studies.advice_study import DEFAULT_GEOMETRIES as ADVICE_GEOMETRIES
+from ppf_tma.studies.advice_study import DEFAULT_RUNS as ADVICE_RUNS
+from ppf_tma.studies.advice_study import DEFAULT_SEED as ADVICE_SEED
+from ppf_tma.studies.advice_study import run_advice_study, write_advice_outputs
 from ppf_tma.studies.compare import NEES_LIMIT, TIMING_KEYS, compare
 from ppf_tma.studies.paper import run_paper_study, write_paper_outputs
 from ppf_tma.studies.quality_study import DEFAULT_GEOMETRIES as QUALITY_GEOMETRIES
@@ -69,6 +73,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     _register_study(sub)
     _register_quality_study(sub)
+    _register_advice_study(sub)
 
     p = sub.add_parser(
         "compare",
@@ -245,6 +250,46 @@ def cmd_quality_study(args: argparse.Namespace) -> int:
     results = run_quality_study(args.runs, args.geometries, args.seed)
     report = write_quality_outputs(results, args.out)
     print(f"{results['geometries']} geometries x {args.runs} runs in {results['seconds']:.0f} s")
+    print(f"wrote {report}")
+    return 0
+
+
+def _register_advice_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "advise-study",
+        help="leg advice validated: fly every candidate leg on the paper's start and random "
+        "geometries, the advised leg's final RMS against the best and the median (docs/advice)",
+    )
+    p.add_argument("--runs", type=positive_int, default=ADVICE_RUNS, help="runs per start")
+    p.add_argument(
+        "--geometries",
+        type=int,
+        default=ADVICE_GEOMETRIES,
+        help="random geometries besides the paper's start (presets.toml [geometries])",
+    )
+    p.add_argument("--geometry-seed", type=int, default=None, help="seed of the geometries")
+    p.add_argument("--seed", type=int, default=ADVICE_SEED, help="study seed")
+    p.add_argument("--workers", type=positive_int, default=1, help="processes (default 1)")
+    p.add_argument("--out", type=Path, default=Path("out/advice"))
+    p.set_defaults(handler=cmd_advice_study)
+
+
+def cmd_advice_study(args: argparse.Namespace) -> int:
+    """``ppf-tma advise-study``."""
+    if args.geometries < 0:
+        raise ValueError(f"--geometries must be >= 0, got {args.geometries}")
+    results = run_advice_study(
+        args.runs, args.geometries, args.seed, args.workers, args.geometry_seed
+    )
+    report = write_advice_outputs(results, args.out)
+    default = results["summary"][results["default_variant"]]
+    paper = results["paper"]["advised"][results["default_variant"]]
+    print(
+        f"paper's start: advised {paper['over_best']:.2f} x best, {paper['over_median']:.2f} x "
+        f"median; geometries meeting both goals: {default['meets_both']['count']} of "
+        f"{default['geometries']} ({default['attainable']} attainable)"
+    )
+    print(f"{results['geometries'] + 1} starts x {args.runs} runs in {results['seconds']:.0f} s")
     print(f"wrote {report}")
     return 0
 

@@ -1,5 +1,5 @@
 """The operator's subcommands of ``ppf-tma`` end to end (no ROS): ``quality-study``,
-``advise``, ``bench --advice``."""
+``advise``, ``bench --advice``, ``advise-study``, ``plot``."""
 
 from __future__ import annotations
 
@@ -10,6 +10,11 @@ from pathlib import Path
 import pytest
 
 from ppf_tma.cli import main
+from ppf_tma.core.sim_config import SimConfig
+from ppf_tma.core.simulation import Simulation
+from ppf_tma.core.tracking import TrackerConfig
+from ppf_tma.core.tracking.advice_inputs import track_simulation
+from ppf_tma.studies.operator_plot import PlotInputs, operator_plot
 
 
 def test_quality_study_writes_results_and_report(
@@ -80,3 +85,53 @@ def test_bench_advice_prints_its_table(capsys: pytest.CaptureFixture[str]) -> No
     assert "advice ms p50" in out[0] and "yardstick ms" in out[0]
     assert len(out) == 1 + 2 * 2  # two scan intervals x two contact counts
     assert all(float(line.split()[-1]) < 1e-2 for line in out[1:])  # agrees with the yardstick
+
+
+def test_advise_study_writes_results_figure_and_report(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "advice"
+    assert main(["advise-study", "--runs", "3", "--geometries", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "paper's start: advised" in printed and "2 starts x 3 runs" in printed
+    results = json.loads((out / "results.json").read_text())
+    paper = results["paper"]
+    assert paper["at_s"] == 600.0 and len(paper["legs"]) == 12
+    assert paper["best_rms_m"] <= paper["median_rms_m"] <= paper["worst_rms_m"]
+    default = paper["advised"][results["default_variant"]]
+    assert default["over_best"] >= 1.0 - 1e-12  # the best candidate is a lower bound
+    assert sum(default["legs_chosen"].values()) == 3
+    assert set(results["summary"]) == {
+        "range_sigma",
+        "range_sigma_3",
+        "det_fim",
+        "det_fim_3",
+        "oracle",
+    }
+    assert len(results["starts"]) == 1
+    report = (out / "report.md").read_text()
+    assert "# Leg advice" in report and "## Misses" in report
+    assert (out / "fig_advice.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_plot_draws_the_operators_picture(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    png = tmp_path / "plot.png"
+    bag = Path(__file__).parents[1] / "bags" / "paper_gaussian"
+    args = ["plot", str(bag), "--advise-at-s", "600", "--horizon-s", "1320", "--out", str(png)]
+    assert main(args) == 0
+    assert f"wrote {png}" in capsys.readouterr().out
+    assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 50_000
+    assert main(["plot", str(tmp_path / "nothing"), "--out", str(png)]) == 2
+    assert "ppf-tma plot: error:" in capsys.readouterr().err
+
+
+def test_the_plot_without_truth_or_advice(tmp_path: Path) -> None:
+    sim = Simulation(SimConfig(seed=1))
+    tracker = track_simulation(sim, 1920.0, TrackerConfig())
+    outputs = list(tracker.latest_outputs().values())
+    path = operator_plot(
+        PlotInputs(outputs, [(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)]), tmp_path / "p.png"
+    )
+    assert path.read_bytes()[:4] == b"\x89PNG"

@@ -38,7 +38,7 @@ def warn(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
 
 
-def _guarded(name: str, func: Handler) -> Handler:
+def _guarded(name: str, func: Handler, command: str = "bag ") -> Handler:
     """Run *func*; turn the expected errors into one stderr line and status 2."""
 
     @functools.wraps(func)
@@ -48,10 +48,10 @@ def _guarded(name: str, func: Handler) -> Handler:
         try:
             return func(args)
         except (BagError, RosIoError, ValueError, OSError) as exc:
-            print(f"ppf-tma bag {name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
+            print(f"ppf-tma {command}{name}: error: {one_line(exc)}", file=sys.stderr, flush=True)
             return 2
         except KeyboardInterrupt:
-            print(f"ppf-tma bag {name}: interrupted", file=sys.stderr, flush=True)
+            print(f"ppf-tma {command}{name}: interrupted", file=sys.stderr, flush=True)
             return 130
 
     return run
@@ -78,6 +78,36 @@ def register(subparsers: Any) -> None:
     _register_track(sub)
     _register_info(sub)
     _register_compare(sub)
+    _register_plot(subparsers)
+
+
+def _register_plot(subparsers: Any) -> None:
+    text = (
+        "the operator's plot of a bag: the tracker runs on its odometry and bearings (as bag "
+        "track); ownship, bearings, estimates with their quality-coloured ellipses, the leg "
+        "advice, and the bearing residuals and range sigmas over time"
+    )
+    p: argparse.ArgumentParser = subparsers.add_parser("plot", help=text, description=text)
+    p.set_defaults(handler=_guarded("plot", cmd_plot, command=""))
+    p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
+    p.add_argument("--out", type=Path, default=Path("plot.png"), help="PNG (default plot.png)")
+    p.add_argument(
+        "--advise-at-s",
+        type=nonnegative_float,
+        default=None,
+        help="the leg advice at this many seconds after the first odometry (default: at the "
+        "end of the bag)",
+    )
+    p.add_argument(
+        "--horizon-s", type=positive_float, default=None, help="the legs' horizon, s (1200)"
+    )
+    p.add_argument("--params", type=Path, default=None, help="tracker params file")
+    p.add_argument(
+        "--filter", default=None, help="the tracker's filter spelling (as bag track --filter)"
+    )
+    p.add_argument("--odom-topic", default=topics.absolute(topics.OWNSHIP_ODOM_TOPIC))
+    p.add_argument("--bearing-topic", default=topics.absolute(topics.BEARING_TOPIC))
+    p.add_argument("--truth-topic", default=topics.absolute(topics.TRUTH_TOPIC))
 
 
 def _register_record_sim(sub: Any) -> None:
@@ -274,7 +304,12 @@ def _register_track(sub: Any) -> None:
     )
     p.add_argument("--csv", type=Path, default=None, help="write the estimates as CSV")
     p.add_argument("--json", type=Path, default=None, help="write the estimates as JSON")
-    p.add_argument("--plot", type=Path, default=None, help="plot truth vs estimate (PNG)")
+    p.add_argument(
+        "--plot",
+        type=Path,
+        default=None,
+        help="the operator's plot (PNG; as ppf-tma plot, the advice at the bag's end)",
+    )
     p.add_argument("--odom-topic", default=topics.absolute(topics.OWNSHIP_ODOM_TOPIC))
     p.add_argument("--bearing-topic", default=topics.absolute(topics.BEARING_TOPIC))
     p.add_argument("--truth-topic", default=topics.absolute(topics.TRUTH_TOPIC))
@@ -316,6 +351,13 @@ def _register_compare(sub: Any) -> None:
 
 
 # -- handlers --------------------------------------------------------------------------------
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    """``ppf-tma plot``."""
+    from ppf_tma.bag.track import run_plot_command  # lazy: start-up time (rosbags)
+
+    return run_plot_command(args, warn)
 
 
 def cmd_info(args: argparse.Namespace) -> int:

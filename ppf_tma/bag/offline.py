@@ -124,6 +124,8 @@ class OfflineRun:
         than ``init_scans`` bearings): never published.
     :param world_frame: the frame of the outputs: ``world_frame``, or the first odometry's
         when that is empty (:class:`~ppf_tma.interface.feed_inputs.WorldFrame`).
+    :param tracker: the tracker as the run left it (its contacts' solutions, its odometry:
+        what leg advice starts from).
     """
 
     scans: list[Scan]
@@ -138,6 +140,7 @@ class OfflineRun:
     gone: list[Gone] = field(default_factory=list)
     tentative_bearings: int = 0
     world_frame: str = ""
+    tracker: Tracker | None = None
 
     @property
     def scans_per_s(self) -> float:
@@ -298,6 +301,7 @@ def run_tracker(
     inputs: TrackTopics = TrackTopics(),
     log: Log = print,
     options: TrackerNodeOptions | None = None,
+    until_s: float | None = None,
 ) -> OfflineRun:
     """Run the tracker over a bag.
 
@@ -306,6 +310,7 @@ def run_tracker(
     :param inputs: the input topics.
     :param log: where warnings go.
     :param options: the node options (default: the defaults).
+    :param until_s: stop after the messages of this bag time, s (None: the whole bag).
     :raises BagError: also for a damaged bag (every storage file is verified first).
     """
     with BagReader(path, verify=True) as bag:
@@ -319,6 +324,8 @@ def run_tracker(
         start = time.perf_counter()
         for topic, stamp, msg in bag.messages(used):
             now_s = stamp * 1e-9  # the bag time plays the node's wall clock
+            if until_s is not None and now_s > until_s:
+                break
             feeder.now_s = now_s
             feeder.flush(now_s)
             handlers[topic](msg, now_s)
@@ -326,6 +333,7 @@ def run_tracker(
         feeder.result.elapsed_s = time.perf_counter() - start
         feeder.result.tentative_bearings = feeder.feed.tracker.tentative_bearings
         feeder.result.world_frame = feeder.feed.world_frame
+        feeder.result.tracker = feeder.feed.tracker
     result = feeder.result
     for out in feeder.outputs:
         samples = result.truth.get(out.contact_id, [])

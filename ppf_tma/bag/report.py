@@ -14,11 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from ppf_tma.bag.offline import OfflineRun, Scan
+from ppf_tma.core.advice import LegRequest
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.noise import likelihood_suffix
 from ppf_tma.core.quality import QUALITY_NAMES
+from ppf_tma.core.tracking.advice_inputs import advise_tracker, ownship_now
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
-from ppf_tma.studies.figures import plot_tracks
+from ppf_tma.studies.operator_plot import PlotInputs, operator_plot
 
 DIVERGENCE_M = 1000.0
 """The verdict's threshold: the paper's divergence (final position error > 1 km)."""
@@ -192,17 +194,41 @@ def write_json(result: OfflineRun, path: Path, source: Path) -> None:
     path.write_text(text + "\n", encoding="utf-8")
 
 
-def plot(result: OfflineRun, path: Path) -> None:
-    """Top-down view (ownship, truth, estimates) and, with truth, the error per scan."""
+def plot(
+    result: OfflineRun,
+    path: Path,
+    advice_from: OfflineRun | None = None,
+    request: LegRequest | None = None,
+) -> Path:
+    """The operator's plot (:mod:`ppf_tma.studies.operator_plot`): the tactical picture with
+    the leg advice, the numbers, the bearing residuals and the range sigmas over time.
+
+    :param result: the run.
+    :param path: the PNG.
+    :param advice_from: the run whose tracker the advice is asked of (a run stopped at the
+        advice's time; default: *result*, at its end).
+    :param request: what to advise on (default: :class:`~ppf_tma.core.advice.LegRequest`'s
+        defaults).
+    """
     cfg = result.config
-    truth_xy = {
-        cid: [(state[0], state[2]) for _, state in samples]
-        for cid, samples in result.truth.items()
-    }
-    plot_tracks(
-        [s.row for s in result.scans],
+    advice, start = None, None
+    tracker = (advice_from or result).tracker
+    if tracker is not None:
+        try:
+            advice = advise_tracker(tracker, request)
+            start = ownship_now(tracker, advice.time_s)
+        except ValueError:  # no odometry, or no contact to advise on: no advice drawn
+            advice = None
+    name = cfg.filter + likelihood_suffix(cfg.likelihood)
+    return operator_plot(
+        PlotInputs(
+            outputs=[s.output for s in result.scans],
+            ownship=result.ownship,
+            truth=result.truth,
+            advice=advice,
+            advice_ownship=start,
+            sigma_rad=math.radians(cfg.bearing_sigma_deg),
+            title=f"{name}: {len(result.scans)} estimates of {result.bearings} bearings",
+        ),
         path,
-        f"{cfg.filter.upper()} N = {cfg.particles}: truth vs estimate",
-        ownship_xy=[(x, y) for _, x, y in result.ownship] or None,
-        truth_xy=truth_xy,
     )

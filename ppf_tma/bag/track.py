@@ -1,4 +1,5 @@
-"""``ppf-tma bag track``: run the tracker over a bag and write what was asked for."""
+"""``ppf-tma bag track``: run the tracker over a bag and write what was asked for; ``ppf-tma
+plot``: the same run, drawn for the operator."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from ppf_tma.bag.offline import (
 )
 from ppf_tma.bag.reader import storage_of
 from ppf_tma.bag.writer import check_storage
+from ppf_tma.core.advice import LegRequest
 
 
 def run_track_command(args: argparse.Namespace, log: Log) -> int:
@@ -51,4 +53,26 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
         report.write_json(result, args.json, args.bag)
     if args.plot is not None:
         report.plot(result, args.plot)
+    return 0
+
+
+def run_plot_command(args: argparse.Namespace, log: Log) -> int:
+    """``ppf-tma plot`` (options: :mod:`ppf_tma.bag.commands`).
+
+    :param args: the parsed options.
+    :param log: where warnings go.
+    :returns: 0.
+    """
+    config, options = tracker_settings_from(args.params, args.filter)
+    inputs = TrackTopics(args.odom_topic, args.bearing_topic, args.truth_topic)
+    result = run_tracker(args.bag, config, inputs, log, options)
+    if not result.ownship:
+        raise BagError(f"{args.bag}: no odometry the tracker could use")
+    advice_from = None
+    if args.advise_at_s is not None:
+        until = result.ownship[0][0] + args.advise_at_s
+        advice_from = run_tracker(args.bag, config, inputs, lambda text: None, options, until)
+    request = LegRequest() if args.horizon_s is None else LegRequest(horizon_s=args.horizon_s)
+    print(report.summary(result))
+    print(f"wrote {report.plot(result, args.out, advice_from, request)}")
     return 0

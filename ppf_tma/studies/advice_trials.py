@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import math
+import time
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -42,12 +43,16 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 VARIANTS: tuple[tuple[str, str, int], ...] = (
-    ("range_sigma", "range_sigma", 3),
-    ("range_sigma_at_estimate", "range_sigma", 1),
-    ("det_fim", "det_fim", 3),
-    ("det_fim_at_estimate", "det_fim", 1),
+    ("range_sigma", "range_sigma", 1),
+    ("range_sigma_3", "range_sigma", 3),
+    ("det_fim", "det_fim", 1),
+    ("det_fim_3", "det_fim", 3),
 )
-"""The advice variants measured: ``(name, criterion, hypotheses)``."""
+"""The advice variants measured: ``(name, criterion, hypotheses)``; the first is the shipped
+default (:class:`~ppf_tma.core.advice.LegRequest`'s)."""
+ORACLE = "oracle"
+"""A diagnostic variant: the default criterion on the *true* state at the advice's time
+(with the run's covariance): what the advice would pick if the solution were exact."""
 
 
 def start_ownship_at(scenario: Scenario, at_s: float) -> OwnshipNow:
@@ -65,7 +70,8 @@ class TrialResult:
 
     :param legs: the candidate legs (grid order).
     :param final_errors_m: ``(R, C)`` each run's final position error flown on each leg.
-    :param chosen: variant name -> ``(R,)`` the leg index each run's advice picked.
+    :param chosen: variant name (:data:`VARIANTS`, :data:`ORACLE`) -> ``(R,)`` the leg index
+        each run's advice picked.
     :param predicted_sigma_m: variant name -> ``(R, C)`` the predicted range sigmas.
     :param at_errors_m: ``(R,)`` the solutions' position errors at ``at_s``.
     :param advice_s: wall time of the advice, per run, s (median).
@@ -98,8 +104,6 @@ def run_trial(
     :param runs: runs.
     :raises ValueError: when *at_s* leaves fewer than one scan before or after it.
     """
-    import time
-
     times = start.scan_times
     k_at = int(np.searchsorted(times, at_s, side="right")) - 1
     if k_at < spec.init_scans or k_at >= times.size - 1:
@@ -144,8 +148,10 @@ def run_trial(
     absolute = est.state + own_times[k_at]
     model = spec.filter_config(start).likelihood_model
     information = model.information(start.bearing_sigma_rad)
-    chosen = {name: np.zeros(runs, dtype=np.int64) for name, _, _ in VARIANTS}
-    predicted = {name: np.zeros((runs, len(legs))) for name, _, _ in VARIANTS}
+    names = [name for name, _, _ in VARIANTS] + [ORACLE]
+    chosen = {name: np.zeros(runs, dtype=np.int64) for name in names}
+    predicted = {name: np.zeros((runs, len(legs))) for name in names}
+    truth_at = first.relative[:, k_at] + own_times[k_at]
     timings = []
     for r in range(runs):
         solution = ContactSolution(
@@ -165,6 +171,11 @@ def run_trial(
             chosen[name][r] = legs.index(advice.best.leg)
             for scored in advice.candidates:
                 predicted[name][r, legs.index(scored.leg)] = scored.range_sigma_m
+        exact = replace(solution, state=truth_at[r])
+        oracle = advise([exact], own_at, request)
+        chosen[ORACLE][r] = legs.index(oracle.best.leg)
+        for scored in oracle.candidates:
+            predicted[ORACLE][r, legs.index(scored.leg)] = scored.range_sigma_m
     finals = np.zeros((runs, len(legs)))
     for c, (scenario, batch) in enumerate(zip(scenarios, batches, strict=True)):
         leg_flt = copy.deepcopy(flt)

@@ -1,0 +1,457 @@
+"""``ppf-tma advise-study``: is the advised leg a good one?  Measured by flying every
+candidate.
+
+The starts are the paper's (its ownship holding 140 degrees, the advice at 600 s: the
+issue's motivating experiment) and the study's random geometries (each with its ownship
+holding its first leg, the advice when its own turn would have begun).  On each start
+:func:`ppf_tma.studies.advice_trials.run_trial` runs the shipped tracker to the advice's
+time, asks every run's solution for advice (each variant of
+:data:`~ppf_tma.studies.advice_trials.VARIANTS`, and the oracle on the true state), and flies
+every candidate leg to the end.  The figures per start: the final RMS position error of each
+candidate over the runs, of the best and the median candidate, and of the advised leg (each
+run flies the leg its own advice picked).
+
+Goals (issue 22): the advised final RMS at most 1.1 x the best candidate's and at most
+0.5 x the median candidate's, on the paper's start and on at least 90 % of the geometries.
+A geometry on which even the best candidate is above 0.5 x the median cannot meet the second
+goal whatever the advice: the report counts those (``attainable``) and says so.  Geometry
+``g`` (0: the paper's start) uses runs ``g * 10^6 + r`` of the seed.  The starts are
+independent: ``--workers`` spreads them over processes (the numbers do not depend on it).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ppf_tma.core.advice import LegRequest
+from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.geometries import draw_geometries
+from ppf_tma.core.presets import load_scenario
+from ppf_tma.core.scenario import Scenario
+from ppf_tma.core.spelling import spelling_of
+from ppf_tma.core.statistics import wilson_interval
+from ppf_tma.interface.default_tracker import default_cell
+from ppf_tma.studies.advice_trials import ORACLE, VARIANTS, run_trial
+from ppf_tma.studies.robust import finite_json
+from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
+
+DEFAULT_RUNS = 100
+"""Runs per start."""
+DEFAULT_GEOMETRIES = 50
+"""Random geometries besides the paper's start."""
+DEFAULT_SEED = 2023
+"""The study's seed."""
+PAPER_AT_S = 600.0
+"""The advice's time on the paper's start (the issue's experiment)."""
+BEST_FACTOR = 1.1
+"""Goal: advised RMS <= this x the best candidate's."""
+MEDIAN_FACTOR = 0.5
+"""Goal: advised RMS <= this x the median candidate's."""
+GEOMETRY_GOAL = 0.9
+"""Goal: the fraction of geometries meeting both."""
+BOOTSTRAP = 2000
+"""Resamples of the runs for the paper start's intervals."""
+
+
+def study_starts(geometries: int, seed: int | None = None) -> list[tuple[Scenario, float]]:
+    """``(start, advice time)``: the paper's start at 600 s, then each geometry holding its
+    first leg, advised when its first ownship turn would have begun (600 s without one).
+
+    :param geometries: random geometries.
+    :param seed: their seed (default: the preset file's).
+    """
+    paper = load_scenario("paper")
+    starts = [(replace(paper, ownship=replace(paper.ownship, turns=())), PAPER_AT_S)]
+    for geometry in draw_geometries(geometries, seed):
+        turns = geometry.ownship.turns
+        at = turns[0].start_s if turns else PAPER_AT_S
+        starts.append((replace(geometry, ownship=replace(geometry.ownship, turns=())), at))
+    return starts
+
+
+def _rms(errors: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def start_record(
+    index: int, start: Scenario, at_s: float, spec: CellSpec, seed: int, runs: int
+) -> dict[str, Any]:
+    """One start's trial as plain data (module doc).
+
+    :param index: the start's index (0: the paper's).
+    :param start: the start.
+    :param at_s: the advice's time, s.
+    :param spec: the tracker's cell.
+    :param seed: the study's seed.
+    :param runs: runs.
+    """
+    cell = replace(spec, run_offset=index * RUNS_PER_GEOMETRY)
+    tick = time.perf_counter()
+    trial = run_trial(start, cell, at_s, LegRequest(), seed, runs)
+    rms = [_rms(trial.final_errors_m[:, c]) for c in range(len(trial.legs))]
+    best, median = min(rms), float(np.median(rms))
+    rows = np.arange(runs)
+    advised = {}
+    for name, chosen in trial.chosen.items():
+        value = _rms(trial.final_errors_m[rows, chosen])
+        counts = np.bincount(chosen, minlength=len(trial.legs))
+        advised[name] = {
+            "rms_m": value,
+            "over_best": value / best,
+            "over_median": value / median,
+            "meets_best": value <= BEST_FACTOR * best,
+            "meets_median": value <= MEDIAN_FACTOR * median,
+            "legs_chosen": {
+                f"{trial.legs[c].course_deg:.0f}": int(n) for c, n in enumerate(counts) if n
+            },
+        }
+    return {
+        "index": index,
+        "name": start.name,
+        "description": start.description,
+        "at_s": at_s,
+        "end_s": float(start.scan_times[-1]),
+        "target_motion": "turn" if start.target.turns else "cv",
+        "truth_process_noise": start.truth_process_noise,
+        "legs": [
+            {
+                "course_deg": leg.course_deg,
+                "turn_rate_deg_s": leg.turn_rate_deg_s,
+                "final_rms_m": rms[c],
+                "final_median_m": float(np.median(trial.final_errors_m[:, c])),
+                "predicted_range_sigma_m_median": float(
+                    np.median(trial.predicted_sigma_m[VARIANTS[0][0]][:, c])
+                ),
+            }
+            for c, leg in enumerate(trial.legs)
+        ],
+        "best_rms_m": best,
+        "best_course_deg": trial.legs[int(np.argmin(rms))].course_deg,
+        "median_rms_m": median,
+        "worst_rms_m": max(rms),
+        "attainable": best <= MEDIAN_FACTOR * median,
+        "error_at_advice_m_median": float(np.median(trial.at_errors_m)),
+        "advised": advised,
+        "advice_ms_median": 1e3 * trial.advice_s,
+        "seconds": time.perf_counter() - tick,
+        "_finals": trial.final_errors_m.tolist(),
+        "_chosen": {k: v.tolist() for k, v in trial.chosen.items()},
+    }
+
+
+def _bootstrap(record: dict[str, Any], name: str, seed: int) -> dict[str, list[float]]:
+    """Percentile intervals of a start's advised/best and advised/median ratios, resampling
+    its runs (the candidates and the advice of a run stay together: common random numbers)."""
+    finals = np.asarray(record["_finals"])
+    chosen = np.asarray(record["_chosen"][name])
+    runs = finals.shape[0]
+    rng = np.random.default_rng(seed)
+    over_best, over_median = [], []
+    for _ in range(BOOTSTRAP):
+        rows = rng.integers(0, runs, runs)
+        rms = np.sqrt(np.mean(np.square(finals[rows]), axis=0))
+        advised = math.sqrt(float(np.mean(np.square(finals[rows, chosen[rows]]))))
+        over_best.append(advised / rms.min())
+        over_median.append(advised / float(np.median(rms)))
+    return {
+        "over_best_ci": [float(v) for v in np.percentile(over_best, [2.5, 97.5])],
+        "over_median_ci": [float(v) for v in np.percentile(over_median, [2.5, 97.5])],
+    }
+
+
+def _fractions(records: Sequence[dict[str, Any]], name: str) -> dict[str, Any]:
+    """Over the geometries: how many meet each goal (with Wilson intervals)."""
+    n = len(records)
+    out: dict[str, Any] = {"geometries": n}
+    tests = {
+        "meets_best": lambda r: r["advised"][name]["meets_best"],
+        "meets_median": lambda r: r["advised"][name]["meets_median"],
+        "meets_both": lambda r: (
+            r["advised"][name]["meets_best"] and r["advised"][name]["meets_median"]
+        ),
+    }
+    for key, test in tests.items():
+        k = sum(1 for r in records if test(r))
+        out[key] = {"count": k, "fraction": k / n if n else math.nan}
+        if n:
+            out[key]["wilson_95"] = list(wilson_interval(k, n))
+    attainable = [r for r in records if r["attainable"]]
+    k = sum(1 for r in attainable if tests["meets_both"](r))
+    out["attainable"] = len(attainable)
+    out["meets_both_of_attainable"] = {
+        "count": k,
+        "fraction": k / len(attainable) if attainable else math.nan,
+    }
+    ratios = [r["advised"][name]["over_best"] for r in records]
+    out["over_best_median"] = float(np.median(ratios)) if ratios else math.nan
+    out["over_best_geometric_mean"] = (
+        float(np.exp(np.mean(np.log(ratios)))) if ratios else math.nan
+    )
+    return out
+
+
+def run_advice_study(
+    runs: int = DEFAULT_RUNS,
+    geometries: int = DEFAULT_GEOMETRIES,
+    seed: int = DEFAULT_SEED,
+    workers: int = 1,
+    geometry_seed: int | None = None,
+) -> dict[str, Any]:
+    """Run the study; return ``results.json``'s content.
+
+    :param runs: runs per start.
+    :param geometries: random geometries besides the paper's start.
+    :param seed: the study's seed.
+    :param workers: processes (1: this one).
+    :param geometry_seed: the geometries' seed (default: the preset file's).
+    """
+    started = time.perf_counter()
+    spec = default_cell()
+    starts = study_starts(geometries, geometry_seed)
+    args = [(i, s, at, spec, seed, runs) for i, (s, at) in enumerate(starts)]
+    if workers > 1:
+        with ProcessPoolExecutor(workers) as pool:
+            records = list(pool.map(_start_record, args))
+    else:
+        records = [_start_record(a) for a in args]
+    paper, others = records[0], records[1:]
+    names = [name for name, _, _ in VARIANTS] + [ORACLE]
+    for name in names:
+        paper["advised"][name].update(_bootstrap(paper, name, seed))
+    for record in records:
+        record.pop("_finals")
+        record.pop("_chosen")
+    return {
+        "seed": seed,
+        "runs": runs,
+        "geometries": len(others),
+        "workers": workers,
+        "filter": spelling_of(spec),
+        "variants": {name: {"criterion": c, "hypotheses": h} for name, c, h in VARIANTS},
+        "default_variant": VARIANTS[0][0],
+        "goals": {
+            "best_factor": BEST_FACTOR,
+            "median_factor": MEDIAN_FACTOR,
+            "geometry_fraction": GEOMETRY_GOAL,
+        },
+        "seconds": time.perf_counter() - started,
+        "paper": paper,
+        "starts": others,
+        "summary": {name: _fractions(others, name) for name in names},
+    }
+
+
+def _start_record(args: tuple[int, Scenario, float, CellSpec, int, int]) -> dict[str, Any]:
+    return start_record(*args)
+
+
+def _pct(value: float) -> str:
+    return "–" if not math.isfinite(value) else f"{100.0 * value:.0f} %"
+
+
+def advice_markdown(results: dict[str, Any]) -> str:
+    """``report.md`` of the study (from its results only).
+
+    :param results: :func:`run_advice_study`'s results.
+    """
+    default = results["default_variant"]
+    goals = results["goals"]
+    paper = results["paper"]
+    pa = paper["advised"][default]
+    lines = [
+        "# Leg advice: the advised leg against every leg flown",
+        "",
+        f"Generated by `ppf-tma advise-study --runs {results['runs']} --geometries "
+        f"{results['geometries']}` (seed {results['seed']}, {results['workers']} "
+        f"process(es), {results['seconds']:.0f} s). The tracker is the shipped default "
+        f"({results['filter']}). On each start the tracker runs to the advice's time, each "
+        "run's solution is advised (12 courses, 0.5°/s, to the last scan; "
+        "`ppf_tma/core/advice.py`) and every candidate is flown to the end by a copy of that "
+        "run's filter on the bearings it brings (common random numbers). The advised leg's "
+        "final RMS is over the legs each run's own advice picked.",
+        "",
+        f"Goals: advised final RMS ≤ {goals['best_factor']:g} × the best candidate's and ≤ "
+        f"{goals['median_factor']:g} × the median candidate's, on the paper's start and on ≥ "
+        f"{100 * goals['geometry_fraction']:.0f} % of the geometries.",
+        "",
+        "## The paper's start (ownship holding 140°, advice at 600 s)",
+        "",
+        f"Final RMS of the candidates: best {paper['best_rms_m']:.0f} m (course "
+        f"{paper['best_course_deg']:.0f}°), median {paper['median_rms_m']:.0f} m, worst "
+        f"{paper['worst_rms_m']:.0f} m. The advised leg ({_chosen_text(pa)}): "
+        f"**{pa['rms_m']:.0f} m = {pa['over_best']:.2f} × the best** (95 % bootstrap "
+        f"[{pa['over_best_ci'][0]:.2f}, {pa['over_best_ci'][1]:.2f}]) **and "
+        f"{pa['over_median']:.2f} × the median** ([{pa['over_median_ci'][0]:.2f}, "
+        f"{pa['over_median_ci'][1]:.2f}]): "
+        + ("both goals met." if pa["meets_best"] and pa["meets_median"] else _missed(pa)),
+        "",
+        "| course | turn | final RMS | final median | predicted range σ (median) |",
+        "|---|---|---|---|---|",
+    ]
+    for leg in paper["legs"]:
+        lines.append(
+            f"| {leg['course_deg']:.0f}° | {leg['turn_rate_deg_s']:+.1f}°/s | "
+            f"{leg['final_rms_m']:.0f} m | {leg['final_median_m']:.0f} m | "
+            f"{leg['predicted_range_sigma_m_median']:.0f} m |"
+        )
+    summary = results["summary"]
+    lines += [
+        "",
+        f"## The geometries ({results['geometries']})",
+        "",
+        "| variant | ≤ 1.1 × best | ≤ 0.5 × median | both (goal ≥ 90 %) | both, of the attainable "
+        "| advised / best: median, geometric mean |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, f in summary.items():
+        label = _variant_label(results, name)
+        lines.append(
+            f"| {label} | {_frac(f['meets_best'])} | {_frac(f['meets_median'])} | "
+            f"{_frac(f['meets_both'])} | {f['meets_both_of_attainable']['count']} of "
+            f"{f['attainable']} | {f['over_best_median']:.2f}, "
+            f"{f['over_best_geometric_mean']:.2f} |"
+        )
+    d = summary[default]
+    lines += [
+        "",
+        f"*Attainable*: a geometry on which the best candidate itself is at most "
+        f"{goals['median_factor']:g} × the median candidate ({d['attainable']} of "
+        f"{d['geometries']}); on the others no choice of leg meets the median goal. "
+        "The *oracle* row is the default criterion on the true state at the advice's time: "
+        "what the advice picks when the solution is exact, so the gap between it and the "
+        "default row is what the solution's uncertainty before the manoeuvre costs, and the "
+        "gap between the oracle and 1.0 what the Fisher information does not predict of the "
+        "tracker's actual final error.",
+        "",
+        "## Every start, the default variant",
+        "",
+        "| start | target | advice at | best (course) | median | worst | advised (courses picked) "
+        "| / best | / median | met |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in [paper, *results["starts"]]:
+        a = r["advised"][default]
+        met = (
+            "both"
+            if a["meets_best"] and a["meets_median"]
+            else ("best" if a["meets_best"] else ("median" if a["meets_median"] else "none"))
+        )
+        note = "" if r["attainable"] else " (median unattainable)"
+        lines.append(
+            f"| {r['name']} | {r['target_motion']} | {r['at_s']:.0f} s | "
+            f"{r['best_rms_m']:.0f} m ({r['best_course_deg']:.0f}°) | {r['median_rms_m']:.0f} m "
+            f"| {r['worst_rms_m']:.0f} m | {a['rms_m']:.0f} m ({_chosen_text(a)}) | "
+            f"{a['over_best']:.2f} | {a['over_median']:.2f} | {met}{note} |"
+        )
+    misses = [
+        r
+        for r in results["starts"]
+        if not (r["advised"][default]["meets_best"] and r["advised"][default]["meets_median"])
+    ]
+    lines += [
+        "",
+        f"## Misses ({len(misses)} of {results['geometries']} geometries)",
+        "",
+    ]
+    for r in misses:
+        a = r["advised"][default]
+        lines.append(f"- {r['name']}: {_missed(a)}; {r['description']}")
+    lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def _chosen_text(advised: dict[str, Any]) -> str:
+    picks = sorted(advised["legs_chosen"].items(), key=lambda kv: -kv[1])
+    return ", ".join(f"{course}° × {n}" for course, n in picks[:3]) + (
+        ", …" if len(picks) > 3 else ""
+    )
+
+
+def _missed(advised: dict[str, Any]) -> str:
+    parts = []
+    if not advised["meets_best"]:
+        parts.append(f"{advised['over_best']:.2f} × the best (goal ≤ {BEST_FACTOR:g})")
+    if not advised["meets_median"]:
+        parts.append(f"{advised['over_median']:.2f} × the median (goal ≤ {MEDIAN_FACTOR:g})")
+    return "missed: " + ", ".join(parts) if parts else "met"
+
+
+def _frac(f: dict[str, Any]) -> str:
+    lo, hi = f.get("wilson_95", (math.nan, math.nan))
+    return f"{_pct(f['fraction'])} [{_pct(lo)}, {_pct(hi)}]"
+
+
+def _variant_label(results: dict[str, Any], name: str) -> str:
+    if name == ORACLE:
+        return "oracle (true state)"
+    v = results["variants"][name]
+    where = "at the solution" if v["hypotheses"] == 1 else "3 range hypotheses"
+    default = " (default)" if name == results["default_variant"] else ""
+    return f"`{v['criterion']}`, {where}{default}"
+
+
+def advice_figure(results: dict[str, Any], path: Path) -> Path:
+    """The paper start's candidates and the advised leg; the geometries' advised / best and
+    advised / median ratios.
+
+    :param results: the study's results.
+    :param path: PNG to write.
+    """
+    default = results["default_variant"]
+    paper = results["paper"]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
+    courses = [leg["course_deg"] for leg in paper["legs"]]
+    rms = [leg["final_rms_m"] for leg in paper["legs"]]
+    left.bar(courses, rms, width=20, color="0.7", label="candidate leg")
+    advised = paper["advised"][default]["rms_m"]
+    left.axhline(advised, color="C0", lw=2, label=f"advised ({advised:.0f} m)")
+    left.axhline(paper["best_rms_m"] * BEST_FACTOR, color="C2", ls="--", label="1.1 × best")
+    left.axhline(paper["median_rms_m"] * MEDIAN_FACTOR, color="C3", ls=":", label="0.5 × median")
+    left.set_yscale("log")
+    left.set_xlabel("course of the leg (deg)")
+    left.set_ylabel("final RMS position error (m)")
+    left.set_title("paper's start, advice at 600 s")
+    left.legend(fontsize=8)
+    starts = results["starts"]
+    best = [r["advised"][default]["over_best"] for r in starts]
+    median = [r["advised"][default]["over_median"] for r in starts]
+    colors = ["C0" if r["attainable"] else "0.6" for r in starts]
+    right.scatter(best, median, c=colors, s=18)
+    right.axvline(BEST_FACTOR, color="C2", ls="--")
+    right.axhline(MEDIAN_FACTOR, color="C3", ls=":")
+    right.set_xscale("log")
+    right.set_xlabel("advised / best candidate")
+    right.set_ylabel("advised / median candidate")
+    right.set_title("geometries (grey: median goal unattainable)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_advice_outputs(results: dict[str, Any], out_dir: Path) -> Path:
+    """Write ``results.json``, ``fig_advice.png`` and ``report.md``; return the report's path.
+
+    :param results: :func:`run_advice_study`'s results.
+    :param out_dir: output directory.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(finite_json(results), indent=1, allow_nan=False)
+    (out_dir / "results.json").write_text(text + "\n")
+    advice_figure(results, out_dir / "fig_advice.png")
+    report = out_dir / "report.md"
+    report.write_text(advice_markdown(results))
+    return report
