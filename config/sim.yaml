@@ -42,7 +42,9 @@
     # Child frame of ownship/odom.
     # Read-only.
     ownship_frame: base_link
-    # Reference of the published bearings. One of: true_north | relative.
+    # Reference of the published bearings (conical: a towed line array along the ownship's heading,
+    # cone angles in [0, pi] with the noise in their cosine; sigma is the broadside one). One of:
+    # true_north | relative | conical.
     # Read-only.
     bearing_reference: true_north
     # Rotation between consecutive contacts' targets, degrees.

@@ -114,6 +114,16 @@
     # most 0.24, below imm_leg_on.
     # Range [0.001, 0.24].
     imm_leg_off: 0.15
+    # Towed arrays (CONICAL bearings): log-likelihood ratio, nats, of one mirror side against the
+    # other at which a contact's left/right ambiguity is resolved and the losing side dropped (once
+    # the array has turned ambiguity_min_turn_deg).
+    # Range [0.1, 1e+06].
+    ambiguity_threshold: 9.0
+    # Towed arrays: turn of the array axis, degrees (its heading's span over the contact's
+    # bearings), before which the ambiguity is never resolved: on a straight leg both sides explain
+    # the bearings equally well.
+    # Range [0.5, 360].
+    ambiguity_min_turn_deg: 5.0
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.
     # Range [0, 3600].
     max_odom_age: 2.0

@@ -62,6 +62,7 @@ def cell_spec(
     outlier_fraction: float = 0.0,
     detection_probability: float = 1.0,
     init_scans: int = 1,
+    bearings: str = "true",
     **filter_settings: Any,
 ) -> CellSpec:
     """The Monte Carlo cell of one filter spelling (particles only for the particle
@@ -69,6 +70,7 @@ def cell_spec(
     the ``default`` filter is the tracker's shipped configuration, whatever *particles*,
     *variant*, *init_scans* and *filter_settings* say.
 
+    :param bearings: what the filter is given (:data:`~ppf_tma.core.cells.BEARING_KINDS`).
     :param filter_settings: other :class:`CellSpec` fields (``likelihood_nu``,
         ``gate_sigma``, ``gate_max_consecutive``, ``gate_guard``).
     """
@@ -78,6 +80,7 @@ def cell_spec(
             nu=nu,
             outlier_fraction=outlier_fraction,
             detection_probability=detection_probability,
+            bearings=bearings,
         )
     return spelling.cell(
         particles,
@@ -86,6 +89,7 @@ def cell_spec(
         outlier_fraction=outlier_fraction,
         detection_probability=detection_probability,
         init_scans=init_scans,
+        bearings=bearings,
         **filter_settings,
     )
 
@@ -141,6 +145,14 @@ def filter_settings(args: argparse.Namespace, gate_sigma: float | None = None) -
         "gate_max_consecutive": args.gate_max_consecutive,
         "gate_guard": args.gate_guard,
     }
+
+
+BEARINGS_HELP = (
+    "what the filter is given: true bearings, a towed array's cone angles about the "
+    "ownship's heading with their left/right ambiguity (conical: two mirror hypotheses, "
+    "resolved by the ownship's turns), or the same cone angles with the side known "
+    "(conical-known)"
+)
 
 
 def init_scans_type(text: str) -> int:

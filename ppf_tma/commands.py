@@ -19,6 +19,7 @@ from ppf_tma.argtypes import (
     unit_fraction,
 )
 from ppf_tma.command_options import (
+    BEARINGS_HELP,
     INIT_SCANS_HELP,
     add_filter_settings_options,
     add_scenario_options,
@@ -33,7 +34,7 @@ from ppf_tma.command_options import (
     write_json,
 )
 from ppf_tma.core.advice import CRITERIA, DEFAULT_COURSES, DEFAULT_TURN_RATE_DEG_S, LegRequest
-from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
+from ppf_tma.core.cells import BEARING_KINDS, GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.crlb import noise_bound, scenario_bound
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.montecarlo import run_study
@@ -61,6 +62,18 @@ from ppf_tma.studies.scenario_text import describe_scenario
 from ppf_tma.studies.tables import divergence_table, gated_table, nees_table
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def bearing_kind(text: str) -> str:
+    """One entry of ``--bearings``.
+
+    :param text: the entry.
+    """
+    if text not in BEARING_KINDS:
+        raise argparse.ArgumentTypeError(
+            f"bearings must be one of {', '.join(BEARING_KINDS)}, got {text!r}"
+        )
+    return text
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -104,6 +117,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="probability that a scan has a bearing (default 1)",
     )
     p.add_argument("--init-scans", type=init_scans_type, default=1, help=INIT_SCANS_HELP)
+    p.add_argument("--bearings", choices=BEARING_KINDS, default="true", help=BEARINGS_HELP)
     p.add_argument("--runs", type=positive_int, default=1)
     p.add_argument("--json", type=Path, help="write the per-scan results as JSON")
     p.set_defaults(handler=cmd_run)
@@ -142,6 +156,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         type=list_of(init_scans_type),
         default=[1],
         help="initiation windows, e.g. 1,3 (see run --init-scans)",
+    )
+    p.add_argument(
+        "--bearings",
+        type=list_of(bearing_kind),
+        default=["true"],
+        help=f"comma-separated, one cell each: {', '.join(BEARING_KINDS)}; {BEARINGS_HELP}",
     )
     p.add_argument("--runs", type=positive_int, default=500)
     p.add_argument("--json", type=Path, help="write the results as JSON")
@@ -265,6 +285,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         outliers,
         args.detection_probability,
         args.init_scans,
+        args.bearings,
         **filter_settings(args),
     )
     start = time.perf_counter()
@@ -341,12 +362,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     scenario = load_scenario_of(args)
     specs = list(
         dict.fromkeys(  # one Kalman cell per condition, whatever the particle counts
-            cell_spec(f, n, nu, args.ppf_variant, eps, pd, m, **filter_settings(args, gate))
+            cell_spec(f, n, nu, args.ppf_variant, eps, pd, m, b, **filter_settings(args, gate))
             for f in args.filters
             for gate, n, m in _cell_options(f, args)
             for nu in args.nu
             for eps in args.outlier_fraction
             for pd in args.detection_probability
+            for b in args.bearings
             if eps == 0.0 or math.isinf(nu)
         )
     )  # a default cell ignores the particles, gates and windows

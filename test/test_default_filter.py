@@ -56,6 +56,8 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "gate_max_consecutive": 3,
         "gate_guard": "restart",
         "vb_iterations": 10,
+        "ambiguity_threshold": 9.0,
+        "ambiguity_min_turn_deg": 5.0,
     }
     path.write_text("tracker:\n  ros__parameters:\n    init_scans: 0\n")
     with pytest.raises(ConfigError, match="init_scans"):

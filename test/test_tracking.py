@@ -110,7 +110,9 @@ def test_buffer_drops_out_of_order_and_forgets_old_samples() -> None:
         (BearingInput(T0, "a", 0.1, -0.5), "sigma must be >= 0"),
         (BearingInput(T0, "a", 0.1, math.nan), "sigma must be finite"),
         (BearingInput(T0, "a", 0.1, 4.0), "sigma must be <= pi"),
-        (BearingInput(T0, "a", 0.1, 0.0, 2), "unknown 2"),
+        (BearingInput(T0, "a", 0.1, 0.0, 3), "unknown 3"),
+        (BearingInput(T0, "a", -0.1, 0.0, 2), "CONICAL bearing is a cone angle in \\[0, pi\\]"),
+        (BearingInput(T0, "a", 3.5, 0.0, 2), "CONICAL bearing is a cone angle in \\[0, pi\\]"),
     ],
 )
 def test_each_bad_field_has_its_reason(bearing: BearingInput, message: str) -> None:

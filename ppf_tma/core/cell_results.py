@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.cells import BOOTSTRAP_SEED, CellSpec
-from ppf_tma.core.crlb import noise_bound, scenario_bound
+from ppf_tma.core.crlb import conical_bound, noise_bound, scenario_bound
 from ppf_tma.core.metrics import diverged, rms
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.statistics import bootstrap_interval, wilson_interval
@@ -57,7 +57,8 @@ class CellResult:
     :param threshold_m: divergence threshold (final error above it: diverged).
     :param nees: NEES per run and scan ``(R, K)`` (NaN when not computed).
     :param crlb_m: the RMS position CRLB per scan ``(K,)`` of the noise that made the
-        cell's bearings (:func:`~ppf_tma.core.crlb.noise_bound`), or None.
+        cell's bearings (:func:`~ppf_tma.core.crlb.noise_bound`; a towed array's with its
+        side known, :func:`~ppf_tma.core.crlb.conical_bound`), or None.
     :param seconds: wall time spent on this cell's chunks (summed over workers).
     :param filter_seconds: of which inside the filter's steps.
     :param gated_scans: scans whose bearing the innovation gate refused, per run ``(R,)``.
@@ -95,7 +96,7 @@ class CellResult:
             np.full(shape, math.nan),
             scenario.divergence_threshold_m if threshold_m is None else threshold_m,
             np.full(shape, math.nan),
-            noise_bound(scenario, spec.noise(scenario)),
+            (conical_bound if spec.conical else noise_bound)(scenario, spec.noise(scenario)),
             gated_scans=np.zeros(runs, dtype=np.int64),
             gaussian_crlb_m=scenario_bound(scenario),
         )

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.ambiguity import DEFAULT_MIN_TURN_DEG, DEFAULT_THRESHOLD_NATS, AmbiguityConfig
 from ppf_tma.core.filters import FILTERS, FilterConfig, ppf_variant
 from ppf_tma.core.filters.config import (
     DEFAULT_LIKELIHOOD,
@@ -48,9 +49,15 @@ MLE_MEMORY = 250
 """Working memory of one run of ``mle`` in particles (``BYTES_PER_PARTICLE_RUN`` each): its
 history and the temporaries of three starts over 49 scans, about 40 kB."""
 NOT_FILTER_FIELDS = frozenset(
-    {"nu", "outlier_fraction", "detection_probability", "run_offset", "alias"}
+    {"nu", "outlier_fraction", "detection_probability", "run_offset", "alias", "bearings"}
 )
 """The :class:`CellSpec` fields of the noise and the runs, not of the filter."""
+BEARING_KINDS: tuple[str, ...] = ("true", "conical", "conical-known")
+"""What a cell's filter is given (:mod:`ppf_tma.core.conical_runs`): true bearings, a towed
+array's cone angles with the left/right ambiguity, or the same with the side known."""
+CONICAL_WORK = 10
+"""A conical cell's run costs about this many runs of the batched cell (its runs are one
+filter each)."""
 BOOTSTRAP_SEED = 20_191_213
 """Root seed of the bootstrap intervals (each cell's generator is keyed by the cell)."""
 
@@ -78,6 +85,11 @@ class CellSpec:
         1: the filter's own initialisation on the first bearing).
     :param alias: the cell's label instead of the one its options make (``default``: the
         tracker's default configuration resolved into this cell); empty: none.
+    :param bearings: what the filter is given, one of :data:`BEARING_KINDS` (a data
+        condition, like the noise).
+    :param ambiguity_threshold: ``conical`` cells: the log likelihood ratio, nats, that
+        resolves the ambiguity (:mod:`ppf_tma.core.ambiguity`).
+    :param ambiguity_min_turn_deg: ``conical`` cells: the axis turn, degrees, needed before.
     """
 
     filter: str
@@ -95,8 +107,16 @@ class CellSpec:
     vb_iterations: int = VB_ITERATIONS
     init_scans: int = 1
     alias: str = ""
+    bearings: str = "true"
+    ambiguity_threshold: float = DEFAULT_THRESHOLD_NATS
+    ambiguity_min_turn_deg: float = DEFAULT_MIN_TURN_DEG
 
     def __post_init__(self) -> None:
+        if self.bearings not in BEARING_KINDS:
+            raise ValueError(
+                f"bearings must be one of {', '.join(BEARING_KINDS)}, got {self.bearings!r}"
+            )
+        self.ambiguity_config()
         if self.filter not in FILTERS:
             raise ValueError(f"filter must be one of {sorted(FILTERS)}, got {self.filter!r}")
         low = 1 if self.filter in PARTICLE_FILTERS else 0
@@ -111,6 +131,17 @@ class CellSpec:
         self.filter_config(None)  # the gate's and the robust update's settings
         check_init_scans(self.init_scans)
         BearingNoise(1.0, self.nu, self.outlier_fraction, self.detection_probability)
+
+    @property
+    def conical(self) -> bool:
+        """Whether the filter is given a towed array's cone angles."""
+        return self.bearings != "true"
+
+    def ambiguity_config(self) -> AmbiguityConfig:
+        """When a ``conical`` cell's pairs resolve."""
+        return AmbiguityConfig(
+            self.ambiguity_threshold, math.radians(self.ambiguity_min_turn_deg)
+        )
 
     @property
     def is_particle_filter(self) -> bool:
@@ -153,6 +184,10 @@ class CellSpec:
                 options.append(("guard", f"{self.gate_guard}:{self.gate_max_consecutive}"))
         if self.init_scans > 1:
             options.append(("init", self.init_scans))
+        if self.ambiguity_threshold != DEFAULT_THRESHOLD_NATS:
+            options.append(("lr", f"{self.ambiguity_threshold:g}"))
+        if self.ambiguity_min_turn_deg != DEFAULT_MIN_TURN_DEG:
+            options.append(("turn", f"{self.ambiguity_min_turn_deg:g}"))
         return options
 
     @property
@@ -170,6 +205,8 @@ class CellSpec:
             text = f"contaminated {100 * self.outlier_fraction:g}%{core}"
         if self.detection_probability < 1.0:
             text += f" pd={self.detection_probability:g}"
+        if self.conical:
+            text += f" {self.bearings}"
         return text
 
     @property
@@ -183,8 +220,10 @@ class CellSpec:
     def work_per_run(self) -> int:
         """Relative cost of one run, for scheduling."""
         if self.filter == "mle":
-            return MLE_WORK
-        return self.particles if self.is_particle_filter else KALMAN_WORK
+            work = MLE_WORK
+        else:
+            work = self.particles if self.is_particle_filter else KALMAN_WORK
+        return work * (CONICAL_WORK if self.conical else 1)
 
     def noise(self, scenario: Scenario) -> BearingNoise:
         """The bearing noise of this cell on *scenario* (its sigma).

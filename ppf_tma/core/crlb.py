@@ -28,6 +28,7 @@ import functools
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.conical import array_axes, cone_angle, information_fraction
 from ppf_tma.core.crlb_manoeuvre import manoeuvre_bound
 from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.filters.moments import prior_moments
@@ -193,6 +194,49 @@ def _truth_bound(scenario: Scenario, info: float) -> FloatArray:
         scenario.truth_process_noise,
         scan_information=info,
         expected_outer=outer,
+    )
+    return position_bound(matrices)
+
+
+def conical_bound(scenario: Scenario, noise: BearingNoise) -> FloatArray:
+    """RMS position bound per scan of a towed array's bearings with the side known: the
+    bound of :func:`truth_bound` with each scan's information ``J sin(theta_k)^2``, the cone
+    angle ``theta_k`` of the truth's path about the ownship's heading
+    (:func:`~ppf_tma.core.conical.information_fraction`: the array measures the direction
+    cosine).  The best any estimator can do with the array once its ambiguity is resolved.
+
+    :param scenario: the scenario (trajectories, prior, ``Q`` of the truth).
+    :param noise: the bearing noise of the data (its sigma the broadside one).
+    :returns: ``(K,)`` metres (a fresh array).
+    """
+    return _conical_bound(scenario, float(scan_information(noise))).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _conical_bound(scenario: Scenario, info: float) -> FloatArray:
+    times = scenario.scan_times
+    own = scenario.ownship.state(times)
+    rel = scenario.target.state(times) - own
+    weights = information_fraction(cone_angle(bearing_of(rel), array_axes(own)))
+    if scenario.truth_process_noise <= 0.0 and scenario.target.turns:
+        _, p1 = prior_moments(bearing_of(rel[:1]), own[:1, [1, 3]], scenario.prior)
+        return manoeuvre_bound(
+            scenario.target, times, own, np.linalg.inv(p1[0]), info * weights
+        )
+    if scenario.truth_process_noise > 0.0:
+        outer = expected_jacobian_outer(scenario)
+    else:
+        jac = bearing_jacobian(rel)
+        outer = np.einsum("ki,kj->kij", jac, jac)
+    matrices = information_matrices(
+        times,
+        rel,
+        own[0, [1, 3]],
+        scenario.noise(),
+        scenario.prior,
+        scenario.truth_process_noise,
+        scan_information=info,
+        expected_outer=outer * weights[:, None, None],
     )
     return position_bound(matrices)
 

@@ -92,7 +92,7 @@ def manoeuvre_bound(
     times_s: npt.ArrayLike,
     ownship_states: npt.ArrayLike,
     prior_information: npt.ArrayLike,
-    scan_information: float,
+    scan_information: float | npt.ArrayLike,
 ) -> FloatArray:
     """RMS position bound per scan of a target whose turns are unknown parameters.
 
@@ -100,16 +100,18 @@ def manoeuvre_bound(
     :param times_s: scan times ``(K,)``.
     :param ownship_states: ownship states ``(K, 4)`` at those times.
     :param prior_information: ``P_1^-1`` ``(4, 4)`` of the state at the first scan.
-    :param scan_information: ``J_z``, the information of one scan about its bearing, rad^-2.
+    :param scan_information: ``J_z``, the information of one scan about its bearing, rad^-2,
+        or one per scan ``(K,)`` (a towed array's: :func:`ppf_tma.core.crlb.conical_bound`).
     :returns: ``(K,)`` metres.
     """
     t = np.asarray(times_s, dtype=np.float64)
+    per_scan = np.broadcast_to(np.asarray(scan_information, dtype=np.float64), t.shape)
     jac = bearing_parameter_jacobian(target, t, ownship_states)
     positions = position_jacobian(target, t)
     n = jac.shape[1]
     info = np.zeros((t.shape[0], n, n))
     info[:, :4, :4] = np.asarray(prior_information, dtype=np.float64)
-    terms = scan_information * np.einsum("ki,kj->kij", jac[1:], jac[1:])
+    terms = per_scan[1:, None, None] * np.einsum("ki,kj->kij", jac[1:], jac[1:])
     info[1:] += np.cumsum(terms, axis=0)
     out = np.empty(t.shape[0])
     for k in range(t.shape[0]):

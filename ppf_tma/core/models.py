@@ -27,7 +27,11 @@ TRUE_NORTH = 0
 """Bearing reference: clockwise from true north (``ppf_tma_msgs/Bearing.TRUE_NORTH``)."""
 RELATIVE = 1
 """Bearing reference: clockwise from the ownship's bow (``ppf_tma_msgs/Bearing.RELATIVE``)."""
-BEARING_REFERENCES: tuple[int, ...] = (TRUE_NORTH, RELATIVE)
+CONICAL = 2
+"""Bearing reference: a towed line array's cone angle from its forward axis, in ``[0, pi]``,
+the same for a contact to port and its mirror to starboard (``ppf_tma_msgs/Bearing.CONICAL``;
+:mod:`ppf_tma.core.conical`)."""
+BEARING_REFERENCES: tuple[int, ...] = (TRUE_NORTH, RELATIVE, CONICAL)
 """The reference codes a bearing may carry."""
 
 MAX_SEED = 2**31 - 1

@@ -31,6 +31,7 @@ import numpy.typing as npt
 from ppf_tma.core.cell_results import CellResult, ChunkOutput
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.chunk_cache import ChunkCache, chunk_key
+from ppf_tma.core.conical_runs import track_conical
 from ppf_tma.core.executors import Executor, LocalExecutor, worker_count
 from ppf_tma.core.filters import BearingFilter, Estimate, make_filter
 from ppf_tma.core.initiation import initiate, window_scans
@@ -121,7 +122,9 @@ def run_chunk(
     """Run one cell's filter on a batch of runs, all runs in one array.
 
     Runs that miss a scan (the cell's detection probability, or *detections*) only predict
-    across it: the estimate of a missed scan is the prediction.  The track is initiated from
+    across it: the estimate of a missed scan is the prediction.  A cell of a towed array's
+    cone angles (``spec.bearings``) runs through
+    :func:`~ppf_tma.core.conical_runs.track_conical`.  The track is initiated from
     each run's first ``spec.init_scans`` bearings (:func:`ppf_tma.core.initiation.initiate`,
     which with one bearing is the filter's own initialisation).
 
@@ -137,6 +140,18 @@ def run_chunk(
         when not asked for) and the time spent in the filter.
     """
     start = time.perf_counter()
+    if spec.conical:
+        if detections is not None:
+            raise ValueError("run_chunk: a conical cell takes no detections override")
+        conical = track_conical(scenario, spec, seed, run_indices, with_nees)
+        return ChunkOutput(
+            conical.errors_m,
+            conical.map_errors_m,
+            conical.nees,
+            conical.filter_seconds,
+            time.perf_counter() - start,
+            conical.gated_scans,
+        )
     batch = simulate_batch(scenario, spec, seed, run_indices)
     if detections is not None:
         mask = check_detection_mask(detections, len(run_indices), scenario.scans)

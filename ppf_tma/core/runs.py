@@ -24,6 +24,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.conical import measure_cone_angles, spurious_cone_angles
 from ppf_tma.core.models import BearingNoise, measure_bearings
 from ppf_tma.core.scenario import Ownship, Target, with_process_noise
 
@@ -74,7 +75,8 @@ class ContactRun:
     :param times_s: scan times ``(K,)``.
     :param truth: absolute target states ``(K, 4)`` (ENU metres, m/s).
     :param ownship: ownship states ``(K, 4)`` at the scan times.
-    :param bearings: noisy nautical bearings ``(K,)``, radians in ``[-pi, pi)``.
+    :param bearings: noisy nautical bearings ``(K,)``, radians in ``[-pi, pi)``; a towed
+        array's cone angles in ``[0, pi]`` when simulated with an array axis.
     :param detected: ``(K,)`` whether the scan has a bearing (a missed scan's bearing is
         drawn all the same, and must be ignored).
     """
@@ -98,6 +100,7 @@ def simulate_contact(
     noise: BearingNoise,
     seeds: RunSeeds,
     truth_process_noise: float = 0.0,
+    axis_rad: npt.ArrayLike | None = None,
 ) -> ContactRun:
     """Simulate one contact seen from the ownship: its truth and its noisy bearings
     (one run of :func:`simulate_contacts`).
@@ -108,8 +111,12 @@ def simulate_contact(
     :param noise: the bearing noise.
     :param seeds: the run's seed sequences.
     :param truth_process_noise: ``q`` of the truth, m^2/s^3 (0: constant velocity).
+    :param axis_rad: a towed array's axis heading at each scan ``(K,)``: cone angles
+        instead of bearings (None: bearings).
     """
-    return simulate_contacts(ownship, target, times_s, noise, [seeds], truth_process_noise)[0]
+    return simulate_contacts(
+        ownship, target, times_s, noise, [seeds], truth_process_noise, axis_rad
+    )[0]
 
 
 def simulate_contacts(
@@ -119,6 +126,7 @@ def simulate_contacts(
     noise: BearingNoise,
     seeds: Sequence[RunSeeds],
     truth_process_noise: float = 0.0,
+    axis_rad: npt.ArrayLike | None = None,
 ) -> list[ContactRun]:
     """Simulate runs of one contact seen from the ownship: truths and noisy bearings.
 
@@ -127,6 +135,9 @@ def simulate_contacts(
     ``wrap(h(x) + w)`` of eq. (4)-(5) with ``w`` drawn from ``seeds.noise``, then contaminated
     by spurious detections (``seeds.outliers``) and thinned by missed scans
     (``seeds.detections``) as the noise says (:class:`~ppf_tma.core.models.BearingNoise`).
+    With a towed array's *axis_rad* the same noise draws make cone angles instead
+    (:func:`~ppf_tma.core.conical.measure_cone_angles`: the noise in the direction cosine;
+    a spurious one uniform on ``[0, pi]``).
 
     :param ownship: the ownship.
     :param target: the target (its state at t = 0, course and speed).
@@ -134,6 +145,7 @@ def simulate_contacts(
     :param noise: the bearing noise.
     :param seeds: each run's seed sequences.
     :param truth_process_noise: ``q`` of the truth, m^2/s^3 (0: constant velocity).
+    :param axis_rad: a towed array's axis heading at each scan ``(K,)`` (None: bearings).
     :returns: one :class:`ContactRun` per run.  Each run is computed on its own ``(K,)``
         arrays (the noise-free track once for all), so its numbers do not depend on the
         batch.
@@ -147,9 +159,17 @@ def simulate_contacts(
         if truth_process_noise > 0.0:
             rng = np.random.default_rng(run.truth)
             truth = with_process_noise(track, times, truth_process_noise, rng)
-        bearings = measure_bearings(truth - own, noise, np.random.default_rng(run.noise))
+        noise_rng = np.random.default_rng(run.noise)
+        if axis_rad is None:
+            bearings = measure_bearings(truth - own, noise, noise_rng)
+        else:
+            bearings = measure_cone_angles(truth - own, axis_rad, noise, noise_rng)
         if noise.outlier_fraction > 0.0:
-            bearings = noise.outliers(np.random.default_rng(run.outliers), bearings)
+            outlier_rng = np.random.default_rng(run.outliers)
+            if axis_rad is None:
+                bearings = noise.outliers(outlier_rng, bearings)
+            else:
+                bearings = spurious_cone_angles(noise, outlier_rng, bearings)
         detected = noise.detections(np.random.default_rng(run.detections), times.shape[0])
         out.append(ContactRun(times, truth, own, bearings, detected))
     return out

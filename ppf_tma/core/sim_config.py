@@ -16,9 +16,10 @@ from ppf_tma.core.settings import check_settings, setting
 NOISES: tuple[str, ...] = ("gaussian", "student-t", "contaminated")
 """Bearing noise models of the simulator (``contaminated``: Gaussian with a fraction of
 spurious bearings uniform on the circle)."""
-REFERENCE_NAMES: tuple[str, ...] = ("true_north", "relative")
-"""Names of the bearing references (codes :data:`ppf_tma.core.models.TRUE_NORTH` and
-:data:`~ppf_tma.core.models.RELATIVE`)."""
+REFERENCE_NAMES: tuple[str, ...] = ("true_north", "relative", "conical")
+"""Names of the bearing references (codes :data:`ppf_tma.core.models.TRUE_NORTH`,
+:data:`~ppf_tma.core.models.RELATIVE` and :data:`~ppf_tma.core.models.CONICAL`: a towed
+line array along the ownship's heading, :mod:`ppf_tma.core.conical`)."""
 OWNSHIP_MODES: tuple[str, ...] = ("preset", "advised")
 """How the simulated ownship moves: the preset's path, or the preset's until ``advise_at_s``
 and then the leg the leg advice ranks best (:mod:`ppf_tma.core.advice`)."""
@@ -108,7 +109,9 @@ class SimConfig:
     )
     bearing_reference: str = setting(
         "true_north",
-        "Reference of the published bearings.",
+        "Reference of the published bearings (conical: a towed line array along the "
+        "ownship's heading, cone angles in [0, pi] with the noise in their cosine; sigma is "
+        "the broadside one).",
         choices=REFERENCE_NAMES,
         read_only=True,
     )

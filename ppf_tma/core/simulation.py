@@ -46,13 +46,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ppf_tma.core.models import RELATIVE, TRUE_NORTH, BearingNoise, wrap_angle
+from ppf_tma.core.conical import array_axes
+from ppf_tma.core.models import CONICAL, RELATIVE, TRUE_NORTH, BearingNoise, wrap_angle
 from ppf_tma.core.presets import load_presets
 from ppf_tma.core.runs import run_seed, simulate_contact
 from ppf_tma.core.scenario import Ownship, Scenario, Target
 from ppf_tma.core.sim_config import SimConfig
 
 State4 = tuple[float, float, float, float]
+REFERENCE_CODES = {"true_north": TRUE_NORTH, "relative": RELATIVE, "conical": CONICAL}
+"""The ``Bearing.reference`` code of each ``bearing_reference``."""
 
 
 @dataclass(frozen=True)
@@ -209,14 +212,19 @@ class Simulation:
         """True states ``(K, 4)``, bearings ``(K,)`` and detections ``(K,)`` of a contact.
 
         The contact is Monte Carlo run ``cycle * len(contacts) + index`` of the seed (see the
-        module doc); bearings are relative to the bow when ``bearing_reference`` says so; a
-        scan whose detection is False publishes no bearing.
+        module doc); bearings are relative to the bow when ``bearing_reference`` says so, or a
+        towed array's cone angles about the ownship's heading (``conical``,
+        :mod:`ppf_tma.core.conical`: the same noise draws, in the direction cosine); a scan
+        whose detection is False publishes no bearing.
 
         :param index: position of the contact in ``contacts``.
         :param cycle: loop cycle (0 for a single run).
         """
         spec = self.config.contact_specs[index]
         run = cycle * len(self.config.contacts) + index
+        axis = None
+        if self.config.bearing_reference == "conical":
+            axis = array_axes(self.scenario.ownship.state(self.scenario.scan_times))
         contact = simulate_contact(
             self.ownship,
             self.targets[spec.contact_id],
@@ -224,6 +232,7 @@ class Simulation:
             self.noise,
             run_seed(self.config.seed, run),
             self.scenarios[spec.contact_id].truth_process_noise,
+            axis,
         )
         noisy = contact.bearings
         if self.config.bearing_reference == "relative":
@@ -249,7 +258,7 @@ class Simulation:
                 (float(t), 0, 0, OdometryEvent(offset + float(t), _as_state(row), heading))
             )
         scan_t = self.scenario.scan_times
-        reference = RELATIVE if self.config.bearing_reference == "relative" else TRUE_NORTH
+        reference = REFERENCE_CODES[self.config.bearing_reference]
         for index, contact_id in enumerate(self.config.contact_ids):
             states, bearings, detected = self.contact_scans(index, cycle)
             for t, state, z, seen in zip(scan_t, states, bearings, detected, strict=True):

@@ -10,6 +10,10 @@ study can run each filter tuned as a TMA engineer would, beside the others.  The
   one of :data:`~ppf_tma.core.filters.config.GATE_GUARDS`, after ``K`` gated bearings in a
   row, ``gate_max_consecutive``; ``off``: a hard gate);
 * ``init=M``: initiate the track from its first ``M`` bearings (``init_scans``);
+* ``lr=L`` and ``turn=D``: a towed array's resolution rule, the log likelihood ratio
+  (``ambiguity_threshold``, nats) and the axis turn (``ambiguity_min_turn_deg``, degrees)
+  that resolve the left/right ambiguity (:mod:`ppf_tma.core.ambiguity`; cells with
+  ``bearings`` conical);
 
 and ``ppf[VARIANT]`` names a PPF variant (``ppf_variant``).  An option given in the spelling
 wins over the command's options (``--gate-sigma``, ``--init-scans``, ``--ppf-variant``, ...):
@@ -35,21 +39,25 @@ from ppf_tma.core.filters.config import GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKEL
 from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, likelihood_type
 
-SPELLING_KEYS: tuple[str, ...] = ("gate", "guard", "init")
+SPELLING_KEYS: tuple[str, ...] = ("gate", "guard", "init", "lr", "turn")
 """The option keys of a spelling, in the order of a label."""
 KEY_FIELDS: dict[str, tuple[str, ...]] = {
     "gate": ("gate_sigma",),
     "guard": ("gate_guard", "gate_max_consecutive"),
     "init": ("init_scans",),
+    "lr": ("ambiguity_threshold",),
+    "turn": ("ambiguity_min_turn_deg",),
 }
 """The :class:`CellSpec` fields each key sets."""
 GATE_KEYS = frozenset({"gate", "guard"})
 """Keys that only the gated (Kalman) filters take."""
 SPELLING_HELP = (
     "add :gate=G (Kalman filters' innovation gate, sigmas), :guard=off|restart|inflate[:K] "
-    f"(its lock-out guard), :init=M (initiate from the first M bearings, 1..{MAX_INIT_SCANS}) "
-    "to tune one filter, e.g. ukf+student-t:gate=4:init=5; options in a filter's spelling win "
-    "over --gate-sigma and --init-scans"
+    f"(its lock-out guard), :init=M (initiate from the first M bearings, 1..{MAX_INIT_SCANS}), "
+    ":lr=L and :turn=D (towed arrays: the log likelihood ratio and the axis turn, degrees, "
+    "that resolve the left/right ambiguity) to tune one filter, e.g. "
+    "ukf+student-t:gate=4:init=5; options in a filter's spelling win over --gate-sigma and "
+    "--init-scans"
 )
 """What the ``--filter``/``--filters`` help says about the options."""
 
@@ -200,6 +208,11 @@ def _value(text: str, key: str, value: str) -> dict[str, Any]:
                 f"got {value!r}"
             )
         return {"gate_sigma": gate}
+    if key in ("lr", "turn"):
+        number = _number(value)
+        if number is None or not math.isfinite(number) or number <= 0:
+            raise ValueError(f"filter {text!r}: {key} must be a finite number > 0, got {value!r}")
+        return {KEY_FIELDS[key][0]: number}
     if key == "init":
         if not value.isdigit() or not 1 <= int(value) <= MAX_INIT_SCANS:
             raise ValueError(

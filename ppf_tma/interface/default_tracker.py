@@ -33,6 +33,8 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "gate_max_consecutive",
     "gate_guard",
     "vb_iterations",
+    "ambiguity_threshold",
+    "ambiguity_min_turn_deg",
 )
 """Fields a :class:`TrackerConfig` and a :class:`CellSpec` share by name, copied as they are.
 A filter option added to both (e.g. ``gate_sigma``) is one more name here."""

@@ -17,7 +17,13 @@ contact's id :func:`marker_id` (stable: the same contact has the same ids in eve
   ``marker_bearing_length_m`` long, or to the estimate's range when that is 0;
 * ``trail``: a line strip through the last ``marker_trail_length`` estimates;
 * ``label``: text above the position: id, filter, range, course, speed, and the quality
-  with the range sigma.
+  with the range sigma (and ``L/R ambiguous`` while a towed array's contact is unresolved).
+
+A towed array's contact whose left/right ambiguity is open (``TrackOutput.mirror_state``)
+also gets its mirror, marked as ambiguous, in the namespaces of :data:`MIRROR_NAMESPACES`:
+``mirror_position``, a translucent grey sphere at the mirror's position; ``mirror_ellipse``,
+its 2-sigma ellipse **dashed** (a line list of every other segment), in the quality's colour;
+``mirror_label``, ``ID mirror?``.  The estimate that resolves the ambiguity deletes them.
 
 Everything is in the tracker's ``world_frame`` (ENU, REP 103), stamped with the estimate's
 stamp, ``z = 0``.  A contact that goes away (``contact_timeout``, eviction, ``~/reset``, a
@@ -32,7 +38,7 @@ from __future__ import annotations
 import colorsys
 import math
 from collections import deque
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,12 +58,15 @@ from ppf_tma.interface.conversions import (
 )
 from ppf_tma.interface.shards import contact_hash
 
-ARROW, SPHERE, LINE_STRIP, TEXT_VIEW_FACING = 0, 2, 4, 9
+ARROW, SPHERE, LINE_STRIP, LINE_LIST, TEXT_VIEW_FACING = 0, 2, 4, 5, 9
 """``visualization_msgs/Marker`` types used here."""
 ADD, DELETE, DELETEALL = 0, 2, 3
 """``visualization_msgs/Marker`` actions."""
 NAMESPACES = ("position", "ellipse", "velocity", "bearing", "trail", "label")
 """Marker namespaces, one marker per contact in each."""
+MIRROR_NAMESPACES = ("mirror_position", "mirror_ellipse", "mirror_label")
+"""Namespaces of an unresolved towed-array contact's mirror (one marker each)."""
+_GREY = (0.6, 0.6, 0.6)
 ELLIPSE_SIGMAS = 2.0
 """The position ellipse is this many standard deviations."""
 ELLIPSE_SEGMENTS = 48
@@ -198,6 +207,7 @@ def label_text(output: TrackOutput) -> str:
         f"R {output.range_m / 1000.0:.2f} km  C {course_deg:03.0f}\u00b0  "
         f"S {speed:.1f} m/s ({speed / MPS_PER_KNOT:.1f} kn)\n"
         f"{QUALITY_NAMES[output.quality]}  \u03c3R {output.range_sigma_m / 1000.0:.2f} km"
+        + ("" if output.ambiguity_resolved else "\nL/R ambiguous: mirror dashed")
     )
 
 
@@ -216,6 +226,7 @@ class TacticalPicture:
         self.world_frame = world_frame
         self.style = style
         self._trails: dict[str, deque[tuple[float, float]]] = {}
+        self._mirrored: set[str] = set()  # contacts whose mirror markers are drawn
 
     def restyle(self, world_frame: str, style: MarkerStyle) -> None:
         """Use a new frame and style (trails are cut to the new length).
@@ -312,7 +323,40 @@ class TacticalPicture:
         label["color"] = _color(_mix(rgb, _WHITE, 0.6), 1.0)
         label["text"] = label_text(output)
         out.append(label)
+        out += self._mirror(output, marker, header, mid)
         return {"markers": out}
+
+    def _mirror(
+        self,
+        output: TrackOutput,
+        marker: Callable[[str, int, float, tuple[float, float, float]], Fields],
+        header: Fields,
+        mid: int,
+    ) -> list[Fields]:
+        """The mirror's markers of an unresolved towed-array contact; their ``DELETE``s once
+        it is resolved (only for a contact that had them: other contacts get none)."""
+        cid = output.contact_id
+        if output.mirror_state is None or output.mirror_covariance is None:
+            if cid not in self._mirrored:
+                return []
+            self._mirrored.discard(cid)
+            return [_deleted(header, ns, mid) for ns in MIRROR_NAMESPACES]
+        self._mirrored.add(cid)
+        style = self.style
+        x, y = float(output.mirror_state[0]), float(output.mirror_state[2])
+        cov = np.asarray(output.mirror_covariance, dtype=np.float64).reshape(4, 4)
+        outline = ellipse_points(np.array([[x, y]]), cov[[0, 2]][:, [0, 2]][None])[0]
+        sphere = marker("mirror_position", SPHERE, 0.35, (style.scale_m,) * 3)
+        sphere["pose"] = {"position": _point(x, y), "orientation": _IDENTITY}
+        sphere["color"] = _color(_GREY, 0.35)
+        dashed = marker("mirror_ellipse", LINE_LIST, 0.6, (style.scale_m / 5.0, 0.0, 0.0))
+        dashed["color"] = _color(QUALITY_COLORS[output.quality], 0.6)
+        dashed["points"] = _points(_dashes(outline))
+        text = marker("mirror_label", TEXT_VIEW_FACING, 0.8, (0.0, 0.0, 1.5 * style.scale_m))
+        text["pose"] = {"position": _point(x, y + 2.0 * style.scale_m), "orientation": _IDENTITY}
+        text["color"] = _color(_GREY, 0.8)
+        text["text"] = f"{cid} mirror? (L/R ambiguous)"
+        return [sphere, dashed, text]
 
     def _bearing_line(self, output: TrackOutput, line: Fields) -> Fields:
         """The last bearing from the ownship (the true bearing used; the estimate's own
@@ -335,6 +379,7 @@ class TacticalPicture:
         :param time_s: the stamp, s (>= 0).
         """
         header = header_fields(max(time_s, 0.0), self.world_frame)
+        self._mirrored.clear()
         return {"markers": [{**_deleted(header, "", 0), "action": DELETEALL}]}
 
     def deleted(self, contact_ids: Iterable[str], time_s: float) -> Fields:
@@ -350,4 +395,18 @@ class TacticalPicture:
             self._trails.pop(cid, None)
             mid = marker_id(cid)
             out += [_deleted(header, ns, mid) for ns in NAMESPACES]
+            if cid in self._mirrored:
+                self._mirrored.discard(cid)
+                out += [_deleted(header, ns, mid) for ns in MIRROR_NAMESPACES]
         return {"markers": out}
+
+
+def _dashes(outline: FloatArray) -> FloatArray:
+    """A closed outline ``(K + 1, 2)`` as a dashed line list: the point pairs of every other
+    segment ``(K, 2)`` (``K`` even)."""
+    starts = outline[0:-1:2]
+    ends = outline[1::2]
+    count = min(len(starts), len(ends))
+    pairs = np.empty((2 * count, 2))
+    pairs[0::2], pairs[1::2] = starts[:count], ends[:count]
+    return pairs

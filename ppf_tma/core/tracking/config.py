@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ppf_tma.core.ambiguity import DEFAULT_MIN_TURN_DEG, DEFAULT_THRESHOLD_NATS, AmbiguityConfig
 from ppf_tma.core.filters import (
     FILTERS,
     FilterConfig,
@@ -213,6 +214,22 @@ class TrackerConfig:
         low=0.001,
         high=0.24,
     )
+    ambiguity_threshold: float = setting(
+        DEFAULT_THRESHOLD_NATS,
+        "Towed arrays (CONICAL bearings): log-likelihood ratio, nats, of one mirror side "
+        "against the other at which a contact's left/right ambiguity is resolved and the "
+        "losing side dropped (once the array has turned ambiguity_min_turn_deg).",
+        low=0.1,
+        high=1e6,
+    )
+    ambiguity_min_turn_deg: float = setting(
+        DEFAULT_MIN_TURN_DEG,
+        "Towed arrays: turn of the array axis, degrees (its heading's span over the "
+        "contact's bearings), before which the ambiguity is never resolved: on a straight "
+        "leg both sides explain the bearings equally well.",
+        low=0.5,
+        high=360.0,
+    )
     max_odom_age: float = setting(
         2.0,
         "Largest distance, s, between a bearing's stamp and the nearest ownship odometry.",
@@ -293,6 +310,12 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         check_settings(self)
         self.filter_config()  # the combinations the filters check (e.g. the bank's interval)
+
+    def ambiguity_config(self) -> AmbiguityConfig:
+        """When a towed array's contact resolves its left/right ambiguity."""
+        return AmbiguityConfig(
+            self.ambiguity_threshold, math.radians(self.ambiguity_min_turn_deg)
+        )
 
     def filter_config(self) -> FilterConfig:
         """The core :class:`FilterConfig` of every contact's filter."""

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.models import BEARING_REFERENCES, TRUE_NORTH
+from ppf_tma.core.conical import cone_problem
+from ppf_tma.core.models import BEARING_REFERENCES, CONICAL, TRUE_NORTH
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -45,9 +46,11 @@ class BearingInput:
 
     :param time_s: stamp (time of the measurement), s.
     :param contact_id: the contact.
-    :param bearing_rad: bearing, radians clockwise from north (or from the bow if RELATIVE).
-    :param sigma_rad: 1-sigma, radians; 0 means the tracker's ``bearing_sigma_deg``.
-    :param reference: :data:`TRUE_NORTH` or :data:`RELATIVE`.
+    :param bearing_rad: bearing, radians clockwise from north (or from the bow if RELATIVE; a
+        towed array's cone angle in ``[0, pi]`` if CONICAL).
+    :param sigma_rad: 1-sigma, radians (a cone angle's at broadside); 0 means the tracker's
+        ``bearing_sigma_deg``.
+    :param reference: :data:`TRUE_NORTH`, :data:`RELATIVE` or :data:`CONICAL`.
     :param sensor: the sensor that measured it (``header.frame_id``): rate limits count per
         contact and sensor.
     """
@@ -220,8 +223,13 @@ def bearing_problem(bearing: BearingInput, max_id_bytes: int = 256) -> tuple[str
         return "sigma_range", f"sigma must be <= pi rad, got {s!r}"
     if bearing.reference not in BEARING_REFERENCES:
         return "reference", (
-            f"reference must be TRUE_NORTH (0) or RELATIVE (1), got unknown {bearing.reference!r}"
+            "reference must be TRUE_NORTH (0), RELATIVE (1) or CONICAL (2), got unknown "
+            f"{bearing.reference!r}"
         )
+    if bearing.reference == CONICAL:
+        reason = cone_problem(z)
+        if reason is not None:
+            return "cone_range", f"bearing: {reason}"
     return None
 
 

@@ -26,6 +26,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from ppf_tma.core.ambiguity import MirrorPair
 from ppf_tma.core.filters import BearingFilter
 from ppf_tma.core.quality import DEFAULT_THRESHOLDS
 from ppf_tma.core.tracking.config import TrackerConfig
@@ -52,6 +53,11 @@ class Contact:
     """Its latest scans that made an estimate, oldest first (the quality's window)."""
     last_output: TrackOutput | None = None
     """Its latest estimate (what leg advice starts from)."""
+    conical: bool = False
+    """Its bearings are a towed array's cone angles (set by its first bearing)."""
+    pair: MirrorPair | None = None
+    """A conical contact's two mirror hypotheses (:mod:`~ppf_tma.core.tracking.ambiguity`;
+    ``flt`` is then the published one's filter)."""
 
     @property
     def scans(self) -> int:
@@ -91,6 +97,16 @@ class ContactRoster:
         """
         contact.flt, contact.memory_bytes = flt, size_bytes
         self.memory_used += size_bytes
+
+    def release(self, contact: Contact, size_bytes: int) -> None:
+        """Stop counting *size_bytes* of a contact's filters (a pair dropped its loser).
+
+        :param contact: the contact.
+        :param size_bytes: the bytes freed.
+        """
+        freed = min(size_bytes, contact.memory_bytes)
+        contact.memory_bytes -= freed
+        self.memory_used -= freed
 
     def remove(self, contact_id: str) -> None:
         """Stop tracking a contact (not listed in :attr:`dropped`).

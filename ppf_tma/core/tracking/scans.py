@@ -12,13 +12,14 @@ so every bearing still gets one estimate.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 from ppf_tma.core.filters import BearingFilter, FilterConfig
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.initiation import initiate
-from ppf_tma.core.models import RELATIVE, wrap_angle
+from ppf_tma.core.models import CONICAL, RELATIVE, wrap_angle
 from ppf_tma.core.tracking.inputs import BearingInput, FloatArray
 from ppf_tma.core.tracking.mounts import AT_REFERENCE, SensorMount
 from ppf_tma.core.tracking.odometry import OdometryBuffer
@@ -30,13 +31,25 @@ REJECTED_AT_INITIATION = "rejected at initiation"
 @dataclass(frozen=True)
 class Scan:
     """A bearing aligned with the odometry: true (a ``RELATIVE`` bearing plus the ownship
-    heading at its stamp), wrapped, with the ownship state at its stamp."""
+    heading at its stamp), wrapped, with the ownship state at its stamp.  A ``CONICAL``
+    bearing keeps its cone angle and the array axis's true heading instead
+    (:mod:`ppf_tma.core.conical`; its true bearing, NaN here, is the hypothesis's reading:
+    :mod:`ppf_tma.core.tracking.ambiguity`)."""
 
     bearing_rad: float
     ownship: FloatArray
     time_s: float
     sigma_rad: float | None
-    """The message's sigma (None: the filter's)."""
+    """The message's sigma (None: the filter's; a cone angle's broadside sigma)."""
+    cone_rad: float | None = None
+    """A ``CONICAL`` bearing's cone angle in ``[0, pi]`` (None: a true bearing)."""
+    axis_rad: float = math.nan
+    """The array axis's true heading at the stamp, nautical (``CONICAL`` only)."""
+
+    @property
+    def conical(self) -> bool:
+        """Whether the scan is a towed array's cone angle."""
+        return self.cone_rad is not None
 
 
 def aligned(
@@ -47,7 +60,8 @@ def aligned(
 
     The observer is the sensor: the ownship state moved by the *mount*'s lever arm; a
     ``RELATIVE`` bearing is turned by the heading and the mount's axis
-    (:mod:`ppf_tma.core.tracking.mounts`).
+    (:mod:`ppf_tma.core.tracking.mounts`); a ``CONICAL`` one keeps its cone angle with the
+    axis's true heading (the ownship heading plus the mount's axis).
 
     :param bearing: the bearing.
     :param odometry: the buffered odometry.
@@ -60,10 +74,14 @@ def aligned(
     ownship, heading = at
     if mount.has_lever_arm:
         ownship = mount.observer(ownship, heading, odometry.heading_rate(t))
+    sigma = float(bearing.sigma_rad) if bearing.sigma_rad > 0.0 else None
+    if bearing.reference == CONICAL:
+        cone = min(max(float(bearing.bearing_rad), 0.0), math.pi)
+        axis = float(wrap_angle(mount.axis_heading(heading)))
+        return Scan(math.nan, ownship, t, sigma, cone, axis)
     z = float(bearing.bearing_rad)
     if bearing.reference == RELATIVE:
         z = mount.true_bearing(z, heading)
-    sigma = float(bearing.sigma_rad) if bearing.sigma_rad > 0.0 else None
     return Scan(float(wrap_angle(z)), ownship, t, sigma)
 
 

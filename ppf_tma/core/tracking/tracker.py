@@ -41,9 +41,13 @@ axis (:mod:`ppf_tma.core.tracking.mounts`).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
+from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
 from ppf_tma.core.filters import BearingFilter, make_filter
 from ppf_tma.core.filters.moments import Estimate
+from ppf_tma.core.models import CONICAL
+from ppf_tma.core.tracking import ambiguity
 from ppf_tma.core.tracking.config import TrackerConfig
 from ppf_tma.core.tracking.contacts import contact_rng
 from ppf_tma.core.tracking.hold import OdometryHold
@@ -61,7 +65,13 @@ from ppf_tma.core.tracking.mounts import AT_REFERENCE, SensorMount
 from ppf_tma.core.tracking.odometry import OdometryBuffer
 from ppf_tma.core.tracking.outputs import TrackedEstimate, track_output
 from ppf_tma.core.tracking.roster import Contact, ContactRoster
-from ppf_tma.core.tracking.scans import Scan, aligned, contact_filter_config, initiated
+from ppf_tma.core.tracking.scans import (
+    REJECTED_AT_INITIATION,
+    Scan,
+    aligned,
+    contact_filter_config,
+    initiated,
+)
 from ppf_tma.core.tracking.timeline import TimelineGuard, TimelineVerdict, jump_back_s, place
 
 
@@ -311,8 +321,11 @@ class Tracker:
                     cid,
                 )
             ]
+        conical = bearing.reference == CONICAL
+        if contact is not None and contact.conical != conical:
+            return [ambiguity.mixed_reference(cid, contact.conical)]
         if contact is None:
-            refused = self._admit(cid, t)
+            refused = self._admit(cid, t, conical)
             if refused is not None:
                 return [refused]
         scan = aligned(bearing, self.odometry, self.mounts.get(bearing.sensor, AT_REFERENCE))
@@ -320,6 +333,8 @@ class Tracker:
             return [Rejection("no_odometry", f"bearing of {cid!r} dropped: {scan}", cid)]
         if contact is None or contact.flt is None:
             return self._hold(cid, contact, scan)
+        if contact.pair is not None:
+            return self._step_pair(cid, contact, contact.pair, scan)
         try:
             est = contact.flt.step(
                 scan.bearing_rad, scan.ownship, t, sigma_rad=scan.sigma_rad, with_covariance=True
@@ -330,6 +345,37 @@ class Tracker:
         self.expire(t)
         return [self._output(cid, contact, est, scan)]
 
+    def _step_pair(
+        self, cid: str, contact: Contact, pair: MirrorPair, scan: Scan
+    ) -> list[TrackResult]:
+        """A conical bearing through its contact's mirror pair
+        (:mod:`~ppf_tma.core.tracking.ambiguity`)."""
+        try:
+            est = ambiguity.step_pair(pair, scan, self._filter_config.bearing_sigma_rad)
+        except ValueError as exc:
+            return [self._filter_rejection(cid, exc)]
+        contact.last_time_s = scan.time_s
+        self.expire(scan.time_s)
+        return [self._pair_output(cid, contact, pair, est, scan)]
+
+    def _pair_output(
+        self,
+        cid: str,
+        contact: Contact,
+        pair: MirrorPair,
+        est: PairEstimate,
+        scan: Scan,
+        status: str | None = None,
+    ) -> TrackOutput:
+        """A pair's output; the filters it dropped are released from the memory count."""
+        contact.flt = ambiguity.pair_filter(pair)
+        held = len(pair.alive) * contact_bytes(contact.filter_name, self._filter_config)
+        if held < contact.memory_bytes:
+            self.roster.release(contact, contact.memory_bytes - held)
+        output = self._output(cid, contact, est.estimate, ambiguity.read_scan(scan, est), status)
+        contact.last_output = ambiguity.with_mirror(output, est)
+        return contact.last_output
+
     def _filter_rejection(self, cid: str, exc: ValueError) -> Rejection:
         return Rejection("filter", f"bearing of {cid!r} rejected by the filter: {exc}", cid)
 
@@ -337,6 +383,7 @@ class Tracker:
         """Hold a tentative contact's bearing; initiate its track at the last one."""
         if contact is None:
             contact = Contact(None, self.config.filter, scan.time_s, self.config.init_scans)
+            contact.conical = scan.conical
             self.roster.add(cid, contact)
         contact.pending.append(scan)
         contact.last_time_s = scan.time_s
@@ -355,10 +402,12 @@ class Tracker:
         the estimates before it, and the window's remaining bearings are dropped with it.
         """
         scans, contact.pending = contact.pending, []
-        refused = self._memory_refusal(cid, contact.filter_name, evict=True)
+        refused = self._memory_refusal(cid, contact.filter_name, evict=True, pair=contact.conical)
         if refused is not None:  # the budget filled up while it was tentative
             self.roster.remove(cid)
             return [refused] * len(scans)
+        if contact.conical:
+            return self._initiate_pair(cid, contact, scans)
         size = contact_bytes(contact.filter_name, self._filter_config)
         flt = make_filter(
             contact.filter_name,
@@ -377,7 +426,45 @@ class Tracker:
             results += [self._filter_rejection(cid, exc)] * (len(scans) - len(results))
         return results
 
-    def _admit(self, cid: str, time_s: float) -> Rejection | None:
+    def _initiate_pair(self, cid: str, contact: Contact, scans: list[Scan]) -> list[TrackResult]:
+        """:meth:`_initiate` for a conical contact: its mirror pair, both hypotheses seeded
+        alike (so that on a straight leg they stay exact mirrors)."""
+        config = contact_filter_config(
+            self._filter_config,
+            ambiguity.first_sigma(scans[0], self._filter_config.bearing_sigma_rad),
+        )
+        pair = MirrorPair(
+            (
+                make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
+                make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
+            ),
+            self.config.ambiguity_config(),
+        )
+        size = 2 * contact_bytes(contact.filter_name, self._filter_config)
+        default = self._filter_config.bearing_sigma_rad
+        results: list[TrackResult] = []
+        window: Iterator[tuple[Scan, PairEstimate, str | None]]
+        try:
+            if contact.init_scans == 1:
+                est = ambiguity.start_pair(pair, scans[0], default)
+                window = iter([(scans[0], est, None)])
+            else:
+                window = (
+                    (scans[w], est, REJECTED_AT_INITIATION if rejected else None)
+                    for w, est, rejected in ambiguity.initiate_pair(pair, scans, default)
+                )
+            for scan, est, status in window:
+                if contact.flt is None:
+                    self.roster.count_filter(contact, pair.leading_filter, size)
+                    contact.pair = pair
+                results.append(self._pair_output(cid, contact, pair, est, scan, status))
+        except ValueError as exc:
+            if contact.flt is None:
+                self.roster.remove(cid)
+            results += [self._filter_rejection(cid, exc)] * (len(scans) - len(results))
+        return results
+
+    def _admit(self, cid: str, time_s: float, conical: bool = False) -> Rejection | None:
         """Make room for a new contact (``max_contacts``), or say why it is refused: no room,
         or its filter could not fit in ``memory_budget_mb`` even after the evictions its
         initiation may make (checked now so that a contact the budget cannot hold is refused
@@ -389,19 +476,24 @@ class Tracker:
                 f"{self.config.max_contacts} confirmed contacts",
                 cid,
             )
-        return self._memory_refusal(cid, self.config.filter, evict=False)
+        return self._memory_refusal(cid, self.config.filter, evict=False, pair=conical)
 
-    def _memory_refusal(self, cid: str, filter_name: str, evict: bool) -> Rejection | None:
-        """None when a new filter of *filter_name* fits in what ``memory_budget_mb`` leaves
-        for the contacts' filters (evicting at initiation, *evict*), else the rejection
+    def _memory_refusal(
+        self, cid: str, filter_name: str, evict: bool, pair: bool = False
+    ) -> Rejection | None:
+        """None when a new filter of *filter_name* (two for a conical contact's *pair*) fits
+        in what ``memory_budget_mb`` leaves for the contacts' filters (evicting at
+        initiation, *evict*), else the rejection
         (:meth:`~ppf_tma.core.tracking.roster.ContactRoster.memory_refusal`)."""
+        count = 2 if pair else 1
+        what = f"{filter_name} filter (particles = {self._filter_config.particles})"
         return self.roster.memory_refusal(
             cid,
-            contact_bytes(filter_name, self._filter_config),
+            count * contact_bytes(filter_name, self._filter_config),
             filters_room_bytes(self.config, self.reserved_bytes),
             self.config,
             evict,
-            f"{filter_name} filter (particles = {self._filter_config.particles})",
+            f"two mirror {what}s" if pair else what,
         )
 
     def _output(

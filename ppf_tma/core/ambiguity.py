@@ -1,0 +1,604 @@
+"""A towed array's left/right ambiguity: two mirror hypotheses per contact, weighted by their
+likelihoods, resolved by the ownship's turns.
+
+A conical bearing ``theta`` (:mod:`ppf_tma.core.conical`) allows two true bearings,
+``psi + theta`` and ``psi - theta`` about the array axis ``psi``.  :class:`MirrorPair` runs one
+filter per hypothesis (any filter of :data:`~ppf_tma.core.filters.FILTERS`, the tracker's
+configured one): hypothesis 0 is born to starboard, 1 to port.  A hypothesis is a contact,
+not a side: at each scan it takes the side its own prediction is on, so a contact that
+crosses the axis (through endfire, or the axis turning past it) keeps its hypothesis; at its
+first bearing and through an initiation window it keeps its birth side.
+
+**Likelihoods.**  Before its update, each hypothesis predicts the bearing (its estimate moved
+to the scan's time at constant velocity, covariance ``F P F^T + Q``) and scores the cone
+angle with the filter's likelihood model's predictive density
+(:meth:`~ppf_tma.core.noise.LikelihoodModel.predictive_log_likelihood`, innovation variance
+``H P H^T + sigma^2`` with the endfire-widened sigma) summed over the two true bearings the
+cone angle allows (:func:`read_cone`: the map from bearing to cone angle is two to one).  The
+chain rule ``log p(theta_1..k | h) = sum_j log p(theta_j | theta_1..j-1, h)`` makes the sum
+over the scans the hypothesis's log-likelihood (the prediction-error decomposition; Harvey,
+*Forecasting, structural time series models and the Kalman filter*, 1989, sec. 3.4), and
+:attr:`MirrorPair.log_ratio` is the difference of the two sums, the log likelihood ratio of
+the starboard-born hypothesis against the port-born one.  Each hypothesis's filter is given
+the candidate its prediction favours (:func:`read_cone`): near endfire, where both
+candidates are plausible, their weighted mean with the spread between them added to the
+sigma, so that a contact crossing the axis does not push a hypothesis onto the wrong side
+with a confident bearing.  This is
+the two-component Gaussian-sum view of Das, Tiwari and Bhaumik (arXiv 2302.01729) with each
+component a full filter, and the per-side comparison by likelihood of PAMGuard's
+Simplex2D localiser.
+
+**Why a turn.**  While the array axis keeps its heading and the array moves along it, the
+mirror of a constant-velocity contact about the array's track is a constant-velocity contact
+that gives exactly the same cone angles: the two hypotheses are equally good whatever the
+data, and any ratio is noise.  After a turn of the axis by ``d`` the mirror's true bearing
+jumps by about ``2 d`` against its track, which no constant-velocity mirror explains.  So the
+pair is **resolved** only when both
+
+* the axis has turned: its heading (unwrapped) has spanned at least ``min_turn_rad`` over
+  the contact's bearings (:attr:`MirrorPair.turn_rad`), an explicit guard: on a straight leg
+  the pair never resolves, whatever its ratio; and
+* ``|log_ratio| >= threshold_nats``.
+
+The more likely side is then kept and the other dropped (its filter and memory freed:
+:meth:`MirrorPair.step` returns ``dropped``); a wrong resolution cannot be undone, which is
+what the threshold is for (:data:`DEFAULT_THRESHOLD_NATS`, measured by ``ppf-tma
+towed-study``).  Until then the published estimate is the more likely side (the starboard one
+on a tie), with the other as its mirror.  A hypothesis whose filter refuses a bearing
+(``ValueError``) is eliminated: its likelihood is 0, the ratio infinite, and the pair still
+waits for the turn to call itself resolved.  Until the axis has turned the published side is
+the starboard-born one, by convention: the data cannot prefer either.
+
+One contact: the filters have one run (the tracker's; the Monte Carlo runner makes a pair per
+run, :mod:`ppf_tma.core.conical_runs`), because the widened sigma is per bearing and a
+filter takes one sigma per scan.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.conical import PORT, STARBOARD, endfire_sigma, mirror_bearings, true_bearing
+from ppf_tma.core.filters import BearingFilter, Estimate
+from ppf_tma.core.initiation import InitiationDecision, initiate
+from ppf_tma.core.models import (
+    bearing_of,
+    check_interval,
+    process_noise_cov,
+    transition_matrix,
+    wrap_angle,
+)
+from ppf_tma.core.noise import LikelihoodModel
+
+FloatArray = npt.NDArray[np.float64]
+
+DEFAULT_THRESHOLD_NATS = 9.0
+"""Log likelihood ratio (nats) at which a pair resolves: odds of about 8000 to 1 (measured
+by ``ppf-tma towed-study``, docs/towed/report.md)."""
+DEFAULT_MIN_TURN_DEG = 5.0
+"""Turn of the array axis, degrees, before which a pair never resolves."""
+LEADER_HYSTERESIS_NATS = 1.0
+"""Lead in log likelihood ratio the other hypothesis needs to become the published one
+before the pair resolves."""
+BIRTH_SIDES = (STARBOARD, PORT)
+"""The side each hypothesis is born on."""
+SIDE_NAMES = {STARBOARD: "starboard", PORT: "port"}
+"""Names of the sides."""
+
+
+@dataclass(frozen=True)
+class AmbiguityConfig:
+    """When a pair resolves (module doc).
+
+    :param threshold_nats: ``|log_ratio|`` needed, nats (> 0).
+    :param min_turn_rad: the axis's heading span needed, radians (> 0).
+    """
+
+    threshold_nats: float = DEFAULT_THRESHOLD_NATS
+    min_turn_rad: float = math.radians(DEFAULT_MIN_TURN_DEG)
+
+    def __post_init__(self) -> None:
+        for name in ("threshold_nats", "min_turn_rad"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0.0:
+                raise ValueError(f"ambiguity {name} must be finite and > 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PairEstimate:
+    """A pair's output after one scan.
+
+    :param leader: the published hypothesis (0 born starboard, 1 born port).
+    :param estimate: its estimate (one run).
+    :param bearing_rad: the true bearing it used (NaN on a missed scan).
+    :param sigma_rad: the sigma it used (NaN on a missed scan).
+    :param side: the side it took, ``+1`` starboard or ``-1`` port of the axis.
+    :param mirror: the other hypothesis's estimate (None once dropped).
+    :param resolved: whether the ambiguity is resolved.
+    :param log_ratio: the log likelihood ratio, hypothesis 0 against 1, nats.
+    :param turn_rad: the axis's heading span so far, radians.
+    :param just_resolved: this scan resolved it.
+    """
+
+    leader: int
+    estimate: Estimate
+    bearing_rad: float
+    sigma_rad: float
+    side: int
+    mirror: Estimate | None
+    resolved: bool
+    log_ratio: float
+    turn_rad: float
+    just_resolved: bool = False
+
+
+@dataclass(frozen=True)
+class ConeReading:
+    """What one hypothesis makes of a cone angle (:func:`read_cone`).
+
+    :param side: the side of the more likely candidate, ``+1`` starboard or ``-1`` port.
+    :param bearing_rad: the true bearing its filter is given.
+    :param sigma_rad: the sigma its filter is given.
+    :param log_likelihood: the cone angle's predictive log-likelihood, nats (up to the
+        likelihood model's constant, the same for every hypothesis).
+    """
+
+    side: int
+    bearing_rad: float
+    sigma_rad: float
+    log_likelihood: float
+
+
+def read_cone(
+    cone_rad: float,
+    axis_rad: float,
+    predicted_rad: float,
+    predicted_var: float,
+    sigma_rad: float,
+    model: LikelihoodModel,
+) -> ConeReading:
+    """A hypothesis's reading of a cone angle from its predicted bearing.
+
+    The two candidates ``z_s = psi + s theta`` get the predictive log-densities
+    ``l_s = log p(z_s - h; S)`` of *model* with ``S = H P H^T + sigma^2``; the cone angle's is
+    ``log(e^l_+ + e^l_-)``, and the candidates' weights ``w_s = e^(l_s - l)``.  The filter is
+    given their moment-matched mixture: the mean ``z_n + w_f wrap(z_f - z_n)`` (``n`` the more
+    likely, ``f`` the other) with the variance ``sigma^2 + w_+ w_- wrap(z_+ - z_-)^2``, which
+    away from endfire is the nearer candidate with its own sigma (``w_f`` is then 0 to many
+    digits).
+
+    :param cone_rad: the cone angle ``theta``.
+    :param axis_rad: the axis heading ``psi``.
+    :param predicted_rad: the hypothesis's predicted bearing ``h``.
+    :param predicted_var: its variance ``H P H^T``, rad^2.
+    :param sigma_rad: the cone angle's sigma (endfire-widened).
+    :param model: the filter's likelihood model.
+    """
+    candidates = np.array(mirror_bearings(cone_rad, axis_rad), dtype=np.float64)
+    innovation = wrap_angle(candidates - predicted_rad)
+    total = np.full(2, predicted_var + sigma_rad * sigma_rad)
+    log_density = np.asarray(model.predictive_log_likelihood(innovation, total), dtype=np.float64)
+    if not np.isfinite(log_density).any():
+        near = int(np.argmin(np.abs(innovation)))
+        return ConeReading(BIRTH_SIDES[near], float(candidates[near]), sigma_rad, -math.inf)
+    log_like = float(np.logaddexp(log_density[0], log_density[1]))
+    weights = np.exp(log_density - log_like)
+    near = int(np.argmax(weights))
+    far = 1 - near
+    gap = float(wrap_angle(candidates[far] - candidates[near]))
+    bearing = float(wrap_angle(candidates[near] + weights[far] * gap))
+    sigma = math.sqrt(sigma_rad * sigma_rad + float(weights[0] * weights[1]) * gap * gap)
+    return ConeReading(BIRTH_SIDES[near], bearing, sigma, log_like)
+
+
+def bearing_prediction(
+    relative: FloatArray,
+    covariance: FloatArray,
+    ownship_prev: FloatArray,
+    ownship_now: FloatArray,
+    dt_s: float,
+    process_noise: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The predicted bearing and its variance ``H P H^T`` of estimates moved over ``dt_s``
+    at constant velocity (``P = F P F^T + Q``), batched over a leading axis.
+
+    :param relative: relative states ``(..., 4)`` at the previous scan.
+    :param covariance: their covariances ``(..., 4, 4)``.
+    :param ownship_prev: the observer's states ``(..., 4)`` at the previous scan.
+    :param ownship_now: its states ``(..., 4)`` at the new scan.
+    :param dt_s: the interval, s (> 0).
+    :param process_noise: ``q`` of the prediction, m^2/s^3.
+    :returns: bearings ``(...)`` and variances ``(...)``.
+    """
+    f = transition_matrix(dt_s)
+    target = (relative + ownship_prev) @ f.T
+    rel = target - ownship_now
+    cov = f @ covariance @ f.T + process_noise_cov(dt_s, process_noise)
+    x, y = rel[..., 0], rel[..., 2]
+    r2 = np.maximum(x * x + y * y, 1.0)
+    jac = np.zeros(rel.shape)
+    jac[..., 0], jac[..., 2] = y / r2, -x / r2
+    variance = np.einsum("...i,...ij,...j->...", jac, cov, jac)
+    return bearing_of(rel), np.asarray(variance)
+
+
+class MirrorPair:
+    """Two hypotheses of one contact seen by a towed array (see the module doc).
+
+    :param filters: the two new filters (one run each): born starboard, born port.
+    :param config: when the pair resolves.
+    """
+
+    def __init__(
+        self, filters: tuple[BearingFilter, BearingFilter], config: AmbiguityConfig
+    ) -> None:
+        if len(filters) != 2 or any(f.runs != 1 for f in filters):
+            raise ValueError("a MirrorPair takes two filters of one run each")
+        self.config = config
+        self.filters: list[BearingFilter | None] = list(filters)
+        self.sides: list[int] = list(BIRTH_SIDES)
+        """The side each hypothesis took at its last bearing."""
+        self.bearings_used: list[float] = [math.nan, math.nan]
+        """The true bearing each hypothesis's filter was given at its last bearing."""
+        self.sigmas_used: list[float] = [math.nan, math.nan]
+        """The sigma it was given with it."""
+        self.log_likelihoods = [0.0, 0.0]
+        self.resolved = False
+        self.winner: int | None = None
+        self.resolved_after: int | None = None
+        """Bearings the pair had taken when it resolved (None while unresolved)."""
+        self.bearings = 0
+        self._estimates: list[Estimate | None] = [None, None]
+        self._leader = 0
+        self._axis_last = math.nan
+        self._axis_unwrapped = 0.0
+        self._axis_low = 0.0
+        self._axis_high = 0.0
+
+    # -- state ----------------------------------------------------------------------------
+
+    @property
+    def alive(self) -> list[int]:
+        """The hypotheses still run."""
+        return [h for h in (0, 1) if self.filters[h] is not None]
+
+    @property
+    def log_ratio(self) -> float:
+        """``log L_0 - log L_1``, nats (infinite once a filter refused a bearing; frozen
+        when the pair resolved)."""
+        return self.log_likelihoods[0] - self.log_likelihoods[1]
+
+    @property
+    def leader(self) -> int:
+        """The published hypothesis: the winner; before a resolution the starboard-born one
+        until the axis has turned, then the more likely, changed only when the other leads
+        by :data:`LEADER_HYSTERESIS_NATS` (so that the published side does not flip on
+        rounding, nor from scan to scan on a ratio near 0); a lone survivor."""
+        if self.winner is not None:
+            return self.winner
+        alive = self.alive
+        return alive[0] if len(alive) == 1 else self._leader
+
+    @property
+    def turn_rad(self) -> float:
+        """The span of the axis's (unwrapped) heading over the bearings so far, radians."""
+        return self._axis_high - self._axis_low
+
+    @property
+    def leading_filter(self) -> BearingFilter:
+        """The leader's filter."""
+        flt = self.filters[self.leader]
+        assert flt is not None
+        return flt
+
+    # -- steps ----------------------------------------------------------------------------
+
+    def initialise(
+        self,
+        cone_rad: float,
+        axis_rad: float,
+        ownship: FloatArray,
+        time_s: float,
+        sigma_rad: float,
+    ) -> PairEstimate:
+        """Start both hypotheses from the first conical bearing, each on its birth side (the
+        filters' prior bearing sigma is their configuration's: the caller widens it,
+        :func:`ppf_tma.core.tracking.scans.contact_filter_config`).
+
+        :param cone_rad: the cone angle in ``[0, pi]``.
+        :param axis_rad: the array axis's true heading.
+        :param ownship: the observer's state ``(4,)``.
+        :param time_s: the bearing's stamp.
+        :param sigma_rad: its broadside sigma (recorded widened, for the outputs).
+        :raises ValueError: when both filters refuse it.
+        """
+        sigma = float(endfire_sigma(cone_rad, sigma_rad))
+        for h in self.alive:
+            z = float(true_bearing(cone_rad, axis_rad, self.sides[h]))
+            flt = self.filters[h]
+            assert flt is not None
+            try:
+                self._estimates[h] = flt.initialise(z, ownship, time_s, with_covariance=True)
+            except ValueError:
+                self._eliminate(h, failed=True)
+                if not self.alive:
+                    raise
+            self.bearings_used[h], self.sigmas_used[h] = z, sigma
+        self._turn(axis_rad)
+        self.bearings = 1
+        return self._output(False)
+
+    def step(
+        self,
+        cone_rad: float,
+        axis_rad: float,
+        ownship: FloatArray,
+        time_s: float,
+        sigma_rad: float,
+    ) -> PairEstimate:
+        """Score, then update, each hypothesis with one conical bearing; resolve when the
+        module doc's two conditions hold (the loser is dropped at once).
+
+        :param cone_rad: the cone angle in ``[0, pi]``.
+        :param axis_rad: the array axis's true heading at its stamp.
+        :param ownship: the observer's state ``(4,)`` at its stamp.
+        :param time_s: its stamp, after the previous one.
+        :param sigma_rad: its broadside sigma (widened here: :func:`endfire_sigma`).
+        :raises ValueError: when every live hypothesis's filter refuses it (the pair is then
+            unchanged).
+        """
+        sigma = float(endfire_sigma(cone_rad, sigma_rad))
+        own = np.asarray(ownship, dtype=np.float64)
+        readings = {h: self._read(h, cone_rad, axis_rad, own, time_s, sigma) for h in self.alive}
+        updated: dict[int, Estimate] = {}
+        error: ValueError | None = None
+        for h, reading in readings.items():
+            flt = self.filters[h]
+            assert flt is not None
+            try:
+                updated[h] = flt.step(
+                    reading.bearing_rad,
+                    own,
+                    time_s,
+                    sigma_rad=reading.sigma_rad,
+                    with_covariance=True,
+                )
+            except ValueError as exc:
+                error = error or exc
+        if not updated:
+            assert error is not None
+            raise error
+        for h, reading in readings.items():
+            if h not in updated:
+                self._eliminate(h, failed=True)
+                continue
+            self._estimates[h] = updated[h]
+            self.sides[h], self.bearings_used[h] = reading.side, reading.bearing_rad
+            self.sigmas_used[h] = reading.sigma_rad
+            self.log_likelihoods[h] += reading.log_likelihood
+        self._turn(axis_rad)
+        self.bearings += 1
+        return self._output(self._maybe_resolve())
+
+    def miss(self, ownship: FloatArray, time_s: float) -> PairEstimate:
+        """A scan without a bearing: each hypothesis is predicted across it.
+
+        :param ownship: the observer's state ``(4,)`` at the scan.
+        :param time_s: the scan's time.
+        """
+        for h in self.alive:
+            flt = self.filters[h]
+            assert flt is not None
+            self._estimates[h] = flt.step(
+                0.0, ownship, time_s, with_covariance=True, detected=np.zeros(1, dtype=bool)
+            )
+            self.bearings_used[h] = self.sigmas_used[h] = math.nan
+        return self._output(False)
+
+    def initiate(
+        self,
+        cones_rad: Sequence[float],
+        axes_rad: Sequence[float],
+        times_s: Sequence[float],
+        ownships: Sequence[FloatArray],
+        sigmas_rad: Sequence[float],
+        init_scans: int,
+        detected: Sequence[bool] | None = None,
+    ) -> Iterator[tuple[int, PairEstimate, bool]]:
+        """Initiate both hypotheses from a window of conical bearings
+        (:func:`ppf_tma.core.initiation.initiate`, each on its birth side's true bearings,
+        with the widened sigmas): yields ``(w, estimate, rejected)`` after each scan ``w`` of
+        the window, ``rejected`` when the leader's consensus predicted across the bearing.  A
+        used bearing after the first is scored as in :meth:`step`.
+
+        :param cones_rad: the window's cone angles.
+        :param axes_rad: the axis's heading at each.
+        :param times_s: their stamps, increasing.
+        :param ownships: the observer's state at each ``(4,)``.
+        :param sigmas_rad: their broadside sigmas.
+        :param init_scans: ``init_scans``.
+        :param detected: whether each scan has a bearing (None: all; a missed scan's cone
+            angle is ignored, the hypotheses are predicted across it).
+        :raises ValueError: when both hypotheses' filters refuse a bearing (the ones before
+            were yielded).
+        """
+        seen = [True] * len(cones_rad) if detected is None else [bool(d) for d in detected]
+        widened = [
+            float(endfire_sigma(c, s)) if d else math.nan
+            for c, s, d in zip(cones_rad, sigmas_rad, seen, strict=True)
+        ]
+        own = [np.asarray(o, dtype=np.float64) for o in ownships]
+        windows: dict[int, Iterator[tuple[int, Estimate, InitiationDecision]]] = {}
+        for h in self.alive:
+            flt = self.filters[h]
+            assert flt is not None
+            bearings = true_bearing(np.asarray(cones_rad), np.asarray(axes_rad), self.sides[h])
+            windows[h] = initiate(
+                flt,
+                np.where(seen, bearings, np.nan),
+                list(times_s),
+                own,
+                init_scans,
+                None if all(seen) else np.array(seen),
+                sigmas_rad=[s if d else None for s, d in zip(widened, seen, strict=True)],
+                with_covariance=True,
+            )
+        for w, (cone, axis) in enumerate(zip(cones_rad, axes_rad, strict=True)):
+            rejected: dict[int, bool] = {}
+            for h in list(windows):
+                previous = self._estimates[h]
+                flt = self.filters[h]
+                assert flt is not None
+                prior_own, prior_time = flt.ownship[0].copy(), flt.time_s
+                try:
+                    _, est, decision = next(windows[h])
+                except ValueError:
+                    del windows[h]
+                    self._eliminate(h, failed=True)
+                    if not windows:
+                        raise
+                    continue
+                rejected[h] = bool(decision.rejected[0, w])
+                used = seen[w] and not rejected[h]
+                self.bearings_used[h] = (
+                    float(true_bearing(cone, axis, self.sides[h])) if seen[w] else math.nan
+                )
+                self.sigmas_used[h] = widened[w]
+                if w > 0 and previous is not None and used:
+                    dt = float(times_s[w]) - prior_time
+                    self.log_likelihoods[h] += self._cone_log_likelihood(
+                        h, previous, prior_own, own[w], dt, cone, axis, widened[w]
+                    )
+                self._estimates[h] = est
+            if seen[w]:
+                self._turn(axis)
+                self.bearings += 1
+            out = self._output(self._maybe_resolve())
+            yield w, out, rejected.get(out.leader, False)
+
+    # -- the parts ------------------------------------------------------------------------
+
+    def _read(
+        self,
+        h: int,
+        cone_rad: float,
+        axis_rad: float,
+        ownship: FloatArray,
+        time_s: float,
+        sigma_rad: float,
+    ) -> ConeReading:
+        """Hypothesis *h*'s :func:`read_cone` of a cone angle at *time_s*."""
+        flt, previous = self.filters[h], self._estimates[h]
+        assert flt is not None and previous is not None
+        dt = check_interval(time_s - flt.time_s)
+        predicted, variance = bearing_prediction(
+            previous.state[0],
+            self._covariance(previous),
+            flt.ownship[0],
+            ownship,
+            dt,
+            flt.config.process_noise,
+        )
+        return read_cone(
+            cone_rad,
+            axis_rad,
+            float(predicted),
+            float(variance),
+            sigma_rad,
+            flt.config.likelihood_model,
+        )
+
+    def _cone_log_likelihood(
+        self,
+        h: int,
+        previous: Estimate,
+        ownship_prev: FloatArray,
+        ownship_now: FloatArray,
+        dt_s: float,
+        cone_rad: float,
+        axis_rad: float,
+        sigma_rad: float,
+    ) -> float:
+        """The predictive log-likelihood of a cone angle under hypothesis *h* from its
+        estimate *previous* (the initiation window's scoring)."""
+        flt = self.filters[h]
+        assert flt is not None
+        predicted, variance = bearing_prediction(
+            previous.state[0],
+            self._covariance(previous),
+            ownship_prev,
+            ownship_now,
+            check_interval(dt_s),
+            flt.config.process_noise,
+        )
+        reading = read_cone(
+            cone_rad,
+            axis_rad,
+            float(predicted),
+            float(variance),
+            sigma_rad,
+            flt.config.likelihood_model,
+        )
+        return reading.log_likelihood
+
+    @staticmethod
+    def _covariance(estimate: Estimate) -> FloatArray:
+        assert estimate.covariance is not None, "the pair's filters give covariances"
+        return np.asarray(estimate.covariance[0], dtype=np.float64)
+
+    def _turn(self, axis_rad: float) -> None:
+        """Follow the axis's unwrapped heading and its span."""
+        if math.isfinite(self._axis_last):
+            self._axis_unwrapped += float(wrap_angle(axis_rad - self._axis_last))
+            self._axis_low = min(self._axis_low, self._axis_unwrapped)
+            self._axis_high = max(self._axis_high, self._axis_unwrapped)
+        self._axis_last = float(axis_rad)
+
+    def _eliminate(self, h: int, failed: bool = False) -> None:
+        """Drop hypothesis *h* (and free its filter); one whose filter *failed* has no
+        likelihood left."""
+        self.filters[h] = None
+        self._estimates[h] = None
+        if failed:
+            self.log_likelihoods[h] = -math.inf
+
+    def _maybe_resolve(self) -> bool:
+        """Resolve when the turn and the ratio allow it, and drop the loser; else follow the
+        more likely side (:attr:`leader`).  Whether it resolved."""
+        if self.resolved or self.turn_rad < self.config.min_turn_rad:
+            return False
+        ratio = self.log_ratio
+        if self._leader == 0 and ratio < -LEADER_HYSTERESIS_NATS:
+            self._leader = 1
+        elif self._leader == 1 and ratio > LEADER_HYSTERESIS_NATS:
+            self._leader = 0
+        if abs(ratio) < self.config.threshold_nats:
+            return False
+        self.winner = 0 if ratio > 0.0 else 1
+        self.resolved, self.resolved_after = True, self.bearings
+        loser = 1 - self.winner
+        if self.filters[loser] is not None:
+            self._eliminate(loser)
+        return True
+
+    def _output(self, just_resolved: bool) -> PairEstimate:
+        leader = self.leader
+        estimate = self._estimates[leader]
+        assert estimate is not None
+        return PairEstimate(
+            leader=leader,
+            estimate=estimate,
+            bearing_rad=self.bearings_used[leader],
+            sigma_rad=self.sigmas_used[leader],
+            side=self.sides[leader],
+            mirror=self._estimates[1 - leader],
+            resolved=self.resolved,
+            log_ratio=self.log_ratio,
+            turn_rad=self.turn_rad,
+            just_resolved=just_resolved,
+        )
