@@ -18,6 +18,7 @@ from typing import Any
 from ppf_tma.argtypes import nonnegative_float, positive_float
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.core.sim_config import REFERENCE_NAMES
 from ppf_tma.core.spelling import SPELLING_HELP
 from ppf_tma.core.tolerance import BAG_RTOL
 from ppf_tma.interface import topics
@@ -168,7 +169,11 @@ def _register_record_sim(sub: Any) -> None:
         help="ownship odometry rate, Hz (default: 1)",
     )
     p.add_argument(
-        "--bearing-reference", default=None, help="true_north | relative (default: true_north)"
+        "--bearing-reference",
+        default=None,
+        choices=REFERENCE_NAMES,
+        help="true_north | relative | conical (a towed array's cone angles about the "
+        "ownship's heading; default: true_north)",
     )
     p.add_argument(
         "--start-time-s",
