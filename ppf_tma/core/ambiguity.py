@@ -413,8 +413,9 @@ class MirrorPair:
         """Initiate both hypotheses from a window of conical bearings
         (:func:`ppf_tma.core.initiation.initiate`, each on its birth side's true bearings,
         with the widened sigmas): yields ``(w, estimate, rejected)`` after each scan ``w`` of
-        the window, ``rejected`` when the leader's consensus predicted across the bearing.  A
-        used bearing after the first is scored as in :meth:`step`.
+        the window, ``rejected`` when the leader's consensus rejected the bearing.  A bearing
+        a window's step uses (not rejected, nor the one the prior was built on) is scored as
+        in :meth:`step`.
 
         :param cones_rad: the window's cone angles.
         :param axes_rad: the axis's heading at each.
@@ -464,7 +465,7 @@ class MirrorPair:
                         raise
                     continue
                 rejected[h] = bool(decision.rejected[0, w])
-                used = seen[w] and not rejected[h]
+                used = seen[w] and not bool(decision.predicted_across[0, w])
                 self.bearings_used[h] = (
                     float(true_bearing(cone, axis, self.sides[h])) if seen[w] else math.nan
                 )
