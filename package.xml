@@ -36,6 +36,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-pymap3d</exec_depend>
   <!-- Python packages without a rosdistro key yet (defined in rosdep/ppf_tma.yaml) -->
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>

@@ -39,6 +39,14 @@
     # Frame of odometry and truth poses (ENU).
     # Read-only.
     world_frame: map
+    # Publish ownship/fix (sensor_msgs/NavSatFix, WGS84) with each odometry sample, the world
+    # frame's origin at this 'LAT, LON[, ALT]' (degrees north and east; m); empty: no fixes.
+    # Read-only.
+    datum: ""
+    # Publish ownship/odom (false with a datum: an ownship known by its fixes only, as with a GPS
+    # and no odometry).
+    # Read-only.
+    publish_odometry: true
     # Child frame of ownship/odom.
     # Read-only.
     ownship_frame: base_link

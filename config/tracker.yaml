@@ -181,6 +181,19 @@
     # Use odometry whatever its header.frame_id; by default odometry not in the world frame is
     # dropped (frame_mismatch) with a throttled warning.
     accept_any_odom_frame: false
+    # Where the ownship's position comes from: odometry (ownship/odom), fix (ownship/fix,
+    # sensor_msgs/NavSatFix: WGS84 in the local ENU frame at the datum; velocity and heading from
+    # the odometry when it comes too, else from successive fixes), or auto: odometry until the
+    # first fix, fixes from then on (the tracker resets once at the switch when it had odometry).
+    # One of: auto | odometry | fix.
+    # Read-only.
+    ownship_source: auto
+    # Origin of the local ENU frame on the earth, 'LAT, LON[, ALT]' (degrees north and east, WGS84;
+    # m): the fixes are converted to it and the estimates' latitude and longitude (and track/fix)
+    # from it; empty: the first fix (without fixes: no latitude and longitude). With odometry, the
+    # world frame's origin (an ENU frame, e.g. navsat_transform's map).
+    # Read-only.
+    datum: ""
     # Sensors mounted away from the ownship's reference point or turned: entries
     # 'FRAME:X:Y:YAW_DEG', FRAME a bearing's header.frame_id, X forward and Y to port of the
     # odometry's child frame (m), YAW_DEG counter-clockwise from the bow (REP 103, as a static tf

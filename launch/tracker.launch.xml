@@ -26,6 +26,8 @@
        description="Bearings to track (relative names are in the tracker's namespace)"/>
   <arg name="odom_topic" default="ownship/odom"
        description="Ownship odometry (relative names are in the tracker's namespace)"/>
+  <arg name="fix_topic" default="ownship/fix"
+       description="Ownship fixes, sensor_msgs/NavSatFix (relative names are in the tracker's namespace)"/>
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
@@ -36,6 +38,7 @@
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <remap from="bearing" to="$(var bearing_topic)"/>
       <remap from="ownship/odom" to="$(var odom_topic)"/>
+      <remap from="ownship/fix" to="$(var fix_topic)"/>
     </node>
   </group>
 </launch>

@@ -26,6 +26,8 @@
        description="Bearings to track (relative names are in the tracker's namespace)"/>
   <arg name="odom_topic" default="ownship/odom"
        description="Ownship odometry (relative names are in the tracker's namespace)"/>
+  <arg name="fix_topic" default="ownship/fix"
+       description="Ownship fixes, sensor_msgs/NavSatFix (relative names are in the tracker's namespace)"/>
   <arg name="autostart" default="true"
        description="Configure and activate the node at start (false: wait for lifecycle transitions)"/>
 
@@ -39,6 +41,7 @@
       <param name="autostart" value="$(var autostart)"/>
       <remap from="bearing" to="$(var bearing_topic)"/>
       <remap from="ownship/odom" to="$(var odom_topic)"/>
+      <remap from="ownship/fix" to="$(var fix_topic)"/>
     </node>
   </group>
 </launch>

@@ -89,6 +89,7 @@ RUNTIME: tuple[Dependency, ...] = (
     Dependency("yaml", "python3-yaml", "PyYAML", why="ROS 2 parameter files"),
     Dependency("ruamel", "python3-ruamel.yaml", "ruamel.yaml", why="rosbag2 metadata.yaml"),
     Dependency("rosbags", "python3-rosbags-pip", "rosbags", why="bag read/write"),
+    Dependency("pymap3d", "python3-pymap3d", "pymap3d", why="geodesy: fixes to local ENU"),
     Dependency("mcap", "python3-mcap-pip", "mcap", False, "mcap chunk CRCs (validating reader)"),
     Dependency("zstandard", "python3-zstandard", "zstandard", False, "zstd mcap chunks"),
     Dependency("lz4", "python3-lz4", "lz4", False, "lz4 mcap chunks"),

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers.mcap_decode import decoded as _decoded
 
 from ppf_tma.cli import main
 from ppf_tma.interface.markers import DELETE, NAMESPACES, marker_id
@@ -21,20 +22,6 @@ from ppf_tma.launch.nodes import config_file
 
 REPO = Path(__file__).resolve().parents[1]
 SIM_BAG = REPO / "bags" / "paper_gaussian"
-
-
-def _decoded(bag: Path) -> dict[str, list[tuple[int, Any]]]:
-    """topic -> [(log time ns, decoded message)] of an mcap bag, with the embedded schemas."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-
-    [path] = bag.glob("*.mcap")
-    out: dict[str, list[tuple[int, Any]]] = {}
-    with path.open("rb") as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, channel, message, msg in reader.iter_decoded_messages():
-            out.setdefault(channel.topic, []).append((message.log_time, msg))
-    return out
 
 
 def _seconds(stamp: Any) -> float:

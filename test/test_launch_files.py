@@ -124,7 +124,11 @@ def test_tracking_takes_every_argument_of_its_two_files() -> None:
     assert sim["contacts"] == ["target", "b"] and sim["seed"] == 7
     assert sim["publish_clock"] is True  # follows use_sim_time
     assert sim["wait_for_subscribers"] == 1
-    assert nodes["tracker"].remaps == (("bearing", "bearing"), ("ownship/odom", "ownship/odom"))
+    assert nodes["tracker"].remaps == (
+        ("bearing", "bearing"),
+        ("ownship/odom", "ownship/odom"),
+        ("ownship/fix", "ownship/fix"),
+    )
 
 
 def test_a_namespaced_tracker_reads_the_root_topics(tmp_path: Path) -> None:
@@ -132,7 +136,14 @@ def test_a_namespaced_tracker_reads_the_root_topics(tmp_path: Path) -> None:
     (node,) = plan.nodes
     cmd = node.command(tmp_path / "params")
     assert cmd[:6] == [str(node.executable), "--ros-args", "-r", "__node:=ekf", "-r", "__ns:=/ekf"]
-    assert cmd[-4:] == ["-r", "bearing:=/bearing", "-r", "ownship/odom:=/ownship/odom"]
+    assert cmd[-6:] == [
+        "-r",
+        "bearing:=/bearing",
+        "-r",
+        "ownship/odom:=/ownship/odom",
+        "-r",
+        "ownship/fix:=/ownship/fix",
+    ]
     # shard is no launch argument: it goes into a copy of the params file, keyed /**.
     params_file = Path(cmd[cmd.index("--params-file") + 1])
     copy = yaml.safe_load(params_file.read_text())["/**"]["ros__parameters"]

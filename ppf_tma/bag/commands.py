@@ -302,7 +302,8 @@ def _register_track(sub: Any) -> None:
         "--out",
         type=Path,
         default=None,
-        help="output bag with track/estimate, track/odom and track/markers",
+        help="output bag with track/estimate, track/odom, track/markers (and track/fix "
+        "with a datum)",
     )
     p.add_argument(
         "--storage", default=None, help=f"output storage, {STORAGE_CHOICES} (default: the input's)"
@@ -318,6 +319,13 @@ def _register_track(sub: Any) -> None:
     p.add_argument("--odom-topic", default=topics.absolute(topics.OWNSHIP_ODOM_TOPIC))
     p.add_argument("--bearing-topic", default=topics.absolute(topics.BEARING_TOPIC))
     p.add_argument("--truth-topic", default=topics.absolute(topics.TRUTH_TOPIC))
+    p.add_argument(
+        "--fix-topic",
+        default=topics.absolute(topics.OWNSHIP_FIX_TOPIC),
+        help="ownship fixes (sensor_msgs/NavSatFix), used as the tracker's ownship_source "
+        "says (default auto: the fixes' positions once they come; the datum: --params' "
+        "datum, else the first fix)",
+    )
     p.add_argument("--quiet", action="store_true", help="no line per scan")
 
 

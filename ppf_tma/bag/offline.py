@@ -32,6 +32,7 @@ from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.feed import TrackerFeed
+from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.markers import TacticalPicture, output_ellipses
 from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.params import TrackerNodeOptions, load_params_file, tracker_settings
@@ -40,6 +41,7 @@ from ppf_tma.interface.track_summary import State, TrackRow, row_from_output, tr
 Log = Callable[[str], None]
 ESTIMATE_TOPIC = topics.absolute(topics.ESTIMATE_TOPIC)
 TRACK_ODOM_TOPIC = topics.absolute(topics.TRACK_ODOM_TOPIC)
+TRACK_FIX_TOPIC = topics.absolute(topics.TRACK_FIX_TOPIC)
 MARKERS_TOPIC = topics.absolute(topics.MARKERS_TOPIC)
 #: Topics ``track`` knows and does not need (no warning when it skips them).
 KNOWN_UNUSED = (
@@ -47,6 +49,7 @@ KNOWN_UNUSED = (
     *topics.ROS_INFRASTRUCTURE_TOPICS,
     ESTIMATE_TOPIC,
     TRACK_ODOM_TOPIC,
+    TRACK_FIX_TOPIC,
     MARKERS_TOPIC,
     topics.absolute(topics.PARTICLES_TOPIC),
     topics.absolute(topics.PARTICLE_POSES_TOPIC),
@@ -62,11 +65,14 @@ class TrackTopics:
     :param odometry: ``nav_msgs/Odometry`` of the ownship.
     :param bearing: ``ppf_tma_msgs/Bearing``.
     :param truth: ``nav_msgs/Odometry`` of the contacts (child frame = contact id); optional.
+    :param fix: ``sensor_msgs/NavSatFix`` of the ownship; optional (the ownship is given by
+        the odometry, the fixes or both, as the tracker's ``ownship_source`` says).
     """
 
     odometry: str = topics.absolute(topics.OWNSHIP_ODOM_TOPIC)
     bearing: str = topics.absolute(topics.BEARING_TOPIC)
     truth: str = topics.absolute(topics.TRUTH_TOPIC)
+    fix: str = topics.absolute(topics.OWNSHIP_FIX_TOPIC)
 
 
 @dataclass(frozen=True)
@@ -75,10 +81,12 @@ class Scan:
 
     :param output: the tracker's output.
     :param truth: true ``[x, vx, y, vy]`` of the contact at the stamp, or None.
+    :param geo: the local ENU frame at the datum when it was made (None: no datum yet).
     """
 
     output: TrackOutput
     truth: State | None
+    geo: LocalFrame | None = None
 
     @property
     def row(self) -> TrackRow:
@@ -123,7 +131,10 @@ class OfflineRun:
     :param tentative_bearings: bearings still held at the end by tentative contacts (fewer
         than ``init_scans`` bearings): never published.
     :param world_frame: the frame of the outputs: ``world_frame``, or the first odometry's
-        when that is empty (:class:`~ppf_tma.interface.feed_inputs.WorldFrame`).
+        when that is empty (:class:`~ppf_tma.interface.feed_inputs.WorldFrame`), or with
+        positions from fixes their local frame.
+    :param fixes: fix messages read.
+    :param geo: the local ENU frame at the datum (None: none: no latitude and longitude).
     :param tracker: the tracker as the run left it (its contacts' solutions, its odometry:
         what leg advice starts from).
     """
@@ -141,6 +152,8 @@ class OfflineRun:
     tentative_bearings: int = 0
     world_frame: str = ""
     tracker: Tracker | None = None
+    fixes: int = 0
+    geo: LocalFrame | None = None
 
     @property
     def scans_per_s(self) -> float:
@@ -193,10 +206,17 @@ def check_topics(bag: BagReader, inputs: TrackTopics, log: Log) -> list[str]:
     :raises BagError: no odometry or no bearing topic, or one of the wrong type.
     """
     have = bag.topics()
-    need = {inputs.odometry: topics.ODOMETRY_TYPE, inputs.bearing: topics.BEARING_TYPE}
+    listing = ", ".join(f"{t.name} ({t.msgtype})" for t in have.values()) or "none"
+    ownship = {inputs.odometry: topics.ODOMETRY_TYPE, inputs.fix: topics.NAVSAT_FIX_TYPE}
+    need = {inputs.bearing: topics.BEARING_TYPE}
+    if not any(name in have for name in ownship):
+        raise BagError(
+            f"{bag.path}: no ownship in the bag: no {inputs.odometry} ({topics.ODOMETRY_TYPE}) "
+            f"and no {inputs.fix} ({topics.NAVSAT_FIX_TYPE}) topic; it has {listing}"
+        )
+    need.update({name: msgtype for name, msgtype in ownship.items() if name in have})
     for name, msgtype in need.items():
         if name not in have:
-            listing = ", ".join(f"{t.name} ({t.msgtype})" for t in have.values()) or "none"
             raise BagError(f"{bag.path}: no {name} topic ({msgtype}) in the bag; it has {listing}")
         _check_type(bag, have[name], msgtype)
     used = list(need)
@@ -239,6 +259,7 @@ class _Feeder:
     ) -> None:
         self.result = OfflineRun([], config, options)
         self.outputs: list[TrackOutput] = []
+        self.geos: list[LocalFrame | None] = []
         self.log = log
         self.truth_topic = truth_topic
         self.now_s = 0.0
@@ -246,12 +267,19 @@ class _Feeder:
         tracker.mounts = options.mounts()
         self.feed = TrackerFeed(
             tracker,
-            self.outputs.append,
+            self._output,
             self._drop,
             gone=self._gone,
             frame=options.frame_rule(),
             reorder_window_s=options.reorder_window_s,
+            ownship_source=options.ownship_source,
+            datum=options.datum_point,
         )
+
+    def _output(self, output: TrackOutput) -> None:
+        """``TrackerRuntime._publish``: the estimate, with the datum known then."""
+        self.outputs.append(output)
+        self.geos.append(self.feed.geo)
 
     def _gone(self, dropped: list[tuple[str, str]]) -> None:
         ids = tuple(cid for cid, _ in dropped)
@@ -266,6 +294,13 @@ class _Feeder:
         """``TrackerRuntime.on_odometry``."""
         self.result.odometry += 1
         sample = self.feed.odometry(msg)
+        if sample is not None:
+            self.result.ownship.append((sample.time_s, sample.ownship[0], sample.ownship[2]))
+
+    def fix(self, msg: Any, now_s: float) -> None:
+        """``TrackerRuntime.on_fix``."""
+        self.result.fixes += 1
+        sample = self.feed.fix(msg)
         if sample is not None:
             self.result.ownship.append((sample.time_s, sample.ownship[0], sample.ownship[2]))
 
@@ -320,6 +355,7 @@ def run_tracker(
             inputs.odometry: feeder.odometry,
             inputs.bearing: feeder.bearing,
             inputs.truth: feeder.truth,
+            inputs.fix: feeder.fix,
         }
         start = time.perf_counter()
         for topic, stamp, msg in bag.messages(used):
@@ -334,16 +370,18 @@ def run_tracker(
         feeder.result.tentative_bearings = feeder.feed.tracker.tentative_bearings
         feeder.result.world_frame = feeder.feed.world_frame
         feeder.result.tracker = feeder.feed.tracker
+        feeder.result.geo = feeder.feed.geo
     result = feeder.result
-    for out in feeder.outputs:
+    for out, geo in zip(feeder.outputs, feeder.geos, strict=True):
         samples = result.truth.get(out.contact_id, [])
-        result.scans.append(Scan(out, truth_at(samples, out.time_s) if samples else None))
+        result.scans.append(Scan(out, truth_at(samples, out.time_s) if samples else None, geo))
     return result
 
 
 def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -> int:
-    """Write the estimates as ``/track/estimate``, ``/track/odom`` and ``/track/markers`` (the
-    node's messages; the markers' ``DELETE`` of the contacts that went away).
+    """Write the estimates as ``/track/estimate``, ``/track/odom``, ``/track/markers`` (the
+    node's messages; the markers' ``DELETE`` of the contacts that went away) and, once a datum
+    is known, ``/track/fix``.
 
     :param result: the run.
     :param out: bag directory to create.
@@ -367,6 +405,8 @@ def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -
         writer.add_topic(ESTIMATE_TOPIC, estimate_type, qos)
         writer.add_topic(TRACK_ODOM_TOPIC, odometry_type, qos)
         writer.add_topic(MARKERS_TOPIC, topics.MARKER_ARRAY_TYPE, qos)
+        if any(scan.geo is not None for scan in result.scans):
+            writer.add_topic(TRACK_FIX_TOPIC, topics.NAVSAT_FIX_TYPE, qos)
 
         def markers(time_s: float, fields: dict[str, Any]) -> int:
             if not fields["markers"]:
@@ -381,8 +421,13 @@ def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -
                 written += markers(event.time_s, picture.deleted(event.contact_ids, event.time_s))
             o = scan.output
             ns = _ns(o.time_s)
-            fields = messages.track_estimate_fields(o, frame)
+            fields = messages.track_estimate_fields(o, frame, scan.geo)
             writer.write_message(ESTIMATE_TOPIC, ns, build_message(estimate_type, fields))
+            if scan.geo is not None and o.valid:
+                fields = messages.track_fix_fields(o, scan.geo)
+                message = build_message(topics.NAVSAT_FIX_TYPE, fields)
+                writer.write_message(TRACK_FIX_TOPIC, ns, message)
+                written += 1
             fields = messages.track_odometry_fields(o, frame)
             writer.write_message(TRACK_ODOM_TOPIC, ns, build_message(odometry_type, fields))
             picture.record(o)

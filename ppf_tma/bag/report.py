@@ -126,6 +126,8 @@ def summary_dict(result: OfflineRun) -> dict[str, Any]:
         "particles": cfg.particles,
         "seed": cfg.seed,
         "odometry_messages": result.odometry,
+        "fix_messages": result.fixes,
+        "datum": None if result.geo is None else result.geo.datum.spelled(),
         "bearing_messages": result.bearings,
         "estimates": len(result.scans),
         "init_scans": cfg.init_scans,
@@ -148,9 +150,12 @@ def summary(result: OfflineRun) -> str:
         name += f" gate={d['gate_sigma']:g}"
     if d["filter"] in PARTICLE_FILTERS:
         name += f" N={d['particles']}"
+    ownship = f"{d['odometry_messages']} odometry messages"
+    if d["fix_messages"]:
+        ownship = f"{ownship} and {d['fix_messages']} fixes (datum {d['datum']})"
     head = (
         f"{name} seed={d['seed']}: {d['estimates']} estimates from "
-        f"{d['bearing_messages']} bearings and {d['odometry_messages']} odometry messages "
+        f"{d['bearing_messages']} bearings and {ownship} "
         f"(dropped: {dropped}) in {d['elapsed_s']:.2f} s ({d['scans_per_s']:.1f} scans/s)"
     )
     if d["init_scans"] > 1:

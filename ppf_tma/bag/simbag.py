@@ -23,6 +23,7 @@ from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking.advice_inputs import advised_simulation
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.default_tracker import default_tracker_config
+from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.params import SIM_SCHEMA, SimNodeOptions, load_params_file
 
 SIM_TOPICS = {topics.absolute(topic): msgtype for topic, msgtype in topics.SIM_TOPIC_TYPES.items()}
@@ -43,10 +44,17 @@ def sim_messages(config: SimConfig, clock: bool) -> Iterator[Message]:
     :param config: the simulation.
     :param clock: include ``/clock`` (the node's ``publish_clock``).
     """
+    datum = config.datum_point
+    fixes = LocalFrame(datum) if datum is not None else None
     simulation, _ = advised_simulation(Simulation(config), default_tracker_config())
     for event in simulation.events():
         for topic, msgtype, fields in messages.sim_publications(
-            event, config.world_frame, config.ownship_frame, clock
+            event,
+            config.world_frame,
+            config.ownship_frame,
+            clock,
+            fixes=fixes,
+            odometry=config.publish_odometry,
         ):
             yield topics.absolute(topic), msgtype, event.time_s, fields
 
@@ -75,6 +83,10 @@ def record_sim(
         "ppf_tma.generator": "ppf-tma bag record-sim",
     }
     wanted = dict(SIM_TOPICS)
+    if not config.publish_odometry:
+        del wanted[topics.absolute(topics.OWNSHIP_ODOM_TOPIC)]
+    if config.datum_point is not None:
+        wanted[topics.absolute(topics.OWNSHIP_FIX_TOPIC)] = topics.NAVSAT_FIX_TYPE
     if clock:
         wanted[topics.CLOCK_TOPIC] = topics.CLOCK_TYPE
     counts = dict.fromkeys(wanted, 0)

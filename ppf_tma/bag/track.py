@@ -39,7 +39,7 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
     out_storage = check_storage(args.storage or in_storage)
     if args.out is not None and args.out.exists():
         raise BagError(f"{args.out}: already exists, not overwriting")
-    inputs = TrackTopics(args.odom_topic, args.bearing_topic, args.truth_topic)
+    inputs = TrackTopics(args.odom_topic, args.bearing_topic, args.truth_topic, args.fix_topic)
     result = run_tracker(args.bag, config, inputs, log, options)
     if not args.quiet:
         print(report.table(result))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ppf_tma.core.datum import GeoPoint
 from ppf_tma.core.models import MAX_SEED
 from ppf_tma.core.paths import Turn, turn_problem
 from ppf_tma.core.settings import check_settings, setting
@@ -104,6 +105,19 @@ class SimConfig:
     world_frame: str = setting(
         "map", "Frame of odometry and truth poses (ENU).", read_only=True, non_empty=True
     )
+    datum: str = setting(
+        "",
+        "Publish ownship/fix (sensor_msgs/NavSatFix, WGS84) with each odometry sample, the "
+        "world frame's origin at this 'LAT, LON[, ALT]' (degrees north and east; m); empty: "
+        "no fixes.",
+        read_only=True,
+    )
+    publish_odometry: bool = setting(
+        True,
+        "Publish ownship/odom (false with a datum: an ownship known by its fixes only, as "
+        "with a GPS and no odometry).",
+        read_only=True,
+    )
     ownship_frame: str = setting(
         "base_link", "Child frame of ownship/odom.", read_only=True, non_empty=True
     )
@@ -191,6 +205,8 @@ class SimConfig:
 
     def __post_init__(self) -> None:
         check_settings(self)
+        if GeoPoint.parse(self.datum) is None and not self.publish_odometry:
+            raise ValueError("publish_odometry is false and datum is empty: no ownship at all")
         ids = [ContactSpec.parse(c).contact_id for c in self.contacts]
         if len(set(ids)) != len(ids):
             raise ValueError(f"contacts: duplicate contact ids in {list(self.contacts)!r}")
@@ -227,6 +243,11 @@ class SimConfig:
     def contact_ids(self) -> tuple[str, ...]:
         """The contact ids, in list order."""
         return tuple(c.contact_id for c in self.contact_specs)
+
+    @property
+    def datum_point(self) -> GeoPoint | None:
+        """The parsed :attr:`datum` (None: no fixes)."""
+        return GeoPoint.parse(self.datum)
 
     @property
     def stamp_origin_s(self) -> float:

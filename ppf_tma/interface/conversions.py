@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -97,6 +98,16 @@ def rotate_by_quaternion(q: Any, vector: Vector) -> FloatArray:
         ]
     )
     return np.asarray(rot @ np.asarray(vector, dtype=np.float64), dtype=np.float64)
+
+
+def course_over_ground(east_mps: float, north_mps: float) -> float:
+    """Nautical course (clockwise from north, ``atan2(east, north)``) of an ENU velocity.
+
+    :param east_mps: east component, m/s.
+    :param north_mps: north component, m/s.
+    :returns: the course in ``[-pi, pi)``.
+    """
+    return float(wrap_angle(math.atan2(east_mps, north_mps)))
 
 
 def enu_directions_from_bearings(bearing_rad: npt.ArrayLike) -> FloatArray:
@@ -282,6 +293,60 @@ def odometry_frame_problem(msg: Any, world_frame: str | None) -> str | None:
     if world_frame is None:
         return None
     return frame_problem(str(msg.header.frame_id), world_frame)
+
+
+NAVSAT_NO_FIX = -1
+"""``sensor_msgs/NavSatStatus.STATUS_NO_FIX``."""
+
+
+@dataclass(frozen=True)
+class GeoFix:
+    """A ``sensor_msgs/NavSatFix`` as read (not yet checked).
+
+    :param time_s: its stamp, s.
+    :param latitude_deg: degrees north.
+    :param longitude_deg: degrees east.
+    :param altitude_m: metres above the WGS84 ellipsoid (NaN: none).
+    :param status: ``status.status`` (-1: no fix).
+    """
+
+    time_s: float
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float
+    status: int
+
+
+def geo_fix(msg: Any) -> GeoFix:
+    """The fields of a ``sensor_msgs/NavSatFix`` the tracker uses.
+
+    :param msg: the message.
+    """
+    return GeoFix(
+        time_s=stamp_to_seconds(msg.header.stamp),
+        latitude_deg=float(msg.latitude),
+        longitude_deg=float(msg.longitude),
+        altitude_m=float(msg.altitude),
+        status=int(msg.status.status),
+    )
+
+
+def geo_fix_problem(fix: GeoFix) -> tuple[str, str] | None:
+    """``(code, reason)`` of what makes a fix unusable, or None.
+
+    :param fix: the fix as read.
+    """
+    if not math.isfinite(fix.time_s) or fix.time_s <= 0.0:
+        return "stamp", f"fix header.stamp must be a time > 0, got {fix.time_s!r} s"
+    if fix.status <= NAVSAT_NO_FIX:
+        return "no_fix", f"fix status.status is {fix.status} (STATUS_NO_FIX): no position"
+    for name, value, bound in (
+        ("latitude", fix.latitude_deg, 90.0),
+        ("longitude", fix.longitude_deg, 180.0),
+    ):
+        if not math.isfinite(value) or abs(value) > bound:
+            return "position", f"fix {name} must be finite and within +-{bound:g}, got {value!r}"
+    return None
 
 
 def bearing_input(msg: Any) -> BearingInput:

@@ -191,6 +191,7 @@ class DiagnosticsReport:
             "contacts not listed": omitted,
             "bearings received": stats.received["bearing"],
             "odometry received": stats.received["odometry"],
+            "fixes received": stats.received["fix"],
             "bearings of other shards": stats.received["other_shard"],
             "odometry age s": odom_age,
             "backlog": backlog,

@@ -20,6 +20,13 @@ Frames: :attr:`TrackerFeed.frame` (:class:`~ppf_tma.interface.feed_inputs.WorldF
 is dropped as ``frame_mismatch`` unless ``accept_any_odom_frame``
 (:func:`~ppf_tma.interface.feed_inputs.read_odometry`).
 
+Fixes (``ownship/fix``, :meth:`TrackerFeed.fix`): with ``ownship_source`` ``fix``, or
+``auto`` once the first fix came, the ownship's positions are the fixes in the local ENU frame
+at the datum (:mod:`ppf_tma.interface.feed_fixes`; the first fix gives the datum unless
+``datum`` does), buffered like odometry; the odometry then only gives the velocity and the
+heading.  The world frame is then that local frame (``world_frame``, else ``map``), and
+:attr:`TrackerFeed.geo` gives the estimates' latitude and longitude.
+
 Time jumps: odometry stamps that go back by more than ``time_jump_threshold_s`` reset the
 tracker once ``time_jump_confirm`` consecutive samples agree (:mod:`ppf_tma.core.tracking.
 timeline`; a stray is dropped as ``stray_stamp``, the candidate timeline's bearings wait,
@@ -35,6 +42,7 @@ import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from ppf_tma.core.datum import GeoPoint
 from ppf_tma.core.tracking import (
     BearingInput,
     OdometrySample,
@@ -42,18 +50,25 @@ from ppf_tma.core.tracking import (
     Tracker,
     TrackResult,
 )
-from ppf_tma.core.tracking.inputs import bearing_problem
+from ppf_tma.core.tracking.inputs import bearing_problem, odometry_problem
 from ppf_tma.core.tracking.timeline import BACK, HELD
+from ppf_tma.interface.feed_fixes import OwnshipFromFixes, datum_of
 from ppf_tma.interface.feed_inputs import (
+    AUTO,
+    FIX_FRAME,
+    FROM_FIXES,
+    FROM_ODOMETRY,
     WorldFrame,
     queue_problem,
     read_bearing,
+    read_fix,
     read_odometry,
     stray_rejection,
 )
 from ppf_tma.interface.feed_report import Drop, FeedReport, Gone, Notice, Publish, ignore
 from ppf_tma.interface.feed_stats import FeedStats
 from ppf_tma.interface.feed_waiting import Parking, keep_odometry_from, refresh_odometry_bound
+from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.reorder import ReorderBuffer, sensor_log_contacts
 from ppf_tma.interface.shards import EVERY_CONTACT, Shard
@@ -76,6 +91,9 @@ class TrackerFeed:
         first odometry's for the outputs).
     :param reorder_window_s: the reorder window (``reorder_window_s``; 0: none, every
         bearing goes to the tracker as it comes); it holds at most ``max_held_bearings``.
+    :param ownship_source: ``auto``, ``odometry`` or ``fix`` (``ownship_source``; module
+        doc).
+    :param datum: the local frame's origin (``datum``; None: the first fix's).
     """
 
     def __init__(
@@ -92,6 +110,8 @@ class TrackerFeed:
         gone: Gone | None = None,
         frame: WorldFrame | None = None,
         reorder_window_s: float = 0.0,
+        ownship_source: str = AUTO,
+        datum: GeoPoint | None = None,
     ) -> None:
         self.tracker = tracker
         self.intake = intake
@@ -110,6 +130,13 @@ class TrackerFeed:
         )
         self._parked = Parking()
         self._pending_jump: tuple[float, str] | None = None
+        self.geo = LocalFrame(datum) if datum is not None else None
+        """The local ENU frame at the datum (None: no datum yet)."""
+        self.fixes = (
+            OwnshipFromFixes(cfg.max_odom_age) if ownship_source != FROM_ODOMETRY else None
+        )
+        self.from_fixes = ownship_source == FROM_FIXES
+        """Whether the ownship's positions are the fixes (else the odometry's)."""
 
     # -- odometry -------------------------------------------------------------------------
 
@@ -120,6 +147,9 @@ class TrackerFeed:
         :returns: the sample when it was accepted, else None.
         """
         self.stats.received["odometry"] += 1
+        if self.from_fixes:
+            self._motion(msg)
+            return None
         known = self.frame.name
         sample = read_odometry(msg, self.frame)
         if self.frame.name != known:
@@ -133,6 +163,13 @@ class TrackerFeed:
         if isinstance(sample, Rejection):
             self.report.reject(sample)
             return None
+        if self.fixes is not None:  # auto: the fixes that may come take its velocity
+            self.fixes.motion(sample)
+        return self._place(sample)
+
+    def _place(self, sample: OdometrySample) -> OdometrySample | None:
+        """Buffer an ownship sample (from odometry or a fix) on its timeline and run the
+        bearings that waited for it; return it when accepted."""
         self._reached_pending_jump(sample.time_s)
         verdict = self.tracker.place_odometry(sample)
         for stray in verdict.strays:
@@ -156,6 +193,63 @@ class TrackerFeed:
         if self._parked:  # refuted (or outvoted the newest samples): as usual now
             self._unpark()
         return sample if accepted else None
+
+    def _motion(self, msg: Any) -> None:
+        """An odometry message while the positions are the fixes': its velocity and heading
+        only (in any frame: its pose is not used)."""
+        sample = read_odometry(msg, None)
+        if isinstance(sample, Rejection):
+            self.report.reject(sample)
+            return
+        cfg = self.tracker.config
+        problem = odometry_problem(sample, math.inf, cfg.max_odom_speed_mps)
+        if problem is not None:
+            self.report.reject(Rejection("odometry", problem[1], code=problem[0]))
+            return
+        assert self.fixes is not None
+        self.fixes.motion(sample)
+
+    def fix(self, msg: Any) -> OdometrySample | None:
+        """Buffer the ownship position of a fix (the first one gives the datum and, with
+        ``ownship_source`` ``auto``, switches the positions to the fixes) and run the bearings
+        that waited for it.
+
+        :param msg: a ``sensor_msgs/NavSatFix``.
+        :returns: the sample when it was accepted, else None.
+        """
+        self.stats.received["fix"] += 1
+        if self.fixes is None:  # ownship_source odometry
+            return None
+        fix = read_fix(msg)
+        if isinstance(fix, Rejection):
+            self.report.reject(fix)
+            return None
+        if self.geo is None:
+            self.geo = LocalFrame(datum_of(fix))
+            self.report.notice(
+                "datum",
+                f"datum {self.geo.datum.spelled()} (lat, lon, alt) from the first fix: the "
+                "local ENU frame's origin",
+            )
+        if not self.from_fixes:
+            self._switch_to_fixes()
+        sample = self.fixes.sample(fix, self.geo)
+        if isinstance(sample, Rejection):
+            self.report.reject(sample)
+            return None
+        return self._place(sample)
+
+    def _switch_to_fixes(self) -> None:
+        """``auto``: the first fix; the positions are the fixes' from now on (a tracker that
+        had odometry positions is reset: they are in another frame)."""
+        had = len(self.tracker.odometry) > 0 or len(self.tracker.contacts) > 0
+        self.from_fixes = True
+        dropped = f": tracker reset ({self.reset()} contact(s) dropped)" if had else ""
+        self.report.notice(
+            "ownship",
+            "ownship positions from ownship/fix from now on, in the local ENU frame "
+            f"{self.world_frame!r}; odometry gives the velocity and heading" + dropped,
+        )
 
     def unreadable_odometry(self, reason: str) -> None:
         """Count and report an odometry message that could not be read.
@@ -298,7 +392,10 @@ class TrackerFeed:
 
     @property
     def world_frame(self) -> str:
-        """The frame of the outputs (:attr:`WorldFrame.name`)."""
+        """The frame of the outputs: :attr:`WorldFrame.name`, or with positions from fixes
+        ``world_frame`` or :data:`~ppf_tma.interface.feed_inputs.FIX_FRAME`."""
+        if self.from_fixes:
+            return self.frame.configured or FIX_FRAME
         return self.frame.name
 
     @property
@@ -387,6 +484,8 @@ class TrackerFeed:
         """
         self.stats.contacts.clear()
         self._pending_jump = None
+        if self.fixes is not None:
+            self.fixes.clear()
         self.reorder.clear()
         self._parked.clear()
         if queues and self.intake is not None:

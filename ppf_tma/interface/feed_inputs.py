@@ -10,6 +10,13 @@ from ppf_tma.core.tracking import BearingInput, OdometrySample, Rejection
 from ppf_tma.core.tracking.inputs import contact_id_problem, sensor_problem
 from ppf_tma.interface import conversions as conv
 
+AUTO, FROM_ODOMETRY, FROM_FIXES = "auto", "odometry", "fix"
+OWNSHIP_SOURCES = (AUTO, FROM_ODOMETRY, FROM_FIXES)
+"""Where the ownship's position comes from (``ownship_source``)."""
+FIX_FRAME = "map"
+"""The world frame of positions from fixes when ``world_frame`` is empty: the local ENU frame
+at the datum, earth-fixed (REP 105's ``map``)."""
+
 
 class WorldFrame:
     """The frame the tracker holds its inputs to and publishes in (``world_frame``).
@@ -79,6 +86,23 @@ def read_odometry(msg: Any, frame: WorldFrame | None) -> OdometrySample | Reject
         return conv.odometry_sample(msg)
     except ValueError as exc:
         return Rejection("odometry", str(exc), code="orientation")
+
+
+def read_fix(msg: Any) -> conv.GeoFix | Rejection:
+    """The fix of a ``sensor_msgs/NavSatFix``, or why it is dropped: no fix (``no_fix``: the
+    receiver says so), or an unusable field (``fix``).
+
+    :param msg: the message.
+    """
+    try:
+        fix = conv.geo_fix(msg)
+    except Exception as exc:  # a malformed message must not stop the node
+        return Rejection("fix", f"unreadable fix message: {exc!r}", code="read")
+    problem = conv.geo_fix_problem(fix)
+    if problem is None:
+        return fix
+    code, reason = problem
+    return Rejection("no_fix" if code == "no_fix" else "fix", reason, code=code)
 
 
 def stray_rejection(sample: OdometrySample, newest_s: float | None, confirm: int) -> Rejection:

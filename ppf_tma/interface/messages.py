@@ -26,6 +26,7 @@ from ppf_tma.interface.conversions import (
     yaw_from_heading,
     yaws_from_velocities,
 )
+from ppf_tma.interface.geodesy import LocalFrame
 
 
 def _pose_fields(x: float, y: float, yaw_rad: float) -> Fields:
@@ -133,20 +134,31 @@ def sim_publications(
     world_frame: str,
     ownship_frame: str,
     clock: bool,
+    *,
+    fixes: LocalFrame | None = None,
+    odometry: bool = True,
 ) -> list[tuple[str, str, Fields]]:
     """What the ``sim`` node publishes for one event: ``(topic, type, fields)`` in order.
 
-    Odometry (then ``/clock`` at the same time when *clock*), truth, or a bearing.  The node
-    and ``bag record-sim`` both publish exactly this.
+    Odometry (and/or a fix, then ``/clock`` at the same time when *clock*), truth, or a
+    bearing.  The node and ``bag record-sim`` both publish exactly this.
 
     :param event: an event of :func:`ppf_tma.core.simulation.sim_events`.
     :param world_frame: world frame.
     :param ownship_frame: the ownship's frame (odometry child frame, bearing frame).
     :param clock: include ``/clock`` with each odometry sample.
+    :param fixes: the world frame at the sim's datum: publish ``ownship/fix`` with each
+        odometry sample (None: no fixes).
+    :param odometry: publish ``ownship/odom``.
     """
     if isinstance(event, OdometryEvent):
-        fields = sim_odometry_fields(event, world_frame, ownship_frame)
-        out = [(topics.OWNSHIP_ODOM_TOPIC, topics.ODOMETRY_TYPE, fields)]
+        out = []
+        if odometry:
+            fields = sim_odometry_fields(event, world_frame, ownship_frame)
+            out.append((topics.OWNSHIP_ODOM_TOPIC, topics.ODOMETRY_TYPE, fields))
+        if fixes is not None:
+            fix = ownship_fix_fields(event, fixes, ownship_frame)
+            out.append((topics.OWNSHIP_FIX_TOPIC, topics.NAVSAT_FIX_TYPE, fix))
         if clock:
             out.append((topics.CLOCK_TOPIC, topics.CLOCK_TYPE, clock_fields(event.time_s)))
         return out
@@ -161,12 +173,17 @@ def _flat(matrix: FloatArray) -> list[float]:
     return values
 
 
-def track_estimate_fields(output: TrackOutput, world_frame: str) -> Fields:
+def track_estimate_fields(
+    output: TrackOutput, world_frame: str, geo: LocalFrame | None = None
+) -> Fields:
     """``ppf_tma_msgs/TrackEstimate`` fields of a tracker output.
 
     :param output: the tracker's output.
     :param world_frame: ``header.frame_id``.
+    :param geo: the local ENU frame at the datum: the latitude and longitude of the estimated
+        position (None: NaN, no datum).
     """
+    latitude, longitude = _geodetic(output, geo)
     return {
         "header": header_fields(output.time_s, world_frame),
         "contact_id": output.contact_id,
@@ -182,8 +199,8 @@ def track_estimate_fields(output: TrackOutput, world_frame: str) -> Fields:
         "valid": bool(output.valid),
         "status": output.status,
         "leg": int(output.leg),
-        "latitude": math.nan,
-        "longitude": math.nan,
+        "latitude": latitude,
+        "longitude": longitude,
         "quality": int(output.quality),
         "range_sigma": float(output.range_sigma_m),
         "course_sigma": float(output.course_sigma_rad),
@@ -192,6 +209,70 @@ def track_estimate_fields(output: TrackOutput, world_frame: str) -> Fields:
         "ambiguity_resolved": bool(output.ambiguity_resolved),
         "mirror_state": _flat_or_nan(output.mirror_state, 4),
         "mirror_covariance": _flat_or_nan(output.mirror_covariance, 16),
+    }
+
+
+def _geodetic(output: TrackOutput, geo: LocalFrame | None) -> tuple[float, float]:
+    """Latitude and longitude of the output's position, degrees (NaN without a datum or a
+    finite estimate)."""
+    if geo is None or not output.valid:
+        return math.nan, math.nan
+    latitude, longitude, _ = geo.geodetic(float(output.state[0]), float(output.state[2]))
+    return latitude, longitude
+
+
+NAVSAT_STATUS_FIX = 0
+"""``sensor_msgs/NavSatStatus.STATUS_FIX``."""
+NAVSAT_SERVICE_GPS = 1
+"""``sensor_msgs/NavSatStatus.SERVICE_GPS``."""
+COVARIANCE_TYPE_UNKNOWN = 0
+COVARIANCE_TYPE_KNOWN = 3
+"""``sensor_msgs/NavSatFix.COVARIANCE_TYPE_*``."""
+
+
+def track_fix_fields(output: TrackOutput, geo: LocalFrame) -> Fields:
+    """``sensor_msgs/NavSatFix`` fields of a tracker output: the contact's position in WGS84,
+    its covariance in the ENU axes (east, north, up; up :data:`UNKNOWN_VARIANCE`).
+
+    ``header.frame_id`` is the contact id (a ``NavSatFix`` has no other field to say whose
+    position it is, and ``track/odom`` names the contact the same way); the altitude is NaN
+    (none: bearings-only TMA gives no depth); ``status`` is ``STATUS_FIX`` with no service
+    (the position is an estimate, not a receiver's).
+
+    :param output: the tracker's output (finite).
+    :param geo: the local ENU frame at the datum.
+    """
+    latitude, longitude, _ = geo.geodetic(float(output.state[0]), float(output.state[2]))
+    cov = np.asarray(output.covariance, dtype=np.float64)
+    enu = np.diag([0.0, 0.0, UNKNOWN_VARIANCE])
+    enu[np.ix_([0, 1], [0, 1])] = [[cov[0, 0], cov[0, 2]], [cov[2, 0], cov[2, 2]]]
+    return {
+        "header": header_fields(output.time_s, output.contact_id),
+        "status": {"status": NAVSAT_STATUS_FIX, "service": 0},
+        "latitude": latitude,
+        "longitude": longitude,
+        "altitude": math.nan,
+        "position_covariance": _flat(enu),
+        "position_covariance_type": COVARIANCE_TYPE_KNOWN,
+    }
+
+
+def ownship_fix_fields(event: OdometryEvent, geo: LocalFrame, frame_id: str) -> Fields:
+    """``sensor_msgs/NavSatFix`` fields of a simulated ownship sample (an exact fix).
+
+    :param event: the simulator's odometry event.
+    :param geo: the local ENU frame at the sim's datum (its world frame's origin).
+    :param frame_id: ``header.frame_id`` (the ownship's frame: the antenna is at its origin).
+    """
+    latitude, longitude, altitude = geo.geodetic(event.ownship[0], event.ownship[2])
+    return {
+        "header": header_fields(event.time_s, frame_id),
+        "status": {"status": NAVSAT_STATUS_FIX, "service": NAVSAT_SERVICE_GPS},
+        "latitude": latitude,
+        "longitude": longitude,
+        "altitude": altitude,
+        "position_covariance": [0.0] * 9,
+        "position_covariance_type": COVARIANCE_TYPE_UNKNOWN,
     }
 
 

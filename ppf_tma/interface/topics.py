@@ -15,10 +15,14 @@ POINT_CLOUD_TYPE = "sensor_msgs/msg/PointCloud2"
 MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 DIAGNOSTIC_ARRAY_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+NAVSAT_FIX_TYPE = "sensor_msgs/msg/NavSatFix"
 
 # -- the nodes' topics (relative) --------------------------------------------------------------
 OWNSHIP_ODOM_TOPIC = "ownship/odom"
 """Ownship odometry: the sim publishes it, the tracker subscribes."""
+OWNSHIP_FIX_TOPIC = "ownship/fix"
+"""Ownship fixes (``sensor_msgs/NavSatFix``, WGS84): the sim publishes them with a datum, the
+tracker subscribes."""
 BEARING_TOPIC = "bearing"
 """Bearings: the sim publishes them, the tracker subscribes."""
 TRUTH_TOPIC = "target/truth"
@@ -31,6 +35,8 @@ PARTICLES_TOPIC = "track/particles"
 """A thinned particle cloud per estimate (``sensor_msgs/PointCloud2``: x, y, z, weight)."""
 PARTICLE_POSES_TOPIC = "track/particle_poses"
 """The same particles as ``geometry_msgs/PoseArray`` (orientation = course), when asked."""
+TRACK_FIX_TOPIC = "track/fix"
+"""The tracker's estimates as ``sensor_msgs/NavSatFix`` (with a datum)."""
 MARKERS_TOPIC = "track/markers"
 """The tactical picture for RViz and Foxglove (``visualization_msgs/MarkerArray``)."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
@@ -50,7 +56,8 @@ SIM_TOPIC_TYPES = {
     BEARING_TOPIC: BEARING_TYPE,
     TRUTH_TOPIC: ODOMETRY_TYPE,
 }
-"""The ``sim`` node's topics (relative names) and their types, ``/clock`` aside."""
+"""The ``sim`` node's topics (relative names) and their types, ``/clock`` and
+``ownship/fix`` (with a ``datum``) aside."""
 
 ROS_INFRASTRUCTURE_TOPICS = ("/rosout", "/parameter_events")
 """Topics every ROS 2 graph has (recorded with ``--all``; not data)."""

@@ -141,7 +141,7 @@ def tracker_arguments(
     :param params: tracker parameters.
     :param work_dir: where a params copy goes (``<work_dir>/<node_name>/``).
     :param namespace: its namespace (None: the root); its inputs stay the root's
-        ``/bearing`` and ``/ownship/odom``.
+        ``/bearing``, ``/ownship/odom`` and ``/ownship/fix``.
     :param params_file: the tracker's params file (default: the shipped one).
     """
     args = node_arguments(
@@ -158,6 +158,7 @@ def tracker_arguments(
         args["namespace"] = topics.absolute(namespace)
         args["bearing_topic"] = topics.absolute(topics.BEARING_TOPIC)
         args["odom_topic"] = topics.absolute(topics.OWNSHIP_ODOM_TOPIC)
+        args["fix_topic"] = topics.absolute(topics.OWNSHIP_FIX_TOPIC)
     return args
 
 

@@ -64,7 +64,7 @@ def param_arg(name: str, value: Any) -> str:
     return f"{name}:={text}"
 
 
-TRACKER_INPUTS = (topics.OWNSHIP_ODOM_TOPIC, topics.BEARING_TOPIC)
+TRACKER_INPUTS = (topics.OWNSHIP_ODOM_TOPIC, topics.OWNSHIP_FIX_TOPIC, topics.BEARING_TOPIC)
 """The tracker's input topics: a namespaced tracker still reads the root namespace's."""
 
 

@@ -1,6 +1,7 @@
 """The ``sim`` node: replays a scenario preset as ROS messages.
 
-Publishes (reliable) ``ownship/odom`` (``nav_msgs/Odometry``), ``bearing``
+Publishes (reliable) ``ownship/odom`` (``nav_msgs/Odometry``; not with ``publish_odometry``
+false), ``ownship/fix`` (``sensor_msgs/NavSatFix``, with a ``datum``), ``bearing``
 (``ppf_tma_msgs/Bearing``), ``target/truth`` (``nav_msgs/Odometry``, child frame = contact
 id) and ``/clock`` when ``publish_clock``, from :class:`ppf_tma.core.simulation.Simulation`
 (the same stream ``record-sim`` writes to a bag).  ``time_scale`` scenario seconds pass per
@@ -35,6 +36,7 @@ from rclpy.client import Client
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import NavSatFix
 
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import BearingEvent, SimEvent, Simulation
@@ -46,6 +48,7 @@ from ppf_tma.core.tracking.advice_inputs import (
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.conversions import stamp_to_seconds
 from ppf_tma.interface.default_tracker import default_tracker_config
+from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.params import SIM_SCHEMA, ConfigError, SimNodeOptions, sim_settings
 from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.ros.msgfill import build
@@ -57,6 +60,7 @@ MESSAGE_CLASSES: dict[str, Any] = {
     topics.ODOMETRY_TYPE: Odometry,
     topics.BEARING_TYPE: Bearing,
     topics.CLOCK_TYPE: Clock,
+    topics.NAVSAT_FIX_TYPE: NavSatFix,
 }
 
 
@@ -93,6 +97,12 @@ class SimNode(Node):
         self.advice_client: Client | None = None
         if self.config.ownship_mode == "advised" and self.options.advice_service:
             self.advice_client = self.create_client(AdviseLeg, self.options.advice_service)
+        datum = self.config.datum_point
+        self.fixes = LocalFrame(datum) if datum is not None else None
+        if self.fixes is not None:
+            self.publishers_by_topic[topics.OWNSHIP_FIX_TOPIC] = self.create_publisher(
+                NavSatFix, topics.OWNSHIP_FIX_TOPIC, qos
+            )
         cfg = self.config
         self.get_logger().info(
             f"preset {cfg.preset!r}, contacts {list(cfg.contact_ids)}, noise {cfg.noise}"
@@ -100,6 +110,8 @@ class SimNode(Node):
             f"sigma {self.simulation.noise.sigma_rad:.6f} rad, seed {cfg.seed}, "
             f"time_scale {cfg.time_scale:g}, start stamp {cfg.start_time_s:.0f} s"
             + (f", target turns {list(cfg.target_turns)}" if cfg.target_turns else "")
+            + (f", fixes at datum {cfg.datum!r}" if self.fixes is not None else "")
+            + ("" if cfg.publish_odometry else ", no odometry")
         )
 
     def _reconfigure(self, settings: tuple[SimConfig, SimNodeOptions]) -> None:
@@ -139,7 +151,12 @@ class SimNode(Node):
         cfg = self.config
         clock = self.clock_pub is not None
         for topic, type_name, fields in messages.sim_publications(
-            event, cfg.world_frame, cfg.ownship_frame, clock
+            event,
+            cfg.world_frame,
+            cfg.ownship_frame,
+            clock,
+            fixes=self.fixes,
+            odometry=cfg.publish_odometry,
         ):
             self.publishers_by_topic[topic].publish(build(MESSAGE_CLASSES[type_name], fields))
 

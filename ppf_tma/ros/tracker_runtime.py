@@ -8,12 +8,14 @@ the ``~/reset`` service; :meth:`TrackerRuntime.open_inputs` adds the subscriptio
 and the clock-jump callback (the node then tracks), :meth:`TrackerRuntime.close_inputs` takes
 them away again (the tracks stay), :meth:`TrackerRuntime.close` destroys the rest.
 
-Subscribes ``ownship/odom`` (``nav_msgs/Odometry``) and ``bearing``
+Subscribes ``ownship/odom`` (``nav_msgs/Odometry``), ``ownship/fix``
+(``sensor_msgs/NavSatFix``; not with ``ownship_source`` ``odometry``) and ``bearing``
 (``ppf_tma_msgs/Bearing``) with the sensor-data QoS; publishes ``track/estimate``
 (``ppf_tma_msgs/TrackEstimate``), ``track/odom`` (``nav_msgs/Odometry``), ``track/particles``
 (``sensor_msgs/PointCloud2``: x, y, z = 0, weight), ``track/particle_poses``
 (``geometry_msgs/PoseArray``, only with ``publish_particle_poses``), ``track/markers``
-(``visualization_msgs/MarkerArray``: :mod:`ppf_tma.interface.markers`), reliable, and
+(``visualization_msgs/MarkerArray``: :mod:`ppf_tma.interface.markers`), ``track/fix``
+(``sensor_msgs/NavSatFix``, once a datum is known), reliable, and
 ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``) every ``diagnostics_period_s``; serves
 ``~/reset`` (``std_srvs/Trigger``) and ``~/advise_leg`` (``ppf_tma_msgs/srv/AdviseLeg``: leg
 advice on the contacts' solutions, :mod:`ppf_tma.ros.advice_service`).
@@ -52,7 +54,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import PointCloud2
+from sensor_msgs.msg import NavSatFix, PointCloud2
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -61,6 +63,7 @@ from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.diagnostics import DiagnosticsReport, status_prefix
 from ppf_tma.interface.feed import TrackerFeed
+from ppf_tma.interface.feed_inputs import FROM_ODOMETRY
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.markers import TacticalPicture
 from ppf_tma.interface.memory_plan import reserved_bytes
@@ -131,6 +134,8 @@ class TrackerRuntime:
             gone=self._gone,
             frame=opts.frame_rule(),
             reorder_window_s=opts.reorder_window_s,
+            ownship_source=opts.ownship_source,
+            datum=opts.datum_point,
         )
         self.picture = TacticalPicture(self.feed.world_frame, opts.marker_style())
         self._markers_cleared = False  # the start's DELETEALL went to the first subscriber
@@ -157,6 +162,7 @@ class TrackerRuntime:
         self.particles_pub = publisher(PointCloud2, topics.PARTICLES_TOPIC, qos)
         self.poses_pub = publisher(PoseArray, topics.PARTICLE_POSES_TOPIC, qos)
         self.markers_pub = publisher(MarkerArray, topics.MARKERS_TOPIC, qos)
+        self.fix_pub = publisher(NavSatFix, topics.TRACK_FIX_TOPIC, qos)
         self.diagnostics_pub = publisher(
             DiagnosticArray, topics.DIAGNOSTICS_TOPIC, QoSProfile(depth=10)
         )
@@ -176,6 +182,7 @@ class TrackerRuntime:
         if self._inputs:
             return
         node, opts = self.node, self.options
+        self.fix_sub: Any = None
         self._odom_group = PolledGroup()
         self.odom_sub = node.create_subscription(
             Odometry,
@@ -198,6 +205,15 @@ class TrackerRuntime:
         poll = node.create_timer(ODOM_POLL_PERIOD_S, self.on_odometry_timer, clock=steady)
         self._odom_rate = RateSwitch(self._odom_group, poll)
         self._inputs = [self.odom_sub, self.bearing_sub, flush, poll]
+        if opts.ownship_source != FROM_ODOMETRY:
+            self.fix_sub = node.create_subscription(
+                NavSatFix,
+                topics.OWNSHIP_FIX_TOPIC,
+                self.on_fix,
+                sensor_qos(opts.odom_queue_depth),
+                event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("fix")),
+            )
+            self._inputs.append(self.fix_sub)
         if opts.diagnostics_period_s > 0:
             self._inputs.append(
                 node.create_timer(
@@ -213,7 +229,7 @@ class TrackerRuntime:
         its own any more; the tracks, the queued bearings and the odometry stay."""
         node = self.node
         for entity in self._inputs:
-            if entity is self.odom_sub or entity is self.bearing_sub:
+            if entity in (self.odom_sub, self.bearing_sub, self.fix_sub):
                 node.destroy_subscription(entity)
             elif entity is self._more_work:
                 node.destroy_guard_condition(entity)
@@ -329,6 +345,10 @@ class TrackerRuntime:
             return
         self.feed.odometry(msg if msg is not None else deserialize_message(data, Odometry))
 
+    def on_fix(self, msg: NavSatFix) -> None:
+        """Buffer the ownship position of one fix and run the bearings that waited for it."""
+        self.feed.fix(msg)
+
     def on_bearing(self, msg: Bearing) -> None:
         """Queue the bearing on its contact, then work the queues."""
         self.feed.enqueue(msg, time.monotonic())
@@ -395,9 +415,12 @@ class TrackerRuntime:
         """Publish the estimate, and its odometry, markers and particles to whoever subscribes
         (they cost more to build than the filter step: nobody listening, nothing built)."""
         frame = self.picture.world_frame = self.feed.world_frame
+        geo = self.feed.geo
         self.estimate_pub.publish(
-            self._estimate_msg(messages.track_estimate_fields(output, frame))
+            self._estimate_msg(messages.track_estimate_fields(output, frame, geo))
         )
+        if geo is not None and output.valid and self.fix_pub.get_subscription_count():
+            self.fix_pub.publish(build(NavSatFix, messages.track_fix_fields(output, geo)))
         self.picture.record(output)
         if self.markers_pub.get_subscription_count():
             self._clear_markers_at_start()

@@ -177,8 +177,7 @@ class TrackerConfig:
     )
     imm_quiet_noise: float = setting(
         IMMOptions.quiet_noise,
-        "IMM: process noise q of the quiet (constant-velocity) model, m^2/s^3; 0: "
-        "process_noise.",
+        "IMM: process noise q of the quiet (constant-velocity) model, m^2/s^3; 0: process_noise.",
         low=0.0,
         high=1e6,
     )

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ppf_tma.core.datum import GeoPoint
 from ppf_tma.core.settings import check_settings, setting
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.core.tracking.mounts import SensorMount
 from ppf_tma.interface.conversions import sensor_mounts
 from ppf_tma.interface.diagnostics import DiagnosticLimits
-from ppf_tma.interface.feed_inputs import WorldFrame
+from ppf_tma.interface.feed_inputs import OWNSHIP_SOURCES, WorldFrame
 from ppf_tma.interface.intake import RATE_BURST_S
 from ppf_tma.interface.markers import MarkerStyle
 from ppf_tma.interface.memory_plan import memory_problem
@@ -31,6 +32,25 @@ class TrackerNodeOptions:
         False,
         "Use odometry whatever its header.frame_id; by default odometry not in the world frame "
         "is dropped (frame_mismatch) with a throttled warning.",
+    )
+    ownship_source: str = setting(
+        "auto",
+        "Where the ownship's position comes from: odometry (ownship/odom), fix "
+        "(ownship/fix, sensor_msgs/NavSatFix: WGS84 in the local ENU frame at the datum; "
+        "velocity and heading from the odometry when it comes too, else from successive "
+        "fixes), or auto: odometry until the first fix, fixes from then on (the tracker "
+        "resets once at the switch when it had odometry).",
+        choices=OWNSHIP_SOURCES,
+        read_only=True,
+    )
+    datum: str = setting(
+        "",
+        "Origin of the local ENU frame on the earth, 'LAT, LON[, ALT]' (degrees north and "
+        "east, WGS84; m): the fixes are converted to it and the estimates' latitude and "
+        "longitude (and track/fix) from it; empty: the first fix (without fixes: no "
+        "latitude and longitude). With odometry, the world frame's origin (an ENU frame, "
+        "e.g. navsat_transform's map).",
+        read_only=True,
     )
     sensor_mounts: tuple[str, ...] = setting(
         (),
@@ -195,6 +215,12 @@ class TrackerNodeOptions:
         check_settings(self)
         Shard.parse(self.shard)
         sensor_mounts(self.sensor_mounts)
+        GeoPoint.parse(self.datum)
+
+    @property
+    def datum_point(self) -> GeoPoint | None:
+        """The parsed :attr:`datum` (None: the first fix gives it)."""
+        return GeoPoint.parse(self.datum)
 
     def mounts(self) -> dict[str, SensorMount]:
         """The parsed :attr:`sensor_mounts`, by sensor frame."""
