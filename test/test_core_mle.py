@@ -216,12 +216,44 @@ def test_covariance_is_the_inverse_fisher_information(likelihood: str) -> None:
         c = FilterConfig().huber_c
         inside = math.sqrt(2 * math.pi) * math.erf(c / math.sqrt(2))
         information = inside / (inside + 2 * math.exp(-c * c / 2) / c)
-    flt = _mle(likelihood=likelihood)
+    flt = _mle(likelihood=likelihood, covariance="fisher")
     z = _bearings(1, seed=6)[0]
     for k in range(30):
         est = flt.initialise(z[0], OWNSHIP[0]) if k == 0 else flt.step(z[k], OWNSHIP[k], TIMES[k])
     assert est.covariance is not None
     want = _fisher(flt.target_state[0], 30, information)
+    np.testing.assert_allclose(np.linalg.inv(est.covariance[0]), want, rtol=1e-5)
+
+
+def _score(u: np.ndarray, likelihood: str) -> tuple[np.ndarray, np.ndarray]:
+    """``psi = rho'`` and ``psi'`` of the losses, written out from the losses' formulas."""
+    if likelihood == "gaussian":
+        return u, np.ones_like(u)
+    if likelihood == "student-t":
+        return 4.0 * u / (3.0 + u**2), 4.0 * (3.0 - u**2) / (3.0 + u**2) ** 2
+    c = FilterConfig().huber_c
+    return np.clip(u, -c, c), (np.abs(u) <= c).astype(float)
+
+
+@pytest.mark.parametrize("likelihood", ["gaussian", "student-t", "huber"])
+def test_the_sandwich_covariance_takes_the_score_moments_from_the_residuals(
+    likelihood: str,
+) -> None:
+    """The default covariance: the Fisher information with one bearing's information
+    ``E[psi']^2 / E[psi^2]``, both moments from the window's residuals (30 bearings, 4
+    parameters: 26 count) beside 10 pseudo-bearings at the model's information."""
+    model = _mle(likelihood=likelihood).loss.information()
+    flt = _mle(likelihood=likelihood)
+    z = _bearings(1, seed=6, nu=3.0)[0]
+    for k in range(30):
+        est = flt.initialise(z[0], OWNSHIP[0]) if k == 0 else flt.step(z[k], OWNSHIP[k], TIMES[k])
+    assert est.covariance is not None
+    s = flt.target_state[0]
+    u = _residuals(s, z, 30)[0]
+    psi, slope = _score(u, likelihood)
+    psi2 = (np.sum(psi**2) + 10 * model) / (26 + 10)
+    mean_slope = (np.sum(slope) * 26 / 30 + 10 * model) / (26 + 10)
+    want = _fisher(s, 30, mean_slope**2 / psi2)
     np.testing.assert_allclose(np.linalg.inv(est.covariance[0]), want, rtol=1e-5)
 
 
@@ -256,8 +288,9 @@ def test_a_missed_scan_keeps_the_solution_moved_to_the_scan() -> None:
 
 
 def test_a_failed_step_names_the_runs_and_changes_nothing() -> None:
-    """A scan 1e200 s later overflows the solve: the covariance is not finite."""
-    flt, twin = _mle(2), _mle(2)
+    """A scan 1e200 s later overflows the solve: the covariance is not finite (the window
+    in seconds off: it would fold every scan first)."""
+    flt, twin = _mle(2, window_s=0.0), _mle(2, window_s=0.0)
     z = _bearings(2, seed=9)
     for f in (flt, twin):
         for k in range(5):

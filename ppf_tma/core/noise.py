@@ -11,7 +11,9 @@ with; it answers, as functions of the normalised residual ``u = r / sigma``,
   (:meth:`~LikelihoodModel.log_likelihood`, eq. 6: the PPF's max-normalised likelihood; the
   PF's dropped constant cancels in its weights);
 * the batch estimator's **loss** ``rho = -log g`` and **IRLS weight** ``w = rho'(u) / u``
-  (:meth:`~LikelihoodModel.rho_and_weight`, :mod:`ppf_tma.core.filters.mle_cost`);
+  (:meth:`~LikelihoodModel.rho_and_weight`, :mod:`ppf_tma.core.filters.mle_cost`), and its
+  **score** ``psi = rho'`` with its slope (:meth:`~LikelihoodModel.score_and_slope`: the
+  sandwich covariance);
 * the Kalman filters' **robust update**: the effective noise variance ``sigma^2 / lambda``
   after which the ordinary update is applied (:meth:`~LikelihoodModel.kalman_variance`) and
   the bank's **predictive log-likelihood** of an innovation
@@ -176,6 +178,22 @@ class LikelihoodModel(NoiseModel):
         :param innovation_var: their variances ``S = a + sigma^2`` ``(R, M)``.
         """
 
+    def score_and_slope(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The score ``psi(u) = rho'(u)`` and its slope ``psi'(u)``: the moments of the
+        batch estimator's sandwich covariance
+        (:func:`~ppf_tma.core.filters.mle_cost.score_moments`).  This default takes
+        ``psi = w u`` from :meth:`rho_and_weight` and its slope by a central difference; a
+        model with a closed form overrides it.
+
+        :param u: normalised residuals, any shape.
+        """
+        step = 1e-5
+        _, weight = self.rho_and_weight(u)
+        _, w_up = self.rho_and_weight(u + step)
+        _, w_down = self.rho_and_weight(u - step)
+        slope = ((u + step) * w_up - (u - step) * w_down) / (2.0 * step)
+        return u * weight, np.asarray(slope)
+
     def summary(self) -> str:
         """Its parameters for a log line (``nu = 3``), empty when it has none."""
         return ""
@@ -207,6 +225,10 @@ class Gaussian(LikelihoodModel):
     def rho_and_weight(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
         """``u^2 / 2`` and 1."""
         return 0.5 * u * u, np.ones_like(u)
+
+    def score_and_slope(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``u`` and 1."""
+        return np.asarray(u), np.ones_like(u)
 
     def kalman_variance(
         self, innovation: FloatArray, prior_var: FloatArray, var: float
@@ -276,6 +298,12 @@ class StudentT(LikelihoodModel):
         """``(nu + 1)/2 log1p(u^2 / nu)`` and :func:`student_t_weight`."""
         nu = self.nu
         return 0.5 * (nu + 1.0) * np.log1p(u * u / nu), student_t_weight(u, nu)
+
+    def score_and_slope(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(nu + 1) u / (nu + u^2)`` and ``(nu + 1) (nu - u^2) / (nu + u^2)^2``."""
+        nu = self.nu
+        d = nu + u * u
+        return (nu + 1.0) * u / d, (nu + 1.0) * (nu - u * u) / (d * d)
 
     def kalman_variance(
         self, innovation: FloatArray, prior_var: FloatArray, var: float
@@ -359,6 +387,11 @@ class Huber(LikelihoodModel):
         c = self.c
         a = np.abs(u)
         return np.where(a <= c, 0.5 * u * u, c * a - 0.5 * c * c), huber_weight(u, c)
+
+    def score_and_slope(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``clip(u, -c, c)`` and ``1`` inside ``|u| <= c``, 0 beyond."""
+        c = self.c
+        return np.clip(u, -c, c), (np.abs(u) <= c).astype(np.float64)
 
     def kalman_variance(
         self, innovation: FloatArray, prior_var: FloatArray, var: float

@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.moments import BoolArray, Estimate, FloatArray, all_finite
+from ppf_tma.core.manoeuvre import LegRecord
 from ppf_tma.core.models import STATE_DIM
 
 
@@ -47,6 +48,8 @@ class BearingFilter(ABC):
         does not detect manoeuvres keeps zeros.
     :ivar leg_start_s: ``(R,)`` the estimated time the current leg began (the first scan's
         time on leg 0).
+    :ivar leg_record: the legs and the leg-change detector's schedule
+        (:class:`~ppf_tma.core.manoeuvre.LegRecord`, of ``config.legs``).
     """
 
     name = "base"
@@ -68,8 +71,33 @@ class BearingFilter(ABC):
         self.time_s = math.nan
         self.scans = 0
         self.gated_scans: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
-        self.legs: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
-        self.leg_start_s: FloatArray = np.full(self.runs, math.nan)
+        self.leg_record = LegRecord(config.legs, self.runs)
+
+    @property
+    def legs(self) -> npt.NDArray[np.int64]:
+        """``(R,)`` the accepted leg changes (:attr:`leg_record`; class doc)."""
+        return self.leg_record.legs
+
+    @legs.setter
+    def legs(self, value: npt.ArrayLike) -> None:
+        """Set the leg counts (a filter with a detector of its own, e.g. the IMM's); a run
+        whose count grows has accepted a leg change at this scan
+        (:attr:`~ppf_tma.core.manoeuvre.LegRecord.accepted_s`)."""
+        legs = np.asarray(value, dtype=np.int64)
+        record = self.leg_record
+        grown = legs > record.legs
+        record.accepted_s = np.where(grown, self.time_s, record.accepted_s)
+        record.legs = legs.copy()
+
+    @property
+    def leg_start_s(self) -> FloatArray:
+        """``(R,)`` the current leg's start (:attr:`leg_record`; class doc)."""
+        return self.leg_record.leg_start_s
+
+    @leg_start_s.setter
+    def leg_start_s(self, value: npt.ArrayLike) -> None:
+        """Set the legs' starts (a filter with a detector of its own)."""
+        self.leg_record.leg_start_s = np.array(value, dtype=np.float64)
 
     @classmethod
     def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:

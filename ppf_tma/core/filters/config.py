@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from ppf_tma.core.manoeuvre import LegOptions
 from ppf_tma.core.noise import (
     DEFAULT_LIKELIHOOD,
     HUBER_C,
@@ -209,29 +210,56 @@ def _integer_in(name: str, value: int, low: int, high: int) -> None:
         raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
 
 
+MLE_WINDOW_S = 7200.0
+"""Seconds of bearings in ``mle``'s least-squares problem (:class:`MLEOptions`)."""
+MLE_RESTART_S = 30.0
+"""Seconds between two scans with fresh starts of ``mle`` at least (:class:`MLEOptions`)."""
+MLE_COVARIANCES: tuple[str, ...] = ("sandwich", "fisher")
+"""How ``mle`` computes its covariance (:class:`MLEOptions`)."""
+
+
 @dataclass(frozen=True)
 class MLEOptions:
     """The batch maximum-likelihood estimator ``mle`` (Levenberg-Marquardt over the bearing
     history; :mod:`ppf_tma.core.filters.mle`).
 
-    :param window_scans: scans in the least-squares problem, 2 to 100 000 (300); older scans
-        are folded into a Gaussian prior at the window's start (marginalised, linearised at
-        the current estimate), so the cost of a step stays bounded on a long track.
+    :param window_scans: most scans in the least-squares problem, 2 to 100 000 (300): the
+        safety limit of the window's memory and cost on a fast sonar; older scans are
+        folded into a Gaussian prior at the window's start (marginalised, linearised at the
+        current estimate), so the cost of a step stays bounded on a long track.
     :param restarts: fresh starting points per scan besides the previous solution, 0 to 100
         (2): along the new bearing at the ranges of the prior's interval (the RP-EKF bank's
         :func:`~ppf_tma.core.filters.rpekf.range_interval`), the lowest cost wins.
     :param iterations: most Levenberg-Marquardt iterations of the previous solution per scan
         (a restart gets half), 1 to 10 000 (10).
+    :param window_s: most seconds of bearings in the problem, >= 0 (:data:`MLE_WINDOW_S`;
+        0: only ``window_scans`` limits it); the window is folded when either overflows.
+    :param restart_s: seconds between two scans with fresh starts at least, >= 0
+        (:data:`MLE_RESTART_S`; 0: every scan); the scans between keep the warm start only
+        (a 1 Hz sonar's bearings do not move the solution out of its basin in a second).
+    :param covariance: ``sandwich`` (the M-estimate's sandwich covariance, the loss's score
+        moments taken from the window's residuals: honest when the noise is not the loss's
+        likelihood) or ``fisher`` (the inverse expected Fisher information of the loss's
+        likelihood).
     """
 
     window_scans: int = 300
     restarts: int = 2
     iterations: int = 10
+    window_s: float = MLE_WINDOW_S
+    restart_s: float = MLE_RESTART_S
+    covariance: str = "sandwich"
 
     def __post_init__(self) -> None:
         _integer_in("mle window_scans", self.window_scans, 2, 100_000)
         _integer_in("mle restarts", self.restarts, 0, 100)
         _integer_in("mle iterations", self.iterations, 1, 10_000)
+        _non_negative("mle window_s", self.window_s)
+        _non_negative("mle restart_s", self.restart_s)
+        if self.covariance not in MLE_COVARIANCES:
+            raise ValueError(
+                f"mle covariance must be one of {MLE_COVARIANCES}, got {self.covariance!r}"
+            )
 
 
 IMM_COORDINATES: tuple[str, ...] = ("mp", "cartesian")
@@ -322,6 +350,7 @@ class FilterConfig:
     :param range_bank: the bank of the ``rpekf``.
     :param mle: options of the batch estimator ``mle``.
     :param imm: options of the interacting-multiple-model filter ``imm``.
+    :param legs: detection of the contact's leg changes.
     """
 
     particles: int = 5000
@@ -340,6 +369,7 @@ class FilterConfig:
     range_bank: RangeBankOptions = field(default_factory=RangeBankOptions)
     mle: MLEOptions = field(default_factory=MLEOptions)
     imm: IMMOptions = field(default_factory=IMMOptions)
+    legs: LegOptions = field(default_factory=LegOptions)
 
     def __post_init__(self) -> None:
         if isinstance(self.particles, bool) or not isinstance(self.particles, int):
@@ -364,6 +394,8 @@ class FilterConfig:
             raise ValueError(f"mle must be an MLEOptions, got {self.mle!r}")
         if not isinstance(self.imm, IMMOptions):
             raise ValueError(f"imm must be an IMMOptions, got {self.imm!r}")
+        if not isinstance(self.legs, LegOptions):
+            raise ValueError(f"legs must be a LegOptions, got {self.legs!r}")
 
     @property
     def likelihood_model(self) -> LikelihoodModel:

@@ -20,21 +20,36 @@ best explains every bearing so far.
   is polished at the next scan as the warm start); a restart that comes within 3 standard
   deviations of the warm start (:data:`~ppf_tma.core.filters.mle_solver.MERGE_DISTANCE`) is in
   its basin and stops.  The lowest cost wins.
-* **Window.** At most ``mle.window_scans`` scans ``W`` stay in the problem; when it overflows,
-  the oldest ``W // 16`` are folded at once
-  (:func:`~ppf_tma.core.filters.mle_history.fold_block`).  A scan is folded into a Gaussian
+* **Window.** At most ``mle.window_scans`` scans ``W`` and ``mle.window_s`` seconds stay in
+  the problem; when it overflows, the oldest are folded at once, in a block
+  (:func:`~ppf_tma.core.filters.mle_history.fold_count`: ``W // 16`` scans, or the scans
+  that leave room for ``window_s / 16`` seconds).  A scan is folded into a Gaussian
   prior on the state (marginalisation, linearised at the current estimate, its IRLS weight at
   that estimate): the prior's information is the dropped terms' Gauss-Newton Hessian, its mean
   the current estimate minus that Hessian's inverse times their gradient.  Inside the window
-  the target moves at exactly constant velocity; ``process_noise`` ``q`` only ages what was
-  folded: when the window's start moves by ``T``, the folded Gaussian at the start is predicted
-  with ``Q(T)`` as a Kalman prediction would (a target that does not keep its course for hours
-  is forgotten at the rate the other filters forget it).  With fewer scans than the window (the
-  paper's 49), ``q`` plays no role.
-* **Covariance.** The inverse Fisher information at the solution: each present bearing
-  ``I H H^T`` with ``I = 1 / sigma^2`` (Gaussian), ``(nu + 1) / ((nu + 3) sigma^2)`` (Student-t) or
-  ``P(|u| <= c) / sigma^2`` under Huber's density, plus the prior's and the folded scans' (the
-  latter with the same ``I``).
+  the target moves at exactly constant velocity on each leg; ``process_noise`` ``q`` only ages
+  what was folded: when the window's start moves by ``T``, the folded Gaussian at the start is
+  predicted with ``Q(T)`` as a Kalman prediction would.  With fewer scans than the window (the
+  paper's 49), ``q`` plays no role.  The history's arrays grow by doubling (amortised O(1)
+  appends, :class:`~ppf_tma.core.filters.mle_history.HistoryBuffer`).
+* **Restarts** run on a scan when ``mle.restart_s`` has passed since the last scan that had
+  them (every scan at 40 s; every 30 s of a 1 Hz sonar).
+* **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`): after the solve, when a
+  test is due (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity
+  change at every candidate scan of the current leg; when its largest exceeds
+  ``legs.threshold`` the two-leg model is fitted over the leg, and when its likelihood ratio
+  exceeds the threshold too the change is accepted: the run's state is the two-leg fit's, the
+  old leg is folded into the new leg's prior (the position where the old leg ended, the
+  velocity prior of a new track), the origin's prior no longer applies, and the leg index grows
+  by one.  The change is fitted again, the fold re-linearised, when the new leg has doubled its
+  bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).
+* **Covariance.** ``mle.covariance`` ``sandwich`` (default): the Fisher information at the
+  solution with one bearing's information ``E[psi']^2 / E[psi^2]``, the loss's score moments
+  over the window's residuals (:func:`~ppf_tma.core.filters.mle_cost.score_moments`: the
+  M-estimate's sandwich covariance, honest when the noise is not the loss's likelihood);
+  ``fisher``: each present bearing ``I H H^T`` with ``I = 1 / sigma^2`` (Gaussian),
+  ``(nu + 1) / ((nu + 3) sigma^2)`` (Student-t) or ``P(|u| <= c) / sigma^2`` under Huber's
+  density.  Plus the prior's and the folded scans' (the latter with the model's ``I``).
 * **Missed scans** add no term; a run without a bearing keeps its solution, moved to the scan
   (the constant-velocity prediction).  A step that fails (no start with a finite cost, a
   non-finite estimate, a covariance that is not positive definite) raises ``ValueError`` naming
@@ -43,8 +58,8 @@ best explains every bearing so far.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
@@ -62,18 +77,42 @@ from ppf_tma.core.filters.mle_cost import (
     Window,
     evaluate,
     fisher_information,
+    sandwich_information,
 )
 from ppf_tma.core.filters.mle_history import (
     History,
-    fold_block,
+    fold_count,
+    leg_fit_rows,
     move_prior,
     transition,
     window_bytes,
 )
+from ppf_tma.core.filters.mle_legs import (
+    FitSettings,
+    NewLeg,
+    best_two_leg,
+    detect_leg_changes,
+    leg_candidates,
+)
+from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
 from ppf_tma.core.models import STATE_DIM, check_interval, process_noise_cov, propagate_cv
+
+LEG_FIT_ITERATIONS_FACTOR = 2
+"""A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
+
+
+LegStep = tuple[
+    FloatArray,
+    GaussianPrior | None,
+    GaussianPrior | None,
+    Legs,
+    npt.NDArray[np.intp] | None,
+]
+"""States, priors, legs and the runs changed, of a leg step of
+:class:`MaximumLikelihoodFilter`."""
 
 
 class MaximumLikelihoodFilter(BearingFilter):
@@ -101,6 +140,12 @@ class MaximumLikelihoodFilter(BearingFilter):
         self.restart_ranges = (
             bank_ranges(r_min, r_max, cfg.mle.restarts)[0] if cfg.mle.restarts else np.zeros(0)
         )
+        self._fit_settings = FitSettings(
+            self.loss,
+            cfg.prior.velocity_sigma_mps,
+            LEG_FIT_ITERATIONS_FACTOR * cfg.mle.iterations,
+            leg_fit_rows(self.runs, cfg.mle.restarts),
+        )
         self.last_iterations = 0
         self.last_residuals = 0
         self._history: History | None = None
@@ -108,16 +153,20 @@ class MaximumLikelihoodFilter(BearingFilter):
         self._cov: FloatArray = np.zeros((self.runs, STATE_DIM, STATE_DIM))
         self._prior: GaussianPrior | None = None
         self._fisher_prior: GaussianPrior | None = None
+        self._legs = Legs.first(self.runs, 0.0)
+        self._last_restart_s = math.nan
 
     @classmethod
     def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
         """Peak bytes (see :meth:`BearingFilter.memory_bytes`) once the window is full
         (:func:`~ppf_tma.core.filters.mle_history.window_bytes`).
 
-        :param config: the filter's configuration (``mle.window_scans``, ``mle.restarts``).
+        :param config: the filter's configuration (``mle.window_scans``, ``mle.restarts``,
+            ``legs``).
         :param runs: runs ``R``.
         """
-        return window_bytes(config.mle.window_scans, config.mle.restarts, runs)
+        mle = config.mle
+        return window_bytes(mle.window_scans, mle.restarts, runs, config.legs.enabled)
 
     @property
     def particles(self) -> FloatArray:
@@ -156,17 +205,19 @@ class MaximumLikelihoodFilter(BearingFilter):
         own = self._ownship(ownship)
         t = self._check_time(time_s)
         prior = self.config.prior
-        empty = np.zeros((self.runs, 0))
-        history = History(
-            np.zeros(0), np.zeros(0), empty, empty, empty, empty, empty, t, t
-        ).append(t, prior.bearing_sigma_rad, z, own, np.ones(self.runs, dtype=bool))
+        history = History.empty(self.runs, t).append(
+            t, prior.bearing_sigma_rad, z, own, np.ones(self.runs, dtype=bool)
+        )
         start = np.zeros((self.runs, STATE_DIM))
         start[:, 0] = own[:, 0] + prior.range_m * np.sin(z)
         start[:, 2] = own[:, 2] + prior.range_m * np.cos(z)
-        window = self._window(history, t, None, None)
+        legs = Legs.first(self.runs, t)
+        window = self._window(history, t, None, None, legs)
         solution = levenberg_marquardt(window, self.loss, start, self.config.mle.iterations)
         cov = self._covariance(window, solution.states, None, np.arange(self.runs))
-        self._commit(history, solution.states, cov, None, None, own, t)
+        self._commit(history, solution.states, cov, None, None, legs, own, t)
+        self.leg_record.start(t)
+        self._last_restart_s = t
         self.scans = 1
         self.last_iterations, self.last_residuals = solution.iterations, solution.residuals
         return self._estimate()
@@ -210,16 +261,35 @@ class MaximumLikelihoodFilter(BearingFilter):
             warm = propagate_cv(self._state, dt)
             prior = None if self._prior is None else move_prior(self._prior, dt)
             fisher = None if self._fisher_prior is None else move_prior(self._fisher_prior, dt)
-            window_scans = self.config.mle.window_scans
-            if history.scans > window_scans:  # fold a block: the window keeps W + 1 - block
-                count = history.scans - window_scans - 1 + fold_block(window_scans)
+            legs = self._legs.moved(dt)
+            count = fold_count(history.times_s, t, self.config.mle)
+            if count:
                 history, prior, fisher = self._fold(history, count, warm, prior, fisher, t)
-            solved = self._solve(history, warm, prior, t, seen, own)
+                legs = legs.folded_from(history.start_time_s)
+            restart = not t - self._last_restart_s < self.config.mle.restart_s
+            solved = self._solve(history, warm, prior, t, seen, own, restart)
             states, cost_ok, iterations, residuals = solved
             require(cost_ok, self.name, "no start with a finite cost")
-            window = self._window(history, t, prior, None)
+            due = self.leg_record.due(t)
+            revised = accepted = None
+            if due:
+                states, prior, fisher, legs, revised = self._refit(
+                    history, states, prior, fisher, legs, t, seen
+                )
+                states, prior, fisher, legs, accepted = self._leg_changes(
+                    history, states, prior, fisher, legs, t, seen
+                )
+            window = self._window(history, t, prior, None, legs)
             cov = self._covariance(window, states, fisher, np.arange(self.runs))
-        self._commit(history, states, cov, prior, fisher, own, t)
+        self._commit(history, states, cov, prior, fisher, legs, own, t)
+        if restart:
+            self._last_restart_s = t
+        if due:
+            self.leg_record.tested(t)
+        if revised is not None:
+            self.leg_record.revise(revised, legs.start_s[revised])
+        if accepted is not None:
+            self.leg_record.accept(accepted, legs.start_s[accepted])
         self.scans += 1
         self.last_iterations, self.last_residuals = iterations, residuals
         return self._estimate()
@@ -232,16 +302,20 @@ class MaximumLikelihoodFilter(BearingFilter):
         t_ref: float,
         prior: GaussianPrior | None,
         rows: npt.NDArray[np.intp] | None,
+        legs: Legs | None = None,
     ) -> Window:
         """The solver's view of the history at reference time ``t_ref`` (some runs' rows,
-        repeated as given, or every run)."""
+        repeated as given, or every run): each run's bearings of its current leg, the origin's
+        prior where the run is on its first leg (``legs``, default: the filter's)."""
 
         def pick(a: FloatArray) -> FloatArray:
             return a if rows is None else a[rows]
 
+        legs = self._legs if legs is None else legs
         origin = None
         if history.origin_time_s is not None:
             p = self.config.prior
+            weight = legs.origin_weight
             origin = Origin(
                 history.origin_time_s - t_ref,
                 pick(history.own_x[:, 0]),
@@ -249,7 +323,11 @@ class MaximumLikelihoodFilter(BearingFilter):
                 p.range_m,
                 p.range_sigma_m,
                 p.velocity_sigma_mps,
+                None if weight.all() else pick(weight),
             )
+        present = history.present
+        if history.scans and (legs.start_s > history.times_s[0]).any():
+            present = present * (history.times_s[None, :] >= legs.start_s[:, None])
         return Window(
             history.times_s - t_ref,
             history.inv_sigma,
@@ -257,10 +335,113 @@ class MaximumLikelihoodFilter(BearingFilter):
             pick(history.cos_z),
             pick(history.own_x),
             pick(history.own_y),
-            pick(history.present),
+            pick(present),
             origin,
             None if prior is None else (prior if rows is None else prior.take(rows)),
         )
+
+    def _leg_changes(
+        self,
+        history: History,
+        states: FloatArray,
+        prior: GaussianPrior | None,
+        fisher: GaussianPrior | None,
+        legs: Legs,
+        t_ref: float,
+        detected: BoolArray,
+    ) -> LegStep:
+        """The leg changes the detected runs' current legs show
+        (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`); the changed runs on
+        their new legs (the two-leg fits' states, the new legs' priors, no origin prior).
+
+        :returns: the states, priors and legs, and the runs that changed (None: none).
+        """
+        candidates, valid = leg_candidates(
+            history.present, history.times_s, legs.start_s, detected, self.config.legs.min_scans
+        )
+        change = detect_leg_changes(
+            self._window(history, t_ref, prior, None, legs),
+            states,
+            candidates,
+            valid,
+            self.config.legs.threshold,
+            fisher,
+            self._fit_settings,
+        )
+        if change is None:
+            return states, prior, fisher, legs, None
+        runs = change.runs
+        require(change.new_leg.ok, self.name, "folding the old leg failed", runs)
+        change_s = history.times_s[change.change]
+        bearings = leg_bearings(history.present[runs], history.times_s, change_s)
+        legs = legs.changed(runs, change_s, prior, fisher, bearings)
+        return self._new_legs(runs, change.states, change.new_leg, states, prior, fisher, legs)
+
+    def _refit(
+        self,
+        history: History,
+        states: FloatArray,
+        prior: GaussianPrior | None,
+        fisher: GaussianPrior | None,
+        legs: Legs,
+        t_ref: float,
+        detected: BoolArray,
+    ) -> LegStep:
+        """Fit the last leg change of the runs due again
+        (:mod:`~ppf_tma.core.filters.mle_segments`): the two-leg model over the previous
+        leg and the current one, the previous leg folded again at the new fit.
+
+        :returns: the states, priors and legs, and the runs refitted (None: none).
+        """
+        runs = legs.refits_due(history.present, history.times_s, detected)
+        if runs.size == 0:
+            return states, prior, fisher, legs, None
+        before = legs.previous()
+        mask = np.zeros(self.runs, dtype=bool)
+        mask[runs] = True
+        candidates, valid = leg_candidates(
+            history.present, history.times_s, before.start_s, mask, self.config.legs.min_scans
+        )
+        usable = valid[runs].any(axis=1)
+        runs = runs[usable]
+        if runs.size == 0:
+            return states, prior, fisher, legs, None
+        window = self._window(history, t_ref, before.previous_prior, runs, before)
+        current = np.searchsorted(history.times_s[candidates], legs.start_s[runs])
+        fit = best_two_leg(
+            window,
+            states[runs],
+            candidates,
+            valid[runs],
+            self._fit_settings,
+            np.minimum(current, candidates.size - 1),
+        )
+        assert before.previous_fisher is not None
+        new_leg = fit.fold(
+            self.loss, before.previous_fisher.take(runs), self.config.prior.velocity_sigma_mps
+        )
+        require(new_leg.ok, self.name, "folding the old leg again failed", runs)
+        change_s = history.times_s[fit.change]
+        bearings = leg_bearings(history.present[runs], history.times_s, change_s)
+        legs = legs.refitted(runs, change_s, bearings)
+        return self._new_legs(runs, fit.solution[:, :4], new_leg, states, prior, fisher, legs)
+
+    def _new_legs(
+        self,
+        runs: npt.NDArray[np.intp],
+        new_states: FloatArray,
+        new_leg: NewLeg,
+        states: FloatArray,
+        prior: GaussianPrior | None,
+        fisher: GaussianPrior | None,
+        legs: Legs,
+    ) -> LegStep:
+        """The runs on their new legs: their states and priors replaced."""
+        states = states.copy()
+        states[runs] = new_states
+        prior = with_rows(prior, runs, new_leg.prior, self.runs)
+        fisher = with_rows(fisher, runs, new_leg.fisher, self.runs)
+        return states, prior, fisher, legs, runs
 
     def _solve(
         self,
@@ -270,20 +451,21 @@ class MaximumLikelihoodFilter(BearingFilter):
         t_ref: float,
         detected: BoolArray,
         own: FloatArray,
+        restart: bool = True,
     ) -> tuple[FloatArray, BoolArray, int, int]:
-        """Levenberg-Marquardt from the warm start and the restarts of the detected runs;
-        the others keep the warm start.  Returns the states, whether each run found a
-        solution of finite cost, the iterations and the residuals evaluated."""
+        """Levenberg-Marquardt from the warm start and (with ``restart``) the restarts of the
+        detected runs; the others keep the warm start.  Returns the states, whether each run
+        found a solution of finite cost, the iterations and the residuals evaluated."""
         states = warm.copy()
         runs = np.flatnonzero(detected)
         if runs.size == 0:
             return states, np.ones(self.runs, dtype=bool), 0, 0
-        count = 1 + self.restart_ranges.shape[0]
+        count = 1 + (self.restart_ranges.shape[0] if restart else 0)
         rows = np.repeat(runs, count)
         starts = np.zeros((runs.size, count, STATE_DIM))
         starts[:, 0] = warm[runs]
         z_sin, z_cos = history.sin_z[runs, -1], history.cos_z[runs, -1]
-        ranges = self.restart_ranges[None, :]
+        ranges = self.restart_ranges[None, : count - 1]
         starts[:, 1:, 0] = own[runs, 0, None] + ranges * z_sin[:, None]
         starts[:, 1:, 2] = own[runs, 2, None] + ranges * z_cos[:, None]
         window = self._window(history, t_ref, prior, rows)
@@ -317,17 +499,7 @@ class MaximumLikelihoodFilter(BearingFilter):
 
         :returns: the shorter history, the cost-side prior and the Fisher-side prior.
         """
-        old = replace(
-            history,
-            times_s=history.times_s[:count],
-            inv_sigma=history.inv_sigma[:count],
-            sin_z=history.sin_z[:, :count],
-            cos_z=history.cos_z[:, :count],
-            own_x=history.own_x[:, :count],
-            own_y=history.own_y[:, :count],
-            present=history.present[:, :count],
-        )
-        window = self._window(old, t_ref, prior, None)
+        window = self._window(history.head(count), t_ref, prior, None)
         terms = evaluate(window, self.loss, at)
         step, ok = spd_solve(terms.normal, terms.gradient)
         require(
@@ -365,7 +537,10 @@ class MaximumLikelihoodFilter(BearingFilter):
         rows: npt.NDArray[np.intp],
     ) -> FloatArray:
         """Inverse Fisher information at ``states`` (checked)."""
-        info = fisher_information(window, self.loss.information(), states, fisher)
+        information: float | FloatArray = self.loss.information()
+        if self.config.mle.covariance == "sandwich":
+            information = sandwich_information(window, self.loss, states)
+        info = fisher_information(window, information, states, fisher)
         cov, ok = spd_inverse(info)
         good = ok & np.isfinite(states).all(axis=1)  # info PD: its inverse is PD
         require(good, self.name, "non-finite or non-PD covariance", rows)
@@ -378,11 +553,13 @@ class MaximumLikelihoodFilter(BearingFilter):
         cov: FloatArray,
         prior: GaussianPrior | None,
         fisher: GaussianPrior | None,
+        legs: Legs,
         own: FloatArray,
         t: float,
     ) -> None:
         self._history, self._state, self._cov = history, states, cov
         self._prior, self._fisher_prior = prior, fisher
+        self._legs = legs
         self.ownship, self.time_s = own, t
 
     def _estimate(self) -> Estimate:

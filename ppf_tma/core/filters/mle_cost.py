@@ -95,6 +95,9 @@ class Origin:
     :param range_m: prior range ``R̄``.
     :param range_sigma_m: its standard deviation ``sigma_R``.
     :param velocity_sigma_mps: standard deviation of each target velocity component.
+    :param weight: ``(B,)`` 1 where the prior applies, 0 where the row's first leg has been
+        folded into its Gaussian prior (a leg change, :mod:`~ppf_tma.core.filters.mle_legs`);
+        None: 1 everywhere.
     """
 
     tau_s: float
@@ -103,10 +106,12 @@ class Origin:
     range_m: float
     range_sigma_m: float
     velocity_sigma_mps: float
+    weight: FloatArray | None = None
 
     def take(self, rows: IntArray) -> Origin:
         """The given rows."""
-        return replace(self, own_x=self.own_x[rows], own_y=self.own_y[rows])
+        weight = None if self.weight is None else self.weight[rows]
+        return replace(self, own_x=self.own_x[rows], own_y=self.own_y[rows], weight=weight)
 
 
 @dataclass(frozen=True)
@@ -278,6 +283,9 @@ def origin_terms(origin: Origin, states: FloatArray) -> tuple[FloatArray, FloatA
     hessian = jac[:, :, None] * jac[:, None, :]
     hessian[:, 1, 1] += 1.0 / var_v
     hessian[:, 3, 3] += 1.0 / var_v
+    if origin.weight is not None:
+        cost, gradient = cost * origin.weight, gradient * origin.weight[:, None]
+        hessian = hessian * origin.weight[:, None, None]
     return cost, gradient, hessian
 
 
@@ -315,13 +323,17 @@ def evaluate(window: Window, loss: LikelihoodModel, states: FloatArray) -> Evalu
 
 
 def fisher_information(
-    window: Window, information: float, states: FloatArray, prior: GaussianPrior | None
+    window: Window,
+    information: float | FloatArray,
+    states: FloatArray,
+    prior: GaussianPrior | None,
 ) -> FloatArray:
     """Fisher information ``(B, 4, 4)`` of the window's bearings at ``states``: each present
     bearing ``information / sigma_k^2 H_k H_k^T``, plus the origin's prior and ``prior``.
 
     :param window: the window.
-    :param information: the likelihood's information in units of ``1 / sigma^2``.
+    :param information: the likelihood's information in units of ``1 / sigma^2``: one, or
+        one per row ``(B, 1)``.
     :param states: ``(B, 4)``.
     :param prior: the Fisher side of the folded prior (or None).
     """
@@ -332,3 +344,51 @@ def fisher_information(
     if prior is not None:
         total = total + prior.information
     return total
+
+
+SANDWICH_PRIOR_BEARINGS = 10.0
+"""Pseudo-bearings at the model's moments that :func:`score_moments` starts from (a short
+window's residuals alone would make a noisy covariance)."""
+
+
+def score_moments(
+    window: Window, loss: LikelihoodModel, states: FloatArray, parameters: float = 4.0
+) -> tuple[FloatArray, FloatArray]:
+    """The moments ``E[psi']`` and ``E[psi^2]`` of the loss's score over the noise that made
+    the bearings, per row ``(B,)``: averages over the window's ``n`` normalised residuals at
+    ``states`` that count as ``m = max(n - parameters, 0)`` (the fitted parameters take the
+    rest), each beside :data:`SANDWICH_PRIOR_BEARINGS` pseudo-bearings at the model's value
+    :meth:`~ppf_tma.core.noise.NoiseModel.information`.  When the loss is the noise's likelihood both are that
+    information; under another noise (Gaussian bearings and the Student-t loss, spurious
+    bearings) they are what the noise makes them; with no more bearings than parameters,
+    the model's.
+
+    :param window: the window.
+    :param loss: the bearing likelihood.
+    :param states: ``(B, 4)``.
+    :param parameters: parameters fitted to the residuals.
+    """
+    x, y = relative_positions(window, states)
+    r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
+    psi, slope = loss.score_and_slope(r * window.inv_sigma)
+    n = np.add.reduce(window.present, axis=-1)
+    m = np.maximum(n - parameters, 0.0)
+    model, prior = loss.information(), SANDWICH_PRIOR_BEARINGS
+    psi2 = (np.add.reduce(window.present * psi * psi, axis=-1) + prior * model) / (m + prior)
+    share = m / np.maximum(n, 1.0)
+    mean_slope = np.add.reduce(window.present * slope, axis=-1) * share
+    mean_slope = (mean_slope + prior * model) / (m + prior)
+    return np.maximum(mean_slope, 0.1 * model), psi2
+
+
+def sandwich_information(window: Window, loss: LikelihoodModel, states: FloatArray) -> FloatArray:
+    """Per-row information of one bearing ``(B, 1)`` in units of ``1 / sigma^2`` that makes
+    the inverse Fisher information the sandwich covariance ``A^-1 B A^-1`` of the
+    M-estimate (Huber 1967): ``E[psi']^2 / E[psi^2]`` (:func:`score_moments`).
+
+    :param window: the window.
+    :param loss: the bearing likelihood.
+    :param states: ``(B, 4)``.
+    """
+    slope, psi2 = score_moments(window, loss, states)
+    return np.asarray(slope**2 / psi2)[:, None]

@@ -7,36 +7,123 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ppf_tma.core.filters.config import MLEOptions
 from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray, transpose
 from ppf_tma.core.filters.mle_cost import GaussianPrior
 from ppf_tma.core.models import STATE_DIM, propagate_cv
 
+COLUMNS = ("times_s", "inv_sigma", "sin_z", "cos_z", "own_x", "own_y", "present")
+"""The arrays of :class:`HistoryBuffer`, in the order of :class:`History`'s properties."""
+MIN_CAPACITY = 16
+"""Scans a new :class:`HistoryBuffer` has room for at least."""
+
+
+class HistoryBuffer:
+    """The storage of a :class:`History`: every array with room for more scans than it holds
+    (the scan axis last), shared by the histories of successive steps.
+
+    An append writes the new scan into the first free column and returns a new
+    :class:`History` that views one more column; the previous history's view is untouched, so
+    a step that fails keeps it (the next append overwrites the column nobody views).  When
+    the buffer is full the live columns move into one of twice their number: appends are
+    amortised O(1) (a step used to copy every array, O(K)).
+
+    :param runs: ``R``.
+    :param capacity: scans it has room for.
+    """
+
+    def __init__(self, runs: int, capacity: int) -> None:
+        self.capacity = capacity
+        self.times_s = np.zeros(capacity)
+        self.inv_sigma = np.zeros(capacity)
+        self.sin_z = np.zeros((runs, capacity))
+        self.cos_z = np.ones((runs, capacity))
+        self.own_x = np.zeros((runs, capacity))
+        self.own_y = np.zeros((runs, capacity))
+        self.present = np.zeros((runs, capacity))
+        self.end = 0
+        """One past the last column any history views."""
+
+    def moved(self, start: int, stop: int, capacity: int) -> HistoryBuffer:
+        """A new buffer of ``capacity`` with columns ``start:stop`` of this one at its front.
+
+        :param start: first live column.
+        :param stop: one past the last.
+        :param capacity: the new buffer's room.
+        """
+        runs = self.present.shape[0]
+        out = HistoryBuffer(runs, capacity)
+        count = stop - start
+        for name in COLUMNS:  # the scan axis last
+            getattr(out, name)[..., :count] = getattr(self, name)[..., start:stop]
+        out.end = count
+        return out
+
 
 @dataclass(frozen=True)
 class History:
-    """The scans in the window, every run's (immutable: a step builds a new one).
+    """The scans in the window, every run's: columns ``start:stop`` of a
+    :class:`HistoryBuffer` (a step builds a new history; the arrays it views are not
+    written again).
 
-    :param times_s: scan times ``(K,)``.
-    :param inv_sigma: ``1 / sigma`` per scan ``(K,)``.
-    :param sin_z: ``sin`` of the bearings ``(R, K)`` (0 where missed).
-    :param cos_z: ``cos`` of the bearings ``(R, K)`` (1 where missed).
-    :param own_x: ownship east ``(R, K)``.
-    :param own_y: ownship north ``(R, K)``.
-    :param present: 1.0 where the scan has a bearing, 0.0 where it was missed ``(R, K)``.
+    :param buffer: the storage.
+    :param start: the window's first column.
+    :param stop: one past its last.
     :param origin_time_s: time of the first scan while it is in the window (None after).
     :param start_time_s: time up to which the folded prior has been aged (the first scan's
         time, then the window's start).
     """
 
-    times_s: FloatArray
-    inv_sigma: FloatArray
-    sin_z: FloatArray
-    cos_z: FloatArray
-    own_x: FloatArray
-    own_y: FloatArray
-    present: FloatArray
+    buffer: HistoryBuffer
+    start: int
+    stop: int
     origin_time_s: float | None
     start_time_s: float
+
+    @classmethod
+    def empty(cls, runs: int, time_s: float, capacity: int = MIN_CAPACITY) -> History:
+        """A history without scans, its origin and start at ``time_s``.
+
+        :param runs: ``R``.
+        :param time_s: the first scan's time.
+        :param capacity: scans of room to start with.
+        """
+        return cls(HistoryBuffer(runs, max(capacity, 1)), 0, 0, time_s, time_s)
+
+    @property
+    def times_s(self) -> FloatArray:
+        """Scan times ``(K,)``."""
+        return self.buffer.times_s[self.start : self.stop]
+
+    @property
+    def inv_sigma(self) -> FloatArray:
+        """``1 / sigma`` per scan ``(K,)``."""
+        return self.buffer.inv_sigma[self.start : self.stop]
+
+    @property
+    def sin_z(self) -> FloatArray:
+        """``sin`` of the bearings ``(R, K)`` (0 where missed)."""
+        return self.buffer.sin_z[:, self.start : self.stop]
+
+    @property
+    def cos_z(self) -> FloatArray:
+        """``cos`` of the bearings ``(R, K)`` (1 where missed)."""
+        return self.buffer.cos_z[:, self.start : self.stop]
+
+    @property
+    def own_x(self) -> FloatArray:
+        """Ownship east ``(R, K)``."""
+        return self.buffer.own_x[:, self.start : self.stop]
+
+    @property
+    def own_y(self) -> FloatArray:
+        """Ownship north ``(R, K)``."""
+        return self.buffer.own_y[:, self.start : self.stop]
+
+    @property
+    def present(self) -> FloatArray:
+        """1.0 where the scan has a bearing, 0.0 where it was missed ``(R, K)``."""
+        return self.buffer.present[:, self.start : self.stop]
 
     def append(
         self,
@@ -46,7 +133,7 @@ class History:
         own: FloatArray,
         detected: BoolArray,
     ) -> History:
-        """The history with one more scan.
+        """The history with one more scan (amortised O(1): :class:`HistoryBuffer`).
 
         :param time_s: its time.
         :param sigma_rad: its bearing sigma.
@@ -54,40 +141,44 @@ class History:
         :param own: ownship states ``(R, 4)``.
         :param detected: ``(R,)``.
         """
+        buffer, start, stop = self.buffer, self.start, self.stop
+        if stop < buffer.end:  # a failed step's column: nobody views it
+            buffer.end = stop
+        if stop == buffer.capacity:
+            live = stop - start
+            buffer = buffer.moved(start, stop, max(2 * live, MIN_CAPACITY))
+            start, stop = 0, live
+        k = stop
+        buffer.times_s[k] = time_s
+        buffer.inv_sigma[k] = 1.0 / sigma_rad
+        buffer.sin_z[:, k] = np.where(detected, np.sin(bearing_rad), 0.0)
+        buffer.cos_z[:, k] = np.where(detected, np.cos(bearing_rad), 1.0)
+        buffer.own_x[:, k] = own[:, 0]
+        buffer.own_y[:, k] = own[:, 2]
+        buffer.present[:, k] = detected.astype(np.float64)
+        buffer.end = k + 1
+        return replace(self, buffer=buffer, start=start, stop=k + 1)
 
-        def add(old: FloatArray, new: FloatArray) -> FloatArray:
-            return np.concatenate([old, new[:, None]], axis=1)
+    def head(self, count: int) -> History:
+        """The history of its ``count`` oldest scans (with the origin).
 
-        return replace(
-            self,
-            times_s=np.append(self.times_s, time_s),
-            inv_sigma=np.append(self.inv_sigma, 1.0 / sigma_rad),
-            sin_z=add(self.sin_z, np.where(detected, np.sin(bearing_rad), 0.0)),
-            cos_z=add(self.cos_z, np.where(detected, np.cos(bearing_rad), 1.0)),
-            own_x=add(self.own_x, own[:, 0]),
-            own_y=add(self.own_y, own[:, 2]),
-            present=add(self.present, detected.astype(np.float64)),
-        )
+        :param count: scans.
+        """
+        return replace(self, stop=self.start + count)
 
     def drop(self, count: int) -> History:
         """The history without its ``count`` oldest scans (and the origin with them)."""
         return replace(
             self,
-            times_s=self.times_s[count:],
-            inv_sigma=self.inv_sigma[count:],
-            sin_z=self.sin_z[:, count:],
-            cos_z=self.cos_z[:, count:],
-            own_x=self.own_x[:, count:],
-            own_y=self.own_y[:, count:],
-            present=self.present[:, count:],
+            start=self.start + count,
             origin_time_s=None,
-            start_time_s=float(self.times_s[count]),
+            start_time_s=float(self.buffer.times_s[self.start + count]),
         )
 
     @property
     def scans(self) -> int:
         """``K``."""
-        return int(self.times_s.shape[0])
+        return self.stop - self.start
 
 
 def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
@@ -114,17 +205,40 @@ WINDOW_FIXED_BYTES = 128 * 1024
 """Peak bytes of a step beside the window's (its 4 x 4 matrices, the solver's bookkeeping)."""
 
 
-def window_bytes(window_scans: int, restarts: int, runs: int) -> int:
-    """Peak bytes of the batch estimator with a full window: ``R (1 + restarts)`` start rows
-    over ``window_scans`` scans at :data:`WINDOW_BYTES_PER_ROW_SCAN`, plus
-    :data:`WINDOW_FIXED_BYTES` and 8 kB per run.
+LEG_FIT_MIN_ROWS = 4
+"""Two-leg fits one solver call holds at least (a leg-change search of one run in 4 calls
+of its 16 coarse candidates, not 16)."""
+LEG_FIT_ROW_FACTOR = 1.25
+"""A two-leg fit's row costs this many start rows (its old and new windows, evaluated one
+after the other)."""
+
+
+def leg_fit_rows(runs: int, restarts: int) -> int:
+    """Two-leg fits per solver call: as many as keep a search within the memory of a step's
+    start rows ``R (1 + restarts)``, at least :data:`LEG_FIT_MIN_ROWS`.
+
+    :param runs: ``R``.
+    :param restarts: fresh starts per scan.
+    """
+    return max(int(runs * (1 + restarts) / LEG_FIT_ROW_FACTOR), LEG_FIT_MIN_ROWS)
+
+
+def window_bytes(window_scans: int, restarts: int, runs: int, legs: bool = False) -> int:
+    """Peak bytes of the batch estimator with a full window: its start rows, ``R (1 +
+    restarts)``, or (``legs``) a leg-change search's :func:`leg_fit_rows` (each
+    :data:`LEG_FIT_ROW_FACTOR` rows), over ``window_scans`` scans at
+    :data:`WINDOW_BYTES_PER_ROW_SCAN`, plus :data:`WINDOW_FIXED_BYTES` and 8 kB per run.
 
     :param window_scans: ``W``.
     :param restarts: fresh starts per scan.
     :param runs: ``R``.
+    :param legs: whether leg changes are detected.
     """
-    rows = runs * (1 + restarts)
-    return WINDOW_BYTES_PER_ROW_SCAN * rows * window_scans + WINDOW_FIXED_BYTES + 8192 * runs
+    rows: float = runs * (1 + restarts)
+    if legs:
+        rows = max(rows, LEG_FIT_ROW_FACTOR * leg_fit_rows(runs, restarts))
+    peak = WINDOW_BYTES_PER_ROW_SCAN * rows * window_scans
+    return int(peak) + WINDOW_FIXED_BYTES + 8192 * runs
 
 
 FOLD_BLOCKS = 16
@@ -140,6 +254,27 @@ def fold_block(window_scans: int) -> int:
     :param window_scans: ``W``.
     """
     return max(1, window_scans // FOLD_BLOCKS)
+
+
+def fold_count(times_s: FloatArray, time_s: float, options: MLEOptions) -> int:
+    """Scans to fold out of a window at ``times_s`` (the newest at ``time_s``): none while
+    it holds at most ``options.window_scans`` scans and at most ``options.window_s``
+    seconds; else its oldest in a block that makes room for :data:`FOLD_BLOCKS` more (a
+    window over ``W`` scans keeps ``W + 1 - fold_block(W)``, one over ``window_s`` keeps the
+    scans of its last ``window_s (1 - 1 / FOLD_BLOCKS)`` seconds).
+
+    :param times_s: the window's scan times ``(K,)``, the new scan's included.
+    :param time_s: the new scan's time.
+    :param options: the window's limits.
+    """
+    scans = times_s.shape[0]
+    count = 0
+    if scans > options.window_scans:
+        count = scans - options.window_scans - 1 + fold_block(options.window_scans)
+    if options.window_s > 0.0 and time_s - times_s[0] > options.window_s:
+        keep_s = options.window_s * (1.0 - 1.0 / FOLD_BLOCKS)
+        count = max(count, int(np.searchsorted(times_s, time_s - keep_s)))
+    return min(count, scans - 1)
 
 
 def transition(dt_s: float) -> FloatArray:

@@ -11,14 +11,46 @@ Every 4x4 system is its own LAPACK call, so a row's numbers do not depend on its
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.filters.kalman_common import FloatArray, cholesky
-from ppf_tma.core.filters.mle_cost import BoolArray, IntArray, Window, dot, evaluate, matvec
+from ppf_tma.core.filters.mle_cost import (
+    BoolArray,
+    Evaluation,
+    IntArray,
+    dot,
+    evaluate,
+    matvec,
+)
 from ppf_tma.core.noise import LikelihoodModel
+
+
+class Rows(Protocol):
+    """What the solver needs of a window: its rows, its scans (the work of an evaluation)
+    and a copy of some rows (:class:`~ppf_tma.core.filters.mle_cost.Window`, the two-leg
+    window of :mod:`~ppf_tma.core.filters.mle_legs`)."""
+
+    @property
+    def rows(self) -> int:
+        """``B``."""
+
+    @property
+    def scans(self) -> int:
+        """Scans of an evaluation."""
+
+    def take(self, rows: IntArray) -> Any:
+        """The given rows."""
+
+
+Objective = Callable[[Any, LikelihoodModel, FloatArray], Evaluation]
+"""``evaluate(window, loss, states)`` of a cost: :func:`~ppf_tma.core.filters.mle_cost.evaluate`
+(the constant-velocity track) or the two-leg model of
+:mod:`~ppf_tma.core.filters.mle_legs`; its window has ``rows``, ``scans`` and ``take(rows)``."""
 
 CONVERGED_DECREASE = 1e-6
 """A row has converged when the Gauss-Newton model promises less than this decrease of the
@@ -124,11 +156,12 @@ class Solution:
 
 
 def levenberg_marquardt(
-    window: Window,
+    window: Rows,
     loss: LikelihoodModel,
     starts: FloatArray,
     iterations: int | npt.NDArray[np.int64],
     leaders: IntArray | None = None,
+    objective: Objective = evaluate,
 ) -> Solution:
     """Minimise the cost of every row from its start; each row has its own damping and stops
     on its own (converged, stalled, out of iterations, or merged into its leader), so its
@@ -141,9 +174,11 @@ def levenberg_marquardt(
         ``(B,)``.
     :param leaders: for each row, the row it is compared with (itself for a leader): a row
         within :data:`MERGE_DISTANCE` of its leader stops (None: no merging).
+    :param objective: the cost (default: the constant-velocity track's); its unknowns have
+        the dimension of ``starts``.
     """
     states = np.array(starts, dtype=np.float64)
-    ev = evaluate(window, loss, states)
+    ev = objective(window, loss, states)
     cost, gradient, normal = ev.cost, ev.gradient, ev.normal
     residuals = window.rows * window.scans
     damping = np.full(window.rows, INITIAL_DAMPING)
@@ -151,7 +186,7 @@ def levenberg_marquardt(
     limits = np.broadcast_to(np.asarray(iterations, dtype=np.int64), (window.rows,))
     active = np.isfinite(cost) & (limits > 0)
     row_iterations = np.zeros(window.rows, dtype=np.int64)
-    diag = np.arange(4)
+    diag = np.arange(states.shape[1])
     done = 0
     while active.any():
         rows = np.flatnonzero(active)
@@ -173,7 +208,7 @@ def levenberg_marquardt(
         row_iterations[rows] += 1
         promised = -dot(g_r, step) - 0.5 * dot(step, matvec(n_r, step))
         trial = states[rows] + step
-        ev = evaluate(window if rows.size == window.rows else window.take(rows), loss, trial)
+        ev = objective(window if rows.size == window.rows else window.take(rows), loss, trial)
         residuals += rows.size * window.scans
         with np.errstate(invalid="ignore"):
             decrease = cost[rows] - ev.cost

@@ -1,0 +1,641 @@
+"""Leg changes of the batch estimator (:mod:`~ppf_tma.core.filters.mle`): the two-leg model,
+its score statistic over the change time, its fit and the fold of the old leg.
+
+**The two-leg model.**  The unknown ``s = [X, VX, Y, VY]`` stays the state of the current
+leg at ``t_ref``; before the change time ``t_c`` the target moved with velocity ``v + d``
+(``d = [dx, dy]``, the velocity the target changed by, negated).  A bearing at
+``t_k < t_c`` then sees the target at ``p + v tau_k + d (t_k - t_c)``, which is the
+constant-velocity track of the *old-leg state* ``s_old = s + B d`` with
+``B = [[-tau_c, 0], [1, 0], [0, -tau_c], [0, 1]]`` (``tau_c = t_c - t_ref``).  Every old
+term (the bearings before ``t_c``, the origin's prior, the folded prior) is the
+constant-velocity cost of :mod:`~ppf_tma.core.filters.mle_cost` at ``s_old``; the bearings
+from ``t_c`` on are that cost at ``s``.  So the two-leg cost, its gradient and its
+Gauss-Newton matrix are two evaluations of the one-leg cost (:func:`two_leg_evaluate`).
+
+**The score statistic.**  At the one-leg solution (``d = 0``) Rao's efficient score for
+``d`` at candidate ``t_c`` is ``g = B^T (grad_old - N_old N^-1 grad)`` with information
+``F = B^T (N_old - N_old N^-1 N_old) B`` (``N`` the expected Fisher information of every
+term, ``N_old`` of the old ones; ``grad`` the cost's gradient, ~0 at the solution);
+``T(t_c) = g^T F^-1 g`` is chi-square with 2 degrees of freedom when the target did not
+change its velocity at ``t_c`` (Rao 1948; the locally most powerful test, asymptotically the
+generalised likelihood ratio ``2 (C_one - C_two)``).  With the robust losses the score uses
+``psi = rho'`` (bounded: a spurious bearing moves it by at most ``psi``'s maximum) and the
+information the loss's expected information (:meth:`~ppf_tma.core.noise.NoiseModel.\
+information`).  Every candidate of a window comes from one pass: prefix sums over the scans
+(:func:`leg_scores`).  Maximised over the change time this is the GLR test of a manoeuvre
+with unknown onset (Willsky and Jones, IEEE Trans. AC 21(1), 1976; compared with CUSUM and
+others for target manoeuvres by Ru, Jilkov, Li and Bashi, IEEE Trans. AES 45(2), 2009).
+
+**The fold of the old leg.**  When a change is accepted, the old terms are folded at the
+two-leg solution's ``s_old`` into a Gaussian on ``s_old`` (marginalisation, the Gauss-Newton
+quadratic of the old terms as :meth:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter.\
+_fold` does), which is marginalised onto the target's position at ``t_c``: the new leg starts
+where the old one ended, at any velocity.  The new leg's prior is that position information
+(``A^T Lambda A`` with ``A`` the position at ``t_c`` of the state at ``t_ref``) plus the
+velocity prior of a new track (each component ``N(0, sigma_v^2)``, eq. 13).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.filters.kalman_common import FloatArray
+from ppf_tma.core.filters.mle_cost import (
+    MIN_RANGE_M,
+    Evaluation,
+    GaussianPrior,
+    IntArray,
+    Window,
+    evaluate,
+    fisher_information,
+    matvec,
+    origin_information,
+    origin_terms,
+    relative_positions,
+)
+from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
+from ppf_tma.core.noise import LikelihoodModel
+
+BoolArray = npt.NDArray[np.bool_]
+
+
+def change_matrix(tau_c: FloatArray) -> FloatArray:
+    """``B`` ``(..., 4, 2)``: the old-leg state is ``s + B d`` (module doc).
+
+    :param tau_c: change times minus ``t_ref`` ``(...)``.
+    """
+    b = np.zeros((*np.shape(tau_c), 4, 2))
+    b[..., 0, 0] = b[..., 2, 1] = -np.asarray(tau_c)
+    b[..., 1, 0] = b[..., 3, 1] = 1.0
+    return b
+
+
+def position_matrix(tau_c: FloatArray) -> FloatArray:
+    """``A`` ``(..., 2, 4)``: the position at ``t_c`` of the state at ``t_ref``.
+
+    :param tau_c: change times minus ``t_ref`` ``(...)``.
+    """
+    a = np.zeros((*np.shape(tau_c), 2, 4))
+    a[..., 0, 0] = a[..., 1, 2] = 1.0
+    a[..., 0, 1] = a[..., 1, 3] = np.asarray(tau_c)
+    return a
+
+
+def _prior_parts(window: Window, states: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Gradient ``(B, 4)`` and information ``(B, 4, 4)`` of the origin and the folded prior
+    (the terms that belong to the oldest leg of the window)."""
+    rows = states.shape[0]
+    grad = np.zeros((rows, 4))
+    info = np.zeros((rows, 4, 4))
+    if window.origin is not None:
+        _, g0, _ = origin_terms(window.origin, states)
+        grad, info = grad + g0, info + origin_information(window.origin, states)
+    if window.prior is not None:
+        grad = grad + matvec(window.prior.information, states - window.prior.mean)
+        info = info + window.prior.information
+    return grad, info
+
+
+@dataclass(frozen=True)
+class LegScores:
+    """The score statistic of a change of velocity at every candidate time.
+
+    :param statistic: ``(B, C)`` (0 where a candidate is not valid for a row).
+    :param candidates: ``(C,)`` scan indices ``m``: the change at scan ``m``'s time.
+    """
+
+    statistic: FloatArray
+    candidates: IntArray
+
+    def best(self) -> tuple[FloatArray, IntArray]:
+        """Every row's largest statistic ``(B,)`` and the index into :attr:`candidates` of
+        where it is ``(B,)``."""
+        where = np.argmax(self.statistic, axis=1)
+        return self.statistic[np.arange(self.statistic.shape[0]), where], where
+
+
+def leg_scores(
+    window: Window,
+    loss: LikelihoodModel,
+    states: FloatArray,
+    candidates: IntArray,
+    valid: BoolArray,
+) -> LegScores:
+    """Rao's score statistic for a change of velocity at the time of each candidate scan
+    (module doc), for every row of the window.
+
+    Every sum over the old terms comes from one prefix sum over the scans of 13 per-bearing
+    products (``{hx^2, hx hy, hy^2} x {1, tau, tau^2}`` of the information and
+    ``{psi hx, psi hy} x {1, tau}`` of the score, along the contiguous last axis: a row's
+    numbers do not depend on its batch); ``B``'s structure is written out, so no 4 x 4
+    product is formed per candidate.
+
+    :param window: the window (``B`` rows, the current leg's terms).
+    :param loss: the bearing likelihood.
+    :param states: the one-leg solutions ``(B, 4)``.
+    :param candidates: scan indices ``(C,)``, increasing.
+    :param valid: ``(B, C)`` the candidates each row may change at.
+    """
+    x, y = relative_positions(window, states)
+    r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
+    u = r * window.inv_sigma
+    _, w = loss.rho_and_weight(u)
+    r2 = np.maximum(x * x + y * y, MIN_RANGE_M**2)
+    hx = np.divide(y, r2)
+    hy = -np.divide(x, r2)
+    info = loss.information() * window.present_information
+    psi = window.present * w * u * window.inv_sigma  # the cost's derivative is -psi H
+    tau = window.tau_s
+    rows, scans = x.shape
+    terms = np.empty((rows, 13, scans + 1))
+    terms[:, :, 0] = 0.0
+    ix, iy = info * hx, info * hy
+    for i, base in enumerate((ix * hx, ix * hy, iy * hy)):
+        terms[:, 3 * i, 1:] = base
+        terms[:, 3 * i + 1, 1:] = base * tau
+        terms[:, 3 * i + 2, 1:] = base * (tau * tau)
+    gx, gy = -psi * hx, -psi * hy
+    terms[:, 9, 1:], terms[:, 10, 1:] = gx, gx * tau
+    terms[:, 11, 1:], terms[:, 12, 1:] = gy, gy * tau
+    sums = np.cumsum(terms, axis=-1)  # (B, 13, K + 1): column m sums the scans before m
+    g_prior, n_prior = _prior_parts(window, states)
+    n_all = _normal(sums[:, :9, -1]) + n_prior
+    g_all = sums[:, 9:, -1][:, [0, 1, 2, 3]] + g_prior
+    n_inv, ok = spd_inverse(n_all)
+    at = sums[:, :, candidates]  # (B, 13, C)
+    n_old = _normal(np.moveaxis(at[:, :9], 1, -1)) + n_prior[:, None]  # (B, C, 4, 4)
+    g_old = np.moveaxis(at[:, 9:], 1, -1) + g_prior[:, None]  # (B, C, 4)
+    t_c = tau[candidates][None, :]
+    # M = N_old B (B, C, 4, 2): B's columns are -tau e0 + e1 and -tau e2 + e3
+    m0 = n_old[..., :, 1] - t_c[..., None] * n_old[..., :, 0]
+    m1 = n_old[..., :, 3] - t_c[..., None] * n_old[..., :, 2]
+    q0 = matvec(n_inv[:, None], m0)  # N^-1 M
+    q1 = matvec(n_inv[:, None], m1)
+    f00 = m0[..., 1] - t_c * m0[..., 0] - np.add.reduce(m0 * q0, axis=-1)
+    f01 = m1[..., 1] - t_c * m1[..., 0] - np.add.reduce(m0 * q1, axis=-1)
+    f11 = m1[..., 3] - t_c * m1[..., 2] - np.add.reduce(m1 * q1, axis=-1)
+    w_all = matvec(n_inv, g_all)[:, None]  # N^-1 grad
+    g0 = g_old[..., 1] - t_c * g_old[..., 0] - np.add.reduce(m0 * w_all, axis=-1)
+    g1 = g_old[..., 3] - t_c * g_old[..., 2] - np.add.reduce(m1 * w_all, axis=-1)
+    det = f00 * f11 - f01 * f01
+    keep = valid & ok[:, None] & (det > 0.0) & (f00 > 0.0)
+    safe = np.where(keep, det, 1.0)
+    with np.errstate(invalid="ignore", over="ignore"):
+        quad = (f11 * g0 * g0 - 2.0 * f01 * g0 * g1 + f00 * g1 * g1) / safe
+    statistic = np.where(keep & np.isfinite(quad), quad, 0.0)
+    return LegScores(statistic, np.asarray(candidates, dtype=np.intp))
+
+
+def _normal(sums: FloatArray) -> FloatArray:
+    """The 4 x 4 information ``(..., 4, 4)`` from the 9 sums ``(..., 9)`` of
+    ``{hx^2, hx hy, hy^2} x {1, tau, tau^2}`` (``H = [hx, hx tau, hy, hy tau]``)."""
+    out = np.empty((*sums.shape[:-1], 4, 4))
+    xx, xxt, xxtt = sums[..., 0], sums[..., 1], sums[..., 2]
+    xy, xyt, xytt = sums[..., 3], sums[..., 4], sums[..., 5]
+    yy, yyt, yytt = sums[..., 6], sums[..., 7], sums[..., 8]
+    out[..., 0, 0], out[..., 0, 1], out[..., 1, 1] = xx, xxt, xxtt
+    out[..., 0, 2], out[..., 0, 3], out[..., 1, 2], out[..., 1, 3] = xy, xyt, xyt, xytt
+    out[..., 2, 2], out[..., 2, 3], out[..., 3, 3] = yy, yyt, yytt
+    for i, j in ((1, 0), (2, 0), (3, 0), (2, 1), (3, 1), (3, 2)):
+        out[..., i, j] = out[..., j, i]
+    return out
+
+
+# -- the two-leg fit ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TwoLegWindow:
+    """The two-leg cost's view of a window: its old terms and its new bearings.
+
+    :param old: the bearings before each row's change (present masked), the origin and the
+        folded prior.
+    :param new: the bearings from the change on (present masked), no prior.
+    :param tau_c: each row's change time minus ``t_ref`` ``(B,)``.
+    """
+
+    old: Window
+    new: Window
+    tau_c: FloatArray
+
+    @property
+    def rows(self) -> int:
+        """``B``."""
+        return self.old.rows
+
+    @property
+    def scans(self) -> int:
+        """Scans of each of the two evaluations (the work of one is twice this)."""
+        return 2 * self.old.scans
+
+    def take(self, rows: IntArray) -> TwoLegWindow:
+        """The given rows."""
+        return TwoLegWindow(self.old.take(rows), self.new.take(rows), self.tau_c[rows])
+
+
+def velocity_prior(rows: int, velocity_sigma_mps: float) -> GaussianPrior:
+    """The velocity prior of a new leg (eq. 13's: each component ``N(0, sigma_v^2)``, the
+    position free) as a Gaussian on ``s`` ``(rows,)``.
+
+    :param rows: ``B``.
+    :param velocity_sigma_mps: ``sigma_v``.
+    """
+    info = np.zeros((rows, 4, 4))
+    info[:, 1, 1] = info[:, 3, 3] = 1.0 / velocity_sigma_mps**2
+    return GaussianPrior(np.zeros((rows, 4)), info)
+
+
+def split_window(window: Window, change: IntArray, velocity_sigma_mps: float) -> TwoLegWindow:
+    """The two-leg view of a window with each row's change at scan ``change[b]``; the new
+    leg's velocity has the prior of a new track (:func:`velocity_prior`: without it, a
+    new leg of a few bearings leaves its velocity along the line of sight free).
+
+    :param window: the one-leg window (``B`` rows).
+    :param change: ``(B,)`` scan indices.
+    :param velocity_sigma_mps: the prior's velocity sigma per component.
+    """
+    before = np.arange(window.scans)[None, :] < change[:, None]
+    old = Window(
+        window.tau_s,
+        window.inv_sigma,
+        window.sin_z,
+        window.cos_z,
+        window.own_x,
+        window.own_y,
+        np.where(before, window.present, 0.0),
+        window.origin,
+        window.prior,
+    )
+    new = Window(
+        window.tau_s,
+        window.inv_sigma,
+        window.sin_z,
+        window.cos_z,
+        window.own_x,
+        window.own_y,
+        np.where(before, 0.0, window.present),
+        None,
+        velocity_prior(window.rows, velocity_sigma_mps),
+    )
+    return TwoLegWindow(old, new, window.tau_s[change])
+
+
+def two_leg_evaluate(
+    window: TwoLegWindow, loss: LikelihoodModel, states: FloatArray
+) -> Evaluation:
+    """Cost, gradient and Gauss-Newton matrix of the two-leg model at ``[s, d]`` ``(B, 6)``
+    (module doc): ``C_old(s + B d) + C_new(s)``.
+
+    :param window: the two-leg window.
+    :param loss: the bearing likelihood.
+    :param states: ``(B, 6)``.
+    """
+    b = change_matrix(window.tau_c)  # (B, 4, 2)
+    s = states[:, :4]
+    s_old = s + matvec(b, states[:, 4:])
+    ev_old = evaluate(window.old, loss, s_old)
+    ev_new = evaluate(window.new, loss, s)
+    rows = states.shape[0]
+    gradient = np.empty((rows, 6))
+    gradient[:, :4] = ev_old.gradient + ev_new.gradient
+    gradient[:, 4:] = np.einsum("bij,bi->bj", b, ev_old.gradient)
+    normal = np.empty((rows, 6, 6))
+    nb = ev_old.normal @ b
+    normal[:, :4, :4] = ev_old.normal + ev_new.normal
+    normal[:, :4, 4:] = nb
+    normal[:, 4:, :4] = np.swapaxes(nb, -1, -2)
+    normal[:, 4:, 4:] = np.swapaxes(b, -1, -2) @ nb
+    return Evaluation(ev_old.cost + ev_new.cost, gradient, normal)
+
+
+def old_states(window: TwoLegWindow, solution: FloatArray) -> FloatArray:
+    """``s_old = s + B d`` of two-leg solutions ``(B, 6)``."""
+    return solution[:, :4] + matvec(change_matrix(window.tau_c), solution[:, 4:])
+
+
+# -- the fold of the old leg ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NewLeg:
+    """The priors a new leg starts from.
+
+    :param prior: the cost side (mean and the old leg's IRLS-weighted information).
+    :param fisher: the Fisher side (the old leg's expected information; for the covariance).
+    :param ok: ``(B,)`` whether the fold gave finite, positive definite priors.
+    """
+
+    prior: GaussianPrior
+    fisher: GaussianPrior
+    ok: BoolArray
+
+
+def _position_prior(
+    mean: FloatArray, information: FloatArray, a: FloatArray, velocity_information: float
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """The Gaussian ``(mean, information)`` on ``s_old`` marginalised onto ``A s_old``, then
+    written on ``s`` (``A s`` is the same position) with the velocity prior added: mean and
+    information ``(B, 4)``, ``(B, 4, 4)`` and whether each is positive definite."""
+    cov, ok = spd_inverse(information)
+    at = np.swapaxes(a, -1, -2)
+    pos_cov = a @ cov @ at  # (B, 2, 2)
+    pos_info, ok_pos = spd_inverse(pos_cov)
+    lam = at @ pos_info @ a
+    lam[:, 1, 1] += velocity_information
+    lam[:, 3, 3] += velocity_information
+    lam = 0.5 * (lam + np.swapaxes(lam, -1, -2))
+    rhs = matvec(at @ pos_info, matvec(a, mean))  # A^T Lambda mu (velocity prior mean 0)
+    new_mean, solved = spd_solve(lam, rhs)
+    return new_mean, lam, ok & ok_pos & solved
+
+
+def fold_old_leg(
+    window: TwoLegWindow,
+    loss: LikelihoodModel,
+    information: float,
+    s_old: FloatArray,
+    fisher_prior: GaussianPrior | None,
+    velocity_sigma_mps: float,
+) -> NewLeg:
+    """The new leg's priors from the old terms folded at ``s_old`` (module doc).
+
+    :param window: the two-leg window of the accepted changes.
+    :param loss: the bearing likelihood.
+    :param information: the loss's expected information in units of ``1 / sigma^2``.
+    :param s_old: the old-leg states of the two-leg solutions ``(B, 4)``.
+    :param fisher_prior: the Fisher side of the window's folded prior (those rows) or None.
+    :param velocity_sigma_mps: the prior's velocity sigma per component.
+    """
+    terms = evaluate(window.old, loss, s_old)
+    step, solved = spd_solve(terms.normal, terms.gradient)
+    mean_old = s_old - step
+    a = position_matrix(window.tau_c)
+    v_info = 1.0 / velocity_sigma_mps**2
+    mean, info, ok = _position_prior(mean_old, terms.normal, a, v_info)
+    fisher_old = fisher_information(window.old, information, s_old, fisher_prior)
+    _, fisher, ok_f = _position_prior(mean_old, fisher_old, a, v_info)
+    good = solved & ok & ok_f & np.isfinite(terms.cost) & np.isfinite(mean).all(axis=1)
+    return NewLeg(GaussianPrior(mean, info), GaussianPrior(mean, fisher), good)
+
+
+# -- the decision and the re-segmentation ---------------------------------------------------
+
+LEG_GRID = 16
+"""Change times of the coarse grid the two-leg model is first fitted at (at most)."""
+LEG_SEARCH = np.arange(-2, 3)
+"""Offsets into the candidates around the coarse grid's best where the fit is refined."""
+REFIT_SEARCH = np.arange(-4, 5)
+"""Offsets into the candidates around the current change where a refit looks (a refit
+re-estimates the change time near the one accepted: a refit free to move it anywhere
+moved correct changes onto wrong ones, measured)."""
+
+
+def leg_candidates(
+    present: FloatArray,
+    times_s: FloatArray,
+    leg_start_s: FloatArray,
+    detected: BoolArray,
+    min_scans: int,
+) -> tuple[IntArray, BoolArray]:
+    """The scans a leg change may be tested at: every scan of a run's current leg with at
+    least ``min_scans`` bearings of the leg before it and from it on, in the detected runs.
+
+    :param present: ``(R, K)`` the window's bearings (1 present, 0 missed).
+    :param times_s: ``(K,)`` their times.
+    :param leg_start_s: ``(R,)`` each run's current leg start.
+    :param detected: ``(R,)`` the runs with a bearing this scan.
+    :param min_scans: bearings each side at least.
+    :returns: the candidate scans ``(C,)`` (any run's) and ``(R, C)`` which are each run's.
+    """
+    in_leg = times_s[None, :] >= leg_start_s[:, None]
+    mine = present * in_leg
+    before = np.cumsum(mine, axis=1) - mine
+    after = np.cumsum(mine[:, ::-1], axis=1)[:, ::-1]
+    valid = (before >= min_scans) & (after >= min_scans) & in_leg & detected[:, None]
+    candidates = np.flatnonzero(valid.any(axis=0))
+    return candidates, valid[:, candidates]
+
+
+@dataclass(frozen=True)
+class LegChange:
+    """Accepted leg changes.
+
+    :param runs: ``(n,)`` the rows (runs) that changed.
+    :param change: ``(n,)`` the window scan each change is at.
+    :param states: ``(n, 4)`` their new-leg states (the two-leg fits').
+    :param new_leg: the priors their new legs start from.
+    :param statistic: ``(n,)`` the score statistic that raised the alarm.
+    :param ratio: ``(n,)`` the two-leg likelihood ratio ``2 (C_one - C_two)``.
+    """
+
+    runs: IntArray
+    change: IntArray
+    states: FloatArray
+    new_leg: NewLeg
+    statistic: FloatArray
+    ratio: FloatArray
+
+
+def two_leg_fits(
+    window: Window,
+    loss: LikelihoodModel,
+    states: FloatArray,
+    change: IntArray,
+    velocity_sigma_mps: float,
+    iterations: int,
+) -> tuple[FloatArray, FloatArray, TwoLegWindow]:
+    """The two-leg model fitted for rows ``b`` with their changes at scans ``change[b]``
+    (Levenberg-Marquardt from the one-leg solution, no change; a start that continues the
+    solution stored at the change scan was measured to end in the same minima).
+
+    :param window: the one-leg window (``n`` rows).
+    :param loss: the bearing likelihood.
+    :param states: ``(n, 4)`` the one-leg solutions.
+    :param change: ``(n,)`` scan indices.
+    :param velocity_sigma_mps: the new leg's velocity prior.
+    :param iterations: most iterations of a fit.
+    :returns: the costs ``(n,)``, the solutions ``(n, 6)`` and the two-leg window.
+    """
+    two = split_window(window, change, velocity_sigma_mps)
+    starts = np.concatenate([states, np.zeros((states.shape[0], 2))], axis=1)
+    fit = levenberg_marquardt(two, loss, starts, iterations, objective=two_leg_evaluate)
+    return fit.cost, fit.states, two
+
+
+@dataclass(frozen=True)
+class LegFit:
+    """The best two-leg fit of some rows.
+
+    :param cost: ``(n,)`` its cost.
+    :param change: ``(n,)`` the window scan of its change.
+    :param solution: ``(n, 6)`` ``[s, d]``.
+    :param window: its two-leg window (``n`` rows).
+    """
+
+    cost: FloatArray
+    change: IntArray
+    solution: FloatArray
+    window: TwoLegWindow
+
+    def fold(
+        self, loss: LikelihoodModel, fisher_prior: GaussianPrior | None, velocity_sigma_mps: float
+    ) -> NewLeg:
+        """The new legs' priors (:func:`fold_old_leg` at the fit).
+
+        :param loss: the bearing likelihood.
+        :param fisher_prior: the Fisher side of the old legs' folded prior (these rows).
+        :param velocity_sigma_mps: the prior's velocity sigma per component.
+        """
+        return fold_old_leg(
+            self.window,
+            loss,
+            loss.information(),
+            old_states(self.window, self.solution),
+            fisher_prior,
+            velocity_sigma_mps,
+        )
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """How the two-leg model is fitted.
+
+    :param loss: the bearing likelihood.
+    :param velocity_sigma_mps: the new leg's velocity prior per component.
+    :param iterations: most Levenberg-Marquardt iterations of a fit.
+    :param max_rows: most fits in one solver call (the memory of a search is that of this
+        many rows, not of every candidate's).
+    """
+
+    loss: LikelihoodModel
+    velocity_sigma_mps: float
+    iterations: int
+    max_rows: int = 1
+
+
+def best_two_leg(
+    window: Window,
+    states: FloatArray,
+    candidates: IntArray,
+    usable: BoolArray,
+    settings: FitSettings,
+    around: IntArray | None = None,
+) -> LegFit:
+    """The two-leg model fitted over each row's candidate change scans: a coarse grid of
+    :data:`LEG_GRID` of them, then around its best, halving the spacing down to
+    :data:`LEG_SEARCH` (the one-leg solution has taken in the new leg's bearings, so the
+    score's best can be far from the change); or, given ``around``, only the
+    :data:`REFIT_SEARCH` candidates around those; the lowest cost wins.
+
+    :param window: the window (``n`` rows).
+    :param states: ``(n, 4)`` the current solutions.
+    :param candidates: ``(C,)`` candidate scans.
+    :param usable: ``(n, C)`` each row's.
+    :param settings: the fits'.
+    :param around: ``(n,)`` indices into ``candidates`` of the changes to refit around, or
+        None.
+    """
+    n, last = states.shape[0], candidates.size - 1
+    rows = np.arange(n)
+    if around is None:
+        points = np.unique(np.linspace(0, last, min(LEG_GRID, candidates.size)).round())
+        near = np.broadcast_to(points.astype(np.intp), (n, points.size))
+        step = int(np.ceil(last / max(points.size - 1, 1)))
+        while True:
+            cost = _fit_costs(window, states, candidates, near, usable, settings)[0]
+            centre = near[rows, np.argmin(cost, axis=1)]
+            if step <= LEG_SEARCH[-1]:
+                break
+            offsets = np.unique(np.linspace(-step, step, LEG_SEARCH.size).round())
+            near = np.clip(centre[:, None] + offsets.astype(np.intp), 0, last)
+            step = (step + 1) // 2  # halve the spacing around the best (a fast sonar)
+        near = np.clip(centre[:, None] + LEG_SEARCH, 0, last)
+    else:
+        near = np.clip(around[:, None] + REFIT_SEARCH, 0, last)
+    cost, fits = _fit_costs(window, states, candidates, near, usable, settings)
+    pick = np.argmin(cost, axis=1)
+    change = candidates[near[rows, pick]]
+    two = split_window(window, change, settings.velocity_sigma_mps)
+    return LegFit(cost[rows, pick], change, fits[rows * near.shape[1] + pick], two)
+
+
+def detect_leg_changes(
+    window: Window,
+    states: FloatArray,
+    candidates: IntArray,
+    valid: BoolArray,
+    threshold: float,
+    fisher_prior: GaussianPrior | None,
+    settings: FitSettings,
+) -> LegChange | None:
+    """The leg changes of a window: the score statistic at every candidate change scan; where
+    its largest exceeds ``threshold``, the two-leg model is fitted over the leg
+    (:func:`best_two_leg`), and the change is accepted when the two-leg ratio
+    ``2 (C_one - C_two)`` exceeds ``threshold`` too; the accepted rows' old legs are folded
+    (:func:`fold_old_leg`).
+
+    :param window: the window (every run's row).
+    :param states: ``(R, 4)`` the one-leg solutions.
+    :param candidates: ``(C,)`` candidate scans (:func:`leg_candidates`).
+    :param valid: ``(R, C)`` each run's.
+    :param threshold: the test's threshold.
+    :param fisher_prior: the Fisher side of the folded prior (every run's) or None.
+    :param settings: how the two-leg model is fitted.
+    :returns: the accepted changes, or None.
+    """
+    if candidates.size == 0:
+        return None
+    loss = settings.loss
+    best, _ = leg_scores(window, loss, states, candidates, valid).best()
+    runs = np.flatnonzero(best > threshold)
+    if runs.size == 0:
+        return None
+    sub, start = window.take(runs), states[runs]
+    fit = best_two_leg(sub, start, candidates, valid[runs], settings)
+    # the posterior ratio: the two-leg cost includes the new leg's velocity prior, which
+    # costs a change |v|^2 / sigma_v^2 (without it, measured: more runs lost after a turn)
+    ratio = 2.0 * (evaluate(sub, loss, start).cost - fit.cost)
+    accepted = np.isfinite(ratio) & (ratio > threshold)
+    if not accepted.any():
+        return None
+    keep = np.flatnonzero(accepted)
+    changed = runs[keep]
+    fit = LegFit(fit.cost[keep], fit.change[keep], fit.solution[keep], fit.window.take(keep))
+    new_leg = fit.fold(
+        loss,
+        None if fisher_prior is None else fisher_prior.take(changed),
+        settings.velocity_sigma_mps,
+    )
+    return LegChange(changed, fit.change, fit.solution[:, :4], new_leg, best[changed], ratio[keep])
+
+
+def _fit_costs(
+    window: Window,
+    states: FloatArray,
+    candidates: IntArray,
+    index: IntArray,
+    usable: BoolArray,
+    settings: FitSettings,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`two_leg_fits` of each row at the candidates ``candidates[index]`` (``index``
+    ``(n, S)``), ``settings.max_rows`` fits per call: the costs ``(n, S)`` (``inf`` where
+    not usable) and the solutions ``(n S, 6)``."""
+    n, count = index.shape
+    rows = np.repeat(np.arange(n), count)
+    change = candidates[index.reshape(-1)]
+    cost, fits = np.empty(rows.size), np.empty((rows.size, 6))
+    for lo in range(0, rows.size, max(settings.max_rows, 1)):
+        part = slice(lo, lo + max(settings.max_rows, 1))
+        cost[part], fits[part], _ = two_leg_fits(
+            window.take(rows[part]),
+            settings.loss,
+            states[rows[part]],
+            change[part],
+            settings.velocity_sigma_mps,
+            settings.iterations,
+        )
+    ok = np.take_along_axis(usable, index, axis=1).reshape(-1)
+    return np.where(ok, cost, np.inf).reshape(n, count), fits

@@ -1,0 +1,201 @@
+"""The legs of the batch estimator's runs (:mod:`~ppf_tma.core.filters.mle`): where each
+run's current leg starts in the window, and what re-fitting its last leg change needs.
+
+A run's window holds the bearings of its current leg; those before the leg's start are
+folded into its prior (:func:`~ppf_tma.core.filters.mle_legs.fold_old_leg`).  The fold is
+linearised at the two-leg fit made when the change was accepted, a few scans into the new
+leg, and its change time is the one those scans showed.  So the change is fitted again
+(:func:`~ppf_tma.core.filters.mle_legs.best_two_leg` over the previous leg and the current
+one, the previous leg's own prior kept for it here) when the new leg holds
+:data:`REFRESH_GROWTH` times the bearings it held at the last fit, :data:`REFRESHES` times,
+while the previous leg's bearings are still in the window: the old leg is folded again at
+the new fit (its linearisation refreshed) and the change time re-estimated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray
+from ppf_tma.core.filters.mle_cost import GaussianPrior
+from ppf_tma.core.filters.mle_history import move_prior
+from ppf_tma.core.models import STATE_DIM
+
+IntArray = npt.NDArray[np.int64]
+Runs = npt.NDArray[np.intp]
+
+REFRESHES = 3
+"""Times a leg change is fitted again after its acceptance."""
+REFRESH_GROWTH = 2
+"""A change is fitted again when its new leg holds this many times the bearings it held at
+the last fit."""
+
+
+def zero_prior(runs: int) -> GaussianPrior:
+    """A Gaussian without information ``(runs,)`` (adds nothing to a cost)."""
+    return GaussianPrior(np.zeros((runs, STATE_DIM)), np.zeros((runs, STATE_DIM, STATE_DIM)))
+
+
+def with_rows(
+    prior: GaussianPrior | None, runs: Runs, rows: GaussianPrior, total: int
+) -> GaussianPrior:
+    """``prior`` (no information where None) with the given runs' rows replaced.
+
+    :param prior: ``(total,)`` rows or None.
+    :param runs: the rows to replace.
+    :param rows: their new values.
+    :param total: ``R``.
+    """
+    base = zero_prior(total) if prior is None else prior
+    mean, info = base.mean.copy(), base.information.copy()
+    mean[runs], info[runs] = rows.mean, rows.information
+    return GaussianPrior(mean, info)
+
+
+def leg_bearings(present: FloatArray, times_s: FloatArray, start_s: FloatArray) -> FloatArray:
+    """``(n,)`` bearings of the window at or after each row's ``start_s``.
+
+    :param present: ``(n, K)``.
+    :param times_s: ``(K,)``.
+    :param start_s: ``(n,)``.
+    """
+    return np.asarray(np.add.reduce(present * (times_s[None, :] >= start_s[:, None]), axis=1))
+
+
+@dataclass(frozen=True)
+class Legs:
+    """Each run's current leg, and its previous one while the change may be fitted again.
+
+    :param start_s: ``(R,)`` when the current leg began.
+    :param origin_weight: ``(R,)`` 1 while the run is on its first leg (the origin's prior
+        applies), 0 after.
+    :param previous_start_s: ``(R,)`` when the previous leg began (NaN: no refit pending).
+    :param previous_origin: ``(R,)`` the origin's weight on the previous leg.
+    :param previous_prior: the previous leg's prior, cost side (no information where none).
+    :param previous_fisher: its Fisher side.
+    :param refit_at: ``(R,)`` bearings of the current leg at which it is fitted again.
+    :param refits_left: ``(R,)`` refits left.
+    """
+
+    start_s: FloatArray
+    origin_weight: FloatArray
+    previous_start_s: FloatArray
+    previous_origin: FloatArray
+    previous_prior: GaussianPrior | None
+    previous_fisher: GaussianPrior | None
+    refit_at: IntArray
+    refits_left: IntArray
+
+    @classmethod
+    def first(cls, runs: int, time_s: float) -> Legs:
+        """Every run on its first leg from ``time_s``."""
+        return cls(
+            np.full(runs, time_s),
+            np.ones(runs),
+            np.full(runs, math.nan),
+            np.ones(runs),
+            None,
+            None,
+            np.zeros(runs, dtype=np.int64),
+            np.zeros(runs, dtype=np.int64),
+        )
+
+    @property
+    def refitting(self) -> BoolArray:
+        """``(R,)`` runs whose last change may be fitted again."""
+        return np.asarray(self.refits_left > 0)
+
+    def moved(self, dt_s: float) -> Legs:
+        """The previous legs' priors moved to the next scan (:func:`move_prior`)."""
+        if self.previous_prior is None or self.previous_fisher is None:
+            return self
+        return replace(
+            self,
+            previous_prior=move_prior(self.previous_prior, dt_s),
+            previous_fisher=move_prior(self.previous_fisher, dt_s),
+        )
+
+    def folded_from(self, time_s: float) -> Legs:
+        """After the window's fold, which keeps the bearings from ``time_s`` on: a change
+        whose previous leg began before cannot be fitted again."""
+        lost = self.refitting & (self.previous_start_s < time_s)
+        if not lost.any():
+            return self
+        left = self.refits_left.copy()
+        left[lost] = 0
+        return replace(self, refits_left=left)
+
+    def current_bearings(self, present: FloatArray, times_s: FloatArray) -> FloatArray:
+        """``(R,)`` bearings of each run's current leg in the window."""
+        return leg_bearings(present, times_s, self.start_s)
+
+    def refits_due(self, present: FloatArray, times_s: FloatArray, detected: BoolArray) -> Runs:
+        """The detected runs whose last change is due to be fitted again."""
+        if not self.refitting.any():
+            return np.zeros(0, dtype=np.intp)
+        due = (
+            self.refitting & detected & (self.current_bearings(present, times_s) >= self.refit_at)
+        )
+        return np.flatnonzero(due)
+
+    def previous(self) -> Legs:
+        """The legs as they were before each run's last change (what a refit fits over)."""
+        return replace(self, start_s=self.previous_start_s, origin_weight=self.previous_origin)
+
+    def changed(
+        self,
+        runs: Runs,
+        change_s: FloatArray,
+        prior: GaussianPrior | None,
+        fisher: GaussianPrior | None,
+        bearings: FloatArray,
+    ) -> Legs:
+        """After accepted changes: the runs start a leg at ``change_s``, their previous leg
+        (its start, origin weight and priors ``prior``, ``fisher`` before the change, every
+        run's) kept for :data:`REFRESHES` refits, the first when the new leg holds
+        :data:`REFRESH_GROWTH` times its ``bearings`` now.
+
+        :param runs: the runs.
+        :param change_s: their change times.
+        :param prior: the window's prior before the change (every run's) or None.
+        :param fisher: its Fisher side.
+        :param bearings: ``(n,)`` the new legs' bearings now.
+        """
+        total = self.start_s.shape[0]
+        start, weight = self.start_s.copy(), self.origin_weight.copy()
+        prev_start, prev_origin = self.previous_start_s.copy(), self.previous_origin.copy()
+        prev_start[runs], prev_origin[runs] = start[runs], weight[runs]
+        start[runs], weight[runs] = change_s, 0.0
+        at, left = self.refit_at.copy(), self.refits_left.copy()
+        at[runs] = np.ceil(REFRESH_GROWTH * bearings).astype(np.int64)
+        left[runs] = REFRESHES
+        old = zero_prior(runs.size) if prior is None else prior.take(runs)
+        old_f = zero_prior(runs.size) if fisher is None else fisher.take(runs)
+        return Legs(
+            start,
+            weight,
+            prev_start,
+            prev_origin,
+            with_rows(self.previous_prior, runs, old, total),
+            with_rows(self.previous_fisher, runs, old_f, total),
+            at,
+            left,
+        )
+
+    def refitted(self, runs: Runs, change_s: FloatArray, bearings: FloatArray) -> Legs:
+        """After refits: the runs' current legs start at ``change_s``; the next refit when
+        they hold :data:`REFRESH_GROWTH` times their ``bearings`` now.
+
+        :param runs: the runs.
+        :param change_s: their re-estimated change times.
+        :param bearings: ``(n,)`` their new legs' bearings now.
+        """
+        start, at, left = self.start_s.copy(), self.refit_at.copy(), self.refits_left.copy()
+        start[runs] = change_s
+        at[runs] = np.ceil(REFRESH_GROWTH * bearings).astype(np.int64)
+        left[runs] -= 1
+        return replace(self, start_s=start, refit_at=at, refits_left=left)

@@ -1,0 +1,129 @@
+"""The contact's legs: when a filter tests for a leg change, which changes it accepts, and the
+record every filter reports (:attr:`~ppf_tma.core.filters.base.BearingFilter.legs`,
+:attr:`~ppf_tma.core.filters.base.BearingFilter.leg_start_s`).
+
+A leg is a stretch of the track the contact steers at constant velocity; a leg change is a
+manoeuvre (a change of course or speed).  Each filter computes a test statistic of its own
+(``mle``: the score statistic of a velocity change maximised over the change time,
+:mod:`~ppf_tma.core.filters.mle_legs`) and this module decides: a test is due when
+:attr:`LegOptions.test_s` has passed since the last, a change is accepted when the statistic
+exceeds :attr:`LegOptions.threshold`, and an accepted change adds one to the run's leg index
+and moves its leg start to the estimated change time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
+
+
+def _non_negative(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    if value < 0.0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+def _integer_in(name: str, value: int, low: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+
+
+LEG_THRESHOLD = 0.0
+"""Leg-change threshold of :class:`LegOptions` (0: no detection)."""
+LEG_MIN_SCANS = 3
+"""Bearings each side of a leg change at least (:class:`LegOptions`)."""
+LEG_TEST_S = 0.0
+"""Seconds between two leg-change tests at least (:class:`LegOptions`; 0: every scan)."""
+
+
+@dataclass(frozen=True)
+class LegOptions:
+    """Detection of the contact's leg changes (manoeuvres: a change of course or speed), and
+    what a filter does on one (this module).
+
+    :param threshold: a leg change is accepted when the filter's test statistic (for ``mle``
+        the score statistic of a velocity change maximised over the change time,
+        chi-square with 2 degrees of freedom at each candidate time on a constant-velocity
+        track) exceeds it, >= 0 (0: no detection, the contact keeps leg 0).
+    :param min_scans: bearings each leg has at least before a change between them is tested,
+        2 to 1000 (:data:`LEG_MIN_SCANS`).
+    :param test_s: seconds between two tests at least, >= 0 (:data:`LEG_TEST_S`; 0: every
+        scan): on a fast sonar the test runs at a rate of its own.
+    """
+
+    threshold: float = LEG_THRESHOLD
+    min_scans: int = LEG_MIN_SCANS
+    test_s: float = LEG_TEST_S
+
+    def __post_init__(self) -> None:
+        _non_negative("legs threshold", self.threshold)
+        _integer_in("legs min_scans", self.min_scans, 2, 1000)
+        _non_negative("legs test_s", self.test_s)
+
+    @property
+    def enabled(self) -> bool:
+        """Whether leg changes are detected."""
+        return self.threshold > 0.0
+
+
+class LegRecord:
+    """The legs of ``R`` runs and the detector's schedule.
+
+    :param options: the detection options.
+    :param runs: ``R``.
+    :ivar legs: ``(R,)`` accepted leg changes so far (the current leg's index).
+    :ivar leg_start_s: ``(R,)`` the time the current leg began (the first scan's on leg 0).
+    :ivar last_test_s: time of the last test (NaN before the first).
+    """
+
+    def __init__(self, options: LegOptions, runs: int) -> None:
+        self.options = options
+        self.legs: IntArray = np.zeros(runs, dtype=np.int64)
+        self.leg_start_s: FloatArray = np.full(runs, math.nan)
+        self.last_test_s = math.nan
+
+    def start(self, time_s: float) -> None:
+        """Every run on leg 0 from ``time_s`` (the first scan)."""
+        self.legs[:] = 0
+        self.leg_start_s[:] = time_s
+        self.last_test_s = time_s
+
+    def due(self, time_s: float) -> bool:
+        """Whether a test is due at ``time_s`` (detection on, and ``test_s`` since the last);
+        the caller then tests and calls :meth:`tested`."""
+        if not self.options.enabled:
+            return False
+        return not time_s - self.last_test_s < self.options.test_s
+
+    def tested(self, time_s: float) -> None:
+        """A test ran at ``time_s``."""
+        self.last_test_s = time_s
+
+    def alarms(self, statistic: FloatArray) -> BoolArray:
+        """Runs whose statistic ``(R,)`` exceeds the threshold."""
+        return np.asarray(np.isfinite(statistic) & (statistic > self.options.threshold))
+
+    def accept(self, runs: npt.NDArray[np.intp], change_s: FloatArray) -> None:
+        """Record accepted leg changes.
+
+        :param runs: the runs.
+        :param change_s: their estimated change times.
+        """
+        self.legs[runs] += 1
+        self.leg_start_s[runs] = change_s
+
+    def revise(self, runs: npt.NDArray[np.intp], change_s: FloatArray) -> None:
+        """Move the current legs' starts of ``runs`` to re-estimated change times.
+
+        :param runs: the runs.
+        :param change_s: their change times.
+        """
+        self.leg_start_s[runs] = change_s

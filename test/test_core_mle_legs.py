@@ -1,0 +1,354 @@
+"""The batch estimator's legs: the bearing history's buffer, the score statistic against the
+two-leg likelihood ratio and its chi-square calibration, the two-leg model's derivatives,
+detection and re-segmentation on a turning target, no false leg change on constant-velocity
+tracks, the window in seconds, batch independence with leg changes, and the NEES of the
+sandwich covariance (chi-square interval on constant velocity, its stated bound on a turn)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from ppf_tma.core.filters import (
+    FilterConfig,
+    LegOptions,
+    MaximumLikelihoodFilter,
+    MLEOptions,
+    make_filter,
+)
+from ppf_tma.core.filters.mle_cost import Loss, evaluate
+from ppf_tma.core.filters.mle_history import History
+from ppf_tma.core.filters.mle_legs import (
+    leg_candidates,
+    leg_scores,
+    split_window,
+    two_leg_evaluate,
+)
+from ppf_tma.core.models import BearingNoise, measure_bearings
+from ppf_tma.core.presets import load_scenario
+from ppf_tma.core.scenario import Ownship, Turn
+from ppf_tma.core.statistics import nees
+
+PAPER = load_scenario("paper")
+SIGMA = PAPER.bearing_sigma_rad
+TURN_S = 2400.0
+"""The turn of :func:`encounter` starts here (scan 60)."""
+MANOEUVRE_NEES_BOUND = 8.0
+"""mle's stated NEES bound on a turning target: the median over runs of the mean NEES over
+the last 30 scans (docs/filters.md)."""
+
+
+def encounter(turn_deg: float, interval_s: float = 40.0, duration_s: float = 4800.0) -> tuple:
+    """Issue 19's manoeuvring encounter (the ``manoeuvre60`` family): the ownship turns at
+    1000 s and 3300 s; the target (10 km, 6.5 kn, course 110) turns ``turn_deg`` at 0.5 deg/s
+    from 2400 s.  Returns times, ownship states, target states."""
+    own = Ownship(0.0, 0.0, 5.0, 280.0, (Turn(1000.0, 1180.0, -0.5), Turn(3300.0, 3540.0, 0.5)))
+    rate = math.copysign(0.5, turn_deg)
+    turns = (Turn(TURN_S, TURN_S + abs(turn_deg) / 0.5, rate),) if turn_deg else ()
+    target = Ownship(-9100.0, 4200.0, 6.5, 110.0, turns)
+    times = np.arange(0.0, duration_s, interval_s)
+    return times, own.state(times), target.state(times)
+
+
+def bearings(relative: np.ndarray, runs: int, seed: int, noise: BearingNoise) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.stack(
+        [noise.outliers(rng, measure_bearings(relative, noise, rng)) for _ in range(runs)]
+    )
+
+
+def mle(runs: int, likelihood: str = "student-t", threshold: float = 16.0, **mle: object):
+    config = FilterConfig(
+        particles=1,
+        bearing_sigma_rad=SIGMA,
+        prior=PAPER.prior,
+        likelihood=likelihood,  # type: ignore[arg-type]
+        mle=MLEOptions(**mle),  # type: ignore[arg-type]
+        legs=LegOptions(threshold=threshold),
+    )
+    flt = make_filter("mle", config, [np.random.default_rng(r) for r in range(runs)])
+    assert isinstance(flt, MaximumLikelihoodFilter)
+    return flt
+
+
+def run(flt: MaximumLikelihoodFilter, z: np.ndarray, times: np.ndarray, own: np.ndarray) -> list:
+    """Every scan's estimate and the legs after it."""
+    out = [(flt.initialise(z[:, 0], own[0], float(times[0])), flt.legs.copy())]
+    for k in range(1, times.size):
+        out.append((flt.step(z[:, k], own[k], float(times[k])), flt.legs.copy()))
+    return out
+
+
+# -- the history ----------------------------------------------------------------------------
+
+
+def test_appends_write_in_place_and_earlier_histories_keep_their_views() -> None:
+    rng = np.random.default_rng(1)
+    history = History.empty(3, 0.0)
+    kept, oracle = [], []
+    for k in range(100):
+        z, own = rng.normal(size=3), rng.normal(size=(3, 4))
+        seen = rng.random(3) < 0.8
+        history = history.append(float(k), 0.01 + k * 1e-4, z, own, seen)
+        if k == 60:
+            history = history.drop(20)
+            oracle = oracle[20:]
+        oracle.append((k, 1.0 / (0.01 + k * 1e-4), np.where(seen, np.sin(z), 0.0), own[:, 0]))
+        kept.append((history, [o[0] for o in oracle]))
+    assert history.buffer.capacity < 200  # grew by doubling, not one column at a time
+    for h, times in kept:  # every history still views what it viewed
+        assert h.times_s.tolist() == times
+    np.testing.assert_array_equal(history.inv_sigma, [o[1] for o in oracle])
+    np.testing.assert_array_equal(history.sin_z, np.stack([o[2] for o in oracle], axis=1))
+    np.testing.assert_array_equal(history.own_x, np.stack([o[3] for o in oracle], axis=1))
+    # a failed step's column is overwritten by the next append from the kept history
+    before = kept[-2][0]
+    before.append(1e9, 1.0, np.zeros(3), np.zeros((3, 4)), np.ones(3, bool))
+    again = before.append(99.0, 0.01, np.zeros(3), np.zeros((3, 4)), np.ones(3, bool))
+    assert again.times_s[-1] == 99.0 and kept[-1][0].times_s[-1] == 99.0
+
+
+# -- the score statistic and the two-leg model -----------------------------------------------
+
+
+def _window_at(flt: MaximumLikelihoodFilter):
+    assert flt._history is not None
+    return flt._window(flt._history, flt.time_s, flt._prior, None)
+
+
+@pytest.mark.parametrize("turn_deg", [5.0, 10.0])
+def test_the_score_statistic_is_the_two_leg_likelihood_ratio_for_a_small_change(
+    turn_deg: float,
+) -> None:
+    """Small turns, noise-free bearings: at the turn, Rao's score statistic and the
+    generalised likelihood ratio of the bearings, ``2 (C_one - C_two)`` of the fitted two-leg
+    model without its new leg's velocity prior ``|v|^2 / (2 sigma_v^2)``, agree."""
+    times, own, target = encounter(turn_deg)
+    z = np.arctan2(target[:, 0] - own[:, 0], target[:, 2] - own[:, 2])[None]
+    flt = mle(1, "gaussian", threshold=0.0)
+    run(flt, z, times, own)
+    window = _window_at(flt)
+    k = int(np.searchsorted(times, TURN_S))
+    score = leg_scores(window, flt.loss, flt._state, np.array([k]), np.ones((1, 1), bool))
+    two = split_window(window, np.array([k]), PAPER.prior.velocity_sigma_mps)
+    from ppf_tma.core.filters.mle_solver import levenberg_marquardt
+
+    start = np.concatenate([flt._state, np.zeros((1, 2))], axis=1)
+    fit = levenberg_marquardt(two, flt.loss, start, 50, objective=two_leg_evaluate)
+    velocity_prior = 0.5 * np.sum(fit.states[0, [1, 3]] ** 2) / PAPER.prior.velocity_sigma_mps**2
+    ratio = 2.0 * (evaluate(window, flt.loss, flt._state).cost - fit.cost + velocity_prior)
+    assert score.statistic[0, 0] > 8.0
+    np.testing.assert_allclose(score.statistic[0, 0], ratio[0], rtol=0.05)
+
+
+def test_the_score_statistic_is_chi_square_2_without_a_change() -> None:
+    """200 constant-velocity runs of the paper scenario, Gaussian: the statistic at one
+    candidate (scan 30 of 49) has mean 2 and chi-square 2's upper tail."""
+    times, own = PAPER.scan_times, PAPER.ownship.state(PAPER.scan_times)
+    rel = PAPER.target_states() - own
+    z = bearings(rel, 200, 3, BearingNoise(SIGMA))
+    flt = mle(200, "gaussian", threshold=0.0)
+    run(flt, z, times, own)
+    window = _window_at(flt)
+    t = leg_scores(window, flt.loss, flt._state, np.array([30]), np.ones((200, 1), bool))
+    values = t.statistic[:, 0]
+    assert 1.6 < values.mean() < 2.4
+    assert 0.02 < np.mean(values > stats.chi2.ppf(0.9, 2)) < 0.2
+
+
+def test_the_two_leg_gradient_and_gauss_newton_matrix_match_finite_differences() -> None:
+    times, own, target = encounter(60.0, duration_s=3600.0)
+    rel = target - own
+    z = bearings(rel, 2, 4, BearingNoise(SIGMA))
+    flt = mle(2, "gaussian", threshold=0.0)
+    run(flt, z, times, own)
+    window = _window_at(flt)
+    two = split_window(window, np.array([60, 70]), 2.0)
+    loss = Loss("gaussian")
+    u = np.concatenate([flt._state, np.array([[0.3, -0.2], [-0.1, 0.4]])], axis=1)
+    ev = two_leg_evaluate(two, loss, u)
+    steps = np.array([1.0, 1e-3, 1.0, 1e-3, 1e-3, 1e-3])
+    for i in range(6):
+        e = np.zeros(6)
+        e[i] = steps[i]
+        up, down = two_leg_evaluate(two, loss, u + e), two_leg_evaluate(two, loss, u - e)
+        np.testing.assert_allclose(
+            ev.gradient[:, i], (up.cost - down.cost) / (2 * steps[i]), rtol=1e-4, atol=1e-6
+        )
+    assert np.all(np.linalg.eigvalsh(ev.normal) > 0)
+
+
+# -- detection and re-segmentation ------------------------------------------------------------
+
+
+def test_a_turn_is_detected_and_the_track_re_segmented() -> None:
+    """+60 degrees mid-track, 10 runs, Gaussian bearings, the tracker's threshold: every run
+    changes leg within 20 scans of the turn (not before), its leg starts within 200 s of the
+    turn, and the final estimate is within 400 m (the bound is 120 m; without detection the
+    runs end 1-2 km off)."""
+    times, own, target = encounter(60.0)
+    rel = target - own
+    z = bearings(rel, 10, 5, BearingNoise(SIGMA))
+    flt = mle(10)
+    out = run(flt, z, times, own)
+    legs = np.stack([o[1] for o in out], axis=1)
+    first = np.argmax(legs > 0, axis=1)
+    k_turn = int(np.searchsorted(times, TURN_S))
+    assert (legs[:, -1] >= 1).all() and (first > k_turn).all() and (first < k_turn + 20).all()
+    assert np.abs(flt.leg_start_s - TURN_S).max() < 200.0
+    final = out[-1][0].state
+    error = np.hypot(final[:, 0] - rel[-1, 0], final[:, 2] - rel[-1, 2])
+    assert np.median(error) < 250.0 and error.max() < 400.0
+    off = mle(10, threshold=0.0)
+    final_off = run(off, z, times, own)[-1][0].state
+    assert np.median(np.hypot(final_off[:, 0] - rel[-1, 0], final_off[:, 2] - rel[-1, 2])) > 800
+
+
+def test_re_segmentation_finds_the_change_time_of_a_noise_free_turn() -> None:
+    """Noise-free bearings, a 90-degree turn: the change time within two scans of the turn's
+    middle (the two-leg model's change is instantaneous, the turn lasts 180 s) and the
+    new leg's velocity within 0.2 m/s."""
+    times, own, target = encounter(90.0)
+    z = np.arctan2(target[:, 0] - own[:, 0], target[:, 2] - own[:, 2])[None]
+    flt = mle(1, "gaussian")
+    run(flt, z, times, own)
+    assert flt.legs[0] == 1
+    assert abs(flt.leg_start_s[0] - (TURN_S + 90.0)) <= 80.0
+    velocity = flt.target_state[0, [1, 3]]
+    assert np.hypot(*(velocity - target[-1, [1, 3]])) < 0.2
+
+
+@pytest.mark.parametrize(("nu", "outliers"), [(math.inf, 0.0), (3.0, 0.0), (math.inf, 0.05)])
+def test_no_leg_change_on_constant_velocity_tracks(nu: float, outliers: float) -> None:
+    """30 runs x 120 scans at 40 s (40 h of track) of the encounter without its turn, under
+    Gaussian, Student-t nu=3 and 5 % spurious bearings: at most one false leg change (the
+    goal is one per 10 h; measured over 133 h: 0, 1 and 0)."""
+    times, own, target = encounter(0.0)
+    z = bearings(target - own, 30, 6, BearingNoise(SIGMA, nu, outliers))
+    flt = mle(30)
+    run(flt, z, times, own)
+    assert flt.legs.sum() <= 1
+
+
+def test_detection_without_an_alarm_changes_no_number() -> None:
+    """On constant-velocity runs that raise no alarm the estimates and covariances are those
+    of the estimator without detection, bit for bit."""
+    times, own = PAPER.scan_times, PAPER.ownship.state(PAPER.scan_times)
+    z = bearings(PAPER.target_states() - own, 6, 7, BearingNoise(SIGMA, 3.0))
+    on, off = run(mle(6), z, times, own), run(mle(6, threshold=0.0), z, times, own)
+    assert on[-1][1].sum() == 0
+    for (a, _), (b, _) in zip(on, off, strict=True):
+        np.testing.assert_array_equal(a.state, b.state)
+        np.testing.assert_array_equal(a.covariance, b.covariance)  # type: ignore[arg-type]
+
+
+def test_batched_runs_with_leg_changes_are_bit_identical_to_runs_alone() -> None:
+    times, own, target = encounter(60.0)
+    z = bearings(target - own, 4, 8, BearingNoise(SIGMA, 3.0))
+    z[1] = bearings(encounter(0.0)[2] - own, 1, 9, BearingNoise(SIGMA))[0]  # no turn in run 1
+    batched = run(mle(4), z, times, own)
+    assert batched[-1][1].tolist().count(0) == 1
+    for r in range(4):
+        alone = run(mle(1), z[r : r + 1], times, own)
+        for (a, legs_a), (b, legs_b) in zip(alone, batched, strict=True):
+            assert np.array_equal(a.state[0], b.state[r]) and legs_a[0] == legs_b[r]
+            assert np.array_equal(a.covariance[0], b.covariance[r])  # type: ignore[index]
+
+
+# -- the window in seconds ------------------------------------------------------------------
+
+
+def test_the_window_is_counted_in_seconds() -> None:
+    """1 Hz bearings for 900 s, a 300-s window: it spans 281-300 s (folded in blocks of
+    300/16 s), whatever its scans' cap (1000)."""
+    times = np.arange(0.0, 900.0, 1.0)
+    own = PAPER.ownship.state(times)
+    target = PAPER.target.state(times)
+    z = bearings(target - own, 1, 10, BearingNoise(SIGMA))
+    flt = mle(1, window_s=300.0, window_scans=1000)
+    spans = []
+    for k, (est, _) in enumerate(run(flt, z, times, own)):
+        assert flt._history is not None
+        spans.append(flt._history.times_s[-1] - flt._history.times_s[0])
+        assert np.isfinite(est.state).all(), k
+    assert max(spans) <= 300.0 and min(spans[400:]) >= 281.0
+
+
+# -- the covariance -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("nu", "likelihood"), [(math.inf, "gaussian"), (math.inf, "student-t"), (3.0, "student-t")]
+)
+def test_nees_on_constant_velocity_runs_is_inside_the_chi_square_interval(
+    nu: float, likelihood: str
+) -> None:
+    """100 paper runs: the mean NEES at the last scan is inside the 99.9 % interval of the
+    mean of 100 chi-square 4 draws (the sandwich covariance, also when the loss is not the
+    noise's likelihood).  Measured over 200 runs it is 4.4-4.6 in every case, and 4.4 with
+    the exact Fisher information of the Gaussian model: the batch ML's bias at this SNR
+    (mean error -70 m east on a 10 km range; the position NEES is 2.6), not the covariance."""
+    runs = 100
+    times, own = PAPER.scan_times, PAPER.ownship.state(PAPER.scan_times)
+    rel = PAPER.target_states() - own
+    z = bearings(rel, runs, 11, BearingNoise(SIGMA, nu))
+    est = run(mle(runs, likelihood), z, times, own)[-1][0]
+    value = nees(est.state, est.covariance, rel[-1]).mean()
+    low, high = stats.chi2.ppf([0.0005, 0.9995], 4 * runs) / runs
+    assert low < value < high
+
+
+def test_nees_on_a_turning_target_is_within_the_stated_bound() -> None:
+    """+60 degrees, 40 runs, Student-t nu=3 bearings: the median over runs of the mean NEES
+    over the last 30 scans is within :data:`MANOEUVRE_NEES_BOUND`."""
+    times, own, target = encounter(60.0)
+    rel = target - own
+    z = bearings(rel, 40, 12, BearingNoise(SIGMA, 3.0))
+    out = run(mle(40), z, times, own)
+    values = np.stack([nees(e.state, e.covariance, rel[k]) for k, (e, _) in enumerate(out)], 1)
+    assert np.median(values[:, -30:].mean(axis=1)) < MANOEUVRE_NEES_BOUND
+
+
+def test_fisher_covariance_is_still_available() -> None:
+    config = replace(mle(1).config, mle=MLEOptions(covariance="fisher"))
+    assert config.mle.covariance == "fisher"
+    with pytest.raises(ValueError, match="mle covariance must be one of"):
+        MLEOptions(covariance="robust")
+
+
+def test_leg_candidates_keep_min_scans_each_side_of_the_leg() -> None:
+    present = np.ones((2, 10))
+    present[1, 2] = 0.0
+    times = np.arange(10.0)
+    candidates, valid = leg_candidates(present, times, np.array([0.0, 1.0]), np.ones(2, bool), 3)
+    # run 0: scans 3..7 (3 before, >= 3 from it on); run 1 leg starts at 1, scan 2 missed
+    assert candidates.tolist() == [3, 4, 5, 6, 7]
+    assert valid[0].tolist() == [True] * 5
+    assert valid[1].tolist() == [False, False, True, True, True]  # 3 of the leg before scan 5
+
+
+@pytest.mark.parametrize(("window", "runs"), [(60, 1), (60, 3), (300, 1)])
+def test_the_memory_estimate_bounds_a_step_with_a_leg_change(window: int, runs: int) -> None:
+    """A turn in a full, folding window: tracemalloc's peak over the track stays within
+    ``memory_bytes`` (the two-leg searches come in calls of ``leg_fit_rows`` fits)."""
+    import tracemalloc
+
+    times, own, target = encounter(90.0)
+    z = bearings(target - own, runs, 13, BearingNoise(SIGMA))
+    warm = mle(runs, window_scans=window)
+    run(warm, z[:, :10], times[:10], own[:10])  # numpy's caches
+    tracemalloc.start()
+    try:
+        flt = mle(runs, window_scans=window)
+        flt.initialise(z[:, 0], own[0], float(times[0]))
+        for k in range(1, times.size):  # the estimates are not kept
+            flt.step(z[:, k], own[k], float(times[k]))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert (flt.legs >= 1).all()
+    assert peak <= MaximumLikelihoodFilter.memory_bytes(flt.config, runs), peak
