@@ -81,8 +81,12 @@
     # Range-parameterised EKF: largest range of the bank, m; 0: prior range + 3 sigma.
     # Range [0, 1e+08].
     rpekf_range_max_m: 0.0
-    # Batch estimator (mle): scans in its least-squares problem; older ones are folded into a
-    # Gaussian prior, which bounds the cost of a bearing on a long track.
+    # Batch estimator (mle): seconds of bearings in its least-squares problem; older ones are
+    # folded into a Gaussian prior (0: only mle_window_scans limits the window).
+    # Range [0, 1e+07].
+    mle_window_s: 7200.0
+    # Batch estimator (mle): most scans in its least-squares problem (the safety limit of its
+    # memory and cost on a fast sonar); older ones are folded into a Gaussian prior.
     # Range [2, 100000].
     mle_window_scans: 300
     # Batch estimator (mle): fresh starts per bearing along it, across the prior's range interval,
@@ -124,6 +128,26 @@
     # the bearings equally well.
     # Range [0.5, 360].
     ambiguity_min_turn_deg: 5.0
+    # Batch estimator (mle): seconds between two bearings with fresh starts at least (0: every
+    # bearing); the bearings between keep the previous solution only.
+    # Range [0, 1e+07].
+    mle_restart_s: 30.0
+    # Batch estimator (mle): covariance, sandwich (the robust M-estimate's, its score moments from
+    # the window's residuals: honest when the noise is not the likelihood) or fisher (the
+    # likelihood's inverse Fisher information). One of: sandwich | fisher.
+    mle_covariance: sandwich
+    # Leg changes (manoeuvres): threshold of the filter's test (mle: the score statistic of a
+    # velocity change over the change time, chi-square 2 at each time on a straight track, and the
+    # two-leg likelihood ratio); a change above it is accepted, the estimate's leg grows by 1 (0:
+    # no detection).
+    # Range [0, 1e+06].
+    leg_threshold: 16.0
+    # Leg changes: bearings each leg has at least before a change between them is tested.
+    # Range [2, 1000].
+    leg_min_scans: 3
+    # Leg changes: seconds between two tests at least (0: every bearing).
+    # Range [0, 1e+07].
+    leg_test_s: 30.0
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.
     # Range [0, 3600].
     max_odom_age: 2.0

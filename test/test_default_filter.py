@@ -58,6 +58,15 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "vb_iterations": 10,
         "ambiguity_threshold": 9.0,
         "ambiguity_min_turn_deg": 5.0,
+        "mle_window_scans": 300,
+        "mle_restarts": 2,
+        "mle_iterations": 10,
+        "mle_window_s": 7200.0,
+        "mle_restart_s": 30.0,
+        "mle_covariance": "sandwich",
+        "leg_threshold": 16.0,
+        "leg_min_scans": 3,
+        "leg_test_s": 30.0,
     }
     path.write_text("tracker:\n  ros__parameters:\n    init_scans: 0\n")
     with pytest.raises(ConfigError, match="init_scans"):

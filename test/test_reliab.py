@@ -95,9 +95,10 @@ def test_the_batch_estimators_memory_bounds_its_peak_over_a_full_window(
     window: int, restarts: int, runs: int
 ) -> None:
     """``mle`` grows with its window: the estimate bounds the peak over a window filled and
-    folded (``window + window // 8`` scans), and is within twice it."""
+    folded (``window + window // 8`` scans), and is within twice it (without leg-change
+    detection, whose searches test_core_mle_legs bounds)."""
     config = replace(
-        TrackerConfig(filter="mle").filter_config(),
+        TrackerConfig(filter="mle", leg_threshold=0.0).filter_config(),
         mle=MLEOptions(window_scans=window, restarts=restarts),
     )
     rngs = [np.random.default_rng(i) for i in range(runs)]

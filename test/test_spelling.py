@@ -49,6 +49,12 @@ PAPER = load_scenario("paper")
         ("ppf[alg1]:init=2", "ppf[alg1] init=2", {"ppf_variant": "alg1", "init_scans": 2}),
         ("mle+huber:init=3", "mle+huber init=3", {"init_scans": 3}),
         ("ukf+huber gate=4 init=5", "ukf+huber gate=4 init=5", {"init_scans": 5}),
+        (
+            "mle+student-t:window=3600:legs=16",
+            "mle+student-t legs=16 window=3600",
+            {"leg_threshold": 16.0, "mle_window_s": 3600.0},
+        ),
+        ("mle:legs=0", "mle", {"leg_threshold": 0.0}),
     ],
 )
 def test_spellings_parse_into_cells_with_their_labels(
@@ -101,7 +107,9 @@ def test_every_filter_likelihood_and_option_round_trips() -> None:
         ("ekf+", "name a likelihood after '+'"),
         ("ekf:gate", "option 'gate' has no value"),
         ("ekf::gate=4", "an empty option"),
-        ("ekf:gates=4", "unknown option 'gates'; options are gate=, guard=, init="),
+        ("ekf:gates=4", "unknown option 'gates'; options are gate=, guard=, init=, lr="),
+        ("mle:legs=-1", "legs must be a finite number >= 0 (threshold; 0: off), got '-1'"),
+        ("ekf:window=60", "window= applies to mle, not ekf"),
         ("ekf:gate=x", "gate must be a finite number >= 0 (sigmas; 0: off), got 'x'"),
         ("ekf:gate=-1", "gate must be a finite number >= 0"),
         ("ekf:gate=inf", "gate must be a finite number >= 0"),
@@ -131,7 +139,7 @@ def test_default_takes_no_options_and_the_old_parser_reads_spellings() -> None:
             filter_spelling(text)
     assert parse_filter("ukf+student-t:gate=4:init=5") == ("ukf", "student-t")
     assert parse_filter("default") == (default_cell().filter, default_cell().likelihood)
-    assert SPELLING_KEYS == ("gate", "guard", "init", "lr", "turn")
+    assert SPELLING_KEYS == ("gate", "guard", "init", "lr", "turn", "legs", "window")
 
 
 def test_spelled_options_win_over_the_command_lists() -> None:

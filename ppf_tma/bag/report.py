@@ -30,6 +30,7 @@ CSV_COLUMNS = (
     "contact_id",
     "filter",
     "scans",
+    "leg",
     "valid",
     "status",
     "x_m",
@@ -73,6 +74,7 @@ def row(scan: Scan) -> dict[str, Any]:
         "contact_id": o.contact_id,
         "filter": o.filter,
         "scans": o.scans,
+        "leg": o.leg,
         "valid": o.valid,
         "status": o.status,
         "x_m": float(o.state[0]),
@@ -134,6 +136,7 @@ def summary_dict(result: OfflineRun) -> dict[str, Any]:
         "tentative_bearings": result.tentative_bearings,
         "dropped": dict(result.rejections),
         "contacts": sorted({s.output.contact_id for s in result.scans}),
+        "legs": {s.output.contact_id: s.output.leg for s in result.scans},
         "final_error_m": final_errors(result),
         "rms_error_m": rms_error_m([s.row for s in result.scans]),
         "elapsed_s": result.elapsed_s,
@@ -162,6 +165,11 @@ def summary(result: OfflineRun) -> str:
         head += (
             f"; tracks initiated from {d['init_scans']} bearings, "
             f"{d['tentative_bearings']} bearing(s) of tentative contacts not published"
+        )
+    changed = {cid: leg for cid, leg in d["legs"].items() if leg}
+    if changed:
+        head += "; leg changes: " + ", ".join(
+            f"{cid} {leg}" for cid, leg in sorted(changed.items())
         )
     return "\n".join([head, *summary_lines([s.row for s in result.scans], DIVERGENCE_M)])
 

@@ -37,6 +37,9 @@ class ChunkOutput:
     :param seconds: wall time of the chunk (simulation, filter, metrics).
     :param gated_scans: scans whose bearing the innovation gate refused, per run ``(R,)``
         (None: zeros).
+    :param legs: leg changes the filter accepted, per run ``(R,)`` (None: zeros).
+    :param first_leg_scan: the scan whose step accepted each run's first leg change ``(R,)``
+        (-1: none; None: all -1).
     """
 
     errors_m: FloatArray
@@ -45,6 +48,8 @@ class ChunkOutput:
     filter_seconds: float
     seconds: float
     gated_scans: IntArray | None = None
+    legs: IntArray | None = None
+    first_leg_scan: IntArray | None = None
 
 
 @dataclass
@@ -64,6 +69,9 @@ class CellResult:
     :param gated_scans: scans whose bearing the innovation gate refused, per run ``(R,)``.
     :param gaussian_crlb_m: the Gaussian-sigma bound per scan ``(K,)``
         (:func:`~ppf_tma.core.crlb.scenario_bound`), or None.
+    :param legs: leg changes the filter accepted, per run ``(R,)``.
+    :param first_leg_scan: the scan that accepted each run's first leg change ``(R,)``
+        (-1: none).
     """
 
     spec: CellSpec
@@ -76,6 +84,8 @@ class CellResult:
     filter_seconds: float = 0.0
     gated_scans: IntArray | None = None
     gaussian_crlb_m: FloatArray | None = None
+    legs: IntArray | None = None
+    first_leg_scan: IntArray | None = None
 
     @classmethod
     def empty(
@@ -99,6 +109,8 @@ class CellResult:
             (conical_bound if spec.conical else noise_bound)(scenario, spec.noise(scenario)),
             gated_scans=np.zeros(runs, dtype=np.int64),
             gaussian_crlb_m=scenario_bound(scenario),
+            legs=np.zeros(runs, dtype=np.int64),
+            first_leg_scan=np.full(runs, -1, dtype=np.int64),
         )
 
     def store(self, rows: tuple[int, ...], output: ChunkOutput) -> None:
@@ -113,6 +125,10 @@ class CellResult:
             self.nees[index] = output.nees
         if self.gated_scans is not None and output.gated_scans is not None:
             self.gated_scans[index] = output.gated_scans
+        if self.legs is not None and output.legs is not None:
+            self.legs[index] = output.legs
+        if self.first_leg_scan is not None and output.first_leg_scan is not None:
+            self.first_leg_scan[index] = output.first_leg_scan
         self.seconds += output.seconds
         self.filter_seconds += output.filter_seconds
 
@@ -185,6 +201,7 @@ class CellResult:
             "gated_pct": 100.0
             * self.gated_total
             / (self.runs * max(self.errors_m.shape[1] - 1, 1)),
+            **self._legs_summary(),
             **({"resolved": self.spec.filter_options()} if self.spec.alias else {}),
             "crlb_m": None if self.crlb_m is None else self.crlb_m.tolist(),
             "final_crlb_m": _final(self.crlb_m),
@@ -193,6 +210,17 @@ class CellResult:
         if detail:
             out.update(self.details())
         return out
+
+    def _legs_summary(self) -> dict[str, Any]:
+        """The leg changes: how many per run on average, in how many runs, and the scan that
+        accepted each run's first (the runs without one: -1)."""
+        legs = np.zeros(self.runs, dtype=np.int64) if self.legs is None else self.legs
+        first = self.first_leg_scan
+        return {
+            "legs_mean": float(np.mean(legs)),
+            "leg_change_pct": 100.0 * float(np.mean(legs > 0)),
+            "first_leg_scans": None if first is None else first.tolist(),
+        }
 
     def details(self) -> dict[str, Any]:
         """Intervals and consistency figures (see the study report for their meaning)."""

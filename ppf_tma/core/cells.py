@@ -19,15 +19,18 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.ambiguity import DEFAULT_MIN_TURN_DEG, DEFAULT_THRESHOLD_NATS, AmbiguityConfig
-from ppf_tma.core.filters import FILTERS, FilterConfig, ppf_variant
+from ppf_tma.core.filters import FILTERS, FilterConfig, LegOptions, MLEOptions, ppf_variant
 from ppf_tma.core.filters.config import (
     DEFAULT_LIKELIHOOD,
     GATE_GUARD,
     GATE_MAX_CONSECUTIVE,
+    MLE_RESTART_S,
+    MLE_WINDOW_S,
     STUDENT_T_NU,
     VB_ITERATIONS,
 )
 from ppf_tma.core.initiation import check_init_scans
+from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_TEST_S
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.noise import likelihood_suffix, likelihood_type
 from ppf_tma.core.scenario import Scenario
@@ -83,6 +86,16 @@ class CellSpec:
     :param vb_iterations: variational-Bayes iterations of the Kalman ``student-t`` update.
     :param init_scans: bearings the track is initiated from (:mod:`ppf_tma.core.initiation`;
         1: the filter's own initialisation on the first bearing).
+    :param mle_window_scans: ``mle``'s window, most scans (:class:`MLEOptions`).
+    :param mle_restarts: ``mle``'s fresh starts per scan.
+    :param mle_iterations: ``mle``'s Levenberg-Marquardt iterations per scan.
+    :param mle_window_s: ``mle``'s window, most seconds.
+    :param mle_restart_s: seconds between ``mle``'s scans with fresh starts.
+    :param mle_covariance: ``mle``'s covariance, ``sandwich`` or ``fisher``.
+    :param leg_threshold: the leg-change test's threshold (:class:`LegOptions`; 0: no
+        detection).
+    :param leg_min_scans: bearings each leg has at least before a change is tested.
+    :param leg_test_s: seconds between two leg-change tests at least.
     :param alias: the cell's label instead of the one its options make (``default``: the
         tracker's default configuration resolved into this cell); empty: none.
     :param bearings: what the filter is given, one of :data:`BEARING_KINDS` (a data
@@ -106,6 +119,15 @@ class CellSpec:
     gate_guard: str = GATE_GUARD
     vb_iterations: int = VB_ITERATIONS
     init_scans: int = 1
+    mle_window_scans: int = MLEOptions.window_scans
+    mle_restarts: int = MLEOptions.restarts
+    mle_iterations: int = MLEOptions.iterations
+    mle_window_s: float = MLE_WINDOW_S
+    mle_restart_s: float = MLE_RESTART_S
+    mle_covariance: str = MLEOptions.covariance
+    leg_threshold: float = 0.0
+    leg_min_scans: int = LEG_MIN_SCANS
+    leg_test_s: float = LEG_TEST_S
     alias: str = ""
     bearings: str = "true"
     ambiguity_threshold: float = DEFAULT_THRESHOLD_NATS
@@ -139,9 +161,7 @@ class CellSpec:
 
     def ambiguity_config(self) -> AmbiguityConfig:
         """When a ``conical`` cell's pairs resolve."""
-        return AmbiguityConfig(
-            self.ambiguity_threshold, math.radians(self.ambiguity_min_turn_deg)
-        )
+        return AmbiguityConfig(self.ambiguity_threshold, math.radians(self.ambiguity_min_turn_deg))
 
     @property
     def is_particle_filter(self) -> bool:
@@ -153,9 +173,10 @@ class CellSpec:
         """The filter's label ``{filter}[variant]+{likelihood}``, then one suffix per option
         away from its default, each `` name=value``: `` gate={G}`` when the gate is on,
         `` guard={how}:{K}`` when its guard is not the default one (`` guard=off`` for a hard
-        gate), `` init={M}``: ``ekf``, ``pf+student-t``, ``ppf[alg1]``,
-        ``ekf+huber gate=4 init=5``, ``ukf gate=3 guard=inflate:5``, ...; or the cell's
-        :attr:`alias`."""
+        gate), `` init={M}``, `` legs={H}`` when leg changes are detected, ``mle``'s
+        `` window={S}`` away from its default: ``ekf``, ``pf+student-t``, ``ppf[alg1]``,
+        ``ekf+huber gate=4 init=5``, ``ukf gate=3 guard=inflate:5``, ``mle+student-t
+        legs=16``, ...; or the cell's :attr:`alias`."""
         if self.alias:
             return self.alias
         label = self.filter
@@ -188,6 +209,10 @@ class CellSpec:
             options.append(("lr", f"{self.ambiguity_threshold:g}"))
         if self.ambiguity_min_turn_deg != DEFAULT_MIN_TURN_DEG:
             options.append(("turn", f"{self.ambiguity_min_turn_deg:g}"))
+        if self.leg_threshold > 0.0:
+            options.append(("legs", f"{self.leg_threshold:g}"))
+        if self.filter == "mle" and self.mle_window_s != MLE_WINDOW_S:
+            options.append(("window", f"{self.mle_window_s:g}"))
         return options
 
     @property
@@ -248,6 +273,15 @@ class CellSpec:
             "gate_max_consecutive": self.gate_max_consecutive,
             "gate_guard": self.gate_guard,
             "vb_iterations": self.vb_iterations,
+            "mle": MLEOptions(
+                self.mle_window_scans,
+                self.mle_restarts,
+                self.mle_iterations,
+                self.mle_window_s,
+                self.mle_restart_s,
+                self.mle_covariance,
+            ),
+            "legs": LegOptions(self.leg_threshold, self.leg_min_scans, self.leg_test_s),
         }
         if scenario is None:
             return FilterConfig(particles=max(self.particles, 1), **settings)

@@ -26,16 +26,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from ppf_tma.core.cell_results import ChunkOutput
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.code_version import code_version
 from ppf_tma.core.scenario import Scenario
 
-CACHE_FORMAT = 2
-"""Version of the file layout (part of every key; 2: the gated scans per run)."""
+CACHE_FORMAT = 3
+"""Version of the file layout (part of every key; 2: the gated scans per run; 3: the legs
+and the first leg change's scan per run)."""
 ARRAYS = ("errors_m", "map_errors_m", "nees")
-COUNTS = ("gated_scans",)
+COUNTS = ("gated_scans", "legs", "first_leg_scan")
 SCALARS = ("filter_seconds", "seconds")
 
 log = logging.getLogger(__name__)
@@ -180,11 +182,9 @@ def chunk_bytes(key: str, output: ChunkOutput) -> bytes:
         errors_m=output.errors_m,
         map_errors_m=output.map_errors_m,
         nees=output.nees,
-        gated_scans=(
-            np.zeros(output.errors_m.shape[0], dtype=np.int64)
-            if output.gated_scans is None
-            else np.asarray(output.gated_scans, dtype=np.int64)
-        ),
+        gated_scans=_counts(output.gated_scans, output.errors_m.shape[0], 0),
+        legs=_counts(output.legs, output.errors_m.shape[0], 0),
+        first_leg_scan=_counts(output.first_leg_scan, output.errors_m.shape[0], -1),
         filter_seconds=np.float64(output.filter_seconds),
         seconds=np.float64(output.seconds),
     )
@@ -225,4 +225,13 @@ def read_chunk(path: Path, key: str, shape: tuple[int, int]) -> ChunkOutput:
         float(arrays["filter_seconds"]),
         float(arrays["seconds"]),
         arrays["gated_scans"],
+        arrays["legs"],
+        arrays["first_leg_scan"],
     )
+
+
+def _counts(values: npt.ArrayLike | None, runs: int, missing: int) -> npt.NDArray[np.int64]:
+    """A per-run count as int64 ``(runs,)`` (``missing`` everywhere when None)."""
+    if values is None:
+        return np.full(runs, missing, dtype=np.int64)
+    return np.asarray(values, dtype=np.int64)

@@ -40,8 +40,9 @@ LEG_THRESHOLD = 0.0
 """Leg-change threshold of :class:`LegOptions` (0: no detection)."""
 LEG_MIN_SCANS = 3
 """Bearings each side of a leg change at least (:class:`LegOptions`)."""
-LEG_TEST_S = 0.0
-"""Seconds between two leg-change tests at least (:class:`LegOptions`; 0: every scan)."""
+LEG_TEST_S = 30.0
+"""Seconds between two leg-change tests at least (:class:`LegOptions`; every scan of a
+40-s sonar, every 30 s of a 1 Hz one)."""
 
 
 @dataclass(frozen=True)
@@ -56,7 +57,8 @@ class LegOptions:
     :param min_scans: bearings each leg has at least before a change between them is tested,
         2 to 1000 (:data:`LEG_MIN_SCANS`).
     :param test_s: seconds between two tests at least, >= 0 (:data:`LEG_TEST_S`; 0: every
-        scan): on a fast sonar the test runs at a rate of its own.
+        scan): on a fast sonar the test runs at a rate of its own, so that a false alarm
+        rate per hour does not grow with the scan rate.
     """
 
     threshold: float = LEG_THRESHOLD
@@ -82,6 +84,10 @@ class LegRecord:
     :ivar legs: ``(R,)`` accepted leg changes so far (the current leg's index).
     :ivar leg_start_s: ``(R,)`` the time the current leg began (the first scan's on leg 0).
     :ivar last_test_s: time of the last test (NaN before the first).
+    :ivar accepted_s: ``(R,)`` the time of the scan whose step accepted the run's last leg
+        change (NaN: none yet).
+    :ivar revised_s: ``(R,)`` the time of the scan whose step last revised the current leg's
+        start (NaN: none).
     """
 
     def __init__(self, options: LegOptions, runs: int) -> None:
@@ -89,12 +95,16 @@ class LegRecord:
         self.legs: IntArray = np.zeros(runs, dtype=np.int64)
         self.leg_start_s: FloatArray = np.full(runs, math.nan)
         self.last_test_s = math.nan
+        self.accepted_s: FloatArray = np.full(runs, math.nan)
+        self.revised_s: FloatArray = np.full(runs, math.nan)
 
     def start(self, time_s: float) -> None:
         """Every run on leg 0 from ``time_s`` (the first scan)."""
         self.legs[:] = 0
         self.leg_start_s[:] = time_s
         self.last_test_s = time_s
+        self.accepted_s[:] = math.nan
+        self.revised_s[:] = math.nan
 
     def due(self, time_s: float) -> bool:
         """Whether a test is due at ``time_s`` (detection on, and ``test_s`` since the last);
@@ -111,19 +121,37 @@ class LegRecord:
         """Runs whose statistic ``(R,)`` exceeds the threshold."""
         return np.asarray(np.isfinite(statistic) & (statistic > self.options.threshold))
 
-    def accept(self, runs: npt.NDArray[np.intp], change_s: FloatArray) -> None:
-        """Record accepted leg changes.
+    def accept(self, runs: npt.NDArray[np.intp], change_s: FloatArray, time_s: float) -> None:
+        """Record leg changes accepted at the scan of ``time_s``.
 
         :param runs: the runs.
         :param change_s: their estimated change times.
+        :param time_s: the scan's time.
         """
         self.legs[runs] += 1
         self.leg_start_s[runs] = change_s
+        self.accepted_s[runs] = time_s
 
-    def revise(self, runs: npt.NDArray[np.intp], change_s: FloatArray) -> None:
+    def revise(self, runs: npt.NDArray[np.intp], change_s: FloatArray, time_s: float) -> None:
         """Move the current legs' starts of ``runs`` to re-estimated change times.
 
         :param runs: the runs.
         :param change_s: their change times.
+        :param time_s: the scan's time.
         """
         self.leg_start_s[runs] = change_s
+        self.revised_s[runs] = time_s
+
+    def status(self, run: int, time_s: float) -> str | None:
+        """What the estimate of ``run`` at ``time_s`` says about its legs: ``leg change: leg N
+        from T s`` at the scan that accepted a change, ``tracking: leg N from T s`` on a later
+        leg, None on the first leg (the caller's own status).
+
+        :param run: the run.
+        :param time_s: the estimate's scan time.
+        """
+        legs = int(self.legs[run])
+        if legs == 0:
+            return None
+        head = "leg change" if self.accepted_s[run] == time_s else "tracking"
+        return f"{head}: leg {legs} from {self.leg_start_s[run]:.1f} s"

@@ -163,9 +163,11 @@ def run_chunk(
     shape = batch.bearings.shape
     errors, map_errors = np.empty(shape), np.empty(shape)
     nees_values = np.full(shape, math.nan)
+    first_leg = np.full(shape[0], -1, dtype=np.int64)
     filter_s = 0.0
 
     def record(k: int, est: Estimate) -> None:
+        first_leg[(first_leg < 0) & (flt.legs > 0)] = k
         errors[:, k] = position_error(est.state, batch.relative[:, k])
         assert est.map_state is not None
         map_errors[:, k] = position_error(est.map_state, batch.relative[:, k])
@@ -200,6 +202,8 @@ def run_chunk(
         filter_s,
         time.perf_counter() - start,
         np.array(flt.gated_scans, dtype=np.int64),
+        np.array(flt.legs, dtype=np.int64),
+        first_leg,
     )
 
 

@@ -14,6 +14,9 @@ study can run each filter tuned as a TMA engineer would, beside the others.  The
   (``ambiguity_threshold``, nats) and the axis turn (``ambiguity_min_turn_deg``, degrees)
   that resolve the left/right ambiguity (:mod:`ppf_tma.core.ambiguity`; cells with
   ``bearings`` conical);
+* ``legs=H``: detect the contact's leg changes, threshold ``H`` (``leg_threshold``; 0: off;
+  :mod:`~ppf_tma.core.manoeuvre`);
+* ``window=S``: ``mle``'s window in seconds (``mle_window_s``);
 
 and ``ppf[VARIANT]`` names a PPF variant (``ppf_variant``).  An option given in the spelling
 wins over the command's options (``--gate-sigma``, ``--init-scans``, ``--ppf-variant``, ...):
@@ -39,7 +42,7 @@ from ppf_tma.core.filters.config import GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKEL
 from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, likelihood_type
 
-SPELLING_KEYS: tuple[str, ...] = ("gate", "guard", "init", "lr", "turn")
+SPELLING_KEYS: tuple[str, ...] = ("gate", "guard", "init", "lr", "turn", "legs", "window")
 """The option keys of a spelling, in the order of a label."""
 KEY_FIELDS: dict[str, tuple[str, ...]] = {
     "gate": ("gate_sigma",),
@@ -47,17 +50,22 @@ KEY_FIELDS: dict[str, tuple[str, ...]] = {
     "init": ("init_scans",),
     "lr": ("ambiguity_threshold",),
     "turn": ("ambiguity_min_turn_deg",),
+    "legs": ("leg_threshold",),
+    "window": ("mle_window_s",),
 }
 """The :class:`CellSpec` fields each key sets."""
 GATE_KEYS = frozenset({"gate", "guard"})
 """Keys that only the gated (Kalman) filters take."""
+MLE_KEYS = frozenset({"window"})
+"""Keys that only the batch estimator ``mle`` takes."""
 SPELLING_HELP = (
     "add :gate=G (Kalman filters' innovation gate, sigmas), :guard=off|restart|inflate[:K] "
     f"(its lock-out guard), :init=M (initiate from the first M bearings, 1..{MAX_INIT_SCANS}), "
     ":lr=L and :turn=D (towed arrays: the log likelihood ratio and the axis turn, degrees, "
-    "that resolve the left/right ambiguity) to tune one filter, e.g. "
-    "ukf+student-t:gate=4:init=5; options in a filter's spelling win over --gate-sigma and "
-    "--init-scans"
+    "that resolve the left/right ambiguity), :legs=H (detect leg changes, threshold H; 0: "
+    "off), :window=S (mle's window, seconds) to tune one filter, e.g. "
+    "ukf+student-t:gate=4:init=5, mle+student-t:legs=16; options in a filter's spelling win "
+    "over --gate-sigma and --init-scans"
 )
 """What the ``--filter``/``--filters`` help says about the options."""
 
@@ -141,6 +149,8 @@ def parse_spelling(text: str, others: Sequence[str] = ()) -> Spelling:
                 f"filter {text!r}: {key}= applies to the gated Kalman filters "
                 f"({', '.join(GATED_FILTERS)}), not {name}"
             )
+        if key in MLE_KEYS and name != "mle":
+            raise ValueError(f"filter {text!r}: {key}= applies to mle, not {name}")
         settings.update(_value(text, key, value))
     spelling = Spelling(name, likelihood or DEFAULT_LIKELIHOOD, tuple(settings.items()))
     spelling.cell(1)  # every other check of the cell's settings
@@ -208,6 +218,14 @@ def _value(text: str, key: str, value: str) -> dict[str, Any]:
                 f"got {value!r}"
             )
         return {"gate_sigma": gate}
+    if key in ("legs", "window"):
+        number = _number(value)
+        if number is None or not math.isfinite(number) or number < 0:
+            what = "threshold; 0: off" if key == "legs" else "seconds; 0: no limit"
+            raise ValueError(
+                f"filter {text!r}: {key} must be a finite number >= 0 ({what}), got {value!r}"
+            )
+        return {KEY_FIELDS[key][0]: number}
     if key in ("lr", "turn"):
         number = _number(value)
         if number is None or not math.isfinite(number) or number <= 0:

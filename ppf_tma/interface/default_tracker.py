@@ -35,6 +35,15 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "vb_iterations",
     "ambiguity_threshold",
     "ambiguity_min_turn_deg",
+    "mle_window_scans",
+    "mle_restarts",
+    "mle_iterations",
+    "mle_window_s",
+    "mle_restart_s",
+    "mle_covariance",
+    "leg_threshold",
+    "leg_min_scans",
+    "leg_test_s",
 )
 """Fields a :class:`TrackerConfig` and a :class:`CellSpec` share by name, copied as they are.
 A filter option added to both (e.g. ``gate_sigma``) is one more name here."""

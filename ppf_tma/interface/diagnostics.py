@@ -12,10 +12,13 @@ One status for the node and one per tracked contact, each with a level:
   position sigma (square root of the position covariance's trace) exceeds
   ``diag_position_sigma_warn_m``, or its bearings were dropped during the last period.  A
   contact also reports the bearings its Kalman filter's innovation gate refused
-  (``gated scans``, and ``gated in a row`` now; 0 without a gate) and its solution's quality
+  (``gated scans``, and ``gated in a row`` now; 0 without a gate), its solution's quality
   (:mod:`ppf_tma.core.quality`: ``quality`` unobservable / converging / solid, the range,
   course and speed sigmas and the bearing-rate residual); the status message names the
-  quality state (the quality is no fault: it sets no level).
+  quality state (the quality is no fault: it sets no level), and its legs (``leg``: the leg
+  changes its filter accepted, ``leg start s``: when the current leg began, stamp seconds);
+  a contact whose leg grew during the last period says so in its message (``leg change:
+  leg 2 from 1234.5 s``, level OK: a manoeuvre is news, not a fault).
 
 Status names start with the node's fully qualified name without its leading slash
 (:func:`status_prefix`): ``tracker: node`` in the root namespace, ``a/tracker: node`` for
@@ -108,6 +111,7 @@ class DiagnosticsReport:
         self._last_drops: Counter[str] = Counter()
         self._last_received: dict[str, int] = {}
         self._last_contact_drops: dict[str, Counter[str]] = {}
+        self._last_legs: dict[str, int] = {}
 
     def __call__(
         self,
@@ -120,6 +124,7 @@ class DiagnosticsReport:
         held: int = 0,
         memory_bytes: int = 0,
         gated: dict[str, tuple[int, int]] | None = None,
+        legs: dict[str, tuple[int, float]] | None = None,
     ) -> Fields:
         """The ``DiagnosticArray`` fields now.
 
@@ -133,6 +138,8 @@ class DiagnosticsReport:
         :param memory_bytes: bytes of the contacts' filters (counted in memory_budget_mb).
         :param gated: per tracked contact, the bearings the gate refused, in all and in a
             row (:meth:`~ppf_tma.core.tracking.Tracker.gated_scans_of`; None: not reported).
+        :param legs: per tracked contact, its leg index and the current leg's start
+            (:meth:`~ppf_tma.core.tracking.Tracker.legs_of`; None: not reported).
         """
         period = None if self._last_s is None else max(now_s - self._last_s, 1e-9)
         received: dict[str, int] = {}
@@ -144,6 +151,8 @@ class DiagnosticsReport:
             if gated is not None:
                 total, in_a_row = gated.get(cid, (0, 0))
                 status["values"] += _values({"gated scans": total, "gated in a row": in_a_row})
+            if legs is not None:
+                self._legs(status, cid, *legs.get(cid, (0, math.nan)))
             contacts.append(status)
             received[cid] = contact.received
             contact_drops[cid] = Counter(contact.drops)
@@ -154,6 +163,17 @@ class DiagnosticsReport:
         self._last_s, self._last_drops = now_s, Counter(stats.drops)
         self._last_received, self._last_contact_drops = received, contact_drops
         return {"header": header_fields(stamp_s, frame_id), "status": [node, *shown]}
+
+    def _legs(self, status: Fields, cid: str, leg: int, start_s: float) -> None:
+        """Add a contact's leg values, and the news of a leg change since the last report
+        to its message."""
+        status["values"] += _values({"leg": leg, "leg start s": start_s})
+        if leg > self._last_legs.get(cid, 0):
+            note = f"leg change: leg {leg} from {start_s:.1f} s"
+            status["message"] = (
+                note if status["message"] == "ok" else (f"{status['message']}; {note}")
+            )
+        self._last_legs[cid] = leg
 
     def _node(
         self,

@@ -464,6 +464,7 @@ class TrackerRuntime:
         self.feed.release_memory()
         scans = {cid: self.tracker.scans_of(cid) for cid in self.tracker.contacts}
         gated = {cid: self.tracker.gated_scans_of(cid) for cid in self.tracker.contacts}
+        legs = {cid: self.tracker.legs_of(cid) for cid in self.tracker.contacts}
         fields = self.diagnostics(
             self.feed.stats,
             scans,
@@ -473,6 +474,7 @@ class TrackerRuntime:
             held=self.feed.held,
             memory_bytes=self.tracker.memory_used,
             gated=gated,
+            legs=legs,
         )
         self.diagnostics_pub.publish(build(DiagnosticArray, fields))
 

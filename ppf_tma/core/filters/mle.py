@@ -287,9 +287,9 @@ class MaximumLikelihoodFilter(BearingFilter):
         if due:
             self.leg_record.tested(t)
         if revised is not None:
-            self.leg_record.revise(revised, legs.start_s[revised])
+            self.leg_record.revise(revised, legs.start_s[revised], t)
         if accepted is not None:
-            self.leg_record.accept(accepted, legs.start_s[accepted])
+            self.leg_record.accept(accepted, legs.start_s[accepted], t)
         self.scans += 1
         self.last_iterations, self.last_residuals = iterations, residuals
         return self._estimate()

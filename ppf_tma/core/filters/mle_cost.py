@@ -358,10 +358,10 @@ def score_moments(
     the bearings, per row ``(B,)``: averages over the window's ``n`` normalised residuals at
     ``states`` that count as ``m = max(n - parameters, 0)`` (the fitted parameters take the
     rest), each beside :data:`SANDWICH_PRIOR_BEARINGS` pseudo-bearings at the model's value
-    :meth:`~ppf_tma.core.noise.NoiseModel.information`.  When the loss is the noise's likelihood both are that
-    information; under another noise (Gaussian bearings and the Student-t loss, spurious
-    bearings) they are what the noise makes them; with no more bearings than parameters,
-    the model's.
+    :meth:`~ppf_tma.core.noise.NoiseModel.information`.  When the loss is the noise's
+    likelihood both are that information; under another noise (Gaussian bearings and the
+    Student-t loss, spurious bearings) they are what the noise makes them; with no more
+    bearings than parameters, the model's.
 
     :param window: the window.
     :param loss: the bearing likelihood.

@@ -208,9 +208,12 @@ WINDOW_FIXED_BYTES = 128 * 1024
 LEG_FIT_MIN_ROWS = 4
 """Two-leg fits one solver call holds at least (a leg-change search of one run in 4 calls
 of its 16 coarse candidates, not 16)."""
-LEG_FIT_ROW_FACTOR = 1.25
+LEG_FIT_ROW_FACTOR = 1.5
 """A two-leg fit's row costs this many start rows (its old and new windows, evaluated one
-after the other)."""
+after the other, and their copies)."""
+LEG_SCORE_ROWS = 3.0
+"""The leg-change test of a run costs this many start rows (its prefix sums and per-candidate
+matrices: 600-1100 bytes per scan, measured with ``tracemalloc`` at 120 and 300 scans)."""
 
 
 def leg_fit_rows(runs: int, restarts: int) -> int:
@@ -226,7 +229,8 @@ def leg_fit_rows(runs: int, restarts: int) -> int:
 def window_bytes(window_scans: int, restarts: int, runs: int, legs: bool = False) -> int:
     """Peak bytes of the batch estimator with a full window: its start rows, ``R (1 +
     restarts)``, or (``legs``) a leg-change search's :func:`leg_fit_rows` (each
-    :data:`LEG_FIT_ROW_FACTOR` rows), over ``window_scans`` scans at
+    :data:`LEG_FIT_ROW_FACTOR` rows) or test (:data:`LEG_SCORE_ROWS` per run), whichever is
+    more, over ``window_scans`` scans at
     :data:`WINDOW_BYTES_PER_ROW_SCAN`, plus :data:`WINDOW_FIXED_BYTES` and 8 kB per run.
 
     :param window_scans: ``W``.
@@ -236,7 +240,8 @@ def window_bytes(window_scans: int, restarts: int, runs: int, legs: bool = False
     """
     rows: float = runs * (1 + restarts)
     if legs:
-        rows = max(rows, LEG_FIT_ROW_FACTOR * leg_fit_rows(runs, restarts))
+        fits = LEG_FIT_ROW_FACTOR * leg_fit_rows(runs, restarts)
+        rows = max(rows, fits, LEG_SCORE_ROWS * runs)
     peak = WINDOW_BYTES_PER_ROW_SCAN * rows * window_scans
     return int(peak) + WINDOW_FIXED_BYTES + 8192 * runs
 

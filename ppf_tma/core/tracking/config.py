@@ -16,6 +16,7 @@ from ppf_tma.core.filters import (
     FILTERS,
     FilterConfig,
     IMMOptions,
+    LegOptions,
     MLEOptions,
     PPFOptions,
     PriorConfig,
@@ -30,11 +31,15 @@ from ppf_tma.core.filters.config import (
     HUBER_C,
     IMM_COORDINATES,
     LIKELIHOODS,
+    MLE_COVARIANCES,
+    MLE_RESTART_S,
+    MLE_WINDOW_S,
     SAMPLINGS,
     STUDENT_T_NU,
     VB_ITERATIONS,
 )
 from ppf_tma.core.initiation import MAX_INIT_SCANS
+from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_TEST_S
 from ppf_tma.core.models import MAX_SEED
 from ppf_tma.core.settings import check_settings, setting
 
@@ -149,10 +154,17 @@ class TrackerConfig:
         low=0.0,
         high=1e8,
     )
+    mle_window_s: float = setting(
+        MLE_WINDOW_S,
+        "Batch estimator (mle): seconds of bearings in its least-squares problem; older ones "
+        "are folded into a Gaussian prior (0: only mle_window_scans limits the window).",
+        low=0.0,
+        high=1e7,
+    )
     mle_window_scans: int = setting(
         300,
-        "Batch estimator (mle): scans in its least-squares problem; older ones are folded "
-        "into a Gaussian prior, which bounds the cost of a bearing on a long track.",
+        "Batch estimator (mle): most scans in its least-squares problem (the safety limit of "
+        "its memory and cost on a fast sonar); older ones are folded into a Gaussian prior.",
         low=2,
         high=100_000,
     )
@@ -228,6 +240,41 @@ class TrackerConfig:
         "leg both sides explain the bearings equally well.",
         low=0.5,
         high=360.0,
+    )
+    mle_restart_s: float = setting(
+        MLE_RESTART_S,
+        "Batch estimator (mle): seconds between two bearings with fresh starts at least "
+        "(0: every bearing); the bearings between keep the previous solution only.",
+        low=0.0,
+        high=1e7,
+    )
+    mle_covariance: str = setting(
+        "sandwich",
+        "Batch estimator (mle): covariance, sandwich (the robust M-estimate's, its score "
+        "moments from the window's residuals: honest when the noise is not the likelihood) or "
+        "fisher (the likelihood's inverse Fisher information).",
+        choices=MLE_COVARIANCES,
+    )
+    leg_threshold: float = setting(
+        16.0,
+        "Leg changes (manoeuvres): threshold of the filter's test (mle: the score statistic of "
+        "a velocity change over the change time, chi-square 2 at each time on a straight "
+        "track, and the two-leg likelihood ratio); a change above it is accepted, the "
+        "estimate's leg grows by 1 (0: no detection).",
+        low=0.0,
+        high=1e6,
+    )
+    leg_min_scans: int = setting(
+        LEG_MIN_SCANS,
+        "Leg changes: bearings each leg has at least before a change between them is tested.",
+        low=2,
+        high=1000,
+    )
+    leg_test_s: float = setting(
+        LEG_TEST_S,
+        "Leg changes: seconds between two tests at least (0: every bearing).",
+        low=0.0,
+        high=1e7,
     )
     max_odom_age: float = setting(
         2.0,
@@ -312,9 +359,7 @@ class TrackerConfig:
 
     def ambiguity_config(self) -> AmbiguityConfig:
         """When a towed array's contact resolves its left/right ambiguity."""
-        return AmbiguityConfig(
-            self.ambiguity_threshold, math.radians(self.ambiguity_min_turn_deg)
-        )
+        return AmbiguityConfig(self.ambiguity_threshold, math.radians(self.ambiguity_min_turn_deg))
 
     def filter_config(self) -> FilterConfig:
         """The core :class:`FilterConfig` of every contact's filter."""
@@ -346,7 +391,6 @@ class TrackerConfig:
             range_bank=RangeBankOptions(
                 self.rpekf_components, self.rpekf_range_min_m, self.rpekf_range_max_m
             ),
-            mle=MLEOptions(self.mle_window_scans, self.mle_restarts, self.mle_iterations),
             imm=IMMOptions(
                 self.imm_coordinates,
                 self.imm_quiet_noise,
@@ -356,4 +400,13 @@ class TrackerConfig:
                 self.imm_leg_on,
                 self.imm_leg_off,
             ),
+            mle=MLEOptions(
+                self.mle_window_scans,
+                self.mle_restarts,
+                self.mle_iterations,
+                self.mle_window_s,
+                self.mle_restart_s,
+                self.mle_covariance,
+            ),
+            legs=LegOptions(self.leg_threshold, self.leg_min_scans, self.leg_test_s),
         )

@@ -59,7 +59,10 @@ def track_output(
     :param time_s: the bearing's stamp.
     :param output_particles: most particles attached for display (0: none).
     :param status: the status (default: ``initialised`` after the first scan, else
-        ``tracking``); a non-finite estimate is always ``non-finite estimate``.
+        ``tracking``, or what the filter's legs say after a leg change,
+        :meth:`~ppf_tma.core.manoeuvre.LegRecord.status`: ``leg change: leg 1 from 2420.0 s``
+        at the bearing that accepted it, ``tracking: leg 1 from 2420.0 s`` after); a
+        non-finite estimate is always ``non-finite estimate``.
     :param measured_rad: the true bearing the estimate used, radians (NaN: none).
     :param history: the contact's recent scans, oldest first, this estimate's last (for the
         quality; empty: the quality of the estimate alone).
@@ -70,7 +73,9 @@ def track_output(
     if not valid:
         status = "non-finite estimate"
     elif status is None:
-        status = "initialised" if flt.scans == 1 else "tracking"
+        status = flt.leg_record.status(0, time_s) or (
+            "initialised" if flt.scans == 1 else "tracking"
+        )
     particles, weights = published_particles(flt, ownship, output_particles)
     quality = scan_quality(
         state, covariance, ownship, time_s, history, flt.config.bearing_sigma_rad

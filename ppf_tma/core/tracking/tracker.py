@@ -175,6 +175,17 @@ class Tracker:
         in_a_row = getattr(contact.flt, "gated_in_a_row", None)
         return int(contact.flt.gated_scans[0]), 0 if in_a_row is None else int(in_a_row[0])
 
+    def legs_of(self, contact_id: str) -> tuple[int, float]:
+        """A contact's leg index (the leg changes its filter accepted) and when the current
+        leg began, stamp seconds (``(0, nan)`` for an unknown or tentative contact).
+
+        :param contact_id: the contact id.
+        """
+        contact = self._contacts.get(contact_id)
+        if contact is None or contact.flt is None:
+            return 0, math.nan
+        return int(contact.flt.legs[0]), float(contact.flt.leg_start_s[0])
+
     def stamp_jump(self, sample: OdometrySample) -> float | None:
         """How far a (valid) odometry sample is behind the newest odometry, s, when that is a
         time jump (:func:`~ppf_tma.core.tracking.timeline.jump_back_s`).
