@@ -20,7 +20,7 @@ from ppf_tma.core.filters import (
     MLEOptions,
     make_filter,
 )
-from ppf_tma.core.filters.mle_cost import Loss, evaluate
+from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_history import History
 from ppf_tma.core.filters.mle_legs import (
     leg_candidates,
@@ -29,8 +29,9 @@ from ppf_tma.core.filters.mle_legs import (
     two_leg_evaluate,
 )
 from ppf_tma.core.models import BearingNoise, measure_bearings
+from ppf_tma.core.noise import Gaussian
 from ppf_tma.core.presets import load_scenario
-from ppf_tma.core.scenario import Ownship, Turn
+from ppf_tma.core.scenario import Turn
 from ppf_tma.core.statistics import nees
 
 PAPER = load_scenario("paper")
@@ -43,15 +44,16 @@ the last 30 scans (docs/filters.md)."""
 
 
 def encounter(turn_deg: float, interval_s: float = 40.0, duration_s: float = 4800.0) -> tuple:
-    """Issue 19's manoeuvring encounter (the ``manoeuvre60`` family): the ownship turns at
-    1000 s and 3300 s; the target (10 km, 6.5 kn, course 110) turns ``turn_deg`` at 0.5 deg/s
-    from 2400 s.  Returns times, ownship states, target states."""
-    own = Ownship(0.0, 0.0, 5.0, 280.0, (Turn(1000.0, 1180.0, -0.5), Turn(3300.0, 3540.0, 0.5)))
+    """Issue 19's manoeuvring encounter (preset ``manoeuvre_cv``: the ownship turns at 1000 s
+    and 3300 s, the target is 10 km off at 6.5 kn on course 110) with the target turning
+    ``turn_deg`` at 0.5 deg/s from 2400 s (``manoeuvre60``: 60).  Returns times, ownship
+    states, target states."""
+    base = load_scenario("manoeuvre_cv")
     rate = math.copysign(0.5, turn_deg)
     turns = (Turn(TURN_S, TURN_S + abs(turn_deg) / 0.5, rate),) if turn_deg else ()
-    target = Ownship(-9100.0, 4200.0, 6.5, 110.0, turns)
+    target = replace(base.target, turns=turns)
     times = np.arange(0.0, duration_s, interval_s)
-    return times, own.state(times), target.state(times)
+    return times, base.ownship.state(times), target.state(times)
 
 
 def bearings(relative: np.ndarray, runs: int, seed: int, noise: BearingNoise) -> np.ndarray:
@@ -168,7 +170,7 @@ def test_the_two_leg_gradient_and_gauss_newton_matrix_match_finite_differences()
     run(flt, z, times, own)
     window = _window_at(flt)
     two = split_window(window, np.array([60, 70]), 2.0)
-    loss = Loss("gaussian")
+    loss = Gaussian()
     u = np.concatenate([flt._state, np.array([[0.3, -0.2], [-0.1, 0.4]])], axis=1)
     ev = two_leg_evaluate(two, loss, u)
     steps = np.array([1.0, 1e-3, 1.0, 1e-3, 1e-3, 1e-3])

@@ -5,11 +5,11 @@ report it; ``bag track``'s rows carry it (the node: test_ros_nodes)."""
 from __future__ import annotations
 
 import math
-
-import numpy as np
+from dataclasses import replace
 
 from ppf_tma.core.models import bearing_of
-from ppf_tma.core.scenario import Ownship, Turn
+from ppf_tma.core.presets import load_scenario
+from ppf_tma.core.scenario import Turn
 from ppf_tma.core.tracking import BearingInput, OdometrySample, Tracker, TrackerConfig
 from ppf_tma.core.tracking.inputs import TrackOutput
 from ppf_tma.interface.diagnostics import DiagnosticLimits, DiagnosticsReport
@@ -20,13 +20,13 @@ TURN_S = 2400.0
 
 
 def _turning_track(tracker: Tracker, turn_deg: float = 90.0) -> list[TrackOutput]:
-    """Issue 19's encounter (the ``manoeuvre60`` family) at 40 s, noise-free bearings: the
-    target turns ``turn_deg`` at 0.5 deg/s from 2400 s."""
-    times = np.arange(0.0, 4800.0, 40.0)
-    own = Ownship(0.0, 0.0, 5.0, 280.0, (Turn(1000.0, 1180.0, -0.5), Turn(3300.0, 3540.0, 0.5)))
+    """Issue 19's encounter (preset ``manoeuvre_cv``; ``manoeuvre60`` with 60) at 40 s,
+    noise-free bearings: the target turns ``turn_deg`` at 0.5 deg/s from 2400 s."""
+    base = load_scenario("manoeuvre_cv")
+    times = base.scan_times
     turns = (Turn(TURN_S, TURN_S + abs(turn_deg) / 0.5, math.copysign(0.5, turn_deg)),)
-    target = Ownship(-9100.0, 4200.0, 6.5, 110.0, turns if turn_deg else ())
-    o, x = own.state(times), target.state(times)
+    target = replace(base.target, turns=turns if turn_deg else ())
+    o, x = base.ownship.state(times), target.state(times)
     outputs = []
     for k, t in enumerate(times):
         tracker.add_odometry(OdometrySample(T0 + t, tuple(o[k]), 0.0))
