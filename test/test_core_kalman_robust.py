@@ -18,6 +18,7 @@ from ppf_tma.core.filters.kalman_robust import UpdateRule, robust_variance
 from ppf_tma.core.filters.mpekf import B
 from ppf_tma.core.filters.ukf import unscented_bearing
 from ppf_tma.core.models import bearing_of, measure_bearings, wrap_angle
+from ppf_tma.core.noise import Huber
 from ppf_tma.core.presets import load_scenario
 
 SCENARIO = load_scenario("paper")
@@ -82,6 +83,54 @@ def test_student_t_scale_solves_the_variational_fixed_point() -> None:
     shrink = 1.0 / (1.0 + k * scale)
     expected = u * u * shrink * shrink + k * shrink
     np.testing.assert_allclose(scale, (nu + 1.0) / (nu + expected), rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("likelihood", "floor"),
+    [("student-t", (3.0 + 3.0) / (3.0 + 1.0)), ("huber", 1.0 / Huber().information())],
+)
+@pytest.mark.parametrize("name", ["ekf", "mpekf", "ukf"])
+def test_a_robust_update_claims_at_most_a_bearings_fisher_information(
+    name: str, likelihood: str, floor: float
+) -> None:
+    """On a converged track an inlying bearing (innovation 0.3 sigma) shrinks the predicted
+    bearing variance ``a`` to ``a v / (a + v)`` with ``v = 1 / I``, the variance of one
+    bearing's information under the likelihood's own density (``sigma^2 (nu + 3) / (nu + 1)``
+    for Student-t ``nu = 3``, ``sigma^2 / 0.774`` for Huber at ``c = 1.345``), not the
+    ``v = sigma^2 / lambda`` of its weight: the variational-Bayes Student-t update claimed
+    about ``lambda = 1.3`` times a Gaussian bearing's information here, twice what a
+    Student-t bearing holds."""
+    sigma = SCENARIO.bearing_sigma_rad
+    flt = _filter(name, likelihood)
+    flt.initialise(float(bearing_of(TRUTH[0])), OWNSHIP[0])
+    for k in range(1, 40):  # a converged track: noise-free bearings
+        flt.step(float(bearing_of(TRUTH[k])), OWNSHIP[k], float(TIMES[k]))
+    predictor = copy.deepcopy(flt)
+    before = predictor.step(0.0, OWNSHIP[40], float(TIMES[40]), detected=np.array([False]))
+    est = flt.step(float(bearing_of(TRUTH[40])) + 0.3 * sigma, OWNSHIP[40], float(TIMES[40]))
+    v = floor * sigma**2
+    if name == "ukf":  # the sigma points' bearing variance and cross-covariance
+        _, s_nominal, cross, _ = unscented_bearing(
+            before.state, before.covariance, sigma, flt.config.ukf
+        )
+        a = float(s_nominal[0]) - sigma**2
+        want = before.covariance[0] - np.outer(cross[0], cross[0]) / (a + v)
+        np.testing.assert_allclose(est.covariance[0], want, rtol=1e-9, atol=1e-12)
+        return
+    if name == "mpekf":  # the bearing is a state: its variance in the MP covariance
+        a, after = float(predictor.mp_cov[0, B, B]), float(flt.mp_cov[0, B, B])
+    else:
+        h = bearing_gradient(before.state[0])  # the update's linearisation point
+        a = float(h @ before.covariance[0] @ h)
+        after = float(h @ est.covariance[0] @ h)
+    assert after == pytest.approx(a * v / (a + v), rel=1e-3)
+
+
+def _filter(name: str, likelihood: str) -> KalmanFilterBase:
+    config = SCENARIO.filter_config(1, likelihood=likelihood)
+    flt = make_filter(name, config, [np.random.default_rng(0)])
+    assert isinstance(flt, KalmanFilterBase)
+    return flt
 
 
 @pytest.mark.parametrize("name", KALMAN)

@@ -422,6 +422,13 @@ class InteractingMultipleModelFilter(KalmanFilterBase):
         ``leg_off`` (NaN while below).
     """
 
+    covariance_floor = False
+    """The IMM's mode-matched robust updates keep the covariance of their robust variance:
+    the Fisher-information bound of the other Kalman filters changes its model probabilities
+    (on ``manoeuvre60``, 100 runs: leg changes declared in 61 % of the turns against 37 %
+    with the bound, lost on ``manoeuvre_cv`` 2 % against 6 %, while the final RMS after a
+    turn fell 431 -> 310 m; docs/filters.md), which its own tuning has to weigh."""
+
     name = "imm"
 
     @classmethod

@@ -79,6 +79,9 @@ class KalmanFilterBase(BearingFilter):
     """
 
     n = 0
+    covariance_floor = True
+    """Whether a robust update's covariance is bounded by a bearing's Fisher information
+    (:func:`~ppf_tma.core.filters.kalman_robust.covariance_variance`)."""
 
     @classmethod
     def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
@@ -104,7 +107,7 @@ class KalmanFilterBase(BearingFilter):
         self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
     ) -> None:
         super().__init__(config, rng)
-        self.rule = UpdateRule.of(config)
+        self.rule = UpdateRule.of(config, type(self).covariance_floor)
         self._reset_gate_counts()
 
     def _reset_gate_counts(self) -> None:

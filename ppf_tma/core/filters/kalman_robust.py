@@ -37,6 +37,7 @@ and the bearing noise variance ``sigma^2``.  This module decides, from those sca
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,6 +70,9 @@ class UpdateRule:
         a hard gate).
     :param guard: how the guard takes it: ``inflate`` (the fading factor) or ``restart``
         (the run starts again from it, with the prior of a first bearing).
+    :param covariance_floor: bound a robust update's covariance by a bearing's Fisher
+        information (:func:`covariance_variance`); False: the covariance of the robust
+        variance, as the mean's.
     """
 
     likelihood: str = DEFAULT_LIKELIHOOD
@@ -78,6 +82,7 @@ class UpdateRule:
     gate_sigma: float = 0.0
     gate_max_consecutive: int = 0
     guard: str = "restart"
+    covariance_floor: bool = True
     model: LikelihoodModel = field(init=False, repr=False, compare=False)
     """The likelihood's object (:mod:`ppf_tma.core.noise`): what the update asks."""
 
@@ -86,10 +91,11 @@ class UpdateRule:
         object.__setattr__(self, "model", likelihood_model(self.likelihood, settings))
 
     @classmethod
-    def of(cls, config: FilterConfig) -> UpdateRule:
+    def of(cls, config: FilterConfig, covariance_floor: bool = True) -> UpdateRule:
         """The rule of a filter configuration.
 
         :param config: the configuration.
+        :param covariance_floor: see the class doc.
         """
         return cls(
             config.likelihood,
@@ -99,6 +105,7 @@ class UpdateRule:
             config.gate_sigma,
             config.gate_max_consecutive,
             config.gate_guard,
+            covariance_floor,
         )
 
     @property
@@ -177,6 +184,38 @@ def robust_variance(
     return rule.model.kalman_variance(innovation, prior_var, var)
 
 
+def covariance_variance(rule: UpdateRule, noise_var: FloatArray, var: float) -> FloatArray:
+    """The noise variance of the covariance's update: the robust variance ``sigma^2 / lambda``
+    of the mean's update, but never below ``1 / I``, the variance of one bearing's Fisher
+    information under the likelihood's own density
+    (:meth:`~ppf_tma.core.noise.NoiseModel.information`: ``sigma^2 (nu + 3) / (nu + 1)`` for
+    Student-t, ``sigma^2 / 0.774`` for Huber at ``c = 1.345``; ``sigma^2`` for the Gaussian,
+    whose update is unchanged).
+
+    A robust update weighs a bearing by ``lambda``, and the ordinary update with
+    ``sigma^2 / lambda`` then claims ``lambda / sigma^2`` of information from it.  For the
+    variational-Bayes Student-t update ``E[lambda] = 1`` under its own noise (the posterior
+    mean of the scale mixture's precision averages to the prior's), so its covariance
+    claimed the information of a Gaussian bearing, ``1 / sigma^2``, where a Student-t bearing
+    holds ``(nu + 1) / ((nu + 3) sigma^2)``, two thirds of it at ``nu = 3``: the mean-field
+    approximation's known optimism about the variance.  Bounding the covariance's variance
+    by ``1 / I`` gives the asymptotic covariance of the M-estimate under the likelihood's
+    density (Huber 1981, sec. 3.2: ``E[psi^2] / E[psi']^2 = 1 / I`` for the maximum-likelihood
+    ``psi``) while a down-weighted bearing (``sigma^2 / lambda > 1 / I``) still adds only
+    what its weight says.  The mean is the robust update's, as before.
+
+    :param rule: the likelihood.
+    :param noise_var: the robust variances ``sigma^2 / lambda`` ``(R, ...)``.
+    :param var: the bearing noise variance ``sigma^2``.
+    :returns: ``(R, ...)``; *noise_var* itself for the Gaussian likelihood (and without
+        :attr:`UpdateRule.covariance_floor`).
+    """
+    if rule.model.gaussian or not rule.covariance_floor:
+        return noise_var
+    floor = 1.0 / rule.model.information(math.sqrt(var))
+    return np.maximum(noise_var, floor)
+
+
 def predictive_log_likelihood(
     rule: UpdateRule, innovation: FloatArray, innovation_var: FloatArray
 ) -> FloatArray:
@@ -245,7 +284,8 @@ def robust_linearised_update(
 ) -> RobustUpdate:
     """The Kalman update of one scalar bearing with gradient ``h`` (Joseph form) under the
     rule: the gate's verdict, the guard's inflation ``P -> lambda P`` of forced runs, then the
-    update with the robust variance (:func:`robust_variance`).
+    update of the mean with the robust variance (:func:`robust_variance`) and of the
+    covariance with :func:`covariance_variance` (the same for the Gaussian likelihood).
 
     :param rule: the rule.
     :param mean: predicted means ``(R, ..., 4)``.
@@ -264,7 +304,9 @@ def robust_linearised_update(
         prior_var = prior_var * factor
     noise_var = robust_variance(rule, innovation, prior_var, var)
     gain = p_h / (prior_var + noise_var)[..., None]
-    new_cov = joseph(cov, gain, h_row, p_h, noise_var[..., None, None])
+    cov_var = covariance_variance(rule, noise_var, var)
+    cov_gain = gain if cov_var is noise_var else p_h / (prior_var + cov_var)[..., None]
+    new_cov = joseph(cov, cov_gain, h_row, p_h, cov_var[..., None, None])
     return RobustUpdate(
         mean + gain * innovation[..., None], new_cov, innovation, prior_var + var, outside
     )

@@ -31,7 +31,12 @@ from ppf_tma.core.filters.kalman_common import (
     symmetrise,
     wrap_innovation,
 )
-from ppf_tma.core.filters.kalman_robust import UpdateRule, inflated, robust_variance
+from ppf_tma.core.filters.kalman_robust import (
+    UpdateRule,
+    covariance_variance,
+    inflated,
+    robust_variance,
+)
 from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import STATE_DIM
 
@@ -137,7 +142,11 @@ def robust_ukf_update(
     """The unscented update under a gate and a robust likelihood: the gate and the robust
     variance act on the sigma points' bearing variance ``a = S - sigma^2``; the guard's
     inflation ``P -> lambda P`` scales ``a`` and the cross-covariance by ``lambda`` (exact
-    for the spread of the points, to first order for the bearing's nonlinearity).
+    for the spread of the points, to first order for the bearing's nonlinearity); the
+    covariance is updated with the variance of
+    :func:`~ppf_tma.core.filters.kalman_robust.covariance_variance`
+    (``P - S K K^T`` with ``K = C / S``, ``S = a + var``; the mean's gain takes the robust
+    variance).
 
     :param rule: the update rule.
     :param mean: predicted relative states ``(R, 4)``.
@@ -158,9 +167,14 @@ def robust_ukf_update(
         cov = cov * factor[:, None, None]
         cross = cross * factor[:, None]
         prior_var = prior_var * factor
-    s = prior_var + robust_variance(rule, innovation, prior_var, var)
+    noise_var = robust_variance(rule, innovation, prior_var, var)
+    s = prior_var + noise_var
     gain = cross / s[:, None]
-    new_cov = symmetrise(cov - s[:, None, None] * outer(gain, gain))
+    cov_var = covariance_variance(rule, noise_var, var)
+    if cov_var is not noise_var:
+        s = prior_var + cov_var
+    cov_gain = cross / s[:, None]
+    new_cov = symmetrise(cov - s[:, None, None] * outer(cov_gain, cov_gain))
     return mean + gain * innovation[:, None], new_cov, outside, factored
 
 
