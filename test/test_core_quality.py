@@ -235,3 +235,16 @@ def test_diagnostics_show_the_quality() -> None:
     assert values["quality"] == "solid"
     assert float(values["range sigma m"]) == pytest.approx(outputs[-1].range_sigma_m, rel=1e-5)
     assert contact["message"] == "solution solid" and contact["level"] == bytes([0])
+
+
+def test_bearings_offset_from_the_solution_are_not_solid() -> None:
+    target = np.array([7000.0, -1.0, 5000.0, -2.0])
+    small = np.diag([200.0, 0.05, 200.0, 0.05]) ** 2
+    times = np.arange(16) * 40.0
+    z, own, _ = _window(target, (2.0, -1.5), times, SIGMA)
+    args = (small, own[-1], times[-1], times)
+    fits = solution_quality(target, *args, z, own, SIGMA)
+    offset = solution_quality(target, *args, z + 3.0 * SIGMA, own, SIGMA)  # no rate change
+    assert int(fits.quality) == QUALITY_SOLID
+    assert abs(float(offset.bearing_rate_residual_rad_s)) < 3 * float(offset.residual_sigma_rad_s)
+    assert int(offset.quality) == QUALITY_CONVERGING

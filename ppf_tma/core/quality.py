@@ -17,17 +17,19 @@ numbers.
   recent bearings against the solution moved back along its constant velocity, i.e. the
   measured bearing rate minus the solution's, rad/s.  The slope is Theil and Sen's (the
   median of the pairwise slopes), so that one spurious bearing in the window does not make
-  it; its 1-sigma is the least-squares slope's, ``sigma / sqrt(sum (t_i - mean t)^2)``.  A
-  solution that explains the recent bearings has a residual within a few of its sigmas; a
-  contact that manoeuvred after the solution's leg began does not (its bearing rate
-  changed).  Bearing-rate matching is the classical operator's check of a TMA solution
-  (the "dot stack"; Le Cadre & Laurent-Michel 1999 use the bearing rate's information).
+  it; its 1-sigma is the least-squares slope's, ``sigma / sqrt(sum (t_i - mean t)^2)``.  With
+  it, the residuals' median (their bias), 1-sigma ``1.2533 sigma / sqrt(n)``.  A solution that
+  explains the recent bearings has both within a few of their sigmas; a contact that
+  manoeuvred after the solution's leg began does not (its bearing rate changed).
+  Bearing-rate matching is the classical operator's check of a TMA solution (the "dot
+  stack"; Le Cadre & Laurent-Michel 1999 use the bearing rate's information).
 * **State** (:class:`QualityThresholds`): ``unobservable`` when the estimate is not valid or
   its relative range sigma ``sigma_r / r`` is above :attr:`~QualityThresholds.unobservable`
   (the geometry does not yet fix the range: before an ownship manoeuvre, the range is the
   prior's); ``solid`` when it is at most :attr:`~QualityThresholds.solid`, the window holds
-  at least :attr:`~QualityThresholds.min_scans` bearings and the bearing-rate residual is
-  within :attr:`~QualityThresholds.residual_sigmas` of its sigma; else ``converging``.  The
+  at least :attr:`~QualityThresholds.min_scans` bearings and the bearing-rate residual and
+  the residuals' median are within :attr:`~QualityThresholds.residual_sigmas` of their
+  sigmas; else ``converging``.  The
   thresholds were measured by ``ppf-tma quality-study`` (docs/quality/report.md): how often
   a state's actual range error is inside its sigma.
 
@@ -187,7 +189,36 @@ def theil_sen_slope(
     return out
 
 
-def bearing_rate_residual(
+@dataclass(frozen=True)
+class ResidualTests:
+    """What the recent bearings say of a solution (module doc), arrays of the batch's shape.
+
+    :param rate_rad_s: the bearing-rate residual (Theil-Sen slope of the residuals), rad/s.
+    :param rate_sigma_rad_s: its 1-sigma, rad/s.
+    :param bias_rad: the residuals' median, rad.
+    :param bias_sigma_rad: its 1-sigma, ``1.2533 sigma / sqrt(n)`` (the median of ``n``
+        Gaussian values), rad.
+    """
+
+    rate_rad_s: FloatArray
+    rate_sigma_rad_s: FloatArray
+    bias_rad: FloatArray
+    bias_sigma_rad: FloatArray
+
+    def consistent(self, sigmas: float) -> npt.NDArray[np.bool_]:
+        """Whether both are within *sigmas* of their 1-sigma (False when unknown)."""
+        with np.errstate(invalid="ignore"):
+            rate = np.abs(self.rate_rad_s) <= sigmas * self.rate_sigma_rad_s
+            bias = np.abs(self.bias_rad) <= sigmas * self.bias_sigma_rad
+        return np.asarray(rate & bias)
+
+
+MEDIAN_EFFICIENCY_FACTOR = math.sqrt(math.pi / 2.0)
+"""The standard deviation of the median of ``n`` Gaussian values is this times
+``sigma / sqrt(n)`` (for large ``n``)."""
+
+
+def residual_tests(
     state: npt.ArrayLike,
     time_s: npt.ArrayLike,
     times_s: npt.ArrayLike,
@@ -195,8 +226,9 @@ def bearing_rate_residual(
     ownships: npt.ArrayLike,
     sigma_rad: npt.ArrayLike,
     mask: npt.ArrayLike,
-) -> tuple[FloatArray, FloatArray]:
-    """The bearing-rate residual and its sigma (module doc).
+) -> ResidualTests:
+    """The recent bearings' residuals against the solution moved back along its velocity:
+    their rate (the bearing-rate residual) and their median, with their sigmas (module doc).
 
     :param state: absolute target state ``(..., 4)`` at *time_s*.
     :param time_s: its time ``(...)``.
@@ -205,7 +237,6 @@ def bearing_rate_residual(
     :param ownships: the ownship states at those times ``(..., W, 4)``.
     :param sigma_rad: the bearings' sigma, broadcastable to ``(..., W)``.
     :param mask: ``(..., W)``: which entries of the window hold a bearing.
-    :returns: the residual and its sigma, rad/s, ``(...)`` each.
     """
     x = np.asarray(state, dtype=np.float64)
     t = np.asarray(times_s, dtype=np.float64)
@@ -221,9 +252,39 @@ def bearing_rate_residual(
     spread = np.where(m, (t - t_mean[..., None]) ** 2, 0.0).sum(axis=-1)
     sigma = np.broadcast_to(np.asarray(sigma_rad, dtype=np.float64), t.shape)
     sigma_mean = np.where(m, sigma, 0.0).sum(axis=-1) / np.maximum(count, 1)
+    bias = np.full(count.shape, np.nan)
+    some = count > 0
+    if some.any():
+        bias[some] = np.nanmedian(np.where(m, residuals, np.nan)[some], axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
         slope_sigma = np.where(spread > 0.0, sigma_mean / np.sqrt(spread), np.nan)
-    return slope, slope_sigma
+        bias_sigma = np.where(
+            count > 0, MEDIAN_EFFICIENCY_FACTOR * sigma_mean / np.sqrt(count), np.nan
+        )
+    return ResidualTests(slope, slope_sigma, bias, bias_sigma)
+
+
+def bearing_rate_residual(
+    state: npt.ArrayLike,
+    time_s: npt.ArrayLike,
+    times_s: npt.ArrayLike,
+    bearings_rad: npt.ArrayLike,
+    ownships: npt.ArrayLike,
+    sigma_rad: npt.ArrayLike,
+    mask: npt.ArrayLike,
+) -> tuple[FloatArray, FloatArray]:
+    """The bearing-rate residual and its sigma, rad/s (:func:`residual_tests`).
+
+    :param state: absolute target state ``(..., 4)`` at *time_s*.
+    :param time_s: its time ``(...)``.
+    :param times_s: the window's bearing times ``(..., W)``.
+    :param bearings_rad: its true bearings ``(..., W)``, nautical.
+    :param ownships: the ownship states at those times ``(..., W, 4)``.
+    :param sigma_rad: the bearings' sigma, broadcastable to ``(..., W)``.
+    :param mask: ``(..., W)``: which entries of the window hold a bearing.
+    """
+    tests = residual_tests(state, time_s, times_s, bearings_rad, ownships, sigma_rad, mask)
+    return tests.rate_rad_s, tests.rate_sigma_rad_s
 
 
 def solution_quality(
@@ -265,16 +326,16 @@ def solution_quality(
     relative = x - own
     kinematic = np.stack([relative[..., 0], x[..., 1], relative[..., 2], x[..., 3]], axis=-1)
     sigma_r, sigma_c, sigma_s = kinematic_sigmas(kinematic, cov)
-    residual, residual_sigma = bearing_rate_residual(
-        x, now, t, bearings_rad, ownships, sigma_rad, m
-    )
+    tests = residual_tests(x, now, t, bearings_rad, ownships, sigma_rad, m)
     valid = np.isfinite(x).all(axis=-1) & np.isfinite(cov).all(axis=(-2, -1))
     with np.errstate(divide="ignore", invalid="ignore"):
         fraction = sigma_r / np.hypot(relative[..., 0], relative[..., 2])
-    consistent = np.abs(residual) <= thresholds.residual_sigmas * residual_sigma
+    consistent = tests.consistent(thresholds.residual_sigmas)
     solid = (fraction <= thresholds.solid) & consistent & (m.sum(axis=-1) >= thresholds.min_scans)
     unobservable = ~valid | ~(fraction <= thresholds.unobservable)
     quality = np.where(
         unobservable, QUALITY_UNOBSERVABLE, np.where(solid, QUALITY_SOLID, QUALITY_CONVERGING)
     ).astype(np.int64)
-    return SolutionQuality(quality, sigma_r, sigma_c, sigma_s, residual, residual_sigma)
+    return SolutionQuality(
+        quality, sigma_r, sigma_c, sigma_s, tests.rate_rad_s, tests.rate_sigma_rad_s
+    )

@@ -241,6 +241,7 @@ def run_quality_study(
     started = time.perf_counter()
     thresholds = DEFAULT_THRESHOLDS
     pooled: dict[str, list[FloatArray]] = {}
+    by_motion: dict[str, dict[str, list[FloatArray]]] = {}
     per_noise: dict[str, Any] = {}
     scenarios = study_geometries(geometries, None)
     for noise in noises:
@@ -254,8 +255,10 @@ def run_quality_study(
                 scan_qualities(tracked, scenario.bearing_sigma_rad, loose)["quality"]
                 == QUALITY_SOLID
             ).astype(np.float64)
+            motion = by_motion.setdefault(scenario.target_motion, {})
             for key, array in values.items():
                 chunks.setdefault(key, []).append(array.reshape(-1))
+                motion.setdefault(key, []).append(array.reshape(-1))
         joined = {k: np.concatenate(v) for k, v in chunks.items()}
         per_noise[noise] = summarize(joined)
         for key, array in joined.items():
@@ -270,6 +273,10 @@ def run_quality_study(
         "thresholds": asdict(thresholds),
         "seconds": time.perf_counter() - started,
         "by_noise": per_noise,
+        "by_target_motion": {
+            name: summarize({k: np.concatenate(v) for k, v in arrays.items()})
+            for name, arrays in by_motion.items()
+        },
         "pooled": summarize(all_values),
     }
 
@@ -291,12 +298,15 @@ def quality_markdown(results: dict[str, Any]) -> str:
         f"{results['geometries'] - 1}` (seed {results['seed']}, {results['seconds']:.0f} s). "
         f"The tracker is the shipped default ({results['filter']}); every scan of every run "
         "gets the quality the tracker publishes (`ppf_tma/core/quality.py`), set against the "
-        "truth. The paper's scenario and the study's random geometries "
+        "truth. The paper's scenario and the study's random geometries (their target "
+        "motion as drawn: constant velocity, a turn followed by an ownship leg, or nearly "
+        "constant velocity) "
         f"({results['geometries']} in all), noises {', '.join(results['noises'])}.",
         "",
         f"Thresholds: `unobservable` above σ_r / r = {th['unobservable']:g}; `solid` at or "
-        f"below {th['solid']:g}, with the bearing-rate residual within "
-        f"{th['residual_sigmas']:g} of its sigma over the last {th['window_scans']} bearings "
+        f"below {th['solid']:g}, with the bearing-rate residual and the residuals' median "
+        f"within {th['residual_sigmas']:g} of their sigmas over the last "
+        f"{th['window_scans']} bearings "
         f"({th['window_s']:g} s at most) and at least {th['min_scans']} of them; else "
         "`converging`.",
         "",
@@ -342,9 +352,33 @@ def quality_markdown(results: dict[str, Any]) -> str:
             + "), a tighter one leaves fewer solid estimates for no more honesty.",
             "",
         ]
-    for title, block in [("All noises", pooled)] + [
-        (f"Noise {n}", results["by_noise"][n]) for n in results["noises"]
-    ]:
+    motions = results.get("by_target_motion", {})
+    if motions:
+        lines += [
+            "By the target's motion, the `solid` estimates' range error within 1σ / 2σ / "
+            "beyond 3σ, and how many estimates the residual tests kept from being `solid` "
+            "(and how many of those were beyond 3σ):",
+            "",
+        ]
+        for name, block in motions.items():
+            f, b = block["states"]["solid"], block["blocked_by_residual"]
+            if not f.get("estimates"):
+                continue
+            caught = (
+                f", {_pct(b['beyond_3_sigma'])} of them beyond 3σ" if b.get("estimates") else ""
+            )
+            lines.append(
+                f"- `{name}`: {f['estimates']} solid, {_pct(f['within_1_sigma'])} / "
+                f"{_pct(f['within_2_sigma'])} / {_pct(f['beyond_3_sigma'])}; "
+                f"{b.get('estimates', 0)} held back{caught}."
+            )
+        lines.append("")
+    motions = results.get("by_target_motion", {})
+    for title, block in (
+        [("All noises", pooled)]
+        + [(f"Noise {n}", results["by_noise"][n]) for n in results["noises"]]
+        + [(f"Target motion {m} (both noises)", b) for m, b in motions.items()]
+    ):
         lines += [f"## {title}", "", header, rule]
         lines += [row(name, f) for name, f in block["states"].items()]
         lines.append(row("(σ_r / r ≤ solid, residual test failed)", block["blocked_by_residual"]))
