@@ -253,3 +253,24 @@ def test_a_cell_that_repeats_another_is_computed_once_and_equals_its_run() -> No
 
     assert numbers(both[1]) == numbers(alone)  # the alias's own bootstrap draws included
     assert both[1].summary()["filter"] == "default"
+
+
+def test_a_gate_the_filter_does_not_have_does_not_keep_twins_apart() -> None:
+    """The tracker's default gate is 4 sigma; ``mle`` has no gate, so ``default`` (mle with
+    gate_sigma 4) computes what ``mle+student-t`` does, and is computed once."""
+    mle = CellSpec("mle", 0, likelihood="student-t")
+    shipped = dataclasses.replace(mle, gate_sigma=4.0, gate_guard="inflate", alias="default")
+    ekf = CellSpec("ekf", 0)
+    cells = [
+        StudyCell(PAPER, mle),
+        StudyCell(PAPER, shipped),
+        StudyCell(PAPER, ekf),
+        StudyCell(PAPER, dataclasses.replace(ekf, gate_guard="inflate")),  # no gate: no guard
+        StudyCell(PAPER, dataclasses.replace(ekf, gate_sigma=4.0)),  # a gate the ekf has
+    ]
+    assert twin_cells(cells) == [0, 0, 2, 2, 4]
+    assert shipped.computed() == mle and ekf.computed() == ekf
+    alone = run_study(PAPER, [shipped], 4, 4, workers=1)[0]
+    np.testing.assert_array_equal(
+        alone.errors_m, run_study(PAPER, [mle], 4, 4, workers=1)[0].errors_m
+    )

@@ -215,6 +215,22 @@ class CellSpec:
             options.append(("window", f"{self.mle_window_s:g}"))
         return options
 
+    def computed(self) -> CellSpec:
+        """The cell as far as its numbers go: the label's alias dropped and the gate's
+        settings at their defaults when the filter does not gate (``mle`` or a particle
+        filter given the tracker's 4-sigma gate computes what it computes without one), so
+        two cells that compute the same numbers are equal
+        (:func:`~ppf_tma.core.montecarlo.twin_cells`)."""
+        if self.gates:
+            return dataclasses.replace(self, alias="")
+        return dataclasses.replace(
+            self,
+            alias="",
+            gate_sigma=0.0,
+            gate_max_consecutive=GATE_MAX_CONSECUTIVE,
+            gate_guard=GATE_GUARD,
+        )
+
     @property
     def gates(self) -> bool:
         """Whether the filter gates its innovations (a Kalman filter with a gate)."""

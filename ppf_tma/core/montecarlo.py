@@ -18,7 +18,6 @@ chunk computed as soon as it is finished, so a study killed halfway resumes.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -317,9 +316,9 @@ def execute_task(task: ChunkTask) -> ChunkOutput:
 
 def twin_cells(cells: Sequence[StudyCell | None]) -> list[int]:
     """For every cell, the first cell that computes the same numbers (itself if none): the
-    same scenario, threshold and spec but for its :attr:`~CellSpec.alias` (a run's numbers
-    depend on the seed, the run and what is run, never on the label), e.g. ``default`` and
-    the configuration the tracker ships.
+    same scenario, threshold and :meth:`~CellSpec.computed` spec (a run's numbers depend on
+    the seed, the run and what is run, never on the label or on a gate the filter does not
+    have), e.g. ``default`` and the configuration the tracker ships.
 
     :param cells: the cells.
     """
@@ -329,7 +328,7 @@ def twin_cells(cells: Sequence[StudyCell | None]) -> list[int]:
         if cell is None:
             out.append(index)
             continue
-        key = (cell.scenario, dataclasses.replace(cell.spec, alias=""), cell.threshold_m)
+        key = (cell.scenario, cell.spec.computed(), cell.threshold_m)
         out.append(first.setdefault(key, index))
     return out
 
