@@ -26,7 +26,9 @@ from ppf_tma.studies.paper_grid import (
 from ppf_tma.studies.paper_robust import robust_default_lines
 from ppf_tma.studies.robust import run_robust_study
 from ppf_tma.studies.robust_choice import default_tests, selection_table, which_filter
+from ppf_tma.studies.robust_goals import goals_section
 from ppf_tma.studies.robust_grid import FILTER_NAMES, PARTICLES
+from ppf_tma.studies.robust_motion import motion_section
 from ppf_tma.studies.robust_report import study_markdown
 
 GEOS = ("g1", "g2")
@@ -118,10 +120,10 @@ def test_the_rule_ranks_by_worst_divergence_then_rms_at_two_decimals_then_cost()
     winner = sel.best_all_rounder(results)
     assert winner.key == ("mle+student-t", 0)
     assert (winner.worst.pct, winner.worst_ratio, winner.ms_per_step) == (0.0, 1.101, 0.1)
-    assert winner.worst_ratio_noise == "n1" and winner.mean_ratio == pytest.approx(1.1005)
+    assert winner.worst_ratio_condition == "n1" and winner.mean_ratio == pytest.approx(1.1005)
     assert [s.key[0] for s in sel.tied_with(results, winner)] == ["ukf+huber gate=4"]
     ekf = sel.standing(results, ("ekf", 0))
-    assert (ekf.worst.diverged, ekf.worst.runs, ekf.worst_noise) == (1, 20, "n1")
+    assert (ekf.worst.diverged, ekf.worst.runs, ekf.worst_condition) == (1, 20, "n1")
     assert sel.standing(results, ("mpekf", 0)).worst.pct == 10.0
 
 
@@ -227,9 +229,11 @@ def test_the_study_report_states_the_choice_computed_from_the_results(
     assert f"worst-case divergence {winner.worst.text()}" in report
     key = sel.default_key(study)
     assert key == ("default", default_cell().particles)
-    for noise in study["noises"]:
-        test = agg.paired(study, noise, key, winner.key, ["paper"])
-        assert f"| {noise} | {test.only_a} vs {test.only_b}, p = {test.p_value:.2g}" in report
+    for condition in agg.conditions(study):  # each noise on the paper's scenario: cv
+        assert condition.name == f"{condition.noise} · cv"
+        test = agg.paired(study, condition.noise, key, winner.key, condition.geometries)
+        row = f"| {condition.name} | {test.only_a} vs {test.only_b}, p = {test.p_value:.2g}"
+        assert row in report
     spelled = {c["filter"]: c["spelling"] for c in study["cells"]}
     assert spelled["ekf+huber gate=4 init=5"] == "ekf+huber:gate=4:init=5"
     assert spelled["default"] == spelling_of(default_cell())  # what the tracker resolved to
@@ -344,3 +348,276 @@ def test_a_study_of_default_alone_has_nothing_to_choose() -> None:
     assert [s.key for s in sel.standings(results)] == [("default", 0)]
     with pytest.raises(ValueError, match="no configuration besides default"):
         sel.best_all_rounder(results)
+
+
+# -- issue 19: target motions and NEES consistency ----------------------------------------------
+
+MOTION_GEOS = {
+    "paper": "cv",
+    "geometry-1": "cv",
+    "geometry-2": "turn",
+    "geometry-3": "ncv",
+    "geometry-5": "turn",
+}
+MOTION_NOISES = ("gaussian", "t3")
+
+
+def _motion_config(
+    label: str,
+    spelling: str,
+    lost: dict[tuple[str, str], int] | None = None,
+    ratio: dict[str, float] | None = None,
+    nees: dict[str, float] | None = None,
+    ms: float = 0.1,
+) -> list[dict[str, Any]]:
+    """One configuration's cells on :data:`MOTION_GEOS`: runs lost per (geometry, noise),
+    the converged RMS ratio and the median NEES per target motion (1.0 and 4.0 if not
+    given), its cost."""
+    cells = []
+    for g, motion in MOTION_GEOS.items():
+        for n in MOTION_NOISES:
+            k = (lost or {}).get((g, n), 0)
+            r = (ratio or {}).get(motion, 1.0)
+            cells.append(
+                {
+                    "geometry": g,
+                    "target_motion": motion,
+                    "noise_condition": n,
+                    "filter": label,
+                    "particles": 0,
+                    "runs": RUNS * 2,
+                    "diverged_runs": list(range(k)),
+                    "final_rms_converged_m": 100.0,
+                    "final_gaussian_crlb_m": 90.0,
+                    "converged_final_rms_over_crlb": r,
+                    "converged_final_rms_over_crlb_ci": [r - 0.1, r + 0.2],
+                    "nees_mean": (nees or {}).get(motion, 4.0) * 1.5,
+                    "nees_median": (nees or {}).get(motion, 4.0),
+                    "nees_median_ci": [3.0, 5.0],
+                    "ms_per_step": ms,
+                    "filter_options": _options(spelling),
+                }
+            )
+    return cells
+
+
+def _motion_results(*configs: list[dict[str, Any]]) -> dict[str, Any]:
+    return {
+        "runs": RUNS * 2,
+        "workers": 1,
+        "noises": {n: {} for n in MOTION_NOISES},
+        "geometries": [
+            {
+                "name": g,
+                "target_motion": m,
+                "final_crlb_m": 200.0,
+                "scenario": {"target": {"turns": []}},
+            }
+            for g, m in MOTION_GEOS.items()
+        ],
+        "cells": [c for config in configs for c in config],
+    }
+
+
+def _without_motion(results: dict[str, Any]) -> dict[str, Any]:
+    """*results* as written before the geometries carried their target motion."""
+    return {
+        **results,
+        "geometries": [{"name": g["name"]} for g in results["geometries"]],
+    }
+
+
+def test_a_filter_whose_nees_is_50_cannot_win() -> None:
+    results = _motion_results(
+        # perfect and cheapest, but overconfident on turns
+        _motion_config("mle+student-t", "mle+student-t", nees={"turn": 50.0}, ms=0.01),
+        # honest, further from the bound, costly
+        _motion_config("ukf+huber gate=4", "ukf+huber:gate=4", ratio={"turn": 1.3}, ms=0.5),
+        # honest, but loses a run in 40 of t3 on turns
+        _motion_config("ekf+huber gate=4", "ekf+huber:gate=4", lost={("geometry-2", "t3"): 1}),
+        _motion_config("default", "mle+student-t", nees={"turn": 50.0}, ms=0.01),
+    )
+    order = [s.key[0] for s in sel.standings(results)]
+    assert order == ["ukf+huber gate=4", "ekf+huber gate=4", "mle+student-t", "default"]
+    overconfident = sel.standing(results, ("mle+student-t", 0))
+    assert overconfident.nees == {"cv": 4.0, "turn": 50.0, "ncv": 4.0}
+    assert not overconfident.consistent and overconfident.nees_outside == ["turn"]
+    assert sel.best_all_rounder(results).key == ("ukf+huber gate=4", 0)
+    text = "\n".join(which_filter(results))
+    dropped = "Not candidates (1 of 3; median NEES outside [2, 8]): `mle+student-t` (turn 50)."
+    assert dropped in text
+    assert "**The study's best all-rounder is `ukf+huber gate=4`**" in text
+    assert "`default` is not a candidate: its median NEES is 50 on turn" in text
+    assert "**`default` is not the best all-rounder.**" in text
+    ranked = "\n".join(selection_table(results))
+    assert "| 3 | `mle+student-t` | **no** (cv 4, turn 50, ncv 4) |" in ranked
+    assert "| 1 | `ukf+huber gate=4` | yes (cv 4, turn 4, ncv 4) |" in ranked
+
+
+def test_the_nees_of_a_motion_is_the_median_of_its_cells() -> None:
+    one_bad = _motion_config("ekf", "ekf")
+    for cell in one_bad:
+        if (cell["geometry"], cell["noise_condition"]) == ("geometry-2", "t3"):
+            cell["nees_median"] = 50.0  # one turning cell of four: a typical cell is fine
+    three_bad = _motion_config("ukf", "ukf")
+    for cell in three_bad:
+        if cell["target_motion"] == "turn" and cell["noise_condition"] != "gaussian":
+            cell["nees_median"] = None  # singular: counts as outside
+        elif (cell["geometry"], cell["target_motion"]) == ("geometry-2", "turn"):
+            cell["nees_median"] = 9.0
+    results = _motion_results(one_bad, three_bad)
+    assert sel.standing(results, ("ekf", 0)).nees == {"cv": 4.0, "turn": 4.0, "ncv": 4.0}
+    ukf = sel.standing(results, ("ukf", 0))
+    assert ukf.nees is not None and ukf.nees["turn"] == math.inf and not ukf.consistent
+    band = _motion_results(
+        _motion_config("ekf", "ekf", nees={"cv": 2.0, "ncv": 8.0}),  # the edges are inside
+        _motion_config("ukf", "ukf", nees={"cv": 1.99}),
+    )
+    assert sel.standing(band, ("ekf", 0)).consistent
+    assert not sel.standing(band, ("ukf", 0)).consistent
+
+
+def test_a_filter_lost_on_turns_cannot_win_even_if_perfect_on_constant_velocity() -> None:
+    results = _motion_results(
+        # perfect on cv and ncv; 3 of the 40 turning runs under t3 lost (7.5 %), 3 % pooled
+        # over all five geometries
+        _motion_config("mle+student-t", "mle+student-t", lost={("geometry-2", "t3"): 3}),
+        # one run lost under t3 on four geometries: 5 % at worst per motion, 4 % pooled
+        _motion_config(
+            "ukf+huber gate=4",
+            "ukf+huber:gate=4",
+            lost={(g, "t3"): 1 for g in ("paper", "geometry-1", "geometry-2", "geometry-3")},
+        ),
+    )
+    turning = sel.standing(results, ("mle+student-t", 0))
+    assert (turning.worst_condition, turning.worst.diverged, turning.worst.runs) == (
+        "t3 · turn",
+        3,
+        40,
+    )
+    steady = sel.standing(results, ("ukf+huber gate=4", 0))
+    assert steady.worst.pct == 5.0 and steady.worst_condition == "t3 · cv"
+    assert sel.best_all_rounder(results).key == ("ukf+huber gate=4", 0)
+    # pooled over every geometry (results without target motions: issue 14's rule) the
+    # turning filter would have won
+    assert sel.best_all_rounder(_without_motion(results)).key == ("mle+student-t", 0)
+    # the same with accuracy: 1.6x the bound on turns loses to 1.25x everywhere, although
+    # its mean over the five geometries (1.24x) is lower
+    accurate = _motion_results(
+        _motion_config("mle+student-t", "mle+student-t", ratio={"turn": 1.6}),
+        _motion_config(
+            "ukf+huber gate=4", "ukf+huber:gate=4", ratio={m: 1.25 for m in ("cv", "turn", "ncv")}
+        ),
+    )
+    assert sel.best_all_rounder(accurate).key == ("ukf+huber gate=4", 0)
+    assert sel.best_all_rounder(_without_motion(accurate)).key == ("mle+student-t", 0)
+    assert sel.standing(accurate, ("mle+student-t", 0)).worst_ratio_condition == "gaussian · turn"
+
+
+def test_ties_on_candidacy_divergence_and_rms_go_to_the_cheaper() -> None:
+    results = _motion_results(
+        _motion_config("ukf+huber gate=4", "ukf+huber:gate=4", ratio={"turn": 1.104}, ms=0.5),
+        _motion_config("mle+student-t", "mle+student-t", ratio={"turn": 1.101}, ms=0.1),
+        # cheapest and as good, but under-confident on constant velocity: after both
+        _motion_config("ekf+huber gate=4", "ekf+huber:gate=4", nees={"cv": 1.5}, ms=0.001),
+        _motion_config("default", "mle+student-t", ratio={"turn": 1.101}, ms=0.1),
+    )
+    order = [s.key[0] for s in sel.standings(results)]
+    assert order == ["mle+student-t", "default", "ukf+huber gate=4", "ekf+huber gate=4"]
+    winner = sel.best_all_rounder(results)
+    assert [s.key[0] for s in sel.tied_with(results, winner)] == ["ukf+huber gate=4"]
+    text = "\n".join(which_filter(results))
+    assert "Equal to it on divergence and RMS, more costly: `ukf+huber gate=4` (0.500 ms)" in text
+    assert "**`default` is the best all-rounder**" in text
+    assert "the tracker's default needs no change." in text
+
+
+def test_without_a_candidate_the_least_bad_wins_and_the_report_says_so() -> None:
+    results = _motion_results(
+        _motion_config("mle+student-t", "mle+student-t", nees={"turn": 1e3}),
+        _motion_config("ekf", "ekf", nees={"turn": 20.0}, lost={("geometry-5", "t3"): 8}),
+        _motion_config("default", "mle+student-t", nees={"turn": 1e3}),
+    )
+    assert sel.best_all_rounder(results).key == ("mle+student-t", 0)
+    text = "\n".join(which_filter(results))
+    assert "**No configuration is a candidate**" in text
+    assert "the default is no candidate: its covariance needs fixing" in text
+
+
+def test_the_ratio_of_a_condition_is_the_mean_with_the_cells_intervals_combined() -> None:
+    cells = [
+        {"final_rms_converged_m": 1.0, "final_gaussian_crlb_m": 1.0,
+         "converged_final_rms_over_crlb": 1.0, "converged_final_rms_over_crlb_ci": [0.9, 1.2]},
+        {"final_rms_converged_m": 1.0, "final_gaussian_crlb_m": 1.0,
+         "converged_final_rms_over_crlb": 2.0, "converged_final_rms_over_crlb_ci": [1.8, 2.4]},
+    ]  # fmt: skip
+    mean, ci = agg.mean_ratio(cells)
+    assert mean == 1.5 and ci is not None
+    assert ci[0] == pytest.approx(1.5 - math.sqrt(0.1**2 + 0.2**2) / 2)
+    assert ci[1] == pytest.approx(1.5 + math.sqrt(0.2**2 + 0.4**2) / 2)
+    assert agg.mean_ratio(cells[:1]) == (1.0, pytest.approx((0.9, 1.2)))
+    assert agg.mean_ratio([*cells, {"final_rms_converged_m": None}]) == (math.inf, None)
+
+
+def test_the_goals_section_checks_each_goal_from_the_results() -> None:
+    results = _motion_results(
+        _motion_config(
+            "mle+student-t",
+            "mle+student-t",
+            ratio={"turn": 1.4, "cv": 1.05},
+            lost={("geometry-5", "t3"): 1},  # 1 of 20: 5 %
+            ms=0.15,
+        ),
+        _motion_config("ukf+huber gate=4", "ukf+huber:gate=4", ms=0.01),
+        _motion_config(
+            "default",
+            "mle+student-t",
+            ratio={"turn": 1.4, "cv": 1.05},
+            lost={("geometry-5", "t3"): 1},
+            ms=0.15,
+        ),
+    )
+    results["geometries"][2]["scenario"]["target"]["turns"] = [
+        {"start_s": 1800.0, "end_s": 2000.0, "rate_deg_s": -0.5}
+    ]
+    results["geometries"][4]["scenario"]["target"]["turns"] = [
+        {"start_s": 1500.0, "end_s": 1600.0, "rate_deg_s": 0.5}
+    ]
+    text = "\n".join(goals_section(results))
+    assert "turn the target by -100°, +50° (50–100°; 1 to port, 1 to starboard)" in text
+    assert (
+        "| manoeuvring cells: lost ≤ 2 % in every cell | worst cell 5.0 [0.9, 23.6] % "
+        "(geometry-5, t3); 3 of 4 cells ≤ 2 % | **not met** |"
+    ) in text
+    assert "| worst cell 1.40 [1.30, 1.60]× (geometry-2, gaussian); 4 of 4 cells ≤ 1.5× | " in text
+    assert "**met** (its interval reaches 1.60) |" in text
+    assert "4 of 4 cells in [2, 8] | **met** |" in text
+    assert "| paper scenario, gaussian: 0 % diverged | 0.0 [0.0, 16.1] % (0 of 20 runs) |" in text
+    assert "| paper scenario, contaminated5: 0 % diverged | not in these results | – |" in text
+    assert "| paper scenario, t3: converged final RMS ≤ 1.1× the CRLB of the noise | 1.05 " in text
+    assert (
+        "| cost ≤ 0.2 ms per run-step | 0.150 ms, the mean over 10 cells (cv 0.150, turn " in text
+    )
+    # the winner, not default's configuration, gets its own columns
+    columns = "| goal | `default` | verdict | the best all-rounder, `ukf+huber gate=4` | verdict |"
+    assert columns in text
+    missed = "`default`: 7 of 8 goals met; not met: manoeuvring cells: lost ≤ 2 % in every cell."
+    assert missed in text
+    assert goals_section(_without_motion(results)) == []  # results before issue 19
+
+
+def test_a_study_with_target_motions_reports_them_from_its_results() -> None:
+    results = _motion_results(
+        _motion_config("mle+student-t", "mle+student-t", nees={"turn": 30.0}),
+        _motion_config("ukf+huber gate=4", "ukf+huber:gate=4"),
+        _motion_config("default", "mle+student-t", nees={"turn": 30.0}),
+    )
+    lines = motion_section(results)
+    text = "\n".join(lines)
+    assert "### turn: one target turn, then an ownship leg" in text
+    assert "2 geometries, 40 runs per noise condition: geometry-2 (no target turn;" in text
+    assert "| ukf+huber gate=4 | 0.0 [0.0, 8.8] | 0.0 [0.0, 8.8] |" in text
+    assert "| mle+student-t | 1.00 [0.93, 1.14] | 1.00 [0.93, 1.14] |" in text
+    assert "| mle+student-t | 45 / 30 | 45 / 30 |" in text
+    overview = "| mle+student-t | 0.0 [0.0, 4.6]; 1.00×; NEES 4 | 0.0 [0.0, 4.6]; 1.00×; NEES 30 |"
+    assert overview in text

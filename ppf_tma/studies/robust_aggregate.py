@@ -53,6 +53,61 @@ def geometry_names(results: Results) -> list[str]:
     return [g["name"] for g in results["geometries"]]
 
 
+def has_motion(results: Results) -> bool:
+    """Whether the results carry the target motion of each geometry (older ones do not)."""
+    return all("target_motion" in g for g in results["geometries"])
+
+
+def motions_of(results: Results) -> dict[str, list[str]]:
+    """The geometries of each target motion, in the order met (empty for older results).
+
+    :param results: the study's results.
+    """
+    if not has_motion(results):
+        return {}
+    out: dict[str, list[str]] = {}
+    for g in results["geometries"]:
+        out.setdefault(g["target_motion"], []).append(g["name"])
+    return out
+
+
+@dataclass(frozen=True)
+class Condition:
+    """What the selection rule takes a worst case over: a noise condition on the geometries
+    of one target motion, pooled (or, for results without target motions, on every geometry).
+
+    :param noise: the noise condition.
+    :param motion: the target motion (None: every geometry).
+    :param geometries: the geometries pooled.
+    """
+
+    noise: str
+    motion: str | None
+    geometries: tuple[str, ...]
+
+    @property
+    def name(self) -> str:
+        """``t3`` or ``t3 · turn``."""
+        return self.noise if self.motion is None else f"{self.noise} · {self.motion}"
+
+
+def conditions(results: Results) -> list[Condition]:
+    """The conditions of a study: every noise condition on each target motion's geometries,
+    motion by motion (on every geometry for results without target motions).
+
+    :param results: the study's results.
+    """
+    motions = motions_of(results)
+    if not motions:
+        geos = tuple(geometry_names(results))
+        return [Condition(n, None, geos) for n in results["noises"]]
+    return [
+        Condition(n, motion, tuple(geos))
+        for motion, geos in motions.items()
+        for n in results["noises"]
+    ]
+
+
 @dataclass(frozen=True)
 class Rate:
     """A divergence rate with its Wilson 95 % interval, in percent.
@@ -223,3 +278,40 @@ def ranking(results: Results, noise: str, geometries: Sequence[str]) -> list[Fil
         return divergence(results, noise, key, geometries).pct, ratio if ratio else math.inf
 
     return sorted(filter_keys(results), key=order)
+
+
+def mean_ratio(cells: Sequence[Cell]) -> tuple[float | None, tuple[float, float] | None]:
+    """The mean over *cells* (one condition's geometries) of the converged final RMS over
+    the CRLB of the truth and the noise, with an interval from the cells' bootstrap ones.
+
+    The geometries' runs are independent, so the mean's interval is the cells' combined as
+    independent estimates would be: each side's half-width the root sum of squares of the
+    cells' half-widths on that side, over the number of cells (exact for normal errors; one
+    cell's own interval for one geometry).
+
+    :param cells: the cells, one per geometry.
+    :returns: the mean (inf when a geometry has no converged run, None when a ratio is not
+        known) and its interval (None when a cell has none).
+    """
+    values: list[float] = []
+    lows: list[float] = []
+    highs: list[float] = []
+    for cell in cells:
+        if cell.get("final_rms_converged_m") is None:
+            return math.inf, None
+        ratio, ci = bound_ratio(cell)
+        if ratio is None:
+            return None, None
+        values.append(float(ratio))
+        if ci and all(v is not None and math.isfinite(v) for v in ci):
+            lows.append(float(ratio) - float(ci[0]))
+            highs.append(float(ci[1]) - float(ratio))
+    if not values:
+        return None, None
+    mean = sum(values) / len(values)
+    if len(lows) < len(values):
+        return mean, None
+    n = len(values)
+    low = math.sqrt(sum(x * x for x in lows)) / n
+    high = math.sqrt(sum(x * x for x in highs)) / n
+    return mean, (mean - low, mean + high)

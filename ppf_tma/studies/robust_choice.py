@@ -16,15 +16,18 @@ from ppf_tma.studies.robust_aggregate import (
     ALPHA,
     FilterKey,
     Results,
+    conditions,
     filter_keys,
     filter_name,
     geometry_names,
     has_noise_bound,
+    motions_of,
     paired,
 )
 from ppf_tma.studies.robust_select import (
     DEFAULT_LABEL,
     GOAL_WORST_PCT,
+    NEES_BAND,
     Standing,
     best_all_rounder,
     by_filter,
@@ -42,10 +45,21 @@ PPF_LABEL = "ppf"
 
 
 def _ratio_text(entry: Standing) -> str:
-    ratio, noise = entry.worst_ratio, entry.worst_ratio_noise
-    if noise is None:
+    ratio, condition = entry.worst_ratio, entry.worst_ratio_condition
+    if condition is None:
         return "–"
-    return ("∞" if math.isinf(ratio) else f"{ratio:.2f}") + f" ({noise})"
+    return ("∞" if math.isinf(ratio) else f"{ratio:.2f}") + f" ({condition})"
+
+
+def nees_text(entry: Standing) -> str:
+    """``cv 3.1, turn 2.9, ncv 3.4`` (each motion's median NEES), or ``–``."""
+    if entry.nees is None:
+        return "–"
+    return ", ".join(f"{motion} {_nees(value)}" for motion, value in entry.nees.items())
+
+
+def _nees(value: float) -> str:
+    return "–" if not math.isfinite(value) else f"{value:.3g}"
 
 
 def _worst_noises(entry: Standing) -> str:
@@ -123,24 +137,17 @@ def which_filter(results: Results) -> list[str]:
     if all(e.key[0] == DEFAULT_LABEL for e in entries):
         return ["## Which filter", "", "The study ran `default` alone: nothing to choose.", ""]
     winner = best_all_rounder(results)
-    geos = geometry_names(results)
-    runs = winner.worst.runs
     lines = [
         "## Which filter",
         "",
-        "The rule (`ppf_tma/studies/robust_select.py`): the configuration with the lowest "
-        f"worst-case divergence over the {len(results['noises'])} noise conditions, each "
-        f"pooled over the {len(geos)} geometr{'y' if len(geos) == 1 else 'ies'} ({runs} "
-        "runs); ties by the worst-case "
-        "converged final RMS over the CRLB of the noise that made the bearings (per noise "
-        "condition the mean over the geometries), at two decimals; then by cost (ms per "
-        "run-step).",
+        *_rule_lines(results, winner),
         "",
         f"**The study's best all-rounder is {_name(winner.key)}**: worst-case divergence "
         f"{_worst_text(winner)}; worst-case converged final RMS "
-        f"{_fmt(winner.worst_ratio)}× the CRLB of the noise ({winner.worst_ratio_noise}; "
-        f"mean over the conditions {_fmt(winner.mean_ratio)}×); {_cost_text(winner)} ms per "
-        "run-step.",
+        f"{_fmt(winner.worst_ratio)}× the CRLB of the noise ({winner.worst_ratio_condition}; "
+        f"mean over the conditions {_fmt(winner.mean_ratio)}×); "
+        + (f"median NEES {nees_text(winner)}; " if winner.nees is not None else "")
+        + f"{_cost_text(winner)} ms per run-step.",
     ]
     if results["cells"] and not has_noise_bound(results["cells"][0]):
         lines.append(
@@ -165,6 +172,72 @@ def which_filter(results: Results) -> list[str]:
     return lines
 
 
+def _rule_lines(results: Results, winner: Standing) -> list[str]:
+    """The rule in words, and which configurations it could choose from."""
+    geos = geometry_names(results)
+    motions = motions_of(results)
+    if not motions:
+        runs = winner.worst.runs
+        text = (
+            "The rule (`ppf_tma/studies/robust_select.py`): the configuration with the lowest "
+            f"worst-case divergence over the {len(results['noises'])} noise conditions, each "
+            f"pooled over the {len(geos)} geometr{'y' if len(geos) == 1 else 'ies'} ({runs} "
+            "runs); ties by the worst-case "
+            "converged final RMS over the CRLB of the noise that made the bearings (per noise "
+            "condition the mean over the geometries), at two decimals; then by cost (ms per "
+            "run-step)."
+        )
+    else:
+        low, high = NEES_BAND
+        text = (
+            "The rule (`ppf_tma/studies/robust_select.py`, issue 19): "
+            + (
+                "a candidate is a configuration whose median NEES (the median over each "
+                "target motion's cells of each cell's median NEES) lies in "
+                f"[{low:g}, {high:g}] on every motion; among the candidates, "
+                if winner.nees is not None
+                else ""
+            )
+            + "the lowest worst-case divergence over the "
+            f"{len(conditions(results))} conditions, each of the {len(results['noises'])} "
+            "noise conditions on the geometries of each target motion, pooled ("
+            + ", ".join(
+                f"{m}: {len(g)} geometr{'y' if len(g) == 1 else 'ies'}" for m, g in motions.items()
+            )
+            + "); ties by the worst-case converged final RMS over the CRLB of the truth and "
+            "the noise that made the bearings (per condition the mean over its geometries), "
+            "at two decimals; then by cost (ms per run-step).  So a turn counts as much as a "
+            "straight leg, and no accuracy buys back a covariance that lies."
+        )
+    lines = [text]
+    entries = [e for e in standings(results) if e.key[0] != DEFAULT_LABEL]
+    dropped = [e for e in entries if not e.consistent]
+    if dropped:
+        lines += [
+            "",
+            f"Not candidates ({len(dropped)} of {len(entries)}; median NEES outside "
+            f"[{NEES_BAND[0]:g}, {NEES_BAND[1]:g}]): "
+            + "; ".join(
+                f"{_name(e.key)} ("
+                + ", ".join(f"{m} {_nees(e.nees[m])}" for m in e.nees_outside if e.nees)
+                + ")"
+                for e in dropped
+            )
+            + ".",
+        ]
+    if not winner.consistent:
+        lines += [
+            "",
+            "**No configuration is a candidate**: every one has a median NEES outside "
+            f"[{NEES_BAND[0]:g}, {NEES_BAND[1]:g}]"
+            + (" on some target motion" if motions else "")
+            + ".  The winner below "
+            "is the best by divergence, RMS and cost alone, and its covariance does not tell "
+            "the truth.",
+        ]
+    return lines
+
+
 def _per_noise_table(results: Results, entries: Sequence[Standing]) -> list[str]:
     """Per noise condition: the lowest pooled divergence and who has it, the winner, the
     paper's PPF and ``default``."""
@@ -177,23 +250,29 @@ def _per_noise_table(results: Results, entries: Sequence[Standing]) -> list[str]
     if key is not None:
         columns["default"] = key
     named = [e for e in entries if e.key[0] != DEFAULT_LABEL]
+    motion = bool(motions_of(results))
     lines = [
-        "Divergence % [95 %] pooled over the geometries, per noise condition:",
+        "Divergence % [95 %] pooled over the geometries, per "
+        + (
+            "condition (a noise condition on one target motion's geometries):"
+            if motion
+            else "noise condition:"
+        ),
         "",
-        "| noise | lowest (configurations that have it) | "
+        f"| {'condition' if motion else 'noise'} | lowest (configurations that have it) | "
         + " | ".join(f"{role} ({_name(k)})" for role, k in columns.items())
         + " |",
         "|---|---|" + "---|" * len(columns),
     ]
-    for noise in results["noises"]:
-        low = min(e.rates[noise].pct for e in named)
-        best = [e for e in named if e.rates[noise].pct == low]
+    mine = {e.key: e for e in entries}
+    for condition in (c.name for c in conditions(results)):
+        low = min(e.rates[condition].pct for e in named)
+        best = [e for e in named if e.rates[condition].pct == low]
         who = ", ".join(_name(e.key) for e in best[:4])
         if len(best) > 4:
             who += f" and {len(best) - 4} more"
-        mine = {e.key: e for e in entries}
-        values = " | ".join(mine[k].rates[noise].text() for k in columns.values())
-        lines.append(f"| {noise} | {best[0].rates[noise].text()}: {who} | {values} |")
+        values = " | ".join(mine[k].rates[condition].text() for k in columns.values())
+        lines.append(f"| {condition} | {best[0].rates[condition].text()}: {who} | {values} |")
     return lines
 
 
@@ -214,6 +293,13 @@ def _default_lines(results: Results, winner: Standing) -> list[str]:
         f"divergence {_worst_text(mine)}, worst-case RMS {_ratio_text(mine)}, rank {rank} of "
         f"{len(entries)}.",
     ]
+    if not mine.consistent:
+        lines.append(
+            "`default` is not a candidate: its median NEES is "
+            + ", ".join(f"{_nees(mine.nees[m])} on {m}" for m in mine.nees_outside if mine.nees)
+            + f" (outside [{NEES_BAND[0]:g}, {NEES_BAND[1]:g}]): its covariance does not tell "
+            "the truth there."
+        )
     better = [e for e in entries if e.key[0] != DEFAULT_LABEL and e.worst.pct < mine.worst.pct]
     met = mine.worst.pct <= GOAL_WORST_PCT and not better
     lines.append(
@@ -224,7 +310,13 @@ def _default_lines(results: Results, winner: Standing) -> list[str]:
     if same_configuration(results, key, winner.key):
         lines.append(
             f"**`default` is the best all-rounder** (it runs {_name(winner.key)}'s "
-            "configuration): the tracker's default needs no change."
+            "configuration): "
+            + (
+                "the tracker's default needs no change."
+                if winner.consistent
+                else "no other configuration would do better by the rule, but the default "
+                "is no candidate: its covariance needs fixing, not its configuration."
+            )
         )
         return lines
     lines += [
@@ -240,13 +332,16 @@ def _default_lines(results: Results, winner: Standing) -> list[str]:
 
 
 def _per_filter_table(results: Results, entries: Sequence[Standing]) -> list[str]:
+    nees = bool(entries) and entries[0].nees is not None
     lines = [
         "The best configuration of each filter by the same rule, and the filter untuned "
         "(Gaussian update, no gate, the prior on the first bearing):",
         "",
         "| filter | best configuration | worst-case divergence % [95 %] | worst-case RMS / "
-        "CRLB of the noise | ms per run-step | untuned: worst-case divergence % |",
-        "|---|---|---|---|---|---|",
+        "CRLB of the noise | "
+        + ("median NEES | " if nees else "")
+        + "ms per run-step | untuned: worst-case divergence % |",
+        "|---|---|---|---|---|---|" + ("---|" if nees else ""),
     ]
     for name, mine in by_filter(results, entries).items():
         best = mine[0]
@@ -254,7 +349,8 @@ def _per_filter_table(results: Results, entries: Sequence[Standing]) -> list[str
         plain_text = _worst_text(plain[0]) if plain else "–"
         lines.append(
             f"| {name} | {_name(best.key)} | {_worst_text(best)} | {_ratio_text(best)} | "
-            f"{_cost_text(best)} | {plain_text} |"
+            + (f"{nees_text(best)} | " if nees else "")
+            + f"{_cost_text(best)} | {plain_text} |"
         )
     return lines
 
@@ -271,16 +367,15 @@ def _statements(results: Results, entries: Sequence[Standing]) -> list[str]:
             f"robust update and initiation: {_span(tuned)}."
         )
     winner = best_all_rounder(results)
-    geos = geometry_names(results)
     roles = comparison_keys(results)
     for role in ("the paper's PPF", "tuned ppf+student-t"):
         key = roles.get(role, winner.key)
         if key == winner.key:
             continue
         fewer, more = [], []
-        for noise in results["noises"]:
-            test = paired(results, noise, winner.key, key, geos)
-            text = f"{noise} ({test.only_a} vs {test.only_b}, p = {test.p_value:.2g})"
+        for condition in conditions(results):
+            test = paired(results, condition.noise, winner.key, key, condition.geometries)
+            text = f"{condition.name} ({test.only_a} vs {test.only_b}, p = {test.p_value:.2g})"
             if test.verdict == "fewer":
                 fewer.append(text)
             elif test.verdict == "more":
@@ -306,7 +401,7 @@ def _span(entries: Sequence[Standing]) -> str:
         return f"{low.worst.pct:.1f} % for all {len(entries)}"
     return (
         f"{low.worst.pct:.1f} % ({_name(low.key)}) to {high.worst.pct:.1f} % "
-        f"({_name(high.key)}, {high.worst_noise})"
+        f"({_name(high.key)}, {high.worst_condition})"
     )
 
 
@@ -315,6 +410,8 @@ def selection_table(results: Results) -> list[str]:
 
     :param results: the study's results.
     """
+    if motions_of(results):
+        return _motion_selection_table(results)
     noises = list(results["noises"])
     lines = [
         "## The selection rule: every configuration ranked",
@@ -337,6 +434,50 @@ def selection_table(results: Results) -> list[str]:
     return [*lines, ""]
 
 
+def _motion_selection_table(results: Results) -> list[str]:
+    """:func:`selection_table` for results with target motions: each motion's worst case over
+    the noise conditions, and whether the configuration is a candidate (its NEES)."""
+    motions = motions_of(results)
+    entries = standings(results)
+    nees = bool(entries) and entries[0].nees is not None
+    low, high = NEES_BAND
+    lines = [
+        "## The selection rule: every configuration ranked",
+        "",
+        (
+            f"Candidates first (median NEES in [{low:g}, {high:g}] on every target motion: "
+            "the median over the motion's cells of each cell's median NEES), then the others; "
+            "each by "
+            if nees
+            else "Each configuration by "
+        )
+        + "its worst-case divergence over the conditions (a noise condition on one target "
+        "motion's geometries, pooled), with its 95 % Wilson interval and the condition; the "
+        "worst case of each motion over its noise conditions; the worst-case (and mean) "
+        "converged final RMS over the CRLB of the truth and the noise; ms per run-step.",
+        "",
+        "| rank | configuration | "
+        + ("candidate (median NEES) | " if nees else "")
+        + "worst-case divergence % [95 %] | "
+        + " | ".join(f"{m}: worst %" for m in motions)
+        + " | worst-case RMS / CRLB | mean RMS / CRLB | ms per run-step |",
+        "|---|---|---|" + ("---|" if nees else "") + "---|" * len(motions) + "---|---|---|",
+    ]
+    groups = {m: [c.name for c in conditions(results) if c.motion == m] for m in motions}
+    for rank, entry in enumerate(entries, start=1):
+        worst = " | ".join(
+            f"{max(entry.rates[n].pct for n in names):.1f}" for names in groups.values()
+        )
+        candidate = (
+            f"{'yes' if entry.consistent else '**no**'} ({nees_text(entry)}) | " if nees else ""
+        )
+        lines.append(
+            f"| {rank} | {_name(entry.key)} | {candidate}{_worst_text(entry)} | {worst} | "
+            f"{_ratio_text(entry)} | {_fmt(entry.mean_ratio)} | {_cost_text(entry)} |"
+        )
+    return [*lines, ""]
+
+
 def default_tests(results: Results) -> list[str]:
     """McNemar's tests of ``default`` against each configuration of
     :func:`comparison_keys`, per noise condition, pooled over the geometries.
@@ -348,11 +489,17 @@ def default_tests(results: Results) -> list[str]:
         return []
     roles = {r: k for r, k in comparison_keys(results).items() if k != key}
     same = [r for r, k in roles.items() if same_configuration(results, key, k)]
-    geos = geometry_names(results)
+    motion = bool(motions_of(results))
     lines = [
         "## `default` against the alternatives, run by run",
         "",
-        "Per noise condition, pooled over the geometries: runs where only `default` diverged "
+        (
+            "Per condition (a noise condition on one target motion's geometries), pooled over "
+            "its geometries: "
+            if motion
+            else "Per noise condition, pooled over the geometries: "
+        )
+        + "runs where only `default` diverged "
         "vs runs where only the other did, McNemar's exact two-sided p, and the verdict "
         f"(`fewer`: `default` diverged significantly less, `more`: more, α = {ALPHA:g}; "
         "`same`: no significant difference).  Columns: "
@@ -364,13 +511,13 @@ def default_tests(results: Results) -> list[str]:
             else ""
         ),
         "",
-        "| noise | " + " | ".join(roles) + " |",
+        f"| {'condition' if motion else 'noise'} | " + " | ".join(roles) + " |",
         "|---|" + "---|" * len(roles),
     ]
-    for noise in results["noises"]:
+    for condition in conditions(results):
         texts = []
         for other in roles.values():
-            test = paired(results, noise, key, other, geos)
+            test = paired(results, condition.noise, key, other, condition.geometries)
             texts.append(f"{test.only_a} vs {test.only_b}, p = {test.p_value:.2g}: {test.verdict}")
-        lines.append(f"| {noise} | " + " | ".join(texts) + " |")
+        lines.append(f"| {condition.name} | " + " | ".join(texts) + " |")
     return [*lines, ""]

@@ -17,7 +17,6 @@ from ppf_tma.studies.figures import plot_divergence_by_noise, plot_rms
 from ppf_tma.studies.robust_aggregate import (
     ALPHA,
     FilterKey,
-    Rate,
     Results,
     bound_ratio,
     cells_by_key,
@@ -25,7 +24,9 @@ from ppf_tma.studies.robust_aggregate import (
     filter_keys,
     filter_name,
     geometry_names,
+    has_motion,
     mean_of,
+    motions_of,
     paired,
     ranking,
 )
@@ -35,6 +36,8 @@ from ppf_tma.studies.robust_choice import (
     selection_table,
     which_filter,
 )
+from ppf_tma.studies.robust_goals import goals_section
+from ppf_tma.studies.robust_motion import motion_section
 
 
 def _fmt(value: float | None, spec: str = ".2f") -> str:
@@ -94,14 +97,9 @@ def _setup(results: Results) -> list[str]:
     return lines
 
 
-def _has_motion(results: Results) -> bool:
-    """Whether the results carry the target motion of each geometry (older ones do not)."""
-    return all("target_motion" in g for g in results["geometries"])
-
-
 def _geometry_table(results: Results) -> list[str]:
     """One row per geometry (with its target motion and scans, for results that carry them)."""
-    motion = _has_motion(results)
+    motion = has_motion(results)
     lines = [
         "| geometry | "
         + ("target motion | scans | " if motion else "")
@@ -116,66 +114,6 @@ def _geometry_table(results: Results) -> list[str]:
             f"{g['range_end_m'] / 1e3:.1f} | {g['final_crlb_m']:.0f} | {g['threshold_m']:.0f} |"
         )
     return lines
-
-
-def motions_of(results: Results) -> dict[str, list[str]]:
-    """The geometries of each target motion, in the order met (empty for older results).
-
-    :param results: the study's results.
-    """
-    if not _has_motion(results):
-        return {}
-    out: dict[str, list[str]] = {}
-    for g in results["geometries"]:
-        out.setdefault(g["target_motion"], []).append(g["name"])
-    return out
-
-
-def _motion_table(results: Results) -> list[str]:
-    """Each filter on each target motion, pooled over its geometries and every noise
-    condition (for results that carry the motion and have more than constant velocity)."""
-    motions = motions_of(results)
-    if not motions or set(motions) == {"cv"}:
-        return []
-    noises = list(results["noises"])
-    medians = all("nees_median" in c for c in results["cells"])
-    lines = [
-        "## By target motion",
-        "",
-        "Each filter on the geometries of each target motion (`cv`: constant velocity, `turn`: "
-        "one target turn then an ownship leg, `ncv`: process noise in the truth), pooled over "
-        "every noise condition: divergence % with its interval; the converged final RMS over "
-        "the CRLB of the truth and the noise that made the bearings (for `turn` the bound with "
-        "the turn's time and new leg unknown, for `ncv` the posterior bound), the mean over "
-        "the cells"
-        + ("; the median NEES, the mean over the cells of each cell's median." if medians else ".")
-        + "  Geometries: "
-        + "; ".join(f"{m}: {len(names)}" for m, names in motions.items())
-        + ".",
-        "",
-        "| filter | " + " | ".join(motions) + " |",
-        "|---|" + "---|" * len(motions),
-    ]
-    for key in filter_keys(results):
-        parts = []
-        for geos in motions.values():
-            rates = [divergence(results, n, key, geos) for n in noises]
-            pooled = Rate(sum(r.diverged for r in rates), sum(r.runs for r in rates))
-            ratio = _mean(
-                [mean_of(results, n, key, "converged_final_rms_over_crlb", geos) for n in noises]
-            )
-            text = f"{pooled.text()}; {_fmt(ratio)}×"
-            if medians:
-                nees = _mean([mean_of(results, n, key, "nees_median", geos) for n in noises])
-                text += f"; NEES {_fmt(nees, '.3g')}"
-            parts.append(text)
-        lines.append(f"| {filter_name(key)} | " + " | ".join(parts) + " |")
-    return [*lines, ""]
-
-
-def _mean(values: Sequence[float | None]) -> float | None:
-    numbers = [v for v in values if v is not None]
-    return sum(numbers) / len(numbers) if numbers else None
 
 
 def _resolved_lines(results: Results) -> list[str]:
@@ -355,6 +293,7 @@ def study_markdown(results: Results) -> str:
     lines = [
         *_header(results),
         *which_filter(results),
+        *goals_section(results),
         *_setup(results),
         "![divergence against noise](fig_divergence.png)",
         "",
@@ -363,7 +302,7 @@ def study_markdown(results: Results) -> str:
         *selection_table(results),
         *default_tests(results),
         *_verdicts(results),
-        *_motion_table(results),
+        *motion_section(results),
         *_rankings(results),
         *_timing(results),
     ]
@@ -371,7 +310,8 @@ def study_markdown(results: Results) -> str:
 
 
 def study_figures(results: Results, out_dir: Path) -> None:
-    """``fig_divergence.png`` (divergence against noise) and ``fig_rms_paper.png`` (RMS of
+    """``fig_divergence.png`` (divergence against noise: on the paper's scenario, and on every
+    geometry or, with target motions, on each motion's) and ``fig_rms_paper.png`` (RMS of
     every filter on the paper scenario under Gaussian noise, against the CRLB).
 
     :param results: ``results.json``'s content.
@@ -380,6 +320,11 @@ def study_figures(results: Results, out_dir: Path) -> None:
     geos = geometry_names(results)
     noises = list(results["noises"])
     panels = {"paper scenario": geos[:1], f"all {len(geos)} geometries": geos}
+    motions = motions_of(results)
+    if set(motions) - {"cv"}:  # a panel per target motion instead of every geometry
+        panels = {"paper scenario": geos[:1]}
+        for motion, names in motions.items():
+            panels[f"{motion}: {len(names)} geometr{'y' if len(names) == 1 else 'ies'}"] = names
     series: dict[str, dict[str, list[tuple[float, float, float]]]] = {}
     for title, pool in panels.items():
         series[title] = {}

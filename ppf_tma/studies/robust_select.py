@@ -1,18 +1,48 @@
 """The study's best all-rounder, chosen from ``results.json`` alone.
 
-The rule (issue 14): the configuration with the **lowest worst-case pooled divergence** over
-the study's noise conditions (each condition's divergence pooled over the geometries); ties
-by the **worst-case RMS over the right bound** (for each noise condition the mean over the
-geometries of the converged runs' final RMS over the CRLB of the noise that made the
-bearings; the worst condition counts), compared at the two decimals a report prints; then
-by **cost** (ms per run-step, the mean over every cell).  ``default``, the tracker's shipped
-configuration, is ranked beside the others but is never the winner itself: the question is
-whether it *equals* the winner (:func:`same_configuration`).
+The rule (issue 14, with issue 19's target motions and NEES consistency), in order:
 
-Why these figures: divergence is what a user sees fail; the worst condition, because the
-tracker's default must hold whatever the sonar delivers; the converged runs' RMS over the
-bound of the noise, because it says how much accuracy is left on the table once on track
-(over the Gaussian bound a Student-t cell would look 1.2x worse than it is); the worst
+1. **Candidates: a covariance that tells the truth.**  A configuration is a candidate when,
+   for every target motion of the study (the geometries of ``cv``, ``turn``, ``ncv``), the
+   median over that motion's cells (each of its geometries under each noise condition) of the
+   cells' ``nees_median`` lies in :data:`NEES_BAND`, [2, 8]: half and twice the state
+   dimension 4.  A cell without a NEES (none computed, or a singular covariance) counts as
+   outside.  Configurations that are not candidates are ranked after every candidate, by the
+   same figures below; when none is a candidate the best of them is the winner and the report
+   says so.
+2. **The lowest worst-case divergence** over the *conditions*: a condition is one noise
+   condition on the geometries of one target motion, its divergence pooled over their runs
+   (7 noise conditions x 3 motions: 21 conditions).
+3. Ties: **the lowest worst-case RMS over the bound**: per condition the mean over its
+   geometries of the converged runs' final RMS over the CRLB of the truth and the noise that
+   made the bearings (for a turning target the bound with the turn's time and new leg
+   unknown, for process noise the posterior bound), compared at the two decimals a report
+   prints.
+4. Then **cost**: ms per run-step, the mean over every cell.
+
+``default``, the tracker's shipped configuration, is ranked beside the others but is never
+the winner itself: the question is whether it *equals* the winner (:func:`same_configuration`).
+Results without target motions (written before issue 19) have one motion, every geometry;
+results without ``nees_median`` have every configuration a candidate: both then make the
+choice they made (issue 14's rule).
+
+Why these figures.  Divergence is what a user sees fail; the worst condition, because the
+tracker's default must hold whatever the sonar delivers and whatever the contact does.  Per
+target motion, because pooled over every geometry a third of turning geometries weighs a
+third (and the paper's constant-velocity scenario more): a configuration lost in 30 % of the
+turning runs would show 10 % pooled, and 3x the bound on turns would average to 1.7x; taken
+per motion, a turn counts as much as a straight leg.  The NEES gate first, because a tracker
+whose covariance says "certain" while it is kilometres off is worse than none (an operator
+acts on the ellipse): no accuracy buys that back.  ``nees_median`` is a typical run's NEES
+(the mean is made by the few runs whose covariance collapsed), and its median over a motion's
+cells a typical cell's: a configuration is dropped when its covariance is wrong on most of a
+motion's cells, not for one geometry and noise where a 100-run median sits near the band's
+edge by chance (where it is wrong by 10x there, its divergence and RMS there count against it
+anyway; the report shows every condition's NEES).  The band is wide on purpose: a consistent
+filter's per-run NEES, averaged over the last third of the scans, has its median a little
+below 4, and a factor of 2 either way is already a covariance that is too small (or too
+large) by 40 % in each axis.  The converged runs' RMS over the bound of the truth and the
+noise, because it says how much accuracy is left on the table once on track; the worst
 condition again, for the same reason.  The RMS is compared at two decimals because its
 bootstrap intervals are +-0.05 or wider at 100 runs per cell: a smaller difference is not
 one to pick a default by.
@@ -21,6 +51,7 @@ one to pick a default by.
 from __future__ import annotations
 
 import math
+import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -29,14 +60,16 @@ from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, LikelihoodSettings, likelihood_type
 from ppf_tma.core.spelling import parse_spelling
 from ppf_tma.studies.robust_aggregate import (
+    Condition,
     FilterKey,
     Rate,
     Results,
     bound_ratio,
     cells_by_key,
-    divergence,
+    conditions,
     filter_keys,
     geometry_names,
+    motions_of,
 )
 
 DEFAULT_LABEL = "default"
@@ -45,6 +78,11 @@ GOAL_WORST_PCT = 2.0
 """Issue 14's goal for the tracker's default: worst-case pooled divergence at most this."""
 RATIO_DECIMALS = 2
 """Decimals at which two RMS ratios are compared (a tie below)."""
+NEES_BAND = (2.0, 8.0)
+"""The median NEES a candidate has on every target motion (half and twice the state
+dimension)."""
+ALL_GEOMETRIES = "all"
+"""The one motion of results without target motions (every geometry)."""
 TRACKER_PARAMETERS: tuple[str, ...] = (
     "filter",
     "likelihood",
@@ -64,51 +102,110 @@ class Standing:
     """One configuration's figures for the rule.
 
     :param key: the configuration.
-    :param rates: its divergence under each noise condition, pooled over the geometries.
-    :param ratios: per noise condition, the mean over the geometries of the converged final
-        RMS over the CRLB of the noise (inf where a geometry has no converged run; absent
-        where the results do not know it: old results, non-Gaussian noise).
+    :param rates: its divergence under each condition (:class:`Condition` by name), pooled
+        over the condition's geometries.
+    :param ratios: per condition, the mean over its geometries of the converged final RMS
+        over the CRLB of the noise (inf where a geometry has no converged run; absent where
+        the results do not know it: old results, non-Gaussian noise).
     :param ms_per_step: mean ms per run-step over its cells (None when not recorded).
+    :param nees: per target motion, the median over its cells of ``nees_median`` (inf where
+        a cell has none); None when the results carry no ``nees_median``.
     """
 
     key: FilterKey
     rates: Mapping[str, Rate]
     ratios: Mapping[str, float]
     ms_per_step: float | None
+    nees: Mapping[str, float] | None = None
 
     @property
-    def worst_noise(self) -> str:
-        """The noise condition of the worst divergence (the first of equal ones)."""
+    def worst_condition(self) -> str:
+        """The condition of the worst divergence (the first of equal ones)."""
         return max(self.rates, key=lambda n: self.rates[n].pct)
 
     @property
     def worst(self) -> Rate:
         """The worst-case pooled divergence."""
-        return self.rates[self.worst_noise]
+        return self.rates[self.worst_condition]
 
     @property
-    def worst_ratio_noise(self) -> str | None:
-        """The noise condition of the worst RMS ratio."""
+    def worst_ratio_condition(self) -> str | None:
+        """The condition of the worst RMS ratio."""
         return max(self.ratios, key=lambda n: self.ratios[n]) if self.ratios else None
 
     @property
     def worst_ratio(self) -> float:
         """The worst-case RMS over the bound (inf when unknown)."""
-        noise = self.worst_ratio_noise
-        return math.inf if noise is None else self.ratios[noise]
+        condition = self.worst_ratio_condition
+        return math.inf if condition is None else self.ratios[condition]
 
     @property
     def mean_ratio(self) -> float | None:
-        """The mean of :attr:`ratios` over the noise conditions."""
+        """The mean of :attr:`ratios` over the conditions."""
         values = list(self.ratios.values())
         return sum(values) / len(values) if values else None
 
-    def order(self) -> tuple[float, float, float]:
-        """The rule's sort key: worst divergence, worst ratio (two decimals), cost."""
+    @property
+    def consistent(self) -> bool:
+        """Whether the configuration is a candidate: every motion's median NEES inside
+        :data:`NEES_BAND` (True for results without ``nees_median``)."""
+        if self.nees is None:
+            return True
+        low, high = NEES_BAND
+        return all(low <= value <= high for value in self.nees.values())
+
+    @property
+    def nees_outside(self) -> list[str]:
+        """The motions whose median NEES is outside :data:`NEES_BAND`."""
+        if self.nees is None:
+            return []
+        low, high = NEES_BAND
+        return [m for m, value in self.nees.items() if not low <= value <= high]
+
+    def order(self) -> tuple[int, float, float, float]:
+        """The rule's sort key: not a candidate, worst divergence, worst ratio (two
+        decimals), cost."""
         ratio = self.worst_ratio
         rounded = round(ratio, RATIO_DECIMALS) if math.isfinite(ratio) else math.inf
         cost = self.ms_per_step if self.ms_per_step is not None else math.inf
-        return self.worst.pct, rounded, cost
+        return 0 if self.consistent else 1, self.worst.pct, rounded, cost
+
+
+def _pooled(cells: Mapping[tuple[str, str, str, int], Any], c: Condition, key: FilterKey) -> Rate:
+    mine = [cells[(g, c.noise, *key)] for g in c.geometries]
+    return Rate(sum(len(x["diverged_runs"]) for x in mine), sum(int(x["runs"]) for x in mine))
+
+
+def median_nees(values: Sequence[Any]) -> float:
+    """The median of cells' ``nees_median`` (a missing or non-finite one counts as inf)."""
+    numbers = [
+        float(v) if isinstance(v, int | float) and math.isfinite(v) else math.inf for v in values
+    ]
+    return float(statistics.median(numbers)) if numbers else math.inf
+
+
+def has_nees_median(results: Results) -> bool:
+    """Whether every cell carries ``nees_median`` (results since issue 19)."""
+    return all("nees_median" in c for c in results["cells"])
+
+
+def nees_by_motion(results: Results, key: FilterKey) -> dict[str, float] | None:
+    """Per target motion the median over its cells of ``nees_median`` (the rule's NEES
+    figure; :data:`ALL_GEOMETRIES` for results without motions), None without the field.
+
+    :param results: the study's results.
+    :param key: the configuration.
+    """
+    if not has_nees_median(results):
+        return None
+    cells = cells_by_key(results)
+    motions = motions_of(results) or {ALL_GEOMETRIES: geometry_names(results)}
+    return {
+        motion: median_nees(
+            [cells[(g, n, *key)].get("nees_median") for g in geos for n in results["noises"]]
+        )
+        for motion, geos in motions.items()
+    }
 
 
 def standing(results: Results, key: FilterKey) -> Standing:
@@ -117,24 +214,25 @@ def standing(results: Results, key: FilterKey) -> Standing:
     :param results: the study's results.
     :param key: the configuration.
     """
-    geos = geometry_names(results)
     cells = cells_by_key(results)
-    rates = {n: divergence(results, n, key, geos) for n in results["noises"]}
+    rates: dict[str, Rate] = {}
     ratios: dict[str, float] = {}
-    for noise in results["noises"]:
+    for condition in conditions(results):
+        rates[condition.name] = _pooled(cells, condition, key)
         values = []
-        for g in geos:
-            cell = cells[(g, noise, *key)]
+        for g in condition.geometries:
+            cell = cells[(g, condition.noise, *key)]
             ratio, _ = bound_ratio(cell)
             if cell.get("final_rms_converged_m") is None:
                 values.append(math.inf)  # no converged run
             elif ratio is not None:
                 values.append(float(ratio))
         if values:
-            ratios[noise] = sum(values) / len(values)
+            ratios[condition.name] = sum(values) / len(values)
     mine = [c for c in results["cells"] if (c["filter"], int(c["particles"])) == key]
     costs = [float(c["ms_per_step"]) for c in mine if c.get("ms_per_step") is not None]
-    return Standing(key, rates, ratios, sum(costs) / len(costs) if costs else None)
+    cost = sum(costs) / len(costs) if costs else None
+    return Standing(key, rates, ratios, cost, nees_by_motion(results, key))
 
 
 def standings(results: Results) -> list[Standing]:
@@ -159,7 +257,7 @@ def best_all_rounder(results: Results) -> Standing:
 
 def tied_with(results: Results, entry: Standing) -> list[Standing]:
     """The other configurations (``default`` aside) the rule cannot tell from *entry* on
-    divergence and RMS (they differ only in cost, or not at all).
+    candidacy, divergence and RMS (they differ only in cost, or not at all).
 
     :param results: the study's results.
     :param entry: a standing.
@@ -167,7 +265,7 @@ def tied_with(results: Results, entry: Standing) -> list[Standing]:
     return [
         s
         for s in standings(results)
-        if s.key != entry.key and s.key[0] != DEFAULT_LABEL and s.order()[:2] == entry.order()[:2]
+        if s.key != entry.key and s.key[0] != DEFAULT_LABEL and s.order()[:3] == entry.order()[:3]
     ]
 
 
