@@ -91,6 +91,29 @@ def test_turning_geometries_turn_once_then_the_ownship_turns_under_the_bound() -
     assert signs == {-1.0, 1.0}  # either way
 
 
+def test_turn_sizes_are_stratified_over_the_turning_geometries(tmp_path: Path) -> None:
+    turning = [g for g in draw_geometries(24) if g.target_motion == "turn"]
+    signed = [g.target.turns[0].rate_deg_s * g.target.turns[0].duration_s for g in turning]
+    low, high = DIST.target_turn_size_deg
+    width = (high - low) / DIST.target_turn_strata
+    assert DIST.target_turn_strata == 4
+    for j, size in enumerate(signed):  # quarter j mod 4; sides +, -, +, - then -, +, -, +
+        assert low + (j % 4) * width <= abs(size) <= low + (j % 4 + 1) * width
+        assert np.sign(size) == (1.0 if (j + j // 4) % 2 == 0 else -1.0)
+    # one stratum: every size from the whole interval, the draws of an unstratified table
+    path = tmp_path / "p.toml"
+    path.write_text(
+        PRESETS.read_text().replace("target_turn_strata = 4", "target_turn_strata = 1")
+    )
+    plain = draw_geometries(6, path=path)
+    path.write_text(PRESETS.read_text().replace("target_turn_strata = 4\n", ""))
+    assert draw_geometries(6, path=path) == plain
+    # the stratified draws keep the other numbers of the same generator (start, ownship turn)
+    stratified = draw_geometries(6)
+    assert stratified[1].target.turns[0].start_s == plain[1].target.turns[0].start_s
+    assert stratified[0] == plain[0] and stratified[2] == plain[2]  # cv and ncv unchanged
+
+
 @pytest.mark.parametrize(
     ("old", "new", "message"),
     [
@@ -100,6 +123,11 @@ def test_turning_geometries_turn_once_then_the_ownship_turns_under_the_bound() -
             "geometries.target_motions: expected a non-empty list of cv, turn, ncv",
         ),
         ("turn_scans = 120", "turn_scans = 1", "geometries.turn_scans: expected an integer >= 2"),
+        (
+            "target_turn_strata = 4",
+            "target_turn_strata = 0",
+            "geometries.target_turn_strata: expected an integer >= 1",
+        ),
         (
             "max_final_bound_m = 300.0",
             "max_final_bound_m = 0.0",

@@ -67,6 +67,10 @@ class GeometryDistribution:
         the target's, s; its size and rate are drawn as the first turn's.
     :param max_final_bound_m: largest final manoeuvring bound of a ``turn`` geometry, m.
     :param ncv_process_noise: ``q`` of an ``ncv`` geometry's truth, m^2/s^3 (> 0).
+    :param target_turn_strata: the turning geometries' turn sizes are stratified: the
+        ``j``-th turning geometry draws its size in stratum ``j mod S`` of ``S`` equal parts
+        of ``target_turn_size_deg``, to starboard when ``j + j // S`` is even, else to port
+        (1: every size from the whole interval, either way with equal probability).
     """
 
     description: str
@@ -89,6 +93,7 @@ class GeometryDistribution:
     second_turn_delay_s: Interval = (120.0, 480.0)
     max_final_bound_m: float = 300.0
     ncv_process_noise: float = 1e-5
+    target_turn_strata: int = 1
 
     @classmethod
     def from_table(cls, table: Any) -> GeometryDistribution:
@@ -131,6 +136,7 @@ OPTIONAL_FIELDS = frozenset(
         "second_turn_delay_s",
         "max_final_bound_m",
         "ncv_process_noise",
+        "target_turn_strata",
     }
 )
 """The ``[geometries]`` fields a table may leave out (then: the dataclass's defaults, and
@@ -146,9 +152,10 @@ def _field(name: str, value: Any) -> Any:
                 f"{where}: expected a non-empty list of {', '.join(TARGET_MOTIONS)}, got {value!r}"
             )
         return tuple(value)
-    if name == "turn_scans":
-        if isinstance(value, bool) or not isinstance(value, int) or value < 2:
-            raise ScenarioError(f"{where}: expected an integer >= 2, got {value!r}")
+    if name in ("turn_scans", "target_turn_strata"):
+        low = 2 if name == "turn_scans" else 1
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ScenarioError(f"{where}: expected an integer >= {low}, got {value!r}")
         return value
     if name in ("description", "base"):
         if not isinstance(value, str) or not value:
@@ -219,13 +226,34 @@ def _draw_one(
     return replace(base, name=name, description=description, ownship=ownship, target=target)
 
 
+def turn_stratum(dist: GeometryDistribution, k: int) -> tuple[tuple[float, float], float] | None:
+    """The turn-size interval and side (+1 starboard, -1 port) of geometry *k*'s target
+    turn under ``target_turn_strata`` (None: the whole interval, either side at random).
+
+    :param dist: the distribution.
+    :param k: a turning geometry's index, >= 1.
+    """
+    strata = dist.target_turn_strata
+    if strata <= 1:
+        return None
+    j = sum(motion_of(dist, i) == "turn" for i in range(1, k))  # turning geometries before k
+    low, high = dist.target_turn_size_deg
+    width = (high - low) / strata
+    part = j % strata
+    side = 1.0 if (j + j // strata) % 2 == 0 else -1.0
+    return (low + part * width, low + (part + 1) * width), side
+
+
 def _with_target_turn(
-    geometry: Scenario, dist: GeometryDistribution, rng: np.random.Generator
+    geometry: Scenario, dist: GeometryDistribution, rng: np.random.Generator, k: int
 ) -> Scenario:
     """A ``cv`` draw given one target turn and an ownship turn after it (module doc)."""
+    stratum = turn_stratum(dist, k)
     start = _uniform(rng, dist.target_turn_start_s)
-    size = _uniform(rng, dist.target_turn_size_deg)
-    sign = 1.0 if rng.random() < 0.5 else -1.0
+    size = _uniform(rng, dist.target_turn_size_deg if stratum is None else stratum[0])
+    sign = 1.0 if rng.random() < 0.5 else -1.0  # drawn either way: the later draws stay
+    if stratum is not None:
+        sign = stratum[1]
     rate = dist.target_turn_rate_deg_s
     target_turn = Turn(start, start + size / rate, sign * rate)
     own_start = target_turn.end_s + _uniform(rng, dist.second_turn_delay_s)
@@ -269,7 +297,7 @@ def _draw_geometry(
     for _ in range(MAX_DRAWS_PER_GEOMETRY):
         geometry = _draw_one(base, dist, rng, f"geometry-{k}")
         if motion == "turn":
-            geometry = _with_target_turn(geometry, dist, rng)
+            geometry = _with_target_turn(geometry, dist, rng, k)
         if _min_range_m(geometry) < 1000.0 * dist.min_range_km:
             continue
         if motion == "ncv":

@@ -82,23 +82,34 @@ NOISES: dict[str, Noise] = {
 """The study's noise conditions (all with the scenario's sigma = 1 degree)."""
 
 DEFAULT_RUNS = 100
-DEFAULT_GEOMETRIES = 5
+DEFAULT_GEOMETRIES = 12
 DEFAULT_SEED = 2026
-"""The default study: 6 geometries x 7 noise conditions x 19 configurations = 798 cells of 100
-runs (600 pooled runs per configuration and condition), sized to run in under 15 minutes with
-two workers on a 2-core machine.
+"""The default study (issue 19): the paper's scenario and 12 random geometries, 4 of each
+target motion (``cv``: geometries 1, 4, 7, 10 and the paper's; ``turn``: 2, 5, 8, 11, their
+turns stratified over 30-150 deg and both sides, +59, -85, +111, -137 deg; ``ncv``: 3, 6, 9,
+12) x 7 noise conditions x 21 configurations (``default`` free while it equals one of them):
+1911 cells of 100 runs.  Each condition of the selection rule, a noise condition on one
+motion's geometries, pools 400 runs (500 for ``cv``), so a configuration lost in 1 % of the
+turning runs is told from one lost in none (Wilson 95 % interval of 4/400: 0.4-2.5 %), and
+each turning cell, which the goals check one by one, has its own 100 runs.
 
-Measured (branch ``study``, ``ppf-tma study --workers 2``, the 2-core Xeon shared with one or
-two other helpers, load 1.7-3.2 with our two workers in it): 20 runs 119 s, 50 runs 215 s,
-100 runs 358 s of Monte Carlo and 6 min 21 s with the report and figures.  The wall time is
-about 55 s + 3.1 s per run; of the 709 s of chunk time at 100 runs, the four particle-filter
-configurations at N = 5000 take 625 s (3.7 s per 100-run cell), the three ``mle`` 52 s, the
-13 Kalman configurations 32 s.  ``default`` costs nothing while it equals a configuration of
-the grid (today ``ppf``; after the default is set, the winner): its cells are computed once
-(:func:`~ppf_tma.core.montecarlo.twin_cells`), which saves 42 cells (79 s).  Dropped against
-the study before (504 cells, 670 s): the N = 2000 particle cells (a worse copy of each
-particle filter, a third of that study's time) and the Gaussian ``pf`` (the paper's
-comparison, which ``ppf-tma paper`` keeps)."""
+Why not fewer: with 6 geometries two turn (both large, both to starboard in the uniform
+draws), and the manoeuvring conditions pool 200 runs.  Why not more runs for fewer
+geometries: the turns a default must follow differ by geometry more than by run.  The
+particle filters (N = 5000) stay at 100 runs on the 120-scan geometries: every paired
+comparison with ``default`` (McNemar) and every pooled interval uses the same runs for every
+configuration, and at 50 runs their turning conditions would pool 200 runs (0/200: up to
+1.9 %) -- they are a third of the cost, not the bulk of it any more.
+
+Measured on a slice (``ppf-tma study --runs 20 --geometries 3 --workers 1``: the paper's
+scenario and one geometry of each motion, 588 cells; the 2-core machine shared with the other
+developers, load average 6-7, our process getting about 0.4 of a core): 445 s of chunk time,
+189 s of CPU.  Per geometry at 20 runs (chunk s): paper 75, cv 77, turn 179, ncv 110; on the
+turning geometry the four particle-filter configurations take 88 s, the four ``mle`` (default
+then computed twice) 71 s, the 13 Kalman 21 s.  Scaled to 100 runs and 12 geometries (the
+particle filters and ``mle`` by the runs, the Kalman filters, which batch 250 runs a call, by
+about 3) that is about 6600 s of chunk time at that load, about 2800 s of CPU: about 25 min
+with two workers on an idle machine (the dry run's wall time is in docs/studies.md)."""
 
 
 def filter_spelling(text: str) -> Spelling | None:
