@@ -28,10 +28,10 @@ choice they made (issue 14's rule).
 
 Why these figures.  Divergence is what a user sees fail; the worst condition, because the
 tracker's default must hold whatever the sonar delivers and whatever the contact does.  Per
-target motion, because pooled over every geometry a third of turning geometries weighs a
-third (and the paper's constant-velocity scenario more): a configuration lost in 30 % of the
-turning runs would show 10 % pooled, and 3x the bound on turns would average to 1.7x; taken
-per motion, a turn counts as much as a straight leg.  The NEES gate first, because a tracker
+target motion, because pooled over every geometry the turning ones weigh what their number
+does (4 of the default study's 13): a configuration lost in 30 % of the turning runs would
+show 9 % pooled, and 3x the bound on turns (1x elsewhere) would average to 1.6x; taken per
+motion, a turn counts as much as a straight leg.  The NEES gate first, because a tracker
 whose covariance says "certain" while it is kilometres off is worse than none (an operator
 acts on the ellipse): no accuracy buys that back.  ``nees_median`` is a typical run's NEES
 (the mean is made by the few runs whose covariance collapsed), and its median over a motion's
