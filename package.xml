@@ -8,7 +8,7 @@
     (Ristic, Houssineau, Arulampalam): filter core, tracker and simulator nodes, bag tools.
   </description>
   <maintainer email="dev@ppf-tma.invalid">ppf_tma developers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <!-- Keys: ppf_tma/dependencies.py (the one home; test/test_dependencies.py checks this
        list against the code's imports). Keys not in rosdistro yet are defined in

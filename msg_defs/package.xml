@@ -5,7 +5,7 @@
   <version>0.1.0</version>
   <description>Messages of ppf_tma: bearings in, target track estimates out, leg advice.</description>
   <maintainer email="dev@ppf-tma.invalid">ppf_tma developers</maintainer>
-  <license>Apache-2.0</license>
+  <license file="LICENSE">Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>

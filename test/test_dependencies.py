@@ -75,8 +75,8 @@ def _requirement_name(line: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def setup_metadata(tmp_path_factory: pytest.TempPathFactory) -> dict[str, set[str]]:
-    """``install_requires`` and the extras as setuptools reads them from setup.py now."""
+def egg_info(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ``*.egg-info`` directory setuptools writes from setup.py now."""
     out = tmp_path_factory.mktemp("egg")
     subprocess.run(
         [sys.executable, "setup.py", "-q", "egg_info", "--egg-base", str(out)],
@@ -85,7 +85,13 @@ def setup_metadata(tmp_path_factory: pytest.TempPathFactory) -> dict[str, set[st
         capture_output=True,
         timeout=120,
     )
-    requires = next(out.glob("*.egg-info")) / "requires.txt"
+    return next(out.glob("*.egg-info"))
+
+
+@pytest.fixture(scope="module")
+def setup_metadata(egg_info: Path) -> dict[str, set[str]]:
+    """``install_requires`` and the extras as setuptools reads them from setup.py now."""
+    requires = egg_info / "requires.txt"
     sections: dict[str, set[str]] = {"": set()}
     current = ""
     for line in requires.read_text().splitlines():
@@ -227,3 +233,17 @@ def test_message_package_depends_on_every_package_its_messages_use() -> None:
     (listed,) = re.findall(r"DEPENDENCIES ([\w ]+)", cmake)
     assert used - {dependencies.MSGS_PACKAGE} <= depends, sorted(used - depends)
     assert used - {dependencies.MSGS_PACKAGE} <= set(listed.split()), listed
+
+
+def test_license_file_is_the_license_every_manifest_names(egg_info: Path) -> None:
+    """``LICENSE`` is the Apache License 2.0 that both package.xml files and setup.py name."""
+    text = (ROOT / "LICENSE").read_text(encoding="utf-8")
+    assert text.split()[:4] == ["Apache", "License", "Version", "2.0,"]
+    assert "END OF TERMS AND CONDITIONS" in text and "APPENDIX" in text  # the whole text
+    for manifest in (ROOT / "package.xml", ROOT / "msg_defs" / "package.xml"):
+        (license_tag,) = ET.parse(manifest).getroot().iter("license")
+        assert (license_tag.text, license_tag.get("file")) == ("Apache-2.0", "LICENSE")
+        assert (manifest.parent / "LICENSE").read_text(encoding="utf-8") == text, manifest
+    pkg_info = (egg_info / "PKG-INFO").read_text(encoding="utf-8")
+    assert re.search(r"^License(?:-Expression)?: Apache-2\.0$", pkg_info, re.M), pkg_info[:400]
+    assert re.search(r"^License-File: LICENSE$", pkg_info, re.M), "setup.py ships no LICENSE"
