@@ -16,9 +16,11 @@ adding it to rosdep's sources).
 
 ROS packages have no PyPI name here (``pypi`` None): on a ROS install they come from the
 distribution (apt, through rosdep), and a PyPI requirement would make pip install a second
-copy of them over it.  In a venv without a ROS install they are the ``ros-*`` wheels of one
-distribution (Kilted), pinned in ``requirements.txt`` (the test checks that every one is
-there); ``ppf_tma_msgs`` is built from ``msg_defs/``.
+copy of them over it.  In a venv without a ROS install they are the wheels of one of
+:data:`ROS_DISTROS` (``make setup ROS_DISTRO=...``): the meta wheel ``ros-<distro>-<pkg>``
+(:meth:`Dependency.ros_wheel`), which pins that distribution's ``ros-<pkg>``, pinned in
+``requirements-<distro>.txt`` (the test checks that every one is there); ``ppf_tma_msgs`` is
+built from ``msg_defs/``.
 
 This module imports nothing of ppf_tma (``setup.py`` runs it on its own).
 """
@@ -50,15 +52,22 @@ class Dependency:
         """Whether it is a ROS package (no PyPI name; a ``ros-*`` wheel in a plain venv)."""
         return self.pypi is None
 
-    @property
-    def ros_wheel(self) -> str | None:
-        """The PyPI name of the ROS package's wheel (``ros-std-msgs``), or None.
+    def ros_wheel(self, distro: str) -> str | None:
+        """The PyPI name of the ROS package's meta wheel in *distro* (``ros-jazzy-std-msgs``,
+        which requires Jazzy's ``ros-std-msgs``), or None.
 
         ``ppf_tma_msgs`` has none: it is built from ``msg_defs/``.
+
+        :param distro: one of :data:`ROS_DISTROS`.
         """
         if not self.is_ros or self.module == MSGS_PACKAGE:
             return None
-        return "ros-" + self.module.replace("_", "-")
+        return f"ros-{distro}-" + self.module.replace("_", "-")
+
+
+ROS_DISTROS: tuple[str, ...] = ("jazzy", "kilted")
+"""The ROS 2 distributions a venv can be built from (the Makefile's ``ROS_DISTROS``; its
+``DEFAULT_ROS_DISTRO`` is the first): each has ``requirements-<distro>.txt``."""
 
 
 MSGS_PACKAGE = "ppf_tma_msgs"

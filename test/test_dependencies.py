@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from ppf_tma import dependencies
-from ppf_tma.dependencies import BY_MODULE, RUNTIME, TEST, Dependency
+from ppf_tma.dependencies import BY_MODULE, ROS_DISTROS, RUNTIME, TEST, Dependency
 
 ROOT = Path(__file__).resolve().parents[1]
 TYPE_NAME = re.compile(r"^(?P<pkg>[a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z]\w*$")
@@ -160,6 +160,7 @@ def test_setup_py_requires_every_pypi_name(setup_metadata: dict[str, set[str]]) 
     assert not ros & setup_metadata[""], "ROS packages are not PyPI requirements"
 
 
+@pytest.mark.distro
 def test_each_entry_names_the_distribution_that_provides_its_module() -> None:
     provided = importlib.metadata.packages_distributions()
     ros_installed = importlib.util.find_spec("rclpy") is not None  # else: a checkout w/o ROS
@@ -176,17 +177,62 @@ def test_each_entry_names_the_distribution_that_provides_its_module() -> None:
             assert wanted & dists, (dep, sorted(dists))
 
 
-def test_ros_wheels_are_pinned_for_a_venv_without_ros() -> None:
-    pinned = {
-        _requirement_name(line)
-        for line in (ROOT / "requirements.txt").read_text().splitlines()
-        if line.strip() and not line.startswith("#")
-    }
-    wheels = [d.ros_wheel for d in RUNTIME if d.ros_wheel is not None]
+def _pins(path: Path) -> dict[str, str]:
+    """The ``name==version`` lines of a requirements file: normalised name -> version."""
+    pins = {}
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            pins[_normalise(name)] = version.strip()
+    return pins
+
+
+@pytest.mark.parametrize("distro", ROS_DISTROS)
+def test_ros_wheels_of_each_distribution_are_pinned(distro: str) -> None:
+    common = _pins(ROOT / "requirements.txt")
+    ros = _pins(ROOT / f"requirements-{distro}.txt")
+    assert all(name.startswith("ros-") for name in ros), "a distribution's file holds ROS only"
+    assert not [name for name in common if name.startswith("ros-")], "requirements.txt: no ROS"
+    wheels = {w for d in RUNTIME if (w := d.ros_wheel(distro)) is not None}
     assert len(wheels) == len([d for d in RUNTIME if d.is_ros]) - 1  # all but ppf_tma_msgs
-    assert {_normalise(w) for w in wheels} <= pinned, sorted(set(wheels) - pinned)
+    assert wheels <= ros.keys(), sorted(wheels - ros.keys())
+    for wheel in wheels:  # the meta wheel pins its package at its own version
+        package = "ros-" + wheel.removeprefix(f"ros-{distro}-")
+        assert ros.get(package) == ros[wheel], (wheel, package)
+    others = [n for n in ros for o in ROS_DISTROS if o != distro and n.startswith(f"ros-{o}-")]
+    assert not others, f"{distro} pins another distribution's wheels: {others}"
     python = {_normalise(d.pypi) for d in RUNTIME + TEST if d.pypi}
-    assert python <= pinned | {"stonesoup"}, sorted(python - pinned)  # stonesoup: test pins
+    assert python <= common.keys() | {"stonesoup"}, sorted(python - common.keys())  # test pins
+
+
+def test_the_makefile_builds_the_distributions_of_the_dependencies_module() -> None:
+    makefile = (ROOT / "Makefile").read_text(encoding="utf-8")
+    listed = re.search(r"^ROS_DISTROS := (.+)$", makefile, re.M)
+    default = re.search(r"^DEFAULT_ROS_DISTRO := (\S+)$", makefile, re.M)
+    assert listed and default
+    assert tuple(listed[1].split()) == ROS_DISTROS
+    assert default[1] == ROS_DISTROS[0]
+    for distro in ROS_DISTROS:
+        assert (ROOT / f"requirements-{distro}.txt").is_file(), distro
+
+
+@pytest.mark.distro
+def test_the_venv_holds_the_distribution_it_records() -> None:
+    """``make setup`` writes the venv's distribution to ``<venv>/ros-distro``; every pin of
+    that distribution's file is installed at its version, and no wheel of another one is."""
+    if importlib.util.find_spec("rclpy") is None:
+        pytest.skip("no ROS 2 wheels in this interpreter")
+    record = Path(sys.prefix) / "ros-distro"
+    assert record.is_file(), f"{record}: a venv of make setup records its distribution"
+    distro = record.read_text(encoding="utf-8").strip()
+    assert distro in ROS_DISTROS
+    installed = {
+        _normalise(d.metadata["Name"]): d.version for d in importlib.metadata.distributions()
+    }
+    for name, version in _pins(ROOT / f"requirements-{distro}.txt").items():
+        assert installed.get(name) == version, (name, version, installed.get(name))
+    prefixes = tuple(f"ros-{o}-" for o in ROS_DISTROS if o != distro)
+    assert not [name for name in installed if name.startswith(prefixes)]
 
 
 def test_keys_rosdistro_lacks_are_defined_in_our_rosdep_file() -> None:
@@ -247,3 +293,54 @@ def test_license_file_is_the_license_every_manifest_names(egg_info: Path) -> Non
     pkg_info = (egg_info / "PKG-INFO").read_text(encoding="utf-8")
     assert re.search(r"^License(?:-Expression)?: Apache-2\.0$", pkg_info, re.M), pkg_info[:400]
     assert re.search(r"^License-File: LICENSE$", pkg_info, re.M), "setup.py ships no LICENSE"
+
+
+def _marks(decorators: Iterable[ast.expr]) -> set[str]:
+    """The ``pytest.mark.NAME`` names among *decorators* (or a ``pytestmark`` value)."""
+    return {
+        node.attr
+        for decorator in decorators
+        for node in ast.walk(decorator)
+        if isinstance(node, ast.Attribute)
+        and isinstance(node.value, ast.Attribute)
+        and node.value.attr == "mark"
+    }
+
+
+def _ros_imports(node: ast.AST) -> list[str]:
+    """The ROS modules (and ``ppf_tma.ros``, the rclpy layer) imported inside *node*."""
+    ros = {d.module for d in RUNTIME if d.is_ros}
+    found = []
+    for sub in ast.walk(node):
+        names = []
+        if isinstance(sub, ast.Import):
+            names = [alias.name for alias in sub.names]
+        elif isinstance(sub, ast.ImportFrom) and sub.level == 0 and sub.module:
+            names = [sub.module]
+        found += [n for n in names if n.split(".")[0] in ros or n.startswith("ppf_tma.ros")]
+    return found
+
+
+def test_tests_that_use_the_ros_distribution_are_marked_for_the_second_one() -> None:
+    """A test that imports ROS (or ``ppf_tma.ros``) is marked ``ros`` or ``distro``: CI runs
+    those marks on the second distribution (``make test-ros``), the rest on the default."""
+    wanted = {"ros", "distro"}
+    unmarked = []
+    for path in sorted((ROOT / "test").glob("test_*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        module_marks = _marks(
+            n.value
+            for n in tree.body
+            if isinstance(n, ast.Assign)
+            and any(isinstance(t, ast.Name) and t.id == "pytestmark" for t in n.targets)
+        )
+        if module_marks & wanted:
+            continue
+        top = [n for n in tree.body if isinstance(n, ast.Import | ast.ImportFrom)]
+        if any(_ros_imports(n) for n in top):
+            unmarked.append(path.name)
+        for node in tree.body:
+            if isinstance(node, ast.FunctionDef) and node.name.startswith("test"):
+                if _ros_imports(node) and not _marks(node.decorator_list) & wanted:
+                    unmarked.append(f"{path.name}::{node.name}")
+    assert not unmarked, f"import ROS but are not marked ros or distro: {unmarked}"

@@ -154,6 +154,7 @@ def test_track_writers() -> None:
     assert yaw == pytest.approx(0.0)  # particle 0 moves east: ENU yaw 0
 
 
+@pytest.mark.distro
 @pytest.mark.skipif(importlib.util.find_spec("nav_msgs") is None, reason="no ROS messages")
 def test_fill_rclpy_messages() -> None:
     from geometry_msgs.msg import PoseArray
@@ -175,6 +176,7 @@ def test_fill_rclpy_messages() -> None:
         build(Odometry, {"nope": 1})
 
 
+@pytest.mark.distro
 @pytest.mark.skipif(importlib.util.find_spec("visualization_msgs") is None, reason="no ROS")
 def test_fill_rclpy_marker_array_equals_the_rosbags_one() -> None:
     """The node's MarkerArray (rclpy, msgfill's fast path for flat elements) and bag track's

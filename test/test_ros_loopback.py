@@ -193,7 +193,7 @@ def test_without_the_profile_rtps_ports_listen_on_every_interface(
     tmp_path: Path, ros_domain: int
 ) -> None:
     env = ros_env(ros_domain, log_dir=tmp_path / "ros_log", dds_profile=None)
-    assert "FASTDDS_DEFAULT_PROFILES_FILE" not in env
+    assert not {"FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE"} & set(env)
     cmd = node_launch_command(env, "sim", {"time_scale": 50.0}, tmp_path)
     sim = start_node(cmd, env, name="sim")
     try:

@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Build and install the ROS 2 interface package msg_defs/ (ppf_tma_msgs) into a venv that
-# holds the ROS 2 Kilted PyPI wheels, with plain cmake (no colcon, no /opt/ros).
+# holds the ROS 2 PyPI wheels of one distribution (Jazzy or Kilted), with plain cmake (no
+# colcon, no /opt/ros).  The build directory is the venv's own (VENV/build/ppf_tma_msgs): a
+# CMake cache names one prefix and one distribution's packages, and two venvs side by side
+# (.venv, .venv-kilted) must not share one.
 #
 # Usage: tools/build_msgs.sh [VENV]      (VENV defaults to $VIRTUAL_ENV, then ./.venv)
 # Needs: tools/fix_ros_cmake_exports.py already run on VENV (the Makefile does it).
@@ -11,7 +14,7 @@ root="$(cd "$here/.." && pwd)"
 venv="${1:-${VIRTUAL_ENV:-$root/.venv}}"
 venv="$(cd "$venv" && pwd)"
 py="$venv/bin/python"
-build="$root/build/ppf_tma_msgs"
+build="$venv/build/ppf_tma_msgs"
 
 # The venv's cmake wheel if present (a fresh machine may have none), else the system one.
 cmake="$venv/bin/cmake"

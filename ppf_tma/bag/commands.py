@@ -24,6 +24,7 @@ from ppf_tma.core.tolerance import BAG_RTOL
 from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import (
     LOOPBACK_PROFILE,
+    PROFILE_VARIABLES,
     PlayOptions,
     RosIoError,
     require_loopback,
@@ -417,7 +418,7 @@ def check_dds() -> None:
     profile = use_loopback_profile()
     if profile.resolve() != LOOPBACK_PROFILE.resolve():
         warn(
-            f"note: Fast DDS profile {profile} (FASTDDS_DEFAULT_PROFILES_FILE), not the "
+            f"note: Fast DDS profile {profile} ({' / '.join(PROFILE_VARIABLES)}), not the "
             "loopback profile"
         )
 

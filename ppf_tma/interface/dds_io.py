@@ -7,12 +7,46 @@ importing rclpy.
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
-from collections.abc import Callable, MutableMapping
+from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 PROFILE_VARIABLE = "FASTDDS_DEFAULT_PROFILES_FILE"
+"""Where Fast DDS 3.x (Kilted's rmw_fastrtps 9) reads its default profile file."""
+LEGACY_PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+"""Where Fast DDS 2.x (Jazzy's rmw_fastrtps 8, ``libfastrtps.so.2.14``) reads it: 3.x renamed
+the variable, 2.14 ignores the new name (a Jazzy node given only that one bound every socket to
+0.0.0.0: ``test/test_ros_loopback.py``), and Kilted's rmw warns at every start that the old one
+is deprecated.  So each environment sets the one its Fast DDS reads."""
+PROFILE_VARIABLES = (PROFILE_VARIABLE, LEGACY_PROFILE_VARIABLE)
+"""Both names (a user's profile may be in either)."""
+FAST_DDS_2_DISTROS = frozenset({"humble", "iron", "jazzy"})
+"""ROS 2 distributions whose Fast DDS is 2.x (a ROS install from apt says which in
+``ROS_DISTRO``)."""
+
+
+def profile_variable(env: Mapping[str, str] | None = None) -> str:
+    """The profile variable of the Fast DDS installed here: :data:`LEGACY_PROFILE_VARIABLE`
+    with Fast DDS 2.x (the ``ros-fastrtps`` wheel of Jazzy, or ``ROS_DISTRO`` humble, iron or
+    jazzy without wheels), else :data:`PROFILE_VARIABLE`.
+
+    :param env: the environment whose ``ROS_DISTRO`` counts without wheels (default
+        ``os.environ``).
+    """
+    try:
+        importlib.metadata.version("ros-fastrtps")
+    except importlib.metadata.PackageNotFoundError:
+        try:
+            importlib.metadata.version("ros-fastdds")
+        except importlib.metadata.PackageNotFoundError:
+            distro = (os.environ if env is None else env).get("ROS_DISTRO", "")
+            return LEGACY_PROFILE_VARIABLE if distro in FAST_DDS_2_DISTROS else PROFILE_VARIABLE
+        return PROFILE_VARIABLE
+    return LEGACY_PROFILE_VARIABLE
+
+
 #: The Fast DDS profile that keeps DDS on loopback (UDPv4 on 127.0.0.1 and shared memory); also
 #: installed as ``share/ppf_tma/dds/fastdds_loopback.xml``.
 LOOPBACK_PROFILE = Path(__file__).with_name("fastdds_loopback.xml")
@@ -126,19 +160,31 @@ def require_loopback() -> None:
 def use_loopback_profile(env: MutableMapping[str, str] | None = None) -> Path:
     """Make Fast DDS load :data:`LOOPBACK_PROFILE` unless a profile file is already chosen.
 
-    Fast DDS reads ``FASTDDS_DEFAULT_PROFILES_FILE`` when the first participant is created, so
-    this runs before ``rclpy.init`` (``bag play`` and ``bag record`` use rclpy in-process).  A
-    value set by the user (another profile, e.g. one that opens DDS to a network) is kept.
+    Fast DDS reads its profile variable (:func:`profile_variable`) when the first participant
+    is created, so this runs before ``rclpy.init`` (``bag play`` and ``bag record`` use rclpy
+    in-process).  A file the user chose in either variable (another profile, e.g. one that
+    opens DDS to a network) is kept, and moved to the one this Fast DDS reads.
 
     :param env: the environment to change (default: ``os.environ``).
     :returns: the profile file in use.
-    :raises RosIoError: when the chosen file does not exist (Fast DDS would ignore it).
+    :raises RosIoError: when the chosen file does not exist (Fast DDS would ignore it), or the
+        two variables name different files.
     """
     env = os.environ if env is None else env
-    chosen = env.get(PROFILE_VARIABLE, "").strip()
+    chosen = {name: env[name].strip() for name in PROFILE_VARIABLES if env.get(name, "").strip()}
+    if len(set(chosen.values())) > 1:
+        raise RosIoError(
+            "the Fast DDS profile variables name different files: "
+            + ", ".join(f"{name}={value!r}" for name, value in chosen.items())
+        )
+    wanted = profile_variable(env)
     if not chosen:
-        env[PROFILE_VARIABLE] = str(LOOPBACK_PROFILE)
+        env[wanted] = str(LOOPBACK_PROFILE)
         return LOOPBACK_PROFILE
-    if not Path(chosen).is_file():
-        raise RosIoError(f"{PROFILE_VARIABLE}: no such file {chosen!r}")
-    return Path(chosen)
+    name, value = next(iter(chosen.items()))
+    if not Path(value).is_file():
+        raise RosIoError(f"{name}: no such file {value!r}")
+    for other in PROFILE_VARIABLES:
+        env.pop(other, None)
+    env[wanted] = value
+    return Path(value)

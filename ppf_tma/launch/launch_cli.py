@@ -23,6 +23,7 @@ from typing import Any
 
 import yaml  # type: ignore[import-untyped]
 
+from ppf_tma.interface.dds_io import profile_variable
 from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.launch.ament import find_share_file
 from ppf_tma.launch.interpreter import ArgDecl, LaunchPlan, declared_args, describe
@@ -219,7 +220,7 @@ def run_plan(plan: LaunchPlan, env: Mapping[str, str], log_dir: Path, all_output
     session.say(
         "launch",
         f"ROS domain {env['ROS_DOMAIN_ID']}, DDS on loopback only "
-        f"(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, {env.get('FASTDDS_DEFAULT_PROFILES_FILE')})",
+        f"(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, {env.get(profile_variable(env))})",
     )
     # Recorded, not raised (a handler raising inside an output lock hung the launcher with its
     # nodes running); a second Ctrl-C is recorded too: it must not orphan nodes.

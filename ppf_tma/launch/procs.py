@@ -23,7 +23,8 @@ Two things make child processes of this venv special (see ``tools/ROS_NOTES.md``
 
 Every environment built here has ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (discovery
 stays on this machine; Kilted ignores ``ROS_LOCALHOST_ONLY``), an explicit domain id and, by
-default, ``FASTDDS_DEFAULT_PROFILES_FILE`` = the loopback profile
+default, the Fast DDS profile variable (``FASTDDS_DEFAULT_PROFILES_FILE``; Jazzy's Fast DDS 2.x
+reads ``FASTRTPS_DEFAULT_PROFILES_FILE``) = the loopback profile
 (:data:`~ppf_tma.interface.dds_io.LOOPBACK_PROFILE`: the transports are bound to 127.0.0.1,
 not to every interface, which the discovery range alone does not do).
 """
@@ -43,7 +44,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 
-from ppf_tma.interface.dds_io import LOOPBACK_PROFILE, PROFILE_VARIABLE
+from ppf_tma.interface.dds_io import LOOPBACK_PROFILE, profile_variable
 
 BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
 DEFAULT_RMW = "rmw_fastrtps_cpp"
@@ -158,7 +159,9 @@ def ros_env(
     needs ``HOME`` or ``ROS_LOG_DIR`` to start: ``rcutils_expand_user failed``,
     https://github.com/ros2/rcl_logging/issues/72, https://github.com/ros2/rcutils/issues/358).
     *dds_profile* becomes
-    ``FASTDDS_DEFAULT_PROFILES_FILE`` (None: no profile, Fast DDS's defaults); a profile in
+    the profile variable of the installed Fast DDS (``FASTDDS_DEFAULT_PROFILES_FILE``, or
+    ``FASTRTPS_DEFAULT_PROFILES_FILE`` for Jazzy's 2.x: :func:`~ppf_tma.interface.dds_io.
+    profile_variable`; None: no profile, Fast DDS's defaults); a profile in
     *base* is not inherited, so a shell's profile never reaches a test's nodes.  *extra* is
     applied last, but cannot widen the discovery range.
     """
@@ -178,7 +181,7 @@ def ros_env(
     env["RMW_IMPLEMENTATION"] = rmw
     env["PYTHONUNBUFFERED"] = "1"
     if dds_profile is not None:
-        env[PROFILE_VARIABLE] = str(Path(dds_profile).resolve())
+        env[profile_variable(env)] = str(Path(dds_profile).resolve())
     if log_dir is not None:
         Path(log_dir).mkdir(parents=True, exist_ok=True)
         env["ROS_LOG_DIR"] = str(log_dir)

@@ -19,6 +19,7 @@ import argparse
 import sys
 import time
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import rclpy
@@ -88,9 +89,7 @@ def run(with_clock: bool, estimate_topics: Sequence[str] = (topics.ESTIMATE_TOPI
         clocks.append(t)
 
     for topic in estimate_topics:
-        node.create_subscription(
-            TrackEstimate, topic, lambda msg, t=topic: on_estimate(msg, t), qos
-        )
+        node.create_subscription(TrackEstimate, topic, partial(on_estimate, topic=topic), qos)
     node.create_subscription(Odometry, topics.TRUTH_TOPIC, on_truth, qos)
     node.create_subscription(Bearing, topics.BEARING_TOPIC, on_bearing, qos)
     if with_clock:

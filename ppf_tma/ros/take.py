@@ -14,7 +14,7 @@ from typing import Any
 from rclpy.subscription import Subscription
 
 
-def take_pending(sub: Subscription[Any], handle: Callable[[Any], object]) -> int:
+def take_pending(sub: Subscription, handle: Callable[[Any], object]) -> int:
     """Take every message waiting in *sub*'s DDS queue and hand each to *handle*.
 
     This is the executor's own call (``take_message`` on the subscription's handle).
