@@ -3,6 +3,7 @@ every filter, the gate options, ``--version``, and one Kalman cell per noise con
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -14,8 +15,12 @@ import pytest
 
 import ppf_tma
 from ppf_tma.cli import build_parser, main
+from ppf_tma.core.cells import PARTICLE_FILTERS
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
+from ppf_tma.interface.params import TRACKER_SCHEMA
+from ppf_tma.launch import rosbench
 from ppf_tma.studies.robust_grid import parse_filter
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,6 +60,35 @@ def test_gate_and_likelihood_nu_options(
     _help(*command)
     text = capsys.readouterr().out
     assert "--gate-sigma" in text and "--likelihood-nu" in text
+
+
+def test_bag_track_help_gives_the_shipped_defaults() -> None:
+    """Each ``else`` in ``bag track --help`` is the tracker schema's default (gate 4, ...)."""
+    parser = build_parser()
+    bag = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    track_parser = next(
+        a for a in bag.choices["bag"]._actions if isinstance(a, argparse._SubParsersAction)
+    ).choices["track"]
+    helps = {a.dest: a.help or "" for a in track_parser._actions}
+    for name in ("gate_sigma", "likelihood_nu", "particles", "seed", "init_scans"):
+        assert helps[name].endswith(f"else {TRACKER_SCHEMA.spec(name).default})"), helps[name]
+    assert TRACKER_SCHEMA.spec("gate_sigma").default > 0  # the gate is on as shipped
+
+
+def test_ros_bench_runs_the_shipped_tracker_by_default() -> None:
+    """``ros-bench``'s default filter is ``default``: no ``filter`` parameter set, and the
+    particles only for a particle filter."""
+    args = build_parser().parse_args(["ros-bench"])
+    assert args.filters == [DEFAULT_FILTER]
+    shipped = default_tracker_config()
+    params = rosbench._tracker_params(DEFAULT_FILTER, 2000)
+    assert "filter" not in params
+    assert ("particles" in params) == (shipped.filter in PARTICLE_FILTERS)
+    assert rosbench._label(DEFAULT_FILTER) == f"default ({shipped.filter}+{shipped.likelihood})"
+    assert rosbench._tracker_params("ppf", 2000) == {"filter": "ppf", "particles": 2000}
+    assert rosbench._tracker_params("ekf", 2000) == {"filter": "ekf"}
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["ros-bench", "--filters", "default,nope"])
 
 
 def test_demo_takes_the_gate_and_the_likelihood(capsys: pytest.CaptureFixture[str]) -> None:

@@ -30,6 +30,7 @@ from ppf_tma.interface.dds_io import (
     require_loopback,
     use_loopback_profile,
 )
+from ppf_tma.interface.params import TRACKER_SCHEMA
 
 Handler = Callable[[argparse.Namespace], int]
 STORAGE_CHOICES = "mcap | sqlite3"
@@ -257,6 +258,11 @@ def _register_record(sub: Any) -> None:
     )
 
 
+def _tracker_default(name: str) -> object:
+    """The shipped tracker's default of a parameter (its one home: the schema)."""
+    return TRACKER_SCHEMA.spec(name).default
+
+
 def _register_track(sub: Any) -> None:
     p = _add(sub, "track", "run the tracker offline over a bag's odometry and bearings", cmd_track)
     p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
@@ -272,26 +278,34 @@ def _register_track(sub: Any) -> None:
         type=nonnegative_float,
         default=None,
         metavar="G",
-        help="Kalman filters' innovation gate in sigmas, 0: off (default: params file, else 0)",
+        help="Kalman filters' innovation gate in sigmas, 0: off (default: params file, else "
+        f"{_tracker_default('gate_sigma')})",
     )
     p.add_argument(
         "--likelihood-nu",
         type=positive_float,
         default=None,
-        help="degrees of freedom of the student-t likelihood (default: params file, else 3)",
+        help="degrees of freedom of the student-t likelihood (default: params file, else "
+        f"{_tracker_default('likelihood_nu')})",
     )
     p.add_argument(
         "--particles",
         type=int,
         default=None,
-        help="particles per contact (default: params file, else 5000)",
+        help=f"particles per contact (default: params file, else {_tracker_default('particles')})",
     )
-    p.add_argument("--seed", type=int, default=None, help="tracker seed (default: params, 0)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help=f"tracker seed (default: params file, else {_tracker_default('seed')})",
+    )
     p.add_argument(
         "--init-scans",
         type=int,
         default=None,
-        help="bearings each track is initiated from (default: params file, else 1)",
+        help="bearings each track is initiated from (default: params file, else "
+        f"{_tracker_default('init_scans')})",
     )
     p.add_argument(
         "--params",

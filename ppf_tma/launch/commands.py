@@ -38,10 +38,11 @@ def _int_list(text: str) -> list[int]:
 
 def _filter_list(text: str) -> list[str]:
     names = [v.strip() for v in text.split(",") if v.strip()]
-    unknown = [n for n in names if n not in FILTERS]
+    known = (DEFAULT_FILTER, *FILTERS)
+    unknown = [n for n in names if n not in known]
     if not names or unknown:
         raise argparse.ArgumentTypeError(
-            f"expected filters among {', '.join(FILTERS)}, got {text!r}"
+            f"expected filters among {', '.join(known)}, got {text!r}"
         )
     return names
 
@@ -154,8 +155,9 @@ def register(subparsers: Any) -> None:
     bench.add_argument(
         "--filters",
         type=_filter_list,
-        default=["ppf"],
-        help="comma-separated filters, each measured in turn (e.g. ppf,pf,ekf,rpekf)",
+        default=[DEFAULT_FILTER],
+        help="comma-separated filters, each measured in turn (e.g. default,ppf,ekf,rpekf; "
+        "default, the default: the tracker as shipped, no parameter set)",
     )
     bench.add_argument("--particles", type=_int_list, default=[5000, 20000])
     bench.add_argument(

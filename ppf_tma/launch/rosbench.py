@@ -9,7 +9,8 @@ estimates back, or a p99 latency of 1 s or more).  The tracker runs with its def
 particles published as a ``PointCloud2`` of at most ``max_published_particles``) unless
 ``--set`` says otherwise.  ``--shards 1,2`` repeats the ladder with that many tracker
 processes sharing the contacts (shard ``i/n`` each, :mod:`ppf_tma.interface.shards`), all
-publishing on the one ``track/estimate``.
+publishing on the one ``track/estimate``.  ``default`` (the default of ``--filters``) is the
+tracker as shipped: no ``filter`` parameter set, the particles only when its filter has them.
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ from typing import Any
 
 import yaml  # type: ignore[import-untyped]
 
+from ppf_tma.core.cells import PARTICLE_FILTERS
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
 from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import pick_domain_id, python_cmd, ros_env, start_node, stop_all
 
@@ -84,8 +87,30 @@ def _extra_params(items: list[str]) -> dict[str, Any]:
     return extra
 
 
+def _filter_of(name: str) -> str:
+    """The filter a ``--filters`` entry runs (``default``: the shipped tracker's)."""
+    return default_tracker_config().filter if name == DEFAULT_FILTER else name
+
+
 def _is_particle_filter(name: str) -> bool:
-    return name in ("ppf", "pf")
+    return _filter_of(name) in PARTICLE_FILTERS
+
+
+def _tracker_params(name: str, particles: int) -> dict[str, Any]:
+    """The parameters a run sets: the filter (none for ``default``), the particles (only for a
+    particle filter: the others have none, and ``default`` keeps the shipped count else)."""
+    params: dict[str, Any] = {} if name == DEFAULT_FILTER else {"filter": name}
+    if _is_particle_filter(name):
+        params["particles"] = particles
+    return params
+
+
+def _label(name: str) -> str:
+    """``ppf``, or ``default (mle+student-t)``: what the shipped tracker runs."""
+    if name != DEFAULT_FILTER:
+        return name
+    config = default_tracker_config()
+    return f"{DEFAULT_FILTER} ({config.filter}+{config.likelihood})"
 
 
 def _latency(
@@ -95,15 +120,15 @@ def _latency(
     for n in args.particles if _is_particle_filter(name) else args.particles[:1]:
         res = _bench_run(
             env,
-            {"filter": name, "particles": n, **extra},
+            {**_tracker_params(name, n), **extra},
             ["latency", "--count", str(args.samples), "--rate", str(args.rate)],
             timeout_s=60.0 + args.samples / args.rate,
         )
-        res.update(filter=name, particles=n if _is_particle_filter(name) else 0)
+        res.update(filter=_label(name), particles=n if _is_particle_filter(name) else 0)
         results.append(res)
         label = f"N={n}" if _is_particle_filter(name) else "(no particles)"
         print(
-            f"latency {name} {label}: median {res.get('median_ms') or math.nan:.2f} ms, "
+            f"latency {_label(name)} {label}: median {res.get('median_ms') or math.nan:.2f} ms, "
             f"p99 {res.get('p99_ms') or math.nan:.2f} ms, max "
             f"{res.get('max_ms') or math.nan:.2f} ms "
             f"({res.get('received')}/{res.get('sent')} answered)",
@@ -125,8 +150,7 @@ def _capacity(
         res = _bench_run(
             env,
             {
-                "filter": name,
-                "particles": args.capacity_particles,
+                **_tracker_params(name, args.capacity_particles),
                 "max_contacts": max(count, 64),
                 "bearing_queue_depth": max(1000, 2 * count),
                 "new_contact_queue_depth": max(100, 2 * count),
@@ -139,10 +163,11 @@ def _capacity(
         sent, got = res.get("sent", 0), res.get("received", 0)
         p99 = res.get("p99_ms") or math.inf
         res["sustained"] = bool(sent and got >= SUSTAINED_SHARE * sent and p99 < SUSTAINED_P99_MS)
-        res["filter"], res["shards"] = name, shards
+        res["filter"], res["shards"] = _label(name), shards
         results.append(res)
+        particles = f" N={args.capacity_particles}" if _is_particle_filter(name) else ""
         print(
-            f"capacity {name} N={args.capacity_particles}, {shards} shard(s), {count} contacts "
+            f"capacity {_label(name)}{particles}, {shards} shard(s), {count} contacts "
             "at 1 Hz: "
             f"{got}/{sent} answered, median {res.get('median_ms') or math.nan:.1f} ms, "
             f"p99 {p99:.1f} ms -> {'sustained' if res['sustained'] else 'NOT sustained'}",
@@ -177,11 +202,14 @@ def run_ros_bench(args: argparse.Namespace) -> int:
             for shards in args.shards:
                 runs, best = _capacity(env, args, name, extra, shards)
                 results["capacity"] += runs
-                key = name if shards == 1 else f"{name} x{shards} shards"
+                key = _label(name) if shards == 1 else f"{_label(name)} x{shards} shards"
                 results["sustained_contacts"][key] = best
+                particles = (
+                    f" at N = {args.capacity_particles}" if _is_particle_filter(name) else ""
+                )
                 print(
-                    f"sustained: {name}, {shards} tracker process(es): {best} contacts at "
-                    f"N = {args.capacity_particles}, 1 bearing/s each",
+                    f"sustained: {_label(name)}, {shards} tracker process(es): {best} contacts"
+                    f"{particles}, 1 bearing/s each",
                     flush=True,
                 )
     if args.json is not None:
