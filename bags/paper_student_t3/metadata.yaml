@@ -9,7 +9,7 @@ rosbag2_bagfile_information:
       publish_clock=True, world_frame='map', ownship_frame='base_link', 
       bearing_reference='true_north', contact_spread_deg=40.0, 
       start_time_s=1000000000.0, loop_gap_s=600.0, time_scale=1.0, loop=False, 
-      presets_file='')
+      presets_file='', target_turns=())
   duration:
     nanoseconds: 1920000000000
   files:
@@ -104,7 +104,7 @@ rosbag2_bagfile_information:
         deadline:
           nsec: 854775807
           sec: 9223372036
-        depth: 100
+        depth: 1
         durability: volatile
         history: keep_last
         lifespan:

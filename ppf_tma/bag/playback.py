@@ -10,11 +10,11 @@ from rosbags.interfaces import QosDurability, QosReliability
 from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.reader import BagReader, TopicInfo
 from ppf_tma.interface.dds_io import IoStats, Log, PlayOptions, RawMessage, TopicSpec
-from ppf_tma.interface.topics import CLOCK_TOPIC, absolute
+from ppf_tma.interface.topics import CLOCK_DEPTH, CLOCK_TOPIC, absolute
 from ppf_tma.ros.bag_player import play
 
 #: Publisher history depth of the player: deep enough that a burst of reliable messages is
-#: never overwritten before it is acknowledged.
+#: never overwritten before it is acknowledged (``/clock``: :data:`CLOCK_DEPTH`).
 PLAY_DEPTH = 1000
 
 
@@ -28,7 +28,8 @@ def topic_spec(info: TopicInfo) -> TopicSpec:
         qos = info.qos[0]
         reliable = qos.reliability != QosReliability.BEST_EFFORT
         latched = qos.durability == QosDurability.TRANSIENT_LOCAL
-    return TopicSpec(info.name, info.msgtype, reliable, latched, PLAY_DEPTH, info.type_hash)
+    depth = CLOCK_DEPTH if info.name == CLOCK_TOPIC else PLAY_DEPTH  # the newest time only
+    return TopicSpec(info.name, info.msgtype, reliable, latched, depth, info.type_hash)
 
 
 def select_topics(

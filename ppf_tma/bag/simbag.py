@@ -16,6 +16,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from rosbags.interfaces import Qos
+
 from ppf_tma.bag.build import build_message
 from ppf_tma.bag.writer import BagWriter, check_storage, qos_profile
 from ppf_tma.core.sim_config import SimConfig
@@ -31,6 +33,13 @@ SIM_TOPICS = {topics.absolute(topic): msgtype for topic, msgtype in topics.SIM_T
 SIM_QUEUE_DEPTH = SimNodeOptions().queue_depth
 
 Message = tuple[str, str, float, dict[str, Any]]
+
+
+def offered_qos(topic: str) -> Qos:
+    """The QoS the sim node offers on *topic* (``/clock``: its own, keep last 1)."""
+    if topic == topics.CLOCK_TOPIC:
+        return qos_profile(reliable=topics.CLOCK_PUBLISHER_RELIABLE, depth=topics.CLOCK_DEPTH)
+    return qos_profile(depth=SIM_QUEUE_DEPTH)
 
 
 def sim_messages(config: SimConfig, clock: bool) -> Iterator[Message]:
@@ -92,7 +101,7 @@ def record_sim(
     counts = dict.fromkeys(wanted, 0)
     with BagWriter(out, storage, custom, discard_on_error=True) as writer:
         for topic, msgtype in wanted.items():
-            writer.add_topic(topic, msgtype, [qos_profile(depth=SIM_QUEUE_DEPTH)])
+            writer.add_topic(topic, msgtype, [offered_qos(topic)])
         for topic, msgtype, _, fields in sim_messages(config, clock):
             writer.write_message(topic, stamp_ns(fields), build_message(msgtype, fields))
             counts[topic] += 1

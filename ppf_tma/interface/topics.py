@@ -43,6 +43,18 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 """``diagnostic_msgs/DiagnosticArray`` (absolute, as rqt and Foxglove expect)."""
 CLOCK_TOPIC = "/clock"
 """Simulated time (absolute: it is global)."""
+CLOCK_DEPTH = 1
+"""History of a ``/clock`` publisher or subscription: the newest time only, as rclcpp's
+``ClockQoS`` (keep last 1, volatile) that rosbag2's player and simulators publish with, and the
+depth 1 every rclpy and rclcpp ``TimeSource`` subscribes with: a reader that fell behind gets
+the time now, not a backlog of stale ones (a depth of 100 queued them)."""
+CLOCK_PUBLISHER_RELIABLE = True
+"""Our ``/clock`` publishers are reliable: a reliable writer matches reliable and best-effort
+subscribers alike, a best-effort one (``ClockQoS``) leaves a reliable subscriber with nothing
+(incompatible QoS); with depth 1 reliability resends only the newest time."""
+CLOCK_SUBSCRIBER_RELIABLE = False
+"""Our ``/clock`` subscriptions are best effort, as every ``TimeSource``'s: they match
+``ClockQoS`` publishers (``ros2 bag play --clock``) and reliable ones (ours)."""
 RESET_SERVICE = "~/reset"
 """The tracker's reset service (``std_srvs/Trigger``)."""
 ADVISE_LEG_SERVICE = "~/advise_leg"

@@ -15,12 +15,11 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 from rclpy.duration import Duration
-from rclpy.qos import QoSProfile
 
 from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import IoStats, Log, PlayOptions, RawMessage, RosIoError, TopicSpec
 from ppf_tma.interface.stop_signal import StopSignal
-from ppf_tma.ros.dds import message_class, qos_of, ros_node
+from ppf_tma.ros.dds import clock_publisher_qos, message_class, qos_of, ros_node
 
 
 def _interrupted(stop: StopSignal) -> None:
@@ -88,7 +87,7 @@ class _Clock:
         self.last_ns = -1
         if hz:
             self.pub = node.create_publisher(
-                message_class(topics.CLOCK_TYPE), topics.CLOCK_TOPIC, QoSProfile(depth=10)
+                message_class(topics.CLOCK_TYPE), topics.CLOCK_TOPIC, clock_publisher_qos()
             )
 
     def tick(self, bag_ns: int, force: bool = False) -> None:

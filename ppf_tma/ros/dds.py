@@ -13,6 +13,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from ppf_tma.interface import topics
 from ppf_tma.interface.dds_io import (
     RosIoError,
     TopicSpec,
@@ -47,6 +48,32 @@ def qos_of(spec: TopicSpec) -> QoSProfile:
         durability=(
             DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local else DurabilityPolicy.VOLATILE
         ),
+    )
+
+
+def clock_publisher_qos() -> QoSProfile:
+    """The QoS of our ``/clock`` publishers: reliable, keep last 1, volatile
+    (:data:`~ppf_tma.interface.topics.CLOCK_DEPTH`, :data:`~ppf_tma.interface.topics.
+    CLOCK_PUBLISHER_RELIABLE`)."""
+    return qos_of(
+        TopicSpec(
+            topics.CLOCK_TOPIC,
+            topics.CLOCK_TYPE,
+            reliable=topics.CLOCK_PUBLISHER_RELIABLE,
+            depth=topics.CLOCK_DEPTH,
+        )
+    )
+
+
+def clock_subscription_qos() -> QoSProfile:
+    """The QoS of our ``/clock`` subscriptions: best effort, keep last 1 (a ``TimeSource``'s)."""
+    return qos_of(
+        TopicSpec(
+            topics.CLOCK_TOPIC,
+            topics.CLOCK_TYPE,
+            reliable=topics.CLOCK_SUBSCRIBER_RELIABLE,
+            depth=topics.CLOCK_DEPTH,
+        )
     )
 
 

@@ -34,6 +34,7 @@ from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import topics
 from ppf_tma.interface.probe_lines import format_line
 from ppf_tma.interface.stop_signal import StopSignal
+from ppf_tma.ros.dds import clock_subscription_qos
 from ppf_tma.ros.shutdown import ignore_further_signals, spin_until_stopped
 
 
@@ -93,7 +94,7 @@ def run(with_clock: bool, estimate_topics: Sequence[str] = (topics.ESTIMATE_TOPI
     node.create_subscription(Odometry, topics.TRUTH_TOPIC, on_truth, qos)
     node.create_subscription(Bearing, topics.BEARING_TOPIC, on_bearing, qos)
     if with_clock:
-        node.create_subscription(Clock, topics.CLOCK_TOPIC, on_clock, qos)
+        node.create_subscription(Clock, topics.CLOCK_TOPIC, on_clock, clock_subscription_qos())
     print("READY", flush=True)
     try:
         spin_until_stopped(node, stop)

@@ -51,6 +51,7 @@ from ppf_tma.interface.default_tracker import default_tracker_config
 from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.params import SIM_SCHEMA, ConfigError, SimNodeOptions, sim_settings
 from ppf_tma.interface.stop_signal import StopSignal
+from ppf_tma.ros.dds import clock_publisher_qos
 from ppf_tma.ros.msgfill import build
 from ppf_tma.ros.params import declare, watch
 from ppf_tma.ros.shutdown import run_node
@@ -88,7 +89,7 @@ class SimNode(Node):
         }
         self.bearing_pub = self.publishers_by_topic[topics.BEARING_TOPIC]
         self.clock_pub = (
-            self.create_publisher(Clock, topics.CLOCK_TOPIC, qos)
+            self.create_publisher(Clock, topics.CLOCK_TOPIC, clock_publisher_qos())
             if self.config.publish_clock
             else None
         )
