@@ -118,7 +118,13 @@ def test_tracking_takes_every_argument_of_its_two_files() -> None:
     nodes = by_name(describe(launch_file(TRACKING, ENV), args, ENV))
     assert set(nodes) == {"sim", "tracker"}
     assert nodes["sim"].namespace == nodes["tracker"].namespace == "/a"
-    assert values(nodes["tracker"]) == {"filter": "rpekf", "particles": 800, "use_sim_time": True}
+    assert values(nodes["tracker"]) == {
+        "filter": "rpekf",
+        "particles": 800,
+        "world_frame": "",
+        "accept_any_odom_frame": False,
+        "use_sim_time": True,
+    }
     sim = values(nodes["sim"])
     assert sim["noise"] == "student-t" and sim["nu"] == 2.5 and sim["time_scale"] == 100.0
     assert sim["contacts"] == ["target", "b"] and sim["seed"] == 7
@@ -135,7 +141,10 @@ def test_a_namespaced_tracker_reads_the_root_topics(tmp_path: Path) -> None:
     plan = tracker_plan(ENV, "ekf", {"filter": "ekf", "shard": "1/2"}, tmp_path, namespace="ekf")
     (node,) = plan.nodes
     cmd = node.command(tmp_path / "params")
-    assert cmd[:6] == [str(node.executable), "--ros-args", "-r", "__node:=ekf", "-r", "__ns:=/ekf"]
+    assert cmd[:9] == [
+        str(node.executable), "--ros-args", "--log-level", "info",
+        "--ros-args", "-r", "__node:=ekf", "-r", "__ns:=/ekf",
+    ]  # fmt: skip
     assert cmd[-6:] == [
         "-r",
         "bearing:=/bearing",
@@ -162,11 +171,40 @@ def test_cli_shows_args_and_prints_the_command_lines(capsys: pytest.CaptureFixtu
     printed = capsys.readouterr().out.splitlines()
     assert printed[0].startswith("[sim-1] ") and printed[2].startswith("[tracker-2] ")
     tracker = shlex.split(printed[3])
-    assert tracker[:6] == [
-        str(Path(sys.prefix) / "lib/ppf_tma/tracker"), "--ros-args",
-        "-r", "__node:=tracker", "-r", "__ns:=/a",
+    assert tracker[:9] == [
+        str(Path(sys.prefix) / "lib/ppf_tma/tracker"), "--ros-args", "--log-level", "info",
+        "--ros-args", "-r", "__node:=tracker", "-r", "__ns:=/a",
     ]  # fmt: skip
     assert "<launch_params {/a/tracker: {ros__parameters: {filter: ekf}}}>" in printed[3]
+
+
+def test_the_tracker_file_takes_frames_log_level_and_respawn() -> None:
+    """``tracker.launch.xml``'s arguments for a robot: the frames (their defaults the schema's),
+    the log level (its ``ros_args``) and respawn, with ``namespace`` and ``use_sim_time``."""
+    path = launch_file(TRACKER, ENV)
+    declared = {
+        e.attrs["name"]: e.attrs.get("default") for e in load_xml(path).children if e.tag == "arg"
+    }
+    wanted = {"namespace", "use_sim_time", "world_frame", "accept_any_odom_frame", "log_level"}
+    assert wanted | {"respawn", "respawn_delay"} <= set(declared)
+    assert (declared["log_level"], declared["respawn"]) == ("info", "false")
+    (node,) = describe(path, {}, ENV).nodes
+    assert node.ros_args == ("--log-level", "info") and not node.respawn
+    args = {
+        "world_frame": "odom",
+        "accept_any_odom_frame": "true",
+        "log_level": "debug",
+        "respawn": "true",
+        "respawn_delay": "0.5",
+        "namespace": "/usv",
+        "use_sim_time": "true",
+    }
+    (node,) = describe(path, args, ENV).nodes
+    given = values(node)
+    assert given["world_frame"] == "odom" and given["accept_any_odom_frame"] is True
+    assert given["use_sim_time"] is True and node.namespace == "/usv"
+    assert node.ros_args == ("--log-level", "debug")
+    assert node.respawn and node.respawn_delay == 0.5 and node.respawn_max_retries == -1
 
 
 @pytest.mark.parametrize(

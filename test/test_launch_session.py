@@ -6,9 +6,11 @@ No ROS: the nodes are small scripts of a package in a temporary ament prefix.
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -30,6 +32,13 @@ SCRIPTS = {
         print("spinning", flush=True)
         while True:
             time.sleep(0.05)
+        """,
+    # prints its pid, then dies (exit 3) after 0.2 s: a node that crashes
+    "crasher": """
+        import os, sys, time
+        print("crasher pid", os.getpid(), flush=True)
+        time.sleep(0.2)
+        sys.exit(3)
         """,
     # ignores SIGINT (a node hung in DDS shutdown): only SIGKILL ends it
     "stubborn": """
@@ -113,6 +122,62 @@ def test_a_stop_signal_stops_every_node_and_kills_one_that_ignores_sigint(
     assert "[INFO] [spinner-1]: process has finished cleanly" in out
     assert "[ERROR] [stubborn-2]: process has died [pid " in out and "exit code -9" in out
     assert "nodes that did not exit cleanly: {'stubborn-2': -9}" in out
+
+
+@pytest.mark.timeout(60)
+def test_a_respawning_node_is_started_again_until_its_retries_are_used(
+    tmp_path: Path, prefix: Path
+) -> None:
+    body = """
+        <launch>
+          <node pkg="fake_pkg" exec="crasher" output="screen" respawn="true"
+                respawn_delay="0.3" respawn_max_retries="2"/>
+        </launch>
+    """
+    launcher = launch(tmp_path, prefix, body)
+    assert launcher.wait(40.0) == 1, launcher.output()  # its last exit was 3
+    out = launcher.output()
+    pids = [line.split()[-1] for line in launcher.lines() if "crasher pid" in line]
+    assert len(pids) == 3 and len(set(pids)) == 3, out  # the first start and 2 respawns
+    assert out.count("[ERROR] [crasher-1]: process has died [pid ") == 3, out
+    assert "[INFO] [crasher-1]: respawning in 0.3 s (respawn 1)" in out
+    assert "[INFO] [crasher-1]: respawning in 0.3 s (respawn 2)" in out
+    assert "respawn 3" not in out
+    assert (tmp_path / "log/crasher-1.log").read_text().count("crasher pid") == 3  # one log
+
+
+@pytest.mark.timeout(60)
+def test_a_killed_node_respawns_and_a_stop_respawns_nothing(tmp_path: Path, prefix: Path) -> None:
+    body = """
+        <launch>
+          <node pkg="fake_pkg" exec="spinner" output="screen" respawn="true"/>
+        </launch>
+    """
+    launcher = launch(tmp_path, prefix, body)
+    started = launcher.wait_for(r"\[spinner-1\]: process started with pid \[", 30.0)
+    assert started, launcher.output()
+    assert launcher.wait_for(r"\[spinner-1\] spinning", 10.0), launcher.output()
+    first = int(started.split("[")[-1].rstrip("]"))
+    os.kill(first, signal.SIGKILL)  # the node dies
+    again = launcher.wait_for(
+        lambda line: "process started with pid [" in line and f"[{first}]" not in line, 30.0
+    )
+    assert again, launcher.output()
+    assert launcher.wait_for("exit code -9", 5.0), launcher.output()
+    second = int(again.split("[")[-1].rstrip("]"))
+    assert second != first and launcher.proc.poll() is None
+    spinning = 0
+    for _ in range(100):  # the new process has installed its SIGINT handler
+        spinning = launcher.output().count("[spinner-1] spinning")
+        if spinning == 2:
+            break
+        time.sleep(0.1)
+    assert spinning == 2, launcher.output()
+    launcher.proc.send_signal(signal.SIGINT)
+    assert launcher.wait(30.0) == 0, launcher.output()  # a respawned node counts by its last run
+    out = launcher.output()
+    assert out.count("process started with pid [") == 2, out  # stopping respawned nothing
+    assert f"[INFO] [spinner-1]: process has finished cleanly [pid {second}]" in out
 
 
 SLOW_STOPPER = """

@@ -290,6 +290,29 @@ def test_node_command_line_is_what_launch_ros_builds(
     node = plan.nodes[0]
     assert isinstance(node, NodeLaunch) and node.output == "screen" and node.full_name == "/ns/tk"
     assert plan.nodes[1].output == "log"  # launch's default
+    assert not node.respawn and node.ros_args == ()
+
+
+def test_ros_args_come_first_and_respawn_takes_substitutions(
+    tmp_path: Path, env: dict[str, str], prefix: Path
+) -> None:
+    """``ros_args`` is a ``--ros-args`` section of its own before launch_ros's (``Node(
+    ros_arguments=...)``); ``respawn`` and its delay take substitutions (launch arguments)."""
+    body = f"""
+        <launch>
+          <arg name="log_level" default="info"/>
+          <arg name="respawn" default="false"/>
+          <node pkg="{PKG}" exec="talker" name="tk" ros_args="--log-level $(var log_level)"
+                respawn="$(var respawn)" respawn_delay="2.5" respawn_max_retries="3"/>
+        </launch>
+    """
+    plan, (talker,) = run(tmp_path, body, env, log_level="debug", respawn="true")
+    exe = str(prefix / "lib" / PKG / "talker")
+    assert talker == [exe, "--ros-args", "--log-level", "debug", "--ros-args", "-r", "__node:=tk"]
+    (node,) = plan.nodes
+    assert (node.respawn, node.respawn_delay, node.respawn_max_retries) == (True, 2.5, 3)
+    plan, _ = run(tmp_path, body, env)
+    assert not plan.nodes[0].respawn
 
 
 @pytest.mark.parametrize(
@@ -298,7 +321,11 @@ def test_node_command_line_is_what_launch_ros_builds(
         (f'<node pkg="{PKG}" exec="nope"/>', "executable 'nope' not found in package 'demo_pkg'"),
         ('<node pkg="other" exec="talker"/>', "package 'other' not found in the ament index"),
         (f'<node pkg="{PKG}"/>', "missing attribute 'exec'"),
-        (f'<node pkg="{PKG}" exec="talker" respawn="true"/>', "attribute 'respawn' is not sup"),
+        (f'<node pkg="{PKG}" exec="talker" launch-prefix="gdb"/>', "'launch-prefix' is not sup"),
+        (f'<node pkg="{PKG}" exec="talker" respawn="yes"/>', "respawn must be true or false"),
+        (f'<node pkg="{PKG}" exec="talker" respawn_delay="-1"/>', "finite number >= 0"),
+        (f'<node pkg="{PKG}" exec="talker" respawn_max_retries="2.5"/>', "must be an integer"),
+        (f'<node pkg="{PKG}" exec="talker" ros_args="--log-level \'x"/>', "ros_args"),
         (f'<node pkg="{PKG}" exec="talker" name="a-b"/>', "name 'a-b': a node name holds"),
         (f'<node pkg="{PKG}" exec="talker" namespace="/a//b"/>', "must not contain '//'"),
         (f'<node pkg="{PKG}" exec="talker" output="own_log"/>', "output 'own_log'"),

@@ -85,7 +85,7 @@ def test_bad_target_turns_stop_the_sim_at_start_up(tmp_path: Path, ros_domain: i
     cases = {
         "length": ([600.0, 720.0], "not a multiple of 3"),
         "order": ([600.0, 500.0, 0.5], "target_turns triple 0, end_s: must be > start_s"),
-        "integers": ([600, 720, 1], "target_turns: wrong type"),
+        "text": (["600", "720", "1"], "target_turns: wrong type"),  # integers are taken
     }
     nodes = {
         name: start_node(

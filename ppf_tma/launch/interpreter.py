@@ -17,8 +17,11 @@ semantics of ros2/launch and ros2/launch_ros (the class named on each line is th
                                       configurations of the current scope (not scoped: wrap it
                                       in a group) and runs the file; a required argument of the
                                       file that is not given is an error
-    <node pkg= exec= name= namespace= output=> <param name= value=/> <param from=/>
-          <remap from= to=/>          launch_ros Node (see :mod:`ppf_tma.launch.node_action`)
+    <node pkg= exec= name= namespace= output= ros_args= respawn= respawn_delay=
+          respawn_max_retries=> <param name= value=/> <param from=/> <remap from= to=/>
+                                      launch_ros Node (see :mod:`ppf_tma.launch.node_action`;
+                                      respawn: ExecuteProcess, run by
+                                      :class:`ppf_tma.launch.session.LaunchSession`)
 
 and the substitutions of :mod:`ppf_tma.launch.substitutions`.  Anything else (an element, an
 attribute, a substitution) is an error naming it and its line, before any process starts:
@@ -30,7 +33,9 @@ so is a command-line argument that no ``<arg>`` declares (ros2 launch ignores it
 
 from __future__ import annotations
 
+import math
 import os
+import shlex
 import shutil
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -279,8 +284,24 @@ def _include(el: Element, ctx: _Context) -> None:
     _run_file(path, ctx)
 
 
+NODE_ATTRIBUTES = frozenset(
+    {
+        "pkg",
+        "exec",
+        "name",
+        "namespace",
+        "output",
+        "ros_args",
+        "respawn",
+        "respawn_delay",
+        "respawn_max_retries",
+    }
+)
+"""The ``<node>`` attributes ``ppf-tma launch`` runs."""
+
+
 def _node(el: Element, ctx: _Context) -> None:
-    el.check(frozenset({"pkg", "exec", "name", "namespace", "output"}), frozenset({"exec"}))
+    el.check(NODE_ATTRIBUTES, frozenset({"exec"}))
     el.check_children(frozenset({"param", "remap"}))
     package = ctx.optional(el, "pkg")
     exec_name = ctx.sub(el, "exec")
@@ -318,11 +339,54 @@ def _node(el: Element, ctx: _Context) -> None:
         tuple(remaps),
         output,
         el.where,
+        ros_args=_ros_args(el, ctx),
+        respawn=_sub_bool(el, ctx, "respawn", False),
+        respawn_delay=_sub_number(el, ctx, "respawn_delay", 0.0, float),
+        respawn_max_retries=int(_sub_number(el, ctx, "respawn_max_retries", -1, int)),
     )
     full = node.full_name
     if full is not None and any(n.full_name == full for n in ctx.plan.nodes):
         ctx.plan.warnings.append(f"{el.where}: there are now at least 2 nodes named {full}")
     ctx.plan.nodes.append(node)
+
+
+def _ros_args(el: Element, ctx: _Context) -> tuple[str, ...]:
+    """The ``ros_args`` attribute split like a shell line (``ExecuteProcess._parse_cmdline``)."""
+    text = ctx.optional(el, "ros_args")
+    if text is None:
+        return ()
+    try:
+        return tuple(shlex.split(text))
+    except ValueError as exc:
+        raise el.error(f"ros_args {text!r}: {exc}") from None
+
+
+def _sub_bool(el: Element, ctx: _Context, attr: str, default: bool) -> bool:
+    """A boolean attribute that may hold substitutions (``respawn="$(var respawn)"``)."""
+    text = ctx.optional(el, attr)
+    if text is None:
+        return default
+    if text.strip().lower() in ("true", "false"):
+        return text.strip().lower() == "true"
+    raise el.error(f"{attr} must be true or false, not {text!r}")
+
+
+def _sub_number(
+    el: Element, ctx: _Context, attr: str, default: float, kind: type[float] | type[int]
+) -> float:
+    """A number attribute that may hold substitutions; a delay may not be negative."""
+    text = ctx.optional(el, attr)
+    if text is None:
+        return default
+    try:
+        value = kind(text.strip())
+    except ValueError:
+        raise el.error(
+            f"{attr} must be {'a number' if kind is float else 'an integer'}, not {text!r}"
+        ) from None
+    if kind is float and not (math.isfinite(value) and value >= 0.0):
+        raise el.error(f"{attr} must be a finite number >= 0, not {text!r}")
+    return value
 
 
 def _param(el: Element, ctx: _Context) -> Path | tuple[str, ParamValue]:

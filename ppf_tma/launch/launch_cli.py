@@ -168,7 +168,13 @@ def print_lines(plan: LaunchPlan) -> list[str]:
                     shown.append(f"<launch_params {_flow(document)}>")
                 else:
                     shown.append(part)
-            lines.append(f"[{node.executable.name}-{k}] {node.where}")
+            respawn = ""
+            if node.respawn:
+                most = node.respawn_max_retries
+                respawn = f" (respawn after {node.respawn_delay:g} s" + (
+                    f", at most {most} times)" if most >= 0 else ")"
+                )
+            lines.append(f"[{node.executable.name}-{k}] {node.where}{respawn}")
             lines.append("  " + " ".join(shown))
     lines += [f"warning: {w}" for w in plan.warnings]
     return lines

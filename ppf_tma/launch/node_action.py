@@ -2,8 +2,11 @@
 
 The command line follows ``launch_ros.actions.Node`` (ros2/launch_ros, ``actions/node.py``)::
 
-    <prefix>/lib/<pkg>/<exec> --ros-args [-r __node:=NAME] [-r __ns:=NAMESPACE]
-        [--params-file FILE]... [-r FROM:=TO]...
+    <prefix>/lib/<pkg>/<exec> [--ros-args ROS_ARGS...] --ros-args [-r __node:=NAME]
+        [-r __ns:=NAMESPACE] [--params-file FILE]... [-r FROM:=TO]...
+
+* ``ros_args`` (split like a shell line, e.g. ``--log-level debug``) come first, in a
+  ``--ros-args`` section of their own (``Node(ros_arguments=...)``);
 
 * the namespace is the node's ``namespace`` prefixed with the pushed ``ros_namespace`` unless
   it is absolute, then made absolute (``launch_ros.utilities.prefix_namespace`` and
@@ -136,6 +139,11 @@ class NodeLaunch:
     :param remaps: ``(from, to)`` in order.
     :param output: ``screen``, ``log`` or ``both``.
     :param where: ``FILE:LINE`` of the ``<node>``.
+    :param ros_args: the ``ros_args`` attribute, split.
+    :param respawn: start the process again when it exits (``ExecuteProcess(respawn=)``),
+        until the launch stops.
+    :param respawn_delay: seconds between the exit and the new start.
+    :param respawn_max_retries: most respawns (-1: no limit).
     """
 
     executable: Path
@@ -147,6 +155,10 @@ class NodeLaunch:
     remaps: tuple[tuple[str, str], ...]
     output: str
     where: str
+    ros_args: tuple[str, ...] = ()
+    respawn: bool = False
+    respawn_delay: float = 0.0
+    respawn_max_retries: int = -1
 
     @property
     def full_name(self) -> str | None:
@@ -171,7 +183,10 @@ class NodeLaunch:
         """
         out_dir = params_dir or Path(tempfile.mkdtemp(prefix="ppf_tma_launch_"))
         out_dir.mkdir(parents=True, exist_ok=True)
-        cmd = [str(self.executable), "--ros-args"]
+        cmd = [str(self.executable)]
+        if self.ros_args:
+            cmd += ["--ros-args", *self.ros_args]
+        cmd.append("--ros-args")
         if self.name is not None:
             cmd += ["-r", f"__node:={self.name}"]
         if self.namespace is not None:

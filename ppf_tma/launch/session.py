@@ -9,6 +9,12 @@ whole session (``sim-1``, ``tracker-2``).  Its output lines go to the screen as
 both off the screen (ros2 launch would still show stderr).  :meth:`LaunchSession.stop` (also on
 leaving the ``with`` block) sends SIGINT to every node still running, waits, then SIGKILLs
 (:func:`~ppf_tma.launch.procs.stop_all`), and reports each exit like ros2 launch.
+
+A node with ``respawn`` is started again when its process exits, whatever its status (as
+``launch.actions.ExecuteProcess`` does): the exit is reported, and after ``respawn_delay`` the
+same command runs again under the same process name and log, at most
+``respawn_max_retries`` times (-1: no limit); a session that is stopping respawns nothing.
+The supervising loop (:meth:`LaunchSession.wait`) does the respawning.
 """
 
 from __future__ import annotations
@@ -35,14 +41,18 @@ class Launched:
 
     :param label: its process name (``tracker-2``).
     :param node: what the launch file said.
-    :param process: the running process.
+    :param process: the running process (after a respawn: the newest).
     :param reported: whether its exit was reported.
+    :param respawns: how many times it was started again.
+    :param respawn_at: when (``time.monotonic``) it starts again, or None.
     """
 
     label: str
     node: NodeLaunch
     process: NodeProcess
     reported: bool = False
+    respawns: int = 0
+    respawn_at: float | None = None
 
 
 class LaunchSession:
@@ -74,7 +84,8 @@ class LaunchSession:
         self.all_output = all_output
         self.launched: list[Launched] = []
         self._lock = threading.Lock()
-        self._logs: list[TextIO] = []
+        self._logs: dict[str, TextIO] = {}
+        self._stopping = False
 
     def say(self, source: str, message: str, level: str = "INFO") -> None:
         """Print a launch message: ``[INFO] [tracker-2]: process started ...``."""
@@ -103,19 +114,20 @@ class LaunchSession:
 
     def _start_node(self, node: NodeLaunch) -> Launched:
         label = f"{node.executable.name}-{len(self.launched) + 1}"
-        cmd = node.command(self.log_dir / "params")
-        log = (self.log_dir / f"{label}.log").open("w", encoding="utf-8")
-        self._logs.append(log)
+        self._logs[label] = (self.log_dir / f"{label}.log").open("w", encoding="utf-8")
+        return Launched(label, node, self._spawn(label, node))
+
+    def _spawn(self, label: str, node: NodeLaunch) -> NodeProcess:
         on_screen = self.all_output or node.output in ("screen", "both")
         process = start_node(
-            cmd,
+            node.command(self.log_dir / "params"),
             self.env,
             name=label,
-            on_line=self._sink(label, log, on_screen),
+            on_line=self._sink(label, self._logs[label], on_screen),
             keep_lines=self.keep_lines,
         )
         self.say(label, f"process started with pid [{process.pid}]")
-        return Launched(label, node, process)
+        return process
 
     def _sink(self, label: str, log: TextIO, on_screen: bool) -> Callable[[str], None]:
         def take(line: str) -> None:
@@ -141,11 +153,29 @@ class LaunchSession:
         return found[0].process
 
     def report_exits(self) -> list[Launched]:
-        """Report the nodes that exited since the last call; return them."""
+        """Report the nodes that exited since the last call, and schedule the respawn of
+        those that respawn; return them."""
         ended = [i for i in self.launched if not i.reported and i.process.returncode is not None]
         for item in ended:
             self._report(item)
+            node = item.node
+            retries_left = node.respawn_max_retries < 0 or item.respawns < node.respawn_max_retries
+            if node.respawn and retries_left and not self._stopping:
+                item.respawn_at = time.monotonic() + node.respawn_delay
+                delay = f" in {node.respawn_delay:g} s" if node.respawn_delay > 0 else ""
+                self.say(item.label, f"respawning{delay} (respawn {item.respawns + 1})")
         return ended
+
+    def respawn_due(self) -> list[Launched]:
+        """Start again the nodes whose respawn is due; return them."""
+        now = time.monotonic()
+        due = [i for i in self.launched if i.respawn_at is not None and i.respawn_at <= now]
+        for item in due:
+            item.respawn_at = None
+            item.respawns += 1
+            item.reported = False
+            item.process = self._spawn(item.label, item.node)
+        return due
 
     def _report(self, item: Launched) -> None:
         item.reported = True
@@ -161,8 +191,10 @@ class LaunchSession:
             )
 
     def running(self) -> list[Launched]:
-        """The nodes still running."""
-        return [i for i in self.launched if i.process.returncode is None]
+        """The nodes still running, or waiting to be respawned."""
+        return [
+            i for i in self.launched if i.process.returncode is None or i.respawn_at is not None
+        ]
 
     def wait(self, timeout: float | None = None, poll_s: float = 0.1) -> bool:
         """Wait until every node has exited (reporting each); True when they all have.
@@ -173,6 +205,7 @@ class LaunchSession:
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             self.report_exits()
+            self.respawn_due()
             if not self.running():
                 return True
             if deadline is not None and time.monotonic() > deadline:
@@ -184,9 +217,12 @@ class LaunchSession:
 
         :param wait: seconds to let them exit on their own first.
         """
+        self._stopping = True
+        for item in self.launched:
+            item.respawn_at = None
         codes = stop_all([i.process for i in self.launched], wait=wait)
         self.report_exits()
-        for log in self._logs:
+        for log in self._logs.values():
             log.close()
         self._logs.clear()
         return codes

@@ -6,12 +6,24 @@ floating-point range, read-only).  :func:`watch` installs the run-time pattern o
 demos: the on-set callback only *validates* a change (the whole configuration is rebuilt with
 the schema and rejected with the reason), the post-set callback *applies* it.  Parameters that
 every rclpy node has (``use_sim_time``, ...) are not part of a schema and are left to rclpy.
+
+**Integers for doubles.**  rclpy types a parameter by its default and refuses a value of
+another type: ``time_scale:=100`` (a launch argument, ``-p``, a params file's ``nu: 5``) stops
+the node at start-up (``Trying to set parameter 'time_scale' to '100' of type 'INTEGER',
+expecting type 'DOUBLE'``) and ``ros2 param set /sim time_scale 100`` is refused, in Jazzy and
+Kilted alike.  The schema knows the type, so an integer given for a double (and a list of
+integers for a ``double[]``) is taken as that double: at start-up :func:`declare` reads the
+given value and declares the parameter with it as a double, keeping the static type and the
+range of its descriptor; at run time a pre-set callback (rclpy's hook that may change the
+parameters before they are checked) turns it into a double before rclpy checks the type.  Any
+other wrong type is refused as before, with the parameter, the value and the expected type.
 """
 
 from __future__ import annotations
 
 import array
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 from rcl_interfaces.msg import (
@@ -64,20 +76,77 @@ def declare(node: Node, schema: NodeSchema) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for spec in schema.specs:
         try:
-            param: Parameter = node.declare_parameter(
-                spec.name, _declared_default(spec), descriptor(spec)
-            )
+            param = _declare_one(node, spec)
         except InvalidParameterValueException as exc:
             raise ConfigError(f"parameter {spec.name}: {exc}") from None
-        except InvalidParameterTypeException as exc:
-            raise ConfigError(
-                f"parameter {spec.name}: wrong type ({exc}); {_expected(spec)}"
-            ) from None
         if param.value is None and spec.default == []:  # declared by type, not given
             # (a read-only one refuses the set and stays unset: _plain reads it as [])
             node.set_parameters([Parameter(spec.name, _array_type(spec), [])])
         values[spec.name] = _plain(param.value, spec)
+    node.add_pre_set_parameters_callback(partial(_integers_as_doubles, schema))
     return values
+
+
+def _declare_one(node: Node, spec: ParamSpec) -> Parameter:
+    """Declare one parameter; an integer given for a double is declared as that double.
+
+    :raises ConfigError: when the given value has another wrong type.
+    """
+    try:
+        return node.declare_parameter(spec.name, _declared_default(spec), descriptor(spec))
+    except InvalidParameterTypeException as exc:
+        refused = ConfigError(f"parameter {spec.name}: wrong type ({exc}); {_expected(spec)}")
+        as_double = _as_double(spec, _given_value(node, spec))
+        if as_double is None:
+            raise refused from None
+        return node.declare_parameter(spec.name, as_double, descriptor(spec), ignore_override=True)
+
+
+def _given_value(node: Node, spec: ParamSpec) -> Any:
+    """The value ``--ros-args`` or a params file gave *spec*, in the type it was given: the
+    parameter declared with dynamic typing (which takes any type), read, and undeclared."""
+    loose = ParameterDescriptor(dynamic_typing=True)
+    value = node.declare_parameter(spec.name, _plain(None, spec), loose).value
+    node.undeclare_parameter(spec.name)
+    return value
+
+
+def _as_double(spec: ParamSpec, value: Any) -> float | list[float] | None:
+    """*value* as the double (or ``double[]``) *spec* wants when it is an integer (a list of
+    integers), else None: only integers become doubles, nothing else changes type."""
+
+    def is_int(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    if isinstance(spec.default, float) and is_int(value):
+        return float(value)
+    if spec.is_double_array and isinstance(value, list | tuple | array.array) and value:
+        if all(is_int(v) for v in value):
+            return [float(v) for v in value]
+    return None
+
+
+_DOUBLE_TYPES = {
+    Parameter.Type.INTEGER: Parameter.Type.DOUBLE,
+    Parameter.Type.INTEGER_ARRAY: Parameter.Type.DOUBLE_ARRAY,
+}
+
+
+def _integers_as_doubles(schema: NodeSchema, params: list[Parameter]) -> list[Parameter]:
+    """The pre-set callback: each integer (integer array) set for a double (``double[]``)
+    parameter of *schema* becomes that double, before rclpy checks the type; the rest as is."""
+    out = []
+    for param in params:
+        spec = schema.spec(param.name) if param.name in schema.names else None
+        as_double = None
+        if spec is not None and param.type_ in _DOUBLE_TYPES:
+            as_double = _as_double(spec, _plain(param.value, spec))
+        out.append(
+            param
+            if as_double is None
+            else Parameter(param.name, _DOUBLE_TYPES[param.type_], as_double)
+        )
+    return out
 
 
 def _array_type(spec: ParamSpec) -> Parameter.Type:
