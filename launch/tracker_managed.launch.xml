@@ -21,7 +21,17 @@
   <arg name="filter" default="mle"
        description="Filter of every contact: ppf | pf | ekf | mpekf | rpekf | ukf | imm | mle"/>
   <arg name="particles" default="5000" description="Particles per contact (pf, ppf)"/>
+  <arg name="world_frame" default=""
+       description="Frame of the estimates; odometry in another frame is dropped (empty: the first odometry's frame)"/>
+  <arg name="accept_any_odom_frame" default="false"
+       description="Use odometry whatever its header.frame_id"/>
   <arg name="use_sim_time" default="false" description="Run the tracker on /clock"/>
+  <arg name="log_level" default="info"
+       description="Log level of the tracker: debug | info | warn | error | fatal"/>
+  <arg name="respawn" default="false"
+       description="Start the tracker again when its process exits (true | false)"/>
+  <arg name="respawn_delay" default="1.0"
+       description="Seconds between the tracker's exit and its respawn"/>
   <arg name="bearing_topic" default="bearing"
        description="Bearings to track (relative names are in the tracker's namespace)"/>
   <arg name="odom_topic" default="ownship/odom"
@@ -33,10 +43,14 @@
 
   <group>
     <push-ros-namespace namespace="$(var namespace)"/>
-    <node pkg="ppf_tma" exec="tracker_managed" name="$(var tracker_name)" output="screen">
+    <node pkg="ppf_tma" exec="tracker_managed" name="$(var tracker_name)" output="screen"
+          ros_args="--log-level $(var log_level)"
+          respawn="$(var respawn)" respawn_delay="$(var respawn_delay)">
       <param from="$(var tracker_params_file)"/>
       <param name="filter" value="$(var filter)"/>
       <param name="particles" value="$(var particles)"/>
+      <param name="world_frame" value="$(var world_frame)"/>
+      <param name="accept_any_odom_frame" value="$(var accept_any_odom_frame)"/>
       <param name="use_sim_time" value="$(var use_sim_time)"/>
       <param name="autostart" value="$(var autostart)"/>
       <remap from="bearing" to="$(var bearing_topic)"/>

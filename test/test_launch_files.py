@@ -99,6 +99,16 @@ def test_the_managed_tracker_file_is_the_tracker_file_with_autostart() -> None:
     assert managed_node.executable == Path(sys.prefix) / "lib" / "ppf_tma" / "tracker_managed"
     assert values(managed_node) == {**values(node), "autostart": True}
     assert managed_node.remaps == node.remaps and managed_node.params[0] == node.params[0]
+    assert managed_node.ros_args == node.ros_args and managed_node.respawn == node.respawn
+    respawning = {"respawn": "true", "log_level": "debug", "respawn_delay": "0.5"}
+    plain_on, managed_on = (
+        describe(p, respawning, ENV).nodes[0] for p in (launch_file(TRACKER, ENV), managed_path)
+    )
+    assert (managed_on.respawn, managed_on.respawn_delay, managed_on.ros_args) == (
+        plain_on.respawn,
+        plain_on.respawn_delay,
+        plain_on.ros_args,
+    )
     off = describe(managed_path, {"autostart": "false"}, ENV).nodes[0]
     assert values(off)["autostart"] is False
 
