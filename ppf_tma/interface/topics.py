@@ -54,7 +54,8 @@ subscribers alike, a best-effort one (``ClockQoS``) leaves a reliable subscriber
 (incompatible QoS); with depth 1 reliability resends only the newest time."""
 CLOCK_SUBSCRIBER_RELIABLE = False
 """Our ``/clock`` subscriptions are best effort, as every ``TimeSource``'s: they match
-``ClockQoS`` publishers (``ros2 bag play --clock``) and reliable ones (ours)."""
+``ClockQoS`` publishers (``ros2 bag play --clock``) and reliable ones (ours).  (The demo's
+probe, which counts every clock, keeps a deeper history than :data:`CLOCK_DEPTH`.)"""
 RESET_SERVICE = "~/reset"
 """The tracker's reset service (``std_srvs/Trigger``)."""
 ADVISE_LEG_SERVICE = "~/advise_leg"

@@ -65,14 +65,19 @@ def clock_publisher_qos() -> QoSProfile:
     )
 
 
-def clock_subscription_qos() -> QoSProfile:
-    """The QoS of our ``/clock`` subscriptions: best effort, keep last 1 (a ``TimeSource``'s)."""
+def clock_subscription_qos(depth: int = topics.CLOCK_DEPTH) -> QoSProfile:
+    """The QoS of our ``/clock`` subscriptions: best effort (it hears publishers of both
+    kinds), keep last *depth* (a ``TimeSource``'s 1; a probe that counts every clock keeps more,
+    so that a busy spell does not overwrite the ones it has not taken yet).
+
+    :param depth: history depth.
+    """
     return qos_of(
         TopicSpec(
             topics.CLOCK_TOPIC,
             topics.CLOCK_TYPE,
             reliable=topics.CLOCK_SUBSCRIBER_RELIABLE,
-            depth=topics.CLOCK_DEPTH,
+            depth=depth,
         )
     )
 

@@ -94,7 +94,10 @@ def run(with_clock: bool, estimate_topics: Sequence[str] = (topics.ESTIMATE_TOPI
     node.create_subscription(Odometry, topics.TRUTH_TOPIC, on_truth, qos)
     node.create_subscription(Bearing, topics.BEARING_TOPIC, on_bearing, qos)
     if with_clock:
-        node.create_subscription(Clock, topics.CLOCK_TOPIC, on_clock, clock_subscription_qos())
+        # best effort, as a TimeSource (it hears a ClockQoS publisher too), but as deep as the
+        # probe's other queues: it counts every clock
+        clock_qos = clock_subscription_qos(depth=qos.depth)
+        node.create_subscription(Clock, topics.CLOCK_TOPIC, on_clock, clock_qos)
     print("READY", flush=True)
     try:
         spin_until_stopped(node, stop)
