@@ -19,7 +19,7 @@ import pytest
 import yaml
 
 from ppf_tma.launch.nodes import config_file
-from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, stop_all
+from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, stop_all, venv_exe
 
 HELPER = Path(__file__).parent / "helpers" / "ros_param_calls.py"
 
@@ -156,3 +156,23 @@ def test_the_tracker_launch_file_frames_log_level_and_respawn_after_a_kill(
     assert code == 0, out
     node_lines = [line for line in out.splitlines() if line.startswith("[tracker-1] ")]
     assert not [line for line in node_lines if "[INFO]" in line], node_lines  # log_level warn
+
+
+@pytest.mark.timeout(60)
+def test_arguments_rcl_cannot_parse_are_one_line_and_exit_2(
+    tmp_path: Path, ros_domain: int
+) -> None:
+    """A list mixing integers and doubles is refused by rcl's parser before any node exists
+    (``Sequence should be of same type``): one line naming it, exit 2, no traceback."""
+    env = ros_env(ros_domain, log_dir=tmp_path / "ros_log")
+    for exe in ("sim", "tracker"):
+        cmd = [venv_exe(exe), "--ros-args", "-p", "target_turns:=[600, 720.5, 1]"]
+        node = start_node(cmd, env, name=exe)
+        try:
+            code = node.wait(30.0)
+        finally:
+            stop_all([node])
+        out = node.output()
+        assert code == 2, out
+        assert f"{exe}: invalid arguments: " in out and "same type" in out, out
+        assert "Traceback" not in out, out

@@ -75,12 +75,18 @@ def run_node(
     :param make: builds the node (raises :class:`ConfigError` for invalid parameters).
     :param serve: runs it until it is done or the stop signal is set
         (:func:`spin_until_stopped` or the node's own loop).
-    :returns: 0, or 2 for invalid parameters.
+    :returns: 0, or 2 for invalid parameters (also a ``--ros-args`` rcl cannot parse, e.g.
+        ``-p "target_turns:=[600, 720.5, 1]"``, a list that mixes integers and doubles).
     """
     stop = StopSignal().install()
-    rclpy.init(
-        args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO
-    )
+    try:
+        rclpy.init(
+            args=sys.argv if argv is None else argv,
+            signal_handler_options=SignalHandlerOptions.NO,
+        )
+    except RuntimeError as exc:  # rcl's RCLError: the arguments, before any node exists
+        print(f"{name}: invalid arguments: {exc}", file=sys.stderr, flush=True)
+        return 2
     node: NodeT | None = None
     try:
         node = make()
