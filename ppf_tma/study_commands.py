@@ -40,6 +40,12 @@ from ppf_tma.studies.robust_grid import (
     NOISES,
     PARTICLES,
 )
+from ppf_tma.studies.towed_study import DEFAULT_GEOMETRIES as TOWED_GEOMETRIES
+from ppf_tma.studies.towed_study import DEFAULT_NOISES as TOWED_NOISES
+from ppf_tma.studies.towed_study import DEFAULT_RUNS as TOWED_RUNS
+from ppf_tma.studies.towed_study import DEFAULT_SEED as TOWED_SEED
+from ppf_tma.studies.towed_study import NOISES as NOISES_OF_TOWED
+from ppf_tma.studies.towed_study import TURNS_DEG, run_towed_study, write_towed_outputs
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -74,6 +80,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     _register_study(sub)
     _register_quality_study(sub)
     _register_advice_study(sub)
+    _register_towed_study(sub)
 
     p = sub.add_parser(
         "compare",
@@ -309,3 +316,78 @@ def cmd_compare(args: argparse.Namespace) -> int:
         )
         print(f"{args.first} and {args.second}: {agree} (wall times aside)")
     return 1 if found.problems else 0
+
+
+def _register_towed_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    p = sub.add_parser(
+        "towed-study",
+        help="towed arrays: the correct-side rate and the scans to resolution of the "
+        "left/right ambiguity against the ownship's turn size, the final RMS against the "
+        "side-known bound and the paired divergence (docs/towed)",
+    )
+    p.add_argument(
+        "--geometries", type=positive_int, default=TOWED_GEOMETRIES, help="per turn size"
+    )
+    p.add_argument("--runs", type=positive_int, default=TOWED_RUNS, help="runs per geometry")
+    p.add_argument("--seed", type=int, default=TOWED_SEED, help="study seed")
+    p.add_argument(
+        "--turns",
+        type=list_of(nonnegative_float),
+        default=list(TURNS_DEG),
+        metavar="DEG,...",
+        help="turn sizes, degrees (0: a straight leg; default "
+        + ",".join(f"{t:g}" for t in TURNS_DEG)
+        + ")",
+    )
+    p.add_argument(
+        "--filter",
+        default="default",
+        help="the tracker's filter: default (as shipped) or a spelling, e.g. ekf+student-t:gate=4",
+    )
+    p.add_argument(
+        "--noises",
+        type=list_of(towed_noise),
+        default=list(TOWED_NOISES),
+        metavar="NOISE,...",
+        help=f"noise conditions: {', '.join(NOISES_OF_TOWED)} (default {','.join(TOWED_NOISES)})",
+    )
+    p.add_argument("--workers", type=positive_int, default=1, help="worker processes")
+    p.add_argument("--out", type=Path, default=Path("out/towed"))
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="rewrite report.md from OUT/results.json without running",
+    )
+    p.set_defaults(handler=cmd_towed_study)
+
+
+def towed_noise(text: str) -> str:
+    """One of the towed study's noise conditions (``--noises``)."""
+    if text not in NOISES_OF_TOWED:
+        raise argparse.ArgumentTypeError(
+            f"expected one of {', '.join(NOISES_OF_TOWED)}, got {text!r}"
+        )
+    return text
+
+
+def cmd_towed_study(args: argparse.Namespace) -> int:
+    """``ppf-tma towed-study``."""
+    if args.report_only:
+        results = json.loads((args.out / "results.json").read_text())
+    else:
+        results = run_towed_study(
+            args.geometries,
+            args.runs,
+            args.seed,
+            args.turns,
+            args.filter,
+            args.workers,
+            args.noises,
+        )
+    report = write_towed_outputs(results, args.out)
+    print(
+        f"{len(results['cells'])} turn sizes x {results['geometries']} geometries x "
+        f"{results['runs']} runs in {results['seconds']:.0f} s"
+    )
+    print(f"wrote {report}")
+    return 0

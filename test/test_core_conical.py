@@ -19,7 +19,9 @@ from ppf_tma.core.ambiguity import (
     PairEstimate,
     bearing_prediction,
     read_cone,
+    replay,
 )
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical import (
     PORT,
     STARBOARD,
@@ -33,9 +35,11 @@ from ppf_tma.core.conical import (
     side_of,
     true_bearing,
 )
+from ppf_tma.core.conical_runs import track_conical
 from ppf_tma.core.filters import Estimate, FilterConfig, make_filter
 from ppf_tma.core.models import BearingNoise, bearing_of, wrap_angle
 from ppf_tma.core.noise import Gaussian
+from ppf_tma.core.presets import load_presets
 from ppf_tma.core.scenario import Ownship, Target, Turn
 from ppf_tma.core.tracking import TrackerConfig
 
@@ -318,3 +322,24 @@ def test_a_hypothesis_whose_filter_fails_is_eliminated_but_the_turn_is_still_awa
     assert not any(o.resolved for o in outs[: LEG_SCANS + 1])  # no turn yet
     assert all(o.leader == 0 and o.mirror is None for o in outs[5:])
     assert pair.resolved and pair.winner == 0
+
+
+def test_a_replay_of_a_recorded_pair_is_what_the_pair_did() -> None:
+    """One recording (a threshold never reached) and the replay of the rule give the online
+    pair's resolution scans, winners, published sides and errors."""
+    scenario = load_presets()["paper"]
+    name = TrackerConfig().filter
+    online = CellSpec(name, 0, likelihood="student-t", bearings="conical")
+    recorded = replace(online, ambiguity_threshold=1e9)
+    runs = list(range(6))
+    live = track_conical(scenario, online, 3, runs)
+    tape = track_conical(scenario, recorded, 3, runs)
+    again = replay(tape.log_ratio, tape.turn_rad, online.ambiguity_config())
+    assert np.array_equal(again.resolved_scan, live.resolved_scan)
+    assert np.all(again.resolved_scan > 0)
+    assert np.array_equal(again.winner == tape.true_hypothesis, live.resolved_correct)
+    assert np.array_equal(again.leader == tape.true_hypothesis[:, None], live.leader_correct)
+    published = np.take_along_axis(tape.hypothesis_errors_m, again.leader[:, None, :], 1)[:, 0]
+    assert np.allclose(published, live.errors_m, rtol=1e-12, atol=1e-9)
+    assert np.all(np.isnan(live.hypothesis_errors_m[:, :, -1]).sum(axis=1) == 1)  # dropped
+    assert not np.isnan(tape.hypothesis_errors_m).any()

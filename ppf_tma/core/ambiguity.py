@@ -196,6 +196,76 @@ def read_cone(
     return ConeReading(BIRTH_SIDES[near], bearing, sigma, log_like)
 
 
+def resolves(log_ratio: float, turn_rad: float, config: AmbiguityConfig) -> bool:
+    """The resolution rule: the axis has turned ``min_turn_rad`` and ``|log_ratio|`` has
+    reached ``threshold_nats`` (the module doc).
+
+    :param log_ratio: the log likelihood ratio so far, nats.
+    :param turn_rad: the axis's heading span so far, radians.
+    :param config: the rule's numbers.
+    """
+    return turn_rad >= config.min_turn_rad and abs(log_ratio) >= config.threshold_nats
+
+
+def next_leader(leader: int, log_ratio: float, turned: bool) -> int:
+    """The published hypothesis after a scan of an unresolved pair: unchanged until the axis
+    has *turned*, then the other one when it leads by :data:`LEADER_HYSTERESIS_NATS`.
+
+    :param leader: the published hypothesis before the scan.
+    :param log_ratio: the log likelihood ratio after it.
+    :param turned: whether the axis has turned ``min_turn_rad``.
+    """
+    if turned and leader == 0 and log_ratio < -LEADER_HYSTERESIS_NATS:
+        return 1
+    if turned and leader == 1 and log_ratio > LEADER_HYSTERESIS_NATS:
+        return 0
+    return leader
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A recorded pair's outcome under a resolution rule (:func:`replay`).
+
+    :param resolved_scan: ``(R,)`` the scan index at which each run resolves (-1: never).
+    :param winner: ``(R,)`` the hypothesis it resolves to (-1: never).
+    :param leader: ``(R, K)`` the published hypothesis at every scan.
+    """
+
+    resolved_scan: npt.NDArray[np.int64]
+    winner: npt.NDArray[np.int64]
+    leader: npt.NDArray[np.int64]
+
+
+def replay(log_ratio: npt.ArrayLike, turn_rad: npt.ArrayLike, config: AmbiguityConfig) -> Replay:
+    """What pairs would have published under *config*, from their recorded log likelihood
+    ratios and turns (the pairs run without resolving, both hypotheses to the end): the rule
+    of :class:`MirrorPair` (:func:`resolves`, :func:`next_leader`), scan by scan.  Dropping
+    the loser changes nothing of the winner's filter, so a replay is what the pair would
+    have done; one recording serves every threshold.
+
+    :param log_ratio: ``(R, K)`` the ratio after each scan (NaN: a scan before the first).
+    :param turn_rad: ``(R, K)`` the axis's span after each scan.
+    :param config: the rule.
+    """
+    ratio = np.asarray(log_ratio, dtype=np.float64)
+    turn = np.asarray(turn_rad, dtype=np.float64)
+    runs, scans = ratio.shape
+    resolved = np.full(runs, -1, dtype=np.int64)
+    winner = np.full(runs, -1, dtype=np.int64)
+    leader = np.zeros((runs, scans), dtype=np.int64)
+    for r in range(runs):
+        current = 0
+        for k in range(scans):
+            if resolved[r] < 0:
+                turned = bool(turn[r, k] >= config.min_turn_rad)
+                current = next_leader(current, float(ratio[r, k]), turned)
+                if resolves(float(ratio[r, k]), float(turn[r, k]), config):
+                    resolved[r], winner[r] = k, 0 if ratio[r, k] > 0.0 else 1
+                    current = int(winner[r])
+            leader[r, k] = current
+    return Replay(resolved, winner, leader)
+
+
 def bearing_prediction(
     relative: FloatArray,
     covariance: FloatArray,
@@ -569,16 +639,14 @@ class MirrorPair:
             self.log_likelihoods[h] = -math.inf
 
     def _maybe_resolve(self) -> bool:
-        """Resolve when the turn and the ratio allow it, and drop the loser; else follow the
-        more likely side (:attr:`leader`).  Whether it resolved."""
-        if self.resolved or self.turn_rad < self.config.min_turn_rad:
+        """Resolve when :func:`resolves` says so, and drop the loser; else follow the more
+        likely side (:func:`next_leader`).  Whether it resolved."""
+        if self.resolved:
             return False
+        turned = self.turn_rad >= self.config.min_turn_rad
         ratio = self.log_ratio
-        if self._leader == 0 and ratio < -LEADER_HYSTERESIS_NATS:
-            self._leader = 1
-        elif self._leader == 1 and ratio > LEADER_HYSTERESIS_NATS:
-            self._leader = 0
-        if abs(ratio) < self.config.threshold_nats:
+        self._leader = next_leader(self._leader, ratio, turned)
+        if not resolves(ratio, self.turn_rad, self.config):
             return False
         self.winner = 0 if ratio > 0.0 else 1
         self.resolved, self.resolved_after = True, self.bearings

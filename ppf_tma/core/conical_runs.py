@@ -61,6 +61,13 @@ class ConicalRuns:
         unresolved).
     :param leader_correct: whether the published hypothesis is the true one ``(R, K)``.
     :param filter_seconds: time inside the filters.
+    :param true_hypothesis: the hypothesis born on the truth's side ``(R,)`` (0: starboard;
+        ``conical-known`` runs: 0).
+    :param log_ratio: the pair's log likelihood ratio after each scan ``(R, K)`` (NaN for
+        ``conical-known`` runs).
+    :param turn_rad: the axis's heading span after each scan ``(R, K)``.
+    :param hypothesis_errors_m: each hypothesis's position error ``(R, 2, K)`` (NaN once
+        dropped; ``conical-known`` runs: the filter's in row 0).
     """
 
     errors_m: FloatArray
@@ -71,6 +78,10 @@ class ConicalRuns:
     resolved_correct: BoolArray
     leader_correct: BoolArray
     filter_seconds: float
+    true_hypothesis: IntArray
+    log_ratio: FloatArray
+    turn_rad: FloatArray
+    hypothesis_errors_m: FloatArray
 
 
 def track_conical(
@@ -113,6 +124,10 @@ def track_conical(
         np.zeros(len(runs), dtype=bool),
         np.zeros(shape, dtype=bool),
         0.0,
+        np.zeros(len(runs), dtype=np.int64),
+        np.full(shape, math.nan),
+        np.full(shape, math.nan),
+        np.full((len(runs), 2, times.size), math.nan),
     )
     spent = 0.0
     config = spec.filter_config(scenario)
@@ -169,9 +184,17 @@ def _run_pair(
     )
     times, own = run.times_s, run.ownship
 
+    out.true_hypothesis[i] = true_hypothesis
+
     def record(k: int, est: PairEstimate) -> None:
         _record(out, i, k, est.estimate, rel[k], with_nees)
         out.leader_correct[i, k] = est.leader == true_hypothesis
+        out.log_ratio[i, k], out.turn_rad[i, k] = est.log_ratio, est.turn_rad
+        out.hypothesis_errors_m[i, est.leader, k] = out.errors_m[i, k]
+        if est.mirror is not None:
+            out.hypothesis_errors_m[i, 1 - est.leader, k] = position_error(
+                est.mirror.state[0], rel[k]
+            )
         if est.just_resolved:
             out.resolved_scan[i] = k
             out.resolved_correct[i] = est.leader == true_hypothesis
@@ -241,6 +264,7 @@ def _run_known(
     )
     for k, est, _ in window:
         _record(out, i, k, est, rel[k], with_nees)
+        out.hypothesis_errors_m[i, 0, k] = out.errors_m[i, k]
     for k in range(width, times.size):
         est = flt.step(
             bearings[k] if seen[k] else 0.0,
@@ -251,6 +275,7 @@ def _run_known(
             detected=None if seen[k] else np.zeros(1, dtype=bool),
         )
         _record(out, i, k, est, rel[k], with_nees)
+        out.hypothesis_errors_m[i, 0, k] = out.errors_m[i, k]
     out.leader_correct[i] = True
     out.resolved_scan[i], out.resolved_correct[i] = 0, True
     out.gated_scans[i] = int(flt.gated_scans[0])

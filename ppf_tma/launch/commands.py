@@ -17,7 +17,7 @@ from typing import Any
 from ppf_tma.argtypes import list_of, nonnegative_float, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
-from ppf_tma.core.sim_config import NOISES
+from ppf_tma.core.sim_config import NOISES, REFERENCE_NAMES
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.launch import launch_cli
 from ppf_tma.launch.demo import run_demo
@@ -111,6 +111,14 @@ def register(subparsers: Any) -> None:
         type=unit_fraction,
         default=1.0,
         help="probability that a scan has a bearing (default 1)",
+    )
+    demo.add_argument(
+        "--bearing-reference",
+        choices=REFERENCE_NAMES,
+        default="true_north",
+        help="what the sim publishes: true bearings, relative to the bow, or a towed "
+        "array's cone angles (conical: the tracker shows each contact's mirror until an "
+        "ownship turn resolves it)",
     )
     demo.add_argument("--time-scale", type=positive_float, default=100.0)
     demo.add_argument(

@@ -161,6 +161,8 @@ def run_demo(args: argparse.Namespace) -> int:
         "preset": args.preset,
         "presets_file": str(Path(args.presets_file).resolve()) if args.presets_file else "",
     }
+    if args.bearing_reference != "true_north":
+        sim_params["bearing_reference"] = args.bearing_reference
     filters = _filters(args)
     if args.advised:
         sim_params.update(ownship_mode="advised", advise_at_s=float(args.advise_at_s))
