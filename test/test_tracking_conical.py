@@ -31,6 +31,8 @@ from ppf_tma.core.tracking.ambiguity import AMBIGUOUS_STATUS, MIXED_REFERENCE
 from ppf_tma.core.tracking.memory import contact_bytes
 from ppf_tma.core.tracking.mounts import SensorMount
 from ppf_tma.interface import messages
+from ppf_tma.interface.diagnostics import DiagnosticLimits, DiagnosticsReport
+from ppf_tma.interface.feed_stats import FeedStats
 from ppf_tma.interface.markers import MIRROR_NAMESPACES, TacticalPicture
 
 PAPER_TURN_S = (720.0, 960.0)
@@ -288,3 +290,23 @@ def test_conical_cells_run_beside_true_ones_with_the_conical_bound() -> None:
     with pytest.raises(ValueError, match="bearings must be one of"):
         CellSpec("ekf", 0, bearings="towed")
     assert CellSpec("ekf", 0, bearings="conical", ambiguity_threshold=5.0).label == "ekf lr=5"
+
+
+def test_diagnostics_say_whether_the_ambiguity_is_open() -> None:
+    _, outputs, _, _ = track_sim(TrackerConfig(), SimConfig(bearing_reference="conical"))
+    first = next(i for i, o in enumerate(outputs) if o.ambiguity_resolved)
+    report = DiagnosticsReport("tracker", DiagnosticLimits())
+    for upto, state in ((first - 1, "open"), (len(outputs) - 1, "resolved")):
+        stats = FeedStats()
+        for out in outputs[: upto + 1]:
+            stats.processed("target", 0.001, 10.0, out.covariance, out.valid, out)
+        stats.last_odometry_s = 10.0
+        _, contact = report(stats, {"target": upto + 1}, 0, 10.5, 1.0)["status"]
+        values = {kv["key"]: kv["value"] for kv in contact["values"]}
+        assert values["left/right ambiguity"] == state
+        assert ("left/right ambiguous" in contact["message"]) == (state == "open")
+    stats = FeedStats()
+    _, plain, _, _ = track_sim(TrackerConfig(), SimConfig())
+    stats.processed("target", 0.001, 10.0, plain[-1].covariance, True, plain[-1])
+    _, contact = report(stats, {"target": 49}, 0, 10.5, 1.0)["status"]
+    assert "left/right ambiguity" not in {kv["key"] for kv in contact["values"]}

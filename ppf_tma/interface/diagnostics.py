@@ -19,6 +19,8 @@ One status for the node and one per tracked contact, each with a level:
   changes its filter accepted, ``leg start s``: when the current leg began, stamp seconds);
   a contact whose leg grew during the last period says so in its message (``leg change:
   leg 2 from 1234.5 s``, level OK: a manoeuvre is news, not a fault).
+  A towed array's contact also reports ``left/right ambiguity`` (``open`` or ``resolved``),
+  and its message says ``left/right ambiguous`` while it is open.
 
 Status names start with the node's fully qualified name without its leading slash
 (:func:`status_prefix`): ``tracker: node`` in the root namespace, ``a/tracker: node`` for
@@ -259,10 +261,14 @@ class DiagnosticsReport:
             "drops": _drops_text(contact.drops),
             **quality_values(contact),
         }
+        if contact.towed:
+            values["left/right ambiguity"] = "resolved" if contact.ambiguity_resolved else "open"
         name = f"{self.node_name}: contact {cid}"
         status = _status(level, name, self.node_name, problems, values)
         if contact.estimates:
             quality = f"solution {QUALITY_NAMES[contact.quality]}"
+            if not contact.ambiguity_resolved:
+                quality += ", left/right ambiguous"
             status["message"] = quality if not problems else f"{quality}; {status['message']}"
         return status
 

@@ -52,6 +52,8 @@ class ContactStats:
     :ivar course_sigma_rad: its course sigma, rad.
     :ivar speed_sigma_mps: its speed sigma, m/s.
     :ivar bearing_rate_residual_rad_s: its bearing-rate residual, rad/s.
+    :ivar towed: whether the contact is a towed array's (its estimates carried a mirror).
+    :ivar ambiguity_resolved: whether its left/right ambiguity is resolved.
     """
 
     received: int = 0
@@ -66,6 +68,8 @@ class ContactStats:
     course_sigma_rad: float = math.nan
     speed_sigma_mps: float = math.nan
     bearing_rate_residual_rad_s: float = math.nan
+    towed: bool = False
+    ambiguity_resolved: bool = True
 
 
 @dataclass
@@ -145,6 +149,8 @@ class FeedStats:
             stats.course_sigma_rad = output.course_sigma_rad
             stats.speed_sigma_mps = output.speed_sigma_mps
             stats.bearing_rate_residual_rad_s = output.bearing_rate_residual_rad_s
+            stats.towed = stats.towed or output.mirror_state is not None
+            stats.ambiguity_resolved = output.ambiguity_resolved
 
     def forget(self, contact_id: str) -> None:
         """Drop a contact's statistics (the contact is gone).
