@@ -386,8 +386,8 @@ def cmd_towed_study(args: argparse.Namespace) -> int:
         )
     report = write_towed_outputs(results, args.out)
     print(
-        f"{len(results['cells'])} turn sizes x {results['geometries']} geometries x "
-        f"{results['runs']} runs in {results['seconds']:.0f} s"
+        f"{len(results['cells'])} cells (noises x turn sizes) x {results['geometries']} "
+        f"geometries x {results['runs']} runs in {results['seconds']:.0f} s"
     )
     print(f"wrote {report}")
     return 0

@@ -34,7 +34,7 @@ def test_a_tiny_study_writes_its_results_and_report(
     out = tmp_path / "towed"
     args = ["towed-study", "--geometries", "1", "--runs", "2", "--turns", "0,60"]
     assert main([*args, "--noises", "gaussian", "--out", str(out)]) == 0
-    assert "2 turn sizes x 1 geometries x 2 runs" in capsys.readouterr().out
+    assert "2 cells (noises x turn sizes) x 1 geometries x 2 runs" in capsys.readouterr().out
     results = json.loads((out / "results.json").read_text())
     cells = {c["turn_deg"]: c for c in results["cells"]}
     assert set(cells) == {0.0, 60.0}
