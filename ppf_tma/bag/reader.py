@@ -11,7 +11,6 @@ from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos
@@ -22,6 +21,7 @@ from ruamel.yaml.error import YAMLError
 from ppf_tma.bag.errors import BagError, one_line
 from ppf_tma.bag.integrity import check_files
 from ppf_tma.bag.typestore import add_types_from_definition, typestore
+from ppf_tma.core.closing import OpensOnEnter
 
 STORAGES = ("mcap", "sqlite3")
 _SUFFIX_STORAGE = {".mcap": "mcap", ".db3": "sqlite3"}
@@ -108,7 +108,7 @@ def corrupt_as_bag_error(path: Path, what: str) -> Iterator[None]:
         raise BagError(f"{path}: truncated or corrupt bag ({what}: {text})") from None
 
 
-class BagReader:
+class BagReader(OpensOnEnter):
     """A bag opened for reading; use as a context manager.
 
     Opening checks the storage files first (:mod:`ppf_tma.bag.integrity`): always what is
@@ -126,18 +126,6 @@ class BagReader:
         self.integrity: list[str] = []
         """What opening verified: one line per storage file."""
         self._reader: Reader | None = None
-
-    def __enter__(self) -> BagReader:
-        self.open()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
     def open(self) -> None:
         """Check the storage files, then open them (reads the index and the definitions)."""

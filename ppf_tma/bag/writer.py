@@ -11,7 +11,6 @@ from __future__ import annotations
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from types import TracebackType
 
 from rosbags.interfaces import (
     Connection,
@@ -28,6 +27,7 @@ from ppf_tma.bag.errors import BagError, one_line
 from ppf_tma.bag.integrity import seal_files
 from ppf_tma.bag.reader import STORAGES
 from ppf_tma.bag.typestore import add_types_from_share, definition, is_complete, typestore
+from ppf_tma.core.closing import OpensOnEnter
 
 _PLUGINS = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}
 _SUFFIXES = {"mcap": ".mcap", "sqlite3": ".db3"}
@@ -79,7 +79,7 @@ def check_storage(storage: str) -> str:
     return storage
 
 
-class BagWriter:
+class BagWriter(OpensOnEnter):
     """A new bag; use as a context manager.
 
     :param path: the bag directory to create (must not exist).
@@ -116,16 +116,12 @@ class BagWriter:
         self._discard_on_error = discard_on_error
         self.count = 0
 
-    def __enter__(self) -> BagWriter:
-        self.open()
-        return self
+    def _leave(self, exc: BaseException | None) -> None:
+        """Close the bag, or with *discard_on_error* discard it when the block failed (not by
+        Ctrl-C).
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+        :param exc: the exception that ends the block, or None.
+        """
         failed = exc is not None and not isinstance(exc, KeyboardInterrupt)
         if failed and self._discard_on_error:
             self.discard()

@@ -25,6 +25,7 @@ CORE_DIR = Path(__file__).resolve().parent
 RESULT_FREE = frozenset(
     {
         "chunk_cache.py",
+        "closing.py",
         "code_version.py",
         "dask_executor.py",
         "executors.py",
@@ -38,9 +39,10 @@ RESULT_FREE = frozenset(
     }
 )
 """Modules (and packages) of ``ppf_tma/core`` that compute no Monte Carlo number: the
-executors, the cache, the progress bar, the comparison of results and the CPU's kernels
-(``tolerance``, ``cpu_dispatch``), the sim node's event stream and the tracker's logic
-(``test_chunk_cache`` checks that the Monte Carlo runner imports none of the last two)."""
+executors and their ``with`` block (``closing``), the cache, the progress bar, the comparison
+of results and the CPU's kernels (``tolerance``, ``cpu_dispatch``), the sim node's event stream
+and the tracker's logic (``test_chunk_cache`` checks that the Monte Carlo runner imports none
+of the last two)."""
 
 
 def hashed_sources(root: Path = CORE_DIR) -> list[Path]:

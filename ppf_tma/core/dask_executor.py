@@ -22,7 +22,6 @@ import asyncio
 import logging
 import uuid
 from collections.abc import Callable, Iterator, Sequence
-from types import TracebackType
 from typing import TypeVar
 
 import dask.config
@@ -30,6 +29,7 @@ from dask.utils import parse_timedelta
 from distributed import Client, Future, as_completed
 from distributed.comm import connect as comm_connect
 
+from ppf_tma.core.closing import ClosesOnExit
 from ppf_tma.core.code_version import code_version
 
 TaskT = TypeVar("TaskT")
@@ -94,7 +94,7 @@ def probe_scheduler(address: str, timeout_s: float) -> None:
         raise OSError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
 
 
-class DaskExecutor:
+class DaskExecutor(ClosesOnExit):
     """Tasks as futures of a ``dask.distributed`` client (see the module doc).
 
     :param client: a connected client (closed by :meth:`close`).
@@ -194,14 +194,3 @@ class DaskExecutor:
     def close(self) -> None:
         """Close the client (the cluster keeps running)."""
         self.client.close()
-
-    def __enter__(self) -> DaskExecutor:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from types import TracebackType
 from typing import Protocol, TypeVar
 
+from ppf_tma.core.closing import ClosesOnExit
+
 TaskT = TypeVar("TaskT")
 ResultT = TypeVar("ResultT")
 
@@ -92,7 +94,7 @@ class Executor(Protocol):
 
 
 @dataclass(frozen=True)
-class LocalExecutor:
+class LocalExecutor(ClosesOnExit):
     """This process (one worker) or a local process pool (:func:`run_tasks`).
 
     :param workers: worker processes (>= 1).
@@ -116,17 +118,6 @@ class LocalExecutor:
 
     def close(self) -> None:
         """Nothing to release (each :meth:`run` closes its pool)."""
-
-    def __enter__(self) -> LocalExecutor:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None) -> Executor:

@@ -42,8 +42,8 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from types import TracebackType
 
+from ppf_tma.core.closing import ClosesOnExit
 from ppf_tma.interface.dds_io import LOOPBACK_PROFILE, profile_variable
 
 BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
@@ -204,7 +204,7 @@ def venv_exe(name: str, prefix: str | os.PathLike[str] | None = None) -> str:
     return str(ros_run if ros_run.exists() else pfx / "bin" / name)
 
 
-class NodeProcess:
+class NodeProcess(ClosesOnExit):
     """A child process whose combined stdout/stderr is collected line by line.
 
     Use as a context manager, or call :meth:`stop` yourself.  Output is read by a
@@ -354,15 +354,8 @@ class NodeProcess:
         self._reader.join(timeout=2.0)
         return rc
 
-    def __enter__(self) -> NodeProcess:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def close(self) -> None:
+        """Leaving a ``with`` block: :meth:`stop` with its default waits."""
         self.stop()
 
 

@@ -27,9 +27,9 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import TextIO
 
+from ppf_tma.core.closing import ClosesOnExit
 from ppf_tma.launch.interpreter import LaunchPlan
 from ppf_tma.launch.node_action import NodeLaunch
 from ppf_tma.launch.procs import NodeProcess, start_node, stop_all
@@ -55,7 +55,7 @@ class Launched:
     respawn_at: float | None = None
 
 
-class LaunchSession:
+class LaunchSession(ClosesOnExit):
     """The processes started from one or more launch plans.
 
     :param env: the nodes' environment.
@@ -231,13 +231,6 @@ class LaunchSession:
         """Each node's exit status by process name (None: running)."""
         return {i.label: i.process.returncode for i in self.launched}
 
-    def __enter__(self) -> LaunchSession:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def close(self) -> None:
+        """Leaving a ``with`` block: :meth:`stop` with its default waits."""
         self.stop()
