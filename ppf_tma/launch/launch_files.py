@@ -12,6 +12,7 @@ exists for it.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -69,97 +70,83 @@ def params_copy(
     return path
 
 
-def node_arguments(
-    name: str,
-    env: Mapping[str, str],
-    params: Mapping[str, Any],
-    *,
-    params_file_arg: str,
-    base_file: Path | None,
-    base_node: str,
-    work_dir: Path,
-) -> dict[str, str]:
-    """The launch arguments of one of ppf_tma's launch files that give a node *params*.
+@dataclass(frozen=True)
+class NodeFile:
+    """One of ppf_tma's launch files that starts one node, and the arguments it takes.
 
-    :param name: the launch file that starts the node (``sim.launch.xml``, ...).
-    :param env: the nodes' environment.
-    :param params: node parameters (see the module doc).
-    :param params_file_arg: the file's argument that names the node's params file.
-    :param base_file: the params file to start from (None: the file's default).
-    :param base_node: the section of *base_file* to read.
-    :param work_dir: where a params copy goes.
+    :param file_name: the launch file (``sim.launch.xml``, ...).
+    :param node: the node's default name, and the section of its params file.
+    :param params_file_arg: the argument that names the node's params file.
+    :param name_arg: the argument that names the node.
+    :param root_inputs: a namespaced node's input topics kept in the root: argument -> topic.
     """
-    path = launch_file(name, env)
-    declared = {a.name for a in declared_args(path, env)}
-    launch_args = {k: launch_value(v) for k, v in params.items() if k in declared}
-    rest = {k: v for k, v in params.items() if k not in declared}
-    if rest or base_file is not None:
-        if base_file is None:
-            base_file = Path(describe(path, {}, env).configurations[params_file_arg])
-        copy = params_copy(base_file, base_node, params, work_dir, f"{base_node}.params.yaml")
-        launch_args[params_file_arg] = str(copy)
-    return launch_args
+
+    file_name: str
+    node: str
+    params_file_arg: str
+    name_arg: str
+    root_inputs: tuple[tuple[str, str], ...] = ()
+
+    def arguments(
+        self,
+        env: Mapping[str, str],
+        params: Mapping[str, Any],
+        work_dir: Path,
+        *,
+        node_name: str | None = None,
+        namespace: str | None = None,
+        params_file: Path | None = None,
+    ) -> dict[str, str]:
+        """The launch arguments that give the node *params* (see the module doc).
+
+        :param env: the nodes' environment.
+        :param params: node parameters.
+        :param work_dir: where a params copy goes.
+        :param node_name: its node name (None: the file's default).
+        :param namespace: its namespace (None: the root); :attr:`root_inputs` stay the root's.
+        :param params_file: the params file to start from (None: the file's default).
+        """
+        path = launch_file(self.file_name, env)
+        declared = {a.name for a in declared_args(path, env)}
+        args = {k: launch_value(v) for k, v in params.items() if k in declared}
+        if params_file is not None or any(k not in declared for k in params):
+            if params_file is None:
+                params_file = Path(describe(path, {}, env).configurations[self.params_file_arg])
+            copy = params_copy(
+                params_file, self.node, params, work_dir, f"{self.node}.params.yaml"
+            )
+            args[self.params_file_arg] = str(copy)
+        if node_name is not None:
+            args[self.name_arg] = node_name
+        if namespace:
+            args["namespace"] = topics.absolute(namespace)
+            args.update((arg, topics.absolute(topic)) for arg, topic in self.root_inputs)
+        return args
+
+    def plan(self, env: Mapping[str, str], args: Mapping[str, str]) -> LaunchPlan:
+        """The file described with launch arguments *args*.
+
+        :param env: the nodes' environment.
+        :param args: e.g. from :meth:`arguments`.
+        """
+        return describe(launch_file(self.file_name, env), args, env)
 
 
-def sim_arguments(
-    env: Mapping[str, str],
-    params: Mapping[str, Any],
-    work_dir: Path,
-    params_file: Path | None = None,
-) -> dict[str, str]:
-    """Launch arguments of ``sim.launch.xml`` (and ``tracking.launch.xml``) for sim *params*.
-
-    :param env: the nodes' environment.
-    :param params: sim parameters.
-    :param work_dir: where a params copy goes.
-    :param params_file: the sim's params file (default: the shipped one).
-    """
-    return node_arguments(
-        SIM,
-        env,
-        params,
-        params_file_arg="sim_params_file",
-        base_file=params_file,
-        base_node="sim",
-        work_dir=work_dir,
-    )
-
-
-def tracker_arguments(
-    env: Mapping[str, str],
-    node_name: str,
-    params: Mapping[str, Any],
-    work_dir: Path,
-    *,
-    namespace: str | None = None,
-    params_file: Path | None = None,
-) -> dict[str, str]:
-    """Launch arguments of ``tracker.launch.xml`` for one tracker named *node_name*.
-
-    :param env: the nodes' environment.
-    :param node_name: its node name.
-    :param params: tracker parameters.
-    :param work_dir: where a params copy goes (``<work_dir>/<node_name>/``).
-    :param namespace: its namespace (None: the root); its inputs stay the root's
-        ``/bearing``, ``/ownship/odom`` and ``/ownship/fix``.
-    :param params_file: the tracker's params file (default: the shipped one).
-    """
-    args = node_arguments(
-        TRACKER,
-        env,
-        params,
-        params_file_arg="tracker_params_file",
-        base_file=params_file,
-        base_node="tracker",
-        work_dir=work_dir / node_name,
-    )
-    args["tracker_name"] = node_name
-    if namespace:
-        args["namespace"] = topics.absolute(namespace)
-        args["bearing_topic"] = topics.absolute(topics.BEARING_TOPIC)
-        args["odom_topic"] = topics.absolute(topics.OWNSHIP_ODOM_TOPIC)
-        args["fix_topic"] = topics.absolute(topics.OWNSHIP_FIX_TOPIC)
-    return args
+SIM_FILE = NodeFile(SIM, "sim", "sim_params_file", "sim_name")
+"""``sim.launch.xml``: the sim."""
+TRACKER_FILE = NodeFile(
+    TRACKER,
+    "tracker",
+    "tracker_params_file",
+    "tracker_name",
+    root_inputs=(
+        ("bearing_topic", topics.BEARING_TOPIC),
+        ("odom_topic", topics.OWNSHIP_ODOM_TOPIC),
+        ("fix_topic", topics.OWNSHIP_FIX_TOPIC),
+    ),
+)
+"""``tracker.launch.xml``: one tracker, whose inputs stay the root's ``/bearing``,
+``/ownship/odom`` and ``/ownship/fix`` when it is namespaced."""
 
 
 def sim_plan(
@@ -168,8 +155,14 @@ def sim_plan(
     work_dir: Path,
     params_file: Path | None = None,
 ) -> LaunchPlan:
-    """``sim.launch.xml`` with the sim's parameters *params* (see :func:`sim_arguments`)."""
-    return describe(launch_file(SIM, env), sim_arguments(env, params, work_dir, params_file), env)
+    """``sim.launch.xml`` with the sim's parameters *params*.
+
+    :param env: the nodes' environment.
+    :param params: sim parameters.
+    :param work_dir: where a params copy goes.
+    :param params_file: the sim's params file (default: the shipped one).
+    """
+    return SIM_FILE.plan(env, SIM_FILE.arguments(env, params, work_dir, params_file=params_file))
 
 
 def tracker_plan(
@@ -181,11 +174,24 @@ def tracker_plan(
     namespace: str | None = None,
     params_file: Path | None = None,
 ) -> LaunchPlan:
-    """``tracker.launch.xml``: one tracker (see :func:`tracker_arguments`)."""
-    args = tracker_arguments(
-        env, node_name, params, work_dir, namespace=namespace, params_file=params_file
+    """``tracker.launch.xml``: one tracker named *node_name*.
+
+    :param env: the nodes' environment.
+    :param node_name: its node name.
+    :param params: tracker parameters.
+    :param work_dir: where a params copy goes (``<work_dir>/<node_name>/``).
+    :param namespace: its namespace (None: the root); its inputs stay the root's.
+    :param params_file: the tracker's params file (default: the shipped one).
+    """
+    args = TRACKER_FILE.arguments(
+        env,
+        params,
+        work_dir / node_name,
+        node_name=node_name,
+        namespace=namespace,
+        params_file=params_file,
     )
-    return describe(launch_file(TRACKER, env), args, env)
+    return TRACKER_FILE.plan(env, args)
 
 
 def tracking_plan(
@@ -210,10 +216,14 @@ def tracking_plan(
     """
     if "publish_clock" in sim_params:
         raise ValueError("tracking.launch.xml sets the sim's publish_clock from use_sim_time")
-    args = sim_arguments(env, sim_params, work_dir, sim_params_file)
+    args = SIM_FILE.arguments(env, sim_params, work_dir, params_file=sim_params_file)
     args.update(
-        tracker_arguments(
-            env, "tracker", tracker_params, work_dir, params_file=tracker_params_file
+        TRACKER_FILE.arguments(
+            env,
+            tracker_params,
+            work_dir / "tracker",
+            node_name="tracker",
+            params_file=tracker_params_file,
         )
     )
     return describe(launch_file(TRACKING, env), args, env)
@@ -241,16 +251,17 @@ def node_launch_command(
     :param namespace: its namespace (a tracker's inputs stay the root's; a sim's topics move).
     :raises ValueError: for another executable.
     """
-    if exec_name == "tracker":
-        plan = tracker_plan(env, node_name or "tracker", params, work_dir, namespace=namespace)
-    elif exec_name == "sim":
-        args = sim_arguments(env, params, work_dir / (node_name or "sim"))
-        if namespace:
-            args["namespace"] = topics.absolute(namespace)
-        if node_name:
-            args["sim_name"] = node_name
-        plan = describe(launch_file(SIM, env), args, env)
-    else:
+    files = {"sim": SIM_FILE, "tracker": TRACKER_FILE}
+    if exec_name not in files:
         raise ValueError(f"no launch file starts {exec_name!r} (sim, tracker)")
+    node_file = files[exec_name]
+    args = node_file.arguments(
+        env,
+        params,
+        work_dir / (node_name or node_file.node),
+        node_name=node_name or node_file.node,
+        namespace=namespace,
+    )
+    plan = node_file.plan(env, args)
     (node,) = plan.nodes
     return node.command(work_dir / "params")

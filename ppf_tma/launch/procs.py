@@ -359,23 +359,9 @@ class NodeProcess(ClosesOnExit):
         self.stop()
 
 
-def start_node(
-    cmd: Sequence[str],
-    env: Mapping[str, str],
-    *,
-    name: str | None = None,
-    cwd: str | os.PathLike[str] | None = None,
-    echo: bool = False,
-    on_line: Callable[[str], None] | None = None,
-    keep_lines: bool = True,
-) -> NodeProcess:
-    """Start *cmd* (e.g. ``python_cmd("-m", "ppf_tma.ros.sim_node")``) with *env*.
-
-    See :class:`NodeProcess` for *on_line* and *keep_lines*.
-    """
-    return NodeProcess(
-        cmd, env, name=name, cwd=cwd, echo=echo, on_line=on_line, keep_lines=keep_lines
-    )
+start_node = NodeProcess
+"""Start a command (e.g. ``python_cmd("-m", "ppf_tma.ros.sim_node")``) with an environment:
+:class:`NodeProcess` under the name its callers read (the same arguments)."""
 
 
 def stop_all(nodes: Iterable[NodeProcess], wait: float = 0.0) -> dict[str, int]:
