@@ -190,7 +190,9 @@ def test_bag_without_the_needed_topics(
         == 0
     )
     capsys.readouterr()
-    expect_error(capsys, ["track", str(out)], "no /ownship/odom topic", "/track/estimate")
+    expect_error(
+        capsys, ["track", str(out)], "no ownship in the bag: no /ownship/odom", "/track/estimate"
+    )
     expect_error(
         capsys,
         ["track", str(good["mcap"]), "--bearing-topic", "/sonar/bearing"],

@@ -4,7 +4,7 @@ Stone Soup 1.9 ships no IMM predictor or updater, so the oracle is the textbook 
 (Bar-Shalom, Li and Kirubarajan 2001, sec. 11.6.6) with every Gaussian step done by Stone
 Soup: its ``ExtendedKalmanPredictor`` per model (``ConstantVelocity(q_j)`` on both axes), its
 ``ExtendedKalmanUpdater`` in Joseph form with the analytic-Jacobian bearing of
-``test_core_kalman_stonesoup`` (the frames and conventions are explained there), its
+``helpers/stonesoup_oracle`` (the frames and conventions are explained there), its
 measurement prediction's innovation variance for each model's likelihood, and its
 ``gm_reduce_single`` for the mixing and for the output.  The transition matrix is
 ``scipy.linalg.expm`` of the chain's generator (ours is the closed form).  What this checks:
@@ -29,6 +29,12 @@ from ppf_tma.core.presets import load_scenario
 
 stonesoup = pytest.importorskip("stonesoup")
 
+from helpers.stonesoup_oracle import (  # noqa: E402
+    EPOCH,
+    AnalyticBearing,
+    relative_difference,
+    rotate,
+)
 from stonesoup.functions import gm_reduce_single  # noqa: E402
 from stonesoup.models.transition.linear import (  # noqa: E402
     CombinedLinearGaussianTransitionModel,
@@ -41,12 +47,6 @@ from stonesoup.types.detection import Detection  # noqa: E402
 from stonesoup.types.hypothesis import SingleHypothesis  # noqa: E402
 from stonesoup.types.state import GaussianState  # noqa: E402
 from stonesoup.updater.kalman import ExtendedKalmanUpdater  # noqa: E402
-from test_core_kalman_stonesoup import (  # noqa: E402
-    EPOCH,
-    AnalyticBearing,
-    _relative_difference,
-    _rotate,
-)
 
 SCENARIO = load_scenario("manoeuvre60")
 
@@ -63,8 +63,8 @@ def _data(seed: int, rotation_deg: float) -> tuple[np.ndarray, np.ndarray, np.nd
     """Issue 19's encounter with a +60 degree target turn (preset ``manoeuvre60``), turned
     by ``rotation_deg``, with seeded Gaussian bearing noise."""
     times = SCENARIO.scan_times
-    own = _rotate(SCENARIO.ownship.state(times), rotation_deg)
-    truth = _rotate(SCENARIO.relative_states(SCENARIO.target_states()), rotation_deg)
+    own = rotate(SCENARIO.ownship.state(times), rotation_deg)
+    truth = rotate(SCENARIO.relative_states(SCENARIO.target_states()), rotation_deg)
     bearings = measure_bearings(truth, SCENARIO.noise(), np.random.default_rng(seed))
     return times, own, bearings
 
@@ -150,7 +150,7 @@ def test_cartesian_imm_agrees_with_an_imm_of_stone_soup_parts(
     config = SCENARIO.filter_config(1, imm=OPTIONS)
     ours_m, ours_p, ours_mu = _ours(config, seed, rotation_deg)
     ref_m, ref_p, ref_mu = _stone_soup(config, seed, rotation_deg)
-    mean_diff, cov_diff = _relative_difference(ours_m, ref_m), _relative_difference(ours_p, ref_p)
+    mean_diff, cov_diff = relative_difference(ours_m, ref_m), relative_difference(ours_p, ref_p)
     print(
         f"imm seed {seed} rot {rotation_deg:g}: max rel diff mean {mean_diff:.2e}, "
         f"cov {cov_diff:.2e}, probabilities {np.abs(ours_mu - ref_mu).max():.2e}"

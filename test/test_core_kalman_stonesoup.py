@@ -38,6 +38,12 @@ from ppf_tma.core.presets import load_scenario
 
 stonesoup = pytest.importorskip("stonesoup")
 
+from helpers.stonesoup_oracle import (  # noqa: E402
+    EPOCH,
+    AnalyticBearing,
+    relative_difference,
+    rotate,
+)
 from stonesoup.models.measurement.nonlinear import Cartesian2DToBearing  # noqa: E402
 from stonesoup.models.transition.linear import (  # noqa: E402
     CombinedLinearGaussianTransitionModel,
@@ -59,44 +65,15 @@ from stonesoup.updater.kalman import (  # noqa: E402
 SCENARIO = load_scenario("paper")
 
 
-class AnalyticBearing(Cartesian2DToBearing):
-    """Stone Soup's ``Cartesian2DToBearing`` with the exact Jacobian of its function.
-
-    ``phi = atan2(d1, d0)`` with ``d_i = s[mapping[i]] - offset[i]`` (no rotation), so
-    ``dphi/ds[m0] = -d1 / (d0^2 + d1^2)`` and ``dphi/ds[m1] = d0 / (d0^2 + d1^2)``.
-    """
-
-    def jacobian(self, state: GaussianState, **kwargs: object) -> np.ndarray:
-        assert not np.any(self.rotation_offset)
-        vec = np.asarray(state.state_vector, dtype=float).ravel()
-        d0 = vec[self.mapping[0]] - float(self.translation_offset[0, 0])
-        d1 = vec[self.mapping[1]] - float(self.translation_offset[1, 0])
-        jac = np.zeros((1, self.ndim_state))
-        jac[0, self.mapping[0]] = -d1 / (d0 * d0 + d1 * d1)
-        jac[0, self.mapping[1]] = d0 / (d0 * d0 + d1 * d1)
-        return jac
-
-
-EPOCH = dt.datetime(2020, 1, 1)
 RTOL = 1e-6
-
-
-def _rotate(states: np.ndarray, angle_deg: float) -> np.ndarray:
-    """Turn ``[x, vx, y, vy]`` clockwise by ``angle`` about the origin: bearings grow by it."""
-    c, s = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
-    out = states.copy()
-    for pos, vel in ((0, 2), (1, 3)):
-        out[..., pos] = c * states[..., pos] + s * states[..., vel]
-        out[..., vel] = -s * states[..., pos] + c * states[..., vel]
-    return out
 
 
 def _data(seed: int, rotation_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The paper scenario turned by ``rotation_deg`` (100: the target starts due south, so
     the bearings wrap through +-180 degrees), with seeded Gaussian bearing noise."""
     times = SCENARIO.scan_times
-    own = _rotate(SCENARIO.ownship.state(times), rotation_deg)
-    truth = _rotate(SCENARIO.relative_states(SCENARIO.target_states()), rotation_deg)
+    own = rotate(SCENARIO.ownship.state(times), rotation_deg)
+    truth = rotate(SCENARIO.relative_states(SCENARIO.target_states()), rotation_deg)
     bearings = measure_bearings(truth, SCENARIO.noise(), np.random.default_rng(seed))
     return times, own, bearings
 
@@ -158,14 +135,6 @@ def _stone_soup(
     return np.array(means), np.array(covs)
 
 
-def _relative_difference(ours: np.ndarray, theirs: np.ndarray) -> float:
-    """Largest ``|a - b| / max(|b|, floor)`` with a floor per quantity: 1e-3 of the largest
-    magnitude of the same entry over the run (so that a covariance entry crossing zero is
-    compared against its own scale, not against 0)."""
-    floor = 1e-3 * np.abs(theirs).max(axis=0, keepdims=True)
-    return float((np.abs(ours - theirs) / np.maximum(np.abs(theirs), floor)).max())
-
-
 CONFIGS = {
     "paper": SCENARIO.filter_config(1),
     "julier": SCENARIO.filter_config(1, ukf=UKFOptions(alpha=1.0, beta=0.0, kappa=-1.0)),
@@ -179,7 +148,7 @@ def test_ekf_agrees_with_stone_soup(seed: int, rotation_deg: float) -> None:
     config = CONFIGS["paper"]
     ours_m, ours_p = _ours("ekf", config, seed, rotation_deg)
     ref_m, ref_p = _stone_soup("ekf", config, seed, rotation_deg)
-    mean_diff, cov_diff = _relative_difference(ours_m, ref_m), _relative_difference(ours_p, ref_p)
+    mean_diff, cov_diff = relative_difference(ours_m, ref_m), relative_difference(ours_p, ref_p)
     print(
         f"ekf seed {seed} rot {rotation_deg:g}: max rel diff mean {mean_diff:.2e}, "
         f"cov {cov_diff:.2e}"
@@ -194,7 +163,7 @@ def test_ekf_is_close_to_stone_soup_with_its_numerical_jacobian(seed: int) -> No
     config = CONFIGS["paper"]
     ours_m, ours_p = _ours("ekf", config, seed, 0.0)
     ref_m, ref_p = _stone_soup("ekf", config, seed, 0.0, Cartesian2DToBearing)
-    mean_diff, cov_diff = _relative_difference(ours_m, ref_m), _relative_difference(ours_p, ref_p)
+    mean_diff, cov_diff = relative_difference(ours_m, ref_m), relative_difference(ours_p, ref_p)
     print(f"ekf (numerical H) seed {seed}: max rel diff mean {mean_diff:.2e}, cov {cov_diff:.2e}")
     assert mean_diff < 2e-2 and cov_diff < 2e-2
 
@@ -206,7 +175,7 @@ def test_ukf_agrees_with_stone_soup(seed: int, params: str, rotation_deg: float)
     config = CONFIGS[params]
     ours_m, ours_p = _ours("ukf", config, seed, rotation_deg)
     ref_m, ref_p = _stone_soup("ukf", config, seed, rotation_deg)
-    mean_diff, cov_diff = _relative_difference(ours_m, ref_m), _relative_difference(ours_p, ref_p)
+    mean_diff, cov_diff = relative_difference(ours_m, ref_m), relative_difference(ours_p, ref_p)
     print(
         f"ukf[{params}] seed {seed} rot {rotation_deg:g}: max rel diff mean {mean_diff:.2e}, "
         f"cov {cov_diff:.2e}"
