@@ -124,7 +124,7 @@ def start_record(
         "description": start.description,
         "at_s": at_s,
         "end_s": float(start.scan_times[-1]),
-        "target_motion": "turn" if start.target.turns else "cv",
+        "target_motion": start.target_motion,
         "truth_process_noise": start.truth_process_noise,
         "legs": [
             {
@@ -251,6 +251,13 @@ def run_advice_study(
         "paper": paper,
         "starts": others,
         "summary": {name: _fractions(others, name) for name in names},
+        "summary_by_target_motion": {
+            motion: {
+                name: _fractions([r for r in others if r["target_motion"] == motion], name)
+                for name in names
+            }
+            for motion in dict.fromkeys(r["target_motion"] for r in others)
+        },
     }
 
 
@@ -324,6 +331,25 @@ def advice_markdown(results: dict[str, Any]) -> str:
             f"{f['attainable']} | {f['over_best_median']:.2f}, "
             f"{f['over_best_geometric_mean']:.2f} |"
         )
+    motions = results.get("summary_by_target_motion", {})
+    if motions:
+        lines += [
+            "",
+            "By the target's motion after the advice (a `turn` geometry's target turns later: "
+            "the advice, like any leg planning on a constant-velocity solution, cannot foresee "
+            "it), the default variant and the oracle:",
+            "",
+            "| target motion | geometries | attainable | ≤ 1.1 × best | ≤ 0.5 × median | both | "
+            "oracle: ≤ 1.1 × best, both |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for motion, block in motions.items():
+            f, o = block[default], block[ORACLE]
+            lines.append(
+                f"| {motion} | {f['geometries']} | {f['attainable']} | {_frac(f['meets_best'])} "
+                f"| {_frac(f['meets_median'])} | {_frac(f['meets_both'])} | "
+                f"{_pct(o['meets_best']['fraction'])}, {_pct(o['meets_both']['fraction'])} |"
+            )
     d = summary[default]
     lines += [
         "",
