@@ -56,7 +56,7 @@ from ppf_tma.interface.params import (
 from ppf_tma.studies.advice_bench import advice_bench_table, run_advice_bench
 from ppf_tma.studies.bench import bench_table, run_bench
 from ppf_tma.studies.figures import plot_rms, plot_scenario
-from ppf_tma.studies.robust import finite_json
+from ppf_tma.studies.results_file import finite_json
 from ppf_tma.studies.robust_grid import filter_spelling
 from ppf_tma.studies.scenario_text import describe_scenario
 from ppf_tma.studies.tables import divergence_table, gated_table, nees_table

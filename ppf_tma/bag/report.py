@@ -7,7 +7,6 @@ The lines, the verdicts and the plot are those of the live demo
 from __future__ import annotations
 
 import csv
-import json
 import math
 from dataclasses import asdict
 from pathlib import Path
@@ -21,6 +20,7 @@ from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.tracking.advice_inputs import advise_tracker, ownship_now
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
 from ppf_tma.studies.operator_plot import PlotInputs, operator_plot
+from ppf_tma.studies.results_file import finite_json, write_finite_json
 
 DIVERGENCE_M = 1000.0
 """The verdict's threshold: the paper's divergence (final position error > 1 km)."""
@@ -181,22 +181,8 @@ def write_csv(result: OfflineRun, path: Path) -> None:
         writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
         writer.writeheader()
         for s in result.scans:
-            values = finite_or_null(row(s))
+            values = finite_json(row(s))
             writer.writerow({k: ("" if v is None else v) for k, v in values.items()})
-
-
-def finite_or_null(value: Any) -> Any:
-    """*value* with every NaN or infinite float (in dicts, lists, tuples) replaced by None.
-
-    :param value: a JSON-able structure.
-    """
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: finite_or_null(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite_or_null(v) for v in value]
-    return value
 
 
 def write_json(result: OfflineRun, path: Path, source: Path) -> None:
@@ -209,8 +195,7 @@ def write_json(result: OfflineRun, path: Path, source: Path) -> None:
         "summary": summary_dict(result),
         "estimates": [row(s) for s in result.scans],
     }
-    text = json.dumps(finite_or_null(data), indent=1, allow_nan=False)
-    path.write_text(text + "\n", encoding="utf-8")
+    write_finite_json(path, data)
 
 
 def plot(

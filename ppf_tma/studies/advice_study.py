@@ -21,7 +21,6 @@ independent: ``--workers`` spreads them over processes (the numbers do not depen
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Sequence
@@ -45,7 +44,7 @@ from ppf_tma.core.spelling import spelling_of
 from ppf_tma.core.statistics import wilson_interval
 from ppf_tma.interface.default_tracker import default_cell
 from ppf_tma.studies.advice_trials import ORACLE, VARIANTS, run_trial
-from ppf_tma.studies.robust import finite_json
+from ppf_tma.studies.results_file import write_finite_json
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
 
 DEFAULT_RUNS = 100
@@ -475,8 +474,7 @@ def write_advice_outputs(results: dict[str, Any], out_dir: Path) -> Path:
     :param out_dir: output directory.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(finite_json(results), indent=1, allow_nan=False)
-    (out_dir / "results.json").write_text(text + "\n")
+    write_finite_json(out_dir / "results.json", results)
     advice_figure(results, out_dir / "fig_advice.png")
     report = out_dir / "report.md"
     report.write_text(advice_markdown(results))

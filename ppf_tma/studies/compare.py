@@ -36,7 +36,7 @@ from typing import Any
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.tolerance import STUDY_RTOL, relative_difference
 from ppf_tma.studies.paper_report import report_markdown
-from ppf_tma.studies.robust import finite_json
+from ppf_tma.studies.results_file import finite_json
 from ppf_tma.studies.robust_report import study_markdown
 
 TIMING_KEYS = frozenset(

@@ -14,7 +14,6 @@ as in the robust study.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Sequence
@@ -40,7 +39,8 @@ from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.spelling import spelling_of
 from ppf_tma.interface.default_tracker import default_cell
-from ppf_tma.studies.robust import finite_json, study_geometries
+from ppf_tma.studies.results_file import write_finite_json
+from ppf_tma.studies.robust import study_geometries
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
 
 FloatArray = npt.NDArray[np.float64]
@@ -402,8 +402,7 @@ def write_quality_outputs(results: dict[str, Any], out_dir: Path) -> Path:
     :param out_dir: output directory.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(finite_json(results), indent=1, allow_nan=False)
-    (out_dir / "results.json").write_text(text + "\n")
+    write_finite_json(out_dir / "results.json", results)
     report = out_dir / "report.md"
     report.write_text(quality_markdown(results))
     return report

@@ -9,8 +9,6 @@ and every noise condition of a geometry sees the same runs (common random number
 
 from __future__ import annotations
 
-import json
-import math
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -28,6 +26,8 @@ from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.scenario import TARGET_MOTIONS, Scenario
 from ppf_tma.core.spelling import spelling_of
+from ppf_tma.studies.results_file import finite_json as finite_json  # for its old importers
+from ppf_tma.studies.results_file import write_finite_json
 from ppf_tma.studies.robust_grid import (
     DEFAULT_GEOMETRIES,
     DEFAULT_RUNS,
@@ -208,23 +208,8 @@ def write_study_outputs(
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     if write_results:
-        text = json.dumps(finite_json(results), indent=1, allow_nan=False)
-        (out_dir / "results.json").write_text(text + "\n")
+        write_finite_json(out_dir / "results.json", results)
     study_figures(results, out_dir)
     report = out_dir / "report.md"
     report.write_text(study_markdown(results))
     return report
-
-
-def finite_json(value: Any) -> Any:
-    """*value* with every non-finite float replaced by None (JSON has no NaN or infinity).
-
-    :param value: nested dicts, lists and scalars.
-    """
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: finite_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite_json(v) for v in value]
-    return value
