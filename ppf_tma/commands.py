@@ -36,7 +36,7 @@ from ppf_tma.command_options import (
 from ppf_tma.core.advice import CRITERIA, DEFAULT_COURSES, DEFAULT_TURN_RATE_DEG_S, LegRequest
 from ppf_tma.core.cells import BEARING_KINDS, GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.crlb import noise_bound, scenario_bound
-from ppf_tma.core.models import BearingNoise
+from ppf_tma.core.models import GAUSSIAN_NOISE, BearingNoise
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
 from ppf_tma.core.quality import QUALITY_NAMES
@@ -97,7 +97,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("--particles", type=positive_int, default=5000)
     add_filter_settings_options(p)
-    p.add_argument("--noise", choices=NOISE_MODELS, default="gaussian")
+    p.add_argument("--noise", choices=NOISE_MODELS, default=GAUSSIAN_NOISE)
     p.add_argument(
         "--nu",
         type=float_or_inf,
@@ -202,7 +202,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=["target"],
         help="contacts, 'id' or 'id:preset', as the sim's (default: target)",
     )
-    p.add_argument("--noise", choices=NOISE_MODELS, default="gaussian")
+    p.add_argument("--noise", choices=NOISE_MODELS, default=GAUSSIAN_NOISE)
     p.add_argument("--seed", type=int, default=0, help="the sim's seed (default 0)")
     p.add_argument(
         "--params",
@@ -275,14 +275,15 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """``ppf-tma run``: one run in detail, or a batch of runs summarised."""
     scenario = load_scenario_of(args)
-    nu = args.nu if args.noise == "student-t" else math.inf
-    outliers = args.outlier_fraction if args.noise == "contaminated" else 0.0
+    bearing_noise = BearingNoise.named(
+        args.noise, scenario.bearing_sigma_rad, args.nu, args.outlier_fraction
+    )
     spec = cell_spec(
         args.filter,
         args.particles,
-        nu,
+        bearing_noise.nu,
         args.ppf_variant,
-        outliers,
+        bearing_noise.outlier_fraction,
         args.detection_probability,
         args.init_scans,
         args.bearings,

@@ -34,6 +34,17 @@ the same for a contact to port and its mirror to starboard (``ppf_tma_msgs/Beari
 BEARING_REFERENCES: tuple[int, ...] = (TRUE_NORTH, RELATIVE, CONICAL)
 """The reference codes a bearing may carry."""
 
+GAUSSIAN_NOISE = "gaussian"
+"""A simulated bearing noise: Gaussian."""
+STUDENT_T_NOISE = "student-t"
+"""A simulated bearing noise: Student-t with ``nu`` degrees of freedom."""
+CONTAMINATED_NOISE = "contaminated"
+"""A simulated bearing noise: Gaussian, a fraction ``outlier_fraction`` of the bearings
+spurious and uniform on the circle."""
+BEARING_NOISES: tuple[str, ...] = (GAUSSIAN_NOISE, STUDENT_T_NOISE, CONTAMINATED_NOISE)
+"""The names of the simulated bearing noises (:meth:`BearingNoise.named`,
+:attr:`BearingNoise.kind`)."""
+
 MAX_SEED = 2**31 - 1
 """Largest seed of a node (the ``seed`` parameters' range)."""
 
@@ -214,13 +225,42 @@ class BearingNoise:
                 f"{self.detection_probability!r}"
             )
 
+    @classmethod
+    def named(
+        cls,
+        kind: str,
+        sigma_rad: float,
+        nu: float = math.inf,
+        outlier_fraction: float = 0.0,
+        detection_probability: float = 1.0,
+    ) -> BearingNoise:
+        """The noise of one of :data:`BEARING_NOISES`, which reads only the parameter it has:
+        *nu* for ``student-t``, *outlier_fraction* for ``contaminated`` (the sim's ``noise``,
+        ``nu`` and ``outlier_fraction``; ``ppf-tma run --noise``).
+
+        :param kind: the noise's name.
+        :param sigma_rad: standard deviation (Gaussian) or scale (Student-t), radians.
+        :param nu: Student-t degrees of freedom (``student-t`` only).
+        :param outlier_fraction: probability of a spurious bearing (``contaminated`` only).
+        :param detection_probability: probability that a scan has a bearing.
+        :raises ValueError: for another name.
+        """
+        if kind not in BEARING_NOISES:
+            raise ValueError(f"noise must be one of {', '.join(BEARING_NOISES)}, got {kind!r}")
+        return cls(
+            sigma_rad,
+            nu if kind == STUDENT_T_NOISE else math.inf,
+            outlier_fraction if kind == CONTAMINATED_NOISE else 0.0,
+            detection_probability,
+        )
+
     @property
     def kind(self) -> str:
         """``gaussian``, ``student-t`` or ``contaminated`` (a Gaussian or Student-t core with
         outliers)."""
         if self.outlier_fraction > 0.0:
-            return "contaminated"
-        return "gaussian" if self.gaussian else "student-t"
+            return CONTAMINATED_NOISE
+        return GAUSSIAN_NOISE if self.gaussian else STUDENT_T_NOISE
 
     def outliers(self, rng: np.random.Generator, bearing_rad: npt.ArrayLike) -> FloatArray:
         """Replace each bearing by a uniform one on ``[-pi, pi)`` with probability

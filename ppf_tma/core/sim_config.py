@@ -10,13 +10,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ppf_tma.core.datum import GeoPoint
-from ppf_tma.core.models import MAX_SEED
+from ppf_tma.core.models import BEARING_NOISES, GAUSSIAN_NOISE, MAX_SEED
 from ppf_tma.core.paths import Turn, turn_problem
 from ppf_tma.core.settings import check_settings, setting
 
-NOISES: tuple[str, ...] = ("gaussian", "student-t", "contaminated")
+NOISES: tuple[str, ...] = BEARING_NOISES
 """Bearing noise models of the simulator (``contaminated``: Gaussian with a fraction of
-spurious bearings uniform on the circle)."""
+spurious bearings uniform on the circle; :meth:`~ppf_tma.core.models.BearingNoise.named`)."""
 REFERENCE_NAMES: tuple[str, ...] = ("true_north", "relative", "conical")
 """Names of the bearing references (codes :data:`ppf_tma.core.models.TRUE_NORTH`,
 :data:`~ppf_tma.core.models.RELATIVE` and :data:`~ppf_tma.core.models.CONICAL`: a towed
@@ -73,7 +73,7 @@ class SimConfig:
         read_only=True,
         non_empty=True,
     )
-    noise: str = setting("gaussian", "Bearing noise.", choices=NOISES, read_only=True)
+    noise: str = setting(GAUSSIAN_NOISE, "Bearing noise.", choices=NOISES, read_only=True)
     nu: float = setting(3.0, "Student-t degrees of freedom.", low=1e-3, high=1e6, read_only=True)
     outlier_fraction: float = setting(
         0.05,

@@ -150,10 +150,12 @@ class Simulation:
                 target, index * config.contact_spread_deg
             )
         sigma_deg = config.sigma_deg or self.scenario.bearing_sigma_deg
-        nu = config.nu if config.noise == "student-t" else math.inf
-        outliers = config.outlier_fraction if config.noise == "contaminated" else 0.0
-        self.noise = BearingNoise(
-            math.radians(sigma_deg), nu, outliers, config.detection_probability
+        self.noise = BearingNoise.named(
+            config.noise,
+            math.radians(sigma_deg),
+            config.nu,
+            config.outlier_fraction,
+            config.detection_probability,
         )
 
     def _varied_target(self, target: Target, angle_deg: float) -> Target:

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ppf_tma.core.models import KNOT_MPS
 from ppf_tma.core.quality import (
     QUALITY_CONVERGING,
     QUALITY_NAMES,
@@ -71,7 +72,6 @@ ELLIPSE_SIGMAS = 2.0
 """The position ellipse is this many standard deviations."""
 ELLIPSE_SEGMENTS = 48
 """Segments of the ellipse's line strip (it has one more point: closed)."""
-MPS_PER_KNOT = 1852.0 / 3600.0
 _IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
 _WHITE = (1.0, 1.0, 1.0)
 QUALITY_COLORS: dict[int, tuple[float, float, float]] = {
@@ -205,7 +205,7 @@ def label_text(output: TrackOutput) -> str:
         f"{output.contact_id} ({output.filter}, {output.scans} "
         f"scan{'' if output.scans == 1 else 's'})\n"
         f"R {output.range_m / 1000.0:.2f} km  C {course_deg:03.0f}\u00b0  "
-        f"S {speed:.1f} m/s ({speed / MPS_PER_KNOT:.1f} kn)\n"
+        f"S {speed:.1f} m/s ({speed / KNOT_MPS:.1f} kn)\n"
         f"{QUALITY_NAMES[output.quality]}  \u03c3R {output.range_sigma_m / 1000.0:.2f} km"
         + ("" if output.ambiguity_resolved else "\nL/R ambiguous: mirror dashed")
     )

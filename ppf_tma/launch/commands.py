@@ -17,6 +17,7 @@ from typing import Any
 from ppf_tma.argtypes import list_of, nonnegative_float, positive_float, unit_fraction
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
+from ppf_tma.core.models import GAUSSIAN_NOISE
 from ppf_tma.core.sim_config import NOISES, REFERENCE_NAMES
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.launch import launch_cli
@@ -98,7 +99,7 @@ def register(subparsers: Any) -> None:
     demo.add_argument(
         "--presets-file", default=None, help="TOML file of presets (default: the package's)"
     )
-    demo.add_argument("--noise", choices=NOISES, default="gaussian")
+    demo.add_argument("--noise", choices=NOISES, default=GAUSSIAN_NOISE)
     demo.add_argument("--nu", type=positive_float, default=3.0, help="Student-t dof")
     demo.add_argument(
         "--outlier-fraction",

@@ -104,11 +104,11 @@ class SimNode(Node):
             self.publishers_by_topic[topics.OWNSHIP_FIX_TOPIC] = self.create_publisher(
                 NavSatFix, topics.OWNSHIP_FIX_TOPIC, qos
             )
-        cfg = self.config
+        cfg, noise = self.config, self.simulation.noise
         self.get_logger().info(
             f"preset {cfg.preset!r}, contacts {list(cfg.contact_ids)}, noise {cfg.noise}"
-            f"{f' (nu = {cfg.nu:g})' if cfg.noise == 'student-t' else ''}, "
-            f"sigma {self.simulation.noise.sigma_rad:.6f} rad, seed {cfg.seed}, "
+            f"{'' if noise.gaussian else f' (nu = {noise.nu:g})'}, "
+            f"sigma {noise.sigma_rad:.6f} rad, seed {cfg.seed}, "
             f"time_scale {cfg.time_scale:g}, start stamp {cfg.start_time_s:.0f} s"
             + (f", target turns {list(cfg.target_turns)}" if cfg.target_turns else "")
             + (f", fixes at datum {cfg.datum!r}" if self.fixes is not None else "")
