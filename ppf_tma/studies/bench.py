@@ -88,8 +88,9 @@ def _prior_mean_and_factor(
     return mean, np.linalg.cholesky(cov)
 
 
-class CarefulBootstrapPF:
-    """A plain-numpy bootstrap PF as a careful user writes it (the benchmark's yardstick).
+class _BootstrapPF:
+    """What both plain-numpy bootstrap PFs hold: the particle count, the scenario (sigma, q,
+    the prior), the generator and the last step's ownship state and time.
 
     :param particles: number of particles.
     :param scenario: supplies sigma, q and the prior.
@@ -99,16 +100,24 @@ class CarefulBootstrapPF:
     def __init__(self, particles: int, scenario: Scenario, rng: np.random.Generator) -> None:
         self.n = particles
         self.scenario = scenario
-        self.log_scale = -0.5 / scenario.bearing_sigma_rad**2
         self.q = scenario.process_noise
         self.rng = rng
+        self.own = np.zeros(4)
+        self.t = 0.0
+
+
+class CarefulBootstrapPF(_BootstrapPF):
+    """A plain-numpy bootstrap PF as a careful user writes it (the benchmark's yardstick):
+    particles as columns ``(4, N)``, buffers reused, ``Q``'s factor cached by ``dt``."""
+
+    def __init__(self, particles: int, scenario: Scenario, rng: np.random.Generator) -> None:
+        super().__init__(particles, scenario, rng)
+        self.log_scale = -0.5 / scenario.bearing_sigma_rad**2
         self.x = np.zeros((4, particles))
         self.noise = np.empty((4, particles))
         self.tmp = np.empty((2, particles))
         self.grid = np.arange(particles) / particles
         self.factors: dict[float, tuple[float, float, float]] = {}
-        self.own = np.zeros(4)
-        self.t = 0.0
 
     def _factor(self, dt: float) -> tuple[float, float, float]:
         """``(a, b, c)`` of the per-axis Cholesky factor of ``Q(dt)``, cached by ``dt``."""
@@ -158,23 +167,14 @@ class CarefulBootstrapPF:
         return estimate
 
 
-class NaiveBootstrapPF:
-    """The same bootstrap PF as first written from a textbook (for comparison only).
-
-    :param particles: number of particles.
-    :param scenario: supplies sigma, q and the prior.
-    :param rng: generator.
-    """
+class NaiveBootstrapPF(_BootstrapPF):
+    """The same bootstrap PF as first written from a textbook (for comparison only):
+    particles as rows ``(N, 4)``, matrices built at every step."""
 
     def __init__(self, particles: int, scenario: Scenario, rng: np.random.Generator) -> None:
-        self.n = particles
-        self.scenario = scenario
+        super().__init__(particles, scenario, rng)
         self.sigma = scenario.bearing_sigma_rad
-        self.q = scenario.process_noise
-        self.rng = rng
         self.x = np.zeros((particles, 4))
-        self.own = np.zeros(4)
-        self.t = 0.0
 
     def initialise(self, z: float, own: FloatArray, t: float) -> FloatArray:
         """Sample the prior of eq. (13) around the first bearing."""
