@@ -70,15 +70,24 @@ class _Parser:
 
     def template(self) -> list[Part]:
         """The whole value: text with substitutions."""
+        return self.parts(None, "")
+
+    def parts(self, quote: str | None, stops: str) -> list[Part]:
+        """Text and substitutions up to the end or an unescaped character of *stops*, which is
+        not taken (a backslash makes the next character text).
+
+        :param quote: the quote the parts are inside, if any (their substitutions' too).
+        :param stops: the characters that end the parts.
+        """
         parts: list[Part] = []
         buf: list[str] = []
-        while self.pos < len(self.text):
+        while self.peek() and self.peek() not in stops:
             if self.peek() == "\\" and self.peek(1):
                 buf.append(self.peek(1))
                 self.pos += 2
             elif self.at_substitution():
                 _flush(buf, parts)
-                parts.append(self.substitution(None))
+                parts.append(self.substitution(quote))
             else:
                 buf.append(self.peek())
                 self.pos += 1
@@ -107,23 +116,7 @@ class _Parser:
         """One argument: unquoted parts, or (outside quotes) a whole quoted string."""
         if quote is None and self.peek() in ("'", '"'):
             return self.quoted(self.peek())
-        stops = " ()" + ("'\"" if quote is None else quote)
-        parts: list[Part] = []
-        buf: list[str] = []
-        while self.peek():
-            char = self.peek()
-            if char == "\\" and self.peek(1):
-                buf.append(self.peek(1))
-                self.pos += 2
-            elif self.at_substitution():
-                _flush(buf, parts)
-                parts.append(self.substitution(quote))
-            elif char in stops:
-                break
-            else:
-                buf.append(char)
-                self.pos += 1
-        _flush(buf, parts)
+        parts = self.parts(quote, " ()" + ("'\"" if quote is None else quote))
         if not parts:
             raise self.fail("expected an argument")
         return parts
@@ -131,22 +124,10 @@ class _Parser:
     def quoted(self, quote: str) -> list[Part]:
         """A quoted argument, from its opening quote."""
         self.pos += 1
-        parts: list[Part] = []
-        buf: list[str] = []
-        while self.peek() != quote:
-            if not self.peek():
-                raise self.fail(f"unterminated {quote} quote")
-            if self.peek() == "\\" and self.peek(1):
-                buf.append(self.peek(1))
-                self.pos += 2
-            elif self.at_substitution():
-                _flush(buf, parts)
-                parts.append(self.substitution(quote))
-            else:
-                buf.append(self.peek())
-                self.pos += 1
+        parts = self.parts(quote, quote)
+        if not self.peek():
+            raise self.fail(f"unterminated {quote} quote")
         self.pos += 1
-        _flush(buf, parts)
         return parts
 
 
