@@ -66,3 +66,30 @@ def test_advise_leg_serves_the_core_advice(tmp_path: Path, ros_domain: int) -> N
     assert bad["success"] is False and "criterion must be one of" in bad["message"]
     assert unknown["success"] is False and "nobody: no estimate yet" in unknown["message"]
     assert "advise_leg: best of 12 legs for 2 contact(s)" in tracker.output()
+
+
+@pytest.mark.timeout(200)
+def test_the_managed_tracker_serves_advise_leg_too(tmp_path: Path, ros_domain: int) -> None:
+    env = ros_env(ros_domain, log_dir=tmp_path / "ros_log")
+    cmd = node_command("tracker_managed", config_file("tracker.yaml"), {"filter": "ekf"})
+    tracker = start_node(cmd, env, name="tracker")
+    try:
+        assert tracker.wait_for("unconfigured: configure", 60.0), tracker.output()
+        probe = start_node(
+            python_cmd(str(HELPER.parent / "ros_advice_managed.py")), env, name="probe"
+        )
+        code = probe.wait(120.0)
+        if code is None:
+            stop_all([probe])
+        assert code == 0, probe.output()[-3000:]
+        result = _result(probe.lines())
+    finally:
+        stop_all([tracker])
+    assert result["ok"] is True and result["estimates"] == 6, result
+    assert result["services"] == ["/tracker/advise_leg"]
+    assert result["advice"] == {
+        "success": True,
+        "message": "",
+        "contacts": ["c"],
+        "candidates": 8,
+    }, result
