@@ -98,12 +98,12 @@ class _BootstrapPF:
     """
 
     def __init__(self, particles: int, scenario: Scenario, rng: np.random.Generator) -> None:
-        self.n = particles
+        self.particles = particles
         self.scenario = scenario
-        self.q = scenario.process_noise
+        self.process_noise = scenario.process_noise
         self.rng = rng
-        self.own = np.zeros(4)
-        self.t = 0.0
+        self.ownship = np.zeros(4)
+        self.time_s = 0.0
 
 
 class CarefulBootstrapPF(_BootstrapPF):
@@ -113,7 +113,7 @@ class CarefulBootstrapPF(_BootstrapPF):
     def __init__(self, particles: int, scenario: Scenario, rng: np.random.Generator) -> None:
         super().__init__(particles, scenario, rng)
         self.log_scale = -0.5 / scenario.bearing_sigma_rad**2
-        self.x = np.zeros((4, particles))
+        self.states = np.zeros((4, particles))
         self.noise = np.empty((4, particles))
         self.tmp = np.empty((2, particles))
         self.grid = np.arange(particles) / particles
@@ -123,25 +123,25 @@ class CarefulBootstrapPF(_BootstrapPF):
         """``(a, b, c)`` of the per-axis Cholesky factor of ``Q(dt)``, cached by ``dt``."""
         abc = self.factors.get(dt)
         if abc is None:
-            a = math.sqrt(self.q * dt**3 / 3.0)
-            b = self.q * dt**2 / 2.0 / a
-            abc = self.factors[dt] = (a, b, math.sqrt(self.q * dt - b * b))
+            a = math.sqrt(self.process_noise * dt**3 / 3.0)
+            b = self.process_noise * dt**2 / 2.0 / a
+            abc = self.factors[dt] = (a, b, math.sqrt(self.process_noise * dt - b * b))
         return abc
 
     def initialise(self, z: float, own: FloatArray, t: float) -> FloatArray:
         """Sample the prior of eq. (13) around the first bearing."""
         mean, chol = _prior_mean_and_factor(self.scenario, z, own)
         self.rng.standard_normal(out=self.noise)
-        self.x = mean[:, None] + chol @ self.noise
-        self.own, self.t = own, t
+        self.states = mean[:, None] + chol @ self.noise
+        self.ownship, self.time_s = own, t
         return mean
 
     def step(self, z: float, own: FloatArray, t: float) -> FloatArray:
         """Predict, weight, estimate, resample."""
-        dt = t - self.t
+        dt = t - self.time_s
         a, b, c = self._factor(dt)
-        x, e, tmp = self.x, self.noise, self.tmp
-        o = self.own
+        x, e, tmp = self.states, self.noise, self.tmp
+        o = self.ownship
         u = own - np.array([o[0] + dt * o[1], o[1], o[2] + dt * o[3], o[3]])
         x[0::2] += np.multiply(x[1::2], dt, out=tmp)
         x -= u[:, None]
@@ -160,10 +160,10 @@ class CarefulBootstrapPF(_BootstrapPF):
         w /= w.sum()
         estimate = x @ w
         cdf = np.cumsum(w)
-        idx = np.searchsorted(cdf, self.rng.random() / self.n + self.grid)
-        np.minimum(idx, self.n - 1, out=idx)
-        self.x = np.take(x, idx, axis=1)
-        self.own, self.t = own, t
+        idx = np.searchsorted(cdf, self.rng.random() / self.particles + self.grid)
+        np.minimum(idx, self.particles - 1, out=idx)
+        self.states = np.take(x, idx, axis=1)
+        self.ownship, self.time_s = own, t
         return estimate
 
 
@@ -173,32 +173,36 @@ class NaiveBootstrapPF(_BootstrapPF):
 
     def __init__(self, particles: int, scenario: Scenario, rng: np.random.Generator) -> None:
         super().__init__(particles, scenario, rng)
-        self.sigma = scenario.bearing_sigma_rad
-        self.x = np.zeros((particles, 4))
+        self.sigma_rad = scenario.bearing_sigma_rad
+        self.states = np.zeros((particles, 4))
 
     def initialise(self, z: float, own: FloatArray, t: float) -> FloatArray:
         """Sample the prior of eq. (13) around the first bearing."""
         mean, chol = _prior_mean_and_factor(self.scenario, z, own)
-        self.x = mean + self.rng.standard_normal((self.n, 4)) @ chol.T
-        self.own, self.t = own, t
+        self.states = mean + self.rng.standard_normal((self.particles, 4)) @ chol.T
+        self.ownship, self.time_s = own, t
         return mean
 
     def step(self, z: float, own: FloatArray, t: float) -> FloatArray:
         """Predict, weight, estimate, resample."""
-        dt = t - self.t
+        dt = t - self.time_s
         f = np.kron(np.eye(2), np.array([[1.0, dt], [0.0, 1.0]]))
-        q = np.kron(np.eye(2), self.q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]))
-        u = own - f @ self.own
-        noise = self.rng.standard_normal((self.n, 4)) @ np.linalg.cholesky(q).T
-        self.x = self.x @ f.T - u + noise
-        err = np.mod(z - np.arctan2(self.x[:, 0], self.x[:, 2]) + np.pi, 2 * np.pi) - np.pi
-        w = np.exp(-0.5 * (err / self.sigma) ** 2)
+        q = np.kron(
+            np.eye(2), self.process_noise * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+        )
+        u = own - f @ self.ownship
+        noise = self.rng.standard_normal((self.particles, 4)) @ np.linalg.cholesky(q).T
+        self.states = self.states @ f.T - u + noise
+        err = (
+            np.mod(z - np.arctan2(self.states[:, 0], self.states[:, 2]) + np.pi, 2 * np.pi) - np.pi
+        )
+        w = np.exp(-0.5 * (err / self.sigma_rad) ** 2)
         w /= w.sum()
-        estimate = w @ self.x
-        positions = (self.rng.random() + np.arange(self.n)) / self.n
-        idx = np.minimum(np.searchsorted(np.cumsum(w), positions), self.n - 1)
-        self.x = self.x[idx]
-        self.own, self.t = own, t
+        estimate = w @ self.states
+        positions = (self.rng.random() + np.arange(self.particles)) / self.particles
+        idx = np.minimum(np.searchsorted(np.cumsum(w), positions), self.particles - 1)
+        self.states = self.states[idx]
+        self.ownship, self.time_s = own, t
         return estimate
 
 
