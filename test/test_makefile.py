@@ -94,4 +94,5 @@ def test_ci_tests_every_other_distribution_in_a_venv_of_its_own() -> None:
         assert pytest_line.endswith('-m "ros or distro" test')
         assert f".venv-{distro}/bin/mypy ppf_tma" in out
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
-    assert "make test\n" in ci and "make test-other-distros\n" in ci
+    assert "\nmake test || status=$?\n" in ci and "\nmake test-other-distros || " in ci
+    assert ci.rstrip().endswith('exit "$status"')  # both halves run; a failure still fails
