@@ -13,10 +13,11 @@ mean_ratio`), and the NEES mean and median.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from ppf_tma.studies.robust_aggregate import (
+    FilterKey,
     Rate,
     Results,
     cells_by_key,
@@ -151,7 +152,27 @@ def _motion_tables(results: Results, motion: str, geos: Sequence[str]) -> list[s
         else f"{g} (final bound {described[g]['final_crlb_m']:.0f} m)"
         for g in geos
     )
-    head = "| configuration | " + " | ".join(noises) + " |"
+
+    def table(caption: str, cell: Callable[[FilterKey, str], str]) -> list[str]:
+        rows = [
+            f"| {filter_name(key)} | " + " | ".join(cell(key, n) for n in noises) + " |"
+            for key in keys
+        ]
+        return [caption, "", "| configuration | " + " | ".join(noises) + " |", rule, *rows]
+
+    def divergence_cell(key: FilterKey, noise: str) -> str:
+        return divergence(results, noise, key, geos).text()
+
+    def ratio_cell(key: FilterKey, noise: str) -> str:
+        mean, ci = mean_ratio([cells[(g, noise, *key)] for g in geos])
+        return fmt(mean) + interval(ci)
+
+    def nees_cell(key: FilterKey, noise: str) -> str:
+        mine = [cells[(g, noise, *key)] for g in geos]
+        mean = median_nees([c.get("nees_mean") for c in mine])
+        median = median_nees([c.get("nees_median") for c in mine])
+        return f"{fmt(mean, '.3g')} / {fmt(median, '.3g')}"
+
     rule = "|---|" + "---|" * len(noises)
     lines = [
         f"### {motion}: {MOTION_NAMES.get(motion, motion)}",
@@ -159,43 +180,21 @@ def _motion_tables(results: Results, motion: str, geos: Sequence[str]) -> list[s
         f"{len(geos)} geometr{'y' if len(geos) == 1 else 'ies'}, {runs} runs per noise "
         f"condition: {where}.  Configurations in the order of the selection rule.",
         "",
-        "Divergence % [95 % Wilson interval], pooled over the geometries:",
+        *table(
+            "Divergence % [95 % Wilson interval], pooled over the geometries:", divergence_cell
+        ),
         "",
-        head,
-        rule,
+        *table(
+            "Converged runs' final RMS over the CRLB of the truth and the noise, the mean over "
+            "the geometries [95 %: the cells' bootstrap intervals combined]:",
+            ratio_cell,
+        ),
+        "",
+        *table(
+            "NEES mean / median (each run's NEES averaged over the last third of the scans; the "
+            "mean and the median over a cell's runs, then the median over the geometries; 4 for "
+            "a consistent filter; ∞: a cell without a NEES, its covariance singular):",
+            nees_cell,
+        ),
     ]
-    for key in keys:
-        rates = [divergence(results, n, key, geos) for n in noises]
-        lines.append(f"| {filter_name(key)} | " + " | ".join(r.text() for r in rates) + " |")
-    lines += [
-        "",
-        "Converged runs' final RMS over the CRLB of the truth and the noise, the mean over "
-        "the geometries [95 %: the cells' bootstrap intervals combined]:",
-        "",
-        head,
-        rule,
-    ]
-    for key in keys:
-        texts = []
-        for n in noises:
-            mean, ci = mean_ratio([cells[(g, n, *key)] for g in geos])
-            texts.append(fmt(mean) + interval(ci))
-        lines.append(f"| {filter_name(key)} | " + " | ".join(texts) + " |")
-    lines += [
-        "",
-        "NEES mean / median (each run's NEES averaged over the last third of the scans; the "
-        "mean and the median over a cell's runs, then the median over the geometries; 4 for "
-        "a consistent filter; ∞: a cell without a NEES, its covariance singular):",
-        "",
-        head,
-        rule,
-    ]
-    for key in keys:
-        texts = []
-        for n in noises:
-            mine = [cells[(g, n, *key)] for g in geos]
-            mean = median_nees([c.get("nees_mean") for c in mine])
-            median = median_nees([c.get("nees_median") for c in mine])
-            texts.append(f"{fmt(mean, '.3g')} / {fmt(median, '.3g')}")
-        lines.append(f"| {filter_name(key)} | " + " | ".join(texts) + " |")
     return [*lines, ""]
