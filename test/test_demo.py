@@ -121,11 +121,17 @@ def test_demo_passes_contaminated_noise_and_missed_scans_to_the_sim(
 
 
 @pytest.mark.timeout(200)
-def test_demo_advised_flies_the_trackers_leg(tmp_path: Path, ros_domain: int) -> None:
-    proc, data = _demo(tmp_path, ros_domain, "--advised", "--advise-at-s", "600")
+@pytest.mark.parametrize(
+    ("extra", "service"),
+    [((), "(tracker/advise_leg"), (("--filters", "ekf,ukf"), "(/ekf/ekf/advise_leg")],
+)
+def test_demo_advised_flies_the_trackers_leg(
+    tmp_path: Path, ros_domain: int, extra: tuple[str, ...], service: str
+) -> None:
+    proc, data = _demo(tmp_path, ros_domain, "--advised", "--advise-at-s", "600", *extra)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert set(data["codes"].values()) == {0}
     line = [ln for ln in proc.stdout.splitlines() if "advised leg from 600 s" in ln]
-    assert line and "(tracker/advise_leg: predicted range sigma" in line[0], proc.stdout
-    sim_log = (tmp_path / "demo" / "launch" / "sim-1.log").read_text()
+    assert line and f"{service}: predicted range sigma" in line[0], proc.stdout
+    sim_log = next((tmp_path / "demo" / "launch").glob("sim-*.log")).read_text()
     assert "advised leg at 600 s" in sim_log

@@ -166,8 +166,8 @@ def run_demo(args: argparse.Namespace) -> int:
     filters = _filters(args)
     if args.advised:
         sim_params.update(ownship_mode="advised", advise_at_s=float(args.advise_at_s))
-        if len(filters) > 1:  # each tracker in its namespace: the first one advises
-            sim_params["advice_service"] = f"/{filters[0]}/tracker/advise_leg"
+        if len(filters) > 1:  # tracker NAME in namespace /NAME: the first one advises
+            sim_params["advice_service"] = f"/{filters[0]}/{filters[0]}/advise_leg"
     trackers = {f: _tracker_overrides(f, args) for f in filters}
     names = _printed_names(filters)
     duration = float(scenario.scan_times[-1]) / args.time_scale
