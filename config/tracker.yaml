@@ -52,6 +52,10 @@
     # Kalman filters: variational-Bayes iterations of the student-t update.
     # Range [1, 1000].
     vb_iterations: 10
+    # Particle filters: move every resampled particle by the Liu-West shrinkage kernel (the cloud
+    # keeps its mean and covariance, its copies spread out; its covariance honest where the paper's
+    # collapses); false: the filters of the paper as written.
+    regularise: true
     # Kalman filters: innovation gate in sigmas of the predicted bearing; a bearing beyond it is
     # predicted across like a missed detection and counted (0: no gate).
     # Range [0, 1e+06].

@@ -46,6 +46,41 @@ def test_batched_runs_equal_runs_one_by_one() -> None:
         np.testing.assert_array_equal(batched_map[r], single_map[0])
 
 
+@pytest.mark.parametrize("name", ["ppf", "pf"])
+def test_a_regularised_run_is_the_same_whatever_its_batch_and_groups(name: str) -> None:
+    """The kernel draws from each run's own generator and computes row by row (its
+    Cholesky factor, the degenerate runs' floor), so a run's numbers do not depend on the
+    other runs of its batch or on the groups the batch is stepped in; missed scans are
+    left out of it."""
+    spec = CellSpec(name, 600, 3.0, regularise=True, detection_probability=0.7)
+    out = run_chunk(SCENARIO, spec, 3, [0, 1, 2, 3, 4], with_nees=True)
+    for r in range(5):
+        one = run_chunk(SCENARIO, spec, 3, [r], with_nees=True)
+        np.testing.assert_array_equal(out.errors_m[r], one.errors_m[0])
+        np.testing.assert_array_equal(out.nees[r], one.nees[0])
+    plain = run_chunk(SCENARIO, CellSpec(name, 600, 3.0, detection_probability=0.7), 3, [0])
+    assert not np.array_equal(plain.errors_m[0], out.errors_m[0])
+
+
+def test_the_kernel_keeps_the_clouds_mean_and_covariance() -> None:
+    """Liu and West's shrinkage: ``a x + (1 - a) m + h L e`` keeps the mean and the
+    covariance of the cloud it moves (up to the noise's sampling error over 20000
+    particles), so the kernel spreads the resampled copies without widening the posterior."""
+    config = FilterConfig(particles=20_000, regularise=True)
+    flt = make_filter("pf", config, np.random.default_rng(2))
+    truth = SCENARIO.relative_states(SCENARIO.target_states())
+    own = SCENARIO.ownship.state(SCENARIO.scan_times)
+    flt.initialise(float(np.arctan2(truth[0, 0], truth[0, 2])), own[0])
+    est = flt.step(float(np.arctan2(truth[1, 0], truth[1, 2])), own[1], 40.0, with_covariance=True)
+    assert est.covariance is not None
+    cloud = flt.cloud[0]
+    moved_mean = cloud.mean(axis=1)
+    moved_cov = np.cov(cloud)
+    sd = np.sqrt(np.diag(est.covariance[0]))
+    assert np.all(np.abs(moved_mean - est.state[0]) < 0.05 * sd)
+    np.testing.assert_allclose(np.sqrt(np.diag(moved_cov)), sd, rtol=0.05)
+
+
 def test_study_is_independent_of_chunking_and_workers() -> None:
     specs = [CellSpec("ppf", 300, 3.0), CellSpec("pf", 300, math.inf)]
     a = run_study(SCENARIO, specs, runs=6, seed=9, workers=1, chunk_runs=6)

@@ -56,6 +56,7 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "gate_max_consecutive": 3,
         "gate_guard": "restart",
         "vb_iterations": 10,
+        "regularise": True,
         "ambiguity_threshold": 9.0,
         "ambiguity_min_turn_deg": 5.0,
         "mle_window_scans": 300,

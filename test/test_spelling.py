@@ -23,7 +23,8 @@ from ppf_tma.core.filters.config import GATE_GUARDS, LIKELIHOODS
 from ppf_tma.core.montecarlo import StudyCell, run_study, twin_cells
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.spelling import SPELLING_KEYS, label_of, parse_spelling, spelling_of
-from ppf_tma.interface.default_tracker import default_cell
+from ppf_tma.core.tracking import TrackerConfig
+from ppf_tma.interface.default_tracker import default_cell, tracker_label
 from ppf_tma.studies.robust_grid import NOISES, filter_spelling, parse_filter, specs_for
 
 PAPER = load_scenario("paper")
@@ -139,7 +140,7 @@ def test_default_takes_no_options_and_the_old_parser_reads_spellings() -> None:
             filter_spelling(text)
     assert parse_filter("ukf+student-t:gate=4:init=5") == ("ukf", "student-t")
     assert parse_filter("default") == (default_cell().filter, default_cell().likelihood)
-    assert SPELLING_KEYS == ("gate", "guard", "init", "lr", "turn", "legs", "window")
+    assert SPELLING_KEYS == ("gate", "guard", "init", "lr", "turn", "legs", "window", "reg")
 
 
 def test_spelled_options_win_over_the_command_lists() -> None:
@@ -193,8 +194,18 @@ def test_bag_track_reads_a_spelling() -> None:
         5,
     )
     config, _ = tracker_settings_from(None, "ekf", gate_sigma=2.0, init_scans=3)
-    # a filter without +LIKELIHOOD keeps the tracker's (default) likelihood
-    assert (config.likelihood, config.gate_sigma, config.init_scans) == ("student-t", 2.0, 3)
+    # ekf is the textbook EKF in every command: Gaussian; the options fill what it leaves
+    assert (config.likelihood, config.gate_sigma, config.init_scans) == ("gaussian", 2.0, 3)
+    config, _ = tracker_settings_from(None, "ekf")  # not the tracker's student-t and gate 4
+    assert (config.likelihood, config.gate_sigma, config.init_scans) == ("gaussian", 0.0, 1)
+    assert tracker_label(config) == "ekf" != tracker_label(TrackerConfig(filter="ekf"))
+    # the tracker's shipped parameters make filter: ekf the robust, gated EKF, legs tested
+    assert tracker_label(TrackerConfig(filter="ekf")) == "ekf+student-t gate=4 legs=16"
+    config, _ = tracker_settings_from(None, "mle+student-t")  # no leg detection: legs=0
+    assert config.leg_threshold == 0.0 and TrackerConfig().leg_threshold > 0.0
+    config, _ = tracker_settings_from(None, "ppf+student-t:init=5:reg=on", particles=300)
+    assert (config.regularise, config.init_scans, config.particles) == (True, 5, 300)
+    assert tracker_label(config) == "ppf+student-t init=5 reg=on"
     with pytest.raises(ValueError, match="PPF variant is set by the tracker's PPF"):
         tracker_settings_from(None, "ppf[alg1]")
     with pytest.raises(ValueError, match="gate= applies to the gated Kalman"):

@@ -270,8 +270,12 @@ def _register_track(sub: Any) -> None:
         "--filter",
         default=None,
         help=f"{' | '.join(FILTERS)}, optionally +LIKELIHOOD ({' | '.join(LIKELIHOODS)}), "
-        f"e.g. ekf+student-t; {SPELLING_HELP} (default: params file, else the tracker's "
-        "default; a filter without +LIKELIHOOD keeps the params file's likelihood)",
+        f"e.g. ekf+student-t; {SPELLING_HELP}.  A spelling is the configuration it is in "
+        "montecarlo and study: what it does not spell is the spelling's default (gaussian, "
+        "no gate, one bearing) unless --gate-sigma, --init-scans give it, whatever --params "
+        "says, so ekf is the textbook EKF and the tracker's shipped EKF is "
+        "ekf+student-t:gate=4 (default: the params file's configuration, else the "
+        "tracker's default)",
     )
     p.add_argument(
         "--gate-sigma",

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,7 +27,7 @@ from ppf_tma.bag.build import build_message
 from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.reader import BagReader, TopicInfo
 from ppf_tma.bag.writer import BagWriter, qos_profile
-from ppf_tma.core.spelling import parse_spelling
+from ppf_tma.core.spelling import SPELLED_FIELDS, parse_spelling
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages, topics
@@ -173,7 +173,12 @@ def tracker_settings_from(
 
     :param params: a ROS 2 params file (e.g. ``config/tracker.yaml``), or None.
     :param filter_name: ``--filter``: a filter spelling (:mod:`ppf_tma.core.spelling`),
-        ``ekf+huber``, ``ukf+student-t:gate=4:init=5``; its options win over the others.
+        ``ekf+huber``, ``ukf+student-t:gate=4:init=5``: the configuration it names in every
+        command (a study's cell): its filter, its likelihood (Gaussian when it spells none)
+        and every option a spelling sets (the gate, the guard, initiation, ...), at the
+        spelled value, else the option given (``--gate-sigma``, ``--init-scans``), else the
+        spelling's default (no gate, one bearing): so ``ekf`` is the textbook EKF here as in
+        ``montecarlo``, whatever the params file says.  The params file sets the rest.
     :param particles: ``--particles``.
     :param seed: ``--seed``.
     :param init_scans: ``--init-scans``.
@@ -183,21 +188,35 @@ def tracker_settings_from(
     """
     values: dict[str, Any] = load_params_file(params, "tracker") if params is not None else {}
     given: dict[str, Any] = {"particles": particles, "init_scans": init_scans}
-    spelled: dict[str, Any] = {}
+    options = {
+        name: value for name, value in {**given, "seed": seed, **overrides}.items() if value
+        is not None
+    }
+    values.update(options)
     if filter_name is not None:
-        spelling = parse_spelling(filter_name)
-        spelled = {"filter": spelling.filter, **spelling.fields}
-        if "+" in filter_name.partition(":")[0]:
-            spelled["likelihood"] = spelling.likelihood
-        if "ppf_variant" in spelled:
-            raise ValueError(
-                f"--filter {filter_name!r}: a PPF variant is set by the tracker's PPF "
-                "parameters (transition_weighting, init_sampling, ...) in --params"
-            )
-    for name, value in {**given, "seed": seed, **overrides, **spelled}.items():
-        if value is not None:
-            values[name] = value
+        values.update(spelled_settings(filter_name, options))
     return tracker_settings(values)
+
+
+def spelled_settings(filter_name: str, options: Mapping[str, Any]) -> dict[str, Any]:
+    """The tracker parameters a spelling sets (see :func:`tracker_settings_from`).
+
+    :param filter_name: the spelling.
+    :param options: the parameters given as command options (they fill what it leaves).
+    :raises ValueError: for a bad spelling, or one naming a PPF variant.
+    """
+    spelling = parse_spelling(filter_name)
+    if "ppf_variant" in spelling.fields:
+        raise ValueError(
+            f"--filter {filter_name!r}: a PPF variant is set by the tracker's PPF "
+            "parameters (transition_weighting, init_sampling, ...) in --params"
+        )
+    cell = spelling.cell(1)  # the spelled values, and the spelling's defaults for the rest
+    out: dict[str, Any] = {"filter": spelling.filter, "likelihood": spelling.likelihood}
+    for name in SPELLED_FIELDS:
+        if name in spelling.fields or name not in options:
+            out[name] = getattr(cell, name)
+    return out
 
 
 def check_topics(bag: BagReader, inputs: TrackTopics, log: Log) -> list[str]:

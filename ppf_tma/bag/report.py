@@ -14,10 +14,10 @@ from typing import Any
 
 from ppf_tma.bag.offline import OfflineRun, Scan
 from ppf_tma.core.advice import LegRequest
-from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
-from ppf_tma.core.noise import likelihood_suffix
+from ppf_tma.core.cells import PARTICLE_FILTERS
 from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.tracking.advice_inputs import advise_tracker, ownship_now
+from ppf_tma.interface.default_tracker import tracker_label
 from ppf_tma.interface.track_summary import rms_error_m, scan_line, summarize, summary_lines
 from ppf_tma.studies.operator_plot import PlotInputs, operator_plot
 from ppf_tma.studies.results_file import finite_json, write_finite_json
@@ -123,6 +123,7 @@ def summary_dict(result: OfflineRun) -> dict[str, Any]:
     cfg = result.config
     return {
         "filter": cfg.filter,
+        "label": tracker_label(cfg),
         "likelihood": cfg.likelihood,
         "gate_sigma": cfg.gate_sigma,
         "particles": cfg.particles,
@@ -148,9 +149,7 @@ def summary(result: OfflineRun) -> str:
     """The summary as text lines."""
     d = summary_dict(result)
     dropped = ", ".join(f"{k} {n}" for k, n in d["dropped"].items()) or "none"
-    name = d["filter"] + likelihood_suffix(d["likelihood"])
-    if d["gate_sigma"] > 0.0 and d["filter"] in GATED_FILTERS:
-        name += f" gate={d['gate_sigma']:g}"
+    name = d["label"]
     if d["filter"] in PARTICLE_FILTERS:
         name += f" N={d['particles']}"
     ownship = f"{d['odometry_messages']} odometry messages"
@@ -223,7 +222,7 @@ def plot(
             start = ownship_now(tracker, advice.time_s)
         except ValueError:  # no odometry, or no contact to advise on: no advice drawn
             advice = None
-    name = cfg.filter + likelihood_suffix(cfg.likelihood)
+    name = tracker_label(cfg)
     return operator_plot(
         PlotInputs(
             outputs=[s.output for s in result.scans],

@@ -86,6 +86,8 @@ class CellSpec:
     :param vb_iterations: variational-Bayes iterations of the Kalman ``student-t`` update.
     :param init_scans: bearings the track is initiated from (:mod:`ppf_tma.core.initiation`;
         1: the filter's own initialisation on the first bearing).
+    :param regularise: the particle filters' shrinkage kernel after each resampling
+        (``FilterConfig.regularise``; ignored by the other filters).
     :param mle_window_scans: ``mle``'s window, most scans (:class:`MLEOptions`).
     :param mle_restarts: ``mle``'s fresh starts per scan.
     :param mle_iterations: ``mle``'s Levenberg-Marquardt iterations per scan.
@@ -119,6 +121,7 @@ class CellSpec:
     gate_guard: str = GATE_GUARD
     vb_iterations: int = VB_ITERATIONS
     init_scans: int = 1
+    regularise: bool = False
     mle_window_scans: int = MLEOptions.window_scans
     mle_restarts: int = MLEOptions.restarts
     mle_iterations: int = MLEOptions.iterations
@@ -173,7 +176,8 @@ class CellSpec:
         """The filter's label ``{filter}[variant]+{likelihood}``, then one suffix per option
         away from its default, each `` name=value``: `` gate={G}`` when the gate is on,
         `` guard={how}:{K}`` when its guard is not the default one (`` guard=off`` for a hard
-        gate), `` init={M}``, `` legs={H}`` when leg changes are detected, ``mle``'s
+        gate), `` init={M}``, `` reg=on`` for a regularised particle filter, `` legs={H}``
+        when leg changes are detected, ``mle``'s
         `` window={S}`` away from its default: ``ekf``, ``pf+student-t``, ``ppf[alg1]``,
         ``ekf+huber gate=4 init=5``, ``ukf gate=3 guard=inflate:5``, ``mle+student-t
         legs=16``, ...; or the cell's :attr:`alias`."""
@@ -205,6 +209,8 @@ class CellSpec:
                 options.append(("guard", f"{self.gate_guard}:{self.gate_max_consecutive}"))
         if self.init_scans > 1:
             options.append(("init", self.init_scans))
+        if self.regularise and self.is_particle_filter:
+            options.append(("reg", "on"))
         if self.ambiguity_threshold != DEFAULT_THRESHOLD_NATS:
             options.append(("lr", f"{self.ambiguity_threshold:g}"))
         if self.ambiguity_min_turn_deg != DEFAULT_MIN_TURN_DEG:
@@ -289,6 +295,7 @@ class CellSpec:
             "gate_max_consecutive": self.gate_max_consecutive,
             "gate_guard": self.gate_guard,
             "vb_iterations": self.vb_iterations,
+            "regularise": self.regularise,
             "mle": MLEOptions(
                 self.mle_window_scans,
                 self.mle_restarts,

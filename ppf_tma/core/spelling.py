@@ -10,6 +10,8 @@ study can run each filter tuned as a TMA engineer would, beside the others.  The
   one of :data:`~ppf_tma.core.filters.config.GATE_GUARDS`, after ``K`` gated bearings in a
   row, ``gate_max_consecutive``; ``off``: a hard gate);
 * ``init=M``: initiate the track from its first ``M`` bearings (``init_scans``);
+* ``reg=on`` (or ``off``): the particle filters' shrinkage kernel after each resampling
+  (``regularise``; :meth:`~ppf_tma.core.filters.particle_base.ParticleFilterBase._regularise`);
 * ``lr=L`` and ``turn=D``: a towed array's resolution rule, the log likelihood ratio
   (``ambiguity_threshold``, nats) and the axis turn (``ambiguity_min_turn_deg``, degrees)
   that resolve the left/right ambiguity (:mod:`ppf_tma.core.ambiguity`; cells with
@@ -42,28 +44,44 @@ from ppf_tma.core.filters.config import GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKEL
 from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, likelihood_type
 
-SPELLING_KEYS: tuple[str, ...] = ("gate", "guard", "init", "lr", "turn", "legs", "window")
+SPELLING_KEYS: tuple[str, ...] = (
+    "gate",
+    "guard",
+    "init",
+    "lr",
+    "turn",
+    "legs",
+    "window",
+    "reg",
+)
 """The option keys of a spelling, in the order of a label."""
 KEY_FIELDS: dict[str, tuple[str, ...]] = {
     "gate": ("gate_sigma",),
     "guard": ("gate_guard", "gate_max_consecutive"),
     "init": ("init_scans",),
+    "reg": ("regularise",),
     "lr": ("ambiguity_threshold",),
     "turn": ("ambiguity_min_turn_deg",),
     "legs": ("leg_threshold",),
     "window": ("mle_window_s",),
 }
 """The :class:`CellSpec` fields each key sets."""
+SPELLED_FIELDS: tuple[str, ...] = tuple(f for key in SPELLING_KEYS for f in KEY_FIELDS[key])
+"""Every :class:`CellSpec` field a spelling sets (with its likelihood and filter): what a
+spelling that does not give one means by it is the field's default."""
 GATE_KEYS = frozenset({"gate", "guard"})
 """Keys that only the gated (Kalman) filters take."""
 MLE_KEYS = frozenset({"window"})
 """Keys that only the batch estimator ``mle`` takes."""
+PARTICLE_KEYS = frozenset({"reg"})
+"""Keys that only the particle filters take."""
 SPELLING_HELP = (
     "add :gate=G (Kalman filters' innovation gate, sigmas), :guard=off|restart|inflate[:K] "
     f"(its lock-out guard), :init=M (initiate from the first M bearings, 1..{MAX_INIT_SCANS}), "
     ":lr=L and :turn=D (towed arrays: the log likelihood ratio and the axis turn, degrees, "
     "that resolve the left/right ambiguity), :legs=H (detect leg changes, threshold H; 0: "
-    "off), :window=S (mle's window, seconds) to tune one filter, e.g. "
+    "off), :window=S (mle's window, seconds), :reg=on (particle filters: a shrinkage kernel "
+    "after each resampling) to tune one filter, e.g. "
     "ukf+student-t:gate=4:init=5, mle+student-t:legs=16; options in a filter's spelling win "
     "over --gate-sigma and --init-scans"
 )
@@ -151,6 +169,11 @@ def parse_spelling(text: str, others: Sequence[str] = ()) -> Spelling:
             )
         if key in MLE_KEYS and name != "mle":
             raise ValueError(f"filter {text!r}: {key}= applies to mle, not {name}")
+        if key in PARTICLE_KEYS and name not in PARTICLE_FILTERS:
+            raise ValueError(
+                f"filter {text!r}: {key}= applies to the particle filters "
+                f"({', '.join(PARTICLE_FILTERS)}), not {name}"
+            )
         settings.update(_value(text, key, value))
     spelling = Spelling(name, likelihood or DEFAULT_LIKELIHOOD, tuple(settings.items()))
     spelling.cell(1)  # every other check of the cell's settings
@@ -231,6 +254,10 @@ def _value(text: str, key: str, value: str) -> dict[str, Any]:
         if number is None or not math.isfinite(number) or number <= 0:
             raise ValueError(f"filter {text!r}: {key} must be a finite number > 0, got {value!r}")
         return {KEY_FIELDS[key][0]: number}
+    if key == "reg":
+        if value not in ("on", "off"):
+            raise ValueError(f"filter {text!r}: reg must be on or off, got {value!r}")
+        return {"regularise": value == "on"}
     if key == "init":
         if not value.isdigit() or not 1 <= int(value) <= MAX_INIT_SCANS:
             raise ValueError(

@@ -33,6 +33,7 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "gate_max_consecutive",
     "gate_guard",
     "vb_iterations",
+    "regularise",
     "ambiguity_threshold",
     "ambiguity_min_turn_deg",
     "mle_window_scans",
@@ -100,3 +101,15 @@ def default_cell(config: TrackerConfig | None = None, **noise: object) -> CellSp
     variant = ppf_variant_of(cfg.filter_config().ppf)
     spec = CellSpec(particles=particles, ppf_variant=variant, alias=DEFAULT_FILTER, **fields)
     return dataclasses.replace(spec, **noise)  # type: ignore[arg-type]
+
+
+def tracker_label(config: TrackerConfig) -> str:
+    """The label of a tracker configuration's filter as a study's cell has it
+    (:attr:`CellSpec.label`, the spelling with spaces): ``mle+student-t legs=16``,
+    ``ekf+student-t gate=4`` for ``filter: ekf`` with the shipped likelihood and gate.  A
+    name means one configuration in every command, so a tracker says which it runs by this
+    label, not by its ``filter`` parameter alone (a bare ``ekf`` is the textbook EKF).
+
+    :param config: the tracker's configuration.
+    """
+    return dataclasses.replace(default_cell(config), alias="").label

@@ -61,6 +61,7 @@ from visualization_msgs.msg import MarkerArray
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import messages, topics
+from ppf_tma.interface.default_tracker import tracker_label
 from ppf_tma.interface.diagnostics import DiagnosticsReport, status_prefix
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.feed_inputs import FROM_ODOMETRY
@@ -489,8 +490,9 @@ class TrackerRuntime:
 
 
 def _filter_summary(cfg: TrackerConfig) -> str:
-    """``mle+student-t (nu = 3, sigma = 1 deg, q = 5e-05)``: the filter, its likelihood and
-    what sizes or gates it, for the start-up line."""
+    """``mle+student-t legs=16 (nu = 3, sigma = 1 deg, q = 5e-05)``: the configuration's
+    label (:func:`~ppf_tma.interface.default_tracker.tracker_label`: the study cell it is)
+    and what sizes or gates it, for the start-up line."""
     parts = []
     if cfg.filter in PARTICLE_FILTERS:
         parts.append(f"N = {cfg.particles}")
@@ -501,4 +503,4 @@ def _filter_summary(cfg: TrackerConfig) -> str:
     if cfg.init_scans > 1:
         parts.append(f"init {cfg.init_scans} scans")
     parts += [f"sigma = {cfg.bearing_sigma_deg:g} deg", f"q = {cfg.process_noise:g}"]
-    return f"{cfg.filter}+{cfg.likelihood} ({', '.join(parts)})"
+    return f"{tracker_label(cfg)} ({', '.join(parts)})"

@@ -313,6 +313,8 @@ def effective(options: Mapping[str, Any]) -> dict[str, Any]:
     out["init_scans"] = int(options.get("init_scans", 1))
     if name in PARTICLE_FILTERS:
         out["particles"] = int(options["particles"])
+        if options.get("regularise"):
+            out["regularise"] = True
     if name == "ppf":
         out["ppf_variant"] = str(options.get("ppf_variant", "default"))
     return out
@@ -348,6 +350,8 @@ def tracker_yaml(options: Mapping[str, Any]) -> list[str]:
         if name in options:
             value = options[name]
             lines.append(f"{name}: {value:g}" if isinstance(value, float) else f"{name}: {value}")
+    if options.get("regularise"):  # only when set: the paper's filters leave it out
+        lines.append("regularise: true")
     return lines
 
 

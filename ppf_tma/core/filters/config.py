@@ -346,6 +346,11 @@ class FilterConfig:
         predicted covariance scaled to put it on the gate's edge, then the update).
     :param vb_iterations: variational-Bayes iterations of the Kalman filters' ``student-t``
         update, >= 1 (:data:`VB_ITERATIONS`).
+    :param regularise: the particle filters move every resampled particle by the
+        shrinkage kernel of Liu and West (2001) at the optimal Gaussian bandwidth for ``N``
+        particles (Musso, Oudjane and Le Gland 2001), which keeps the cloud's mean and
+        covariance and spreads its copies (:mod:`~ppf_tma.core.filters.particle_base`);
+        False (the default): the filters of the paper, as written.
     :param ukf: sigma-point parameters of the ``ukf``.
     :param range_bank: the bank of the ``rpekf``.
     :param mle: options of the batch estimator ``mle``.
@@ -365,6 +370,7 @@ class FilterConfig:
     gate_max_consecutive: int = GATE_MAX_CONSECUTIVE
     gate_guard: str = GATE_GUARD
     vb_iterations: int = VB_ITERATIONS
+    regularise: bool = False
     ukf: UKFOptions = field(default_factory=UKFOptions)
     range_bank: RangeBankOptions = field(default_factory=RangeBankOptions)
     mle: MLEOptions = field(default_factory=MLEOptions)
@@ -384,6 +390,8 @@ class FilterConfig:
         _non_negative("gate_sigma", self.gate_sigma)
         _integer("gate_max_consecutive", self.gate_max_consecutive, 0)
         _integer("vb_iterations", self.vb_iterations, 1)
+        if not isinstance(self.regularise, bool):
+            raise ValueError(f"regularise must be True or False, got {self.regularise!r}")
         if self.gate_guard not in GATE_GUARDS:
             raise ValueError(f"gate_guard must be one of {GATE_GUARDS}, got {self.gate_guard!r}")
         if not isinstance(self.ukf, UKFOptions):

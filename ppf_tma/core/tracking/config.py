@@ -111,6 +111,12 @@ class TrackerConfig:
         low=1,
         high=1000,
     )
+    regularise: bool = setting(
+        True,
+        "Particle filters: move every resampled particle by the Liu-West shrinkage kernel "
+        "(the cloud keeps its mean and covariance, its copies spread out; its covariance "
+        "honest where the paper's collapses); false: the filters of the paper as written.",
+    )
     gate_sigma: float = setting(
         4.0,
         "Kalman filters: innovation gate in sigmas of the predicted bearing; a bearing "
@@ -387,6 +393,7 @@ class TrackerConfig:
             gate_max_consecutive=self.gate_max_consecutive,
             gate_guard=self.gate_guard,
             vb_iterations=self.vb_iterations,
+            regularise=self.regularise,
             ukf=UKFOptions(self.ukf_alpha, self.ukf_beta, self.ukf_kappa),
             range_bank=RangeBankOptions(
                 self.rpekf_components, self.rpekf_range_min_m, self.rpekf_range_max_m
