@@ -5,6 +5,7 @@ against Stone Soup is in ``test_core_imm_stonesoup``."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -140,6 +141,9 @@ def test_with_equal_models_the_imm_is_its_base_filter(
     config = SCENARIO.filter_config(1, likelihood=likelihood, gate_sigma=4.0, imm=options)
     imm = make_filter("imm", config, [np.random.default_rng(r) for r in range(runs)])
     other = make_filter(base, config, [np.random.default_rng(r) for r in range(runs)])
+    # the IMM keeps its robust updates' own covariance (imm.covariance_floor is False:
+    # docs/filters.md); its base filter is compared with the same update
+    other.rule = dataclasses.replace(other.rule, covariance_floor=False)
     for k, t in enumerate(TIMES):
         if k == 0:
             a, b = imm.initialise(z[:, 0], OWNSHIP[0], t), other.initialise(z[:, 0], OWNSHIP[0], t)
