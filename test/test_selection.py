@@ -27,7 +27,8 @@ from ppf_tma.studies.paper_robust import robust_default_lines
 from ppf_tma.studies.robust import run_robust_study
 from ppf_tma.studies.robust_choice import default_tests, selection_table, which_filter
 from ppf_tma.studies.robust_goals import goals_section
-from ppf_tma.studies.robust_grid import FILTER_NAMES, PARTICLES
+from ppf_tma.studies.robust_grid import FILTER_NAMES, PARTICLES, specs_for
+from ppf_tma.studies.robust_grid import NOISES as STUDY_NOISES
 from ppf_tma.studies.robust_motion import motion_section
 from ppf_tma.studies.robust_report import study_markdown
 
@@ -249,11 +250,17 @@ def test_the_default_grid() -> None:
         "mle",
         "mle+student-t",
         "mle+huber",
-        "ppf+student-t:init=5",
-        "pf+student-t:init=5",
+        "ppf+student-t:init=5:reg=on",
+        "pf+student-t:init=5:reg=on",
+        "mle+student-t:legs=16",
         "ukf+student-t:gate=4:init=5",
     ):
         assert text in FILTER_NAMES, text
+    # the shipped tracker is one of the grid's configurations (its cells are that one's
+    # twins), so the rule can choose what the tracker ships
+    shipped = default_cell().computed()
+    spelled = specs_for(FILTER_NAMES[:-1], PARTICLES, STUDY_NOISES["gaussian"], 0)
+    assert shipped in [spec.computed() for spec in spelled]
 
 
 def test_the_paper_grid_keeps_table_1_and_adds_the_tuned_baselines() -> None:

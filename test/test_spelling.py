@@ -267,10 +267,13 @@ def test_a_cell_that_repeats_another_is_computed_once_and_equals_its_run() -> No
 
 
 def test_a_gate_the_filter_does_not_have_does_not_keep_twins_apart() -> None:
-    """The tracker's default gate is 4 sigma; ``mle`` has no gate, so ``default`` (mle with
-    gate_sigma 4) computes what ``mle+student-t`` does, and is computed once."""
+    """The tracker's default gate is 4 sigma and its particle filters are regularised;
+    ``mle`` has neither, so ``default`` (mle with gate_sigma 4 and regularise on) computes
+    what ``mle+student-t`` does, and is computed once."""
     mle = CellSpec("mle", 0, likelihood="student-t")
-    shipped = dataclasses.replace(mle, gate_sigma=4.0, gate_guard="inflate", alias="default")
+    shipped = dataclasses.replace(
+        mle, gate_sigma=4.0, gate_guard="inflate", regularise=True, alias="default"
+    )
     ekf = CellSpec("ekf", 0)
     cells = [
         StudyCell(PAPER, mle),
@@ -281,6 +284,8 @@ def test_a_gate_the_filter_does_not_have_does_not_keep_twins_apart() -> None:
     ]
     assert twin_cells(cells) == [0, 0, 2, 2, 4]
     assert shipped.computed() == mle and ekf.computed() == ekf
+    pf = CellSpec("pf", 100, regularise=True)
+    assert pf.computed() == pf  # a particle filter has the kernel
     alone = run_study(PAPER, [shipped], 4, 4, workers=1)[0]
     np.testing.assert_array_equal(
         alone.errors_m, run_study(PAPER, [mle], 4, 4, workers=1)[0].errors_m

@@ -222,20 +222,20 @@ class CellSpec:
         return options
 
     def computed(self) -> CellSpec:
-        """The cell as far as its numbers go: the label's alias dropped and the gate's
-        settings at their defaults when the filter does not gate (``mle`` or a particle
-        filter given the tracker's 4-sigma gate computes what it computes without one), so
-        two cells that compute the same numbers are equal
+        """The cell as far as its numbers go: the label's alias dropped, and the settings its
+        filter does not have at their defaults: the gate's when it does not gate, the
+        shrinkage kernel's when it is no particle filter (the shipped tracker's ``mle`` has
+        ``gate_sigma`` 4 and ``regularise`` on, and computes what ``mle`` computes without
+        them), so two cells that compute the same numbers are equal
         (:func:`~ppf_tma.core.montecarlo.twin_cells`)."""
-        if self.gates:
-            return dataclasses.replace(self, alias="")
-        return dataclasses.replace(
-            self,
-            alias="",
-            gate_sigma=0.0,
-            gate_max_consecutive=GATE_MAX_CONSECUTIVE,
-            gate_guard=GATE_GUARD,
-        )
+        ignored: dict[str, Any] = {}
+        if not self.gates:
+            ignored.update(
+                gate_sigma=0.0, gate_max_consecutive=GATE_MAX_CONSECUTIVE, gate_guard=GATE_GUARD
+            )
+        if not self.is_particle_filter:
+            ignored["regularise"] = False
+        return dataclasses.replace(self, alias="", **ignored)
 
     @property
     def gates(self) -> bool:

@@ -32,15 +32,22 @@ measurements): a robust update (Huber or variational-Bayes Student-t, nu = 3; th
 with its Gaussian update), a 4-sigma innovation gate with the restart guard, and the track
 initiated from its first 5 bearings; the IMM with its shipped models (docs/filters.md, "The
 interacting multiple model filter")."""
-BATCH_FILTERS: tuple[str, ...] = ("mle", "mle+student-t", "mle+huber")
-"""The batch maximum-likelihood estimator, Gaussian and robust."""
+BATCH_FILTERS: tuple[str, ...] = ("mle", "mle+student-t", "mle+huber", "mle+student-t:legs=16")
+"""The batch maximum-likelihood estimator, Gaussian and robust, over one constant-velocity
+leg; and the robust one that detects leg changes (``legs=16``: the shipped tracker's
+threshold), so that the tracker's default is a configuration the rule can choose."""
 TUNED_PARTICLE_FILTERS: tuple[str, ...] = ("pf+student-t:init=5", "ppf+student-t:init=5")
-"""The particle filters told the noise is Student-t (nu = 3), initiated from 5 bearings."""
+"""The particle filters told the noise is Student-t (nu = 3), initiated from 5 bearings (the
+paper's baselines, :mod:`ppf_tma.studies.paper_grid`)."""
+STUDY_PARTICLE_FILTERS: tuple[str, ...] = tuple(f"{f}:reg=on" for f in TUNED_PARTICLE_FILTERS)
+"""The study's tuned particle filters, as the tracker fields them (``regularise`` on): also
+regularised, the shrinkage kernel after each resampling, whose covariance tells the truth
+where the unregularised cloud's collapses (docs/filters.md)."""
 FILTER_NAMES: tuple[str, ...] = (
     *UNTUNED_FILTERS,
     *TUNED_KALMAN_FILTERS,
     *BATCH_FILTERS,
-    *TUNED_PARTICLE_FILTERS,
+    *STUDY_PARTICLE_FILTERS,
     DEFAULT_FILTER,
 )
 """The study's filters (spellings of :mod:`ppf_tma.core.spelling`), ``default`` last: the
