@@ -175,27 +175,7 @@ def truth_bound(scenario: Scenario, info: float) -> FloatArray:
 
 @functools.lru_cache(maxsize=256)
 def _truth_bound(scenario: Scenario, info: float) -> FloatArray:
-    times = scenario.scan_times
-    own = scenario.ownship.state(times)
-    path = scenario.target.state(times)
-    rel = path - own
-    if scenario.truth_process_noise <= 0.0 and scenario.target.turns:
-        _, p1 = prior_moments(bearing_of(rel[:1]), own[:1, [1, 3]], scenario.prior)
-        return manoeuvre_bound(scenario.target, times, own, np.linalg.inv(p1[0]), info)
-    outer = None
-    if scenario.truth_process_noise > 0.0:
-        outer = expected_jacobian_outer(scenario)
-    matrices = information_matrices(
-        times,
-        rel,
-        own[0, [1, 3]],
-        scenario.noise(),
-        scenario.prior,
-        scenario.truth_process_noise,
-        scan_information=info,
-        expected_outer=outer,
-    )
-    return position_bound(matrices)
+    return _weighted_bound(scenario, info, None)
 
 
 def conical_bound(scenario: Scenario, noise: BearingNoise) -> FloatArray:
@@ -214,20 +194,38 @@ def conical_bound(scenario: Scenario, noise: BearingNoise) -> FloatArray:
 
 @functools.lru_cache(maxsize=256)
 def _conical_bound(scenario: Scenario, info: float) -> FloatArray:
+    own = scenario.ownship.state(scenario.scan_times)
+    rel = scenario.target.state(scenario.scan_times) - own
+    return _weighted_bound(
+        scenario, info, information_fraction(cone_angle(bearing_of(rel), array_axes(own)))
+    )
+
+
+def _weighted_bound(scenario: Scenario, info: float, weights: FloatArray | None) -> FloatArray:
+    """The bound of the scenario's truth (the module doc's three cases) with scan ``k``'s
+    information ``info`` times ``weights[k]`` (None: ``info`` at every scan).
+
+    :param scenario: the scenario.
+    :param info: the information of one scan about its bearing, rad^-2.
+    :param weights: ``(K,)`` each scan's fraction of it (a towed array's ``sin^2`` of the
+        cone angle), or None.
+    :returns: ``(K,)`` metres (the cached array: callers copy it).
+    """
     times = scenario.scan_times
     own = scenario.ownship.state(times)
     rel = scenario.target.state(times) - own
-    weights = information_fraction(cone_angle(bearing_of(rel), array_axes(own)))
     if scenario.truth_process_noise <= 0.0 and scenario.target.turns:
         _, p1 = prior_moments(bearing_of(rel[:1]), own[:1, [1, 3]], scenario.prior)
-        return manoeuvre_bound(
-            scenario.target, times, own, np.linalg.inv(p1[0]), info * weights
-        )
+        scan_info = info if weights is None else info * weights
+        return manoeuvre_bound(scenario.target, times, own, np.linalg.inv(p1[0]), scan_info)
+    outer = None
     if scenario.truth_process_noise > 0.0:
         outer = expected_jacobian_outer(scenario)
-    else:
-        jac = bearing_jacobian(rel)
-        outer = np.einsum("ki,kj->kij", jac, jac)
+    if weights is not None:
+        if outer is None:
+            jac = bearing_jacobian(rel)
+            outer = np.einsum("ki,kj->kij", jac, jac)
+        outer = outer * weights[:, None, None]
     matrices = information_matrices(
         times,
         rel,
@@ -236,7 +234,7 @@ def _conical_bound(scenario: Scenario, info: float) -> FloatArray:
         scenario.prior,
         scenario.truth_process_noise,
         scan_information=info,
-        expected_outer=outer * weights[:, None, None],
+        expected_outer=outer,
     )
     return position_bound(matrices)
 
