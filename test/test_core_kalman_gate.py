@@ -149,7 +149,12 @@ def test_gate_scan_decides_on_the_normalised_innovation() -> None:
 def test_the_guard_forces_the_scan_after_gate_max_consecutive() -> None:
     rule = UpdateRule(gate_sigma=3.0, gate_max_consecutive=3)
     assert rule.forced(np.array([0, 2, 3, 7])).tolist() == [False, False, True, True]
-    assert not UpdateRule(gate_sigma=3.0).forced(np.array([100])).any()  # 0: hard gate
+    # 0: a hard gate
+    assert not UpdateRule(gate_sigma=3.0, gate_max_consecutive=0).forced(np.array([100])).any()
+
+
+def test_the_update_rules_defaults_are_the_filter_configurations() -> None:
+    assert UpdateRule() == UpdateRule.of(FilterConfig())
 
 
 # -- lock-out -------------------------------------------------------------------------------

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ppf_tma.core.filters.config import FilterConfig
+from ppf_tma.core.filters.config import GATE_GUARD, GATE_MAX_CONSECUTIVE, FilterConfig
 from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray, dot, joseph, matvec
 from ppf_tma.core.noise import (
     DEFAULT_LIKELIHOOD,
@@ -67,9 +67,11 @@ class UpdateRule:
     :param vb_iterations: variational-Bayes iterations of ``student-t``.
     :param gate_sigma: the gate on the normalised innovation (0: off).
     :param gate_max_consecutive: gated scans in a row after which the next is taken (0: never,
-        a hard gate).
+        a hard gate); the default is :class:`FilterConfig`'s
+        (:data:`~ppf_tma.core.filters.config.GATE_MAX_CONSECUTIVE`).
     :param guard: how the guard takes it: ``inflate`` (the fading factor) or ``restart``
-        (the run starts again from it, with the prior of a first bearing).
+        (the run starts again from it, with the prior of a first bearing; the default,
+        :data:`~ppf_tma.core.filters.config.GATE_GUARD`).
     :param covariance_floor: bound a robust update's covariance by a bearing's Fisher
         information (:func:`covariance_variance`); False: the covariance of the robust
         variance, as the mean's.
@@ -80,8 +82,8 @@ class UpdateRule:
     huber_c: float = HUBER_C
     vb_iterations: int = VB_ITERATIONS
     gate_sigma: float = 0.0
-    gate_max_consecutive: int = 0
-    guard: str = "restart"
+    gate_max_consecutive: int = GATE_MAX_CONSECUTIVE
+    guard: str = GATE_GUARD
     covariance_floor: bool = True
     model: LikelihoodModel = field(init=False, repr=False, compare=False)
     """The likelihood's object (:mod:`ppf_tma.core.noise`): what the update asks."""
