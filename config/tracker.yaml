@@ -152,6 +152,10 @@
     # Leg changes: seconds between two tests at least (0: every bearing).
     # Range [0, 1e+07].
     leg_test_s: 30.0
+    # Leg changes: how far back from the newest bearing a change is looked for, s (a change that
+    # old would have raised an earlier test).
+    # Range [1, 1e+07].
+    leg_search_s: 1800.0
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.
     # Range [0, 3600].
     max_odom_age: 2.0

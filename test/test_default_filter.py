@@ -68,6 +68,7 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "leg_threshold": 16.0,
         "leg_min_scans": 3,
         "leg_test_s": 30.0,
+        "leg_search_s": 1800.0,
     }
     path.write_text("tracker:\n  ros__parameters:\n    init_scans: 0\n")
     with pytest.raises(ConfigError, match="init_scans"):

@@ -30,7 +30,7 @@ from ppf_tma.core.filters.config import (
     VB_ITERATIONS,
 )
 from ppf_tma.core.initiation import check_init_scans
-from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_TEST_S
+from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.noise import likelihood_suffix, likelihood_type
 from ppf_tma.core.scenario import Scenario
@@ -98,6 +98,7 @@ class CellSpec:
         detection).
     :param leg_min_scans: bearings each leg has at least before a change is tested.
     :param leg_test_s: seconds between two leg-change tests at least.
+    :param leg_search_s: how far back a leg change is looked for, s.
     :param alias: the cell's label instead of the one its options make (``default``: the
         tracker's default configuration resolved into this cell); empty: none.
     :param bearings: what the filter is given, one of :data:`BEARING_KINDS` (a data
@@ -131,6 +132,7 @@ class CellSpec:
     leg_threshold: float = 0.0
     leg_min_scans: int = LEG_MIN_SCANS
     leg_test_s: float = LEG_TEST_S
+    leg_search_s: float = LEG_SEARCH_S
     alias: str = ""
     bearings: str = "true"
     ambiguity_threshold: float = DEFAULT_THRESHOLD_NATS
@@ -304,7 +306,9 @@ class CellSpec:
                 self.mle_restart_s,
                 self.mle_covariance,
             ),
-            "legs": LegOptions(self.leg_threshold, self.leg_min_scans, self.leg_test_s),
+            "legs": LegOptions(
+                self.leg_threshold, self.leg_min_scans, self.leg_test_s, self.leg_search_s
+            ),
         }
         if scenario is None:
             return FilterConfig(particles=max(self.particles, 1), **settings)

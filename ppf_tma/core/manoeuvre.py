@@ -40,6 +40,8 @@ LEG_THRESHOLD = 0.0
 """Leg-change threshold of :class:`LegOptions` (0: no detection)."""
 LEG_MIN_SCANS = 3
 """Bearings each side of a leg change at least (:class:`LegOptions`)."""
+LEG_SEARCH_S = 1800.0
+"""How far back a leg change is looked for (:class:`LegOptions`)."""
 LEG_TEST_S = 30.0
 """Seconds between two leg-change tests at least (:class:`LegOptions`; every scan of a
 40-s sonar, every 30 s of a 1 Hz one)."""
@@ -59,16 +61,24 @@ class LegOptions:
     :param test_s: seconds between two tests at least, >= 0 (:data:`LEG_TEST_S`; 0: every
         scan): on a fast sonar the test runs at a rate of its own, so that a false alarm
         rate per hour does not grow with the scan rate.
+    :param search_s: how far back from the newest bearing a change is looked for, s, > 0
+        (:data:`LEG_SEARCH_S`): a change that old would have raised an earlier test (a
+        search over the whole leg put some small turns' changes at the ownship's first
+        manoeuvre, measured), and the test's cost and false alarms grow with its span.
     """
 
     threshold: float = LEG_THRESHOLD
     min_scans: int = LEG_MIN_SCANS
     test_s: float = LEG_TEST_S
+    search_s: float = LEG_SEARCH_S
 
     def __post_init__(self) -> None:
         _non_negative("legs threshold", self.threshold)
         _integer_in("legs min_scans", self.min_scans, 2, 1000)
         _non_negative("legs test_s", self.test_s)
+        _non_negative("legs search_s", self.search_s)
+        if self.search_s <= 0.0:
+            raise ValueError(f"legs search_s must be > 0, got {self.search_s!r}")
 
     @property
     def enabled(self) -> bool:

@@ -45,6 +45,7 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "leg_threshold",
     "leg_min_scans",
     "leg_test_s",
+    "leg_search_s",
 )
 """Fields a :class:`TrackerConfig` and a :class:`CellSpec` share by name, copied as they are.
 A filter option added to both (e.g. ``gate_sigma``) is one more name here."""

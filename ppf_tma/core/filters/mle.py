@@ -356,8 +356,14 @@ class MaximumLikelihoodFilter(BearingFilter):
 
         :returns: the states, priors and legs, and the runs that changed (None: none).
         """
+        options = self.config.legs
         candidates, valid = leg_candidates(
-            history.present, history.times_s, legs.start_s, detected, self.config.legs.min_scans
+            history.present,
+            history.times_s,
+            legs.start_s,
+            detected,
+            options.min_scans,
+            t_ref - options.search_s,
         )
         change = detect_leg_changes(
             self._window(history, t_ref, prior, None, legs),

@@ -37,6 +37,7 @@ velocity prior of a new track (each component ``N(0, sigma_v^2)``, eq. 13).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -399,15 +400,18 @@ def leg_candidates(
     leg_start_s: FloatArray,
     detected: BoolArray,
     min_scans: int,
+    since_s: float = -math.inf,
 ) -> tuple[IntArray, BoolArray]:
-    """The scans a leg change may be tested at: every scan of a run's current leg with at
-    least ``min_scans`` bearings of the leg before it and from it on, in the detected runs.
+    """The scans a leg change may be tested at: every scan of a run's current leg from
+    ``since_s`` on with at least ``min_scans`` bearings of the leg before it and from it on,
+    in the detected runs.
 
     :param present: ``(R, K)`` the window's bearings (1 present, 0 missed).
     :param times_s: ``(K,)`` their times.
     :param leg_start_s: ``(R,)`` each run's current leg start.
     :param detected: ``(R,)`` the runs with a bearing this scan.
     :param min_scans: bearings each side at least.
+    :param since_s: the earliest change time (the test's horizon).
     :returns: the candidate scans ``(C,)`` (any run's) and ``(R, C)`` which are each run's.
     """
     in_leg = times_s[None, :] >= leg_start_s[:, None]
@@ -415,6 +419,7 @@ def leg_candidates(
     before = np.cumsum(mine, axis=1) - mine
     after = np.cumsum(mine[:, ::-1], axis=1)[:, ::-1]
     valid = (before >= min_scans) & (after >= min_scans) & in_leg & detected[:, None]
+    valid &= (times_s >= since_s)[None, :]
     candidates = np.flatnonzero(valid.any(axis=0))
     return candidates, valid[:, candidates]
 

@@ -39,7 +39,7 @@ from ppf_tma.core.filters.config import (
     VB_ITERATIONS,
 )
 from ppf_tma.core.initiation import MAX_INIT_SCANS
-from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_TEST_S
+from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
 from ppf_tma.core.models import MAX_SEED
 from ppf_tma.core.settings import check_settings, setting
 
@@ -282,6 +282,13 @@ class TrackerConfig:
         low=0.0,
         high=1e7,
     )
+    leg_search_s: float = setting(
+        LEG_SEARCH_S,
+        "Leg changes: how far back from the newest bearing a change is looked for, s (a "
+        "change that old would have raised an earlier test).",
+        low=1.0,
+        high=1e7,
+    )
     max_odom_age: float = setting(
         2.0,
         "Largest distance, s, between a bearing's stamp and the nearest ownship odometry.",
@@ -415,5 +422,7 @@ class TrackerConfig:
                 self.mle_restart_s,
                 self.mle_covariance,
             ),
-            legs=LegOptions(self.leg_threshold, self.leg_min_scans, self.leg_test_s),
+            legs=LegOptions(
+                self.leg_threshold, self.leg_min_scans, self.leg_test_s, self.leg_search_s
+            ),
         )

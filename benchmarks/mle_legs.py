@@ -1,0 +1,277 @@
+"""The batch estimator's legs on issue 19's encounter: accuracy, NEES, detection delay and
+false leg changes, at 40 s and at 1 Hz, under Gaussian, Student-t nu=3 and 5 % spurious
+bearings; and the comparison of the leg-change detectors.
+
+    .venv/bin/python benchmarks/mle_legs.py --runs 100 --motions cv,turn60,turn-60,turn30 \
+--noises gaussian,t3,c5 [--interval 1] [--filters default,mle+student-t] [--json out.json]
+    .venv/bin/python benchmarks/mle_legs.py --compare --runs 100 --noises gaussian,t3,c5
+
+The encounter, the bound and the figures are :mod:`imm_manoeuvre`'s (presets
+``manoeuvre_cv``, ``manoeuvre60``, ``manoeuvre30``; ``turnA`` any signed angle; lost = final
+error > 1 km with its Wilson interval, final RMS and median with bootstrap intervals, NEES
+mean and median over the last 30 scans' worth of time, the delay of the first leg change
+after the turn's start and the false ones per 10 h of track), here with a noise per cell and
+the scan interval ``--interval`` (the same 4800 s of track: 120 scans at 40 s, 4800 at 1 Hz).
+``default`` is the tracker's shipped configuration (``--filters default``).
+
+``--compare`` runs ``mle+student-t`` without detection on every motion and noise and, at every
+scan, the candidate detectors on the same one-leg solution: ``score`` (the largest score
+statistic over the change time, :func:`~ppf_tma.core.filters.mle_legs.leg_scores`),
+``score+ratio`` (the shipped rule: a score alarm confirmed by the fitted two-leg likelihood
+ratio, :func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`) and ``cusum`` (a two-sided
+CUSUM of the normalised innovations of the one-leg prediction, clipped at 3 sigma, drift
+0.5, the classic onset detector of Page 1954 as Ru, Jilkov, Li and Bashi 2009 compare it);
+for each, the false alarms per 10 h on ``cv`` and the median delay on the turns at each of
+its thresholds (the first alarm of each run; a detector is reset by nothing here).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from imm_manoeuvre import TURN_START_S, figures, leg_figures, row, scenario
+
+from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.filters import BearingFilter, MaximumLikelihoodFilter, make_filter
+from ppf_tma.core.filters.mle_legs import (
+    FitSettings,
+    detect_leg_changes,
+    leg_candidates,
+    leg_scores,
+)
+from ppf_tma.core.initiation import initiate, window_scans
+from ppf_tma.core.metrics import position_error
+from ppf_tma.core.models import wrap_angle
+from ppf_tma.core.montecarlo import simulate_batch
+from ppf_tma.core.runs import run_seed
+from ppf_tma.core.scenario import Scenario
+from ppf_tma.core.spelling import parse_spelling
+from ppf_tma.core.statistics import nees
+from ppf_tma.interface.default_tracker import default_cell
+
+NOISES = {"gaussian": (math.inf, 0.0), "t3": (3.0, 0.0), "c5": (math.inf, 0.05)}
+"""The noises of a cell: ``(nu, outlier_fraction)``."""
+NEES_SECONDS = 30 * 40.0
+"""The NEES is summarised over the last 20 minutes (30 scans at 40 s)."""
+SCORE_THRESHOLDS = (10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 24.0)
+CUSUM_THRESHOLDS = (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0)
+CUSUM_DRIFT = 0.5
+CUSUM_CLIP = 3.0
+
+
+def at_interval(sc: Scenario, interval_s: float) -> Scenario:
+    """The scenario with bearings every ``interval_s`` over the same time."""
+    if interval_s == sc.scan_interval_s:
+        return sc
+    duration = sc.scan_interval_s * sc.scans
+    return dataclasses.replace(sc, scan_interval_s=interval_s, scans=int(duration / interval_s))
+
+
+OVERRIDES: dict[str, Any] = {}
+"""CellSpec fields every cell gets (``--set KEY=VALUE``)."""
+
+
+def cell_spec(spelling: str, noise: str) -> CellSpec:
+    """The cell of a spelling (``default``: the shipped tracker) under a noise, with the
+    ``--set`` overrides."""
+    nu, eps = NOISES[noise]
+    spec = default_cell() if spelling == "default" else parse_spelling(spelling).cell(0)
+    return dataclasses.replace(spec, nu=nu, outlier_fraction=eps, **OVERRIDES)
+
+
+def run_cell(sc: Scenario, spelling: str, noise: str, runs: int, seed: int) -> dict[str, Any]:
+    """One filter on one motion and noise: the figures of :func:`imm_manoeuvre.figures`."""
+    spec = cell_spec(spelling, noise)
+    batch = simulate_batch(sc, spec, seed, range(runs))
+    rngs = [np.random.default_rng(run_seed(seed, r).filter) for r in range(runs)]
+    flt: BearingFilter = make_filter(spec.filter, spec.filter_config(sc), rngs)
+    times = sc.scan_times
+    ownship = sc.ownship.state(times)
+    errors = np.empty((runs, sc.scans))
+    nees_values = np.empty((runs, sc.scans))
+    legs = np.zeros((runs, sc.scans), dtype=np.int64)
+    start = time.process_time()
+    width = window_scans(None, sc.scans, spec.init_scans)
+    for k, est, _ in initiate(
+        flt, batch.bearings[:, :width], times[:width], ownship, spec.init_scans
+    ):
+        errors[:, k] = position_error(est.state, batch.relative[:, k])
+        assert est.covariance is not None
+        nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
+    legs[:, :width] = flt.legs[:, None]
+    for k in range(width, sc.scans):
+        est = flt.step(batch.bearings[:, k], ownship[k], float(times[k]))
+        errors[:, k] = position_error(est.state, batch.relative[:, k])
+        assert est.covariance is not None
+        nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
+        legs[:, k] = flt.legs
+    seconds = time.process_time() - start
+    cell = figures(sc, spelling, errors, nees_values, legs, seconds, seed)
+    tail = nees_values[:, -max(1, int(NEES_SECONDS / sc.scan_interval_s)) :]
+    cell.update(leg_figures(sc, legs, sc.name != "cv"))
+    cell.update(
+        noise=noise,
+        interval_s=sc.scan_interval_s,
+        ms_per_run_step=cell["ms_per_run_step"],  # CPU time here
+        nees_mean=float(np.mean(tail)),
+        nees_median=float(np.median(tail)),
+        nees_run_median=float(np.median(np.mean(tail, axis=1))),
+    )
+    if "delay_scans_median" in cell:
+        cell["delay_s_median"] = cell["delay_scans_median"] * sc.scan_interval_s
+    return cell
+
+
+# -- the comparison of the detectors -----------------------------------------------------------
+
+
+def detector_alarms(sc: Scenario, noise: str, runs: int, seed: int) -> dict[str, np.ndarray]:
+    """First alarm scan of every run for every detector and threshold (-1: none), on the
+    one-leg ``mle+student-t`` (module doc)."""
+    spec = cell_spec("mle+student-t", noise)
+    batch = simulate_batch(sc, spec, seed, range(runs))
+    rngs = [np.random.default_rng(run_seed(seed, r).filter) for r in range(runs)]
+    flt = make_filter("mle", spec.filter_config(sc), rngs)
+    assert isinstance(flt, MaximumLikelihoodFilter)
+    times, ownship = sc.scan_times, sc.ownship.state(sc.scan_times)
+    first = {
+        f"{name}:{h:g}": np.full(runs, -1)
+        for name, grid in (
+            ("score", SCORE_THRESHOLDS),
+            ("score+ratio", SCORE_THRESHOLDS),
+            ("cusum", CUSUM_THRESHOLDS),
+        )
+        for h in grid
+    }
+    up, down = np.zeros(runs), np.zeros(runs)
+    flt.initialise(batch.bearings[:, 0], ownship[0], float(times[0]))
+    settings = FitSettings(flt.loss, sc.prior.velocity_sigma_mps, 20, 4)
+    for k in range(1, sc.scans):
+        dt = times[k] - times[k - 1]
+        pred = flt.target_state.copy()
+        pred[:, 0] += pred[:, 1] * dt
+        pred[:, 2] += pred[:, 3] * dt
+        f = np.eye(4)
+        f[0, 1] = f[2, 3] = dt
+        cov = f @ flt._cov @ f.T
+        rel = pred - ownship[k]
+        r2 = rel[:, 0] ** 2 + rel[:, 2] ** 2
+        h = np.stack([rel[:, 2] / r2, np.zeros(runs), -rel[:, 0] / r2, np.zeros(runs)], 1)
+        s = sc.bearing_sigma_rad**2 + np.einsum("ri,rij,rj->r", h, cov, h)
+        u = wrap_angle(batch.bearings[:, k] - np.arctan2(rel[:, 0], rel[:, 2])) / np.sqrt(s)
+        u = np.clip(u, -CUSUM_CLIP, CUSUM_CLIP)
+        up, down = np.maximum(0.0, up + u - CUSUM_DRIFT), np.maximum(0.0, down - u - CUSUM_DRIFT)
+        flt.step(batch.bearings[:, k], ownship[k], float(times[k]))
+        for hc in CUSUM_THRESHOLDS:
+            key = f"cusum:{hc:g}"
+            first[key][(first[key] < 0) & (np.maximum(up, down) > hc)] = k
+        history = flt._history
+        assert history is not None
+        candidates, valid = leg_candidates(
+            history.present, history.times_s, flt._legs.start_s, np.ones(runs, bool), 3
+        )
+        if candidates.size == 0:
+            continue
+        window = flt._window(history, float(times[k]), flt._prior, None)
+        best = leg_scores(window, flt.loss, flt._state, candidates, valid).statistic.max(1)
+        for hs in SCORE_THRESHOLDS:
+            key = f"score:{hs:g}"
+            first[key][(first[key] < 0) & (best > hs)] = k
+            both = f"score+ratio:{hs:g}"
+            todo = np.flatnonzero((first[both] < 0) & (best > hs))
+            if todo.size:
+                change = detect_leg_changes(
+                    window.take(todo),
+                    flt._state[todo],
+                    candidates,
+                    valid[todo],
+                    hs,
+                    None,
+                    settings,
+                )
+                if change is not None:
+                    first[both][todo[change.runs]] = k
+    return first
+
+
+def compare(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The detectors' false alarms per 10 h on ``cv`` and delays on the turns."""
+    out = []
+    for noise in args.noises.split(","):
+        results = {
+            m: detector_alarms(
+                at_interval(scenario(m), args.interval), noise, args.runs, args.seed
+            )
+            for m in args.motions.split(",")
+        }
+        for key in next(iter(results.values())):
+            line: dict[str, Any] = {"noise": noise, "detector": key}
+            for motion, first in results.items():
+                sc = at_interval(scenario(motion), args.interval)
+                alarms = first[key]
+                if motion == "cv":
+                    hours = args.runs * sc.scan_interval_s * sc.scans / 3600.0
+                    line["false_per_10h"] = 10.0 * float((alarms >= 0).sum()) / hours
+                    line["false_runs"] = int((alarms >= 0).sum())
+                else:
+                    k_turn = int(np.searchsorted(sc.scan_times, TURN_START_S))
+                    hit = alarms >= k_turn
+                    early = int(((alarms >= 0) & (alarms < k_turn)).sum())
+                    delay = (alarms[hit] - k_turn) * sc.scan_interval_s / args.interval
+                    line[f"{motion}_delay_scans"] = float(np.median(delay)) if hit.any() else None
+                    line[f"{motion}_detected_pct"] = 100.0 * float(hit.mean())
+                    line[f"{motion}_early"] = early
+            out.append(line)
+            print(json.dumps(line), flush=True)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--filters", default="default")
+    parser.add_argument("--motions", default="cv,turn60,turn-60,turn30")
+    parser.add_argument("--noises", default="gaussian,t3,c5")
+    parser.add_argument("--interval", type=float, default=40.0, help="scan interval, s")
+    parser.add_argument("--compare", action="store_true", help="compare the detectors")
+    parser.add_argument("--set", default="", help="CellSpec overrides, KEY=VALUE,...")
+    parser.add_argument("--json", default="")
+    args = parser.parse_args(argv)
+    for item in filter(None, args.set.split(",")):
+        key, _, value = item.partition("=")
+        kind = type(getattr(CellSpec("mle", 0), key))
+        OVERRIDES[key] = kind(value)
+    if args.compare:
+        cells = compare(args)
+    else:
+        cells = []
+        for noise in args.noises.split(","):
+            for motion in args.motions.split(","):
+                sc = at_interval(scenario(motion), args.interval)
+                for spelling in args.filters.split(","):
+                    cell = run_cell(sc, spelling, noise, args.runs, args.seed)
+                    cells.append(cell)
+                    extra = (
+                        f"  delay {cell['delay_s_median']:.0f} s"
+                        if "delay_s_median" in cell
+                        else ""
+                    )
+                    print(f"{noise:8s} {sc.scan_interval_s:g}s {row(cell)}{extra}", flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps({"seed": args.seed, "cells": cells}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
