@@ -92,7 +92,7 @@
     # Batch estimator (mle): most scans in its least-squares problem (the safety limit of its
     # memory and cost on a fast sonar); older ones are folded into a Gaussian prior.
     # Range [2, 100000].
-    mle_window_scans: 300
+    mle_window_scans: 600
     # Batch estimator (mle): fresh starts per bearing along it, across the prior's range interval,
     # besides the previous solution.
     # Range [0, 100].

@@ -59,7 +59,7 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "regularise": True,
         "ambiguity_threshold": 9.0,
         "ambiguity_min_turn_deg": 5.0,
-        "mle_window_scans": 300,
+        "mle_window_scans": 600,
         "mle_restarts": 2,
         "mle_iterations": 10,
         "mle_window_s": 7200.0,

@@ -210,6 +210,8 @@ def _integer_in(name: str, value: int, low: int, high: int) -> None:
         raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
 
 
+MLE_WINDOW_SCANS = 600
+"""Most scans in ``mle``'s least-squares problem (:class:`MLEOptions`)."""
 MLE_WINDOW_S = 7200.0
 """Seconds of bearings in ``mle``'s least-squares problem (:class:`MLEOptions`)."""
 MLE_RESTART_S = 30.0
@@ -223,8 +225,9 @@ class MLEOptions:
     """The batch maximum-likelihood estimator ``mle`` (Levenberg-Marquardt over the bearing
     history; :mod:`ppf_tma.core.filters.mle`).
 
-    :param window_scans: most scans in the least-squares problem, 2 to 100 000 (300): the
-        safety limit of the window's memory and cost on a fast sonar; older scans are
+    :param window_scans: most scans in the least-squares problem, 2 to 100 000
+        (:data:`MLE_WINDOW_SCANS`): the safety limit of the window's memory and cost on a
+        fast sonar (10 minutes at 1 Hz; at 40 s ``window_s`` binds first); older scans are
         folded into a Gaussian prior at the window's start (marginalised, linearised at the
         current estimate), so the cost of a step stays bounded on a long track.
     :param restarts: fresh starting points per scan besides the previous solution, 0 to 100
@@ -243,7 +246,7 @@ class MLEOptions:
         likelihood).
     """
 
-    window_scans: int = 300
+    window_scans: int = MLE_WINDOW_SCANS
     restarts: int = 2
     iterations: int = 10
     window_s: float = MLE_WINDOW_S

@@ -34,6 +34,7 @@ from ppf_tma.core.filters.config import (
     MLE_COVARIANCES,
     MLE_RESTART_S,
     MLE_WINDOW_S,
+    MLE_WINDOW_SCANS,
     SAMPLINGS,
     STUDENT_T_NU,
     VB_ITERATIONS,
@@ -168,7 +169,7 @@ class TrackerConfig:
         high=1e7,
     )
     mle_window_scans: int = setting(
-        300,
+        MLE_WINDOW_SCANS,
         "Batch estimator (mle): most scans in its least-squares problem (the safety limit of "
         "its memory and cost on a fast sonar); older ones are folded into a Gaussian prior.",
         low=2,
