@@ -183,6 +183,14 @@ def register(subparsers: Any) -> None:
     )
     bench.add_argument("--duration", type=positive_float, default=10.0, help="s per count")
     bench.add_argument(
+        "--warmup-s",
+        type=int,
+        default=None,
+        help="scenario seconds of bearings fed to every contact before the timing, untimed "
+        "(default: the filter's window, mle_window_s capped at mle_window_scans bearings, for "
+        "mle; 0 for the others): the timed bearings then work on full windows",
+    )
+    bench.add_argument(
         "--shards",
         type=_int_list,
         default=[1],

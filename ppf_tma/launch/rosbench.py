@@ -4,7 +4,9 @@ Both run on loopback-only DDS with their own domain id; the load comes from
 :mod:`ppf_tma.ros.bench_probe` in a separate process.  Each filter of ``--filters`` is
 measured in turn: latency at each ``--particles`` (once for a Kalman filter, which has no
 particles), then the capacity ladder ``--contacts`` at ``--capacity-particles`` with one
-bearing per contact per second, until a count is not sustained (fewer than 99 % of the
+bearing per contact per second, each count after every contact has been fed ``--warmup-s``
+seconds of bearings untimed (default: the ``mle`` window, :func:`warmup_seconds`, so that the
+timed bearings work on full windows), until a count is not sustained (fewer than 99 % of the
 estimates back, or a p99 latency of 1 s or more).  The tracker runs with its defaults (the
 particles published as a ``PointCloud2`` of at most ``max_published_particles``) unless
 ``--set`` says otherwise.  ``--shards 1,2`` repeats the ladder with that many tracker
@@ -113,16 +115,45 @@ def _label(name: str) -> str:
     return f"{DEFAULT_FILTER} ({config.filter}+{config.likelihood})"
 
 
+def warmup_seconds(name: str, extra: dict[str, Any], requested: int | None) -> int:
+    """Scenario seconds of bearings to feed every contact before the timing: *requested*, or
+    the window of the tracker's ``mle`` at one bearing a second (``mle_window_s`` capped at
+    ``mle_window_scans``, the tracker's defaults unless *extra* sets them; 0 for the other
+    filters, whose cost does not grow with the track).
+
+    :param name: the filter (``default``: the shipped tracker's, with its parameters).
+    :param extra: the ``--set`` parameters.
+    :param requested: ``--warmup-s`` (None: the default above).
+    """
+    if requested is not None:
+        return max(int(requested), 0)
+    if _filter_of(name) != "mle":
+        return 0
+    config = default_tracker_config()
+    window_s = float(extra.get("mle_window_s", config.mle_window_s)) or math.inf
+    scans = int(extra.get("mle_window_scans", config.mle_window_scans))
+    return int(min(window_s, scans))
+
+
 def _latency(
     env: dict[str, str], args: argparse.Namespace, name: str, extra: dict[str, Any]
 ) -> list[dict[str, Any]]:
     results = []
+    warmup = max(10, warmup_seconds(name, extra, getattr(args, "warmup_s", None)))
     for n in args.particles if _is_particle_filter(name) else args.particles[:1]:
         res = _bench_run(
             env,
             {**_tracker_params(name, n), **extra},
-            ["latency", "--count", str(args.samples), "--rate", str(args.rate)],
-            timeout_s=60.0 + args.samples / args.rate,
+            [
+                "latency",
+                "--count",
+                str(args.samples),
+                "--rate",
+                str(args.rate),
+                "--warmup",
+                str(warmup),
+            ],
+            timeout_s=60.0 + (args.samples + warmup) / args.rate,
         )
         res.update(filter=_label(name), particles=n if _is_particle_filter(name) else 0)
         results.append(res)
@@ -146,6 +177,7 @@ def _capacity(
 ) -> tuple[list[dict[str, Any]], int]:
     results = []
     best = 0
+    warmup = warmup_seconds(name, extra, getattr(args, "warmup_s", None))
     for count in args.contacts:
         res = _bench_run(
             env,
@@ -154,10 +186,19 @@ def _capacity(
                 "max_contacts": max(count, 64),
                 "bearing_queue_depth": max(1000, 2 * count),
                 "new_contact_queue_depth": max(100, 2 * count),
+                **({"max_bearing_rate_hz": 0.0} if warmup else {}),  # the warm-up's pace
                 **extra,
             },
-            ["capacity", "--contacts", str(count), "--duration", str(args.duration)],
-            timeout_s=60.0 + 2 * args.duration,
+            [
+                "capacity",
+                "--contacts",
+                str(count),
+                "--duration",
+                str(args.duration),
+                "--warmup-s",
+                str(warmup),
+            ],
+            timeout_s=120.0 + 2 * args.duration + 0.05 * count * warmup,
             shards=shards,
         )
         sent, got = res.get("sent", 0), res.get("received", 0)
@@ -168,7 +209,8 @@ def _capacity(
         particles = f" N={args.capacity_particles}" if _is_particle_filter(name) else ""
         print(
             f"capacity {_label(name)}{particles}, {shards} shard(s), {count} contacts "
-            "at 1 Hz: "
+            f"at 1 Hz ({warmup} s of bearings each first, in {res.get('warmup_wall_s', 0):.0f} "
+            "s): "
             f"{got}/{sent} answered, median {res.get('median_ms') or math.nan:.1f} ms, "
             f"p99 {p99:.1f} ms -> {'sustained' if res['sustained'] else 'NOT sustained'}",
             flush=True,

@@ -5,10 +5,11 @@ the ownship odometry at the bearing's stamp and then the bearing, and measures t
 from publishing the bearing to receiving its ``track/estimate`` (same process, monotonic
 clock).  ``capacity --contacts C --duration D`` publishes one bearing per contact per wall
 second (evenly spread, odometry at 10 Hz) and reports how many estimates came back and how
-late; it also subscribes ``track/odom`` and ``track/particles`` (counted), so the tracker
-builds and publishes them as it would for RViz.  Both print one ``RESULT {json}`` line.
-Geometry: the paper preset, contact ``i``'s target rotated by ``i * 360 / C`` degrees (as
-:mod:`ppf_tma.core.simulation` does).
+late (``--warmup-s W`` first feeds every contact W seconds of bearings, untimed, so that its
+filter's window is full); it also subscribes ``track/odom`` and ``track/particles``
+(counted), so the tracker builds and publishes them as it would for RViz.  Both print one
+``RESULT {json}`` line.  Geometry: the paper preset, contact ``i``'s target rotated by
+``i * 360 / C`` degrees (as :mod:`ppf_tma.core.simulation` does).
 """
 
 from __future__ import annotations
@@ -178,17 +179,51 @@ def latency(count: int, rate_hz: float, warmup: int) -> dict[str, Any]:
         feeder.close()
 
 
-def capacity(contacts: int, duration_s: float, odom_hz: float = 10.0) -> dict[str, Any]:
+def warm_up(feeder: _Feeder, contacts: int, warmup_s: int, timeout_s: float) -> float:
+    """Fill every contact's history: one bearing per contact per scenario second over the
+    *warmup_s* seconds before scenario time 0, odometry at each second, in lock step with
+    the tracker (a second's bearings go out once at most two seconds' worth are unanswered).
+    Not timed.
+
+    :param feeder: the feeder.
+    :param contacts: number of contacts.
+    :param warmup_s: scenario seconds (bearings per contact).
+    :param timeout_s: most wall seconds.
+    :returns: the wall seconds it took.
+    """
+    start = time.monotonic()
+    sent = 0
+    for second in range(-warmup_s, 0):
+        feeder.publish_odometry(float(second))
+        for index in range(contacts):
+            feeder.publish_bearing(index, float(second))
+        sent += contacts
+        while feeder.received < sent - 2 * contacts and time.monotonic() - start < timeout_s:
+            feeder.spin_for(0.01)
+    while feeder.received < sent and time.monotonic() - start < timeout_s:
+        feeder.spin_for(0.05)
+    return time.monotonic() - start
+
+
+def capacity(
+    contacts: int, duration_s: float, odom_hz: float = 10.0, warmup_s: int = 0
+) -> dict[str, Any]:
     """Feed *contacts* contacts at one bearing per contact per second for *duration_s*.
 
     :param contacts: number of contacts.
     :param duration_s: wall seconds of load (after a one-second warm-up round).
     :param odom_hz: odometry rate.
+    :param warmup_s: scenario seconds of bearings fed first, untimed (:func:`warm_up`): at
+        least the filter's window, so that every contact's window is full when timed.
     """
     feeder = _Feeder(contacts, all_outputs=True)
     try:
         if not feeder.wait_matched():
             return {"error": "tracker not discovered"}
+        warm_wall_s = warm_up(feeder, contacts, warmup_s, 60.0 + 0.05 * contacts * warmup_s)
+        warm_answered = feeder.received
+        feeder.latencies.clear()
+        feeder.received = 0
         per_tick = contacts / odom_hz
         t0 = time.monotonic()
         sent = 0
@@ -219,6 +254,9 @@ def capacity(contacts: int, duration_s: float, odom_hz: float = 10.0) -> dict[st
         return {
             "contacts": contacts,
             "duration_s": duration_s,
+            "warmup_s": warmup_s,
+            "warmup_wall_s": warm_wall_s,
+            "warmup_answered": warm_answered,
             "sent": sent,
             "received": feeder.received,
             "odometry_received": feeder.outputs["odom"],
@@ -243,11 +281,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     cap = sub.add_parser("capacity")
     cap.add_argument("--contacts", type=int, required=True)
     cap.add_argument("--duration", type=float, default=10.0)
+    cap.add_argument("--warmup-s", type=int, default=0, help="scenario s fed first, untimed")
     args = parser.parse_args(argv)
     if args.mode == "latency":
         result = latency(args.count, args.rate, args.warmup)
     else:
-        result = capacity(args.contacts, args.duration)
+        result = capacity(args.contacts, args.duration, warmup_s=args.warmup_s)
     print("RESULT " + json.dumps(result), flush=True)
     return 0 if "error" not in result else 1
 
