@@ -140,6 +140,10 @@
     # the window's residuals: honest when the noise is not the likelihood) or fisher (the
     # likelihood's inverse Fisher information). One of: sandwich | fisher.
     mle_covariance: sandwich
+    # Batch estimator (mle): process noise q, m^2/s^3, that ages the bearings folded out of its
+    # window (leg changes handle manoeuvres; 0: process_noise).
+    # Range [0, 1e+06].
+    mle_fold_noise: 1.0e-09
     # Leg changes (manoeuvres): threshold of the filter's test (mle: the score statistic of a
     # velocity change over the change time, chi-square 2 at each time on a straight track, and the
     # two-leg likelihood ratio); a change above it is accepted, the estimate's leg grows by 1 (0:

@@ -354,3 +354,25 @@ def test_the_memory_estimate_bounds_a_step_with_a_leg_change(window: int, runs: 
         tracemalloc.stop()
     assert (flt.legs >= 1).all()
     assert peak <= MaximumLikelihoodFilter.memory_bytes(flt.config, runs), peak
+
+
+def test_the_fold_keeps_the_information_of_a_fast_sonar() -> None:
+    """1 Hz for 1500 s with a 200-scan window (folded seven times): the final position sigma
+    within 25 % of the full batch's (``mle.fold_noise`` 1e-9); aged with the filters' ``q``
+    (5e-5) the folded scans were forgotten."""
+    times = np.arange(0.0, 1500.0, 1.0)
+    own = PAPER.ownship.state(times)
+    z = bearings(PAPER.target.state(times) - own, 1, 14, BearingNoise(SIGMA))
+
+    def sigma(**options: object) -> float:
+        est = run(
+            mle(1, "gaussian", threshold=0.0, covariance="fisher", **options), z, times, own
+        )[-1][0]
+        assert est.covariance is not None
+        return float(np.sqrt(est.covariance[0, 0, 0] + est.covariance[0, 2, 2]))
+
+    full = sigma(window_scans=10_000)
+    folded = sigma(window_scans=200)
+    aged = sigma(window_scans=200, fold_noise=5e-5)
+    assert abs(folded / full - 1.0) < 0.25, (folded, full)
+    assert aged > 1.5 * full, (aged, full)

@@ -65,6 +65,7 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "mle_window_s": 7200.0,
         "mle_restart_s": 30.0,
         "mle_covariance": "sandwich",
+        "mle_fold_noise": 1e-9,
         "leg_threshold": 16.0,
         "leg_min_scans": 3,
         "leg_test_s": 30.0,

@@ -24,6 +24,7 @@ from ppf_tma.core.filters.config import (
     DEFAULT_LIKELIHOOD,
     GATE_GUARD,
     GATE_MAX_CONSECUTIVE,
+    MLE_FOLD_NOISE,
     MLE_RESTART_S,
     MLE_WINDOW_S,
     STUDENT_T_NU,
@@ -94,6 +95,7 @@ class CellSpec:
     :param mle_window_s: ``mle``'s window, most seconds.
     :param mle_restart_s: seconds between ``mle``'s scans with fresh starts.
     :param mle_covariance: ``mle``'s covariance, ``sandwich`` or ``fisher``.
+    :param mle_fold_noise: ``q`` that ages ``mle``'s folded scans (0: the filter's).
     :param leg_threshold: the leg-change test's threshold (:class:`LegOptions`; 0: no
         detection).
     :param leg_min_scans: bearings each leg has at least before a change is tested.
@@ -129,6 +131,7 @@ class CellSpec:
     mle_window_s: float = MLE_WINDOW_S
     mle_restart_s: float = MLE_RESTART_S
     mle_covariance: str = MLEOptions.covariance
+    mle_fold_noise: float = MLE_FOLD_NOISE
     leg_threshold: float = 0.0
     leg_min_scans: int = LEG_MIN_SCANS
     leg_test_s: float = LEG_TEST_S
@@ -305,6 +308,7 @@ class CellSpec:
                 self.mle_window_s,
                 self.mle_restart_s,
                 self.mle_covariance,
+                self.mle_fold_noise,
             ),
             "legs": LegOptions(
                 self.leg_threshold, self.leg_min_scans, self.leg_test_s, self.leg_search_s

@@ -42,6 +42,7 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "mle_window_s",
     "mle_restart_s",
     "mle_covariance",
+    "mle_fold_noise",
     "leg_threshold",
     "leg_min_scans",
     "leg_test_s",

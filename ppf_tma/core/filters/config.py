@@ -216,6 +216,8 @@ MLE_WINDOW_S = 7200.0
 """Seconds of bearings in ``mle``'s least-squares problem (:class:`MLEOptions`)."""
 MLE_RESTART_S = 30.0
 """Seconds between two scans with fresh starts of ``mle`` at least (:class:`MLEOptions`)."""
+MLE_FOLD_NOISE = 1e-9
+"""``q`` that ages ``mle``'s folded scans, m^2/s^3 (:class:`MLEOptions`)."""
 MLE_COVARIANCES: tuple[str, ...] = ("sandwich", "fisher")
 """How ``mle`` computes its covariance (:class:`MLEOptions`)."""
 
@@ -244,6 +246,12 @@ class MLEOptions:
         moments taken from the window's residuals: honest when the noise is not the loss's
         likelihood) or ``fisher`` (the inverse expected Fisher information of the loss's
         likelihood).
+    :param fold_noise: ``q`` of the process noise that ages the scans folded out of the
+        window, m^2/s^3, >= 0 (:data:`MLE_FOLD_NOISE`; 0: the filter's ``process_noise``).
+        The leg changes handle a contact's manoeuvres; with the filters' ``q`` (5e-5) a 1 Hz
+        track forgot its folded scans within the hour (final RMS 4.5 times the bound, 1.2
+        times with 1e-7, whose position sigma was still 30 % above the full batch's: NEES
+        2).
     """
 
     window_scans: int = MLE_WINDOW_SCANS
@@ -252,6 +260,7 @@ class MLEOptions:
     window_s: float = MLE_WINDOW_S
     restart_s: float = MLE_RESTART_S
     covariance: str = "sandwich"
+    fold_noise: float = MLE_FOLD_NOISE
 
     def __post_init__(self) -> None:
         _integer_in("mle window_scans", self.window_scans, 2, 100_000)
@@ -259,6 +268,7 @@ class MLEOptions:
         _integer_in("mle iterations", self.iterations, 1, 10_000)
         _non_negative("mle window_s", self.window_s)
         _non_negative("mle restart_s", self.restart_s)
+        _non_negative("mle fold_noise", self.fold_noise)
         if self.covariance not in MLE_COVARIANCES:
             raise ValueError(
                 f"mle covariance must be one of {MLE_COVARIANCES}, got {self.covariance!r}"

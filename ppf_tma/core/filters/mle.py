@@ -27,10 +27,12 @@ best explains every bearing so far.
   prior on the state (marginalisation, linearised at the current estimate, its IRLS weight at
   that estimate): the prior's information is the dropped terms' Gauss-Newton Hessian, its mean
   the current estimate minus that Hessian's inverse times their gradient.  Inside the window
-  the target moves at exactly constant velocity on each leg; ``process_noise`` ``q`` only ages
-  what was folded: when the window's start moves by ``T``, the folded Gaussian at the start is
-  predicted with ``Q(T)`` as a Kalman prediction would.  With fewer scans than the window (the
-  paper's 49), ``q`` plays no role.  The history's arrays grow by doubling (amortised O(1)
+  the target moves at exactly constant velocity on each leg; ``mle.fold_noise`` ``q`` (1e-9;
+  0: ``process_noise``) only ages what was folded: when the window's start moves by ``T``, the
+  folded Gaussian at the start is predicted with ``Q(T)`` as a Kalman prediction would (the
+  leg changes handle manoeuvres: with the filters' 5e-5 a 1 Hz track forgot its folded
+  scans within the hour).  With fewer scans than the window (the paper's 49) it plays no
+  role.  The fold's Fisher side takes the sandwich's information, as the window's does.  The history's arrays grow by doubling (amortised O(1)
   appends, :class:`~ppf_tma.core.filters.mle_history.HistoryBuffer`).
 * **Restarts** run on a scan when ``mle.restart_s`` has passed since the last scan that had
   them (every scan at 40 s; every 30 s of a 1 Hz sonar).
@@ -140,6 +142,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         self.restart_ranges = (
             bank_ranges(r_min, r_max, cfg.mle.restarts)[0] if cfg.mle.restarts else np.zeros(0)
         )
+        self._fold_noise = cfg.mle.fold_noise or cfg.process_noise
         self._fit_settings = FitSettings(
             self.loss,
             cfg.prior.velocity_sigma_mps,
@@ -513,7 +516,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             self.name,
             "folding the oldest scans gave a singular or non-finite prior",
         )
-        info = fisher_information(window, self.loss.information(), at, fisher)
+        info = fisher_information(window, self._information(window, at), at, fisher)
         kept = history.drop(count)
         aged = self._age(
             np.concatenate([terms.normal, info]),
@@ -530,10 +533,19 @@ class MaximumLikelihoodFilter(BearingFilter):
         cov, ok = spd_inverse(information)
         require(ok.reshape(2, -1).T, self.name, "the folded prior is not positive definite")
         back = transition(-start_tau_s)
-        noise = back @ process_noise_cov(aged_s, self.config.process_noise) @ back.T
+        noise = back @ process_noise_cov(aged_s, self._fold_noise) @ back.T
         aged, ok = spd_inverse(cov + noise)
         require(ok.reshape(2, -1).T, self.name, "the aged prior is not positive definite")
         return aged
+
+    def _information(self, window: Window, states: FloatArray) -> float | FloatArray:
+        """One bearing's information for the covariance: the sandwich's per-run
+        ``E[psi']^2 / E[psi^2]`` of the window's residuals at ``states``, or the loss's
+        (``mle.covariance``); the fold's Fisher side takes the same (folded with the loss's,
+        a 1 Hz track's covariance was twice its errors')."""
+        if self.config.mle.covariance == "sandwich":
+            return sandwich_information(window, self.loss, states)
+        return self.loss.information()
 
     def _covariance(
         self,
@@ -543,10 +555,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         rows: npt.NDArray[np.intp],
     ) -> FloatArray:
         """Inverse Fisher information at ``states`` (checked)."""
-        information: float | FloatArray = self.loss.information()
-        if self.config.mle.covariance == "sandwich":
-            information = sandwich_information(window, self.loss, states)
-        info = fisher_information(window, information, states, fisher)
+        info = fisher_information(window, self._information(window, states), states, fisher)
         cov, ok = spd_inverse(info)
         good = ok & np.isfinite(states).all(axis=1)  # info PD: its inverse is PD
         require(good, self.name, "non-finite or non-PD covariance", rows)

@@ -32,6 +32,7 @@ from ppf_tma.core.filters.config import (
     IMM_COORDINATES,
     LIKELIHOODS,
     MLE_COVARIANCES,
+    MLE_FOLD_NOISE,
     MLE_RESTART_S,
     MLE_WINDOW_S,
     MLE_WINDOW_SCANS,
@@ -262,6 +263,13 @@ class TrackerConfig:
         "fisher (the likelihood's inverse Fisher information).",
         choices=MLE_COVARIANCES,
     )
+    mle_fold_noise: float = setting(
+        MLE_FOLD_NOISE,
+        "Batch estimator (mle): process noise q, m^2/s^3, that ages the bearings folded out "
+        "of its window (leg changes handle manoeuvres; 0: process_noise).",
+        low=0.0,
+        high=1e6,
+    )
     leg_threshold: float = setting(
         16.0,
         "Leg changes (manoeuvres): threshold of the filter's test (mle: the score statistic of "
@@ -422,6 +430,7 @@ class TrackerConfig:
                 self.mle_window_s,
                 self.mle_restart_s,
                 self.mle_covariance,
+                self.mle_fold_noise,
             ),
             legs=LegOptions(
                 self.leg_threshold, self.leg_min_scans, self.leg_test_s, self.leg_search_s
