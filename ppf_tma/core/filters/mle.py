@@ -32,8 +32,9 @@ best explains every bearing so far.
   folded Gaussian at the start is predicted with ``Q(T)`` as a Kalman prediction would (the
   leg changes handle manoeuvres: with the filters' 5e-5 a 1 Hz track forgot its folded
   scans within the hour).  With fewer scans than the window (the paper's 49) it plays no
-  role.  The fold's Fisher side takes the sandwich's information, as the window's does.  The history's arrays grow by doubling (amortised O(1)
-  appends, :class:`~ppf_tma.core.filters.mle_history.HistoryBuffer`).
+  role.  The fold's Fisher side takes the sandwich's information, as the window's does.  The
+  history's arrays grow by doubling (amortised O(1) appends,
+  :class:`~ppf_tma.core.filters.mle_history.HistoryBuffer`).
 * **Restarts** run on a scan when ``mle.restart_s`` has passed since the last scan that had
   them (every scan at 40 s; every 30 s of a 1 Hz sonar).
 * **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`): after the solve, when a
