@@ -94,8 +94,8 @@ DEFAULT_SEED = 2026
 """The default study (issue 19): the paper's scenario and 12 random geometries, 4 of each
 target motion (``cv``: geometries 1, 4, 7, 10 and the paper's; ``turn``: 2, 5, 8, 11, their
 turns stratified over 30-150 deg and both sides, +59, -85, +111, -137 deg; ``ncv``: 3, 6, 9,
-12) x 7 noise conditions x 21 configurations (``default`` free while it equals one of them):
-1911 cells of 100 runs.  Each condition of the selection rule, a noise condition on one
+12) x 7 noise conditions x 22 configurations (``default`` free while it equals one of them):
+2002 cells of 100 runs.  Each condition of the selection rule, a noise condition on one
 motion's geometries, pools 400 runs (500 for ``cv``), so a configuration lost in 1 % of the
 turning runs is told from one lost in none (Wilson 95 % interval of 4/400: 0.4-2.5 %), and
 each turning cell, which the goals check one by one, has its own 100 runs.
