@@ -49,7 +49,7 @@ from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
 
 DEFAULT_RUNS = 100
 """Runs per start."""
-DEFAULT_GEOMETRIES = 50
+DEFAULT_GEOMETRIES = 30
 """Random geometries besides the paper's start."""
 DEFAULT_SEED = 2023
 """The study's seed."""
