@@ -1,5 +1,6 @@
 """The filters' common contract (:class:`BearingFilter`): validation of bearings, ownship
-states and times, initialisation from the first bearing, one step per scan.
+states and times (a later scan as one :class:`Scan`), initialisation from the first bearing,
+one step per scan.
 
 Vectorised over Monte Carlo runs (leading axis ``R``).  Each run has its own
 :class:`numpy.random.Generator`, so a run's numbers do not depend on its batch.
@@ -14,6 +15,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -21,7 +23,61 @@ import numpy.typing as npt
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.moments import BoolArray, Estimate, FloatArray, all_finite
 from ppf_tma.core.manoeuvre import LegRecord
-from ppf_tma.core.models import STATE_DIM
+from ppf_tma.core.models import STATE_DIM, check_interval, ownship_term
+
+
+def _ownship_term(previous: FloatArray, now: FloatArray, dt: float) -> FloatArray:
+    """:func:`~ppf_tma.core.models.ownship_term` ``U = x^o_k - F x^o_{k-1}``, ``(R, 4)``;
+    for one run in Python floats (the same IEEE operations, without a dozen tiny numpy
+    calls).
+
+    :param previous: ownship states ``(R, 4)`` at the previous scan.
+    :param now: ownship states ``(R, 4)`` at this scan.
+    :param dt: the interval.
+    """
+    if previous.shape[0] != 1:
+        return ownship_term(previous, now, dt)
+    x, vx, y, vy = previous[0].tolist()
+    nx, nvx, ny, nvy = now[0].tolist()
+    return np.array([[nx - (x + dt * vx), nvx - vx, ny - (y + dt * vy), nvy - vy]])
+
+
+@dataclass(frozen=True)
+class Scan:
+    """A later scan as :meth:`BearingFilter.step` checked it: what a filter's step reads.
+
+    :param bearing_rad: ``(R,)`` the bearings (0 in the runs without one: never used).
+    :param ownship: ``(R, 4)`` the ownship states at the scan.
+    :param time_s: the scan's time.
+    :param dt_s: the interval since the previous scan (> 0).
+    :param ownship_u: ``(R, 4)`` the ownship term ``U`` of that interval (eq. 2-3).
+    :param sigma_rad: the bearings' standard deviation.
+    :param detected: ``(R,)`` the runs with a bearing (None: every run).
+    """
+
+    bearing_rad: FloatArray
+    ownship: FloatArray
+    time_s: float
+    dt_s: float
+    ownship_u: FloatArray
+    sigma_rad: float
+    detected: BoolArray | None
+
+    def rows(self, lo: int, hi: int) -> Scan:
+        """The scan of runs ``lo:hi`` (views).
+
+        :param lo: first run.
+        :param hi: past the last run.
+        """
+        return Scan(
+            self.bearing_rad[lo:hi],
+            self.ownship[lo:hi],
+            self.time_s,
+            self.dt_s,
+            self.ownship_u[lo:hi],
+            self.sigma_rad,
+            None if self.detected is None else self.detected[lo:hi],
+        )
 
 
 class BearingFilter(ABC):
@@ -203,9 +259,21 @@ class BearingFilter(ABC):
             raise ValueError(f"sigma_rad must be finite and > 0, got {sigma_rad!r}")
         return float(sigma_rad)
 
+    def _output(
+        self, state: FloatArray, cov: FloatArray | None, map_state: FloatArray
+    ) -> Estimate:
+        """The :class:`Estimate` of the current scan (:attr:`time_s`, :attr:`scans`).
+
+        :param state: ``(R, 4)`` the estimates.
+        :param cov: ``(R, 4, 4)`` their covariances (None: not computed).
+        :param map_state: ``(R, 4)`` the MAP estimates.
+        """
+        return Estimate(
+            state=state, time_s=self.time_s, scans=self.scans, covariance=cov, map_state=map_state
+        )
+
     # -- public steps -----------------------------------------------------------------------
 
-    @abstractmethod
     def initialise(
         self,
         bearing_rad: npt.ArrayLike,
@@ -213,7 +281,7 @@ class BearingFilter(ABC):
         time_s: float = 0.0,
         with_covariance: bool = False,
     ) -> Estimate:
-        """Initialise from the first bearing.
+        """Initialise from the first bearing (checked, then :meth:`_initialise`).
 
         :param bearing_rad: first bearing, scalar or ``(R,)``, radians from north.
         :param ownship: ownship state ``[x, vx, y, vy]`` at the bearing's time, ``(4,)`` or
@@ -222,8 +290,11 @@ class BearingFilter(ABC):
         :param with_covariance: also return the covariance (the Kalman filters always do).
         :returns: the estimate after the first bearing.
         """
+        z = self._bearings(bearing_rad)
+        own = self._ownship(ownship)
+        t = self._check_time(time_s)
+        return self._initialise(z, own, t, with_covariance)
 
-    @abstractmethod
     def step(
         self,
         bearing_rad: npt.ArrayLike,
@@ -233,7 +304,8 @@ class BearingFilter(ABC):
         with_covariance: bool = False,
         detected: npt.ArrayLike | None = None,
     ) -> Estimate:
-        """Process one scan: predict every run to ``time_s``, update the detected ones.
+        """Process one scan: predict every run to ``time_s``, update the detected ones (the
+        scan checked as one :class:`Scan`, then :meth:`_step`).
 
         :param bearing_rad: bearing, scalar or ``(R,)``, radians clockwise from north; only
             the detected runs' bearings are used (and must be finite), the others may be NaN.
@@ -246,3 +318,37 @@ class BearingFilter(ABC):
             ``None`` and an all-true mask give the same numbers.
         :returns: the estimate after this scan.
         """
+        if not self.initialised:
+            raise RuntimeError("call initialise() with the first bearing before step()")
+        mask = self._detections(detected)
+        z = self._bearings(bearing_rad, mask)
+        own = self._ownship(ownship)
+        sigma = self._sigma(sigma_rad)
+        t = self._check_time(time_s)
+        dt = check_interval(t - self.time_s)
+        u = _ownship_term(self.ownship, own, dt)
+        return self._step(Scan(z, own, t, dt, u, sigma, mask), with_covariance)
+
+    def _initialise(
+        self, bearing_rad: FloatArray, ownship: FloatArray, time_s: float, with_covariance: bool
+    ) -> Estimate:
+        """The filter's own initialisation from the checked first bearing; it sets
+        :attr:`ownship`, :attr:`time_s` and :attr:`scans` (1).
+
+        :param bearing_rad: ``(R,)`` the first bearings.
+        :param ownship: ``(R, 4)`` the ownship states.
+        :param time_s: the bearings' time.
+        :param with_covariance: also return the covariance.
+        :raises NotImplementedError: for a filter that overrides :meth:`initialise` instead.
+        """
+        raise NotImplementedError(f"filter {self.name!r} does not implement _initialise")
+
+    def _step(self, scan: Scan, with_covariance: bool) -> Estimate:
+        """The filter's own step over the checked scan; it sets :attr:`ownship` and
+        :attr:`time_s` to the scan's and counts it in :attr:`scans`.
+
+        :param scan: the scan.
+        :param with_covariance: also return the covariance.
+        :raises NotImplementedError: for a filter that overrides :meth:`step` instead.
+        """
+        raise NotImplementedError(f"filter {self.name!r} does not implement _step")

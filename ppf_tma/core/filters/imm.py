@@ -57,8 +57,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-import numpy.typing as npt
 
+from ppf_tma.core.filters.base import Scan
 from ppf_tma.core.filters.config import FilterConfig, IMMOptions, PriorConfig
 from ppf_tma.core.filters.ekf import MIN_RANGE_M, robust_ekf_update
 from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
@@ -461,16 +461,12 @@ class InteractingMultipleModelFilter(KalmanFilterBase):
         """``(R,)`` the manoeuvre model's probability."""
         return np.exp(self.log_probs[:, MANOEUVRE])
 
-    def initialise(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float = 0.0,
-        with_covariance: bool = False,
+    def _initialise(
+        self, bearing_rad: FloatArray, ownship: FloatArray, time_s: float, with_covariance: bool
     ) -> Estimate:
-        """Initialise from the first bearing: both models at the prior, the stationary
-        probabilities, leg 0 starting now (see :meth:`KalmanFilterBase.initialise`)."""
-        est = super().initialise(bearing_rad, ownship, time_s, with_covariance)
+        """Both models at the prior, the stationary probabilities, leg 0 starting now (see
+        :meth:`KalmanFilterBase._initialise`)."""
+        est = super()._initialise(bearing_rad, ownship, time_s, with_covariance)
         self.legs = np.zeros(self.runs, dtype=np.int64)
         self.leg_start_s = np.full(self.runs, self.time_s)
         self.leg_armed = np.ones(self.runs, dtype=bool)
@@ -478,18 +474,10 @@ class InteractingMultipleModelFilter(KalmanFilterBase):
         self._detect_legs(np.zeros(self.runs, dtype=bool))
         return est
 
-    def step(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float,
-        sigma_rad: float | None = None,
-        with_covariance: bool = False,
-        detected: npt.ArrayLike | None = None,
-    ) -> Estimate:
-        """One IMM cycle (see :meth:`KalmanFilterBase.step`), then the leg-change detector."""
+    def _step(self, scan: Scan, with_covariance: bool) -> Estimate:
+        """One IMM cycle (see :meth:`KalmanFilterBase._step`), then the leg-change detector."""
         guarded = self.guarded_scans
-        est = super().step(bearing_rad, ownship, time_s, sigma_rad, with_covariance, detected)
+        est = super()._step(scan, with_covariance)
         if self.rule.guard == "restart":
             restarted = np.asarray(self.guarded_scans > guarded)
         else:

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.base import BearingFilter, Scan
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
@@ -27,8 +27,6 @@ from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import (
     STATE_DIM,
     bearing_of,
-    check_interval,
-    ownship_term,
     propagate_cv,
     wrap_angle,
 )
@@ -128,69 +126,34 @@ class KalmanFilterBase(BearingFilter):
         """No particles: ``(R, 0, 4)``."""
         return np.zeros((self.runs, 0, STATE_DIM))
 
-    def initialise(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float = 0.0,
-        with_covariance: bool = False,
+    def _initialise(
+        self, bearing_rad: FloatArray, ownship: FloatArray, time_s: float, with_covariance: bool
     ) -> Estimate:
-        """Initialise from the first bearing with the prior of :func:`prior_moments`.
-
-        :param bearing_rad: first bearing, scalar or ``(R,)``, radians from north.
-        :param ownship: ownship state ``[x, vx, y, vy]``, ``(4,)`` or ``(R, 4)``.
-        :param time_s: time of the bearing.
-        :param with_covariance: accepted for the contract; the covariance is always given.
-        :returns: the estimate after the first bearing.
-        """
-        z = self._bearings(bearing_rad)
-        own = self._ownship(ownship)
-        t = self._check_time(time_s)
-        self._set_state(self._initial_state(z, own))
-        self.ownship, self.time_s, self.scans = own, t, 1
+        """The prior of :func:`prior_moments` (see :meth:`BearingFilter._initialise`; the
+        covariance is always given)."""
+        self._set_state(self._initial_state(bearing_rad, ownship))
+        self.ownship, self.time_s, self.scans = ownship, time_s, 1
         self._reset_gate_counts()
         return self._estimate()
 
-    def step(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float,
-        sigma_rad: float | None = None,
-        with_covariance: bool = False,
-        detected: npt.ArrayLike | None = None,
-    ) -> Estimate:
-        """Predict to ``time_s`` and update the detected runs with their bearings.
+    def _step(self, scan: Scan, with_covariance: bool) -> Estimate:
+        """Predict every run and update the detected ones with their bearings (see
+        :meth:`BearingFilter._step`; the covariance is always given).  A run without a
+        bearing takes its prediction (for the RP-EKF, the components' predictions with the
+        weights unchanged); so does a detected run whose bearing the gate refuses (counted).
 
-        :param bearing_rad: bearing, scalar or ``(R,)``, radians clockwise from north; only
-            the detected runs' bearings are used (and must be finite), the others may be NaN.
-        :param ownship: ownship state ``[x, vx, y, vy]`` at ``time_s``, ``(4,)`` or ``(R, 4)``.
-        :param time_s: time of the scan, after the previous one.
-        :param sigma_rad: bearing standard deviation for this bearing (default: the config's).
-        :param with_covariance: accepted for the contract; the covariance is always given.
-        :param detected: None (every run has a bearing) or a bool array ``(R,)``, False for
-            the runs without a bearing: their state becomes the prediction (for the RP-EKF,
-            the components' predictions with the weights unchanged).  A detected run whose
-            bearing the gate refuses is treated the same way (and counted).
-        :returns: the estimate after this scan.
-        :raises ValueError: for bad input, or when a run's state would become non-finite or
-            lose positive definiteness (the filter is then unchanged).
+        :raises ValueError: when a run's state would become non-finite or lose positive
+            definiteness (the filter is then unchanged).
         """
-        if not self.initialised:
-            raise RuntimeError("call initialise() with the first bearing before step()")
-        mask = self._detections(detected)
-        z = self._bearings(bearing_rad, mask)
-        own = self._ownship(ownship)
-        sigma = self._sigma(sigma_rad)
-        t = self._check_time(time_s)
-        dt = check_interval(t - self.time_s)
-        u = ownship_term(self.ownship, own, dt)
+        z, own, t, mask = scan.bearing_rad, scan.ownship, scan.time_s, scan.detected
         candidates = self.rule.forced(self.gated_in_a_row)
         if mask is not None:
             candidates &= mask
-        forced = candidates & self._agrees_with_gated(z, sigma, t, dt, u, candidates)
-        predicted = self._predict(dt, u)
-        state, outside = self._update_detected(predicted, z, sigma, mask, forced)
+        forced = candidates & self._agrees_with_gated(
+            z, scan.sigma_rad, t, scan.dt_s, scan.ownship_u, candidates
+        )
+        predicted = self._predict(scan.dt_s, scan.ownship_u)
+        state, outside = self._update_detected(predicted, z, scan.sigma_rad, mask, forced)
         gated, guarded = outside & ~forced, outside & forced
         if self.rule.guard == "restart" and guarded.any():
             rows = np.flatnonzero(guarded)
@@ -323,14 +286,7 @@ class KalmanFilterBase(BearingFilter):
         return state, outside
 
     def _estimate(self) -> Estimate:
-        state, cov, map_state = self._moments()
-        return Estimate(
-            state=state,
-            time_s=self.time_s,
-            scans=self.scans,
-            covariance=cov,
-            map_state=map_state,
-        )
+        return self._output(*self._moments())
 
     @abstractmethod
     def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:

@@ -15,9 +15,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
-from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.base import BearingFilter, Scan
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.likelihoods import residual_log_likelihood
 from ppf_tma.core.filters.moments import (
@@ -33,8 +32,6 @@ from ppf_tma.core.filters.particle_memory import particle_filter_bytes
 from ppf_tma.core.models import (
     STATE_DIM,
     bearing_residual,
-    check_interval,
-    ownship_term,
     process_noise_factor,
 )
 from ppf_tma.core.resampling import IntArray, counts_from_cdf, row_counts
@@ -46,22 +43,6 @@ stay in cache, where one pass over a whole chunk of 50 runs of 5000 particles (8
 streams through memory.  Runs never mix, so each run's numbers are the same whatever the
 grouping.  Measured on the paper's chunks: about 25 % faster at ``N = 5000`` (groups of 8
 runs), 10 % at 2000 (20 runs) and 30 % at 20000 (2 runs) than one pass over 50 runs."""
-
-
-def _ownship_term(previous: FloatArray, now: FloatArray, dt: float) -> FloatArray:
-    """:func:`~ppf_tma.core.models.ownship_term` ``U = x^o_k - F x^o_{k-1}``, ``(R, 4)``;
-    for one run in Python floats (the same IEEE operations, without a dozen tiny numpy
-    calls).
-
-    :param previous: ownship states ``(R, 4)`` at the previous scan.
-    :param now: ownship states ``(R, 4)`` at this scan.
-    :param dt: the interval.
-    """
-    if previous.shape[0] != 1:
-        return ownship_term(previous, now, dt)
-    x, vx, y, vy = previous[0].tolist()
-    nx, nvx, ny, nvy = now[0].tolist()
-    return np.array([[nx - (x + dt * vx), nvx - vx, ny - (y + dt * vy), nvy - vy]])
 
 
 MIN_ESS = 20.0
@@ -175,44 +156,23 @@ class ParticleFilterBase(BearingFilter):
 
     # -- public steps -----------------------------------------------------------------------
 
-    def initialise(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float = 0.0,
-        with_covariance: bool = False,
+    def _initialise(
+        self, bearing_rad: FloatArray, ownship: FloatArray, time_s: float, with_covariance: bool
     ) -> Estimate:
-        """Initialise from the first bearing (Alg. 1 lines 1-2).
-
-        :param bearing_rad: first bearing, scalar or ``(R,)``, radians from north.
-        :param ownship: ownship state ``[x, vx, y, vy]`` at the bearing's time, ``(4,)`` or
-            ``(R, 4)``.
-        :param time_s: time of the bearing.
-        :param with_covariance: also return the cloud's covariance.
-        :returns: the estimate after the first bearing.
-        """
-        z = self._bearings(bearing_rad)
-        own = self._ownship(ownship)
-        t = self._check_time(time_s)
-        mean, cov = prior_moments(z, own[:, [1, 3]], self.config.prior)
+        """Draw the cloud of the first bearing's prior (Alg. 1 lines 1-2; see
+        :meth:`BearingFilter._initialise`)."""
+        mean, cov = prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
         chol = np.linalg.cholesky(cov)
         white = self._draw_prior(cov)
         self.cloud = mean[:, :, None] + np.matmul(chol, white)
         self._init_weights((white * white).sum(axis=1))
-        self.ownship, self.time_s, self.scans = own, t, 1
+        self.ownship, self.time_s, self.scans = ownship, time_s, 1
         self._groups = self._make_groups()
         return self._output(*self._estimate(with_covariance))
 
-    def step(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float,
-        sigma_rad: float | None = None,
-        with_covariance: bool = False,
-        detected: npt.ArrayLike | None = None,
-    ) -> Estimate:
-        """Process one scan: predict, update, estimate, resample (Alg. 1 lines 4-18).
+    def _step(self, scan: Scan, with_covariance: bool) -> Estimate:
+        """Predict, update, estimate, resample (Alg. 1 lines 4-18; see
+        :meth:`BearingFilter._step`).
 
         A run that missed the target (``detected[r]`` False) is predicted (its cloud moves
         and, for the PPF with ``transition_weighting``, its weights take the transition
@@ -220,52 +180,24 @@ class ParticleFilterBase(BearingFilter):
         the same random numbers as on a detected scan (the process noise and the one uniform
         of the resampling, then unused), so a run's numbers depend neither on the other runs
         of the batch nor on which of its own scans were missed.
-
-        :param bearing_rad: bearing, scalar or ``(R,)``, radians clockwise from north; only
-            the detected runs' bearings are used (and must be finite), the others may be NaN.
-        :param ownship: ownship state ``[x, vx, y, vy]`` at ``time_s``, ``(4,)`` or ``(R, 4)``.
-        :param time_s: time of the scan, after the previous one.
-        :param sigma_rad: bearing standard deviation for this bearing (default: the config's).
-        :param with_covariance: also return the cloud's covariance.
-        :param detected: None (every run has a bearing) or a bool array ``(R,)``, False for
-            the runs without a bearing on this scan.
-        :returns: the estimate after this scan.
         """
-        if not self.initialised:
-            raise RuntimeError("call initialise() with the first bearing before step()")
-        mask = self._detections(detected)
-        z = self._bearings(bearing_rad, mask)
-        own = self._ownship(ownship)
-        sigma = self._sigma(sigma_rad)
-        t = self._check_time(time_s)
-        dt = check_interval(t - self.time_s)
-        u = _ownship_term(self.ownship, own, dt)
         advance = self._advance_groups if self._groups else self._advance
-        state, cov, map_state = advance(z, u, dt, sigma, with_covariance, mask)
-        self.ownship, self.time_s = own, t
+        state, cov, map_state = advance(scan, with_covariance)
+        self.ownship, self.time_s = scan.ownship, scan.time_s
         self.scans += 1
         return self._output(state, cov, map_state)
 
     def _advance(
-        self,
-        z: FloatArray,
-        u: FloatArray,
-        dt: float,
-        sigma: float,
-        with_covariance: bool,
-        mask: BoolArray | None,
+        self, scan: Scan, with_covariance: bool
     ) -> tuple[FloatArray, FloatArray | None, FloatArray]:
         """Predict, update, estimate and resample every run of this (group of) runs.
 
-        :param z: bearings ``(R,)``.
-        :param u: ownship terms ``(R, 4)``.
-        :param dt: the interval.
-        :param sigma: the bearing's sigma.
+        :param scan: the scan of these runs.
         :param with_covariance: also compute the covariance.
-        :param mask: the detection mask (None: every run).
         :returns: state, covariance (or None) and MAP particle.
         """
-        self._predict(dt, u)
+        z, sigma, mask = scan.bearing_rad, scan.sigma_rad, scan.detected
+        self._predict(scan.dt_s, scan.ownship_u)
         residual = bearing_residual(self.cloud[:, 0], self.cloud[:, 2], z[:, None], self._rows)
         log_likelihood = self._log_likelihood(residual, sigma)
         if mask is not None:
@@ -281,23 +213,14 @@ class ParticleFilterBase(BearingFilter):
         return estimate
 
     def _advance_groups(
-        self,
-        z: FloatArray,
-        u: FloatArray,
-        dt: float,
-        sigma: float,
-        with_covariance: bool,
-        mask: BoolArray | None,
+        self, scan: Scan, with_covariance: bool
     ) -> tuple[FloatArray, FloatArray | None, FloatArray]:
-        """:meth:`_advance` group after group (:meth:`_make_groups`); the arguments are the
+        """:meth:`_advance` group after group (:meth:`_make_groups`); the scan is the
         whole batch's.  Every group swapped its slices of the buffers, so the batch swaps
         its arrays too."""
         states, covs, maps = [], [], []
         for lo, hi, part in self._groups:
-            part_mask = None if mask is None else mask[lo:hi]
-            state, cov, map_state = part._advance(
-                z[lo:hi], u[lo:hi], dt, sigma, with_covariance, part_mask
-            )
+            state, cov, map_state = part._advance(scan.rows(lo, hi), with_covariance)
             states.append(state)
             maps.append(map_state)
             if cov is not None:
@@ -402,14 +325,6 @@ class ParticleFilterBase(BearingFilter):
             x[r] *= a
             x[r] += shift[r, :, None]
             x[r] += moved[r]
-
-    def _output(
-        self, state: FloatArray, cov: FloatArray | None, map_state: FloatArray
-    ) -> Estimate:
-        """The :class:`Estimate` of the current scan."""
-        return Estimate(
-            state=state, time_s=self.time_s, scans=self.scans, covariance=cov, map_state=map_state
-        )
 
     # -- groups of runs ---------------------------------------------------------------------
 
