@@ -14,23 +14,37 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
+from ppf_tma.core.filters.kalman_base import (
+    CartesianKalmanFilter,
+    DetectedRuns,
+    KalmanState,
+    StateUpdate,
+)
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
     IntArray,
-    bad_runs,
-    cv_predict,
     linearised_update,
     require,
 )
 from ppf_tma.core.filters.kalman_robust import RobustUpdate, UpdateRule, robust_linearised_update
-from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import bearing_residual
 
 MIN_RANGE_M = 1.0
 """Smallest predicted range at which the bearing is linearised: below it ``H ~ 1/r`` blows up
 and the update is refused (``ValueError``) instead of producing a meaningless state."""
+
+
+def require_range(mean: FloatArray, filter_name: str, runs: IntArray | None = None) -> None:
+    """Raise a ``ValueError`` naming the runs whose predicted range (any component's) is
+    below :data:`MIN_RANGE_M`.
+
+    :param mean: predicted relative states ``(R, ..., 4)``.
+    :param filter_name: the filter, for the message.
+    :param runs: the batch index of each row (None: row ``i`` is run ``i``).
+    """
+    range2 = mean[..., 0] ** 2 + mean[..., 2] ** 2
+    require(range2 >= MIN_RANGE_M**2, filter_name, f"predicted range below {MIN_RANGE_M} m", runs)
 
 
 def bearing_gradient(mean: FloatArray) -> FloatArray:
@@ -93,55 +107,15 @@ def robust_ekf_update(
     )
 
 
-def checked_ekf_update(
-    pred_mean: FloatArray,
-    pred_cov: FloatArray,
-    bearing_rad: FloatArray,
-    sigma_rad: float,
-    filter_name: str,
-    runs: IntArray | None = None,
-    rule: UpdateRule | None = None,
-    forced: BoolArray | None = None,
-) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """The EKF update (:func:`ekf_update`, or :func:`robust_ekf_update` under a rule that
-    is not plain) of predicted runs with the numerical checks.
-
-    :param pred_mean: predicted means ``(R, 4)``.
-    :param pred_cov: predicted covariances ``(R, 4, 4)``.
-    :param bearing_rad: bearings ``(R,)``.
-    :param sigma_rad: bearing standard deviation.
-    :param filter_name: for the error messages.
-    :param runs: the batch index of each row, for the error messages (None: row ``i``).
-    :param rule: the update rule (None: the Gaussian update without a gate).
-    :param forced: ``(R,)`` runs the lock-out guard makes take their bearing (None: none).
-    :returns: updated mean and covariance (the prediction of the runs the rule holds) and
-        the runs whose bearing is beyond the gate.
-    :raises ValueError: when a predicted range is below :data:`MIN_RANGE_M` or a result is
-        non-finite or not positive definite.
-    """
-    range2 = pred_mean[..., 0] ** 2 + pred_mean[..., 2] ** 2
-    require(range2 >= MIN_RANGE_M**2, filter_name, f"predicted range below {MIN_RANGE_M} m", runs)
-    outside = np.zeros(pred_mean.shape[0], dtype=bool)
-    if rule is None or rule.plain:
-        new_mean, new_cov, _, _ = ekf_update(pred_mean, pred_cov, bearing_rad, sigma_rad)
-    else:
-        if forced is None:
-            forced = np.zeros(pred_mean.shape[0], dtype=bool)
-        update = robust_ekf_update(rule, pred_mean, pred_cov, bearing_rad, sigma_rad, forced)
-        outside = update.outside
-        held = rule.held(outside, forced)
-        new_mean = np.where(held[:, None], pred_mean, update.mean)
-        new_cov = np.where(held[:, None, None], pred_cov, update.cov)
-    require(~bad_runs(new_mean, new_cov), filter_name, "non-finite or non-PD posterior", runs)
-    return new_mean, new_cov, outside
-
-
-class ExtendedKalmanFilter(KalmanFilterBase):
+class ExtendedKalmanFilter(CartesianKalmanFilter):
     """Cartesian EKF on the relative state, vectorised over runs.
 
     Initialised from exactly the particle filters' prior: the mean and covariance of
     :func:`~ppf_tma.core.filters.moments.prior_moments` (paper Section 5, eq. 13), no sampling.
-    ``map_state`` equals ``state`` (a Gaussian's mode is its mean).
+    ``map_state`` equals ``state`` (a Gaussian's mode is its mean).  The update:
+    :func:`ekf_update`, or :func:`robust_ekf_update` under a rule that is not plain; a
+    predicted range below :data:`MIN_RANGE_M`, or a non-finite or non-positive-definite
+    posterior, raises ``ValueError`` (filter unchanged).
 
     :param config: filter configuration (``particles`` and ``ppf`` ignored).
     :param rng: one generator or one per run (never drawn from).
@@ -149,32 +123,14 @@ class ExtendedKalmanFilter(KalmanFilterBase):
 
     name = "ekf"
 
-    def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
-        return prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
-
-    def _state(self) -> KalmanState:
-        return self.mean, self.cov
-
-    def _set_state(self, state: KalmanState) -> None:
-        self.mean, self.cov = state
-
-    def _predict(self, dt_s: float, ownship_u: FloatArray) -> KalmanState:
-        return cv_predict(self.mean, self.cov, dt_s, ownship_u, self.config.process_noise)
-
-    def _update(
-        self,
-        predicted: KalmanState,
-        previous: KalmanState,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        runs: IntArray | None,
-        forced: BoolArray,
-    ) -> tuple[KalmanState, BoolArray]:
+    def _update(self, predicted: KalmanState, detected: DetectedRuns) -> StateUpdate:
         mean, cov = predicted
-        new_mean, new_cov, outside = checked_ekf_update(
-            mean, cov, bearing_rad, sigma_rad, self.name, runs, self.rule, forced
-        )
-        return (new_mean, new_cov), outside
-
-    def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        return self.mean.copy(), self.cov.copy(), self.mean.copy()
+        z, sigma = detected.bearing_rad, detected.sigma_rad
+        require_range(mean, self.name, detected.runs)
+        if self.rule.plain:
+            new_mean, new_cov, _, _ = ekf_update(mean, cov, z, sigma)
+            outside = np.zeros(mean.shape[0], dtype=bool)
+        else:
+            update = robust_ekf_update(self.rule, mean, cov, z, sigma, detected.forced)
+            new_mean, new_cov, outside = update.mean, update.cov, update.outside
+        return self._posterior(predicted, (new_mean, new_cov), outside, detected), outside

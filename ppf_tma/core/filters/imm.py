@@ -60,16 +60,18 @@ import numpy as np
 
 from ppf_tma.core.filters.base import Scan
 from ppf_tma.core.filters.config import FilterConfig, IMMOptions, PriorConfig
-from ppf_tma.core.filters.ekf import MIN_RANGE_M, robust_ekf_update
-from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
+from ppf_tma.core.filters.ekf import require_range, robust_ekf_update
+from ppf_tma.core.filters.kalman_base import (
+    DetectedRuns,
+    KalmanFilterBase,
+    KalmanState,
+    StateUpdate,
+)
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
-    IntArray,
-    bad_runs,
     cv_sandwich,
     outer,
-    require,
     sandwich,
     symmetrise,
     wrap_innovation,
@@ -85,9 +87,9 @@ from ppf_tma.core.filters.mpekf import (
     MAX_RANGE_M,
     B,
     S,
-    cartesian_to_mp,
     cartesian_to_mp_jacobian,
-    mp_predict,
+    checked_mp_predict,
+    mp_prior,
     mp_to_cartesian,
     mp_to_cartesian_jacobian,
 )
@@ -226,55 +228,36 @@ class Coordinates:
         return a - b
 
     def predict(
-        self,
-        mean: FloatArray,
-        cov: FloatArray,
-        dt_s: float,
-        ownship_u: FloatArray,
-        noise: FloatArray,
-        filter_name: str,
-    ) -> tuple[FloatArray, FloatArray]:
-        """Every model predicted over ``dt_s`` with its own process noise (eq. 2-3).
+        self, mean: FloatArray, cov: FloatArray, dt_s: float, ownship_u: FloatArray, name: str
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Every model moved over ``dt_s`` (eq. 2-3): its predicted mean, ``F P F^T``, and
+        the process noise's covariance of unit intensity in these coordinates (the IMM
+        scales it by each model's ``q_j``).
 
         :param mean: mixed means ``(R, M, 4)``.
         :param cov: mixed covariances ``(R, M, 4, 4)``.
         :param dt_s: interval.
         :param ownship_u: ownship term ``U`` ``(R, 4)``.
-        :param noise: ``q_j`` of each model ``(M,)``.
-        :param filter_name: for the error messages.
+        :param name: the filter, for the error messages.
         """
-        unit = process_noise_cov(dt_s, 1.0)
-        pred_cov = cv_sandwich(cov, dt_s) + noise[:, None, None] * unit
-        return propagate_cv(mean, dt_s) - ownship_u[:, None, :], pred_cov
+        moved = propagate_cv(mean, dt_s) - ownship_u[:, None, :]
+        return moved, cv_sandwich(cov, dt_s), process_noise_cov(dt_s, 1.0)
 
     def update(
-        self,
-        rule: UpdateRule,
-        mean: FloatArray,
-        cov: FloatArray,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        forced: BoolArray,
-        filter_name: str,
-        runs: IntArray | None,
+        self, rule: UpdateRule, mean: FloatArray, cov: FloatArray, rows: DetectedRuns, name: str
     ) -> RobustUpdate:
         """Every model's bearing update under the rule (the linearised bearing of eq. 4).
 
         :param rule: the update rule.
         :param mean: predicted means ``(R, M, 4)``.
         :param cov: predicted covariances ``(R, M, 4, 4)``.
-        :param bearing_rad: bearings ``(R,)``.
-        :param sigma_rad: bearing standard deviation.
-        :param forced: ``(R,)`` runs the lock-out guard makes take their bearing.
-        :param filter_name: for the error messages.
-        :param runs: the batch index of each row, for the error messages.
+        :param rows: the detected runs (bearings ``(R,)``, sigma, the guard's forced runs,
+            their indices for the error messages).
+        :param name: the filter, for the error messages.
         :raises ValueError: when a model's predicted range is below ``MIN_RANGE_M``.
         """
-        range2 = mean[..., 0] ** 2 + mean[..., 2] ** 2
-        require(
-            range2 >= MIN_RANGE_M**2, filter_name, f"predicted range below {MIN_RANGE_M} m", runs
-        )
-        return robust_ekf_update(rule, mean, cov, bearing_rad, sigma_rad, forced)
+        require_range(mean, name, rows.runs)
+        return robust_ekf_update(rule, mean, cov, rows.bearing_rad, rows.sigma_rad, rows.forced)
 
     def cartesian(self, mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
         """The models' Cartesian relative states and covariances (copies).
@@ -294,8 +277,7 @@ class ModifiedPolar(Coordinates):
     def initial(
         self, bearing_rad: FloatArray, ownship: FloatArray, prior: PriorConfig
     ) -> tuple[FloatArray, FloatArray]:
-        mean, cov = prior_moments(bearing_rad, ownship[:, [1, 3]], prior)
-        return cartesian_to_mp(mean), sandwich(cartesian_to_mp_jacobian(mean), cov)
+        return mp_prior(bearing_rad, ownship, prior)
 
     def deviation(self, a: FloatArray, b: FloatArray) -> FloatArray:
         out = a - b
@@ -303,45 +285,26 @@ class ModifiedPolar(Coordinates):
         return out
 
     def predict(
-        self,
-        mean: FloatArray,
-        cov: FloatArray,
-        dt_s: float,
-        ownship_u: FloatArray,
-        noise: FloatArray,
-        filter_name: str,
-    ) -> tuple[FloatArray, FloatArray]:
-        """The exact MP transition of each model, ``P = J P J^T + q_j G Q_1 G^T`` (``G`` the
-        Jacobian of Cartesian to MP at the model's predicted point, ``Q_1`` the Cartesian
-        ``Q`` of unit intensity); a predicted range below ``MIN_RANGE_M`` raises."""
-        with np.errstate(divide="ignore", invalid="ignore"):  # a zero range is caught below
-            pred, jac = mp_predict(mean, dt_s, ownship_u[:, None, :])
-            pred_cart = mp_to_cartesian(pred)
-        range2 = pred_cart[..., 0] ** 2 + pred_cart[..., 2] ** 2
-        require(range2 >= MIN_RANGE_M**2, filter_name, f"predicted range below {MIN_RANGE_M} m")
+        self, mean: FloatArray, cov: FloatArray, dt_s: float, ownship_u: FloatArray, name: str
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The exact MP transition of each model (:func:`checked_mp_predict`), ``J P J^T``
+        and ``G Q_1 G^T`` (``G`` the Jacobian of Cartesian to MP at the model's predicted
+        point, ``Q_1`` the Cartesian ``Q`` of unit intensity)."""
+        pred, jac, pred_cart = checked_mp_predict(mean, dt_s, ownship_u[:, None, :], name)
         unit = sandwich(cartesian_to_mp_jacobian(pred_cart), process_noise_cov(dt_s, 1.0))
-        return pred, sandwich(jac, cov) + noise[:, None, None] * unit
+        return pred, sandwich(jac, cov), unit
 
     def update(
-        self,
-        rule: UpdateRule,
-        mean: FloatArray,
-        cov: FloatArray,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        forced: BoolArray,
-        filter_name: str,
-        runs: IntArray | None,
+        self, rule: UpdateRule, mean: FloatArray, cov: FloatArray, rows: DetectedRuns, name: str
     ) -> RobustUpdate:
         """``h(y) = b``: the linear update of each model, then ``b`` wrapped and ``1/r``
         held at ``1/MAX_RANGE_M`` or above (as the ``mpekf``)."""
         bearing = mean[..., B]
-        innovation = bearing_residual(np.sin(bearing), np.cos(bearing), bearing_rad[:, None])
+        z, var = rows.bearing_rad[:, None], rows.sigma_rad * rows.sigma_rad
+        innovation = bearing_residual(np.sin(bearing), np.cos(bearing), z)
         h_row = np.zeros(mean.shape)
         h_row[..., B] = 1.0
-        update = robust_linearised_update(
-            rule, mean, cov, h_row, innovation, sigma_rad * sigma_rad, forced
-        )
+        update = robust_linearised_update(rule, mean, cov, h_row, innovation, var, rows.forced)
         new_mean = update.mean
         new_mean[..., B] = wrap_angle(new_mean[..., B])
         new_mean[..., S] = np.maximum(new_mean[..., S], 1.0 / MAX_RANGE_M)
@@ -517,37 +480,22 @@ class InteractingMultipleModelFilter(KalmanFilterBase):
             self.log_probs, model_transitions(dt_s, self.config.imm)
         )
         mean, cov = mix(weights, self.means, self.covs, self.coordinates.deviation)
-        pred_mean, pred_cov = self.coordinates.predict(
-            mean, cov, dt_s, ownship_u, self.model_noise, self.name
+        pred_mean, moved_cov, unit = self.coordinates.predict(
+            mean, cov, dt_s, ownship_u, self.name
         )
-        return pred_mean, pred_cov, log_predicted
+        return pred_mean, moved_cov + self.model_noise[:, None, None] * unit, log_predicted
 
-    def _update(
-        self,
-        predicted: KalmanState,
-        previous: KalmanState,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        runs: IntArray | None,
-        forced: BoolArray,
-    ) -> tuple[KalmanState, BoolArray]:
+    def _update(self, predicted: KalmanState, detected: DetectedRuns) -> StateUpdate:
         """Steps 3-4: each model's update and the model probabilities; a run beyond every
         model's gate keeps its prediction (unless the guard inflates)."""
         pred_mean, pred_cov, log_predicted = predicted
-        update = self.coordinates.update(
-            self.rule, pred_mean, pred_cov, bearing_rad, sigma_rad, forced, self.name, runs
-        )
+        update = self.coordinates.update(self.rule, pred_mean, pred_cov, detected, self.name)
         log_lik = predictive_log_likelihood(self.rule, update.innovation, update.innovation_var)
         with np.errstate(invalid="ignore"):
             log_probs = normalise_log_weights(log_predicted + log_lik)
         outside = np.asarray(update.outside.all(axis=1))
-        held = self.rule.held(outside, forced)
-        mean = np.where(held[:, None, None], pred_mean, update.mean)
-        cov = np.where(held[:, None, None, None], pred_cov, update.cov)
-        log_probs = np.where(held[:, None], log_predicted, log_probs)
-        good = ~bad_runs(mean, cov) & np.isfinite(log_probs).all(axis=1)
-        require(good, self.name, "non-finite or non-PD posterior", runs)
-        return (mean, cov, log_probs), outside
+        updated = (update.mean, update.cov, log_probs)
+        return self._posterior(predicted, updated, outside, detected), outside
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         means, covs = self.coordinates.cartesian(self.means, self.covs)

@@ -2,13 +2,16 @@
 particle filters with transactional steps (a step that fails leaves the filter as it was),
 missed detections (a run without a bearing keeps its prediction) and the innovation gate's
 bookkeeping (a gated scan is a missed detection, counted; see
-:mod:`~ppf_tma.core.filters.kalman_robust`)."""
+:mod:`~ppf_tma.core.filters.kalman_robust`); a gated update's posterior, the held runs'
+prediction (:meth:`KalmanFilterBase._posterior`); and the one-Gaussian Cartesian filter the
+EKF and the UKF share (:class:`CartesianKalmanFilter`)."""
 
 from __future__ import annotations
 
 import math
 from abc import abstractmethod
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -20,10 +23,11 @@ from ppf_tma.core.filters.kalman_common import (
     FloatArray,
     IntArray,
     bad_runs,
+    cv_predict,
     require,
 )
 from ppf_tma.core.filters.kalman_robust import UpdateRule
-from ppf_tma.core.filters.moments import Estimate
+from ppf_tma.core.filters.moments import Estimate, prior_moments
 from ppf_tma.core.models import (
     STATE_DIM,
     bearing_of,
@@ -34,6 +38,9 @@ from ppf_tma.core.models import (
 KalmanState = tuple[FloatArray, ...]
 """A filter's state as arrays with the runs on the leading axis, means first and covariances
 second (``(mean, cov)``; the RP-EKF adds its log-weights)."""
+StateUpdate = tuple[KalmanState, BoolArray]
+"""What :meth:`KalmanFilterBase._update` gives: the new state of the detected runs and the
+runs whose bearing is beyond the gate."""
 
 
 def take_runs(state: KalmanState, rows: IntArray) -> KalmanState:
@@ -43,6 +50,39 @@ def take_runs(state: KalmanState, rows: IntArray) -> KalmanState:
     :param rows: run indices.
     """
     return tuple(part[rows] for part in state)
+
+
+def where_held(held: BoolArray, predicted: KalmanState, updated: KalmanState) -> KalmanState:
+    """Every array of a state: the prediction in the held runs, the update in the others.
+
+    :param held: ``(R,)`` the runs that keep their prediction.
+    :param predicted: their predicted state, arrays ``(R, ...)``.
+    :param updated: their updated state, the same shapes.
+    """
+    return tuple(
+        np.where(held.reshape((-1,) + (1,) * (new.ndim - 1)), old, new)
+        for new, old in zip(updated, predicted, strict=True)
+    )
+
+
+@dataclass(frozen=True)
+class DetectedRuns:
+    """The runs of a scan that have a bearing, as :meth:`KalmanFilterBase._update` reads them.
+
+    :param previous: their state before the step (where the RP-EKF freezes the components
+        it prunes).
+    :param bearing_rad: their bearings ``(k,)``.
+    :param sigma_rad: the bearings' standard deviation.
+    :param forced: ``(k,)`` the runs the lock-out guard makes take their bearing.
+    :param runs: their indices in the batch, for the error messages (None: every run, row
+        ``i`` is run ``i``).
+    """
+
+    previous: KalmanState
+    bearing_rad: FloatArray
+    sigma_rad: float
+    forced: BoolArray
+    runs: IntArray | None
 
 
 class KalmanFilterBase(BearingFilter):
@@ -63,7 +103,9 @@ class KalmanFilterBase(BearingFilter):
     takes a bearing after ``gate_max_consecutive`` gated ones when it agrees with them
     (:meth:`_agrees_with_gated`): with an inflated covariance (``gate_guard = inflate``,
     done by the subclass's update) or by starting the run again from it (``restart``: the
-    prior of the first bearing, done here).
+    prior of the first bearing, done here).  A subclass's :meth:`_update` ends in
+    :meth:`_posterior`: the runs the rule holds keep their prediction, and the result is
+    checked.
 
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
@@ -153,7 +195,7 @@ class KalmanFilterBase(BearingFilter):
             z, scan.sigma_rad, t, scan.dt_s, scan.ownship_u, candidates
         )
         predicted = self._predict(scan.dt_s, scan.ownship_u)
-        state, outside = self._update_detected(predicted, z, scan.sigma_rad, mask, forced)
+        state, outside = self._update_detected(predicted, scan, forced)
         gated, guarded = outside & ~forced, outside & forced
         if self.rule.guard == "restart" and guarded.any():
             rows = np.flatnonzero(guarded)
@@ -246,25 +288,20 @@ class KalmanFilterBase(BearingFilter):
         return agree
 
     def _update_detected(
-        self,
-        predicted: KalmanState,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        detected: BoolArray | None,
-        forced: BoolArray,
+        self, predicted: KalmanState, scan: Scan, forced: BoolArray
     ) -> tuple[KalmanState, BoolArray]:
         """The new state: the update of the detected runs, the prediction of the others
         (checked: finite and positive definite), and the runs whose bearing is beyond the
         gate (:meth:`_update`).
 
         :param predicted: the predicted state of every run.
-        :param bearing_rad: bearings ``(R,)``.
-        :param sigma_rad: bearing standard deviation.
-        :param detected: the detection mask (None: every run).
+        :param scan: the scan.
         :param forced: ``(R,)`` runs the lock-out guard makes take their bearing.
         """
+        detected = scan.detected
         if detected is None:
-            return self._update(predicted, self._state(), bearing_rad, sigma_rad, None, forced)
+            every = DetectedRuns(self._state(), scan.bearing_rad, scan.sigma_rad, forced, None)
+            return self._update(predicted, every)
         state = tuple(np.array(part) for part in predicted)
         outside = np.zeros(self.runs, dtype=bool)
         missed = np.flatnonzero(~detected)
@@ -273,17 +310,42 @@ class KalmanFilterBase(BearingFilter):
             require(~bad_runs(mean, cov), self.name, "non-finite or non-PD prediction", missed)
         rows = np.flatnonzero(detected)
         if rows.size:
-            updated, outside[rows] = self._update(
-                take_runs(predicted, rows),
+            some = DetectedRuns(
                 take_runs(self._state(), rows),
-                bearing_rad[rows],
-                sigma_rad,
-                rows,
+                scan.bearing_rad[rows],
+                scan.sigma_rad,
                 forced[rows],
+                rows,
             )
+            updated, outside[rows] = self._update(take_runs(predicted, rows), some)
             for full, part in zip(state, updated, strict=True):
                 full[rows] = part
         return state, outside
+
+    def _posterior(
+        self,
+        predicted: KalmanState,
+        updated: KalmanState,
+        outside: BoolArray,
+        detected: DetectedRuns,
+    ) -> KalmanState:
+        """The state after a gated update: the prediction of the runs the rule holds
+        (:meth:`~ppf_tma.core.filters.kalman_robust.UpdateRule.held`), the update of the
+        others, checked (a mean and covariance finite and positive definite, every further
+        array finite).
+
+        :param predicted: the detected runs' predicted state.
+        :param updated: their updated state.
+        :param outside: ``(k,)`` the runs whose bearing is beyond the gate.
+        :param detected: the detected runs.
+        :raises ValueError: naming the runs of a bad state.
+        """
+        state = where_held(self.rule.held(outside, detected.forced), predicted, updated)
+        good = ~bad_runs(state[0], state[1])
+        for part in state[2:]:
+            good &= np.isfinite(part).reshape(part.shape[0], -1).all(axis=1)
+        require(good, self.name, "non-finite or non-PD posterior", detected.runs)
+        return state
 
     def _estimate(self) -> Estimate:
         return self._output(*self._moments())
@@ -313,31 +375,45 @@ class KalmanFilterBase(BearingFilter):
         """
 
     @abstractmethod
-    def _update(
-        self,
-        predicted: KalmanState,
-        previous: KalmanState,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        runs: IntArray | None,
-        forced: BoolArray,
-    ) -> tuple[KalmanState, BoolArray]:
-        """The predicted state of some runs updated with their bearings under :attr:`rule`;
-        raise (naming ``runs``) before changing anything.
+    def _update(self, predicted: KalmanState, detected: DetectedRuns) -> StateUpdate:
+        """The predicted state of the detected runs updated with their bearings under
+        :attr:`rule`; raise (naming ``detected.runs``) before changing anything.
 
         :param predicted: their predicted state.
-        :param previous: their state before the step (where the RP-EKF freezes the
-            components it prunes).
-        :param bearing_rad: their bearings ``(len,)``.
-        :param sigma_rad: bearing standard deviation.
-        :param runs: their indices in the batch, for the error messages (None: all runs).
-        :param forced: ``(len,)`` runs the lock-out guard makes take their bearing.
-        :returns: the new state, and the runs whose bearing is beyond the gate ``(len,)``
+        :param detected: the runs, their bearings and the guard's forced runs.
+        :returns: the new state, and the runs whose bearing is beyond the gate ``(k,)``
             (for a bank: beyond every live component's gate).  A run beyond the gate keeps
-            its prediction (:meth:`UpdateRule.held`), unless it is forced and the guard
-            inflates (then it is updated with the inflated covariance).
+            its prediction (:meth:`UpdateRule.held`, :meth:`_posterior`), unless it is
+            forced and the guard inflates (then it is updated with the inflated covariance).
         """
 
     @abstractmethod
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Cartesian relative mean ``(R, 4)``, covariance ``(R, 4, 4)`` and MAP ``(R, 4)``."""
+
+
+class CartesianKalmanFilter(KalmanFilterBase):
+    """One Gaussian on the Cartesian relative state per run, ``mean (R, 4)`` and
+    ``cov (R, 4, 4)``: the prior of :func:`~ppf_tma.core.filters.moments.prior_moments`
+    (eq. 13), the exact linear prediction (:func:`~ppf_tma.core.filters.kalman_common.cv_predict`,
+    eq. 2-3) and the moments as they are (``map_state`` the mean); a subclass gives the
+    bearing update (:meth:`_update`: the EKF's, the UKF's).
+
+    :param config: filter configuration (``particles`` and ``ppf`` ignored).
+    :param rng: one generator or one per run (never drawn from).
+    """
+
+    def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
+        return prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
+
+    def _state(self) -> KalmanState:
+        return self.mean, self.cov
+
+    def _set_state(self, state: KalmanState) -> None:
+        self.mean, self.cov = state
+
+    def _predict(self, dt_s: float, ownship_u: FloatArray) -> KalmanState:
+        return cv_predict(self.mean, self.cov, dt_s, ownship_u, self.config.process_noise)
+
+    def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        return self.mean.copy(), self.cov.copy(), self.mean.copy()

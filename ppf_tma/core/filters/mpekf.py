@@ -22,16 +22,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.ekf import MIN_RANGE_M
-from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
+from ppf_tma.core.filters.config import PriorConfig
+from ppf_tma.core.filters.ekf import require_range
+from ppf_tma.core.filters.kalman_base import (
+    DetectedRuns,
+    KalmanFilterBase,
+    KalmanState,
+    StateUpdate,
+)
 from ppf_tma.core.filters.kalman_common import (
-    BoolArray,
     FloatArray,
-    IntArray,
-    bad_runs,
     linearised_update,
     matmul,
-    require,
     sandwich,
 )
 from ppf_tma.core.filters.kalman_robust import robust_linearised_update
@@ -183,6 +185,44 @@ def mp_predict(y: FloatArray, dt_s: float, ownship_u: FloatArray) -> tuple[Float
     return pred, jac
 
 
+def mp_prior(
+    bearing_rad: FloatArray, ownship: FloatArray, prior: PriorConfig
+) -> tuple[FloatArray, FloatArray]:
+    """The prior of a first bearing (eq. 13) in MP coordinates: the mean of
+    :func:`~ppf_tma.core.filters.moments.prior_moments` by :func:`cartesian_to_mp` (so
+    ``b = z_1``, ``s = 1/R̄``), the covariance to first order, ``G P_1 G^T`` with ``G`` the
+    Jacobian of Cartesian to MP at the prior mean.
+
+    :param bearing_rad: first bearings ``(R,)``.
+    :param ownship: ownship states ``(R, 4)``.
+    :param prior: the prior.
+    :returns: MP means ``(R, 4)`` and covariances ``(R, 4, 4)``.
+    """
+    mean, cov = prior_moments(bearing_rad, ownship[:, [1, 3]], prior)
+    return cartesian_to_mp(mean), sandwich(cartesian_to_mp_jacobian(mean), cov)
+
+
+def checked_mp_predict(
+    y: FloatArray, dt_s: float, ownship_u: FloatArray, filter_name: str
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`mp_predict` and the predicted Cartesian states; a predicted range below
+    ``MIN_RANGE_M`` raises (the MP state itself breaks down there, with or without a
+    bearing).
+
+    :param y: MP states ``(..., 4)``.
+    :param dt_s: interval ``T``.
+    :param ownship_u: ownship term ``U`` broadcast against ``y``.
+    :param filter_name: for the error messages.
+    :returns: predicted MP states, their Jacobian ``dy'/dy`` and the predicted Cartesian
+        states.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):  # a zero range is caught below
+        pred, jac = mp_predict(y, dt_s, ownship_u)
+        pred_cart = mp_to_cartesian(pred)
+    require_range(pred_cart, filter_name)
+    return pred, jac, pred_cart
+
+
 class ModifiedPolarEKF(KalmanFilterBase):
     """EKF in modified polar coordinates, vectorised over runs (module docstring).
 
@@ -205,8 +245,7 @@ class ModifiedPolarEKF(KalmanFilterBase):
     name = "mpekf"
 
     def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
-        mean, cov = prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
-        return cartesian_to_mp(mean), sandwich(cartesian_to_mp_jacobian(mean), cov)
+        return mp_prior(bearing_rad, ownship, self.config.prior)
 
     def _state(self) -> KalmanState:
         return self.mp_mean, self.mp_cov
@@ -215,46 +254,30 @@ class ModifiedPolarEKF(KalmanFilterBase):
         self.mp_mean, self.mp_cov = state
 
     def _predict(self, dt_s: float, ownship_u: FloatArray) -> KalmanState:
-        """The exact MP transition; a predicted range below ``MIN_RANGE_M`` raises (the MP
-        state itself breaks down there, with or without a bearing)."""
-        with np.errstate(divide="ignore", invalid="ignore"):  # a zero range is caught below
-            pred, jac = mp_predict(self.mp_mean, dt_s, ownship_u)
-            pred_cart = mp_to_cartesian(pred)
-        range2 = pred_cart[..., 0] ** 2 + pred_cart[..., 2] ** 2
-        require(range2 >= MIN_RANGE_M**2, self.name, f"predicted range below {MIN_RANGE_M} m")
+        """The exact MP transition (:func:`checked_mp_predict`)."""
+        pred, jac, pred_cart = checked_mp_predict(self.mp_mean, dt_s, ownship_u, self.name)
         q_mp = sandwich(
             cartesian_to_mp_jacobian(pred_cart), process_noise_cov(dt_s, self.config.process_noise)
         )
         return pred, sandwich(jac, self.mp_cov) + q_mp
 
-    def _update(
-        self,
-        predicted: KalmanState,
-        previous: KalmanState,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        runs: IntArray | None,
-        forced: BoolArray,
-    ) -> tuple[KalmanState, BoolArray]:
+    def _update(self, predicted: KalmanState, detected: DetectedRuns) -> StateUpdate:
         pred, pred_cov = predicted
-        innovation = bearing_residual(np.sin(pred[:, B]), np.cos(pred[:, B]), bearing_rad)
+        z, var = detected.bearing_rad, detected.sigma_rad**2
+        innovation = bearing_residual(np.sin(pred[:, B]), np.cos(pred[:, B]), z)
         h_row = np.zeros(pred.shape)
         h_row[:, B] = 1.0
-        outside = held = np.zeros(pred.shape[0], dtype=bool)
+        outside = np.zeros(pred.shape[0], dtype=bool)
         if self.rule.plain:
-            mean, cov, _ = linearised_update(pred, pred_cov, h_row, innovation, sigma_rad**2)
+            mean, cov, _ = linearised_update(pred, pred_cov, h_row, innovation, var)
         else:
             update = robust_linearised_update(
-                self.rule, pred, pred_cov, h_row, innovation, sigma_rad**2, forced
+                self.rule, pred, pred_cov, h_row, innovation, var, detected.forced
             )
             mean, cov, outside = update.mean, update.cov, update.outside
-            held = self.rule.held(outside, forced)
         mean[:, B] = wrap_angle(mean[:, B])
         mean[:, S] = np.maximum(mean[:, S], 1.0 / MAX_RANGE_M)
-        mean = np.where(held[:, None], pred, mean)
-        cov = np.where(held[:, None, None], pred_cov, cov)
-        require(~bad_runs(mean, cov), self.name, "non-finite or non-PD posterior", runs)
-        return (mean, cov), outside
+        return self._posterior(predicted, (mean, cov), outside, detected), outside
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         state = mp_to_cartesian(self.mp_mean)

@@ -31,11 +31,15 @@ import numpy as np
 
 from ppf_tma.core.filters.config import FilterConfig, PriorConfig, RangeBankOptions
 from ppf_tma.core.filters.ekf import MIN_RANGE_M, ekf_update, robust_ekf_update
-from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
+from ppf_tma.core.filters.kalman_base import (
+    DetectedRuns,
+    KalmanFilterBase,
+    KalmanState,
+    StateUpdate,
+    where_held,
+)
 from ppf_tma.core.filters.kalman_common import (
-    BoolArray,
     FloatArray,
-    IntArray,
     bad_entries,
     bad_runs,
     cv_predict,
@@ -196,29 +200,19 @@ class RangeParameterisedEKF(KalmanFilterBase):
             self.log_weights,
         )
 
-    def _update(
-        self,
-        predicted: KalmanState,
-        previous: KalmanState,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        runs: IntArray | None,
-        forced: BoolArray,
-    ) -> tuple[KalmanState, BoolArray]:
+    def _update(self, predicted: KalmanState, detected: DetectedRuns) -> StateUpdate:
         pred_mean, pred_cov, log_weights = predicted
-        old_means, old_covs, _ = previous
+        old_means, old_covs, _ = detected.previous
+        z, sigma = detected.bearing_rad, detected.sigma_rad
+        forced, runs = detected.forced, detected.runs
         range2 = pred_mean[..., 0] ** 2 + pred_mean[..., 2] ** 2
         outside = held = np.zeros(pred_mean.shape[0], dtype=bool)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             if self.rule.plain:
-                means, covs, innovation, s = ekf_update(
-                    pred_mean, pred_cov, bearing_rad, sigma_rad
-                )
+                means, covs, innovation, s = ekf_update(pred_mean, pred_cov, z, sigma)
                 log_lik = -0.5 * (innovation * innovation / s + np.log(2.0 * math.pi * s))
             else:
-                update = robust_ekf_update(
-                    self.rule, pred_mean, pred_cov, bearing_rad, sigma_rad, forced
-                )
+                update = robust_ekf_update(self.rule, pred_mean, pred_cov, z, sigma, forced)
                 means, covs = update.mean, update.cov
                 log_lik = predictive_log_likelihood(
                     self.rule, update.innovation, update.innovation_var
@@ -251,10 +245,7 @@ class RangeParameterisedEKF(KalmanFilterBase):
         rows = np.flatnonzero(held)
         bad = bad_runs(pred_mean[rows], pred_cov[rows])
         require(~bad, self.name, "non-finite prediction", rows if runs is None else runs[rows])
-        return tuple(  # a held run keeps its prediction, weights included
-            np.where(held.reshape((-1,) + (1,) * (new.ndim - 1)), old, new)
-            for new, old in zip(state, predicted, strict=True)
-        ), outside
+        return where_held(held, predicted, state), outside  # weights included
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         mean, cov = mixture_moments(self.log_weights, self.means, self.covs)

@@ -18,14 +18,16 @@ import math
 import numpy as np
 
 from ppf_tma.core.filters.config import UKFOptions
-from ppf_tma.core.filters.kalman_base import KalmanFilterBase, KalmanState
+from ppf_tma.core.filters.kalman_base import (
+    CartesianKalmanFilter,
+    DetectedRuns,
+    KalmanState,
+    StateUpdate,
+)
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
     FloatArray,
-    IntArray,
-    bad_runs,
     cholesky,
-    cv_predict,
     outer,
     require,
     symmetrise,
@@ -37,7 +39,6 @@ from ppf_tma.core.filters.kalman_robust import (
     inflated,
     robust_variance,
 )
-from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.models import STATE_DIM
 
 
@@ -178,7 +179,7 @@ def robust_ukf_update(
     return mean + gain * innovation[:, None], new_cov, outside, factored
 
 
-class UnscentedKalmanFilter(KalmanFilterBase):
+class UnscentedKalmanFilter(CartesianKalmanFilter):
     """Cartesian UKF on the relative state, vectorised over runs (module docstring).
 
     Initialised from the particle filters' prior (mean and covariance of
@@ -194,43 +195,17 @@ class UnscentedKalmanFilter(KalmanFilterBase):
 
     name = "ukf"
 
-    def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:
-        return prior_moments(bearing_rad, ownship[:, [1, 3]], self.config.prior)
-
-    def _state(self) -> KalmanState:
-        return self.mean, self.cov
-
-    def _set_state(self, state: KalmanState) -> None:
-        self.mean, self.cov = state
-
-    def _predict(self, dt_s: float, ownship_u: FloatArray) -> KalmanState:
-        return cv_predict(self.mean, self.cov, dt_s, ownship_u, self.config.process_noise)
-
-    def _update(
-        self,
-        predicted: KalmanState,
-        previous: KalmanState,
-        bearing_rad: FloatArray,
-        sigma_rad: float,
-        runs: IntArray | None,
-        forced: BoolArray,
-    ) -> tuple[KalmanState, BoolArray]:
+    def _update(self, predicted: KalmanState, detected: DetectedRuns) -> StateUpdate:
         pred_mean, pred_cov = predicted
+        z, sigma, options = detected.bearing_rad, detected.sigma_rad, self.config.ukf
         if self.rule.plain:
-            mean, cov, _, factored = ukf_update(
-                pred_mean, pred_cov, bearing_rad, sigma_rad, self.config.ukf
-            )
+            mean, cov, _, factored = ukf_update(pred_mean, pred_cov, z, sigma, options)
             outside = np.zeros(pred_mean.shape[0], dtype=bool)
         else:
             mean, cov, outside, factored = robust_ukf_update(
-                self.rule, pred_mean, pred_cov, bearing_rad, sigma_rad, self.config.ukf, forced
+                self.rule, pred_mean, pred_cov, z, sigma, options, detected.forced
             )
-            held = self.rule.held(outside, forced)
-            mean = np.where(held[:, None], pred_mean, mean)
-            cov = np.where(held[:, None, None], pred_cov, cov)
-        require(factored, self.name, "predicted covariance is not positive definite", runs)
-        require(~bad_runs(mean, cov), self.name, "non-finite or non-PD posterior", runs)
-        return (mean, cov), outside
-
-    def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        return self.mean.copy(), self.cov.copy(), self.mean.copy()
+        require(
+            factored, self.name, "predicted covariance is not positive definite", detected.runs
+        )
+        return self._posterior(predicted, (mean, cov), outside, detected), outside
