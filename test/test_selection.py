@@ -148,9 +148,8 @@ def test_which_filter_says_what_the_tracker_default_should_become() -> None:
     assert "worst-case converged final RMS 1.10× the CRLB of the noise (n1" in text
     assert "Equal to it on divergence and RMS, more costly: `ukf+huber gate=4` (0.500 ms)" in text
     assert "**`default` is not the best all-rounder.**" in text
-    assert "```yaml\nfilter: mle\nlikelihood: student-t\nlikelihood_nu: 3\ninit_scans: 1\n```" in (
-        text
-    )
+    assert "```yaml\nfilter: mle\nlikelihood: student-t\nlikelihood_nu: 3\ninit_scans: 1\n" in text
+    assert "\nleg_threshold: 0\n" in text  # the batch estimator's options too
     assert "goal for the tracker's default over the study (worst case ≤ 2 % and no " in text
     assert "**met**" in text  # default's worst case is 0 % and no configuration is better
     tests = "\n".join(default_tests(results))
@@ -158,6 +157,27 @@ def test_which_filter_says_what_the_tracker_default_should_become() -> None:
     assert "the best robust EKF, `ekf+huber gate=4`" in tests
     ranked = "\n".join(selection_table(results))
     assert "| 1 | `mle+student-t` | 0.0 [0.0, 16.1] (every condition) | 0.0 | 0.0 |" in ranked
+
+
+def test_the_batch_estimators_options_are_part_of_its_configuration() -> None:
+    results = _results("ekf")
+    results["cells"] += _config(
+        "mle+student-t legs=16", "mle+student-t:legs=16", {}, {"n1": 1.0, "n2": 1.0}, 0.2
+    )
+    one_leg, legs = ("mle+student-t", 0), ("mle+student-t legs=16", 0)
+    assert not sel.same_configuration(results, one_leg, legs)
+    options = sel.configuration(results, legs)
+    assert options["leg_threshold"] == 16.0 and "leg_threshold: 16" in sel.tracker_yaml(options)
+    for cell in results["cells"]:  # results before issue 19 recorded no mle options
+        cell["filter_options"] = {
+            k: v for k, v in cell["filter_options"].items() if k not in sel.MLE_PARAMETERS
+        }
+    assert sel.configuration(results, one_leg) == {
+        "filter": "mle",
+        "likelihood": "student-t",
+        "likelihood_nu": 3.0,
+        "init_scans": 1,
+    }
 
 
 def test_which_filter_when_default_is_the_winner() -> None:

@@ -50,13 +50,14 @@ one to pick a default by.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
+from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
 from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, LikelihoodSettings, likelihood_type
 from ppf_tma.core.spelling import parse_spelling
 from ppf_tma.studies.robust_aggregate import (
@@ -95,6 +96,11 @@ TRACKER_PARAMETERS: tuple[str, ...] = (
     "particles",
 )
 """The tracker parameters a configuration sets (names of ``config/tracker.yaml``)."""
+MLE_PARAMETERS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(CellSpec) if f.name.startswith(("mle_", "leg_"))
+)
+"""The batch estimator's options, window and leg changes (``CellSpec`` fields, named as the
+tracker's parameters): part of an ``mle`` configuration where the results record them."""
 
 
 @dataclass(frozen=True)
@@ -317,6 +323,8 @@ def effective(options: Mapping[str, Any]) -> dict[str, Any]:
             out["regularise"] = True
     if name == "ppf":
         out["ppf_variant"] = str(options.get("ppf_variant", "default"))
+    if name == "mle":  # results before issue 19 do not record them: the shipped ones then
+        out.update({key: options[key] for key in MLE_PARAMETERS if key in options})
     return out
 
 
@@ -352,6 +360,10 @@ def tracker_yaml(options: Mapping[str, Any]) -> list[str]:
             lines.append(f"{name}: {value:g}" if isinstance(value, float) else f"{name}: {value}")
     if options.get("regularise"):  # only when set: the paper's filters leave it out
         lines.append("regularise: true")
+    for name in MLE_PARAMETERS:
+        if name in options:
+            value = options[name]
+            lines.append(f"{name}: {value:g}" if isinstance(value, float) else f"{name}: {value}")
     return lines
 
 
