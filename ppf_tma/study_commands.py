@@ -38,6 +38,7 @@ from ppf_tma.studies.robust_grid import (
     DEFAULT_SEED,
     FILTER_NAMES,
     NOISES,
+    OPTIONAL_NOISES,
     PARTICLES,
 )
 from ppf_tma.studies.towed_study import DEFAULT_GEOMETRIES as TOWED_GEOMETRIES
@@ -160,7 +161,16 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help=f"comma-separated: {filter_choices()} (default: {','.join(FILTER_NAMES)})",
     )
     add_filter_settings_options(p, gate_list=True)
-    p.add_argument("--noise", type=list_of(str), default=list(NOISES), help=", ".join(NOISES))
+    p.add_argument(
+        "--noise",
+        type=list_of(str),
+        default=list(NOISES),
+        help=", ".join(NOISES)
+        + " (the default: all of them); also "
+        + ", ".join(OPTIONAL_NOISES)
+        + " (a towed array's cone angles, the left/right ambiguity resolved by each "
+        "geometry's ownship turn)",
+    )
     p.add_argument("--particles", type=list_of(positive_int), default=list(PARTICLES))
     p.add_argument(
         "--init-scans",

@@ -12,6 +12,8 @@ import pytest
 
 from ppf_tma.cli import main
 from ppf_tma.core.conical import array_axes
+from ppf_tma.studies.robust import run_robust_study
+from ppf_tma.studies.robust_grid import NOISES, OPTIONAL_NOISES
 from ppf_tma.studies.towed_study import LEG_SCANS, SCANS, towed_geometry, turn_scans
 
 
@@ -49,3 +51,19 @@ def test_a_tiny_study_writes_its_results_and_report(
     (out / "report.md").unlink()
     assert main(["towed-study", "--report-only", "--out", str(out)]) == 0
     assert (out / "report.md").read_text() == report
+
+
+def test_the_robust_study_takes_a_conical_condition_but_does_not_run_it_by_default() -> None:
+    assert "conical" in OPTIONAL_NOISES and "conical" not in NOISES
+    assert all("bearings" not in n.record() for n in NOISES.values())
+    results = run_robust_study(
+        runs=1,
+        geometries=0,
+        filters=["ekf+student-t:gate=4"],
+        noises=["gaussian", "conical"],
+        workers=1,
+    )
+    assert results["noises"]["conical"]["bearings"] == "conical"
+    assert "bearings" not in results["noises"]["gaussian"]
+    kinds = {c["noise_condition"]: c["noise"] for c in results["cells"]}
+    assert kinds["conical"].endswith(" conical") and kinds["gaussian"] == "gaussian"

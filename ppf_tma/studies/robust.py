@@ -29,6 +29,7 @@ from ppf_tma.core.spelling import spelling_of
 from ppf_tma.studies.results_file import finite_json as finite_json  # for its old importers
 from ppf_tma.studies.results_file import write_finite_json
 from ppf_tma.studies.robust_grid import (
+    ALL_NOISES,
     DEFAULT_GEOMETRIES,
     DEFAULT_RUNS,
     DEFAULT_SEED,
@@ -135,7 +136,8 @@ def run_robust_study(
     :param geometries: random geometries besides the paper's scenario.
     :param seed: the study's seed.
     :param filters: study filter names (:data:`FILTER_NAMES`).
-    :param noises: noise condition names (:data:`NOISES`).
+    :param noises: noise condition names (:data:`NOISES`, or an optional one of
+        :data:`~ppf_tma.studies.robust_grid.OPTIONAL_NOISES`).
     :param particles: particle counts of the particle filters.
     :param workers: local worker processes (default: all cores); ignored with *executor*.
     :param chunk_runs: runs per chunk (default: by memory and balance).
@@ -150,9 +152,9 @@ def run_robust_study(
         ``turn``, ``ncv``; None: every one; the paper's scenario always runs).
     """
     settings = dict(filter_settings or {})
-    unknown = [n for n in noises if n not in NOISES]
+    unknown = [n for n in noises if n not in ALL_NOISES]
     if unknown:
-        raise ValueError(f"unknown noise {unknown}; choose from {', '.join(NOISES)}")
+        raise ValueError(f"unknown noise {unknown}; choose from {', '.join(ALL_NOISES)}")
     for text in filters:
         parse_filter(text)
     scenarios = indexed_geometries(geometries, geometry_seed, target_motions)
@@ -162,7 +164,7 @@ def run_robust_study(
         for noise in noises:
             offset = g * RUNS_PER_GEOMETRY
             for spec in specs_for(
-                filters, particles, NOISES[noise], offset, gate_sigmas, init_scans, **settings
+                filters, particles, ALL_NOISES[noise], offset, gate_sigmas, init_scans, **settings
             ):
                 cells.append(StudyCell(scenario, spec))
                 labels.append((scenario, noise))
@@ -188,7 +190,7 @@ def run_robust_study(
         "filters": list(filters),
         "particles": list(particles),
         "init_scans": list(init_scans),
-        "noises": {n: vars(NOISES[n]) for n in noises},
+        "noises": {n: ALL_NOISES[n].record() for n in noises},
         "geometries": [_geometry_summary(s, g) for g, s in scenarios],
         "cells": [
             _cell_record(r, geometry, noise)

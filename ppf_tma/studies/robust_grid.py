@@ -66,12 +66,23 @@ class Noise:
     :param nu: Student-t degrees of freedom (``inf``: Gaussian).
     :param outlier_fraction: fraction of spurious bearings.
     :param detection_probability: probability that a scan has a bearing.
+    :param bearings: what the filters are given (:data:`~ppf_tma.core.cells.BEARING_KINDS`;
+        ``conical``: a towed array's cone angles with their left/right ambiguity).
     """
 
     name: str
     nu: float = math.inf
     outlier_fraction: float = 0.0
     detection_probability: float = 1.0
+    bearings: str = "true"
+
+    def record(self) -> dict[str, Any]:
+        """The condition as the study's results record it (``bearings`` only when not
+        ``true``, so the results of the conditions that had none stay as they were)."""
+        fields = dict(vars(self))
+        if fields["bearings"] == "true":
+            del fields["bearings"]
+        return fields
 
 
 NOISES: dict[str, Noise] = {
@@ -87,6 +98,15 @@ NOISES: dict[str, Noise] = {
     )
 }
 """The study's noise conditions (all with the scenario's sigma = 1 degree)."""
+OPTIONAL_NOISES: dict[str, Noise] = {
+    n.name: n for n in (Noise("conical", bearings="conical"),)
+}
+"""Conditions ``--noise`` takes besides :data:`NOISES` but does not run by default:
+``conical``, a towed array's Gaussian cone angles through the tracker's mirror pairs (every
+geometry has an ownship turn to resolve them; a conical cell's runs are one filter each,
+about ten times a cell's cost)."""
+ALL_NOISES: dict[str, Noise] = {**NOISES, **OPTIONAL_NOISES}
+"""Every condition ``--noise`` takes."""
 
 DEFAULT_RUNS = 100
 DEFAULT_GEOMETRIES = 12
@@ -183,6 +203,7 @@ def specs_for(
                     outlier_fraction=noise.outlier_fraction,
                     detection_probability=noise.detection_probability,
                     run_offset=run_offset,
+                    bearings=noise.bearings,
                 )
             )
             continue
@@ -199,6 +220,7 @@ def specs_for(
                             outlier_fraction=noise.outlier_fraction,
                             detection_probability=noise.detection_probability,
                             run_offset=run_offset,
+                            bearings=noise.bearings,
                             gate_sigma=float(gate),
                             init_scans=m,
                             **filter_settings,

@@ -141,6 +141,12 @@ def _noise_text(noise: dict[str, Any]) -> str:
         parts.append(f"{100 * noise['outlier_fraction']:g} % of bearings uniform on the circle")
     if noise["detection_probability"] < 1:
         parts.append(f"detection probability {noise['detection_probability']:g}")
+    if noise.get("bearings", "true") != "true":
+        parts.append(
+            "a towed array's cone angles, the left/right ambiguity resolved by the ownship's "
+            "turn (bound: the array with its side known)"
+            + (", the side told" if noise["bearings"] == "conical-known" else "")
+        )
     return ", ".join(parts)
 
 
