@@ -23,10 +23,12 @@ the starboard-born hypothesis against the port-born one.  Each hypothesis's filt
 the candidate its prediction favours (:func:`read_cone`): near endfire, where both
 candidates are plausible, their weighted mean with the spread between them added to the
 sigma, so that a contact crossing the axis does not push a hypothesis onto the wrong side
-with a confident bearing.  This is
-the two-component Gaussian-sum view of Das, Tiwari and Bhaumik (arXiv 2302.01729) with each
-component a full filter, and the per-side comparison by likelihood of PAMGuard's
-Simplex2D localiser.
+with a confident bearing.  This is the two-component Gaussian-sum view of Das, Tiwari and
+Bhaumik (arXiv 2302.01729) with each component a full filter, and the per-side comparison by
+likelihood of PAMGuard's Simplex2D localiser.  Before a turn a spurious cone angle moves the
+ratio by nothing either: the two hypotheses are mirrors, and so are the two readings of any
+cone angle (exactly for the deterministic filters; the particle filters' clouds are mirrors
+up to their own random numbers).
 
 **Why a turn.**  While the array axis keeps its heading and the array moves along it, the
 mirror of a constant-velocity contact about the array's track is a constant-velocity contact
@@ -40,14 +42,15 @@ pair is **resolved** only when both
   the pair never resolves, whatever its ratio; and
 * ``|log_ratio| >= threshold_nats``.
 
-The more likely side is then kept and the other dropped (its filter and memory freed:
-:meth:`MirrorPair.step` returns ``dropped``); a wrong resolution cannot be undone, which is
-what the threshold is for (:data:`DEFAULT_THRESHOLD_NATS`, measured by ``ppf-tma
-towed-study``).  Until then the published estimate is the more likely side (the starboard one
-on a tie), with the other as its mirror.  A hypothesis whose filter refuses a bearing
-(``ValueError``) is eliminated: its likelihood is 0, the ratio infinite, and the pair still
-waits for the turn to call itself resolved.  Until the axis has turned the published side is
-the starboard-born one, by convention: the data cannot prefer either.
+The more likely side is then kept and the other dropped (its filter and memory freed); a
+wrong resolution cannot be undone, which is what the threshold is for
+(:data:`DEFAULT_THRESHOLD_NATS`, measured by ``ppf-tma towed-study``: docs/towed/report.md).
+Until then the published estimate is one side with the other as its mirror
+(:attr:`MirrorPair.leader`): the starboard-born one until the axis has turned (by convention:
+the data cannot prefer either), then the more likely.  A hypothesis whose filter refuses a
+bearing (``ValueError``) is eliminated: its likelihood is 0, the ratio infinite, and the pair
+still waits for the turn to call itself resolved.  :func:`replay` applies the same rule to a
+recorded pair.
 
 One contact: the filters have one run (the tracker's; the Monte Carlo runner makes a pair per
 run, :mod:`ppf_tma.core.conical_runs`), because the widened sigma is per bearing and a
