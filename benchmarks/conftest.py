@@ -29,6 +29,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption("--odom-rate", type=float, default=1000.0, help="odometry Hz")
     group.addoption("--odom-seconds", type=float, default=20.0)
     group.addoption("--odom-contacts", type=int, default=1)
+    group.addoption("--towed-contacts", type=int, default=10, help="contacts of bench_towed")
 
 
 def pytest_configure(config: pytest.Config) -> None:
