@@ -5,6 +5,7 @@ markers and the Monte Carlo cells of conical bearings."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -310,3 +311,25 @@ def test_diagnostics_say_whether_the_ambiguity_is_open() -> None:
     stats.processed("target", 0.001, 10.0, plain[-1].covariance, True, plain[-1])
     _, contact = report(stats, {"target": 49}, 0, 10.5, 1.0)["status"]
     assert "left/right ambiguity" not in {kv["key"] for kv in contact["values"]}
+
+
+def test_a_reconfigured_tracker_releases_what_the_pair_counted() -> None:
+    """The loser's bytes released at the resolution are those counted when the pair was
+    made, whatever the configuration became since."""
+    config = TrackerConfig()
+    tracker = Tracker(config)
+    size = contact_bytes(config.filter, config.filter_config())
+    first = True
+    for event in sim_events(SimConfig(bearing_reference="conical")):
+        if isinstance(event, OdometryEvent):
+            tracker.add_odometry(OdometrySample(event.time_s, event.ownship, event.heading_rad))
+        elif isinstance(event, BearingEvent):
+            tracker.process_bearing(
+                BearingInput(event.time_s, event.contact_id, event.bearing_rad, 0.0, CONICAL)
+            )
+            if first:
+                assert tracker.memory_used == 2 * size
+                tracker.reconfigure(replace(config, mle_window_scans=20))
+                first = False
+    assert tracker.latest_outputs()["target"].ambiguity_resolved
+    assert tracker.memory_used == size

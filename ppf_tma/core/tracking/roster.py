@@ -58,6 +58,8 @@ class Contact:
     pair: MirrorPair | None = None
     """A conical contact's two mirror hypotheses (:mod:`~ppf_tma.core.tracking.ambiguity`;
     ``flt`` is then the published one's filter)."""
+    pair_filter_bytes: int = 0
+    """Bytes of one of its pair's filters, as counted when they were made."""
 
     @property
     def scans(self) -> int:

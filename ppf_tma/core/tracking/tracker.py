@@ -380,7 +380,7 @@ class Tracker:
     ) -> TrackOutput:
         """A pair's output; the filters it dropped are released from the memory count."""
         contact.flt = ambiguity.pair_filter(pair)
-        held = len(pair.alive) * contact_bytes(contact.filter_name, self._filter_config)
+        held = len(pair.alive) * contact.pair_filter_bytes
         if held < contact.memory_bytes:
             self.roster.release(contact, contact.memory_bytes - held)
         output = self._output(cid, contact, est.estimate, ambiguity.read_scan(scan, est), status)
@@ -451,7 +451,8 @@ class Tracker:
             ),
             self.config.ambiguity_config(),
         )
-        size = 2 * contact_bytes(contact.filter_name, self._filter_config)
+        contact.pair_filter_bytes = contact_bytes(contact.filter_name, self._filter_config)
+        size = 2 * contact.pair_filter_bytes
         default = self._filter_config.bearing_sigma_rad
         results: list[TrackResult] = []
         window: Iterator[tuple[Scan, PairEstimate, str | None]]
