@@ -11,13 +11,14 @@ each parameter's default, range, choices and description have this one source.
 from __future__ import annotations
 
 import array
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-from ppf_tma.core.settings import SettingValue, settings_of
+from ppf_tma.core.settings import Setting, SettingValue, settings_of
 
 ParamValue = bool | int | float | str | list[str] | list[float]
 """A ROS parameter value (a string or double array is a list)."""
@@ -27,31 +28,21 @@ class ConfigError(ValueError):
     """Invalid parameters: the message names the parameter, the value and the reason."""
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter.
+@dataclass(frozen=True, kw_only=True)
+class ParamSpec(Setting):
+    """One ROS parameter: a field's :class:`~ppf_tma.core.settings.Setting` (its
+    description, range, choices, ``read_only`` and the element type of an array, whose
+    bounds then hold for every element) with its name, its default as a ROS value and
+    whether it is the node's own.
 
     :param name: parameter name (equal to the config field it fills).
     :param default: default value; its type is the parameter's type.
-    :param description: what it is, with units.
-    :param low: inclusive lower bound of a number (None: unbounded).
-    :param high: inclusive upper bound of a number (None: unbounded).
-    :param choices: allowed values of a string parameter (empty: any).
-    :param read_only: cannot change after start-up.
     :param node_only: shapes the node only (not part of the core's configuration).
-    :param items: the element type of an array parameter, ``str`` or ``float`` (the bounds
-        then hold for every element).
     """
 
     name: str
     default: ParamValue
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
-    read_only: bool = False
     node_only: bool = False
-    items: type = str
 
     @property
     def is_double_array(self) -> bool:
@@ -146,15 +137,10 @@ def specs_of(cls: type, node_only: bool) -> tuple[ParamSpec, ...]:
     """
     return tuple(
         ParamSpec(
-            name,
-            _ros_value(default),
-            spec.description,
-            spec.low,
-            spec.high,
-            spec.choices,
-            spec.read_only,
-            node_only,
-            spec.items,
+            name=name,
+            default=_ros_value(default),
+            node_only=node_only,
+            **{f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)},
         )
         for name, default, spec in settings_of(cls)
     )
