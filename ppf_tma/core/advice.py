@@ -58,10 +58,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import KNOT_MPS, wrap_angle
 from ppf_tma.core.scenario import Ownship, Turn
-
-FloatArray = npt.NDArray[np.float64]
 
 CRITERIA: tuple[str, ...] = ("range_sigma", "det_fim")
 """The criteria a leg can be ranked by (module doc)."""

@@ -66,6 +66,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.conical import PORT, STARBOARD, endfire_sigma, mirror_bearings, true_bearing
 from ppf_tma.core.filters import BearingFilter, Estimate
 from ppf_tma.core.initiation import InitiationDecision, initiate
@@ -77,8 +78,6 @@ from ppf_tma.core.models import (
     wrap_angle,
 )
 from ppf_tma.core.noise import LikelihoodModel
-
-FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_THRESHOLD_NATS = 9.0
 """Log likelihood ratio (nats) at which a pair resolves: odds of about 8000 to 1 (measured

@@ -12,14 +12,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray, IntArray
 from ppf_tma.core.cells import BOOTSTRAP_SEED, CellSpec
 from ppf_tma.core.crlb import conical_bound, noise_bound, scenario_bound
 from ppf_tma.core.metrics import diverged, rms
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.statistics import bootstrap_interval, wilson_interval
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 
 def _nu_value(nu: float) -> float | str:

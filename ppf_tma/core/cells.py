@@ -15,9 +15,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
-
 from ppf_tma.core.ambiguity import DEFAULT_MIN_TURN_DEG, DEFAULT_THRESHOLD_NATS, AmbiguityConfig
 from ppf_tma.core.filters import FILTERS, FilterConfig, LegOptions, MLEOptions, ppf_variant
 from ppf_tma.core.filters.config import (
@@ -35,9 +32,6 @@ from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.noise import likelihood_suffix, likelihood_type
 from ppf_tma.core.scenario import Scenario
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 PARTICLE_FILTERS = ("pf", "ppf")
 """The filters whose cost grows with the particle count."""

@@ -34,9 +34,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import BearingNoise, bearing_of, wrap_angle
-
-FloatArray = npt.NDArray[np.float64]
 
 STARBOARD = 1
 """Side sign of a contact clockwise of the axis (``psi + theta``)."""

@@ -29,9 +29,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-import numpy.typing as npt
 
 from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
+from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical import STARBOARD, array_axes, endfire_sigma, side_of, true_bearing
 from ppf_tma.core.filters import BearingFilter, Estimate, FilterConfig, make_filter
@@ -41,10 +41,6 @@ from ppf_tma.core.models import bearing_of
 from ppf_tma.core.runs import ContactRun, run_seed, simulate_contacts
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.statistics import nees
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
-IntArray = npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -245,8 +241,7 @@ def _run_known(
     sides = side_of(bearing_of(rel), axis)
     bearings = np.where(seen, true_bearing(cones, axis, sides), np.nan)
     sigmas = [
-        float(endfire_sigma(c, sigma_rad)) if d else None
-        for c, d in zip(cones, seen, strict=True)
+        float(endfire_sigma(c, sigma_rad)) if d else None for c, d in zip(cones, seen, strict=True)
     ]
     cfg = _first_sigma(config, float(cones[0]), sigma_rad)
     flt: BearingFilter = make_filter(spec.filter, cfg, np.random.default_rng(filter_seed))

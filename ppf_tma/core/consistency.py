@@ -25,8 +25,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import make_filter, prior_moments
 from ppf_tma.core.metrics import position_error
@@ -34,8 +34,6 @@ from ppf_tma.core.models import STATE_DIM, BearingNoise, bearing_of, measure_bea
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario, with_process_noise
 from ppf_tma.core.statistics import nees
-
-FloatArray = npt.NDArray[np.float64]
 
 MIN_RANGE_M = 1000.0
 """A drawn truth that comes closer than this to the ownship at any scan is drawn again (the

@@ -28,6 +28,7 @@ import functools
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.conical import array_axes, cone_angle, information_fraction
 from ppf_tma.core.crlb_manoeuvre import manoeuvre_bound
 from ppf_tma.core.filters.config import PriorConfig
@@ -35,8 +36,6 @@ from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.fisher import scan_information
 from ppf_tma.core.models import BearingNoise, bearing_of, process_noise_cov, transition_matrix
 from ppf_tma.core.scenario import Scenario, ncv_deviations
-
-FloatArray = npt.NDArray[np.float64]
 
 PCRLB_TRUTHS = 2000
 """Truth trajectories the posterior bound's ``E[H^T H]`` is averaged over."""

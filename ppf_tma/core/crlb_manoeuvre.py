@@ -28,10 +28,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.path_jacobian import PER_TURN, position_jacobian
 from ppf_tma.core.paths import Path
-
-FloatArray = npt.NDArray[np.float64]
 
 
 def bearing_gradient(relative_positions: npt.ArrayLike) -> FloatArray:

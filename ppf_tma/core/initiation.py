@@ -47,13 +47,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import wrap_angle
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.intp]
 
 MAX_INIT_SCANS = 10

@@ -19,22 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
-IntArray = npt.NDArray[np.int64]
-
-
-def _non_negative(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    if value < 0.0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-
-
-def _integer_in(name: str, value: int, low: int, high: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-
+from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
+from ppf_tma.core.settings import require_integer, require_non_negative
 
 LEG_THRESHOLD = 0.0
 """Leg-change threshold of :class:`LegOptions` (0: no detection)."""
@@ -73,10 +59,10 @@ class LegOptions:
     search_s: float = LEG_SEARCH_S
 
     def __post_init__(self) -> None:
-        _non_negative("legs threshold", self.threshold)
-        _integer_in("legs min_scans", self.min_scans, 2, 1000)
-        _non_negative("legs test_s", self.test_s)
-        _non_negative("legs search_s", self.search_s)
+        require_non_negative("legs threshold", self.threshold)
+        require_integer("legs min_scans", self.min_scans, 2, 1000)
+        require_non_negative("legs test_s", self.test_s)
+        require_non_negative("legs search_s", self.search_s)
         if self.search_s <= 0.0:
             raise ValueError(f"legs search_s must be > 0, got {self.search_s!r}")
 

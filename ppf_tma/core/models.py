@@ -13,9 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.noise import Contaminated, Gaussian, NoiseModel, StudentT
-
-FloatArray = npt.NDArray[np.float64]
 
 KNOT_MPS = 1852.0 / 3600.0
 """One knot in metres per second."""

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.cell_results import CellResult, ChunkOutput
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.chunk_cache import ChunkCache, chunk_key
@@ -38,9 +39,6 @@ from ppf_tma.core.metrics import position_error
 from ppf_tma.core.runs import run_seed, simulate_contacts
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.statistics import nees
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 
 BYTES_PER_PARTICLE_RUN = 160
 """Approximate working memory of one particle of one run (cloud, noise, temporaries)."""

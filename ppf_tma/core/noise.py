@@ -36,9 +36,8 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
-import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
+from ppf_tma.core.arrays import FloatArray
 
 STUDENT_T_NU = 3.0
 """Degrees of freedom of the ``student-t`` likelihood unless configured."""

@@ -30,11 +30,9 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import ComplexArray, FloatArray
 from ppf_tma.core.models import KNOT_MPS, wrap_angle
 from ppf_tma.core.paths import Path, Segment, Turn, exp_moments
-
-FloatArray = npt.NDArray[np.float64]
-ComplexArray = npt.NDArray[np.complex128]
 
 INITIAL_STATE = ("x", "vx", "y", "vy")
 """The first parameters: the state at ``t = 0`` (the order of the filters' state)."""

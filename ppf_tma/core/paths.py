@@ -28,10 +28,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import ComplexArray, FloatArray
 from ppf_tma.core.models import KNOT_MPS
-
-FloatArray = npt.NDArray[np.float64]
-ComplexArray = npt.NDArray[np.complex128]
 
 SERIES_BELOW = 0.5
 """``|beta tau|`` below which :func:`exp_moments` sums the power series instead of the

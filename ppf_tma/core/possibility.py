@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-FloatArray = npt.NDArray[np.float64]
+from ppf_tma.core.arrays import FloatArray
 
 _MAX_NEWTON_ITERATIONS = 60
 

@@ -45,10 +45,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import bearing_residual
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 
 QUALITY_UNOBSERVABLE = 0
 """The geometry does not yet fix the range (``TrackEstimate.QUALITY_UNOBSERVABLE``)."""

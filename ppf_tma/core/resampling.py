@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-IntArray = npt.NDArray[np.int64]
-FloatArray = npt.NDArray[np.float64]
+from ppf_tma.core.arrays import FloatArray, IntArray
 
 
 def systematic(probabilities: npt.ArrayLike, uniforms: npt.ArrayLike) -> IntArray:

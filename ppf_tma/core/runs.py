@@ -24,11 +24,10 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.conical import measure_cone_angles, spurious_cone_angles
 from ppf_tma.core.models import BearingNoise, measure_bearings
 from ppf_tma.core.scenario import Ownship, Target, with_process_noise
-
-FloatArray = npt.NDArray[np.float64]
 
 
 class RunSeeds(NamedTuple):

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters.config import FilterConfig, PriorConfig
 from ppf_tma.core.models import STATE_DIM, BearingNoise, process_noise_cov, propagate_cv
 from ppf_tma.core.paths import Path, Turn
@@ -34,8 +35,6 @@ __all__ = [
 TARGET_MOTIONS = ("cv", "turn", "ncv")
 """How a scenario's target moves (:attr:`Scenario.target_motion`): constant velocity, a path
 with turns, nearly constant velocity (process noise in the truth)."""
-
-FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

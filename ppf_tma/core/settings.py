@@ -187,3 +187,38 @@ def check_settings(instance: Any) -> None:
         value = check_value(name, getattr(instance, name), default, spec)
         if value is not getattr(instance, name):
             object.__setattr__(instance, name, value)
+
+
+# The checks of the option dataclasses declared without settings (the filters' and the leg
+# detector's options): one message each, naming the field and the value.
+
+
+def require_finite(name: str, value: float) -> None:
+    """:raises ValueError: unless *value* is a finite number (a bool is none)."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+def require_positive(name: str, value: float) -> None:
+    """:raises ValueError: unless *value* is a finite number > 0."""
+    if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0.0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def require_non_negative(name: str, value: float) -> None:
+    """:raises ValueError: unless *value* is a finite number >= 0."""
+    require_finite(name, value)
+    if value < 0.0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+def require_integer(name: str, value: int, low: int, high: int | None = None) -> None:
+    """:raises ValueError: unless *value* is an integer (a bool is none) >= *low* (and <= *high*
+    when given)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        bad = True
+    else:
+        bad = value < low if high is None else not low <= value <= high
+    if bad:
+        rule = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise ValueError(f"{name} must be an integer {rule}, got {value!r}")

@@ -12,9 +12,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import STATE_DIM
-
-FloatArray = npt.NDArray[np.float64]
 
 BOOTSTRAP_RESAMPLES = 1000
 """Resamples of a bootstrap interval."""

@@ -20,11 +20,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import wrap_angle
 from ppf_tma.core.tracking import BearingInput, OdometrySample
 from ppf_tma.core.tracking.mounts import SensorMount
 
-FloatArray = npt.NDArray[np.float64]
 Fields = dict[str, Any]
 Vector = Sequence[float] | FloatArray
 

@@ -20,7 +20,6 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-import numpy.typing as npt
 
 from ppf_tma.core.advice import (
     ContactSolution,
@@ -31,6 +30,7 @@ from ppf_tma.core.advice import (
     candidate_legs,
     leg_ownship,
 )
+from ppf_tma.core.arrays import FloatArray, IntArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import make_filter
 from ppf_tma.core.initiation import initiate
@@ -38,9 +38,6 @@ from ppf_tma.core.metrics import position_error
 from ppf_tma.core.montecarlo import simulate_batch
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 VARIANTS: tuple[tuple[str, str, int], ...] = (
     ("range_sigma", "range_sigma", 1),

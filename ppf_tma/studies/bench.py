@@ -43,14 +43,12 @@ from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import numpy as np
-import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters import make_filter
 from ppf_tma.core.models import measure_bearings
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
-
-FloatArray = npt.NDArray[np.float64]
 
 
 class Runner(Protocol):

@@ -32,13 +32,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.advice import Advice, OwnshipNow, ownship_states
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import KNOT_MPS, wrap_angle
 from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.tracking import TrackOutput
 from ppf_tma.interface.conversions import enu_directions_from_bearings
 from ppf_tma.interface.markers import QUALITY_COLORS
 
-FloatArray = npt.NDArray[np.float64]
 State = tuple[float, float, float, float]
 
 ELLIPSE_EVERY = 6

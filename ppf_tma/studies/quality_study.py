@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import make_filter
 from ppf_tma.core.initiation import initiate, window_scans
@@ -42,8 +43,6 @@ from ppf_tma.interface.default_tracker import default_cell
 from ppf_tma.studies.results_file import write_finite_json
 from ppf_tma.studies.robust import study_geometries
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
-
-FloatArray = npt.NDArray[np.float64]
 
 DEFAULT_RUNS = 100
 """Runs per geometry and noise."""

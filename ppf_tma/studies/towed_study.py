@@ -43,9 +43,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from ppf_tma.core.ambiguity import AmbiguityConfig, replay
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical_runs import track_conical
 from ppf_tma.core.crlb import conical_bound
@@ -58,9 +58,6 @@ from ppf_tma.interface.default_tracker import default_cell
 from ppf_tma.studies.robust import finite_json
 from ppf_tma.studies.robust_aggregate import mcnemar
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
-
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 
 TURNS_DEG: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 45.0, 60.0, 90.0)
 """Turn sizes of the cells, degrees (0: a straight leg to the end)."""

@@ -18,6 +18,12 @@ from ppf_tma.core.noise import (
     likelihood_model,
     likelihood_type,
 )
+from ppf_tma.core.settings import (
+    require_finite,
+    require_integer,
+    require_non_negative,
+    require_positive,
+)
 
 Sampling = Literal["gaussian", "max_entropy"]
 EstimateKind = Literal["map", "mean"]
@@ -31,11 +37,6 @@ GATE_GUARD = "restart"
 """The Kalman filters' lock-out guard (one of :data:`GATE_GUARDS`)."""
 GATE_MAX_CONSECUTIVE = 3
 """Gated scans in a row after which the Kalman filters take the next bearing (the guard)."""
-
-
-def _positive(name: str, value: float) -> None:
-    if not isinstance(value, int | float) or not math.isfinite(value) or value <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -54,10 +55,10 @@ class PriorConfig:
     velocity_sigma_mps: float = 2.0
 
     def __post_init__(self) -> None:
-        _positive("prior range_m", self.range_m)
-        _positive("prior range_sigma_m", self.range_sigma_m)
-        _positive("prior bearing_sigma_rad", self.bearing_sigma_rad)
-        _positive("prior velocity_sigma_mps", self.velocity_sigma_mps)
+        require_positive("prior range_m", self.range_m)
+        require_positive("prior range_sigma_m", self.range_sigma_m)
+        require_positive("prior bearing_sigma_rad", self.bearing_sigma_rad)
+        require_positive("prior velocity_sigma_mps", self.velocity_sigma_mps)
 
 
 @dataclass(frozen=True)
@@ -124,22 +125,6 @@ def ppf_variant(name: str) -> PPFOptions:
         ) from None
 
 
-def _finite(name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-
-
-def _integer(name: str, value: int, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-
-
-def _non_negative(name: str, value: float) -> None:
-    _finite(name, value)
-    if value < 0.0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-
-
 @dataclass(frozen=True)
 class UKFOptions:
     """Sigma-point parameters of the unscented Kalman filter (Julier and Uhlmann's scaled
@@ -165,9 +150,9 @@ class UKFOptions:
     kappa: float = 0.0
 
     def __post_init__(self) -> None:
-        _positive("ukf alpha", self.alpha)
-        _non_negative("ukf beta", self.beta)
-        _finite("ukf kappa", self.kappa)
+        require_positive("ukf alpha", self.alpha)
+        require_non_negative("ukf beta", self.beta)
+        require_finite("ukf kappa", self.kappa)
         if self.kappa <= -4.0:
             raise ValueError(f"ukf kappa must be > -4 (n + kappa > 0), got {self.kappa!r}")
 
@@ -196,18 +181,13 @@ class RangeBankOptions:
             raise ValueError(
                 f"range_bank components must be an integer in [1, 1000], got {count!r}"
             )
-        _non_negative("range_bank range_min_m", self.range_min_m)
-        _non_negative("range_bank range_max_m", self.range_max_m)
+        require_non_negative("range_bank range_min_m", self.range_min_m)
+        require_non_negative("range_bank range_max_m", self.range_max_m)
         if 0.0 < self.range_max_m <= self.range_min_m:
             raise ValueError(
                 f"range_bank range_max_m must be > range_min_m ({self.range_min_m!r}), "
                 f"got {self.range_max_m!r}"
             )
-
-
-def _integer_in(name: str, value: int, low: int, high: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
 
 
 MLE_WINDOW_SCANS = 600
@@ -263,12 +243,12 @@ class MLEOptions:
     fold_noise: float = MLE_FOLD_NOISE
 
     def __post_init__(self) -> None:
-        _integer_in("mle window_scans", self.window_scans, 2, 100_000)
-        _integer_in("mle restarts", self.restarts, 0, 100)
-        _integer_in("mle iterations", self.iterations, 1, 10_000)
-        _non_negative("mle window_s", self.window_s)
-        _non_negative("mle restart_s", self.restart_s)
-        _non_negative("mle fold_noise", self.fold_noise)
+        require_integer("mle window_scans", self.window_scans, 2, 100_000)
+        require_integer("mle restarts", self.restarts, 0, 100)
+        require_integer("mle iterations", self.iterations, 1, 10_000)
+        require_non_negative("mle window_s", self.window_s)
+        require_non_negative("mle restart_s", self.restart_s)
+        require_non_negative("mle fold_noise", self.fold_noise)
         if self.covariance not in MLE_COVARIANCES:
             raise ValueError(
                 f"mle covariance must be one of {MLE_COVARIANCES}, got {self.covariance!r}"
@@ -314,12 +294,12 @@ class IMMOptions:
             raise ValueError(
                 f"imm coordinates must be one of {IMM_COORDINATES}, got {self.coordinates!r}"
             )
-        _non_negative("imm quiet_noise", self.quiet_noise)
-        _positive("imm manoeuvre_noise", self.manoeuvre_noise)
-        _positive("imm quiet_sojourn_s", self.quiet_sojourn_s)
-        _positive("imm manoeuvre_sojourn_s", self.manoeuvre_sojourn_s)
-        _finite("imm leg_on", self.leg_on)
-        _finite("imm leg_off", self.leg_off)
+        require_non_negative("imm quiet_noise", self.quiet_noise)
+        require_positive("imm manoeuvre_noise", self.manoeuvre_noise)
+        require_positive("imm quiet_sojourn_s", self.quiet_sojourn_s)
+        require_positive("imm manoeuvre_sojourn_s", self.manoeuvre_sojourn_s)
+        require_finite("imm leg_on", self.leg_on)
+        require_finite("imm leg_off", self.leg_off)
         if not 0.0 < self.leg_on < 1.0:
             raise ValueError(f"imm leg_on must be in (0, 1), got {self.leg_on!r}")
         if not 0.0 < self.leg_off < self.leg_on:
@@ -395,14 +375,14 @@ class FilterConfig:
             raise ValueError(f"particles must be an integer >= 1, got {self.particles!r}")
         if self.particles < 1:
             raise ValueError(f"particles must be an integer >= 1, got {self.particles!r}")
-        _positive("bearing_sigma_rad", self.bearing_sigma_rad)
-        _positive("process_noise", self.process_noise)
+        require_positive("bearing_sigma_rad", self.bearing_sigma_rad)
+        require_positive("process_noise", self.process_noise)
         likelihood_type(self.likelihood)
-        _positive("likelihood_nu", self.likelihood_nu)
-        _positive("huber_c", self.huber_c)
-        _non_negative("gate_sigma", self.gate_sigma)
-        _integer("gate_max_consecutive", self.gate_max_consecutive, 0)
-        _integer("vb_iterations", self.vb_iterations, 1)
+        require_positive("likelihood_nu", self.likelihood_nu)
+        require_positive("huber_c", self.huber_c)
+        require_non_negative("gate_sigma", self.gate_sigma)
+        require_integer("gate_max_consecutive", self.gate_max_consecutive, 0)
+        require_integer("vb_iterations", self.vb_iterations, 1)
         if not isinstance(self.regularise, bool):
             raise ValueError(f"regularise must be True or False, got {self.regularise!r}")
         if self.gate_guard not in GATE_GUARDS:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.models import (
     check_interval,
     process_noise_cov,
@@ -21,8 +22,6 @@ from ppf_tma.core.models import (
     wrap_angle,
 )
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.intp]
 
 

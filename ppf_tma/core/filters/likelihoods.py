@@ -6,9 +6,7 @@ formulas and the kernels named here too: :func:`huber_log_likelihood`, :func:`hu
 
 from __future__ import annotations
 
-import numpy as np
-import numpy.typing as npt
-
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.noise import (
     LikelihoodModel,
     huber_log_likelihood,
@@ -22,8 +20,6 @@ __all__ = [
     "residual_log_likelihood",
     "student_t_weight",
 ]
-
-FloatArray = npt.NDArray[np.float64]
 
 
 def residual_log_likelihood(

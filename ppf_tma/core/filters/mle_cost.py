@@ -42,7 +42,6 @@ from ppf_tma.core.filters.kalman_common import FloatArray
 from ppf_tma.core.noise import LikelihoodModel
 
 IntArray = npt.NDArray[np.intp]
-BoolArray = npt.NDArray[np.bool_]
 
 MIN_RANGE_M = 1.0
 """Ranges below this count as this in the gradient ``H ~ 1 / r`` and in the log-range prior

@@ -41,8 +41,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
+from ppf_tma.core.arrays import BoolArray
 from ppf_tma.core.filters.kalman_common import FloatArray
 from ppf_tma.core.filters.mle_cost import (
     MIN_RANGE_M,
@@ -59,8 +59,6 @@ from ppf_tma.core.filters.mle_cost import (
 )
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
 from ppf_tma.core.noise import LikelihoodModel
-
-BoolArray = npt.NDArray[np.bool_]
 
 
 def change_matrix(tau_c: FloatArray) -> FloatArray:

@@ -20,12 +20,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import IntArray
 from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray
 from ppf_tma.core.filters.mle_cost import GaussianPrior
 from ppf_tma.core.filters.mle_history import move_prior
 from ppf_tma.core.models import STATE_DIM
 
-IntArray = npt.NDArray[np.int64]
 Runs = npt.NDArray[np.intp]
 
 REFRESHES = 3

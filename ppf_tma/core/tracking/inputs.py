@@ -11,12 +11,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.conical import cone_problem
 from ppf_tma.core.models import BEARING_REFERENCES, CONICAL, TRUE_NORTH
-
-FloatArray = npt.NDArray[np.float64]
 
 MAX_BEARING_ABS_RAD = 2.0 * math.pi
 """Bearings are accepted in ``[-2 pi, 2 pi]`` (either ``[0, 2 pi)`` or ``[-pi, pi)`` works)."""
