@@ -67,7 +67,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.base import BearingFilter, Scan
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
     BoolArray,
@@ -101,7 +101,7 @@ from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
-from ppf_tma.core.models import STATE_DIM, check_interval, process_noise_cov, propagate_cv
+from ppf_tma.core.models import STATE_DIM, process_noise_cov, propagate_cv
 
 LEG_FIT_ITERATIONS_FACTOR = 2
 """A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
@@ -189,25 +189,15 @@ class MaximumLikelihoodFilter(BearingFilter):
 
     # -- public steps -----------------------------------------------------------------------
 
-    def initialise(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float = 0.0,
-        with_covariance: bool = False,
+    def _initialise(
+        self, bearing_rad: FloatArray, ownship: FloatArray, time_s: float, with_covariance: bool
     ) -> Estimate:
         """Start from the first bearing: the MAP is the prior's mean (range ``R̄`` along the
         bearing, target at rest), its covariance ``P_1`` of eq. (13) (with the likelihood's
-        bearing information).
-
-        :param bearing_rad: first bearing, scalar or ``(R,)``, radians from north.
-        :param ownship: ownship state ``[x, vx, y, vy]``, ``(4,)`` or ``(R, 4)``.
-        :param time_s: time of the bearing.
-        :param with_covariance: accepted for the contract; the covariance is always given.
+        bearing information); *with_covariance* is accepted for the contract: the covariance
+        is always given.
         """
-        z = self._bearings(bearing_rad)
-        own = self._ownship(ownship)
-        t = self._check_time(time_s)
+        z, own, t = bearing_rad, ownship, time_s
         prior = self.config.prior
         history = History.empty(self.runs, t).append(
             t, prior.bearing_sigma_rad, z, own, np.ones(self.runs, dtype=bool)
@@ -226,38 +216,18 @@ class MaximumLikelihoodFilter(BearingFilter):
         self.last_iterations, self.last_residuals = solution.iterations, solution.residuals
         return self._estimate()
 
-    def step(
-        self,
-        bearing_rad: npt.ArrayLike,
-        ownship: npt.ArrayLike,
-        time_s: float,
-        sigma_rad: float | None = None,
-        with_covariance: bool = False,
-        detected: npt.ArrayLike | None = None,
-    ) -> Estimate:
-        """Add the scan to the history, fold what leaves the window, solve again.
+    def _step(self, scan: Scan, with_covariance: bool) -> Estimate:
+        """Add the scan to the history, fold what leaves the window, solve again; the runs
+        without a bearing keep their solution, moved to the scan's time (*with_covariance*
+        is accepted for the contract: the covariance is always given).
 
-        :param bearing_rad: bearing, scalar or ``(R,)``, radians clockwise from north; only
-            the detected runs' bearings are used (and must be finite), the others may be NaN.
-        :param ownship: ownship state ``[x, vx, y, vy]`` at ``time_s``, ``(4,)`` or ``(R, 4)``.
-        :param time_s: time of the scan, after the previous one.
-        :param sigma_rad: bearing standard deviation for this bearing (default: the config's).
-        :param with_covariance: accepted for the contract; the covariance is always given.
-        :param detected: None (every run has a bearing) or a bool array ``(R,)``, False for
-            the runs without a bearing: they keep their solution, moved to ``time_s``.
-        :returns: the estimate after this scan.
-        :raises ValueError: for bad input, or when a run has no start of finite cost, a
-            non-finite solution or a covariance that is not positive definite (the filter is
-            then unchanged).
+        :raises ValueError: when a run has no start of finite cost, a non-finite solution or
+            a covariance that is not positive definite (the filter is then unchanged).
         """
         if self._history is None:
             raise RuntimeError("call initialise() with the first bearing before step()")
-        mask = self._detections(detected)
-        z = self._bearings(bearing_rad, mask)
-        own = self._ownship(ownship)
-        sigma = self._sigma(sigma_rad)
-        t = self._check_time(time_s)
-        dt = check_interval(t - self.time_s)
+        mask, z, own = scan.detected, scan.bearing_rad, scan.ownship
+        sigma, t, dt = scan.sigma_rad, scan.time_s, scan.dt_s
         seen = np.ones(self.runs, dtype=bool) if mask is None else mask
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             # absurd input (an ownship 1e200 m away) overflows: the checks below raise
