@@ -26,6 +26,7 @@ from ppf_tma.core.filters.config import (
     MLE_WINDOW_S,
     STUDENT_T_NU,
     VB_ITERATIONS,
+    flat_options,
 )
 from ppf_tma.core.initiation import check_init_scans
 from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
@@ -295,18 +296,8 @@ class CellSpec:
             "gate_guard": self.gate_guard,
             "vb_iterations": self.vb_iterations,
             "regularise": self.regularise,
-            "mle": MLEOptions(
-                self.mle_window_scans,
-                self.mle_restarts,
-                self.mle_iterations,
-                self.mle_window_s,
-                self.mle_restart_s,
-                self.mle_covariance,
-                self.mle_fold_noise,
-            ),
-            "legs": LegOptions(
-                self.leg_threshold, self.leg_min_scans, self.leg_test_s, self.leg_search_s
-            ),
+            "mle": flat_options(MLEOptions, self, "mle_"),
+            "legs": flat_options(LegOptions, self, "leg_"),
         }
         if scenario is None:
             return FilterConfig(particles=max(self.particles, 1), **settings)

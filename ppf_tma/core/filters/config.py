@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, fields
+from typing import TYPE_CHECKING, Literal, TypeVar
 
 from ppf_tma.core.manoeuvre import LegOptions
 from ppf_tma.core.noise import (
@@ -25,10 +25,14 @@ from ppf_tma.core.settings import (
     require_positive,
 )
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 Sampling = Literal["gaussian", "max_entropy"]
 EstimateKind = Literal["map", "mean"]
 SAMPLINGS: tuple[str, ...] = ("gaussian", "max_entropy")
 ESTIMATES: tuple[str, ...] = ("map", "mean")
+_Options = TypeVar("_Options", bound="DataclassInstance")
 LIKELIHOODS: tuple[str, ...] = tuple(LIKELIHOOD_MODELS)
 """The likelihoods' names (:data:`~ppf_tma.core.noise.LIKELIHOOD_MODELS`): the choices of the
 ``likelihood`` parameter and of a cell's ``+likelihood``."""
@@ -123,6 +127,18 @@ def ppf_variant(name: str) -> PPFOptions:
         raise ValueError(
             f"unknown PPF variant {name!r}; choose one of {sorted(PPF_VARIANTS)}"
         ) from None
+
+
+def flat_options(cls: type[_Options], source: object, prefix: str) -> _Options:
+    """The options dataclass *cls* (``MLEOptions``, ``LegOptions``, ...) from the flat fields
+    of *source* named *prefix* and the option's name: the one rule by which a tracker's
+    parameter or a cell's field (``mle_window_s``) spells an option (``MLEOptions.window_s``).
+
+    :param cls: the options' dataclass.
+    :param source: the flat configuration (``TrackerConfig``, ``CellSpec``).
+    :param prefix: the options' prefix, e.g. ``"mle_"``.
+    """
+    return cls(**{f.name: getattr(source, prefix + f.name) for f in fields(cls)})
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ from ppf_tma.core.filters.config import (
     SAMPLINGS,
     STUDENT_T_NU,
     VB_ITERATIONS,
+    flat_options,
 )
 from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
@@ -410,29 +411,9 @@ class TrackerConfig:
             gate_guard=self.gate_guard,
             vb_iterations=self.vb_iterations,
             regularise=self.regularise,
-            ukf=UKFOptions(self.ukf_alpha, self.ukf_beta, self.ukf_kappa),
-            range_bank=RangeBankOptions(
-                self.rpekf_components, self.rpekf_range_min_m, self.rpekf_range_max_m
-            ),
-            imm=IMMOptions(
-                self.imm_coordinates,
-                self.imm_quiet_noise,
-                self.imm_manoeuvre_noise,
-                self.imm_quiet_sojourn_s,
-                self.imm_manoeuvre_sojourn_s,
-                self.imm_leg_on,
-                self.imm_leg_off,
-            ),
-            mle=MLEOptions(
-                self.mle_window_scans,
-                self.mle_restarts,
-                self.mle_iterations,
-                self.mle_window_s,
-                self.mle_restart_s,
-                self.mle_covariance,
-                self.mle_fold_noise,
-            ),
-            legs=LegOptions(
-                self.leg_threshold, self.leg_min_scans, self.leg_test_s, self.leg_search_s
-            ),
+            ukf=flat_options(UKFOptions, self, "ukf_"),
+            range_bank=flat_options(RangeBankOptions, self, "rpekf_"),
+            imm=flat_options(IMMOptions, self, "imm_"),
+            mle=flat_options(MLEOptions, self, "mle_"),
+            legs=flat_options(LegOptions, self, "leg_"),
         )
