@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -153,8 +153,7 @@ def run_chunk(
     if detections is not None:
         mask = check_detection_mask(detections, len(run_indices), scenario.scans)
         batch = RunBatch(batch.relative, batch.bearings, mask)
-    rngs = [np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in run_indices]
-    flt = make_filter(spec.filter, spec.filter_config(scenario), rngs)
+    flt = cell_filter(scenario, spec, seed, run_indices)
     times = scenario.scan_times
     ownship = scenario.ownship.state(times)
     shape = batch.bearings.shape
@@ -171,27 +170,11 @@ def run_chunk(
         if with_nees and est.covariance is not None:
             nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
 
-    detected = None if batch.detected.all() else batch.detected
-    width = window_scans(detected, scenario.scans, spec.init_scans)
-    window = initiate(
-        flt,
-        batch.bearings[:, :width],
-        times[:width],
-        ownship,
-        spec.init_scans,
-        None if detected is None else detected[:, :width],
-        with_covariance=with_nees,
-    )
     tick = time.perf_counter()
-    for k, est, _ in window:
+    for k, est in track_batch(flt, batch, times, ownship, spec.init_scans, with_nees):
         filter_s += time.perf_counter() - tick
         record(k, est)
         tick = time.perf_counter()
-    for k in range(width, scenario.scans):
-        tick = time.perf_counter()
-        est = _step(flt, batch, k, ownship[k], float(times[k]), with_nees)
-        filter_s += time.perf_counter() - tick
-        record(k, est)
     return ChunkOutput(
         errors,
         map_errors,
@@ -204,20 +187,72 @@ def run_chunk(
     )
 
 
-def _step(
+def cell_filter(
+    scenario: Scenario, spec: CellSpec, seed: int, run_indices: Sequence[int]
+) -> BearingFilter:
+    """A new filter of *spec* for these runs of *scenario*, each run's generator from its
+    filter seed (:func:`~ppf_tma.core.runs.run_seed`).
+
+    :param scenario: the scenario (its filter configuration).
+    :param spec: the cell.
+    :param seed: the study's seed.
+    :param run_indices: which runs.
+    """
+    rngs = [np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in run_indices]
+    return make_filter(spec.filter, spec.filter_config(scenario), rngs)
+
+
+def track_batch(
     flt: BearingFilter,
     batch: RunBatch,
-    k: int,
+    times_s: FloatArray,
     ownship: FloatArray,
-    time_s: float,
+    init_scans: int,
     with_covariance: bool,
-) -> Estimate:
-    """One scan of every run; runs that missed the scan only predict."""
-    detected = batch.detected[:, k]
-    mask = None if detected.all() else detected
-    return flt.step(
-        batch.bearings[:, k], ownship, time_s, with_covariance=with_covariance, detected=mask
-    )
+    width: int | None = None,
+    stop: int | None = None,
+) -> Iterator[tuple[int, Estimate]]:
+    """Run a new *flt* over a batch scan by scan: initiated over the first *width* scans
+    (:func:`~ppf_tma.core.initiation.initiate`), then a step per scan, the runs that missed
+    a scan only predicted; yields ``(k, estimate)`` after each scan ``k``.
+
+    :param flt: a new filter of the batch's runs.
+    :param batch: the runs' bearings and detections.
+    :param times_s: ``(K,)`` the scan times.
+    :param ownship: ``(K, 4)`` the ownship states.
+    :param init_scans: the initiation's ``M``.
+    :param with_covariance: also compute the covariances.
+    :param width: the initiation window (default: up to the ``M``-th bearing of the slowest
+        run, :func:`~ppf_tma.core.initiation.window_scans`).
+    :param stop: the scans to run (default: all ``K``).
+    """
+    scans = batch.bearings.shape[1]
+    detected = None if batch.detected.all() else batch.detected
+    if width is None:
+        width = window_scans(detected, scans, init_scans)
+    for k, est, _ in initiate(
+        flt,
+        batch.bearings[:, :width],
+        times_s[:width],
+        ownship,
+        init_scans,
+        None if detected is None else detected[:, :width],
+        with_covariance=with_covariance,
+    ):
+        yield k, est
+    for k in range(width, scans if stop is None else stop):
+        seen = batch.detected[:, k]
+        mask = None if seen.all() else seen
+        yield (
+            k,
+            flt.step(
+                batch.bearings[:, k],
+                ownship[k],
+                float(times_s[k]),
+                with_covariance=with_covariance,
+                detected=mask,
+            ),
+        )
 
 
 def check_detection_mask(detections: npt.ArrayLike, runs: int, scans: int) -> BoolArray:

@@ -32,11 +32,8 @@ from ppf_tma.core.advice import (
 )
 from ppf_tma.core.arrays import FloatArray, IntArray
 from ppf_tma.core.cells import CellSpec
-from ppf_tma.core.filters import make_filter
-from ppf_tma.core.initiation import initiate
 from ppf_tma.core.metrics import position_error
-from ppf_tma.core.montecarlo import simulate_batch
-from ppf_tma.core.runs import run_seed
+from ppf_tma.core.montecarlo import cell_filter, simulate_batch, track_batch
 from ppf_tma.core.scenario import Scenario
 
 VARIANTS: tuple[tuple[str, str, int], ...] = (
@@ -114,32 +111,14 @@ def run_trial(
     for b in batches[1:]:  # common random numbers: the same bearings before the leg
         if not np.array_equal(b.bearings[:, : k_at + 1], batches[0].bearings[:, : k_at + 1]):
             raise AssertionError("the legs' bearings differ before the leg starts")
-    rngs = [np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in indices]
-    flt = make_filter(spec.filter, spec.filter_config(start), rngs)
+    flt = cell_filter(start, spec, seed, indices)
     own_times = start.ownship.state(times)
     first = batches[0]
-    detected = None if first.detected.all() else first.detected
-    width = spec.init_scans
     est = None
-    for _, window_est, _ in initiate(
-        flt,
-        first.bearings[:, :width],
-        times[:width],
-        own_times,
-        spec.init_scans,
-        None if detected is None else detected[:, :width],
-        with_covariance=True,
+    for _, scan_est in track_batch(
+        flt, first, times, own_times, spec.init_scans, True, spec.init_scans, k_at + 1
     ):
-        est = window_est
-    for k in range(width, k_at + 1):
-        mask = None if detected is None else detected[:, k]
-        est = flt.step(
-            first.bearings[:, k],
-            own_times[k],
-            float(times[k]),
-            with_covariance=True,
-            detected=mask,
-        )
+        est = scan_est
     assert est is not None and est.covariance is not None
     at_errors = position_error(est.state, first.relative[:, k_at])
     absolute = est.state + own_times[k_at]

@@ -26,9 +26,7 @@ import numpy.typing as npt
 
 from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.cells import CellSpec
-from ppf_tma.core.filters import make_filter
-from ppf_tma.core.initiation import initiate, window_scans
-from ppf_tma.core.montecarlo import simulate_batch
+from ppf_tma.core.montecarlo import cell_filter, simulate_batch, track_batch
 from ppf_tma.core.quality import (
     DEFAULT_THRESHOLDS,
     QUALITY_NAMES,
@@ -36,7 +34,6 @@ from ppf_tma.core.quality import (
     QualityThresholds,
     solution_quality,
 )
-from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.spelling import spelling_of
 from ppf_tma.interface.default_tracker import default_cell
@@ -89,30 +86,12 @@ def track_runs(scenario: Scenario, spec: CellSpec, seed: int, runs: int) -> Trac
     """
     indices = list(range(runs))
     batch = simulate_batch(scenario, spec, seed, indices)
-    rngs = [np.random.default_rng(run_seed(seed, spec.run_offset + r).filter) for r in indices]
-    flt = make_filter(spec.filter, spec.filter_config(scenario), rngs)
+    flt = cell_filter(scenario, spec, seed, indices)
     times = scenario.scan_times
     own = scenario.ownship.state(times)
-    detected = None if batch.detected.all() else batch.detected
-    width = window_scans(detected, scenario.scans, spec.init_scans)
     states = np.empty((runs, times.size, 4))
     covs = np.empty((runs, times.size, 4, 4))
-    for k, est, _ in initiate(
-        flt,
-        batch.bearings[:, :width],
-        times[:width],
-        own,
-        spec.init_scans,
-        None if detected is None else detected[:, :width],
-        with_covariance=True,
-    ):
-        assert est.covariance is not None
-        states[:, k], covs[:, k] = est.state + own[k], est.covariance
-    for k in range(width, times.size):
-        mask = None if detected is None else detected[:, k]
-        est = flt.step(
-            batch.bearings[:, k], own[k], float(times[k]), with_covariance=True, detected=mask
-        )
+    for k, est in track_batch(flt, batch, times, own, spec.init_scans, True):
         assert est.covariance is not None
         states[:, k], covs[:, k] = est.state + own[k], est.covariance
     return TrackedRuns(
