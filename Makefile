@@ -102,8 +102,13 @@ test: lint
 # What depends on the distribution: ruff and mypy (against its rclpy), the tests that start
 # nodes (-m ros: DDS, launch files, bags played and recorded over DDS, the colcon build) and
 # those that use its message classes or its pins without starting nodes (-m distro).
+# Here every module starts nodes: two at a time, so that three scenarios at 200-400x time scale
+# do not starve each other's best-effort readers on two cores (a CI run with three lost 12 %
+# of a tracker's bearings).
+TEST_ROS_WORKERS ?= 2
+
 test-ros: lint
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "ros or distro" test
+	$(PY) -m pytest -q -n $(TEST_ROS_WORKERS) --dist loadfile -m "ros or distro" test
 
 # CI's second half: test-ros on every distribution but the default, each in a venv of its own
 # (.venv-kilted), beside the default's .venv.

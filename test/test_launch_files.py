@@ -246,7 +246,7 @@ def test_launch_tracking_in_a_namespace_over_dds(tmp_path: Path, ros_domain: int
     )  # fmt: skip
     launch_cmd = python_cmd(
         "-m", "ppf_tma.cli", "launch", "ppf_tma", TRACKING, "filter:=ekf", "namespace:=/a",
-        "time_scale:=400.0", "wait_for_subscribers:=2", "--domain-id", str(ros_domain),
+        "time_scale:=200.0", "wait_for_subscribers:=2", "--domain-id", str(ros_domain),
         "--log-dir", str(tmp_path / "launch"),
     )  # fmt: skip
     probe = start_node(probe_cmd, env, name="probe")
@@ -267,7 +267,9 @@ def test_launch_tracking_in_a_namespace_over_dds(tmp_path: Path, ros_domain: int
                 break
             time.sleep(0.2)
         assert len(bearings) == 49, probe.output()[-2000:]
-        assert len(estimates) >= 47 and {e["filter"] for e in estimates} == {"ekf"}
+        # bearings travel best effort: on failure, say what the tracker logged (its drops)
+        assert len(estimates) >= 47, launcher.output()[-4000:]
+        assert {e["filter"] for e in estimates} == {"ekf"}
         assert {e["topic"] for e in estimates} == {"/a/track/estimate"}
         # Ctrl-C: the launcher stops the tracker (still running: it waits for bearings).
         assert launcher.stop(sigint_timeout=20.0) == 0, launcher.output()

@@ -38,7 +38,7 @@ def test_bad_shards_are_refused(text: str) -> None:
 
 
 CONTACTS = ["a", "b", "c", "d", "e", "f"]
-SIM = {"time_scale": 400.0, "contacts": CONTACTS, "seed": 3, "start_time_s": 1.7e9}
+SIM = {"time_scale": 200.0, "contacts": CONTACTS, "seed": 3, "start_time_s": 1.7e9}
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +79,8 @@ def test_every_contact_is_tracked_by_exactly_one_shard_as_by_one_tracker(
             assert a["scans"] == b["scans"], cid
             assert a["state"] == b["state"] and a["covariance"] == b["covariance"], cid
         compared += len(pairs)
-    assert compared >= 0.5 * 49 * len(CONTACTS), compared
+    outputs = sharded.outputs.items()
+    drops = {name: [ln for ln in out.splitlines() if "dropped" in ln] for name, out in outputs}
+    assert compared >= 0.5 * 49 * len(CONTACTS), (compared, drops)
     for name, shard in (("shard0", 0), ("shard1", 1)):
         assert f"shard {shard}/2" in sharded.outputs[name]
