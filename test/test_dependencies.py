@@ -30,6 +30,9 @@ TYPE_NAME = re.compile(r"^(?P<pkg>[a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z]\w*$"
 OURS = {"ppf_tma", "helpers"} | {p.stem for p in (ROOT / "test" / "helpers").glob("*.py")}
 """The package and the tests' own helpers (test/helpers/; a helper run as a script imports its
 siblings by their own names)."""
+TYPESHED = {"_typeshed"}
+"""The standard library's stub-only module (typeshed's, for type checkers: imported under
+``TYPE_CHECKING``; ``sys.stdlib_module_names`` does not list it)."""
 
 
 def third_party_imports(
@@ -55,7 +58,7 @@ def third_party_imports(
                 names = [match["pkg"]] if match else []
             for name in names:
                 top = name.split(".")[0]
-                if top not in sys.stdlib_module_names and top not in OURS:
+                if top not in sys.stdlib_module_names and top not in OURS | TYPESHED:
                     found.setdefault(top, set()).add(str(path.relative_to(root)))
     return found
 
