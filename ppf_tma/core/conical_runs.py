@@ -35,7 +35,7 @@ from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical import STARBOARD, array_axes, endfire_sigma, side_of, true_bearing
 from ppf_tma.core.filters import BearingFilter, Estimate, FilterConfig, make_filter
-from ppf_tma.core.initiation import initiate
+from ppf_tma.core.initiation import initiate, window_scans
 from ppf_tma.core.metrics import position_error
 from ppf_tma.core.models import bearing_of
 from ppf_tma.core.runs import ContactRun, run_seed, simulate_contacts
@@ -126,16 +126,35 @@ def track_conical(
         np.full((len(runs), 2, times.size), math.nan),
     )
     spent = 0.0
-    config = spec.filter_config(scenario)
-    sigma = scenario.bearing_sigma_rad
+    chunk = _Chunk(
+        out, axis, spec.filter_config(scenario), spec, scenario.bearing_sigma_rad, with_nees
+    )
+    run_one = _run_pair if spec.bearings == "conical" else _run_known
     for i, (run, seq) in enumerate(zip(runs, seeds, strict=True)):
         start = time.perf_counter()
-        if spec.bearings == "conical":
-            _run_pair(out, i, run, axis, config, spec, seq.filter, sigma, with_nees)
-        else:
-            _run_known(out, i, run, axis, config, spec, seq.filter, sigma, with_nees)
+        run_one(chunk, i, run, seq.filter)
         spent += time.perf_counter() - start
     return replace(out, filter_seconds=spent)
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    """What every run of a chunk shares: the outputs it fills and the cell's settings.
+
+    :param out: the chunk's outputs, filled row by row.
+    :param axis: ``(K,)`` the array's axis at each scan (its true heading).
+    :param config: the cell's filter configuration.
+    :param spec: the cell.
+    :param sigma_rad: the cone angles' sigma.
+    :param with_nees: also compute the NEES.
+    """
+
+    out: ConicalRuns
+    axis: FloatArray
+    config: FilterConfig
+    spec: CellSpec
+    sigma_rad: float
+    with_nees: bool
 
 
 def _record(
@@ -155,22 +174,14 @@ def _first_sigma(config: FilterConfig, cone_rad: float, sigma_rad: float) -> Fil
     return replace(config, prior=replace(config.prior, bearing_sigma_rad=widened))
 
 
-def _run_pair(
-    out: ConicalRuns,
-    i: int,
-    run: ContactRun,
-    axis: FloatArray,
-    config: FilterConfig,
-    spec: CellSpec,
-    filter_seed: np.random.SeedSequence,
-    sigma_rad: float,
-    with_nees: bool,
-) -> None:
-    """One run through a mirror pair."""
+def _run_pair(chunk: _Chunk, i: int, run: ContactRun, filter_seed: np.random.SeedSequence) -> None:
+    """Run *i* through a mirror pair."""
+    out, axis, spec = chunk.out, chunk.axis, chunk.spec
+    sigma_rad, with_nees = chunk.sigma_rad, chunk.with_nees
     rel, cones, seen = run.relative, run.bearings, run.detected
     truth_side = int(side_of(bearing_of(rel[0]), axis[0]))
     true_hypothesis = 0 if truth_side == STARBOARD else 1
-    cfg = _first_sigma(config, float(cones[0]), sigma_rad)
+    cfg = _first_sigma(chunk.config, float(cones[0]), sigma_rad)
     pair = MirrorPair(
         (
             make_filter(spec.filter, cfg, np.random.default_rng(filter_seed)),
@@ -195,7 +206,7 @@ def _run_pair(
             out.resolved_scan[i] = k
             out.resolved_correct[i] = est.leader == true_hypothesis
 
-    width = _window(seen, spec.init_scans)
+    width = window_scans(seen[None], seen.size, spec.init_scans)
     if spec.init_scans == 1:
         first = pair.initialise(
             float(cones[0]), float(axis[0]), own[0], float(times[0]), sigma_rad
@@ -226,27 +237,21 @@ def _run_pair(
 
 
 def _run_known(
-    out: ConicalRuns,
-    i: int,
-    run: ContactRun,
-    axis: FloatArray,
-    config: FilterConfig,
-    spec: CellSpec,
-    filter_seed: np.random.SeedSequence,
-    sigma_rad: float,
-    with_nees: bool,
+    chunk: _Chunk, i: int, run: ContactRun, filter_seed: np.random.SeedSequence
 ) -> None:
-    """One run with the side told (module doc)."""
+    """Run *i* with the side told (module doc)."""
+    out, axis, spec = chunk.out, chunk.axis, chunk.spec
+    sigma_rad, with_nees = chunk.sigma_rad, chunk.with_nees
     rel, cones, seen = run.relative, run.bearings, run.detected
     sides = side_of(bearing_of(rel), axis)
     bearings = np.where(seen, true_bearing(cones, axis, sides), np.nan)
     sigmas = [
         float(endfire_sigma(c, sigma_rad)) if d else None for c, d in zip(cones, seen, strict=True)
     ]
-    cfg = _first_sigma(config, float(cones[0]), sigma_rad)
+    cfg = _first_sigma(chunk.config, float(cones[0]), sigma_rad)
     flt: BearingFilter = make_filter(spec.filter, cfg, np.random.default_rng(filter_seed))
     times, own = run.times_s, run.ownship
-    width = _window(seen, spec.init_scans)
+    width = window_scans(seen[None], seen.size, spec.init_scans)
     window = initiate(
         flt,
         bearings[:width],
@@ -274,10 +279,3 @@ def _run_known(
     out.leader_correct[i] = True
     out.resolved_scan[i], out.resolved_correct[i] = 0, True
     out.gated_scans[i] = int(flt.gated_scans[0])
-
-
-def _window(seen: BoolArray, init_scans: int) -> int:
-    """Scans up to the ``init_scans``-th bearing (all when there are fewer)."""
-    counts = np.cumsum(seen)
-    reached = np.flatnonzero(counts >= init_scans)
-    return int(reached[0]) + 1 if reached.size else int(seen.size)
