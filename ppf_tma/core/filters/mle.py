@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -107,15 +108,24 @@ LEG_FIT_ITERATIONS_FACTOR = 2
 """A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
 
 
-LegStep = tuple[
-    FloatArray,
-    GaussianPrior | None,
-    GaussianPrior | None,
-    Legs,
-    npt.NDArray[np.intp] | None,
-]
-"""States, priors, legs and the runs changed, of a leg step of
-:class:`MaximumLikelihoodFilter`."""
+@dataclass(frozen=True)
+class LegFit:
+    """The solution a leg step of :class:`MaximumLikelihoodFilter` revises.
+
+    :param states: ``(R, 4)`` the absolute states.
+    :param prior: the window's prior (None: none).
+    :param fisher: the Fisher side of the prior (None: none).
+    :param legs: each run's legs.
+    """
+
+    states: FloatArray
+    prior: GaussianPrior | None
+    fisher: GaussianPrior | None
+    legs: Legs
+
+
+LegStep = tuple[LegFit, npt.NDArray[np.intp] | None]
+"""The revised solution and the runs changed (None: none), of a leg step."""
 
 
 class MaximumLikelihoodFilter(BearingFilter):
@@ -247,12 +257,9 @@ class MaximumLikelihoodFilter(BearingFilter):
             due = self.leg_record.due(t)
             revised = accepted = None
             if due:
-                states, prior, fisher, legs, revised = self._refit(
-                    history, states, prior, fisher, legs, t, seen
-                )
-                states, prior, fisher, legs, accepted = self._leg_changes(
-                    history, states, prior, fisher, legs, t, seen
-                )
+                fit, revised = self._refit(history, LegFit(states, prior, fisher, legs), t, seen)
+                fit, accepted = self._leg_changes(history, fit, t, seen)
+                states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
             window = self._window(history, t, prior, None, legs)
             cov = self._covariance(window, states, fisher, np.arange(self.runs))
         self._commit(history, states, cov, prior, fisher, legs, own, t)
@@ -315,21 +322,15 @@ class MaximumLikelihoodFilter(BearingFilter):
         )
 
     def _leg_changes(
-        self,
-        history: History,
-        states: FloatArray,
-        prior: GaussianPrior | None,
-        fisher: GaussianPrior | None,
-        legs: Legs,
-        t_ref: float,
-        detected: BoolArray,
+        self, history: History, fit: LegFit, t_ref: float, detected: BoolArray
     ) -> LegStep:
         """The leg changes the detected runs' current legs show
         (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`); the changed runs on
         their new legs (the two-leg fits' states, the new legs' priors, no origin prior).
 
-        :returns: the states, priors and legs, and the runs that changed (None: none).
+        :returns: the solution and the runs that changed (None: none).
         """
+        states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
         options = self.config.legs
         candidates, valid = leg_candidates(
             history.present,
@@ -349,33 +350,25 @@ class MaximumLikelihoodFilter(BearingFilter):
             self._fit_settings,
         )
         if change is None:
-            return states, prior, fisher, legs, None
+            return fit, None
         runs = change.runs
         require(change.new_leg.ok, self.name, "folding the old leg failed", runs)
         change_s = history.times_s[change.change]
         bearings = leg_bearings(history.present[runs], history.times_s, change_s)
         legs = legs.changed(runs, change_s, prior, fisher, bearings)
-        return self._new_legs(runs, change.states, change.new_leg, states, prior, fisher, legs)
+        return self._new_legs(runs, change.states, change.new_leg, replace(fit, legs=legs))
 
-    def _refit(
-        self,
-        history: History,
-        states: FloatArray,
-        prior: GaussianPrior | None,
-        fisher: GaussianPrior | None,
-        legs: Legs,
-        t_ref: float,
-        detected: BoolArray,
-    ) -> LegStep:
+    def _refit(self, history: History, fit: LegFit, t_ref: float, detected: BoolArray) -> LegStep:
         """Fit the last leg change of the runs due again
         (:mod:`~ppf_tma.core.filters.mle_segments`): the two-leg model over the previous
         leg and the current one, the previous leg folded again at the new fit.
 
-        :returns: the states, priors and legs, and the runs refitted (None: none).
+        :returns: the solution and the runs refitted (None: none).
         """
+        states, legs = fit.states, fit.legs
         runs = legs.refits_due(history.present, history.times_s, detected)
         if runs.size == 0:
-            return states, prior, fisher, legs, None
+            return fit, None
         before = legs.previous()
         mask = np.zeros(self.runs, dtype=bool)
         mask[runs] = True
@@ -385,10 +378,10 @@ class MaximumLikelihoodFilter(BearingFilter):
         usable = valid[runs].any(axis=1)
         runs = runs[usable]
         if runs.size == 0:
-            return states, prior, fisher, legs, None
+            return fit, None
         window = self._window(history, t_ref, before.previous_prior, runs, before)
         current = np.searchsorted(history.times_s[candidates], legs.start_s[runs])
-        fit = best_two_leg(
+        two_leg = best_two_leg(
             window,
             states[runs],
             candidates,
@@ -397,31 +390,25 @@ class MaximumLikelihoodFilter(BearingFilter):
             np.minimum(current, candidates.size - 1),
         )
         assert before.previous_fisher is not None
-        new_leg = fit.fold(
+        new_leg = two_leg.fold(
             self.loss, before.previous_fisher.take(runs), self.config.prior.velocity_sigma_mps
         )
         require(new_leg.ok, self.name, "folding the old leg again failed", runs)
-        change_s = history.times_s[fit.change]
+        change_s = history.times_s[two_leg.change]
         bearings = leg_bearings(history.present[runs], history.times_s, change_s)
         legs = legs.refitted(runs, change_s, bearings)
-        return self._new_legs(runs, fit.solution[:, :4], new_leg, states, prior, fisher, legs)
+        return self._new_legs(runs, two_leg.solution[:, :4], new_leg, replace(fit, legs=legs))
 
     def _new_legs(
-        self,
-        runs: npt.NDArray[np.intp],
-        new_states: FloatArray,
-        new_leg: NewLeg,
-        states: FloatArray,
-        prior: GaussianPrior | None,
-        fisher: GaussianPrior | None,
-        legs: Legs,
+        self, runs: npt.NDArray[np.intp], new_states: FloatArray, new_leg: NewLeg, fit: LegFit
     ) -> LegStep:
-        """The runs on their new legs: their states and priors replaced."""
-        states = states.copy()
+        """The runs on their new legs: their states and priors replaced in *fit* (whose legs
+        are the new ones)."""
+        states = fit.states.copy()
         states[runs] = new_states
-        prior = with_rows(prior, runs, new_leg.prior, self.runs)
-        fisher = with_rows(fisher, runs, new_leg.fisher, self.runs)
-        return states, prior, fisher, legs, runs
+        prior = with_rows(fit.prior, runs, new_leg.prior, self.runs)
+        fisher = with_rows(fit.fisher, runs, new_leg.fisher, self.runs)
+        return LegFit(states, prior, fisher, fit.legs), runs
 
     def _solve(
         self,

@@ -38,7 +38,7 @@ velocity prior of a new track (each component ``N(0, sigma_v^2)``, eq. 13).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -257,27 +257,12 @@ def split_window(window: Window, change: IntArray, velocity_sigma_mps: float) ->
     :param velocity_sigma_mps: the prior's velocity sigma per component.
     """
     before = np.arange(window.scans)[None, :] < change[:, None]
-    old = Window(
-        window.tau_s,
-        window.inv_sigma,
-        window.sin_z,
-        window.cos_z,
-        window.own_x,
-        window.own_y,
-        np.where(before, window.present, 0.0),
-        window.origin,
-        window.prior,
-    )
-    new = Window(
-        window.tau_s,
-        window.inv_sigma,
-        window.sin_z,
-        window.cos_z,
-        window.own_x,
-        window.own_y,
-        np.where(before, 0.0, window.present),
-        None,
-        velocity_prior(window.rows, velocity_sigma_mps),
+    old = replace(window, present=np.where(before, window.present, 0.0))
+    new = replace(
+        window,
+        present=np.where(before, 0.0, window.present),
+        origin=None,
+        prior=velocity_prior(window.rows, velocity_sigma_mps),
     )
     return TwoLegWindow(old, new, window.tau_s[change])
 
