@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import list_of, nonnegative_float, positive_int
+from ppf_tma.argtypes import list_of, nonnegative_float, nonnegative_int, positive_int
 from ppf_tma.command_options import (
     add_cluster_options,
     add_filter_settings_options,
@@ -132,6 +132,27 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_geometries(
+    p: argparse.ArgumentParser, default: int, besides: str = "the paper's", seed: bool = True
+) -> None:
+    """A study's ``--geometries`` (the random ones, >= 0) and, with *seed*,
+    ``--geometry-seed``.
+
+    :param p: the study's parser.
+    :param default: the study's number of random geometries.
+    :param besides: what the study runs besides them (the help text).
+    :param seed: also take ``--geometry-seed``.
+    """
+    p.add_argument(
+        "--geometries",
+        type=nonnegative_int,
+        default=default,
+        help=f"random geometries besides {besides} (presets.toml [geometries])",
+    )
+    if seed:
+        p.add_argument("--geometry-seed", type=int, default=None, help="seed of the geometries")
+
+
 def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = sub.add_parser(
         "study",
@@ -139,13 +160,7 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "geometries, with a report",
     )
     p.add_argument("--runs", type=positive_int, default=DEFAULT_RUNS, help="runs per cell")
-    p.add_argument(
-        "--geometries",
-        type=int,
-        default=DEFAULT_GEOMETRIES,
-        help="random geometries besides the paper's (presets.toml [geometries])",
-    )
-    p.add_argument("--geometry-seed", type=int, default=None, help="seed of the geometries")
+    _add_geometries(p, DEFAULT_GEOMETRIES)
     p.add_argument(
         "--target-motions",
         type=list_of(target_motion),
@@ -193,8 +208,6 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def cmd_study(args: argparse.Namespace) -> int:
     """``ppf-tma study``."""
-    if args.geometries < 0:
-        raise ValueError(f"--geometries must be >= 0, got {args.geometries}")
     if args.report_only:
         results = json.loads((args.out / "results.json").read_text())
     else:
@@ -249,12 +262,7 @@ def _register_quality_study(sub: argparse._SubParsersAction[argparse.ArgumentPar
         "its sigma, on the paper's and random geometries (docs/quality)",
     )
     p.add_argument("--runs", type=positive_int, default=QUALITY_RUNS, help="runs per geometry")
-    p.add_argument(
-        "--geometries",
-        type=int,
-        default=QUALITY_GEOMETRIES,
-        help="random geometries besides the paper's (presets.toml [geometries])",
-    )
+    _add_geometries(p, QUALITY_GEOMETRIES, seed=False)
     p.add_argument("--seed", type=int, default=QUALITY_SEED, help="study seed")
     p.add_argument("--out", type=Path, default=Path("out/quality"))
     p.set_defaults(handler=cmd_quality_study)
@@ -262,8 +270,6 @@ def _register_quality_study(sub: argparse._SubParsersAction[argparse.ArgumentPar
 
 def cmd_quality_study(args: argparse.Namespace) -> int:
     """``ppf-tma quality-study``."""
-    if args.geometries < 0:
-        raise ValueError(f"--geometries must be >= 0, got {args.geometries}")
     results = run_quality_study(args.runs, args.geometries, args.seed)
     report = write_quality_outputs(results, args.out)
     print(f"{results['geometries']} geometries x {args.runs} runs in {results['seconds']:.0f} s")
@@ -278,13 +284,7 @@ def _register_advice_study(sub: argparse._SubParsersAction[argparse.ArgumentPars
         "geometries, the advised leg's final RMS against the best and the median (docs/advice)",
     )
     p.add_argument("--runs", type=positive_int, default=ADVICE_RUNS, help="runs per start")
-    p.add_argument(
-        "--geometries",
-        type=int,
-        default=ADVICE_GEOMETRIES,
-        help="random geometries besides the paper's start (presets.toml [geometries])",
-    )
-    p.add_argument("--geometry-seed", type=int, default=None, help="seed of the geometries")
+    _add_geometries(p, ADVICE_GEOMETRIES, besides="the paper's start")
     p.add_argument("--seed", type=int, default=ADVICE_SEED, help="study seed")
     p.add_argument("--workers", type=positive_int, default=1, help="processes (default 1)")
     p.add_argument("--out", type=Path, default=Path("out/advice"))
@@ -293,8 +293,6 @@ def _register_advice_study(sub: argparse._SubParsersAction[argparse.ArgumentPars
 
 def cmd_advice_study(args: argparse.Namespace) -> int:
     """``ppf-tma advise-study``."""
-    if args.geometries < 0:
-        raise ValueError(f"--geometries must be >= 0, got {args.geometries}")
     results = run_advice_study(
         args.runs, args.geometries, args.seed, args.workers, args.geometry_seed
     )

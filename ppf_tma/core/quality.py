@@ -262,29 +262,6 @@ def residual_tests(
     return ResidualTests(slope, slope_sigma, bias, bias_sigma)
 
 
-def bearing_rate_residual(
-    state: npt.ArrayLike,
-    time_s: npt.ArrayLike,
-    times_s: npt.ArrayLike,
-    bearings_rad: npt.ArrayLike,
-    ownships: npt.ArrayLike,
-    sigma_rad: npt.ArrayLike,
-    mask: npt.ArrayLike,
-) -> tuple[FloatArray, FloatArray]:
-    """The bearing-rate residual and its sigma, rad/s (:func:`residual_tests`).
-
-    :param state: absolute target state ``(..., 4)`` at *time_s*.
-    :param time_s: its time ``(...)``.
-    :param times_s: the window's bearing times ``(..., W)``.
-    :param bearings_rad: its true bearings ``(..., W)``, nautical.
-    :param ownships: the ownship states at those times ``(..., W, 4)``.
-    :param sigma_rad: the bearings' sigma, broadcastable to ``(..., W)``.
-    :param mask: ``(..., W)``: which entries of the window hold a bearing.
-    """
-    tests = residual_tests(state, time_s, times_s, bearings_rad, ownships, sigma_rad, mask)
-    return tests.rate_rad_s, tests.rate_sigma_rad_s
-
-
 def solution_quality(
     state: npt.ArrayLike,
     covariance: npt.ArrayLike,

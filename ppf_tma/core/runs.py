@@ -101,17 +101,9 @@ def simulate_contact(
     truth_process_noise: float = 0.0,
     axis_rad: npt.ArrayLike | None = None,
 ) -> ContactRun:
-    """Simulate one contact seen from the ownship: its truth and its noisy bearings
-    (one run of :func:`simulate_contacts`).
-
-    :param ownship: the ownship.
-    :param target: the target (its state at t = 0, course and speed).
-    :param times_s: scan times ``(K,)``, increasing.
-    :param noise: the bearing noise.
-    :param seeds: the run's seed sequences.
-    :param truth_process_noise: ``q`` of the truth, m^2/s^3 (0: constant velocity).
-    :param axis_rad: a towed array's axis heading at each scan ``(K,)``: cone angles
-        instead of bearings (None: bearings).
+    """Simulate one contact seen from the ownship: its truth and its noisy bearings, the one
+    run of :func:`simulate_contacts` (whose parameters these are) with the seed sequences
+    *seeds*.
     """
     return simulate_contacts(
         ownship, target, times_s, noise, [seeds], truth_process_noise, axis_rad
