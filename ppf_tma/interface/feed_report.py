@@ -5,6 +5,7 @@ contacts the tracker dropped forgotten and reported (expired, evicted, gone)."""
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from ppf_tma.core.tracking import Rejection, TrackOutput, TrackResult
 from ppf_tma.interface.allocator import release_free_memory
@@ -29,6 +30,7 @@ def ignore(kind: str, text: str) -> None:
     """A :data:`Notice` that discards."""
 
 
+@dataclass(eq=False)
 class FeedReport:
     """The callbacks and the statistics of a feed.
 
@@ -41,25 +43,15 @@ class FeedReport:
     :param gone: called with the contacts dropped (timeout, eviction, reset), once per batch.
     """
 
-    def __init__(
-        self,
-        stats: FeedStats,
-        publish: Publish,
-        drop: Drop,
-        clock: Callable[[], float],
-        expired: Callable[[str], None] | None = None,
-        notice: Notice = ignore,
-        gone: Gone | None = None,
-    ) -> None:
-        self.stats = stats
-        self.publish = publish
-        self.drop = drop
-        self.clock = clock
-        self.expired = expired
-        self.notice = notice
-        self.gone = gone
-        self.dropped_since_release = False
-        """Whether contacts were dropped since the memory was last released."""
+    stats: FeedStats
+    publish: Publish
+    drop: Drop
+    clock: Callable[[], float]
+    expired: Callable[[str], None] | None = None
+    notice: Notice = ignore
+    gone: Gone | None = None
+    dropped_since_release: bool = field(default=False, init=False)
+    """Whether contacts were dropped since the memory was last released."""
 
     def release_memory(self, force: bool = False) -> bool:
         """Give the memory of dropped contacts back to the system
