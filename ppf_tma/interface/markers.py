@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import KNOT_MPS
 from ppf_tma.core.quality import (
     QUALITY_CONVERGING,
@@ -53,7 +54,6 @@ from ppf_tma.core.quality import (
 from ppf_tma.core.tracking import TrackOutput
 from ppf_tma.interface.conversions import (
     Fields,
-    FloatArray,
     enu_directions_from_bearings,
     header_fields,
 )

@@ -13,12 +13,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.simulation import BearingEvent, OdometryEvent, TruthEvent
 from ppf_tma.core.tracking import TrackOutput
 from ppf_tma.interface import topics
 from ppf_tma.interface.conversions import (
     Fields,
-    FloatArray,
     Vector,
     clock_fields,
     header_fields,

@@ -20,8 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.config import FilterConfig
-from ppf_tma.core.filters.moments import BoolArray, Estimate, FloatArray, all_finite
+from ppf_tma.core.filters.moments import (
+    Estimate,
+    all_finite,
+)
 from ppf_tma.core.manoeuvre import LegRecord
 from ppf_tma.core.models import STATE_DIM, check_interval, ownship_term
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.kalman_base import (
     CartesianKalmanFilter,
     DetectedRuns,
@@ -21,8 +22,6 @@ from ppf_tma.core.filters.kalman_base import (
     StateUpdate,
 )
 from ppf_tma.core.filters.kalman_common import (
-    BoolArray,
-    FloatArray,
     IntArray,
     linearised_update,
     require,

@@ -58,6 +58,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.base import Scan
 from ppf_tma.core.filters.config import FilterConfig, IMMOptions, PriorConfig
 from ppf_tma.core.filters.ekf import require_range, robust_ekf_update
@@ -68,8 +69,6 @@ from ppf_tma.core.filters.kalman_base import (
     StateUpdate,
 )
 from ppf_tma.core.filters.kalman_common import (
-    BoolArray,
-    FloatArray,
     cv_sandwich,
     outer,
     sandwich,

@@ -16,11 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.base import BearingFilter, Scan
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
-    BoolArray,
-    FloatArray,
     IntArray,
     bad_runs,
     cv_predict,

@@ -42,8 +42,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.config import GATE_GUARD, GATE_MAX_CONSECUTIVE, FilterConfig
-from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray, dot, joseph, matvec
+from ppf_tma.core.filters.kalman_common import (
+    dot,
+    joseph,
+    matvec,
+)
 from ppf_tma.core.noise import (
     DEFAULT_LIKELIHOOD,
     HUBER_C,

@@ -68,13 +68,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.base import BearingFilter, Scan
 from ppf_tma.core.filters.config import FilterConfig
-from ppf_tma.core.filters.kalman_common import (
-    BoolArray,
-    FloatArray,
-    require,
-)
+from ppf_tma.core.filters.kalman_common import require
 from ppf_tma.core.filters.mle_cost import (
     GaussianPrior,
     Origin,

@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.filters.kalman_common import FloatArray
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.noise import LikelihoodModel
 
 IntArray = npt.NDArray[np.intp]

@@ -7,8 +7,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.config import MLEOptions
-from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray, transpose
+from ppf_tma.core.filters.kalman_common import transpose
 from ppf_tma.core.filters.mle_cost import GaussianPrior
 from ppf_tma.core.models import STATE_DIM, propagate_cv
 

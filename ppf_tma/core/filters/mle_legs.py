@@ -42,8 +42,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ppf_tma.core.arrays import BoolArray
-from ppf_tma.core.filters.kalman_common import FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.mle_cost import (
     MIN_RANGE_M,
     Evaluation,

@@ -20,8 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.arrays import IntArray
-from ppf_tma.core.filters.kalman_common import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.filters.mle_cost import GaussianPrior
 from ppf_tma.core.filters.mle_history import move_prior
 from ppf_tma.core.models import STATE_DIM

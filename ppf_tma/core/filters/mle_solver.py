@@ -18,8 +18,8 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.arrays import BoolArray
-from ppf_tma.core.filters.kalman_common import FloatArray, cholesky
+from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.filters.kalman_common import cholesky
 from ppf_tma.core.filters.mle_cost import (
     Evaluation,
     IntArray,

@@ -12,10 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.models import STATE_DIM
-from ppf_tma.core.resampling import IntArray
 
 
 @dataclass(frozen=True)

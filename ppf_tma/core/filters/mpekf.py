@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.filters.ekf import require_range
 from ppf_tma.core.filters.kalman_base import (
@@ -31,7 +32,6 @@ from ppf_tma.core.filters.kalman_base import (
     StateUpdate,
 )
 from ppf_tma.core.filters.kalman_common import (
-    FloatArray,
     linearised_update,
     matmul,
     sandwich,

@@ -16,14 +16,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.filters.base import BearingFilter, Scan
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.likelihoods import residual_log_likelihood
 from ppf_tma.core.filters.moments import (
     ONE_PASS_PRODUCTS,
-    BoolArray,
     Estimate,
-    FloatArray,
     prior_moments,
     resample_rows,
     weighted_moments,
@@ -34,7 +33,10 @@ from ppf_tma.core.models import (
     bearing_residual,
     process_noise_factor,
 )
-from ppf_tma.core.resampling import IntArray, counts_from_cdf, row_counts
+from ppf_tma.core.resampling import (
+    counts_from_cdf,
+    row_counts,
+)
 
 GROUP_PARTICLES = 40_000
 """A batch is stepped in groups of runs of about this many particles in all (runs times

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.filters.moments import BoolArray, FloatArray, weighted_mean
+from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.filters.moments import weighted_mean
 from ppf_tma.core.filters.particle_base import ParticleFilterBase
 
 

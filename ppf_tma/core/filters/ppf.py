@@ -6,12 +6,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.filters.config import FilterConfig
-from ppf_tma.core.filters.moments import BoolArray, FloatArray, all_finite, weighted_mean
+from ppf_tma.core.filters.moments import (
+    all_finite,
+    weighted_mean,
+)
 from ppf_tma.core.filters.particle_base import ParticleFilterBase
 from ppf_tma.core.models import process_noise_cov
 from ppf_tma.core.possibility import MaxEntropyGaussian, pour_weights, water_pour
-from ppf_tma.core.resampling import IntArray
 
 
 class PossibilityParticleFilter(ParticleFilterBase):

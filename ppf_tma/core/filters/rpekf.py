@@ -29,6 +29,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters.config import FilterConfig, PriorConfig, RangeBankOptions
 from ppf_tma.core.filters.ekf import MIN_RANGE_M, ekf_update, robust_ekf_update
 from ppf_tma.core.filters.kalman_base import (
@@ -39,7 +40,6 @@ from ppf_tma.core.filters.kalman_base import (
     where_held,
 )
 from ppf_tma.core.filters.kalman_common import (
-    FloatArray,
     bad_entries,
     bad_runs,
     cv_predict,

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.config import UKFOptions
 from ppf_tma.core.filters.kalman_base import (
     CartesianKalmanFilter,
@@ -25,8 +26,6 @@ from ppf_tma.core.filters.kalman_base import (
     StateUpdate,
 )
 from ppf_tma.core.filters.kalman_common import (
-    BoolArray,
-    FloatArray,
     cholesky,
     outer,
     require,

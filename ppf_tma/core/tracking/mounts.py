@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ppf_tma.core.tracking.inputs import FloatArray
+from ppf_tma.core.arrays import FloatArray
 
 MAX_LEVER_ARM_M = 1.0e5
 """Largest lever arm of a mount, m (a towed array streams a few kilometres behind)."""

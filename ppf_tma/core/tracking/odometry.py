@@ -13,8 +13,9 @@ import math
 
 import numpy as np
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import wrap_angle
-from ppf_tma.core.tracking.inputs import FloatArray, OdometrySample
+from ppf_tma.core.tracking.inputs import OdometrySample
 
 _INITIAL_CAPACITY = 256
 

@@ -11,10 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters import BearingFilter
 from ppf_tma.core.models import bearing_of
 from ppf_tma.core.quality import DEFAULT_THRESHOLDS, SolutionQuality, solution_quality
-from ppf_tma.core.tracking.inputs import FloatArray, TrackOutput
+from ppf_tma.core.tracking.inputs import TrackOutput
 from ppf_tma.core.tracking.scans import Scan
 
 TWO_PI = 2.0 * math.pi

@@ -16,11 +16,12 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters import BearingFilter, FilterConfig
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.initiation import initiate
 from ppf_tma.core.models import CONICAL, RELATIVE, wrap_angle
-from ppf_tma.core.tracking.inputs import BearingInput, FloatArray
+from ppf_tma.core.tracking.inputs import BearingInput
 from ppf_tma.core.tracking.mounts import AT_REFERENCE, SensorMount
 from ppf_tma.core.tracking.odometry import OdometryBuffer
 
