@@ -468,17 +468,22 @@ def test_a_filter_whose_nees_is_50_cannot_win() -> None:
     assert order == ["ukf+huber gate=4", "ekf+huber gate=4", "mle+student-t", "default"]
     overconfident = sel.standing(results, ("mle+student-t", 0))
     assert overconfident.nees == {"cv": 4.0, "turn": 50.0, "ncv": 4.0}
-    assert not overconfident.consistent and overconfident.nees_outside == ["turn"]
+    assert overconfident.nees_moving == 50.0  # 4 turning cells at 50, 2 ncv at 4
+    assert not overconfident.consistent
+    assert [m.text() for m in overconfident.nees_misses] == ["turn 50 > 8"]
     assert sel.best_all_rounder(results).key == ("ukf+huber gate=4", 0)
     text = "\n".join(which_filter(results))
-    dropped = "Not candidates (1 of 3; median NEES outside [2, 8]): `mle+student-t` (turn 50)."
+    dropped = (
+        "Not candidates (1 of 3; median NEES not at most 8 on every target motion and at "
+        "least 2 over the turn and ncv cells pooled): `mle+student-t` (turn 50 > 8)."
+    )
     assert dropped in text
     assert "**The study's best all-rounder is `ukf+huber gate=4`**" in text
-    assert "`default` is not a candidate: its median NEES is 50 on turn" in text
+    assert "`default` is not a candidate: its median NEES is turn 50 > 8" in text
     assert "**`default` is not the best all-rounder.**" in text
     ranked = "\n".join(selection_table(results))
-    assert "| 3 | `mle+student-t` | **no** (cv 4, turn 50, ncv 4) |" in ranked
-    assert "| 1 | `ukf+huber gate=4` | yes (cv 4, turn 4, ncv 4) |" in ranked
+    assert "| 3 | `mle+student-t` | **no** (cv 4, turn 50, ncv 4; turn+ncv 50) |" in ranked
+    assert "| 1 | `ukf+huber gate=4` | yes (cv 4, turn 4, ncv 4; turn+ncv 4) |" in ranked
 
 
 def test_the_nees_of_a_motion_is_the_median_of_its_cells() -> None:
@@ -497,11 +502,40 @@ def test_the_nees_of_a_motion_is_the_median_of_its_cells() -> None:
     ukf = sel.standing(results, ("ukf", 0))
     assert ukf.nees is not None and ukf.nees["turn"] == math.inf and not ukf.consistent
     band = _motion_results(
-        _motion_config("ekf", "ekf", nees={"cv": 2.0, "ncv": 8.0}),  # the edges are inside
-        _motion_config("ukf", "ukf", nees={"cv": 1.99}),
+        _motion_config("ekf", "ekf", nees={"turn": 2.0, "ncv": 8.0}),  # the edges are inside
+        _motion_config("ukf", "ukf", nees={"turn": 1.99, "ncv": 1.99}),
+        _motion_config("mpekf", "mpekf", nees={"turn": 8.01}),
     )
     assert sel.standing(band, ("ekf", 0)).consistent
-    assert not sel.standing(band, ("ukf", 0)).consistent
+    assert [m.text() for m in sel.standing(band, ("ukf", 0)).nees_misses] == ["turn+ncv 1.99 < 2"]
+    assert [m.text() for m in sel.standing(band, ("mpekf", 0)).nees_misses] == ["turn 8.01 > 8"]
+
+
+def test_the_lower_edge_holds_where_the_truth_moves_the_upper_everywhere() -> None:
+    # q > 0 against a truth with q = 0 (cv) or a fifth of it (ncv): a Kalman filter's
+    # covariance is larger than its error there, conservative by design (NEES < 2); pooled
+    # with the turns it must not be; above 8 it lies, on cv as anywhere
+    results = _motion_results(
+        _motion_config("ekf", "ekf", nees={"cv": 0.4, "ncv": 1.5}),
+        _motion_config("ukf", "ukf", nees={"cv": 8.5}),
+        _motion_config("mpekf", "mpekf", nees={"cv": 0.4, "turn": 1.5, "ncv": 1.5}),
+    )
+    ekf = sel.standing(results, ("ekf", 0))
+    assert ekf.consistent and ekf.nees_moving == 4.0  # 4 turning cells at 4, 2 ncv at 1.5
+    assert [m.text() for m in sel.standing(results, ("ukf", 0)).nees_misses] == ["cv 8.5 > 8"]
+    assert [m.text() for m in sel.standing(results, ("mpekf", 0)).nees_misses] == [
+        "turn+ncv 1.5 < 2"
+    ]
+    assert sel.best_all_rounder(results).key == ("ekf", 0)
+    text = "\n".join(which_filter(results))
+    assert "`ukf` (cv 8.5 > 8); `mpekf` (turn+ncv 1.5 < 2)." in text
+    # without moving truths (every geometry cv) both edges hold on each motion
+    straight = _motion_results(_motion_config("ekf", "ekf"))
+    straight["geometries"] = [{**g, "target_motion": "cv"} for g in straight["geometries"]]
+    for cell in straight["cells"]:
+        cell["target_motion"], cell["nees_median"] = "cv", 1.5
+    only = sel.standing(straight, ("ekf", 0))
+    assert only.nees_moving is None and [m.text() for m in only.nees_misses] == ["cv 1.5 < 2"]
 
 
 def test_a_filter_lost_on_turns_cannot_win_even_if_perfect_on_constant_velocity() -> None:
@@ -545,8 +579,10 @@ def test_ties_on_candidacy_divergence_and_rms_go_to_the_cheaper() -> None:
     results = _motion_results(
         _motion_config("ukf+huber gate=4", "ukf+huber:gate=4", ratio={"turn": 1.104}, ms=0.5),
         _motion_config("mle+student-t", "mle+student-t", ratio={"turn": 1.101}, ms=0.1),
-        # cheapest and as good, but under-confident on constant velocity: after both
-        _motion_config("ekf+huber gate=4", "ekf+huber:gate=4", nees={"cv": 1.5}, ms=0.001),
+        # cheapest and as good, but under-confident where the truth moves: after both
+        _motion_config(
+            "ekf+huber gate=4", "ekf+huber:gate=4", nees={"turn": 1.5, "ncv": 1.5}, ms=0.001
+        ),
         _motion_config("default", "mle+student-t", ratio={"turn": 1.101}, ms=0.1),
     )
     order = [s.key[0] for s in sel.standings(results)]

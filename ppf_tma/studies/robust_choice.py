@@ -27,6 +27,8 @@ from ppf_tma.studies.robust_aggregate import (
 from ppf_tma.studies.robust_select import (
     DEFAULT_LABEL,
     GOAL_WORST_PCT,
+    MOVING_LABEL,
+    MOVING_MOTIONS,
     NEES_BAND,
     Standing,
     best_all_rounder,
@@ -52,14 +54,35 @@ def _ratio_text(entry: Standing) -> str:
 
 
 def nees_text(entry: Standing) -> str:
-    """``cv 3.1, turn 2.9, ncv 3.4`` (each motion's median NEES), or ``–``."""
+    """``cv 3.1, turn 2.9, ncv 3.4; turn+ncv 3.1`` (each motion's median NEES, then the moving
+    truths' pooled), or ``–``."""
     if entry.nees is None:
         return "–"
-    return ", ".join(f"{motion} {_nees(value)}" for motion, value in entry.nees.items())
+    text = ", ".join(f"{motion} {_nees(value)}" for motion, value in entry.nees.items())
+    if entry.nees_moving is not None:
+        text += f"; {MOVING_LABEL} {_nees(entry.nees_moving)}"
+    return text
 
 
 def _nees(value: float) -> str:
     return "–" if not math.isfinite(value) else f"{value:.3g}"
+
+
+def nees_rule_text(results: Results) -> str:
+    """The NEES criterion in words: ``at most 8 on every target motion and at least 2 pooled
+    over the turn and ncv cells`` (``in [2, 8]`` for results without moving truths).
+
+    :param results: the study's results.
+    """
+    low, high = NEES_BAND
+    motions = motions_of(results)
+    moving = [m for m in MOVING_MOTIONS if m in motions]
+    if not moving:
+        return f"in [{low:g}, {high:g}]" + (" on every target motion" if motions else "")
+    return (
+        f"at most {high:g} on every target motion and at least {low:g} over the "
+        f"{' and '.join(moving)} cells pooled"
+    )
 
 
 def _worst_noises(entry: Standing) -> str:
@@ -188,13 +211,16 @@ def _rule_lines(results: Results, winner: Standing) -> list[str]:
             "run-step)."
         )
     else:
-        low, high = NEES_BAND
         text = (
             "The rule (`ppf_tma/studies/robust_select.py`, issue 19): "
             + (
-                "a candidate is a configuration whose median NEES (the median over each "
-                "target motion's cells of each cell's median NEES) lies in "
-                f"[{low:g}, {high:g}] on every motion; among the candidates, "
+                "a candidate is a configuration whose median NEES (the median over a set "
+                "of cells of each cell's median NEES) is "
+                f"{nees_rule_text(results)}: an overconfident covariance is disqualifying "
+                "on any motion, a uselessly wide one where the truth moves (not on `cv` or "
+                "`ncv` alone, where every filter with process noise is conservative by "
+                "design: its q is above the truth's; the module says why); among the "
+                "candidates, "
                 if winner.nees is not None
                 else ""
             )
@@ -215,12 +241,10 @@ def _rule_lines(results: Results, winner: Standing) -> list[str]:
     if dropped:
         lines += [
             "",
-            f"Not candidates ({len(dropped)} of {len(entries)}; median NEES outside "
-            f"[{NEES_BAND[0]:g}, {NEES_BAND[1]:g}]): "
+            f"Not candidates ({len(dropped)} of {len(entries)}; median NEES not "
+            f"{nees_rule_text(results)}): "
             + "; ".join(
-                f"{_name(e.key)} ("
-                + ", ".join(f"{m} {_nees(e.nees[m])}" for m in e.nees_outside if e.nees)
-                + ")"
+                f"{_name(e.key)} (" + ", ".join(m.text() for m in e.nees_misses) + ")"
                 for e in dropped
             )
             + ".",
@@ -228,12 +252,11 @@ def _rule_lines(results: Results, winner: Standing) -> list[str]:
     if not winner.consistent:
         lines += [
             "",
-            "**No configuration is a candidate**: every one has a median NEES outside "
-            f"[{NEES_BAND[0]:g}, {NEES_BAND[1]:g}]"
-            + (" on some target motion" if motions else "")
-            + ".  The winner below "
-            "is the best by divergence, RMS and cost alone, and its covariance does not tell "
-            "the truth.",
+            "**No configuration is a candidate**: none has a median NEES "
+            f"{nees_rule_text(results)}.  The winner below is the best by divergence, RMS "
+            "and cost alone, and misses the NEES criterion: "
+            + ", ".join(m.text() for m in winner.nees_misses)
+            + ".",
         ]
     return lines
 
@@ -296,9 +319,8 @@ def _default_lines(results: Results, winner: Standing) -> list[str]:
     if not mine.consistent:
         lines.append(
             "`default` is not a candidate: its median NEES is "
-            + ", ".join(f"{_nees(mine.nees[m])} on {m}" for m in mine.nees_outside if mine.nees)
-            + f" (outside [{NEES_BAND[0]:g}, {NEES_BAND[1]:g}]): its covariance does not tell "
-            "the truth there."
+            + ", ".join(m.text() for m in mine.nees_misses)
+            + ": its covariance does not tell the truth there."
         )
     better = [e for e in entries if e.key[0] != DEFAULT_LABEL and e.worst.pct < mine.worst.pct]
     met = mine.worst.pct <= GOAL_WORST_PCT and not better
@@ -440,13 +462,12 @@ def _motion_selection_table(results: Results) -> list[str]:
     motions = motions_of(results)
     entries = standings(results)
     nees = bool(entries) and entries[0].nees is not None
-    low, high = NEES_BAND
     lines = [
         "## The selection rule: every configuration ranked",
         "",
         (
-            f"Candidates first (median NEES in [{low:g}, {high:g}] on every target motion: "
-            "the median over the motion's cells of each cell's median NEES), then the others; "
+            f"Candidates first (median NEES {nees_rule_text(results)}: the median over "
+            "the cells of each cell's median NEES), then the others; "
             "each by "
             if nees
             else "Each configuration by "

@@ -2,14 +2,20 @@
 
 The rule (issue 14, with issue 19's target motions and NEES consistency), in order:
 
-1. **Candidates: a covariance that tells the truth.**  A configuration is a candidate when,
-   for every target motion of the study (the geometries of ``cv``, ``turn``, ``ncv``), the
-   median over that motion's cells (each of its geometries under each noise condition) of the
-   cells' ``nees_median`` lies in :data:`NEES_BAND`, [2, 8]: half and twice the state
-   dimension 4.  A cell without a NEES (none computed, or a singular covariance) counts as
-   outside.  Configurations that are not candidates are ranked after every candidate, by the
-   same figures below; when none is a candidate the best of them is the winner and the report
-   says so.
+1. **Candidates: a covariance that tells the truth.**  A configuration's figure on a set of
+   cells is the median over them of the cells' ``nees_median`` (a typical run's NEES over the
+   last third of the scans); a cell without a NEES (none computed, or a singular covariance)
+   counts as infinite.  A configuration is a candidate when (:data:`NEES_BAND`, [2, 8]: half
+   and twice the state dimension 4)
+
+   - *not overconfident anywhere*: on every target motion (the cells of the ``cv``,
+     ``turn``, ``ncv`` geometries under every noise condition) the median is at most 8;
+   - *not uselessly wide where the truth moves*: pooled over the cells of
+     :data:`MOVING_MOTIONS` (``turn`` and ``ncv``), the median is at least 2.
+
+   Configurations that are not candidates are ranked after every candidate, by the same
+   figures below; when none is a candidate the best of them is the winner and the report says
+   which criterion it missed.
 2. **The lowest worst-case divergence** over the *conditions*: a condition is one noise
    condition on the geometries of one target motion, its divergence pooled over their runs
    (7 noise conditions x 3 motions: 21 conditions).
@@ -38,14 +44,30 @@ acts on the ellipse): no accuracy buys that back.  ``nees_median`` is a typical 
 cells a typical cell's: a configuration is dropped when its covariance is wrong on most of a
 motion's cells, not for one geometry and noise where a 100-run median sits near the band's
 edge by chance (where it is wrong by 10x there, its divergence and RMS there count against it
-anyway; the report shows every condition's NEES).  The band is wide on purpose: a consistent
-filter's per-run NEES, averaged over the last third of the scans, has its median a little
-below 4, and a factor of 2 either way is already a covariance that is too small (or too
-large) by 40 % in each axis.  The converged runs' RMS over the bound of the truth and the
-noise, because it says how much accuracy is left on the table once on track; the worst
-condition again, for the same reason.  The RMS is compared at two decimals because its
-bootstrap intervals are +-0.05 or wider at 100 runs per cell: a smaller difference is not
-one to pick a default by.
+anyway; the report shows every condition's NEES).
+
+Why the lower edge only where the truth moves, and pooled.  On ``cv`` the truth is exactly
+constant velocity (process noise 0), and every Kalman and particle filter carries a process
+noise q > 0 by design (the scenario's q = 5e-5, what lets it follow a turn); on ``ncv`` the
+truth's process noise is 1e-5, a fifth of the filters'.  So on either alone their covariance
+is larger than their error by construction, and their median NEES sits near or below 2.  That
+covariance is conservative, not a lie: an operator who trusts the ellipse is not led to act on
+a position that is kilometres off.  A lower edge there, motion by motion, would drop every
+filter with q > 0 for the very property that makes it follow a manoeuvring contact, and leave
+the choice to the batch estimators.  Pooled over the turning and the process-noise cells, the
+truths that move as no constant-velocity model says, a typical cell's NEES below 2 is a
+covariance wider than the error even where the filter's process noise is earned: too wide to
+steer by, and that is a miss.  An overconfident covariance (above 8) is disqualifying on each
+motion alone: pooling must not let straight legs hide a lie on turns.  Results without moving
+truths have both edges on each motion.
+
+The band is wide on purpose: a consistent filter's per-run NEES, averaged over the last third
+of the scans, has its median a little below 4, and a factor of 2 either way is already a
+covariance that is too small (or too large) by 40 % in each axis.  The converged runs' RMS
+over the bound of the truth and the noise, because it says how much accuracy is left on the
+table once on track; the worst condition again, for the same reason.  The RMS is compared at
+two decimals because its bootstrap intervals are +-0.05 or wider at 100 runs per cell: a
+smaller difference is not one to pick a default by.
 """
 
 from __future__ import annotations
@@ -80,8 +102,13 @@ GOAL_WORST_PCT = 2.0
 RATIO_DECIMALS = 2
 """Decimals at which two RMS ratios are compared (a tie below)."""
 NEES_BAND = (2.0, 8.0)
-"""The median NEES a candidate has on every target motion (half and twice the state
-dimension)."""
+"""The median NEES a candidate has on every target motion whose truth departs from constant
+velocity (half and twice the state dimension)."""
+MOVING_MOTIONS: tuple[str, ...] = ("turn", "ncv")
+"""The target motions whose truth departs from constant velocity: the band's lower edge holds
+on their cells pooled (the module doc says why)."""
+MOVING_LABEL = "turn+ncv"
+"""The name of :data:`MOVING_MOTIONS`' pooled cells in the report."""
 ALL_GEOMETRIES = "all"
 """The one motion of results without target motions (every geometry)."""
 TRACKER_PARAMETERS: tuple[str, ...] = (
@@ -104,6 +131,25 @@ tracker's parameters): part of an ``mle`` configuration where the results record
 
 
 @dataclass(frozen=True)
+class NeesMiss:
+    """A NEES criterion a configuration misses.
+
+    :param where: a target motion, or :data:`MOVING_LABEL`.
+    :param value: its median NEES there.
+    :param edge: the edge of :data:`NEES_BAND` it is beyond.
+    """
+
+    where: str
+    value: float
+    edge: float
+
+    def text(self) -> str:
+        """``turn 9.54 > 8``, ``turn+ncv 1.7 < 2``."""
+        value = "∞" if not math.isfinite(self.value) else f"{self.value:.3g}"
+        return f"{self.where} {value} {'<' if self.value < self.edge else '>'} {self.edge:g}"
+
+
+@dataclass(frozen=True)
 class Standing:
     """One configuration's figures for the rule.
 
@@ -116,6 +162,8 @@ class Standing:
     :param ms_per_step: mean ms per run-step over its cells (None when not recorded).
     :param nees: per target motion, the median over its cells of ``nees_median`` (inf where
         a cell has none); None when the results carry no ``nees_median``.
+    :param nees_moving: the same pooled over the cells of :data:`MOVING_MOTIONS` (None when
+        the study has none of them, or no ``nees_median``).
     """
 
     key: FilterKey
@@ -123,6 +171,7 @@ class Standing:
     ratios: Mapping[str, float]
     ms_per_step: float | None
     nees: Mapping[str, float] | None = None
+    nees_moving: float | None = None
 
     @property
     def worst_condition(self) -> str:
@@ -153,20 +202,22 @@ class Standing:
 
     @property
     def consistent(self) -> bool:
-        """Whether the configuration is a candidate: every motion's median NEES inside
-        :data:`NEES_BAND` (True for results without ``nees_median``)."""
-        if self.nees is None:
-            return True
-        low, high = NEES_BAND
-        return all(low <= value <= high for value in self.nees.values())
+        """Whether the configuration is a candidate: no NEES criterion missed
+        (:attr:`nees_misses`; True for results without ``nees_median``)."""
+        return not self.nees_misses
 
     @property
-    def nees_outside(self) -> list[str]:
-        """The motions whose median NEES is outside :data:`NEES_BAND`."""
+    def nees_misses(self) -> list[NeesMiss]:
+        """The NEES criteria missed: each target motion's median above :data:`NEES_BAND`'s
+        upper edge; the moving truths' pooled median (:attr:`nees_moving`; each motion's
+        for results without them) below its lower edge."""
         if self.nees is None:
             return []
         low, high = NEES_BAND
-        return [m for m, value in self.nees.items() if not low <= value <= high]
+        out = [NeesMiss(m, v, high) for m, v in self.nees.items() if not v <= high]
+        lower = {MOVING_LABEL: self.nees_moving} if self.nees_moving is not None else self.nees
+        out += [NeesMiss(m, v, low) for m, v in lower.items() if v < low]
+        return out
 
     def order(self) -> tuple[int, float, float, float]:
         """The rule's sort key: not a candidate, worst divergence, worst ratio (two
@@ -204,14 +255,29 @@ def nees_by_motion(results: Results, key: FilterKey) -> dict[str, float] | None:
     """
     if not has_nees_median(results):
         return None
-    cells = cells_by_key(results)
     motions = motions_of(results) or {ALL_GEOMETRIES: geometry_names(results)}
-    return {
-        motion: median_nees(
-            [cells[(g, n, *key)].get("nees_median") for g in geos for n in results["noises"]]
-        )
-        for motion, geos in motions.items()
-    }
+    return {motion: _median_over(results, key, geos) for motion, geos in motions.items()}
+
+
+def nees_of_moving(results: Results, key: FilterKey) -> float | None:
+    """The median of ``nees_median`` over the cells of :data:`MOVING_MOTIONS` pooled (None
+    without them or without the field).
+
+    :param results: the study's results.
+    :param key: the configuration.
+    """
+    if not has_nees_median(results):
+        return None
+    motions = motions_of(results)
+    geos = [g for m in MOVING_MOTIONS for g in motions.get(m, [])]
+    return _median_over(results, key, geos) if geos else None
+
+
+def _median_over(results: Results, key: FilterKey, geos: Sequence[str]) -> float:
+    cells = cells_by_key(results)
+    return median_nees(
+        [cells[(g, n, *key)].get("nees_median") for g in geos for n in results["noises"]]
+    )
 
 
 def standing(results: Results, key: FilterKey) -> Standing:
@@ -238,7 +304,9 @@ def standing(results: Results, key: FilterKey) -> Standing:
     mine = [c for c in results["cells"] if (c["filter"], int(c["particles"])) == key]
     costs = [float(c["ms_per_step"]) for c in mine if c.get("ms_per_step") is not None]
     cost = sum(costs) / len(costs) if costs else None
-    return Standing(key, rates, ratios, cost, nees_by_motion(results, key))
+    return Standing(
+        key, rates, ratios, cost, nees_by_motion(results, key), nees_of_moving(results, key)
+    )
 
 
 def standings(results: Results) -> list[Standing]:
