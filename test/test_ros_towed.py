@@ -1,16 +1,20 @@
 """A towed array on real (loopback-only) DDS: the sim node publishes cone angles
 (``bearing_reference: conical``), the tracker node (its shipped filter) publishes the more
 likely side with the mirror while the left/right ambiguity is open, and resolves it after the
-ownship's turn; its estimates are the offline tracker's on the same bearings."""
+ownship's turn; its estimates are the offline tracker's on the same bearings.  The probe takes
+bearings (and so lets the sim start) only once it hears the tracker's estimates: else, on a
+loaded machine, it missed the tracker's first estimates and the offline tracker, fed the
+bearings the probe saw answered, started two scans late."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from helpers.best_effort import answered, enough, stamp_key
+from helpers.best_effort import answered, consecutive_scans, enough, stamp_key
 
 from ppf_tma.core.models import CONICAL
 from ppf_tma.core.sim_config import SimConfig
@@ -18,8 +22,9 @@ from ppf_tma.core.simulation import BearingEvent, OdometryEvent, sim_events
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
 from ppf_tma.interface import messages
+from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.nodes import RunRecords, run_scenario
-from ppf_tma.launch.procs import ros_env
+from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
 
 pytestmark = pytest.mark.ros
 
@@ -99,10 +104,34 @@ def test_the_tracker_resolves_the_side_after_the_turn(run: RunRecords, contact: 
         *(np.array(final["state"]) - truth[(contact, stamp_key(final["time_s"]))])[[0, 2]]
     )
     assert error < 1000.0
-    # the node's numbers are the offline tracker's on the bearings it answered
+    # the node's numbers are the offline tracker's on the bearings it answered: the probe
+    # heard every estimate the tracker made (its scans count 1, 2, 3, ...), so the answered
+    # bearings are the ones the tracker took
+    assert consecutive_scans(mine), [(e["time_s"], e["scans"]) for e in mine[:5]]
     received = answered(mine)[contact]
     expected = offline(contact, received)
     assert len(expected) == len(mine)
     for got, want in zip(mine, expected, strict=True):
         assert got["ambiguity_resolved"] == want.ambiguity_resolved
         assert got["state"] == pytest.approx(list(want.state), rel=1e-9, abs=1e-6)
+
+
+@pytest.mark.timeout(120)
+def test_the_probe_takes_bearings_only_once_it_hears_the_tracker(
+    tmp_path: Path, ros_domain: int
+) -> None:
+    """``--wait-publishers 1``: no ``READY`` (no bearing subscription) until a tracker's
+    estimate publisher is matched (``run_scenario`` passes its trackers' count)."""
+    env = ros_env(ros_domain, log_dir=tmp_path / "ros_log")
+    probe = start_node(
+        python_cmd("-m", "ppf_tma.ros.probe", "--wait-publishers", "1"), env, name="probe"
+    )
+    nodes = [probe]
+    try:
+        assert probe.wait_for(r"^READY$", 5.0) is None, probe.output()
+        tracker_cmd = node_launch_command(env, "tracker", {}, tmp_path)
+        nodes.append(start_node(tracker_cmd, env, name="tracker"))
+        assert probe.wait_for(r"^READY$", 30.0) is not None, probe.output()
+        assert "listening anyway" not in probe.output()
+    finally:
+        stop_all(nodes)

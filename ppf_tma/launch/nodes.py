@@ -234,6 +234,10 @@ def _run(
     probe_args = ["--clock"] if clock else []
     for topic in estimate_topics:
         probe_args += ["--estimates", topic]
+    # the sim starts when the probe subscribes to its bearings, which the probe does once it
+    # has matched every tracker's estimate publisher: none of their estimates is lost
+    trackers = sum(1 for plan in plans for node in plan.nodes if node.exec_name == "tracker")
+    probe_args += ["--wait-publishers", str(trackers)]
     probe = start_node(
         python_cmd("-m", "ppf_tma.ros.probe", *probe_args), session.env, name="probe", echo=echo
     )

@@ -11,6 +11,14 @@ subscribed, then one line per message (:mod:`ppf_tma.interface.probe_lines`)::
 and, on SIGINT or SIGTERM (handled cleanly, see :mod:`ppf_tma.ros.shutdown`),
 ``CLOCK {"count": n, "first": t0, "last": t1, "monotonic": bool}`` and
 ``DONE``.  The parent (demo, tests) reads the lines with :class:`ppf_tma.launch.procs.NodeProcess`.
+
+With ``--wait-publishers N`` it subscribes to ``bearing`` only once its estimate
+subscriptions have matched ``N`` publishers in all (the trackers it expects), or after
+:data:`WAIT_PUBLISHERS_S`.  A sim that waits for the probe's bearing subscription
+(``wait_for_subscribers``) then starts only when the trackers' estimates reach the probe:
+``track/estimate`` is reliable, but a reliable publisher delivers nothing to a subscription
+it has not matched yet, and on a loaded machine the trackers' first estimates were lost so
+(a test comparing the node with the offline tracker then saw its third estimate first).
 """
 
 from __future__ import annotations
@@ -37,17 +45,45 @@ from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.ros.dds import clock_subscription_qos
 from ppf_tma.ros.shutdown import ignore_further_signals, spin_until_stopped
 
+WAIT_PUBLISHERS_S = 25.0
+"""Longest wall time, from its start, the probe waits for its estimate publishers
+(``--wait-publishers``): under the 30 s a launcher gives it to say ``READY`` after the trackers
+started."""
+
 
 def _emit(kind: str, record: dict[str, Any]) -> None:
     print(format_line(kind, record), flush=True)
 
 
-def run(with_clock: bool, estimate_topics: Sequence[str] = (topics.ESTIMATE_TOPIC,)) -> int:
+def _wait_for_publishers(subscriptions: Sequence[Any], wanted: int, stop: StopSignal) -> None:
+    """Wait until *subscriptions* have matched *wanted* publishers in all (or
+    :data:`WAIT_PUBLISHERS_S` passed: then say so on stderr and go on)."""
+    deadline = time.monotonic() + WAIT_PUBLISHERS_S
+    while sum(s.get_publisher_count() for s in subscriptions) < wanted and not stop.requested:
+        if time.monotonic() > deadline:
+            matched = sum(s.get_publisher_count() for s in subscriptions)
+            print(
+                f"probe: only {matched} of {wanted} estimate publisher(s) matched after "
+                f"{WAIT_PUBLISHERS_S:g} s; listening anyway",
+                file=sys.stderr,
+                flush=True,
+            )
+            return
+        time.sleep(0.05)
+
+
+def run(
+    with_clock: bool,
+    estimate_topics: Sequence[str] = (topics.ESTIMATE_TOPIC,),
+    wait_publishers: int = 0,
+) -> int:
     """Listen until SIGINT.
 
     :param with_clock: also count ``/clock`` messages.
     :param estimate_topics: the ``TrackEstimate`` topics to listen to (one per tracker
         namespace); each ``EST`` record names its topic.
+    :param wait_publishers: estimate publishers to match before subscribing to ``bearing``
+        (the module doc; 0: none).
     :returns: the exit status.
     """
     stop = StopSignal().install()
@@ -89,9 +125,12 @@ def run(with_clock: bool, estimate_topics: Sequence[str] = (topics.ESTIMATE_TOPI
             monotonic = False
         clocks.append(t)
 
-    for topic in estimate_topics:
+    estimate_subs = [
         node.create_subscription(TrackEstimate, topic, partial(on_estimate, topic=topic), qos)
+        for topic in estimate_topics
+    ]
     node.create_subscription(Odometry, topics.TRUTH_TOPIC, on_truth, qos)
+    _wait_for_publishers(estimate_subs, wait_publishers, stop)
     node.create_subscription(Bearing, topics.BEARING_TOPIC, on_bearing, qos)
     if with_clock:
         # best effort, as a TimeSource (it hears a ClockQoS publisher too), but as deep as the
@@ -135,8 +174,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="TOPIC",
         help=f"a TrackEstimate topic to listen to (repeatable; default {topics.ESTIMATE_TOPIC})",
     )
+    parser.add_argument(
+        "--wait-publishers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="subscribe to bearing only once the estimate topics have N publishers matched "
+        f"in all (at most {WAIT_PUBLISHERS_S:g} s; default 0: at once)",
+    )
     args, _ros = parser.parse_known_args(argv)
-    return run(args.clock, args.estimates or (topics.ESTIMATE_TOPIC,))
+    return run(args.clock, args.estimates or (topics.ESTIMATE_TOPIC,), args.wait_publishers)
 
 
 if __name__ == "__main__":
