@@ -6,11 +6,12 @@ markers, ``/diagnostics`` and ``bag track`` carry."""
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
 
-from ppf_tma.core.models import bearing_of
+from ppf_tma.core.models import bearing_of, bearing_residual
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.quality import (
     QUALITY_CONVERGING,
@@ -18,6 +19,8 @@ from ppf_tma.core.quality import (
     QUALITY_UNOBSERVABLE,
     QualityThresholds,
     kinematic_sigmas,
+    median_ignoring_nan,
+    residual_tests,
     solution_quality,
     theil_sen_slope,
 )
@@ -91,6 +94,92 @@ def test_theil_sen_ignores_one_spurious_value_and_the_mask() -> None:
     one = np.zeros(10, dtype=bool)
     one[0] = True
     assert math.isnan(float(theil_sen_slope(t, v, one)))
+
+
+def _theil_sen_before(times_s: np.ndarray, values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The Theil-Sen slope as it was (every ordered pair, ``nanmedian`` over masked arrays):
+    the reference the cheaper one must equal bit for bit."""
+    t, v, m = (np.asarray(a) for a in (times_s, values, mask))
+    dt = t[..., None, :] - t[..., :, None]
+    dv = v[..., None, :] - v[..., :, None]
+    upper = np.triu(np.ones((t.shape[-1],) * 2, dtype=bool), 1)
+    pair = upper & m[..., None, :] & m[..., :, None] & (dt > 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slopes = np.where(pair, dv / np.where(pair, dt, 1.0), np.nan)
+    flat = slopes.reshape(*slopes.shape[:-2], -1)
+    out = np.full(flat.shape[:-1], np.nan)
+    some = pair.reshape(flat.shape).any(axis=-1)
+    if some.any():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN slices: NaN, as now
+            out[some] = np.nanmedian(flat[some], axis=-1)
+    return out
+
+
+def _bias_before(residuals: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    count = mask.sum(axis=-1)
+    bias = np.full(count.shape, np.nan)
+    some = count > 0
+    if some.any():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            bias[some] = np.nanmedian(np.where(mask, residuals, np.nan)[some], axis=-1)
+    return bias
+
+
+def _random_windows(
+    rng: np.random.Generator, shape: tuple[int, ...], width: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Windows with what the tracker and the study can send: gaps, repeated times (no pair),
+    masked entries, NaN values, ties, odd and even pair counts."""
+    times = np.cumsum(rng.choice([0.0, 1.0, 40.0], size=(*shape, width)), axis=-1)
+    values = rng.standard_normal((*shape, width)) * 1e-2
+    values = np.where(rng.random(values.shape) < 0.1, np.round(values, 2), values)  # ties
+    values = np.where(rng.random(values.shape) < 0.05, np.nan, values)
+    mask = rng.random((*shape, width)) < 0.8
+    return times, values, mask
+
+
+@pytest.mark.parametrize("width", [0, 1, 2, 3, 5, 16, 40])
+@pytest.mark.parametrize("shape", [(), (7,), (3, 5)])
+def test_the_theil_sen_slope_and_the_median_equal_the_old_ones(
+    width: int, shape: tuple[int, ...]
+) -> None:
+    """The cheap Theil-Sen (upper pairs on plain arrays, one sort) gives the old numbers."""
+    rng = np.random.default_rng(width * 100 + len(shape))
+    for _ in range(20):
+        times, values, mask = _random_windows(rng, shape, width)
+        new, old = theil_sen_slope(times, values, mask), _theil_sen_before(times, values, mask)
+        assert new.shape == old.shape == shape
+        np.testing.assert_array_equal(new, old)  # NaN where NaN, the rest bit for bit
+        np.testing.assert_array_equal(
+            median_ignoring_nan(np.where(mask, values, np.nan)), _bias_before(values, mask)
+        )
+    assert median_ignoring_nan(np.array([np.inf, 1.0, np.nan])) == np.inf
+    assert math.isnan(float(median_ignoring_nan(np.full(3, np.nan))))
+
+
+def test_residual_tests_equal_the_old_ones_on_the_trackers_windows() -> None:
+    """On noisy 16-scan windows of the paper's geometry (batched over runs): the rate and the
+    bias of :func:`residual_tests` are the old implementation's, bit for bit."""
+    target = np.array([7000.0, -1.0, 5000.0, -2.0])
+    times = np.arange(16) * 40.0
+    z, own, _ = _window(target, (2.0, -1.5), times)
+    rng = np.random.default_rng(3)
+    runs = 50
+    bearings = z + SIGMA * rng.standard_normal((runs, times.size))
+    mask = np.ones((runs, times.size), dtype=bool)
+    mask[:10, :6] = False  # short windows: a new track
+    states = target + rng.normal(0.0, [300.0, 0.5, 300.0, 0.5], (runs, 4))
+    tests = residual_tests(states, np.full(runs, times[-1]), times, bearings, own, SIGMA, mask)
+    dt = times - times[-1]
+    east = states[:, None, 0] + states[:, None, 1] * dt - own[:, 0]
+    north = states[:, None, 2] + states[:, None, 3] * dt - own[:, 2]
+    residuals = bearing_residual(east, north, bearings)
+    np.testing.assert_array_equal(
+        tests.rate_rad_s, _theil_sen_before(np.broadcast_to(times, mask.shape), residuals, mask)
+    )
+    np.testing.assert_array_equal(tests.bias_rad, _bias_before(residuals, mask))
 
 
 def _quality(target, window_target, cov, noise=0.0):

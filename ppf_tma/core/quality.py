@@ -39,6 +39,7 @@ makes every state too optimistic (issue "Contacts that manoeuvre" makes them hon
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -159,12 +160,47 @@ def kinematic_sigmas(
     return sigmas[0], np.minimum(course, math.pi), speed_sigma
 
 
+def median_ignoring_nan(values: npt.ArrayLike) -> FloatArray:
+    """The median of ``values`` along the last axis, NaN entries left out (NaN where all are):
+    :func:`numpy.nanmedian`'s numbers on plain arrays, by one sort and two picks.
+
+    ``nanmedian`` of a short axis goes through masked arrays, which cost the tracker a third
+    of its time per bearing; this is the same sort and the same mean of the two middle values
+    (``(low + high) / 2``; ``low == high`` for an odd count), so the same numbers
+    (``test/test_core_quality.py`` holds them to the old implementation's, bit for bit).
+
+    :param values: ``(..., W)``.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    count = np.count_nonzero(~np.isnan(v), axis=-1)
+    if v.shape[-1] == 0:
+        return np.full(count.shape, np.nan)
+    ordered = np.sort(v, axis=-1)  # NaN last
+    high = count // 2
+    low = np.where(count % 2 == 1, high, high - 1)
+    last = v.shape[-1] - 1
+    pick_low = np.take_along_axis(ordered, np.clip(low, 0, last)[..., None], axis=-1)[..., 0]
+    pick_high = np.take_along_axis(ordered, np.minimum(high, last)[..., None], axis=-1)[..., 0]
+    return np.where(count > 0, (pick_low + pick_high) / 2.0, np.nan)
+
+
+@functools.lru_cache(maxsize=64)
+def _pairs(width: int) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """The index pairs ``i < j`` of a window of *width* (read-only)."""
+    first, second = np.triu_indices(width, 1)
+    first.flags.writeable = second.flags.writeable = False
+    return first, second
+
+
 def theil_sen_slope(
     times_s: npt.ArrayLike, values: npt.ArrayLike, mask: npt.ArrayLike
 ) -> FloatArray:
     """Theil and Sen's slope (the median of the pairwise slopes) of ``values`` over
     ``times_s`` where ``mask`` is True, along the last axis (NaN with fewer than two
     distinct times).
+
+    The pairs are those ``i < j`` of the window with both entries masked in and
+    ``t_j > t_i``; their slopes' median is :func:`median_ignoring_nan`'s.
 
     :param times_s: ``(..., W)``.
     :param values: ``(..., W)``.
@@ -173,18 +209,12 @@ def theil_sen_slope(
     t = np.asarray(times_s, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
     m = np.asarray(mask, dtype=bool)
-    dt = t[..., None, :] - t[..., :, None]
-    dv = v[..., None, :] - v[..., :, None]
-    upper = np.triu(np.ones((t.shape[-1],) * 2, dtype=bool), 1)
-    pair = upper & m[..., None, :] & m[..., :, None] & (dt > 0.0)
+    first, second = _pairs(t.shape[-1])
+    dt = t[..., second] - t[..., first]
+    pair = m[..., first] & m[..., second] & (dt > 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        slopes = np.where(pair, dv / np.where(pair, dt, 1.0), np.nan)
-    flat = slopes.reshape(*slopes.shape[:-2], -1)
-    out = np.full(flat.shape[:-1], np.nan)
-    some = pair.reshape(flat.shape).any(axis=-1)
-    if some.any():
-        out[some] = np.nanmedian(flat[some], axis=-1)
-    return out
+        slopes = np.where(pair, (v[..., second] - v[..., first]) / np.where(pair, dt, 1.0), np.nan)
+    return median_ignoring_nan(slopes)
 
 
 @dataclass(frozen=True)
@@ -250,10 +280,7 @@ def residual_tests(
     spread = np.where(m, (t - t_mean[..., None]) ** 2, 0.0).sum(axis=-1)
     sigma = np.broadcast_to(np.asarray(sigma_rad, dtype=np.float64), t.shape)
     sigma_mean = np.where(m, sigma, 0.0).sum(axis=-1) / np.maximum(count, 1)
-    bias = np.full(count.shape, np.nan)
-    some = count > 0
-    if some.any():
-        bias[some] = np.nanmedian(np.where(m, residuals, np.nan)[some], axis=-1)
+    bias = median_ignoring_nan(np.where(m, residuals, np.nan))
     with np.errstate(divide="ignore", invalid="ignore"):
         slope_sigma = np.where(spread > 0.0, sigma_mean / np.sqrt(spread), np.nan)
         bias_sigma = np.where(

@@ -1,0 +1,87 @@
+"""The solution quality's share of the tracker's CPU per bearing (docs/benchmarks.md,
+"Solution quality").
+
+    .venv/bin/python benchmarks/quality_cost.py [--hours 1] [--filters default,ekf]
+
+:class:`~ppf_tma.core.tracking.Tracker` with one contact on the long track of
+``bench_mle_track.py`` (a target at constant velocity 10 km away, the ownship zig-zagging, 1 Hz,
+1-degree Gaussian bearings): the whole run's CPU per bearing (``time.process_time``) and, by
+a wrapper around :func:`ppf_tma.core.tracking.outputs.scan_quality`, the part of it the
+solution quality takes.  ``PYTHONPATH=OTHER_TREE`` runs another source tree's code (the
+before and after of a change, on one machine state).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from typing import Any
+
+import numpy as np
+from bench_mle_track import zigzag
+
+import ppf_tma
+from ppf_tma.core.scenario import Target
+from ppf_tma.core.tracking import BearingInput, OdometrySample, Tracker, TrackerConfig
+from ppf_tma.core.tracking import outputs as tracking_outputs
+
+
+def measure(filter_name: str, hours: float) -> dict[str, Any]:
+    """One track through one tracker: CPU per bearing, in the quality and in all."""
+    config = TrackerConfig() if filter_name == "default" else TrackerConfig(filter=filter_name)
+    tracker = Tracker(config)
+    times = np.arange(0.0, hours * 3600.0, 1.0)
+    ownship = zigzag(hours).state(times)
+    truth = Target(9840.0, 1700.0, 4.0, 220.0).state(times)
+    rel = truth - ownship
+    noise = math.radians(1.0) * np.random.default_rng(1).standard_normal(times.shape)
+    bearings = np.arctan2(rel[:, 0], rel[:, 2]) + noise
+    original = tracking_outputs.scan_quality
+    spent = [0.0]
+
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        tick = time.process_time()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[0] += time.process_time() - tick
+
+    tracking_outputs.scan_quality = timed
+    try:
+        start = time.process_time()
+        for k in range(times.size):
+            o = ownship[k]
+            tracker.add_odometry(
+                OdometrySample(float(times[k]), (o[0], o[1], o[2], o[3]), math.atan2(o[1], o[3]))
+            )
+            tracker.process_bearing(BearingInput(float(times[k]), "c1", float(bearings[k])))
+        total = time.process_time() - start
+    finally:
+        tracking_outputs.scan_quality = original
+    return {
+        "filter": config.filter if filter_name != "default" else f"default ({config.filter})",
+        "bearings": times.size,
+        "cpu_ms_per_bearing": 1e3 * total / times.size,
+        "quality_ms_per_bearing": 1e3 * spent[0] / times.size,
+        "quality_share": spent[0] / total,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--hours", type=float, default=1.0, help="length of the track")
+    parser.add_argument("--filters", default="default,ekf", help="comma-separated")
+    args = parser.parse_args()
+    print(f"ppf_tma from {ppf_tma.__file__}")
+    print("filter                       bearings  CPU ms/bearing  quality ms/bearing  share")
+    for name in args.filters.split(","):
+        r = measure(name, args.hours)
+        print(
+            f"{r['filter']:28} {r['bearings']:8d} {r['cpu_ms_per_bearing']:15.3f} "
+            f"{r['quality_ms_per_bearing']:19.3f} {100 * r['quality_share']:5.0f} %"
+        )
+
+
+if __name__ == "__main__":
+    main()
