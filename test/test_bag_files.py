@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import sqlite3
 from pathlib import Path
 from typing import Any
@@ -16,12 +17,13 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from helpers.fields import nan_safe
+from helpers.fields import NAN, nan_safe
 
 from ppf_tma.bag.build import message_to_dict
 from ppf_tma.bag.reader import BagReader, read_raw
 from ppf_tma.bag.simbag import sim_messages, stamp_ns
 from ppf_tma.cli import main
+from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking.advice_inputs import advised_simulation
@@ -214,6 +216,35 @@ def _estimates(bag: Path) -> list[dict[str, Any]]:
         return [nan_safe(message_to_dict(m)) for _, _, m in b.messages(["/track/estimate"])]
 
 
+def _assert_quality_columns(
+    estimates: list[dict[str, Any]], rows: list[dict[str, str]], entries: list[dict[str, Any]]
+) -> None:
+    """The solution quality (issue 22 item 1) in ``bag track``'s CSV and JSON: the state's
+    name, the sigmas (the course's in degrees) and the bearing-rate residual, the numbers of
+    the estimate messages written beside them (a residual not known yet, the first
+    estimate's, is empty in the CSV and null in the JSON)."""
+    names = {code: name for code, name in enumerate(QUALITY_NAMES)}
+    for est, row, entry in zip(estimates, rows, entries, strict=True):
+        assert row["quality"] == entry["quality"] == names[est["quality"]]
+        assert float(row["range_sigma_m"]) == entry["range_sigma_m"] == est["range_sigma"]
+        assert float(row["course_sigma_deg"]) == entry["course_sigma_deg"]
+        assert entry["course_sigma_deg"] == pytest.approx(math.degrees(est["course_sigma"]))
+        assert float(row["speed_sigma_mps"]) == entry["speed_sigma_mps"] == est["speed_sigma"]
+        residual = est["bearing_rate_residual"]
+        if residual == NAN:  # nan_safe's NaN: not known yet
+            assert row["bearing_rate_residual_rad_s"] == "" and (
+                entry["bearing_rate_residual_rad_s"] is None
+            )
+        else:
+            assert float(row["bearing_rate_residual_rad_s"]) == residual
+            assert entry["bearing_rate_residual_rad_s"] == residual
+    assert entries[0]["quality"] == "unobservable"  # the first bearing's prior
+    assert entries[0]["bearing_rate_residual_rad_s"] is None  # one bearing: no rate
+    assert entries[-1]["quality"] in {"converging", "solid"}
+    sigmas = [e["range_sigma_m"] for e in entries]
+    assert sigmas[-1] < sigmas[0] / 3.0  # the ownship's turn brought the range
+
+
 def test_track_offline_outputs(
     sim_bags: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -256,6 +287,7 @@ def test_track_offline_outputs(
         assert entry["error_m"] is not None and float(row["error_m"]) == entry["error_m"]
         assert est["particles"] == 500 and est["filter"] == "ppf" and est["valid"]
     assert [e["scans"] for e in estimates] == list(range(1, 50))
+    _assert_quality_columns(estimates, rows, data["estimates"])
     final = data["summary"]["final_error_m"]["target"]
     assert final == data["estimates"][-1]["error_m"] and final < 1000.0
     assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"

@@ -111,6 +111,11 @@ def _output() -> TrackOutput:
         scans=2,
         valid=True,
         status="tracking",
+        quality=1,  # converging (the solution quality's fields: issue 22 item 1)
+        range_sigma_m=812.5,
+        course_sigma_rad=0.31,
+        speed_sigma_mps=0.42,
+        bearing_rate_residual_rad_s=-2.5e-5,
     )
 
 
@@ -121,6 +126,11 @@ def test_built_messages_round_trip_the_conversion_dicts() -> None:
     assert len(raw) % 4 == 0
     back = message_to_dict(typestore().deserialize_cdr(raw, "ppf_tma_msgs/msg/TrackEstimate"))
     assert nan_safe(back) == nan_safe(fields)  # every field, floats bit for bit
+    assert (back["quality"], back["range_sigma"], back["bearing_rate_residual"]) == (
+        1,
+        812.5,
+        -2.5e-5,
+    )
     odom = messages.track_odometry_fields(_output(), "map")
     back = message_to_dict(
         typestore().deserialize_cdr(

@@ -4,11 +4,13 @@ contact on ``/diagnostics`` (loopback DDS, its own domain)."""
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.launch.nodes import config_file, node_command
 from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
 
@@ -44,6 +46,12 @@ def test_gated_bearings_are_counted_on_diagnostics(
     status = result["contact"]
     assert status["scans"] == "49" and status["gated scans"] == "3", status
     assert status["gated in a row"] == "0"
+    # the solution quality on the live /diagnostics (issue 22 item 1): 49 clean bearings
+    # with the ownship's turn pin the range down, and the message says so
+    assert status["quality"] in QUALITY_NAMES[1:], status
+    assert 0.0 < float(status["range sigma m"]) < 5000.0, status
+    assert 0.0 <= float(status["course sigma deg"]) <= 180.0, status
+    assert math.isfinite(float(status["bearing rate residual deg/min"])), status
 
 
 def _result(lines: list[str]) -> dict[str, Any]:

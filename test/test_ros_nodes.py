@@ -174,6 +174,16 @@ def test_mle_node_gives_the_core_trackers_numbers(run: RunRecords) -> None:
         ref = want[stamp_key(est["time_s"])]
         assert est["scans"] == ref.scans
         np.testing.assert_allclose(est["state"], ref.state, rtol=0, atol=1e-6)
+        # the solution quality in the live TrackEstimate (issue 22 item 1) is the core's
+        assert est["quality"] == ref.quality
+        for field, want_value in (
+            ("range_sigma", ref.range_sigma_m),
+            ("course_sigma", ref.course_sigma_rad),
+            ("speed_sigma", ref.speed_sigma_mps),
+            ("bearing_rate_residual", ref.bearing_rate_residual_rad_s),
+        ):
+            np.testing.assert_allclose(est[field], want_value, rtol=1e-6, atol=1e-12)
+    assert live[-1]["quality"] != 0 and live[0]["quality"] == 0  # unobservable to observable
 
 
 def test_sim_node_bearings_are_the_monte_carlo_runs(run: RunRecords) -> None:
