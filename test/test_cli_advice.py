@@ -7,14 +7,21 @@ import json
 import re
 from pathlib import Path
 
+import matplotlib.pyplot as plt
+import numpy as np
 import pytest
+from matplotlib.colors import to_rgb
 
+from ppf_tma.bag import report
+from ppf_tma.bag.offline import TrackTopics, run_tracker, tracker_settings_from
 from ppf_tma.cli import main
+from ppf_tma.core.advice import LegRequest
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.core.tracking.advice_inputs import track_simulation
-from ppf_tma.studies.operator_plot import PlotInputs, operator_plot
+from ppf_tma.interface.markers import QUALITY_COLORS
+from ppf_tma.studies.operator_plot import PlotInputs, operator_figure, operator_plot
 
 
 def test_quality_study_writes_results_and_report(
@@ -135,3 +142,55 @@ def test_the_plot_without_truth_or_advice(tmp_path: Path) -> None:
         PlotInputs(outputs, [(0.0, 0.0, 0.0), (1.0, 1.0, 1.0)]), tmp_path / "p.png"
     )
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_plots_axes_hold_the_operators_artists(tmp_path: Path) -> None:
+    """The operator's plot of a sample bag (issue 22 item 4), artist by artist: the ownship's
+    track, a line of sight per bearing, the estimates with their 2-sigma ellipses in their
+    quality's colour, every candidate leg and the advised one, the numbers, and below the
+    bearing residuals and the range sigmas over time with the advice's time marked."""
+    bag = Path(__file__).parents[1] / "bags" / "paper_gaussian"
+    config, options = tracker_settings_from(None)
+    topics = TrackTopics()
+    result = run_tracker(bag, config, topics, lambda text: None, options)
+    until = result.ownship[0][0] + 600.0
+    stopped = run_tracker(bag, config, topics, lambda text: None, options, until)
+    inputs = report.plot_inputs(result, stopped, LegRequest(horizon_s=1320.0))
+    outputs = [o for o in inputs.outputs if o.valid]
+    assert len(outputs) == 49 and inputs.advice is not None and inputs.truth
+    fig = operator_figure(inputs)
+    try:
+        picture, numbers, residuals, sigma = fig.axes
+        lines = picture.get_lines()
+        by_label = {line.get_label(): line for line in lines}
+        assert {"ownship", "target estimates", "advised leg", "truth"} <= set(by_label)
+        assert len(by_label["ownship"].get_xdata()) == len(result.ownship)
+        assert len(by_label["target estimates"].get_xdata()) == 49
+        sights = [ln for ln in lines if len(ln.get_xdata()) == 2 and ln.get_alpha() == 0.2]
+        assert len(sights) == 49  # a line of sight per bearing
+        ellipses = [ln for ln in lines if len(ln.get_xdata()) == 73]
+        assert len(ellipses) == len(range(0, 49, 6)) + 1  # every 6th estimate, and the last
+        quality_rgb = {to_rgb(c) for c in QUALITY_COLORS.values()}
+        assert {to_rgb(ln.get_color()) for ln in ellipses} <= quality_rgb
+        assert to_rgb(ellipses[-1].get_color()) == QUALITY_COLORS[outputs[-1].quality]
+        assert to_rgb(ellipses[0].get_color()) == QUALITY_COLORS[outputs[0].quality]
+        dashed = [ln for ln in lines if ln.get_linestyle() == "--"]
+        assert len(dashed) == len(inputs.advice.candidates)  # the candidates and the advised
+        best = inputs.advice.best.leg.course_deg
+        assert any(f"advised {best:03.0f}" in t.get_text() for t in picture.texts)
+        (text,) = numbers.texts
+        assert "leg advice at t = 10 min" in text.get_text() and "range" in text.get_text()
+        (residual,) = [ln for ln in residuals.get_lines() if ln.get_label() == "target"]
+        assert len(residual.get_ydata()) == 49
+        assert np.nanmax(np.abs(residual.get_ydata())) < 5.0  # degrees: 1-degree bearings
+        (range_sigma,) = [ln for ln in sigma.get_lines() if ln.get_label() == "target range σ"]
+        assert len(range_sigma.get_ydata()) == 49
+        for ax in (residuals, sigma):
+            marks = [ln for ln in ax.get_lines() if ln.get_linestyle() == ":"]
+            assert [float(np.asarray(ln.get_xdata())[0]) for ln in marks] == [
+                pytest.approx((inputs.advice.time_s - outputs[0].time_s) / 60.0)
+            ]
+    finally:
+        plt.close(fig)
+    png = operator_plot(inputs, tmp_path / "plot.png")
+    assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 50_000

@@ -197,17 +197,15 @@ def write_json(result: OfflineRun, path: Path, source: Path) -> None:
     write_finite_json(path, data)
 
 
-def plot(
+def plot_inputs(
     result: OfflineRun,
-    path: Path,
     advice_from: OfflineRun | None = None,
     request: LegRequest | None = None,
-) -> Path:
-    """The operator's plot (:mod:`ppf_tma.studies.operator_plot`): the tactical picture with
-    the leg advice, the numbers, the bearing residuals and the range sigmas over time.
+) -> PlotInputs:
+    """What the operator's plot of a run shows: its estimates, ownship and truth, and the leg
+    advice asked of *advice_from*'s tracker.
 
     :param result: the run.
-    :param path: the PNG.
     :param advice_from: the run whose tracker the advice is asked of (a run stopped at the
         advice's time; default: *result*, at its end).
     :param request: what to advise on (default: :class:`~ppf_tma.core.advice.LegRequest`'s
@@ -223,15 +221,29 @@ def plot(
         except ValueError:  # no odometry, or no contact to advise on: no advice drawn
             advice = None
     name = tracker_label(cfg)
-    return operator_plot(
-        PlotInputs(
-            outputs=[s.output for s in result.scans],
-            ownship=result.ownship,
-            truth=result.truth,
-            advice=advice,
-            advice_ownship=start,
-            sigma_rad=math.radians(cfg.bearing_sigma_deg),
-            title=f"{name}: {len(result.scans)} estimates of {result.bearings} bearings",
-        ),
-        path,
+    return PlotInputs(
+        outputs=[s.output for s in result.scans],
+        ownship=result.ownship,
+        truth=result.truth,
+        advice=advice,
+        advice_ownship=start,
+        sigma_rad=math.radians(cfg.bearing_sigma_deg),
+        title=f"{name}: {len(result.scans)} estimates of {result.bearings} bearings",
     )
+
+
+def plot(
+    result: OfflineRun,
+    path: Path,
+    advice_from: OfflineRun | None = None,
+    request: LegRequest | None = None,
+) -> Path:
+    """The operator's plot (:mod:`ppf_tma.studies.operator_plot`): the tactical picture with
+    the leg advice, the numbers, the bearing residuals and the range sigmas over time.
+
+    :param result: the run.
+    :param path: the PNG.
+    :param advice_from: as :func:`plot_inputs`'.
+    :param request: as :func:`plot_inputs`'.
+    """
+    return operator_plot(plot_inputs(result, advice_from, request), path)

@@ -30,6 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import numpy.typing as npt
+from matplotlib.figure import Figure
 
 from ppf_tma.core.advice import Advice, OwnshipNow, ownship_states
 from ppf_tma.core.arrays import FloatArray
@@ -296,12 +297,11 @@ def _range_sigma(ax: plt.Axes, inputs: PlotInputs, contacts: list[str], t0: floa
     ax.legend(loc="upper right", fontsize=7, ncol=2)
 
 
-def operator_plot(inputs: PlotInputs, path: str | Path) -> Path:
-    """Draw the plot of the module doc into a PNG.
+def operator_figure(inputs: PlotInputs) -> Figure:
+    """The plot of the module doc as a figure (its axes: the picture, the numbers, the
+    residuals, the range sigmas; close it with :func:`matplotlib.pyplot.close`).
 
     :param inputs: what to show.
-    :param path: the PNG.
-    :returns: the path written.
     """
     contacts = list(dict.fromkeys(o.contact_id for o in inputs.outputs))
     t0 = min((o.time_s for o in inputs.outputs), default=0.0)
@@ -327,8 +327,21 @@ def operator_plot(inputs: PlotInputs, path: str | Path) -> Path:
             color=ADVICE_COLOR,
             fontsize=8,
         )
+    return fig
+
+
+def operator_plot(inputs: PlotInputs, path: str | Path) -> Path:
+    """Draw the plot of the module doc into a PNG (:func:`operator_figure`).
+
+    :param inputs: what to show.
+    :param path: the PNG.
+    :returns: the path written.
+    """
+    fig = operator_figure(inputs)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100, bbox_inches="tight")
-    plt.close(fig)
+    try:
+        fig.savefig(out, dpi=100, bbox_inches="tight")
+    finally:
+        plt.close(fig)
     return out
