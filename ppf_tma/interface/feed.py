@@ -12,8 +12,11 @@ queues fairly (the node: a storm on one contact must not starve the others).
 
 Several sensors on one contact: with ``reorder_window_s`` the bearings of a contact that
 more than one sensor reports wait in a :class:`~ppf_tma.interface.reorder.ReorderBuffer` and
-are applied in stamp order (a contact one sensor reports goes through at once).  Waiting
-bearings keep the odometry they need (:mod:`ppf_tma.interface.feed_waiting`).
+are applied in stamp order (a contact one sensor reports goes through at once).  Every
+bearing that waits (queued, in the reorder window, for odometry, parked for a time jump's
+agreement) is in the feed's :attr:`TrackerFeed.waiting`
+(:class:`~ppf_tma.interface.waiting.WaitingBearings`), which alone sets the odometry's
+bound for them.
 
 Frames: :attr:`TrackerFeed.frame` (:class:`~ppf_tma.interface.feed_inputs.WorldFrame`) is
 ``world_frame``, or the first odometry's frame when that is empty; odometry in another frame
@@ -67,11 +70,11 @@ from ppf_tma.interface.feed_inputs import (
 )
 from ppf_tma.interface.feed_report import Drop, FeedReport, Gone, Notice, Publish, ignore
 from ppf_tma.interface.feed_stats import FeedStats
-from ppf_tma.interface.feed_waiting import Parking, keep_odometry_from, refresh_odometry_bound
 from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.reorder import ReorderBuffer, sensor_log_contacts
 from ppf_tma.interface.shards import EVERY_CONTACT, Shard
+from ppf_tma.interface.waiting import WaitingBearings
 
 
 class TrackerFeed:
@@ -114,7 +117,6 @@ class TrackerFeed:
         datum: GeoPoint | None = None,
     ) -> None:
         self.tracker = tracker
-        self.intake = intake
         self.clock = clock
         self.stats = FeedStats()
         now = lambda: self.clock()  # noqa: E731 (the feed's clock, also when replaced)
@@ -122,13 +124,14 @@ class TrackerFeed:
         self.shard = shard
         self.frame = frame if frame is not None else WorldFrame(accept_any=True)
         cfg = tracker.config
-        self.reorder = ReorderBuffer(
+        reorder = ReorderBuffer(
             reorder_window_s,
             cfg.max_held_bearings,
             cfg.contact_timeout,
             sensor_log_contacts(cfg.max_contacts),
         )
-        self._parked = Parking()
+        self.waiting = WaitingBearings(tracker, intake, reorder)
+        """Every bearing taken and not yet processed, and the odometry's bound for them."""
         self._pending_jump: tuple[float, str] | None = None
         self.geo = LocalFrame(datum) if datum is not None else None
         """The local ENU frame at the datum (None: no datum yet)."""
@@ -190,7 +193,7 @@ class TrackerFeed:
         accepted = False
         for one in verdict.samples or (sample,):
             accepted = self._add_odometry(one, verdict.checked)
-        if self._parked:  # refuted (or outvoted the newest samples): as usual now
+        if self.waiting.parked:  # refuted (or outvoted the newest samples): as usual now
             self._unpark()
         return sample if accepted else None
 
@@ -269,7 +272,7 @@ class TrackerFeed:
         self._handle(results)
         # a contact whose bearings wait (a tracker that lags) is not expired by the odometry
         # that came meanwhile: its bearings did come
-        self.tracker.expire(min(sample.time_s, self.tracker.odometry.keep_from_s))
+        self.tracker.expire(min(sample.time_s, self.waiting.keep_from_s))
         self._forget_dropped()
         return accepted
 
@@ -320,7 +323,7 @@ class TrackerFeed:
             self.report.reject(refused)
             return
         self.stats.bearing_received(bearing.contact_id)
-        keep_odometry_from(self.tracker.odometry, bearing.time_s)
+        self.waiting.keep(bearing.time_s)
         for why, old in self.intake.push(bearing, now_s):
             cid = old.contact_id
             self.report.reject(
@@ -347,7 +350,7 @@ class TrackerFeed:
                 if self.clock() >= deadline_s:
                     return len(self.intake) > 0
         finally:
-            refresh_odometry_bound(self.tracker.odometry, self.intake, self.reorder)
+            self.waiting.refresh_bound()
 
     def _process(self, bearing: BearingInput, now_s: float) -> None:
         """A bearing in: parked while its timeline waits for agreement, else through the
@@ -358,7 +361,7 @@ class TrackerFeed:
             pending is not None
             and bearing.time_s <= pending + self.tracker.config.time_jump_threshold_s
         ):
-            full = self._parked.park(bearing, now_s, self.tracker.config.max_held_bearings)
+            full = self.waiting.parked.park(bearing, now_s, self.tracker.config.max_held_bearings)
             if full is not None:
                 self.report.reject(full)
             return
@@ -369,7 +372,7 @@ class TrackerFeed:
             return
         self._run(self.reorder.push(bearing, now_s))
         if len(self.reorder):  # held there while odometry may come
-            keep_odometry_from(self.tracker.odometry, self.reorder.oldest_stamp())
+            self.waiting.keep(self.reorder.oldest_stamp())
 
     def _run(self, bearings: Iterable[tuple[BearingInput, float]], now: bool = False) -> None:
         """Hand bearings to the tracker (with their arrival times, for the odometry hold), or
@@ -387,8 +390,18 @@ class TrackerFeed:
             self._handle(results, start)
 
     def _unpark(self) -> None:
-        for bearing, since in self._parked.take():
+        for bearing, since in self.waiting.parked.take():
             self._process(bearing, since)
+
+    @property
+    def intake(self) -> BearingIntake | None:
+        """The queues of :meth:`enqueue` (:attr:`WaitingBearings.queued`; None: none)."""
+        return self.waiting.queued
+
+    @property
+    def reorder(self) -> ReorderBuffer:
+        """The reorder window (:attr:`WaitingBearings.reorder`)."""
+        return self.waiting.reorder
 
     @property
     def world_frame(self) -> str:
@@ -402,7 +415,7 @@ class TrackerFeed:
     def held(self) -> int:
         """Bearings waiting: in the reorder window, for odometry, or for a time jump's
         agreement."""
-        return len(self.reorder) + self.tracker.held + len(self._parked)
+        return self.waiting.held
 
     def flush(self, now_s: float | None) -> None:
         """Apply the bearings whose reorder window passed, and process those that waited
@@ -410,14 +423,14 @@ class TrackerFeed:
 
         :param now_s: the caller's clock (None: flush everything, e.g. at the end of a bag).
         """
-        if now_s is None and self._parked:
+        if now_s is None and self.waiting.parked:
             self.tracker.timeline.clear()
             self._unpark()
         if len(self.reorder):
             self._run(self.reorder.due(now_s))
         if self.tracker.held:
             self._handle(self.tracker.flush_held(now_s), self.clock())
-        refresh_odometry_bound(self.tracker.odometry, self.intake, self.reorder)
+        self.waiting.refresh_bound()
 
     # -- resets ---------------------------------------------------------------------------
 
@@ -459,12 +472,8 @@ class TrackerFeed:
         :param samples: the new timeline's first odometry samples.
         """
         limit = new_time_s + self.tracker.config.time_jump_threshold_s
-        now = self.clock()
-        old = [(b, now) for b in self.intake.take_newer_than(limit)] if self.intake else []
-        old += self.reorder.take_newer_than(limit) + self.tracker.take_held(limit)
-        self._run(sorted(old, key=lambda item: item[0].time_s), now=True)
-        kept = self.reorder.take_newer_than(-math.inf) + self.tracker.take_held()
-        kept += list(self._parked)
+        self._run(self.waiting.take_old(limit, self.clock()), now=True)
+        kept = self.waiting.take_held()
         first = list(samples)
         if not first and self.tracker.timeline.pending() is not None:
             first = list(self.tracker.timeline.candidates)
@@ -473,7 +482,7 @@ class TrackerFeed:
         self.report.notice("time_jump", f"{reason}: tracker reset ({count} contact(s) dropped)")
         for sample in first:
             self._add_odometry(sample, checked=True)
-        for bearing, since in sorted(kept, key=lambda item: item[0].time_s):
+        for bearing, since in kept:
             self._process(bearing, since)
 
     def reset(self, queues: bool = False) -> int:
@@ -486,14 +495,8 @@ class TrackerFeed:
         self._pending_jump = None
         if self.fixes is not None:
             self.fixes.clear()
-        self.reorder.clear()
-        self._parked.clear()
-        if queues and self.intake is not None:
-            self.intake.clear()
+        self.waiting.clear(queues)
         count = self.tracker.reset()
-        self.tracker.odometry.keep_from_s = (
-            self.intake.oldest_stamp() if self.intake is not None else math.inf
-        )
         self._forget_dropped()
         self.release_memory(force=True)
         return count
