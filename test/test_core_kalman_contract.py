@@ -65,7 +65,7 @@ def test_attributes_and_estimate_shapes(name: str) -> None:
     assert flt.runs == runs and flt.scans == 0 and not flt.initialised
     assert math.isnan(flt.time_s)
     expected_n = 0 if name in KALMAN else 50
-    assert flt.n == expected_n
+    assert flt.particle_count == expected_n
     z = bearing_of(TRUTH[:2])
     for k, t in enumerate(TIMES[:2]):
         if k == 0:

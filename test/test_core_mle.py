@@ -125,7 +125,7 @@ def _mahalanobis(a: np.ndarray, b: np.ndarray, information: np.ndarray) -> float
 def test_mle_is_registered_with_the_contract() -> None:
     assert FILTERS["mle"] is MaximumLikelihoodFilter and MaximumLikelihoodFilter.name == "mle"
     flt = _mle(3)
-    assert flt.n == 0 and flt.particles.shape == (3, 0, 4) and not flt.initialised
+    assert flt.particle_count == 0 and flt.particles.shape == (3, 0, 4) and not flt.initialised
     est = flt.initialise(bearing_of(TRUTH[0]), OWNSHIP[0], 0.0)
     est = flt.step(bearing_of(TRUTH[1]), OWNSHIP[1], 40.0)
     assert est.state.shape == (3, 4) and est.scans == 2 and flt.scans == 2

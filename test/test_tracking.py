@@ -378,7 +378,7 @@ def test_message_sigma_is_used_and_reconfigure_applies_to_new_contacts() -> None
     tracker.reconfigure(TrackerConfig(particles=80, filter="pf"))
     [out] = tracker.process_bearing(BearingInput(T0 + 0.5, "b", 1.0, 0.0, TRUE_NORTH))
     assert isinstance(out, TrackOutput) and out.filter == "pf" and out.particle_count == 80
-    assert tracker.filter_of("a").n == 50  # type: ignore[union-attr]
+    assert tracker.filter_of("a").particle_count == 50  # type: ignore[union-attr]
 
 
 def test_odometry_validation() -> None:

@@ -96,7 +96,7 @@ class BearingFilter(ABC):
     :param config: filter configuration.
     :param rng: one generator (``R = 1``) or one per run.
     :ivar runs: number of runs ``R``.
-    :ivar n: particles per run (0 for the Kalman filters).
+    :ivar particle_count: particles per run (0 for the Kalman filters).
     :ivar scans: scans processed so far: :meth:`initialise` and every :meth:`step`, whether
         or not it had a detection (a missed scan counts: it moved the filter in time).
     :ivar time_s: time of the last scan (NaN before :meth:`initialise`).
@@ -113,7 +113,7 @@ class BearingFilter(ABC):
     """
 
     name = "base"
-    n: int
+    particle_count: int
 
     def __init__(
         self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]

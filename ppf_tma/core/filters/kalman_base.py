@@ -117,7 +117,7 @@ class KalmanFilterBase(BearingFilter):
     :ivar gated_times_s: ``(R, 2)`` their times.
     """
 
-    n = 0
+    particle_count = 0
     covariance_floor = True
     """Whether a robust update's covariance is bounded by a bearing's Fisher information
     (:func:`~ppf_tma.core.filters.kalman_robust.covariance_variance`)."""

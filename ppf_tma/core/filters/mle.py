@@ -43,7 +43,7 @@ best explains every bearing so far.
   ``legs.threshold`` the two-leg model is fitted over the leg, and when its likelihood ratio
   exceeds the threshold too the change is accepted: the run's state is the two-leg fit's, the
   old leg is folded into the new leg's prior (the position where the old leg ended, the
-  velocity prior of a new track), the origin's prior no longer applies, and the leg index grows
+  velocity prior of a new track), the range prior no longer applies, and the leg index grows
   by one.  The change is fitted again, the fold re-linearised, when the new leg has doubled its
   bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).
 * **Covariance.** ``mle.covariance`` ``sandwich`` (default): the Fisher information at the
@@ -74,7 +74,7 @@ from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import require
 from ppf_tma.core.filters.mle_cost import (
     GaussianPrior,
-    Origin,
+    RangePrior,
     Window,
     evaluate,
     fisher_information,
@@ -138,7 +138,7 @@ class MaximumLikelihoodFilter(BearingFilter):
     """
 
     name = "mle"
-    n = 0
+    particle_count = 0
 
     def __init__(
         self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
@@ -283,19 +283,19 @@ class MaximumLikelihoodFilter(BearingFilter):
         legs: Legs | None = None,
     ) -> Window:
         """The solver's view of the history at reference time ``t_ref`` (some runs' rows,
-        repeated as given, or every run): each run's bearings of its current leg, the origin's
+        repeated as given, or every run): each run's bearings of its current leg, the range
         prior where the run is on its first leg (``legs``, default: the filter's)."""
 
         def pick(a: FloatArray) -> FloatArray:
             return a if rows is None else a[rows]
 
         legs = self._legs if legs is None else legs
-        origin = None
-        if history.origin_time_s is not None:
+        range_prior = None
+        if history.first_scan_time_s is not None:
             p = self.config.prior
-            weight = legs.origin_weight
-            origin = Origin(
-                history.origin_time_s - t_ref,
+            weight = legs.range_prior_weight
+            range_prior = RangePrior(
+                history.first_scan_time_s - t_ref,
                 pick(history.own_x[:, 0]),
                 pick(history.own_y[:, 0]),
                 p.range_m,
@@ -314,7 +314,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             pick(history.own_x),
             pick(history.own_y),
             pick(present),
-            origin,
+            range_prior,
             None if prior is None else (prior if rows is None else prior.take(rows)),
         )
 
@@ -323,7 +323,7 @@ class MaximumLikelihoodFilter(BearingFilter):
     ) -> LegStep:
         """The leg changes the detected runs' current legs show
         (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`); the changed runs on
-        their new legs (the two-leg fits' states, the new legs' priors, no origin prior).
+        their new legs (the two-leg fits' states, the new legs' priors, no range prior).
 
         :returns: the solution and the runs that changed (None: none).
         """
@@ -457,7 +457,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         fisher: GaussianPrior | None,
         t_ref: float,
     ) -> tuple[History, GaussianPrior, GaussianPrior]:
-        """Fold the ``count`` oldest scans (and the origin's prior with the first scan) into
+        """Fold the ``count`` oldest scans (and the range prior with the first scan) into
         the Gaussian priors, linearised at ``at``, then age them with ``Q`` to the new
         window start.
 
@@ -487,8 +487,8 @@ class MaximumLikelihoodFilter(BearingFilter):
         covariance becomes ``P + F(-start_tau) Q F(-start_tau)^T``."""
         cov, ok = spd_inverse(information)
         require(ok.reshape(2, -1).T, self.name, "the folded prior is not positive definite")
-        back = transition(-start_tau_s)
-        noise = back @ process_noise_cov(aged_s, self._fold_noise) @ back.T
+        to_start = transition(-start_tau_s)
+        noise = to_start @ process_noise_cov(aged_s, self._fold_noise) @ to_start.T
         aged, ok = spd_inverse(cov + noise)
         require(ok.reshape(2, -1).T, self.name, "the aged prior is not positive definite")
         return aged

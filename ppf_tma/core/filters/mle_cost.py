@@ -17,7 +17,7 @@ gradient is ``-sum_k w_k r_k / sigma_k^2 H_k`` and its Gauss-Newton (IRLS) Hessi
 ``H_k = [hx, hx tau_k, hy, hy tau_k]``, ``hx = p_y / |p|^2``, ``hy = -p_x / |p|^2``.
 
 The prior terms are the initial possibility of eq. (13) split into what it says: the range at
-the first scan is about ``R̄ ± sigma_R`` (log-normal: :func:`origin_terms`), each velocity
+the first scan is about ``R̄ ± sigma_R`` (log-normal: :func:`range_prior_terms`), each velocity
 component of the target is ``N(0, sigma_v^2)`` (the relative velocity's mean ``-v_o`` is an
 absolute velocity 0), and the first bearing is an ordinary bearing of the window (with the
 prior's ``sigma`` and the robust loss).  Linearised at the prior's mean this is exactly ``P_1``
@@ -84,7 +84,7 @@ class GaussianPrior:
 
 
 @dataclass(frozen=True)
-class Origin:
+class RangePrior:
     """The prior of eq. (13) without its bearing: the range at the first scan and the
     target's velocity.
 
@@ -107,7 +107,7 @@ class Origin:
     velocity_sigma_mps: float
     weight: FloatArray | None = None
 
-    def take(self, rows: IntArray) -> Origin:
+    def take(self, rows: IntArray) -> RangePrior:
         """The given rows."""
         weight = None if self.weight is None else self.weight[rows]
         return replace(self, own_x=self.own_x[rows], own_y=self.own_y[rows], weight=weight)
@@ -124,7 +124,7 @@ class Window:
     :param own_x: ownship east ``(B, K)``.
     :param own_y: ownship north ``(B, K)``.
     :param present: 1 where the scan has a bearing, 0 where it was missed ``(B, K)``.
-    :param origin: the range and velocity prior while the first scan is in the window.
+    :param range_prior: the range and velocity prior while the first scan is in the window.
     :param prior: the Gaussian left by the scans folded out of the window (cost side).
     """
 
@@ -135,7 +135,7 @@ class Window:
     own_x: FloatArray
     own_y: FloatArray
     present: FloatArray
-    origin: Origin | None
+    range_prior: RangePrior | None
     prior: GaussianPrior | None
 
     @functools.cached_property
@@ -163,7 +163,7 @@ class Window:
             self.own_x[rows],
             self.own_y[rows],
             self.present[rows],
-            None if self.origin is None else self.origin.take(rows),
+            None if self.range_prior is None else self.range_prior.take(rows),
             None if self.prior is None else self.prior.take(rows),
         )
 
@@ -194,7 +194,7 @@ def relative_positions(window: Window, states: FloatArray) -> tuple[FloatArray, 
     return x, y
 
 
-def bearing_sums(
+def normal_equations(
     window: Window,
     weights: FloatArray,
     x: FloatArray,
@@ -250,7 +250,9 @@ def bearing_sums(
     return normal, weighted, cost
 
 
-def origin_terms(origin: Origin, states: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def range_prior_terms(
+    prior: RangePrior, states: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Cost, gradient and Gauss-Newton Hessian of the range and velocity prior.
 
     The range prior is log-normal, ``log(r / R̄) ~ N(0, (sigma_R / R̄)^2)``: linearised at
@@ -260,21 +262,21 @@ def origin_terms(origin: Origin, states: FloatArray) -> tuple[FloatArray, FloatA
     of bearings-only ML, measured: without it a Student-t run whose first bearing is
     spurious converged onto the ownship).
 
-    :param origin: the prior.
+    :param prior: the prior.
     :param states: ``(B, 4)``.
     :returns: cost ``(B,)``, gradient ``(B, 4)`` and Hessian ``(B, 4, 4)``.
     """
-    tau = origin.tau_s
-    px = states[:, 0] + states[:, 1] * tau - origin.own_x
-    py = states[:, 2] + states[:, 3] * tau - origin.own_y
+    tau = prior.tau_s
+    px = states[:, 0] + states[:, 1] * tau - prior.own_x
+    py = states[:, 2] + states[:, 3] * tau - prior.own_y
     rng = np.hypot(px, py)
     safe = np.maximum(rng, MIN_RANGE_M)
-    log_sigma = origin.range_sigma_m / origin.range_m
-    error = np.log(safe / origin.range_m) / log_sigma
+    log_sigma = prior.range_sigma_m / prior.range_m
+    error = np.log(safe / prior.range_m) / log_sigma
     scale = 1.0 / (log_sigma * safe * safe)  # d error / d p = p / (log_sigma r^2)
     ux, uy = px * scale, py * scale
     jac = np.stack([ux, ux * tau, uy, uy * tau], axis=-1)
-    var_v = origin.velocity_sigma_mps**2
+    var_v = prior.velocity_sigma_mps**2
     cost = 0.5 * error * error + 0.5 * (states[:, 1] ** 2 + states[:, 3] ** 2) / var_v
     gradient = error[:, None] * jac
     gradient[:, 1] += states[:, 1] / var_v
@@ -282,15 +284,15 @@ def origin_terms(origin: Origin, states: FloatArray) -> tuple[FloatArray, FloatA
     hessian = jac[:, :, None] * jac[:, None, :]
     hessian[:, 1, 1] += 1.0 / var_v
     hessian[:, 3, 3] += 1.0 / var_v
-    if origin.weight is not None:
-        cost, gradient = cost * origin.weight, gradient * origin.weight[:, None]
-        hessian = hessian * origin.weight[:, None, None]
+    if prior.weight is not None:
+        cost, gradient = cost * prior.weight, gradient * prior.weight[:, None]
+        hessian = hessian * prior.weight[:, None, None]
     return cost, gradient, hessian
 
 
-def origin_information(origin: Origin, states: FloatArray) -> FloatArray:
+def range_prior_information(prior: RangePrior, states: FloatArray) -> FloatArray:
     """Fisher information ``(B, 4, 4)`` of the range and velocity prior at ``states``."""
-    return origin_terms(origin, states)[2]
+    return range_prior_terms(prior, states)[2]
 
 
 def evaluate(window: Window, loss: LikelihoodModel, states: FloatArray) -> Evaluation:
@@ -304,12 +306,12 @@ def evaluate(window: Window, loss: LikelihoodModel, states: FloatArray) -> Evalu
     r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
     u = r * window.inv_sigma
     rho, w = loss.rho_and_weight(u)
-    normal, weighted, cost = bearing_sums(
+    normal, weighted, cost = normal_equations(
         window, w * window.present_information, x, y, r, rho * window.present
     )
     gradient = -weighted
-    if window.origin is not None:
-        c0, g0, h0 = origin_terms(window.origin, states)
+    if window.range_prior is not None:
+        c0, g0, h0 = range_prior_terms(window.range_prior, states)
         cost, gradient, normal = cost + c0, gradient + g0, normal + h0
     if window.prior is not None:
         dev = states - window.prior.mean
@@ -328,7 +330,7 @@ def fisher_information(
     prior: GaussianPrior | None,
 ) -> FloatArray:
     """Fisher information ``(B, 4, 4)`` of the window's bearings at ``states``: each present
-    bearing ``information / sigma_k^2 H_k H_k^T``, plus the origin's prior and ``prior``.
+    bearing ``information / sigma_k^2 H_k H_k^T``, plus the range prior and ``prior``.
 
     :param window: the window.
     :param information: the likelihood's information in units of ``1 / sigma^2``: one, or
@@ -337,9 +339,9 @@ def fisher_information(
     :param prior: the Fisher side of the folded prior (or None).
     """
     x, y = relative_positions(window, states)
-    total, _, _ = bearing_sums(window, information * window.present_information, x, y)
-    if window.origin is not None:
-        total = total + origin_information(window.origin, states)
+    total, _, _ = normal_equations(window, information * window.present_information, x, y)
+    if window.range_prior is not None:
+        total = total + range_prior_information(window.range_prior, states)
     if prior is not None:
         total = total + prior.information
     return total
@@ -355,7 +357,7 @@ def score_moments(
 ) -> tuple[FloatArray, FloatArray]:
     """The moments ``E[psi']`` and ``E[psi^2]`` of the loss's score over the noise that made
     the bearings, per row ``(B,)``: averages over the window's ``n`` normalised residuals at
-    ``states`` that count as ``m = max(n - parameters, 0)`` (the fitted parameters take the
+    ``states`` that count as ``m = max(bearings - parameters, 0)`` (the fitted parameters take the
     rest), each beside :data:`SANDWICH_PRIOR_BEARINGS` pseudo-bearings at the model's value
     :meth:`~ppf_tma.core.noise.NoiseModel.information`.  When the loss is the noise's
     likelihood both are that information; under another noise (Gaussian bearings and the
@@ -370,11 +372,11 @@ def score_moments(
     x, y = relative_positions(window, states)
     r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
     psi, slope = loss.score_and_slope(r * window.inv_sigma)
-    n = np.add.reduce(window.present, axis=-1)
-    m = np.maximum(n - parameters, 0.0)
+    bearings = np.add.reduce(window.present, axis=-1)
+    m = np.maximum(bearings - parameters, 0.0)
     model, prior = loss.information(), SANDWICH_PRIOR_BEARINGS
     psi2 = (np.add.reduce(window.present * psi * psi, axis=-1) + prior * model) / (m + prior)
-    share = m / np.maximum(n, 1.0)
+    share = m / np.maximum(bearings, 1.0)
     mean_slope = np.add.reduce(window.present * slope, axis=-1) * share
     mean_slope = (mean_slope + prior * model) / (m + prior)
     return np.maximum(mean_slope, 0.1 * model), psi2

@@ -70,7 +70,7 @@ class History:
     :param buffer: the storage.
     :param start: the window's first column.
     :param stop: one past its last.
-    :param origin_time_s: time of the first scan while it is in the window (None after).
+    :param first_scan_time_s: time of the first scan while it is in the window (None after).
     :param start_time_s: time up to which the folded prior has been aged (the first scan's
         time, then the window's start).
     """
@@ -78,12 +78,12 @@ class History:
     buffer: HistoryBuffer
     start: int
     stop: int
-    origin_time_s: float | None
+    first_scan_time_s: float | None
     start_time_s: float
 
     @classmethod
     def empty(cls, runs: int, time_s: float, capacity: int = MIN_CAPACITY) -> History:
-        """A history without scans, its origin and start at ``time_s``.
+        """A history without scans, its first scan and start at ``time_s``.
 
         :param runs: ``R``.
         :param time_s: the first scan's time.
@@ -161,18 +161,19 @@ class History:
         return replace(self, buffer=buffer, start=start, stop=k + 1)
 
     def head(self, count: int) -> History:
-        """The history of its ``count`` oldest scans (with the origin).
+        """The history of its ``count`` oldest scans (with the range prior's first scan).
 
         :param count: scans.
         """
         return replace(self, stop=self.start + count)
 
     def drop(self, count: int) -> History:
-        """The history without its ``count`` oldest scans (and the origin with them)."""
+        """The history without its ``count`` oldest scans (and with the first of them the
+        range prior's first scan)."""
         return replace(
             self,
             start=self.start + count,
-            origin_time_s=None,
+            first_scan_time_s=None,
             start_time_s=float(self.buffer.times_s[self.start + count]),
         )
 
@@ -199,7 +200,7 @@ def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
 
 WINDOW_BYTES_PER_ROW_SCAN = 400
 """Peak bytes per start row and window scan of a step: the window's copies per start, the
-residuals, weights and the 15 products of :func:`~ppf_tma.core.filters.mle_cost.bearing_sums`
+residuals, weights and the 15 products of :func:`~ppf_tma.core.filters.mle_cost.normal_equations`
 per scan (measured with ``tracemalloc`` over a full window and its folds: 297 to 584 bytes,
 less as the window grows, above its fixed part)."""
 WINDOW_FIXED_BYTES = 128 * 1024

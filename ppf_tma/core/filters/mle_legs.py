@@ -7,7 +7,7 @@ leg at ``t_ref``; before the change time ``t_c`` the target moved with velocity 
 ``t_k < t_c`` then sees the target at ``p + v tau_k + d (t_k - t_c)``, which is the
 constant-velocity track of the *old-leg state* ``s_old = s + B d`` with
 ``B = [[-tau_c, 0], [1, 0], [0, -tau_c], [0, 1]]`` (``tau_c = t_c - t_ref``).  Every old
-term (the bearings before ``t_c``, the origin's prior, the folded prior) is the
+term (the bearings before ``t_c``, the range prior, the folded prior) is the
 constant-velocity cost of :mod:`~ppf_tma.core.filters.mle_cost` at ``s_old``; the bearings
 from ``t_c`` on are that cost at ``s``.  So the two-leg cost, its gradient and its
 Gauss-Newton matrix are two evaluations of the one-leg cost (:func:`two_leg_evaluate`).
@@ -52,8 +52,8 @@ from ppf_tma.core.filters.mle_cost import (
     evaluate,
     fisher_information,
     matvec,
-    origin_information,
-    origin_terms,
+    range_prior_information,
+    range_prior_terms,
     relative_positions,
 )
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
@@ -83,14 +83,14 @@ def position_matrix(tau_c: FloatArray) -> FloatArray:
 
 
 def _prior_parts(window: Window, states: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Gradient ``(B, 4)`` and information ``(B, 4, 4)`` of the origin and the folded prior
+    """Gradient ``(B, 4)`` and information ``(B, 4, 4)`` of the range prior and the folded prior
     (the terms that belong to the oldest leg of the window)."""
     rows = states.shape[0]
     grad = np.zeros((rows, 4))
     info = np.zeros((rows, 4, 4))
-    if window.origin is not None:
-        _, g0, _ = origin_terms(window.origin, states)
-        grad, info = grad + g0, info + origin_information(window.origin, states)
+    if window.range_prior is not None:
+        _, g0, _ = range_prior_terms(window.range_prior, states)
+        grad, info = grad + g0, info + range_prior_information(window.range_prior, states)
     if window.prior is not None:
         grad = grad + matvec(window.prior.information, states - window.prior.mean)
         info = info + window.prior.information
@@ -209,7 +209,7 @@ def _normal(sums: FloatArray) -> FloatArray:
 class TwoLegWindow:
     """The two-leg cost's view of a window: its old terms and its new bearings.
 
-    :param old: the bearings before each row's change (present masked), the origin and the
+    :param old: the bearings before each row's change (present masked), the range prior and the
         folded prior.
     :param new: the bearings from the change on (present masked), no prior.
     :param tau_c: each row's change time minus ``t_ref`` ``(B,)``.
@@ -260,7 +260,7 @@ def split_window(window: Window, change: IntArray, velocity_sigma_mps: float) ->
     new = replace(
         window,
         present=np.where(before, 0.0, window.present),
-        origin=None,
+        range_prior=None,
         prior=velocity_prior(window.rows, velocity_sigma_mps),
     )
     return TwoLegWindow(old, new, window.tau_s[change])

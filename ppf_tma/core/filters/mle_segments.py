@@ -70,10 +70,10 @@ class Legs:
     """Each run's current leg, and its previous one while the change may be fitted again.
 
     :param start_s: ``(R,)`` when the current leg began.
-    :param origin_weight: ``(R,)`` 1 while the run is on its first leg (the origin's prior
+    :param range_prior_weight: ``(R,)`` 1 while the run is on its first leg (the range prior
         applies), 0 after.
     :param previous_start_s: ``(R,)`` when the previous leg began (NaN: no refit pending).
-    :param previous_origin: ``(R,)`` the origin's weight on the previous leg.
+    :param previous_range_prior: ``(R,)`` the range prior's weight on the previous leg.
     :param previous_prior: the previous leg's prior, cost side (no information where none).
     :param previous_fisher: its Fisher side.
     :param refit_at: ``(R,)`` bearings of the current leg at which it is fitted again.
@@ -81,9 +81,9 @@ class Legs:
     """
 
     start_s: FloatArray
-    origin_weight: FloatArray
+    range_prior_weight: FloatArray
     previous_start_s: FloatArray
-    previous_origin: FloatArray
+    previous_range_prior: FloatArray
     previous_prior: GaussianPrior | None
     previous_fisher: GaussianPrior | None
     refit_at: IntArray
@@ -143,7 +143,9 @@ class Legs:
 
     def previous(self) -> Legs:
         """The legs as they were before each run's last change (what a refit fits over)."""
-        return replace(self, start_s=self.previous_start_s, origin_weight=self.previous_origin)
+        return replace(
+            self, start_s=self.previous_start_s, range_prior_weight=self.previous_range_prior
+        )
 
     def changed(
         self,
@@ -154,7 +156,7 @@ class Legs:
         bearings: FloatArray,
     ) -> Legs:
         """After accepted changes: the runs start a leg at ``change_s``, their previous leg
-        (its start, origin weight and priors ``prior``, ``fisher`` before the change, every
+        (its start, range prior weight and priors ``prior``, ``fisher`` before the change, every
         run's) kept for :data:`REFRESHES` refits, the first when the new leg holds
         :data:`REFRESH_GROWTH` times its ``bearings`` now.
 
@@ -165,9 +167,12 @@ class Legs:
         :param bearings: ``(n,)`` the new legs' bearings now.
         """
         total = self.start_s.shape[0]
-        start, weight = self.start_s.copy(), self.origin_weight.copy()
-        prev_start, prev_origin = self.previous_start_s.copy(), self.previous_origin.copy()
-        prev_start[runs], prev_origin[runs] = start[runs], weight[runs]
+        start, weight = self.start_s.copy(), self.range_prior_weight.copy()
+        prev_start, prev_range_prior = (
+            self.previous_start_s.copy(),
+            self.previous_range_prior.copy(),
+        )
+        prev_start[runs], prev_range_prior[runs] = start[runs], weight[runs]
         start[runs], weight[runs] = change_s, 0.0
         at, left = self.refit_at.copy(), self.refits_left.copy()
         at[runs] = np.ceil(REFRESH_GROWTH * bearings).astype(np.int64)
@@ -178,7 +183,7 @@ class Legs:
             start,
             weight,
             prev_start,
-            prev_origin,
+            prev_range_prior,
             with_rows(self.previous_prior, runs, old, total),
             with_rows(self.previous_fisher, runs, old_f, total),
             at,

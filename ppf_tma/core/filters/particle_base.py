@@ -113,16 +113,18 @@ class ParticleFilterBase(BearingFilter):
         self, config: FilterConfig, rng: np.random.Generator | Sequence[np.random.Generator]
     ) -> None:
         super().__init__(config, rng)
-        self.n = config.particles
-        self.cloud: FloatArray = np.zeros((self.runs, STATE_DIM, self.n))
-        self.log_w: FloatArray = np.zeros((self.runs, self.n))
-        self._noise: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
-        self._spare: FloatArray = np.empty((self.runs, STATE_DIM, self.n))
-        rows = np.empty((3, self.runs, self.n))
+        self.particle_count = config.particles
+        self.cloud: FloatArray = np.zeros((self.runs, STATE_DIM, self.particle_count))
+        self.log_w: FloatArray = np.zeros((self.runs, self.particle_count))
+        self._noise: FloatArray = np.empty((self.runs, STATE_DIM, self.particle_count))
+        self._spare: FloatArray = np.empty((self.runs, STATE_DIM, self.particle_count))
+        rows = np.empty((3, self.runs, self.particle_count))
         self._rows: tuple[FloatArray, FloatArray, FloatArray] = (rows[0], rows[1], rows[2])
         self._moments_work: FloatArray | None = None
         self._map_index: IntArray = np.zeros(self.runs, dtype=np.int64)
-        self._probabilities: FloatArray = np.full((self.runs, self.n), 1.0 / self.n)
+        self._probabilities: FloatArray = np.full(
+            (self.runs, self.particle_count), 1.0 / self.particle_count
+        )
         self._groups: list[tuple[int, int, ParticleFilterBase]] = []
         self.likelihood_model = config.likelihood_model
 
@@ -263,7 +265,7 @@ class ParticleFilterBase(BearingFilter):
             cloud = self.cloud[r]  # the predicted cloud: an update moves no particle
             mean = np.mean(cloud, axis=-1)
             dev = cloud - mean[:, None]
-            cov = (dev @ dev.T) / self.n
+            cov = (dev @ dev.T) / self.particle_count
             x, y = float(mean[0]), float(mean[2])
             grad = np.array([y, 0.0, -x, 0.0]) / (x * x + y * y)
             c_h = cov @ grad
@@ -307,7 +309,7 @@ class ParticleFilterBase(BearingFilter):
         else:
             mean = state
         chol = _cholesky_4(cov)
-        h = kernel_bandwidth(self.n)
+        h = kernel_bandwidth(self.particle_count)
         a = math.sqrt(1.0 - h * h)
         eps = self._noise
         for r, rng in enumerate(self.rngs):
@@ -332,7 +334,7 @@ class ParticleFilterBase(BearingFilter):
 
     def _make_groups(self) -> list[tuple[int, int, ParticleFilterBase]]:
         """The groups ``(lo, hi, part)`` of runs stepped together (none for one group)."""
-        size = max(1, self.group_particles // self.n)
+        size = max(1, self.group_particles // self.particle_count)
         if size >= self.runs:
             return []
         return [
@@ -461,7 +463,9 @@ class ParticleFilterBase(BearingFilter):
         :param first: an ``(R, 4, N)`` array the moments may overwrite.
         """
         if self._moments_work is None:
-            size = self.cloud.size * (4 if self.runs * self.n <= ONE_PASS_PRODUCTS else 1)
+            size = self.cloud.size * (
+                4 if self.runs * self.particle_count <= ONE_PASS_PRODUCTS else 1
+            )
             self._moments_work = np.empty(self.cloud.size + size)
         return (
             first,

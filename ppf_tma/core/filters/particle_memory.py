@@ -26,18 +26,20 @@ def _moments_rows(batch: int) -> int:
     return 4 + (16 if batch <= ONE_PASS_PRODUCTS else 4)
 
 
-def particle_filter_bytes(n: int, runs: int, extra_rows: int, group_particles: int) -> int:
-    """Peak bytes of a particle filter of *n* particles over *runs* runs: ``8 R N`` times the
-    float rows (:data:`PARTICLE_ARRAYS`, *extra_rows*, the covariance's workspace of the batch
+def particle_filter_bytes(particles: int, runs: int, extra_rows: int, group_particles: int) -> int:
+    """Peak bytes of a particle filter of *particles* per run over *runs* runs: ``8 R N`` times
+    the float rows (:data:`PARTICLE_ARRAYS`, *extra_rows*, the covariance's workspace of the batch
     and, when it is stepped in groups of about *group_particles* particles, each group's,
     :data:`STEP_TEMPORARIES`) plus :data:`FIXED_TEMPORARIES`.
 
-    :param n: particles per run.
+    :param particles: particles per run ``N``.
     :param runs: runs ``R``.
     :param extra_rows: float rows per run the filter holds beyond :data:`PARTICLE_ARRAYS`.
     :param group_particles: particles per group of runs stepped together.
     """
-    group = max(1, group_particles // n)
-    workspace = _moments_rows(runs * n) + (_moments_rows(group * n) if runs > group else 0)
+    group = max(1, group_particles // particles)
+    workspace = _moments_rows(runs * particles) + (
+        _moments_rows(group * particles) if runs > group else 0
+    )
     rows = PARTICLE_ARRAYS + extra_rows + workspace + STEP_TEMPORARIES
-    return 8 * runs * n * rows + FIXED_TEMPORARIES + 4096 * runs
+    return 8 * runs * particles * rows + FIXED_TEMPORARIES + 4096 * runs

@@ -24,7 +24,7 @@ class ParticleFilter(ParticleFilterBase):
 
     def _init_weights(self, prior_sq_dist: FloatArray) -> None:
         """Samples from the prior carry equal weights."""
-        self.log_w = np.full((self.runs, self.n), -np.log(self.n))
+        self.log_w = np.full((self.runs, self.particle_count), -np.log(self.particle_count))
 
     def _update(self, log_likelihood: FloatArray, detected: BoolArray | None) -> None:
         """``w ∝ w g(x, z)``, normalised by the sum (log-sum-exp); the runs without a bearing
@@ -57,4 +57,4 @@ class ParticleFilter(ParticleFilterBase):
         its cloud, and its weights are uniform already (every step ends uniform)."""
         self._resample_cloud(detected)
         self._swap_buffers()
-        self.log_w.fill(-np.log(self.n))
+        self.log_w.fill(-np.log(self.particle_count))

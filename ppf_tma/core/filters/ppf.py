@@ -36,7 +36,7 @@ class PossibilityParticleFilter(ParticleFilterBase):
     ) -> None:
         super().__init__(config, rng)
         # The resampled log-weights are written here; the two arrays swap.
-        self._spare_log_w: FloatArray = np.empty((self.runs, self.n))
+        self._spare_log_w: FloatArray = np.empty((self.runs, self.particle_count))
         self._normalised = False
 
     def _draw_prior(self, cov: FloatArray) -> FloatArray:
@@ -44,7 +44,9 @@ class PossibilityParticleFilter(ParticleFilterBase):
         if self.config.ppf.init_sampling == "gaussian":
             return self._draw_standard_normal()
         for r, rng in enumerate(self.rngs):
-            self._noise[r] = MaxEntropyGaussian.from_cov(cov[r]).sample_standard(rng, (self.n,)).T
+            self._noise[r] = (
+                MaxEntropyGaussian.from_cov(cov[r]).sample_standard(rng, (self.particle_count,)).T
+            )
         return self._noise
 
     def _draw_process_noise(self, dt: float) -> FloatArray:
@@ -53,7 +55,7 @@ class PossibilityParticleFilter(ParticleFilterBase):
             return self._draw_standard_normal()
         sampler = MaxEntropyGaussian.from_cov(process_noise_cov(dt, self.config.process_noise))
         for r, rng in enumerate(self.rngs):
-            self._noise[r] = sampler.sample_standard(rng, (self.n,)).T
+            self._noise[r] = sampler.sample_standard(rng, (self.particle_count,)).T
         return self._noise
 
     def _init_weights(self, prior_sq_dist: FloatArray) -> None:

@@ -93,7 +93,7 @@ def track_output(
         speed_mps=float(math.hypot(state[1], state[3])),
         particles=particles,
         particle_weights=weights,
-        particle_count=flt.n,
+        particle_count=flt.particle_count,
         scans=flt.scans,
         valid=valid,
         status=status,
@@ -149,10 +149,10 @@ def published_particles(
     :param ownship: the ownship state ``(4,)``.
     :param limit: most particles (0: none).
     """
-    if limit <= 0 or flt.n == 0:  # none asked for, or a Kalman filter
+    if limit <= 0 or flt.particle_count == 0:  # none asked for, or a Kalman filter
         return np.zeros((0, 4)), np.zeros(0)
     cloud, log_w = flt.cloud_and_log_weights()
-    if flt.n > limit:
-        index = np.linspace(0, flt.n - 1, limit).astype(np.intp)
+    if flt.particle_count > limit:
+        index = np.linspace(0, flt.particle_count - 1, limit).astype(np.intp)
         cloud, log_w = cloud[:, index], log_w[index]
     return cloud.T + ownship, np.exp(log_w)
