@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -21,6 +22,7 @@ from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.core.tracking.advice_inputs import track_simulation
 from ppf_tma.interface.markers import QUALITY_COLORS
+from ppf_tma.studies.advice_study import miss_causes, miss_text, prediction_rank_correlation
 from ppf_tma.studies.operator_plot import PlotInputs, operator_figure, operator_plot
 
 
@@ -194,3 +196,45 @@ def test_the_plots_axes_hold_the_operators_artists(tmp_path: Path) -> None:
         plt.close(fig)
     png = operator_plot(inputs, tmp_path / "plot.png")
     assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 50_000
+
+
+def _start(
+    best: float, median: float, motion: str, advised: dict[str, Any], oracle: dict[str, Any]
+) -> dict[str, Any]:
+    return {
+        "best_rms_m": best,
+        "median_rms_m": median,
+        "attainable": best <= 0.5 * median,
+        "target_motion": motion,
+        "error_at_advice_m_median": 900.0,
+        "advised": {"range_sigma": advised, "oracle": oracle},
+        "legs": [
+            {"course_deg": c, "final_rms_m": rms, "predicted_range_sigma_m_median": pred}
+            for c, rms, pred in ((0.0, 100.0, 300.0), (30.0, 200.0, 200.0), (60.0, 300.0, 400.0))
+        ],
+    }
+
+
+def test_a_miss_is_given_its_causes() -> None:
+    """The report's "why" of a miss (advice_study.miss_causes): the median goal out of reach,
+    a target that turns later, the solution's error (the oracle meets what the advice
+    missed) or the criterion (the oracle misses it too)."""
+    met = {"meets_best": True, "meets_median": True, "over_best": 1.0, "over_median": 0.3}
+    only_best = {**met, "meets_median": False, "over_median": 0.7}
+    neither = {**met, "meets_best": False, "meets_median": False, "over_best": 2.0}
+    for o in (met, only_best, neither):
+        o["legs_chosen"] = {"30": 3}
+    assert miss_causes(_start(100.0, 400.0, "cv", neither, met), "range_sigma") == ["solution"]
+    assert miss_causes(_start(100.0, 400.0, "turn", neither, neither), "range_sigma") == [
+        "target turn",
+        "criterion",
+    ]
+    # unattainable: the median goal is no one's to miss; the best goal still is
+    assert miss_causes(_start(300.0, 400.0, "cv", only_best, only_best), "range_sigma") == [
+        "unattainable"
+    ]
+    record = _start(300.0, 400.0, "cv", neither, only_best)
+    assert miss_causes(record, "range_sigma") == ["unattainable", "solution"]
+    assert "oracle 1.00 × best and 0.70 × median (30° × 3)" in miss_text(record, "range_sigma")
+    # the predicted sigmas rank the legs 30, 0, 60; flying them 0, 30, 60
+    assert prediction_rank_correlation(record) == pytest.approx(0.5)

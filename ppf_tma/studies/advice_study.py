@@ -34,6 +34,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from scipy.stats import spearmanr
 
 from ppf_tma.core.advice import LegRequest
 from ppf_tma.core.cells import CellSpec
@@ -363,9 +364,14 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "",
         "## Every start, the default variant",
         "",
+        "*Rank ρ*: Spearman's rank correlation over the 12 legs between the predicted range σ "
+        "(the median over the runs' advice) and the final RMS flown (1: the prediction ranks "
+        "the legs as flying them does); *RMS / σ*: the median over the legs of the final RMS "
+        "over the predicted σ (below 1: the tracker does better than the prediction says).",
+        "",
         "| start | target | advice at | best (course) | median | worst | advised (courses picked) "
-        "| / best | / median | met |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| / best | / median | met | rank ρ | RMS / σ |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in [paper, *results["starts"]]:
         a = r["advised"][default]
@@ -379,7 +385,8 @@ def advice_markdown(results: dict[str, Any]) -> str:
             f"| {r['name']} | {r['target_motion']} | {r['at_s']:.0f} s | "
             f"{r['best_rms_m']:.0f} m ({r['best_course_deg']:.0f}°) | {r['median_rms_m']:.0f} m "
             f"| {r['worst_rms_m']:.0f} m | {a['rms_m']:.0f} m ({_chosen_text(a)}) | "
-            f"{a['over_best']:.2f} | {a['over_median']:.2f} | {met}{note} |"
+            f"{a['over_best']:.2f} | {a['over_median']:.2f} | {met}{note} | "
+            f"{prediction_rank_correlation(r):+.2f} | {_rms_over_predicted(r):.2f} |"
         )
     misses = [
         r
@@ -388,14 +395,103 @@ def advice_markdown(results: dict[str, Any]) -> str:
     ]
     lines += [
         "",
-        f"## Misses ({len(misses)} of {results['geometries']} geometries)",
+        f"## Misses ({len(misses)} of {results['geometries']} geometries) and why",
+        "",
+        "Each miss is given its causes from the study's own numbers (`miss_causes`): "
+        "*unattainable* (the best candidate itself is above "
+        f"{goals['median_factor']:g} × the median: no leg meets the median goal), "
+        "*target turn* (the target turns after the advice: a plan on the constant-velocity "
+        "solution cannot foresee it), *solution* (the oracle, advised on the true state, "
+        "meets the goal the advice missed: the solution's error at the advice misled it) and "
+        "*criterion* (the oracle misses it too: the predicted range σ does not rank the legs "
+        "as the tracker's final error does). The best candidate is picked after the fact on "
+        "the same runs (the minimum of 12 noisy RMS values), so even a perfect ranking "
+        "scores above 1.0 × the best.",
         "",
     ]
+    counts = dict.fromkeys(MISS_CAUSES, 0)
     for r in misses:
-        a = r["advised"][default]
-        lines.append(f"- {r['name']}: {_missed(a)}; {r['description']}")
-    lines.append("")
+        causes = miss_causes(r, default)
+        for cause in causes:
+            counts[cause] += 1
+        lines.append(
+            f"- {r['name']} ({r['target_motion']}): {_missed(r['advised'][default])}; "
+            f"causes: {', '.join(causes)}; {miss_text(r, default)}. {r['description']}"
+        )
+    lines += [
+        "",
+        "Causes over the misses (a miss may have several): "
+        + ", ".join(f"{cause} {n}" for cause, n in counts.items())
+        + ".",
+        "",
+    ]
     return "\n".join(lines) + "\n"
+
+
+MISS_CAUSES = ("unattainable", "target turn", "solution", "criterion")
+"""The causes a miss is given (:func:`miss_causes`)."""
+
+
+def miss_causes(record: dict[str, Any], variant: str) -> list[str]:
+    """Why a start's advised leg missed a goal, from the study's numbers (the report's
+    "Misses"): ``unattainable`` (the best candidate is above the median factor times the
+    median), ``target turn`` (the target turns after the advice), ``solution`` (the oracle
+    meets a goal the variant missed) and ``criterion`` (the oracle misses one the variant
+    missed).
+
+    :param record: a start's record (:func:`start_record`, as in ``results.json``).
+    :param variant: the advice variant.
+    """
+    advised, oracle = record["advised"][variant], record["advised"][ORACLE]
+    causes = []
+    if not record["attainable"]:
+        causes.append("unattainable")
+    if record["target_motion"] == "turn":
+        causes.append("target turn")
+    missed = [g for g in ("meets_best", "meets_median") if not advised[g]]
+    if not record["attainable"]:
+        missed = [g for g in missed if g != "meets_median"]
+    if any(oracle[g] for g in missed):
+        causes.append("solution")
+    if any(not oracle[g] for g in missed):
+        causes.append("criterion")
+    return causes
+
+
+def miss_text(record: dict[str, Any], variant: str) -> str:
+    """The numbers behind :func:`miss_causes`: the best candidate against the median, the
+    solution's error at the advice and the oracle's result.
+
+    :param record: a start's record.
+    :param variant: the advice variant.
+    """
+    oracle = record["advised"][ORACLE]
+    best_over_median = record["best_rms_m"] / record["median_rms_m"]
+    return (
+        f"best = {best_over_median:.2f} × median, solution "
+        f"{record['error_at_advice_m_median']:.0f} m off at the advice (median), oracle "
+        f"{oracle['over_best']:.2f} × best and "
+        f"{oracle['over_median']:.2f} × median ({_chosen_text(oracle)})"
+    )
+
+
+def prediction_rank_correlation(record: dict[str, Any]) -> float:
+    """Spearman's rank correlation over a start's legs between the predicted range sigma
+    (the median over its runs) and the final RMS flown.
+
+    :param record: a start's record.
+    """
+    predicted = [leg["predicted_range_sigma_m_median"] for leg in record["legs"]]
+    flown = [leg["final_rms_m"] for leg in record["legs"]]
+    return float(spearmanr(predicted, flown).statistic)
+
+
+def _rms_over_predicted(record: dict[str, Any]) -> float:
+    return float(
+        np.median(
+            [leg["final_rms_m"] / leg["predicted_range_sigma_m_median"] for leg in record["legs"]]
+        )
+    )
 
 
 def _chosen_text(advised: dict[str, Any]) -> str:
