@@ -144,49 +144,58 @@ class TrackerNodeOptions:
         read_only=True,
     )
     diagnostics_max_contacts: int = setting(
-        100,
+        DiagnosticLimits.max_contacts,
         "Most contact statuses on /diagnostics, the worst levels first.",
         low=0,
         high=100_000,
     )
     diag_odom_age_warn_s: float = setting(
-        2.0, "Diagnostics WARN: last odometry older than this, wall s.", low=0.0, high=1e6
+        DiagnosticLimits.odom_age_warn_s,
+        "Diagnostics WARN: last odometry older than this, wall s.",
+        low=0.0,
+        high=1e6,
     )
     diag_odom_age_error_s: float = setting(
-        10.0, "Diagnostics ERROR: last odometry older than this, wall s.", low=0.0, high=1e6
+        DiagnosticLimits.odom_age_error_s,
+        "Diagnostics ERROR: last odometry older than this, wall s.",
+        low=0.0,
+        high=1e6,
     )
     diag_estimate_age_warn_s: float = setting(
-        120.0,
+        DiagnosticLimits.estimate_age_warn_s,
         "Diagnostics WARN: a contact's last estimate older than this, wall s.",
         low=0.0,
         high=1e7,
     )
     diag_estimate_age_error_s: float = setting(
-        600.0,
+        DiagnosticLimits.estimate_age_error_s,
         "Diagnostics ERROR: a contact's last estimate older than this, wall s.",
         low=0.0,
         high=1e7,
     )
     diag_position_sigma_warn_m: float = setting(
-        5000.0,
+        DiagnosticLimits.position_sigma_warn_m,
         "Diagnostics WARN: a contact's position sigma (sqrt of the trace) above this, m.",
         low=0.0,
         high=1e9,
     )
     diag_processing_warn_ms: float = setting(
-        100.0,
+        DiagnosticLimits.processing_warn_ms,
         "Diagnostics WARN: p99 processing time per bearing above this, ms.",
         low=0.0,
         high=1e6,
     )
     diag_processing_error_ms: float = setting(
-        1000.0,
+        DiagnosticLimits.processing_error_ms,
         "Diagnostics ERROR: p99 processing time per bearing above this, ms.",
         low=0.0,
         high=1e6,
     )
     diag_backlog_warn: int = setting(
-        100, "Diagnostics WARN: this many bearings queued or more.", low=1, high=10_000_000
+        DiagnosticLimits.backlog_warn,
+        "Diagnostics WARN: this many bearings queued or more.",
+        low=1,
+        high=10_000_000,
     )
     shard: str = setting(
         "0/1",
