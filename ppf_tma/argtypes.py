@@ -85,3 +85,23 @@ def list_of(kind: Callable[[str], T]) -> Callable[[str], list[T]]:
         return [kind(item) for item in items]
 
     return parse
+
+
+def add_rtol_option(parser: argparse.ArgumentParser, rtol: float, help_text: str) -> None:
+    """The ``--rtol [R]`` of a comparing command (``bag compare``, ``compare``): 0, bytes
+    equal, by default; given without a value, *rtol* (its tolerance of
+    :mod:`ppf_tma.core.tolerance`).
+
+    :param parser: the command's parser.
+    :param rtol: the tolerance of a bare ``--rtol``.
+    :param help_text: what the tolerance compares.
+    """
+    parser.add_argument(
+        "--rtol",
+        type=nonnegative_float,
+        nargs="?",
+        const=rtol,
+        default=0.0,
+        metavar="R",
+        help=help_text,
+    )

@@ -7,7 +7,13 @@ import json
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import list_of, nonnegative_float, nonnegative_int, positive_int
+from ppf_tma.argtypes import (
+    add_rtol_option,
+    list_of,
+    nonnegative_float,
+    nonnegative_int,
+    positive_int,
+)
 from ppf_tma.command_options import (
     add_cluster_options,
     add_filter_settings_options,
@@ -96,14 +102,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     add_scenario_options(p)
     p.add_argument("first", type=Path, help="a results JSON file or an output directory")
     p.add_argument("second", type=Path, help="the other one")
-    p.add_argument(
-        "--rtol",
-        type=nonnegative_float,
-        nargs="?",
-        const=STUDY_RTOL,
-        default=0.0,
-        metavar="R",
-        help="compare the numbers, not the bytes: integers, strings and nulls equal, floats "
+    add_rtol_option(
+        p,
+        STUDY_RTOL,
+        "compare the numbers, not the bytes: integers, strings and nulls equal, floats "
         f"within R relative (default R: {STUDY_RTOL:g}), a NEES beyond {NEES_LIMIT:g} only as "
         "beyond it; reports that differ are then noted, not failed (default: byte for byte)",
     )

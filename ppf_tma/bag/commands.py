@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import nonnegative_float, positive_float
+from ppf_tma.argtypes import add_rtol_option, nonnegative_float, positive_float
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.sim_config import REFERENCE_NAMES
@@ -371,14 +371,8 @@ def _register_compare(sub: Any) -> None:
     )
     p.add_argument("first", type=Path, help="a bag directory or .mcap/.db3 file")
     p.add_argument("second", type=Path, help="the other one")
-    p.add_argument(
-        "--rtol",
-        type=nonnegative_float,
-        nargs="?",
-        const=BAG_RTOL,
-        default=0.0,
-        metavar="R",
-        help=f"floats within R relative (default R: {BAG_RTOL:g}) instead of equal bytes",
+    add_rtol_option(
+        p, BAG_RTOL, f"floats within R relative (default R: {BAG_RTOL:g}) instead of equal bytes"
     )
 
 

@@ -22,7 +22,7 @@ import math
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypedDict, Unpack
 
 import numpy as np
 import numpy.typing as npt
@@ -209,6 +209,7 @@ def track_batch(
     ownship: FloatArray,
     init_scans: int,
     with_covariance: bool,
+    *,
     width: int | None = None,
     stop: int | None = None,
 ) -> Iterator[tuple[int, Estimate]]:
@@ -465,31 +466,32 @@ def _cached(cache: ChunkCache | None, task: ChunkTask) -> ChunkOutput | None:
     return cache.load(task.cache_key(), (len(task.run_indices), task.scenario.scans))
 
 
+class RunOptions(TypedDict, total=False):
+    """How :func:`run_cells` runs the chunks: its keyword parameters, for the functions that
+    hand them on (:func:`run_study`)."""
+
+    workers: int | None
+    chunk_runs: int | None
+    progress: Callable[[int], None] | None
+    with_nees: bool
+    executor: Executor | None
+    cache: ChunkCache | None
+
+
 def run_study(
     scenario: Scenario,
     specs: Iterable[CellSpec],
     runs: int,
     seed: int,
-    workers: int | None = None,
-    chunk_runs: int | None = None,
-    progress: Callable[[int], None] | None = None,
-    with_nees: bool = False,
-    executor: Executor | None = None,
-    cache: ChunkCache | None = None,
+    **options: Unpack[RunOptions],
 ) -> list[CellResult]:
-    """Run every cell of a study on one scenario (see :func:`run_cells`).
+    """Run every cell of a study on one scenario: :func:`run_cells` of one
+    :class:`StudyCell` per spec, with *options* (:class:`RunOptions`) as it takes them.
 
     :param scenario: the scenario.
     :param specs: the cells.
     :param runs: Monte Carlo runs per cell.
     :param seed: the study's seed.
-    :param workers: worker processes (default: all cores; 1 runs in this process).
-    :param chunk_runs: runs per chunk (default: :func:`default_chunk_runs`).
-    :param progress: called with the number of runs finished by each chunk.
-    :param with_nees: also compute every estimate's NEES.
-    :param executor: where the chunks run (default: a local pool of *workers*).
-    :param cache: finished chunks to reuse, and where to store the others.
     :returns: one result per cell, in the order of ``specs``.
     """
-    cells = [StudyCell(scenario, spec) for spec in specs]
-    return run_cells(cells, runs, seed, workers, chunk_runs, progress, with_nees, executor, cache)
+    return run_cells([StudyCell(scenario, spec) for spec in specs], runs, seed, **options)

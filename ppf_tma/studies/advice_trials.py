@@ -116,7 +116,7 @@ def run_trial(
     first = batches[0]
     est = None
     for _, scan_est in track_batch(
-        flt, first, times, own_times, spec.init_scans, True, spec.init_scans, k_at + 1
+        flt, first, times, own_times, spec.init_scans, True, width=spec.init_scans, stop=k_at + 1
     ):
         est = scan_est
     assert est is not None and est.covariance is not None

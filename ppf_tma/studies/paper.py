@@ -67,7 +67,7 @@ def run_paper_study(
         specs,
         runs,
         seed,
-        workers,
+        workers=workers,
         progress=progress.advance,
         executor=executor,
         cache=cache,
