@@ -175,13 +175,13 @@ def median_ignoring_nan(values: npt.ArrayLike) -> FloatArray:
     count = np.count_nonzero(~np.isnan(v), axis=-1)
     if v.shape[-1] == 0:
         return np.full(count.shape, np.nan)
-    ordered = np.sort(v, axis=-1)  # NaN last
-    high = count // 2
-    low = np.where(count % 2 == 1, high, high - 1)
-    last = v.shape[-1] - 1
-    pick_low = np.take_along_axis(ordered, np.clip(low, 0, last)[..., None], axis=-1)[..., 0]
-    pick_high = np.take_along_axis(ordered, np.minimum(high, last)[..., None], axis=-1)[..., 0]
-    return np.where(count > 0, (pick_low + pick_high) / 2.0, np.nan)
+    rows = np.sort(v, axis=-1).reshape(-1, v.shape[-1])  # NaN last
+    flat = count.reshape(-1)
+    high = flat // 2
+    low = np.maximum(high - 1 + flat % 2, 0)  # = high for an odd count
+    index = np.arange(rows.shape[0])
+    middle = (rows[index, low] + rows[index, np.minimum(high, v.shape[-1] - 1)]) / 2.0
+    return np.where(count > 0, middle.reshape(count.shape), np.nan)
 
 
 @functools.lru_cache(maxsize=64)
