@@ -304,7 +304,13 @@ def test_the_tracker_reports_quality_from_unobservable_to_solid() -> None:
     assert fields["range_sigma"] == outputs[-1].range_sigma_m
     assert fields["bearing_rate_residual"] == outputs[-1].bearing_rate_residual_rad_s
     picture = TacticalPicture("map")
-    for out in (outputs[0], outputs[-1]):
+    assert {o.quality for o in outputs} == {
+        QUALITY_UNOBSERVABLE,
+        QUALITY_CONVERGING,
+        QUALITY_SOLID,
+    }  # the track passes through every state, and every ellipse shows its own
+    for out in outputs:
+        picture.record(out)
         (ellipse,) = [m for m in picture.markers(out)["markers"] if m["ns"] == "ellipse"]
         rgb = QUALITY_COLORS[out.quality]
         assert (ellipse["color"]["r"], ellipse["color"]["g"], ellipse["color"]["b"]) == rgb
