@@ -28,14 +28,37 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from ppf_tma.core.advice import LegRequest, candidate_legs, leg_information, leg_ownship
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.studies.advice_study import BEST_FACTOR, MEDIAN_FACTOR, study_starts
 from ppf_tma.studies.advice_trials import start_ownship_at
 
 
-def track_bound_sigmas(start: Scenario, at_s: float) -> list[float]:
+def prior_information(start: Scenario, at_s: float) -> FloatArray:
+    """The information of the tracker's prior (eq. 13 without its bearing:
+    :class:`~ppf_tma.core.filters.config.PriorConfig`'s range at the first scan and each
+    velocity component) about the state at *at_s*, ``(4, 4)``, at the truth."""
+    prior = start.prior
+    t0 = float(start.scan_times[0])
+    back = t0 - at_s
+    truth0 = start.target.state(np.array([t0]))[0]
+    own0 = start.ownship.state(np.array([t0]))[0]
+    east, north = truth0[0] - own0[0], truth0[2] - own0[2]
+    r = float(np.hypot(east, north))
+    ux, uy = east / r, north / r
+    grad = np.array([ux, ux * back, uy, uy * back])  # d range(t0) / d state(at_s)
+    info = np.outer(grad, grad) / prior.range_sigma_m**2
+    info[1, 1] += 1.0 / prior.velocity_sigma_mps**2
+    info[3, 3] += 1.0 / prior.velocity_sigma_mps**2
+    return info
+
+
+def track_bound_sigmas(start: Scenario, at_s: float, with_prior: bool = False) -> list[float]:
     """Per candidate leg (the study's grid and order), the whole track's range-sigma bound
-    at the last scan about the true state at *at_s* (module doc), m."""
+    at the last scan about the true state at *at_s* (module doc), m.
+
+    :param with_prior: add the tracker's prior information (:func:`prior_information`).
+    """
     times = start.scan_times
     own_at = start_ownship_at(start, at_s)
     request = replace(LegRequest(), horizon_s=float(times[-1]) - at_s, start_delay_s=0.0)
@@ -43,6 +66,8 @@ def track_bound_sigmas(start: Scenario, at_s: float) -> list[float]:
     truth = start.target.state(np.array([at_s]))[0]
     own = np.stack([leg_ownship(start.ownship, leg).state(times) for leg in legs])
     info, _ = leg_information(truth[None], at_s, own, times, 1.0 / start.bearing_sigma_rad**2)
+    if with_prior:
+        info = info + prior_information(start, at_s)
     span = float(times[-1]) - at_s
     sigmas = []
     for c in range(len(legs)):
@@ -57,6 +82,11 @@ def track_bound_sigmas(start: Scenario, at_s: float) -> list[float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--results", type=Path, default=Path("docs/advice/results.json"))
+    parser.add_argument(
+        "--with-prior",
+        action="store_true",
+        help="add the tracker's range and velocity prior to the bearings' information",
+    )
     args = parser.parse_args()
     results: dict[str, Any] = json.loads(args.results.read_text())
     records = [results["paper"], *results["starts"]]
@@ -66,7 +96,7 @@ def main() -> None:
     for (start, at_s), record in zip(starts, records, strict=True):
         if abs(at_s - record["at_s"]) > 1e-6:
             raise SystemExit(f"{record['name']}: not the results' start (another seed?)")
-        bound = track_bound_sigmas(start, at_s)
+        bound = track_bound_sigmas(start, at_s, args.with_prior)
         flown = [leg["final_rms_m"] for leg in record["legs"]]
         advice = [leg["predicted_range_sigma_m_median"] for leg in record["legs"]]
         picked = flown[int(np.argmin(bound))]
