@@ -29,6 +29,7 @@ from scipy.stats import spearmanr
 
 from ppf_tma.core.advice import LegRequest, candidate_legs, leg_information, leg_ownship
 from ppf_tma.core.arrays import FloatArray
+from ppf_tma.core.filters.mle_cost import RangePrior, range_prior_terms
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.studies.advice_study import BEST_FACTOR, MEDIAN_FACTOR, study_starts
 from ppf_tma.studies.advice_trials import start_ownship_at
@@ -51,6 +52,31 @@ def prior_information(start: Scenario, at_s: float) -> FloatArray:
     info[1, 1] += 1.0 / prior.velocity_sigma_mps**2
     info[3, 3] += 1.0 / prior.velocity_sigma_mps**2
     return info
+
+
+def prior_map_error_m(start: Scenario, at_s: float) -> float:
+    """The position error at *at_s* of the tracker's prior alone (the `mle` cost's range and
+    velocity prior, :func:`~ppf_tma.core.filters.mle_cost.range_prior_terms`) along the one
+    family of solutions that bearings from a straight ownship leg cannot tell apart (the true
+    relative state scaled by ``k``): where it is small, the prior happens to sit on the truth
+    and a leg that adds little information keeps that lucky solution, m."""
+    times = start.scan_times
+    rel = start.target.state(np.array([at_s]))[0] - start.ownship.state(np.array([at_s]))[0]
+    own_at = start.ownship.state(np.array([at_s]))[0]
+    own0 = start.ownship.state(times[:1])[0]
+    p = start.prior
+    prior = RangePrior(
+        float(times[0]) - at_s,
+        np.array([own0[0]]),
+        np.array([own0[2]]),
+        p.range_m,
+        p.range_sigma_m,
+        p.velocity_sigma_mps,
+    )
+    scales = np.linspace(0.2, 3.0, 2801)
+    costs = range_prior_terms(prior, scales[:, None] * rel + own_at)[0]
+    k = float(scales[int(np.argmin(costs))])
+    return abs(k - 1.0) * float(np.hypot(rel[0], rel[2]))
 
 
 def track_bound_sigmas(start: Scenario, at_s: float, with_prior: bool = False) -> list[float]:
@@ -91,7 +117,10 @@ def main() -> None:
     results: dict[str, Any] = json.loads(args.results.read_text())
     records = [results["paper"], *results["starts"]]
     starts = study_starts(results["geometries"])
-    print("start        motion  rho(bound)  rho(advice)  bound's pick / best  RMS / bound")
+    print(
+        "start        motion  rho(bound)  rho(advice)  bound's pick / best  RMS / bound  "
+        "prior MAP error  error at advice"
+    )
     picks, both = [], []
     for (start, at_s), record in zip(starts, records, strict=True):
         if abs(at_s - record["at_s"]) > 1e-6:
@@ -106,7 +135,9 @@ def main() -> None:
         print(
             f"{record['name']:12} {record['target_motion']:6} {spearmanr(bound, flown)[0]:+10.2f} "
             f"{spearmanr(advice, flown)[0]:+12.2f} {pick:20.2f} "
-            f"{float(np.median(np.divide(flown, bound))):12.2f}"
+            f"{float(np.median(np.divide(flown, bound))):12.2f} "
+            f"{prior_map_error_m(start, at_s):14.0f} m "
+            f"{record['error_at_advice_m_median']:13.0f} m"
         )
     within = sum(p <= BEST_FACTOR for p in picks[1:])
     print(
