@@ -185,21 +185,17 @@ class TrackerRuntime:
         node, opts = self.node, self.options
         self.fix_sub: Any = None
         self._odom_group = PolledGroup()
-        self.odom_sub = node.create_subscription(
+        self.odom_sub = self._input(
             Odometry,
             topics.OWNSHIP_ODOM_TOPIC,
             self.on_odometry,
-            sensor_qos(opts.odom_queue_depth),
+            opts.odom_queue_depth,
+            "odometry",
             callback_group=self._odom_group,  # polled when fast (ros/polled.py)
-            event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("odometry")),
             raw=True,  # read with odometry_cdr: no message objects built
         )
-        self.bearing_sub = node.create_subscription(
-            Bearing,
-            topics.BEARING_TOPIC,
-            self.on_bearing,
-            sensor_qos(opts.bearing_queue_depth),
-            event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("bearing")),
+        self.bearing_sub = self._input(
+            Bearing, topics.BEARING_TOPIC, self.on_bearing, opts.bearing_queue_depth, "bearing"
         )
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         flush = node.create_timer(FLUSH_PERIOD_S, self.on_flush_timer, clock=steady)
@@ -207,12 +203,8 @@ class TrackerRuntime:
         self._odom_rate = RateSwitch(self._odom_group, poll)
         self._inputs = [self.odom_sub, self.bearing_sub, flush, poll]
         if opts.ownship_source != FROM_ODOMETRY:
-            self.fix_sub = node.create_subscription(
-                NavSatFix,
-                topics.OWNSHIP_FIX_TOPIC,
-                self.on_fix,
-                sensor_qos(opts.odom_queue_depth),
-                event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost("fix")),
+            self.fix_sub = self._input(
+                NavSatFix, topics.OWNSHIP_FIX_TOPIC, self.on_fix, opts.odom_queue_depth, "fix"
             )
             self._inputs.append(self.fix_sub)
         if opts.diagnostics_period_s > 0:
@@ -224,6 +216,34 @@ class TrackerRuntime:
         self._more_work = node.create_guard_condition(self._work)
         self._inputs.append(self._more_work)
         self._watch_clock_jumps()
+
+    def _input(
+        self,
+        msg_type: Any,
+        topic: str,
+        callback: Callable[[Any], None],
+        depth: int,
+        what: str,
+        **options: Any,
+    ) -> Any:
+        """A subscription of one input: sensor QoS, its lost messages counted and warned
+        about (:meth:`_lost`).
+
+        :param msg_type: the message type.
+        :param topic: the topic.
+        :param callback: called with each message.
+        :param depth: the queue depth.
+        :param what: the input's name in the counts and warnings.
+        :param options: further ``create_subscription`` options (callback group, raw).
+        """
+        return self.node.create_subscription(
+            msg_type,
+            topic,
+            callback,
+            sensor_qos(depth),
+            event_callbacks=SubscriptionEventCallbacks(message_lost=self._lost(what)),
+            **options,
+        )
 
     def close_inputs(self) -> None:
         """Unsubscribe, stop the timers and the clock watch: nothing comes in or goes out on
