@@ -2,7 +2,8 @@
 
 A ``FloatArray`` holds float64 values (states, bearings, weights), an ``IntArray`` int64
 counts or run indices, a ``BoolArray`` masks (detections, gates), a ``ComplexArray`` complex128
-values.  An index array of numpy's own ``intp`` is annotated where it is made.
+values, an ``IndexArray`` numpy's own ``intp`` indices (``flatnonzero``, ``argsort``,
+``searchsorted``).
 """
 
 from __future__ import annotations
@@ -14,3 +15,4 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 ComplexArray = npt.NDArray[np.complex128]
+IndexArray = npt.NDArray[np.intp]

@@ -47,13 +47,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.filters.base import BearingFilter
 from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import wrap_angle
-
-IntArray = npt.NDArray[np.intp]
 
 MAX_INIT_SCANS = 10
 """Largest window (the pairs are enumerated: ``M (M - 1) / 2`` lines of ``M`` bearings)."""
@@ -79,8 +77,8 @@ class InitiationDecision:
 
     centre_rad: FloatArray
     rejected: BoolArray
-    inliers: IntArray
-    prior_scan: IntArray
+    inliers: IndexArray
+    prior_scan: IndexArray
 
     @property
     def predicted_across(self) -> BoolArray:

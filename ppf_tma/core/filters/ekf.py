@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.filters.kalman_base import (
     CartesianKalmanFilter,
     DetectedRuns,
@@ -22,7 +22,6 @@ from ppf_tma.core.filters.kalman_base import (
     StateUpdate,
 )
 from ppf_tma.core.filters.kalman_common import (
-    IntArray,
     linearised_update,
     require,
 )
@@ -34,7 +33,7 @@ MIN_RANGE_M = 1.0
 and the update is refused (``ValueError``) instead of producing a meaningless state."""
 
 
-def require_range(mean: FloatArray, filter_name: str, runs: IntArray | None = None) -> None:
+def require_range(mean: FloatArray, filter_name: str, runs: IndexArray | None = None) -> None:
     """Raise a ``ValueError`` naming the runs whose predicted range (any component's) is
     below :data:`MIN_RANGE_M`.
 

@@ -16,11 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.filters.base import BearingFilter, Scan
 from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
-    IntArray,
     bad_runs,
     cv_predict,
     require,
@@ -42,7 +41,7 @@ StateUpdate = tuple[KalmanState, BoolArray]
 runs whose bearing is beyond the gate."""
 
 
-def take_runs(state: KalmanState, rows: IntArray) -> KalmanState:
+def take_runs(state: KalmanState, rows: IndexArray) -> KalmanState:
     """The given runs of every array of a state.
 
     :param state: arrays ``(R, ...)``.
@@ -81,7 +80,7 @@ class DetectedRuns:
     bearing_rad: FloatArray
     sigma_rad: float
     forced: BoolArray
-    runs: IntArray | None
+    runs: IndexArray | None
 
 
 class KalmanFilterBase(BearingFilter):

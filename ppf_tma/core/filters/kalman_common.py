@@ -12,18 +12,14 @@ may change their summation order, hence the last bits, with the batch shape).
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 
-from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.models import (
     check_interval,
     process_noise_cov,
     propagate_cv,
     wrap_angle,
 )
-
-IntArray = npt.NDArray[np.intp]
-
 
 # -- batch-stable small-matrix algebra ------------------------------------------------------
 
@@ -151,7 +147,7 @@ def bad_runs(mean: FloatArray, cov: FloatArray) -> BoolArray:
     return np.asarray(bad.reshape(bad.shape[0], -1).any(axis=1))
 
 
-def require(ok: BoolArray, filter_name: str, what: str, runs: IntArray | None = None) -> None:
+def require(ok: BoolArray, filter_name: str, what: str, runs: IndexArray | None = None) -> None:
     """Raise a ``ValueError`` naming the runs where ``ok`` is False.
 
     :param ok: ``(R,)`` or ``(R, ...)`` flags (a run fails if any of its entries does).

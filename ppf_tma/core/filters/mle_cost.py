@@ -36,12 +36,9 @@ import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
-import numpy.typing as npt
 
-from ppf_tma.core.arrays import FloatArray
+from ppf_tma.core.arrays import FloatArray, IndexArray
 from ppf_tma.core.noise import LikelihoodModel
-
-IntArray = npt.NDArray[np.intp]
 
 MIN_RANGE_M = 1.0
 """Ranges below this count as this in the gradient ``H ~ 1 / r`` and in the log-range prior
@@ -78,7 +75,7 @@ class GaussianPrior:
     mean: FloatArray
     information: FloatArray
 
-    def take(self, rows: IntArray) -> GaussianPrior:
+    def take(self, rows: IndexArray) -> GaussianPrior:
         """The given rows."""
         return GaussianPrior(self.mean[rows], self.information[rows])
 
@@ -107,7 +104,7 @@ class RangePrior:
     velocity_sigma_mps: float
     weight: FloatArray | None = None
 
-    def take(self, rows: IntArray) -> RangePrior:
+    def take(self, rows: IndexArray) -> RangePrior:
         """The given rows."""
         weight = None if self.weight is None else self.weight[rows]
         return replace(self, own_x=self.own_x[rows], own_y=self.own_y[rows], weight=weight)
@@ -153,7 +150,7 @@ class Window:
         """``K``."""
         return int(self.tau_s.shape[0])
 
-    def take(self, rows: IntArray) -> Window:
+    def take(self, rows: IndexArray) -> Window:
         """The given rows (copies)."""
         return Window(
             self.tau_s,

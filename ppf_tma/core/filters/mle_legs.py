@@ -42,12 +42,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.filters.mle_cost import (
     MIN_RANGE_M,
     Evaluation,
     GaussianPrior,
-    IntArray,
     Window,
     evaluate,
     fisher_information,
@@ -106,9 +105,9 @@ class LegScores:
     """
 
     statistic: FloatArray
-    candidates: IntArray
+    candidates: IndexArray
 
-    def best(self) -> tuple[FloatArray, IntArray]:
+    def best(self) -> tuple[FloatArray, IndexArray]:
         """Every row's largest statistic ``(B,)`` and the index into :attr:`candidates` of
         where it is ``(B,)``."""
         where = np.argmax(self.statistic, axis=1)
@@ -119,7 +118,7 @@ def leg_scores(
     window: Window,
     loss: LikelihoodModel,
     states: FloatArray,
-    candidates: IntArray,
+    candidates: IndexArray,
     valid: BoolArray,
 ) -> LegScores:
     """Rao's score statistic for a change of velocity at the time of each candidate scan
@@ -229,7 +228,7 @@ class TwoLegWindow:
         """Scans of each of the two evaluations (the work of one is twice this)."""
         return 2 * self.old.scans
 
-    def take(self, rows: IntArray) -> TwoLegWindow:
+    def take(self, rows: IndexArray) -> TwoLegWindow:
         """The given rows."""
         return TwoLegWindow(self.old.take(rows), self.new.take(rows), self.tau_c[rows])
 
@@ -246,7 +245,7 @@ def velocity_prior(rows: int, velocity_sigma_mps: float) -> GaussianPrior:
     return GaussianPrior(np.zeros((rows, 4)), info)
 
 
-def split_window(window: Window, change: IntArray, velocity_sigma_mps: float) -> TwoLegWindow:
+def split_window(window: Window, change: IndexArray, velocity_sigma_mps: float) -> TwoLegWindow:
     """The two-leg view of a window with each row's change at scan ``change[b]``; the new
     leg's velocity has the prior of a new track (:func:`velocity_prior`: without it, a
     new leg of a few bearings leaves its velocity along the line of sight free).
@@ -383,7 +382,7 @@ def leg_candidates(
     detected: BoolArray,
     min_scans: int,
     since_s: float = -math.inf,
-) -> tuple[IntArray, BoolArray]:
+) -> tuple[IndexArray, BoolArray]:
     """The scans a leg change may be tested at: every scan of a run's current leg from
     ``since_s`` on with at least ``min_scans`` bearings of the leg before it and from it on,
     in the detected runs.
@@ -418,8 +417,8 @@ class LegChange:
     :param ratio: ``(n,)`` the two-leg likelihood ratio ``2 (C_one - C_two)``.
     """
 
-    runs: IntArray
-    change: IntArray
+    runs: IndexArray
+    change: IndexArray
     states: FloatArray
     new_leg: NewLeg
     statistic: FloatArray
@@ -430,7 +429,7 @@ def two_leg_fits(
     window: Window,
     loss: LikelihoodModel,
     states: FloatArray,
-    change: IntArray,
+    change: IndexArray,
     velocity_sigma_mps: float,
     iterations: int,
 ) -> tuple[FloatArray, FloatArray, TwoLegWindow]:
@@ -463,7 +462,7 @@ class LegFit:
     """
 
     cost: FloatArray
-    change: IntArray
+    change: IndexArray
     solution: FloatArray
     window: TwoLegWindow
 
@@ -506,10 +505,10 @@ class FitSettings:
 def best_two_leg(
     window: Window,
     states: FloatArray,
-    candidates: IntArray,
+    candidates: IndexArray,
     usable: BoolArray,
     settings: FitSettings,
-    around: IntArray | None = None,
+    around: IndexArray | None = None,
 ) -> LegFit:
     """The two-leg model fitted over each row's candidate change scans: a coarse grid of
     :data:`LEG_GRID` of them, then around its best, halving the spacing down to
@@ -552,7 +551,7 @@ def best_two_leg(
 def detect_leg_changes(
     window: Window,
     states: FloatArray,
-    candidates: IntArray,
+    candidates: IndexArray,
     valid: BoolArray,
     threshold: float,
     fisher_prior: GaussianPrior | None,
@@ -602,8 +601,8 @@ def detect_leg_changes(
 def _fit_costs(
     window: Window,
     states: FloatArray,
-    candidates: IntArray,
-    index: IntArray,
+    candidates: IndexArray,
+    index: IndexArray,
     usable: BoolArray,
     settings: FitSettings,
 ) -> tuple[FloatArray, FloatArray]:

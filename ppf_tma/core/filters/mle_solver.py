@@ -18,11 +18,10 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.filters.kalman_common import cholesky
 from ppf_tma.core.filters.mle_cost import (
     Evaluation,
-    IntArray,
     dot,
     evaluate,
     matvec,
@@ -43,7 +42,7 @@ class Rows(Protocol):
     def scans(self) -> int:
         """Scans of an evaluation."""
 
-    def take(self, rows: IntArray) -> Any:
+    def take(self, rows: IndexArray) -> Any:
         """The given rows."""
 
 
@@ -160,7 +159,7 @@ def levenberg_marquardt(
     loss: LikelihoodModel,
     starts: FloatArray,
     iterations: int | npt.NDArray[np.int64],
-    leaders: IntArray | None = None,
+    leaders: IndexArray | None = None,
     objective: Objective = evaluate,
 ) -> Solution:
     """Minimise the cost of every row from its start; each row has its own damping and stops
