@@ -12,6 +12,7 @@ import pytest
 from ppf_tma.core.spelling import parse_spelling, spelling_of
 from ppf_tma.interface.default_tracker import default_cell
 from ppf_tma.studies import robust_aggregate as agg
+from ppf_tma.studies import robust_report
 from ppf_tma.studies import robust_select as sel
 from ppf_tma.studies.paper_grid import (
     DEFAULT_GOALS_PCT,
@@ -684,3 +685,13 @@ def test_a_study_with_target_motions_reports_them_from_its_results() -> None:
     assert "| mle+student-t | 45 / 30 | 45 / 30 |" in text
     overview = "| mle+student-t | 0.0 [0.0, 4.6]; 1.00×; NEES 4 | 0.0 [0.0, 4.6]; 1.00×; NEES 30 |"
     assert overview in text
+
+
+def test_a_study_with_fewer_runs_than_the_default_says_what_it_gives_up() -> None:
+    results = _motion_results(_motion_config("ekf", "ekf"))
+    results.update(seed=2026, seconds=1.0, runs=50)
+    header = "\n".join(robust_report._header(results))
+    assert "50 runs per cell, fewer than the default study's 100" in header
+    assert "up to 7.1 % (at 100 runs: 3.7 %)" in header
+    results["runs"] = 100
+    assert "fewer than the default" not in "\n".join(robust_report._header(results))

@@ -17,6 +17,7 @@ from ppf_tma.studies.figures import plot_divergence_by_noise, plot_rms
 from ppf_tma.studies.robust_aggregate import (
     ALPHA,
     FilterKey,
+    Rate,
     Results,
     bound_ratio,
     cells_by_key,
@@ -37,6 +38,7 @@ from ppf_tma.studies.robust_choice import (
     which_filter,
 )
 from ppf_tma.studies.robust_goals import goals_section
+from ppf_tma.studies.robust_grid import DEFAULT_RUNS
 from ppf_tma.studies.robust_motion import motion_section
 
 
@@ -59,9 +61,22 @@ def _header(results: Results) -> list[str]:
         f"{float(results['seconds']):.0f} s with {results['workers']} worker(s).  Every filter "
         "of a geometry and noise condition sees the same bearings (common random numbers); "
         "each figure carries its 95 % interval (Wilson for divergence, bootstrap over runs "
-        "otherwise).",
+        "otherwise)." + _fewer_runs(int(results["runs"])),
         "",
     ]
+
+
+def _fewer_runs(runs: int) -> str:
+    """What a study with fewer runs per cell than the default study's gives up (empty for
+    the default's or more)."""
+    if runs >= DEFAULT_RUNS:
+        return ""
+    return (
+        f"  {runs} runs per cell, fewer than the default study's {DEFAULT_RUNS} (to fit the "
+        f"time of the machine it ran on): a cell with no lost run has a divergence interval "
+        f"up to {Rate(0, runs).ci[1]:.1f} % (at {DEFAULT_RUNS} runs: "
+        f"{Rate(0, DEFAULT_RUNS).ci[1]:.1f} %)."
+    )
 
 
 def _setup(results: Results) -> list[str]:
