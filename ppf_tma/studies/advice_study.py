@@ -229,8 +229,9 @@ def run_advice_study(
         records = [_start_record(a) for a in args]
     paper, others = records[0], records[1:]
     names = [name for name, _, _ in VARIANTS] + [ORACLE]
-    for name in names:
-        paper["advised"][name].update(_bootstrap(paper, name, seed))
+    for record in records:  # every start's intervals (the paper's and the geometries')
+        for name in names:
+            record["advised"][name].update(_bootstrap(record, name, seed))
     for record in records:
         record.pop("_finals")
         record.pop("_chosen")
@@ -364,6 +365,8 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "",
         "## Every start, the default variant",
         "",
+        "The ratios' 95 % intervals are bootstrap percentiles over the start's runs (the "
+        "candidates and the advice of a run resampled together). "
         "*Rank ρ*: Spearman's rank correlation over the 12 legs between the predicted range σ "
         "(the median over the runs' advice) and the final RMS flown (1: the prediction ranks "
         "the legs as flying them does); *RMS / σ*: the median over the legs of the final RMS "
@@ -385,7 +388,7 @@ def advice_markdown(results: dict[str, Any]) -> str:
             f"| {r['name']} | {r['target_motion']} | {r['at_s']:.0f} s | "
             f"{r['best_rms_m']:.0f} m ({r['best_course_deg']:.0f}°) | {r['median_rms_m']:.0f} m "
             f"| {r['worst_rms_m']:.0f} m | {a['rms_m']:.0f} m ({_chosen_text(a)}) | "
-            f"{a['over_best']:.2f} | {a['over_median']:.2f} | {met}{note} | "
+            f"{_with_ci(a, 'over_best')} | {_with_ci(a, 'over_median')} | {met}{note} | "
             f"{prediction_rank_correlation(r):+.2f} | {_rms_over_predicted(r):.2f} |"
         )
     misses = [
@@ -409,6 +412,14 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "scores above 1.0 × the best.",
         "",
     ]
+    open_misses = [r["name"] for r in misses if not_excluded(r, default)]
+    if any("over_best_ci" in r["advised"][default] for r in misses):
+        lines += [
+            f"Misses that their 95 % bootstrap intervals do not exclude (both lower ends "
+            f"within the goals: {results['runs']} runs cannot tell): {len(open_misses)} of "
+            f"{len(misses)}" + (f": {', '.join(open_misses)}." if open_misses else "."),
+            "",
+        ]
     counts = dict.fromkeys(MISS_CAUSES, 0)
     for r in misses:
         causes = miss_causes(r, default)
@@ -495,6 +506,27 @@ def _rms_over_predicted(record: dict[str, Any]) -> float:
             [leg["final_rms_m"] / leg["predicted_range_sigma_m_median"] for leg in record["legs"]]
         )
     )
+
+
+def _with_ci(advised: dict[str, Any], key: str) -> str:
+    """A ratio with its bootstrap interval when the results have one."""
+    ci = advised.get(f"{key}_ci")
+    if ci is None:
+        return f"{advised[key]:.2f}"
+    return f"{advised[key]:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+
+
+def not_excluded(record: dict[str, Any], variant: str) -> bool:
+    """Whether a start's intervals leave both goals possible (the lower ends of the
+    advised / best and advised / median intervals within the goals).
+
+    :param record: a start's record with its intervals.
+    :param variant: the advice variant.
+    """
+    a = record["advised"][variant]
+    if "over_best_ci" not in a:
+        return bool(a["meets_best"] and a["meets_median"])
+    return bool(a["over_best_ci"][0] <= BEST_FACTOR and a["over_median_ci"][0] <= MEDIAN_FACTOR)
 
 
 def _chosen_text(advised: dict[str, Any]) -> str:
