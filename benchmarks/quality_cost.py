@@ -1,5 +1,5 @@
-"""The solution quality's share of the tracker's CPU per bearing (docs/benchmarks.md,
-"Solution quality").
+"""The solution quality's share of the tracker's CPU per bearing (docs/benchmarks.md, "The
+shipped tracker with leg changes": "The solution quality made cheaper").
 
     .venv/bin/python benchmarks/quality_cost.py [--hours 1] [--filters default,ekf]
 
