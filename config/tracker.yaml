@@ -5,8 +5,9 @@
 # name and namespace (load it into tracker nodes only).
 /**:
   ros__parameters:
-    # Filter of every contact (default: the study's best all-rounder, with likelihood student-t;
-    # docs/study/report.md). One of: ppf | pf | ekf | mpekf | rpekf | ukf | imm | mle.
+    # Filter of every contact (default: mle with likelihood student-t and leg changes; the issue-19
+    # study's rule chooses imm with huber, gate 4, init 5: README, Which filter). One of: ppf | pf
+    # | ekf | mpekf | rpekf | ukf | imm | mle.
     filter: mle
     # Particles per contact.
     # Range [1, 10000000].

@@ -53,8 +53,9 @@ class TrackerConfig:
 
     filter: str = setting(
         "mle",
-        "Filter of every contact (default: the study's best all-rounder, with likelihood "
-        "student-t; docs/study/report.md).",
+        "Filter of every contact (default: mle with likelihood student-t and leg changes; "
+        "the issue-19 study's rule chooses imm with huber, gate 4, init 5: README, Which "
+        "filter).",
         choices=tuple(FILTERS),
     )
     particles: int = setting(5000, "Particles per contact.", low=1, high=10_000_000)
