@@ -14,7 +14,13 @@ from ppf_tma.cli import main
 from ppf_tma.core.conical import array_axes
 from ppf_tma.studies.robust import run_robust_study
 from ppf_tma.studies.robust_grid import NOISES, OPTIONAL_NOISES
-from ppf_tma.studies.towed_study import LEG_SCANS, SCANS, towed_geometry, turn_scans
+from ppf_tma.studies.towed_study import (
+    LEG_SCANS,
+    SCANS,
+    _misses,
+    towed_geometry,
+    turn_scans,
+)
 
 
 def test_the_geometries_share_targets_and_first_legs_across_turn_sizes() -> None:
@@ -43,11 +49,12 @@ def test_a_tiny_study_writes_its_results_and_report(
     straight, turned = cells[0.0]["shipped"], cells[60.0]["shipped"]
     assert straight["resolved"]["count"] == 0 and straight["resolved_before_turn"] == 0
     assert turned["resolved_before_turn"] == 0 and turned["contacts"] == 2
-    assert turned["correct_within"]["count"] == 2
+    assert turned["correct_within"]["count"] == 2 and turned["misses"] == []
     assert math.isfinite(turned["final_rms_over_bound"]["value"])
     assert "9" in cells[60.0]["sweep"] and results["rule"]["threshold_nats"] == 9.0
     report = (out / "report.md").read_text()
     assert "| 60° | 2 | 0 | 100.0 %" in report and "## The goals" in report
+    assert "## The misses" not in report
     (out / "report.md").unlink()
     assert main(["towed-study", "--report-only", "--out", str(out)]) == 0
     assert (out / "report.md").read_text() == report
@@ -67,3 +74,22 @@ def test_the_robust_study_takes_a_conical_condition_but_does_not_run_it_by_defau
     assert "bearings" not in results["noises"]["gaussian"]
     kinds = {c["noise_condition"]: c["noise"] for c in results["cells"]}
     assert kinds["conical"].endswith(" conical") and kinds["gaussian"] == "gaussian"
+
+
+def test_the_report_lists_each_miss_with_its_geometry() -> None:
+    cell = {
+        "turn_deg": 30.0,
+        "shipped": {
+            "misses": [
+                {"geometry": 3, "run": 1, "resolved_scan": -1, "wrong": False},
+                {"geometry": 3, "run": 4, "resolved_scan": 23, "wrong": True},
+            ]
+        },
+        "miss_descriptions": {"3": "towed-study geometry 3: a target astern"},
+    }
+    text = "\n".join(_misses([cell, {"turn_deg": 0.0, "shipped": {"misses": []}}], "x", 10))
+    assert "## The misses: x" in text
+    assert (
+        "- 30°: g3 (run 1): never resolved; g3 (run 4): the wrong hypothesis at scan 23." in text
+    )
+    assert text.endswith("- g3: towed-study geometry 3: a target astern")

@@ -299,6 +299,7 @@ def summarize_turn(
     """
     before = correct_within = wrong = resolved_any = total = 0
     published_ok = 0
+    misses: list[dict[str, Any]] = []
     from_start: list[int] = []
     from_end: list[int] = []
     ratios: list[float] = []
@@ -316,7 +317,17 @@ def summarize_turn(
         before += int(np.sum(resolved & (outcome.resolved_scan < start)))
         wrong += int(np.sum(resolved & (outcome.winner != truth)))
         resolved_any += int(np.sum(resolved))
-        correct_within += int(np.sum(right & (outcome.resolved_scan <= end + WITHIN_SCANS)))
+        in_time = resolved & (outcome.resolved_scan <= end + WITHIN_SCANS)
+        correct_within += int(np.sum(right & in_time))
+        for r in np.flatnonzero(~(right & in_time)):
+            misses.append(
+                {
+                    "geometry": chunk["geometry"],
+                    "run": int(r),
+                    "resolved_scan": int(outcome.resolved_scan[r]),
+                    "wrong": bool(resolved[r] and not right[r]),
+                }
+            )
         at = min(end + WITHIN_SCANS, scans - 1)
         published_ok += int(np.sum(outcome.leader[:, at] == truth))
         from_start += (outcome.resolved_scan[resolved] - start).tolist()
@@ -336,6 +347,7 @@ def summarize_turn(
         "contacts": total,
         "resolved_before_turn": before,
         "correct_within": _rate(correct_within, total),
+        "misses": misses,
         "published_correct_at_within": _rate(published_ok, total),
         "wrong_resolutions": _rate(wrong, total),
         "resolved": _rate(resolved_any, total),
@@ -419,6 +431,7 @@ def run_towed_study(
             for t in thresholds
         }
         straight = np.concatenate([np.nanmax(np.abs(c["log_ratio"]), axis=1) for c in chunks])
+        missed = {m["geometry"] for m in sweep[f"{shipped.threshold_nats:g}"]["misses"]}
         cells.append(
             {
                 "noise": noise,
@@ -431,6 +444,9 @@ def run_towed_study(
                 "seconds": float(sum(c["seconds"] for c in chunks)),
                 "cpu_seconds": float(sum(c["cpu_seconds"] for c in chunks)),
                 "geometry_descriptions": [c["description"] for c in chunks[:5]],
+                "miss_descriptions": {
+                    str(c["geometry"]): c["description"] for c in chunks if c["geometry"] in missed
+                },
             }
         )
     return {
@@ -543,6 +559,9 @@ def towed_markdown(results: dict[str, Any]) -> str:
     lines += ["", *_goals(results)]
     for noise in results["noises"]:
         cells = [c for c in results["cells"] if c["noise"] == noise]
+        lines += _misses(cells, noise, within)
+    for noise in results["noises"]:
+        cells = [c for c in results["cells"] if c["noise"] == noise]
         lines += ["", *_sweep(results, cells, noise), "", *_straight(results, cells, noise)]
     return "\n".join(lines) + "\n"
 
@@ -580,6 +599,37 @@ def _turn_table(cells: Sequence[dict[str, Any]], noise: str, within: int) -> lis
     return [*lines, ""]
 
 
+def _misses(cells: Sequence[dict[str, Any]], noise: str, within: int) -> list[str]:
+    """The contacts the shipped rule did not put on the correct side in time, one noise."""
+    turned = [c for c in cells if c["turn_deg"] > 0.0 and c["shipped"].get("misses")]
+    if not turned:
+        return []
+    lines = [
+        "",
+        f"## The misses: {noise}",
+        "",
+        f"The contacts not resolved to the true hypothesis (the one born on the truth's side) "
+        f"within {within} scans after the turn: geometry (run) and what happened (the scan "
+        "index of the resolution; the turn starts at scan "
+        f"{LEG_SCANS}), then the geometries.",
+        "",
+    ]
+    described: dict[str, str] = {}
+    for cell in turned:
+        items = []
+        for m in cell["shipped"]["misses"]:
+            described.update(cell.get("miss_descriptions", {}))
+            where = f"g{m['geometry']} (run {m['run']})"
+            if m["resolved_scan"] < 0:
+                items.append(f"{where}: never resolved")
+                continue
+            what = "the wrong hypothesis" if m["wrong"] else "late"
+            items.append(f"{where}: {what} at scan {m['resolved_scan']}")
+        lines.append(f"- {cell['turn_deg']:g}°: " + "; ".join(items) + ".")
+    lines += ["", *(f"- g{g}: {d}" for g, d in sorted(described.items(), key=lambda x: int(x[0])))]
+    return lines
+
+
 def _goals(results: dict[str, Any]) -> list[str]:
     """The issue's goals against the figures, per noise."""
     lines = ["## The goals", ""]
@@ -601,7 +651,8 @@ def _noise_goals(cells: Sequence[dict[str, Any]], within: int) -> list[str]:
             f"- ≥ 99 % of contacts on the correct side within {within} scans after a turn of "
             f"≥ 30°: worst cell {worst['turn_deg']:g}°, {_pct(rate)} — "
             + ("**met**" if met else "**not met**")
-            + " (on the point estimate; the interval's lower end says how sure)."
+            + " (on the point estimate; the interval's lower end says how sure; the misses "
+            "are listed below)."
         )
     before = sum(c["shipped"]["resolved_before_turn"] for c in cells)
     contacts = sum(c["shipped"]["contacts"] for c in cells)
