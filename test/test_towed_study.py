@@ -58,6 +58,19 @@ def test_a_tiny_study_writes_its_results_and_report(
     (out / "report.md").unlink()
     assert main(["towed-study", "--report-only", "--out", str(out)]) == 0
     assert (out / "report.md").read_text() == report
+    # a second run (its times aside) is the same study to `ppf-tma compare`
+    again = tmp_path / "again"
+    again.mkdir()
+    moved = json.loads((out / "results.json").read_text())
+    moved["seconds"] += 5.0
+    moved["cells"][0]["cpu_seconds"] += 1.0
+    (again / "results.json").write_text(json.dumps(moved))
+    assert main(["towed-study", "--report-only", "--out", str(again)]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(out), str(again)]) == 0, capsys.readouterr().out
+    moved["cells"][0]["shipped"]["contacts"] += 1
+    (again / "results.json").write_text(json.dumps(moved))
+    assert main(["compare", str(out / "results.json"), str(again / "results.json")]) == 1
 
 
 def test_the_robust_study_takes_a_conical_condition_but_does_not_run_it_by_default() -> None:

@@ -38,9 +38,17 @@ from ppf_tma.core.tolerance import STUDY_RTOL, relative_difference
 from ppf_tma.studies.paper_report import report_markdown
 from ppf_tma.studies.results_file import finite_json
 from ppf_tma.studies.robust_report import study_markdown
+from ppf_tma.studies.towed_study import towed_markdown
 
 TIMING_KEYS = frozenset(
-    {"seconds", "filter_seconds", "ms_per_step", "seconds_per_500_runs", "workers"}
+    {
+        "seconds",
+        "cpu_seconds",
+        "filter_seconds",
+        "ms_per_step",
+        "seconds_per_500_runs",
+        "workers",
+    }
 )
 """The fields of the results that are wall times (or the workers that made them)."""
 ILL_CONDITIONED_KEYS = frozenset(
@@ -95,10 +103,12 @@ def numbers_json(results: dict[str, Any]) -> bytes:
 
 
 def kind(results: dict[str, Any]) -> str:
-    """``study``, ``paper`` or ``montecarlo``: which command wrote *results*.
+    """``towed``, ``study``, ``paper`` or ``montecarlo``: which command wrote *results*.
 
     :param results: a ``results.json``'s content.
     """
+    if "design" in results and "rule" in results:
+        return "towed"
     if "geometries" in results:
         return "study"
     return "paper" if "paper_table1" in results else "montecarlo"
@@ -111,6 +121,8 @@ def report_text(results: dict[str, Any], scenario: Scenario | None = None) -> st
     :param scenario: the paper report's scenario (required for ``paper`` results).
     """
     what = kind(results)
+    if what == "towed":
+        return towed_markdown(results)
     if what == "study":
         return study_markdown(results)
     if what == "paper":
