@@ -157,6 +157,7 @@ def test_a_gps_only_vessel_gets_tracks_in_latitude_and_longitude(
         assert (fix["latitude"], fix["longitude"]) == (e["latitude"], e["longitude"])
         assert fix["frame_id"] == "target" and fix["covariance_type"] == 3
     assert "datum 43.000000000, 5.900000000" in gps["outputs"]
+
     # the same scenario's odometry run (tracker /a of the robot): the same track, if the two
     # live runs got the same bearings (drops would make them differ: then >= SCANS - 2)
     def by_offset(run: list[dict[str, Any]]) -> dict[float, dict[str, Any]]:

@@ -189,8 +189,9 @@ def tracker_settings_from(
     values: dict[str, Any] = load_params_file(params, "tracker") if params is not None else {}
     given: dict[str, Any] = {"particles": particles, "init_scans": init_scans}
     options = {
-        name: value for name, value in {**given, "seed": seed, **overrides}.items() if value
-        is not None
+        name: value
+        for name, value in {**given, "seed": seed, **overrides}.items()
+        if value is not None
     }
     values.update(options)
     if filter_name is not None:

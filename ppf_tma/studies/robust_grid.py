@@ -98,9 +98,7 @@ NOISES: dict[str, Noise] = {
     )
 }
 """The study's noise conditions (all with the scenario's sigma = 1 degree)."""
-OPTIONAL_NOISES: dict[str, Noise] = {
-    n.name: n for n in (Noise("conical", bearings="conical"),)
-}
+OPTIONAL_NOISES: dict[str, Noise] = {n.name: n for n in (Noise("conical", bearings="conical"),)}
 """Conditions ``--noise`` takes besides :data:`NOISES` but does not run by default:
 ``conical``, a towed array's Gaussian cone angles through the tracker's mirror pairs (every
 geometry has an ownship turn to resolve them; a conical cell's runs are one filter each,
