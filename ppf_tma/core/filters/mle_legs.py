@@ -334,23 +334,62 @@ def _position_prior(
     return new_mean, lam, ok & ok_pos & solved
 
 
+def junction_direction(tau_c: FloatArray, change_velocity: FloatArray) -> FloatArray:
+    """``a`` ``(B, 4)``: the one direction of ``s`` the old leg informs when the change time
+    is unknown (module doc, *the change time as a nuisance parameter*): ``a^T C = 0`` for
+    ``C = [B, dB d / dtau_c]``, i.e. ``a^T s = d_y p_x(t_c) - d_x p_y(t_c)``, the position
+    at the change across the velocity change ``d``.
+
+    :param tau_c: change times minus ``t_ref`` ``(B,)``.
+    :param change_velocity: ``d`` ``(B, 2)`` of the two-leg solutions.
+    """
+    tau = np.asarray(tau_c)
+    dx, dy = change_velocity[:, 0], change_velocity[:, 1]
+    return np.stack([dy, tau * dy, -dx, -tau * dx], axis=-1)
+
+
+def junction_information(
+    information: FloatArray, direction: FloatArray, velocity_information: float
+) -> tuple[FloatArray, BoolArray]:
+    """The old leg's Fisher information on ``s_old`` ``(B, 4, 4)`` with ``d`` and the change
+    time marginalised (module doc): ``a a^T / (a^T Lambda^-1 a)`` (the Schur complement of the
+    7-parameter information, eq. (J) there), plus the velocity prior of a new track.
+
+    :param information: ``Lambda`` ``(B, 4, 4)``.
+    :param direction: ``a`` ``(B, 4)`` (:func:`junction_direction`).
+    :param velocity_information: ``1 / sigma_v^2``.
+    :returns: the information on ``s`` and whether it could be formed.
+    """
+    cov, ok = spd_inverse(information)
+    var = np.add.reduce(direction * matvec(cov, direction), axis=-1)
+    good = ok & np.isfinite(var) & (var > 0.0)
+    scale = np.where(good, 1.0 / np.where(good, var, 1.0), 0.0)
+    lam = direction[:, :, None] * direction[:, None, :] * scale[:, None, None]
+    lam[:, 1, 1] += velocity_information
+    lam[:, 3, 3] += velocity_information
+    return lam, good
+
+
 def fold_old_leg(
     window: TwoLegWindow,
     loss: LikelihoodModel,
     information: float,
-    s_old: FloatArray,
+    solution: FloatArray,
     fisher_prior: GaussianPrior | None,
     velocity_sigma_mps: float,
 ) -> NewLeg:
-    """The new leg's priors from the old terms folded at ``s_old`` (module doc).
+    """The new leg's priors from the old terms folded at the two-leg solutions' ``s_old``
+    (module doc): the cost side conditioned on the fitted change time (the position at it),
+    the Fisher side with the change time a nuisance parameter (:func:`junction_information`).
 
     :param window: the two-leg window of the accepted changes.
     :param loss: the bearing likelihood.
     :param information: the loss's expected information in units of ``1 / sigma^2``.
-    :param s_old: the old-leg states of the two-leg solutions ``(B, 4)``.
+    :param solution: the two-leg solutions ``[s, d]`` ``(B, 6)``.
     :param fisher_prior: the Fisher side of the window's folded prior (those rows) or None.
     :param velocity_sigma_mps: the prior's velocity sigma per component.
     """
+    s_old = old_states(window, solution)
     terms = evaluate(window.old, loss, s_old)
     step, solved = spd_solve(terms.normal, terms.gradient)
     mean_old = s_old - step
@@ -358,7 +397,8 @@ def fold_old_leg(
     v_info = 1.0 / velocity_sigma_mps**2
     mean, info, ok = _position_prior(mean_old, terms.normal, a, v_info)
     fisher_old = fisher_information(window.old, information, s_old, fisher_prior)
-    _, fisher, ok_f = _position_prior(mean_old, fisher_old, a, v_info)
+    direction = junction_direction(window.tau_c, solution[:, 4:])
+    fisher, ok_f = junction_information(fisher_old, direction, v_info)
     good = solved & ok & ok_f & np.isfinite(terms.cost) & np.isfinite(mean).all(axis=1)
     return NewLeg(GaussianPrior(mean, info), GaussianPrior(mean, fisher), good)
 
@@ -479,7 +519,7 @@ class LegFit:
             self.window,
             loss,
             loss.information(),
-            old_states(self.window, self.solution),
+            self.solution,
             fisher_prior,
             velocity_sigma_mps,
         )
