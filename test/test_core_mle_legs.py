@@ -315,6 +315,39 @@ def test_nees_on_a_turning_target_is_within_the_stated_bound() -> None:
     assert np.median(values[:, -30:].mean(axis=1)) < MANOEUVRE_NEES_BOUND
 
 
+def test_nees_after_a_leg_change_is_inside_the_chi_square_interval() -> None:
+    """+60 degrees (``manoeuvre60``), 100 runs, Gaussian bearings: every run changes leg, and
+    the mean NEES at the last scan, 40 scans after the turn, is inside the 99.9 % interval of
+    the mean of 100 chi-square 4 draws.  The covariance's fold of the old leg takes the change
+    time as a nuisance parameter (``mle_legs.junction_information``); conditioned on it (the
+    fold's position prior, as before) the mean was 5.48, above the interval's 5.0."""
+    runs = 100
+    times, own, target = encounter(60.0)
+    rel = target - own
+    z = bearings(rel, runs, 12, BearingNoise(SIGMA, math.inf))
+    est, legs = run(mle(runs), z, times, own)[-1]
+    assert (legs >= 1).all()
+    value = nees(est.state, est.covariance, rel[-1]).mean()
+    low, high = stats.chi2.ppf([0.0005, 0.9995], 4 * runs) / runs
+    assert low < value < high
+
+
+def test_a_fast_sonar_folds_the_old_leg_out_of_the_window_and_stays_consistent() -> None:
+    """+60 degrees at 10-s scans with a 60-scan window: the old leg's scans leave the window
+    after the change, and the new leg's Fisher side, singular there (three directions), is
+    aged in information form: no step fails (aged as a covariance, one did: "the folded prior
+    is not positive definite"), and the mean NEES over the last 50 scans of 10 runs is inside
+    the stated bound (3.7; 4.7 with the fold conditioned on the change time)."""
+    times, own, target = encounter(60.0, interval_s=10.0)
+    rel = target - own
+    z = bearings(rel, 10, 3, BearingNoise(SIGMA, math.inf))
+    out = run(mle(10, window_scans=60), z, times, own)
+    assert (out[-1][1] >= 1).all()
+    values = np.stack([nees(e.state, e.covariance, rel[k]) for k, (e, _) in enumerate(out)], 1)
+    assert np.isfinite(values).all()
+    assert values[:, -50:].mean() < MANOEUVRE_NEES_BOUND
+
+
 def test_fisher_covariance_is_still_available() -> None:
     config = replace(mle(1).config, mle=MLEOptions(covariance="fisher"))
     assert config.mle.covariance == "fisher"

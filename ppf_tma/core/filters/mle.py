@@ -52,7 +52,11 @@ best explains every bearing so far.
   M-estimate's sandwich covariance, honest when the noise is not the loss's likelihood);
   ``fisher``: each present bearing ``I H H^T`` with ``I = 1 / sigma^2`` (Gaussian),
   ``(nu + 1) / ((nu + 3) sigma^2)`` (Student-t) or ``P(|u| <= c) / sigma^2`` under Huber's
-  density.  Plus the prior's and the folded scans' (the latter with the model's ``I``).
+  density.  Plus the prior's and the folded scans' (the latter with the model's ``I``).  After
+  a leg change the old leg's share is that of the two-leg model with the change time a
+  nuisance parameter (:func:`~ppf_tma.core.filters.mle_legs.junction_information`, eq. (J)
+  of :mod:`~ppf_tma.core.filters.mle_legs`): the estimates condition on the fitted change
+  time, the covariance does not.
 * **Missed scans** add no term; a run without a bearing keeps its solution, moved to the scan
   (the constant-velocity prediction).  A step that fails (no start with a finite cost, a
   non-finite estimate, a covariance that is not positive definite) raises ``ValueError`` naming
@@ -482,16 +486,24 @@ class MaximumLikelihoodFilter(BearingFilter):
         return kept, GaussianPrior(at - step, aged[:runs]), GaussianPrior(at, aged[runs:])
 
     def _age(self, information: FloatArray, aged_s: float, start_tau_s: float) -> FloatArray:
-        """Informations ``(B, 4, 4)`` on the state at ``t_ref`` with the process noise
-        ``Q(aged_s)`` added at the window's start (``start_tau_s = t_start - t_ref``): each
-        covariance becomes ``P + F(-start_tau) Q F(-start_tau)^T``."""
-        cov, ok = spd_inverse(information)
-        require(ok.reshape(2, -1).T, self.name, "the folded prior is not positive definite")
+        """Informations ``(2 R, 4, 4)`` on the state at ``t_ref``, the cost side's then the
+        Fisher side's, with the process noise ``Q(aged_s)`` added at the window's start
+        (``start_tau_s = t_start - t_ref``): each covariance becomes ``P + N``,
+        ``N = F(-start_tau) Q F(-start_tau)^T``.  The Fisher side is aged in information form,
+        ``L - L (N^-1 + L)^-1 L`` (the matrix inversion lemma of ``(L^-1 + N)^-1``; ``L`` itself
+        where ``Q`` is 0): after a leg change it may be singular (the new leg's prior informs
+        three directions, :func:`~ppf_tma.core.filters.mle_legs.junction_information`), and
+        the covariance form then loses every digit."""
+        runs = self.runs
+        cost_side, fisher_side = information[:runs], information[runs:]
+        cov, ok = spd_inverse(cost_side)
+        require(ok, self.name, "the folded prior is not positive definite")
         to_start = transition(-start_tau_s)
         noise = to_start @ process_noise_cov(aged_s, self._fold_noise) @ to_start.T
         aged, ok = spd_inverse(cov + noise)
-        require(ok.reshape(2, -1).T, self.name, "the aged prior is not positive definite")
-        return aged
+        aged_fisher, ok_fisher = _age_information(fisher_side, noise)
+        require(ok & ok_fisher, self.name, "the aged prior is not positive definite")
+        return np.concatenate([aged, aged_fisher])
 
     def _information(self, window: Window, states: FloatArray) -> float | FloatArray:
         """One bearing's information for the covariance: the sandwich's per-run
@@ -541,6 +553,25 @@ class MaximumLikelihoodFilter(BearingFilter):
             covariance=self._cov.copy(),
             map_state=relative.copy(),
         )
+
+
+def _age_information(information: FloatArray, noise: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """``(L^-1 + N)^-1`` ``(B, 4, 4)`` of informations ``L`` that may be singular (positive
+    semi-definite), as ``L - L (N^-1 + L)^-1 L``; where ``N`` is 0 (no fold noise), ``L``.
+
+    :param information: ``L`` ``(B, 4, 4)``.
+    :param noise: ``N`` ``(4, 4)``, positive definite or 0.
+    :returns: the aged informations and whether each is finite (its inner inverse exists).
+    """
+    finite: BoolArray = np.asarray(np.isfinite(information).all(axis=(1, 2)))
+    if not np.any(noise):
+        return information.copy(), finite
+    noise_info, ok_noise = spd_inverse(np.asarray(noise[None]))
+    inner, ok = spd_inverse(noise_info + np.where(finite[:, None, None], information, 0.0))
+    aged = information - information @ inner @ information
+    aged = 0.5 * (aged + np.swapaxes(aged, -1, -2))
+    good = ok & finite & bool(ok_noise.all()) & np.isfinite(aged).all(axis=(1, 2))
+    return aged, np.asarray(good)
 
 
 __all__ = ["History", "MaximumLikelihoodFilter", "move_prior"]

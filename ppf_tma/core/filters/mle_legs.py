@@ -32,7 +32,32 @@ quadratic of the old terms as :meth:`~ppf_tma.core.filters.mle.MaximumLikelihood
 _fold` does), which is marginalised onto the target's position at ``t_c``: the new leg starts
 where the old one ended, at any velocity.  The new leg's prior is that position information
 (``A^T Lambda A`` with ``A`` the position at ``t_c`` of the state at ``t_ref``) plus the
-velocity prior of a new track (each component ``N(0, sigma_v^2)``, eq. 13).
+velocity prior of a new track (each component ``N(0, sigma_v^2)``, eq. 13).  That is the
+cost side, which the estimates come from: it conditions on the fitted change time.
+
+**The change time as a nuisance parameter (the covariance).**  The Fisher side of the new
+leg's prior, which only the covariance uses, does not condition on ``t_c``: the change time is
+estimated, and a covariance that takes it as known is overconfident after every leg change
+(issue 19's study: median NEES 10.5 on its turning cells).  The two-leg model's parameters
+are ``theta = [s, d, tau_c]``; the old terms see ``s_old = s + B(tau_c) d``, so with
+``Lambda`` the old terms' Fisher information on ``s_old`` and
+``C = ds_old / d[d, tau_c] = [B, e]``, ``e = dB/dtau_c d = [-d_x, 0, -d_y, 0]``, the
+information of ``theta`` is (the new bearings ``N_new`` see ``s`` only)
+
+``J(theta) = [[N_new + Lambda, Lambda C], [C^T Lambda, C^T Lambda C]]``,          (J)
+
+the Fisher information of non-random parameters (Van Trees, *Detection, Estimation and
+Modulation Theory* I, section 2.4; :mod:`~ppf_tma.core.crlb_manoeuvre` bounds the truth with
+the turn's start unknown the same way).  The covariance of ``s`` is the ``s`` block of
+``J^-1``, the inverse of the Schur complement ``N_new + Lambda - Lambda C (C^T Lambda C)^-1
+C^T Lambda``.  ``C`` has rank 3, so the old leg's share is the rank-one
+``a a^T / (a^T Lambda^-1 a)`` with ``a`` orthogonal to ``C``'s columns:
+``a^T s = d_y p_x(t_c) - d_x p_y(t_c)``, the position at the change across the velocity
+change (:func:`junction_direction`, :func:`junction_information`).  Along ``d`` a later
+change slides the junction along the old track and the old leg tells nothing; with ``t_c``
+known it told both components.  The Fisher side of the new leg is this plus the new track's
+velocity prior; it is moved and aged with the window like every prior (in information form:
+it is singular).
 """
 
 from __future__ import annotations
@@ -352,8 +377,9 @@ def junction_information(
     information: FloatArray, direction: FloatArray, velocity_information: float
 ) -> tuple[FloatArray, BoolArray]:
     """The old leg's Fisher information on ``s_old`` ``(B, 4, 4)`` with ``d`` and the change
-    time marginalised (module doc): ``a a^T / (a^T Lambda^-1 a)`` (the Schur complement of the
-    7-parameter information, eq. (J) there), plus the velocity prior of a new track.
+    time marginalised, as information on ``s`` (module doc): ``a a^T / (a^T Lambda^-1 a)``
+    (the old leg's share of the Schur complement of eq. (J) there), plus the velocity prior
+    of a new track.
 
     :param information: ``Lambda`` ``(B, 4, 4)``.
     :param direction: ``a`` ``(B, 4)`` (:func:`junction_direction`).
