@@ -5,8 +5,8 @@
 # name and namespace (load it into tracker nodes only).
 /**:
   ros__parameters:
-    # Filter of every contact (default: mle with likelihood student-t and leg changes; the issue-19
-    # study's rule chooses imm with huber, gate 4, init 5: README, Which filter). One of: ppf | pf
+    # Filter of every contact (default: mle with likelihood student-t and leg changes, the issue-19
+    # study's choice; imm with huber, gate 4, init 5 next: README, Which filter). One of: ppf | pf
     # | ekf | mpekf | rpekf | ukf | imm | mle.
     filter: mle
     # Particles per contact.

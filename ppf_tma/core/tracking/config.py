@@ -53,8 +53,8 @@ class TrackerConfig:
 
     filter: str = setting(
         "mle",
-        "Filter of every contact (default: mle with likelihood student-t and leg changes; "
-        "the issue-19 study's rule chooses imm with huber, gate 4, init 5: README, Which "
+        "Filter of every contact (default: mle with likelihood student-t and leg changes, "
+        "the issue-19 study's choice; imm with huber, gate 4, init 5 next: README, Which "
         "filter).",
         choices=tuple(FILTERS),
     )
