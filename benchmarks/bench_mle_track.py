@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from support import Benchmark
 
+from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters.mle import MaximumLikelihoodFilter
 from ppf_tma.core.scenario import Ownship, Target, Turn
 from ppf_tma.core.tracking import BearingInput, OdometrySample, Tracker, TrackerConfig
@@ -33,6 +34,28 @@ def zigzag(hours: float) -> Ownship:
     return Ownship(0.0, 0.0, 5.0, 140.0, tuple(turns))
 
 
+def long_track(hours: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The benchmark's track at 1 Hz: scan times, the :func:`zigzag` ownship's states, the
+    target's states (10 km off, 4 kn on 220 degrees) and its bearings with 1 degree of
+    Gaussian noise (seed 1), ``(times, ownship, truth, bearings)``.
+
+    :param hours: the track's length.
+    """
+    times = np.arange(0.0, hours * 3600.0, 1.0)
+    ownship = zigzag(hours).state(times)
+    truth = Target(9840.0, 1700.0, 4.0, 220.0).state(times)
+    rel = truth - ownship
+    noise = math.radians(1.0) * np.random.default_rng(1).standard_normal(times.shape)
+    return times, ownship, truth, np.arctan2(rel[:, 0], rel[:, 2]) + noise
+
+
+def odometry_sample(time_s: float, state: FloatArray) -> OdometrySample:
+    """The ownship's odometry at *time_s* from its state ``[x, vx, y, vy]``."""
+    return OdometrySample(
+        time_s, (state[0], state[1], state[2], state[3]), math.atan2(state[1], state[3])
+    )
+
+
 @pytest.mark.parametrize(
     ("filter_name", "likelihood"),
     [("mle", "gaussian"), ("mle", "student-t"), ("ekf", "gaussian")],
@@ -46,20 +69,13 @@ def bench_long_track(
 ) -> None:
     hours = float(request.config.getoption("--track-hours"))
     tracker = Tracker(TrackerConfig(filter=filter_name, likelihood=likelihood))
-    times = np.arange(0.0, hours * 3600.0, 1.0)
-    ownship = zigzag(hours).state(times)
-    truth = Target(9840.0, 1700.0, 4.0, 220.0).state(times)
-    rel = truth - ownship
-    noise = math.radians(1.0) * np.random.default_rng(1).standard_normal(times.shape)
-    bearings = np.arctan2(rel[:, 0], rel[:, 2]) + noise
+    times, ownship, truth, bearings = long_track(hours)
     scans = iter(range(times.size))
     last: list[Any] = []
 
     def next_bearing() -> tuple[tuple[BearingInput], dict[str, Any]]:
         k = next(scans)
-        o = ownship[k]
-        sample = OdometrySample(float(times[k]), (o[0], o[1], o[2], o[3]), math.atan2(o[1], o[3]))
-        tracker.add_odometry(sample)
+        tracker.add_odometry(odometry_sample(float(times[k]), ownship[k]))
         return (BearingInput(float(times[k]), "c1", float(bearings[k])),), {}
 
     def process(bearing: BearingInput) -> None:

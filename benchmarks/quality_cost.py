@@ -14,16 +14,13 @@ before and after of a change, on one machine state).
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from typing import Any
 
-import numpy as np
-from bench_mle_track import zigzag
+from bench_mle_track import long_track, odometry_sample
 
 import ppf_tma
-from ppf_tma.core.scenario import Target
-from ppf_tma.core.tracking import BearingInput, OdometrySample, Tracker, TrackerConfig
+from ppf_tma.core.tracking import BearingInput, Tracker, TrackerConfig
 from ppf_tma.core.tracking import outputs as tracking_outputs
 
 
@@ -31,12 +28,7 @@ def measure(filter_name: str, hours: float) -> dict[str, Any]:
     """One track through one tracker: CPU per bearing, in the quality and in all."""
     config = TrackerConfig() if filter_name == "default" else TrackerConfig(filter=filter_name)
     tracker = Tracker(config)
-    times = np.arange(0.0, hours * 3600.0, 1.0)
-    ownship = zigzag(hours).state(times)
-    truth = Target(9840.0, 1700.0, 4.0, 220.0).state(times)
-    rel = truth - ownship
-    noise = math.radians(1.0) * np.random.default_rng(1).standard_normal(times.shape)
-    bearings = np.arctan2(rel[:, 0], rel[:, 2]) + noise
+    times, ownship, _, bearings = long_track(hours)
     original = tracking_outputs.scan_quality
     spent = [0.0]
 
@@ -51,10 +43,7 @@ def measure(filter_name: str, hours: float) -> dict[str, Any]:
     try:
         start = time.process_time()
         for k in range(times.size):
-            o = ownship[k]
-            tracker.add_odometry(
-                OdometrySample(float(times[k]), (o[0], o[1], o[2], o[3]), math.atan2(o[1], o[3]))
-            )
+            tracker.add_odometry(odometry_sample(float(times[k]), ownship[k]))
             tracker.process_bearing(BearingInput(float(times[k]), "c1", float(bearings[k])))
         total = time.process_time() - start
     finally:
