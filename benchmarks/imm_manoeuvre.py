@@ -30,10 +30,10 @@ from typing import Any
 
 import numpy as np
 
+from ppf_tma.core.arrays import FloatArray, IntArray
 from ppf_tma.core.filters import BearingFilter, IMMOptions, make_filter, prior_moments
-from ppf_tma.core.initiation import initiate, window_scans
 from ppf_tma.core.metrics import position_error
-from ppf_tma.core.montecarlo import simulate_batch
+from ppf_tma.core.montecarlo import RunBatch, simulate_batch, track_batch
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario, Turn
@@ -113,6 +113,31 @@ def two_leg_bound(sc: Scenario, turned: bool) -> float:
     return float(math.sqrt(np.trace(cov)))
 
 
+def track_runs(
+    flt: BearingFilter, sc: Scenario, batch: RunBatch, init_scans: int
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """A new *flt* over the batch's runs (:func:`~ppf_tma.core.montecarlo.track_batch`):
+    every run's position error, NEES and leg index at every scan, each ``(runs, K)``.
+
+    :param flt: a new filter of the batch's runs.
+    :param sc: the scenario that made the batch.
+    :param batch: the runs' bearings and truths.
+    :param init_scans: the initiation's ``M``.
+    """
+    times = sc.scan_times
+    ownship = sc.ownship.state(times)
+    runs = batch.bearings.shape[0]
+    errors = np.empty((runs, sc.scans))
+    nees_values = np.empty((runs, sc.scans))
+    legs = np.zeros((runs, sc.scans), dtype=np.int64)
+    for k, est in track_batch(flt, batch, times, ownship, init_scans, True):
+        errors[:, k] = position_error(est.state, batch.relative[:, k])
+        assert est.covariance is not None  # asked for
+        nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
+        legs[:, k] = flt.legs
+    return errors, nees_values, legs
+
+
 def run_cell(
     sc: Scenario, spelling: str, runs: int, seed: int, imm: dict[str, Any]
 ) -> dict[str, Any]:
@@ -124,30 +149,8 @@ def run_cell(
     batch = simulate_batch(sc, spec, seed, range(runs))
     rngs = [np.random.default_rng(run_seed(seed, r).filter) for r in range(runs)]
     flt: BearingFilter = make_filter(spec.filter, config, rngs)
-    times = sc.scan_times
-    ownship = sc.ownship.state(times)
-    errors = np.empty((runs, sc.scans))
-    nees_values = np.empty((runs, sc.scans))
-    legs = np.zeros((runs, sc.scans), dtype=np.int64)
     start = time.perf_counter()
-    width = window_scans(None, sc.scans, spec.init_scans)
-    steps = [
-        (k, est)
-        for k, est, _ in initiate(
-            flt, batch.bearings[:, :width], times[:width], ownship, spec.init_scans
-        )
-    ]
-    for k, est in steps:
-        errors[:, k] = position_error(est.state, batch.relative[:, k])
-        assert est.covariance is not None  # the Kalman filters always give it
-        nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
-    legs[:, :width] = flt.legs[:, None]
-    for k in range(width, sc.scans):
-        est = flt.step(batch.bearings[:, k], ownship[k], float(times[k]))
-        errors[:, k] = position_error(est.state, batch.relative[:, k])
-        assert est.covariance is not None
-        nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
-        legs[:, k] = flt.legs
+    errors, nees_values, legs = track_runs(flt, sc, batch, spec.init_scans)
     seconds = time.perf_counter() - start
     return figures(sc, spelling, errors, nees_values, legs, seconds, seed)
 

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from imm_manoeuvre import TURN_START_S, figures, leg_figures, row, scenario
+from imm_manoeuvre import TURN_START_S, figures, leg_figures, row, scenario, track_runs
 
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import BearingFilter, MaximumLikelihoodFilter, make_filter
@@ -49,14 +49,11 @@ from ppf_tma.core.filters.mle_legs import (
     leg_candidates,
     leg_scores,
 )
-from ppf_tma.core.initiation import initiate, window_scans
-from ppf_tma.core.metrics import position_error
 from ppf_tma.core.models import wrap_angle
 from ppf_tma.core.montecarlo import simulate_batch
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.spelling import parse_spelling
-from ppf_tma.core.statistics import nees
 from ppf_tma.interface.default_tracker import default_cell
 
 NOISES = {"gaussian": (math.inf, 0.0), "t3": (3.0, 0.0), "c5": (math.inf, 0.05)}
@@ -95,26 +92,8 @@ def run_cell(sc: Scenario, spelling: str, noise: str, runs: int, seed: int) -> d
     batch = simulate_batch(sc, spec, seed, range(runs))
     rngs = [np.random.default_rng(run_seed(seed, r).filter) for r in range(runs)]
     flt: BearingFilter = make_filter(spec.filter, spec.filter_config(sc), rngs)
-    times = sc.scan_times
-    ownship = sc.ownship.state(times)
-    errors = np.empty((runs, sc.scans))
-    nees_values = np.empty((runs, sc.scans))
-    legs = np.zeros((runs, sc.scans), dtype=np.int64)
     start = time.process_time()
-    width = window_scans(None, sc.scans, spec.init_scans)
-    for k, est, _ in initiate(
-        flt, batch.bearings[:, :width], times[:width], ownship, spec.init_scans
-    ):
-        errors[:, k] = position_error(est.state, batch.relative[:, k])
-        assert est.covariance is not None
-        nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
-    legs[:, :width] = flt.legs[:, None]
-    for k in range(width, sc.scans):
-        est = flt.step(batch.bearings[:, k], ownship[k], float(times[k]))
-        errors[:, k] = position_error(est.state, batch.relative[:, k])
-        assert est.covariance is not None
-        nees_values[:, k] = nees(est.state, est.covariance, batch.relative[:, k])
-        legs[:, k] = flt.legs
+    errors, nees_values, legs = track_runs(flt, sc, batch, spec.init_scans)
     seconds = time.process_time() - start
     cell = figures(sc, spelling, errors, nees_values, legs, seconds, seed)
     tail = nees_values[:, -max(1, int(NEES_SECONDS / sc.scan_interval_s)) :]
