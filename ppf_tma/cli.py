@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from types import FrameType
 
 import ppf_tma
 
@@ -43,6 +46,55 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+TERMINATING_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+"""Signals that end a command the way Ctrl-C does, so that its nodes are stopped."""
+
+
+class Terminated(KeyboardInterrupt):
+    """A terminating signal arrived: unwinds the command like Ctrl-C's ``KeyboardInterrupt``."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    # Once: a second signal must not interrupt the clean-up the first one started (the
+    # nodes' SIGINT-then-SIGKILL takes at most a few seconds; SIGKILL still ends it all).
+    for sig in TERMINATING_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    raise Terminated(signum)
+
+
+@contextmanager
+def _terminating_signals_unwind() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Terminated` while a command runs (main thread only).
+
+    Python's default for them ends the process at once: the ``finally`` blocks that stop the
+    nodes a command started (``demo``, ``ros-bench``) never ran, and those nodes, each in a
+    process group of its own, ran on orphaned.  A command with its own handling (``launch``,
+    ``bag play``: :class:`~ppf_tma.interface.stop_signal.StopSignal`) installs it over this.
+    """
+    previous = {}
+    try:
+        for sig in TERMINATING_SIGNALS:
+            previous[sig] = signal.signal(sig, _raise_terminated)
+    except ValueError:  # not the main thread: leave the defaults
+        pass
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _stop_started_nodes() -> None:
+    """Stop any node the command started and left running (only if it started any)."""
+    procs = sys.modules.get("ppf_tma.launch.procs")  # never imported: no node was started
+    if procs is not None:
+        procs.stop_started()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ppf-tma``.
 
@@ -52,10 +104,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.handler(args) or 0)
+        with _terminating_signals_unwind():
+            try:
+                return int(args.handler(args) or 0)
+            finally:
+                _stop_started_nodes()
     except (ValueError, OSError) as exc:
         print(f"ppf-tma {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated as exc:
+        print(f"ppf-tma {args.command}: stopped by {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print(f"ppf-tma {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -40,6 +40,7 @@ import sys
 import tempfile
 import threading
 import time
+import weakref
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 
@@ -244,6 +245,7 @@ class NodeProcess(ClosesOnExit):
         )
         self._reader = threading.Thread(target=self._read, name=f"{self.name}-out", daemon=True)
         self._reader.start()
+        _STARTED.add(self)
 
     @property
     def pid(self) -> int:
@@ -357,6 +359,20 @@ class NodeProcess(ClosesOnExit):
     def close(self) -> None:
         """Leaving a ``with`` block: :meth:`stop` with its default waits."""
         self.stop()
+
+
+_STARTED: weakref.WeakSet[NodeProcess] = weakref.WeakSet()
+"""Every :class:`NodeProcess` of this process not yet garbage-collected (for
+:func:`stop_started`)."""
+
+
+def stop_started() -> dict[str, int]:
+    """Stop every node this process started that is still running; name -> status.
+
+    The safety net of a command that ends by an exception or a signal: its own ``finally``
+    blocks stop their nodes in order, this catches one that none of them held.
+    """
+    return stop_all(n for n in list(_STARTED) if n.returncode is None)
 
 
 start_node = NodeProcess
