@@ -47,12 +47,13 @@ from ppf_tma.studies.robust_grid import (
     OPTIONAL_NOISES,
     PARTICLES,
 )
+from ppf_tma.studies.towed_report import write_towed_outputs
 from ppf_tma.studies.towed_study import DEFAULT_GEOMETRIES as TOWED_GEOMETRIES
 from ppf_tma.studies.towed_study import DEFAULT_NOISES as TOWED_NOISES
 from ppf_tma.studies.towed_study import DEFAULT_RUNS as TOWED_RUNS
 from ppf_tma.studies.towed_study import DEFAULT_SEED as TOWED_SEED
 from ppf_tma.studies.towed_study import NOISES as NOISES_OF_TOWED
-from ppf_tma.studies.towed_study import TURNS_DEG, run_towed_study, write_towed_outputs
+from ppf_tma.studies.towed_study import TURNS_DEG, run_towed_study
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

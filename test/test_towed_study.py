@@ -14,13 +14,8 @@ from ppf_tma.cli import main
 from ppf_tma.core.conical import array_axes
 from ppf_tma.studies.robust import run_robust_study
 from ppf_tma.studies.robust_grid import NOISES, OPTIONAL_NOISES
-from ppf_tma.studies.towed_study import (
-    LEG_SCANS,
-    SCANS,
-    _misses,
-    towed_geometry,
-    turn_scans,
-)
+from ppf_tma.studies.towed_report import _misses
+from ppf_tma.studies.towed_study import LEG_SCANS, SCANS, towed_geometry, turn_scans
 
 
 def test_the_geometries_share_targets_and_first_legs_across_turn_sizes() -> None:

@@ -38,7 +38,7 @@ from ppf_tma.core.tolerance import STUDY_RTOL, relative_difference
 from ppf_tma.studies.paper_report import report_markdown
 from ppf_tma.studies.results_file import finite_json
 from ppf_tma.studies.robust_report import study_markdown
-from ppf_tma.studies.towed_study import towed_markdown
+from ppf_tma.studies.towed_report import towed_markdown
 
 TIMING_KEYS = frozenset(
     {

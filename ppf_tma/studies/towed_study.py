@@ -29,17 +29,16 @@ from the turn's start to the resolution, the published side's correctness at tha
 after it the final RMS error over the final bound of the side-known array under the cell's
 noise (:func:`~ppf_tma.core.crlb.conical_bound`), pooled as ``sqrt(mean((e / b)^2))``, beside the
 side-known reference's, with their divergence (final error above max(1 km, 5 bounds))
-compared run by run (McNemar's exact test).
+compared run by run (McNemar's exact test).  The report is written from the results alone
+(:mod:`ppf_tma.studies.towed_report`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -55,7 +54,6 @@ from ppf_tma.core.scenario import Ownship, Scenario, Target, Turn
 from ppf_tma.core.spelling import parse_spelling, spelling_of
 from ppf_tma.core.statistics import bootstrap_interval, wilson_interval
 from ppf_tma.interface.default_tracker import default_cell
-from ppf_tma.studies.robust import finite_json
 from ppf_tma.studies.robust_aggregate import mcnemar
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
 
@@ -97,13 +95,6 @@ NOISES: dict[str, tuple[float, float]] = {
 }
 """The noise conditions: ``(nu, outlier_fraction)`` of the direction cosine's noise
 (contaminated: 5 % of the cone angles spurious, uniform on ``[0, pi]``)."""
-NOISE_TEXT = {
-    "gaussian": "gaussian: Gaussian",
-    "student-t3": "student-t3: Student-t, nu = 3, scale sigma",
-    "contaminated5": "contaminated5: Gaussian with 5 % of the cone angles spurious, uniform "
-    "on [0, π]",
-}
-"""How the report names each noise."""
 DEFAULT_NOISES: tuple[str, ...] = ("gaussian", "contaminated5")
 
 
@@ -267,7 +258,8 @@ def run_task(task: TowedTask) -> dict[str, Any]:
     }
 
 
-def _rate(successes: int, trials: int) -> dict[str, Any]:
+def rate_summary(successes: int, trials: int) -> dict[str, Any]:
+    """A rate as ``results.json`` holds it: count, trials, rate and its Wilson interval."""
     low, high = wilson_interval(successes, trials) if trials else (math.nan, math.nan)
     return {
         "count": successes,
@@ -346,11 +338,11 @@ def summarize_turn(
     figures: dict[str, Any] = {
         "contacts": total,
         "resolved_before_turn": before,
-        "correct_within": _rate(correct_within, total),
+        "correct_within": rate_summary(correct_within, total),
         "misses": misses,
-        "published_correct_at_within": _rate(published_ok, total),
-        "wrong_resolutions": _rate(wrong, total),
-        "resolved": _rate(resolved_any, total),
+        "published_correct_at_within": rate_summary(published_ok, total),
+        "wrong_resolutions": rate_summary(wrong, total),
+        "resolved": rate_summary(resolved_any, total),
         "scans_from_start": _quantiles(from_start),
         "scans_from_end": _quantiles(from_end),
     }
@@ -361,8 +353,8 @@ def summarize_turn(
             {
                 "final_rms_over_bound": _rms_ratio(np.array(ratios), rng),
                 "known_final_rms_over_bound": _rms_ratio(np.array(known_ratios), rng),
-                "diverged": _rate(int(a.sum()), a.size),
-                "known_diverged": _rate(int(b.sum()), b.size),
+                "diverged": rate_summary(int(a.sum()), a.size),
+                "known_diverged": rate_summary(int(b.sum()), b.size),
                 "mcnemar": {
                     "only_pair": paired.only_a,
                     "only_known": paired.only_b,
@@ -474,305 +466,3 @@ def run_towed_study(
         "cpu_seconds": cpu_total,
         "cells": cells,
     }
-
-
-# -- the report ---------------------------------------------------------------------------------
-
-
-def _pct(rate: dict[str, Any] | None) -> str:
-    """``99.6 % [98.9, 99.9]`` of a rate with its interval."""
-    if not rate or rate.get("rate") is None:
-        return "–"
-    low, high = rate["ci"]
-    return f"{100 * rate['rate']:.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
-
-
-def _count(rate: dict[str, Any] | None) -> str:
-    """``3 / 500 (0.6 % [0.2, 1.7])``."""
-    if not rate or rate.get("rate") is None:
-        return "–"
-    low, high = rate["ci"]
-    share = f"{100 * rate['rate']:.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
-    return f"{rate['count']} / {rate['of']} ({share})"
-
-
-def _ratio(entry: dict[str, Any] | None) -> str:
-    if not entry or entry.get("value") is None:
-        return "–"
-    low, high = entry["ci"]
-    return f"{entry['value']:.2f} [{low:.2f}, {high:.2f}]"
-
-
-def _scans(q: dict[str, Any]) -> str:
-    if not q.get("runs"):
-        return "–"
-    return f"{q['median']:.0f} / {q['p90']:.0f} / {q['max']:.0f}"
-
-
-def towed_markdown(results: dict[str, Any]) -> str:
-    """``report.md`` of the study (from its results only).
-
-    :param results: :func:`run_towed_study`'s results.
-    """
-    d, rule = results["design"], results["rule"]
-    within = d["within_scans"]
-    command = (
-        f"ppf-tma towed-study --geometries {results['geometries']} --runs {results['runs']} "
-        f"--seed {results['seed']}"
-        + ("" if results["spelling"] == "default" else f" --filter {results['spelling']}")
-        + f" --noises {','.join(results['noises'])} --workers {results['workers']} "
-        "--out docs/towed"
-    )
-    lines = [
-        "# Towed arrays: the left/right ambiguity and the ownship's turn",
-        "",
-        f"Generated by `{command}` ({results['seconds']:.0f} s wall time on "
-        f"{results['workers']} worker(s), {results['cpu_seconds']:.0f} s of CPU in the "
-        "runs).  The tracker is the shipped one "
-        f"(`{results['filter']}`); its resolution rule: the array axis turned "
-        f"{rule['min_turn_deg']:g} deg and the log likelihood ratio at "
-        f"{rule['threshold_nats']:g} nats (`ambiguity_min_turn_deg`, `ambiguity_threshold`; "
-        "docs/ros.md, *Towed arrays*).",
-        "",
-        f"Each turn size has {results['geometries']} random encounters × {results['runs']} "
-        f"runs: an array along the ownship's heading, 5 kn, scans every 40 s (σ = 1° "
-        "broadside, the noise in the direction cosine: "
-        + "; ".join(NOISE_TEXT[n] for n in results["noises"])
-        + f"), a first leg of {d['leg_scans']} scans, "
-        f"the turn at {d['turn_rate_deg_s']:g} deg/s to port or starboard, then the new "
-        f"course to {d['scans']} scans; the target {d['range_km'][0]:g}–{d['range_km'][1]:g} "
-        f"km away, {d['relative_bearing_deg'][0]:g}–{d['relative_bearing_deg'][1]:g}° off "
-        f"the bow on either side, {d['speed_kn'][0]:g}–{d['speed_kn'][1]:g} kn on a random "
-        "course (`ppf_tma/studies/towed_study.py`).  Every turn size sees the same targets and "
-        "first legs.  *Correct side* = resolved to the true hypothesis within "
-        f"{within} scans after the turn's end; *scans* are counted from the turn's start "
-        "(median / 90th percentile / max of the resolved runs); the final RMS is over the "
-        "final bound of the array with its side known (`conical_bound`), pooled "
-        "`sqrt(mean((e/b)²))`; *diverged* = final error above max(1 km, 5 bounds); the "
-        "side-known reference runs the same cone angles with the side told.  Intervals: "
-        "Wilson 95 % for rates, percentile bootstrap for RMS.",
-        "",
-    ]
-    for noise in results["noises"]:
-        cells = [c for c in results["cells"] if c["noise"] == noise]
-        lines += _turn_table(cells, noise, within)
-    lines += ["", *_goals(results)]
-    for noise in results["noises"]:
-        cells = [c for c in results["cells"] if c["noise"] == noise]
-        lines += _misses(cells, noise, within)
-    for noise in results["noises"]:
-        cells = [c for c in results["cells"] if c["noise"] == noise]
-        lines += ["", *_sweep(results, cells, noise), "", *_straight(results, cells, noise)]
-    return "\n".join(lines) + "\n"
-
-
-def _turn_table(cells: Sequence[dict[str, Any]], noise: str, within: int) -> list[str]:
-    """The shipped rule's figures by turn size, one noise."""
-    lines = [
-        f"## The shipped rule by turn size: {noise}",
-        "",
-        "| turn | contacts | resolved before the turn | correct side within "
-        f"{within} scans | published side correct {within} scans after | wrong resolutions | "
-        "scans to resolution | final RMS / bound | side known: RMS / bound | diverged | "
-        "side known: diverged | McNemar (only pair / only known, p) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for cell in cells:
-        s = cell["shipped"]
-        if cell["turn_deg"] == 0.0:
-            lines.append(
-                f"| none (straight) | {s['contacts']} | {s['resolved_before_turn']} "
-                f"(resolved at all: {s['resolved']['count']}) | – | – | – | – | – | – | – "
-                f"| – | – |"
-            )
-            continue
-        m = s.get("mcnemar")
-        paired = "–" if m is None else f"{m['only_pair']} / {m['only_known']}, p = {m['p']:.2g}"
-        lines.append(
-            f"| {cell['turn_deg']:g}° | {s['contacts']} | {s['resolved_before_turn']} | "
-            f"{_pct(s['correct_within'])} | {_pct(s['published_correct_at_within'])} | "
-            f"{_count(s['wrong_resolutions'])} | {_scans(s['scans_from_start'])} | "
-            f"{_ratio(s.get('final_rms_over_bound'))} | "
-            f"{_ratio(s.get('known_final_rms_over_bound'))} | {_count(s.get('diverged'))} | "
-            f"{_count(s.get('known_diverged'))} | {paired} |"
-        )
-    return [*lines, ""]
-
-
-def _misses(cells: Sequence[dict[str, Any]], noise: str, within: int) -> list[str]:
-    """The contacts the shipped rule did not put on the correct side in time, one noise."""
-    turned = [c for c in cells if c["turn_deg"] > 0.0 and c["shipped"].get("misses")]
-    if not turned:
-        return []
-    lines = [
-        "",
-        f"## The misses: {noise}",
-        "",
-        f"The contacts not resolved to the true hypothesis (the one born on the truth's side) "
-        f"within {within} scans after the turn: geometry (run) and what happened (the scan "
-        "index of the resolution; the turn starts at scan "
-        f"{LEG_SCANS}), then the geometries.",
-        "",
-    ]
-    described: dict[str, str] = {}
-    for cell in turned:
-        items = []
-        for m in cell["shipped"]["misses"]:
-            described.update(cell.get("miss_descriptions", {}))
-            where = f"g{m['geometry']} (run {m['run']})"
-            if m["resolved_scan"] < 0:
-                items.append(f"{where}: never resolved")
-                continue
-            what = "the wrong hypothesis" if m["wrong"] else "late"
-            items.append(f"{where}: {what} at scan {m['resolved_scan']}")
-        lines.append(f"- {cell['turn_deg']:g}°: " + "; ".join(items) + ".")
-    lines += ["", *(f"- g{g}: {d}" for g, d in sorted(described.items(), key=lambda x: int(x[0])))]
-    return lines
-
-
-def _goals(results: dict[str, Any]) -> list[str]:
-    """The issue's goals against the figures, per noise."""
-    lines = ["## The goals", ""]
-    for noise in results["noises"]:
-        cells = [c for c in results["cells"] if c["noise"] == noise]
-        lines += [f"**{noise}**", "", *_noise_goals(cells, results["design"]["within_scans"]), ""]
-    return lines
-
-
-def _noise_goals(cells: Sequence[dict[str, Any]], within: int) -> list[str]:
-    big = [c for c in cells if c["turn_deg"] >= 30.0]
-    turned = [c for c in cells if c["turn_deg"] > 0.0]
-    lines = []
-    if big:
-        worst = min(big, key=lambda c: c["shipped"]["correct_within"]["rate"] or 0.0)
-        rate = worst["shipped"]["correct_within"]
-        met = (rate["rate"] or 0.0) >= 0.99
-        lines.append(
-            f"- ≥ 99 % of contacts on the correct side within {within} scans after a turn of "
-            f"≥ 30°: worst cell {worst['turn_deg']:g}°, {_pct(rate)} — "
-            + ("**met**" if met else "**not met**")
-            + " (on the point estimate; the interval's lower end says how sure; the misses "
-            "are listed below)."
-        )
-    before = sum(c["shipped"]["resolved_before_turn"] for c in cells)
-    contacts = sum(c["shipped"]["contacts"] for c in cells)
-    lines.append(
-        f"- Before any turn, never resolved: {before} of {contacts} contacts resolved before "
-        "their turn (the straight legs included), "
-        + ("**met**" if before == 0 else "**not met**")
-        + " (the turn guard makes it so by construction)."
-    )
-    ratios = [
-        (c["turn_deg"], c["shipped"]["final_rms_over_bound"])
-        for c in turned
-        if c["shipped"].get("final_rms_over_bound", {}).get("value") is not None
-    ]
-    if ratios:
-        over = [(t, r) for t, r in ratios if r["value"] > 1.5]
-        verdict = (
-            "**met** in every cell"
-            if not over
-            else f"**not met** at {', '.join(f'{t:g}°' for t, _ in over)}"
-        )
-        lines.append(
-            "- After resolution, final RMS ≤ 1.5 × the bound of the side-known array: "
-            + ", ".join(f"{t:g}° {_ratio(r)}" for t, r in ratios)
-            + f" — {verdict}; the side-known reference's own ratios are in the table (what "
-            "the filter does without the ambiguity)."
-        )
-    worse = [
-        c["turn_deg"]
-        for c in turned
-        if c["shipped"].get("mcnemar")
-        and c["shipped"]["mcnemar"]["p"] < 0.05
-        and c["shipped"]["mcnemar"]["only_pair"] > c["shipped"]["mcnemar"]["only_known"]
-    ]
-    verdict = (
-        "**met** in every cell"
-        if not worse
-        else f"**not met** at {', '.join(f'{t:g}°' for t in worse)}"
-    )
-    lines.append(
-        "- No extra divergence against the same bearings with the side known (McNemar, "
-        f"α = 0.05): {verdict}."
-    )
-    return lines
-
-
-def _sweep(results: dict[str, Any], all_cells: Sequence[dict[str, Any]], noise: str) -> list[str]:
-    """The thresholds compared on the turns of 30° and more, pooled, one noise."""
-    within = results["design"]["within_scans"]
-    cells = [c for c in all_cells if c["turn_deg"] >= 30.0]
-    if not cells:
-        return []
-    lines = [
-        f"## The threshold: {noise}",
-        "",
-        f"The recordings replayed under other thresholds (turns of 30° and more pooled; the "
-        f"shipped one is {results['rule']['threshold_nats']:g} nats): a lower threshold "
-        "resolves sooner and errs more often.",
-        "",
-        f"| threshold (nats) | correct side within {within} scans | wrong resolutions | "
-        "median scans to resolution (by turn) |",
-        "|---|---|---|---|",
-    ]
-    for key in cells[0]["sweep"]:
-        correct = sum(c["sweep"][key]["correct_within"]["count"] for c in cells)
-        wrong = sum(c["sweep"][key]["wrong_resolutions"]["count"] for c in cells)
-        total = sum(c["sweep"][key]["contacts"] for c in cells)
-        medians = ", ".join(
-            f"{c['turn_deg']:g}°: {c['sweep'][key]['scans_from_start']['median']:.0f}"
-            if c["sweep"][key]["scans_from_start"]["median"] is not None
-            else f"{c['turn_deg']:g}°: –"
-            for c in cells
-        )
-        lines.append(
-            f"| {key} | {_pct(_rate(correct, total))} | {_count(_rate(wrong, total))} | "
-            f"{medians} |"
-        )
-    small = [c for c in all_cells if 0.0 < c["turn_deg"] < 30.0]
-    if small:
-        lines += [
-            "",
-            "Small turns, the shipped threshold: "
-            + "; ".join(
-                f"{c['turn_deg']:g}°: correct side within {within} scans "
-                f"{_pct(c['shipped']['correct_within'])}, resolved by the end "
-                f"{_pct(c['shipped']['resolved'])}, wrong "
-                f"{_count(c['shipped']['wrong_resolutions'])}"
-                for c in small
-            )
-            + ".",
-        ]
-    return lines
-
-
-def _straight(results: dict[str, Any], cells: Sequence[dict[str, Any]], noise: str) -> list[str]:
-    straight = [c for c in cells if c["turn_deg"] == 0.0]
-    if not straight:
-        return []
-    c = straight[0]
-    return [
-        f"## A straight leg: {noise}",
-        "",
-        f"{c['shipped']['contacts']} contacts on a straight leg for {results['design']['scans']} "
-        f"scans: resolved {c['shipped']['resolved']['count']} times under the shipped rule and "
-        f"{max(v['resolved']['count'] for v in c['sweep'].values())} under any threshold of "
-        "the sweep (the turn guard holds them all); the median over the runs of the largest "
-        f"|log likelihood ratio| they reached is {c['max_abs_log_ratio_p50']:.2g} nats (the "
-        "two hypotheses are mirror images there: what the ratio holds is rounding, and the "
-        "particle filters' own noise).",
-    ]
-
-
-def write_towed_outputs(results: dict[str, Any], out: Path) -> Path:
-    """Write ``results.json`` and ``report.md`` into *out*; return the report's path.
-
-    :param results: :func:`run_towed_study`'s results.
-    :param out: the directory (created).
-    """
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "results.json").write_text(json.dumps(finite_json(results), indent=1) + "\n")
-    report = out / "report.md"
-    report.write_text(towed_markdown(results))
-    return report
