@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from ppf_tma.core import noise
 from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.contaminated import Contaminated, mixture_information
 from ppf_tma.core.filters import FilterConfig, make_filter
 from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.filters.kalman_robust import UpdateRule
@@ -78,8 +79,8 @@ def test_the_bound_asks_the_data_model() -> None:
     assert BearingNoise(sigma).model == Gaussian()
     assert BearingNoise(sigma, 3.0).model == StudentT(3.0)
     contaminated = BearingNoise(sigma, 3.0, 0.1).model
-    assert contaminated == noise.Contaminated(3.0, 0.1)
-    assert contaminated.information(sigma) == noise.mixture_information(sigma, 3.0, 0.1)
+    assert contaminated == Contaminated(3.0, 0.1)
+    assert contaminated.information(sigma) == mixture_information(sigma, 3.0, 0.1)
     assert BearingNoise(sigma, 3.0).fisher_information() == StudentT(3.0).information(sigma)
 
 

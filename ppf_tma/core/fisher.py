@@ -12,7 +12,7 @@ gives it.
   Gaussian or Student-t core wrapped onto the circle.  Its location information
   ``J = int p'(w)^2 / p(w) dw`` (the uniform part has no slope) has no closed form; it is
   computed by composite Gauss-Legendre quadrature on panels that follow the core's scale
-  (:func:`~ppf_tma.core.noise.mixture_information`, checked against ``scipy.integrate.quad``
+  (:func:`~ppf_tma.core.contaminated.mixture_information`, checked against ``scipy.integrate.quad``
   in the tests).
 * Missed scans: a scan has a bearing with probability ``P_D``, so the expected information
   of a scan is ``P_D J`` (the information-reduction-factor bound of Niu, Willett &
@@ -22,8 +22,8 @@ gives it.
 
 from __future__ import annotations
 
+from ppf_tma.core.contaminated import mixture_information
 from ppf_tma.core.models import BearingNoise
-from ppf_tma.core.noise import mixture_information
 
 # mixture_information is the contaminated model's; it is named here too, beside the bound's
 # other information functions.

@@ -14,7 +14,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.arrays import FloatArray
-from ppf_tma.core.noise import Contaminated, Gaussian, NoiseModel, StudentT
+from ppf_tma.core.contaminated import Contaminated
+from ppf_tma.core.noise import Gaussian, NoiseModel, StudentT
 
 KNOT_MPS = 1852.0 / 3600.0
 """One knot in metres per second."""
