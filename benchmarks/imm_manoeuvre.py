@@ -31,9 +31,9 @@ from typing import Any
 import numpy as np
 
 from ppf_tma.core.arrays import FloatArray, IntArray
+from ppf_tma.core.batch_runs import RunBatch, simulate_batch, track_batch
 from ppf_tma.core.filters import BearingFilter, IMMOptions, make_filter, prior_moments
 from ppf_tma.core.metrics import position_error
-from ppf_tma.core.montecarlo import RunBatch, simulate_batch, track_batch
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario, Turn
@@ -116,7 +116,7 @@ def two_leg_bound(sc: Scenario, turned: bool) -> float:
 def track_runs(
     flt: BearingFilter, sc: Scenario, batch: RunBatch, init_scans: int
 ) -> tuple[FloatArray, FloatArray, IntArray]:
-    """A new *flt* over the batch's runs (:func:`~ppf_tma.core.montecarlo.track_batch`):
+    """A new *flt* over the batch's runs (:func:`~ppf_tma.core.batch_runs.track_batch`):
     every run's position error, NEES and leg index at every scan, each ``(runs, K)``.
 
     :param flt: a new filter of the batch's runs.

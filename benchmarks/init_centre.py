@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ppf_tma.core.batch_runs import simulate_batch
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.geometries import draw_geometries
 from ppf_tma.core.initiation import RatePrior, initiation_consensus
 from ppf_tma.core.models import bearing_of, wrap_angle
-from ppf_tma.core.montecarlo import simulate_batch
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Scenario
 

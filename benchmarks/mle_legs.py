@@ -41,6 +41,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from imm_manoeuvre import TURN_START_S, figures, leg_figures, row, scenario, track_runs
 
+from ppf_tma.core.batch_runs import simulate_batch
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import BearingFilter, MaximumLikelihoodFilter, make_filter
 from ppf_tma.core.filters.mle_legs import (
@@ -50,7 +51,6 @@ from ppf_tma.core.filters.mle_legs import (
     leg_scores,
 )
 from ppf_tma.core.models import wrap_angle
-from ppf_tma.core.montecarlo import simulate_batch
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.spelling import parse_spelling

@@ -3,7 +3,7 @@
 
 A cell's ``bearings`` (:data:`BEARING_KINDS`) says what its filter is given:
 
-* ``true``: true bearings (every other cell; :func:`ppf_tma.core.montecarlo.run_chunk`);
+* ``true``: true bearings (every other cell; :func:`ppf_tma.core.batch_runs.run_chunk`);
 * ``conical``: the cone angles of an array along the ownship's heading
   (:func:`~ppf_tma.core.conical.measure_cone_angles`, the run's own noise draws), through a
   mirror pair as the tracker runs them (both hypotheses seeded with the run's filter seed);

@@ -31,9 +31,9 @@ from ppf_tma.core.advice import (
     leg_ownship,
 )
 from ppf_tma.core.arrays import FloatArray, IntArray
+from ppf_tma.core.batch_runs import cell_filter, simulate_batch, track_batch
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.metrics import position_error
-from ppf_tma.core.montecarlo import cell_filter, simulate_batch, track_batch
 from ppf_tma.core.scenario import Scenario
 
 VARIANTS: tuple[tuple[str, str, int], ...] = (

@@ -25,8 +25,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.arrays import FloatArray
+from ppf_tma.core.batch_runs import cell_filter, simulate_batch, track_batch
 from ppf_tma.core.cells import CellSpec
-from ppf_tma.core.montecarlo import cell_filter, simulate_batch, track_batch
 from ppf_tma.core.quality import (
     DEFAULT_THRESHOLDS,
     QUALITY_NAMES,
@@ -77,7 +77,7 @@ class TrackedRuns:
 
 def track_runs(scenario: Scenario, spec: CellSpec, seed: int, runs: int) -> TrackedRuns:
     """Run *spec*'s filter on *runs* runs of *scenario*, keeping every estimate and
-    covariance (as :func:`ppf_tma.core.montecarlo.run_chunk` runs them).
+    covariance (as :func:`ppf_tma.core.batch_runs.run_chunk` runs them).
 
     :param scenario: the scenario.
     :param spec: the cell (its run offset, noise and filter).
