@@ -16,8 +16,6 @@ from hypothesis import strategies as st
 
 from ppf_tma.core.filters import IMMOptions, make_filter
 from ppf_tma.core.filters.imm import (
-    CARTESIAN,
-    MODIFIED_POLAR,
     InteractingMultipleModelFilter,
     detect_legs,
     mix,
@@ -25,6 +23,7 @@ from ppf_tma.core.filters.imm import (
     model_transitions,
     stationary_probabilities,
 )
+from ppf_tma.core.filters.imm_coordinates import CARTESIAN, MODIFIED_POLAR
 from ppf_tma.core.filters.kalman_common import cholesky
 from ppf_tma.core.filters.mpekf import B
 from ppf_tma.core.initiation import initiate
