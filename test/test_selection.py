@@ -12,6 +12,7 @@ import pytest
 from ppf_tma.core.spelling import parse_spelling, spelling_of
 from ppf_tma.interface.default_tracker import default_cell
 from ppf_tma.studies import robust_aggregate as agg
+from ppf_tma.studies import robust_config as rcfg
 from ppf_tma.studies import robust_report
 from ppf_tma.studies import robust_select as sel
 from ppf_tma.studies.paper_grid import (
@@ -142,7 +143,7 @@ def test_rms_of_a_geometry_without_converged_runs_is_infinite_and_old_ratios_unk
 
 def test_which_filter_says_what_the_tracker_default_should_become() -> None:
     results = _results("ukf+huber gate=4")
-    assert not sel.same_configuration(results, ("default", 0), ("mle+student-t", 0))
+    assert not rcfg.same_configuration(results, ("default", 0), ("mle+student-t", 0))
     text = "\n".join(which_filter(results))
     assert "**The study's best all-rounder is `mle+student-t`**" in text
     assert "worst-case divergence 0.0 [0.0, 16.1] (every condition)" in text
@@ -166,14 +167,14 @@ def test_the_batch_estimators_options_are_part_of_its_configuration() -> None:
         "mle+student-t legs=16", "mle+student-t:legs=16", {}, {"n1": 1.0, "n2": 1.0}, 0.2
     )
     one_leg, legs = ("mle+student-t", 0), ("mle+student-t legs=16", 0)
-    assert not sel.same_configuration(results, one_leg, legs)
-    options = sel.configuration(results, legs)
-    assert options["leg_threshold"] == 16.0 and "leg_threshold: 16" in sel.tracker_yaml(options)
+    assert not rcfg.same_configuration(results, one_leg, legs)
+    options = rcfg.configuration(results, legs)
+    assert options["leg_threshold"] == 16.0 and "leg_threshold: 16" in rcfg.tracker_yaml(options)
     for cell in results["cells"]:  # results before issue 19 recorded no mle options
         cell["filter_options"] = {
-            k: v for k, v in cell["filter_options"].items() if k not in sel.MLE_PARAMETERS
+            k: v for k, v in cell["filter_options"].items() if k not in rcfg.MLE_PARAMETERS
         }
-    assert sel.configuration(results, one_leg) == {
+    assert rcfg.configuration(results, one_leg) == {
         "filter": "mle",
         "likelihood": "student-t",
         "likelihood_nu": 3.0,
@@ -183,7 +184,7 @@ def test_the_batch_estimators_options_are_part_of_its_configuration() -> None:
 
 def test_which_filter_when_default_is_the_winner() -> None:
     results = _results("mle+student-t")
-    assert sel.same_configuration(results, ("default", 0), ("mle+student-t", 0))
+    assert rcfg.same_configuration(results, ("default", 0), ("mle+student-t", 0))
     text = "\n".join(which_filter(results))
     assert "**`default` is the best all-rounder**" in text and "```yaml" not in text
     tests = "\n".join(default_tests(results))
@@ -202,7 +203,7 @@ def test_configuration_from_old_results_reads_the_label() -> None:
     for c in results["cells"]:
         del c["filter_options"]
         c["likelihood"] = "huber" if "huber" in c["filter"] else "gaussian"
-    assert sel.configuration(results, ("ekf+huber gate=4", 0)) == {
+    assert rcfg.configuration(results, ("ekf+huber gate=4", 0)) == {
         "filter": "ekf",
         "likelihood": "huber",
         "gate_sigma": 4.0,
@@ -210,7 +211,7 @@ def test_configuration_from_old_results_reads_the_label() -> None:
         "gate_guard": "restart",
         "init_scans": 1,
     }
-    assert sel.untuned(results, ("ekf", 0)) and not sel.untuned(results, ("ekf+huber gate=4", 0))
+    assert rcfg.untuned(results, ("ekf", 0)) and not rcfg.untuned(results, ("ekf+huber gate=4", 0))
 
 
 @pytest.fixture(scope="module")
@@ -249,7 +250,7 @@ def test_the_study_report_states_the_choice_computed_from_the_results(
     winner = sel.best_all_rounder(study)
     assert f"**The study's best all-rounder is `{agg.filter_name(winner.key)}`**" in report
     assert f"worst-case divergence {winner.worst.text()}" in report
-    key = sel.default_key(study)
+    key = rcfg.default_key(study)
     assert key == ("default", default_cell().particles)
     for condition in agg.conditions(study):  # each noise on the paper's scenario: cv
         assert condition.name == f"{condition.noise} · cv"

@@ -17,10 +17,10 @@ from typing import Any
 
 from ppf_tma.studies.paper_grid import DEFAULT_GOALS_PCT
 from ppf_tma.studies.robust_aggregate import ALPHA, Rate, mcnemar
+from ppf_tma.studies.robust_config import DEFAULT_LABEL
 
 Results = Mapping[str, Any]
 Cell = Mapping[str, Any]
-DEFAULT_LABEL = "default"
 
 
 def _name(cell: Cell) -> str:

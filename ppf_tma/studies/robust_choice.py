@@ -24,8 +24,15 @@ from ppf_tma.studies.robust_aggregate import (
     motions_of,
     paired,
 )
-from ppf_tma.studies.robust_select import (
+from ppf_tma.studies.robust_config import (
     DEFAULT_LABEL,
+    configuration,
+    default_key,
+    same_configuration,
+    tracker_yaml,
+    untuned,
+)
+from ppf_tma.studies.robust_select import (
     GOAL_WORST_PCT,
     MOVING_LABEL,
     MOVING_MOTIONS,
@@ -33,13 +40,8 @@ from ppf_tma.studies.robust_select import (
     Standing,
     best_all_rounder,
     by_filter,
-    configuration,
-    default_key,
-    same_configuration,
     standings,
     tied_with,
-    tracker_yaml,
-    untuned,
 )
 
 PPF_LABEL = "ppf"

@@ -38,14 +38,9 @@ from ppf_tma.studies.robust_aggregate import (
     geometry_names,
     motions_of,
 )
+from ppf_tma.studies.robust_config import DEFAULT_LABEL, default_key, same_configuration
 from ppf_tma.studies.robust_motion import fmt, interval, target_turns_deg
-from ppf_tma.studies.robust_select import (
-    DEFAULT_LABEL,
-    NEES_BAND,
-    best_all_rounder,
-    default_key,
-    same_configuration,
-)
+from ppf_tma.studies.robust_select import NEES_BAND, best_all_rounder
 
 TURN_LOST_PCT = 2.0
 """Largest share of lost runs in any manoeuvring cell, percent."""
