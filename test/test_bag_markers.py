@@ -17,7 +17,7 @@ import pytest
 from helpers.mcap_decode import decoded as _decoded
 
 from ppf_tma.cli import main
-from ppf_tma.interface.markers import DELETE, NAMESPACES, marker_id
+from ppf_tma.interface.markers import DELETE, DELETEALL, NAMESPACES, marker_id
 from ppf_tma.launch.nodes import config_file
 
 REPO = Path(__file__).resolve().parents[1]
@@ -43,10 +43,14 @@ def test_track_writes_the_markers_of_every_estimate(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = _track(tmp_path, "out", None)
-    assert "wrote 147 messages" in capsys.readouterr().out
+    assert "wrote 148 messages" in capsys.readouterr().out
     topics = _decoded(out)
-    estimates, arrays = topics["/track/estimate"], topics["/track/markers"]
+    estimates, (cleared, *arrays) = topics["/track/estimate"], topics["/track/markers"]
     assert len(estimates) == len(arrays) == 49
+    # as the node at its start: one DELETEALL before any marker, at the first estimate's time
+    assert cleared[0] == estimates[0][0]
+    assert [m.action for m in cleared[1].markers] == [DELETEALL]
+    assert cleared[1].markers[0].header.frame_id == "map"
     bearings = {round(_seconds(m.header.stamp) * 1e3): m for _, m in _decoded(SIM_BAG)["/bearing"]}
     mid = marker_id("target")
     for k, ((t_est, est), (t_mk, array)) in enumerate(zip(estimates, arrays, strict=True)):
@@ -82,7 +86,7 @@ def test_contacts_that_time_out_get_delete_markers(tmp_path: Path) -> None:
     topics = _decoded(out)
     estimates = topics["/track/estimate"]
     assert [e.scans for _, e in estimates] == [1] * 49  # every bearing starts it again
-    arrays = topics["/track/markers"]
+    arrays = topics["/track/markers"][1:]  # after the DELETEALL
     deletes = [(t, a) for t, a in arrays if all(m.action == DELETE for m in a.markers)]
     assert len(deletes) == 48 and len(arrays) == 49 + 48
     mid = marker_id("target")

@@ -9,26 +9,33 @@ rosbag2_bagfile_information:
       prior_range_sigma_m=3500.0, prior_velocity_sigma=2.0, init_scans=1, 
       transition_weighting=False, init_sampling='gaussian', 
       prediction_sampling='gaussian', estimate='mean', likelihood='gaussian', 
-      likelihood_nu=3.0, huber_c=1.345, vb_iterations=10, gate_sigma=4.0, 
-      gate_max_consecutive=3, gate_guard='restart', ukf_alpha=1.0, ukf_beta=2.0,
-      ukf_kappa=0.0, rpekf_components=10, rpekf_range_min_m=0.0, 
-      rpekf_range_max_m=0.0, mle_window_scans=300, mle_restarts=2, 
-      mle_iterations=10, max_odom_age=2.0, odom_wait_s=0.5, 
-      max_held_bearings=1000, odom_buffer_s=120.0, contact_timeout=300.0, 
-      max_contacts=64, confirm_scans=3, max_contact_id_bytes=256, 
-      max_odom_position_m=100000000.0, max_odom_speed_mps=100.0, 
-      reset_on_time_jump=True, time_jump_threshold_s=1.0, time_jump_confirm=3, 
-      memory_budget_mb=2048, seed=0)
+      likelihood_nu=3.0, huber_c=1.345, vb_iterations=10, regularise=False, 
+      gate_sigma=0.0, gate_max_consecutive=3, gate_guard='restart', 
+      ukf_alpha=1.0, ukf_beta=2.0, ukf_kappa=0.0, rpekf_components=10, 
+      rpekf_range_min_m=0.0, rpekf_range_max_m=0.0, mle_window_s=7200.0, 
+      mle_window_scans=600, mle_restarts=2, mle_iterations=10, 
+      imm_coordinates='cartesian', imm_quiet_noise=0.0, 
+      imm_manoeuvre_noise=0.001, imm_quiet_sojourn_s=3600.0, 
+      imm_manoeuvre_sojourn_s=300.0, imm_leg_on=0.35, imm_leg_off=0.15, 
+      ambiguity_threshold=9.0, ambiguity_min_turn_deg=5.0, mle_restart_s=30.0, 
+      mle_covariance='sandwich', mle_fold_noise=1e-09, leg_threshold=0.0, 
+      leg_min_scans=3, leg_test_s=30.0, leg_search_s=1800.0, max_odom_age=2.0, 
+      odom_wait_s=0.5, max_held_bearings=1000, odom_buffer_s=120.0, 
+      contact_timeout=300.0, max_contacts=64, confirm_scans=3, 
+      max_contact_id_bytes=256, max_odom_position_m=100000000.0, 
+      max_odom_speed_mps=100.0, reset_on_time_jump=True, 
+      time_jump_threshold_s=1.0, time_jump_confirm=3, memory_budget_mb=2048, 
+      seed=0)
   duration:
     nanoseconds: 1920000000000
   files:
   - duration:
       nanoseconds: 1920000000000
-    message_count: 147
+    message_count: 148
     path: paper_gaussian_track.mcap
     starting_time:
       nanoseconds_since_epoch: 1000000000000000000
-  message_count: 147
+  message_count: 148
   relative_file_paths:
   - paper_gaussian_track.mcap
   ros_distro: rosbags
@@ -82,7 +89,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 49
+  - message_count: 50
     topic_metadata:
       name: /track/markers
       offered_qos_profiles:

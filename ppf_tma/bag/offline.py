@@ -6,11 +6,11 @@ the bag's order, so a bag played to the live node gives the same estimates.  The
 play the node's wall clock: a bearing that comes before the odometry of its stamp is held
 until that odometry, or until ``odom_wait_s`` of bag time have passed (the node's flush timer;
 the two differ only when odometry is late by between ``odom_wait_s / rate`` and
-``odom_wait_s`` while the bag is played at ``rate``).  The estimates are
-written as ``/track/estimate``, ``/track/odom`` and ``/track/markers`` (the node's topics and
-conversions; the markers' ``DELETE`` when a contact goes away, at the bag time it went) into
-an output bag and/or CSV and JSON; with ``/target/truth`` in the bag, each estimate gets its
-position error and ``--plot`` draws truth vs estimate.
+``odom_wait_s`` while the bag is played at ``rate``).  The estimates are written as
+``/track/estimate``, ``/track/odom`` and ``/track/markers`` (the node's topics and conversions;
+a ``DELETEALL`` first, the markers' ``DELETE`` when a contact goes away, at the bag time it
+went) into an output bag and/or CSV and JSON; with ``/target/truth`` in the bag, each estimate
+gets its position error and ``--plot`` draws truth vs estimate.
 """
 
 from __future__ import annotations
@@ -400,8 +400,9 @@ def run_tracker(
 
 def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -> int:
     """Write the estimates as ``/track/estimate``, ``/track/odom``, ``/track/markers`` (the
-    node's messages; the markers' ``DELETE`` of the contacts that went away) and, once a datum
-    is known, ``/track/fix``.
+    node's messages: a ``DELETEALL`` at the first estimate's time, as the node sends at its
+    start; the markers' ``DELETE`` of the contacts that went away) and, once a datum is known,
+    ``/track/fix``.
 
     :param result: the run.
     :param out: bag directory to create.
@@ -435,6 +436,10 @@ def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -
             writer.write_message(MARKERS_TOPIC, _ns(time_s), message)
             return 1
 
+        if result.scans:  # as the node starts: a display replaying this bag live (or
+            # looping it) drops the markers an earlier run or loop left
+            start_s = result.scans[0].output.time_s
+            written += markers(start_s, picture.cleared(start_s))
         for k, scan in enumerate(result.scans):
             while gone and gone[-1].index <= k:
                 event = gone.pop()
