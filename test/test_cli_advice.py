@@ -113,9 +113,17 @@ def test_advise_study_writes_results_figure_and_report(
     assert set(results["summary"]) == {
         "range_sigma",
         "range_sigma_3",
+        "range_sigma_1200s",
         "det_fim",
         "det_fim_3",
+        "position_error_8",
+        "rollout_8",
         "oracle",
+    }
+    assert results["variants"]["rollout_8"] == {
+        "criterion": "rollout",
+        "hypotheses": 8,
+        "horizon_s": 0.0,
     }
     assert len(results["starts"]) == 1
     report = (out / "report.md").read_text()

@@ -23,6 +23,7 @@ from ppf_tma.core.advice import (
     leg_ownship,
     ownship_states,
     prediction_times,
+    range_hypotheses,
     score_contact,
 )
 from ppf_tma.core.crlb import information_matrices
@@ -100,6 +101,63 @@ def test_predicted_information_is_the_crlb_recursion_along_the_leg() -> None:
     g[[1, 3]] = 0.0
     expected = math.sqrt(g @ np.linalg.inv(crlb[-1]) @ g)
     assert float(scores.range_sigma_m[0]) == pytest.approx(expected, rel=1e-8)
+    # and the position error is the root of the bound's position trace there
+    bound = np.linalg.inv(crlb[-1])
+    position = math.sqrt(bound[0, 0] + bound[2, 2])
+    assert float(scores.position_error_m[0]) == pytest.approx(position, rel=1e-8)
+
+
+def test_cubature_points_hold_the_solutions_mean_and_covariance() -> None:
+    own = OwnshipNow(0.0, np.array([0.0, 0.0, 0.0, 2.0]))
+    cov = np.array(
+        [[4e5, 10.0, 1e5, 0.0], [10.0, 1.0, 0.0, 0.1], [1e5, 0.0, 9e5, 5.0], [0.0, 0.1, 5.0, 2.0]]
+    )
+    solution = ContactSolution("c", 0.0, np.array([3e3, 1.0, 1e4, -2.0]), cov, 30.0, 3e3)
+    states, weights = range_hypotheses(solution, own, 8)
+    assert states.shape == (8, 4) and weights.sum() == pytest.approx(1.0)
+    mean = weights @ states
+    np.testing.assert_allclose(mean, solution.state, rtol=0, atol=1e-9)
+    dev = states - mean
+    np.testing.assert_allclose((weights[:, None] * dev).T @ dev, cov, rtol=1e-9, atol=1e-9)
+    # a covariance that reaches the ownship: no point comes closer than a fifth of the range
+    wide = ContactSolution(
+        "w", 0.0, np.array([0.0, 0.0, 1e4, 0.0]), np.diag([1, 1, 9e8, 1.0]), 30.0, 3e3
+    )
+    near, _ = range_hypotheses(wide, own, 8)
+    assert np.hypot(near[:, 0], near[:, 2]).min() == pytest.approx(2e3)
+
+
+def test_rollout_is_the_position_bound_where_the_problem_is_nearly_linear() -> None:
+    """The refit's bias over the cubature points and the bearings' noise add up to the
+    bound ``tr(J^-1)`` in a linear-Gaussian problem (module doc); a small covariance at long
+    range is nearly one.  On the solution alone the rollout has no bias to find."""
+    state = np.array([2000.0, 1.0, 20_000.0, -1.5])
+    cov = np.diag([300.0, 0.05, 600.0, 0.05]) ** 2
+    solution = ContactSolution("c", 0.0, state, cov, 30.0, 1.0 / SIGMA**2)
+    own = OwnshipNow(0.0, np.array([0.0, 0.0, 0.0, 5.0 * KNOT_MPS]))
+    legs = candidate_legs(own, LegRequest(courses=6))
+    bound = score_contact(solution, own, legs, 1800.0, hypotheses=8)
+    rollout = score_contact(solution, own, legs, 1800.0, hypotheses=8, rollout=True)
+    np.testing.assert_allclose(rollout.position_error_m, bound.position_error_m, rtol=0.03)
+    alone = score_contact(solution, own, legs, 1800.0, hypotheses=1, rollout=True)
+    at_solution = score_contact(solution, own, legs, 1800.0, hypotheses=1)
+    assert (alone.position_error_m < at_solution.position_error_m).all()  # noise share only
+
+
+def test_each_criterion_ranks_by_its_own_prediction() -> None:
+    start = _paper_start()
+    at = 600.0
+    own = _now(start.ownship, at)
+    truth = start.target.state(np.array([at]))[0]
+    cov = np.diag([2000.0, 1.0, 2000.0, 1.0]) ** 2
+    solution = ContactSolution("t", at, truth, cov, 40.0, 1.0 / SIGMA**2)
+    for criterion in ("position_error", "rollout"):
+        advice = advise([solution], own, LegRequest(horizon_s=1320.0, criterion=criterion))
+        errors = [c.position_error_m for c in advice.candidates]
+        assert errors == sorted(errors) and advice.criterion == criterion
+    assert LegRequest(criterion="rollout").hypothesis_count == 8
+    assert LegRequest().hypothesis_count == 1
+    assert LegRequest(criterion="rollout", hypotheses=3).hypothesis_count == 3
 
 
 def test_a_leg_across_the_line_of_sight_beats_one_along_it() -> None:
@@ -151,6 +209,8 @@ def test_bad_requests_and_unusable_contacts_are_named() -> None:
         LegRequest(turn_rate_deg_s=0.0)
     with pytest.raises(ValueError, match="criterion must be one of range_sigma, det_fim"):
         LegRequest(criterion="fastest")
+    with pytest.raises(ValueError, match="hypotheses must be 0 or one of 1, 3, 8, got 2"):
+        LegRequest(hypotheses=2)
     with pytest.raises(ValueError, match="courses"):
         LegRequest(courses=0)
     own = OwnshipNow(0.0, np.array([0.0, 0.0, 0.0, 2.0]))

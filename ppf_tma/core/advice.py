@@ -59,10 +59,13 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.arrays import FloatArray
+from ppf_tma.core.filters.mle_cost import GaussianPrior, Window
+from ppf_tma.core.filters.mle_solver import levenberg_marquardt
 from ppf_tma.core.models import KNOT_MPS, wrap_angle
+from ppf_tma.core.noise import Gaussian
 from ppf_tma.core.scenario import Ownship, Turn
 
-CRITERIA: tuple[str, ...] = ("range_sigma", "det_fim")
+CRITERIA: tuple[str, ...] = ("range_sigma", "det_fim", "position_error", "rollout")
 """The criteria a leg can be ranked by (module doc)."""
 DEFAULT_HORIZON_S = 1200.0
 """Horizon of a leg when the request gives none, s (20 minutes: a TMA leg)."""
@@ -78,6 +81,14 @@ GAUSS_HERMITE_3 = ((0.0, 2.0 / 3.0), (-math.sqrt(3.0), 1.0 / 6.0), (math.sqrt(3.
 """Nodes (in range sigmas) and weights of the three-point Gauss-Hermite rule."""
 MIN_HYPOTHESIS_RANGE_FRACTION = 0.2
 """A range hypothesis is kept at least this fraction of the solution's range."""
+HYPOTHESES: tuple[int, ...] = (1, 3, 8)
+"""The hypothesis sets (module doc): the solution, three range hypotheses, the eight
+cubature points of the solution's covariance."""
+ROLLOUT_HYPOTHESES = 8
+"""The hypotheses of a ``rollout`` whose request leaves them at 0 (on the solution alone a
+rollout has no bias to find: the cubature points)."""
+ROLLOUT_ITERATIONS = 20
+"""Most Levenberg-Marquardt iterations of a rollout's refit."""
 
 
 @dataclass(frozen=True)
@@ -88,8 +99,11 @@ class LegRequest:
     :param turn_rate_deg_s: the turn rate, deg/s (> 0; the direction is the shorter way).
     :param courses: courses in the grid (``0, 360/n, ...``).
     :param start_delay_s: the turn starts this long after the present time, s.
-    :param criterion: ``range_sigma`` or ``det_fim`` (:data:`CRITERIA`).
-    :param hypotheses: 3 (the solution's range uncertainty, module doc) or 1 (the solution).
+    :param criterion: ``range_sigma``, ``det_fim``, ``position_error`` or ``rollout``
+        (:data:`CRITERIA`).
+    :param hypotheses: 1 (the solution), 3 (its range uncertainty) or 8 (the cubature
+        points of its covariance), module doc; 0: the criterion's own
+        (:attr:`hypothesis_count`).
     :param min_range_m: closest approach allowed to a contact's predicted track, m.
     """
 
@@ -98,7 +112,7 @@ class LegRequest:
     courses: int = DEFAULT_COURSES
     start_delay_s: float = 0.0
     criterion: str = CRITERIA[0]
-    hypotheses: int = 1
+    hypotheses: int = 0
     min_range_m: float = DEFAULT_MIN_RANGE_M
 
     def __post_init__(self) -> None:
@@ -109,8 +123,16 @@ class LegRequest:
         delay = self.start_delay_s
         _check(delay >= 0.0 and math.isfinite(delay), "start_delay_s", self)
         _check(self.criterion in CRITERIA, "criterion", self)
-        _check(self.hypotheses in (1, 3), "hypotheses", self)
+        _check(self.hypotheses == 0 or self.hypotheses in HYPOTHESES, "hypotheses", self)
         _check(self.min_range_m >= 0.0 and math.isfinite(self.min_range_m), "min_range_m", self)
+
+    @property
+    def hypothesis_count(self) -> int:
+        """The hypotheses each contact is scored on: the request's, or for 0
+        :data:`ROLLOUT_HYPOTHESES` with ``rollout`` and 1 (the solution) otherwise."""
+        if self.hypotheses:
+            return self.hypotheses
+        return ROLLOUT_HYPOTHESES if self.criterion == "rollout" else 1
 
 
 def _check(ok: bool, name: str, request: LegRequest) -> None:
@@ -121,7 +143,7 @@ def _check(ok: bool, name: str, request: LegRequest) -> None:
             "courses": "an integer in [1, 360]",
             "start_delay_s": "finite and >= 0",
             "criterion": f"one of {', '.join(CRITERIA)}",
-            "hypotheses": "1 or 3",
+            "hypotheses": "0 or one of " + ", ".join(map(str, HYPOTHESES)),
             "min_range_m": "finite and >= 0",
         }
         raise ValueError(f"{name} must be {rules[name]}, got {getattr(request, name)!r}")
@@ -202,6 +224,8 @@ class ScoredLeg:
     :param leg: the leg.
     :param range_sigma_m: the worst contact's predicted range sigma at the horizon, m.
     :param log_det_fim: the worst contact's predicted ``log det J``.
+    :param position_error_m: the worst contact's predicted final position error (RMS over
+        the hypotheses), m: the position bound's, or the rollout's with ``rollout``.
     :param contact_range_sigma_m: each contact's predicted range sigma, m (advice order).
     :param min_range_m: the closest the leg comes to a contact's predicted track, m.
     :param too_close: whether that is below the request's ``min_range_m``.
@@ -210,6 +234,7 @@ class ScoredLeg:
     leg: Leg
     range_sigma_m: float
     log_det_fim: float
+    position_error_m: float
     contact_range_sigma_m: tuple[float, ...]
     min_range_m: float
     too_close: bool
@@ -348,7 +373,7 @@ def range_hypotheses(
     :param solution: the contact.
     :param ownship: the ownship now (the solution's range is from its position then, the
         solution moved to the present time).
-    :param count: 1 or 3.
+    :param count: 1 (the solution), 3 (range hypotheses) or 8 (cubature points).
     :returns: states ``(H, 4)`` at the solution's time and weights ``(H,)``.
     """
     x = np.asarray(solution.state, dtype=np.float64)
@@ -364,6 +389,8 @@ def range_hypotheses(
     variance = float(g @ p @ g)
     if not variance > 0.0:
         return x[None, :], np.ones(1)
+    if count == 8:
+        return _cubature_points(x, p, g, r)
     sigma = math.sqrt(variance)
     gain = p @ g / variance
     states, weights = [], []
@@ -372,6 +399,25 @@ def range_hypotheses(
         states.append(x + gain * shift)
         weights.append(weight)
     return np.array(states), np.array(weights)
+
+
+def _cubature_points(
+    x: FloatArray, p: FloatArray, g: FloatArray, r: float
+) -> tuple[FloatArray, FloatArray]:
+    """The spherical cubature rule's ``2n`` points ``x +- sqrt(n) L e_i`` of ``N(x, P)``
+    (``P = L L^T``; Arasaratnam and Haykin 2009), weights ``1 / 2n``; a point whose range
+    (to first order, along ``g``) would fall below :data:`MIN_HYPOTHESIS_RANGE_FRACTION` of
+    ``r`` is pulled in along its own direction to that range."""
+    try:
+        factor = np.linalg.cholesky(p)
+    except np.linalg.LinAlgError:
+        return x[None, :], np.ones(1)
+    n = x.size
+    offsets = math.sqrt(n) * np.concatenate([factor.T, -factor.T])  # (2n, n)
+    along = offsets @ g
+    floor = (MIN_HYPOTHESIS_RANGE_FRACTION - 1.0) * r
+    scale = np.where(along < floor, floor / np.where(along < floor, along, 1.0), 1.0)
+    return x + offsets * scale[:, None], np.full(2 * n, 1.0 / (2 * n))
 
 
 def leg_information(
@@ -411,6 +457,8 @@ class ContactScores:
     :param range_variance: predicted range variance at the horizon ``(H, C)``, m^2.
     :param end_range_m: predicted range at the horizon ``(H, C)``, m.
     :param log_det: predicted ``log det J`` ``(H, C)``.
+    :param position_variance: the predicted position bound's trace at the horizon
+        ``(H, C)``, m^2 (with a rollout: the rollout's squared error).
     :param closest_m: the closest approach along each leg to the solution's track ``(C,)``,
         m (inf when no scan falls in the horizon).
     """
@@ -419,6 +467,7 @@ class ContactScores:
     range_variance: FloatArray
     end_range_m: FloatArray
     log_det: FloatArray
+    position_variance: FloatArray
     closest_m: FloatArray
 
     @property
@@ -433,6 +482,12 @@ class ContactScores:
         """The expected ``log det J`` ``(C,)``."""
         return np.asarray(self.weights @ self.log_det)
 
+    @property
+    def position_error_m(self) -> FloatArray:
+        """The predicted final position error ``(C,)``, m: the square root of the weighted
+        mean of :attr:`position_variance` (an RMS over the hypotheses)."""
+        return np.asarray(np.sqrt(self.weights @ self.position_variance))
+
 
 def score_contact(
     solution: ContactSolution,
@@ -440,15 +495,18 @@ def score_contact(
     legs: Sequence[Leg],
     end_s: float,
     hypotheses: int = 1,
+    rollout: bool = False,
 ) -> ContactScores:
-    """One contact's predicted range variance and ``log det J`` at *end_s* for each leg and
-    hypothesis, and the closest approach along each leg (module doc).
+    """One contact's predicted range variance, ``log det J`` and position error at *end_s*
+    for each leg and hypothesis, and the closest approach along each leg (module doc).
 
     :param solution: the contact.
     :param ownship: the ownship now.
     :param legs: the legs ``(C,)``.
     :param end_s: the end of the horizon, s.
-    :param hypotheses: 1 or 3.
+    :param hypotheses: 1, 3 or 8 (:data:`HYPOTHESES`).
+    :param rollout: the position error by a refit of each hypothesis's bearings
+        (:func:`rollout_bias`) instead of the bound alone.
     :raises ValueError: when the solution's covariance is not positive definite or finite.
     """
     cov = np.asarray(solution.covariance, dtype=np.float64)
@@ -462,9 +520,8 @@ def score_contact(
     states, weights = range_hypotheses(solution, ownship, hypotheses)
     times, scale = prediction_times(solution, ownship.time_s, end_s)
     own = ownship_states(ownship, legs, np.append(times, end_s))  # (C, K + 1, 4)
-    info, ranges = leg_information(
-        states, solution.time_s, own[:, :-1], times, scale * solution.bearing_information
-    )
+    per_scan = scale * solution.bearing_information
+    info, ranges = leg_information(states, solution.time_s, own[:, :-1], times, per_scan)
     total = present + info  # (H, C, 4, 4)
     # the range at the end, and its gradient with respect to the state at the solution's time
     span = end_s - solution.time_s
@@ -473,10 +530,77 @@ def score_contact(
     r_end = np.hypot(east, north)
     gx, gy = east / r_end, north / r_end
     grad = np.stack([gx, gx * span, gy, gy * span], axis=-1)  # (H, C, 4)
-    variance = np.einsum("hci,hci->hc", grad, np.linalg.solve(total, grad[..., None])[..., 0])
+    inverse = np.linalg.inv(total)
+    variance = np.einsum("hci,hcij,hcj->hc", grad, inverse, grad)
+    to_end = np.array([[1.0, span, 0.0, 0.0], [0.0, 0.0, 1.0, span]])  # position at the end
+    if rollout:
+        bias = rollout_bias(solution.state, present, states, solution.time_s, own, times, per_scan)
+        noise = inverse @ info @ inverse  # the bearings' share of the error's covariance
+        position = np.einsum("ij,hcjk,ik->hc", to_end, noise, to_end)
+        position = position + np.einsum("ij,hcj->hci", to_end, bias) ** 2 @ np.ones(2)
+    else:
+        position = np.einsum("ij,hcjk,ik->hc", to_end, inverse, to_end)
     sign, log_det = np.linalg.slogdet(total)
     closest = ranges[0].min(axis=-1) if ranges.shape[-1] else np.full(len(legs), np.inf)
-    return ContactScores(weights, variance, r_end, np.where(sign > 0, log_det, -np.inf), closest)
+    return ContactScores(
+        weights, variance, r_end, np.where(sign > 0, log_det, -np.inf), position, closest
+    )
+
+
+def rollout_bias(
+    solution_state: FloatArray,
+    present: FloatArray,
+    states: FloatArray,
+    time_s: float,
+    own: FloatArray,
+    times_s: FloatArray,
+    per_scan: float,
+) -> FloatArray:
+    """The error, at the solution's time, of refitting each hypothesis's noise-free bearings
+    along each leg on top of the present solution (module doc): the minimum over ``s`` of
+    ``(s - x)^T P^-1 (s - x) / 2 + sum_k I (z_k - h_k(s))^2 / 2`` (the batch estimator's
+    cost, :func:`~ppf_tma.core.filters.mle_cost.evaluate`, with the present solution as its
+    Gaussian prior and the Gaussian loss at the bearings' information), started from ``x``
+    and solved by :func:`~ppf_tma.core.filters.mle_solver.levenberg_marquardt`, less the
+    hypothesis.
+
+    :param solution_state: ``x`` ``(4,)``.
+    :param present: ``P^-1`` ``(4, 4)``.
+    :param states: the hypotheses ``(H, 4)``.
+    :param time_s: their time, s.
+    :param own: the ownship along each leg ``(C, K + 1, 4)`` (the scans, then the end).
+    :param times_s: the scan times ``(K,)``.
+    :param per_scan: the information of one prediction point, rad^-2.
+    :returns: ``(H, C, 4)``.
+    """
+    h, c, k = states.shape[0], own.shape[0], times_s.size
+    if k == 0:
+        return np.zeros((h, c, 4))
+    tau = np.asarray(times_s, dtype=np.float64) - time_s
+    own_x = np.broadcast_to(own[None, :, :-1, 0], (h, c, k)).reshape(h * c, k)
+    own_y = np.broadcast_to(own[None, :, :-1, 2], (h, c, k)).reshape(h * c, k)
+    truth = np.repeat(states, c, axis=0)  # (H C, 4), hypothesis-major
+    east = truth[:, 0:1] + truth[:, 1:2] * tau - own_x
+    north = truth[:, 2:3] + truth[:, 3:4] * tau - own_y
+    bearing = np.arctan2(east, north)
+    rows = h * c
+    window = Window(
+        tau,
+        np.full(k, math.sqrt(per_scan)),
+        np.sin(bearing),
+        np.cos(bearing),
+        np.ascontiguousarray(own_x),
+        np.ascontiguousarray(own_y),
+        np.ones((rows, k)),
+        None,
+        GaussianPrior(
+            np.broadcast_to(solution_state, (rows, 4)).copy(),
+            np.broadcast_to(present, (rows, 4, 4)).copy(),
+        ),
+    )
+    start = np.broadcast_to(np.asarray(solution_state, dtype=np.float64), (rows, 4))
+    fit = levenberg_marquardt(window, Gaussian(), start, ROLLOUT_ITERATIONS)
+    return (fit.states - truth).reshape(h, c, 4)
 
 
 def advise(
@@ -494,15 +618,19 @@ def advise(
     request = request or LegRequest()
     legs = candidate_legs(ownship, request)
     end_s = ownship.time_s + request.start_delay_s + request.horizon_s
-    sigmas, dets, closest, used, skipped = [], [], [], [], []
+    rollout = request.criterion == "rollout"
+    sigmas, dets, errors, closest, used, skipped = [], [], [], [], [], []
     for solution in solutions:
         try:
-            scores = score_contact(solution, ownship, legs, end_s, request.hypotheses)
+            scores = score_contact(
+                solution, ownship, legs, end_s, request.hypothesis_count, rollout=rollout
+            )
         except ValueError as exc:
             skipped.append((solution.contact_id, str(exc)))
             continue
         sigmas.append(scores.range_sigma_m)
         dets.append(scores.mean_log_det)
+        errors.append(scores.position_error_m)
         closest.append(scores.closest_m)
         used.append(solution.contact_id)
     if not used:
@@ -510,15 +638,18 @@ def advise(
         raise ValueError(f"no contact to advise on ({reasons})")
     sigma = np.array(sigmas)  # (J, C)
     worst_sigma, worst_det = sigma.max(axis=0), np.array(dets).min(axis=0)
+    worst_error = np.array(errors).max(axis=0)
     nearest = np.array(closest).min(axis=0)
     too_close = nearest < request.min_range_m
-    key = worst_sigma if request.criterion == "range_sigma" else -worst_det
+    keys = {"range_sigma": worst_sigma, "det_fim": -worst_det}
+    key = keys.get(request.criterion, worst_error)
     order = np.lexsort((key, too_close))
     scored = tuple(
         ScoredLeg(
             legs[i],
             float(worst_sigma[i]),
             float(worst_det[i]),
+            float(worst_error[i]),
             tuple(float(v) for v in sigma[:, i]),
             float(nearest[i]),
             bool(too_close[i]),

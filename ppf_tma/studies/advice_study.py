@@ -133,7 +133,7 @@ def start_record(
                 "final_rms_m": rms[c],
                 "final_median_m": float(np.median(trial.final_errors_m[:, c])),
                 "predicted_range_sigma_m_median": float(
-                    np.median(trial.predicted_sigma_m[VARIANTS[0][0]][:, c])
+                    np.median(trial.predicted_sigma_m[VARIANTS[0].name][:, c])
                 ),
             }
             for c, leg in enumerate(trial.legs)
@@ -228,7 +228,7 @@ def run_advice_study(
     else:
         records = [_start_record(a) for a in args]
     paper, others = records[0], records[1:]
-    names = [name for name, _, _ in VARIANTS] + [ORACLE]
+    names = [v.name for v in VARIANTS] + [ORACLE]
     for record in records:  # every start's intervals (the paper's and the geometries')
         for name in names:
             record["advised"][name].update(_bootstrap(record, name, seed))
@@ -241,8 +241,15 @@ def run_advice_study(
         "geometries": len(others),
         "workers": workers,
         "filter": spelling_of(spec),
-        "variants": {name: {"criterion": c, "hypotheses": h} for name, c, h in VARIANTS},
-        "default_variant": VARIANTS[0][0],
+        "variants": {
+            v.name: {
+                "criterion": v.criterion,
+                "hypotheses": v.hypotheses,
+                "horizon_s": v.horizon_s,
+            }
+            for v in VARIANTS
+        },
+        "default_variant": VARIANTS[0].name,
         "goals": {
             "best_factor": BEST_FACTOR,
             "median_factor": MEDIAN_FACTOR,
@@ -554,9 +561,18 @@ def _variant_label(results: dict[str, Any], name: str) -> str:
     if name == ORACLE:
         return "oracle (true state)"
     v = results["variants"][name]
-    where = "at the solution" if v["hypotheses"] == 1 else "3 range hypotheses"
+    where = HYPOTHESIS_LABELS.get(v["hypotheses"], f"{v['hypotheses']} hypotheses")
+    horizon = f", scored at {v['horizon_s']:g} s" if v.get("horizon_s") else ""
     default = " (default)" if name == results["default_variant"] else ""
-    return f"`{v['criterion']}`, {where}{default}"
+    return f"`{v['criterion']}`, {where}{horizon}{default}"
+
+
+HYPOTHESIS_LABELS = {
+    1: "at the solution",
+    3: "3 range hypotheses",
+    8: "8 cubature points of the covariance",
+}
+"""How the report names a variant's hypotheses (:data:`~ppf_tma.core.advice.HYPOTHESES`)."""
 
 
 def advice_figure(results: dict[str, Any], path: Path) -> Path:

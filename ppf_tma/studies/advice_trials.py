@@ -17,11 +17,13 @@ from __future__ import annotations
 import copy
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ppf_tma.core.advice import (
+    Advice,
     ContactSolution,
     Leg,
     LegRequest,
@@ -36,14 +38,42 @@ from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.metrics import position_error
 from ppf_tma.core.scenario import Scenario
 
-VARIANTS: tuple[tuple[str, str, int], ...] = (
-    ("range_sigma", "range_sigma", 1),
-    ("range_sigma_3", "range_sigma", 3),
-    ("det_fim", "det_fim", 1),
-    ("det_fim_3", "det_fim", 3),
+
+@dataclass(frozen=True)
+class Variant:
+    """A way of advising that the study measures.
+
+    :param name: its name in the results.
+    :param criterion: :data:`~ppf_tma.core.advice.CRITERIA`.
+    :param hypotheses: :data:`~ppf_tma.core.advice.HYPOTHESES` (0: the criterion's own).
+    :param horizon_s: the criterion's horizon from the advice, s (0: to the last scan, where
+        the final error is measured).
+    """
+
+    name: str
+    criterion: str
+    hypotheses: int = 0
+    horizon_s: float = 0.0
+
+    def request(self, grid: LegRequest) -> LegRequest:
+        """*grid* (horizon to the last scan) advised this way."""
+        horizon = self.horizon_s or grid.horizon_s
+        return replace(
+            grid, criterion=self.criterion, hypotheses=self.hypotheses, horizon_s=horizon
+        )
+
+
+VARIANTS: tuple[Variant, ...] = (
+    Variant("range_sigma", "range_sigma", 1),
+    Variant("range_sigma_3", "range_sigma", 3),
+    Variant("range_sigma_1200s", "range_sigma", 1, 1200.0),
+    Variant("det_fim", "det_fim", 1),
+    Variant("det_fim_3", "det_fim", 3),
+    Variant("position_error_8", "position_error", 8),
+    Variant("rollout_8", "rollout", 8),
 )
-"""The advice variants measured: ``(name, criterion, hypotheses)``; the first is the shipped
-default (:class:`~ppf_tma.core.advice.LegRequest`'s)."""
+"""The advice variants measured; the first is the shipped default
+(:class:`~ppf_tma.core.advice.LegRequest`'s)."""
 ORACLE = "oracle"
 """A diagnostic variant: the default criterion on the *true* state at the advice's time
 (with the run's covariance): what the advice would pick if the solution were exact."""
@@ -56,6 +86,50 @@ def start_ownship_at(scenario: Scenario, at_s: float) -> OwnshipNow:
     :param at_s: the time, s.
     """
     return OwnshipNow(at_s, scenario.ownship.state(np.array([at_s]))[0])
+
+
+@dataclass(frozen=True)
+class Flights:
+    """One start's candidates flown, and every run's solution at the advice: what the advice
+    variants are scored against (:func:`fly_start`; :func:`advise_flights` advises on it).
+
+    :param at_s: the advice's time, s.
+    :param own_at: the ownship then.
+    :param request: the grid (its horizon: to the last scan).
+    :param legs: the candidate legs (grid order).
+    :param final_errors_m: ``(R, C)`` each run's final position error flown on each leg.
+    :param solution_time_s: the solutions' time (the last scan at or before ``at_s``), s.
+    :param states: ``(R, 4)`` the runs' absolute solutions then.
+    :param covariances: ``(R, 4, 4)`` their covariances.
+    :param truth: ``(R, 4)`` the true absolute states then.
+    :param at_errors_m: ``(R,)`` the solutions' position errors then.
+    :param scan_interval_s: the scan interval, s.
+    :param bearing_information: the tracker's information of one bearing, rad^-2.
+    """
+
+    at_s: float
+    own_at: OwnshipNow
+    request: LegRequest
+    legs: tuple[Leg, ...]
+    final_errors_m: FloatArray
+    solution_time_s: float
+    states: FloatArray
+    covariances: FloatArray
+    truth: FloatArray
+    at_errors_m: FloatArray
+    scan_interval_s: float
+    bearing_information: float
+
+    def solution(self, run: int, exact: bool = False) -> ContactSolution:
+        """Run *run*'s solution (*exact*: the true state with the run's covariance)."""
+        return ContactSolution(
+            "target",
+            self.solution_time_s,
+            self.truth[run] if exact else self.states[run],
+            self.covariances[run],
+            self.scan_interval_s,
+            self.bearing_information,
+        )
 
 
 @dataclass(frozen=True)
@@ -87,7 +161,30 @@ def run_trial(
     seed: int,
     runs: int,
 ) -> TrialResult:
-    """Fly every candidate leg of *start* from *at_s* (module doc).
+    """Fly every candidate leg of *start* from *at_s* and advise every run (module doc):
+    :func:`fly_start`, then :func:`advise_flights` with :data:`VARIANTS` and the oracle.
+
+    :param start: the start (its ownship's turns at or after *at_s* are replaced by the leg).
+    :param spec: the tracker's cell (the default tracker); its ``run_offset`` is used.
+    :param at_s: when the advice is asked and the leg starts, s (a scan time or between).
+    :param request: the grid (``start_delay_s`` must be 0; ``horizon_s`` is replaced by the
+        time to the last scan).
+    :param seed: the study's seed.
+    :param runs: runs.
+    :raises ValueError: when *at_s* leaves fewer than one scan before or after it.
+    """
+    return advise_flights(fly_start(start, spec, at_s, request, seed, runs))
+
+
+def fly_start(
+    start: Scenario,
+    spec: CellSpec,
+    at_s: float,
+    request: LegRequest,
+    seed: int,
+    runs: int,
+) -> Flights:
+    """Track *start* to *at_s*, then fly every candidate leg to the end (module doc).
 
     :param start: the start (its ownship's turns at or after *at_s* are replaced by the leg).
     :param spec: the tracker's cell (the default tracker); its ``run_offset`` is used.
@@ -121,37 +218,7 @@ def run_trial(
         est = scan_est
     assert est is not None and est.covariance is not None
     at_errors = position_error(est.state, first.relative[:, k_at])
-    absolute = est.state + own_times[k_at]
     model = spec.filter_config(start).likelihood_model
-    information = model.information(start.bearing_sigma_rad)
-    names = [name for name, _, _ in VARIANTS] + [ORACLE]
-    chosen = {name: np.zeros(runs, dtype=np.int64) for name in names}
-    predicted = {name: np.zeros((runs, len(legs))) for name in names}
-    truth_at = first.relative[:, k_at] + own_times[k_at]
-    timings = []
-    for r in range(runs):
-        solution = ContactSolution(
-            "target",
-            float(times[k_at]),
-            absolute[r],
-            est.covariance[r],
-            start.scan_interval_s,
-            information,
-        )
-        for name, criterion, hypotheses in VARIANTS:
-            tick = time.perf_counter()
-            advice = advise(
-                [solution], own_at, replace(request, criterion=criterion, hypotheses=hypotheses)
-            )
-            timings.append(time.perf_counter() - tick)
-            chosen[name][r] = legs.index(advice.best.leg)
-            for scored in advice.candidates:
-                predicted[name][r, legs.index(scored.leg)] = scored.range_sigma_m
-        exact = replace(solution, state=truth_at[r])
-        oracle = advise([exact], own_at, request)
-        chosen[ORACLE][r] = legs.index(oracle.best.leg)
-        for scored in oracle.candidates:
-            predicted[ORACLE][r, legs.index(scored.leg)] = scored.range_sigma_m
     finals = np.zeros((runs, len(legs)))
     for c, (scenario, batch) in enumerate(zip(scenarios, batches, strict=True)):
         leg_flt = copy.deepcopy(flt)
@@ -164,11 +231,59 @@ def run_trial(
                 batch.bearings[:, k], own[k], float(times[k]), detected=mask
             ).state
         finals[:, c] = position_error(state, batch.relative[:, -1])
-    return TrialResult(
+    return Flights(
+        at_s,
+        own_at,
+        request,
         legs,
         finals,
+        float(times[k_at]),
+        est.state + own_times[k_at],
+        np.asarray(est.covariance),
+        first.relative[:, k_at] + own_times[k_at],
+        at_errors,
+        start.scan_interval_s,
+        model.information(start.bearing_sigma_rad),
+    )
+
+
+def advise_flights(flights: Flights, variants: Sequence[Variant] = VARIANTS) -> TrialResult:
+    """Every run's advice by each variant and by the oracle (the first variant's criterion
+    on the true state), against the legs flown.
+
+    :param flights: :func:`fly_start`'s.
+    :param variants: the variants (:data:`VARIANTS`).
+    """
+    legs = flights.legs
+    runs = flights.final_errors_m.shape[0]
+    names = [v.name for v in variants] + [ORACLE]
+    chosen = {name: np.zeros(runs, dtype=np.int64) for name in names}
+    predicted = {name: np.zeros((runs, len(legs))) for name in names}
+    oracle_request = variants[0].request(flights.request)
+    timings = []
+    for r in range(runs):
+        solution = flights.solution(r)
+        for variant in variants:
+            tick = time.perf_counter()
+            advice = advise([solution], flights.own_at, variant.request(flights.request))
+            if variant is variants[0]:
+                timings.append(time.perf_counter() - tick)
+            _record(advice, legs, chosen[variant.name], predicted[variant.name], r)
+        oracle = advise([flights.solution(r, exact=True)], flights.own_at, oracle_request)
+        _record(oracle, legs, chosen[ORACLE], predicted[ORACLE], r)
+    return TrialResult(
+        legs,
+        flights.final_errors_m,
         chosen,
         predicted,
-        at_errors,
+        flights.at_errors_m,
         float(np.median(timings)) if timings else math.nan,
     )
+
+
+def _record(
+    advice: Advice, legs: tuple[Leg, ...], chosen: IntArray, predicted: FloatArray, run: int
+) -> None:
+    chosen[run] = legs.index(advice.best.leg)
+    for scored in advice.candidates:
+        predicted[run, legs.index(scored.leg)] = scored.range_sigma_m

@@ -1,0 +1,185 @@
+"""Which leg-advice criterion ranks the legs as the tracker flies them?  The leg-advice
+study's flights cached once, every criterion scored on them.
+
+    .venv/bin/python benchmarks/advice_criteria.py fly --runs 20 --geometries 30 --cache DIR
+    .venv/bin/python benchmarks/advice_criteria.py score --cache DIR [--criteria a,b,...]
+
+``fly`` runs :func:`ppf_tma.studies.advice_trials.fly_start` on every start of
+``ppf-tma advise-study`` (the same starts, seed and runs: the same numbers as a study of that
+size) and writes each start's flights to ``DIR/start-NN.npz`` (a start already there is
+kept: delete the directory after changing the tracker).  ``score`` advises every run of every
+start with each criterion of :data:`ppf_tma.core.advice.CRITERIA` (or those given), each at
+the solution and on the oracle's true state, and prints the study's figures per criterion:
+the geometries within 1.1 x the best, within 0.5 x the median, both (Wilson 95 %
+intervals), both of the attainable, the median over the starts of Spearman's rank correlation
+between the criterion (the median over the runs) and the final RMS flown, and the median
+wall time of one advice.  Paired: every criterion meets the same flights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from ppf_tma.core.advice import CRITERIA, Leg, LegRequest, OwnshipNow
+from ppf_tma.core.statistics import wilson_interval
+from ppf_tma.interface.default_tracker import default_cell
+from ppf_tma.studies.advice_study import (
+    BEST_FACTOR,
+    DEFAULT_SEED,
+    MEDIAN_FACTOR,
+    study_starts,
+)
+from ppf_tma.studies.advice_trials import Flights, Variant, advise_flights, fly_start
+from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
+
+
+def save_flights(path: Path, flights: Flights) -> None:
+    """One start's flights as ``.npz``."""
+    legs = np.array(
+        [[g.course_rad, g.turn_rate_rad_s, g.start_s, g.turn_end_s] for g in flights.legs]
+    )
+    np.savez(
+        path,
+        at_s=flights.at_s,
+        own_time_s=flights.own_at.time_s,
+        own_state=flights.own_at.state,
+        horizon_s=flights.request.horizon_s,
+        legs=legs,
+        final_errors_m=flights.final_errors_m,
+        solution_time_s=flights.solution_time_s,
+        states=flights.states,
+        covariances=flights.covariances,
+        truth=flights.truth,
+        at_errors_m=flights.at_errors_m,
+        scan_interval_s=flights.scan_interval_s,
+        bearing_information=flights.bearing_information,
+    )
+
+
+def load_flights(path: Path) -> Flights:
+    """:func:`save_flights`'s flights."""
+    z = np.load(path)
+    return Flights(
+        float(z["at_s"]),
+        OwnshipNow(float(z["own_time_s"]), z["own_state"]),
+        replace(LegRequest(), horizon_s=float(z["horizon_s"])),
+        tuple(Leg(*map(float, row)) for row in z["legs"]),
+        z["final_errors_m"],
+        float(z["solution_time_s"]),
+        z["states"],
+        z["covariances"],
+        z["truth"],
+        z["at_errors_m"],
+        float(z["scan_interval_s"]),
+        float(z["bearing_information"]),
+    )
+
+
+def fly(args: argparse.Namespace) -> None:
+    args.cache.mkdir(parents=True, exist_ok=True)
+    spec = default_cell()
+    for index, (start, at_s) in enumerate(study_starts(args.geometries)):
+        path = args.cache / f"start-{index:02d}.npz"
+        if path.exists():
+            continue
+        tick = time.perf_counter()
+        cell = replace(spec, run_offset=index * RUNS_PER_GEOMETRY)
+        flights = fly_start(start, cell, at_s, LegRequest(), args.seed, args.runs)
+        save_flights(path, flights)
+        print(f"{start.name}: {time.perf_counter() - tick:.0f} s", flush=True)
+
+
+def _rms(errors: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(errors))))
+
+
+def _pct(k: int, n: int) -> str:
+    lo, hi = wilson_interval(k, n)
+    return f"{k:2d}/{n} {100 * k / n:3.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+
+def score(args: argparse.Namespace) -> None:
+    paths = sorted(args.cache.glob("start-*.npz"))
+    flights = [load_flights(p) for p in paths]
+    names = args.criteria.split(",") if args.criteria else list(CRITERIA)
+    print(f"{len(flights) - 1} geometries x {flights[0].final_errors_m.shape[0]} runs")
+    header = (
+        f"{'criterion':24} {'<= 1.1 best':18} {'<= 0.5 median':18} {'both':18} "
+        f"{'of attain.':10} {'adv/best med':12} {'rho med':8} {'ms':6}"
+    )
+    print(header + " same pick as range_sigma:1")
+    defaults: dict[int, np.ndarray] = {}
+    for name in names:
+        spec, hyp, horizon = name, 1, 0.0
+        if "@" in name:
+            name, h = name.split("@")
+            horizon = float(h)
+        if ":" in name:
+            name, h = name.split(":")
+            hyp = int(h)
+        rows: dict[str, list[tuple[bool, bool, bool, float]]] = {"advice": [], "oracle": []}
+        rhos, ms, same = [], [], []
+        for i, f in enumerate(flights):
+            tick = time.perf_counter()
+            trial = advise_flights(f, (Variant(name, name, hyp, horizon),))
+            runs = f.final_errors_m.shape[0]
+            ms.append(1e3 * (time.perf_counter() - tick) / (2 * runs))
+            rms = np.array([_rms(f.final_errors_m[:, c]) for c in range(len(f.legs))])
+            best, median = rms.min(), float(np.median(rms))
+            for key, which in (("advice", name), ("oracle", "oracle")):
+                value = _rms(f.final_errors_m[np.arange(runs), trial.chosen[which]])
+                rows[key].append(
+                    (
+                        value <= BEST_FACTOR * best,
+                        value <= MEDIAN_FACTOR * median,
+                        best <= MEDIAN_FACTOR * median,
+                        value / best,
+                    )
+                )
+            if i not in defaults:
+                defaults[i] = advise_flights(f, (Variant("d", "range_sigma", 1),)).chosen["d"]
+            same.append(float(np.mean(trial.chosen[name] == defaults[i])))
+            rhos.append(spearmanr(np.median(trial.predicted_sigma_m[name], axis=0), rms)[0])
+        for key, label in (("advice", spec), ("oracle", "  oracle")):
+            geo = rows[key][1:]
+            n = len(geo)
+            kb = sum(g[0] for g in geo)
+            km = sum(g[1] for g in geo)
+            kk = sum(g[0] and g[1] for g in geo)
+            att = [g for g in geo if g[2]]
+            paper = rows[key][0]
+            rho = f"{np.nanmedian(rhos[1:]):+.2f}" if key == "advice" else ""
+            print(
+                f"{label:24} {_pct(kb, n):18} {_pct(km, n):18} {_pct(kk, n):18} "
+                f"{sum(g[0] and g[1] for g in att):2d} of {len(att):2d}   "
+                f"{np.median([g[3] for g in geo]):8.2f}     {rho:8} "
+                f"{np.median(ms) if key == 'advice' else math.nan:6.1f}  "
+                f"paper {'both' if paper[0] and paper[1] else 'miss'} {paper[3]:.2f}"
+                + (f"  {100 * np.mean(same):.0f} %" if key == "advice" else "")
+            )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    f = sub.add_parser("fly")
+    f.add_argument("--runs", type=int, default=20)
+    f.add_argument("--geometries", type=int, default=30)
+    f.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    f.add_argument("--cache", type=Path, required=True)
+    s = sub.add_parser("score")
+    s.add_argument("--cache", type=Path, required=True)
+    s.add_argument("--criteria", default="")
+    args = parser.parse_args()
+    fly(args) if args.command == "fly" else score(args)
+
+
+if __name__ == "__main__":
+    main()
