@@ -232,6 +232,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         default=[12, 36],
         help="courses of the grid (with --advice; default 12,36)",
     )
+    p.add_argument(
+        "--criterion",
+        choices=CRITERIA,
+        default=CRITERIA[0],
+        help=f"the advice's criterion (with --advice; default {CRITERIA[0]})",
+    )
     p.add_argument("--repeats", type=positive_int, default=9)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", type=Path)
@@ -472,7 +478,9 @@ def cmd_advise(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     """``ppf-tma bench``."""
     if args.advice:
-        rows = run_advice_bench(args.contacts, args.courses, repeats=max(args.repeats, 5))
+        rows = run_advice_bench(
+            args.contacts, args.courses, repeats=max(args.repeats, 5), criterion=args.criterion
+        )
         print(advice_bench_table(rows))
     else:
         rows = run_bench(args.particles, args.repeats, args.seed)

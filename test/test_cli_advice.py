@@ -56,18 +56,26 @@ def test_advise_ranks_the_legs_and_writes_json(
         assert c["start_s"] == 600.0
     sigmas = [c["predicted_range_sigma_m"] for c in data["candidates"]]
     assert sigmas == sorted(sigmas)
+    assert all(
+        c["predicted_position_error_m"] >= c["predicted_range_sigma_m"] for c in data["candidates"]
+    )
     assert data["horizon_s"] == 1320.0 and data["contacts"] == ["target"]
     # the Monte Carlo's best courses from 600 s on the paper's start are 0-60 deg
     assert round(data["best"]["course_deg"]) in (0, 30, 60)
 
 
-def test_advise_several_contacts_and_the_other_criterion(
-    capsys: pytest.CaptureFixture[str],
+def test_advise_several_contacts_and_the_other_criteria(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     args = ["advise", "--at-s", "400", "--horizon-s", "900", "--courses", "8"]
     assert main([*args, "--contacts", "a,b,c", "--criterion", "det_fim"]) == 0
     out = capsys.readouterr().out
     assert "ranked by det_fim" in out and "a: range" in out and "c: range" in out
+    assert main([*args, "--criterion", "rollout", "--json", str(tmp_path / "r.json")]) == 0
+    assert "ranked by rollout" in capsys.readouterr().out
+    data = json.loads((tmp_path / "r.json").read_text())
+    errors = [c["predicted_position_error_m"] for c in data["candidates"]]
+    assert data["criterion"] == "rollout" and errors == sorted(errors)
     ranked = [line for line in out.splitlines() if re.match(r"^\s+\d+\s+\d+\u00b0", line)]
     assert len(ranked) == 8
 

@@ -29,23 +29,41 @@ the bearings a leg will bring is known before the ownship turns, from the curren
   stands for.
 * **Criterion**: ``range_sigma`` (default), the predicted range sigma at the end of the
   horizon, ``sqrt(g^T F J^-1 F^T g)`` with ``g`` the range's gradient at the predicted end;
-  or ``det_fim``, the predicted ``log det J`` (D-optimality).  Both are computed for every
-  candidate; the request's criterion ranks them.
+  ``det_fim``, the predicted ``log det J`` (D-optimality); ``position_error``, the predicted
+  final position error, ``sqrt(tr(G J^-1 G^T))`` with ``G`` the position at the end (the
+  expected error of an efficient estimator, what the study's final RMS measures); or
+  ``rollout``, the same error found by refitting: each hypothesis's noise-free bearings along
+  the leg are refitted by the batch estimator's cost and solver
+  (:mod:`~ppf_tma.core.filters.mle_cost`, :mod:`~ppf_tma.core.filters.mle_solver`: Gaussian
+  loss at the bearings' information, the present solution as its Gaussian prior, started
+  from it), and the refit's error at the end squared plus the bearings' share of the bound,
+  ``tr(G J^-1 I_leg J^-1 G^T)``, is the predicted squared error (:func:`rollout_bias`; in a
+  linear-Gaussian problem, averaged over the cubature points, exactly ``tr(G J^-1 G^T)``:
+  the rollout measures what the linearisation leaves out).  Every prediction but the
+  rollout's is computed for every candidate; the request's criterion ranks them.
 * **Hypotheses**: a solution before the first manoeuvre barely knows its range, and the
   information of a leg depends on it (``1 / r^2``).  With ``hypotheses = 3`` each contact is
   scored on the solution and the solution moved to ``r +- sqrt(3) sigma_r`` along its
   regression on the range (``x + P g (r' - r) / sigma_r^2``), weighted ``2/3, 1/6, 1/6`` (the
-  three-point Gauss-Hermite rule), and the criterion is the weighted mean of
-  ``log sigma_r^2`` (of ``log det J``): the expectation over the solution's own uncertainty.
-  The default, ``hypotheses = 1``, scores the solution alone: it measured as well or better
-  (docs/advice/report.md).
+  three-point Gauss-Hermite rule); with ``hypotheses = 8`` on the spherical cubature rule's
+  points ``x +- 2 L e_i`` of ``N(x, P)`` (``P = L L^T``, weights 1/8; Arasaratnam and Haykin
+  2009); a hypothesis is kept at a fifth of the range at least.  ``range_sigma`` and
+  ``det_fim`` take the weighted mean of ``log sigma_r^2`` (of ``log det J``),
+  ``position_error`` and ``rollout`` of the squared error (an RMS, like the study's).  The
+  default, ``hypotheses = 0``, is 1 (the solution alone) but for ``rollout`` 8 (on the
+  solution alone a rollout has no bias to find).  Measured (``ppf-tma advise-study``,
+  docs/advice/report.md; ``benchmarks/advice_criteria.py``): none of the criteria or
+  hypothesis sets ranks the legs as the tracker flies them better than ``range_sigma`` on
+  the solution, which stays the default; ``rollout`` costs tens of milliseconds a contact.
 * **Several contacts**: a leg is as good as its worst contact: the largest predicted range
   sigma, the smallest ``log det J``.
 * **Safety**: a leg that brings the ownship closer than ``min_range_m`` to a contact's
   predicted track is ranked after every other (it is listed, marked ``too_close``).
 
 Everything is vectorised over contacts, hypotheses, candidates and scans: one advice for 12
-candidates and 3 contacts is a few milliseconds (``ppf-tma bench --advice``).
+candidates and 3 contacts is a few milliseconds (``ppf-tma bench --advice``), with
+``rollout`` 20-60 ms of CPU (``--criterion rollout``; above the 50-ms goal at 1-Hz scans:
+an option, not the default).
 """
 
 from __future__ import annotations

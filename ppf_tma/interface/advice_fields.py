@@ -40,7 +40,7 @@ def leg_request(
     :param turn_rate_deg_s: the turn rate, deg/s.
     :param courses: courses in the grid.
     :param start_delay_s: the turn's delay after the present time, s.
-    :param criterion: ``range_sigma`` or ``det_fim``.
+    :param criterion: one of :data:`~ppf_tma.core.advice.CRITERIA`.
     :param min_range_m: closest approach allowed, m.
     :raises ValueError: for a bad value, naming the field.
     """
@@ -130,6 +130,7 @@ def candidate_json(scored: ScoredLeg, contacts: Sequence[str], origin_s: float) 
         "start_s": leg.start_s - origin_s,
         "turn_end_s": leg.turn_end_s - origin_s,
         "predicted_range_sigma_m": scored.range_sigma_m,
+        "predicted_position_error_m": scored.position_error_m,
         "log_det_fim": scored.log_det_fim,
         "contact_range_sigma_m": dict(zip(contacts, scored.contact_range_sigma_m, strict=True)),
         "min_range_m": scored.min_range_m,
@@ -164,7 +165,7 @@ def advice_lines(advice: Advice, origin_s: float = 0.0) -> list[str]:
     """
     head = (
         f"{'rank':>4} {'course':>7} {'turn':>14} {'start s':>8} {'on course s':>11} "
-        f"{'range sigma m':>13} {'log det J':>9} {'closest m':>9}"
+        f"{'range sigma m':>13} {'position m':>10} {'log det J':>9} {'closest m':>9}"
     )
     if len(advice.contacts) > 1:
         head += "  " + " ".join(f"{cid[:12]:>12}" for cid in advice.contacts)
@@ -176,7 +177,7 @@ def advice_lines(advice: Advice, origin_s: float = 0.0) -> list[str]:
         line = (
             f"{rank:>4} {leg.course_deg:6.0f}\u00b0 {side:>14} {leg.start_s - origin_s:8.0f} "
             f"{leg.turn_end_s - origin_s:11.0f} {scored.range_sigma_m:13.0f} "
-            f"{scored.log_det_fim:9.2f} {scored.min_range_m:9.0f}"
+            f"{scored.position_error_m:10.0f} {scored.log_det_fim:9.2f} {scored.min_range_m:9.0f}"
         )
         if len(advice.contacts) > 1:
             line += "  " + " ".join(f"{s:12.0f}" for s in scored.contact_range_sigma_m)

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ppf_tma.core.advice import (
+    CRITERIA,
     ContactSolution,
     LegRequest,
     OwnshipNow,
@@ -129,12 +130,15 @@ def run_advice_bench(
     contacts: Sequence[int] = (1, 3, 10),
     courses: Sequence[int] = (12, 36),
     repeats: int = 25,
+    criterion: str = CRITERIA[0],
 ) -> list[dict[str, Any]]:
     """Time the advice against the yardstick (module doc).
 
     :param contacts: contact counts.
     :param courses: grid sizes.
     :param repeats: timed repeats of each.
+    :param criterion: the advice's criterion (its own hypotheses); the predicted sigmas are
+        compared with the yardstick's when it scores the solution alone (else NaN).
     :returns: one row per case.
     """
     paper = load_scenario("paper")
@@ -144,7 +148,7 @@ def run_advice_bench(
         for n in contacts:
             solutions, own = _contacts(start, n, interval)
             for grid in courses:
-                request = LegRequest(horizon_s=horizon, courses=grid)
+                request = LegRequest(horizon_s=horizon, courses=grid, criterion=criterion)
                 advice_s: list[float] = []
                 advice_cpu_s: list[float] = []
                 yard_s: list[float] = []
@@ -176,8 +180,11 @@ def run_advice_bench(
                         "advice_ms_p95": 1e3 * float(np.percentile(advice_s, 95)),
                         "advice_cpu_ms_median": 1e3 * float(np.median(advice_cpu_s)),
                         "yardstick_ms_median": 1e3 * float(np.median(yard_s)),
-                        "max_relative_difference": float(
-                            np.max(np.abs(predicted - expected) / expected)
+                        "criterion": criterion,
+                        "max_relative_difference": (
+                            float(np.max(np.abs(predicted - expected) / expected))
+                            if request.hypothesis_count == 1
+                            else math.nan
                         ),
                     }
                 )
