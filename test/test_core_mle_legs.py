@@ -1,7 +1,8 @@
 """The batch estimator's legs: the bearing history's buffer, the score statistic against the
 two-leg likelihood ratio and its chi-square calibration, the two-leg model's derivatives,
-detection and re-segmentation on a turning target, no false leg change on constant-velocity
-tracks, the window in seconds, batch independence with leg changes, and the NEES of the
+the turn's offset against the corner, detection and re-segmentation on a turning target, a
+misplaced change moved rather than followed by a second leg, no false leg change on
+constant-velocity tracks, the window in seconds, batch independence with leg changes, and the NEES of the
 sandwich covariance (chi-square interval on constant velocity, its stated bound on a turn)."""
 
 from __future__ import annotations
@@ -23,11 +24,14 @@ from ppf_tma.core.filters import (
 from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_history import History
 from ppf_tma.core.filters.mle_legs import (
+    TURN_RATE_DEG_S,
     leg_candidates,
     leg_scores,
     split_window,
+    turn_offset,
     two_leg_evaluate,
 )
+from ppf_tma.core.geometries import draw_geometries
 from ppf_tma.core.models import BearingNoise, measure_bearings
 from ppf_tma.core.noise import Gaussian
 from ppf_tma.core.presets import load_scenario
@@ -184,6 +188,27 @@ def test_the_two_leg_gradient_and_gauss_newton_matrix_match_finite_differences()
     assert np.all(np.linalg.eigvalsh(ev.normal) > 0)
 
 
+@pytest.mark.parametrize("turn_deg", [30.0, 90.0, 120.0, -120.0])
+def test_the_turn_offset_puts_the_old_leg_where_the_arc_began(turn_deg: float) -> None:
+    """A constant-rate turn: the new leg's line at the turn's middle, moved back along the
+    old velocity, plus ``turn_offset``, is the target where the turn began (to a millimetre;
+    the corner alone is 4 m off for 30 degrees, 260 m for 120)."""
+    start, end = TURN_S, TURN_S + abs(turn_deg) / TURN_RATE_DEG_S
+    middle = 0.5 * (start + end)
+    target = replace(
+        load_scenario("manoeuvre_cv").target,
+        turns=(Turn(start, end, math.copysign(TURN_RATE_DEG_S, turn_deg)),),
+    )
+    before, at_start, at_end = target.state(np.array([start - 400.0, start, end]))
+    v_old, v_new = before[[1, 3]], at_end[[1, 3]]
+    new_line = at_end[[0, 2]] - v_new * (end - middle)
+    delta = turn_offset(v_new[None], (v_old - v_new)[None], math.radians(TURN_RATE_DEG_S))[0]
+    corner = new_line + v_old * (start - middle)
+    np.testing.assert_allclose(corner + delta, at_start[[0, 2]], atol=1e-3)
+    assert np.hypot(*(corner - at_start[[0, 2]])) > (3.0 if abs(turn_deg) < 60 else 100.0)
+    assert np.all(turn_offset(v_new[None], np.zeros((1, 2)), 0.0) == 0.0)
+
+
 # -- detection and re-segmentation ------------------------------------------------------------
 
 
@@ -222,6 +247,26 @@ def test_re_segmentation_finds_the_change_time_of_a_noise_free_turn() -> None:
     assert abs(flt.leg_start_s[0] - (TURN_S + 90.0)) <= 80.0
     velocity = flt.target_state[0, [1, 3]]
     assert np.hypot(*(velocity - target[-1, [1, 3]])) < 0.2
+
+
+def test_a_change_put_before_the_turn_is_moved_not_followed_by_a_second_leg() -> None:
+    """Issue 19's study geometry 5 (-85 degrees while the ownship holds its leg, its next
+    turn 10 scans later), 20 runs: the changes accepted in the ownship's turn were put up to
+    15 scans before the target's, and the test then added a second, wrong, leg (9 of 20
+    runs, median final error 200 m, worst 814 m before); now the first change moves
+    (:data:`~ppf_tma.core.filters.mle.MOVE_GAIN`): at most 2 runs with a second leg, median
+    under 120 m, worst under 400 m (the bound is 81 m)."""
+    scenario = draw_geometries(12, None)[4]
+    assert scenario.name == "geometry-5" and scenario.target_motion == "turn"
+    times = scenario.scan_times
+    own = scenario.ownship.state(times)
+    rel = scenario.target.state(times) - own
+    z = bearings(rel, 20, 7, BearingNoise(SIGMA))
+    flt = mle(20)
+    final = run(flt, z, times, own)[-1][0].state
+    error = np.hypot(final[:, 0] - rel[-1, 0], final[:, 2] - rel[-1, 2])
+    assert (flt.legs >= 1).all() and np.count_nonzero(flt.legs > 1) <= 2
+    assert np.median(error) < 120.0 and error.max() < 400.0
 
 
 @pytest.mark.parametrize(("nu", "outliers"), [(math.inf, 0.0), (3.0, 0.0), (math.inf, 0.05)])

@@ -45,7 +45,12 @@ best explains every bearing so far.
   old leg is folded into the new leg's prior (the position where the old leg ended, the
   velocity prior of a new track), the range prior no longer applies, and the leg index grows
   by one.  The change is fitted again, the fold re-linearised, when the new leg has doubled its
-  bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).
+  bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).  A change the test
+  finds while the last one may still be fitted again first tries to move that one: the
+  two-leg model over both legs at every candidate; when that gains more than
+  :data:`MOVE_GAIN` the last change moves there and no leg is added (issue 19's study, the
+  -85 deg geometry: changes accepted after the ownship's next turn began were put 10-15 scans
+  before the target's, and the test then added a second, wrong, leg in half the runs).
 * **Covariance.** ``mle.covariance`` ``sandwich`` (default): the Fisher information at the
   solution with one bearing's information ``E[psi']^2 / E[psi^2]``, the loss's score moments
   over the window's residuals (:func:`~ppf_tma.core.filters.mle_cost.score_moments`: the
@@ -93,12 +98,14 @@ from ppf_tma.core.filters.mle_history import (
     window_bytes,
 )
 from ppf_tma.core.filters.mle_legs import (
+    TURN_RATE_DEG_S,
     FitSettings,
     NewLeg,
     best_two_leg,
     detect_leg_changes,
     leg_candidates,
 )
+from ppf_tma.core.filters.mle_legs import LegFit as TwoLegFit
 from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
 from ppf_tma.core.filters.moments import Estimate
@@ -127,6 +134,30 @@ class LegFit:
 
 LegStep = tuple[LegFit, npt.NDArray[np.intp] | None]
 """The revised solution and the runs changed (None: none), of a leg step."""
+
+MOVE_GAIN = 4.0
+"""A change the test finds on a leg whose last change may still be fitted again moves that
+change instead of adding a leg when moving it (the two-leg model over both legs, every
+candidate) lowers twice its cost by more than this (:meth:`MaximumLikelihoodFilter._moves`;
+measured on issue 19's study geometries: 2 and 4 the same, 8 kept more misplaced changes)."""
+
+
+@dataclass(frozen=True)
+class PreviousSpan:
+    """Some runs' previous and current legs, over which their last change is fitted again.
+
+    :param runs: ``(n,)`` the runs.
+    :param window: the window of both legs (``n`` rows, the previous leg's prior).
+    :param candidates: ``(C,)`` candidate change scans.
+    :param valid: ``(n, C)`` each run's.
+    :param current: ``(n,)`` the index into ``candidates`` of each run's current change.
+    """
+
+    runs: npt.NDArray[np.intp]
+    window: Window
+    candidates: npt.NDArray[np.intp]
+    valid: BoolArray
+    current: npt.NDArray[np.intp]
 
 
 class MaximumLikelihoodFilter(BearingFilter):
@@ -160,6 +191,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             cfg.prior.velocity_sigma_mps,
             LEG_FIT_ITERATIONS_FACTOR * cfg.mle.iterations,
             leg_fit_rows(self.runs, cfg.mle.restarts),
+            math.radians(TURN_RATE_DEG_S),
         )
         self.last_iterations = 0
         self.last_residuals = 0
@@ -259,7 +291,9 @@ class MaximumLikelihoodFilter(BearingFilter):
             revised = accepted = None
             if due:
                 fit, revised = self._refit(history, LegFit(states, prior, fisher, legs), t, seen)
-                fit, accepted = self._leg_changes(history, fit, t, seen)
+                fit, accepted, moved = self._leg_changes(history, fit, t, seen)
+                if moved is not None:
+                    revised = moved if revised is None else np.union1d(revised, moved)
                 states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
             window = self._window(history, t, prior, None, legs)
             cov = self._covariance(window, states, fisher, np.arange(self.runs))
@@ -324,12 +358,14 @@ class MaximumLikelihoodFilter(BearingFilter):
 
     def _leg_changes(
         self, history: History, fit: LegFit, t_ref: float, detected: BoolArray
-    ) -> LegStep:
+    ) -> tuple[LegFit, npt.NDArray[np.intp] | None, npt.NDArray[np.intp] | None]:
         """The leg changes the detected runs' current legs show
         (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`); the changed runs on
-        their new legs (the two-leg fits' states, the new legs' priors, no range prior).
+        their new legs (the two-leg fits' states, the new legs' priors, no range prior),
+        except those whose last change is moved instead (:meth:`_moves`).
 
-        :returns: the solution and the runs that changed (None: none).
+        :returns: the solution, the runs that changed and the runs whose last change moved
+            (None: none).
         """
         states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
         options = self.config.legs
@@ -351,13 +387,22 @@ class MaximumLikelihoodFilter(BearingFilter):
             self._fit_settings,
         )
         if change is None:
-            return fit, None
+            return fit, None, None
+        fit, moved = self._moves(history, fit, t_ref, change.runs)
+        if moved is not None:
+            change = change.take(np.flatnonzero(~np.isin(change.runs, moved)))
+            if change.runs.size == 0:
+                return fit, None, moved
+            legs = fit.legs
         runs = change.runs
         require(change.new_leg.ok, self.name, "folding the old leg failed", runs)
         change_s = history.times_s[change.change]
         bearings = leg_bearings(history.present[runs], history.times_s, change_s)
-        legs = legs.changed(runs, change_s, prior, fisher, bearings)
-        return self._new_legs(runs, change.states, change.new_leg, replace(fit, legs=legs))
+        legs = legs.changed(runs, change_s, fit.prior, fit.fisher, bearings)
+        changed, accepted = self._new_legs(
+            runs, change.states, change.new_leg, replace(fit, legs=legs)
+        )
+        return changed, accepted, moved
 
     def _refit(self, history: History, fit: LegFit, t_ref: float, detected: BoolArray) -> LegStep:
         """Fit the last leg change of the runs due again
@@ -366,10 +411,27 @@ class MaximumLikelihoodFilter(BearingFilter):
 
         :returns: the solution and the runs refitted (None: none).
         """
-        states, legs = fit.states, fit.legs
-        runs = legs.refits_due(history.present, history.times_s, detected)
-        if runs.size == 0:
+        runs = fit.legs.refits_due(history.present, history.times_s, detected)
+        span = self._previous_span(history, fit.legs, t_ref, runs)
+        if span is None:
             return fit, None
+        two_leg = best_two_leg(
+            span.window,
+            fit.states[span.runs],
+            span.candidates,
+            span.valid,
+            self._fit_settings,
+            span.current,
+        )
+        return self._apply_refit(history, fit, span.runs, two_leg), span.runs
+
+    def _previous_span(
+        self, history: History, legs: Legs, t_ref: float, runs: npt.NDArray[np.intp]
+    ) -> PreviousSpan | None:
+        """The window of the runs' previous and current legs, where their last change may be
+        fitted again (None: no run has candidates there)."""
+        if runs.size == 0:
+            return None
         before = legs.previous()
         mask = np.zeros(self.runs, dtype=bool)
         mask[runs] = True
@@ -379,17 +441,23 @@ class MaximumLikelihoodFilter(BearingFilter):
         usable = valid[runs].any(axis=1)
         runs = runs[usable]
         if runs.size == 0:
-            return fit, None
+            return None
         window = self._window(history, t_ref, before.previous_prior, runs, before)
         current = np.searchsorted(history.times_s[candidates], legs.start_s[runs])
-        two_leg = best_two_leg(
-            window,
-            states[runs],
-            candidates,
-            valid[runs],
-            self._fit_settings,
-            np.minimum(current, candidates.size - 1),
+        return PreviousSpan(
+            runs, window, candidates, valid[runs], np.minimum(current, candidates.size - 1)
         )
+
+    def _apply_refit(
+        self,
+        history: History,
+        fit: LegFit,
+        runs: npt.NDArray[np.intp],
+        two_leg: TwoLegFit,
+    ) -> LegFit:
+        """The runs' last changes moved to *two_leg*'s, the previous leg folded again there."""
+        legs = fit.legs
+        before = legs.previous()
         assert before.previous_fisher is not None
         new_leg = two_leg.fold(
             self.loss, before.previous_fisher.take(runs), self.config.prior.velocity_sigma_mps
@@ -398,7 +466,43 @@ class MaximumLikelihoodFilter(BearingFilter):
         change_s = history.times_s[two_leg.change]
         bearings = leg_bearings(history.present[runs], history.times_s, change_s)
         legs = legs.refitted(runs, change_s, bearings)
-        return self._new_legs(runs, two_leg.solution[:, :4], new_leg, replace(fit, legs=legs))
+        return self._new_legs(runs, two_leg.solution[:, :4], new_leg, replace(fit, legs=legs))[0]
+
+    def _moves(
+        self,
+        history: History,
+        fit: LegFit,
+        t_ref: float,
+        runs: npt.NDArray[np.intp],
+    ) -> LegStep:
+        """Of the runs whose current leg shows a change, those whose last change may still be
+        fitted again and is better placed elsewhere (moving it over every candidate of both
+        legs gains more than :data:`MOVE_GAIN`): their changes moved there and their old legs
+        folded again, no new leg (module doc, *Legs*).  A change accepted a few scans after a
+        turn can be put far before it (the scans then do not tell); the test then fires
+        again on the wrongly started leg, and a second leg change would keep the wrong one.
+
+        :returns: the solution and the runs moved (None: none).
+        """
+        pending = fit.legs.refitting[runs]
+        span = self._previous_span(history, fit.legs, t_ref, runs[pending])
+        if span is None:
+            return fit, None
+        states = fit.states[span.runs]
+        settings = self._fit_settings
+        args = (span.window, states, span.candidates, span.valid, settings)
+        here = best_two_leg(*args, span.current, np.zeros(1, dtype=np.intp))
+        wide = best_two_leg(*args)
+        gain = 2.0 * (here.cost - wide.cost)
+        move = np.isfinite(gain) & (gain > MOVE_GAIN)
+        if not move.any():
+            return fit, None
+        keep = np.flatnonzero(move)
+        moved = span.runs[keep]
+        two_leg = TwoLegFit(
+            wide.cost[keep], wide.change[keep], wide.solution[keep], wide.window.take(keep)
+        )
+        return self._apply_refit(history, fit, moved, two_leg), moved
 
     def _new_legs(
         self, runs: npt.NDArray[np.intp], new_states: FloatArray, new_leg: NewLeg, fit: LegFit

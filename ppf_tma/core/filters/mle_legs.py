@@ -12,6 +12,18 @@ constant-velocity cost of :mod:`~ppf_tma.core.filters.mle_cost` at ``s_old``; th
 from ``t_c`` on are that cost at ``s``.  So the two-leg cost, its gradient and its
 Gauss-Newton matrix are two evaluations of the one-leg cost (:func:`two_leg_evaluate`).
 
+**The turn.**  A target does not change its velocity in no time: it turns at some rate
+``omega`` from ``v_old`` to ``v`` over ``theta / omega`` seconds (``theta`` the angle
+between them), and its arc cuts the corner where the two legs' lines meet.  With ``t_c`` the
+turn's middle, the old leg's line lies at ``p_old(t) = p(t_c) + v_old (t - t_c) + delta``
+with ``delta = -(v_old + v) (tan(theta / 2) - theta / 2) / omega`` (the arc's chord against
+the two half-legs of the corner; equal speeds; of order ``|v| theta^3 / (12 omega)`` for a
+small turn), so ``s_old = s + B d + E delta`` (``E`` puts a position offset into the state)
+and the two-leg model takes ``omega`` = :data:`TURN_RATE_DEG_S` (:func:`turn_offset`).
+Measured on issue 19's study (+111 deg at 0.5 deg/s): the corner alone left the fold's junction
+150 m off, every run biased (RMS 2.3-2.6x the bound, median NEES 16-50).  ``delta`` and its
+first derivative vanish at ``d = 0``, so the score statistic below is the same.
+
 **The score statistic.**  At the one-leg solution (``d = 0``) Rao's efficient score for
 ``d`` at candidate ``t_c`` is ``g = B^T (grad_old - N_old N^-1 grad)`` with information
 ``F = B^T (N_old - N_old N^-1 N_old) B`` (``N`` the expected Fisher information of every
@@ -242,6 +254,7 @@ class TwoLegWindow:
     old: Window
     new: Window
     tau_c: FloatArray
+    turn_rate_rad_s: float = 0.0
 
     @property
     def rows(self) -> int:
@@ -255,7 +268,9 @@ class TwoLegWindow:
 
     def take(self, rows: IndexArray) -> TwoLegWindow:
         """The given rows."""
-        return TwoLegWindow(self.old.take(rows), self.new.take(rows), self.tau_c[rows])
+        return TwoLegWindow(
+            self.old.take(rows), self.new.take(rows), self.tau_c[rows], self.turn_rate_rad_s
+        )
 
 
 def velocity_prior(rows: int, velocity_sigma_mps: float) -> GaussianPrior:
@@ -270,7 +285,9 @@ def velocity_prior(rows: int, velocity_sigma_mps: float) -> GaussianPrior:
     return GaussianPrior(np.zeros((rows, 4)), info)
 
 
-def split_window(window: Window, change: IndexArray, velocity_sigma_mps: float) -> TwoLegWindow:
+def split_window(
+    window: Window, change: IndexArray, velocity_sigma_mps: float, turn_rate_rad_s: float = 0.0
+) -> TwoLegWindow:
     """The two-leg view of a window with each row's change at scan ``change[b]``; the new
     leg's velocity has the prior of a new track (:func:`velocity_prior`: without it, a
     new leg of a few bearings leaves its velocity along the line of sight free).
@@ -278,6 +295,8 @@ def split_window(window: Window, change: IndexArray, velocity_sigma_mps: float) 
     :param window: the one-leg window (``B`` rows).
     :param change: ``(B,)`` scan indices.
     :param velocity_sigma_mps: the prior's velocity sigma per component.
+    :param turn_rate_rad_s: the turn rate of the manoeuvre between the legs (0: a change in
+        no time, :func:`turn_offset`).
     """
     before = np.arange(window.scans)[None, :] < change[:, None]
     old = replace(window, present=np.where(before, window.present, 0.0))
@@ -287,40 +306,121 @@ def split_window(window: Window, change: IndexArray, velocity_sigma_mps: float) 
         range_prior=None,
         prior=velocity_prior(window.rows, velocity_sigma_mps),
     )
-    return TwoLegWindow(old, new, window.tau_s[change])
+    return TwoLegWindow(old, new, window.tau_s[change], turn_rate_rad_s)
+
+
+TURN_RATE_DEG_S = 0.5
+"""The turn rate the two-leg model takes for the manoeuvre between two legs (module doc, *the
+turn*): a 111-degree turn at 0.5 deg/s lasts 222 s, and its arc cuts the corner of a change in
+no time by 150 m at 2.4 m/s, more than the bound of issue 19's study geometries there (187 m).
+It is the rate of every turn of the presets and the study (``presets.toml``), a ship's
+standard turn; a contact turning faster is fitted with a smaller offset than its own (at
+1 deg/s assumed against 0.5 true the study's +111 deg cell still improved, 528 -> 415 m)."""
+MAX_TURN_RAD = math.radians(160.0)
+"""The largest course change :func:`turn_offset` takes (its offset grows without bound towards
+a reversal)."""
+
+
+def turn_offset(
+    velocity: FloatArray, change_velocity: FloatArray, rate_rad_s: float
+) -> FloatArray:
+    """``delta`` ``(B, 2)``: where the old leg's line lies, beyond the corner model, when the
+    target turned from ``v_old = v + d`` to ``v`` at the constant rate ``omega`` (module doc,
+    *the turn*): ``-(v_old + v) (tan(theta / 2) - theta / 2) / omega``, ``theta`` the angle
+    between the two velocities; 0 when ``omega`` is 0 (a change in no time).
+
+    :param velocity: ``v`` ``(B, 2)``, the new leg's ``[VX, VY]``.
+    :param change_velocity: ``d`` ``(B, 2)``.
+    :param rate_rad_s: ``omega`` (0: none).
+    """
+    if rate_rad_s <= 0.0:
+        return np.zeros_like(velocity)
+    old = velocity + change_velocity
+    cross = old[:, 0] * velocity[:, 1] - old[:, 1] * velocity[:, 0]
+    dot = np.add.reduce(old * velocity, axis=1)
+    theta = np.minimum(np.arctan2(np.abs(cross), dot), MAX_TURN_RAD)
+    shape = np.tan(0.5 * theta) - 0.5 * theta
+    return np.asarray(-(old + velocity) * (shape / rate_rad_s)[:, None])
+
+
+def _turn_jacobian(
+    velocity: FloatArray, change_velocity: FloatArray, rate_rad_s: float
+) -> FloatArray:
+    """``d delta / d[VX, VY, dx, dy]`` ``(B, 2, 4)`` of :func:`turn_offset`: with
+    ``c = d_x v_y - d_y v_x`` and ``p = |v|^2 + d . v`` (the cross and dot products of
+    ``v_old`` and ``v``), ``theta = atan2(|c|, p)`` and ``g' = tan^2(theta / 2) / 2``."""
+    v, d = velocity, change_velocity
+    vx, vy, dx, dy = v[:, 0], v[:, 1], d[:, 0], d[:, 1]
+    c = dx * vy - dy * vx
+    p = vx * vx + vy * vy + dx * vx + dy * vy
+    theta = np.arctan2(np.abs(c), p)
+    clipped = theta >= MAX_TURN_RAD
+    theta = np.minimum(theta, MAX_TURN_RAD)
+    half = 0.5 * theta
+    g = np.tan(half) - half
+    dg = 0.5 * np.tan(half) ** 2
+    dc = np.stack([-dy, dx, vy, -vx], axis=-1)  # d c / d[VX, VY, dx, dy]
+    dp = np.stack([2.0 * vx + dx, 2.0 * vy + dy, vx, vy], axis=-1)
+    norm = c * c + p * p
+    safe = np.where(norm > 0.0, norm, 1.0)
+    dtheta = (p[:, None] * np.sign(c)[:, None] * dc - np.abs(c)[:, None] * dp) / safe[:, None]
+    dtheta[clipped | (norm <= 0.0)] = 0.0
+    total = 2.0 * v + d  # v_old + v
+    dtotal = np.zeros((v.shape[0], 2, 4))
+    dtotal[:, 0, 0] = dtotal[:, 1, 1] = 2.0
+    dtotal[:, 0, 2] = dtotal[:, 1, 3] = 1.0
+    jac = dtotal * g[:, None, None] + total[:, :, None] * (dg[:, None] * dtheta)[:, None, :]
+    return np.asarray(-jac / rate_rad_s)
+
+
+def _old_jacobian(window: TwoLegWindow, states: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``s_old`` ``(B, 4)`` of ``[s, d]`` and its Jacobian ``(B, 4, 6)``."""
+    b = change_matrix(window.tau_c)  # (B, 4, 2)
+    s, d = states[:, :4], states[:, 4:]
+    v = s[:, [1, 3]]
+    s_old = s + matvec(b, d)
+    rows = states.shape[0]
+    jac = np.zeros((rows, 4, 6))
+    jac[:, :, :4] = np.eye(4)
+    jac[:, :, 4:] = b
+    rate = window.turn_rate_rad_s
+    if rate > 0.0:
+        delta = turn_offset(v, d, rate)
+        s_old[:, [0, 2]] += delta
+        dj = _turn_jacobian(v, d, rate)  # (B, 2, 4): [VX, VY, dx, dy]
+        for i, row in enumerate((0, 2)):
+            jac[:, row, 1] += dj[:, i, 0]
+            jac[:, row, 3] += dj[:, i, 1]
+            jac[:, row, 4:] += dj[:, i, 2:]
+    return s_old, jac
 
 
 def two_leg_evaluate(
     window: TwoLegWindow, loss: LikelihoodModel, states: FloatArray
 ) -> Evaluation:
     """Cost, gradient and Gauss-Newton matrix of the two-leg model at ``[s, d]`` ``(B, 6)``
-    (module doc): ``C_old(s + B d) + C_new(s)``.
+    (module doc): ``C_old(s + B d + E delta) + C_new(s)``.
 
     :param window: the two-leg window.
     :param loss: the bearing likelihood.
     :param states: ``(B, 6)``.
     """
-    b = change_matrix(window.tau_c)  # (B, 4, 2)
     s = states[:, :4]
-    s_old = s + matvec(b, states[:, 4:])
+    s_old, jac = _old_jacobian(window, states)
     ev_old = evaluate(window.old, loss, s_old)
     ev_new = evaluate(window.new, loss, s)
-    rows = states.shape[0]
-    gradient = np.empty((rows, 6))
-    gradient[:, :4] = ev_old.gradient + ev_new.gradient
-    gradient[:, 4:] = np.einsum("bij,bi->bj", b, ev_old.gradient)
-    normal = np.empty((rows, 6, 6))
-    nb = ev_old.normal @ b
-    normal[:, :4, :4] = ev_old.normal + ev_new.normal
-    normal[:, :4, 4:] = nb
-    normal[:, 4:, :4] = np.swapaxes(nb, -1, -2)
-    normal[:, 4:, 4:] = np.swapaxes(b, -1, -2) @ nb
+    jt = np.swapaxes(jac, -1, -2)
+    gradient = np.einsum("bji,bj->bi", jac, ev_old.gradient)
+    gradient[:, :4] += ev_new.gradient
+    normal = jt @ ev_old.normal @ jac
+    normal[:, :4, :4] += ev_new.normal
+    normal = 0.5 * (normal + np.swapaxes(normal, -1, -2))
     return Evaluation(ev_old.cost + ev_new.cost, gradient, normal)
 
 
 def old_states(window: TwoLegWindow, solution: FloatArray) -> FloatArray:
-    """``s_old = s + B d`` of two-leg solutions ``(B, 6)``."""
-    return solution[:, :4] + matvec(change_matrix(window.tau_c), solution[:, 4:])
+    """``s_old = s + B d (+ E delta)`` of two-leg solutions ``(B, 6)``."""
+    return _old_jacobian(window, solution)[0]
 
 
 # -- the fold of the old leg ----------------------------------------------------------------
@@ -419,6 +519,9 @@ def fold_old_leg(
     terms = evaluate(window.old, loss, s_old)
     step, solved = spd_solve(terms.normal, terms.gradient)
     mean_old = s_old - step
+    # the new leg's position at t_c is the old line's there less the turn's offset
+    delta = turn_offset(solution[:, [1, 3]], solution[:, 4:], window.turn_rate_rad_s)
+    mean_old[:, [0, 2]] -= delta
     a = position_matrix(window.tau_c)
     v_info = 1.0 / velocity_sigma_mps**2
     mean, info, ok = _position_prior(mean_old, terms.normal, a, v_info)
@@ -490,6 +593,18 @@ class LegChange:
     statistic: FloatArray
     ratio: FloatArray
 
+    def take(self, keep: IndexArray) -> LegChange:
+        """The changes ``keep`` (indices into these) only."""
+        leg = self.new_leg
+        return LegChange(
+            self.runs[keep],
+            self.change[keep],
+            self.states[keep],
+            NewLeg(leg.prior.take(keep), leg.fisher.take(keep), leg.ok[keep]),
+            self.statistic[keep],
+            self.ratio[keep],
+        )
+
 
 def two_leg_fits(
     window: Window,
@@ -498,6 +613,7 @@ def two_leg_fits(
     change: IndexArray,
     velocity_sigma_mps: float,
     iterations: int,
+    turn_rate_rad_s: float = 0.0,
 ) -> tuple[FloatArray, FloatArray, TwoLegWindow]:
     """The two-leg model fitted for rows ``b`` with their changes at scans ``change[b]``
     (Levenberg-Marquardt from the one-leg solution, no change; a start that continues the
@@ -511,7 +627,7 @@ def two_leg_fits(
     :param iterations: most iterations of a fit.
     :returns: the costs ``(n,)``, the solutions ``(n, 6)`` and the two-leg window.
     """
-    two = split_window(window, change, velocity_sigma_mps)
+    two = split_window(window, change, velocity_sigma_mps, turn_rate_rad_s)
     starts = np.concatenate([states, np.zeros((states.shape[0], 2))], axis=1)
     fit = levenberg_marquardt(two, loss, starts, iterations, objective=two_leg_evaluate)
     return fit.cost, fit.states, two
@@ -566,6 +682,7 @@ class FitSettings:
     velocity_sigma_mps: float
     iterations: int
     max_rows: int = 1
+    turn_rate_rad_s: float = 0.0
 
 
 def best_two_leg(
@@ -575,6 +692,7 @@ def best_two_leg(
     usable: BoolArray,
     settings: FitSettings,
     around: IndexArray | None = None,
+    search: IndexArray = REFIT_SEARCH,
 ) -> LegFit:
     """The two-leg model fitted over each row's candidate change scans: a coarse grid of
     :data:`LEG_GRID` of them, then around its best, halving the spacing down to
@@ -589,6 +707,7 @@ def best_two_leg(
     :param settings: the fits'.
     :param around: ``(n,)`` indices into ``candidates`` of the changes to refit around, or
         None.
+    :param search: the offsets around ``around`` (default :data:`REFIT_SEARCH`).
     """
     n, last = states.shape[0], candidates.size - 1
     rows = np.arange(n)
@@ -606,11 +725,11 @@ def best_two_leg(
             step = (step + 1) // 2  # halve the spacing around the best (a fast sonar)
         near = np.clip(centre[:, None] + LEG_SEARCH, 0, last)
     else:
-        near = np.clip(around[:, None] + REFIT_SEARCH, 0, last)
+        near = np.clip(around[:, None] + np.asarray(search, dtype=np.intp), 0, last)
     cost, fits = _fit_costs(window, states, candidates, near, usable, settings)
     pick = np.argmin(cost, axis=1)
     change = candidates[near[rows, pick]]
-    two = split_window(window, change, settings.velocity_sigma_mps)
+    two = split_window(window, change, settings.velocity_sigma_mps, settings.turn_rate_rad_s)
     return LegFit(cost[rows, pick], change, fits[rows * near.shape[1] + pick], two)
 
 
@@ -688,6 +807,7 @@ def _fit_costs(
             change[part],
             settings.velocity_sigma_mps,
             settings.iterations,
+            settings.turn_rate_rad_s,
         )
     ok = np.take_along_axis(usable, index, axis=1).reshape(-1)
     return np.where(ok, cost, np.inf).reshape(n, count), fits
