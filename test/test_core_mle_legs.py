@@ -2,8 +2,9 @@
 two-leg likelihood ratio and its chi-square calibration, the two-leg model's derivatives,
 the turn's offset against the corner, detection and re-segmentation on a turning target, a
 misplaced change moved rather than followed by a second leg, no false leg change on
-constant-velocity tracks, the window in seconds, batch independence with leg changes, and the NEES of the
-sandwich covariance (chi-square interval on constant velocity, its stated bound on a turn)."""
+constant-velocity tracks, the window in seconds, batch independence with leg changes, and
+the NEES of the sandwich covariance (chi-square interval on constant velocity, its stated
+bound on a turn)."""
 
 from __future__ import annotations
 
