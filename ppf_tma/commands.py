@@ -45,7 +45,7 @@ from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking.advice_inputs import advise_tracker, track_simulation
 from ppf_tma.interface.advice_fields import advice_json, advice_lines
-from ppf_tma.interface.default_tracker import default_tracker_config
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
 from ppf_tma.interface.params import (
     PARAMS_DOC,
     SCHEMAS,
@@ -92,7 +92,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--filter",
         type=filter_name,
-        default="default",
+        default=DEFAULT_FILTER,
         help=f"{filter_choices()} (default: default, the tracker as shipped)",
     )
     p.add_argument("--particles", type=positive_int, default=5000)

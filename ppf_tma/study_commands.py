@@ -27,6 +27,7 @@ from ppf_tma.command_options import (
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.scenario import TARGET_MOTIONS
 from ppf_tma.core.tolerance import STUDY_RTOL
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.studies.advice_study import DEFAULT_GEOMETRIES as ADVICE_GEOMETRIES
 from ppf_tma.studies.advice_study import DEFAULT_RUNS as ADVICE_RUNS
 from ppf_tma.studies.advice_study import DEFAULT_SEED as ADVICE_SEED
@@ -78,11 +79,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         action="store_true",
         help="skip the Kalman and Student-t baselines on Table 1's grid",
     )
-    p.add_argument(
-        "--report-only",
-        action="store_true",
-        help="rewrite report.md and the figures from OUT/results.json without running",
-    )
+    _add_report_only(p, figures=True)
     p.set_defaults(handler=cmd_paper)
 
     _register_study(sub)
@@ -135,21 +132,43 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_geometries(
-    p: argparse.ArgumentParser, default: int, besides: str = "the paper's", seed: bool = True
-) -> None:
-    """A study's ``--geometries`` (the random ones, >= 0) and, with *seed*,
-    ``--geometry-seed``.
+def _add_report_only(p: argparse.ArgumentParser, figures: bool) -> None:
+    """A study's ``--report-only``: its report written again from ``OUT/results.json``.
 
     :param p: the study's parser.
-    :param default: the study's number of random geometries.
+    :param figures: the study draws figures too (they are drawn again).
+    """
+    what = "report.md and the figures" if figures else "report.md"
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help=f"rewrite {what} from OUT/results.json without running",
+    )
+
+
+def _add_size(
+    p: argparse.ArgumentParser,
+    runs: int,
+    runs_per: str,
+    geometries: int,
+    besides: str = "the paper's",
+    seed: bool = True,
+) -> None:
+    """A study's size: ``--runs`` (per cell, geometry or start), ``--geometries`` (the random
+    ones, >= 0) and, with *seed*, ``--geometry-seed``.
+
+    :param p: the study's parser.
+    :param runs: the study's runs per *runs_per*.
+    :param runs_per: what a run count is of (the help text).
+    :param geometries: the study's number of random geometries.
     :param besides: what the study runs besides them (the help text).
     :param seed: also take ``--geometry-seed``.
     """
+    p.add_argument("--runs", type=positive_int, default=runs, help=f"runs per {runs_per}")
     p.add_argument(
         "--geometries",
         type=nonnegative_int,
-        default=default,
+        default=geometries,
         help=f"random geometries besides {besides} (presets.toml [geometries])",
     )
     if seed:
@@ -162,8 +181,7 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="robust-TMA study: every filter under every noise on the paper's and random "
         "geometries, with a report",
     )
-    p.add_argument("--runs", type=positive_int, default=DEFAULT_RUNS, help="runs per cell")
-    _add_geometries(p, DEFAULT_GEOMETRIES)
+    _add_size(p, DEFAULT_RUNS, "cell", DEFAULT_GEOMETRIES)
     p.add_argument(
         "--target-motions",
         type=list_of(target_motion),
@@ -201,11 +219,7 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     add_cluster_options(p)
     p.add_argument("--chunk-runs", type=positive_int, default=None)
     p.add_argument("--out", type=Path, default=Path("out/study"))
-    p.add_argument(
-        "--report-only",
-        action="store_true",
-        help="rewrite report.md and the figures from OUT/results.json without running",
-    )
+    _add_report_only(p, figures=True)
     p.set_defaults(handler=cmd_study)
 
 
@@ -264,8 +278,7 @@ def _register_quality_study(sub: argparse._SubParsersAction[argparse.ArgumentPar
         help="what the solution-quality states mean: each state's actual range errors against "
         "its sigma, on the paper's and random geometries (docs/quality)",
     )
-    p.add_argument("--runs", type=positive_int, default=QUALITY_RUNS, help="runs per geometry")
-    _add_geometries(p, QUALITY_GEOMETRIES, seed=False)
+    _add_size(p, QUALITY_RUNS, "geometry", QUALITY_GEOMETRIES, seed=False)
     p.add_argument("--seed", type=int, default=QUALITY_SEED, help="study seed")
     p.add_argument("--out", type=Path, default=Path("out/quality"))
     p.set_defaults(handler=cmd_quality_study)
@@ -286,8 +299,7 @@ def _register_advice_study(sub: argparse._SubParsersAction[argparse.ArgumentPars
         help="leg advice validated: fly every candidate leg on the paper's start and random "
         "geometries, the advised leg's final RMS against the best and the median (docs/advice)",
     )
-    p.add_argument("--runs", type=positive_int, default=ADVICE_RUNS, help="runs per start")
-    _add_geometries(p, ADVICE_GEOMETRIES, besides="the paper's start")
+    _add_size(p, ADVICE_RUNS, "start", ADVICE_GEOMETRIES, besides="the paper's start")
     p.add_argument("--seed", type=int, default=ADVICE_SEED, help="study seed")
     p.add_argument("--workers", type=positive_int, default=1, help="processes (default 1)")
     p.add_argument("--out", type=Path, default=Path("out/advice"))
@@ -352,7 +364,7 @@ def _register_towed_study(sub: argparse._SubParsersAction[argparse.ArgumentParse
     )
     p.add_argument(
         "--filter",
-        default="default",
+        default=DEFAULT_FILTER,
         help="the tracker's filter: default (as shipped) or a spelling, e.g. ekf+student-t:gate=4",
     )
     p.add_argument(
@@ -364,11 +376,7 @@ def _register_towed_study(sub: argparse._SubParsersAction[argparse.ArgumentParse
     )
     p.add_argument("--workers", type=positive_int, default=1, help="worker processes")
     p.add_argument("--out", type=Path, default=Path("out/towed"))
-    p.add_argument(
-        "--report-only",
-        action="store_true",
-        help="rewrite report.md from OUT/results.json without running",
-    )
+    _add_report_only(p, figures=False)
     p.set_defaults(handler=cmd_towed_study)
 
 

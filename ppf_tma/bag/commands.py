@@ -12,6 +12,7 @@ import argparse
 import functools
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -263,6 +264,48 @@ def _tracker_default(name: str) -> object:
     return TRACKER_SCHEMA.spec(name).default
 
 
+@dataclass(frozen=True)
+class TrackerOverride:
+    """A tracker parameter ``bag track`` takes as an option, over the params file's value
+    (its default: the params file's, else the tracker's).
+
+    :param name: the tracker parameter (the option is ``--`` and its name with dashes).
+    :param kind: the option's type.
+    :param text: the help text, before the default.
+    :param metavar: the option's metavar (None: argparse's).
+    """
+
+    name: str
+    kind: Callable[[str], Any]
+    text: str
+    metavar: str | None = None
+
+    def add_to(self, parser: argparse.ArgumentParser) -> None:
+        """Add the option to *parser* (default None: not given)."""
+        parser.add_argument(
+            "--" + self.name.replace("_", "-"),
+            type=self.kind,
+            default=None,
+            metavar=self.metavar,
+            help=f"{self.text} (default: params file, else {_tracker_default(self.name)})",
+        )
+
+
+TRACK_OVERRIDES: tuple[TrackerOverride, ...] = (
+    TrackerOverride(
+        "gate_sigma", nonnegative_float, "Kalman filters' innovation gate in sigmas, 0: off", "G"
+    ),
+    TrackerOverride(
+        "likelihood_nu", positive_float, "degrees of freedom of the student-t likelihood"
+    ),
+    TrackerOverride("particles", int, "particles per contact"),
+    TrackerOverride("seed", int, "tracker seed"),
+    TrackerOverride("init_scans", int, "bearings each track is initiated from"),
+)
+"""The tracker parameters ``bag track`` takes as options, in ``--help``'s order
+(:func:`ppf_tma.bag.offline.tracker_settings_from` applies them)."""
+
+
 def _register_track(sub: Any) -> None:
     p = _add(sub, "track", "run the tracker offline over a bag's odometry and bearings", cmd_track)
     p.add_argument("bag", type=Path, help="bag directory or .mcap/.db3 file")
@@ -277,40 +320,8 @@ def _register_track(sub: Any) -> None:
         "ekf+student-t:gate=4 (default: the params file's configuration, else the "
         "tracker's default)",
     )
-    p.add_argument(
-        "--gate-sigma",
-        type=nonnegative_float,
-        default=None,
-        metavar="G",
-        help="Kalman filters' innovation gate in sigmas, 0: off (default: params file, else "
-        f"{_tracker_default('gate_sigma')})",
-    )
-    p.add_argument(
-        "--likelihood-nu",
-        type=positive_float,
-        default=None,
-        help="degrees of freedom of the student-t likelihood (default: params file, else "
-        f"{_tracker_default('likelihood_nu')})",
-    )
-    p.add_argument(
-        "--particles",
-        type=int,
-        default=None,
-        help=f"particles per contact (default: params file, else {_tracker_default('particles')})",
-    )
-    p.add_argument(
-        "--seed",
-        type=int,
-        default=None,
-        help=f"tracker seed (default: params file, else {_tracker_default('seed')})",
-    )
-    p.add_argument(
-        "--init-scans",
-        type=int,
-        default=None,
-        help="bearings each track is initiated from (default: params file, else "
-        f"{_tracker_default('init_scans')})",
-    )
+    for override in TRACK_OVERRIDES:
+        override.add_to(p)
     p.add_argument(
         "--params",
         type=Path,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 
 from ppf_tma.bag import report
+from ppf_tma.bag.commands import TRACK_OVERRIDES
 from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.offline import (
     Log,
@@ -26,15 +27,8 @@ def run_track_command(args: argparse.Namespace, log: Log) -> int:
     :param log: where warnings go.
     :returns: 0.
     """
-    config, options = tracker_settings_from(
-        args.params,
-        args.filter,
-        args.particles,
-        args.seed,
-        args.init_scans,
-        gate_sigma=args.gate_sigma,
-        likelihood_nu=args.likelihood_nu,
-    )
+    given = {override.name: getattr(args, override.name) for override in TRACK_OVERRIDES}
+    config, options = tracker_settings_from(args.params, args.filter, **given)
     in_storage = storage_of(args.bag)
     out_storage = check_storage(args.storage or in_storage)
     if args.out is not None and args.out.exists():

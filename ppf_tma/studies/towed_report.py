@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.studies.robust import finite_json
 from ppf_tma.studies.towed_study import LEG_SCANS, rate_summary
 
@@ -61,7 +62,7 @@ def towed_markdown(results: dict[str, Any]) -> str:
     command = (
         f"ppf-tma towed-study --geometries {results['geometries']} --runs {results['runs']} "
         f"--seed {results['seed']}"
-        + ("" if results["spelling"] == "default" else f" --filter {results['spelling']}")
+        + ("" if results["spelling"] == DEFAULT_FILTER else f" --filter {results['spelling']}")
         + f" --noises {','.join(results['noises'])} --workers {results['workers']} "
         "--out docs/towed"
     )

@@ -53,7 +53,7 @@ from ppf_tma.core.presets import load_presets
 from ppf_tma.core.scenario import Ownship, Scenario, Target, Turn
 from ppf_tma.core.spelling import parse_spelling, spelling_of
 from ppf_tma.core.statistics import bootstrap_interval, wilson_interval
-from ppf_tma.interface.default_tracker import default_cell
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_cell
 from ppf_tma.studies.robust_aggregate import mcnemar
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
 
@@ -199,7 +199,7 @@ def study_cell(spelling: str) -> CellSpec:
 
     :param spelling: ``default`` or ``FILTER[+LIKELIHOOD][:KEY=VALUE]...``.
     """
-    if spelling == "default":
+    if spelling == DEFAULT_FILTER:
         return default_cell()
     return parse_spelling(spelling).cell(2000)
 
@@ -382,7 +382,7 @@ def run_towed_study(
     runs: int = DEFAULT_RUNS,
     seed: int = DEFAULT_SEED,
     turns_deg: Sequence[float] = TURNS_DEG,
-    spelling: str = "default",
+    spelling: str = DEFAULT_FILTER,
     workers: int | None = 1,
     noises: Sequence[str] = DEFAULT_NOISES,
 ) -> dict[str, Any]:
