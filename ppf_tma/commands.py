@@ -43,7 +43,7 @@ from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.sim_config import NOISES as NOISE_MODELS
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
-from ppf_tma.core.tracking.advice_inputs import advise_tracker, track_simulation
+from ppf_tma.core.tracking.advice_inputs import advise_tracker
 from ppf_tma.interface.advice_fields import advice_json, advice_lines
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
 from ppf_tma.interface.params import (
@@ -53,6 +53,7 @@ from ppf_tma.interface.params import (
     params_yaml,
     replace_table,
 )
+from ppf_tma.interface.simulated_advice import track_simulation
 from ppf_tma.studies.advice_bench import advice_bench_table, run_advice_bench
 from ppf_tma.studies.bench import bench_table, run_bench
 from ppf_tma.studies.figures import plot_rms, plot_scenario

@@ -26,8 +26,8 @@ from ppf_tma.cli import main
 from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
-from ppf_tma.core.tracking.advice_inputs import advised_simulation
 from ppf_tma.interface.default_tracker import default_tracker_config
+from ppf_tma.interface.simulated_advice import advised_simulation
 
 SIM_TOPICS = {
     "/ownship/odom": "nav_msgs/msg/Odometry",

@@ -20,8 +20,8 @@ from ppf_tma.core.advice import LegRequest
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking import TrackerConfig
-from ppf_tma.core.tracking.advice_inputs import track_simulation
 from ppf_tma.interface.markers import QUALITY_COLORS
+from ppf_tma.interface.simulated_advice import track_simulation
 from ppf_tma.studies.advice_study import miss_causes, miss_text, prediction_rank_correlation
 from ppf_tma.studies.operator_plot import PlotInputs, operator_figure, operator_plot
 

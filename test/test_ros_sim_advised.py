@@ -12,8 +12,8 @@ import pytest
 
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
-from ppf_tma.core.tracking.advice_inputs import advised_simulation, flown_ownship
 from ppf_tma.interface.default_tracker import default_tracker_config
+from ppf_tma.interface.simulated_advice import advised_simulation, flown_ownship
 from ppf_tma.interface.track_summary import row_from_record
 from ppf_tma.launch.nodes import run_scenario
 from ppf_tma.launch.procs import ros_env

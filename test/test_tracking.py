@@ -23,6 +23,7 @@ from ppf_tma.core.tracking import (
     validate_bearing,
 )
 from ppf_tma.interface.params import TrackerNodeOptions
+from ppf_tma.interface.waiting import OdometryHold
 
 T0 = 1_000.0
 
@@ -219,33 +220,37 @@ def test_stale_and_duplicate_bearings_are_dropped() -> None:
 
 def test_bearing_waits_for_its_odometry() -> None:
     tracker = Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.5))
-    tracker.add_odometry(_odom(T0, x=0.0, vx=1.0))
-    assert tracker.process_bearing(BearingInput(T0 + 4.0, "a", 1.0), now=0.0) == []
-    assert tracker.held == 1
-    [out] = tracker.add_odometry(_odom(T0 + 5.0, x=5.0, vx=1.0))
+    hold = OdometryHold(tracker)
+    hold.odometry(_odom(T0, x=0.0, vx=1.0))
+    assert hold.bearing(BearingInput(T0 + 4.0, "a", 1.0), since=0.0) == []
+    assert len(hold) == 1
+    [out] = hold.odometry(_odom(T0 + 5.0, x=5.0, vx=1.0))
     assert isinstance(out, TrackOutput)
     np.testing.assert_allclose(out.ownship, [4.0, 1.0, 0.0, 0.0])  # interpolated, exact
-    assert tracker.held == 0
+    assert len(hold) == 0
 
 
 def test_held_bearing_without_odometry_is_dropped_after_the_wait() -> None:
-    tracker = Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.5))
-    assert tracker.process_bearing(BearingInput(T0, "a", 1.0), now=10.0) == []
-    assert tracker.flush_held(10.2) == []
-    [rej] = tracker.flush_held(10.6)
+    hold = OdometryHold(Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.5)))
+    assert hold.bearing(BearingInput(T0, "a", 1.0), since=10.0) == []
+    assert hold.flush(10.2) == []
+    [rej] = hold.flush(10.6)
     assert isinstance(rej, Rejection) and rej.kind == "no_odometry"
     assert "no odometry received yet" in rej.reason
-    no_wait = Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.0))
-    [rej2] = no_wait.process_bearing(BearingInput(T0, "a", 1.0))
+    no_wait = OdometryHold(Tracker(TrackerConfig(**PPF, particles=50, odom_wait_s=0.0)))
+    [rej2] = no_wait.bearing(BearingInput(T0, "a", 1.0))
     assert isinstance(rej2, Rejection) and rej2.kind == "no_odometry"
+    core = Tracker(TrackerConfig(**PPF, particles=50))  # the core itself does not wait
+    [rej3] = core.process_bearing(BearingInput(T0, "a", 1.0))
+    assert isinstance(rej3, Rejection) and rej3.kind == "no_odometry"
 
 
 def test_held_bearings_are_bounded() -> None:
-    tracker = Tracker(TrackerConfig(**PPF, particles=50, max_held_bearings=3))
+    hold = OdometryHold(Tracker(TrackerConfig(**PPF, particles=50, max_held_bearings=3)))
     results = []
     for k in range(5):
-        results += tracker.process_bearing(BearingInput(T0 + k, f"c{k}", 1.0), now=0.0)
-    assert tracker.held == 3 and len(results) == 2
+        results += hold.bearing(BearingInput(T0 + k, f"c{k}", 1.0), since=0.0)
+    assert len(hold) == 3 and len(results) == 2
     assert all(isinstance(r, Rejection) and r.kind == "no_odometry" for r in results)
 
 

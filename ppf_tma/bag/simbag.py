@@ -22,11 +22,11 @@ from ppf_tma.bag.build import build_message
 from ppf_tma.bag.writer import BagWriter, check_storage, qos_profile
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
-from ppf_tma.core.tracking.advice_inputs import advised_simulation
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.default_tracker import default_tracker_config
 from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.params import SIM_SCHEMA, SimNodeOptions, load_params_file
+from ppf_tma.interface.simulated_advice import advised_simulation
 
 SIM_TOPICS = {topics.absolute(topic): msgtype for topic, msgtype in topics.SIM_TOPIC_TYPES.items()}
 #: The sim node's publishers: reliable, volatile, ``queue_depth`` deep.

@@ -265,7 +265,7 @@ class TrackerFeed:
         )
 
     def _add_odometry(self, sample: OdometrySample, checked: bool = False) -> bool:
-        results = self.tracker.add_odometry(sample, checked)
+        results = self.waiting.for_odometry.odometry(sample, checked)
         accepted = not any(isinstance(r, Rejection) and r.kind == "odometry" for r in results)
         if accepted:
             self.stats.last_odometry_s = self.clock()
@@ -381,9 +381,9 @@ class TrackerFeed:
             start = self.clock()
             try:
                 if now:
-                    results = self.tracker.process_now(bearing)
+                    results = self.tracker.process_bearing(bearing)
                 else:
-                    results = self.tracker.process_bearing(bearing, since)
+                    results = self.waiting.for_odometry.bearing(bearing, since)
             except Exception as exc:  # a bug must not stop the other contacts' tracking
                 self.report.reject(Rejection("error", f"bearing dropped after an error: {exc!r}"))
                 continue
@@ -428,8 +428,8 @@ class TrackerFeed:
             self._unpark()
         if len(self.reorder):
             self._run(self.reorder.due(now_s))
-        if self.tracker.held:
-            self._handle(self.tracker.flush_held(now_s), self.clock())
+        if len(self.waiting.for_odometry):
+            self._handle(self.waiting.for_odometry.flush(now_s), self.clock())
         self.waiting.refresh_bound()
 
     # -- resets ---------------------------------------------------------------------------

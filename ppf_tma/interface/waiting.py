@@ -8,9 +8,12 @@ A bearing waits for one of four things, each in the part of the structure cut fo
   contact behind a slow tracker, served round-robin (the node's :meth:`TrackerFeed.work`);
 * its contact's other sensors (:attr:`WaitingBearings.reorder`,
   :mod:`ppf_tma.interface.reorder`): held in stamp order for ``reorder_window_s``;
-* the odometry of its stamp (the tracker's hold, :mod:`ppf_tma.core.tracking.hold`: the
-  core decides when a bearing is early, and the offline advice drives it without a feed;
-  counted, taken and cleared here with the others);
+* the odometry of its stamp (:attr:`WaitingBearings.for_odometry`, :class:`OdometryHold`):
+  a bearing newer than the newest odometry (another topic, another queue) is held in stamp
+  order until odometry at or after its stamp comes, or ``odom_wait_s`` of the caller's clock
+  has passed (then it is processed with the odometry extrapolated), at most
+  ``max_held_bearings`` (the oldest processed at once beyond); the simulation's advice
+  replay (:mod:`ppf_tma.interface.simulated_advice`) feeds its tracker through one too;
 * a time jump's agreement (:attr:`WaitingBearings.parked`, :class:`Parking`): stamped on a
   candidate timeline that waits for ``time_jump_confirm`` samples to agree
   (:mod:`ppf_tma.core.tracking.timeline`), at most ``max_held_bearings`` (the oldest dropped
@@ -27,16 +30,107 @@ older odometry.
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from collections.abc import Iterator
+from dataclasses import dataclass
 
-from ppf_tma.core.tracking import BearingInput, Rejection, Tracker
+from ppf_tma.core.tracking import BearingInput, OdometrySample, Rejection, Tracker, TrackResult
 from ppf_tma.interface.intake import BearingIntake
 from ppf_tma.interface.reorder import ReorderBuffer
 
 Waiting = tuple[BearingInput, float]
 """A bearing and the time it arrived at (the caller's clock)."""
+
+
+@dataclass(frozen=True)
+class _Held:
+    bearing: BearingInput
+    since: float
+
+
+class OdometryHold:
+    """A tracker's bearings that wait for the odometry of their stamp, in stamp order (module
+    doc): every bearing and odometry sample of the tracker goes in through it.
+
+    :param tracker: the tracker.
+    """
+
+    def __init__(self, tracker: Tracker) -> None:
+        self.tracker = tracker
+        self._held: list[_Held] = []
+
+    def __len__(self) -> int:
+        return len(self._held)
+
+    def clear(self) -> None:
+        """Forget every held bearing."""
+        self._held.clear()
+
+    def bearing(self, bearing: BearingInput, since: float | None = None) -> list[TrackResult]:
+        """Run a bearing through its contact's filter, or hold it until its odometry comes.
+
+        :param bearing: the received bearing.
+        :param since: the caller's clock for the hold (default: the bearing's stamp).
+        :returns: the results produced now (empty when the bearing is held, for odometry or
+            by a tentative contact; several when it completes a contact's initiation):
+            estimates, or why a bearing was dropped.
+        """
+        tracker = self.tracker
+        rejected = tracker.bearing_rejection(bearing)
+        if rejected is not None:
+            return [rejected]
+        cfg = tracker.config
+        newest = tracker.odometry.newest_time
+        if cfg.odom_wait_s <= 0.0 or (newest is not None and bearing.time_s <= newest):
+            return tracker.process_valid(bearing)
+        held = _Held(bearing, float(bearing.time_s) if since is None else since)
+        oldest = self._held.pop(0).bearing if len(self._held) >= cfg.max_held_bearings else None
+        bisect.insort(self._held, held, key=lambda h: h.bearing.time_s)
+        return [] if oldest is None else tracker.process_valid(oldest)
+
+    def odometry(self, sample: OdometrySample, checked: bool = False) -> list[TrackResult]:
+        """Buffer an ownship sample (:meth:`Tracker.add_odometry`) and process the held
+        bearings stamped at or before it, in stamp order.
+
+        :param sample: the ownship odometry.
+        :param checked: the sample passed the odometry checks already.
+        :returns: a :class:`Rejection` if the sample was dropped, else the results of the
+            released bearings.
+        """
+        refused: list[TrackResult] = list(self.tracker.add_odometry(sample, checked))
+        if refused:
+            return refused
+        stamp = sample.time_s
+        ready = [h.bearing for h in self._held if h.bearing.time_s <= stamp]
+        if ready:
+            self._held = [h for h in self._held if h.bearing.time_s > stamp]
+        return [r for b in ready for r in self.tracker.process_valid(b)]
+
+    def flush(self, now: float | None) -> list[TrackResult]:
+        """Process the bearings held ``odom_wait_s`` or more by *now* (all when *now* is
+        None), in stamp order.
+
+        :param now: the caller's clock (as given to :meth:`bearing`).
+        """
+        if now is None:
+            due, self._held = self._held, []
+        else:
+            limit = now - self.tracker.config.odom_wait_s
+            due = [h for h in self._held if h.since <= limit]
+            self._held = [h for h in self._held if h.since > limit]
+        return [r for h in due for r in self.tracker.process_valid(h.bearing)]
+
+    def take(self, newer_than: float = -math.inf) -> list[Waiting]:
+        """Remove the held bearings stamped after *newer_than*; return them with the time
+        they were held at (in stamp order), unprocessed.
+
+        :param newer_than: a stamp, s (default: every held bearing).
+        """
+        taken = [(h.bearing, h.since) for h in self._held if h.bearing.time_s > newer_than]
+        self._held = [h for h in self._held if h.bearing.time_s <= newer_than]
+        return taken
 
 
 class Parking:
@@ -83,8 +177,8 @@ class Parking:
 class WaitingBearings:
     """Every bearing a feed took and its tracker has not (module doc).
 
-    :param tracker: the feed's tracker (its odometry's bound is set here, its odometry hold
-        counted here).
+    :param tracker: the feed's tracker (its odometry's bound is set here; its bearings and
+        odometry go in through :attr:`for_odometry`).
     :param queued: the queues of :meth:`TrackerFeed.enqueue` (None: the feed processes each
         bearing as it comes).
     :param reorder: the reorder window.
@@ -96,13 +190,14 @@ class WaitingBearings:
         self.tracker = tracker
         self.queued = queued
         self.reorder = reorder
+        self.for_odometry = OdometryHold(tracker)
         self.parked = Parking()
 
     @property
     def held(self) -> int:
         """Bearings held (not queued): in the reorder window, for odometry, or for a time
         jump's agreement."""
-        return len(self.reorder) + self.tracker.held + len(self.parked)
+        return len(self.reorder) + len(self.for_odometry) + len(self.parked)
 
     # -- the odometry they need -----------------------------------------------------------
 
@@ -145,24 +240,25 @@ class WaitingBearings:
         """
         queued = self.queued.take_newer_than(newer_than) if self.queued is not None else []
         old = [(b, now_s) for b in queued]
-        old += self.reorder.take_newer_than(newer_than) + self.tracker.take_held(newer_than)
+        old += self.reorder.take_newer_than(newer_than) + self.for_odometry.take(newer_than)
         return sorted(old, key=lambda item: item[0].time_s)
 
     def take_held(self) -> list[Waiting]:
         """Remove every held bearing (reorder window, odometry hold, parked: the new
         timeline's, to go on after a reset), in stamp order."""
-        kept = self.reorder.take_newer_than(-math.inf) + self.tracker.take_held()
+        kept = self.reorder.take_newer_than(-math.inf) + self.for_odometry.take()
         kept += self.parked.take()
         return sorted(kept, key=lambda item: item[0].time_s)
 
     def clear(self, queues: bool = False) -> None:
-        """Drop the bearings held in the reorder window and parked (the tracker's reset drops
-        its odometry hold) and, with *queues*, the queued ones and their rate-limit state;
-        the bound is then the oldest queued stamp.
+        """Drop the bearings held in the reorder window, for odometry and parked and, with
+        *queues*, the queued ones and their rate-limit state; the bound is then the oldest
+        queued stamp.
 
         :param queues: also drop the queued bearings.
         """
         self.reorder.clear()
+        self.for_odometry.clear()
         self.parked.clear()
         if queues and self.queued is not None:
             self.queued.clear()

@@ -31,8 +31,8 @@ from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
-from ppf_tma.core.tracking.advice_inputs import flown_ownship
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
+from ppf_tma.interface.simulated_advice import flown_ownship
 from ppf_tma.interface.track_summary import (
     State,
     TrackRow,

@@ -11,9 +11,9 @@ period and fresh noise.
 With ``ownship_mode: advised`` the ownship follows the preset until ``advise_at_s``; then the
 sim asks the tracker's ``advice_service`` (``ppf_tma_msgs/srv/AdviseLeg``, every cycle) for
 the best leg and flies it: the turn the advice named, from ``advise_at_s``, then its course
-(:func:`~ppf_tma.core.tracking.advice_inputs.flown_ownship`).  With no service (empty) or no
+(:func:`~ppf_tma.interface.simulated_advice.flown_ownship`).  With no service (empty) or no
 answer the sim advises itself on its own bearings with the shipped tracker
-(:func:`~ppf_tma.core.tracking.advice_inputs.advise_simulation`), what ``bag record-sim``
+(:func:`~ppf_tma.interface.simulated_advice.advise_simulation`), what ``bag record-sim``
 does.
 
 Run: ``sim --ros-args --params-file config/sim.yaml -p time_scale:=100``.
@@ -40,16 +40,16 @@ from sensor_msgs.msg import NavSatFix
 
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import BearingEvent, SimEvent, Simulation
-from ppf_tma.core.tracking.advice_inputs import (
-    advise_simulation,
-    flown_ownship,
-    simulation_request,
-)
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.conversions import stamp_to_seconds
 from ppf_tma.interface.default_tracker import default_tracker_config
 from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.params import SIM_SCHEMA, ConfigError, SimNodeOptions, sim_settings
+from ppf_tma.interface.simulated_advice import (
+    advise_simulation,
+    flown_ownship,
+    simulation_request,
+)
 from ppf_tma.interface.stop_signal import StopSignal
 from ppf_tma.ros.dds import clock_publisher_qos
 from ppf_tma.ros.msgfill import build

@@ -5,10 +5,10 @@
 * an odometry buffer: the ownship state at a bearing's stamp is interpolated linearly
   between the two samples around it, or extrapolated at constant velocity from the nearest
   end; in both cases the nearest sample must be at most ``max_odom_age`` s away;
-* a hold for bearings that arrive before the odometry of their stamp
-  (:mod:`ppf_tma.core.tracking.hold`): such a bearing waits up to ``odom_wait_s`` (of the
-  caller's clock ``now``) and is processed as soon as odometry at or after its stamp
-  arrives, in stamp order;
+* nothing that waits: a bearing is processed when it is given, with the odometry the buffer
+  has (a bearing that comes before the odometry of its stamp waits for it in the feed's
+  :class:`~ppf_tma.interface.waiting.OdometryHold`, ``odom_wait_s``; :meth:`process_valid`
+  is what the hold releases it to);
 * one filter per ``contact_id``, created on its first bearing.  Its generator is seeded with
   ``SeedSequence(seed, spawn_key=contact_key(contact_id))``, so a contact's numbers depend
   only on the tracker seed and its id (not on the other contacts, nor on arrival order);
@@ -50,7 +50,6 @@ from ppf_tma.core.models import CONICAL
 from ppf_tma.core.tracking import ambiguity
 from ppf_tma.core.tracking.config import TrackerConfig
 from ppf_tma.core.tracking.contacts import contact_rng
-from ppf_tma.core.tracking.hold import OdometryHold
 from ppf_tma.core.tracking.inputs import (
     BearingInput,
     OdometrySample,
@@ -104,7 +103,6 @@ class Tracker:
         )
         self.roster = ContactRoster()
         self._contacts = self.roster.contacts
-        self._held = OdometryHold()
         self.mounts: dict[str, SensorMount] = {}
         """The sensors' mounts by frame id (a bearing's ``header.frame_id``); a sensor without
         one is at the ownship's reference point, looking ahead."""
@@ -222,9 +220,8 @@ class Tracker:
         self.timeline.gap_s = max(config.time_jump_threshold_s, config.max_odom_age)
 
     def reset(self) -> int:
-        """Forget every contact, held bearing and the odometry; return the contacts dropped
-        (each is added to :attr:`dropped` as ``reset``)."""
-        self._held.clear()
+        """Forget every contact and the odometry; return the contacts dropped (each is added
+        to :attr:`dropped` as ``reset``)."""
         self.odometry.clear()
         self.timeline.clear()
         return self.roster.clear()
@@ -238,40 +235,13 @@ class Tracker:
         """
         return self.roster.expire(now_s, self.config.contact_timeout)
 
-    @property
-    def held(self) -> int:
-        """Bearings waiting for odometry."""
-        return len(self._held)
-
-    def take_held(self, newer_than: float = -math.inf) -> list[tuple[BearingInput, float]]:
-        """Remove the held bearings stamped after *newer_than*; return them with the time
-        they were held at (in stamp order), unprocessed.
-
-        :param newer_than: a stamp, s (default: every held bearing).
-        """
-        return self._held.take(newer_than)
-
-    def process_now(self, bearing: BearingInput) -> list[TrackResult]:
-        """Run a bearing through its contact's filter at once (no hold: the odometry is
-        extrapolated within ``max_odom_age`` when it is late).
-
-        :param bearing: the received bearing.
-        :returns: as :meth:`process_bearing` (empty while a tentative contact holds it).
-        """
-        problem = bearing_problem(bearing, self.config.max_contact_id_bytes)
-        if problem is not None:
-            cid = bearing.contact_id if problem[0] != "contact_id" else ""
-            return [Rejection("invalid", problem[1], cid, problem[0])]
-        return self._process(bearing)
-
-    def add_odometry(self, sample: OdometrySample, checked: bool = False) -> list[TrackResult]:
-        """Buffer an ownship sample and process the held bearings it makes usable.
+    def add_odometry(self, sample: OdometrySample, checked: bool = False) -> list[Rejection]:
+        """Buffer an ownship sample.
 
         :param sample: the ownship odometry.
         :param checked: the sample passed the odometry checks already
             (:meth:`place_odometry`).
-        :returns: a :class:`Rejection` if the sample was dropped, else the results of the
-            released bearings (in stamp order).
+        :returns: a :class:`Rejection` if the sample was dropped, else nothing.
         """
         cfg = self.config
         problem = (
@@ -284,42 +254,38 @@ class Tracker:
             problem = None if order is None else ("order", order)
         if problem is not None:
             return [Rejection("odometry", problem[1], code=problem[0])]
-        return [r for b in self._held.ready(sample.time_s) for r in self._process(b)]
+        return []
 
-    def process_bearing(
-        self, bearing: BearingInput, now: float | None = None
-    ) -> list[TrackResult]:
-        """Run a bearing through its contact's filter, or hold it until its odometry comes.
+    def bearing_rejection(self, bearing: BearingInput) -> Rejection | None:
+        """Why a bearing is refused before any filter sees it (a field and its value:
+        :func:`~ppf_tma.core.tracking.inputs.bearing_problem`), or None.
 
         :param bearing: the received bearing.
-        :param now: the caller's clock for the hold (default: the bearing's stamp).
-        :returns: the results produced now (empty when the bearing is held, for odometry or
-            by a tentative contact; several when it completes a contact's initiation):
-            estimates, or why a bearing was dropped.
         """
         problem = bearing_problem(bearing, self.config.max_contact_id_bytes)
-        if problem is not None:
-            cid = bearing.contact_id if problem[0] != "contact_id" else ""
-            return [Rejection("invalid", problem[1], cid, problem[0])]
-        newest = self.odometry.newest_time
-        if self.config.odom_wait_s <= 0.0 or (newest is not None and bearing.time_s <= newest):
-            return self._process(bearing)
-        since = float(bearing.time_s) if now is None else now
-        oldest = self._held.hold(bearing, since, self.config.max_held_bearings)
-        return [] if oldest is None else self._process(oldest)
+        if problem is None:
+            return None
+        cid = bearing.contact_id if problem[0] != "contact_id" else ""
+        return Rejection("invalid", problem[1], cid, problem[0])
 
-    def flush_held(self, now: float | None = None) -> list[TrackResult]:
-        """Process the bearings held for ``odom_wait_s`` or more (all when *now* is None).
+    def process_bearing(self, bearing: BearingInput) -> list[TrackResult]:
+        """Run a bearing through its contact's filter now, with the odometry the buffer has
+        (extrapolated within ``max_odom_age`` when it is late).
 
-        :param now: the caller's clock (as given to :meth:`process_bearing`).
-        :returns: their results, in stamp order.
+        :param bearing: the received bearing.
+        :returns: the results (empty while a tentative contact holds it; several when it
+            completes a contact's initiation): estimates, or why a bearing was dropped.
         """
-        due = self._held.due(now, self.config.odom_wait_s)
-        return [r for b in due for r in self._process(b)]
+        rejected = self.bearing_rejection(bearing)
+        return [rejected] if rejected is not None else self.process_valid(bearing)
 
-    def _process(self, bearing: BearingInput) -> list[TrackResult]:
-        """Align a validated bearing with the odometry and run its contact's filter (or hold
-        it while the contact is tentative)."""
+    def process_valid(self, bearing: BearingInput) -> list[TrackResult]:
+        """:meth:`process_bearing` of a bearing :meth:`bearing_rejection` let through: align
+        it with the odometry and run its contact's filter (or hold it while the contact is
+        tentative).
+
+        :param bearing: a valid bearing.
+        """
         cid = bearing.contact_id
         t = float(bearing.time_s)
         contact = self._contacts.get(cid)
