@@ -1,4 +1,5 @@
-"""Core subcommands of ``ppf-tma``: scenario, run, montecarlo, bench, params (no ROS)."""
+"""Core subcommands of ``ppf-tma``: scenario, run, montecarlo, bench, params, and ``advise``
+(:mod:`ppf_tma.advice_commands`), all without ROS."""
 
 from __future__ import annotations
 
@@ -10,11 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ppf_tma.advice_commands import register_advise
 from ppf_tma.argtypes import (
     float_or_inf,
     list_of,
-    nonnegative_float,
-    positive_float,
     positive_int,
     unit_fraction,
 )
@@ -33,19 +33,14 @@ from ppf_tma.command_options import (
     load_scenario_of,
     write_json,
 )
-from ppf_tma.core.advice import CRITERIA, DEFAULT_COURSES, DEFAULT_TURN_RATE_DEG_S, LegRequest
+from ppf_tma.core.advice import CRITERIA
 from ppf_tma.core.cells import BEARING_KINDS, GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.crlb import noise_bound, scenario_bound
 from ppf_tma.core.models import GAUSSIAN_NOISE, BearingNoise
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.progress import Progress
-from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.sim_config import NOISES as NOISE_MODELS
-from ppf_tma.core.sim_config import SimConfig
-from ppf_tma.core.simulation import Simulation
-from ppf_tma.core.tracking.advice_inputs import advise_tracker
-from ppf_tma.interface.advice_fields import advice_json, advice_lines
-from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
+from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.interface.params import (
     PARAMS_DOC,
     SCHEMAS,
@@ -53,11 +48,9 @@ from ppf_tma.interface.params import (
     params_yaml,
     replace_table,
 )
-from ppf_tma.interface.simulated_advice import track_simulation
 from ppf_tma.studies.advice_bench import advice_bench_table, run_advice_bench
 from ppf_tma.studies.bench import bench_table, run_bench
 from ppf_tma.studies.figures import plot_rms, plot_scenario
-from ppf_tma.studies.results_file import finite_json
 from ppf_tma.studies.robust_grid import filter_spelling
 from ppf_tma.studies.scenario_text import describe_scenario
 from ppf_tma.studies.tables import divergence_table, gated_table, nees_table
@@ -169,50 +162,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--plot", type=Path, help="plot the RMS error of every cell (PNG)")
     p.set_defaults(handler=cmd_montecarlo)
 
-    p = sub.add_parser(
-        "advise",
-        help="leg advice on a preset: the ownship follows it until --at-s, the shipped tracker "
-        "runs on the bearings, the candidate legs are ranked",
-    )
-    add_scenario_options(p)
-    p.add_argument(
-        "--at-s", type=nonnegative_float, required=True, help="scenario time of the advice, s"
-    )
-    p.add_argument(
-        "--horizon-s",
-        type=positive_float,
-        default=None,
-        help="the legs' horizon, s (default: to the preset's last scan)",
-    )
-    p.add_argument(
-        "--turn-rate",
-        type=positive_float,
-        default=DEFAULT_TURN_RATE_DEG_S,
-        help=f"turn rate, deg/s (default {DEFAULT_TURN_RATE_DEG_S:g})",
-    )
-    p.add_argument(
-        "--courses",
-        type=positive_int,
-        default=DEFAULT_COURSES,
-        help=f"courses of the grid (default {DEFAULT_COURSES})",
-    )
-    p.add_argument("--criterion", choices=CRITERIA, default=CRITERIA[0])
-    p.add_argument(
-        "--contacts",
-        type=list_of(str),
-        default=["target"],
-        help="contacts, 'id' or 'id:preset', as the sim's (default: target)",
-    )
-    p.add_argument("--noise", choices=NOISE_MODELS, default=GAUSSIAN_NOISE)
-    p.add_argument("--seed", type=int, default=0, help="the sim's seed (default 0)")
-    p.add_argument(
-        "--params",
-        type=Path,
-        default=None,
-        help="tracker params file (default: the shipped config/tracker.yaml)",
-    )
-    p.add_argument("--json", type=Path, help="write the advice as JSON")
-    p.set_defaults(handler=cmd_advise)
+    register_advise(sub)
 
     p = sub.add_parser("bench", help="ms per filter step against a plain-numpy bootstrap PF")
     p.add_argument("--particles", type=list_of(positive_int), default=[2000, 5000, 10000, 20000])
@@ -419,60 +369,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             for r in results
         }
         print(f"wrote {plot_rms(scenario.scan_times, curves, bound.tolist(), args.plot)}")
-    return 0
-
-
-def cmd_advise(args: argparse.Namespace) -> int:
-    """``ppf-tma advise``: the ranked legs at ``--at-s`` of a preset."""
-    sim = SimConfig(
-        preset=args.preset,
-        contacts=tuple(args.contacts),
-        noise=args.noise,
-        seed=args.seed,
-        presets_file=str(args.presets_file or ""),
-    )
-    simulation = Simulation(sim)
-    if not 0.0 < args.at_s < simulation.duration_s:
-        raise ValueError(
-            f"--at-s must be in (0, {simulation.duration_s:g}) s, the preset's scans, "
-            f"got {args.at_s:g}"
-        )
-    config = default_tracker_config(args.params)
-    horizon = args.horizon_s or simulation.duration_s - args.at_s
-    request = LegRequest(
-        horizon_s=horizon,
-        turn_rate_deg_s=args.turn_rate,
-        courses=args.courses,
-        criterion=args.criterion,
-    )
-    origin = sim.stamp_origin_s
-    tracker = track_simulation(simulation, args.at_s, config)
-    advice = advise_tracker(tracker, request, now_s=origin + args.at_s)
-    print(
-        f"advice at {args.at_s:g} s on preset {args.preset!r} ({config.filter}+"
-        f"{config.likelihood}, seed {args.seed}): horizon {horizon:g} s, turn "
-        f"{args.turn_rate:g} deg/s, {args.courses} courses, ranked by {args.criterion}"
-    )
-    latest = tracker.latest_outputs()
-    for cid in advice.contacts:
-        out = latest[cid]
-        print(
-            f"  {cid}: range {out.range_m / 1e3:.2f} km +- {out.range_sigma_m / 1e3:.2f} km, "
-            f"bearing {math.degrees(out.bearing_rad):.1f} deg, {QUALITY_NAMES[out.quality]}"
-        )
-    for cid, why in advice.skipped:
-        print(f"  {cid}: skipped ({why})")
-    print("\n".join(advice_lines(advice, origin)))
-    best = advice.best.leg
-    print(
-        f"best: course {best.course_deg:.0f} deg, turn {best.turn_rate_deg_s:+.2f} deg/s "
-        f"from {best.start_s - origin:.0f} s (predicted range sigma "
-        f"{advice.best.range_sigma_m:.0f} m at {advice.end_s - origin:.0f} s)"
-    )
-    if args.json:
-        data = advice_json(advice, origin)
-        data.update(preset=args.preset, at_s=args.at_s, horizon_s=horizon, seed=args.seed)
-        write_json(args.json, finite_json(data))
     return 0
 
 
