@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 from support import ROOT, Benchmark
 
-from ppf_tma.bag import offline
+from ppf_tma.bag import offline, track_bag
 from ppf_tma.bag.build import build_message
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.interface import topics
@@ -85,7 +85,7 @@ def bench_bag_track_out(
         rounds = iter(range(1_000_000))
 
         def write() -> int:
-            return offline.write_track_bag(run, Path(tmp) / f"out{next(rounds)}", "mcap", BAG)
+            return track_bag.write_track_bag(run, Path(tmp) / f"out{next(rounds)}", "mcap", BAG)
 
         written = benchmark.pedantic(write, rounds=5)
     scans = len(run.scans)

@@ -9,8 +9,9 @@ the two differ only when odometry is late by between ``odom_wait_s / rate`` and
 ``odom_wait_s`` while the bag is played at ``rate``).  The estimates are written as
 ``/track/estimate``, ``/track/odom`` and ``/track/markers`` (the node's topics and conversions;
 a ``DELETEALL`` first, the markers' ``DELETE`` when a contact goes away, at the bag time it
-went) into an output bag and/or CSV and JSON; with ``/target/truth`` in the bag, each estimate
-gets its position error and ``--plot`` draws truth vs estimate.
+went) into an output bag (:mod:`ppf_tma.bag.track_bag`) and/or CSV and JSON; with
+``/target/truth`` in the bag, each estimate gets its position error and ``--plot`` draws
+truth vs estimate.
 """
 
 from __future__ import annotations
@@ -23,17 +24,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.bag.build import build_message
 from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.reader import BagReader, TopicInfo
-from ppf_tma.bag.writer import BagWriter, qos_profile
 from ppf_tma.core.spelling import SPELLED_FIELDS, parse_spelling
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
 from ppf_tma.interface import conversions as conv
-from ppf_tma.interface import messages, topics
+from ppf_tma.interface import topics
 from ppf_tma.interface.feed import TrackerFeed
 from ppf_tma.interface.geodesy import LocalFrame
-from ppf_tma.interface.markers import TacticalPicture, output_ellipses
 from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.params import TrackerNodeOptions, load_params_file, tracker_settings
 from ppf_tma.interface.track_summary import State, TrackRow, row_from_output, truth_at
@@ -396,73 +394,3 @@ def run_tracker(
         samples = result.truth.get(out.contact_id, [])
         result.scans.append(Scan(out, truth_at(samples, out.time_s) if samples else None, geo))
     return result
-
-
-def write_track_bag(result: OfflineRun, out: Path, storage: str, source: Path) -> int:
-    """Write the estimates as ``/track/estimate``, ``/track/odom``, ``/track/markers`` (the
-    node's messages: a ``DELETEALL`` at the first estimate's time, as the node sends at its
-    start; the markers' ``DELETE`` of the contacts that went away) and, once a datum is known,
-    ``/track/fix``.
-
-    :param result: the run.
-    :param out: bag directory to create.
-    :param storage: ``mcap`` or ``sqlite3``.
-    :param source: the input bag (named in ``custom_data``).
-    :returns: the messages written.
-    """
-    frame = result.world_frame
-    custom = {
-        "ppf_tma.generator": "ppf-tma bag track",
-        "ppf_tma.source": str(source),
-        "ppf_tma.tracker_config": repr(result.config),
-    }
-    qos = [qos_profile(depth=result.options.publish_queue_depth)]
-    estimate_type, odometry_type = topics.TRACK_ESTIMATE_TYPE, topics.ODOMETRY_TYPE
-    picture = TacticalPicture(frame, result.options.marker_style())
-    ellipses = output_ellipses([scan.output for scan in result.scans])
-    gone = list(reversed(result.gone))
-    written = 0
-    with BagWriter(out, storage, custom, discard_on_error=True) as writer:
-        writer.add_topic(ESTIMATE_TOPIC, estimate_type, qos)
-        writer.add_topic(TRACK_ODOM_TOPIC, odometry_type, qos)
-        writer.add_topic(MARKERS_TOPIC, topics.MARKER_ARRAY_TYPE, qos)
-        if any(scan.geo is not None for scan in result.scans):
-            writer.add_topic(TRACK_FIX_TOPIC, topics.NAVSAT_FIX_TYPE, qos)
-
-        def markers(time_s: float, fields: dict[str, Any]) -> int:
-            if not fields["markers"]:
-                return 0
-            message = build_message(topics.MARKER_ARRAY_TYPE, fields)
-            writer.write_message(MARKERS_TOPIC, _ns(time_s), message)
-            return 1
-
-        if result.scans:  # as the node starts: a display replaying this bag live (or
-            # looping it) drops the markers an earlier run or loop left
-            start_s = result.scans[0].output.time_s
-            written += markers(start_s, picture.cleared(start_s))
-        for k, scan in enumerate(result.scans):
-            while gone and gone[-1].index <= k:
-                event = gone.pop()
-                written += markers(event.time_s, picture.deleted(event.contact_ids, event.time_s))
-            o = scan.output
-            ns = _ns(o.time_s)
-            fields = messages.track_estimate_fields(o, frame, scan.geo)
-            writer.write_message(ESTIMATE_TOPIC, ns, build_message(estimate_type, fields))
-            if scan.geo is not None and o.valid:
-                fields = messages.track_fix_fields(o, scan.geo)
-                message = build_message(topics.NAVSAT_FIX_TYPE, fields)
-                writer.write_message(TRACK_FIX_TOPIC, ns, message)
-                written += 1
-            fields = messages.track_odometry_fields(o, frame)
-            writer.write_message(TRACK_ODOM_TOPIC, ns, build_message(odometry_type, fields))
-            picture.record(o)
-            written += 2 + markers(o.time_s, picture.markers(o, ellipses[k]))
-        for event in reversed(gone):
-            written += markers(event.time_s, picture.deleted(event.contact_ids, event.time_s))
-    return written
-
-
-def _ns(time_s: float) -> int:
-    """Nanoseconds of a stamp (as its header has it)."""
-    stamp = conv.stamp_fields(time_s)
-    return int(stamp["sec"]) * 1_000_000_000 + int(stamp["nanosec"])

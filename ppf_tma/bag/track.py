@@ -13,9 +13,9 @@ from ppf_tma.bag.offline import (
     TrackTopics,
     run_tracker,
     tracker_settings_from,
-    write_track_bag,
 )
 from ppf_tma.bag.reader import storage_of
+from ppf_tma.bag.track_bag import write_track_bag
 from ppf_tma.bag.writer import check_storage
 from ppf_tma.core.advice import LegRequest
 
