@@ -9,7 +9,13 @@ import argparse
 import math
 from pathlib import Path
 
-from ppf_tma.argtypes import list_of, nonnegative_float, positive_float, positive_int
+from ppf_tma.argtypes import (
+    add_params_option,
+    list_of,
+    nonnegative_float,
+    positive_float,
+    positive_int,
+)
 from ppf_tma.command_options import add_scenario_options, write_json
 from ppf_tma.core.advice import CRITERIA, DEFAULT_COURSES, DEFAULT_TURN_RATE_DEG_S, LegRequest
 from ppf_tma.core.models import GAUSSIAN_NOISE
@@ -65,12 +71,7 @@ def register_advise(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     p.add_argument("--noise", choices=NOISE_MODELS, default=GAUSSIAN_NOISE)
     p.add_argument("--seed", type=int, default=0, help="the sim's seed (default 0)")
-    p.add_argument(
-        "--params",
-        type=Path,
-        default=None,
-        help="tracker params file (default: the shipped config/tracker.yaml)",
-    )
+    add_params_option(p, "tracker params file (default: the shipped config/tracker.yaml)")
     p.add_argument("--json", type=Path, help="write the advice as JSON")
     p.set_defaults(handler=cmd_advise)
 

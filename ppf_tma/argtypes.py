@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import math
 from collections.abc import Callable
+from pathlib import Path
 from typing import TypeVar
 
 T = TypeVar("T")
@@ -105,3 +106,13 @@ def add_rtol_option(parser: argparse.ArgumentParser, rtol: float, help_text: str
         metavar="R",
         help=help_text,
     )
+
+
+def add_params_option(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """The ``--params FILE`` of a command that runs a node's code: the node's ROS 2 params
+    file, read as the node reads it (default None: the command's own defaults).
+
+    :param parser: the command's parser.
+    :param help_text: whose file, and what it sets.
+    """
+    parser.add_argument("--params", type=Path, default=None, help=help_text)

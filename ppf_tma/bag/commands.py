@@ -16,7 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ppf_tma.argtypes import add_rtol_option, nonnegative_float, positive_float
+from ppf_tma.argtypes import (
+    add_params_option,
+    add_rtol_option,
+    nonnegative_float,
+    positive_float,
+)
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.sim_config import REFERENCE_NAMES
@@ -105,7 +110,7 @@ def _register_plot(subparsers: Any) -> None:
     p.add_argument(
         "--horizon-s", type=positive_float, default=None, help="the legs' horizon, s (1200)"
     )
-    p.add_argument("--params", type=Path, default=None, help="tracker params file")
+    add_params_option(p, "tracker params file")
     p.add_argument(
         "--filter", default=None, help="the tracker's filter spelling (as bag track --filter)"
     )
@@ -185,12 +190,7 @@ def _register_record_sim(sub: Any) -> None:
         help="stamp of scenario time 0, s (default: 1e9)",
     )
     p.add_argument("--no-clock", action="store_true", help="do not write /clock")
-    p.add_argument(
-        "--params",
-        type=Path,
-        default=None,
-        help="sim node params file (ROS 2 YAML); options given here override it",
-    )
+    add_params_option(p, "sim node params file (ROS 2 YAML); options given here override it")
     p.add_argument("--storage", default="mcap", help=f"{STORAGE_CHOICES} (default: mcap)")
 
 
@@ -322,12 +322,7 @@ def _register_track(sub: Any) -> None:
     )
     for override in TRACK_OVERRIDES:
         override.add_to(p)
-    p.add_argument(
-        "--params",
-        type=Path,
-        default=None,
-        help="tracker params file (ROS 2 YAML, e.g. config/tracker.yaml)",
-    )
+    add_params_option(p, "tracker params file (ROS 2 YAML, e.g. config/tracker.yaml)")
     p.add_argument(
         "--out",
         type=Path,

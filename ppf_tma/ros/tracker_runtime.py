@@ -3,10 +3,11 @@
 :class:`TrackerRuntime` is what the plain ``tracker`` node (:mod:`ppf_tma.ros.tracker_node`)
 and the managed one (:mod:`ppf_tma.ros.tracker_managed`) share; they differ only in when its
 parts exist.  Built, it has the tracker core (:class:`~ppf_tma.core.tracking.Tracker`, the
-intake and the feed, the tactical picture, the ``/diagnostics`` report), the publishers and
-the ``~/reset`` service; :meth:`TrackerRuntime.open_inputs` adds the subscriptions, the timers
-and the clock-jump callback (the node then tracks), :meth:`TrackerRuntime.close_inputs` takes
-them away again (the tracks stay), :meth:`TrackerRuntime.close` destroys the rest.
+intake and the feed, the ``/diagnostics`` report), the publishers with the tactical picture
+(:class:`~ppf_tma.ros.tracker_outputs.TrackerOutputs`) and the ``~/reset`` service;
+:meth:`TrackerRuntime.open_inputs` adds the subscriptions, the timers and the clock-jump
+callback (the node then tracks), :meth:`TrackerRuntime.close_inputs` takes them away again
+(the tracks stay), :meth:`TrackerRuntime.close` destroys the rest.
 
 Subscribes ``ownship/odom`` (``nav_msgs/Odometry``), ``ownship/fix``
 (``sensor_msgs/NavSatFix``; not with ``ownship_source`` ``odometry``) and ``bearing``
@@ -44,23 +45,20 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray
 from nav_msgs.msg import Odometry
-from ppf_tma_msgs.msg import Bearing, TrackEstimate
+from ppf_tma_msgs.msg import Bearing
 from rclpy.clock import Clock, ClockChange, ClockType, JumpHandle, JumpThreshold, TimeJump
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import NavSatFix, PointCloud2
+from sensor_msgs.msg import NavSatFix
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import MarkerArray
 
 from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.tracking import Tracker, TrackerConfig, TrackOutput
-from ppf_tma.interface import messages, topics
+from ppf_tma.interface import topics
 from ppf_tma.interface.default_tracker import tracker_label
 from ppf_tma.interface.diagnostics import DiagnosticsReport, status_prefix
 from ppf_tma.interface.feed import TrackerFeed
@@ -73,9 +71,9 @@ from ppf_tma.interface.params import TRACKER_SCHEMA, TrackerNodeOptions
 from ppf_tma.interface.reorder import sensor_log_contacts
 from ppf_tma.interface.throttle import KindThrottle
 from ppf_tma.ros.advice_service import serve_advice
-from ppf_tma.ros.msgfill import Refill, build
 from ppf_tma.ros.polled import PolledGroup, RateSwitch
 from ppf_tma.ros.take import take_pending
+from ppf_tma.ros.tracker_outputs import MakePublisher, TrackerOutputs
 
 FLUSH_PERIOD_S = 0.05
 ODOM_POLL_PERIOD_S = 0.01
@@ -83,8 +81,6 @@ ODOM_POLL_PERIOD_S = 0.01
 5 kHz."""
 
 Settings = tuple[TrackerConfig, TrackerNodeOptions]
-MakePublisher = Callable[..., Any]
-"""``node.create_publisher`` or ``node.create_lifecycle_publisher``: ``(type, topic, qos)``."""
 
 
 def sensor_qos(depth: int) -> QoSProfile:
@@ -94,11 +90,6 @@ def sensor_qos(depth: int) -> QoSProfile:
     qos.durability = qos_profile_sensor_data.durability
     qos.history = qos_profile_sensor_data.history
     return qos
-
-
-def reliable_qos(depth: int) -> QoSProfile:
-    """A reliable, volatile profile with queue *depth*."""
-    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class TrackerRuntime:
@@ -138,38 +129,20 @@ class TrackerRuntime:
             ownship_source=opts.ownship_source,
             datum=opts.datum_point,
         )
-        self.picture = TacticalPicture(self.feed.world_frame, opts.marker_style())
-        self._markers_cleared = False  # the start's DELETEALL went to the first subscriber
         self._throttle = KindThrottle(2.0)
         self.diagnostics = DiagnosticsReport(
             status_prefix(node.get_fully_qualified_name()), opts.diagnostic_limits()
         )
-        self._publishers: list[Any] = []
-        self._make_publishers(make_publisher, opts.publish_queue_depth)
+        self.outputs = TrackerOutputs(
+            make_publisher,
+            opts.publish_queue_depth,
+            TacticalPicture(self.feed.world_frame, opts.marker_style()),
+            lambda: self.node.get_clock().now().nanoseconds * 1e-9,
+        )
         self._reset_service = node.create_service(Trigger, topics.RESET_SERVICE, self.on_reset)
         self._advice_service = serve_advice(node, lambda: self.tracker)
         self._inputs: list[Any] = []
         self._jump_handle: JumpHandle | None = None
-
-    def _make_publishers(self, make: MakePublisher, depth: int) -> None:
-        def publisher(msg_type: Any, topic: str, qos: QoSProfile) -> Any:
-            made = make(msg_type, topic, qos)
-            self._publishers.append(made)
-            return made
-
-        qos = reliable_qos(depth)
-        self.estimate_pub = publisher(TrackEstimate, topics.ESTIMATE_TOPIC, qos)
-        self.odom_pub = publisher(Odometry, topics.TRACK_ODOM_TOPIC, qos)
-        self.particles_pub = publisher(PointCloud2, topics.PARTICLES_TOPIC, qos)
-        self.poses_pub = publisher(PoseArray, topics.PARTICLE_POSES_TOPIC, qos)
-        self.markers_pub = publisher(MarkerArray, topics.MARKERS_TOPIC, qos)
-        self.fix_pub = publisher(NavSatFix, topics.TRACK_FIX_TOPIC, qos)
-        self.diagnostics_pub = publisher(
-            DiagnosticArray, topics.DIAGNOSTICS_TOPIC, QoSProfile(depth=10)
-        )
-        self._estimate_msg = Refill(TrackEstimate)
-        self._odom_msg = Refill(Odometry)
-        self._cloud_msg = Refill(PointCloud2)
 
     # -- life -----------------------------------------------------------------------------
 
@@ -270,10 +243,7 @@ class TrackerRuntime:
         """
         self.close_inputs()
         count = self.feed.reset(queues=True)
-        destroy = destroy_publisher or self.node.destroy_publisher
-        for publisher in self._publishers:
-            destroy(publisher)
-        self._publishers = []
+        self.outputs.close(destroy_publisher or self.node.destroy_publisher)
         self.node.destroy_service(self._reset_service)
         self.node.destroy_service(self._advice_service)
         return count
@@ -330,7 +300,7 @@ class TrackerRuntime:
         )
         self.diagnostics.limits = opts.diagnostic_limits()
         self.feed.frame.configure(opts.world_frame, opts.accept_any_odom_frame)
-        self.picture.restyle(self.feed.world_frame, opts.marker_style())
+        self.outputs.picture.restyle(self.feed.world_frame, opts.marker_style())
         new = TRACKER_SCHEMA.values_of(cfg, opts)
         if new["time_jump_threshold_s"] != old["time_jump_threshold_s"] and self.tracking:
             self._watch_clock_jumps()
@@ -393,7 +363,7 @@ class TrackerRuntime:
         (``reorder_window_s``) or odometry hold (``odom_wait_s``, wall time) passed."""
         self._work()
         self.feed.flush(time.monotonic())
-        self._clear_markers_at_start()
+        self.outputs.clear_markers_at_start(self.feed.world_frame)
 
     def _on_clock_jump(self, jump: TimeJump) -> None:
         if not self.config.reset_on_time_jump:
@@ -433,51 +403,14 @@ class TrackerRuntime:
         self._notice("expired", f"contact {contact_id!r} dropped after contact_timeout")
 
     def _publish(self, output: TrackOutput) -> None:
-        """Publish the estimate, and its odometry, markers and particles to whoever subscribes
-        (they cost more to build than the filter step: nobody listening, nothing built)."""
-        frame = self.picture.world_frame = self.feed.world_frame
-        geo = self.feed.geo
-        self.estimate_pub.publish(
-            self._estimate_msg(messages.track_estimate_fields(output, frame, geo))
+        """Publish an estimate (:meth:`TrackerOutputs.estimate`)."""
+        self.outputs.estimate(
+            output, self.feed.world_frame, self.feed.geo, self.options.publish_particle_poses
         )
-        if geo is not None and output.valid and self.fix_pub.get_subscription_count():
-            self.fix_pub.publish(build(NavSatFix, messages.track_fix_fields(output, geo)))
-        self.picture.record(output)
-        if self.markers_pub.get_subscription_count():
-            self._clear_markers_at_start()
-            self.markers_pub.publish(build(MarkerArray, self.picture.markers(output)))
-        if self.odom_pub.get_subscription_count():
-            self.odom_pub.publish(self._odom_msg(messages.track_odometry_fields(output, frame)))
-        if output.particles.shape[0] == 0:
-            return
-        if self.particles_pub.get_subscription_count():
-            self.particles_pub.publish(self._cloud_msg(messages.pointcloud_fields(output, frame)))
-        if self.options.publish_particle_poses and self.poses_pub.get_subscription_count():
-            self.poses_pub.publish(build(PoseArray, messages.particles_fields(output, frame)))
 
     def _gone(self, dropped: list[tuple[str, str]]) -> None:
         """Delete the markers of the contacts the tracker dropped (timeout, eviction, reset)."""
-        fields = self.picture.deleted(
-            [cid for cid, _ in dropped], self.node.get_clock().now().nanoseconds * 1e-9
-        )
-        if self.markers_pub.get_subscription_count():
-            self.markers_pub.publish(build(MarkerArray, fields))
-
-    def _clear_markers_at_start(self) -> None:
-        """Send one ``DELETEALL`` on ``track/markers`` once its first subscriber matched and the
-        world frame is known (before any other marker): a display keeps what an earlier run of
-        the tracker drew."""
-        if self._markers_cleared or not self.feed.world_frame:
-            return
-        if not self.markers_pub.get_subscription_count():
-            return
-        self._markers_cleared = True
-        self._publish_cleared()
-
-    def _publish_cleared(self) -> None:
-        self.picture.world_frame = self.feed.world_frame
-        stamp_s = self.node.get_clock().now().nanoseconds * 1e-9
-        self.markers_pub.publish(build(MarkerArray, self.picture.cleared(stamp_s)))
+        self.outputs.gone([cid for cid, _ in dropped])
 
     def on_diagnostics_timer(self) -> None:
         """Publish ``/diagnostics``: the node's and each contact's status (and give the
@@ -497,12 +430,12 @@ class TrackerRuntime:
             gated=gated,
             legs=legs,
         )
-        self.diagnostics_pub.publish(build(DiagnosticArray, fields))
+        self.outputs.diagnostics(fields)
 
     def on_reset(self, request: Any, response: Any) -> Any:
         """Forget every contact, the queued and held bearings and the odometry buffer."""
         count = self.feed.reset(queues=True)
-        self._publish_cleared()  # after the contacts' DELETEs: whatever else was drawn goes too
+        self.outputs.cleared(self.feed.world_frame)  # after the contacts' DELETEs: the rest too
         response.success = True
         response.message = f"reset: dropped {count} contact(s) and the odometry buffer"
         self.node.get_logger().info(response.message)
