@@ -1,5 +1,7 @@
 """The machinery shared by the particle filters (:class:`ParticleFilterBase`): prior,
-prediction, likelihood, resampling and the estimate, in arrays allocated once.
+prediction, likelihood, resampling and the estimate, in arrays allocated once (with
+``regularise``, the kernel move and the degenerate cloud's floor of
+:mod:`~ppf_tma.core.filters.particle_regularise`).
 
 The cloud is stored component-major, ``(R, 4, N)``, so that every arithmetic pass runs over
 contiguous memory; :attr:`ParticleFilterBase.particles` exposes it as an ``(R, N, 4)`` view
@@ -9,10 +11,8 @@ of the relative state ``[x, vx, y, vy]``.  Log-weights are ``(R, N)``.
 from __future__ import annotations
 
 import copy
-import math
 from abc import abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from ppf_tma.core.filters.moments import (
     weighted_moments,
 )
 from ppf_tma.core.filters.particle_memory import particle_filter_bytes
+from ppf_tma.core.filters.particle_regularise import Degenerate, degenerate_floor, kernel_move
 from ppf_tma.core.models import (
     STATE_DIM,
     bearing_residual,
@@ -45,52 +46,6 @@ stay in cache, where one pass over a whole chunk of 50 runs of 5000 particles (8
 streams through memory.  Runs never mix, so each run's numbers are the same whatever the
 grouping.  Measured on the paper's chunks: about 25 % faster at ``N = 5000`` (groups of 8
 runs), 10 % at 2000 (20 runs) and 30 % at 20000 (2 runs) than one pass over 50 runs."""
-
-
-MIN_ESS = 20.0
-"""Effective particles (``1 / sum p^2``) below which a regularised filter takes the linearised
-update of its predicted cloud as the covariance (:meth:`ParticleFilterBase._degenerate_floor`):
-the weighted covariance of fewer, in four dimensions, is mostly sampling noise."""
-
-
-@dataclass(frozen=True)
-class Degenerate:
-    """Runs whose weights fell on too few particles, and the covariance they take instead.
-
-    :param rows: the runs ``(k,)``.
-    :param cov: their covariances ``(k, 4, 4)``.
-    """
-
-    rows: IntArray
-    cov: FloatArray
-
-
-def kernel_bandwidth(particles: int, dim: int = STATE_DIM) -> float:
-    """The optimal bandwidth of a Gaussian kernel over ``N`` particles in ``d`` dimensions,
-    ``h = (4 / ((d + 2) N))^(1 / (d + 4))`` in units of the cloud's covariance (Silverman
-    1986, eq. 4.14; Musso, Oudjane and Le Gland 2001): 0.33 at ``N = 5000``, capped at 0.9.
-
-    :param particles: ``N``.
-    :param dim: ``d``.
-    """
-    return min(0.9, (4.0 / ((dim + 2.0) * particles)) ** (1.0 / (dim + 4.0)))
-
-
-def _cholesky_4(cov: FloatArray) -> FloatArray:
-    """Lower Cholesky factors ``(R, 4, 4)`` of cloud covariances, row by row (a run's factor
-    does not depend on its batch); a factor that does not exist (a collapsed cloud) is the
-    factor of the covariance with its negative pivots set to 0."""
-    runs, dim, _ = cov.shape
-    chol = np.zeros_like(cov)
-    for r in range(runs):
-        for j in range(dim):
-            pivot = cov[r, j, j] - float(np.dot(chol[r, j, :j], chol[r, j, :j]))
-            d = math.sqrt(pivot) if pivot > 0.0 else 0.0
-            chol[r, j, j] = d
-            for i in range(j + 1, dim):
-                off = cov[r, i, j] - float(np.dot(chol[r, i, :j], chol[r, j, :j]))
-                chol[r, i, j] = off / d if d > 0.0 else 0.0
-    return chol
 
 
 class ParticleFilterBase(BearingFilter):
@@ -210,7 +165,9 @@ class ParticleFilterBase(BearingFilter):
         estimate = self._estimate(with_covariance)
         floor = None
         if self.config.regularise:
-            estimate, floor = self._degenerate_floor(estimate, sigma, mask)
+            estimate, floor = degenerate_floor(
+                self.cloud, self._probabilities, estimate, sigma, mask
+            )
         self._resample(mask)
         if self.config.regularise:
             self._regularise(estimate, mask, floor)
@@ -233,71 +190,23 @@ class ParticleFilterBase(BearingFilter):
         cov_all = np.concatenate(covs) if with_covariance else None
         return np.concatenate(states), cov_all, np.concatenate(maps)
 
-    def _degenerate_floor(
-        self,
-        estimate: tuple[FloatArray, FloatArray | None, FloatArray],
-        sigma: float,
-        detected: BoolArray | None,
-    ) -> tuple[tuple[FloatArray, FloatArray | None, FloatArray], Degenerate | None]:
-        """The covariance of the runs whose weights fell on fewer than :data:`MIN_ESS`
-        effective particles in this update (``1 / sum p^2``): the linearised update of the
-        predicted cloud's covariance, ``C - C h^T h C / (h C h^T + sigma^2)`` with ``h`` the
-        bearing's gradient at the cloud's mean (the EKF's, eq. 4), instead of the weighted
-        covariance of those few particles, which says the state is known to a few of them
-        (a bearing far from the whole cloud: NEES of 1e7 on one run in 100 with 1000
-        particles before).  The estimate's covariance takes it, and so does the kernel.
-
-        :param estimate: the step's state, covariance (None when not asked for) and MAP.
-        :param sigma: the bearing's sigma.
-        :param detected: the step's detection mask (None: every run).
-        :returns: the estimate, and the floored runs with their covariances (None: none).
-        """
-        p = self._probabilities
-        ess = 1.0 / np.add.reduce(p * p, axis=1)
-        low = ess < MIN_ESS
-        if detected is not None:
-            low &= detected
-        if not low.any():
-            return estimate, None
-        rows = np.flatnonzero(low)
-        floored = np.empty((rows.size, STATE_DIM, STATE_DIM))
-        for k, r in enumerate(rows):  # row by row: a run's numbers do not depend on its batch
-            cloud = self.cloud[r]  # the predicted cloud: an update moves no particle
-            mean = np.mean(cloud, axis=-1)
-            dev = cloud - mean[:, None]
-            cov = (dev @ dev.T) / self.particle_count
-            x, y = float(mean[0]), float(mean[2])
-            grad = np.array([y, 0.0, -x, 0.0]) / (x * x + y * y)
-            c_h = cov @ grad
-            floored[k] = cov - np.outer(c_h, c_h) / (float(grad @ c_h) + sigma * sigma)
-        state, full, map_state = estimate
-        if full is not None:
-            full = full.copy()
-            full[rows] = floored
-        return (state, full, map_state), Degenerate(rows, floored)
-
     def _regularise(
         self,
         estimate: tuple[FloatArray, FloatArray | None, FloatArray],
         detected: BoolArray | None,
         floor: Degenerate | None = None,
     ) -> None:
-        """Move every resampled particle by the shrinkage kernel of Liu and West (2001),
-        ``x <- a x + (1 - a) m + h L e``, ``a = sqrt(1 - h^2)``, ``e ~ N(0, I)``, where ``m``
-        and ``L L^T = C`` are the weighted mean and covariance of the cloud before the
-        resampling and ``h`` the optimal Gaussian bandwidth :func:`kernel_bandwidth`: the
-        regularised particle filter of Musso, Oudjane and Le Gland (2001, eq. 2.13) with the
-        kernel shrunk so that the cloud keeps ``m`` and ``C`` (expected over the kernel)
-        instead of growing by ``h^2 C`` a scan.  Resampling copies the particles of large
-        weight; with a small process noise the copies stay together, the cloud collapses onto
-        a few points and its covariance, the filter's, with it (NEES in the hundreds on runs
-        drawn from the filter's own model, docs/filters.md); the kernel spreads them across
-        the posterior.  A run that missed the scan was not resampled and is left as it is.
-        The noise is drawn from each run's generator (after the resampling's uniform).
+        """Move every resampled particle by the shrinkage kernel
+        (:func:`~ppf_tma.core.filters.particle_regularise.kernel_move`) about the weighted
+        mean and covariance of the cloud before the resampling: the estimate's when it is the
+        weighted mean, else computed here; a degenerate run's is its floor.  The noise is
+        drawn from each run's generator (after the resampling's uniform).
 
         :param estimate: the step's state, covariance (None when not asked for) and MAP.
         :param detected: the step's detection mask (None: every run).
-        :param floor: the runs of :meth:`_degenerate_floor` and their covariances.
+        :param floor: the runs of
+            :func:`~ppf_tma.core.filters.particle_regularise.degenerate_floor` and their
+            covariances.
         """
         state, cov, _ = estimate
         pre = self._spare  # the cloud before the resampling (the buffers swapped)
@@ -308,27 +217,7 @@ class ParticleFilterBase(BearingFilter):
                 cov[floor.rows] = floor.cov
         else:
             mean = state
-        chol = _cholesky_4(cov)
-        h = kernel_bandwidth(self.particle_count)
-        a = math.sqrt(1.0 - h * h)
-        eps = self._noise
-        for r, rng in enumerate(self.rngs):
-            rng.standard_normal(out=eps[r])
-        moved = pre  # the pre-resampling cloud is not needed any more: the kernel's noise
-        row = self._rows[2]
-        for i in range(STATE_DIM):  # h L e, a row at a time into preallocated rows
-            np.multiply(eps[:, 0], h * chol[:, i, 0, None], out=moved[:, i])
-            for j in range(1, i + 1):
-                np.multiply(eps[:, j], h * chol[:, i, j, None], out=row)
-                moved[:, i] += row
-        x = self.cloud
-        shift = (1.0 - a) * mean
-        for r in range(self.runs):
-            if detected is not None and not detected[r]:
-                continue  # not resampled: left as it is
-            x[r] *= a
-            x[r] += shift[r, :, None]
-            x[r] += moved[r]
+        kernel_move(self.cloud, pre, mean, cov, self._noise, self._rows[2], self.rngs, detected)
 
     # -- groups of runs ---------------------------------------------------------------------
 
