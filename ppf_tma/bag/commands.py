@@ -12,7 +12,6 @@ import argparse
 import functools
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ from ppf_tma.argtypes import (
     nonnegative_float,
     positive_float,
 )
+from ppf_tma.bag.track_options import TRACK_OVERRIDES
 from ppf_tma.core.filters import FILTERS
 from ppf_tma.core.filters.config import LIKELIHOODS
 from ppf_tma.core.sim_config import REFERENCE_NAMES
@@ -36,7 +36,6 @@ from ppf_tma.interface.dds_io import (
     require_loopback,
     use_loopback_profile,
 )
-from ppf_tma.interface.params import TRACKER_SCHEMA
 
 Handler = Callable[[argparse.Namespace], int]
 STORAGE_CHOICES = "mcap | sqlite3"
@@ -257,53 +256,6 @@ def _register_record(sub: Any) -> None:
     p.add_argument(
         "--use-sim-time", action="store_true", help="stamp messages with the /clock time"
     )
-
-
-def _tracker_default(name: str) -> object:
-    """The shipped tracker's default of a parameter (its one home: the schema)."""
-    return TRACKER_SCHEMA.spec(name).default
-
-
-@dataclass(frozen=True)
-class TrackerOverride:
-    """A tracker parameter ``bag track`` takes as an option, over the params file's value
-    (its default: the params file's, else the tracker's).
-
-    :param name: the tracker parameter (the option is ``--`` and its name with dashes).
-    :param kind: the option's type.
-    :param text: the help text, before the default.
-    :param metavar: the option's metavar (None: argparse's).
-    """
-
-    name: str
-    kind: Callable[[str], Any]
-    text: str
-    metavar: str | None = None
-
-    def add_to(self, parser: argparse.ArgumentParser) -> None:
-        """Add the option to *parser* (default None: not given)."""
-        parser.add_argument(
-            "--" + self.name.replace("_", "-"),
-            type=self.kind,
-            default=None,
-            metavar=self.metavar,
-            help=f"{self.text} (default: params file, else {_tracker_default(self.name)})",
-        )
-
-
-TRACK_OVERRIDES: tuple[TrackerOverride, ...] = (
-    TrackerOverride(
-        "gate_sigma", nonnegative_float, "Kalman filters' innovation gate in sigmas, 0: off", "G"
-    ),
-    TrackerOverride(
-        "likelihood_nu", positive_float, "degrees of freedom of the student-t likelihood"
-    ),
-    TrackerOverride("particles", int, "particles per contact"),
-    TrackerOverride("seed", int, "tracker seed"),
-    TrackerOverride("init_scans", int, "bearings each track is initiated from"),
-)
-"""The tracker parameters ``bag track`` takes as options, in ``--help``'s order
-(:func:`ppf_tma.bag.offline.tracker_settings_from` applies them)."""
 
 
 def _register_track(sub: Any) -> None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 
 from ppf_tma.bag import report
-from ppf_tma.bag.commands import TRACK_OVERRIDES
 from ppf_tma.bag.errors import BagError
 from ppf_tma.bag.offline import (
     Log,
@@ -16,6 +15,7 @@ from ppf_tma.bag.offline import (
 )
 from ppf_tma.bag.reader import storage_of
 from ppf_tma.bag.track_bag import write_track_bag
+from ppf_tma.bag.track_options import TRACK_OVERRIDES
 from ppf_tma.bag.writer import check_storage
 from ppf_tma.core.advice import LegRequest
 
