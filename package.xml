@@ -49,6 +49,7 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-stonesoup-pip</test_depend>
   <test_depend>mcap-ros2-support</test_depend>
+  <test_depend>python3-psutil</test_depend>
   <test_depend>python3-colcon-common-extensions</test_depend>
 
   <export>

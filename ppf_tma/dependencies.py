@@ -113,6 +113,7 @@ TEST: tuple[Dependency, ...] = (
     Dependency("hypothesis", "python3-hypothesis", "hypothesis", why="property tests"),
     Dependency("stonesoup", "python3-stonesoup-pip", "stonesoup", why="Kalman oracle"),
     Dependency("mcap_ros2", "mcap-ros2-support", "mcap-ros2-support", why="bag decoding check"),
+    Dependency("psutil", "python3-psutil", "psutil", why="a command's child processes"),
     Dependency(
         "colcon_core",
         "python3-colcon-common-extensions",
