@@ -20,6 +20,8 @@ from ppf_tma.core.ambiguity import (
     bearing_prediction,
     read_cone,
     replay,
+    resolves,
+    same_contact,
 )
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical import (
@@ -288,6 +290,70 @@ def test_a_contact_crossing_the_axis_astern_keeps_its_hypothesis() -> None:
     assert final < 2000.0
 
 
+def crossing_astern(seed: int, turn_deg: float = 90.0) -> tuple[FloatArray, ...]:
+    """The towed study's geometry g17 (issue 23's misses): ownship 5 kn on 1 deg, a
+    starboard turn from the 21st scan; the target 4.4 km on the port quarter (159 deg off
+    the bow), 6.4 kn on 96 deg, crossing astern (endfire) before the turn and still within
+    10 deg of it at the turn."""
+    start = LEG_SCANS * T
+    turns = (Turn(start, start + turn_deg / TURN_RATE, TURN_RATE),)
+    own = Ownship(0.0, 0.0, 5.0, 1.0, turns=turns)
+    b = math.radians(1.0 - 159.0)
+    target = Target(4400.0 * math.sin(b), 4400.0 * math.cos(b), 6.4, 96.0)
+    times = np.arange(LEG_SCANS + 20, dtype=np.float64) * T
+    o = own.state(times)
+    rel = target.state(times) - o
+    rng = np.random.default_rng(seed)
+    return times, o, rel, measure_cone_angles(rel, array_axes(o), BearingNoise(SIGMA), rng)
+
+
+def test_a_contact_crossing_endfire_before_the_turn_resolves_to_its_side() -> None:
+    """Sigmas widened at the measured cone angles pushed both hypotheses off the axis (they
+    stopped short of it and turned back), or left both on it at the turn with a ratio that
+    stopped short of the threshold: seeds 0 and 3 never resolved.  Widened at each
+    hypothesis's prediction they follow the contact across, and a pair whose hypotheses
+    have become one contact after the turn resolves to the more likely."""
+    name, config = default_filter_config()
+    turn_end = LEG_SCANS + math.ceil(90.0 / TURN_RATE / T)
+    for seed in range(8):
+        times, own, rel, cones = crossing_astern(seed)
+        sides = side_of(bearing_of(rel), array_axes(own))
+        assert sides[0] == PORT and sides[LEG_SCANS] == STARBOARD  # crossed before the turn
+        pair, out = run_pair(times, own, cones, name, config)
+        assert not any(o.resolved for o in out[: LEG_SCANS + 1]), seed
+        assert pair.resolved and pair.resolved_after is not None, seed
+        assert pair.resolved_after - 1 <= turn_end + 10, seed
+        assert pair.winner == true_hypothesis(rel, own) == 1, seed
+        assert out[-1].side == STARBOARD, seed
+
+
+def test_a_merged_pair_resolves_only_after_the_turn_and_with_a_leader() -> None:
+    rule = AmbiguityConfig()
+    turned = 2.0 * rule.min_turn_rad
+    assert not resolves(-5.0, 0.0, rule, merged=True)  # the turn guard holds
+    assert not resolves(-0.5, turned, rule, merged=True)  # no leader yet
+    assert resolves(-5.0, turned, rule, merged=True)
+    assert not resolves(-5.0, turned, rule, merged=False)
+    assert not resolves(-5.0, turned, replace(rule, merge=False), merged=True)
+    ratio = np.array([[0.0, -0.5, -2.0, -2.5]])
+    turn = np.array([[0.0, turned, turned, turned]])
+    joined = np.array([[True, True, False, True]])
+    outcome = replay(ratio, turn, rule, joined)
+    assert outcome.resolved_scan[0] == 3 and outcome.winner[0] == 1
+    assert replay(ratio, turn, rule).resolved_scan[0] == -1
+
+
+def test_hypotheses_are_one_contact_on_one_side_within_the_merge_bound() -> None:
+    cov = np.eye(4)[None] * 100.0**2
+    a = Estimate(np.array([[1000.0, 0.0, 5000.0, 0.0]]), 0.0, 1, cov)
+    near = Estimate(np.array([[1100.0, 0.0, 5050.0, 0.0]]), 0.0, 1, cov)
+    far = Estimate(np.array([[-1000.0, 0.0, 5000.0, 0.0]]), 0.0, 1, cov)
+    assert same_contact([STARBOARD, STARBOARD], [a, near])
+    assert not same_contact([STARBOARD, PORT], [a, near])
+    assert not same_contact([STARBOARD, STARBOARD], [a, far])
+    assert not same_contact([STARBOARD, STARBOARD], [a, None])
+
+
 def test_a_first_bearing_at_endfire_starts_two_coinciding_hypotheses() -> None:
     name, config = default_filter_config()
     times, own, _rel, cones = encounter(60.0, 4, bearing_deg=0.5, course_deg=90.0)
@@ -333,8 +399,8 @@ def test_a_replay_of_a_recorded_pair_is_what_the_pair_did() -> None:
     recorded = replace(online, ambiguity_threshold=1e9)
     runs = list(range(6))
     live = track_conical(scenario, online, 3, runs)
-    tape = track_conical(scenario, recorded, 3, runs)
-    again = replay(tape.log_ratio, tape.turn_rad, online.ambiguity_config())
+    tape = track_conical(scenario, recorded, 3, runs, recording=True)
+    again = replay(tape.log_ratio, tape.turn_rad, online.ambiguity_config(), tape.merged)
     assert np.array_equal(again.resolved_scan, live.resolved_scan)
     assert np.all(again.resolved_scan > 0)
     assert np.array_equal(again.winner == tape.true_hypothesis, live.resolved_correct)

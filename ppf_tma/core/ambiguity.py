@@ -20,15 +20,37 @@ over the scans the hypothesis's log-likelihood (the prediction-error decompositi
 *Forecasting, structural time series models and the Kalman filter*, 1989, sec. 3.4), and
 :attr:`MirrorPair.log_ratio` is the difference of the two sums, the log likelihood ratio of
 the starboard-born hypothesis against the port-born one.  Each hypothesis's filter is given
-the candidate its prediction favours (:func:`read_cone`): near endfire, where both
-candidates are plausible, their weighted mean with the spread between them added to the
-sigma, so that a contact crossing the axis does not push a hypothesis onto the wrong side
-with a confident bearing.  This is the two-component Gaussian-sum view of Das, Tiwari and
-Bhaumik (arXiv 2302.01729) with each component a full filter, and the per-side comparison by
-likelihood of PAMGuard's Simplex2D localiser.  Before a turn a spurious cone angle moves the
-ratio by nothing either: the two hypotheses are mirrors, and so are the two readings of any
-cone angle (exactly for the deterministic filters; the particle filters' clouds are mirrors
-up to their own random numbers).
+the candidate its prediction favours (:func:`read_cone`; its sigma: *Endfire* below): near
+endfire, where both candidates are plausible, their weighted mean with the spread between
+them added to the sigma, so that a contact crossing the axis does not push a hypothesis onto
+the wrong side with a confident bearing.  This is the two-component Gaussian-sum view of
+Das, Tiwari and Bhaumik (arXiv 2302.01729) with each component a full filter, and the
+per-side comparison by likelihood of PAMGuard's Simplex2D localiser.  Before a turn a
+spurious cone angle moves the ratio by nothing either: the two hypotheses are mirrors, and
+so are the two readings of any cone angle (exactly for the deterministic filters; the
+particle filters' clouds are mirrors up to their own random numbers).
+
+**Endfire.**  The array's noise is in the direction cosine, so a cone angle's sigma is
+``sigma / sin(theta)`` (:func:`~ppf_tma.core.conical.endfire_sigma`) at the contact's true
+cone angle.  The sigma a hypothesis gives its filter with a reading is widened at its own
+*predicted* cone angle (:func:`predicted_sigma`; the linearisation at the prediction, as an
+extended Kalman filter linearises), not at the measured one: near endfire the measured cone
+angle's error and its distance from endfire go together (a cone angle read farther from
+endfire than the contact is gets a tighter sigma than one read nearer), so sigmas taken at
+the measurements weigh the readings that fell away from the axis most and push both
+hypotheses off it.  A contact crossing the axis on a straight leg (towed-study geometry g17
+of issue 23: 4.4 km on the port quarter, crossing astern before the turn) then seemed to
+stop short of the axis and turn back on each side, neither hypothesis following it across;
+after the turn both read the contact's side, and the ratio compared two wrong histories
+(never resolved, or resolved to the hypothesis born on the other side).  The candidates'
+likelihoods, and so the ratio, keep the sigma of the measured cone angle (the density of
+what was measured, the same for both hypotheses).  Only until the axis has turned
+``min_turn_rad`` (the straight leg on which the pair waits for the turn, and on which it
+cannot resolve): from then on the hypotheses widen at the measured cone angle again, because
+after the turn the same bias is what keeps a contact that lingers near endfire on its side
+(the encounter of ``test_core_conical``'s axis-crossing test, 24 seeds: final RMS 2.4 km
+either way, 3.5 km with the predicted sigma throughout).  The rule depends on the axis's
+turn, which a recording shares with the pair, so :func:`replay` stays what the pair does.
 
 **Why a turn.**  While the array axis keeps its heading and the array moves along it, the
 mirror of a constant-velocity contact about the array's track is a constant-velocity contact
@@ -40,7 +62,15 @@ pair is **resolved** only when both
 * the axis has turned: its heading (unwrapped) has spanned at least ``min_turn_rad`` over
   the contact's bearings (:attr:`MirrorPair.turn_rad`), an explicit guard: on a straight leg
   the pair never resolves, whatever its ratio; and
-* ``|log_ratio| >= threshold_nats``.
+* ``|log_ratio| >= threshold_nats``, or the pair has **merged**: both hypotheses took the
+  same side at the scan and their states are within :data:`MERGE_CHI2` of each other
+  (:func:`same_contact`), and one leads by :data:`LEADER_HYSTERESIS_NATS`.  A contact near
+  endfire at the turn (within about the turn's size of the axis) leaves both hypotheses near
+  it: after the turn the mirror's cone angles are far from both, both read the contact's
+  side and each filter's refit comes onto the same track, so the ratio stops growing (both
+  explain the bearings) short of the threshold.  Then there is no mirror left to be wrong
+  about: dropping either hypothesis drops a copy of the contact, and the more likely is
+  kept.
 
 The more likely side is then kept and the other dropped (its filter and memory freed); a
 wrong resolution cannot be undone, which is what the threshold is for
@@ -67,7 +97,14 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.arrays import FloatArray
-from ppf_tma.core.conical import PORT, STARBOARD, endfire_sigma, mirror_bearings, true_bearing
+from ppf_tma.core.conical import (
+    PORT,
+    STARBOARD,
+    cone_angle,
+    endfire_sigma,
+    mirror_bearings,
+    true_bearing,
+)
 from ppf_tma.core.filters import BearingFilter, Estimate
 from ppf_tma.core.initiation import InitiationDecision, initiate
 from ppf_tma.core.models import (
@@ -87,6 +124,10 @@ DEFAULT_MIN_TURN_DEG = 5.0
 LEADER_HYSTERESIS_NATS = 1.0
 """Lead in log likelihood ratio the other hypothesis needs to become the published one
 before the pair resolves."""
+MERGE_CHI2 = 13.28
+"""Two hypotheses whose states differ by at most this squared Mahalanobis distance (under
+the sum of their covariances; the 99 % point of chi-square with 4 degrees of freedom) are
+one contact: a *merged* pair (module doc)."""
 BIRTH_SIDES = (STARBOARD, PORT)
 """The side each hypothesis is born on."""
 SIDE_NAMES = {STARBOARD: "starboard", PORT: "port"}
@@ -99,10 +140,13 @@ class AmbiguityConfig:
 
     :param threshold_nats: ``|log_ratio|`` needed, nats (> 0).
     :param min_turn_rad: the axis's heading span needed, radians (> 0).
+    :param merge: also resolve a merged pair (False: by the ratio only, as a recording for
+        :func:`replay` runs).
     """
 
     threshold_nats: float = DEFAULT_THRESHOLD_NATS
     min_turn_rad: float = math.radians(DEFAULT_MIN_TURN_DEG)
+    merge: bool = True
 
     def __post_init__(self) -> None:
         for name in ("threshold_nats", "min_turn_rad"):
@@ -125,6 +169,8 @@ class PairEstimate:
     :param log_ratio: the log likelihood ratio, hypothesis 0 against 1, nats.
     :param turn_rad: the axis's heading span so far, radians.
     :param just_resolved: this scan resolved it.
+    :param merged: the two hypotheses are one contact (:func:`same_contact`; False once one
+        is dropped).
     """
 
     leader: int
@@ -137,6 +183,7 @@ class PairEstimate:
     log_ratio: float
     turn_rad: float
     just_resolved: bool = False
+    merged: bool = False
 
 
 @dataclass(frozen=True)
@@ -163,6 +210,7 @@ def read_cone(
     predicted_var: float,
     sigma_rad: float,
     model: LikelihoodModel,
+    update_sigma_rad: float | None = None,
 ) -> ConeReading:
     """A hypothesis's reading of a cone angle from its predicted bearing.
 
@@ -170,43 +218,93 @@ def read_cone(
     ``l_s = log p(z_s - h; S)`` of *model* with ``S = H P H^T + sigma^2``; the cone angle's is
     ``log(e^l_+ + e^l_-)``, and the candidates' weights ``w_s = e^(l_s - l)``.  The filter is
     given their moment-matched mixture: the mean ``z_n + w_f wrap(z_f - z_n)`` (``n`` the more
-    likely, ``f`` the other) with the variance ``sigma^2 + w_+ w_- wrap(z_+ - z_-)^2``, which
-    away from endfire is the nearer candidate with its own sigma (``w_f`` is then 0 to many
-    digits).
+    likely, ``f`` the other) with the variance ``sigma_u^2 + w_+ w_- wrap(z_+ - z_-)^2``,
+    which away from endfire is the nearer candidate with its own sigma (``w_f`` is then 0 to
+    many digits; a spurious cone angle far from both, in the likelihood's tails, keeps some
+    of the spread); ``sigma_u`` is *update_sigma_rad* (the module doc, *Endfire*),
+    *sigma_rad* when None.
 
     :param cone_rad: the cone angle ``theta``.
     :param axis_rad: the axis heading ``psi``.
     :param predicted_rad: the hypothesis's predicted bearing ``h``.
     :param predicted_var: its variance ``H P H^T``, rad^2.
-    :param sigma_rad: the cone angle's sigma (endfire-widened).
+    :param sigma_rad: the cone angle's sigma (endfire-widened at the measured cone angle).
     :param model: the filter's likelihood model.
+    :param update_sigma_rad: the sigma the filter's update is given with the reading (None:
+        *sigma_rad*).
     """
+    update = sigma_rad if update_sigma_rad is None else update_sigma_rad
     candidates = np.array(mirror_bearings(cone_rad, axis_rad), dtype=np.float64)
     innovation = wrap_angle(candidates - predicted_rad)
     total = np.full(2, predicted_var + sigma_rad * sigma_rad)
     log_density = np.asarray(model.predictive_log_likelihood(innovation, total), dtype=np.float64)
     if not np.isfinite(log_density).any():
         near = int(np.argmin(np.abs(innovation)))
-        return ConeReading(BIRTH_SIDES[near], float(candidates[near]), sigma_rad, -math.inf)
+        return ConeReading(BIRTH_SIDES[near], float(candidates[near]), update, -math.inf)
     log_like = float(np.logaddexp(log_density[0], log_density[1]))
     weights = np.exp(log_density - log_like)
     near = int(np.argmax(weights))
     far = 1 - near
     gap = float(wrap_angle(candidates[far] - candidates[near]))
     bearing = float(wrap_angle(candidates[near] + weights[far] * gap))
-    sigma = math.sqrt(sigma_rad * sigma_rad + float(weights[0] * weights[1]) * gap * gap)
+    sigma = math.sqrt(update * update + float(weights[0] * weights[1]) * gap * gap)
     return ConeReading(BIRTH_SIDES[near], bearing, sigma, log_like)
 
 
-def resolves(log_ratio: float, turn_rad: float, config: AmbiguityConfig) -> bool:
-    """The resolution rule: the axis has turned ``min_turn_rad`` and ``|log_ratio|`` has
-    reached ``threshold_nats`` (the module doc).
+def predicted_sigma(predicted_rad: float, axis_rad: float, sigma_rad: float) -> float:
+    """The sigma a hypothesis gives a cone angle: the broadside *sigma_rad* widened
+    (:func:`~ppf_tma.core.conical.endfire_sigma`) at the cone angle of its *predicted*
+    bearing, not at the measured one (the module doc, *Endfire*).
+
+    :param predicted_rad: the hypothesis's predicted true bearing.
+    :param axis_rad: the array axis's true heading.
+    :param sigma_rad: the cone angle's broadside sigma, radians (> 0).
+    """
+    return float(endfire_sigma(cone_angle(predicted_rad, axis_rad), sigma_rad))
+
+
+def same_contact(
+    sides: Sequence[int], estimates: Sequence[Estimate | None], chi2: float = MERGE_CHI2
+) -> bool:
+    """Whether two hypotheses are one contact: both took the same side at their last
+    bearing and their states differ by at most *chi2* in squared Mahalanobis distance under
+    the sum of their covariances.
+
+    :param sides: the side each took.
+    :param estimates: their estimates (None: dropped).
+    :param chi2: the bound (:data:`MERGE_CHI2`).
+    """
+    a, b = estimates
+    if a is None or b is None or sides[0] != sides[1]:
+        return False
+    if a.covariance is None or b.covariance is None:
+        return False
+    gap = np.asarray(a.state[0] - b.state[0], dtype=np.float64)
+    total = np.asarray(a.covariance[0] + b.covariance[0], dtype=np.float64)
+    try:
+        distance = float(gap @ np.linalg.solve(total, gap))
+    except np.linalg.LinAlgError:
+        return False
+    return math.isfinite(distance) and distance <= chi2
+
+
+def resolves(
+    log_ratio: float, turn_rad: float, config: AmbiguityConfig, merged: bool = False
+) -> bool:
+    """The resolution rule: the axis has turned ``min_turn_rad`` and either ``|log_ratio|``
+    has reached ``threshold_nats`` or the pair has *merged* and one hypothesis leads by
+    :data:`LEADER_HYSTERESIS_NATS` (with ``config.merge``; the module doc).
 
     :param log_ratio: the log likelihood ratio so far, nats.
     :param turn_rad: the axis's heading span so far, radians.
     :param config: the rule's numbers.
+    :param merged: whether the two hypotheses are one contact (:func:`same_contact`).
     """
-    return turn_rad >= config.min_turn_rad and abs(log_ratio) >= config.threshold_nats
+    if turn_rad < config.min_turn_rad:
+        return False
+    if abs(log_ratio) >= config.threshold_nats:
+        return True
+    return config.merge and merged and abs(log_ratio) >= LEADER_HYSTERESIS_NATS
 
 
 def next_leader(leader: int, log_ratio: float, turned: bool) -> int:
@@ -238,19 +336,29 @@ class Replay:
     leader: npt.NDArray[np.int64]
 
 
-def replay(log_ratio: npt.ArrayLike, turn_rad: npt.ArrayLike, config: AmbiguityConfig) -> Replay:
+def replay(
+    log_ratio: npt.ArrayLike,
+    turn_rad: npt.ArrayLike,
+    config: AmbiguityConfig,
+    merged: npt.ArrayLike | None = None,
+) -> Replay:
     """What pairs would have published under *config*, from their recorded log likelihood
-    ratios and turns (the pairs run without resolving, both hypotheses to the end): the rule
-    of :class:`MirrorPair` (:func:`resolves`, :func:`next_leader`), scan by scan.  Dropping
-    the loser changes nothing of the winner's filter, so a replay is what the pair would
-    have done; one recording serves every threshold.
+    ratios, turns and merges (the pairs run without resolving, both hypotheses to the end:
+    ``merge`` False): the rule of :class:`MirrorPair` (:func:`resolves`,
+    :func:`next_leader`), scan by scan.  Dropping the loser changes nothing of the winner's
+    filter, so a replay is what the pair would have done; one recording serves every
+    threshold.
 
     :param log_ratio: ``(R, K)`` the ratio after each scan (NaN: a scan before the first).
     :param turn_rad: ``(R, K)`` the axis's span after each scan.
     :param config: the rule.
+    :param merged: ``(R, K)`` whether the pair was merged after each scan (None: never).
     """
     ratio = np.asarray(log_ratio, dtype=np.float64)
     turn = np.asarray(turn_rad, dtype=np.float64)
+    joined = (
+        np.zeros(ratio.shape, dtype=bool) if merged is None else np.asarray(merged, dtype=bool)
+    )
     runs, scans = ratio.shape
     resolved = np.full(runs, -1, dtype=np.int64)
     winner = np.full(runs, -1, dtype=np.int64)
@@ -261,7 +369,7 @@ def replay(log_ratio: npt.ArrayLike, turn_rad: npt.ArrayLike, config: AmbiguityC
             if resolved[r] < 0:
                 turned = bool(turn[r, k] >= config.min_turn_rad)
                 current = next_leader(current, float(ratio[r, k]), turned)
-                if resolves(float(ratio[r, k]), float(turn[r, k]), config):
+                if resolves(float(ratio[r, k]), float(turn[r, k]), config, bool(joined[r, k])):
                     resolved[r], winner[r] = k, 0 if ratio[r, k] > 0.0 else 1
                     current = int(winner[r])
             leader[r, k] = current
@@ -362,6 +470,16 @@ class MirrorPair:
         return self._axis_high - self._axis_low
 
     @property
+    def _straight(self) -> bool:
+        """The axis has not turned ``min_turn_rad`` yet (module doc, *Endfire*)."""
+        return self.turn_rad < self.config.min_turn_rad
+
+    @property
+    def merged(self) -> bool:
+        """Whether the two hypotheses are one contact (:func:`same_contact`)."""
+        return same_contact(self.sides, self._estimates)
+
+    @property
     def leading_filter(self) -> BearingFilter:
         """The leader's filter."""
         flt = self.filters[self.leader]
@@ -420,13 +538,15 @@ class MirrorPair:
         :param axis_rad: the array axis's true heading at its stamp.
         :param ownship: the observer's state ``(4,)`` at its stamp.
         :param time_s: its stamp, after the previous one.
-        :param sigma_rad: its broadside sigma (widened here: :func:`endfire_sigma`).
+        :param sigma_rad: its broadside sigma (widened here: :func:`read_cone`, with the
+            sigma at each hypothesis's predicted cone angle until the axis has turned).
         :raises ValueError: when every live hypothesis's filter refuses it (the pair is then
             unchanged).
         """
-        sigma = float(endfire_sigma(cone_rad, sigma_rad))
         own = np.asarray(ownship, dtype=np.float64)
-        readings = {h: self._read(h, cone_rad, axis_rad, own, time_s, sigma) for h in self.alive}
+        readings = {
+            h: self._read(h, cone_rad, axis_rad, own, time_s, sigma_rad) for h in self.alive
+        }
         updated: dict[int, Estimate] = {}
         error: ValueError | None = None
         for h, reading in readings.items():
@@ -565,7 +685,10 @@ class MirrorPair:
         time_s: float,
         sigma_rad: float,
     ) -> ConeReading:
-        """Hypothesis *h*'s :func:`read_cone` of a cone angle at *time_s*."""
+        """Hypothesis *h*'s :func:`read_cone` of a cone angle at *time_s*: the broadside
+        *sigma_rad* widened at the measured cone angle for the candidates' likelihoods, and
+        until the axis has turned at its predicted one for its filter's update
+        (:func:`predicted_sigma`; module doc, *Endfire*)."""
         flt, previous = self.filters[h], self._estimates[h]
         assert flt is not None and previous is not None
         dt = check_interval(time_s - flt.time_s)
@@ -582,8 +705,9 @@ class MirrorPair:
             axis_rad,
             float(predicted),
             float(variance),
-            sigma_rad,
+            float(endfire_sigma(cone_rad, sigma_rad)),
             flt.config.likelihood_model,
+            predicted_sigma(float(predicted), axis_rad, sigma_rad) if self._straight else None,
         )
 
     def _cone_log_likelihood(
@@ -598,7 +722,8 @@ class MirrorPair:
         sigma_rad: float,
     ) -> float:
         """The predictive log-likelihood of a cone angle under hypothesis *h* from its
-        estimate *previous* (the initiation window's scoring)."""
+        estimate *previous* (the initiation window's scoring; *sigma_rad* the widened sigma,
+        as in :meth:`_read`)."""
         flt = self.filters[h]
         assert flt is not None
         predicted, variance = bearing_prediction(
@@ -648,7 +773,7 @@ class MirrorPair:
         turned = self.turn_rad >= self.config.min_turn_rad
         ratio = self.log_ratio
         self._leader = next_leader(self._leader, ratio, turned)
-        if not resolves(ratio, self.turn_rad, self.config):
+        if not resolves(ratio, self.turn_rad, self.config, self.merged):
             return False
         self.winner = 0 if ratio > 0.0 else 1
         self.resolved, self.resolved_after = True, self.bearings
@@ -672,4 +797,5 @@ class MirrorPair:
             log_ratio=self.log_ratio,
             turn_rad=self.turn_rad,
             just_resolved=just_resolved,
+            merged=self.merged,
         )

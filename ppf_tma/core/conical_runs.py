@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
+from ppf_tma.core.ambiguity import AmbiguityConfig, MirrorPair, PairEstimate
 from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical import STARBOARD, array_axes, endfire_sigma, side_of, true_bearing
@@ -64,6 +64,8 @@ class ConicalRuns:
     :param turn_rad: the axis's heading span after each scan ``(R, K)``.
     :param hypothesis_errors_m: each hypothesis's position error ``(R, 2, K)`` (NaN once
         dropped; ``conical-known`` runs: the filter's in row 0).
+    :param merged: whether the pair's two hypotheses were one contact after each scan
+        ``(R, K)`` (:func:`~ppf_tma.core.ambiguity.same_contact`; ``conical-known``: False).
     """
 
     errors_m: FloatArray
@@ -78,6 +80,7 @@ class ConicalRuns:
     log_ratio: FloatArray
     turn_rad: FloatArray
     hypothesis_errors_m: FloatArray
+    merged: BoolArray
 
 
 def track_conical(
@@ -86,6 +89,7 @@ def track_conical(
     seed: int,
     run_indices: Sequence[int],
     with_nees: bool = False,
+    recording: bool = False,
 ) -> ConicalRuns:
     """Run a ``conical`` or ``conical-known`` cell's filter on the given runs (module doc).
 
@@ -94,6 +98,8 @@ def track_conical(
     :param seed: the study's seed.
     :param run_indices: which runs (before the cell's ``run_offset``).
     :param with_nees: also compute the NEES.
+    :param recording: the pairs resolve by their ratio only, never by merging (a recording
+        for :func:`~ppf_tma.core.ambiguity.replay`, with a threshold never reached).
     """
     if not spec.conical:
         raise ValueError(f"track_conical needs a conical cell, got bearings={spec.bearings!r}")
@@ -124,10 +130,18 @@ def track_conical(
         np.full(shape, math.nan),
         np.full(shape, math.nan),
         np.full((len(runs), 2, times.size), math.nan),
+        np.zeros(shape, dtype=bool),
     )
     spent = 0.0
+    ambiguity = spec.ambiguity_config()
     chunk = _Chunk(
-        out, axis, spec.filter_config(scenario), spec, scenario.bearing_sigma_rad, with_nees
+        out,
+        axis,
+        spec.filter_config(scenario),
+        spec,
+        scenario.bearing_sigma_rad,
+        with_nees,
+        replace(ambiguity, merge=False) if recording else ambiguity,
     )
     run_one = _run_pair if spec.bearings == "conical" else _run_known
     for i, (run, seq) in enumerate(zip(runs, seeds, strict=True)):
@@ -147,6 +161,7 @@ class _Chunk:
     :param spec: the cell.
     :param sigma_rad: the cone angles' sigma.
     :param with_nees: also compute the NEES.
+    :param ambiguity: the pairs' resolution rule.
     """
 
     out: ConicalRuns
@@ -155,6 +170,7 @@ class _Chunk:
     spec: CellSpec
     sigma_rad: float
     with_nees: bool
+    ambiguity: AmbiguityConfig
 
 
 def _record(
@@ -187,7 +203,7 @@ def _run_pair(chunk: _Chunk, i: int, run: ContactRun, filter_seed: np.random.See
             make_filter(spec.filter, cfg, np.random.default_rng(filter_seed)),
             make_filter(spec.filter, cfg, np.random.default_rng(filter_seed)),
         ),
-        spec.ambiguity_config(),
+        chunk.ambiguity,
     )
     times, own = run.times_s, run.ownship
 
@@ -197,6 +213,7 @@ def _run_pair(chunk: _Chunk, i: int, run: ContactRun, filter_seed: np.random.See
         _record(out, i, k, est.estimate, rel[k], with_nees)
         out.leader_correct[i, k] = est.leader == true_hypothesis
         out.log_ratio[i, k], out.turn_rad[i, k] = est.log_ratio, est.turn_rad
+        out.merged[i, k] = est.merged
         out.hypothesis_errors_m[i, est.leader, k] = out.errors_m[i, k]
         if est.mirror is not None:
             out.hypothesis_errors_m[i, 1 - est.leader, k] = position_error(
@@ -245,13 +262,13 @@ def _run_known(
     rel, cones, seen = run.relative, run.bearings, run.detected
     sides = side_of(bearing_of(rel), axis)
     bearings = np.where(seen, true_bearing(cones, axis, sides), np.nan)
-    sigmas = [
-        float(endfire_sigma(c, sigma_rad)) if d else None for c, d in zip(cones, seen, strict=True)
-    ]
     cfg = _first_sigma(chunk.config, float(cones[0]), sigma_rad)
     flt: BearingFilter = make_filter(spec.filter, cfg, np.random.default_rng(filter_seed))
     times, own = run.times_s, run.ownship
     width = window_scans(seen[None], seen.size, spec.init_scans)
+    sigmas = [
+        float(endfire_sigma(c, sigma_rad)) if d else None for c, d in zip(cones, seen, strict=True)
+    ]
     window = initiate(
         flt,
         bearings[:width],

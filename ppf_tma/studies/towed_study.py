@@ -236,6 +236,7 @@ def run_task(task: TowedTask) -> dict[str, Any]:
         replace(base, bearings="conical", ambiguity_threshold=RECORD_THRESHOLD_NATS),
         task.seed,
         runs,
+        recording=True,
     )
     known = None
     if task.turn_deg > 0.0:
@@ -250,6 +251,7 @@ def run_task(task: TowedTask) -> dict[str, Any]:
         "bound_m": conical_bound(scenario, base.noise(scenario)),
         "log_ratio": pair.log_ratio,
         "turn_rad": pair.turn_rad,
+        "merged": pair.merged,
         "true_hypothesis": pair.true_hypothesis,
         "hypothesis_errors_m": pair.hypothesis_errors_m,
         "known_errors_m": None if known is None else known.errors_m,
@@ -300,7 +302,7 @@ def summarize_turn(
     known_div: list[bool] = []
     for chunk in chunks:
         start, end = chunk["turn_scans"]
-        outcome = replay(chunk["log_ratio"], chunk["turn_rad"], rule)
+        outcome = replay(chunk["log_ratio"], chunk["turn_rad"], rule, chunk["merged"])
         truth = chunk["true_hypothesis"]
         runs, scans = chunk["log_ratio"].shape
         total += runs
