@@ -8,18 +8,20 @@ study's flights cached once, every criterion scored on them.
 ``ppf-tma advise-study`` (the same starts, seed and runs: the same numbers as a study of that
 size) and writes each start's flights to ``DIR/start-NN.npz`` (a start already there is
 kept: delete the directory after changing the tracker).  ``score`` advises every run of every
-start with each criterion of :data:`ppf_tma.core.advice.CRITERIA` (or those given), each at
+start with each criterion of :data:`ppf_tma.core.advice.CRITERIA` (or those given, spelled
+``CRITERION[:HYPOTHESES][@HORIZON_S]``, e.g. ``rollout:8``, ``range_sigma:1@1200``), each at
 the solution and on the oracle's true state, and prints the study's figures per criterion:
 the geometries within 1.1 x the best, within 0.5 x the median, both (Wilson 95 %
-intervals), both of the attainable, the median over the starts of Spearman's rank correlation
-between the criterion (the median over the runs) and the final RMS flown, and the median
-wall time of one advice.  Paired: every criterion meets the same flights.
+intervals), both of the attainable, the median over the geometries of the advised / best
+ratio and of Spearman's rank correlation between the criterion (the median over the runs)
+and the final RMS flown, the paper start's result, and how often the criterion picks the
+default's leg.  Paired: every criterion meets the same flights.  Its cost: ``ppf-tma bench
+--advice --criterion C``.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -112,7 +114,7 @@ def score(args: argparse.Namespace) -> None:
     print(f"{len(flights) - 1} geometries x {flights[0].final_errors_m.shape[0]} runs")
     header = (
         f"{'criterion':24} {'<= 1.1 best':18} {'<= 0.5 median':18} {'both':18} "
-        f"{'of attain.':10} {'adv/best med':12} {'rho med':8} {'ms':6}"
+        f"{'of attain.':10} {'adv/best med':12} {'rho med':8}"
     )
     print(header + " same pick as range_sigma:1")
     defaults: dict[int, np.ndarray] = {}
@@ -125,12 +127,10 @@ def score(args: argparse.Namespace) -> None:
             name, h = name.split(":")
             hyp = int(h)
         rows: dict[str, list[tuple[bool, bool, bool, float]]] = {"advice": [], "oracle": []}
-        rhos, ms, same = [], [], []
+        rhos, same = [], []
         for i, f in enumerate(flights):
-            tick = time.perf_counter()
             trial = advise_flights(f, (Variant(name, name, hyp, horizon),))
             runs = f.final_errors_m.shape[0]
-            ms.append(1e3 * (time.perf_counter() - tick) / (2 * runs))
             rms = np.array([_rms(f.final_errors_m[:, c]) for c in range(len(f.legs))])
             best, median = rms.min(), float(np.median(rms))
             for key, which in (("advice", name), ("oracle", "oracle")):
@@ -146,7 +146,7 @@ def score(args: argparse.Namespace) -> None:
             if i not in defaults:
                 defaults[i] = advise_flights(f, (Variant("d", "range_sigma", 1),)).chosen["d"]
             same.append(float(np.mean(trial.chosen[name] == defaults[i])))
-            rhos.append(spearmanr(np.median(trial.predicted_sigma_m[name], axis=0), rms)[0])
+            rhos.append(spearmanr(np.median(trial.predicted_score[name], axis=0), rms)[0])
         for key, label in (("advice", spec), ("oracle", "  oracle")):
             geo = rows[key][1:]
             n = len(geo)
@@ -160,7 +160,7 @@ def score(args: argparse.Namespace) -> None:
                 f"{label:24} {_pct(kb, n):18} {_pct(km, n):18} {_pct(kk, n):18} "
                 f"{sum(g[0] and g[1] for g in att):2d} of {len(att):2d}   "
                 f"{np.median([g[3] for g in geo]):8.2f}     {rho:8} "
-                f"{np.median(ms) if key == 'advice' else math.nan:6.1f}  "
+                "  "
                 f"paper {'both' if paper[0] and paper[1] else 'miss'} {paper[3]:.2f}"
                 + (f"  {100 * np.mean(same):.0f} %" if key == "advice" else "")
             )

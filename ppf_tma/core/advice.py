@@ -56,7 +56,7 @@ the bearings a leg will bring is known before the ownship turns, from the curren
   hypothesis sets ranks the legs as the tracker flies them better than ``range_sigma`` on
   the solution, which stays the default; ``rollout`` costs tens of milliseconds a contact.
 * **Several contacts**: a leg is as good as its worst contact: the largest predicted range
-  sigma, the smallest ``log det J``.
+  sigma or position error, the smallest ``log det J``.
 * **Safety**: a leg that brings the ownship closer than ``min_range_m`` to a contact's
   predicted track is ranked after every other (it is listed, marked ``too_close``).
 

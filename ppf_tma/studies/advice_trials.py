@@ -28,6 +28,7 @@ from ppf_tma.core.advice import (
     Leg,
     LegRequest,
     OwnshipNow,
+    ScoredLeg,
     advise,
     candidate_legs,
     leg_ownship,
@@ -141,6 +142,8 @@ class TrialResult:
     :param chosen: variant name (:data:`VARIANTS`, :data:`ORACLE`) -> ``(R,)`` the leg index
         each run's advice picked.
     :param predicted_sigma_m: variant name -> ``(R, C)`` the predicted range sigmas.
+    :param predicted_score: variant name -> ``(R, C)`` what its criterion ranked by, lower
+        first (:func:`criterion_score`).
     :param at_errors_m: ``(R,)`` the solutions' position errors at ``at_s``.
     :param advice_s: wall time of the advice, per run, s (median).
     """
@@ -149,6 +152,7 @@ class TrialResult:
     final_errors_m: FloatArray
     chosen: dict[str, IntArray]
     predicted_sigma_m: dict[str, FloatArray]
+    predicted_score: dict[str, FloatArray]
     at_errors_m: FloatArray
     advice_s: float
 
@@ -259,6 +263,7 @@ def advise_flights(flights: Flights, variants: Sequence[Variant] = VARIANTS) -> 
     names = [v.name for v in variants] + [ORACLE]
     chosen = {name: np.zeros(runs, dtype=np.int64) for name in names}
     predicted = {name: np.zeros((runs, len(legs))) for name in names}
+    scores = {name: np.zeros((runs, len(legs))) for name in names}
     oracle_request = variants[0].request(flights.request)
     timings = []
     for r in range(runs):
@@ -269,13 +274,16 @@ def advise_flights(flights: Flights, variants: Sequence[Variant] = VARIANTS) -> 
             if variant is variants[0]:
                 timings.append(time.perf_counter() - tick)
             _record(advice, legs, chosen[variant.name], predicted[variant.name], r)
+            _score(advice, legs, scores[variant.name], r)
         oracle = advise([flights.solution(r, exact=True)], flights.own_at, oracle_request)
         _record(oracle, legs, chosen[ORACLE], predicted[ORACLE], r)
+        _score(oracle, legs, scores[ORACLE], r)
     return TrialResult(
         legs,
         flights.final_errors_m,
         chosen,
         predicted,
+        scores,
         flights.at_errors_m,
         float(np.median(timings)) if timings else math.nan,
     )
@@ -287,3 +295,18 @@ def _record(
     chosen[run] = legs.index(advice.best.leg)
     for scored in advice.candidates:
         predicted[run, legs.index(scored.leg)] = scored.range_sigma_m
+
+
+def criterion_score(advice: Advice, scored: ScoredLeg) -> float:
+    """What *advice*'s criterion ranked *scored* by, lower first: the predicted range sigma,
+    minus ``log det J``, or the predicted position error."""
+    if advice.criterion == "range_sigma":
+        return scored.range_sigma_m
+    if advice.criterion == "det_fim":
+        return -scored.log_det_fim
+    return scored.position_error_m
+
+
+def _score(advice: Advice, legs: tuple[Leg, ...], scores: FloatArray, run: int) -> None:
+    for scored in advice.candidates:
+        scores[run, legs.index(scored.leg)] = criterion_score(advice, scored)
