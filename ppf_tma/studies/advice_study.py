@@ -103,6 +103,8 @@ def start_record(
     trial = run_trial(start, cell, at_s, LegRequest(), seed, runs)
     rms = [_rms(trial.final_errors_m[:, c]) for c in range(len(trial.legs))]
     best, median = min(rms), float(np.median(rms))
+    # each run on the leg it flew best: what a per-run choice could do knowing the future
+    clairvoyant = _rms(trial.final_errors_m.min(axis=1))
     rows = np.arange(runs)
     advised = {}
     for name, chosen in trial.chosen.items():
@@ -143,6 +145,9 @@ def start_record(
         "median_rms_m": median,
         "worst_rms_m": max(rms),
         "attainable": best <= MEDIAN_FACTOR * median,
+        "clairvoyant_rms_m": clairvoyant,
+        "clairvoyant_meets_both": clairvoyant <= BEST_FACTOR * best
+        and clairvoyant <= MEDIAN_FACTOR * median,
         "error_at_advice_m_median": float(np.median(trial.at_errors_m)),
         "advised": advised,
         "advice_ms_median": 1e3 * trial.advice_s,
@@ -191,6 +196,7 @@ def _fractions(records: Sequence[dict[str, Any]], name: str) -> dict[str, Any]:
     attainable = [r for r in records if r["attainable"]]
     k = sum(1 for r in attainable if tests["meets_both"](r))
     out["attainable"] = len(attainable)
+    out["clairvoyant_meets_both"] = sum(1 for r in records if r.get("clairvoyant_meets_both"))
     out["meets_both_of_attainable"] = {
         "count": k,
         "fraction": k / len(attainable) if attainable else math.nan,
@@ -370,6 +376,16 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "gap between the oracle and 1.0 what the Fisher information does not predict of the "
         "tracker's actual final error.",
         "",
+        "The variants (`ppf_tma/core/advice.py`): `range_sigma`, the predicted range σ at the "
+        "last scan; `det_fim`, the predicted log det of the information; `position_error`, the "
+        "predicted final position error (the root of the bound's position trace); `rollout`, "
+        "that error found by refitting, with the batch estimator's cost and solver, the "
+        "noise-free bearings of the states the advice is scored on; *3 range hypotheses* "
+        "(Gauss-Hermite along the range) or *8 cubature points of the covariance*: the "
+        "criterion averaged over states drawn from the solution's covariance; *scored at "
+        "1200 s*: the criterion at the CLI's default horizon instead of at the last scan, "
+        "where the final error is measured. " + _reachable_text(d, goals),
+        "",
         "## Every start, the default variant",
         "",
         "The ratios' 95 % intervals are bootstrap percentiles over the start's runs (the "
@@ -447,6 +463,32 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _reachable_text(summary: dict[str, Any], goals: dict[str, Any]) -> str:
+    """Whether the geometry goal can be met at all: one leg per geometry meets both goals on
+    the attainable ones only; a per-run choice could do more only by knowing which leg each
+    run will fly best (the clairvoyant count: each run on its own best leg)."""
+    n, attainable = summary["geometries"], summary["attainable"]
+    if not n:
+        return ""
+    lo, hi = wilson_interval(attainable, n)
+    reachable = attainable / n >= goals["geometry_fraction"]
+    text = (
+        f"One leg per geometry, the best candidate itself, meets both goals on the "
+        f"{attainable} attainable geometries of {n} ({_pct(attainable / n)}, Wilson "
+        f"[{_pct(lo)}, {_pct(hi)}]): for a ranking of the legs the "
+        f"≥ {100 * goals['geometry_fraction']:.0f} % goal is "
+        + ("within reach on these geometries." if reachable else "out of reach on them.")
+    )
+    if "clairvoyant_meets_both" in summary:
+        text += (
+            " The advice chooses per run, and a per-run choice can beat the best fixed leg: "
+            "each run flown on the leg it flies best (knowing its future bearings, which no "
+            f"advice can) meets both on {summary['clairvoyant_meets_both']} of {n}; no "
+            "criterion here, the oracle on the true state included, comes near it."
+        )
+    return text
 
 
 MISS_CAUSES = ("unattainable", "target turn", "solution", "criterion")
