@@ -46,11 +46,13 @@ best explains every bearing so far.
   velocity prior of a new track), the range prior no longer applies, and the leg index grows
   by one.  The change is fitted again, the fold re-linearised, when the new leg has doubled its
   bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).  A change the test
-  finds while the last one may still be fitted again first tries to move that one: the
-  two-leg model over both legs at every candidate; when that gains more than
-  :data:`MOVE_GAIN` the last change moves there and no leg is added (issue 19's study, the
-  -85 deg geometry: changes accepted after the ownship's next turn began were put 10-15 scans
-  before the target's, and the test then added a second, wrong, leg in half the runs).
+  finds while the last one may still be fitted again (its refits left, its previous leg's
+  bearings in the window) fits that one again instead, over both legs at every candidate
+  (:meth:`MaximumLikelihoodFilter._moves`): it moves to the lowest cost, its old leg is
+  folded again there, and no leg is added at that scan; a leg is added when the test still
+  fires once the last change can no longer be fitted again (issue 19's study, the -85 deg
+  geometry: changes accepted after the ownship's next turn began were put 10-15 scans before
+  the target's, and the test then added a second, wrong, leg in half the runs).
 * **Covariance.** ``mle.covariance`` ``sandwich`` (default): the Fisher information at the
   solution with one bearing's information ``E[psi']^2 / E[psi^2]``, the loss's score moments
   over the window's residuals (:func:`~ppf_tma.core.filters.mle_cost.score_moments`: the
@@ -134,12 +136,6 @@ class LegFit:
 
 LegStep = tuple[LegFit, npt.NDArray[np.intp] | None]
 """The revised solution and the runs changed (None: none), of a leg step."""
-
-MOVE_GAIN = 4.0
-"""A change the test finds on a leg whose last change may still be fitted again moves that
-change instead of adding a leg when moving it (the two-leg model over both legs, every
-candidate) lowers twice its cost by more than this (:meth:`MaximumLikelihoodFilter._moves`;
-measured on issue 19's study geometries: 2 and 4 the same, 8 kept more misplaced changes)."""
 
 
 @dataclass(frozen=True)
@@ -476,11 +472,12 @@ class MaximumLikelihoodFilter(BearingFilter):
         runs: npt.NDArray[np.intp],
     ) -> LegStep:
         """Of the runs whose current leg shows a change, those whose last change may still be
-        fitted again and is better placed elsewhere (moving it over every candidate of both
-        legs gains more than :data:`MOVE_GAIN`): their changes moved there and their old legs
-        folded again, no new leg (module doc, *Legs*).  A change accepted a few scans after a
-        turn can be put far before it (the scans then do not tell); the test then fires
-        again on the wrongly started leg, and a second leg change would keep the wrong one.
+        fitted again: that change fitted again over both legs at every candidate (the coarse
+        grid and its refinement, and the change as it is), the lowest cost moving it and its
+        old leg folded again there; no new leg for them at this scan (module doc, *Legs*).
+        A change accepted a few scans after a turn can be put far before it (the scans then do
+        not tell) and its fold linearised there; the test then fires again on the wrongly
+        started leg, and a second leg change would keep the wrong one.
 
         :returns: the solution and the runs moved (None: none).
         """
@@ -489,20 +486,17 @@ class MaximumLikelihoodFilter(BearingFilter):
         if span is None:
             return fit, None
         states = fit.states[span.runs]
-        settings = self._fit_settings
-        args = (span.window, states, span.candidates, span.valid, settings)
+        args = (span.window, states, span.candidates, span.valid, self._fit_settings)
         here = best_two_leg(*args, span.current, np.zeros(1, dtype=np.intp))
         wide = best_two_leg(*args)
-        gain = 2.0 * (here.cost - wide.cost)
-        move = np.isfinite(gain) & (gain > MOVE_GAIN)
-        if not move.any():
-            return fit, None
-        keep = np.flatnonzero(move)
-        moved = span.runs[keep]
-        two_leg = TwoLegFit(
-            wide.cost[keep], wide.change[keep], wide.solution[keep], wide.window.take(keep)
-        )
-        return self._apply_refit(history, fit, moved, two_leg), moved
+        finite = np.isfinite(here.cost) | np.isfinite(wide.cost)
+        to_wide = finite & ~(here.cost < wide.cost)
+        to_here = finite & ~to_wide
+        for best, rows in ((wide, np.flatnonzero(to_wide)), (here, np.flatnonzero(to_here))):
+            if rows.size:
+                fit = self._apply_refit(history, fit, span.runs[rows], best.take(rows))
+        moved = span.runs[finite]
+        return fit, (moved if moved.size else None)
 
     def _new_legs(
         self, runs: npt.NDArray[np.intp], new_states: FloatArray, new_leg: NewLeg, fit: LegFit

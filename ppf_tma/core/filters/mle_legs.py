@@ -648,6 +648,12 @@ class LegFit:
     solution: FloatArray
     window: TwoLegWindow
 
+    def take(self, rows: IndexArray) -> LegFit:
+        """The given rows."""
+        return LegFit(
+            self.cost[rows], self.change[rows], self.solution[rows], self.window.take(rows)
+        )
+
     def fold(
         self, loss: LikelihoodModel, fisher_prior: GaussianPrior | None, velocity_sigma_mps: float
     ) -> NewLeg:
@@ -774,7 +780,7 @@ def detect_leg_changes(
         return None
     keep = np.flatnonzero(accepted)
     changed = runs[keep]
-    fit = LegFit(fit.cost[keep], fit.change[keep], fit.solution[keep], fit.window.take(keep))
+    fit = fit.take(keep)
     new_leg = fit.fold(
         loss,
         None if fisher_prior is None else fisher_prior.take(changed),
