@@ -50,17 +50,16 @@ THRESHOLD_M = 1000.0
 def scenario(motion: str) -> Scenario:
     """The encounter with the target's motion: ``cv`` (preset ``manoeuvre_cv``), ``turn60``
     and ``turn30`` (presets ``manoeuvre60``, ``manoeuvre30``), or ``turnA`` for any signed
-    angle A (the presets' target turning A degrees at 0.5 deg/s from 2400 s)."""
+    angle A (the presets' target turning A degrees at 0.5 deg/s from 2400 s), ``turnA@R`` at
+    R deg/s."""
     presets = {"cv": "manoeuvre_cv", "turn60": "manoeuvre60", "turn30": "manoeuvre30"}
     if motion in presets:
         return dataclasses.replace(load_scenario(presets[motion]), name=motion)
     base = load_scenario("manoeuvre_cv")
-    angle = float(motion.removeprefix("turn"))
-    turn = Turn(
-        TURN_START_S,
-        TURN_START_S + abs(angle) / TURN_RATE_DEG_S,
-        math.copysign(TURN_RATE_DEG_S, angle),
-    )
+    angle_text, _, rate_text = motion.removeprefix("turn").partition("@")
+    angle = float(angle_text)
+    rate = float(rate_text) if rate_text else TURN_RATE_DEG_S
+    turn = Turn(TURN_START_S, TURN_START_S + abs(angle) / rate, math.copysign(rate, angle))
     target = dataclasses.replace(base.target, turns=(turn,))
     return dataclasses.replace(base, name=motion, target=target)
 
