@@ -125,7 +125,8 @@
     imm_leg_off: 0.15
     # Towed arrays (CONICAL bearings): log-likelihood ratio, nats, of one mirror side against the
     # other at which a contact's left/right ambiguity is resolved and the losing side dropped (once
-    # the array has turned ambiguity_min_turn_deg).
+    # the array has turned ambiguity_min_turn_deg; earlier when both hypotheses have become one
+    # contact on one side and one leads by 1 nat).
     # Range [0.1, 1e+06].
     ambiguity_threshold: 9.0
     # Towed arrays: turn of the array axis, degrees (its heading's span over the contact's

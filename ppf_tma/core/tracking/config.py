@@ -239,7 +239,8 @@ class TrackerConfig:
         DEFAULT_THRESHOLD_NATS,
         "Towed arrays (CONICAL bearings): log-likelihood ratio, nats, of one mirror side "
         "against the other at which a contact's left/right ambiguity is resolved and the "
-        "losing side dropped (once the array has turned ambiguity_min_turn_deg).",
+        "losing side dropped (once the array has turned ambiguity_min_turn_deg; earlier "
+        "when both hypotheses have become one contact on one side and one leads by 1 nat).",
         low=0.1,
         high=1e6,
     )
