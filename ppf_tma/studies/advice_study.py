@@ -369,7 +369,7 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "",
         f"*Attainable*: a geometry on which the best candidate itself is at most "
         f"{goals['median_factor']:g} × the median candidate ({d['attainable']} of "
-        f"{d['geometries']}); on the others no choice of leg meets the median goal. "
+        f"{d['geometries']}); on the others no one leg meets the median goal. "
         "The *oracle* row is the default criterion on the true state at the advice's time: "
         "what the advice picks when the solution is exact, so the gap between it and the "
         "default row is what the solution's uncertainty before the manoeuvre costs, and the "
