@@ -3,6 +3,7 @@ study's flights cached once, every criterion scored on them.
 
     .venv/bin/python benchmarks/advice_criteria.py fly --runs 20 --geometries 30 --cache DIR
     .venv/bin/python benchmarks/advice_criteria.py score --cache DIR [--criteria a,b,...]
+    .venv/bin/python benchmarks/advice_criteria.py hypotheses --cache DIR
 
 ``fly`` runs :func:`ppf_tma.studies.advice_trials.fly_start` on every start of
 ``ppf-tma advise-study`` (the same starts, seed and runs: the same numbers as a study of that
@@ -16,7 +17,8 @@ intervals), both of the attainable, the median over the geometries of the advise
 ratio and of Spearman's rank correlation between the criterion (the median over the runs)
 and the final RMS flown, the paper start's result, and how often the criterion picks the
 default's leg.  Paired: every criterion meets the same flights.  Its cost: ``ppf-tma bench
---advice --criterion C``.
+--advice --criterion C``.  ``hypotheses`` says why scoring on range hypotheses does not
+help (:func:`hypotheses`).
 """
 
 from __future__ import annotations
@@ -29,7 +31,14 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import spearmanr
 
-from ppf_tma.core.advice import CRITERIA, Leg, LegRequest, OwnshipNow
+from ppf_tma.core.advice import (
+    CRITERIA,
+    Leg,
+    LegRequest,
+    OwnshipNow,
+    range_hypotheses,
+    score_contact,
+)
 from ppf_tma.core.statistics import wilson_interval
 from ppf_tma.interface.default_tracker import default_cell
 from ppf_tma.studies.advice_study import (
@@ -166,6 +175,54 @@ def score(args: argparse.Namespace) -> None:
             )
 
 
+def hypotheses(args: argparse.Namespace) -> None:
+    """Why scoring on range hypotheses does not help: whether the solutions' covariance spans
+    the truth (NEES at the advice), how often three range hypotheses change the default's
+    pick and what that costs, how each hypothesis's own pick flies, and how the pick of the
+    hypothesis nearest the truth flies (all over every run of every geometry)."""
+    flights = [load_flights(p) for p in sorted(args.cache.glob("start-*.npz"))][1:]
+    nees, agree, changed, own_picks, nearest = [], [], [], [], []
+    for f in flights:
+        end = f.own_at.time_s + f.request.horizon_s
+        rms = np.sqrt(np.mean(np.square(f.final_errors_m), axis=0))
+        dev = f.states - f.truth
+        nees += list(np.einsum("ri,rij,rj->r", dev, np.linalg.inv(f.covariances), dev))
+        for r in range(f.final_errors_m.shape[0]):
+            solution = f.solution(r)
+            one = score_contact(solution, f.own_at, f.legs, end, 1)
+            three = score_contact(solution, f.own_at, f.legs, end, 3)
+            p1, p3 = int(np.argmin(one.range_sigma_m)), int(np.argmin(three.range_sigma_m))
+            agree.append(p1 == p3)
+            if p1 != p3:
+                changed.append(rms[p3] / rms[p1])
+            picks = np.argmin(three.range_variance, axis=1)  # each hypothesis's own pick
+            own_picks.append(rms[picks] / rms.min())
+            states, _ = range_hypotheses(solution, f.own_at, 3)
+            near = int(np.argmin(np.hypot(*(states - f.truth[r])[:, [0, 2]].T)))
+            nearest.append(rms[picks[near]] / rms.min())
+    ratios = np.array(own_picks)
+    print(
+        f"NEES at the advice: median {np.median(nees):.1f}, within chi2(4)'s 95 % point "
+        f"{100 * np.mean(np.array(nees) <= 9.4877):.0f} %"
+    )
+    print(
+        f"3 range hypotheses pick the default's leg in {100 * np.mean(agree):.0f} % of runs; "
+        f"where not, their leg's RMS / the default's: median {np.median(changed):.2f}"
+    )
+    print(
+        "each hypothesis's own pick / best (median; within 1.1 x): centre, near (-sqrt3 s), "
+        "far (+sqrt3 s): "
+        + ", ".join(
+            f"{np.median(ratios[:, h]):.2f} ({100 * np.mean(ratios[:, h] <= BEST_FACTOR):.0f} %)"
+            for h in range(3)
+        )
+    )
+    print(
+        f"the pick of the hypothesis nearest the truth / best: median {np.median(nearest):.2f}"
+        f", within 1.1 x in {100 * np.mean(np.array(nearest) <= BEST_FACTOR):.0f} % of runs"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -177,8 +234,10 @@ def main() -> None:
     s = sub.add_parser("score")
     s.add_argument("--cache", type=Path, required=True)
     s.add_argument("--criteria", default="")
+    h = sub.add_parser("hypotheses")
+    h.add_argument("--cache", type=Path, required=True)
     args = parser.parse_args()
-    fly(args) if args.command == "fly" else score(args)
+    {"fly": fly, "score": score, "hypotheses": hypotheses}[args.command](args)
 
 
 if __name__ == "__main__":
