@@ -15,6 +15,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from types import FrameType
+from typing import Any
 
 import ppf_tma
 
@@ -88,11 +89,20 @@ def _terminating_signals_unwind() -> Iterator[None]:
             signal.signal(sig, handler)
 
 
-def _stop_started_nodes() -> None:
-    """Stop any node the command started and left running (only if it started any)."""
+def _running_nodes() -> set[Any]:
+    """The nodes this process runs (of a caller in the same process: a test's)."""
     procs = sys.modules.get("ppf_tma.launch.procs")  # never imported: no node was started
+    return set() if procs is None else set(procs.running_started())
+
+
+def _stop_started_nodes(keep: set[Any]) -> None:
+    """Stop any node the command started and left running (only if it started any).
+
+    :param keep: the nodes that ran before the command (not its own).
+    """
+    procs = sys.modules.get("ppf_tma.launch.procs")
     if procs is not None:
-        procs.stop_started()
+        procs.stop_started(keep)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -103,12 +113,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    before = _running_nodes()
     try:
         with _terminating_signals_unwind():
             try:
                 return int(args.handler(args) or 0)
             finally:
-                _stop_started_nodes()
+                _stop_started_nodes(keep=before)
     except (ValueError, OSError) as exc:
         print(f"ppf-tma {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -366,13 +366,22 @@ _STARTED: weakref.WeakSet[NodeProcess] = weakref.WeakSet()
 :func:`stop_started`)."""
 
 
-def stop_started() -> dict[str, int]:
-    """Stop every node this process started that is still running; name -> status.
+def running_started() -> set[NodeProcess]:
+    """The nodes this process started that are still running."""
+    return {n for n in list(_STARTED) if n.returncode is None}
+
+
+def stop_started(keep: set[NodeProcess] | frozenset[NodeProcess] = frozenset()) -> dict[str, int]:
+    """Stop every node this process started that is still running, but those in *keep*;
+    name -> status.
 
     The safety net of a command that ends by an exception or a signal: its own ``finally``
     blocks stop their nodes in order, this catches one that none of them held.
+
+    :param keep: nodes that were running before the command (:func:`running_started`): a
+        caller's in the same process, such as a test's, are not the command's to stop.
     """
-    return stop_all(n for n in list(_STARTED) if n.returncode is None)
+    return stop_all(n for n in running_started() if n not in keep)
 
 
 start_node = NodeProcess
