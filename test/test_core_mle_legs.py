@@ -25,7 +25,6 @@ from ppf_tma.core.filters import (
 from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_history import History
 from ppf_tma.core.filters.mle_legs import (
-    TURN_RATE_DEG_S,
     leg_candidates,
     leg_scores,
     split_window,
@@ -33,6 +32,7 @@ from ppf_tma.core.filters.mle_legs import (
     two_leg_evaluate,
 )
 from ppf_tma.core.geometries import draw_geometries
+from ppf_tma.core.manoeuvre import LEG_TURN_RATE_DEG_S as TURN_RATE_DEG_S
 from ppf_tma.core.models import BearingNoise, measure_bearings
 from ppf_tma.core.noise import Gaussian
 from ppf_tma.core.presets import load_scenario
@@ -208,6 +208,38 @@ def test_the_turn_offset_puts_the_old_leg_where_the_arc_began(turn_deg: float) -
     np.testing.assert_allclose(corner + delta, at_start[[0, 2]], atol=1e-3)
     assert np.hypot(*(corner - at_start[[0, 2]])) > (3.0 if abs(turn_deg) < 60 else 100.0)
     assert np.all(turn_offset(v_new[None], np.zeros((1, 2)), 0.0) == 0.0)
+
+
+@pytest.mark.parametrize("rate_deg_s", [0.0, 0.5, 2.0])
+def test_the_assumed_turn_rate_sets_the_offset_by_the_closed_form(rate_deg_s: float) -> None:
+    """``leg_turn_rate_deg_s`` reaches the two-leg model: 0 is the corner (no offset for a
+    90-degree turn), any other rate ``omega`` the closed form
+    ``-(v_old + v) (tan(theta / 2) - theta / 2) / omega`` (module doc, *the turn*): at
+    2 deg/s a quarter of the default 0.5 deg/s's."""
+    config = FilterConfig(
+        likelihood="student-t", legs=LegOptions(threshold=16.0, turn_rate_deg_s=rate_deg_s)
+    )
+    mle = make_filter("mle", config, np.random.default_rng(0))
+    assert isinstance(mle, MaximumLikelihoodFilter)
+    rate = mle._fit_settings.turn_rate_rad_s
+    assert rate == math.radians(rate_deg_s)
+    v_new, v_old = np.array([[3.0, 0.0]]), np.array([[0.0, 3.0]])  # a 90-degree turn, 3 m/s
+    delta = turn_offset(v_new, v_old - v_new, rate)[0]
+    if rate_deg_s == 0.0:
+        assert np.all(delta == 0.0)
+        return
+    theta = math.pi / 2
+    expected = -(v_old + v_new)[0] * (math.tan(theta / 2) - theta / 2) / math.radians(rate_deg_s)
+    np.testing.assert_allclose(delta, expected, rtol=1e-12)
+    default = turn_offset(v_new, v_old - v_new, math.radians(TURN_RATE_DEG_S))[0]
+    np.testing.assert_allclose(delta, default * TURN_RATE_DEG_S / rate_deg_s, rtol=1e-12)
+
+
+def test_the_turn_rate_option_has_one_range() -> None:
+    """``leg_turn_rate_deg_s`` outside [0, 10] is refused by name (options, spelling)."""
+    for bad in (-0.5, 10.5, math.nan):
+        with pytest.raises(ValueError, match="turn_rate_deg_s"):
+            LegOptions(threshold=16.0, turn_rate_deg_s=bad)
 
 
 # -- detection and re-segmentation ------------------------------------------------------------

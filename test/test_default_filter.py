@@ -70,6 +70,7 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "leg_min_scans": 3,
         "leg_test_s": 30.0,
         "leg_search_s": 1800.0,
+        "leg_turn_rate_deg_s": 0.5,
     }
     path.write_text("tracker:\n  ros__parameters:\n    init_scans: 0\n")
     with pytest.raises(ConfigError, match="init_scans"):

@@ -140,7 +140,17 @@ def test_default_takes_no_options_and_the_old_parser_reads_spellings() -> None:
             filter_spelling(text)
     assert parse_filter("ukf+student-t:gate=4:init=5") == ("ukf", "student-t")
     assert parse_filter("default") == (default_cell().filter, default_cell().likelihood)
-    assert SPELLING_KEYS == ("gate", "guard", "init", "lr", "turn", "legs", "window", "reg")
+    assert SPELLING_KEYS == (
+        "gate",
+        "guard",
+        "init",
+        "lr",
+        "turn",
+        "legs",
+        "legrate",
+        "window",
+        "reg",
+    )
 
 
 def test_spelled_options_win_over_the_command_lists() -> None:

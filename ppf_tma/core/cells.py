@@ -29,7 +29,7 @@ from ppf_tma.core.filters.config import (
     flat_options,
 )
 from ppf_tma.core.initiation import check_init_scans
-from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
+from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S, LEG_TURN_RATE_DEG_S
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.noise import likelihood_suffix, likelihood_type
 from ppf_tma.core.scenario import Scenario
@@ -96,6 +96,8 @@ class CellSpec:
     :param leg_min_scans: bearings each leg has at least before a change is tested.
     :param leg_test_s: seconds between two leg-change tests at least.
     :param leg_search_s: how far back a leg change is looked for, s.
+    :param leg_turn_rate_deg_s: the turn rate, deg/s, ``mle``'s two-leg model assumes between
+        two legs (0: the corner).
     :param alias: the cell's label instead of the one its options make (``default``: the
         tracker's default configuration resolved into this cell); empty: none.
     :param bearings: what the filter is given, one of :data:`BEARING_KINDS` (a data
@@ -131,6 +133,7 @@ class CellSpec:
     leg_min_scans: int = LEG_MIN_SCANS
     leg_test_s: float = LEG_TEST_S
     leg_search_s: float = LEG_SEARCH_S
+    leg_turn_rate_deg_s: float = LEG_TURN_RATE_DEG_S
     alias: str = ""
     bearings: str = "true"
     ambiguity_threshold: float = DEFAULT_THRESHOLD_NATS
@@ -177,7 +180,8 @@ class CellSpec:
         away from its default, each `` name=value``: `` gate={G}`` when the gate is on,
         `` guard={how}:{K}`` when its guard is not the default one (`` guard=off`` for a hard
         gate), `` init={M}``, `` reg=on`` for a regularised particle filter, `` legs={H}``
-        when leg changes are detected, ``mle``'s
+        when leg changes are detected, `` legrate={R}`` for an assumed turn rate between legs
+        away from its default, ``mle``'s
         `` window={S}`` away from its default: ``ekf``, ``pf+student-t``, ``ppf[alg1]``,
         ``ekf+huber gate=4 init=5``, ``ukf gate=3 guard=inflate:5``, ``mle+student-t
         legs=16``, ...; or the cell's :attr:`alias`."""
@@ -217,6 +221,8 @@ class CellSpec:
             options.append(("turn", f"{self.ambiguity_min_turn_deg:g}"))
         if self.leg_threshold > 0.0:
             options.append(("legs", f"{self.leg_threshold:g}"))
+        if self.leg_turn_rate_deg_s != LEG_TURN_RATE_DEG_S:
+            options.append(("legrate", f"{self.leg_turn_rate_deg_s:g}"))
         if self.filter == "mle" and self.mle_window_s != MLE_WINDOW_S:
             options.append(("window", f"{self.mle_window_s:g}"))
         return options

@@ -31,6 +31,17 @@ LEG_SEARCH_S = 1800.0
 LEG_TEST_S = 30.0
 """Seconds between two leg-change tests at least (:class:`LegOptions`; every scan of a
 40-s sonar, every 30 s of a 1 Hz one)."""
+LEG_TURN_RATE_DEG_S = 0.5
+"""The turn rate, deg/s, a two-leg model assumes for the manoeuvre between two legs
+(:class:`LegOptions`; :func:`~ppf_tma.core.filters.mle_legs.turn_offset`): a 111-degree turn
+at 0.5 deg/s lasts 222 s, and its arc cuts the corner of a change in no time by 150 m at
+2.4 m/s, more than the bound of issue 19's study geometries there (187 m).  It is the rate of
+every turn of the presets and the study (``presets.toml``), a ship's standard turn; a contact
+turning faster is fitted with a larger offset than its own (docs/filters.md, *the turn
+between the legs*, measures what 0, 0.5 and 2 deg/s cost at either true rate)."""
+MAX_LEG_TURN_RATE_DEG_S = 10.0
+"""The largest assumed turn rate :class:`LegOptions` takes, deg/s (the offset falls as
+``1 / omega``: at 10 deg/s it is a twentieth of the default's, near the corner's 0)."""
 
 
 @dataclass(frozen=True)
@@ -51,12 +62,17 @@ class LegOptions:
         (:data:`LEG_SEARCH_S`): a change that old would have raised an earlier test (a
         search over the whole leg put some small turns' changes at the ownship's first
         manoeuvre, measured), and the test's cost and false alarms grow with its span.
+    :param turn_rate_deg_s: the turn rate, deg/s, the two-leg model assumes between two legs,
+        0 to :data:`MAX_LEG_TURN_RATE_DEG_S` (:data:`LEG_TURN_RATE_DEG_S`; 0: a change in no
+        time, the corner of the two legs' lines; ``mle`` only).  A contact's real rate is
+        unknown: set it to the rate the contacts expected turn at.
     """
 
     threshold: float = LEG_THRESHOLD
     min_scans: int = LEG_MIN_SCANS
     test_s: float = LEG_TEST_S
     search_s: float = LEG_SEARCH_S
+    turn_rate_deg_s: float = LEG_TURN_RATE_DEG_S
 
     def __post_init__(self) -> None:
         require_non_negative("legs threshold", self.threshold)
@@ -65,6 +81,12 @@ class LegOptions:
         require_non_negative("legs search_s", self.search_s)
         if self.search_s <= 0.0:
             raise ValueError(f"legs search_s must be > 0, got {self.search_s!r}")
+        require_non_negative("legs turn_rate_deg_s", self.turn_rate_deg_s)
+        if self.turn_rate_deg_s > MAX_LEG_TURN_RATE_DEG_S:
+            raise ValueError(
+                f"legs turn_rate_deg_s must be <= {MAX_LEG_TURN_RATE_DEG_S:g}, "
+                f"got {self.turn_rate_deg_s!r}"
+            )
 
     @property
     def enabled(self) -> bool:

@@ -18,6 +18,8 @@ study can run each filter tuned as a TMA engineer would, beside the others.  The
   ``bearings`` conical);
 * ``legs=H``: detect the contact's leg changes, threshold ``H`` (``leg_threshold``; 0: off;
   :mod:`~ppf_tma.core.manoeuvre`);
+* ``legrate=R``: the turn rate, deg/s, ``mle``'s two-leg model assumes between two legs
+  (``leg_turn_rate_deg_s``, 0 to 10; 0: the corner, a change in no time);
 * ``window=S``: ``mle``'s window in seconds (``mle_window_s``);
 
 and ``ppf[VARIANT]`` names a PPF variant (``ppf_variant``).  An option given in the spelling
@@ -42,6 +44,7 @@ from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
 from ppf_tma.core.filters import FILTERS, PPF_VARIANTS
 from ppf_tma.core.filters.config import GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKELIHOODS
 from ppf_tma.core.initiation import MAX_INIT_SCANS
+from ppf_tma.core.manoeuvre import MAX_LEG_TURN_RATE_DEG_S
 from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, likelihood_type
 
 SPELLING_KEYS: tuple[str, ...] = (
@@ -51,6 +54,7 @@ SPELLING_KEYS: tuple[str, ...] = (
     "lr",
     "turn",
     "legs",
+    "legrate",
     "window",
     "reg",
 )
@@ -63,6 +67,7 @@ KEY_FIELDS: dict[str, tuple[str, ...]] = {
     "lr": ("ambiguity_threshold",),
     "turn": ("ambiguity_min_turn_deg",),
     "legs": ("leg_threshold",),
+    "legrate": ("leg_turn_rate_deg_s",),
     "window": ("mle_window_s",),
 }
 """The :class:`CellSpec` fields each key sets."""
@@ -71,7 +76,7 @@ SPELLED_FIELDS: tuple[str, ...] = tuple(f for key in SPELLING_KEYS for f in KEY_
 spelling that does not give one means by it is the field's default."""
 GATE_KEYS = frozenset({"gate", "guard"})
 """Keys that only the gated (Kalman) filters take."""
-MLE_KEYS = frozenset({"window"})
+MLE_KEYS = frozenset({"window", "legrate"})
 """Keys that only the batch estimator ``mle`` takes."""
 PARTICLE_KEYS = frozenset({"reg"})
 """Keys that only the particle filters take."""
@@ -80,7 +85,8 @@ SPELLING_HELP = (
     f"(its lock-out guard), :init=M (initiate from the first M bearings, 1..{MAX_INIT_SCANS}), "
     ":lr=L and :turn=D (towed arrays: the log likelihood ratio and the axis turn, degrees, "
     "that resolve the left/right ambiguity), :legs=H (detect leg changes, threshold H; 0: "
-    "off), :window=S (mle's window, seconds), :reg=on (particle filters: a shrinkage kernel "
+    "off), :legrate=R (mle: the turn rate between legs, deg/s, 0..10; 0: a corner), "
+    ":window=S (mle's window, seconds), :reg=on (particle filters: a shrinkage kernel "
     "after each resampling) to tune one filter, e.g. "
     "ukf+student-t:gate=4:init=5, mle+student-t:legs=16; options in a filter's spelling win "
     "over --gate-sigma and --init-scans"
@@ -249,6 +255,14 @@ def _value(text: str, key: str, value: str) -> dict[str, Any]:
                 f"filter {text!r}: {key} must be a finite number >= 0 ({what}), got {value!r}"
             )
         return {KEY_FIELDS[key][0]: number}
+    if key == "legrate":
+        rate = _number(value)
+        if rate is None or not math.isfinite(rate) or not 0.0 <= rate <= MAX_LEG_TURN_RATE_DEG_S:
+            raise ValueError(
+                f"filter {text!r}: legrate must be a number in [0, {MAX_LEG_TURN_RATE_DEG_S:g}] "
+                f"(deg/s; 0: a corner), got {value!r}"
+            )
+        return {"leg_turn_rate_deg_s": rate}
     if key in ("lr", "turn"):
         number = _number(value)
         if number is None or not math.isfinite(number) or number <= 0:

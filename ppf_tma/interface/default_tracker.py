@@ -47,6 +47,7 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "leg_min_scans",
     "leg_test_s",
     "leg_search_s",
+    "leg_turn_rate_deg_s",
 )
 """Fields a :class:`TrackerConfig` and a :class:`CellSpec` share by name, copied as they are.
 A filter option added to both (e.g. ``gate_sigma``) is one more name here."""

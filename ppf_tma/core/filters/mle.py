@@ -100,7 +100,6 @@ from ppf_tma.core.filters.mle_history import (
     window_bytes,
 )
 from ppf_tma.core.filters.mle_legs import (
-    TURN_RATE_DEG_S,
     FitSettings,
     NewLeg,
     best_two_leg,
@@ -187,7 +186,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             cfg.prior.velocity_sigma_mps,
             LEG_FIT_ITERATIONS_FACTOR * cfg.mle.iterations,
             leg_fit_rows(self.runs, cfg.mle.restarts),
-            math.radians(TURN_RATE_DEG_S),
+            math.radians(cfg.legs.turn_rate_deg_s),
         )
         self.last_iterations = 0
         self.last_residuals = 0

@@ -19,7 +19,10 @@ turn's middle, the old leg's line lies at ``p_old(t) = p(t_c) + v_old (t - t_c) 
 with ``delta = -(v_old + v) (tan(theta / 2) - theta / 2) / omega`` (the arc's chord against
 the two half-legs of the corner; equal speeds; of order ``|v| theta^3 / (12 omega)`` for a
 small turn), so ``s_old = s + B d + E delta`` (``E`` puts a position offset into the state)
-and the two-leg model takes ``omega`` = :data:`TURN_RATE_DEG_S` (:func:`turn_offset`).
+and the two-leg model takes ``omega`` = the tracker option ``leg_turn_rate_deg_s``
+(:attr:`~ppf_tma.core.manoeuvre.LegOptions.turn_rate_deg_s`, default
+:data:`~ppf_tma.core.manoeuvre.LEG_TURN_RATE_DEG_S` 0.5 deg/s; 0: the corner;
+:func:`turn_offset`).
 Measured on issue 19's study (+111 deg at 0.5 deg/s): the corner alone left the fold's junction
 150 m off, every run biased (RMS 2.3-2.6x the bound, median NEES 16-50).  ``delta`` and its
 first derivative vanish at ``d = 0``, so the score statistic below is the same.
@@ -309,13 +312,6 @@ def split_window(
     return TwoLegWindow(old, new, window.tau_s[change], turn_rate_rad_s)
 
 
-TURN_RATE_DEG_S = 0.5
-"""The turn rate the two-leg model takes for the manoeuvre between two legs (module doc, *the
-turn*): a 111-degree turn at 0.5 deg/s lasts 222 s, and its arc cuts the corner of a change in
-no time by 150 m at 2.4 m/s, more than the bound of issue 19's study geometries there (187 m).
-It is the rate of every turn of the presets and the study (``presets.toml``), a ship's
-standard turn; a contact turning faster is fitted with a smaller offset than its own (at
-1 deg/s assumed against 0.5 true the study's +111 deg cell still improved, 528 -> 415 m)."""
 MAX_TURN_RAD = math.radians(160.0)
 """The largest course change :func:`turn_offset` takes (its offset grows without bound towards
 a reversal)."""

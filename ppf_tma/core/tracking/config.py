@@ -42,7 +42,13 @@ from ppf_tma.core.filters.config import (
     flat_options,
 )
 from ppf_tma.core.initiation import MAX_INIT_SCANS
-from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
+from ppf_tma.core.manoeuvre import (
+    LEG_MIN_SCANS,
+    LEG_SEARCH_S,
+    LEG_TEST_S,
+    LEG_TURN_RATE_DEG_S,
+    MAX_LEG_TURN_RATE_DEG_S,
+)
 from ppf_tma.core.models import MAX_SEED
 from ppf_tma.core.settings import check_settings, setting
 
@@ -300,6 +306,15 @@ class TrackerConfig:
         "change that old would have raised an earlier test).",
         low=1.0,
         high=1e7,
+    )
+    leg_turn_rate_deg_s: float = setting(
+        LEG_TURN_RATE_DEG_S,
+        "Leg changes (mle): the turn rate, deg/s, the two-leg model assumes between two legs "
+        "(its arc cuts the corner of the legs' lines by about |v| theta^3 / (12 rate)); 0: a "
+        "change in no time, the corner. A contact's rate is unknown: 0.5 fits a ship's "
+        "standard turn, 0 a contact that turns faster than about 2 (docs/filters.md).",
+        low=0.0,
+        high=MAX_LEG_TURN_RATE_DEG_S,
     )
     max_odom_age: float = setting(
         2.0,
