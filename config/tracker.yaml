@@ -164,8 +164,8 @@
     leg_search_s: 1800.0
     # Leg changes (mle): the turn rate, deg/s, the two-leg model assumes between two legs (its arc
     # cuts the corner of the legs' lines by about |v| theta^3 / (12 rate)); 0: a change in no time,
-    # the corner. A contact's rate is unknown: 0.5 fits a ship's standard turn, 0 a contact that
-    # turns faster than about 2 (docs/filters.md).
+    # the corner. Set the contacts' expected rate: 0.5 a ship's standard turn (and when unknown), 2
+    # a contact known to turn fast (docs/filters.md).
     # Range [0, 10].
     leg_turn_rate_deg_s: 0.5
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.

@@ -311,8 +311,8 @@ class TrackerConfig:
         LEG_TURN_RATE_DEG_S,
         "Leg changes (mle): the turn rate, deg/s, the two-leg model assumes between two legs "
         "(its arc cuts the corner of the legs' lines by about |v| theta^3 / (12 rate)); 0: a "
-        "change in no time, the corner. A contact's rate is unknown: 0.5 fits a ship's "
-        "standard turn, 0 a contact that turns faster than about 2 (docs/filters.md).",
+        "change in no time, the corner. Set the contacts' expected rate: 0.5 a ship's standard "
+        "turn (and when unknown), 2 a contact known to turn fast (docs/filters.md).",
         low=0.0,
         high=MAX_LEG_TURN_RATE_DEG_S,
     )
