@@ -168,6 +168,11 @@ def _latency(
     return results
 
 
+def _lost_text(lost: int) -> str:
+    """``, 12 unanswered`` when warm-up bearings went unanswered (none: empty)."""
+    return f", {lost} unanswered" if lost else ""
+
+
 def _capacity(
     env: dict[str, str],
     args: argparse.Namespace,
@@ -210,7 +215,7 @@ def _capacity(
         print(
             f"capacity {_label(name)}{particles}, {shards} shard(s), {count} contacts "
             f"at 1 Hz ({warmup} s of bearings each first, in {res.get('warmup_wall_s', 0):.0f} "
-            "s): "
+            f"s{_lost_text(res.get('warmup_lost', 0))}): "
             f"{got}/{sent} answered, median {res.get('median_ms') or math.nan:.1f} ms, "
             f"p99 {p99:.1f} ms -> {'sustained' if res['sustained'] else 'NOT sustained'}",
             flush=True,

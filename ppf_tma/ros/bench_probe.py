@@ -179,30 +179,48 @@ def latency(count: int, rate_hz: float, warmup: int) -> dict[str, Any]:
         feeder.close()
 
 
-def warm_up(feeder: _Feeder, contacts: int, warmup_s: int, timeout_s: float) -> float:
+WARMUP_STALL_S = 10.0
+"""Wall seconds without a new answer after which :func:`warm_up` counts the unanswered
+bearings beyond its allowance as lost and goes on."""
+
+
+def warm_up(feeder: _Feeder, contacts: int, warmup_s: int, timeout_s: float) -> tuple[float, int]:
     """Fill every contact's history: one bearing per contact per scenario second over the
     *warmup_s* seconds before scenario time 0, odometry at each second, in lock step with
     the tracker (a second's bearings go out once at most two seconds' worth are unanswered).
-    Not timed.
+    Not timed.  A bearing the tracker never answers (dropped on the way, or by its queues)
+    would hold the lock step to the timeout: once no answer has come for
+    :data:`WARMUP_STALL_S`, the unanswered beyond the allowance are counted lost and the
+    warm-up goes on.
 
     :param feeder: the feeder.
     :param contacts: number of contacts.
     :param warmup_s: scenario seconds (bearings per contact).
     :param timeout_s: most wall seconds.
-    :returns: the wall seconds it took.
+    :returns: the wall seconds it took and the bearings counted lost.
     """
     start = time.monotonic()
-    sent = 0
+    sent = lost = 0
+
+    def wait_until(allowed: int, poll_s: float) -> int:
+        """Spin until at most *allowed* bearings are unanswered (or the timeout); the lost."""
+        seen, last = feeder.received, time.monotonic()
+        while sent - lost - feeder.received > allowed and time.monotonic() - start < timeout_s:
+            feeder.spin_for(poll_s)
+            if feeder.received != seen:
+                seen, last = feeder.received, time.monotonic()
+            elif time.monotonic() - last >= WARMUP_STALL_S:
+                return lost + (sent - lost - feeder.received - allowed)
+        return lost
+
     for second in range(-warmup_s, 0):
         feeder.publish_odometry(float(second))
         for index in range(contacts):
             feeder.publish_bearing(index, float(second))
         sent += contacts
-        while feeder.received < sent - 2 * contacts and time.monotonic() - start < timeout_s:
-            feeder.spin_for(0.01)
-    while feeder.received < sent and time.monotonic() - start < timeout_s:
-        feeder.spin_for(0.05)
-    return time.monotonic() - start
+        lost = wait_until(2 * contacts, 0.01)
+    lost = wait_until(0, 0.05)
+    return time.monotonic() - start, lost
 
 
 def capacity(
@@ -220,7 +238,9 @@ def capacity(
     try:
         if not feeder.wait_matched():
             return {"error": "tracker not discovered"}
-        warm_wall_s = warm_up(feeder, contacts, warmup_s, 60.0 + 0.05 * contacts * warmup_s)
+        warm_wall_s, warm_lost = warm_up(
+            feeder, contacts, warmup_s, 60.0 + 0.05 * contacts * warmup_s
+        )
         warm_answered = feeder.received
         feeder.latencies.clear()
         feeder.received = 0
@@ -257,6 +277,7 @@ def capacity(
             "warmup_s": warmup_s,
             "warmup_wall_s": warm_wall_s,
             "warmup_answered": warm_answered,
+            "warmup_lost": warm_lost,
             "sent": sent,
             "received": feeder.received,
             "odometry_received": feeder.outputs["odom"],
