@@ -167,15 +167,7 @@ def run_trial(
 ) -> TrialResult:
     """Fly every candidate leg of *start* from *at_s* and advise every run (module doc):
     :func:`fly_start`, then :func:`advise_flights` with :data:`VARIANTS` and the oracle.
-
-    :param start: the start (its ownship's turns at or after *at_s* are replaced by the leg).
-    :param spec: the tracker's cell (the default tracker); its ``run_offset`` is used.
-    :param at_s: when the advice is asked and the leg starts, s (a scan time or between).
-    :param request: the grid (``start_delay_s`` must be 0; ``horizon_s`` is replaced by the
-        time to the last scan).
-    :param seed: the study's seed.
-    :param runs: runs.
-    :raises ValueError: when *at_s* leaves fewer than one scan before or after it.
+    The parameters and the error are :func:`fly_start`'s.
     """
     return advise_flights(fly_start(start, spec, at_s, request, seed, runs))
 
