@@ -15,7 +15,9 @@ from pathlib import Path
 
 import pytest
 
+from ppf_tma.launch.interpreter import describe
 from ppf_tma.launch.procs import NodeProcess, python_cmd, start_node, stop_all
+from ppf_tma.launch.session import LaunchSession
 
 SCRIPTS = {
     # prints its command line (to stdout) and a line to stderr, then exits 0
@@ -144,6 +146,27 @@ def test_a_respawning_node_is_started_again_until_its_retries_are_used(
     assert "[INFO] [crasher-1]: respawning in 0.3 s (respawn 2)" in out
     assert "respawn 3" not in out
     assert (tmp_path / "log/crasher-1.log").read_text().count("crasher pid") == 3  # one log
+
+
+@pytest.mark.timeout(60)
+def test_an_exit_not_yet_reported_keeps_the_session_waiting_for_its_respawn(
+    tmp_path: Path, prefix: Path
+) -> None:
+    # The supervising loop reports exits, then asks what still runs. A node that died between
+    # the two had neither a live process nor a respawn scheduled, so the loop ended and the
+    # respawn was never made (CI: 2 of 3 starts). Here the exit lands between the two on purpose.
+    path = tmp_path / "test.launch.xml"
+    path.write_text(
+        '<launch><node pkg="fake_pkg" exec="crasher" respawn="true" '
+        'respawn_max_retries="1"/></launch>'
+    )
+    env = {"AMENT_PREFIX_PATH": str(prefix), "PATH": "/usr/bin:/bin"}
+    with LaunchSession(env, log_dir=tmp_path / "log", screen=None) as session:
+        (item,) = session.start(describe(path, {}, env))
+        assert item.process.wait(20.0) == 3
+        assert session.running() == [item]  # exited, not yet reported: still the session's
+        assert session.wait(20.0)
+        assert item.respawns == 1 and item.process.returncode == 3
 
 
 @pytest.mark.timeout(60)

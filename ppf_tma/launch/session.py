@@ -191,10 +191,12 @@ class LaunchSession(ClosesOnExit):
             )
 
     def running(self) -> list[Launched]:
-        """The nodes still running, or waiting to be respawned."""
-        return [
-            i for i in self.launched if i.process.returncode is None or i.respawn_at is not None
-        ]
+        """The nodes still running, whose exit is not yet reported, or waiting to be respawned.
+
+        An exit not yet reported counts: the node may have died after the last
+        :meth:`report_exits`, and its respawn is scheduled only when the exit is reported.
+        """
+        return [i for i in self.launched if not i.reported or i.respawn_at is not None]
 
     def wait(self, timeout: float | None = None, poll_s: float = 0.1) -> bool:
         """Wait until every node has exited (reporting each); True when they all have.
