@@ -22,10 +22,8 @@ from ppf_tma.launch.procs import pick_domain_id, release_domain_id
 
 # The property tests draw the same examples on every run (HYPOTHESIS_PROFILE=explore: new
 # ones each run, and the example database), so that CI's verdict does not depend on the
-# draw.  A random draw found a defect the fixed one does not reach, still open: mpekf, a
-# contact 1 km dead ahead of an ownship closing at 9 kn (no bearing rate), dt 53 s, sigma
-# 0.25 deg: its Cartesian covariance reaches a condition of ~1e16 and an eigenvalue of -0.01
-# (test_core_kalman_properties::test_covariance_stays_symmetric_positive_definite).
+# draw.  What a random draw finds becomes an @example (test_core_kalman_properties'
+# CLOSING_DEAD_AHEAD).
 settings.register_profile("ci", derandomize=True, database=None)
 settings.register_profile("explore")
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))

@@ -3,9 +3,11 @@ for bit, the numbers of the implementation before gating and robust updates (a f
 ``helpers/frozen_kalman``).
 
 Compared exactly at every scan: the estimate (state, covariance, MAP) and the filter's own
-state arrays, over every Kalman filter, batches of one and several runs, missed scans, a
-per-scan sigma and contaminated bearings (180-degree outliers, which the robust updates
-would treat differently).
+state arrays (the reference's published covariance through the one publishing rule added
+since, :func:`~ppf_tma.core.filters.kalman_common.representable_covariance`: the mpekf
+covariance of a ``1 / r`` held at its floor, whose small eigenvalues are lost to rounding),
+over every Kalman filter, batches of one and several runs, missed scans, a per-scan sigma and
+contaminated bearings (180-degree outliers, which the robust updates would treat differently).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import pytest
 from helpers.frozen_kalman import FROZEN
 
 from ppf_tma.core.filters import FilterConfig, KalmanFilterBase, make_filter
+from ppf_tma.core.filters.kalman_common import representable_covariance
 from ppf_tma.core.models import bearing_of
 from ppf_tma.core.presets import load_scenario
 
@@ -64,7 +67,9 @@ def _run_both(
             sigma = None if sigmas is None else sigmas[k]
             est = new.step(z[:, k], own[k], float(times[k]), sigma, detected=mask)
             ref = old.step(z[:, k], own[k], float(times[k]), sigma, detected=mask)
-        for got, want in ((est.state, ref.state), (est.covariance, ref.covariance)):
+        assert ref.covariance is not None
+        published = representable_covariance(ref.covariance)  # the one rule added since
+        for got, want in ((est.state, ref.state), (est.covariance, published)):
             np.testing.assert_array_equal(got, want, strict=True)
         np.testing.assert_array_equal(est.map_state, ref.map_state, strict=True)
         for got, want in zip(_state_arrays(new), _state_arrays(old), strict=True):

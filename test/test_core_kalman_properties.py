@@ -9,17 +9,19 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from ppf_tma.core.filters import FilterConfig, PriorConfig, UKFOptions, make_filter
 from ppf_tma.core.filters.ekf import ekf_update
 from ppf_tma.core.filters.kalman_common import (
+    REL_EIGEN_FLOOR,
     cholesky,
     dot,
     matmul,
     matvec,
+    representable_covariance,
     wrap_innovation,
 )
 from ppf_tma.core.filters.ukf import sigma_weights
@@ -62,6 +64,33 @@ def test_cholesky_matches_numpy_and_flags_non_positive_definite(m: np.ndarray) -
     assert not cholesky(indefinite)[1].any()
     singular = np.zeros((1, 4, 4))
     assert not cholesky(singular)[1].any()
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    hnp.arrays(np.float64, (4, 4), elements=st.floats(-1.0, 1.0)),
+    st.floats(1e-3, 1e9),
+    st.integers(0, 3),
+)
+def test_a_covariance_lost_to_rounding_is_floored_and_a_sound_one_kept_bit_for_bit(
+    m: np.ndarray, scale: float, thin: int
+) -> None:
+    q, _ = np.linalg.qr(m + 4.0 * np.eye(4))
+    sound = scale * (q @ np.diag([1.0, 2.0, 3.0, 4.0]) @ q.T)
+    sound = 0.5 * (sound + sound.T)
+    # one direction 1e-20 of the others: positive in exact arithmetic, lost in a double
+    values = np.array([1.0, 2.0, 3.0, 4.0]) * 1e15
+    values[thin] = 1e-5
+    lost = q @ np.diag(values) @ q.T
+    lost = 0.5 * (lost + lost.T)
+    broken = np.full((4, 4), np.nan)
+    out = representable_covariance(np.stack([sound, lost, broken]))
+    assert np.array_equal(out[0], sound)  # untouched, bit for bit
+    np.testing.assert_array_equal(out[1], out[1].T)
+    eig = np.linalg.eigvalsh(out[1])
+    assert eig.min() > 0.5 * REL_EIGEN_FLOOR * eig.max()
+    np.testing.assert_allclose(eig.max(), values.max(), rtol=1e-9)
+    assert np.isnan(out[2]).all()  # left for the caller's check to name
 
 
 @settings(max_examples=300, deadline=None)
@@ -165,9 +194,20 @@ geometries = st.builds(
 )
 
 
+CLOSING_DEAD_AHEAD = Geometry(
+    range_m=1000.0, bearing_rad=0.0, target_kn=0.0, target_course=0.0, own_kn=9.0,
+    own_course=0.0, turn_scan=4, new_course=0.0, prior_range_m=2000.0, prior_sigma_frac=0.6,
+    sigma_deg=0.25, noise_seed=1, dt_s=53.0,
+)  # fmt: skip
+"""A random draw that failed CI: the ownship closes a contact 1 km dead ahead and passes it,
+the bearing flips, mpekf holds ``1 / r`` at its floor and its Cartesian covariance (condition
+~3e18) had an eigenvalue of -0.04."""
+
+
 @pytest.mark.parametrize("name", ["ekf", "mpekf", "rpekf", "ukf", "imm"])
 @settings(max_examples=40, deadline=None)
 @given(g=geometries)
+@example(g=CLOSING_DEAD_AHEAD)
 def test_covariance_stays_symmetric_positive_definite(name: str, g: Geometry) -> None:
     """Over random geometries every covariance is exactly symmetric and positive definite,
     every number finite; the only other outcome allowed is a clear ValueError."""

@@ -124,6 +124,44 @@ def cholesky(p: FloatArray) -> tuple[FloatArray, BoolArray]:
     return chol, ok
 
 
+REL_EIGEN_FLOOR = 1.0e-12
+"""The smallest eigenvalue a published covariance keeps, relative to its largest
+(:func:`representable_covariance`): a condition number of at most 1e12, where a double's
+rounding (about 1e-16 of the largest) leaves every eigenvalue positive."""
+
+
+def representable_covariance(cov: FloatArray) -> FloatArray:
+    """The covariances as published: each whose smallest eigenvalue is above
+    ``REL_EIGEN_FLOOR`` times its largest, unchanged (bit for bit); each other that is finite
+    with a positive largest eigenvalue, with its eigenvalues raised to that floor and made
+    exactly symmetric.
+
+    A covariance converted from another state (the MP or log-polar means, a mixture) can be
+    positive semi-definite in exact arithmetic yet lose its small eigenvalues to rounding:
+    a modified-polar ``1 / r`` held near zero maps to a Cartesian variance of ~1e15 m^2 on
+    the line of sight, and the eigenvalues across it (~1 m^2) are below the rounding of the
+    product.  The floor says what the matrix can still say: those directions are known to
+    within the precision the largest allows.
+
+    :param cov: ``(R, n, n)`` symmetric.
+    :returns: ``(R, n, n)``; a matrix with non-finite entries or no positive eigenvalue is
+        returned as it is (the caller's checks name it).
+    """
+    finite = np.flatnonzero(np.isfinite(cov).all(axis=(-2, -1)))
+    values = np.linalg.eigvalsh(cov[finite])
+    repair = finite[values[:, 0] <= REL_EIGEN_FLOOR * values[:, -1]]
+    if repair.size == 0:
+        return cov
+    values, vectors = np.linalg.eigh(symmetrise(cov[repair]))
+    largest = values[:, -1]
+    keep = largest > 0.0
+    floored = np.maximum(values, (REL_EIGEN_FLOOR * largest)[:, None])
+    rebuilt = symmetrise(np.einsum("rij,rj,rkj->rik", vectors, floored, vectors))
+    out = np.array(cov)
+    out[repair[keep]] = rebuilt[keep]
+    return out
+
+
 def bad_entries(mean: FloatArray, cov: FloatArray) -> BoolArray:
     """Flags ``(...)`` of the Gaussians whose mean or covariance is non-finite or whose
     covariance is not positive definite.
