@@ -331,6 +331,10 @@ def test_play_clock_offset_and_unknown_types(
             "1800",
             "--rate",
             "100",
+            # the recorder (--all) subscribes only once it sees the player's topics: wait
+            # for it, then give the other topics' matches time (CI once lost a /bearing)
+            "--wait-for-subscribers",
+            "30",
             "--delay",
             "1.5",
         ),
