@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -71,6 +71,18 @@ KEY_FIELDS: dict[str, tuple[str, ...]] = {
     "window": ("mle_window_s",),
 }
 """The :class:`CellSpec` fields each key sets."""
+NUMBER_KEYS: dict[str, tuple[Callable[[float], bool], str]] = {
+    "gate": (lambda x: x >= 0, "a finite number >= 0 (sigmas; 0: off)"),
+    "legs": (lambda x: x >= 0, "a finite number >= 0 (threshold; 0: off)"),
+    "window": (lambda x: x >= 0, "a finite number >= 0 (seconds; 0: no limit)"),
+    "legrate": (
+        lambda x: 0.0 <= x <= MAX_LEG_TURN_RATE_DEG_S,
+        f"a number in [0, {MAX_LEG_TURN_RATE_DEG_S:g}] (deg/s; 0: a corner)",
+    ),
+    "lr": (lambda x: x > 0, "a finite number > 0"),
+    "turn": (lambda x: x > 0, "a finite number > 0"),
+}
+"""The keys whose value is one finite number: what it must be, and how the error says so."""
 SPELLED_FIELDS: tuple[str, ...] = tuple(f for key in SPELLING_KEYS for f in KEY_FIELDS[key])
 """Every :class:`CellSpec` field a spelling sets (with its likelihood and filter): what a
 spelling that does not give one means by it is the field's default."""
@@ -239,34 +251,11 @@ def _options(text: str, parts: list[str]) -> list[tuple[str, str]]:
 
 def _value(text: str, key: str, value: str) -> dict[str, Any]:
     """The :class:`CellSpec` fields of one option."""
-    if key == "gate":
-        gate = _number(value)
-        if gate is None or not math.isfinite(gate) or gate < 0:
-            raise ValueError(
-                f"filter {text!r}: gate must be a finite number >= 0 (sigmas; 0: off), "
-                f"got {value!r}"
-            )
-        return {"gate_sigma": gate}
-    if key in ("legs", "window"):
+    if key in NUMBER_KEYS:
+        allowed, what = NUMBER_KEYS[key]
         number = _number(value)
-        if number is None or not math.isfinite(number) or number < 0:
-            what = "threshold; 0: off" if key == "legs" else "seconds; 0: no limit"
-            raise ValueError(
-                f"filter {text!r}: {key} must be a finite number >= 0 ({what}), got {value!r}"
-            )
-        return {KEY_FIELDS[key][0]: number}
-    if key == "legrate":
-        rate = _number(value)
-        if rate is None or not math.isfinite(rate) or not 0.0 <= rate <= MAX_LEG_TURN_RATE_DEG_S:
-            raise ValueError(
-                f"filter {text!r}: legrate must be a number in [0, {MAX_LEG_TURN_RATE_DEG_S:g}] "
-                f"(deg/s; 0: a corner), got {value!r}"
-            )
-        return {"leg_turn_rate_deg_s": rate}
-    if key in ("lr", "turn"):
-        number = _number(value)
-        if number is None or not math.isfinite(number) or number <= 0:
-            raise ValueError(f"filter {text!r}: {key} must be a finite number > 0, got {value!r}")
+        if number is None or not math.isfinite(number) or not allowed(number):
+            raise ValueError(f"filter {text!r}: {key} must be {what}, got {value!r}")
         return {KEY_FIELDS[key][0]: number}
     if key == "reg":
         if value not in ("on", "off"):
