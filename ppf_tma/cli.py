@@ -14,8 +14,7 @@ import signal
 import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from types import FrameType
-from typing import Any
+from types import FrameType, ModuleType
 
 import ppf_tma
 
@@ -89,20 +88,24 @@ def _terminating_signals_unwind() -> Iterator[None]:
             signal.signal(sig, handler)
 
 
-def _running_nodes() -> set[Any]:
-    """The nodes this process runs (of a caller in the same process: a test's)."""
-    procs = sys.modules.get("ppf_tma.launch.procs")  # never imported: no node was started
-    return set() if procs is None else set(procs.running_started())
+def _launch_procs() -> ModuleType | None:
+    """:mod:`ppf_tma.launch.procs` if this process has imported it (if not, no node was
+    started: nothing else imports it, so it is looked up rather than imported)."""
+    return sys.modules.get("ppf_tma.launch.procs")
 
 
-def _stop_started_nodes(keep: set[Any]) -> None:
-    """Stop any node the command started and left running (only if it started any).
-
-    :param keep: the nodes that ran before the command (not its own).
-    """
-    procs = sys.modules.get("ppf_tma.launch.procs")
-    if procs is not None:
-        procs.stop_started(keep)
+@contextmanager
+def _stopping_started_nodes() -> Iterator[None]:
+    """Stop, on leaving, any node the command started and left running, not the ones that ran
+    before it (of a caller in the same process: a test's)."""
+    procs = _launch_procs()
+    before = set() if procs is None else set(procs.running_started())
+    try:
+        yield
+    finally:
+        procs = _launch_procs()
+        if procs is not None:
+            procs.stop_started(before)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -113,13 +116,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
-    before = _running_nodes()
     try:
-        with _terminating_signals_unwind():
-            try:
-                return int(args.handler(args) or 0)
-            finally:
-                _stop_started_nodes(keep=before)
+        with _terminating_signals_unwind(), _stopping_started_nodes():
+            return int(args.handler(args) or 0)
     except (ValueError, OSError) as exc:
         print(f"ppf-tma {args.command}: error: {exc}", file=sys.stderr)
         return 2
