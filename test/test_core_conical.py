@@ -13,17 +13,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ppf_tma.core.ambiguity import (
-    AmbiguityConfig,
-    MirrorPair,
-    PairEstimate,
-    bearing_prediction,
-    read_cone,
-    replay,
-    resolves,
-    same_contact,
-)
+from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
+from ppf_tma.core.ambiguity_rule import AmbiguityConfig, replay, resolves, same_contact
 from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.cone_reading import bearing_prediction, read_cone
 from ppf_tma.core.conical import (
     PORT,
     STARBOARD,

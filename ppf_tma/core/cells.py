@@ -15,7 +15,11 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ppf_tma.core.ambiguity import DEFAULT_MIN_TURN_DEG, DEFAULT_THRESHOLD_NATS, AmbiguityConfig
+from ppf_tma.core.ambiguity_rule import (
+    DEFAULT_MIN_TURN_DEG,
+    DEFAULT_THRESHOLD_NATS,
+    AmbiguityConfig,
+)
 from ppf_tma.core.filters import FILTERS, FilterConfig, LegOptions, MLEOptions, ppf_variant
 from ppf_tma.core.filters.config import (
     DEFAULT_LIKELIHOOD,
@@ -103,7 +107,7 @@ class CellSpec:
     :param bearings: what the filter is given, one of :data:`BEARING_KINDS` (a data
         condition, like the noise).
     :param ambiguity_threshold: ``conical`` cells: the log likelihood ratio, nats, that
-        resolves the ambiguity (:mod:`ppf_tma.core.ambiguity`).
+        resolves the ambiguity (:mod:`ppf_tma.core.ambiguity_rule`).
     :param ambiguity_min_turn_deg: ``conical`` cells: the axis turn, degrees, needed before.
     """
 

@@ -41,6 +41,8 @@ STARBOARD = 1
 """Side sign of a contact clockwise of the axis (``psi + theta``)."""
 PORT = -1
 """Side sign of a contact anticlockwise of the axis (``psi - theta``)."""
+MIRROR_SIDES = (STARBOARD, PORT)
+"""The sides of :func:`mirror_bearings`' two bearings, in their order."""
 CONE_TOLERANCE_RAD = 1e-9
 """A cone angle this far outside ``[0, pi]`` is taken as rounding (and clipped)."""
 
@@ -82,7 +84,7 @@ def true_bearing(
 def mirror_bearings(
     cone_rad: npt.ArrayLike, axis_rad: npt.ArrayLike
 ) -> tuple[FloatArray, FloatArray]:
-    """The two true bearings of a cone angle: ``(starboard, port)``.
+    """The two true bearings of a cone angle: ``(starboard, port)`` (:data:`MIRROR_SIDES`).
 
     :param cone_rad: cone angles in ``[0, pi]``.
     :param axis_rad: the array axis's true heading.

@@ -30,7 +30,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ppf_tma.core.ambiguity import AmbiguityConfig, MirrorPair, PairEstimate
+from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
+from ppf_tma.core.ambiguity_rule import AmbiguityConfig
 from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical import STARBOARD, array_axes, endfire_sigma, side_of, true_bearing
@@ -65,7 +66,7 @@ class ConicalRuns:
     :param hypothesis_errors_m: each hypothesis's position error ``(R, 2, K)`` (NaN once
         dropped; ``conical-known`` runs: the filter's in row 0).
     :param merged: whether the pair's two hypotheses were one contact after each scan
-        ``(R, K)`` (:func:`~ppf_tma.core.ambiguity.same_contact`; ``conical-known``: False).
+        ``(R, K)`` (:func:`~ppf_tma.core.ambiguity_rule.same_contact`; ``conical-known``: False).
     """
 
     errors_m: FloatArray
@@ -99,7 +100,7 @@ def track_conical(
     :param run_indices: which runs (before the cell's ``run_offset``).
     :param with_nees: also compute the NEES.
     :param recording: the pairs resolve by their ratio only, never by merging (a recording
-        for :func:`~ppf_tma.core.ambiguity.replay`, with a threshold never reached).
+        for :func:`~ppf_tma.core.ambiguity_rule.replay`, with a threshold never reached).
     """
     if not spec.conical:
         raise ValueError(f"track_conical needs a conical cell, got bearings={spec.bearings!r}")

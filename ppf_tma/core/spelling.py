@@ -14,7 +14,7 @@ study can run each filter tuned as a TMA engineer would, beside the others.  The
   (``regularise``; :meth:`~ppf_tma.core.filters.particle_base.ParticleFilterBase._regularise`);
 * ``lr=L`` and ``turn=D``: a towed array's resolution rule, the log likelihood ratio
   (``ambiguity_threshold``, nats) and the axis turn (``ambiguity_min_turn_deg``, degrees)
-  that resolve the left/right ambiguity (:mod:`ppf_tma.core.ambiguity`; cells with
+  that resolve the left/right ambiguity (:mod:`ppf_tma.core.ambiguity_rule`; cells with
   ``bearings`` conical);
 * ``legs=H``: detect the contact's leg changes, threshold ``H`` (``leg_threshold``; 0: off;
   :mod:`~ppf_tma.core.manoeuvre`);

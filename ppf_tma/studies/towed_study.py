@@ -19,7 +19,7 @@ default is) runs the cone angles through a mirror pair (:mod:`ppf_tma.core.ambig
 recorded to the end without resolving, and the same cone angles with the side known
 (``conical-known``, the paired reference: :mod:`ppf_tma.core.conical_runs`).  The
 recordings are replayed under the shipped resolution rule and a sweep of thresholds
-(:func:`~ppf_tma.core.ambiguity.replay`: the pair's rule, scan by scan; dropping the loser
+(:func:`~ppf_tma.core.ambiguity_rule.replay`: the pair's rule, scan by scan; dropping the loser
 changes nothing of the winner's filter, so a replay is what the tracker does).
 
 **Figures** (per turn size; intervals: Wilson for rates, percentile bootstrap for RMS):
@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from ppf_tma.core.ambiguity import AmbiguityConfig, replay
+from ppf_tma.core.ambiguity_rule import AmbiguityConfig, replay
 from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical_runs import track_conical

@@ -11,7 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ppf_tma.core.ambiguity import DEFAULT_MIN_TURN_DEG, DEFAULT_THRESHOLD_NATS, AmbiguityConfig
+from ppf_tma.core.ambiguity_rule import (
+    DEFAULT_MIN_TURN_DEG,
+    DEFAULT_THRESHOLD_NATS,
+    AmbiguityConfig,
+)
 from ppf_tma.core.filters import (
     FILTERS,
     FilterConfig,
