@@ -373,8 +373,8 @@ class TrackerRuntime:
             if self.tracker.contacts or len(self.tracker.odometry):
                 self.feed.clock_jumped(now_s, f"the clock changed ({jump.clock_change.name})")
             return
-        back = -jump.delta.nanoseconds * 1e-9
-        self.feed.clock_jumped(now_s, f"the ROS clock jumped back by {back:.3f} s")
+        back_s = -jump.delta.nanoseconds * 1e-9
+        self.feed.clock_jumped(now_s, f"the ROS clock jumped back by {back_s:.3f} s")
 
     def _lost(self, what: str) -> Callable[[Any], None]:
         def on_lost(info: Any) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from ppf_tma.core.montecarlo import CellSpec
+from ppf_tma.core.noise import Gaussian, StudentT
 from ppf_tma.core.spelling import label_of
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.studies.robust_grid import (
@@ -26,9 +27,9 @@ PAPER_TABLE1: dict[str, dict[int, tuple[float, ...]]] = {
 ABLATION_VARIANTS = ("transition", "max_entropy_init", "alg1")
 KALMAN_BASELINES = ("ekf", "mpekf", "rpekf", "ukf")
 """The Kalman-family filters added to Table 1's grid."""
-ROBUST_LIKELIHOOD = "student-t"
+ROBUST_LIKELIHOOD = StudentT.name
 """The particle filters told the noise is heavy-tailed (nu = 3) on Table 1's grid."""
-BATCH_LIKELIHOODS = ("gaussian", ROBUST_LIKELIHOOD)
+BATCH_LIKELIHOODS = (Gaussian.name, ROBUST_LIKELIHOOD)
 """The batch maximum-likelihood estimator ``mle`` on Table 1's grid: Gaussian and Student-t
 (nu = 3)."""
 

@@ -12,6 +12,7 @@ import math
 from collections.abc import Sequence
 
 from ppf_tma.core.cells import GATED_FILTERS
+from ppf_tma.core.noise import StudentT
 from ppf_tma.studies.robust_aggregate import (
     ALPHA,
     FilterKey,
@@ -130,7 +131,7 @@ def comparison_keys(results: Results) -> dict[str, FilterKey]:
     """
     entries = standings(results)
     roles: dict[str, FilterKey] = {"the best all-rounder": best_all_rounder(results).key}
-    student = _find(results, entries, {"filter": "ppf", "likelihood": "student-t"})
+    student = _find(results, entries, {"filter": "ppf", "likelihood": StudentT.name})
     plain = [e for e in student if untuned_but_likelihood(results, e.key)]
     tuned = [e for e in student if e not in plain]
     if tuned:
