@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
+from ppf_tma.core.ambiguity import ConeBearing, MirrorPair, PairEstimate
 from ppf_tma.core.ambiguity_rule import AmbiguityConfig, replay, resolves, same_contact
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.cone_reading import bearing_prediction, read_cone
@@ -209,9 +209,15 @@ def run_pair(
         make_filter(name, cfg, np.random.default_rng(5)),
     )
     pair = MirrorPair(filters, ambiguity)
-    out = [pair.initialise(float(cones[0]), float(axes[0]), own[0], float(times[0]), SIGMA)]
+    out = [
+        pair.initialise(
+            ConeBearing(float(cones[0]), float(axes[0]), own[0], float(times[0]), SIGMA)
+        )
+    ]
     for k in range(1, times.size):
-        out.append(pair.step(float(cones[k]), float(axes[k]), own[k], float(times[k]), SIGMA))
+        out.append(
+            pair.step(ConeBearing(float(cones[k]), float(axes[k]), own[k], float(times[k]), SIGMA))
+        )
     return pair, out
 
 
@@ -374,9 +380,11 @@ def test_a_hypothesis_whose_filter_fails_is_eliminated_but_the_turn_is_still_awa
     pair = MirrorPair(
         (make_filter(name, config, np.random.default_rng(5)), failing), AmbiguityConfig()
     )
-    outs = [pair.initialise(float(cones[0]), float(axes[0]), own[0], 0.0, SIGMA)]
+    outs = [pair.initialise(ConeBearing(float(cones[0]), float(axes[0]), own[0], 0.0, SIGMA))]
     for k in range(1, times.size):
-        outs.append(pair.step(float(cones[k]), float(axes[k]), own[k], float(times[k]), SIGMA))
+        outs.append(
+            pair.step(ConeBearing(float(cones[k]), float(axes[k]), own[k], float(times[k]), SIGMA))
+        )
     assert pair.alive == [0] and pair.log_ratio == math.inf
     assert not any(o.resolved for o in outs[: LEG_SCANS + 1])  # no turn yet
     assert all(o.leader == 0 and o.mirror is None for o in outs[5:])

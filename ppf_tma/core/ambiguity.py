@@ -67,6 +67,25 @@ SIDE_NAMES = {STARBOARD: "starboard", PORT: "port"}
 
 
 @dataclass(frozen=True)
+class ConeBearing:
+    """One conical bearing as a pair takes it.
+
+    :param cone_rad: the cone angle in ``[0, pi]``.
+    :param axis_rad: the array axis's true heading at its stamp.
+    :param ownship: the observer's state ``(4,)`` at its stamp.
+    :param time_s: its stamp.
+    :param sigma_rad: its broadside sigma (the pair widens it: :func:`endfire_sigma`,
+        :func:`~ppf_tma.core.cone_reading.read_cone`).
+    """
+
+    cone_rad: float
+    axis_rad: float
+    ownship: FloatArray
+    time_s: float
+    sigma_rad: float
+
+
+@dataclass(frozen=True)
 class PairEstimate:
     """A pair's output after one scan.
 
@@ -181,32 +200,24 @@ class MirrorPair:
 
     # -- steps ----------------------------------------------------------------------------
 
-    def initialise(
-        self,
-        cone_rad: float,
-        axis_rad: float,
-        ownship: FloatArray,
-        time_s: float,
-        sigma_rad: float,
-    ) -> PairEstimate:
+    def initialise(self, bearing: ConeBearing) -> PairEstimate:
         """Start both hypotheses from the first conical bearing, each on its birth side (the
         filters' prior bearing sigma is their configuration's: the caller widens it,
         :func:`ppf_tma.core.tracking.scans.contact_filter_config`).
 
-        :param cone_rad: the cone angle in ``[0, pi]``.
-        :param axis_rad: the array axis's true heading.
-        :param ownship: the observer's state ``(4,)``.
-        :param time_s: the bearing's stamp.
-        :param sigma_rad: its broadside sigma (recorded widened, for the outputs).
+        :param bearing: the bearing (its sigma is recorded widened, for the outputs).
         :raises ValueError: when both filters refuse it.
         """
-        sigma = float(endfire_sigma(cone_rad, sigma_rad))
+        cone_rad, axis_rad = bearing.cone_rad, bearing.axis_rad
+        sigma = float(endfire_sigma(cone_rad, bearing.sigma_rad))
         for h in self.alive:
             z = float(true_bearing(cone_rad, axis_rad, self.sides[h]))
             flt = self.filters[h]
             assert flt is not None
             try:
-                self._estimates[h] = flt.initialise(z, ownship, time_s, with_covariance=True)
+                self._estimates[h] = flt.initialise(
+                    z, bearing.ownship, bearing.time_s, with_covariance=True
+                )
             except ValueError:
                 self._eliminate(h, failed=True)
                 if not self.alive:
@@ -216,32 +227,20 @@ class MirrorPair:
         self.bearings = 1
         return self._output(False)
 
-    def step(
-        self,
-        cone_rad: float,
-        axis_rad: float,
-        ownship: FloatArray,
-        time_s: float,
-        sigma_rad: float,
-    ) -> PairEstimate:
+    def step(self, bearing: ConeBearing) -> PairEstimate:
         """Score, then update, each hypothesis with one conical bearing; resolve when the
         resolution rule's two conditions hold
         (:func:`~ppf_tma.core.ambiguity_rule.resolves`) (the loser is dropped at once).
 
-        :param cone_rad: the cone angle in ``[0, pi]``.
-        :param axis_rad: the array axis's true heading at its stamp.
-        :param ownship: the observer's state ``(4,)`` at its stamp.
-        :param time_s: its stamp, after the previous one.
-        :param sigma_rad: its broadside sigma (widened here:
-            :func:`~ppf_tma.core.cone_reading.read_cone`, with the sigma at each hypothesis's
-            predicted cone angle until the axis has turned).
+        :param bearing: the bearing, stamped after the previous one (its sigma is widened
+            here: :func:`~ppf_tma.core.cone_reading.read_cone`, with the sigma at each
+            hypothesis's predicted cone angle until the axis has turned).
         :raises ValueError: when every live hypothesis's filter refuses it (the pair is then
             unchanged).
         """
-        own = np.asarray(ownship, dtype=np.float64)
-        readings = {
-            h: self._read(h, cone_rad, axis_rad, own, time_s, sigma_rad) for h in self.alive
-        }
+        own = np.asarray(bearing.ownship, dtype=np.float64)
+        time_s = bearing.time_s
+        readings = {h: self._read(h, bearing) for h in self.alive}
         updated: dict[int, Estimate] = {}
         error: ValueError | None = None
         for h, reading in readings.items():
@@ -268,7 +267,7 @@ class MirrorPair:
             self.sides[h], self.bearings_used[h] = reading.side, reading.bearing_rad
             self.sigmas_used[h] = reading.sigma_rad
             self.log_likelihoods[h] += reading.log_likelihood
-        self._turn(axis_rad)
+        self._turn(bearing.axis_rad)
         self.bearings += 1
         return self._output(self._maybe_resolve())
 
@@ -371,28 +370,21 @@ class MirrorPair:
 
     # -- the parts ------------------------------------------------------------------------
 
-    def _read(
-        self,
-        h: int,
-        cone_rad: float,
-        axis_rad: float,
-        ownship: FloatArray,
-        time_s: float,
-        sigma_rad: float,
-    ) -> ConeReading:
-        """Hypothesis *h*'s :func:`~ppf_tma.core.cone_reading.read_cone` of a cone angle at
-        *time_s*: the broadside *sigma_rad* widened at the measured cone angle for the
-        candidates' likelihoods, and until the axis has turned at its predicted one for its
-        filter's update (:func:`~ppf_tma.core.cone_reading.predicted_sigma`;
+    def _read(self, h: int, bearing: ConeBearing) -> ConeReading:
+        """Hypothesis *h*'s :func:`~ppf_tma.core.cone_reading.read_cone` of a cone angle: the
+        broadside sigma widened at the measured cone angle for the candidates' likelihoods,
+        and until the axis has turned at its predicted one for its filter's update
+        (:func:`~ppf_tma.core.cone_reading.predicted_sigma`;
         :mod:`ppf_tma.core.cone_reading`, *Endfire*)."""
+        cone_rad, axis_rad, sigma_rad = bearing.cone_rad, bearing.axis_rad, bearing.sigma_rad
         flt, previous = self.filters[h], self._estimates[h]
         assert flt is not None and previous is not None
-        dt = check_interval(time_s - flt.time_s)
+        dt = check_interval(bearing.time_s - flt.time_s)
         predicted, variance = bearing_prediction(
             previous.state[0],
             self._covariance(previous),
             flt.ownship[0],
-            ownship,
+            np.asarray(bearing.ownship, dtype=np.float64),
             dt,
             flt.config.process_noise,
         )

@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
+from ppf_tma.core.ambiguity import ConeBearing, MirrorPair, PairEstimate
 from ppf_tma.core.ambiguity_rule import AmbiguityConfig
 from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.cells import CellSpec
@@ -227,7 +227,7 @@ def _run_pair(chunk: _Chunk, i: int, run: ContactRun, filter_seed: np.random.See
     width = window_scans(seen[None], seen.size, spec.init_scans)
     if spec.init_scans == 1:
         first = pair.initialise(
-            float(cones[0]), float(axis[0]), own[0], float(times[0]), sigma_rad
+            ConeBearing(float(cones[0]), float(axis[0]), own[0], float(times[0]), sigma_rad)
         )
         record(0, first)
     else:
@@ -247,7 +247,10 @@ def _run_pair(chunk: _Chunk, i: int, run: ContactRun, filter_seed: np.random.See
             record(k, est)
     for k in range(width, times.size):
         if seen[k]:
-            est = pair.step(float(cones[k]), float(axis[k]), own[k], float(times[k]), sigma_rad)
+            bearing = ConeBearing(
+                float(cones[k]), float(axis[k]), own[k], float(times[k]), sigma_rad
+            )
+            est = pair.step(bearing)
         else:
             est = pair.miss(own[k], float(times[k]))
         record(k, est)

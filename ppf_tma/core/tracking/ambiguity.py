@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import replace
 
-from ppf_tma.core.ambiguity import SIDE_NAMES, MirrorPair, PairEstimate
+from ppf_tma.core.ambiguity import SIDE_NAMES, ConeBearing, MirrorPair, PairEstimate
 from ppf_tma.core.conical import endfire_sigma
 from ppf_tma.core.filters import BearingFilter
 from ppf_tma.core.quality import QUALITY_UNOBSERVABLE
@@ -77,7 +77,7 @@ def step_pair(pair: MirrorPair, scan: Scan, default_sigma_rad: float) -> PairEst
     """
     assert scan.cone_rad is not None
     sigma = default_sigma_rad if scan.sigma_rad is None else scan.sigma_rad
-    return pair.step(scan.cone_rad, scan.axis_rad, scan.ownship, scan.time_s, sigma)
+    return pair.step(ConeBearing(scan.cone_rad, scan.axis_rad, scan.ownship, scan.time_s, sigma))
 
 
 def start_pair(pair: MirrorPair, scan: Scan, default_sigma_rad: float) -> PairEstimate:
@@ -90,7 +90,9 @@ def start_pair(pair: MirrorPair, scan: Scan, default_sigma_rad: float) -> PairEs
     """
     assert scan.cone_rad is not None
     sigma = default_sigma_rad if scan.sigma_rad is None else scan.sigma_rad
-    return pair.initialise(scan.cone_rad, scan.axis_rad, scan.ownship, scan.time_s, sigma)
+    return pair.initialise(
+        ConeBearing(scan.cone_rad, scan.axis_rad, scan.ownship, scan.time_s, sigma)
+    )
 
 
 def initiate_pair(
