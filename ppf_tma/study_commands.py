@@ -12,6 +12,7 @@ from ppf_tma.argtypes import (
     list_of,
     nonnegative_float,
     nonnegative_int,
+    positive_float,
     positive_int,
 )
 from ppf_tma.command_options import (
@@ -191,6 +192,15 @@ def _register_study(sub: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "runs; a geometry keeps its runs whatever the selection)",
     )
     p.add_argument(
+        "--target-turn-rate",
+        type=positive_float,
+        default=None,
+        metavar="DEG_S",
+        help="the turning geometries' target turn rate, deg/s (default: presets.toml's "
+        "target_turn_rate_deg_s, 0.5); the same seeds draw the same numbers, but a geometry "
+        "whose bound then exceeds its limit is drawn again, so the turning geometries differ",
+    )
+    p.add_argument(
         "--filters",
         type=list_of(filter_name),
         default=list(FILTER_NAMES),
@@ -244,6 +254,7 @@ def cmd_study(args: argparse.Namespace) -> int:
                 filter_settings=_changed_settings(args),
                 init_scans=args.init_scans,
                 target_motions=args.target_motions,
+                target_turn_rate_deg_s=args.target_turn_rate,
             )
     report = write_study_outputs(results, args.out, write_results=not args.report_only)
     print(f"{len(results['cells'])} cells x {results['runs']} runs in {results['seconds']:.0f} s")

@@ -234,3 +234,34 @@ def test_the_paper_scenario_is_constant_velocity() -> None:
     assert replace(paper, truth_process_noise=1e-5).target_motion == "ncv"
     both = replace(load_scenario("manoeuvre60"), truth_process_noise=1e-5)
     assert both.target_motion == "turn+ncv"
+
+
+def test_a_faster_target_turn_rate_draws_turns_at_it_and_leaves_the_other_draws() -> None:
+    """``target_turn_rate_deg_s`` (``ppf-tma study --target-turn-rate``): every turning
+    geometry's target turns at that rate, within its size and start intervals and under the
+    bound; the constant-velocity geometries are the default draws; the default rate's draws
+    are those of no option (the committed study's); a rate <= 0 is refused by name."""
+    default = draw_geometries(6)
+    assert draw_geometries(6, target_turn_rate_deg_s=DIST.target_turn_rate_deg_s) == default
+    fast = draw_geometries(6, target_turn_rate_deg_s=2.0)
+    for new, old in zip(fast, default, strict=True):
+        assert new.target_motion == old.target_motion
+        if new.target_motion == "cv":
+            assert new == old
+        if new.target_motion == "turn":
+            (turn,) = new.target.turns
+            assert abs(turn.rate_deg_s) == 2.0
+            size = abs(turn.rate_deg_s * turn.duration_s)
+            assert DIST.target_turn_size_deg[0] <= size <= DIST.target_turn_size_deg[1]
+            assert scenario_bound(new)[-1] <= DIST.max_final_bound_m
+    with pytest.raises(ScenarioError, match="target_turn_rate_deg_s"):
+        draw_geometries(3, target_turn_rate_deg_s=0.0)
+
+
+def test_study_command_takes_a_target_turn_rate(tmp_path: Path) -> None:
+    args = ["study", "--runs", "2", "--geometries", "2", "--filters", "ekf", "--noise"]
+    out = ["--out", str(tmp_path), "--workers", "1", "--target-motions", "turn"]
+    assert main([*args, "gaussian", *out, "--target-turn-rate", "2"]) == 0
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["target_turn_rate_deg_s"] == 2.0
+    assert [g["name"] for g in results["geometries"]] == ["paper", "geometry-2"]

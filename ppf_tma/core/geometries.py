@@ -317,7 +317,10 @@ def _draw_geometry(
 
 
 def draw_geometries(
-    count: int, seed: int | None = None, path: str | Path | None = None
+    count: int,
+    seed: int | None = None,
+    path: str | Path | None = None,
+    target_turn_rate_deg_s: float | None = None,
 ) -> list[Scenario]:
     """Draw *count* geometries (``geometry-1`` ...), each with its divergence threshold.
 
@@ -329,10 +332,20 @@ def draw_geometries(
     :param count: number of geometries (>= 0).
     :param seed: seed of the draws (default: the table's).
     :param path: preset file (default: the package's).
+    :param target_turn_rate_deg_s: the turning targets' rate, deg/s, > 0 (default: the
+        table's ``target_turn_rate_deg_s``).  The draws are the same numbers; a turning
+        geometry whose bound then exceeds ``max_final_bound_m`` is drawn again, so the
+        geometries after it differ.
     :raises ScenarioError: for an invalid table, or when no draw keeps the minimum range (or
-        a turning geometry's bound).
+        a turning geometry's bound), or for a rate <= 0.
     """
     dist = load_distribution(path)
+    if target_turn_rate_deg_s is not None:
+        if not target_turn_rate_deg_s > 0.0:
+            raise ScenarioError(
+                f"target_turn_rate_deg_s: must be > 0, got {target_turn_rate_deg_s!r}"
+            )
+        dist = replace(dist, target_turn_rate_deg_s=float(target_turn_rate_deg_s))
     base = load_presets(path)[dist.base] if dist.base else None
     if base is None:
         raise ScenarioError(f"{GEOMETRIES_TABLE}.base: unknown preset {dist.base!r}")

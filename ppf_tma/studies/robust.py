@@ -57,7 +57,10 @@ def study_geometries(
 
 
 def indexed_geometries(
-    count: int, seed: int | None, motions: Sequence[str] | None = None
+    count: int,
+    seed: int | None,
+    motions: Sequence[str] | None = None,
+    target_turn_rate_deg_s: float | None = None,
 ) -> list[tuple[int, Scenario]]:
     """``(g, scenario)``: the paper's scenario (``g = 0``), then geometry ``g`` of the
     *count* drawn for ``g = 1 .. count`` whose target moves as *motions* say.  ``g`` fixes
@@ -67,6 +70,8 @@ def indexed_geometries(
     :param seed: their seed (default: the preset file's).
     :param motions: target motions to keep (:data:`~ppf_tma.core.scenario.TARGET_MOTIONS`;
         None: all); the paper's scenario always stays.
+    :param target_turn_rate_deg_s: the turning targets' rate, deg/s (default: the preset
+        file's; :func:`~ppf_tma.core.geometries.draw_geometries`).
     :raises ValueError: for an unknown motion.
     """
     if motions is not None:
@@ -75,7 +80,9 @@ def indexed_geometries(
             raise ValueError(
                 f"unknown target motion {unknown}; choose from {', '.join(TARGET_MOTIONS)}"
             )
-    drawn = enumerate(draw_geometries(count, seed), start=1)
+    drawn = enumerate(
+        draw_geometries(count, seed, target_turn_rate_deg_s=target_turn_rate_deg_s), start=1
+    )
     kept = [(g, s) for g, s in drawn if motions is None or s.target_motion in motions]
     return [(0, load_scenario("paper")), *kept]
 
@@ -129,6 +136,7 @@ def run_robust_study(
     filter_settings: Mapping[str, Any] | None = None,
     init_scans: Sequence[int] = (1,),
     target_motions: Sequence[str] | None = None,
+    target_turn_rate_deg_s: float | None = None,
 ) -> dict[str, Any]:
     """Run the study; return its results (``results.json``'s content).
 
@@ -150,6 +158,9 @@ def run_robust_study(
     :param init_scans: the initiation windows of every filter (one cell each).
     :param target_motions: run only the random geometries whose target moves so (``cv``,
         ``turn``, ``ncv``; None: every one; the paper's scenario always runs).
+    :param target_turn_rate_deg_s: the turning geometries' target turn rate, deg/s (None: the
+        preset file's, 0.5; recorded in the results when given: other rates draw other
+        turning geometries).
     """
     settings = dict(filter_settings or {})
     unknown = [n for n in noises if n not in ALL_NOISES]
@@ -157,7 +168,9 @@ def run_robust_study(
         raise ValueError(f"unknown noise {unknown}; choose from {', '.join(ALL_NOISES)}")
     for text in filters:
         parse_filter(text)
-    scenarios = indexed_geometries(geometries, geometry_seed, target_motions)
+    scenarios = indexed_geometries(
+        geometries, geometry_seed, target_motions, target_turn_rate_deg_s
+    )
     cells: list[StudyCell] = []
     labels: list[tuple[Scenario, str]] = []
     for g, scenario in scenarios:
@@ -181,6 +194,8 @@ def run_robust_study(
         options = {"gate_sigmas": list(gate_sigmas), "filter_settings": settings}
     if target_motions is not None:
         options["target_motions"] = list(target_motions)
+    if target_turn_rate_deg_s is not None:
+        options["target_turn_rate_deg_s"] = target_turn_rate_deg_s
     return {
         **options,
         "seed": seed,
