@@ -18,7 +18,7 @@ from ppf_tma.core.filters.kalman_robust import UpdateRule, robust_variance
 from ppf_tma.core.filters.mpekf import B
 from ppf_tma.core.filters.ukf import unscented_bearing
 from ppf_tma.core.models import bearing_of, measure_bearings, wrap_angle
-from ppf_tma.core.noise import Huber
+from ppf_tma.core.noise import STUDENT_T_NU, Huber, StudentT
 from ppf_tma.core.presets import load_scenario
 
 SCENARIO = load_scenario("paper")
@@ -65,7 +65,7 @@ def test_huber_weight_is_the_fixed_point_of_irls() -> None:
     u = rng.uniform(-300.0, 300.0, 2000)
     k = 10.0 ** rng.uniform(-4.0, 0.5, 2000)
     c = 1.345
-    weight = 1.0 / robust_variance(UpdateRule("huber", huber_c=c), u, k, 1.0)
+    weight = 1.0 / robust_variance(UpdateRule(Huber(c)), u, k, 1.0)
     w = np.ones_like(u)
     for _ in range(20_000):
         residual = u / (1.0 + k * w)
@@ -79,7 +79,7 @@ def test_student_t_scale_solves_the_variational_fixed_point() -> None:
     u = rng.uniform(-300.0, 300.0, 2000)
     k = 10.0 ** rng.uniform(-4.0, 0.0, 2000)  # the prior bearing variance up to sigma^2
     nu = 3.0
-    scale = 1.0 / robust_variance(UpdateRule("student-t", nu, vb_iterations=10), u, k, 1.0)
+    scale = 1.0 / robust_variance(UpdateRule(StudentT(nu, vb_iterations=10)), u, k, 1.0)
     shrink = 1.0 / (1.0 + k * scale)
     expected = u * u * shrink * shrink + k * shrink
     np.testing.assert_allclose(scale, (nu + 1.0) / (nu + expected), rtol=1e-6)
@@ -152,9 +152,12 @@ def _influence_bound(rule: UpdateRule, p_h: np.ndarray, sigma: float) -> np.ndar
     """The largest state change one bearing can cause: ``|P h| psi_max / sigma`` with
     ``psi_max = c`` (Huber) or ``(nu + 1) / (2 sqrt(nu))`` (Student-t, the maximum of
     ``u (nu + 1) / (nu + u^2)``)."""
-    psi = (
-        rule.huber_c if rule.likelihood == "huber" else (rule.nu + 1.0) / (2 * math.sqrt(rule.nu))
-    )
+    model = rule.model
+    if isinstance(model, Huber):
+        psi = model.c
+    else:  # a Gaussian rule's bound is not used (it has none): Student-t's default nu
+        nu = model.nu if isinstance(model, StudentT) else STUDENT_T_NU
+        psi = (nu + 1.0) / (2 * math.sqrt(nu))
     return np.asarray(np.linalg.norm(p_h, axis=-1) * psi / sigma)
 
 

@@ -49,15 +49,7 @@ from ppf_tma.core.filters.kalman_common import (
     joseph,
     matvec,
 )
-from ppf_tma.core.noise import (
-    DEFAULT_LIKELIHOOD,
-    HUBER_C,
-    STUDENT_T_NU,
-    VB_ITERATIONS,
-    LikelihoodModel,
-    LikelihoodSettings,
-    likelihood_model,
-)
+from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, LikelihoodModel, likelihood_model
 
 
 @dataclass(frozen=True)
@@ -65,11 +57,9 @@ class UpdateRule:
     """What a Kalman filter's bearing update does beyond the Gaussian one (from a
     :class:`FilterConfig`).
 
-    :param likelihood: a name of :data:`~ppf_tma.core.noise.LIKELIHOOD_MODELS`, resolved into
-        :attr:`model` with the next three.
-    :param nu: degrees of freedom of ``student-t``.
-    :param huber_c: Huber's threshold ``c``.
-    :param vb_iterations: variational-Bayes iterations of ``student-t``.
+    :param model: the likelihood's object (:mod:`ppf_tma.core.noise`; a configuration's
+        :attr:`FilterConfig.likelihood_model`, the one resolution of its name): what the
+        robust update asks.
     :param gate_sigma: the gate on the normalised innovation (0: off).
     :param gate_max_consecutive: gated scans in a row after which the next is taken (0: never,
         a hard gate); the default is :class:`FilterConfig`'s
@@ -82,20 +72,11 @@ class UpdateRule:
         variance, as the mean's.
     """
 
-    likelihood: str = DEFAULT_LIKELIHOOD
-    nu: float = STUDENT_T_NU
-    huber_c: float = HUBER_C
-    vb_iterations: int = VB_ITERATIONS
+    model: LikelihoodModel = field(default_factory=lambda: likelihood_model(DEFAULT_LIKELIHOOD))
     gate_sigma: float = 0.0
     gate_max_consecutive: int = GATE_MAX_CONSECUTIVE
     guard: str = GATE_GUARD
     covariance_floor: bool = True
-    model: LikelihoodModel = field(init=False, repr=False, compare=False)
-    """The likelihood's object (:mod:`ppf_tma.core.noise`): what the update asks."""
-
-    def __post_init__(self) -> None:
-        settings = LikelihoodSettings(self.nu, self.huber_c, self.vb_iterations)
-        object.__setattr__(self, "model", likelihood_model(self.likelihood, settings))
 
     @classmethod
     def of(cls, config: FilterConfig, covariance_floor: bool = True) -> UpdateRule:
@@ -105,10 +86,7 @@ class UpdateRule:
         :param covariance_floor: see the class doc.
         """
         return cls(
-            config.likelihood,
-            config.likelihood_nu,
-            config.huber_c,
-            config.vb_iterations,
+            config.likelihood_model,
             config.gate_sigma,
             config.gate_max_consecutive,
             config.gate_guard,
