@@ -29,6 +29,7 @@ from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.scenario import TARGET_MOTIONS
 from ppf_tma.core.tolerance import STUDY_RTOL
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER
+from ppf_tma.studies.advice_conditions import PRIOR_MODES as ADVICE_PRIOR_MODES
 from ppf_tma.studies.advice_study import DEFAULT_GEOMETRIES as ADVICE_GEOMETRIES
 from ppf_tma.studies.advice_study import DEFAULT_RUNS as ADVICE_RUNS
 from ppf_tma.studies.advice_study import DEFAULT_SEED as ADVICE_SEED
@@ -313,6 +314,19 @@ def _register_advice_study(sub: argparse._SubParsersAction[argparse.ArgumentPars
     _add_size(p, ADVICE_RUNS, "start", ADVICE_GEOMETRIES, besides="the paper's start")
     p.add_argument("--seed", type=int, default=ADVICE_SEED, help="study seed")
     p.add_argument("--workers", type=positive_int, default=1, help="processes (default 1)")
+    p.add_argument(
+        "--prior",
+        choices=ADVICE_PRIOR_MODES,
+        default=ADVICE_PRIOR_MODES[0],
+        help="each run's prior range: drawn per run about the truth (default), or fixed, the "
+        "scenario's one prior on every run (the study before the draw)",
+    )
+    p.add_argument(
+        "--no-late-turn",
+        dest="late_turn",
+        action="store_false",
+        help="skip the condition whose target turns after the advice",
+    )
     p.add_argument("--out", type=Path, default=Path("out/advice"))
     p.set_defaults(handler=cmd_advice_study)
 
@@ -320,7 +334,13 @@ def _register_advice_study(sub: argparse._SubParsersAction[argparse.ArgumentPars
 def cmd_advice_study(args: argparse.Namespace) -> int:
     """``ppf-tma advise-study``."""
     results = run_advice_study(
-        args.runs, args.geometries, args.seed, args.workers, args.geometry_seed
+        args.runs,
+        args.geometries,
+        args.seed,
+        args.workers,
+        args.geometry_seed,
+        args.prior,
+        args.late_turn,
     )
     report = write_advice_outputs(results, args.out)
     default = results["summary"][results["default_variant"]]
@@ -330,6 +350,13 @@ def cmd_advice_study(args: argparse.Namespace) -> int:
         f"median; geometries meeting both goals: {default['meets_both']['count']} of "
         f"{default['geometries']} ({default['attainable']} attainable)"
     )
+    late = results.get("late_turn")
+    if late:
+        turned = late["summary"][results["default_variant"]]
+        print(
+            f"target turning after the advice: {turned['meets_both']['count']} of "
+            f"{turned['geometries']} geometries meet both goals"
+        )
     print(f"{results['geometries'] + 1} starts x {args.runs} runs in {results['seconds']:.0f} s")
     print(f"wrote {report}")
     return 0

@@ -17,6 +17,13 @@ A geometry on which even the best candidate is above 0.5 x the median cannot mee
 goal whatever the advice: the report counts those (``attainable``) and says so.  Geometry
 ``g`` (0: the paper's start) uses runs ``g * 10^6 + r`` of the seed.  The starts are
 independent: ``--workers`` spreads them over processes (the numbers do not depend on it).
+
+Two conditions besides the geometry (:mod:`ppf_tma.studies.advice_conditions`): each run's
+prior range is drawn (``prior="drawn"``, the default: the truth a draw from the prior the
+tracker states) or the scenario's one prior on every run (``"fixed"``, the study before the
+draw); and, unless ``late_turn`` is off, every start whose target does not turn is flown
+again with the target turning once after the advice (the same runs, the default variant and
+the oracle only), against the same starts without the turn.
 """
 
 from __future__ import annotations
@@ -44,7 +51,13 @@ from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.spelling import spelling_of
 from ppf_tma.core.statistics import wilson_interval
 from ppf_tma.interface.default_tracker import default_cell
-from ppf_tma.studies.advice_trials import ORACLE, VARIANTS, run_trial
+from ppf_tma.studies.advice_conditions import (
+    PRIOR_MODES,
+    draw_priors,
+    initial_range_m,
+    late_turn_start,
+)
+from ppf_tma.studies.advice_trials import ORACLE, VARIANTS, Variant, run_trial
 from ppf_tma.studies.results_file import write_finite_json
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
 
@@ -87,7 +100,14 @@ def _rms(errors: np.ndarray) -> float:
 
 
 def start_record(
-    index: int, start: Scenario, at_s: float, spec: CellSpec, seed: int, runs: int
+    index: int,
+    start: Scenario,
+    at_s: float,
+    spec: CellSpec,
+    seed: int,
+    runs: int,
+    prior: str = PRIOR_MODES[0],
+    variants: Sequence[Variant] = VARIANTS,
 ) -> dict[str, Any]:
     """One start's trial as plain data (module doc).
 
@@ -97,10 +117,18 @@ def start_record(
     :param spec: the tracker's cell.
     :param seed: the study's seed.
     :param runs: runs.
+    :param prior: :data:`~ppf_tma.studies.advice_conditions.PRIOR_MODES`.
+    :param variants: the advice variants (the oracle is always advised).
     """
+    if prior not in PRIOR_MODES:
+        raise ValueError(f"prior must be one of {PRIOR_MODES}, got {prior!r}")
     cell = replace(spec, run_offset=index * RUNS_PER_GEOMETRY)
     tick = time.perf_counter()
-    trial = run_trial(start, cell, at_s, LegRequest(), seed, runs)
+    priors = draw_priors(start, seed, cell.run_offset, runs) if prior == "drawn" else None
+    trial = run_trial(start, cell, at_s, LegRequest(), seed, runs, priors, variants)
+    prior_ranges = np.array(
+        [start.prior.range_m] * runs if priors is None else [p.range_m for p in priors]
+    )
     rms = [_rms(trial.final_errors_m[:, c]) for c in range(len(trial.legs))]
     best, median = min(rms), float(np.median(rms))
     # each run on the leg it flew best: what a per-run choice could do knowing the future
@@ -137,6 +165,10 @@ def start_record(
                 "predicted_range_sigma_m_median": float(
                     np.median(trial.predicted_sigma_m[VARIANTS[0].name][:, c])
                 ),
+                "predicted_score_median": {
+                    name: float(np.median(score[:, c]))
+                    for name, score in trial.predicted_score.items()
+                },
             }
             for c, leg in enumerate(trial.legs)
         ],
@@ -149,11 +181,23 @@ def start_record(
         "clairvoyant_meets_both": clairvoyant <= BEST_FACTOR * best
         and clairvoyant <= MEDIAN_FACTOR * median,
         "error_at_advice_m_median": float(np.median(trial.at_errors_m)),
+        "prior": _prior_record(prior, prior_ranges, initial_range_m(start)),
         "advised": advised,
         "advice_ms_median": 1e3 * trial.advice_s,
         "seconds": time.perf_counter() - tick,
         "_finals": trial.final_errors_m.tolist(),
         "_chosen": {k: v.tolist() for k, v in trial.chosen.items()},
+    }
+
+
+def _prior_record(mode: str, ranges_m: np.ndarray, truth_m: float) -> dict[str, Any]:
+    """A start's priors: the mode, the true initial range and the prior range over it."""
+    ratio = ranges_m / truth_m
+    return {
+        "mode": mode,
+        "true_range_m": truth_m,
+        "range_over_truth_quantiles": [float(v) for v in np.quantile(ratio, [0.05, 0.5, 0.95])],
+        "within_10_percent": float(np.mean(np.abs(np.log(ratio)) <= math.log(1.1))),
     }
 
 
@@ -215,6 +259,8 @@ def run_advice_study(
     seed: int = DEFAULT_SEED,
     workers: int = 1,
     geometry_seed: int | None = None,
+    prior: str = PRIOR_MODES[0],
+    late_turn: bool = True,
 ) -> dict[str, Any]:
     """Run the study; return ``results.json``'s content.
 
@@ -223,29 +269,43 @@ def run_advice_study(
     :param seed: the study's seed.
     :param workers: processes (1: this one).
     :param geometry_seed: the geometries' seed (default: the preset file's).
+    :param prior: :data:`~ppf_tma.studies.advice_conditions.PRIOR_MODES` (module doc).
+    :param late_turn: also fly the starts whose target does not turn with a late turn.
     """
+    if prior not in PRIOR_MODES:
+        raise ValueError(f"prior must be one of {PRIOR_MODES}, got {prior!r}")
     started = time.perf_counter()
     spec = default_cell()
     starts = study_starts(geometries, geometry_seed)
-    args = [(i, s, at, spec, seed, runs) for i, (s, at) in enumerate(starts)]
+    args: list[_StartArgs] = [
+        (i, s, at, spec, seed, runs, prior, VARIANTS) for i, (s, at) in enumerate(starts)
+    ]
+    if late_turn:
+        args += [
+            (i, late_turn_start(s, at, seed, i), at, spec, seed, runs, prior, VARIANTS[:1])
+            for i, (s, at) in enumerate(starts)
+            if not s.target.turns
+        ]
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
             records = list(pool.map(_start_record, args))
     else:
         records = [_start_record(a) for a in args]
-    paper, others = records[0], records[1:]
-    names = [v.name for v in VARIANTS] + [ORACLE]
     for record in records:  # every start's intervals (the paper's and the geometries')
-        for name in names:
+        for name in record["advised"]:
             record["advised"][name].update(_bootstrap(record, name, seed))
     for record in records:
         record.pop("_finals")
         record.pop("_chosen")
-    return {
+    main, late = records[: len(starts)], records[len(starts) :]
+    paper, others = main[0], main[1:]
+    names = [v.name for v in VARIANTS] + [ORACLE]
+    results: dict[str, Any] = {
         "seed": seed,
         "runs": runs,
         "geometries": len(others),
         "workers": workers,
+        "prior": prior,
         "filter": spelling_of(spec),
         "variants": {
             v.name: {
@@ -273,9 +333,37 @@ def run_advice_study(
             for motion in dict.fromkeys(r["target_motion"] for r in others)
         },
     }
+    if late_turn:
+        results["late_turn"] = late_turn_results(late, main)
+    return results
 
 
-def _start_record(args: tuple[int, Scenario, float, CellSpec, int, int]) -> dict[str, Any]:
+def late_turn_results(
+    late: Sequence[dict[str, Any]], main: Sequence[dict[str, Any]]
+) -> dict[str, Any]:
+    """The late-turn condition (module doc): its records, the default variant's and the
+    oracle's fractions over its geometries, and the same geometries' without the turn.
+
+    :param late: the late-turn starts' records (the paper's first when it is one).
+    :param main: every start's record without the turn (index order, the paper's first).
+    """
+    by_index = {r["index"]: r for r in main}
+    paper = next((r for r in late if r["index"] == 0), None)
+    others = [r for r in late if r["index"] != 0]
+    same = [by_index[r["index"]] for r in others]
+    names = list(late[0]["advised"]) if late else []
+    return {
+        "paper": paper,
+        "starts": list(others),
+        "summary": {name: _fractions(others, name) for name in names},
+        "without_turn": {name: _fractions(same, name) for name in names},
+    }
+
+
+_StartArgs = tuple[int, Scenario, float, CellSpec, int, int, str, Sequence[Variant]]
+
+
+def _start_record(args: _StartArgs) -> dict[str, Any]:
     return start_record(*args)
 
 
@@ -296,13 +384,14 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "# Leg advice: the advised leg against every leg flown",
         "",
         f"Generated by `ppf-tma advise-study --runs {results['runs']} --geometries "
-        f"{results['geometries']}` (seed {results['seed']}, {results['workers']} "
+        f"{results['geometries']}{_options_text(results)}` (seed {results['seed']}, "
+        f"{results['workers']} "
         f"process(es), {results['seconds']:.0f} s). The tracker is the shipped default "
         f"({results['filter']}). On each start the tracker runs to the advice's time, each "
         "run's solution is advised (12 courses, 0.5°/s, to the last scan; "
         "`ppf_tma/core/advice.py`) and every candidate is flown to the end by a copy of that "
         "run's filter on the bearings it brings (common random numbers). The advised leg's "
-        "final RMS is over the legs each run's own advice picked.",
+        "final RMS is over the legs each run's own advice picked. " + _prior_text(results),
         "",
         f"Goals: advised final RMS ≤ {goals['best_factor']:g} × the best candidate's and ≤ "
         f"{goals['median_factor']:g} × the median candidate's, on the paper's start and on ≥ "
@@ -401,11 +490,7 @@ def advice_markdown(results: dict[str, Any]) -> str:
     ]
     for r in [paper, *results["starts"]]:
         a = r["advised"][default]
-        met = (
-            "both"
-            if a["meets_best"] and a["meets_median"]
-            else ("best" if a["meets_best"] else ("median" if a["meets_median"] else "none"))
-        )
+        met = _met(a)
         note = "" if r["attainable"] else " (median unattainable)"
         lines.append(
             f"| {r['name']} | {r['target_motion']} | {r['at_s']:.0f} s | "
@@ -462,7 +547,97 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "docs/studies.md.",
         "",
     ]
+    if results.get("late_turn"):
+        lines += late_turn_lines(results)
     return "\n".join(lines) + "\n"
+
+
+def _options_text(results: dict[str, Any]) -> str:
+    """The study's options besides its size, as given on the command line."""
+    text = " --prior fixed" if results.get("prior", "fixed") == "fixed" else ""
+    return text + ("" if results.get("late_turn") else " --no-late-turn")
+
+
+def _prior_text(results: dict[str, Any]) -> str:
+    """How the runs' priors were set (:mod:`ppf_tma.studies.advice_conditions`)."""
+    if results.get("prior", "fixed") == "fixed":
+        return (
+            "Prior: the scenario's one prior on every run (`--prior fixed`; range 10 ± 3.5 km "
+            "at the first scan), which sits near the truth on some starts by chance."
+        )
+    within = [r["prior"]["within_10_percent"] for r in [results["paper"], *results["starts"]]]
+    return (
+        "Prior: each run's own (`--prior drawn`, `ppf_tma/studies/advice_conditions.py`): "
+        "range R̄ = R₀ exp(s ε) at the first scan, R₀ the true range, s = 0.35 the "
+        "scenario prior's relative σ (kept: σ_R = s R̄), ε a standard normal discretised to "
+        "10 equally likely values, each run's own draw; the truth is a draw from the prior "
+        "the tracker states, and a run's prior is within 10 % of the truth on "
+        f"{_pct(float(np.mean(within)))} of the runs."
+    )
+
+
+def late_turn_lines(results: dict[str, Any]) -> list[str]:
+    """The report's section on the late-turn condition.
+
+    :param results: the study's results with ``late_turn``.
+    """
+    late = results["late_turn"]
+    default = results["default_variant"]
+    with_turn, without = late["summary"][default], late["without_turn"][default]
+    oracle, oracle_without = late["summary"][ORACLE], late["without_turn"][ORACLE]
+    n = with_turn["geometries"]
+    lines = [
+        "## A target that turns after the advice",
+        "",
+        "Every start whose target does not turn (the paper's, the cv and ncv geometries) "
+        "flown again, the same runs, with the target turning once after the advised leg has "
+        "begun (`late_turn_start`: from 20-40 % of the way from the advice to the last scan, "
+        "30-150° to port or starboard at 0.5°/s); the default variant and the oracle. The "
+        "advice plans on the constant-velocity solution and cannot foresee the turn.",
+        "",
+        "| condition | geometries | attainable | ≤ 1.1 × best | ≤ 0.5 × median | both | "
+        "oracle: both |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for label, f, o in (
+        ("without the turn", without, oracle_without),
+        ("target turns after the advice", with_turn, oracle),
+    ):
+        lines.append(
+            f"| {label} | {f['geometries']} | {f['attainable']} | {_frac(f['meets_best'])} | "
+            f"{_frac(f['meets_median'])} | {_frac(f['meets_both'])} | "
+            f"{_frac(o['meets_both'])} |"
+        )
+    lines += [
+        "",
+        "| start | late turn | best (course) | median | advised (courses picked) | / best | "
+        "/ median | met | met without the turn |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    by_index = {r["index"]: r for r in [results["paper"], *results["starts"]]}
+    starts = ([late["paper"]] if late.get("paper") else []) + late["starts"]
+    for r in starts:
+        a, before = r["advised"][default], by_index[r["index"]]["advised"][default]
+        turn = r["description"].rsplit("; late target turn ", 1)[-1]
+        lines.append(
+            f"| {r['name']} | {turn} | {r['best_rms_m']:.0f} m ({r['best_course_deg']:.0f}°) | "
+            f"{r['median_rms_m']:.0f} m | {a['rms_m']:.0f} m ({_chosen_text(a)}) | "
+            f"{_with_ci(a, 'over_best')} | {_with_ci(a, 'over_median')} | {_met(a)} | "
+            f"{_met(before)} |"
+        )
+    if n:
+        lines += [
+            "",
+            f"With the late turn {with_turn['meets_both']['count']} of {n} geometries meet "
+            f"both goals, {without['meets_both']['count']} of the same {n} without it.",
+        ]
+    return [*lines, ""]
+
+
+def _met(advised: dict[str, Any]) -> str:
+    if advised["meets_best"] and advised["meets_median"]:
+        return "both"
+    return "best" if advised["meets_best"] else ("median" if advised["meets_median"] else "none")
 
 
 def _reachable_text(summary: dict[str, Any], goals: dict[str, Any]) -> str:

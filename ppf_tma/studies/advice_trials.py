@@ -34,8 +34,10 @@ from ppf_tma.core.advice import (
     leg_ownship,
 )
 from ppf_tma.core.arrays import FloatArray, IntArray
-from ppf_tma.core.batch_runs import cell_filter, simulate_batch, track_batch
+from ppf_tma.core.batch_runs import RunBatch, cell_filter, simulate_batch, track_batch
 from ppf_tma.core.cells import CellSpec
+from ppf_tma.core.filters.base import BearingFilter
+from ppf_tma.core.filters.config import PriorConfig
 from ppf_tma.core.metrics import position_error
 from ppf_tma.core.scenario import Scenario
 
@@ -164,12 +166,14 @@ def run_trial(
     request: LegRequest,
     seed: int,
     runs: int,
+    priors: Sequence[PriorConfig] | None = None,
+    variants: Sequence[Variant] = VARIANTS,
 ) -> TrialResult:
     """Fly every candidate leg of *start* from *at_s* and advise every run (module doc):
-    :func:`fly_start`, then :func:`advise_flights` with :data:`VARIANTS` and the oracle.
-    The parameters and the error are :func:`fly_start`'s.
+    :func:`fly_start`, then :func:`advise_flights` with *variants* and the oracle.
+    The other parameters and the error are :func:`fly_start`'s.
     """
-    return advise_flights(fly_start(start, spec, at_s, request, seed, runs))
+    return advise_flights(fly_start(start, spec, at_s, request, seed, runs, priors), variants)
 
 
 def fly_start(
@@ -179,6 +183,7 @@ def fly_start(
     request: LegRequest,
     seed: int,
     runs: int,
+    priors: Sequence[PriorConfig] | None = None,
 ) -> Flights:
     """Track *start* to *at_s*, then fly every candidate leg to the end (module doc).
 
@@ -189,7 +194,11 @@ def fly_start(
         time to the last scan).
     :param seed: the study's seed.
     :param runs: runs.
-    :raises ValueError: when *at_s* leaves fewer than one scan before or after it.
+    :param priors: each run's prior (None: the start's on every run); the runs of one prior
+        are tracked as one batch (a filter has one prior), so a run's numbers do not depend
+        on which others share its batch.
+    :raises ValueError: when *at_s* leaves fewer than one scan before or after it, or for a
+        number of priors other than *runs*.
     """
     times = start.scan_times
     k_at = int(np.searchsorted(times, at_s, side="right")) - 1
@@ -204,29 +213,36 @@ def fly_start(
     for b in batches[1:]:  # common random numbers: the same bearings before the leg
         if not np.array_equal(b.bearings[:, : k_at + 1], batches[0].bearings[:, : k_at + 1]):
             raise AssertionError("the legs' bearings differ before the leg starts")
-    flt = cell_filter(start, spec, seed, indices)
     own_times = start.ownship.state(times)
     first = batches[0]
-    est = None
-    for _, scan_est in track_batch(
-        flt, first, times, own_times, spec.init_scans, True, width=spec.init_scans, stop=k_at + 1
-    ):
-        est = scan_est
-    assert est is not None and est.covariance is not None
-    at_errors = position_error(est.state, first.relative[:, k_at])
-    model = spec.filter_config(start).likelihood_model
+    groups = _prior_groups(start, priors, runs)
+    states = np.zeros((runs, 4))
+    covariances = np.zeros((runs, 4, 4))
     finals = np.zeros((runs, len(legs)))
-    for c, (scenario, batch) in enumerate(zip(scenarios, batches, strict=True)):
-        leg_flt = copy.deepcopy(flt)
-        own = scenario.ownship.state(times)
-        leg_detected = None if batch.detected.all() else batch.detected
-        state = est.state
-        for k in range(k_at + 1, times.size):
-            mask = None if leg_detected is None else leg_detected[:, k]
-            state = leg_flt.step(
-                batch.bearings[:, k], own[k], float(times[k]), detected=mask
-            ).state
-        finals[:, c] = position_error(state, batch.relative[:, -1])
+    for prior, rows in groups.items():
+        tracked = replace(start, prior=prior)
+        flt = cell_filter(tracked, spec, seed, rows)
+        est = None
+        for _, scan_est in track_batch(
+            flt,
+            _batch_rows(first, rows),
+            times,
+            own_times,
+            spec.init_scans,
+            True,
+            width=spec.init_scans,
+            stop=k_at + 1,
+        ):
+            est = scan_est
+        assert est is not None and est.covariance is not None
+        states[rows] = est.state
+        covariances[rows] = np.asarray(est.covariance)
+        for c, (scenario, batch) in enumerate(zip(scenarios, batches, strict=True)):
+            finals[rows, c] = _fly_leg(
+                copy.deepcopy(flt), scenario, _batch_rows(batch, rows), k_at
+            )
+    at_errors = position_error(states, first.relative[:, k_at])
+    model = spec.filter_config(start).likelihood_model
     return Flights(
         at_s,
         own_at,
@@ -234,13 +250,46 @@ def fly_start(
         legs,
         finals,
         float(times[k_at]),
-        est.state + own_times[k_at],
-        np.asarray(est.covariance),
+        states + own_times[k_at],
+        covariances,
         first.relative[:, k_at] + own_times[k_at],
         at_errors,
         start.scan_interval_s,
         model.information(start.bearing_sigma_rad),
     )
+
+
+def _prior_groups(
+    start: Scenario, priors: Sequence[PriorConfig] | None, runs: int
+) -> dict[PriorConfig, list[int]]:
+    """The runs of each prior, in run order (one group: the start's prior)."""
+    if priors is None:
+        return {start.prior: list(range(runs))}
+    if len(priors) != runs:
+        raise ValueError(f"priors: {len(priors)} given for {runs} runs")
+    groups: dict[PriorConfig, list[int]] = {}
+    for r, prior in enumerate(priors):
+        groups.setdefault(prior, []).append(r)
+    return groups
+
+
+def _batch_rows(batch: RunBatch, rows: Sequence[int]) -> RunBatch:
+    """The runs *rows* of *batch*."""
+    return RunBatch(batch.relative[rows], batch.bearings[rows], batch.detected[rows])
+
+
+def _fly_leg(flt: BearingFilter, scenario: Scenario, batch: RunBatch, k_at: int) -> FloatArray:
+    """*flt* (tracked to scan *k_at*) stepped to the last scan on *scenario*'s ownship and
+    *batch*'s bearings; the runs' final position errors."""
+    times = scenario.scan_times
+    own = scenario.ownship.state(times)
+    detected = None if batch.detected.all() else batch.detected
+    state = None
+    for k in range(k_at + 1, times.size):
+        mask = None if detected is None else detected[:, k]
+        state = flt.step(batch.bearings[:, k], own[k], float(times[k]), detected=mask).state
+    assert state is not None
+    return position_error(state, batch.relative[:, -1])
 
 
 def advise_flights(flights: Flights, variants: Sequence[Variant] = VARIANTS) -> TrialResult:
