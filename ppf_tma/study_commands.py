@@ -30,10 +30,11 @@ from ppf_tma.core.scenario import TARGET_MOTIONS
 from ppf_tma.core.tolerance import STUDY_RTOL
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER
 from ppf_tma.studies.advice_conditions import PRIOR_MODES as ADVICE_PRIOR_MODES
+from ppf_tma.studies.advice_report import write_advice_outputs
 from ppf_tma.studies.advice_study import DEFAULT_GEOMETRIES as ADVICE_GEOMETRIES
 from ppf_tma.studies.advice_study import DEFAULT_RUNS as ADVICE_RUNS
 from ppf_tma.studies.advice_study import DEFAULT_SEED as ADVICE_SEED
-from ppf_tma.studies.advice_study import run_advice_study, write_advice_outputs
+from ppf_tma.studies.advice_study import run_advice_study
 from ppf_tma.studies.compare import NEES_LIMIT, TIMING_KEYS, compare
 from ppf_tma.studies.paper import run_paper_study, write_paper_outputs
 from ppf_tma.studies.quality_study import DEFAULT_GEOMETRIES as QUALITY_GEOMETRIES

@@ -22,7 +22,7 @@ from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.interface.markers import QUALITY_COLORS
 from ppf_tma.interface.simulated_advice import track_simulation
-from ppf_tma.studies.advice_study import miss_causes, miss_text, prediction_rank_correlation
+from ppf_tma.studies.advice_report import miss_causes, miss_text, prediction_rank_correlation
 from ppf_tma.studies.operator_plot import PlotInputs, operator_figure, operator_plot
 
 
@@ -134,9 +134,40 @@ def test_advise_study_writes_results_figure_and_report(
         "horizon_s": 0.0,
     }
     assert len(results["starts"]) == 1
+    # each run's prior drawn about the truth (advice_conditions), recorded per start
+    assert results["prior"] == "drawn" and paper["prior"]["mode"] == "drawn"
+    assert paper["prior"]["true_range_m"] == pytest.approx(9986.0, abs=1.0)
+    low, mid, high = paper["prior"]["range_over_truth_quantiles"]
+    assert 0.4 < low <= mid <= high < 2.5
+    assert set(paper["legs"][0]["predicted_score_median"]) == set(results["summary"])
+    # the starts whose target holds its course flown again with a late target turn
+    late = results["late_turn"]
+    assert late["paper"]["index"] == 0 and [r["index"] for r in late["starts"]] == [1]
+    assert late["paper"]["target_motion"] == "turn"
+    assert set(late["paper"]["advised"]) == {"range_sigma", "oracle"}
+    assert set(late["summary"]) == set(late["without_turn"]) == {"range_sigma", "oracle"}
+    assert "target turning after the advice:" in printed
     report = (out / "report.md").read_text()
     assert "# Leg advice" in report and "## Misses" in report
+    assert "## A target that turns after the advice" in report and "--prior drawn" in report
     assert (out / "fig_advice.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_advise_study_keeps_the_fixed_prior_reachable(tmp_path: Path) -> None:
+    """``--prior fixed --no-late-turn`` is the study before the draw: the scenario's one prior
+    on every run (10 km, within 10 % of the paper's truth at 9.99 km), no late turn, and the
+    report's command says so."""
+    out = tmp_path / "fixed"
+    args = ["advise-study", "--runs", "2", "--geometries", "0", "--prior", "fixed"]
+    assert main([*args, "--no-late-turn", "--out", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert results["prior"] == "fixed" and "late_turn" not in results
+    prior = results["paper"]["prior"]
+    assert prior["mode"] == "fixed" and prior["within_10_percent"] == 1.0
+    assert prior["range_over_truth_quantiles"] == pytest.approx([1.0014] * 3, abs=1e-4)
+    report = (out / "report.md").read_text()
+    assert "`ppf-tma advise-study --runs 2 --geometries 0 --prior fixed --no-late-turn`" in report
+    assert "## A target that turns" not in report
 
 
 def test_plot_draws_the_operators_picture(
@@ -232,7 +263,7 @@ def _start(
 
 
 def test_a_miss_is_given_its_causes() -> None:
-    """The report's "why" of a miss (advice_study.miss_causes): the median goal out of reach,
+    """The report's "why" of a miss (advice_report.miss_causes): the median goal out of reach,
     a target that turns later, the solution's error (the oracle meets what the advice
     missed) or the criterion (the oracle misses it too)."""
     met = {"meets_best": True, "meets_median": True, "over_best": 1.0, "over_median": 0.3}

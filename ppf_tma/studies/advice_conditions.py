@@ -15,7 +15,7 @@ s`` with ``s = sigma_R / R̄``), and run ``r`` gets
 with ``R_0`` the start's true range at the first scan (its noise-free paths), ``s`` the
 scenario prior's relative sigma (0.35) and ``eps_r`` drawn from a normal discretised to
 :data:`PRIOR_STRATA` equally likely values, the midpoints ``Phi^-1((j + 1/2) / S)`` of its
-``S`` quantile strata (their standard deviation is 0.96 at ``S`` = 10).  The discretisation
+``S`` quantile strata (their standard deviation is 0.94 at ``S`` = 10).  The discretisation
 lets the runs that drew the same stratum share one batched filter (a prior is one number per
 filter); each run draws its stratum with its own generator, from :func:`prior_seed`.
 
