@@ -174,7 +174,8 @@
     # Wall seconds a bearing newer than the newest odometry waits for it (0: no wait).
     # Range [0, 3600].
     odom_wait_s: 0.5
-    # Most bearings waiting for odometry at once.
+    # Most bearings each of the feed's holds keeps at once: waiting for the odometry of their
+    # stamp, in the reorder window, parked while a time jump waits for agreement.
     # Range [1, 1000000].
     max_held_bearings: 1000
     # Odometry history kept, s.

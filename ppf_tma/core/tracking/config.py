@@ -333,7 +333,11 @@ class TrackerConfig:
         high=3600.0,
     )
     max_held_bearings: int = setting(
-        1000, "Most bearings waiting for odometry at once.", low=1, high=1_000_000
+        1000,
+        "Most bearings each of the feed's holds keeps at once: waiting for the odometry of "
+        "their stamp, in the reorder window, parked while a time jump waits for agreement.",
+        low=1,
+        high=1_000_000,
     )
     odom_buffer_s: float = setting(120.0, "Odometry history kept, s.", low=1e-3, high=86_400.0)
     contact_timeout: float = setting(
