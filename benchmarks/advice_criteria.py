@@ -5,19 +5,19 @@ study's flights cached once, every criterion scored on them.
     .venv/bin/python benchmarks/advice_criteria.py score --cache DIR [--criteria a,b,...]
     .venv/bin/python benchmarks/advice_criteria.py hypotheses --cache DIR
 
-``fly`` runs :func:`ppf_tma.studies.advice_trials.fly_start` on every start of
-``ppf-tma advise-study`` (the same starts, seed and runs: the same numbers as a study of that
-size) and writes each start's flights to ``DIR/start-NN.npz`` (a start already there is
-kept: delete the directory after changing the tracker).  ``score`` advises every run of every
-start with each criterion of :data:`ppf_tma.core.advice.CRITERIA` (or those given, spelled
-``CRITERION[:HYPOTHESES][@HORIZON_S]``, e.g. ``rollout:8``, ``range_sigma:1@1200``), each at
-the solution and on the oracle's true state, and prints the study's figures per criterion:
-the geometries within 1.1 x the best, within 0.5 x the median, both (Wilson 95 %
-intervals), both of the attainable, the median over the geometries of the advised / best
-ratio and of Spearman's rank correlation between the criterion (the median over the runs)
-and the final RMS flown, the paper start's result, and how often the criterion picks the
-default's leg.  Paired: every criterion meets the same flights.  Its cost: ``ppf-tma bench
---advice --criterion C``.  ``hypotheses`` says why scoring on range hypotheses does not
+``fly`` runs :func:`ppf_tma.studies.advice_trials.fly_start` on every start of ``ppf-tma
+advise-study`` (the same starts, seed and runs: the same numbers as a study of that size,
+``--prior`` as the study's) and writes each start's flights to ``DIR/start-NN.npz`` (a start
+already there is kept: delete the directory after changing the tracker). ``score`` advises
+every run of every start with each criterion of :data:`ppf_tma.core.advice.CRITERIA` (or
+those given, spelled ``CRITERION[:HYPOTHESES][@HORIZON_S]``, e.g. ``rollout:8``,
+``range_sigma:1@1200``), each at the solution and on the oracle's true state, and prints the
+study's figures per criterion: the geometries within 1.1 x the best, within 0.5 x the median,
+both (Wilson 95 % intervals), both of the attainable, the median over the geometries of the
+advised / best ratio and of Spearman's rank correlation between the criterion (the median
+over the runs) and the final RMS flown, the paper start's result, and how often the criterion
+picks the default's leg. Paired: every criterion meets the same flights. Its cost: ``ppf-tma
+bench --advice --criterion C``. ``hypotheses`` says why scoring on range hypotheses does not
 help (:func:`hypotheses`).
 """
 
@@ -41,6 +41,7 @@ from ppf_tma.core.advice import (
 )
 from ppf_tma.core.statistics import wilson_interval
 from ppf_tma.interface.default_tracker import default_cell
+from ppf_tma.studies.advice_conditions import PRIOR_MODES, draw_priors
 from ppf_tma.studies.advice_study import (
     BEST_FACTOR,
     DEFAULT_SEED,
@@ -102,7 +103,12 @@ def fly(args: argparse.Namespace) -> None:
             continue
         tick = time.perf_counter()
         cell = replace(spec, run_offset=index * RUNS_PER_GEOMETRY)
-        flights = fly_start(start, cell, at_s, LegRequest(), args.seed, args.runs)
+        priors = (
+            draw_priors(start, args.seed, cell.run_offset, args.runs)
+            if args.prior == "drawn"
+            else None
+        )
+        flights = fly_start(start, cell, at_s, LegRequest(), args.seed, args.runs, priors)
         save_flights(path, flights)
         print(f"{start.name}: {time.perf_counter() - tick:.0f} s", flush=True)
 
@@ -231,6 +237,7 @@ def main() -> None:
     f.add_argument("--geometries", type=int, default=30)
     f.add_argument("--seed", type=int, default=DEFAULT_SEED)
     f.add_argument("--cache", type=Path, required=True)
+    f.add_argument("--prior", choices=PRIOR_MODES, default=PRIOR_MODES[0])
     s = sub.add_parser("score")
     s.add_argument("--cache", type=Path, required=True)
     s.add_argument("--criteria", default="")
