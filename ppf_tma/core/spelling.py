@@ -143,8 +143,8 @@ class Spelling:
         :param fields: other :class:`CellSpec` fields (the noise, the command's settings).
         """
         values = {**fields, **self.fields}
-        n = particles if self.filter in PARTICLE_FILTERS else 0
-        return CellSpec(self.filter, n, likelihood=self.likelihood, **values)
+        count = particles if self.filter in PARTICLE_FILTERS else 0
+        return CellSpec(self.filter, count, likelihood=self.likelihood, **values)
 
 
 def parse_spelling(text: str, others: Sequence[str] = ()) -> Spelling:

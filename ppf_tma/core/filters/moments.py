@@ -192,8 +192,8 @@ def resample_rows(
     :param counts: ``(R, N)`` copies of each particle, each row summing to ``N``.
     :param detected: the step's detection mask (None: every run).
     """
-    runs, n = counts.shape
-    index = particle_index(n)
+    runs, particles = counts.shape
+    index = particle_index(particles)
     for r in range(runs):
         if detected is not None and not detected[r]:
             for source, target in sources:
@@ -205,11 +205,11 @@ def resample_rows(
 
 
 @functools.cache
-def particle_index(n: int) -> IntArray:
-    """``arange(n)``, read-only, made once per particle count.
+def particle_index(particles: int) -> IntArray:
+    """``arange(particles)``, read-only, made once per particle count.
 
-    :param n: particles.
+    :param particles: the particle count ``N``.
     """
-    index = np.arange(n)
+    index = np.arange(particles)
     index.flags.writeable = False
     return index
