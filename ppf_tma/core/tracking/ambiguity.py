@@ -62,8 +62,19 @@ def first_sigma(scan: Scan, default_rad: float) -> float:
     :param default_rad: the tracker's ``bearing_sigma_deg`` in radians.
     """
     assert scan.cone_rad is not None
-    base = default_rad if scan.sigma_rad is None else scan.sigma_rad
-    return float(endfire_sigma(scan.cone_rad, base))
+    return float(endfire_sigma(scan.cone_rad, scan.sigma_or(default_rad)))
+
+
+def cone_bearing(scan: Scan, default_sigma_rad: float) -> ConeBearing:
+    """A conical scan as its contact's pair takes it.
+
+    :param scan: the scan (conical).
+    :param default_sigma_rad: the tracker's ``bearing_sigma_deg`` in radians (a message
+        without a sigma).
+    """
+    assert scan.cone_rad is not None
+    sigma = scan.sigma_or(default_sigma_rad)
+    return ConeBearing(scan.cone_rad, scan.axis_rad, scan.ownship, scan.time_s, sigma)
 
 
 def step_pair(pair: MirrorPair, scan: Scan, default_sigma_rad: float) -> PairEstimate:
@@ -75,9 +86,7 @@ def step_pair(pair: MirrorPair, scan: Scan, default_sigma_rad: float) -> PairEst
         without a sigma).
     :raises ValueError: when both hypotheses' filters refuse it.
     """
-    assert scan.cone_rad is not None
-    sigma = default_sigma_rad if scan.sigma_rad is None else scan.sigma_rad
-    return pair.step(ConeBearing(scan.cone_rad, scan.axis_rad, scan.ownship, scan.time_s, sigma))
+    return pair.step(cone_bearing(scan, default_sigma_rad))
 
 
 def start_pair(pair: MirrorPair, scan: Scan, default_sigma_rad: float) -> PairEstimate:
@@ -88,11 +97,7 @@ def start_pair(pair: MirrorPair, scan: Scan, default_sigma_rad: float) -> PairEs
     :param default_sigma_rad: the tracker's ``bearing_sigma_deg`` in radians.
     :raises ValueError: when both filters refuse it.
     """
-    assert scan.cone_rad is not None
-    sigma = default_sigma_rad if scan.sigma_rad is None else scan.sigma_rad
-    return pair.initialise(
-        ConeBearing(scan.cone_rad, scan.axis_rad, scan.ownship, scan.time_s, sigma)
-    )
+    return pair.initialise(cone_bearing(scan, default_sigma_rad))
 
 
 def initiate_pair(
@@ -106,7 +111,7 @@ def initiate_pair(
     :param default_sigma_rad: the tracker's ``bearing_sigma_deg`` in radians.
     :returns: yields ``(w, estimate, rejected)`` per scan.
     """
-    sigmas = [default_sigma_rad if s.sigma_rad is None else s.sigma_rad for s in scans]
+    sigmas = [s.sigma_or(default_sigma_rad) for s in scans]
     return pair.initiate(
         [float(s.cone_rad) for s in scans if s.cone_rad is not None],
         [s.axis_rad for s in scans],

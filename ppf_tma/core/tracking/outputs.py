@@ -132,7 +132,7 @@ def scan_quality(
         times = np.array([s.time_s for s in recent])
         bearings = np.array([s.bearing_rad for s in recent])
         ownships = np.array([s.ownship for s in recent], dtype=np.float64)
-        sigmas = np.array([sigma_rad if s.sigma_rad is None else s.sigma_rad for s in recent])
+        sigmas = np.array([s.sigma_or(sigma_rad) for s in recent])
     else:
         times, bearings, sigmas = np.zeros(0), np.zeros(0), np.zeros(0)
         ownships = np.zeros((0, 4))

@@ -52,6 +52,14 @@ class Scan:
         """Whether the scan is a towed array's cone angle."""
         return self.cone_rad is not None
 
+    def sigma_or(self, default_rad: float) -> float:
+        """The message's sigma, or *default_rad* (the tracker's ``bearing_sigma_deg`` in
+        radians) when it gave none.
+
+        :param default_rad: the sigma of a message without one, radians.
+        """
+        return default_rad if self.sigma_rad is None else self.sigma_rad
+
 
 def aligned(
     bearing: BearingInput, odometry: OdometryBuffer, mount: SensorMount = AT_REFERENCE
