@@ -17,12 +17,14 @@ the scan interval ``--interval`` (the same 4800 s of track: 120 scans at 40 s, 4
 ``--compare`` runs ``mle+student-t`` without detection on every motion and noise and, at every
 scan, the candidate detectors on the same one-leg solution: ``score`` (the largest score
 statistic over the change time, :func:`~ppf_tma.core.filters.mle_legs.leg_scores`),
-``score+ratio`` (the shipped rule: a score alarm confirmed by the fitted two-leg likelihood
-ratio, :func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`) and ``cusum`` (a two-sided
-CUSUM of the normalised innovations of the one-leg prediction, clipped at 3 sigma, drift
-0.5, the classic onset detector of Page 1954 as Ru, Jilkov, Li and Bashi 2009 compare it);
-for each, the false alarms per 10 h on ``cv`` and the median delay on the turns at each of
-its thresholds (the first alarm of each run; a detector is reset by nothing here).
+``score+ratio`` (a score alarm confirmed by the fitted two-leg likelihood ratio under the
+filter's own loss, the rule before ``leg_test_nu``), the same rule under other test losses
+(:data:`DETECTION_LOSSES`, :func:`~ppf_tma.core.filters.mle_legs.leg_test` and
+:func:`~ppf_tma.core.filters.mle_legs.test_ratio`: ``t10`` is the shipped one) and ``cusum``
+(a two-sided CUSUM of the normalised innovations of the one-leg prediction, clipped at 3
+sigma, drift 0.5, the classic onset detector of Page 1954 as Ru, Jilkov, Li and Bashi 2009
+compare it); for each, the false alarms per 10 h on ``cv`` and the median delay on the turns
+at each of its thresholds (the first alarm of each run; a detector is reset by nothing here).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -44,13 +47,17 @@ from imm_manoeuvre import TURN_START_S, figures, leg_figures, row, scenario, tra
 from ppf_tma.core.batch_runs import simulate_batch
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import BearingFilter, MaximumLikelihoodFilter, make_filter
+from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_legs import (
     FitSettings,
-    detect_leg_changes,
+    best_two_leg,
     leg_candidates,
-    leg_scores,
+    leg_test,
+    test_ratio,
 )
+from ppf_tma.core.manoeuvre import LEG_SEARCH_S, LEG_TURN_RATE_DEG_S
 from ppf_tma.core.models import wrap_angle
+from ppf_tma.core.noise import Huber, LikelihoodModel, StudentT
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.spelling import parse_spelling
@@ -60,7 +67,7 @@ NOISES = {"gaussian": (math.inf, 0.0), "t3": (3.0, 0.0), "c5": (math.inf, 0.05)}
 """The noises of a cell: ``(nu, outlier_fraction)``."""
 NEES_SECONDS = 30 * 40.0
 """The NEES is summarised over the last 20 minutes (30 scans at 40 s)."""
-SCORE_THRESHOLDS = (10.0, 12.0, 14.0, 16.0, 18.0, 20.0, 24.0)
+SCORE_THRESHOLDS = (8.0, 10.0, 12.0, 14.0, 16.0, 20.0)
 CUSUM_THRESHOLDS = (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0)
 CUSUM_DRIFT = 0.5
 CUSUM_CLIP = 3.0
@@ -114,6 +121,18 @@ def run_cell(sc: Scenario, spelling: str, noise: str, runs: int, seed: int) -> d
 # -- the comparison of the detectors -----------------------------------------------------------
 
 
+DETECTION_LOSSES: dict[str, LikelihoodModel | None] = {
+    "score+ratio": None,
+    "huber3": Huber(3.0),
+    "t10": StudentT(10.0),
+    "t30": StudentT(30.0),
+}
+"""The test losses ``--compare`` computes the score and the ratio with
+(:attr:`~ppf_tma.core.filters.mle_legs.FitSettings.test_loss`; ``score+ratio``: the filter's
+own Student-t nu = 3; ``huber3``: Huber's ``c = 3``, ``t10``, ``t30``: Student-t nu = 10, 30;
+each self-normalised, its ratio against its one-leg fit from the filter's solution)."""
+
+
 def detector_alarms(sc: Scenario, noise: str, runs: int, seed: int) -> dict[str, np.ndarray]:
     """First alarm scan of every run for every detector and threshold (-1: none), on the
     one-leg ``mle+student-t`` (module doc)."""
@@ -127,14 +146,16 @@ def detector_alarms(sc: Scenario, noise: str, runs: int, seed: int) -> dict[str,
         f"{name}:{h:g}": np.full(runs, -1)
         for name, grid in (
             ("score", SCORE_THRESHOLDS),
-            ("score+ratio", SCORE_THRESHOLDS),
+            *((name, SCORE_THRESHOLDS) for name in DETECTION_LOSSES),
             ("cusum", CUSUM_THRESHOLDS),
         )
         for h in grid
     }
     up, down = np.zeros(runs), np.zeros(runs)
     flt.initialise(batch.bearings[:, 0], ownship[0], float(times[0]))
-    settings = FitSettings(flt.loss, sc.prior.velocity_sigma_mps, 20, 4)
+    settings = FitSettings(
+        flt.loss, sc.prior.velocity_sigma_mps, 20, 4, math.radians(LEG_TURN_RATE_DEG_S)
+    )
     for k in range(1, sc.scans):
         dt = times[k] - times[k - 1]
         pred = flt.target_state.copy()
@@ -157,29 +178,38 @@ def detector_alarms(sc: Scenario, noise: str, runs: int, seed: int) -> dict[str,
         history = flt._history
         assert history is not None
         candidates, valid = leg_candidates(
-            history.present, history.times_s, flt._legs.start_s, np.ones(runs, bool), 3
+            history.present,
+            history.times_s,
+            flt._legs.start_s,
+            np.ones(runs, bool),
+            3,
+            float(times[k]) - LEG_SEARCH_S,
         )
         if candidates.size == 0:
             continue
         window = flt._window(history, float(times[k]), flt._prior, None)
-        best = leg_scores(window, flt.loss, flt._state, candidates, valid).statistic.max(1)
-        for hs in SCORE_THRESHOLDS:
-            key = f"score:{hs:g}"
-            first[key][(first[key] < 0) & (best > hs)] = k
-            both = f"score+ratio:{hs:g}"
-            todo = np.flatnonzero((first[both] < 0) & (best > hs))
-            if todo.size:
-                change = detect_leg_changes(
-                    window.take(todo),
-                    flt._state[todo],
-                    candidates,
-                    valid[todo],
-                    hs,
-                    None,
-                    settings,
-                )
-                if change is not None:
-                    first[both][todo[change.runs]] = k
+        for name, loss in DETECTION_LOSSES.items():
+            fits = replace(settings, test_loss=loss)
+            test = leg_test(window, flt._state, candidates, valid, fits)
+            best = test.statistic
+            if loss is None:
+                for hs in SCORE_THRESHOLDS:
+                    key = f"score:{hs:g}"
+                    first[key][(first[key] < 0) & (best > hs)] = k
+            pending = np.stack([first[f"{name}:{hs:g}"] < 0 for hs in SCORE_THRESHOLDS])
+            todo = np.flatnonzero((pending & (best > min(SCORE_THRESHOLDS))).any(axis=0))
+            if todo.size == 0:
+                continue
+            sub, start = window.take(todo), flt._state[todo]
+            if loss is None:
+                fit = best_two_leg(sub, start, candidates, valid[todo], fits)
+                ratio = 2.0 * (evaluate(sub, flt.loss, start).cost - fit.cost)
+            else:
+                ratio = test_ratio(sub, start, candidates, valid[todo], test.take(todo), fits)
+            for hs in SCORE_THRESHOLDS:
+                key = f"{name}:{hs:g}"
+                hit = todo[(best[todo] > hs) & (ratio > hs)]
+                first[key][hit[first[key][hit] < 0]] = k
     return first
 
 

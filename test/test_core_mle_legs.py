@@ -25,16 +25,19 @@ from ppf_tma.core.filters import (
 from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_history import History
 from ppf_tma.core.filters.mle_legs import (
+    FitSettings,
     leg_candidates,
     leg_scores,
+    leg_test,
     split_window,
     turn_offset,
     two_leg_evaluate,
 )
 from ppf_tma.core.geometries import draw_geometries
+from ppf_tma.core.manoeuvre import LEG_TEST_NU, LEG_THRESHOLD_TRACKER
 from ppf_tma.core.manoeuvre import LEG_TURN_RATE_DEG_S as TURN_RATE_DEG_S
 from ppf_tma.core.models import BearingNoise, measure_bearings
-from ppf_tma.core.noise import Gaussian
+from ppf_tma.core.noise import Gaussian, StudentT
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.scenario import Turn
 from ppf_tma.core.statistics import nees
@@ -68,14 +71,20 @@ def bearings(relative: np.ndarray, runs: int, seed: int, noise: BearingNoise) ->
     )
 
 
-def mle(runs: int, likelihood: str = "student-t", threshold: float = 16.0, **mle: object):
+def mle(
+    runs: int,
+    likelihood: str = "student-t",
+    threshold: float = LEG_THRESHOLD_TRACKER,
+    legs: dict[str, float] | None = None,
+    **mle: object,
+):
     config = FilterConfig(
         particles=1,
         bearing_sigma_rad=SIGMA,
         prior=PAPER.prior,
         likelihood=likelihood,  # type: ignore[arg-type]
         mle=MLEOptions(**mle),  # type: ignore[arg-type]
-        legs=LegOptions(threshold=threshold),
+        legs=LegOptions(threshold=threshold, **(legs or {})),  # type: ignore[arg-type]
     )
     flt = make_filter("mle", config, [np.random.default_rng(r) for r in range(runs)])
     assert isinstance(flt, MaximumLikelihoodFilter)
@@ -167,6 +176,47 @@ def test_the_score_statistic_is_chi_square_2_without_a_change() -> None:
     assert 0.02 < np.mean(values > stats.chi2.ppf(0.9, 2)) < 0.2
 
 
+@pytest.mark.parametrize(("nu", "spurious"), [(math.inf, 0.0), (3.0, 0.0), (math.inf, 0.05)])
+def test_the_leg_test_is_chi_square_2_without_a_change_whatever_the_noise(
+    nu: float, spurious: float
+) -> None:
+    """The leg-change test under its own loss (Student-t, the default ``test_nu``) at the
+    filter's Student-t nu = 3 solution, 200 constant-velocity runs of the paper scenario,
+    Gaussian, Student-t nu = 3 and 5 % spurious bearings: mean 2 (at most) and chi-square 2's
+    upper tail at one candidate (scan 30 of 49), because it is normalised by the window's
+    ``E[psi^2]``, not by the loss's model information."""
+    times, own = PAPER.scan_times, PAPER.ownship.state(PAPER.scan_times)
+    rel = PAPER.target_states() - own
+    z = bearings(rel, 200, 3, BearingNoise(SIGMA, nu=nu, outlier_fraction=spurious))
+    flt = mle(200, threshold=0.0)
+    run(flt, z, times, own)
+    window = _window_at(flt)
+    test_loss = StudentT(LEG_TEST_NU)
+    settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, test_loss=test_loss)
+    one = (np.array([30]), np.ones((200, 1), bool))
+    values = leg_test(window, flt._state, *one, settings).statistic
+    assert 1.4 < values.mean() < 2.4
+    assert 0.01 < np.mean(values > stats.chi2.ppf(0.9, 2)) < 0.2
+
+
+def test_the_leg_test_loss_detects_a_turn_sooner_than_the_filters_own() -> None:
+    """+60 degrees mid-track, 30 runs, Gaussian bearings, the tracker's threshold: the test
+    under its own Student-t loss (the default ``test_nu``) changes leg sooner than under the
+    filter's nu = 3 (``test_nu`` 0), in mean by half a scan at least (measured 10.8 against
+    11.4 scans; benchmarks/mle_legs.py, 100 runs: median 10 against 12 at the thresholds
+    shipped with each), and neither before the turn."""
+    runs = 30
+    times, own, target = encounter(60.0)
+    z = bearings(target - own, runs, 5, BearingNoise(SIGMA))
+    k_turn = int(np.searchsorted(times, TURN_S))
+    delays = []
+    for nu in (LEG_TEST_NU, 0.0):
+        legs = np.stack([o[1] for o in run(mle(runs, legs={"test_nu": nu}), z, times, own)], 1)
+        assert (legs[:, -1] >= 1).all() and (legs[:, :k_turn] == 0).all()
+        delays.append(np.argmax(legs > 0, axis=1) - k_turn)
+    assert delays[0].mean() <= delays[1].mean() - 0.5 and np.median(delays[0]) <= 11.0
+
+
 def test_the_two_leg_gradient_and_gauss_newton_matrix_match_finite_differences() -> None:
     times, own, target = encounter(60.0, duration_s=3600.0)
     rel = target - own
@@ -240,6 +290,13 @@ def test_the_turn_rate_option_has_one_range() -> None:
     for bad in (-0.5, 10.5, math.nan):
         with pytest.raises(ValueError, match="turn_rate_deg_s"):
             LegOptions(threshold=16.0, turn_rate_deg_s=bad)
+
+
+def test_the_test_loss_option_has_one_range() -> None:
+    """``leg_test_nu`` outside [0, 1e6] is refused by name."""
+    for bad in (-1.0, 2e6, math.nan):
+        with pytest.raises(ValueError, match="test_nu"):
+            LegOptions(threshold=16.0, test_nu=bad)
 
 
 # -- detection and re-segmentation ------------------------------------------------------------

@@ -33,7 +33,13 @@ from ppf_tma.core.filters.config import (
     flat_options,
 )
 from ppf_tma.core.initiation import check_init_scans
-from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S, LEG_TURN_RATE_DEG_S
+from ppf_tma.core.manoeuvre import (
+    LEG_MIN_SCANS,
+    LEG_SEARCH_S,
+    LEG_TEST_NU,
+    LEG_TEST_S,
+    LEG_TURN_RATE_DEG_S,
+)
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.noise import likelihood_suffix, likelihood_type
 from ppf_tma.core.scenario import Scenario
@@ -102,6 +108,8 @@ class CellSpec:
     :param leg_search_s: how far back a leg change is looked for, s.
     :param leg_turn_rate_deg_s: the turn rate, deg/s, ``mle``'s two-leg model assumes between
         two legs (0: the corner).
+    :param leg_test_nu: degrees of freedom of the Student-t loss ``mle``'s leg-change test is
+        computed with (0: the filter's own loss).
     :param alias: the cell's label instead of the one its options make (``default``: the
         tracker's default configuration resolved into this cell); empty: none.
     :param bearings: what the filter is given, one of :data:`BEARING_KINDS` (a data
@@ -138,6 +146,7 @@ class CellSpec:
     leg_test_s: float = LEG_TEST_S
     leg_search_s: float = LEG_SEARCH_S
     leg_turn_rate_deg_s: float = LEG_TURN_RATE_DEG_S
+    leg_test_nu: float = LEG_TEST_NU
     alias: str = ""
     bearings: str = "true"
     ambiguity_threshold: float = DEFAULT_THRESHOLD_NATS
@@ -185,7 +194,8 @@ class CellSpec:
         `` guard={how}:{K}`` when its guard is not the default one (`` guard=off`` for a hard
         gate), `` init={M}``, `` reg=on`` for a regularised particle filter, `` legs={H}``
         when leg changes are detected, `` legrate={R}`` for an assumed turn rate between legs
-        away from its default, ``mle``'s
+        away from its default, `` legnu={NU}`` for the leg-change test's loss away from its
+        default, ``mle``'s
         `` window={S}`` away from its default: ``ekf``, ``pf+student-t``, ``ppf[alg1]``,
         ``ekf+huber gate=4 init=5``, ``ukf gate=3 guard=inflate:5``, ``mle+student-t
         legs=16``, ...; or the cell's :attr:`alias`."""
@@ -227,6 +237,8 @@ class CellSpec:
             options.append(("legs", f"{self.leg_threshold:g}"))
         if self.leg_turn_rate_deg_s != LEG_TURN_RATE_DEG_S:
             options.append(("legrate", f"{self.leg_turn_rate_deg_s:g}"))
+        if self.leg_test_nu != LEG_TEST_NU:
+            options.append(("legnu", f"{self.leg_test_nu:g}"))
         if self.filter == "mle" and self.mle_window_s != MLE_WINDOW_S:
             options.append(("window", f"{self.mle_window_s:g}"))
         return options

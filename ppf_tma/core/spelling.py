@@ -20,6 +20,8 @@ study can run each filter tuned as a TMA engineer would, beside the others.  The
   :mod:`~ppf_tma.core.manoeuvre`);
 * ``legrate=R``: the turn rate, deg/s, ``mle``'s two-leg model assumes between two legs
   (``leg_turn_rate_deg_s``, 0 to 10; 0: the corner, a change in no time);
+* ``legnu=NU``: the degrees of freedom of the Student-t loss ``mle``'s leg-change test is
+  computed with (``leg_test_nu``; 0: the filter's own loss);
 * ``window=S``: ``mle``'s window in seconds (``mle_window_s``);
 
 and ``ppf[VARIANT]`` names a PPF variant (``ppf_variant``).  An option given in the spelling
@@ -44,7 +46,7 @@ from ppf_tma.core.cells import GATED_FILTERS, PARTICLE_FILTERS, CellSpec
 from ppf_tma.core.filters import FILTERS, PPF_VARIANTS
 from ppf_tma.core.filters.config import GATE_GUARDS, GATE_MAX_CONSECUTIVE, LIKELIHOODS
 from ppf_tma.core.initiation import MAX_INIT_SCANS
-from ppf_tma.core.manoeuvre import MAX_LEG_TURN_RATE_DEG_S
+from ppf_tma.core.manoeuvre import MAX_LEG_TEST_NU, MAX_LEG_TURN_RATE_DEG_S
 from ppf_tma.core.noise import DEFAULT_LIKELIHOOD, likelihood_type
 
 SPELLING_KEYS: tuple[str, ...] = (
@@ -55,6 +57,7 @@ SPELLING_KEYS: tuple[str, ...] = (
     "turn",
     "legs",
     "legrate",
+    "legnu",
     "window",
     "reg",
 )
@@ -68,6 +71,7 @@ KEY_FIELDS: dict[str, tuple[str, ...]] = {
     "turn": ("ambiguity_min_turn_deg",),
     "legs": ("leg_threshold",),
     "legrate": ("leg_turn_rate_deg_s",),
+    "legnu": ("leg_test_nu",),
     "window": ("mle_window_s",),
 }
 """The :class:`CellSpec` fields each key sets."""
@@ -79,6 +83,10 @@ NUMBER_KEYS: dict[str, tuple[Callable[[float], bool], str]] = {
         lambda x: 0.0 <= x <= MAX_LEG_TURN_RATE_DEG_S,
         f"a number in [0, {MAX_LEG_TURN_RATE_DEG_S:g}] (deg/s; 0: a corner)",
     ),
+    "legnu": (
+        lambda x: 0.0 <= x <= MAX_LEG_TEST_NU,
+        f"a number in [0, {MAX_LEG_TEST_NU:g}] (degrees of freedom; 0: the filter's loss)",
+    ),
     "lr": (lambda x: x > 0, "a finite number > 0"),
     "turn": (lambda x: x > 0, "a finite number > 0"),
 }
@@ -88,7 +96,7 @@ SPELLED_FIELDS: tuple[str, ...] = tuple(f for key in SPELLING_KEYS for f in KEY_
 spelling that does not give one means by it is the field's default."""
 GATE_KEYS = frozenset({"gate", "guard"})
 """Keys that only the gated (Kalman) filters take."""
-MLE_KEYS = frozenset({"window", "legrate"})
+MLE_KEYS = frozenset({"window", "legrate", "legnu"})
 """Keys that only the batch estimator ``mle`` takes."""
 PARTICLE_KEYS = frozenset({"reg"})
 """Keys that only the particle filters take."""
@@ -98,6 +106,7 @@ SPELLING_HELP = (
     ":lr=L and :turn=D (towed arrays: the log likelihood ratio and the axis turn, degrees, "
     "that resolve the left/right ambiguity), :legs=H (detect leg changes, threshold H; 0: "
     "off), :legrate=R (mle: the turn rate between legs, deg/s, 0..10; 0: a corner), "
+    ":legnu=NU (mle: the Student-t nu of the leg-change test's loss; 0: the filter's), "
     ":window=S (mle's window, seconds), :reg=on (particle filters: a shrinkage kernel "
     "after each resampling) to tune one filter, e.g. "
     "ukf+student-t:gate=4:init=5, mle+student-t:legs=16; options in a filter's spelling win "

@@ -48,6 +48,7 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "leg_test_s",
     "leg_search_s",
     "leg_turn_rate_deg_s",
+    "leg_test_nu",
 )
 """Fields a :class:`TrackerConfig` and a :class:`CellSpec` share by name, copied as they are.
 A filter option added to both (e.g. ``gate_sigma``) is one more name here."""
@@ -108,7 +109,7 @@ def default_cell(config: TrackerConfig | None = None, **noise: object) -> CellSp
 
 def tracker_label(config: TrackerConfig) -> str:
     """The label of a tracker configuration's filter as a study's cell has it
-    (:attr:`CellSpec.label`, the spelling with spaces): ``mle+student-t legs=16``,
+    (:attr:`CellSpec.label`, the spelling with spaces): ``mle+student-t legs=14``,
     ``ekf+student-t gate=4`` for ``filter: ekf`` with the shipped likelihood and gate.  A
     name means one configuration in every command, so a tracker says which it runs by this
     label, not by its ``filter`` parameter alone (a bare ``ekf`` is the textbook EKF).

@@ -39,9 +39,11 @@ best explains every bearing so far.
   them (every scan at 40 s; every 30 s of a 1 Hz sonar).
 * **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`): after the solve, when a
   test is due (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity
-  change at every candidate scan of the current leg; when its largest exceeds
-  ``legs.threshold`` the two-leg model is fitted over the leg, and when its likelihood ratio
-  exceeds the threshold too the change is accepted: the run's state is the two-leg fit's, the
+  change at every candidate scan of the current leg, under the test's own loss
+  (``legs.test_nu``, :func:`~ppf_tma.core.filters.mle_legs.leg_test`); when its largest
+  exceeds ``legs.threshold`` the two-leg model is fitted over the leg, and when its likelihood
+  ratio exceeds the threshold too the change is accepted: the run's state is the two-leg fit's
+  (under the filter's loss), the
   old leg is folded into the new leg's prior (the position where the old leg ended, the
   velocity prior of a new track), the range prior no longer applies, and the leg index grows
   by one.  The change is fitted again, the fold re-linearised, when the new leg has doubled its
@@ -112,6 +114,7 @@ from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, sp
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
 from ppf_tma.core.models import STATE_DIM, process_noise_cov, propagate_cv
+from ppf_tma.core.noise import StudentT
 
 LEG_FIT_ITERATIONS_FACTOR = 2
 """A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
@@ -187,6 +190,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             LEG_FIT_ITERATIONS_FACTOR * cfg.mle.iterations,
             leg_fit_rows(self.runs, cfg.mle.restarts),
             math.radians(cfg.legs.turn_rate_deg_s),
+            StudentT(cfg.legs.test_nu) if cfg.legs.test_nu > 0.0 else None,
         )
         self.last_iterations = 0
         self.last_residuals = 0

@@ -94,6 +94,7 @@ from ppf_tma.core.filters.mle_cost import (
     range_prior_information,
     range_prior_terms,
     relative_positions,
+    score_moments,
 )
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
 from ppf_tma.core.noise import LikelihoodModel
@@ -671,13 +672,17 @@ class LegFit:
 
 @dataclass(frozen=True)
 class FitSettings:
-    """How the two-leg model is fitted.
+    """How the two-leg model is fitted, and the loss the leg-change test is computed with.
 
     :param loss: the bearing likelihood.
     :param velocity_sigma_mps: the new leg's velocity prior per component.
     :param iterations: most Levenberg-Marquardt iterations of a fit.
     :param max_rows: most fits in one solver call (the memory of a search is that of this
         many rows, not of every candidate's).
+    :param turn_rate_rad_s: the turn rate of the manoeuvre between two legs (0: the corner;
+        :func:`turn_offset`).
+    :param test_loss: the loss of the test's score statistic and its confirming ratio
+        (:func:`detect_leg_changes`; None: ``loss``).
     """
 
     loss: LikelihoodModel
@@ -685,6 +690,7 @@ class FitSettings:
     iterations: int
     max_rows: int = 1
     turn_rate_rad_s: float = 0.0
+    test_loss: LikelihoodModel | None = None
 
 
 def best_two_leg(
@@ -735,6 +741,87 @@ def best_two_leg(
     return LegFit(cost[rows, pick], change, fits[rows * near.shape[1] + pick], two)
 
 
+@dataclass(frozen=True)
+class LegTest:
+    """The leg-change test of some rows under the test loss (:func:`leg_test`).
+
+    :param statistic: ``(B,)`` each row's largest score statistic over the change time.
+    :param ratio_scale: ``(B,)`` what a two-leg cost drop ``2 (C_one - C_two)`` under the test
+        loss is multiplied by to be the test's ratio (1 under the filter's own loss).
+    """
+
+    statistic: FloatArray
+    ratio_scale: FloatArray
+
+    def take(self, rows: IndexArray) -> LegTest:
+        """The given rows."""
+        return LegTest(self.statistic[rows], self.ratio_scale[rows])
+
+
+def leg_test(
+    window: Window,
+    states: FloatArray,
+    candidates: IndexArray,
+    valid: BoolArray,
+    settings: FitSettings,
+) -> LegTest:
+    """The score statistic of a leg change, each row's largest over the candidates, under the
+    test loss :attr:`FitSettings.test_loss` (:func:`leg_scores`), at the one-leg solutions of
+    the filter's loss.
+
+    Under the filter's own loss it is :func:`leg_scores`'s.  Under another loss the score is
+    Neyman's C(alpha) statistic (the efficient score at a consistent estimate that is not the
+    test loss's root: :func:`leg_scores` projects the full gradient out) normalised by the
+    variance the noise gives the score, the window's ``E[psi^2]`` at the solutions
+    (:func:`~ppf_tma.core.filters.mle_cost.score_moments`) instead of the loss's model
+    information: chi-square with 2 degrees of freedom at each candidate whatever the noise
+    (Huber's score of Student-t bearings has 1.7 times the model's variance at ``c = 3``).
+    The ratio of an M-estimator's fits is scaled by ``E[psi'] / E[psi^2]`` (the drop in
+    dispersion test, Ronchetti 1982; Heritier and Ronchetti, JASA 89, 1994).
+
+    :param window: the window (``B`` rows).
+    :param states: ``(B, 4)`` the one-leg solutions.
+    :param candidates: ``(C,)`` candidate scans.
+    :param valid: ``(B, C)`` each row's.
+    :param settings: the test loss and the fits'.
+    """
+    test = settings.test_loss
+    if test is None:
+        best, _ = leg_scores(window, settings.loss, states, candidates, valid).best()
+        return LegTest(best, np.ones(states.shape[0]))
+    best, _ = leg_scores(window, test, states, candidates, valid).best()
+    slope, psi2 = score_moments(window, test, states)
+    return LegTest(best * (test.information() / psi2), slope / psi2)
+
+
+def test_ratio(
+    window: Window,
+    states: FloatArray,
+    candidates: IndexArray,
+    usable: BoolArray,
+    test: LegTest,
+    settings: FitSettings,
+) -> FloatArray:
+    """The test's two-leg ratio ``2 (C_one - C_two)`` of each row under the test loss, scaled
+    (:class:`LegTest`): the one-leg fit refitted under the test loss from ``states``, the
+    two-leg model fitted under it over the candidates (:func:`best_two_leg`).  The two-leg cost
+    includes the new leg's velocity prior (the posterior ratio: without it, measured, more
+    runs were lost after a turn).
+
+    :param window: the window (``n`` rows).
+    :param states: ``(n, 4)`` the one-leg solutions of the filter's loss.
+    :param candidates: ``(C,)`` candidate scans.
+    :param usable: ``(n, C)`` each row's.
+    :param test: the rows' :func:`leg_test`.
+    :param settings: the test loss and the fits'.
+    """
+    loss = settings.test_loss
+    assert loss is not None, "the filter's own loss: detect_leg_changes reuses its fit"
+    one = levenberg_marquardt(window, loss, states, settings.iterations)
+    fit = best_two_leg(window, one.states, candidates, usable, replace(settings, loss=loss))
+    return np.asarray(2.0 * (one.cost - fit.cost) * test.ratio_scale)
+
+
 def detect_leg_changes(
     window: Window,
     states: FloatArray,
@@ -744,11 +831,12 @@ def detect_leg_changes(
     fisher_prior: GaussianPrior | None,
     settings: FitSettings,
 ) -> LegChange | None:
-    """The leg changes of a window: the score statistic at every candidate change scan; where
-    its largest exceeds ``threshold``, the two-leg model is fitted over the leg
-    (:func:`best_two_leg`), and the change is accepted when the two-leg ratio
-    ``2 (C_one - C_two)`` exceeds ``threshold`` too; the accepted rows' old legs are folded
-    (:func:`fold_old_leg`).
+    """The leg changes of a window: the score statistic at every candidate change scan
+    (:func:`leg_test`); where its largest exceeds ``threshold``, the two-leg model is fitted
+    over the leg (:func:`best_two_leg`), and the change is accepted when the two-leg ratio
+    ``2 (C_one - C_two)`` (:func:`test_ratio` under a test loss of its own) exceeds
+    ``threshold`` too; the accepted rows' two-leg fits under the filter's loss and their old
+    legs folded there (:func:`fold_old_leg`).
 
     :param window: the window (every run's row).
     :param states: ``(R, 4)`` the one-leg solutions.
@@ -756,33 +844,41 @@ def detect_leg_changes(
     :param valid: ``(R, C)`` each run's.
     :param threshold: the test's threshold.
     :param fisher_prior: the Fisher side of the folded prior (every run's) or None.
-    :param settings: how the two-leg model is fitted.
+    :param settings: how the two-leg model is fitted, and the test's loss.
     :returns: the accepted changes, or None.
     """
     if candidates.size == 0:
         return None
     loss = settings.loss
-    best, _ = leg_scores(window, loss, states, candidates, valid).best()
-    runs = np.flatnonzero(best > threshold)
+    test = leg_test(window, states, candidates, valid, settings)
+    runs = np.flatnonzero(test.statistic > threshold)
     if runs.size == 0:
         return None
     sub, start = window.take(runs), states[runs]
-    fit = best_two_leg(sub, start, candidates, valid[runs], settings)
-    # the posterior ratio: the two-leg cost includes the new leg's velocity prior, which
-    # costs a change |v|^2 / sigma_v^2 (without it, measured: more runs lost after a turn)
-    ratio = 2.0 * (evaluate(sub, loss, start).cost - fit.cost)
+    if settings.test_loss is None:
+        fit = best_two_leg(sub, start, candidates, valid[runs], settings)
+        # the posterior ratio: the two-leg cost includes the new leg's velocity prior, which
+        # costs a change |v|^2 / sigma_v^2 (without it, measured: more runs lost after a turn)
+        ratio = 2.0 * (evaluate(sub, loss, start).cost - fit.cost)
+    else:
+        ratio = test_ratio(sub, start, candidates, valid[runs], test.take(runs), settings)
     accepted = np.isfinite(ratio) & (ratio > threshold)
     if not accepted.any():
         return None
     keep = np.flatnonzero(accepted)
     changed = runs[keep]
-    fit = fit.take(keep)
+    if settings.test_loss is None:
+        fit = fit.take(keep)
+    else:
+        fit = best_two_leg(sub.take(keep), start[keep], candidates, valid[changed], settings)
     new_leg = fit.fold(
         loss,
         None if fisher_prior is None else fisher_prior.take(changed),
         settings.velocity_sigma_mps,
     )
-    return LegChange(changed, fit.change, fit.solution[:, :4], new_leg, best[changed], ratio[keep])
+    return LegChange(
+        changed, fit.change, fit.solution[:, :4], new_leg, test.statistic[changed], ratio[keep]
+    )
 
 
 def _fit_costs(

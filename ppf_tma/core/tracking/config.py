@@ -49,8 +49,11 @@ from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.manoeuvre import (
     LEG_MIN_SCANS,
     LEG_SEARCH_S,
+    LEG_TEST_NU,
     LEG_TEST_S,
+    LEG_THRESHOLD_TRACKER,
     LEG_TURN_RATE_DEG_S,
+    MAX_LEG_TEST_NU,
     MAX_LEG_TURN_RATE_DEG_S,
 )
 from ppf_tma.core.models import MAX_SEED
@@ -284,7 +287,7 @@ class TrackerConfig:
         high=1e6,
     )
     leg_threshold: float = setting(
-        16.0,
+        LEG_THRESHOLD_TRACKER,
         "Leg changes (manoeuvres): threshold of the filter's test (mle: the score statistic of "
         "a velocity change over the change time, chi-square 2 at each time on a straight "
         "track, and the two-leg likelihood ratio); a change above it is accepted, the "
@@ -319,6 +322,14 @@ class TrackerConfig:
         "turn (and when unknown), 2 a contact known to turn fast (docs/filters.md).",
         low=0.0,
         high=MAX_LEG_TURN_RATE_DEG_S,
+    )
+    leg_test_nu: float = setting(
+        LEG_TEST_NU,
+        "Leg changes (mle): degrees of freedom of the Student-t loss the test's score and "
+        "ratio are computed with (self-normalised; the filter's nu = 3 loss takes a turn's "
+        "growing residuals for outliers and detects later); 0: the filter's own loss.",
+        low=0.0,
+        high=MAX_LEG_TEST_NU,
     )
     max_odom_age: float = setting(
         2.0,
