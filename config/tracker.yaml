@@ -151,7 +151,7 @@
     # two-leg likelihood ratio); a change above it is accepted, the estimate's leg grows by 1 (0:
     # no detection).
     # Range [0, 1e+06].
-    leg_threshold: 14.0
+    leg_threshold: 16.0
     # Leg changes: bearings each leg has at least before a change between them is tested.
     # Range [2, 1000].
     leg_min_scans: 3
@@ -168,11 +168,11 @@
     # a contact known to turn fast (docs/filters.md).
     # Range [0, 10].
     leg_turn_rate_deg_s: 0.5
-    # Leg changes (mle): degrees of freedom of the Student-t loss the test's score and ratio are
-    # computed with (self-normalised; the filter's nu = 3 loss takes a turn's growing residuals for
-    # outliers and detects later); 0: the filter's own loss.
+    # Leg changes (mle): > 0: degrees of freedom of a Student-t loss the test's score and ratio are
+    # computed with (self-normalised; 10 detected a turn 1-2 scans sooner on Gaussian and
+    # contaminated bearings, not on heavy-tailed ones; docs/filters.md); 0: the filter's own loss.
     # Range [0, 1e+06].
-    leg_test_nu: 10.0
+    leg_test_nu: 0.0
     # Largest distance, s, between a bearing's stamp and the nearest ownship odometry.
     # Range [0, 3600].
     max_odom_age: 2.0

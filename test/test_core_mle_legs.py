@@ -34,7 +34,7 @@ from ppf_tma.core.filters.mle_legs import (
     two_leg_evaluate,
 )
 from ppf_tma.core.geometries import draw_geometries
-from ppf_tma.core.manoeuvre import LEG_TEST_NU, LEG_THRESHOLD_TRACKER
+from ppf_tma.core.manoeuvre import LEG_THRESHOLD_TRACKER
 from ppf_tma.core.manoeuvre import LEG_TURN_RATE_DEG_S as TURN_RATE_DEG_S
 from ppf_tma.core.models import BearingNoise, measure_bearings
 from ppf_tma.core.noise import Gaussian, StudentT
@@ -44,6 +44,8 @@ from ppf_tma.core.statistics import nees
 
 PAPER = load_scenario("paper")
 SIGMA = PAPER.bearing_sigma_rad
+TEST_NU = 10.0
+"""The leg test's Student-t loss the tests try (``leg_test_nu``; the default is the filter's)."""
 TURN_S = 2400.0
 """The turn of :func:`encounter` starts here (scan 60)."""
 MANOEUVRE_NEES_BOUND = 8.0
@@ -180,7 +182,7 @@ def test_the_score_statistic_is_chi_square_2_without_a_change() -> None:
 def test_the_leg_test_is_chi_square_2_without_a_change_whatever_the_noise(
     nu: float, spurious: float
 ) -> None:
-    """The leg-change test under its own loss (Student-t, the default ``test_nu``) at the
+    """The leg-change test under a loss of its own (Student-t nu = 10, ``test_nu``) at the
     filter's Student-t nu = 3 solution, 200 constant-velocity runs of the paper scenario,
     Gaussian, Student-t nu = 3 and 5 % spurious bearings: mean 2 (at most) and chi-square 2's
     upper tail at one candidate (scan 30 of 49), because it is normalised by the window's
@@ -191,7 +193,7 @@ def test_the_leg_test_is_chi_square_2_without_a_change_whatever_the_noise(
     flt = mle(200, threshold=0.0)
     run(flt, z, times, own)
     window = _window_at(flt)
-    test_loss = StudentT(LEG_TEST_NU)
+    test_loss = StudentT(TEST_NU)
     settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, test_loss=test_loss)
     one = (np.array([30]), np.ones((200, 1), bool))
     values = leg_test(window, flt._state, *one, settings).statistic
@@ -201,16 +203,15 @@ def test_the_leg_test_is_chi_square_2_without_a_change_whatever_the_noise(
 
 def test_the_leg_test_loss_detects_a_turn_sooner_than_the_filters_own() -> None:
     """+60 degrees mid-track, 30 runs, Gaussian bearings, the tracker's threshold: the test
-    under its own Student-t loss (the default ``test_nu``) changes leg sooner than under the
-    filter's nu = 3 (``test_nu`` 0), in mean by half a scan at least (measured 10.8 against
-    11.4 scans; benchmarks/mle_legs.py, 100 runs: median 10 against 12 at the thresholds
-    shipped with each), and neither before the turn."""
+    under a Student-t loss of nu = 10 (``test_nu``) changes leg sooner than under the filter's
+    nu = 3 (``test_nu`` 0, the default), in mean by half a scan at least, and neither before
+    the turn (benchmarks/mle_legs.py, 100 runs: median 11 against 12 scans)."""
     runs = 30
     times, own, target = encounter(60.0)
     z = bearings(target - own, runs, 5, BearingNoise(SIGMA))
     k_turn = int(np.searchsorted(times, TURN_S))
     delays = []
-    for nu in (LEG_TEST_NU, 0.0):
+    for nu in (TEST_NU, 0.0):
         legs = np.stack([o[1] for o in run(mle(runs, legs={"test_nu": nu}), z, times, own)], 1)
         assert (legs[:, -1] >= 1).all() and (legs[:, :k_turn] == 0).all()
         delays.append(np.argmax(legs > 0, axis=1) - k_turn)

@@ -66,12 +66,12 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "mle_restart_s": 30.0,
         "mle_covariance": "sandwich",
         "mle_fold_noise": 1e-9,
-        "leg_threshold": 14.0,
+        "leg_threshold": 16.0,
         "leg_min_scans": 3,
         "leg_test_s": 30.0,
         "leg_search_s": 1800.0,
         "leg_turn_rate_deg_s": 0.5,
-        "leg_test_nu": 10.0,
+        "leg_test_nu": 0.0,
     }
     path.write_text("tracker:\n  ros__parameters:\n    init_scans: 0\n")
     with pytest.raises(ConfigError, match="init_scans"):

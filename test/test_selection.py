@@ -274,7 +274,7 @@ def test_the_default_grid() -> None:
         "mle+huber",
         "ppf+student-t:init=5:reg=on",
         "pf+student-t:init=5:reg=on",
-        "mle+student-t:legs=14",
+        "mle+student-t:legs=16",
         "ukf+student-t:gate=4:init=5",
     ):
         assert text in FILTER_NAMES, text

@@ -211,7 +211,7 @@ def test_bag_track_reads_a_spelling() -> None:
     assert (config.likelihood, config.gate_sigma, config.init_scans) == ("gaussian", 0.0, 1)
     assert tracker_label(config) == "ekf" != tracker_label(TrackerConfig(filter="ekf"))
     # the tracker's shipped parameters make filter: ekf the robust, gated EKF, legs tested
-    assert tracker_label(TrackerConfig(filter="ekf")) == "ekf+student-t gate=4 legs=14"
+    assert tracker_label(TrackerConfig(filter="ekf")) == "ekf+student-t gate=4 legs=16"
     config, _ = tracker_settings_from(None, "mle+student-t")  # no leg detection: legs=0
     assert config.leg_threshold == 0.0 and TrackerConfig().leg_threshold > 0.0
     config, _ = tracker_settings_from(None, "ppf+student-t:init=5:reg=on", particles=300)

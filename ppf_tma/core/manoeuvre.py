@@ -24,13 +24,12 @@ from ppf_tma.core.settings import require_integer, require_non_negative
 
 LEG_THRESHOLD = 0.0
 """Leg-change threshold of :class:`LegOptions` (0: no detection)."""
-LEG_THRESHOLD_TRACKER = 14.0
-"""The tracker's leg-change threshold (``leg_threshold``; cells spell theirs, ``legs=H``):
-with the test's loss :data:`LEG_TEST_NU` on issue 19's encounter (benchmarks/mle_legs.py,
-100 runs per cell) 0.15 false leg changes per 10 h of constant-velocity track under Gaussian,
-Student-t nu = 3 and 5 % spurious bearings, no run lost, median delay of a +60 deg turn 10,
-12 and 11 scans; 12 detected a scan sooner but its false legs lost 1-3 % of the
-constant-velocity runs (docs/filters.md, *the threshold and the detectors compared*)."""
+LEG_THRESHOLD_TRACKER = 16.0
+"""The tracker's leg-change threshold (``leg_threshold``; cells spell theirs, ``legs=H``): on
+issue 19's encounter no false leg change in 400 h of constant-velocity track, median delay of
+a +60 deg turn 12-13 scans (docs/filters.md, *the threshold and the detectors compared*;
+with :data:`LEG_TEST_NU` 10 and 14, 10-12 scans, but the study's +111 deg geometry under
+Student-t bearings lost 3 of 50 runs: not shipped)."""
 LEG_MIN_SCANS = 3
 """Bearings each side of a leg change at least (:class:`LegOptions`)."""
 LEG_SEARCH_S = 1800.0
@@ -46,16 +45,18 @@ at 0.5 deg/s lasts 222 s, and its arc cuts the corner of a change in no time by 
 every turn of the presets and the study (``presets.toml``), a ship's standard turn; a contact
 turning faster is fitted with a larger offset than its own (docs/filters.md, *the turn
 between the legs*, measures what 0, 0.5 and 2 deg/s cost at either true rate)."""
-LEG_TEST_NU = 10.0
-"""Degrees of freedom of the Student-t loss the leg-change test's score statistic and ratio
-are computed with (:class:`LegOptions`; :func:`~ppf_tma.core.filters.mle_legs.leg_test`).  A
+LEG_TEST_NU = 0.0
+"""Degrees of freedom of a Student-t loss the leg-change test's score statistic and ratio are
+computed with instead of the filter's own (:class:`LegOptions`;
+:func:`~ppf_tma.core.filters.mle_legs.leg_test`; 0, the default: the filter's loss).  A
 contact's turn shows as residuals that grow for scans, 1-3 sigma before the test fires: the
-filter's own loss (nu = 3) weighs a residual of 2 sigma by 4/7 and one of 3 by 1/3, so its
-score grew a third slower than the Gaussian one (issue 19's +60 deg turn: median detection 12
-scans); at nu = 10 the weights are 11/14 and 11/19, and a spurious bearing far off still
-weighs nearly nothing (Huber's bounded score, ``c = 3``, lost the gain under 5 % spurious
-bearings: they add to its variance).  The test is self-normalised by the window's
-``E[psi^2]`` (docs/filters.md, *the threshold and the detectors compared*)."""
+filter's nu = 3 loss weighs a residual of 2 sigma by 4/7 and one of 3 by 1/3, so its score grew
+a third slower than the Gaussian one (issue 19's +60 deg turn: median detection 12 scans); at
+nu = 10 the weights are 11/14 and 11/19, a spurious bearing far off still nearly 0, and the
+test, self-normalised by the window's ``E[psi^2]``, detected the turn 1-2 scans sooner at the
+same false-alarm rate on Gaussian and contaminated bearings; not under Student-t ones, where
+the study's +111 deg geometry lost runs (docs/filters.md, *the threshold and the detectors
+compared*)."""
 MAX_LEG_TEST_NU = 1e6
 """The largest :data:`LEG_TEST_NU` :class:`LegOptions` takes."""
 MAX_LEG_TURN_RATE_DEG_S = 10.0
@@ -85,9 +86,9 @@ class LegOptions:
         0 to :data:`MAX_LEG_TURN_RATE_DEG_S` (:data:`LEG_TURN_RATE_DEG_S`; 0: a change in no
         time, the corner of the two legs' lines; ``mle`` only).  A contact's real rate is
         unknown: set it to the rate the contacts expected turn at.
-    :param test_nu: degrees of freedom of the Student-t loss the test's score and ratio are
-        computed with, 0 to :data:`MAX_LEG_TEST_NU` (:data:`LEG_TEST_NU`; 0: the filter's own
-        loss; ``mle`` only).
+    :param test_nu: degrees of freedom of a Student-t loss the test's score and ratio are
+        computed with, 0 to :data:`MAX_LEG_TEST_NU` (:data:`LEG_TEST_NU`; 0, the default: the
+        filter's own loss; ``mle`` only).
     """
 
     threshold: float = LEG_THRESHOLD

@@ -109,7 +109,7 @@ def default_cell(config: TrackerConfig | None = None, **noise: object) -> CellSp
 
 def tracker_label(config: TrackerConfig) -> str:
     """The label of a tracker configuration's filter as a study's cell has it
-    (:attr:`CellSpec.label`, the spelling with spaces): ``mle+student-t legs=14``,
+    (:attr:`CellSpec.label`, the spelling with spaces): ``mle+student-t legs=16``,
     ``ekf+student-t gate=4`` for ``filter: ekf`` with the shipped likelihood and gate.  A
     name means one configuration in every command, so a tracker says which it runs by this
     label, not by its ``filter`` parameter alone (a bare ``ekf`` is the textbook EKF).

@@ -443,7 +443,7 @@ class TrackerRuntime:
 
 
 def _filter_summary(cfg: TrackerConfig) -> str:
-    """``mle+student-t legs=14 (nu = 3, sigma = 1 deg, q = 5e-05)``: the configuration's
+    """``mle+student-t legs=16 (nu = 3, sigma = 1 deg, q = 5e-05)``: the configuration's
     label (:func:`~ppf_tma.interface.default_tracker.tracker_label`: the study cell it is)
     and what sizes or gates it, for the start-up line."""
     parts = []

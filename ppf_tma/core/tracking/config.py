@@ -325,9 +325,10 @@ class TrackerConfig:
     )
     leg_test_nu: float = setting(
         LEG_TEST_NU,
-        "Leg changes (mle): degrees of freedom of the Student-t loss the test's score and "
-        "ratio are computed with (self-normalised; the filter's nu = 3 loss takes a turn's "
-        "growing residuals for outliers and detects later); 0: the filter's own loss.",
+        "Leg changes (mle): > 0: degrees of freedom of a Student-t loss the test's score and "
+        "ratio are computed with (self-normalised; 10 detected a turn 1-2 scans sooner on "
+        "Gaussian and contaminated bearings, not on heavy-tailed ones; docs/filters.md); 0: "
+        "the filter's own loss.",
         low=0.0,
         high=MAX_LEG_TEST_NU,
     )
