@@ -546,3 +546,45 @@ def test_the_fold_keeps_the_information_of_a_fast_sonar() -> None:
     aged = sigma(window_scans=200, fold_noise=5e-5)
     assert abs(folded / full - 1.0) < 0.25, (folded, full)
     assert aged > 1.5 * full, (aged, full)
+
+
+def test_a_search_fits_each_candidate_once_and_each_rows_fit_is_its_own(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The two-leg search (``best_two_leg``: the coarse grid, its refinements, the last
+    neighbours) fits each row at each candidate once, and the fit it returns for a row is that
+    row's two-leg fit at the chosen change made alone, to the bit (the refinements came back
+    to candidates fitted before: 17-22 % of the study's two-leg fits)."""
+    from ppf_tma.core.filters import mle_legs
+    from ppf_tma.core.filters.mle_legs import FitSettings, best_two_leg, two_leg_fits
+
+    times, own, target = encounter(60.0)
+    k = int(np.searchsorted(times, TURN_S)) + 14
+    z = bearings(target - own, 4, 7, BearingNoise(SIGMA))
+    flt = mle(4, threshold=0.0)
+    run(flt, z[:, : k + 1], times[: k + 1], own[: k + 1])
+    assert flt._history is not None
+    window = _window_at(flt)
+    candidates, valid = leg_candidates(
+        flt._history.present, flt._history.times_s, flt._legs.start_s, np.ones(4, bool), 3
+    )
+    settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, 3)
+    seen: list[tuple[bytes, int]] = []
+
+    def counted(sub, loss, states, change, *args):  # type: ignore[no-untyped-def]
+        seen.extend((s.tobytes(), int(c)) for s, c in zip(states, change, strict=True))
+        return two_leg_fits(sub, loss, states, change, *args)
+
+    monkeypatch.setattr(mle_legs, "two_leg_fits", counted)
+    fit = best_two_leg(window, flt._state, candidates, valid, settings)
+    assert len(seen) == len(set(seen)) > 16 * 4
+    for r in range(4):
+        cost, solution, _ = two_leg_fits(
+            window.take(np.array([r])),
+            flt.loss,
+            flt._state[[r]],
+            fit.change[[r]],
+            settings.velocity_sigma_mps,
+            settings.iterations,
+        )
+        assert cost[0] == fit.cost[r] and np.array_equal(solution[0], fit.solution[r])

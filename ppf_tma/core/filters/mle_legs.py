@@ -719,12 +719,13 @@ def best_two_leg(
     """
     n, last = states.shape[0], candidates.size - 1
     rows = np.arange(n)
+    fits = _FitCache(window, states, candidates, usable, settings)
     if around is None:
         points = np.unique(np.linspace(0, last, min(LEG_GRID, candidates.size)).round())
         near = np.broadcast_to(points.astype(np.intp), (n, points.size))
         step = int(np.ceil(last / max(points.size - 1, 1)))
         while True:
-            cost = _fit_costs(window, states, candidates, near, usable, settings)[0]
+            cost = fits.costs(near)
             centre = near[rows, np.argmin(cost, axis=1)]
             if step <= LEG_SEARCH[-1]:
                 break
@@ -734,11 +735,60 @@ def best_two_leg(
         near = np.clip(centre[:, None] + LEG_SEARCH, 0, last)
     else:
         near = np.clip(around[:, None] + np.asarray(search, dtype=np.intp), 0, last)
-    cost, fits = _fit_costs(window, states, candidates, near, usable, settings)
+    cost = fits.costs(near)
     pick = np.argmin(cost, axis=1)
-    change = candidates[near[rows, pick]]
+    at = near[rows, pick]
+    change = candidates[at]
     two = split_window(window, change, settings.velocity_sigma_mps, settings.turn_rate_rad_s)
-    return LegFit(cost[rows, pick], change, fits[rows * near.shape[1] + pick], two)
+    return LegFit(cost[rows, pick], change, fits.solutions[rows, at], two)
+
+
+class _FitCache:
+    """The two-leg fits of a search, each row's at each candidate made once (a search's
+    refinements come back to candidates it fitted: the centre and the coarse grid's
+    neighbours); a row's fit does not depend on the rows fitted with it, so the numbers are
+    those of fitting every request afresh.
+
+    :param window: the window (``n`` rows).
+    :param states: ``(n, 4)`` the one-leg solutions the fits start from.
+    :param candidates: ``(C,)`` candidate scans.
+    :param usable: ``(n, C)`` each row's.
+    :param settings: the fits'.
+    """
+
+    def __init__(
+        self,
+        window: Window,
+        states: FloatArray,
+        candidates: IndexArray,
+        usable: BoolArray,
+        settings: FitSettings,
+    ) -> None:
+        self.window, self.states, self.candidates = window, states, candidates
+        self.usable, self.settings = usable, settings
+        n = states.shape[0]
+        self.done = np.zeros((n, candidates.size), dtype=bool)
+        self.cost = np.full((n, candidates.size), np.inf)
+        self.solutions = np.zeros((n, candidates.size, 6))
+
+    def costs(self, index: IndexArray) -> FloatArray:
+        """The costs ``(n, S)`` of each row at the candidates ``candidates[index]`` (``index``
+        ``(n, S)``; ``inf`` where not usable), fitting those not fitted yet
+        (:func:`_fit_pairs`, ``settings.max_rows`` fits per call)."""
+        n = index.shape[0]
+        rows = np.repeat(np.arange(n), index.shape[1])
+        flat = index.reshape(-1)
+        todo = ~self.done[rows, flat]
+        if todo.any():
+            pairs = np.unique(np.stack([rows[todo], flat[todo]], axis=1), axis=0)
+            cost, fits = _fit_pairs(
+                self.window, self.states, self.candidates[pairs[:, 1]], pairs[:, 0], self.settings
+            )
+            self.cost[pairs[:, 0], pairs[:, 1]] = cost
+            self.solutions[pairs[:, 0], pairs[:, 1]] = fits
+            self.done[pairs[:, 0], pairs[:, 1]] = True
+        ok = np.take_along_axis(self.usable, index, axis=1)
+        return np.where(ok, self.cost[rows, flat].reshape(index.shape), np.inf)
 
 
 @dataclass(frozen=True)
@@ -881,20 +931,15 @@ def detect_leg_changes(
     )
 
 
-def _fit_costs(
+def _fit_pairs(
     window: Window,
     states: FloatArray,
-    candidates: IndexArray,
-    index: IndexArray,
-    usable: BoolArray,
+    change: IndexArray,
+    rows: IndexArray,
     settings: FitSettings,
 ) -> tuple[FloatArray, FloatArray]:
-    """:func:`two_leg_fits` of each row at the candidates ``candidates[index]`` (``index``
-    ``(n, S)``), ``settings.max_rows`` fits per call: the costs ``(n, S)`` (``inf`` where
-    not usable) and the solutions ``(n S, 6)``."""
-    n, count = index.shape
-    rows = np.repeat(np.arange(n), count)
-    change = candidates[index.reshape(-1)]
+    """:func:`two_leg_fits` of rows ``rows`` at change scans ``change`` (both ``(m,)``),
+    ``settings.max_rows`` fits per call: the costs ``(m,)`` and the solutions ``(m, 6)``."""
     cost, fits = np.empty(rows.size), np.empty((rows.size, 6))
     for lo in range(0, rows.size, max(settings.max_rows, 1)):
         part = slice(lo, lo + max(settings.max_rows, 1))
@@ -907,5 +952,4 @@ def _fit_costs(
             settings.iterations,
             settings.turn_rate_rad_s,
         )
-    ok = np.take_along_axis(usable, index, axis=1).reshape(-1)
-    return np.where(ok, cost, np.inf).reshape(n, count), fits
+    return cost, fits
