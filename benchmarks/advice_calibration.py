@@ -44,6 +44,14 @@ def _count(k: int, n: int) -> str:
     return f"{k:2d} of {n} ({100 * k / n:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}])"
 
 
+def _set_name(names: tuple[str, ...]) -> str:
+    """A feature set's name: every variant's prediction spelled once."""
+    variants = FEATURES[:-1]
+    if set(variants) <= set(names):
+        return "+".join(["every variant", *(n for n in names if n not in variants)])
+    return "+".join(names)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--results", type=Path, default=Path("docs/advice/results.json"))
@@ -84,10 +92,8 @@ def main() -> int:
         k = sum(m.meets_both for m in meets)
         changed = sum(p != s for p, s in zip(picks, sigma_picks, strict=True))
         ratio = float(np.median([m.over_best for m in meets]))
-        label = "calibrated: " + "+".join(names)
-        print(
-            f"{label[:52]:52} {_count(k, n)}; {changed} picks changed, median / best {ratio:.2f}"
-        )
+        label = "calibrated: " + _set_name(names)
+        print(f"{label:52} {_count(k, n)}; {changed} picks changed, median / best {ratio:.2f}")
     rho = [spearmanr(f[:, 0], y).statistic for f, y in zip(all_features, targets, strict=True)]
     print(f"median rank correlation of the sigma with the flown RMS: {np.median(rho):+.2f}")
     print(f"attainable (the best leg within 0.5 x the median): {_count(attainable, n)}")

@@ -199,9 +199,10 @@ def advice_markdown(results: dict[str, Any]) -> str:
         "Causes over the misses (a miss may have several): "
         + ", ".join(f"{cause} {n}" for cause, n in counts.items())
         + ". What a Fisher criterion could do at best on these starts (the whole track's "
-        "bound on the true state), and why the fixed prior makes the least informative leg "
-        "fly best where it happens to sit on the truth: `benchmarks/advice_ceiling.py`, "
-        "docs/studies.md.",
+        "bound on the true state), and why a fixed prior (`--prior fixed`) makes the least "
+        "informative leg fly best where it happens to sit on the truth: "
+        "`benchmarks/advice_ceiling.py`, docs/studies.md; whether a criterion calibrated on "
+        "the flown error picks better: `benchmarks/advice_calibration.py`.",
         "",
     ]
     if results.get("late_turn"):
