@@ -29,6 +29,8 @@ from ppf_tma.core.filters.mle_legs import (
     leg_candidates,
     leg_scores,
     leg_test,
+)
+from ppf_tma.core.filters.mle_two_leg import (
     split_window,
     turn_offset,
     two_leg_evaluate,
@@ -456,7 +458,7 @@ def test_nees_after_a_leg_change_is_inside_the_chi_square_interval() -> None:
     """+60 degrees (``manoeuvre60``), 100 runs, Gaussian bearings: every run changes leg, and
     the mean NEES at the last scan, 40 scans after the turn, is inside the 99.9 % interval of
     the mean of 100 chi-square 4 draws.  The covariance's fold of the old leg takes the change
-    time as a nuisance parameter (``mle_legs.junction_information``); conditioned on it (the
+    time as a nuisance parameter (``mle_two_leg.junction_information``); conditioned on it (the
     fold's position prior, as before) the mean was 5.48, above the interval's 5.0."""
     runs = 100
     times, own, target = encounter(60.0)
@@ -556,7 +558,11 @@ def test_a_search_fits_each_candidate_once_and_each_rows_fit_is_its_own(
     row's two-leg fit at the chosen change made alone, to the bit (the refinements came back
     to candidates fitted before: 17-22 % of the study's two-leg fits)."""
     from ppf_tma.core.filters import mle_legs
-    from ppf_tma.core.filters.mle_legs import FitSettings, best_two_leg, two_leg_fits
+    from ppf_tma.core.filters.mle_legs import (
+        FitSettings,
+        best_two_leg,
+        two_leg_fits,
+    )
 
     times, own, target = encounter(60.0)
     k = int(np.searchsorted(times, TURN_S)) + 14

@@ -39,7 +39,7 @@ LEG_TEST_S = 30.0
 40-s sonar, every 30 s of a 1 Hz one)."""
 LEG_TURN_RATE_DEG_S = 0.5
 """The turn rate, deg/s, a two-leg model assumes for the manoeuvre between two legs
-(:class:`LegOptions`; :func:`~ppf_tma.core.filters.mle_legs.turn_offset`): a 111-degree turn
+(:class:`LegOptions`; :func:`~ppf_tma.core.filters.mle_two_leg.turn_offset`): a 111-degree turn
 at 0.5 deg/s lasts 222 s, and its arc cuts the corner of a change in no time by 150 m at
 2.4 m/s, more than the bound of issue 19's study geometries there (187 m).  It is the rate of
 every turn of the presets and the study (``presets.toml``), a ship's standard turn; a contact

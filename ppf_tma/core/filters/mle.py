@@ -63,7 +63,7 @@ best explains every bearing so far.
   ``(nu + 1) / ((nu + 3) sigma^2)`` (Student-t) or ``P(|u| <= c) / sigma^2`` under Huber's
   density.  Plus the prior's and the folded scans' (the latter with the model's ``I``).  After
   a leg change the old leg's share is that of the two-leg model with the change time a
-  nuisance parameter (:func:`~ppf_tma.core.filters.mle_legs.junction_information`, eq. (J)
+  nuisance parameter (:func:`~ppf_tma.core.filters.mle_two_leg.junction_information`, eq. (J)
   of :mod:`~ppf_tma.core.filters.mle_legs`): the estimates condition on the fitted change
   time, the covariance does not.
 * **Missed scans** add no term; a run without a bearing keeps its solution, moved to the scan
@@ -103,7 +103,6 @@ from ppf_tma.core.filters.mle_history import (
 )
 from ppf_tma.core.filters.mle_legs import (
     FitSettings,
-    NewLeg,
     best_two_leg,
     detect_leg_changes,
     leg_candidates,
@@ -111,6 +110,7 @@ from ppf_tma.core.filters.mle_legs import (
 from ppf_tma.core.filters.mle_legs import LegFit as TwoLegFit
 from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
+from ppf_tma.core.filters.mle_two_leg import NewLeg
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
 from ppf_tma.core.models import STATE_DIM, process_noise_cov, propagate_cv
@@ -593,7 +593,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         ``N = F(-start_tau) Q F(-start_tau)^T``.  The Fisher side is aged in information form,
         ``L - L (N^-1 + L)^-1 L`` (the matrix inversion lemma of ``(L^-1 + N)^-1``; ``L`` itself
         where ``Q`` is 0): after a leg change it may be singular (the new leg's prior informs
-        three directions, :func:`~ppf_tma.core.filters.mle_legs.junction_information`), and
+        three directions, :func:`~ppf_tma.core.filters.mle_two_leg.junction_information`), and
         the covariance form then loses every digit."""
         runs = self.runs
         cost_side, fisher_side = information[:runs], information[runs:]

@@ -2,7 +2,7 @@
 run's current leg starts in the window, and what re-fitting its last leg change needs.
 
 A run's window holds the bearings of its current leg; those before the leg's start are
-folded into its prior (:func:`~ppf_tma.core.filters.mle_legs.fold_old_leg`).  The fold is
+folded into its prior (:func:`~ppf_tma.core.filters.mle_two_leg.fold_old_leg`).  The fold is
 linearised at the two-leg fit made when the change was accepted, a few scans into the new
 leg, and its change time is the one those scans showed.  So the change is fitted again
 (:func:`~ppf_tma.core.filters.mle_legs.best_two_leg` over the previous leg and the current
