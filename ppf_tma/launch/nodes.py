@@ -32,6 +32,10 @@ class LaunchError(RuntimeError):
     """A node did not start, or the run did not finish in time."""
 
 
+RUN_SIGINT_TIMEOUT_S = 20.0
+"""Seconds :func:`run_scenario` gives each node from SIGINT to its exit before SIGKILL."""
+
+
 def config_file(name: str) -> Path:
     """A shipped params file: ``<prefix>/share/ppf_tma/config/NAME``, else the source tree's.
 
@@ -271,7 +275,11 @@ def _run(
             drain()
             time.sleep(0.1)
     finally:
-        codes = stop_all([probe, *(i.process for i in session.launched)])
+        # a tracker of 5000 particles on a loaded CI machine (Kilted) once took over 5 s from
+        # SIGINT to its exit and was killed: the exit codes are the test's, so give it time
+        codes = stop_all(
+            [probe, *(i.process for i in session.launched)], sigint_timeout=RUN_SIGINT_TIMEOUT_S
+        )
         session.stop()  # reports the exits, closes the logs
         drain()
         named = [(i.node.name or i.label, i.process) for i in session.launched]

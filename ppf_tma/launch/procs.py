@@ -389,8 +389,15 @@ start_node = NodeProcess
 :class:`NodeProcess` under the name its callers read (the same arguments)."""
 
 
-def stop_all(nodes: Iterable[NodeProcess], wait: float = 0.0) -> dict[str, int]:
-    """Stop several nodes (SIGINT to all first, then SIGKILL stragglers); name -> status."""
+def stop_all(
+    nodes: Iterable[NodeProcess], wait: float = 0.0, sigint_timeout: float = 5.0
+) -> dict[str, int]:
+    """Stop several nodes (SIGINT to all first, then SIGKILL stragglers); name -> status.
+
+    :param nodes: the nodes.
+    :param wait: seconds to let them exit on their own first.
+    :param sigint_timeout: seconds each is given after the SIGINT before SIGKILL.
+    """
     nodes = list(nodes)
     if wait > 0:
         deadline = time.monotonic() + wait
@@ -401,4 +408,7 @@ def stop_all(nodes: Iterable[NodeProcess], wait: float = 0.0) -> dict[str, int]:
         if n.returncode is None:
             n._signal(signal.SIGINT)
             signalled.add(id(n))
-    return {n.name: n.stop(sigint_timeout=5.0, sigint_sent=id(n) in signalled) for n in nodes}
+    return {
+        n.name: n.stop(sigint_timeout=sigint_timeout, sigint_sent=id(n) in signalled)
+        for n in nodes
+    }
