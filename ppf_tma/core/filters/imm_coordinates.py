@@ -24,9 +24,8 @@ from ppf_tma.core.filters.mpekf import (
     S,
     cartesian_to_mp_jacobian,
     checked_mp_predict,
+    mp_moments_to_cartesian,
     mp_prior,
-    mp_to_cartesian,
-    mp_to_cartesian_jacobian,
 )
 from ppf_tma.core.models import bearing_residual, process_noise_cov, propagate_cv, wrap_angle
 
@@ -146,7 +145,7 @@ class ModifiedPolar(Coordinates):
         return replace(update, mean=new_mean)
 
     def cartesian(self, mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
-        return mp_to_cartesian(mean), sandwich(mp_to_cartesian_jacobian(mean), cov)
+        return mp_moments_to_cartesian(mean, cov)
 
 
 CARTESIAN = Coordinates()

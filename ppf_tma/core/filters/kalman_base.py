@@ -22,7 +22,6 @@ from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import (
     bad_runs,
     cv_predict,
-    representable_covariance,
     require,
 )
 from ppf_tma.core.filters.kalman_robust import UpdateRule
@@ -347,10 +346,7 @@ class KalmanFilterBase(BearingFilter):
         return state
 
     def _estimate(self) -> Estimate:
-        """The published estimate: :meth:`_moments`, the covariance made representable
-        (:func:`~ppf_tma.core.filters.kalman_common.representable_covariance`)."""
-        state, cov, map_state = self._moments()
-        return self._output(state, representable_covariance(cov), map_state)
+        return self._output(*self._moments())
 
     @abstractmethod
     def _initial_state(self, bearing_rad: FloatArray, ownship: FloatArray) -> KalmanState:

@@ -143,10 +143,13 @@ def representable_covariance(cov: FloatArray) -> FloatArray:
     product.  The floor says what the matrix can still say: those directions are known to
     within the precision the largest allows.
 
-    :param cov: ``(R, n, n)`` symmetric.
-    :returns: ``(R, n, n)``; a matrix with non-finite entries or no positive eigenvalue is
+    :param cov: ``(..., n, n)`` symmetric.
+    :returns: ``(..., n, n)``; a matrix with non-finite entries or no positive eigenvalue is
         returned as it is (the caller's checks name it).
     """
+    if cov.ndim != 3:
+        flat = cov.reshape(-1, *cov.shape[-2:])
+        return representable_covariance(flat).reshape(cov.shape)
     finite = np.flatnonzero(np.isfinite(cov).all(axis=(-2, -1)))
     values = np.linalg.eigvalsh(cov[finite])
     repair = finite[values[:, 0] <= REL_EIGEN_FLOOR * values[:, -1]]

@@ -34,6 +34,7 @@ from ppf_tma.core.filters.kalman_base import (
 from ppf_tma.core.filters.kalman_common import (
     linearised_update,
     matmul,
+    representable_covariance,
     sandwich,
 )
 from ppf_tma.core.filters.kalman_robust import robust_linearised_update
@@ -89,6 +90,20 @@ def mp_to_cartesian(y: FloatArray) -> FloatArray:
     :returns: ``(..., 4)``.
     """
     return scaled_cartesian(y) / y[..., S : S + 1]
+
+
+def mp_moments_to_cartesian(y: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """MP Gaussians as published in Cartesian coordinates: the mean :func:`mp_to_cartesian`,
+    the covariance ``J_c P J_c^T`` to first order, made representable
+    (:func:`~ppf_tma.core.filters.kalman_common.representable_covariance`: with ``1 / r``
+    held at its floor, ``J_c`` scales the line of sight by ``1 / s^2`` and rounding took the
+    other eigenvalues, once to -0.04 at a condition of ~3e18).
+
+    :param y: MP means ``(..., 4)``.
+    :param cov: their covariances ``(..., 4, 4)``.
+    """
+    cartesian_cov = sandwich(mp_to_cartesian_jacobian(y), cov)
+    return mp_to_cartesian(y), representable_covariance(cartesian_cov)
 
 
 def scaled_cartesian_jacobian(y: FloatArray) -> FloatArray:
@@ -233,10 +248,11 @@ class ModifiedPolarEKF(KalmanFilterBase):
     :func:`mp_predict`, ``P = J P J^T + G Q G^T`` with ``J`` its Jacobian and ``G`` that of
     Cartesian to MP at the predicted point (the Cartesian ``Q`` mapped to MP).  Update:
     ``h(y) = b``, innovation ``wrap(z - b)`` in ``(-pi, pi]``, Joseph form.  Output: the
-    Cartesian state of the MP mean, with the covariance ``J_c P J_c^T`` (first order);
-    ``map_state`` equals ``state``.  Repair: ``1/r`` below ``1/MAX_RANGE_M`` after an update
-    is set to ``1/MAX_RANGE_M`` (see :data:`MAX_RANGE_M`); a predicted range below
-    ``MIN_RANGE_M`` or a non-finite / non-PD result raises ``ValueError``.
+    Cartesian state of the MP mean, with the covariance ``J_c P J_c^T`` (first order,
+    representable: :func:`mp_moments_to_cartesian`); ``map_state`` equals ``state``.
+    Repair: ``1/r`` below ``1/MAX_RANGE_M`` after an update is set to ``1/MAX_RANGE_M`` (see
+    :data:`MAX_RANGE_M`); a predicted range below ``MIN_RANGE_M`` or a non-finite / non-PD
+    result raises ``ValueError``.
 
     :param config: filter configuration (``particles``, ``ppf`` and ``likelihood`` ignored).
     :param rng: one generator or one per run (never drawn from).
@@ -280,6 +296,5 @@ class ModifiedPolarEKF(KalmanFilterBase):
         return self._posterior(predicted, (mean, cov), outside, detected), outside
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        state = mp_to_cartesian(self.mp_mean)
-        cov = sandwich(mp_to_cartesian_jacobian(self.mp_mean), self.mp_cov)
+        state, cov = mp_moments_to_cartesian(self.mp_mean, self.mp_cov)
         return state, cov, state.copy()
