@@ -32,17 +32,9 @@ import numpy as np
 
 from ppf_tma.core.arrays import FloatArray
 from ppf_tma.studies.advice_study import BEST_FACTOR, MEDIAN_FACTOR
+from ppf_tma.studies.advice_trials import VARIANTS
 
-FEATURES = (
-    "range_sigma",
-    "range_sigma_3",
-    "range_sigma_1200s",
-    "det_fim",
-    "det_fim_3",
-    "position_error_8",
-    "rollout_8",
-    "turn",
-)
+FEATURES = (*(variant.name for variant in VARIANTS), "turn")
 """The features of a leg: each advice variant's median predicted score (the log of a sigma
 or an error; ``-log det J`` as it is) and ``turn``, the size of the leg's turn over 180
 degrees.  Never the oracle's (it knows the truth)."""
