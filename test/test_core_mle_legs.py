@@ -347,7 +347,7 @@ def test_a_change_put_before_the_turn_is_moved_not_followed_by_a_second_leg() ->
     turn 10 scans later), 20 runs: the changes accepted in the ownship's turn were put up to
     15 scans before the target's, and the test then added a second, wrong, leg (9 of 20
     runs, median final error 200 m, worst 814 m before); now the test's alarm on the young
-    leg fits the first change again over both legs (``MaximumLikelihoodFilter._moves``): at
+    leg fits the first change again over both legs (``mle_leg_steps.LegSteps._moves``): at
     most 2 runs with a second leg, median under 120 m, worst under 400 m (the bound is
     81 m)."""
     scenario = draw_geometries(12, None)[4]

@@ -37,24 +37,24 @@ best explains every bearing so far.
   :class:`~ppf_tma.core.filters.mle_history.HistoryBuffer`).
 * **Restarts** run on a scan when ``mle.restart_s`` has passed since the last scan that had
   them (every scan at 40 s; every 30 s of a 1 Hz sonar).
-* **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`): after the solve, when a
-  test is due (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity
-  change at every candidate scan of the current leg, under the test's own loss
-  (``legs.test_nu``, :func:`~ppf_tma.core.filters.mle_legs.leg_test`); when its largest
-  exceeds ``legs.threshold`` the two-leg model is fitted over the leg, and when its likelihood
-  ratio exceeds the threshold too the change is accepted: the run's state is the two-leg fit's
-  (under the filter's loss), the
-  old leg is folded into the new leg's prior (the position where the old leg ended, the
-  velocity prior of a new track), the range prior no longer applies, and the leg index grows
-  by one.  The change is fitted again, the fold re-linearised, when the new leg has doubled its
-  bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).  A change the test
-  finds while the last one may still be fitted again (its refits left, its previous leg's
-  bearings in the window) fits that one again instead, over both legs at every candidate
-  (:meth:`MaximumLikelihoodFilter._moves`): it moves to the lowest cost, its old leg is
-  folded again there, and no leg is added at that scan; a leg is added when the test still
-  fires once the last change can no longer be fitted again (issue 19's study, the -85 deg
-  geometry: changes accepted after the ownship's next turn began were put 10-15 scans before
-  the target's, and the test then added a second, wrong, leg in half the runs).
+* **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`; the steps in
+  :mod:`~ppf_tma.core.filters.mle_leg_steps`): after the solve, when a test is due
+  (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity change at every
+  candidate scan of the current leg, under the test's own loss (``legs.test_nu``,
+  :func:`~ppf_tma.core.filters.mle_legs.leg_test`); when its largest exceeds ``legs.threshold`` the
+  two-leg model is fitted over the leg, and when its likelihood ratio exceeds the threshold too the
+  change is accepted: the run's state is the two-leg fit's (under the filter's loss), the old leg
+  is folded into the new leg's prior (the position where the old leg ended, the velocity prior of a
+  new track), the range prior no longer applies, and the leg index grows by one.  The change is
+  fitted again, the fold re-linearised, when the new leg has doubled its bearings (three times,
+  :mod:`~ppf_tma.core.filters.mle_segments`).  A change the test finds while the last one may still
+  be fitted again (its refits left, its previous leg's bearings in the window) fits that one again
+  instead, over both legs at every candidate
+  (:meth:`~ppf_tma.core.filters.mle_leg_steps.LegSteps._moves`): it moves to the lowest cost, its
+  old leg is folded again there, and no leg is added at that scan; a leg is added when the test
+  still fires once the last change can no longer be fitted again (issue 19's study, the -85 deg
+  geometry: changes accepted after the ownship's next turn began were put 10-15 scans before the
+  target's, and the test then added a second, wrong, leg in half the runs).
 * **Covariance.** ``mle.covariance`` ``sandwich`` (default): the Fisher information at the
   solution with one bearing's information ``E[psi']^2 / E[psi^2]``, the loss's score moments
   over the window's residuals (:func:`~ppf_tma.core.filters.mle_cost.score_moments`: the
@@ -76,7 +76,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -87,7 +86,6 @@ from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import require
 from ppf_tma.core.filters.mle_cost import (
     GaussianPrior,
-    RangePrior,
     Window,
     evaluate,
     fisher_information,
@@ -95,22 +93,18 @@ from ppf_tma.core.filters.mle_cost import (
 )
 from ppf_tma.core.filters.mle_history import (
     History,
+    age_information,
     fold_count,
     leg_fit_rows,
     move_prior,
     transition,
     window_bytes,
 )
-from ppf_tma.core.filters.mle_legs import (
-    FitSettings,
-    best_two_leg,
-    detect_leg_changes,
-    leg_candidates,
-)
-from ppf_tma.core.filters.mle_legs import LegFit as TwoLegFit
-from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
+from ppf_tma.core.filters.mle_leg_steps import LegFit, LegSteps
+from ppf_tma.core.filters.mle_legs import FitSettings
+from ppf_tma.core.filters.mle_segments import Legs
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
-from ppf_tma.core.filters.mle_two_leg import NewLeg
+from ppf_tma.core.filters.mle_window import solver_window
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
 from ppf_tma.core.models import STATE_DIM, process_noise_cov, propagate_cv
@@ -118,44 +112,6 @@ from ppf_tma.core.noise import StudentT
 
 LEG_FIT_ITERATIONS_FACTOR = 2
 """A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
-
-
-@dataclass(frozen=True)
-class LegFit:
-    """The solution a leg step of :class:`MaximumLikelihoodFilter` revises.
-
-    :param states: ``(R, 4)`` the absolute states.
-    :param prior: the window's prior (None: none).
-    :param fisher: the Fisher side of the prior (None: none).
-    :param legs: each run's legs.
-    """
-
-    states: FloatArray
-    prior: GaussianPrior | None
-    fisher: GaussianPrior | None
-    legs: Legs
-
-
-LegStep = tuple[LegFit, npt.NDArray[np.intp] | None]
-"""The revised solution and the runs changed (None: none), of a leg step."""
-
-
-@dataclass(frozen=True)
-class PreviousSpan:
-    """Some runs' previous and current legs, over which their last change is fitted again.
-
-    :param runs: ``(n,)`` the runs.
-    :param window: the window of both legs (``n`` rows, the previous leg's prior).
-    :param candidates: ``(C,)`` candidate change scans.
-    :param valid: ``(n, C)`` each run's.
-    :param current: ``(n,)`` the index into ``candidates`` of each run's current change.
-    """
-
-    runs: npt.NDArray[np.intp]
-    window: Window
-    candidates: npt.NDArray[np.intp]
-    valid: BoolArray
-    current: npt.NDArray[np.intp]
 
 
 class MaximumLikelihoodFilter(BearingFilter):
@@ -192,6 +148,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             math.radians(cfg.legs.turn_rate_deg_s),
             StudentT(cfg.legs.test_nu) if cfg.legs.test_nu > 0.0 else None,
         )
+        self._leg_steps = LegSteps(cfg, self.runs, self.name, self._fit_settings)
         self.last_iterations = 0
         self.last_residuals = 0
         self._history: History | None = None
@@ -289,8 +246,10 @@ class MaximumLikelihoodFilter(BearingFilter):
             due = self.leg_record.due(t)
             revised = accepted = None
             if due:
-                fit, revised = self._refit(history, LegFit(states, prior, fisher, legs), t, seen)
-                fit, accepted, moved = self._leg_changes(history, fit, t, seen)
+                fit, revised = self._leg_steps.refit(
+                    history, LegFit(states, prior, fisher, legs), t, seen
+                )
+                fit, accepted, moved = self._leg_steps.changes(history, fit, t, seen)
                 if moved is not None:
                     revised = moved if revised is None else np.union1d(revised, moved)
                 states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
@@ -319,198 +278,11 @@ class MaximumLikelihoodFilter(BearingFilter):
         rows: npt.NDArray[np.intp] | None,
         legs: Legs | None = None,
     ) -> Window:
-        """The solver's view of the history at reference time ``t_ref`` (some runs' rows,
-        repeated as given, or every run): each run's bearings of its current leg, the range
-        prior where the run is on its first leg (``legs``, default: the filter's)."""
-
-        def pick(a: FloatArray) -> FloatArray:
-            return a if rows is None else a[rows]
-
+        """The solver's view of the history at reference time ``t_ref``
+        (:func:`~ppf_tma.core.filters.mle_window.solver_window`; ``legs``, default: the
+        filter's)."""
         legs = self._legs if legs is None else legs
-        range_prior = None
-        if history.first_scan_time_s is not None:
-            p = self.config.prior
-            weight = legs.range_prior_weight
-            range_prior = RangePrior(
-                history.first_scan_time_s - t_ref,
-                pick(history.own_x[:, 0]),
-                pick(history.own_y[:, 0]),
-                p.range_m,
-                p.range_sigma_m,
-                p.velocity_sigma_mps,
-                None if weight.all() else pick(weight),
-            )
-        present = history.present
-        if history.scans and (legs.start_s > history.times_s[0]).any():
-            present = present * (history.times_s[None, :] >= legs.start_s[:, None])
-        return Window(
-            history.times_s - t_ref,
-            history.inv_sigma,
-            pick(history.sin_z),
-            pick(history.cos_z),
-            pick(history.own_x),
-            pick(history.own_y),
-            pick(present),
-            range_prior,
-            None if prior is None else (prior if rows is None else prior.take(rows)),
-        )
-
-    def _leg_changes(
-        self, history: History, fit: LegFit, t_ref: float, detected: BoolArray
-    ) -> tuple[LegFit, npt.NDArray[np.intp] | None, npt.NDArray[np.intp] | None]:
-        """The leg changes the detected runs' current legs show
-        (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`); the changed runs on
-        their new legs (the two-leg fits' states, the new legs' priors, no range prior),
-        except those whose last change is moved instead (:meth:`_moves`).
-
-        :returns: the solution, the runs that changed and the runs whose last change moved
-            (None: none).
-        """
-        states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
-        options = self.config.legs
-        candidates, valid = leg_candidates(
-            history.present,
-            history.times_s,
-            legs.start_s,
-            detected,
-            options.min_scans,
-            t_ref - options.search_s,
-        )
-        change = detect_leg_changes(
-            self._window(history, t_ref, prior, None, legs),
-            states,
-            candidates,
-            valid,
-            self.config.legs.threshold,
-            fisher,
-            self._fit_settings,
-        )
-        if change is None:
-            return fit, None, None
-        fit, moved = self._moves(history, fit, t_ref, change.runs)
-        if moved is not None:
-            change = change.take(np.flatnonzero(~np.isin(change.runs, moved)))
-            if change.runs.size == 0:
-                return fit, None, moved
-            legs = fit.legs
-        runs = change.runs
-        require(change.new_leg.ok, self.name, "folding the old leg failed", runs)
-        change_s = history.times_s[change.change]
-        bearings = leg_bearings(history.present[runs], history.times_s, change_s)
-        legs = legs.changed(runs, change_s, fit.prior, fit.fisher, bearings)
-        changed, accepted = self._new_legs(
-            runs, change.states, change.new_leg, replace(fit, legs=legs)
-        )
-        return changed, accepted, moved
-
-    def _refit(self, history: History, fit: LegFit, t_ref: float, detected: BoolArray) -> LegStep:
-        """Fit the last leg change of the runs due again
-        (:mod:`~ppf_tma.core.filters.mle_segments`): the two-leg model over the previous
-        leg and the current one, the previous leg folded again at the new fit.
-
-        :returns: the solution and the runs refitted (None: none).
-        """
-        runs = fit.legs.refits_due(history.present, history.times_s, detected)
-        span = self._previous_span(history, fit.legs, t_ref, runs)
-        if span is None:
-            return fit, None
-        two_leg = best_two_leg(
-            span.window,
-            fit.states[span.runs],
-            span.candidates,
-            span.valid,
-            self._fit_settings,
-            span.current,
-        )
-        return self._apply_refit(history, fit, span.runs, two_leg), span.runs
-
-    def _previous_span(
-        self, history: History, legs: Legs, t_ref: float, runs: npt.NDArray[np.intp]
-    ) -> PreviousSpan | None:
-        """The window of the runs' previous and current legs, where their last change may be
-        fitted again (None: no run has candidates there)."""
-        if runs.size == 0:
-            return None
-        before = legs.previous()
-        mask = np.zeros(self.runs, dtype=bool)
-        mask[runs] = True
-        candidates, valid = leg_candidates(
-            history.present, history.times_s, before.start_s, mask, self.config.legs.min_scans
-        )
-        usable = valid[runs].any(axis=1)
-        runs = runs[usable]
-        if runs.size == 0:
-            return None
-        window = self._window(history, t_ref, before.previous_prior, runs, before)
-        current = np.searchsorted(history.times_s[candidates], legs.start_s[runs])
-        return PreviousSpan(
-            runs, window, candidates, valid[runs], np.minimum(current, candidates.size - 1)
-        )
-
-    def _apply_refit(
-        self,
-        history: History,
-        fit: LegFit,
-        runs: npt.NDArray[np.intp],
-        two_leg: TwoLegFit,
-    ) -> LegFit:
-        """The runs' last changes moved to *two_leg*'s, the previous leg folded again there."""
-        legs = fit.legs
-        before = legs.previous()
-        assert before.previous_fisher is not None
-        new_leg = two_leg.fold(
-            self.loss, before.previous_fisher.take(runs), self.config.prior.velocity_sigma_mps
-        )
-        require(new_leg.ok, self.name, "folding the old leg again failed", runs)
-        change_s = history.times_s[two_leg.change]
-        bearings = leg_bearings(history.present[runs], history.times_s, change_s)
-        legs = legs.refitted(runs, change_s, bearings)
-        return self._new_legs(runs, two_leg.solution[:, :4], new_leg, replace(fit, legs=legs))[0]
-
-    def _moves(
-        self,
-        history: History,
-        fit: LegFit,
-        t_ref: float,
-        runs: npt.NDArray[np.intp],
-    ) -> LegStep:
-        """Of the runs whose current leg shows a change, those whose last change may still be
-        fitted again: that change fitted again over both legs at every candidate (the coarse
-        grid and its refinement, and the change as it is), the lowest cost moving it and its
-        old leg folded again there; no new leg for them at this scan (module doc, *Legs*).
-        A change accepted a few scans after a turn can be put far before it (the scans then do
-        not tell) and its fold linearised there; the test then fires again on the wrongly
-        started leg, and a second leg change would keep the wrong one.
-
-        :returns: the solution and the runs moved (None: none).
-        """
-        pending = fit.legs.refitting[runs]
-        span = self._previous_span(history, fit.legs, t_ref, runs[pending])
-        if span is None:
-            return fit, None
-        states = fit.states[span.runs]
-        args = (span.window, states, span.candidates, span.valid, self._fit_settings)
-        here = best_two_leg(*args, span.current, np.zeros(1, dtype=np.intp))
-        wide = best_two_leg(*args)
-        finite = np.isfinite(here.cost) | np.isfinite(wide.cost)
-        to_wide = finite & ~(here.cost < wide.cost)
-        to_here = finite & ~to_wide
-        for best, rows in ((wide, np.flatnonzero(to_wide)), (here, np.flatnonzero(to_here))):
-            if rows.size:
-                fit = self._apply_refit(history, fit, span.runs[rows], best.take(rows))
-        moved = span.runs[finite]
-        return fit, (moved if moved.size else None)
-
-    def _new_legs(
-        self, runs: npt.NDArray[np.intp], new_states: FloatArray, new_leg: NewLeg, fit: LegFit
-    ) -> LegStep:
-        """The runs on their new legs: their states and priors replaced in *fit* (whose legs
-        are the new ones)."""
-        states = fit.states.copy()
-        states[runs] = new_states
-        prior = with_rows(fit.prior, runs, new_leg.prior, self.runs)
-        fisher = with_rows(fit.fisher, runs, new_leg.fisher, self.runs)
-        return LegFit(states, prior, fisher, fit.legs), runs
+        return solver_window(history, t_ref, prior, rows, legs, self.config.prior)
 
     def _solve(
         self,
@@ -602,7 +374,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         to_start = transition(-start_tau_s)
         noise = to_start @ process_noise_cov(aged_s, self._fold_noise) @ to_start.T
         aged, ok = spd_inverse(cov + noise)
-        aged_fisher, ok_fisher = _age_information(fisher_side, noise)
+        aged_fisher, ok_fisher = age_information(fisher_side, noise)
         require(ok & ok_fisher, self.name, "the aged prior is not positive definite")
         return np.concatenate([aged, aged_fisher])
 
@@ -654,25 +426,6 @@ class MaximumLikelihoodFilter(BearingFilter):
             covariance=self._cov.copy(),
             map_state=relative.copy(),
         )
-
-
-def _age_information(information: FloatArray, noise: FloatArray) -> tuple[FloatArray, BoolArray]:
-    """``(L^-1 + N)^-1`` ``(B, 4, 4)`` of informations ``L`` that may be singular (positive
-    semi-definite), as ``L - L (N^-1 + L)^-1 L``; where ``N`` is 0 (no fold noise), ``L``.
-
-    :param information: ``L`` ``(B, 4, 4)``.
-    :param noise: ``N`` ``(4, 4)``, positive definite or 0.
-    :returns: the aged informations and whether each is finite (its inner inverse exists).
-    """
-    finite: BoolArray = np.asarray(np.isfinite(information).all(axis=(1, 2)))
-    if not np.any(noise):
-        return information.copy(), finite
-    noise_info, ok_noise = spd_inverse(np.asarray(noise[None]))
-    inner, ok = spd_inverse(noise_info + np.where(finite[:, None, None], information, 0.0))
-    aged = information - information @ inner @ information
-    aged = 0.5 * (aged + np.swapaxes(aged, -1, -2))
-    good = ok & finite & bool(ok_noise.all()) & np.isfinite(aged).all(axis=(1, 2))
-    return aged, np.asarray(good)
 
 
 __all__ = ["History", "MaximumLikelihoodFilter", "move_prior"]

@@ -1,5 +1,6 @@
 """The bearing history of the batch estimator (:mod:`~ppf_tma.core.filters.mle`) and the
-algebra of moving a Gaussian prior on the target state in time."""
+algebra of moving a Gaussian prior on the target state in time (and of ageing its information
+with process noise, :func:`age_information`)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from ppf_tma.core.arrays import BoolArray, FloatArray
 from ppf_tma.core.filters.config import MLEOptions
 from ppf_tma.core.filters.kalman_common import transpose
 from ppf_tma.core.filters.mle_cost import GaussianPrior
+from ppf_tma.core.filters.mle_solver import spd_inverse
 from ppf_tma.core.models import STATE_DIM, propagate_cv
 
 COLUMNS = ("times_s", "inv_sigma", "sin_z", "cos_z", "own_x", "own_y", "present")
@@ -292,3 +294,22 @@ def transition(dt_s: float) -> FloatArray:
     f = np.eye(STATE_DIM)
     f[0, 1] = f[2, 3] = dt_s
     return f
+
+
+def age_information(information: FloatArray, noise: FloatArray) -> tuple[FloatArray, BoolArray]:
+    """``(L^-1 + N)^-1`` ``(B, 4, 4)`` of informations ``L`` that may be singular (positive
+    semi-definite), as ``L - L (N^-1 + L)^-1 L``; where ``N`` is 0 (no fold noise), ``L``.
+
+    :param information: ``L`` ``(B, 4, 4)``.
+    :param noise: ``N`` ``(4, 4)``, positive definite or 0.
+    :returns: the aged informations and whether each is finite (its inner inverse exists).
+    """
+    finite: BoolArray = np.asarray(np.isfinite(information).all(axis=(1, 2)))
+    if not np.any(noise):
+        return information.copy(), finite
+    noise_info, ok_noise = spd_inverse(np.asarray(noise[None]))
+    inner, ok = spd_inverse(noise_info + np.where(finite[:, None, None], information, 0.0))
+    aged = information - information @ inner @ information
+    aged = 0.5 * (aged + np.swapaxes(aged, -1, -2))
+    good = ok & finite & bool(ok_noise.all()) & np.isfinite(aged).all(axis=(1, 2))
+    return aged, np.asarray(good)

@@ -1,0 +1,259 @@
+"""The leg steps of the batch estimator's scan (:mod:`~ppf_tma.core.filters.mle`, its module
+doc, *Legs*): after the solve, when a test is due, the last leg change of the runs due fitted
+again (:mod:`~ppf_tma.core.filters.mle_segments`), then the leg changes the test finds
+(:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`) accepted as new legs, or, where
+the last change may still be fitted again, that change moved instead (:meth:`LegSteps._moves`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+
+from ppf_tma.core.arrays import BoolArray, FloatArray
+from ppf_tma.core.filters.config import FilterConfig
+from ppf_tma.core.filters.kalman_common import require
+from ppf_tma.core.filters.mle_cost import GaussianPrior, Window
+from ppf_tma.core.filters.mle_history import History
+from ppf_tma.core.filters.mle_legs import (
+    FitSettings,
+    best_two_leg,
+    detect_leg_changes,
+    leg_candidates,
+)
+from ppf_tma.core.filters.mle_legs import LegFit as TwoLegFit
+from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
+from ppf_tma.core.filters.mle_two_leg import NewLeg
+from ppf_tma.core.filters.mle_window import solver_window
+
+
+@dataclass(frozen=True)
+class LegFit:
+    """The solution a leg step of
+    :class:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter` revises.
+
+    :param states: ``(R, 4)`` the absolute states.
+    :param prior: the window's prior (None: none).
+    :param fisher: the Fisher side of the prior (None: none).
+    :param legs: each run's legs.
+    """
+
+    states: FloatArray
+    prior: GaussianPrior | None
+    fisher: GaussianPrior | None
+    legs: Legs
+
+
+LegStep = tuple[LegFit, npt.NDArray[np.intp] | None]
+"""The revised solution and the runs changed (None: none), of a leg step."""
+
+
+@dataclass(frozen=True)
+class PreviousSpan:
+    """Some runs' previous and current legs, over which their last change is fitted again.
+
+    :param runs: ``(n,)`` the runs.
+    :param window: the window of both legs (``n`` rows, the previous leg's prior).
+    :param candidates: ``(C,)`` candidate change scans.
+    :param valid: ``(n, C)`` each run's.
+    :param current: ``(n,)`` the index into ``candidates`` of each run's current change.
+    """
+
+    runs: npt.NDArray[np.intp]
+    window: Window
+    candidates: npt.NDArray[np.intp]
+    valid: BoolArray
+    current: npt.NDArray[np.intp]
+
+
+class LegSteps:
+    """The leg steps of :class:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter`, for all
+    its runs (module doc).
+
+    :param config: the filter's configuration (``legs``, ``prior``).
+    :param runs: runs ``R``.
+    :param name: the filter's name, in its errors.
+    :param fit_settings: how the two-leg model is fitted (its ``loss``: the filter's).
+    """
+
+    def __init__(
+        self, config: FilterConfig, runs: int, name: str, fit_settings: FitSettings
+    ) -> None:
+        self.config = config
+        self.runs = runs
+        self.name = name
+        self.loss = fit_settings.loss
+        self._fit_settings = fit_settings
+
+    def _window(
+        self,
+        history: History,
+        t_ref: float,
+        prior: GaussianPrior | None,
+        rows: npt.NDArray[np.intp] | None,
+        legs: Legs,
+    ) -> Window:
+        """The solver's view of the history with the legs given (:func:`solver_window`)."""
+        return solver_window(history, t_ref, prior, rows, legs, self.config.prior)
+
+    def changes(
+        self, history: History, fit: LegFit, t_ref: float, detected: BoolArray
+    ) -> tuple[LegFit, npt.NDArray[np.intp] | None, npt.NDArray[np.intp] | None]:
+        """The leg changes the detected runs' current legs show
+        (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`); the changed runs on
+        their new legs (the two-leg fits' states, the new legs' priors, no range prior),
+        except those whose last change is moved instead (:meth:`_moves`).
+
+        :returns: the solution, the runs that changed and the runs whose last change moved
+            (None: none).
+        """
+        states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
+        options = self.config.legs
+        candidates, valid = leg_candidates(
+            history.present,
+            history.times_s,
+            legs.start_s,
+            detected,
+            options.min_scans,
+            t_ref - options.search_s,
+        )
+        change = detect_leg_changes(
+            self._window(history, t_ref, prior, None, legs),
+            states,
+            candidates,
+            valid,
+            self.config.legs.threshold,
+            fisher,
+            self._fit_settings,
+        )
+        if change is None:
+            return fit, None, None
+        fit, moved = self._moves(history, fit, t_ref, change.runs)
+        if moved is not None:
+            change = change.take(np.flatnonzero(~np.isin(change.runs, moved)))
+            if change.runs.size == 0:
+                return fit, None, moved
+            legs = fit.legs
+        runs = change.runs
+        require(change.new_leg.ok, self.name, "folding the old leg failed", runs)
+        change_s = history.times_s[change.change]
+        bearings = leg_bearings(history.present[runs], history.times_s, change_s)
+        legs = legs.changed(runs, change_s, fit.prior, fit.fisher, bearings)
+        changed, accepted = self._new_legs(
+            runs, change.states, change.new_leg, replace(fit, legs=legs)
+        )
+        return changed, accepted, moved
+
+    def refit(self, history: History, fit: LegFit, t_ref: float, detected: BoolArray) -> LegStep:
+        """Fit the last leg change of the runs due again
+        (:mod:`~ppf_tma.core.filters.mle_segments`): the two-leg model over the previous
+        leg and the current one, the previous leg folded again at the new fit.
+
+        :returns: the solution and the runs refitted (None: none).
+        """
+        runs = fit.legs.refits_due(history.present, history.times_s, detected)
+        span = self._previous_span(history, fit.legs, t_ref, runs)
+        if span is None:
+            return fit, None
+        two_leg = best_two_leg(
+            span.window,
+            fit.states[span.runs],
+            span.candidates,
+            span.valid,
+            self._fit_settings,
+            span.current,
+        )
+        return self._apply_refit(history, fit, span.runs, two_leg), span.runs
+
+    def _previous_span(
+        self, history: History, legs: Legs, t_ref: float, runs: npt.NDArray[np.intp]
+    ) -> PreviousSpan | None:
+        """The window of the runs' previous and current legs, where their last change may be
+        fitted again (None: no run has candidates there)."""
+        if runs.size == 0:
+            return None
+        before = legs.previous()
+        mask = np.zeros(self.runs, dtype=bool)
+        mask[runs] = True
+        candidates, valid = leg_candidates(
+            history.present, history.times_s, before.start_s, mask, self.config.legs.min_scans
+        )
+        usable = valid[runs].any(axis=1)
+        runs = runs[usable]
+        if runs.size == 0:
+            return None
+        window = self._window(history, t_ref, before.previous_prior, runs, before)
+        current = np.searchsorted(history.times_s[candidates], legs.start_s[runs])
+        return PreviousSpan(
+            runs, window, candidates, valid[runs], np.minimum(current, candidates.size - 1)
+        )
+
+    def _apply_refit(
+        self,
+        history: History,
+        fit: LegFit,
+        runs: npt.NDArray[np.intp],
+        two_leg: TwoLegFit,
+    ) -> LegFit:
+        """The runs' last changes moved to *two_leg*'s, the previous leg folded again there."""
+        legs = fit.legs
+        before = legs.previous()
+        assert before.previous_fisher is not None
+        new_leg = two_leg.fold(
+            self.loss, before.previous_fisher.take(runs), self.config.prior.velocity_sigma_mps
+        )
+        require(new_leg.ok, self.name, "folding the old leg again failed", runs)
+        change_s = history.times_s[two_leg.change]
+        bearings = leg_bearings(history.present[runs], history.times_s, change_s)
+        legs = legs.refitted(runs, change_s, bearings)
+        return self._new_legs(runs, two_leg.solution[:, :4], new_leg, replace(fit, legs=legs))[0]
+
+    def _moves(
+        self,
+        history: History,
+        fit: LegFit,
+        t_ref: float,
+        runs: npt.NDArray[np.intp],
+    ) -> LegStep:
+        """Of the runs whose current leg shows a change, those whose last change may still be
+        fitted again: that change fitted again over both legs at every candidate (the coarse
+        grid and its refinement, and the change as it is), the lowest cost moving it and its
+        old leg folded again there; no new leg for them at this scan (module doc, *Legs*).
+        A change accepted a few scans after a turn can be put far before it (the scans then do
+        not tell) and its fold linearised there; the test then fires again on the wrongly
+        started leg, and a second leg change would keep the wrong one.
+
+        :returns: the solution and the runs moved (None: none).
+        """
+        pending = fit.legs.refitting[runs]
+        span = self._previous_span(history, fit.legs, t_ref, runs[pending])
+        if span is None:
+            return fit, None
+        states = fit.states[span.runs]
+        args = (span.window, states, span.candidates, span.valid, self._fit_settings)
+        here = best_two_leg(*args, span.current, np.zeros(1, dtype=np.intp))
+        wide = best_two_leg(*args)
+        finite = np.isfinite(here.cost) | np.isfinite(wide.cost)
+        to_wide = finite & ~(here.cost < wide.cost)
+        to_here = finite & ~to_wide
+        for best, rows in ((wide, np.flatnonzero(to_wide)), (here, np.flatnonzero(to_here))):
+            if rows.size:
+                fit = self._apply_refit(history, fit, span.runs[rows], best.take(rows))
+        moved = span.runs[finite]
+        return fit, (moved if moved.size else None)
+
+    def _new_legs(
+        self, runs: npt.NDArray[np.intp], new_states: FloatArray, new_leg: NewLeg, fit: LegFit
+    ) -> LegStep:
+        """The runs on their new legs: their states and priors replaced in *fit* (whose legs
+        are the new ones)."""
+        states = fit.states.copy()
+        states[runs] = new_states
+        prior = with_rows(fit.prior, runs, new_leg.prior, self.runs)
+        fisher = with_rows(fit.fisher, runs, new_leg.fisher, self.runs)
+        return LegFit(states, prior, fisher, fit.legs), runs
+
+
+__all__ = ["LegFit", "LegStep", "LegSteps", "PreviousSpan"]
