@@ -87,17 +87,6 @@ class LegSteps:
         self.loss = fit_settings.loss
         self._fit_settings = fit_settings
 
-    def _window(
-        self,
-        history: History,
-        t_ref: float,
-        prior: GaussianPrior | None,
-        rows: npt.NDArray[np.intp] | None,
-        legs: Legs,
-    ) -> Window:
-        """The solver's view of the history with the legs given (:func:`solver_window`)."""
-        return solver_window(history, t_ref, prior, rows, legs, self.config.prior)
-
     def changes(
         self, history: History, fit: LegFit, t_ref: float, detected: BoolArray
     ) -> tuple[LegFit, npt.NDArray[np.intp] | None, npt.NDArray[np.intp] | None]:
@@ -120,7 +109,7 @@ class LegSteps:
             t_ref - options.search_s,
         )
         change = detect_leg_changes(
-            self._window(history, t_ref, prior, None, legs),
+            solver_window(history, t_ref, prior, None, legs, self.config.prior),
             states,
             candidates,
             valid,
@@ -184,7 +173,9 @@ class LegSteps:
         runs = runs[usable]
         if runs.size == 0:
             return None
-        window = self._window(history, t_ref, before.previous_prior, runs, before)
+        window = solver_window(
+            history, t_ref, before.previous_prior, runs, before, self.config.prior
+        )
         current = np.searchsorted(history.times_s[candidates], legs.start_s[runs])
         return PreviousSpan(
             runs, window, candidates, valid[runs], np.minimum(current, candidates.size - 1)
