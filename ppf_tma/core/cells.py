@@ -25,21 +25,11 @@ from ppf_tma.core.filters.config import (
     DEFAULT_LIKELIHOOD,
     GATE_GUARD,
     GATE_MAX_CONSECUTIVE,
-    MLE_FOLD_NOISE,
-    MLE_RESTART_S,
-    MLE_WINDOW_S,
     STUDENT_T_NU,
     VB_ITERATIONS,
     flat_options,
 )
 from ppf_tma.core.initiation import check_init_scans
-from ppf_tma.core.manoeuvre import (
-    LEG_MIN_SCANS,
-    LEG_SEARCH_S,
-    LEG_TEST_NU,
-    LEG_TEST_S,
-    LEG_TURN_RATE_DEG_S,
-)
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.noise import likelihood_suffix, likelihood_type
 from ppf_tma.core.scenario import Scenario
@@ -94,22 +84,14 @@ class CellSpec:
         1: the filter's own initialisation on the first bearing).
     :param regularise: the particle filters' shrinkage kernel after each resampling
         (``FilterConfig.regularise``; ignored by the other filters).
-    :param mle_window_scans: ``mle``'s window, most scans (:class:`MLEOptions`).
-    :param mle_restarts: ``mle``'s fresh starts per scan.
-    :param mle_iterations: ``mle``'s Levenberg-Marquardt iterations per scan.
-    :param mle_window_s: ``mle``'s window, most seconds.
-    :param mle_restart_s: seconds between ``mle``'s scans with fresh starts.
-    :param mle_covariance: ``mle``'s covariance, ``sandwich`` or ``fisher``.
-    :param mle_fold_noise: ``q`` that ages ``mle``'s folded scans (0: the filter's).
-    :param leg_threshold: the leg-change test's threshold (:class:`LegOptions`; 0: no
-        detection).
-    :param leg_min_scans: bearings each leg has at least before a change is tested.
-    :param leg_test_s: seconds between two leg-change tests at least.
-    :param leg_search_s: how far back a leg change is looked for, s.
-    :param leg_turn_rate_deg_s: the turn rate, deg/s, ``mle``'s two-leg model assumes between
-        two legs (0: the corner).
-    :param leg_test_nu: degrees of freedom of the Student-t loss ``mle``'s leg-change test is
-        computed with (0: the filter's own loss).
+    :param mle_window_scans: ``mle``'s options, each the field of :class:`MLEOptions` it is
+        named after (``mle_window_s``: ``MLEOptions.window_s``), with its default; likewise
+        ``mle_restarts``, ``mle_iterations``, ``mle_window_s``, ``mle_restart_s``,
+        ``mle_covariance``, ``mle_fold_noise``.
+    :param leg_threshold: the leg-change options, each the field of :class:`LegOptions` it is
+        named after, with its default (``leg_threshold`` 0: no detection); likewise
+        ``leg_min_scans``, ``leg_test_s``, ``leg_search_s``, ``leg_turn_rate_deg_s``,
+        ``leg_test_nu``.
     :param alias: the cell's label instead of the one its options make (``default``: the
         tracker's default configuration resolved into this cell); empty: none.
     :param bearings: what the filter is given, one of :data:`BEARING_KINDS` (a data
@@ -137,16 +119,16 @@ class CellSpec:
     mle_window_scans: int = MLEOptions.window_scans
     mle_restarts: int = MLEOptions.restarts
     mle_iterations: int = MLEOptions.iterations
-    mle_window_s: float = MLE_WINDOW_S
-    mle_restart_s: float = MLE_RESTART_S
+    mle_window_s: float = MLEOptions.window_s
+    mle_restart_s: float = MLEOptions.restart_s
     mle_covariance: str = MLEOptions.covariance
-    mle_fold_noise: float = MLE_FOLD_NOISE
-    leg_threshold: float = 0.0
-    leg_min_scans: int = LEG_MIN_SCANS
-    leg_test_s: float = LEG_TEST_S
-    leg_search_s: float = LEG_SEARCH_S
-    leg_turn_rate_deg_s: float = LEG_TURN_RATE_DEG_S
-    leg_test_nu: float = LEG_TEST_NU
+    mle_fold_noise: float = MLEOptions.fold_noise
+    leg_threshold: float = LegOptions.threshold
+    leg_min_scans: int = LegOptions.min_scans
+    leg_test_s: float = LegOptions.test_s
+    leg_search_s: float = LegOptions.search_s
+    leg_turn_rate_deg_s: float = LegOptions.turn_rate_deg_s
+    leg_test_nu: float = LegOptions.test_nu
     alias: str = ""
     bearings: str = "true"
     ambiguity_threshold: float = DEFAULT_THRESHOLD_NATS
@@ -235,11 +217,11 @@ class CellSpec:
             options.append(("turn", f"{self.ambiguity_min_turn_deg:g}"))
         if self.leg_threshold > 0.0:
             options.append(("legs", f"{self.leg_threshold:g}"))
-        if self.leg_turn_rate_deg_s != LEG_TURN_RATE_DEG_S:
+        if self.leg_turn_rate_deg_s != LegOptions.turn_rate_deg_s:
             options.append(("legrate", f"{self.leg_turn_rate_deg_s:g}"))
-        if self.leg_test_nu != LEG_TEST_NU:
+        if self.leg_test_nu != LegOptions.test_nu:
             options.append(("legnu", f"{self.leg_test_nu:g}"))
-        if self.filter == "mle" and self.mle_window_s != MLE_WINDOW_S:
+        if self.filter == "mle" and self.mle_window_s != MLEOptions.window_s:
             options.append(("window", f"{self.mle_window_s:g}"))
         return options
 

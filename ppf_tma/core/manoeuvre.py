@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
-from ppf_tma.core.settings import require_integer, require_non_negative
+from ppf_tma.core.settings import require_integer, require_non_negative, setting
 
 LEG_THRESHOLD = 0.0
 """Leg-change threshold of :class:`LegOptions` (0: no detection)."""
@@ -91,12 +91,52 @@ class LegOptions:
         filter's own loss; ``mle`` only).
     """
 
-    threshold: float = LEG_THRESHOLD
-    min_scans: int = LEG_MIN_SCANS
-    test_s: float = LEG_TEST_S
-    search_s: float = LEG_SEARCH_S
-    turn_rate_deg_s: float = LEG_TURN_RATE_DEG_S
-    test_nu: float = LEG_TEST_NU
+    threshold: float = setting(
+        LEG_THRESHOLD,
+        "Leg changes (manoeuvres): threshold of the filter's test (mle: the score statistic of "
+        "a velocity change over the change time, chi-square 2 at each time on a straight "
+        "track, and the two-leg likelihood ratio); a change above it is accepted, the "
+        "estimate's leg grows by 1 (0: no detection).",
+        low=0.0,
+        high=1e6,
+    )
+    min_scans: int = setting(
+        LEG_MIN_SCANS,
+        "Leg changes: bearings each leg has at least before a change between them is tested.",
+        low=2,
+        high=1000,
+    )
+    test_s: float = setting(
+        LEG_TEST_S,
+        "Leg changes: seconds between two tests at least (0: every bearing).",
+        low=0.0,
+        high=1e7,
+    )
+    search_s: float = setting(
+        LEG_SEARCH_S,
+        "Leg changes: how far back from the newest bearing a change is looked for, s (a "
+        "change that old would have raised an earlier test).",
+        low=1.0,
+        high=1e7,
+    )
+    turn_rate_deg_s: float = setting(
+        LEG_TURN_RATE_DEG_S,
+        "Leg changes (mle): the turn rate, deg/s, the two-leg model assumes between two legs "
+        "(its arc cuts the corner of the legs' lines by about |v| theta^3 / (12 rate)); 0: a "
+        "change in no time, the corner. Set the contacts' expected rate: 0.5 a ship's standard "
+        "turn (and when unknown), 2 a contact known to turn fast (docs/filters.md).",
+        low=0.0,
+        high=MAX_LEG_TURN_RATE_DEG_S,
+    )
+    test_nu: float = setting(
+        LEG_TEST_NU,
+        "Leg changes (mle): > 0: degrees of freedom of a Student-t loss the test's score and "
+        "ratio are computed with (self-normalised; 10 detected a turn 1-2 scans sooner on "
+        "Gaussian and contaminated bearings, not on heavy-tailed ones; docs/filters.md); 0: "
+        "the filter's own loss.",
+        low=0.0,
+        high=MAX_LEG_TEST_NU,
+    )
 
     def __post_init__(self) -> None:
         require_non_negative("legs threshold", self.threshold)

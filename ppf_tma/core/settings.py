@@ -78,6 +78,24 @@ def setting(
     return dataclasses.field(default=value, metadata=meta)
 
 
+def option_setting(options: type, name: str, default: SettingValue | None = None) -> Any:
+    """The field of a flat configuration (``TrackerConfig``) that spells option *name* of the
+    options dataclass *options* (``mle_window_s``: ``MLEOptions.window_s``): that option's
+    :class:`Setting`, its one home, and its default (or *default*, where the flat
+    configuration's differs).
+
+    :param options: a dataclass whose field *name* was declared with :func:`setting`.
+    :param name: the option's field.
+    :param default: the flat field's default, when not the option's.
+    :raises TypeError: when *options* has no such field declared with :func:`setting`.
+    """
+    for field_name, option_default, spec in settings_of(options):
+        if field_name == name:
+            value = option_default if default is None else default
+            return dataclasses.field(default=value, metadata={SETTING_KEY: spec})
+    raise TypeError(f"{options.__name__} has no setting {name!r}")
+
+
 def settings_of(cls: type) -> Iterator[tuple[str, SettingValue, Setting]]:
     """``(name, default, setting)`` of every field of a settings dataclass, in order.
 
@@ -189,8 +207,10 @@ def check_settings(instance: Any) -> None:
             object.__setattr__(instance, name, value)
 
 
-# The checks of the option dataclasses declared without settings (the filters' and the leg
-# detector's options): one message each, naming the field and the value.
+# The checks of the filters' and the leg detector's option dataclasses (their own, wider
+# bounds than a node's parameter: what the core takes; MLEOptions and LegOptions also carry the
+# settings their flat parameters are declared from, :func:`option_setting`): one message each,
+# naming the field and the value.
 
 
 def require_finite(name: str, value: float) -> None:

@@ -17,7 +17,8 @@ import sys
 from pathlib import Path
 
 from ppf_tma.core.cells import PARTICLE_FILTERS, CellSpec
-from ppf_tma.core.filters import PPF_VARIANTS, PPFOptions
+from ppf_tma.core.filters import PPF_VARIANTS, LegOptions, MLEOptions, PPFOptions
+from ppf_tma.core.filters.config import flat_names
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.interface.params.files import load_params_file
 from ppf_tma.interface.params.tracker import tracker_settings
@@ -36,22 +37,13 @@ TRACKER_CELL_FIELDS: tuple[str, ...] = (
     "regularise",
     "ambiguity_threshold",
     "ambiguity_min_turn_deg",
-    "mle_window_scans",
-    "mle_restarts",
-    "mle_iterations",
-    "mle_window_s",
-    "mle_restart_s",
-    "mle_covariance",
-    "mle_fold_noise",
-    "leg_threshold",
-    "leg_min_scans",
-    "leg_test_s",
-    "leg_search_s",
-    "leg_turn_rate_deg_s",
-    "leg_test_nu",
+    *flat_names(MLEOptions, "mle_"),
+    *flat_names(LegOptions, "leg_"),
 )
-"""Fields a :class:`TrackerConfig` and a :class:`CellSpec` share by name, copied as they are.
-A filter option added to both (e.g. ``gate_sigma``) is one more name here."""
+"""Fields a :class:`TrackerConfig` and a :class:`CellSpec` share by name, copied as they are:
+``mle``'s and the leg changes' options spelled flat (every field of :class:`MLEOptions` and
+:class:`LegOptions`, prefixed), and the rest by name.  A filter option added to both (e.g.
+``gate_sigma``) is one more name here."""
 SOURCE_ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -23,6 +23,7 @@ from ppf_tma.core.settings import (
     require_integer,
     require_non_negative,
     require_positive,
+    setting,
 )
 
 if TYPE_CHECKING:
@@ -141,6 +142,16 @@ def flat_options(cls: type[_Options], source: object, prefix: str) -> _Options:
     return cls(**{f.name: getattr(source, prefix + f.name) for f in fields(cls)})
 
 
+def flat_names(cls: type[DataclassInstance], prefix: str) -> tuple[str, ...]:
+    """The flat fields that spell the options dataclass *cls* by :func:`flat_options`' rule
+    (``mle_window_scans``, ``mle_restarts``, ... of :class:`MLEOptions`), in its order.
+
+    :param cls: the options' dataclass.
+    :param prefix: the options' prefix, e.g. ``"mle_"``.
+    """
+    return tuple(prefix + f.name for f in fields(cls))
+
+
 @dataclass(frozen=True)
 class UKFOptions:
     """Sigma-point parameters of the unscented Kalman filter (Julier and Uhlmann's scaled
@@ -250,13 +261,55 @@ class MLEOptions:
         2).
     """
 
-    window_scans: int = MLE_WINDOW_SCANS
-    restarts: int = 2
-    iterations: int = 10
-    window_s: float = MLE_WINDOW_S
-    restart_s: float = MLE_RESTART_S
-    covariance: str = "sandwich"
-    fold_noise: float = MLE_FOLD_NOISE
+    window_scans: int = setting(
+        MLE_WINDOW_SCANS,
+        "Batch estimator (mle): most scans in its least-squares problem (the safety limit of "
+        "its memory and cost on a fast sonar); older ones are folded into a Gaussian prior.",
+        low=2,
+        high=100_000,
+    )
+    restarts: int = setting(
+        2,
+        "Batch estimator (mle): fresh starts per bearing along it, across the prior's range "
+        "interval, besides the previous solution.",
+        low=0,
+        high=100,
+    )
+    iterations: int = setting(
+        10,
+        "Batch estimator (mle): most Levenberg-Marquardt iterations per bearing (a restart "
+        "gets half).",
+        low=1,
+        high=10_000,
+    )
+    window_s: float = setting(
+        MLE_WINDOW_S,
+        "Batch estimator (mle): seconds of bearings in its least-squares problem; older ones "
+        "are folded into a Gaussian prior (0: only mle_window_scans limits the window).",
+        low=0.0,
+        high=1e7,
+    )
+    restart_s: float = setting(
+        MLE_RESTART_S,
+        "Batch estimator (mle): seconds between two bearings with fresh starts at least "
+        "(0: every bearing); the bearings between keep the previous solution only.",
+        low=0.0,
+        high=1e7,
+    )
+    covariance: str = setting(
+        "sandwich",
+        "Batch estimator (mle): covariance, sandwich (the robust M-estimate's, its score "
+        "moments from the window's residuals: honest when the noise is not the likelihood) or "
+        "fisher (the likelihood's inverse Fisher information).",
+        choices=MLE_COVARIANCES,
+    )
+    fold_noise: float = setting(
+        MLE_FOLD_NOISE,
+        "Batch estimator (mle): process noise q, m^2/s^3, that ages the bearings folded out "
+        "of its window (leg changes handle manoeuvres; 0: process_noise).",
+        low=0.0,
+        high=1e6,
+    )
 
     def __post_init__(self) -> None:
         require_integer("mle window_scans", self.window_scans, 2, 100_000)

@@ -35,11 +35,6 @@ from ppf_tma.core.filters.config import (
     HUBER_C,
     IMM_COORDINATES,
     LIKELIHOODS,
-    MLE_COVARIANCES,
-    MLE_FOLD_NOISE,
-    MLE_RESTART_S,
-    MLE_WINDOW_S,
-    MLE_WINDOW_SCANS,
     SAMPLINGS,
     STUDENT_T_NU,
     VB_ITERATIONS,
@@ -47,17 +42,10 @@ from ppf_tma.core.filters.config import (
 )
 from ppf_tma.core.initiation import MAX_INIT_SCANS
 from ppf_tma.core.manoeuvre import (
-    LEG_MIN_SCANS,
-    LEG_SEARCH_S,
-    LEG_TEST_NU,
-    LEG_TEST_S,
     LEG_THRESHOLD_TRACKER,
-    LEG_TURN_RATE_DEG_S,
-    MAX_LEG_TEST_NU,
-    MAX_LEG_TURN_RATE_DEG_S,
 )
 from ppf_tma.core.models import MAX_SEED
-from ppf_tma.core.settings import check_settings, setting
+from ppf_tma.core.settings import check_settings, option_setting, setting
 
 
 @dataclass(frozen=True)
@@ -177,34 +165,10 @@ class TrackerConfig:
         low=0.0,
         high=1e8,
     )
-    mle_window_s: float = setting(
-        MLE_WINDOW_S,
-        "Batch estimator (mle): seconds of bearings in its least-squares problem; older ones "
-        "are folded into a Gaussian prior (0: only mle_window_scans limits the window).",
-        low=0.0,
-        high=1e7,
-    )
-    mle_window_scans: int = setting(
-        MLE_WINDOW_SCANS,
-        "Batch estimator (mle): most scans in its least-squares problem (the safety limit of "
-        "its memory and cost on a fast sonar); older ones are folded into a Gaussian prior.",
-        low=2,
-        high=100_000,
-    )
-    mle_restarts: int = setting(
-        2,
-        "Batch estimator (mle): fresh starts per bearing along it, across the prior's range "
-        "interval, besides the previous solution.",
-        low=0,
-        high=100,
-    )
-    mle_iterations: int = setting(
-        10,
-        "Batch estimator (mle): most Levenberg-Marquardt iterations per bearing (a restart "
-        "gets half).",
-        low=1,
-        high=10_000,
-    )
+    mle_window_s: float = option_setting(MLEOptions, "window_s")
+    mle_window_scans: int = option_setting(MLEOptions, "window_scans")
+    mle_restarts: int = option_setting(MLEOptions, "restarts")
+    mle_iterations: int = option_setting(MLEOptions, "iterations")
     imm_coordinates: str = setting(
         IMMOptions.coordinates,
         "IMM: the models' state coordinates, modified polar (mp) or Cartesian.",
@@ -265,73 +229,15 @@ class TrackerConfig:
         low=0.5,
         high=360.0,
     )
-    mle_restart_s: float = setting(
-        MLE_RESTART_S,
-        "Batch estimator (mle): seconds between two bearings with fresh starts at least "
-        "(0: every bearing); the bearings between keep the previous solution only.",
-        low=0.0,
-        high=1e7,
-    )
-    mle_covariance: str = setting(
-        "sandwich",
-        "Batch estimator (mle): covariance, sandwich (the robust M-estimate's, its score "
-        "moments from the window's residuals: honest when the noise is not the likelihood) or "
-        "fisher (the likelihood's inverse Fisher information).",
-        choices=MLE_COVARIANCES,
-    )
-    mle_fold_noise: float = setting(
-        MLE_FOLD_NOISE,
-        "Batch estimator (mle): process noise q, m^2/s^3, that ages the bearings folded out "
-        "of its window (leg changes handle manoeuvres; 0: process_noise).",
-        low=0.0,
-        high=1e6,
-    )
-    leg_threshold: float = setting(
-        LEG_THRESHOLD_TRACKER,
-        "Leg changes (manoeuvres): threshold of the filter's test (mle: the score statistic of "
-        "a velocity change over the change time, chi-square 2 at each time on a straight "
-        "track, and the two-leg likelihood ratio); a change above it is accepted, the "
-        "estimate's leg grows by 1 (0: no detection).",
-        low=0.0,
-        high=1e6,
-    )
-    leg_min_scans: int = setting(
-        LEG_MIN_SCANS,
-        "Leg changes: bearings each leg has at least before a change between them is tested.",
-        low=2,
-        high=1000,
-    )
-    leg_test_s: float = setting(
-        LEG_TEST_S,
-        "Leg changes: seconds between two tests at least (0: every bearing).",
-        low=0.0,
-        high=1e7,
-    )
-    leg_search_s: float = setting(
-        LEG_SEARCH_S,
-        "Leg changes: how far back from the newest bearing a change is looked for, s (a "
-        "change that old would have raised an earlier test).",
-        low=1.0,
-        high=1e7,
-    )
-    leg_turn_rate_deg_s: float = setting(
-        LEG_TURN_RATE_DEG_S,
-        "Leg changes (mle): the turn rate, deg/s, the two-leg model assumes between two legs "
-        "(its arc cuts the corner of the legs' lines by about |v| theta^3 / (12 rate)); 0: a "
-        "change in no time, the corner. Set the contacts' expected rate: 0.5 a ship's standard "
-        "turn (and when unknown), 2 a contact known to turn fast (docs/filters.md).",
-        low=0.0,
-        high=MAX_LEG_TURN_RATE_DEG_S,
-    )
-    leg_test_nu: float = setting(
-        LEG_TEST_NU,
-        "Leg changes (mle): > 0: degrees of freedom of a Student-t loss the test's score and "
-        "ratio are computed with (self-normalised; 10 detected a turn 1-2 scans sooner on "
-        "Gaussian and contaminated bearings, not on heavy-tailed ones; docs/filters.md); 0: "
-        "the filter's own loss.",
-        low=0.0,
-        high=MAX_LEG_TEST_NU,
-    )
+    mle_restart_s: float = option_setting(MLEOptions, "restart_s")
+    mle_covariance: str = option_setting(MLEOptions, "covariance")
+    mle_fold_noise: float = option_setting(MLEOptions, "fold_noise")
+    leg_threshold: float = option_setting(LegOptions, "threshold", default=LEG_THRESHOLD_TRACKER)
+    leg_min_scans: int = option_setting(LegOptions, "min_scans")
+    leg_test_s: float = option_setting(LegOptions, "test_s")
+    leg_search_s: float = option_setting(LegOptions, "search_s")
+    leg_turn_rate_deg_s: float = option_setting(LegOptions, "turn_rate_deg_s")
+    leg_test_nu: float = option_setting(LegOptions, "test_nu")
     max_odom_age: float = setting(
         2.0,
         "Largest distance, s, between a bearing's stamp and the nearest ownship odometry.",
