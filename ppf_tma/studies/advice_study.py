@@ -4,11 +4,12 @@ candidate (its report and figure: :mod:`ppf_tma.studies.advice_report`).
 The starts are the paper's (its ownship holding 140 degrees, the advice at 600 s: the
 issue's motivating experiment) and the study's random geometries (each with its ownship
 holding its first leg, the advice when its own turn would have begun).  On each start
-:func:`ppf_tma.studies.advice_trials.run_trial` runs the shipped tracker to the advice's
-time, asks every run's solution for advice (each variant of
-:data:`~ppf_tma.studies.advice_trials.VARIANTS`, and the oracle on the true state), and flies
-every candidate leg to the end.  The figures per start: the final RMS position error of each
-candidate over the runs, of the best and the median candidate, and of the advised leg (each
+:func:`ppf_tma.studies.advice_trials.fly_start` runs the shipped tracker to the advice's
+time and flies every candidate leg to the end, and
+:func:`~ppf_tma.studies.advice_trials.advise_flights` asks every run's solution for advice
+(each variant of :data:`~ppf_tma.studies.advice_trials.VARIANTS`, and the oracle on the true
+state).  The figures per start: the final RMS position error of each candidate over the runs,
+of the best and the median candidate, and of the advised leg (each
 run flies the leg its own advice picked).
 
 Goals (issue 22): the advised final RMS at most 1.1 x the best candidate's and at most
@@ -51,7 +52,7 @@ from ppf_tma.studies.advice_conditions import (
     initial_range_m,
     late_turn_start,
 )
-from ppf_tma.studies.advice_trials import ORACLE, VARIANTS, Variant, run_trial
+from ppf_tma.studies.advice_trials import ORACLE, VARIANTS, Variant, advise_flights, fly_start
 from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
 
 DEFAULT_RUNS = 100
@@ -118,7 +119,8 @@ def start_record(
     cell = replace(spec, run_offset=index * RUNS_PER_GEOMETRY)
     tick = time.perf_counter()
     priors = draw_priors(start, seed, cell.run_offset, runs) if prior == "drawn" else None
-    trial = run_trial(start, cell, at_s, LegRequest(), seed, runs, priors, variants)
+    flights = fly_start(start, cell, at_s, LegRequest(), seed, runs, priors)
+    trial = advise_flights(flights, variants)
     prior_ranges = np.array(
         [start.prior.range_m] * runs if priors is None else [p.range_m for p in priors]
     )

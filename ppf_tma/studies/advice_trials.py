@@ -159,23 +159,6 @@ class TrialResult:
     advice_s: float
 
 
-def run_trial(
-    start: Scenario,
-    spec: CellSpec,
-    at_s: float,
-    request: LegRequest,
-    seed: int,
-    runs: int,
-    priors: Sequence[PriorConfig] | None = None,
-    variants: Sequence[Variant] = VARIANTS,
-) -> TrialResult:
-    """Fly every candidate leg of *start* from *at_s* and advise every run (module doc):
-    :func:`fly_start`, then :func:`advise_flights` with *variants* and the oracle.
-    The other parameters and the error are :func:`fly_start`'s.
-    """
-    return advise_flights(fly_start(start, spec, at_s, request, seed, runs, priors), variants)
-
-
 def fly_start(
     start: Scenario,
     spec: CellSpec,
