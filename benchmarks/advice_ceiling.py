@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
-from ppf_tma.core.advice import LegRequest, candidate_legs, leg_information, leg_ownship
+from ppf_tma.core.advice_legs import LegRequest, candidate_legs, leg_ownship
+from ppf_tma.core.advice_scores import leg_information
 from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters.mle_cost import RangePrior, range_prior_terms
 from ppf_tma.core.scenario import Scenario

@@ -9,7 +9,7 @@ study's flights cached once, every criterion scored on them.
 advise-study`` (the same starts, seed and runs: the same numbers as a study of that size,
 ``--prior`` as the study's) and writes each start's flights to ``DIR/start-NN.npz`` (a start
 already there is kept: delete the directory after changing the tracker). ``score`` advises
-every run of every start with each criterion of :data:`ppf_tma.core.advice.CRITERIA` (or
+every run of every start with each criterion of :data:`ppf_tma.core.advice_legs.CRITERIA` (or
 those given, spelled ``CRITERION[:HYPOTHESES][@HORIZON_S]``, e.g. ``rollout:8``,
 ``range_sigma:1@1200``), each at the solution and on the oracle's true state, and prints the
 study's figures per criterion: the geometries within 1.1 x the best, within 0.5 x the median,
@@ -31,14 +31,8 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import spearmanr
 
-from ppf_tma.core.advice import (
-    CRITERIA,
-    Leg,
-    LegRequest,
-    OwnshipNow,
-    range_hypotheses,
-    score_contact,
-)
+from ppf_tma.core.advice_legs import CRITERIA, Leg, LegRequest, OwnshipNow
+from ppf_tma.core.advice_scores import range_hypotheses, score_contact
 from ppf_tma.core.statistics import wilson_interval
 from ppf_tma.interface.default_tracker import default_cell
 from ppf_tma.studies.advice_conditions import PRIOR_MODES, draw_priors

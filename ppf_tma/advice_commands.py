@@ -17,7 +17,7 @@ from ppf_tma.argtypes import (
     positive_int,
 )
 from ppf_tma.command_options import add_scenario_options, write_json
-from ppf_tma.core.advice import CRITERIA, DEFAULT_COURSES, DEFAULT_TURN_RATE_DEG_S, LegRequest
+from ppf_tma.core.advice_legs import CRITERIA, DEFAULT_COURSES, DEFAULT_TURN_RATE_DEG_S, LegRequest
 from ppf_tma.core.models import GAUSSIAN_NOISE
 from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.sim_config import NOISES as NOISE_MODELS

@@ -33,7 +33,7 @@ from ppf_tma.command_options import (
     load_scenario_of,
     write_json,
 )
-from ppf_tma.core.advice import CRITERIA
+from ppf_tma.core.advice_legs import CRITERIA
 from ppf_tma.core.cells import BEARING_KINDS, GATED_FILTERS, PARTICLE_FILTERS
 from ppf_tma.core.crlb import noise_bound, scenario_bound
 from ppf_tma.core.models import GAUSSIAN_NOISE, BearingNoise

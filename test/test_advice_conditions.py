@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ppf_tma.core.advice import LegRequest
+from ppf_tma.core.advice_legs import LegRequest
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.interface.default_tracker import default_cell

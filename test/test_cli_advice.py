@@ -16,7 +16,7 @@ from matplotlib.colors import to_rgb
 from ppf_tma.bag import report
 from ppf_tma.bag.offline import TrackTopics, run_tracker, tracker_settings_from
 from ppf_tma.cli import main
-from ppf_tma.core.advice import LegRequest
+from ppf_tma.core.advice_legs import LegRequest
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import Simulation
 from ppf_tma.core.tracking import TrackerConfig

@@ -11,17 +11,19 @@ import math
 import numpy as np
 import pytest
 
-from ppf_tma.core.advice import (
-    MAX_PREDICTED_SCANS,
-    ContactSolution,
+from ppf_tma.core.advice import advise
+from ppf_tma.core.advice_legs import (
     Leg,
     LegRequest,
     OwnshipNow,
-    advise,
     candidate_legs,
-    leg_information,
     leg_ownship,
     ownship_states,
+)
+from ppf_tma.core.advice_scores import (
+    MAX_PREDICTED_SCANS,
+    ContactSolution,
+    leg_information,
     prediction_times,
     range_hypotheses,
     score_contact,

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ppf_tma.bag.offline import OfflineRun, Scan
-from ppf_tma.core.advice import LegRequest
+from ppf_tma.core.advice_legs import LegRequest
 from ppf_tma.core.cells import PARTICLE_FILTERS
 from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.core.tracking.advice_inputs import advise_tracker, ownship_now
@@ -208,7 +208,7 @@ def plot_inputs(
     :param result: the run.
     :param advice_from: the run whose tracker the advice is asked of (a run stopped at the
         advice's time; default: *result*, at its end).
-    :param request: what to advise on (default: :class:`~ppf_tma.core.advice.LegRequest`'s
+    :param request: what to advise on (default: :class:`~ppf_tma.core.advice_legs.LegRequest`'s
         defaults).
     """
     cfg = result.config

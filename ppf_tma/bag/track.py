@@ -17,7 +17,7 @@ from ppf_tma.bag.reader import storage_of
 from ppf_tma.bag.track_bag import write_track_bag
 from ppf_tma.bag.track_options import TRACK_OVERRIDES
 from ppf_tma.bag.writer import check_storage
-from ppf_tma.core.advice import LegRequest
+from ppf_tma.core.advice_legs import LegRequest
 
 
 def run_track_command(args: argparse.Namespace, log: Log) -> int:

@@ -36,6 +36,8 @@ RESULT_FREE = frozenset(
         "tracking",
         "quality.py",
         "advice.py",
+        "advice_legs.py",
+        "advice_scores.py",
     }
 )
 """Modules (and packages) of ``ppf_tma/core`` that compute no Monte Carlo number: the

@@ -12,15 +12,14 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from ppf_tma.core.advice import (
+from ppf_tma.core.advice import Advice, ScoredLeg
+from ppf_tma.core.advice_legs import (
     CRITERIA,
     DEFAULT_COURSES,
     DEFAULT_HORIZON_S,
     DEFAULT_MIN_RANGE_M,
     DEFAULT_TURN_RATE_DEG_S,
-    Advice,
     LegRequest,
-    ScoredLeg,
 )
 from ppf_tma.interface.conversions import Fields, stamp_fields
 
@@ -33,14 +32,14 @@ def leg_request(
     criterion: str = "",
     min_range_m: float = 0.0,
 ) -> LegRequest:
-    """The :class:`~ppf_tma.core.advice.LegRequest` of a service request's fields, a 0 (or
+    """The :class:`~ppf_tma.core.advice_legs.LegRequest` of a service request's fields, a 0 (or
     ``""``) taking the field's default.
 
     :param horizon_s: the legs' horizon, s.
     :param turn_rate_deg_s: the turn rate, deg/s.
     :param courses: courses in the grid.
     :param start_delay_s: the turn's delay after the present time, s.
-    :param criterion: one of :data:`~ppf_tma.core.advice.CRITERIA`.
+    :param criterion: one of :data:`~ppf_tma.core.advice_legs.CRITERIA`.
     :param min_range_m: closest approach allowed, m.
     :raises ValueError: for a bad value, naming the field.
     """

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ppf_tma.core.advice import Advice, LegRequest, OwnshipNow, leg_ownship, turn_to
+from ppf_tma.core.advice import Advice
+from ppf_tma.core.advice_legs import LegRequest, OwnshipNow, leg_ownship, turn_to
 from ppf_tma.core.scenario import Ownship
 from ppf_tma.core.simulation import BearingEvent, OdometryEvent, Simulation
 from ppf_tma.core.tracking import BearingInput, OdometrySample, Tracker, TrackerConfig

@@ -9,10 +9,11 @@ over 20 minutes, which the advice sums on a grid of at most 240 points).
 The yardstick is the recursion of :mod:`ppf_tma.core.crlb` written as a careful user would
 for this question: per contact and candidate, the information moved scan by scan
 (``J <- F^-T J F^-1 + I h h^T``, ``F^-1`` built once per interval), then the range variance
-``g^T J^-1 g`` at the end; the same ownship paths (:func:`~ppf_tma.core.advice.ownship_states`,
-built once), every scan (no thinning).  Its predicted sigmas are compared with the advice's
-(the largest relative difference is printed: the thinning's, for a 1-Hz contact).  Times are
-the median and the 95th percentile over the repeats, the two interleaved.
+``g^T J^-1 g`` at the end; the same ownship paths
+(:func:`~ppf_tma.core.advice_legs.ownship_states`, built once), every scan (no thinning).
+Its predicted sigmas are compared with the advice's (the largest relative difference is
+printed: the thinning's, for a 1-Hz contact).  Times are the median and the 95th percentile
+over the repeats, the two interleaved.
 """
 
 from __future__ import annotations
@@ -25,16 +26,15 @@ from typing import Any
 
 import numpy as np
 
-from ppf_tma.core.advice import (
+from ppf_tma.core.advice import advise
+from ppf_tma.core.advice_legs import (
     CRITERIA,
-    ContactSolution,
     LegRequest,
     OwnshipNow,
-    advise,
     candidate_legs,
     ownship_states,
-    prediction_times,
 )
+from ppf_tma.core.advice_scores import ContactSolution, prediction_times
 from ppf_tma.core.crlb import information_matrices
 from ppf_tma.core.models import transition_matrix
 from ppf_tma.core.presets import load_scenario

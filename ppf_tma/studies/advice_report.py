@@ -448,7 +448,7 @@ HYPOTHESIS_LABELS = {
     3: "3 range hypotheses",
     8: "8 cubature points of the covariance",
 }
-"""How the report names a variant's hypotheses (:data:`~ppf_tma.core.advice.HYPOTHESES`)."""
+"""How the report names a variant's hypotheses (:data:`~ppf_tma.core.advice_legs.HYPOTHESES`)."""
 
 
 def advice_figure(results: dict[str, Any], path: Path) -> Path:

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from ppf_tma.core.advice import LegRequest
+from ppf_tma.core.advice_legs import LegRequest
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.geometries import draw_geometries
 from ppf_tma.core.presets import load_scenario

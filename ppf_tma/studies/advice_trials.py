@@ -22,17 +22,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ppf_tma.core.advice import (
-    Advice,
-    ContactSolution,
-    Leg,
-    LegRequest,
-    OwnshipNow,
-    ScoredLeg,
-    advise,
-    candidate_legs,
-    leg_ownship,
-)
+from ppf_tma.core.advice import Advice, ScoredLeg, advise
+from ppf_tma.core.advice_legs import Leg, LegRequest, OwnshipNow, candidate_legs, leg_ownship
+from ppf_tma.core.advice_scores import ContactSolution
 from ppf_tma.core.arrays import FloatArray, IntArray
 from ppf_tma.core.batch_runs import RunBatch, cell_filter, simulate_batch, track_batch
 from ppf_tma.core.cells import CellSpec
@@ -47,8 +39,8 @@ class Variant:
     """A way of advising that the study measures.
 
     :param name: its name in the results.
-    :param criterion: :data:`~ppf_tma.core.advice.CRITERIA`.
-    :param hypotheses: :data:`~ppf_tma.core.advice.HYPOTHESES` (0: the criterion's own).
+    :param criterion: :data:`~ppf_tma.core.advice_legs.CRITERIA`.
+    :param hypotheses: :data:`~ppf_tma.core.advice_legs.HYPOTHESES` (0: the criterion's own).
     :param horizon_s: the criterion's horizon from the advice, s (0: to the last scan, where
         the final error is measured).
     """
@@ -76,7 +68,7 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("rollout_8", "rollout", 8),
 )
 """The advice variants measured; the first is the shipped default
-(:class:`~ppf_tma.core.advice.LegRequest`'s)."""
+(:class:`~ppf_tma.core.advice_legs.LegRequest`'s)."""
 ORACLE = "oracle"
 """A diagnostic variant: the default criterion on the *true* state at the advice's time
 (with the run's covariance): what the advice would pick if the solution were exact."""

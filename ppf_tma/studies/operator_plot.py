@@ -32,7 +32,8 @@ import numpy as np
 import numpy.typing as npt
 from matplotlib.figure import Figure
 
-from ppf_tma.core.advice import Advice, OwnshipNow, ownship_states
+from ppf_tma.core.advice import Advice
+from ppf_tma.core.advice_legs import OwnshipNow, ownship_states
 from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import KNOT_MPS, wrap_angle
 from ppf_tma.core.quality import QUALITY_NAMES

@@ -14,13 +14,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ppf_tma.core.advice import (
-    Advice,
-    ContactSolution,
-    LegRequest,
-    OwnshipNow,
-    advise,
-)
+from ppf_tma.core.advice import Advice, advise
+from ppf_tma.core.advice_legs import LegRequest, OwnshipNow
+from ppf_tma.core.advice_scores import ContactSolution
 from ppf_tma.core.tracking.tracker import Tracker
 
 
