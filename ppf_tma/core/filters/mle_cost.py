@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ppf_tma.core.arrays import FloatArray, IndexArray
+from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.noise import LikelihoodModel
 
 MIN_RANGE_M = 1.0
@@ -191,6 +191,24 @@ def relative_positions(window: Window, states: FloatArray) -> tuple[FloatArray, 
     return x, y
 
 
+SEPARATE_SUMS_ELEMENTS = 3072
+"""Rows times scans from which :func:`normal_equations` reduces each product on its own, in a
+buffer of one ``(B, K)`` array that stays in the cache (measured: 200 instead of 280 us at
+128 rows of 120 scans, 130 instead of 160 us at 64); below it every product goes into one
+stacked array and one reduction (fewer numpy calls: a single contact's window).  Both are
+the same pairwise sum along the contiguous last axis of the same products, so the same
+numbers."""
+
+_INFORMATION_SUMS = 9
+"""``{hx^2, hx hy, hy^2} x {1, tau, tau^2}``: the sums of the Gauss-Newton matrix."""
+_NORMAL_INDEX = np.array([[0, 3, 1, 4], [3, 6, 4, 7], [1, 4, 2, 5], [4, 7, 5, 8]]).reshape(-1)
+"""Where each entry of ``N`` (row-major) is among the sums ``[hx^2, hx hy, hy^2]``, then
+those times ``tau``, then times ``tau^2`` (``H = [hx, hx tau, hy, hy tau]``)."""
+_SCORE_INDEX = np.array([9, 11, 10, 12])
+"""Where each entry of ``sum w r H`` is among the sums (after the information's nine:
+``w r hx``, ``w r hy``, those times ``tau``, then ``rho``)."""
+
+
 def normal_equations(
     window: Window,
     weights: FloatArray,
@@ -200,7 +218,8 @@ def normal_equations(
     rho: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """``N = sum_k weights_k H_k H_k^T``, ``sum_k weights_k r_k H_k`` and ``sum_k rho_k``
-    (zeros without ``r`` and ``rho``), in one reduction over the scans.
+    (zeros without ``r`` and ``rho``): each a sum over the scans of a per-bearing product
+    (:data:`SEPARATE_SUMS_ELEMENTS`: in one reduction or one each, the same numbers).
 
     :param window: the window (its ``tau``).
     :param weights: per-bearing weights ``(B, K)`` (0 for a missed scan).
@@ -209,42 +228,83 @@ def normal_equations(
     :param r: residuals ``(B, K)`` or None.
     :param rho: per-bearing costs ``(B, K)`` (0 for a missed scan) or None.
     """
+    hx, hy = bearing_gradients(x, y)
+    return weighted_sums(window.tau_s, weights, hx, hy, r, rho)
+
+
+def bearing_gradients(x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``hx = p_y / |p|^2`` and ``hy = -p_x / |p|^2`` ``(B, K)``, the range at least
+    :data:`MIN_RANGE_M` (the bearing's gradient in the position is ``[hx, hy]``).
+
+    :param x: relative east ``(B, K)``.
+    :param y: relative north ``(B, K)``.
+    """
     r2 = np.maximum(x * x + y * y, MIN_RANGE_M**2)
-    rows, scans = x.shape
-    count = 3 if r is None or rho is None else 6
-    # terms[:, :count] = the per-bearing products, then times tau, then the first three
-    # times tau^2: one reduction over the scans gives every sum
-    terms = np.empty((rows, 2 * count + 3, scans))
     hx = np.divide(y, r2)
     hy = np.divide(x, r2)
     np.negative(hy, out=hy)
+    return hx, hy
+
+
+def weighted_sums(
+    tau: FloatArray,
+    weights: FloatArray,
+    hx: FloatArray,
+    hy: FloatArray,
+    r: FloatArray | None = None,
+    rho: FloatArray | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`normal_equations` from the bearings' gradients (:func:`bearing_gradients`).
+
+    :param tau: scan times minus ``t_ref`` ``(K,)``.
+    :param weights: per-bearing weights ``(B, K)``.
+    :param hx: ``(B, K)``.
+    :param hy: ``(B, K)``.
+    :param r: residuals ``(B, K)`` or None.
+    :param rho: per-bearing costs ``(B, K)`` or None.
+    """
+    rows, scans = hx.shape
     wx, wy = weights * hx, weights * hy
-    np.multiply(wx, hx, out=terms[:, 0])
-    np.multiply(wx, hy, out=terms[:, 1])
-    np.multiply(wy, hy, out=terms[:, 2])
-    if r is not None and rho is not None:
-        np.multiply(wx, r, out=terms[:, 3])
-        np.multiply(wy, r, out=terms[:, 4])
-        terms[:, 5] = rho
-    tau = window.tau_s
-    np.multiply(terms[:, :count], tau, out=terms[:, count : 2 * count])
-    np.multiply(terms[:, count : count + 3], tau, out=terms[:, 2 * count :])
-    sums = np.add.reduce(terms, axis=-1)  # (B, 2 count + 3)
-    s0, s1, s2 = sums[:, :count], sums[:, count : 2 * count], sums[:, 2 * count :]
-    normal = np.empty((rows, 4, 4))
-    normal[:, 0, 0], normal[:, 0, 1], normal[:, 1, 1] = s0[:, 0], s1[:, 0], s2[:, 0]
-    normal[:, 0, 2], normal[:, 0, 3], normal[:, 1, 3] = s0[:, 1], s1[:, 1], s2[:, 1]
-    normal[:, 1, 2] = s1[:, 1]
-    normal[:, 2, 2], normal[:, 2, 3], normal[:, 3, 3] = s0[:, 2], s1[:, 2], s2[:, 2]
-    for i, j in ((1, 0), (2, 0), (3, 0), (2, 1), (3, 1), (3, 2)):
-        normal[:, i, j] = normal[:, j, i]
-    weighted = np.zeros((rows, 4))
-    cost = np.zeros(rows)
-    if count == 6:
-        weighted[:, 0], weighted[:, 1] = s0[:, 3], s1[:, 3]
-        weighted[:, 2], weighted[:, 3] = s0[:, 4], s1[:, 4]
-        cost = s0[:, 5]
-    return normal, weighted, cost
+    scores = None if r is None or rho is None else (r, rho)
+    # the sums: [hx^2, hx hy, hy^2] times 1, tau, tau^2 (the information), then
+    # [w r hx, w r hy] times 1, tau (the score), then rho
+    width = _INFORMATION_SUMS + (0 if scores is None else 5)
+    if rows * scans >= SEPARATE_SUMS_ELEMENTS:
+        sums = np.empty((rows, width))
+        product, scaled = np.empty((rows, scans)), np.empty((rows, scans))
+        pairs = [(wx, hx), (wx, hy), (wy, hy)]
+        if scores is not None:
+            pairs += [(wx, scores[0]), (wy, scores[0])]
+        for i, (a, b) in enumerate(pairs):
+            np.multiply(a, b, out=product)
+            information = i < 3
+            first = i if information else _INFORMATION_SUMS + i - 3
+            np.add.reduce(product, axis=-1, out=sums[:, first])
+            np.multiply(product, tau, out=scaled)
+            np.add.reduce(scaled, axis=-1, out=sums[:, first + (3 if information else 2)])
+            if information:
+                np.multiply(scaled, tau, out=scaled)
+                np.add.reduce(scaled, axis=-1, out=sums[:, first + 6])
+        if scores is not None:
+            np.add.reduce(scores[1], axis=-1, out=sums[:, -1])
+    else:
+        # one stacked array: the products, then times tau, then the first three times tau^2
+        terms = np.empty((rows, width, scans))
+        np.multiply(wx, hx, out=terms[:, 0])
+        np.multiply(wx, hy, out=terms[:, 1])
+        np.multiply(wy, hy, out=terms[:, 2])
+        np.multiply(terms[:, :3], tau, out=terms[:, 3:6])
+        np.multiply(terms[:, 3:6], tau, out=terms[:, 6:9])
+        if scores is not None:
+            np.multiply(wx, scores[0], out=terms[:, 9])
+            np.multiply(wy, scores[0], out=terms[:, 10])
+            np.multiply(terms[:, 9:11], tau, out=terms[:, 11:13])
+            terms[:, 13] = scores[1]
+        sums = np.add.reduce(terms, axis=-1)  # (B, width)
+    normal = sums[:, _NORMAL_INDEX].reshape(rows, 4, 4)
+    if scores is None:
+        return normal, np.zeros((rows, 4)), np.zeros(rows)
+    return normal, sums[:, _SCORE_INDEX], sums[:, -1].copy()
 
 
 def range_prior_terms(
@@ -306,7 +366,58 @@ def evaluate(window: Window, loss: LikelihoodModel, states: FloatArray) -> Evalu
     normal, weighted, cost = normal_equations(
         window, w * window.present_information, x, y, r, rho * window.present
     )
-    gradient = -weighted
+    return _with_priors(window, states, cost, -weighted, normal)
+
+
+def evaluate_split(
+    old: Window,
+    new: Window,
+    before: BoolArray,
+    loss: LikelihoodModel,
+    old_states: FloatArray,
+    new_states: FloatArray,
+) -> tuple[Evaluation, Evaluation]:
+    """``evaluate(old, loss, old_states)`` and ``evaluate(new, loss, new_states)`` of the two
+    parts of one window (the same scans and ownship; ``old``'s bearings are present only
+    ``before``, ``new``'s only after): each scan's residual, loss and gradient computed once,
+    at the state of the part it is present in (a masked scan's products are 0 either way), so
+    the same numbers with half the work before the sums.
+
+    :param old: the old part (``B`` rows).
+    :param new: the new part (``B`` rows).
+    :param before: ``(B, K)`` the scans of the old part.
+    :param loss: the bearing likelihood.
+    :param old_states: ``(B, 4)``.
+    :param new_states: ``(B, 4)``.
+    """
+    tau = old.tau_s
+    position_x = np.where(before, old_states[:, 0:1], new_states[:, 0:1])
+    velocity_x = np.where(before, old_states[:, 1:2], new_states[:, 1:2])
+    position_y = np.where(before, old_states[:, 2:3], new_states[:, 2:3])
+    velocity_y = np.where(before, old_states[:, 3:4], new_states[:, 3:4])
+    x = position_x + velocity_x * tau - old.own_x  # relative_positions' arithmetic
+    y = position_y + velocity_y * tau - old.own_y
+    r = np.arctan2(y * old.sin_z - x * old.cos_z, x * old.sin_z + y * old.cos_z)
+    u = r * old.inv_sigma
+    rho, w = loss.rho_and_weight(u)
+    hx, hy = bearing_gradients(x, y)
+    out = []
+    for part, states in ((old, old_states), (new, new_states)):
+        normal, weighted, cost = weighted_sums(
+            tau, w * part.present_information, hx, hy, r, rho * part.present
+        )
+        out.append(_with_priors(part, states, cost, -weighted, normal))
+    return out[0], out[1]
+
+
+def _with_priors(
+    window: Window,
+    states: FloatArray,
+    cost: FloatArray,
+    gradient: FloatArray,
+    normal: FloatArray,
+) -> Evaluation:
+    """The bearings' cost, gradient and Gauss-Newton Hessian plus the window's priors'."""
     if window.range_prior is not None:
         c0, g0, h0 = range_prior_terms(window.range_prior, states)
         cost, gradient, normal = cost + c0, gradient + g0, normal + h0

@@ -202,7 +202,7 @@ def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
 
 WINDOW_BYTES_PER_ROW_SCAN = 400
 """Peak bytes per start row and window scan of a step: the window's copies per start, the
-residuals, weights and the 15 products of :func:`~ppf_tma.core.filters.mle_cost.normal_equations`
+residuals, weights and the 14 products of :func:`~ppf_tma.core.filters.mle_cost.normal_equations`
 per scan (measured with ``tracemalloc`` over a full window and its folds: 297 to 584 bytes,
 less as the window grows, above its fixed part)."""
 WINDOW_FIXED_BYTES = 128 * 1024

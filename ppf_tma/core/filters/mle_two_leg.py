@@ -12,7 +12,9 @@ constant-velocity track of the *old-leg state* ``s_old = s + B d`` with
 term (the bearings before ``t_c``, the range prior, the folded prior) is the
 constant-velocity cost of :mod:`~ppf_tma.core.filters.mle_cost` at ``s_old``; the bearings
 from ``t_c`` on are that cost at ``s``.  So the two-leg cost, its gradient and its
-Gauss-Newton matrix are two evaluations of the one-leg cost (:func:`two_leg_evaluate`).
+Gauss-Newton matrix are two evaluations of the one-leg cost (:func:`two_leg_evaluate`; each
+scan's residual is computed once, at the state of its part: :func:`~ppf_tma.core.filters.\
+mle_cost.evaluate_split`).
 
 **The turn.**  A target does not change its velocity in no time: it turns at some rate
 ``omega`` from ``v_old`` to ``v`` over ``theta / omega`` seconds (``theta`` the angle
@@ -78,6 +80,7 @@ from ppf_tma.core.filters.mle_cost import (
     GaussianPrior,
     Window,
     evaluate,
+    evaluate_split,
     fisher_information,
     matvec,
 )
@@ -118,11 +121,14 @@ class TwoLegWindow:
         folded prior.
     :param new: the bearings from the change on (present masked), no prior.
     :param tau_c: each row's change time minus ``t_ref`` ``(B,)``.
+    :param before: ``(B, K)`` each row's scans before its change (the old part's).
+    :param turn_rate_rad_s: the turn rate between the legs (:func:`turn_offset`).
     """
 
     old: Window
     new: Window
     tau_c: FloatArray
+    before: BoolArray
     turn_rate_rad_s: float = 0.0
 
     @property
@@ -138,7 +144,11 @@ class TwoLegWindow:
     def take(self, rows: IndexArray) -> TwoLegWindow:
         """The given rows."""
         return TwoLegWindow(
-            self.old.take(rows), self.new.take(rows), self.tau_c[rows], self.turn_rate_rad_s
+            self.old.take(rows),
+            self.new.take(rows),
+            self.tau_c[rows],
+            self.before[rows],
+            self.turn_rate_rad_s,
         )
 
 
@@ -175,7 +185,7 @@ def split_window(
         range_prior=None,
         prior=velocity_prior(window.rows, velocity_sigma_mps),
     )
-    return TwoLegWindow(old, new, window.tau_s[change], turn_rate_rad_s)
+    return TwoLegWindow(old, new, window.tau_s[change], before, turn_rate_rad_s)
 
 
 MAX_TURN_RAD = math.radians(160.0)
@@ -269,8 +279,7 @@ def two_leg_evaluate(
     """
     s = states[:, :4]
     s_old, jac = _old_jacobian(window, states)
-    ev_old = evaluate(window.old, loss, s_old)
-    ev_new = evaluate(window.new, loss, s)
+    ev_old, ev_new = evaluate_split(window.old, window.new, window.before, loss, s_old, s)
     jt = np.swapaxes(jac, -1, -2)
     gradient = np.einsum("bji,bj->bi", jac, ev_old.gradient)
     gradient[:, :4] += ev_new.gradient
