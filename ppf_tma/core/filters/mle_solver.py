@@ -179,56 +179,70 @@ def levenberg_marquardt(
     states = np.array(starts, dtype=np.float64)
     ev = objective(window, loss, states)
     cost, gradient, normal = ev.cost, ev.gradient, ev.normal
-    residuals = window.rows * window.scans
-    damping = np.full(window.rows, INITIAL_DAMPING)
-    growth = np.full(window.rows, 2.0)
-    limits = np.broadcast_to(np.asarray(iterations, dtype=np.int64), (window.rows,))
+    total = window.rows
+    residuals = total * window.scans
+    damping = np.full(total, INITIAL_DAMPING)
+    growth = np.full(total, 2.0)
+    limits = np.broadcast_to(np.asarray(iterations, dtype=np.int64), (total,))
     active = np.isfinite(cost) & (limits > 0)
-    row_iterations = np.zeros(window.rows, dtype=np.int64)
-    diag = np.arange(states.shape[1])
+    row_iterations = np.zeros(total, dtype=np.int64)
+    diagonal = np.eye(states.shape[1], dtype=bool)
+    # a row compared with another (merging): none when every row leads itself
+    merging = leaders is not None and bool((leaders != np.arange(total)).any())
     done = 0
+    # the selections below are skipped where they would keep every row (the same numbers)
     while active.any():
         rows = np.flatnonzero(active)
-        n_r, g_r = normal[rows], gradient[rows]
+        n_r, g_r = (normal, gradient) if rows.size == total else (normal[rows], gradient[rows])
         # one LAPACK call: the undamped system (the Newton decrement: has the row converged?)
         # and the damped one (the step)
-        damped = n_r.copy()
-        damped[:, diag, diag] *= 1.0 + damping[rows, None]
+        damped = np.where(diagonal, n_r * (1.0 + damping[rows, None, None]), n_r)
         both, solved = spd_solve(np.concatenate([n_r, damped]), np.concatenate([g_r, -g_r]))
         newton, step = both[: rows.size], both[rows.size :]
         decrement = 0.5 * dot(g_r, newton)
         moving = solved[rows.size :] & ~(
             solved[: rows.size] & (decrement >= 0.0) & (decrement <= CONVERGED_DECREASE)
         )
-        active[rows[~moving]] = False
-        rows, n_r, g_r, step = rows[moving], n_r[moving], g_r[moving], step[moving]
-        if rows.size == 0:
-            break
+        if not moving.all():
+            active[rows[~moving]] = False
+            rows, n_r, g_r, step = rows[moving], n_r[moving], g_r[moving], step[moving]
+            if rows.size == 0:
+                break
         row_iterations[rows] += 1
         promised = -dot(g_r, step) - 0.5 * dot(step, matvec(n_r, step))
         trial = states[rows] + step
-        ev = objective(window if rows.size == window.rows else window.take(rows), loss, trial)
+        ev = objective(window if rows.size == total else window.take(rows), loss, trial)
         residuals += rows.size * window.scans
         with np.errstate(invalid="ignore"):
             decrease = cost[rows] - ev.cost
             better = np.isfinite(ev.cost) & (decrease > 0.0)
             ratio = np.where(better, decrease / np.where(promised > 0.0, promised, 1.0), 0.0)
-        kept, lost = rows[better], rows[~better]
-        states[kept], cost[kept] = trial[better], ev.cost[better]
-        gradient[kept], normal[kept] = ev.gradient[better], ev.normal[better]
-        # Nielsen's rule: shrink lambda by up to 3 after a good step, double its growth
-        # after each bad one.
-        damping[kept] *= np.maximum(1.0 / 3.0, 1.0 - (2.0 * ratio[better] - 1.0) ** 3)
-        growth[kept] = 2.0
-        damping[lost] *= growth[lost]
-        growth[lost] *= 2.0
-        active[lost] = damping[lost] <= MAX_DAMPING
+        if better.all():
+            kept = rows
+            states[kept], cost[kept] = trial, ev.cost
+            gradient[kept], normal[kept] = ev.gradient, ev.normal
+            # Nielsen's rule: shrink lambda by up to 3 after a good step
+            damping[kept] *= np.maximum(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3)
+            growth[kept] = 2.0
+        else:
+            kept, lost = rows[better], rows[~better]
+            states[kept], cost[kept] = trial[better], ev.cost[better]
+            gradient[kept], normal[kept] = ev.gradient[better], ev.normal[better]
+            # Nielsen's rule: shrink lambda by up to 3 after a good step, double its growth
+            # after each bad one.
+            damping[kept] *= np.maximum(1.0 / 3.0, 1.0 - (2.0 * ratio[better] - 1.0) ** 3)
+            growth[kept] = 2.0
+            damping[lost] *= growth[lost]
+            growth[lost] *= 2.0
+            active[lost] = damping[lost] <= MAX_DAMPING
         active &= row_iterations < limits
-        if leaders is not None:
+        if merging:
+            assert leaders is not None
             followers = kept[leaders[kept] != kept]
-            lead = leaders[followers]
-            gap = states[followers] - states[lead]
-            merged = dot(gap, matvec(normal[lead], gap)) < MERGE_DISTANCE**2
-            active[followers[merged]] = False
+            if followers.size:
+                lead = leaders[followers]
+                gap = states[followers] - states[lead]
+                merged = dot(gap, matvec(normal[lead], gap)) < MERGE_DISTANCE**2
+                active[followers[merged]] = False
         done += 1
     return Solution(states, cost, done, row_iterations, residuals)
