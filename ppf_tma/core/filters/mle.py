@@ -87,9 +87,8 @@ from ppf_tma.core.filters.kalman_common import require
 from ppf_tma.core.filters.mle_cost import (
     GaussianPrior,
     Window,
+    covariance_information,
     evaluate,
-    fisher_information,
-    sandwich_information,
 )
 from ppf_tma.core.filters.mle_history import (
     History,
@@ -348,7 +347,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             self.name,
             "folding the oldest scans gave a singular or non-finite prior",
         )
-        info = fisher_information(window, self._information(window, at), at, fisher)
+        info = self._fisher_information(window, at, fisher)
         kept = history.drop(count)
         aged = self._age(
             np.concatenate([terms.normal, info]),
@@ -378,14 +377,17 @@ class MaximumLikelihoodFilter(BearingFilter):
         require(ok & ok_fisher, self.name, "the aged prior is not positive definite")
         return np.concatenate([aged, aged_fisher])
 
-    def _information(self, window: Window, states: FloatArray) -> float | FloatArray:
-        """One bearing's information for the covariance: the sandwich's per-run
-        ``E[psi']^2 / E[psi^2]`` of the window's residuals at ``states``, or the loss's
-        (``mle.covariance``); the fold's Fisher side takes the same (folded with the loss's,
-        a 1 Hz track's covariance was twice its errors')."""
-        if self.config.mle.covariance == "sandwich":
-            return sandwich_information(window, self.loss, states)
-        return self.loss.information()
+    def _fisher_information(
+        self, window: Window, states: FloatArray, fisher: GaussianPrior | None
+    ) -> FloatArray:
+        """The Fisher information at ``states`` for the covariance, with one bearing's
+        information the sandwich's per-run ``E[psi']^2 / E[psi^2]`` of the window's residuals
+        at ``states``, or the loss's (``mle.covariance``,
+        :func:`~ppf_tma.core.filters.mle_cost.covariance_information`); the fold's Fisher side
+        takes the same (folded with the loss's, a 1 Hz track's covariance was twice its
+        errors')."""
+        sandwich = self.config.mle.covariance == "sandwich"
+        return covariance_information(window, self.loss, states, fisher, sandwich)
 
     def _covariance(
         self,
@@ -395,7 +397,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         rows: npt.NDArray[np.intp],
     ) -> FloatArray:
         """Inverse Fisher information at ``states`` (checked)."""
-        info = fisher_information(window, self._information(window, states), states, fisher)
+        info = self._fisher_information(window, states, fisher)
         cov, ok = spd_inverse(info)
         good = ok & np.isfinite(states).all(axis=1)  # info PD: its inverse is PD
         require(good, self.name, "non-finite or non-PD covariance", rows)

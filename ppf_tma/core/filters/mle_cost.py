@@ -436,6 +436,7 @@ def fisher_information(
     information: float | FloatArray,
     states: FloatArray,
     prior: GaussianPrior | None,
+    positions: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """Fisher information ``(B, 4, 4)`` of the window's bearings at ``states``: each present
     bearing ``information / sigma_k^2 H_k H_k^T``, plus the range prior and ``prior``.
@@ -445,8 +446,9 @@ def fisher_information(
         one per row ``(B, 1)``.
     :param states: ``(B, 4)``.
     :param prior: the Fisher side of the folded prior (or None).
+    :param positions: :func:`relative_positions` at ``states`` when already computed.
     """
-    x, y = relative_positions(window, states)
+    x, y = relative_positions(window, states) if positions is None else positions
     total, _, _ = normal_equations(window, information * window.present_information, x, y)
     if window.range_prior is not None:
         total = total + range_prior_information(window.range_prior, states)
@@ -455,13 +457,41 @@ def fisher_information(
     return total
 
 
+def covariance_information(
+    window: Window,
+    loss: LikelihoodModel,
+    states: FloatArray,
+    prior: GaussianPrior | None,
+    sandwich: bool,
+) -> FloatArray:
+    """:func:`fisher_information` at ``states`` with one bearing's information the
+    sandwich's (:func:`sandwich_information`, ``sandwich``) or the loss's, the relative
+    positions computed once for both.
+
+    :param window: the window.
+    :param loss: the bearing likelihood.
+    :param states: ``(B, 4)``.
+    :param prior: the Fisher side of the folded prior (or None).
+    :param sandwich: whether the information is the sandwich's.
+    """
+    positions = relative_positions(window, states)
+    information = (
+        sandwich_information(window, loss, states, positions) if sandwich else loss.information()
+    )
+    return fisher_information(window, information, states, prior, positions)
+
+
 SANDWICH_PRIOR_BEARINGS = 10.0
 """Pseudo-bearings at the model's moments that :func:`score_moments` starts from (a short
 window's residuals alone would make a noisy covariance)."""
 
 
 def score_moments(
-    window: Window, loss: LikelihoodModel, states: FloatArray, parameters: float = 4.0
+    window: Window,
+    loss: LikelihoodModel,
+    states: FloatArray,
+    parameters: float = 4.0,
+    positions: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """The moments ``E[psi']`` and ``E[psi^2]`` of the loss's score over the noise that made
     the bearings, per row ``(B,)``: averages over the window's ``n`` normalised residuals at
@@ -476,8 +506,9 @@ def score_moments(
     :param loss: the bearing likelihood.
     :param states: ``(B, 4)``.
     :param parameters: parameters fitted to the residuals.
+    :param positions: :func:`relative_positions` at ``states`` when already computed.
     """
-    x, y = relative_positions(window, states)
+    x, y = relative_positions(window, states) if positions is None else positions
     r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
     psi, slope = loss.score_and_slope(r * window.inv_sigma)
     bearings = np.add.reduce(window.present, axis=-1)
@@ -490,7 +521,12 @@ def score_moments(
     return np.maximum(mean_slope, 0.1 * model), psi2
 
 
-def sandwich_information(window: Window, loss: LikelihoodModel, states: FloatArray) -> FloatArray:
+def sandwich_information(
+    window: Window,
+    loss: LikelihoodModel,
+    states: FloatArray,
+    positions: tuple[FloatArray, FloatArray] | None = None,
+) -> FloatArray:
     """Per-row information of one bearing ``(B, 1)`` in units of ``1 / sigma^2`` that makes
     the inverse Fisher information the sandwich covariance ``A^-1 B A^-1`` of the
     M-estimate (Huber 1967): ``E[psi']^2 / E[psi^2]`` (:func:`score_moments`).
@@ -498,6 +534,7 @@ def sandwich_information(window: Window, loss: LikelihoodModel, states: FloatArr
     :param window: the window.
     :param loss: the bearing likelihood.
     :param states: ``(B, 4)``.
+    :param positions: :func:`relative_positions` at ``states`` when already computed.
     """
-    slope, psi2 = score_moments(window, loss, states)
+    slope, psi2 = score_moments(window, loss, states, positions=positions)
     return np.asarray(slope**2 / psi2)[:, None]
