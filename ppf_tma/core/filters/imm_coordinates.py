@@ -7,9 +7,7 @@ arithmetic (:mod:`ppf_tma.core.filters.ekf`), :data:`MODIFIED_POLAR` the ``mpekf
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-
-import numpy as np
+from dataclasses import dataclass
 
 from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.filters.config import PriorConfig
@@ -19,15 +17,15 @@ from ppf_tma.core.filters.kalman_common import cv_sandwich, sandwich, wrap_innov
 from ppf_tma.core.filters.kalman_robust import RobustUpdate, UpdateRule, robust_linearised_update
 from ppf_tma.core.filters.moments import prior_moments
 from ppf_tma.core.filters.mpekf import (
-    MAX_RANGE_M,
     B,
-    S,
     cartesian_to_mp_jacobian,
     checked_mp_predict,
+    mp_innovation,
     mp_moments_to_cartesian,
     mp_prior,
+    mp_repair,
 )
-from ppf_tma.core.models import bearing_residual, process_noise_cov, propagate_cv, wrap_angle
+from ppf_tma.core.models import process_noise_cov, propagate_cv
 
 
 @dataclass(frozen=True)
@@ -131,18 +129,14 @@ class ModifiedPolar(Coordinates):
     def update(
         self, rule: UpdateRule, mean: FloatArray, cov: FloatArray, rows: DetectedRuns, name: str
     ) -> RobustUpdate:
-        """``h(y) = b``: the linear update of each model, then ``b`` wrapped and ``1/r``
-        held at ``1/MAX_RANGE_M`` or above (as the ``mpekf``)."""
-        bearing = mean[..., B]
+        """``h(y) = b``: the linear update of each model, then the ``mpekf``'s repair
+        (:func:`~ppf_tma.core.filters.mpekf.mp_innovation`,
+        :func:`~ppf_tma.core.filters.mpekf.mp_repair`)."""
         z, var = rows.bearing_rad[:, None], rows.sigma_rad * rows.sigma_rad
-        innovation = bearing_residual(np.sin(bearing), np.cos(bearing), z)
-        h_row = np.zeros(mean.shape)
-        h_row[..., B] = 1.0
+        innovation, h_row = mp_innovation(mean, z)
         update = robust_linearised_update(rule, mean, cov, h_row, innovation, var, rows.forced)
-        new_mean = update.mean
-        new_mean[..., B] = wrap_angle(new_mean[..., B])
-        new_mean[..., S] = np.maximum(new_mean[..., S], 1.0 / MAX_RANGE_M)
-        return replace(update, mean=new_mean)
+        mp_repair(update.mean)
+        return update
 
     def cartesian(self, mean: FloatArray, cov: FloatArray) -> tuple[FloatArray, FloatArray]:
         return mp_moments_to_cartesian(mean, cov)

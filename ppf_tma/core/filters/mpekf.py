@@ -238,6 +238,31 @@ def checked_mp_predict(
     return pred, jac, pred_cart
 
 
+def mp_innovation(mean: FloatArray, bearing_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The update's measurement ``h(y) = b`` of MP states: the wrapped innovation
+    ``z - b`` in ``(-pi, pi]`` and the gradient ``h`` (1 at ``b``), for this filter and the
+    IMM's modified-polar models (:mod:`~ppf_tma.core.filters.imm_coordinates`).
+
+    :param mean: predicted MP states ``(..., 4)``.
+    :param bearing_rad: bearings broadcast against ``mean[..., B]``.
+    :returns: innovations ``(...)`` and gradients ``(..., 4)``.
+    """
+    innovation = bearing_residual(np.sin(mean[..., B]), np.cos(mean[..., B]), bearing_rad)
+    h_row = np.zeros(mean.shape)
+    h_row[..., B] = 1.0
+    return innovation, h_row
+
+
+def mp_repair(mean: FloatArray) -> None:
+    """An updated MP state made valid, in place: ``b`` wrapped and ``1/r`` held at
+    ``1/MAX_RANGE_M`` or above (:data:`MAX_RANGE_M`).
+
+    :param mean: updated MP states ``(..., 4)``.
+    """
+    mean[..., B] = wrap_angle(mean[..., B])
+    mean[..., S] = np.maximum(mean[..., S], 1.0 / MAX_RANGE_M)
+
+
 class ModifiedPolarEKF(KalmanFilterBase):
     """EKF in modified polar coordinates, vectorised over runs (module docstring).
 
@@ -280,9 +305,7 @@ class ModifiedPolarEKF(KalmanFilterBase):
     def _update(self, predicted: KalmanState, detected: DetectedRuns) -> StateUpdate:
         pred, pred_cov = predicted
         z, var = detected.bearing_rad, detected.sigma_rad**2
-        innovation = bearing_residual(np.sin(pred[:, B]), np.cos(pred[:, B]), z)
-        h_row = np.zeros(pred.shape)
-        h_row[:, B] = 1.0
+        innovation, h_row = mp_innovation(pred, z)
         outside = np.zeros(pred.shape[0], dtype=bool)
         if self.rule.plain:
             mean, cov, _ = linearised_update(pred, pred_cov, h_row, innovation, var)
@@ -291,8 +314,7 @@ class ModifiedPolarEKF(KalmanFilterBase):
                 self.rule, pred, pred_cov, h_row, innovation, var, detected.forced
             )
             mean, cov, outside = update.mean, update.cov, update.outside
-        mean[:, B] = wrap_angle(mean[:, B])
-        mean[:, S] = np.maximum(mean[:, S], 1.0 / MAX_RANGE_M)
+        mp_repair(mean)
         return self._posterior(predicted, (mean, cov), outside, detected), outside
 
     def _moments(self) -> tuple[FloatArray, FloatArray, FloatArray]:
