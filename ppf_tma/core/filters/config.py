@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Literal, TypeVar
 
+from ppf_tma.core.filters.sampling import SAMPLINGS_BY_NAME, Sampling
 from ppf_tma.core.manoeuvre import LegOptions
 from ppf_tma.core.noise import (
     DEFAULT_LIKELIHOOD,
@@ -29,9 +30,10 @@ from ppf_tma.core.settings import (
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
-Sampling = Literal["gaussian", "max_entropy"]
 EstimateKind = Literal["map", "mean"]
-SAMPLINGS: tuple[str, ...] = ("gaussian", "max_entropy")
+SAMPLINGS: tuple[str, ...] = tuple(SAMPLINGS_BY_NAME)
+"""The samplings' names (:data:`~ppf_tma.core.filters.sampling.SAMPLINGS_BY_NAME`): the choices
+of ``init_sampling`` and ``prediction_sampling``."""
 ESTIMATES: tuple[str, ...] = ("map", "mean")
 _Options = TypeVar("_Options", bound="DataclassInstance")
 LIKELIHOODS: tuple[str, ...] = tuple(LIKELIHOOD_MODELS)
@@ -83,8 +85,8 @@ class PPFOptions:
     """
 
     transition_weighting: bool = False
-    init_sampling: Sampling = "gaussian"
-    prediction_sampling: Sampling = "gaussian"
+    init_sampling: str = Sampling.name
+    prediction_sampling: str = Sampling.name
     estimate: EstimateKind = "mean"
 
     def __post_init__(self) -> None:

@@ -29,6 +29,7 @@ from ppf_tma.core.filters.moments import (
 )
 from ppf_tma.core.filters.particle_memory import particle_filter_bytes
 from ppf_tma.core.filters.particle_regularise import Degenerate, degenerate_floor, kernel_move
+from ppf_tma.core.filters.sampling import standard_normal
 from ppf_tma.core.models import (
     STATE_DIM,
     bearing_residual,
@@ -266,9 +267,7 @@ class ParticleFilterBase(BearingFilter):
         return residual_log_likelihood(residual, sigma, self.likelihood_model)
 
     def _draw_standard_normal(self) -> FloatArray:
-        for r, rng in enumerate(self.rngs):
-            rng.standard_normal(out=self._noise[r])
-        return self._noise
+        return standard_normal(self.rngs, self._noise)
 
     def _draw_prior(self, cov: FloatArray) -> FloatArray:
         return self._draw_standard_normal()

@@ -13,8 +13,9 @@ from ppf_tma.core.filters.moments import (
     weighted_mean,
 )
 from ppf_tma.core.filters.particle_base import ParticleFilterBase
+from ppf_tma.core.filters.sampling import SAMPLINGS_BY_NAME
 from ppf_tma.core.models import process_noise_cov
-from ppf_tma.core.possibility import MaxEntropyGaussian, pour_weights, water_pour
+from ppf_tma.core.possibility import pour_weights, water_pour
 
 
 class PossibilityParticleFilter(ParticleFilterBase):
@@ -38,25 +39,21 @@ class PossibilityParticleFilter(ParticleFilterBase):
         # The resampled log-weights are written here; the two arrays swap.
         self._spare_log_w: FloatArray = np.empty((self.runs, self.particle_count))
         self._normalised = False
+        self._init_sampling = SAMPLINGS_BY_NAME[self.config.ppf.init_sampling]
+        self._prediction_sampling = SAMPLINGS_BY_NAME[self.config.ppf.prediction_sampling]
 
     def _draw_prior(self, cov: FloatArray) -> FloatArray:
-        """Alg. 1 line 1: ``x_1 ~ P*(pi_1)`` (``max_entropy``) or the Gaussian ``N(mu, P_1)``."""
-        if self.config.ppf.init_sampling == "gaussian":
-            return self._draw_standard_normal()
-        for r, rng in enumerate(self.rngs):
-            self._noise[r] = (
-                MaxEntropyGaussian.from_cov(cov[r]).sample_standard(rng, (self.particle_count,)).T
-            )
-        return self._noise
+        """Alg. 1 line 1: ``x_1 ~ P*(pi_1)`` (``max_entropy``) or the Gaussian ``N(mu, P_1)``
+        (``config.ppf.init_sampling``, :mod:`~ppf_tma.core.filters.sampling`)."""
+        return self._init_sampling.draw(self.rngs, self._noise, lambda: cov)
 
     def _draw_process_noise(self, dt: float) -> FloatArray:
-        """Alg. 1 line 5: ``x_k- ~ P*(phi(. | x_{k-1}))`` or Gaussian process noise."""
-        if self.config.ppf.prediction_sampling == "gaussian":
-            return self._draw_standard_normal()
-        sampler = MaxEntropyGaussian.from_cov(process_noise_cov(dt, self.config.process_noise))
-        for r, rng in enumerate(self.rngs):
-            self._noise[r] = sampler.sample_standard(rng, (self.particle_count,)).T
-        return self._noise
+        """Alg. 1 line 5: ``x_k- ~ P*(phi(. | x_{k-1}))`` or Gaussian process noise
+        (``config.ppf.prediction_sampling``)."""
+        q = self.config.process_noise
+        return self._prediction_sampling.draw(
+            self.rngs, self._noise, lambda: process_noise_cov(dt, q)
+        )
 
     def _init_weights(self, prior_sq_dist: FloatArray) -> None:
         """Alg. 1 lines 1-2: ``w = pi_1(x) / max``, in log space."""

@@ -342,8 +342,8 @@ class TrackerConfig:
             ),
             ppf=PPFOptions(
                 transition_weighting=self.transition_weighting,
-                init_sampling=self.init_sampling,  # type: ignore[arg-type]
-                prediction_sampling=self.prediction_sampling,  # type: ignore[arg-type]
+                init_sampling=self.init_sampling,
+                prediction_sampling=self.prediction_sampling,
                 estimate=self.estimate,  # type: ignore[arg-type]
             ),
             likelihood=self.likelihood,
