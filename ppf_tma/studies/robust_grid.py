@@ -85,10 +85,13 @@ class Noise:
         return fields
 
 
+GAUSSIAN = Noise("gaussian")
+"""The Gaussian condition: the bearings the paper's figures and the Cramér-Rao bound are of
+(the report's RMS figure is drawn on it)."""
 NOISES: dict[str, Noise] = {
     n.name: n
     for n in (
-        Noise("gaussian"),
+        GAUSSIAN,
         Noise("t3", nu=3.0),
         Noise("t5", nu=5.0),
         Noise("t8", nu=8.0),

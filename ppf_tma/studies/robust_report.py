@@ -38,7 +38,7 @@ from ppf_tma.studies.robust_choice import (
     which_filter,
 )
 from ppf_tma.studies.robust_goals import goals_section
-from ppf_tma.studies.robust_grid import DEFAULT_RUNS
+from ppf_tma.studies.robust_grid import DEFAULT_RUNS, GAUSSIAN
 from ppf_tma.studies.robust_motion import motion_section
 
 
@@ -353,7 +353,7 @@ def study_figures(results: Results, out_dir: Path) -> None:
             rates = [divergence(results, n, key, pool) for n in noises]
             series[title][filter_name(key)] = [(r.pct, *r.ci) for r in rates]
     plot_divergence_by_noise(noises, series, out_dir / "fig_divergence.png")
-    if "gaussian" not in noises:
+    if GAUSSIAN.name not in noises:
         return
     cells = cells_by_key(results)
     biggest: dict[str, int] = {}
@@ -361,7 +361,7 @@ def study_figures(results: Results, out_dir: Path) -> None:
         if n >= biggest.get(label, -1):
             biggest[label] = n
     curves = {
-        filter_name((label, n)): cells[(geos[0], "gaussian", label, n)]["rms_m"]
+        filter_name((label, n)): cells[(geos[0], GAUSSIAN.name, label, n)]["rms_m"]
         for label, n in biggest.items()
     }
     paper = results["geometries"][0]
