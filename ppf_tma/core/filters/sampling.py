@@ -17,8 +17,14 @@ import numpy as np
 from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.possibility import MaxEntropyGaussian
 
+Generators = Sequence[np.random.Generator]
+"""One generator per run."""
+Covariance = Callable[[], FloatArray]
+"""The covariance a draw is shaped by, computed when a sampling asks for it: ``(4, 4)`` for
+every run or ``(R, 4, 4)`` one each."""
 
-def standard_normal(rngs: Sequence[np.random.Generator], out: FloatArray) -> FloatArray:
+
+def standard_normal(rngs: Generators, out: FloatArray) -> FloatArray:
     """``N(0, I)`` noise of every run into *out*, each run from its own generator.
 
     :param rngs: one generator per run.
@@ -35,18 +41,13 @@ class Sampling:
 
     name = "gaussian"
 
-    def draw(
-        self,
-        rngs: Sequence[np.random.Generator],
-        out: FloatArray,
-        covariance: Callable[[], FloatArray],
-    ) -> FloatArray:
+    def draw(self, rngs: Generators, out: FloatArray, covariance: Covariance) -> FloatArray:
         """Every run's standardised noise into *out* (and returned).
 
         :param rngs: one generator per run.
         :param out: ``(R, 4, N)``.
-        :param covariance: the covariance the noise is shaped by, ``(4, 4)`` for every run or
-            ``(R, 4, 4)`` one each (called only by a sampling that needs it).
+        :param covariance: the covariance the noise is shaped by (:data:`Covariance`; called
+            only by a sampling that needs it).
         """
         return standard_normal(rngs, out)
 
@@ -57,12 +58,7 @@ class MaxEntropySampling(Sampling):
 
     name = "max_entropy"
 
-    def draw(
-        self,
-        rngs: Sequence[np.random.Generator],
-        out: FloatArray,
-        covariance: Callable[[], FloatArray],
-    ) -> FloatArray:
+    def draw(self, rngs: Generators, out: FloatArray, covariance: Covariance) -> FloatArray:
         cov = covariance()
         shared = MaxEntropyGaussian.from_cov(cov) if cov.ndim == 2 else None
         for r, rng in enumerate(rngs):
