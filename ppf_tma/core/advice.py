@@ -145,7 +145,7 @@ def advise(
     request = request or LegRequest()
     legs = candidate_legs(ownship, request)
     end_s = ownship.time_s + request.start_delay_s + request.horizon_s
-    rollout = request.criterion == "rollout"
+    rollout = request.ranking.rollout
     sigmas, dets, errors, closest, used, skipped = [], [], [], [], [], []
     for solution in solutions:
         try:
@@ -168,8 +168,7 @@ def advise(
     worst_error = np.array(errors).max(axis=0)
     nearest = np.array(closest).min(axis=0)
     too_close = nearest < request.min_range_m
-    keys = {"range_sigma": worst_sigma, "det_fim": -worst_det}
-    key = keys.get(request.criterion, worst_error)
+    key = request.ranking.key(worst_sigma, worst_det, worst_error)
     order = np.lexsort((key, too_close))
     scored = tuple(
         ScoredLeg(

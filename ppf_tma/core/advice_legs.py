@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -22,8 +23,6 @@ from ppf_tma.core.arrays import FloatArray
 from ppf_tma.core.models import KNOT_MPS, wrap_angle
 from ppf_tma.core.scenario import Ownship, Turn
 
-CRITERIA: tuple[str, ...] = ("range_sigma", "det_fim", "position_error", "rollout")
-"""The criteria a leg can be ranked by (module doc)."""
 DEFAULT_HORIZON_S = 1200.0
 """Horizon of a leg when the request gives none, s (20 minutes: a TMA leg)."""
 DEFAULT_TURN_RATE_DEG_S = 0.5
@@ -38,6 +37,59 @@ cubature points of the solution's covariance."""
 ROLLOUT_HYPOTHESES = 8
 """The hypotheses of a ``rollout`` whose request leaves them at 0 (on the solution alone a
 rollout has no bias to find: the cubature points)."""
+Prediction = TypeVar("Prediction", float, FloatArray)
+"""A leg's predictions: one leg's (floats) or every candidate's (arrays)."""
+
+
+def _range_sigma(
+    range_sigma_m: Prediction, log_det: Prediction, error_m: Prediction
+) -> Prediction:
+    """``range_sigma``'s key: the predicted range sigma."""
+    return range_sigma_m
+
+
+def _det_fim(range_sigma_m: Prediction, log_det: Prediction, error_m: Prediction) -> Prediction:
+    """``det_fim``'s key: minus the predicted ``log det J`` (the largest first)."""
+    return -log_det
+
+
+def _position_error(
+    range_sigma_m: Prediction, log_det: Prediction, error_m: Prediction
+) -> Prediction:
+    """``position_error``'s and ``rollout``'s key: the predicted position error."""
+    return error_m
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """What ranks the legs (:mod:`ppf_tma.core.advice`'s module doc, *Criterion*).
+
+    :param name: its name (``LegRequest.criterion``).
+    :param key: the value a leg is ranked by, lower first, of its predicted range sigma,
+        ``log det J`` and position error (the worst contact's).
+    :param hypotheses: the hypotheses a request's 0 means (:attr:`LegRequest.hypothesis_count`).
+    :param rollout: whether the position error is found by refitting
+        (:func:`~ppf_tma.core.advice_scores.rollout_bias`) instead of from the bound alone.
+    """
+
+    name: str
+    key: Callable[[Prediction, Prediction, Prediction], Prediction]
+    hypotheses: int = 1
+    rollout: bool = False
+
+
+CRITERIA_BY_NAME: dict[str, Criterion] = {
+    c.name: c
+    for c in (
+        Criterion("range_sigma", _range_sigma),
+        Criterion("det_fim", _det_fim),
+        Criterion("position_error", _position_error),
+        Criterion("rollout", _position_error, ROLLOUT_HYPOTHESES, rollout=True),
+    )
+}
+"""The criteria by name (module doc of :mod:`ppf_tma.core.advice`)."""
+CRITERIA: tuple[str, ...] = tuple(CRITERIA_BY_NAME)
+"""The criteria a leg can be ranked by (``--criterion``, the service's ``criterion``)."""
 
 
 @dataclass(frozen=True)
@@ -77,11 +129,14 @@ class LegRequest:
 
     @property
     def hypothesis_count(self) -> int:
-        """The hypotheses each contact is scored on: the request's, or for 0
-        :data:`ROLLOUT_HYPOTHESES` with ``rollout`` and 1 (the solution) otherwise."""
-        if self.hypotheses:
-            return self.hypotheses
-        return ROLLOUT_HYPOTHESES if self.criterion == "rollout" else 1
+        """The hypotheses each contact is scored on: the request's, or for 0 its criterion's
+        (:data:`ROLLOUT_HYPOTHESES` with ``rollout``, 1, the solution, otherwise)."""
+        return self.hypotheses or self.ranking.hypotheses
+
+    @property
+    def ranking(self) -> Criterion:
+        """The :class:`Criterion` named by :attr:`criterion`."""
+        return CRITERIA_BY_NAME[self.criterion]
 
 
 def _check(ok: bool, name: str, request: LegRequest) -> None:

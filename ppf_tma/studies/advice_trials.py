@@ -23,7 +23,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ppf_tma.core.advice import Advice, ScoredLeg, advise
-from ppf_tma.core.advice_legs import Leg, LegRequest, OwnshipNow, candidate_legs, leg_ownship
+from ppf_tma.core.advice_legs import (
+    CRITERIA_BY_NAME,
+    Leg,
+    LegRequest,
+    OwnshipNow,
+    candidate_legs,
+    leg_ownship,
+)
 from ppf_tma.core.advice_scores import ContactSolution
 from ppf_tma.core.arrays import FloatArray, IntArray
 from ppf_tma.core.batch_runs import RunBatch, cell_filter, simulate_batch, track_batch
@@ -316,11 +323,8 @@ def _record(
 def criterion_score(advice: Advice, scored: ScoredLeg) -> float:
     """What *advice*'s criterion ranked *scored* by, lower first: the predicted range sigma,
     minus ``log det J``, or the predicted position error."""
-    if advice.criterion == "range_sigma":
-        return scored.range_sigma_m
-    if advice.criterion == "det_fim":
-        return -scored.log_det_fim
-    return scored.position_error_m
+    criterion = CRITERIA_BY_NAME[advice.criterion]
+    return criterion.key(scored.range_sigma_m, scored.log_det_fim, scored.position_error_m)
 
 
 def _score(advice: Advice, legs: tuple[Leg, ...], scores: FloatArray, run: int) -> None:
