@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import TYPE_CHECKING, Literal, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from ppf_tma.core.filters.sampling import SAMPLINGS_BY_NAME, Sampling
 from ppf_tma.core.manoeuvre import LegOptions
@@ -30,11 +30,30 @@ from ppf_tma.core.settings import (
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
-EstimateKind = Literal["map", "mean"]
 SAMPLINGS: tuple[str, ...] = tuple(SAMPLINGS_BY_NAME)
 """The samplings' names (:data:`~ppf_tma.core.filters.sampling.SAMPLINGS_BY_NAME`): the choices
 of ``init_sampling`` and ``prediction_sampling``."""
-ESTIMATES: tuple[str, ...] = ("map", "mean")
+
+
+@dataclass(frozen=True)
+class PointEstimate:
+    """A PPF's point estimate: the mean under the water-poured probabilities ``P*({w})``, or
+    the particle of largest weight (the MAP, Alg. 1 lines 9-10).
+
+    :param name: its name (``PPFOptions.estimate``).
+    :param is_mean: the mean (else the MAP particle).
+    """
+
+    name: str
+    is_mean: bool
+
+
+ESTIMATES_BY_NAME: dict[str, PointEstimate] = {
+    e.name: e for e in (PointEstimate("map", is_mean=False), PointEstimate("mean", is_mean=True))
+}
+"""The PPF's point estimates by name (``PPFOptions.estimate``)."""
+ESTIMATES: tuple[str, ...] = tuple(ESTIMATES_BY_NAME)
+"""Their names: the choices of the ``estimate`` parameter."""
 _Options = TypeVar("_Options", bound="DataclassInstance")
 LIKELIHOODS: tuple[str, ...] = tuple(LIKELIHOOD_MODELS)
 """The likelihoods' names (:data:`~ppf_tma.core.noise.LIKELIHOOD_MODELS`): the choices of the
@@ -87,7 +106,7 @@ class PPFOptions:
     transition_weighting: bool = False
     init_sampling: str = Sampling.name
     prediction_sampling: str = Sampling.name
-    estimate: EstimateKind = "mean"
+    estimate: str = "mean"
 
     def __post_init__(self) -> None:
         if self.init_sampling not in SAMPLINGS:

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
-from ppf_tma.core.filters.config import FilterConfig
+from ppf_tma.core.filters.config import ESTIMATES_BY_NAME, FilterConfig
 from ppf_tma.core.filters.moments import (
     all_finite,
     weighted_mean,
@@ -41,6 +41,7 @@ class PossibilityParticleFilter(ParticleFilterBase):
         self._normalised = False
         self._init_sampling = SAMPLINGS_BY_NAME[self.config.ppf.init_sampling]
         self._prediction_sampling = SAMPLINGS_BY_NAME[self.config.ppf.prediction_sampling]
+        self._point_estimate_kind = ESTIMATES_BY_NAME[self.config.ppf.estimate]
 
     def _draw_prior(self, cov: FloatArray) -> FloatArray:
         """Alg. 1 line 1: ``x_1 ~ P*(pi_1)`` (``max_entropy``) or the Gaussian ``N(mu, P_1)``
@@ -102,13 +103,13 @@ class PossibilityParticleFilter(ParticleFilterBase):
 
     def _point_estimate(self, probabilities: FloatArray) -> FloatArray:
         """MAP particle (Alg. 1 lines 9-10) or the mean under ``P*({w})``."""
-        if self.config.ppf.estimate == "map":
+        if not self._point_estimate_kind.is_mean:
             return self.map_particle()
         return weighted_mean(probabilities, self.cloud, self._spare)
 
     def _estimate_is_mean(self) -> bool:
         """The estimate is the mean unless ``config.ppf.estimate`` is ``map``."""
-        return self.config.ppf.estimate == "mean"
+        return self._point_estimate_kind.is_mean
 
     def _resample(self, detected: BoolArray | None) -> None:
         """Alg. 1 lines 12-18: ``a_j ~ P*({w})``, keep the ancestors' weights, renormalise.

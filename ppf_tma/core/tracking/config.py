@@ -344,7 +344,7 @@ class TrackerConfig:
                 transition_weighting=self.transition_weighting,
                 init_sampling=self.init_sampling,
                 prediction_sampling=self.prediction_sampling,
-                estimate=self.estimate,  # type: ignore[arg-type]
+                estimate=self.estimate,
             ),
             likelihood=self.likelihood,
             likelihood_nu=self.likelihood_nu,
