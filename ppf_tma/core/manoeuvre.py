@@ -69,6 +69,11 @@ class LegOptions:
     """Detection of the contact's leg changes (manoeuvres: a change of course or speed), and
     what a filter does on one (this module).
 
+    Each field is declared with :func:`~ppf_tma.core.settings.setting`: its default, range and
+    the description of the tracker's ``leg_*`` parameter that spells it
+    (:func:`~ppf_tma.core.settings.option_setting`); the checks below are the core's own,
+    wider bounds.
+
     :param threshold: a leg change is accepted when the filter's test statistic (for ``mle``
         the score statistic of a velocity change maximised over the change time,
         chi-square with 2 degrees of freedom at each candidate time on a constant-velocity

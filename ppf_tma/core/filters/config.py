@@ -255,6 +255,11 @@ class MLEOptions:
     """The batch maximum-likelihood estimator ``mle`` (Levenberg-Marquardt over the bearing
     history; :mod:`ppf_tma.core.filters.mle`).
 
+    Each field is declared with :func:`~ppf_tma.core.settings.setting`: its default, range and
+    the description of the tracker's ``mle_*`` parameter that spells it
+    (:func:`~ppf_tma.core.settings.option_setting`); the checks below are the core's own,
+    wider bounds.
+
     :param window_scans: most scans in the least-squares problem, 2 to 100 000
         (:data:`MLE_WINDOW_SCANS`): the safety limit of the window's memory and cost on a
         fast sonar (10 minutes at 1 Hz; at 40 s ``window_s`` binds first); older scans are
