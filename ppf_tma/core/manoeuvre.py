@@ -71,8 +71,8 @@ class LegOptions:
 
     Each field is declared with :func:`~ppf_tma.core.settings.setting`: its default, range and
     the description of the tracker's ``leg_*`` parameter that spells it
-    (:func:`~ppf_tma.core.settings.option_setting`); the checks below are the core's own,
-    wider bounds.
+    (:func:`~ppf_tma.core.settings.option_setting`); the checks below are the core's own
+    bounds (some wider than the parameter's).
 
     :param threshold: a leg change is accepted when the filter's test statistic (for ``mle``
         the score statistic of a velocity change maximised over the change time,

@@ -257,8 +257,8 @@ class MLEOptions:
 
     Each field is declared with :func:`~ppf_tma.core.settings.setting`: its default, range and
     the description of the tracker's ``mle_*`` parameter that spells it
-    (:func:`~ppf_tma.core.settings.option_setting`); the checks below are the core's own,
-    wider bounds.
+    (:func:`~ppf_tma.core.settings.option_setting`); the checks below are the core's own
+    bounds (some wider than the parameter's).
 
     :param window_scans: most scans in the least-squares problem, 2 to 100 000
         (:data:`MLE_WINDOW_SCANS`): the safety limit of the window's memory and cost on a
