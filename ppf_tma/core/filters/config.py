@@ -158,7 +158,7 @@ def flat_options(cls: type[_Options], source: object, prefix: str) -> _Options:
 
     :param cls: the options' dataclass.
     :param source: the flat configuration (``TrackerConfig``, ``CellSpec``).
-    :param prefix: the options' prefix, e.g. ``"mle_"``.
+    :param prefix: the options' prefix, e.g. ``"mle_"`` (``""``: the PPF's, spelled as they are).
     """
     return cls(**{f.name: getattr(source, prefix + f.name) for f in fields(cls)})
 

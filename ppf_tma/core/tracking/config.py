@@ -340,12 +340,7 @@ class TrackerConfig:
                 bearing_sigma_rad=sigma,
                 velocity_sigma_mps=self.prior_velocity_sigma,
             ),
-            ppf=PPFOptions(
-                transition_weighting=self.transition_weighting,
-                init_sampling=self.init_sampling,
-                prediction_sampling=self.prediction_sampling,
-                estimate=self.estimate,
-            ),
+            ppf=flat_options(PPFOptions, self, ""),
             likelihood=self.likelihood,
             likelihood_nu=self.likelihood_nu,
             huber_c=self.huber_c,
