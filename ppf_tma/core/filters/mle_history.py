@@ -200,11 +200,14 @@ def move_prior(prior: GaussianPrior, dt_s: float) -> GaussianPrior:
     return GaussianPrior(propagate_cv(prior.mean, dt_s), 0.5 * (info + transpose(info)))
 
 
-WINDOW_BYTES_PER_ROW_SCAN = 400
+WINDOW_BYTES_PER_ROW_SCAN = 320
 """Peak bytes per start row and window scan of a step: the window's copies per start, the
 residuals, weights and the 14 products of :func:`~ppf_tma.core.filters.mle_cost.normal_equations`
 per scan (measured with ``tracemalloc`` over a full window and its folds: 297 to 584 bytes,
-less as the window grows, above its fixed part)."""
+less as the window grows, above its fixed part, until the normal equations summed their
+products in a cache-sized buffer (cd49712); since then 220 to 293 bytes on windows of 300
+and 600 scans, and the fixed part alone on short ones, so 320 keeps the estimate above the
+peak and within twice it, ``test_reliab``)."""
 WINDOW_FIXED_BYTES = 128 * 1024
 """Peak bytes of a step beside the window's (its 4 x 4 matrices, the solver's bookkeeping)."""
 
