@@ -141,13 +141,14 @@ def kinematic_sigmas(
     s = np.asarray(relative, dtype=np.float64)
     cov = np.asarray(covariance, dtype=np.float64)
     x, vx, y, vy = s[..., 0], s[..., 1], s[..., 2], s[..., 3]
-    zero = np.zeros_like(x)
+    # each gradient a contiguous (..., 4) array, its zeros written once
+    g_range, g_course, g_speed = (np.zeros(s.shape) for _ in range(3))
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.hypot(x, y)
         speed = np.hypot(vx, vy)
-        g_range = np.stack([x / r, zero, y / r, zero], axis=-1)
-        g_course = np.stack([zero, vy / speed**2, zero, -vx / speed**2], axis=-1)
-        g_speed = np.stack([zero, vx / speed, zero, vy / speed], axis=-1)
+        g_range[..., 0], g_range[..., 2] = x / r, y / r
+        g_course[..., 1], g_course[..., 3] = vy / speed**2, -vx / speed**2
+        g_speed[..., 1], g_speed[..., 3] = vx / speed, vy / speed
     sigmas = []
     for g in (g_range, g_course, g_speed):
         variance = np.einsum("...i,...ij,...j->...", g, cov, g)
@@ -278,7 +279,7 @@ def residual_tests(
     count = m.sum(axis=-1)
     t_mean = np.where(m, t, 0.0).sum(axis=-1) / np.maximum(count, 1)
     spread = np.where(m, (t - t_mean[..., None]) ** 2, 0.0).sum(axis=-1)
-    sigma = np.broadcast_to(np.asarray(sigma_rad, dtype=np.float64), t.shape)
+    sigma = np.asarray(sigma_rad, dtype=np.float64)  # broadcast to (..., W) by the where
     sigma_mean = np.where(m, sigma, 0.0).sum(axis=-1) / np.maximum(count, 1)
     bias = median_ignoring_nan(np.where(m, residuals, np.nan))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -326,7 +327,8 @@ def solution_quality(
     m = np.ones(t.shape, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     m = m & (t >= now[..., None] - thresholds.window_s) & (t <= now[..., None])
     relative = x - own
-    kinematic = np.stack([relative[..., 0], x[..., 1], relative[..., 2], x[..., 3]], axis=-1)
+    kinematic = x.copy()  # the relative position, the target's velocity
+    kinematic[..., 0::2] = relative[..., 0::2]
     sigma_r, sigma_c, sigma_s = kinematic_sigmas(kinematic, cov)
     tests = residual_tests(x, now, t, bearings_rad, ownships, sigma_rad, m)
     valid = np.isfinite(x).all(axis=-1) & np.isfinite(cov).all(axis=(-2, -1))

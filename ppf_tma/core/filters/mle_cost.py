@@ -332,15 +332,14 @@ def range_prior_terms(
     error = np.log(safe / prior.range_m) / log_sigma
     scale = 1.0 / (log_sigma * safe * safe)  # d error / d p = p / (log_sigma r^2)
     ux, uy = px * scale, py * scale
-    jac = np.stack([ux, ux * tau, uy, uy * tau], axis=-1)
+    jac = np.empty((states.shape[0], 4))
+    jac[:, 0], jac[:, 1], jac[:, 2], jac[:, 3] = ux, ux * tau, uy, uy * tau
     var_v = prior.velocity_sigma_mps**2
     cost = 0.5 * error * error + 0.5 * (states[:, 1] ** 2 + states[:, 3] ** 2) / var_v
     gradient = error[:, None] * jac
-    gradient[:, 1] += states[:, 1] / var_v
-    gradient[:, 3] += states[:, 3] / var_v
+    gradient[:, 1::2] += states[:, 1::2] / var_v
     hessian = jac[:, :, None] * jac[:, None, :]
-    hessian[:, 1, 1] += 1.0 / var_v
-    hessian[:, 3, 3] += 1.0 / var_v
+    hessian[:, [1, 3], [1, 3]] += 1.0 / var_v
     if prior.weight is not None:
         cost, gradient = cost * prior.weight, gradient * prior.weight[:, None]
         hessian = hessian * prior.weight[:, None, None]

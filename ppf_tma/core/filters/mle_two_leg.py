@@ -142,10 +142,17 @@ class TwoLegWindow:
         return 2 * self.old.scans
 
     def take(self, rows: IndexArray) -> TwoLegWindow:
-        """The given rows."""
+        """The given rows (the new part shares the old part's bearings and ownship: one
+        copy of them)."""
+        old, new = self.old.take(rows), self.new
         return TwoLegWindow(
-            self.old.take(rows),
-            self.new.take(rows),
+            old,
+            replace(
+                old,
+                present=new.present[rows],
+                range_prior=None if new.range_prior is None else new.range_prior.take(rows),
+                prior=None if new.prior is None else new.prior.take(rows),
+            ),
             self.tau_c[rows],
             self.before[rows],
             self.turn_rate_rad_s,
@@ -215,6 +222,10 @@ def turn_offset(
     return np.asarray(-(old + velocity) * (shape / rate_rad_s)[:, None])
 
 
+_TOTAL_JACOBIAN = np.array([[2.0, 0.0, 1.0, 0.0], [0.0, 2.0, 0.0, 1.0]])
+"""``d (v_old + v) / d[VX, VY, dx, dy]`` (``v_old + v = 2 v + d``)."""
+
+
 def _turn_jacobian(
     velocity: FloatArray, change_velocity: FloatArray, rate_rad_s: float
 ) -> FloatArray:
@@ -231,17 +242,19 @@ def _turn_jacobian(
     half = 0.5 * theta
     g = np.tan(half) - half
     dg = 0.5 * np.tan(half) ** 2
-    dc = np.stack([-dy, dx, vy, -vx], axis=-1)  # d c / d[VX, VY, dx, dy]
-    dp = np.stack([2.0 * vx + dx, 2.0 * vy + dy, vx, vy], axis=-1)
+    rows = v.shape[0]
+    dc = np.empty((rows, 4))  # d c / d[VX, VY, dx, dy]
+    dc[:, 0], dc[:, 1], dc[:, 2], dc[:, 3] = -dy, dx, vy, -vx
+    dp = np.empty((rows, 4))
+    dp[:, 0], dp[:, 1], dp[:, 2], dp[:, 3] = 2.0 * vx + dx, 2.0 * vy + dy, vx, vy
     norm = c * c + p * p
     safe = np.where(norm > 0.0, norm, 1.0)
     dtheta = (p[:, None] * np.sign(c)[:, None] * dc - np.abs(c)[:, None] * dp) / safe[:, None]
     dtheta[clipped | (norm <= 0.0)] = 0.0
     total = 2.0 * v + d  # v_old + v
-    dtotal = np.zeros((v.shape[0], 2, 4))
-    dtotal[:, 0, 0] = dtotal[:, 1, 1] = 2.0
-    dtotal[:, 0, 2] = dtotal[:, 1, 3] = 1.0
-    jac = dtotal * g[:, None, None] + total[:, :, None] * (dg[:, None] * dtheta)[:, None, :]
+    jac = (
+        _TOTAL_JACOBIAN * g[:, None, None] + total[:, :, None] * (dg[:, None] * dtheta)[:, None, :]
+    )
     return np.asarray(-jac / rate_rad_s)
 
 
@@ -251,19 +264,15 @@ def _old_jacobian(window: TwoLegWindow, states: FloatArray) -> tuple[FloatArray,
     s, d = states[:, :4], states[:, 4:]
     v = s[:, [1, 3]]
     s_old = s + matvec(b, d)
-    rows = states.shape[0]
-    jac = np.zeros((rows, 4, 6))
+    jac = np.empty((states.shape[0], 4, 6))
     jac[:, :, :4] = np.eye(4)
     jac[:, :, 4:] = b
     rate = window.turn_rate_rad_s
     if rate > 0.0:
         delta = turn_offset(v, d, rate)
         s_old[:, [0, 2]] += delta
-        dj = _turn_jacobian(v, d, rate)  # (B, 2, 4): [VX, VY, dx, dy]
-        for i, row in enumerate((0, 2)):
-            jac[:, row, 1] += dj[:, i, 0]
-            jac[:, row, 3] += dj[:, i, 1]
-            jac[:, row, 4:] += dj[:, i, 2:]
+        # the positions' rows, the columns of [VX, VY, dx, dy]
+        jac[:, 0::2, [1, 3, 4, 5]] += _turn_jacobian(v, d, rate)
     return s_old, jac
 
 
