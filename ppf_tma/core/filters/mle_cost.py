@@ -307,6 +307,10 @@ def weighted_sums(
     return normal, sums[:, _SCORE_INDEX], sums[:, -1].copy()
 
 
+_OUTER_ROWS, _OUTER_COLUMNS = (index.reshape(-1) for index in np.indices((4, 4)))
+"""The row and the column of each entry of a 4 x 4 matrix, row-major."""
+
+
 def range_prior_terms(
     prior: RangePrior, states: FloatArray
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -324,25 +328,35 @@ def range_prior_terms(
     :returns: cost ``(B,)``, gradient ``(B, 4)`` and Hessian ``(B, 4, 4)``.
     """
     tau = prior.tau_s
-    px = states[:, 0] + states[:, 1] * tau - prior.own_x
-    py = states[:, 2] + states[:, 3] * tau - prior.own_y
+    # the arithmetic per row on contiguous (4, B) and (16, B) arrays: numpy's loops over the
+    # columns of a (B, 4) array (and its (B, 4, 4) outer product) cost more than the numbers
+    x, vx, y, vy = np.ascontiguousarray(states.T)
+    px = x + vx * tau - prior.own_x
+    py = y + vy * tau - prior.own_y
     rng = np.hypot(px, py)
     safe = np.maximum(rng, MIN_RANGE_M)
     log_sigma = prior.range_sigma_m / prior.range_m
     error = np.log(safe / prior.range_m) / log_sigma
     scale = 1.0 / (log_sigma * safe * safe)  # d error / d p = p / (log_sigma r^2)
     ux, uy = px * scale, py * scale
-    jac = np.empty((states.shape[0], 4))
-    jac[:, 0], jac[:, 1], jac[:, 2], jac[:, 3] = ux, ux * tau, uy, uy * tau
+    jac = np.empty((4, states.shape[0]))  # the Jacobian's columns
+    jac[0], jac[1], jac[2], jac[3] = ux, ux * tau, uy, uy * tau
     var_v = prior.velocity_sigma_mps**2
-    cost = 0.5 * error * error + 0.5 * (states[:, 1] ** 2 + states[:, 3] ** 2) / var_v
-    gradient = error[:, None] * jac
-    gradient[:, 1::2] += states[:, 1::2] / var_v
-    hessian = jac[:, :, None] * jac[:, None, :]
-    hessian[:, [1, 3], [1, 3]] += 1.0 / var_v
+    cost = 0.5 * error * error + 0.5 * (vx**2 + vy**2) / var_v
+    gradient = error * jac
+    gradient[1] += vx / var_v
+    gradient[3] += vy / var_v
+    hessian = jac[_OUTER_ROWS] * jac[_OUTER_COLUMNS]  # (16, B), row-major (i, j)
+    hessian[5] += 1.0 / var_v  # (1, 1)
+    hessian[15] += 1.0 / var_v  # (3, 3)
     if prior.weight is not None:
-        cost, gradient = cost * prior.weight, gradient * prior.weight[:, None]
-        hessian = hessian * prior.weight[:, None, None]
+        cost, gradient, hessian = (
+            cost * prior.weight,
+            gradient * prior.weight,
+            hessian * prior.weight,
+        )
+    gradient = np.ascontiguousarray(gradient.T)
+    hessian = np.ascontiguousarray(hessian.T).reshape(-1, 4, 4)
     return cost, gradient, hessian
 
 

@@ -232,8 +232,10 @@ def _turn_jacobian(
     """``d delta / d[VX, VY, dx, dy]`` ``(B, 2, 4)`` of :func:`turn_offset`: with
     ``c = d_x v_y - d_y v_x`` and ``p = |v|^2 + d . v`` (the cross and dot products of
     ``v_old`` and ``v``), ``theta = atan2(|c|, p)`` and ``g' = tan^2(theta / 2) / 2``."""
-    v, d = velocity, change_velocity
-    vx, vy, dx, dy = v[:, 0], v[:, 1], d[:, 0], d[:, 1]
+    # the arithmetic per row on contiguous (k, B) arrays (numpy's loops over the columns of
+    # a (B, 4) array cost more than the numbers)
+    vx, vy = np.ascontiguousarray(velocity.T)
+    dx, dy = np.ascontiguousarray(change_velocity.T)
     c = dx * vy - dy * vx
     p = vx * vx + vy * vy + dx * vx + dy * vy
     theta = np.arctan2(np.abs(c), p)
@@ -242,19 +244,18 @@ def _turn_jacobian(
     half = 0.5 * theta
     g = np.tan(half) - half
     dg = 0.5 * np.tan(half) ** 2
-    rows = v.shape[0]
-    dc = np.empty((rows, 4))  # d c / d[VX, VY, dx, dy]
-    dc[:, 0], dc[:, 1], dc[:, 2], dc[:, 3] = -dy, dx, vy, -vx
-    dp = np.empty((rows, 4))
-    dp[:, 0], dp[:, 1], dp[:, 2], dp[:, 3] = 2.0 * vx + dx, 2.0 * vy + dy, vx, vy
+    dc = np.empty((4, vx.size))  # d c / d[VX, VY, dx, dy]
+    dc[0], dc[1], dc[2], dc[3] = -dy, dx, vy, -vx
+    dp = np.empty((4, vx.size))
+    dp[0], dp[1], dp[2], dp[3] = 2.0 * vx + dx, 2.0 * vy + dy, vx, vy
     norm = c * c + p * p
     safe = np.where(norm > 0.0, norm, 1.0)
-    dtheta = (p[:, None] * np.sign(c)[:, None] * dc - np.abs(c)[:, None] * dp) / safe[:, None]
-    dtheta[clipped | (norm <= 0.0)] = 0.0
-    total = 2.0 * v + d  # v_old + v
-    jac = (
-        _TOTAL_JACOBIAN * g[:, None, None] + total[:, :, None] * (dg[:, None] * dtheta)[:, None, :]
-    )
+    dtheta = (p * np.sign(c) * dc - np.abs(c) * dp) / safe
+    dtheta[:, clipped | (norm <= 0.0)] = 0.0
+    total = np.empty((2, vx.size))  # v_old + v
+    total[0], total[1] = 2.0 * vx + dx, 2.0 * vy + dy
+    jac = _TOTAL_JACOBIAN[:, :, None] * g + total[:, None, :] * (dg * dtheta)[None, :, :]
+    jac = np.ascontiguousarray(np.moveaxis(jac, -1, 0))  # (B, 2, 4)
     return np.asarray(-jac / rate_rad_s)
 
 
