@@ -31,12 +31,16 @@ from ppf_tma.core.conical import (
     true_bearing,
 )
 from ppf_tma.core.conical_runs import track_conical
+from ppf_tma.core.crlb import conical_bound
 from ppf_tma.core.filters import Estimate, FilterConfig, make_filter
 from ppf_tma.core.models import BearingNoise, bearing_of, wrap_angle
 from ppf_tma.core.noise import Gaussian
 from ppf_tma.core.presets import load_presets
 from ppf_tma.core.scenario import Ownship, Target, Turn
 from ppf_tma.core.tracking import TrackerConfig
+from ppf_tma.interface.default_tracker import default_cell
+from ppf_tma.studies.robust_grid import RUNS_PER_GEOMETRY
+from ppf_tma.studies.towed_study import towed_geometry
 
 FloatArray = npt.NDArray[np.float64]
 SIGMA = math.radians(1.0)
@@ -324,6 +328,45 @@ def test_a_contact_crossing_endfire_before_the_turn_resolves_to_its_side() -> No
         assert pair.resolved_after - 1 <= turn_end + 10, seed
         assert pair.winner == true_hypothesis(rel, own) == 1, seed
         assert out[-1].side == STARBOARD, seed
+
+
+def test_a_reading_between_two_plausible_candidates_apart_is_a_crossing() -> None:
+    """Near endfire both candidates plausible and apart: a crossing (the side is not told);
+    read to one side, the filter is given that side's candidate with the update sigma."""
+    axis, cone = 0.0, math.radians(170.0)
+    sigma = float(endfire_sigma(cone, SIGMA))
+    astern = math.radians(179.0)  # predicted 1 deg to starboard of the axis astern
+    reading = read_cone(cone, axis, astern, math.radians(2.0) ** 2, sigma, Gaussian())
+    assert reading.crossing and reading.side == STARBOARD
+    port = read_cone(cone, axis, astern, math.radians(2.0) ** 2, sigma, Gaussian(), side=PORT)
+    assert port.side == PORT and port.sigma_rad == sigma
+    assert port.bearing_rad == pytest.approx(float(true_bearing(cone, axis, PORT)))
+    assert port.log_likelihood == reading.log_likelihood
+    abeam = read_cone(math.radians(90.0), axis, math.radians(91.0), 1e-4, SIGMA, Gaussian())
+    assert not abeam.crossing  # away from endfire the far candidate has no weight
+    spurious = read_cone(cone, axis, math.radians(120.0), 1e-4, sigma, Gaussian())
+    assert not spurious.crossing  # far from both candidates: no side is plausible
+
+
+@pytest.mark.parametrize(("turn_deg", "geometry", "run"), [(60.0, 6, 4), (30.0, 2, 3)])
+def test_a_resolved_contact_crossing_endfire_after_the_turn_is_followed_across(
+    turn_deg: float, geometry: int, run: int
+) -> None:
+    """The held-out towed study's divergences (``--seed 2024``, docs/towed/holdout.md): the
+    pair resolves to the true side at the turn, then the contact crosses the axis (g6:
+    astern, 12 scans after a 60 deg turn; g2: ahead, at the end of the run after a 30 deg
+    turn) with a poor range; its hypothesis, predicting it short of the axis, read the
+    mirror side (a bounce) and ended 7.1 km (g6) and 2.6 km (g2) off, while the same cone
+    angles with the side known ended 0.9 and 0.2 km off.  With a crossing branch it follows
+    the contact across."""
+    scenario = towed_geometry(turn_deg, geometry, 2024)
+    cell = replace(default_cell(), run_offset=geometry * RUNS_PER_GEOMETRY)
+    pair = track_conical(scenario, replace(cell, bearings="conical"), 2024, [run])
+    known = track_conical(scenario, replace(cell, bearings="conical-known"), 2024, [run])
+    limit = max(1000.0, 5.0 * float(conical_bound(scenario, cell.noise(scenario))[-1]))
+    assert pair.resolved_correct[0] and 0 < pair.resolved_scan[0] <= LEG_SCANS + 3
+    assert known.errors_m[0, -1] < limit
+    assert pair.errors_m[0, -1] < limit
 
 
 def test_a_merged_pair_resolves_only_after_the_turn_and_with_a_leader() -> None:

@@ -29,6 +29,26 @@ hypothesis whose filter refuses a bearing (``ValueError``) is eliminated: its li
 0, the ratio infinite, and the pair still waits for the turn to call itself resolved.
 :func:`~ppf_tma.core.ambiguity_rule.replay` applies the same rule to a recorded pair.
 
+**Endfire crossings.**  After the turn a hypothesis can lose the side again: a contact that
+crosses the axis (through endfire, astern or ahead) while the hypothesis's range is poor is
+predicted short of the axis, so the hypothesis reads the mirror side (a bounce back off the
+axis, which its filter then fits, with a leg change if need be) while the contact went across.
+A side-known filter given the same cone angles follows it; the pair did not (the held-out
+towed study, ``--seed 2024``: geometry 6 at 60 deg, 5 of 40 runs diverged, 0 of 40 with the
+side known; docs/towed/holdout.md).  So when a hypothesis's reading is a *crossing*
+(:func:`~ppf_tma.core.cone_reading.is_crossing`: both candidates plausible and apart) once the
+axis has turned, it opens a **crossing branch**: a copy of its filter sent to the other side
+(it reads that side's candidate until its own prediction is there).  The two continuations
+are scored as the hypotheses are, by the cone angles' predictive likelihoods; the more likely
+is the hypothesis (they change places when the other leads by
+:data:`~ppf_tma.core.ambiguity_rule.LEADER_HYSTERESIS_NATS`, the leader's hysteresis), and the
+other is dropped when it trails by ``threshold_nats`` or after :data:`BRANCH_SCANS` scans; a
+branch that trails is opened again from the hypothesis at its next crossing reading (the
+first may come scans before the contact crosses).  A branch is the hypothesis's own business:
+it does not depend on the mirror, so a recording still replays to what the pair does.  It is
+a third (or fourth) filter while it lives, which the tracker's memory budget does not count
+(it counts a pair's two).
+
 One contact: the filters have one run (the tracker's; the Monte Carlo runner makes a pair per
 run, :mod:`ppf_tma.core.conical_runs`), because the widened sigma is per bearing and a
 filter takes one sigma per scan.
@@ -36,6 +56,7 @@ filter takes one sigma per scan.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -43,6 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ppf_tma.core.ambiguity_rule import (
+    LEADER_HYSTERESIS_NATS,
     AmbiguityConfig,
     next_leader,
     resolves,
@@ -55,7 +77,7 @@ from ppf_tma.core.cone_reading import (
     predicted_sigma,
     read_cone,
 )
-from ppf_tma.core.conical import PORT, STARBOARD, endfire_sigma, true_bearing
+from ppf_tma.core.conical import PORT, STARBOARD, endfire_sigma, side_of, true_bearing
 from ppf_tma.core.filters import BearingFilter, Estimate
 from ppf_tma.core.initiation import InitiationDecision, initiate
 from ppf_tma.core.models import check_interval, wrap_angle
@@ -116,6 +138,35 @@ class PairEstimate:
     merged: bool = False
 
 
+BRANCH_SCANS = 20
+"""Scans a crossing branch lives at most before its hypothesis keeps the more likely of the
+two (module doc, *Endfire crossings*)."""
+
+
+@dataclass
+class _Branch:
+    """A hypothesis's crossing branch (module doc, *Endfire crossings*).
+
+    :param flt: its filter (a copy of the hypothesis's at the crossing).
+    :param estimate: its last estimate.
+    :param side: the side it was sent to.
+    :param sent: it still reads its side's candidate whatever its prediction says.
+    :param lead: its log-likelihood minus the hypothesis's since the crossing, nats.
+    :param scans: the bearings it has taken.
+    :param bearing_rad: the true bearing it was last given.
+    :param sigma_rad: the sigma it was last given.
+    """
+
+    flt: BearingFilter
+    estimate: Estimate
+    side: int
+    sent: bool = True
+    lead: float = 0.0
+    scans: int = 0
+    bearing_rad: float = math.nan
+    sigma_rad: float = math.nan
+
+
 class MirrorPair:
     """Two hypotheses of one contact seen by a towed array (see the module doc).
 
@@ -142,6 +193,12 @@ class MirrorPair:
         self.resolved_after: int | None = None
         """Bearings the pair had taken when it resolved (None while unresolved)."""
         self.bearings = 0
+        self.branches: list[_Branch | None] = [None, None]
+        """Each hypothesis's crossing branch, while it has one (module doc)."""
+        self.crossings = [0, 0]
+        """Crossing branches each hypothesis has opened."""
+        self.switches = [0, 0]
+        """Crossing branches that took their hypothesis over."""
         self._estimates: list[Estimate | None] = [None, None]
         self._leader = 0
         self._axis_last = math.nan
@@ -241,6 +298,7 @@ class MirrorPair:
         own = np.asarray(bearing.ownship, dtype=np.float64)
         time_s = bearing.time_s
         readings = {h: self._read(h, bearing) for h in self.alive}
+        branch_readings = self._branch(readings, bearing)
         updated: dict[int, Estimate] = {}
         error: ValueError | None = None
         for h, reading in readings.items():
@@ -267,6 +325,8 @@ class MirrorPair:
             self.sides[h], self.bearings_used[h] = reading.side, reading.bearing_rad
             self.sigmas_used[h] = reading.sigma_rad
             self.log_likelihoods[h] += reading.log_likelihood
+        for h, branch_reading in branch_readings.items():
+            self._step_branch(h, branch_reading, readings[h], bearing)
         self._turn(bearing.axis_rad)
         self.bearings += 1
         return self._output(self._maybe_resolve())
@@ -284,6 +344,11 @@ class MirrorPair:
                 0.0, ownship, time_s, with_covariance=True, detected=np.zeros(1, dtype=bool)
             )
             self.bearings_used[h] = self.sigmas_used[h] = math.nan
+            branch = self.branches[h]
+            if branch is not None:
+                branch.estimate = branch.flt.step(
+                    0.0, ownship, time_s, with_covariance=True, detected=np.zeros(1, dtype=bool)
+                )
         return self._output(False)
 
     def initiate(
@@ -376,9 +441,16 @@ class MirrorPair:
         and until the axis has turned at its predicted one for its filter's update
         (:func:`~ppf_tma.core.cone_reading.predicted_sigma`;
         :mod:`ppf_tma.core.cone_reading`, *Endfire*)."""
-        cone_rad, axis_rad, sigma_rad = bearing.cone_rad, bearing.axis_rad, bearing.sigma_rad
         flt, previous = self.filters[h], self._estimates[h]
         assert flt is not None and previous is not None
+        return self._read_with(flt, previous, bearing)
+
+    def _read_with(
+        self, flt: BearingFilter, previous: Estimate, bearing: ConeBearing, side: int | None = None
+    ) -> ConeReading:
+        """:meth:`_read` by the filter *flt* from its estimate *previous* (*side*: the
+        candidate on that side, :func:`~ppf_tma.core.cone_reading.read_cone`)."""
+        cone_rad, axis_rad, sigma_rad = bearing.cone_rad, bearing.axis_rad, bearing.sigma_rad
         dt = check_interval(bearing.time_s - flt.time_s)
         predicted, variance = bearing_prediction(
             previous.state[0],
@@ -396,7 +468,80 @@ class MirrorPair:
             float(endfire_sigma(cone_rad, sigma_rad)),
             flt.config.likelihood_model,
             predicted_sigma(float(predicted), axis_rad, sigma_rad) if self._straight else None,
+            side,
         )
+
+    def _branch(
+        self, readings: dict[int, ConeReading], bearing: ConeBearing
+    ) -> dict[int, ConeReading]:
+        """Before the hypotheses' updates: open a crossing branch for each hypothesis whose
+        reading is a crossing once the axis has turned (or open it again when the branch it
+        has trails), and read the cone angle for every branch (module doc, *Endfire
+        crossings*): a branch sent to a side reads that side's candidate until its own
+        prediction is on that side and no crossing, then reads freely."""
+        out: dict[int, ConeReading] = {}
+        for h, reading in readings.items():
+            branch = self.branches[h]
+            if not self._straight and reading.crossing and (branch is None or branch.lead < 0.0):
+                flt, previous = self.filters[h], self._estimates[h]
+                assert flt is not None and previous is not None
+                branch = _Branch(copy.deepcopy(flt), previous, -reading.side)
+                self.branches[h] = branch
+                self.crossings[h] += 1
+            if branch is None:
+                continue
+            if branch.sent:
+                free = self._read_with(branch.flt, branch.estimate, bearing)
+                if free.side == branch.side and not free.crossing:
+                    branch.sent = False
+            out[h] = self._read_with(
+                branch.flt, branch.estimate, bearing, branch.side if branch.sent else None
+            )
+        return out
+
+    def _step_branch(
+        self, h: int, reading: ConeReading, main: ConeReading, bearing: ConeBearing
+    ) -> None:
+        """Update hypothesis *h*'s branch with its *reading* (*main*: the hypothesis's own)
+        and settle it (module doc, *Endfire crossings*): when it leads by
+        :data:`~ppf_tma.core.ambiguity_rule.LEADER_HYSTERESIS_NATS` the two change places
+        (the hypothesis's log-likelihood becomes the branch's history's); the one that
+        trails is dropped when it trails by ``threshold_nats`` or the branch has lived
+        :data:`BRANCH_SCANS` scans."""
+        branch = self.branches[h]
+        if branch is None or self.filters[h] is None:
+            self.branches[h] = None
+            return
+        try:
+            branch.estimate = branch.flt.step(
+                reading.bearing_rad,
+                np.asarray(bearing.ownship, dtype=np.float64),
+                bearing.time_s,
+                sigma_rad=reading.sigma_rad,
+                with_covariance=True,
+            )
+        except ValueError:
+            self.branches[h] = None
+            return
+        branch.lead += reading.log_likelihood - main.log_likelihood
+        branch.scans += 1
+        branch.bearing_rad, branch.sigma_rad = reading.bearing_rad, reading.sigma_rad
+        estimate = self._estimates[h]
+        assert estimate is not None
+        side = int(side_of(reading.bearing_rad, bearing.axis_rad))
+        if branch.lead >= LEADER_HYSTERESIS_NATS:
+            flt = self.filters[h]
+            assert flt is not None
+            self.filters[h], branch.flt = branch.flt, flt
+            self._estimates[h], branch.estimate = branch.estimate, estimate
+            self.sides[h], branch.side = side, self.sides[h]
+            self.bearings_used[h], branch.bearing_rad = branch.bearing_rad, main.bearing_rad
+            self.sigmas_used[h], branch.sigma_rad = branch.sigma_rad, main.sigma_rad
+            self.log_likelihoods[h] += branch.lead
+            branch.lead, branch.sent = -branch.lead, False
+            self.switches[h] += 1
+        if branch.scans >= BRANCH_SCANS or branch.lead <= -self.config.threshold_nats:
+            self.branches[h] = None
 
     def _cone_log_likelihood(
         self,
@@ -450,6 +595,7 @@ class MirrorPair:
         likelihood left."""
         self.filters[h] = None
         self._estimates[h] = None
+        self.branches[h] = None
         if failed:
             self.log_likelihoods[h] = -math.inf
 

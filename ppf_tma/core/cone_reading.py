@@ -47,6 +47,16 @@ after the turn the same bias is what keeps a contact that lingers near endfire o
 either way, 3.5 km with the predicted sigma throughout).  The rule depends on the axis's
 turn, which a recording shares with the pair, so
 :func:`~ppf_tma.core.ambiguity_rule.replay` stays what the pair does.
+
+**Endfire crossings.**  The mixture is a reading of two candidates within the noise of each
+other.  When they are apart (more than :data:`CROSSING_GAP_SIGMAS` update sigmas) and yet
+both plausible under the prediction (the farther keeps :data:`CROSSING_WEIGHT`, the nearer
+within :data:`CROSSING_NEAR_SIGMAS`), the reading is a *crossing* (:func:`is_crossing`): the
+prediction sits near the axis and cannot tell on which side the contact is, and the mixture
+would hand the filter a bearing between the two, near its own prediction, scan after scan
+(a hypothesis stuck at endfire).  The pair then branches the hypothesis
+(:mod:`ppf_tma.core.ambiguity`, *Endfire crossings*); the branch reads its side's candidate
+(``side`` of :func:`read_cone`).
 """
 
 from __future__ import annotations
@@ -71,12 +81,15 @@ class ConeReading:
     :param sigma_rad: the sigma its filter is given.
     :param log_likelihood: the cone angle's predictive log-likelihood, nats (up to the
         likelihood model's constant, the same for every hypothesis).
+    :param crossing: both candidates are plausible and apart (:func:`is_crossing`): the
+        reading cannot tell which side of the axis the contact is on.
     """
 
     side: int
     bearing_rad: float
     sigma_rad: float
     log_likelihood: float
+    crossing: bool = False
 
 
 def read_cone(
@@ -87,6 +100,7 @@ def read_cone(
     sigma_rad: float,
     model: LikelihoodModel,
     update_sigma_rad: float | None = None,
+    side: int | None = None,
 ) -> ConeReading:
     """A hypothesis's reading of a cone angle from its predicted bearing.
 
@@ -108,6 +122,9 @@ def read_cone(
     :param model: the filter's likelihood model.
     :param update_sigma_rad: the sigma the filter's update is given with the reading (None:
         *sigma_rad*).
+    :param side: read the candidate on this side (``+1``/``-1``) with ``sigma_u``, whatever
+        the prediction favours (a crossing branch sent to that side: module doc, *Endfire
+        crossings*); None: the mixture.
     """
     update = sigma_rad if update_sigma_rad is None else update_sigma_rad
     candidates = np.array(mirror_bearings(cone_rad, axis_rad), dtype=np.float64)
@@ -115,16 +132,53 @@ def read_cone(
     total = np.full(2, predicted_var + sigma_rad * sigma_rad)
     log_density = np.asarray(model.predictive_log_likelihood(innovation, total), dtype=np.float64)
     if not np.isfinite(log_density).any():
-        near = int(np.argmin(np.abs(innovation)))
+        near = int(np.argmin(np.abs(innovation))) if side is None else MIRROR_SIDES.index(side)
         return ConeReading(MIRROR_SIDES[near], float(candidates[near]), update, -math.inf)
     log_like = float(np.logaddexp(log_density[0], log_density[1]))
     weights = np.exp(log_density - log_like)
     near = int(np.argmax(weights))
     far = 1 - near
     gap = float(wrap_angle(candidates[far] - candidates[near]))
+    crossing = is_crossing(
+        float(weights[far]), gap, float(innovation[near]), float(total[near]), update
+    )
+    if side is not None:
+        chosen = MIRROR_SIDES.index(side)
+        return ConeReading(side, float(candidates[chosen]), update, log_like, crossing)
     bearing = float(wrap_angle(candidates[near] + weights[far] * gap))
     sigma = math.sqrt(update * update + float(weights[0] * weights[1]) * gap * gap)
-    return ConeReading(MIRROR_SIDES[near], bearing, sigma, log_like)
+    return ConeReading(MIRROR_SIDES[near], bearing, sigma, log_like, crossing)
+
+
+CROSSING_WEIGHT = 0.05
+"""The far candidate's weight from which a reading is a crossing (:func:`is_crossing`)."""
+CROSSING_GAP_SIGMAS = 2.0
+"""The candidates' gap, in update sigmas, from which they are apart (:func:`is_crossing`)."""
+CROSSING_NEAR_SIGMAS = 3.0
+"""The nearer candidate's innovation, in predictive sigmas, up to which it is plausible: a
+cone angle far from both (spurious) is no crossing (:func:`is_crossing`)."""
+
+
+def is_crossing(
+    far_weight: float, gap_rad: float, innovation_rad: float, total_var: float, sigma_rad: float
+) -> bool:
+    """Whether a reading cannot tell the side of a contact near endfire (module doc,
+    *Endfire crossings*): the nearer candidate is plausible (its innovation within
+    :data:`CROSSING_NEAR_SIGMAS` predictive sigmas), the farther one keeps at least
+    :data:`CROSSING_WEIGHT`, and the two are :data:`CROSSING_GAP_SIGMAS` update sigmas
+    apart (nearer, they are one bearing and the mixture is their reading).
+
+    :param far_weight: the farther candidate's weight.
+    :param gap_rad: the gap between the candidates.
+    :param innovation_rad: the nearer candidate's innovation.
+    :param total_var: its predictive variance ``H P H^T + sigma^2``.
+    :param sigma_rad: the update sigma.
+    """
+    return (
+        far_weight >= CROSSING_WEIGHT
+        and abs(gap_rad) >= CROSSING_GAP_SIGMAS * sigma_rad
+        and abs(innovation_rad) <= CROSSING_NEAR_SIGMAS * math.sqrt(total_var)
+    )
 
 
 def predicted_sigma(predicted_rad: float, axis_rad: float, sigma_rad: float) -> float:

@@ -6,7 +6,10 @@ one per mirror side) instead of one filter, and its outputs carry the mirror.
   is dropped (``invalid``, check ``reference_mixed``): a hull array's true bearings and a
   towed array's cone angles of one contact are two contacts to this tracker.
 * **Memory.**  A pair holds two filters until it resolves, then the loser's filter is
-  dropped and its bytes released (``memory_budget_mb`` counts both while they live).
+  dropped and its bytes released (``memory_budget_mb`` counts both while they live); a
+  hypothesis's crossing branch at endfire (:mod:`ppf_tma.core.ambiguity`, *Endfire
+  crossings*) is one more for at most
+  :data:`~ppf_tma.core.ambiguity.BRANCH_SCANS` scans, not counted.
 * **Outputs.**  The published estimate is the more likely side
   (:attr:`~ppf_tma.core.ambiguity.MirrorPair.leader`), ``ambiguity_resolved`` False until
   the pair resolves, ``mirror_state`` and ``mirror_covariance`` the other side's (None once
