@@ -1,0 +1,179 @@
+"""The batch estimator's speed-ups checked for the same numbers, and one cell's tracking cost
+(docs/benchmarks.md, "Exact speed-ups of the batch estimator").
+
+    PYTHONPATH=/tmp/before .venv/bin/python benchmarks/mle_exact.py record /tmp/before.pkl
+    .venv/bin/python benchmarks/mle_exact.py record /tmp/after.pkl
+    .venv/bin/python benchmarks/mle_exact.py compare /tmp/before.pkl /tmp/after.pkl
+    .venv/bin/python benchmarks/mle_exact.py cell turn60 gaussian --runs 100 [--reps 1]
+
+``record`` writes every output of the shipped tracker (``Tracker(TrackerConfig())``) on the
+track of ``bench_mle_track.py`` (``--hours``, 1: state, covariance, leg, status and the
+solution quality's fields of every bearing) and every estimate (state, covariance, legs) of
+the shipped configuration at every scan of ``mle_legs.py``'s cells (cv and turns of +60,
+-60, +30, +111, -137 degrees under Gaussian, Student-t nu=3 and 5 % spurious bearings, 24
+runs each, seed 1, at 40 s) and of a +60 degree turn at 4 s (3 runs, 1200 scans);
+``PYTHONPATH=TREE`` runs another source tree (``git archive REV ppf_tma | tar -x -C TREE``).
+``compare`` says whether two records are the same bit for bit (NaN equal to NaN) and where
+not.  ``cell`` runs the imports and a 2-run warm-up, then ``--reps`` times one cell's tracking
+(``imm_manoeuvre.track_runs``, no figures) and prints its CPU per run-step
+(``time.process_time``); with ``--reps 0`` and 1 under ``valgrind --tool=callgrind
+--trace-children=yes`` the difference of the two totals is the cell's instruction count,
+which the machine's load does not change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import pickle
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import mle_legs
+from bench_mle_track import long_track, odometry_sample
+from imm_manoeuvre import scenario, track_runs
+
+import ppf_tma
+from ppf_tma.core.batch_runs import simulate_batch, track_batch
+from ppf_tma.core.filters import make_filter
+from ppf_tma.core.runs import run_seed
+from ppf_tma.core.tracking import BearingInput, Tracker, TrackerConfig
+from ppf_tma.core.tracking.inputs import TrackOutput
+
+MOTIONS = ("cv", "turn60", "turn-60", "turn30", "turn111", "turn-137")
+NOISES = ("gaussian", "t3", "c5")
+
+
+def tracker_outputs(hours: float) -> list[Any]:
+    """Every output of the shipped tracker on the long track (a rejection as its repr)."""
+    tracker = Tracker(TrackerConfig())
+    times, ownship, _, bearings = long_track(hours)
+    out: list[Any] = []
+    for k in range(times.size):
+        tracker.add_odometry(odometry_sample(float(times[k]), ownship[k]))
+        bearing = BearingInput(float(times[k]), "c1", float(bearings[k]))
+        for o in tracker.process_bearing(bearing):
+            if not isinstance(o, TrackOutput):
+                out.append(repr(o))
+                continue
+            out.append(
+                (
+                    o.state.copy(),
+                    o.covariance.copy(),
+                    o.leg,
+                    o.quality,
+                    o.range_sigma_m,
+                    o.course_sigma_rad,
+                    o.speed_sigma_mps,
+                    o.bearing_rate_residual_rad_s,
+                    o.status,
+                )
+            )
+    return out
+
+
+def cell_estimates(motion: str, noise: str, runs: int, interval_s: float) -> list[Any]:
+    """Every estimate of the shipped configuration at every scan of one cell."""
+    sc = mle_legs.at_interval(scenario(motion), interval_s)
+    spec = mle_legs.cell_spec("default", noise)
+    batch = simulate_batch(sc, spec, 1, range(runs))
+    rngs = [np.random.default_rng(run_seed(1, r).filter) for r in range(runs)]
+    flt = make_filter(spec.filter, spec.filter_config(sc), rngs)
+    times = sc.scan_times
+    out = []
+    for k, est in track_batch(flt, batch, times, sc.ownship.state(times), spec.init_scans, True):
+        assert est.covariance is not None
+        out.append((k, est.state.copy(), est.covariance.copy(), flt.legs.copy()))
+    return out
+
+
+def record(path: Path, hours: float) -> None:
+    """Write the outputs (module doc)."""
+    result: dict[str, Any] = {"tree": ppf_tma.__file__, "track": tracker_outputs(hours)}
+    for noise in NOISES:
+        for motion in MOTIONS:
+            result[f"{motion}/{noise}"] = cell_estimates(motion, noise, 24, 40.0)
+    result["turn60/4s"] = cell_estimates("turn60", "gaussian", 3, 4.0)
+    path.write_bytes(pickle.dumps(result))
+    print(f"recorded {len(result) - 1} parts from {result['tree']}")
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray):
+        return bool(a.shape == b.shape and np.array_equal(a, b, equal_nan=True))
+    if isinstance(a, float) and math.isnan(a):
+        return isinstance(b, float) and math.isnan(b)
+    return bool(a == b)
+
+
+def compare(first: Path, second: Path) -> int:
+    """0 when the two records are the same bit for bit; else 1, printing where not."""
+    a, b = pickle.loads(first.read_bytes()), pickle.loads(second.read_bytes())
+    differences = 0
+    for key in sorted(set(a) - {"tree"}):
+        x, y = a[key], b.get(key)
+        if y is None or len(x) != len(y):
+            print(f"{key}: missing or of another length")
+            differences += 1
+            continue
+        for i, (p, q) in enumerate(zip(x, y, strict=True)):
+            items = [(p, q)] if isinstance(p, str) else list(zip(p, q, strict=True))
+            if not all(_same(u, v) for u, v in items):
+                print(f"{key}: output {i} differs")
+                differences += 1
+                break
+    print(f"{len(a) - 1} parts: " + ("the same bit for bit" if not differences else "DIFFER"))
+    return 1 if differences else 0
+
+
+def cell_cost(motion: str, noise: str, runs: int, reps: int, interval_s: float) -> None:
+    """One cell's tracking CPU per run-step, after the imports and a 2-run warm-up."""
+    sc = mle_legs.at_interval(scenario(motion), interval_s)
+    spec = mle_legs.cell_spec("default", noise)
+
+    def one(n: int) -> float:
+        batch = simulate_batch(sc, spec, 1, range(n))
+        rngs = [np.random.default_rng(run_seed(1, r).filter) for r in range(n)]
+        flt = make_filter(spec.filter, spec.filter_config(sc), rngs)
+        start = time.process_time()
+        track_runs(flt, sc, batch, spec.init_scans)
+        return time.process_time() - start
+
+    one(2)
+    for _ in range(reps):
+        seconds = one(runs)
+        print(f"{motion} {noise}: {1e3 * seconds / (runs * sc.scans):.4f} ms per run-step")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    rec = sub.add_parser("record", help="write every output")
+    rec.add_argument("path", type=Path)
+    rec.add_argument("--hours", type=float, default=1.0, help="length of the tracker's track")
+    cmp = sub.add_parser("compare", help="two records the same bit for bit?")
+    cmp.add_argument("first", type=Path)
+    cmp.add_argument("second", type=Path)
+    cell = sub.add_parser("cell", help="one cell's tracking CPU per run-step")
+    cell.add_argument("motion")
+    cell.add_argument("noise", choices=sorted(mle_legs.NOISES))
+    cell.add_argument("--runs", type=int, default=100)
+    cell.add_argument("--reps", type=int, default=1)
+    cell.add_argument("--interval", type=float, default=40.0, help="scan interval, s")
+    args = parser.parse_args(argv)
+    if args.command == "record":
+        record(args.path, args.hours)
+        return 0
+    if args.command == "compare":
+        return compare(args.first, args.second)
+    cell_cost(args.motion, args.noise, args.runs, args.reps, args.interval)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
