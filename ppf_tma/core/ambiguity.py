@@ -490,12 +490,13 @@ class MirrorPair:
                 self.crossings[h] += 1
             if branch is None:
                 continue
-            if branch.sent:
-                free = self._read_with(branch.flt, branch.estimate, bearing)
-                if free.side == branch.side and not free.crossing:
-                    branch.sent = False
-            out[h] = self._read_with(
-                branch.flt, branch.estimate, bearing, branch.side if branch.sent else None
+            free = self._read_with(branch.flt, branch.estimate, bearing)
+            if branch.sent and free.side == branch.side and not free.crossing:
+                branch.sent = False
+            out[h] = (
+                self._read_with(branch.flt, branch.estimate, bearing, branch.side)
+                if branch.sent
+                else free
             )
         return out
 
