@@ -248,7 +248,7 @@ class MaximumLikelihoodFilter(BearingFilter):
                 fit, revised = self._leg_steps.refit(
                     history, LegFit(states, prior, fisher, legs), t, seen
                 )
-                fit, accepted, moved = self._leg_steps.changes(history, fit, t, seen)
+                fit, accepted, moved = self._leg_steps.changes(history, fit, t, seen, warm)
                 if moved is not None:
                     revised = moved if revised is None else np.union1d(revised, moved)
                 states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs

@@ -88,10 +88,17 @@ class LegSteps:
         self._fit_settings = fit_settings
 
     def changes(
-        self, history: History, fit: LegFit, t_ref: float, detected: BoolArray
+        self,
+        history: History,
+        fit: LegFit,
+        t_ref: float,
+        detected: BoolArray,
+        previous: FloatArray | None = None,
     ) -> tuple[LegFit, npt.NDArray[np.intp] | None, npt.NDArray[np.intp] | None]:
         """The leg changes the detected runs' current legs show
-        (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`); the changed runs on
+        (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`; with ``previous``, the
+        previous scan's solutions moved to this scan, a change must be found from them too:
+        :func:`~ppf_tma.core.filters.mle_legs.confirmed_from_previous`); the changed runs on
         their new legs (the two-leg fits' states, the new legs' priors, no range prior),
         except those whose last change is moved instead (:meth:`_moves`).
 
@@ -116,6 +123,7 @@ class LegSteps:
             self.config.legs.threshold,
             fisher,
             self._fit_settings,
+            previous,
         )
         if change is None:
             return fit, None, None

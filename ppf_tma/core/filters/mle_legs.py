@@ -37,7 +37,7 @@ from ppf_tma.core.filters.mle_cost import (
     relative_positions,
     score_moments,
 )
-from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse
+from ppf_tma.core.filters.mle_solver import MERGE_DISTANCE, levenberg_marquardt, spd_inverse
 from ppf_tma.core.filters.mle_two_leg import (
     NewLeg,
     TwoLegWindow,
@@ -512,6 +512,79 @@ def test_ratio(
     return np.asarray(2.0 * (one.cost - fit.cost) * test.ratio_scale)
 
 
+def _two_leg_ratio(
+    window: Window,
+    states: FloatArray,
+    candidates: IndexArray,
+    usable: BoolArray,
+    test: LegTest,
+    settings: FitSettings,
+) -> tuple[FloatArray, LegFit | None]:
+    """The test's two-leg ratio ``2 (C_one - C_two)`` of each row at the one-leg solutions
+    ``states`` (:func:`test_ratio` under a test loss of its own), and, under the filter's own
+    loss, the best two-leg fit it was taken with (None under a test loss)."""
+    if settings.test_loss is not None:
+        return test_ratio(window, states, candidates, usable, test, settings), None
+    fit = best_two_leg(window, states, candidates, usable, settings)
+    # the posterior ratio: the two-leg cost includes the new leg's velocity prior, which
+    # costs a change |v|^2 / sigma_v^2 (without it, measured: more runs lost after a turn)
+    return 2.0 * (evaluate(window, settings.loss, states).cost - fit.cost), fit
+
+
+def confirmed_from_previous(
+    window: Window,
+    states: FloatArray,
+    previous: FloatArray,
+    candidates: IndexArray,
+    usable: BoolArray,
+    threshold: float,
+    test: LegTest,
+    settings: FitSettings,
+) -> BoolArray:
+    """Whether each row's leg change, found at the one-leg solution ``states``, is found from
+    the previous scan's solution ``previous`` too: the one-leg model fitted from it (the
+    filter's loss); where that ends in the basin of ``states`` (within
+    :data:`~ppf_tma.core.filters.mle_solver.MERGE_DISTANCE` standard deviations, the same
+    rule as the solver's merging) the change is confirmed as it is; where it ends in another
+    basin, the two-leg ratio taken from it must exceed ``threshold`` too.
+
+    A spurious newest bearing can move the one-leg solution to another basin (on a young track
+    range is still barely observed: a solution near the ownship explains the bearing); at that
+    solution the old bearings fit badly, the score test fires, and a two-leg fit that explains
+    the spurious bearing by a new leg (a change inside the ownship's only manoeuvre, where
+    neither leg's range is observed) beats it (the paper scenario, 5 % spurious bearings,
+    seed 1 run 334: accepted at scan 25, the track never observable again, diverged).  From the
+    previous basin the same data show no change.  A real turn does (docs/filters.md,
+    *a change the previous solution does not show*).
+
+    :param window: the window (``n`` rows).
+    :param states: ``(n, 4)`` the one-leg solutions the change was found at.
+    :param previous: ``(n, 4)`` the previous scan's solutions moved to this scan.
+    :param candidates: ``(C,)`` candidate scans.
+    :param usable: ``(n, C)`` each row's.
+    :param threshold: the test's threshold.
+    :param test: the rows' :func:`leg_test`.
+    :param settings: the fits' and the test loss.
+    """
+    one = levenberg_marquardt(window, settings.loss, previous, settings.iterations)
+    normal = evaluate(window, settings.loss, states).normal
+    gap = one.states - states
+    same = np.add.reduce(gap * matvec(normal, gap), axis=-1) < MERGE_DISTANCE**2
+    confirmed = same.copy()
+    other = np.flatnonzero(~same & np.isfinite(one.cost))
+    if other.size:
+        ratio, _ = _two_leg_ratio(
+            window.take(other),
+            one.states[other],
+            candidates,
+            usable[other],
+            test.take(other),
+            settings,
+        )
+        confirmed[other] = np.isfinite(ratio) & (ratio > threshold)
+    return confirmed
+
+
 def detect_leg_changes(
     window: Window,
     states: FloatArray,
@@ -520,13 +593,16 @@ def detect_leg_changes(
     threshold: float,
     fisher_prior: GaussianPrior | None,
     settings: FitSettings,
+    previous: FloatArray | None = None,
 ) -> LegChange | None:
     """The leg changes of a window: the score statistic at every candidate change scan
     (:func:`leg_test`); where its largest exceeds ``threshold``, the two-leg model is fitted
     over the leg (:func:`best_two_leg`), and the change is accepted when the two-leg ratio
     ``2 (C_one - C_two)`` (:func:`test_ratio` under a test loss of its own) exceeds
-    ``threshold`` too; the accepted rows' two-leg fits under the filter's loss and their old
-    legs folded there (:func:`~ppf_tma.core.filters.mle_two_leg.fold_old_leg`).
+    ``threshold`` too, and, given the previous scan's solutions, the change is found from
+    them as well (:func:`confirmed_from_previous`); the accepted rows' two-leg fits under the
+    filter's loss and their old legs folded there
+    (:func:`~ppf_tma.core.filters.mle_two_leg.fold_old_leg`).
 
     :param window: the window (every run's row).
     :param states: ``(R, 4)`` the one-leg solutions.
@@ -535,6 +611,8 @@ def detect_leg_changes(
     :param threshold: the test's threshold.
     :param fisher_prior: the Fisher side of the folded prior (every run's) or None.
     :param settings: how the two-leg model is fitted, and the test's loss.
+    :param previous: ``(R, 4)`` the previous scan's solutions moved to this scan (None: no
+        confirmation from them).
     :returns: the accepted changes, or None.
     """
     if candidates.size == 0:
@@ -545,20 +623,26 @@ def detect_leg_changes(
     if runs.size == 0:
         return None
     sub, start = window.take(runs), states[runs]
-    if settings.test_loss is None:
-        fit = best_two_leg(sub, start, candidates, valid[runs], settings)
-        # the posterior ratio: the two-leg cost includes the new leg's velocity prior, which
-        # costs a change |v|^2 / sigma_v^2 (without it, measured: more runs lost after a turn)
-        ratio = 2.0 * (evaluate(sub, loss, start).cost - fit.cost)
-    else:
-        ratio = test_ratio(sub, start, candidates, valid[runs], test.take(runs), settings)
+    ratio, two_leg = _two_leg_ratio(sub, start, candidates, valid[runs], test.take(runs), settings)
     accepted = np.isfinite(ratio) & (ratio > threshold)
+    if previous is not None and accepted.any():
+        rows = np.flatnonzero(accepted)
+        accepted[rows] = confirmed_from_previous(
+            sub.take(rows),
+            start[rows],
+            previous[runs[rows]],
+            candidates,
+            valid[runs[rows]],
+            threshold,
+            test.take(runs[rows]),
+            settings,
+        )
     if not accepted.any():
         return None
     keep = np.flatnonzero(accepted)
     changed = runs[keep]
-    if settings.test_loss is None:
-        fit = fit.take(keep)
+    if two_leg is not None:
+        fit = two_leg.take(keep)
     else:
         fit = best_two_leg(sub.take(keep), start[keep], candidates, valid[changed], settings)
     new_leg = fit.fold(
