@@ -20,6 +20,8 @@ from ppf_tma.core.filters import (
     make_filter,
     prior_moments,
 )
+from ppf_tma.core.filters.mle_cost import evaluate
+from ppf_tma.core.filters.mle_solver import WARM_STEP_SIGMAS, levenberg_marquardt
 from ppf_tma.core.models import bearing_of, measure_bearings, wrap_angle
 from ppf_tma.core.montecarlo import CellSpec, run_chunk
 from ppf_tma.core.presets import load_scenario
@@ -182,8 +184,9 @@ def test_student_t_solution_equals_a_direct_scipy_minimisation() -> None:
     oracle = minimize(cost, TARGET[-1] / scale, method="BFGS", options={"gtol": 1e-9})
     found = oracle.x * scale
     info = _fisher(found, 49, (nu + 1) / (nu + 3))
-    assert _mahalanobis(got, found, info) < 0.01
-    assert cost(got / scale) <= oracle.fun + 1e-6
+    # the scan's solve stops within WARM_STEP_SIGMAS standard deviations of the minimum
+    assert _mahalanobis(got, found, info) < WARM_STEP_SIGMAS
+    assert cost(got / scale) <= oracle.fun + 0.5 * WARM_STEP_SIGMAS**2
 
 
 def test_huber_solution_equals_scipy_least_squares_with_huber_loss() -> None:
@@ -414,3 +417,61 @@ def test_bad_configuration_and_input_raise_clear_errors() -> None:
         with pytest.raises(ValueError, match=message):
             flt.step(**args)  # type: ignore[arg-type]
         assert flt.scans == 1 and flt.time_s == 0.0 and flt.window_scans == 1
+
+
+def _one_hz_filter(seconds: int) -> MaximumLikelihoodFilter:
+    """A Student-t ``mle`` (no restarts) after *seconds* of 1 Hz bearings of the paper's
+    encounter, its window whole."""
+    times = np.arange(float(seconds))
+    own = SCENARIO.ownship.state(times)
+    z = measure_bearings(
+        SCENARIO.target.state(times) - own, SCENARIO.noise(), np.random.default_rng(11)
+    )
+    flt = _mle(likelihood="student-t", restarts=0, window_scans=1000, window_s=0.0)
+    for k, t in enumerate(times):
+        flt.initialise(z[0], own[0], t) if k == 0 else flt.step(z[k], own[k], t)
+    return flt
+
+
+@pytest.mark.parametrize("offset", [0.1, 0.5])
+def test_the_scan_solve_stops_within_step_sigmas_of_the_minimum(offset: float) -> None:
+    """From *offset* standard deviations off the minimum of a 1 Hz window along each
+    principal direction of its information (0.02-0.1 is what a bearing moves it; the weakest,
+    the unobservable range, converges at 0.93 a step), ``step_sigmas`` stops after fewer
+    iterations than the strict solve, or as many, within ``WARM_STEP_SIGMAS`` standard
+    deviations of its state and within ``WARM_STEP_SIGMAS^2 / 2`` of its cost (a rule on
+    the last step alone stopped 0.47 standard deviations short along the range)."""
+    flt = _one_hz_filter(400)
+    history = flt._history
+    assert history is not None
+    window = flt._window(history, flt.time_s, flt._prior, None)
+    loss = flt.loss
+    minimum = levenberg_marquardt(window, loss, flt.target_state, 50)
+    info = evaluate(window, loss, minimum.states).normal[0]
+    values, vectors = np.linalg.eigh(info)
+    saved = 0
+    for value, vector in zip(values, vectors.T, strict=True):
+        start = minimum.states + offset * vector / math.sqrt(value)
+        strict = levenberg_marquardt(window, loss, start, 50)
+        loose = levenberg_marquardt(window, loss, start, 50, step_sigmas=WARM_STEP_SIGMAS)
+        assert loose.row_iterations[0] <= strict.row_iterations[0]
+        saved += int(strict.row_iterations[0] - loose.row_iterations[0])
+        assert _mahalanobis(loose.states[0], strict.states[0], info) < WARM_STEP_SIGMAS
+        assert loose.cost[0] <= strict.cost[0] + 0.5 * WARM_STEP_SIGMAS**2
+    assert saved >= 4
+
+
+def test_a_1_hz_bearing_costs_the_warm_start_at_most_two_evaluations_on_average() -> None:
+    """A 1 Hz track's warm start (no restarts) evaluates its window at most 3 times a
+    bearing on average (the first evaluation and 1-2 steps; 4-5 before the step rule)."""
+    flt = _one_hz_filter(300)
+    times = flt.time_s + 1.0 + np.arange(100.0)
+    own = SCENARIO.ownship.state(times)
+    z = measure_bearings(
+        SCENARIO.target.state(times) - own, SCENARIO.noise(), np.random.default_rng(12)
+    )
+    evaluations = []
+    for k, t in enumerate(times):
+        flt.step(z[k], own[k], t)
+        evaluations.append(flt.last_residuals / flt.window_scans)
+    assert np.mean(evaluations) <= 3.0

@@ -102,7 +102,12 @@ from ppf_tma.core.filters.mle_history import (
 from ppf_tma.core.filters.mle_leg_steps import LegFit, LegSteps
 from ppf_tma.core.filters.mle_legs import FitSettings
 from ppf_tma.core.filters.mle_segments import Legs
-from ppf_tma.core.filters.mle_solver import levenberg_marquardt, spd_inverse, spd_solve
+from ppf_tma.core.filters.mle_solver import (
+    WARM_STEP_SIGMAS,
+    levenberg_marquardt,
+    spd_inverse,
+    spd_solve,
+)
 from ppf_tma.core.filters.mle_window import solver_window
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
@@ -313,7 +318,8 @@ class MaximumLikelihoodFilter(BearingFilter):
         limits[:, 0] = self.config.mle.iterations
         leaders = np.repeat(np.arange(runs.size) * count, count)  # every run's warm start
         solution = levenberg_marquardt(
-            window, self.loss, starts.reshape(-1, STATE_DIM), limits.reshape(-1), leaders
+            window, self.loss, starts.reshape(-1, STATE_DIM), limits.reshape(-1), leaders,
+            step_sigmas=WARM_STEP_SIGMAS,
         )
         cost = solution.cost.reshape(runs.size, count)
         best = np.argmin(cost, axis=1)  # the first of equal costs: the warm start

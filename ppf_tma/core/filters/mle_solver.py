@@ -59,6 +59,20 @@ INITIAL_DAMPING = 1e-3
 """Marquardt's ``lambda`` at the start of every solve (relative to ``diag N``)."""
 MAX_DAMPING = 1e12
 """A row whose damping exceeds this cannot lower its cost any more: it stops."""
+WARM_STEP_SIGMAS = 0.05
+"""The scan's solve (:meth:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter._solve`) stops a
+row once its distance to the minimum, estimated from its last two steps, is below this many of
+its standard deviations (:func:`remaining_distance`).  IRLS converges linearly (the
+Student-t loss's weight is not its curvature; a weakly observable range is far from
+quadratic): each step is ``c`` times the last, ``c`` 0.3-0.6 on a full 1 Hz window and up to
+0.93 along an unobservable range, so the minimum is ``c / (1 - c)`` last steps away.  A 1 Hz
+bearing moves the solution of a full 600-bearing window by 0.02-0.1 standard deviations:
+without this rule its warm start took 4-5 evaluations of the window to reach
+:data:`CONVERGED_DECREASE` (a Gauss-Newton step of 1.4e-3 standard deviations), with it
+about 3.  A state 0.05 standard deviations from the minimum adds 0.25 % to its squared error,
+and the next scan's warm start goes on from there, so the shortfall does not add up
+(docs/benchmarks.md, "The scan's solve stops near the minimum": accuracy, NEES and leg
+changes the same within their intervals)."""
 MERGE_DISTANCE = 3.0
 """A row that comes within this many standard deviations of its leader (Mahalanobis, with
 the leader's Gauss-Newton information) is in the leader's basin: it stops (a restart that
@@ -132,6 +146,21 @@ def spd_inverse(matrix: FloatArray) -> tuple[FloatArray, BoolArray]:
     return inv, positive & np.isfinite(inv).all(axis=(-2, -1))
 
 
+def remaining_distance(step: FloatArray, previous: FloatArray) -> FloatArray:
+    """The distance to the minimum after a step of length *step* that followed one of length
+    *previous* (standard deviations, ``sqrt(delta^T N delta)``), if the iteration converges
+    linearly: ``step c / (1 - c)`` with the ratio ``c = step / previous``; ``inf`` after a
+    first step (``previous`` infinite) or a step no shorter than the last.
+
+    :param step: ``(n,)``.
+    :param previous: ``(n,)``.
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = step / previous
+        linear = np.isfinite(previous) & (ratio < 1.0)
+        return np.where(linear, step * ratio / (1.0 - ratio), np.inf)
+
+
 # -- the solver -----------------------------------------------------------------------------
 
 
@@ -161,6 +190,7 @@ def levenberg_marquardt(
     iterations: int | npt.NDArray[np.int64],
     leaders: IndexArray | None = None,
     objective: Objective = evaluate,
+    step_sigmas: float = 0.0,
 ) -> Solution:
     """Minimise the cost of every row from its start; each row has its own damping and stops
     on its own (converged, stalled, out of iterations, or merged into its leader), so its
@@ -175,6 +205,9 @@ def levenberg_marquardt(
         within :data:`MERGE_DISTANCE` of its leader stops (None: no merging).
     :param objective: the cost (default: the constant-velocity track's); its unknowns have
         the dimension of ``starts``.
+    :param step_sigmas: a row also stops once its last two steps put it within this many of
+        its standard deviations of the minimum (:func:`remaining_distance`; 0: only
+        :data:`CONVERGED_DECREASE` stops it; the scan's solve: :data:`WARM_STEP_SIGMAS`).
     """
     states = np.array(starts, dtype=np.float64)
     ev = objective(window, loss, states)
@@ -189,6 +222,7 @@ def levenberg_marquardt(
     diagonal = np.eye(states.shape[1], dtype=bool)
     # a row compared with another (merging): none when every row leads itself
     merging = leaders is not None and bool((leaders != np.arange(total)).any())
+    last_step = np.full(total, np.inf)  # each row's last accepted step, standard deviations
     done = 0
     # the selections below are skipped where they would keep every row (the same numbers)
     while active.any():
@@ -209,7 +243,8 @@ def levenberg_marquardt(
             if rows.size == 0:
                 break
         row_iterations[rows] += 1
-        promised = -dot(g_r, step) - 0.5 * dot(step, matvec(n_r, step))
+        step_squared = dot(step, matvec(n_r, step))  # the step in standard deviations, squared
+        promised = -dot(g_r, step) - 0.5 * step_squared
         trial = states[rows] + step
         ev = objective(window if rows.size == total else window.take(rows), loss, trial)
         residuals += rows.size * window.scans
@@ -224,6 +259,11 @@ def levenberg_marquardt(
             # Nielsen's rule: shrink lambda by up to 3 after a good step
             damping[kept] *= np.maximum(1.0 / 3.0, 1.0 - (2.0 * ratio - 1.0) ** 3)
             growth[kept] = 2.0
+            if step_sigmas > 0.0:
+                length = np.sqrt(step_squared)
+                near = remaining_distance(length, last_step[kept]) <= step_sigmas
+                active[kept[near]] = False
+                last_step[kept] = length
         else:
             kept, lost = rows[better], rows[~better]
             states[kept], cost[kept] = trial[better], ev.cost[better]
@@ -232,6 +272,11 @@ def levenberg_marquardt(
             # after each bad one.
             damping[kept] *= np.maximum(1.0 / 3.0, 1.0 - (2.0 * ratio[better] - 1.0) ** 3)
             growth[kept] = 2.0
+            if step_sigmas > 0.0:
+                length = np.sqrt(step_squared[better])
+                near = remaining_distance(length, last_step[kept]) <= step_sigmas
+                active[kept[near]] = False
+                last_step[kept] = length
             damping[lost] *= growth[lost]
             growth[lost] *= 2.0
             active[lost] = damping[lost] <= MAX_DAMPING
