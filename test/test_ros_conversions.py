@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 from pathlib import Path
@@ -174,6 +175,33 @@ def test_fill_rclpy_messages() -> None:
     assert conv.track_estimate_values(est)["state"] == [10.0, 0.0, 20.0, 1.0]
     with pytest.raises(AttributeError, match="no field 'nope'"):
         build(Odometry, {"nope": 1})
+    with pytest.raises(AttributeError, match="no field 'QUALITY_SOLID'"):
+        build(TrackEstimate, {"QUALITY_SOLID": 2})  # a constant is not a field
+
+
+@pytest.mark.distro
+@pytest.mark.skipif(importlib.util.find_spec("nav_msgs") is None, reason="no ROS messages")
+def test_a_refilled_message_serialises_as_one_built_anew() -> None:
+    """The node's reused messages (``Refill``, the fields looked up in the message's field
+    set) give the bytes of a message built from scratch, also after another contact's."""
+    from nav_msgs.msg import Odometry
+    from ppf_tma_msgs.msg import TrackEstimate
+    from rclpy.serialization import serialize_message
+
+    from ppf_tma.ros.msgfill import Refill, build
+
+    first = _output()
+    second = dataclasses.replace(first, contact_id="d", state=first.state * 2, leg=3)
+    estimate, odom = Refill(TrackEstimate), Refill(Odometry)
+    for out in (first, second):
+        fields = messages.track_estimate_fields(out, "map")
+        assert serialize_message(estimate(fields)) == serialize_message(
+            build(TrackEstimate, fields)
+        )
+        odom_fields = messages.track_odometry_fields(out, "map")
+        assert serialize_message(odom(odom_fields)) == serialize_message(
+            build(Odometry, odom_fields)
+        )
 
 
 @pytest.mark.distro

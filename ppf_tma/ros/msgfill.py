@@ -56,6 +56,12 @@ def _element(cls: type, item: Mapping[str, Any]) -> Any:
     return fill(cls(), item)
 
 
+def _is_mapping(value: object) -> bool:
+    """Whether *value* is a field dict (a plain ``dict`` checked first: ``isinstance`` of an
+    ABC is slow, and every nested message of the writers is one)."""
+    return type(value) is dict or isinstance(value, Mapping)
+
+
 def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | None = None) -> M:
     """Set the fields of *msg* from *fields* (nested dicts and lists of dicts); return it.
 
@@ -65,18 +71,19 @@ def fill(msg: M, fields: Mapping[str, Any], _same: dict[tuple[int, str], Any] | 
         that is the very same object as last time is not rebuilt).
     :raises AttributeError: for a field the message does not have.
     """
+    msg_type: type = type(msg)
+    names = _field_names(msg_type)  # a set lookup, not hasattr's property read
     for name, value in fields.items():
-        if not hasattr(msg, name):
-            raise AttributeError(f"{type(msg).__name__} has no field {name!r}")
+        if name not in names:
+            raise AttributeError(f"{msg_type.__name__} has no field {name!r}")
         if type(value) in _SCALARS:
             setattr(msg, name, value)
-        elif isinstance(value, Mapping):
+        elif _is_mapping(value):
             fill(getattr(msg, name), value, _same)
-        elif isinstance(value, list) and value and isinstance(value[0], Mapping):
+        elif isinstance(value, list) and value and _is_mapping(value[0]):
             key = (id(msg), name)
             if _same is not None and _same.get(key) is value:
                 continue
-            msg_type: type = type(msg)
             cls = _element_class(msg_type, name)
             setattr(msg, name, [_element(cls, item) for item in value])
             if _same is not None:
