@@ -343,3 +343,56 @@ def test_bearings_offset_from_the_solution_are_not_solid() -> None:
     assert int(fits.quality) == QUALITY_SOLID
     assert abs(float(offset.bearing_rate_residual_rad_s)) < 3 * float(offset.residual_sigma_rad_s)
     assert int(offset.quality) == QUALITY_CONVERGING
+
+
+def _bits(value: object) -> bytes:
+    return np.asarray(value, dtype=np.float64).tobytes()
+
+
+def test_one_estimates_scalar_path_equals_the_batched_arithmetic_bit_for_bit() -> None:
+    """The tracker's path (one state: scalars) gives the batched code's numbers, bit for bit,
+    on random states and covariances and at the edges: at rest, on the ownship, a NaN or
+    infinite covariance, a NaN state, and residual tests that are NaN, on and off the
+    thresholds."""
+    from ppf_tma.core import quality
+
+    rng = np.random.default_rng(19)
+    cases = []
+    for _ in range(500):
+        state = rng.normal(0.0, [5000.0, 5.0, 5000.0, 5.0])
+        root = rng.normal(size=(4, 4)) * [100.0, 0.5, 100.0, 0.5]
+        cases.append((state, root @ root.T))
+    base_cov = np.diag([1e4, 0.1, 1e4, 0.1])
+    for speed in (0.761693179121179, 6.82439800366226, 3.1210704360815136):
+        # speeds whose float64 pow(speed, 2) is not speed * speed (a 1-ulp course sigma)
+        cases.append((np.array([3000.0, -speed, 4000.0, 0.0]), base_cov + 0.01))
+    cases += [
+        (np.array([3000.0, 0.0, 4000.0, 0.0]), base_cov),  # at rest
+        (np.array([0.0, 1.0, 0.0, 2.0]), base_cov),  # on the ownship
+        (np.array([3000.0, 1.0, 4000.0, 2.0]), np.full((4, 4), np.nan)),
+        (np.array([3000.0, 1.0, 4000.0, 2.0]), np.diag([np.inf, 0.1, 1e4, 0.1])),
+        (np.array([np.nan, 1.0, 4000.0, 2.0]), base_cov),
+    ]
+    for state, cov in cases:
+        one = quality._one_kinematic_sigmas(state, cov)
+        batched = quality._batched_kinematic_sigmas(state, cov)
+        assert [_bits(v) for v in one] == [_bits(v) for v in batched]
+    nan = np.asarray(np.nan)
+    for state, cov in cases:
+        sigmas = quality._batched_kinematic_sigmas(state, cov)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fraction = sigmas[0] / np.hypot(state[0], state[2])
+        for rate, bias, count in ((1e-5, 1e-3, 16), (4e-4, 0.0, 16), (0.0, 0.0, 3), (nan, 0.0, 9)):
+            tests = quality.ResidualTests(
+                np.asarray(rate), np.asarray(1e-4), np.asarray(bias), np.asarray(1e-3)
+            )
+            mask = np.arange(16) < count
+            one = quality._one_quality(
+                state, cov, mask, fraction, sigmas, tests, quality.DEFAULT_THRESHOLDS
+            )
+            batched = quality._batched_quality(
+                state, cov, mask, fraction, sigmas, tests, quality.DEFAULT_THRESHOLDS
+            )
+            assert int(one.quality) == int(batched.quality)
+            for name in ("range_sigma_m", "course_sigma_rad", "speed_sigma_mps"):
+                assert _bits(getattr(one, name)) == _bits(getattr(batched, name))

@@ -140,6 +140,15 @@ def kinematic_sigmas(
     """
     s = np.asarray(relative, dtype=np.float64)
     cov = np.asarray(covariance, dtype=np.float64)
+    if s.ndim == 1 and cov.ndim == 2:
+        return _one_kinematic_sigmas(s, cov)
+    return _batched_kinematic_sigmas(s, cov)
+
+
+def _batched_kinematic_sigmas(
+    s: FloatArray, cov: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`kinematic_sigmas` of any batch ``(..., 4)``."""
     x, vx, y, vy = s[..., 0], s[..., 1], s[..., 2], s[..., 3]
     # each gradient a contiguous (..., 4) array, its zeros written once
     g_range, g_course, g_speed = (np.zeros(s.shape) for _ in range(3))
@@ -159,6 +168,39 @@ def kinematic_sigmas(
         at_rest, np.sqrt(np.maximum(cov[..., 1, 1] + cov[..., 3, 3], 0.0)), sigmas[2]
     )
     return sigmas[0], np.minimum(course, math.pi), speed_sigma
+
+
+def _one_kinematic_sigmas(
+    s: FloatArray, cov: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`kinematic_sigmas` of one state ``(4,)``: the same operations on the same
+    ``float64`` scalars (``s[..., 0]`` of one state is 0-d, and a ufunc of 0-d arrays gives
+    scalars: the batched code computes on scalars too, ``speed**2`` their ``pow``, not the
+    square of an array), without a dozen array calls on one element (the tracker's path,
+    every bearing)."""
+    x, vx, y, vy = s[0], s[1], s[2], s[3]  # float64 scalars
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.hypot(x, y)
+        speed = np.hypot(vx, vy)
+        speed2 = speed**2  # a scalar's pow, as the batched code's (x * x differs in an ulp)
+        gradients = (
+            np.array([x / r, 0.0, y / r, 0.0]),
+            np.array([0.0, vy / speed2, 0.0, -vx / speed2]),
+            np.array([0.0, vx / speed, 0.0, vy / speed]),
+        )
+    sigmas = [
+        np.sqrt(np.maximum(np.einsum("...i,...ij,...j->...", g, cov, g), 0.0))
+        for g in gradients
+    ]
+    if speed == 0.0:
+        course, speed_sigma = math.pi, np.sqrt(np.maximum(cov[1, 1] + cov[3, 3], 0.0))
+    else:
+        course, speed_sigma = sigmas[1], sigmas[2]
+    return (
+        np.asarray(sigmas[0]),
+        np.asarray(np.minimum(course, math.pi), dtype=np.float64),
+        np.asarray(speed_sigma),
+    )
 
 
 def median_ignoring_nan(values: npt.ArrayLike) -> FloatArray:
@@ -331,15 +373,63 @@ def solution_quality(
     kinematic[..., 0::2] = relative[..., 0::2]
     sigma_r, sigma_c, sigma_s = kinematic_sigmas(kinematic, cov)
     tests = residual_tests(x, now, t, bearings_rad, ownships, sigma_rad, m)
-    valid = np.isfinite(x).all(axis=-1) & np.isfinite(cov).all(axis=(-2, -1))
     with np.errstate(divide="ignore", invalid="ignore"):
         fraction = sigma_r / np.hypot(relative[..., 0], relative[..., 2])
+    sigmas = (sigma_r, sigma_c, sigma_s)
+    if x.ndim == 1:
+        return _one_quality(x, cov, m, fraction, sigmas, tests, thresholds)
+    return _batched_quality(x, cov, m, fraction, sigmas, tests, thresholds)
+
+
+def _batched_quality(
+    x: FloatArray,
+    cov: FloatArray,
+    m: npt.NDArray[np.bool_],
+    fraction: FloatArray,
+    sigmas: tuple[FloatArray, FloatArray, FloatArray],
+    tests: ResidualTests,
+    thresholds: QualityThresholds,
+) -> SolutionQuality:
+    """:func:`solution_quality`'s state of any batch (the arguments of :func:`_one_quality`)."""
     consistent = tests.consistent(thresholds.residual_sigmas)
     solid = (fraction <= thresholds.solid) & consistent & (m.sum(axis=-1) >= thresholds.min_scans)
+    valid = np.isfinite(x).all(axis=-1) & np.isfinite(cov).all(axis=(-2, -1))
     unobservable = ~valid | ~(fraction <= thresholds.unobservable)
     quality = np.where(
         unobservable, QUALITY_UNOBSERVABLE, np.where(solid, QUALITY_SOLID, QUALITY_CONVERGING)
     ).astype(np.int64)
+    return SolutionQuality(quality, *sigmas, tests.rate_rad_s, tests.rate_sigma_rad_s)
+
+
+def _one_quality(
+    state: FloatArray,
+    covariance: FloatArray,
+    mask: npt.NDArray[np.bool_],
+    fraction: FloatArray,
+    sigmas: tuple[FloatArray, FloatArray, FloatArray],
+    tests: ResidualTests,
+    thresholds: QualityThresholds,
+) -> SolutionQuality:
+    """The state of one estimate (:func:`solution_quality`'s rule on scalars: comparisons
+    and products of ``float64`` values are the arrays')."""
+    sigma = thresholds.residual_sigmas
+    consistent = bool(
+        abs(tests.rate_rad_s) <= sigma * tests.rate_sigma_rad_s
+        and abs(tests.bias_rad) <= sigma * tests.bias_sigma_rad
+    )
+    solid = (
+        bool(fraction <= thresholds.solid)
+        and consistent
+        and int(np.count_nonzero(mask)) >= thresholds.min_scans
+    )
+    valid = bool(np.isfinite(state).all() and np.isfinite(covariance).all())
+    if not valid or not fraction <= thresholds.unobservable:
+        quality = QUALITY_UNOBSERVABLE
+    else:
+        quality = QUALITY_SOLID if solid else QUALITY_CONVERGING
     return SolutionQuality(
-        quality, sigma_r, sigma_c, sigma_s, tests.rate_rad_s, tests.rate_sigma_rad_s
+        np.asarray(quality, dtype=np.int64),
+        *sigmas,
+        np.asarray(tests.rate_rad_s),
+        np.asarray(tests.rate_sigma_rad_s),
     )
