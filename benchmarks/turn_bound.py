@@ -15,6 +15,11 @@ at its best change time, and the estimator as shipped, on the same runs.
   the filter's loss) at the last scan, fitted over both legs at every candidate change scan
   from the estimator's final state; the lowest cost (the model's maximum a posteriori over
   the change time on the scan grid).
+* **own model, averaged**: the same fits' mean under the posterior over the change scan
+  (weights ``exp(-cost)``; what a change time that is a nuisance parameter, marginalised
+  rather than chosen, would give).
+* **own model at the mean change time**: one fit at the posterior mean change time, between
+  two scans (what the refits do since 2026-12-25: ``best_two_leg``'s ``mean_change``).
 * **shipped**: the ``default`` cell's final error (``--filters default`` of the study; the
   same runs: geometry ``g`` uses runs ``g * 10^6 + r`` of ``--seed``).
 
@@ -25,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -33,6 +39,8 @@ from ppf_tma.core.crlb import bearing_of, prior_moments, truth_bound
 from ppf_tma.core.crlb_manoeuvre import bearing_parameter_jacobian
 from ppf_tma.core.filters.mle import MaximumLikelihoodFilter
 from ppf_tma.core.filters.mle_legs import two_leg_fits
+from ppf_tma.core.filters.mle_solver import levenberg_marquardt
+from ppf_tma.core.filters.mle_two_leg import split_window, two_leg_evaluate
 from ppf_tma.core.fisher import scan_information
 from ppf_tma.core.models import wrap_angle
 from ppf_tma.core.noise import Gaussian, LikelihoodModel, StudentT
@@ -107,9 +115,13 @@ def oracle_errors(
     return out
 
 
-def own_model_errors(flt: MaximumLikelihoodFilter, truth_final: np.ndarray) -> np.ndarray:
+def own_model_errors(
+    flt: MaximumLikelihoodFilter, truth_final: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each run's final position error of the estimator's two-leg model at its lowest cost
-    over every candidate change scan of its last two legs (module doc), from its final state.
+    over every candidate change scan of its last two legs (module doc), from its final state;
+    of the fits' mean under the posterior over the change scan (``exp(-cost)``, a flat prior
+    over the candidates); and of one fit at the posterior mean change time (between scans).
 
     :param flt: the estimator after the last scan (every run on a later leg, its previous
         leg's bearings in the window).
@@ -137,7 +149,29 @@ def own_model_errors(flt: MaximumLikelihoodFilter, truth_final: np.ndarray) -> n
                 settings.turn_rate_rad_s,
             )
     best = fits[np.arange(flt.runs), np.argmin(costs, axis=1)]
-    return np.hypot(best[:, 0] - truth_final[:, 0], best[:, 2] - truth_final[:, 2])
+    # the posterior over the change scan (flat over the candidates): exp(-cost)
+    weight = np.exp(-(costs - costs.min(axis=1, keepdims=True)))
+    weight /= weight.sum(axis=1, keepdims=True)
+    mean = np.einsum("rc,rcs->rs", weight, fits[:, :, :4])
+    # the fit at the posterior mean change time (between scans: the partition at the scan
+    # that follows it)
+    tau = span.window.tau_s
+    tau_mean = np.einsum("rc,c->r", weight, tau[span.candidates])
+    scan = np.searchsorted(tau, tau_mean)
+    start = np.einsum("rc,rcs->rs", weight, fits)
+    two = split_window(span.window, scan, settings.velocity_sigma_mps, settings.turn_rate_rad_s)
+    at_mean = levenberg_marquardt(
+        replace(two, tau_c=tau_mean),
+        settings.loss,
+        start,
+        ORACLE_ITERATIONS,
+        objective=two_leg_evaluate,
+    ).states
+    return (
+        np.hypot(best[:, 0] - truth_final[:, 0], best[:, 2] - truth_final[:, 2]),
+        np.hypot(mean[:, 0] - truth_final[:, 0], mean[:, 2] - truth_final[:, 2]),
+        np.hypot(at_mean[:, 0] - truth_final[:, 0], at_mean[:, 2] - truth_final[:, 2]),
+    )
 
 
 def main() -> None:
@@ -170,12 +204,15 @@ def main() -> None:
     truth_final = batch.relative[:, -1] + own[-1]
     shipped = np.hypot(*(flt.target_state - truth_final)[:, [0, 2]].T)
     likelihood = Gaussian() if math.isinf(noise.nu) else StudentT(noise.nu)
+    best, averaged, at_mean = own_model_errors(flt, truth_final)
     bound = float(truth_bound(scenario, scan_information(spec.noise(scenario)))[-1])
     rows = {
         "oracle (the bound's model, ML from the truth)": oracle_errors(
             scenario, batch.bearings, truth_final, likelihood
         ),
-        "own model at its best change scan": own_model_errors(flt, truth_final),
+        "own model at its best change scan": best,
+        "own model averaged over the change scan": averaged,
+        "own model at the posterior mean change time": at_mean,
         "shipped (default)": shipped,
     }
     print(

@@ -146,7 +146,9 @@ class LegSteps:
     def refit(self, history: History, fit: LegFit, t_ref: float, detected: BoolArray) -> LegStep:
         """Fit the last leg change of the runs due again
         (:mod:`~ppf_tma.core.filters.mle_segments`): the two-leg model over the previous
-        leg and the current one, the previous leg folded again at the new fit.
+        leg and the current one, the change put at its posterior mean time over the candidates
+        fitted (between two scans: ``best_two_leg``'s ``mean_change``), the previous leg folded
+        again at the new fit.
 
         :returns: the solution and the runs refitted (None: none).
         """
@@ -161,8 +163,9 @@ class LegSteps:
             span.valid,
             self._fit_settings,
             span.current,
+            mean_change=True,
         )
-        return self._apply_refit(history, fit, span.runs, two_leg), span.runs
+        return self._apply_refit(history, fit, t_ref, span.runs, two_leg), span.runs
 
     def _previous_span(
         self, history: History, legs: Legs, t_ref: float, runs: npt.NDArray[np.intp]
@@ -193,6 +196,7 @@ class LegSteps:
         self,
         history: History,
         fit: LegFit,
+        t_ref: float,
         runs: npt.NDArray[np.intp],
         two_leg: TwoLegFit,
     ) -> LegFit:
@@ -204,7 +208,9 @@ class LegSteps:
             self.loss, before.previous_fisher.take(runs), self.config.prior.velocity_sigma_mps
         )
         require(new_leg.ok, self.name, "folding the old leg again failed", runs)
-        change_s = history.times_s[two_leg.change]
+        at_scan = history.times_s[two_leg.change]
+        # a change between two scans (a refit's mean change time) is a time of its own
+        change_s = np.where(two_leg.tau_c == at_scan - t_ref, at_scan, t_ref + two_leg.tau_c)
         bearings = leg_bearings(history.present[runs], history.times_s, change_s)
         legs = legs.refitted(runs, change_s, bearings)
         return self._new_legs(runs, two_leg.solution[:, :4], new_leg, replace(fit, legs=legs))[0]
@@ -239,7 +245,7 @@ class LegSteps:
         to_here = finite & ~to_wide
         for best, rows in ((wide, np.flatnonzero(to_wide)), (here, np.flatnonzero(to_here))):
             if rows.size:
-                fit = self._apply_refit(history, fit, span.runs[rows], best.take(rows))
+                fit = self._apply_refit(history, fit, t_ref, span.runs[rows], best.take(rows))
         moved = span.runs[finite]
         return fit, (moved if moved.size else None)
 

@@ -250,6 +250,8 @@ def two_leg_fits(
     velocity_sigma_mps: float,
     iterations: int,
     turn_rate_rad_s: float = 0.0,
+    tau_c: FloatArray | None = None,
+    from_solutions: bool = False,
 ) -> tuple[FloatArray, FloatArray, TwoLegWindow]:
     """The two-leg model fitted for rows ``b`` with their changes at scans ``change[b]``
     (Levenberg-Marquardt from the one-leg solution, no change; a start that continues the
@@ -261,10 +263,18 @@ def two_leg_fits(
     :param change: ``(n,)`` scan indices.
     :param velocity_sigma_mps: the new leg's velocity prior.
     :param iterations: most iterations of a fit.
+    :param tau_c: ``(n,)`` change times minus the reference time, between the scan before
+        ``change`` and it (None: the change scans' times).
+    :param from_solutions: ``states`` are ``(n, 6)`` two-leg solutions to start from.
     :returns: the costs ``(n,)``, the solutions ``(n, 6)`` and the two-leg window.
     """
     two = split_window(window, change, velocity_sigma_mps, turn_rate_rad_s)
-    starts = np.concatenate([states, np.zeros((states.shape[0], 2))], axis=1)
+    if tau_c is not None:
+        two = replace(two, tau_c=np.asarray(tau_c, dtype=np.float64))
+    if from_solutions:
+        starts = np.array(states, dtype=np.float64)
+    else:
+        starts = np.concatenate([states, np.zeros((states.shape[0], 2))], axis=1)
     fit = levenberg_marquardt(two, loss, starts, iterations, objective=two_leg_evaluate)
     return fit.cost, fit.states, two
 
@@ -283,6 +293,13 @@ class LegFit:
     change: IndexArray
     solution: FloatArray
     window: TwoLegWindow
+
+    @property
+    def tau_c(self) -> FloatArray:
+        """``(n,)`` each fit's change time minus the window's reference time: the change scan's,
+        or between the scan before :attr:`change` and it (``best_two_leg``'s
+        ``mean_change``)."""
+        return self.window.tau_c
 
     def take(self, rows: IndexArray) -> LegFit:
         """The given rows."""
@@ -341,6 +358,7 @@ def best_two_leg(
     settings: FitSettings,
     around: IndexArray | None = None,
     search: IndexArray = REFIT_SEARCH,
+    mean_change: bool = False,
 ) -> LegFit:
     """The two-leg model fitted over each row's candidate change scans: a coarse grid of
     :data:`LEG_GRID` of them, then around its best, halving the spacing down to
@@ -356,6 +374,8 @@ def best_two_leg(
     :param around: ``(n,)`` indices into ``candidates`` of the changes to refit around, or
         None.
     :param search: the offsets around ``around`` (default :data:`REFIT_SEARCH`).
+    :param mean_change: put the change at the posterior mean change time over the last
+        candidates fitted, not the lowest cost's (:func:`_at_mean_change`; the refits').
     """
     n, last = states.shape[0], candidates.size - 1
     rows = np.arange(n)
@@ -380,7 +400,81 @@ def best_two_leg(
     at = near[rows, pick]
     change = candidates[at]
     two = split_window(window, change, settings.velocity_sigma_mps, settings.turn_rate_rad_s)
-    return LegFit(cost[rows, pick], change, fits.solutions[rows, at], two)
+    best = LegFit(cost[rows, pick], change, fits.solutions[rows, at], two)
+    if not mean_change:
+        return best
+    return _at_mean_change(window, best, cost, near, candidates, usable, fits.solutions, settings)
+
+
+MEAN_CHANGE_EDGE = 1e-3
+"""A mean change time nearer a scan than this fraction of the interval is put on the scan
+(or this far from the scan before): :func:`_at_mean_change`."""
+
+
+def _at_mean_change(
+    window: Window,
+    best: LegFit,
+    cost: FloatArray,
+    near: IndexArray,
+    candidates: IndexArray,
+    usable: BoolArray,
+    solutions: FloatArray,
+    settings: FitSettings,
+) -> LegFit:
+    """The two-leg model fitted at each row's posterior mean change time over the candidates
+    ``candidates[near]`` it was fitted at (weights ``exp(-cost)``: the costs are negative log
+    posteriors, the prior over the candidates flat), between two scans (the partition at the
+    scan that follows it), from the same weighted mean of their solutions; the rows whose
+    mean falls where the row may not change keep ``best``.
+
+    The change time of a long or a slow turn is poorly told by the bearings: the costs of
+    neighbouring change scans differ by less than 1 and their states by hundreds of metres
+    (issue 19's study, the +111 deg geometry: in 34 of 200 runs the lowest cost at the last
+    scan was not the refits' choice, by 0.01-4.5).  Choosing the lowest cost makes the
+    estimate jump between them; the posterior mean over them is the estimate of least mean
+    square error (at the last scan the fits' posterior mean was 1.35 times the bound where
+    the lowest cost was 1.55, the shipped refits 1.67: docs/studies.md, *the +111 deg
+    geometry's RMS*), and one fit at the mean change time gave the same (1.35)."""
+    n = near.shape[0]
+    rows = np.arange(n)
+    finite = np.isfinite(cost)
+    low = np.where(finite, cost, np.inf).min(axis=1, keepdims=True)
+    weight = np.where(finite, np.exp(-(cost - low)), 0.0)
+    weight /= weight.sum(axis=1, keepdims=True)
+    tau = window.tau_s
+    tau_mean = np.add.reduce(weight * tau[candidates[near]], axis=1)
+    start = np.einsum("rs,rsk->rk", weight, solutions[rows[:, None], near])
+    scan = np.minimum(np.searchsorted(tau, tau_mean), tau.size - 1)
+    index = np.minimum(np.searchsorted(candidates, scan), candidates.size - 1)
+    ok = (candidates[index] == scan) & usable[rows, index] & (scan >= 1)
+    # kept off the scan before (and snapped onto the scan when that near): the leg's start
+    # ``t_ref + tau`` then partitions the bearings as the fit did, whatever the rounding
+    before = tau[np.maximum(scan - 1, 0)]
+    span = tau[scan] - before
+    left = (tau[scan] - tau_mean) / np.where(span > 0.0, span, 1.0)
+    tau_mean = np.where(
+        left < MEAN_CHANGE_EDGE,
+        tau[scan],
+        tau[scan] - np.minimum(left, 1.0 - MEAN_CHANGE_EDGE) * span,
+    )
+    ok &= span > 0.0
+    out_cost, out_change = best.cost.copy(), best.change.copy()
+    out_tau, out_sol = best.tau_c.copy(), best.solution.copy()
+    r = np.flatnonzero(ok)
+    if r.size:
+        fit_cost, fit_sol = _fit_pairs(
+            window, start, scan[r], r, settings, tau_c=tau_mean[r], from_solutions=True
+        )
+        good = np.isfinite(fit_cost)
+        r, fit_cost, fit_sol = r[good], fit_cost[good], fit_sol[good]
+        out_cost[r], out_change[r], out_tau[r], out_sol[r] = (
+            fit_cost,
+            scan[r],
+            tau_mean[r],
+            fit_sol,
+        )
+    two = split_window(window, out_change, settings.velocity_sigma_mps, settings.turn_rate_rad_s)
+    return LegFit(out_cost, out_change, out_sol, replace(two, tau_c=out_tau))
 
 
 class _FitCache:
@@ -651,7 +745,12 @@ def detect_leg_changes(
         settings.velocity_sigma_mps,
     )
     return LegChange(
-        changed, fit.change, fit.solution[:, :4], new_leg, test.statistic[changed], ratio[keep]
+        changed,
+        fit.change,
+        fit.solution[:, :4],
+        new_leg,
+        test.statistic[changed],
+        ratio[keep],
     )
 
 
@@ -661,9 +760,13 @@ def _fit_pairs(
     change: IndexArray,
     rows: IndexArray,
     settings: FitSettings,
+    tau_c: FloatArray | None = None,
+    from_solutions: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """:func:`two_leg_fits` of rows ``rows`` at change scans ``change`` (both ``(m,)``),
-    ``settings.max_rows`` fits per call: the costs ``(m,)`` and the solutions ``(m, 6)``."""
+    ``settings.max_rows`` fits per call: the costs ``(m,)`` and the solutions ``(m, 6)``;
+    with ``tau_c`` ``(m,)`` the change times between the scan before ``change`` and it, and
+    with ``from_solutions`` ``states`` are ``(n, 6)`` two-leg solutions to start from."""
     cost, fits = np.empty(rows.size), np.empty((rows.size, 6))
     for lo in range(0, rows.size, max(settings.max_rows, 1)):
         part = slice(lo, lo + max(settings.max_rows, 1))
@@ -675,5 +778,7 @@ def _fit_pairs(
             settings.velocity_sigma_mps,
             settings.iterations,
             settings.turn_rate_rad_s,
+            None if tau_c is None else tau_c[part],
+            from_solutions,
         )
     return cost, fits
