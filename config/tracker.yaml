@@ -138,6 +138,11 @@
     # bearing); the bearings between keep the previous solution only.
     # Range [0, 1e+07].
     mle_restart_s: 30.0
+    # Batch estimator (mle): seconds between two bearings with fresh starts at least once the
+    # solution's range sigma is below a tenth of its range (a resolved range; mle_restart_s while
+    # it is not; at most mle_restart_s: always mle_restart_s).
+    # Range [0, 1e+07].
+    mle_restart_converged_s: 600.0
     # Batch estimator (mle): covariance, sandwich (the robust M-estimate's, its score moments from
     # the window's residuals: honest when the noise is not the likelihood) or fisher (the
     # likelihood's inverse Fisher information). One of: sandwich | fisher.

@@ -475,3 +475,67 @@ def test_a_1_hz_bearing_costs_the_warm_start_at_most_two_evaluations_on_average(
         flt.step(z[k], own[k], t)
         evaluations.append(flt.last_residuals / flt.window_scans)
     assert np.mean(evaluations) <= 3.0
+
+
+# -- the restart schedule -------------------------------------------------------------------
+
+
+def _restarted_runs(flt: MaximumLikelihoodFilter, z: np.ndarray) -> list[np.ndarray]:
+    """The runs each step of the paper scenario restarted (``z`` ``(R, K)``)."""
+    restarted = []
+    solve = flt._solve
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        restart = args[6]
+        restarted.append(np.flatnonzero(restart & args[4]))
+        return solve(*args, **kwargs)
+
+    flt._solve = spy  # type: ignore[method-assign]
+    _run(flt, z)
+    return restarted
+
+
+def test_restarts_wait_restart_converged_s_once_the_range_is_resolved() -> None:
+    """While a run's range sigma is above a tenth of its range it restarts on every scan
+    (``restart_s`` 30 at 60-s scans); once it is below, only after ``restart_converged_s``;
+    the runs keep their own schedules in a batch; ``restart_converged_s`` at most
+    ``restart_s`` restarts every scan."""
+    from ppf_tma.core.filters.mle import RESTART_RANGE_RATIO
+
+    z = _bearings(3, seed=5)
+    dense = _restarted_runs(_mle(3, restart_converged_s=30.0), z)
+    assert all(r.tolist() == [0, 1, 2] for r in dense)
+    flt = _mle(3, restart_converged_s=600.0)
+    resolved = []
+    solve = flt._solve
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        resolved.append((flt._range_resolved().copy(), args[6].copy()))
+        return solve(*args, **kwargs)
+
+    flt._solve = spy  # type: ignore[method-assign]
+    _run(flt, z)
+    last = np.full(3, float(TIMES[0]))
+    for k, (ok, restart) in enumerate(resolved, start=1):
+        waited = TIMES[k] - last
+        np.testing.assert_array_equal(restart, ~ok | (waited >= 600.0))
+        last[restart] = TIMES[k]
+    early, late = resolved[2][0], resolved[-1][0]
+    assert not early.any() and late.all(), "the paper's range resolves after the ownship leg"
+    sparse = sum(not r.all() for _, r in resolved)
+    assert sparse >= 10, sparse
+    rel = (flt._state - flt.ownship)[:, [0, 2]]
+    position_cov = flt._cov[:, [0, 2]][:, :, [0, 2]]
+    r = np.hypot(rel[:, 0], rel[:, 1])
+    sigma_r = np.sqrt(np.einsum("ri,rij,rj->r", rel, position_cov, rel)) / r
+    assert (flt._range_resolved() == (sigma_r / r < RESTART_RANGE_RATIO)).all()
+
+
+def test_a_run_without_a_bearing_keeps_its_restart_due() -> None:
+    """A run whose restart falls on a scan without its bearing is not restarted there (a
+    missed scan has nothing to restart along) and its schedule goes on as the others'."""
+    flt = _mle(2, restart_converged_s=30.0)
+    z = _bearings(2, seed=6)
+    flt.initialise(z[:, 0], OWNSHIP[0], float(TIMES[0]))
+    flt.step(z[:, 1], OWNSHIP[1], float(TIMES[1]), detected=np.array([True, False]))
+    np.testing.assert_array_equal(flt._last_restart_s, [TIMES[1], TIMES[1]])

@@ -64,6 +64,7 @@ def test_a_params_file_and_the_noise_fields_reach_the_cell(tmp_path: Path) -> No
         "mle_iterations": 10,
         "mle_window_s": 7200.0,
         "mle_restart_s": 30.0,
+        "mle_restart_converged_s": 600.0,
         "mle_covariance": "sandwich",
         "mle_fold_noise": 1e-9,
         "leg_threshold": 16.0,

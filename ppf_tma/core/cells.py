@@ -87,7 +87,7 @@ class CellSpec:
     :param mle_window_scans: ``mle``'s options, each the field of :class:`MLEOptions` it is
         named after (``mle_window_s``: ``MLEOptions.window_s``), with its default; likewise
         ``mle_restarts``, ``mle_iterations``, ``mle_window_s``, ``mle_restart_s``,
-        ``mle_covariance``, ``mle_fold_noise``.
+        ``mle_restart_converged_s``, ``mle_covariance``, ``mle_fold_noise``.
     :param leg_threshold: the leg-change options, each the field of :class:`LegOptions` it is
         named after, with its default (``leg_threshold`` 0: no detection); likewise
         ``leg_min_scans``, ``leg_test_s``, ``leg_search_s``, ``leg_turn_rate_deg_s``,
@@ -121,6 +121,7 @@ class CellSpec:
     mle_iterations: int = MLEOptions.iterations
     mle_window_s: float = MLEOptions.window_s
     mle_restart_s: float = MLEOptions.restart_s
+    mle_restart_converged_s: float = MLEOptions.restart_converged_s
     mle_covariance: str = MLEOptions.covariance
     mle_fold_noise: float = MLEOptions.fold_noise
     leg_threshold: float = LegOptions.threshold

@@ -244,6 +244,9 @@ MLE_WINDOW_S = 7200.0
 """Seconds of bearings in ``mle``'s least-squares problem (:class:`MLEOptions`)."""
 MLE_RESTART_S = 30.0
 """Seconds between two scans with fresh starts of ``mle`` at least (:class:`MLEOptions`)."""
+MLE_RESTART_CONVERGED_S = 600.0
+"""Seconds between two scans with fresh starts of ``mle`` at least once the range is resolved
+(:class:`MLEOptions`)."""
 MLE_FOLD_NOISE = 1e-9
 """``q`` that ages ``mle``'s folded scans, m^2/s^3 (:class:`MLEOptions`)."""
 MLE_COVARIANCES: tuple[str, ...] = ("sandwich", "fisher")
@@ -275,6 +278,10 @@ class MLEOptions:
     :param restart_s: seconds between two scans with fresh starts at least, >= 0
         (:data:`MLE_RESTART_S`; 0: every scan); the scans between keep the warm start only
         (a 1 Hz sonar's bearings do not move the solution out of its basin in a second).
+    :param restart_converged_s: seconds between two scans with fresh starts at least once
+        a run's range is resolved (its range sigma below a tenth of the range,
+        :data:`~ppf_tma.core.filters.mle.RESTART_RANGE_RATIO`), >= 0
+        (:data:`MLE_RESTART_CONVERGED_S`; at most ``restart_s``: ``restart_s`` always).
     :param covariance: ``sandwich`` (the M-estimate's sandwich covariance, the loss's score
         moments taken from the window's residuals: honest when the noise is not the loss's
         likelihood) or ``fisher`` (the inverse expected Fisher information of the loss's
@@ -322,6 +329,14 @@ class MLEOptions:
         low=0.0,
         high=1e7,
     )
+    restart_converged_s: float = setting(
+        MLE_RESTART_CONVERGED_S,
+        "Batch estimator (mle): seconds between two bearings with fresh starts at least once "
+        "the solution's range sigma is below a tenth of its range (a resolved range; "
+        "mle_restart_s while it is not; at most mle_restart_s: always mle_restart_s).",
+        low=0.0,
+        high=1e7,
+    )
     covariance: str = setting(
         "sandwich",
         "Batch estimator (mle): covariance, sandwich (the robust M-estimate's, its score "
@@ -343,6 +358,7 @@ class MLEOptions:
         require_integer("mle iterations", self.iterations, 1, 10_000)
         require_non_negative("mle window_s", self.window_s)
         require_non_negative("mle restart_s", self.restart_s)
+        require_non_negative("mle restart_converged_s", self.restart_converged_s)
         require_non_negative("mle fold_noise", self.fold_noise)
         if self.covariance not in MLE_COVARIANCES:
             raise ValueError(

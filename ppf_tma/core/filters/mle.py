@@ -35,8 +35,17 @@ best explains every bearing so far.
   role.  The fold's Fisher side takes the sandwich's information, as the window's does.  The
   history's arrays grow by doubling (amortised O(1) appends,
   :class:`~ppf_tma.core.filters.mle_history.HistoryBuffer`).
-* **Restarts** run on a scan when ``mle.restart_s`` has passed since the last scan that had
-  them (every scan at 40 s; every 30 s of a 1 Hz sonar).
+* **Restarts** run on a run's scan when ``mle.restart_s`` has passed since its last scan that
+  had them (every scan at 40 s; every 30 s of a 1 Hz sonar) while its range is not resolved,
+  and when ``mle.restart_converged_s`` has passed once it is: its range standard deviation
+  (the covariance along the line of sight) below :data:`RESTART_RANGE_RATIO` of the range.
+  Restarts look for a lower basin of the cost while the bearings leave the range open; once
+  they fix it the warm start sits in the basin the restarts would find (issue 19's study at
+  a tenth of the range and 600 s: the one-leg solve's residuals -28 % over its 91 cells,
+  -46 % over ``benchmarks/mle_legs.py``'s, lost, RMS and NEES the same within their
+  intervals; at a fifth, a paper cell's RMS rose from 0.98 to 1.25 times its bound:
+  docs/benchmarks.md).  Each run keeps its own schedule, so its numbers do not depend on its
+  batch.
 * **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`; the steps in
   :mod:`~ppf_tma.core.filters.mle_leg_steps`): after the solve, when a test is due
   (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity change at every
@@ -116,6 +125,10 @@ from ppf_tma.core.noise import StudentT
 
 LEG_FIT_ITERATIONS_FACTOR = 2
 """A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
+RESTART_RANGE_RATIO = 0.1
+"""A run whose range standard deviation is below this fraction of its range has resolved its
+range: its restarts wait ``mle.restart_converged_s`` (:meth:`MaximumLikelihoodFilter.\
+_restarts_due`)."""
 
 
 class MaximumLikelihoodFilter(BearingFilter):
@@ -161,7 +174,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         self._prior: GaussianPrior | None = None
         self._fisher_prior: GaussianPrior | None = None
         self._legs = Legs.first(self.runs, 0.0)
-        self._last_restart_s = math.nan
+        self._last_restart_s: FloatArray = np.full(self.runs, math.nan)
 
     @classmethod
     def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
@@ -214,7 +227,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         cov = self._covariance(window, solution.states, None, np.arange(self.runs))
         self._commit(history, solution.states, cov, None, None, legs, own, t)
         self.leg_record.start(t)
-        self._last_restart_s = t
+        self._last_restart_s = np.full(self.runs, t)
         self.scans = 1
         self.last_iterations, self.last_residuals = solution.iterations, solution.residuals
         return self._estimate()
@@ -243,7 +256,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             if count:
                 history, prior, fisher = self._fold(history, count, warm, prior, fisher, t)
                 legs = legs.folded_from(history.start_time_s)
-            restart = not t - self._last_restart_s < self.config.mle.restart_s
+            restart = self._restarts_due(t)
             solved = self._solve(history, warm, prior, t, seen, own, restart)
             states, cost_ok, iterations, residuals = solved
             require(cost_ok, self.name, "no start with a finite cost")
@@ -260,8 +273,7 @@ class MaximumLikelihoodFilter(BearingFilter):
             window = self._window(history, t, prior, None, legs)
             cov = self._covariance(window, states, fisher, np.arange(self.runs))
         self._commit(history, states, cov, prior, fisher, legs, own, t)
-        if restart:
-            self._last_restart_s = t
+        self._last_restart_s[restart] = t
         if due:
             self.leg_record.tested(t)
         if revised is not None:
@@ -296,39 +308,68 @@ class MaximumLikelihoodFilter(BearingFilter):
         t_ref: float,
         detected: BoolArray,
         own: FloatArray,
-        restart: bool = True,
+        restart: BoolArray | None = None,
     ) -> tuple[FloatArray, BoolArray, int, int]:
-        """Levenberg-Marquardt from the warm start and (with ``restart``) the restarts of the
-        detected runs; the others keep the warm start.  Returns the states, whether each run
-        found a solution of finite cost, the iterations and the residuals evaluated."""
+        """Levenberg-Marquardt from the warm start and, for the runs of ``restart`` (None:
+        every run), the restarts of the detected runs; the others keep the warm start.
+        Returns the states, whether each run found a solution of finite cost, the
+        iterations and the residuals evaluated."""
         states = warm.copy()
         runs = np.flatnonzero(detected)
         if runs.size == 0:
             return states, np.ones(self.runs, dtype=bool), 0, 0
-        count = 1 + (self.restart_ranges.shape[0] if restart else 0)
-        rows = np.repeat(runs, count)
-        starts = np.zeros((runs.size, count, STATE_DIM))
-        starts[:, 0] = warm[runs]
-        z_sin, z_cos = history.sin_z[runs, -1], history.cos_z[runs, -1]
-        ranges = self.restart_ranges[None, : count - 1]
-        starts[:, 1:, 0] = own[runs, 0, None] + ranges * z_sin[:, None]
-        starts[:, 1:, 2] = own[runs, 2, None] + ranges * z_cos[:, None]
+        fresh = self.restart_ranges.shape[0]
+        again = np.ones(runs.size, dtype=bool) if restart is None else restart[runs]
+        counts = 1 + fresh * again
+        rows = np.repeat(runs, counts)
+        first = np.cumsum(counts) - counts  # every run's warm start
+        starts = np.zeros((rows.size, STATE_DIM))
+        starts[first] = warm[runs]
+        limits = np.full(rows.size, max(1, self.config.mle.iterations // 2))
+        limits[first] = self.config.mle.iterations
+        with_restarts = np.flatnonzero(again)
+        if with_restarts.size and fresh:
+            at = (first[with_restarts, None] + 1 + np.arange(fresh)).reshape(-1)
+            these = runs[with_restarts]
+            z_sin, z_cos = history.sin_z[these, -1], history.cos_z[these, -1]
+            ranges = self.restart_ranges[None, :]
+            starts[at, 0] = (own[these, 0, None] + ranges * z_sin[:, None]).reshape(-1)
+            starts[at, 2] = (own[these, 2, None] + ranges * z_cos[:, None]).reshape(-1)
         window = self._window(history, t_ref, prior, rows)
-        limits = np.full((runs.size, count), max(1, self.config.mle.iterations // 2))
-        limits[:, 0] = self.config.mle.iterations
-        leaders = np.repeat(np.arange(runs.size) * count, count)  # every run's warm start
+        leaders = np.repeat(first, counts)
         solution = levenberg_marquardt(
-            window, self.loss, starts.reshape(-1, STATE_DIM), limits.reshape(-1), leaders,
-            step_sigmas=WARM_STEP_SIGMAS,
+            window, self.loss, starts, limits, leaders, step_sigmas=WARM_STEP_SIGMAS
         )
-        cost = solution.cost.reshape(runs.size, count)
+        # each run's costs in a (runs, 1 + restarts) table, inf where it had no restart
+        cost = np.full((runs.size, 1 + fresh), np.inf)
+        slot = np.arange(rows.size) - leaders
+        cost[np.repeat(np.arange(runs.size), counts), slot] = solution.cost
         best = np.argmin(cost, axis=1)  # the first of equal costs: the warm start
-        states[runs] = solution.states.reshape(runs.size, count, STATE_DIM)[
-            np.arange(runs.size), best
-        ]
+        states[runs] = solution.states[first + best]
         feasible = np.ones(self.runs, dtype=bool)
         feasible[runs] = np.isfinite(cost[np.arange(runs.size), best])
         return states, feasible, solution.iterations, solution.residuals
+
+    def _restarts_due(self, t: float) -> BoolArray:
+        """The runs whose restarts are due at ``t`` (``(R,)``): ``mle.restart_s`` has passed
+        since their last scan with restarts, or ``mle.restart_converged_s`` for a run whose
+        range is resolved (:meth:`_range_resolved`)."""
+        options = self.config.mle
+        since = t - self._last_restart_s
+        due = ~(since < options.restart_s)
+        if options.restart_converged_s > options.restart_s:
+            due &= ~(since < options.restart_converged_s) | ~self._range_resolved()
+        return due
+
+    def _range_resolved(self) -> BoolArray:
+        """The runs whose last solution's range standard deviation (the covariance along the
+        line of sight) is below :data:`RESTART_RANGE_RATIO` of the range ``(R,)``."""
+        x, y = self._state[:, 0] - self.ownship[:, 0], self._state[:, 2] - self.ownship[:, 2]
+        cov = self._cov
+        r2 = x * x + y * y
+        var_r2 = x * x * cov[:, 0, 0] + 2.0 * x * y * cov[:, 0, 2] + y * y * cov[:, 2, 2]
+        # sigma_r / r < ratio  <=>  var_r r^2 = (x, y) P (x, y)^T < ratio^2 r^4
+        return np.asarray(var_r2 < RESTART_RANGE_RATIO**2 * r2 * r2)
 
     def _fold(
         self,

@@ -230,6 +230,7 @@ class TrackerConfig:
         high=360.0,
     )
     mle_restart_s: float = option_setting(MLEOptions, "restart_s")
+    mle_restart_converged_s: float = option_setting(MLEOptions, "restart_converged_s")
     mle_covariance: str = option_setting(MLEOptions, "covariance")
     mle_fold_noise: float = option_setting(MLEOptions, "fold_noise")
     leg_threshold: float = option_setting(LegOptions, "threshold", default=LEG_THRESHOLD_TRACKER)
