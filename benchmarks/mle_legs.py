@@ -205,7 +205,9 @@ def detector_alarms(sc: Scenario, noise: str, runs: int, seed: int) -> dict[str,
                 fit = best_two_leg(sub, start, candidates, valid[todo], fits)
                 ratio = 2.0 * (evaluate(sub, flt.loss, start).cost - fit.cost)
             else:
-                ratio = test_ratio(sub, start, candidates, valid[todo], test.take(todo), fits)
+                ratio, _ = test_ratio(
+                    sub, start, candidates, valid[todo], test.take(todo), fits
+                )
             for hs in SCORE_THRESHOLDS:
                 key = f"{name}:{hs:g}"
                 hit = todo[(best[todo] > hs) & (ratio > hs)]

@@ -594,3 +594,49 @@ def test_a_search_fits_each_candidate_once_and_each_rows_fit_is_its_own(
             settings.iterations,
         )
         assert cost[0] == fit.cost[r] and np.array_equal(solution[0], fit.solution[r])
+
+
+def test_a_search_from_a_hint_climbs_to_the_grids_best_with_fewer_fits(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A repeated alarm's search starts from the last one's best (``hint``): from the grid's
+    own best it returns the grid's fit to the bit, from a candidate three away it climbs to
+    the same change, either with under half the grid's fits; a row without a hint searches
+    the grid whatever the others'."""
+    from ppf_tma.core.filters import mle_legs
+    from ppf_tma.core.filters.mle_legs import FitSettings, best_two_leg
+
+    times, own, target = encounter(60.0)
+    k = int(np.searchsorted(times, TURN_S)) + 14
+    z = bearings(target - own, 3, 7, BearingNoise(SIGMA))
+    flt = mle(3, threshold=0.0)
+    run(flt, z[:, : k + 1], times[: k + 1], own[: k + 1])
+    assert flt._history is not None
+    window = _window_at(flt)
+    candidates, valid = leg_candidates(
+        flt._history.present, flt._history.times_s, flt._legs.start_s, np.ones(3, bool), 3
+    )
+    settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, 3)
+    fits = [0]
+    fit_pairs = mle_legs._fit_pairs
+
+    def counted(window, states, change, rows, settings):  # type: ignore[no-untyped-def]
+        fits[0] += rows.size
+        return fit_pairs(window, states, change, rows, settings)
+
+    monkeypatch.setattr(mle_legs, "_fit_pairs", counted)
+    grid = best_two_leg(window, flt._state, candidates, valid, settings)
+    grid_fits, fits[0] = fits[0], 0
+    at = np.searchsorted(candidates, grid.change)
+    hinted = best_two_leg(window, flt._state, candidates, valid, settings, hint=at)
+    assert fits[0] < grid_fits / 2
+    np.testing.assert_array_equal(hinted.change, grid.change)
+    np.testing.assert_array_equal(hinted.cost, grid.cost)
+    np.testing.assert_array_equal(hinted.solution, grid.solution)
+    fits[0] = 0
+    near = best_two_leg(window, flt._state, candidates, valid, settings, hint=at - 3)
+    assert fits[0] < grid_fits / 2
+    np.testing.assert_array_equal(near.change, grid.change)
+    one = np.where(np.arange(3) == 0, at, -1)  # a hint for row 0, the grid for the others
+    mixed = best_two_leg(window, flt._state, candidates, valid, settings, hint=one)
+    np.testing.assert_array_equal(mixed.cost, grid.cost)

@@ -51,14 +51,16 @@ best explains every bearing so far.
   (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity change at every
   candidate scan of the current leg, under the test's own loss (``legs.test_nu``,
   :func:`~ppf_tma.core.filters.mle_legs.leg_test`); when its largest exceeds ``legs.threshold`` the
-  two-leg model is fitted over the leg, and when its likelihood ratio exceeds the threshold too the
-  change is accepted: the run's state is the two-leg fit's (under the filter's loss), the old leg
-  is folded into the new leg's prior (the position where the old leg ended, the velocity prior of a
-  new track), the range prior no longer applies, and the leg index grows by one.  The change is
-  fitted again, the fold re-linearised, when the new leg has doubled its bearings (three times,
-  :mod:`~ppf_tma.core.filters.mle_segments`).  A change the test finds while the last one may still
-  be fitted again (its refits left, its previous leg's bearings in the window) fits that one again
-  instead, over both legs at every candidate
+  two-leg model is fitted over the leg (an alarm the ratio did not confirm at the last test, which
+  repeats at this one with a bearing more, climbs from that search's best change instead of the
+  coarse grid: :func:`~ppf_tma.core.filters.mle_legs.best_two_leg`'s ``hint``), and when its
+  likelihood ratio exceeds the threshold too the change is accepted: the run's state is the two-leg
+  fit's (under the filter's loss), the old leg is folded into the new leg's prior (the position
+  where the old leg ended, the velocity prior of a new track), the range prior no longer applies,
+  and the leg index grows by one.  The change is fitted again, the fold re-linearised, when the new
+  leg has doubled its bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).  A change
+  the test finds while the last one may still be fitted again (its refits left, its previous leg's
+  bearings in the window) fits that one again instead, over both legs at every candidate
   (:meth:`~ppf_tma.core.filters.mle_leg_steps.LegSteps._moves`): it moves to the lowest cost, its
   old leg is folded again there, and no leg is added at that scan; a leg is added when the test
   still fires once the last change can no longer be fitted again (issue 19's study, the -85 deg
@@ -227,6 +229,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         cov = self._covariance(window, solution.states, None, np.arange(self.runs))
         self._commit(history, solution.states, cov, None, None, legs, own, t)
         self.leg_record.start(t)
+        self._leg_steps.reset()
         self._last_restart_s = np.full(self.runs, t)
         self.scans = 1
         self.last_iterations, self.last_residuals = solution.iterations, solution.residuals
@@ -274,6 +277,8 @@ class MaximumLikelihoodFilter(BearingFilter):
             cov = self._covariance(window, states, fisher, np.arange(self.runs))
         self._commit(history, states, cov, prior, fisher, legs, own, t)
         self._last_restart_s[restart] = t
+        if due:
+            self._leg_steps.commit()
         if due:
             self.leg_record.tested(t)
         if revised is not None:

@@ -86,6 +86,33 @@ class LegSteps:
         self.name = name
         self.loss = fit_settings.loss
         self._fit_settings = fit_settings
+        self._unconfirmed_s: FloatArray = np.full(runs, np.nan)
+        self._pending_s: FloatArray = self._unconfirmed_s
+
+    def reset(self) -> None:
+        """No unconfirmed alarm (a new track)."""
+        self._unconfirmed_s = self._pending_s = np.full(self.runs, np.nan)
+
+    def commit(self) -> None:
+        """Keep what the step's test found (:meth:`changes`) for the next test: called once
+        the step has succeeded."""
+        self._unconfirmed_s = self._pending_s
+
+    def _hints(
+        self, times_s: FloatArray, candidates: npt.NDArray[np.intp], valid: BoolArray
+    ) -> npt.NDArray[np.intp]:
+        """``(R,)`` where each run's two-leg search starts: the index into ``candidates`` of
+        the best change of its last test's unconfirmed alarm (an alarm the ratio did not
+        confirm repeats at the next test with one bearing more), -1 where it had none or that
+        change is no candidate of the run now (the grid)."""
+        if candidates.size == 0:
+            return np.full(self.runs, -1, dtype=np.intp)
+        at = np.searchsorted(times_s[candidates], self._unconfirmed_s)
+        inside = at < candidates.size
+        at = np.minimum(at, candidates.size - 1)
+        rows = np.arange(self.runs)
+        same = inside & (times_s[candidates][at] == self._unconfirmed_s) & valid[rows, at]
+        return np.where(same, at, -1).astype(np.intp)
 
     def changes(
         self,
@@ -115,7 +142,7 @@ class LegSteps:
             options.min_scans,
             t_ref - options.search_s,
         )
-        change = detect_leg_changes(
+        alarms = detect_leg_changes(
             solver_window(history, t_ref, prior, None, legs, self.config.prior),
             states,
             candidates,
@@ -124,7 +151,12 @@ class LegSteps:
             fisher,
             self._fit_settings,
             previous,
+            self._hints(history.times_s, candidates, valid),
         )
+        self._pending_s = np.where(
+            alarms.unconfirmed >= 0, history.times_s[alarms.unconfirmed], np.nan
+        )
+        change = alarms.change
         if change is None:
             return fit, None, None
         fit, moved = self._moves(history, fit, t_ref, change.runs)

@@ -359,12 +359,14 @@ def best_two_leg(
     around: IndexArray | None = None,
     search: IndexArray = REFIT_SEARCH,
     mean_change: bool = False,
+    hint: IndexArray | None = None,
 ) -> LegFit:
     """The two-leg model fitted over each row's candidate change scans: a coarse grid of
     :data:`LEG_GRID` of them, then around its best, halving the spacing down to
     :data:`LEG_SEARCH` (the one-leg solution has taken in the new leg's bearings, so the
-    score's best can be far from the change); or, given ``around``, only the
-    :data:`REFIT_SEARCH` candidates around those; the lowest cost wins.
+    score's best can be far from the change); a row with a ``hint`` (the best of the search
+    its last test made) climbs from it instead of the grid (:func:`_climb`); or, given
+    ``around``, only the :data:`REFIT_SEARCH` candidates around those; the lowest cost wins.
 
     :param window: the window (``n`` rows).
     :param states: ``(n, 4)`` the current solutions.
@@ -376,22 +378,21 @@ def best_two_leg(
     :param search: the offsets around ``around`` (default :data:`REFIT_SEARCH`).
     :param mean_change: put the change at the posterior mean change time over the last
         candidates fitted, not the lowest cost's (:func:`_at_mean_change`; the refits').
+    :param hint: ``(n,)`` indices into ``candidates`` a row's search starts from (-1: the
+        coarse grid), or None (the grid for every row); ignored with ``around``.
     """
     n, last = states.shape[0], candidates.size - 1
     rows = np.arange(n)
     fits = _FitCache(window, states, candidates, usable, settings)
     if around is None:
-        points = np.unique(np.linspace(0, last, min(LEG_GRID, candidates.size)).round())
-        near = np.broadcast_to(points.astype(np.intp), (n, points.size))
-        step = int(np.ceil(last / max(points.size - 1, 1)))
-        while True:
-            cost = fits.costs(near)
-            centre = near[rows, np.argmin(cost, axis=1)]
-            if step <= LEG_SEARCH[-1]:
-                break
-            offsets = np.unique(np.linspace(-step, step, LEG_SEARCH.size).round())
-            near = np.clip(centre[:, None] + offsets.astype(np.intp), 0, last)
-            step = (step + 1) // 2  # halve the spacing around the best (a fast sonar)
+        centre = np.zeros(n, dtype=np.intp)
+        hinted = np.zeros(n, dtype=bool) if hint is None else hint >= 0
+        grid = np.flatnonzero(~hinted)
+        if grid.size:
+            centre[grid] = _grid(fits, grid, last)
+        if hinted.any():
+            assert hint is not None
+            centre[hinted] = _climb(fits, np.flatnonzero(hinted), hint[hinted], last)
         near = np.clip(centre[:, None] + LEG_SEARCH, 0, last)
     else:
         near = np.clip(around[:, None] + np.asarray(search, dtype=np.intp), 0, last)
@@ -477,6 +478,42 @@ def _at_mean_change(
     return LegFit(out_cost, out_change, out_sol, replace(two, tau_c=out_tau))
 
 
+def _grid(fits: _FitCache, rows: IndexArray, last: int) -> IndexArray:
+    """The coarse grid's best of ``rows`` and its refinements, halving the spacing down to
+    :data:`LEG_SEARCH`'s: each row's centre (an index into the candidates)."""
+    points = np.unique(np.linspace(0, last, min(LEG_GRID, last + 1)).round())
+    near = np.broadcast_to(points.astype(np.intp), (rows.size, points.size))
+    step = int(np.ceil(last / max(points.size - 1, 1)))
+    picked = np.arange(rows.size)
+    while True:
+        cost = fits.costs(near, rows)
+        centre = near[picked, np.argmin(cost, axis=1)]
+        if step <= LEG_SEARCH[-1]:
+            return centre
+        offsets = np.unique(np.linspace(-step, step, LEG_SEARCH.size).round())
+        near = np.clip(centre[:, None] + offsets.astype(np.intp), 0, last)
+        step = (step + 1) // 2  # halve the spacing around the best (a fast sonar)
+
+
+def _climb(fits: _FitCache, rows: IndexArray, start: IndexArray, last: int) -> IndexArray:
+    """From each row's ``start``, the :data:`LEG_SEARCH` neighbourhood fitted and moved to its
+    best until the best is inside it (or at the candidates' end): each row's centre (an index
+    into the candidates).  A repeated alarm's search (the last scan's best, one bearing
+    more) instead of the coarse grid."""
+    centre = np.clip(start, 0, last)
+    active = np.arange(rows.size)
+    for _ in range(last + 1):  # each move goes one way along a finite line of candidates
+        near = np.clip(centre[active, None] + LEG_SEARCH, 0, last)
+        cost = fits.costs(near, rows[active])
+        best = near[np.arange(active.size), np.argmin(cost, axis=1)]
+        moved = best != centre[active]
+        centre[active] = best
+        active = active[moved]
+        if active.size == 0:
+            break
+    return centre
+
+
 class _FitCache:
     """The two-leg fits of a search, each row's at each candidate made once (a search's
     refinements come back to candidates it fitted: the centre and the coarse grid's
@@ -505,12 +542,14 @@ class _FitCache:
         self.cost = np.full((n, candidates.size), np.inf)
         self.solutions = np.zeros((n, candidates.size, 6))
 
-    def costs(self, index: IndexArray) -> FloatArray:
-        """The costs ``(n, S)`` of each row at the candidates ``candidates[index]`` (``index``
-        ``(n, S)``; ``inf`` where not usable), fitting those not fitted yet
-        (:func:`_fit_pairs`, ``settings.max_rows`` fits per call)."""
+    def costs(self, index: IndexArray, of: IndexArray | None = None) -> FloatArray:
+        """The costs ``(m, S)`` of rows ``of`` (``(m,)``; None: every row, in order) at the
+        candidates ``candidates[index]`` (``index`` ``(m, S)``; ``inf`` where not usable),
+        fitting those not fitted yet (:func:`_fit_pairs`, ``settings.max_rows`` fits per
+        call)."""
         n = index.shape[0]
-        rows = np.repeat(np.arange(n), index.shape[1])
+        which = np.arange(n) if of is None else of
+        rows = np.repeat(which, index.shape[1])
         flat = index.reshape(-1)
         todo = ~self.done[rows, flat]
         if todo.any():
@@ -521,7 +560,7 @@ class _FitCache:
             self.cost[pairs[:, 0], pairs[:, 1]] = cost
             self.solutions[pairs[:, 0], pairs[:, 1]] = fits
             self.done[pairs[:, 0], pairs[:, 1]] = True
-        ok = np.take_along_axis(self.usable, index, axis=1)
+        ok = np.take_along_axis(self.usable[which], index, axis=1)
         return np.where(ok, self.cost[rows, flat].reshape(index.shape), np.inf)
 
 
@@ -585,7 +624,8 @@ def test_ratio(
     usable: BoolArray,
     test: LegTest,
     settings: FitSettings,
-) -> FloatArray:
+    hint: IndexArray | None = None,
+) -> tuple[FloatArray, IndexArray]:
     """The test's two-leg ratio ``2 (C_one - C_two)`` of each row under the test loss, scaled
     (:class:`LegTest`): the one-leg fit refitted under the test loss from ``states``, the
     two-leg model fitted under it over the candidates (:func:`best_two_leg`).  The two-leg cost
@@ -598,12 +638,30 @@ def test_ratio(
     :param usable: ``(n, C)`` each row's.
     :param test: the rows' :func:`leg_test`.
     :param settings: the test loss and the fits'.
+    :param hint: ``(n,)`` where each row's search starts (:func:`best_two_leg`), or None.
+    :returns: the ratios ``(n,)`` and the window scans of the best changes ``(n,)``.
     """
     loss = settings.test_loss
     assert loss is not None, "the filter's own loss: detect_leg_changes reuses its fit"
     one = levenberg_marquardt(window, loss, states, settings.iterations)
-    fit = best_two_leg(window, one.states, candidates, usable, replace(settings, loss=loss))
-    return np.asarray(2.0 * (one.cost - fit.cost) * test.ratio_scale)
+    fit = best_two_leg(
+        window, one.states, candidates, usable, replace(settings, loss=loss), hint=hint
+    )
+    return np.asarray(2.0 * (one.cost - fit.cost) * test.ratio_scale), fit.change
+
+
+@dataclass(frozen=True)
+class LegAlarms:
+    """What a leg-change test found (:func:`detect_leg_changes`).
+
+    :param change: the accepted changes, or None.
+    :param unconfirmed: ``(R,)`` the window scan of the two-leg search's best for each run
+        whose alarm the ratio did not confirm (-1: no such alarm): the next test's search of
+        the run starts there (``hint`` of :func:`best_two_leg`).
+    """
+
+    change: LegChange | None
+    unconfirmed: IndexArray
 
 
 def _two_leg_ratio(
@@ -613,16 +671,19 @@ def _two_leg_ratio(
     usable: BoolArray,
     test: LegTest,
     settings: FitSettings,
-) -> tuple[FloatArray, LegFit | None]:
+    hint: IndexArray | None = None,
+) -> tuple[FloatArray, LegFit | None, IndexArray]:
     """The test's two-leg ratio ``2 (C_one - C_two)`` of each row at the one-leg solutions
-    ``states`` (:func:`test_ratio` under a test loss of its own), and, under the filter's own
-    loss, the best two-leg fit it was taken with (None under a test loss)."""
+    ``states`` (:func:`test_ratio` under a test loss of its own), under the filter's own loss
+    the best two-leg fit it was taken with (None under a test loss), and the window scans of
+    the searches' best changes; the searches start from ``hint`` (:func:`best_two_leg`)."""
     if settings.test_loss is not None:
-        return test_ratio(window, states, candidates, usable, test, settings), None
-    fit = best_two_leg(window, states, candidates, usable, settings)
+        ratio, best = test_ratio(window, states, candidates, usable, test, settings, hint)
+        return ratio, None, best
+    fit = best_two_leg(window, states, candidates, usable, settings, hint=hint)
     # the posterior ratio: the two-leg cost includes the new leg's velocity prior, which
     # costs a change |v|^2 / sigma_v^2 (without it, measured: more runs lost after a turn)
-    return 2.0 * (evaluate(window, settings.loss, states).cost - fit.cost), fit
+    return 2.0 * (evaluate(window, settings.loss, states).cost - fit.cost), fit, fit.change
 
 
 def confirmed_from_previous(
@@ -667,7 +728,7 @@ def confirmed_from_previous(
     confirmed = same.copy()
     other = np.flatnonzero(~same & np.isfinite(one.cost))
     if other.size:
-        ratio, _ = _two_leg_ratio(
+        ratio, _, _ = _two_leg_ratio(
             window.take(other),
             one.states[other],
             candidates,
@@ -688,14 +749,15 @@ def detect_leg_changes(
     fisher_prior: GaussianPrior | None,
     settings: FitSettings,
     previous: FloatArray | None = None,
-) -> LegChange | None:
+    hint: IndexArray | None = None,
+) -> LegAlarms:
     """The leg changes of a window: the score statistic at every candidate change scan
     (:func:`leg_test`); where its largest exceeds ``threshold``, the two-leg model is fitted
-    over the leg (:func:`best_two_leg`), and the change is accepted when the two-leg ratio
-    ``2 (C_one - C_two)`` (:func:`test_ratio` under a test loss of its own) exceeds
-    ``threshold`` too, and, given the previous scan's solutions, the change is found from
-    them as well (:func:`confirmed_from_previous`); the accepted rows' two-leg fits under the
-    filter's loss and their old legs folded there
+    over the leg (:func:`best_two_leg`, from ``hint`` where a run has one), and the change is
+    accepted when the two-leg ratio ``2 (C_one - C_two)`` (:func:`test_ratio` under a test
+    loss of its own) exceeds ``threshold`` too, and, given the previous scan's solutions, the
+    change is found from them as well (:func:`confirmed_from_previous`); the accepted rows'
+    two-leg fits under the filter's loss and their old legs folded there
     (:func:`~ppf_tma.core.filters.mle_two_leg.fold_old_leg`).
 
     :param window: the window (every run's row).
@@ -707,17 +769,24 @@ def detect_leg_changes(
     :param settings: how the two-leg model is fitted, and the test's loss.
     :param previous: ``(R, 4)`` the previous scan's solutions moved to this scan (None: no
         confirmation from them).
-    :returns: the accepted changes, or None.
+    :param hint: ``(R,)`` indices into ``candidates`` where a run's search starts (-1: the
+        coarse grid; None: the grid for every run).
+    :returns: the accepted changes and the alarms not accepted, with their searches' best
+        changes.
     """
+    unconfirmed = np.full(states.shape[0], -1, dtype=np.intp)
     if candidates.size == 0:
-        return None
+        return LegAlarms(None, unconfirmed)
     loss = settings.loss
     test = leg_test(window, states, candidates, valid, settings)
     runs = np.flatnonzero(test.statistic > threshold)
     if runs.size == 0:
-        return None
+        return LegAlarms(None, unconfirmed)
     sub, start = window.take(runs), states[runs]
-    ratio, two_leg = _two_leg_ratio(sub, start, candidates, valid[runs], test.take(runs), settings)
+    from_hint = None if hint is None else hint[runs]
+    ratio, two_leg, best = _two_leg_ratio(
+        sub, start, candidates, valid[runs], test.take(runs), settings, from_hint
+    )
     accepted = np.isfinite(ratio) & (ratio > threshold)
     if previous is not None and accepted.any():
         rows = np.flatnonzero(accepted)
@@ -731,8 +800,9 @@ def detect_leg_changes(
             test.take(runs[rows]),
             settings,
         )
+    unconfirmed[runs[~accepted]] = best[~accepted]
     if not accepted.any():
-        return None
+        return LegAlarms(None, unconfirmed)
     keep = np.flatnonzero(accepted)
     changed = runs[keep]
     if two_leg is not None:
@@ -744,14 +814,10 @@ def detect_leg_changes(
         None if fisher_prior is None else fisher_prior.take(changed),
         settings.velocity_sigma_mps,
     )
-    return LegChange(
-        changed,
-        fit.change,
-        fit.solution[:, :4],
-        new_leg,
-        test.statistic[changed],
-        ratio[keep],
+    change = LegChange(
+        changed, fit.change, fit.solution[:, :4], new_leg, test.statistic[changed], ratio[keep]
     )
+    return LegAlarms(change, unconfirmed)
 
 
 def _fit_pairs(
