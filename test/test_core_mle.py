@@ -22,7 +22,7 @@ from ppf_tma.core.filters import (
 )
 from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_solver import WARM_STEP_SIGMAS, levenberg_marquardt
-from ppf_tma.core.models import bearing_of, measure_bearings, wrap_angle
+from ppf_tma.core.models import bearing_of, measure_bearings, propagate_cv, wrap_angle
 from ppf_tma.core.montecarlo import CellSpec, run_chunk
 from ppf_tma.core.presets import load_scenario
 from ppf_tma.core.tracking import BearingInput, OdometrySample, Tracker, TrackerConfig
@@ -496,11 +496,12 @@ def _restarted_runs(flt: MaximumLikelihoodFilter, z: np.ndarray) -> list[np.ndar
 
 
 def test_restarts_wait_restart_converged_s_once_the_range_is_resolved() -> None:
-    """While a run's range sigma is above a tenth of its range it restarts on every scan
-    (``restart_s`` 30 at 60-s scans); once it is below, only after ``restart_converged_s``;
-    the runs keep their own schedules in a batch; ``restart_converged_s`` at most
-    ``restart_s`` restarts every scan."""
-    from ppf_tma.core.filters.mle import RESTART_RANGE_RATIO
+    """While a run's range sigma is above a tenth of its range (or its solution left its
+    basin within ``RESTART_SETTLE_S``) it restarts on every scan (``restart_s`` 30 at 60-s
+    scans); once it is below, only after ``restart_converged_s``; the runs keep their own
+    schedules in a batch; ``restart_converged_s`` at most ``restart_s`` restarts every
+    scan."""
+    from ppf_tma.core.filters.mle import RESTART_RANGE_RATIO, RESTART_SETTLE_S
 
     z = _bearings(3, seed=5)
     dense = _restarted_runs(_mle(3, restart_converged_s=30.0), z)
@@ -510,7 +511,8 @@ def test_restarts_wait_restart_converged_s_once_the_range_is_resolved() -> None:
     solve = flt._solve
 
     def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
-        resolved.append((flt._range_resolved().copy(), args[6].copy()))
+        calm = ~(args[3] - flt._last_jump_s < RESTART_SETTLE_S)
+        resolved.append((flt._range_resolved() & calm, args[6].copy()))
         return solve(*args, **kwargs)
 
     flt._solve = spy  # type: ignore[method-assign]
@@ -539,3 +541,25 @@ def test_a_run_without_a_bearing_keeps_its_restart_due() -> None:
     flt.initialise(z[:, 0], OWNSHIP[0], float(TIMES[0]))
     flt.step(z[:, 1], OWNSHIP[1], float(TIMES[1]), detected=np.array([True, False]))
     np.testing.assert_array_equal(flt._last_restart_s, [TIMES[1], TIMES[1]])
+
+
+def test_a_solution_that_leaves_its_basin_restarts_densely_again() -> None:
+    """A step whose solution ends more than ``MERGE_DISTANCE`` standard deviations from its
+    warm start (a restart won, a leg change) marks the run unsettled: it restarts every
+    ``restart_s`` for ``RESTART_SETTLE_S`` even with its range resolved (a spurious bearing
+    can put a young track in a basin near the ownship, whose small range looks resolved)."""
+    from ppf_tma.core.filters.mle import RESTART_SETTLE_S
+
+    z = _bearings(1, seed=5)
+    flt = _mle(1, restart_converged_s=600.0)
+    _run(flt, z, scans=45)
+    t = float(TIMES[44])
+    assert flt._range_resolved()[0] and flt._last_jump_s[0] == -math.inf
+    flt._last_restart_s[:] = t
+    assert not flt._restarts_due(t + 60.0)[0]
+    warm = propagate_cv(flt._state, 60.0)
+    moved = warm.copy()
+    moved[:, 0] += 4.0 * math.sqrt(flt._cov[0, 0, 0])
+    assert flt._jumped(warm, moved, 60.0)[0] and not flt._jumped(warm, warm, 60.0)[0]
+    flt._last_jump_s[:] = t
+    assert flt._restarts_due(t + 60.0)[0] and not flt._restarts_due(t + RESTART_SETTLE_S)[0]

@@ -36,16 +36,18 @@ best explains every bearing so far.
   history's arrays grow by doubling (amortised O(1) appends,
   :class:`~ppf_tma.core.filters.mle_history.HistoryBuffer`).
 * **Restarts** run on a run's scan when ``mle.restart_s`` has passed since its last scan that
-  had them (every scan at 40 s; every 30 s of a 1 Hz sonar) while its range is not resolved,
-  and when ``mle.restart_converged_s`` has passed once it is: its range standard deviation
-  (the covariance along the line of sight) below :data:`RESTART_RANGE_RATIO` of the range.
-  Restarts look for a lower basin of the cost while the bearings leave the range open; once
-  they fix it the warm start sits in the basin the restarts would find (issue 19's study at
-  a tenth of the range and 600 s: the one-leg solve's residuals -28 % over its 91 cells,
-  -46 % over ``benchmarks/mle_legs.py``'s, lost, RMS and NEES the same within their
-  intervals; at a fifth, a paper cell's RMS rose from 0.98 to 1.25 times its bound:
-  docs/benchmarks.md).  Each run keeps its own schedule, so its numbers do not depend on its
-  batch.
+  had them (every scan at 40 s; every 30 s of a 1 Hz sonar) until it has converged, and when
+  ``mle.restart_converged_s`` has passed once it has: its range standard deviation (the
+  covariance along the line of sight) below :data:`RESTART_RANGE_RATIO` of the range, and no
+  step in the last :data:`RESTART_SETTLE_S` that left its basin (a solution more than
+  :data:`~ppf_tma.core.filters.mle_solver.MERGE_DISTANCE` standard deviations from its warm
+  start: a restart that won, a leg change, a spurious bearing that moved a young track near
+  the ownship, whose small range looks resolved).  Restarts look for a lower basin of the
+  cost while the bearings leave the range open; once they fix it the warm start sits in the
+  basin the restarts would find (docs/benchmarks.md: issue 19's study and
+  ``benchmarks/mle_legs.py``, lost, RMS and NEES the same within their intervals; at a fifth
+  of the range a paper cell's RMS rose from 0.98 to 1.25 times its bound).  Each run keeps its
+  own schedule, so its numbers do not depend on its batch.
 * **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`; the steps in
   :mod:`~ppf_tma.core.filters.mle_leg_steps`): after the solve, when a test is due
   (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity change at every
@@ -114,6 +116,7 @@ from ppf_tma.core.filters.mle_leg_steps import LegFit, LegSteps
 from ppf_tma.core.filters.mle_legs import FitSettings
 from ppf_tma.core.filters.mle_segments import Legs
 from ppf_tma.core.filters.mle_solver import (
+    MERGE_DISTANCE,
     WARM_STEP_SIGMAS,
     levenberg_marquardt,
     spd_inverse,
@@ -128,6 +131,12 @@ from ppf_tma.core.noise import StudentT
 LEG_FIT_ITERATIONS_FACTOR = 2
 """A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
 RESTART_RANGE_RATIO = 0.1
+RESTART_SETTLE_S = 120.0
+"""A run whose step left its basin (:meth:`MaximumLikelihoodFilter._jumped`) restarts every
+``mle.restart_s`` for this long, resolved or not: a spurious bearing can move a young track
+to a basin near the ownship, whose small range looks resolved (the paper scenario, 5 %
+spurious bearings, seed 1 run 334, scan 25: the restarts of the next scan found the right
+basin again)."""
 """A run whose range standard deviation is below this fraction of its range has resolved its
 range: its restarts wait ``mle.restart_converged_s`` (:meth:`MaximumLikelihoodFilter.\
 _restarts_due`)."""
@@ -177,6 +186,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         self._fisher_prior: GaussianPrior | None = None
         self._legs = Legs.first(self.runs, 0.0)
         self._last_restart_s: FloatArray = np.full(self.runs, math.nan)
+        self._last_jump_s: FloatArray = np.full(self.runs, -math.inf)
 
     @classmethod
     def memory_bytes(cls, config: FilterConfig, runs: int = 1) -> int:
@@ -231,6 +241,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         self.leg_record.start(t)
         self._leg_steps.reset()
         self._last_restart_s = np.full(self.runs, t)
+        self._last_jump_s = np.full(self.runs, -math.inf)
         self.scans = 1
         self.last_iterations, self.last_residuals = solution.iterations, solution.residuals
         return self._estimate()
@@ -275,8 +286,10 @@ class MaximumLikelihoodFilter(BearingFilter):
                 states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
             window = self._window(history, t, prior, None, legs)
             cov = self._covariance(window, states, fisher, np.arange(self.runs))
+            jumped = self._jumped(warm, states, dt)
         self._commit(history, states, cov, prior, fisher, legs, own, t)
         self._last_restart_s[restart] = t
+        self._last_jump_s[jumped] = t
         if due:
             self._leg_steps.commit()
         if due:
@@ -357,14 +370,26 @@ class MaximumLikelihoodFilter(BearingFilter):
 
     def _restarts_due(self, t: float) -> BoolArray:
         """The runs whose restarts are due at ``t`` (``(R,)``): ``mle.restart_s`` has passed
-        since their last scan with restarts, or ``mle.restart_converged_s`` for a run whose
-        range is resolved (:meth:`_range_resolved`)."""
+        since their last scan with restarts, or ``mle.restart_converged_s`` for a run that has
+        converged: its range resolved (:meth:`_range_resolved`) and its solution in the same
+        basin for :data:`RESTART_SETTLE_S` (:meth:`_jumped`)."""
         options = self.config.mle
         since = t - self._last_restart_s
         due = ~(since < options.restart_s)
         if options.restart_converged_s > options.restart_s:
-            due &= ~(since < options.restart_converged_s) | ~self._range_resolved()
+            settled = ~(t - self._last_jump_s < RESTART_SETTLE_S) & self._range_resolved()
+            due &= ~(since < options.restart_converged_s) | ~settled
         return due
+
+    def _jumped(self, warm: FloatArray, states: FloatArray, dt: float) -> BoolArray:
+        """The runs whose step left the warm start's basin ``(R,)``: its solution (a restart's,
+        a leg change's) is more than :data:`~ppf_tma.core.filters.mle_solver.MERGE_DISTANCE`
+        standard deviations (of the last covariance moved to the scan) from the warm start (a
+        bearing moves it by 0.02-0.1)."""
+        cov = transition(dt) @ self._cov @ transition(dt).T
+        gap = states - warm
+        step, ok = spd_solve(cov, gap)
+        return np.asarray(ok & (np.add.reduce(gap * step, axis=-1) > MERGE_DISTANCE**2))
 
     def _range_resolved(self) -> BoolArray:
         """The runs whose last solution's range standard deviation (the covariance along the
