@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 from importlib.metadata import version
@@ -184,3 +185,23 @@ def test_run_takes_the_likelihood_through_its_filter(
     assert "ukf+student-t gate=5 noise=contaminated_5%" in capsys.readouterr().out
     (cell,) = json.loads(path.read_text())["cells"]
     assert cell["likelihood"] == "student-t" and cell["gate_sigma"] == 5.0
+
+
+def test_ros_bench_counts_the_trackers_cpu_per_bearing() -> None:
+    """A capacity rung reports the trackers' CPU per answered bearing (the process's utime
+    and stime between its start-up and the probe's result): a figure the machine's load does
+    not inflate the way it does the latency."""
+    import os
+    import time
+
+    before = rosbench.process_cpu_s(os.getpid())
+    assert before is not None
+    deadline = time.process_time() + 0.05
+    while time.process_time() < deadline:
+        pass
+    after = rosbench.process_cpu_s(os.getpid())
+    assert after is not None and after > before
+    assert rosbench.process_cpu_s(2**31 - 1) is None  # no such process
+    rung = {"tracker_cpu_s": 3.0, "warmup_answered": 1000, "received": 500}
+    assert rosbench.cpu_ms_per_bearing(rung) == 2.0
+    assert math.isnan(rosbench.cpu_ms_per_bearing({"received": 10}))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -33,6 +34,34 @@ from ppf_tma.launch.procs import pick_domain_id, python_cmd, ros_env, start_node
 
 SUSTAINED_SHARE = 0.99
 SUSTAINED_P99_MS = 1000.0
+
+
+def process_cpu_s(pid: int) -> float | None:
+    """User plus system CPU seconds of process *pid* and its threads so far (``utime`` and
+    ``stime`` of ``/proc/PID/stat``); None where there is no ``/proc`` or no such process.
+
+    :param pid: the process.
+    """
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2 :].split()  # after the command's name
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_ms_per_bearing(result: dict[str, Any]) -> float:
+    """The trackers' CPU per answered bearing, warm-up and timed part together, ms (NaN
+    when not measured): what one bearing costs the process whatever the machine's load.
+
+    :param result: a capacity rung's result (``tracker_cpu_s``, ``warmup_answered``,
+        ``received``).
+    """
+    cpu = result.get("tracker_cpu_s")
+    answered = result.get("warmup_answered", 0) + result.get("received", 0)
+    if cpu is None or not answered:
+        return math.nan
+    return 1e3 * float(cpu) / answered
 
 
 def _bench_run(
@@ -63,6 +92,7 @@ def _bench_run(
         for tracker in trackers:
             if tracker.wait_for("tracking with", 30.0) is None:
                 raise RuntimeError("tracker did not start:\n" + tracker.output())
+        started = [process_cpu_s(tracker.pid) for tracker in trackers]
         probe = start_node(
             python_cmd("-m", "ppf_tma.ros.bench_probe", *probe_args), env, name="bench_probe"
         )
@@ -70,6 +100,12 @@ def _bench_run(
         if line is None:
             raise RuntimeError("bench probe gave no result:\n" + probe.output())
         result: dict[str, Any] = json.loads(line[len("RESULT ") :])
+        ended = [process_cpu_s(tracker.pid) for tracker in trackers]
+        spent = [
+            e - s for e, s in zip(ended, started, strict=True) if e is not None and s is not None
+        ]
+        if len(spent) == len(trackers):  # the bench's CPU, not the start-up's
+            result["tracker_cpu_s"] = sum(spent)
         return result
     finally:
         stop_all([n for n in (probe, *trackers) if n is not None])
@@ -217,7 +253,8 @@ def _capacity(
             f"at 1 Hz ({warmup} s of bearings each first, in {res.get('warmup_wall_s', 0):.0f} "
             f"s{_lost_text(res.get('warmup_lost', 0))}): "
             f"{got}/{sent} answered, median {res.get('median_ms') or math.nan:.1f} ms, "
-            f"p99 {p99:.1f} ms -> {'sustained' if res['sustained'] else 'NOT sustained'}",
+            f"p99 {p99:.1f} ms, tracker CPU {cpu_ms_per_bearing(res):.2f} ms a bearing -> "
+            f"{'sustained' if res['sustained'] else 'NOT sustained'}",
             flush=True,
         )
         if not res["sustained"]:
