@@ -253,3 +253,43 @@ def test_throttle_state_is_bounded() -> None:
     for i in range(1000):
         throttle(f"kind{i}", "text")
     assert len(throttle) == 8
+
+
+def _old_odometry_covariances(output: TrackOutput, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """``messages._odometry_covariances`` as it was before the template and the slices."""
+    unknown = messages.UNKNOWN_VARIANCE
+    cov = np.asarray(output.covariance, dtype=np.float64)
+    velocity = np.array([[cov[1, 1], cov[1, 3]], [cov[3, 1], cov[3, 3]]])
+    pose = np.diag(np.full(6, unknown))
+    pose[np.ix_([0, 1], [0, 1])] = [[cov[0, 0], cov[0, 2]], [cov[2, 0], cov[2, 2]]]
+    vx, vy = float(output.state[1]), float(output.state[3])
+    speed2 = vx * vx + vy * vy
+    if speed2 > 0.0:
+        jacobian = np.array([-vy, vx]) / speed2
+        yaw_variance = float(jacobian @ velocity @ jacobian)
+        if math.isfinite(yaw_variance):
+            pose[5, 5] = min(yaw_variance, unknown)
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, s], [-s, c]])
+    twist = np.diag(np.full(6, unknown))
+    twist[np.ix_([0, 1], [0, 1])] = rot @ velocity @ rot.T
+    return pose.reshape(36), twist.reshape(36)
+
+
+def test_the_odometry_covariances_are_the_old_ones_bit_for_bit() -> None:
+    """The node's ``track/odom`` covariances (a template copied, the blocks sliced) are the
+    element-wise construction's, bit for bit, on random covariances, at rest and with NaN."""
+    rng = np.random.default_rng(5)
+    base = _output()
+    for k in range(300):
+        root = rng.normal(size=(4, 4)) * [100.0, 0.5, 100.0, 0.5]
+        state = rng.normal(0.0, [5000.0, 5.0, 5000.0, 5.0]) * (k % 50 != 0)  # some at rest
+        cov = root @ root.T
+        if k % 97 == 0:
+            cov[1, 1] = math.nan
+        out = dataclasses.replace(base, state=state, covariance=cov)
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        new = messages._odometry_covariances(out, yaw)
+        old = _old_odometry_covariances(out, yaw)
+        for a, b in zip(new, old, strict=True):
+            assert a.tobytes() == b.tobytes()

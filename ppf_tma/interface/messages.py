@@ -288,6 +288,11 @@ measure (a zero variance would claim certainty; robot_localization and RViz read
 "unknown")."""
 
 
+_UNKNOWN_6X6 = np.diag(np.full(6, UNKNOWN_VARIANCE))
+"""A 6x6 covariance that knows nothing (copied, then filled with what the estimate has)."""
+_UNKNOWN_6X6.flags.writeable = False
+
+
 def _odometry_covariances(output: TrackOutput, yaw: float) -> tuple[FloatArray, FloatArray]:
     """6x6 pose and twist covariances (row-major) of a 4x4 ``[x, vx, y, vy]`` covariance.
 
@@ -297,9 +302,9 @@ def _odometry_covariances(output: TrackOutput, yaw: float) -> tuple[FloatArray, 
     components the estimate does not have get :data:`UNKNOWN_VARIANCE`.
     """
     cov = np.asarray(output.covariance, dtype=np.float64)
-    velocity = np.array([[cov[1, 1], cov[1, 3]], [cov[3, 1], cov[3, 3]]])
-    pose = np.diag(np.full(6, UNKNOWN_VARIANCE))
-    pose[np.ix_([0, 1], [0, 1])] = [[cov[0, 0], cov[0, 2]], [cov[2, 0], cov[2, 2]]]
+    velocity = np.ascontiguousarray(cov[1::2, 1::2])  # [[vx vx, vx vy], [vy vx, vy vy]]
+    pose = _UNKNOWN_6X6.copy()
+    pose[0:2, 0:2] = cov[0::2, 0::2]  # [[x x, x y], [y x, y y]]
     vx, vy = float(output.state[1]), float(output.state[3])
     speed2 = vx * vx + vy * vy
     if speed2 > 0.0:
@@ -309,8 +314,8 @@ def _odometry_covariances(output: TrackOutput, yaw: float) -> tuple[FloatArray, 
             pose[5, 5] = min(yaw_variance, UNKNOWN_VARIANCE)
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, s], [-s, c]])
-    twist = np.diag(np.full(6, UNKNOWN_VARIANCE))
-    twist[np.ix_([0, 1], [0, 1])] = rot @ velocity @ rot.T
+    twist = _UNKNOWN_6X6.copy()
+    twist[0:2, 0:2] = rot @ velocity @ rot.T
     return pose.reshape(36), twist.reshape(36)
 
 
