@@ -602,7 +602,8 @@ def test_a_search_from_a_hint_climbs_to_the_grids_best_with_fewer_fits(
     """A repeated alarm's search starts from the last one's best (``hint``): from the grid's
     own best it returns the grid's fit to the bit, from a candidate three away it climbs to
     the same change, either with under half the grid's fits; a row without a hint searches
-    the grid whatever the others'."""
+    the grid whatever the others', and the climb of the others shares its solver calls (no
+    more calls than the grid alone)."""
     from ppf_tma.core.filters import mle_legs
     from ppf_tma.core.filters.mle_legs import FitSettings, best_two_leg
 
@@ -617,12 +618,13 @@ def test_a_search_from_a_hint_climbs_to_the_grids_best_with_fewer_fits(
         flt._history.present, flt._history.times_s, flt._legs.start_s, np.ones(3, bool), 3
     )
     settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, 3)
-    fits = [0]
+    fits, calls = [0], [0]
     fit_pairs = mle_legs._fit_pairs
 
-    def counted(window, states, change, rows, settings):  # type: ignore[no-untyped-def]
+    def counted(window, states, change, rows, settings, **options):  # type: ignore[no-untyped-def]
         fits[0] += rows.size
-        return fit_pairs(window, states, change, rows, settings)
+        calls[0] += 1
+        return fit_pairs(window, states, change, rows, settings, **options)
 
     monkeypatch.setattr(mle_legs, "_fit_pairs", counted)
     grid = best_two_leg(window, flt._state, candidates, valid, settings)
@@ -638,5 +640,9 @@ def test_a_search_from_a_hint_climbs_to_the_grids_best_with_fewer_fits(
     assert fits[0] < grid_fits / 2
     np.testing.assert_array_equal(near.change, grid.change)
     one = np.where(np.arange(3) == 0, at, -1)  # a hint for row 0, the grid for the others
+    calls[0] = 0
+    best_two_leg(window, flt._state, candidates, valid, settings)
+    grid_calls, calls[0] = calls[0], 0
     mixed = best_two_leg(window, flt._state, candidates, valid, settings, hint=one)
     np.testing.assert_array_equal(mixed.cost, grid.cost)
+    assert calls[0] <= grid_calls  # the climb's fits share the grid's solver calls

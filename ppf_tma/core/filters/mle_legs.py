@@ -21,6 +21,7 @@ others for target manoeuvres by Ru, Jilkov, Li and Bashi, IEEE Trans. AES 45(2),
 from __future__ import annotations
 
 import math
+from collections.abc import Generator
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -385,14 +386,7 @@ def best_two_leg(
     rows = np.arange(n)
     fits = _FitCache(window, states, candidates, usable, settings)
     if around is None:
-        centre = np.zeros(n, dtype=np.intp)
-        hinted = np.zeros(n, dtype=bool) if hint is None else hint >= 0
-        grid = np.flatnonzero(~hinted)
-        if grid.size:
-            centre[grid] = _grid(fits, grid, last)
-        if hinted.any():
-            assert hint is not None
-            centre[hinted] = _climb(fits, np.flatnonzero(hinted), hint[hinted], last)
+        centre = _search_centres(fits, n, last, hint)
         near = np.clip(centre[:, None] + LEG_SEARCH, 0, last)
     else:
         near = np.clip(around[:, None] + np.asarray(search, dtype=np.intp), 0, last)
@@ -478,16 +472,51 @@ def _at_mean_change(
     return LegFit(out_cost, out_change, out_sol, replace(two, tau_c=out_tau))
 
 
-def _grid(fits: _FitCache, rows: IndexArray, last: int) -> IndexArray:
-    """The coarse grid's best of ``rows`` and its refinements, halving the spacing down to
-    :data:`LEG_SEARCH`'s: each row's centre (an index into the candidates)."""
+Search = Generator[tuple[IndexArray, IndexArray], FloatArray, IndexArray]
+"""A search of some rows (:func:`_grid`, :func:`_climb`): it yields the candidates it asks
+for, ``(rows, index)`` (local to its rows), is sent their costs, and returns each row's
+centre (an index into the candidates)."""
+
+
+def _search_centres(fits: _FitCache, n: int, last: int, hint: IndexArray | None) -> IndexArray:
+    """Every row's centre: the coarse grid's (:func:`_grid`) for the rows without a hint,
+    the climb's from it (:func:`_climb`) for the others; the two searches run side by side,
+    each of their steps' fits in one solver call (:meth:`_FitCache.fit`: in a batch of runs
+    a call's cost is mostly its iterations, not its rows)."""
+    centre = np.zeros(n, dtype=np.intp)
+    hinted = np.zeros(n, dtype=bool) if hint is None else hint >= 0
+    searches: list[tuple[IndexArray, Search]] = []
+    if (~hinted).any():
+        grid = np.flatnonzero(~hinted)
+        searches.append((grid, _grid(grid.size, last)))
+    if hinted.any():
+        assert hint is not None
+        searches.append((np.flatnonzero(hinted), _climb(hint[hinted], last)))
+    asks = [next(search) for _, search in searches]
+    while searches:
+        asked = zip(searches, asks, strict=True)
+        fits.fit([(rows[local], index) for (rows, _), (local, index) in asked])
+        still, pending = [], []
+        for (rows, search), (local, index) in zip(searches, asks, strict=True):
+            try:
+                pending.append(search.send(fits.costs(index, rows[local])))
+                still.append((rows, search))
+            except StopIteration as done:
+                centre[rows] = done.value
+        searches, asks = still, pending
+    return centre
+
+
+def _grid(n: int, last: int) -> Search:
+    """The coarse grid's best of ``n`` rows and its refinements, halving the spacing down to
+    :data:`LEG_SEARCH`'s."""
     points = np.unique(np.linspace(0, last, min(LEG_GRID, last + 1)).round())
-    near = np.broadcast_to(points.astype(np.intp), (rows.size, points.size))
+    near = np.broadcast_to(points.astype(np.intp), (n, points.size))
     step = int(np.ceil(last / max(points.size - 1, 1)))
-    picked = np.arange(rows.size)
+    every = np.arange(n)
     while True:
-        cost = fits.costs(near, rows)
-        centre = near[picked, np.argmin(cost, axis=1)]
+        cost = yield every, near
+        centre = near[every, np.argmin(cost, axis=1)]
         if step <= LEG_SEARCH[-1]:
             return centre
         offsets = np.unique(np.linspace(-step, step, LEG_SEARCH.size).round())
@@ -495,16 +524,15 @@ def _grid(fits: _FitCache, rows: IndexArray, last: int) -> IndexArray:
         step = (step + 1) // 2  # halve the spacing around the best (a fast sonar)
 
 
-def _climb(fits: _FitCache, rows: IndexArray, start: IndexArray, last: int) -> IndexArray:
+def _climb(start: IndexArray, last: int) -> Search:
     """From each row's ``start``, the :data:`LEG_SEARCH` neighbourhood fitted and moved to its
-    best until the best is inside it (or at the candidates' end): each row's centre (an index
-    into the candidates).  A repeated alarm's search (the last scan's best, one bearing
-    more) instead of the coarse grid."""
+    best until the best is inside it (or at the candidates' end).  A repeated alarm's search
+    (the last scan's best, one bearing more) instead of the coarse grid."""
     centre = np.clip(start, 0, last)
-    active = np.arange(rows.size)
+    active = np.arange(start.size)
     for _ in range(last + 1):  # each move goes one way along a finite line of candidates
         near = np.clip(centre[active, None] + LEG_SEARCH, 0, last)
-        cost = fits.costs(near, rows[active])
+        cost = yield active, near
         best = near[np.arange(active.size), np.argmin(cost, axis=1)]
         moved = best != centre[active]
         centre[active] = best
@@ -545,23 +573,30 @@ class _FitCache:
     def costs(self, index: IndexArray, of: IndexArray | None = None) -> FloatArray:
         """The costs ``(m, S)`` of rows ``of`` (``(m,)``; None: every row, in order) at the
         candidates ``candidates[index]`` (``index`` ``(m, S)``; ``inf`` where not usable),
-        fitting those not fitted yet (:func:`_fit_pairs`, ``settings.max_rows`` fits per
-        call)."""
-        n = index.shape[0]
-        which = np.arange(n) if of is None else of
+        fitting those not fitted yet (:meth:`fit`)."""
+        which = np.arange(index.shape[0]) if of is None else of
+        self.fit([(which, index)])
         rows = np.repeat(which, index.shape[1])
         flat = index.reshape(-1)
-        todo = ~self.done[rows, flat]
-        if todo.any():
-            pairs = np.unique(np.stack([rows[todo], flat[todo]], axis=1), axis=0)
-            cost, fits = _fit_pairs(
-                self.window, self.states, self.candidates[pairs[:, 1]], pairs[:, 0], self.settings
-            )
-            self.cost[pairs[:, 0], pairs[:, 1]] = cost
-            self.solutions[pairs[:, 0], pairs[:, 1]] = fits
-            self.done[pairs[:, 0], pairs[:, 1]] = True
         ok = np.take_along_axis(self.usable[which], index, axis=1)
         return np.where(ok, self.cost[rows, flat].reshape(index.shape), np.inf)
+
+    def fit(self, requests: list[tuple[IndexArray, IndexArray]]) -> None:
+        """Fit every pair of the requests ``(rows (m,), index (m, S))`` not fitted yet, all in
+        one :func:`_fit_pairs` (``settings.max_rows`` fits per solver call): searches that
+        run side by side (:func:`_search_centres`) share their solver calls."""
+        rows = np.concatenate([np.repeat(r, i.shape[1]) for r, i in requests])
+        flat = np.concatenate([i.reshape(-1) for _, i in requests])
+        todo = ~self.done[rows, flat]
+        if not todo.any():
+            return
+        pairs = np.unique(np.stack([rows[todo], flat[todo]], axis=1), axis=0)
+        cost, fits = _fit_pairs(
+            self.window, self.states, self.candidates[pairs[:, 1]], pairs[:, 0], self.settings
+        )
+        self.cost[pairs[:, 0], pairs[:, 1]] = cost
+        self.solutions[pairs[:, 0], pairs[:, 1]] = fits
+        self.done[pairs[:, 0], pairs[:, 1]] = True
 
 
 @dataclass(frozen=True)
