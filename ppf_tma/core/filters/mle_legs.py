@@ -775,6 +775,50 @@ def confirmed_from_previous(
     return confirmed
 
 
+TAIL_BEARINGS = 4
+"""The newest bearings of a leg that raise an alarm (:func:`tail_alarms`) when they all lie
+beyond :data:`TAIL_SIGMAS` on one side of the one-leg solution."""
+TAIL_SIGMAS = 8.0
+"""How far (standard deviations) each of the :data:`TAIL_BEARINGS` newest bearings lies on one
+side of the one-leg solution for a tail alarm (:func:`tail_alarms`): where the Student-t
+``nu = 3`` loss's ``psi`` has fallen to 0.42 of its peak, past what the score test sees.  At 3
+sigma the alarm also fired inside the study's 222-s turns, before the arc had ended, and put
+the change early (geometry-8 under t8: 1.31 -> 1.54 times the bound, median NEES 5.0 -> 9.3);
+at 8 those cells are as before within their intervals (docs/filters.md, *a turn the score
+test does not see*)."""
+
+
+def tail_alarms(window: Window, states: FloatArray) -> BoolArray:
+    """The rows whose :data:`TAIL_BEARINGS` newest bearings all lie more than
+    :data:`TAIL_SIGMAS` standard deviations on one side of the one-leg solution ``(B,)``.
+
+    The score statistic (:func:`leg_scores`) is local: it weighs each residual by the loss's
+    ``psi``, which for the Student-t loss redescends (``nu = 3``: its largest at 1.7 sigma, a
+    residual of 10 sigma weighs a fifth of that).  A turn whose first bearings after it were
+    spurious, or that the test missed while its residuals were 2-4 sigma, is then never
+    seen: the one-leg solution stays on the old leg, the new leg's residuals grow past the
+    loss's peak and the statistic falls (issue 19's study, the +111 deg geometry under 10 %
+    spurious bearings, run 34: the statistic 6-8 while the error grew by 165 m a scan to
+    7.7 km; docs/filters.md, *a turn the score test does not see*).  The newest bearings all
+    on one side, far out, are what such a turn leaves, and what independent outliers rarely
+    do (four in a row beyond 8 sigma on one side: ``2 (p / 2)^4``, below ``1e-5`` a test at
+    10 % spurious bearings); the two-leg ratio, a cost and not a score (the loss grows with
+    the residual, it does not redescend), confirms it as it does the statistic's alarms.
+
+    :param window: the window (``B`` rows, the current leg's terms).
+    :param states: ``(B, 4)`` the one-leg solutions.
+    """
+    x, y = relative_positions(window, states)
+    r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
+    u = r * window.inv_sigma
+    present = window.present > 0.0
+    newest = present & (np.cumsum(present[:, ::-1], axis=1)[:, ::-1] <= TAIL_BEARINGS)
+    enough = np.add.reduce(newest, axis=1) == TAIL_BEARINGS
+    above = np.all(~newest | (u > TAIL_SIGMAS), axis=1)
+    below = np.all(~newest | (u < -TAIL_SIGMAS), axis=1)
+    return np.asarray(enough & (above | below))
+
+
 def detect_leg_changes(
     window: Window,
     states: FloatArray,
@@ -787,7 +831,8 @@ def detect_leg_changes(
     hint: IndexArray | None = None,
 ) -> LegAlarms:
     """The leg changes of a window: the score statistic at every candidate change scan
-    (:func:`leg_test`); where its largest exceeds ``threshold``, the two-leg model is fitted
+    (:func:`leg_test`); where its largest exceeds ``threshold``, or the newest bearings all lie
+    far on one side of the one-leg solution (:func:`tail_alarms`), the two-leg model is fitted
     over the leg (:func:`best_two_leg`, from ``hint`` where a run has one), and the change is
     accepted when the two-leg ratio ``2 (C_one - C_two)`` (:func:`test_ratio` under a test
     loss of its own) exceeds ``threshold`` too, and, given the previous scan's solutions, the
@@ -814,7 +859,8 @@ def detect_leg_changes(
         return LegAlarms(None, unconfirmed)
     loss = settings.loss
     test = leg_test(window, states, candidates, valid, settings)
-    runs = np.flatnonzero(test.statistic > threshold)
+    tail = tail_alarms(window, states) & valid.any(axis=1)
+    runs = np.flatnonzero((test.statistic > threshold) | tail)
     if runs.size == 0:
         return LegAlarms(None, unconfirmed)
     sub, start = window.take(runs), states[runs]
