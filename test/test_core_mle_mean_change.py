@@ -6,7 +6,7 @@ scan after it, and the fits' weights."""
 from __future__ import annotations
 
 import numpy as np
-from test_core_mle_legs import SIGMA, TURN_S, bearings, encounter, mle, run
+from helpers.mle_encounter import SIGMA, TURN_S, bearings, encounter, mle, run
 
 from ppf_tma.core.filters.mle_legs import MEAN_CHANGE_EDGE
 from ppf_tma.core.models import BearingNoise
