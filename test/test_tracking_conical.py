@@ -14,6 +14,7 @@ from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.conical import array_axes, cone_angle, side_of
 from ppf_tma.core.crlb import conical_bound, noise_bound
 from ppf_tma.core.crlb_manoeuvre import manoeuvre_bound
+from ppf_tma.core.filters.mle_solver import WARM_STEP_SIGMAS
 from ppf_tma.core.models import CONICAL, TRUE_NORTH, bearing_of
 from ppf_tma.core.montecarlo import run_study
 from ppf_tma.core.presets import load_presets
@@ -76,6 +77,15 @@ def track_sim(
     return tracker, outputs, truth, rejections
 
 
+def bearing_sd(output: TrackOutput) -> float:
+    """The standard deviation of the estimate's bearing from the ownship (radians), from its
+    covariance (state order east, east rate, north, north rate)."""
+    east, north = (output.state - output.ownship)[[0, 2]]
+    r2 = east * east + north * north
+    gradient = np.array([north / r2, 0.0, -east / r2, 0.0])  # d atan2(east, north)
+    return float(np.sqrt(gradient @ output.covariance @ gradient))
+
+
 def scenario_time(output: TrackOutput, sim: SimConfig) -> float:
     return output.time_s - sim.stamp_origin_s
 
@@ -94,12 +104,16 @@ def test_a_conical_contact_shows_its_mirror_until_the_turn_resolves_it() -> None
         # the two hypotheses are mirror images about the array's track (the ownship's leg)
         axis = float(array_axes(o.ownship))
         estimate, mirror = bearing_of(o.state - o.ownship), bearing_of(o.mirror_state - o.ownship)
+        # the same cone angle, up to the scan's solve stopping each hypothesis within
+        # WARM_STEP_SIGMAS of its minimum along every direction (the bearing's included)
         assert float(cone_angle(mirror, axis)) == pytest.approx(
-            float(cone_angle(estimate, axis)), abs=1e-4
+            float(cone_angle(estimate, axis)), abs=1e-4 + 2.0 * WARM_STEP_SIGMAS * bearing_sd(o)
         )
         assert side_of(mirror, axis) == -side_of(estimate, axis)
+        # at equal range, up to the scan's solve stopping each within WARM_STEP_SIGMAS of
+        # its minimum along every direction (the range's included)
         assert np.hypot(*(o.mirror_state - o.ownship)[[0, 2]]) == pytest.approx(
-            o.range_m, rel=1e-3
+            o.range_m, rel=1e-3, abs=2.0 * WARM_STEP_SIGMAS * o.range_sigma_m
         )
     resolved = [o for o in outputs if o.ambiguity_resolved]
     assert resolved, "the paper's 120 deg turn resolves the contact"
