@@ -29,6 +29,29 @@ from ppf_tma.core.filters.mle_two_leg import NewLeg
 from ppf_tma.core.filters.mle_window import solver_window
 
 
+def spread_fold(fisher: GaussianPrior, spread: FloatArray) -> GaussianPrior:
+    """The Fisher side of a new leg's prior, its covariance widened by the change time's
+    posterior spread ``S`` over the change scans a refit fitted
+    (:attr:`~ppf_tma.core.filters.mle_legs.LegFit.spread`): ``(L^-1 + S)^-1``, computed as
+    ``(I + L S)^-1 L`` (``L`` is singular after a change, ``S`` may be).
+
+    The fold conditions on the fitted change time; the covariance of the posterior mixture over
+    the change scans is ``sum_k w_k (P_k + (x_k - x_bar)(x_k - x_bar)^T)``.  Its spread term put
+    into the old leg's fold (rather than added once to the covariance) is shrunk by the new
+    leg's bearings as they come, as the posterior over the change sharpens.  Measured
+    (docs/studies.md, *geometry-5's NEES: the change time's posterior spread as covariance*):
+    the study's +111 deg geometry's median NEES 5.45 -> 4.64 (Gaussian), 6.17 -> 5.79 (t3),
+    4.45 -> 3.80 (10 % spurious), every estimate the same.
+
+    :param fisher: the fold's Fisher side (``n`` rows).
+    :param spread: ``(n, 4, 4)`` ``S``.
+    """
+    info = fisher.information
+    eye = np.broadcast_to(np.eye(info.shape[-1]), info.shape)
+    widened = np.asarray(np.linalg.solve(eye + info @ spread, info), dtype=np.float64)
+    return GaussianPrior(fisher.mean, 0.5 * (widened + np.swapaxes(widened, -1, -2)))
+
+
 @dataclass(frozen=True)
 class LegFit:
     """The solution a leg step of
@@ -240,6 +263,8 @@ class LegSteps:
             self.loss, before.previous_fisher.take(runs), self.config.prior.velocity_sigma_mps
         )
         require(new_leg.ok, self.name, "folding the old leg again failed", runs)
+        if two_leg.spread is not None:
+            new_leg = replace(new_leg, fisher=spread_fold(new_leg.fisher, two_leg.spread))
         at_scan = history.times_s[two_leg.change]
         # a change between two scans (a refit's mean change time) is a time of its own
         change_s = np.where(two_leg.tau_c == at_scan - t_ref, at_scan, t_ref + two_leg.tau_c)

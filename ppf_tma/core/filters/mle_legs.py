@@ -288,12 +288,16 @@ class LegFit:
     :param change: ``(n,)`` the window scan of its change.
     :param solution: ``(n, 6)`` ``[s, d]``.
     :param window: its two-leg window (``n`` rows).
+    :param spread: ``(n, 4, 4)`` the spread of the fits' states over the change scans a refit
+        fitted, under their posterior: ``sum_k w_k (x_k - x_bar)(x_k - x_bar)^T``
+        (:func:`_at_mean_change`), or None (a fit at one change scan).
     """
 
     cost: FloatArray
     change: IndexArray
     solution: FloatArray
     window: TwoLegWindow
+    spread: FloatArray | None = None
 
     @property
     def tau_c(self) -> FloatArray:
@@ -305,7 +309,11 @@ class LegFit:
     def take(self, rows: IndexArray) -> LegFit:
         """The given rows."""
         return LegFit(
-            self.cost[rows], self.change[rows], self.solution[rows], self.window.take(rows)
+            self.cost[rows],
+            self.change[rows],
+            self.solution[rows],
+            self.window.take(rows),
+            None if self.spread is None else self.spread[rows],
         )
 
     def fold(
@@ -429,7 +437,9 @@ def _at_mean_change(
     estimate jump between them; the posterior mean over them is the estimate of least mean
     square error (at the last scan the fits' posterior mean was 1.35 times the bound where
     the lowest cost was 1.55, the shipped refits 1.67: docs/studies.md, *the +111 deg
-    geometry's RMS*), and one fit at the mean change time gave the same (1.35)."""
+    geometry's RMS*), and one fit at the mean change time gave the same (1.35).  The fit
+    carries the fits' spread under the same weights (:attr:`LegFit.spread`): the refit widens
+    the old leg's fold by it (:func:`~ppf_tma.core.filters.mle_leg_steps.spread_fold`)."""
     n = near.shape[0]
     rows = np.arange(n)
     finite = np.isfinite(cost)
@@ -469,7 +479,11 @@ def _at_mean_change(
             fit_sol,
         )
     two = split_window(window, out_change, settings.velocity_sigma_mps, settings.turn_rate_rad_s)
-    return LegFit(out_cost, out_change, out_sol, replace(two, tau_c=out_tau))
+    # the change time's posterior spread of the states at t_ref (the mixture's second term)
+    fitted = solutions[rows[:, None], near][..., :4]
+    gap = fitted - np.einsum("rs,rsk->rk", weight, fitted)[:, None]
+    spread = np.einsum("rs,rsi,rsj->rij", weight, gap, gap)
+    return LegFit(out_cost, out_change, out_sol, replace(two, tau_c=out_tau), spread)
 
 
 Search = Generator[tuple[IndexArray, IndexArray], FloatArray, IndexArray]
