@@ -48,13 +48,8 @@ from ppf_tma.core.batch_runs import simulate_batch
 from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import BearingFilter, MaximumLikelihoodFilter, make_filter
 from ppf_tma.core.filters.mle_cost import evaluate
-from ppf_tma.core.filters.mle_legs import (
-    FitSettings,
-    best_two_leg,
-    leg_candidates,
-    leg_test,
-    test_ratio,
-)
+from ppf_tma.core.filters.mle_leg_search import FitSettings, best_two_leg
+from ppf_tma.core.filters.mle_legs import leg_candidates, leg_test, test_ratio
 from ppf_tma.core.manoeuvre import LEG_SEARCH_S, LEG_TURN_RATE_DEG_S
 from ppf_tma.core.models import wrap_angle
 from ppf_tma.core.noise import Huber, LikelihoodModel, StudentT
@@ -128,7 +123,7 @@ DETECTION_LOSSES: dict[str, LikelihoodModel | None] = {
     "t30": StudentT(30.0),
 }
 """The test losses ``--compare`` computes the score and the ratio with
-(:attr:`~ppf_tma.core.filters.mle_legs.FitSettings.test_loss`; ``score+ratio``: the filter's
+(:attr:`~ppf_tma.core.filters.mle_leg_search.FitSettings.test_loss`; ``score+ratio``: the filter's
 own Student-t nu = 3; ``huber3``: Huber's ``c = 3``, ``t10``, ``t30``: Student-t nu = 10, 30;
 each self-normalised, its ratio against its one-leg fit from the filter's solution)."""
 

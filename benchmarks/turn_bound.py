@@ -38,7 +38,7 @@ from ppf_tma.core.batch_runs import cell_filter, simulate_batch, track_batch
 from ppf_tma.core.crlb import bearing_of, prior_moments, truth_bound
 from ppf_tma.core.crlb_manoeuvre import bearing_parameter_jacobian
 from ppf_tma.core.filters.mle import MaximumLikelihoodFilter
-from ppf_tma.core.filters.mle_legs import two_leg_fits
+from ppf_tma.core.filters.mle_leg_search import two_leg_fits
 from ppf_tma.core.filters.mle_solver import levenberg_marquardt
 from ppf_tma.core.filters.mle_two_leg import split_window, two_leg_evaluate
 from ppf_tma.core.fisher import scan_information

@@ -13,8 +13,8 @@ import pytest
 from ppf_tma.core.batch_runs import run_chunk
 from ppf_tma.core.filters import mle_legs
 from ppf_tma.core.filters.mle_history import History
+from ppf_tma.core.filters.mle_leg_search import FitSettings
 from ppf_tma.core.filters.mle_legs import (
-    FitSettings,
     LegTest,
     confirmed_from_previous,
     leg_candidates,

@@ -25,8 +25,8 @@ from ppf_tma.core.filters import (
 )
 from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_history import History
+from ppf_tma.core.filters.mle_leg_search import FitSettings
 from ppf_tma.core.filters.mle_legs import (
-    FitSettings,
     leg_candidates,
     leg_scores,
     leg_test,
@@ -505,8 +505,8 @@ def test_a_search_fits_each_candidate_once_and_each_rows_fit_is_its_own(
     neighbours) fits each row at each candidate once, and the fit it returns for a row is that
     row's two-leg fit at the chosen change made alone, to the bit (the refinements came back
     to candidates fitted before: 17-22 % of the study's two-leg fits)."""
-    from ppf_tma.core.filters import mle_legs
-    from ppf_tma.core.filters.mle_legs import (
+    from ppf_tma.core.filters import mle_leg_search
+    from ppf_tma.core.filters.mle_leg_search import (
         FitSettings,
         best_two_leg,
         two_leg_fits,
@@ -529,7 +529,7 @@ def test_a_search_fits_each_candidate_once_and_each_rows_fit_is_its_own(
         seen.extend((s.tobytes(), int(c)) for s, c in zip(states, change, strict=True))
         return two_leg_fits(sub, loss, states, change, *args)
 
-    monkeypatch.setattr(mle_legs, "two_leg_fits", counted)
+    monkeypatch.setattr(mle_leg_search, "two_leg_fits", counted)
     fit = best_two_leg(window, flt._state, candidates, valid, settings)
     assert len(seen) == len(set(seen)) > 16 * 4
     for r in range(4):
@@ -552,8 +552,8 @@ def test_a_search_from_a_hint_climbs_to_the_grids_best_with_fewer_fits(
     the same change, either with under half the grid's fits; a row without a hint searches
     the grid whatever the others', and the climb of the others shares its solver calls (no
     more calls than the grid alone)."""
-    from ppf_tma.core.filters import mle_legs
-    from ppf_tma.core.filters.mle_legs import FitSettings, best_two_leg
+    from ppf_tma.core.filters import mle_leg_search
+    from ppf_tma.core.filters.mle_leg_search import FitSettings, best_two_leg
 
     times, own, target = encounter(60.0)
     k = int(np.searchsorted(times, TURN_S)) + 14
@@ -567,14 +567,14 @@ def test_a_search_from_a_hint_climbs_to_the_grids_best_with_fewer_fits(
     )
     settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, 3)
     fits, calls = [0], [0]
-    fit_pairs = mle_legs._fit_pairs
+    fit_pairs = mle_leg_search._fit_pairs
 
     def counted(window, states, change, rows, settings, **options):  # type: ignore[no-untyped-def]
         fits[0] += rows.size
         calls[0] += 1
         return fit_pairs(window, states, change, rows, settings, **options)
 
-    monkeypatch.setattr(mle_legs, "_fit_pairs", counted)
+    monkeypatch.setattr(mle_leg_search, "_fit_pairs", counted)
     grid = best_two_leg(window, flt._state, candidates, valid, settings)
     grid_fits, fits[0] = fits[0], 0
     at = np.searchsorted(candidates, grid.change)

@@ -1,5 +1,5 @@
 """A refit puts the leg change at its posterior mean change time, between scans
-(``best_two_leg``'s ``mean_change``, :func:`~ppf_tma.core.filters.mle_legs._at_mean_change`):
+(``best_two_leg``'s ``mean_change``, :func:`~ppf_tma.core.filters.mle_leg_search._at_mean_change`):
 the change of a noise-free turn at the turn's middle, the new leg's bearings those from the
 scan after it, and the fits' weights."""
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from helpers.mle_encounter import SIGMA, TURN_S, bearings, encounter, mle, run
 
-from ppf_tma.core.filters.mle_legs import MEAN_CHANGE_EDGE
+from ppf_tma.core.filters.mle_leg_search import MEAN_CHANGE_EDGE
 from ppf_tma.core.models import BearingNoise
 
 

@@ -1,6 +1,6 @@
 """A refit widens the old leg's fold on the covariance's side by the change time's posterior
 spread over the change scans it fitted (:func:`~ppf_tma.core.filters.mle_leg_steps.\
-spread_fold`, :attr:`~ppf_tma.core.filters.mle_legs.LegFit.spread`): the covariance of the
+spread_fold`, :attr:`~ppf_tma.core.filters.mle_leg_search.LegFit.spread`): the covariance of the
 posterior mixture over the change time, the estimates unchanged."""
 
 from __future__ import annotations

@@ -55,7 +55,7 @@ best explains every bearing so far.
   :func:`~ppf_tma.core.filters.mle_legs.leg_test`); when its largest exceeds ``legs.threshold`` the
   two-leg model is fitted over the leg (an alarm the ratio did not confirm at the last test, which
   repeats at this one with a bearing more, climbs from that search's best change instead of the
-  coarse grid: :func:`~ppf_tma.core.filters.mle_legs.best_two_leg`'s ``hint``), and when its
+  coarse grid: :func:`~ppf_tma.core.filters.mle_leg_search.best_two_leg`'s ``hint``), and when its
   likelihood ratio exceeds the threshold too the change is accepted: the run's state is the two-leg
   fit's (under the filter's loss), the old leg is folded into the new leg's prior (the position
   where the old leg ended, the velocity prior of a new track), the range prior no longer applies,
@@ -112,8 +112,8 @@ from ppf_tma.core.filters.mle_history import (
     transition,
     window_bytes,
 )
+from ppf_tma.core.filters.mle_leg_search import FitSettings
 from ppf_tma.core.filters.mle_leg_steps import LegFit, LegSteps
-from ppf_tma.core.filters.mle_legs import FitSettings
 from ppf_tma.core.filters.mle_segments import Legs
 from ppf_tma.core.filters.mle_solver import (
     MERGE_DISTANCE,

@@ -17,13 +17,9 @@ from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import require
 from ppf_tma.core.filters.mle_cost import GaussianPrior, Window
 from ppf_tma.core.filters.mle_history import History
-from ppf_tma.core.filters.mle_legs import (
-    FitSettings,
-    best_two_leg,
-    detect_leg_changes,
-    leg_candidates,
-)
-from ppf_tma.core.filters.mle_legs import LegFit as TwoLegFit
+from ppf_tma.core.filters.mle_leg_search import FitSettings, best_two_leg
+from ppf_tma.core.filters.mle_leg_search import LegFit as TwoLegFit
+from ppf_tma.core.filters.mle_legs import detect_leg_changes, leg_candidates
 from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
 from ppf_tma.core.filters.mle_two_leg import NewLeg
 from ppf_tma.core.filters.mle_window import solver_window
@@ -32,7 +28,7 @@ from ppf_tma.core.filters.mle_window import solver_window
 def spread_fold(fisher: GaussianPrior, spread: FloatArray) -> GaussianPrior:
     """The Fisher side of a new leg's prior, its covariance widened by the change time's
     posterior spread ``S`` over the change scans a refit fitted
-    (:attr:`~ppf_tma.core.filters.mle_legs.LegFit.spread`): ``(L^-1 + S)^-1``, computed as
+    (:attr:`~ppf_tma.core.filters.mle_leg_search.LegFit.spread`): ``(L^-1 + S)^-1``, computed as
     ``(I + L S)^-1 L`` (``L`` is singular after a change, ``S`` may be).
 
     The fold conditions on the fitted change time; the covariance of the posterior mixture over

@@ -5,7 +5,7 @@ A run's window holds the bearings of its current leg; those before the leg's sta
 folded into its prior (:func:`~ppf_tma.core.filters.mle_two_leg.fold_old_leg`).  The fold is
 linearised at the two-leg fit made when the change was accepted, a few scans into the new
 leg, and its change time is the one those scans showed.  So the change is fitted again
-(:func:`~ppf_tma.core.filters.mle_legs.best_two_leg` over the previous leg and the current
+(:func:`~ppf_tma.core.filters.mle_leg_search.best_two_leg` over the previous leg and the current
 one, the previous leg's own prior kept for it here) when the new leg holds
 :data:`REFRESH_GROWTH` times the bearings it held at the last fit, :data:`REFRESHES` times,
 while the previous leg's bearings are still in the window: the old leg is folded again at

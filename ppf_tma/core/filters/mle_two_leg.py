@@ -1,7 +1,8 @@
 """The two-leg model of the batch estimator (:mod:`~ppf_tma.core.filters.mle`): a target that
 changed its velocity once in the window, the turn between its legs, the model's cost, and the
 fold of the old leg into the new leg's priors when a change is accepted (the test and the
-search that decide it: :mod:`~ppf_tma.core.filters.mle_legs`).
+search that decide it: :mod:`~ppf_tma.core.filters.mle_legs`,
+:mod:`~ppf_tma.core.filters.mle_leg_search`).
 
 **The two-leg model.**  The unknown ``s = [X, VX, Y, VY]`` stays the state of the current
 leg at ``t_ref``; before the change time ``t_c`` the target moved with velocity ``v + d``
