@@ -498,6 +498,24 @@ def test_the_fold_keeps_the_information_of_a_fast_sonar() -> None:
     assert aged > 1.5 * full, (aged, full)
 
 
+def _search_after_turn(runs: int) -> tuple:
+    """``runs`` runs of the +60 degree encounter 14 scans after the turn began, never changing
+    leg (threshold 0): the filter, its window, the candidate scans, each run's, and the
+    two-leg search's settings."""
+    times, own, target = encounter(60.0)
+    k = int(np.searchsorted(times, TURN_S)) + 14
+    z = bearings(target - own, runs, 7, BearingNoise(SIGMA))
+    flt = mle(runs, threshold=0.0)
+    run(flt, z[:, : k + 1], times[: k + 1], own[: k + 1])
+    assert flt._history is not None
+    window = _window_at(flt)
+    candidates, valid = leg_candidates(
+        flt._history.present, flt._history.times_s, flt._legs.start_s, np.ones(runs, bool), 3
+    )
+    settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, 3)
+    return flt, window, candidates, valid, settings
+
+
 def test_a_search_fits_each_candidate_once_and_each_rows_fit_is_its_own(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -507,22 +525,11 @@ def test_a_search_fits_each_candidate_once_and_each_rows_fit_is_its_own(
     to candidates fitted before: 17-22 % of the study's two-leg fits)."""
     from ppf_tma.core.filters import mle_leg_search
     from ppf_tma.core.filters.mle_leg_search import (
-        FitSettings,
         best_two_leg,
         two_leg_fits,
     )
 
-    times, own, target = encounter(60.0)
-    k = int(np.searchsorted(times, TURN_S)) + 14
-    z = bearings(target - own, 4, 7, BearingNoise(SIGMA))
-    flt = mle(4, threshold=0.0)
-    run(flt, z[:, : k + 1], times[: k + 1], own[: k + 1])
-    assert flt._history is not None
-    window = _window_at(flt)
-    candidates, valid = leg_candidates(
-        flt._history.present, flt._history.times_s, flt._legs.start_s, np.ones(4, bool), 3
-    )
-    settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, 3)
+    flt, window, candidates, valid, settings = _search_after_turn(4)
     seen: list[tuple[bytes, int]] = []
 
     def counted(sub, loss, states, change, *args):  # type: ignore[no-untyped-def]
@@ -553,19 +560,9 @@ def test_a_search_from_a_hint_climbs_to_the_grids_best_with_fewer_fits(
     the grid whatever the others', and the climb of the others shares its solver calls (no
     more calls than the grid alone)."""
     from ppf_tma.core.filters import mle_leg_search
-    from ppf_tma.core.filters.mle_leg_search import FitSettings, best_two_leg
+    from ppf_tma.core.filters.mle_leg_search import best_two_leg
 
-    times, own, target = encounter(60.0)
-    k = int(np.searchsorted(times, TURN_S)) + 14
-    z = bearings(target - own, 3, 7, BearingNoise(SIGMA))
-    flt = mle(3, threshold=0.0)
-    run(flt, z[:, : k + 1], times[: k + 1], own[: k + 1])
-    assert flt._history is not None
-    window = _window_at(flt)
-    candidates, valid = leg_candidates(
-        flt._history.present, flt._history.times_s, flt._legs.start_s, np.ones(3, bool), 3
-    )
-    settings = FitSettings(flt.loss, PAPER.prior.velocity_sigma_mps, 20, 3)
+    flt, window, candidates, valid, settings = _search_after_turn(3)
     fits, calls = [0], [0]
     fit_pairs = mle_leg_search._fit_pairs
 
