@@ -131,15 +131,15 @@ from ppf_tma.core.noise import StudentT
 LEG_FIT_ITERATIONS_FACTOR = 2
 """A two-leg fit gets this many times ``mle.iterations`` Levenberg-Marquardt iterations."""
 RESTART_RANGE_RATIO = 0.1
+"""A run whose range standard deviation is below this fraction of its range has resolved its
+range: its restarts wait ``mle.restart_converged_s`` (:meth:`MaximumLikelihoodFilter.\
+_restarts_due`)."""
 RESTART_SETTLE_S = 120.0
 """A run whose step left its basin (:meth:`MaximumLikelihoodFilter._jumped`) restarts every
 ``mle.restart_s`` for this long, resolved or not: a spurious bearing can move a young track
 to a basin near the ownship, whose small range looks resolved (the paper scenario, 5 %
 spurious bearings, seed 1 run 334, scan 25: the restarts of the next scan found the right
 basin again)."""
-"""A run whose range standard deviation is below this fraction of its range has resolved its
-range: its restarts wait ``mle.restart_converged_s`` (:meth:`MaximumLikelihoodFilter.\
-_restarts_due`)."""
 
 
 class MaximumLikelihoodFilter(BearingFilter):
@@ -292,7 +292,6 @@ class MaximumLikelihoodFilter(BearingFilter):
         self._last_jump_s[jumped] = t
         if due:
             self._leg_steps.commit()
-        if due:
             self.leg_record.tested(t)
         if revised is not None:
             self.leg_record.revise(revised, legs.start_s[revised], t)
