@@ -412,11 +412,7 @@ def _one_quality(
 ) -> SolutionQuality:
     """The state of one estimate (:func:`solution_quality`'s rule on scalars: comparisons
     and products of ``float64`` values are the arrays')."""
-    sigma = thresholds.residual_sigmas
-    consistent = bool(
-        abs(tests.rate_rad_s) <= sigma * tests.rate_sigma_rad_s
-        and abs(tests.bias_rad) <= sigma * tests.bias_sigma_rad
-    )
+    consistent = bool(tests.consistent(thresholds.residual_sigmas))
     solid = (
         bool(fraction <= thresholds.solid)
         and consistent
