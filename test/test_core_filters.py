@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers.step_contract import BAD_STEP_INPUTS
 
 from ppf_tma.core.filters import (
     FilterConfig,
@@ -186,21 +187,7 @@ def _ready_filter() -> PossibilityParticleFilter:
     return flt
 
 
-@pytest.mark.parametrize(
-    ("kwargs", "message"),
-    [
-        ({"bearing_rad": math.nan}, "bearing_rad must be finite"),
-        ({"bearing_rad": math.inf}, "bearing_rad must be finite"),
-        ({"bearing_rad": [1.0, 2.0]}, "bearing_rad must be a scalar"),
-        ({"ownship": np.zeros(3)}, "ownship must have shape"),
-        ({"ownship": np.array([0, math.nan, 0, 0])}, "ownship state must be finite"),
-        ({"time_s": 0.0}, "dt_s must be finite and > 0"),
-        ({"time_s": -5.0}, "dt_s must be finite and > 0"),
-        ({"time_s": math.nan}, "time_s must be finite"),
-        ({"sigma_rad": 0.0}, "sigma_rad must be finite and > 0"),
-        ({"sigma_rad": -0.1}, "sigma_rad must be finite and > 0"),
-    ],
-)
+@pytest.mark.parametrize(("kwargs", "message"), BAD_STEP_INPUTS)
 def test_bad_step_inputs_raise_clear_errors(kwargs: dict[str, object], message: str) -> None:
     args: dict[str, object] = {
         "bearing_rad": 1.0,

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers.step_contract import BAD_STEP_INPUTS
 
 from ppf_tma.core.filters import (
     FILTERS,
@@ -159,21 +160,7 @@ def test_monte_carlo_drives_every_kalman_filter(name: str) -> None:
         np.testing.assert_array_equal(errors, map_errors)  # Gaussian: MAP = mean
 
 
-@pytest.mark.parametrize(
-    ("kwargs", "message"),
-    [
-        ({"bearing_rad": math.nan}, "bearing_rad must be finite"),
-        ({"bearing_rad": math.inf}, "bearing_rad must be finite"),
-        ({"bearing_rad": [1.0, 2.0]}, "bearing_rad must be a scalar"),
-        ({"ownship": np.zeros(3)}, "ownship must have shape"),
-        ({"ownship": np.array([0, math.nan, 0, 0])}, "ownship state must be finite"),
-        ({"time_s": 0.0}, "dt_s must be finite and > 0"),
-        ({"time_s": -5.0}, "dt_s must be finite and > 0"),
-        ({"time_s": math.nan}, "time_s must be finite"),
-        ({"sigma_rad": 0.0}, "sigma_rad must be finite and > 0"),
-        ({"sigma_rad": -0.1}, "sigma_rad must be finite and > 0"),
-    ],
-)
+@pytest.mark.parametrize(("kwargs", "message"), BAD_STEP_INPUTS)
 @pytest.mark.parametrize("name", KALMAN)
 def test_bad_step_inputs_raise_the_particle_filters_errors(
     name: str, kwargs: dict[str, object], message: str
