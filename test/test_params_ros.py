@@ -7,12 +7,12 @@ the node's name (``tracker:``, as the files were before) is shown not to reach t
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
+from helpers.result_lines import result_line
 
 from ppf_tma.interface.params import SIM_SCHEMA, TRACKER_SCHEMA, load_params_file
 from ppf_tma.launch.nodes import config_file, node_command
@@ -40,7 +40,7 @@ def _read_back(nodes: list[NodeProcess], env: dict[str, str], names: list[str]) 
     line = helper.wait_for(r"^RESULT ", 120.0)
     assert line is not None, helper.output()[-3000:]
     assert helper.wait(30.0) == 0, helper.output()[-3000:]
-    return json.loads(line[len("RESULT ") :])
+    return result_line(line)
 
 
 @pytest.mark.timeout(240)

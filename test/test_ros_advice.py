@@ -3,13 +3,12 @@ same messages, and a bad request answered with the reason (the node keeps servin
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
-from typing import Any
 
 import pytest
 from helpers import advice_inputs as inputs
+from helpers.result_lines import last_result
 
 from ppf_tma.interface.default_tracker import default_tracker_config
 from ppf_tma.launch.nodes import config_file, node_command
@@ -17,14 +16,6 @@ from ppf_tma.launch.procs import python_cmd, ros_env, start_node, stop_all
 
 HELPER = Path(__file__).parent / "helpers" / "ros_advice.py"
 pytestmark = pytest.mark.ros
-
-
-def _result(lines: list[str]) -> dict[str, Any]:
-    for line in reversed(lines):
-        if line.startswith("RESULT "):
-            data: dict[str, Any] = json.loads(line[len("RESULT ") :])
-            return data
-    raise AssertionError("no RESULT")
 
 
 @pytest.mark.timeout(300)
@@ -40,7 +31,7 @@ def test_advise_leg_serves_the_core_advice(tmp_path: Path, ros_domain: int) -> N
         if code is None:
             stop_all([helper])
         assert code == 0, helper.output()[-3000:]
-        result = _result(helper.lines())
+        result = last_result(helper.lines(), "no RESULT")
     finally:
         codes = stop_all([tracker])
     assert codes["tracker"] == 0, tracker.output()[-3000:]
@@ -82,7 +73,7 @@ def test_the_managed_tracker_serves_advise_leg_too(tmp_path: Path, ros_domain: i
         if code is None:
             stop_all([probe])
         assert code == 0, probe.output()[-3000:]
-        result = _result(probe.lines())
+        result = last_result(probe.lines(), "no RESULT")
     finally:
         stop_all([tracker])
     assert result["ok"] is True and result["estimates"] == 6, result

@@ -10,11 +10,11 @@ a ``ClockQoS`` publisher too.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers.result_lines import result_line
 
 from ppf_tma.interface.probe_lines import parse_line
 from ppf_tma.launch.launch_files import node_launch_command
@@ -35,7 +35,7 @@ def _listen(env: dict[str, str], start: Any) -> dict[str, Any]:
         nodes += start()
         line = probe.wait_for("^RESULT ", timeout=60)
         assert line is not None, probe.output() + "".join(n.output() for n in nodes[1:])
-        result: dict[str, Any] = json.loads(line[len("RESULT ") :])
+        result: dict[str, Any] = result_line(line)
         return result
     finally:
         stop_all(nodes)
@@ -97,7 +97,7 @@ def test_our_clock_subscription_hears_a_clockqos_publisher(
         )
         line = listener.wait_for("^RESULT ", timeout=40)
         assert line is not None, listener.output()
-        result = json.loads(line[len("RESULT ") :])
+        result = result_line(line)
         assert result["counts"]["best_effort"] >= 20, result
         assert result["counts"]["reliable"] == 0, result  # incompatible QoS: nothing
         stop_all([listener])

@@ -3,12 +3,12 @@ contact on ``/diagnostics`` (loopback DDS, its own domain)."""
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers.result_lines import last_result
 
 from ppf_tma.core.quality import QUALITY_NAMES
 from ppf_tma.launch.nodes import config_file, node_command
@@ -40,7 +40,7 @@ def test_gated_bearings_are_counted_on_diagnostics(
     finally:
         codes = stop_all([n for n in (tracker, probe) if n is not None])
     assert codes["tracker"] == 0, tracker.output()[-3000:]
-    result = _result(probe.lines() if probe else [])
+    result = _probe_result(probe.lines() if probe else [])
     print(result)
     assert result["estimates"] == 49, result
     status = result["contact"]
@@ -54,9 +54,8 @@ def test_gated_bearings_are_counted_on_diagnostics(
     assert math.isfinite(float(status["bearing rate residual deg/min"])), status
 
 
-def _result(lines: list[str]) -> dict[str, Any]:
-    for line in reversed(lines):
-        if line.startswith("RESULT "):
-            data: dict[str, Any] = json.loads(line[len("RESULT ") :])
-            return data
-    raise AssertionError("the probe gave no RESULT:\n" + "\n".join(lines[-30:]))
+def _probe_result(lines: list[str]) -> dict[str, Any]:
+    result: dict[str, Any] = last_result(
+        lines, "the probe gave no RESULT:\n" + "\n".join(lines[-30:])
+    )
+    return result

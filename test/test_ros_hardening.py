@@ -7,13 +7,13 @@ clock and stamps jump back.  The load comes from helper processes (``test/helper
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Any
 
 import pytest
 from helpers.best_effort import enough
+from helpers.result_lines import node_result
 
 from ppf_tma.interface.probe_lines import parse_line
 from ppf_tma.launch.launch_files import node_launch_command
@@ -21,14 +21,6 @@ from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, s
 
 HELPERS = Path(__file__).parent / "helpers"
 pytestmark = pytest.mark.ros
-
-
-def _result(node: NodeProcess) -> dict[str, Any]:
-    for line in reversed(node.lines()):
-        if line.startswith("RESULT "):
-            data: dict[str, Any] = json.loads(line[len("RESULT ") :])
-            return data
-    raise AssertionError(f"{node.name} gave no RESULT:\n{node.output()[-3000:]}")
 
 
 def _rss_mb(pid: int) -> float:
@@ -66,7 +58,7 @@ def test_a_storm_on_one_contact_does_not_starve_another(env: dict[str, str]) -> 
         flood = _helper(env, "ros_flood.py", "storm", "--duration", "30", timeout=120.0)
     finally:
         codes = stop_all([tracker])
-    res = _result(flood)
+    res = node_result(flood)
     print(
         f"storm: {res['storm_sent']} sent, {res['storm_estimates']} estimates; victim "
         f"{res['victim_estimates']}/{res['victim_sent']} in {res['seconds']:.1f} s"
@@ -104,14 +96,15 @@ def test_huge_or_junk_contact_ids_bound_memory_and_log_and_lock_nobody_out(
         codes = stop_all([tracker])
     print(
         f"100 kB ids: tracker RSS {before_mb:.0f} -> {after_mb:.0f} MB, log "
-        f"+{after_log - before_log} chars; 200 junk ids: log +{junk_log} chars; {_result(junk)}"
+        f"+{after_log - before_log} chars; 200 junk ids: log +{junk_log} chars; "
+        f"{node_result(junk)}"
     )
-    assert _result(ids)["sent"] == 1500 and codes["tracker"] == 0
+    assert node_result(ids)["sent"] == 1500 and codes["tracker"] == 0
     assert after_mb - before_mb < 10.0
     assert after_log - before_log < 20_000
     assert "max_contact_id_bytes = 256" in tracker.output()
     assert junk_log < 20_000
-    res = _result(junk)
+    res = node_result(junk)
     assert res["real_estimates"] >= 0.8 * res["real_sent"], (res, tracker.output()[-3000:])
     assert "evicted" in tracker.output()
 
@@ -125,7 +118,7 @@ def test_the_odometry_hold_runs_on_wall_time_with_sim_time_and_no_clock(
         helper = _helper(env, "ros_sequences.py", "hold", timeout=60.0)
     finally:
         stop_all([tracker])
-    after = _result(helper)["estimate_after_s"]
+    after = node_result(helper)["estimate_after_s"]
     print(f"held bearing answered after {after} s")
     assert after is not None, tracker.output()
     assert 0.4 <= after < 3.0, after  # odom_wait_s = 0.5 wall seconds, then extrapolated
@@ -140,7 +133,7 @@ def test_a_contact_keeps_and_names_its_filter_and_absurd_odometry_is_logged(
         helper = _helper(env, "ros_sequences.py", "filter", timeout=60.0)
     finally:
         stop_all([tracker])
-    res = _result(helper)
+    res = node_result(helper)
     assert res["set"] is True
     assert res["old"] == ["ppf", "ppf", "ppf"], res
     assert res["new"] == ["pf"], res

@@ -17,6 +17,7 @@ from typing import Any
 
 import pytest
 import yaml
+from helpers.result_lines import result_line
 
 from ppf_tma.launch.nodes import config_file
 from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, stop_all, venv_exe
@@ -39,7 +40,7 @@ def _calls(env: dict[str, str], node: str, ops: list[Any]) -> list[Any]:
     try:
         line = helper.wait_for("^RESULT ", 90.0)
         assert line is not None, helper.output()
-        result: list[Any] = json.loads(line[len("RESULT ") :])
+        result: list[Any] = result_line(line)
         assert result is not None, f"{node} answered no parameter service"
         return result
     finally:

@@ -12,11 +12,11 @@ fails ``configure`` and stays unconfigured; one started with ``autostart`` (thro
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers.result_lines import last_result
 
 from ppf_tma.launch.launch_files import launch_file
 from ppf_tma.launch.nodes import config_file, node_command
@@ -27,10 +27,8 @@ pytestmark = pytest.mark.ros
 
 
 def _steps(probe: NodeProcess, others: str) -> dict[str, dict[str, Any]]:
-    for line in probe.lines():
-        if line.startswith("RESULT "):
-            return {s["step"]: s for s in json.loads(line[len("RESULT ") :])}
-    raise AssertionError(probe.output() + "\n" + others)
+    steps = last_result(probe.lines(), probe.output() + "\n" + others)
+    return {s["step"]: s for s in steps}
 
 
 def _run(env: dict[str, str], tracker_cmd: list[str], mode: str, wait_s: float = 150.0) -> Any:

@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from helpers.best_effort import answered, consecutive_scans, enough, stamp_key
 from helpers.configs import PPF
+from helpers.result_lines import results as probe_results
 from helpers.ros_input_probe import good_input
 
 from ppf_tma.core.montecarlo import simulate_runs
@@ -207,7 +208,6 @@ def test_clock_published(run: RunRecords) -> None:
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[str, Any]:
-    import json
 
     tmp = tmp_path_factory.mktemp("ros_inputs")
     env = ros_env(ros_domain, log_dir=tmp / "ros_log")
@@ -221,11 +221,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[st
         alive = tracker.returncode is None
     finally:
         codes = stop_all([n for n in (probe, tracker) if n is not None])
-    results = {}
-    for line in probe.lines():
-        if line.startswith("RESULT "):
-            item = json.loads(line[len("RESULT ") :])
-            results[item["phase"]] = item["data"]
+    results = {item["phase"]: item["data"] for item in probe_results(probe.lines())}
     return {
         "done": done,
         "alive": alive,

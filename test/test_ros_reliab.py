@@ -7,7 +7,6 @@ from the ROS-free feed over the same messages (``test/helpers/reliab_inputs.py``
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import replace
@@ -18,6 +17,7 @@ import numpy as np
 import pytest
 from helpers import reliab_inputs as inputs
 from helpers.configs import PPF
+from helpers.result_lines import node_result
 
 from ppf_tma.core.tracking import TrackerConfig
 from ppf_tma.core.tracking.memory import contact_bytes, filters_room_bytes
@@ -28,14 +28,6 @@ from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, s
 
 HELPER = Path(__file__).parent / "helpers" / "ros_reliab.py"
 pytestmark = pytest.mark.ros
-
-
-def _result(node: NodeProcess) -> dict[str, Any]:
-    for line in reversed(node.lines()):
-        if line.startswith("RESULT "):
-            data: dict[str, Any] = json.loads(line[len("RESULT ") :])
-            return data
-    raise AssertionError(f"{node.name} gave no RESULT:\n{node.output()[-3000:]}")
 
 
 def _status_kb(pid: int, key: str) -> int:
@@ -59,7 +51,7 @@ def _helper(env: dict[str, str], *args: str, timeout: float) -> dict[str, Any]:
     if code is None:
         stop_all([helper])
     assert code == 0, helper.output()[-3000:]
-    return _result(helper)
+    return node_result(helper)
 
 
 @pytest.fixture

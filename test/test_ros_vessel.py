@@ -12,12 +12,12 @@ shipped parameters, and the sim publishing its odometry in ``odom`` (a robot's f
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import pytest
+from helpers.result_lines import last_result
 
 from ppf_tma.core.datum import GeoPoint
 from ppf_tma.interface.geodesy import LocalFrame
@@ -30,14 +30,6 @@ HELPERS = Path(__file__).parent / "helpers"
 pytestmark = pytest.mark.ros
 SCANS = 49
 DATUM = "43.0, 5.9"
-
-
-def _result(probe: Any, outputs: str) -> dict[str, Any]:
-    for line in probe.lines():
-        if line.startswith("RESULT "):
-            parsed: dict[str, Any] = json.loads(line[len("RESULT ") :])
-            return parsed
-    raise AssertionError(probe.output() + "\n" + outputs)
 
 
 def _run(work: Path, env: dict[str, str], trackers: dict[str, Any], sim: dict[str, Any]) -> Any:
@@ -65,7 +57,8 @@ def _run(work: Path, env: dict[str, str], trackers: dict[str, Any], sim: dict[st
         session.stop()
     outputs = "\n".join(f"--- {p.name}\n{p.output()[-3000:]}" for p in processes)
     assert probe is not None
-    return {"codes": codes, "outputs": outputs, **_result(probe, outputs)}
+    result = last_result(probe.lines(), probe.output() + "\n" + outputs)
+    return {"codes": codes, "outputs": outputs, **result}
 
 
 @pytest.fixture(scope="module")

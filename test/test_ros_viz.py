@@ -8,13 +8,13 @@ accepted once ``accept_any_odom_frame`` is set at run time.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from helpers.result_lines import last_result
 
 from ppf_tma.interface.markers import DELETE, DELETEALL, NAMESPACES, marker_id
 from ppf_tma.launch.nodes import config_file, node_command
@@ -41,11 +41,7 @@ def viz(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> dict[str, 
     finally:
         codes = stop_all([n for n in (probe, tracker) if n is not None])
     assert probe is not None
-    result = None
-    for line in probe.lines():
-        if line.startswith("RESULT "):
-            result = json.loads(line[len("RESULT ") :])
-    assert result is not None, probe.output() + "\n--- tracker\n" + tracker.output()
+    result = last_result(probe.lines(), probe.output() + "\n--- tracker\n" + tracker.output())
     return {"codes": codes, "tracker_output": tracker.output(), **result}
 
 
