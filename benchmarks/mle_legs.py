@@ -3,15 +3,19 @@ false leg changes, at 40 s and at 1 Hz, under Gaussian, Student-t nu=3 and 5 % s
 bearings; and the comparison of the leg-change detectors.
 
     .venv/bin/python benchmarks/mle_legs.py --runs 100 --motions cv,turn60,turn-60,turn30 \
---noises gaussian,t3,c5 [--interval 1] [--filters default,mle+student-t] [--json out.json]
+--noises gaussian,t3,c5 [--interval 40,1] [--hours H] [--filters default,mle+student-t] \
+[--json out.json]
     .venv/bin/python benchmarks/mle_legs.py --compare --runs 100 --noises gaussian,t3,c5
 
 The encounter, the bound and the figures are :mod:`imm_manoeuvre`'s (presets
 ``manoeuvre_cv``, ``manoeuvre60``, ``manoeuvre30``; ``turnA`` any signed angle; lost = final
 error > 1 km with its Wilson interval, final RMS and median with bootstrap intervals, NEES
 mean and median over the last 30 scans' worth of time, the delay of the first leg change
-after the turn's start and the false ones per 10 h of track), here with a noise per cell and
-the scan interval ``--interval`` (the same 4800 s of track: 120 scans at 40 s, 4800 at 1 Hz).
+after the turn's start and the false ones per 10 h of track, here with the exact Poisson 95 %
+interval of that rate), with a noise per cell and the scan intervals ``--interval`` (a comma
+list; the same 4800 s of track: 120 scans at 40 s, 4800 at 1 Hz; the delay also in seconds).
+``--hours H`` makes the track ``H`` hours long instead (the encounter's last legs held: the
+ranges open after the 4800 s, to about 60 km at 10 h; a turn stays at 2400 s).
 ``default`` is the tracker's shipped configuration (``--filters default``).
 
 ``--compare`` runs ``mle+student-t`` without detection on every motion and noise and, at every
@@ -40,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import chi2
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from imm_manoeuvre import TURN_START_S, figures, leg_figures, row, scenario, track_runs
@@ -68,12 +73,21 @@ CUSUM_DRIFT = 0.5
 CUSUM_CLIP = 3.0
 
 
-def at_interval(sc: Scenario, interval_s: float) -> Scenario:
-    """The scenario with bearings every ``interval_s`` over the same time."""
-    if interval_s == sc.scan_interval_s:
+def at_interval(sc: Scenario, interval_s: float, hours: float = 0.0) -> Scenario:
+    """The scenario with bearings every ``interval_s`` over the same time, or over ``hours``
+    hours (0: the same time)."""
+    duration = 3600.0 * hours if hours > 0.0 else sc.scan_interval_s * sc.scans
+    scans = round(duration / interval_s)
+    if interval_s == sc.scan_interval_s and scans == sc.scans:
         return sc
-    duration = sc.scan_interval_s * sc.scans
-    return dataclasses.replace(sc, scan_interval_s=interval_s, scans=int(duration / interval_s))
+    return dataclasses.replace(sc, scan_interval_s=interval_s, scans=scans)
+
+
+def poisson_interval(count: int, level: float = 0.95) -> tuple[float, float]:
+    """The exact (Garwood) interval of a Poisson mean from an observed ``count``."""
+    alpha = 1.0 - level
+    low = 0.0 if count == 0 else 0.5 * float(chi2.ppf(alpha / 2.0, 2 * count))
+    return low, 0.5 * float(chi2.ppf(1.0 - alpha / 2.0, 2 * count + 2))
 
 
 OVERRIDES: dict[str, Any] = {}
@@ -110,6 +124,15 @@ def run_cell(sc: Scenario, spelling: str, noise: str, runs: int, seed: int) -> d
     )
     if "delay_scans_median" in cell:
         cell["delay_s_median"] = cell["delay_scans_median"] * sc.scan_interval_s
+    false = cell.get("false_legs", cell.get("false_legs_before_turn"))
+    if false is not None and false:
+        per_10h = cell["false_per_10h"] / false  # 10 h over the track's hours
+        cell["false_per_10h_ci"] = [per_10h * v for v in poisson_interval(false)]
+    elif false is not None:
+        times = sc.scan_times
+        end = times[-1] if sc.name == "cv" else TURN_START_S - sc.scan_interval_s
+        hours = runs * (end - times[0]) / 3600.0
+        cell["false_per_10h_ci"] = [10.0 * v / hours for v in poisson_interval(0)]
     return cell
 
 
@@ -200,9 +223,7 @@ def detector_alarms(sc: Scenario, noise: str, runs: int, seed: int) -> dict[str,
                 fit = best_two_leg(sub, start, candidates, valid[todo], fits)
                 ratio = 2.0 * (evaluate(sub, flt.loss, start).cost - fit.cost)
             else:
-                ratio, _ = test_ratio(
-                    sub, start, candidates, valid[todo], test.take(todo), fits
-                )
+                ratio, _ = test_ratio(sub, start, candidates, valid[todo], test.take(todo), fits)
             for hs in SCORE_THRESHOLDS:
                 key = f"{name}:{hs:g}"
                 hit = todo[(best[todo] > hs) & (ratio > hs)]
@@ -216,14 +237,17 @@ def compare(args: argparse.Namespace) -> list[dict[str, Any]]:
     for noise in args.noises.split(","):
         results = {
             m: detector_alarms(
-                at_interval(scenario(m), args.interval), noise, args.runs, args.seed
+                at_interval(scenario(m), float(args.interval), args.hours),
+                noise,
+                args.runs,
+                args.seed,
             )
             for m in args.motions.split(",")
         }
         for key in next(iter(results.values())):
             line: dict[str, Any] = {"noise": noise, "detector": key}
             for motion, first in results.items():
-                sc = at_interval(scenario(motion), args.interval)
+                sc = at_interval(scenario(motion), float(args.interval), args.hours)
                 alarms = first[key]
                 if motion == "cv":
                     hours = args.runs * sc.scan_interval_s * sc.scans / 3600.0
@@ -233,13 +257,22 @@ def compare(args: argparse.Namespace) -> list[dict[str, Any]]:
                     k_turn = int(np.searchsorted(sc.scan_times, TURN_START_S))
                     hit = alarms >= k_turn
                     early = int(((alarms >= 0) & (alarms < k_turn)).sum())
-                    delay = (alarms[hit] - k_turn) * sc.scan_interval_s / args.interval
+                    delay = alarms[hit] - k_turn
                     line[f"{motion}_delay_scans"] = float(np.median(delay)) if hit.any() else None
                     line[f"{motion}_detected_pct"] = 100.0 * float(hit.mean())
                     line[f"{motion}_early"] = early
             out.append(line)
             print(json.dumps(line), flush=True)
     return out
+
+
+def extra(cell: dict[str, Any]) -> str:
+    """The row's tail: the delay in seconds and the false legs' interval."""
+    text = f"  delay {cell['delay_s_median']:.0f} s" if "delay_s_median" in cell else ""
+    if "false_per_10h_ci" in cell:
+        low, high = cell["false_per_10h_ci"]
+        text += f"  false/10h {cell['false_per_10h']:.2f} [{low:.2f}, {high:.2f}]"
+    return text
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -249,7 +282,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--filters", default="default")
     parser.add_argument("--motions", default="cv,turn60,turn-60,turn30")
     parser.add_argument("--noises", default="gaussian,t3,c5")
-    parser.add_argument("--interval", type=float, default=40.0, help="scan interval, s")
+    parser.add_argument("--interval", default="40", help="scan intervals, s (a comma list)")
+    parser.add_argument("--hours", type=float, default=0.0, help="track hours (0: 4800 s)")
     parser.add_argument("--compare", action="store_true", help="compare the detectors")
     parser.add_argument("--set", default="", help="CellSpec overrides, KEY=VALUE,...")
     parser.add_argument("--json", default="")
@@ -262,18 +296,15 @@ def main(argv: list[str] | None = None) -> int:
         cells = compare(args)
     else:
         cells = []
-        for noise in args.noises.split(","):
-            for motion in args.motions.split(","):
-                sc = at_interval(scenario(motion), args.interval)
-                for spelling in args.filters.split(","):
-                    cell = run_cell(sc, spelling, noise, args.runs, args.seed)
-                    cells.append(cell)
-                    extra = (
-                        f"  delay {cell['delay_s_median']:.0f} s"
-                        if "delay_s_median" in cell
-                        else ""
-                    )
-                    print(f"{noise:8s} {sc.scan_interval_s:g}s {row(cell)}{extra}", flush=True)
+        for interval in (float(v) for v in args.interval.split(",")):
+            for noise in args.noises.split(","):
+                for motion in args.motions.split(","):
+                    sc = at_interval(scenario(motion), interval, args.hours)
+                    for spelling in args.filters.split(","):
+                        cell = run_cell(sc, spelling, noise, args.runs, args.seed)
+                        cells.append(cell)
+                        print(f"{noise:8s} {sc.scan_interval_s:g}s {row(cell)}{extra(cell)}")
+                        sys.stdout.flush()
     if args.json:
         Path(args.json).write_text(json.dumps({"seed": args.seed, "cells": cells}, indent=1))
     return 0

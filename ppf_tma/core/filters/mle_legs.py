@@ -125,21 +125,36 @@ def leg_scores(
     n_all = _normal(sums[:, :9, -1]) + n_prior
     g_all = sums[:, 9:, -1][:, [0, 1, 2, 3]] + g_prior
     n_inv, ok = spd_inverse(n_all)
-    at = sums[:, :, candidates]  # (B, 13, C)
-    n_old = _normal(np.moveaxis(at[:, :9], 1, -1)) + n_prior[:, None]  # (B, C, 4, 4)
-    g_old = np.moveaxis(at[:, 9:], 1, -1) + g_prior[:, None]  # (B, C, 4)
     t_c = tau[candidates][None, :]
-    # M = N_old B (B, C, 4, 2): B's columns are -tau e0 + e1 and -tau e2 + e3
-    m0 = n_old[..., :, 1] - t_c[..., None] * n_old[..., :, 0]
-    m1 = n_old[..., :, 3] - t_c[..., None] * n_old[..., :, 2]
-    q0 = matvec(n_inv[:, None], m0)  # N^-1 M
-    q1 = matvec(n_inv[:, None], m1)
-    f00 = m0[..., 1] - t_c * m0[..., 0] - np.add.reduce(m0 * q0, axis=-1)
-    f01 = m1[..., 1] - t_c * m1[..., 0] - np.add.reduce(m0 * q1, axis=-1)
-    f11 = m1[..., 3] - t_c * m1[..., 2] - np.add.reduce(m1 * q1, axis=-1)
     w_all = matvec(n_inv, g_all)[:, None]  # N^-1 grad
-    g0 = g_old[..., 1] - t_c * g_old[..., 0] - np.add.reduce(m0 * w_all, axis=-1)
-    g1 = g_old[..., 3] - t_c * g_old[..., 2] - np.add.reduce(m1 * w_all, axis=-1)
+    # the old side's sums (prefix, with the priors) and the new side's (suffix, summed from
+    # the newest scan back so a short new leg is not a difference of two long sums)
+    at_old = sums[:, :, candidates]  # (B, 13, C)
+    at_new = np.cumsum(terms[:, :, :0:-1], axis=-1)[:, :, ::-1][:, :, candidates]
+    old = _efficient(
+        _normal(np.moveaxis(at_old[:, :9], 1, -1)) + n_prior[:, None],
+        np.moveaxis(at_old[:, 9:], 1, -1) + g_prior[:, None],
+        t_c,
+        n_inv,
+        w_all,
+    )
+    new = _efficient(
+        _normal(np.moveaxis(at_new[:, :9], 1, -1)),
+        np.moveaxis(at_new[:, 9:], 1, -1),
+        t_c,
+        n_inv,
+        w_all,
+    )
+    # F = B^T (N_old - N_old N^-1 N_old) B = B^T (N_new - N_new N^-1 N_new) B and
+    # g = B^T (grad_old - N_old N^-1 grad) = -B^T (grad_new - N_new N^-1 grad): the same in
+    # exact arithmetic; each side's form loses the digits of its first term against F, so
+    # each candidate takes the side whose B^T N B is smaller (a leg of a few seconds at 1 Hz
+    # beside a window and a folded prior of hours: the old side's form lost every digit,
+    # statistics of 100 where the exact value was 0.4)
+    use_new = new[5] < old[5]
+    f00, f01, f11, g0, g1 = (
+        np.where(use_new, n, o) for n, o in zip(new[:5], old[:5], strict=True)
+    )
     det = f00 * f11 - f01 * f01
     keep = valid & ok[:, None] & (det > 0.0) & (f00 > 0.0)
     safe = np.where(keep, det, 1.0)
@@ -147,6 +162,34 @@ def leg_scores(
         quad = (f11 * g0 * g0 - 2.0 * f01 * g0 * g1 + f00 * g1 * g1) / safe
     statistic = np.where(keep & np.isfinite(quad), quad, 0.0)
     return LegScores(statistic, np.asarray(candidates, dtype=np.intp))
+
+
+def _efficient(
+    n_side: FloatArray, g_side: FloatArray, t_c: FloatArray, n_inv: FloatArray, w_all: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The efficient information ``F = B^T (N_s - N_s N^-1 N_s) B`` (``f00, f01, f11``) and
+    score ``B^T (g_s - N_s N^-1 grad)`` (``g0, g1``) of a velocity change from one side's sums
+    (:func:`leg_scores`), each ``(B, C)``, and the trace of ``B^T N_s B``, the size whose
+    digits the difference loses.
+
+    :param n_side: ``(B, C, 4, 4)`` the side's information at each candidate.
+    :param g_side: ``(B, C, 4)`` its gradient.
+    :param t_c: ``(1, C)`` the candidates' times.
+    :param n_inv: ``(B, 4, 4)`` ``N^-1`` of every term.
+    :param w_all: ``(B, 1, 4)`` ``N^-1 grad``.
+    """
+    # M = N_s B (B, C, 4, 2): B's columns are -tau e0 + e1 and -tau e2 + e3
+    m0 = n_side[..., :, 1] - t_c[..., None] * n_side[..., :, 0]
+    m1 = n_side[..., :, 3] - t_c[..., None] * n_side[..., :, 2]
+    q0 = matvec(n_inv[:, None], m0)  # N^-1 M
+    q1 = matvec(n_inv[:, None], m1)
+    b00, b11 = m0[..., 1] - t_c * m0[..., 0], m1[..., 3] - t_c * m1[..., 2]
+    f00 = b00 - np.add.reduce(m0 * q0, axis=-1)
+    f01 = m1[..., 1] - t_c * m1[..., 0] - np.add.reduce(m0 * q1, axis=-1)
+    f11 = b11 - np.add.reduce(m1 * q1, axis=-1)
+    g0 = g_side[..., 1] - t_c * g_side[..., 0] - np.add.reduce(m0 * w_all, axis=-1)
+    g1 = g_side[..., 3] - t_c * g_side[..., 2] - np.add.reduce(m1 * w_all, axis=-1)
+    return f00, f01, f11, g0, g1, np.abs(b00) + np.abs(b11)
 
 
 def _normal(sums: FloatArray) -> FloatArray:
