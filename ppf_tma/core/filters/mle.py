@@ -286,8 +286,12 @@ class MaximumLikelihoodFilter(BearingFilter):
                 states, prior, fisher, legs = fit.states, fit.prior, fit.fisher, fit.legs
             window = self._window(history, t, prior, None, legs)
             cov = self._covariance(window, states, fisher, np.arange(self.runs))
+            cov = self._leg_steps.mixture_covariance(
+                history, LegFit(states, prior, fisher, legs), t, cov
+            )
             jumped = self._jumped(warm, states, dt)
         self._commit(history, states, cov, prior, fisher, legs, own, t)
+        self._leg_steps.commit_mixture()
         self._last_restart_s[restart] = t
         self._last_jump_s[jumped] = t
         if due:

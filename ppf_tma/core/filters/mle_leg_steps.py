@@ -17,6 +17,7 @@ from ppf_tma.core.filters.config import FilterConfig
 from ppf_tma.core.filters.kalman_common import require
 from ppf_tma.core.filters.mle_cost import GaussianPrior, Window
 from ppf_tma.core.filters.mle_history import History
+from ppf_tma.core.filters.mle_leg_mixture import MixtureCache, mixture_scans, mixture_spread
 from ppf_tma.core.filters.mle_leg_search import FitSettings, best_two_leg
 from ppf_tma.core.filters.mle_leg_search import LegFit as TwoLegFit
 from ppf_tma.core.filters.mle_legs import detect_leg_changes, leg_candidates
@@ -107,10 +108,42 @@ class LegSteps:
         self._fit_settings = fit_settings
         self._unconfirmed_s: FloatArray = np.full(runs, np.nan)
         self._pending_s: FloatArray = self._unconfirmed_s
+        self._mixture = self._mixture_pending = MixtureCache.empty(runs)
 
     def reset(self) -> None:
-        """No unconfirmed alarm (a new track)."""
+        """No unconfirmed alarm and no mixture fits (a new track)."""
         self._unconfirmed_s = self._pending_s = np.full(self.runs, np.nan)
+        self._mixture = self._mixture_pending = MixtureCache.empty(self.runs)
+
+    def commit_mixture(self) -> None:
+        """Keep the step's mixture fits (:meth:`mixture_covariance`) for the next scan's:
+        called once the step has succeeded."""
+        self._mixture = self._mixture_pending
+
+    def mixture_covariance(
+        self, history: History, fit: LegFit, t_ref: float, cov: FloatArray
+    ) -> FloatArray:
+        """``cov`` ``(R, 4, 4)`` with the change time's mixture spread added for the runs on
+        a young leg whose last change may still be fitted again
+        (:mod:`~ppf_tma.core.filters.mle_leg_mixture`); the fits kept for the next scan
+        (:meth:`commit_mixture`)."""
+        legs = fit.legs
+        span = self._previous_span(history, legs, t_ref, np.flatnonzero(legs.refitting))
+        if span is None:
+            self._mixture_pending = MixtureCache.empty(self.runs)
+            return cov
+        runs = span.runs
+        change, usable = mixture_scans(span.candidates, span.valid, span.current, history.times_s)
+        change_s = history.times_s[change]
+        previous_s = legs.previous_start_s[runs]
+        starts, warm = self._mixture.starts(runs, change_s, previous_s, fit.states[runs], t_ref)
+        mix = mixture_spread(span.window, change, usable, starts, warm, self._fit_settings)
+        self._mixture_pending = self._mixture.with_runs(
+            runs, t_ref, previous_s, np.where(mix.fitted, change_s, np.nan), mix.solutions
+        )
+        out = cov.copy()
+        out[runs] += mix.spread
+        return out
 
     def commit(self) -> None:
         """Keep what the step's test found (:meth:`changes`) for the next test: called once

@@ -1,0 +1,121 @@
+"""The young leg's covariance as the posterior mixture over its change time
+(:mod:`~ppf_tma.core.filters.mle_leg_mixture`): consistent over a young leg after a turn whose
+change time the bearings do not tell, the estimates unchanged, the spread the weighted
+spread of its fits, and a warm fit one evaluation of the window (the cost, counted)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from helpers.mle_encounter import SIGMA, bearings, encounter, mle, run
+from scipy import stats
+
+from ppf_tma.core.filters import mle_leg_mixture, mle_leg_steps
+from ppf_tma.core.geometries import draw_geometries
+from ppf_tma.core.models import BearingNoise
+from ppf_tma.core.statistics import nees
+
+
+def test_the_covariance_over_a_young_leg_after_a_turn_is_consistent() -> None:
+    """Issue 19's study, geometry-5 (the target turns -85 deg from 2124 s, scan 53; the
+    ownship turns at 2550-2750 s), Gaussian bearings, 200 runs: every run has changed leg by
+    scan 95 and its change is still refitted; the mean NEES over the runs, averaged over scans
+    104-110 (the young leg, 26-33 scans after the ownship's turn began), is inside the 99.9 %
+    interval of the mean of 200 chi-square 4 draws (an average over scans is no wider).  With
+    the covariance conditioned on the fitted change time (the mixture off) it was 4.93, above
+    the interval's 4.69; with it 4.54 (per scan 5.28 -> 4.83 at scan 104, 7.07 -> 5.88 at
+    scan 92: earlier in the leg the mixture over three change scans narrows the excess but
+    does not remove it)."""
+    runs = 200
+    scenario = draw_geometries(12, None)[4]
+    assert scenario.name == "geometry-5" and scenario.target_motion == "turn"
+    times = scenario.scan_times
+    own = scenario.ownship.state(times)
+    rel = scenario.target.state(times) - own
+    z = bearings(rel, runs, 12, BearingNoise(SIGMA))
+    out = run(mle(runs), z, times, own)
+    assert (out[95][1] >= 1).all()
+    value = np.mean(
+        [nees(out[k][0].state, out[k][0].covariance, rel[k]).mean() for k in range(104, 111)]
+    )
+    low, high = stats.chi2.ppf([0.0005, 0.9995], 4 * runs) / runs
+    assert low < value < high
+
+
+def _without_mixture(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(
+        mle_leg_steps.LegSteps, "mixture_covariance", lambda self, history, fit, t, cov: cov
+    )
+
+
+def test_the_mixture_widens_the_covariance_and_keeps_the_estimates(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """+60 degrees (``manoeuvre60``), 10 runs, Gaussian bearings: at every scan the
+    covariance with the mixture is no smaller than without it (Loewner order), larger in
+    some run after the change, the estimates bit for bit the same."""
+    times, own, target = encounter(60.0)
+    z = bearings(target - own, 10, 12, BearingNoise(SIGMA, math.inf))
+    mixed = run(mle(10), z, times, own)
+    assert (mixed[-1][1] >= 1).all()
+    _without_mixture(monkeypatch)
+    conditioned = run(mle(10), z, times, own)
+    widened = False
+    for (a, _), (b, _) in zip(mixed, conditioned, strict=True):
+        np.testing.assert_array_equal(a.state, b.state)
+        gap = np.linalg.eigvalsh(a.covariance - b.covariance)
+        assert (gap > -1e-6 * np.abs(b.covariance).max()).all()
+        widened |= bool((gap.max(axis=1) > 0.0).any())
+    assert widened
+
+
+def test_the_spread_is_the_weighted_spread_of_the_fits() -> None:
+    """Two rows of three fits with known costs: the spread is ``sum_k w_k (x_k - x_bar)
+    (x_k - x_bar)^T`` with ``w_k`` proportional to ``exp(-C_k)``; a fit without a finite
+    cost weighs nothing, and a row without any has no spread."""
+    rng = np.random.default_rng(3)
+    states = rng.normal(size=(2, 3, 4)) * 100.0
+    cost = np.array([[1.0, 2.0, 0.5], [np.inf, np.inf, np.inf]])
+    spread = mle_leg_mixture.weighted_spread(cost, states)
+    w = np.exp(-(cost[0] - cost[0].min()))
+    w /= w.sum()
+    mean = w @ states[0]
+    expected = sum(w[k] * np.outer(states[0, k] - mean, states[0, k] - mean) for k in range(3))
+    np.testing.assert_allclose(spread[0], expected, rtol=1e-12)
+    np.testing.assert_array_equal(spread[1], np.zeros((4, 4)))
+    states[1, 1] = np.nan  # a fit that failed
+    cost[1] = [0.0, np.inf, 1.0]
+    assert np.isfinite(mle_leg_mixture.weighted_spread(cost, states)).all()
+
+
+def test_a_warm_fit_is_one_evaluation_of_the_window(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The mixture's cost, counted rather than timed: +60 degrees, 10 runs, Gaussian bearings;
+    at least 90 % of its fits over the young legs are warm (the last scan's fit at the same
+    change time: one Gauss-Newton step, one evaluation of the window; a new leg's fits, those
+    the refit moved and a step too long run Levenberg-Marquardt), and the mixture evaluates
+    the window at most 1.5 times a fit on average."""
+    counts = {"stepped": 0, "solved": 0, "evaluations": 0}
+    evaluate, solve = mle_leg_mixture.two_leg_evaluate, mle_leg_mixture.levenberg_marquardt
+
+    def counted_evaluate(window, loss, states):  # type: ignore[no-untyped-def]
+        counts["stepped"] += states.shape[0]
+        counts["evaluations"] += states.shape[0]
+        return evaluate(window, loss, states)
+
+    def counted_solve(window, loss, starts, iterations, **options):  # type: ignore[no-untyped-def]
+        fit = solve(window, loss, starts, iterations, **{**options, "objective": evaluate})
+        counts["solved"] += starts.shape[0]
+        counts["evaluations"] += starts.shape[0] + int(fit.row_iterations.sum())
+        return fit
+
+    monkeypatch.setattr(mle_leg_mixture, "two_leg_evaluate", counted_evaluate)
+    monkeypatch.setattr(mle_leg_mixture, "levenberg_marquardt", counted_solve)
+    times, own, target = encounter(60.0)
+    z = bearings(target - own, 10, 12, BearingNoise(SIGMA, math.inf))
+    assert (run(mle(10), z, times, own)[-1][1] >= 1).all()
+    stepped, solved = counts["stepped"], counts["solved"]
+    assert stepped > 10 * 20 * 2  # ten runs' young legs, some of their three fits usable
+    assert solved <= 0.1 * (stepped + solved)
+    assert counts["evaluations"] <= 1.5 * stepped
