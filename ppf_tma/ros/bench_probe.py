@@ -7,8 +7,11 @@ clock).  ``capacity --contacts C --duration D`` publishes one bearing per contac
 second (evenly spread, odometry at 10 Hz) and reports how many estimates came back and how
 late (``--warmup-s W`` first feeds every contact W seconds of bearings, untimed, so that its
 filter's window is full); it also subscribes ``track/odom`` and ``track/particles``
-(counted), so the tracker builds and publishes them as it would for RViz.  Both print one
-``RESULT {json}`` line.  Geometry: the paper preset, contact ``i``'s target rotated by
+(counted), so the tracker builds and publishes them as it would for RViz.  ``steady
+--contacts C --warmup-s W --timed-s T`` feeds W scenario seconds of bearings in lock step,
+says ``WARMED {json}``, then T more (every window full) for the tracker's CPU per bearing
+(``benchmarks/bench_node_cpu.py`` reads it at the two lines).  Each prints one ``RESULT
+{json}`` line.  Geometry: the paper preset, contact ``i``'s target rotated by
 ``i * 360 / C`` degrees (as :mod:`ppf_tma.core.simulation` does).
 """
 
@@ -184,19 +187,22 @@ WARMUP_STALL_S = 10.0
 bearings beyond its allowance as lost and goes on."""
 
 
-def warm_up(feeder: _Feeder, contacts: int, warmup_s: int, timeout_s: float) -> tuple[float, int]:
+def warm_up(
+    feeder: _Feeder, contacts: int, warmup_s: int, timeout_s: float, first_s: int | None = None
+) -> tuple[float, int]:
     """Fill every contact's history: one bearing per contact per scenario second over the
-    *warmup_s* seconds before scenario time 0, odometry at each second, in lock step with
-    the tracker (a second's bearings go out once at most two seconds' worth are unanswered).
-    Not timed.  A bearing the tracker never answers (dropped on the way, or by its queues)
-    would hold the lock step to the timeout: once no answer has come for
-    :data:`WARMUP_STALL_S`, the unanswered beyond the allowance are counted lost and the
-    warm-up goes on.
+    *warmup_s* seconds before scenario time 0 (or from *first_s* on), odometry at each
+    second, in lock step with the tracker (a second's bearings go out once at most two
+    seconds' worth are unanswered).  Not timed.  A bearing the tracker never answers (dropped
+    on the way, or by its queues) would hold the lock step to the timeout: once no answer has
+    come for :data:`WARMUP_STALL_S`, the unanswered beyond the allowance are counted lost and
+    the warm-up goes on.
 
     :param feeder: the feeder.
     :param contacts: number of contacts.
     :param warmup_s: scenario seconds (bearings per contact).
     :param timeout_s: most wall seconds.
+    :param first_s: the first scenario second (None: ``-warmup_s``).
     :returns: the wall seconds it took and the bearings counted lost.
     """
     start = time.monotonic()
@@ -213,7 +219,8 @@ def warm_up(feeder: _Feeder, contacts: int, warmup_s: int, timeout_s: float) -> 
                 return lost + (sent - lost - feeder.received - allowed)
         return lost
 
-    for second in range(-warmup_s, 0):
+    first = -warmup_s if first_s is None else first_s
+    for second in range(first, first + warmup_s):
         feeder.publish_odometry(float(second))
         for index in range(contacts):
             feeder.publish_bearing(index, float(second))
@@ -288,6 +295,44 @@ def capacity(
         feeder.close()
 
 
+def steady(contacts: int, warmup_s: int, timed_s: int) -> dict[str, Any]:
+    """Full-window work in lock step, for the tracker's CPU per bearing: :func:`warm_up`
+    over *warmup_s* scenario seconds, a ``WARMED {json}`` line once every bearing of it was
+    answered, then *timed_s* more seconds the same way (every contact's window full, the
+    tracker as busy as it can be without a queue) and the ``RESULT``.  Whoever started the
+    tracker reads its CPU time at the two lines (``benchmarks/bench_node_cpu.py``).
+
+    :param contacts: number of contacts.
+    :param warmup_s: scenario seconds fed first (the window).
+    :param timed_s: scenario seconds fed after the ``WARMED`` line.
+    """
+    feeder = _Feeder(contacts, all_outputs=True)
+    try:
+        if not feeder.wait_matched():
+            return {"error": "tracker not discovered"}
+        timeout_s = 60.0 + 0.05 * contacts * (warmup_s + timed_s)
+        warm_wall_s, warm_lost = warm_up(feeder, contacts, warmup_s, timeout_s)
+        warmed = {"warmup_wall_s": warm_wall_s, "warmup_lost": warm_lost}
+        warmed["warmup_answered"] = feeder.received
+        print("WARMED " + json.dumps(warmed), flush=True)
+        feeder.latencies.clear()
+        feeder.received = 0
+        wall_s, lost = warm_up(feeder, contacts, timed_s, timeout_s, first_s=0)
+        return {
+            "contacts": contacts,
+            "warmup_s": warmup_s,
+            "timed_s": timed_s,
+            **warmed,
+            "sent": contacts * timed_s,
+            "received": feeder.received,
+            "lost": lost,
+            "wall_s": wall_s,
+            "odometry_received": feeder.outputs["odom"],
+        }
+    finally:
+        feeder.close()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point (see the module doc).
 
@@ -303,9 +348,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     cap.add_argument("--contacts", type=int, required=True)
     cap.add_argument("--duration", type=float, default=10.0)
     cap.add_argument("--warmup-s", type=int, default=0, help="scenario s fed first, untimed")
+    std = sub.add_parser("steady")
+    std.add_argument("--contacts", type=int, required=True)
+    std.add_argument("--warmup-s", type=int, default=600)
+    std.add_argument("--timed-s", type=int, default=300)
     args = parser.parse_args(argv)
     if args.mode == "latency":
         result = latency(args.count, args.rate, args.warmup)
+    elif args.mode == "steady":
+        result = steady(args.contacts, args.warmup_s, args.timed_s)
     else:
         result = capacity(args.contacts, args.duration, warmup_s=args.warmup_s)
     print("RESULT " + json.dumps(result), flush=True)
