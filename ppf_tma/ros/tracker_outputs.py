@@ -1,5 +1,7 @@
-"""What a tracker node publishes (:class:`TrackerOutputs`): its publishers, one reused message
-per frequent topic (:mod:`ppf_tma.ros.msgfill`) and the tactical picture of
+"""What a tracker node publishes (:class:`TrackerOutputs`): its publishers, the per-bearing
+topics serialised straight from their fields (``track/estimate`` and ``track/odom``,
+:mod:`ppf_tma.ros.msgcdr`: no message object filled and read back) or one reused message
+(``track/particles``, :mod:`ppf_tma.ros.msgfill`), and the tactical picture of
 ``track/markers`` (:class:`~ppf_tma.interface.markers.TacticalPicture`).
 
 ``track/estimate`` always; ``track/fix``, ``track/markers``, ``track/odom``,
@@ -25,6 +27,7 @@ from ppf_tma.core.tracking import TrackOutput
 from ppf_tma.interface import messages, topics
 from ppf_tma.interface.geodesy import LocalFrame
 from ppf_tma.interface.markers import TacticalPicture
+from ppf_tma.ros.msgcdr import CdrEncoder
 from ppf_tma.ros.msgfill import Refill, build
 
 MakePublisher = Callable[..., Any]
@@ -74,8 +77,8 @@ class TrackerOutputs:
         self.diagnostics_pub = publisher(
             DiagnosticArray, topics.DIAGNOSTICS_TOPIC, QoSProfile(depth=10)
         )
-        self._estimate_msg = Refill(TrackEstimate)
-        self._odom_msg = Refill(Odometry)
+        self._estimate_cdr = CdrEncoder(TrackEstimate)
+        self._odom_cdr = CdrEncoder(Odometry)
         self._cloud_msg = Refill(PointCloud2)
 
     def estimate(
@@ -91,7 +94,7 @@ class TrackerOutputs:
         """
         self.picture.world_frame = frame
         self.estimate_pub.publish(
-            self._estimate_msg(messages.track_estimate_fields(output, frame, geo))
+            self._estimate_cdr(messages.track_estimate_fields(output, frame, geo))
         )
         if geo is not None and output.valid and self.fix_pub.get_subscription_count():
             self.fix_pub.publish(build(NavSatFix, messages.track_fix_fields(output, geo)))
@@ -100,7 +103,7 @@ class TrackerOutputs:
             self.clear_markers_at_start(frame)
             self.markers_pub.publish(build(MarkerArray, self.picture.markers(output)))
         if self.odom_pub.get_subscription_count():
-            self.odom_pub.publish(self._odom_msg(messages.track_odometry_fields(output, frame)))
+            self.odom_pub.publish(self._odom_cdr(messages.track_odometry_fields(output, frame)))
         if output.particles.shape[0] == 0:
             return
         if self.particles_pub.get_subscription_count():
