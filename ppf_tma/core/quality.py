@@ -189,8 +189,7 @@ def _one_kinematic_sigmas(
             np.array([0.0, vx / speed, 0.0, vy / speed]),
         )
     sigmas = [
-        np.sqrt(np.maximum(np.einsum("...i,...ij,...j->...", g, cov, g), 0.0))
-        for g in gradients
+        np.sqrt(np.maximum(np.einsum("...i,...ij,...j->...", g, cov, g), 0.0)) for g in gradients
     ]
     if speed == 0.0:
         course, speed_sigma = math.pi, np.sqrt(np.maximum(cov[1, 1] + cov[3, 3], 0.0))
@@ -215,7 +214,9 @@ def median_ignoring_nan(values: npt.ArrayLike) -> FloatArray:
     :param values: ``(..., W)``.
     """
     v = np.asarray(values, dtype=np.float64)
-    count = np.count_nonzero(~np.isnan(v), axis=-1)
+    if v.ndim == 1:
+        return _one_median_ignoring_nan(v)
+    count = (~np.isnan(v)).sum(axis=-1)  # count_nonzero with an axis is Python-level
     if v.shape[-1] == 0:
         return np.full(count.shape, np.nan)
     rows = np.sort(v, axis=-1).reshape(-1, v.shape[-1])  # NaN last
@@ -225,6 +226,19 @@ def median_ignoring_nan(values: npt.ArrayLike) -> FloatArray:
     index = np.arange(rows.shape[0])
     middle = (rows[index, low] + rows[index, np.minimum(high, v.shape[-1] - 1)]) / 2.0
     return np.where(count > 0, middle.reshape(count.shape), np.nan)
+
+
+def _one_median_ignoring_nan(v: FloatArray) -> FloatArray:
+    """:func:`median_ignoring_nan` of one window ``(W,)`` (0-d): the same sort and the same
+    ``(low + high) / 2`` of two ``float64`` values, without the batch's fancy indexing (the
+    tracker's path, twice a bearing)."""
+    count = int(np.count_nonzero(~np.isnan(v)))
+    if count == 0:
+        return np.asarray(np.nan)
+    ordered = np.sort(v)  # NaN last
+    high = count // 2
+    low = max(high - 1 + count % 2, 0)  # = high for an odd count
+    return np.asarray((ordered[low] + ordered[high]) / 2.0)
 
 
 @functools.lru_cache(maxsize=64)
@@ -366,8 +380,9 @@ def solution_quality(
     own = np.asarray(ownship, dtype=np.float64)
     t = np.asarray(times_s, dtype=np.float64)
     now = np.asarray(time_s, dtype=np.float64)
-    m = np.ones(t.shape, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
-    m = m & (t >= now[..., None] - thresholds.window_s) & (t <= now[..., None])
+    m = (t >= now[..., None] - thresholds.window_s) & (t <= now[..., None])
+    if mask is not None:
+        m = m & np.asarray(mask, dtype=bool)
     relative = x - own
     kinematic = x.copy()  # the relative position, the target's velocity
     kinematic[..., 0::2] = relative[..., 0::2]
