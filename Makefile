@@ -119,6 +119,7 @@ test-other-distros:
 
 lint: setup
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy ppf_tma benchmarks
 
 # The developer's benchmarks (benchmarks/: pytest-benchmark; numbers, not pass or fail; never
