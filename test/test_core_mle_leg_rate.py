@@ -10,7 +10,8 @@ from helpers.mle_encounter import SIGMA, TURN_S, bearings, encounter, mle, run
 
 from ppf_tma.core.filters import MaximumLikelihoodFilter
 from ppf_tma.core.filters.mle_cost import Window, relative_positions
-from ppf_tma.core.filters.mle_legs import leg_candidates, leg_scores
+from ppf_tma.core.filters.mle_leg_steps import folded_prior_weight
+from ppf_tma.core.filters.mle_legs import FOLDED_PRIOR_TEST_WEIGHT, leg_candidates, leg_scores
 from ppf_tma.core.manoeuvre import LEG_MIN_SCANS, LEG_SEARCH_S, LEG_TEST_S
 from ppf_tma.core.models import BearingNoise
 from ppf_tma.core.noise import LikelihoodModel
@@ -93,9 +94,10 @@ def test_the_score_statistic_keeps_its_digits_on_a_short_new_leg() -> None:
 
 def _exceedances_per_hour(interval_s: float, runs: int, threshold: float) -> float:
     """Tests a one-leg ``mle+student-t`` (no detection) on a constant-velocity track under
-    Student-t nu = 3 bearings every ``leg_test_s`` (every scan at 40 s), 2400 s: the number of
-    tests whose largest statistic over the change time exceeds ``threshold``, per hour of
-    track and run, from the first test after the first 600 s (the 1 Hz window full)."""
+    Student-t nu = 3 bearings every ``leg_test_s`` (every scan at 40 s), 2400 s, as the filter
+    does (the folded prior weighed by :func:`folded_prior_weight`): the number of tests whose
+    largest statistic over the change time exceeds ``threshold``, per hour of track and run,
+    from the first test after the first 600 s (the 1 Hz window full)."""
     times, own, target = encounter(0.0, interval_s=interval_s, duration_s=2400.0)
     z = bearings(target - own, runs, 5, BearingNoise(SIGMA, nu=3.0))
     flt = mle(runs, threshold=0.0, window_scans=600)
@@ -107,8 +109,10 @@ def _exceedances_per_hour(interval_s: float, runs: int, threshold: float) -> flo
             continue
         last = times[k]
         candidates, valid = _candidates(flt)
-        best, _ = leg_scores(_window(flt), flt.loss, flt._state, candidates, valid).best()
-        count += int(np.sum(best > threshold))
+        assert flt._history is not None
+        weight = folded_prior_weight(flt._legs.start_s, flt._history.times_s)
+        scores = leg_scores(_window(flt), flt.loss, flt._state, candidates, valid, weight)
+        count += int(np.sum(scores.best()[0] > threshold))
     return count / (runs * (times[-1] - 600.0) / 3600.0)
 
 
@@ -137,3 +141,15 @@ def test_the_default_detects_a_60_degree_turn_at_1_hz() -> None:
     assert not legs[before].any()
     first = times[np.argmax(legs > 0, axis=0)]
     assert (legs[-1] > 0).all() and (first - TURN_S <= 300.0).all(), first - TURN_S
+
+
+def test_the_folded_prior_is_weighed_down_only_where_the_legs_own_bearings_were_folded() -> None:
+    """The window starts at 100 s: a leg from 0 s (leg 0 after a fold) gets
+    :data:`FOLDED_PRIOR_TEST_WEIGHT`, a leg from 100 s or later (its start in the window, the
+    prior the previous legs' fold) 1; no fold anywhere: None (every 40-s track shorter than
+    the window, bit for bit as before)."""
+    times = np.arange(100.0, 200.0)
+    weight = folded_prior_weight(np.array([0.0, 99.5, 100.0, 150.0]), times)
+    assert weight is not None
+    np.testing.assert_array_equal(weight, [FOLDED_PRIOR_TEST_WEIGHT] * 2 + [1.0, 1.0])
+    assert folded_prior_weight(np.array([100.0, 120.0]), times) is None

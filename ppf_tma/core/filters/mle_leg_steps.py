@@ -20,7 +20,11 @@ from ppf_tma.core.filters.mle_history import History
 from ppf_tma.core.filters.mle_leg_mixture import MixtureCache, mixture_scans, mixture_spread
 from ppf_tma.core.filters.mle_leg_search import FitSettings, best_two_leg
 from ppf_tma.core.filters.mle_leg_search import LegFit as TwoLegFit
-from ppf_tma.core.filters.mle_legs import detect_leg_changes, leg_candidates
+from ppf_tma.core.filters.mle_legs import (
+    FOLDED_PRIOR_TEST_WEIGHT,
+    detect_leg_changes,
+    leg_candidates,
+)
 from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
 from ppf_tma.core.filters.mle_two_leg import NewLeg
 from ppf_tma.core.filters.mle_window import solver_window
@@ -47,6 +51,21 @@ def spread_fold(fisher: GaussianPrior, spread: FloatArray) -> GaussianPrior:
     eye = np.broadcast_to(np.eye(info.shape[-1]), info.shape)
     widened = np.asarray(np.linalg.solve(eye + info @ spread, info), dtype=np.float64)
     return GaussianPrior(fisher.mean, 0.5 * (widened + np.swapaxes(widened, -1, -2)))
+
+
+def folded_prior_weight(leg_start_s: FloatArray, times_s: FloatArray) -> FloatArray | None:
+    """``(R,)`` the weight of the window's folded prior in each run's score statistic:
+    :data:`~ppf_tma.core.filters.mle_legs.FOLDED_PRIOR_TEST_WEIGHT` where the run's current leg
+    began before the window's first scan (its own bearings folded), 1 elsewhere (None: 1 for
+    every run).
+
+    :param leg_start_s: ``(R,)`` each run's current leg start.
+    :param times_s: ``(K,)`` the window's scan times.
+    """
+    folded = times_s.size > 0 and leg_start_s < times_s[0]
+    if not np.any(folded):
+        return None
+    return np.where(folded, FOLDED_PRIOR_TEST_WEIGHT, 1.0)
 
 
 @dataclass(frozen=True)
@@ -204,6 +223,7 @@ class LegSteps:
             self._fit_settings,
             previous,
             self._hints(history.times_s, candidates, valid),
+            folded_prior_weight(legs.start_s, history.times_s),
         )
         self._pending_s = np.where(
             alarms.unconfirmed >= 0, history.times_s[alarms.unconfirmed], np.nan

@@ -43,10 +43,24 @@ from ppf_tma.core.filters.mle_solver import MERGE_DISTANCE, levenberg_marquardt,
 from ppf_tma.core.filters.mle_two_leg import NewLeg
 from ppf_tma.core.noise import LikelihoodModel
 
+FOLDED_PRIOR_TEST_WEIGHT = 0.1
+"""The weight of the window's folded prior in the score statistic (:func:`leg_scores`) of a
+run whose current leg's own oldest bearings were folded into it (the window overflowed:
+``mle_window_scans`` 600 is 10 minutes at 1 Hz).  The fold was linearised at the estimate of
+its time; after the ownship's manoeuvre the estimate moves, the fold no longer agrees with the
+newest bearings, and the statistic took that for a change of velocity at the oldest
+candidates (issue 19's encounter at 1 Hz, Student-t nu = 3 bearings, 30 runs: 6 false leg
+changes, 1 with the whole track in the window, 1 at 0.1 and at 0.01; 40-s tracks shorter than
+the window's 7200 s never fold, so this never applies to them; docs/filters.md, *at 1 Hz*).
+The two-leg ratio that confirms an alarm keeps the prior whole."""
 
-def _prior_parts(window: Window, states: FloatArray) -> tuple[FloatArray, FloatArray]:
+
+def _prior_parts(
+    window: Window, states: FloatArray, prior_weight: FloatArray | None = None
+) -> tuple[FloatArray, FloatArray]:
     """Gradient ``(B, 4)`` and information ``(B, 4, 4)`` of the range prior and the folded prior
-    (the terms that belong to the oldest leg of the window)."""
+    (the terms that belong to the oldest leg of the window), the latter's times
+    ``prior_weight`` ``(B,)`` (None: 1)."""
     rows = states.shape[0]
     grad = np.zeros((rows, 4))
     info = np.zeros((rows, 4, 4))
@@ -54,8 +68,11 @@ def _prior_parts(window: Window, states: FloatArray) -> tuple[FloatArray, FloatA
         _, g0, _ = range_prior_terms(window.range_prior, states)
         grad, info = grad + g0, info + range_prior_information(window.range_prior, states)
     if window.prior is not None:
-        grad = grad + matvec(window.prior.information, states - window.prior.mean)
-        info = info + window.prior.information
+        prior_info = window.prior.information
+        if prior_weight is not None:
+            prior_info = prior_info * prior_weight[:, None, None]
+        grad = grad + matvec(prior_info, states - window.prior.mean)
+        info = info + prior_info
     return grad, info
 
 
@@ -83,6 +100,7 @@ def leg_scores(
     states: FloatArray,
     candidates: IndexArray,
     valid: BoolArray,
+    prior_weight: FloatArray | None = None,
 ) -> LegScores:
     """Rao's score statistic for a change of velocity at the time of each candidate scan
     (module doc), for every row of the window.
@@ -98,6 +116,8 @@ def leg_scores(
     :param states: the one-leg solutions ``(B, 4)``.
     :param candidates: scan indices ``(C,)``, increasing.
     :param valid: ``(B, C)`` the candidates each row may change at.
+    :param prior_weight: ``(B,)`` the weight of the window's folded prior in the statistic
+        (:data:`FOLDED_PRIOR_TEST_WEIGHT`; None: 1).
     """
     x, y = relative_positions(window, states)
     r = np.arctan2(y * window.sin_z - x * window.cos_z, x * window.sin_z + y * window.cos_z)
@@ -121,7 +141,7 @@ def leg_scores(
     terms[:, 9, 1:], terms[:, 10, 1:] = gx, gx * tau
     terms[:, 11, 1:], terms[:, 12, 1:] = gy, gy * tau
     sums = np.cumsum(terms, axis=-1)  # (B, 13, K + 1): column m sums the scans before m
-    g_prior, n_prior = _prior_parts(window, states)
+    g_prior, n_prior = _prior_parts(window, states, prior_weight)
     n_all = _normal(sums[:, :9, -1]) + n_prior
     g_all = sums[:, 9:, -1][:, [0, 1, 2, 3]] + g_prior
     n_inv, ok = spd_inverse(n_all)
@@ -295,6 +315,7 @@ def leg_test(
     candidates: IndexArray,
     valid: BoolArray,
     settings: FitSettings,
+    prior_weight: FloatArray | None = None,
 ) -> LegTest:
     """The score statistic of a leg change, each row's largest over the candidates, under the
     test loss :attr:`FitSettings.test_loss` (:func:`leg_scores`), at the one-leg solutions of
@@ -315,12 +336,13 @@ def leg_test(
     :param candidates: ``(C,)`` candidate scans.
     :param valid: ``(B, C)`` each row's.
     :param settings: the test loss and the fits'.
+    :param prior_weight: ``(B,)`` the folded prior's weight in the statistic (:func:`leg_scores`).
     """
     test = settings.test_loss
     if test is None:
-        best, _ = leg_scores(window, settings.loss, states, candidates, valid).best()
-        return LegTest(best, np.ones(states.shape[0]))
-    best, _ = leg_scores(window, test, states, candidates, valid).best()
+        scores = leg_scores(window, settings.loss, states, candidates, valid, prior_weight)
+        return LegTest(scores.best()[0], np.ones(states.shape[0]))
+    best, _ = leg_scores(window, test, states, candidates, valid, prior_weight).best()
     slope, psi2 = score_moments(window, test, states)
     return LegTest(best * (test.information() / psi2), slope / psi2)
 
@@ -502,6 +524,7 @@ def detect_leg_changes(
     settings: FitSettings,
     previous: FloatArray | None = None,
     hint: IndexArray | None = None,
+    prior_weight: FloatArray | None = None,
 ) -> LegAlarms:
     """The leg changes of a window: the score statistic at every candidate change scan
     (:func:`leg_test`); where its largest exceeds ``threshold``, or the newest bearings all lie
@@ -524,6 +547,8 @@ def detect_leg_changes(
         confirmation from them).
     :param hint: ``(R,)`` indices into ``candidates`` where a run's search starts (-1: the
         coarse grid; None: the grid for every run).
+    :param prior_weight: ``(R,)`` the folded prior's weight in the score statistic
+        (:func:`leg_scores`; None: 1); the ratio takes it whole.
     :returns: the accepted changes and the alarms not accepted, with their searches' best
         changes.
     """
@@ -531,7 +556,7 @@ def detect_leg_changes(
     if candidates.size == 0:
         return LegAlarms(None, unconfirmed)
     loss = settings.loss
-    test = leg_test(window, states, candidates, valid, settings)
+    test = leg_test(window, states, candidates, valid, settings, prior_weight)
     tail = tail_alarms(window, states) & valid.any(axis=1)
     runs = np.flatnonzero((test.statistic > threshold) | tail)
     if runs.size == 0:
