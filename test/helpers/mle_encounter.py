@@ -52,12 +52,14 @@ def mle(
     threshold: float = LEG_THRESHOLD_TRACKER,
     legs: dict[str, float] | None = None,
     **mle: object,
-):
+) -> MaximumLikelihoodFilter:
+    """The shipped ``mle`` over ``runs`` runs, its likelihood, leg threshold and options
+    given (for the leg tests' variants)."""
     config = FilterConfig(
         particles=1,
         bearing_sigma_rad=SIGMA,
         prior=PAPER.prior,
-        likelihood=likelihood,  # type: ignore[arg-type]
+        likelihood=likelihood,
         mle=MLEOptions(**mle),  # type: ignore[arg-type]
         legs=LegOptions(threshold=threshold, **(legs or {})),  # type: ignore[arg-type]
     )
