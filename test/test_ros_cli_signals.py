@@ -77,3 +77,51 @@ def test_a_stopped_command_stops_every_node_it_started(
             cli.kill()
             cli.wait(5)
         release_domain_id(domain)
+
+
+@pytest.mark.parametrize("interrupt", [KeyboardInterrupt, SystemExit])
+def test_an_interrupted_run_gives_its_nodes_the_short_stop(
+    monkeypatch: pytest.MonkeyPatch, interrupt: type[BaseException]
+) -> None:
+    """A run interrupted while its nodes start (Ctrl-C; SIGTERM unwinds as SystemExit) stops
+    them with the short SIGINT timeout, not the 20 s a finished run gives them for their exit
+    codes: with 20 s, one node hanging in its DDS shutdown alone used up the 20 s the test
+    above allows (Kilted CI, ``demo`` under SIGINT)."""
+    from ppf_tma.launch import nodes
+
+    timeouts: list[float] = []
+
+    class Probe:
+        name = "probe"
+
+        def lines(self) -> list[str]:
+            return []
+
+        def output(self) -> str:
+            return ""
+
+    class Session:
+        def __init__(self) -> None:
+            self.env: dict[str, str] = {}
+            self.launched: list[object] = []
+
+        def start(self, plan: object) -> None:
+            raise interrupt()
+
+        def stop(self) -> None:
+            pass
+
+    class Plan:
+        def __init__(self) -> None:
+            self.nodes: list[object] = []
+
+    def stop_all(procs: list[Probe], sigint_timeout: float) -> dict[str, int]:
+        timeouts.append(sigint_timeout)
+        return {p.name: 0 for p in procs}
+
+    monkeypatch.setattr(nodes, "start_node", lambda *args, **kwargs: Probe())
+    monkeypatch.setattr(nodes, "stop_all", stop_all)
+    with pytest.raises(interrupt):
+        nodes._run(Session(), [Plan()], ["/track/estimate"], False, 1.0, 0.0, None, False)  # type: ignore[arg-type]
+    assert timeouts == [nodes.INTERRUPTED_SIGINT_TIMEOUT_S]
+    assert nodes.INTERRUPTED_SIGINT_TIMEOUT_S < nodes.RUN_SIGINT_TIMEOUT_S

@@ -33,7 +33,13 @@ class LaunchError(RuntimeError):
 
 
 RUN_SIGINT_TIMEOUT_S = 20.0
-"""Seconds :func:`run_scenario` gives each node from SIGINT to its exit before SIGKILL."""
+"""Seconds :func:`run_scenario` gives each node from SIGINT to its exit before SIGKILL, once
+the run has finished (its nodes' exit codes are its result)."""
+INTERRUPTED_SIGINT_TIMEOUT_S = 5.0
+"""The same when the run was interrupted (Ctrl-C, SIGTERM, a failure): the codes are moot and
+the command has to stop promptly (``test_ros_cli_signals``: every node gone within 20 s of the
+signal; with :data:`RUN_SIGINT_TIMEOUT_S` one node hanging in its DDS shutdown alone took
+that long, and the Kilted CI failed there)."""
 
 
 def config_file(name: str) -> Path:
@@ -257,6 +263,7 @@ def _run(
                     on_record(*parsed)
         seen = len(lines)
 
+    interrupted = False
     try:
         for plan in plans:
             session.start(plan)
@@ -274,11 +281,16 @@ def _run(
         while time.monotonic() < end:
             drain()
             time.sleep(0.1)
+    except BaseException:
+        interrupted = True
+        raise
     finally:
         # a tracker of 5000 particles on a loaded CI machine (Kilted) once took over 5 s from
-        # SIGINT to its exit and was killed: the exit codes are the test's, so give it time
+        # SIGINT to its exit and was killed: the exit codes of a finished run are the test's,
+        # so give it time; an interrupted run stops promptly
         codes = stop_all(
-            [probe, *(i.process for i in session.launched)], sigint_timeout=RUN_SIGINT_TIMEOUT_S
+            [probe, *(i.process for i in session.launched)],
+            sigint_timeout=INTERRUPTED_SIGINT_TIMEOUT_S if interrupted else RUN_SIGINT_TIMEOUT_S,
         )
         session.stop()  # reports the exits, closes the logs
         drain()
