@@ -39,7 +39,7 @@ from ppf_tma.core.arrays import BoolArray, FloatArray, IndexArray
 from ppf_tma.core.filters.mle_cost import Window
 from ppf_tma.core.filters.mle_leg_search import FitSettings
 from ppf_tma.core.filters.mle_solver import WARM_STEP_SIGMAS, levenberg_marquardt, spd_solve
-from ppf_tma.core.filters.mle_two_leg import split_window, two_leg_evaluate
+from ppf_tma.core.filters.mle_two_leg import TwoLegWindow, split_window, two_leg_evaluate
 
 MIXTURE_OFFSETS_S = np.array([-320.0, 0.0, 320.0])
 """Where the mixture's fits are made: the candidate change scans nearest the current change's
@@ -211,14 +211,19 @@ def mixture_spread(
     stepped = np.flatnonzero(fit_rows & warm.reshape(-1))
     full = fit_rows & ~warm.reshape(-1)
     step = max(settings.max_rows, 1)
-    for lo in range(0, stepped.size, step):
-        part = stepped[lo : lo + step]
-        two = split_window(
+
+    def rows(part: IndexArray) -> TwoLegWindow:
+        """The two-leg windows of the fits ``part``."""
+        return split_window(
             window.take(flat[part]),
             changes[part],
             settings.velocity_sigma_mps,
             settings.turn_rate_rad_s,
         )
+
+    for lo in range(0, stepped.size, step):
+        part = stepped[lo : lo + step]
+        two = rows(part)
         ev = two_leg_evaluate(two, settings.loss, solutions[part])
         delta, solved = spd_solve(ev.normal, -ev.gradient)
         moved = np.einsum("bi,bij,bj->b", delta, ev.normal, delta)
@@ -230,12 +235,7 @@ def mixture_spread(
     todo = np.flatnonzero(full)
     for lo in range(0, todo.size, step):
         part = todo[lo : lo + step]
-        two = split_window(
-            window.take(flat[part]),
-            changes[part],
-            settings.velocity_sigma_mps,
-            settings.turn_rate_rad_s,
-        )
+        two = rows(part)
         fit = levenberg_marquardt(
             two,
             settings.loss,
