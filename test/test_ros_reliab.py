@@ -25,6 +25,7 @@ from ppf_tma.interface.memory_plan import reserved_bytes
 from ppf_tma.interface.params import tracker_settings
 from ppf_tma.launch.nodes import config_file, node_command
 from ppf_tma.launch.procs import NodeProcess, python_cmd, ros_env, start_node, stop_all
+from ppf_tma.ros.tracker_runtime import LOG_PERIOD_S
 
 HELPER = Path(__file__).parent / "helpers" / "ros_reliab.py"
 pytestmark = pytest.mark.ros
@@ -257,7 +258,9 @@ def test_one_stray_odometry_stamp_resets_nothing_but_a_restart_does(
 
 @pytest.mark.timeout(120)
 def test_parameter_sets_are_logged_once_per_interval(env: dict[str, str]) -> None:
-    """500 parameter sets in 10 s: a handful of lines, the last saying how many it held."""
+    """500 parameter sets in 10 s: one line per throttle period (2 s) at most, one of them
+    saying how many it held.  The bound counts the periods the sets really took: under load the
+    synchronous sets took 26-30 s (load 7), and a fixed bound of 8 lines failed."""
     tracker = _tracker(env, {})
     try:
         res = _helper(env, "flood-sets", "--count", "500", "--seconds", "10", timeout=90.0)
@@ -266,7 +269,8 @@ def test_parameter_sets_are_logged_once_per_interval(env: dict[str, str]) -> Non
     lines = [line for line in tracker.lines() if "parameters changed" in line]
     print(f"{res['successful']} sets, {len(lines)} log lines; last: {lines[-1:]}")
     assert codes["tracker"] == 0 and res["successful"] == 500, res
-    assert len(lines) <= 8, lines
+    periods = math.ceil(res["elapsed_s"] / LOG_PERIOD_S)
+    assert len(lines) <= periods + 2, (res["elapsed_s"], lines)
     assert any("suppressed" in line for line in lines), lines
 
 

@@ -79,6 +79,8 @@ FLUSH_PERIOD_S = 0.05
 ODOM_POLL_PERIOD_S = 0.01
 """Period of the odometry poll above 200 Hz, wall s: with ``odom_queue_depth`` 50, up to
 5 kHz."""
+LOG_PERIOD_S = 2.0
+"""Shortest interval between two log lines of one kind (notices, dropped messages), s."""
 
 Settings = tuple[TrackerConfig, TrackerNodeOptions]
 
@@ -129,7 +131,7 @@ class TrackerRuntime:
             ownship_source=opts.ownship_source,
             datum=opts.datum_point,
         )
-        self._throttle = KindThrottle(2.0)
+        self._throttle = KindThrottle(LOG_PERIOD_S)
         self.diagnostics = DiagnosticsReport(
             status_prefix(node.get_fully_qualified_name()), opts.diagnostic_limits()
         )

@@ -182,7 +182,8 @@ def run_flood_sets(drv: Driver, count: int, seconds: float) -> None:
     for k in range(count):
         ok += drv.set_parameters([("diag_backlog_warn", 100 + k % 2)])[0]
         drv.spin_for(max(0.0, start + (k + 1) * seconds / count - time.monotonic()))
-    print("RESULT " + json.dumps({"successful": ok}), flush=True)
+    elapsed_s = time.monotonic() - start
+    print("RESULT " + json.dumps({"successful": ok, "elapsed_s": elapsed_s}), flush=True)
 
 
 def run_reset(drv: Driver) -> None:
