@@ -34,6 +34,7 @@ from typing import Any
 
 import tracker_parts
 
+from ppf_tma.interface.probe_lines import parse_line
 from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import pick_domain_id, python_cmd, ros_env, start_node, stop_all
 from ppf_tma.launch.rosbench import process_cpu_s
@@ -61,8 +62,10 @@ def _line(node: Any, tracker: Any, prefix: str, timeout_s: float) -> dict[str, A
         raise RuntimeError(
             f"bench probe gave no {prefix} line:\n{node.output()}\ntracker:\n{tracker.output()}"
         )
-    data: dict[str, Any] = json.loads(line[len(prefix) + 1 :])
-    return data
+    parsed = parse_line(line)
+    if parsed is None or parsed[0] != prefix:
+        raise RuntimeError(f"bench probe's line is not a {prefix} record: {line!r}")
+    return parsed[1]
 
 
 def one_run(

@@ -1,4 +1,5 @@
-"""The line format of the listening probe (``ppf_tma.ros.probe``) read by the launch tools.
+"""The line format of the probes (``ppf_tma.ros.probe``, ``ppf_tma.ros.bench_probe``) read by
+the launch tools.
 
 One message per line: a kind, a space and a JSON object::
 
@@ -6,6 +7,8 @@ One message per line: a kind, a space and a JSON object::
     TRUTH {"time_s": ..., "contact_id": ..., "state": [x, vx, y, vy]}
     BRG {"time_s": ..., "contact_id": ..., "bearing": ..., "reference": ...}
     CLOCK {"count": n, "first": t0, "last": t1, "monotonic": bool}
+    WARMED {"bearings": ..., ...}   (the bench probe: its warm-up fed)
+    RESULT {"contacts": ..., "latency_ms": {...}, ...}   (the bench probe's one result)
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-KINDS = ("EST", "TRUTH", "BRG", "CLOCK")
+KINDS = ("EST", "TRUTH", "BRG", "CLOCK", "WARMED", "RESULT")
 
 
 def format_line(kind: str, record: dict[str, Any]) -> str:

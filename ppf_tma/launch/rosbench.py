@@ -29,6 +29,7 @@ import yaml  # type: ignore[import-untyped]
 
 from ppf_tma.core.cells import PARTICLE_FILTERS
 from ppf_tma.interface.default_tracker import DEFAULT_FILTER, default_tracker_config
+from ppf_tma.interface.probe_lines import parse_line
 from ppf_tma.launch.launch_files import node_launch_command
 from ppf_tma.launch.procs import pick_domain_id, python_cmd, ros_env, start_node, stop_all
 
@@ -99,7 +100,10 @@ def _bench_run(
         line = probe.wait_for("^RESULT ", timeout_s)
         if line is None:
             raise RuntimeError("bench probe gave no result:\n" + probe.output())
-        result: dict[str, Any] = json.loads(line[len("RESULT ") :])
+        parsed = parse_line(line)
+        if parsed is None or parsed[0] != "RESULT":
+            raise RuntimeError(f"bench probe's result line is not a RESULT record: {line!r}")
+        result: dict[str, Any] = parsed[1]
         ended = [process_cpu_s(tracker.pid) for tracker in trackers]
         spent = [
             e - s for e, s in zip(ended, started, strict=True) if e is not None and s is not None

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import math
 import sys
 import time
@@ -37,6 +36,7 @@ from ppf_tma.core.models import bearing_of, wrap_angle
 from ppf_tma.core.sim_config import SimConfig
 from ppf_tma.core.simulation import BearingEvent, OdometryEvent, Simulation
 from ppf_tma.interface import messages, topics
+from ppf_tma.interface.probe_lines import format_line
 from ppf_tma.ros.msgfill import build
 from ppf_tma.ros.shutdown import ignore_further_signals
 from ppf_tma.ros.take import take_pending
@@ -314,7 +314,7 @@ def steady(contacts: int, warmup_s: int, timed_s: int) -> dict[str, Any]:
         warm_wall_s, warm_lost = warm_up(feeder, contacts, warmup_s, timeout_s)
         warmed = {"warmup_wall_s": warm_wall_s, "warmup_lost": warm_lost}
         warmed["warmup_answered"] = feeder.received
-        print("WARMED " + json.dumps(warmed), flush=True)
+        print(format_line("WARMED", warmed), flush=True)
         feeder.latencies.clear()
         feeder.received = 0
         wall_s, lost = warm_up(feeder, contacts, timed_s, timeout_s, first_s=0)
@@ -359,7 +359,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = steady(args.contacts, args.warmup_s, args.timed_s)
     else:
         result = capacity(args.contacts, args.duration, warmup_s=args.warmup_s)
-    print("RESULT " + json.dumps(result), flush=True)
+    print(format_line("RESULT", result), flush=True)
     return 0 if "error" not in result else 1
 
 
