@@ -188,11 +188,17 @@ class LegRecord:
         self.accepted_s: FloatArray = np.full(runs, math.nan)
         self.revised_s: FloatArray = np.full(runs, math.nan)
 
-    def start(self, time_s: float) -> None:
-        """Every run on leg 0 from ``time_s`` (the first scan)."""
+    def start(self, time_s: float, phase: float = 0.0) -> None:
+        """Every run on leg 0 from ``time_s`` (the first scan).
+
+        :param time_s: the first scan's time.
+        :param phase: the fraction of ``test_s`` the first test comes sooner, in ``[0, 1)``
+            (:attr:`~ppf_tma.core.filters.base.BearingFilter.schedule_phase`; 0: ``test_s``
+            after the first scan): the tests then run every ``test_s`` from there.
+        """
         self.legs[:] = 0
         self.leg_start_s[:] = time_s
-        self.last_test_s = time_s
+        self.last_test_s = time_s - phase * self.options.test_s
         self.accepted_s[:] = math.nan
         self.revised_s[:] = math.nan
 

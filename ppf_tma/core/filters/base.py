@@ -110,6 +110,12 @@ class BearingFilter(ABC):
         time on leg 0).
     :ivar leg_record: the legs and the leg-change detector's schedule
         (:class:`~ppf_tma.core.manoeuvre.LegRecord`, of ``config.legs``).
+    :ivar schedule_phase: the fraction in ``[0, 1)`` of each periodic schedule (the leg test's
+        ``legs.test_s``, ``mle``'s restarts' ``mle.restart_s``) by which the filter's first
+        period is cut short, set before :meth:`initialise` (0, the default: every schedule
+        runs from the first scan).  A tracker gives each contact its own phase so that
+        contacts initiated in the same second do not all run their periodic work in the same
+        second of every period; a filter without periodic work ignores it.
     """
 
     name = "base"
@@ -132,6 +138,27 @@ class BearingFilter(ABC):
         self.scans = 0
         self.gated_scans: npt.NDArray[np.int64] = np.zeros(self.runs, dtype=np.int64)
         self.leg_record = LegRecord(config.legs, self.runs)
+        self._schedule_phase = 0.0
+
+    @property
+    def schedule_phase(self) -> float:
+        """The fraction of each periodic schedule the first period is cut short by (class
+        doc)."""
+        return self._schedule_phase
+
+    @schedule_phase.setter
+    def schedule_phase(self, value: float) -> None:
+        """Set the phase, in ``[0, 1)``, before :meth:`initialise`.
+
+        :raises ValueError: outside ``[0, 1)``, or once initialised (the schedules start at
+            the first scan).
+        """
+        phase = float(value)
+        if not 0.0 <= phase < 1.0:
+            raise ValueError(f"schedule_phase must be in [0, 1), got {value!r}")
+        if self.initialised:
+            raise ValueError("schedule_phase must be set before initialise()")
+        self._schedule_phase = phase
 
     @property
     def legs(self) -> npt.NDArray[np.int64]:

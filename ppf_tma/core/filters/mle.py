@@ -47,7 +47,10 @@ best explains every bearing so far.
   basin the restarts would find (docs/benchmarks.md: issue 19's study and
   ``benchmarks/mle_legs.py``, lost, RMS and NEES the same within their intervals; at a fifth
   of the range a paper cell's RMS rose from 0.98 to 1.25 times its bound).  Each run keeps its
-  own schedule, so its numbers do not depend on its batch.
+  own schedule, so its numbers do not depend on its batch.  The first restarts come
+  ``schedule_phase * mle.restart_s`` sooner than ``mle.restart_s`` after the first scan, as
+  the first leg test does (:attr:`~ppf_tma.core.filters.base.BearingFilter.schedule_phase`;
+  0 unless a tracker sets it: the contacts it initiates together then spread that work).
 * **Legs** (``config.legs``, :mod:`~ppf_tma.core.filters.mle_legs`; the steps in
   :mod:`~ppf_tma.core.filters.mle_leg_steps`): after the solve, when a test is due
   (:class:`~ppf_tma.core.manoeuvre.LegRecord`), the score statistic of a velocity change at every
@@ -238,9 +241,10 @@ class MaximumLikelihoodFilter(BearingFilter):
         solution = levenberg_marquardt(window, self.loss, start, self.config.mle.iterations)
         cov = self._covariance(window, solution.states, None, np.arange(self.runs))
         self._commit(history, solution.states, cov, None, None, legs, own, t)
-        self.leg_record.start(t)
+        phase = self.schedule_phase
+        self.leg_record.start(t, phase)
         self._leg_steps.reset()
-        self._last_restart_s = np.full(self.runs, t)
+        self._last_restart_s = np.full(self.runs, t - phase * self.config.mle.restart_s)
         self._last_jump_s = np.full(self.runs, -math.inf)
         self.scans = 1
         self.last_iterations, self.last_residuals = solution.iterations, solution.residuals
