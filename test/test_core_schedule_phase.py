@@ -13,7 +13,13 @@ from helpers.mle_encounter import SIGMA, TURN_S, encounter
 
 from ppf_tma.core.filters import MaximumLikelihoodFilter, make_filter
 from ppf_tma.core.models import bearing_of
-from ppf_tma.core.tracking import TrackerConfig
+from ppf_tma.core.tracking import (
+    BearingInput,
+    OdometrySample,
+    Tracker,
+    TrackerConfig,
+    contact_phase,
+)
 
 SHIPPED = TrackerConfig().filter_config()
 PERIOD_S = SHIPPED.legs.test_s
@@ -62,6 +68,26 @@ def test_phase_zero_runs_every_schedule_from_the_first_scan() -> None:
         assert np.array_equal(a, b)
 
 
+def test_contacts_started_together_spread_their_tests_over_the_period() -> None:
+    """Forty contacts' phases from their ids (the tracker's): each contact's first test and
+    restarts come ``phase * period`` sooner, then every period; over the 30 s they fall in
+    at least 15 different seconds, at most 5 in one (all 40 in one second without; the ids'
+    hashes are uniform, not evenly spaced: these 40 fall in 19 seconds, at most 4 in one)."""
+    times, own, z = _track(70.0)
+    ids = [f"c{i}" for i in range(40)]
+    seconds = []
+    for cid in ids:
+        phase = contact_phase(cid)
+        tests, restarts, _ = _schedule(_shipped_mle(phase), times, own, z)
+        first = math.ceil(PERIOD_S * (1.0 - phase))
+        assert tests[:2] == [first, first + PERIOD_S], cid
+        assert restarts[:2] == tests[:2], cid
+        seconds.append(first % int(PERIOD_S))
+    counts = np.bincount(seconds, minlength=int(PERIOD_S))
+    assert np.count_nonzero(counts) >= 15
+    assert counts.max() <= 5
+
+
 def test_a_phase_moves_only_the_schedule_on_a_turning_contact() -> None:
     """A +60 degree turn at 1 Hz (from 2400 s to 2520 s): the contacts with phases 0 and 0.5
     both find the leg change, accept it within a test period of each other, and put its
@@ -95,3 +121,20 @@ def test_the_phase_is_set_before_the_first_scan() -> None:
     flt.initialise(0.0, np.zeros(4), 0.0)
     with pytest.raises(ValueError, match="schedule_phase must be set before initialise"):
         flt.schedule_phase = 0.5
+
+
+def test_the_tracker_gives_each_contact_the_phase_of_its_id() -> None:
+    """The phase is the id's alone: the same in two trackers, whatever else they track."""
+    phases = {}
+    for ids in (["a", "b"], ["b"]):
+        tracker = Tracker(TrackerConfig())
+        for k in range(3):
+            tracker.add_odometry(OdometrySample(float(k), (0.0, 0.0, 0.0, 0.0), 0.0))
+            for cid in ids:
+                tracker.process_bearing(BearingInput(float(k), cid, 0.1 * k + len(cid)))
+        for cid in ids:
+            flt = tracker.filter_of(cid)
+            assert flt is not None
+            phases.setdefault(cid, set()).add(flt.schedule_phase)
+    assert phases == {"a": {contact_phase("a")}, "b": {contact_phase("b")}}
+    assert 0.0 <= contact_phase("a") < 1.0 and contact_phase("a") != contact_phase("b")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ppf_tma.core.tracking.config import TrackerConfig
-from ppf_tma.core.tracking.contacts import contact_key, contact_rng
+from ppf_tma.core.tracking.contacts import contact_key, contact_phase, contact_rng
 from ppf_tma.core.tracking.inputs import (
     BearingInput,
     OdometrySample,
@@ -26,6 +26,7 @@ __all__ = [
     "Tracker",
     "TrackerConfig",
     "contact_key",
+    "contact_phase",
     "contact_rng",
     "validate_bearing",
     "validate_odometry",

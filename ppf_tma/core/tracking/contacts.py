@@ -1,4 +1,4 @@
-"""Contact identity: the stable key and generator of a contact's filter."""
+"""Contact identity: the stable key, generator and schedule phase of a contact's filter."""
 
 from __future__ import annotations
 
@@ -23,3 +23,15 @@ def contact_rng(seed: int, contact_id: str) -> np.random.Generator:
     :param contact_id: the contact id.
     """
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=contact_key(contact_id)))
+
+
+def contact_phase(contact_id: str) -> float:
+    """The schedule phase of a contact's filter, in ``[0, 1)``
+    (:attr:`~ppf_tma.core.filters.base.BearingFilter.schedule_phase`): the last word of the
+    id's :func:`contact_key` over ``2**32``, so the phase depends on the id alone and the
+    contacts a tracker initiates in the same second (a bench, a node's restart) spread their
+    leg tests and restarts over the period instead of running them all in one second of it.
+
+    :param contact_id: the contact id.
+    """
+    return contact_key(contact_id)[-1] / 2.0**32

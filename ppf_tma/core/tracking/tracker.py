@@ -11,7 +11,10 @@
   is what the hold releases it to);
 * one filter per ``contact_id``, created on its first bearing.  Its generator is seeded with
   ``SeedSequence(seed, spawn_key=contact_key(contact_id))``, so a contact's numbers depend
-  only on the tracker seed and its id (not on the other contacts, nor on arrival order);
+  only on the tracker seed and its id (not on the other contacts, nor on arrival order); its
+  periodic work (the leg test, ``mle``'s restarts) runs at a phase of the period taken from
+  the id (:func:`~ppf_tma.core.tracking.contacts.contact_phase`), so that contacts initiated
+  together do not all run it in the same second;
 * track initiation over ``init_scans`` bearings (:mod:`ppf_tma.core.tracking.scans`): a new
   contact is *tentative* and holds its first ``init_scans`` bearings; nothing is published
   for it until the last arrives, then one estimate per held bearing, in stamp order.  A
@@ -49,7 +52,7 @@ from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import CONICAL
 from ppf_tma.core.tracking import ambiguity
 from ppf_tma.core.tracking.config import TrackerConfig
-from ppf_tma.core.tracking.contacts import contact_rng
+from ppf_tma.core.tracking.contacts import contact_phase, contact_rng
 from ppf_tma.core.tracking.inputs import (
     BearingInput,
     OdometrySample,
@@ -391,6 +394,7 @@ class Tracker:
             contact_filter_config(self._filter_config, scans[0].sigma_rad),
             contact_rng(self.config.seed, cid),
         )
+        flt.schedule_phase = contact_phase(cid)
         results: list[TrackResult] = []
         try:
             for scan, est, status in initiated(flt, scans, contact.init_scans):
@@ -410,13 +414,13 @@ class Tracker:
             self._filter_config,
             ambiguity.first_sigma(scans[0], self._filter_config.bearing_sigma_rad),
         )
-        pair = MirrorPair(
-            (
-                make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
-                make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
-            ),
-            self.config.ambiguity_config(),
+        filters = (
+            make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
+            make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
         )
+        for flt in filters:
+            flt.schedule_phase = contact_phase(cid)
+        pair = MirrorPair(filters, self.config.ambiguity_config())
         contact.pair_filter_bytes = contact_bytes(contact.filter_name, self._filter_config)
         size = 2 * contact.pair_filter_bytes
         default = self._filter_config.bearing_sigma_rad
