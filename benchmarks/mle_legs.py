@@ -267,11 +267,12 @@ def compare(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 
 def extra(cell: dict[str, Any]) -> str:
-    """The row's tail: the delay in seconds and the false legs' interval."""
+    """The row's tail: the delay in seconds and the 95 % interval of the false legs per 10 h
+    (:func:`imm_manoeuvre.row` prints the rate itself)."""
     text = f"  delay {cell['delay_s_median']:.0f} s" if "delay_s_median" in cell else ""
     if "false_per_10h_ci" in cell:
         low, high = cell["false_per_10h_ci"]
-        text += f"  false/10h {cell['false_per_10h']:.2f} [{low:.2f}, {high:.2f}]"
+        text += f"  false/10h 95 % [{low:.2f}, {high:.2f}]"
     return text
 
 
