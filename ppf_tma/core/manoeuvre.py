@@ -178,6 +178,7 @@ class LegRecord:
         change (NaN: none yet).
     :ivar revised_s: ``(R,)`` the time of the scan whose step last revised the current leg's
         start (NaN: none).
+    :ivar withdrawn: ``(R,)`` leg changes accepted and later withdrawn (:meth:`withdraw`).
     """
 
     def __init__(self, options: LegOptions, runs: int) -> None:
@@ -187,6 +188,7 @@ class LegRecord:
         self.last_test_s = math.nan
         self.accepted_s: FloatArray = np.full(runs, math.nan)
         self.revised_s: FloatArray = np.full(runs, math.nan)
+        self.withdrawn: IntArray = np.zeros(runs, dtype=np.int64)
 
     def start(self, time_s: float, phase: float = 0.0) -> None:
         """Every run on leg 0 from ``time_s`` (the first scan).
@@ -201,6 +203,7 @@ class LegRecord:
         self.last_test_s = time_s - phase * self.options.test_s
         self.accepted_s[:] = math.nan
         self.revised_s[:] = math.nan
+        self.withdrawn[:] = 0
 
     def due(self, time_s: float) -> bool:
         """Whether a test is due at ``time_s`` (detection on, and ``test_s`` since the last);
@@ -236,6 +239,19 @@ class LegRecord:
         :param time_s: the scan's time.
         """
         self.leg_start_s[runs] = change_s
+        self.revised_s[runs] = time_s
+
+    def withdraw(self, runs: npt.NDArray[np.intp], start_s: FloatArray, time_s: float) -> None:
+        """Withdraw the last leg change of ``runs`` at the scan of ``time_s``: they are back on
+        their previous leg (the index one less), which began at ``start_s``.
+
+        :param runs: the runs.
+        :param start_s: their previous legs' starts.
+        :param time_s: the scan's time.
+        """
+        self.legs[runs] -= 1
+        self.withdrawn[runs] += 1
+        self.leg_start_s[runs] = start_s
         self.revised_s[runs] = time_s
 
     def status(self, run: int, time_s: float) -> str | None:

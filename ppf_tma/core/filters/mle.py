@@ -63,7 +63,11 @@ best explains every bearing so far.
   fit's (under the filter's loss), the old leg is folded into the new leg's prior (the position
   where the old leg ended, the velocity prior of a new track), the range prior no longer applies,
   and the leg index grows by one.  The change is fitted again, the fold re-linearised, when the new
-  leg has doubled its bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`).  A change
+  leg has doubled its bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`); at a
+  refit whose two legs no longer beat one leg over both by the threshold
+  (:func:`~ppf_tma.core.filters.mle_legs.revisit_ratio`) the change is withdrawn instead: the run
+  is back on its previous leg (its start, range prior and priors, the one-leg fit's state) and the
+  leg index falls by one (:meth:`~ppf_tma.core.manoeuvre.LegRecord.withdraw`).  A change
   the test finds while the last one may still be fitted again (its refits left, its previous leg's
   bearings in the window) fits that one again instead, over both legs at every candidate
   (:meth:`~ppf_tma.core.filters.mle_leg_steps.LegSteps._moves`): it moves to the lowest cost, its
@@ -179,7 +183,9 @@ class MaximumLikelihoodFilter(BearingFilter):
             math.radians(cfg.legs.turn_rate_deg_s),
             StudentT(cfg.legs.test_nu) if cfg.legs.test_nu > 0.0 else None,
         )
-        self._leg_steps = LegSteps(cfg, self.runs, self.name, self._fit_settings)
+        self._leg_steps = LegSteps(
+            cfg, self.runs, self.name, self._fit_settings, self.restart_ranges
+        )
         self.last_iterations = 0
         self.last_residuals = 0
         self._history: History | None = None
@@ -279,9 +285,9 @@ class MaximumLikelihoodFilter(BearingFilter):
             states, cost_ok, iterations, residuals = solved
             require(cost_ok, self.name, "no start with a finite cost")
             due = self.leg_record.due(t)
-            revised = accepted = None
+            revised = accepted = withdrawn = None
             if due:
-                fit, revised = self._leg_steps.refit(
+                fit, revised, withdrawn = self._leg_steps.refit(
                     history, LegFit(states, prior, fisher, legs), t, seen
                 )
                 fit, accepted, moved = self._leg_steps.changes(history, fit, t, seen, warm)
@@ -301,6 +307,8 @@ class MaximumLikelihoodFilter(BearingFilter):
         if due:
             self._leg_steps.commit()
             self.leg_record.tested(t)
+        if withdrawn is not None:
+            self.leg_record.withdraw(withdrawn, legs.start_s[withdrawn], t)
         if revised is not None:
             self.leg_record.revise(revised, legs.start_s[revised], t)
         if accepted is not None:

@@ -3,6 +3,8 @@ doc, *Legs*): after the solve, when a test is due, the last leg change of the ru
 again (:mod:`~ppf_tma.core.filters.mle_segments`), then the leg changes the test finds
 (:func:`~ppf_tma.core.filters.mle_legs.detect_leg_changes`) accepted as new legs, or, where
 the last change may still be fitted again, that change moved instead (:meth:`LegSteps._moves`).
+A refit whose two legs no longer beat one leg over both withdraws the change
+(:meth:`LegSteps.refit`, :func:`~ppf_tma.core.filters.mle_legs.revisit_ratio`).
 """
 
 from __future__ import annotations
@@ -24,8 +26,9 @@ from ppf_tma.core.filters.mle_legs import (
     FOLDED_PRIOR_TEST_WEIGHT,
     detect_leg_changes,
     leg_candidates,
+    revisit_ratio,
 )
-from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows
+from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows, zero_prior
 from ppf_tma.core.filters.mle_two_leg import NewLeg
 from ppf_tma.core.filters.mle_window import solver_window
 
@@ -87,6 +90,9 @@ class LegFit:
 
 LegStep = tuple[LegFit, npt.NDArray[np.intp] | None]
 """The revised solution and the runs changed (None: none), of a leg step."""
+RefitStep = tuple[LegFit, npt.NDArray[np.intp] | None, npt.NDArray[np.intp] | None]
+"""The solution after the refits, the runs refitted and the runs whose change was withdrawn
+(None: none), of :meth:`LegSteps.refit`."""
 
 
 @dataclass(frozen=True)
@@ -115,16 +121,24 @@ class LegSteps:
     :param runs: runs ``R``.
     :param name: the filter's name, in its errors.
     :param fit_settings: how the two-leg model is fitted (its ``loss``: the filter's).
+    :param restart_ranges: ``(M,)`` the ranges along the newest bearing the one-leg fit of a
+        withdrawal test also starts from (:meth:`refit`; the filter's restarts').
     """
 
     def __init__(
-        self, config: FilterConfig, runs: int, name: str, fit_settings: FitSettings
+        self,
+        config: FilterConfig,
+        runs: int,
+        name: str,
+        fit_settings: FitSettings,
+        restart_ranges: FloatArray,
     ) -> None:
         self.config = config
         self.runs = runs
         self.name = name
         self.loss = fit_settings.loss
         self._fit_settings = fit_settings
+        self._restart_ranges = restart_ranges
         self._unconfirmed_s: FloatArray = np.full(runs, np.nan)
         self._pending_s: FloatArray = self._unconfirmed_s
         self._mixture = self._mixture_pending = MixtureCache.empty(runs)
@@ -247,19 +261,22 @@ class LegSteps:
         )
         return changed, accepted, moved
 
-    def refit(self, history: History, fit: LegFit, t_ref: float, detected: BoolArray) -> LegStep:
+    def refit(self, history: History, fit: LegFit, t_ref: float, detected: BoolArray) -> RefitStep:
         """Fit the last leg change of the runs due again
         (:mod:`~ppf_tma.core.filters.mle_segments`): the two-leg model over the previous
         leg and the current one, the change put at its posterior mean time over the candidates
         fitted (between two scans: ``best_two_leg``'s ``mean_change``), the previous leg folded
-        again at the new fit.
+        again at the new fit; or the change withdrawn where the two legs no longer beat one
+        leg over both by the test's threshold (:func:`~ppf_tma.core.filters.mle_legs.\
+revisit_ratio`, :meth:`_withdrawn`).
 
-        :returns: the solution and the runs refitted (None: none).
+        :returns: the solution, the runs refitted and the runs whose change was withdrawn
+            (None: none).
         """
         runs = fit.legs.refits_due(history.present, history.times_s, detected)
         span = self._previous_span(history, fit.legs, t_ref, runs)
         if span is None:
-            return fit, None
+            return fit, None, None
         two_leg = best_two_leg(
             span.window,
             fit.states[span.runs],
@@ -269,7 +286,64 @@ class LegSteps:
             span.current,
             mean_change=True,
         )
-        return self._apply_refit(history, fit, t_ref, span.runs, two_leg), span.runs
+        ratio, one_leg = revisit_ratio(
+            span.window,
+            fit.states[span.runs],
+            self._restart_starts(history, span.runs),
+            span.candidates,
+            span.valid,
+            two_leg.cost,
+            self._fit_settings,
+        )
+        weak = np.isfinite(ratio) & ~(ratio > self.config.legs.threshold)
+        keep = np.flatnonzero(~weak)
+        refitted = withdrawn = None
+        if keep.size:
+            refitted = span.runs[keep]
+            fit = self._apply_refit(history, fit, t_ref, refitted, two_leg.take(keep))
+        if weak.any():
+            withdrawn = span.runs[weak]
+            fit = self._withdrawn(fit, withdrawn, one_leg[weak])
+        return fit, refitted, withdrawn
+
+    def _restart_starts(self, history: History, runs: npt.NDArray[np.intp]) -> FloatArray:
+        """``(n, M, 4)`` a target at rest at each restart range along the runs' newest bearing
+        (the filter's restarts, :meth:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter.\
+_solve`)."""
+        ranges = self._restart_ranges[None, :]
+        starts = np.zeros((runs.size, ranges.size, 4))
+        starts[..., 0] = history.own_x[runs, -1, None] + ranges * history.sin_z[runs, -1, None]
+        starts[..., 2] = history.own_y[runs, -1, None] + ranges * history.cos_z[runs, -1, None]
+        return starts
+
+    def _withdrawn(self, fit: LegFit, runs: npt.NDArray[np.intp], one_leg: FloatArray) -> LegFit:
+        """The runs back on their previous legs, their last change withdrawn: the one-leg
+        fits' states ``one_leg`` ``(n, 4)`` over both legs, the previous leg's start, range
+        prior and priors (:attr:`~ppf_tma.core.filters.mle_segments.Legs.previous_prior`),
+        no refit left."""
+        legs = fit.legs
+        start, weight = legs.start_s.copy(), legs.range_prior_weight.copy()
+        previous_start, left = legs.previous_start_s.copy(), legs.refits_left.copy()
+        start[runs], weight[runs] = previous_start[runs], legs.previous_range_prior[runs]
+        previous_start[runs], left[runs] = np.nan, 0
+        restored = replace(
+            legs,
+            start_s=start,
+            range_prior_weight=weight,
+            previous_start_s=previous_start,
+            refits_left=left,
+        )
+        none = zero_prior(self.runs)
+        before_prior = none if legs.previous_prior is None else legs.previous_prior
+        before_fisher = none if legs.previous_fisher is None else legs.previous_fisher
+        states = fit.states.copy()
+        states[runs] = one_leg
+        return LegFit(
+            states,
+            with_rows(fit.prior, runs, before_prior.take(runs), self.runs),
+            with_rows(fit.fisher, runs, before_fisher.take(runs), self.runs),
+            restored,
+        )
 
     def _previous_span(
         self, history: History, legs: Legs, t_ref: float, runs: npt.NDArray[np.intp]
@@ -367,4 +441,4 @@ class LegSteps:
         return LegFit(states, prior, fisher, fit.legs), runs
 
 
-__all__ = ["LegFit", "LegStep", "LegSteps", "PreviousSpan"]
+__all__ = ["LegFit", "LegStep", "LegSteps", "PreviousSpan", "RefitStep"]

@@ -470,6 +470,58 @@ def confirmed_from_previous(
     return confirmed
 
 
+def revisit_ratio(
+    window: Window,
+    states: FloatArray,
+    restarts: FloatArray,
+    candidates: IndexArray,
+    usable: BoolArray,
+    two_leg_cost: FloatArray,
+    settings: FitSettings,
+) -> tuple[FloatArray, FloatArray]:
+    """The two-leg ratio ``2 (C_one - C_two)`` of an accepted change at its refit, over the
+    previous leg and the current one (the refit's window), and the one-leg solutions it is
+    taken against: the one-leg model fitted over both legs from the current solutions and from
+    ``restarts`` (the lowest cost wins; :func:`~ppf_tma.core.filters.mle_solver.\
+levenberg_marquardt` merges a start into the current solution's basin), the refit's cost
+    ``two_leg_cost`` the two-leg side under the filter's loss; under a test loss of its own
+    the ratio is :func:`test_ratio`'s from the one-leg solutions.
+
+    A change accepted on a young track before its range was observed (the ownship's
+    manoeuvre not yet over) can be a false alarm that the bearings after it no longer
+    support: the one-leg solution then wandered, its old bearings fitted badly and a two-leg
+    fit beat it (the paper scenario, nu = 5, seed 2019 run 58, accepted at scan 24, the track
+    1.1-1.6 km off to the end).  By the refit (the new leg's bearings doubled) the range is
+    observed, and one leg over both explains the bearings as well as two: the change is
+    withdrawn when this ratio is not above the test's threshold (docs/filters.md, *a change
+    withdrawn at its refit*).
+
+    :param window: the window of both legs (``n`` rows, the previous leg's prior).
+    :param states: ``(n, 4)`` the current solutions (on the new leg).
+    :param restarts: ``(n, M, 4)`` more starts of the one-leg fit.
+    :param candidates: ``(C,)`` candidate change scans.
+    :param usable: ``(n, C)`` each row's.
+    :param two_leg_cost: ``(n,)`` the refit's two-leg cost (the filter's loss).
+    :param settings: the fits' and the test loss.
+    :returns: the ratios ``(n,)`` and the one-leg solutions ``(n, 4)``.
+    """
+    n, fresh = states.shape[0], restarts.shape[1]
+    starts = np.concatenate([states[:, None], restarts], axis=1).reshape(-1, 4)
+    rows = np.repeat(np.arange(n), 1 + fresh)
+    leaders = rows * (1 + fresh)
+    one = levenberg_marquardt(
+        window.take(rows), settings.loss, starts, settings.iterations, leaders
+    )
+    cost = one.cost.reshape(n, 1 + fresh)
+    best = np.argmin(np.where(np.isfinite(cost), cost, np.inf), axis=1)
+    one_leg = one.states.reshape(n, 1 + fresh, 4)[np.arange(n), best]
+    if settings.test_loss is None:
+        return 2.0 * (cost[np.arange(n), best] - two_leg_cost), one_leg
+    test = leg_test(window, one_leg, candidates, usable, settings)
+    ratio, _ = test_ratio(window, one_leg, candidates, usable, test, settings)
+    return ratio, one_leg
+
+
 TAIL_BEARINGS = 4
 """The newest bearings of a leg that raise an alarm (:func:`tail_alarms`) when they all lie
 beyond :data:`TAIL_SIGMAS` on one side of the one-leg solution."""

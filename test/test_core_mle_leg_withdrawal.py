@@ -1,0 +1,73 @@
+"""A leg change the bearings no longer support at its refit is withdrawn
+(:meth:`~ppf_tma.core.filters.mle_leg_steps.LegSteps.refit`,
+:func:`~ppf_tma.core.filters.mle_legs.revisit_ratio`): the paper scenario's false leg changes
+on young tracks that diverged, a real turn that keeps its leg, and the record of a
+withdrawal (:meth:`~ppf_tma.core.manoeuvre.LegRecord.withdraw`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ppf_tma.core.batch_runs import cell_filter, run_chunk, simulate_batch, track_batch
+from ppf_tma.core.manoeuvre import LegOptions, LegRecord
+from ppf_tma.core.metrics import position_error
+from ppf_tma.core.presets import load_scenario
+from ppf_tma.interface.default_tracker import default_cell
+
+PAPER = load_scenario("paper")
+
+
+@pytest.mark.parametrize(("nu", "seed", "run"), [(5.0, 2019, 58), (3.0, 3, 396)])
+def test_a_false_leg_change_on_a_young_track_is_withdrawn(nu: float, seed: int, run: int) -> None:
+    """Paper Table 1's ``default`` cell at ``nu = 5`` (seed 2019, run 58) accepted a leg change
+    at scan 24, the ownship's turn's last, with the change at scan 11: the young track's
+    one-leg solution had wandered 4.5 km off, the two-leg ratio was 18.9 (threshold 16), and
+    the old leg's fold held the track 1.1-1.6 km off to the end (1143 m final, diverged); the
+    same at ``nu = 3``, seed 3, run 396 (two changes, diverged).  At the refit (the new leg's
+    bearings doubled, scan 38 for run 58) the two legs no longer beat one leg over both by the
+    threshold (run 58: 15.8), and the change is withdrawn: one leg, converged."""
+    out = run_chunk(PAPER, default_cell(nu=nu), seed, [run])
+    assert out.legs is not None and out.first_leg_scan is not None
+    assert int(out.first_leg_scan[0]) >= 0, "the false leg change is no longer accepted at all"
+    assert int(out.legs[0]) == 0, "the false leg change was kept"
+    assert out.errors_m[0, -1] < PAPER.divergence_threshold_m
+    assert out.errors_m[0, -5:].max() < 500.0  # converged (run 58 was 1.0-1.5 km off)
+
+
+def test_a_real_turn_keeps_its_leg() -> None:
+    """Issue 19's encounter with a +60 deg turn (preset ``manoeuvre60``, Gaussian bearings,
+    seed 1, run 0): the change is accepted after the turn, survives its refits and the track
+    ends on leg 1, converged."""
+    sc = load_scenario("manoeuvre60")
+    spec = default_cell()
+    batch = simulate_batch(sc, spec, 1, [0])
+    flt = cell_filter(sc, spec, 1, [0])
+    times = sc.scan_times
+    refits, error = 0, np.inf
+    own = sc.ownship.state(times)
+    for k, est in track_batch(flt, batch, times, own, spec.init_scans, False):
+        refits += int(flt.leg_record.revised_s[0] == flt.time_s)
+        error = float(position_error(est.state, batch.relative[:, k])[0])
+    assert refits >= 1, "the change was never fitted again: the test does not test a refit"
+    assert int(flt.leg_record.withdrawn[0]) == 0
+    assert int(flt.legs[0]) == 1
+    assert error < sc.divergence_threshold_m
+
+
+def test_a_withdrawal_puts_the_run_back_on_its_previous_leg() -> None:
+    """:meth:`LegRecord.withdraw`: the leg index one less, the previous leg's start, the scan's
+    time as the revision's, the withdrawal counted; the status of a run back on leg 0 is the
+    caller's own (None)."""
+    record = LegRecord(LegOptions(threshold=16.0), 2)
+    record.start(0.0)
+    record.accept(np.array([0, 1]), np.array([400.0, 500.0]), 960.0)
+    record.withdraw(np.array([1]), np.array([0.0]), 1520.0)
+    assert record.legs.tolist() == [1, 0]
+    assert record.leg_start_s.tolist() == [400.0, 0.0]
+    assert record.withdrawn.tolist() == [0, 1]
+    assert record.revised_s[1] == 1520.0 and np.isnan(record.revised_s[0])
+    assert record.status(1, 1520.0) is None
+    assert record.status(0, 1520.0) == "tracking: leg 1 from 400.0 s"
+    record.start(0.0)
+    assert record.withdrawn.tolist() == [0, 0]
