@@ -308,8 +308,11 @@ def _odometry_covariances(output: TrackOutput, yaw: float) -> tuple[FloatArray, 
     vx, vy = float(output.state[1]), float(output.state[3])
     speed2 = vx * vx + vy * vy
     if speed2 > 0.0:
-        jacobian = np.array([-vy, vx]) / speed2
-        yaw_variance = float(jacobian @ velocity @ jacobian)
+        # J Σv Jᵀ on scalars, in numpy's order ((J Σv) then its product with J): numpy's
+        # ``J @ Σv @ J`` bit for bit (test_ros_conversions), without three small arrays
+        jx, jy = -vy / speed2, vx / speed2
+        v00, v01, v10, v11 = velocity.ravel().tolist()
+        yaw_variance = (jx * v00 + jy * v10) * jx + (jx * v01 + jy * v11) * jy
         if math.isfinite(yaw_variance):
             pose[5, 5] = min(yaw_variance, UNKNOWN_VARIANCE)
     c, s = math.cos(yaw), math.sin(yaw)
