@@ -147,8 +147,12 @@ def test_the_theil_sen_slope_and_the_median_equal_the_old_ones(
 ) -> None:
     """The cheap Theil-Sen (upper pairs on plain arrays, one sort) gives the old numbers."""
     rng = np.random.default_rng(width * 100 + len(shape))
-    for _ in range(20):
+    for k in range(20):
         times, values, mask = _random_windows(rng, shape, width)
+        if k % 2:  # every entry a bearing (the tracker's full window: no where)
+            mask = np.ones_like(mask)
+        if k % 4 == 1:  # and distinct times (every pair)
+            times = np.cumsum(rng.choice([1.0, 40.0], size=times.shape), axis=-1)
         new, old = theil_sen_slope(times, values, mask), _theil_sen_before(times, values, mask)
         assert new.shape == old.shape == shape
         np.testing.assert_array_equal(new, old)  # NaN where NaN, the rest bit for bit
@@ -180,6 +184,17 @@ def test_residual_tests_equal_the_old_ones_on_the_trackers_windows() -> None:
         tests.rate_rad_s, _theil_sen_before(np.broadcast_to(times, mask.shape), residuals, mask)
     )
     np.testing.assert_array_equal(tests.bias_rad, _bias_before(residuals, mask))
+    full = np.ones_like(mask)
+    tests = residual_tests(states, np.full(runs, times[-1]), times, bearings, own, SIGMA, full)
+    np.testing.assert_array_equal(
+        tests.rate_rad_s, _theil_sen_before(np.broadcast_to(times, full.shape), residuals, full)
+    )
+    np.testing.assert_array_equal(tests.bias_rad, _bias_before(residuals, full))
+    for run in range(runs):  # one window, the tracker's path
+        one = residual_tests(states[run], times[-1], times, bearings[run], own, SIGMA, full[0])
+        assert one.rate_rad_s == tests.rate_rad_s[run] and one.bias_rad == tests.bias_rad[run]
+        assert one.rate_sigma_rad_s == tests.rate_sigma_rad_s[run]
+        assert one.bias_sigma_rad == tests.bias_sigma_rad[run]
 
 
 def _quality(target, window_target, cov, noise=0.0):

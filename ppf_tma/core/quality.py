@@ -268,9 +268,14 @@ def theil_sen_slope(
     m = np.asarray(mask, dtype=bool)
     first, second = _pairs(t.shape[-1])
     dt = t[..., second] - t[..., first]
-    pair = m[..., first] & m[..., second] & (dt > 0.0)
+    pair = dt > 0.0 if m.all() else m[..., first] & m[..., second] & (dt > 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        slopes = np.where(pair, (v[..., second] - v[..., first]) / np.where(pair, dt, 1.0), np.nan)
+        if pair.all():  # the tracker's full window of distinct times: the wheres keep all
+            slopes = (v[..., second] - v[..., first]) / dt
+        else:
+            slopes = np.where(
+                pair, (v[..., second] - v[..., first]) / np.where(pair, dt, 1.0), np.nan
+            )
     return median_ignoring_nan(slopes)
 
 
@@ -303,6 +308,22 @@ MEDIAN_EFFICIENCY_FACTOR = math.sqrt(math.pi / 2.0)
 ``sigma / sqrt(n)`` (for large ``n``)."""
 
 
+def _where_all(
+    full: bool, mask: npt.NDArray[np.bool_], values: FloatArray, fill: float
+) -> FloatArray:
+    """``np.where(mask, values, fill)``: *values* themselves when *full* (every entry of
+    *mask* True) and they have the mask's shape (the same numbers without the copy).
+
+    :param full: whether every entry of *mask* is True.
+    :param mask: ``(..., W)``.
+    :param values: broadcastable to the mask's shape.
+    :param fill: the value where the mask is False.
+    """
+    if full and values.shape == mask.shape:
+        return values
+    return np.where(mask, values, fill)
+
+
 def residual_tests(
     state: npt.ArrayLike,
     time_s: npt.ArrayLike,
@@ -332,12 +353,15 @@ def residual_tests(
     north = x[..., None, 2] + x[..., None, 3] * dt - own[..., 2]
     residuals = bearing_residual(east, north, bearings_rad)
     slope = theil_sen_slope(t, residuals, m)
+    # every entry a bearing (the tracker's window once it holds window_scans): each where
+    # below keeps every value, so the sums and the median are those of the arrays themselves
+    full = bool(m.all())
     count = m.sum(axis=-1)
-    t_mean = np.where(m, t, 0.0).sum(axis=-1) / np.maximum(count, 1)
-    spread = np.where(m, (t - t_mean[..., None]) ** 2, 0.0).sum(axis=-1)
+    t_mean = _where_all(full, m, t, 0.0).sum(axis=-1) / np.maximum(count, 1)
+    spread = _where_all(full, m, (t - t_mean[..., None]) ** 2, 0.0).sum(axis=-1)
     sigma = np.asarray(sigma_rad, dtype=np.float64)  # broadcast to (..., W) by the where
-    sigma_mean = np.where(m, sigma, 0.0).sum(axis=-1) / np.maximum(count, 1)
-    bias = median_ignoring_nan(np.where(m, residuals, np.nan))
+    sigma_mean = _where_all(full, m, sigma, 0.0).sum(axis=-1) / np.maximum(count, 1)
+    bias = median_ignoring_nan(_where_all(full, m, residuals, np.nan))
     with np.errstate(divide="ignore", invalid="ignore"):
         slope_sigma = np.where(spread > 0.0, sigma_mean / np.sqrt(spread), np.nan)
         bias_sigma = np.where(
