@@ -57,8 +57,9 @@ def test_a_real_turn_keeps_its_leg() -> None:
 
 def test_a_withdrawal_puts_the_run_back_on_its_previous_leg() -> None:
     """:meth:`LegRecord.withdraw`: the leg index one less, the previous leg's start, the scan's
-    time as the revision's, the withdrawal counted; the status of a run back on leg 0 is the
-    caller's own (None)."""
+    time as the revision's, the withdrawal counted; the estimate of the withdrawing scan says
+    so (the leg index fell: a node's consumer must be told), later ones of a run back on leg 0
+    have the caller's own status (None)."""
     record = LegRecord(LegOptions(threshold=16.0), 2)
     record.start(0.0)
     record.accept(np.array([0, 1]), np.array([400.0, 500.0]), 960.0)
@@ -67,7 +68,9 @@ def test_a_withdrawal_puts_the_run_back_on_its_previous_leg() -> None:
     assert record.leg_start_s.tolist() == [400.0, 0.0]
     assert record.withdrawn.tolist() == [0, 1]
     assert record.revised_s[1] == 1520.0 and np.isnan(record.revised_s[0])
-    assert record.status(1, 1520.0) is None
+    assert record.status(1, 1520.0) == "leg change withdrawn: leg 0 from 0.0 s"
+    assert record.status(1, 1560.0) is None
     assert record.status(0, 1520.0) == "tracking: leg 1 from 400.0 s"
     record.start(0.0)
     assert record.withdrawn.tolist() == [0, 0]
+    assert np.isnan(record.withdrawn_s).all()

@@ -72,6 +72,12 @@ def test_diagnostics_report_each_contacts_leg_and_a_leg_change_once() -> None:
     assert changed["level"] == bytes([0])  # news, not a fault
     again = report(stats, {"a": 22}, 0, 3.0, 3.0, legs={"a": (1, 1234.5)})["status"][1]
     assert again["message"] == "ok"
+    # a withdrawn change (the leg index falls) is news too, once
+    back = report(stats, {"a": 23}, 0, 4.0, 4.0, legs={"a": (0, 10.0)})["status"][1]
+    assert back["message"] == "leg change withdrawn: back on leg 0 from 10.0 s"
+    assert back["level"] == bytes([0])
+    later = report(stats, {"a": 24}, 0, 5.0, 5.0, legs={"a": (0, 10.0)})["status"][1]
+    assert later["message"] == "ok"
 
 
 def test_bag_track_rows_carry_the_leg() -> None:

@@ -31,7 +31,8 @@ uint32 particles
 # number of bearings the filter has used for this contact
 uint32 scans
 # leg of the contact's motion: 0 on its first leg, then 1 more at every leg change (a change of
-# course or speed) the filter accepted; the status says when the current leg began
+# course or speed) the filter accepted, 1 less when it withdraws its last change (the bearings
+# no longer support it); the status says when the current leg began
 uint32 leg
 # the estimate's position in WGS84 degrees (NaN when the tracker has no geographic datum)
 float64 latitude

@@ -179,6 +179,8 @@ class LegRecord:
     :ivar revised_s: ``(R,)`` the time of the scan whose step last revised the current leg's
         start (NaN: none).
     :ivar withdrawn: ``(R,)`` leg changes accepted and later withdrawn (:meth:`withdraw`).
+    :ivar withdrawn_s: ``(R,)`` the time of the scan whose step last withdrew a change (NaN:
+        none).
     """
 
     def __init__(self, options: LegOptions, runs: int) -> None:
@@ -189,6 +191,7 @@ class LegRecord:
         self.accepted_s: FloatArray = np.full(runs, math.nan)
         self.revised_s: FloatArray = np.full(runs, math.nan)
         self.withdrawn: IntArray = np.zeros(runs, dtype=np.int64)
+        self.withdrawn_s: FloatArray = np.full(runs, math.nan)
 
     def start(self, time_s: float, phase: float = 0.0) -> None:
         """Every run on leg 0 from ``time_s`` (the first scan).
@@ -204,6 +207,7 @@ class LegRecord:
         self.accepted_s[:] = math.nan
         self.revised_s[:] = math.nan
         self.withdrawn[:] = 0
+        self.withdrawn_s[:] = math.nan
 
     def due(self, time_s: float) -> bool:
         """Whether a test is due at ``time_s`` (detection on, and ``test_s`` since the last);
@@ -251,19 +255,25 @@ class LegRecord:
         """
         self.legs[runs] -= 1
         self.withdrawn[runs] += 1
+        self.withdrawn_s[runs] = time_s
         self.leg_start_s[runs] = start_s
         self.revised_s[runs] = time_s
 
     def status(self, run: int, time_s: float) -> str | None:
         """What the estimate of ``run`` at ``time_s`` says about its legs: ``leg change: leg N
-        from T s`` at the scan that accepted a change, ``tracking: leg N from T s`` on a later
-        leg, None on the first leg (the caller's own status).
+        from T s`` at the scan that accepted a change, ``leg change withdrawn: leg N from T s``
+        at the scan that withdrew one (:meth:`withdraw`: the leg index one less, back on the
+        previous leg), ``tracking: leg N from T s`` on a later leg, None on the first leg
+        otherwise (the caller's own status).
 
         :param run: the run.
         :param time_s: the estimate's scan time.
         """
         legs = int(self.legs[run])
-        if legs == 0:
+        if self.withdrawn_s[run] == time_s:
+            head = "leg change withdrawn"
+        elif legs == 0:
             return None
-        head = "leg change" if self.accepted_s[run] == time_s else "tracking"
+        else:
+            head = "leg change" if self.accepted_s[run] == time_s else "tracking"
         return f"{head}: leg {legs} from {self.leg_start_s[run]:.1f} s"

@@ -18,7 +18,9 @@ One status for the node and one per tracked contact, each with a level:
   quality state (the quality is no fault: it sets no level), and its legs (``leg``: the leg
   changes its filter accepted, ``leg start s``: when the current leg began, stamp seconds);
   a contact whose leg grew during the last period says so in its message (``leg change:
-  leg 2 from 1234.5 s``, level OK: a manoeuvre is news, not a fault).
+  leg 2 from 1234.5 s``, level OK: a manoeuvre is news, not a fault), and one whose leg fell
+  (its filter withdrew a change the bearings no longer support) says ``leg change withdrawn:
+  back on leg 1 from 1000.0 s``.
   A towed array's contact also reports ``left/right ambiguity`` (``open`` or ``resolved``),
   and its message says ``left/right ambiguous`` while it is open.
 
@@ -170,8 +172,13 @@ class DiagnosticsReport:
         """Add a contact's leg values, and the news of a leg change since the last report
         to its message."""
         status["values"] += _values({"leg": leg, "leg start s": start_s})
-        if leg > self._last_legs.get(cid, 0):
-            note = f"leg change: leg {leg} from {start_s:.1f} s"
+        last = self._last_legs.get(cid, 0)
+        if leg != last:
+            note = (
+                f"leg change: leg {leg} from {start_s:.1f} s"
+                if leg > last
+                else f"leg change withdrawn: back on leg {leg} from {start_s:.1f} s"
+            )
             status["message"] = (
                 note if status["message"] == "ok" else (f"{status['message']}; {note}")
             )
