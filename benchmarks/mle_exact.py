@@ -19,6 +19,15 @@ not.  ``cell`` runs the imports and a 2-run warm-up, then ``--reps`` times one c
 (``time.process_time``); with ``--reps 0`` and 1 under ``valgrind --tool=callgrind
 --trace-children=yes`` the difference of the two totals is the cell's instruction count,
 which the machine's load does not change.
+
+Issue 19's cost task (2026-12-25): the two-leg model's ``[I, B]`` Jacobian is made once per
+window and kept through the solver's row selections (with the one-leg window's
+``present_information``), and the range prior, the turn's Jacobian, the priors' sum and the
+solver make fewer numpy calls (``np.where`` only where it changes a number: on a few rows it
+costs about ten ufunc calls); ``record``/``compare`` the same bit for bit.  Callgrind on 400
+two-leg evaluations and 100 two-leg fits captured from ``cell turn60 t3``: 4643 -> 4389 M
+instructions (-5.5 %); a whole turning cell (``cell turn60 t3 --runs 6``) about -2 %, within
+the count's run-to-run spread: far from the 10 % the issue's cost goal needed.
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ from ppf_tma.core.filters import (
     MLEOptions,
     make_filter,
 )
-from ppf_tma.core.filters.mle_cost import evaluate
+from ppf_tma.core.filters.mle_cost import evaluate, evaluate_split
 from ppf_tma.core.filters.mle_history import History
 from ppf_tma.core.filters.mle_leg_search import FitSettings
 from ppf_tma.core.filters.mle_legs import (
@@ -32,6 +32,7 @@ from ppf_tma.core.filters.mle_legs import (
     leg_test,
 )
 from ppf_tma.core.filters.mle_two_leg import (
+    old_states,
     split_window,
     turn_offset,
     two_leg_evaluate,
@@ -188,6 +189,40 @@ def test_the_two_leg_gradient_and_gauss_newton_matrix_match_finite_differences()
             ev.gradient[:, i], (up.cost - down.cost) / (2 * steps[i]), rtol=1e-4, atol=1e-6
         )
     assert np.all(np.linalg.eigvalsh(ev.normal) > 0)
+
+
+def test_the_split_evaluation_and_the_rows_taken_are_the_one_part_numbers_bit_for_bit() -> None:
+    """The two-leg cost's shortcuts change no number: its two parts' evaluation
+    (``evaluate_split``) is each part's own ``evaluate``, and the rows taken of a window
+    whose cached arrays are made evaluate as those rows split afresh."""
+    times, own, target = encounter(60.0, duration_s=3600.0)
+    z = bearings(target - own, 3, 4, BearingNoise(SIGMA))
+    flt = mle(3, "student-t", threshold=0.0)
+    run(flt, z, times, own)
+    window = _window_at(flt)
+    change = np.array([60, 70, 40])
+    two = split_window(window, change, 2.0, math.radians(TURN_RATE_DEG_S))
+    loss = StudentT(3.0)
+    u = np.concatenate([flt._state, np.array([[0.3, -0.2], [-0.1, 0.4], [1.0, 2.0]])], axis=1)
+    s_old = old_states(two, u)
+    parts = evaluate_split(two.old, two.new, two.before, loss, s_old, u[:, :4])
+    for ev, alone in zip(
+        parts, (evaluate(two.old, loss, s_old), evaluate(two.new, loss, u[:, :4])), strict=True
+    ):
+        for a, b in ((ev.cost, alone.cost), (ev.gradient, alone.gradient)):
+            assert np.array_equal(a, b)
+        assert np.array_equal(ev.normal, alone.normal)
+    two_leg_evaluate(two, loss, u)  # makes the cached arrays
+    rows = np.array([2, 0])
+    taken = two_leg_evaluate(two.take(rows), loss, u[rows])
+    fresh = split_window(window.take(rows), change[rows], 2.0, math.radians(TURN_RATE_DEG_S))
+    alone = two_leg_evaluate(fresh, loss, u[rows])
+    for a, b in zip(
+        (taken.cost, taken.gradient, taken.normal),
+        (alone.cost, alone.gradient, alone.normal),
+        strict=True,
+    ):
+        assert np.array_equal(a, b)
 
 
 @pytest.mark.parametrize("turn_deg", [30.0, 90.0, 120.0, -120.0])

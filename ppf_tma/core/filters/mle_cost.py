@@ -151,8 +151,9 @@ class Window:
         return int(self.tau_s.shape[0])
 
     def take(self, rows: IndexArray) -> Window:
-        """The given rows (copies)."""
-        return Window(
+        """The given rows (copies; :attr:`present_information`'s rows too once it is made:
+        the same numbers, not made again at each of the solver's selections)."""
+        out = Window(
             self.tau_s,
             self.inv_sigma,
             self.sin_z[rows],
@@ -163,6 +164,24 @@ class Window:
             None if self.range_prior is None else self.range_prior.take(rows),
             None if self.prior is None else self.prior.take(rows),
         )
+        take_cached(self, out, rows, "present_information")
+        return out
+
+
+def take_cached(source: object, target: object, rows: IndexArray, *names: str) -> None:
+    """Give ``target`` (``source``'s ``rows``) the rows of ``source``'s cached properties
+    ``names`` that are made (a ``functools.cached_property`` lives in the instance's
+    ``__dict__``; rows of a row-wise result are that result of the rows).
+
+    :param source: the object the rows are taken of.
+    :param target: the object of those rows.
+    :param rows: the rows.
+    :param names: the cached properties, each an array whose first axis is the rows.
+    """
+    for name in names:
+        value = source.__dict__.get(name)
+        if value is not None:
+            target.__dict__[name] = value[rows]
 
 
 @dataclass(frozen=True)
@@ -330,7 +349,9 @@ def range_prior_terms(
     tau = prior.tau_s
     # the arithmetic per row on contiguous (4, B) and (16, B) arrays: numpy's loops over the
     # columns of a (B, 4) array (and its (B, 4, 4) outer product) cost more than the numbers
-    x, vx, y, vy = np.ascontiguousarray(states.T)
+    # (and in as few numpy calls as the numbers allow: on a few rows they are the cost)
+    columns = np.ascontiguousarray(states.T)
+    x, vx, y, vy = columns
     px = x + vx * tau - prior.own_x
     py = y + vy * tau - prior.own_y
     rng = np.hypot(px, py)
@@ -338,17 +359,16 @@ def range_prior_terms(
     log_sigma = prior.range_sigma_m / prior.range_m
     error = np.log(safe / prior.range_m) / log_sigma
     scale = 1.0 / (log_sigma * safe * safe)  # d error / d p = p / (log_sigma r^2)
-    ux, uy = px * scale, py * scale
-    jac = np.empty((4, states.shape[0]))  # the Jacobian's columns
-    jac[0], jac[1], jac[2], jac[3] = ux, ux * tau, uy, uy * tau
+    jac = np.empty((4, states.shape[0]))  # the Jacobian's columns [ux, ux tau, uy, uy tau]
+    np.multiply(px, scale, out=jac[0])
+    np.multiply(py, scale, out=jac[2])
+    np.multiply(jac[0::2], tau, out=jac[1::2])
     var_v = prior.velocity_sigma_mps**2
     cost = 0.5 * error * error + 0.5 * (vx**2 + vy**2) / var_v
     gradient = error * jac
-    gradient[1] += vx / var_v
-    gradient[3] += vy / var_v
+    gradient[1::2] += columns[1::2] / var_v  # [vx, vy] / var_v
     hessian = jac[_OUTER_ROWS] * jac[_OUTER_COLUMNS]  # (16, B), row-major (i, j)
-    hessian[5] += 1.0 / var_v  # (1, 1)
-    hessian[15] += 1.0 / var_v  # (3, 3)
+    hessian[5::10] += 1.0 / var_v  # (1, 1) and (3, 3)
     if prior.weight is not None:
         cost, gradient, hessian = (
             cost * prior.weight,
@@ -440,7 +460,8 @@ def _with_priors(
         cost = cost + 0.5 * dot(dev, info_dev)
         gradient = gradient + info_dev
         normal = normal + window.prior.information
-    cost = np.where(np.isfinite(cost), cost, np.inf)
+    if not np.isfinite(cost).all():  # (np.where only when it changes a number: it is slow)
+        cost = np.where(np.isfinite(cost), cost, np.inf)
     return Evaluation(cost, gradient, normal)
 
 

@@ -219,7 +219,7 @@ def levenberg_marquardt(
     limits = np.broadcast_to(np.asarray(iterations, dtype=np.int64), (total,))
     active = np.isfinite(cost) & (limits > 0)
     row_iterations = np.zeros(total, dtype=np.int64)
-    diagonal = np.eye(states.shape[1], dtype=bool)
+    identity = np.eye(states.shape[1])
     # a row compared with another (merging): none when every row leads itself
     merging = leaders is not None and bool((leaders != np.arange(total)).any())
     last_step = np.full(total, np.inf)  # each row's last accepted step, standard deviations
@@ -229,8 +229,9 @@ def levenberg_marquardt(
         rows = np.flatnonzero(active)
         n_r, g_r = (normal, gradient) if rows.size == total else (normal[rows], gradient[rows])
         # one LAPACK call: the undamped system (the Newton decrement: has the row converged?)
-        # and the damped one (the step)
-        damped = np.where(diagonal, n_r * (1.0 + damping[rows, None, None]), n_r)
+        # and the damped one (the step); the diagonal times 1 + lambda, the rest times 1 (a
+        # finite lambda: the same numbers as np.where, without its cost)
+        damped = n_r * (1.0 + damping[rows, None, None] * identity)
         both, solved = spd_solve(np.concatenate([n_r, damped]), np.concatenate([g_r, -g_r]))
         newton, step = both[: rows.size], both[rows.size :]
         decrement = 0.5 * dot(g_r, newton)
@@ -251,7 +252,9 @@ def levenberg_marquardt(
         with np.errstate(invalid="ignore"):
             decrease = cost[rows] - ev.cost
             better = np.isfinite(ev.cost) & (decrease > 0.0)
-            ratio = np.where(better, decrease / np.where(promised > 0.0, promised, 1.0), 0.0)
+            positive = promised > 0.0
+            # the gain ratio, used only where better (np.where only where it changes a number)
+            ratio = decrease / (promised if positive.all() else np.where(positive, promised, 1.0))
         if better.all():
             kept = rows
             states[kept], cost[kept] = trial, ev.cost

@@ -70,6 +70,7 @@ it is singular).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -84,6 +85,7 @@ from ppf_tma.core.filters.mle_cost import (
     evaluate_split,
     fisher_information,
     matvec,
+    take_cached,
 )
 from ppf_tma.core.filters.mle_solver import spd_inverse, spd_solve
 from ppf_tma.core.noise import LikelihoodModel
@@ -142,11 +144,20 @@ class TwoLegWindow:
         """Scans of each of the two evaluations (the work of one is twice this)."""
         return 2 * self.old.scans
 
+    @functools.cached_property
+    def change_jacobian(self) -> FloatArray:
+        """``[I, B]`` ``(B, 4, 6)``: the Jacobian of ``s + B d`` in ``[s, d]`` (the old-leg
+        state without the turn's offset; :func:`change_matrix`)."""
+        jac = np.empty((self.rows, 4, 6))
+        jac[:, :, :4] = np.eye(4)
+        jac[:, :, 4:] = change_matrix(self.tau_c)
+        return jac
+
     def take(self, rows: IndexArray) -> TwoLegWindow:
         """The given rows (the new part shares the old part's bearings and ownship: one
-        copy of them)."""
+        copy of them; the cached :attr:`change_jacobian` its rows)."""
         old, new = self.old.take(rows), self.new
-        return TwoLegWindow(
+        out = TwoLegWindow(
             old,
             replace(
                 old,
@@ -158,6 +169,8 @@ class TwoLegWindow:
             self.before[rows],
             self.turn_rate_rad_s,
         )
+        take_cached(self, out, rows, "change_jacobian")
+        return out
 
 
 def velocity_prior(rows: int, velocity_sigma_mps: float) -> GaussianPrior:
@@ -230,51 +243,53 @@ _TOTAL_JACOBIAN = np.array([[2.0, 0.0, 1.0, 0.0], [0.0, 2.0, 0.0, 1.0]])
 def _turn_jacobian(
     velocity: FloatArray, change_velocity: FloatArray, rate_rad_s: float
 ) -> FloatArray:
-    """``d delta / d[VX, VY, dx, dy]`` ``(B, 2, 4)`` of :func:`turn_offset`: with
-    ``c = d_x v_y - d_y v_x`` and ``p = |v|^2 + d . v`` (the cross and dot products of
-    ``v_old`` and ``v``), ``theta = atan2(|c|, p)`` and ``g' = tan^2(theta / 2) / 2``."""
+    """``d delta / d[VX, VY, dx, dy]`` ``(2, 4, B)`` (``delta``'s component, the unknown, the
+    row) of :func:`turn_offset`: with ``c = d_x v_y - d_y v_x`` and ``p = |v|^2 + d . v`` (the
+    cross and dot products of ``v_old`` and ``v``), ``theta = atan2(|c|, p)`` and
+    ``g' = tan^2(theta / 2) / 2``."""
     # the arithmetic per row on contiguous (k, B) arrays (numpy's loops over the columns of
     # a (B, 4) array cost more than the numbers)
     vx, vy = np.ascontiguousarray(velocity.T)
     dx, dy = np.ascontiguousarray(change_velocity.T)
+    # (and each number made once: on a few rows the numpy calls are the cost)
     c = dx * vy - dy * vx
     p = vx * vx + vy * vy + dx * vx + dy * vy
-    theta = np.arctan2(np.abs(c), p)
+    size = np.abs(c)
+    theta = np.arctan2(size, p)
     clipped = theta >= MAX_TURN_RAD
     theta = np.minimum(theta, MAX_TURN_RAD)
     half = 0.5 * theta
-    g = np.tan(half) - half
-    dg = 0.5 * np.tan(half) ** 2
-    dc = np.empty((4, vx.size))  # d c / d[VX, VY, dx, dy]
-    dc[0], dc[1], dc[2], dc[3] = -dy, dx, vy, -vx
-    dp = np.empty((4, vx.size))
-    dp[0], dp[1], dp[2], dp[3] = 2.0 * vx + dx, 2.0 * vy + dy, vx, vy
+    tan = np.tan(half)
+    g = tan - half
+    dg = 0.5 * tan**2
+    dc = np.array([-dy, dx, vy, -vx])  # d c / d[VX, VY, dx, dy]
+    dp = np.array([2.0 * vx + dx, 2.0 * vy + dy, vx, vy])
     norm = c * c + p * p
-    safe = np.where(norm > 0.0, norm, 1.0)
-    dtheta = (p * np.sign(c) * dc - np.abs(c) * dp) / safe
-    dtheta[:, clipped | (norm <= 0.0)] = 0.0
-    total = np.empty((2, vx.size))  # v_old + v
-    total[0], total[1] = 2.0 * vx + dx, 2.0 * vy + dy
+    positive = norm > 0.0
+    safe = norm if positive.all() else np.where(positive, norm, 1.0)
+    dtheta = (p * np.sign(c) * dc - size * dp) / safe
+    flat = clipped | (norm <= 0.0)
+    if flat.any():
+        dtheta[:, flat] = 0.0
+    total = dp[:2]  # v_old + v = 2 v + d, dp's first two rows
     jac = _TOTAL_JACOBIAN[:, :, None] * g + total[:, None, :] * (dg * dtheta)[None, :, :]
-    jac = np.ascontiguousarray(np.moveaxis(jac, -1, 0))  # (B, 2, 4)
     return np.asarray(-jac / rate_rad_s)
 
 
 def _old_jacobian(window: TwoLegWindow, states: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``s_old`` ``(B, 4)`` of ``[s, d]`` and its Jacobian ``(B, 4, 6)``."""
-    b = change_matrix(window.tau_c)  # (B, 4, 2)
+    jac = window.change_jacobian.copy()
     s, d = states[:, :4], states[:, 4:]
-    v = s[:, [1, 3]]
-    s_old = s + matvec(b, d)
-    jac = np.empty((states.shape[0], 4, 6))
-    jac[:, :, :4] = np.eye(4)
-    jac[:, :, 4:] = b
+    v = s[:, 1::2]
+    s_old = s + matvec(jac[:, :, 4:], d)
     rate = window.turn_rate_rad_s
     if rate > 0.0:
         delta = turn_offset(v, d, rate)
-        s_old[:, [0, 2]] += delta
-        # the positions' rows, the columns of [VX, VY, dx, dy]
-        jac[:, 0::2, [1, 3, 4, 5]] += _turn_jacobian(v, d, rate)
+        s_old[:, 0::2] += delta
+        # the positions' rows, the columns of [VX, VY] and of [dx, dy]
+        turn = _turn_jacobian(v, d, rate).transpose(2, 0, 1)
+        jac[:, 0::2, 1:4:2] += turn[:, :, :2]
+        jac[:, 0::2, 4:] += turn[:, :, 2:]
     return s_old, jac
 
 
