@@ -129,7 +129,7 @@ from ppf_tma.core.filters.mle_solver import (
     spd_inverse,
     spd_solve,
 )
-from ppf_tma.core.filters.mle_window import solver_window
+from ppf_tma.core.filters.mle_window import restart_starts, solver_window
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.filters.rpekf import bank_ranges, range_interval
 from ppf_tma.core.models import STATE_DIM, process_noise_cov, propagate_cv
@@ -364,10 +364,13 @@ class MaximumLikelihoodFilter(BearingFilter):
         if with_restarts.size and fresh:
             at = (first[with_restarts, None] + 1 + np.arange(fresh)).reshape(-1)
             these = runs[with_restarts]
-            z_sin, z_cos = history.sin_z[these, -1], history.cos_z[these, -1]
-            ranges = self.restart_ranges[None, :]
-            starts[at, 0] = (own[these, 0, None] + ranges * z_sin[:, None]).reshape(-1)
-            starts[at, 2] = (own[these, 2, None] + ranges * z_cos[:, None]).reshape(-1)
+            starts[at] = restart_starts(
+                own[these, 0],
+                own[these, 2],
+                history.sin_z[these, -1],
+                history.cos_z[these, -1],
+                self.restart_ranges,
+            ).reshape(-1, STATE_DIM)
         window = self._window(history, t_ref, prior, rows)
         leaders = np.repeat(first, counts)
         solution = levenberg_marquardt(

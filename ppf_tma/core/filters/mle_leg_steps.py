@@ -30,7 +30,7 @@ from ppf_tma.core.filters.mle_legs import (
 )
 from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows, zero_prior
 from ppf_tma.core.filters.mle_two_leg import NewLeg
-from ppf_tma.core.filters.mle_window import solver_window
+from ppf_tma.core.filters.mle_window import restart_starts, solver_window
 
 
 def spread_fold(fisher: GaussianPrior, spread: FloatArray) -> GaussianPrior:
@@ -310,11 +310,13 @@ revisit_ratio`, :meth:`_withdrawn`).
         """``(n, M, 4)`` a target at rest at each restart range along the runs' newest bearing
         (the filter's restarts, :meth:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter.\
 _solve`)."""
-        ranges = self._restart_ranges[None, :]
-        starts = np.zeros((runs.size, ranges.size, 4))
-        starts[..., 0] = history.own_x[runs, -1, None] + ranges * history.sin_z[runs, -1, None]
-        starts[..., 2] = history.own_y[runs, -1, None] + ranges * history.cos_z[runs, -1, None]
-        return starts
+        return restart_starts(
+            history.own_x[runs, -1],
+            history.own_y[runs, -1],
+            history.sin_z[runs, -1],
+            history.cos_z[runs, -1],
+            self._restart_ranges,
+        )
 
     def _withdrawn(self, fit: LegFit, runs: npt.NDArray[np.intp], one_leg: FloatArray) -> LegFit:
         """The runs back on their previous legs, their last change withdrawn: the one-leg

@@ -66,4 +66,22 @@ def solver_window(
     )
 
 
-__all__ = ["solver_window"]
+def restart_starts(
+    own_x: FloatArray, own_y: FloatArray, sin_z: FloatArray, cos_z: FloatArray, ranges: FloatArray
+) -> FloatArray:
+    """The starts of the restarts (:mod:`~ppf_tma.core.filters.mle`, *Restarts*): ``(n, M, 4)``
+    a target at rest at each of the ``M`` ``ranges`` along each run's newest bearing.
+
+    :param own_x: ``(n,)`` the ownship's east position at the newest bearing.
+    :param own_y: ``(n,)`` its north position.
+    :param sin_z: ``(n,)`` the newest bearing's sine (nautical: east over range).
+    :param cos_z: ``(n,)`` its cosine.
+    :param ranges: ``(M,)`` the restarts' ranges.
+    """
+    starts = np.zeros((own_x.shape[0], ranges.shape[0], 4))
+    starts[..., 0] = own_x[:, None] + ranges[None, :] * sin_z[:, None]
+    starts[..., 2] = own_y[:, None] + ranges[None, :] * cos_z[:, None]
+    return starts
+
+
+__all__ = ["restart_starts", "solver_window"]
