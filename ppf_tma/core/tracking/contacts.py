@@ -6,6 +6,9 @@ import hashlib
 
 import numpy as np
 
+from ppf_tma.core.filters import BearingFilter, make_filter
+from ppf_tma.core.filters.config import FilterConfig
+
 
 def contact_key(contact_id: str) -> tuple[int, ...]:
     """Stable spawn key of a contact: the id's SHA-256 as eight 32-bit words.
@@ -35,3 +38,20 @@ def contact_phase(contact_id: str) -> float:
     :param contact_id: the contact id.
     """
     return contact_key(contact_id)[-1] / 2.0**32
+
+
+def contact_filter(
+    filter_name: str, config: FilterConfig, seed: int, contact_id: str
+) -> BearingFilter:
+    """A contact's filter: its generator (:func:`contact_rng`) and its schedule phase
+    (:func:`contact_phase`) from the tracker seed and the id, so that every filter of the
+    contact (a conical contact's two hypotheses) is made alike.
+
+    :param filter_name: the filter's spelling.
+    :param config: its configuration.
+    :param seed: the tracker seed.
+    :param contact_id: the contact id.
+    """
+    flt = make_filter(filter_name, config, contact_rng(seed, contact_id))
+    flt.schedule_phase = contact_phase(contact_id)
+    return flt

@@ -47,12 +47,12 @@ import math
 from collections.abc import Iterator
 
 from ppf_tma.core.ambiguity import MirrorPair, PairEstimate
-from ppf_tma.core.filters import BearingFilter, make_filter
+from ppf_tma.core.filters import BearingFilter
 from ppf_tma.core.filters.moments import Estimate
 from ppf_tma.core.models import CONICAL
 from ppf_tma.core.tracking import ambiguity
 from ppf_tma.core.tracking.config import TrackerConfig
-from ppf_tma.core.tracking.contacts import contact_phase, contact_rng
+from ppf_tma.core.tracking.contacts import contact_filter
 from ppf_tma.core.tracking.inputs import (
     BearingInput,
     OdometrySample,
@@ -389,12 +389,12 @@ class Tracker:
         if contact.conical:
             return self._initiate_pair(cid, contact, scans)
         size = contact_bytes(contact.filter_name, self._filter_config)
-        flt = make_filter(
+        flt = contact_filter(
             contact.filter_name,
             contact_filter_config(self._filter_config, scans[0].sigma_rad),
-            contact_rng(self.config.seed, cid),
+            self.config.seed,
+            cid,
         )
-        flt.schedule_phase = contact_phase(cid)
         results: list[TrackResult] = []
         try:
             for scan, est, status in initiated(flt, scans, contact.init_scans):
@@ -414,13 +414,13 @@ class Tracker:
             self._filter_config,
             ambiguity.first_sigma(scans[0], self._filter_config.bearing_sigma_rad),
         )
-        filters = (
-            make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
-            make_filter(contact.filter_name, config, contact_rng(self.config.seed, cid)),
+        pair = MirrorPair(
+            (
+                contact_filter(contact.filter_name, config, self.config.seed, cid),
+                contact_filter(contact.filter_name, config, self.config.seed, cid),
+            ),
+            self.config.ambiguity_config(),
         )
-        for flt in filters:
-            flt.schedule_phase = contact_phase(cid)
-        pair = MirrorPair(filters, self.config.ambiguity_config())
         contact.pair_filter_bytes = contact_bytes(contact.filter_name, self._filter_config)
         size = 2 * contact.pair_filter_bytes
         default = self._filter_config.bearing_sigma_rad
