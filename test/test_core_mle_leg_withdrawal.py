@@ -6,6 +6,9 @@ withdrawal (:meth:`~ppf_tma.core.manoeuvre.LegRecord.withdraw`)."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -74,3 +77,58 @@ def test_a_withdrawal_puts_the_run_back_on_its_previous_leg() -> None:
     record.start(0.0)
     assert record.withdrawn.tolist() == [0, 0]
     assert np.isnan(record.withdrawn_s).all()
+
+
+@pytest.mark.parametrize(
+    ("nu", "outliers", "seed", "run", "accepted_scan"),
+    [(math.inf, 0.05, 2019, 51, 14), (3.0, 0.0, 1, 183, 42)],
+)
+def test_a_false_leg_change_is_withdrawn_under_the_tests_own_loss(
+    nu: float, outliers: float, seed: int, run: int, accepted_scan: int
+) -> None:
+    """The withdrawal with ``leg_test_nu`` > 0: :func:`~ppf_tma.core.filters.mle_legs.\
+revisit_ratio` then takes the ratio under the test's Student-t ``nu = 10`` loss
+    (:func:`~ppf_tma.core.filters.mle_legs.test_ratio`), not the refit's cost.  The paper
+    scenario at threshold 12 (``mle+student-t:legs=12:legnu=10``): with 5 % spurious bearings
+    (seed 2019, run 51) a false change accepted at scan 14 is withdrawn at its refit (ratio
+    0.35); under Student-t ``nu = 3`` bearings (seed 1, run 183) a change accepted at scan 42,
+    which the filter's own loss does not accept at all, is withdrawn at its refit (ratio 4.1).
+    Each run ends on one leg, its one withdrawal counted."""
+    spec = replace(
+        default_cell(nu=nu, outlier_fraction=outliers),
+        leg_threshold=12.0,
+        leg_test_nu=10.0,
+        alias="",
+    )
+    batch = simulate_batch(PAPER, spec, seed, [run])
+    flt = cell_filter(PAPER, spec, seed, [run])
+    times = PAPER.scan_times
+    own = PAPER.ownship.state(times)
+    legs = []
+    for k, est in track_batch(flt, batch, times, own, spec.init_scans, False):
+        legs.append(int(flt.legs[0]))
+        error = float(position_error(est.state, batch.relative[:, k])[0])
+    assert legs.index(1) == accepted_scan, "the false change is not accepted as traced"
+    assert legs[-1] == 0, "the false leg change was kept"
+    assert int(flt.leg_record.withdrawn[0]) == 1
+    assert error < PAPER.divergence_threshold_m
+
+
+def test_a_real_turn_keeps_its_leg_under_the_tests_own_loss() -> None:
+    """Issue 19's +60 deg turn (preset ``manoeuvre60``, Gaussian bearings, seed 1, run 0) with
+    ``leg_test_nu = 10``: the refits' ratios under the test loss (27 and 185 against 16) keep
+    the change; the track ends on leg 1, converged."""
+    sc = load_scenario("manoeuvre60")
+    spec = replace(default_cell(), leg_test_nu=10.0, alias="")
+    batch = simulate_batch(sc, spec, 1, [0])
+    flt = cell_filter(sc, spec, 1, [0])
+    times = sc.scan_times
+    own = sc.ownship.state(times)
+    refits, error = 0, math.inf
+    for k, est in track_batch(flt, batch, times, own, spec.init_scans, False):
+        refits += int(flt.leg_record.revised_s[0] == flt.time_s)
+        error = float(position_error(est.state, batch.relative[:, k])[0])
+    assert refits >= 1, "the change was never fitted again: the test does not test a refit"
+    assert int(flt.leg_record.withdrawn[0]) == 0
+    assert int(flt.legs[0]) == 1
+    assert error < sc.divergence_threshold_m
