@@ -6,6 +6,7 @@ bearings; and the comparison of the leg-change detectors.
 --noises gaussian,t3,c5 [--interval 40,1] [--hours H] [--filters default,mle+student-t] \
 [--json out.json]
     .venv/bin/python benchmarks/mle_legs.py --compare --runs 100 --noises gaussian,t3,c5
+    .venv/bin/python benchmarks/mle_legs.py --noncentrality 14 --motions turn60,turn-60,turn30
 
 The encounter, the bound and the figures are :mod:`imm_manoeuvre`'s (presets
 ``manoeuvre_cv``, ``manoeuvre60``, ``manoeuvre30``; ``turnA`` any signed angle; lost = final
@@ -29,6 +30,10 @@ filter's own loss, the rule before ``leg_test_nu``), the same rule under other t
 sigma, drift 0.5, the classic onset detector of Page 1954 as Ru, Jilkov, Li and Bashi 2009
 compare it); for each, the false alarms per 10 h on ``cv`` and the median delay on the turns
 at each of its thresholds (the first alarm of each run; a detector is reset by nothing here).
+
+``--noncentrality N`` prints, for each turning motion, the score statistic of a noise-free
+track at each of the N scans from the turn's start (:func:`noncentrality`): how soon any test
+of this change can reach its threshold.
 """
 
 from __future__ import annotations
@@ -54,10 +59,10 @@ from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.filters import BearingFilter, MaximumLikelihoodFilter, make_filter
 from ppf_tma.core.filters.mle_cost import evaluate
 from ppf_tma.core.filters.mle_leg_search import FitSettings, best_two_leg
-from ppf_tma.core.filters.mle_legs import leg_candidates, leg_test, test_ratio
+from ppf_tma.core.filters.mle_legs import leg_candidates, leg_scores, leg_test, test_ratio
 from ppf_tma.core.manoeuvre import LEG_SEARCH_S, LEG_TURN_RATE_DEG_S
-from ppf_tma.core.models import wrap_angle
-from ppf_tma.core.noise import Huber, LikelihoodModel, StudentT
+from ppf_tma.core.models import bearing_of, wrap_angle
+from ppf_tma.core.noise import Gaussian, Huber, LikelihoodModel, StudentT
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.scenario import Scenario
 from ppf_tma.core.spelling import parse_spelling
@@ -142,13 +147,16 @@ def run_cell(sc: Scenario, spelling: str, noise: str, runs: int, seed: int) -> d
 DETECTION_LOSSES: dict[str, LikelihoodModel | None] = {
     "score+ratio": None,
     "huber3": Huber(3.0),
+    "huber2": Huber(2.0),
+    "huber1.5": Huber(1.5),
     "t10": StudentT(10.0),
     "t30": StudentT(30.0),
 }
 """The test losses ``--compare`` computes the score and the ratio with
 (:attr:`~ppf_tma.core.filters.mle_leg_search.FitSettings.test_loss`; ``score+ratio``: the filter's
-own Student-t nu = 3; ``huber3``: Huber's ``c = 3``, ``t10``, ``t30``: Student-t nu = 10, 30;
-each self-normalised, its ratio against its one-leg fit from the filter's solution)."""
+own Student-t nu = 3; ``huber3``, ``huber2``, ``huber1.5``: Huber's ``c = 3, 2, 1.5`` (a
+monotone ``psi``), ``t10``, ``t30``: Student-t nu = 10, 30; each self-normalised, its ratio
+against its one-leg fit from the filter's solution)."""
 
 
 def detector_alarms(sc: Scenario, noise: str, runs: int, seed: int) -> dict[str, np.ndarray]:
@@ -266,6 +274,45 @@ def compare(args: argparse.Namespace) -> list[dict[str, Any]]:
     return out
 
 
+def noncentrality(sc: Scenario, scans_after: int) -> list[float]:
+    """The score statistic a noise-free track reaches: the largest over the change time
+    (:func:`~ppf_tma.core.filters.mle_legs.leg_scores`, the Gaussian loss at its model
+    information) at the one-leg ``mle+gaussian`` solution on the true bearings, at each of the
+    ``scans_after + 1`` scans from the turn's start.  With noise the statistic at a change is
+    noncentral chi-square with 2 degrees of freedom and this noncentrality (times the
+    information of a bearing under the noise and the test's loss, relative to the Gaussian's:
+    at best the noise's own Fisher information, 2/3 for Student-t nu = 3), plus the prior's
+    bias of the first value (Rao 1948; the efficient test's speed, whatever its loss)."""
+    spec = cell_spec("mle+gaussian", "gaussian")
+    batch = simulate_batch(sc, spec, 1, [0])
+    truth = bearing_of(batch.relative)
+    rngs = [np.random.default_rng(run_seed(1, 0).filter)]
+    flt = make_filter("mle", spec.filter_config(sc), rngs)
+    assert isinstance(flt, MaximumLikelihoodFilter)
+    times, ownship = sc.scan_times, sc.ownship.state(sc.scan_times)
+    k_turn = int(np.searchsorted(times, TURN_START_S))
+    flt.initialise(truth[:, 0], ownship[0], float(times[0]))
+    out = []
+    for k in range(1, min(k_turn + scans_after + 1, sc.scans)):
+        flt.step(truth[:, k], ownship[k], float(times[k]))
+        history = flt._history
+        assert history is not None
+        if k < k_turn:
+            continue
+        candidates, valid = leg_candidates(
+            history.present,
+            history.times_s,
+            flt._legs.start_s,
+            np.ones(1, bool),
+            3,
+            float(times[k]) - LEG_SEARCH_S,
+        )
+        window = flt._window(history, float(times[k]), flt._prior, None)
+        scores = leg_scores(window, Gaussian(), flt._state, candidates, valid)
+        out.append(float(scores.best()[0][0]))
+    return out
+
+
 def extra(cell: dict[str, Any]) -> str:
     """The row's tail: the delay in seconds and the 95 % interval of the false legs per 10 h
     (:func:`imm_manoeuvre.row` prints the rate itself)."""
@@ -286,6 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--interval", default="40", help="scan intervals, s (a comma list)")
     parser.add_argument("--hours", type=float, default=0.0, help="track hours (0: 4800 s)")
     parser.add_argument("--compare", action="store_true", help="compare the detectors")
+    parser.add_argument(
+        "--noncentrality", type=int, default=0, help="noise-free statistic, N scans from the turn"
+    )
     parser.add_argument("--set", default="", help="CellSpec overrides, KEY=VALUE,...")
     parser.add_argument("--json", default="")
     args = parser.parse_args(argv)
@@ -293,7 +343,13 @@ def main(argv: list[str] | None = None) -> int:
         key, _, value = item.partition("=")
         kind = type(getattr(CellSpec("mle", 0), key))
         OVERRIDES[key] = kind(value)
-    if args.compare:
+    if args.noncentrality:
+        cells = []
+        for motion in args.motions.split(","):
+            values = noncentrality(scenario(motion), args.noncentrality)
+            cells.append({"motion": motion, "noncentrality": values})
+            print(motion, " ".join(f"{k}:{v:.1f}" for k, v in enumerate(values)), flush=True)
+    elif args.compare:
         cells = compare(args)
     else:
         cells = []
