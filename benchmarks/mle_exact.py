@@ -14,11 +14,12 @@ the shipped configuration at every scan of ``mle_legs.py``'s cells (cv and turns
 runs each, seed 1, at 40 s) and of a +60 degree turn at 4 s (3 runs, 1200 scans);
 ``PYTHONPATH=TREE`` runs another source tree (``git archive REV ppf_tma | tar -x -C TREE``).
 ``compare`` says whether two records are the same bit for bit (NaN equal to NaN) and where
-not.  ``cell`` runs the imports and a 2-run warm-up, then ``--reps`` times one cell's tracking
-(``imm_manoeuvre.track_runs``, no figures) and prints its CPU per run-step
-(``time.process_time``); with ``--reps 0`` and 1 under ``valgrind --tool=callgrind
---trace-children=yes`` the difference of the two totals is the cell's instruction count,
-which the machine's load does not change.
+not; ``compare --estimates`` looks only at the estimates (:data:`ESTIMATES`), for a change
+meant to move only the covariances.  ``cell`` runs the imports and a 2-run warm-up, then
+``--reps`` times one cell's tracking (``imm_manoeuvre.track_runs``, no figures) and prints its
+CPU per run-step (``time.process_time``); with ``--reps 0`` and 1 under ``valgrind
+--tool=callgrind --trace-children=yes`` the difference of the two totals is the cell's
+instruction count, which the machine's load does not change.
 
 Issue 19's cost task (2026-12-25): the two-leg model's ``[I, B]`` Jacobian is made once per
 window and kept through the solver's row selections (with the one-leg window's
@@ -120,8 +121,19 @@ def _same(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def compare(first: Path, second: Path) -> int:
-    """0 when the two records are the same bit for bit; else 1, printing where not."""
+ESTIMATES = {"track": (0, 2), "cell": (0, 1, 3)}
+"""The fields of a record's outputs that are estimates (``compare --estimates``): the
+tracker's state and leg (not its covariance, quality, sigmas, residual or status), a cell's
+scan, state and legs (not its covariance)."""
+
+
+def compare(first: Path, second: Path, estimates: bool = False) -> int:
+    """0 when the two records are the same bit for bit; else 1, printing where not.
+
+    :param first: one record.
+    :param second: the other.
+    :param estimates: compare only the estimates (:data:`ESTIMATES`), not the covariances.
+    """
     a, b = pickle.loads(first.read_bytes()), pickle.loads(second.read_bytes())
     differences = 0
     for key in sorted(set(a) - {"tree"}):
@@ -130,13 +142,17 @@ def compare(first: Path, second: Path) -> int:
             print(f"{key}: missing or of another length")
             differences += 1
             continue
+        fields = ESTIMATES["track" if key == "track" else "cell"] if estimates else None
         for i, (p, q) in enumerate(zip(x, y, strict=True)):
             items = [(p, q)] if isinstance(p, str) else list(zip(p, q, strict=True))
+            if fields is not None and not isinstance(p, str):
+                items = [items[f] for f in fields]
             if not all(_same(u, v) for u, v in items):
                 print(f"{key}: output {i} differs")
                 differences += 1
                 break
-    print(f"{len(a) - 1} parts: " + ("the same bit for bit" if not differences else "DIFFER"))
+    what = "estimates" if estimates else "parts"
+    print(f"{len(a) - 1} {what}: " + ("the same bit for bit" if not differences else "DIFFER"))
     return 1 if differences else 0
 
 
@@ -168,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
     cmp = sub.add_parser("compare", help="two records the same bit for bit?")
     cmp.add_argument("first", type=Path)
     cmp.add_argument("second", type=Path)
+    cmp.add_argument(
+        "--estimates", action="store_true", help="only the estimates, not the covariances"
+    )
     cell = sub.add_parser("cell", help="one cell's tracking CPU per run-step")
     cell.add_argument("motion")
     cell.add_argument("noise", choices=sorted(mle_legs.NOISES))
@@ -179,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
         record(args.path, args.hours)
         return 0
     if args.command == "compare":
-        return compare(args.first, args.second)
+        return compare(args.first, args.second, args.estimates)
     cell_cost(args.motion, args.noise, args.runs, args.reps, args.interval)
     return 0
 
