@@ -5,6 +5,7 @@
     .venv/bin/python benchmarks/mle_exact.py record /tmp/after.pkl
     .venv/bin/python benchmarks/mle_exact.py compare /tmp/before.pkl /tmp/after.pkl
     .venv/bin/python benchmarks/mle_exact.py cell turn60 gaussian --runs 100 [--reps 1]
+    .venv/bin/python benchmarks/mle_exact.py mixture-ab [--runs 50 --reps 3]
 
 ``record`` writes every output of the shipped tracker (``Tracker(TrackerConfig())``) on the
 track of ``bench_mle_track.py`` (``--hours``, 1: state, covariance, leg, status and the
@@ -19,7 +20,8 @@ meant to move only the covariances.  ``cell`` runs the imports and a 2-run warm-
 ``--reps`` times one cell's tracking (``imm_manoeuvre.track_runs``, no figures) and prints its
 CPU per run-step (``time.process_time``); with ``--reps 0`` and 1 under ``valgrind
 --tool=callgrind --trace-children=yes`` the difference of the two totals is the cell's
-instruction count, which the machine's load does not change.
+instruction count, which the machine's load does not change.  ``mixture-ab``: the mixture's
+refresh against fits at every scan (:func:`mixture_ab`; mle_leg_mixture's module doc).
 
 Issue 19's cost task (2026-12-25): the two-leg model's ``[I, B]`` Jacobian is made once per
 window and kept through the solver's row selections (with the one-leg window's
@@ -34,6 +36,7 @@ the count's run-to-run spread: far from the 10 % the issue's cost goal needed.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import pickle
 import sys
@@ -50,13 +53,20 @@ from imm_manoeuvre import scenario, track_runs
 
 import ppf_tma
 from ppf_tma.core.batch_runs import simulate_batch, track_batch
-from ppf_tma.core.filters import make_filter
+from ppf_tma.core.filters import make_filter, mle_leg_mixture
+from ppf_tma.core.geometries import draw_geometries
 from ppf_tma.core.runs import run_seed
 from ppf_tma.core.tracking import BearingInput, Tracker, TrackerConfig
 from ppf_tma.core.tracking.inputs import TrackOutput
+from ppf_tma.interface.default_tracker import default_cell
 
 MOTIONS = ("cv", "turn60", "turn-60", "turn30", "turn111", "turn-137")
 NOISES = ("gaussian", "t3", "c5")
+STUDY_NOISES = {"gaussian": (math.inf, 0.0), "t3": (3.0, 0.0), "c10": (math.inf, 0.1)}
+"""The noises of ``mixture-ab``'s cells: ``(nu, outlier_fraction)``."""
+EVERY_SCAN = (0.0, 1000)
+"""``(MIXTURE_REFRESH_S, MIXTURE_ITERATIONS)`` that fit the mixture at every scan to
+convergence: main before the refresh, bit for bit (``record``/``compare``)."""
 
 
 def tracker_outputs(hours: float) -> list[Any]:
@@ -175,6 +185,47 @@ def cell_cost(motion: str, noise: str, runs: int, reps: int, interval_s: float) 
         print(f"{motion} {noise}: {1e3 * seconds / (runs * sc.scans):.4f} ms per run-step")
 
 
+def mixture_ab(reps: int, runs: int) -> None:
+    """The default's CPU per run-step on issue 19's study's turning geometries (12 drawn, seed
+    2026's runs) under :data:`STUDY_NOISES`, with the mixture fitted at every scan
+    (:data:`EVERY_SCAN`, A) and as shipped (B), interleaved in one process (the order swapped
+    each repeat), so that the machine's drift falls on both alike."""
+    shipped = (mle_leg_mixture.MIXTURE_REFRESH_S, mle_leg_mixture.MIXTURE_ITERATIONS)
+    geometries = [g for g in draw_geometries(12, None) if g.target_motion == "turn"]
+
+    def one(sc: Any, noise: str, knobs: tuple[float, int]) -> float:
+        mle_leg_mixture.MIXTURE_REFRESH_S, mle_leg_mixture.MIXTURE_ITERATIONS = knobs
+        nu, eps = STUDY_NOISES[noise]
+        spec = dataclasses.replace(default_cell(), nu=nu, outlier_fraction=eps)
+        batch = simulate_batch(sc, spec, 2026, range(runs))
+        rngs = [np.random.default_rng(run_seed(2026, r).filter) for r in range(runs)]
+        flt = make_filter(spec.filter, spec.filter_config(sc), rngs)
+        start = time.process_time()
+        track_runs(flt, sc, batch, spec.init_scans)
+        return 1e3 * (time.process_time() - start) / (runs * sc.scans)
+
+    one(geometries[0], "gaussian", shipped)
+    ratios = []
+    for rep in range(reps):
+        total = {"A": 0.0, "B": 0.0}
+        arms = [("A", EVERY_SCAN), ("B", shipped)]
+        for sc in geometries:
+            for noise in STUDY_NOISES:
+                for name, knobs in arms if rep % 2 == 0 else arms[::-1]:
+                    value = one(sc, noise, knobs)
+                    total[name] += value
+                    print(f"{rep} {sc.name} {noise} {name} {value:.4f}", flush=True)
+        mle_leg_mixture.MIXTURE_REFRESH_S, mle_leg_mixture.MIXTURE_ITERATIONS = shipped
+        cells = len(geometries) * len(STUDY_NOISES)
+        ratios.append(total["B"] / total["A"])
+        print(
+            f"repeat {rep}: A {total['A'] / cells:.4f} B {total['B'] / cells:.4f} ms per "
+            f"run-step, B/A {ratios[-1]:.3f}",
+            flush=True,
+        )
+    print("B/A per repeat: " + ", ".join(f"{r:.3f}" for r in ratios))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -193,12 +244,18 @@ def main(argv: list[str] | None = None) -> int:
     cell.add_argument("--runs", type=int, default=100)
     cell.add_argument("--reps", type=int, default=1)
     cell.add_argument("--interval", type=float, default=40.0, help="scan interval, s")
+    ab = sub.add_parser("mixture-ab", help="the mixture's refresh against every scan, CPU")
+    ab.add_argument("--runs", type=int, default=50)
+    ab.add_argument("--reps", type=int, default=3)
     args = parser.parse_args(argv)
     if args.command == "record":
         record(args.path, args.hours)
         return 0
     if args.command == "compare":
         return compare(args.first, args.second, args.estimates)
+    if args.command == "mixture-ab":
+        mixture_ab(args.reps, args.runs)
+        return 0
     cell_cost(args.motion, args.noise, args.runs, args.reps, args.interval)
     return 0
 

@@ -25,9 +25,9 @@ def test_the_covariance_over_a_young_leg_after_a_turn_is_consistent() -> None:
     104-110 (the young leg, 26-33 scans after the ownship's turn began), is inside the 99.9 %
     interval of the mean of 200 chi-square 4 draws (an average over scans is no wider).  With
     the covariance conditioned on the fitted change time (the mixture off) it was 4.93, above
-    the interval's 4.69; with it 4.54 (per scan 5.28 -> 4.83 at scan 104, 7.07 -> 5.88 at
+    the interval's 4.69; with it 4.50 (per scan 5.28 -> 4.85 at scan 104, 7.07 -> 5.57 at
     scan 92: earlier in the leg the mixture over three change scans narrows the excess but
-    does not remove it)."""
+    does not remove it; fitted at every scan to convergence 4.54, 4.83, 5.88)."""
     runs = 200
     scenario = draw_geometries(12, None)[4]
     assert scenario.name == "geometry-5" and scenario.target_motion == "turn"
@@ -90,14 +90,11 @@ def test_the_spread_is_the_weighted_spread_of_the_fits() -> None:
     assert np.isfinite(mle_leg_mixture.weighted_spread(cost, states)).all()
 
 
-def test_a_warm_fit_is_one_evaluation_of_the_window(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The mixture's cost, counted rather than timed: +60 degrees, 10 runs, Gaussian bearings;
-    at least 90 % of its fits over the young legs are warm (the last scan's fit at the same
-    change time: one Gauss-Newton step, one evaluation of the window; a new leg's fits, those
-    the refit moved and a step too long run Levenberg-Marquardt), and the mixture evaluates
-    the window at most 1.5 times a fit on average."""
-    counts = {"stepped": 0, "solved": 0, "evaluations": 0}
+def _counted(monkeypatch: pytest.MonkeyPatch) -> dict[str, int]:
+    """Count the mixture's fits and its evaluations of the window."""
+    counts = {"stepped": 0, "solved": 0, "evaluations": 0, "calls": 0}
     evaluate, solve = mle_leg_mixture.two_leg_evaluate, mle_leg_mixture.levenberg_marquardt
+    spread = mle_leg_steps.mixture_spread
 
     def counted_evaluate(window, loss, states):  # type: ignore[no-untyped-def]
         counts["stepped"] += states.shape[0]
@@ -110,8 +107,25 @@ def test_a_warm_fit_is_one_evaluation_of_the_window(monkeypatch: pytest.MonkeyPa
         counts["evaluations"] += starts.shape[0] + int(fit.row_iterations.sum())
         return fit
 
+    def counted_spread(*args):  # type: ignore[no-untyped-def]
+        counts["calls"] += 1
+        return spread(*args)
+
     monkeypatch.setattr(mle_leg_mixture, "two_leg_evaluate", counted_evaluate)
     monkeypatch.setattr(mle_leg_mixture, "levenberg_marquardt", counted_solve)
+    monkeypatch.setattr(mle_leg_steps, "mixture_spread", counted_spread)
+    return counts
+
+
+def test_a_warm_fit_is_one_evaluation_of_the_window(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The mixture's fits, counted rather than timed, refreshed at every scan
+    (:data:`~ppf_tma.core.filters.mle_leg_mixture.MIXTURE_REFRESH_S` 0): +60 degrees, 10
+    runs, Gaussian bearings; at least 90 % of its fits over the young legs are warm (the last
+    scan's fit at the same change time: one Gauss-Newton step, one evaluation of the window;
+    a new leg's fits, those the refit moved and a step too long run Levenberg-Marquardt), and
+    the mixture evaluates the window at most 1.5 times a fit on average."""
+    monkeypatch.setattr(mle_leg_mixture, "MIXTURE_REFRESH_S", 0.0)
+    counts = _counted(monkeypatch)
     times, own, target = encounter(60.0)
     z = bearings(target - own, 10, 12, BearingNoise(SIGMA, math.inf))
     assert (run(mle(10), z, times, own)[-1][1] >= 1).all()
@@ -119,3 +133,60 @@ def test_a_warm_fit_is_one_evaluation_of_the_window(monkeypatch: pytest.MonkeyPa
     assert stepped > 10 * 20 * 2  # ten runs' young legs, some of their three fits usable
     assert solved <= 0.1 * (stepped + solved)
     assert counts["evaluations"] <= 1.5 * stepped
+
+
+def test_the_spread_is_refreshed_once_a_period(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The shipped refresh, counted: +60 degrees, 10 runs, Gaussian bearings; the mixture
+    fits at no more scans than one per :data:`MIXTURE_REFRESH_S` of the track plus one per
+    run's leg change (a new model has no spread kept), at most a third as many as a refresh
+    at every scan (the cost is the calls', numpy's overhead on a few rows: measured 12 and
+    53), and evaluates the window at most half as often (845 and 1830)."""
+    times, own, target = encounter(60.0)
+    z = bearings(target - own, 10, 12, BearingNoise(SIGMA, math.inf))
+    every = _counted(monkeypatch)
+    monkeypatch.setattr(mle_leg_mixture, "MIXTURE_REFRESH_S", 0.0)
+    run(mle(10), z, times, own)
+    monkeypatch.undo()
+    counts = _counted(monkeypatch)
+    out = run(mle(10), z, times, own)
+    changes = int(out[-1][1].sum())
+    periods = math.ceil((times[-1] - times[0]) / mle_leg_mixture.MIXTURE_REFRESH_S) + 1
+    assert 0 < counts["calls"] <= periods + changes < every["calls"]
+    assert counts["calls"] <= every["calls"] / 3
+    assert 0 < counts["evaluations"] <= every["evaluations"] / 2
+
+
+def test_a_kept_spread_moves_with_its_fits() -> None:
+    """Between refreshes a run keeps its spread moved with its fits' states: ``F S F^T``
+    (eq. 3) is the spread of the fits moved by their velocities (up to rounding); a spread of
+    another model (the previous leg's start), from an earlier period or never made is not
+    kept."""
+    rng = np.random.default_rng(5)
+    runs, m = 3, mle_leg_mixture.MIXTURE_OFFSETS_S.size
+    cost = rng.uniform(0.0, 3.0, size=(runs, m))
+    states = rng.normal(size=(runs, m, 4)) * np.array([500.0, 2.0, 500.0, 2.0])
+    period = mle_leg_mixture.MIXTURE_REFRESH_S
+    t0, dt = 10.0 * period, 0.75 * period
+    fits = mle_leg_mixture.MixtureSpread(  # the first two runs' (the third has none)
+        mle_leg_mixture.weighted_spread(cost[:2], states[:2]),
+        np.concatenate([states[:2], np.zeros((2, m, 2))], axis=2),
+        np.ones((2, m), dtype=bool),
+    )
+    every = np.arange(runs)
+    previous = np.array([0.0, 100.0, 200.0])
+    cache = mle_leg_mixture.MixtureCache.empty(runs).updated(
+        every[:0], every[:2], t0, previous[:2], np.zeros((2, m)), fits
+    )
+    moved = states.copy()
+    moved[..., 0] += dt * states[..., 1]
+    moved[..., 2] += dt * states[..., 3]
+    np.testing.assert_allclose(
+        cache.moved_spread(every[:2], t0 + dt),
+        mle_leg_mixture.weighted_spread(cost, moved)[:2],
+        rtol=1e-9,
+        atol=1e-9 * float(np.abs(fits.spread).max()),
+    )
+    kept = cache.kept(every, previous, t0 + dt)
+    np.testing.assert_array_equal(kept, [True, True, False])
+    assert not cache.kept(every, previous + 1.0, t0 + dt).any()
+    assert not cache.kept(every, previous, t0 + period).any()

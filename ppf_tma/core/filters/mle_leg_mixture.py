@@ -25,7 +25,34 @@ starts from the nearest one's, a new leg change from the run's state, and those 
 Levenberg-Marquardt.  The mixture is the young leg's: while its change may still be fitted
 again (the previous leg's bearings in the window, refits left:
 :attr:`~ppf_tma.core.filters.mle_segments.Legs.refitting`, three refits at each doubling of
-the new leg's bearings).  Only the covariance changes, not the estimate.
+the new leg's bearings).
+
+The fits are not made at every scan: a run keeps its spread, moved with its fits' states
+(``F S F^T``, eq. 3; :meth:`MixtureCache.moved_spread`), until the scan's time enters the next
+period of :data:`MIXTURE_REFRESH_S` (periods of the absolute time, the same for every run of
+a batch and every contact, so that the runs refresh at the same scans: the cost is numpy's
+overhead per call on a few rows, not the rows), and a new leg change (another model, no spread
+kept) fits at once.  A fit that is not warm runs at most :data:`MIXTURE_ITERATIONS`
+Levenberg-Marquardt iterations (to convergence it took 8 on average, 13 for the slowest of a
+call, which sets the call's cost).  The change time's posterior narrows over tens of scans,
+so a spread up to a period old is a little wider than a fresh one (the NEES a little lower).
+Measured (issue 19's cost task, 2026-12-25) against fits at every scan to convergence:
+``ppf-tma study --runs 50 --geometries 12 --seed 2026 --filters default --target-motions turn
+--noise gaussian,t3,contaminated10 --workers 1``, every turning cell's median NEES in [2, 8]
+(geometry-5: 5.35, 5.02, 5.70 -> 4.98, 4.54, 5.77; geometry-2, -8, -11 within 0.25), lost
+and final RMS the same; ``benchmarks/mle_legs.py --runs 100 --motions turn60,turn-60,turn30
+--noises gaussian,t3,c5 --filters default``: NEES medians 2.93-3.85 (2.95-3.88 before), lost
+the same, RMS the same but c5 turn-60's 702 -> 701 m (interval [588, 800]);
+the mixture's CPU on ``benchmarks/mle_exact.py cell turn-60 c5 --runs 50`` 0.80 -> 0.15 s;
+the default's CPU per run-step on the study's four turning geometries under those three
+noises, ``benchmarks/mle_exact.py mixture-ab --runs 50 --reps 3`` (interleaved in one
+process), 0.483-0.512 -> 0.426-0.455 ms, B/A 0.882, 0.887, 0.898 (three more repeats: 0.896,
+0.864, 0.901; mean of the six 0.888, 95 % [0.874, 0.902]).  The estimate is the mixture's only
+through the restarts' schedule, which reads the covariance
+(:class:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter`: a run whose range is resolved
+restarts less often, one that left its basin settles): ``benchmarks/mle_exact.py compare
+--estimates`` finds the estimates of 19 of its 20 parts the same bit for bit, ``turn60/t3``
+from its 92nd output on.
 """
 
 from __future__ import annotations
@@ -49,6 +76,12 @@ study, geometry-5 with 10 % spurious bearings (50 runs, median NEES over the las
 without), in 40-s scans: every third scan over -12..12 5.45, -8..8 by 4 5.67, -8, 0, 8 5.71
 (fits to convergence at every scan); on 100 runs of its Gaussian bearings -12..12 by 6
 lowered the mean NEES 30 scans into the leg from 6.9 to 6.4 at 5/3 of the fits."""
+MIXTURE_REFRESH_S = 320.0
+"""The period of the absolute time in which a run's mixture spread is kept rather than fitted
+again (:meth:`MixtureCache.kept`; module doc): 8 scans of a 40-s sonar, as
+:data:`MIXTURE_OFFSETS_S`; 0: fits at every scan."""
+MIXTURE_ITERATIONS = 6
+"""Most Levenberg-Marquardt iterations of a mixture fit that is not warm (module doc)."""
 WARM_STEP_LIMIT = 3.0
 """A warm fit's Gauss-Newton step longer than this many standard deviations (a spurious
 bearing, a change time the refit moved) is not taken: the fit runs Levenberg-Marquardt."""
@@ -63,12 +96,14 @@ class MixtureCache:
         leg change makes another model).
     :param change_s: ``(R, M)`` their change scans' times (NaN: none).
     :param solutions: ``(R, M, 6)`` ``[s, d]`` at ``time_s``.
+    :param spread: ``(R, 4, 4)`` their spread (:func:`weighted_spread`) at ``time_s``.
     """
 
     time_s: FloatArray
     previous_start_s: FloatArray
     change_s: FloatArray
     solutions: FloatArray
+    spread: FloatArray
 
     @classmethod
     def empty(cls, runs: int) -> MixtureCache:
@@ -79,6 +114,7 @@ class MixtureCache:
             np.full(runs, np.nan),
             np.full((runs, m), np.nan),
             np.zeros((runs, m, 6)),
+            np.zeros((runs, 4, 4)),
         )
 
     def starts(
@@ -111,20 +147,54 @@ class MixtureCache:
         cold[..., :4] = states[:, None, :]
         return np.where(found[..., None], start, cold), found & (closest == 0.0)
 
-    def with_runs(
+    def kept(self, runs: IndexArray, previous_start_s: FloatArray, t_ref: float) -> BoolArray:
+        """``(n,)`` which of ``runs`` keep their spread at ``t_ref`` rather than fit again: a
+        spread of the same model (the previous leg's start ``previous_start_s``) made less
+        than :data:`MIXTURE_REFRESH_S` before."""
+        same = self.previous_start_s[runs] == previous_start_s
+        if MIXTURE_REFRESH_S <= 0.0:
+            return np.zeros(runs.size, dtype=bool)
+        period = np.floor(np.array([t_ref, *self.time_s[runs]]) / MIXTURE_REFRESH_S)
+        return np.asarray(same & (period[1:] == period[0]), dtype=bool)
+
+    def moved_spread(self, runs: IndexArray, t_ref: float) -> FloatArray:
+        """``(n, 4, 4)`` the kept spread of ``runs`` moved to ``t_ref`` with its fits' states:
+        ``F S F^T``, ``F = F(t_ref - time_s)`` of eq. (3) (each fit's new leg at its constant
+        velocity, as :meth:`starts` moves them)."""
+        f = np.zeros((runs.size, 4, 4))
+        f[:, [0, 1, 2, 3], [0, 1, 2, 3]] = 1.0
+        f[:, 0, 1] = f[:, 2, 3] = t_ref - self.time_s[runs]
+        return np.asarray(f @ self.spread[runs] @ np.swapaxes(f, 1, 2), dtype=np.float64)
+
+    def keeping(self, kept: IndexArray) -> MixtureCache:
+        """The ``kept`` runs' fits as they were, every other run's forgotten."""
+        out = MixtureCache.empty(self.time_s.size)
+        for mine, theirs in zip(
+            (out.time_s, out.previous_start_s, out.change_s, out.solutions, out.spread),
+            (self.time_s, self.previous_start_s, self.change_s, self.solutions, self.spread),
+            strict=True,
+        ):
+            mine[kept] = theirs[kept]
+        return out
+
+    def updated(
         self,
-        runs: npt.NDArray[np.intp],
+        kept: IndexArray,
+        runs: IndexArray,
         t_ref: float,
         previous_start_s: FloatArray,
         change_s: FloatArray,
-        solutions: FloatArray,
+        fits: MixtureSpread,
     ) -> MixtureCache:
-        """These fits kept for ``runs``, every other run's forgotten."""
-        out = MixtureCache.empty(self.time_s.size)
+        """The ``kept`` runs' fits as they were, the fits ``fits`` of ``runs`` at ``t_ref``
+        (with the previous legs' starts ``previous_start_s`` and the change scans' times
+        ``change_s`` ``(n, M)``), every other run's forgotten."""
+        out = self.keeping(kept)
         out.time_s[runs] = t_ref
         out.previous_start_s[runs] = previous_start_s
-        out.change_s[runs] = change_s
-        out.solutions[runs] = solutions
+        out.change_s[runs] = np.where(fits.fitted, change_s, np.nan)
+        out.solutions[runs] = fits.solutions
+        out.spread[runs] = fits.spread
         return out
 
 
@@ -240,7 +310,7 @@ def mixture_spread(
             two,
             settings.loss,
             solutions[part],
-            settings.iterations,
+            min(settings.iterations, MIXTURE_ITERATIONS),
             objective=two_leg_evaluate,
             step_sigmas=WARM_STEP_SIGMAS,
         )
@@ -251,6 +321,7 @@ def mixture_spread(
 
 __all__ = [
     "MIXTURE_OFFSETS_S",
+    "MIXTURE_REFRESH_S",
     "WARM_STEP_LIMIT",
     "MixtureCache",
     "MixtureSpread",

@@ -161,20 +161,21 @@ class LegSteps:
         (:mod:`~ppf_tma.core.filters.mle_leg_mixture`); the fits kept for the next scan
         (:meth:`commit_mixture`)."""
         legs = fit.legs
-        span = self._previous_span(history, legs, t_ref, np.flatnonzero(legs.refitting))
+        refitting = np.flatnonzero(legs.refitting)
+        kept = refitting[self._mixture.kept(refitting, legs.previous_start_s[refitting], t_ref)]
+        span = self._previous_span(history, legs, t_ref, np.setdiff1d(refitting, kept))
+        out = cov.copy()
+        out[kept] += self._mixture.moved_spread(kept, t_ref)
         if span is None:
-            self._mixture_pending = MixtureCache.empty(self.runs)
-            return cov
+            self._mixture_pending = self._mixture.keeping(kept)
+            return out
         runs = span.runs
         change, usable = mixture_scans(span.candidates, span.valid, span.current, history.times_s)
         change_s = history.times_s[change]
         previous_s = legs.previous_start_s[runs]
         starts, warm = self._mixture.starts(runs, change_s, previous_s, fit.states[runs], t_ref)
         mix = mixture_spread(span.window, change, usable, starts, warm, self._fit_settings)
-        self._mixture_pending = self._mixture.with_runs(
-            runs, t_ref, previous_s, np.where(mix.fitted, change_s, np.nan), mix.solutions
-        )
-        out = cov.copy()
+        self._mixture_pending = self._mixture.updated(kept, runs, t_ref, previous_s, change_s, mix)
         out[runs] += mix.spread
         return out
 
