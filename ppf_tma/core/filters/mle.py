@@ -63,13 +63,15 @@ best explains every bearing so far.
   fit's (under the filter's loss), the old leg is folded into the new leg's prior (the position
   where the old leg ended, the velocity prior of a new track), the range prior no longer applies,
   and the leg index grows by one.  The change is fitted again, the fold re-linearised, when the new
-  leg has doubled its bearings (three times, :mod:`~ppf_tma.core.filters.mle_segments`); at a
+  leg has doubled its bearings (three times, while the change is in the window; a fold meanwhile
+  folds the previous leg's dropped scans into its own priors:
+  :meth:`MaximumLikelihoodFilter._fold_previous`, :mod:`~ppf_tma.core.filters.mle_segments`); at a
   refit whose two legs no longer beat one leg over both by the threshold
   (:func:`~ppf_tma.core.filters.mle_legs.revisit_ratio`) the change is withdrawn instead: the run
   is back on its previous leg (its start, range prior and priors, the one-leg fit's state) and the
   leg index falls by one (:meth:`~ppf_tma.core.manoeuvre.LegRecord.withdraw`).  A change
-  the test finds while the last one may still be fitted again (its refits left, its previous leg's
-  bearings in the window) fits that one again instead, over both legs at every candidate
+  the test finds while the last one may still be fitted again (its refits left, the change in the
+  window) fits that one again instead, over both legs at every candidate
   (:meth:`~ppf_tma.core.filters.mle_leg_steps.LegSteps._moves`): it moves to the lowest cost, its
   old leg is folded again there, and no leg is added at that scan; a leg is added when the test
   still fires once the last change can no longer be fitted again (issue 19's study, the -85 deg
@@ -278,8 +280,9 @@ class MaximumLikelihoodFilter(BearingFilter):
             legs = self._legs.moved(dt)
             count = fold_count(history.times_s, t, self.config.mle)
             if count:
+                previous = self._fold_previous(history, count, legs, t)
                 history, prior, fisher = self._fold(history, count, warm, prior, fisher, t)
-                legs = legs.folded_from(history.start_time_s)
+                legs = legs.folded_from(history.start_time_s, previous)
             restart = self._restarts_due(t)
             solved = self._solve(history, warm, prior, t, seen, own, restart)
             states, cost_ok, iterations, residuals = solved
@@ -452,8 +455,46 @@ class MaximumLikelihoodFilter(BearingFilter):
         runs = self.runs
         return kept, GaussianPrior(at - step, aged[:runs]), GaussianPrior(at, aged[runs:])
 
+    def _fold_previous(
+        self, history: History, count: int, legs: Legs, t_ref: float
+    ) -> tuple[npt.NDArray[np.intp], GaussianPrior, GaussianPrior] | None:
+        """The previous legs' priors of the runs whose last change may still be fitted again
+        after folding the ``count`` oldest scans (:meth:`~ppf_tma.core.filters.mle_segments.\
+Legs.to_fold`) with the previous leg's dropped scans (and the range prior with the first scan
+        where the previous leg has it) folded in as :meth:`_fold` folds the current leg's,
+        linearised at the previous leg's own state
+        (:attr:`~ppf_tma.core.filters.mle_segments.Legs.previous_state`), then aged; a run whose
+        fold is singular or not finite is left out (its refits end).
+
+        :returns: the runs and their previous legs' cost-side and Fisher-side priors (None:
+            no run).
+        """
+        runs = legs.to_fold(float(history.times_s[count]))
+        if runs.size == 0:
+            return None
+        before = legs.previous()
+        window = self._window(history.head(count), t_ref, before.previous_prior, runs, before)
+        at = legs.previous_state[runs]
+        terms = evaluate(window, self.loss, at)
+        step, ok = spd_solve(terms.normal, terms.gradient)
+        ok &= np.isfinite(terms.cost) & np.isfinite(step).all(axis=1)
+        fisher = None if before.previous_fisher is None else before.previous_fisher.take(runs)
+        info = self._fisher_information(window, at, fisher)
+        ok &= np.isfinite(info).all(axis=(1, 2))
+        if not ok.any():
+            return None
+        good = np.flatnonzero(ok)
+        kept = history.drop(count)
+        aged = self._age(
+            np.concatenate([terms.normal[good], info[good]]),
+            kept.start_time_s - history.start_time_s,
+            kept.start_time_s - t_ref,
+        )
+        n, at = good.size, at[good]
+        return runs[good], GaussianPrior(at - step[good], aged[:n]), GaussianPrior(at, aged[n:])
+
     def _age(self, information: FloatArray, aged_s: float, start_tau_s: float) -> FloatArray:
-        """Informations ``(2 R, 4, 4)`` on the state at ``t_ref``, the cost side's then the
+        """Informations ``(2 n, 4, 4)`` on the state at ``t_ref``, the cost side's then the
         Fisher side's, with the process noise ``Q(aged_s)`` added at the window's start
         (``start_tau_s = t_start - t_ref``): each covariance becomes ``P + N``,
         ``N = F(-start_tau) Q F(-start_tau)^T``.  The Fisher side is aged in information form,
@@ -461,7 +502,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         where ``Q`` is 0): after a leg change it may be singular (the new leg's prior informs
         three directions, :func:`~ppf_tma.core.filters.mle_two_leg.junction_information`), and
         the covariance form then loses every digit."""
-        runs = self.runs
+        runs = information.shape[0] // 2
         cost_side, fisher_side = information[:runs], information[runs:]
         cov, ok = spd_inverse(cost_side)
         require(ok, self.name, "the folded prior is not positive definite")

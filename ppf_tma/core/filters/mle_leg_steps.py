@@ -29,7 +29,7 @@ from ppf_tma.core.filters.mle_legs import (
     revisit_ratio,
 )
 from ppf_tma.core.filters.mle_segments import Legs, leg_bearings, with_rows, zero_prior
-from ppf_tma.core.filters.mle_two_leg import NewLeg
+from ppf_tma.core.filters.mle_two_leg import NewLeg, old_states
 from ppf_tma.core.filters.mle_window import restart_starts, solver_window
 
 
@@ -256,7 +256,7 @@ class LegSteps:
         require(change.new_leg.ok, self.name, "folding the old leg failed", runs)
         change_s = history.times_s[change.change]
         bearings = leg_bearings(history.present[runs], history.times_s, change_s)
-        legs = legs.changed(runs, change_s, fit.prior, fit.fisher, bearings)
+        legs = legs.changed(runs, change_s, fit.prior, fit.fisher, bearings, change.old_states)
         changed, accepted = self._new_legs(
             runs, change.states, change.new_leg, replace(fit, legs=legs)
         )
@@ -395,7 +395,9 @@ _solve`)."""
         # a change between two scans (a refit's mean change time) is a time of its own
         change_s = np.where(two_leg.tau_c == at_scan - t_ref, at_scan, t_ref + two_leg.tau_c)
         bearings = leg_bearings(history.present[runs], history.times_s, change_s)
-        legs = legs.refitted(runs, change_s, bearings)
+        legs = legs.refitted(
+            runs, change_s, bearings, old_states(two_leg.window, two_leg.solution)
+        )
         return self._new_legs(runs, two_leg.solution[:, :4], new_leg, replace(fit, legs=legs))[0]
 
     def _moves(

@@ -40,7 +40,7 @@ from ppf_tma.core.filters.mle_cost import (
 )
 from ppf_tma.core.filters.mle_leg_search import FitSettings, LegFit, best_two_leg
 from ppf_tma.core.filters.mle_solver import MERGE_DISTANCE, levenberg_marquardt, spd_inverse
-from ppf_tma.core.filters.mle_two_leg import NewLeg
+from ppf_tma.core.filters.mle_two_leg import NewLeg, old_states
 from ppf_tma.core.noise import LikelihoodModel
 
 FOLDED_PRIOR_TEST_WEIGHT = 0.1
@@ -270,6 +270,8 @@ class LegChange:
     :param new_leg: the priors their new legs start from.
     :param statistic: ``(n,)`` the score statistic that raised the alarm.
     :param ratio: ``(n,)`` the two-leg likelihood ratio ``2 (C_one - C_two)``.
+    :param old_states: ``(n, 4)`` the two-leg fits' old-leg states
+        (:func:`~ppf_tma.core.filters.mle_two_leg.old_states`).
     """
 
     runs: IndexArray
@@ -278,6 +280,7 @@ class LegChange:
     new_leg: NewLeg
     statistic: FloatArray
     ratio: FloatArray
+    old_states: FloatArray
 
     def take(self, keep: IndexArray) -> LegChange:
         """The changes ``keep`` (indices into these) only."""
@@ -289,6 +292,7 @@ class LegChange:
             NewLeg(leg.prior.take(keep), leg.fisher.take(keep), leg.ok[keep]),
             self.statistic[keep],
             self.ratio[keep],
+            self.old_states[keep],
         )
 
 
@@ -646,6 +650,12 @@ def detect_leg_changes(
         settings.velocity_sigma_mps,
     )
     change = LegChange(
-        changed, fit.change, fit.solution[:, :4], new_leg, test.statistic[changed], ratio[keep]
+        changed,
+        fit.change,
+        fit.solution[:, :4],
+        new_leg,
+        test.statistic[changed],
+        ratio[keep],
+        old_states(fit.window, fit.solution),
     )
     return LegAlarms(change, unconfirmed)

@@ -8,8 +8,16 @@ leg, and its change time is the one those scans showed.  So the change is fitted
 (:func:`~ppf_tma.core.filters.mle_leg_search.best_two_leg` over the previous leg and the current
 one, the previous leg's own prior kept for it here) when the new leg holds
 :data:`REFRESH_GROWTH` times the bearings it held at the last fit, :data:`REFRESHES` times,
-while the previous leg's bearings are still in the window: the old leg is folded again at
-the new fit (its linearisation refreshed) and the change time re-estimated.
+while the change is in the window: the old leg is folded again at the new fit (its
+linearisation refreshed) and the change time re-estimated.  A window fold meanwhile folds
+the dropped scans of the previous leg into its own priors, linearised at its own state (the
+last two-leg fit's old-leg state, :attr:`Legs.previous_state`;
+:meth:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter._fold_previous`), so the refit's
+two-leg model keeps all of the old leg's information; the refits end when the window's start
+passes the change (:meth:`Legs.folded_from`: the refit's candidates lie in the window).  At
+1 Hz the 600-scan window folds every 37 scans: ending the refits at the first fold whose start
+passed the previous leg's start left a change 0.1 refits a run (issue 19's +60 deg turn at
+1 Hz, 50 runs; 2.2 now), its young leg's covariance without the change time's mixture.
 """
 
 from __future__ import annotations
@@ -23,7 +31,7 @@ import numpy.typing as npt
 from ppf_tma.core.arrays import BoolArray, FloatArray, IntArray
 from ppf_tma.core.filters.mle_cost import GaussianPrior
 from ppf_tma.core.filters.mle_history import move_prior
-from ppf_tma.core.models import STATE_DIM
+from ppf_tma.core.models import STATE_DIM, propagate_cv
 
 Runs = npt.NDArray[np.intp]
 
@@ -76,6 +84,9 @@ class Legs:
     :param previous_range_prior: ``(R,)`` the range prior's weight on the previous leg.
     :param previous_prior: the previous leg's prior, cost side (no information where none).
     :param previous_fisher: its Fisher side.
+    :param previous_state: ``(R, 4)`` the previous leg's state at the last two-leg fit (its
+        old-leg state ``s_old``, :func:`~ppf_tma.core.filters.mle_two_leg.old_states`), moved
+        to the scan; a fold linearises the previous leg's dropped scans there (NaN: none).
     :param refit_at: ``(R,)`` bearings of the current leg at which it is fitted again.
     :param refits_left: ``(R,)`` refits left.
     """
@@ -86,6 +97,7 @@ class Legs:
     previous_range_prior: FloatArray
     previous_prior: GaussianPrior | None
     previous_fisher: GaussianPrior | None
+    previous_state: FloatArray
     refit_at: IntArray
     refits_left: IntArray
 
@@ -99,6 +111,7 @@ class Legs:
             np.ones(runs),
             None,
             None,
+            np.full((runs, STATE_DIM), math.nan),
             np.zeros(runs, dtype=np.int64),
             np.zeros(runs, dtype=np.int64),
         )
@@ -109,24 +122,54 @@ class Legs:
         return np.asarray(self.refits_left > 0)
 
     def moved(self, dt_s: float) -> Legs:
-        """The previous legs' priors moved to the next scan (:func:`move_prior`)."""
+        """The previous legs' priors (:func:`move_prior`) and states (constant velocity)
+        moved to the next scan."""
         if self.previous_prior is None or self.previous_fisher is None:
             return self
         return replace(
             self,
             previous_prior=move_prior(self.previous_prior, dt_s),
             previous_fisher=move_prior(self.previous_fisher, dt_s),
+            previous_state=propagate_cv(self.previous_state, dt_s),
         )
 
-    def folded_from(self, time_s: float) -> Legs:
-        """After the window's fold, which keeps the bearings from ``time_s`` on: a change
-        whose previous leg began before cannot be fitted again."""
+    def to_fold(self, time_s: float) -> Runs:
+        """The runs whose previous leg's priors take scans of a fold that keeps the bearings
+        from ``time_s`` on: refits pending, the previous leg begun before ``time_s`` and the
+        change at or after it (the refit's candidates lie in the window)."""
+        keep = self.refitting & (self.previous_start_s < time_s) & (self.start_s >= time_s)
+        return np.flatnonzero(keep)
+
+    def folded_from(
+        self, time_s: float, priors: tuple[Runs, GaussianPrior, GaussianPrior] | None = None
+    ) -> Legs:
+        """After the window's fold, which keeps the bearings from ``time_s`` on: the
+        previous legs' priors of the runs folded (``(runs, prior, fisher)``, the previous leg's
+        dropped scans in them:
+        :meth:`~ppf_tma.core.filters.mle.MaximumLikelihoodFilter._fold_previous`); every
+        other run's change whose previous leg began before ``time_s`` cannot be fitted again
+        (its previous leg's dropped scans are in no prior of it, or its change left the
+        window).
+
+        :param time_s: the window's new first scan time.
+        :param priors: the runs whose previous legs' priors were folded, and those priors.
+        """
+        out = self
         lost = self.refitting & (self.previous_start_s < time_s)
+        if priors is not None:
+            runs, prior, fisher = priors
+            total = self.start_s.shape[0]
+            out = replace(
+                out,
+                previous_prior=with_rows(self.previous_prior, runs, prior, total),
+                previous_fisher=with_rows(self.previous_fisher, runs, fisher, total),
+            )
+            lost[runs] = False
         if not lost.any():
-            return self
+            return out
         left = self.refits_left.copy()
         left[lost] = 0
-        return replace(self, refits_left=left)
+        return replace(out, refits_left=left)
 
     def current_bearings(self, present: FloatArray, times_s: FloatArray) -> FloatArray:
         """``(R,)`` bearings of each run's current leg in the window."""
@@ -154,17 +197,19 @@ class Legs:
         prior: GaussianPrior | None,
         fisher: GaussianPrior | None,
         bearings: FloatArray,
+        old_states: FloatArray,
     ) -> Legs:
         """After accepted changes: the runs start a leg at ``change_s``, their previous leg
-        (its start, range prior weight and priors ``prior``, ``fisher`` before the change, every
-        run's) kept for :data:`REFRESHES` refits, the first when the new leg holds
-        :data:`REFRESH_GROWTH` times its ``bearings`` now.
+        (its start, range prior weight, priors ``prior``, ``fisher`` before the change, every
+        run's, and state ``old_states``) kept for :data:`REFRESHES` refits, the first when the
+        new leg holds :data:`REFRESH_GROWTH` times its ``bearings`` now.
 
         :param runs: the runs.
         :param change_s: their change times.
         :param prior: the window's prior before the change (every run's) or None.
         :param fisher: its Fisher side.
         :param bearings: ``(n,)`` the new legs' bearings now.
+        :param old_states: ``(n, 4)`` the two-leg fits' old-leg states.
         """
         total = self.start_s.shape[0]
         start, weight = self.start_s.copy(), self.range_prior_weight.copy()
@@ -177,6 +222,8 @@ class Legs:
         at, left = self.refit_at.copy(), self.refits_left.copy()
         at[runs] = np.ceil(REFRESH_GROWTH * bearings).astype(np.int64)
         left[runs] = REFRESHES
+        state = self.previous_state.copy()
+        state[runs] = old_states
         old = zero_prior(runs.size) if prior is None else prior.take(runs)
         old_f = zero_prior(runs.size) if fisher is None else fisher.take(runs)
         return Legs(
@@ -186,20 +233,26 @@ class Legs:
             prev_range_prior,
             with_rows(self.previous_prior, runs, old, total),
             with_rows(self.previous_fisher, runs, old_f, total),
+            state,
             at,
             left,
         )
 
-    def refitted(self, runs: Runs, change_s: FloatArray, bearings: FloatArray) -> Legs:
-        """After refits: the runs' current legs start at ``change_s``; the next refit when
-        they hold :data:`REFRESH_GROWTH` times their ``bearings`` now.
+    def refitted(
+        self, runs: Runs, change_s: FloatArray, bearings: FloatArray, old_states: FloatArray
+    ) -> Legs:
+        """After refits: the runs' current legs start at ``change_s``, their previous legs'
+        states are ``old_states``; the next refit when they hold :data:`REFRESH_GROWTH` times
+        their ``bearings`` now.
 
         :param runs: the runs.
         :param change_s: their re-estimated change times.
         :param bearings: ``(n,)`` their new legs' bearings now.
+        :param old_states: ``(n, 4)`` the refits' old-leg states.
         """
         start, at, left = self.start_s.copy(), self.refit_at.copy(), self.refits_left.copy()
-        start[runs] = change_s
+        state = self.previous_state.copy()
+        start[runs], state[runs] = change_s, old_states
         at[runs] = np.ceil(REFRESH_GROWTH * bearings).astype(np.int64)
         left[runs] -= 1
-        return replace(self, start_s=start, refit_at=at, refits_left=left)
+        return replace(self, start_s=start, refit_at=at, refits_left=left, previous_state=state)
