@@ -23,7 +23,7 @@ fraction of its standard deviation, so a fit is one Gauss-Newton step, one evalu
 window (:func:`mixture_spread`).  A change time with no fit kept (the refit moved the change)
 starts from the nearest one's, a new leg change from the run's state, and those run
 Levenberg-Marquardt.  The mixture is the young leg's: while its change may still be fitted
-again (the previous leg's bearings in the window, refits left:
+again (the change in the window, refits left:
 :attr:`~ppf_tma.core.filters.mle_segments.Legs.refitting`, three refits at each doubling of
 the new leg's bearings).
 
