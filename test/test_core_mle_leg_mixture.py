@@ -190,3 +190,52 @@ def test_a_kept_spread_moves_with_its_fits() -> None:
     np.testing.assert_array_equal(kept, [True, True, False])
     assert not cache.kept(every, previous + 1.0, t0 + dt).any()
     assert not cache.kept(every, previous, t0 + period).any()
+
+
+def test_the_refresh_periods_follow_the_schedule_phase(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A filter's schedule phase shifts its mixture's refresh periods as it does its leg
+    tests and restarts (a tracker's contacts then refresh in different seconds): the unit, a
+    spread 0.75 of a period old is kept at phase 0 and 0.2 (the same shifted period) and
+    fitted again at 0.5 (the period turned); the filter, the +60 degree turn of one run at
+    phases 0 and 0.5 refits its mixture at other scans, and phase 0 is the studies' periods
+    of the absolute time (the scans where ``t / MIXTURE_REFRESH_S`` enters a new integer)."""
+    period = mle_leg_mixture.MIXTURE_REFRESH_S
+    m = mle_leg_mixture.MIXTURE_OFFSETS_S.size
+    fits = mle_leg_mixture.MixtureSpread(
+        np.zeros((1, 4, 4)), np.zeros((1, m, 6)), np.ones((1, m), dtype=bool)
+    )
+    one = np.arange(1)
+    cache = mle_leg_mixture.MixtureCache.empty(1).updated(
+        one[:0], one, 10.0 * period, np.zeros(1), np.zeros((1, m)), fits
+    )
+    later = 10.75 * period
+    assert cache.kept(one, np.zeros(1), later).all()
+    assert cache.kept(one, np.zeros(1), later, 0.2).all()
+    assert not cache.kept(one, np.zeros(1), later, 0.5).any()
+
+    times, own, target = encounter(60.0)
+    z = bearings(target - own, 1, 12, BearingNoise(SIGMA, math.inf))
+    refreshed: dict[float, list[float]] = {}
+    spread = mle_leg_steps.mixture_spread
+    for phase in (0.0, 0.5):
+        scans: list[float] = []
+        step_time = {"t": 0.0}
+
+        def at_scan(*args, scans=scans, step_time=step_time):  # type: ignore[no-untyped-def]
+            scans.append(step_time["t"])
+            return spread(*args)
+
+        monkeypatch.setattr(mle_leg_steps, "mixture_spread", at_scan)
+        flt = mle(1)
+        flt.schedule_phase = phase
+        flt.initialise(z[:, 0], own[0], float(times[0]))
+        for k in range(1, times.size):
+            step_time["t"] = float(times[k])
+            flt.step(z[:, k], own[k], float(times[k]))
+        assert int(flt.legs[0]) >= 1
+        refreshed[phase] = scans
+    assert len(refreshed[0.0]) >= 2 and len(refreshed[0.5]) >= 2
+    assert refreshed[0.0] != refreshed[0.5]
+    starts = np.floor(np.asarray(refreshed[0.0][1:]) / period)
+    previous = np.floor(np.asarray(refreshed[0.0][:-1]) / period)
+    assert (starts > previous).all()  # phase 0: one refresh a period of the absolute time

@@ -111,11 +111,12 @@ class BearingFilter(ABC):
     :ivar leg_record: the legs and the leg-change detector's schedule
         (:class:`~ppf_tma.core.manoeuvre.LegRecord`, of ``config.legs``).
     :ivar schedule_phase: the fraction in ``[0, 1)`` of each periodic schedule (the leg test's
-        ``legs.test_s``, ``mle``'s restarts' ``mle.restart_s``) by which the filter's first
-        period is cut short, set before :meth:`initialise` (0, the default: every schedule
-        runs from the first scan).  A tracker gives each contact its own phase so that
-        contacts initiated in the same second do not all run their periodic work in the same
-        second of every period; a filter without periodic work ignores it.
+        ``legs.test_s``, ``mle``'s restarts' ``mle.restart_s``, its young legs' mixture
+        refresh :data:`~ppf_tma.core.filters.mle_leg_mixture.MIXTURE_REFRESH_S`) by which the
+        filter's first period is cut short, set before :meth:`initialise` (0, the default:
+        every schedule runs from the first scan).  A tracker gives each contact its own phase
+        so that contacts initiated in the same second do not all run their periodic work in
+        the same second of every period; a filter without periodic work ignores it.
     """
 
     name = "base"

@@ -251,7 +251,7 @@ class MaximumLikelihoodFilter(BearingFilter):
         self._commit(history, solution.states, cov, None, None, legs, own, t)
         phase = self.schedule_phase
         self.leg_record.start(t, phase)
-        self._leg_steps.reset()
+        self._leg_steps.reset(phase)
         self._last_restart_s = np.full(self.runs, t - phase * self.config.mle.restart_s)
         self._last_jump_s = np.full(self.runs, -math.inf)
         self.scans = 1

@@ -30,12 +30,16 @@ the new leg's bearings).
 The fits are not made at every scan: a run keeps its spread, moved with its fits' states
 (``F S F^T``, eq. 3; :meth:`MixtureCache.moved_spread`), until the scan's time enters the next
 period of :data:`MIXTURE_REFRESH_S` (periods of the absolute time, the same for every run of
-a batch and every contact, so that the runs refresh at the same scans: the cost is numpy's
-overhead per call on a few rows, not the rows), and a new leg change (another model, no spread
-kept) fits at once.  A fit that is not warm runs at most :data:`MIXTURE_ITERATIONS`
-Levenberg-Marquardt iterations (to convergence it took 8 on average, 13 for the slowest of a
-call, which sets the call's cost).  The change time's posterior narrows over tens of scans,
-so a spread up to a period old is a little wider than a fresh one (the NEES a little lower).
+a batch, so that the runs refresh at the same scans: the cost is numpy's overhead per call on
+a few rows, not the rows; shifted by the filter's
+:attr:`~ppf_tma.core.filters.base.BearingFilter.schedule_phase`, as its leg tests and
+restarts are, so that a tracker's contacts, one filter each, do not all refresh in the same
+second: 0, the studies', keeps the periods of the absolute time), and a new leg change
+(another model, no spread kept) fits at once.  A fit that is not warm runs at most
+:data:`MIXTURE_ITERATIONS` Levenberg-Marquardt iterations (to convergence it took 8 on
+average, 13 for the slowest of a call, which sets the call's cost).  The change time's
+posterior narrows over tens of scans, so a spread up to a period old is a little wider than a
+fresh one (the NEES a little lower).
 Measured (issue 19's cost task, 2026-12-25) against fits at every scan to convergence:
 ``ppf-tma study --runs 50 --geometries 12 --seed 2026 --filters default --target-motions turn
 --noise gaussian,t3,contaminated10 --workers 1``, every turning cell's median NEES in [2, 8]
@@ -147,14 +151,18 @@ class MixtureCache:
         cold[..., :4] = states[:, None, :]
         return np.where(found[..., None], start, cold), found & (closest == 0.0)
 
-    def kept(self, runs: IndexArray, previous_start_s: FloatArray, t_ref: float) -> BoolArray:
+    def kept(
+        self, runs: IndexArray, previous_start_s: FloatArray, t_ref: float, phase: float = 0.0
+    ) -> BoolArray:
         """``(n,)`` which of ``runs`` keep their spread at ``t_ref`` rather than fit again: a
-        spread of the same model (the previous leg's start ``previous_start_s``) made less
-        than :data:`MIXTURE_REFRESH_S` before."""
+        spread of the same model (the previous leg's start ``previous_start_s``) made in the
+        same period of :data:`MIXTURE_REFRESH_S`, the periods shifted by ``phase`` of one
+        (``[0, 1)``: the filter's schedule phase; 0: periods of the absolute time)."""
         same = self.previous_start_s[runs] == previous_start_s
         if MIXTURE_REFRESH_S <= 0.0:
             return np.zeros(runs.size, dtype=bool)
-        period = np.floor(np.array([t_ref, *self.time_s[runs]]) / MIXTURE_REFRESH_S)
+        times = np.array([t_ref, *self.time_s[runs]])
+        period = np.floor(times / MIXTURE_REFRESH_S + phase)
         return np.asarray(same & (period[1:] == period[0]), dtype=bool)
 
     def moved_spread(self, runs: IndexArray, t_ref: float) -> FloatArray:

@@ -142,11 +142,17 @@ class LegSteps:
         self._unconfirmed_s: FloatArray = np.full(runs, np.nan)
         self._pending_s: FloatArray = self._unconfirmed_s
         self._mixture = self._mixture_pending = MixtureCache.empty(runs)
+        self._schedule_phase = 0.0
 
-    def reset(self) -> None:
-        """No unconfirmed alarm and no mixture fits (a new track)."""
+    def reset(self, schedule_phase: float = 0.0) -> None:
+        """No unconfirmed alarm and no mixture fits (a new track).
+
+        :param schedule_phase: the filter's schedule phase, which shifts the mixture's refresh
+            periods (:meth:`~ppf_tma.core.filters.mle_leg_mixture.MixtureCache.kept`).
+        """
         self._unconfirmed_s = self._pending_s = np.full(self.runs, np.nan)
         self._mixture = self._mixture_pending = MixtureCache.empty(self.runs)
+        self._schedule_phase = schedule_phase
 
     def commit_mixture(self) -> None:
         """Keep the step's mixture fits (:meth:`mixture_covariance`) for the next scan's:
@@ -162,7 +168,10 @@ class LegSteps:
         (:meth:`commit_mixture`)."""
         legs = fit.legs
         refitting = np.flatnonzero(legs.refitting)
-        kept = refitting[self._mixture.kept(refitting, legs.previous_start_s[refitting], t_ref)]
+        same_period = self._mixture.kept(
+            refitting, legs.previous_start_s[refitting], t_ref, self._schedule_phase
+        )
+        kept = refitting[same_period]
         span = self._previous_span(history, legs, t_ref, np.setdiff1d(refitting, kept))
         out = cov.copy()
         out[kept] += self._mixture.moved_spread(kept, t_ref)
