@@ -59,7 +59,13 @@ def sharded(tmp_path_factory: pytest.TempPathFactory, ros_domain: int) -> RunRec
 def test_every_contact_is_tracked_by_exactly_one_shard_as_by_one_tracker(
     sharded: RunRecords,
 ) -> None:
-    assert set(sharded.codes.values()) == {0}, sharded.outputs
+    failed = {name: code for name, code in sharded.codes.items() if code != 0}
+    # each failed node's last output whole (the dict's repr is cut short): the one CI failure
+    # seen here (a tracker's exit 1 at load 8+, 53b32d6) could not be told from its repr
+    assert not failed, "\n".join(
+        f"{name} exited {code}:\n{sharded.outputs.get(name, '')[-4000:]}"
+        for name, code in failed.items()
+    )
     by_topic: dict[str, dict[str, list[dict[str, Any]]]] = {}
     for est in sharded.estimates:
         by_topic.setdefault(est["topic"], {}).setdefault(est["contact_id"], []).append(est)
