@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from ppf_tma.core.batch_runs import cell_filter, run_chunk, simulate_batch, track_batch
+from ppf_tma.core.cells import CellSpec
 from ppf_tma.core.manoeuvre import LegOptions, LegRecord
 from ppf_tma.core.metrics import position_error
 from ppf_tma.core.presets import load_scenario
@@ -42,8 +43,13 @@ def test_a_real_turn_keeps_its_leg() -> None:
     """Issue 19's encounter with a +60 deg turn (preset ``manoeuvre60``, Gaussian bearings,
     seed 1, run 0): the change is accepted after the turn, survives its refits and the track
     ends on leg 1, converged."""
+    _assert_the_turn_keeps_its_leg(default_cell())
+
+
+def _assert_the_turn_keeps_its_leg(spec: CellSpec) -> None:
+    """``manoeuvre60``'s run 0 of seed 1 under ``spec``: refitted at least once, never
+    withdrawn, on leg 1 at the end and converged."""
     sc = load_scenario("manoeuvre60")
-    spec = default_cell()
     batch = simulate_batch(sc, spec, 1, [0])
     flt = cell_filter(sc, spec, 1, [0])
     times = sc.scan_times
@@ -118,17 +124,4 @@ def test_a_real_turn_keeps_its_leg_under_the_tests_own_loss() -> None:
     """Issue 19's +60 deg turn (preset ``manoeuvre60``, Gaussian bearings, seed 1, run 0) with
     ``leg_test_nu = 10``: the refits' ratios under the test loss (27 and 185 against 16) keep
     the change; the track ends on leg 1, converged."""
-    sc = load_scenario("manoeuvre60")
-    spec = replace(default_cell(), leg_test_nu=10.0, alias="")
-    batch = simulate_batch(sc, spec, 1, [0])
-    flt = cell_filter(sc, spec, 1, [0])
-    times = sc.scan_times
-    own = sc.ownship.state(times)
-    refits, error = 0, math.inf
-    for k, est in track_batch(flt, batch, times, own, spec.init_scans, False):
-        refits += int(flt.leg_record.revised_s[0] == flt.time_s)
-        error = float(position_error(est.state, batch.relative[:, k])[0])
-    assert refits >= 1, "the change was never fitted again: the test does not test a refit"
-    assert int(flt.leg_record.withdrawn[0]) == 0
-    assert int(flt.legs[0]) == 1
-    assert error < sc.divergence_threshold_m
+    _assert_the_turn_keeps_its_leg(replace(default_cell(), leg_test_nu=10.0, alias=""))
